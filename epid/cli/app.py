@@ -1,0 +1,48 @@
+"""The Typer app and the registration of every command.
+
+Each command lives in its own module, which adds itself to ``app`` when imported.
+Keep imports at the top of those modules light: numpy, scipy, pandas and matplotlib are
+imported inside the command functions so that ``epid --help`` starts fast.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from epid import __version__
+
+app = typer.Typer(
+    name="epid",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+    rich_markup_mode=None,
+    help=(
+        "Identify, tune, simulate and export a pneumatic positioning drive whose two "
+        "cylinder chambers are fed by electronic pressure (E/P) valves.\n\n"
+        "Start with 'epid demo', which runs the whole chain on the shipped logs."
+    ),
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"epid {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Show the version."),
+    ] = False,
+) -> None:
+    """Identify, tune, simulate and export a pneumatic drive with two E/P valves."""
+
+
+# Command modules register themselves on import (order = order in --help).
+from epid.cli import cmd_demo, cmd_params, cmd_simulate  # noqa: E402,F401

@@ -1,0 +1,1 @@
+"""``epid demo``: the whole chain on the shipped logs."""

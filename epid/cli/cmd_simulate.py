@@ -1,0 +1,1 @@
+"""``epid simulate``: run one experiment on the simulated drive and write its log."""

@@ -1,0 +1,37 @@
+"""Figures. This package alone imports matplotlib (with the Agg backend), and lazily.
+
+One module per figure family (``plots/step.py``, ...); each function takes result objects
+and arrays, writes a PNG and returns its path. :func:`figure` and :func:`save` are the
+shared helpers.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+
+def pyplot() -> Any:
+    """matplotlib.pyplot with the non-interactive Agg backend (imported on first use)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure(nrows: int = 1, ncols: int = 1, **kwargs: Any) -> tuple[Any, Any]:
+    """A new figure and its axes, sized for a report page."""
+    plt = pyplot()
+    kwargs.setdefault("figsize", (8, 2.6 * nrows + 0.8))
+    kwargs.setdefault("constrained_layout", True)
+    return plt.subplots(nrows, ncols, **kwargs)
+
+
+def save(fig: Any, path: Path) -> Path:
+    """Write ``fig`` as PNG at 110 dpi and close it."""
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    pyplot().close(fig)
+    return path
