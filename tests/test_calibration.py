@@ -1,0 +1,158 @@
+"""Tests of epid.identify.calibration (the transducer line, Eq. 9) and ``epid calibrate``."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from epid.errors import DataError, EpidWarning
+from epid.identify.calibration import fit_calibration
+
+# Eq. 9 of the paper: p [MPa] = 0.248 u_p [V] - 0.273
+GAIN, OFFSET = 0.248e6, -0.273e6
+P_LEVELS = np.r_[np.arange(0, 0.55e6, 0.05e6), np.arange(0.45e6, -1, -0.05e6)]
+
+
+def volts(p: np.ndarray) -> np.ndarray:
+    """The transducer voltage of Eq. 9 inverted: u_p = (p - offset) / gain."""
+    return (p - OFFSET) / GAIN
+
+
+def test_exact_line_is_recovered():
+    # truth: Eq. 9; noise-free points lie on the line, so residuals, errors are zero
+    cal = fit_calibration(volts(P_LEVELS), P_LEVELS)
+    assert_allclose(cal.gain, GAIN, rtol=1e-12)
+    assert_allclose(cal.offset, OFFSET, rtol=1e-12)
+    assert_allclose(cal.r2, 1.0, rtol=0, atol=1e-12)
+    assert_allclose(cal.residuals, 0.0, atol=1e-6)
+    assert cal.max_error_fs_percent < 1e-9
+    assert cal.full_scale == 0.5e6
+    assert cal.n_points == P_LEVELS.size and cal.n_clipped == 0
+    assert_allclose(cal.pressure(2.0), 2.0 * GAIN + OFFSET, rtol=1e-12)
+
+
+def test_noisy_line_within_interval_and_stderr_by_delta_method():
+    from scipy import stats
+
+    rng = np.random.default_rng(7)
+    u = volts(P_LEVELS) + rng.normal(0.0, 2e-3, P_LEVELS.size)  # 2 mV transducer noise
+    cal = fit_calibration(u, P_LEVELS)
+    assert_allclose(cal.gain, GAIN, rtol=5e-3)
+    assert_allclose(cal.offset, OFFSET, rtol=5e-3)
+    # classical calibration: u = a p + b by OLS (linregress), gain = 1/a, se = se(a) / a^2
+    lr = stats.linregress(P_LEVELS, u)
+    assert_allclose(cal.gain, 1.0 / lr.slope, rtol=1e-12)
+    assert_allclose(cal.offset, -lr.intercept / lr.slope, rtol=1e-12)
+    assert_allclose(cal.stderr_gain, lr.stderr / lr.slope**2, rtol=1e-9)
+    # the interval is gain +- t(0.975, n-2) se
+    tq = stats.t.ppf(0.975, P_LEVELS.size - 2)
+    assert_allclose(np.diff(cal.ci_gain)[0], 2 * tq * cal.stderr_gain, rtol=1e-12)
+    assert_allclose(cal.r2, lr.rvalue**2, rtol=1e-12)
+
+
+def test_interval_coverage_is_95_percent():
+    # 400 noisy calibrations: the 95 % intervals must hold the truth ~95 % of the time
+    # (binomial: 380 +- 4.4 standard deviations; the bounds are +- 3 sigma)
+    rng = np.random.default_rng(11)
+    hits_g = hits_o = 0
+    for _ in range(400):
+        u = volts(P_LEVELS) + rng.normal(0.0, 2e-3, P_LEVELS.size)
+        cal = fit_calibration(u, P_LEVELS)
+        hits_g += cal.ci_gain[0] < GAIN < cal.ci_gain[1]
+        hits_o += cal.ci_offset[0] < OFFSET < cal.ci_offset[1]
+    assert 367 <= hits_g <= 393
+    assert 367 <= hits_o <= 393
+
+
+def test_max_error_in_percent_of_full_scale():
+    # hand derivation: three points on the line and one 5 kPa high, three points at a 0.4 MPa
+    # span; the fitted line and its residuals by numpy's polyfit of u on p (inverted)
+    p = np.array([0.0, 0.1e6, 0.2e6, 0.4e6])
+    u = volts(p - np.array([0.0, 0.0, 5e3, 0.0]))  # the 0.2 MPa point reads 5 kPa low
+    cal = fit_calibration(u, p)
+    a, b = np.polyfit(p, u, 1)
+    res = p - (u - b) / a
+    assert_allclose(cal.residuals, res, rtol=1e-9, atol=1e-9)
+    assert_allclose(cal.max_error_fs_percent, 100 * np.abs(res).max() / 0.4e6, rtol=1e-9)
+    assert_allclose(cal.rms_error, np.sqrt(np.mean(res**2)), rtol=1e-9)
+
+
+def test_to_dict_and_units():
+    cal = fit_calibration(volts(P_LEVELS), P_LEVELS)
+    d, units = cal.to_dict(), cal.units()
+    for key in ("gain", "offset", "r2", "max_error_fs_percent"):
+        assert key in d
+    assert units["gain"] == "Pa/V" and units["offset"] == "Pa"
+    flat = [k for k, v in d.items() if not isinstance(v, dict)]
+    flat += [f"{k}.{s}" for k, v in d.items() if isinstance(v, dict) for s in v]
+    assert set(flat) == set(units)
+
+
+@pytest.mark.parametrize(
+    "u, p, message",
+    [
+        ([1.1, 1.5], [0.0, 0.1e6], "2 calibration point(s); at least 3 are needed"),
+        ([1.1, 1.2, 1.15], [0.2e6] * 3, "every point has the same reference pressure"),
+        ([2.0, 2.0, 2.0], [0.0, 0.1e6, 0.2e6], "the transducer voltage is 2 V at every"),
+        ([1.1, np.nan, 1.9], [0.0, 0.1e6, 0.2e6], "1 point(s) are not finite"),
+        ([1.1, 1.5, 1.9], [0.0, 0.1e6], "3 voltages but 2 reference pressures"),
+    ],
+)
+def test_bad_input_messages(u, p, message):
+    with pytest.raises(DataError) as exc:
+        fit_calibration(np.array(u), np.array(p), name="cal.csv")
+    assert message in str(exc.value)
+    assert str(exc.value).startswith("cal.csv: ")
+
+
+def test_few_points_says_what_to_record():
+    with pytest.raises(DataError, match="Record the transducer voltage at 3 or more"):
+        fit_calibration(np.array([1.0]), np.array([0.0]))
+
+
+def test_saturated_transducer_warns_and_drops_flat_points():
+    # truth: Eq. 9 below 2.9 V; the transducer clips at 2.9 V (0.4462 MPa), so the 0.45 and
+    # 0.5 MPa points (and the 0.45 on the way down) read 2.9 V
+    u = np.minimum(volts(P_LEVELS), 2.9)
+    with pytest.warns(EpidWarning, match=r"flat at 2\.9 V for 3 points.*saturated"):
+        cal = fit_calibration(u, P_LEVELS)
+    assert cal.n_clipped == 3 and cal.n_points == P_LEVELS.size - 3
+    assert_allclose(cal.gain, GAIN, rtol=1e-12)
+    assert_allclose(cal.offset, OFFSET, rtol=1e-12)
+
+
+def test_saturated_transducer_leaving_too_little_is_an_error():
+    # clipped at the 0.2 MPa voltage: 0.2, 0.3, 0.4 MPa read alike, two points remain
+    p = np.array([0.0, 0.1e6, 0.2e6, 0.3e6, 0.4e6])
+    u = np.minimum(volts(p), volts(0.2e6) + 1e-6)
+    with pytest.raises(DataError, match="remain below the saturated voltage"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EpidWarning)
+            fit_calibration(u, p)
+
+
+def test_almost_all_points_clipped_is_an_error():
+    # one point below the clip voltage, four on it: nothing left to fit
+    p = np.array([0.0, 0.1e6, 0.2e6, 0.3e6, 0.4e6])
+    u = np.minimum(volts(p), volts(0.1e6) - 1e-3)
+    with pytest.raises(DataError, match="only 1 point"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EpidWarning)
+            fit_calibration(u, p)
+
+
+def test_repeated_top_level_is_not_saturation():
+    # three readings at the same 0.5 MPa are not a clipped transducer
+    p = np.r_[P_LEVELS, 0.5e6, 0.5e6]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", EpidWarning)
+        cal = fit_calibration(volts(p), p)
+    assert cal.n_clipped == 0
+
+
+def test_swapped_sign_warns():
+    with pytest.warns(EpidWarning, match="columns are not swapped"):
+        fit_calibration(-volts(P_LEVELS), P_LEVELS)
