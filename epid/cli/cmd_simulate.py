@@ -1,1 +1,116 @@
 """``epid simulate``: run one experiment on the simulated drive and write its log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from epid.cli.app import app
+from epid.cli.common import (
+    ForceOpt,
+    JsonOpt,
+    ProjectOpt,
+    check_writable,
+    command,
+    print_json,
+    print_table,
+)
+from epid.errors import UsageError
+
+Num = Annotated[float | None, typer.Option(show_default=False)]
+
+
+@app.command("simulate")
+@command
+def simulate_cmd(
+    experiment: Annotated[
+        str,
+        typer.Argument(
+            help="step | sweep | calibration | ramp | friction | square", show_default=False
+        ),
+    ],
+    loaded: Annotated[bool, typer.Option("--loaded", help="With the load mass m_L.")] = False,
+    seed: Annotated[int, typer.Option("--seed", help="Noise seed.")] = 0,
+    no_noise: Annotated[
+        bool, typer.Option("--no-noise", help="No sensor noise (quantisation stays).")
+    ] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", help="CSV log to write. Default: EXPERIMENT[_loaded].csv", dir_okay=False
+        ),
+    ] = None,
+    rate: Annotated[float | None, typer.Option("--rate", help="ramp: ramp rate, V/s.")] = None,
+    hold: Annotated[float | None, typer.Option("--hold", help="step, sweep: hold time, s.")] = None,
+    u_hold: Annotated[
+        float | None, typer.Option("--u-hold", help="ramp: opposite valve's command, V.")
+    ] = None,
+    amplitude: Annotated[
+        float | None, typer.Option("--amplitude", help="square: half the step, mm.")
+    ] = None,
+    period: Annotated[float | None, typer.Option("--period", help="square: period, s.")] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="square: duration, s.")
+    ] = None,
+    project: ProjectOpt = None,
+    force: ForceOpt = False,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run an experiment on the simulated drive and write the log a DAQ would record.
+
+    Experiments: step (Figure 7), sweep (Figure 2a), calibration (Figure 1b), ramp
+    (Figure 5), friction (constant-velocity moves), square (closed loop, Figure 8).
+    Columns: t [s], u_A [V], u_B [V], up_A [V], up_B [V], x [m] (friction adds F [N]).
+
+    Example: epid simulate ramp --loaded --out ramp_loaded.csv
+    """
+    from epid.params import load_project
+    from epid.sim.experiments import EXPERIMENTS, run_experiment
+    from epid.simlog import write_log
+
+    if experiment not in EXPERIMENTS:
+        raise UsageError(
+            f"unknown experiment '{experiment}'; choose one of: {', '.join(EXPERIMENTS)}"
+        )
+    given = {
+        "rate": rate,
+        "hold": hold,
+        "u_hold": u_hold,
+        "amplitude": None if amplitude is None else amplitude * 1e-3,
+        "period": period,
+        "duration": duration,
+    }
+    opts = {k: v for k, v in given.items() if v is not None}
+    for k in opts:
+        if k not in EXPERIMENTS[experiment].options:
+            known = ", ".join("--" + o.replace("_", "-") for o in EXPERIMENTS[experiment].options)
+            raise UsageError(
+                f"--{k.replace('_', '-')} does not apply to '{experiment}'; "
+                f"its options: {known or 'none'}"
+            )
+    path = out or Path(f"{experiment}{'_loaded' if loaded else ''}.csv")
+    check_writable(path, force)
+    proj = load_project(project, allow_missing=False)
+    log = run_experiment(experiment, proj, loaded=loaded, seed=seed, noise=not no_noise, **opts)
+    write_log(log, path)
+    t = log.columns.get("t [s]")
+    span = float(t[-1] - t[0]) if t is not None and len(t) > 1 else 0.0
+    if json_out:
+        units = {"rows": "1", "duration": "s"}
+        print_json(
+            {
+                "experiment": experiment,
+                "file": str(path),
+                "rows": len(log),
+                "duration": span,
+                "columns": list(log.columns),
+                "truth": log.truth,
+            },
+            units,
+        )
+        return
+    rows = [("file", str(path), ""), ("rows", len(log), ""), ("duration", span, "s")]
+    rows += list(log.summary)
+    print_table(rows, title=f"simulated {experiment}{' (loaded)' if loaded else ''}")

@@ -1,0 +1,37 @@
+"""Writing simulator logs as CSV files a lab DAQ would produce (the I/O edge of epid.sim)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from epid.errors import DataError
+from epid.sim.experiments import SimLog
+
+# decimals per column unit: enough to hold the 12-bit quantisation exactly enough
+_FORMATS = {"[s]": "%.4f", "[V]": "%.6f", "[m]": "%.7f", "[N]": "%.3f", "[MPa]": "%.4f"}
+
+
+def format_log(log: SimLog) -> str:
+    """The log as CSV text: one header row (names with units), then one row a sample."""
+    names = list(log.columns)
+    fmts = []
+    for n in names:
+        unit = n[n.find("[") :] if "[" in n else ""
+        fmts.append(_FORMATS.get(unit, "%.6g"))
+    data = np.column_stack([log.columns[n] for n in names])
+    lines = [",".join(names)]
+    fmt_row = ",".join(fmts)
+    lines += [fmt_row % tuple(row) for row in data.tolist()]
+    return "\n".join(lines) + "\n"
+
+
+def write_log(log: SimLog, path: Path) -> Path:
+    """Write ``log`` to ``path`` (the caller has checked that it may be overwritten)."""
+    path = Path(path)
+    try:
+        path.write_text(format_log(log), encoding="utf-8")
+    except OSError as exc:
+        raise DataError(f"{path}: cannot write the log ({exc})") from None
+    return path
