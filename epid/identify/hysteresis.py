@@ -1,0 +1,461 @@
+"""The E/P valve's static curve from a 0 -> 5 -> 0 V sweep (the paper's Figure 2a/2b).
+
+The command ``u`` [V] rises slowly from 0 to 5 V and comes back (the paper: 0.01 V
+increments); the outlet pressure ``p`` [Pa, relative] is logged at every step. Three things
+are estimated:
+
+1. Each branch on its own (split at the command's maximum): the rising-branch curve ``f`` of
+   :mod:`epid.valve` (dead-zone end ``u_dz``, slope ``K_p``, saturation ``p_sat``, rounded
+   corners ``knee_lo``, ``knee_hi``) is fitted to the branch's points. From it: the
+   saturation knee ``u_knee = u_dz + p_sat / K_p`` and the linear range
+   ``u_lo = u_dz + knee_lo`` .. ``u_hi = u_knee - knee_hi`` where the branch is straight
+   (the paper reads 1.1-3.2 V and 0.22 MPa/V, Figure 2b).
+2. The loop: ``width_u`` [V], the horizontal gap between the two branch curves averaged
+   over the pressures where both are straight, and ``gap_p`` [Pa], the largest vertical gap
+   between them over the swept commands.
+3. A model of the whole loop, exactly :class:`epid.valve.Curve` (the play operator of width
+   ``w`` followed by the saturated line with rounded corners, the model the simulator
+   uses), fitted to all points in time order by ``scipy.optimize.least_squares``, with its
+   fit % (NRMSE: ``100 (1 - ||y - yhat|| / ||y - mean(y)||)``, as MATLAB's ``compare``).
+
+The estimates are least squares on the static model; a sweep that is not quasi-static
+(each step held for several pressure time constants T_p) shows a loop wider than the valve's.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from epid.errors import DataError, EpidWarning, FitError
+from epid.valve import Curve
+
+MIN_BRANCH_POINTS = 10
+
+
+def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
+    """NRMSE fit [%]: 100 (1 - ||y - yhat|| / ||y - mean(y)||)."""
+    y = np.asarray(y, dtype=float)
+    den = float(np.linalg.norm(y - y.mean()))
+    return 100.0 * (1.0 - float(np.linalg.norm(y - yhat)) / den) if den > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class Branch:
+    """One branch of the loop, fitted with the rising-branch curve of :mod:`epid.valve`.
+
+    K_p : float, Pa/V      slope of the linear part
+    u_dz : float, V        dead-zone end: where the linear part meets zero pressure
+    u_knee : float, V      saturation knee: where the linear part meets p_sat
+    p_sat : float, Pa      saturation pressure
+    knee_lo, knee_hi : float, V  half-widths of the rounded corners
+    u_lo, u_hi : float, V  the linear range (corners excluded)
+    fit_percent : float, % NRMSE fit of the branch curve to the branch's points
+    n_points : int         points on the branch
+    """
+
+    K_p: float
+    u_dz: float
+    u_knee: float
+    p_sat: float
+    knee_lo: float
+    knee_hi: float
+    u_lo: float
+    u_hi: float
+    fit_percent: float
+    n_points: int
+
+    @property
+    def curve(self) -> Curve:
+        """The branch as a :class:`Curve` without play (its ``rising`` is this branch)."""
+        return Curve(self.u_dz, self.K_p, self.p_sat, 0.0, self.knee_lo, self.knee_hi)
+
+    def to_dict(self) -> dict:
+        return {
+            "K_p": self.K_p,
+            "u_lo": self.u_lo,
+            "u_hi": self.u_hi,
+            "p_sat": self.p_sat,
+            "u_dz": self.u_dz,
+            "u_knee": self.u_knee,
+            "knee_lo": self.knee_lo,
+            "knee_hi": self.knee_hi,
+            "fit_percent": self.fit_percent,
+            "n_points": self.n_points,
+        }
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {
+            "K_p": "Pa/V",
+            "u_lo": "V",
+            "u_hi": "V",
+            "p_sat": "Pa",
+            "u_dz": "V",
+            "u_knee": "V",
+            "knee_lo": "V",
+            "knee_hi": "V",
+            "fit_percent": "%",
+            "n_points": "1",
+        }
+
+
+MODEL_KEYS = ("u_dz", "slope", "p_sat", "width", "knee_lo", "knee_hi")
+MODEL_UNITS = {"u_dz": "V", "slope": "Pa/V", "p_sat": "Pa", "width": "V", "knee_lo": "V"}
+MODEL_UNITS["knee_hi"] = "V"
+
+
+@dataclass(frozen=True)
+class Hysteresis:
+    """Result of :func:`fit_hysteresis` (all SI).
+
+    rising, falling : Branch   each branch's own curve
+    width_u : float, V         horizontal gap between the branches (falling left of rising)
+    gap_p : float, Pa          largest vertical gap between the branches
+    model : Curve              the whole-loop model (play operator + saturated line)
+    model_stderr : dict        standard error of each model parameter (same units)
+    fit_percent : float, %     NRMSE fit of the model to all points
+    u, p : ndarray, V / Pa     the sweep, in time order
+    p_model : ndarray, Pa      the model's pressure along the sweep
+    i_top : int                index of the command's maximum (end of the rising branch)
+    """
+
+    rising: Branch
+    falling: Branch
+    width_u: float
+    gap_p: float
+    model: Curve
+    model_stderr: dict[str, float]
+    fit_percent: float
+    u: np.ndarray = field(repr=False)
+    p: np.ndarray = field(repr=False)
+    p_model: np.ndarray = field(repr=False)
+    i_top: int = 0
+
+    def to_dict(self) -> dict:
+        """JSON-ready result in SI units.
+
+        Top level: the rising branch's ``K_p``, ``u_lo``, ``u_hi``, ``p_sat`` (also
+        ``u_dz``, ``u_knee``), the loop's ``width_u`` and ``gap_p``, and ``fit_percent`` of
+        the whole-loop model. ``rising`` and ``falling``: each branch's own numbers (its
+        ``fit_percent`` is the branch curve's). ``model``: the :class:`Curve` parameters,
+        its linear range, fit % and ``stderr``.
+        """
+        r = self.rising
+        lo, hi = self.model.linear_range
+        model = {k: getattr(self.model, k) for k in MODEL_KEYS}
+        model.update(
+            u_lo=lo,
+            u_hi=hi,
+            u_knee=self.model.u_knee,
+            fit_percent=self.fit_percent,
+            stderr=dict(self.model_stderr),
+        )
+        return {
+            "K_p": r.K_p,
+            "u_lo": r.u_lo,
+            "u_hi": r.u_hi,
+            "p_sat": r.p_sat,
+            "u_dz": r.u_dz,
+            "u_knee": r.u_knee,
+            "width_u": self.width_u,
+            "gap_p": self.gap_p,
+            "fit_percent": self.fit_percent,
+            "rising": r.to_dict(),
+            "falling": self.falling.to_dict(),
+            "model": model,
+            "n_points": int(self.u.size),
+        }
+
+    def units(self) -> dict[str, str]:
+        """Unit of every numeric key of :meth:`to_dict` (nested keys as ``"a.b"``)."""
+        b = Branch.units()
+        out = {k: b[k] for k in ("K_p", "u_lo", "u_hi", "p_sat", "u_dz", "u_knee")}
+        out.update(width_u="V", gap_p="Pa", fit_percent="%", n_points="1")
+        for side in ("rising", "falling"):
+            out.update({f"{side}.{k}": v for k, v in b.items()})
+        mu = dict(MODEL_UNITS, u_lo="V", u_hi="V", u_knee="V", fit_percent="%")
+        out.update({f"model.{k}": v for k, v in mu.items()})
+        out.update({f"model.stderr.{k}": v for k, v in MODEL_UNITS.items()})
+        return out
+
+    def valve_values(self) -> dict[str, float]:
+        """The project's ``[valve]`` keys: the model's curve and the rising linear range."""
+        vals = {k: float(getattr(self.model, k)) for k in MODEL_KEYS}
+        vals.update(u_lo=self.rising.u_lo, u_hi=self.rising.u_hi)
+        return vals
+
+
+# ----------------------------------------------------------------------------- splitting
+
+
+def split_sweep(u: np.ndarray, name: str = "sweep") -> tuple[slice, slice]:
+    """Slices of the rising and the falling branch of an up-and-down sweep.
+
+    The rising branch ends at the first sample of the command's maximum, the falling
+    branch starts at its last. Raises DataError if the command does not go up and come back
+    (or reverses on the way by more than 5 % of its span).
+    """
+    u = np.asarray(u, dtype=float)
+    span = float(np.ptp(u))
+    how = (
+        "record a sweep 0 -> 5 -> 0 V (the paper: 0.01 V increments, each held until the "
+        "pressure settles)"
+    )
+    if span <= 0:
+        raise DataError(f"{name}: the command is constant ({u[0]:.4g} V); {how}")
+    top = float(u.max())
+    i_top = int(np.argmax(u))
+    j_top = int(u.size - 1 - np.argmax(u[::-1]))
+    up = top - float(u[: i_top + 1].min())
+    down = top - float(u[j_top:].min())
+    if up < 0.5 * span or down < 0.5 * span or i_top < 2 or u.size - j_top < 3:
+        raise DataError(
+            f"{name}: the command does not go up and come back: it starts at {u[0]:.4g} V, "
+            f"peaks at {top:.4g} V (sample {i_top}) and ends at {u[-1]:.4g} V; {how}"
+        )
+    rising, falling = u[: i_top + 1], u[j_top:]
+    back = np.maximum.accumulate(rising) - rising
+    fwd = falling - np.minimum.accumulate(falling)
+    tol = 0.05 * span
+    if back.max() > tol or fwd.max() > tol:
+        if back.max() > tol:  # turns down at the running maximum before the first big drop
+            k = int(np.argmax(rising[: int(np.argmax(back > tol)) + 1]))
+            where = "before"
+        else:  # turns up at the running minimum before the first big rise
+            k = j_top + int(np.argmin(falling[: int(np.argmax(fwd > tol)) + 1]))
+            where = "after"
+        raise DataError(
+            f"{name}: the command reverses at sample {k} ({u[k]:.4g} V), {where} its maximum "
+            f"{top:.4g} V at sample {i_top if where == 'before' else j_top}; the hysteresis "
+            f"fit needs one single up-and-down sweep; {how}"
+        )
+    n_r, n_f = i_top + 1, u.size - j_top
+    if min(n_r, n_f) < MIN_BRANCH_POINTS:
+        raise DataError(
+            f"{name}: {n_r} points on the rising and {n_f} on the falling branch; at least "
+            f"{MIN_BRANCH_POINTS} are needed on each; {how}"
+        )
+    return slice(0, i_top + 1), slice(j_top, u.size)
+
+
+# ------------------------------------------------------------------------------ branches
+
+
+def _guess_branch(u: np.ndarray, p: np.ndarray, side: str, name: str) -> np.ndarray:
+    """Data-driven start [u_dz, slope, p_sat, knee_lo, knee_hi]; checks the branch's shape."""
+    order = np.argsort(u, kind="stable")
+    u, p = u[order], p[order]
+    span = float(u[-1] - u[0])
+    top = u >= u[-1] - 0.05 * span
+    p_top = float(np.median(p[top]))
+    if not p_top > 0:
+        raise DataError(
+            f"{name}: the pressure on the {side} branch does not rise above zero "
+            f"(median {p_top / 1e6:.4g} MPa at the highest commands); check the pressure "
+            "column and its unit, and that the valve is supplied"
+        )
+    mid = (p > 0.2 * p_top) & (p < 0.8 * p_top)
+    if mid.sum() < 3 or np.ptp(u[mid]) == 0:
+        raise DataError(
+            f"{name}: only {int(mid.sum())} points between 20 % and 80 % of the saturation "
+            f"pressure on the {side} branch; the linear part cannot be seen. Record the sweep "
+            "in smaller increments (the paper: 0.01 V)"
+        )
+    slope, icpt = np.polyfit(u[mid], p[mid], 1)
+    if not slope > 0:
+        raise DataError(
+            f"{name}: the pressure does not increase with the command on the {side} branch; "
+            "check the command and pressure columns"
+        )
+    u_dz = -icpt / slope
+    lin = p_top / slope
+    # saturation: the pressure must level off over the highest commands
+    upper = u >= u[-1] - 0.1 * span
+    if upper.sum() >= 3 and np.ptp(u[upper]) > 0:
+        s_top = np.polyfit(u[upper], p[upper], 1)[0]
+        if s_top > 0.3 * slope:
+            raise DataError(
+                f"{name}: the pressure still rises at the top of the {side} branch "
+                f"({s_top / 1e6:.3g} MPa/V at {u[-1]:.3g} V): the valve does not reach "
+                "saturation. Sweep the command high enough for the pressure to level off "
+                "(0 -> 5 V)"
+            )
+    if u[0] > u_dz - 0.05 * lin:
+        warnings.warn(
+            f"{name}: the {side} branch starts at {u[0]:.3g} V, above the valve's dead zone "
+            f"(~{u_dz:.3g} V); the dead-zone corner is extrapolated. Start the sweep at 0 V",
+            EpidWarning,
+            stacklevel=3,
+        )
+    return np.array([u_dz, slope, p_top, 0.05 * lin, 0.05 * lin])
+
+
+def _fit_branch(u: np.ndarray, p: np.ndarray, side: str, name: str) -> Branch:
+    from scipy.optimize import least_squares
+
+    x0 = _guess_branch(u, p, side, name)
+    u_dz0, s0, ps0, _, _ = x0
+    lin0 = ps0 / s0
+    span = float(np.ptp(u))
+    lb = [u.min() - span, s0 / 10, 0.5 * ps0, 0.0, 0.0]
+    ub = [u.max(), s0 * 10, 1.5 * ps0, 0.45 * lin0, 0.45 * lin0]
+    x0 = np.clip(x0, lb, ub)
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        c = Curve(x[0], x[1], x[2], 0.0, x[3], x[4])
+        return (c.rising_array(u) - p) / ps0
+
+    sol = least_squares(
+        resid, x0, bounds=(lb, ub), x_scale=[0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02]
+    )
+    if not sol.success:
+        raise FitError(f"{name}: the {side} branch fit did not converge ({sol.message})")
+    u_dz, s, ps, kl, kh = (float(v) for v in sol.x)
+    c = Curve(u_dz, s, ps, 0.0, kl, kh)
+    if kl + kh >= ps / s:
+        raise FitError(
+            f"{name}: the {side} branch has no straight part (its rounded corners overlap); "
+            "the valve curve cannot be read from this sweep"
+        )
+    lo, hi = c.linear_range
+    return Branch(
+        K_p=s,
+        u_dz=u_dz,
+        u_knee=c.u_knee,
+        p_sat=ps,
+        knee_lo=kl,
+        knee_hi=kh,
+        u_lo=lo,
+        u_hi=hi,
+        fit_percent=fit_percent(p, c.rising_array(u)),
+        n_points=int(u.size),
+    )
+
+
+def loop_gaps(rising: Curve, falling: Curve, u_range: tuple[float, float]) -> tuple[float, float]:
+    """(width_u [V], gap_p [Pa]) between two branch curves (``rising`` functions, no play).
+
+    width_u: the mean horizontal gap (rising minus falling command at equal pressure) over
+    the pressures where both branches are straight; gap_p: the largest vertical gap
+    (falling minus rising pressure) over commands in ``u_range``.
+    """
+    p_lo = max(rising.slope * rising.knee_lo, falling.slope * falling.knee_lo)
+    p_hi = min(
+        rising.p_sat - rising.slope * rising.knee_hi,
+        falling.p_sat - falling.slope * falling.knee_hi,
+    )
+    if not p_lo < p_hi:
+        p_top = min(rising.p_sat, falling.p_sat)
+        p_lo, p_hi = 0.1 * p_top, 0.9 * p_top
+    levels = np.linspace(p_lo, p_hi, 101)[1:-1]
+    width = float(np.mean([rising.inverse_rising(q) - falling.inverse_rising(q) for q in levels]))
+    grid = np.linspace(u_range[0], u_range[1], 2001)
+    diff = falling.rising_array(grid) - rising.rising_array(grid)
+    k = int(np.argmax(np.abs(diff)))
+    return width, float(diff[k])
+
+
+# ---------------------------------------------------------------------------------- loop
+
+
+def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hysteresis:
+    """Fit the valve's static curve and its hysteresis loop to a 0 -> 5 -> 0 V sweep.
+
+    Parameters
+    ----------
+    u : array, V
+        Valve command, in time order (one up-and-down sweep).
+    p : array, Pa
+        Outlet (chamber) pressure, relative, one per command.
+    name : str
+        What to call the data in messages (the file name).
+
+    Returns
+    -------
+    Hysteresis
+
+    Raises
+    ------
+    DataError
+        Not one up-and-down sweep; too few points; no linear part or no saturation seen.
+    FitError
+        A least-squares fit failed.
+    """
+    from scipy.optimize import least_squares
+
+    u = np.asarray(u, dtype=float).ravel()
+    p = np.asarray(p, dtype=float).ravel()
+    if u.size != p.size:
+        raise DataError(f"{name}: {u.size} commands but {p.size} pressures")
+    bad = ~(np.isfinite(u) & np.isfinite(p))
+    if bad.any():
+        raise DataError(
+            f"{name}: {int(bad.sum())} sample(s) are not finite numbers (first at sample "
+            f"{int(np.argmax(bad))}); remove or re-record them"
+        )
+    if u.size < 2 * MIN_BRANCH_POINTS:
+        raise DataError(
+            f"{name}: {u.size} samples; a sweep needs at least {2 * MIN_BRANCH_POINTS}. "
+            "Record a sweep 0 -> 5 -> 0 V in small increments (the paper: 0.01 V)"
+        )
+    rs, fs = split_sweep(u, name)
+    rising = _fit_branch(u[rs], p[rs], "rising", name)
+    falling = _fit_branch(u[fs], p[fs], "falling", name)
+    width_u, gap_p = loop_gaps(rising.curve, falling.curve, (float(u.min()), float(u.max())))
+    if width_u < 0:
+        warnings.warn(
+            f"{name}: the falling branch lies to the right of the rising one by "
+            f"{-width_u:.3g} V; a valve's loop runs the other way. Check that the command "
+            "and pressure columns belong together and that the time order is right",
+            EpidWarning,
+            stacklevel=2,
+        )
+
+    # the whole loop: epid.valve.Curve (play operator + saturated line) in time order
+    ps0 = 0.5 * (rising.p_sat + falling.p_sat)
+    s0 = 0.5 * (rising.K_p + falling.K_p)
+    lin0 = ps0 / s0
+    span = float(np.ptp(u))
+    x0 = np.array(
+        [rising.u_dz, s0, ps0, max(width_u, 0.0), rising.knee_lo, rising.knee_hi], dtype=float
+    )
+    lb = np.array([u.min() - span, s0 / 10, 0.5 * ps0, 0.0, 0.0, 0.0])
+    ub = np.array([u.max(), s0 * 10, 1.5 * ps0, 0.5 * span, 0.45 * lin0, 0.45 * lin0])
+    x0 = np.clip(x0, lb, ub)
+
+    def model(x: np.ndarray) -> np.ndarray:
+        return Curve(*(float(v) for v in x)).static(u)
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        return (model(x) - p) / ps0
+
+    sol = least_squares(
+        resid, x0, bounds=(lb, ub), x_scale=[0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02, 0.02]
+    )
+    if not sol.success:
+        raise FitError(f"{name}: the hysteresis model fit did not converge ({sol.message})")
+    curve = Curve(*(float(v) for v in sol.x))
+    if curve.knee_lo + curve.knee_hi >= curve.p_sat / curve.slope:
+        raise FitError(f"{name}: the fitted valve curve has no straight part (its corners overlap)")
+    p_model = curve.static(u)
+    # standard errors from the Jacobian (residuals scaled by ps0)
+    dof = max(u.size - sol.x.size, 1)
+    s2 = 2.0 * sol.cost / dof
+    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * s2
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    return Hysteresis(
+        rising=rising,
+        falling=falling,
+        width_u=width_u,
+        gap_p=gap_p,
+        model=curve,
+        model_stderr={k: float(v) for k, v in zip(MODEL_KEYS, se, strict=True)},
+        fit_percent=fit_percent(p, p_model),
+        u=u,
+        p=p,
+        p_model=p_model,
+        i_top=rs.stop - 1,
+    )

@@ -1,0 +1,207 @@
+"""Tests of epid.identify.hysteresis (the valve's static curve, Figure 2a) and the CLI."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from epid.errors import DataError, EpidWarning
+from epid.identify.hysteresis import fit_hysteresis, split_sweep
+from epid.params import Valve
+from epid.valve import Curve
+
+# truth: the simulator's default valve (epid/params.py [valve]): u_dz 0.95 V, 0.22 MPa/V,
+# p_sat 0.50 MPa, loop width 0.2 V, corners 0.15 / 0.05 V
+TRUTH = Curve.from_valve(Valve())
+KEYS = ("u_dz", "slope", "p_sat", "width", "knee_lo", "knee_hi")
+
+
+def sweep_command(top: float = 5.0, step: float = 0.01) -> np.ndarray:
+    """0 -> top -> 0 V in ``step`` increments (the paper's sweep)."""
+    n = round(top / step)
+    return np.r_[np.arange(n + 1), np.arange(n - 1, -1, -1)] * step
+
+
+def sweep(curve: Curve = TRUTH, noise: float = 0.0, seed: int = 0, **kw) -> tuple:
+    u = sweep_command(**kw)
+    p = curve.static(u)
+    if noise:
+        rng = np.random.default_rng(seed)
+        p = p + rng.normal(0.0, noise, u.size)
+        p = np.round(p / 1.2e3) * 1.2e3  # 12-bit ADC on the transducer: ~1.2 kPa a count
+    return u, p
+
+
+def test_noise_free_sweep_recovers_the_curve_exactly():
+    u, p = sweep()
+    h = fit_hysteresis(u, p)
+    for k in KEYS:
+        assert_allclose(getattr(h.model, k), getattr(TRUTH, k), rtol=1e-6, err_msg=k)
+    assert h.fit_percent > 99.999
+    # each branch: the rising curve itself; the falling one moved left by the width
+    lo, hi = TRUTH.linear_range  # 1.1 V, 3.1727 V (the paper reads 1.1-3.2 V)
+    assert_allclose([h.rising.u_lo, h.rising.u_hi], [lo, hi], rtol=1e-6)
+    assert_allclose([h.falling.u_lo, h.falling.u_hi], [lo - 0.2, hi - 0.2], rtol=1e-6)
+    assert_allclose(h.rising.K_p, 0.22e6, rtol=1e-6)
+    assert_allclose(h.falling.K_p, 0.22e6, rtol=1e-6)
+    assert_allclose(h.rising.u_dz, 0.95, rtol=1e-6)
+    assert_allclose(h.falling.u_dz, 0.75, rtol=1e-6)
+    assert_allclose(h.rising.u_knee, 0.95 + 0.5 / 0.22, rtol=1e-6)
+    assert_allclose(h.falling.p_sat, 0.5e6, rtol=1e-6)
+    # loop: horizontal gap = width; largest vertical gap = slope * width = 44 kPa
+    assert_allclose(h.width_u, 0.2, rtol=1e-6)
+    assert_allclose(h.gap_p, 0.22e6 * 0.2, rtol=1e-6)
+
+
+@pytest.mark.parametrize("noise", [1e3, 3e3])
+def test_noisy_sweep_within_3_percent(noise):
+    # 1 and 3 kPa white noise plus ADC quantisation; the issue's bar: 3 % of the truth
+    u, p = sweep(noise=noise, seed=3)
+    h = fit_hysteresis(u, p)
+    for k in ("u_dz", "slope", "p_sat", "width"):
+        assert_allclose(getattr(h.model, k), getattr(TRUTH, k), rtol=0.03, err_msg=k)
+    lo, hi = TRUTH.linear_range
+    assert_allclose([h.rising.u_lo, h.rising.u_hi], [lo, hi], rtol=0.03)
+    assert_allclose(h.model.linear_range, [lo, hi], rtol=0.03)
+    assert_allclose(h.width_u, 0.2, rtol=0.03)
+    assert_allclose(h.gap_p, 44e3, rtol=0.03)
+    # corners: smaller, so within their own standard error x 4
+    for k in ("knee_lo", "knee_hi"):
+        assert abs(getattr(h.model, k) - getattr(TRUTH, k)) < 4 * h.model_stderr[k] + 1e-3
+    assert h.fit_percent > 95
+
+
+def test_other_valve_and_sharp_corners():
+    # a different valve: sharp corners, wider loop, lower saturation
+    truth = Curve(u_dz=1.3, slope=0.3e6, p_sat=0.4e6, width=0.35, knee_lo=0.0, knee_hi=0.0)
+    u, p = sweep(truth, noise=1e3, seed=5)
+    h = fit_hysteresis(u, p)
+    for k in ("u_dz", "slope", "p_sat", "width"):
+        assert_allclose(getattr(h.model, k), getattr(truth, k), rtol=0.03, err_msg=k)
+    assert h.model.knee_lo < 0.05 and h.model.knee_hi < 0.05
+
+
+def test_a_sweep_that_starts_at_rest_and_dwells_at_the_top():
+    # leading zeros and a dwell at 5 V belong to neither branch but are in the loop fit
+    u0, _ = sweep()
+    u = np.r_[np.zeros(20), u0[:501], np.full(30, 5.0), u0[501:]]
+    p = TRUTH.static(u)
+    h = fit_hysteresis(u, p)
+    assert_allclose(h.model.width, 0.2, rtol=1e-6)
+    assert h.rising.n_points == 20 + 501 and h.falling.n_points == 1 + 500
+    assert h.i_top == 20 + 500
+
+
+def test_to_dict_keys_and_units():
+    u, p = sweep()
+    h = fit_hysteresis(u, p)
+    d, units = h.to_dict(), h.units()
+    for key in ("K_p", "u_lo", "u_hi", "p_sat", "width_u", "gap_p", "fit_percent"):
+        assert key in d and key in units
+        assert key in d["falling"] or key in ("width_u", "gap_p")
+    assert set(d["model"]) >= set(KEYS)
+    assert units["K_p"] == "Pa/V" and units["gap_p"] == "Pa" and units["width_u"] == "V"
+
+    def flat(obj, prefix=""):
+        for k, v in obj.items():
+            if isinstance(v, dict):
+                yield from flat(v, f"{prefix}{k}.")
+            else:
+                yield prefix + k
+
+    assert set(flat(d)) == set(units)
+    vals = h.valve_values()
+    assert set(vals) == set(KEYS) | {"u_lo", "u_hi"}
+    assert_allclose(vals["u_lo"], 1.1, rtol=1e-6)
+
+
+# ------------------------------------------------------------------------ bad input
+
+
+@pytest.mark.parametrize(
+    "u, message",
+    [
+        (np.arange(0, 5.001, 0.01), "does not go up and come back"),  # up only
+        (np.arange(5, -0.001, -0.01), "does not go up and come back"),  # down only
+        (np.full(100, 2.0), "the command is constant (2 V)"),
+        (
+            np.r_[np.arange(0, 3, 0.01), np.arange(3, 1, -0.01), np.arange(1, 5, 0.01), 4.9, 4.8]
+            * 1.0,
+            "does not go up and come back",
+        ),
+        (  # up to 3 V (sample 300), down to 1 V, up to 5 V and back: two loops
+            np.r_[np.arange(0, 3, 0.01), np.arange(3, 1, -0.01), np.arange(1, 5, 0.01)].tolist()
+            + np.arange(4.99, -0.001, -0.01).tolist(),
+            "the command reverses at sample 300 (3 V), before its maximum",
+        ),
+        (  # 0 -> 5 -> 1 -> 3 V: turns up again at 1 V (sample 900)
+            np.r_[np.arange(501), np.arange(499, 99, -1), np.arange(101, 300)] * 0.01,
+            "reverses at sample 900 (1 V), after its maximum",
+        ),
+    ],
+)
+def test_not_one_sweep(u, message):
+    u = np.asarray(u, dtype=float)
+    with pytest.raises(DataError) as exc:
+        fit_hysteresis(u, TRUTH.static(u), name="sweep.csv")
+    assert message in str(exc.value)
+    assert "record a sweep 0 -> 5 -> 0 V" in str(exc.value)
+    assert str(exc.value).startswith("sweep.csv: ")
+
+
+def test_split_sweep_slices():
+    u = sweep_command()
+    rs, fs = split_sweep(u)
+    assert (rs.start, rs.stop, fs.start, fs.stop) == (0, 501, 500, 1001)
+
+
+def test_no_saturation_is_an_error():
+    u, p = sweep(top=2.5)  # the valve saturates near 3.2 V
+    with pytest.raises(DataError, match="does not reach saturation.*0 -> 5 V"):
+        fit_hysteresis(u, p)
+
+
+def test_no_pressure_is_an_error():
+    u = sweep_command()
+    with pytest.raises(DataError, match="does not rise above zero.*check the pressure column"):
+        fit_hysteresis(u, np.zeros_like(u))
+
+
+def test_too_coarse_sweep_is_an_error():
+    # rests at 0 and 5 V with only 1 and 2 V in between: one point on the linear part
+    u = np.r_[np.zeros(10), 1.0, 2.0, np.full(10, 5.0), 2.0, 1.0, np.zeros(10)]
+    with pytest.raises(DataError, match="points between 20 % and 80 %.*smaller increments"):
+        fit_hysteresis(u, TRUTH.static(u))
+
+
+def test_too_few_samples_and_nan():
+    with pytest.raises(DataError, match="12 samples; a sweep needs at least 20"):
+        fit_hysteresis(np.r_[0:6, 5:-1:-1] * 1.0, np.zeros(12))
+    u, p = sweep()
+    p[10] = np.nan
+    with pytest.raises(DataError, match=r"1 sample\(s\) are not finite.*sample 10"):
+        fit_hysteresis(u, p)
+    with pytest.raises(DataError, match="1001 commands but 1000 pressures"):
+        fit_hysteresis(u, p[:-1])
+
+
+def test_sweep_starting_above_the_dead_zone_warns():
+    u = sweep_command()
+    keep = u >= 1.0
+    u = u[keep]
+    with pytest.warns(EpidWarning, match="above the valve's dead zone.*Start the sweep at 0 V"):
+        fit_hysteresis(u, TRUTH.static(u))
+
+
+def test_reversed_loop_warns():
+    # time reversed: the pressure follows the falling branch first
+    u, p = sweep()
+    rev = Curve(0.75, 0.22e6, 0.5e6, 0.0, 0.15, 0.05)
+    p = np.where(np.arange(u.size) <= 500, rev.rising_array(u), TRUTH.rising_array(u))
+    with pytest.warns(EpidWarning, match="falling branch lies to the right"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            fit_hysteresis(u, p)
