@@ -1,0 +1,522 @@
+r"""Breakaway (static) friction from a ramp log: the paper's Figure 5 made repeatable.
+
+One valve's command ramps slowly while the other is held and the piston rests. The
+pressure difference grows until the applied force exceeds the static friction and the
+piston breaks away. At that instant (the piston still at rest, Eq. 1 with ``a = 0``)
+
+    F_s = A (p_A - p_B)            (valve A drives, direction +1)
+    F_s = A (p_B - p_A)            (valve B drives, direction -1)
+
+so ``F_s`` is reported as a positive force, with the direction beside it; the command of
+the active valve at that instant is ``u_co``.
+
+Motion onset
+------------
+The position is noisy (potentiometer noise) and quantised (12 bit: one count is
+``1/(K_m K_AD)`` = 0.244 mm at 20 V/m), so the first sample over a threshold is late by an
+unknown amount and easily fooled by one noisy count. Instead:
+
+1. *Resting band*: in a window where the piston rests, ``x_rest`` is the median and the
+   band half-width is ``h = 4 sigma_x + q`` (``sigma_x`` the residual standard deviation of a
+   line through the window, ``q`` the quantisation step).
+2. *Detection*: a sample outside the band counts only if the position then keeps going the
+   same way: it reaches ``3 h`` from rest within ``confirm`` seconds without re-entering
+   the band.
+3. *Trace back*: a change-point fit of the position around the detection,
+
+       x(t) = c                                   t <= t_0
+       x(t) = c + b (t - t_0) + a (t - t_0)^2      t >  t_0
+
+   by linear least squares in (c, b, a) for every ``t_0`` on a grid of a tenth of a sample,
+   keeping the ``t_0`` of least squared error. Its standard deviation comes from the
+   profile of the squared error (the ``t_0`` where it grows by one residual variance).
+
+At ``t_0`` a straight line through ``A (p_A - p_B)`` over the last ``force_window`` seconds
+of rest gives the force (the valve's chatter averages out); its uncertainty combines the
+line's standard error with the force's slope times the onset's standard deviation::
+
+    sigma_F = sqrt(se_F^2 + (dF/dt * sigma_t)^2),   sigma_u = du/dt * sigma_t
+
+A log with ramps in both directions (or several ramps) gives one event per ramp: after an
+event the search waits until the piston rests again, and a new event counts only when the
+active valve's ramp started after the previous event.
+
+Static-equivalent offset
+------------------------
+The command in the log leads the chamber pressure by the valve's lag (about ``rate * T_p``
+on a ramp) and the force also depends on the pressure held in the other chamber. The
+static equivalent ``u_static`` is the steady command whose pressure on the valve's rising
+static curve equals ``F_s / A`` with the opposite chamber vented:
+``Curve.inverse_rising(F_s / A)``. That is what a controller that vents the passive valve
+and acts quasi-statically near rest needs (see ``epid breakaway --help``).
+
+Bad input raises :class:`~epid.errors.DataError` (no motion, motion from the first sample,
+piston at an end stop, both valves ramping at once); a ramp too fast for the valve lag
+gives an :class:`~epid.errors.EpidWarning`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from epid.errors import DataError, EpidWarning
+from epid.valve import Curve
+
+REST_WINDOW = 0.2  # s, length of the window that tests for rest
+CONFIRM = 1.0  # s, time within which a motion must reach 3 h
+FORCE_WINDOW = 0.3  # s, line through the force before the onset
+RATE_WINDOW = 0.3  # s, line through the commands before the onset
+RISING_RATE = 0.005  # V/s, a command rising faster than this is "ramping"
+LAG_WARN = 0.02  # V, warn when rate * T_p exceeds this
+END_MARGIN = 1e-3  # m, closer than this to 0 or the stroke is "at the end stop"
+
+
+@dataclass(frozen=True)
+class BreakawayEvent:
+    """One breakaway (all SI).
+
+    t_break : float, s        motion onset (change-point fit)
+    direction : int           +1 valve A drives (towards +x), -1 valve B drives
+    F_s : float, N            breakaway force, direction * A (p_A - p_B) at t_break
+    u_co : float, V           the active valve's logged command at t_break
+    u_static : float or None, V  static-equivalent command (rising branch, other chamber vented)
+    rate : float, V/s         the active command's ramp rate before the onset
+    lag : float, V            rate * T_p, how far the logged command leads the pressure
+    sigma_t : float, s        standard deviation of t_break
+    sigma_F : float, N        standard uncertainty of F_s
+    sigma_u : float, V        standard uncertainty of u_co (rate * sigma_t)
+    F_noise : float, N        standard deviation of A (p_A - p_B) about its line at rest
+    x_rest : float, m         resting position before the breakaway
+    band : float, m           half-width of the resting band used for the detection
+    index : int               first sample after t_break
+    """
+
+    t_break: float
+    direction: int
+    F_s: float
+    u_co: float
+    u_static: float | None
+    rate: float
+    lag: float
+    sigma_t: float
+    sigma_F: float
+    sigma_u: float
+    F_noise: float
+    x_rest: float
+    band: float
+    index: int
+
+    def to_dict(self) -> dict:
+        return {
+            "F_s": self.F_s,
+            "u_co": self.u_co,
+            "u_static": self.u_static,
+            "t_break": self.t_break,
+            "direction": self.direction,
+            "rate": self.rate,
+            "lag": self.lag,
+            "x_rest": self.x_rest,
+            "band": self.band,
+            "uncertainties": {
+                "F_s": self.sigma_F,
+                "u_co": self.sigma_u,
+                "t_break": self.sigma_t,
+                "F_noise": self.F_noise,
+            },
+        }
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {
+            "F_s": "N",
+            "u_co": "V",
+            "u_static": "V",
+            "t_break": "s",
+            "direction": "1",
+            "rate": "V/s",
+            "lag": "V",
+            "x_rest": "m",
+            "band": "m",
+            "uncertainties.F_s": "N",
+            "uncertainties.u_co": "V",
+            "uncertainties.t_break": "s",
+            "uncertainties.F_noise": "N",
+        }
+
+
+@dataclass(frozen=True)
+class Breakaway:
+    """Result of :func:`find_breakaways`: the events in time order (at least one).
+
+    ``F_s``, ``u_co``, ``u_static``, ``t_break`` and ``direction`` are those of the first
+    event; :meth:`mean` averages F_s and the offsets over all events (both directions).
+    """
+
+    events: tuple[BreakawayEvent, ...]
+    noise_x: float  # m, position noise (standard deviation) in the first resting window
+
+    @property
+    def first(self) -> BreakawayEvent:
+        return self.events[0]
+
+    @property
+    def F_s(self) -> float:
+        return self.first.F_s
+
+    @property
+    def u_co(self) -> float:
+        return self.first.u_co
+
+    @property
+    def t_break(self) -> float:
+        return self.first.t_break
+
+    @property
+    def direction(self) -> int:
+        return self.first.direction
+
+    def mean(self, key: str) -> float | None:
+        """Mean of ``key`` ("F_s", "u_co" or "u_static") over the events (None if missing)."""
+        vals = [getattr(e, key) for e in self.events]
+        if any(v is None for v in vals):
+            return None
+        return float(np.mean(vals))
+
+    def to_dict(self) -> dict:
+        return {
+            "F_s": self.F_s,
+            "u_co": self.u_co,
+            "u_static": self.first.u_static,
+            "t_break": self.t_break,
+            "direction": self.direction,
+            "mean": {k: self.mean(k) for k in ("F_s", "u_co", "u_static")},
+            "noise_x": self.noise_x,
+            "events": [e.to_dict() for e in self.events],
+        }
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        u = {
+            "F_s": "N",
+            "u_co": "V",
+            "u_static": "V",
+            "t_break": "s",
+            "direction": "1",
+            "mean.F_s": "N",
+            "mean.u_co": "V",
+            "mean.u_static": "V",
+            "noise_x": "m",
+        }
+        u.update({f"events.{k}": v for k, v in BreakawayEvent.units().items()})
+        return u
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _line(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float]:
+    """Least-squares line through (t, y): (value at t[-1], slope, se at t[-1], resid std)."""
+    n = len(t)
+    tc = t - t[-1]
+    X = np.column_stack([np.ones(n), tc])
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    r = y - X @ coef
+    dof = max(n - 2, 1)
+    s2 = float(r @ r) / dof
+    cov = s2 * np.linalg.pinv(X.T @ X)
+    return float(coef[0]), float(coef[1]), math.sqrt(max(cov[0, 0], 0.0)), math.sqrt(s2)
+
+
+def _samples(t: np.ndarray, seconds: float, minimum: int) -> int:
+    dt = float(np.median(np.diff(t)))
+    return max(minimum, int(round(seconds / dt)))
+
+
+def _rest_test(
+    t: np.ndarray, x: np.ndarray, quantum: float, noise: float | None = None
+) -> tuple[bool, float, float]:
+    """Is the piston at rest over (t, x)? Returns (at rest, median, residual std).
+
+    ``noise`` is the position noise found at rest before (None for the first window): a
+    later window must not be noisier than that, so a slowing piston does not pass.
+    """
+    _, slope, _, s = _line(t, x)
+    ref = s if noise is None else noise
+    drift = abs(slope) * (t[-1] - t[0])
+    span = float(np.max(x) - np.min(x))
+    at_rest = (
+        drift <= max(2.0 * quantum, 6.0 * ref * math.sqrt(12.0 / len(t)), 1e-12)
+        and span <= 2.0 * (4.0 * ref + quantum) + 1e-12
+        and (noise is None or s <= 2.0 * noise + 0.5 * quantum)
+    )
+    return at_rest, float(np.median(x)), s
+
+
+def _rising_spans(t: np.ndarray, u: np.ndarray, window: int) -> np.ndarray:
+    """Boolean mask: the command rises faster than RISING_RATE over the next ``window``."""
+    n = len(u)
+    m = np.zeros(n, dtype=bool)
+    if n <= window:
+        return m
+    du = u[window:] - u[:-window]
+    dt = t[window:] - t[:-window]
+    m[:-window] = du > RISING_RATE * dt
+    return m
+
+
+def _change_point(
+    t: np.ndarray, x: np.ndarray, t_lo: float, t_hi: float, sgn: float
+) -> tuple[float, float]:
+    """Onset t_0 in [t_lo, t_hi] of ``x``: constant, then ramp + parabola. (t_0, sigma_t)."""
+    dt = float(np.median(np.diff(t)))
+    grid = np.arange(t_lo, t_hi + 0.05 * dt, 0.1 * dt)
+    if len(grid) == 0:
+        grid = np.array([t_hi])
+    n = len(t)
+    sse = np.empty(len(grid))
+    ones = np.ones(n)
+    for k, t0 in enumerate(grid):
+        tau = np.maximum(t - t0, 0.0)
+        X = np.column_stack([ones, tau, tau * tau])
+        coef, *_ = np.linalg.lstsq(X, x, rcond=None)
+        if coef[1] * sgn < 0:  # a start against the motion: refit with zero initial speed
+            X = X[:, [0, 2]]
+            coef, *_ = np.linalg.lstsq(X, x, rcond=None)
+        r = x - X @ coef
+        sse[k] = float(r @ r)
+    k = int(np.argmin(sse))
+    s2 = max(sse[k] / max(n - 4, 1), 1e-30)
+    inside = grid[sse <= sse[k] + s2]
+    sigma = max(0.5 * float(inside.max() - inside.min()), 0.1 * dt / math.sqrt(12.0))
+    return float(grid[k]), sigma
+
+
+# --------------------------------------------------------------------------- the core
+
+
+def find_breakaways(
+    t: np.ndarray,
+    u_A: np.ndarray,
+    u_B: np.ndarray,
+    p_A: np.ndarray,
+    p_B: np.ndarray,
+    x: np.ndarray,
+    *,
+    A: float,
+    curve: Curve | None = None,
+    T_p: float | None = None,
+    quantum: float = 0.0,
+    stroke: float | None = None,
+    where: str = "the log",
+) -> Breakaway:
+    """Find every breakaway in a ramp log.
+
+    Parameters
+    ----------
+    t : array, s              sample times, increasing
+    u_A, u_B : array, V       the two valves' commands
+    p_A, p_B : array, Pa      chamber pressures (relative)
+    x : array, m              piston position
+    A : float, m^2            piston area
+    curve : Curve or None     the valve's static curve, for ``u_static`` (None: not computed)
+    T_p : float or None, s    valve lag, for the too-fast-ramp warning (None: no check)
+    quantum : float, m        position quantisation step (0 if unknown)
+    stroke : float or None, m  the stroke, for the end-stop check (None: no check)
+    where : str               names the data in messages (the file name)
+
+    Returns
+    -------
+    Breakaway
+        Events in time order.
+
+    Raises
+    ------
+    DataError
+        No motion, motion from the first sample, piston at an end stop, both valves
+        ramping at once, or too few samples.
+    """
+    t = np.asarray(t, dtype=float)
+    arrays = [np.asarray(a, dtype=float) for a in (u_A, u_B, p_A, p_B, x)]
+    u_A, u_B, p_A, p_B, x = arrays
+    n = len(t)
+    if any(len(a) != n for a in arrays):
+        raise DataError(f"{where}: the columns have different lengths")
+    w_rest = _samples(t, REST_WINDOW, 10) if n > 1 else 10
+    if n < 3 * w_rest:
+        raise DataError(
+            f"{where}: only {n} samples; a ramp log needs the piston at rest, the ramp and "
+            "the breakaway (at least a few seconds)"
+        )
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise DataError(f"{where}: time does not increase at row {k + 1} (t = {t[k]:g} s)")
+    for name, a in zip(("t", "u_A", "u_B", "p_A", "p_B", "x"), [t, *arrays], strict=True):
+        if not np.all(np.isfinite(a)):
+            k = int(np.argmax(~np.isfinite(a)))
+            raise DataError(f"{where}: column {name} is not a finite number at row {k + 1}")
+    F = A * (p_A - p_B)
+
+    # both valves ramping at once (sustained over a rest window)
+    both = _rising_spans(t, u_A, w_rest) & _rising_spans(t, u_B, w_rest)
+    if np.count_nonzero(both) >= w_rest:
+        k0 = int(np.argmax(both))
+        raise DataError(
+            f"{where}: both valves' commands rise together from t = {t[k0]:.3g} s; "
+            "ramp one valve at a time with the other held (vented or constant)"
+        )
+
+    at_rest, _, noise_x = _rest_test(t[:w_rest], x[:w_rest], quantum)
+    if not at_rest:
+        dx = float(x[w_rest - 1] - x[0])
+        raise DataError(
+            f"{where}: the piston moves from the first sample (x changes by {dx * 1e3:.3g} mm "
+            f"in the first {t[w_rest - 1] - t[0]:.2g} s); start the log with the piston at rest"
+        )
+
+    h = max(4.0 * noise_x + quantum, 1e-9)  # half-width of the resting band
+    w_conf = _samples(t, CONFIRM, 5)
+    w_force = _samples(t, FORCE_WINDOW, 8)
+    w_rate = _samples(t, RATE_WINDOW, 5)
+    events: list[BreakawayEvent] = []
+    last_ramp_start = {+1: -1, -1: -1}
+    s = 0  # start of the current resting window
+    while s + w_rest < n:
+        ok, x_rest, _ = _rest_test(t[s : s + w_rest], x[s : s + w_rest], quantum, noise_x)
+        if not ok:
+            s += max(1, w_rest // 4)
+            continue
+        # detection: leaves the band and keeps going for 3 h
+        i = s + w_rest
+        found = None
+        while i < n:
+            d = x[i] - x_rest
+            if abs(d) > h:
+                sgn = 1.0 if d > 0 else -1.0
+                stop = min(n, i + w_conf)
+                seg = sgn * (x[i:stop] - x_rest)
+                outside = seg > h
+                j_in = int(np.argmin(outside)) if not outside.all() else len(seg)
+                far = np.nonzero(seg[:j_in] >= 3.0 * h)[0]
+                if len(far):
+                    found = (i, i + int(far[0]), sgn)
+                    break
+            i += 1
+        if found is None:
+            break
+        i, j, sgn = found
+        # the resting window is everything from s up to the detection
+        lo = max(s, i - max(w_force, 3 * w_rest))
+        x_rest = float(np.median(x[lo:i]))
+        # post-onset samples: until 6 h from rest (at least 4 samples after the detection)
+        post = sgn * (x[i:] - x_rest)
+        k6 = np.nonzero(post >= 6.0 * h)[0]
+        hi = i + (int(k6[0]) if len(k6) else j - i) + 1
+        hi = min(max(hi, i + 4), n)
+        t0, sigma_t = _change_point(t[lo:hi], x[lo:hi], t[max(lo, i - w_rest)], t[i], sgn)
+        k_on = int(np.searchsorted(t, t0, side="right"))  # first sample after t0
+        k_on = min(max(k_on, 1), n - 1)
+
+        # force at t0: a line through the last FORCE_WINDOW of rest
+        f_lo = max(s, k_on - w_force)
+        F_val, F_slope, F_se, F_noise = _line(t[f_lo:k_on], F[f_lo:k_on])
+        F_at = F_val + F_slope * (t0 - t[k_on - 1])
+        valve = 1 if F_at >= 0 else -1
+        u_act = u_A if valve > 0 else u_B
+        u_other = u_B if valve > 0 else u_A
+        r_lo = max(0, k_on - w_rate)
+        _, rate, _, _ = _line(t[r_lo:k_on], u_act[r_lo:k_on])
+        _, rate_other, _, _ = _line(t[r_lo:k_on], u_other[r_lo:k_on])
+        if rate > RISING_RATE and rate_other > RISING_RATE:
+            raise DataError(
+                f"{where}: both valves' commands rise together before the breakaway at "
+                f"t = {t0:.3g} s; ramp one valve at a time with the other held"
+            )
+        # the ramp of this event: since the last fall of the active command
+        falls = np.nonzero(np.diff(u_act[: k_on + 1]) < -1e-9)[0]
+        ramp_start = int(falls[-1]) + 1 if len(falls) else 0
+        if ramp_start > last_ramp_start[valve]:
+            if stroke is not None and (x_rest < END_MARGIN or x_rest > stroke - END_MARGIN):
+                end = "0" if x_rest < END_MARGIN else f"the stroke ({stroke * 1e3:.4g} mm)"
+                raise DataError(
+                    f"{where}: the piston rests at the end stop x = {x_rest * 1e3:.4g} mm "
+                    f"(at {end}) before the breakaway at t = {t0:.3g} s; the stop takes part "
+                    "of the force, so start each ramp with the piston away from the ends"
+                )
+            u_at = float(np.interp(t0, t, u_act))
+            u_static = None
+            F_s = valve * F_at
+            if curve is not None:
+                try:
+                    u_static = float(curve.inverse_rising(F_s / A))
+                except ValueError:
+                    warnings.warn(
+                        f"{where}: the breakaway pressure {F_s / A * 1e-6:.3g} MPa at "
+                        f"t = {t0:.3g} s is outside the valve's static curve; no u_static",
+                        EpidWarning,
+                        stacklevel=2,
+                    )
+            lag = max(rate, 0.0) * (T_p or 0.0)
+            if T_p is not None and lag > LAG_WARN:
+                warnings.warn(
+                    f"{where}: the ramp at t = {t0:.3g} s rises at {rate:.3g} V/s, so the "
+                    f"logged command leads the pressure by about {lag:.3g} V (rate * T_p, "
+                    f"T_p = {T_p:g} s); ramp slower than {LAG_WARN / T_p:.2g} V/s for u_co "
+                    "or use u_static",
+                    EpidWarning,
+                    stacklevel=2,
+                )
+            if valve * sgn < 0:
+                warnings.warn(
+                    f"{where}: at t = {t0:.3g} s the position moves {'-' if sgn < 0 else '+'}x "
+                    f"while valve {'A' if valve > 0 else 'B'} drives; does x point the other "
+                    "way in this log?",
+                    EpidWarning,
+                    stacklevel=2,
+                )
+            sigma_F = math.hypot(F_se, F_slope * sigma_t)
+            events.append(
+                BreakawayEvent(
+                    t_break=t0,
+                    direction=valve,
+                    F_s=float(F_s),
+                    u_co=u_at,
+                    u_static=u_static,
+                    rate=float(rate),
+                    lag=float(lag),
+                    sigma_t=float(sigma_t),
+                    sigma_F=float(sigma_F),
+                    sigma_u=float(abs(rate) * sigma_t),
+                    F_noise=float(F_noise),
+                    x_rest=float(x_rest),
+                    band=float(h),
+                    index=k_on,
+                )
+            )
+            last_ramp_start[valve] = ramp_start
+        # wait for the piston to rest again
+        s = j
+        while s + w_rest < n:
+            if _rest_test(t[s : s + w_rest], x[s : s + w_rest], quantum, noise_x)[0]:
+                break
+            s += max(1, w_rest // 4)
+
+    if not events:
+        # the largest force, smoothed over 5 samples so that one chatter peak does not count
+        Fs = np.convolve(np.abs(F), np.ones(5) / 5.0, mode="same")
+        k = int(np.argmax(Fs))
+        if stroke is not None and (x[0] < END_MARGIN or x[0] > stroke - END_MARGIN):
+            raise DataError(
+                f"{where}: no motion, and the piston rests at the end stop x = "
+                f"{x[0] * 1e3:.4g} mm (the stop holds it); start the ramp with the piston "
+                "away from the ends"
+            )
+        raise DataError(
+            f"{where}: no motion: the position stayed within its resting band "
+            f"(+-{h * 1e3:.2g} mm); the largest force reached was {Fs[k]:.3g} N at "
+            f"t = {t[k]:.3g} s; use a longer ramp (to a higher command)"
+        )
+    return Breakaway(events=tuple(events), noise_x=float(noise_x))
