@@ -22,7 +22,10 @@ def main() -> None:
         t = log.columns["t [s]"]
         sim_s = float(t[-1] - t[0]) + project.plant.T
         label = name + (" loaded" if kw else "")
-        print(f"{label:12s} {sim_s:7.1f} s simulated in {best:6.3f} s wall: {sim_s / best:7.0f}x real time")
+        print(
+            f"{label:12s} {sim_s:7.1f} s simulated in {best:6.3f} s wall: "
+            f"{sim_s / best:7.0f}x real time"
+        )
 
 
 if __name__ == "__main__":

@@ -12,8 +12,9 @@ from epid.params import Project, dumps_project, load_project, project_from_dict,
 def test_defaults_are_the_papers_values():
     p = Project()
     # Table 1 (m_L: the 3.8 kg block of the experiments, not Table 1's 3.98 kg)
-    assert_allclose([p.plant.A, p.plant.V, p.plant.p_s, p.plant.m_p, p.plant.m_L], [1.767e-4, 8.835e-5, 5.2e5, 0.91, 3.8])
-    assert_allclose([p.plant.k_f, p.plant.K_DA, p.plant.K_AD, p.plant.K_m, p.plant.T], [65, 2.44e-3, 204.8, 20, 0.01])
+    pl = p.plant
+    assert_allclose([pl.A, pl.V, pl.p_s, pl.m_p, pl.m_L], [1.767e-4, 8.835e-5, 5.2e5, 0.91, 3.8])
+    assert_allclose([pl.k_f, pl.K_DA, pl.K_AD, pl.K_m, pl.T], [65, 2.44e-3, 204.8, 20, 0.01])
     # identified values: T_p, K_p (Eq. 8 text), Eq. 9, F_s / u_co (Figure 5 text)
     assert_allclose([p.pressure.T_p, p.pressure.K_p], [0.15, 0.22e6])
     assert_allclose([p.transducer.gain, p.transducer.offset], [0.248e6, -0.273e6])
