@@ -271,7 +271,8 @@ def _is_skipped(line: str) -> bool:
     return not s or s[0] in "#%"
 
 
-def _decode(path: Path) -> str:
+def _decode(path: Path) -> tuple[str, bytes | None, int]:
+    """The file's text; its bytes and the byte offset of the text when it is UTF-8."""
     if not path.exists():
         raise DataError(f"{path}: file not found")
     if path.is_dir():
@@ -280,6 +281,8 @@ def _decode(path: Path) -> str:
         raw = path.read_bytes()
     except OSError as exc:
         raise DataError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
+    utf8: bytes | None = None
+    skip = 0
     if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
         try:
             text = raw.decode("utf-16")
@@ -287,14 +290,19 @@ def _decode(path: Path) -> str:
             raise DataError(f"{path}: not a text file (bad UTF-16)") from None
     else:
         try:
-            text = raw.decode("utf-8-sig")
+            skip = len(codecs.BOM_UTF8) if raw.startswith(codecs.BOM_UTF8) else 0
+            text = raw[skip:].decode("utf-8") if skip else raw.decode("utf-8")
+            utf8 = raw
         except UnicodeDecodeError:
             text = raw.decode("latin-1")
     if "\x00" in text:
         raise DataError(f"{path}: not a text log (binary data); export the log as CSV text")
-    if not text.strip():
+    if _NONBLANK.search(text) is None:
         raise DataError(f"{path}: the file is empty")
-    return text
+    return text, utf8, skip
+
+
+_NONBLANK = re.compile(r"\S")
 
 
 def _split(line: str, sep: str) -> list[str]:
@@ -410,7 +418,7 @@ def _parse(path: Path) -> _Table:
     import pandas as pd
 
     path = Path(path)
-    text = _decode(path)
+    text, utf8, bom = _decode(path)
 
     # the first lines, skipping the leading comments and blanks
     head_end = min(len(text), _HEAD_CHARS)
@@ -463,20 +471,27 @@ def _parse(path: Path) -> _Table:
         body_start, body_line = sample[body_idx][1], sample[body_idx][3]
         n_first = len(_split(sample[body_idx][0], sep))
 
-    body = text[body_start:]
+    source: io.IOBase
     kept_lines = None
-    if "#" in body or "%" in body:
+    if text.find("#", body_start) < 0 and text.find("%", body_start) < 0:
+        # the fast path: pandas reads the bytes from the first data line on
+        if utf8 is not None:
+            offset = bom + len(text[:body_start].encode("utf-8"))
+            source = io.BytesIO(memoryview(utf8)[offset:])
+        else:
+            source = io.StringIO(text[body_start:])
+    else:
         # comment lines inside the data: drop them here (slower, but rare)
         keep: list[str] = []
         nums: list[int] = []
         ln_no = body_line - 1
-        for line, _, _ in _iter_lines(body):
+        for line, _, _ in _iter_lines(text, body_start):
             ln_no += 1
             if _is_skipped(line):
                 continue
             keep.append(line)
             nums.append(ln_no)
-        body = "\n".join(keep)
+        source = io.StringIO("\n".join(keep))
         kept_lines = np.asarray(nums, dtype=np.int64)
 
     ncol = max(len(names), n_first, 1)
@@ -493,18 +508,18 @@ def _parse(path: Path) -> _Table:
         kept_lines=kept_lines,
     )
     try:
-        df = pd.read_csv(
-            io.StringIO(body),
-            sep=r"\s+" if sep == "ws" else sep,
-            decimal=decimal,
-            header=None,
-            names=list(range(ncol)),
-            index_col=False,
-            engine="c",
-            skipinitialspace=sep != "ws",
-            skip_blank_lines=True,
-            low_memory=False,
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", pd.errors.DtypeWarning)
+            df = pd.read_csv(
+                source,
+                sep=r"\s+" if sep == "ws" else sep,
+                decimal=decimal,
+                header=None,
+                names=list(range(ncol)),
+                index_col=False,
+                engine="c",
+                skip_blank_lines=True,
+            )
     except pd.errors.EmptyDataError:
         raise DataError(f"{path}: no data rows; the log is empty") from None
     except (pd.errors.ParserError, ValueError, OverflowError) as exc:
@@ -779,13 +794,13 @@ def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray
             EpidWarning,
             stacklevel=3,
         )
-    order = ["t"] + [r for r in raw if r != "t"]
+    order = sorted(raw, key=lambda r: r != "t")
     for role in order:
         vals = raw[role][lo:hi]
         mask = np.isnan(vals)
         if mask.any():
             idx = np.arange(lo, hi, dtype=np.float64)
-            x = idx if role == "t" else raw["t"][lo:hi]
+            x = raw["t"][lo:hi] if role != "t" and "t" in raw else idx
             vals = vals.copy()
             vals[mask] = np.interp(x[mask], x[~mask], vals[~mask])
             filled.append((role, (np.flatnonzero(mask) + lo).tolist()))
@@ -862,7 +877,9 @@ def read_log(
             raise DataError(f"unknown role '{role}'; known roles: {', '.join(ROLES)}")
     table = _parse(path)
 
-    required = set(wanted) - (set(optional) - set(roles) - {"t"})
+    # a role only in `optional` may be absent; so may the time when "t" is optional
+    # (a calibration table has none): then t is the row number, unit "raw"
+    required = set(wanted) - (set(optional) - set(roles))
     cols: dict[str, int] = {}
     used: set[int] = set()
     # explicit columns first, so that names found automatically do not take them
@@ -883,13 +900,40 @@ def read_log(
             "record a longer log"
         )
 
-    t_raw = raw["t"]
+    if "t" not in cols:
+        t = np.arange(rows.size, dtype=np.float64)
+    else:
+        t = _check_time(table, raw["t"], rows, cols["t"])
+        t, _ = _convert(t, "t", unit_of["t"], None, None)
+    data: dict[str, np.ndarray] = {}
+    out_units = {"t": "s" if "t" in cols else "raw"}
+    for role in cols:
+        if role == "t":
+            continue
+        vals, unit = _convert(raw[role], role, unit_of[role], transducer, K_m)
+        data[role] = np.ascontiguousarray(vals, dtype=np.float64)
+        out_units[role] = unit
+    names = {r: table.label(k) for r, k in cols.items()}
+    if "t" not in cols:
+        names = {"t": "row number", **names}
+    return Log(
+        path=path,
+        t=np.ascontiguousarray(t, dtype=np.float64),
+        data=data,
+        units=out_units,
+        columns=names,
+    )
+
+
+def _check_time(table: _Table, t_raw: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
+    """``t_raw`` if strictly increasing, else a DataError naming the first bad line."""
+    path = table.path
     d = np.diff(t_raw)
     bad = np.flatnonzero(~(d > 0))
     if bad.size:
         i = int(bad[0])
         l1, l2 = table.lines_of([int(rows[i]), int(rows[i + 1])])
-        name = table.quoted(cols["t"])
+        name = table.quoted(k)
         if d[i] == 0:
             raise DataError(
                 f"{path}: time repeats on line {l2} (column {name} = {t_raw[i + 1]:g}, as on "
@@ -899,20 +943,4 @@ def read_log(
             f"{path}: time goes back on line {l2} (column {name} = {t_raw[i + 1]:g} after "
             f"{t_raw[i]:g} on line {l1}); the time must increase, sort the rows or split the log"
         )
-
-    t, _ = _convert(t_raw, "t", unit_of["t"], None, None)
-    data: dict[str, np.ndarray] = {}
-    out_units = {"t": "s"}
-    for role in cols:
-        if role == "t":
-            continue
-        vals, unit = _convert(raw[role], role, unit_of[role], transducer, K_m)
-        data[role] = np.ascontiguousarray(vals, dtype=np.float64)
-        out_units[role] = unit
-    return Log(
-        path=path,
-        t=np.ascontiguousarray(t, dtype=np.float64),
-        data=data,
-        units=out_units,
-        columns={r: table.label(k) for r, k in cols.items()},
-    )
+    return t_raw
