@@ -182,9 +182,16 @@ class Hysteresis:
         return out
 
     def valve_values(self) -> dict[str, float]:
-        """The project's ``[valve]`` keys: the model's curve and the rising linear range."""
+        """The project's ``[valve]`` keys, all from the whole-loop model.
+
+        ``u_lo``, ``u_hi`` are the model's rising linear range (``Curve.linear_range``), so
+        the saved section is consistent with :class:`Curve`; they agree with the rising
+        branch's own range within its scatter and are estimated from all points (twice as
+        many as one branch), hence more precisely.
+        """
         vals = {k: float(getattr(self.model, k)) for k in MODEL_KEYS}
-        vals.update(u_lo=self.rising.u_lo, u_hi=self.rising.u_hi)
+        lo, hi = self.model.linear_range
+        vals.update(u_lo=float(lo), u_hi=float(hi))
         return vals
 
 
@@ -293,26 +300,41 @@ def _guess_branch(u: np.ndarray, p: np.ndarray, side: str, name: str) -> np.ndar
     return np.array([u_dz, slope, p_top, 0.05 * lin, 0.05 * lin])
 
 
-def _fit_branch(u: np.ndarray, p: np.ndarray, side: str, name: str) -> Branch:
+# Corner half-widths at which the fits start, as fractions of the linear part's length.
+# A corner narrower than the command step holds no sample, so its gradient vanishes and
+# a fit that wanders there stays; starting from a few sizes and keeping the best avoids it.
+_KNEE_STARTS = ((0.02, 0.02), (0.02, 0.1), (0.1, 0.02), (0.1, 0.1))
+
+
+def _best_fit(resid, starts: list[np.ndarray], lb, ub, x_scale, what: str):
+    """least_squares from each start (clipped into the bounds); the lowest cost wins."""
     from scipy.optimize import least_squares
 
+    best = None
+    for x0 in starts:
+        sol = least_squares(resid, np.clip(x0, lb, ub), bounds=(lb, ub), x_scale=x_scale)
+        if sol.success and (best is None or sol.cost < best.cost):
+            best = sol
+    if best is None:
+        raise FitError(f"{what} did not converge from any start ({sol.message})")
+    return best
+
+
+def _fit_branch(u: np.ndarray, p: np.ndarray, side: str, name: str) -> Branch:
     x0 = _guess_branch(u, p, side, name)
     u_dz0, s0, ps0, _, _ = x0
     lin0 = ps0 / s0
     span = float(np.ptp(u))
     lb = [u.min() - span, s0 / 10, 0.5 * ps0, 0.0, 0.0]
     ub = [u.max(), s0 * 10, 1.5 * ps0, 0.45 * lin0, 0.45 * lin0]
-    x0 = np.clip(x0, lb, ub)
 
     def resid(x: np.ndarray) -> np.ndarray:
         c = Curve(x[0], x[1], x[2], 0.0, x[3], x[4])
         return (c.rising_array(u) - p) / ps0
 
-    sol = least_squares(
-        resid, x0, bounds=(lb, ub), x_scale=[0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02]
-    )
-    if not sol.success:
-        raise FitError(f"{name}: the {side} branch fit did not converge ({sol.message})")
+    starts = [np.array([u_dz0, s0, ps0, a * lin0, b * lin0]) for a, b in _KNEE_STARTS]
+    scale = [0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02]
+    sol = _best_fit(resid, starts, lb, ub, scale, f"{name}: the {side} branch fit")
     u_dz, s, ps, kl, kh = (float(v) for v in sol.x)
     c = Curve(u_dz, s, ps, 0.0, kl, kh)
     if kl + kh >= ps / s:
@@ -384,8 +406,6 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
     FitError
         A least-squares fit failed.
     """
-    from scipy.optimize import least_squares
-
     u = np.asarray(u, dtype=float).ravel()
     p = np.asarray(p, dtype=float).ravel()
     if u.size != p.size:
@@ -419,24 +439,19 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
     s0 = 0.5 * (rising.K_p + falling.K_p)
     lin0 = ps0 / s0
     span = float(np.ptp(u))
-    x0 = np.array(
-        [rising.u_dz, s0, ps0, max(width_u, 0.0), rising.knee_lo, rising.knee_hi], dtype=float
-    )
     lb = np.array([u.min() - span, s0 / 10, 0.5 * ps0, 0.0, 0.0, 0.0])
     ub = np.array([u.max(), s0 * 10, 1.5 * ps0, 0.5 * span, 0.45 * lin0, 0.45 * lin0])
-    x0 = np.clip(x0, lb, ub)
-
-    def model(x: np.ndarray) -> np.ndarray:
-        return Curve(*(float(v) for v in x)).static(u)
+    head = [rising.u_dz, s0, ps0, max(width_u, 0.0)]
+    knees = [
+        (0.5 * (rising.knee_lo + falling.knee_lo), 0.5 * (rising.knee_hi + falling.knee_hi))
+    ] + [(a * lin0, b * lin0) for a, b in _KNEE_STARTS]
+    starts = [np.array(head + list(k), dtype=float) for k in knees]
 
     def resid(x: np.ndarray) -> np.ndarray:
-        return (model(x) - p) / ps0
+        return (Curve(*(float(v) for v in x)).static(u) - p) / ps0
 
-    sol = least_squares(
-        resid, x0, bounds=(lb, ub), x_scale=[0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02, 0.02]
-    )
-    if not sol.success:
-        raise FitError(f"{name}: the hysteresis model fit did not converge ({sol.message})")
+    scale = [0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02, 0.02]
+    sol = _best_fit(resid, starts, lb, ub, scale, f"{name}: the hysteresis model fit")
     curve = Curve(*(float(v) for v in sol.x))
     if curve.knee_lo + curve.knee_hi >= curve.p_sat / curve.slope:
         raise FitError(f"{name}: the fitted valve curve has no straight part (its corners overlap)")
