@@ -1,0 +1,1075 @@
+"""Fit the pressure lag K_p / (T_p s + 1) with a dead time to a step log (Eq. 8, Figures 1a, 7).
+
+Pure core: arrays in, frozen result dataclasses out. No files, no printing.
+
+Model
+-----
+The logged command ``u`` is held between samples (zero-order hold) and delayed by the dead
+time ``theta >= 0``. Optionally a play (backlash) operator of width ``w`` is applied first,
+``z = play_w(u)`` (the E/P valve's hysteresis, :mod:`epid.valve`); with ``w = 0``,
+``z = u``. The output is::
+
+    y(t) = y0 + K * x(t),      T x'(t) + x(t) = z(t - theta) - z(t_0)      x(t_0) = 0
+
+so ``y0`` is the initial output level (estimated, not taken from the first sample) and
+``K`` the incremental gain dy/dz (K_p in Pa/V for pressure logs; output units per input
+unit for ``raw`` logs). The plant is assumed to be at rest at the start of the log.
+
+``x`` is computed exactly at the sample times, never by differentiating data:
+
+- uniform sampling (step h): the exact ZOH recursion with a fractional delay
+  ``theta = (d + f) h``, which splits each interval at ``f h``::
+
+      x[n+1] = a x[n] + b2 w[n-d] + b1 w[n-d-1],     a = exp(-h/T),
+      b1 = exp(-(1-f) h/T) - a,   b2 = 1 - exp(-(1-f) h/T),   w = z - z[0]
+
+  run by :func:`scipy.signal.lfilter`;
+- uneven sampling and gaps: superposition of the command's jumps ``dz_k`` at the delayed
+  instants ``s_k = t_k + theta``, ``x(t) = sum_k dz_k (1 - exp(-(t - s_k)/T))`` over
+  ``s_k < t``, evaluated by a chunked exponential sum that is exact for every interval.
+
+Estimator
+---------
+Least squares on the samples. For fixed (T, theta) the model is linear in (y0, K), which
+are solved by linear least squares (variable projection), so only T and theta are searched:
+(1) a profile grid over log T and theta on block means of the data (a few thousand blocks),
+(2) a bounded least-squares refinement of (T, theta) on finer block means (block length
+<= T/20), (3) Gauss-Newton steps on all samples with the exact model, which also give
+the Jacobian. theta is continuous (sub-sample): the exact fractional-delay model makes
+the residual a continuous function of theta. ``dead_time=False`` fixes theta = 0.
+
+Hysteresis (the decision)
+-------------------------
+In a staircase that reverses direction, the first step after a reversal moves the valve's
+internal state by only ``|du| - w``, so its apparent gain dp/du is lower. Two things are
+reported:
+
+- the *joint* fit applies the play operator of width ``play_width`` (the project's
+  ``[valve] width`` for pressure logs, 0 for raw logs) to the command, so its K_p is the
+  slope of the linear part, the same K_p a non-reversal step shows. The play starts in
+  the state that makes the first step a full step (the command is assumed to have
+  approached its initial level from the direction of the first step);
+- each *step's own* fit uses the raw command step, so its ``K_p`` is the apparent gain of
+  that step; reversal steps carry ``reversal=True`` and ``du_effective = |du| - w`` (signed).
+
+Per-step fits use the data from half way through the previous level (or the log start)
+to the next step; the response to all other steps, taken from the joint fit, is
+subtracted and a free level is fitted, so an unsettled tail of the previous step does not
+bias the step's own T_p and K_p.
+
+Uncertainty (what the intervals assume)
+---------------------------------------
+Standard errors come from the Jacobian J of the residual at the optimum. With white
+residuals: ``cov = s^2 (J^T J)^-1``, ``s^2 = RSS / (n - p)``. E/P valve chatter is coloured
+(band-limited, tens of Hz), which makes that formula wrong (too narrow or too wide,
+depending on how the noise spectrum overlaps the model's sensitivities). So the residual's
+autocorrelation is measured; if it is significant up to lag ``L0`` the covariance is the
+batch-means sandwich ``(J^T J)^-1 (sum_b g_b g_b^T) (J^T J)^-1`` with ``g_b`` the score
+``J^T r`` summed over contiguous blocks of ``L = 4 L0`` samples (consistent for noise whose
+correlation dies out within a block). ``stderr_method`` says which was used. The 95 %
+intervals are ``estimate +- 1.96 stderr`` (normal approximation), theta's lower end
+clipped at 0. They do not include model error (a plant that is not first order, valve
+nonlinearity outside the linear range), which the fit % and the residual plot show.
+Fit % is MATLAB ``compare``'s NRMSE fit: ``100 (1 - ||y - yhat|| / ||y - mean(y)||)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from epid.errors import DataError, FitError
+
+__all__ = [
+    "Step",
+    "StepFit",
+    "StepFitResult",
+    "find_steps",
+    "fit_step",
+    "play",
+    "step_model",
+]
+
+#: Data needed after each step, in time constants.
+MIN_SETTLE_TP = 3.0
+_Z95 = 1.959963984540054
+_CHUNK = 6.0  # exponent range of one chunk of the exponential sum (e^6 ~ 400)
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step found in the command.
+
+    index : int        first sample at the new command level
+    t : float, s       time of that sample (the command changes there, ZOH)
+    t_end : float, s   end of the step's window (the next step, or the end of the log)
+    u_before, u_after : float, input unit   command levels either side
+    size : float       u_after - u_before
+    reversal : bool    the step goes the other way than the step before it
+    du_effective : float   the change of the play operator's state (size, less the
+        loop width on a reversal; equal to ``size`` without hysteresis)
+    """
+
+    index: int
+    t: float
+    t_end: float
+    u_before: float
+    u_after: float
+    size: float
+    reversal: bool = False
+    du_effective: float = float("nan")
+
+    @property
+    def duration(self) -> float:
+        """Data after the step, s."""
+        return self.t_end - self.t
+
+
+@dataclass(frozen=True)
+class StepFit:
+    """The fit of one step's window (apparent gain of that step)."""
+
+    step: Step
+    T_p: float
+    K_p: float
+    dead_time: float
+    initial_level: float
+    stderr: dict[str, float]
+    fit_percent: float
+    rms: float
+    n: int
+    t_start: float
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        s = self.step
+        return {
+            "t": s.t,
+            "t_end": s.t_end,
+            "t_start": self.t_start,
+            "u_before": s.u_before,
+            "u_after": s.u_after,
+            "size": s.size,
+            "reversal": s.reversal,
+            "du_effective": s.du_effective,
+            "T_p": self.T_p,
+            "K_p": self.K_p,
+            "dead_time": self.dead_time,
+            "initial_level": self.initial_level,
+            "stderr": dict(self.stderr),
+            "fit_percent": self.fit_percent,
+            "rms": self.rms,
+            "n": self.n,
+            "note": self.note,
+        }
+
+
+@dataclass(frozen=True)
+class StepFitResult:
+    """The joint fit over all steps, and each step's own fit.
+
+    T_p : float, s          time constant
+    K_p : float             gain dy/dz (Pa/V for pressure logs), play operator applied
+    dead_time : float, s    theta
+    initial_level : float   y0, output unit
+    stderr, ci95            per parameter (keys T_p, K_p, dead_time, initial_level)
+    fit_percent : float, %  NRMSE fit (MATLAB ``compare``)
+    rms : float             residual RMS, output unit
+    steps : tuple[StepFit]  per-step fits (apparent gains)
+    play_width : float      loop width applied to the command in the joint fit
+    dead_time_fixed : bool  theta was fixed at 0
+    stderr_method : str     "white" or "batch means (L samples)"
+    """
+
+    T_p: float
+    K_p: float
+    dead_time: float
+    initial_level: float
+    stderr: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    fit_percent: float
+    rms: float
+    n: int
+    steps: tuple[StepFit, ...]
+    play_width: float = 0.0
+    dead_time_fixed: bool = False
+    stderr_method: str = "white"
+    u_initial: float = 0.0
+    z_initial: float = 0.0
+    sample_time: float = float("nan")
+    uniform: bool = True
+    warnings: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping (SI for pressure logs; the log's units for raw logs)."""
+        return {
+            "T_p": self.T_p,
+            "K_p": self.K_p,
+            "dead_time": self.dead_time,
+            "initial_level": self.initial_level,
+            "stderr": dict(self.stderr),
+            "ci95": {k: list(v) for k, v in self.ci95.items()},
+            "fit_percent": self.fit_percent,
+            "rms": self.rms,
+            "n": self.n,
+            "play_width": self.play_width,
+            "dead_time_fixed": self.dead_time_fixed,
+            "stderr_method": self.stderr_method,
+            "sample_time": self.sample_time,
+            "uniform_sampling": self.uniform,
+            "steps": [s.to_dict() for s in self.steps],
+        }
+
+    @staticmethod
+    def units(y_unit: str = "Pa", u_unit: str = "V") -> dict[str, str]:
+        """Unit of every numeric key of :meth:`to_dict` (nested keys as ``"a.b"``).
+
+        ``steps.*`` are the keys of each object of the ``steps`` list.
+        """
+        k_unit = f"{y_unit}/{u_unit}"
+        per = {"T_p": "s", "K_p": k_unit, "dead_time": "s", "initial_level": y_unit}
+        out: dict[str, str] = dict(per)
+        for k, v in per.items():
+            out[f"stderr.{k}"] = v
+            out[f"ci95.{k}"] = v
+        out.update(
+            {
+                "fit_percent": "%",
+                "rms": y_unit,
+                "n": "1",
+                "play_width": u_unit,
+                "sample_time": "s",
+            }
+        )
+        for k, v in per.items():
+            out[f"steps.{k}"] = v
+            out[f"steps.stderr.{k}"] = v
+        out.update(
+            {
+                "steps.t": "s",
+                "steps.t_end": "s",
+                "steps.t_start": "s",
+                "steps.u_before": u_unit,
+                "steps.u_after": u_unit,
+                "steps.size": u_unit,
+                "steps.du_effective": u_unit,
+                "steps.fit_percent": "%",
+                "steps.rms": y_unit,
+                "steps.n": "1",
+            }
+        )
+        return out
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
+    """MATLAB ``compare`` NRMSE fit in %."""
+    den = float(np.linalg.norm(y - y.mean()))
+    if den == 0.0:
+        return float("nan")
+    return 100.0 * (1.0 - float(np.linalg.norm(y - yhat)) / den)
+
+
+def play(u: np.ndarray, width: float, z0: float | None = None) -> np.ndarray:
+    """Play (backlash) operator state z for the command u (same as :class:`epid.valve.Curve`).
+
+    Loops only over the samples where the command changes, so a step log of a million
+    samples costs a few operations.
+    """
+    u = np.asarray(u, dtype=float)
+    h = 0.5 * float(width)
+    z_start = float(u[0] - h) if z0 is None else float(z0)
+    if u.size == 0:
+        return u.copy()
+    if h == 0.0:
+        return u.copy()
+    change = np.flatnonzero(np.diff(u) != 0) + 1
+    idx = np.concatenate([[0], change])
+    vals = u[idx]
+    zs = np.empty(vals.size)
+    z = z_start
+    for i, ui in enumerate(vals.tolist()):
+        z = min(max(z, ui - h), ui + h)
+        zs[i] = z
+    counts = np.diff(np.concatenate([idx, [u.size]]))
+    return np.repeat(zs, counts)
+
+
+def _uniform(t: np.ndarray) -> tuple[bool, float]:
+    """(uniform, mean step): uniform if every time is within 1 % of a step of its grid."""
+    n = t.size
+    h = (t[-1] - t[0]) / (n - 1)
+    grid = t[0] + h * np.arange(n)
+    return bool(np.max(np.abs(t - grid)) <= 0.01 * h), float(h)
+
+
+def _x_uniform(w: np.ndarray, h: float, T: float, theta: float) -> np.ndarray:
+    """Exact ZOH response of 1/(T s + 1) to w (w[0] = 0, at rest) delayed by theta."""
+    from scipy.signal import lfilter
+
+    n = w.size
+    q = theta / h
+    d = int(math.floor(q))
+    f = q - d
+    if f > 1.0 - 1e-12:  # rounding: treat as the next whole sample
+        d, f = d + 1, 0.0
+    a = math.exp(-h / T)
+    e = math.exp(-(1.0 - f) * h / T)
+    b1 = e - a
+    b2 = 1.0 - e
+    x = np.zeros(n)
+    if d + 1 >= n:
+        return x
+    qv = lfilter([b2, b1], [1.0, -a], w[: n - d - 1])
+    x[d + 1 :] = qv
+    return x
+
+
+def _decay_sum(t_out: np.ndarray, s: np.ndarray, dv: np.ndarray, T: float) -> np.ndarray:
+    """E(t) = sum over s_k < t of dv_k exp(-(t - s_k)/T), exact, vectorised.
+
+    Time is cut into chunks of length ``_CHUNK * T`` with reference times ``r_c``; inside a
+    chunk the exponentials are taken relative to ``r_c`` (bounded by e^_CHUNK), and the
+    sum carried into the next chunk obeys a constant-coefficient recursion (lfilter).
+    """
+    from scipy.signal import lfilter
+
+    out = np.zeros(t_out.size)
+    if s.size == 0:
+        return out
+    width = _CHUNK * T
+    t0 = min(float(s[0]), float(t_out[0]))
+    cs = np.floor((s - t0) / width).astype(np.int64)
+    ct = np.floor((t_out - t0) / width).astype(np.int64)
+    nchunk = int(max(cs[-1], ct.max())) + 1
+    r = t0 + width * np.arange(nchunk)
+    w = dv * np.exp((s - r[cs]) / T)
+    W = np.bincount(cs, weights=w, minlength=nchunk)
+    g = math.exp(-_CHUNK)
+    e_start = lfilter([0.0, g], [1.0, -g], W)
+    cw = np.concatenate([[0.0], np.cumsum(w)])
+    idx = np.searchsorted(s, t_out, side="left")
+    start = np.searchsorted(cs, ct, side="left")
+    start = np.minimum(start, idx)
+    out = np.exp(-(t_out - r[ct]) / T) * (e_start[ct] + cw[idx] - cw[start])
+    return out
+
+
+def _x_events(t_out: np.ndarray, s: np.ndarray, dv: np.ndarray, T: float) -> np.ndarray:
+    """x(t) = sum_{s_k < t} dv_k (1 - exp(-(t - s_k)/T)): exact for a ZOH input."""
+    if s.size == 0:
+        return np.zeros(t_out.size)
+    cv = np.concatenate([[0.0], np.cumsum(dv)])
+    idx = np.searchsorted(s, t_out, side="left")
+    return cv[idx] - _decay_sum(t_out, s, dv, T)
+
+
+def _events(t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Instants where the held command z changes and the jumps there."""
+    k = np.flatnonzero(np.diff(z) != 0) + 1
+    return t[k], z[k] - z[k - 1]
+
+
+def step_model(
+    t: np.ndarray,
+    u: np.ndarray,
+    T_p: float,
+    K_p: float,
+    dead_time: float = 0.0,
+    initial_level: float = 0.0,
+    play_width: float = 0.0,
+    z0: float | None = None,
+) -> np.ndarray:
+    """The model output y(t) at the sample times for the command u (module docstring).
+
+    Parameters
+    ----------
+    t : ndarray, s         increasing sample times (uneven allowed)
+    u : ndarray            command, held between samples
+    T_p : float, s         time constant
+    K_p : float            gain (output unit per input unit)
+    dead_time : float, s   theta >= 0
+    initial_level : float  y0
+    play_width : float     loop width of the play operator applied to u (0: none)
+    z0 : float             initial play state (default: u[0] - w/2 or + w/2, whichever
+                           makes the first step a full step)
+    """
+    t = np.asarray(t, dtype=float)
+    u = np.asarray(u, dtype=float)
+    z = _play_command(u, play_width, z0)
+    uni, h = _uniform(t) if t.size > 2 else (False, 1.0)
+    if uni:
+        x = _x_uniform(z - z[0], h, T_p, dead_time)
+    else:
+        s, dv = _events(t, z)
+        x = _x_events(t, s + dead_time, dv, T_p)
+    return initial_level + K_p * x
+
+
+def _play_command(u: np.ndarray, width: float, z0: float | None) -> np.ndarray:
+    if width <= 0:
+        return u
+    if z0 is None:
+        d = np.diff(u)
+        nz = np.flatnonzero(d != 0)
+        first = float(np.sign(d[nz[0]])) if nz.size else 1.0
+        z0 = float(u[0]) - first * 0.5 * width
+    return play(u, width, z0)
+
+
+# ----------------------------------------------------------------------- find steps
+
+
+def find_steps(t: np.ndarray, u: np.ndarray, min_size: float | None = None) -> list[Step]:
+    """Steps in the command: start, size and window until the next step.
+
+    A step is a change of the command by more than ``min_size`` (default: 2 % of the
+    command's range, and at least 8 robust standard deviations of the sample-to-sample
+    change, so a noisy measured command is not a staircase). Changes on consecutive samples
+    (a command that needs 2-3 samples to move) are merged into one step at the first.
+    """
+    t = np.asarray(t, dtype=float)
+    u = np.asarray(u, dtype=float)
+    if u.size < 3:
+        return []
+    d = np.diff(u)
+    rng = float(np.ptp(u))
+    if rng == 0.0:
+        return []
+    nz = d[d != 0]
+    noise = 1.4826 * float(np.median(np.abs(nz - np.median(nz)))) if nz.size > 20 else 0.0
+    if noise > 0 and nz.size < 0.2 * d.size:
+        noise = 0.0  # a clean staircase: the few changes are the steps themselves
+    thr = max(0.02 * rng, 8.0 * noise) if min_size is None else float(min_size)
+    big = np.flatnonzero(np.abs(d) > thr)
+    if big.size == 0:
+        return []
+    # group consecutive changes (within 3 samples) into one step
+    groups: list[tuple[int, int]] = []
+    g0 = g1 = int(big[0])
+    for k in big[1:].tolist():
+        if k - g1 <= 3 and np.sign(d[k]) == np.sign(d[g0]):
+            g1 = k
+        else:
+            groups.append((g0, g1))
+            g0 = g1 = k
+    groups.append((g0, g1))
+    steps: list[Step] = []
+    n = u.size
+    for i, (a, b) in enumerate(groups):
+        idx = a + 1
+        nxt = groups[i + 1][0] + 1 if i + 1 < len(groups) else n
+        lo = max(0, a - 2) if noise > 0 else a
+        before = float(np.median(u[max(0, lo - 20) : a + 1])) if noise > 0 else float(u[a])
+        hi = min(nxt, b + 1 + 21)
+        after = float(np.median(u[b + 1 : hi])) if noise > 0 else float(u[b + 1])
+        t_end = float(t[nxt]) if nxt < n else float(t[-1])
+        steps.append(Step(idx, float(t[idx]), t_end, before, after, after - before))
+    return steps
+
+
+def _mark_reversals(steps: list[Step], u: np.ndarray, width: float) -> list[Step]:
+    import dataclasses
+
+    z = _play_command(u, width, None)
+    out = []
+    prev = 0.0
+    for i, s in enumerate(steps):
+        rev = i > 0 and np.sign(s.size) != np.sign(prev)
+        end = steps[i + 1].index if i + 1 < len(steps) else u.size
+        dz = float(z[end - 1] - z[s.index - 1])
+        out.append(dataclasses.replace(s, reversal=bool(rev), du_effective=dz))
+        prev = s.size
+    return out
+
+
+# --------------------------------------------------------------------- the fitter
+
+
+class _Problem:
+    """A variable-projection least-squares problem y ~ base + c + K x(T, theta).
+
+    ``xfun(T, theta, which)`` returns x on the full data (``which="full"``) or at the
+    reduced times (block means, ``which`` = a reduction key).
+    """
+
+    def __init__(self, t, y, base, xfull, xat, fix_theta, T_bounds, theta_max):
+        self.t = t
+        self.y = y if base is None else y - base
+        self.xfull = xfull  # (T, theta) -> x at t
+        self.xat = xat  # (T, theta, t_out) -> x at t_out
+        self.fix_theta = fix_theta
+        self.T_lo, self.T_hi = T_bounds
+        self.theta_max = theta_max
+        self._red: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._rstats: dict[int, tuple] = {}
+        self._fstats: tuple | None = None
+
+    # block means of the data
+    def reduced(self, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if m not in self._red:
+            n = self.t.size
+            nb = n // m
+            tt = self.t[: nb * m].reshape(nb, m).mean(1)
+            yy = self.y[: nb * m].reshape(nb, m).mean(1)
+            ww = np.full(nb, float(m))
+            if nb * m < n:
+                tt = np.append(tt, self.t[nb * m :].mean())
+                yy = np.append(yy, self.y[nb * m :].mean())
+                ww = np.append(ww, float(n - nb * m))
+            self._red[m] = (tt, yy, ww)
+            self._rstats[m] = self._stats(yy, ww)
+        return self._red[m]
+
+    @staticmethod
+    def _stats(y: np.ndarray, w: np.ndarray | None):
+        """Sums of the data that every (c, K) solve reuses."""
+        if w is None:
+            return (float(y.size), float(y.sum()), float(y @ y), y)
+        wy = w * y
+        return (float(w.sum()), float(wy.sum()), float(wy @ y), wy)
+
+    @staticmethod
+    def solve(x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None, stats=None):
+        """(c, K, rss) of the weighted linear LS y ~ c + K x (normal equations, centred)."""
+        sw, sy, syy, wy = stats if stats is not None else _Problem._stats(y, w)
+        if w is None:
+            sx = float(x.sum())
+            sxx = float(x @ x)
+        else:
+            wx = w * x
+            sx = float(wx.sum())
+            sxx = float(wx @ x)
+        sxy = float(wy @ x)
+        mx, my = sx / sw, sy / sw
+        cxx = sxx - sx * mx
+        cxy = sxy - sx * my
+        cyy = syy - sy * my
+        if cxx <= 1e-12 * max(sxx, 1e-300):
+            return my, 0.0, max(cyy, 0.0)
+        K = cxy / cxx
+        return my - K * mx, K, max(cyy - K * cxy, 0.0)
+
+    def rss_reduced(self, m: int, T: float, theta: float) -> float:
+        tt, yy, ww = self.reduced(m)
+        x = self.xat(T, theta, tt)
+        return self.solve(x, yy, ww, self._rstats[m])[2]
+
+    def rss_full(self, T: float, theta: float) -> tuple[float, float, float, np.ndarray]:
+        x = self.xfull(T, theta)
+        if self._fstats is None:
+            self._fstats = self._stats(self.y, None)
+        c, K, rss = self.solve(x, self.y, None, self._fstats)
+        return c, K, rss, x
+
+    def fit(
+        self,
+        T_guess: float | None,
+        h: float,
+        start: tuple[float, float] | None = None,
+        m: int = 1,
+    ) -> dict[str, Any]:
+        """Minimise the residual over (T, theta); (c, K) by linear least squares.
+
+        ``start`` (T, theta) skips the grid and the block-mean stage (per-step fits start
+        from the joint fit).
+        """
+        span = float(self.t[-1] - self.t[0])
+        if start is None:
+            T1, th1 = self._coarse(h)
+        else:
+            T1, th1 = start
+            th1 = 0.0 if self.fix_theta else min(max(th1, 0.0), self.theta_max)
+            T1 = min(max(T1, self.T_lo), self.T_hi)
+        return self._polish(T1, th1, span, m)
+
+    def _coarse(self, h: float) -> tuple[float, float]:
+        from scipy.optimize import least_squares
+
+        n = self.t.size
+        # (1) profile grid on coarse block means
+        m1 = max(1, n // 2000)
+        Ts = np.geomspace(self.T_lo, self.T_hi, 28)
+        if self.fix_theta:
+            ths = np.array([0.0])
+        else:
+            ths = np.concatenate(
+                [[0.0], np.geomspace(max(h, self.theta_max / 100), self.theta_max, 9)]
+            )
+        best = (math.inf, Ts[0], 0.0)
+        for th in ths:
+            for T in Ts:
+                r = self.rss_reduced(m1, T, th)
+                if r < best[0]:
+                    best = (r, T, th)
+        _, T0, th0 = best
+        # (2) bounded refinement on finer block means (block <= T/20)
+        m2 = int(max(1, min(math.floor(T0 / 20.0 / h), n // 2000)))
+        tt, yy, ww = self.reduced(m2)
+        sw = np.sqrt(ww)
+        st2 = self._rstats[m2]
+
+        def resid(p):
+            T = math.exp(p[0])
+            th = 0.0 if self.fix_theta else p[1]
+            x = self.xat(T, th, tt)
+            c, K, _ = self.solve(x, yy, ww, st2)
+            return sw * (yy - c - K * x)
+
+        lo = [math.log(self.T_lo)]
+        hi = [math.log(self.T_hi)]
+        p0 = [math.log(T0)]
+        if not self.fix_theta:
+            lo.append(0.0)
+            hi.append(self.theta_max)
+            p0.append(min(max(th0, 0.0), self.theta_max))
+        p0 = np.clip(p0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+        sol = least_squares(
+            resid,
+            p0,
+            bounds=(lo, hi),
+            x_scale=[0.1] + ([max(h, 0.01 * T0)] if not self.fix_theta else []),
+            xtol=1e-8,
+            ftol=1e-10,
+            gtol=1e-10,
+            max_nfev=40,
+        )
+        return math.exp(sol.x[0]), (0.0 if self.fix_theta else float(sol.x[1]))
+
+    def _polish(self, T1: float, th1: float, span: float, m: int = 1) -> dict[str, Any]:
+        """(3) Gauss-Newton on all samples (m = 1) or on block means of m samples."""
+        if m > 1:
+            tt, yy, ww = self.reduced(m)
+            stats = self._rstats[m]
+
+            def model(T, th):
+                return self.xat(T, th, tt)
+
+        else:
+            tt, yy, ww = self.t, self.y, None
+            if self._fstats is None:
+                self._fstats = self._stats(self.y, None)
+            stats = self._fstats
+            model = self.xfull
+
+        def evaluate(T, th):
+            x = model(T, th)
+            c, K, rss = self.solve(x, yy, ww, stats)
+            return c, K, rss, x
+
+        T, th = T1, th1
+        c, K, rss, x = evaluate(T, th)
+        for _ in range(8):
+            cols, _ = self._jac(model, T, th, K, x)
+            r = yy - c - K * x
+            try:
+                A, g = _gram(cols, r, ww)
+                sc = np.sqrt(np.diag(A))
+                sc[sc == 0] = 1.0
+                A = A / np.outer(sc, sc)
+                step = np.linalg.solve(A + 1e-12 * np.eye(A.shape[0]), g / sc) / sc
+            except np.linalg.LinAlgError:
+                break
+            lam = 1.0
+            improved = False
+            for _ in range(8):
+                Tn = min(max(T + lam * step[2], T / 3, self.T_lo), 3 * T, self.T_hi)
+                thn = 0.0 if self.fix_theta else min(max(th + lam * step[3], 0.0), self.theta_max)
+                cn, Kn, rn, xn = evaluate(Tn, thn)
+                if rn <= rss:
+                    improved = True
+                    break
+                lam *= 0.5
+            if not improved:
+                break
+            rel = abs(Tn - T) / T + abs(thn - th) / T
+            T, th, c, K, rss, x = Tn, thn, cn, Kn, rn, xn
+            if rel < 1e-6:
+                break
+        cols, names = self._jac(model, T, th, K, x)
+        return {
+            "T": T,
+            "theta": th,
+            "c": c,
+            "K": K,
+            "rss": rss,
+            "x": x,
+            "cols": cols,
+            "w": ww,
+            "r": yy - c - K * x,
+            "names": names,
+            "span": span,
+        }
+
+    def _jac(self, model, T: float, th: float, K: float, x: np.ndarray):
+        """Columns d yhat / d(c, K, T, theta) (finite differences in T and theta)."""
+        dT = 1e-5 * T
+        xT = model(T + dT, th)
+        cols = [None, x, (K / dT) * (xT - x)]  # None: the column of ones
+        names = ["initial_level", "K_p", "T_p"]
+        if not self.fix_theta:
+            dth = 1e-4 * T
+            if th + dth <= self.theta_max:
+                cols.append((K / dth) * (model(T, th + dth) - x))
+            else:
+                cols.append((K / dth) * (x - model(T, th - dth)))
+            names.append("dead_time")
+        return cols, names
+
+
+def _gram(cols: list, r: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """J^T W J and J^T W r from the columns (the first is the column of ones: None)."""
+    p = len(cols)
+    n = r.size
+    wc = [w if c is None else (c if w is None else w * c) for c in cols]
+    if w is None:
+        wc[0] = None
+    A = np.empty((p, p))
+    g = np.empty(p)
+    for i in range(p):
+        for j in range(i, p):
+            ci, cj = cols[i], cols[j]
+            if ci is None and cj is None:
+                v = float(n) if w is None else float(w.sum())
+            elif ci is None:
+                v = float(cj.sum()) if w is None else float(w @ cj)
+            else:
+                v = float(wc[i] @ cj) if cj is not None else float(wc[i].sum())
+            A[i, j] = A[j, i] = v
+        g[i] = float(r.sum()) if wc[i] is None else float(wc[i] @ r)
+    return A, g
+
+
+def _dense(cols: list, n: int) -> np.ndarray:
+    return np.column_stack([np.ones(n) if c is None else c for c in cols])
+
+
+def _covariance(cols: list, r: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, str]:
+    """Parameter covariance: white-noise formula or batch-means sandwich (module docstring).
+
+    ``w``: weights of block means (None: samples); a block mean of m samples weighs m.
+    """
+    p = len(cols)
+    n = r.size
+    A, _ = _gram(cols, r, w)
+    try:
+        inv = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(A)
+    wr = r if w is None else w * r
+    s2 = float(wr @ r) / max(n - p, 1)
+    L0 = _correlation_length(r)
+    if L0 == 0:
+        return s2 * inv, "white"
+    L = 4 * L0
+    nb = n // L
+    if nb < 10 * p:
+        L = max(1, n // (10 * p))
+        nb = n // L
+    G = np.empty((nb + (1 if nb * L < n else 0), p))
+    for j, c in enumerate(cols):
+        sj = wr if c is None else wr * c
+        G[:nb, j] = sj[: nb * L].reshape(nb, L).sum(1)
+        if nb * L < n:
+            G[nb, j] = sj[nb * L :].sum()
+    meat = G.T @ G
+    cov = inv @ meat @ inv * n / max(n - p, 1)
+    return cov, f"batch means ({L} samples)"
+
+
+def _correlation_length(r: np.ndarray) -> int:
+    """The last lag at which the residual's autocorrelation is significant (0: white)."""
+    n = r.size
+    seg = r
+    if n > 65536:
+        a = (n - 65536) // 2
+        seg = r[a : a + 65536]
+    m = seg.size
+    if m < 50:
+        return 0
+    v = seg - seg.mean()
+    nfft = 1 << int(math.ceil(math.log2(2 * m)))
+    f = np.fft.rfft(v, nfft)
+    ac = np.fft.irfft(f * np.conj(f), nfft)[: m // 8]
+    if ac[0] <= 0:
+        return 0
+    rho = ac / ac[0]
+    thr = max(0.1, 5.0 / math.sqrt(m))
+    sig = np.flatnonzero(np.abs(rho[1:]) > thr)
+    return int(sig[-1] + 1) if sig.size else 0
+
+
+# ------------------------------------------------------------------- public fit
+
+
+def fit_step(
+    t: np.ndarray,
+    u: np.ndarray,
+    y: np.ndarray,
+    *,
+    dead_time: bool = True,
+    play_width: float = 0.0,
+    T_hint: float | None = None,
+    per_step: bool = True,
+    min_step: float | None = None,
+    names: dict[str, str] | None = None,
+) -> StepFitResult:
+    """Fit K/(T s + 1) e^(-theta s) to a log with one step or many.
+
+    Parameters
+    ----------
+    t : ndarray, s        sample times, strictly increasing (uneven sampling and gaps allowed)
+    u : ndarray           command (V for a valve), held between samples
+    y : ndarray           output (Pa, or any unit for a raw log)
+    dead_time : bool      estimate theta >= 0 (True) or fix it at 0
+    play_width : float    loop width [input unit] of the play operator applied to the command
+                          in the joint fit (the valve's hysteresis); 0 for none
+    T_hint : float, s     a time constant known beforehand (the project's), used only in the
+                          error message when the fit cannot find one
+    per_step : bool       also fit each step on its own window
+    min_step : float      smallest command change counted as a step (default: automatic)
+    names : dict          {"u": ..., "y": ...} column names for error messages
+
+    Returns
+    -------
+    StepFitResult
+
+    Raises
+    ------
+    DataError
+        No step in the command; a step with less than 3 T_p of data after it; a saturated
+        output (flat at its extreme across a command step); non-finite values.
+    FitError
+        The optimum is at the bound of the time constant (no first-order response seen).
+    """
+    names = {"u": "command", "y": "output", **(names or {})}
+    t = np.ascontiguousarray(t, dtype=float)
+    u = np.ascontiguousarray(u, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    if not (t.shape == u.shape == y.shape) or t.ndim != 1:
+        raise DataError("time, command and output must be 1-D arrays of the same length")
+    n = t.size
+    if n < 10:
+        raise DataError(f"only {n} samples; record at least a few time constants of data")
+    for arr, nm in ((t, "time"), (u, names["u"]), (y, names["y"])):
+        if not np.all(np.isfinite(arr)):
+            k = int(np.flatnonzero(~np.isfinite(arr))[0])
+            raise DataError(f"{nm} is not finite at sample {k}; remove or fill that row")
+    if np.any(np.diff(t) <= 0):
+        raise DataError("time must be strictly increasing")
+
+    steps = find_steps(t, u, min_step)
+    if not steps:
+        raise DataError(
+            f"no step in the {names['u']} column (it varies by {np.ptp(u):.4g} at most); "
+            "record a log in which the command jumps at least once and is then held"
+        )
+    steps = _mark_reversals(steps, u, play_width)
+    _check_saturation(t, y, steps, names)
+
+    uni, h = _uniform(t)
+    hmed = float(np.median(np.diff(t)))
+    z = _play_command(u, play_width, None)
+    w = z - z[0]
+    s_ev, dv_ev = _events(t, z)
+    if uni:
+
+        def xfull(T, th):
+            return _x_uniform(w, h, T, th)
+
+    else:
+
+        def xfull(T, th):
+            return _x_events(t, s_ev + th, dv_ev, T)
+
+    def xat(T, th, tt):
+        return _x_events(tt, s_ev + th, dv_ev, T)
+
+    span = float(t[-1] - t[0])
+    longest = max(s.duration for s in steps)
+    T_lo = max(0.25 * hmed, 1e-3 * longest)
+    T_hi = 5.0 * longest
+    theta_max = max(min(0.5 * min(s.duration for s in steps), span / 4), 2 * hmed)
+    prob = _Problem(t, y, None, xfull, xat, not dead_time, (T_lo, T_hi), theta_max)
+    sol = prob.fit(T_hint, hmed)
+    T, th, K, c = sol["T"], sol["theta"], sol["K"], sol["c"]
+    if T >= 0.999 * T_hi or T <= 1.001 * T_lo:
+        what = "slower than the log" if T >= 0.999 * T_hi else "faster than the sampling"
+        raise FitError(
+            f"no first-order response found in the {names['y']} column (the time constant "
+            f"would be {what}); record a log that holds each step for at least "
+            f"{MIN_SETTLE_TP:g} time constants" + (f" (T_p = {T_hint:g} s)" if T_hint else "")
+        )
+    short = [s for s in steps if s.duration < MIN_SETTLE_TP * T]
+    if short:
+        s = short[0]
+        raise DataError(
+            f"the step at t = {s.t:g} s has only {s.duration:.4g} s of data after it, less "
+            f"than {MIN_SETTLE_TP:g} T_p = {MIN_SETTLE_TP * T:.4g} s (T_p = {T:.4g} s from "
+            f"the fit); hold each command level for at least {MIN_SETTLE_TP * T:.3g} s "
+            f"(better {5 * T:.3g} s)"
+        )
+    r = sol["r"]
+    cov, method = _covariance(sol["cols"], r, sol["w"])
+    se = {nm: float(math.sqrt(max(cov[i, i], 0.0))) for i, nm in enumerate(sol["names"])}
+    if not dead_time:
+        se["dead_time"] = 0.0
+    if not abs(K) > 4.0 * se["K_p"]:
+        raise FitError(
+            f"the {names['y']} does not respond to the steps of the {names['u']} (gain "
+            f"{K:.4g} +- {se['K_p']:.2g}, fit {_fit_percent(y, y - r):.1f} %); check the "
+            "columns, or record with larger command steps"
+        )
+    est = {"T_p": T, "K_p": K, "dead_time": th, "initial_level": c}
+    ci = {}
+    for k, v in est.items():
+        lo, hi = v - _Z95 * se[k], v + _Z95 * se[k]
+        if k == "dead_time":
+            lo = max(lo, 0.0)
+        ci[k] = (float(lo), float(hi))
+    yhat = y - r
+    warn: list[str] = []
+    rev = [s for s in steps if s.reversal]
+    if rev and play_width == 0:
+        warn.append(
+            f"{len(rev)} step(s) reverse the command's direction; with valve hysteresis "
+            "their apparent gain is lower (see the per-step K_p), and no play operator was "
+            "applied to the joint fit"
+        )
+    fits: list[StepFit] = []
+    if per_step:
+        fits = _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h)
+    return StepFitResult(
+        T_p=T,
+        K_p=K,
+        dead_time=th,
+        initial_level=c,
+        stderr=se,
+        ci95=ci,
+        fit_percent=_fit_percent(y, yhat),
+        rms=float(np.sqrt(np.mean(r * r))),
+        n=n,
+        steps=tuple(fits),
+        play_width=float(play_width),
+        dead_time_fixed=not dead_time,
+        stderr_method=method,
+        u_initial=float(u[0]),
+        z_initial=float(z[0]),
+        sample_time=hmed,
+        uniform=uni,
+        warnings=tuple(warn),
+    )
+
+
+def _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h) -> list[StepFit]:
+    """Each step on its own window, the joint model of the other steps subtracted."""
+    s_ev, dv_ev = _events(t, z)
+    out: list[StepFit] = []
+    for i, st in enumerate(steps):
+        if i == 0:
+            a = max(0, int(np.searchsorted(t, st.t - st.duration)))
+        else:
+            prev = steps[i - 1]
+            a = int(np.searchsorted(t, prev.t + 0.5 * (st.t - prev.t)))
+        b = steps[i + 1].index if i + 1 < len(steps) else t.size
+        a = min(a, st.index - 1)
+        tw, yw = t[a:b], y[a:b]
+        # joint model of every other jump of z (those outside this step's own group)
+        own = (s_ev >= st.t) & (s_ev < (steps[i + 1].t if i + 1 < len(steps) else np.inf))
+        base = c + K * _x_events(tw, s_ev[~own] + th, dv_ev[~own], T)
+        t_s = st.t
+        size = st.size
+
+        def xw(Tq, thq, tt, t_s=t_s, size=size):
+            return size * -np.expm1(-np.clip(tt - t_s - thq, 0.0, None) / Tq)
+
+        def xfw(Tq, thq, tw=tw, xw=xw):
+            return xw(Tq, thq, tw)
+
+        dur = st.duration
+        prob = _Problem(
+            tw,
+            yw,
+            base,
+            xfw,
+            xw,
+            not dead_time,
+            (max(0.25 * hmed, 1e-3 * dur), 5.0 * dur),
+            max(min(0.5 * dur, 4 * T), 2 * hmed),
+        )
+        note = ""
+        try:
+            m = max(1, int(math.floor(T / 20.0 / hmed))) if tw.size > 4000 else 1
+            sol = prob.fit(T, hmed, start=(T, th), m=m)
+            cov, _ = _covariance(sol["cols"], sol["r"], sol["w"])
+            se = {nm: float(math.sqrt(max(cov[j, j], 0.0))) for j, nm in enumerate(sol["names"])}
+            if not dead_time:
+                se["dead_time"] = 0.0
+            Ti, Ki, thi, ci = sol["T"], sol["K"], sol["theta"], sol["c"]
+            yhat = base + ci + Ki * xw(Ti, thi, tw)
+            level = float(base[st.index - a] + ci)
+            r = yw - yhat
+            fp = _fit_percent(yw, yhat)
+            rms = float(np.sqrt(np.mean(r * r)))
+            if st.reversal and abs(st.du_effective) < 1e-12:
+                note = "reversal step inside the valve's dead band: no response expected"
+            elif st.reversal:
+                note = "reversal: apparent gain lowered by the valve's hysteresis"
+            if Ti >= 0.999 * prob.T_hi:
+                note = (note + "; " if note else "") + "no settled response in the window"
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:  # pragma: no cover
+            Ti = Ki = thi = level = fp = rms = float("nan")
+            se = {
+                "T_p": math.nan,
+                "K_p": math.nan,
+                "dead_time": math.nan,
+                "initial_level": math.nan,
+            }
+            note = f"fit failed: {exc}"
+        out.append(
+            StepFit(
+                step=st,
+                T_p=Ti,
+                K_p=Ki,
+                dead_time=thi,
+                initial_level=level,
+                stderr=se,
+                fit_percent=fp,
+                rms=rms,
+                n=int(b - a),
+                t_start=float(t[a]),
+                note=note,
+            )
+        )
+    return out
+
+
+def _check_saturation(t, y, steps, names) -> None:
+    """A flat output at its extreme across a command step: a saturated sensor or ADC."""
+    for extreme, word in ((float(np.max(y)), "maximum"), (float(np.min(y)), "minimum")):
+        at = y == extreme
+        if at.sum() < 5:
+            continue
+        for st in steps:
+            k = st.index
+            if not (at[k - 1] and at[k]):
+                continue
+            # length of the flat run after the step
+            rest = at[k:]
+            j = int(np.argmin(rest)) if not rest.all() else rest.size
+            flat_end = float(t[k + j - 1]) if j > 0 else st.t
+            if flat_end - st.t >= 0.25 * st.duration:
+                raise DataError(
+                    f"the {names['y']} stays at its {word} {extreme:.6g} from before the step "
+                    f"at t = {st.t:g} s until t = {flat_end:g} s while the {names['u']} moves: "
+                    "the sensor or its ADC is saturated; record again with commands that keep "
+                    "the output inside the sensor's range"
+                )
