@@ -1,0 +1,215 @@
+"""Breakaway detection (epid.identify.breakaway) and ``epid breakaway``.
+
+Truths: the simulator's (``run_experiment("ramp")``: F_s 35 N unloaded / 44 N loaded from
+``[friction]``, the command at the true breakaway in ``truth["events"]``), the paper's
+Figure 5 values (35 N / 1.85 V, 44 N / 2.25 V) for the shipped logs, and hand-made
+synthetic arrays.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+from epid.errors import DataError, EpidWarning
+from epid.identify.breakaway import find_breakaways
+from epid.params import Project, load_project
+from epid.sim.experiments import run_experiment
+from epid.simlog import write_log
+from epid.valve import Curve
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+P = Project()
+Q = 1.0 / (P.plant.K_AD * P.plant.K_m)  # one position count, 0.244 mm
+runner = CliRunner()
+
+
+def _arrays(sim) -> dict[str, np.ndarray]:
+    c = sim.columns
+    tr = P.transducer
+    return {
+        "t": c["t [s]"],
+        "u_A": c["u_A [V]"],
+        "u_B": c["u_B [V]"],
+        "p_A": tr.gain * c["up_A [V]"] + tr.offset,
+        "p_B": tr.gain * c["up_B [V]"] + tr.offset,
+        "x": c["x [m]"],
+    }
+
+
+def _find(d: dict, **kw):
+    opts = dict(
+        A=P.plant.A,
+        curve=Curve.from_valve(P.valve),
+        T_p=P.pressure.T_p,
+        quantum=Q,
+        stroke=P.plant.stroke,
+    )
+    opts.update(kw)
+    return find_breakaways(d["t"], d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"], **opts)
+
+
+@pytest.mark.parametrize("loaded", [False, True])
+@pytest.mark.parametrize("rate", [0.05, 0.1])
+@pytest.mark.parametrize("seed,noise", [(0, True), (7, True), (0, False)])
+def test_simulated_ramps_within_targets(loaded: bool, rate: float, seed: int, noise: bool):
+    # simulator truth: F_s of [friction], u_co = command at the true breakaway (issue 4:
+    # F_s within 5 %, u_co within 0.05 V, both directions)
+    sim = run_experiment("ramp", P, loaded=loaded, seed=seed, noise=noise, rate=rate)
+    res = _find(_arrays(sim))
+    truth = sim.truth["events"]
+    assert [e.direction for e in res.events] == [+1, -1]
+    for e, tr in zip(res.events, truth, strict=True):
+        assert_allclose(e.F_s, tr["F_s"], rtol=0.05)
+        assert_allclose(e.u_co, tr["u_co"], atol=0.05)
+        # the onset is found after the true one by the creep before the first count
+        assert -0.02 <= e.t_break - tr["t_break"] <= 0.3
+        assert e.sigma_F > 0 and e.sigma_t > 0
+
+
+def test_faster_ramp_warns_and_stays_close():
+    # 0.3 V/s: rate * T_p = 0.045 V > 0.02 V -> EpidWarning; still within the targets
+    sim = run_experiment("ramp", P, loaded=False, seed=3, rate=0.3)
+    with pytest.warns(EpidWarning, match="leads the pressure"):
+        res = _find(_arrays(sim))
+    for e, tr in zip(res.events, sim.truth["events"], strict=True):
+        assert_allclose(e.F_s, 35.0, rtol=0.05)
+        assert_allclose(e.u_co, tr["u_co"], atol=0.05)
+
+
+def test_static_equivalent_is_the_valve_curve_inverse():
+    # u_static = u_dz + (F_s / A) / slope on the linear part: 0.95 + 35 N / A / 0.22 MPa/V
+    # = 1.850 V for F_s = 35 N (the project's unloaded pair), 2.082 V for 44 N
+    sim = run_experiment("ramp", P, loaded=True, seed=1, noise=False)
+    res = _find(_arrays(sim))
+    for e in res.events:
+        assert_allclose(e.u_static, 0.95 + e.F_s / P.plant.A / 0.22e6, atol=1e-9)
+    assert_allclose(res.mean("u_static"), 0.95 + 44.0 / P.plant.A / 0.22e6, atol=0.02)
+
+
+@pytest.mark.parametrize(
+    "name,loaded,F_paper,u_paper",
+    [("ramp.csv", False, 35.0, 1.85), ("ramp_loaded.csv", True, 44.0, 2.25)],
+)
+def test_shipped_logs_give_the_papers_values(name, loaded, F_paper, u_paper):
+    # paper, Figure 5: 35 N / 1.85 V unloaded, 44 N / 2.25 V loaded
+    r = runner.invoke(app, ["breakaway", str(DATA / name), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert len(d["events"]) == 2
+    assert [e["direction"] for e in d["events"]] == [1, -1]
+    for e in d["events"]:
+        assert_allclose(e["F_s"], F_paper, rtol=0.05)
+        assert_allclose(e["u_co"], u_paper, atol=0.05)
+    assert_allclose(d["F_s"], F_paper, rtol=0.05)
+    assert d["units"]["F_s"] == "N" and d["units"]["events.u_co"] == "V"
+
+
+def test_synthetic_onset_sub_sample():
+    # constant, then x = c + 0.5 a tau^2 from t0 = 5.034 s (between samples): the fit must
+    # find t0 to a fraction of the 10 ms sample; F = 4 N/s * t, so F_s = 4 * t0
+    t = np.arange(0.0, 8.0, 0.01)
+    t0 = 5.034
+    tau = np.maximum(t - t0, 0.0)
+    x = 0.25 + 0.5 * 2.0 * tau**2
+    A = P.plant.A
+    u_A = np.where(t > 1.0, 1.0 + 0.1 * (t - 1.0), 0.0)
+    p_A = 4.0 * t / A
+    res = find_breakaways(t, u_A, 0 * t, p_A, 0 * t, x, A=A)
+    (e,) = res.events
+    assert_allclose(e.t_break, t0, atol=0.003)
+    assert_allclose(e.F_s, 4.0 * t0, atol=0.02)
+    assert_allclose(e.u_co, 1.0 + 0.1 * (t0 - 1.0), atol=1e-3)
+    assert e.direction == 1
+
+
+def _synthetic_ramp(n: float = 8.0):
+    t = np.arange(0.0, n, 0.01)
+    tau = np.maximum(t - 5.0, 0.0)
+    x = 0.25 + tau**2
+    u = np.where(t > 1.0, 1.0 + 0.2 * (t - 1.0), 0.0)
+    p = np.clip(0.22e6 * (u - 0.95), 0.0, None)
+    return t, u, p, x
+
+
+def test_no_motion_names_the_largest_force():
+    sim = run_experiment("ramp", P, loaded=False, seed=0)
+    d = _arrays(sim)
+    k = int(np.searchsorted(d["t"], sim.truth["events"][0]["t_break"] - 2.0))
+    cut = {key: v[:k] for key, v in d.items()}
+    # 2 s before the breakaway: 35 N - 2 s * 0.05 V/s * 0.22 MPa/V * A = 31.1 N
+    msg = r"no motion.*largest force reached was 3[01]\.\d N.*longer"
+    with pytest.raises(DataError, match=msg):
+        _find(cut, where="cut.csv")
+
+
+def test_motion_from_the_first_sample():
+    t, u, p, x = _synthetic_ramp()
+    x = 0.25 + 0.05 * t  # moving all along
+    with pytest.raises(DataError, match="moves from the first sample"):
+        find_breakaways(t, u, 0 * t, p, 0 * t, x, A=P.plant.A, quantum=Q, where="m.csv")
+
+
+def test_end_stop():
+    t, u, p, x = _synthetic_ramp()
+    x = P.plant.stroke - (x - 0.25)  # rests at the stroke end, moves back
+    x = np.where(t < 5.0, P.plant.stroke, x)
+    with pytest.raises(DataError, match="end stop"):
+        find_breakaways(t, u, 0 * t, 0 * t, p, x, A=P.plant.A, stroke=P.plant.stroke)
+
+
+def test_both_valves_ramping():
+    t, u, p, x = _synthetic_ramp()
+    with pytest.raises(DataError, match="both valves"):
+        find_breakaways(t, u, u, p, 0.5 * p, x, A=P.plant.A)
+
+
+def test_cli_save_and_offset_choice(tmp_path: Path):
+    proj = tmp_path / "rig.toml"
+    log = str(DATA / "ramp_loaded.csv")
+    r = runner.invoke(app, ["breakaway", log, "--loaded", "--save", "--project", str(proj)])
+    assert r.exit_code == 0, r.output
+    assert "saved [friction.loaded]" in r.stdout
+    fr = load_project(proj).friction(True)
+    # default --offset static: u_co = the static equivalent, 0.95 + 44 N / A / K_p = 2.08 V
+    assert_allclose(fr.u_co, 2.08, atol=0.03)
+    assert_allclose(fr.F_s, 44.0, rtol=0.05)
+    r = runner.invoke(
+        app,
+        ["breakaway", str(DATA / "ramp_loaded.csv"), "--loaded", "--save", "--offset", "logged",
+         "--project", str(proj)],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert_allclose(load_project(proj).friction(True).u_co, 2.25, atol=0.05)  # paper, Fig. 5b
+
+
+def test_cli_plot_and_errors(tmp_path: Path):
+    png = tmp_path / "b.png"
+    r = runner.invoke(app, ["breakaway", str(DATA / "ramp.csv"), "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    assert png.stat().st_size > 1000
+    assert "breakaway A" in r.stdout and "breakaway B" in r.stdout
+    # a log without motion: exit 1, one line
+    sim = run_experiment("ramp", P, loaded=False, seed=0)
+    k = int(np.searchsorted(sim.columns["t [s]"], 3.0))
+    sim.columns = {key: v[:k] for key, v in sim.columns.items()}
+    path = tmp_path / "short.csv"
+    write_log(sim, path)
+    r = runner.invoke(app, ["breakaway", str(path)])
+    assert r.exit_code == 1
+    assert "no motion" in r.output and "Traceback" not in r.output
+
+
+def test_too_few_samples():
+    t = np.arange(0.0, 0.2, 0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DataError, match="samples"):
+            find_breakaways(t, t, t, t, t, t, A=P.plant.A)

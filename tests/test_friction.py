@@ -1,0 +1,145 @@
+"""Stribeck friction (epid.identify.friction, Eq. 2) and ``epid friction``.
+
+Truths: the simulator's ``friction`` experiment (F_c 24.5 N, F_s 35 N, v_s 0.02 m/s,
+delta 2, k_f 65 N s/m unloaded; F_c 30.8 N, F_s 44 N loaded), Eq. 2 evaluated by hand,
+and the real Delft log (a 25 mm piston at about 4 bar) for reading cleanly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+from epid.errors import DataError, EpidWarning
+from epid.identify.friction import Segment, fit_stribeck, friction_from_log, stribeck
+from epid.params import Project, load_project
+from epid.sim.experiments import run_experiment
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+DELFT = Path(__file__).resolve().parents[2] / "shared/realdata/delft_piston_friction_4bar.tsv"
+P = Project()
+runner = CliRunner()
+TRUTH = {"F_c": 24.5, "F_s": 35.0, "v_s": 0.02, "delta": 2.0, "k_f": 65.0}
+
+
+def _seg(v: float, F: float) -> Segment:
+    return Segment(0.0, 1.0, float(v), 1e-5, float(F), 0.5, 100)
+
+
+def test_stribeck_by_hand():
+    # Eq. 2 at v = v_s: F_c + (F_s - F_c) e^-1 + k_f v_s = 24.5 + 10.5/e + 1.3 = 29.6627 N
+    assert_allclose(stribeck(0.02, 24.5, 35.0, 0.02, 2.0, 65.0), 24.5 + 10.5 / math.e + 1.3)
+    assert_allclose(stribeck(-0.02, 24.5, 35.0, 0.02, 2.0, 65.0), -(24.5 + 10.5 / math.e + 1.3))
+    assert stribeck(0.0, 24.5, 35.0, 0.02, 2.0, 65.0) == 0.0
+
+
+def test_fit_exact_synthetic_segments():
+    v = np.array([0.003, 0.007, 0.015, 0.03, 0.06, 0.12, 0.25])
+    v = np.concatenate([v, -v])
+    F = stribeck(v, **TRUTH)
+    segs = [_seg(a, b) for a, b in zip(v, F, strict=True)]
+    fit = fit_stribeck(segs)
+    assert fit.model == "stribeck"
+    for k, val in TRUTH.items():
+        assert_allclose(getattr(fit, k), val, rtol=1e-4)
+
+
+@pytest.mark.parametrize("loaded,seed", [(False, 6), (True, 11)])
+def test_simulator_parameters_within_10_percent(loaded: bool, seed: int):
+    # simulator truth; issue 4: within 10 %
+    sim = run_experiment("friction", P, loaded=loaded, seed=seed, noise=True)
+    c = sim.columns
+    tr = P.transducer
+    fit = friction_from_log(
+        c["t [s]"], c["x [m]"], c["F [N]"],
+        tr.gain * c["up_A [V]"] + tr.offset, tr.gain * c["up_B [V]"] + tr.offset,
+        A=P.plant.A,
+    )  # fmt: skip
+    for k in TRUTH:
+        assert_allclose(getattr(fit, k), sim.truth[k], rtol=0.10)
+        lo, hi = fit.ci[k]
+        assert lo < getattr(fit, k) < hi
+    assert len(fit.segments) == 14  # 7 speeds, both ways
+
+
+def test_one_speed_falls_back_to_coulomb():
+    v = np.array([0.01, 0.0102, -0.0099, -0.01])
+    F = np.sign(v) * 7.0 + 1.0
+    segs = [_seg(a, b) for a, b in zip(v, F, strict=True)]
+    with pytest.warns(EpidWarning, match="do not span the Stribeck region"):
+        fit = fit_stribeck(segs, bias=True)
+    assert fit.model == "coulomb" and fit.F_s is None and fit.k_f is None
+    assert_allclose([fit.F_c, fit.bias], [7.0, 1.0], atol=1e-9)
+
+
+def test_no_segments():
+    t = np.arange(0.0, 5.0, 0.01)
+    with pytest.raises(DataError, match="constant velocity"):
+        friction_from_log(t, 0 * t + 0.1, 0 * t, 0 * t, None, A=P.plant.A, where="rest.csv")
+
+
+def test_cli_shipped_log_json_and_save(tmp_path: Path):
+    proj = tmp_path / "rig.toml"
+    png = tmp_path / "f.png"
+    r = runner.invoke(
+        app,
+        ["friction", str(DATA / "friction.csv"), "--json", "--save", "--project", str(proj),
+         "--plot", str(png)],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    for k, val in TRUTH.items():
+        assert_allclose(d[k], val, rtol=0.10)
+        assert d["units"][k] in ("N", "m/s", "1", "N*s/m")
+    new = load_project(proj)
+    assert_allclose(new.plant.k_f, 65.0, rtol=0.10)
+    assert_allclose(new.friction(False).v_s, 0.02, rtol=0.10)
+    assert png.stat().st_size > 1000
+
+
+def test_cli_table():
+    r = runner.invoke(app, ["friction", str(DATA / "friction.csv")])
+    assert r.exit_code == 0, r.output
+    assert "F_c" in r.stdout and "k_f" in r.stdout and "95% lo" in r.stdout
+
+
+def test_delft_log_reads_cleanly():
+    # real rig: 25 mm bore (A = 4.909e-4 m^2), constant ~4 bar that pushes towards -x
+    # (hence p_B), load cell force pushing towards +x; one speed each way (~11 and ~15 mm/s)
+    args = ["friction", str(DELFT), "--col", "t=0", "--col", "x=4", "--col", "p_B=5",
+            "--col", "F=6", "--unit", "t=ms", "--unit", "x=mm", "--unit", "p_B=bar",
+            "--area", "4.909e-4", "--bias", "--json"]  # fmt: skip
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["model"] == "coulomb"  # one speed level each way: F_s, v_s, delta not identified
+    assert d["F_s"] is None
+    assert 5.0 < d["F_c"] < 9.0  # about 7 N either way, with a 4.7 N offset between them
+    assert 3.0 < d["bias"] < 6.5
+    assert "do not span" in r.stderr
+
+
+def test_delft_wrong_chamber_is_a_one_line_error():
+    args = ["friction", str(DELFT), "--col", "t=0", "--col", "x=4", "--col", "p=5",
+            "--col", "F=6", "--unit", "t=ms", "--unit", "x=mm", "--unit", "p=bar",
+            "--area", "4.909e-4"]  # fmt: skip
+    r = runner.invoke(app, args)
+    assert r.exit_code == 1
+    assert "points along the motion" in r.stderr
+    assert "Traceback" not in r.output
+
+
+def test_cli_save_refuses_partial_fit(tmp_path: Path):
+    args = ["friction", str(DELFT), "--col", "t=0", "--col", "x=4", "--col", "p_B=5",
+            "--col", "F=6", "--unit", "t=ms", "--unit", "x=mm", "--unit", "p_B=bar",
+            "--area", "4.909e-4", "--save", "--project", str(tmp_path / "p.toml")]  # fmt: skip
+    r = runner.invoke(app, args)
+    assert r.exit_code == 1
+    assert "--save needs" in r.stderr
