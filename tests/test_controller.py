@@ -1,0 +1,205 @@
+"""Tests of epid.controller: the reference I-PD, sample by sample, in float32."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from epid.controller import (
+    FAULT_ADC_RAIL,
+    FAULT_ADC_RANGE,
+    FAULT_NOT_INIT,
+    FAULT_REF,
+    ControllerParams,
+    IPDController,
+    fault_text,
+)
+from epid.errors import UsageError
+from epid.params import Project
+from epid.tuning import discrete_ipd
+
+f32 = np.float32
+
+# simple numbers for hand computation; K_AD = 204.8 makes 1/K_AD = 10/2048 exact in binary
+BASE = dict(
+    K_R=2.0, c_i=0.5, a_d=0.5, c_d=1.0, T=0.01, T_1=0.04, T_D=0.0075, N=10.0, K_m=20.0,
+    K_AD=204.8, K_DA=2.44e-3, u_co=1.5, u_lo=1.1, u_hi=3.2, stroke=0.5,
+)  # fmt: skip
+
+
+def make(**kw) -> IPDController:
+    return IPDController(ControllerParams(**{**BASE, **kw}))
+
+
+def dac(u: float) -> int:
+    # step 7: floor(m / K_DA + 0.5) in float32
+    return int(np.floor(f32(u) * f32(1 / 2.44e-3) + f32(0.5)))
+
+
+def test_hand_computed_first_step():
+    c = make()
+    c.init(1024)  # y = 1024/204.8 = 5 V exactly (x = 0.25 m); I = K_R y = 10
+    assert c.I == f32(10.0) and c.y_prev == f32(5.0)
+    a, b, flags = c.step(1024, 0.26)
+    # r = f32(0.26)*20, e = r - 5 ~ 0.2; D = 0; I = 10 + 0.5 e; u = (I - 10) + 0 ~ 0.1
+    r = f32(0.26) * f32(20.0)
+    e = r - f32(5.0)
+    ic = f32(10.0) + f32(0.5) * e
+    u = (ic - f32(2.0) * f32(5.0)) + f32(0.0)
+    assert c.u == u and c.I == ic
+    assert_allclose(float(u), 0.1, atol=1e-6)
+    assert (a, b, flags) == (dac(f32(1.5) + u), 0, 0)  # valve A: 1.5 + 0.1 V -> 656 counts
+    assert a == 656
+
+
+def test_second_step_derivative_on_measurement():
+    c = make()
+    c.init(1024)
+    c.step(1024, 0.25)  # e = 0, u = 0: idle
+    a, b, _ = c.step(1014, 0.25)  # the piston moved 10 counts towards -x
+    # y = 1014 * 10/2048; t = y - 5; D = 0.5*0 - 1*t = +0.048828125; e = 5 - y = 0.048828125
+    y = f32(1014) * f32(10 / 2048)
+    t = y - f32(5.0)
+    D = f32(0.5) * f32(0.0) - f32(1.0) * t
+    e = f32(5.0) - y
+    ic = f32(10.0) + f32(0.5) * e
+    u = (ic - f32(2.0) * y) + D
+    assert c.D == D and c.u == u
+    assert_allclose(float(u), 0.0244140625 + 0.09765625 + 0.048828125, rtol=1e-6)
+    assert (a, b) == (dac(f32(1.5) + u), 0)
+
+
+def test_all_state_is_float32():
+    c = make()
+    c.init(900)
+    for k in range(20):
+        c.step(900 + k, 0.3)
+    for v in (c.I, c.D, c.y_prev, c.u):
+        assert isinstance(v, np.float32)
+
+
+def test_saturation_and_anti_windup():
+    c = make()
+    c.init(1024)
+    a, _, _ = c.step(1024, 0.5)  # e = 5 V: candidate u = 2.5 > u_span = 3.2 - 1.5 = 1.7
+    assert a == dac(3.2) == 1311  # limited to u_hi
+    assert_allclose(float(c.u), 1.7, atol=1e-6)
+    assert_allclose(float(c.I), 11.7, atol=1e-5)  # clamped: I = 10 + 2.5 - (2.5 - 1.7)
+    for _ in range(200):  # the piston does not move: the integral must not wind up
+        a, _, _ = c.step(1024, 0.5)
+    assert a == 1311
+    assert_allclose(float(c.I), 11.7, atol=1e-5)
+    # a reference just below the position: the integral comes down at once (no windup)
+    c.step(1024, 0.24)
+    assert_allclose(float(c.I), 11.7 - 0.5 * 0.2, atol=1e-5)
+
+
+def test_lower_limit_u_lo():
+    c = make(u_co=0.5)
+    c.init(1024)
+    a, _, _ = c.step(1024, 0.2501)  # u tiny: 0.5 + u < u_lo = 1.1 -> limited to 1.1 V
+    assert a == dac(1.1)
+
+
+def test_dac_max_limits_counts():
+    c = make(u_hi=4.9, dac_max=1500)
+    c.init(1024)
+    a, _, _ = c.step(1024, 0.5)
+    assert a == 1500
+
+
+def test_valve_switching_by_sign_of_action():
+    c = make()
+    c.init(1024)
+    a, b, _ = c.step(1024, 0.24)  # e < 0 -> u < 0 -> valve B, A vented
+    assert a == 0 and b == dac(f32(1.5) - c.u) and b > 0
+    a, b, _ = c.step(1024, 0.27)  # I = 10 - 0.1 + 0.2: u = +0.1, valve A
+    assert b == 0 and a > 0
+
+
+def test_deadband_and_hysteresis():
+    # c_i ~ 0, c_d = 0, a_d = 0: u = K_R (y0 - y) = 2 * 4.8828125 mV per count below 1024
+    c = make(c_i=1e-12, c_d=0.0, a_d=0.0, deadband=0.05, hysteresis=0.05)
+    c.init(1024)
+    assert c.step(1024 - 8, 0.25)[:2] == (0, 0)  # u = 0.078 < u_db + u_hy = 0.1: idle
+    assert c.step(1024 - 12, 0.25)[0] > 0  # u = 0.117 > 0.1: valve A on
+    assert c.step(1024 - 7, 0.25)[0] > 0  # u = 0.068 >= u_db: A stays on (hysteresis)
+    assert c.step(1024 - 3, 0.25)[:2] == (0, 0)  # u = 0.029 < u_db: idle, both vented
+    assert c.step(1024 + 8, 0.25)[:2] == (0, 0)  # u = -0.078: inside the band
+    assert c.step(1024 + 12, 0.25)[1] > 0  # u = -0.117: valve B
+
+
+def test_direction_by_error_option():
+    c = make(by_error=True, e_band=1e-3, e_hysteresis=0.5e-3)
+    c.init(1024)
+    assert c.step(1024, 0.25 + 1.2e-3)[:2] == (0, 0)  # |e| < 1.5 mm: idle
+    assert c.step(1024, 0.25 + 2e-3)[0] > 0  # e > 1.5 mm: valve A
+
+
+def test_integration_band_freezes_integral():
+    c = make(e_band=1e-3)
+    c.init(1024)
+    c.step(1024, 0.2505)  # |e| = 0.5 mm <= 1 mm: I unchanged
+    assert c.I == f32(10.0)
+    c.step(1024, 0.252)  # 2 mm: integrates
+    assert c.I > f32(10.0)
+
+
+def test_bumpless_start():
+    c = make()
+    c.init(1234)
+    x = 1234 / (20.0 * 204.8)
+    a, b, flags = c.step(1234, x)
+    assert (a, b, flags) == (0, 0, 0)
+    assert abs(float(c.u)) < 1e-5
+
+
+@pytest.mark.parametrize(
+    "adc, ref, bit",
+    [
+        (1024, float("nan"), FAULT_REF),
+        (1024, -0.01, FAULT_REF),
+        (1024, 0.51, FAULT_REF),
+        (0, 0.25, FAULT_ADC_RAIL),
+        (4095, 0.25, FAULT_ADC_RAIL),
+        (5000, 0.25, FAULT_ADC_RANGE),
+        (-3, 0.25, FAULT_ADC_RANGE),
+        (2200, 0.25, FAULT_ADC_RANGE),  # beyond stroke + 10 mm = 2088 counts
+    ],
+)
+def test_faults_vent_and_latch(adc, ref, bit):
+    c = make()
+    c.init(1024)
+    c.step(1024, 0.5)  # valve A active
+    assert c.step(adc, ref) == (0, 0, bit)
+    # sticky: a good sample afterwards still vents until init()
+    assert c.step(1024, 0.3) == (0, 0, bit)
+    c.init(1024)
+    assert c.step(1024, 0.3)[2] == 0
+    assert fault_text(bit)
+
+
+def test_step_before_init_is_a_fault():
+    c = make()
+    assert c.step(1024, 0.25) == (0, 0, FAULT_NOT_INIT)
+
+
+def test_from_project_uses_the_tuning_law():
+    p = Project()
+    cp = ControllerParams.from_project(p, loaded=False)
+    ctl = p.controller(False)
+    law = discrete_ipd(ctl.K_R, ctl.T_1, ctl.T_D, p.plant.T)
+    assert_allclose([cp.K_R, cp.c_i, cp.a_d, cp.c_d], [law.K_R, law.c_i, law.a_d, law.c_d])
+    assert cp.u_co == 1.85 and (cp.u_lo, cp.u_hi) == (1.1, 3.2)
+    assert cp.dac_max == math.floor(5.0 / 2.44e-3) == 2049
+    assert ControllerParams.from_project(p, loaded=True).u_co == 2.25
+
+
+def test_bad_parameters_refused():
+    with pytest.raises(UsageError, match="u_co"):
+        ControllerParams(**{**BASE, "u_co": 3.5})
+    with pytest.raises(UsageError, match="a_d"):
+        ControllerParams(**{**BASE, "a_d": 1.0})
