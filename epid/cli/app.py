@@ -45,4 +45,4 @@ def _root(
 
 
 # Command modules register themselves on import (order = order in --help).
-from epid.cli import cmd_demo, cmd_friction, cmd_params, cmd_simulate  # noqa: E402,F401
+from epid.cli import cmd_demo, cmd_friction, cmd_params, cmd_simulate, cmd_tune  # noqa: E402,F401
