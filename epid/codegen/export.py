@@ -1,0 +1,435 @@
+"""Write the C folder of ``epid export-c``: Python decides, the templates only receive text.
+
+Every number that reaches C is formatted here so that it round-trips exactly:
+``%.9g`` with an ``f`` suffix for float32 (9 significant digits identify every single),
+``%.17g`` for double. Every name is checked here (the prefix must be a C identifier).
+
+Files written (``NAME`` = the prefix)::
+
+    NAME_ctrl.h, NAME_ctrl.c     the controller for the target (float32, C99)
+    NAME_plant.h, NAME_plant.c   the simulator's drive model (double), host only
+    sil_main.c                   closed loop of the two on the host, CSV on stdout
+    b2b_main.c, b2b_input.txt    back-to-back harness and its recorded sensor sequence
+    startup_mps2.s, mps2_an386.ld  start-up and memory map of qemu's mps2-an386 (PIL)
+    Makefile, README.md
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import re
+import string
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from epid import __version__
+from epid.errors import UsageError
+from epid.params import Project
+
+# fmt: off
+C_KEYWORDS = frozenset("""
+auto break case char const continue default do double else enum extern float for goto if
+inline int long register restrict return short signed sizeof static struct switch typedef
+union unsigned void volatile while _Bool _Complex _Imaginary main
+""".split())
+# fmt: on
+
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+class CTemplate(string.Template):
+    """``string.Template`` that only knows ``${name}``: a bare ``$`` (``$(CC)``, ``$@`` in
+    the Makefile) is left alone, so each template stays a real file of its kind."""
+
+    pattern = r"""
+    \$(?:
+      (?P<escaped>(?!))              |
+      (?P<named>(?!))                |
+      \{(?P<braced>[a-z][a-z0-9_]*)\} |
+      (?P<invalid>(?!))
+    )
+    """
+
+
+# --------------------------------------------------------------------------- numbers
+
+
+def _c_real(text: str) -> str:
+    if not re.search(r"[.eEn]", text):  # "20" -> "20.0": a real literal, not an int
+        text += ".0"
+    return text
+
+
+def c_float(x: float) -> str:
+    """A float32 C literal that round-trips: ``%.9g`` of the float32 rounding, ``f``."""
+    v = np.float32(x)
+    if not np.isfinite(v):
+        raise ValueError(f"{x!r} has no finite C float literal")
+    return _c_real(f"{float(v):.9g}") + "f"
+
+
+def c_double(x: float) -> str:
+    """A double C literal that round-trips: ``%.17g``."""
+    if not math.isfinite(x):
+        raise ValueError(f"{x!r} has no finite C double literal")
+    return _c_real(f"{float(x):.17g}")
+
+
+def comment(text: str) -> str:
+    """Text made safe inside a C comment (ASCII, no comment terminator)."""
+    text = text.encode("ascii", "replace").decode("ascii")
+    return text.replace("*/", "* /").replace("/*", "/ *")
+
+
+def validate_prefix(prefix: str) -> str:
+    """The prefix as given, if it is a usable C identifier; UsageError otherwise."""
+    if not _IDENT.match(prefix or ""):
+        raise UsageError(
+            f"--prefix '{prefix}' is not a C identifier: use letters, digits and '_', "
+            "not starting with a digit (e.g. --prefix epid)"
+        )
+    if prefix in C_KEYWORDS:
+        raise UsageError(f"--prefix '{prefix}' is a C keyword; choose another name")
+    if prefix.startswith("__") or re.match(r"_[A-Z]", prefix):
+        raise UsageError(f"--prefix '{prefix}' is reserved in C (leading __ or _X); drop it")
+    if len(prefix) > 24:
+        raise UsageError(f"--prefix '{prefix}' is longer than 24 characters")
+    return prefix
+
+
+# ------------------------------------------------------------------------ constants
+
+
+@dataclass(frozen=True)
+class Const:
+    """One ``static const`` of a generated file."""
+
+    ctype: str
+    name: str
+    literal: str
+    doc: str  # meaning, unit and value
+    source: str  # where it came from
+
+    def render(self) -> str:
+        src = "\n *        ".join(comment(x) for x in self.source.split("; "))
+        return (
+            f"/* {comment(self.doc)}\n *   from {src} */\n"
+            f"static const {self.ctype} {self.name} = {self.literal};"
+        )
+
+
+def _src(project: Project, section: str, key: str) -> str:
+    value = getattr(project.section(section), key)
+    return f"[{section}] {key} = {value!r} ({project.source(section, key)})"
+
+
+def controller_constants(project: Project, loaded: bool, params: Any) -> list[Const]:
+    """The controller's float32 constants (exactly :meth:`ControllerParams.float32_constants`)
+    with the project keys they come from."""
+    from epid.controller import ControllerParams
+
+    p: ControllerParams = params
+    k = p.float32_constants()
+    case = "loaded" if loaded else "unloaded"
+    ctl, fr = f"controller.{case}", f"friction.{case}"
+
+    def s(*keys: tuple[str, str]) -> str:
+        return "; ".join(_src(project, sec, key) for sec, key in keys)
+
+    STROKE = ("plant", "stroke")
+    T, KR, T1, TD = ("plant", "T"), (ctl, "K_R"), (ctl, "T_1"), (ctl, "T_D")
+    filt = f"N = {p.N!r} (epid.tuning.DERIVATIVE_FILTER_N)"
+    ctrl_defaults = "epid.controller defaults (ControllerParams)"
+    rows = [
+        ("K_R", "K_R", f"K_R [V/V] proportional gain on the measurement = {p.K_R!r}", s(KR)),
+        ("C_I", "c_i", f"c_i = K_R T / T_1 [V/V] integral increment = {p.c_i!r}", s(KR, T1, T)),
+        (
+            "A_D",
+            "a_d",
+            f"a_d = T_f / (T_f + T), T_f = T_D / N [1] derivative filter pole = {p.a_d!r}",
+            s(TD, T) + "; " + filt,
+        ),
+        (
+            "C_D",
+            "c_d",
+            f"c_d = K_R T_D / (T_f + T) [V/V] derivative gain = {p.c_d!r}",
+            s(KR, TD, T) + "; " + filt,
+        ),
+        ("K_M", "K_m", f"K_m [V/m] position measuring gain = {p.K_m!r}", s(("plant", "K_m"))),
+        (
+            "INV_K_AD",
+            "inv_K_AD",
+            f"1 / K_AD [V/count] ADC count to volts = {1.0 / p.K_AD!r}",
+            s(("plant", "K_AD")),
+        ),
+        (
+            "INV_K_DA",
+            "inv_K_DA",
+            f"1 / K_DA [count/V] volts to DAC count = {1.0 / p.K_DA!r}",
+            s(("plant", "K_DA")),
+        ),
+        ("U_CO", "u_co", f"u_co [V] friction offset = {p.u_co!r}", s((fr, "u_co"))),
+        ("U_LO", "u_lo", f"u_lo [V] usable range, lower end = {p.u_lo!r}", s(("valve", "u_lo"))),
+        ("U_HI", "u_hi", f"u_hi [V] usable range, upper end = {p.u_hi!r}", s(("valve", "u_hi"))),
+        (
+            "U_SPAN",
+            "u_span",
+            f"u_hi - u_co [V] largest |u_c| the valve range expresses = {p.u_hi - p.u_co!r}",
+            s(("valve", "u_hi"), (fr, "u_co")),
+        ),
+        (
+            "S_ON",
+            "e_on" if p.by_error else "u_on",
+            (
+                f"K_m (e_band + e_hysteresis) [V] |e| that switches a valve on = "
+                f"{(p.e_band + p.e_hysteresis) * p.K_m!r}"
+                if p.by_error
+                else f"deadband + hysteresis [V] |u_c| that switches a valve on = "
+                f"{p.deadband + p.hysteresis!r}"
+            ),
+            ctrl_defaults,
+        ),
+        (
+            "S_OFF",
+            "e_band" if p.by_error else "u_off",
+            (
+                f"K_m e_band [V] |e| below which both valves vent = {p.e_band * p.K_m!r}"
+                if p.by_error
+                else f"deadband [V] |u_c| below which both valves vent = {p.deadband!r}"
+            ),
+            ctrl_defaults,
+        ),
+        (
+            "E_BAND",
+            "e_band",
+            f"e_band K_m [V] integration band = {p.e_band * p.K_m!r}",
+            ctrl_defaults + "; " + s(("plant", "K_m")),
+        ),
+        ("REF_MIN", "ref_min", "smallest reference [m] = 0.0", "the stroke's start"),
+        ("REF_MAX", "ref_max", f"largest reference = stroke [m] = {p.stroke!r}", s(STROKE)),
+    ]  # fmt: skip
+    out = [Const("float", name, c_float(k[key]), doc, src) for name, key, doc, src in rows]
+    out += [
+        Const("uint16_t", "ADC_MAX", f"{int(p.adc_max)}u", "full-scale ADC count (12 bit)", "ADC"),
+        Const(
+            "uint16_t",
+            "ADC_STROKE",
+            f"{int(k['adc_stroke'])}u",
+            f"largest plausible ADC count: floor((stroke + {p.x_margin!r} m) K_m K_AD)",
+            s(("plant", "stroke"), ("plant", "K_m"), ("plant", "K_AD")),
+        ),
+        Const(
+            "uint16_t",
+            "DAC_MAX",
+            f"{int(p.dac_max)}u",
+            "largest DAC count: floor(5 V / K_DA), the valves' input range",
+            s(("plant", "K_DA")),
+        ),
+    ]
+    return out
+
+
+def plant_constants(project: Project, loaded: bool, config: Any) -> list[Const]:
+    """The C plant's constants: the numbers :class:`epid.sim.plant.Drive` computes, as
+    doubles (derived ones computed here exactly as ``Drive`` does)."""
+    from epid.sim.plant import ADC_MAX, DAC_MAX, U_MAX, Drive
+
+    d = Drive(project, loaded, config)
+    case = "loaded" if loaded else "unloaded"
+    curve = d.curve
+    h, m = d.h, d.m
+    T = d.T
+    fs = 1.0 / T
+    f0 = min(config.chatter_hz, 0.3 * fs)
+    sim = "epid.sim.plant.SimConfig"
+
+    def pv(key: str) -> str:
+        return _src(project, "valve", key)
+
+    rows: list[tuple[str, float, str, str]] = [
+        ("A", d.A, "piston area [m^2]", _src(project, "plant", "A")),
+        ("L", d.L, "stroke [m]", _src(project, "plant", "stroke")),
+        ("P0", d.p0, "ambient pressure [Pa]", _src(project, "plant", "p_0")),
+        ("PS", d.ps, "supply pressure [Pa]", _src(project, "plant", "p_s")),
+        ("P_LO", -0.95 * d.p0, "lowest relative chamber pressure -0.95 p_0 [Pa]", "Drive"),
+        ("F_S", d.F_s, "breakaway force [N]", _src(project, f"friction.{case}", "F_s")),
+        ("F_C", d.F_c, "Coulomb force [N]", _src(project, f"friction.{case}", "F_c")),
+        ("DF", d.F_s - d.F_c, "F_s - F_c [N]", "derived"),
+        ("V_S", d.v_s, "Stribeck speed [m/s]", _src(project, f"friction.{case}", "v_s")),
+        ("DELTA", d.delta, "Stribeck exponent [1]", _src(project, f"friction.{case}", "delta")),
+        ("H", h, "integration step h [s]", f"{sim}.dt"),
+        ("H_M", h / m, f"h / m [s/kg], m = {m!r} kg", "m_p (+ m_L when loaded)"),
+        ("DAMP", 1.0 / (1.0 + h * d.k_f / m), "1 / (1 + h k_f / m)", _src(project, "plant", "k_f")),
+        ("F_EXT", d.F_ext, "external force [N]", "none"),
+        ("V_DEAD", config.V_dead, "dead volume of each chamber [m^3]", f"{sim}.V_dead"),
+        ("ALPHA", d.alpha, "exp(-h / T_p) [1]", _src(project, "pressure", "T_p")),
+        ("HW", 0.5 * curve.width, "half loop width [V]", _src(project, "valve", "width")),
+        ("U_DZ", curve.u_dz, "dead-zone end [V]", _src(project, "valve", "u_dz")),
+        ("KNEE_LO", curve.knee_lo, "lower corner half-width [V]", pv("knee_lo")),
+        ("KNEE_HI", curve.knee_hi, "upper corner half-width [V]", pv("knee_hi")),
+        ("SLOPE", curve.slope, "valve slope [Pa/V]", _src(project, "valve", "slope")),
+        ("P_SAT", curve.p_sat, "saturation pressure [Pa]", _src(project, "valve", "p_sat")),
+        ("U_KNEE", curve.u_knee, "u_dz + p_sat / slope [V]", "derived"),
+        ("K_DA", d.K_DA, "DAC gain [V/count]", _src(project, "plant", "K_DA")),
+        ("U_MAX", U_MAX, "valve input range [V]", "epid.sim.plant.U_MAX"),
+        ("K_AD", d.K_AD, "ADC gain [count/V]", _src(project, "plant", "K_AD")),
+        ("K_M", d.K_m, "position measuring gain [V/m]", _src(project, "plant", "K_m")),
+        ("POT_NOISE", config.pot_noise, "potentiometer noise [V rms]", f"{sim}.pot_noise"),
+        ("UP_NOISE", config.up_noise, "transducer noise [V rms]", f"{sim}.up_noise"),
+        ("TR_GAIN", d.gain, "transducer gain [Pa/V]", _src(project, "transducer", "gain")),
+        ("TR_OFFSET", d.offset, "transducer offset [Pa]", _src(project, "transducer", "offset")),
+        ("TWO_PI", 2.0 * math.pi, "2 pi (Box-Muller)", "math.pi"),
+        ("T_SAMPLE", T, "sample period T [s]", _src(project, "plant", "T")),
+    ]  # fmt: skip
+    names = ("BQ_B0", "BQ_B1", "BQ_B2", "BQ_A1", "BQ_A2")
+    for name, c in zip(names, d._bq, strict=True):
+        rows.append((name, c, f"chatter band-pass at {f0!r} Hz, Q {config.chatter_q!r}", sim))
+    rows.append(("BQ_SCALE", d._bq_scale, "chatter rms / band-pass rms gain [Pa]", sim))
+    out = [Const("double", n, c_double(v), f"{doc} = {v!r}", src) for n, v, doc, src in rows]
+    out += [
+        Const("int", "N_SUB", str(d.n_sub), "integration steps per sample T/h", "Drive"),
+        Const("int", "DAC_MAX", str(DAC_MAX), "DAC full scale [count]", "12 bit"),
+        Const("int", "ADC_MAX", str(ADC_MAX), "ADC full scale [count]", "12 bit"),
+    ]
+    return out
+
+
+# -------------------------------------------------------------------------- rendering
+
+
+@dataclass(frozen=True)
+class SilSpec:
+    """The closed-loop experiment that ``sil_main.c`` runs (piecewise-constant reference)."""
+
+    n_samples: int
+    x0: float
+    noise: bool
+    seed: int
+    ref_start: tuple[int, ...]  # sample index where each reference level starts
+    ref_m: tuple[float, ...]  # the levels [m] (float32 on the C side)
+
+
+@dataclass(frozen=True)
+class Export:
+    """Everything that goes into the folder: file name -> text, and the figures behind it."""
+
+    prefix: str
+    loaded: bool
+    files: dict[str, str]
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def template(name: str) -> CTemplate:
+    text = resources.files("epid.codegen").joinpath("templates", name).read_text("utf-8")
+    return CTemplate(text)
+
+
+def fill(name: str, values: dict[str, Any]) -> str:
+    """Fill template ``name``; a missing value is a bug (KeyError), not an empty string."""
+    return template(name).substitute(values)
+
+
+def b2b_text(ops: list[tuple]) -> str:
+    """The back-to-back input: ``("I", adc)`` and ``("S", adc, ref_float32)`` lines."""
+    lines = []
+    for op in ops:
+        if op[0] == "I":
+            lines.append(f"I {int(op[1])}")
+        else:
+            bits = int(np.float32(op[2]).view(np.uint32))
+            lines.append(f"S {int(op[1])} {bits:08x}")
+    return "\n".join(lines) + "\n"
+
+
+def render(
+    project: Project,
+    loaded: bool,
+    prefix: str,
+    *,
+    params: Any,
+    config: Any,
+    sil: SilSpec,
+    b2b_ops: list[tuple],
+    command: str = "epid export-c",
+    project_name: str = "the paper's values",
+    date: str | None = None,
+    readme: str = "",
+) -> Export:
+    """Fill every template; returns the file texts (nothing is written)."""
+    prefix = validate_prefix(prefix)
+    case = "loaded" if loaded else "unloaded"
+    common = {
+        "prefix": prefix,
+        "guard": prefix.upper(),
+        "version": __version__,
+        "command": comment(command),
+        "date": date or _dt.date.today().isoformat(),
+        "project": comment(project_name),
+        "case": case,
+    }
+    k = params.float32_constants()
+    ctrl = dict(
+        common,
+        T=c_double(params.T),
+        T_ms=f"{params.T * 1e3:g}",
+        stroke_mm=f"{params.stroke * 1e3:g}",
+        adc_max=str(int(params.adc_max)),
+        adc_stroke=str(int(k["adc_stroke"])),
+        dac_max=str(int(params.dac_max)),
+        switch_var="e" if params.by_error else "u",
+        constants="\n".join(c.render() for c in controller_constants(project, loaded, params)),
+    )
+    from epid.sim.plant import Drive
+
+    drive = Drive(project, loaded, config)
+    plant = dict(
+        common,
+        n_buf=str(drive.n_delay + 1),
+        constants="\n".join(c.render() for c in plant_constants(project, loaded, config)),
+    )
+    silv = dict(
+        common,
+        n_samples=str(int(sil.n_samples)),
+        x0=c_double(sil.x0),
+        noise="1" if sil.noise else "0",
+        seed=str(int(sil.seed)),
+        n_ref=str(len(sil.ref_m)),
+        ref_start=", ".join(str(int(i)) for i in sil.ref_start),
+        ref_m=", ".join(c_float(r) for r in sil.ref_m),
+    )
+    files = {
+        f"{prefix}_ctrl.h": fill("ctrl.h", ctrl),
+        f"{prefix}_ctrl.c": fill("ctrl.c", ctrl),
+        f"{prefix}_plant.h": fill("plant.h", plant),
+        f"{prefix}_plant.c": fill("plant.c", plant),
+        "sil_main.c": fill("sil_main.c", silv),
+        "b2b_main.c": fill("b2b_main.c", common),
+        "b2b_input.txt": b2b_text(b2b_ops),
+        "startup_mps2.s": fill("startup_mps2.s", common),
+        "mps2_an386.ld": fill("mps2_an386.ld", common),
+        "Makefile": fill("Makefile", common),
+    }
+    if readme:
+        files["README.md"] = readme
+    return Export(prefix, loaded, files, {"constants": {n: float(v) for n, v in k.items()}})
+
+
+def write(export: Export, out: Path, force: bool = False) -> list[Path]:
+    """Write the files into ``out`` (created); refuses a non-empty folder without force."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out} exists and is not a folder")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in export.files.items():
+        p = out / name
+        p.write_text(text, encoding="utf-8")
+        paths.append(p)
+    return paths
