@@ -447,3 +447,7 @@ def _friction(
         ("k_f (truth)", pl.k_f, "N*s/m"),
     ]
     return SimLog("friction", _columns(rows, names), truth, summary)
+
+
+# Closed-loop experiments live in their own modules and register on import.
+from epid.sim import closedloop as _closedloop  # noqa: E402,F401

@@ -1,0 +1,220 @@
+"""The closed loop on the simulator: the paper's Figure 8 square wave and per-step metrics.
+
+Each sample T: ``adc, up_A, up_B = drive.measure()``, ``dac_a, dac_b, faults =
+controller.step(adc, x_ref)``, ``drive.advance(dac_a, dac_b)`` (the DAC holds the counts for
+one period; the valves add their own transport delay in the simulator). The controller is
+:class:`epid.controller.IPDController` with :meth:`ControllerParams.from_project` (the
+project's ``[controller.*]`` gains), so the loop runs exactly the law the C export runs.
+
+Per-step metrics (a step is the interval between two reference changes), from the measured
+position ``x = adc / (K_m K_AD)`` (what the rig sees, one count = 0.244 mm):
+
+- overshoot [m]: ``max(0, max s (x - x_ref))`` over the step, ``s`` the step's direction;
+- rise_time, settling_time [s]: :func:`epid.tuning.step_metrics` (10-90 %, +/-2 % of the
+  step size, interpolated); None when not reached within the step;
+- steady_state_error [m]: the largest-magnitude ``x - x_ref`` (signed) over the last ``tail``
+  s of the step, so that a limit cycle is not averaged away;
+- steady_state_spread [m]: max - min of ``x`` over the same tail (a limit cycle shows here);
+- quiet [1]: fraction of the tail samples with both valves vented (1 = at rest, no hunting).
+
+Findings on the default simulator (docs/closed_loop.md has the numbers and the reasoning):
+the paper's law hunts in a stick-slip limit cycle of several mm around the set point,
+unloaded and loaded. The cause is the simulator's friction drop from F_s to F_c
+(35 -> 24.5 N, an epid default the paper does not print) together with the pressure lag T_p
+and the 10 ms valve delay: after each breakaway the force excess cannot be taken back for
+~50 ms, so the piston jumps several mm. With F_c = F_s and no valve delay the same law settles
+within about +/-1 mm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from epid.controller import ControllerParams, IPDController
+from epid.params import Project
+from epid.sim.experiments import OPEN_LOOP_COLUMNS, SimLog, register
+from epid.sim.plant import Drive, SimConfig
+from epid.tuning import step_metrics
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Metrics of one reference step (SI; definitions in the module docstring)."""
+
+    t_start: float
+    x_from: float
+    x_ref: float
+    overshoot: float
+    rise_time: float | None
+    settling_time: float | None
+    steady_state_error: float
+    steady_state_spread: float
+    quiet: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+STEP_UNITS = {
+    "t_start": "s", "x_from": "m", "x_ref": "m", "overshoot": "m", "rise_time": "s",
+    "settling_time": "s", "steady_state_error": "m", "steady_state_spread": "m", "quiet": "1",
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The closed-loop run, one row a sample (SI): t, x_ref, x (measured), x_true, dac_a,
+    dac_b (counts), u_a, u_b (V), u_c (controller action, V), up_a, up_b (V), faults."""
+
+    t: np.ndarray
+    x_ref: np.ndarray
+    x: np.ndarray
+    x_true: np.ndarray
+    dac_a: np.ndarray
+    dac_b: np.ndarray
+    u_a: np.ndarray
+    u_b: np.ndarray
+    u_c: np.ndarray
+    up_a: np.ndarray
+    up_b: np.ndarray
+    faults: np.ndarray
+
+
+def square_reference(t: np.ndarray, center: float, amplitude: float, period: float) -> np.ndarray:
+    """center + amplitude for the first half of each period, center - amplitude after."""
+    phase = np.mod(t, period) < 0.5 * period
+    return np.where(phase, center + amplitude, center - amplitude)
+
+
+def run_loop(
+    project: Project,
+    loaded: bool,
+    ref: np.ndarray,
+    config: SimConfig | None = None,
+    x0: float | None = None,
+    **overrides: float,
+) -> Trajectory:
+    """Run the controller against the simulated drive for ``len(ref)`` samples."""
+    pl = project.plant
+    params = ControllerParams.from_project(project, loaded, **overrides)
+    ctl = IPDController(params)
+    x0 = float(ref[0]) if x0 is None else x0
+    drive = Drive(project, loaded=loaded, config=config or SimConfig(), x0=x0)
+    n = len(ref)
+    cols = {k: np.zeros(n) for k in ("t", "x", "x_true", "dac_a", "dac_b", "u_a", "u_b",
+                                     "u_c", "up_a", "up_b", "faults")}  # fmt: skip
+    scale = 1.0 / (pl.K_m * pl.K_AD)
+    for k in range(n):
+        adc, up_a, up_b = drive.measure()
+        if k == 0:
+            ctl.init(adc)
+        a, b, f = ctl.step(adc, float(ref[k]))
+        cols["t"][k] = drive.t
+        cols["x"][k] = adc * scale
+        cols["x_true"][k] = drive.x
+        cols["dac_a"][k], cols["dac_b"][k] = a, b
+        cols["u_a"][k], cols["u_b"][k] = drive.dac_to_volt(a), drive.dac_to_volt(b)
+        cols["u_c"][k] = float(ctl.u)
+        cols["up_a"][k], cols["up_b"][k] = up_a, up_b
+        cols["faults"][k] = f
+        drive.advance(a, b)
+    return Trajectory(x_ref=np.asarray(ref, dtype=float), **cols)
+
+
+def step_results(tr: Trajectory, tail: float = 0.5) -> list[StepResult]:
+    """Metrics of every reference step in the run (the first interval is not a step)."""
+    changes = np.nonzero(np.diff(tr.x_ref) != 0)[0] + 1
+    bounds = list(changes) + [len(tr.t)]
+    T = tr.t[1] - tr.t[0]
+    n_tail = max(1, int(round(tail / T)))
+    out = []
+    for i0, i1 in zip(bounds[:-1], bounds[1:], strict=True):
+        x = tr.x[i0:i1]
+        r = float(tr.x_ref[i0])
+        x_from = float(tr.x[i0 - 1])
+        s = np.sign(r - x_from)
+        m = step_metrics(tr.t[i0:i1], x, x_from, r)
+        tail_x = x[-n_tail:]
+        idle = (tr.dac_a[i1 - n_tail : i1] == 0) & (tr.dac_b[i1 - n_tail : i1] == 0)
+        out.append(
+            StepResult(
+                t_start=float(tr.t[i0]),
+                x_from=x_from,
+                x_ref=r,
+                overshoot=max(0.0, float(np.max(s * (x - r)))),
+                rise_time=m.rise_time,
+                settling_time=m.settling_time,
+                steady_state_error=float((tail_x - r)[np.argmax(np.abs(tail_x - r))]),
+                steady_state_spread=float(np.max(tail_x) - np.min(tail_x)),
+                quiet=float(np.mean(idle)),
+            )
+        )
+    return out
+
+
+def summary(steps: list[StepResult]) -> dict:
+    """The maxima over the steps (SI)."""
+    settle = [s.settling_time for s in steps]
+    return {
+        "max_overshoot": max(s.overshoot for s in steps),
+        "max_steady_state_error": max(abs(s.steady_state_error) for s in steps),
+        "max_steady_state_spread": max(s.steady_state_spread for s in steps),
+        "max_settling_time": None if any(v is None for v in settle) else max(settle),
+        "min_quiet": min(s.quiet for s in steps),
+    }
+
+
+@register(
+    "square",
+    "closed loop: square-wave position reference, the tuned I-PD (Figure 8)",
+    {
+        "amplitude": (0.1, "m: half the step (150 <-> 350 mm around 250 mm)"),
+        "period": (8.0, "s: period of the square wave"),
+        "duration": (16.0, "s: length of the run"),
+    },
+    closed_loop=True,
+)
+def _square(
+    project: Project,
+    loaded: bool,
+    config: SimConfig,
+    amplitude: float = 0.1,
+    period: float = 8.0,
+    duration: float = 16.0,
+) -> SimLog:
+    pl = project.plant
+    center = 0.5 * pl.stroke
+    n = int(round(duration / pl.T))
+    t = np.arange(n) * pl.T
+    # the run starts at the lower level and steps up at t = 0 + one sample
+    ref = square_reference(t - pl.T, center, amplitude, period)
+    ref[0] = center - amplitude
+    tr = run_loop(project, loaded, ref, config, x0=center - amplitude)
+    steps = step_results(tr)
+    summ = summary(steps)
+    columns = dict(zip(OPEN_LOOP_COLUMNS, (tr.t, tr.u_a, tr.u_b, tr.up_a, tr.up_b, tr.x),
+                       strict=True))  # fmt: skip
+    columns["x_ref [m]"] = tr.x_ref
+    truth = {
+        "steps": [s.to_dict() for s in steps],
+        **summ,
+        "step_units": STEP_UNITS,
+        "controller": ControllerParams.from_project(project, loaded).to_dict(),
+        "amplitude": amplitude,
+        "period": period,
+    }
+    rows = [
+        ("steps", len(steps), ""),
+        ("max overshoot", summ["max_overshoot"], "m"),
+        ("max |steady-state error|", summ["max_steady_state_error"], "m"),
+        ("max spread at rest (limit cycle)", summ["max_steady_state_spread"], "m"),
+        (
+            "max settling time (2 %)",
+            "not settled" if summ["max_settling_time"] is None else summ["max_settling_time"],
+            "s",
+        ),
+        ("least quiet fraction at rest", summ["min_quiet"], "1"),
+    ]
+    return SimLog("square", columns, truth, rows)
