@@ -9,6 +9,7 @@ delayed steps of a first-order lag), independently of the estimator's recursions
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -296,3 +297,95 @@ def test_result_dict_and_units():
     assert units["K_p"] == "Pa/V" and units["steps.K_p"] == "Pa/V"
     assert len(d["steps"]) == 4
     assert all(math.isfinite(s["K_p"]) for s in d["steps"])
+
+
+# ------------------------------------------------------------------ CLI
+
+
+def _write(path, t, u, p, pressure_col="u_p"):
+    """A log as a user's DAQ writes it: t [s], u [V], the transducer voltage u_p [V] (Eq. 9)."""
+    col = (p - OFFSET) / GAIN if pressure_col == "u_p" else p
+    lines = [f"t,u,{pressure_col}"] + [
+        f"{a:.6f},{b:.6g},{c:.7g}" for a, b, c in zip(t, u, col, strict=True)
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_cli_fit_step_json_plot_save(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+    from epid.params import load_project
+
+    monkeypatch.chdir(tmp_path)
+    t, u, p = hysteretic_log()
+    f = _write(tmp_path / "stair.csv", t, u, p)
+    runner = CliRunner()
+    res = runner.invoke(app, ["fit-step", str(f), "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    # simulator truth, through Eq. 9 and the project's default valve width 0.2 V
+    assert_allclose([d["T_p"], d["K_p"]], [T_TRUE, K_TRUE], rtol=0.02)
+    assert abs(d["dead_time"] - TH_TRUE) < 1e-3
+    assert set(d["stderr"]) >= {"T_p", "K_p", "dead_time"}
+    assert d["units"]["K_p"] == "Pa/V" and d["units"]["T_p"] == "s"
+    assert len(d["steps"]) == 6 and [s["reversal"] for s in d["steps"]].count(True) == 1
+    assert d["play_width"] == 0.2
+
+    res = runner.invoke(
+        app, ["fit-step", str(f), "--plot", str(tmp_path / "f.png"), "--save", "--no-dead-time"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "MPa/V" in res.stdout and "T_p" in res.stdout and "fit" in res.stdout
+    assert (tmp_path / "f.png").stat().st_size > 1000
+    proj = load_project(tmp_path / "epid.toml")
+    assert_allclose(proj.pressure.T_p, T_TRUE, rtol=0.2)  # theta fixed at 0: T_p absorbs it
+    assert "fit-step" in proj.source("pressure", "T_p")
+    # the plot is not overwritten without --force
+    res = runner.invoke(app, ["fit-step", str(f), "--plot", str(tmp_path / "f.png")])
+    assert res.exit_code == 2 and "--force" in res.output
+
+
+def test_cli_bad_logs(tmp_path):
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+
+    runner = CliRunner()
+    t = np.arange(500) / 100.0
+    f = _write(tmp_path / "flat.csv", t, np.full(t.size, 2.0), np.full(t.size, 1e5))
+    res = runner.invoke(app, ["fit-step", str(f)])
+    assert res.exit_code == 1 and "no step" in res.output and "record" in res.output
+    assert len(res.output.strip().splitlines()) == 1
+    t, u, p = log(1000.0, 2e3, levels=(1.5, 2.5), hold=0.3)
+    f = _write(tmp_path / "short.csv", t, u, p)
+    res = runner.invoke(app, ["fit-step", str(f)])
+    assert res.exit_code == 1 and "less than 3 T_p" in res.output
+    t, u, p = log(1000.0, 0.0, levels=(1.5, 2.5, 3.0))
+    f = _write(tmp_path / "sat.csv", t, u, np.minimum(p, Y0 + 0.2e6))
+    res = runner.invoke(app, ["fit-step", str(f)])
+    assert res.exit_code == 1 and "saturated" in res.output
+    res = runner.invoke(app, ["fit-step", str(f), "--output-unit", "raw", "--save"])
+    assert res.exit_code == 2 and "--save" in res.output
+
+
+def test_cli_heater_log_raw():
+    """Real TCLab heater log (APMonitor, /work/shared/realdata): PWM 0-255 in, degF out.
+
+    Expected: a time constant of a few minutes (README of realdata). epid gives
+    T_p ~ 229 s, K ~ 0.243 degF per PWM unit, fit ~ 92.6 % (recorded when written)."""
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+
+    args = ["fit-step", str(HEATER), "--input-col", "voltage", "--output-col", "temperature"]
+    res = CliRunner().invoke(app, [*args, "--output-unit", "raw", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert 120.0 < d["T_p"] < 400.0  # "a few minutes"
+    assert_allclose(d["T_p"], 229.3, rtol=0.02)
+    assert_allclose(d["K_p"], 0.2434, rtol=0.02)
+    assert d["fit_percent"] > 90.0
+    assert d["units"]["K_p"] == "raw/V" and d["play_width"] == 0.0
+    assert len(d["steps"]) == 3

@@ -821,6 +821,7 @@ def fit_step(
     per_step: bool = True,
     min_step: float | None = None,
     names: dict[str, str] | None = None,
+    warn_reversals: bool = True,
 ) -> StepFitResult:
     """Fit K/(T s + 1) e^(-theta s) to a log with one step or many.
 
@@ -837,6 +838,8 @@ def fit_step(
     per_step : bool       also fit each step on its own window
     min_step : float      smallest command change counted as a step (default: automatic)
     names : dict          {"u": ..., "y": ...} column names for error messages
+    warn_reversals : bool warn when steps reverse and no play operator is applied (a valve
+                          log); False for plants without hysteresis (a heater)
 
     Returns
     -------
@@ -845,7 +848,9 @@ def fit_step(
     Raises
     ------
     DataError
-        No step in the command; a step with less than 3 T_p of data after it; a saturated
+        No step in the command; less than 3 T_p of data after the first step (steps of a
+        staircase may be shorter: the joint fit uses them all, their own fits get a
+        note); a saturated
         output (flat at its extreme across a command step); non-finite values.
     FitError
         The optimum is at the bound of the time constant (no first-order response seen).
@@ -908,15 +913,17 @@ def fit_step(
             f"would be {what}); record a log that holds each step for at least "
             f"{MIN_SETTLE_TP:g} time constants" + (f" (T_p = {T_hint:g} s)" if T_hint else "")
         )
-    short = [s for s in steps if s.duration < MIN_SETTLE_TP * T]
-    if short:
-        s = short[0]
+    after = float(t[-1]) - steps[0].t
+    if after < MIN_SETTLE_TP * T:
+        s = steps[0]
         raise DataError(
-            f"the step at t = {s.t:g} s has only {s.duration:.4g} s of data after it, less "
+            f"the step at t = {s.t:g} s has only {after:.4g} s of data after it, less "
             f"than {MIN_SETTLE_TP:g} T_p = {MIN_SETTLE_TP * T:.4g} s (T_p = {T:.4g} s from "
-            f"the fit); hold each command level for at least {MIN_SETTLE_TP * T:.3g} s "
-            f"(better {5 * T:.3g} s)"
+            f"the fit); hold the command for at least {MIN_SETTLE_TP * T:.3g} s after the "
+            f"step (better {5 * T:.3g} s), or record a longer log"
         )
+    if th < 1e-9 * T:
+        th = 0.0  # a bound reached numerically: print 0, not 1e-23
     r = sol["r"]
     cov, method = _covariance(sol["cols"], r, sol["w"])
     se = {nm: float(math.sqrt(max(cov[i, i], 0.0))) for i, nm in enumerate(sol["names"])}
@@ -938,7 +945,7 @@ def fit_step(
     yhat = y - r
     warn: list[str] = []
     rev = [s for s in steps if s.reversal]
-    if rev and play_width == 0:
+    if rev and play_width == 0 and warn_reversals:
         warn.append(
             f"{len(rev)} step(s) reverse the command's direction; with valve hysteresis "
             "their apparent gain is lower (see the per-step K_p), and no play operator was "
@@ -1021,10 +1028,14 @@ def _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h) -> list[S
             rms = float(np.sqrt(np.mean(r * r)))
             if st.reversal and abs(st.du_effective) < 1e-12:
                 note = "reversal step inside the valve's dead band: no response expected"
-            elif st.reversal:
+            elif st.reversal and abs(st.du_effective - st.size) > 1e-12:
                 note = "reversal: apparent gain lowered by the valve's hysteresis"
             if Ti >= 0.999 * prob.T_hi:
                 note = (note + "; " if note else "") + "no settled response in the window"
+            elif dur < MIN_SETTLE_TP * T:
+                note = (note + "; " if note else "") + (
+                    f"window {dur / T:.1f} T_p < {MIN_SETTLE_TP:g} T_p: own fit uncertain"
+                )
         except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:  # pragma: no cover
             Ti = Ki = thi = level = fp = rms = float("nan")
             se = {
