@@ -45,4 +45,11 @@ def _root(
 
 
 # Command modules register themselves on import (order = order in --help).
-from epid.cli import cmd_demo, cmd_friction, cmd_params, cmd_simulate, cmd_tune  # noqa: E402,F401
+from epid.cli import (  # noqa: E402,F401
+    cmd_demo,
+    cmd_friction,
+    cmd_identify,
+    cmd_params,
+    cmd_simulate,
+    cmd_tune,
+)
