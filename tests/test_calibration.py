@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from typer.testing import CliRunner
 
+from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.calibration import fit_calibration
+from epid.params import load_project
+
+runner = CliRunner()
+DATA = Path(__file__).resolve().parent.parent / "data"
 
 # Eq. 9 of the paper: p [MPa] = 0.248 u_p [V] - 0.273
 GAIN, OFFSET = 0.248e6, -0.273e6
@@ -156,3 +164,94 @@ def test_repeated_top_level_is_not_saturation():
 def test_swapped_sign_warns():
     with pytest.warns(EpidWarning, match="columns are not swapped"):
         fit_calibration(-volts(P_LEVELS), P_LEVELS)
+
+
+# ------------------------------------------------------------------------------- CLI
+
+
+def test_cli_recovers_eq9_from_the_shipped_calibration():
+    # data/calibration.csv: the simulator's Eq. 9 transducer (0.248 MPa/V, -0.273 MPa),
+    # 1 mV noise and 12-bit steps averaged over 100 readings per level (data/README.md)
+    r = runner.invoke(app, ["calibrate", str(DATA / "calibration.csv"), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert round(d["gain"] * 1e-6, 3) == 0.248  # the paper's digits
+    assert round(d["offset"] * 1e-6, 3) == -0.273
+    assert_allclose(d["gain"], GAIN, rtol=1e-3)
+    assert_allclose(d["offset"], OFFSET, rtol=1e-3)
+    assert d["ci95"]["gain"][0] < GAIN < d["ci95"]["gain"][1]
+    assert d["r2"] > 0.99999 and d["max_error_fs_percent"] < 0.1
+    assert d["units"]["gain"] == "Pa/V" and d["units"]["offset"] == "Pa"
+    assert d["n_points"] == 21
+    r = runner.invoke(app, ["calibrate", str(DATA / "calibration.csv")])
+    assert r.exit_code == 0
+    assert "p [MPa] = 0.248 u_p [V] - 0.273" in r.output
+    assert "MPa/V" in r.output
+
+
+def test_cli_save_and_plot(tmp_path):
+    proj = tmp_path / "rig.toml"
+    png = tmp_path / "cal.png"
+    args = ["calibrate", str(DATA / "calibration.csv"), "--project", str(proj)]
+    r = runner.invoke(app, [*args, "--save", "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    assert png.stat().st_size > 1000 and f"saved [transducer] gain, offset to {proj}" in r.output
+    p = load_project(proj)
+    assert_allclose([p.transducer.gain, p.transducer.offset], [GAIN, OFFSET], rtol=1e-3)
+    assert p.source("transducer", "gain").startswith("epid calibrate ")
+    r = runner.invoke(app, [*args, "--plot", str(png)])
+    assert r.exit_code == 2 and "--force" in r.output
+
+
+def test_cli_dialects_and_units(tmp_path):
+    # semicolons, decimal commas and bar in the header: 1 bar = 1e5 Pa
+    f = tmp_path / "cal_bar.csv"
+    lines = ["u_p [V];p_ref [bar]"] + [
+        f"{u:.6f};{p / 1e5:.3f}".replace(".", ",")
+        for u, p in zip(volts(P_LEVELS), P_LEVELS, strict=True)
+    ]
+    f.write_text("\n".join(lines) + "\n")
+    r = runner.invoke(app, ["calibrate", str(f), "--json"])
+    assert r.exit_code == 0, r.output
+    assert_allclose(json.loads(r.stdout)["gain"], GAIN, rtol=1e-5)
+    # no units in the header: --pressure-unit kPa, columns by name
+    g = tmp_path / "cal_kpa.csv"
+    g.write_text(
+        "reading,volts,pressure\n"
+        + "".join(
+            f"{i},{u:.6f},{p / 1e3:.2f}\n"
+            for i, (u, p) in enumerate(zip(volts(P_LEVELS), P_LEVELS, strict=True))
+        )
+    )
+    args = ["calibrate", str(g), "--voltage-col", "volts", "--pressure-col", "pressure"]
+    r = runner.invoke(app, [*args, "--pressure-unit", "kPa", "--json"])
+    assert r.exit_code == 0, r.output
+    assert_allclose(json.loads(r.stdout)["offset"], OFFSET, rtol=1e-5)
+    r = runner.invoke(app, [*args, "--pressure-unit", "V"])
+    assert r.exit_code == 2 and "must be in a pressure unit" in r.output
+
+
+def test_cli_bad_calibrations(tmp_path):
+    f = tmp_path / "two.csv"
+    f.write_text("p_ref [MPa],u_p [V]\n0.0,1.1\n0.1,1.5\n")
+    r = runner.invoke(app, ["calibrate", str(f)])
+    assert r.exit_code == 1
+    assert "2 calibration point(s); at least 3 are needed" in r.output
+    assert "Traceback" not in r.output
+    g = tmp_path / "one_level.csv"
+    g.write_text("p_ref [MPa],u_p [V]\n0.2,1.90\n0.2,1.91\n0.2,1.89\n")
+    r = runner.invoke(app, ["calibrate", str(g)])
+    assert r.exit_code == 1 and "every point has the same reference pressure" in r.output
+    h = tmp_path / "clipped.csv"
+    u = np.minimum(volts(P_LEVELS), 2.9)
+    h.write_text(
+        "p_ref [MPa],u_p [V]\n"
+        + "".join(f"{p / 1e6},{v}\n" for p, v in zip(P_LEVELS, u, strict=True))
+    )
+    r = runner.invoke(app, ["calibrate", str(h)])
+    assert r.exit_code == 0
+    assert "epid: warning:" in r.output and "saturated" in r.output
+    k = tmp_path / "nocol.csv"
+    k.write_text("a,b\n1,2\n3,4\n5,6\n")
+    r = runner.invoke(app, ["calibrate", str(k)])
+    assert r.exit_code == 1 and "columns found: a, b" in r.output

@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
+import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from typer.testing import CliRunner
 
+from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.hysteresis import fit_hysteresis, split_sweep
-from epid.params import Valve
+from epid.logs import read_log
+from epid.params import Valve, load_project
 from epid.valve import Curve
+
+runner = CliRunner()
+DATA = Path(__file__).resolve().parent.parent / "data"
 
 # truth: the simulator's default valve (epid/params.py [valve]): u_dz 0.95 V, 0.22 MPa/V,
 # p_sat 0.50 MPa, loop width 0.2 V, corners 0.15 / 0.05 V
@@ -205,3 +213,105 @@ def test_reversed_loop_warns():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             fit_hysteresis(u, p)
+
+
+# ------------------------------------------------------------- the shipped sweep, CLI
+
+
+def test_shipped_sweep_recovers_the_simulator_valve():
+    # data/sweep.csv: valve A with the [valve] defaults (TRUTH), 0.4 s per 0.01 V step
+    # (2.7 T_p: the pressure lags ~0.0008 V per branch), 3 kPa chatter, 12-bit transducer
+    log = read_log(DATA / "sweep.csv", ["u_A", "p_A"])
+    h = fit_hysteresis(log["u_A"], log["p_A"])
+    for k in ("u_dz", "slope", "p_sat", "width"):
+        assert_allclose(getattr(h.model, k), getattr(TRUTH, k), rtol=0.03, err_msg=k)
+    # the corners are small beside the noise (the saturation corner deviates at most
+    # S c / 4 = 2.8 kPa from a sharp one): within 2 standard errors, not 3 %
+    for k in ("knee_lo", "knee_hi"):
+        assert abs(getattr(h.model, k) - getattr(TRUTH, k)) < 2 * h.model_stderr[k], k
+    lo, hi = TRUTH.linear_range
+    assert_allclose(h.model.linear_range, [lo, hi], rtol=0.03)
+    assert_allclose([h.rising.u_lo, h.rising.u_hi], [lo, hi], rtol=0.03)
+    assert_allclose([h.falling.u_lo, h.falling.u_hi], [lo - 0.2, hi - 0.2], rtol=0.06)
+    assert_allclose([h.rising.K_p, h.falling.K_p], 0.22e6, rtol=0.03)
+    assert_allclose([h.rising.p_sat, h.falling.p_sat], 0.5e6, rtol=0.03)
+    assert_allclose(h.width_u, 0.2, rtol=0.03)
+    # the largest gap between two independently fitted branches is biased up by their
+    # scatter (Monte Carlo at this noise: +0.8 % mean, 0.8 % sd) and by the lag: 4 %
+    assert_allclose(h.gap_p, 44e3, rtol=0.04)
+    assert h.fit_percent > 97
+
+
+def test_cli_shipped_sweep_json_and_save(tmp_path):
+    proj = tmp_path / "rig.toml"
+    png = tmp_path / "loop.png"
+    args = ["hysteresis", str(DATA / "sweep.csv"), "--project", str(proj)]
+    r = runner.invoke(app, [*args, "--json", "--save", "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["command"] == "u_A [V]" and d["pressure"] == "up_A [V]"
+    assert_allclose(d["K_p"], 0.22e6, rtol=0.03)
+    assert_allclose([d["u_lo"], d["u_hi"]], TRUTH.linear_range, rtol=0.03)
+    assert_allclose(d["falling"]["K_p"], 0.22e6, rtol=0.03)
+    assert_allclose(d["width_u"], 0.2, rtol=0.03)
+    assert_allclose(d["model"]["width"], 0.2, rtol=0.03)
+    assert d["units"]["K_p"] == "Pa/V" and d["units"]["falling.u_lo"] == "V"
+    assert d["units"]["model.stderr.slope"] == "Pa/V"
+    assert png.stat().st_size > 1000
+    v = load_project(proj).valve
+    assert_allclose([v.u_lo, v.u_hi], Curve.from_valve(v).linear_range, rtol=1e-12)
+    assert_allclose([v.u_dz, v.slope, v.p_sat, v.width], [0.95, 0.22e6, 0.5e6, 0.2], rtol=0.03)
+    assert load_project(proj).source("valve", "width").startswith("epid hysteresis ")
+    r = runner.invoke(app, [*args, "--valve", "A", "--save"])
+    assert r.exit_code == 0, r.output
+    assert "saved [valve]" in r.output and "command limits are now 1.1-3.18 V" in r.output
+    assert "MPa/V" in r.output and "falling" in r.output
+
+
+def test_cli_valve_b_of_the_sweep_is_constant():
+    r = runner.invoke(app, ["hysteresis", str(DATA / "sweep.csv"), "--valve", "B"])
+    assert r.exit_code == 1
+    assert "the command is constant (0 V)" in r.output and "Traceback" not in r.output
+
+
+def test_cli_plain_u_p_columns_and_units(tmp_path):
+    # a lab's file: semicolons, decimal commas, no time, pressure in bar
+    u, p = sweep(noise=1e3, seed=9)
+    f = tmp_path / "sweep_bar.csv"
+    body = "".join(f"{a:.2f};{b / 1e5:.5f}\n".replace(".", ",") for a, b in zip(u, p, strict=True))
+    f.write_text("command [V];pressure [bar]\n" + body)
+    r = runner.invoke(app, ["hysteresis", str(f), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert_allclose(d["model"]["slope"], 0.22e6, rtol=0.03)
+    assert_allclose(d["p_sat"], 0.5e6, rtol=0.03)
+
+
+def test_cli_bad_sweeps(tmp_path):
+    u = np.arange(0, 5.001, 0.01)
+    f = tmp_path / "up.csv"
+    f.write_text(
+        "u [V],p [MPa]\n"
+        + "".join(f"{a},{b / 1e6}\n" for a, b in zip(u, TRUTH.static(u), strict=True))
+    )
+    r = runner.invoke(app, ["hysteresis", str(f)])
+    assert r.exit_code == 1
+    assert "does not go up and come back" in r.output and "record a sweep 0 -> 5 -> 0 V" in r.output
+    # both valves swept: which one?
+    g = tmp_path / "both.csv"
+    uu, pp = sweep()
+    rows = "".join(f"{a},{a},{b / 1e6},{b / 1e6}\n" for a, b in zip(uu, pp, strict=True))
+    g.write_text("u_A [V],u_B [V],p_A [MPa],p_B [MPa]\n" + rows)
+    r = runner.invoke(app, ["hysteresis", str(g)])
+    assert r.exit_code == 2 and "--valve A or --valve B" in r.output
+    r = runner.invoke(app, ["hysteresis", str(g), "--valve", "B", "--json"])
+    assert r.exit_code == 0, r.output
+    h = tmp_path / "none.csv"
+    h.write_text("a,b\n" + "".join(f"{i},{i}\n" for i in range(30)))
+    r = runner.invoke(app, ["hysteresis", str(h)])
+    assert r.exit_code == 1 and "no column for role 'u'" in r.output
+    assert "columns found: a, b" in r.output
+    k = tmp_path / "nop.csv"
+    k.write_text("u [V],q\n" + "".join(f"{i},{i}\n" for i in range(30)))
+    r = runner.invoke(app, ["hysteresis", str(k)])
+    assert r.exit_code == 1 and "no pressure column for the command u [V]" in r.output

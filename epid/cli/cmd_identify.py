@@ -1,10 +1,11 @@
-"""Identification from logs: ``epid fit-step`` (the pressure lag, Eq. 8, Figures 1a and 7).
-
-``epid calibrate`` and ``epid hysteresis`` join this module in their own sections.
+"""Identification from logs: ``epid fit-step`` (the pressure lag, Eq. 8, Figures 1a and 7),
+``epid calibrate`` (the transducer line, Eq. 9, Figure 1b) and ``epid hysteresis`` (the
+valve's static curve, Figure 2a), each in its own section.
 """
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -223,3 +224,296 @@ def _disp_unit(unit: str) -> str:
     from epid.units import display_unit
 
     return display_unit(unit)
+
+
+# --------------------------------------------------------------------------- calibrate
+
+
+@app.command("calibrate")
+@command
+def calibrate_cmd(
+    log: LogArg,
+    pressure_unit: Annotated[
+        str | None,
+        typer.Option(
+            "--pressure-unit",
+            metavar="MPa|kPa|bar|Pa|psi",
+            help="Unit of the reference pressure column. Default: from the header, else MPa.",
+        ),
+    ] = None,
+    voltage_col: Annotated[
+        str | None,
+        typer.Option(
+            "--voltage-col",
+            metavar="NAME|N",
+            help="Transducer voltage column: name or 0-based index. Default: u_p, up, ...",
+        ),
+    ] = None,
+    pressure_col: Annotated[
+        str | None,
+        typer.Option(
+            "--pressure-col",
+            metavar="NAME|N",
+            help="Reference pressure column: name or 0-based index. Default: p_ref, p, ...",
+        ),
+    ] = None,
+    col: ColOpt = None,
+    unit: UnitOpt = None,
+    project: ProjectOpt = None,
+    json_out: JsonOpt = False,
+    plot: PlotOpt = None,
+    save: SaveOpt = False,
+    force: ForceOpt = False,
+) -> None:
+    """Fit the pressure transducer line p = gain * u_p + offset (Eq. 9, Figure 1b).
+
+    The log holds pairs of a reference pressure (column p_ref or p; unit from the header
+    or --pressure-unit, MPa by default) and the transducer's voltage (column u_p or up, V).
+    The reference is taken as exact and the voltage as noisy (classical calibration).
+    Prints gain and offset with 95 % intervals, R^2 and the largest deviation in % of the
+    full scale (the span of the reference pressures); --save writes [transducer], which
+    every later command uses to turn transducer voltages into pressures.
+
+    Example: epid calibrate data/calibration.csv --save
+    """
+    from epid.cli.logopts import column_map
+    from epid.identify.calibration import fit_calibration
+    from epid.logs import read_log
+    from epid.params import DEFAULT_PROJECT, load_project, save_project
+
+    if pressure_unit is not None and pressure_unit.strip().lower() in ("v", "mv", "raw"):
+        raise UsageError(
+            f"--pressure-unit {pressure_unit}: the reference pressure must be in a pressure "
+            "unit (Pa, kPa, MPa, bar, mbar, psi)"
+        )
+    proj = load_project(project)
+    if plot is not None:
+        check_writable(plot, force)
+    opts = column_map(
+        input_role="u_p",
+        output_role="p_ref",
+        u_p_col=voltage_col,
+        pressure_col=pressure_col,
+        pressure_unit=pressure_unit,
+        col=col,
+        unit=unit,
+    )
+    data = read_log(
+        log, ["u_p", "p_ref"], optional=["t"], **opts, transducer=proj.transducer, min_rows=2
+    )
+    if data.units["u_p"] != "V":
+        raise DataError(
+            f"{log}: the transducer voltage column {data.columns['u_p']} is read as "
+            f"{data.units['u_p']}; the line of Eq. 9 needs volts: give --unit u_p=V (or mV)"
+        )
+    if data.units["p_ref"] != "Pa":
+        raise DataError(
+            f"{log}: the reference pressure column {data.columns['p_ref']} is read as "
+            f"{data.units['p_ref']}; give its unit with --pressure-unit (MPa, bar, ...)"
+        )
+    cal = fit_calibration(data["u_p"], data["p_ref"], name=str(log))
+    if plot is not None:
+        from epid.plots.identify import plot_calibration
+
+        plot_calibration(cal, plot)
+    path = project or DEFAULT_PROJECT
+    if save:
+        values = {"gain": cal.gain, "offset": cal.offset}
+        new = proj.updated("transducer", values, source=f"epid calibrate {log}")
+        save_project(new, path)
+    if json_out:
+        print_json({"file": str(log), **cal.to_dict()}, cal.units())
+        return
+    print_table(
+        [
+            ("gain", cal.gain, "Pa/V", *cal.ci_gain),
+            ("offset", cal.offset, "Pa", *cal.ci_offset),
+            ("R^2", f"{cal.r2:.6f}", ""),
+            ("largest deviation", cal.max_error_fs_percent, "%"),
+            ("full scale", cal.full_scale, "Pa"),
+            ("rms residual", cal.rms_error, "Pa"),
+            ("points used", cal.n_points, "1"),
+        ],
+        header=("quantity", "value", "unit", "95% low", "95% high"),
+        title=f"transducer line from {log} (Eq. 9)",
+    )
+    sign = "-" if cal.offset < 0 else "+"
+    typer.echo(
+        f"p [MPa] = {cal.gain * 1e-6:.4g} u_p [V] {sign} {abs(cal.offset) * 1e-6:.4g}"
+        "   (the paper: p = 0.248 u_p - 0.273)"
+    )
+    if save:
+        typer.echo(f"saved [transducer] gain, offset to {path}")
+    if plot is not None:
+        typer.echo(f"wrote {plot}")
+
+
+# -------------------------------------------------------------------------- hysteresis
+
+
+class ValveName(StrEnum):
+    A = "A"
+    B = "B"
+
+
+def _sweep_roles(data, log: Path, valve: ValveName | None) -> tuple[str, str]:
+    """The (command, pressure) roles of the sweep: given by --valve, or found.
+
+    Without --valve the log was read for ``u`` and ``p`` (which fall back on valve A's
+    columns) and, if present, ``u_B`` and ``p_B``: valve B is taken when its command is the
+    one that changes.
+    """
+    if valve is not None:
+        return f"u_{valve.value}", f"p_{valve.value}"
+    import numpy as np
+
+    b_moves = "u_B" in data and "p_B" in data and np.ptp(data["u_B"]) > 0
+    if b_moves and np.ptp(data["u"]) > 0:
+        raise UsageError(
+            f"{log}: both valves' commands change ({data.columns['u']} and "
+            f"{data.columns['u_B']}); choose the swept one with --valve A or --valve B"
+        )
+    if b_moves:
+        return "u_B", "p_B"
+    if "p" not in data:
+        raise DataError(
+            f"{log}: no pressure column for the command {data.columns['u']}; the sweep "
+            "needs a pressure (p, p_A/p_B, or transducer voltages up_A/up_B): name it with "
+            "--output-col"
+        )
+    return "u", "p"
+
+
+@app.command("hysteresis")
+@command
+def hysteresis_cmd(
+    log: LogArg,
+    valve: Annotated[
+        ValveName | None,
+        typer.Option(
+            "--valve",
+            help="The swept valve: read u_A/p_A (up_A) or u_B/p_B. Default: u/p, or the "
+            "valve whose command changes.",
+        ),
+    ] = None,
+    input_col: InputColOpt = None,
+    output_col: OutputColOpt = None,
+    output_unit: OutputUnitOpt = None,
+    col: ColOpt = None,
+    unit: UnitOpt = None,
+    project: ProjectOpt = None,
+    json_out: JsonOpt = False,
+    plot: PlotOpt = None,
+    save: SaveOpt = False,
+    force: ForceOpt = False,
+) -> None:
+    """Fit the E/P valve's static curve and hysteresis loop to a 0 -> 5 -> 0 V sweep.
+
+    The log holds the valve command (u, or u_A / u_B) and the outlet pressure (p, or
+    p_A / p_B; transducer voltages up_A / up_B are converted by the project's [transducer]
+    line), one row per command step, each held until the pressure settled (Figure 2a).
+    Each branch (split at the command's maximum) gives its dead-zone end, linear range,
+    slope K_p, saturation knee and pressure; the loop its horizontal width and largest
+    vertical gap; and the model of the whole loop (a play operator of width w, then the
+    saturated line with rounded corners, the simulator's valve model) its fit %.
+    --save writes [valve] from the model: its linear range u_lo..u_hi becomes the
+    controller's command limits.
+
+    Example: epid hysteresis data/sweep.csv --valve A --save
+    """
+    from epid.cli.logopts import column_map
+    from epid.identify.hysteresis import fit_hysteresis
+    from epid.logs import read_log
+    from epid.params import DEFAULT_PROJECT, load_project, save_project
+
+    proj = load_project(project)
+    if plot is not None:
+        check_writable(plot, force)
+    u_role, p_role = ("u", "p") if valve is None else (f"u_{valve.value}", f"p_{valve.value}")
+    opts = column_map(
+        input_role=u_role,
+        output_role=p_role,
+        input_col=input_col,
+        output_col=output_col,
+        output_unit=output_unit,
+        col=col,
+        unit=unit,
+    )
+    if valve is None:
+        data = read_log(
+            log, ["u"], optional=["t", "p", "u_B", "p_B"], **opts, transducer=proj.transducer
+        )
+    else:
+        data = read_log(log, [u_role, p_role], optional=["t"], **opts, transducer=proj.transducer)
+    u_role, p_role = _sweep_roles(data, log, valve)
+    if data.units[p_role] != "Pa":
+        raise DataError(
+            f"{log}: the pressure column {data.columns[p_role]} is read as "
+            f"{data.units[p_role]}; the valve curve needs a pressure: give its unit with "
+            "--output-unit (V for a transducer voltage, MPa, bar, ...)"
+        )
+    if data.units[u_role] != "V":
+        raise DataError(
+            f"{log}: the command column {data.columns[u_role]} is read as "
+            f"{data.units[u_role]}; give --unit {u_role}=V"
+        )
+    hy = fit_hysteresis(data[u_role], data[p_role], name=str(log))
+    if plot is not None:
+        from epid.plots.identify import plot_hysteresis
+
+        plot_hysteresis(hy, plot)
+    path = project or DEFAULT_PROJECT
+    if save:
+        new = proj.updated("valve", hy.valve_values(), source=f"epid hysteresis {log}")
+        save_project(new, path)
+    if json_out:
+        payload = {"file": str(log), "command": data.columns[u_role]}
+        payload["pressure"] = data.columns[p_role]
+        print_json({**payload, **hy.to_dict()}, hy.units())
+        return
+    r, f, m = hy.rising, hy.falling, hy.model
+    print_table(
+        [
+            ("K_p (slope)", r.K_p, "Pa/V", f.K_p),
+            ("dead-zone end u_dz", r.u_dz, "V", f.u_dz),
+            ("linear range u_lo", r.u_lo, "V", f.u_lo),
+            ("linear range u_hi", r.u_hi, "V", f.u_hi),
+            ("saturation knee", r.u_knee, "V", f.u_knee),
+            ("saturation p_sat", r.p_sat, "Pa", f.p_sat),
+            ("corner half-width lo", r.knee_lo, "V", f.knee_lo),
+            ("corner half-width hi", r.knee_hi, "V", f.knee_hi),
+            ("branch fit", r.fit_percent, "%", f.fit_percent),
+            ("points", r.n_points, "1", f.n_points),
+        ],
+        header=("branch", "rising", "unit", "falling"),
+        title=f"valve static curve from {log} ({data.columns[u_role]}, {data.columns[p_role]})",
+    )
+    typer.echo("")
+    print_table(
+        [("width (horizontal gap)", hy.width_u, "V"), ("largest vertical gap", hy.gap_p, "Pa")],
+        header=("loop", "value", "unit"),
+    )
+    typer.echo("")
+    se = hy.model_stderr
+    lo, hi = m.linear_range
+    print_table(
+        [
+            ("u_dz", m.u_dz, "V", se["u_dz"]),
+            ("slope", m.slope, "Pa/V", se["slope"]),
+            ("p_sat", m.p_sat, "Pa", se["p_sat"]),
+            ("width", m.width, "V", se["width"]),
+            ("knee_lo", m.knee_lo, "V", se["knee_lo"]),
+            ("knee_hi", m.knee_hi, "V", se["knee_hi"]),
+            ("u_lo (linear range)", lo, "V"),
+            ("u_hi (linear range)", hi, "V"),
+            ("fit", hy.fit_percent, "%"),
+        ],
+        header=("model: play + saturated line", "value", "unit", "std. error"),
+    )
+    if save:
+        typer.echo(
+            f"saved [valve] u_dz, u_lo, u_hi, slope, p_sat, width, knee_lo, knee_hi to {path}; "
+            f"the controller's command limits are now {lo:.3g}-{hi:.3g} V"
+        )
+    if plot is not None:
+        typer.echo(f"wrote {plot}")

@@ -1,0 +1,74 @@
+"""Figures of ``epid calibrate`` (Figure 1b and its residuals) and ``epid hysteresis`` (2a)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from epid.plots import figure, save
+
+
+def plot_calibration(cal: Any, path: Path) -> Path:
+    """The transducer line over the points (Figure 1b), and the residuals in % of full scale.
+
+    ``cal`` is an :class:`epid.identify.calibration.Calibration`.
+    """
+    fig, (ax, axr) = figure(2, 1, sharex=True)
+    u = np.linspace(cal.u_p.min(), cal.u_p.max(), 50)
+    ax.plot(cal.u_p, cal.p_ref * 1e-6, "o", ms=4, label="reference points")
+    ax.plot(
+        u,
+        cal.pressure(u) * 1e-6,
+        label=f"p = {cal.gain * 1e-6:.4g} u_p {cal.offset * 1e-6:+.4g} (MPa, V)",
+    )
+    ax.set_ylabel("p_ref [MPa]")
+    ax.set_title(f"Pressure transducer (Eq. 9): R^2 = {cal.r2:.6f}")
+    ax.legend(loc="upper left")
+    res_fs = 100.0 * cal.residuals / cal.full_scale
+    axr.axhline(0.0, color="0.6", lw=0.8)
+    axr.plot(cal.u_p, res_fs, "o-", ms=4, lw=0.8)
+    axr.set_ylabel("residual [% FS]")
+    axr.set_xlabel("u_p [V]")
+    axr.set_title(
+        f"largest deviation {cal.max_error_fs_percent:.3g} % of "
+        f"{cal.full_scale * 1e-6:.4g} MPa full scale"
+    )
+    return save(fig, path)
+
+
+def plot_hysteresis(hy: Any, path: Path) -> Path:
+    """Both branches of the sweep with the loop model (Figure 2a), and the model's residuals.
+
+    ``hy`` is an :class:`epid.identify.hysteresis.Hysteresis`.
+    """
+    fig, (ax, axr) = figure(2, 1, sharex=True, height_ratios=(3, 1))
+    k = hy.i_top + 1
+    u, p, pm = hy.u, hy.p * 1e-6, hy.p_model * 1e-6
+    ax.plot(u[:k], p[:k], ".", ms=2.5, color="C0", label="rising branch")
+    ax.plot(u[k:], p[k:], ".", ms=2.5, color="C1", label="falling branch")
+    ax.plot(
+        u,
+        pm,
+        "-",
+        color="k",
+        lw=1.0,
+        label=f"model (play + saturated line), fit {hy.fit_percent:.1f} %",
+    )
+    lo, hi = hy.rising.u_lo, hy.rising.u_hi
+    ax.axvspan(lo, hi, color="0.92", zorder=0, label=f"rising linear range {lo:.2f}-{hi:.2f} V")
+    m = hy.model
+    ax.set_title(
+        f"E/P valve static curve: K_p = {hy.rising.K_p * 1e-6:.3g} MPa/V, "
+        f"p_sat = {m.p_sat * 1e-6:.3g} MPa, width {hy.width_u:.3g} V, "
+        f"gap {hy.gap_p * 1e-6:.3g} MPa"
+    )
+    ax.set_ylabel("p [MPa]")
+    ax.legend(loc="lower right", fontsize="small")
+    axr.axhline(0.0, color="0.6", lw=0.8)
+    axr.plot(u[:k], (p - pm)[:k] * 1e3, ".", ms=2, color="C0")
+    axr.plot(u[k:], (p - pm)[k:] * 1e3, ".", ms=2, color="C1")
+    axr.set_ylabel("residual [kPa]")
+    axr.set_xlabel("u [V]")
+    return save(fig, path)
