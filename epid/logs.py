@@ -120,9 +120,13 @@ class _Role:
     names: tuple[str, ...]  # base names, lower case, by priority
     default_unit: str
     what: str
+    fallback: tuple[str, ...] = ()  # names tried last, when none of ``names`` is there
 
 
 #: Every role a log column can play: its kind, the names it is found by, its default unit.
+#: ``u`` and ``p`` fall back on valve A's columns (``u_A``, ``p_A``/``up_A``) so that a
+#: one-valve step logged by the simulator reads without options; ``Log.columns`` says
+#: which column was taken.
 ROLES: dict[str, _Role] = {
     "t": _Role("time", ("t", "time", "zeit", "timestamp", "time_stamp"), "s", "time"),
     "u": _Role(
@@ -130,10 +134,17 @@ ROLES: dict[str, _Role] = {
         ("u", "command", "cmd", "input", "voltage", "u_cmd", "u_in"),
         "V",
         "command voltage",
+        fallback=("u_a", "ua"),
     ),
     "u_A": _Role("voltage", ("u_a", "ua", "u_cmd_a"), "V", "command voltage of valve A"),
     "u_B": _Role("voltage", ("u_b", "ub", "u_cmd_b"), "V", "command voltage of valve B"),
-    "p": _Role("pressure", ("p", "pressure", "output", "y", "up", "u_p"), "MPa", "output pressure"),
+    "p": _Role(
+        "pressure",
+        ("p", "pressure", "output", "y", "up", "u_p"),
+        "MPa",
+        "output pressure",
+        fallback=("p_a", "pa", "up_a", "upa", "u_pa", "u_p_a"),
+    ),
     "p_A": _Role(
         "pressure", ("p_a", "pa", "up_a", "upa", "u_pa", "u_p_a"), "MPa", "pressure in chamber A"
     ),
@@ -373,7 +384,8 @@ class _Table:
         return self.names[k]
 
     def quoted(self, k: int) -> str:
-        return f"'{self.names[k]}'" if self.has_header else self.names[k]
+        """``column 'p [bar]'``, or ``column 3`` (0-based) in a file without a header."""
+        return f"column '{self.names[k]}'" if self.has_header else self.names[k]
 
     def lines_of(self, rows: Sequence[int]) -> list[int]:
         """1-based file lines of the given 0-based data rows."""
@@ -583,11 +595,11 @@ def _values(table: _Table, k: int) -> np.ndarray:
             bad = np.arange(min(1, len(s)))
         if bad.size:
             r = int(bad[0])
-            cell = str(s.iloc[r])
+            cell = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(s.iloc[r]))
             if len(cell) > 20:
                 cell = cell[:20] + "..."
             raise DataError(
-                f"{table.path}: line {table.line_of(r)}, column {table.quoted(k)}: "
+                f"{table.path}: line {table.line_of(r)}, {table.quoted(k)}: "
                 f"'{cell}' is not a number; fix the cell or delete the line"
             )
         vals[blank] = np.nan
@@ -595,7 +607,7 @@ def _values(table: _Table, k: int) -> np.ndarray:
     if inf.size:
         r = int(inf[0])
         raise DataError(
-            f"{table.path}: line {table.line_of(r)}, column {table.quoted(k)}: "
+            f"{table.path}: line {table.line_of(r)}, {table.quoted(k)}: "
             "the value is infinite or too large; fix the cell or delete the line"
         )
     return vals
@@ -675,7 +687,7 @@ def _find_column(
         return idx
     if table.has_header:
         bases = [_split_header(n)[0] for n in table.names]
-        for alias in ROLES[role].names:
+        for alias in ROLES[role].names + ROLES[role].fallback:
             for k, b in enumerate(bases):
                 if b == alias and k not in used:
                     return k
@@ -713,7 +725,7 @@ def _column_unit(table: _Table, role: str, k: int, override: str | None) -> str:
     unit = _canonical_unit(text)
     if unit is None or unit not in allowed:
         raise DataError(
-            f"{table.path}: column {table.quoted(k)} (role '{role}') has unit '{text}', "
+            f"{table.path}: {table.quoted(k)} (role '{role}') has unit '{text}', "
             f"which is not a unit of {spec.what}; known units: {_known_units(spec.kind)}; "
             f"give the unit with --unit {role}=UNIT (or raw)"
         )
@@ -776,7 +788,7 @@ def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray
                 la, lb = table.lines_of([a, b - 1])
                 where = f"line {la}" if la == lb else f"lines {la}-{lb}"
                 raise DataError(
-                    f"{table.path}: column {table.quoted(cols[role])} (role '{role}') has "
+                    f"{table.path}: {table.quoted(cols[role])} (role '{role}') has "
                     f"{b - a} missing or NaN values in a row on {where}; fill them or cut the "
                     f"log there (up to {MAX_GAP_FILL} in a row are interpolated)"
                 )
@@ -800,15 +812,14 @@ def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray
         mask = np.isnan(vals)
         if mask.any():
             idx = np.arange(lo, hi, dtype=np.float64)
-            x = raw["t"][lo:hi] if role != "t" and "t" in raw else idx
+            x = raw["t"] if role != "t" and "t" in raw else idx  # t is filled first
             vals = vals.copy()
             vals[mask] = np.interp(x[mask], x[~mask], vals[~mask])
             filled.append((role, (np.flatnonzero(mask) + lo).tolist()))
         raw[role] = vals
     if filled:
         parts = [
-            f"column {table.quoted(cols[role])} line {_fmt_lines(table, rows)}"
-            for role, rows in filled
+            f"{table.quoted(cols[role])} line {_fmt_lines(table, rows)}" for role, rows in filled
         ]
         warnings.warn(
             f"{table.path}: filled {sum(len(r) for _, r in filled)} missing value(s) by "
@@ -894,9 +905,9 @@ def read_log(
     raw = {r: _values(table, k) for r, k in cols.items()}
     rows = _fill_missing(table, cols, raw)
 
-    if rows.size < max(int(min_rows), 2):
+    if rows.size < max(int(min_rows), 1):
         raise DataError(
-            f"{path}: only {rows.size} samples; at least {max(int(min_rows), 2)} are needed, "
+            f"{path}: only {rows.size} samples; at least {max(int(min_rows), 1)} are needed, "
             "record a longer log"
         )
 
@@ -936,11 +947,11 @@ def _check_time(table: _Table, t_raw: np.ndarray, rows: np.ndarray, k: int) -> n
         name = table.quoted(k)
         if d[i] == 0:
             raise DataError(
-                f"{path}: time repeats on line {l2} (column {name} = {t_raw[i + 1]:g}, as on "
+                f"{path}: time repeats on line {l2} ({name} = {t_raw[i + 1]:g}, as on "
                 f"line {l1}); remove the repeated rows"
             )
         raise DataError(
-            f"{path}: time goes back on line {l2} (column {name} = {t_raw[i + 1]:g} after "
+            f"{path}: time goes back on line {l2} ({name} = {t_raw[i + 1]:g} after "
             f"{t_raw[i]:g} on line {l1}); the time must increase, sort the rows or split the log"
         )
     return t_raw
