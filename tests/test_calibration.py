@@ -255,3 +255,26 @@ def test_cli_bad_calibrations(tmp_path):
     k.write_text("a,b\n1,2\n3,4\n5,6\n")
     r = runner.invoke(app, ["calibrate", str(k)])
     assert r.exit_code == 1 and "columns found: a, b" in r.output
+
+
+def test_narrow_band_warns():
+    # 0.40 .. 0.42 MPa only: the zero of the line is extrapolated
+    p = np.array([0.40e6, 0.41e6, 0.42e6])
+    with pytest.warns(EpidWarning, match="span only 0.02 MPa.*whole working range"):
+        fit_calibration(volts(p), p)
+
+
+def test_cli_real_lab_file_without_header():
+    # /work/shared/realdata: a Delft piston log, tab separated, no header, CRLF; column 2 is
+    # the transducer voltage and column 5 the lab's own pressure in bar from it (2 bar/V,
+    # printed to 3 decimals; see its README): the line is 0.2 MPa/V through zero
+    f = Path("/work/shared/realdata/delft_piston_friction_4bar.tsv")
+    args = ["calibrate", str(f), "--voltage-col", "2", "--pressure-col", "5"]
+    r = runner.invoke(app, [*args, "--pressure-unit", "bar", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert_allclose(d["gain"], 0.2e6, rtol=1e-3)
+    assert abs(d["offset"]) < 1e3  # Pa
+    assert "span only" in r.stderr  # 3.9-4.1 bar: a narrow band, warned about
+    r = runner.invoke(app, ["calibrate", str(f)])
+    assert r.exit_code == 1 and "no header row" in r.output and "--col u_p=" in r.output

@@ -16,7 +16,8 @@ the 95 % intervals use Student's t with n - 2 degrees of freedom.
 Checks: at least 3 points on at least 2 pressure levels; finite numbers; a transducer
 that is clipped (the voltage flat at its largest or smallest value while the reference
 pressure still changes) is reported with an :class:`~epid.errors.EpidWarning` and the
-clipped points are left out of the fit.
+clipped points are left out of the fit; a narrow band of reference pressures (span under
+20 % of the largest) and a falling line (swapped columns?) are warned about.
 """
 
 from __future__ import annotations
@@ -237,6 +238,16 @@ def fit_calibration(
     r2 = float(np.corrcoef(u, p)[0, 1] ** 2)
     fs = float(np.ptp(p))
     max_fs = 100.0 * float(np.max(np.abs(res))) / fs
+    top = float(np.max(np.abs(p)))
+    if fs < 0.2 * top:
+        warnings.warn(
+            f"{name}: the reference pressures span only {fs / 1e6:.4g} MPa "
+            f"({p.min() / 1e6:.4g} to {p.max() / 1e6:.4g} MPa), under 20 % of the largest; "
+            "the line is extrapolated outside that band. Record reference pressures over the "
+            "whole working range (e.g. 0 to 0.5 MPa)",
+            EpidWarning,
+            stacklevel=2,
+        )
     if gain < 0:
         warnings.warn(
             f"{name}: the transducer voltage falls as the pressure rises (gain "

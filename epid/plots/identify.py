@@ -18,17 +18,15 @@ def plot_calibration(cal: Any, path: Path) -> Path:
     fig, (ax, axr) = figure(2, 1, sharex=True)
     u = np.linspace(cal.u_p.min(), cal.u_p.max(), 50)
     ax.plot(cal.u_p, cal.p_ref * 1e-6, "o", ms=4, label="reference points")
-    ax.plot(
-        u,
-        cal.pressure(u) * 1e-6,
-        label=f"p = {cal.gain * 1e-6:.4g} u_p {cal.offset * 1e-6:+.4g} (MPa, V)",
-    )
+    sign = "-" if cal.offset < 0 else "+"
+    line = f"p = {cal.gain * 1e-6:.4g} u_p {sign} {abs(cal.offset) * 1e-6:.4g} (MPa, V)"
+    ax.plot(u, cal.pressure(u) * 1e-6, label=line)
     ax.set_ylabel("p_ref [MPa]")
     ax.set_title(f"Pressure transducer (Eq. 9): R^2 = {cal.r2:.6f}")
     ax.legend(loc="upper left")
     res_fs = 100.0 * cal.residuals / cal.full_scale
     axr.axhline(0.0, color="0.6", lw=0.8)
-    axr.plot(cal.u_p, res_fs, "o-", ms=4, lw=0.8)
+    axr.plot(cal.u_p, res_fs, "o", ms=4)
     axr.set_ylabel("residual [% FS]")
     axr.set_xlabel("u_p [V]")
     axr.set_title(
