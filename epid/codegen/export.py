@@ -433,3 +433,163 @@ def write(export: Export, out: Path, force: bool = False) -> list[Path]:
         p.write_text(text, encoding="utf-8")
         paths.append(p)
     return paths
+
+
+# --------------------------------------------------------------------- the experiment
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """The closed-loop square wave both the SIL and the back-to-back use (the ``square``
+    experiment of :mod:`epid.sim.closedloop`: 150 <-> 350 mm, period 8 s, 16 s)."""
+
+    amplitude: float = 0.1
+    period: float = 8.0
+    duration: float = 16.0
+    seed: int = 0
+    noise: bool = True
+
+    def reference(self, project: Project) -> np.ndarray:
+        """x_ref per sample, as ``epid.sim.closedloop._square`` builds it."""
+        from epid.sim.closedloop import square_reference
+
+        pl = project.plant
+        center = 0.5 * pl.stroke
+        n = int(round(self.duration / pl.T))
+        t = np.arange(n) * pl.T
+        ref = square_reference(t - pl.T, center, self.amplitude, self.period)
+        ref[0] = center - self.amplitude
+        return ref
+
+    def config(self) -> Any:
+        from epid.sim.plant import SimConfig
+
+        return SimConfig(seed=self.seed, noise=self.noise)
+
+
+def sil_spec(exp: Experiment, ref: np.ndarray) -> SilSpec:
+    """The piecewise-constant reference of ``ref`` as (start sample, level) pairs."""
+    starts = [0] + [int(i) for i in np.nonzero(np.diff(ref) != 0)[0] + 1]
+    return SilSpec(
+        n_samples=len(ref),
+        x0=float(ref[0]),
+        noise=exp.noise,
+        seed=exp.seed,
+        ref_start=tuple(starts),
+        ref_m=tuple(float(ref[i]) for i in starts),
+    )
+
+
+def sensor_ops(project: Project, trajectory: Any) -> list[tuple]:
+    """The back-to-back sequence of a closed-loop run: init with the first ADC count, then
+    one step per sample with the measured count and the reference."""
+    pl = project.plant
+    adc = np.rint(np.asarray(trajectory.x) * (pl.K_m * pl.K_AD)).astype(int)
+    ref = np.asarray(trajectory.x_ref, dtype=float)
+    ops: list[tuple] = [("I", int(adc[0]))]
+    ops += [("S", int(a), float(r)) for a, r in zip(adc.tolist(), ref.tolist(), strict=True)]
+    return ops
+
+
+# --------------------------------------------------------------------------- the export
+
+
+def dac_range(params: Any) -> tuple[int, int]:
+    """The DAC counts of u_lo and u_hi as the controller computes them (float32)."""
+    k = params.float32_constants()
+    half = np.float32(0.5)
+    lo, hi = (int(math.floor(float(k[u] * k["inv_K_DA"] + half))) for u in ("u_lo", "u_hi"))
+    return min(lo, params.dac_max), min(hi, params.dac_max)
+
+
+def _readme(
+    project: Project, loaded: bool, prefix: str, params: Any, common: dict[str, str]
+) -> str:
+    k = params.float32_constants()
+    case = "loaded" if loaded else "unloaded"
+    ctl, fr = f"controller.{case}", f"friction.{case}"
+    rows = [
+        ("K_R", f"{params.K_R:g} V/V", project.source(ctl, "K_R")),
+        ("T_1", f"{params.T_1:g} s", project.source(ctl, "T_1")),
+        ("T_D", f"{params.T_D:g} s", project.source(ctl, "T_D")),
+        ("N (derivative filter)", f"{params.N:g}", "epid.tuning.DERIVATIVE_FILTER_N"),
+        ("T (sample time)", f"{params.T * 1e3:g} ms", project.source("plant", "T")),
+        ("u_co (friction offset)", f"{params.u_co:g} V", project.source(fr, "u_co")),
+        ("u_lo .. u_hi", f"{params.u_lo:g} .. {params.u_hi:g} V", project.source("valve", "u_lo")),
+        ("K_m", f"{params.K_m:g} V/m", project.source("plant", "K_m")),
+        ("K_AD", f"{params.K_AD:g} count/V", project.source("plant", "K_AD")),
+        ("K_DA", f"{params.K_DA:g} V/count", project.source("plant", "K_DA")),
+        ("stroke", f"{params.stroke * 1e3:g} mm", project.source("plant", "stroke")),
+        ("deadband / hysteresis", f"{params.deadband:g} / {params.hysteresis:g} V", "epid default"),
+    ]  # fmt: skip
+    numbers = "\n".join(f"| {a} | {b} | {c.replace('|', '/')} |" for a, b, c in rows)
+    dac_lo = int(math.floor(float(k["u_lo"] * k["inv_K_DA"] + np.float32(0.5))))
+    dac_hi = min(
+        int(math.floor(float(k["u_hi"] * k["inv_K_DA"] + np.float32(0.5)))), params.dac_max
+    )
+    values = dict(
+        common,
+        state_bytes="20",
+        ref_example=c_float(0.5 * params.stroke)[:-1],
+        T_us=str(int(round(params.T * 1e6))),
+        T_ms=f"{params.T * 1e3:g}",
+        K_DA=f"{params.K_DA:g}",
+        dac_lo=str(dac_lo),
+        dac_hi=str(dac_hi),
+        dac_max=str(int(params.dac_max)),
+        u_lo=f"{params.u_lo:g}",
+        u_hi=f"{params.u_hi:g}",
+        stroke_mm=f"{params.stroke * 1e3:g}",
+        adc_max=str(int(params.adc_max)),
+        adc_stroke=str(int(k["adc_stroke"])),
+        numbers=numbers,
+    )
+    return fill("README.md", values)
+
+
+def export_c(
+    project: Project,
+    loaded: bool = False,
+    prefix: str = "epid",
+    *,
+    experiment: Experiment | None = None,
+    command: str = "epid export-c",
+    project_name: str = "the paper's values",
+    date: str | None = None,
+    **overrides: float,
+) -> tuple[Export, Any]:
+    """Render the whole folder for one case; also returns the Python closed-loop run
+    (:class:`epid.sim.closedloop.Trajectory`) whose sensor sequence is ``b2b_input.txt``."""
+    from epid.controller import ControllerParams
+    from epid.sim.closedloop import run_loop
+
+    prefix = validate_prefix(prefix)
+    exp = experiment or Experiment()
+    params = ControllerParams.from_project(project, loaded, **overrides)
+    ref = exp.reference(project)
+    config = exp.config()
+    traj = run_loop(project, loaded, ref, config, x0=float(ref[0]), **overrides)
+    ex = render(
+        project,
+        loaded,
+        prefix,
+        params=params,
+        config=config,
+        sil=sil_spec(exp, ref),
+        b2b_ops=sensor_ops(project, traj),
+        command=command,
+        project_name=project_name,
+        date=date,
+    )
+    common = {
+        "prefix": prefix,
+        "guard": prefix.upper(),
+        "version": __version__,
+        "command": command,
+        "date": date or _dt.date.today().isoformat(),
+        "project": project_name,
+        "case": "loaded" if loaded else "unloaded",
+    }
+    ex.files["README.md"] = _readme(project, loaded, prefix, params, common)
+    ex.info.update({"params": params, "experiment": exp})
+    return ex, traj

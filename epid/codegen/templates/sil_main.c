@@ -7,6 +7,7 @@
  */
 #include <stdint.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "${prefix}_ctrl.h"
 #include "${prefix}_plant.h"
@@ -28,6 +29,7 @@ int main(void)
     long k;
     int i = 0;
 
+    memset(&ctrl, 0, sizeof ctrl);
     ${prefix}_plant_init(&plant, X0, NOISE, SEED);
     printf("t,r,x,adc,dac_A,dac_B\n");
     for (k = 0; k < N_SAMPLES; k++) {
@@ -42,7 +44,7 @@ int main(void)
             ${prefix}_ctrl_init(&ctrl, (uint16_t)adc); /* bumpless start */
         }
         (void)${prefix}_ctrl_step(&ctrl, (uint16_t)adc, REF_M[i], &dac_a, &dac_b);
-        printf("%.6f,%.9g,%.9g,%d,%u,%u\n", t, (double)REF_M[i], x, adc, (unsigned)dac_a,
+        printf("%.6f,%.9g,%.17g,%d,%u,%u\n", t, (double)REF_M[i], x, adc, (unsigned)dac_a,
                (unsigned)dac_b);
         ${prefix}_plant_advance(&plant, dac_a, dac_b);
     }

@@ -1,0 +1,518 @@
+"""``epid export-c --check``: compile and run the generated C against the Python reference.
+
+Every check returns a :class:`Check` (its figure, pass/fail or "not run" when a tool is
+missing); :func:`run_checks` runs them all in a temporary copy of the folder (the user's
+folder gets no build products) and returns a :class:`Verdict`.
+
+==============  =============================================================================
+back-to-back    the C controller (host gcc) and :class:`epid.controller.IPDController` fed the
+                same sensor sequence (a closed-loop run that saturates and switches valves):
+                identical DAC counts on >= 99.9 % of the samples, never > 1 count apart
+SIL             the C closed loop (controller + C plant) against ``epid.sim.closedloop``:
+                position within 0.5 mm RMS, the same settled position (tail mean) to one ADC
+                count per step, overshoot / settling time / steady-state error within 5 %
+                (with a floor of half a count, 0.12 mm, and one sample T for times)
+PIL             the back-to-back on qemu's mps2-an386 Cortex-M4F (arm-none-eabi-gcc -Os)
+strict          no warning under -std=c99 -Wall -Wextra -Wpedantic -Wconversion
+                -Wdouble-promotion -Wshadow -Werror with gcc, clang, arm-none-eabi-gcc;
+                cppcheck --enable=warning,style,performance clean; the SIL clean under
+                -fsanitize=address,undefined (and its output unchanged)
+faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, ADC beyond
+                the stroke, step before init: outputs in range, both valves vented and the
+                right flag latched until init; C and Python agree on every output
+footprint       the controller object for the Cortex-M4F: text < 1.5 KiB, state < 64 bytes
+==============  =============================================================================
+
+Tools run through :func:`subprocess.run` with argument lists and timeouts (never a shell).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+WARN = [
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Wpedantic",
+    "-Wconversion",
+    "-Wdouble-promotion",
+    "-Wshadow",
+    "-Werror",
+]
+ARM_ARCH = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
+CPPCHECK = ["cppcheck", "--enable=warning,style,performance", "--error-exitcode=1", "-q"]
+TIMEOUT = 300  # s, any single tool run
+
+B2B_MATCH = 0.999  # fraction of samples with identical DAC counts
+B2B_MAX_DIFF = 1  # counts
+SIL_RMS = 0.5e-3  # m
+SIL_REL = 0.05  # metrics
+TEXT_MAX = 1536  # bytes
+STATE_MAX = 64  # bytes
+
+
+@dataclass(frozen=True)
+class Check:
+    """One line of the verdict: ``passed`` None means not run (a tool is missing)."""
+
+    name: str
+    passed: bool | None
+    figure: str
+    values: dict[str, Any] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        return "not run" if self.passed is None else ("pass" if self.passed else "FAIL")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """All checks of one export. ``passed``: no check failed (not-run ones excepted)."""
+
+    case: str
+    checks: list[Check]
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed is not False for c in self.checks)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "case": self.case,
+            "passed": self.passed,
+            "checks": {
+                c.name: {"status": c.status, "figure": c.figure, **c.values} for c in self.checks
+            },
+        }
+
+    def units(self) -> dict[str, str]:
+        return {f"checks.{c.name}.{k}": u for c in self.checks for k, u in c.units.items()}
+
+
+# ----------------------------------------------------------------------------- tools
+
+
+class ToolError(RuntimeError):
+    """A tool failed; the message carries its output."""
+
+
+def have(tool: str) -> bool:
+    return shutil.which(tool) is not None
+
+
+def run(cmd: Sequence[str], cwd: Path, timeout: float = TIMEOUT, **kw: Any) -> str:
+    """Run a command (list, no shell) and return its stdout; ToolError on failure."""
+    try:
+        res = subprocess.run(
+            list(cmd),
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            stdin=subprocess.DEVNULL,
+            check=False,
+            **kw,
+        )
+    except subprocess.TimeoutExpired:
+        raise ToolError(f"{' '.join(cmd)}: timed out after {timeout:g} s") from None
+    except OSError as exc:
+        raise ToolError(f"{cmd[0]}: {exc}") from None
+    if res.returncode != 0:
+        tail = (res.stderr or res.stdout).strip().splitlines()[-12:]
+        raise ToolError(f"{' '.join(cmd)}: exit {res.returncode}\n" + "\n".join(tail))
+    return res.stdout
+
+
+def make(target: str, cwd: Path, *extra: str) -> str:
+    return run(["make", "-s", target, *extra], cwd)
+
+
+def _guard(name: str, func: Callable[[], Check]) -> Check:
+    """A check whose tool failed is a failed check with the tool's message as figure."""
+    try:
+        return func()
+    except ToolError as exc:
+        return Check(name, False, "error: " + str(exc).splitlines()[0][:200], {"error": str(exc)})
+
+
+# ---------------------------------------------------------------------- references
+
+
+def python_outputs(params: Any, ops: list[tuple]) -> np.ndarray:
+    """The reference controller on a b2b sequence: rows (dac_a, dac_b, faults) per step."""
+    from epid.controller import IPDController
+
+    c = IPDController(params)
+    out = []
+    for op in ops:
+        if op[0] == "I":
+            c.init(op[1])
+        else:
+            out.append(c.step(op[1], float(np.float32(op[2]))))
+    return np.asarray(out, dtype=np.int64).reshape(-1, 3)
+
+
+def parse_b2b(text: str) -> np.ndarray:
+    lines = text.strip().splitlines()
+    if not lines or not lines[-1].startswith("END"):
+        raise ToolError("b2b output is incomplete (no END line)")
+    rows = [tuple(int(v) for v in ln.split()) for ln in lines[:-1]]
+    if len(rows) != int(lines[-1].split()[1]):
+        raise ToolError("b2b output has a wrong number of lines")
+    return np.asarray(rows, dtype=np.int64).reshape(-1, 3)
+
+
+def compare_dacs(c_out: np.ndarray, py_out: np.ndarray) -> dict[str, Any]:
+    if c_out.shape != py_out.shape:
+        return {"samples": int(len(py_out)), "match": 0.0, "max_diff": None}
+    d = np.abs(c_out[:, :2] - py_out[:, :2]).max(axis=1)
+    return {
+        "samples": int(len(py_out)),
+        "match": float(np.mean(d == 0)),
+        "max_diff": int(d.max()) if len(d) else 0,
+        "fault_flags_equal": bool(np.all(c_out[:, 2] == py_out[:, 2])),
+    }
+
+
+def sequence_figures(py_out: np.ndarray, dac_hi: int) -> dict[str, Any]:
+    """How demanding the b2b sequence is: saturated samples and valve switches."""
+    a, b = py_out[:, 0], py_out[:, 1]
+    direction = np.where(a > 0, 1, np.where(b > 0, -1, 0))
+    active = direction[direction != 0]
+    return {
+        "saturated": int(np.sum((a >= dac_hi) | (b >= dac_hi))),
+        "valve_switches": int(np.sum(np.diff(active) != 0)),
+    }
+
+
+# -------------------------------------------------------------------------- checks
+
+
+def check_b2b(work: Path, params: Any, ops: list[tuple], name: str = "back-to-back") -> Check:
+    from epid.codegen.export import b2b_text
+
+    def go() -> Check:
+        (work / "b2b_ops.txt").write_text(b2b_text(ops))
+        make("b2b_host", work)
+        c_out = parse_b2b(run(["./b2b_host", "b2b_ops.txt"], work))
+        return _dac_verdict(name, c_out, python_outputs(params, ops), params)
+
+    return _guard(name, go)
+
+
+def _dac_verdict(name: str, c_out: np.ndarray, py_out: np.ndarray, params: Any) -> Check:
+    from epid.codegen.export import dac_range
+
+    dac_hi = dac_range(params)[1]
+    v = compare_dacs(c_out, py_out)
+    v.update(sequence_figures(py_out, dac_hi))
+    ok = v["max_diff"] is not None and v["match"] >= B2B_MATCH and v["max_diff"] <= B2B_MAX_DIFF
+    fig = (
+        f"{100 * v['match']:.2f} % identical of {v['samples']}, max diff "
+        f"{v['max_diff']} count ({v['saturated']} saturated, {v['valve_switches']} switches)"
+    )
+    return Check(name, ok, fig, v, {"match": "1", "max_diff": "count", "samples": "1"})
+
+
+def check_pil(work: Path, params: Any, ops: list[tuple]) -> Check:
+    from epid.codegen.export import b2b_text
+
+    name = "PIL"
+    for tool in ("arm-none-eabi-gcc", "qemu-system-arm"):
+        if not have(tool):
+            return Check(name, None, f"not run: {tool} not installed")
+
+    def go() -> Check:
+        (work / "b2b_input.txt").write_text(b2b_text(ops))
+        make("pil.elf", work)
+        out = make("pil", work)
+        c = _dac_verdict(name, parse_b2b(out), python_outputs(params, ops), params)
+        return Check(name, c.passed, c.figure + " on Cortex-M4F (qemu)", c.values, c.units)
+
+    return _guard(name, go)
+
+
+def read_sil_csv(text: str) -> dict[str, np.ndarray]:
+    lines = text.strip().splitlines()
+    header = lines[0].split(",")
+    arr = np.asarray([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+    return {h: arr[:, i] for i, h in enumerate(header)}
+
+
+def _close(a: float | None, b: float | None, floor: float) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return abs(a - b) <= max(SIL_REL * max(abs(a), abs(b)), floor)
+
+
+def check_sil(work: Path, project: Any, traj: Any) -> Check:
+    from epid.sim.closedloop import Trajectory, step_results
+
+    name = "SIL"
+
+    def go() -> Check:
+        make("sil_host", work)
+        c = read_sil_csv(run(["./sil_host"], work))
+        pl = project.plant
+        count = 1.0 / (pl.K_m * pl.K_AD)
+        n = len(traj.t)
+        if len(c["t"]) != n:
+            raise ToolError(f"SIL printed {len(c['t'])} samples, expected {n}")
+        rms = float(np.sqrt(np.mean((c["x"] - traj.x_true) ** 2)))
+        z = np.zeros(n)
+        c_tr = Trajectory(
+            t=c["t"], x_ref=traj.x_ref, x=c["adc"] * count, x_true=c["x"],
+            dac_a=c["dac_A"], dac_b=c["dac_B"], u_a=z, u_b=z, u_c=z, up_a=z, up_b=z, faults=z,
+        )  # fmt: skip
+        s_c, s_p = step_results(c_tr), step_results(traj)
+        tail = max(1, int(round(0.5 / pl.T)))
+        changes = [int(i) for i in np.nonzero(np.diff(traj.x_ref) != 0)[0] + 1] + [n]
+        settled = [
+            abs(float(np.mean(c_tr.x[i1 - tail : i1]) - np.mean(traj.x[i1 - tail : i1]))) / count
+            for i1 in changes[1:]  # the end of every step (the first interval is none)
+        ]
+        worst: dict[str, float] = {}
+        ok_metrics = True
+        for key, floor in (
+            ("overshoot", 0.5 * count),
+            ("settling_time", pl.T),
+            ("steady_state_error", 0.5 * count),
+        ):
+            rel = 0.0
+            for a, b in zip(s_c, s_p, strict=True):
+                va, vb = getattr(a, key), getattr(b, key)
+                ok_metrics &= _close(va, vb, floor)
+                if va is not None and vb is not None and max(abs(va), abs(vb)) > 0:
+                    rel = max(rel, abs(va - vb) / max(abs(va), abs(vb)))
+            worst[f"{key}_rel_diff"] = rel
+        identical = bool(
+            np.array_equal(c["adc"], np.rint(traj.x / count))
+            and np.array_equal(c["dac_A"], traj.dac_a)
+            and np.array_equal(c["dac_B"], traj.dac_b)
+        )
+        v = {
+            "rms_position_diff": rms,
+            "max_settled_diff": max(settled),
+            "steps": len(s_p),
+            "identical_trajectory": identical,
+            **worst,
+        }
+        ok = rms <= SIL_RMS and max(settled) <= 1.0 and ok_metrics
+        fig = (
+            f"RMS {rms * 1e3:.3g} mm, settled within {max(settled):.3g} count, metrics within "
+            f"{100 * max(worst.values()):.2g} %" + (" (identical run)" if identical else "")
+        )
+        units = {"rms_position_diff": "m", "max_settled_diff": "count"}
+        units.update({k: "1" for k in worst})
+        return Check(name, ok, fig, v, units)
+
+    return _guard(name, go)
+
+
+def _c_files(work: Path) -> list[str]:
+    return sorted(p.name for p in work.glob("*.c"))
+
+
+def check_strict(work: Path) -> list[Check]:
+    """One check per compiler, one for cppcheck, one for the sanitizers."""
+    out = []
+    files = _c_files(work)
+    for cc, arch in (("gcc", []), ("clang", []), ("arm-none-eabi-gcc", ARM_ARCH)):
+        name = f"strict {cc}"
+        if not have(cc):
+            out.append(Check(name, None, f"not run: {cc} not installed"))
+            continue
+
+        def go(cc: str = cc, arch: list[str] = arch, name: str = name) -> Check:
+            for f in files:
+                opt = "-Os" if arch else "-O2"
+                run([cc, *WARN, *arch, opt, "-ffp-contract=off", "-c", f, "-o", os.devnull], work)
+            return Check(name, True, f"{len(files)} files, no warning", {"files": len(files)})
+
+        out.append(_guard(name, go))
+    if not have("cppcheck"):
+        out.append(Check("cppcheck", None, "not run: cppcheck not installed"))
+    else:
+
+        def cpp() -> Check:
+            run([*CPPCHECK, "--std=c99", *files], work)
+            return Check("cppcheck", True, "nothing reported", {})
+
+        out.append(_guard("cppcheck", cpp))
+    out.append(_guard("sanitizers", lambda: _sanitizers(work)))
+    return out
+
+
+def _sanitizers(work: Path) -> Check:
+    name = "sanitizers"
+    prefix = next(p.name[: -len("_ctrl.c")] for p in work.glob("*_ctrl.c"))
+    srcs = ["sil_main.c", f"{prefix}_ctrl.c", f"{prefix}_plant.c"]
+    flags = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
+    run(["gcc", *WARN, "-ffp-contract=off", *flags, "-o", "sil_san", *srcs, "-lm"], work)
+    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1", UBSAN_OPTIONS="halt_on_error=1")
+    res = subprocess.run(
+        ["./sil_san"], cwd=work, capture_output=True, text=True, timeout=TIMEOUT, env=env,
+        stdin=subprocess.DEVNULL, check=False,
+    )  # fmt: skip
+    clean = res.returncode == 0 and not res.stderr.strip()
+    make("sil_host", work)
+    same = run(["./sil_host"], work) == res.stdout
+    fig = (
+        "SIL clean under address,undefined"
+        if clean
+        else "sanitizer report: "
+        + (res.stderr.strip().splitlines() or [f"exit {res.returncode}"])[0][:160]
+    )
+    return Check(name, clean and same, fig + ("" if same else "; output differs"), {})
+
+
+def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
+    """(name, ops, index of the step to look at, flag expected there (0 = none)).
+
+    Every scenario starts with a bumpless init at mid-stroke and ten good steps."""
+    k = params.float32_constants()
+    adc_mid = int(round(0.5 * params.stroke * params.K_m * params.K_AD))
+    ref = 0.5 * params.stroke + 0.05
+    good = [("S", adc_mid, ref)] * 10
+    start = [("I", adc_mid), *good]
+    nan, inf = float("nan"), float("inf")
+    stroke = params.stroke
+    out = []
+    for label, bad_ref in (
+        ("ref NaN", nan),
+        ("ref +inf", inf),
+        ("ref -inf", -inf),
+        ("ref below the stroke (-1 mm)", -1e-3),
+        ("ref beyond the stroke (+1 mm)", stroke + 1e-3),
+    ):
+        ops = [*start, ("S", adc_mid, bad_ref), *good]
+        out.append((label, ops, 10, 1))
+        out.append((label + ", latched", ops, 20, 1))
+    for label, adc, flag in (
+        ("ADC stuck at 0", 0, 2),
+        ("ADC stuck at 4095", 4095, 2),
+        ("ADC beyond the stroke", int(k["adc_stroke"]) + 1, 4),
+        ("ADC above 12 bit", 5000, 4),
+    ):
+        ops = [*start, *[("S", adc, ref)] * 10, *good]
+        out.append((label, ops, 15, flag))
+        out.append((label + ", latched after recovery", ops, 25, flag))
+    ops = [("S", adc_mid, ref), ("I", adc_mid), *good]
+    out.append(("step before init", ops, 0, 8))
+    out.append(("init clears the faults", ops, 5, 0))
+    ops = [*start, ("S", adc_mid, nan), ("I", adc_mid), *good]
+    out.append(("re-init after a fault", ops, 15, 0))
+    for label, r in (("ref at 0", 0.0), ("ref at the stroke end", stroke)):
+        ops = [*start, *[("S", adc_mid, r)] * 10]
+        out.append((label + " (allowed)", ops, 15, 0))
+    return out
+
+
+def check_faults(work: Path, params: Any) -> Check:
+    from epid.codegen.export import b2b_text
+
+    name = "faults"
+
+    def go() -> Check:
+        make("b2b_host", work)
+        from epid.codegen.export import dac_range
+
+        n_lo, n_hi = dac_range(params)
+        bad = []
+        scen = fault_scenarios(params)
+        for label, ops, idx, flag in scen:
+            (work / "fault_ops.txt").write_text(b2b_text(ops))
+            c_out = parse_b2b(run(["./b2b_host", "fault_ops.txt"], work))
+            py = python_outputs(params, ops)
+            a, b = c_out[:, 0], c_out[:, 1]
+            in_range = np.all(
+                ((a == 0) | ((a >= n_lo) & (a <= n_hi))) & ((b == 0) | ((b >= n_lo) & (b <= n_hi)))
+            )
+            one_valve = np.all((a == 0) | (b == 0))
+            here = c_out[idx]
+            expect = (here[2] & flag) == flag and (flag == 0 or (here[0] == 0 and here[1] == 0))
+            if flag == 0:
+                expect = here[2] == 0
+            if not (in_range and one_valve and expect and np.array_equal(c_out, py)):
+                bad.append(label)
+        ok = not bad
+        fig = f"{len(scen)} cases, outputs in {n_lo}..{n_hi} or 0, safe state and flags as expected"
+        if bad:
+            fig = f"{len(bad)} of {len(scen)} cases wrong: " + "; ".join(bad)[:160]
+        return Check(name, ok, fig, {"cases": len(scen), "failed": bad})
+
+    return _guard(name, go)
+
+
+def state_size(work: Path, prefix: str) -> int:
+    """sizeof(NAME_ctrl_state) on the Cortex-M4F (the size of a probe object)."""
+    probe = work / "state_probe.c"
+    probe.write_text(f'#include "{prefix}_ctrl.h"\n{prefix}_ctrl_state state_probe;\n')
+    run(["arm-none-eabi-gcc", *ARM_ARCH, "-std=c99", "-c", "state_probe.c", "-o", "probe.o"], work)
+    out = run(["arm-none-eabi-nm", "-S", "probe.o"], work)
+    for line in out.splitlines():
+        parts = line.split()
+        if parts and parts[-1] == "state_probe":
+            return int(parts[1], 16)
+    raise ToolError("state_probe not found in arm-none-eabi-nm output")
+
+
+def target_size(work: Path) -> dict[str, int]:
+    """text/data/bss of the controller object for the Cortex-M4F (make target)."""
+    out = make("target", work)
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) >= 4 and parts[0].isdigit():
+            return {"text": int(parts[0]), "data": int(parts[1]), "bss": int(parts[2])}
+    raise ToolError("no size line in 'make target' output")
+
+
+def check_footprint(work: Path, prefix: str) -> Check:
+    name = "footprint"
+    if not have("arm-none-eabi-gcc"):
+        return Check(name, None, "not run: arm-none-eabi-gcc not installed")
+
+    def go() -> Check:
+        sz = target_size(work)
+        st = state_size(work, prefix)
+        ok = sz["text"] < TEXT_MAX and st < STATE_MAX
+        fig = (
+            f"Cortex-M4F text {sz['text']} B, data {sz['data']} B, bss {sz['bss']} B, state {st} B"
+        )
+        v = {**sz, "state": st}
+        return Check(name, ok, fig, v, {k: "byte" for k in v})
+
+    return _guard(name, go)
+
+
+# --------------------------------------------------------------------------- driver
+
+
+def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, prefix: str,
+               case: str, pil: bool = True) -> Verdict:  # fmt: skip
+    """All checks on the rendered ``files`` (name -> text), in a temporary folder."""
+    from epid.codegen.export import sensor_ops
+
+    ops = sensor_ops(project, traj)
+    with tempfile.TemporaryDirectory(prefix="epid-check-") as tmp:
+        work = Path(tmp)
+        for n, text in files.items():
+            (work / n).write_text(text, encoding="utf-8")
+        checks = [check_b2b(work, params, ops), check_sil(work, project, traj)]
+        if pil:
+            checks.append(check_pil(work, params, ops))
+        checks += check_strict(work)
+        checks.append(check_faults(work, params))
+        checks.append(check_footprint(work, prefix))
+    return Verdict(case, checks)
