@@ -47,6 +47,7 @@ def _root(
 # Command modules register themselves on import (order = order in --help).
 from epid.cli import (  # noqa: E402,F401
     cmd_demo,
+    cmd_export,
     cmd_friction,
     cmd_identify,
     cmd_params,
