@@ -375,7 +375,7 @@ def render(
     k = params.float32_constants()
     ctrl = dict(
         common,
-        T=c_double(params.T),
+        T=c_float(params.T),
         T_ms=f"{params.T * 1e3:g}",
         stroke_mm=f"{params.stroke * 1e3:g}",
         adc_max=str(int(params.adc_max)),

@@ -1,0 +1,262 @@
+"""epid export-c (epid/codegen): golden text first, then compile-and-run against Python.
+
+Tier 1 (golden text) checks what the templates receive: names, numbers that round-trip,
+the exact interface of the issue, no double in the controller. Tier 2 compiles and runs
+the C with gcc, clang, arm-none-eabi-gcc, qemu-system-arm and cppcheck (installed by
+.ci/run) and holds it against epid.controller / epid.sim.closedloop (the truth).
+"""
+
+import json
+import re
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+from epid.codegen import check as chk
+from epid.codegen.export import (
+    CTemplate,
+    c_double,
+    c_float,
+    export_c,
+    validate_prefix,
+    write,
+)
+from epid.controller import ControllerParams
+from epid.errors import UsageError
+from epid.params import Project
+
+P = Project()
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def unloaded():
+    return export_c(P, False, "epid", date="2000-01-01")
+
+
+@pytest.fixture(scope="module")
+def loaded():
+    return export_c(P, True, "rig_loaded", date="2000-01-01")
+
+
+# ------------------------------------------------------------------ tier 1: golden text
+
+
+def test_float_literals_round_trip():
+    # %.9g identifies every float32 (IEEE 754: 9 significant digits suffice); the f suffix
+    # and a decimal point make a float literal even for whole numbers.
+    rng = np.random.default_rng(1)
+    values = [20.0, 0.1, 1.85, 1e-7, 409.8360655737705, -3.25, 1.17549435e-38]
+    values += list(rng.standard_normal(200) * 10.0 ** rng.integers(-8, 8, 200))
+    for v in values:
+        lit = c_float(v)
+        assert lit.endswith("f") and re.search(r"[.e]", lit)
+        assert np.float32(float(lit[:-1])) == np.float32(v)
+    assert c_float(20.0) == "20.0f"
+
+
+def test_double_literals_round_trip():
+    rng = np.random.default_rng(2)
+    for v in [0.5, 1e-3, 2.0 * np.pi, *rng.standard_normal(200) * 1e5]:
+        lit = c_double(float(v))
+        assert float(lit) == float(v) and re.search(r"[.e]", lit)
+    assert c_double(4.0) == "4.0"
+    with pytest.raises(ValueError):
+        c_float(float("nan"))
+
+
+def test_prefix_validation():
+    for ok in ("epid", "rig_2", "_drive", "A"):
+        assert validate_prefix(ok) == ok
+    for bad in ("", "1abc", "my-drive", "a b", "int", "static", "__x", "_X1", "x" * 30):
+        with pytest.raises(UsageError):
+            validate_prefix(bad)
+
+
+def test_prefix_validation_cli(tmp_path):
+    res = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--prefix", "9lives"])
+    assert res.exit_code == 2
+    assert "not a C identifier" in res.output
+
+
+def test_template_only_knows_braced_names():
+    t = CTemplate("$(CC) $@ ${prefix}_ctrl.o $$ $x")
+    assert t.substitute(prefix="abc") == "$(CC) $@ abc_ctrl.o $$ $x"
+    with pytest.raises(KeyError):
+        CTemplate("${missing}").substitute({})
+
+
+def test_files_and_names(unloaded, loaded):
+    for (ex, _), prefix in ((unloaded, "epid"), (loaded, "rig_loaded")):
+        names = set(ex.files)
+        assert {f"{prefix}_ctrl.h", f"{prefix}_ctrl.c", f"{prefix}_plant.h", f"{prefix}_plant.c",
+                "sil_main.c", "b2b_main.c", "b2b_input.txt", "Makefile", "startup_mps2.s",
+                "mps2_an386.ld", "README.md"} == names  # fmt: skip
+        for name, text in ex.files.items():
+            assert "${" not in text, name  # every placeholder filled
+        assert "epid_" not in ex.files[f"{prefix}_ctrl.c"].replace(f"{prefix}_", "")
+
+
+def test_interface_is_exactly_the_issue(unloaded):
+    ex, _ = unloaded
+    h = re.sub(r"\s+", " ", ex.files["epid_ctrl.h"])
+    assert "} epid_ctrl_state;" in h
+    assert "void epid_ctrl_init(epid_ctrl_state *s, uint16_t adc_pos);" in h
+    assert (
+        "uint8_t epid_ctrl_step(epid_ctrl_state *s, uint16_t adc_pos, float ref_m, "
+        "uint16_t *dac_a, uint16_t *dac_b);" in h
+    )
+
+
+def test_controller_is_float32_only(unloaded, loaded):
+    for ex, _ in (unloaded, loaded):
+        for name, text in ex.files.items():
+            if "_ctrl." in name:
+                code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)  # comments may say "double"
+                assert not re.search(r"\bdouble\b", code), name
+                assert "malloc" not in code and "math.h" not in code
+                # every float literal carries the f suffix
+                for lit in re.findall(r"(?<![\w.])\d+\.\d*(?:e[-+]?\d+)?[fF]?", code):
+                    assert lit.endswith("f"), (name, lit)
+
+
+def test_constants_are_the_reference_float32(unloaded, loaded):
+    # the literals in NAME_ctrl.c are ControllerParams.float32_constants(), bit for bit
+    for (ex, _), is_loaded, prefix in ((unloaded, False, "epid"), (loaded, True, "rig_loaded")):
+        k = ControllerParams.from_project(P, is_loaded).float32_constants()
+        text = ex.files[f"{prefix}_ctrl.c"]
+        lits = dict(re.findall(r"static const float (\w+) = ([^;]+);", text))
+        pairs = (("K_R", "K_R"), ("C_I", "c_i"), ("A_D", "a_d"), ("C_D", "c_d"),
+                 ("INV_K_AD", "inv_K_AD"), ("INV_K_DA", "inv_K_DA"), ("U_CO", "u_co"),
+                 ("U_SPAN", "u_span"), ("REF_MAX", "ref_max"))  # fmt: skip
+        for c_name, key in pairs:
+            assert np.float32(float(lits[c_name][:-1])) == k[key], c_name
+        # each parameter names its project key and its source
+        assert f"[controller.{'loaded' if is_loaded else 'unloaded'}] K_R" in text
+        assert "default: paper, identified value" in text
+
+
+def test_sources_from_the_project_file_reach_the_comments():
+    proj = P.updated("controller.unloaded", {"K_R": 9.5}, source="epid tune data/step.csv")
+    ex, _ = export_c(proj, False, "epid")
+    text = ex.files["epid_ctrl.c"]
+    assert "[controller.unloaded] K_R = 9.5 (epid tune data/step.csv (" in text
+    assert c_float(9.5) in text
+
+
+def test_overwrite_refused_without_force(tmp_path, unloaded):
+    out = tmp_path / "c"
+    write(unloaded[0], out)
+    with pytest.raises(UsageError):
+        write(unloaded[0], out)
+    res = runner.invoke(app, ["export-c", "--out", str(out)])
+    assert res.exit_code == 2 and "--force" in res.output
+    res = runner.invoke(app, ["export-c", "--out", str(out), "--force"])
+    assert res.exit_code == 0, res.output
+    assert (out / "epid_ctrl.c").exists() and (out / "README.md").exists()
+
+
+def test_readme_names_the_integration_and_the_numbers(unloaded):
+    text = unloaded[0].files["README.md"]
+    for needle in ("TIMER_IRQHandler", "epid_ctrl_step(&ctrl", "EPID_FAULT_ADC_RAIL",
+                   "10 ms", "| K_R | 10.45 V/V |", "-ffp-contract=off"):  # fmt: skip
+        assert needle in text
+
+
+def test_b2b_sequence_saturates_and_switches(unloaded):
+    # the issue asks for a sequence from a closed loop that saturates and switches valves
+    ex, traj = unloaded
+    params = ex.info["params"]
+    py = chk.python_outputs(params, chk_ops(ex))
+    fig = chk.sequence_figures(py, 1311)  # 1311 = round(3.2 V / 2.44 mV), u_hi
+    assert fig["saturated"] > 10 and fig["valve_switches"] > 10
+
+
+def chk_ops(ex):
+    ops = []
+    for line in ex.files["b2b_input.txt"].split("\n"):
+        if not line:
+            continue
+        parts = line.split()
+        if parts[0] == "I":
+            ops.append(("I", int(parts[1])))
+        else:
+            ref = np.array([int(parts[2], 16)], dtype=np.uint32).view(np.float32)[0]
+            ops.append(("S", int(parts[1]), float(ref)))
+    return ops
+
+
+# --------------------------------------------------------- tier 2: compile and run
+
+
+def _verdict(ex_traj, case):
+    ex, traj = ex_traj
+    return chk.run_checks(ex.files, P, traj, ex.info["params"], ex.prefix, case)
+
+
+@pytest.fixture(scope="module")
+def verdict_unloaded(unloaded):
+    return _verdict(unloaded, "unloaded")
+
+
+@pytest.fixture(scope="module")
+def verdict_loaded(loaded):
+    return _verdict(loaded, "loaded")
+
+
+@pytest.mark.parametrize("case", ["verdict_unloaded", "verdict_loaded"])
+def test_every_check_passes(case, request):
+    # CI installs every tool (.ci/run), so "not run" is a failure here too
+    v = request.getfixturevalue(case)
+    for c in v.checks:
+        assert c.passed is True, f"{c.name}: {c.status}: {c.figure}"
+    names = [c.name for c in v.checks]
+    assert names == ["back-to-back", "SIL", "PIL", "strict gcc", "strict clang",
+                     "strict arm-none-eabi-gcc", "cppcheck", "sanitizers", "faults",
+                     "footprint"]  # fmt: skip
+
+
+@pytest.mark.parametrize("case", ["verdict_unloaded", "verdict_loaded"])
+def test_figures_meet_the_issue(case, request):
+    v = {c.name: c for c in request.getfixturevalue(case).checks}
+    for name in ("back-to-back", "PIL"):
+        assert v[name].values["match"] >= 0.999 and v[name].values["max_diff"] <= 1
+        assert v[name].values["samples"] == 1600
+    assert v["SIL"].values["rms_position_diff"] <= 0.5e-3
+    assert v["SIL"].values["max_settled_diff"] <= 1.0
+    assert v["footprint"].values["text"] < 1536 and v["footprint"].values["state"] < 64
+
+
+def test_back_to_back_catches_a_wrong_constant(unloaded, tmp_path):
+    # a controller whose K_R literal is off by 1 % must fail the back-to-back
+    ex, traj = unloaded
+    k_r = c_float(ex.info["params"].K_R)
+    files = dict(ex.files)
+    files["epid_ctrl.c"] = files["epid_ctrl.c"].replace(
+        f"K_R = {k_r}", f"K_R = {c_float(1.01 * ex.info['params'].K_R)}"
+    )
+    for n, text in files.items():
+        (tmp_path / n).write_text(text)
+    c = chk.check_b2b(tmp_path, ex.info["params"], chk_ops(ex))
+    assert c.passed is False and c.values["match"] < 0.999
+
+
+def test_fault_scenarios_cover_the_issue():
+    params = ControllerParams.from_project(P, False)
+    labels = " | ".join(s[0] for s in chk.fault_scenarios(params))
+    for needle in ("ref NaN", "ADC stuck at 0", "ADC stuck at 4095", "beyond the stroke",
+                   "step before init"):  # fmt: skip
+        assert needle in labels
+
+
+def test_cli_check_json(tmp_path):
+    out = tmp_path / "c"
+    res = runner.invoke(app, ["export-c", "--loaded", "--out", str(out), "--check", "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.output)
+    assert data["check"]["passed"] is True and data["case"] == "loaded"
+    assert data["check"]["checks"]["SIL"]["status"] == "pass"
+    assert data["units"]["check.checks.SIL.rms_position_diff"] == "m"
+    assert "epid_ctrl.c" in data["files"]
