@@ -582,9 +582,14 @@ class _Problem:
         ``start`` (T, theta) skips the grid and the block-mean stage (per-step fits start
         from the joint fit).
         """
+        n = self.t.size
         span = float(self.t[-1] - self.t[0])
         if start is None:
             T1, th1 = self._coarse(h)
+            if n > 40000:
+                # the block-mean optimum is within ~1e-4 of the full one: quadratic
+                # convergence makes one or two steps on all samples enough
+                return self._polish(T1, th1, span, m, iters=3, tol=1e-4)
         else:
             T1, th1 = start
             th1 = 0.0 if self.fix_theta else min(max(th1, 0.0), self.theta_max)
@@ -592,8 +597,6 @@ class _Problem:
         return self._polish(T1, th1, span, m)
 
     def _coarse(self, h: float) -> tuple[float, float]:
-        from scipy.optimize import least_squares
-
         n = self.t.size
         # (1) profile grid on coarse block means
         m1 = max(1, n // 2000)
@@ -611,17 +614,27 @@ class _Problem:
                 if r < best[0]:
                     best = (r, T, th)
         _, T0, th0 = best
-        # (2) bounded refinement on finer block means (block <= T/20)
+        T0, th0 = self._refine_lsq(m1, T0, th0, h)
+        # (3) Gauss-Newton on finer block means (block <= T/20), when those are finer
         m2 = int(max(1, min(math.floor(T0 / 20.0 / h), n // 2000)))
-        tt, yy, ww = self.reduced(m2)
+        if m2 >= m1:
+            return T0, th0
+        sol = self._polish(T0, th0, 0.0, m=m2, iters=10, tol=1e-6)
+        return sol["T"], sol["theta"]
+
+    def _refine_lsq(self, m: int, T0: float, th0: float, h: float) -> tuple[float, float]:
+        """(2) Bounded trust-region least squares over (log T, theta) on block means."""
+        from scipy.optimize import least_squares
+
+        tt, yy, ww = self.reduced(m)
         sw = np.sqrt(ww)
-        st2 = self._rstats[m2]
+        st = self._rstats[m]
 
         def resid(p):
             T = math.exp(p[0])
             th = 0.0 if self.fix_theta else p[1]
             x = self.xat(T, th, tt)
-            c, K, _ = self.solve(x, yy, ww, st2)
+            c, K, _ = self.solve(x, yy, ww, st)
             return sw * (yy - c - K * x)
 
         lo = [math.log(self.T_lo)]
@@ -644,8 +657,14 @@ class _Problem:
         )
         return math.exp(sol.x[0]), (0.0 if self.fix_theta else float(sol.x[1]))
 
-    def _polish(self, T1: float, th1: float, span: float, m: int = 1) -> dict[str, Any]:
-        """(3) Gauss-Newton on all samples (m = 1) or on block means of m samples."""
+    def _polish(
+        self, T1: float, th1: float, span: float, m: int = 1, iters: int = 20, tol: float = 1e-7
+    ) -> dict[str, Any]:
+        """(3) Gauss-Newton on all samples (m = 1) or on block means of m samples.
+
+        Stops when a step changes T and theta by less than ``tol`` (relative to T); from
+        the block-mean optimum one step on all samples is usually enough.
+        """
         if m > 1:
             tt, yy, ww = self.reduced(m)
             stats = self._rstats[m]
@@ -667,7 +686,7 @@ class _Problem:
 
         T, th = T1, th1
         c, K, rss, x = evaluate(T, th)
-        for _ in range(8):
+        for _ in range(iters):
             cols, _ = self._jac(model, T, th, K, x)
             r = yy - c - K * x
             try:
@@ -692,7 +711,7 @@ class _Problem:
                 break
             rel = abs(Tn - T) / T + abs(thn - th) / T
             T, th, c, K, rss, x = Tn, thn, cn, Kn, rn, xn
-            if rel < 1e-6:
+            if rel < tol:
                 break
         cols, names = self._jac(model, T, th, K, x)
         return {
@@ -710,56 +729,42 @@ class _Problem:
         }
 
     def _jac(self, model, T: float, th: float, K: float, x: np.ndarray):
-        """Columns d yhat / d(c, K, T, theta) (finite differences in T and theta)."""
+        """Rows d yhat / d(c, K, T, theta), shape (p, n) (finite differences in T, theta)."""
+        p = 3 if self.fix_theta else 4
+        C = np.empty((p, x.size))
+        C[0] = 1.0
+        C[1] = x
         dT = 1e-5 * T
-        xT = model(T + dT, th)
-        cols = [None, x, (K / dT) * (xT - x)]  # None: the column of ones
+        np.subtract(model(T + dT, th), x, out=C[2])
+        C[2] *= K / dT
         names = ["initial_level", "K_p", "T_p"]
         if not self.fix_theta:
             dth = 1e-4 * T
             if th + dth <= self.theta_max:
-                cols.append((K / dth) * (model(T, th + dth) - x))
+                np.subtract(model(T, th + dth), x, out=C[3])
             else:
-                cols.append((K / dth) * (x - model(T, th - dth)))
+                np.subtract(x, model(T, th - dth), out=C[3])
+            C[3] *= K / dth
             names.append("dead_time")
-        return cols, names
+        return C, names
 
 
-def _gram(cols: list, r: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """J^T W J and J^T W r from the columns (the first is the column of ones: None)."""
-    p = len(cols)
-    n = r.size
-    wc = [w if c is None else (c if w is None else w * c) for c in cols]
+def _gram(C: np.ndarray, r: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """J^T W J and J^T W r from the rows C = J^T (one BLAS pass each)."""
     if w is None:
-        wc[0] = None
-    A = np.empty((p, p))
-    g = np.empty(p)
-    for i in range(p):
-        for j in range(i, p):
-            ci, cj = cols[i], cols[j]
-            if ci is None and cj is None:
-                v = float(n) if w is None else float(w.sum())
-            elif ci is None:
-                v = float(cj.sum()) if w is None else float(w @ cj)
-            else:
-                v = float(wc[i] @ cj) if cj is not None else float(wc[i].sum())
-            A[i, j] = A[j, i] = v
-        g[i] = float(r.sum()) if wc[i] is None else float(wc[i] @ r)
-    return A, g
+        return C @ C.T, C @ r
+    Cw = C * w
+    return Cw @ C.T, Cw @ r
 
 
-def _dense(cols: list, n: int) -> np.ndarray:
-    return np.column_stack([np.ones(n) if c is None else c for c in cols])
-
-
-def _covariance(cols: list, r: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, str]:
+def _covariance(C: np.ndarray, r: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, str]:
     """Parameter covariance: white-noise formula or batch-means sandwich (module docstring).
 
     ``w``: weights of block means (None: samples); a block mean of m samples weighs m.
     """
-    p = len(cols)
+    p = C.shape[0]
     n = r.size
-    A, _ = _gram(cols, r, w)
+    A, _ = _gram(C, r, w)
     try:
         inv = np.linalg.inv(A)
     except np.linalg.LinAlgError:
@@ -774,12 +779,11 @@ def _covariance(cols: list, r: np.ndarray, w: np.ndarray | None) -> tuple[np.nda
     if nb < 10 * p:
         L = max(1, n // (10 * p))
         nb = n // L
-    G = np.empty((nb + (1 if nb * L < n else 0), p))
-    for j, c in enumerate(cols):
-        sj = wr if c is None else wr * c
-        G[:nb, j] = sj[: nb * L].reshape(nb, L).sum(1)
-        if nb * L < n:
-            G[nb, j] = sj[nb * L :].sum()
+    S = C * wr
+    G = S[:, : nb * L].reshape(p, nb, L).sum(2)
+    if nb * L < n:
+        G = np.concatenate([G, S[:, nb * L :].sum(1, keepdims=True)], axis=1)
+    G = G.T
     meat = G.T @ G
     cov = inv @ meat @ inv * n / max(n - p, 1)
     return cov, f"batch means ({L} samples)"
