@@ -278,3 +278,54 @@ def test_cli_real_lab_file_without_header():
     assert "span only" in r.stderr  # 3.9-4.1 bar: a narrow band, warned about
     r = runner.invoke(app, ["calibrate", str(f)])
     assert r.exit_code == 1 and "no header row" in r.output and "--col u_p=" in r.output
+
+
+# ------------------------------------------------------------------ property tests
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from epid.errors import EpidError  # noqa: E402
+
+_floats = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-1e3, 1e3),
+    st.sampled_from([0.0, 1.1, 2.9, 5.0, -1.0]),
+)
+
+
+@settings(max_examples=120, deadline=None)
+@given(pairs=st.lists(st.tuples(_floats, _floats), max_size=30))
+def test_property_random_points_raise_only_epid_errors(pairs):
+    # any numbers: a result with finite numbers, or a DataError / FitError; nothing else
+    u = np.array([a for a, _ in pairs], dtype=float)
+    p = np.array([b for _, b in pairs], dtype=float) * 1e6
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            cal = fit_calibration(u, p)
+        except EpidError:
+            return
+    assert np.isfinite([cal.gain, cal.offset, cal.r2, cal.max_error_fs_percent]).all()
+
+
+_cell = st.one_of(
+    st.floats(-10, 10).map(lambda x: f"{x:.4f}"),
+    st.sampled_from(["", "nan", "abc", "1,5", "-", "1e400", "0.2", "0.2"]),
+)
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    header=st.sampled_from(["p_ref [MPa],u_p [V]", "u_p,p", "p [bar],up [V]", "a,b", ""]),
+    rows=st.lists(st.lists(_cell, min_size=1, max_size=3), max_size=25),
+)
+def test_property_cli_random_csv_exits_cleanly(tmp_path, header, rows):
+    f = tmp_path / "cal.csv"
+    text = (header + "\n" if header else "") + "".join(",".join(r) + "\n" for r in rows)
+    f.write_text(text)
+    r = runner.invoke(app, ["calibrate", str(f), "--project", str(tmp_path / "none.toml")])
+    assert r.exit_code in (0, 1, 2), r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)

@@ -315,3 +315,73 @@ def test_cli_bad_sweeps(tmp_path):
     k.write_text("u [V],q\n" + "".join(f"{i},{i}\n" for i in range(30)))
     r = runner.invoke(app, ["hysteresis", str(k)])
     assert r.exit_code == 1 and "no pressure column for the command u [V]" in r.output
+
+
+# ------------------------------------------------------------------ property tests
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from epid.errors import EpidError  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    values=st.lists(
+        st.tuples(st.floats(-10, 10), st.floats(-1e6, 1e6) | st.just(float("nan"))),
+        max_size=120,
+    )
+)
+def test_property_random_samples_raise_only_epid_errors(values):
+    u = np.array([a for a, _ in values], dtype=float)
+    p = np.array([b for _, b in values], dtype=float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            h = fit_hysteresis(u, p)
+        except EpidError:
+            return
+    assert np.isfinite([h.model.slope, h.width_u, h.gap_p, h.fit_percent]).all()
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    noise=st.floats(0, 5e4),
+    start=st.integers(0, 600),
+    stop=st.integers(400, 1001),
+    every=st.integers(1, 40),
+    seed=st.integers(0, 1000),
+)
+def test_property_damaged_sweeps_raise_only_epid_errors(noise, start, stop, every, seed):
+    # real sweeps cut short, decimated and noisy: a result or a one-line error
+    u, p = sweep(noise=noise, seed=seed)
+    u, p = u[start:stop:every], p[start:stop:every]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            h = fit_hysteresis(u, p)
+        except EpidError:
+            return
+    assert np.isfinite([h.model.slope, h.width_u, h.gap_p, h.fit_percent]).all()
+
+
+_cell = st.one_of(
+    st.floats(-1, 6).map(lambda x: f"{x:.3f}"),
+    st.sampled_from(["", "nan", "x", "1,5", "5", "0"]),
+)
+
+
+@settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    header=st.sampled_from(["u [V],p [MPa]", "t,u_A,up_A", "command;pressure", "a,b", ""]),
+    rows=st.lists(st.lists(_cell, min_size=1, max_size=3), max_size=40),
+)
+def test_property_cli_random_csv_exits_cleanly(tmp_path, header, rows):
+    f = tmp_path / "sweep.csv"
+    text = (header + "\n" if header else "") + "".join(",".join(r) + "\n" for r in rows)
+    f.write_text(text)
+    r = runner.invoke(app, ["hysteresis", str(f), "--project", str(tmp_path / "none.toml")])
+    assert r.exit_code in (0, 1, 2), r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)

@@ -139,8 +139,10 @@ def _clipped(u: np.ndarray, p: np.ndarray) -> np.ndarray:
         if np.unique(p[rest]).size < 2 or np.ptp(u[rest]) == 0:
             mask |= on  # nearly every point at one voltage, on several pressures
             continue
-        a = np.polyfit(p[rest], u[rest], 1)[0]  # V/Pa of the unclipped points
-        if abs(a) * np.ptp(p[on]) > 10 * tol:
+        pr, ur = p[rest], u[rest]
+        with np.errstate(all="ignore"):  # slope [V/Pa] of the unclipped points
+            a = np.sum((pr - pr.mean()) * (ur - ur.mean())) / np.sum((pr - pr.mean()) ** 2)
+        if np.isfinite(a) and abs(a) * np.ptp(p[on]) > 10 * tol:
             mask |= on
     return mask
 
@@ -219,23 +221,36 @@ def fit_calibration(
             )
 
     # classical calibration: u_p = a p_ref + b, then invert (module docstring)
-    a, b, cov = _line(p, u)
-    if a == 0 or not np.isfinite(a):
-        raise FitError(f"{name}: the voltage does not change with the pressure; no line")
-    gain = 1.0 / a
-    offset = -b / a
-    # delta method: d(gain)/d(a, b) = (-1/a^2, 0); d(offset)/d(a, b) = (b/a^2, -1/a)
-    jg = np.array([-1.0 / a**2, 0.0])
-    jo = np.array([b / a**2, -1.0 / a])
-    se_gain = float(np.sqrt(max(jg @ cov @ jg, 0.0)))
-    se_offset = float(np.sqrt(max(jo @ cov @ jo, 0.0)))
+    with np.errstate(all="ignore"):
+        sxx = float(np.sum((p - p.mean()) ** 2))
+        a, b, cov = _line(p, u) if sxx > 0 and np.isfinite(sxx) else (0.0, 0.0, None)
+    if a == 0 or not np.isfinite(a) or not np.isfinite(cov).all():
+        raise FitError(
+            f"{name}: no line can be fitted (the voltages or pressures do not vary, or their "
+            "numbers are out of range); check the columns and their units"
+        )
+    a, b = np.float64(a), np.float64(b)  # out-of-range numbers give inf, checked below
+    with np.errstate(all="ignore"):
+        gain = float(1.0 / a)
+        offset = float(-b / a)
+        # delta method: d(gain)/d(a, b) = (-1/a^2, 0); d(offset)/d(a, b) = (b/a^2, -1/a)
+        jg = np.array([-1.0 / a**2, 0.0])
+        jo = np.array([b / a**2, -1.0 / a])
+        se_gain = float(np.sqrt(max(jg @ cov @ jg, 0.0)))
+        se_offset = float(np.sqrt(max(jo @ cov @ jo, 0.0)))
     tq = float(stats.t.ppf(0.975, u.size - 2))  # u.size >= 3
 
-    fitted = gain * u + offset
-    res = p - fitted
-    # R^2 = squared correlation of u_p and p_ref: the same for either regression direction
-    # (and what a spreadsheet's trend line shows)
-    r2 = float(np.corrcoef(u, p)[0, 1] ** 2)
+    with np.errstate(all="ignore"):
+        fitted = gain * u + offset
+        res = p - fitted
+        # R^2 = squared correlation of u_p and p_ref: the same for either regression
+        # direction (and what a spreadsheet's trend line shows)
+        r2 = float(np.corrcoef(u, p)[0, 1] ** 2)
+    if not (np.isfinite(res).all() and np.isfinite([gain, offset, se_gain, se_offset, r2]).all()):
+        raise FitError(
+            f"{name}: the fitted line is not finite (numbers out of range); check the "
+            "columns and their units"
+        )
     fs = float(np.ptp(p))
     max_fs = 100.0 * float(np.max(np.abs(res))) / fs
     top = float(np.max(np.abs(p)))

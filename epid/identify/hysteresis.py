@@ -447,8 +447,19 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
     ] + [(a * lin0, b * lin0) for a, b in _KNEE_STARTS]
     starts = [np.array(head + list(k), dtype=float) for k in knees]
 
+    # Curve.static(u) = rising_array(play(u) + w/2); the play state depends on the width
+    # only, so it is kept for the widths last seen (a finite-difference Jacobian moves one
+    # parameter at a time)
+    states: dict[float, np.ndarray] = {}
+
     def resid(x: np.ndarray) -> np.ndarray:
-        return (Curve(*(float(v) for v in x)).static(u) - p) / ps0
+        c = Curve(*(float(v) for v in x))
+        z = states.get(c.width)
+        if z is None:
+            if len(states) > 8:
+                states.clear()
+            z = states[c.width] = c.play(u)
+        return (c.rising_array(z + 0.5 * c.width) - p) / ps0
 
     scale = [0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02, 0.02]
     sol = _best_fit(resid, starts, lb, ub, scale, f"{name}: the hysteresis model fit")
