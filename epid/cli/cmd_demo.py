@@ -40,3 +40,8 @@ def demo_cmd(
             )
         )
     print_table(rows, header=("log", "experiment", "", "size"), title=f"epid demo: wrote {out}/")
+    # last step: the controller exported to C and checked against Python (epid export-c)
+    from epid.cli.cmd_export import demo_export
+
+    if not demo_export(out, force):
+        raise typer.Exit(1)
