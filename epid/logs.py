@@ -398,9 +398,11 @@ class _Table:
         j = 0
         for line, _, _ in _iter_lines(self.text, self.body_start):
             lineno += 1
-            counts = bool(line.strip()) or (self.sep == "\t" and "\t" in line)
-            if not counts:
-                continue
+            s = line.strip()
+            if s[:1] in ("#", "%") and s:
+                continue  # a comment line (dropped by pandas' comment option)
+            if not s and not (self.sep == "\t" and "\t" in line):
+                continue  # a blank line (pandas skips it; a line of tabs is a row)
             row += 1
             while j < len(wanted) and wanted[j] == row:
                 found[row] = lineno
@@ -423,6 +425,28 @@ class _Table:
             if n > nfields:
                 return lineno, n
         return None
+
+
+def _comment_char(text: str, start: int, limit: int = 10000) -> str | None:
+    """How comments occur after ``start``: None (none), ``"#"`` or ``"%"`` (only that
+    character, and only at the start of lines), or ``"mixed"`` (anything else)."""
+    chars = [c for c in "#%" if text.find(c, start) >= 0]
+    if not chars:
+        return None
+    if len(chars) > 1:
+        return "mixed"
+    c = chars[0]
+    pos = text.find(c, start)
+    for _ in range(limit):
+        if pos < 0:
+            return c
+        j = pos - 1
+        while j >= start and text[j] in " \t":
+            j -= 1
+        if j >= start and text[j] not in "\r\n":
+            return "mixed"  # inside a data line: "50%", "#N/A", "1,2 # note"
+        pos = text.find(c, pos + 1)
+    return "mixed"
 
 
 def _parse(path: Path) -> _Table:
@@ -485,15 +509,18 @@ def _parse(path: Path) -> _Table:
 
     source: io.IOBase
     kept_lines = None
-    if text.find("#", body_start) < 0 and text.find("%", body_start) < 0:
-        # the fast path: pandas reads the bytes from the first data line on
+    comment = _comment_char(text, body_start)
+    if comment != "mixed":
+        # the fast path: pandas reads the bytes from the first data line on (and drops
+        # whole-line comments itself when they all start with the same character)
         if utf8 is not None:
             offset = bom + len(text[:body_start].encode("utf-8"))
             source = io.BytesIO(memoryview(utf8)[offset:])
         else:
             source = io.StringIO(text[body_start:])
     else:
-        # comment lines inside the data: drop them here (slower, but rare)
+        # comment characters inside data lines or both kinds of comment: drop the
+        # comment lines here (slower, but rare)
         keep: list[str] = []
         nums: list[int] = []
         ln_no = body_line - 1
@@ -531,6 +558,7 @@ def _parse(path: Path) -> _Table:
                 index_col=False,
                 engine="c",
                 skip_blank_lines=True,
+                comment=comment if comment in ("#", "%") else None,
             )
     except pd.errors.EmptyDataError:
         raise DataError(f"{path}: no data rows; the log is empty") from None

@@ -118,6 +118,21 @@ def test_line_numbers_count_comments(tmp_path):
         read_log(write(tmp_path, text), ["u"])
 
 
+def test_line_numbers_with_comments_inside(tmp_path):
+    # one kind of comment, at line starts (pandas drops them): the bad cell is on line 8
+    text = "t,u\n" + rows(3, "{i},1") + "# marker\n\n" + "3,1\n" + "4,bad\n" + rows(8, "1{i},1")
+    with pytest.raises(DataError, match=r"line 8, column 'u': 'bad' is not a number"):
+        read_log(write(tmp_path, text), ["u"])
+    # a '%' inside a cell is not a comment: the cell is reported
+    text = "t,u\n" + rows(3, "{i},1") + "% marker\n3,50%\n" + rows(8, "1{i},1")
+    with pytest.raises(DataError, match=r"line 6, column 'u': '50%' is not a number"):
+        read_log(write(tmp_path, text), ["u"])
+    # a line of tabs is an empty row (pandas keeps it) and the lines still count right
+    text = "t\tu\n" + rows(3, "{i}\t1") + "\t\n3\t1\n4\tbad\n" + rows(8, "1{i}\t1")
+    with pytest.raises(DataError, match=r"line 7, column 'u': 'bad'"):
+        read_log(write(tmp_path, text), ["u"])
+
+
 def test_bom_utf16_latin1_quotes_units_row(tmp_path):
     body = rows(12, "{i},1,2")
     log = read_log(write(tmp_path, "\ufefft,u,p\n" + body, "bom.csv"), ["u", "p"])
