@@ -33,10 +33,13 @@ Estimator
 Least squares on the samples. For fixed (T, theta) the model is linear in (y0, K), which
 are solved by linear least squares (variable projection), so only T and theta are searched:
 (1) a profile grid over log T and theta on block means of the data (a few thousand blocks),
-(2) a bounded least-squares refinement of (T, theta) on finer block means (block length
-<= T/20), (3) Gauss-Newton steps on all samples with the exact model, which also give
-the Jacobian. theta is continuous (sub-sample): the exact fractional-delay model makes
-the residual a continuous function of theta. ``dead_time=False`` fixes theta = 0.
+(2) a bounded least-squares refinement of (T, theta) on those block means, then
+Gauss-Newton on finer block means (block length <= T/20), (3) Gauss-Newton steps on all
+samples with the exact model, which also give the Jacobian (logs longer than 200,000
+samples: on block means of T/100, whose model error is ~1e-5 of the response's curvature,
+so a million rows cost a few 10^4 points; fit % and RMS always use every sample).
+theta is continuous (sub-sample): the exact fractional-delay model makes the residual a
+continuous function of theta. ``dead_time=False`` fixes theta = 0.
 
 Hysteresis (the decision)
 -------------------------
@@ -588,8 +591,11 @@ class _Problem:
             T1, th1 = self._coarse(h)
             if n > 40000:
                 # the block-mean optimum is within ~1e-4 of the full one: quadratic
-                # convergence makes one or two steps on all samples enough
-                return self._polish(T1, th1, span, m, iters=3, tol=1e-4)
+                # convergence makes one or two steps enough. A very long log is polished
+                # on block means of T/100 (model error ~ (1/100)^2/24 of the curvature,
+                # far below any noise), so a million rows cost a few 10^4 points.
+                mf = max(1, int(math.floor(T1 / 100.0 / h))) if n > 200000 else 1
+                return self._polish(T1, th1, span, mf, iters=3, tol=1e-4)
         else:
             T1, th1 = start
             th1 = 0.0 if self.fix_theta else min(max(th1, 0.0), self.theta_max)
@@ -600,12 +606,12 @@ class _Problem:
         n = self.t.size
         # (1) profile grid on coarse block means
         m1 = max(1, n // 2000)
-        Ts = np.geomspace(self.T_lo, self.T_hi, 28)
+        Ts = np.geomspace(self.T_lo, self.T_hi, 18)
         if self.fix_theta:
             ths = np.array([0.0])
         else:
             ths = np.concatenate(
-                [[0.0], np.geomspace(max(h, self.theta_max / 100), self.theta_max, 9)]
+                [[0.0], np.geomspace(max(h, self.theta_max / 100), self.theta_max, 6)]
             )
         best = (math.inf, Ts[0], 0.0)
         for th in ths:
@@ -928,8 +934,8 @@ def fit_step(
         )
     if th < 1e-9 * T:
         th = 0.0  # a bound reached numerically: print 0, not 1e-23
-    r = sol["r"]
-    cov, method = _covariance(sol["cols"], r, sol["w"])
+    cov, method = _covariance(sol["cols"], sol["r"], sol["w"])
+    r = sol["r"] if sol["w"] is None else y - c - K * xfull(T, th)
     se = {nm: float(math.sqrt(max(cov[i, i], 0.0))) for i, nm in enumerate(sol["names"])}
     if not dead_time:
         se["dead_time"] = 0.0
