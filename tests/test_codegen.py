@@ -260,3 +260,22 @@ def test_cli_check_json(tmp_path):
     assert data["check"]["checks"]["SIL"]["status"] == "pass"
     assert data["units"]["check.checks.SIL.rms_position_diff"] == "m"
     assert "epid_ctrl.c" in data["files"]
+
+
+def test_pil_says_not_run_when_qemu_is_missing(monkeypatch, tmp_path):
+    # the only allowed skip: a clear "not run" verdict naming the missing tool
+    monkeypatch.setattr(chk, "have", lambda tool: tool != "qemu-system-arm")
+    params = ControllerParams.from_project(P, False)
+    c = chk.check_pil(tmp_path, params, [("I", 1024)])
+    assert c.passed is None and c.figure == "not run: qemu-system-arm not installed"
+    v = chk.Verdict("unloaded", [c])
+    assert v.passed and v.to_dict()["checks"]["PIL"]["status"] == "not run"
+
+
+def test_b2b_outputs_in_range_helper():
+    # 451..1311 = the counts of u_lo = 1.1 V and u_hi = 3.2 V at K_DA = 2.44 mV
+    ok = np.array([[0, 0, 0], [451, 0, 0], [0, 1311, 0]])
+    assert chk.outputs_in_range(ok, 451, 1311)
+    assert not chk.outputs_in_range(np.array([[1312, 0, 0]]), 451, 1311)
+    assert not chk.outputs_in_range(np.array([[300, 0, 0]]), 451, 1311)
+    assert not chk.outputs_in_range(np.array([[500, 500, 0]]), 451, 1311)

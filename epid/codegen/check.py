@@ -185,6 +185,14 @@ def compare_dacs(c_out: np.ndarray, py_out: np.ndarray) -> dict[str, Any]:
     }
 
 
+def outputs_in_range(out: np.ndarray, dac_lo: int, dac_hi: int) -> bool:
+    """Every DAC count 0 or inside the usable range, and never both valves on."""
+    a, b = out[:, 0], out[:, 1]
+    ok_a = (a == 0) | ((a >= dac_lo) & (a <= dac_hi))
+    ok_b = (b == 0) | ((b >= dac_lo) & (b <= dac_hi))
+    return bool(np.all(ok_a & ok_b & ((a == 0) | (b == 0))))
+
+
 def sequence_figures(py_out: np.ndarray, dac_hi: int) -> dict[str, Any]:
     """How demanding the b2b sequence is: saturated samples and valve switches."""
     a, b = py_out[:, 0], py_out[:, 1]
@@ -214,10 +222,16 @@ def check_b2b(work: Path, params: Any, ops: list[tuple], name: str = "back-to-ba
 def _dac_verdict(name: str, c_out: np.ndarray, py_out: np.ndarray, params: Any) -> Check:
     from epid.codegen.export import dac_range
 
-    dac_hi = dac_range(params)[1]
+    dac_lo, dac_hi = dac_range(params)
     v = compare_dacs(c_out, py_out)
     v.update(sequence_figures(py_out, dac_hi))
-    ok = v["max_diff"] is not None and v["match"] >= B2B_MATCH and v["max_diff"] <= B2B_MAX_DIFF
+    v["in_range"] = outputs_in_range(c_out, dac_lo, dac_hi)
+    ok = (
+        v["max_diff"] is not None
+        and v["match"] >= B2B_MATCH
+        and v["max_diff"] <= B2B_MAX_DIFF
+        and v["in_range"]
+    )
     fig = (
         f"{100 * v['match']:.2f} % identical of {v['samples']}, max diff "
         f"{v['max_diff']} count ({v['saturated']} saturated, {v['valve_switches']} switches)"
@@ -435,16 +449,13 @@ def check_faults(work: Path, params: Any) -> Check:
             (work / "fault_ops.txt").write_text(b2b_text(ops))
             c_out = parse_b2b(run(["./b2b_host", "fault_ops.txt"], work))
             py = python_outputs(params, ops)
-            a, b = c_out[:, 0], c_out[:, 1]
-            in_range = np.all(
-                ((a == 0) | ((a >= n_lo) & (a <= n_hi))) & ((b == 0) | ((b >= n_lo) & (b <= n_hi)))
-            )
-            one_valve = np.all((a == 0) | (b == 0))
             here = c_out[idx]
-            expect = (here[2] & flag) == flag and (flag == 0 or (here[0] == 0 and here[1] == 0))
-            if flag == 0:
+            if flag == 0:  # a good sample: no flag
                 expect = here[2] == 0
-            if not (in_range and one_valve and expect and np.array_equal(c_out, py)):
+            else:  # the flag is set and both valves are vented
+                expect = (here[2] & flag) == flag and here[0] == 0 and here[1] == 0
+            in_range = outputs_in_range(c_out, n_lo, n_hi)
+            if not (in_range and expect and np.array_equal(c_out, py)):
                 bad.append(label)
         ok = not bad
         fig = f"{len(scen)} cases, outputs in {n_lo}..{n_hi} or 0, safe state and flags as expected"
