@@ -566,6 +566,12 @@ def export_c(
     prefix = validate_prefix(prefix)
     exp = experiment or Experiment()
     params = ControllerParams.from_project(project, loaded, **overrides)
+    law = getattr(params, "law", "paper")
+    if law != "paper":
+        raise UsageError(
+            f"the C export transcribes the paper's I-PD law only; controller law '{law}' "
+            "has no C template yet (export with the paper law, or add its template)"
+        )
     ref = exp.reference(project)
     config = exp.config()
     traj = run_loop(project, loaded, ref, config, x0=float(ref[0]), **overrides)
