@@ -80,58 +80,22 @@ def breakaway_cmd(
     Example: epid breakaway data/ramp.csv --save
     """
     from epid.cli.logopts import column_map
-    from epid.identify.breakaway import find_breakaways
-    from epid.logs import read_log
     from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.valve import Curve
+    from epid.workflow import apply_updates, breakaway_file, breakaway_updates, plot_breakaway
 
     proj = load_project(project)
     if plot is not None:
         check_writable(plot, force)
-    opts = column_map(col=col, unit=unit)
-    data = read_log(
-        log,
-        ["u_A", "u_B", "p_A", "p_B", "x"],
-        **opts,
-        transducer=proj.transducer,
-        K_m=proj.plant.K_m,
-    )
-    pl = proj.plant
-    res = find_breakaways(
-        data.t,
-        data["u_A"],
-        data["u_B"],
-        data["p_A"],
-        data["p_B"],
-        data["x"],
-        A=pl.A,
-        curve=Curve.from_valve(proj.valve),
-        T_p=proj.pressure.T_p,
-        quantum=1.0 / (pl.K_AD * pl.K_m),
-        stroke=pl.stroke,
-        where=str(log),
-    )
+    run = breakaway_file(log, proj, **column_map(col=col, unit=unit))
+    res = run.result
     if plot is not None:
-        from epid.plots.friction import plot_breakaway
-
-        plot_breakaway(
-            res, data.t, data["u_A"], data["u_B"], data["p_A"], data["p_B"], data["x"], plot
-        )
+        plot_breakaway(run, plot)
     section = "friction.loaded" if loaded else "friction.unloaded"
     key = "u_static" if offset is Offset.static else "u_co"
     if save:
-        u_save = res.mean(key)
-        if u_save is None:
-            from epid.errors import DataError
-
-            raise DataError(
-                f"{log}: no static-equivalent offset (the breakaway pressure is outside the "
-                "valve's curve); use --offset logged"
-            )
         path = project or DEFAULT_PROJECT
-        values = {"F_s": res.mean("F_s"), "u_co": u_save}
-        new = proj.updated(section, values, source=f"epid breakaway {log} ({key})")
-        save_project(new, path)
+        updates = breakaway_updates(run, loaded, offset.value)
+        save_project(apply_updates(proj, updates, f"epid breakaway {log} ({key})"), path)
     if json_out:
         print_json(res.to_dict(), res.units())
         return
@@ -203,66 +167,23 @@ def friction_cmd(
     Example: epid friction data/friction.csv --plot friction.png
     """
     from epid.cli.logopts import column_map
-    from epid.errors import DataError, EpidWarning, UsageError
-    from epid.identify.friction import friction_from_log
-    from epid.logs import read_log
     from epid.params import DEFAULT_PROJECT, load_project, save_project
+    from epid.workflow import apply_updates, friction_file, friction_updates
 
     proj = load_project(project)
     if plot is not None:
         check_writable(plot, force)
-    if area is not None and not area > 0:
-        raise UsageError(f"--area {area}: the piston area must be positive (m^2)")
-    opts = column_map(col=col, unit=unit)
-    optional = ["p_A", "p_B"]
-    if "p" in opts["columns"]:
-        if "p_A" in opts["columns"]:
-            raise UsageError("--col p and --col p_A name the same chamber; give one of them")
-        optional = ["p", "p_B"]
-    data = read_log(
-        log, ["x", "F"], optional, **opts, transducer=proj.transducer, K_m=proj.plant.K_m
-    )
-    p_A = data["p"] if "p" in data else (data["p_A"] if "p_A" in data else None)
-    p_B = data["p_B"] if "p_B" in data else None
-    if p_A is None and p_B is None:
-        import warnings
-
-        warnings.warn(
-            f"{log}: no chamber pressure columns; taking the friction as F alone",
-            EpidWarning,
-            stacklevel=2,
-        )
-        p_A = 0.0 * data["x"]
-    elif p_A is None:
-        p_A = 0.0 * p_B
-    A = area if area is not None else proj.plant.A
-    fit = friction_from_log(data.t, data["x"], data["F"], p_A, p_B, A=A, bias=bias, where=str(log))
-    if fit.F_c < 0:
-        raise DataError(
-            f"{log}: the friction points along the motion (F_c = {fit.F_c:.3g} N): the force "
-            "or the pressure acts the other way; F must push towards +x and p_A towards +x "
-            "(map a pressure that pushes towards -x to p_B)"
-        )
+    run = friction_file(log, proj, **column_map(col=col, unit=unit), area=area, bias=bias)
+    fit, A = run.result, run.info["area"]
     if plot is not None:
         from epid.plots.friction import plot_friction
 
         plot_friction(fit, plot)
     section = "friction.loaded" if loaded else "friction.unloaded"
     if save:
-        if fit.model != "stribeck":
-            raise DataError(
-                f"{log}: only {fit.model} could be fitted; --save needs all of F_c, F_s, v_s, "
-                "delta and k_f (moves at more speeds)"
-            )
         path = project or DEFAULT_PROJECT
-        src = f"epid friction {log}"
-        new = proj.updated(
-            section,
-            {"F_c": fit.F_c, "F_s": fit.F_s, "v_s": fit.v_s, "delta": fit.delta},
-            source=src,
-        )
-        new = new.updated("plant", {"k_f": fit.k_f}, source=src)
-        save_project(new, path)
+        updates = friction_updates(run, proj, loaded)
+        save_project(apply_updates(proj, updates, f"epid friction {log}"), path)
     if json_out:
         d = fit.to_dict()
         d["area"] = A
@@ -288,6 +209,7 @@ def friction_cmd(
         f"rms {fit.rms:.3g} N)",
     )
     if save:
-        typer.echo(f"saved [{section}] F_c, F_s, v_s, delta and [plant] k_f to {path}")
+        written = ", ".join(updates[section])
+        typer.echo(f"saved [{section}] {written} and [plant] k_f to {path}")
     if plot is not None:
         typer.echo(f"wrote {plot}")

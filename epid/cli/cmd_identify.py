@@ -32,7 +32,7 @@ from epid.cli.logopts import (
     TimeUnitOpt,
     UnitOpt,
 )
-from epid.errors import DataError, UsageError
+from epid.errors import UsageError
 
 LogArg = Annotated[
     Path, typer.Argument(exists=True, dir_okay=False, readable=True, help="The log file.")
@@ -83,13 +83,9 @@ def fit_step_cmd(
 
     Example: epid fit-step data/step.csv --plot step.png --save
     """
-    import warnings
-
     from epid.cli.logopts import column_map
-    from epid.errors import EpidWarning
-    from epid.identify.step import fit_step
-    from epid.logs import read_log
     from epid.params import DEFAULT_PROJECT, load_project, save_project
+    from epid.workflow import apply_updates, fit_step_file, plot_fit_step, step_updates
 
     proj = load_project(project)
     if plot is not None:
@@ -103,50 +99,14 @@ def fit_step_cmd(
         col=col,
         unit=unit,
     )
-    data = read_log(log, ["u", "p"], **opts, transducer=proj.transducer)
-    y_unit = data.units["p"] if data.units["p"] in ("Pa", "V") else "raw"
-    u_unit = data.units["u"] if data.units["u"] == "V" else "raw"
-    pressure = y_unit == "Pa"
-    if save and not pressure:
-        raise UsageError(
-            f"--save writes [pressure] T_p, K_p, but {log}'s output column "
-            f"{data.columns['p']} is {data.units['p']}, not a pressure; drop --save, or give "
-            "--output-unit V|Pa|kPa|MPa|bar"
-        )
-    width = proj.valve.width if pressure and u_unit == "V" else 0.0
-    names = {"u": f"command column {data.columns['u']}", "y": f"output column {data.columns['p']}"}
-    try:
-        res = fit_step(
-            data.t,
-            data["u"],
-            data["p"],
-            dead_time=not no_dead_time,
-            play_width=width,
-            T_hint=proj.pressure.T_p if pressure else None,
-            names=names,
-            warn_reversals=pressure,
-        )
-    except DataError as exc:
-        raise DataError(f"{log}: {exc}") from None
-    for w in res.warnings:
-        warnings.warn(w, EpidWarning, stacklevel=1)
+    run = fit_step_file(log, proj, **opts, dead_time=not no_dead_time, require_pressure=save)
+    res, data = run.result, run.data
+    y_unit, u_unit, width = run.info["y_unit"], run.info["u_unit"], run.info["width"]
     if plot is not None:
-        from epid.identify.step import step_model
-        from epid.plots.step import plot_step_fit
-
-        yhat = step_model(
-            data.t, data["u"], res.T_p, res.K_p, res.dead_time, res.initial_level, width,
-            z0=res.z_initial,
-        )  # fmt: skip
-        scale, ylab = (1e-6, "p [MPa]") if pressure else (1.0, f"{data.columns['p']} (raw)")
-        plot_step_fit(res, data.t, data["u"], data["p"], yhat, plot, ylab, scale,
-                      f"{data.columns['u']} [{u_unit}]")  # fmt: skip
+        plot_fit_step(run, plot)
     path = project or DEFAULT_PROJECT
     if save:
-        new = proj.updated(
-            "pressure", {"T_p": res.T_p, "K_p": res.K_p}, source=f"epid fit-step {log}"
-        )
-        save_project(new, path)
+        save_project(apply_updates(proj, step_updates(run), f"epid fit-step {log}"), path)
     k_unit = f"{y_unit}/{u_unit}"
     if json_out:
         d = res.to_dict()
@@ -277,9 +237,8 @@ def calibrate_cmd(
     Example: epid calibrate data/calibration.csv --save
     """
     from epid.cli.logopts import column_map
-    from epid.identify.calibration import fit_calibration
-    from epid.logs import read_log
     from epid.params import DEFAULT_PROJECT, load_project, save_project
+    from epid.workflow import apply_updates, calibrate_file, calibrate_updates
 
     if pressure_unit is not None and pressure_unit.strip().lower() in ("v", "mv", "raw"):
         raise UsageError(
@@ -298,28 +257,15 @@ def calibrate_cmd(
         col=col,
         unit=unit,
     )
-    data = read_log(
-        log, ["u_p", "p_ref"], optional=["t"], **opts, transducer=proj.transducer, min_rows=2
-    )
-    if data.units["u_p"] != "V":
-        raise DataError(
-            f"{log}: the transducer voltage column {data.columns['u_p']} is read as "
-            f"{data.units['u_p']}; the line of Eq. 9 needs volts: give --unit u_p=V (or mV)"
-        )
-    if data.units["p_ref"] != "Pa":
-        raise DataError(
-            f"{log}: the reference pressure column {data.columns['p_ref']} is read as "
-            f"{data.units['p_ref']}; give its unit with --pressure-unit (MPa, bar, ...)"
-        )
-    cal = fit_calibration(data["u_p"], data["p_ref"], name=str(log))
+    run = calibrate_file(log, proj, **opts)
+    cal = run.result
     if plot is not None:
         from epid.plots.identify import plot_calibration
 
         plot_calibration(cal, plot)
     path = project or DEFAULT_PROJECT
     if save:
-        values = {"gain": cal.gain, "offset": cal.offset}
-        new = proj.updated("transducer", values, source=f"epid calibrate {log}")
+        new = apply_updates(proj, calibrate_updates(run), f"epid calibrate {log}")
         save_project(new, path)
     if json_out:
         print_json({"file": str(log), **cal.to_dict()}, cal.units())
@@ -354,34 +300,6 @@ def calibrate_cmd(
 class ValveName(StrEnum):
     A = "A"
     B = "B"
-
-
-def _sweep_roles(data, log: Path, valve: ValveName | None) -> tuple[str, str]:
-    """The (command, pressure) roles of the sweep: given by --valve, or found.
-
-    Without --valve the log was read for ``u`` and ``p`` (which fall back on valve A's
-    columns) and, if present, ``u_B`` and ``p_B``: valve B is taken when its command is the
-    one that changes.
-    """
-    if valve is not None:
-        return f"u_{valve.value}", f"p_{valve.value}"
-    import numpy as np
-
-    b_moves = "u_B" in data and "p_B" in data and np.ptp(data["u_B"]) > 0
-    if b_moves and np.ptp(data["u"]) > 0:
-        raise UsageError(
-            f"{log}: both valves' commands change ({data.columns['u']} and "
-            f"{data.columns['u_B']}); choose the swept one with --valve A or --valve B"
-        )
-    if b_moves:
-        return "u_B", "p_B"
-    if "p" not in data:
-        raise DataError(
-            f"{log}: no pressure column for the command {data.columns['u']}; the sweep "
-            "needs a pressure (p, p_A/p_B, or transducer voltages up_A/up_B): name it with "
-            "--output-col"
-        )
-    return "u", "p"
 
 
 @app.command("hysteresis")
@@ -422,9 +340,8 @@ def hysteresis_cmd(
     Example: epid hysteresis data/sweep.csv --valve A --save
     """
     from epid.cli.logopts import column_map
-    from epid.identify.hysteresis import fit_hysteresis
-    from epid.logs import read_log
     from epid.params import DEFAULT_PROJECT, load_project, save_project
+    from epid.workflow import apply_updates, hysteresis_file, hysteresis_updates
 
     proj = load_project(project)
     if plot is not None:
@@ -439,32 +356,16 @@ def hysteresis_cmd(
         col=col,
         unit=unit,
     )
-    if valve is None:
-        data = read_log(
-            log, ["u"], optional=["t", "p", "u_B", "p_B"], **opts, transducer=proj.transducer
-        )
-    else:
-        data = read_log(log, [u_role, p_role], optional=["t"], **opts, transducer=proj.transducer)
-    u_role, p_role = _sweep_roles(data, log, valve)
-    if data.units[p_role] != "Pa":
-        raise DataError(
-            f"{log}: the pressure column {data.columns[p_role]} is read as "
-            f"{data.units[p_role]}; the valve curve needs a pressure: give its unit with "
-            "--output-unit (V for a transducer voltage, MPa, bar, ...)"
-        )
-    if data.units[u_role] != "V":
-        raise DataError(
-            f"{log}: the command column {data.columns[u_role]} is read as "
-            f"{data.units[u_role]}; give --unit {u_role}=V"
-        )
-    hy = fit_hysteresis(data[u_role], data[p_role], name=str(log))
+    run = hysteresis_file(log, proj, valve=None if valve is None else valve.value, **opts)
+    hy, data = run.result, run.data
+    u_role, p_role = run.info["u_role"], run.info["p_role"]
     if plot is not None:
         from epid.plots.identify import plot_hysteresis
 
         plot_hysteresis(hy, plot)
     path = project or DEFAULT_PROJECT
     if save:
-        new = proj.updated("valve", hy.valve_values(), source=f"epid hysteresis {log}")
+        new = apply_updates(proj, hysteresis_updates(run), f"epid hysteresis {log}")
         save_project(new, path)
     if json_out:
         payload = {"file": str(log), "command": data.columns[u_role]}

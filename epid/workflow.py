@@ -1,0 +1,347 @@
+"""Each identification step from a log file to a result: the I/O edge the CLI and the chain share.
+
+A ``*_file`` function reads a log with :func:`epid.logs.read_log`, checks what only the
+file can tell (units, which columns), calls the numerical core and returns a small run
+object (the result, what was read). ``*_updates`` turns a result into the project values
+that ``--save`` writes, and ``plot_*`` draws its figure. ``epid fit-step`` and friends and
+``epid demo`` / ``epid run`` call exactly these, so a log gives the same numbers both ways.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from epid.errors import DataError, EpidWarning, UsageError
+from epid.params import Project
+
+Columns = Mapping[str, str | int] | None
+Units = Mapping[str, str] | None
+
+
+@dataclass(frozen=True)
+class Run:
+    """A result with the log it came from: ``data`` is the :class:`epid.logs.Log` read."""
+
+    log: Path
+    result: Any
+    data: Any
+    info: dict[str, Any]
+
+
+# ----------------------------------------------------------------------------- fit-step
+
+
+def fit_step_file(
+    log: Path,
+    project: Project,
+    *,
+    columns: Columns = None,
+    units: Units = None,
+    dead_time: bool = True,
+    require_pressure: bool = False,
+) -> Run:
+    """``epid fit-step``: the pressure lag K_p/(T_p s + 1) with dead time (Eq. 8).
+
+    ``info``: ``pressure`` (the output is a pressure), ``width`` (the valve play applied
+    to the command, V), ``y_unit``, ``u_unit``. ``require_pressure`` (``--save``) refuses a
+    non-pressure output before any fitting.
+    """
+    from epid.identify.step import fit_step
+    from epid.logs import read_log
+
+    data = read_log(log, ["u", "p"], columns=columns, units=units, transducer=project.transducer)
+    y_unit = data.units["p"] if data.units["p"] in ("Pa", "V") else "raw"
+    u_unit = data.units["u"] if data.units["u"] == "V" else "raw"
+    pressure = y_unit == "Pa"
+    if require_pressure and not pressure:
+        _not_pressure(log, data)
+    width = project.valve.width if pressure and u_unit == "V" else 0.0
+    names = {"u": f"command column {data.columns['u']}", "y": f"output column {data.columns['p']}"}
+    try:
+        res = fit_step(
+            data.t,
+            data["u"],
+            data["p"],
+            dead_time=dead_time,
+            play_width=width,
+            T_hint=project.pressure.T_p if pressure else None,
+            names=names,
+            warn_reversals=pressure,
+        )
+    except DataError as exc:
+        raise DataError(f"{log}: {exc}") from None
+    for w in res.warnings:
+        warnings.warn(w, EpidWarning, stacklevel=2)
+    info = {"pressure": pressure, "width": width, "y_unit": y_unit, "u_unit": u_unit}
+    return Run(Path(log), res, data, info)
+
+
+def _not_pressure(log: Path, data: Any) -> None:
+    raise UsageError(
+        f"--save writes [pressure] T_p, K_p, but {log}'s output column "
+        f"{data.columns['p']} is {data.units['p']}, not a pressure; drop --save, "
+        "or give --output-unit V|Pa|kPa|MPa|bar"
+    )
+
+
+def step_updates(run: Run) -> dict[str, dict[str, float]]:
+    if not run.info["pressure"]:
+        _not_pressure(run.log, run.data)
+    return {"pressure": {"T_p": run.result.T_p, "K_p": run.result.K_p}}
+
+
+def plot_fit_step(run: Run, path: Path) -> Path:
+    from epid.identify.step import step_model
+    from epid.plots.step import plot_step_fit
+
+    res, data = run.result, run.data
+    yhat = step_model(
+        data.t, data["u"], res.T_p, res.K_p, res.dead_time, res.initial_level,
+        run.info["width"], z0=res.z_initial,
+    )  # fmt: skip
+    if run.info["pressure"]:
+        scale, ylab = 1e-6, "p [MPa]"
+    else:
+        scale, ylab = 1.0, f"{data.columns['p']} (raw)"
+    plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, ylab, scale,
+                  f"{data.columns['u']} [{run.info['u_unit']}]")  # fmt: skip
+    return Path(path)
+
+
+# ---------------------------------------------------------------------------- calibrate
+
+
+def calibrate_file(
+    log: Path, project: Project, *, columns: Columns = None, units: Units = None
+) -> Run:
+    """``epid calibrate``: the transducer line p = gain * u_p + offset (Eq. 9)."""
+    from epid.identify.calibration import fit_calibration
+    from epid.logs import read_log
+
+    data = read_log(
+        log, ["u_p", "p_ref"], optional=["t"], columns=columns, units=units,
+        transducer=project.transducer, min_rows=2,
+    )  # fmt: skip
+    if data.units["u_p"] != "V":
+        raise DataError(
+            f"{log}: the transducer voltage column {data.columns['u_p']} is read as "
+            f"{data.units['u_p']}; the line of Eq. 9 needs volts: give --unit u_p=V (or mV)"
+        )
+    if data.units["p_ref"] != "Pa":
+        raise DataError(
+            f"{log}: the reference pressure column {data.columns['p_ref']} is read as "
+            f"{data.units['p_ref']}; give its unit with --pressure-unit (MPa, bar, ...)"
+        )
+    cal = fit_calibration(data["u_p"], data["p_ref"], name=str(log))
+    return Run(Path(log), cal, data, {})
+
+
+def calibrate_updates(run: Run) -> dict[str, dict[str, float]]:
+    return {"transducer": {"gain": run.result.gain, "offset": run.result.offset}}
+
+
+# --------------------------------------------------------------------------- hysteresis
+
+
+def _sweep_roles(data: Any, log: Path, valve: str | None) -> tuple[str, str]:
+    """The (command, pressure) roles of the sweep: given by ``valve``, or found.
+
+    Without a valve the log was read for ``u`` and ``p`` (which fall back on valve A's
+    columns) and, if present, ``u_B`` and ``p_B``: valve B is taken when its command is the
+    one that changes.
+    """
+    if valve is not None:
+        return f"u_{valve}", f"p_{valve}"
+    import numpy as np
+
+    b_moves = "u_B" in data and "p_B" in data and np.ptp(data["u_B"]) > 0
+    if b_moves and np.ptp(data["u"]) > 0:
+        raise UsageError(
+            f"{log}: both valves' commands change ({data.columns['u']} and "
+            f"{data.columns['u_B']}); choose the swept one with --valve A or --valve B"
+        )
+    if b_moves:
+        return "u_B", "p_B"
+    if "p" not in data:
+        raise DataError(
+            f"{log}: no pressure column for the command {data.columns['u']}; the sweep "
+            "needs a pressure (p, p_A/p_B, or transducer voltages up_A/up_B): name it with "
+            "--output-col"
+        )
+    return "u", "p"
+
+
+def hysteresis_file(
+    log: Path,
+    project: Project,
+    *,
+    valve: str | None = None,
+    columns: Columns = None,
+    units: Units = None,
+) -> Run:
+    """``epid hysteresis``: the valve's static curve and loop from a 0 -> 5 -> 0 V sweep.
+
+    ``info``: ``u_role``, ``p_role`` (the columns used).
+    """
+    from epid.identify.hysteresis import fit_hysteresis
+    from epid.logs import read_log
+
+    tr = project.transducer
+    if valve is None:
+        data = read_log(
+            log, ["u"], optional=["t", "p", "u_B", "p_B"], columns=columns, units=units,
+            transducer=tr,
+        )  # fmt: skip
+    else:
+        roles = [f"u_{valve}", f"p_{valve}"]
+        data = read_log(log, roles, optional=["t"], columns=columns, units=units, transducer=tr)
+    u_role, p_role = _sweep_roles(data, log, valve)
+    if data.units[p_role] != "Pa":
+        raise DataError(
+            f"{log}: the pressure column {data.columns[p_role]} is read as "
+            f"{data.units[p_role]}; the valve curve needs a pressure: give its unit with "
+            "--output-unit (V for a transducer voltage, MPa, bar, ...)"
+        )
+    if data.units[u_role] != "V":
+        raise DataError(
+            f"{log}: the command column {data.columns[u_role]} is read as "
+            f"{data.units[u_role]}; give --unit {u_role}=V"
+        )
+    hy = fit_hysteresis(data[u_role], data[p_role], name=str(log))
+    return Run(Path(log), hy, data, {"u_role": u_role, "p_role": p_role})
+
+
+def hysteresis_updates(run: Run) -> dict[str, dict[str, float]]:
+    return {"valve": run.result.valve_values()}
+
+
+# ---------------------------------------------------------------------------- breakaway
+
+
+def breakaway_file(
+    log: Path, project: Project, *, columns: Columns = None, units: Units = None
+) -> Run:
+    """``epid breakaway``: F_s and u_co at each motion onset of a ramp log (Figure 5)."""
+    from epid.identify.breakaway import find_breakaways
+    from epid.logs import read_log
+    from epid.valve import Curve
+
+    pl = project.plant
+    data = read_log(
+        log, ["u_A", "u_B", "p_A", "p_B", "x"], columns=columns, units=units,
+        transducer=project.transducer, K_m=pl.K_m,
+    )  # fmt: skip
+    res = find_breakaways(
+        data.t, data["u_A"], data["u_B"], data["p_A"], data["p_B"], data["x"],
+        A=pl.A, curve=Curve.from_valve(project.valve), T_p=project.pressure.T_p,
+        quantum=1.0 / (pl.K_AD * pl.K_m), stroke=pl.stroke, where=str(log),
+    )  # fmt: skip
+    return Run(Path(log), res, data, {})
+
+
+def breakaway_updates(
+    run: Run, loaded: bool, offset: str = "static"
+) -> dict[str, dict[str, float]]:
+    """F_s and u_co (the static-equivalent offset, or the logged command) for the project."""
+    key = "u_static" if offset == "static" else "u_co"
+    u_save = run.result.mean(key)
+    if u_save is None:
+        raise DataError(
+            f"{run.log}: no static-equivalent offset (the breakaway pressure is outside the "
+            "valve's curve); use --offset logged"
+        )
+    section = "friction.loaded" if loaded else "friction.unloaded"
+    return {section: {"F_s": run.result.mean("F_s"), "u_co": u_save}}
+
+
+def plot_breakaway(run: Run, path: Path) -> Path:
+    from epid.plots.friction import plot_breakaway as _plot
+
+    d = run.data
+    _plot(run.result, d.t, d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"], path)
+    return Path(path)
+
+
+# ----------------------------------------------------------------------------- friction
+
+
+def friction_file(
+    log: Path,
+    project: Project,
+    *,
+    columns: Columns = None,
+    units: Units = None,
+    area: float | None = None,
+    bias: bool = False,
+) -> Run:
+    """``epid friction``: the Stribeck curve of Eq. 2 from constant-velocity moves.
+
+    ``info``: ``area`` (m^2, the piston area used).
+    """
+    from epid.identify.friction import friction_from_log
+    from epid.logs import read_log
+
+    if area is not None and not area > 0:
+        raise UsageError(f"--area {area}: the piston area must be positive (m^2)")
+    optional = ["p_A", "p_B"]
+    if columns and "p" in columns:
+        if "p_A" in columns:
+            raise UsageError("--col p and --col p_A name the same chamber; give one of them")
+        optional = ["p", "p_B"]
+    data = read_log(
+        log, ["x", "F"], optional, columns=columns, units=units,
+        transducer=project.transducer, K_m=project.plant.K_m,
+    )  # fmt: skip
+    p_A = data["p"] if "p" in data else (data["p_A"] if "p_A" in data else None)
+    p_B = data["p_B"] if "p_B" in data else None
+    if p_A is None and p_B is None:
+        warnings.warn(
+            f"{log}: no chamber pressure columns; taking the friction as F alone",
+            EpidWarning,
+            stacklevel=2,
+        )
+        p_A = 0.0 * data["x"]
+    elif p_A is None:
+        p_A = 0.0 * p_B
+    A = area if area is not None else project.plant.A
+    fit = friction_from_log(data.t, data["x"], data["F"], p_A, p_B, A=A, bias=bias, where=str(log))
+    if fit.F_c < 0:
+        raise DataError(
+            f"{log}: the friction points along the motion (F_c = {fit.F_c:.3g} N): the force "
+            "or the pressure acts the other way; F must push towards +x and p_A towards +x "
+            "(map a pressure that pushes towards -x to p_B)"
+        )
+    return Run(Path(log), fit, data, {"area": A})
+
+
+def friction_updates(run: Run, project: Project, loaded: bool) -> dict[str, dict[str, float]]:
+    """F_c, v_s, delta (and F_s) for the friction section, k_f for [plant].
+
+    F_s is written only while the section's F_s was not measured by ``epid breakaway``:
+    the breakaway test measures it directly, the Stribeck fit extrapolates it to v = 0.
+    """
+    fit = run.result
+    if fit.model != "stribeck":
+        raise DataError(
+            f"{run.log}: only {fit.model} could be fitted; --save needs all of F_c, F_s, v_s, "
+            "delta and k_f (moves at more speeds)"
+        )
+    section = "friction.loaded" if loaded else "friction.unloaded"
+    values = {"F_c": fit.F_c, "v_s": fit.v_s, "delta": fit.delta}
+    if not project.sources.get(f"{section}.F_s", "").startswith("epid breakaway"):
+        values["F_s"] = fit.F_s
+    return {section: values, "plant": {"k_f": fit.k_f}}
+
+
+# ------------------------------------------------------------------------------ saving
+
+
+def apply_updates(project: Project, updates: dict[str, dict[str, float]], source: str) -> Project:
+    """The project with every section's values set and their source recorded."""
+    for section, values in updates.items():
+        project = project.updated(section, values, source=source)
+    return project
