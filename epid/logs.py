@@ -480,22 +480,49 @@ def _parse(path: Path) -> _Table:
         if any(_DEC_COMMA.match(tok) for tok in toks):
             decimal = ","
 
-    first = _split(lines[0], sep)
-    has_header = not all(_is_number(tok, decimal) or not tok.strip() for tok in first)
+    def numeric(line: str) -> bool:
+        toks = _split(line, sep)
+        return all(_is_number(t, decimal) or not t.strip() for t in toks)
+
+    def units_row(line: str) -> list[str] | None:
+        toks = [tok.strip().strip("\"'[]()").strip() for tok in _split(line, sep)]
+        if any(toks) and all(not tok or _canonical_unit(tok) for tok in toks):
+            return toks
+        return None
+
+    has_header = not numeric(lines[0])
     names: list[str] = []
     body_idx = 0
     if has_header:
-        names = _split_header_line(lines[0], sep)
-        body_idx = 1
-        # an optional row of units under the header: "s;V;bar"
-        if len(sample) > 1:
-            toks = [tok.strip().strip("\"'[]()").strip() for tok in _split(lines[1], sep)]
-            if any(toks) and all(not tok or _canonical_unit(tok) for tok in toks):
-                names = [
-                    f"{n} [{u}]" if u else n
-                    for n, u in zip(names, toks + [""] * (len(names) - len(toks)), strict=False)
-                ]
-                body_idx = 2
+        head_idx, unit_idx = 0, None
+        if len(sample) > 1 and units_row(lines[1]):
+            unit_idx = 1
+        body_idx = 2 if unit_idx else 1
+        # lines of text before the header ("Date: ...", "Operator: ..."): the header is the
+        # last line of text above the first numeric row, when it looks like one
+        first_num = next((i for i, ln in enumerate(lines) if numeric(ln)), None)
+        if first_num is not None and first_num > body_idx:
+            h = first_num - 1
+            u = None
+            if h >= 1 and units_row(lines[h]):
+                h, u = h - 1, h
+            cand = _split_header_line(lines[h], sep)
+            if len(cand) == len(_split(lines[first_num], sep)) and not any(
+                _is_number(t, decimal) for t in cand
+            ):
+                warnings.warn(
+                    f"{path}: skipped {h} line(s) of text above the header on line {sample[h][3]}",
+                    EpidWarning,
+                    stacklevel=3,
+                )
+                head_idx, unit_idx, body_idx = h, u, first_num
+        names = _split_header_line(lines[head_idx], sep)
+        if unit_idx is not None:
+            toks = units_row(lines[unit_idx]) or []
+            names = [
+                f"{n} [{u}]" if u else n
+                for n, u in zip(names, toks + [""] * (len(names) - len(toks)), strict=False)
+            ]
     if body_idx >= len(sample):
         # the header is all there is, unless the sample window cut the file short
         rest = text[sample[-1][2] :]
@@ -610,7 +637,7 @@ def _values(table: _Table, k: int) -> np.ndarray:
     s = table.df[k]
     kind = s.dtype.kind
     if kind in "fiu":
-        vals = s.to_numpy(dtype=np.float64, copy=False)
+        vals = s.to_numpy(dtype=np.float64, copy=True)  # writable, owned by the Log
     else:
         txt = s.astype("string").str.strip()
         if table.decimal == ",":
@@ -619,6 +646,12 @@ def _values(table: _Table, k: int) -> np.ndarray:
         vals = np.asarray(num.to_numpy(dtype=np.float64, na_value=np.nan), dtype=np.float64)
         blank = (s.isna() | (txt == "").fillna(True)).to_numpy(dtype=bool)
         bad = np.flatnonzero(np.isnan(vals) & ~blank)
+        if bad.size and table.decimal == "." and table.sep != ",":
+            # decimal commas that first appear after the sniffed lines
+            num2 = pd.to_numeric(txt.str.replace(",", ".", regex=False), errors="coerce")
+            vals2 = np.asarray(num2.to_numpy(dtype=np.float64, na_value=np.nan))
+            if not (np.isnan(vals2) & ~blank).any():
+                vals, bad = vals2, bad[:0]
         if kind == "b":
             bad = np.arange(min(1, len(s)))
         if bad.size:
@@ -695,12 +728,24 @@ def _find_column(
             for k, name in enumerate(table.names):
                 if name.strip().lower() == text.lower():
                     return k
+            hits: list[int] = []
             if table.has_header:
                 base = _split_header(text)[0]
                 hits = [k for k, n in enumerate(table.names) if _split_header(n)[0] == base]
                 if len(hits) == 1:
                     return hits[0]
             if not text.lstrip("-").isdigit():
+                if not table.has_header:
+                    raise DataError(
+                        f"{table.path}: no column named '{given}' for role '{role}': the file "
+                        f"has no header row ({ncol} columns found); give a 0-based index"
+                    )
+                if len(hits) > 1:
+                    several = ", ".join(table.names[k] for k in hits)
+                    raise DataError(
+                        f"{table.path}: '{given}' for role '{role}' matches several columns "
+                        f"({several}); give the full header or a 0-based index"
+                    )
                 raise DataError(
                     f"{table.path}: no column named '{given}' for role '{role}'; "
                     f"columns found: {found}"

@@ -155,6 +155,15 @@ def test_bom_utf16_latin1_quotes_units_row(tmp_path):
     assert log.columns["p"] == "p [bar]"
 
 
+def test_text_above_the_header_and_late_decimal_commas(tmp_path):
+    text = "Date: 2024-05-01\nOperator: me, you\nRig;3\n\nt;u;p\ns;V;bar\n" + rows(12, "{i};1;2")
+    text += "12;1,5;2\n"  # the first decimal comma after the sniffed lines
+    with pytest.warns(EpidWarning, match=r"skipped 3 line\(s\) of text above the header on line 5"):
+        log = read_log(write(tmp_path, text), ["u", "p"])
+    assert log.columns == {"t": "t [s]", "u": "u [V]", "p": "p [bar]"}
+    assert_allclose([log["u"][-1], log["p"][0]], [1.5, 2e5])
+
+
 def test_trailing_separator_and_cr_only(tmp_path):
     log = read_log(write(tmp_path, "t,u,p,\n" + rows(12, "{i},1,2,")), ["u", "p"])
     assert len(log) == 12
@@ -173,6 +182,11 @@ def test_no_header_by_index(tmp_path):
         read_log(path, ["u"])
     with pytest.raises(DataError, match=r"no header row \(4 columns found\).*role 'u'"):
         read_log(path, ["u"], columns={"t": 0})
+    with pytest.raises(DataError, match=r"no column named 'volt'.*no header row \(4 columns"):
+        read_log(path, ["u"], columns={"t": 0, "u": "volt"})
+    # the arrays belong to the Log: writable
+    log["p"][0] = 1.0
+    log.t[0] = -1.0
 
 
 def test_names_case_insensitive_aliases_and_simulator_header(tmp_path):
@@ -303,6 +317,12 @@ def test_missing_column_lists_found_and_option(tmp_path):
         read_log(write(tmp_path, "a,u\n" + rows(12, "{i},1"), "b.csv"), ["u"])
     with pytest.raises(DataError, match="no column named 'volts' for role 'u'"):
         read_log(path, ["u"], columns={"u": "volts"})
+    with pytest.raises(DataError, match=r"'u_A' for role 'u' matches several columns"):
+        read_log(
+            write(tmp_path, "t,u_A [V],u_A (mV)\n" + rows(12, "{i},1,2"), "c.csv"),
+            ["u"],
+            columns={"u": "u_A"},
+        )
     with pytest.raises(DataError, match=r"column index 7 for role 'u' is out of range.*3 columns"):
         read_log(path, ["u"], columns={"u": 7})
     # optional roles may be absent
