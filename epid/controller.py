@@ -100,6 +100,8 @@ FAULT_REF = 1
 FAULT_ADC_RAIL = 2
 FAULT_ADC_RANGE = 4
 FAULT_NOT_INIT = 8
+MODE_MOVE, MODE_HOLD, MODE_CREEP = 0, 1, 2  # improved law's modes
+
 FAULT_NAMES = {
     FAULT_REF: "reference NaN or outside the stroke",
     FAULT_ADC_RAIL: "position ADC at a rail (0 or 4095)",
@@ -114,6 +116,20 @@ FAULT_NAMES = {
 DEFAULT_DEADBAND = 0.0
 DEFAULT_HYSTERESIS = 0.0
 DEFAULT_E_BAND = 0.0
+
+#: The improved law's defaults (``law="improved"``; rules I1-I6 in the module docstring).
+LAWS = ("paper", "improved")
+IMPROVED_E_IN = 0.5e-3  # m, in-position window: enter (about 2 ADC counts)
+IMPROVED_E_OUT = 1.0e-3  # m, in-position window: leave (about 4 counts)
+IMPROVED_E_NEAR = 10e-3  # m, near zone: creep pulses instead of the I-PD
+IMPROVED_N_STILL = 5  # samples within one count: the piston is at rest
+IMPROVED_N_VENT = 10  # samples, creep cycle: both vented (the piston comes to rest)
+IMPROVED_N_PRE = 25  # samples, creep cycle: preload on the driving valve
+IMPROVED_N_PULSE = 4  # samples, creep cycle: driving valve at u_hi
+IMPROVED_N_BRAKE = 6  # samples, creep cycle: driving valve vented, the other at u_hi
+IMPROVED_PRE_DROP = 0.15  # V, first preload u_co - pre_drop
+IMPROVED_PRE_STEP = 0.02  # V, preload learning step
+IMPROVED_PRE_GAIN = 20.0  # V/m, extra preload per metre of error beyond e_in
 
 
 def fault_text(flags: int) -> str:
@@ -166,6 +182,18 @@ class ControllerParams:
     e_band: float = DEFAULT_E_BAND
     e_hysteresis: float = 0.0
     by_error: bool = False
+    law: str = "paper"
+    e_in: float = IMPROVED_E_IN
+    e_out: float = IMPROVED_E_OUT
+    e_near: float = IMPROVED_E_NEAR
+    n_still: int = IMPROVED_N_STILL
+    n_vent: int = IMPROVED_N_VENT
+    n_pre: int = IMPROVED_N_PRE
+    n_pulse: int = IMPROVED_N_PULSE
+    n_brake: int = IMPROVED_N_BRAKE
+    pre_drop: float = IMPROVED_PRE_DROP
+    pre_step: float = IMPROVED_PRE_STEP
+    pre_gain: float = IMPROVED_PRE_GAIN
     stroke: float = 0.5
     x_margin: float = 0.01
     dac_max: int = 2049
@@ -180,6 +208,21 @@ class ControllerParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise UsageError(f"controller parameter {name} = {v!r} must be zero or positive")
+        if self.law not in LAWS:
+            raise UsageError(f"controller law {self.law!r} is not one of: {', '.join(LAWS)}")
+        if self.law == "improved":
+            for name in ("e_in", "e_out", "e_near", "pre_drop", "pre_step", "pre_gain"):
+                v = getattr(self, name)
+                if not (math.isfinite(v) and v >= 0):
+                    raise UsageError(f"controller parameter {name} = {v!r} must be >= 0")
+            if not self.e_in < self.e_out < self.e_near:
+                raise UsageError(
+                    f"improved law: the windows need e_in < e_out < e_near, got {self.e_in}, "
+                    f"{self.e_out}, {self.e_near} m"
+                )
+            for name in ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake"):
+                if int(getattr(self, name)) < 1:
+                    raise UsageError(f"improved law: {name} must be a whole number >= 1")
         if not 0.0 <= self.a_d < 1.0:
             raise UsageError(f"derivative filter pole a_d = {self.a_d!r} must be in [0, 1)")
         if not (0.0 <= self.u_lo < self.u_hi):
@@ -241,6 +284,13 @@ class ControllerParams:
             "ref_min": f32(0.0),
             "ref_max": f32(self.stroke),
             "adc_stroke": min(int(adc_stroke), self.adc_max),
+            # the improved law (law="improved"), windows in V of the position signal
+            "e_in": f32(self.e_in * self.K_m),
+            "e_out": f32(self.e_out * self.K_m),
+            "e_near": f32(self.e_near * self.K_m),
+            "u_pre0": f32(self.u_co - self.pre_drop),
+            "pre_step": f32(self.pre_step),
+            "pre_gain": f32(self.pre_gain / self.K_m),  # V of command per V of error
         }
 
 
@@ -277,6 +327,24 @@ class IPDController:
         self.direction = 0
         self.faults = FAULT_NOT_INIT
         self.initialised = False
+        # ---- improved law (law="improved") only
+        self._improved = params.law == "improved"
+        self._e_in, self._e_out, self._e_near = k["e_in"], k["e_out"], k["e_near"]
+        self._u_pre0, self._pre_step, self._pre_gain = k["u_pre0"], k["pre_step"], k["pre_gain"]
+        self._n_still = int(params.n_still)
+        self._n_vent, self._n_pre = int(params.n_vent), int(params.n_pre)
+        self._n_pulse, self._n_brake = int(params.n_pulse), int(params.n_brake)
+        self._reset_improved()
+
+    def _reset_improved(self) -> None:
+        self.mode = MODE_MOVE
+        self.still = 0  # samples at rest (within one count of adc_anchor)
+        self.adc_anchor = -10  # never a reading: the first sample starts a new count
+        self.phase_n = 0  # samples into the creep cycle
+        self.creep_dir = 0  # +1 valve A drives, -1 valve B drives, 0 first cycle
+        self.adc_cycle = 0  # ADC count at the last creep decision
+        self.u_learn = self._u_pre0  # learned preload [V], float32
+        self.u_pre = self._u_pre0  # this cycle's preload [V], float32
 
     # -------------------------------------------------------------------------------
     def _adc_faults(self, adc: int) -> int:
@@ -302,6 +370,7 @@ class IPDController:
         self.u = f32(0.0)
         self.direction = 0
         self.initialised = self.faults == 0
+        self._reset_improved()
 
     def step(self, adc_pos: int, ref_m: float) -> tuple[int, int, int]:
         """One sample: the position ADC count and the reference [m] -> (dac_a, dac_b, faults)."""
@@ -336,10 +405,17 @@ class IPDController:
         elif u < -self._u_span and e < 0:
             Ic = min(self.I, Ic - (u + self._u_span))
             u = (Ic - self._K_R * y) + D
+        I_old = self.I  # (improved law: I is held outside MOVE)
         self.I = Ic
         self.D = D
         self.y_prev = y
         self.u = u
+        if self._improved:  # ---- improved law: rules I1-I6 replace steps 6-7
+            return self._improved_step(adc, e, y, u, I_old)
+        return self._paper_valves(e, u)
+
+    def _paper_valves(self, e: np.float32, u: np.float32) -> tuple[int, int, int]:
+        """Steps 6-7: the valve from the direction rule, the offset command, DAC counts."""
         # 6. direction with deadband and hysteresis, on u (paper) or on e (by_error)
         w = e if self._by_error else u
         d = self.direction
@@ -370,3 +446,99 @@ class IPDController:
         n = int(np.floor(m * self._inv_K_DA + f32(0.5)))
         n = min(max(n, 0), self._dac_max)
         return (n, 0, 0) if d > 0 else (0, n, 0)
+
+    # ------------------------------------------------------------ improved law only
+    def _dac(self, m: np.float32) -> int:
+        """Step 7's conversion: limit to [u_lo, u_hi], round to a DAC count, limit."""
+        if m < self._u_lo:
+            m = self._u_lo
+        elif m > self._u_hi:
+            m = self._u_hi
+        n = int(np.floor(m * self._inv_K_DA + f32(0.5)))
+        return min(max(n, 0), self._dac_max)
+
+    def _drive(self, s: int, m: np.float32) -> tuple[int, int, int]:
+        """Valve A (s > 0) or B (s < 0) at command m [V], the other vented."""
+        n = self._dac(m)
+        return (n, 0, 0) if s > 0 else (0, n, 0)
+
+    def _hold_integral(self, y: np.float32) -> None:
+        """I1/I2 entry: I = K_R y - D, so that u = 0 at this sample, and hold it there."""
+        self.I = self._K_R * y - self.D
+        self.u = f32(0.0)
+        self.direction = 0
+
+    def _improved_step(
+        self, adc: int, e: np.float32, y: np.float32, u: np.float32, I_old: np.float32
+    ) -> tuple[int, int, int]:
+        ae = abs(e)
+        # I1. rest detector (every sample, all modes)
+        if abs(adc - self.adc_anchor) <= 1:
+            self.still += 1
+        else:
+            self.adc_anchor = adc
+            self.still = 0
+        mode = self.mode
+        # I5. far from the target: back to the paper's I-PD (bumpless: I was set so u = 0)
+        if mode != MODE_MOVE and ae > self._e_near:
+            self.mode = mode = MODE_MOVE
+            self.still = 0
+        if mode == MODE_MOVE:
+            if self.still >= self._n_still and ae <= self._e_near:
+                self._hold_integral(y)
+                if ae <= self._e_in:
+                    self.mode = MODE_HOLD
+                    return 0, 0, 0
+                self.mode = MODE_CREEP
+                self.phase_n = 0
+                self.creep_dir = 0
+                return 0, 0, 0
+            return self._paper_valves(e, u)
+        self.I = I_old  # I2: the integral is held outside MOVE
+        self.u = f32(0.0)
+        self.direction = 0
+        if mode == MODE_HOLD:
+            # I2. in position: both vented until |e| leaves the window (hysteresis)
+            if ae <= self._e_out:
+                return 0, 0, 0
+            self.mode = MODE_CREEP
+            self.phase_n = 0
+            self.creep_dir = 0
+            return 0, 0, 0
+        # I3/I4. creep cycle: vent (n_vent) | decide | preload (n_pre) | pulse (n_pulse) |
+        # brake (n_brake), then vent again
+        k = self.phase_n
+        self.phase_n = k + 1
+        if k < self._n_vent:
+            return 0, 0, 0
+        if k == self._n_vent:
+            if ae <= self._e_in:
+                self.mode = MODE_HOLD
+                return 0, 0, 0
+            s = 1 if e > 0 else -1
+            # I4. learning of the preload from the last cycle's outcome
+            if self.creep_dir != 0:
+                moved = self.creep_dir * (adc - self.adc_cycle)
+                if s != self.creep_dir:
+                    self.u_learn = self.u_learn - self._pre_step  # went past the target
+                elif moved < 1:
+                    self.u_learn = self.u_learn + self._pre_step  # did not move
+                if self.u_learn < self._u_lo:
+                    self.u_learn = self._u_lo
+                elif self.u_learn > self._u_hi:
+                    self.u_learn = self._u_hi
+            self.creep_dir = s
+            self.adc_cycle = adc
+            self.u_pre = self.u_learn + self._pre_gain * (ae - self._e_in)
+        s = self.creep_dir
+        j = k - self._n_vent
+        if j < self._n_pre:
+            return self._drive(s, self.u_pre)
+        j -= self._n_pre
+        if j < self._n_pulse:
+            return self._drive(s, self._u_hi)
+        j -= self._n_pulse
+        if j < self._n_brake:
+            return self._drive(-s, self._u_hi)
+        self.phase_n = 1  # the cycle's first vent sample is this one
+        return 0, 0, 0

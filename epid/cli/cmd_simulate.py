@@ -11,6 +11,7 @@ from epid.cli.app import app
 from epid.cli.common import (
     ForceOpt,
     JsonOpt,
+    PlotOpt,
     ProjectOpt,
     check_writable,
     command,
@@ -54,7 +55,12 @@ def simulate_cmd(
     duration: Annotated[
         float | None, typer.Option("--duration", help="square: duration, s.")
     ] = None,
+    law: Annotated[
+        str | None,
+        typer.Option("--law", help="square: controller law, paper | improved (default paper)."),
+    ] = None,
     project: ProjectOpt = None,
+    plot: PlotOpt = None,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
@@ -63,6 +69,9 @@ def simulate_cmd(
     Experiments: step (Figure 7), sweep (Figure 2a), calibration (Figure 1b), ramp
     (Figure 5), friction (constant-velocity moves), square (closed loop, Figure 8).
     Columns: t [s], u_A [V], u_B [V], up_A [V], up_B [V], x [m] (friction adds F [N]).
+
+    square: per-step overshoot, rise time, 2 % settling time and steady-state error; --law
+    improved runs the in-position/creep law of epid.controller; --plot draws Figure 8.
 
     Example: epid simulate ramp --loaded --out ramp_loaded.csv
     """
@@ -81,7 +90,10 @@ def simulate_cmd(
         "amplitude": None if amplitude is None else amplitude * 1e-3,
         "period": period,
         "duration": duration,
+        "law": law,
     }
+    if law is not None and law not in ("paper", "improved"):
+        raise UsageError(f"--law {law!r}: choose paper or improved")
     opts = {k: v for k, v in given.items() if v is not None}
     for k in opts:
         if k not in EXPERIMENTS[experiment].options:
@@ -92,25 +104,49 @@ def simulate_cmd(
             )
     path = out or Path(f"{experiment}{'_loaded' if loaded else ''}.csv")
     check_writable(path, force)
+    if plot is not None:
+        if not EXPERIMENTS[experiment].closed_loop:
+            raise UsageError(f"--plot applies to the closed-loop experiments, not '{experiment}'")
+        check_writable(plot, force)
     proj = load_project(project, allow_missing=False)
     log = run_experiment(experiment, proj, loaded=loaded, seed=seed, noise=not no_noise, **opts)
     write_log(log, path)
     t = log.columns.get("t [s]")
     span = float(t[-1] - t[0]) if t is not None and len(t) > 1 else 0.0
+    if plot is not None:
+        from epid.plots.closedloop import plot_square
+
+        plot_square(log, plot)
     if json_out:
         units = {"rows": "1", "duration": "s"}
-        print_json(
-            {
-                "experiment": experiment,
-                "file": str(path),
-                "rows": len(log),
-                "duration": span,
-                "columns": list(log.columns),
-                "truth": log.truth,
-            },
-            units,
-        )
+        data = {
+            "experiment": experiment,
+            "file": str(path),
+            "rows": len(log),
+            "duration": span,
+            "columns": list(log.columns),
+            "truth": log.truth,
+        }
+        if log.result:  # closed loop: the metrics at the top level (steps, max_*)
+            data.update(log.result)
+            units.update({"max_overshoot": "m", "max_steady_state_error": "m",
+                          "max_steady_state_spread": "m", "max_settling_time": "s",
+                          "min_quiet": "1", "steps": "per key: step_units"})  # fmt: skip
+        print_json(data, units)
         return
     rows = [("file", str(path), ""), ("rows", len(log), ""), ("duration", span, "s")]
     rows += list(log.summary)
+    for i, st in enumerate(log.result.get("steps", []), start=1):
+        label = f"step {i} ({st['x_from'] * 1e3:.0f} -> {st['x_ref'] * 1e3:.0f} mm)"
+        not_reached = "not reached"
+        rows += [
+            (f"{label} overshoot", st["overshoot"], "m"),
+            (f"{label} rise time", st["rise_time"] if st["rise_time"] is not None
+             else not_reached, "s"),
+            (f"{label} settling time (2 %)", st["settling_time"] if st["settling_time"]
+             is not None else not_reached, "s"),
+            (f"{label} steady-state error", st["steady_state_error"], "m"),
+        ]  # fmt: skip
+    if plot is not None:
+        rows.append(("plot", str(plot), ""))
     print_table(rows, title=f"simulated {experiment}{' (loaded)' if loaded else ''}")

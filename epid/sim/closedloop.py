@@ -173,6 +173,7 @@ def summary(steps: list[StepResult]) -> dict:
         "amplitude": (0.1, "m: half the step (150 <-> 350 mm around 250 mm)"),
         "period": (8.0, "s: period of the square wave"),
         "duration": (16.0, "s: length of the run"),
+        "law": ("paper", "paper | improved: the controller's law (epid.controller)"),
     },
     closed_loop=True,
 )
@@ -183,6 +184,7 @@ def _square(
     amplitude: float = 0.1,
     period: float = 8.0,
     duration: float = 16.0,
+    law: str = "paper",
 ) -> SimLog:
     pl = project.plant
     center = 0.5 * pl.stroke
@@ -191,21 +193,25 @@ def _square(
     # the run starts at the lower level and steps up at t = 0 + one sample
     ref = square_reference(t - pl.T, center, amplitude, period)
     ref[0] = center - amplitude
-    tr = run_loop(project, loaded, ref, config, x0=center - amplitude)
+    tr = run_loop(project, loaded, ref, config, x0=center - amplitude, law=law)
     steps = step_results(tr)
     summ = summary(steps)
-    columns = dict(zip(OPEN_LOOP_COLUMNS, (tr.t, tr.u_a, tr.u_b, tr.up_a, tr.up_b, tr.x),
+    columns = {"t [s]": tr.t, "r [m]": tr.x_ref}
+    columns.update(zip(OPEN_LOOP_COLUMNS[1:], (tr.u_a, tr.u_b, tr.up_a, tr.up_b, tr.x),
                        strict=True))  # fmt: skip
-    columns["x_ref [m]"] = tr.x_ref
-    truth = {
+    result = {
+        "law": law,
         "steps": [s.to_dict() for s in steps],
         **summ,
         "step_units": STEP_UNITS,
-        "controller": ControllerParams.from_project(project, loaded).to_dict(),
+    }
+    truth = {
+        "controller": ControllerParams.from_project(project, loaded, law=law).to_dict(),
         "amplitude": amplitude,
         "period": period,
     }
     rows = [
+        ("law", law, ""),
         ("steps", len(steps), ""),
         ("max overshoot", summ["max_overshoot"], "m"),
         ("max |steady-state error|", summ["max_steady_state_error"], "m"),
@@ -217,4 +223,4 @@ def _square(
         ),
         ("least quiet fraction at rest", summ["min_quiet"], "1"),
     ]
-    return SimLog("square", columns, truth, rows)
+    return SimLog("square", columns, truth, rows, result=result, trajectory=tr)

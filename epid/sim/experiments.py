@@ -47,13 +47,17 @@ OPEN_LOOP_COLUMNS = ("t [s]", "u_A [V]", "u_B [V]", "up_A [V]", "up_B [V]", "x [
 class SimLog:
     """A simulated log: ``columns`` (header -> array, in file order), ``truth`` (the
     parameters behind it, SI, JSON-safe) and ``summary`` (rows ``(label, value SI, unit)``
-    that ``epid simulate`` prints).
+    that ``epid simulate`` prints). Closed-loop experiments also fill ``result`` (their
+    metrics, SI, JSON-safe; ``epid simulate --json`` puts its keys at the top level) and
+    ``trajectory`` (the run itself, for plots).
     """
 
     name: str
     columns: dict[str, np.ndarray]
     truth: dict[str, Any] = field(default_factory=dict)
     summary: list[tuple[str, float, str]] = field(default_factory=list)
+    result: dict[str, Any] = field(default_factory=dict)
+    trajectory: Any = None
 
     def __len__(self) -> int:
         return len(next(iter(self.columns.values())))
