@@ -19,7 +19,7 @@ class Dataset:
     experiment: str
     loaded: bool = False
     seed: int = 0
-    options: dict[str, float] = field(default_factory=dict)
+    options: dict[str, float | str] = field(default_factory=dict)
 
 
 DATASETS: list[Dataset] = [
@@ -31,11 +31,21 @@ DATASETS: list[Dataset] = [
     Dataset("friction.csv", "friction", seed=6),
 ]
 
+# the closed loop (Figure 8) with the recommended law (docs/closed_loop.md)
+_CLOSED_LOOP = [
+    Dataset("square.csv", "square", seed=7, options={"law": "improved"}),
+    Dataset("square_loaded.csv", "square", loaded=True, seed=8, options={"law": "improved"}),
+]
+
 
 def register_dataset(ds: Dataset) -> None:
     """Add a shipped log (closed-loop experiments add theirs)."""
     if all(d.file != ds.file for d in DATASETS):
         DATASETS.append(ds)
+
+
+for _ds in _CLOSED_LOOP:
+    register_dataset(_ds)
 
 
 def generate(out_dir: Path, project: Project | None = None) -> list[Path]:
