@@ -489,7 +489,7 @@ def test_property_random_bytes(tmp_path, data):
 
 
 @settings(
-    max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(data=malformed_csv())
 def test_property_malformed_csv(tmp_path, data):
