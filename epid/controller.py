@@ -63,6 +63,50 @@ Around zero the rule has a deadband (|u| < u_db: both vented, the piston held by
 stiction) and a hysteresis (a valve is switched on only when |u| exceeds u_db + u_hy), so
 the one-count flicker of the ADC does not toggle the valves.
 
+The improved law (``law="improved"``; the default stays ``"paper"``). Steps 1-5 are
+computed exactly as above (same float32 operations in the same order); the rules below
+replace steps 6-7. Why: on the simulator the paper's law hunts in a stick-slip limit cycle
+(docs/closed_loop.md): every breakaway from rest releases F_s - F_c that the lagging
+pressure cannot take back before the piston has jumped several mm, so a correction from
+rest must be a pulse whose force is already falling when the piston breaks away. Extra
+state: ``mode`` (MOVE 0, HOLD 1, CREEP 2), ``still``, ``adc_anchor`` (int), ``phase_n``,
+``creep_dir`` (int -1/0/+1), ``adc_cycle`` (int), ``u_learn``, ``u_pre`` (float32).
+Constants (float32): ``e_in, e_out, e_near = K_m * (e_in, e_out, e_near [m])`` [V],
+``u_pre0 = u_co - pre_drop``, ``pre_step``, ``pre_gain' = pre_gain / K_m`` [V/V]; ints
+``n_still, n_vent, n_pre, n_pulse, n_brake``. ``ae = |e|`` (float32)::
+
+    I0. save I_old = I before step 5 stores Ic (the value of the previous sample)
+    I1. rest detector, every sample: if |adc - adc_anchor| <= 1: still += 1
+        else: adc_anchor = adc, still = 0
+    I5. if mode != MOVE and ae > e_near: mode = MOVE, still = 0   (a new reference)
+    MOVE: if still >= n_still and ae <= e_near:          (at rest near the target)
+              I = K_R * y - D  (then u = 0; the integral is held from here on)
+              mode = HOLD if ae <= e_in else CREEP (phase_n = 0, creep_dir = 0)
+              return (0, 0)
+          else: steps 6-7 of the paper's law with this u
+    HOLD, CREEP: I = I_old (I2: the integral is held), u = 0, direction = 0
+    I2. HOLD (in position): both vented while ae <= e_out; else mode = CREEP
+        (phase_n = 0, creep_dir = 0), return (0, 0) (hysteresis e_in < e_out)
+    I3. CREEP, a cycle of n_vent + n_pre + n_pulse + n_brake samples; k = phase_n,
+        phase_n = k + 1:
+        k < n_vent:                    both vented (the piston comes to rest)
+        k == n_vent (decision):        if ae <= e_in: mode = HOLD, return (0, 0)
+                                       s = +1 if e > 0 else -1
+                                       I4 (if creep_dir != 0), then creep_dir = s,
+                                       adc_cycle = adc,
+                                       u_pre = u_learn + pre_gain' * (ae - e_in)
+        j = k - n_vent < n_pre:        valve s at u_pre (preload), the other vented
+        next n_pulse samples:          valve s at u_hi (pulse)
+        next n_brake samples:          valve -s at u_hi, valve s vented (brake)
+        then:                          both vented, phase_n = 1 (next cycle)
+        "valve s at m": step 7's limits and rounding (m in [u_lo, u_hi], DAC counts),
+        valve A for s = +1, B for s = -1, the other 0.
+    I4. learning the preload at a decision: moved = creep_dir * (adc - adc_cycle);
+        if s != creep_dir: u_learn = u_learn - pre_step      (went past the target)
+        elif moved < 1:    u_learn = u_learn + pre_step      (did not move)
+        then u_learn limited to [u_lo, u_hi]. u_learn starts at u_pre0 (init) and is
+        kept across steps (it converges on the preload at which a pulse just moves).
+
 Faults (bits of ``fault_flags``; sticky: once set, the outputs stay vented until
 :meth:`IPDController.init` is called again):
 

@@ -34,3 +34,51 @@ def test_loop_reaches_the_reference_without_faults():
     assert st.rise_time is not None and 0.1 < st.rise_time < 1.0
     s = summary([st])
     assert s["max_overshoot"] == st.overshoot >= 0
+
+
+def _square(loaded, law, seed):
+    from epid.sim.experiments import run_experiment
+
+    return run_experiment("square", Project(), loaded=loaded, seed=seed, law=law).result
+
+
+def test_paper_law_hunts_on_the_simulator():
+    # docs/closed_loop.md: the paper's law ends in a stick-slip limit cycle of several mm
+    # (simulator: 7.7 mm overshoot, 6.7 mm |sse| unloaded, seed 0) with the valves never quiet
+    r = _square(False, "paper", 0)
+    assert r["max_steady_state_error"] > 3e-3 and r["min_quiet"] < 0.1
+
+
+def test_improved_law_meets_the_targets_unloaded_and_loaded():
+    # the targets: overshoot <= 1 mm, |sse| <= 1 mm, valves quiet at rest. Simulator,
+    # seeds 0-7 both loads (docs/closed_loop.md): worst 0.83 mm overshoot, 0.63 mm |sse|
+    for loaded in (False, True):
+        for seed in (0, 1):
+            r = _square(loaded, "improved", seed)
+            assert r["max_overshoot"] <= 1.0e-3, (loaded, seed, r["max_overshoot"])
+            assert r["max_steady_state_error"] <= 1.0e-3, (loaded, seed)
+            assert r["min_quiet"] == 1.0, (loaded, seed)  # both valves vented at rest
+            assert r["max_settling_time"] is not None and r["max_settling_time"] < 2.5
+            assert len(r["steps"]) == 4 and r["law"] == "improved"
+
+
+def test_cli_square_json_top_level_and_plot(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+
+    out, png = tmp_path / "sq.csv", tmp_path / "sq.png"
+    res = CliRunner().invoke(
+        app, ["simulate", "square", "--law", "improved", "--duration", "4", "--json",
+              "--out", str(out), "--plot", str(png)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert {"steps", "max_overshoot", "max_steady_state_error"} <= set(d)
+    assert {"overshoot", "rise_time", "settling_time", "steady_state_error"} <= set(d["steps"][0])
+    assert d["max_steady_state_error"] <= 1e-3 and png.stat().st_size > 0
+    assert out.read_text().splitlines()[0] == "t [s],r [m],u_A [V],u_B [V],up_A [V],up_B [V],x [m]"
+    bad = CliRunner().invoke(app, ["simulate", "square", "--law", "fuzzy", "--out", str(out)])
+    assert bad.exit_code == 2 and "paper or improved" in bad.output

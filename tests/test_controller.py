@@ -203,3 +203,71 @@ def test_bad_parameters_refused():
         ControllerParams(**{**BASE, "u_co": 3.5})
     with pytest.raises(UsageError, match="a_d"):
         ControllerParams(**{**BASE, "a_d": 1.0})
+
+
+# ---------------------------------------------------------------- the improved law
+# BASE: K_m = 20 V/m, 1/K_AD = 10/2048 V a count (0.244 mm); windows e_in 0.5 mm, e_out 1 mm,
+# e_near 10 mm (epid.controller defaults); u_pre0 = u_co - pre_drop = 1.5 - 0.15 V.
+IMP = dict(law="improved", n_still=3, n_vent=2, n_pre=3, n_pulse=2, n_brake=2)
+
+
+def test_improved_in_position_window_vents_and_holds_the_integral():
+    c = make(**IMP)
+    c.init(1024)
+    ref = 1024 / (20.0 * 204.8) + 0.3e-3  # 0.3 mm above the piston: inside e_in
+    outs = [c.step(1024, ref) for _ in range(4)]
+    # I1: the first sample anchors the count, three more at rest -> HOLD (rule MOVE -> HOLD)
+    assert c.mode == 1 and outs[-1] == (0, 0, 0)
+    I_held = c.I
+    for _ in range(50):  # I2: vented and the integral held while |e| <= e_out
+        assert c.step(1024, ref) == (0, 0, 0)
+    assert c.I == I_held
+    # 0.9 mm still inside e_out = 1 mm (hysteresis); 1.2 mm leaves to CREEP
+    assert c.step(1024, ref + 0.6e-3) == (0, 0, 0) and c.mode == 1
+    c.step(1024, ref + 0.9e-3)
+    assert c.mode == 2
+
+
+def test_improved_creep_cycle_sequence_and_learning():
+    c = make(**IMP)
+    c.init(1024)
+    ref = 1024 / (20.0 * 204.8) + 3e-3  # 3 mm: near zone, outside the window
+    seq = [c.step(1024, ref)[:2] for _ in range(3 + 1 + 2 + 3 + 2 + 2 + 2)]
+    # MOVE for 3 samples (paper law: valve A at the offset), then CREEP starts
+    assert all(a > 0 and b == 0 for a, b in seq[:3])
+    assert c.mode == 2
+    cyc = seq[4:]  # the first sample in CREEP was the transition (vented)
+    assert cyc[0] == cyc[1] == (0, 0)  # n_vent = 2
+    # decision: u_pre = u_learn + (pre_gain / K_m) (|e| - e_in) with u_learn = 1.35 V
+    u_pre = f32(1.35) + f32(20.0 / 20.0) * (f32(ref) * f32(20.0) - f32(5.0) - f32(0.01))
+    assert cyc[2] == cyc[3] == cyc[4] == (dac(u_pre), 0)  # preload on A, n_pre = 3
+    assert cyc[5] == cyc[6] == (dac(3.2), 0)  # pulse, n_pulse = 2
+    assert cyc[7] == cyc[8] == (0, dac(3.2))  # brake with B, n_brake = 2
+    assert cyc[9] == cyc[10] == (0, 0)  # vent of the next cycle
+    # the piston did not move: the next decision raises the learned preload by pre_step
+    assert c.u_learn == f32(1.35)
+    c.step(1024, ref)
+    assert_allclose(float(c.u_learn), 1.37, atol=1e-6)
+    # a piston past the target (e < 0 now): the learned preload comes back down
+    for _ in range(8):  # a cycle: decision, 3 + 2 + 2, two vented samples, decision
+        c.step(1024, ref)
+    c.step(1024 + 20, ref)  # decision with e = 3 mm - 4.9 mm < 0: valve B next
+    assert_allclose(float(c.u_learn), 1.37 - 0.02, atol=1e-6)
+    assert c.creep_dir == -1
+
+
+def test_improved_far_error_runs_the_paper_law():
+    imp, pap = make(**IMP), make()
+    imp.init(1024), pap.init(1024)
+    for ref in (0.3, 0.3, 0.31, 0.2, 0.2):  # |e| > e_near: steps 6-7 of the paper's law
+        assert imp.step(1024, ref) == pap.step(1024, ref)
+    assert imp.mode == 0
+
+
+def test_improved_parameters_checked():
+    with pytest.raises(UsageError, match="law"):
+        ControllerParams(**{**BASE, "law": "fuzzy"})
+    with pytest.raises(UsageError, match="e_in < e_out < e_near"):
+        ControllerParams(**{**BASE, "law": "improved", "e_in": 2e-3})
+    with pytest.raises(UsageError, match="n_pulse"):
+        ControllerParams(**{**BASE, "law": "improved", "n_pulse": 0})
