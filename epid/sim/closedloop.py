@@ -94,11 +94,16 @@ def run_loop(
     ref: np.ndarray,
     config: SimConfig | None = None,
     x0: float | None = None,
+    tuned: Project | None = None,
     **overrides: float,
 ) -> Trajectory:
-    """Run the controller against the simulated drive for ``len(ref)`` samples."""
+    """Run the controller against the simulated drive for ``len(ref)`` samples.
+
+    ``tuned``: the project the controller is built from (default ``project``, the drive's);
+    a different one runs a controller tuned on other values than the drive's (robustness).
+    """
     pl = project.plant
-    params = ControllerParams.from_project(project, loaded, **overrides)
+    params = ControllerParams.from_project(tuned or project, loaded, **overrides)
     ctl = IPDController(params)
     x0 = float(ref[0]) if x0 is None else x0
     drive = Drive(project, loaded=loaded, config=config or SimConfig(), x0=x0)
