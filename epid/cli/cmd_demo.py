@@ -1,4 +1,4 @@
-"""``epid demo``: the whole chain on the shipped logs (the README's first command)."""
+"""``epid demo`` (the chain on the shipped logs) and ``epid run DIR`` (on the user's logs)."""
 
 from __future__ import annotations
 
@@ -8,40 +8,151 @@ from typing import Annotated
 import typer
 
 from epid.cli.app import app
-from epid.cli.common import ForceOpt, command, print_table
+from epid.cli.common import ForceOpt, JsonOpt, ProjectOpt, command, print_json
+
+OutOpt = Annotated[Path | None, typer.Option("--out", help="Output folder.", file_okay=False)]
+PilOpt = Annotated[
+    bool | None,
+    typer.Option(
+        "--pil/--no-pil", help="Run the C on emulated Cortex-M (default: if qemu is installed)."
+    ),
+]
+
+
+def _check_out(out: Path, force: bool) -> None:
+    from epid.errors import UsageError
+
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out} exists and is not a folder")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
+
+
+def _progress(msg: str) -> None:
+    typer.echo(msg, err=True)
+
+
+def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; imported lazily)
+    from epid.cli.common import print_table
+
+    if json_out:
+        data = {
+            "ok": res.ok,
+            "report": str(res.report),
+            "project_file": str(res.project_file),
+            "stages": [
+                {"name": s.name, "log": None if s.log is None else str(s.log), "status": s.status,
+                 "note": s.note, "seconds": s.seconds}
+                for s in res.stages
+            ],
+            "comparisons": [
+                {"quantity": c.quantity, "unit": c.unit, "paper": c.paper, "epid": c.epid,
+                 "source": c.source}
+                for c in res.comparisons
+            ],
+            "checks": [{"check": v.check, "figure": v.figure, "passed": v.passed}
+                       for v in res.verdicts],
+            "closed_loop": res.closed_loop,
+        }  # fmt: skip
+        print_json(data, {"stages.seconds": "s", "comparisons.paper": "comparisons.unit",
+                          "comparisons.epid": "comparisons.unit"})  # fmt: skip
+        return
+    rows = []
+    for c in res.comparisons:
+        if c.paper is None or c.epid is None:
+            continue
+        d, rel = c.difference()
+        rows.append((c.quantity, c.epid, c.unit, c.paper, d, rel))
+    print_table(rows, header=("quantity", "epid", "unit", "paper", "difference", "%"),
+                title="the paper's numbers beside epid's")  # fmt: skip
+    failed = [s for s in res.stages if s.status == "failed"]
+    checks = [v for v in res.verdicts if v.passed is not None]
+    n_pass = sum(1 for v in checks if v.passed)
+    typer.echo("")
+    not_run = len(res.verdicts) - len(checks)
+    typer.echo(
+        f"C checks: {n_pass}/{len(checks)} passed" + (f"; {not_run} not run" if not_run else "")
+    )
+    for s in failed:
+        typer.echo(f"stage failed: {s.name}: {s.note}")
+    typer.echo(f"project file: {res.project_file}")
+    typer.echo(f"report: {res.report}")
 
 
 @app.command("demo")
 @command
 def demo_cmd(
-    out: Annotated[Path, typer.Option("--out", help="Output folder.", file_okay=False)] = Path(
-        "epid-demo"
-    ),
+    out: OutOpt = None,
+    pil: PilOpt = None,
     force: ForceOpt = False,
+    json_out: JsonOpt = False,
 ) -> None:
-    """Run the chain on the simulated drive and write every result into a folder.
+    """Run the whole chain on the shipped logs: identify, tune, simulate, export C, report.
+
+    The logs are the ones in data/ (the simulator writes them anew into OUT/logs, byte for
+    byte the same, so the demo also runs from an installed package). Writes OUT/epid.toml,
+    OUT/figures/, OUT/c-unloaded/, OUT/c-loaded/ and OUT/report.html, which sets the paper's
+    numbers beside epid's. Progress goes to stderr; exit code 1 if a stage or a check fails.
 
     Example: epid demo --out /tmp/epid-demo
     """
-    from epid.errors import UsageError
-    from epid.sim.datasets import DATASETS, generate
+    from epid.chain import run_chain
+    from epid.manifest import MANIFEST, default_manifest_text, load_manifest
+    from epid.sim.datasets import generate
 
-    if out.exists() and any(out.iterdir()) and not force:
-        raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
-    paths = generate(out)
-    rows = []
-    for ds, p in zip(DATASETS, paths, strict=True):
-        rows.append(
-            (
-                ds.file,
-                f"{ds.experiment}{' --loaded' if ds.loaded else ''}",
-                "",
-                f"{p.stat().st_size / 1024:.0f} KiB",
-            )
-        )
-    print_table(rows, header=("log", "experiment", "", "size"), title=f"epid demo: wrote {out}/")
-    # last step: the controller exported to C and checked against Python (epid export-c)
-    from epid.cli.cmd_export import demo_export
+    out = out or Path("epid-demo")
+    _check_out(out, force)
+    logs = out / "logs"
+    _progress(f"writing the shipped logs into {logs}/ ...")
+    generate(logs)
+    (logs / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
+    res = run_chain(load_manifest(logs), out, progress=_progress, pil=pil, command="epid demo")
+    _render(res, json_out)
+    if not res.ok:
+        raise typer.Exit(1)
 
-    if not demo_export(out, force):
+
+@app.command("run")
+@command
+def run_cmd(
+    folder: Annotated[
+        Path,
+        typer.Argument(
+            exists=True, file_okay=False, help="Folder with the logs and epid-run.toml."
+        ),
+    ],
+    out: OutOpt = None,
+    project: ProjectOpt = None,
+    pil: PilOpt = None,
+    force: ForceOpt = False,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run the whole chain on a folder of your own logs named by FOLDER/epid-run.toml.
+
+    The manifest says which log is which experiment (calibration, step, sweep, ramp,
+    ramp_loaded, friction), with optional column and unit options per log. Missing
+    experiments are skipped and the project's values (--project, else the paper's) are used
+    for them, which the report says. Output as for 'epid demo' (default OUT: FOLDER/epid-out).
+
+    \b
+    Example manifest (FOLDER/epid-run.toml):
+      [step]
+      file = "step.csv"
+      columns = { u = "u_A", p = "up_A" }
+      [ramp]
+      file = "ramp.csv"
+
+    Example: epid run rig-logs/ --out rig-logs/result
+    """
+    from epid.chain import run_chain
+    from epid.manifest import load_manifest
+    from epid.params import load_project
+
+    manifest = load_manifest(folder)
+    proj = load_project(project, allow_missing=False) if project else None
+    out = out or folder / "epid-out"
+    _check_out(out, force)
+    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil, command="epid run")
+    _render(res, json_out)
+    if not res.ok:
         raise typer.Exit(1)

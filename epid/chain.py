@@ -1,0 +1,365 @@
+"""The whole chain: logs -> identified project -> tuned gains -> closed loop -> C -> report.
+
+``epid demo`` runs it on the shipped logs, ``epid run DIR`` on a folder of the user's logs
+named by ``DIR/epid-run.toml`` (:mod:`epid.manifest`). Every identification stage calls
+the same :mod:`epid.workflow` function as its command, so a log gives the same numbers
+here as with ``epid fit-step`` and friends. A stage whose log is missing is skipped, one
+whose log is bad is reported as failed; either way the chain goes on with the project's
+values (the paper's defaults) for what that stage would have identified, and says so.
+
+Stages, in order (each uses what the stages before it identified):
+
+1. calibrate (transducer line)  -> [transducer]
+2. fit-step (pressure lag)      -> [pressure]
+3. hysteresis (valve curve)     -> [valve]
+4. breakaway, unloaded / loaded -> [friction.unloaded] / [friction.loaded] F_s, u_co
+5. friction (Stribeck curve)    -> F_c, v_s, delta and [plant] k_f
+6. tune, unloaded / loaded      -> [controller.*]
+7. the Figure 8 closed loop on the simulator, both loads, both laws
+8. export-c for both loads and its checks (SIL always, PIL when qemu is installed)
+
+The closed loop is simulated on the identified model (for a user's rig that is the only
+model there is); on the shipped logs it is close to the simulator that made them.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from epid.errors import EpidError
+from epid.manifest import Manifest
+from epid.params import Project, save_project
+from epid.report import Comparison, Report, Verdict, write_report
+
+
+@dataclass
+class Stage:
+    """One stage's outcome: ``status`` is "done", "skipped" or "failed"."""
+
+    name: str
+    log: Path | None
+    status: str
+    note: str = ""
+    seconds: float = 0.0
+    figure: Path | None = None
+    result: Any = None
+
+
+@dataclass
+class ChainResult:
+    out: Path
+    project: Project
+    stages: list[Stage] = field(default_factory=list)
+    comparisons: list[Comparison] = field(default_factory=list)
+    verdicts: list[Verdict] = field(default_factory=list)
+    closed_loop: dict[str, dict[str, Any]] = field(default_factory=dict)
+    report: Path | None = None
+    project_file: Path | None = None
+
+    @property
+    def ok(self) -> bool:
+        """No stage failed and no check failed (skipped stages and not-run checks aside)."""
+        return all(s.status != "failed" for s in self.stages) and all(
+            v.passed is not False for v in self.verdicts
+        )
+
+
+Progress = Callable[[str], None]
+
+
+def _stage(
+    res: ChainResult,
+    name: str,
+    log: Path | None,
+    progress: Progress,
+    func: Callable[[], tuple[Any, str, Path | None]],
+) -> Stage:
+    """Run ``func`` as a stage; an EpidError marks the stage failed (the chain goes on)."""
+    n = len(res.stages) + 1
+    progress(f"[{n:2d}] {name}{f' ({log.name})' if log else ''} ...")
+    t0 = time.perf_counter()
+    try:
+        result, note, fig = func()
+        st = Stage(name, log, "done", note, time.perf_counter() - t0, fig, result)
+    except EpidError as exc:
+        st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0)
+    res.stages.append(st)
+    progress(f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}")
+    return st
+
+
+def _skip(res: ChainResult, name: str, what: str, progress: Progress) -> None:
+    note = f"no {what} log in the manifest: the project's values are used"
+    res.stages.append(Stage(name, None, "skipped", note))
+    progress(f"[{len(res.stages):2d}] {name}: skipped ({note})")
+
+
+def run_chain(
+    manifest: Manifest,
+    out: Path,
+    *,
+    project: Project | None = None,
+    pil: bool | None = None,
+    progress: Progress | None = None,
+    command: str = "epid run",
+) -> ChainResult:
+    """Run every stage on the logs of ``manifest`` and write the results into ``out``.
+
+    Writes ``out/epid.toml`` (every identified value with its source), one PNG per stage,
+    ``out/c-unloaded`` and ``out/c-loaded`` (the C), and ``out/report.html``.
+    ``pil``: run the PIL check (None: when qemu-system-arm is installed).
+    """
+    from epid import workflow as wf
+
+    say = progress or (lambda _msg: None)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    proj = project or Project()
+    res = ChainResult(out, proj)
+    fig = out / "figures"
+    fig.mkdir(exist_ok=True)
+
+    def ident(name: str, key: str, what: str, run: Callable, updates: Callable, plot: Callable):
+        entry = manifest.get(key)
+        if entry is None:
+            _skip(res, name, what, say)
+            return None
+
+        def go() -> tuple[Any, str, Path | None]:
+            r = run(entry)
+            p = plot(r, fig / f"{key}.png")
+            source = f"epid {name} {entry.file.name}, in {command}"
+            res.project = wf.apply_updates(res.project, updates(r), source)
+            return r, "", p
+
+        return _stage(res, name, entry.file, say, go)
+
+    def opts(e):  # noqa: ANN001, ANN202
+        return {"columns": e.columns or None, "units": e.units or None}
+
+    from epid.plots.friction import plot_friction
+    from epid.plots.identify import plot_calibration, plot_hysteresis
+
+    ident("calibrate", "calibration", "calibration",
+          lambda e: wf.calibrate_file(e.file, res.project, **opts(e)),
+          wf.calibrate_updates, lambda r, p: plot_calibration(r.result, p))  # fmt: skip
+    ident("fit-step", "step", "step",
+          lambda e: wf.fit_step_file(e.file, res.project, **opts(e), require_pressure=True),
+          wf.step_updates, wf.plot_fit_step)  # fmt: skip
+    ident("hysteresis", "sweep", "sweep",
+          lambda e: wf.hysteresis_file(e.file, res.project, valve=e.valve, **opts(e)),
+          wf.hysteresis_updates, lambda r, p: plot_hysteresis(r.result, p))  # fmt: skip
+    for key, loaded in (("ramp", False), ("ramp_loaded", True)):
+        ident(f"breakaway{' --loaded' if loaded else ''}", key, "ramp",
+              lambda e: wf.breakaway_file(e.file, res.project, **opts(e)),
+              lambda r, loaded=loaded: wf.breakaway_updates(r, loaded),
+              wf.plot_breakaway)  # fmt: skip
+    entry = manifest.get("friction")
+    ident("friction", "friction", "friction",
+          lambda e: wf.friction_file(e.file, res.project, **opts(e)),
+          lambda r: wf.friction_updates(r, res.project, entry.loaded if entry else False),
+          lambda r, p: plot_friction(r.result, p))  # fmt: skip
+
+    _tune_stages(res, say, fig, command)
+    _closed_loop_stages(res, say, fig)
+    _export_stages(res, say, pil, command)
+    res.project_file = save_project(res.project, out / "epid.toml")
+    res.comparisons = comparisons(res)
+    res.report = write_report(build_report(res), out / "report.html")
+    return res
+
+
+# -------------------------------------------------------------------------- tune
+
+
+def _tune_stages(res: ChainResult, say: Progress, fig: Path, command: str) -> None:
+    from epid.plots.tune import plot_tuning
+    from epid.tuning import linear_responses, tune
+
+    for loaded in (False, True):
+        name = f"tune{' --loaded' if loaded else ''}"
+
+        def go(loaded: bool = loaded, name: str = name) -> tuple[Any, str, Path | None]:
+            t = tune(res.project, loaded)
+            section = "controller.loaded" if loaded else "controller.unloaded"
+            values = {k: getattr(t, k) for k in ("K_R", "T_1", "T_D", "D2", "D3", "D4")}
+            res.project = res.project.updated(section, values, source=f"epid {name}, in {command}")
+            p = plot_tuning(
+                t, *linear_responses(t), fig / f"tune_{'loaded' if loaded else 'unloaded'}.png"
+            )
+            note = f"K_R {t.K_R:.4g}, T_1 {t.T_1:.4g} s, T_D {t.T_D:.4g} s"
+            return t, note, p
+
+        _stage(res, name, None, say, go)
+
+
+# -------------------------------------------------------------------- closed loop
+
+
+def _laws() -> tuple[str, ...]:
+    from epid.controller import LAWS
+
+    return tuple(LAWS)
+
+
+def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
+    from epid.plots.closedloop import plot_square
+    from epid.sim.experiments import run_experiment
+
+    for law in _laws():
+        for loaded in (False, True):
+            case = f"{law} law, {'loaded' if loaded else 'unloaded'}"
+
+            def go(
+                loaded: bool = loaded, law: str = law, case: str = case
+            ) -> tuple[Any, str, Path | None]:
+                log = run_experiment("square", res.project, loaded=loaded, law=law)
+                tag = f"square_{law}_{'loaded' if loaded else 'unloaded'}"
+                p = plot_square(log, fig / f"{tag}.png")
+                r = log.result
+                res.closed_loop[case] = r
+                note = (
+                    f"max overshoot {1e3 * r['max_overshoot']:.2f} mm, "
+                    f"max |sse| {1e3 * r['max_steady_state_error']:.2f} mm"
+                )
+                return r, note, p
+
+            _stage(res, f"simulate square ({case})", None, say, go)
+
+
+# ------------------------------------------------------------------------- export
+
+
+def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: str) -> None:
+    from epid.codegen.check import have, run_checks
+    from epid.codegen.export import export_c, write
+
+    asked = pil
+    if pil is None:
+        pil = have("qemu-system-arm")
+    for loaded in (False, True):
+        case = "loaded" if loaded else "unloaded"
+
+        def go(loaded: bool = loaded, case: str = case) -> tuple[Any, str, Path | None]:
+            cmd = f"{command} (epid export-c{' --loaded' if loaded else ''})"
+            ex, traj = export_c(res.project, loaded, "epid", command=cmd, project_name="epid.toml")
+            write(ex, res.out / f"c-{case}", force=True)
+            v = run_checks(ex.files, res.project, traj, ex.info["params"], "epid", case, pil=pil)
+            for c in v.checks:
+                res.verdicts.append(Verdict(f"C export, {case}: {c.name}", c.figure, c.passed))
+            if not pil:
+                why = "not run: --no-pil" if asked is False else "not run: no qemu-system-arm"
+                res.verdicts.append(Verdict(f"C export, {case}: PIL", why, None))
+            failed = [c.name for c in v.checks if c.passed is False]
+            note = "all checks passed" if not failed else f"FAILED: {', '.join(failed)}"
+            return v, note, None
+
+        _stage(res, f"export-c --check ({case})", None, say, go)
+
+
+# ------------------------------------------------------------------------- report
+
+
+def _done(res: ChainResult, name: str) -> Stage | None:
+    for s in res.stages:
+        if s.name == name and s.status == "done":
+            return s
+    return None
+
+
+def comparisons(res: ChainResult) -> list[Comparison]:
+    """The paper's printed numbers beside the chain's (None where one side has none)."""
+    rows: list[Comparison] = []
+    p = res.project
+
+    def add(quantity, unit, paper, value, section=None, key=None, source="", **kw):  # noqa: ANN001
+        if section is not None:
+            source = p.source(section, key)
+        rows.append(Comparison(quantity, unit, paper, value, source, **kw))
+
+    add("T_p, pressure time constant (Eq. 8)", "s", 0.15, p.pressure.T_p, "pressure", "T_p")
+    add("K_p, pressure gain (Eq. 8)", "Pa/V", 0.22e6, p.pressure.K_p, "pressure", "K_p")
+    tr = p.transducer
+    add("transducer gain (Eq. 9)", "Pa/V", 0.248e6, tr.gain, "transducer", "gain")
+    add("transducer offset (Eq. 9)", "Pa", -0.273e6, tr.offset, "transducer", "offset")
+    v = p.valve
+    add("valve slope (Figure 2b)", "Pa/V", 0.22e6, v.slope, "valve", "slope")
+    add("valve linear range, lower end", "V", 1.1, v.u_lo, "valve", "u_lo")
+    add("valve linear range, upper end", "V", 3.2, v.u_hi, "valve", "u_hi")
+    add("valve saturation pressure", "Pa", None, v.p_sat, "valve", "p_sat",
+        note="paper: saturation 'caused by limited supply pressure (0.52 MPa)'")  # fmt: skip
+    for loaded, fs, uco in ((False, 35.0, 1.85), (True, 44.0, 2.25)):
+        which = "loaded" if loaded else "unloaded"
+        sec = f"friction.{which}"
+        st = _done(res, "breakaway --loaded" if loaded else "breakaway")
+        fr = p.friction(loaded)
+        brk = st.result.result if st else None
+        add(f"F_s, breakaway force, {which} (Figure 5)", "N", fs,
+            brk.mean("F_s") if brk else fr.F_s, sec, "F_s")  # fmt: skip
+        add(f"u_co, command at breakaway, {which}", "V", uco, brk.mean("u_co") if brk else None,
+            source=st.log.name if st else "not identified")  # fmt: skip
+        note = "the steady command for F_s/A with the other chamber vented"
+        add(f"u_co used by the controller (static equivalent), {which}", "V", None, fr.u_co,
+            sec, "u_co", note=note)  # fmt: skip
+    add("k_f, viscous friction (Table 1)", "N*s/m", 65.0, p.plant.k_f, "plant", "k_f")
+    for loaded, gains in ((False, (10.45, 0.138, 0.043)), (True, (0.98, 0.525, 0.109))):
+        which = "loaded" if loaded else "unloaded"
+        c = p.controller(loaded)
+        for key, unit, paper in zip(("K_R", "T_1", "T_D"), ("V/V", "s", "s"), gains, strict=True):
+            add(
+                f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key), f"controller.{which}", key
+            )
+        st = _done(res, f"tune{' --loaded' if loaded else ''}")
+        if st is not None:
+            add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
+                note="paper: 'around 0.5'")  # fmt: skip
+    for case, r in res.closed_loop.items():
+        cmd = f"epid simulate square --law {case.split()[0]}"
+        add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
+            note="paper: 'no overshoot'")  # fmt: skip
+        add(f"max |steady-state error|, Figure 8 ({case})", "m", 1e-3,
+            r["max_steady_state_error"], source=cmd, bound=True,
+            note="paper: 'within +/-1 mm' on average")  # fmt: skip
+    return rows
+
+
+def build_report(res: ChainResult) -> Report:
+    figures = [
+        (s.name + (f" ({s.log.name})" if s.log else ""), s.figure)
+        for s in res.stages
+        if s.figure is not None
+    ]
+    verdicts = [
+        Verdict(
+            f"stage: {s.name}",
+            f"{s.status}: {s.note}" if s.status != "done" else s.note,
+            None if s.status == "skipped" else s.status == "done",
+        )
+        for s in res.stages
+        if s.status != "done" or s.name.startswith("export")
+    ]
+    verdicts += res.verdicts
+    notes = [
+        "Values in the paper's engineering units; epid.toml beside this page holds them in SI "
+        "with the source of each.",
+        "The closed loop is simulated on the identified model with the tuned gains; the paper's "
+        "figures are from the real rig.",
+        "Table 1 prints m_L = 3.98 kg; the experiments and the printed loaded gains fit the "
+        "3.8 kg block, which epid uses. The printed loaded gains fit about 4.67 kg of moving mass.",
+        "The paper's prefilter G_f(s) = 1/(1 + T_1 s + T_1 T_D s) has a typo: the last term is "
+        "T_1 T_D s^2.",
+    ]
+    notes += [f"{s.name}: {s.note}" for s in res.stages if s.status == "skipped"]
+    return Report(
+        title="epid report",
+        intro=f"The chain on the logs in {res.out}: identification, damping-optimum tuning, the "
+        "Figure 8 closed loop on the simulator and the C export with its checks.",
+        comparisons=res.comparisons,
+        verdicts=verdicts,
+        figures=figures,
+        notes=notes,
+    )

@@ -1,0 +1,154 @@
+"""The whole chain: epid demo end to end, epid run on a folder with a manifest, the report."""
+
+import json
+import shutil
+import subprocess
+import tomllib
+from pathlib import Path
+
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+from epid.errors import DataError
+from epid.manifest import MANIFEST, load_manifest
+from epid.sim.datasets import generate
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "out"
+    r = runner.invoke(app, ["demo", "--out", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    return out, json.loads(r.stdout)
+
+
+def test_demo_writes_everything_and_reproduces_the_paper(demo):
+    out, d = demo
+    assert d["ok"] is True
+    for f in ("epid.toml", "report.html", "c-unloaded/epid_ctrl.c", "c-loaded/Makefile"):
+        assert (out / f).exists(), f
+    assert all(s["status"] == "done" for s in d["stages"])
+    # the identified values against the paper's printed ones (tolerances: issue targets)
+    by = {c["quantity"]: c for c in d["comparisons"]}
+    tol = {
+        "T_p, pressure time constant (Eq. 8)": 0.02,
+        "K_p, pressure gain (Eq. 8)": 0.02,
+        "transducer gain (Eq. 9)": 0.002,
+        "transducer offset (Eq. 9)": 0.002,
+        "valve slope (Figure 2b)": 0.03,
+        "F_s, breakaway force, unloaded (Figure 5)": 0.05,
+        "F_s, breakaway force, loaded (Figure 5)": 0.05,
+        "k_f, viscous friction (Table 1)": 0.10,
+        "K_R, unloaded (Eq. 15)": 0.03,
+        "T_1, unloaded (Eq. 15)": 0.03,
+        "T_D, unloaded (Eq. 15)": 0.03,
+    }
+    for q, rel in tol.items():
+        assert_allclose(by[q]["epid"], by[q]["paper"], rtol=rel, err_msg=q)
+    for which, u in (("unloaded", 1.85), ("loaded", 2.25)):
+        assert abs(by[f"u_co, command at breakaway, {which}"]["epid"] - u) < 0.05
+    # every check of the C passed (PIL included: CI installs qemu)
+    assert d["checks"] and all(c["passed"] is True for c in d["checks"])
+    assert any("PIL" in c["check"] for c in d["checks"])
+
+
+def test_demo_project_file_records_sources(demo):
+    out, _ = demo
+    data = tomllib.loads((out / "epid.toml").read_text())
+    src = data["sources"]
+    assert src["pressure.T_p"].startswith("epid fit-step step.csv, in epid demo (")
+    assert src["transducer.gain"].startswith("epid calibrate calibration.csv, in epid demo")
+    assert src["friction.loaded.F_s"].startswith("epid breakaway --loaded ramp_loaded.csv")
+    assert src["controller.unloaded.K_R"].startswith("epid tune, in epid demo")
+
+
+def test_demo_logs_are_the_shipped_ones(demo):
+    out, _ = demo
+    data = Path(__file__).resolve().parent.parent / "data"
+    for f in ("step.csv", "ramp.csv", "friction.csv"):
+        assert (out / "logs" / f).read_bytes() == (data / f).read_bytes()
+
+
+def test_demo_refuses_a_full_folder_without_force(demo):
+    out, _ = demo
+    r = runner.invoke(app, ["demo", "--out", str(out)])
+    assert r.exit_code == 2 and "--force" in r.output
+
+
+def test_report_renders_in_chromium_with_every_image(demo):
+    out, _ = demo
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    assert chromium, "chromium is needed for this test (.ci/run installs it)"
+    html = (out / "report.html").read_text()
+    n_img = html.count("<img ")
+    assert n_img >= 10
+    for word in ("0.248", "10.45", "1.85", "2.25", "paper"):
+        assert word in html
+    profile = out.parent / "chromium-profile"
+    cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           f"--user-data-dir={profile}", "--virtual-time-budget=5000", "--dump-dom",
+           (out / "report.html").resolve().as_uri()]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert f"<title>epid report: images {n_img}/{n_img}</title>" in r.stdout
+
+
+def test_run_on_a_folder_with_a_manifest_skips_what_is_missing(tmp_path):
+    logs = tmp_path / "rig"
+    generate(logs)
+    # a user's folder: no calibration, a step log whose columns are named explicitly
+    (logs / MANIFEST).write_text(
+        '[step]\nfile = "step.csv"\ncolumns = { u = "u_A [V]", p = "up_A [V]" }\n'
+        '[sweep]\nfile = "sweep.csv"\n[ramp]\nfile = "ramp.csv"\n'
+    )
+    out = tmp_path / "result"
+    r = runner.invoke(app, ["run", str(logs), "--out", str(out), "--no-pil", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    st = {s["name"]: s for s in d["stages"]}
+    assert st["calibrate"]["status"] == "skipped" and "project's values" in st["calibrate"]["note"]
+    assert st["breakaway --loaded"]["status"] == "skipped"
+    assert st["fit-step"]["status"] == "done"
+    by = {c["quantity"]: c for c in d["comparisons"]}
+    assert_allclose(by["T_p, pressure time constant (Eq. 8)"]["epid"], 0.15, rtol=0.02)
+    assert by["transducer gain (Eq. 9)"]["source"].startswith("default")
+    assert any(c["passed"] is None and "PIL" in c["check"] for c in d["checks"])
+    assert "skipped" in (out / "report.html").read_text()
+
+
+def test_run_reports_a_bad_log_as_a_failed_stage(tmp_path):
+    logs = tmp_path / "rig"
+    logs.mkdir()
+    (logs / "step.csv").write_text("t,u,p\n0,1,2\n1,1,2\n")
+    (logs / MANIFEST).write_text('[step]\nfile = "step.csv"\n')
+    r = runner.invoke(app, ["run", str(logs), "--out", str(tmp_path / "o"), "--no-pil"])
+    assert r.exit_code == 1
+    assert "stage failed: fit-step" in r.output
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ('[stpe]\nfile = "a.csv"\n', ["unknown experiment [stpe]"]),
+        ("[step]\ncolumns = {}\n", ["needs file"]),
+        ('[step]\nfile = "missing.csv"\n', ["does not exist"]),
+        ('[step]\nfile = "a.csv"\ncolour = 1\n', ["unknown key", "colour"]),
+        ('[sweep]\nfile = "a.csv"\nvalve = "C"\n', ["valve must be"]),
+    ],
+)
+def test_manifest_errors_name_the_problem(tmp_path, text, words):
+    (tmp_path / "a.csv").write_text("t,u\n")
+    (tmp_path / MANIFEST).write_text(text)
+    with pytest.raises(DataError) as exc:
+        load_manifest(tmp_path)
+    for w in words:
+        assert w in str(exc.value)
+
+
+def test_run_without_manifest_is_a_one_line_error(tmp_path):
+    r = runner.invoke(app, ["run", str(tmp_path)])
+    assert r.exit_code == 1 and MANIFEST in r.output
