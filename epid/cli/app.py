@@ -7,6 +7,7 @@ imported inside the command functions so that ``epid --help`` starts fast.
 
 from __future__ import annotations
 
+import importlib
 from typing import Annotated
 
 import typer
@@ -44,13 +45,16 @@ def _root(
     """Identify, tune, simulate and export a pneumatic drive with two E/P valves."""
 
 
-# Command modules register themselves on import (order = order in --help).
-from epid.cli import (  # noqa: E402,F401
-    cmd_demo,
-    cmd_export,
-    cmd_friction,
-    cmd_identify,
-    cmd_params,
-    cmd_simulate,
-    cmd_tune,
+# Command modules register themselves on import, in the order of the tool chain (the order
+# of `epid --help`): the demo, the project, the simulator, identification, tuning, export.
+COMMAND_MODULES = (
+    "cmd_demo",  # demo, run
+    "cmd_params",
+    "cmd_simulate",
+    "cmd_identify",  # fit-step, calibrate, hysteresis
+    "cmd_friction",  # breakaway, friction
+    "cmd_tune",
+    "cmd_export",  # export-c
 )
+for _name in COMMAND_MODULES:
+    importlib.import_module(f"epid.cli.{_name}")

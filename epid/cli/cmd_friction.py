@@ -130,7 +130,9 @@ def breakaway_cmd(
         typer.echo(f"wrote {plot}")
 
 
-@app.command("friction")
+@app.command(
+    "friction", short_help="Fit the Stribeck friction curve (Eq 2) to constant-speed moves."
+)
 @command
 def friction_cmd(
     log: LogArg,

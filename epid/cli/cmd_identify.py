@@ -189,7 +189,9 @@ def _disp_unit(unit: str) -> str:
 # --------------------------------------------------------------------------- calibrate
 
 
-@app.command("calibrate")
+@app.command(
+    "calibrate", short_help="Fit the transducer line p = gain u_p + offset (Eq 9, Fig. 1b)."
+)
 @command
 def calibrate_cmd(
     log: LogArg,

@@ -19,7 +19,7 @@ from epid.cli.common import (
 )
 
 
-@app.command("tune")
+@app.command("tune", short_help="Tune the I-PD controller by the damping optimum (Eq 13-16).")
 @command
 def tune_cmd(
     loaded: Annotated[
