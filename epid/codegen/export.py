@@ -213,7 +213,19 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
         ("REF_MIN", "ref_min", "smallest reference [m] = 0.0", "the stroke's start"),
         ("REF_MAX", "ref_max", f"largest reference = stroke [m] = {p.stroke!r}", s(STROKE)),
     ]  # fmt: skip
+    if p.law == "improved":
+        rows += improved_rows(p, s(("plant", "K_m")), s((fr, "u_co")), s(("valve", "u_hi")))
     out = [Const("float", name, c_float(k[key]), doc, src) for name, key, doc, src in rows]
+    if p.law == "improved":
+        for name, key, doc in (
+            ("N_STILL", "n_still", "samples within one count: the piston is at rest"),
+            ("N_VENT", "n_vent", "creep cycle: samples with both valves vented"),
+            ("N_PRE", "n_pre", "creep cycle: samples of preload on the driving valve"),
+            ("N_PULSE", "n_pulse", "creep cycle: samples of the driving valve at u_hi"),
+            ("N_BRAKE", "n_brake", "creep cycle: samples of the other valve at u_hi"),
+        ):
+            value = int(getattr(p, key))
+            out.append(Const("uint16_t", name, f"{value}u", f"{doc} = {value}", _law_src(p, key)))
     out += [
         Const("uint16_t", "ADC_MAX", f"{int(p.adc_max)}u", "full-scale ADC count (12 bit)", "ADC"),
         Const(
@@ -232,6 +244,60 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
         ),
     ]
     return out
+
+
+#: The improved law's integer parameters must fit the C state's uint16_t counters.
+N_MAX = 10000
+#: sizeof(NAME_ctrl_state) on the Cortex-M4F per law (the footprint check measures it).
+STATE_BYTES = {"paper": 20, "improved": 40}
+
+
+def _law_src(p: Any, key: str) -> str:
+    """Where an improved-law parameter came from: the epid default or the export's override."""
+    import epid.controller as ctl
+
+    default = getattr(ctl, "IMPROVED_" + key.upper())
+    value = getattr(p, key)
+    how = (
+        f"the default epid.controller.IMPROVED_{key.upper()}" if value == default else "an override"
+    )
+    return f"ControllerParams.{key} = {value!r} ({how})"
+
+
+def improved_rows(p: Any, src_km: str, src_uco: str, src_uhi: str) -> list[tuple]:
+    """The improved law's float constants: (C name, float32_constants key, doc, source)."""
+    return [
+        ("E_IN", "e_in", f"K_m e_in [V] in-position window, enter = {p.e_in * p.K_m!r}",
+         _law_src(p, "e_in") + "; " + src_km),
+        ("E_OUT", "e_out", f"K_m e_out [V] in-position window, leave = {p.e_out * p.K_m!r}",
+         _law_src(p, "e_out") + "; " + src_km),
+        ("E_NEAR", "e_near", f"K_m e_near [V] near zone: creep pulses = {p.e_near * p.K_m!r}",
+         _law_src(p, "e_near") + "; " + src_km),
+        ("U_PRE0", "u_pre0", f"u_co - pre_drop [V] first creep preload = {p.u_co - p.pre_drop!r}",
+         _law_src(p, "pre_drop") + "; " + src_uco),
+        ("PRE_STEP", "pre_step", f"pre_step [V] preload learning step = {p.pre_step!r}",
+         _law_src(p, "pre_step")),
+        ("PRE_GAIN", "pre_gain",
+         f"pre_gain / K_m [V/V] extra preload per volt of error = {p.pre_gain / p.K_m!r}",
+         _law_src(p, "pre_gain") + "; " + src_km),
+    ]  # fmt: skip
+
+
+def check_law(params: Any) -> None:
+    """UsageError unless the C templates can express ``params``' law exactly."""
+    law = getattr(params, "law", "paper")
+    if law not in ("paper", "improved"):
+        raise UsageError(
+            f"controller law '{law}' has no C template (the export knows paper and improved)"
+        )
+    if law == "improved":
+        for key in ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake"):
+            v = getattr(params, key)
+            if int(v) != v or not 1 <= int(v) <= N_MAX:
+                raise UsageError(
+                    f"improved law: {key} = {v!r} must be a whole number 1 .. {N_MAX} for the C "
+                    "export (uint16_t counters)"
+                )
 
 
 def plant_constants(project: Project, loaded: bool, config: Any) -> list[Const]:
@@ -382,6 +448,8 @@ def render(
         adc_stroke=str(int(k["adc_stroke"])),
         dac_max=str(int(params.dac_max)),
         switch_var="e" if params.by_error else "u",
+        law=params.law,
+        law_improved="1" if params.law == "improved" else "0",
         constants="\n".join(c.render() for c in controller_constants(project, loaded, params)),
     )
     from epid.sim.plant import Drive
@@ -521,7 +589,22 @@ def _readme(
         ("K_DA", f"{params.K_DA:g} V/count", project.source("plant", "K_DA")),
         ("stroke", f"{params.stroke * 1e3:g} mm", project.source("plant", "stroke")),
         ("deadband / hysteresis", f"{params.deadband:g} / {params.hysteresis:g} V", "epid default"),
+        ("controller law", params.law, "epid export-c --law (epid.controller, law=)"),
     ]  # fmt: skip
+    if params.law == "improved":
+        rows += [
+            ("e_in / e_out (in-position window)",
+             f"{params.e_in * 1e3:g} / {params.e_out * 1e3:g} mm", _law_src(params, "e_in")),
+            ("e_near (creep zone)", f"{params.e_near * 1e3:g} mm", _law_src(params, "e_near")),
+            ("n_still", f"{params.n_still} samples", _law_src(params, "n_still")),
+            ("creep cycle: vent / preload / pulse / brake",
+             f"{params.n_vent} / {params.n_pre} / {params.n_pulse} / {params.n_brake} samples",
+             "epid.controller defaults or overrides"),
+            ("first preload u_co - pre_drop", f"{params.u_co - params.pre_drop:g} V",
+             _law_src(params, "pre_drop")),
+            ("preload step / gain", f"{params.pre_step:g} V / {params.pre_gain:g} V/m",
+             _law_src(params, "pre_gain")),
+        ]  # fmt: skip
     numbers = "\n".join(f"| {a} | {b} | {c.replace('|', '/')} |" for a, b, c in rows)
     dac_lo = int(math.floor(float(k["u_lo"] * k["inv_K_DA"] + np.float32(0.5))))
     dac_hi = min(
@@ -529,7 +612,7 @@ def _readme(
     )
     values = dict(
         common,
-        state_bytes="20",
+        state_bytes=str(STATE_BYTES[params.law]),
         ref_example=c_float(0.5 * params.stroke)[:-1],
         T_us=str(int(round(params.T * 1e6))),
         T_ms=f"{params.T * 1e3:g}",
@@ -566,12 +649,7 @@ def export_c(
     prefix = validate_prefix(prefix)
     exp = experiment or Experiment()
     params = ControllerParams.from_project(project, loaded, **overrides)
-    law = getattr(params, "law", "paper")
-    if law != "paper":
-        raise UsageError(
-            f"the C export transcribes the paper's I-PD law only; controller law '{law}' "
-            "has no C template yet (export with the paper law, or add its template)"
-        )
+    check_law(params)
     ref = exp.reference(project)
     config = exp.config()
     traj = run_loop(project, loaded, ref, config, x0=float(ref[0]), **overrides)

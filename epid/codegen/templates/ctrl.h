@@ -25,12 +25,31 @@ extern "C" {
 #define ${guard}_SAMPLE_TIME_S ${T}   /* T [s]: call ${prefix}_ctrl_step() at this period */
 #define ${guard}_DAC_MAX ${dac_max}u  /* largest DAC count written (5 V valve input)     */
 
+/* The controller law this file was generated for: 0 the paper's I-PD (valve by the sign
+ * of u_c), 1 the improved law (rest detector, in-position window, creep pulses with a
+ * learned preload; epid/controller.py, rules I0-I5). Set by epid, not to be edited. */
+#define ${guard}_LAW_IMPROVED ${law_improved}
+
+#define ${guard}_MODE_MOVE  0u /* improved law: the paper's I-PD drives            */
+#define ${guard}_MODE_HOLD  1u /* improved law: in position, both vented           */
+#define ${guard}_MODE_CREEP 2u /* improved law: vent/preload/pulse/brake cycles    */
+
 /* The controller state, owned by the caller (a static or global variable). */
 typedef struct {
     float I;          /* integral part [V]                                   */
     float D;          /* filtered derivative part [V]                        */
     float y_prev;     /* last position signal y = K_m x [V]                  */
     float u;          /* last control action u_c [V] (for logging)           */
+#if ${guard}_LAW_IMPROVED
+    float u_learn;       /* learned creep preload [V]                        */
+    float u_pre;         /* this creep cycle's preload [V]                   */
+    int16_t adc_anchor;  /* ADC count the rest detector compares with        */
+    uint16_t adc_cycle;  /* ADC count at the last creep decision             */
+    uint16_t still;      /* samples at rest (saturates at n_still)           */
+    uint16_t phase_n;    /* samples into the creep cycle                     */
+    uint8_t mode;        /* ${guard}_MODE_MOVE, _HOLD or _CREEP              */
+    int8_t creep_dir;    /* +1 valve A drives the creep, -1 valve B, 0 none  */
+#endif
     int8_t direction; /* +1: valve A drives +x, -1: valve B, 0: both vented  */
     uint8_t faults;   /* latched fault flags                                 */
     uint8_t ready;    /* ${guard}_READY once init has run                    */
