@@ -534,13 +534,27 @@ def _parse(path: Path) -> _Table:
         body_start, body_line = sample[body_idx][1], sample[body_idx][3]
         n_first = len(_split(sample[body_idx][0], sep))
 
-    source: io.IOBase
+    source: io.IOBase | Path
     kept_lines = None
+    skiprows = 0
     comment = _comment_char(text, body_start)
     if comment != "mixed":
         # the fast path: pandas reads the bytes from the first data line on (and drops
         # whole-line comments itself when they all start with the same character)
-        if utf8 is not None:
+        prefix = text[:body_start]
+        plain = (
+            (body_start or not bom)
+            and not any(q in prefix for q in "\"'")
+            and (prefix.count("\r") == prefix.count("\r\n") or "\n" not in prefix)
+        )
+        if utf8 is not None and plain:
+            # fastest: pandas opens the file itself (it splits a large file between
+            # threads, ~2x faster than reading a Python buffer) and skips the lines above
+            # the first data line; without quotes or mixed line ends above it, its line
+            # count is ours
+            source = path
+            skiprows = len(_NL.findall(prefix))
+        elif utf8 is not None:
             offset = bom + len(text[:body_start].encode("utf-8"))
             source = io.BytesIO(memoryview(utf8)[offset:])
         else:
@@ -586,6 +600,8 @@ def _parse(path: Path) -> _Table:
                 engine="c",
                 skip_blank_lines=True,
                 comment=comment if comment in ("#", "%") else None,
+                skiprows=skiprows,
+                encoding="utf-8" if source is path else None,
             )
     except pd.errors.EmptyDataError:
         raise DataError(f"{path}: no data rows; the log is empty") from None
