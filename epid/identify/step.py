@@ -41,6 +41,16 @@ so a million rows cost a few 10^4 points; fit % and RMS always use every sample)
 theta is continuous (sub-sample): the exact fractional-delay model makes the residual a
 continuous function of theta. ``dead_time=False`` fixes theta = 0.
 
+Long uniform logs with few command changes (at least 50,000 samples, at most 64 jumps of
+z): the command is piecewise constant, so x is a sum of a few shifted exponentials and
+its mean over any block of samples is a geometric series in closed form
+(:func:`_x_blocks`), exact for every block length; no recursion over all samples. Stages
+(1)-(2) run on ~1000 such block means, (3) on blocks of T/20 restarted at every step and
+window edge (no model error; the information lost inside a block is of relative order
+(1/20)^2/12), the per-step fits on the same blocks. Only the final residual (fit %, RMS,
+every sample) is evaluated at the full rate, each exponential only over the 37 T in
+which it is above 1e-16.
+
 Hysteresis (the decision)
 -------------------------
 In a staircase that reverses direction, the first step after a reversal moves the valve's
@@ -100,6 +110,9 @@ __all__ = [
 MIN_SETTLE_TP = 3.0
 _Z95 = 1.959963984540054
 _CHUNK = 6.0  # exponent range of one chunk of the exponential sum (e^6 ~ 400)
+_SETTLED = 37.0  # time constants after which a jump's exponential is below 1e-16
+_BLOCK_MIN_N = 50_000  # uniform logs this long with few command changes: exact block means
+_BLOCK_MAX_EVENTS = 64
 
 
 # --------------------------------------------------------------------------- results
@@ -310,8 +323,11 @@ def _uniform(t: np.ndarray) -> tuple[bool, float]:
     """(uniform, mean step): uniform if every time is within 1 % of a step of its grid."""
     n = t.size
     h = (t[-1] - t[0]) / (n - 1)
-    grid = t[0] + h * np.arange(n)
-    return bool(np.max(np.abs(t - grid)) <= 0.01 * h), float(h)
+    dev = np.arange(n, dtype=float)  # in place: t - (t0 + h k), one array
+    dev *= h
+    dev += t[0]
+    np.subtract(t, dev, out=dev)
+    return bool(max(dev.max(), -dev.min()) <= 0.01 * h), float(h)
 
 
 def _x_uniform(w: np.ndarray, h: float, T: float, theta: float) -> np.ndarray:
@@ -379,6 +395,62 @@ def _events(t: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Instants where the held command z changes and the jumps there."""
     k = np.flatnonzero(np.diff(z) != 0) + 1
     return t[k], z[k] - z[k - 1]
+
+
+def _x_blocks(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT: float):
+    """Exact block means of x on a uniform grid, in sample units.
+
+    ``x_n = sum_j dv_j (1 - q^(n - sig_j))`` over ``n > sig_j`` with ``q = exp(-hT)``
+    (``sig_j``: the delayed jump instants in samples, sorted), averaged over the blocks
+    ``[a_b, a_b + m_b)``. A block that starts after a jump sums a geometric series,
+    ``q^(a_b - sig_j) (1 - q^m_b) / (1 - q)`` (the exponential sum :func:`_decay_sum`
+    at the block starts); the block in which a jump lands gets its partial sum. No
+    approximation: the block mean of the ZOH-exact response, whatever the block length.
+    """
+    g = -math.expm1(-hT)
+    geo = -np.expm1(-m * hT) / g
+    cv = np.concatenate([[0.0], np.cumsum(dv)])
+    idx = np.searchsorted(sig, a, side="left")
+    xs = cv[idx] * m
+    # the exponentials only where the latest jump is less than _SETTLED T old
+    live = np.flatnonzero((idx > 0) & (a - sig[idx - 1] < _SETTLED / hT))
+    if live.size:
+        xs[live] -= _decay_sum(a[live], sig, dv, 1.0 / hT) * geo[live]
+    ns = np.floor(sig) + 1.0
+    b = np.searchsorted(a, sig, side="right") - 1
+    c = a[b] + m[b] - ns
+    ok = (b >= 0) & (c > 0)
+    if ok.any():
+        c, d = c[ok], sig[ok]
+        part = dv[ok] * (c - np.exp(-(ns[ok] - d) * hT) * -np.expm1(-c * hT) / g)
+        np.add.at(xs, b[ok], part)
+    return xs / m
+
+
+def _x_samples(lo: int, hi: int, sig: np.ndarray, dv: np.ndarray, hT: float) -> np.ndarray:
+    """The same x at the samples ``lo..hi-1``: levels by repetition, and each jump's
+    exponential only until it is below 1e-16 (``_SETTLED`` time constants)."""
+    ns = np.clip(np.floor(sig).astype(np.int64) + 1, lo, hi)
+    x = np.empty(hi - lo)
+    edges = [lo, *ns.tolist(), hi]
+    level = 0.0
+    for j in range(len(edges) - 1):
+        x[edges[j] - lo : edges[j + 1] - lo] = level
+        level += float(dv[j]) if j < dv.size else 0.0
+    span = int(_SETTLED / hT) + 1
+    for nj, sj, dj in zip(ns.tolist(), sig.tolist(), dv.tolist(), strict=True):
+        e = min(hi, nj + span)
+        if e > nj:
+            x[nj - lo : e - lo] -= dj * np.exp(-(np.arange(nj, e) - sj) * hT)
+    return x
+
+
+def _block_starts(n: int, m: int, breaks) -> np.ndarray:
+    """Starts of blocks of ``m`` samples, restarted at every break (a step, a window)."""
+    br = np.unique(np.clip(np.concatenate([[0], np.asarray(breaks, dtype=np.int64)]), 0, n))
+    br = br[br < n]
+    ends = np.append(br[1:], n)
+    return np.concatenate([np.arange(a0, a1, m) for a0, a1 in zip(br, ends, strict=True)])
 
 
 def step_model(
@@ -671,7 +743,7 @@ class _Problem:
         Stops when a step changes T and theta by less than ``tol`` (relative to T); from
         the block-mean optimum one step on all samples is usually enough.
         """
-        if m > 1:
+        if m != 1:
             tt, yy, ww = self.reduced(m)
             stats = self._rstats[m]
 
@@ -753,6 +825,56 @@ class _Problem:
             C[3] *= K / dth
             names.append("dead_time")
         return C, names
+
+
+class _BlockProblem(_Problem):
+    """The least squares of :class:`_Problem` on sets of exact block means (uniform
+    sampling, few command changes): ``reduced(key)`` is a set of blocks, weighted by
+    their lengths, and its model the block means of x (:func:`_x_blocks`)."""
+
+    def __init__(self, y, sig0, dv, h, fix_theta, T_bounds, theta_max, base=None):
+        self.y = y if base is None else y - base
+        self.n = y.size
+        self.sig0, self.dv, self.h = sig0, dv, h
+        self.fix_theta = fix_theta
+        self.T_lo, self.T_hi = T_bounds
+        self.theta_max = theta_max
+        self._red: dict = {}
+        self._rstats: dict = {}
+        self._blocks: dict = {}
+        self._fstats = None
+
+    def add(self, key: str, starts: np.ndarray) -> None:
+        m = np.diff(np.append(starts, self.n)).astype(float)
+        yb = np.add.reduceat(self.y, starts) / m
+        self._blocks[key] = (starts.astype(float), m)
+        self._red[key] = (key, yb, m)
+        self._rstats[key] = self._stats(yb, m)
+
+    def reduced(self, m):
+        return self._red[m]
+
+    def xat(self, T: float, theta: float, key) -> np.ndarray:
+        a, m = self._blocks[key]
+        return _x_blocks(a, m, self.sig0 + theta / self.h, self.dv, self.h / T)
+
+    def grid(self, key: str) -> tuple[float, float]:
+        """(1) the profile grid of :meth:`_Problem._coarse` on the blocks ``key``."""
+        h = self.h
+        Ts = np.geomspace(self.T_lo, self.T_hi, 18)
+        if self.fix_theta:
+            ths = np.array([0.0])
+        else:
+            ths = np.concatenate(
+                [[0.0], np.geomspace(max(h, self.theta_max / 100), self.theta_max, 6)]
+            )
+        best = (math.inf, Ts[0], 0.0)
+        for th in ths:
+            for T in Ts:
+                r = self.rss_reduced(key, T, th)
+                if r < best[0]:
+                    best = (r, T, th)
+        return best[1], best[2]
 
 
 def _gram(C: np.ndarray, r: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -913,8 +1035,19 @@ def fit_step(
     T_lo = max(0.25 * hmed, 1e-3 * longest)
     T_hi = 5.0 * longest
     theta_max = max(min(0.5 * min(s.duration for s in steps), span / 4), 2 * hmed)
-    prob = _Problem(t, y, None, xfull, xat, not dead_time, (T_lo, T_hi), theta_max)
-    sol = prob.fit(T_hint, hmed)
+    k_ev = np.flatnonzero(np.diff(z) != 0) + 1
+    blocks = None
+    if uni and n >= _BLOCK_MIN_N and 0 < k_ev.size <= _BLOCK_MAX_EVENTS:
+        sig0 = k_ev.astype(float)
+        blocks = _BlockProblem(y, sig0, dv_ev, h, not dead_time, (T_lo, T_hi), theta_max)
+
+        def xfull(T, th):
+            return _x_samples(0, n, sig0 + th / h, dv_ev, h / T)
+
+        sol = _fit_blocks(blocks, steps, t, h)
+    else:
+        prob = _Problem(t, y, None, xfull, xat, not dead_time, (T_lo, T_hi), theta_max)
+        sol = prob.fit(T_hint, hmed)
     T, th, K, c = sol["T"], sol["theta"], sol["K"], sol["c"]
     if T >= 0.999 * T_hi or T <= 1.001 * T_lo:
         what = "slower than the log" if T >= 0.999 * T_hi else "faster than the sampling"
@@ -962,7 +1095,9 @@ def fit_step(
             "applied to the joint fit"
         )
     fits: list[StepFit] = []
-    if per_step:
+    if per_step and blocks is not None:
+        fits = _per_step_blocks(blocks, t, y, yhat, steps, T, th, K, dead_time)
+    elif per_step:
         fits = _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h)
     return StepFitResult(
         T_p=T,
@@ -984,6 +1119,117 @@ def fit_step(
         uniform=uni,
         warnings=tuple(warn),
     )
+
+
+def _windows(steps: list[Step], t: np.ndarray) -> list[tuple[int, int]]:
+    """Each step's own window [a, b): from half way through the previous level (the
+    first: one step length before it, or the log start) to the next step."""
+    out = []
+    for i, st in enumerate(steps):
+        if i == 0:
+            a = max(0, int(np.searchsorted(t, st.t - st.duration)))
+        else:
+            prev = steps[i - 1]
+            a = int(np.searchsorted(t, prev.t + 0.5 * (st.t - prev.t)))
+        b = steps[i + 1].index if i + 1 < len(steps) else t.size
+        out.append((min(a, st.index - 1), b))
+    return out
+
+
+def _fit_blocks(prob: _BlockProblem, steps: list[Step], t: np.ndarray, h: float):
+    """The joint fit of a long uniform log on exact block means (module docstring)."""
+    n = prob.n
+    win = _windows(steps, t)
+    breaks = [*prob.sig0.astype(np.int64).tolist(), *[a for a, _ in win], *[b for _, b in win]]
+    # (1)-(2) grid and bounded refinement on ~1000 blocks
+    prob.add("coarse", _block_starts(n, max(1, n // 1000), breaks))
+    T0, th0 = prob.grid("coarse")
+    T0, th0 = prob._refine_lsq("coarse", T0, th0, h)
+    # (3) Gauss-Newton on blocks of T/20 (exact block means: no model error; the
+    # information lost inside a block is ~(1/20)^2/12 of the curvature's, negligible)
+    prob.add("fine", _block_starts(n, max(1, int(math.floor(T0 / 20.0 / h))), breaks))
+    return prob._polish(T0, th0, float(t[-1] - t[0]), m="fine", iters=10, tol=1e-7)
+
+
+def _per_step_blocks(prob, t, y, yhat, steps, T, th, K, dead_time) -> list[StepFit]:
+    """:func:`_per_step` on the exact block means of the joint fit's fine blocks; fit %
+    and RMS on every sample of the window."""
+    h, n = prob.h, prob.n
+    a_all, _ = prob._blocks["fine"]
+    out: list[StepFit] = []
+    sig0, dv = prob.sig0, prob.dv
+    for i, (st, (a, b)) in enumerate(zip(steps, _windows(steps, t), strict=True)):
+        nxt = steps[i + 1].index if i + 1 < len(steps) else n
+        own = (sig0 >= st.index) & (sig0 < nxt)
+        b0, b1 = np.searchsorted(a_all, [a, b])
+        starts = a_all[b0:b1].astype(np.int64) - a
+        yw = y[a:b]
+        # the joint model of every other jump, subtracted
+        sub = _BlockProblem(yw, sig0[~own] - a, dv[~own], h, True, (T, T), 0.0)
+        sub.add("fine", starts)
+        base_b = K * sub.xat(T, th, "fine")
+        dur = st.duration
+        ywb = sub._red["fine"][1] - base_b
+        bounds = (max(0.25 * h, 1e-3 * dur), 5.0 * dur)
+        step = _BlockProblem(
+            yw,
+            np.array([float(st.index - a)]),
+            np.array([st.size]),
+            h,
+            not dead_time,
+            bounds,
+            max(min(0.5 * dur, 4 * T), 2 * h),
+        )
+        m = np.diff(np.append(starts, b - a)).astype(float)
+        step._blocks["fine"] = (starts.astype(float), m)
+        step._red["fine"] = ("fine", ywb, m)
+        step._rstats["fine"] = step._stats(ywb, m)
+        note = ""
+        T1 = min(max(T, step.T_lo), step.T_hi)
+        th1 = 0.0 if step.fix_theta else min(max(th, 0.0), step.theta_max)
+        sol = step._polish(T1, th1, 0.0, m="fine")
+        cov, _ = _covariance(sol["cols"], sol["r"], sol["w"])
+        se = {nm: float(math.sqrt(max(cov[j, j], 0.0))) for j, nm in enumerate(sol["names"])}
+        if not dead_time:
+            se["dead_time"] = 0.0
+        Ti, Ki, thi, ci = sol["T"], sol["K"], sol["theta"], sol["c"]
+        # every sample: the joint model with this step's own part replaced
+        sj = sig0[own] + th / h
+        yh = yhat[a:b] - K * _x_samples(a, b, sj, dv[own], h / T)
+        yh += ci + Ki * _x_samples(
+            a, b, np.array([st.index + thi / h]), np.array([st.size]), h / Ti
+        )
+        k = st.index
+        level = float(yhat[k] - K * _x_samples(k, k + 1, sj, dv[own], h / T)[0] + ci)
+        r = yw - yh
+        fp = _fit_percent(yw, yh)
+        rms = float(np.sqrt(np.mean(r * r)))
+        if st.reversal and abs(st.du_effective) < 1e-12:
+            note = "reversal step inside the valve's dead band: no response expected"
+        elif st.reversal and abs(st.du_effective - st.size) > 1e-12:
+            note = "reversal: apparent gain lowered by the valve's hysteresis"
+        if Ti >= 0.999 * step.T_hi:
+            note = (note + "; " if note else "") + "no settled response in the window"
+        elif dur < MIN_SETTLE_TP * T:
+            note = (note + "; " if note else "") + (
+                f"window {dur / T:.1f} T_p < {MIN_SETTLE_TP:g} T_p: own fit uncertain"
+            )
+        out.append(
+            StepFit(
+                step=st,
+                T_p=Ti,
+                K_p=Ki,
+                dead_time=thi,
+                initial_level=level,
+                stderr=se,
+                fit_percent=fp,
+                rms=rms,
+                n=int(b - a),
+                t_start=float(t[a]),
+                note=note,
+            )
+        )
+    return out
 
 
 def _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h) -> list[StepFit]:
