@@ -1,7 +1,8 @@
 """Units: SI base units for storage and ``--json``, the paper's engineering units for people.
 
 Every physical number inside epid is in SI (s, m, kg, N, Pa, V). Human output converts
-with :func:`to_display`, which knows the paper's engineering units (MPa, mm, ...).
+with :func:`to_display`, which knows the paper's engineering units (MPa, mm, ...). The units
+a log may be written in are :mod:`epid.logs`' concern.
 Unit strings are plain ASCII (``"Pa/V"``, ``"N*s/m"``) so they survive any terminal.
 """
 
@@ -33,22 +34,6 @@ DISPLAY: dict[str, tuple[str, float]] = {
     "1/s": ("1/s", 1.0),
     "V/V": ("V/V", 1.0),
 }
-
-# Pressure units a log may use, as factors to Pa.
-PRESSURE_TO_PA: dict[str, float] = {
-    "pa": 1.0,
-    "kpa": 1e3,
-    "mpa": 1e6,
-    "bar": 1e5,
-    "mbar": 1e2,
-    "psi": 6894.757293168,
-}
-
-# Length units a log may use, as factors to m.
-LENGTH_TO_M: dict[str, float] = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "um": 1e-6}
-
-# Time units a log may use, as factors to s.
-TIME_TO_S: dict[str, float] = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0, "h": 3600.0}
 
 
 def to_display(value: float, si_unit: str) -> tuple[float, str]:

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 from enum import StrEnum
-from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -21,11 +20,8 @@ from epid.cli.common import (
     print_json,
     print_table,
 )
-from epid.cli.logopts import ColOpt, UnitOpt
+from epid.cli.logopts import ColOpt, LogArg, UnitOpt
 
-LogArg = Annotated[
-    Path, typer.Argument(exists=True, dir_okay=False, readable=True, help="The log file.")
-]
 LoadedOpt = Annotated[
     bool,
     typer.Option("--loaded", help="The load block was on: --save writes [friction.loaded]."),

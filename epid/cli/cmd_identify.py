@@ -6,7 +6,6 @@ valve's static curve, Figure 2a), each in its own section.
 from __future__ import annotations
 
 from enum import StrEnum
-from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -26,6 +25,7 @@ from epid.cli.common import (
 from epid.cli.logopts import (
     ColOpt,
     InputColOpt,
+    LogArg,
     OutputColOpt,
     OutputUnitOpt,
     TimeColOpt,
@@ -33,11 +33,6 @@ from epid.cli.logopts import (
     UnitOpt,
 )
 from epid.errors import UsageError
-
-LogArg = Annotated[
-    Path, typer.Argument(exists=True, dir_okay=False, readable=True, help="The log file.")
-]
-
 
 # ---------------------------------------------------------------------------- fit-step
 # (self-contained section: its own imports, so the other commands of this module can

@@ -16,11 +16,16 @@ A column is given by its header name or by its 0-based index (a value of digits 
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from epid.errors import UsageError
+
+LogArg = Annotated[
+    Path, typer.Argument(exists=True, dir_okay=False, readable=True, help="The log file.")
+]
 
 TimeColOpt = Annotated[
     str | None,
