@@ -163,6 +163,53 @@ def python_outputs(params: Any, ops: list[tuple]) -> np.ndarray:
     return np.asarray(out, dtype=np.int64).reshape(-1, 3)
 
 
+#: What the improved law does at a step (after it): its mode, and in CREEP the part of the
+#: cycle (the decision sample counts as preload, the sample that ends a cycle as vent).
+PHASES = ("MOVE", "HOLD", "vent", "preload", "pulse", "brake")
+#: The phases the back-to-back sequence must contain for the improved law.
+B2B_PHASES = ("MOVE", "HOLD", "preload", "pulse", "brake")
+
+
+def _phase(c: Any) -> str:
+    from epid.controller import MODE_HOLD, MODE_MOVE
+
+    if c.mode == MODE_MOVE:
+        return "MOVE"
+    if c.mode == MODE_HOLD:
+        return "HOLD"
+    p = c.params
+    j = c.phase_n - 1 - p.n_vent  # phase_n = k + 1 after the step; 1 after a cycle's end
+    if j < 0:
+        return "vent"
+    if j < p.n_pre:
+        return "preload"
+    return "pulse" if j < p.n_pre + p.n_pulse else "brake"
+
+
+def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
+    """Samples of each phase (:data:`PHASES`) of the improved law in a sequence, its creep
+    decisions and how many of them changed the learned preload (rule I4)."""
+    from epid.controller import IPDController
+
+    c = IPDController(params)
+    counts = dict.fromkeys(PHASES, 0)
+    decisions = learned = 0
+    for op in ops:
+        if op[0] == "I":
+            c.init(op[1])
+            continue
+        before = c.u_learn
+        c.step(op[1], float(np.float32(op[2])))
+        ph = _phase(c)
+        counts[ph] += 1
+        if ph == "preload" and c.phase_n == params.n_vent + 1:  # this step decided
+            decisions += 1
+            learned += int(c.u_learn != before)
+    counts["creep_decisions"] = decisions
+    counts["preload_learned"] = learned
+    return counts
+
+
 def parse_b2b(text: str) -> np.ndarray:
     lines = text.strip().splitlines()
     if not lines or not lines[-1].startswith("END"):
@@ -214,15 +261,18 @@ def check_b2b(work: Path, params: Any, ops: list[tuple], name: str = "back-to-ba
         (work / "b2b_ops.txt").write_text(b2b_text(ops))
         make("b2b_host", work)
         c_out = parse_b2b(run(["./b2b_host", "b2b_ops.txt"], work))
-        return _dac_verdict(name, c_out, python_outputs(params, ops), params)
+        return _dac_verdict(name, c_out, params, ops)
 
     return _guard(name, go)
 
 
-def _dac_verdict(name: str, c_out: np.ndarray, py_out: np.ndarray, params: Any) -> Check:
+def _dac_verdict(name: str, c_out: np.ndarray, params: Any, ops: list[tuple]) -> Check:
+    """Back-to-back figures of the C outputs ``c_out`` against the reference on ``ops``;
+    for the improved law also the phases the sequence covers (all of B2B_PHASES needed)."""
     from epid.codegen.export import dac_range
 
     dac_lo, dac_hi = dac_range(params)
+    py_out = python_outputs(params, ops)
     v = compare_dacs(c_out, py_out)
     v.update(sequence_figures(py_out, dac_hi))
     v["in_range"] = outputs_in_range(c_out, dac_lo, dac_hi)
@@ -232,11 +282,35 @@ def _dac_verdict(name: str, c_out: np.ndarray, py_out: np.ndarray, params: Any) 
         and v["max_diff"] <= B2B_MAX_DIFF
         and v["in_range"]
     )
+    units = {"match": "1", "max_diff": "count", "samples": "1"}
+    of = f"{v['samples']}"
+    modes = ""
+    if getattr(params, "law", "paper") == "improved":
+        from epid.codegen.export import learning_ops
+
+        cov = mode_coverage(params, ops)
+        missing = [ph for ph in B2B_PHASES if cov[ph] == 0]
+        v["modes"] = cov
+        v["modes_missing"] = missing
+        v["learning_samples"] = sum(op[0] == "S" for op in learning_ops(params))
+        units.update({f"modes.{key}": "sample" for key in PHASES})
+        units.update({"modes.creep_decisions": "1", "modes.preload_learned": "1"})
+        units["learning_samples"] = "1"
+        ok = ok and not missing
+        creep = cov["vent"] + cov["preload"] + cov["pulse"] + cov["brake"]
+        of += f" ({v['learning_samples']} preload learning)"
+        modes = (
+            f"; MOVE {cov['MOVE']}, HOLD {cov['HOLD']}, CREEP {creep} (pulse {cov['pulse']}, "
+            f"brake {cov['brake']}), {cov['creep_decisions']} creep cycles, preload learned "
+            f"{cov['preload_learned']}x"
+        )
+        if missing:
+            modes += "; not covered: " + ", ".join(missing)
     fig = (
-        f"{100 * v['match']:.2f} % identical of {v['samples']}, max diff "
-        f"{v['max_diff']} count ({v['saturated']} saturated, {v['valve_switches']} switches)"
+        f"{100 * v['match']:.2f} % identical of {of}, max diff {v['max_diff']} count "
+        f"({v['saturated']} saturated, {v['valve_switches']} switches){modes}"
     )
-    return Check(name, ok, fig, v, {"match": "1", "max_diff": "count", "samples": "1"})
+    return Check(name, ok, fig, v, units)
 
 
 def check_pil(work: Path, params: Any, ops: list[tuple]) -> Check:
@@ -251,7 +325,7 @@ def check_pil(work: Path, params: Any, ops: list[tuple]) -> Check:
         (work / "b2b_input.txt").write_text(b2b_text(ops))
         make("pil.elf", work)
         out = make("pil", work)
-        c = _dac_verdict(name, parse_b2b(out), python_outputs(params, ops), params)
+        c = _dac_verdict(name, parse_b2b(out), params, ops)
         return Check(name, c.passed, c.figure + " on Cortex-M4F (qemu)", c.values, c.units)
 
     return _guard(name, go)
@@ -430,6 +504,54 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     for label, r in (("ref at 0", 0.0), ("ref at the stroke end", stroke)):
         ops = [*start, *[("S", adc_mid, r)] * 10]
         out.append((label + " (allowed)", ops, 15, 0))
+    if getattr(params, "law", "paper") == "improved":
+        out += improved_fault_scenarios(params)
+    return out
+
+
+#: The improved law's phases in which a fault must vent both valves (faults check).
+FAULT_PHASES = ("HOLD", "vent", "preload", "pulse", "brake")
+
+
+def improved_fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
+    """Faults that strike in every phase of the improved law (HOLD and each part of a creep
+    cycle; MOVE is the paper's scenarios above): a reference NaN and an ADC at 4095 at
+    the step after the one in that phase, the same 5 steps later (latched), and a re-init
+    after it. Python runs the reference to find the step (piston held, so the creep
+    cycles repeat): the target is the measured position (HOLD) or 3 mm-ish beyond it."""
+    from epid.controller import IPDController
+
+    per_count = params.K_m * params.K_AD
+    adc0 = int(round(0.5 * params.stroke * per_count))
+    off = max(1, int(round(0.5 * (params.e_out + params.e_near) * per_count)))
+    n = params.n_still + 3 + params.n_vent + params.n_pre + params.n_pulse + params.n_brake
+    out = []
+    for phase in FAULT_PHASES:
+        ref = float(np.float32((adc0 + (0 if phase == "HOLD" else off)) / per_count))
+        c = IPDController(params)
+        c.init(adc0)
+        ops: list[tuple] = [("I", adc0)]
+        for _ in range(n):
+            ops.append(("S", adc0, ref))
+            c.step(adc0, ref)
+            if _phase(c) == phase and (phase != "vent" or c.phase_n > 1):
+                break
+        else:  # the phase never came: a scenario that fails (named) rather than none
+            out.append((f"{phase}: not reached", ops, len(ops) - 2, -1))
+            continue
+        i = len(ops) - 1  # the index of the next step (steps are ops minus the init)
+        good = [("S", adc0, ref)] * 5
+        where = f"{'CREEP ' if phase != 'HOLD' else ''}{phase}"
+        for what, bad, flag in (
+            ("ref NaN", ("S", adc0, float("nan")), 1),
+            ("ADC at 4095", ("S", 4095, ref), 2),
+        ):
+            seq = [*ops, bad, *good]
+            label = f"{what} in {where}"
+            out.append((label, seq, i, flag))
+            out.append((label + ", latched", seq, i + 5, flag))
+        seq = [*ops, ("S", adc0, float("nan")), ("I", adc0), *good]
+        out.append((f"re-init after a fault in {where}", seq, i + 1, 0))
     return out
 
 
@@ -450,7 +572,9 @@ def check_faults(work: Path, params: Any) -> Check:
             c_out = parse_b2b(run(["./b2b_host", "fault_ops.txt"], work))
             py = python_outputs(params, ops)
             here = c_out[idx]
-            if flag == 0:  # a good sample: no flag
+            if flag < 0:  # the scenario could not be built
+                expect = False
+            elif flag == 0:  # a good sample: no flag
                 expect = here[2] == 0
             else:  # the flag is set and both valves are vented
                 expect = (here[2] & flag) == flag and here[0] == 0 and here[1] == 0
@@ -458,7 +582,11 @@ def check_faults(work: Path, params: Any) -> Check:
             if not (in_range and expect and np.array_equal(c_out, py)):
                 bad.append(label)
         ok = not bad
-        fig = f"{len(scen)} cases, outputs in {n_lo}..{n_hi} or 0, safe state and flags as expected"
+        modes = " (MOVE, HOLD, every creep phase)" if params.law == "improved" else ""
+        fig = (
+            f"{len(scen)} cases{modes}, outputs in {n_lo}..{n_hi} or 0, safe state and flags "
+            "as expected"
+        )
         if bad:
             fig = f"{len(bad)} of {len(scen)} cases wrong: " + "; ".join(bad)[:160]
         return Check(name, ok, fig, {"cases": len(scen), "failed": bad})
@@ -513,9 +641,9 @@ def check_footprint(work: Path, prefix: str) -> Check:
 def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, prefix: str,
                case: str, pil: bool = True) -> Verdict:  # fmt: skip
     """All checks on the rendered ``files`` (name -> text), in a temporary folder."""
-    from epid.codegen.export import sensor_ops
+    from epid.codegen.export import b2b_ops
 
-    ops = sensor_ops(project, traj)
+    ops = b2b_ops(project, traj, params)
     with tempfile.TemporaryDirectory(prefix="epid-check-") as tmp:
         work = Path(tmp)
         for n, text in files.items():

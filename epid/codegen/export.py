@@ -559,6 +559,51 @@ def sensor_ops(project: Project, trajectory: Any) -> list[tuple]:
     return ops
 
 
+def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
+    """A sensor sequence that drives the improved law's preload learning (rule I4) to both
+    limits: a bumpless init 3 mm short of the target, then creep cycles in which the
+    piston never moves (the preload rises by pre_step per cycle up to u_hi), then cycles in
+    which every decision finds it past the target (the preload falls down to u_lo), each
+    continued two cycles into its limit. The closed-loop run alone rarely moves the
+    preload (its pulses move the piston and do not overshoot). ``[]`` for the paper's law.
+    Python runs the reference controller to know where the decisions fall."""
+    from epid.controller import MODE_CREEP, IPDController
+
+    if params.law != "improved":
+        return []
+    k = params.float32_constants()
+    per_count = params.K_m * params.K_AD
+    ref = float(np.float32(0.5 * params.stroke))
+    adc_ref = int(round(ref * per_count))
+    off = max(1, int(round(0.5 * (params.e_out + params.e_near) * per_count)))  # counts
+    cycle = params.n_vent + params.n_pre + params.n_pulse + params.n_brake
+    span = float(k["u_hi"] - k["u_lo"])
+    step = float(k["pre_step"])
+    cycles = min(max_cycles, (int(math.ceil(span / step)) if step > 0 else 0) + 3)
+    c = IPDController(params)
+    ops: list[tuple] = [("I", adc_ref - off)]
+    c.init(adc_ref - off)
+    for limit, past in ((k["u_hi"], False), (k["u_lo"], True)):
+        extra, adc = 2, adc_ref - off
+        for _ in range((cycles + 1) * cycle + params.n_still + 2):
+            if past and c.mode == MODE_CREEP and c.phase_n == params.n_vent:
+                adc = adc_ref + off * c.creep_dir  # the next decision finds it past
+            decided = c.mode == MODE_CREEP and c.phase_n == params.n_vent
+            ops.append(("S", adc, ref))
+            c.step(adc, ref)
+            if decided and c.u_learn == limit:
+                extra -= 1
+                if extra < 0:
+                    break
+    return ops
+
+
+def b2b_ops(project: Project, trajectory: Any, params: Any) -> list[tuple]:
+    """The back-to-back input: the closed-loop sequence (:func:`sensor_ops`), and for the
+    improved law its preload-learning sequence (:func:`learning_ops`) after it."""
+    return sensor_ops(project, trajectory) + learning_ops(params)
+
+
 # --------------------------------------------------------------------------- the export
 
 
@@ -660,7 +705,7 @@ def export_c(
         params=params,
         config=config,
         sil=sil_spec(exp, ref),
-        b2b_ops=sensor_ops(project, traj),
+        b2b_ops=b2b_ops(project, traj, params),
         command=command,
         project_name=project_name,
         date=date,
