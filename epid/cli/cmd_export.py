@@ -23,6 +23,14 @@ def export_c_cmd(
     prefix: Annotated[
         str, typer.Option("--prefix", help="Name prefix of the C files and symbols.")
     ] = "epid",
+    law: Annotated[
+        str,
+        typer.Option(
+            "--law",
+            help="Controller law: paper (the paper's I-PD) or improved (in-position window "
+            "and creep pulses, epid.controller).",
+        ),
+    ] = "paper",
     check: Annotated[
         bool,
         typer.Option(
@@ -41,20 +49,26 @@ def export_c_cmd(
     sil_main.c, b2b_main.c with a recorded sensor sequence, a Makefile (make sil / b2b /
     target / pil), a start-up file and linker script for qemu's mps2-an386, and README.md.
 
-    Example: epid export-c --loaded --out ctrl-loaded --check
+    --law improved exports the improved law (rest detector, in-position window, creep
+    pulses with a learned preload) instead of the paper's I-PD.
+
+    Example: epid export-c --loaded --law improved --out ctrl-loaded --check
     """
     from epid.codegen.export import export_c, validate_prefix, write
     from epid.errors import UsageError
     from epid.params import DEFAULT_PROJECT, load_project
 
     validate_prefix(prefix)
+    if law not in ("paper", "improved"):
+        raise UsageError(f"--law {law!r}: choose paper or improved")
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
         raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
     proj = load_project(project)
     path = project or DEFAULT_PROJECT
     name = str(path) if path.exists() else "the paper's values (no project file)"
-    cmd = f"epid export-c{' --loaded' if loaded else ''} --prefix {prefix}"
-    ex, traj = export_c(proj, loaded, prefix, command=cmd, project_name=name)
+    flags = (" --loaded" if loaded else "") + (" --law improved" if law == "improved" else "")
+    cmd = f"epid export-c{flags} --prefix {prefix}"
+    ex, traj = export_c(proj, loaded, prefix, command=cmd, project_name=name, law=law)
     written = write(ex, out, force=force)
     case = "loaded" if loaded else "unloaded"
     verdict = None
@@ -67,6 +81,7 @@ def export_c_cmd(
             "out": str(out),
             "prefix": prefix,
             "case": case,
+            "law": law,
             "files": [p.name for p in written],
             "constants": ex.info["constants"],
         }
@@ -85,8 +100,9 @@ def export_c_cmd(
             ("T_D", p.T_D, "s"),
             ("u_co", p.u_co, "V"),
             ("T", p.T, "s"),
+            ("law", law, ""),
         ]
-        print_table(rows, title=f"epid export-c: wrote {out}/ ({prefix}_ctrl.c, {case})")
+        print_table(rows, title=f"epid export-c: wrote {out}/ ({prefix}_ctrl.c, {case}, {law})")
         if verdict is not None:
             typer.echo("")
             print_table(
