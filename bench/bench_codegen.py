@@ -1,6 +1,6 @@
 """epid export-c: cost of the generated controller and speed of the C closed loop.
 
-Run: python bench/bench_codegen.py [--loaded]
+Run: python bench/bench_codegen.py [--loaded] [--law paper|improved]
 
 - instructions per controller step on the host (valgrind --tool=callgrind on a harness that
   runs N and 2N steps of a recorded closed-loop sensor sequence; the difference divided by
@@ -75,10 +75,11 @@ def instructions_per_step(work: Path, prefix: str, ops: list[tuple], n: int = 20
 
 def main() -> None:
     loaded = "--loaded" in sys.argv
-    case = "loaded" if loaded else "unloaded"
+    law = sys.argv[sys.argv.index("--law") + 1] if "--law" in sys.argv else "paper"
+    case = ("loaded" if loaded else "unloaded") + f", law {law}"
     project = Project()
     exp = Experiment(duration=64.0)
-    ex, traj = export_c(project, loaded, "epid", experiment=exp)
+    ex, traj = export_c(project, loaded, "epid", experiment=exp, law=law)
     ops = sensor_ops(project, traj)
     with tempfile.TemporaryDirectory(prefix="epid-bench-") as tmp:
         work = Path(tmp)
@@ -93,7 +94,7 @@ def main() -> None:
 
     ref = exp.reference(project)
     t0 = time.perf_counter()
-    run_loop(project, loaded, ref, exp.config(), x0=float(ref[0]))
+    run_loop(project, loaded, ref, exp.config(), x0=float(ref[0]), law=law)
     t_py = time.perf_counter() - t0
     sim_s = len(ref) * project.plant.T
     print(f"epid export-c benchmarks ({case})")
