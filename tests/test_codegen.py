@@ -279,3 +279,210 @@ def test_b2b_outputs_in_range_helper():
     assert not chk.outputs_in_range(np.array([[1312, 0, 0]]), 451, 1311)
     assert not chk.outputs_in_range(np.array([[300, 0, 0]]), 451, 1311)
     assert not chk.outputs_in_range(np.array([[500, 500, 0]]), 451, 1311)
+
+
+# ------------------------------------------------------- the improved law (law="improved")
+
+
+@pytest.fixture(scope="module")
+def improved_unloaded():
+    return export_c(P, False, "epid", date="2000-01-01", law="improved")
+
+
+@pytest.fixture(scope="module")
+def improved_loaded():
+    return export_c(P, True, "rig_loaded", date="2000-01-01", law="improved")
+
+
+def _strip_improved(text, guard):
+    # the text without its "#if GUARD_LAW_IMPROVED ... #endif" blocks (none is nested)
+    return re.sub(rf"#if {guard}_LAW_IMPROVED\n.*?#endif[^\n]*\n", "", text, flags=re.S)
+
+
+def test_law_is_a_constant_python_sets(unloaded, improved_unloaded):
+    # Python decides: the header carries the law as a preprocessor constant, 0 or 1
+    assert "#define EPID_LAW_IMPROVED 0\n" in unloaded[0].files["epid_ctrl.h"]
+    assert "#define EPID_LAW_IMPROVED 1\n" in improved_unloaded[0].files["epid_ctrl.h"]
+    # the paper's file defines none of the improved law's constants (unused-const warnings)
+    paper_c = unloaded[0].files["epid_ctrl.c"]
+    for name in ("E_IN", "E_NEAR", "U_PRE0", "PRE_GAIN", "N_STILL", "N_BRAKE"):
+        assert f" {name} = " not in paper_c
+        assert f" {name} = " in improved_unloaded[0].files["epid_ctrl.c"]
+
+
+def test_paper_code_path_is_the_same_text_in_both_laws(unloaded, improved_unloaded):
+    # outside the #if EPID_LAW_IMPROVED blocks the two files differ only in the law's
+    # name on line 4 and in the improved law's extra constants: the paper's steps 1-7
+    # are one text, so the paper law keeps its bit-identity (and its object code)
+    def body(text):
+        text = _strip_improved(text, "EPID")
+        text = re.sub(r"Controller law: \w+\.", "", text)
+        names = "E_IN|E_OUT|E_NEAR|U_PRE0|PRE_STEP|PRE_GAIN|N_STILL|N_VENT|N_PRE|N_PULSE|N_BRAKE"
+        const = rf"/\*(?:(?!\*/).)*\*/\nstatic const \w+ (?:{names}) = [^;]+;\n"
+        return re.sub(const, "", text, flags=re.S)
+
+    paper = unloaded[0].files["epid_ctrl.c"]
+    improved = improved_unloaded[0].files["epid_ctrl.c"]
+    assert body(paper) == body(improved)
+
+    def header(text):  # the same apart from the law's value
+        return re.sub(r"LAW_IMPROVED [01]\n", "LAW_IMPROVED ?\n", _strip_improved(text, "EPID"))
+
+    assert header(unloaded[0].files["epid_ctrl.h"]) == header(
+        improved_unloaded[0].files["epid_ctrl.h"]
+    )
+
+
+def test_improved_constants_are_the_reference_float32(improved_unloaded, improved_loaded):
+    # E_IN .. PRE_GAIN are ControllerParams.float32_constants() bit for bit; the counts
+    # are the integer parameters (defaults IMPROVED_* of epid.controller)
+    for (ex, _), is_loaded, prefix in (
+        (improved_unloaded, False, "epid"),
+        (improved_loaded, True, "rig_loaded"),
+    ):
+        p = ControllerParams.from_project(P, is_loaded, law="improved")
+        k = p.float32_constants()
+        text = ex.files[f"{prefix}_ctrl.c"]
+        lits = dict(re.findall(r"static const float (\w+) = ([^;]+);", text))
+        pairs = (("E_IN", "e_in"), ("E_OUT", "e_out"), ("E_NEAR", "e_near"), ("U_PRE0", "u_pre0"),
+                 ("PRE_STEP", "pre_step"), ("PRE_GAIN", "pre_gain"), ("U_HI", "u_hi"),
+                 ("U_LO", "u_lo"))  # fmt: skip
+        for c_name, key in pairs:
+            assert np.float32(float(lits[c_name][:-1])) == k[key], c_name
+        ints = dict(re.findall(r"static const uint16_t (\w+) = (\d+)u;", text))
+        for c_name, key in (("N_STILL", "n_still"), ("N_VENT", "n_vent"), ("N_PRE", "n_pre"),
+                            ("N_PULSE", "n_pulse"), ("N_BRAKE", "n_brake")):  # fmt: skip
+            assert int(ints[c_name]) == getattr(p, key), c_name
+        assert "the default epid.controller.IMPROVED_E_IN" in text
+        assert f"#define {prefix.upper()}_LAW_IMPROVED 1\n" in ex.files[f"{prefix}_ctrl.h"]
+
+
+def test_improved_files_are_float32_only_and_complete(improved_unloaded, improved_loaded):
+    for ex, _ in (improved_unloaded, improved_loaded):
+        for name, text in ex.files.items():
+            assert "${" not in text, name
+            if "_ctrl." in name:
+                code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+                assert not re.search(r"\bdouble\b", code), name
+                assert "malloc" not in code and "math.h" not in code
+                for lit in re.findall(r"(?<![\w.])\d+\.\d*(?:e[-+]?\d+)?[fF]?", code):
+                    assert lit.endswith("f"), (name, lit)
+        # the README names the law and the state size the footprint check measures (40 B)
+        assert "| controller law | improved |" in ex.files["README.md"]
+        assert "state, 40 bytes" in ex.files["README.md"]
+
+
+def test_improved_override_reaches_the_c_and_the_reference():
+    ex, traj = export_c(P, False, "epid", law="improved", n_pulse=3, e_in=0.4e-3)
+    text = ex.files["epid_ctrl.c"]
+    assert "static const uint16_t N_PULSE = 3u;" in text
+    assert "ControllerParams.n_pulse = 3 (an override)" in text
+    assert ex.info["params"].n_pulse == 3 and ex.info["params"].law == "improved"
+
+
+def test_improved_counts_must_fit_the_c_counters():
+    with pytest.raises(UsageError, match="n_pre"):
+        export_c(P, False, "epid", law="improved", n_pre=70000)
+
+
+def test_b2b_input_covers_every_mode_of_the_improved_law(improved_unloaded, improved_loaded):
+    # the closed-loop sequence holds, creeps (pulses and brakes) and moves; the learning
+    # sequence after it moves the preload (rule I4) to both limits
+    for ex, _ in (improved_unloaded, improved_loaded):
+        params = ex.info["params"]
+        cov = chk.mode_coverage(params, chk_ops(ex))
+        for phase in chk.B2B_PHASES:
+            assert cov[phase] > 0, phase
+        assert cov["preload_learned"] > 100 and cov["creep_decisions"] > cov["preload_learned"]
+        u_learn = []
+        from epid.controller import IPDController
+
+        c = IPDController(params)
+        for op in chk_ops(ex):
+            if op[0] == "I":
+                c.init(op[1])
+            else:
+                c.step(op[1], op[2])
+                u_learn.append(c.u_learn)
+        k = params.float32_constants()
+        assert max(u_learn) == k["u_hi"] and min(u_learn) == k["u_lo"]  # both clamps hit
+
+
+def test_improved_fault_scenarios_strike_in_every_phase():
+    # every phase of the improved law gets a NaN reference and a rail ADC; in the preload,
+    # pulse and brake phases a valve is on at the step before: the fault vents it
+    params = ControllerParams.from_project(P, True, law="improved")
+    scen = chk.fault_scenarios(params)
+    labels = [s[0] for s in scen]
+    for phase in ("HOLD", "CREEP vent", "CREEP preload", "CREEP pulse", "CREEP brake"):
+        assert f"ref NaN in {phase}" in labels and f"ADC at 4095 in {phase}" in labels
+    for label, ops, idx, _flag in scen:
+        if label.startswith("ref NaN in CREEP") and label.split()[-1] in ("preload", "pulse",
+                                                                           "brake"):  # fmt: skip
+            py = chk.python_outputs(params, ops)
+            assert py[idx - 1, :2].max() > 0 and py[idx].tolist() == [0, 0, 1], label
+    assert len(scen) == len(chk.fault_scenarios(ControllerParams.from_project(P, True))) + 25
+
+
+@pytest.fixture(scope="module")
+def verdict_improved_unloaded(improved_unloaded):
+    return _verdict(improved_unloaded, "unloaded")
+
+
+@pytest.fixture(scope="module")
+def verdict_improved_loaded(improved_loaded):
+    return _verdict(improved_loaded, "loaded")
+
+
+@pytest.mark.parametrize("case", ["verdict_improved_unloaded", "verdict_improved_loaded"])
+def test_improved_every_check_passes(case, request):
+    v = request.getfixturevalue(case)
+    for c in v.checks:
+        assert c.passed is True, f"{c.name}: {c.status}: {c.figure}"
+    assert [c.name for c in v.checks] == ["back-to-back", "SIL", "PIL", "strict gcc",
+                                          "strict clang", "strict arm-none-eabi-gcc",
+                                          "cppcheck", "sanitizers", "faults",
+                                          "footprint"]  # fmt: skip
+
+
+@pytest.mark.parametrize("case", ["verdict_improved_unloaded", "verdict_improved_loaded"])
+def test_improved_figures(case, request):
+    v = {c.name: c for c in request.getfixturevalue(case).checks}
+    for name in ("back-to-back", "PIL"):
+        vals = v[name].values
+        # bit-identical: every DAC count of every sample, fault flags too
+        assert vals["match"] == 1.0 and vals["max_diff"] == 0 and vals["fault_flags_equal"]
+        assert vals["samples"] == 1600 + vals["learning_samples"]
+        assert vals["modes_missing"] == [] and "HOLD" in v[name].figure
+    # the C closed loop is the Python closed loop of the improved law, sample for sample
+    assert v["SIL"].values["identical_trajectory"] is True
+    assert v["faults"].values["failed"] == [] and v["faults"].values["cases"] == 48
+    assert v["footprint"].values["text"] < 1536 and v["footprint"].values["state"] == 40
+
+
+def test_improved_b2b_catches_a_wrong_learning_step(improved_unloaded, tmp_path):
+    # a PRE_STEP 10 % off is invisible in the closed-loop part (the preload never moves
+    # there) and must be caught by the learning sequence
+    ex, _ = improved_unloaded
+    params = ex.info["params"]
+    good = c_float(params.pre_step)
+    files = dict(ex.files)
+    files["epid_ctrl.c"] = files["epid_ctrl.c"].replace(
+        f"PRE_STEP = {good}", f"PRE_STEP = {c_float(1.1 * params.pre_step)}"
+    )
+    assert files["epid_ctrl.c"] != ex.files["epid_ctrl.c"]
+    for n, text in files.items():
+        (tmp_path / n).write_text(text)
+    c = chk.check_b2b(tmp_path, params, chk_ops(ex))
+    assert c.passed is False and c.values["match"] < 0.999
+
+
+def test_cli_law_option(tmp_path):
+    out = tmp_path / "c"
+    res = runner.invoke(app, ["export-c", "--law", "improved", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output)["law"] == "improved"
+    text = (out / "epid_ctrl.h").read_text()
+    assert "#define EPID_LAW_IMPROVED 1" in text and "--law improved" in text
+    res = runner.invoke(app, ["export-c", "--law", "pid", "--out", str(tmp_path / "d")])
+    assert res.exit_code == 2 and "choose paper or improved" in res.output
