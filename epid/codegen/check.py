@@ -7,7 +7,9 @@ folder gets no build products) and returns a :class:`Verdict`.
 ==============  =============================================================================
 back-to-back    the C controller (host gcc) and :class:`epid.controller.IPDController` fed the
                 same sensor sequence (a closed-loop run that saturates and switches valves):
-                identical DAC counts on >= 99.9 % of the samples, never > 1 count apart
+                identical DAC counts on >= 99.9 % of the samples, never > 1 count apart.
+                Improved law: a preload-learning sequence follows the closed-loop one, and
+                the input must cover MOVE, HOLD and the creep preload, pulse and brake
 SIL             the C closed loop (controller + C plant) against ``epid.sim.closedloop``:
                 position within 0.5 mm RMS, the same settled position (tail mean) to one ADC
                 count per step, overshoot / settling time / steady-state error within 5 %
@@ -19,7 +21,9 @@ strict          no warning under -std=c99 -Wall -Wextra -Wpedantic -Wconversion
                 -fsanitize=address,undefined (and its output unchanged)
 faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, ADC beyond
                 the stroke, step before init: outputs in range, both valves vented and the
-                right flag latched until init; C and Python agree on every output
+                right flag latched until init; C and Python agree on every output.
+                Improved law: also a NaN reference and an ADC rail in HOLD and in each
+                part of a creep cycle (vent, preload, pulse, brake), and a re-init after it
 footprint       the controller object for the Cortex-M4F: text < 1.5 KiB, state < 64 bytes
 ==============  =============================================================================
 

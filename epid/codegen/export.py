@@ -1,5 +1,10 @@
 """Write the C folder of ``epid export-c``: Python decides, the templates only receive text.
 
+The controller law (``law="paper"`` or ``"improved"``) reaches the C as one preprocessor
+constant, ``NAME_LAW_IMPROVED`` 0 or 1 in ``NAME_ctrl.h``; the improved law's rules and
+state are inside ``#if NAME_LAW_IMPROVED`` blocks and its constants are written only for it,
+so the paper law's code path compiles to the same object as before the improved law.
+
 Every number that reaches C is formatted here so that it round-trips exactly:
 ``%.9g`` with an ``f`` suffix for float32 (9 significant digits identify every single),
 ``%.17g`` for double. Every name is checked here (the prefix must be a C identifier).
