@@ -112,32 +112,3 @@ def export_c_cmd(
             )
     if verdict is not None and not verdict.passed:
         raise typer.Exit(1)
-
-
-def demo_export(out: Path, force: bool = False) -> bool:
-    """The last step of ``epid demo``: export and check the C for both cases into
-    ``out/c-unloaded`` and ``out/c-loaded``; prints the verdicts, returns whether all passed.
-    """
-    from epid.codegen.check import run_checks
-    from epid.codegen.export import export_c, write
-    from epid.params import Project
-
-    proj = Project()
-    ok = True
-    rows = []
-    for loaded in (False, True):
-        case = "loaded" if loaded else "unloaded"
-        cmd = f"epid export-c{' --loaded' if loaded else ''} --prefix epid"
-        ex, traj = export_c(proj, loaded, "epid", command=cmd, project_name="epid demo")
-        write(ex, out / f"c-{case}", force=force)
-        v = run_checks(ex.files, proj, traj, ex.info["params"], "epid", case)
-        ok &= v.passed
-        rows += [(f"{case}: {c.name}", c.status, c.figure) for c in v.checks]
-    typer.echo("")
-    print_table(
-        rows,
-        header=("check", "verdict", "figure"),
-        title=f"epid demo: the controller in C, {out}/c-unloaded and {out}/c-loaded "
-        f"(epid export-c --check): {'all passed' if ok else 'FAILED'}",
-    )
-    return ok
