@@ -286,12 +286,26 @@ class StepFitResult:
 # --------------------------------------------------------------------------- helpers
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """The dot product of two vectors, without BLAS.
+
+    OpenBLAS splits a dot product of more than 10,000 elements between threads; on a
+    machine whose other cores are busy, waking them costs milliseconds per call (measured:
+    a 13,000-element ``a @ b`` 2 us median, 1.3 ms mean). einsum runs in this thread.
+    """
+    return float(np.einsum("i,i->", a, b))
+
+
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(_dot(v, v))
+
+
 def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
     """MATLAB ``compare`` NRMSE fit in %."""
-    den = float(np.linalg.norm(y - y.mean()))
+    den = _norm(y - y.mean())
     if den == 0.0:
         return float("nan")
-    return 100.0 * (1.0 - float(np.linalg.norm(y - yhat)) / den)
+    return 100.0 * (1.0 - _norm(y - yhat) / den)
 
 
 def play(u: np.ndarray, width: float, z0: float | None = None) -> np.ndarray:
@@ -608,9 +622,9 @@ class _Problem:
     def _stats(y: np.ndarray, w: np.ndarray | None):
         """Sums of the data that every (c, K) solve reuses."""
         if w is None:
-            return (float(y.size), float(y.sum()), float(y @ y), y)
+            return (float(y.size), float(y.sum()), _dot(y, y), y)
         wy = w * y
-        return (float(w.sum()), float(wy.sum()), float(wy @ y), wy)
+        return (float(w.sum()), float(wy.sum()), _dot(wy, y), wy)
 
     @staticmethod
     def solve(x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None, stats=None):
@@ -618,12 +632,12 @@ class _Problem:
         sw, sy, syy, wy = stats if stats is not None else _Problem._stats(y, w)
         if w is None:
             sx = float(x.sum())
-            sxx = float(x @ x)
+            sxx = _dot(x, x)
         else:
             wx = w * x
             sx = float(wx.sum())
-            sxx = float(wx @ x)
-        sxy = float(wy @ x)
+            sxx = _dot(wx, x)
+        sxy = _dot(wy, x)
         mx, my = sx / sw, sy / sw
         cxx = sxx - sx * mx
         cxy = sxy - sx * my
@@ -898,7 +912,7 @@ def _covariance(C: np.ndarray, r: np.ndarray, w: np.ndarray | None) -> tuple[np.
     except np.linalg.LinAlgError:
         inv = np.linalg.pinv(A)
     wr = r if w is None else w * r
-    s2 = float(wr @ r) / max(n - p, 1)
+    s2 = _dot(wr, r) / max(n - p, 1)
     L0 = _correlation_length(r)
     if L0 == 0:
         return s2 * inv, "white"
