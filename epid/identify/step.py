@@ -503,6 +503,42 @@ def step_model(
     return initial_level + K_p * x
 
 
+class _Held:
+    """A held (piecewise constant) command stored by its levels: ``z[k] = vals[i]`` for
+    ``idx[i] <= k < idx[i + 1]``; the play operator applied (:func:`_play_command`), from
+    ``u``'s change positions ``ku`` (where ``u[k] != u[k - 1]``), so a million samples with
+    a few steps cost a few operations."""
+
+    def __init__(self, u: np.ndarray, ku: np.ndarray, width: float):
+        self.n = u.size
+        self.u = u
+        self.width = width
+        idx = np.concatenate([[0], ku])
+        vals = u[idx]
+        if width > 0:
+            first = float(np.sign(vals[1] - vals[0])) if vals.size > 1 else 1.0
+            hw = 0.5 * float(width)
+            z = float(u[0]) - first * hw
+            zs = np.empty(vals.size)
+            for i, ui in enumerate(vals.tolist()):
+                z = min(max(z, ui - hw), ui + hw)
+                zs[i] = z
+            vals = zs
+        self.idx, self.vals = idx, vals
+        jump = np.flatnonzero(np.diff(vals) != 0) + 1
+        self.k_ev = idx[jump]  # samples at which z changes
+        self.dv = vals[jump] - vals[jump - 1]  # its jumps there
+
+    def at(self, k: int) -> float:
+        return float(self.vals[int(np.searchsorted(self.idx, k, side="right")) - 1])
+
+    def full(self) -> np.ndarray:
+        """z at every sample (the command itself without play)."""
+        if self.width <= 0:
+            return self.u
+        return np.repeat(self.vals, np.diff(np.append(self.idx, self.n)))
+
+
 def _play_command(u: np.ndarray, width: float, z0: float | None) -> np.ndarray:
     if width <= 0:
         return u
@@ -530,15 +566,21 @@ def find_steps(t: np.ndarray, u: np.ndarray, min_size: float | None = None) -> l
     if u.size < 3:
         return []
     d = np.diff(u)
-    rng = float(np.ptp(u))
+    return _find_steps(t, u, min_size, d, np.flatnonzero(d != 0))
+
+
+def _find_steps(t, u, min_size, d, nzi) -> list[Step]:
+    """:func:`find_steps` given ``d = diff(u)`` and ``nzi``, where ``d != 0``."""
+    # u is constant between its changes: its range is that of the levels
+    rng = float(np.ptp(u[np.concatenate([[0], nzi + 1])]))
     if rng == 0.0:
         return []
-    nz = d[d != 0]
+    nz = d[nzi]
     noise = 1.4826 * float(np.median(np.abs(nz - np.median(nz)))) if nz.size > 20 else 0.0
     if noise > 0 and nz.size < 0.2 * d.size:
         noise = 0.0  # a clean staircase: the few changes are the steps themselves
     thr = max(0.02 * rng, 8.0 * noise) if min_size is None else float(min_size)
-    big = np.flatnonzero(np.abs(d) > thr)
+    big = nzi[np.abs(nz) > thr] if thr >= 0 else np.flatnonzero(np.abs(d) > thr)
     if big.size == 0:
         return []
     # group consecutive changes (within 3 samples) into one step
@@ -565,16 +607,15 @@ def find_steps(t: np.ndarray, u: np.ndarray, min_size: float | None = None) -> l
     return steps
 
 
-def _mark_reversals(steps: list[Step], u: np.ndarray, width: float) -> list[Step]:
+def _mark_reversals(steps: list[Step], zc: _Held) -> list[Step]:
     import dataclasses
 
-    z = _play_command(u, width, None)
     out = []
     prev = 0.0
     for i, s in enumerate(steps):
         rev = i > 0 and np.sign(s.size) != np.sign(prev)
-        end = steps[i + 1].index if i + 1 < len(steps) else u.size
-        dz = float(z[end - 1] - z[s.index - 1])
+        end = steps[i + 1].index if i + 1 < len(steps) else zc.n
+        dz = zc.at(end - 1) - zc.at(s.index - 1)
         out.append(dataclasses.replace(s, reversal=bool(rev), du_effective=dz))
         prev = s.size
     return out
@@ -1011,26 +1052,40 @@ def fit_step(
     if n < 10:
         raise DataError(f"only {n} samples; record at least a few time constants of data")
     for arr, nm in ((t, "time"), (u, names["u"]), (y, names["y"])):
-        if not np.all(np.isfinite(arr)):
+        # a finite sum: every value finite (an overflowing sum: look at the values)
+        if not math.isfinite(float(arr.sum())) and not np.all(np.isfinite(arr)):
             k = int(np.flatnonzero(~np.isfinite(arr))[0])
             raise DataError(f"{nm} is not finite at sample {k}; remove or fill that row")
-    if np.any(np.diff(t) <= 0):
-        raise DataError("time must be strictly increasing")
+    # uniform: every time within 1 % of a step of its grid, so strictly increasing, and
+    # the sample time is the grid's step
+    uni, h = _uniform(t)
+    if uni:
+        hmed = h
+    else:
+        dt = np.diff(t)
+        if np.any(dt <= 0):
+            raise DataError("time must be strictly increasing")
+        hmed = float(np.median(dt))
+        del dt
 
-    steps = find_steps(t, u, min_step)
+    d_u = np.diff(u)
+    nzi = np.flatnonzero(d_u != 0)
+    steps = _find_steps(t, u, min_step, d_u, nzi)
+    del d_u
     if not steps:
         raise DataError(
             f"no step in the {names['u']} column (it varies by {np.ptp(u):.4g} at most); "
             "record a log in which the command jumps at least once and is then held"
         )
-    steps = _mark_reversals(steps, u, play_width)
+    zc = _Held(u, nzi + 1, play_width)
+    steps = _mark_reversals(steps, zc)
     _check_saturation(t, y, steps, names)
 
-    uni, h = _uniform(t)
-    hmed = float(np.median(np.diff(t)))
-    z = _play_command(u, play_width, None)
-    w = z - z[0]
-    s_ev, dv_ev = _events(t, z)
+    k_ev, dv_ev = zc.k_ev, zc.dv
+    s_ev = t[k_ev]
+    # the full-rate command only when the fit is not on block means
+    z = None if uni and n >= _BLOCK_MIN_N and 0 < k_ev.size <= _BLOCK_MAX_EVENTS else zc.full()
+    w = None if z is None else z - z[0]
     if uni:
 
         def xfull(T, th):
@@ -1049,9 +1104,8 @@ def fit_step(
     T_lo = max(0.25 * hmed, 1e-3 * longest)
     T_hi = 5.0 * longest
     theta_max = max(min(0.5 * min(s.duration for s in steps), span / 4), 2 * hmed)
-    k_ev = np.flatnonzero(np.diff(z) != 0) + 1
     blocks = None
-    if uni and n >= _BLOCK_MIN_N and 0 < k_ev.size <= _BLOCK_MAX_EVENTS:
+    if z is None:
         sig0 = k_ev.astype(float)
         blocks = _BlockProblem(y, sig0, dv_ev, h, not dead_time, (T_lo, T_hi), theta_max)
 
@@ -1128,7 +1182,7 @@ def fit_step(
         dead_time_fixed=not dead_time,
         stderr_method=method,
         u_initial=float(u[0]),
-        z_initial=float(z[0]),
+        z_initial=float(zc.vals[0]),
         sample_time=hmed,
         uniform=uni,
         warnings=tuple(warn),
@@ -1336,13 +1390,14 @@ def _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h) -> list[S
 def _check_saturation(t, y, steps, names) -> None:
     """A flat output at its extreme across a command step: a saturated sensor or ADC."""
     for extreme, word in ((float(np.max(y)), "maximum"), (float(np.min(y)), "minimum")):
+        flat = [st for st in steps if y[st.index - 1] == extreme and y[st.index] == extreme]
+        if not flat:
+            continue  # no step starts at the extreme (the usual case: no pass over y)
         at = y == extreme
         if at.sum() < 5:
             continue
-        for st in steps:
+        for st in flat:
             k = st.index
-            if not (at[k - 1] and at[k]):
-                continue
             # length of the flat run after the step
             rest = at[k:]
             j = int(np.argmin(rest)) if not rest.all() else rest.size
