@@ -441,6 +441,27 @@ def _x_blocks(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT:
     return xs / m
 
 
+def _x_blocks_many(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT):
+    """:func:`_x_blocks` for many ``hT`` at once, shape ``(hT.size, a.size)``; the blocks
+    must tile ``[a[0], a[-1] + m[-1])``.
+
+    From the running sum ``S(p) = sum_{n < p} x_n = sum_j dv_j [(P_j - ns_j) -
+    (q^(ns_j - sig_j) - q^(P_j - sig_j)) / (1 - q)]``, ``P_j = max(p, ns_j)``,
+    ``ns_j = floor(sig_j) + 1`` (the first sample after the jump), at the block edges: a
+    block's mean is ``(S(end) - S(start)) / m``. Every exponent is <= 0 (no overflow); a
+    few jumps and edges cost one exponential each per ``hT``, with no Python loop.
+    """
+    hT = np.asarray(hT, dtype=float)[:, None, None]
+    edges = np.append(a, a[-1] + m[-1])[:, None]  # (edges, 1)
+    ns = np.floor(sig) + 1.0
+    P = np.maximum(edges, ns)  # (edges, jumps)
+    lin = (P - ns) @ dv  # (edges,)
+    g = -np.expm1(-hT[:, :, 0])  # (nT, 1)
+    ex = (np.exp(-(ns - sig) * hT) - np.exp(-(P - sig) * hT)) @ dv  # (nT, edges)
+    S = lin - ex / g
+    return np.diff(S, axis=1) / m
+
+
 def _x_samples(lo: int, hi: int, sig: np.ndarray, dv: np.ndarray, hT: float) -> np.ndarray:
     """The same x at the samples ``lo..hi-1``: levels by repetition, and each jump's
     exponential only until it is below 1e-16 (``_SETTLED`` time constants)."""
@@ -923,13 +944,30 @@ class _BlockProblem(_Problem):
             ths = np.concatenate(
                 [[0.0], np.geomspace(max(h, self.theta_max / 100), self.theta_max, 6)]
             )
-        best = (math.inf, Ts[0], 0.0)
-        for th in ths:
-            for T in Ts:
-                r = self.rss_reduced(key, T, th)
-                if r < best[0]:
-                    best = (r, T, th)
-        return best[1], best[2]
+        # every grid point at once: the block means of x as a (T, block) matrix per
+        # theta, (c, K) by the centred normal equations of :meth:`solve`, vectorised
+        a, m = self._blocks[key]
+        _, yb, wb = self._red[key]
+        sw, sy, syy, wy = self._rstats[key]
+        my = sy / sw
+        cyy = syy - sy * my
+        rss = np.full((ths.size, Ts.size), np.inf)
+        for i, th in enumerate(ths.tolist()):
+            X = _x_blocks_many(a, m, self.sig0 + th / h, self.dv, h / Ts)
+            sx = np.einsum("tb,b->t", X, wb)
+            sxx = np.einsum("tb,tb,b->t", X, X, wb)
+            sxy = np.einsum("tb,b->t", X, wy)
+            cxx = sxx - sx * (sx / sw)
+            cxy = sxy - sx * my
+            flat = cxx <= 1e-12 * np.maximum(sxx, 1e-300)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(flat, cyy, cyy - cxy / cxx * cxy)
+            rss[i] = np.where(np.isfinite(r), np.maximum(r, 0.0), np.inf)
+        k = int(np.argmin(rss))  # the first minimum, theta-major as a loop would find it
+        if not np.isfinite(rss.flat[k]):
+            return float(Ts[0]), 0.0
+        i, j = divmod(k, Ts.size)
+        return float(Ts[j]), float(ths[i])
 
 
 def _gram(C: np.ndarray, r: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
