@@ -300,6 +300,27 @@ def _norm(v: np.ndarray) -> float:
     return math.sqrt(_dot(v, v))
 
 
+def _fit_stats(y: np.ndarray, r: np.ndarray) -> tuple[float, float]:
+    """(fit %, RMS) of the residual ``r = y - yhat`` (one norm of r for both)."""
+    rn = _norm(r)
+    den = _norm(y - y.mean())
+    fp = float("nan") if den == 0.0 else 100.0 * (1.0 - rn / den)
+    return fp, rn / math.sqrt(r.size)
+
+
+def _add_x(out: np.ndarray, lo: int, sig: np.ndarray, dv: np.ndarray, hT: float, scale: float):
+    """``out += scale * x`` at the samples ``lo..lo+out.size-1`` (x of :func:`_x_samples`):
+    each jump's level over the rest, its exponential only while above 1e-16."""
+    hi = lo + out.size
+    span = int(_SETTLED / hT) + 1
+    for sj, dj in zip(sig.tolist(), dv.tolist(), strict=True):
+        nj = min(max(math.floor(sj) + 1, lo), hi)
+        out[nj - lo :] += scale * dj
+        e = min(hi, nj + span)
+        if e > nj:
+            out[nj - lo : e - lo] -= (scale * dj) * np.exp(-(np.arange(nj, e) - sj) * hT)
+
+
 def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
     """MATLAB ``compare`` NRMSE fit in %."""
     den = _norm(y - y.mean())
@@ -422,6 +443,16 @@ def _x_blocks(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT:
     approximation: the block mean of the ZOH-exact response, whatever the block length.
     """
     g = -math.expm1(-hT)
+    if sig.size == 1:
+        # one jump (a step's own fit): the same sums without the search, over every block
+        ns = math.floor(sig[0]) + 1.0
+        p0 = np.maximum(a, ns)  # the block's first sample after the jump
+        c = np.maximum(a + m, ns) - p0  # its samples after the jump
+        part = np.expm1(-c * hT)
+        part *= np.exp(-(p0 - sig[0]) * hT)
+        part /= g
+        part += c
+        return part * (float(dv[0]) / m)
     geo = -np.expm1(-m * hT) / g
     cv = np.concatenate([[0.0], np.cumsum(dv)])
     idx = np.searchsorted(sig, a, side="left")
@@ -1174,14 +1205,20 @@ def fit_step(
     if th < 1e-9 * T:
         th = 0.0  # a bound reached numerically: print 0, not 1e-23
     cov, method = _covariance(sol["cols"], sol["r"], sol["w"])
-    r = sol["r"] if sol["w"] is None else y - c - K * xfull(T, th)
+    if sol["w"] is None:
+        r = sol["r"]
+    else:  # the residual at every sample, y - c - K x, in one array
+        r = xfull(T, th)
+        r *= -K
+        r += y
+        r -= c
     se = {nm: float(math.sqrt(max(cov[i, i], 0.0))) for i, nm in enumerate(sol["names"])}
     if not dead_time:
         se["dead_time"] = 0.0
     if not abs(K) > 4.0 * se["K_p"]:
         raise FitError(
             f"the {names['y']} does not respond to the steps of the {names['u']} (gain "
-            f"{K:.4g} +- {se['K_p']:.2g}, fit {_fit_percent(y, y - r):.1f} %); check the "
+            f"{K:.4g} +- {se['K_p']:.2g}, fit {_fit_stats(y, r)[0]:.1f} %); check the "
             "columns, or record with larger command steps"
         )
     est = {"T_p": T, "K_p": K, "dead_time": th, "initial_level": c}
@@ -1191,7 +1228,7 @@ def fit_step(
         if k == "dead_time":
             lo = max(lo, 0.0)
         ci[k] = (float(lo), float(hi))
-    yhat = y - r
+    fit_pc, rms = _fit_stats(y, r)
     warn: list[str] = []
     rev = [s for s in steps if s.reversal]
     if rev and play_width == 0 and warn_reversals:
@@ -1202,7 +1239,7 @@ def fit_step(
         )
     fits: list[StepFit] = []
     if per_step and blocks is not None:
-        fits = _per_step_blocks(blocks, t, y, yhat, steps, T, th, K, dead_time)
+        fits = _per_step_blocks(blocks, t, y, r, steps, T, th, K, dead_time)
     elif per_step:
         fits = _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h)
     return StepFitResult(
@@ -1212,8 +1249,8 @@ def fit_step(
         initial_level=c,
         stderr=se,
         ci95=ci,
-        fit_percent=_fit_percent(y, yhat),
-        rms=float(np.sqrt(np.mean(r * r))),
+        fit_percent=fit_pc,
+        rms=rms,
         n=n,
         steps=tuple(fits),
         play_width=float(play_width),
@@ -1257,9 +1294,10 @@ def _fit_blocks(prob: _BlockProblem, steps: list[Step], t: np.ndarray, h: float)
     return prob._polish(T0, th0, float(t[-1] - t[0]), m="fine", iters=10, tol=1e-7)
 
 
-def _per_step_blocks(prob, t, y, yhat, steps, T, th, K, dead_time) -> list[StepFit]:
+def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, dead_time) -> list[StepFit]:
     """:func:`_per_step` on the exact block means of the joint fit's fine blocks; fit %
-    and RMS on every sample of the window."""
+    and RMS on every sample of the window (from the joint residual ``r_joint``: the
+    step's own part of the joint model replaced by its own fit)."""
     h, n = prob.h, prob.n
     a_all, _ = prob._blocks["fine"]
     out: list[StepFit] = []
@@ -1299,17 +1337,16 @@ def _per_step_blocks(prob, t, y, yhat, steps, T, th, K, dead_time) -> list[StepF
         if not dead_time:
             se["dead_time"] = 0.0
         Ti, Ki, thi, ci = sol["T"], sol["K"], sol["theta"], sol["c"]
-        # every sample: the joint model with this step's own part replaced
+        # every sample: the joint model with this step's own part replaced, i.e. the
+        # residual yw - yh = r_joint + K x_own - ci - Ki x_step
         sj = sig0[own] + th / h
-        yh = yhat[a:b] - K * _x_samples(a, b, sj, dv[own], h / T)
-        yh += ci + Ki * _x_samples(
-            a, b, np.array([st.index + thi / h]), np.array([st.size]), h / Ti
-        )
+        r = r_joint[a:b] - ci
+        _add_x(r, a, sj, dv[own], h / T, K)
+        _add_x(r, a, np.array([st.index + thi / h]), np.array([st.size]), h / Ti, -Ki)
         k = st.index
-        level = float(yhat[k] - K * _x_samples(k, k + 1, sj, dv[own], h / T)[0] + ci)
-        r = yw - yh
-        fp = _fit_percent(yw, yh)
-        rms = float(np.sqrt(np.mean(r * r)))
+        yhat_k = float(y[k] - r_joint[k])
+        level = float(yhat_k - K * _x_samples(k, k + 1, sj, dv[own], h / T)[0] + ci)
+        fp, rms = _fit_stats(yw, r)
         if st.reversal and abs(st.du_effective) < 1e-12:
             note = "reversal step inside the valve's dead band: no response expected"
         elif st.reversal and abs(st.du_effective - st.size) > 1e-12:
