@@ -33,10 +33,12 @@ from __future__ import annotations
 
 import codecs
 import io
+import math
+import mmap
 import re
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -375,10 +377,19 @@ class _Table:
     has_header: bool
     sep: str
     decimal: str
-    text: str
+    head: str  # the file's text, or only its first lines (complete False)
+    complete: bool
     body_start: int  # offset of the first data line in text
     body_line: int  # its 1-based line number
     kept_lines: np.ndarray | None  # 1-based file line of every row (slow path only)
+    handed: set[int] = field(default_factory=set)  # columns whose array a Log owns
+
+    @property
+    def text(self) -> str:
+        """The whole text, decoded when first needed (to locate an error)."""
+        if not self.complete:
+            self.head, self.complete = _decode(self.path)[0], True
+        return self.head
 
     def label(self, k: int) -> str:
         return self.names[k]
@@ -449,12 +460,83 @@ def _comment_char(text: str, start: int, limit: int = 10000) -> str | None:
     return "mixed"
 
 
+class _NeedText(Exception):
+    """The sniff of the file's first bytes cannot decide: decode the whole file."""
+
+
+_FAST_HEAD = 64 * 1024  # bytes sniffed without decoding the file
+
+
+def _head(path: Path) -> str | None:
+    """The first 64 KB of a large UTF-8 file without a BOM or NUL bytes, decoded; None
+    for anything else (then :func:`_decode` reads the whole file, with its messages)."""
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(_FAST_HEAD)
+            if len(raw) < _FAST_HEAD or raw.startswith(
+                (codecs.BOM_UTF8, codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)
+            ):
+                return None
+            with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+                if mm.find(b"\x00") >= 0 or mm.size() <= _FAST_HEAD:
+                    return None
+        return codecs.getincrementaldecoder("utf-8")().decode(raw, final=False)
+    except (OSError, ValueError):  # also UnicodeDecodeError: perhaps Latin-1
+        return None
+
+
+def _comment_char_file(path: Path, start: int, limit: int = 10000) -> str | None:
+    """:func:`_comment_char` on the file's bytes from byte ``start`` (``#``, ``%``, blanks
+    and line ends are single bytes in UTF-8: the same answer as on the text)."""
+    with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        chars = [c for c in b"#%" if mm.find(bytes([c]), start) >= 0]
+        if not chars:
+            return None
+        if len(chars) > 1:
+            return "mixed"
+        c = bytes(chars)
+        pos = mm.find(c, start)
+        for _ in range(limit):
+            if pos < 0:
+                return c.decode()
+            j = pos - 1
+            while j >= start and mm[j] in b" \t":
+                j -= 1
+            if j >= start and mm[j] not in b"\r\n":
+                return "mixed"
+            pos = mm.find(c, pos + 1)
+        return "mixed"
+
+
 def _parse(path: Path) -> _Table:
-    """Sniff the dialect and parse the whole table with pandas' C engine."""
+    """Sniff the dialect and parse the whole table with pandas' C engine.
+
+    A large UTF-8 file is sniffed from its first 64 KB and handed to pandas without
+    being decoded here; anything the head cannot settle (or pandas rejects) is parsed
+    again from the whole decoded text, so messages and results are those of that path.
+    """
+    path = Path(path)
+    notes: list[str] = []
+    head = _head(path)
+    try:
+        table = _parse_text(path, head, notes)
+    except _NeedText:
+        notes.clear()
+        table = _parse_text(path, None, notes)
+    for msg in notes:
+        warnings.warn(msg, EpidWarning, stacklevel=3)
+    return table
+
+
+def _parse_text(path: Path, head: str | None, notes: list[str]) -> _Table:
+    """:func:`_parse` on the whole text (``head`` None) or on the file's first bytes."""
     import pandas as pd
 
-    path = Path(path)
-    text, utf8, bom = _decode(path)
+    more = head is not None  # the text is only the head: the file goes on
+    if head is None:
+        text, utf8, bom = _decode(path)
+    else:
+        text, utf8, bom = head, None, 0
 
     # the first lines, skipping the leading comments and blanks
     head_end = min(len(text), _HEAD_CHARS)
@@ -462,7 +544,9 @@ def _parse(path: Path) -> _Table:
     lineno = 0
     for line, start, end in _iter_lines(text, 0, head_end):
         lineno += 1
-        if end == head_end and head_end < len(text):
+        if end == head_end and (head_end < len(text) or more):
+            if more:
+                raise _NeedText  # perhaps cut: only the whole text can tell
             break  # a line cut by the sample window
         if _is_skipped(line):
             continue
@@ -470,6 +554,8 @@ def _parse(path: Path) -> _Table:
         if len(sample) >= _SAMPLE_LINES:
             break
     if not sample:
+        if more:
+            raise _NeedText
         raise DataError(f"{path}: no data, only comments or blank lines")
 
     lines = [s[0] for s in sample]
@@ -510,10 +596,8 @@ def _parse(path: Path) -> _Table:
             if len(cand) == len(_split(lines[first_num], sep)) and not any(
                 _is_number(t, decimal) for t in cand
             ):
-                warnings.warn(
-                    f"{path}: skipped {h} line(s) of text above the header on line {sample[h][3]}",
-                    EpidWarning,
-                    stacklevel=3,
+                notes.append(
+                    f"{path}: skipped {h} line(s) of text above the header on line {sample[h][3]}"
                 )
                 head_idx, unit_idx, body_idx = h, u, first_num
         names = _split_header_line(lines[head_idx], sep)
@@ -524,6 +608,8 @@ def _parse(path: Path) -> _Table:
                 for n, u in zip(names, toks + [""] * (len(names) - len(toks)), strict=False)
             ]
     if body_idx >= len(sample):
+        if more:
+            raise _NeedText
         # the header is all there is, unless the sample window cut the file short
         rest = text[sample[-1][2] :]
         if all(_is_skipped(ln) for ln, _, _ in _iter_lines(rest)):
@@ -537,7 +623,12 @@ def _parse(path: Path) -> _Table:
     source: io.IOBase | Path
     kept_lines = None
     skiprows = 0
-    comment = _comment_char(text, body_start)
+    if more:
+        comment = _comment_char_file(path, len(text[:body_start].encode("utf-8")))
+    else:
+        comment = _comment_char(text, body_start)
+    if more and comment == "mixed":
+        raise _NeedText
     if comment != "mixed":
         # the fast path: pandas reads the bytes from the first data line on (and drops
         # whole-line comments itself when they all start with the same character)
@@ -547,7 +638,9 @@ def _parse(path: Path) -> _Table:
             and not any(q in prefix for q in "\"'")
             and (prefix.count("\r") == prefix.count("\r\n") or "\n" not in prefix)
         )
-        if utf8 is not None and plain:
+        if more and not plain:
+            raise _NeedText
+        if (more or utf8 is not None) and plain:
             # fastest: pandas opens the file itself (it splits a large file between
             # threads, ~2x faster than reading a Python buffer) and skips the lines above
             # the first data line; without quotes or mixed line ends above it, its line
@@ -582,7 +675,8 @@ def _parse(path: Path) -> _Table:
         has_header=has_header,
         sep=sep,
         decimal=decimal,
-        text=text,
+        head=text,
+        complete=not more,
         body_start=body_start,
         body_line=body_line,
         kept_lines=kept_lines,
@@ -604,8 +698,12 @@ def _parse(path: Path) -> _Table:
                 encoding="utf-8" if source is path else None,
             )
     except pd.errors.EmptyDataError:
+        if more:
+            raise _NeedText from None
         raise DataError(f"{path}: no data rows; the log is empty") from None
     except (pd.errors.ParserError, ValueError, OverflowError) as exc:
+        if more:
+            raise _NeedText from None  # Latin-1 after the head, a bad line: the slow path
         long = table.first_long_line(ncol)
         if long is not None:
             raise DataError(
@@ -615,6 +713,8 @@ def _parse(path: Path) -> _Table:
         msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
         raise DataError(f"{path}: cannot parse the table ({msg})") from None
     if len(df) == 0:
+        if more:
+            raise _NeedText
         raise DataError(f"{path}: no data rows; the log is empty")
 
     # names: header names, "column k" for extra or headerless columns; drop empty
@@ -646,6 +746,18 @@ def _parse(path: Path) -> _Table:
     return table
 
 
+def _own(vals: np.ndarray) -> bool:
+    """Make pandas' read-only view of a column writable for the Log (the DataFrame is
+    this module's and dropped after reading); False when it cannot be."""
+    if vals.flags.writeable:
+        return True
+    try:
+        vals.flags.writeable = True
+    except ValueError:
+        return False
+    return True
+
+
 def _values(table: _Table, k: int) -> np.ndarray:
     """Column ``k`` as float64 (NaN = missing); a non-numeric or infinite cell is an error."""
     import pandas as pd
@@ -653,7 +765,10 @@ def _values(table: _Table, k: int) -> np.ndarray:
     s = table.df[k]
     kind = s.dtype.kind
     if kind in "fiu":
-        vals = s.to_numpy(dtype=np.float64, copy=True)  # writable, owned by the Log
+        vals = s.to_numpy(dtype=np.float64)  # pandas' own array when float64
+        if k in table.handed or not _own(vals):
+            vals = vals.copy()  # writable, owned by the Log
+        table.handed.add(k)
     else:
         txt = s.astype("string").str.strip()
         if table.decimal == ",":
@@ -680,7 +795,8 @@ def _values(table: _Table, k: int) -> np.ndarray:
                 f"'{cell}' is not a number; fix the cell or delete the line"
             )
         vals[blank] = np.nan
-    inf = np.flatnonzero(np.isinf(vals))
+    # a finite sum: no infinite value (and no NaN)
+    inf = np.flatnonzero(np.isinf(vals)) if not math.isfinite(float(vals.sum())) else vals[:0]
     if inf.size:
         r = int(inf[0])
         raise DataError(
@@ -870,8 +986,9 @@ def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray
     n = next(iter(raw.values())).shape[0]
     lo, hi = 0, n  # rows kept: lo..hi-1
     filled: list[tuple[str, list[int]]] = []
-    for role, vals in raw.items():
-        mask = np.isnan(vals)
+    gaps = [r for r, v in raw.items() if not math.isfinite(float(v.sum()))]
+    for role in gaps:
+        mask = np.isnan(raw[role])
         for a, b in _runs(mask):
             if b - a > MAX_GAP_FILL:
                 la, lb = table.lines_of([a, b - 1])
@@ -898,8 +1015,8 @@ def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray
     order = sorted(raw, key=lambda r: r != "t")
     for role in order:
         vals = raw[role][lo:hi]
-        mask = np.isnan(vals)
-        if mask.any():
+        mask = np.isnan(vals) if role in gaps else None
+        if mask is not None and mask.any():
             idx = np.arange(lo, hi, dtype=np.float64)
             x = raw["t"] if role != "t" and "t" in raw else idx  # t is filled first
             vals = vals.copy()
@@ -1028,6 +1145,8 @@ def read_log(
 def _check_time(table: _Table, t_raw: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
     """``t_raw`` if strictly increasing, else a DataError naming the first bad line."""
     path = table.path
+    if (t_raw[1:] > t_raw[:-1]).all():
+        return t_raw
     d = np.diff(t_raw)
     bad = np.flatnonzero(~(d > 0))
     if bad.size:
