@@ -15,6 +15,7 @@ from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.calibration import fit_calibration
 from epid.params import load_project
+from tests.realdata import REALDATA
 
 runner = CliRunner()
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -268,7 +269,7 @@ def test_cli_real_lab_file_without_header():
     # /work/shared/realdata: a Delft piston log, tab separated, no header, CRLF; column 2 is
     # the transducer voltage and column 5 the lab's own pressure in bar from it (2 bar/V,
     # printed to 3 decimals; see its README): the line is 0.2 MPa/V through zero
-    f = Path("/work/shared/realdata/delft_piston_friction_4bar.tsv")
+    f = REALDATA / "delft_piston_friction_4bar.tsv"
     args = ["calibrate", str(f), "--voltage-col", "2", "--pressure-col", "5"]
     r = runner.invoke(app, [*args, "--pressure-unit", "bar", "--json"])
     assert r.exit_code == 0, r.output

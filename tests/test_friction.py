@@ -21,9 +21,10 @@ from epid.errors import DataError, EpidWarning
 from epid.identify.friction import Segment, fit_stribeck, friction_from_log, stribeck
 from epid.params import Project, load_project
 from epid.sim.experiments import run_experiment
+from tests.realdata import REALDATA
 
 DATA = Path(__file__).resolve().parents[1] / "data"
-DELFT = Path(__file__).resolve().parents[2] / "shared/realdata/delft_piston_friction_4bar.tsv"
+DELFT = REALDATA / "delft_piston_friction_4bar.tsv"
 P = Project()
 runner = CliRunner()
 TRUTH = {"F_c": 24.5, "F_s": 35.0, "v_s": 0.02, "delta": 2.0, "k_f": 65.0}

@@ -30,8 +30,8 @@ from epid.cli.logopts import (
 from epid.errors import DataError, EpidWarning, UsageError
 from epid.logs import ROLES, Log, read_log, read_table
 from epid.params import Transducer
+from tests.realdata import REALDATA
 
-REALDATA = Path("/work/shared/realdata")
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +19,7 @@ from numpy.testing import assert_allclose
 from epid.errors import DataError, FitError
 from epid.identify.step import find_steps, fit_step, play, step_model
 from epid.valve import Curve
+from tests.realdata import REALDATA
 
 T_TRUE = 0.15  # s, paper Figure 1a
 K_TRUE = 0.22e6  # Pa/V, paper (0.22 MPa/V)
@@ -27,7 +27,7 @@ TH_TRUE = 0.02  # s
 Y0 = 0.08e6  # Pa, initial pressure
 GAIN, OFFSET = 0.248e6, -0.273e6  # Eq. 9: p = 0.248 u_p - 0.273 (MPa, V)
 K_AD = 204.8  # count/V, Table 1 (12-bit A/D)
-HEATER = Path("/work/shared/realdata/tclab_heater_steps.csv")
+HEATER = REALDATA / "tclab_heater_steps.csv"
 
 
 def closed_form(t, u, T=T_TRUE, K=K_TRUE, th=TH_TRUE, y0=Y0):
