@@ -20,6 +20,7 @@ from epid.codegen.export import (
     c_double,
     c_float,
     export_c,
+    settle_ops,
     validate_prefix,
     write,
 )
@@ -452,7 +453,10 @@ def test_improved_figures(case, request):
         vals = v[name].values
         # bit-identical: every DAC count of every sample, fault flags too
         assert vals["match"] == 1.0 and vals["max_diff"] == 0 and vals["fault_flags_equal"]
-        assert vals["samples"] == 1600 + vals["learning_samples"]
+        # the closed loop (16 s at T = 10 ms), then the settle and the learning sequences
+        params = ControllerParams.from_project(P, case.endswith("_loaded"), law="improved")
+        settle = sum(op[0] == "S" for op in settle_ops(params))
+        assert vals["samples"] == 1600 + settle + vals["learning_samples"]
         assert vals["modes_missing"] == [] and "HOLD" in v[name].figure
     # the C closed loop is the Python closed loop of the improved law, sample for sample
     assert v["SIL"].values["identical_trajectory"] is True

@@ -603,10 +603,27 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     return ops
 
 
+def settle_ops(params: Any, hold: int = 20) -> list[tuple]:
+    """A piston resting on its target, so the improved law's in-position rule is compared
+    whatever the closed-loop run did: a bumpless init on the target, ``n_still + hold``
+    samples at rest there (the law must enter HOLD), a push one count beyond ``e_out`` for
+    ``hold`` samples (it must leave HOLD), and back to rest. ``[]`` for the paper's law."""
+    if params.law != "improved":
+        return []
+    per_count = params.K_m * params.K_AD
+    adc_ref = int(round(0.5 * params.stroke * per_count))
+    ref = float(np.float32(adc_ref / per_count))
+    push = int(math.ceil(params.e_out * per_count)) + 1
+    rest = [("S", adc_ref, ref)] * (params.n_still + hold)
+    return [("I", adc_ref), *rest, *[("S", adc_ref + push, ref)] * hold, *rest]
+
+
 def b2b_ops(project: Project, trajectory: Any, params: Any) -> list[tuple]:
     """The back-to-back input: the closed-loop sequence (:func:`sensor_ops`), and for the
-    improved law its preload-learning sequence (:func:`learning_ops`) after it."""
-    return sensor_ops(project, trajectory) + learning_ops(params)
+    improved law a settle sequence (:func:`settle_ops`) and its preload-learning sequence
+    (:func:`learning_ops`) after it, so every mode is compared even when the closed loop
+    does not visit it."""
+    return sensor_ops(project, trajectory) + settle_ops(params) + learning_ops(params)
 
 
 # --------------------------------------------------------------------------- the export
