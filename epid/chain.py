@@ -16,7 +16,8 @@ Stages, in order (each uses what the stages before it identified):
 5. friction (Stribeck curve)    -> F_c, v_s, delta and [plant] k_f
 6. tune, unloaded / loaded      -> [controller.*]
 7. the Figure 8 closed loop on the simulator, both loads, both laws
-8. export-c for both loads and its checks (SIL always, PIL when qemu is installed)
+8. export-c for both loads and both laws, and its checks (SIL always, PIL when qemu is
+   installed)
 
 The closed loop is simulated on the identified model (for a user's rig that is the only
 model there is); on the shipped logs it is close to the simulator that made them.
@@ -110,7 +111,8 @@ def run_chain(
     """Run every stage on the logs of ``manifest`` and write the results into ``out``.
 
     Writes ``out/epid.toml`` (every identified value with its source), one PNG per stage,
-    ``out/c-unloaded`` and ``out/c-loaded`` (the C), and ``out/report.html``.
+    the C in ``out/c-unloaded``, ``out/c-loaded`` (the paper's law) and
+    ``out/c-unloaded-improved``, ``out/c-loaded-improved``, and ``out/report.html``.
     ``pil``: run the PIL check (None: when qemu-system-arm is installed).
     """
     from epid import workflow as wf
@@ -241,24 +243,31 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
     asked = pil
     if pil is None:
         pil = have("qemu-system-arm")
-    for loaded in (False, True):
-        case = "loaded" if loaded else "unloaded"
+    for law in _laws():
+        for loaded in (False, True):
+            case = ("loaded" if loaded else "unloaded") + ("" if law == "paper" else f"-{law}")
+            flags = (" --loaded" if loaded else "") + ("" if law == "paper" else f" --law {law}")
 
-        def go(loaded: bool = loaded, case: str = case) -> tuple[Any, str, Path | None]:
-            cmd = f"{command} (epid export-c{' --loaded' if loaded else ''})"
-            ex, traj = export_c(res.project, loaded, "epid", command=cmd, project_name="epid.toml")
-            write(ex, res.out / f"c-{case}", force=True)
-            v = run_checks(ex.files, res.project, traj, ex.info["params"], "epid", case, pil=pil)
-            for c in v.checks:
-                res.verdicts.append(Verdict(f"C export, {case}: {c.name}", c.figure, c.passed))
-            if not pil:
-                why = "not run: --no-pil" if asked is False else "not run: no qemu-system-arm"
-                res.verdicts.append(Verdict(f"C export, {case}: PIL", why, None))
-            failed = [c.name for c in v.checks if c.passed is False]
-            note = "all checks passed" if not failed else f"FAILED: {', '.join(failed)}"
-            return v, note, None
+            def go(
+                loaded: bool = loaded, case: str = case, law: str = law, flags: str = flags
+            ) -> tuple[Any, str, Path | None]:
+                cmd = f"{command} (epid export-c{flags})"
+                ex, traj = export_c(
+                    res.project, loaded, "epid", command=cmd, project_name="epid.toml", law=law
+                )
+                write(ex, res.out / f"c-{case}", force=True)
+                params = ex.info["params"]
+                v = run_checks(ex.files, res.project, traj, params, "epid", case, pil=pil)
+                for c in v.checks:
+                    res.verdicts.append(Verdict(f"C export, {case}: {c.name}", c.figure, c.passed))
+                if not pil:
+                    why = "not run: --no-pil" if asked is False else "not run: no qemu-system-arm"
+                    res.verdicts.append(Verdict(f"C export, {case}: PIL", why, None))
+                failed = [c.name for c in v.checks if c.passed is False]
+                note = "all checks passed" if not failed else f"FAILED: {', '.join(failed)}"
+                return v, note, None
 
-        _stage(res, f"export-c --check ({case})", None, say, go)
+            _stage(res, f"export-c{flags} --check", None, say, go)
 
 
 # ------------------------------------------------------------------------- report
