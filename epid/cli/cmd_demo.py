@@ -91,8 +91,10 @@ def demo_cmd(
 
     The logs are the ones in data/ (the simulator writes them anew into OUT/logs, byte for
     byte the same, so the demo also runs from an installed package). Writes OUT/epid.toml,
-    OUT/figures/, OUT/c-unloaded/, OUT/c-loaded/ and OUT/report.html, which sets the paper's
-    numbers beside epid's. Progress goes to stderr; exit code 1 if a stage or a check fails.
+    OUT/figures/, the C in OUT/c-unloaded/ and OUT/c-loaded/ (the paper's law) and
+    OUT/c-unloaded-improved/, OUT/c-loaded-improved/, and OUT/report.html, which sets the
+    paper's numbers beside epid's. Progress goes to stderr; exit code 1 if a stage or a check
+    fails.
 
     Example: epid demo --out /tmp/epid-demo
     """
