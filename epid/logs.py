@@ -943,7 +943,10 @@ def _convert(
     unit: str,
     transducer: Transducer | None,
     K_m: float | None,
+    inplace: bool = False,
 ) -> tuple[np.ndarray, str]:
+    """``values`` in SI units (``inplace``: overwriting ``values``, which the caller owns;
+    the same numbers, without new arrays of the log's length)."""
     kind = ROLES[role].kind
     if unit == "raw":
         return values, "raw"
@@ -953,6 +956,10 @@ def _convert(
 
             transducer = Transducer()
         # Eq. 9: p = gain * u_p + offset
+        if inplace and values.flags.writeable:
+            values *= transducer.gain
+            values += transducer.offset
+            return values, "Pa"
         return transducer.gain * values + transducer.offset, "Pa"
     if kind == "position" and unit == "V":
         if K_m is None:
@@ -981,7 +988,7 @@ def _fmt_lines(table: _Table, rows: list[int]) -> str:
     return ", ".join(str(n) for n in lines[:8]) + (", ..." if len(lines) > 8 else "")
 
 
-def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray]) -> np.ndarray:
+def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray]) -> range:
     """Fill short interior NaN runs, cut short ones at the ends; return the kept rows."""
     n = next(iter(raw.values())).shape[0]
     lo, hi = 0, n  # rows kept: lo..hi-1
@@ -1033,7 +1040,7 @@ def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray
             EpidWarning,
             stacklevel=3,
         )
-    return np.arange(lo, hi)
+    return range(lo, hi)
 
 
 def read_log(
@@ -1111,14 +1118,14 @@ def read_log(
     raw = {r: _values(table, k) for r, k in cols.items()}
     rows = _fill_missing(table, cols, raw)
 
-    if rows.size < max(int(min_rows), 1):
+    if len(rows) < max(int(min_rows), 1):
         raise DataError(
-            f"{path}: only {rows.size} samples; at least {max(int(min_rows), 1)} are needed, "
+            f"{path}: only {len(rows)} samples; at least {max(int(min_rows), 1)} are needed, "
             "record a longer log"
         )
 
     if "t" not in cols:
-        t = np.arange(rows.size, dtype=np.float64)
+        t = np.arange(len(rows), dtype=np.float64)
     else:
         t = _check_time(table, raw["t"], rows, cols["t"])
         t, _ = _convert(t, "t", unit_of["t"], None, None)
@@ -1127,7 +1134,7 @@ def read_log(
     for role in cols:
         if role == "t":
             continue
-        vals, unit = _convert(raw[role], role, unit_of[role], transducer, K_m)
+        vals, unit = _convert(raw[role], role, unit_of[role], transducer, K_m, inplace=True)
         data[role] = np.ascontiguousarray(vals, dtype=np.float64)
         out_units[role] = unit
     names = {r: table.label(k) for r, k in cols.items()}
@@ -1142,7 +1149,7 @@ def read_log(
     )
 
 
-def _check_time(table: _Table, t_raw: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
+def _check_time(table: _Table, t_raw: np.ndarray, rows: range, k: int) -> np.ndarray:
     """``t_raw`` if strictly increasing, else a DataError naming the first bad line."""
     path = table.path
     if (t_raw[1:] > t_raw[:-1]).all():

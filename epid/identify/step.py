@@ -300,10 +300,23 @@ def _norm(v: np.ndarray) -> float:
     return math.sqrt(_dot(v, v))
 
 
+def _centred_norm(y: np.ndarray) -> float:
+    """``||y - mean(y)||`` in chunks of 64 Ki samples (no array of y's length)."""
+    c = float(y.mean())
+    B = 65536
+    buf = np.empty(min(y.size, B))
+    acc = 0.0
+    for a in range(0, y.size, B):
+        d = buf[: min(y.size - a, B)]
+        np.subtract(y[a : a + d.size], c, out=d)
+        acc += _dot(d, d)
+    return math.sqrt(acc)
+
+
 def _fit_stats(y: np.ndarray, r: np.ndarray) -> tuple[float, float]:
     """(fit %, RMS) of the residual ``r = y - yhat`` (one norm of r for both)."""
     rn = _norm(r)
-    den = _norm(y - y.mean())
+    den = _centred_norm(y)
     fp = float("nan") if den == 0.0 else 100.0 * (1.0 - rn / den)
     return fp, rn / math.sqrt(r.size)
 
@@ -358,11 +371,19 @@ def _uniform(t: np.ndarray) -> tuple[bool, float]:
     """(uniform, mean step): uniform if every time is within 1 % of a step of its grid."""
     n = t.size
     h = (t[-1] - t[0]) / (n - 1)
-    dev = np.arange(n, dtype=float)  # in place: t - (t0 + h k), one array
-    dev *= h
-    dev += t[0]
-    np.subtract(t, dev, out=dev)
-    return bool(max(dev.max(), -dev.min()) <= 0.01 * h), float(h)
+    # t - (t0 + h k) in chunks of 64 Ki samples: one small buffer, no array of length n
+    B = 65536
+    k = np.arange(min(n, B), dtype=float)
+    k *= h
+    dev = np.empty(k.size)
+    worst = 0.0
+    for a in range(0, n, B):
+        m = min(n - a, B)
+        d = dev[:m]
+        np.add(k[:m], t[0] + a * h, out=d)
+        np.subtract(t[a : a + m], d, out=d)
+        worst = max(worst, float(d.max()), -float(d.min()))
+    return bool(worst <= 0.01 * h), float(h)
 
 
 def _x_uniform(w: np.ndarray, h: float, T: float, theta: float) -> np.ndarray:
