@@ -7,7 +7,7 @@ ZOH model (and the valve's play operator), fits each step on its own window, and
 the intervals.
 
 The epid side calls in-process exactly what the CLI command calls: load_project,
-column_map, read_log (the sniffing CSV reader) and fit_step.
+column_map and epid.workflow.fit_step_file (the sniffing CSV reader, then fit_step).
 
 Run: python bench/bench_fit_step_speed.py [repeats]
 """
@@ -44,17 +44,12 @@ def make_log(path: Path) -> None:
 
 
 def run_epid(path: Path):
-    # the same calls as epid.cli.cmd_identify.fit_step_cmd
+    # exactly what `epid fit-step LOG` calls (epid.cli.cmd_identify.fit_step_cmd)
     from epid.cli.logopts import column_map
-    from epid.identify.step import fit_step
-    from epid.logs import read_log
     from epid.params import load_project
+    from epid.workflow import fit_step_file
 
-    proj = load_project(None)
-    data = read_log(path, ["u", "p"], **column_map(), transducer=proj.transducer)
-    return fit_step(
-        data.t, data["u"], data["p"], play_width=proj.valve.width, T_hint=proj.pressure.T_p
-    )
+    return fit_step_file(path, load_project(None), **column_map()).result
 
 
 def run_naive(path: Path):
