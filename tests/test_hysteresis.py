@@ -236,9 +236,9 @@ def test_shipped_sweep_recovers_the_simulator_valve():
     assert_allclose([h.rising.K_p, h.falling.K_p], 0.22e6, rtol=0.03)
     assert_allclose([h.rising.p_sat, h.falling.p_sat], 0.5e6, rtol=0.03)
     assert_allclose(h.width_u, 0.2, rtol=0.03)
-    # the largest gap between two independently fitted branches is biased up by their
-    # scatter (Monte Carlo at this noise: +0.8 % mean, 0.8 % sd) and by the lag: 4 %
-    assert_allclose(h.gap_p, 44e3, rtol=0.04)
+    # width and gap from the whole-loop model: the gap is slope x width = 0.22 MPa/V x 0.2 V
+    # (valve defaults); the sweep's 0.4 s hold widens the measured loop by about 1 %
+    assert_allclose(h.gap_p, 44e3, rtol=0.03)
     assert h.fit_percent > 97
 
 

@@ -10,13 +10,15 @@ are estimated:
    saturation knee ``u_knee = u_dz + p_sat / K_p`` and the linear range
    ``u_lo = u_dz + knee_lo`` .. ``u_hi = u_knee - knee_hi`` where the branch is straight
    (the paper reads 1.1-3.2 V and 0.22 MPa/V, Figure 2b).
-2. The loop: ``width_u`` [V], the horizontal gap between the two branch curves averaged
-   over the pressures where both are straight, and ``gap_p`` [Pa], the largest vertical gap
-   between them over the swept commands.
-3. A model of the whole loop, exactly :class:`epid.valve.Curve` (the play operator of width
+2. A model of the whole loop, exactly :class:`epid.valve.Curve` (the play operator of width
    ``w`` followed by the saturated line with rounded corners, the model the simulator
    uses), fitted to all points in time order by ``scipy.optimize.least_squares``, with its
    fit % (NRMSE: ``100 (1 - ||y - yhat|| / ||y - mean(y)||)``, as MATLAB's ``compare``).
+3. The loop, from that model's two branches: ``width_u`` [V], the horizontal gap between
+   them averaged over the pressures where both are straight, and ``gap_p`` [Pa], the
+   largest vertical gap over the swept commands (slope x width where both are straight).
+   Taken from the one model rather than from the two branch fits, whose independent noise
+   at the corners biases the largest gap upwards (the branch fits only start the model).
 
 The estimates are least squares on the static model; a sweep that is not quasi-static
 (each step held for several pressure time constants T_p) shows a loop wider than the valve's.
@@ -24,6 +26,7 @@ The estimates are least squares on the static model; a sweep that is not quasi-s
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass, field
 
@@ -466,6 +469,14 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
     curve = Curve(*(float(v) for v in sol.x))
     if curve.knee_lo + curve.knee_hi >= curve.p_sat / curve.slope:
         raise FitError(f"{name}: the fitted valve curve has no straight part (its corners overlap)")
+    # the loop's width and largest vertical gap from the whole-loop model (all points, one
+    # slope and one pair of corners for both branches); the branch-by-branch figures above
+    # only start the fit: their independent noise at the corners biases the gap upwards
+    width_u, gap_p = loop_gaps(
+        dataclasses.replace(curve, width=0.0),
+        dataclasses.replace(curve, u_dz=curve.u_dz - curve.width, width=0.0),
+        (float(u.min()), float(u.max())),
+    )
     p_model = curve.static(u)
     # standard errors from the Jacobian (residuals scaled by ps0)
     dof = max(u.size - sol.x.size, 1)
