@@ -70,20 +70,32 @@ replace steps 6-7. Why: on the simulator the paper's law hunts in a stick-slip l
 pressure cannot take back before the piston has jumped several mm, so a correction from
 rest must be a pulse whose force is already falling when the piston breaks away. Extra
 state: ``mode`` (MOVE 0, HOLD 1, CREEP 2), ``still``, ``adc_anchor`` (int), ``phase_n``,
-``creep_dir`` (int -1/0/+1), ``adc_cycle`` (int), ``u_learn``, ``u_pre`` (float32).
-Constants (float32): ``e_in, e_out, e_near = K_m * (e_in, e_out, e_near [m])`` [V],
-``u_pre0 = u_co - pre_drop``, ``pre_step``, ``pre_gain' = pre_gain / K_m`` [V/V]; ints
-``n_still, n_vent, n_pre, n_pulse, n_brake``. ``ae = |e|`` (float32)::
+``creep_dir`` (int -1/0/+1), ``adc_cycle`` (int), ``relaunch``, ``skip`` (0/1),
+``u_learn``, ``u_pre``, ``u_up``, ``u_cap`` (float32).
+Constants (float32): ``e_in, e_out, e_near, e_far, e_coast, e_pre = K_m * (... [m])`` [V],
+``u_pre0 = u_co - pre_drop``, ``pre_step``, ``pre_gain' = pre_gain / K_m`` [V/V],
+``pre_max``, ``pre_slope`` [V per ADC count], ``pre_up0, pre_up, pre_up_max``,
+``cap_drop, cap_up`` [V]; ints ``n_still, n_vent, n_pre, n_pulse, n_brake, n_abort``
+(counts), ``n_abort_from`` (samples). ``ae = |e|`` (float32). The creep zone is ae <=
+e_near; e_near < e_far gives it a hysteresis (no chatter at its edge)::
 
     I0. save I_old = I before step 5 stores Ic (the value of the previous sample)
     I1. rest detector, every sample: if |adc - adc_anchor| <= 1: still += 1
         else: adc_anchor = adc, still = 0
-    I5. if mode != MOVE and ae > e_near: mode = MOVE, still = 0   (a new reference)
+    I5. if mode != MOVE and ae > e_far: mode = MOVE, still = 0     (a new reference)
     MOVE: if still >= n_still and ae <= e_near:          (at rest near the target)
               I = K_R * y - D  (then u = 0; the integral is held from here on)
+              relaunch = 0
               mode = HOLD if ae <= e_in else CREEP (phase_n = 0, creep_dir = 0)
               return (0, 0)
-          else: steps 6-7 of the paper's law with this u
+          I6. (stuck short of the creep zone: the I-PD winds up and the piston jumps)
+          if ae > e_far:                 relaunch = 0
+          elif still >= n_still:         relaunch = 1     (at rest, e_near < ae <= e_far)
+          elif relaunch and still == 0 and ae <= e_coast:   (broke loose, nearly there)
+              I = K_R * y - D, relaunch = 0, mode = CREEP, s = +1 if e > 0 else -1,
+              creep_dir = s, adc_cycle = adc, skip = 1, brake (below) from this sample:
+              phase_n = n_vent + n_pre + n_pulse + 1, return valve -s at u_hi
+          steps 6-7 of the paper's law with this u
     HOLD, CREEP: I = I_old (I2: the integral is held), u = 0, direction = 0
     I2. HOLD (in position): both vented while ae <= e_out; else mode = CREEP
         (phase_n = 0, creep_dir = 0), return (0, 0) (hysteresis e_in < e_out)
@@ -92,20 +104,31 @@ Constants (float32): ``e_in, e_out, e_near = K_m * (e_in, e_out, e_near [m])`` [
         k < n_vent:                    both vented (the piston comes to rest)
         k == n_vent (decision):        if ae <= e_in: mode = HOLD, return (0, 0)
                                        s = +1 if e > 0 else -1
-                                       I4 (if creep_dir != 0), then creep_dir = s,
-                                       adc_cycle = adc,
-                                       u_pre = u_learn + pre_gain' * (ae - e_in)
-        j = k - n_vent < n_pre:        valve s at u_pre (preload), the other vented
+                                       I4 (if skip: skip = 0, elif creep_dir != 0),
+                                       then creep_dir = s, adc_cycle = adc,
+                                       g = min(pre_gain' * (ae - e_pre), pre_max),
+                                       u_pre = min(u_learn + g, u_cap)
+        j = k - n_vent < n_pre:        valve s at u_pre (preload), the other vented;
+                                       I7 (abort): if j >= n_abort_from and
+                                       s * (adc - adc_cycle) >= n_abort (the preload
+                                       itself broke the piston loose): u_cap = u_pre -
+                                       cap_drop, skip = 1, brake from this sample
+                                       (phase_n = n_vent + n_pre + n_pulse + 1)
         next n_pulse samples:          valve s at u_hi (pulse)
         next n_brake samples:          valve -s at u_hi, valve s vented (brake)
         then:                          both vented, phase_n = 1 (next cycle)
         "valve s at m": step 7's limits and rounding (m in [u_lo, u_hi], DAC counts),
         valve A for s = +1, B for s = -1, the other 0.
-    I4. learning the preload at a decision: moved = creep_dir * (adc - adc_cycle);
-        if s != creep_dir: u_learn = u_learn - pre_step      (went past the target)
-        elif moved < 1:    u_learn = u_learn + pre_step      (did not move)
-        then u_learn limited to [u_lo, u_hi]. u_learn starts at u_pre0 (init) and is
-        kept across steps (it converges on the preload at which a pulse just moves).
+    I4. learning the preload at a decision, from the last cycle's move
+        moved = creep_dir * (adc - adc_cycle) [counts] (a pulse moves the piston about
+        (u_pre - u_learn) / pre_slope + 1 counts, so u_learn estimates the preload at
+        which a pulse moves it one count):
+        moved >= 2:  u_learn = u_pre - (moved - 1) * pre_slope, u_up = pre_up
+        moved < 1:   if u_pre >= u_cap: u_cap = min(u_cap + cap_up, u_hi)
+                     u_learn = u_learn + u_up, u_up = pre_up_max
+        moved == 1:  u_up = pre_up; if s == creep_dir: u_learn = u_learn + pre_step
+        then u_learn limited to [u_lo, u_hi]. u_learn starts at u_pre0, u_up at pre_up0,
+        u_cap at u_hi (init); all are kept across steps.
 
 Faults (bits of ``fault_flags``; sticky: once set, the outputs stay vented until
 :meth:`IPDController.init` is called again):
@@ -161,19 +184,37 @@ DEFAULT_DEADBAND = 0.0
 DEFAULT_HYSTERESIS = 0.0
 DEFAULT_E_BAND = 0.0
 
-#: The improved law's defaults (``law="improved"``; rules I1-I6 in the module docstring).
+#: The improved law's defaults (``law="improved"``; rules I0-I7 in the module docstring).
 LAWS = ("paper", "improved")
+#: The improved law's float (>= 0) and whole-number (>= 1) parameters.
+IMPROVED_FLOATS = (
+    "e_in", "e_out", "e_near", "e_far", "e_coast", "pre_drop", "pre_step", "pre_gain", "e_pre",
+    "pre_max", "pre_slope", "pre_up0", "pre_up", "pre_up_max", "cap_drop", "cap_up",
+)  # fmt: skip
+IMPROVED_INTS = ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake", "n_abort", "n_abort_from")
 IMPROVED_E_IN = 0.5e-3  # m, in-position window: enter (about 2 ADC counts)
 IMPROVED_E_OUT = 1.0e-3  # m, in-position window: leave (about 4 counts)
-IMPROVED_E_NEAR = 10e-3  # m, near zone: creep pulses instead of the I-PD
+IMPROVED_E_NEAR = 15e-3  # m, near zone: creep pulses instead of the I-PD
+IMPROVED_E_FAR = 20e-3  # m, creep zone's outer edge (hysteresis); stuck within it: I6
+IMPROVED_E_COAST = 3e-3  # m, I6: a relaunched piston is braked this far from the target
 IMPROVED_N_STILL = 5  # samples within one count: the piston is at rest
 IMPROVED_N_VENT = 10  # samples, creep cycle: both vented (the piston comes to rest)
 IMPROVED_N_PRE = 25  # samples, creep cycle: preload on the driving valve
 IMPROVED_N_PULSE = 4  # samples, creep cycle: driving valve at u_hi
 IMPROVED_N_BRAKE = 6  # samples, creep cycle: driving valve vented, the other at u_hi
 IMPROVED_PRE_DROP = 0.15  # V, first preload u_co - pre_drop
-IMPROVED_PRE_STEP = 0.02  # V, preload learning step
-IMPROVED_PRE_GAIN = 20.0  # V/m, extra preload per metre of error beyond e_in
+IMPROVED_PRE_STEP = 0.015  # V, preload raise after a pulse that moved one count short
+IMPROVED_PRE_GAIN = 20.0  # V/m, extra preload per metre of error beyond e_pre
+IMPROVED_E_PRE = 0.25e-3  # m, error at which the extra preload is zero
+IMPROVED_PRE_MAX = 0.2  # V, largest extra preload
+IMPROVED_PRE_SLOPE = 0.0087  # V of preload per ADC count a pulse moves (learning model)
+IMPROVED_PRE_UP0 = 0.06  # V, first raise after a pulse that did not move
+IMPROVED_PRE_UP = 0.04  # V, raise after a non-moving pulse that follows a move
+IMPROVED_PRE_UP_MAX = 0.08  # V, the raise doubles while pulses do not move, up to this
+IMPROVED_CAP_DROP = 0.05  # V, I7: preload limit = a preload that broke away - cap_drop
+IMPROVED_CAP_UP = 0.02  # V, the limit rises by this after a capped pulse that did not move
+IMPROVED_N_ABORT = 2  # ADC counts of move during the preload that abort the cycle (I7)
+IMPROVED_N_ABORT_FROM = 5  # samples into the preload before I7 watches
 
 
 def fault_text(flags: int) -> str:
@@ -230,6 +271,8 @@ class ControllerParams:
     e_in: float = IMPROVED_E_IN
     e_out: float = IMPROVED_E_OUT
     e_near: float = IMPROVED_E_NEAR
+    e_far: float = IMPROVED_E_FAR
+    e_coast: float = IMPROVED_E_COAST
     n_still: int = IMPROVED_N_STILL
     n_vent: int = IMPROVED_N_VENT
     n_pre: int = IMPROVED_N_PRE
@@ -238,6 +281,16 @@ class ControllerParams:
     pre_drop: float = IMPROVED_PRE_DROP
     pre_step: float = IMPROVED_PRE_STEP
     pre_gain: float = IMPROVED_PRE_GAIN
+    e_pre: float = IMPROVED_E_PRE
+    pre_max: float = IMPROVED_PRE_MAX
+    pre_slope: float = IMPROVED_PRE_SLOPE
+    pre_up0: float = IMPROVED_PRE_UP0
+    pre_up: float = IMPROVED_PRE_UP
+    pre_up_max: float = IMPROVED_PRE_UP_MAX
+    cap_drop: float = IMPROVED_CAP_DROP
+    cap_up: float = IMPROVED_CAP_UP
+    n_abort: int = IMPROVED_N_ABORT
+    n_abort_from: int = IMPROVED_N_ABORT_FROM
     stroke: float = 0.5
     x_margin: float = 0.01
     dac_max: int = 2049
@@ -255,16 +308,21 @@ class ControllerParams:
         if self.law not in LAWS:
             raise UsageError(f"controller law {self.law!r} is not one of: {', '.join(LAWS)}")
         if self.law == "improved":
-            for name in ("e_in", "e_out", "e_near", "pre_drop", "pre_step", "pre_gain"):
+            for name in IMPROVED_FLOATS:
                 v = getattr(self, name)
                 if not (math.isfinite(v) and v >= 0):
                     raise UsageError(f"controller parameter {name} = {v!r} must be >= 0")
-            if not self.e_in < self.e_out < self.e_near:
+            if not self.e_in < self.e_out < self.e_near < self.e_far:
                 raise UsageError(
-                    f"improved law: the windows need e_in < e_out < e_near, got {self.e_in}, "
-                    f"{self.e_out}, {self.e_near} m"
+                    "improved law: the windows need e_in < e_out < e_near < e_far, got "
+                    f"{self.e_in}, {self.e_out}, {self.e_near}, {self.e_far} m"
                 )
-            for name in ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake"):
+            if not (self.e_pre < self.e_in and self.e_coast < self.e_near):
+                raise UsageError(
+                    f"improved law: need e_pre < e_in and e_coast < e_near, got {self.e_pre}, "
+                    f"{self.e_in}, {self.e_coast}, {self.e_near} m"
+                )
+            for name in IMPROVED_INTS:
                 if int(getattr(self, name)) < 1:
                     raise UsageError(f"improved law: {name} must be a whole number >= 1")
         if not 0.0 <= self.a_d < 1.0:
@@ -332,9 +390,19 @@ class ControllerParams:
             "e_in": f32(self.e_in * self.K_m),
             "e_out": f32(self.e_out * self.K_m),
             "e_near": f32(self.e_near * self.K_m),
+            "e_far": f32(self.e_far * self.K_m),
+            "e_coast": f32(self.e_coast * self.K_m),
             "u_pre0": f32(self.u_co - self.pre_drop),
             "pre_step": f32(self.pre_step),
             "pre_gain": f32(self.pre_gain / self.K_m),  # V of command per V of error
+            "e_pre": f32(self.e_pre * self.K_m),
+            "pre_max": f32(self.pre_max),
+            "pre_slope": f32(self.pre_slope),
+            "pre_up0": f32(self.pre_up0),
+            "pre_up": f32(self.pre_up),
+            "pre_up_max": f32(self.pre_up_max),
+            "cap_drop": f32(self.cap_drop),
+            "cap_up": f32(self.cap_up),
         }
 
 
@@ -378,6 +446,11 @@ class IPDController:
         self._n_still = int(params.n_still)
         self._n_vent, self._n_pre = int(params.n_vent), int(params.n_pre)
         self._n_pulse, self._n_brake = int(params.n_pulse), int(params.n_brake)
+        self._e_far, self._e_coast, self._e_pre = k["e_far"], k["e_coast"], k["e_pre"]
+        self._pre_max, self._pre_slope = k["pre_max"], k["pre_slope"]
+        self._pre_up0, self._pre_up, self._pre_up_max = k["pre_up0"], k["pre_up"], k["pre_up_max"]
+        self._cap_drop, self._cap_up = k["cap_drop"], k["cap_up"]
+        self._n_abort, self._n_abort_from = int(params.n_abort), int(params.n_abort_from)
         self._reset_improved()
 
     def _reset_improved(self) -> None:
@@ -389,6 +462,10 @@ class IPDController:
         self.adc_cycle = 0  # ADC count at the last creep decision
         self.u_learn = self._u_pre0  # learned preload [V], float32
         self.u_pre = self._u_pre0  # this cycle's preload [V], float32
+        self.u_up = self._pre_up0  # raise after a pulse that did not move [V], float32
+        self.u_cap = self._u_hi  # preload limit (I7) [V], float32
+        self.relaunch = 0  # I6: the piston stuck in MOVE short of the creep zone
+        self.skip = 0  # no learning at the next decision (the last cycle was cut short)
 
     # -------------------------------------------------------------------------------
     def _adc_faults(self, adc: int) -> int:
@@ -512,6 +589,27 @@ class IPDController:
         self.u = f32(0.0)
         self.direction = 0
 
+    def _learn(self, s: int, moved: int) -> None:
+        """I4. The learned preload from the last cycle's move [counts toward its target]."""
+        if moved >= 2:  # moved: the preload at which a pulse moves one count
+            self.u_learn = self.u_pre - f32(moved - 1) * self._pre_slope
+            self.u_up = self._pre_up
+        elif moved < 1:  # did not move: raise, by pre_up_max from the next one on
+            if self.u_pre >= self.u_cap:
+                self.u_cap = self.u_cap + self._cap_up
+                if self.u_cap > self._u_hi:
+                    self.u_cap = self._u_hi
+            self.u_learn = self.u_learn + self.u_up
+            self.u_up = self._pre_up_max
+        else:  # one count
+            self.u_up = self._pre_up
+            if s == self.creep_dir:  # still short: a little more
+                self.u_learn = self.u_learn + self._pre_step
+        if self.u_learn < self._u_lo:
+            self.u_learn = self._u_lo
+        elif self.u_learn > self._u_hi:
+            self.u_learn = self._u_hi
+
     def _improved_step(
         self, adc: int, e: np.float32, y: np.float32, u: np.float32, I_old: np.float32
     ) -> tuple[int, int, int]:
@@ -524,12 +622,13 @@ class IPDController:
             self.still = 0
         mode = self.mode
         # I5. far from the target: back to the paper's I-PD (bumpless: I was set so u = 0)
-        if mode != MODE_MOVE and ae > self._e_near:
+        if mode != MODE_MOVE and ae > self._e_far:
             self.mode = mode = MODE_MOVE
             self.still = 0
         if mode == MODE_MOVE:
             if self.still >= self._n_still and ae <= self._e_near:
                 self._hold_integral(y)
+                self.relaunch = 0
                 if ae <= self._e_in:
                     self.mode = MODE_HOLD
                     return 0, 0, 0
@@ -537,6 +636,21 @@ class IPDController:
                 self.phase_n = 0
                 self.creep_dir = 0
                 return 0, 0, 0
+            # I6. stuck short of the creep zone: brake the jump the wound-up I-PD makes
+            if ae > self._e_far:
+                self.relaunch = 0
+            elif self.still >= self._n_still:
+                self.relaunch = 1
+            elif self.relaunch and self.still == 0 and ae <= self._e_coast:
+                self._hold_integral(y)
+                self.relaunch = 0
+                self.mode = MODE_CREEP
+                s = 1 if e > 0 else -1
+                self.creep_dir = s
+                self.adc_cycle = adc
+                self.skip = 1
+                self.phase_n = self._n_vent + self._n_pre + self._n_pulse + 1
+                return self._drive(-s, self._u_hi)
             return self._paper_valves(e, u)
         self.I = I_old  # I2: the integral is held outside MOVE
         self.u = f32(0.0)
@@ -560,23 +674,28 @@ class IPDController:
                 self.mode = MODE_HOLD
                 return 0, 0, 0
             s = 1 if e > 0 else -1
-            # I4. learning of the preload from the last cycle's outcome
-            if self.creep_dir != 0:
-                moved = self.creep_dir * (adc - self.adc_cycle)
-                if s != self.creep_dir:
-                    self.u_learn = self.u_learn - self._pre_step  # went past the target
-                elif moved < 1:
-                    self.u_learn = self.u_learn + self._pre_step  # did not move
-                if self.u_learn < self._u_lo:
-                    self.u_learn = self._u_lo
-                elif self.u_learn > self._u_hi:
-                    self.u_learn = self._u_hi
+            # I4. learning of the preload from the last cycle's move
+            if self.skip:
+                self.skip = 0
+            elif self.creep_dir != 0:
+                self._learn(s, self.creep_dir * (adc - self.adc_cycle))
             self.creep_dir = s
             self.adc_cycle = adc
-            self.u_pre = self.u_learn + self._pre_gain * (ae - self._e_in)
+            g = self._pre_gain * (ae - self._e_pre)
+            if g > self._pre_max:
+                g = self._pre_max
+            self.u_pre = self.u_learn + g
+            if self.u_pre > self.u_cap:
+                self.u_pre = self.u_cap
         s = self.creep_dir
         j = k - self._n_vent
         if j < self._n_pre:
+            # I7. the preload itself broke the piston loose: brake now, lower the limit
+            if j >= self._n_abort_from and s * (adc - self.adc_cycle) >= self._n_abort:
+                self.u_cap = self.u_pre - self._cap_drop
+                self.skip = 1
+                self.phase_n = self._n_vent + self._n_pre + self._n_pulse + 1
+                return self._drive(-s, self._u_hi)
             return self._drive(s, self.u_pre)
         j -= self._n_pre
         if j < self._n_pulse:

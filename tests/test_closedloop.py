@@ -62,6 +62,32 @@ def test_improved_law_meets_the_targets_unloaded_and_loaded():
             assert len(r["steps"]) == 4 and r["law"] == "improved"
 
 
+def test_improved_law_meets_the_targets_with_the_identified_offset():
+    # epid's identification writes the static-equivalent offset u_co = inverse_rising(F_s / A)
+    # of the valve curve (1.8503 V unloaded, 2.0819 V loaded; the paper's loaded 2.25 V had a
+    # test back pressure in it). Same targets; docs/closed_loop.md has seeds 0-7 (worst
+    # 0.83 mm overshoot, 0.63 mm |sse|, quiet). The drive is the same simulator.
+    import dataclasses
+
+    from epid.sim.experiments import run_experiment
+    from epid.valve import Curve
+
+    p = Project()
+    curve = Curve.from_valve(p.valve)
+    fr = {}
+    for name in ("friction_unloaded", "friction_loaded"):
+        f = getattr(p, name)
+        fr[name] = dataclasses.replace(f, u_co=float(curve.inverse_rising(f.F_s / p.plant.A)))
+    q = dataclasses.replace(p, **fr)
+    assert abs(q.friction_loaded.u_co - 2.0819) < 1e-3
+    for loaded in (False, True):
+        for seed in (0, 1):
+            r = run_experiment("square", q, loaded=loaded, seed=seed, law="improved").result
+            assert r["max_overshoot"] <= 1.0e-3, (loaded, seed, r["max_overshoot"])
+            assert r["max_steady_state_error"] <= 1.0e-3, (loaded, seed)
+            assert r["min_quiet"] == 1.0, (loaded, seed)
+
+
 def test_cli_square_json_top_level_and_plot(tmp_path):
     import json
 

@@ -318,7 +318,11 @@ def test_paper_code_path_is_the_same_text_in_both_laws(unloaded, improved_unload
     def body(text):
         text = _strip_improved(text, "EPID")
         text = re.sub(r"Controller law: \w+\.", "", text)
-        names = "E_IN|E_OUT|E_NEAR|U_PRE0|PRE_STEP|PRE_GAIN|N_STILL|N_VENT|N_PRE|N_PULSE|N_BRAKE"
+        names = (
+            "E_IN|E_OUT|E_NEAR|E_FAR|E_COAST|U_PRE0|PRE_STEP|PRE_GAIN|E_PRE|PRE_MAX|PRE_SLOPE|"
+            "PRE_UP0|PRE_UP|PRE_UP_MAX|CAP_DROP|CAP_UP|"
+            "N_STILL|N_VENT|N_PRE|N_PULSE|N_BRAKE|N_ABORT|N_ABORT_FROM"
+        )
         const = rf"/\*(?:(?!\*/).)*\*/\nstatic const \w+ (?:{names}) = [^;]+;\n"
         return re.sub(const, "", text, flags=re.S)
 
@@ -370,7 +374,7 @@ def test_improved_files_are_float32_only_and_complete(improved_unloaded, improve
                     assert lit.endswith("f"), (name, lit)
         # the README names the law and the state size the footprint check measures (40 B)
         assert "| controller law | improved |" in ex.files["README.md"]
-        assert "state, 40 bytes" in ex.files["README.md"]
+        assert "state, 48 bytes" in ex.files["README.md"]
 
 
 def test_improved_override_reaches_the_c_and_the_reference():
@@ -394,7 +398,7 @@ def test_b2b_input_covers_every_mode_of_the_improved_law(improved_unloaded, impr
         cov = chk.mode_coverage(params, chk_ops(ex))
         for phase in chk.B2B_PHASES:
             assert cov[phase] > 0, phase
-        assert cov["preload_learned"] > 100 and cov["creep_decisions"] > cov["preload_learned"]
+        assert cov["preload_learned"] > 20 and cov["creep_decisions"] > cov["preload_learned"]
         u_learn = []
         from epid.controller import IPDController
 
@@ -461,12 +465,12 @@ def test_improved_figures(case, request):
     # the C closed loop is the Python closed loop of the improved law, sample for sample
     assert v["SIL"].values["identical_trajectory"] is True
     assert v["faults"].values["failed"] == [] and v["faults"].values["cases"] == 48
-    assert v["footprint"].values["text"] < 1536 and v["footprint"].values["state"] == 40
+    assert v["footprint"].values["text"] < 1536 and v["footprint"].values["state"] == 48
 
 
 def test_improved_b2b_catches_a_wrong_learning_step(improved_unloaded, tmp_path):
-    # a PRE_STEP 10 % off is invisible in the closed-loop part (the preload never moves
-    # there) and must be caught by the learning sequence
+    # a PRE_STEP (the one-count raise) 10 % off must be caught by the learning sequence
+    # (its one-count move), whatever the closed-loop part did
     ex, _ = improved_unloaded
     params = ex.info["params"]
     good = c_float(params.pre_step)

@@ -207,8 +207,15 @@ def test_bad_parameters_refused():
 
 # ---------------------------------------------------------------- the improved law
 # BASE: K_m = 20 V/m, 1/K_AD = 10/2048 V a count (0.244 mm); windows e_in 0.5 mm, e_out 1 mm,
-# e_near 10 mm (epid.controller defaults); u_pre0 = u_co - pre_drop = 1.5 - 0.15 V.
+# e_near 15 mm, e_far 20 mm, e_coast 3 mm (epid.controller defaults); u_pre0 = u_co - pre_drop
+# = 1.5 - 0.15 V; the extra preload (pre_gain / K_m) (|e| - e_pre) = 1.0 V/V (|e| - 0.005 V).
 IMP = dict(law="improved", n_still=3, n_vent=2, n_pre=3, n_pulse=2, n_brake=2)
+ONE = 1024 / (20.0 * 204.8)  # m, the position of ADC count 1024
+
+
+def _extra(ref: float) -> np.float32:
+    """pre_gain' (|e| - e_pre) at ADC 1024 (y = 5 V) in the controller's float32 order."""
+    return f32(1.0) * ((f32(ref) * f32(20.0) - f32(5.0)) - f32(0.25e-3 * 20.0))
 
 
 def test_improved_in_position_window_vents_and_holds_the_integral():
@@ -231,29 +238,87 @@ def test_improved_in_position_window_vents_and_holds_the_integral():
 def test_improved_creep_cycle_sequence_and_learning():
     c = make(**IMP)
     c.init(1024)
-    ref = 1024 / (20.0 * 204.8) + 3e-3  # 3 mm: near zone, outside the window
+    ref = ONE + 3e-3  # 3 mm: near zone, outside the window
     seq = [c.step(1024, ref)[:2] for _ in range(3 + 1 + 2 + 3 + 2 + 2 + 2)]
     # MOVE for 3 samples (paper law: valve A at the offset), then CREEP starts
     assert all(a > 0 and b == 0 for a, b in seq[:3])
     assert c.mode == 2
     cyc = seq[4:]  # the first sample in CREEP was the transition (vented)
     assert cyc[0] == cyc[1] == (0, 0)  # n_vent = 2
-    # decision: u_pre = u_learn + (pre_gain / K_m) (|e| - e_in) with u_learn = 1.35 V
-    u_pre = f32(1.35) + f32(20.0 / 20.0) * (f32(ref) * f32(20.0) - f32(5.0) - f32(0.01))
+    # decision: u_pre = u_learn + pre_gain' (|e| - e_pre) with u_learn = 1.35 V (I3)
+    u_pre = f32(1.35) + _extra(ref)
+    assert c.u_pre == u_pre
     assert cyc[2] == cyc[3] == cyc[4] == (dac(u_pre), 0)  # preload on A, n_pre = 3
     assert cyc[5] == cyc[6] == (dac(3.2), 0)  # pulse, n_pulse = 2
     assert cyc[7] == cyc[8] == (0, dac(3.2))  # brake with B, n_brake = 2
     assert cyc[9] == cyc[10] == (0, 0)  # vent of the next cycle
-    # the piston did not move: the next decision raises the learned preload by pre_step
+    # I4: the piston did not move, so the next decision raises u_learn by pre_up0 = 0.06 V
+    # and the raise after it becomes pre_up_max = 0.08 V
     assert c.u_learn == f32(1.35)
     c.step(1024, ref)
-    assert_allclose(float(c.u_learn), 1.37, atol=1e-6)
-    # a piston past the target (e < 0 now): the learned preload comes back down
+    assert c.u_learn == f32(1.35) + f32(0.06) and c.u_up == f32(0.08)
+    u_pre = c.u_pre
+    # a pulse that moved the piston 20 counts (past the target: valve B next): u_learn is
+    # the preload at which it would have moved one count, u_pre - 19 pre_slope
     for _ in range(8):  # a cycle: decision, 3 + 2 + 2, two vented samples, decision
         c.step(1024, ref)
-    c.step(1024 + 20, ref)  # decision with e = 3 mm - 4.9 mm < 0: valve B next
-    assert_allclose(float(c.u_learn), 1.37 - 0.02, atol=1e-6)
-    assert c.creep_dir == -1
+    c.step(1024 + 20, ref)
+    assert c.u_learn == u_pre - f32(19) * f32(0.0087)
+    assert c.creep_dir == -1 and c.u_up == f32(0.04)
+
+
+def test_improved_one_count_short_raises_by_pre_step():
+    c = make(**IMP)
+    c.init(1024)
+    ref = ONE + 3e-3
+    for _ in range(3 + 1 + 2 + 3 + 2 + 2 + 2):  # up to the second decision's sample
+        c.step(1024, ref)
+    c.step(1025, ref)  # one count toward the target, still short
+    assert c.u_learn == f32(1.35) + f32(0.015) and c.u_up == f32(0.04)
+
+
+def test_improved_preload_abort_brakes_and_limits_the_preload():
+    c = make(**IMP, n_abort_from=1)
+    c.init(1024)
+    ref = ONE + 3e-3
+    for _ in range(3 + 1 + 2 + 1):  # MOVE, transition, vent, decision (preload sample 0)
+        c.step(1024, ref)
+    u_pre = c.u_pre
+    # I7: two counts toward the target during the preload: brake with B at once
+    assert c.step(1026, ref)[:2] == (0, dac(3.2))
+    assert c.u_cap == u_pre - f32(0.05) and c.skip == 1
+    assert c.step(1026, ref)[:2] == (0, dac(3.2))  # the brake's second sample (n_brake 2)
+    assert c.step(1026, ref)[:2] == (0, 0)  # then the vent
+    c.step(1026, ref)
+    c.step(1026, ref)  # the next decision: nothing learned, preload at most u_cap
+    assert c.u_learn == f32(1.35) and c.skip == 0
+    assert c.u_pre == min(f32(1.35) + _extra(ref) - f32(2 * 10 / 2048), c.u_cap)
+
+
+def test_improved_relaunch_brake():
+    c = make(**IMP)
+    c.init(1024)
+    ref = ONE + 17e-3  # 17 mm: beyond e_near = 15 mm, within e_far = 20 mm
+    for _ in range(4):  # the I-PD drives, the piston stuck: I6 notes it (relaunch)
+        a, b, _ = c.step(1024, ref)
+        assert a > 0 and b == 0 and c.mode == 0
+    assert c.relaunch == 1
+    # it breaks loose and arrives within e_coast = 3 mm: brake with B, a creep cycle
+    assert c.step(1024 + 60, ref)[:2] == (0, dac(3.2))  # 60 counts = 14.6 mm
+    assert c.mode == 2 and c.creep_dir == 1 and c.skip == 1 and c.relaunch == 0
+    assert c.u == 0
+
+
+def test_improved_creep_zone_hysteresis():
+    c = make(**IMP)
+    c.init(1024)
+    for _ in range(4):
+        c.step(1024, ONE + 3e-3)
+    assert c.mode == 2
+    c.step(1024, ONE + 18e-3)  # beyond e_near, within e_far: stays in CREEP
+    assert c.mode == 2
+    c.step(1024, ONE + 21e-3)  # beyond e_far: the paper's I-PD (I5)
+    assert c.mode == 0
 
 
 def test_improved_far_error_runs_the_paper_law():
@@ -267,7 +332,13 @@ def test_improved_far_error_runs_the_paper_law():
 def test_improved_parameters_checked():
     with pytest.raises(UsageError, match="law"):
         ControllerParams(**{**BASE, "law": "fuzzy"})
-    with pytest.raises(UsageError, match="e_in < e_out < e_near"):
+    with pytest.raises(UsageError, match="e_in < e_out < e_near < e_far"):
         ControllerParams(**{**BASE, "law": "improved", "e_in": 2e-3})
+    with pytest.raises(UsageError, match="e_in < e_out < e_near < e_far"):
+        ControllerParams(**{**BASE, "law": "improved", "e_far": 10e-3})
+    with pytest.raises(UsageError, match="e_coast < e_near"):
+        ControllerParams(**{**BASE, "law": "improved", "e_coast": 16e-3})
+    with pytest.raises(UsageError, match="n_abort"):
+        ControllerParams(**{**BASE, "law": "improved", "n_abort": 0})
     with pytest.raises(UsageError, match="n_pulse"):
         ControllerParams(**{**BASE, "law": "improved", "n_pulse": 0})

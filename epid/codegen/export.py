@@ -228,6 +228,8 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
             ("N_PRE", "n_pre", "creep cycle: samples of preload on the driving valve"),
             ("N_PULSE", "n_pulse", "creep cycle: samples of the driving valve at u_hi"),
             ("N_BRAKE", "n_brake", "creep cycle: samples of the other valve at u_hi"),
+            ("N_ABORT", "n_abort", "ADC counts of move during the preload that abort it (I7)"),
+            ("N_ABORT_FROM", "n_abort_from", "preload samples before I7 watches the move"),
         ):
             value = int(getattr(p, key))
             out.append(Const("uint16_t", name, f"{value}u", f"{doc} = {value}", _law_src(p, key)))
@@ -254,7 +256,7 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
 #: The improved law's integer parameters must fit the C state's uint16_t counters.
 N_MAX = 10000
 #: sizeof(NAME_ctrl_state) on the Cortex-M4F per law (the footprint check measures it).
-STATE_BYTES = {"paper": 20, "improved": 40}
+STATE_BYTES = {"paper": 20, "improved": 48}
 
 
 def _law_src(p: Any, key: str) -> str:
@@ -278,13 +280,39 @@ def improved_rows(p: Any, src_km: str, src_uco: str, src_uhi: str) -> list[tuple
          _law_src(p, "e_out") + "; " + src_km),
         ("E_NEAR", "e_near", f"K_m e_near [V] near zone: creep pulses = {p.e_near * p.K_m!r}",
          _law_src(p, "e_near") + "; " + src_km),
+        ("E_FAR", "e_far",
+         f"K_m e_far [V] creep zone's outer edge (I5, I6) = {p.e_far * p.K_m!r}",
+         _law_src(p, "e_far") + "; " + src_km),
+        ("E_COAST", "e_coast",
+         f"K_m e_coast [V] I6: brake a relaunched piston here = {p.e_coast * p.K_m!r}",
+         _law_src(p, "e_coast") + "; " + src_km),
         ("U_PRE0", "u_pre0", f"u_co - pre_drop [V] first creep preload = {p.u_co - p.pre_drop!r}",
          _law_src(p, "pre_drop") + "; " + src_uco),
-        ("PRE_STEP", "pre_step", f"pre_step [V] preload learning step = {p.pre_step!r}",
+        ("PRE_STEP", "pre_step",
+         f"pre_step [V] preload raise after a one-count move = {p.pre_step!r}",
          _law_src(p, "pre_step")),
         ("PRE_GAIN", "pre_gain",
          f"pre_gain / K_m [V/V] extra preload per volt of error = {p.pre_gain / p.K_m!r}",
          _law_src(p, "pre_gain") + "; " + src_km),
+        ("E_PRE", "e_pre", f"K_m e_pre [V] error of zero extra preload = {p.e_pre * p.K_m!r}",
+         _law_src(p, "e_pre") + "; " + src_km),
+        ("PRE_MAX", "pre_max", f"pre_max [V] largest extra preload = {p.pre_max!r}",
+         _law_src(p, "pre_max")),
+        ("PRE_SLOPE", "pre_slope",
+         f"pre_slope [V/count] preload per count a pulse moves = {p.pre_slope!r}",
+         _law_src(p, "pre_slope")),
+        ("PRE_UP0", "pre_up0", f"pre_up0 [V] first raise after no move = {p.pre_up0!r}",
+         _law_src(p, "pre_up0")),
+        ("PRE_UP", "pre_up", f"pre_up [V] raise after no move following a move = {p.pre_up!r}",
+         _law_src(p, "pre_up")),
+        ("PRE_UP_MAX", "pre_up_max",
+         f"pre_up_max [V] the doubling raise's limit = {p.pre_up_max!r}",
+         _law_src(p, "pre_up_max")),
+        ("CAP_DROP", "cap_drop",
+         f"cap_drop [V] preload limit below a preload that broke away = {p.cap_drop!r}",
+         _law_src(p, "cap_drop")),
+        ("CAP_UP", "cap_up", f"cap_up [V] limit raise after a capped no-move = {p.cap_up!r}",
+         _law_src(p, "cap_up")),
     ]  # fmt: skip
 
 
@@ -296,7 +324,7 @@ def check_law(params: Any) -> None:
             f"controller law '{law}' has no C template (the export knows paper and improved)"
         )
     if law == "improved":
-        for key in ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake"):
+        for key in ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake", "n_abort", "n_abort_from"):
             v = getattr(params, key)
             if int(v) != v or not 1 <= int(v) <= N_MAX:
                 raise UsageError(
@@ -566,12 +594,13 @@ def sensor_ops(project: Project, trajectory: Any) -> list[tuple]:
 
 def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     """A sensor sequence that drives the improved law's preload learning (rule I4) to both
-    limits: a bumpless init 3 mm short of the target, then creep cycles in which the
-    piston never moves (the preload rises by pre_step per cycle up to u_hi), then cycles in
-    which every decision finds it past the target (the preload falls down to u_lo), each
-    continued two cycles into its limit. The closed-loop run alone rarely moves the
-    preload (its pulses move the piston and do not overshoot). ``[]`` for the paper's law.
-    Python runs the reference controller to know where the decisions fall."""
+    limits: a bumpless init (e_out + e_near) / 2 short of the target, then creep cycles in
+    which the piston never moves (the preload rises by pre_up0, then pre_up_max per cycle,
+    up to u_hi), then cycles in which every decision finds it past the target by as much
+    (the move model pulls the preload down to u_lo), each continued two cycles into its
+    limit; then the relaunch brake, the preload abort and a one-count move
+    (:func:`relaunch_ops`). ``[]`` for the paper's law. Python runs the reference
+    controller to know where the decisions fall."""
     from epid.controller import MODE_CREEP, IPDController
 
     if params.law != "improved":
@@ -600,6 +629,50 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
                 extra -= 1
                 if extra < 0:
                     break
+    return ops + relaunch_ops(params)
+
+
+def relaunch_ops(params: Any) -> list[tuple]:
+    """A sensor sequence through the improved law's relaunch brake (rule I6) and preload
+    abort (rule I7), which the closed loop visits only on some drives: a bumpless init
+    halfway between e_near and e_far short of the target, ``n_still + 5`` samples at rest
+    there (MOVE, the piston stuck), a jump to 0.9 e_coast short (I6 brakes), one count
+    toward the target at each of the five decisions after the first (I4's one-count rule),
+    then at rest until a creep preload has run ``n_abort_from`` samples, a move of
+    ``n_abort`` counts toward the target (I7 brakes) and cycles at rest (nothing learned
+    at the first decision after it).
+    ``[]`` for the paper's law. Python runs the reference controller to know where the
+    preload and the decisions fall."""
+    from epid.controller import MODE_CREEP, IPDController
+
+    if params.law != "improved":
+        return []
+    per_count = params.K_m * params.K_AD
+    adc_ref = int(round(0.5 * params.stroke * per_count))
+    ref = float(np.float32(adc_ref / per_count))
+    far = int(round(0.5 * (params.e_near + params.e_far) * per_count))
+    coast = max(1, int(0.9 * params.e_coast * per_count))
+    cycle = params.n_vent + params.n_pre + params.n_pulse + params.n_brake
+    c = IPDController(params)
+    adc = adc_ref - far
+    ops: list[tuple] = [("I", adc)]
+    c.init(adc)
+    seq = [adc] * (params.n_still + 5) + [adc_ref - coast]
+    for a in seq:
+        ops.append(("S", a, ref))
+        c.step(a, ref)
+    adc, moved, decisions = adc_ref - coast, False, 0
+    for _ in range(9 * cycle):
+        creep = c.mode == MODE_CREEP
+        if creep and c.phase_n == params.n_vent:  # this step decides
+            decisions += 1
+            if 2 <= decisions <= 6:
+                adc += c.creep_dir  # one count toward the target
+        at = params.n_vent + 1 + params.n_abort_from
+        if creep and decisions >= 7 and not moved and c.phase_n == at:
+            adc, moved = adc + c.creep_dir * params.n_abort, True  # I7
+        ops.append(("S", adc, ref))
+        c.step(adc, ref)
     return ops
 
 
@@ -662,15 +735,24 @@ def _readme(
         rows += [
             ("e_in / e_out (in-position window)",
              f"{params.e_in * 1e3:g} / {params.e_out * 1e3:g} mm", _law_src(params, "e_in")),
-            ("e_near (creep zone)", f"{params.e_near * 1e3:g} mm", _law_src(params, "e_near")),
+            ("e_near / e_far (creep zone, its outer edge)",
+             f"{params.e_near * 1e3:g} / {params.e_far * 1e3:g} mm", _law_src(params, "e_near")),
+            ("e_coast (I6: brake a relaunched piston)", f"{params.e_coast * 1e3:g} mm",
+             _law_src(params, "e_coast")),
             ("n_still", f"{params.n_still} samples", _law_src(params, "n_still")),
             ("creep cycle: vent / preload / pulse / brake",
              f"{params.n_vent} / {params.n_pre} / {params.n_pulse} / {params.n_brake} samples",
              "epid.controller defaults or overrides"),
             ("first preload u_co - pre_drop", f"{params.u_co - params.pre_drop:g} V",
              _law_src(params, "pre_drop")),
-            ("preload step / gain", f"{params.pre_step:g} V / {params.pre_gain:g} V/m",
-             _law_src(params, "pre_gain")),
+            ("preload gain / zero at / max", f"{params.pre_gain:g} V/m / "
+             f"{params.e_pre * 1e3:g} mm / {params.pre_max:g} V", _law_src(params, "pre_gain")),
+            ("preload learning: slope / one-count step / no-move raise",
+             f"{params.pre_slope:g} V/count / {params.pre_step:g} V / {params.pre_up0:g}, "
+             f"{params.pre_up:g} .. {params.pre_up_max:g} V", _law_src(params, "pre_slope")),
+            ("preload limit (I7): abort / drop / raise",
+             f"{params.n_abort} counts after {params.n_abort_from} samples / "
+             f"{params.cap_drop:g} V / {params.cap_up:g} V", _law_src(params, "cap_drop")),
         ]  # fmt: skip
     numbers = "\n".join(f"| {a} | {b} | {c.replace('|', '/')} |" for a, b, c in rows)
     dac_lo = int(math.floor(float(k["u_lo"] * k["inv_K_DA"] + np.float32(0.5))))

@@ -27,7 +27,7 @@ static uint8_t adc_faults(uint16_t adc)
 }
 
 #if ${guard}_LAW_IMPROVED
-/* ---- the improved law (rules I0-I5 of epid/controller.py), after steps 1-5 ---- */
+/* ---- the improved law (rules I0-I7 of epid/controller.py), after steps 1-5 ---- */
 
 /* Step 7's conversion: command m [V] limited to [U_LO, U_HI], then the DAC count
  * (m >= U_LO > 0, so truncation is floor). */
@@ -60,7 +60,34 @@ static void creep_start(${prefix}_ctrl_state *s)
     s->creep_dir = 0;
 }
 
-/* Rules I1-I5. Returns 1 when they have set the outputs (both vented, or a creep valve),
+/* I4. The learned preload from the last cycle's move [counts toward its target]; dir is
+ * the direction of the new decision. */
+static void learn(${prefix}_ctrl_state *s, int8_t dir, int moved)
+{
+    const float up = s->u_up;
+    s->u_up = PRE_UP; /* after a move; PRE_UP_MAX after none */
+    if (moved >= 2) { /* moved: the preload at which a pulse moves one count */
+        s->u_learn = s->u_pre - (float)(moved - 1) * PRE_SLOPE;
+    } else if (moved < 1) { /* did not move: raise */
+        if (s->u_pre >= s->u_cap) {
+            s->u_cap = s->u_cap + CAP_UP;
+            if (s->u_cap > U_HI) {
+                s->u_cap = U_HI;
+            }
+        }
+        s->u_learn = s->u_learn + up;
+        s->u_up = PRE_UP_MAX;
+    } else if (dir == s->creep_dir) { /* one count, still short: a little more */
+        s->u_learn = s->u_learn + PRE_STEP;
+    }
+    if (s->u_learn < U_LO) {
+        s->u_learn = U_LO;
+    } else if (s->u_learn > U_HI) {
+        s->u_learn = U_HI;
+    }
+}
+
+/* Rules I1-I7. Returns 1 when they have set the outputs (both vented, or a creep valve),
  * 0 in MOVE, where the paper's steps 6-7 choose the valve from u. I_old is the integral
  * of the previous sample (I0), e the error and y the measurement [V]. */
 static int improved_rules(${prefix}_ctrl_state *s, uint16_t adc_pos, float e, float y,
@@ -81,23 +108,43 @@ static int improved_rules(${prefix}_ctrl_state *s, uint16_t adc_pos, float e, fl
         s->still = 0u;
     }
     /* I5. far from the target: back to the paper's I-PD (a new reference) */
-    if (s->mode != ${guard}_MODE_MOVE && ae > E_NEAR) {
+    if (s->mode != ${guard}_MODE_MOVE && ae > E_FAR) {
         s->mode = ${guard}_MODE_MOVE;
         s->still = 0u;
     }
     if (s->mode == ${guard}_MODE_MOVE) {
-        if (s->still >= N_STILL && ae <= E_NEAR) { /* at rest near the target */
-            s->I = K_R * y - s->D;                 /* u = 0 here; held from now on */
-            s->u = 0.0f;
-            s->direction = 0;
-            if (ae <= E_IN) {
-                s->mode = ${guard}_MODE_HOLD;
-            } else {
-                creep_start(s);
+        const int near = s->still >= N_STILL && ae <= E_NEAR; /* at rest near the target */
+        if (!near) {
+            /* I6. stuck short of the creep zone: brake the jump the wound-up I-PD makes */
+            if (ae > E_FAR) {
+                s->relaunch = 0u;
+                return 0;
             }
-            return 1;
+            if (s->still >= N_STILL) {
+                s->relaunch = 1u;
+                return 0;
+            }
+            if (s->relaunch == 0u || s->still != 0u || ae > E_COAST) {
+                return 0;
+            }
         }
-        return 0;
+        s->I = K_R * y - s->D; /* u = 0 here; held from now on */
+        s->u = 0.0f;
+        s->direction = 0;
+        s->relaunch = 0u;
+        if (!near) { /* I6: relaunched and nearly there: a creep cycle from its brake */
+            s->creep_dir = (e > 0.0f) ? 1 : -1;
+            s->adc_cycle = adc_pos;
+            s->mode = ${guard}_MODE_CREEP;
+            s->skip = 1u; /* nothing to learn at the next decision */
+            s->phase_n = (uint16_t)(N_VENT + N_PRE + N_PULSE + 1);
+            drive((int8_t)-s->creep_dir, U_HI, dac_a, dac_b);
+        } else if (ae <= E_IN) {
+            s->mode = ${guard}_MODE_HOLD;
+        } else {
+            creep_start(s);
+        }
+        return 1;
     }
     s->I = I_old; /* I2: the integral is held outside MOVE */
     s->u = 0.0f;
@@ -123,39 +170,47 @@ static int improved_rules(${prefix}_ctrl_state *s, uint16_t adc_pos, float e, fl
             return 1;
         }
         dir = (e > 0.0f) ? 1 : -1;
-        if (s->creep_dir != 0) { /* I4. learn the preload from the last cycle */
-            const int moved = s->creep_dir * ((int)adc_pos - (int)s->adc_cycle);
-            if (dir != s->creep_dir) {
-                s->u_learn = s->u_learn - PRE_STEP; /* went past the target */
-            } else if (moved < 1) {
-                s->u_learn = s->u_learn + PRE_STEP; /* did not move */
-            }
-            if (s->u_learn < U_LO) {
-                s->u_learn = U_LO;
-            } else if (s->u_learn > U_HI) {
-                s->u_learn = U_HI;
-            }
+        if (s->skip != 0u) { /* the last cycle was cut short: nothing to learn */
+            s->skip = 0u;
+        } else if (s->creep_dir != 0) { /* I4. learn the preload from the last cycle */
+            learn(s, dir, s->creep_dir * ((int)adc_pos - (int)s->adc_cycle));
         }
         s->creep_dir = dir;
         s->adc_cycle = adc_pos;
-        s->u_pre = s->u_learn + PRE_GAIN * (ae - E_IN);
+        {
+            float g = PRE_GAIN * (ae - E_PRE); /* extra preload for the error */
+            if (g > PRE_MAX) {
+                g = PRE_MAX;
+            }
+            s->u_pre = s->u_learn + g;
+        }
+        if (s->u_pre > s->u_cap) {
+            s->u_pre = s->u_cap;
+        }
     }
     j = (uint16_t)(k - N_VENT);
-    if (j < N_PRE) { /* preload on the driving valve */
-        drive(s->creep_dir, s->u_pre, dac_a, dac_b);
+    if (j >= N_PRE + N_PULSE + N_BRAKE) {
+        s->phase_n = 1u; /* the next cycle's first vent sample is this one */
         return 1;
     }
-    j = (uint16_t)(j - N_PRE);
-    if (j < N_PULSE) { /* pulse: the driving valve at U_HI */
-        drive(s->creep_dir, U_HI, dac_a, dac_b);
-        return 1;
+    {
+        int8_t dir = s->creep_dir; /* preload (N_PRE): valve dir at u_pre */
+        float m = U_HI;            /* pulse (N_PULSE): valve dir at U_HI */
+        if (j < N_PRE) {
+            /* I7. the preload itself broke the piston loose: brake now, lower the limit */
+            if (j >= N_ABORT_FROM && dir * ((int)adc_pos - (int)s->adc_cycle) >= (int)N_ABORT) {
+                s->u_cap = s->u_pre - CAP_DROP;
+                s->skip = 1u;
+                s->phase_n = (uint16_t)(N_VENT + N_PRE + N_PULSE + 1);
+                dir = (int8_t)-dir;
+            } else {
+                m = s->u_pre;
+            }
+        } else if (j >= N_PRE + N_PULSE) { /* brake (N_BRAKE): the other valve at U_HI */
+            dir = (int8_t)-dir;
+        }
+        drive(dir, m, dac_a, dac_b); /* the other valve stays vented */
     }
-    j = (uint16_t)(j - N_PULSE);
-    if (j < N_BRAKE) { /* brake: the other valve at U_HI, the driving one vented */
-        drive((int8_t)-s->creep_dir, U_HI, dac_a, dac_b);
-        return 1;
-    }
-    s->phase_n = 1u; /* the next cycle's first vent sample is this one */
     return 1;
 }
 #endif /* ${guard}_LAW_IMPROVED */
@@ -181,6 +236,10 @@ void ${prefix}_ctrl_init(${prefix}_ctrl_state *s, uint16_t adc_pos)
     s->adc_cycle = 0u;
     s->u_learn = U_PRE0;
     s->u_pre = U_PRE0;
+    s->u_up = PRE_UP0;
+    s->u_cap = U_HI;
+    s->relaunch = 0u;
+    s->skip = 0u;
 #endif
     s->ready = ${guard}_READY;
 }
@@ -190,10 +249,11 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
 {
     float y, r, e, t, D, Ic, u, w, m;
     int8_t d;
-    uint16_t n;
     uint8_t flags = s->faults;
 #if ${guard}_LAW_IMPROVED
     float I_old;
+#else
+    uint16_t n;
 #endif
 
     /* 1. faults (latched): both valves vented */
@@ -278,6 +338,9 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     /* 7. valve command: friction offset in the direction of the action, usable range,
      *    DAC count (m >= U_LO > 0, so truncation is floor) */
     m = (d > 0) ? U_CO + u : U_CO - u;
+#if ${guard}_LAW_IMPROVED
+    drive(d, m, dac_a, dac_b); /* the same limits and conversion as below, shared */
+#else
     if (m < U_LO) {
         m = U_LO;
     } else if (m > U_HI) {
@@ -290,5 +353,6 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     } else {
         *dac_b = n;
     }
+#endif
     return 0u;
 }

@@ -27,7 +27,7 @@ extern "C" {
 
 /* The controller law this file was generated for: 0 the paper's I-PD (valve by the sign
  * of u_c), 1 the improved law (rest detector, in-position window, creep pulses with a
- * learned preload; epid/controller.py, rules I0-I5). Set by epid, not to be edited. */
+ * learned preload; epid/controller.py, rules I0-I7). Set by epid, not to be edited. */
 #define ${guard}_LAW_IMPROVED ${law_improved}
 
 #define ${guard}_MODE_MOVE  0u /* improved law: the paper's I-PD drives            */
@@ -43,12 +43,16 @@ typedef struct {
 #if ${guard}_LAW_IMPROVED
     float u_learn;       /* learned creep preload [V]                        */
     float u_pre;         /* this creep cycle's preload [V]                   */
+    float u_up;          /* raise after a pulse that did not move [V]        */
+    float u_cap;         /* preload limit (lowered when a preload broke away) */
     int16_t adc_anchor;  /* ADC count the rest detector compares with        */
     uint16_t adc_cycle;  /* ADC count at the last creep decision             */
     uint16_t still;      /* samples at rest (saturates at n_still)           */
     uint16_t phase_n;    /* samples into the creep cycle                     */
     uint8_t mode;        /* ${guard}_MODE_MOVE, _HOLD or _CREEP              */
     int8_t creep_dir;    /* +1 valve A drives the creep, -1 valve B, 0 none  */
+    uint8_t relaunch;    /* 1: stuck in MOVE short of the creep zone (I6)    */
+    uint8_t skip;        /* 1: no learning at the next decision              */
 #endif
     int8_t direction; /* +1: valve A drives +x, -1: valve B, 0: both vented  */
     uint8_t faults;   /* latched fault flags                                 */
