@@ -474,23 +474,34 @@ def _x_blocks(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT:
         part /= g
         part += c
         return part * (float(dv[0]) / m)
-    geo = -np.expm1(-m * hT) / g
+    # the level of the jumps before each block start: sig is sorted, so the blocks after
+    # each jump are a run from ``first`` on
+    first = np.searchsorted(a, sig, side="right")  # the first block starting after it
     cv = np.concatenate([[0.0], np.cumsum(dv)])
-    idx = np.searchsorted(sig, a, side="left")
-    xs = cv[idx] * m
-    # the exponentials only where the latest jump is less than _SETTLED T old
-    live = np.flatnonzero((idx > 0) & (a - sig[idx - 1] < _SETTLED / hT))
-    if live.size:
-        xs[live] -= _decay_sum(a[live], sig, dv, 1.0 / hT) * geo[live]
+    xs = np.repeat(cv, np.diff(np.concatenate([[0], first, [a.size]])))
+    # each jump's exponential over the blocks that start after it, only while it is less
+    # than _SETTLED T old (then below 1e-16): a run of blocks, few exponentials
+    last = np.searchsorted(a, sig + _SETTLED / hT, side="left")
+    for lo, hi, sj, dj in zip(
+        first.tolist(), last.tolist(), sig.tolist(), dv.tolist(), strict=True
+    ):
+        if hi > lo:
+            mm = m[lo:hi]
+            e = np.expm1(-mm * hT)
+            e *= np.exp(-(a[lo:hi] - sj) * hT)
+            e *= dj / g
+            e /= mm
+            xs[lo:hi] += e
+    # the block in which a jump lands: its partial sum
     ns = np.floor(sig) + 1.0
-    b = np.searchsorted(a, sig, side="right") - 1
+    b = first - 1
     c = a[b] + m[b] - ns
     ok = (b >= 0) & (c > 0)
     if ok.any():
-        c, d = c[ok], sig[ok]
+        bo, c, d = b[ok], c[ok], sig[ok]
         part = dv[ok] * (c - np.exp(-(ns[ok] - d) * hT) * -np.expm1(-c * hT) / g)
-        np.add.at(xs, b[ok], part)
-    return xs / m
+        np.add.at(xs, bo, part / m[bo])
+    return xs
 
 
 def _x_blocks_many(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT):
