@@ -35,6 +35,7 @@ import codecs
 import io
 import math
 import mmap
+import os
 import re
 import warnings
 from collections.abc import Mapping, Sequence
@@ -468,8 +469,10 @@ _FAST_HEAD = 64 * 1024  # bytes sniffed without decoding the file
 
 
 def _head(path: Path) -> str | None:
-    """The first 64 KB of a large UTF-8 file without a BOM or NUL bytes, decoded; None
-    for anything else (then :func:`_decode` reads the whole file, with its messages)."""
+    """The first 64 KB of a large UTF-8 file without a BOM, decoded; None for anything
+    else (then :func:`_decode` reads the whole file, with its messages). A NUL byte
+    anywhere sends the file to that path too, from :func:`_comment_char_file` (one scan
+    of the file's bytes for both)."""
     try:
         with open(path, "rb") as f:
             raw = f.read(_FAST_HEAD)
@@ -477,9 +480,8 @@ def _head(path: Path) -> str | None:
                 (codecs.BOM_UTF8, codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)
             ):
                 return None
-            with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-                if mm.find(b"\x00") >= 0 or mm.size() <= _FAST_HEAD:
-                    return None
+            if os.fstat(f.fileno()).st_size <= _FAST_HEAD:
+                return None
         return codecs.getincrementaldecoder("utf-8")().decode(raw, final=False)
     except (OSError, ValueError):  # also UnicodeDecodeError: perhaps Latin-1
         return None
@@ -487,8 +489,12 @@ def _head(path: Path) -> str | None:
 
 def _comment_char_file(path: Path, start: int, limit: int = 10000) -> str | None:
     """:func:`_comment_char` on the file's bytes from byte ``start`` (``#``, ``%``, blanks
-    and line ends are single bytes in UTF-8: the same answer as on the text)."""
+    and line ends are single bytes in UTF-8: the same answer as on the text); a NUL byte
+    anywhere in the file raises :class:`_NeedText` (binary data: the whole text's
+    message)."""
     with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        if mm.find(b"\x00") >= 0:
+            raise _NeedText
         chars = [c for c in b"#%" if mm.find(bytes([c]), start) >= 0]
         if not chars:
             return None
