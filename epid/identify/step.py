@@ -466,14 +466,23 @@ def _x_blocks(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT:
     g = -math.expm1(-hT)
     if sig.size == 1:
         # one jump (a step's own fit): the same sums without the search, over every block
+        # blocks before the jump are 0, blocks starting _SETTLED T after it at the level
         ns = math.floor(sig[0]) + 1.0
+        lo = max(int(np.searchsorted(a, ns, side="right")) - 1, 0)
+        hi = max(int(np.searchsorted(a, sig[0] + _SETTLED / hT, side="left")), lo)
+        out = np.zeros(a.size)
+        out[hi:] = float(dv[0])
+        a, m = a[lo:hi], m[lo:hi]
         p0 = np.maximum(a, ns)  # the block's first sample after the jump
         c = np.maximum(a + m, ns) - p0  # its samples after the jump
         part = np.expm1(-c * hT)
         part *= np.exp(-(p0 - sig[0]) * hT)
         part /= g
         part += c
-        return part * (float(dv[0]) / m)
+        part *= float(dv[0])
+        part /= m
+        out[lo:hi] = part
+        return out
     # the level of the jumps before each block start: sig is sorted, so the blocks after
     # each jump are a run from ``first`` on
     first = np.searchsorted(a, sig, side="right")  # the first block starting after it
@@ -1331,7 +1340,8 @@ def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, dead_time) -> list[St
     and RMS on every sample of the window (from the joint residual ``r_joint``: the
     step's own part of the joint model replaced by its own fit)."""
     h, n = prob.h, prob.n
-    a_all, _ = prob._blocks["fine"]
+    a_all, m_all = prob._blocks["fine"]
+    yb_all = prob._red["fine"][1]
     out: list[StepFit] = []
     sig0, dv = prob.sig0, prob.dv
     for i, (st, (a, b)) in enumerate(zip(steps, _windows(steps, t), strict=True)):
@@ -1341,11 +1351,13 @@ def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, dead_time) -> list[St
         starts = a_all[b0:b1].astype(np.int64) - a
         yw = y[a:b]
         # the joint model of every other jump, subtracted
+        # (windows start and end at block starts: their blocks are the joint fit's)
         sub = _BlockProblem(yw, sig0[~own] - a, dv[~own], h, True, (T, T), 0.0)
-        sub.add("fine", starts)
+        m = m_all[b0:b1]
+        sub._blocks["fine"] = (starts.astype(float), m)
         base_b = K * sub.xat(T, th, "fine")
         dur = st.duration
-        ywb = sub._red["fine"][1] - base_b
+        ywb = yb_all[b0:b1] - base_b
         bounds = (max(0.25 * h, 1e-3 * dur), 5.0 * dur)
         step = _BlockProblem(
             yw,
@@ -1356,7 +1368,6 @@ def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, dead_time) -> list[St
             bounds,
             max(min(0.5 * dur, 4 * T), 2 * h),
         )
-        m = np.diff(np.append(starts, b - a)).astype(float)
         step._blocks["fine"] = (starts.astype(float), m)
         step._red["fine"] = ("fine", ywb, m)
         step._rstats["fine"] = step._stats(ywb, m)
