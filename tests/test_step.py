@@ -389,3 +389,22 @@ def test_cli_heater_log_raw():
     assert d["fit_percent"] > 90.0
     assert d["units"]["K_p"] == "raw/V" and d["play_width"] == 0.0
     assert len(d["steps"]) == 3
+
+
+@pytest.mark.parametrize("fs, n", [(10_000, 70_000), (5_000, 35_000)])
+def test_per_step_levels_and_residuals_on_both_paths(fs, n):
+    """Each step's own fit: its initial level is the noise-free model just before the step
+    (truth from step_model), its residual RMS the white noise's 2 kPa. 70,000 uniform rows
+    take the block-mean path of fit_step, 35,000 the sample path; both must agree."""
+    t = np.arange(n) / fs
+    u = np.full(n, 1.5)
+    for ts, v in ((1.0, 2.5), (3.0, 3.0), (5.0, 2.0)):
+        u[t >= ts] = v
+    clean = step_model(t, u, T_TRUE, K_TRUE, TH_TRUE, Y0, play_width=0.2)
+    p = clean + 2e3 * np.random.default_rng(0).standard_normal(n)
+    res = fit_step(t, u, p, play_width=0.2, T_hint=0.15)
+    for s in res.steps:
+        k = s.step.index
+        assert_allclose(s.initial_level, clean[k - 1], atol=1e3)
+        assert_allclose(s.rms, 2e3, rtol=0.1)
+        assert s.fit_percent > 90

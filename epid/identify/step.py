@@ -1280,7 +1280,7 @@ def fit_step(
         )
     fits: list[StepFit] = []
     if per_step and blocks is not None:
-        fits = _per_step_blocks(blocks, t, y, r, steps, T, th, K, dead_time)
+        fits = _per_step_blocks(blocks, t, y, r, steps, T, th, K, c, dead_time)
     elif per_step:
         fits = _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h)
     return StepFitResult(
@@ -1335,10 +1335,12 @@ def _fit_blocks(prob: _BlockProblem, steps: list[Step], t: np.ndarray, h: float)
     return prob._polish(T0, th0, float(t[-1] - t[0]), m="fine", iters=10, tol=1e-7)
 
 
-def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, dead_time) -> list[StepFit]:
+def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, c, dead_time) -> list[StepFit]:
     """:func:`_per_step` on the exact block means of the joint fit's fine blocks; fit %
     and RMS on every sample of the window (from the joint residual ``r_joint``: the
-    step's own part of the joint model replaced by its own fit)."""
+    step's own part of the joint model replaced by its own fit). ``c`` is the joint fit's
+    initial level: the window's model is ``K x_other + ci + Ki x_step`` with the step's
+    own constant ``ci`` in place of ``c``."""
     h, n = prob.h, prob.n
     a_all, m_all = prob._blocks["fine"]
     yb_all = prob._red["fine"][1]
@@ -1380,15 +1382,17 @@ def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, dead_time) -> list[St
         if not dead_time:
             se["dead_time"] = 0.0
         Ti, Ki, thi, ci = sol["T"], sol["K"], sol["theta"], sol["c"]
-        # every sample: the joint model with this step's own part replaced, i.e. the
-        # residual yw - yh = r_joint + K x_own - ci - Ki x_step
+        # every sample: the joint model (c + K x_all) with the level and this step's own
+        # part replaced, i.e. the residual yw - yh = r_joint + (c - ci) + K x_own - Ki x_step
         sj = sig0[own] + th / h
-        r = r_joint[a:b] - ci
+        r = r_joint[a:b] + (c - ci)
         _add_x(r, a, sj, dv[own], h / T, K)
         _add_x(r, a, np.array([st.index + thi / h]), np.array([st.size]), h / Ti, -Ki)
+        # the level just before the step: K x_other(k) + ci = (c + K x_all(k)) - c
+        # - K x_own(k) + ci, with c + K x_all(k) = y[k] - r_joint[k]
         k = st.index
         yhat_k = float(y[k] - r_joint[k])
-        level = float(yhat_k - K * _x_samples(k, k + 1, sj, dv[own], h / T)[0] + ci)
+        level = float(yhat_k - c - K * _x_samples(k, k + 1, sj, dv[own], h / T)[0] + ci)
         fp, rms = _fit_stats(yw, r)
         if st.reversal and abs(st.du_effective) < 1e-12:
             note = "reversal step inside the valve's dead band: no response expected"
