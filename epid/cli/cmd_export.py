@@ -58,9 +58,11 @@ def export_c_cmd(
     from epid.errors import UsageError
     from epid.params import DEFAULT_PROJECT, load_project
 
+    from epid.controller import LAWS
+
     validate_prefix(prefix)
-    if law not in ("paper", "improved"):
-        raise UsageError(f"--law {law!r}: choose paper or improved")
+    if law not in LAWS:
+        raise UsageError(f"--law {law!r}: choose one of {', '.join(LAWS)}")
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
         raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
     proj = load_project(project)

@@ -92,8 +92,10 @@ def simulate_cmd(
         "duration": duration,
         "law": law,
     }
-    if law is not None and law not in ("paper", "improved"):
-        raise UsageError(f"--law {law!r}: choose paper or improved")
+    from epid.controller import LAWS
+
+    if law is not None and law not in LAWS:
+        raise UsageError(f"--law {law!r}: choose one of {', '.join(LAWS)}")
     opts = {k: v for k, v in given.items() if v is not None}
     for k in opts:
         if k not in EXPERIMENTS[experiment].options:
