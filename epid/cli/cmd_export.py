@@ -55,10 +55,9 @@ def export_c_cmd(
     Example: epid export-c --loaded --law improved --out ctrl-loaded --check
     """
     from epid.codegen.export import export_c, validate_prefix, write
+    from epid.controller import LAWS
     from epid.errors import UsageError
     from epid.params import DEFAULT_PROJECT, load_project
-
-    from epid.controller import LAWS
 
     validate_prefix(prefix)
     if law not in LAWS:
