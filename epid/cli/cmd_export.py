@@ -61,7 +61,7 @@ def export_c_cmd(
 
     validate_prefix(prefix)
     if law not in LAWS:
-        raise UsageError(f"--law {law!r}: choose one of {', '.join(LAWS)}")
+        raise UsageError(f"--law {law!r}: choose {' or '.join(LAWS)}")
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
         raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
     proj = load_project(project)

@@ -95,7 +95,7 @@ def simulate_cmd(
     from epid.controller import LAWS
 
     if law is not None and law not in LAWS:
-        raise UsageError(f"--law {law!r}: choose one of {', '.join(LAWS)}")
+        raise UsageError(f"--law {law!r}: choose {' or '.join(LAWS)}")
     opts = {k: v for k, v in given.items() if v is not None}
     for k in opts:
         if k not in EXPERIMENTS[experiment].options:
