@@ -1335,6 +1335,23 @@ def _fit_blocks(prob: _BlockProblem, steps: list[Step], t: np.ndarray, h: float)
     return prob._polish(T0, th0, float(t[-1] - t[0]), m="fine", iters=10, tol=1e-7)
 
 
+def _step_note(st: Step, T_own: float, T_hi: float, dur: float, T: float) -> str:
+    """The note of a step's own fit: a reversal step (the valve's play), a time constant
+    at its upper bound (no settled response), or a window shorter than MIN_SETTLE_TP T_p."""
+    note = ""
+    if st.reversal and abs(st.du_effective) < 1e-12:
+        note = "reversal step inside the valve's dead band: no response expected"
+    elif st.reversal and abs(st.du_effective - st.size) > 1e-12:
+        note = "reversal: apparent gain lowered by the valve's hysteresis"
+    if T_own >= 0.999 * T_hi:
+        note = (note + "; " if note else "") + "no settled response in the window"
+    elif dur < MIN_SETTLE_TP * T:
+        note = (note + "; " if note else "") + (
+            f"window {dur / T:.1f} T_p < {MIN_SETTLE_TP:g} T_p: own fit uncertain"
+        )
+    return note
+
+
 def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, c, dead_time) -> list[StepFit]:
     """:func:`_per_step` on the exact block means of the joint fit's fine blocks; fit %
     and RMS on every sample of the window (from the joint residual ``r_joint``: the
@@ -1373,7 +1390,6 @@ def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, c, dead_time) -> list
         step._blocks["fine"] = (starts.astype(float), m)
         step._red["fine"] = ("fine", ywb, m)
         step._rstats["fine"] = step._stats(ywb, m)
-        note = ""
         T1 = min(max(T, step.T_lo), step.T_hi)
         th1 = 0.0 if step.fix_theta else min(max(th, 0.0), step.theta_max)
         sol = step._polish(T1, th1, 0.0, m="fine")
@@ -1394,16 +1410,7 @@ def _per_step_blocks(prob, t, y, r_joint, steps, T, th, K, c, dead_time) -> list
         yhat_k = float(y[k] - r_joint[k])
         level = float(yhat_k - c - K * _x_samples(k, k + 1, sj, dv[own], h / T)[0] + ci)
         fp, rms = _fit_stats(yw, r)
-        if st.reversal and abs(st.du_effective) < 1e-12:
-            note = "reversal step inside the valve's dead band: no response expected"
-        elif st.reversal and abs(st.du_effective - st.size) > 1e-12:
-            note = "reversal: apparent gain lowered by the valve's hysteresis"
-        if Ti >= 0.999 * step.T_hi:
-            note = (note + "; " if note else "") + "no settled response in the window"
-        elif dur < MIN_SETTLE_TP * T:
-            note = (note + "; " if note else "") + (
-                f"window {dur / T:.1f} T_p < {MIN_SETTLE_TP:g} T_p: own fit uncertain"
-            )
+        note = _step_note(st, Ti, step.T_hi, dur, T)
         out.append(
             StepFit(
                 step=st,
@@ -1458,7 +1465,6 @@ def _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h) -> list[S
             (max(0.25 * hmed, 1e-3 * dur), 5.0 * dur),
             max(min(0.5 * dur, 4 * T), 2 * hmed),
         )
-        note = ""
         try:
             m = max(1, int(math.floor(T / 20.0 / hmed))) if tw.size > 4000 else 1
             sol = prob.fit(T, hmed, start=(T, th), m=m)
@@ -1472,16 +1478,7 @@ def _per_step(t, u, y, steps, z, T, th, K, c, dead_time, hmed, uni, h) -> list[S
             r = yw - yhat
             fp = _fit_percent(yw, yhat)
             rms = float(np.sqrt(np.mean(r * r)))
-            if st.reversal and abs(st.du_effective) < 1e-12:
-                note = "reversal step inside the valve's dead band: no response expected"
-            elif st.reversal and abs(st.du_effective - st.size) > 1e-12:
-                note = "reversal: apparent gain lowered by the valve's hysteresis"
-            if Ti >= 0.999 * prob.T_hi:
-                note = (note + "; " if note else "") + "no settled response in the window"
-            elif dur < MIN_SETTLE_TP * T:
-                note = (note + "; " if note else "") + (
-                    f"window {dur / T:.1f} T_p < {MIN_SETTLE_TP:g} T_p: own fit uncertain"
-                )
+            note = _step_note(st, Ti, prob.T_hi, dur, T)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:  # pragma: no cover
             Ti = Ki = thi = level = fp = rms = float("nan")
             se = {
