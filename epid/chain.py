@@ -113,7 +113,7 @@ def run_chain(
     Writes ``out/epid.toml`` (every identified value with its source), one PNG per stage,
     the C in ``out/c-unloaded``, ``out/c-loaded`` (the paper's law) and
     ``out/c-unloaded-improved``, ``out/c-loaded-improved``, and ``out/report.html``.
-    ``pil``: run the PIL check (None: when qemu-system-arm is installed).
+    ``pil``: run the PIL check (None: when its tools are installed; False: --no-pil).
     """
     from epid import workflow as wf
 
@@ -237,12 +237,9 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
 
 
 def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: str) -> None:
-    from epid.codegen.check import have, run_checks
+    from epid.codegen.check import run_checks
     from epid.codegen.export import export_c, write
 
-    asked = pil
-    if pil is None:
-        pil = have("qemu-system-arm")
     for law in _laws():
         for loaded in (False, True):
             case = ("loaded" if loaded else "unloaded") + ("" if law == "paper" else f"-{law}")
@@ -257,12 +254,19 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                 )
                 write(ex, res.out / f"c-{case}", force=True)
                 params = ex.info["params"]
-                v = run_checks(ex.files, res.project, traj, params, "epid", case, pil=pil)
+                v = run_checks(
+                    ex.files, res.project, traj, params, "epid", case, pil=pil is not False
+                )
                 for c in v.checks:
-                    res.verdicts.append(Verdict(f"C export, {case}: {c.name}", c.figure, c.passed))
-                if not pil:
-                    why = "not run: --no-pil" if asked is False else "not run: no qemu-system-arm"
-                    res.verdicts.append(Verdict(f"C export, {case}: PIL", why, None))
+                    res.verdicts.append(
+                        Verdict(
+                            f"C export, {case}: {c.name}", c.figure, c.passed, missing=c.missing
+                        )
+                    )
+                if pil is False:
+                    res.verdicts.append(
+                        Verdict(f"C export, {case}: PIL", "not run: --no-pil", None)
+                    )
                 failed = [c.name for c in v.checks if c.passed is False]
                 note = "all checks passed" if not failed else f"FAILED: {', '.join(failed)}"
                 return v, note, None

@@ -45,12 +45,14 @@ class Comparison:
 
 @dataclass(frozen=True)
 class Verdict:
-    """A check and its outcome: ``passed`` True/False, or None when it was not run."""
+    """A check and its outcome: ``passed`` True/False, or None when it was not run
+    (``missing`` then names the tools that were not installed, if that was the reason)."""
 
     check: str
     figure: str
     passed: bool | None
     detail: str = ""
+    missing: tuple[str, ...] = ()
 
 
 @dataclass

@@ -14,6 +14,7 @@ from epid.cli.app import app
 from epid.errors import DataError
 from epid.manifest import MANIFEST, load_manifest
 from epid.sim.datasets import generate
+from tests.toolchains import need, ran
 
 runner = CliRunner()
 
@@ -51,9 +52,11 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
         assert_allclose(by[q]["epid"], by[q]["paper"], rtol=rel, err_msg=q)
     for which, u in (("unloaded", 1.85), ("loaded", 2.25)):
         assert abs(by[f"u_co, command at breakaway, {which}"]["epid"] - u) < 0.05
-    # every check of the C passed (PIL included: CI installs qemu)
-    assert d["checks"] and all(c["passed"] is True for c in d["checks"])
+    # no check of the C failed; one not run names its tool and skips (CI installs them all)
+    assert d["checks"] and all(c["passed"] is not False for c in d["checks"])
+    assert all(bool(c["missing"]) == (c["passed"] is None) for c in d["checks"])
     assert any("PIL" in c["check"] for c in d["checks"])
+    ran(d["checks"])
 
 
 def test_demo_project_file_records_sources(demo):
@@ -81,8 +84,8 @@ def test_demo_refuses_a_full_folder_without_force(demo):
 
 def test_report_renders_in_chromium_with_every_image(demo):
     out, _ = demo
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    assert chromium, "chromium is needed for this test (.ci/run installs it)"
+    need("chromium")
+    chromium = shutil.which("chromium")
     html = (out / "report.html").read_text()
     n_img = html.count("<img ")
     assert n_img >= 10

@@ -27,6 +27,7 @@ from epid.codegen.export import (
 from epid.controller import ControllerParams
 from epid.errors import UsageError
 from epid.params import Project
+from tests.toolchains import ran
 
 P = Project()
 runner = CliRunner()
@@ -209,19 +210,24 @@ def verdict_loaded(loaded):
 
 @pytest.mark.parametrize("case", ["verdict_unloaded", "verdict_loaded"])
 def test_every_check_passes(case, request):
-    # CI installs every tool (.ci/run), so "not run" is a failure here too
+    # a check that ran passed; one not run names its tool and skips this test (CI, with
+    # EPID_REQUIRE_TOOLCHAINS=1, fails instead)
     v = request.getfixturevalue(case)
-    for c in v.checks:
-        assert c.passed is True, f"{c.name}: {c.status}: {c.figure}"
     names = [c.name for c in v.checks]
     assert names == ["back-to-back", "SIL", "PIL", "strict gcc", "strict clang",
                      "strict arm-none-eabi-gcc", "cppcheck", "sanitizers", "faults",
                      "footprint"]  # fmt: skip
+    for c in v.checks:
+        assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
+        assert (c.passed is None) == bool(c.missing), c.name
+    ran(v.checks)
 
 
 @pytest.mark.parametrize("case", ["verdict_unloaded", "verdict_loaded"])
 def test_figures_meet_the_issue(case, request):
-    v = {c.name: c for c in request.getfixturevalue(case).checks}
+    checks = request.getfixturevalue(case).checks
+    ran(checks, ("back-to-back", "PIL", "SIL", "footprint"))
+    v = {c.name: c for c in checks}
     for name in ("back-to-back", "PIL"):
         assert v[name].values["match"] >= 0.999 and v[name].values["max_diff"] <= 1
         assert v[name].values["samples"] == 1600
@@ -269,8 +275,26 @@ def test_pil_says_not_run_when_qemu_is_missing(monkeypatch, tmp_path):
     params = ControllerParams.from_project(P, False)
     c = chk.check_pil(tmp_path, params, [("I", 1024)])
     assert c.passed is None and c.figure == "not run: qemu-system-arm not installed"
+    assert c.missing == ("qemu-system-arm",)
     v = chk.Verdict("unloaded", [c])
     assert v.passed and v.to_dict()["checks"]["PIL"]["status"] == "not run"
+    assert v.missing == ("qemu-system-arm",)
+    assert chk.install_hint(v.missing) == "apt-get install qemu-system-arm"
+
+
+def test_every_check_says_not_run_on_a_machine_without_tools(monkeypatch, tmp_path):
+    # a machine with Python only: no check fails, each names what it lacks
+    monkeypatch.setattr(chk, "have", lambda tool: False)
+    ex, traj = export_c(P, False, "epid", date="2000-01-01")
+    v = chk.run_checks(ex.files, P, traj, ex.info["params"], "epid", "unloaded")
+    assert [c.passed for c in v.checks] == [None] * 10
+    assert v.checks[2].missing == ("make", "arm-none-eabi-gcc", "qemu-system-arm")
+    assert v.missing == ("make", "cc", "arm-none-eabi-gcc", "qemu-system-arm", "gcc", "clang",
+                         "cppcheck")  # fmt: skip
+    assert chk.install_hint(v.missing) == (
+        "apt-get install make gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm "
+        "clang cppcheck"
+    )
 
 
 def test_b2b_outputs_in_range_helper():
@@ -442,17 +466,20 @@ def verdict_improved_loaded(improved_loaded):
 @pytest.mark.parametrize("case", ["verdict_improved_unloaded", "verdict_improved_loaded"])
 def test_improved_every_check_passes(case, request):
     v = request.getfixturevalue(case)
-    for c in v.checks:
-        assert c.passed is True, f"{c.name}: {c.status}: {c.figure}"
     assert [c.name for c in v.checks] == ["back-to-back", "SIL", "PIL", "strict gcc",
                                           "strict clang", "strict arm-none-eabi-gcc",
                                           "cppcheck", "sanitizers", "faults",
                                           "footprint"]  # fmt: skip
+    for c in v.checks:
+        assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
+    ran(v.checks)
 
 
 @pytest.mark.parametrize("case", ["verdict_improved_unloaded", "verdict_improved_loaded"])
 def test_improved_figures(case, request):
-    v = {c.name: c for c in request.getfixturevalue(case).checks}
+    checks = request.getfixturevalue(case).checks
+    ran(checks, ("back-to-back", "PIL", "SIL", "faults", "footprint"))
+    v = {c.name: c for c in checks}
     for name in ("back-to-back", "PIL"):
         vals = v[name].values
         # bit-identical: every DAC count of every sample, fault flags too

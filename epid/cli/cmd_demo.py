@@ -50,8 +50,8 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
                  "source": c.source}
                 for c in res.comparisons
             ],
-            "checks": [{"check": v.check, "figure": v.figure, "passed": v.passed}
-                       for v in res.verdicts],
+            "checks": [{"check": v.check, "figure": v.figure, "passed": v.passed,
+                        "missing": list(v.missing)} for v in res.verdicts],
             "closed_loop": res.closed_loop,
         }  # fmt: skip
         print_json(data, {"stages.seconds": "s", "comparisons.paper": "comparisons.unit",

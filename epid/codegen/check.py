@@ -64,16 +64,28 @@ SIL_REL = 0.05  # metrics
 TEXT_MAX = 1536  # bytes
 STATE_MAX = 64  # bytes
 
+#: The Debian packages that bring each tool a check runs (for the "install: ..." hint).
+TOOL_PACKAGES = {
+    "make": ("make",),
+    "cc": ("gcc",),
+    "gcc": ("gcc",),
+    "clang": ("clang",),
+    "arm-none-eabi-gcc": ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi"),
+    "qemu-system-arm": ("qemu-system-arm",),
+    "cppcheck": ("cppcheck",),
+}
+
 
 @dataclass(frozen=True)
 class Check:
-    """One line of the verdict: ``passed`` None means not run (a tool is missing)."""
+    """One line of the verdict: ``passed`` None means not run (``missing`` names the tools)."""
 
     name: str
     passed: bool | None
     figure: str
     values: dict[str, Any] = field(default_factory=dict)
     units: dict[str, str] = field(default_factory=dict)
+    missing: tuple[str, ...] = ()
 
     @property
     def status(self) -> str:
@@ -103,6 +115,17 @@ class Verdict:
     def units(self) -> dict[str, str]:
         return {f"checks.{c.name}.{k}": u for c in self.checks for k, u in c.units.items()}
 
+    @property
+    def missing(self) -> tuple[str, ...]:
+        """The tools whose absence kept a check from running, in check order."""
+        return tuple(dict.fromkeys(t for c in self.checks for t in c.missing))
+
+
+def install_hint(tools: Sequence[str]) -> str:
+    """The Debian packages that bring ``tools``: ``apt-get install gcc-arm-none-eabi ...``."""
+    pkgs = dict.fromkeys(p for t in tools for p in TOOL_PACKAGES.get(t, (t,)))
+    return "apt-get install " + " ".join(pkgs)
+
 
 # ----------------------------------------------------------------------------- tools
 
@@ -113,6 +136,14 @@ class ToolError(RuntimeError):
 
 def have(tool: str) -> bool:
     return shutil.which(tool) is not None
+
+
+def not_run(name: str, *tools: str) -> Check | None:
+    """A "not run" check when one of ``tools`` is missing, else None."""
+    missing = tuple(t for t in tools if not have(t))
+    if not missing:
+        return None
+    return Check(name, None, f"not run: {', '.join(missing)} not installed", missing=missing)
 
 
 def run(cmd: Sequence[str], cwd: Path, timeout: float = TIMEOUT, **kw: Any) -> str:
@@ -261,6 +292,9 @@ def sequence_figures(py_out: np.ndarray, dac_hi: int) -> dict[str, Any]:
 def check_b2b(work: Path, params: Any, ops: list[tuple], name: str = "back-to-back") -> Check:
     from epid.codegen.export import b2b_text
 
+    if skipped := not_run(name, "make", "cc"):
+        return skipped
+
     def go() -> Check:
         (work / "b2b_ops.txt").write_text(b2b_text(ops))
         make("b2b_host", work)
@@ -321,9 +355,8 @@ def check_pil(work: Path, params: Any, ops: list[tuple]) -> Check:
     from epid.codegen.export import b2b_text
 
     name = "PIL"
-    for tool in ("arm-none-eabi-gcc", "qemu-system-arm"):
-        if not have(tool):
-            return Check(name, None, f"not run: {tool} not installed")
+    if skipped := not_run(name, "make", "arm-none-eabi-gcc", "qemu-system-arm"):
+        return skipped
 
     def go() -> Check:
         (work / "b2b_input.txt").write_text(b2b_text(ops))
@@ -352,6 +385,8 @@ def check_sil(work: Path, project: Any, traj: Any) -> Check:
     from epid.sim.closedloop import Trajectory, step_results
 
     name = "SIL"
+    if skipped := not_run(name, "make", "cc"):
+        return skipped
 
     def go() -> Check:
         make("sil_host", work)
@@ -422,8 +457,8 @@ def check_strict(work: Path) -> list[Check]:
     files = _c_files(work)
     for cc, arch in (("gcc", []), ("clang", []), ("arm-none-eabi-gcc", ARM_ARCH)):
         name = f"strict {cc}"
-        if not have(cc):
-            out.append(Check(name, None, f"not run: {cc} not installed"))
+        if skipped := not_run(name, cc):
+            out.append(skipped)
             continue
 
         def go(cc: str = cc, arch: list[str] = arch, name: str = name) -> Check:
@@ -433,8 +468,8 @@ def check_strict(work: Path) -> list[Check]:
             return Check(name, True, f"{len(files)} files, no warning", {"files": len(files)})
 
         out.append(_guard(name, go))
-    if not have("cppcheck"):
-        out.append(Check("cppcheck", None, "not run: cppcheck not installed"))
+    if skipped := not_run("cppcheck", "cppcheck"):
+        out.append(skipped)
     else:
 
         def cpp() -> Check:
@@ -442,7 +477,9 @@ def check_strict(work: Path) -> list[Check]:
             return Check("cppcheck", True, "nothing reported", {})
 
         out.append(_guard("cppcheck", cpp))
-    out.append(_guard("sanitizers", lambda: _sanitizers(work)))
+    out.append(
+        not_run("sanitizers", "make", "gcc") or _guard("sanitizers", lambda: _sanitizers(work))
+    )
     return out
 
 
@@ -563,6 +600,8 @@ def check_faults(work: Path, params: Any) -> Check:
     from epid.codegen.export import b2b_text
 
     name = "faults"
+    if skipped := not_run(name, "make", "cc"):
+        return skipped
 
     def go() -> Check:
         make("b2b_host", work)
@@ -623,8 +662,8 @@ def target_size(work: Path) -> dict[str, int]:
 
 def check_footprint(work: Path, prefix: str) -> Check:
     name = "footprint"
-    if not have("arm-none-eabi-gcc"):
-        return Check(name, None, "not run: arm-none-eabi-gcc not installed")
+    if skipped := not_run(name, "make", "arm-none-eabi-gcc"):
+        return skipped
 
     def go() -> Check:
         sz = target_size(work)
