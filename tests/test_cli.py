@@ -83,3 +83,45 @@ def test_simulate_writes_log_and_bad_usage_is_exit_2(tmp_path):
     d = json.loads(r.stdout)
     assert d["rows"] > 1000 and d["units"]["duration"] == "s"
     assert [e["direction"] for e in d["truth"]["events"]] == [1, -1]
+
+
+# A command that raises warnings epid did not raise (a pandas-style ParserWarning, a numpy
+# RuntimeWarning, twice) beside an EpidWarning, run in a child with 2 GB of address space
+# and a time-out, so that the endless re-recording loop of epid 0.1 fails this test
+# instead of taking the machine down.
+_FOREIGN_WARNINGS = """
+import resource, warnings
+resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))
+import typer
+from epid.cli.common import command
+from epid.errors import EpidWarning
+
+class ParserWarning(UserWarning):
+    pass
+
+@command
+def run():
+    warnings.warn("Falling back to the 'python' engine", ParserWarning)
+    for _ in range(2):
+        warnings.warn("overflow encountered in multiply", RuntimeWarning)
+    warnings.warn("the log is short", EpidWarning)
+    print("done")
+
+run()
+"""
+
+
+def test_foreign_warnings_are_printed_once_and_the_command_ends():
+    r = subprocess.run(
+        [sys.executable, "-c", _FOREIGN_WARNINGS], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout == "done\n"
+    lines = r.stderr.splitlines()
+    assert lines == [
+        "epid: warning: Falling back to the 'python' engine (ParserWarning in <string>; "
+        "please report it if it persists)",
+        "epid: warning: overflow encountered in multiply (RuntimeWarning in <string>; "
+        "please report it if it persists)",
+        "epid: warning: the log is short",
+    ]

@@ -52,26 +52,40 @@ def warn(message: str) -> None:
 def command(func: Callable) -> Callable:
     """Wrap a command: EpidError becomes one line on stderr and its exit code.
 
-    EpidWarnings raised by the core are printed as ``epid: warning: ...`` lines.
+    Warnings are recorded while the command runs and printed once it is done, each once,
+    as ``epid: warning: ...`` lines. A warning that epid did not raise (numpy, pandas)
+    gets its category and origin appended. They are printed after the recording context
+    has closed: printing inside it would record them again, without end.
     """
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", EpidWarning)
-            try:
-                return func(*args, **kwargs)
-            except EpidError as exc:
-                err(str(exc))
-                raise typer.Exit(exc.exit_code) from None
-            finally:
-                for w in caught:
-                    if issubclass(w.category, EpidWarning):
-                        warn(str(w.message))
-                    else:
-                        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        caught: list[warnings.WarningMessage] = []
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", EpidWarning)
+                try:
+                    return func(*args, **kwargs)
+                except EpidError as exc:
+                    err(str(exc))
+                    raise typer.Exit(exc.exit_code) from None
+        finally:
+            for line in warning_lines(caught):
+                warn(line)
 
     return wrapper
+
+
+def warning_lines(caught: Iterable[warnings.WarningMessage]) -> list[str]:
+    """One line per distinct warning; a foreign one names its category and module."""
+    lines = []
+    for w in caught:
+        text = (str(w.message).strip().splitlines() or [""])[0]
+        if not issubclass(w.category, EpidWarning):
+            origin = Path(w.filename).stem if w.filename else "?"
+            text = f"{text} ({w.category.__name__} in {origin}; please report it if it persists)"
+        lines.append(text)
+    return list(dict.fromkeys(lines))
 
 
 def check_writable(path: Path, force: bool) -> None:
