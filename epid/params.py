@@ -21,6 +21,13 @@ Decisions where the paper is silent or inconsistent (also in the README):
 - ``m_L`` defaults to 3.8 kg, the block used in the experiments; Table 1 prints 3.98 kg.
 - ``F_c`` (Coulomb), the Stribeck speed ``v_s`` and exponent ``delta`` are not printed in
   the paper; the defaults (0.7 F_s, 0.02 m/s, 2) are typical of small pneumatic cylinders.
+  The F_c default is relative: while F_c is not set (no ``[sources]`` entry and equal to
+  0.7 F_s), it follows F_s, so a ``--save`` of a new F_s also moves it to 0.7 times the new
+  value instead of being refused because the old default exceeds it.
+- Friction may differ by direction: ``F_s_asym`` and ``F_c_asym`` are half the difference
+  between the +x and the -x values (F_s towards +x is ``F_s + F_s_asym``, towards -x
+  ``F_s - F_s_asym``); 0 (symmetric) by default. ``F_s`` and ``F_c`` are the means of both
+  directions, which is what every consumer that takes one value uses.
 - The valve curve's shape (dead-zone end 0.95 V on the rising branch, knees, 0.2 V loop
   width, 0.50 MPa saturation) is read to agree with the paper's 1.1-3.2 V linear range, its
   0.22 MPa/V slope, and the unloaded breakaway pair 35 N <-> 1.85 V.
@@ -111,15 +118,35 @@ class Valve:
     knee_hi: float = _p(0.05, "V", "half-width of the rounded saturation corner", "nonneg", EPID)
 
 
+F_C_RATIO = 0.7  # the default F_c as a fraction of F_s (module docstring)
+F_C_DEFAULT = "epid default: 0.7 F_s (the paper is silent; see README)"
+SYMMETRIC = "epid default: the same both ways"
+
+
 @dataclass(frozen=True)
 class Friction:
-    """Stribeck friction, Eq. 2, and the controller's friction offset u_co."""
+    """Stribeck friction, Eq. 2, and the controller's friction offset u_co.
+
+    ``F_s`` and ``F_c`` are the means of both directions; towards +x the forces are
+    ``F_s + F_s_asym`` and ``F_c + F_c_asym``, towards -x ``F_s - F_s_asym`` and
+    ``F_c - F_c_asym``.
+    """
 
     F_s: float = _p(35.0, "N", "breakaway (static) friction force", source=PAPER_ID)
-    F_c: float = _p(24.5, "N", "Coulomb friction force", source=EPID)
+    F_c: float = _p(24.5, "N", "Coulomb friction force", source=F_C_DEFAULT)
     u_co: float = _p(1.85, "V", "offset command that starts the motion", source=PAPER_ID)
     v_s: float = _p(0.02, "m/s", "Stribeck speed", source=EPID)
     delta: float = _p(2.0, "1", "Stribeck exponent", source=EPID)
+    F_s_asym: float = _p(0.0, "N", "(F_s(+x) - F_s(-x)) / 2", "any", source=SYMMETRIC)
+    F_c_asym: float = _p(0.0, "N", "(F_c(+x) - F_c(-x)) / 2", "any", source=SYMMETRIC)
+
+    def breakaway(self, direction: int) -> float:
+        """F_s [N] towards +x (direction +1) or -x (-1)."""
+        return self.F_s + (self.F_s_asym if direction > 0 else -self.F_s_asym)
+
+    def coulomb(self, direction: int) -> float:
+        """F_c [N] towards +x (direction +1) or -x (-1)."""
+        return self.F_c + (self.F_c_asym if direction > 0 else -self.F_c_asym)
 
 
 LOADED_FRICTION = Friction(F_s=44.0, F_c=30.8, u_co=2.25)
@@ -195,7 +222,9 @@ class Project:
         """A copy with ``values`` set in ``section`` and their source recorded.
 
         ``source`` is a short text such as ``"epid fit-step data/step.csv"``; the date is
-        appended here. Values are checked like those read from a file.
+        appended here. Values are checked like those read from a file. A default that
+        follows a value being set (F_c = 0.7 F_s while F_c is not set) moves with it,
+        without a source of its own.
         """
         if section not in SECTIONS:
             raise DataError(f"unknown project section [{section}]")
@@ -203,7 +232,10 @@ class Project:
         current = getattr(self, attr)
         for key, value in values.items():
             _check_value(cls, section, key, value, "the update")
-        new = dataclasses.replace(current, **{k: float(v) for k, v in values.items()})
+        followed = _following(section, current, values, self.sources)  # no source recorded
+        new = dataclasses.replace(
+            current, **{k: float(v) for k, v in {**followed, **values}.items()}
+        )
         _check_section(section, new, "the update")
         stamp = f"{source} ({_dt.date.today().isoformat()})"
         sources = dict(self.sources)
@@ -227,6 +259,48 @@ class Project:
                     )
                 )
         return out
+
+
+# ------------------------------------------------------------------ relative defaults
+
+# F_c (and F_c_asym) default to F_C_RATIO times F_s (F_s_asym) and follow it while not set
+_FOLLOWS = {"F_c": "F_s", "F_c_asym": "F_s_asym"}
+
+
+def _following(
+    section: str, current: Any, values: dict[str, float], sources: dict[str, str]
+) -> dict[str, float]:
+    """The defaults that follow a value being set: F_c = 0.7 F_s while F_c is not set.
+
+    A follower is "not set" when it has no ``[sources]`` entry and still equals the rule
+    applied to the old value (a file written by epid holds every key; a number the user
+    typed differs from the rule and is kept).
+    """
+    if not isinstance(current, Friction):
+        return {}
+    out: dict[str, float] = {}
+    for follower, leader in _FOLLOWS.items():
+        if leader not in values or follower in values or f"{section}.{follower}" in sources:
+            continue
+        old = getattr(current, follower)
+        if math.isclose(old, F_C_RATIO * getattr(current, leader), rel_tol=1e-9, abs_tol=1e-12):
+            out[follower] = F_C_RATIO * float(values[leader])
+    return out
+
+
+def _with_defaults(section: str, body: dict[str, Any], default: Any) -> dict[str, Any]:
+    """A friction section read from a file: a follower absent from it follows its leader."""
+    if not isinstance(default, Friction):
+        return body
+    out = dict(body)
+    for follower, leader in _FOLLOWS.items():
+        if follower not in body and leader in body and _is_number(body[leader]):
+            out[follower] = F_C_RATIO * float(body[leader])
+    return out
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
 
 
 # ---------------------------------------------------------------------------- checks
@@ -264,11 +338,21 @@ def _check_value(cls: type, section: str, key: str, value: Any, where: str) -> N
 
 def _check_section(section: str, obj: Any, where: str) -> None:
     """Checks that involve more than one key of a section."""
-    if isinstance(obj, Friction) and obj.F_c > obj.F_s:
-        raise DataError(
-            f"{where}: [{section}] F_c = {obj.F_c} N exceeds F_s = {obj.F_s} N; "
-            "the Coulomb force cannot exceed the breakaway force"
-        )
+    if isinstance(obj, Friction):
+        for d, name in ((1, "+x"), (-1, "-x")):
+            way = "" if obj.F_s_asym == 0 and obj.F_c_asym == 0 else f" towards {name}"
+            F_s, F_c = obj.breakaway(d), obj.coulomb(d)
+            if not (F_c > 0 and F_s > 0):
+                raise DataError(
+                    f"{where}: [{section}] the asymmetry leaves F_s = {F_s:.6g} N, F_c = "
+                    f"{F_c:.6g} N{way}; F_s_asym and F_c_asym must be smaller than F_s and F_c"
+                )
+            if F_c > F_s:
+                raise DataError(
+                    f"{where}: [{section}] F_c = {F_c:.6g} N exceeds F_s = {F_s:.6g} N{way}; "
+                    "the Coulomb force cannot exceed the breakaway force; set both keys "
+                    "(an identified F_c comes from 'epid breakaway' or 'epid friction')"
+                )
     if isinstance(obj, Valve) and not obj.u_lo < obj.u_hi:
         raise DataError(
             f"{where}: [{section}] u_lo = {obj.u_lo} V must be below u_hi = {obj.u_hi} V"
@@ -299,6 +383,7 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
         attr, cls, default = SECTIONS[name]
         for key, value in body.items():
             _check_value(cls, name, key, value, where)
+        body = _with_defaults(name, body, default)
         obj = dataclasses.replace(default, **{k: float(v) for k, v in body.items()})
         _check_section(name, obj, where)
         kwargs[attr] = obj
