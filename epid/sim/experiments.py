@@ -329,7 +329,8 @@ def _ramp(
                         "direction": 1 if active == "A" else -1,
                         "t_break": moved_at,
                         "u_co": vA if active == "A" else vB,
-                        "F_s": project.friction(loaded).F_s,
+                        "F_s": project.friction(loaded).breakaway(1 if active == "A" else -1),
+                        "F_c": project.friction(loaded).coulomb(1 if active == "A" else -1),
                     }
                 )
             if t_end is None and abs(drive.x - x_start) >= travel:
@@ -351,6 +352,8 @@ def _ramp(
         "events": events,
         "F_s": fr.F_s,
         "F_c": fr.F_c,
+        "F_s_asym": fr.F_s_asym,
+        "F_c_asym": fr.F_c_asym,
         "rate": rate,
         "u_hold": u_hold,
         "A": project.plant.A,
@@ -366,10 +369,13 @@ def _ramp(
 
 
 def _stribeck(v: float, fr, k_f: float) -> float:
+    """Eq. 2 at velocity v [m/s], with the direction's F_s and F_c."""
     if v == 0.0:
         return 0.0
     av = abs(v)
-    mag = fr.F_c + (fr.F_s - fr.F_c) * math.exp(-((av / fr.v_s) ** fr.delta)) + k_f * av
+    d = 1 if v > 0 else -1
+    F_s, F_c = fr.breakaway(d), fr.coulomb(d)
+    mag = F_c + (F_s - F_c) * math.exp(-((av / fr.v_s) ** fr.delta)) + k_f * av
     return math.copysign(mag, v)
 
 
@@ -436,6 +442,8 @@ def _friction(
     truth = {
         "F_s": fr.F_s,
         "F_c": fr.F_c,
+        "F_s_asym": fr.F_s_asym,
+        "F_c_asym": fr.F_c_asym,
         "v_s": fr.v_s,
         "delta": fr.delta,
         "k_f": pl.k_f,

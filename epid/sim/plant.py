@@ -27,7 +27,10 @@ Equations, per integration step ``h``
 
    While stuck, ``v = 0`` exactly and the piston stays put as long as
    ``|A (p_A - p_B) + F_ext| <= F_s`` (no creep). Above it, the piston breaks away in the
-   direction of the force. Sliding uses semi-implicit Euler: the viscous term implicitly
+   direction of the force. Friction may differ by direction (``[friction]`` ``F_s_asym``,
+   ``F_c_asym``): towards +x F_s and F_c are ``F_s + F_s_asym`` and ``F_c + F_c_asym``,
+   towards -x the differences (0 by default: the same floating-point operations as
+   without the option). Sliding uses semi-implicit Euler: the viscous term implicitly
    (``v+ = (v + h (F - F_cs(v)) / m) / (1 + h k_f / m)``), then ``x+ = x + h v+``. When the
    velocity reaches or crosses zero the piston sticks again (v = 0), and breaks away on the
    next step only if the force exceeds F_s.
@@ -148,6 +151,7 @@ class Drive:
             fr.delta,
             pl.k_f,
         )
+        self.F_s_asym, self.F_c_asym = fr.F_s_asym, fr.F_c_asym
         self.curve = Curve.from_valve(project.valve)
         self.alpha = math.exp(-self.h / project.pressure.T_p)
         self.K_DA, self.K_AD, self.K_m = pl.K_DA, pl.K_AD, pl.K_m
@@ -196,8 +200,11 @@ class Drive:
         hw = 0.5 * curve.width
         alpha = self.alpha
         h, m, A, L, p0, ps = self.h, self.m, self.A, self.L, self.p0, self.ps
-        F_s, F_c, v_s, delta, k_f = self.F_s, self.F_c, self.v_s, self.delta, self.k_f
-        dF = F_s - F_c
+        v_s, delta, k_f = self.v_s, self.delta, self.k_f
+        # per direction (+x, -x); with no asymmetry these are F_s, F_c and F_s - F_c exactly
+        F_s_p, F_s_n = self.F_s + self.F_s_asym, self.F_s - self.F_s_asym
+        F_c_p, F_c_n = self.F_c + self.F_c_asym, self.F_c - self.F_c_asym
+        dF_p, dF_n = F_s_p - F_c_p, F_s_n - F_c_n
         damp = 1.0 / (1.0 + h * k_f / m)
         h_m = h / m
         V_dead = self.config.V_dead
@@ -240,10 +247,10 @@ class Drive:
             # 4. piston with stiction
             F = A * (pA - pB) + F_ext
             if stuck:
-                if F > F_s and x < L:
+                if F > F_s_p and x < L:
                     stuck = False
                     d = 1.0
-                elif F < -F_s and x > 0.0:
+                elif F < -F_s_n and x > 0.0:
                     stuck = False
                     d = -1.0
                 else:
@@ -251,7 +258,10 @@ class Drive:
             else:
                 d = 1.0 if v > 0.0 else -1.0
             av = v if v > 0.0 else -v
-            F_cs = d * (F_c + dF * math.exp(-((av / v_s) ** delta)))
+            if d > 0.0:
+                F_cs = F_c_p + dF_p * math.exp(-((av / v_s) ** delta))
+            else:
+                F_cs = -(F_c_n + dF_n * math.exp(-((av / v_s) ** delta)))
             v_new = (v + h_m * (F - F_cs)) * damp
             if v_new * d <= 0.0:  # velocity reached zero: stick
                 v_new = 0.0
