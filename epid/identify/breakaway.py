@@ -64,6 +64,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from epid.errors import DataError, EpidWarning
+from epid.identify.runaway import (
+    Asymmetry,
+    Runaway,
+    Slide,
+    asymmetry,
+    combine,
+    coulomb_from_runaway,
+)
 from epid.valve import Curve
 
 REST_WINDOW = 0.2  # s, length of the window that tests for rest
@@ -82,33 +90,35 @@ class BreakawayEvent:
     t_break : float, s        motion onset (change-point fit)
     direction : int           +1 valve A drives (towards +x), -1 valve B drives
     F_s : float, N            breakaway force, direction * A (p_A - p_B) at t_break
-    u_co : float, V           the active valve's logged command at t_break
+    u_co : float or None, V   the active valve's logged command at t_break (None: no commands)
     u_static : float or None, V  static-equivalent command (rising branch, other chamber vented)
-    rate : float, V/s         the active command's ramp rate before the onset
+    rate : float or None, V/s  the active command's ramp rate before the onset
     lag : float, V            rate * T_p, how far the logged command leads the pressure
     sigma_t : float, s        standard deviation of t_break
     sigma_F : float, N        standard uncertainty of F_s
-    sigma_u : float, V        standard uncertainty of u_co (rate * sigma_t)
+    sigma_u : float or None, V  standard uncertainty of u_co (rate * sigma_t)
     F_noise : float, N        standard deviation of A (p_A - p_B) about its line at rest
     x_rest : float, m         resting position before the breakaway
     band : float, m           half-width of the resting band used for the detection
     index : int               first sample after t_break
+    runaway : Runaway or None  F_c from the slide after the onset (None: not estimated)
     """
 
     t_break: float
     direction: int
     F_s: float
-    u_co: float
+    u_co: float | None
     u_static: float | None
-    rate: float
+    rate: float | None
     lag: float
     sigma_t: float
     sigma_F: float
-    sigma_u: float
+    sigma_u: float | None
     F_noise: float
     x_rest: float
     band: float
     index: int
+    runaway: Runaway | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -127,6 +137,7 @@ class BreakawayEvent:
                 "t_break": self.sigma_t,
                 "F_noise": self.F_noise,
             },
+            "runaway": None if self.runaway is None else self.runaway.to_dict(),
         }
 
     @staticmethod
@@ -145,6 +156,7 @@ class BreakawayEvent:
             "uncertainties.u_co": "V",
             "uncertainties.t_break": "s",
             "uncertainties.F_noise": "N",
+            **{f"runaway.{k}": v for k, v in Runaway.units().items()},
         }
 
 
@@ -186,14 +198,46 @@ class Breakaway:
             return None
         return float(np.mean(vals))
 
+    def directions(self) -> list[int]:
+        """The directions with an event: +1, -1 or both, in that order."""
+        return [d for d in (1, -1) if any(e.direction == d for e in self.events)]
+
+    def breakaway_force(self, direction: int) -> float | None:
+        """Mean F_s of one direction's events [N] (None without one)."""
+        vals = [e.F_s for e in self.events if e.direction == direction]
+        return float(np.mean(vals)) if vals else None
+
+    def coulomb(self, direction: int) -> Runaway | None:
+        """F_c of one direction from its run-aways (None if none gave one)."""
+        runs = [e.runaway for e in self.events if e.direction == direction and e.runaway]
+        return combine(runs)
+
+    @property
+    def F_c(self) -> float | None:
+        """F_c [N]: the mean of both directions' (or the one direction's), None if none."""
+        vals = [r.F_c for r in (self.coulomb(1), self.coulomb(-1)) if r is not None]
+        return float(np.mean(vals)) if vals else None
+
+    def asymmetry(self) -> Asymmetry | None:
+        """(F_c(+x) - F_c(-x)) / 2 with its interval (None without both directions)."""
+        return asymmetry(self.coulomb(1), self.coulomb(-1))
+
     def to_dict(self) -> dict:
+        coulomb = {}
+        for key, d in (("pos", 1), ("neg", -1)):
+            r = self.coulomb(d)
+            coulomb[key] = None if r is None else r.to_dict()
+        asym = self.asymmetry()
+        coulomb["asymmetry"] = None if asym is None else asym.to_dict()
         return {
             "F_s": self.F_s,
             "u_co": self.u_co,
             "u_static": self.first.u_static,
             "t_break": self.t_break,
             "direction": self.direction,
+            "F_c": self.F_c,
             "mean": {k: self.mean(k) for k in ("F_s", "u_co", "u_static")},
+            "coulomb": coulomb,
             "noise_x": self.noise_x,
             "events": [e.to_dict() for e in self.events],
         }
@@ -209,8 +253,12 @@ class Breakaway:
             "mean.F_s": "N",
             "mean.u_co": "V",
             "mean.u_static": "V",
+            "F_c": "N",
             "noise_x": "m",
         }
+        for key in ("pos", "neg"):
+            u.update({f"coulomb.{key}.{k}": v for k, v in Runaway.units().items()})
+        u.update({f"coulomb.asymmetry.{k}": v for k, v in Asymmetry.units().items()})
         u.update({f"events.{k}": v for k, v in BreakawayEvent.units().items()})
         return u
 
@@ -298,34 +346,90 @@ def _change_point(
 # --------------------------------------------------------------------------- the core
 
 
+def _leaves_band(
+    x: np.ndarray, x_rest: float, h: float, start: int, w_conf: int
+) -> tuple[int, int, float] | None:
+    """First sample from ``start`` outside the band that keeps going for 3 h.
+
+    Returns (detection index, index where 3 h is reached, sign) or None. Scans in chunks
+    so that a long log is not copied; a noisy sample that falls back into the band
+    does not count.
+    """
+    n = len(x)
+    chunk = max(4 * w_conf, 65536)
+    i0 = start
+    while i0 < n:
+        i1 = min(n, i0 + chunk)
+        for i in (np.flatnonzero(np.abs(x[i0:i1] - x_rest) > h) + i0).tolist():
+            sgn = 1.0 if x[i] > x_rest else -1.0
+            seg = sgn * (x[i : min(n, i + w_conf)] - x_rest)
+            outside = seg > h
+            j_in = int(np.argmin(outside)) if not outside.all() else len(seg)
+            far = np.flatnonzero(seg[:j_in] >= 3.0 * h)
+            if len(far):
+                return i, i + int(far[0]), sgn
+        i0 = i1
+    return None
+
+
+def _next_rest(t, x, start: int, w_rest: int, quantum: float, noise_x: float) -> int:
+    """The start of the next resting window from ``start`` (len(x) if none)."""
+    n = len(x)
+    s = start
+    while s + w_rest < n:
+        if _rest_test(t[s : s + w_rest], x[s : s + w_rest], quantum, noise_x)[0]:
+            return s
+        s += max(1, w_rest // 4)
+    return n
+
+
+def _ramp_start(u_act: np.ndarray | None, drive: np.ndarray, k_on: int, F_at: float) -> int:
+    """Where this event's ramp began: the last fall of the active command before the
+    onset, or (no commands) the last time the driving force was under half of F_at."""
+    if u_act is not None:
+        falls = np.flatnonzero(np.diff(u_act[: k_on + 1]) < -1e-9)
+        return int(falls[-1]) + 1 if len(falls) else 0
+    low = np.flatnonzero(drive[: k_on + 1] < 0.5 * abs(F_at))
+    return int(low[-1]) + 1 if len(low) else 0
+
+
 def find_breakaways(
     t: np.ndarray,
-    u_A: np.ndarray,
-    u_B: np.ndarray,
-    p_A: np.ndarray,
-    p_B: np.ndarray,
+    u_A: np.ndarray | None,
+    u_B: np.ndarray | None,
+    p_A: np.ndarray | None,
+    p_B: np.ndarray | None,
     x: np.ndarray,
     *,
     A: float,
+    F_ext: np.ndarray | None = None,
     curve: Curve | None = None,
     T_p: float | None = None,
     quantum: float = 0.0,
     stroke: float | None = None,
+    slide: Slide | None = None,
     where: str = "the log",
 ) -> Breakaway:
     """Find every breakaway in a ramp log.
 
+    The force that drives the slider is ``A (p_A - p_B) + F_ext`` (+ towards +x): both
+    pressures, one (the other None: vented), or none with a force sensor ``F_ext``.
+
     Parameters
     ----------
     t : array, s              sample times, increasing
-    u_A, u_B : array, V       the two valves' commands
-    p_A, p_B : array, Pa      chamber pressures (relative)
+    u_A, u_B : array or None, V  the two valves' commands (None: not logged; then u_co
+                              and u_static are None)
+    p_A, p_B : array or None, Pa  chamber pressures (relative); None: not logged (vented)
     x : array, m              piston position
     A : float, m^2            piston area
+    F_ext : array or None, N  a force sensor's reading of the force on the slider
     curve : Curve or None     the valve's static curve, for ``u_static`` (None: not computed)
     T_p : float or None, s    valve lag, for the too-fast-ramp warning (None: no check)
     quantum : float, m        position quantisation step (0 if unknown)
     stroke : float or None, m  the stroke, for the end-stop check (None: no check)
+    slide : Slide or None     mass, k_f and Stribeck terms: each event then also gets F_c
+                              from its run-away (:mod:`epid.identify.runaway`)
     where : str               names the data in messages (the file name)
 
     Returns
@@ -337,13 +441,16 @@ def find_breakaways(
     ------
     DataError
         No motion, motion from the first sample, piston at an end stop, both valves
-        ramping at once, or too few samples.
+        ramping at once, no force, or too few samples.
     """
     t = np.asarray(t, dtype=float)
-    arrays = [np.asarray(a, dtype=float) for a in (u_A, u_B, p_A, p_B, x)]
-    u_A, u_B, p_A, p_B, x = arrays
+    x = np.asarray(x, dtype=float)
     n = len(t)
-    if any(len(a) != n for a in arrays):
+    named = {"u_A": u_A, "u_B": u_B, "p_A": p_A, "p_B": p_B, "F": F_ext}
+    given = {k: np.asarray(v, dtype=float) for k, v in named.items() if v is not None}
+    if not {"p_A", "p_B", "F"} & set(given):
+        raise DataError(f"{where}: no force: give a chamber pressure or a force sensor column")
+    if len(x) != n or any(len(a) != n for a in given.values()):
         raise DataError(f"{where}: the columns have different lengths")
     w_rest = _samples(t, REST_WINDOW, 10) if n > 1 else 10
     if n < 3 * w_rest:
@@ -351,23 +458,34 @@ def find_breakaways(
             f"{where}: only {n} samples; a ramp log needs the piston at rest, the ramp and "
             "the breakaway (at least a few seconds)"
         )
-    if np.any(np.diff(t) <= 0):
-        k = int(np.argmax(np.diff(t) <= 0)) + 1
+    dtk = np.diff(t)
+    if np.any(dtk <= 0):
+        k = int(np.argmax(dtk <= 0)) + 1
         raise DataError(f"{where}: time does not increase at row {k + 1} (t = {t[k]:g} s)")
-    for name, a in zip(("t", "u_A", "u_B", "p_A", "p_B", "x"), [t, *arrays], strict=True):
+    del dtk
+    for name, a in {"t": t, **given, "x": x}.items():
         if not np.all(np.isfinite(a)):
             k = int(np.argmax(~np.isfinite(a)))
             raise DataError(f"{where}: column {name} is not a finite number at row {k + 1}")
-    F = A * (p_A - p_B)
+    u_A, u_B = given.get("u_A"), given.get("u_B")
+    F = np.zeros(n)
+    if "p_A" in given:
+        F += A * given["p_A"]
+    if "p_B" in given:
+        F -= A * given["p_B"]
+    if "F" in given:
+        F += given["F"]
 
     # both valves ramping at once (sustained over a rest window)
-    both = _rising_spans(t, u_A, w_rest) & _rising_spans(t, u_B, w_rest)
-    if np.count_nonzero(both) >= w_rest:
-        k0 = int(np.argmax(both))
-        raise DataError(
-            f"{where}: both valves' commands rise together from t = {t[k0]:.3g} s; "
-            "ramp one valve at a time with the other held (vented or constant)"
-        )
+    if u_A is not None and u_B is not None:
+        both = _rising_spans(t, u_A, w_rest) & _rising_spans(t, u_B, w_rest)
+        if np.count_nonzero(both) >= w_rest:
+            k0 = int(np.argmax(both))
+            raise DataError(
+                f"{where}: both valves' commands rise together from t = {t[k0]:.3g} s; "
+                "ramp one valve at a time with the other held (vented or constant)"
+            )
+        del both
 
     at_rest, _, noise_x = _rest_test(t[:w_rest], x[:w_rest], quantum)
     if not at_rest:
@@ -390,21 +508,7 @@ def find_breakaways(
             s += max(1, w_rest // 4)
             continue
         # detection: leaves the band and keeps going for 3 h
-        i = s + w_rest
-        found = None
-        while i < n:
-            d = x[i] - x_rest
-            if abs(d) > h:
-                sgn = 1.0 if d > 0 else -1.0
-                stop = min(n, i + w_conf)
-                seg = sgn * (x[i:stop] - x_rest)
-                outside = seg > h
-                j_in = int(np.argmin(outside)) if not outside.all() else len(seg)
-                far = np.nonzero(seg[:j_in] >= 3.0 * h)[0]
-                if len(far):
-                    found = (i, i + int(far[0]), sgn)
-                    break
-            i += 1
+        found = _leaves_band(x, x_rest, h, s + w_rest, w_conf)
         if found is None:
             break
         i, j, sgn = found
@@ -412,8 +516,8 @@ def find_breakaways(
         lo = max(s, i - max(w_force, 3 * w_rest))
         x_rest = float(np.median(x[lo:i]))
         # post-onset samples: until 6 h from rest (at least 4 samples after the detection)
-        post = sgn * (x[i:] - x_rest)
-        k6 = np.nonzero(post >= 6.0 * h)[0]
+        post = sgn * (x[i : min(n, j + w_conf)] - x_rest)
+        k6 = np.flatnonzero(post >= 6.0 * h)
         hi = i + (int(k6[0]) if len(k6) else j - i) + 1
         hi = min(max(hi, i + 4), n)
         t0, sigma_t = _change_point(t[lo:hi], x[lo:hi], t[max(lo, i - w_rest)], t[i], sgn)
@@ -428,16 +532,18 @@ def find_breakaways(
         u_act = u_A if valve > 0 else u_B
         u_other = u_B if valve > 0 else u_A
         r_lo = max(0, k_on - w_rate)
-        _, rate, _, _ = _line(t[r_lo:k_on], u_act[r_lo:k_on])
-        _, rate_other, _, _ = _line(t[r_lo:k_on], u_other[r_lo:k_on])
-        if rate > RISING_RATE and rate_other > RISING_RATE:
-            raise DataError(
-                f"{where}: both valves' commands rise together before the breakaway at "
-                f"t = {t0:.3g} s; ramp one valve at a time with the other held"
-            )
-        # the ramp of this event: since the last fall of the active command
-        falls = np.nonzero(np.diff(u_act[: k_on + 1]) < -1e-9)[0]
-        ramp_start = int(falls[-1]) + 1 if len(falls) else 0
+        rate = _line(t[r_lo:k_on], u_act[r_lo:k_on])[1] if u_act is not None else None
+        if rate is not None and u_other is not None:
+            rate_other = _line(t[r_lo:k_on], u_other[r_lo:k_on])[1]
+            if rate > RISING_RATE and rate_other > RISING_RATE:
+                raise DataError(
+                    f"{where}: both valves' commands rise together before the breakaway at "
+                    f"t = {t0:.3g} s; ramp one valve at a time with the other held"
+                )
+        # wait for the piston to rest again
+        s_next = _next_rest(t, x, j, w_rest, quantum, noise_x)
+        # the ramp of this event: since the last fall of the active command (or force)
+        ramp_start = _ramp_start(u_act, valve * F, k_on, F_at)
         if ramp_start > last_ramp_start[valve]:
             if stroke is not None and (x_rest < END_MARGIN or x_rest > stroke - END_MARGIN):
                 end = "0" if x_rest < END_MARGIN else f"the stroke ({stroke * 1e3:.4g} mm)"
@@ -446,63 +552,16 @@ def find_breakaways(
                     f"(at {end}) before the breakaway at t = {t0:.3g} s; the stop takes part "
                     "of the force, so start each ramp with the piston away from the ends"
                 )
-            u_at = float(np.interp(t0, t, u_act))
-            u_static = None
             F_s = valve * F_at
-            if curve is not None:
-                try:
-                    u_static = float(curve.inverse_rising(F_s / A))
-                except ValueError:
-                    warnings.warn(
-                        f"{where}: the breakaway pressure {F_s / A * 1e-6:.3g} MPa at "
-                        f"t = {t0:.3g} s is outside the valve's static curve; no u_static",
-                        EpidWarning,
-                        stacklevel=2,
-                    )
-            lag = max(rate, 0.0) * (T_p or 0.0)
-            if T_p is not None and lag > LAG_WARN:
-                warnings.warn(
-                    f"{where}: the ramp at t = {t0:.3g} s rises at {rate:.3g} V/s, so the "
-                    f"logged command leads the pressure by about {lag:.3g} V (rate * T_p, "
-                    f"T_p = {T_p:g} s); ramp slower than {LAG_WARN / T_p:.2g} V/s for u_co "
-                    "or use u_static",
-                    EpidWarning,
-                    stacklevel=2,
-                )
-            if valve * sgn < 0:
-                warnings.warn(
-                    f"{where}: at t = {t0:.3g} s the position moves {'-' if sgn < 0 else '+'}x "
-                    f"while valve {'A' if valve > 0 else 'B'} drives; does x point the other "
-                    "way in this log?",
-                    EpidWarning,
-                    stacklevel=2,
-                )
-            sigma_F = math.hypot(F_se, F_slope * sigma_t)
             events.append(
-                BreakawayEvent(
-                    t_break=t0,
-                    direction=valve,
-                    F_s=float(F_s),
-                    u_co=u_at,
-                    u_static=u_static,
-                    rate=float(rate),
-                    lag=float(lag),
-                    sigma_t=float(sigma_t),
-                    sigma_F=float(sigma_F),
-                    sigma_u=float(abs(rate) * sigma_t),
-                    F_noise=float(F_noise),
-                    x_rest=float(x_rest),
-                    band=float(h),
-                    index=k_on,
+                _event(
+                    t, x, F, u_act, t0, sigma_t, k_on, valve, sgn, F_s, F_se, F_slope,
+                    F_noise, rate, x_rest, h, s_next, (max(s, k_on - 4 * w_rest), k_on),
+                    A=A, curve=curve, T_p=T_p, slide=slide, stroke=stroke, where=where,
                 )
-            )
+            )  # fmt: skip
             last_ramp_start[valve] = ramp_start
-        # wait for the piston to rest again
-        s = j
-        while s + w_rest < n:
-            if _rest_test(t[s : s + w_rest], x[s : s + w_rest], quantum, noise_x)[0]:
-                break
-            s += max(1, w_rest // 4)
+        s = s_next
 
     if not events:
         # the largest force, smoothed over 5 samples so that one chatter peak does not count
@@ -520,3 +579,65 @@ def find_breakaways(
             f"t = {t[k]:.3g} s; use a longer ramp (to a higher command)"
         )
     return Breakaway(events=tuple(events), noise_x=float(noise_x))
+
+
+def _event(
+    t, x, F, u_act, t0, sigma_t, k_on, valve, sgn, F_s, F_se, F_slope, F_noise, rate,
+    x_rest, h, stop, rest, *, A, curve, T_p, slide, stroke, where,
+) -> BreakawayEvent:  # fmt: skip
+    """One event's offsets, warnings and run-away (the checks of :func:`find_breakaways`)."""
+    u_at = float(np.interp(t0, t, u_act)) if u_act is not None else None
+    u_static = None
+    if curve is not None and u_act is not None:
+        try:
+            u_static = float(curve.inverse_rising(F_s / A))
+        except ValueError:
+            warnings.warn(
+                f"{where}: the breakaway pressure {F_s / A * 1e-6:.3g} MPa at "
+                f"t = {t0:.3g} s is outside the valve's static curve; no u_static",
+                EpidWarning,
+                stacklevel=3,
+            )
+    lag = max(rate or 0.0, 0.0) * (T_p or 0.0)
+    if T_p is not None and lag > LAG_WARN:
+        warnings.warn(
+            f"{where}: the ramp at t = {t0:.3g} s rises at {rate:.3g} V/s, so the "
+            f"logged command leads the pressure by about {lag:.3g} V (rate * T_p, "
+            f"T_p = {T_p:g} s); ramp slower than {LAG_WARN / T_p:.2g} V/s for u_co "
+            "or use u_static",
+            EpidWarning,
+            stacklevel=3,
+        )
+    if valve * sgn < 0:
+        drives = f"valve {'A' if valve > 0 else 'B'}" if u_act is not None else "the force"
+        warnings.warn(
+            f"{where}: at t = {t0:.3g} s the position moves {'-' if sgn < 0 else '+'}x "
+            f"while {drives} drives {'+' if valve > 0 else '-'}x; does x point the other "
+            "way in this log?",
+            EpidWarning,
+            stacklevel=3,
+        )
+    runaway = None
+    if slide is not None:
+        runaway = coulomb_from_runaway(
+            t, F, x, direction=valve, index=k_on, x_rest=x_rest, F_s=F_s, m=slide.m,
+            k_f=slide.k_f, v_s=slide.v_s, delta=slide.delta, v_s_range=slide.v_s_range,
+            stop=stop, stroke=stroke, rest=rest,
+        )  # fmt: skip
+    return BreakawayEvent(
+        t_break=t0,
+        direction=valve,
+        F_s=float(F_s),
+        u_co=u_at,
+        u_static=u_static,
+        rate=None if rate is None else float(rate),
+        lag=float(lag),
+        sigma_t=float(sigma_t),
+        sigma_F=float(math.hypot(F_se, F_slope * sigma_t)),
+        sigma_u=None if rate is None else float(abs(rate) * sigma_t),
+        F_noise=float(F_noise),
+        x_rest=float(x_rest),
+        band=float(h),
+        index=k_on,
+        runaway=runaway,
+    )

@@ -1,0 +1,428 @@
+r"""Coulomb friction F_c from the run-away after a breakaway, in the same ramp log.
+
+No force sensor is needed: the log of ``epid breakaway`` already holds the position, both
+chamber pressures and the commands while the piston slides after it broke away.
+
+Model and estimator
+-------------------
+Along the direction of motion ``d`` (+1 or -1), with the speed ``w = d v >= 0``, the
+distance ``s = d (x - x_rest)`` and the driving force ``f = d A (p_A - p_B)`` (plus a
+force sensor's reading when the log has one), Eq. 1 with the friction of Eq. 2 reads::
+
+    m dw/dt = f - F_c - (F_s - F_c) S(w) - k_f w,      S(w) = exp(-(w / v_s)^delta)
+
+Integrated over a stretch ``[t_a, t_b]`` of the slide (``T = t_b - t_a``) the
+acceleration and the viscous term need only the end points::
+
+    F_c = ( int f dt - k_f (s_b - s_a) - m (w_b - w_a) - F_s int S dt ) / (T - int S dt)
+
+``m`` is the project's moving mass (m_p, plus m_L loaded: the user weighed them), ``k_f``
+the project's viscous coefficient, ``F_s`` the breakaway force just measured, ``v_s`` and
+``delta`` the project's. ``s`` and ``w`` at the two ends come from a least-squares parabola
+through the position over +-``HALF_WINDOW`` around each end (inside the slide).
+
+Which stretch: the slide runs from the onset until the piston rests again (the next
+resting window that :func:`~epid.identify.breakaway.find_breakaways` finds) or comes within
+``END_MARGIN`` of an end stop. Its speed is sampled every ``WINDOW``; the stretch is
+the run of those samples at or above ``PLATEAU`` times the slide's peak speed. That
+leaves out the start (where the onset's timing error and the Stribeck drop weigh most)
+and the final stop, so the remaining Stribeck term is small when the run-away is fast
+(``w >> v_s``) and is then corrected with the project's ``v_s``.
+
+Interval
+--------
+The statistical part combines the mean force's standard error with the end points'
+parabola errors (the position noise pooled over every parabola of the slide)::
+
+    se^2 = se_f^2 + (m^2 (se_wa^2 + se_wb^2) + k_f^2 (se_sa^2 + se_sb^2)) / T_S^2
+
+``se_f`` is the measurement noise of the force averaged over the stretch: the scatter of
+block means (``WINDOW`` long, so the valve's correlated chatter is counted) of the force
+about a parabola in time over the rest before the onset (``rest``; the true force is
+smooth there), over the number of blocks in the stretch. Over the stretch itself the
+force also varies for real (the chamber's air spring), which is signal, not noise; the
+stretch is used only when no rest is given. The interval is ``F_c +- t_{0.975} se``
+(Student's t on the blocks' degrees of freedom). The
+Stribeck speed is not identified by a ramp log, so the estimate is repeated at both ends
+of ``v_s_range`` (a default v_s: 0.25 to 2 times it; one identified by ``epid friction``:
+1/1.25 to 1.25 times it) and the interval is the union. A slow run-away (speeds near v_s)
+therefore gets a wide interval rather than a confident wrong value.
+
+Assumptions and validity
+------------------------
+- The moving mass and k_f are right: an error dk_f moves F_c by ``-dk_f * w_mean`` (the
+  result reports ``w_mean``), an error dm by ``-dm * (w_b - w_a) / T``.
+- The chamber pressures are measured at the piston (no lag between the measured pressure
+  and the force); no other external force acts (horizontal drive, no spring, no cable)
+  except what a force sensor in the log measures.
+- delta is the project's (2 by default); v_s within ``v_s_range``.
+- The slide holds at least ``MIN_WINDOWS`` windows at or above the plateau speed;
+  shorter run-aways give no F_c (None, with a note).
+
+Constants: ``WINDOW``, ``HALF_WINDOW`` and ``PLATEAU`` were chosen on simulated rigs of
+seeds 0-19 (``tests/test_runaway.py``'s rig family, both loads, ``tuning`` range) and
+validated on seeds 100-139 (``validation`` range), which the tests and
+``bench/runaway_accuracy.py`` report separately.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Slide", "Runaway", "coulomb_from_runaway", "combine", "Asymmetry", "asymmetry"]
+
+WINDOW = 0.05  # s, spacing of the speed samples and the blocks of the force's mean
+HALF_WINDOW = 0.03  # s, half-length of the parabola through x at the stretch's ends
+PLATEAU = 0.5  # the stretch: speeds at or above this fraction of the slide's peak
+MIN_WINDOWS = 3  # windows needed in the stretch
+END_MARGIN = 1e-3  # m, the slide ends this close to an end stop
+DEFAULT_VS_RANGE = (0.25, 2.0)  # v_s range for a default v_s, as factors of it
+IDENTIFIED_VS_RANGE = (1 / 1.25, 1.25)  # for a v_s identified by epid friction
+
+
+@dataclass(frozen=True)
+class Slide:
+    """What the run-away estimator takes from the project (SI).
+
+    m : float, kg          moving mass (m_p, + m_L loaded)
+    k_f : float, N*s/m     viscous coefficient
+    v_s : float, m/s       Stribeck speed
+    delta : float          Stribeck exponent
+    v_s_range : (float, float), m/s  the Stribeck speeds the interval covers
+    """
+
+    m: float
+    k_f: float
+    v_s: float
+    delta: float
+    v_s_range: tuple[float, float]
+
+    @classmethod
+    def for_vs(cls, m: float, k_f: float, v_s: float, delta: float, identified: bool) -> Slide:
+        """``v_s_range`` from whether the project's v_s was identified (module docstring)."""
+        lo, hi = IDENTIFIED_VS_RANGE if identified else DEFAULT_VS_RANGE
+        return cls(m, k_f, v_s, delta, (lo * v_s, hi * v_s))
+
+
+@dataclass(frozen=True)
+class Runaway:
+    """F_c from one run-away (SI). ``F_c`` is None when the slide is too short.
+
+    direction : int          +1 (towards +x) or -1
+    F_c : float or None, N   at the project's v_s
+    ci : (float, float), N   95 % interval (statistical, united over v_s_range)
+    stderr : float, N        statistical standard error at the project's v_s
+    F_c_vs : (float, float), N  F_c at the two ends of v_s_range
+    t_a, t_b : float, s      the stretch used
+    w_mean : float, m/s      mean speed over it (dF_c/dk_f = -w_mean)
+    w_peak : float, m/s      the slide's peak speed
+    n_windows : int          windows of WINDOW in the stretch
+    dof : int                degrees of freedom of the statistical part
+    note : str               why there is no F_c, or a caveat ("" if none)
+    """
+
+    direction: int
+    F_c: float | None
+    ci: tuple[float, float]
+    stderr: float
+    F_c_vs: tuple[float, float]
+    t_a: float
+    t_b: float
+    w_mean: float
+    w_peak: float
+    n_windows: int
+    dof: int
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        return {
+            "direction": self.direction,
+            "F_c": self.F_c,
+            "ci": list(self.ci),
+            "stderr": self.stderr,
+            "F_c_vs": list(self.F_c_vs),
+            "t_a": self.t_a,
+            "t_b": self.t_b,
+            "w_mean": self.w_mean,
+            "w_peak": self.w_peak,
+            "n_windows": self.n_windows,
+            "dof": self.dof,
+            "note": self.note,
+        }
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {
+            "direction": "1",
+            "F_c": "N",
+            "ci": "N",
+            "stderr": "N",
+            "F_c_vs": "N",
+            "t_a": "s",
+            "t_b": "s",
+            "w_mean": "m/s",
+            "w_peak": "m/s",
+            "n_windows": "1",
+            "dof": "1",
+        }
+
+
+def _quantile(dof: int) -> float:
+    """Student's t 97.5 % quantile."""
+    from scipy import stats
+
+    return float(stats.t.ppf(0.975, max(dof, 1)))
+
+
+def _interval(F_c: float, ends: tuple[float, float], se: float, dof: int) -> tuple[float, float]:
+    """The statistical interval at F_c and at both v_s ends, united."""
+    q = _quantile(dof)
+    return (min(F_c, *ends) - q * se, max(F_c, *ends) + q * se)
+
+
+def _none(direction: int, note: str, w_peak: float = 0.0) -> Runaway:
+    nan = math.nan
+    return Runaway(direction, None, (nan, nan), nan, (nan, nan), nan, nan, nan, w_peak, 0, 0, note)
+
+
+def _parabola(t: np.ndarray, s: np.ndarray, k: int, lo: int, hi: int, half: int):
+    """A parabola through s over k +- half (within lo..hi), centred at t[k].
+
+    Returns (value, slope, the diagonal of (X^T X)^-1 for both, residual sum of squares,
+    degrees of freedom): the caller pools the residual variance over all its parabolas.
+    """
+    a, b = max(lo, k - half), min(hi, k + half + 1)
+    tt = t[a:b] - t[k]
+    X = np.column_stack([np.ones_like(tt), tt, tt * tt])
+    coef, *_ = np.linalg.lstsq(X, s[a:b], rcond=None)
+    r = s[a:b] - X @ coef
+    diag = np.diag(np.linalg.pinv(X.T @ X))[:2]
+    return float(coef[0]), float(coef[1]), diag, float(r @ r), max(len(tt) - 3, 0)
+
+
+def coulomb_from_runaway(
+    t: np.ndarray,
+    F: np.ndarray,
+    x: np.ndarray,
+    *,
+    direction: int,
+    index: int,
+    x_rest: float,
+    F_s: float,
+    m: float,
+    k_f: float,
+    v_s: float,
+    delta: float,
+    v_s_range: tuple[float, float] | None = None,
+    stop: int | None = None,
+    stroke: float | None = None,
+    rest: tuple[int, int] | None = None,
+) -> Runaway:
+    """F_c from the slide that follows one breakaway (see the module docstring).
+
+    Parameters
+    ----------
+    t : array, s           sample times
+    F : array, N           the force that drives the slider, + towards +x
+                           (A (p_A - p_B), plus a force sensor's reading)
+    x : array, m           position
+    direction : int        +1 or -1, the breakaway's direction of motion
+    index : int            first sample after the onset
+                           (:class:`~epid.identify.breakaway.BreakawayEvent`)
+    x_rest : float, m      resting position before the onset
+    F_s : float, N         the breakaway force
+    m : float, kg          moving mass
+    k_f : float, N*s/m     viscous coefficient
+    v_s : float, m/s       Stribeck speed (the project's)
+    delta : float          Stribeck exponent (the project's)
+    v_s_range : (float, float) or None, m/s   the v_s the interval covers (None: v_s only)
+    stop : int or None     the slide ends before this sample (where the piston rests again);
+                           None: the log's end
+    stroke : float or None, m  for the end-stop cut
+    rest : (int, int) or None  samples where the piston rested before the onset, for the
+                           force's noise (None: the stretch itself, which overstates it)
+
+    Returns
+    -------
+    Runaway
+    """
+    d = 1 if direction > 0 else -1
+    n = len(t)
+    stop = n if stop is None else min(stop, n)
+    if index >= stop - 3:
+        return _none(d, "the log ends at the breakaway")
+    dt = float(np.median(np.diff(t[max(0, index - 10) : stop])))
+    tt = np.asarray(t[index:stop], dtype=float)
+    xx = np.asarray(x[index:stop], dtype=float)
+    s = d * (xx - x_rest)
+    end = len(s)
+    if stroke is not None:
+        near = np.nonzero((xx < END_MARGIN) | (xx > stroke - END_MARGIN))[0]
+        if len(near):
+            end = int(near[0])
+    half = max(3, int(round(HALF_WINDOW / dt)))
+    step = max(2, int(round(WINDOW / dt)))
+    if end < 2 * half + 2 * step:
+        return _none(d, f"the slide lasts only {end * dt:.2g} s; no F_c from it")
+    tt, s, xx = tt[:end], s[:end], xx[:end]
+    f = d * np.asarray(F[index : index + end], dtype=float)
+    # speed samples every `step`, parabolas inside the slide
+    ks = np.arange(half, end - half, step)
+    fits = [_parabola(tt, s, int(k), 0, end, half) for k in ks]
+    w = np.array([p[1] for p in fits])
+    w_peak = float(w.max())
+    if not w_peak > 0:
+        return _none(d, "the piston does not run away after the breakaway", w_peak)
+    fast = np.nonzero(w >= PLATEAU * w_peak)[0]
+    # the longest run of consecutive fast samples (a stick-slip slide has several)
+    runs = np.split(fast, np.nonzero(np.diff(fast) > 1)[0] + 1)
+    run = max(runs, key=len)
+    if len(run) - 1 < MIN_WINDOWS:
+        return _none(
+            d,
+            f"the run-away at {w_peak * 1e3:.3g} mm/s lasts {len(run) - 1} window(s) of "
+            f"{WINDOW:g} s; F_c needs {MIN_WINDOWS}",
+            w_peak,
+        )
+    ia, ib = int(run[0]), int(run[-1])
+    ka, kb = int(ks[ia]), int(ks[ib])
+    # the position noise, pooled over every parabola of the slide
+    s2_x = sum(p[3] for p in fits) / max(sum(p[4] for p in fits), 1)
+    s_a, w_a, (v_sa, v_wa) = fits[ia][0], fits[ia][1], s2_x * fits[ia][2]
+    s_b, w_b, (v_sb, v_wb) = fits[ib][0], fits[ib][1], s2_x * fits[ib][2]
+    T = float(tt[kb] - tt[ka])
+    seg = slice(ka, kb + 1)
+    tf, ff = tt[seg], f[seg]
+    int_f = float(np.trapezoid(ff, tf))
+    # the speed along the stretch for the Stribeck term: linear between the speed samples
+    w_line = np.interp(tf, tt[ks[ia : ib + 1]], w[ia : ib + 1])
+
+    def estimate(vs: float) -> tuple[float, float]:
+        S = np.exp(-((np.maximum(w_line, 0.0) / vs) ** delta))
+        int_S = float(np.trapezoid(S, tf))
+        T_S = T - int_S
+        F_c = (int_f - k_f * (s_b - s_a) - m * (w_b - w_a) - F_s * int_S) / T_S
+        return F_c, T_S
+
+    F_c, T_S = estimate(v_s)
+    # the mean force's standard error: block means of the force's noise
+    if rest is not None and rest[1] - rest[0] >= 4 * step:
+        tr = np.asarray(t[rest[0] : rest[1]], dtype=float)
+        fr = np.asarray(F[rest[0] : rest[1]], dtype=float)
+    else:
+        tr, fr = tf, ff
+    tc = tr - tr.mean()
+    X = np.column_stack([np.ones_like(tc), tc, tc * tc])
+    coef, *_ = np.linalg.lstsq(X, fr, rcond=None)
+    r = fr - X @ coef
+    n_blk = max(len(r) // step, 1)
+    blocks = r[: n_blk * step].reshape(n_blk, -1).mean(axis=1) if n_blk > 1 else r
+    n_plateau = max(len(ff) // step, 1)
+    se_f = float(np.std(blocks, ddof=1)) / math.sqrt(n_plateau) if len(blocks) > 1 else 0.0
+    ends_var = m**2 * (v_wa + v_wb) + k_f**2 * (v_sa + v_sb)
+    se = math.sqrt(se_f**2 + ends_var / T_S**2)
+    dof = max(len(blocks) - 1, 1)
+    q = _quantile(dof)
+    lo_vs, hi_vs = v_s_range if v_s_range is not None else (v_s, v_s)
+    ends = (estimate(lo_vs)[0], estimate(hi_vs)[0])
+    ci = _interval(F_c, ends, se, dof)
+    w_mean = float((s_b - s_a) / T)
+    note = ""
+    spread = max(ends) - min(ends)
+    if spread > 2.0 * q * se and spread > 0.02 * abs(F_c):
+        note = (
+            f"the run-away ({w_mean * 1e3:.3g} mm/s) is not fast enough to separate F_c from "
+            f"the Stribeck term: F_c {min(ends):.3g}..{max(ends):.3g} N for v_s "
+            f"{lo_vs * 1e3:.3g}..{hi_vs * 1e3:.3g} mm/s"
+        )
+    return Runaway(
+        direction=d,
+        F_c=float(F_c),
+        ci=(float(ci[0]), float(ci[1])),
+        stderr=float(se),
+        F_c_vs=(float(ends[0]), float(ends[1])),
+        t_a=float(tt[ka]),
+        t_b=float(tt[kb]),
+        w_mean=w_mean,
+        w_peak=w_peak,
+        n_windows=int(ib - ia),
+        dof=dof,
+        note=note,
+    )
+
+
+def combine(runs: list[Runaway]) -> Runaway | None:
+    """One direction's run-aways averaged (weights 1/se^2); None if none has an F_c.
+
+    The interval is the weighted mean's statistical interval widened by the common
+    Stribeck spread (the v_s ends move every run-away the same way).
+    """
+    ok = [r for r in runs if r.F_c is not None]
+    if not ok:
+        return None
+    if len(ok) == 1:
+        return ok[0]
+    wts = np.array([1.0 / max(r.stderr, 1e-12) ** 2 for r in ok])
+    wts /= wts.sum()
+
+    def mean(vals) -> float:
+        return float(np.dot(wts, vals))
+
+    F_c = mean([r.F_c for r in ok])
+    se = math.sqrt(float(np.sum((wts * np.array([r.stderr for r in ok])) ** 2)))
+    dof = sum(r.dof for r in ok)
+    ends = (mean([r.F_c_vs[0] for r in ok]), mean([r.F_c_vs[1] for r in ok]))
+    ci = _interval(F_c, ends, se, dof)
+    return Runaway(
+        direction=ok[0].direction,
+        F_c=F_c,
+        ci=ci,
+        stderr=se,
+        F_c_vs=ends,
+        t_a=min(r.t_a for r in ok),
+        t_b=max(r.t_b for r in ok),
+        w_mean=mean([r.w_mean for r in ok]),
+        w_peak=max(r.w_peak for r in ok),
+        n_windows=sum(r.n_windows for r in ok),
+        dof=dof,
+        note="; ".join(dict.fromkeys(r.note for r in ok if r.note)),
+    )
+
+
+@dataclass(frozen=True)
+class Asymmetry:
+    """Half the difference of the two directions' F_c (SI).
+
+    F_c : float, N            the mean of both directions
+    asym : float, N           (F_c(+x) - F_c(-x)) / 2
+    ci : (float, float), N    95 % interval of asym
+    """
+
+    F_c: float
+    asym: float
+    ci: tuple[float, float]
+
+    def to_dict(self) -> dict:
+        return {"F_c": self.F_c, "asym": self.asym, "ci": list(self.ci)}
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {"F_c": "N", "asym": "N", "ci": "N"}
+
+
+def asymmetry(pos: Runaway | None, neg: Runaway | None) -> Asymmetry | None:
+    """The direction asymmetry of F_c with its interval (None without both directions).
+
+    The v_s ends shift both directions alike, so the asymmetry is taken at each end and
+    at the project's v_s; its interval is their union widened by the statistical part.
+    """
+    if pos is None or neg is None or pos.F_c is None or neg.F_c is None:
+        return None
+    asym = 0.5 * (pos.F_c - neg.F_c)
+    ends = [0.5 * (pos.F_c_vs[i] - neg.F_c_vs[i]) for i in (0, 1)]
+    se = 0.5 * math.hypot(pos.stderr, neg.stderr)
+    ci = _interval(asym, (ends[0], ends[1]), se, min(pos.dof, neg.dof))
+    return Asymmetry(F_c=0.5 * (pos.F_c + neg.F_c), asym=asym, ci=ci)
