@@ -12,7 +12,7 @@ Stages, in order (each uses what the stages before it identified):
 1. calibrate (transducer line)  -> [transducer]
 2. fit-step (pressure lag)      -> [pressure]
 3. hysteresis (valve curve)     -> [valve]
-4. breakaway, unloaded / loaded -> [friction.unloaded] / [friction.loaded] F_s, u_co
+4. breakaway, unloaded / loaded -> [friction.unloaded] / [friction.loaded] F_s, u_co, F_c
 5. friction (Stribeck curve)    -> F_c, v_s, delta and [plant] k_f
 6. tune, unloaded / loaded      -> [controller.*]
 7. the Figure 8 closed loop on the simulator, both loads, both laws
@@ -157,8 +157,9 @@ def run_chain(
           wf.hysteresis_updates, lambda r, p: plot_hysteresis(r.result, p))  # fmt: skip
     for key, loaded in (("ramp", False), ("ramp_loaded", True)):
         ident(f"breakaway{' --loaded' if loaded else ''}", key, "ramp",
-              lambda e: wf.breakaway_file(e.file, res.project, **opts(e)),
-              lambda r, loaded=loaded: wf.breakaway_updates(r, loaded),
+              lambda e, loaded=loaded: wf.breakaway_file(e.file, res.project, loaded=loaded,
+                                                         **opts(e)),
+              lambda r, loaded=loaded: wf.breakaway_updates(r, loaded, project=res.project),
               wf.plot_breakaway)  # fmt: skip
     entry = manifest.get("friction")
     ident("friction", "friction", "friction",

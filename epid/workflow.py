@@ -9,6 +9,7 @@ that ``--save`` writes, and ``plot_*`` draws its figure. ``epid fit-step`` and f
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -222,40 +223,155 @@ def hysteresis_updates(run: Run) -> dict[str, dict[str, float]]:
 # ---------------------------------------------------------------------------- breakaway
 
 
+def _pressures(log: Path, columns: Columns) -> list[str]:
+    """The optional pressure roles to read: ``--col p=N`` stands for chamber A."""
+    if columns and "p" in columns:
+        if "p_A" in columns:
+            raise UsageError("--col p and --col p_A name the same chamber; give one of them")
+        return ["p", "p_B"]
+    return ["p_A", "p_B"]
+
+
+def _chamber(data: Any, role: str) -> Any:
+    if role == "p_A" and "p" in data:
+        return data["p"]
+    return data[role] if role in data else None
+
+
 def breakaway_file(
-    log: Path, project: Project, *, columns: Columns = None, units: Units = None
+    log: Path,
+    project: Project,
+    *,
+    loaded: bool = False,
+    columns: Columns = None,
+    units: Units = None,
+    area: float | None = None,
 ) -> Run:
-    """``epid breakaway``: F_s and u_co at each motion onset of a ramp log (Figure 5)."""
+    """``epid breakaway``: F_s and u_co at each motion onset of a ramp log (Figure 5), and
+    F_c from the run-away after it (:mod:`epid.identify.runaway`).
+
+    The driving force is ``area (p_A - p_B) + F``: both chamber pressures (the paper's
+    rig), one (the other vented), or a force sensor column ``F`` (+ towards +x), with or
+    without pressures. The commands u_A, u_B are optional (without them there is no
+    u_co). ``info``: ``area`` (m^2), ``force`` (what the driving force was made of).
+    """
     from epid.identify.breakaway import find_breakaways
+    from epid.identify.runaway import Slide
     from epid.logs import read_log
     from epid.valve import Curve
 
+    _check_area(area)
     pl = project.plant
     data = read_log(
-        log, ["u_A", "u_B", "p_A", "p_B", "x"], columns=columns, units=units,
-        transducer=project.transducer, K_m=pl.K_m,
+        log, ["x"], ["u_A", "u_B", *_pressures(log, columns), "F"], columns=columns,
+        units=units, transducer=project.transducer, K_m=pl.K_m,
     )  # fmt: skip
+    p_A, p_B = _chamber(data, "p_A"), _chamber(data, "p_B")
+    F = data["F"] if "F" in data else None
+    if p_A is None and p_B is None and F is None:
+        found = ", ".join(f"{c} ({r})" for r, c in data.columns.items())
+        raise DataError(
+            f"{log}: no force to find the breakaway: the log needs the chamber pressures "
+            "(p_A, p_B, or transducer voltages up_A, up_B), one pressure (--col p=N, with "
+            f"--area), or a force sensor column F; columns read: {found}"
+        )
+    parts = [name for name, a in (("p_A", p_A), ("p_B", p_B)) if a is not None]
+    single = bool(columns) and "p" in columns  # one pressure, named on purpose
+    if len(parts) == 1 and F is None and not single and "u_A" in data and "u_B" in data:
+        other = "p_B" if parts == ["p_A"] else "p_A"
+        warnings.warn(
+            f"{log}: only {parts[0]} found, so {other} is taken as vented (0); if the log "
+            f"has it, name it with --col {other}=COLUMN",
+            EpidWarning,
+            stacklevel=2,
+        )
+    has_u = "u_A" in data and "u_B" in data
+    A = area if area is not None else pl.A
+    section = f"friction.{'loaded' if loaded else 'unloaded'}"
+    fr = project.friction(loaded)
+    identified = project.sources.get(f"{section}.v_s", "").startswith("epid friction")
+    slide = Slide.for_vs(project.moving_mass(loaded), pl.k_f, fr.v_s, fr.delta, identified)
     res = find_breakaways(
-        data.t, data["u_A"], data["u_B"], data["p_A"], data["p_B"], data["x"],
-        A=pl.A, curve=Curve.from_valve(project.valve), T_p=project.pressure.T_p,
-        quantum=1.0 / (pl.K_AD * pl.K_m), stroke=pl.stroke, where=str(log),
+        data.t, data["u_A"] if has_u else None, data["u_B"] if has_u else None, p_A, p_B,
+        data["x"], A=A, F_ext=F, curve=Curve.from_valve(project.valve) if F is None else None,
+        T_p=project.pressure.T_p, quantum=1.0 / (pl.K_AD * pl.K_m), stroke=pl.stroke,
+        slide=slide, where=str(log),
     )  # fmt: skip
-    return Run(Path(log), res, data, {})
+    force = " + ".join([f"A {'(p_A - p_B)' if len(parts) == 2 else parts[0]}"] * bool(parts)
+                       + ["F"] * (F is not None))  # fmt: skip
+    return Run(Path(log), res, data, {"area": A, "force": force, "loaded": loaded})
+
+
+def _check_area(area: float | None) -> None:
+    if area is not None and not (math.isfinite(area) and 0 < area < 1.0):
+        raise UsageError(
+            f"--area {area}: the piston area must be a finite number between 0 and 1 m^2 "
+            "(the paper's 15 mm bore: 1.767e-4)"
+        )
 
 
 def breakaway_updates(
-    run: Run, loaded: bool, offset: str = "static"
+    run: Run, loaded: bool, offset: str = "static", project: Project | None = None
 ) -> dict[str, dict[str, float]]:
-    """F_s and u_co (the static-equivalent offset, or the logged command) for the project."""
-    key = "u_static" if offset == "static" else "u_co"
-    u_save = run.result.mean(key)
-    if u_save is None:
-        raise DataError(
-            f"{run.log}: no static-equivalent offset (the breakaway pressure is outside the "
-            "valve's curve); use --offset logged"
-        )
+    """The friction section's F_s (per direction), u_co and F_c (from the run-away).
+
+    Per direction: with both directions, ``F_s`` is their mean and ``F_s_asym`` half their
+    difference when its 95 % interval excludes zero, else 0 (likewise F_c); with one, that
+    direction's value is written so that the project's asymmetry is kept. u_co is the mean
+    over the events (the static-equivalent offset, or the logged command). F_c is left out
+    while ``epid friction`` measured it (its source says so) or the run-away gave none; an
+    F_c above the direction's F_s within its interval is saved as F_s, beyond it left out
+    with a warning.
+    """
+    res = run.result
     section = "friction.loaded" if loaded else "friction.unloaded"
-    return {section: {"F_s": run.result.mean("F_s"), "u_co": u_save}}
+    fr = project.friction(loaded) if project is not None else None
+    values: dict[str, float] = {}
+    F_s = {d: res.breakaway_force(d) for d in res.directions()}
+    values.update(_by_direction("F_s", F_s, fr, res.breakaway_asymmetry()))
+    key = "u_static" if offset == "static" else "u_co"
+    if any(e.u_co is not None for e in res.events):
+        u_save = res.mean(key)
+        if u_save is None:
+            raise DataError(
+                f"{run.log}: no static-equivalent offset (the breakaway pressure is outside "
+                "the valve's curve); use --offset logged"
+            )
+        values["u_co"] = u_save
+    measured = project is not None and project.sources.get(f"{section}.F_c", "").startswith(
+        "epid friction"
+    )
+    if not measured:
+        F_c = {}
+        for d in F_s:
+            r = res.coulomb(d)
+            if r is None:
+                continue
+            if r.F_c <= F_s[d]:
+                F_c[d] = r.F_c
+            elif r.ci[0] <= F_s[d]:
+                F_c[d] = F_s[d]
+            else:
+                warnings.warn(
+                    f"{run.log}: the run-away gives F_c = {r.F_c:.4g} N above F_s = "
+                    f"{F_s[d]:.4g} N towards {'+' if d > 0 else '-'}x, beyond its interval; "
+                    "check the moving mass and k_f in the project; F_c not saved",
+                    EpidWarning,
+                    stacklevel=2,
+                )
+        if len(F_c) == len(F_s):
+            values.update(_by_direction("F_c", F_c, fr, res.asymmetry()))
+    return {section: values}
+
+
+def _by_direction(key: str, by: dict[int, float], fr: Any, asym: Any) -> dict[str, float]:
+    """``key`` and ``key_asym`` from per-direction values (``asym``: their Asymmetry)."""
+    if len(by) == 2:
+        half = 0.5 * (by[1] - by[-1]) if asym is not None and asym.significant else 0.0
+        return {key: 0.5 * (by[1] + by[-1]), f"{key}_asym": half}
+    ((d, val),) = by.items()
+    asym = getattr(fr, f"{key}_asym") if fr is not None else 0.0
+    return {key: val - d * asym}
 
 
 def plot_breakaway(run: Run, path: Path) -> Path:
@@ -285,19 +401,12 @@ def friction_file(
     from epid.identify.friction import friction_from_log
     from epid.logs import read_log
 
-    if area is not None and not area > 0:
-        raise UsageError(f"--area {area}: the piston area must be positive (m^2)")
-    optional = ["p_A", "p_B"]
-    if columns and "p" in columns:
-        if "p_A" in columns:
-            raise UsageError("--col p and --col p_A name the same chamber; give one of them")
-        optional = ["p", "p_B"]
+    _check_area(area)
     data = read_log(
-        log, ["x", "F"], optional, columns=columns, units=units,
+        log, ["x", "F"], _pressures(log, columns), columns=columns, units=units,
         transducer=project.transducer, K_m=project.plant.K_m,
     )  # fmt: skip
-    p_A = data["p"] if "p" in data else (data["p_A"] if "p_A" in data else None)
-    p_B = data["p_B"] if "p_B" in data else None
+    p_A, p_B = _chamber(data, "p_A"), _chamber(data, "p_B")
     if p_A is None and p_B is None:
         warnings.warn(
             f"{log}: no chamber pressure columns; taking the friction as F alone",

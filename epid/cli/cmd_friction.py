@@ -28,9 +28,27 @@ LoadedOpt = Annotated[
 ]
 
 
+def check_area(area: float | None) -> None:
+    """--area: a finite piston area in (0, 1) m^2, refused at the edge (exit 2)."""
+    from epid.workflow import _check_area
+
+    _check_area(area)
+
+
 class Offset(StrEnum):
     static = "static"
     logged = "logged"
+
+
+AreaOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--area",
+        metavar="M^2",
+        help="Piston area in m^2 for the force area (p_A - p_B), between 0 and 1 "
+        "(the paper's 15 mm bore: 1.767e-4). Default: the project's A.",
+    ),
+]
 
 
 @app.command("breakaway")
@@ -45,6 +63,7 @@ def breakaway_cmd(
             help="Which command --save writes as u_co: 'static' (default) or 'logged'.",
         ),
     ] = Offset.static,
+    area: AreaOpt = None,
     col: ColOpt = None,
     unit: UnitOpt = None,
     project: ProjectOpt = None,
@@ -53,7 +72,7 @@ def breakaway_cmd(
     save: SaveOpt = False,
     force: ForceOpt = False,
 ) -> None:
-    """Static friction F_s and the offset u_co from a ramp log (the paper's Figure 5).
+    """Static friction F_s, offset u_co (Figure 5) and F_c from the run-away, from a ramp log.
 
     The log holds time, both commands (u_A, u_B), both chamber pressures (transducer
     voltages up_A/up_B, or pressures) and the position (m, mm or potentiometer V) while one
@@ -62,6 +81,18 @@ def breakaway_cmd(
     the potentiometer's noise and 12-bit steps); at that instant F_s = A |p_A - p_B|, u_co
     is the active valve's logged command, and u_static the steady command whose pressure
     on the valve's rising static curve is F_s / A.
+
+    Other logs: one pressure only (--col p=N, the other chamber vented, with --area when
+    the piston is not the project's), or a force sensor column F (the force on the slider,
+    + towards +x) with or without pressures; without commands there is no u_co.
+
+    F_c (Coulomb friction) comes from the slide after each breakaway, no force sensor
+    needed: m dv/dt = A (p_A - p_B) - F_c - k_f v (Eq. 1 and 2 once the Stribeck drop has
+    decayed), integrated over the fast part of the slide, with the project's moving mass
+    (m_p, + m_L with --loaded) and k_f. Its 95 % interval also covers the Stribeck speeds
+    5-40 mm/s (0.25-2 x the default v_s; 0.8-1.25 x a v_s from 'epid friction'), so a slow
+    run-away gets a wide interval. A wrong k_f moves F_c by dk_f times the run-away speed
+    (shown). Per direction: F_c towards +x and -x and their asymmetry (+x - -x)/2.
 
     Which offset the controller uses: u_static (what --save writes unless --offset logged).
     The controller adds u_co to the active valve and vents the other one, and near rest it
@@ -73,16 +104,22 @@ def breakaway_cmd(
     defaults); unloaded they agree with u_static, loaded the paper's test had about 35 kPa
     in the opposite chamber (u_static 2.08 V, see data/README.md).
 
+    --save writes [friction.unloaded] (or .loaded) F_s, u_co and F_c; with both directions
+    F_s and F_c are their means and F_s_asym, F_c_asym half their differences (0 when the
+    difference's 95 % interval holds zero). An F_c measured by 'epid friction' is kept.
+    While F_c is not identified it is 0.7 F_s.
+
     Example: epid breakaway data/ramp.csv --save
     """
     from epid.cli.logopts import column_map
     from epid.params import DEFAULT_PROJECT, load_project, save_project
     from epid.workflow import apply_updates, breakaway_file, breakaway_updates, plot_breakaway
 
+    check_area(area)
     proj = load_project(project)
     if plot is not None:
         check_writable(plot, force)
-    run = breakaway_file(log, proj, **column_map(col=col, unit=unit))
+    run = breakaway_file(log, proj, loaded=loaded, area=area, **column_map(col=col, unit=unit))
     res = run.result
     if plot is not None:
         plot_breakaway(run, plot)
@@ -90,15 +127,23 @@ def breakaway_cmd(
     key = "u_static" if offset is Offset.static else "u_co"
     if save:
         path = project or DEFAULT_PROJECT
-        updates = breakaway_updates(run, loaded, offset.value)
+        updates = breakaway_updates(run, loaded, offset.value, project=proj)
         save_project(apply_updates(proj, updates, f"epid breakaway {log} ({key})"), path)
     if json_out:
-        print_json(res.to_dict(), res.units())
+        d, u = res.to_dict(), res.units()
+        d.update(area=run.info["area"], force=run.info["force"])
+        u["area"] = "m^2"
+        print_json(d, u)
         return
     for e in res.events:
-        side = "A" if e.direction > 0 else "B"
+        side = (
+            ("A" if e.direction > 0 else "B")
+            if e.u_co is not None
+            else f"{e.direction:+d}"[0] + "x"
+        )
+        r = e.runaway
         rows = [
-            ("F_s = A |p_A - p_B|", e.F_s, "N", e.sigma_F),
+            (f"F_s = {run.info['force']}", e.F_s, "N", e.sigma_F),
             ("u_co (logged command)", e.u_co, "V", e.sigma_u),
             ("u_static (static curve, other vented)", e.u_static, "V"),
             ("t_break", e.t_break, "s", e.sigma_t),
@@ -106,24 +151,51 @@ def breakaway_cmd(
             ("ramp rate", e.rate, "V/s"),
             ("valve lag rate*T_p", e.lag, "V"),
             ("x at rest", e.x_rest, "m"),
-        ]
+            ("F_c from the run-away", None if r is None else r.F_c, "N",
+             None if r is None or r.F_c is None else r.stderr),
+            ("run-away speed (dF_c/dk_f = -it)", None if r is None else r.w_mean, "m/s"),
+        ]  # fmt: skip
         print_table(
-            [(r[0], "n/a" if r[1] is None else r[1], *r[2:]) for r in rows],
+            [(r_[0], "n/a" if r_[1] is None else r_[1], *r_[2:]) for r_ in rows],
             header=("quantity", "value", "unit", "std"),
             title=f"breakaway {side}",
         )
+        if r is not None and r.note:
+            typer.echo(f"note: {r.note}")
         typer.echo("")
-    if len(res.events) > 1:
-        means = [
-            ("F_s (mean)", res.mean("F_s"), "N"),
-            ("u_co (mean)", res.mean("u_co"), "V"),
-            ("u_static (mean)", res.mean("u_static"), "V"),
-        ]
-        print_table([(a, "n/a" if b is None else b, c) for a, b, c in means])
+    _direction_table(res)
     if save:
-        typer.echo(f"saved [{section}] F_s and u_co (= {key}) to {path}")
+        written = ", ".join(updates[section])
+        typer.echo(f"saved [{section}] {written} (u_co = {key}) to {path}")
     if plot is not None:
         typer.echo(f"wrote {plot}")
+
+
+def _direction_table(res) -> None:  # noqa: ANN001
+    """F_s and F_c per direction, their means and the asymmetry, with 95 % intervals."""
+    rows = []
+    for d, name in ((1, "+x"), (-1, "-x")):
+        F_s = res.breakaway_force(d)
+        if F_s is not None:
+            rows.append((f"F_s towards {name}", F_s, "N"))
+    b = res.breakaway_asymmetry()
+    if b is not None:
+        rows.append(("F_s asymmetry (+x - -x)/2", b.asym, "N", *b.ci))
+    for d, name in ((1, "+x"), (-1, "-x")):
+        r = res.coulomb(d)
+        if r is not None:
+            rows.append((f"F_c towards {name}", r.F_c, "N", *r.ci))
+    a = res.asymmetry()
+    if a is not None:
+        rows.append(("F_c mean of both", a.F_c, "N"))
+        rows.append(("F_c asymmetry (+x - -x)/2", a.asym, "N", *a.ci))
+    if len(res.events) > 1:
+        for k, label in (("F_s", "F_s (mean)"), ("u_co", "u_co (mean)"),
+                         ("u_static", "u_static (mean)")):  # fmt: skip
+            v = res.mean(k)
+            rows.append((label, "n/a" if v is None else v, "N" if k == "F_s" else "V"))
+    if rows:
+        print_table(rows, header=("by direction", "value", "unit", "95% low", "95% high"))
 
 
 @app.command(
@@ -133,13 +205,7 @@ def breakaway_cmd(
 def friction_cmd(
     log: LogArg,
     loaded: LoadedOpt = False,
-    area: Annotated[
-        float | None,
-        typer.Option(
-            "--area",
-            help="Piston area in m^2 for F_f = F + area (p_A - p_B). Default: the project's A.",
-        ),
-    ] = None,
+    area: AreaOpt = None,
     bias: Annotated[
         bool,
         typer.Option("--bias", help="Also fit a constant force offset (a sensor zero error)."),
@@ -168,6 +234,7 @@ def friction_cmd(
     from epid.params import DEFAULT_PROJECT, load_project, save_project
     from epid.workflow import apply_updates, friction_file, friction_updates
 
+    check_area(area)
     proj = load_project(project)
     if plot is not None:
         check_writable(plot, force)

@@ -350,17 +350,23 @@ def plant_constants(project: Project, loaded: bool, config: Any) -> list[Const]:
     def pv(key: str) -> str:
         return _src(project, "valve", key)
 
+    def fr(key: str) -> str:
+        return _src(project, f"friction.{case}", key)
+
     rows: list[tuple[str, float, str, str]] = [
         ("A", d.A, "piston area [m^2]", _src(project, "plant", "A")),
         ("L", d.L, "stroke [m]", _src(project, "plant", "stroke")),
         ("P0", d.p0, "ambient pressure [Pa]", _src(project, "plant", "p_0")),
         ("PS", d.ps, "supply pressure [Pa]", _src(project, "plant", "p_s")),
         ("P_LO", -0.95 * d.p0, "lowest relative chamber pressure -0.95 p_0 [Pa]", "Drive"),
-        ("F_S", d.F_s, "breakaway force [N]", _src(project, f"friction.{case}", "F_s")),
-        ("F_C", d.F_c, "Coulomb force [N]", _src(project, f"friction.{case}", "F_c")),
-        ("DF", d.F_s - d.F_c, "F_s - F_c [N]", "derived"),
-        ("V_S", d.v_s, "Stribeck speed [m/s]", _src(project, f"friction.{case}", "v_s")),
-        ("DELTA", d.delta, "Stribeck exponent [1]", _src(project, f"friction.{case}", "delta")),
+        ("F_S_P", d.F_s_p, "breakaway force towards +x [N]", f"+: {fr('F_s')}, {fr('F_s_asym')}"),
+        ("F_S_N", d.F_s_n, "breakaway force towards -x [N]", f"-: {fr('F_s')}, {fr('F_s_asym')}"),
+        ("F_C_P", d.F_c_p, "Coulomb force towards +x [N]", f"+: {fr('F_c')}, {fr('F_c_asym')}"),
+        ("F_C_N", d.F_c_n, "Coulomb force towards -x [N]", f"-: {fr('F_c')}, {fr('F_c_asym')}"),
+        ("DF_P", d.dF_p, "F_s - F_c towards +x [N]", "derived"),
+        ("DF_N", d.dF_n, "F_s - F_c towards -x [N]", "derived"),
+        ("V_S", d.v_s, "Stribeck speed [m/s]", fr("v_s")),
+        ("DELTA", d.delta, "Stribeck exponent [1]", fr("delta")),
         ("H", h, "integration step h [s]", f"{sim}.dt"),
         ("H_M", h / m, f"h / m [s/kg], m = {m!r} kg", "m_p (+ m_L when loaded)"),
         ("DAMP", 1.0 / (1.0 + h * d.k_f / m), "1 / (1 + h k_f / m)", _src(project, "plant", "k_f")),

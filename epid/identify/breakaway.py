@@ -222,6 +222,17 @@ class Breakaway:
         """(F_c(+x) - F_c(-x)) / 2 with its interval (None without both directions)."""
         return asymmetry(self.coulomb(1), self.coulomb(-1))
 
+    def breakaway_asymmetry(self) -> Asymmetry | None:
+        """(F_s(+x) - F_s(-x)) / 2 with its 95 % interval from the events' sigma_F."""
+        by = {d: [e for e in self.events if e.direction == d] for d in (1, -1)}
+        if not by[1] or not by[-1]:
+            return None
+        mean = {d: float(np.mean([e.F_s for e in ev])) for d, ev in by.items()}
+        se = {d: math.sqrt(sum(e.sigma_F**2 for e in ev)) / len(ev) for d, ev in by.items()}
+        asym = 0.5 * (mean[1] - mean[-1])
+        half = 1.96 * 0.5 * math.hypot(se[1], se[-1])
+        return Asymmetry(F_c=0.5 * (mean[1] + mean[-1]), asym=asym, ci=(asym - half, asym + half))
+
     def to_dict(self) -> dict:
         coulomb = {}
         for key, d in (("pos", 1), ("neg", -1)):
@@ -229,6 +240,7 @@ class Breakaway:
             coulomb[key] = None if r is None else r.to_dict()
         asym = self.asymmetry()
         coulomb["asymmetry"] = None if asym is None else asym.to_dict()
+        brk = self.breakaway_asymmetry()
         return {
             "F_s": self.F_s,
             "u_co": self.u_co,
@@ -236,6 +248,8 @@ class Breakaway:
             "t_break": self.t_break,
             "direction": self.direction,
             "F_c": self.F_c,
+            "F_s_by_direction": {"pos": self.breakaway_force(1), "neg": self.breakaway_force(-1)},
+            "F_s_asymmetry": None if brk is None else brk.to_dict(),
             "mean": {k: self.mean(k) for k in ("F_s", "u_co", "u_static")},
             "coulomb": coulomb,
             "noise_x": self.noise_x,
@@ -254,8 +268,11 @@ class Breakaway:
             "mean.u_co": "V",
             "mean.u_static": "V",
             "F_c": "N",
+            "F_s_by_direction.pos": "N",
+            "F_s_by_direction.neg": "N",
             "noise_x": "m",
         }
+        u.update({f"F_s_asymmetry.{k}": v for k, v in Asymmetry.units().items()})
         for key in ("pos", "neg"):
             u.update({f"coulomb.{key}.{k}": v for k, v in Runaway.units().items()})
         u.update({f"coulomb.asymmetry.{k}": v for k, v in Asymmetry.units().items()})

@@ -394,12 +394,17 @@ def combine(runs: list[Runaway]) -> Runaway | None:
 
 @dataclass(frozen=True)
 class Asymmetry:
-    """Half the difference of the two directions' F_c (SI).
+    """Half the difference of the two directions' force (SI): F_c here, F_s in breakaway.
 
     F_c : float, N            the mean of both directions
-    asym : float, N           (F_c(+x) - F_c(-x)) / 2
+    asym : float, N           (F(+x) - F(-x)) / 2
     ci : (float, float), N    95 % interval of asym
     """
+
+    @property
+    def significant(self) -> bool:
+        """Does the 95 % interval exclude zero?"""
+        return self.ci[0] > 0 or self.ci[1] < 0
 
     F_c: float
     asym: float

@@ -151,7 +151,10 @@ class Drive:
             fr.delta,
             pl.k_f,
         )
-        self.F_s_asym, self.F_c_asym = fr.F_s_asym, fr.F_c_asym
+        # per direction (+x, -x); with no asymmetry these are F_s, F_c and F_s - F_c exactly
+        self.F_s_p, self.F_s_n = fr.F_s + fr.F_s_asym, fr.F_s - fr.F_s_asym
+        self.F_c_p, self.F_c_n = fr.F_c + fr.F_c_asym, fr.F_c - fr.F_c_asym
+        self.dF_p, self.dF_n = self.F_s_p - self.F_c_p, self.F_s_n - self.F_c_n
         self.curve = Curve.from_valve(project.valve)
         self.alpha = math.exp(-self.h / project.pressure.T_p)
         self.K_DA, self.K_AD, self.K_m = pl.K_DA, pl.K_AD, pl.K_m
@@ -201,10 +204,8 @@ class Drive:
         alpha = self.alpha
         h, m, A, L, p0, ps = self.h, self.m, self.A, self.L, self.p0, self.ps
         v_s, delta, k_f = self.v_s, self.delta, self.k_f
-        # per direction (+x, -x); with no asymmetry these are F_s, F_c and F_s - F_c exactly
-        F_s_p, F_s_n = self.F_s + self.F_s_asym, self.F_s - self.F_s_asym
-        F_c_p, F_c_n = self.F_c + self.F_c_asym, self.F_c - self.F_c_asym
-        dF_p, dF_n = F_s_p - F_c_p, F_s_n - F_c_n
+        F_s_p, F_s_n, F_c_p, F_c_n = self.F_s_p, self.F_s_n, self.F_c_p, self.F_c_n
+        dF_p, dF_n = self.dF_p, self.dF_n
         damp = 1.0 / (1.0 + h * k_f / m)
         h_m = h / m
         V_dead = self.config.V_dead

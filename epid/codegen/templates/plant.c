@@ -124,10 +124,10 @@ void ${prefix}_plant_advance(${prefix}_plant_state *p, int dac_a, int dac_b)
         /* 4. piston with stiction */
         F = A * (pA - pB) + F_EXT;
         if (stuck) {
-            if (F > F_S && x < L) {
+            if (F > F_S_P && x < L) {
                 stuck = 0;
                 d = 1.0;
-            } else if (F < -F_S && x > 0.0) {
+            } else if (F < -F_S_N && x > 0.0) {
                 stuck = 0;
                 d = -1.0;
             } else {
@@ -137,7 +137,11 @@ void ${prefix}_plant_advance(${prefix}_plant_state *p, int dac_a, int dac_b)
             d = (v > 0.0) ? 1.0 : -1.0;
         }
         av = (v > 0.0) ? v : -v;
-        F_cs = d * (F_C + DF * exp(-pow(av / V_S, DELTA)));
+        if (d > 0.0) { /* friction by direction: exactly d * (F_c + dF e) when symmetric */
+            F_cs = F_C_P + DF_P * exp(-pow(av / V_S, DELTA));
+        } else {
+            F_cs = -(F_C_N + DF_N * exp(-pow(av / V_S, DELTA)));
+        }
         v_new = (v + H_M * (F - F_cs)) * DAMP;
         if (v_new * d <= 0.0) { /* velocity reached zero: stick */
             v_new = 0.0;
