@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from epid.errors import DataError
-from epid.sim.experiments import SimLog
+from epid.sim.log import SimLog
 
 # decimals per column unit: enough to hold the 12-bit quantisation exactly enough
 _FORMATS = {"[s]": "%.4f", "[V]": "%.6f", "[m]": "%.7f", "[N]": "%.3f", "[MPa]": "%.4f"}

@@ -551,7 +551,7 @@ class Experiment:
     noise: bool = True
 
     def reference(self, project: Project) -> np.ndarray:
-        """x_ref per sample, as ``epid.sim.closedloop._square`` builds it."""
+        """x_ref per sample, as ``epid.sim.closedloop.square`` builds it."""
         from epid.sim.closedloop import square_reference
 
         pl = project.plant

@@ -33,8 +33,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from epid.controller import ControllerParams, IPDController
+from epid.errors import UsageError
 from epid.params import Project
-from epid.sim.experiments import OPEN_LOOP_COLUMNS, SimLog, register
+from epid.sim.log import OPEN_LOOP_COLUMNS, SimLog
 from epid.sim.plant import Drive, SimConfig
 from epid.tuning import step_metrics
 
@@ -171,18 +172,7 @@ def summary(steps: list[StepResult]) -> dict:
     }
 
 
-@register(
-    "square",
-    "closed loop: square-wave position reference, the tuned I-PD (Figure 8)",
-    {
-        "amplitude": (0.1, "m: half the step (150 <-> 350 mm around 250 mm)"),
-        "period": (8.0, "s: period of the square wave"),
-        "duration": (16.0, "s: length of the run"),
-        "law": ("paper", "paper | improved: the controller's law (epid.controller)"),
-    },
-    closed_loop=True,
-)
-def _square(
+def square(
     project: Project,
     loaded: bool,
     config: SimConfig,
@@ -193,6 +183,11 @@ def _square(
 ) -> SimLog:
     pl = project.plant
     center = 0.5 * pl.stroke
+    if amplitude >= center:
+        raise UsageError(
+            f"square: amplitude {amplitude * 1e3:g} mm leaves the stroke "
+            f"({pl.stroke * 1e3:g} mm around its middle); choose less than {center * 1e3:g} mm"
+        )
     n = int(round(duration / pl.T))
     t = np.arange(n) * pl.T
     # the run starts at the lower level and steps up at t = 0 + one sample

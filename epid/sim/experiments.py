@@ -21,7 +21,8 @@ quantisation) and the potentiometer position (quantised to one ADC count, 0.244 
                 a load cell (column ``F [N]``); valves vented
 ==============  ===========================================================================
 
-Other experiments (the closed loop ``square``) register themselves in :data:`EXPERIMENTS`.
+The table of experiments, their options and ranges is :mod:`epid.sim.registry` (the closed
+loop ``square`` is in :mod:`epid.sim.closedloop`); :func:`run_experiment` is re-exported here.
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -37,82 +37,24 @@ import numpy as np
 from epid.errors import UsageError
 from epid.params import Project
 from epid.sim import noise as _noise
+from epid.sim.log import OPEN_LOOP_COLUMNS, SimLog
 from epid.sim.plant import Drive, SimConfig
+from epid.sim.registry import EXPERIMENTS, MAX_SIMULATED, run_experiment
 from epid.valve import Curve
 
-OPEN_LOOP_COLUMNS = ("t [s]", "u_A [V]", "u_B [V]", "up_A [V]", "up_B [V]", "x [m]")
-
-
-@dataclass
-class SimLog:
-    """A simulated log: ``columns`` (header -> array, in file order), ``truth`` (the
-    parameters behind it, SI, JSON-safe) and ``summary`` (rows ``(label, value SI, unit)``
-    that ``epid simulate`` prints). Closed-loop experiments also fill ``result`` (their
-    metrics, SI, JSON-safe; ``epid simulate --json`` puts its keys at the top level) and
-    ``trajectory`` (the run itself, for plots).
-    """
-
-    name: str
-    columns: dict[str, np.ndarray]
-    truth: dict[str, Any] = field(default_factory=dict)
-    summary: list[tuple[str, float, str]] = field(default_factory=list)
-    result: dict[str, Any] = field(default_factory=dict)
-    trajectory: Any = None
-
-    def __len__(self) -> int:
-        return len(next(iter(self.columns.values())))
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """A registered experiment: its function, a one-line description, its options."""
-
-    name: str
-    run: Callable[..., SimLog]
-    help: str
-    options: dict[str, tuple[float, str]]  # name -> (default, "unit: meaning")
-    closed_loop: bool = False
-
-
-EXPERIMENTS: dict[str, Experiment] = {}
-
-
-def register(
-    name: str, help: str, options: dict[str, tuple[float, str]] | None = None, closed_loop=False
-) -> Callable:
-    """Decorator: add an experiment ``f(project, loaded, config, **options) -> SimLog``."""
-
-    def deco(func: Callable[..., SimLog]) -> Callable[..., SimLog]:
-        EXPERIMENTS[name] = Experiment(name, func, help, options or {}, closed_loop)
-        return func
-
-    return deco
-
-
-def run_experiment(
-    name: str,
-    project: Project,
-    *,
-    loaded: bool = False,
-    seed: int = 0,
-    noise: bool = True,
-    **options: float,
-) -> SimLog:
-    """Run experiment ``name`` and return its log (see the module docstring)."""
-    if name not in EXPERIMENTS:
-        raise UsageError(f"unknown experiment '{name}'; choose one of: {', '.join(EXPERIMENTS)}")
-    exp = EXPERIMENTS[name]
-    for k in options:
-        if k not in exp.options:
-            known = ", ".join(exp.options) or "none"
-            raise UsageError(f"experiment '{name}' has no option '{k}'; its options: {known}")
-    config = SimConfig(seed=seed, noise=noise)
-    log = exp.run(project, loaded, config, **options)
-    log.truth.setdefault("experiment", name)
-    log.truth.setdefault("seed", seed)
-    log.truth.setdefault("noise", noise)
-    log.truth.setdefault("loaded", loaded)
-    return log
+__all__ = [
+    "EXPERIMENTS",
+    "OPEN_LOOP_COLUMNS",
+    "SimLog",
+    "calibration",
+    "friction",
+    "ramp",
+    "run_experiment",
+    "run_schedule",
+    "step",
+    "sweep",
+    "volt_to_dac",
+]
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -180,12 +122,7 @@ def run_schedule(
 # ------------------------------------------------------------------------ experiments
 
 
-@register(
-    "step",
-    "valve A stepped 1.2-3.1 V and back, piston locked (Figure 7)",
-    {"hold": (2.0, "s: time at each level")},
-)
-def _step(project: Project, loaded: bool, config: SimConfig, hold: float = 2.0) -> SimLog:
+def step(project: Project, loaded: bool, config: SimConfig, hold: float = 2.0) -> SimLog:
     levels = [1.2, 1.7, 2.2, 2.7, 3.1, 2.6, 2.1, 1.6]
     cfg = dataclasses.replace(config, clamp_x=0.5 * project.plant.stroke)
 
@@ -212,15 +149,16 @@ def _step(project: Project, loaded: bool, config: SimConfig, hold: float = 2.0) 
     return SimLog("step", _columns(rows), truth, summary)
 
 
-@register(
-    "sweep",
-    "valve A 0->5->0 V in 0.01 V increments, piston locked (Figure 2a)",
-    {"hold": (0.4, "s: time at each increment"), "increment": (0.01, "V: command increment")},
-)
-def _sweep(
+def sweep(
     project: Project, loaded: bool, config: SimConfig, hold: float = 0.4, increment: float = 0.01
 ) -> SimLog:
     n_up = round(5.0 / increment)
+    if 2 * n_up * hold > MAX_SIMULATED:
+        raise UsageError(
+            f"sweep: hold {hold:g} s at each of {2 * n_up} increments of {increment:g} V is "
+            f"{2 * n_up * hold:.0f} s of simulated time, more than {MAX_SIMULATED:.0f} s; "
+            "shorten --hold or enlarge --increment"
+        )
     levels = [i * increment for i in range(n_up + 1)] + [
         (n_up - i) * increment for i in range(1, n_up + 1)
     ]
@@ -248,14 +186,7 @@ def _sweep(
     return SimLog("sweep", _columns(rows), truth, summary)
 
 
-@register(
-    "calibration",
-    "reference pressures against the transducer voltage (Figure 1b)",
-    {"readings": (100, "count: readings averaged per level")},
-)
-def _calibration(
-    project: Project, loaded: bool, config: SimConfig, readings: float = 100
-) -> SimLog:
+def calibration(project: Project, loaded: bool, config: SimConfig, readings: float = 100) -> SimLog:
     tr = project.transducer
     K_AD = project.plant.K_AD
     up_levels = [0.05 * i for i in range(11)]
@@ -275,17 +206,7 @@ def _calibration(
     return SimLog("calibration", _columns(rows, ("p_ref [MPa]", "u_p [V]")), truth, summary)
 
 
-@register(
-    "ramp",
-    "slow ramp on valve A, then on valve B, until breakaway and beyond (Figure 5)",
-    {
-        "rate": (0.05, "V/s: ramp rate of the active valve"),
-        "u_start": (1.0, "V: command where the ramp starts"),
-        "u_hold": (-1.0, "V: opposite valve's command (-1: 0 V unloaded, 1.11 V loaded)"),
-        "travel": (0.02, "m: travel after which the active valve is vented"),
-    },
-)
-def _ramp(
+def ramp(
     project: Project,
     loaded: bool,
     config: SimConfig,
@@ -373,12 +294,7 @@ def _stribeck(v: float, fr, k_f: float) -> float:
     return math.copysign(mag, v)
 
 
-@register(
-    "friction",
-    "constant-velocity moves by an external drive through a load cell, both directions",
-    {"load_cell_noise": (0.2, "N: load cell noise, rms")},
-)
-def _friction(
+def friction(
     project: Project, loaded: bool, config: SimConfig, load_cell_noise: float = 0.2
 ) -> SimLog:
     """The slider is moved kinematically (a position-controlled drive); the load cell reads
@@ -451,7 +367,3 @@ def _friction(
         ("k_f (truth)", pl.k_f, "N*s/m"),
     ]
     return SimLog("friction", _columns(rows, names), truth, summary)
-
-
-# Closed-loop experiments live in their own modules and register on import.
-from epid.sim import closedloop as _closedloop  # noqa: E402,F401

@@ -1,0 +1,239 @@
+"""The simulator's experiments, their options and the options' ranges: one explicit table.
+
+Each :class:`Experiment` names the function that runs it (``"module:function"``, imported
+only when the experiment runs) and declares its options as :class:`Param` rows: default,
+SI unit, meaning and the accepted range. Nothing registers itself on import: adding an
+experiment is one row here. ``epid simulate`` generates one sub-command per row, with one
+option per :class:`Param` (the range is checked when the option is parsed), and
+:func:`run_experiment` checks the same ranges for callers from Python.
+
+This module imports neither numpy nor the simulator, so ``epid --help`` stays fast.
+
+The ranges are generous for any real rig (a step test holds its levels 0.5-60 s, a breakaway
+ramp runs at 0.01-1 V/s) and keep every run within minutes of simulated time per option; an
+experiment whose options together would run longer (a sweep with a long hold and a tiny
+increment) refuses in its own function (``MAX_SIMULATED``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from epid.errors import UsageError
+
+if TYPE_CHECKING:
+    from epid.params import Project
+    from epid.sim.log import SimLog
+
+__all__ = ["EXPERIMENTS", "MAX_SIMULATED", "Experiment", "Param", "check_range", "run_experiment"]
+
+MAX_SIMULATED = 4 * 3600.0  # s: the longest run an experiment accepts (about 20 s of wall time)
+
+
+def check_range(
+    name: str, value: float, lo: float | None, hi: float | None, unit: str = ""
+) -> float:
+    """``value`` as a float, or a UsageError that names ``name`` and the range.
+
+    Non-finite values (nan, inf) are refused always; ``lo`` and ``hi`` are inclusive.
+    """
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"{name} {value!r}: not a number") from None
+    if not math.isfinite(x) or (lo is not None and x < lo) or (hi is not None and x > hi):
+        raise UsageError(f"{name} {value:g}: {describe_range(lo, hi, unit)}")
+    return x
+
+
+def describe_range(lo: float | None, hi: float | None, unit: str = "") -> str:
+    """``"must be within 0.05 .. 600 s"``, ``"must be at least 0 N"``, ``"must be finite"``."""
+    u = f" {unit}" if unit and unit != "1" else ""
+    if lo is not None and hi is not None:
+        return f"must be within {lo:g} .. {hi:g}{u}"
+    if lo is not None:
+        return f"must be at least {lo:g}{u}"
+    if hi is not None:
+        return f"must be at most {hi:g}{u}"
+    return "must be a finite number"
+
+
+@dataclass(frozen=True)
+class Param:
+    """One option of an experiment, in SI units (the CLI may show it scaled: ``cli_unit``).
+
+    ``lo`` / ``hi``: the accepted range, inclusive. ``choices``: for a text option.
+    ``cli_scale``: the CLI value times ``cli_scale`` is the SI value (mm -> m: 1e-3).
+    """
+
+    default: float | str
+    unit: str
+    help: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] = ()
+    integer: bool = False
+    cli_scale: float = 1.0
+    cli_unit: str = ""
+
+    def check(self, name: str, value: Any) -> Any:
+        """The value if it is allowed, else a UsageError naming ``name`` and the range."""
+        if self.choices:
+            if value not in self.choices:
+                raise UsageError(f"{name} {value!r}: choose {' or '.join(self.choices)}")
+            return value
+        x = check_range(name, value, self.lo, self.hi, self.unit)
+        if self.integer and x != int(x):
+            raise UsageError(f"{name} {value!r}: must be a whole number")
+        return int(x) if self.integer else x
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A simulator experiment: the function that runs it, a one-line description, options.
+
+    ``target`` is ``"module:function"``; the function is ``f(project, loaded, config,
+    **options) -> SimLog``. ``closed_loop``: it runs the controller (``--plot`` applies).
+    """
+
+    name: str
+    target: str
+    help: str
+    options: dict[str, Param] = field(default_factory=dict)
+    closed_loop: bool = False
+
+    @property
+    def run(self) -> Callable[..., SimLog]:
+        module, _, func = self.target.partition(":")
+        return getattr(importlib.import_module(module), func)
+
+
+_EXP = "epid.sim.experiments"
+_LOOP = "epid.sim.closedloop"
+
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        Experiment(
+            "step",
+            f"{_EXP}:step",
+            "valve A stepped 1.2-3.1 V and back, piston locked (Figure 7)",
+            {"hold": Param(2.0, "s", "time at each level", 0.05, 600.0)},
+        ),
+        Experiment(
+            "sweep",
+            f"{_EXP}:sweep",
+            "valve A 0->5->0 V in 0.01 V increments, piston locked (Figure 2a)",
+            {
+                "hold": Param(0.4, "s", "time at each increment", 0.01, 60.0),
+                "increment": Param(0.01, "V", "command increment", 0.001, 1.0),
+            },
+        ),
+        Experiment(
+            "calibration",
+            f"{_EXP}:calibration",
+            "reference pressures against the transducer voltage (Figure 1b)",
+            {"readings": Param(100, "1", "readings averaged per level", 1, 100_000, integer=True)},
+        ),
+        Experiment(
+            "ramp",
+            f"{_EXP}:ramp",
+            "slow ramp on valve A, then on valve B, until breakaway and beyond (Figure 5)",
+            {
+                "rate": Param(0.05, "V/s", "ramp rate of the active valve", 0.005, 5.0),
+                "u_start": Param(1.0, "V", "command where the ramp starts", 0.0, 5.0),
+                "u_hold": Param(
+                    -1.0,
+                    "V",
+                    "opposite valve's command (-1: 0 V unloaded, 1.11 V loaded)",
+                    -1.0,
+                    5.0,
+                ),  # fmt: skip
+                "travel": Param(0.02, "m", "travel after which the valve is vented", 0.001, 0.2),
+            },
+        ),
+        Experiment(
+            "friction",
+            f"{_EXP}:friction",
+            "constant-velocity moves by an external drive through a load cell, both directions",
+            {"load_cell_noise": Param(0.2, "N", "load cell noise, rms", 0.0, 50.0)},
+        ),
+        Experiment(
+            "square",
+            f"{_LOOP}:square",
+            "closed loop: square-wave position reference, the tuned I-PD (Figure 8)",
+            {
+                "amplitude": Param(
+                    0.1,
+                    "m",
+                    "half the step (150 <-> 350 mm around mid-stroke)",
+                    1e-4,
+                    0.5,
+                    cli_scale=1e-3,
+                    cli_unit="mm",
+                ),  # fmt: skip
+                "period": Param(8.0, "s", "period of the square wave", 0.1, 600.0),
+                "duration": Param(16.0, "s", "length of the run", 0.1, 3600.0),
+                "law": Param("paper", "", "the controller's law", choices=("paper", "improved")),
+            },
+            closed_loop=True,
+        ),
+    )
+}
+
+
+def run_experiment(
+    name: str,
+    project: Project,
+    *,
+    loaded: bool = False,
+    seed: int = 0,
+    noise: bool = True,
+    **options: Any,
+) -> SimLog:
+    """Run experiment ``name`` and return its log (see :mod:`epid.sim.experiments`).
+
+    Parameters
+    ----------
+    name
+        A key of :data:`EXPERIMENTS`.
+    project
+        The drive's parameters (SI).
+    loaded, seed, noise
+        The load mass m_L on; the noise seed; sensor noise on (quantisation stays).
+    **options
+        The experiment's options in SI units (its :class:`Param` rows); each is checked
+        against its range.
+
+    Returns
+    -------
+    SimLog
+        The columns, the truth behind them and a summary.
+
+    Raises
+    ------
+    UsageError
+        An unknown experiment or option, or a value outside its range.
+    """
+    from epid.sim.plant import SimConfig
+
+    if name not in EXPERIMENTS:
+        raise UsageError(f"unknown experiment '{name}'; choose one of: {', '.join(EXPERIMENTS)}")
+    exp = EXPERIMENTS[name]
+    checked = {}
+    for k, v in options.items():
+        if k not in exp.options:
+            known = ", ".join(exp.options) or "none"
+            raise UsageError(f"experiment '{name}' has no option '{k}'; its options: {known}")
+        checked[k] = exp.options[k].check(f"{name} {k}", v)
+    config = SimConfig(seed=seed, noise=noise)
+    log = exp.run(project, loaded, config, **checked)
+    log.truth.setdefault("experiment", name)
+    log.truth.setdefault("seed", seed)
+    log.truth.setdefault("noise", noise)
+    log.truth.setdefault("loaded", loaded)
+    return log
