@@ -108,7 +108,7 @@ def test_cli_shipped_log_json_and_save(tmp_path: Path):
 def test_cli_table():
     r = runner.invoke(app, ["friction", str(DATA / "friction.csv")])
     assert r.exit_code == 0, r.output
-    assert "F_c" in r.stdout and "k_f" in r.stdout and "95% lo" in r.stdout
+    assert "F_c" in r.stdout and "k_f" in r.stdout and "95% low" in r.stdout
 
 
 def test_delft_log_reads_cleanly():

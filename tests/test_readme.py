@@ -20,10 +20,23 @@ def _help(cmd: str) -> str:
     return r.output
 
 
-def _options(cmd: str) -> set[str]:
-    """Every long option of a command, as click knows them (--pil/--no-pil gives both)."""
+def _options(cmd: str, sub: str | None = None) -> set[str]:
+    """Every long option of a command, as click knows them (--pil/--no-pil gives both).
+
+    A group (``epid simulate``) has its sub-commands' options: those of ``sub`` when it is
+    one of them, else all of them together.
+    """
+    command = COMMANDS[cmd]
+    subs = getattr(command, "commands", {})
+    if subs:
+        chosen = [subs[sub]] if sub in subs else list(subs.values())
+        return set().union(*(_params(c) for c in chosen))
+    return _params(command)
+
+
+def _params(command) -> set[str]:
     names = set()
-    for p in COMMANDS[cmd].params:
+    for p in command.params:
         names.update(o for o in (*p.opts, *p.secondary_opts) if o.startswith("--"))
     return names - {"--help"}
 
@@ -49,7 +62,10 @@ def test_every_command_line_in_the_readme_parses():
             cmd = tokens[1]
             assert cmd in COMMANDS, f"README names 'epid {cmd}', which does not exist"
             seen.add(cmd)
-            opts = _options(cmd)
+            subs = getattr(COMMANDS[cmd], "commands", {})
+            if subs:
+                assert len(tokens) > 2 and tokens[2] in subs, f"'epid {cmd}' needs one of {subs}"
+            opts = _options(cmd, tokens[2] if subs else None)
             for tok in tokens[2:]:
                 if tok.startswith("--"):
                     assert tok.split("=")[0] in opts, f"'epid {cmd}' has no option {tok}"

@@ -1,23 +1,38 @@
-"""The Typer app and the registration of every command.
+"""The Typer app, built explicitly from the command modules.
 
-Each command lives in its own module, which adds itself to ``app`` when imported.
-Keep imports at the top of those modules light: numpy, scipy, pandas and matplotlib are
-imported inside the command functions so that ``epid --help`` starts fast.
+Each ``cmd_<topic>`` module holds its commands on a Typer of its own (``commands``); this
+module adds them to the app, in the order of the tool chain (the order of ``epid --help``).
+Importing a command module has no effect on the app, and no command module imports this
+one. Keep imports at the top of those modules light: numpy, scipy, pandas and matplotlib
+are imported inside the command functions so that ``epid --help`` starts fast.
 """
 
 from __future__ import annotations
 
-import importlib
 from typing import Annotated
 
 import typer
 
 from epid import __version__
+from epid.cli import (
+    cmd_demo,
+    cmd_export,
+    cmd_friction,
+    cmd_identify,
+    cmd_params,
+    cmd_simulate,
+    cmd_tune,
+)
+from epid.cli.group import EpidGroup
+from epid.cli.style import set_verbosity
+
+__all__ = ["COMMAND_MODULES", "app"]
 
 app = typer.Typer(
     name="epid",
+    cls=EpidGroup,
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_show_locals=False,
     rich_markup_mode=None,
     help=(
@@ -41,20 +56,30 @@ def _root(
         bool,
         typer.Option("--version", callback=_version, is_eager=True, help="Show the version."),
     ] = False,
+    quiet: Annotated[
+        bool,
+        typer.Option(
+            "-q", "--quiet", help="Only results and errors: no notes, progress or warnings."
+        ),
+    ] = False,
+    verbose: Annotated[
+        bool, typer.Option("-v", "--verbose", help="Also say what was read and from where.")
+    ] = False,
 ) -> None:
     """Identify, tune, simulate and export a pneumatic drive with two E/P valves."""
+    set_verbosity(-1 if quiet else (1 if verbose else 0))
 
 
-# Command modules register themselves on import, in the order of the tool chain (the order
-# of `epid --help`): the demo, the project, the simulator, identification, tuning, export.
+# in the order of the tool chain: the demo, the project, the simulator, identification,
+# tuning, export
 COMMAND_MODULES = (
-    "cmd_demo",  # demo, run
-    "cmd_params",
-    "cmd_simulate",
-    "cmd_identify",  # fit-step, calibrate, hysteresis
-    "cmd_friction",  # breakaway, friction
-    "cmd_tune",
-    "cmd_export",  # export-c
+    cmd_demo,  # demo, run
+    cmd_params,
+    cmd_simulate,
+    cmd_identify,  # fit-step, calibrate, hysteresis
+    cmd_friction,  # breakaway, friction
+    cmd_tune,
+    cmd_export,  # export-c
 )
-for _name in COMMAND_MODULES:
-    importlib.import_module(f"epid.cli.{_name}")
+for _module in COMMAND_MODULES:
+    app.add_typer(_module.commands)

@@ -7,8 +7,13 @@ from typing import Annotated
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import ForceOpt, JsonOpt, ProjectOpt, command, print_json
+from epid.cli.common import check_folder, command, open_project, print_json
+from epid.cli.options import ForceOpt, JsonOpt, ProjectOpt
+from epid.cli.style import note
+
+__all__ = ["commands"]
+
+commands = typer.Typer()
 
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Output folder.", file_okay=False)]
 PilOpt = Annotated[
@@ -19,17 +24,8 @@ PilOpt = Annotated[
 ]
 
 
-def _check_out(out: Path, force: bool) -> None:
-    from epid.errors import UsageError
-
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"{out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
-        raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
-
-
 def _progress(msg: str) -> None:
-    typer.echo(msg, err=True)
+    note(msg, err=True)
 
 
 def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; imported lazily)
@@ -79,7 +75,7 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
     typer.echo(f"report: {res.report}")
 
 
-@app.command("demo")
+@commands.command("demo")
 @command
 def demo_cmd(
     out: OutOpt = None,
@@ -103,7 +99,7 @@ def demo_cmd(
     from epid.sim.datasets import generate
 
     out = out or Path("epid-demo")
-    _check_out(out, force)
+    check_folder(out, force)
     logs = out / "logs"
     _progress(f"writing the shipped logs into {logs}/ ...")
     generate(logs)
@@ -114,7 +110,7 @@ def demo_cmd(
         raise typer.Exit(1)
 
 
-@app.command("run")
+@commands.command("run")
 @command
 def run_cmd(
     folder: Annotated[
@@ -148,12 +144,11 @@ def run_cmd(
     """
     from epid.chain import run_chain
     from epid.manifest import load_manifest
-    from epid.params import load_project
 
     manifest = load_manifest(folder)
-    proj = load_project(project, allow_missing=False) if project else None
+    proj = open_project(project, must_exist=True)[0] if project else None
     out = out or folder / "epid-out"
-    _check_out(out, force)
+    check_folder(out, force)
     res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil, command="epid run")
     _render(res, json_out)
     if not res.ok:

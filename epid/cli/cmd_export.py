@@ -7,16 +7,18 @@ from typing import Annotated
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import ForceOpt, JsonOpt, ProjectOpt, command, print_json, print_table
+from epid.cli.common import check_folder, command, open_project, print_json, print_table
+from epid.cli.options import ForceOpt, JsonOpt, ProjectOpt, loaded_option
+
+__all__ = ["commands"]
+
+commands = typer.Typer()
 
 
-@app.command("export-c")
+@commands.command("export-c")
 @command
 def export_c_cmd(
-    loaded: Annotated[
-        bool, typer.Option("--loaded", help="Export the loaded gains and friction offset.")
-    ] = False,
+    loaded: loaded_option("Export the loaded gains and friction offset.") = False,
     out: Annotated[
         Path, typer.Option("--out", help="Output folder (created).", file_okay=False)
     ] = Path("epid-c"),
@@ -57,15 +59,12 @@ def export_c_cmd(
     from epid.codegen.export import export_c, validate_prefix, write
     from epid.controller import LAWS
     from epid.errors import UsageError
-    from epid.params import DEFAULT_PROJECT, load_project
 
     validate_prefix(prefix)
     if law not in LAWS:
         raise UsageError(f"--law {law!r}: choose {' or '.join(LAWS)}")
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
-        raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
-    proj = load_project(project)
-    path = project or DEFAULT_PROJECT
+    check_folder(out, force)
+    proj, path = open_project(project)
     name = str(path) if path.exists() else "the paper's values (no project file)"
     flags = (" --loaded" if loaded else "") + (" --law improved" if law == "improved" else "")
     cmd = f"epid export-c{flags} --prefix {prefix}"

@@ -1,31 +1,29 @@
 """``epid breakaway`` (static friction and the offset u_co from a ramp log, Figure 5) and
-``epid friction`` (the Stribeck curve of Eq. 2 from constant-velocity moves)."""
+``epid friction`` (the Stribeck curve of Eq. 2 from constant-velocity moves).
+
+Both declare only what differs from the shared path of :mod:`epid.cli.identification`.
+"""
 
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import (
-    ForceOpt,
-    JsonOpt,
-    PlotOpt,
-    ProjectOpt,
-    SaveOpt,
-    check_writable,
-    command,
-    print_json,
-    print_table,
-)
-from epid.cli.logopts import ColOpt, LogArg, UnitOpt
+from epid.cli.bounds import bounded
+from epid.cli.identification import Fit, Outcome, identification
+from epid.cli.options import loaded_option
+from epid.cli.render import CI_HIGH, CI_LOW, STD_ERROR, print_table
 
-LoadedOpt = Annotated[
-    bool,
-    typer.Option("--loaded", help="The load block was on: --save writes [friction.loaded]."),
-]
+if TYPE_CHECKING:
+    from epid.workflow import Run
+
+__all__ = ["commands"]
+
+commands = typer.Typer()
+
+LoadedOpt = loaded_option("The load block was on: --save writes [friction.loaded].")
 
 
 class Offset(StrEnum):
@@ -33,26 +31,17 @@ class Offset(StrEnum):
     logged = "logged"
 
 
-@app.command("breakaway")
-@command
-def breakaway_cmd(
-    log: LogArg,
-    loaded: LoadedOpt = False,
-    offset: Annotated[
-        Offset,
-        typer.Option(
-            "--offset",
-            help="Which command --save writes as u_co: 'static' (default) or 'logged'.",
-        ),
-    ] = Offset.static,
-    col: ColOpt = None,
-    unit: UnitOpt = None,
-    project: ProjectOpt = None,
-    json_out: JsonOpt = False,
-    plot: PlotOpt = None,
-    save: SaveOpt = False,
-    force: ForceOpt = False,
-) -> None:
+OffsetOpt = Annotated[
+    Offset,
+    typer.Option(
+        "--offset",
+        help="Which command --save writes as u_co: 'static' (default) or 'logged'.",
+    ),
+]
+
+
+@identification(commands, "breakaway")
+def breakaway(ctx: Fit, loaded: LoadedOpt = False, offset: OffsetOpt = Offset.static) -> Outcome:
     """Static friction F_s and the offset u_co from a ramp log (the paper's Figure 5).
 
     The log holds time, both commands (u_A, u_B), both chamber pressures (transducer
@@ -75,26 +64,23 @@ def breakaway_cmd(
 
     Example: epid breakaway data/ramp.csv --save
     """
-    from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, breakaway_file, breakaway_updates, plot_breakaway
+    from epid.workflow import breakaway_file, breakaway_updates, plot_breakaway
 
-    proj = load_project(project)
-    if plot is not None:
-        check_writable(plot, force)
-    run = breakaway_file(log, proj, **column_map(col=col, unit=unit))
-    res = run.result
-    if plot is not None:
-        plot_breakaway(run, plot)
-    section = "friction.loaded" if loaded else "friction.unloaded"
+    run = breakaway_file(ctx.log, ctx.project, **ctx.columns())
     key = "u_static" if offset is Offset.static else "u_co"
-    if save:
-        path = project or DEFAULT_PROJECT
-        updates = breakaway_updates(run, loaded, offset.value)
-        save_project(apply_updates(proj, updates, f"epid breakaway {log} ({key})"), path)
-    if json_out:
-        print_json(res.to_dict(), res.units())
-        return
+    return Outcome(
+        payload=run.result.to_dict(),
+        units=run.result.units(),
+        render=lambda: _render_breakaway(run),
+        plot=lambda path: plot_breakaway(run, path),
+        updates=lambda: breakaway_updates(run, loaded, offset.value),
+        source=f"epid breakaway {ctx.log} ({key})",
+        saved_note=f" (u_co = {key})",
+    )
+
+
+def _render_breakaway(run: Run) -> None:
+    res = run.result
     for e in res.events:
         side = "A" if e.direction > 0 else "B"
         rows = [
@@ -109,7 +95,7 @@ def breakaway_cmd(
         ]
         print_table(
             [(r[0], "n/a" if r[1] is None else r[1], *r[2:]) for r in rows],
-            header=("quantity", "value", "unit", "std"),
+            header=("quantity", "value", "unit", STD_ERROR),
             title=f"breakaway {side}",
         )
         typer.echo("")
@@ -120,38 +106,31 @@ def breakaway_cmd(
             ("u_static (mean)", res.mean("u_static"), "V"),
         ]
         print_table([(a, "n/a" if b is None else b, c) for a, b, c in means])
-    if save:
-        typer.echo(f"saved [{section}] F_s and u_co (= {key}) to {path}")
-    if plot is not None:
-        typer.echo(f"wrote {plot}")
 
 
-@app.command(
-    "friction", short_help="Fit the Stribeck friction curve (Eq 2) to constant-speed moves."
+AreaOpt = Annotated[
+    float | None,
+    bounded(
+        "--area",
+        1e-6,
+        0.1,
+        "m^2",
+        help="Piston area in m^2 for F_f = F + area (p_A - p_B). Default: the project's A.",
+    ),
+]
+BiasOpt = Annotated[
+    bool, typer.Option("--bias", help="Also fit a constant force offset (a sensor zero error).")
+]
+
+
+@identification(
+    commands,
+    "friction",
+    short_help="Fit the Stribeck friction curve (Eq 2) to constant-speed moves.",
 )
-@command
-def friction_cmd(
-    log: LogArg,
-    loaded: LoadedOpt = False,
-    area: Annotated[
-        float | None,
-        typer.Option(
-            "--area",
-            help="Piston area in m^2 for F_f = F + area (p_A - p_B). Default: the project's A.",
-        ),
-    ] = None,
-    bias: Annotated[
-        bool,
-        typer.Option("--bias", help="Also fit a constant force offset (a sensor zero error)."),
-    ] = False,
-    col: ColOpt = None,
-    unit: UnitOpt = None,
-    project: ProjectOpt = None,
-    json_out: JsonOpt = False,
-    plot: PlotOpt = None,
-    save: SaveOpt = False,
-    force: ForceOpt = False,
-) -> None:
+def friction(
+    ctx: Fit, loaded: LoadedOpt = False, area: AreaOpt = None, bias: BiasOpt = False
+) -> Outcome:
     """The Stribeck friction curve of Eq. 2 from constant-velocity moves, with intervals.
 
     The log holds time, the position x and the force F that an external drive applies to
@@ -164,33 +143,29 @@ def friction_cmd(
 
     Example: epid friction data/friction.csv --plot friction.png
     """
-    from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, friction_file, friction_updates
+    from epid.workflow import friction_file, friction_updates
 
-    proj = load_project(project)
-    if plot is not None:
-        check_writable(plot, force)
-    run = friction_file(log, proj, **column_map(col=col, unit=unit), area=area, bias=bias)
-    fit, A = run.result, run.info["area"]
-    if plot is not None:
+    run = friction_file(ctx.log, ctx.project, **ctx.columns(), area=area, bias=bias)
+    fit = run.result
+
+    def plot(path):  # noqa: ANN001, ANN202
         from epid.plots.friction import plot_friction
 
-        plot_friction(fit, plot)
-    section = "friction.loaded" if loaded else "friction.unloaded"
-    if save:
-        path = project or DEFAULT_PROJECT
-        updates = friction_updates(run, proj, loaded)
-        save_project(apply_updates(proj, updates, f"epid friction {log}"), path)
-    if json_out:
-        d = fit.to_dict()
-        d["area"] = A
-        u = fit.units()
-        u["area"] = "m^2"
-        print_json(d, u)
-        return
+        plot_friction(fit, path)
+
+    return Outcome(
+        payload={**fit.to_dict(), "area": run.info["area"]},
+        units={**fit.units(), "area": "m^2"},
+        render=lambda: _render_friction(run),
+        plot=plot,
+        updates=lambda: friction_updates(run, ctx.project, loaded),
+    )
+
+
+def _render_friction(run: Run) -> None:
     from epid.identify.friction import NAMES, UNITS
 
+    fit = run.result
     rows = []
     for name in (*NAMES, "bias"):
         val = fit.value(name) if name != "bias" else fit.bias
@@ -202,12 +177,7 @@ def friction_cmd(
         rows.append((name, val, UNITS[name], lo, hi))
     print_table(
         rows,
-        header=("parameter", "value", "unit", "95% lo", "95% hi"),
+        header=("parameter", "value", "unit", CI_LOW, CI_HIGH),
         title=f"Stribeck friction, Eq. 2 ({fit.model}; {len(fit.segments)} segments, "
         f"rms {fit.rms:.3g} N)",
     )
-    if save:
-        written = ", ".join(updates[section])
-        typer.echo(f"saved [{section}] {written} and [plant] k_f to {path}")
-    if plot is not None:
-        typer.echo(f"wrote {plot}")

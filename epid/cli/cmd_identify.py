@@ -1,66 +1,42 @@
 """Identification from logs: ``epid fit-step`` (the pressure lag, Eq. 8, Figures 1a and 7),
 ``epid calibrate`` (the transducer line, Eq. 9, Figure 1b) and ``epid hysteresis`` (the
 valve's static curve, Figure 2a), each in its own section.
+
+Each command declares only what differs from the shared path of
+:mod:`epid.cli.identification` (its options, its columns, its result's rendering).
 """
 
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import (
-    ForceOpt,
-    JsonOpt,
-    PlotOpt,
-    ProjectOpt,
-    SaveOpt,
-    check_writable,
-    command,
-    print_json,
-    print_table,
-)
-from epid.cli.logopts import (
-    ColOpt,
-    InputColOpt,
-    LogArg,
-    OutputColOpt,
-    OutputUnitOpt,
-    TimeColOpt,
-    TimeUnitOpt,
-    UnitOpt,
-)
+from epid.cli.identification import Fit, Outcome, identification
+from epid.cli.render import CI_HIGH, CI_LOW, STD_ERROR, print_cells, print_table
 from epid.errors import UsageError
 
-# ---------------------------------------------------------------------------- fit-step
-# (self-contained section: its own imports, so the other commands of this module can
-# change without touching it)
+if TYPE_CHECKING:
+    from epid.workflow import Run
 
-_NoDeadTimeOpt = Annotated[
+__all__ = ["commands"]
+
+commands = typer.Typer()
+
+# ---------------------------------------------------------------------------- fit-step
+
+NoDeadTimeOpt = Annotated[
     bool, typer.Option("--no-dead-time", help="Fix the dead time theta at 0 (default: fit it).")
 ]
 
 
-@app.command("fit-step")
-@command
-def fit_step_cmd(
-    log: LogArg,
-    no_dead_time: _NoDeadTimeOpt = False,
-    time_col: TimeColOpt = None,
-    input_col: InputColOpt = None,
-    output_col: OutputColOpt = None,
-    time_unit: TimeUnitOpt = None,
-    output_unit: OutputUnitOpt = None,
-    col: ColOpt = None,
-    unit: UnitOpt = None,
-    project: ProjectOpt = None,
-    json_out: JsonOpt = False,
-    plot: PlotOpt = None,
-    save: SaveOpt = False,
-    force: ForceOpt = False,
-) -> None:
+@identification(
+    commands,
+    "fit-step",
+    columns=("time_col", "input_col", "output_col", "time_unit", "output_unit"),
+)
+def fit_step(ctx: Fit, no_dead_time: NoDeadTimeOpt = False) -> Outcome:
     """Fit the pressure lag K_p/(T_p s + 1) with a dead time to a step log (Eq. 8, Fig. 1a, 7).
 
     The log holds time, the valve command u [V] and the pressure (p, or the transducer
@@ -78,42 +54,29 @@ def fit_step_cmd(
 
     Example: epid fit-step data/step.csv --plot step.png --save
     """
-    from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, fit_step_file, plot_fit_step, step_updates
+    from epid.workflow import fit_step_file, plot_fit_step, step_updates
 
-    proj = load_project(project)
-    if plot is not None:
-        check_writable(plot, force)
-    opts = column_map(
-        time_col=time_col,
-        input_col=input_col,
-        output_col=output_col,
-        time_unit=time_unit,
-        output_unit=output_unit,
-        col=col,
-        unit=unit,
-    )
-    run = fit_step_file(log, proj, **opts, dead_time=not no_dead_time, require_pressure=save)
+    run = fit_step_file(
+        ctx.log, ctx.project, **ctx.columns(), dead_time=not no_dead_time,
+        require_pressure=ctx.save,
+    )  # fmt: skip
     res, data = run.result, run.data
+    payload = {"file": str(ctx.log), "command": data.columns["u"], "output": data.columns["p"]}
+    return Outcome(
+        payload={**payload, **res.to_dict()},
+        units=res.units(run.info["y_unit"], run.info["u_unit"]),
+        render=lambda: _render_fit_step(run),
+        plot=lambda path: plot_fit_step(run, path),
+        updates=lambda: step_updates(run),
+    )
+
+
+def _render_fit_step(run: Run) -> None:
+    from epid.units import display_unit, to_display
+
+    res = run.result
     y_unit, u_unit, width = run.info["y_unit"], run.info["u_unit"], run.info["width"]
-    if plot is not None:
-        plot_fit_step(run, plot)
-    path = project or DEFAULT_PROJECT
-    if save:
-        save_project(apply_updates(proj, step_updates(run), f"epid fit-step {log}"), path)
     k_unit = f"{y_unit}/{u_unit}"
-    if json_out:
-        d = res.to_dict()
-        payload = {
-            "file": str(log),
-            "command": data.columns["u"],
-            "output": data.columns["p"],
-            **d,
-        }
-        units = res.units(y_unit, u_unit)
-        print_json(payload, units)
-        return
     rows = []
     for key, label, unit_ in (
         ("T_p", "T_p", "s"),
@@ -129,17 +92,15 @@ def fit_step_cmd(
         rows.append(("valve play applied", width, "V"))
     print_table(
         rows,
-        header=("quantity", "value", "unit", "std. error", "95% low", "95% high"),
+        header=("quantity", "value", "unit", STD_ERROR, CI_LOW, CI_HIGH),
         title=(
-            f"first-order step fit of {log} ({len(res.steps)} step(s), {res.n} samples"
+            f"first-order step fit of {run.log} ({len(res.steps)} step(s), {res.n} samples"
             + (", theta fixed at 0" if res.dead_time_fixed else "")
             + ")"
         ),
     )
-    typer.echo(f"std. errors: {res.stderr_method} (see 'epid fit-step --help')")
+    typer.echo(f"{STD_ERROR}s: {res.stderr_method} (see 'epid fit-step --help')")
     typer.echo("")
-    from epid.units import to_display
-
     srows = []
     for s in res.steps:
         st = s.step
@@ -157,71 +118,28 @@ def fit_step_cmd(
                 note,
             )
         )
-    hdr = ("step at [s]", f"du [{u_unit}]", "T_p [s]", f"K_p [{_disp_unit(k_unit)}]",
+    hdr = ("step at [s]", f"du [{u_unit}]", "T_p [s]", f"K_p [{display_unit(k_unit)}]",
            "theta [s]", "fit %", "note")  # fmt: skip
-    widths = [max(len(h), *(len(r[i]) for r in srows)) for i, h in enumerate(hdr)]
-    typer.echo("each step on its own window (K_p: the step's apparent gain dp/du)")
-    typer.echo("  ".join(h.ljust(w) for h, w in zip(hdr, widths, strict=True)).rstrip())
-    for r in srows:
-        typer.echo("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+    print_cells(
+        srows, hdr, title="each step on its own window (K_p: the step's apparent gain dp/du)"
+    )
     if any(s.step.reversal for s in res.steps) and width:
         typer.echo(
             f"reversal steps move the valve by |du| - {width:g} V only: their own K_p is the "
             "apparent gain; the joint K_p above has the play operator applied"
         )
-    if save:
-        typer.echo(f"saved [pressure] T_p, K_p to {path}")
-    if plot is not None:
-        typer.echo(f"wrote {plot}")
-
-
-def _disp_unit(unit: str) -> str:
-    from epid.units import display_unit
-
-    return display_unit(unit)
 
 
 # --------------------------------------------------------------------------- calibrate
 
 
-@app.command(
-    "calibrate", short_help="Fit the transducer line p = gain u_p + offset (Eq 9, Fig. 1b)."
+@identification(
+    commands,
+    "calibrate",
+    columns=("pressure_unit", "voltage_col", "pressure_col"),
+    short_help="Fit the transducer line p = gain u_p + offset (Eq 9, Fig. 1b).",
 )
-@command
-def calibrate_cmd(
-    log: LogArg,
-    pressure_unit: Annotated[
-        str | None,
-        typer.Option(
-            "--pressure-unit",
-            metavar="MPa|kPa|bar|Pa|psi",
-            help="Unit of the reference pressure column. Default: from the header, else MPa.",
-        ),
-    ] = None,
-    voltage_col: Annotated[
-        str | None,
-        typer.Option(
-            "--voltage-col",
-            metavar="NAME|N",
-            help="Transducer voltage column: name or 0-based index. Default: u_p, up, ...",
-        ),
-    ] = None,
-    pressure_col: Annotated[
-        str | None,
-        typer.Option(
-            "--pressure-col",
-            metavar="NAME|N",
-            help="Reference pressure column: name or 0-based index. Default: p_ref, p, ...",
-        ),
-    ] = None,
-    col: ColOpt = None,
-    unit: UnitOpt = None,
-    project: ProjectOpt = None,
-    json_out: JsonOpt = False,
-    plot: PlotOpt = None,
-    save: SaveOpt = False,
-    force: ForceOpt = False,
-) -> None:
+def calibrate(ctx: Fit) -> Outcome:
     """Fit the pressure transducer line p = gain * u_p + offset (Eq. 9, Figure 1b).
 
     The log holds pairs of a reference pressure (column p_ref or p; unit from the header
@@ -233,40 +151,33 @@ def calibrate_cmd(
 
     Example: epid calibrate data/calibration.csv --save
     """
-    from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, calibrate_file, calibrate_updates
+    from epid.workflow import calibrate_file, calibrate_updates
 
+    pressure_unit = ctx.column_options["pressure_unit"]
     if pressure_unit is not None and pressure_unit.strip().lower() in ("v", "mv", "raw"):
         raise UsageError(
             f"--pressure-unit {pressure_unit}: the reference pressure must be in a pressure "
             "unit (Pa, kPa, MPa, bar, mbar, psi)"
         )
-    proj = load_project(project)
-    if plot is not None:
-        check_writable(plot, force)
-    opts = column_map(
-        input_role="u_p",
-        output_role="p_ref",
-        u_p_col=voltage_col,
-        pressure_col=pressure_col,
-        pressure_unit=pressure_unit,
-        col=col,
-        unit=unit,
-    )
-    run = calibrate_file(log, proj, **opts)
+    run = calibrate_file(ctx.log, ctx.project, **ctx.columns("u_p", "p_ref"))
     cal = run.result
-    if plot is not None:
+
+    def plot(path):  # noqa: ANN001, ANN202
         from epid.plots.identify import plot_calibration
 
-        plot_calibration(cal, plot)
-    path = project or DEFAULT_PROJECT
-    if save:
-        new = apply_updates(proj, calibrate_updates(run), f"epid calibrate {log}")
-        save_project(new, path)
-    if json_out:
-        print_json({"file": str(log), **cal.to_dict()}, cal.units())
-        return
+        plot_calibration(cal, path)
+
+    return Outcome(
+        payload={"file": str(ctx.log), **cal.to_dict()},
+        units=cal.units(),
+        render=lambda: _render_calibrate(run),
+        plot=plot,
+        updates=lambda: calibrate_updates(run),
+    )
+
+
+def _render_calibrate(run: Run) -> None:
+    cal = run.result
     print_table(
         [
             ("gain", cal.gain, "Pa/V", *cal.ci_gain),
@@ -277,18 +188,14 @@ def calibrate_cmd(
             ("rms residual", cal.rms_error, "Pa"),
             ("points used", cal.n_points, "1"),
         ],
-        header=("quantity", "value", "unit", "95% low", "95% high"),
-        title=f"transducer line from {log} (Eq. 9)",
+        header=("quantity", "value", "unit", CI_LOW, CI_HIGH),
+        title=f"transducer line from {run.log} (Eq. 9)",
     )
     sign = "-" if cal.offset < 0 else "+"
     typer.echo(
         f"p [MPa] = {cal.gain * 1e-6:.4g} u_p [V] {sign} {abs(cal.offset) * 1e-6:.4g}"
         "   (the paper: p = 0.248 u_p - 0.273)"
     )
-    if save:
-        typer.echo(f"saved [transducer] gain, offset to {path}")
-    if plot is not None:
-        typer.echo(f"wrote {plot}")
 
 
 # -------------------------------------------------------------------------- hysteresis
@@ -299,29 +206,18 @@ class ValveName(StrEnum):
     B = "B"
 
 
-@app.command("hysteresis")
-@command
-def hysteresis_cmd(
-    log: LogArg,
-    valve: Annotated[
-        ValveName | None,
-        typer.Option(
-            "--valve",
-            help="The swept valve: read u_A/p_A (up_A) or u_B/p_B. Default: u/p, or the "
-            "valve whose command changes.",
-        ),
-    ] = None,
-    input_col: InputColOpt = None,
-    output_col: OutputColOpt = None,
-    output_unit: OutputUnitOpt = None,
-    col: ColOpt = None,
-    unit: UnitOpt = None,
-    project: ProjectOpt = None,
-    json_out: JsonOpt = False,
-    plot: PlotOpt = None,
-    save: SaveOpt = False,
-    force: ForceOpt = False,
-) -> None:
+ValveOpt = Annotated[
+    ValveName | None,
+    typer.Option(
+        "--valve",
+        help="The swept valve: read u_A/p_A (up_A) or u_B/p_B. Default: u/p, or the "
+        "valve whose command changes.",
+    ),
+]
+
+
+@identification(commands, "hysteresis", columns=("input_col", "output_col", "output_unit"))
+def hysteresis(ctx: Fit, valve: ValveOpt = None) -> Outcome:
     """Fit the E/P valve's static curve and hysteresis loop to a 0 -> 5 -> 0 V sweep.
 
     The log holds the valve command (u, or u_A / u_B) and the outlet pressure (p, or
@@ -336,39 +232,35 @@ def hysteresis_cmd(
 
     Example: epid hysteresis data/sweep.csv --valve A --save
     """
-    from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, hysteresis_file, hysteresis_updates
+    from epid.workflow import hysteresis_file, hysteresis_updates
 
-    proj = load_project(project)
-    if plot is not None:
-        check_writable(plot, force)
-    u_role, p_role = ("u", "p") if valve is None else (f"u_{valve.value}", f"p_{valve.value}")
-    opts = column_map(
-        input_role=u_role,
-        output_role=p_role,
-        input_col=input_col,
-        output_col=output_col,
-        output_unit=output_unit,
-        col=col,
-        unit=unit,
-    )
-    run = hysteresis_file(log, proj, valve=None if valve is None else valve.value, **opts)
+    roles = ("u", "p") if valve is None else (f"u_{valve.value}", f"p_{valve.value}")
+    which = None if valve is None else valve.value
+    run = hysteresis_file(ctx.log, ctx.project, valve=which, **ctx.columns(*roles))
     hy, data = run.result, run.data
     u_role, p_role = run.info["u_role"], run.info["p_role"]
-    if plot is not None:
+    payload = {"file": str(ctx.log), "command": data.columns[u_role]}
+    payload["pressure"] = data.columns[p_role]
+    lo, hi = hy.model.linear_range
+
+    def plot(path):  # noqa: ANN001, ANN202
         from epid.plots.identify import plot_hysteresis
 
-        plot_hysteresis(hy, plot)
-    path = project or DEFAULT_PROJECT
-    if save:
-        new = apply_updates(proj, hysteresis_updates(run), f"epid hysteresis {log}")
-        save_project(new, path)
-    if json_out:
-        payload = {"file": str(log), "command": data.columns[u_role]}
-        payload["pressure"] = data.columns[p_role]
-        print_json({**payload, **hy.to_dict()}, hy.units())
-        return
+        plot_hysteresis(hy, path)
+
+    return Outcome(
+        payload={**payload, **hy.to_dict()},
+        units=hy.units(),
+        render=lambda: _render_hysteresis(run),
+        plot=plot,
+        updates=lambda: hysteresis_updates(run),
+        saved_note=f"; the controller's command limits are now {lo:.3g}-{hi:.3g} V",
+    )
+
+
+def _render_hysteresis(run: Run) -> None:
+    hy, data = run.result, run.data
+    u_role, p_role = run.info["u_role"], run.info["p_role"]
     r, f, m = hy.rising, hy.falling, hy.model
     print_table(
         [
@@ -384,7 +276,7 @@ def hysteresis_cmd(
             ("points", r.n_points, "1", f.n_points),
         ],
         header=("branch", "rising", "unit", "falling"),
-        title=f"valve static curve from {log} ({data.columns[u_role]}, {data.columns[p_role]})",
+        title=f"valve static curve from {run.log} ({data.columns[u_role]}, {data.columns[p_role]})",
     )
     typer.echo("")
     print_table(
@@ -406,12 +298,5 @@ def hysteresis_cmd(
             ("u_hi (linear range)", hi, "V"),
             ("fit", hy.fit_percent, "%"),
         ],
-        header=("model: play + saturated line", "value", "unit", "std. error"),
+        header=("model: play + saturated line", "value", "unit", STD_ERROR),
     )
-    if save:
-        typer.echo(
-            f"saved [valve] u_dz, u_lo, u_hi, slope, p_sat, width, knee_lo, knee_hi to {path}; "
-            f"the controller's command limits are now {lo:.3g}-{hi:.3g} V"
-        )
-    if plot is not None:
-        typer.echo(f"wrote {plot}")

@@ -6,12 +6,16 @@ from typing import Annotated
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import ForceOpt, JsonOpt, ProjectOpt, command, print_json
+from epid.cli.common import check_writable, command, open_project, print_json
+from epid.cli.options import ForceOpt, JsonOpt, ProjectOpt
 from epid.units import to_display
 
+__all__ = ["commands"]
 
-@app.command("params")
+commands = typer.Typer()
+
+
+@commands.command("params")
 @command
 def params_cmd(
     project: ProjectOpt = None,
@@ -28,15 +32,13 @@ def params_cmd(
     from epid.params import DEFAULT_PROJECT, load_project, save_project
 
     if init:
-        from epid.cli.common import check_writable
-
         path = project or DEFAULT_PROJECT
         check_writable(path, force)
         proj = load_project(None) if project is None or not path.exists() else load_project(path)
         save_project(proj, path)
         typer.echo(f"wrote {path} (every key, values in SI units; edit it, then 'epid params')")
         return
-    proj = load_project(project, allow_missing=False)
+    proj, _ = open_project(project, must_exist=True)
     rows = proj.rows()
     if json_out:
         data: dict = {}

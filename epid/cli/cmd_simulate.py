@@ -1,117 +1,155 @@
-"""``epid simulate``: run one experiment on the simulated drive and write its log."""
+"""``epid simulate EXPERIMENT``: run one experiment on the simulated drive and write its log.
+
+One sub-command per row of :data:`epid.sim.registry.EXPERIMENTS`, generated here with the
+options every experiment shares (``--loaded``, ``--seed``, ``--no-noise``, ``--out``,
+``--project``, ``--force``, ``--json``; ``--plot`` for the closed loop) and one option per
+:class:`epid.sim.registry.Param` of the experiment, its range checked when parsed
+(:mod:`epid.cli.bounds`). Adding an experiment or an option is a row in the registry.
+"""
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
-from epid.cli.app import app
+from epid.cli.bounds import bounded, choice
 from epid.cli.common import (
-    ForceOpt,
-    JsonOpt,
-    PlotOpt,
-    ProjectOpt,
+    check_plot,
     check_writable,
     command,
+    open_project,
     print_json,
     print_table,
 )
-from epid.errors import UsageError
+from epid.cli.group import ExperimentGroup
+from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, loaded_option
+from epid.sim.registry import EXPERIMENTS, Experiment, Param
 
-Num = Annotated[float | None, typer.Option(show_default=False)]
+__all__ = ["commands"]
+
+simulate = typer.Typer(
+    cls=ExperimentGroup,
+    no_args_is_help=True,
+    help=(
+        "Run an experiment on the simulated drive and write the log a DAQ would record.\n\n"
+        "Experiments: step (Figure 7), sweep (Figure 2a), calibration (Figure 1b), ramp "
+        "(Figure 5), friction (constant-velocity moves), square (closed loop, Figure 8). "
+        "Columns: t [s], u_A [V], u_B [V], up_A [V], up_B [V], x [m] (friction adds F [N]).\n\n"
+        "Example: epid simulate ramp --loaded --out ramp_loaded.csv"
+    ),
+    short_help="Run an experiment on the simulated drive and write its log.",
+)
+commands = typer.Typer()
+commands.add_typer(simulate, name="simulate")
+
+_P = inspect.Parameter
+
+LoadedOpt = loaded_option("With the load mass m_L.")
+SeedOpt = Annotated[int, typer.Option("--seed", help="Noise seed.")]
+NoNoiseOpt = Annotated[
+    bool, typer.Option("--no-noise", help="No sensor noise (quantisation stays).")
+]
+OutOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--out", help="CSV log to write. Default: EXPERIMENT[_loaded].csv", dir_okay=False
+    ),
+]
+
+_SHARED = (
+    ("loaded", LoadedOpt, False),
+    ("seed", SeedOpt, 0),
+    ("no_noise", NoNoiseOpt, False),
+    ("out", OutOpt, None),
+)
+_TAIL = (("project", ProjectOpt, None), ("force", ForceOpt, False), ("json_out", JsonOpt, False))
 
 
-@app.command("simulate")
-@command
-def simulate_cmd(
-    experiment: Annotated[
-        str,
-        typer.Argument(
-            help="step | sweep | calibration | ramp | friction | square", show_default=False
-        ),
-    ],
-    loaded: Annotated[bool, typer.Option("--loaded", help="With the load mass m_L.")] = False,
-    seed: Annotated[int, typer.Option("--seed", help="Noise seed.")] = 0,
-    no_noise: Annotated[
-        bool, typer.Option("--no-noise", help="No sensor noise (quantisation stays).")
-    ] = False,
-    out: Annotated[
-        Path | None,
-        typer.Option(
-            "--out", help="CSV log to write. Default: EXPERIMENT[_loaded].csv", dir_okay=False
-        ),
-    ] = None,
-    rate: Annotated[float | None, typer.Option("--rate", help="ramp: ramp rate, V/s.")] = None,
-    hold: Annotated[float | None, typer.Option("--hold", help="step, sweep: hold time, s.")] = None,
-    u_hold: Annotated[
-        float | None, typer.Option("--u-hold", help="ramp: opposite valve's command, V.")
-    ] = None,
-    amplitude: Annotated[
-        float | None, typer.Option("--amplitude", help="square: half the step, mm.")
-    ] = None,
-    period: Annotated[float | None, typer.Option("--period", help="square: period, s.")] = None,
-    duration: Annotated[
-        float | None, typer.Option("--duration", help="square: duration, s.")
-    ] = None,
-    law: Annotated[
-        str | None,
-        typer.Option("--law", help="square: controller law, paper | improved (default paper)."),
-    ] = None,
-    project: ProjectOpt = None,
-    plot: PlotOpt = None,
-    force: ForceOpt = False,
-    json_out: JsonOpt = False,
-) -> None:
-    """Run an experiment on the simulated drive and write the log a DAQ would record.
+def _option(name: str, p: Param) -> tuple[str, Any, Any]:
+    """The typer option of one experiment parameter (declared range, CLI unit).
 
-    Experiments: step (Figure 7), sweep (Figure 2a), calibration (Figure 1b), ramp
-    (Figure 5), friction (constant-velocity moves), square (closed loop, Figure 8).
-    Columns: t [s], u_A [V], u_B [V], up_A [V], up_B [V], x [m] (friction adds F [N]).
-
-    square: per-step overshoot, rise time, 2 % settling time and steady-state error; --law
-    improved runs the in-position/creep law of epid.controller; --plot draws Figure 8.
-
-    Example: epid simulate ramp --loaded --out ramp_loaded.csv
+    Its default is None, so an option not given leaves the experiment's own default; the
+    help names that default.
     """
-    from epid.params import load_project
-    from epid.sim.experiments import EXPERIMENTS, run_experiment
+    flag = "--" + name.replace("_", "-")
+    unit = p.cli_unit or p.unit
+    shown = unit if unit and unit != "1" else ""
+    if p.choices:
+        text = f"{p.help}: {' | '.join(p.choices)} (default {p.default})"
+        return name, Annotated[str | None, choice(flag, p.choices, help=text)], None
+    scale = p.cli_scale
+    lo = None if p.lo is None else _round(p.lo / scale)
+    hi = None if p.hi is None else _round(p.hi / scale)
+    default = _round(float(p.default) / scale)
+    text = f"{p.help}, {shown}; default {default:g}" if shown else f"{p.help}; default {default:g}"
+    kind = int if p.integer else float
+    ann = Annotated[kind | None, bounded(flag, lo, hi, unit, help=text, integer=p.integer)]
+    return name, ann, None
+
+
+def _round(x: float) -> float:
+    return float(f"{x:.12g}")
+
+
+def _make(exp: Experiment) -> None:
+    own = [_option(n, p) for n, p in exp.options.items()]
+    rows = [*_SHARED, *own, *(("plot", PlotOpt, None),) * exp.closed_loop, *_TAIL]
+    params = [_P(n, _P.KEYWORD_ONLY, annotation=a, default=d) for n, a, d in rows]
+
+    def run(**kw: Any) -> None:
+        options = {}
+        for name, p in exp.options.items():
+            value = kw.pop(name)
+            if value is not None:
+                options[name] = value if p.choices or p.cli_scale == 1 else value * p.cli_scale
+        _simulate(exp, options, **kw)
+
+    run.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
+    run.__annotations__ = {p.name: p.annotation for p in params}
+    run.__name__ = run.__qualname__ = f"simulate_{exp.name}"
+    extra = (
+        "\n\nPer-step overshoot, rise time, 2 % settling time and steady-state error; --law "
+        "improved runs the in-position/creep law of epid.controller; --plot draws Figure 8."
+        if exp.closed_loop
+        else ""
+    )
+    what = exp.help[0].upper() + exp.help[1:]
+    run.__doc__ = (
+        f"{what}: write the log a DAQ would record.{extra}\n\n"
+        f"Example: epid simulate {exp.name}{' --loaded' if exp.name == 'ramp' else ''} "
+        f"--out {exp.name}.csv"
+    )
+    simulate.command(exp.name, short_help=what)(command(run))
+
+
+for _exp in EXPERIMENTS.values():
+    _make(_exp)
+
+
+def _simulate(
+    exp: Experiment,
+    options: dict[str, Any],
+    *,
+    loaded: bool,
+    seed: int,
+    no_noise: bool,
+    out: Path | None,
+    project: Path | None,
+    force: bool,
+    json_out: bool,
+    plot: Path | None = None,
+) -> None:
+    from epid.sim.registry import run_experiment
     from epid.simlog import write_log
 
-    if experiment not in EXPERIMENTS:
-        raise UsageError(
-            f"unknown experiment '{experiment}'; choose one of: {', '.join(EXPERIMENTS)}"
-        )
-    given = {
-        "rate": rate,
-        "hold": hold,
-        "u_hold": u_hold,
-        "amplitude": None if amplitude is None else amplitude * 1e-3,
-        "period": period,
-        "duration": duration,
-        "law": law,
-    }
-    from epid.controller import LAWS
-
-    if law is not None and law not in LAWS:
-        raise UsageError(f"--law {law!r}: choose {' or '.join(LAWS)}")
-    opts = {k: v for k, v in given.items() if v is not None}
-    for k in opts:
-        if k not in EXPERIMENTS[experiment].options:
-            known = ", ".join("--" + o.replace("_", "-") for o in EXPERIMENTS[experiment].options)
-            raise UsageError(
-                f"--{k.replace('_', '-')} does not apply to '{experiment}'; "
-                f"its options: {known or 'none'}"
-            )
-    path = out or Path(f"{experiment}{'_loaded' if loaded else ''}.csv")
+    path = out or Path(f"{exp.name}{'_loaded' if loaded else ''}.csv")
     check_writable(path, force)
-    if plot is not None:
-        if not EXPERIMENTS[experiment].closed_loop:
-            raise UsageError(f"--plot applies to the closed-loop experiments, not '{experiment}'")
-        check_writable(plot, force)
-    proj = load_project(project, allow_missing=False)
-    log = run_experiment(experiment, proj, loaded=loaded, seed=seed, noise=not no_noise, **opts)
+    check_plot(plot, force)
+    proj, _ = open_project(project, must_exist=True)
+    log = run_experiment(exp.name, proj, loaded=loaded, seed=seed, noise=not no_noise, **options)
     write_log(log, path)
     t = log.columns.get("t [s]")
     span = float(t[-1] - t[0]) if t is not None and len(t) > 1 else 0.0
@@ -122,7 +160,7 @@ def simulate_cmd(
     if json_out:
         units = {"rows": "1", "duration": "s"}
         data = {
-            "experiment": experiment,
+            "experiment": exp.name,
             "file": str(path),
             "rows": len(log),
             "duration": span,
@@ -151,4 +189,4 @@ def simulate_cmd(
         ]  # fmt: skip
     if plot is not None:
         rows.append(("plot", str(plot), ""))
-    print_table(rows, title=f"simulated {experiment}{' (loaded)' if loaded else ''}")
+    print_table(rows, title=f"simulated {exp.name}{' (loaded)' if loaded else ''}")

@@ -6,34 +6,42 @@ from typing import Annotated
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import (
-    ForceOpt,
-    JsonOpt,
-    PlotOpt,
-    ProjectOpt,
-    SaveOpt,
-    command,
-    print_json,
-    print_table,
-)
+from epid.cli.bounds import bounded
+from epid.cli.common import check_plot, command, open_project, print_json, print_table
+from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt, loaded_option
+from epid.cli.style import note
+
+__all__ = ["commands"]
+
+commands = typer.Typer()
+
+# The characteristic ratios: the damping optimum takes each in (0, 1) (0.5 is the
+# standard form, D2 = 0.37 aperiodic); 0.01 .. 0.99 covers every design in use and keeps
+# the predicted responses short to compute (below 0.01 their horizon grows without bound).
+_D = (0.01, 0.99)
 
 
-@app.command("tune", short_help="Tune the I-PD controller by the damping optimum (Eq 13-16).")
+def _ratio(name: str, what: str) -> object:
+    return bounded(f"--{name}", *_D, help=f"Characteristic ratio {name}{what}.")
+
+
+@commands.command("tune", short_help="Tune the I-PD controller by the damping optimum (Eq 13-16).")
 @command
 def tune_cmd(
-    loaded: Annotated[
-        bool, typer.Option("--loaded", help="Tune for m = m_p + m_L (the load block on).")
-    ] = False,
+    loaded: loaded_option("Tune for m = m_p + m_L (the load block on).") = False,
     load_mass: Annotated[
         float | None,
-        typer.Option("--load-mass", help="Load mass in kg instead of m_L (implies --loaded)."),
+        bounded(
+            "--load-mass",
+            0.0,
+            1000.0,
+            "kg",
+            help="Load mass in kg instead of m_L (implies --loaded).",
+        ),
     ] = None,
-    D2: Annotated[
-        float, typer.Option("--D2", help="Characteristic ratio D2 (aperiodic: 0.37).")
-    ] = 0.37,
-    D3: Annotated[float, typer.Option("--D3", help="Characteristic ratio D3.")] = 0.5,
-    D4: Annotated[float, typer.Option("--D4", help="Characteristic ratio D4.")] = 0.5,
+    D2: Annotated[float, _ratio("D2", " (aperiodic: 0.37)")] = 0.37,
+    D3: Annotated[float, _ratio("D3", "")] = 0.5,
+    D4: Annotated[float, _ratio("D4", "")] = 0.5,
     project: ProjectOpt = None,
     json_out: JsonOpt = False,
     save: SaveOpt = False,
@@ -48,14 +56,11 @@ def tune_cmd(
 
     Example: epid tune --loaded --save
     """
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
+    from epid.params import save_project
     from epid.tuning import tune
 
-    proj = load_project(project)
-    if plot is not None:
-        from epid.cli.common import check_writable
-
-        check_writable(plot, force)
+    proj, path = open_project(project)
+    check_plot(plot, force)
     res = tune(proj, loaded=loaded, load_mass=load_mass, D2=D2, D3=D3, D4=D4)
     if plot is not None:
         from epid.plots.tune import plot_tuning
@@ -65,7 +70,6 @@ def tune_cmd(
     if save:
         section = "controller.loaded" if res.loaded else "controller.unloaded"
         values = {"K_R": res.K_R, "T_1": res.T_1, "T_D": res.T_D, "D2": D2, "D3": D3, "D4": D4}
-        path = project or DEFAULT_PROJECT
         new = proj.updated(section, values, source="epid tune")
         save_project(new, path)
     if json_out:
@@ -73,9 +77,9 @@ def tune_cmd(
         return
     _render(res)
     if save:
-        typer.echo(f"saved [{section}] K_R, T_1, T_D, D2, D3, D4 to {path}")
+        note(f"saved [{section}] K_R, T_1, T_D, D2, D3, D4 to {path}")
     if plot is not None:
-        typer.echo(f"wrote {plot}")
+        note(f"wrote {plot}")
 
 
 def _render(res) -> None:  # noqa: ANN001 (a Tuning; imported lazily)

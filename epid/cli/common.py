@@ -1,61 +1,77 @@
-"""What every command shares: options, error handling, tables and JSON.
+"""What every command shares: options, the project, output paths, errors and warnings.
 
 The CLI is thin: a command parses its options, calls the numerical core or the I/O edge,
-and renders the result with :func:`print_table` or :func:`print_json`. Only
-:class:`epid.errors.EpidError` is caught (one line on stderr, exit code 1 or 2), so a bug
-still shows its traceback.
+and renders the result with :func:`print_table` or :func:`print_json`
+(:mod:`epid.cli.render`). Only :class:`epid.errors.EpidError` is caught (one line on
+stderr, exit code 1 or 2, see :mod:`epid.cli.group`), so a bug still shows its traceback.
+
+The one place a command loads its project is :func:`open_project`; the one place an output
+path is checked (before any work) is :func:`check_writable` / :func:`check_plot` /
+:func:`check_folder`.
 """
 
 from __future__ import annotations
 
 import functools
-import json
-import math
-import sys
+import os
+import tempfile
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
+from epid.cli.group import CommandFailed
+from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt
+from epid.cli.render import print_json, print_table
+from epid.cli.style import quiet, warning_line
 from epid.errors import EpidError, EpidWarning, UsageError
-from epid.units import to_display
 
-ProjectOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--project",
-        help="Project file (TOML). Default: ./epid.toml, or the paper's values if absent.",
-        dir_okay=False,
-    ),
-]
-JsonOpt = Annotated[
-    bool, typer.Option("--json", help="Print one JSON object in SI units, with a 'units' map.")
-]
-ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite existing output files.")]
-SaveOpt = Annotated[bool, typer.Option("--save", help="Write the result into the project file.")]
-PlotOpt = Annotated[
-    Path | None, typer.Option("--plot", help="Write a PNG figure to this path.", dir_okay=False)
+if TYPE_CHECKING:
+    from epid.params import Project
+
+__all__ = [
+    "ForceOpt",
+    "JsonOpt",
+    "PlotOpt",
+    "ProjectOpt",
+    "SaveOpt",
+    "check_folder",
+    "check_plot",
+    "check_writable",
+    "command",
+    "err",
+    "open_project",
+    "print_json",
+    "print_table",
+    "warn",
+    "warning_lines",
 ]
 
 
 def err(message: str) -> None:
     """One line on stderr, prefixed so it is recognisable in scripts."""
-    typer.echo(f"epid: error: {message}", err=True)
+    from epid.cli.style import error_line
+
+    typer.echo(error_line(message), err=True)
 
 
 def warn(message: str) -> None:
-    typer.echo(f"epid: warning: {message}", err=True)
+    """One ``epid: warning:`` line on stderr (not under ``-q``)."""
+    if not quiet():
+        typer.echo(warning_line(message), err=True)
 
 
 def command(func: Callable) -> Callable:
-    """Wrap a command: EpidError becomes one line on stderr and its exit code.
+    """Wrap a command: an EpidError becomes one line on stderr and its exit code.
 
-    Warnings are recorded while the command runs and printed once it is done, each once,
-    as ``epid: warning: ...`` lines. A warning that epid did not raise (numpy, pandas)
-    gets its category and origin appended. They are printed after the recording context
-    has closed: printing inside it would record them again, without end.
+    The error goes to :class:`epid.cli.group.EpidGroup` (as :class:`CommandFailed`), which
+    prints it (and, under ``--json``, the JSON error object). Ctrl-C is ``interrupted``,
+    exit code 130. Warnings are recorded while the command runs and printed once it is
+    done, each once, as ``epid: warning: ...`` lines. A warning that epid did not raise
+    (numpy, pandas) gets its category and origin appended. They are printed after the
+    recording context has closed: printing inside it would record them again, without end.
     """
 
     @functools.wraps(func)
@@ -67,8 +83,9 @@ def command(func: Callable) -> Callable:
                 try:
                     return func(*args, **kwargs)
                 except EpidError as exc:
-                    err(str(exc))
-                    raise typer.Exit(exc.exit_code) from None
+                    raise CommandFailed(str(exc), exc.exit_code) from None
+                except KeyboardInterrupt:
+                    raise CommandFailed("interrupted", 130) from None
         finally:
             for line in warning_lines(caught):
                 warn(line)
@@ -88,86 +105,77 @@ def warning_lines(caught: Iterable[warnings.WarningMessage]) -> list[str]:
     return list(dict.fromkeys(lines))
 
 
+# ------------------------------------------------------------------------------ project
+
+
+def open_project(project: Path | None, *, must_exist: bool = False) -> tuple[Project, Path]:
+    """The project a command works on, and the file ``--save`` writes.
+
+    The one place where a command loads its project (the lookup rule lives here).
+    ``must_exist``: a ``--project`` that does not exist is an error rather than the
+    paper's defaults.
+    """
+    from epid.params import DEFAULT_PROJECT, load_project
+
+    proj = load_project(project, allow_missing=not must_exist)
+    return proj, Path(project) if project is not None else DEFAULT_PROJECT
+
+
+# ------------------------------------------------------------------------- output paths
+
+
+def _probe(folder: Path, target: Path) -> None:
+    """Refuse a folder that cannot take a new file (read-only, /proc, no permission)."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise UsageError(
+            f"{target}: cannot write into {folder} ({reason}); choose another path"
+        ) from None
+
+
 def check_writable(path: Path, force: bool) -> None:
-    """Refuse to overwrite a user's file unless ``--force`` was given."""
+    """Check an output file before any work: not a folder, no overwrite without ``--force``,
+    and its folder exists and takes a new file."""
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{path} is a folder; give a file name")
     if path.exists() and not force:
         raise UsageError(f"{path} exists; pass --force to overwrite it")
-    if path.parent and not path.parent.exists():
-        raise UsageError(f"{path}: folder {path.parent} does not exist")
+    parent = path.parent
+    if not parent.exists():
+        raise UsageError(f"{path}: folder {parent} does not exist")
+    if not parent.is_dir():
+        raise UsageError(f"{path}: {parent} is not a folder")
+    _probe(parent, path)
 
 
-def _fmt(value: Any) -> str:
-    if isinstance(value, bool) or value is None:
-        return str(value)
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            return str(value)
-        a = abs(value)
-        if a != 0 and (a < 1e-3 or a >= 1e6):
-            return f"{value:.4g}"
-        return f"{value:.4g}" if a < 1 else f"{value:.5g}"
-    return str(value)
+def check_plot(path: Path | None, force: bool) -> None:
+    """``--plot PATH``: a format matplotlib writes (by the suffix; none means PNG, written
+    to exactly the name given), then :func:`check_writable`."""
+    if path is None:
+        return
+    from epid.plots.formats import plot_format
+
+    plot_format(path)  # a UsageError for a format matplotlib cannot write
+    check_writable(path, force)
 
 
-def print_table(
-    rows: Iterable[Sequence[Any]],
-    header: Sequence[str] = ("quantity", "value", "unit"),
-    title: str | None = None,
-) -> None:
-    """A compact table. Each row is (label, value in SI, SI unit, *extra columns).
-
-    Values are converted to the paper's engineering units (MPa, mm, ...). An extra
-    column that holds a float is converted with the row's unit too (an interval, say).
-    """
-    out_rows = []
-    for row in rows:
-        label, value, unit, *extra = row
-        if isinstance(value, float | int) and not isinstance(value, bool):
-            shown, disp = to_display(float(value), unit)
-            cells = [str(label), _fmt(shown), disp]
-        else:
-            cells = [str(label), _fmt(value), unit]
-        for x in extra:
-            if isinstance(x, float) and not isinstance(x, bool):
-                cells.append(_fmt(to_display(x, unit)[0]))
-            else:
-                cells.append(_fmt(x))
-        out_rows.append(cells)
-    ncol = max([len(header)] + [len(r) for r in out_rows])
-    head = list(header) + [""] * (ncol - len(header))
-    widths = [
-        max([len(head[i])] + [len(r[i]) for r in out_rows if i < len(r)]) for i in range(ncol)
-    ]
-    if title:
-        typer.echo(title)
-    typer.echo("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
-    typer.echo("  ".join("-" * w for w in widths))
-    for r in out_rows:
-        r = r + [""] * (ncol - len(r))
-        typer.echo("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-
-
-def _clean(obj: Any) -> Any:
-    """Make an object JSON-safe: non-finite floats become null, tuples become lists."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "item") and callable(obj.item):  # numpy scalar
-        return _clean(obj.item())
-    if hasattr(obj, "tolist"):  # numpy array
-        return _clean(obj.tolist())
-    return obj
-
-
-def print_json(data: dict[str, Any], units: dict[str, str] | None = None) -> None:
-    """One JSON object on stdout; ``units`` names the SI unit of every numeric key."""
-    payload = dict(data)
-    if units is not None:
-        payload["units"] = units
-    sys.stdout.write(json.dumps(_clean(payload), indent=2, allow_nan=False) + "\n")
-    sys.stdout.flush()
+def check_folder(out: Path, force: bool) -> None:
+    """An output folder: not a file, not a non-empty folder without ``--force``, and
+    writable (or creatable under a writable folder) before any work starts."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out} exists and is not a folder")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
+    existing = out
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UsageError(f"{out}: {existing} is not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(f"{out}: cannot write into {existing} (permission denied)")
+    _probe(existing, out)

@@ -27,68 +27,81 @@ LogArg = Annotated[
     Path, typer.Argument(exists=True, dir_okay=False, readable=True, help="The log file.")
 ]
 
-TimeColOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--time-col",
-        metavar="NAME|N",
-        help="Time column: header name or 0-based index. Default: found by name (t, time, ...).",
-    ),
-]
-InputColOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--input-col",
-        metavar="NAME|N",
-        help="Input (command) column: name or 0-based index. Default: u, command, input, ...",
-    ),
-]
-OutputColOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--output-col",
-        metavar="NAME|N",
-        help="Output (pressure) column: name or 0-based index. Default: p, pressure, output, ...",
-    ),
-]
-TimeUnitOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--time-unit",
-        metavar="s|ms",
-        help="Unit of the time column (also us, min). Default: from the header, else s.",
-    ),
-]
-OutputUnitOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--output-unit",
-        metavar="V|Pa|kPa|MPa|bar|raw",
-        help=(
-            "Unit of the output column: V is a transducer voltage (converted by the project's "
-            "transducer line), raw keeps the numbers. Default: from the header, else MPa."
-        ),
-    ),
-]
-ColOpt = Annotated[
-    list[str] | None,
-    typer.Option(
-        "--col",
-        metavar="ROLE=NAME|N",
-        help="Column of a role (t, u, u_A, u_B, p, p_A, p_B, u_p, p_ref, x, F); repeatable.",
-    ),
-]
-UnitOpt = Annotated[
-    list[str] | None,
-    typer.Option(
-        "--unit",
-        metavar="ROLE=UNIT",
-        help="Unit of a role's column, e.g. p=bar, x=mm, t=ms, p=raw; repeatable.",
-    ),
-]
+
+def _text_option(flag: str, metavar: str, help: str, kind: type = str) -> object:
+    """A column or unit option: ``kind | None``, default None (not given)."""
+    return Annotated[kind | None, typer.Option(flag, metavar=metavar, help=help)]
+
+
+TimeColOpt = _text_option(
+    "--time-col",
+    "NAME|N",
+    "Time column: header name or 0-based index. Default: found by name (t, time, ...).",
+)
+InputColOpt = _text_option(
+    "--input-col",
+    "NAME|N",
+    "Input (command) column: name or 0-based index. Default: u, command, input, ...",
+)
+OutputColOpt = _text_option(
+    "--output-col",
+    "NAME|N",
+    "Output (pressure) column: name or 0-based index. Default: p, pressure, output, ...",
+)
+TimeUnitOpt = _text_option(
+    "--time-unit",
+    "s|ms",
+    "Unit of the time column (also us, min). Default: from the header, else s.",
+)
+OutputUnitOpt = _text_option(
+    "--output-unit",
+    "V|Pa|kPa|MPa|bar|raw",
+    "Unit of the output column: V is a transducer voltage (converted by the project's "
+    "transducer line), raw keeps the numbers. Default: from the header, else MPa.",
+)
+ColOpt = _text_option(
+    "--col",
+    "ROLE=NAME|N",
+    "Column of a role (t, u, u_A, u_B, p, p_A, p_B, u_p, p_ref, x, F); repeatable.",
+    list[str],
+)
+UnitOpt = _text_option(
+    "--unit",
+    "ROLE=UNIT",
+    "Unit of a role's column, e.g. p=bar, x=mm, t=ms, p=raw; repeatable.",
+    list[str],
+)
+PressureUnitOpt = _text_option(
+    "--pressure-unit",
+    "MPa|kPa|bar|Pa|psi",
+    "Unit of the reference pressure column. Default: from the header, else MPa.",
+)
+VoltageColOpt = _text_option(
+    "--voltage-col",
+    "NAME|N",
+    "Transducer voltage column: name or 0-based index. Default: u_p, up, ...",
+)
+PressureColOpt = _text_option(
+    "--pressure-col",
+    "NAME|N",
+    "Reference pressure column: name or 0-based index. Default: p_ref, p, ...",
+)
+
+# The named column options a command may declare (epid.cli.identification), by parameter
+# name; --col and --unit come with every command that reads a log.
+COLUMN_OPTIONS = {
+    "time_col": TimeColOpt,
+    "input_col": InputColOpt,
+    "output_col": OutputColOpt,
+    "time_unit": TimeUnitOpt,
+    "output_unit": OutputUnitOpt,
+    "voltage_col": VoltageColOpt,
+    "pressure_col": PressureColOpt,
+    "pressure_unit": PressureUnitOpt,
+}
 
 # option stem -> role, for column_map's keyword arguments
-_STEMS = {"time": "t", "input": "u", "output": "p", "pressure": "p"}
+_STEMS = {"time": "t", "input": "u", "output": "p", "pressure": "p", "voltage": "u_p"}
 
 
 def _value(text: str) -> str | int:
@@ -138,7 +151,9 @@ def column_map(
     Raises
     ------
     UsageError
-        An unknown role or unit, or a ``--col`` / ``--unit`` value without ``=``.
+        An unknown role or unit, a ``--col`` / ``--unit`` value without ``=``, or two
+        options that set the same role's column or unit to different values
+        (``--col u=1 --input-col 3``).
     """
     from epid.logs import ROLES, UNITS, _canonical_unit
 
@@ -146,6 +161,17 @@ def column_map(
     columns: dict[str, str | int] = {}
     units: dict[str, str] = {}
     named: list[tuple[str, str, str, str]] = []  # (col|unit, role, option shown, value)
+    given: dict[tuple[str, str], tuple[str, str]] = {}  # (col|unit, role) -> (shown, value)
+
+    def claim(what: str, role: str, shown: str, value: str) -> None:
+        """Two options that set the same role's column (or unit) differently: refuse."""
+        prev = given.setdefault((what, role), (shown, value))
+        if prev[1] != value:
+            thing = "column" if what == "col" else "unit"
+            raise UsageError(
+                f"{prev[0]} and {shown} both set the {thing} of role {role}; give only one"
+            )
+
     for key, value in opts.items():
         if value is None:
             continue
@@ -155,15 +181,18 @@ def column_map(
         role = stems.get(stem, stem)
         option = f"--{stem.replace('_', '-')}-{what}"
         named.append((what, role, f"{option} {value}", str(value)))
+        claim(what, role, f"{option} {value}", str(value))
         if what == "col":
             columns[role] = value if isinstance(value, int) else _value(str(value))
         else:
             units[role] = str(value)
     for role, value in _pairs(col, "--col"):
         named.append(("col", role, f"--col {role}={value}", value))
+        claim("col", role, f"--col {role}={value}", value)
         columns[role] = _value(value)
     for role, value in _pairs(unit, "--unit"):
         named.append(("unit", role, f"--unit {role}={value}", value))
+        claim("unit", role, f"--unit {role}={value}", value)
         units[role] = value
     for what, role, shown, value in named:
         if role not in ROLES:

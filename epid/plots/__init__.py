@@ -30,8 +30,13 @@ def figure(nrows: int = 1, ncols: int = 1, **kwargs: Any) -> tuple[Any, Any]:
 
 
 def save(fig: Any, path: Path) -> Path:
-    """Write ``fig`` as PNG at 110 dpi and close it."""
+    """Write ``fig`` at 110 dpi to exactly ``path`` and close it.
+
+    The format is the suffix's (PNG without one, :func:`epid.plots.formats.plot_format`).
+    """
+    from epid.plots.formats import plot_format
+
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, format=plot_format(path))
     pyplot().close(fig)
     return path

@@ -46,20 +46,25 @@ def check_range(
     except (TypeError, ValueError):
         raise UsageError(f"{name} {value!r}: not a number") from None
     if not math.isfinite(x) or (lo is not None and x < lo) or (hi is not None and x > hi):
-        raise UsageError(f"{name} {value:g}: {describe_range(lo, hi, unit)}")
+        raise UsageError(f"{name} {x:g}: {describe_range(lo, hi, unit)}")
     return x
 
 
 def describe_range(lo: float | None, hi: float | None, unit: str = "") -> str:
     """``"must be within 0.05 .. 600 s"``, ``"must be at least 0 N"``, ``"must be finite"``."""
+    return f"must be {span(lo, hi, unit)}" if (lo, hi) != (None, None) else "must be finite"
+
+
+def span(lo: float | None, hi: float | None, unit: str = "") -> str:
+    """``"within 0.05 .. 600 s"``, ``"at least 0 N"``, ``"at most 5 V"``, ``"finite"``."""
     u = f" {unit}" if unit and unit != "1" else ""
     if lo is not None and hi is not None:
-        return f"must be within {lo:g} .. {hi:g}{u}"
+        return f"within {lo:g} .. {hi:g}{u}"
     if lo is not None:
-        return f"must be at least {lo:g}{u}"
+        return f"at least {lo:g}{u}"
     if hi is not None:
-        return f"must be at most {hi:g}{u}"
-    return "must be a finite number"
+        return f"at most {hi:g}{u}"
+    return "finite"
 
 
 @dataclass(frozen=True)

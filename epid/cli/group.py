@@ -1,0 +1,115 @@
+"""The command groups of ``epid``: every error is one line, and under ``--json`` also JSON.
+
+:class:`EpidGroup` is the Typer group class of the app and of ``epid simulate``. It runs
+click in non-standalone mode and reports every error the same way, whatever raised it
+(a parse error of click, a range check of :mod:`epid.cli.bounds`, an
+:class:`epid.errors.EpidError` from a command body, Ctrl-C):
+
+- stderr: ``epid: error: <message>``, one line;
+- stdout, when ``--json`` was given: exactly one object ``{"error": ..., "exit_code": ...}``;
+- exit code: 2 for usage errors, 1 for data and fit errors, 130 for Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from typer.core import TyperGroup
+
+try:  # typer >= 0.20 carries its own click
+    from typer._click import exceptions as click_exceptions
+except ImportError:  # pragma: no cover - typer on click
+    from click import exceptions as click_exceptions  # type: ignore[no-redef]
+
+__all__ = ["CommandFailed", "EpidGroup", "ExperimentGroup", "report_error"]
+
+ClickException = click_exceptions.ClickException
+UsageError = click_exceptions.UsageError
+
+
+class CommandFailed(ClickException):
+    """An :class:`epid.errors.EpidError` from a command body, carried to :class:`EpidGroup`."""
+
+    def __init__(self, message: str, exit_code: int) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+def _json_wanted(args: Sequence[str]) -> bool:
+    args = list(args)
+    if "--" in args:
+        args = args[: args.index("--")]
+    return "--json" in args
+
+
+def report_error(message: str, exit_code: int, json_out: bool) -> None:
+    """One line on stderr; with ``json_out`` also one JSON object on stdout."""
+    from epid.cli.style import error_line
+
+    line = " ".join(message.split())  # one line, whatever the message held
+    if json_out:
+        sys.stdout.write(json.dumps({"error": line, "exit_code": exit_code}) + "\n")
+        sys.stdout.flush()
+    sys.stderr.write(error_line(line) + "\n")
+    sys.stderr.flush()
+
+
+def _message(exc: ClickException) -> str:
+    text = exc.format_message()
+    ctx = getattr(exc, "ctx", None)
+    if isinstance(exc, UsageError) and ctx is not None:
+        path = ctx.command_path
+        text = f"{path.partition(' ')[2] or path}: {text} (see '{path} --help')"
+    return text
+
+
+class EpidGroup(TyperGroup):
+    """A Typer group whose errors are one line (and JSON under ``--json``); see the module."""
+
+    noun = "command"
+
+    def resolve_command(self, ctx: Any, args: list[str]) -> Any:
+        try:
+            return super().resolve_command(ctx, args)
+        except UsageError:
+            name = args[0] if args else ""
+            if name and not name.startswith("-") and self.get_command(ctx, name) is None:
+                known = ", ".join(self.list_commands(ctx))
+                raise UsageError(
+                    f"unknown {self.noun} '{name}'; choose one of: {known}", ctx=ctx
+                ) from None
+            raise
+
+    def main(
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        **extra: Any,
+    ) -> Any:
+        args = list(sys.argv[1:] if args is None else args)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+        except click_exceptions.NoArgsIsHelpError as exc:
+            exc.show()
+            code = exc.exit_code
+        except ClickException as exc:
+            report_error(_message(exc), exc.exit_code, _json_wanted(args))
+            code = exc.exit_code
+        except click_exceptions.Abort:
+            report_error("aborted", 1, _json_wanted(args))
+            code = 1
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
+
+class ExperimentGroup(EpidGroup):
+    """``epid simulate``: an unknown sub-command is an unknown experiment."""
+
+    noun = "experiment"
