@@ -10,7 +10,9 @@ quantisation) and the potentiometer position (quantised to one ADC count, 0.244 
 
 ==============  ===========================================================================
 ``step``        piston locked at mid-stroke; valve A steps 1.2 -> 1.7 -> 2.2 -> 2.7 -> 3.1
-                and back 2.6 -> 2.1 -> 1.6 V, 2 s each (the paper's Figure 7 staircase)
+                and back 2.6 -> 2.1 -> 1.6 V, 2 s each (the paper's Figure 7 staircase;
+                ``u_lo``, ``u_hi`` map it onto another range, for a valve whose linear part
+                is elsewhere)
 ``sweep``       piston locked; valve A 0 -> 5 -> 0 V in 0.01 V increments, 0.4 s each, one
                 row per increment taken at its end (quasi-static, Figure 2a)
 ``calibration`` reference pressures 0 .. 0.5 MPa up and down against the transducer
@@ -180,13 +182,38 @@ def run_schedule(
 # ------------------------------------------------------------------------ experiments
 
 
+STEP_LEVELS = (1.2, 1.7, 2.2, 2.7, 3.1, 2.6, 2.1, 1.6)  # V, the paper's Figure 7 staircase
+
+
+def step_levels(u_lo: float = 1.2, u_hi: float = 3.1) -> list[float]:
+    """The staircase :data:`STEP_LEVELS` mapped linearly onto ``u_lo .. u_hi`` [V] (the
+    paper's levels exactly for the default 1.2 .. 3.1 V)."""
+    lo, hi = STEP_LEVELS[0], max(STEP_LEVELS)
+    if (u_lo, u_hi) == (lo, hi):
+        return list(STEP_LEVELS)
+    if not 0.0 <= u_lo < u_hi <= 5.0:
+        raise UsageError(f"step: need 0 <= u_lo < u_hi <= 5 V, got {u_lo} .. {u_hi} V")
+    return [u_lo + (u - lo) * (u_hi - u_lo) / (hi - lo) for u in STEP_LEVELS]
+
+
 @register(
     "step",
     "valve A stepped 1.2-3.1 V and back, piston locked (Figure 7)",
-    {"hold": (2.0, "s: time at each level")},
+    {
+        "hold": (2.0, "s: time at each level"),
+        "u_lo": (1.2, "V: lowest level (the staircase is mapped linearly onto u_lo .. u_hi)"),
+        "u_hi": (3.1, "V: highest level"),
+    },
 )
-def _step(project: Project, loaded: bool, config: SimConfig, hold: float = 2.0) -> SimLog:
-    levels = [1.2, 1.7, 2.2, 2.7, 3.1, 2.6, 2.1, 1.6]
+def _step(
+    project: Project,
+    loaded: bool,
+    config: SimConfig,
+    hold: float = 2.0,
+    u_lo: float = 1.2,
+    u_hi: float = 3.1,
+) -> SimLog:
+    levels = step_levels(u_lo, u_hi)
     cfg = dataclasses.replace(config, clamp_x=0.5 * project.plant.stroke)
 
     def schedule(t: float) -> tuple[float, float]:
