@@ -25,7 +25,7 @@ import datetime as _dt
 import math
 import re
 import string
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -458,8 +458,12 @@ def render(
     project_name: str = "the paper's values",
     date: str | None = None,
     readme: str = "",
+    plant: Project | None = None,
 ) -> Export:
-    """Fill every template; returns the file texts (nothing is written)."""
+    """Fill every template; returns the file texts (nothing is written).
+
+    ``plant``: the drive the C plant models (default ``project``, the controller's).
+    """
     prefix = validate_prefix(prefix)
     case = "loaded" if loaded else "unloaded"
     common = {
@@ -487,11 +491,12 @@ def render(
     )
     from epid.sim.plant import Drive
 
-    drive = Drive(project, loaded, config)
-    plant = dict(
+    drive_project = project if plant is None else plant
+    drive = Drive(drive_project, loaded, config)
+    plant_values = dict(
         common,
         n_buf=str(drive.n_delay + 1),
-        constants="\n".join(c.render() for c in plant_constants(project, loaded, config)),
+        constants="\n".join(c.render() for c in plant_constants(drive_project, loaded, config)),
     )
     silv = dict(
         common,
@@ -506,8 +511,8 @@ def render(
     files = {
         f"{prefix}_ctrl.h": fill("ctrl.h", ctrl),
         f"{prefix}_ctrl.c": fill("ctrl.c", ctrl),
-        f"{prefix}_plant.h": fill("plant.h", plant),
-        f"{prefix}_plant.c": fill("plant.c", plant),
+        f"{prefix}_plant.h": fill("plant.h", plant_values),
+        f"{prefix}_plant.c": fill("plant.c", plant_values),
         "sil_main.c": fill("sil_main.c", silv),
         "b2b_main.c": fill("b2b_main.c", common),
         "b2b_input.txt": b2b_text(b2b_ops),
@@ -788,10 +793,24 @@ def export_c(
     command: str = "epid export-c",
     project_name: str = "the paper's values",
     date: str | None = None,
+    plant: Project | None = None,
+    plant_config: Any = None,
+    python_run: bool = True,
     **overrides: float,
 ) -> tuple[Export, Any]:
     """Render the whole folder for one case; also returns the Python closed-loop run
-    (:class:`epid.sim.closedloop.Trajectory`) whose sensor sequence is ``b2b_input.txt``."""
+    (:class:`epid.sim.closedloop.Trajectory`) whose sensor sequence is ``b2b_input.txt``.
+
+    The controller comes from ``project`` (and ``overrides``). The drive that the C plant
+    and the Python run simulate is ``plant`` with the simulator settings ``plant_config``
+    (a :class:`~epid.sim.plant.SimConfig`: its valve delay, noise and seed also reach
+    ``sil_main.c``); by default the same ``project`` with ``experiment.config()``. Passing a
+    rig's truth as ``plant`` runs an identified controller on the true drive
+    (:mod:`epid.rigloop`). ``experiment``: anything with ``reference(project)`` (x_ref per
+    sample, piecewise constant), ``config()``, ``seed`` and ``noise``, like
+    :class:`Experiment`. ``python_run=False`` skips the Python closed loop: the returned
+    run is None and ``b2b_input.txt`` holds only the law's mode sequences.
+    """
     from epid.controller import ControllerParams
     from epid.sim.closedloop import run_loop
 
@@ -799,20 +818,29 @@ def export_c(
     exp = experiment or Experiment()
     params = ControllerParams.from_project(project, loaded, **overrides)
     check_law(params)
-    ref = exp.reference(project)
-    config = exp.config()
-    traj = run_loop(project, loaded, ref, config, x0=float(ref[0]), **overrides)
+    drive = project if plant is None else plant
+    ref = exp.reference(drive)
+    config = exp.config() if plant_config is None else plant_config
+    traj = None
+    if python_run:
+        traj = run_loop(drive, loaded, ref, config, x0=float(ref[0]), tuned=project, **overrides)
+    sil = replace(sil_spec(exp, ref), noise=config.noise, seed=config.seed)
+    if traj is None:
+        ops = settle_ops(params) + learning_ops(params)
+    else:
+        ops = b2b_ops(project, traj, params)
     ex = render(
         project,
         loaded,
         prefix,
         params=params,
         config=config,
-        sil=sil_spec(exp, ref),
-        b2b_ops=b2b_ops(project, traj, params),
+        sil=sil,
+        b2b_ops=ops,
         command=command,
         project_name=project_name,
         date=date,
+        plant=drive,
     )
     common = {
         "prefix": prefix,
