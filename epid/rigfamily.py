@@ -1,0 +1,461 @@
+r"""The chain on each rig of the family, exactly as a user runs it: logs -> identified project.
+
+For a rig of :mod:`epid.sim.rigs` the simulator writes the logs a user would record on it,
+as CSV files like ``epid simulate`` writes them (:func:`epid.simlog.write_log`), and the
+identification commands run on those files through the functions the CLI's ``--save``
+runs (:mod:`epid.workflow`, :func:`epid.tuning.tune`, ``Project.updated``). The user
+weighed the masses: the project starts from the defaults with only ``[plant] m_p, m_L``
+set to the rig's truth; every other value comes from identification or stays the default
+(k_f, F_c, v_s, delta: a user without a load cell does not run ``epid friction``).
+
+Steps, in the order of their dependencies (each reads what the ones before it saved):
+
+1. ``epid hysteresis sweep.csv --save``        -> ``[valve]`` (fit-step and breakaway read it)
+2. ``epid fit-step step.csv --save``           -> ``[pressure]`` T_p, K_p
+3. ``epid breakaway ramp.csv --save``          -> ``[friction.unloaded]`` F_s, u_co
+4. ``epid breakaway ramp_loaded.csv --loaded --save`` -> ``[friction.loaded]`` F_s, u_co
+5. ``epid tune --save``, ``epid tune --loaded --save`` -> ``[controller.*]``
+
+The logs are ``epid simulate``'s experiments with its defaults, adapted only where a user
+would adapt them to the rig, and each adaptation is recorded in the rig's notes:
+
+- **step**: the paper's staircase 1.2 ... 3.1 V is used when it lies inside the valve's
+  usable range that ``hysteresis`` identified; otherwise it is mapped linearly onto
+  ``u_lo + 0.1 V .. u_hi - 0.07 V`` (the paper's own margins inside 1.1-3.2 V), since a
+  step into the dead zone or the saturation is not a first-order lag.
+- **ramp**: the experiment's opposite-valve command (0 V unloaded, 1.11 V loaded, which
+  reproduces the paper's loaded pair) is used when the ramp breaks away both ways; when
+  it does not (the slider does not move, the valve at 5 V: the 1.11 V back pressure on a
+  weak valve), the ramp is run again with the opposite valve vented, as a user would.
+
+Failures are outcomes, not hidden: an :class:`~epid.errors.EpidError` of any step ends that
+rig's chain, and :class:`Identified` records the step and the message. One workaround is
+applied and recorded (a finding for the identification developers, issue 10 part 4): when
+``breakaway --save`` is refused because the *default* F_c exceeds the identified F_s, the
+user sets F_c = 0.7 F_s by hand (the relative default the issue asks for) and saves again.
+Warnings (:class:`~epid.errors.EpidWarning`) are recorded in the notes.
+
+Cache. :func:`identify_rig` keeps each rig's identified project as TOML (and its notes as
+JSON) in a cache folder, keyed by the rig's seed and a hash of the rig's truths and of the
+source of every module that makes the identified project (:func:`chain_hash`), so
+evaluating a law again costs only the closed loop, and a change of the identification
+code or the generator identifies again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import tempfile
+import time
+import warnings
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from epid.errors import DataError, EpidError, EpidWarning, UsageError
+from epid.params import Project, load_project, save_project
+from epid.rigstats import LawSummary, MoveRecord, RigFailure, summarise
+from epid.sim.rigs import Rig, noise_seed, rig
+
+if TYPE_CHECKING:  # pragma: no cover
+    from epid.rigloop import LawSpec
+
+__all__ = [
+    "CHAIN_MODULES", "FamilyResult", "Identified", "RigOutcome", "chain_hash", "evaluate",
+    "identify_rig", "user_project",
+]  # fmt: skip
+
+#: the modules whose source makes an identified project (hashed into the cache key)
+CHAIN_MODULES = (
+    "epid.rigfamily", "epid.sim.rigs", "epid.sim.plant", "epid.sim.noise",
+    "epid.sim.experiments", "epid.simlog", "epid.logs", "epid.params", "epid.valve",
+    "epid.workflow", "epid.tuning", "epid.identify.hysteresis", "epid.identify.step",
+    "epid.identify.breakaway",
+)  # fmt: skip
+
+#: the paper's staircase of the step experiment, and its margins inside 1.1-3.2 V
+PAPER_STAIRCASE = (1.2, 3.1)
+STEP_MARGINS = (0.1, 0.07)
+#: F_c the user sets by hand when the default refuses a save (issue 10, part 4)
+F_C_BY_HAND = 0.7
+
+
+@dataclass(frozen=True)
+class Identified:
+    """One rig's identification outcome.
+
+    seed : int            the rig's seed
+    project : Project | None  the identified user project (None when a step failed)
+    failed_step : str     the step that failed ("" when none did)
+    error : str           its message
+    notes : tuple[str, ...]  adaptations, workarounds and warnings, in order
+    seconds : float, s    wall time of the chain (0 when read from the cache)
+    cached : bool         read from the cache
+    """
+
+    seed: int
+    project: Project | None
+    failed_step: str = ""
+    error: str = ""
+    notes: tuple[str, ...] = ()
+    seconds: float = 0.0
+    cached: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return self.project is not None
+
+    def workarounds(self) -> tuple[str, ...]:
+        """The notes that record a chain problem the harness worked around."""
+        return tuple(n for n in self.notes if n.startswith("workaround"))
+
+    def to_dict(self) -> dict:
+        return {
+            "seed": self.seed,
+            "ok": self.ok,
+            "failed_step": self.failed_step,
+            "error": self.error,
+            "notes": list(self.notes),
+            "seconds": self.seconds,
+        }
+
+
+# ------------------------------------------------------------------------------ cache
+
+
+def chain_hash(rig: Rig) -> str:
+    """12 hex digits: the rig's truths and the source of :data:`CHAIN_MODULES`."""
+    import importlib
+
+    h = hashlib.sha256(json.dumps(rig.to_dict(), sort_keys=True).encode())
+    for name in CHAIN_MODULES:
+        mod = importlib.import_module(name)
+        h.update(name.encode())
+        h.update(Path(mod.__file__).read_bytes())
+    return h.hexdigest()[:12]
+
+
+def _cache_paths(cache: Path, rig: Rig) -> tuple[Path, Path]:
+    stem = f"rig-{rig.seed}-{chain_hash(rig)}"
+    return cache / f"{stem}.toml", cache / f"{stem}.json"
+
+
+def _read_cache(cache: Path, rig: Rig) -> Identified | None:
+    toml, meta = _cache_paths(cache, rig)
+    if not meta.exists():
+        return None
+    d = json.loads(meta.read_text(encoding="utf-8"))
+    project = load_project(toml, allow_missing=False) if d["ok"] else None
+    return Identified(rig.seed, project, d["failed_step"], d["error"], tuple(d["notes"]),
+                      0.0, cached=True)  # fmt: skip
+
+
+def _write_cache(cache: Path, rig: Rig, ident: Identified) -> None:
+    cache.mkdir(parents=True, exist_ok=True)
+    toml, meta = _cache_paths(cache, rig)
+    if ident.project is not None:
+        save_project(ident.project, toml)
+    tmp = meta.with_name(meta.name + ".tmp")
+    tmp.write_text(json.dumps(ident.to_dict(), indent=1), encoding="utf-8")
+    tmp.replace(meta)
+
+
+# ------------------------------------------------------------------------------ the chain
+
+
+def user_project(rig: Rig) -> Project:
+    """The project a user starts from: the defaults, with the masses they weighed."""
+    p = Project()
+    p = p.updated("plant", {"m_p": rig.m_p, "m_L": rig.m_L}, source="weighed by the user")
+    return p
+
+
+def _simulate(rig: Rig, name: str, path: Path, loaded: bool = False, **options: float) -> dict:
+    """Run ``epid simulate NAME`` on the rig's truth and write the CSV; returns the truth."""
+    from epid.sim.experiments import EXPERIMENTS
+    from epid.simlog import write_log
+
+    key = f"{name}_loaded" if loaded else name
+    cfg = rig.config(seed=noise_seed(rig.seed, key))
+    exp = EXPERIMENTS[name]
+    log = exp.run(rig.project(), loaded, cfg, **options)
+    write_log(log, path)
+    return log.truth
+
+
+def _step_range(project: Project) -> tuple[float, float] | None:
+    """The staircase's (low, high) level for this valve, None for the paper's own."""
+    lo, hi = project.valve.u_lo, project.valve.u_hi
+    if lo <= PAPER_STAIRCASE[0] and PAPER_STAIRCASE[1] <= hi:
+        return None
+    return lo + STEP_MARGINS[0], hi - STEP_MARGINS[1]
+
+
+class _Chain:
+    """The state of one rig's chain: the project so far, the notes, the log folder."""
+
+    def __init__(self, rig: Rig, logs: Path) -> None:
+        self.rig, self.logs = rig, logs
+        self.project = user_project(rig)
+        self.notes: list[str] = []
+        self.step = ""
+
+    def save(self, updates: dict[str, dict[str, float]], source: str) -> None:
+        from epid.workflow import apply_updates
+
+        self.project = apply_updates(self.project, updates, source)
+
+    def hysteresis(self) -> None:
+        from epid.workflow import hysteresis_file, hysteresis_updates
+
+        path = self.logs / "sweep.csv"
+        _simulate(self.rig, "sweep", path)
+        run = hysteresis_file(path, self.project)
+        self.save(hysteresis_updates(run), f"epid hysteresis {path.name}")
+
+    def fit_step(self) -> None:
+        from epid.workflow import fit_step_file, step_updates
+
+        path = self.logs / "step.csv"
+        rng = _step_range(self.project)
+        if rng is None:
+            _simulate(self.rig, "step", path)
+        else:
+            _simulate(self.rig, "step", path, u_lo=rng[0], u_hi=rng[1])
+            self.notes.append(
+                f"adapted: step staircase {rng[0]:.2f} .. {rng[1]:.2f} V (the paper's 1.2 .. "
+                f"3.1 V leaves the identified usable range {self.project.valve.u_lo:.2f} .. "
+                f"{self.project.valve.u_hi:.2f} V)"
+            )
+        run = fit_step_file(path, self.project, require_pressure=True)
+        self.save(step_updates(run), f"epid fit-step {path.name}")
+
+    def breakaway(self, loaded: bool) -> None:
+        from epid.workflow import breakaway_file, breakaway_updates
+
+        name = "ramp_loaded.csv" if loaded else "ramp.csv"
+        path = self.logs / name
+        truth = _simulate(self.rig, "ramp", path, loaded=loaded)
+        if len(truth["events"]) < 2:
+            _simulate(self.rig, "ramp", path, loaded=loaded, u_hold=0.0)
+            self.notes.append(
+                f"adapted: {name} again with the opposite valve vented (at "
+                f"{truth['u_hold']:g} V it broke away {len(truth['events'])} of 2 ways)"
+            )
+        run = breakaway_file(path, self.project)
+        updates = breakaway_updates(run, loaded)
+        source = f"epid breakaway {name}{' --loaded' if loaded else ''} (u_static)"
+        try:
+            self.save(updates, source)
+        except DataError as exc:
+            section = "friction.loaded" if loaded else "friction.unloaded"
+            F_s = updates[section]["F_s"]
+            if not self.project.friction(loaded).F_c > F_s:
+                raise
+            self.notes.append(f"workaround: breakaway{' --loaded' if loaded else ''} --save "
+                              f"refused ({exc}); F_c set by hand to {F_C_BY_HAND} F_s")  # fmt: skip
+            self.save({section: {"F_c": F_C_BY_HAND * F_s}}, "set by hand (0.7 F_s)")
+            self.save(updates, source)
+
+    def tune(self, loaded: bool) -> None:
+        from epid.tuning import tune
+
+        t = tune(self.project, loaded)
+        values = {k: getattr(t, k) for k in ("K_R", "T_1", "T_D", "D2", "D3", "D4")}
+        section = "controller.loaded" if loaded else "controller.unloaded"
+        self.project = self.project.updated(
+            section, values, source=f"epid tune{' --loaded' if loaded else ''}"
+        )
+
+    def run(self) -> None:
+        steps = (
+            ("hysteresis", self.hysteresis),
+            ("fit-step", self.fit_step),
+            ("breakaway", lambda: self.breakaway(False)),
+            ("breakaway --loaded", lambda: self.breakaway(True)),
+            ("tune", lambda: self.tune(False)),
+            ("tune --loaded", lambda: self.tune(True)),
+        )
+        for name, func in steps:
+            self.step = name
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", EpidWarning)
+                func()
+            for w in caught:
+                if issubclass(w.category, EpidWarning):
+                    self.notes.append(f"warning ({name}): {w.message}")
+
+
+def identify_rig(rig: Rig, cache: Path | None = None, logs: Path | None = None) -> Identified:
+    """Run the chain of the module docstring on one rig.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig (its truths make the logs; only m_p and m_L reach the project directly).
+    cache : Path | None
+        Folder of identified projects (read when the key matches, written otherwise).
+    logs : Path | None
+        Folder to keep the rig's CSV logs in (default: a temporary folder, removed).
+
+    Returns
+    -------
+    Identified
+        The identified project, or the step that failed and its message.
+    """
+    if cache is not None:
+        hit = _read_cache(Path(cache), rig)
+        if hit is not None:
+            return hit
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix=f"epid-rig{rig.seed}-") as tmp:
+        folder = Path(logs) if logs is not None else Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        chain = _Chain(rig, folder)
+        try:
+            chain.run()
+            ident = Identified(rig.seed, chain.project, notes=tuple(chain.notes))
+        except EpidError as exc:
+            ident = Identified(rig.seed, None, chain.step, str(exc), tuple(chain.notes))
+    ident = dataclasses.replace(ident, seconds=time.perf_counter() - t0)
+    if cache is not None:
+        _write_cache(Path(cache), rig, ident)
+    return ident
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+@dataclass(frozen=True)
+class RigOutcome:
+    """One rig through the chain and every law and load: its moves and failures."""
+
+    rig: Rig
+    identified: Identified
+    records: tuple[MoveRecord, ...]
+    failures: tuple[tuple[str, bool, RigFailure], ...]  # (law title, loaded, failure)
+    seconds: float
+
+
+@dataclass(frozen=True)
+class FamilyResult:
+    """Laws on a family of rigs: every move, every failure, and their summaries.
+
+    ``laws`` are the titles (:attr:`epid.rigloop.LawSpec.title`), ``loads`` the load cases.
+    """
+
+    laws: tuple[str, ...]
+    loads: tuple[bool, ...]
+    outcomes: tuple[RigOutcome, ...]
+    backend: str
+    seconds: float
+
+    @property
+    def records(self) -> list[MoveRecord]:
+        return [r for o in self.outcomes for r in o.records]
+
+    def failures(self, law: str, loaded: bool) -> list[RigFailure]:
+        """Identification failures (every law) and this law and load's closed-loop ones."""
+        out = []
+        for o in self.outcomes:
+            i = o.identified
+            if not i.ok:
+                out.append(RigFailure(i.seed, i.failed_step, i.error))
+            out += [f for lw, ld, f in o.failures if lw == law and ld == loaded]
+        return out
+
+    def summary(self, law: str, loaded: bool, n_worst: int = 5) -> LawSummary:
+        """The :class:`~epid.rigstats.LawSummary` of one law (by title) and load."""
+        text = {o.rig.seed: o.rig.describe() for o in self.outcomes}
+        return summarise(law, loaded, self.records, self.failures(law, loaded), text, n_worst)
+
+    def summaries(self) -> list[LawSummary]:
+        return [self.summary(law, loaded) for law in self.laws for loaded in self.loads]
+
+    def workarounds(self) -> list[tuple[int, str]]:
+        """(seed, note) of every chain problem the harness worked around."""
+        return [(o.rig.seed, n) for o in self.outcomes for n in o.identified.workarounds()]
+
+    def adaptations(self) -> list[tuple[int, str]]:
+        """(seed, note) of every experiment adapted to its rig."""
+        return [(o.rig.seed, n) for o in self.outcomes for n in o.identified.notes
+                if n.startswith("adapted")]  # fmt: skip
+
+
+def _one_rig(args: tuple) -> RigOutcome:
+    seed, specs, loads, cache, backend = args
+    from epid.rigloop import moves_of, run_c, run_python
+
+    t0 = time.perf_counter()
+    r = rig(seed)
+    ident = identify_rig(r, cache)
+    records: list[MoveRecord] = []
+    failures: list[tuple[str, bool, RigFailure]] = []
+    if ident.ok:
+        for spec in specs:
+            for loaded in loads:
+                try:
+                    if backend == "c":
+                        traj = run_c(r, ident.project, spec, loaded)
+                    else:
+                        traj = run_python(r, ident.project, spec, loaded)
+                    records += moves_of(r, spec.title, loaded, traj)
+                except EpidError as exc:
+                    step = f"closed loop ({spec.title}, {'loaded' if loaded else 'unloaded'})"
+                    failures.append((spec.title, loaded, RigFailure(seed, step, str(exc))))
+    return RigOutcome(r, ident, tuple(records), tuple(failures), time.perf_counter() - t0)
+
+
+def evaluate(
+    seeds: Iterable[int],
+    laws: Sequence[str | LawSpec] = ("paper",),
+    loads: Sequence[bool] = (False, True),
+    *,
+    cache: Path | None = None,
+    jobs: int = 1,
+    backend: str = "c",
+) -> FamilyResult:
+    """Every law on every rig of ``seeds``, the chain included: the one call of a test.
+
+    Parameters
+    ----------
+    seeds : iterable of int
+        The rigs (:func:`epid.sim.rigs.rig`); see the seed ranges there.
+    laws : sequence of str or LawSpec
+        Laws of :data:`epid.controller.LAWS` by name, or with overrides (``LawSpec``).
+    loads : sequence of bool
+        The load cases (False unloaded, True loaded).
+    cache : Path | None
+        Folder of identified projects (:func:`identify_rig`); None identifies afresh.
+    jobs : int
+        Worker processes (one rig each at a time).
+    backend : str
+        "c" (the exported controller and the C plant, built with make and cc) or "python"
+        (:func:`epid.sim.closedloop.run_loop`, bit-identical DACs).
+
+    Returns
+    -------
+    FamilyResult
+        ``.summary(law, loaded)`` gives the figures of :mod:`epid.rigstats`.
+    """
+    from epid.rigloop import LawSpec as _LawSpec
+
+    if backend not in ("c", "python"):
+        raise UsageError(f"backend {backend!r}: choose c or python")
+    specs = tuple(_LawSpec.of(x) for x in laws)
+    loads = tuple(loads)
+    seeds = [int(s) for s in seeds]
+    tasks = [(s, specs, loads, cache, backend) for s in seeds]
+    t0 = time.perf_counter()
+    if jobs > 1 and len(tasks) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
+            outcomes = tuple(pool.imap(_one_rig, tasks, chunksize=1))
+    else:
+        outcomes = tuple(_one_rig(t) for t in tasks)
+    return FamilyResult(tuple(s.title for s in specs), loads, outcomes, backend,
+                        time.perf_counter() - t0)  # fmt: skip

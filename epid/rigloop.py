@@ -1,0 +1,192 @@
+r"""The closed loop on a rig: the controller identified on it, the plant its truth.
+
+The controller is the one ``epid export-c`` writes (:func:`epid.codegen.export.export_c`)
+from the rig's IDENTIFIED project (:mod:`epid.rigfamily`), a law of
+:data:`epid.controller.LAWS` chosen by name plus any parameter overrides; the plant is the
+C build of the simulator (``NAME_plant.c``) with the rig's TRUE parameters and its valve
+delay. ``sil_main.c`` runs the rig's moves (:func:`epid.sim.rigs.move_plan`) as a
+piecewise-constant reference: Figure 8's 150 -> 350 -> 150 mm, then moves of 3-200 mm both
+ways, each held :data:`HOLD` s (4 s unloaded, 8 s loaded). :func:`run_c` compiles and runs
+it (``make sil_host``, gcc/cc and make); :func:`run_python` runs the same loop with the
+Python reference controller and :class:`epid.sim.plant.Drive`
+(:func:`epid.sim.closedloop.run_loop`), for debugging; both give an
+:class:`epid.sim.closedloop.Trajectory`, and the C and Python DAC sequences agree bit for bit
+(tests/test_rigs.py), the standard of ``epid export-c``'s SIL check.
+
+The per-move metrics are :func:`epid.sim.closedloop.step_results` (overshoot, the settled
+error over the hold's last 0.5 s, 2 % settling time, valves quiet at rest), made into
+:class:`epid.rigstats.MoveRecord` rows by :func:`moves_of`.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from epid.errors import EpidError
+from epid.params import Project
+from epid.rigstats import MoveRecord
+from epid.sim.closedloop import Trajectory, step_results
+from epid.sim.plant import SimConfig
+from epid.sim.rigs import Rig, move_plan, noise_seed
+
+__all__ = ["HOLD", "LawSpec", "MoveExperiment", "experiment", "moves_of", "run_c", "run_python"]
+
+#: seconds each move is held, unloaded and loaded (issue 10)
+HOLD = {False: 4.0, True: 8.0}
+X0 = 0.15  # m, where every run starts (Figure 8's lower level)
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    """A law of :data:`epid.controller.LAWS` by name, with parameter overrides.
+
+    name : str         the law (``ControllerParams.law``)
+    overrides : tuple  (field, value) pairs passed to ``ControllerParams.from_project``
+    label : str        how reports name it (default: the name, plus the overrides)
+    """
+
+    name: str
+    overrides: tuple[tuple[str, Any], ...] = ()
+    label: str = ""
+
+    @classmethod
+    def of(cls, law: str | LawSpec, **overrides: Any) -> LawSpec:
+        if isinstance(law, LawSpec):
+            return law
+        return cls(law, tuple(sorted(overrides.items())))
+
+    @property
+    def title(self) -> str:
+        if self.label:
+            return self.label
+        extra = ", ".join(f"{k}={v!r}" for k, v in self.overrides)
+        return self.name + (f" ({extra})" if extra else "")
+
+    def kwargs(self) -> dict[str, Any]:
+        return {"law": self.name, **dict(self.overrides)}
+
+
+@dataclass(frozen=True)
+class MoveExperiment:
+    """The rig's moves as an ``export_c`` experiment (see its docstring): the reference
+    starts at ``x0`` for one sample, then each target of ``targets`` for ``hold`` s."""
+
+    targets: tuple[float, ...]
+    hold: float
+    seed: int = 0
+    noise: bool = True
+    x0: float = X0
+
+    def reference(self, project: Project) -> np.ndarray:
+        per = int(round(self.hold / project.plant.T))
+        return np.concatenate([[self.x0], np.repeat(np.asarray(self.targets, float), per)])
+
+    def config(self) -> SimConfig:
+        return SimConfig(seed=self.seed, noise=self.noise)
+
+
+def experiment(rig: Rig, loaded: bool) -> tuple[MoveExperiment, SimConfig]:
+    """The rig's move experiment and the simulator settings of its true plant."""
+    seed = noise_seed(rig.seed, "loop_loaded" if loaded else "loop")
+    exp = MoveExperiment(move_plan(rig.seed), HOLD[loaded], seed=seed)
+    return exp, rig.config(seed=seed)
+
+
+def _spec(law: str | LawSpec, overrides: Mapping[str, Any] | None) -> LawSpec:
+    return LawSpec.of(law, **(overrides or {}))
+
+
+def run_python(
+    rig: Rig,
+    identified: Project,
+    law: str | LawSpec,
+    loaded: bool,
+    overrides: Mapping[str, Any] | None = None,
+) -> Trajectory:
+    """The closed loop in Python: the reference controller from ``identified`` on the
+    rig's true :class:`~epid.sim.plant.Drive` (for debugging a rig)."""
+    from epid.sim.closedloop import run_loop
+
+    spec = _spec(law, overrides)
+    exp, cfg = experiment(rig, loaded)
+    truth = rig.project()
+    ref = exp.reference(truth)
+    return run_loop(truth, loaded, ref, cfg, x0=exp.x0, tuned=identified, **spec.kwargs())
+
+
+def run_c(
+    rig: Rig,
+    identified: Project,
+    law: str | LawSpec,
+    loaded: bool,
+    overrides: Mapping[str, Any] | None = None,
+    work: Path | None = None,
+) -> Trajectory:
+    """The closed loop in C: ``export_c`` of ``identified`` with the rig's truth as the
+    plant, built with its Makefile (``make sil_host``) and run.
+
+    ``work``: the folder to export into (default: a temporary one, removed). The returned
+    trajectory has the C run's t, x (the ADC count in m), x_true and the DACs; the other
+    columns are zero. Raises :class:`~epid.errors.EpidError` (a tool failed).
+    """
+    from epid.codegen.export import export_c, write
+
+    spec = _spec(law, overrides)
+    exp, cfg = experiment(rig, loaded)
+    truth = rig.project()
+    ex, _ = export_c(
+        identified, loaded, "epid", experiment=exp, plant=truth, plant_config=cfg,
+        python_run=False, command=f"epid.rigloop rig {rig.seed}", project_name="identified",
+        **spec.kwargs(),
+    )  # fmt: skip
+    ref = exp.reference(truth)
+    with tempfile.TemporaryDirectory(prefix=f"epid-sil{rig.seed}-") as tmp:
+        folder = Path(work) if work is not None else Path(tmp)
+        write(ex, folder, force=True)
+        text = _make_and_run(folder)
+    return _trajectory(text, ref, truth)
+
+
+class ToolFailed(EpidError):
+    """The C build or run of the closed loop failed (the message has the tool's output)."""
+
+
+def _make_and_run(folder: Path) -> str:
+    for cmd in (["make", "-s", "sil_host"], ["./sil_host"]):
+        res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False,
+                             stdin=subprocess.DEVNULL, timeout=600)  # fmt: skip
+        if res.returncode != 0:
+            tail = (res.stderr or res.stdout).strip().splitlines()[-5:]
+            raise ToolFailed(f"{' '.join(cmd)} in {folder}: exit {res.returncode}: " +
+                             " | ".join(tail))  # fmt: skip
+    return res.stdout
+
+
+def _trajectory(text: str, ref: np.ndarray, truth: Project) -> Trajectory:
+    """The SIL's CSV (t,r,x,adc,dac_A,dac_B) as a Trajectory; x_ref is ``ref`` (float64)."""
+    body = text.split("\n", 1)[1].strip().replace("\n", ",")
+    arr = np.fromstring(body, sep=",").reshape(-1, 6)
+    if len(arr) != len(ref):
+        raise ToolFailed(f"the SIL printed {len(arr)} samples, expected {len(ref)}")
+    pl = truth.plant
+    z = np.zeros(len(ref))
+    return Trajectory(
+        t=arr[:, 0], x_ref=np.asarray(ref, float), x=arr[:, 3] / (pl.K_m * pl.K_AD),
+        x_true=arr[:, 2], dac_a=arr[:, 4], dac_b=arr[:, 5], u_a=z, u_b=z, u_c=z, up_a=z,
+        up_b=z, faults=z,
+    )  # fmt: skip
+
+
+def moves_of(rig: Rig, law: str, loaded: bool, traj: Trajectory) -> list[MoveRecord]:
+    """The per-move records of a run (:func:`epid.sim.closedloop.step_results`)."""
+    steps = step_results(traj)
+    before = [float(traj.x_ref[0])] + [s.x_ref for s in steps[:-1]]
+    return [MoveRecord.from_step(rig.seed, law, loaded, s, abs(s.x_ref - b))
+            for s, b in zip(steps, before, strict=True)]  # fmt: skip
