@@ -52,21 +52,50 @@ class Stage:
 
 @dataclass
 class ChainResult:
+    """What the chain did. ``exports``: the C checks of each export (case -> Verdict);
+    ``verdicts``: the same as report rows; ``require_all``: a check not run fails."""
+
     out: Path
     project: Project
     stages: list[Stage] = field(default_factory=list)
     comparisons: list[Comparison] = field(default_factory=list)
     verdicts: list[Verdict] = field(default_factory=list)
+    exports: dict[str, Any] = field(default_factory=dict)
     closed_loop: dict[str, dict[str, Any]] = field(default_factory=dict)
     report: Path | None = None
     project_file: Path | None = None
+    require_all: bool = False
+
+    def tally(self) -> Any:
+        """The :class:`epid.codegen.check.Tally` of every C check of every export."""
+        from epid.codegen.check import tally
+
+        return _sum_tallies([tally(v.checks, f"{case}: ") for case, v in self.exports.items()])
+
+    def checks_line(self) -> str:
+        """The C checks' verdict line, as ``epid export-c --check`` prints it."""
+        return self.tally().line(self.require_all)
 
     @property
     def ok(self) -> bool:
-        """No stage failed and no check failed (skipped stages and not-run checks aside)."""
-        return all(s.status != "failed" for s in self.stages) and all(
-            v.passed is not False for v in self.verdicts
-        )
+        """No stage failed and no check failed (skipped stages aside; a check not run
+        fails only with ``require_all``)."""
+        return all(s.status != "failed" for s in self.stages) and self.tally().ok(self.require_all)
+
+
+def _sum_tallies(parts: list[Any]) -> Any:
+    from epid.codegen.check import Tally
+
+    def cat(key: str) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(x for p in parts for x in getattr(p, key)))
+
+    return Tally(
+        passed=sum(p.passed for p in parts),
+        failed=cat("failed"),
+        not_run=cat("not_run"),
+        missing=cat("missing"),
+        reasons=cat("reasons"),
+    )
 
 
 Progress = Callable[[str], None]
@@ -78,14 +107,17 @@ def _stage(
     log: Path | None,
     progress: Progress,
     func: Callable[[], tuple[Any, str, Path | None]],
+    judge: Callable[[Any], bool] | None = None,
 ) -> Stage:
-    """Run ``func`` as a stage; an EpidError marks the stage failed (the chain goes on)."""
+    """Run ``func`` as a stage; an EpidError marks the stage failed (the chain goes on),
+    and so does a result that ``judge`` finds wanting (an export whose checks failed)."""
     n = len(res.stages) + 1
     progress(f"[{n:2d}] {name}{f' ({log.name})' if log else ''} ...")
     t0 = time.perf_counter()
     try:
         result, note, fig = func()
-        st = Stage(name, log, "done", note, time.perf_counter() - t0, fig, result)
+        status = "done" if judge is None or judge(result) else "failed"
+        st = Stage(name, log, status, note, time.perf_counter() - t0, fig, result)
     except EpidError as exc:
         st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0)
     res.stages.append(st)
@@ -107,6 +139,7 @@ def run_chain(
     pil: bool | None = None,
     progress: Progress | None = None,
     command: str = "epid run",
+    require_all: bool = False,
 ) -> ChainResult:
     """Run every stage on the logs of ``manifest`` and write the results into ``out``.
 
@@ -114,6 +147,7 @@ def run_chain(
     the C in ``out/c-unloaded``, ``out/c-loaded`` (the paper's law) and
     ``out/c-unloaded-improved``, ``out/c-loaded-improved``, and ``out/report.html``.
     ``pil``: run the PIL check (None: when its tools are installed; False: --no-pil).
+    ``require_all``: a C check not run fails the chain (``--require-all``).
     """
     from epid import workflow as wf
 
@@ -121,7 +155,7 @@ def run_chain(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     proj = project or Project()
-    res = ChainResult(out, proj)
+    res = ChainResult(out, proj, require_all=require_all)
     fig = out / "figures"
     fig.mkdir(exist_ok=True)
 
@@ -257,21 +291,17 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                 v = run_checks(
                     ex.files, res.project, traj, params, "epid", case, pil=pil is not False
                 )
+                res.exports[case] = v
                 for c in v.checks:
                     res.verdicts.append(
                         Verdict(
                             f"C export, {case}: {c.name}", c.figure, c.passed, missing=c.missing
                         )
                     )
-                if pil is False:
-                    res.verdicts.append(
-                        Verdict(f"C export, {case}: PIL", "not run: --no-pil", None)
-                    )
-                failed = [c.name for c in v.checks if c.passed is False]
-                note = "all checks passed" if not failed else f"FAILED: {', '.join(failed)}"
-                return v, note, None
+                return v, v.summary(res.require_all), None
 
-            _stage(res, f"export-c{flags} --check", None, say, go)
+            _stage(res, f"export-c{flags} --check", None, say, go,
+                   judge=lambda v: v.ok(res.require_all))  # fmt: skip
 
 
 # ------------------------------------------------------------------------- report

@@ -7,13 +7,15 @@ others take the defaults below, which are the paper's Table 1 and its identified
 Sections (see the dataclasses for every key, unit and default)::
 
     [plant]               Table 1, plus the stroke
-    [pressure]            T_p, K_p of the pressure lag K_p/(T_p s + 1), Eq. 8
+    [pressure]            T_p, K_p of the pressure lag K_p/(T_p s + 1), Eq. 8, and the
+                          valve's dead time theta
     [transducer]          p = gain * u_p + offset, Eq. 9
     [valve]               the E/P valve's hysteretic static curve (Figure 2a)
     [friction.unloaded]   Stribeck friction, Eq. 2, and the offset u_co (Figure 5a)
     [friction.loaded]     the same with the load block on the slider (Figure 5b)
     [controller.unloaded] I-PD gains by the damping optimum, Eq. 15
     [controller.loaded]
+    [target]              the microcontroller's budget for the controller (footprint check)
     [sources]             "section.key" = "where the value came from"
 
 Decisions where the paper is silent or inconsistent (also in the README):
@@ -76,10 +78,17 @@ class Plant:
 
 @dataclass(frozen=True)
 class Pressure:
-    """The identified pressure lag K_p / (T_p s + 1), Eq. 8."""
+    """The identified pressure lag K_p / (T_p s + 1), Eq. 8, and the valve's dead time.
+
+    ``theta`` is the transport delay fit-step identifies (the paper neglects it); ``epid
+    tune`` takes it into the sampled loop's margins. The default is the simulator's 10 ms.
+    """
 
     T_p: float = _p(0.15, "s", "pressure time constant", source=PAPER_ID)
     K_p: float = _p(0.22e6, "Pa/V", "forward gain dp/du on the linear part", source=PAPER_ID)
+    theta: float = _p(
+        0.01, "s", "valve dead time, command -> pressure (fit-step's theta)", "nonneg", EPID
+    )
 
 
 @dataclass(frozen=True)
@@ -139,6 +148,21 @@ class Controller:
 
 LOADED_CONTROLLER = Controller(K_R=0.98, T_1=0.525, T_D=0.109)
 
+
+@dataclass(frozen=True)
+class Target:
+    """The microcontroller's budget for the exported controller (``epid export-c --check``).
+
+    0 means the law's default limit (:func:`epid.codegen.check.law_footprint`: 1536 B of
+    text and 64 B of state for the paper's and the improved law).
+    """
+
+    text_max: float = _p(
+        0.0, "byte", "most flash (text) for the controller, 0: the law's", "nonneg", EPID
+    )
+    state_max: float = _p(0.0, "byte", "most RAM for its state, 0: the law's", "nonneg", EPID)
+
+
 # section name in the file -> (attribute of Project, dataclass, default instance)
 SECTIONS: dict[str, tuple[str, type, Any]] = {
     "plant": ("plant", Plant, Plant()),
@@ -149,6 +173,7 @@ SECTIONS: dict[str, tuple[str, type, Any]] = {
     "friction.loaded": ("friction_loaded", Friction, LOADED_FRICTION),
     "controller.unloaded": ("controller_unloaded", Controller, Controller()),
     "controller.loaded": ("controller_loaded", Controller, LOADED_CONTROLLER),
+    "target": ("target", Target, Target()),
 }
 
 
@@ -167,6 +192,7 @@ class Project:
     friction_loaded: Friction = LOADED_FRICTION
     controller_unloaded: Controller = field(default_factory=Controller)
     controller_loaded: Controller = LOADED_CONTROLLER
+    target: Target = field(default_factory=Target)
     sources: dict[str, str] = field(default_factory=dict)
 
     def friction(self, loaded: bool) -> Friction:

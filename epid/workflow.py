@@ -91,7 +91,8 @@ def _not_pressure(log: Path, data: Any) -> None:
 def step_updates(run: Run) -> dict[str, dict[str, float]]:
     if not run.info["pressure"]:
         _not_pressure(run.log, run.data)
-    return {"pressure": {"T_p": run.result.T_p, "K_p": run.result.K_p}}
+    r = run.result
+    return {"pressure": {"T_p": r.T_p, "K_p": r.K_p, "theta": r.dead_time}}
 
 
 def plot_fit_step(run: Run, path: Path) -> Path:

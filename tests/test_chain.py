@@ -155,3 +155,55 @@ def test_manifest_errors_name_the_problem(tmp_path, text, words):
 def test_run_without_manifest_is_a_one_line_error(tmp_path):
     r = runner.invoke(app, ["run", str(tmp_path)])
     assert r.exit_code == 1 and MANIFEST in r.output
+
+
+# ---------------------------------------------------------------- verdict lines (fast)
+
+
+def _fake_checks(footprint_passes):
+    from epid.codegen import check as chk
+
+    def run_checks(files, project, traj, params, prefix, case, pil=True):
+        return chk.Verdict(case, [
+            chk.Check("SIL", True, "RMS 0 mm"),
+            chk.Check("PIL", None, "not run: qemu-system-arm not installed",
+                      missing=("qemu-system-arm",)),
+            chk.Check("footprint", footprint_passes, "Cortex-M4F text 1552 B of 1536 B max"),
+        ])  # fmt: skip
+
+    return run_checks
+
+
+@pytest.mark.parametrize("footprint_passes", [False, True])
+def test_no_row_shows_a_failure_beside_pass(monkeypatch, tmp_path, capsys, footprint_passes):
+    # issue 13, point 3: a stage row read "FAILED: footprint" beside a green "pass"
+    from epid import chain
+    from epid.cli.cmd_demo import _render
+    from epid.codegen import check as chk
+    from epid.params import Project
+
+    monkeypatch.setattr(chk, "run_checks", _fake_checks(footprint_passes))
+    res = chain.ChainResult(tmp_path, Project())
+    chain._export_stages(res, lambda _msg: None, None, "test")
+    rows = chain.build_report(res).verdicts
+    stage_rows = [v for v in rows if v.check.startswith("stage: export-c")]
+    assert len(stage_rows) == 4
+    for v in rows:
+        if "fail" in v.figure.lower():
+            assert v.passed is False, v
+    n_pass = 2 if footprint_passes else 1
+    expect = ("" if footprint_passes else "1 failed (footprint), ") + (
+        f"{n_pass} passed, 1 not run (install: apt-get install qemu-system-arm)"
+    )
+    assert all(v.figure.endswith(expect) for v in stage_rows)
+    assert all(v.passed is footprint_passes for v in stage_rows)
+    assert res.ok is footprint_passes
+    # the demo's line is the same tally over the four exports, in export-c's words
+    res.comparisons, res.report, res.project_file = [], tmp_path / "r.html", tmp_path / "p.toml"
+    _render(res, json_out=False)
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("C checks:"))
+    assert line.startswith("C checks: 8 passed" if footprint_passes else "C checks: 4 failed (")
+    assert line.endswith("4 not run (install: apt-get install qemu-system-arm)")
+    assert line[len("C checks: ") :] == res.checks_line()
+    res.require_all = True
+    assert res.ok is False and res.checks_line().endswith("--require-all: a check not run fails")

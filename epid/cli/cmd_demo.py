@@ -11,6 +11,13 @@ from epid.cli.app import app
 from epid.cli.common import ForceOpt, JsonOpt, ProjectOpt, command, print_json
 
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Output folder.", file_okay=False)]
+RequireAllOpt = Annotated[
+    bool,
+    typer.Option(
+        "--require-all",
+        help="A C check that could not run (a tool missing, --no-pil) fails the run (exit 1).",
+    ),
+]
 PilOpt = Annotated[
     bool | None,
     typer.Option(
@@ -52,10 +59,13 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
             ],
             "checks": [{"check": v.check, "figure": v.figure, "passed": v.passed,
                         "missing": list(v.missing)} for v in res.verdicts],
+            "check_summary": {**res.tally().to_dict(), "line": res.checks_line(),
+                              "require_all": res.require_all},
             "closed_loop": res.closed_loop,
         }  # fmt: skip
         print_json(data, {"stages.seconds": "s", "comparisons.paper": "comparisons.unit",
-                          "comparisons.epid": "comparisons.unit"})  # fmt: skip
+                          "comparisons.epid": "comparisons.unit",
+                          "check_summary.passed": "1"})  # fmt: skip
         return
     rows = []
     for c in res.comparisons:
@@ -66,13 +76,8 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
     print_table(rows, header=("quantity", "epid", "unit", "paper", "difference", "%"),
                 title="the paper's numbers beside epid's")  # fmt: skip
     failed = [s for s in res.stages if s.status == "failed"]
-    checks = [v for v in res.verdicts if v.passed is not None]
-    n_pass = sum(1 for v in checks if v.passed)
     typer.echo("")
-    not_run = len(res.verdicts) - len(checks)
-    typer.echo(
-        f"C checks: {n_pass}/{len(checks)} passed" + (f"; {not_run} not run" if not_run else "")
-    )
+    typer.echo(f"C checks: {res.checks_line()}")
     for s in failed:
         typer.echo(f"stage failed: {s.name}: {s.note}")
     typer.echo(f"project file: {res.project_file}")
@@ -84,6 +89,7 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
 def demo_cmd(
     out: OutOpt = None,
     pil: PilOpt = None,
+    require_all: RequireAllOpt = False,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
@@ -94,7 +100,8 @@ def demo_cmd(
     OUT/figures/, the C in OUT/c-unloaded/ and OUT/c-loaded/ (the paper's law) and
     OUT/c-unloaded-improved/, OUT/c-loaded-improved/, and OUT/report.html, which sets the
     paper's numbers beside epid's. Progress goes to stderr; exit code 1 if a stage or a check
-    fails.
+    fails. The last lines say how many C checks passed, failed and did not run (and which
+    packages to install for those).
 
     Example: epid demo --out /tmp/epid-demo
     """
@@ -108,7 +115,8 @@ def demo_cmd(
     _progress(f"writing the shipped logs into {logs}/ ...")
     generate(logs)
     (logs / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
-    res = run_chain(load_manifest(logs), out, progress=_progress, pil=pil, command="epid demo")
+    res = run_chain(load_manifest(logs), out, progress=_progress, pil=pil, command="epid demo",
+                    require_all=require_all)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)
@@ -126,6 +134,7 @@ def run_cmd(
     out: OutOpt = None,
     project: ProjectOpt = None,
     pil: PilOpt = None,
+    require_all: RequireAllOpt = False,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
@@ -154,7 +163,8 @@ def run_cmd(
     proj = load_project(project, allow_missing=False) if project else None
     out = out or folder / "epid-out"
     _check_out(out, force)
-    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil, command="epid run")
+    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil, command="epid run",
+                    require_all=require_all)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)

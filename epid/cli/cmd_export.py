@@ -36,7 +36,17 @@ def export_c_cmd(
         typer.Option(
             "--check",
             help="Compile and run the C against the Python reference (back-to-back, SIL, "
-            "PIL on qemu, strict warnings, cppcheck, sanitizers, faults); exit 1 on a failure.",
+            "PIL on qemu, strict warnings, cppcheck, sanitizers, faults, footprint); exit 1 "
+            "on a failure. A check whose tool is not installed is 'not run', named with the "
+            "package to install.",
+        ),
+    ] = False,
+    require_all: Annotated[
+        bool,
+        typer.Option(
+            "--require-all",
+            help="With --check: a check that could not run (a tool missing) fails too "
+            "(exit 1). Use it before a controller goes on the rig.",
         ),
     ] = False,
     project: ProjectOpt = None,
@@ -52,6 +62,10 @@ def export_c_cmd(
     --law improved exports the improved law (rest detector, in-position window, creep
     pulses with a learned preload) instead of the paper's I-PD.
 
+    --check ends with one line, e.g. "8 passed, 2 not run (install: apt-get install clang
+    cppcheck)"; --require-all makes a check not run fail. The footprint limits are the law's
+    (1536 B text, 64 B state) unless the project's [target] text_max / state_max set them.
+
     Example: epid export-c --loaded --law improved --out ctrl-loaded --check
     """
     from epid.codegen.export import export_c, validate_prefix, write
@@ -60,6 +74,8 @@ def export_c_cmd(
     from epid.params import DEFAULT_PROJECT, load_project
 
     validate_prefix(prefix)
+    if require_all and not check:
+        raise UsageError("--require-all needs --check (it decides how the checks are judged)")
     if law not in LAWS:
         raise UsageError(f"--law {law!r}: choose {' or '.join(LAWS)}")
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
@@ -88,7 +104,7 @@ def export_c_cmd(
         }
         units = {"constants": "per key, as in the C (V, V/V, m, count)"}
         if verdict is not None:
-            data["check"] = verdict.to_dict()
+            data["check"] = verdict.to_dict(require_all)
             units.update({"check." + k: u for k, u in verdict.units().items()})
         print_json(data, units)
     else:
@@ -109,7 +125,8 @@ def export_c_cmd(
             print_table(
                 [(c.name, c.status, c.figure) for c in verdict.checks],
                 header=("check", "verdict", "figure"),
-                title=f"checks ({case}): {'all passed' if verdict.passed else 'FAILED'}",
+                title=f"checks ({case}):",
             )
-    if verdict is not None and not verdict.passed:
+            typer.echo(f"checks ({case}): {verdict.summary(require_all)}")
+    if verdict is not None and not verdict.ok(require_all):
         raise typer.Exit(1)

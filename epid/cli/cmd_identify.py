@@ -170,7 +170,7 @@ def fit_step_cmd(
             "apparent gain; the joint K_p above has the play operator applied"
         )
     if save:
-        typer.echo(f"saved [pressure] T_p, K_p to {path}")
+        typer.echo(f"saved [pressure] T_p, K_p, theta to {path}")
     if plot is not None:
         typer.echo(f"wrote {plot}")
 

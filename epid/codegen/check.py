@@ -24,8 +24,16 @@ faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, AD
                 right flag latched until init; C and Python agree on every output.
                 Improved law: also a NaN reference and an ADC rail in HOLD and in each
                 part of a creep cycle (vent, preload, pulse, brake), and a re-init after it
-footprint       the controller object for the Cortex-M4F: text < 1.5 KiB, state < 64 bytes
+footprint       the controller object for the Cortex-M4F: text and state at most the limits
+                of :func:`footprint_limits` (the law's default, 1536 B / 64 B for the paper's
+                and the improved law, or the project's ``[target]``), printed beside them
 ==============  =============================================================================
+
+A :class:`Verdict` says what ran: :meth:`Verdict.summary` is the one line every output
+shows (``8 passed, 2 not run (install: apt-get install clang cppcheck)``), the same in
+``epid export-c --check``, ``epid demo`` / ``epid run`` and report.html (:func:`tally` for
+the checks of several exports). A check not run (its tool missing, ``--no-pil``) is not a
+failure, unless ``require_all`` (``--require-all``) asks for every check.
 
 Tools run through :func:`subprocess.run` with argument lists and timeouts (never a shell).
 """
@@ -36,7 +44,7 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -61,8 +69,11 @@ B2B_MATCH = 0.999  # fraction of samples with identical DAC counts
 B2B_MAX_DIFF = 1  # counts
 SIL_RMS = 0.5e-3  # m
 SIL_REL = 0.05  # metrics
-TEXT_MAX = 1536  # bytes
-STATE_MAX = 64  # bytes
+
+#: The default footprint limits (text, state) in bytes of each law, and of a law this table
+#: does not name. :func:`law_footprint` is the one place that reads them.
+LAW_FOOTPRINT: dict[str, tuple[int, int]] = {"paper": (1536, 64), "improved": (1536, 64)}
+DEFAULT_FOOTPRINT = (1536, 64)
 
 #: The Debian packages that bring each tool a check runs (for the "install: ..." hint).
 TOOL_PACKAGES = {
@@ -93,8 +104,74 @@ class Check:
 
 
 @dataclass(frozen=True)
+class Tally:
+    """How many checks passed, which failed and which did not run (and what they lack).
+
+    ``failed`` and ``not_run`` name the checks; ``missing`` the tools whose absence kept
+    checks from running; ``reasons`` the other causes (``PIL: --no-pil``).
+    """
+
+    passed: int
+    failed: tuple[str, ...] = ()
+    not_run: tuple[str, ...] = ()
+    missing: tuple[str, ...] = ()
+    reasons: tuple[str, ...] = ()
+
+    @property
+    def total(self) -> int:
+        return self.passed + len(self.failed) + len(self.not_run)
+
+    def ok(self, require_all: bool = False) -> bool:
+        """No check failed (and, with ``require_all``, none was left unrun)."""
+        return not self.failed and not (require_all and self.not_run)
+
+    def line(self, require_all: bool = False) -> str:
+        """``1 failed (footprint), 7 passed, 2 not run (install: apt-get install ...)``."""
+        parts = []
+        if self.failed:
+            parts.append(f"{len(self.failed)} failed ({', '.join(self.failed)})")
+        parts.append(f"{self.passed} passed")
+        if self.not_run:
+            why = list(self.reasons)
+            if self.missing:
+                why.insert(0, "install: " + install_hint(self.missing))
+            parts.append(f"{len(self.not_run)} not run" + (f" ({'; '.join(why)})" if why else ""))
+        text = ", ".join(parts)
+        if require_all and self.not_run:
+            text += "; --require-all: a check not run fails"
+        return text
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "passed": self.passed,
+            "failed": list(self.failed),
+            "not_run": list(self.not_run),
+            "missing_tools": list(self.missing),
+            "install": install_hint(self.missing) if self.missing else None,
+        }
+
+
+def tally(checks: Iterable[Check], prefix: str = "") -> Tally:
+    """The :class:`Tally` of ``checks`` (names prefixed with ``prefix``)."""
+    checks = list(checks)
+    failed = tuple(prefix + c.name for c in checks if c.passed is False)
+    not_run = [c for c in checks if c.passed is None]
+    reasons = tuple(
+        f"{prefix}{c.name}: {c.figure.removeprefix('not run: ')}" for c in not_run if not c.missing
+    )
+    return Tally(
+        passed=sum(c.passed is True for c in checks),
+        failed=failed,
+        not_run=tuple(prefix + c.name for c in not_run),
+        missing=tuple(dict.fromkeys(t for c in not_run for t in c.missing)),
+        reasons=tuple(dict.fromkeys(reasons)),
+    )
+
+
+@dataclass(frozen=True)
 class Verdict:
-    """All checks of one export. ``passed``: no check failed (not-run ones excepted)."""
+    """All checks of one export. ``passed``: no check failed (not-run ones excepted);
+    :meth:`ok` with ``require_all`` also fails on a check not run."""
 
     case: str
     checks: list[Check]
@@ -103,17 +180,33 @@ class Verdict:
     def passed(self) -> bool:
         return all(c.passed is not False for c in self.checks)
 
-    def to_dict(self) -> dict[str, Any]:
+    def ok(self, require_all: bool = False) -> bool:
+        return self.tally().ok(require_all)
+
+    def tally(self) -> Tally:
+        return tally(self.checks)
+
+    def summary(self, require_all: bool = False) -> str:
+        """The verdict line: ``N passed, M not run (install: ...)``, failures first."""
+        return self.tally().line(require_all)
+
+    def to_dict(self, require_all: bool = False) -> dict[str, Any]:
         return {
             "case": self.case,
             "passed": self.passed,
+            "ok": self.ok(require_all),
+            "require_all": require_all,
+            "summary": self.summary(require_all),
+            "tally": self.tally().to_dict(),
             "checks": {
                 c.name: {"status": c.status, "figure": c.figure, **c.values} for c in self.checks
             },
         }
 
     def units(self) -> dict[str, str]:
-        return {f"checks.{c.name}.{k}": u for c in self.checks for k, u in c.units.items()}
+        out = {"tally.passed": "1"}
+        out.update({f"checks.{c.name}.{k}": u for c in self.checks for k, u in c.units.items()})
+        return out
 
     @property
     def missing(self) -> tuple[str, ...]:
@@ -660,20 +753,65 @@ def target_size(work: Path) -> dict[str, int]:
     raise ToolError("no size line in 'make target' output")
 
 
-def check_footprint(work: Path, prefix: str) -> Check:
+@dataclass(frozen=True)
+class FootprintLimits:
+    """The most the controller may take on the target, in bytes: ``text`` (flash) and
+    ``state`` (sizeof the state struct, RAM); ``source`` says where each came from."""
+
+    text: int
+    state: int
+    text_source: str = "default"
+    state_source: str = "default"
+
+
+def law_footprint(law: str) -> tuple[int, int]:
+    """The default (text, state) limits of ``law`` in bytes (:data:`LAW_FOOTPRINT`)."""
+    return LAW_FOOTPRINT.get(law, DEFAULT_FOOTPRINT)
+
+
+def footprint_limits(law: str, project: Any = None) -> FootprintLimits:
+    """The footprint limits for ``law``: the project's ``[target]`` ``text_max`` and
+    ``state_max`` where set (non-zero), else the law's default (:func:`law_footprint`)."""
+    text, state = law_footprint(law)
+    default = f"default of the {law} law"
+    t_src = s_src = default
+    target = getattr(project, "target", None)
+    if target is not None and target.text_max > 0:
+        text, t_src = int(target.text_max), "project [target] text_max"
+    if target is not None and target.state_max > 0:
+        state, s_src = int(target.state_max), "project [target] state_max"
+    return FootprintLimits(text, state, t_src, s_src)
+
+
+def footprint_figure(sizes: dict[str, int], limits: FootprintLimits) -> str:
+    """``text 1532 B of 1536 B, data 0 B, bss 0 B, state 48 B of 64 B (limits: ...)``."""
+    src = (
+        limits.text_source
+        if limits.text_source == limits.state_source
+        else f"text: {limits.text_source}; state: {limits.state_source}"
+    )
+    return (
+        f"Cortex-M4F text {sizes['text']} B of {limits.text} B max, data {sizes['data']} B, "
+        f"bss {sizes['bss']} B, state {sizes['state']} B of {limits.state} B max "
+        f"(limits: {src})"
+    )
+
+
+def check_footprint(work: Path, prefix: str, limits: FootprintLimits | None = None) -> Check:
+    """Text and state of the controller on the Cortex-M4F against ``limits`` (default: the
+    paper law's); the figure prints each limit beside its size."""
     name = "footprint"
+    limits = limits or footprint_limits("paper")
     if skipped := not_run(name, "make", "arm-none-eabi-gcc"):
         return skipped
 
     def go() -> Check:
         sz = target_size(work)
-        st = state_size(work, prefix)
-        ok = sz["text"] < TEXT_MAX and st < STATE_MAX
-        fig = (
-            f"Cortex-M4F text {sz['text']} B, data {sz['data']} B, bss {sz['bss']} B, state {st} B"
-        )
-        v = {**sz, "state": st}
-        return Check(name, ok, fig, v, {k: "byte" for k in v})
+        v = {**sz, "state": state_size(work, prefix)}
+        ok = v["text"] <= limits.text and v["state"] <= limits.state
+        units = {k: "byte" for k in (*v, "text_max", "state_max")}
+        v.update(text_max=limits.text, state_max=limits.state)
+        return Check(name, ok, footprint_figure(v, limits), v, units)
 
     return _guard(name, go)
 
@@ -683,7 +821,11 @@ def check_footprint(work: Path, prefix: str) -> Check:
 
 def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, prefix: str,
                case: str, pil: bool = True) -> Verdict:  # fmt: skip
-    """All checks on the rendered ``files`` (name -> text), in a temporary folder."""
+    """All checks on the rendered ``files`` (name -> text), in a temporary folder.
+
+    ``pil`` False leaves PIL not run (``--no-pil``); the footprint limits are the
+    project's or the law's (:func:`footprint_limits`).
+    """
     from epid.codegen.export import b2b_ops
 
     ops = b2b_ops(project, traj, params)
@@ -694,7 +836,10 @@ def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, pref
         checks = [check_b2b(work, params, ops), check_sil(work, project, traj)]
         if pil:
             checks.append(check_pil(work, params, ops))
+        else:
+            checks.append(Check("PIL", None, "not run: --no-pil"))
         checks += check_strict(work)
         checks.append(check_faults(work, params))
-        checks.append(check_footprint(work, prefix))
+        limits = footprint_limits(getattr(params, "law", "paper"), project)
+        checks.append(check_footprint(work, prefix, limits))
     return Verdict(case, checks)

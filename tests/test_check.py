@@ -1,0 +1,157 @@
+"""epid.codegen.check's verdicts: what ran, what did not and why, and the footprint limits.
+
+The compile-and-run checks themselves are tested in test_codegen.py; here the one line
+every output shows (export-c --check, demo, report), ``--require-all`` and the limits.
+"""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+from epid.codegen import check as chk
+from epid.codegen.export import export_c
+from epid.params import Project
+from tests.toolchains import need
+
+runner = CliRunner()
+P = Project()
+
+
+def _checks():
+    return [
+        chk.Check("back-to-back", True, "100 %"),
+        chk.Check("SIL", True, "RMS 0 mm"),
+        chk.Check(
+            "PIL", None, "not run: qemu-system-arm not installed", missing=("qemu-system-arm",)
+        ),  # fmt: skip
+        chk.Check("strict clang", None, "not run: clang not installed", missing=("clang",)),
+        chk.Check("footprint", False, "Cortex-M4F text 1552 B of 1536 B max"),
+    ]
+
+
+def test_line_names_failures_counts_and_what_to_install():
+    v = chk.Verdict("unloaded", _checks())
+    # 2 passed, 1 failed (footprint), 2 not run for 2 missing tools (one package each)
+    assert v.summary() == (
+        "1 failed (footprint), 2 passed, 2 not run (install: apt-get install qemu-system-arm clang)"
+    )
+    assert not v.passed and not v.ok()
+    t = v.tally()
+    assert (t.passed, t.failed, t.not_run, t.total) == (
+        2,
+        ("footprint",),
+        ("PIL", "strict clang"),
+        5,
+    )
+
+
+def test_not_run_is_no_failure_unless_require_all():
+    v = chk.Verdict("unloaded", _checks()[:4])
+    assert v.summary() == "2 passed, 2 not run (install: apt-get install qemu-system-arm clang)"
+    assert v.ok() and not v.ok(require_all=True)
+    assert v.summary(require_all=True).endswith("; --require-all: a check not run fails")
+    d = v.to_dict(require_all=True)
+    assert d["ok"] is False and d["passed"] is True and d["require_all"] is True
+    assert d["tally"]["not_run"] == ["PIL", "strict clang"]
+    assert d["tally"]["install"] == "apt-get install qemu-system-arm clang"
+    # all ran and passed: the line is the count alone
+    assert chk.Verdict("x", _checks()[:2]).summary() == "2 passed"
+
+
+def test_a_check_not_run_for_another_reason_says_why():
+    checks = [chk.Check("SIL", True, ""), chk.Check("PIL", None, "not run: --no-pil")]
+    assert chk.tally(checks).line() == "1 passed, 1 not run (PIL: --no-pil)"
+    assert chk.tally(checks, "loaded: ").not_run == ("loaded: PIL",)
+
+
+def test_footprint_limits_default_per_law_and_from_the_project():
+    # the lead's numbers: today's laws keep 1536 B / 64 B
+    for law in ("paper", "improved"):
+        lim = chk.footprint_limits(law, P)
+        assert (lim.text, lim.state) == (
+            1536,
+            64,
+        ) and lim.text_source == f"default of the {law} law"
+    assert chk.law_footprint("paper") == chk.LAW_FOOTPRINT["paper"]
+    proj = P.updated("target", {"text_max": 2048, "state_max": 96}, source="test")
+    lim = chk.footprint_limits("paper", proj)
+    assert (lim.text, lim.state) == (2048, 96)
+    assert lim.text_source == "project [target] text_max"
+    only_text = P.updated("target", {"text_max": 600}, source="test")
+    lim = chk.footprint_limits("paper", only_text)
+    assert (lim.text, lim.state, lim.state_source) == (600, 64, "default of the paper law")
+    fig = chk.footprint_figure({"text": 664, "data": 0, "bss": 0, "state": 20}, lim)
+    assert fig == (
+        "Cortex-M4F text 664 B of 600 B max, data 0 B, bss 0 B, state 20 B of 64 B max "
+        "(limits: text: project [target] text_max; state: default of the paper law)"
+    )
+
+
+def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
+    need("make", "arm-none-eabi-gcc")
+    ex, _ = export_c(P, False, "epid", date="2000-01-01")
+    for n, text in ex.files.items():
+        (tmp_path / n).write_text(text)
+    ok = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("paper", P))
+    # the paper law's controller: 664 B text, 20 B state (README benchmark table)
+    assert ok.passed and "of 1536 B max" in ok.figure and "of 64 B max" in ok.figure
+    assert ok.values["text_max"] == 1536 and ok.units["text_max"] == "byte"
+    text = ok.values["text"]
+    tight = chk.FootprintLimits(text - 1, 64, "test", "test")
+    bad = chk.check_footprint(tmp_path, "epid", tight)
+    assert bad.passed is False and f"text {text} B of {text - 1} B max" in bad.figure
+    exact = chk.FootprintLimits(text, ok.values["state"])  # "at most": the limit itself passes
+    assert chk.check_footprint(tmp_path, "epid", exact).passed
+
+
+def _no_optional_tools(monkeypatch):
+    """A machine with Python and a C compiler only (gcc, cc, make)."""
+    monkeypatch.setattr(chk, "have", lambda tool: tool in ("make", "cc", "gcc"))
+
+
+def test_export_check_prints_what_ran_and_what_to_install(monkeypatch, tmp_path):
+    _no_optional_tools(monkeypatch)
+    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--check"])
+    assert r.exit_code == 0, r.output
+    last = r.output.strip().splitlines()[-1]
+    # back-to-back, SIL, strict gcc, sanitizers, faults ran; PIL, clang, arm gcc, cppcheck,
+    # footprint need the optional packages
+    assert last == (
+        "checks (unloaded): 5 passed, 5 not run (install: apt-get install gcc-arm-none-eabi "
+        "libnewlib-arm-none-eabi qemu-system-arm clang cppcheck)"
+    )
+    assert "all passed" not in r.output
+
+
+def test_require_all_turns_not_run_into_failure(monkeypatch, tmp_path):
+    _no_optional_tools(monkeypatch)
+    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--check", "--require-all",
+                            "--json"])  # fmt: skip
+    assert r.exit_code == 1
+    d = json.loads(r.stdout)
+    assert d["check"]["ok"] is False and d["check"]["passed"] is True
+    assert d["check"]["summary"].startswith("5 passed, 5 not run (install: apt-get install ")
+    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "d"), "--require-all"])
+    assert r.exit_code == 2 and "--require-all needs --check" in r.output
+
+
+def test_project_limit_fails_the_export(tmp_path):
+    need("make", "arm-none-eabi-gcc")
+    proj = tmp_path / "epid.toml"
+    proj.write_text("[target]\ntext_max = 600\n")
+    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--check", "--project",
+                            str(proj)])  # fmt: skip
+    assert r.exit_code == 1
+    row = next(ln for ln in r.output.splitlines() if ln.startswith("footprint"))
+    assert "FAIL" in row and "of 600 B max" in row and "project [target] text_max" in row
+    assert "1 failed (footprint)" in r.output.strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize("bad", ["-1", '"big"'])
+def test_target_limits_are_checked(tmp_path, bad):
+    proj = tmp_path / "epid.toml"
+    proj.write_text(f"[target]\ntext_max = {bad}\n")
+    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--project", str(proj)])
+    assert r.exit_code == 1 and "[target] text_max" in r.output
