@@ -214,7 +214,7 @@ def run_chain(
 
 def _tune_stages(res: ChainResult, say: Progress, fig: Path, command: str) -> None:
     from epid.plots.tune import plot_tuning
-    from epid.tuning import linear_responses, tune
+    from epid.tuning import tune
 
     for loaded in (False, True):
         name = f"tune{' --loaded' if loaded else ''}"
@@ -224,9 +224,7 @@ def _tune_stages(res: ChainResult, say: Progress, fig: Path, command: str) -> No
             section = "controller.loaded" if loaded else "controller.unloaded"
             values = {k: getattr(t, k) for k in ("K_R", "T_1", "T_D", "D2", "D3", "D4")}
             res.project = res.project.updated(section, values, source=f"epid {name}, in {command}")
-            p = plot_tuning(
-                t, *linear_responses(t), fig / f"tune_{'loaded' if loaded else 'unloaded'}.png"
-            )
+            p = plot_tuning(t, fig / f"tune_{'loaded' if loaded else 'unloaded'}.png")
             note = f"K_R {t.K_R:.4g}, T_1 {t.T_1:.4g} s, T_D {t.T_D:.4g} s"
             return t, note, p
 

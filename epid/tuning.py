@@ -65,7 +65,13 @@ Discrete time (the law that :mod:`epid.controller` and the C export run at T)::
 i.e. the derivative on the measurement through the first-order filter
 ``T_D s / (1 + T_D s / N)``, discretised by backward Euler (stable for every N and T).
 The sampled loop is this law around the zero-order-hold discretisation of ``K_m G_p(s)``
-(the DAC holds u for one period, no extra computation delay).
+(the DAC holds u for one period, no extra computation delay); with the valve's dead time
+``theta`` (``[pressure] theta``, which fit-step identifies) the plant is that of
+``K_m G_p(s) e^{-theta s}``. :func:`tune` gives the sampled step with and without it, and
+the stability margins (:mod:`epid.margins`) of the continuous loop and of the sampled loop
+with it. For the paper's unloaded design the dead time matters: the sampled loop has 14 deg
+of phase margin without it and is unstable with 10 ms (-7.7 deg), while the loaded design
+keeps 33 deg.
 
 Step-response metrics (:func:`step_metrics`) are defined here, for the linear loop and the
 simulator alike, on a step from ``y0`` to ``y_final`` of size ``h = y_final - y0``:
@@ -97,6 +103,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from epid.errors import EpidWarning, UsageError
+from epid.margins import LoopMargins
 from epid.params import Project
 
 #: Derivative filter: the D term is T_D s / (1 + T_D s / N). N = 20 rather than the usual
@@ -406,36 +413,27 @@ def discrete_ipd(
     )
 
 
-def _zoh_plant(plant: PlantModel, T: float) -> tuple[np.ndarray, np.ndarray]:
-    """ZOH discretisation of K_m G_p(s) (u [V] -> y [V]): (num, den) in descending z."""
-    from scipy.signal import cont2discrete
-
-    num = [plant.K_m * plant.b0]
-    den = [plant.a2, plant.a1, 1.0, 0.0]
-    numd, dend, _ = cont2discrete((num, den), T, method="zoh")
-    numd = np.trim_zeros(np.atleast_1d(np.squeeze(numd)), "f")
-    return numd / dend[0], np.asarray(dend, dtype=float) / dend[0]
-
-
-def sampled_loop(plant: PlantModel, law: DiscreteIPD) -> tuple[np.ndarray, np.ndarray]:
+def sampled_loop(
+    plant: PlantModel, law: DiscreteIPD, dead_time: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """The sampled closed loop r -> y: (num, den) in descending powers of z.
 
-    With the plant ``Bg/Ag`` (ZOH) and the law of the module docstring::
+    With the plant ``Bg/Ag`` (ZOH of ``K_m G_p(s) e^{-theta s}``,
+    :func:`epid.margins.zoh_plant`; ``dead_time`` theta [s], 0 for none) and the law of the
+    module docstring::
 
         den = Ag (z-1)(z-a_d) + Bg [c_i z (z-a_d) + K_R (z-1)(z-a_d) + c_d (z-1)^2]
         num = Bg c_i z (z-a_d)
+
+    ``den`` is the open loop's denominator plus its numerator
+    (:func:`epid.margins.sampled_open_loop`).
     """
-    Bg, Ag = _zoh_plant(plant, law.T)
-    zm1 = np.array([1.0, -1.0])
-    zma = np.array([1.0, -law.a_d])
-    zz = np.array([1.0, 0.0])
-    ctrl = (
-        law.c_i * np.polymul(zz, zma)
-        + law.K_R * np.polymul(zm1, zma)
-        + law.c_d * np.polymul(zm1, zm1)
-    )
-    den = np.polyadd(np.polymul(Ag, np.polymul(zm1, zma)), np.polymul(Bg, ctrl))
-    num = np.polymul(Bg, law.c_i * np.polymul(zz, zma))
+    from epid.margins import sampled_open_loop, zoh_plant
+
+    Bg, _ = zoh_plant(plant, law.T, dead_time)
+    l_num, l_den = sampled_open_loop(plant, law, dead_time)
+    den = np.polyadd(l_den, l_num)
+    num = np.polymul(Bg, law.c_i * np.polymul([1.0, 0.0], [1.0, -law.a_d]))
     return num, den
 
 
@@ -444,7 +442,12 @@ def sampled_loop(plant: PlantModel, law: DiscreteIPD) -> tuple[np.ndarray, np.nd
 
 @dataclass(frozen=True)
 class Tuning:
-    """The result of :func:`tune` (SI). ``poles`` are complex [1/s]; ``z_poles`` unitless."""
+    """The result of :func:`tune` (SI). ``poles`` are complex [1/s]; ``z_poles`` unitless.
+
+    ``z_poles``, ``stable`` and ``sampled`` are the sampled loop without the dead time;
+    ``sampled_dead_time`` its step with ``dead_time`` [s] (None if unstable) and
+    ``margins`` the continuous and the sampled loop's (with it).
+    """
 
     K_R: float
     T_1: float
@@ -463,6 +466,9 @@ class Tuning:
     z_poles: tuple[complex, ...]
     sampled: StepMetrics | None
     paper_gains: tuple[float, float, float] | None
+    dead_time: float = 0.0
+    sampled_dead_time: StepMetrics | None = None
+    margins: LoopMargins | None = None
 
     @property
     def stable(self) -> bool:
@@ -505,7 +511,12 @@ class Tuning:
                 "max_abs_z_pole": max(abs(p) for p in self.z_poles),
                 "stable": self.stable,
                 "sampled_step": None if self.sampled is None else self.sampled.to_dict(),
+                "dead_time": self.dead_time,
+                "sampled_step_dead_time": (
+                    None if self.sampled_dead_time is None else self.sampled_dead_time.to_dict()
+                ),
             },
+            "margins": None if self.margins is None else self.margins.to_dict(),
         }
 
     @staticmethod
@@ -520,6 +531,11 @@ class Tuning:
         u.update({f"discrete.{k}": v for k, v in DiscreteIPD.units().items()})
         u.update({"discrete.z_poles": "1", "discrete.max_abs_z_pole": "1"})
         u.update({f"discrete.sampled_step.{k}": v for k, v in StepMetrics.units().items()})
+        u["discrete.dead_time"] = "s"
+        u.update(
+            {f"discrete.sampled_step_dead_time.{k}": v for k, v in StepMetrics.units().items()}
+        )
+        u.update({f"margins.{k}": v for k, v in LoopMargins.units().items()})
         return u
 
 
@@ -533,21 +549,23 @@ def _continuous_step(plant: PlantModel, K_R: float, T_1: float, T_D: float, t_en
     return t, y
 
 
-def _sampled_step(plant: PlantModel, law: DiscreteIPD, n: int):
+def _sampled_step(plant: PlantModel, law: DiscreteIPD, n: int, dead_time: float = 0.0):
     from scipy.signal import dlti, dstep
 
-    num, den = sampled_loop(plant, law)
+    num, den = sampled_loop(plant, law, dead_time)
     t, (y,) = dstep(dlti(num, den, dt=law.T), n=n)
     return np.asarray(t).ravel(), np.asarray(y).ravel()
 
 
 def linear_responses(tuning: Tuning, t_end: float | None = None):
-    """(t, y) of the continuous loop and (t_k, y_k) of the sampled loop, unit step."""
+    """Unit steps, (t, y) each: the continuous loop, the sampled loop, and the sampled loop
+    with the dead time (which may diverge: see ``tuning.margins.sampled.stable``)."""
     t_end = t_end if t_end is not None else 15.0 * tuning.T_e
     tc, yc = _continuous_step(tuning.plant, tuning.K_R, tuning.T_1, tuning.T_D, t_end)
     n = int(round(t_end / tuning.law.T)) + 1
     td, yd = _sampled_step(tuning.plant, tuning.law, n)
-    return (tc, yc), (td, yd)
+    tt, yt = _sampled_step(tuning.plant, tuning.law, n, tuning.dead_time)
+    return (tc, yc), (td, yd), (tt, yt)
 
 
 def tune(
@@ -558,8 +576,10 @@ def tune(
     D3: float = 0.5,
     D4: float = 0.5,
     N: float = DERIVATIVE_FILTER_N,
+    dead_time: float | None = None,
 ) -> Tuning:
-    """The damping-optimum I-PD for the project's drive, its checks and its sampled loop.
+    """The damping-optimum I-PD for the project's drive, its checks, its sampled loop and
+    the margins of both loops.
 
     Parameters
     ----------
@@ -573,11 +593,17 @@ def tune(
         Characteristic ratios of Eq. 13 (paper: 0.37, 0.5, 0.5).
     N : float
         Derivative filter ratio of the discrete law.
+    dead_time : float | None, s
+        The valve's dead time in the sampled loop; None: the project's ``[pressure] theta``.
+
+    Returns
+    -------
+    Tuning
 
     Warns
     -----
     EpidWarning
-        If T > T_e / 10 or the sampled loop is not stable.
+        If T > T_e / 10, or the sampled loop is not stable without or with the dead time.
     """
     if load_mass is not None:
         loaded = True
@@ -617,6 +643,33 @@ def tune(
             EpidWarning,
             stacklevel=2,
         )
+    theta = project.pressure.theta if dead_time is None else float(dead_time)
+    if not (math.isfinite(theta) and theta >= 0):
+        raise UsageError(f"dead time {theta!r} s must be zero or positive")
+    from epid.margins import loop_margins
+
+    lm = loop_margins(plant, K_R, T_1, T_D, law, theta)
+    sampled_theta: StepMetrics | None = None
+    if lm.sampled.stable:
+        td, yd = _sampled_step(plant, law, int(round(t_end / T)) + 1, theta)
+        sampled_theta = step_metrics(td, yd, 0.0, 1.0)
+    elif result_sampled is not None:
+        pm, gains = lm.sampled.phase_margin, lm.sampled.stable_gain_range
+        fix = (
+            f"; it would be stable with K_R scaled by {gains[0]:.2g} ... {gains[1]:.2g} "
+            "(K_R grows with D3 D4^2: a smaller D4 or D3 lowers it)"
+            if gains is not None and gains[1] < 1.0
+            else ""
+        )
+        warnings.warn(
+            f"with the valve's dead time theta = {1e3 * theta:.3g} ms the sampled loop is "
+            "unstable as a linear loop"
+            + ("" if pm is None else f" (phase margin {math.degrees(pm):.2g} deg)")
+            + ": expect hunting near the set point"
+            + fix,
+            EpidWarning,
+            stacklevel=2,
+        )
     return Tuning(
         K_R=K_R,
         T_1=T_1,
@@ -635,4 +688,7 @@ def tune(
         z_poles=z_poles,
         sampled=result_sampled,
         paper_gains=paper,
+        dead_time=theta,
+        sampled_dead_time=sampled_theta,
+        margins=lm,
     )

@@ -153,7 +153,7 @@ def test_sampled_loop_against_time_simulation():
     # plant (scipy's state-space discretisation): the step responses agree.
     from scipy.signal import cont2discrete, dlti, dstep
 
-    r = tune(P)
+    r = tune(P, dead_time=0.0)  # this loop without the valve's dead time (test_margins: with)
     pl, law = r.plant, r.law
     A, B, C, D, _ = cont2discrete(
         (np.array([[0, 1, 0], [0, 0, 1], [0, -1 / pl.a2, -pl.a1 / pl.a2]]),
@@ -203,7 +203,7 @@ def test_cli_tune_json_keys_and_save(tmp_path):
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     keys = {"K_R", "T_1", "T_D", "T_e", "D2", "D3", "D4", "b0", "a1", "a2", "poles",
-            "predicted", "discrete", "units"}  # fmt: skip
+            "predicted", "discrete", "margins", "units"}  # fmt: skip
     assert set(data) == keys
     assert data["units"]["K_R"] == "V/V" and data["units"]["b0"] == "m/(V*s)"
     saved = load_project(proj).controller(True)

@@ -43,8 +43,10 @@ def tune_cmd(
     """Tune the I-PD position controller by the damping optimum (Eq. 15) and check it.
 
     Prints the plant of Eq. 11, the gains, D4 by Eq. 16, the closed-loop poles, the
-    predicted linear step response and the discrete law at the sampling time T with the
-    sampled loop's stability.
+    predicted step response of the linear loop, of the sampled loop and of the sampled loop
+    with the valve's dead time ([pressure] theta), the stability margins (gain, phase, delay,
+    crossover) of the continuous and of the sampled loop, broken at the valve command, and
+    the discrete law at the sampling time T. --plot adds the Bode plot with the margins.
 
     Example: epid tune --loaded --save
     """
@@ -59,9 +61,8 @@ def tune_cmd(
     res = tune(proj, loaded=loaded, load_mass=load_mass, D2=D2, D3=D3, D4=D4)
     if plot is not None:
         from epid.plots.tune import plot_tuning
-        from epid.tuning import linear_responses
 
-        plot_tuning(res, *linear_responses(res), plot)
+        plot_tuning(res, plot)
     if save:
         section = "controller.loaded" if res.loaded else "controller.unloaded"
         values = {"K_R": res.K_R, "T_1": res.T_1, "T_D": res.T_D, "D2": D2, "D3": D3, "D4": D4}
@@ -103,7 +104,7 @@ def _render(res) -> None:  # noqa: ANN001 (a Tuning; imported lazily)
     )
     typer.echo(f"closed-loop poles (Eq. 12): {poles} 1/s")
     typer.echo("")
-    pr, sa = res.predicted, res.sampled
+    loops = (res.predicted, res.sampled, res.sampled_dead_time)
     metric_rows = []
     labels = (
         ("overshoot", "overshoot"),
@@ -113,23 +114,77 @@ def _render(res) -> None:  # noqa: ANN001 (a Tuning; imported lazily)
     )
     for label, key in labels:
         unit = "%" if key == "overshoot" else "s"
-        a = getattr(pr, key)
-        b = getattr(sa, key) if sa is not None else None
-        metric_rows.append(
-            (label, "never" if a is None else float(a), unit, "never" if b is None else float(b))
-        )
+        cells = [_metric(m, key) for m in loops]
+        metric_rows.append((label, cells[0], unit, *cells[1:]))
+    theta = f"{1e3 * res.dead_time:.3g} ms"
     print_table(
         metric_rows,
-        header=("predicted step", "linear loop", "unit", f"sampled at T = {res.law.T:g} s"),
-    )
+        header=("predicted step", "linear loop", "unit", f"sampled at T = {res.law.T:g} s",
+                f"sampled, dead time {theta}"),
+    )  # fmt: skip
     typer.echo("  (band and rise times relative to the step size; interpolated between samples)")
+    typer.echo("")
+    _render_margins(res)
     typer.echo("")
     law = res.law
     print_table(
         [("c_i = K_R T / T_1", law.c_i, "V/V"), ("K_R", law.K_R, "V/V"),
          ("a_d = T_f / (T_f + T)", law.a_d, "1"), ("c_d = K_R T_D / (T_f + T)", law.c_d, "V/V"),
          ("N (T_f = T_D / N)", law.N, "1"),
-         ("largest |z| of the sampled loop", max(abs(z) for z in res.z_poles), "1",
+         ("largest |z|, sampled loop without dead time", max(abs(z) for z in res.z_poles), "1",
           "stable" if res.stable else "UNSTABLE")],
         title="discrete law: I += c_i (r - y); D = a_d D - c_d (y - y_prev); u = I - K_R y + D",
     )  # fmt: skip
+
+
+def _metric(m, key: str) -> object:  # noqa: ANN001 (a StepMetrics or None)
+    if m is None:
+        return "unstable"
+    v = getattr(m, key)
+    return "never" if v is None else float(v)
+
+
+def _render_margins(res) -> None:  # noqa: ANN001 (a Tuning)
+    lm = res.margins
+    rows = []
+    for label, key, unit in (
+        ("gain margin", "gain_margin_db", "dB"),
+        ("  at (phase crossover)", "gain_margin_frequency", "rad/s"),
+        ("lower gain margin", "lower_gain_margin_db", "dB"),
+        ("  at (phase crossover)", "lower_gain_margin_frequency", "rad/s"),
+        ("phase margin", "phase_margin", "rad"),
+        ("crossover frequency", "crossover_frequency", "rad/s"),
+        ("delay margin", "delay_margin", "s"),
+    ):
+        cells = [_margin_cell(m, key) for m in (lm.continuous, lm.sampled)]
+        rows.append((label, cells[0], unit, cells[1]))
+    rows.append(("closed loop", *(("stable" if m.stable else "UNSTABLE") for m in
+                                  (lm.continuous,)), "", "stable" if lm.sampled.stable
+                 else "UNSTABLE"))  # fmt: skip
+    print_table(
+        rows,
+        header=("margins", "continuous", "unit",
+                f"sampled (ZOH, T = {res.law.T:g} s, dead time {1e3 * lm.dead_time:.3g} ms)"),
+        title=f"loop margins, broken at the {lm.break_point}; D filter N = {res.law.N:g}",
+    )  # fmt: skip
+    s = lm.sampled
+    if not s.stable and s.stable_gain_range is not None:
+        lo, hi = s.stable_gain_range
+        typer.echo(
+            f"  the sampled loop would be stable with the loop gain (K_R, K_p) scaled by "
+            f"{lo:.3g} ... {hi:.3g}"
+        )
+    if lm.continuous.lower_gain_margin is not None or s.lower_gain_margin is not None:
+        typer.echo(
+            "  lower gain margin: two integrators (plant and I) make the loop conditionally "
+            "stable; a gain that drops below it destabilises it too"
+        )
+
+
+def _margin_cell(m, key: str) -> object:  # noqa: ANN001 (a Margins)
+    v = getattr(m, key)
+    if v is not None:
+        return float(v)
+    if not m.stable:
+        return "unstable"
+    return {"gain_margin_db": "infinite", "lower_gain_margin_db": "none"}.get(key, "")

@@ -1,0 +1,442 @@
+"""Stability margins of the I-PD position loop, continuous and sampled.
+
+Where the loop is broken
+------------------------
+The I-PD of Figure 4 has two paths from the measurement: the integral acts on the error
+``r - y``, the proportional and derivative parts on ``-y`` alone. Both end in the one valve
+command ``u``, so the loop is broken there, at the plant input, where the uncertain
+parts of the plant act (the valve gain K_p, its dead time)::
+
+    L(s) = C(s) K_m G_p(s),   C(s) = K_R (1 + 1/(T_1 s) + T_D s / (1 + T_f s)),  T_f = T_D/N
+
+``C`` is the whole feedback path from ``y`` to ``u``; the set point's path (the integral
+alone, the prefilter of the paper's Eq. 12) lies outside the loop and does not change the
+margins. Breaking at the measurement ``y`` gives the same ``L`` (one loop, one input, one
+output). Breaking the integral path alone, with the P-D loop closed, would give
+``K_R/(T_1 s) G/(1 + K_R (1 + T_D s/(1 + T_f s)) G)``: 12.5 dB and 68.9 deg for the paper's
+unloaded design, much larger, but those are margins against an error in the integral gain
+only, not against the valve's gain or delay; epid does not report them.
+
+The continuous loop (no sampling, no delay) includes the derivative filter, as the discrete
+law runs it; for the paper's unloaded design it gives the 34.0 deg and 20.5 dB that issue
+13 quotes. The sampled loop is the discrete law of :mod:`epid.tuning` (backward rectangle
+integral, backward-Euler filtered derivative) around the zero-order-hold discretisation of
+``K_m G_p(s) e^{-theta s}`` with the valve's dead time ``theta`` (:func:`zoh_plant`)::
+
+    L(z) = C(z) G_theta(z),   C(z) = c_i z/(z - 1) + K_R + c_d (z - 1)/(z - a_d)
+
+Margins (:func:`margins`)
+-------------------------
+From the frequency response on a dense logarithmic grid (up to the Nyquist frequency
+pi/T for the sampled loop), every crossing refined by Brent's method:
+
+- gain crossovers ``|L| = 1``: the phase margin is ``180 deg + arg L`` there (the smallest
+  over the crossovers), ``crossover_frequency`` its frequency;
+- phase crossovers ``arg L = -180 deg (mod 360)``: the loop gain may be multiplied by any
+  factor between the nearest crossover values ``1/|L|`` below and above 1 (checked on the
+  closed-loop poles) before the loop goes unstable. ``gain_margin`` is the upper factor;
+  the loop has two integrators (plant and controller), so its phase starts at -180 deg and
+  it is *conditionally stable*: ``lower_gain_margin`` is the factor below 1 at which it
+  loses stability when the gain drops;
+- the delay margin is ``min(PM_i / w_i)`` over the gain crossovers: the extra delay at the
+  plant input that takes the phase margin to 0 (for the sampled loop, as MATLAB's
+  ``allmargin`` defines it: exact for whole samples, the ZOH's aliasing aside otherwise).
+
+A loop that is unstable as it stands has no gain or delay margins: ``stable`` is False,
+they are None, the phase margin (negative) and crossover are still given, and
+``stable_gain_range`` gives the gain factors (if any) that would make it stable.
+
+Units: SI (rad, rad/s, s); gain factors are plain ratios (``gain_margin_db`` for 20 lg).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "BREAK_POINT",
+    "bode",
+    "LoopMargins",
+    "Margins",
+    "continuous_loop",
+    "frequency_response",
+    "loop_margins",
+    "margins",
+    "sampled_open_loop",
+    "zoh_plant",
+]
+
+BREAK_POINT = "valve command u (plant input)"
+
+_GRID = 6000  # points of the frequency grid
+_SPAN = 1e4  # the grid spans the loop's corner frequencies by this factor each way
+
+
+# ------------------------------------------------------------------------ the loops
+
+
+def _plant_ss(plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN001
+    """State space of K_m G_p(s) = K_m b0 / (s (a2 s^2 + a1 s + 1)), u [V] -> y [V]."""
+    a1, a2 = plant.a1, plant.a2
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0 / a2, -a1 / a2]])
+    B = np.array([[0.0], [0.0], [plant.K_m * plant.b0 / a2]])
+    C = np.array([[1.0, 0.0, 0.0]])
+    return A, B, C
+
+
+def _zoh_parts(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{A h}, int_0^h e^{A s} ds B), by the exponential of the augmented matrix."""
+    from scipy.linalg import expm
+
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n:] = A * h, B * h
+    E = expm(M)
+    return E[:n, :n], E[:n, n:]
+
+
+def zoh_plant(plant, T: float, dead_time: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """ZOH discretisation of ``K_m G_p(s) e^{-theta s}``: (num, den), descending powers of z.
+
+    With ``theta = d T + tau`` (``0 <= tau < T``) the held command reaches the plant ``tau``
+    into a period one sample late, so (the modified z-transform)::
+
+        x[k+1] = Phi x[k] + Gamma0 u[k-d] + Gamma1 u[k-d-1]
+        Phi = e^{A T},  Gamma0 = int_0^{T-tau} e^{A s} ds B,
+        Gamma1 = e^{A (T-tau)} int_0^{tau} e^{A s} ds B
+
+    realised with d + 1 delay states and turned into a transfer function.
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    T : float, s
+        Sampling time.
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    (num, den) : ndarray
+        Monic ``den``; the gain from the command [V] to the position signal [V].
+    """
+    from scipy.signal import ss2tf
+
+    if not (math.isfinite(dead_time) and dead_time >= 0):
+        raise ValueError(f"dead time {dead_time!r} s must be zero or positive")
+    A, B, C = _plant_ss(plant)
+    n = A.shape[0]
+    d = int(math.floor(dead_time / T + 1e-9))
+    tau = max(0.0, dead_time - d * T)
+    Phi, _ = _zoh_parts(A, B, T)
+    P1, G0 = _zoh_parts(A, B, T - tau)
+    _, Gt = _zoh_parts(A, B, tau)
+    G1 = P1 @ Gt
+    m = d + 1  # delay states: u[k-1] ... u[k-d-1]
+    Ad = np.zeros((n + m, n + m))
+    Bd = np.zeros((n + m, 1))
+    Ad[:n, :n] = Phi
+    if d == 0:
+        Bd[:n] = G0
+    else:
+        Ad[:n, n + d - 1 : n + d] = G0
+    Ad[:n, n + d : n + d + 1] = G1
+    Bd[n, 0] = 1.0
+    for i in range(1, m):
+        Ad[n + i, n + i - 1] = 1.0
+    Cd = np.zeros((1, n + m))
+    Cd[0, :n] = C
+    num, den = ss2tf(Ad, Bd, Cd, np.zeros((1, 1)))
+    num, den = num[0] / den[0], den / den[0]
+    # ss2tf leaves rounding noise (~1e-15) where a coefficient is 0: drop it, then the
+    # factors z common to both (delay states that the output does not see)
+    num = np.trim_zeros(np.where(np.abs(num) < 1e-9 * np.abs(num).max(), 0.0, num), "f")
+    while num.size > 1 and num[-1] == 0.0 and den[-1] == 0.0:
+        num, den = num[:-1], den[:-1]
+    return num, den
+
+
+def continuous_loop(
+    plant, K_R: float, T_1: float, T_D: float, N: float
+) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001, E501
+    """L(s) = C(s) K_m G_p(s) with the filtered derivative: (num, den), descending in s.
+
+    ``C(s) = K_R (1 + 1/(T_1 s) + T_D s/(T_f s + 1))`` over one denominator::
+
+        C(s) = K_R [T_1 (T_D + T_f) s^2 + (T_1 + T_f) s + 1] / (T_1 s (T_f s + 1))
+    """
+    T_f = T_D / N
+    c_num = K_R * np.array([T_1 * (T_D + T_f), T_1 + T_f, 1.0])
+    c_den = np.array([T_1 * T_f, T_1, 0.0])
+    g_num = np.array([plant.K_m * plant.b0])
+    g_den = np.array([plant.a2, plant.a1, 1.0, 0.0])
+    return np.polymul(c_num, g_num), np.polymul(c_den, g_den)
+
+
+def sampled_open_loop(plant, law, dead_time: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """L(z) = C(z) G_theta(z) of the discrete law ``law`` (:class:`epid.tuning.DiscreteIPD`)::
+
+    C(z) = [c_i z (z - a_d) + K_R (z - 1)(z - a_d) + c_d (z - 1)^2] / ((z - 1)(z - a_d))
+    """
+    Bg, Ag = zoh_plant(plant, law.T, dead_time)
+    zm1, zma, zz = np.array([1.0, -1.0]), np.array([1.0, -law.a_d]), np.array([1.0, 0.0])
+    c_num = (
+        law.c_i * np.polymul(zz, zma)
+        + law.K_R * np.polymul(zm1, zma)
+        + law.c_d * np.polymul(zm1, zm1)
+    )
+    return np.polymul(c_num, Bg), np.polymul(np.polymul(zm1, zma), Ag)
+
+
+def frequency_response(
+    num: np.ndarray, den: np.ndarray, w: np.ndarray, T: float | None = None
+) -> np.ndarray:  # noqa: E501
+    """L at the frequencies ``w`` [rad/s]: ``s = j w``, or ``z = e^{j w T}`` when T is given."""
+    x = 1j * np.asarray(w, dtype=float)
+    if T is not None:
+        x = np.exp(x * T)
+    return np.polyval(num, x) / np.polyval(den, x)
+
+
+def _integrators(num: np.ndarray, den: np.ndarray, T: float | None) -> int:
+    """Poles at s = 0 (z = 1) minus zeros there."""
+    at = 0.0 if T is None else 1.0
+
+    def count(p: np.ndarray) -> int:
+        r = np.roots(p)
+        return int(np.sum(np.abs(r - at) < 1e-6 * max(1.0, float(np.abs(r).max(initial=1.0)))))
+
+    return count(den) - count(num)
+
+
+def bode(
+    num: np.ndarray, den: np.ndarray, w: np.ndarray, T: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Magnitude [dB] and phase [deg] of L at ``w`` [rad/s]; the phase is unwrapped and
+    starts on the branch of its low-frequency asymptote (-90 deg per integrator)."""
+    resp = frequency_response(num, den, w, T)
+    phase = np.degrees(np.unwrap(np.angle(resp)))
+    start = -90.0 * _integrators(np.asarray(num, float), np.asarray(den, float), T)
+    phase -= 360.0 * np.round((phase[0] - start) / 360.0)
+    return 20.0 * np.log10(np.abs(resp)), phase
+
+
+# --------------------------------------------------------------------------- margins
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Stability margins of one loop (module docstring; SI units).
+
+    stable : bool                      the closed loop as it stands
+    gain_margin : float | None         factor the loop gain may grow by (None: unbounded)
+    gain_margin_frequency : float | None, rad/s   its phase crossover
+    lower_gain_margin : float | None   factor (< 1) it may drop to (None: down to 0)
+    lower_gain_margin_frequency : float | None, rad/s
+    phase_margin : float | None, rad   at the crossover (negative: unstable)
+    crossover_frequency : float | None, rad/s     gain crossover |L| = 1
+    delay_margin : float | None, s     extra dead time at the plant input the loop bears
+    stable_gain_range : tuple | None   for an unstable loop: gain factors that stabilise it
+    sampling_time : float | None, s    None for the continuous loop
+    """
+
+    stable: bool
+    gain_margin: float | None
+    gain_margin_frequency: float | None
+    lower_gain_margin: float | None
+    lower_gain_margin_frequency: float | None
+    phase_margin: float | None
+    crossover_frequency: float | None
+    delay_margin: float | None
+    stable_gain_range: tuple[float, float] | None = None
+    sampling_time: float | None = None
+
+    @property
+    def gain_margin_db(self) -> float | None:
+        return None if self.gain_margin is None else 20.0 * math.log10(self.gain_margin)
+
+    @property
+    def lower_gain_margin_db(self) -> float | None:
+        g = self.lower_gain_margin
+        return None if g is None else 20.0 * math.log10(g)
+
+    def to_dict(self) -> dict:
+        return {
+            "stable": self.stable,
+            "gain_margin": self.gain_margin,
+            "gain_margin_db": self.gain_margin_db,
+            "gain_margin_frequency": self.gain_margin_frequency,
+            "lower_gain_margin": self.lower_gain_margin,
+            "lower_gain_margin_db": self.lower_gain_margin_db,
+            "lower_gain_margin_frequency": self.lower_gain_margin_frequency,
+            "phase_margin": self.phase_margin,
+            "crossover_frequency": self.crossover_frequency,
+            "delay_margin": self.delay_margin,
+            "stable_gain_range": (
+                None if self.stable_gain_range is None else list(self.stable_gain_range)
+            ),
+            "sampling_time": self.sampling_time,
+        }
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {
+            "gain_margin": "1", "gain_margin_db": "dB", "gain_margin_frequency": "rad/s",
+            "lower_gain_margin": "1", "lower_gain_margin_db": "dB",
+            "lower_gain_margin_frequency": "rad/s", "phase_margin": "rad",
+            "crossover_frequency": "rad/s", "delay_margin": "s", "stable_gain_range": "1",
+            "sampling_time": "s",
+        }  # fmt: skip
+
+
+def _stable(num: np.ndarray, den: np.ndarray, k: float, T: float | None) -> bool:
+    poles = np.roots(np.polyadd(den, k * num))
+    if T is None:
+        return bool(np.all(poles.real < 0))
+    return bool(np.all(np.abs(poles) < 1.0))
+
+
+def _grid(num: np.ndarray, den: np.ndarray, T: float | None) -> np.ndarray:
+    """Log-spaced frequencies spanning the loop's corner frequencies (to Nyquist if T)."""
+    roots = np.concatenate([np.roots(num), np.roots(den)]).astype(complex)
+    if T is not None:
+        roots = np.log(roots[np.abs(roots) > 1e-12]) / T
+    mags = np.abs(roots)
+    mags = mags[mags > 1e-6 * max(1.0, mags.max(initial=1.0))]  # integrators (s = 0, z = 1) aside
+    lo = (mags.min() if mags.size else 1.0) / _SPAN
+    hi = (mags.max() if mags.size else 1.0) * _SPAN
+    if T is not None:
+        hi = math.pi / T * (1.0 - 1e-9)
+        lo = min(lo, hi / _SPAN)
+    return np.geomspace(lo, hi, _GRID)
+
+
+def _crossings(f, w: np.ndarray, values: np.ndarray, ok: np.ndarray) -> list[float]:  # noqa: ANN001
+    """Frequencies where ``values`` changes sign between neighbours that are both ``ok``."""
+    from scipy.optimize import brentq
+
+    out = []
+    idx = np.nonzero((np.sign(values[:-1]) != np.sign(values[1:])) & ok[:-1] & ok[1:])[0]
+    for i in idx:
+        out.append(float(brentq(f, w[i], w[i + 1], xtol=1e-12 * w[i], maxiter=200)))
+    return out
+
+
+def margins(num: np.ndarray, den: np.ndarray, T: float | None = None) -> Margins:
+    """Gain, lower gain, phase and delay margins of the loop ``num/den`` (module docstring).
+
+    Parameters
+    ----------
+    num, den : array_like
+        The open loop L, descending powers of s (or of z when T is given).
+    T : float | None, s
+        Sampling time of a discrete loop; None for a continuous one.
+
+    Returns
+    -------
+    Margins
+    """
+    num, den = np.atleast_1d(np.asarray(num, float)), np.atleast_1d(np.asarray(den, float))
+    w = _grid(num, den, T)
+
+    def L(x: float) -> complex:
+        return complex(frequency_response(num, den, np.array([x]), T)[0])
+
+    resp = frequency_response(num, den, w, T)
+    logmag = np.log(np.abs(resp))
+    gain_x = _crossings(lambda x: math.log(abs(L(x))), w, logmag, np.ones(w.size, bool))
+    # arg(-L) = 0 at a phase crossover; away from 0 it wraps at +/-pi (not a crossing)
+    arg = np.angle(-resp)
+    phase_x = _crossings(lambda x: float(np.angle(-L(x))), w, arg, np.abs(arg) < 0.5 * math.pi)
+
+    stable = _stable(num, den, 1.0, T)
+    factors = sorted({1.0 / abs(L(x)) for x in phase_x})
+    freq_of = {1.0 / abs(L(x)): x for x in phase_x}
+    # stability only changes at these factors: test between them
+    edges = [0.0, *factors, math.inf]
+    intervals = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        mid = 2.0 * a if math.isinf(b) else (0.5 * b if a == 0.0 else math.sqrt(a * b))
+        if mid > 0 and _stable(num, den, mid, T):
+            intervals.append((a, b))
+    pm_list = []
+    for x in gain_x:
+        ph = float(np.angle(L(x)))  # (-pi, pi]
+        pm_list.append((ph + math.pi if ph <= 0 else ph - math.pi, x))
+    pm, wc = min(pm_list, default=(None, None), key=lambda p: p[0])
+    if not stable:
+        near = min(intervals, key=_log_distance_to_one, default=None)
+        return Margins(False, None, None, None, None, pm, wc, None, near, T)
+    lo, hi = next(ab for ab in intervals if ab[0] < 1.0 < ab[1])
+    gm = None if math.isinf(hi) else hi
+    lgm = None if lo == 0.0 else lo
+    dm = min((p / x for p, x in pm_list if p > 0), default=None)
+    return Margins(
+        stable=True,
+        gain_margin=gm,
+        gain_margin_frequency=None if gm is None else freq_of[gm],
+        lower_gain_margin=lgm,
+        lower_gain_margin_frequency=None if lgm is None else freq_of[lgm],
+        phase_margin=pm,
+        crossover_frequency=wc,
+        delay_margin=dm,
+        sampling_time=T,
+    )
+
+
+def _log_distance_to_one(ab: tuple[float, float]) -> float:
+    """How far the gain interval (a, b) lies from the factor 1, in |log|."""
+    a, b = ab
+    return math.log(a) if a >= 1.0 else (-math.log(b) if b <= 1.0 else 0.0)
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """The margins of the continuous and of the sampled loop of one tuning.
+
+    continuous : Margins   no sampling, no delay, derivative filter N
+    sampled : Margins      the discrete law at T, ZOH, the valve's dead time
+    dead_time : float, s   theta of the sampled loop
+    """
+
+    continuous: Margins
+    sampled: Margins
+    dead_time: float
+    break_point: str = BREAK_POINT
+
+    def to_dict(self) -> dict:
+        return {
+            "break_point": self.break_point,
+            "dead_time": self.dead_time,
+            "continuous": self.continuous.to_dict(),
+            "sampled": self.sampled.to_dict(),
+        }
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        u = {"dead_time": "s"}
+        for loop in ("continuous", "sampled"):
+            u.update({f"{loop}.{k}": v for k, v in Margins.units().items()})
+        return u
+
+
+def loop_margins(plant, K_R: float, T_1: float, T_D: float, law, dead_time: float) -> LoopMargins:  # noqa: ANN001, E501
+    """The margins of the continuous loop and of the sampled loop (``law`` at its T).
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+    K_R : float, V/V; T_1, T_D : float, s
+        The gains.
+    law : epid.tuning.DiscreteIPD
+        The discrete law (its T, N, coefficients).
+    dead_time : float, s
+        The valve's dead time in the sampled loop.
+    """
+    cont = margins(*continuous_loop(plant, K_R, T_1, T_D, law.N))
+    samp = margins(*sampled_open_loop(plant, law, dead_time), T=law.T)
+    return LoopMargins(cont, samp, float(dead_time))
