@@ -265,10 +265,13 @@ def test_no_step_is_an_error():
         fit_step(t, np.full(t.size, 2.0), np.full(t.size, 1e5))
 
 
-def test_short_step_is_an_error():
-    t, u, p = log(1000.0, 2e3, levels=(1.5, 2.5), hold=0.3)  # 0.3 s < 3 T_p = 0.45 s
-    with pytest.raises(DataError, match=r"less than 3 T_p"):
-        fit_step(t, u, p)
+def test_short_log_warns_and_still_reports():
+    """Issue 11 point 7: 0.3 s after the step < 3 T_p = 0.45 s is a warning that names the
+    figure, and the fit is reported (truth 0.15 s, 0.22 MPa/V; 2 kPa white noise)."""
+    t, u, p = log(1000.0, 2e3, levels=(1.5, 2.5), hold=0.3)
+    r = fit_step(t, u, p)
+    assert any("less than 3 T_p" in w and "0.299 s" in w for w in r.warnings), r.warnings
+    assert_allclose([r.T_p, r.K_p], [T_TRUE, K_TRUE], rtol=0.05)
 
 
 def test_saturated_sensor_is_an_error():
@@ -361,7 +364,7 @@ def test_cli_bad_logs(tmp_path):
     t, u, p = log(1000.0, 2e3, levels=(1.5, 2.5), hold=0.3)
     f = _write(tmp_path / "short.csv", t, u, p)
     res = runner.invoke(app, ["fit-step", str(f)])
-    assert res.exit_code == 1 and "less than 3 T_p" in res.output
+    assert res.exit_code == 0 and "less than 3 T_p" in res.stderr
     t, u, p = log(1000.0, 0.0, levels=(1.5, 2.5, 3.0))
     f = _write(tmp_path / "sat.csv", t, u, np.minimum(p, Y0 + 0.2e6))
     res = runner.invoke(app, ["fit-step", str(f)])
