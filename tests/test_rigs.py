@@ -149,13 +149,13 @@ def test_the_chain_recovers_the_truths(identified):
 
 
 def test_the_chain_records_adaptations_and_workarounds(identified):
-    # rig 5007's F_s (23.5 N) is below the default F_c = 24.5 N: breakaway --save is refused
-    # (issue 10's bug); the harness sets F_c = 0.7 F_s by hand and says so
+    # rig 5007's F_s (23.5 N) is below the old absolute default F_c = 24.5 N, which refused
+    # breakaway --save (issue 10's bug); with the relative default (0.7 F_s while F_c is not
+    # set) the save goes through and no workaround is needed
     r = rig(5007)
     assert r.F_s < 24.5
     ident = identified[5007]
-    (w, *_) = ident.workarounds()
-    assert "F_c = 24.5 N exceeds F_s" in w
+    assert not ident.workarounds()
     assert_allclose(ident.project.friction(False).F_c, 0.7 * ident.project.friction(False).F_s)
     # the paper's staircase leaves this valve's usable range: the step was adapted
     assert any(n.startswith("adapted: step staircase") for n in ident.notes)
@@ -218,7 +218,7 @@ def test_evaluate_runs_the_family(cache, identified):
     assert (s.rigs, s.moves) == (1, 10) and s.failures == ()
     assert res.summary("paper (deadband=0.05)", False).moves == 10
     assert s.worst[0].seed == 5007 and s.worst[0].text.startswith("rig 5007")
-    assert [seed for seed, _ in res.workarounds()] == [5007, 5007]
+    assert not res.workarounds()
 
 
 # ------------------------------------------------------------------------- statistics
