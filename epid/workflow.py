@@ -92,7 +92,8 @@ def _not_pressure(log: Path, data: Any) -> None:
 def step_updates(run: Run) -> dict[str, dict[str, float]]:
     if not run.info["pressure"]:
         _not_pressure(run.log, run.data)
-    return {"pressure": {"T_p": run.result.T_p, "K_p": run.result.K_p}}
+    r = run.result
+    return {"pressure": {"T_p": r.T_p, "K_p": r.K_p, "theta": r.dead_time}}
 
 
 def plot_fit_step(run: Run, path: Path) -> Path:
@@ -289,8 +290,10 @@ def breakaway_file(
     A = area if area is not None else pl.A
     section = f"friction.{'loaded' if loaded else 'unloaded'}"
     fr = project.friction(loaded)
-    identified = project.sources.get(f"{section}.v_s", "").startswith("epid friction")
-    slide = Slide.for_vs(project.moving_mass(loaded), pl.k_f, fr.v_s, fr.delta, identified)
+    slide = Slide.for_values(
+        project.moving_mass(loaded), pl.k_f, fr.v_s, fr.delta,
+        vs_known=_is_set(project, section, "v_s"), kf_known=_is_set(project, "plant", "k_f"),
+    )  # fmt: skip
     res = find_breakaways(
         data.t, data["u_A"] if has_u else None, data["u_B"] if has_u else None, p_A, p_B,
         data["x"], A=A, F_ext=F, curve=Curve.from_valve(project.valve) if F is None else None,
@@ -302,11 +305,31 @@ def breakaway_file(
     return Run(Path(log), res, data, {"area": A, "force": force, "loaded": loaded})
 
 
+AREA_RANGE = (1e-6, 0.1)  # m^2, the piston areas accepted (the CLI's --area range)
+
+
+def _is_set(project: Project, section: str, key: str) -> bool:
+    """Was ``section.key`` set (a recorded source, or a value other than the default)?"""
+    from epid.params import SECTIONS
+
+    default = getattr(SECTIONS[section][2], key)
+    return (
+        f"{section}.{key}" in project.sources or getattr(project.section(section), key) != default
+    )
+
+
+def _by_friction(project: Project, key: str) -> bool:
+    """Was ``section.key`` identified by ``epid friction``?"""
+    return project.sources.get(key, "").startswith("epid friction")
+
+
 def _check_area(area: float | None) -> None:
-    if area is not None and not (math.isfinite(area) and 0 < area < 1.0):
+    """The piston area of a call that did not come through the CLI's bounded --area."""
+    lo, hi = AREA_RANGE
+    if area is not None and not (math.isfinite(area) and lo <= area <= hi):
         raise UsageError(
-            f"--area {area}: the piston area must be a finite number between 0 and 1 m^2 "
-            "(the paper's 15 mm bore: 1.767e-4)"
+            f"--area {area}: the piston area must be a finite number within {lo:g} .. {hi:g} "
+            "m^2 (the paper's 15 mm bore: 1.767e-4)"
         )
 
 
@@ -338,9 +361,7 @@ def breakaway_updates(
                 "the valve's curve); use --offset logged"
             )
         values["u_co"] = u_save
-    measured = project is not None and project.sources.get(f"{section}.F_c", "").startswith(
-        "epid friction"
-    )
+    measured = project is not None and _by_friction(project, f"{section}.F_c")
     if not measured:
         F_c = {}
         for d in F_s:

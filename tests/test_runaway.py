@@ -24,14 +24,16 @@ P = Project()
 
 
 def _identify(project: Project, loaded: bool, seed: int, delay: float, v_s: float | None,
-              **ramp):  # fmt: skip
-    """breakaway + run-away on the simulated ramp; ``v_s`` None: the truth, identified."""
+              k_f: float | None = None, **ramp):  # fmt: skip
+    """breakaway + run-away on the simulated ramp; ``v_s``, ``k_f`` None: the truth,
+    identified; a number: the project's (default) value."""
     log = simulate("ramp", project, loaded, seed, delay, **ramp)
     a = ramp_arrays(project, log)
     fr, pl = project.friction(loaded), project.plant
-    known = v_s is None
-    slide = Slide.for_vs(project.moving_mass(loaded), pl.k_f, fr.v_s if known else v_s,
-                         fr.delta, identified=known)  # fmt: skip
+    slide = Slide.for_values(
+        project.moving_mass(loaded), pl.k_f if k_f is None else k_f,
+        fr.v_s if v_s is None else v_s, fr.delta, vs_known=v_s is None, kf_known=k_f is None,
+    )  # fmt: skip
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return find_breakaways(
@@ -67,24 +69,27 @@ def test_closed_form_slide():
 @pytest.mark.parametrize("seed", [0, 3, 9])
 def test_nominal_drive_both_directions(loaded: bool, seed: int):
     # the paper's drive: F_c = 0.7 F_s = 24.5 N unloaded, 30.8 N loaded; m, k_f, v_s known
+    # (identified: the interval covers k_f +-10 % and v_s +-25 %)
     res = _identify(P, loaded, seed, 0.01, None)
     truth = P.friction(loaded).F_c
     for d in (1, -1):
         r = res.coulomb(d)
         assert_allclose(r.F_c, truth, rtol=0.01)
         assert r.ci[0] <= truth <= r.ci[1]
-        assert r.ci[1] - r.ci[0] < 0.05 * truth  # informative: within +-2.5 %
+        assert r.stderr < 0.01 * truth  # the noise part: under 1 %
+        # informative: k_f +-10 % at about 0.12-0.15 m/s moves F_c by +-1 N (+-4 %)
+        assert r.ci[1] - r.ci[0] < 0.1 * truth
     assert_allclose(res.F_c, truth, rtol=0.01)
     a = res.asymmetry()
     assert a.ci[0] <= 0.0 <= a.ci[1]
 
 
-def _family(v_s: float | None, asym: float = 0.0) -> np.ndarray:
+def _family(v_s: float | None, k_f: float | None = None, asym: float = 0.0) -> np.ndarray:
     rows = []
     for seed in VALIDATION[:10]:
         project, delay = rig(seed, asym)
         for loaded in (False, True):
-            res = _identify(project, loaded, seed, delay, v_s, u_hold=0.0)
+            res = _identify(project, loaded, seed, delay, v_s, k_f, u_hold=0.0)
             fr = project.friction(loaded)
             for d in (1, -1):
                 r = res.coulomb(d)
@@ -97,8 +102,8 @@ def _family(v_s: float | None, asym: float = 0.0) -> np.ndarray:
 
 def test_rig_family_with_the_stribeck_speed_known():
     # 10 validation rigs x 2 loads x 2 directions (F_c/F_s 0.55-0.9, v_s 5-40 mm/s, k_f
-    # 30-120 N s/m, m 0.6-7 kg, T_p 0.08-0.3 s, delay 0-25 ms): bench/runaway_accuracy.py
-    # measures bias -0.03 N, rms 0.06 N, 100 % coverage on all 40 validation rigs
+    # 30-120 N s/m, m 0.6-7 kg, T_p 0.08-0.3 s, delay 0-25 ms), k_f and v_s identified
+    # (the truth): bench/runaway_accuracy.py measures bias -0.03 N, rms 0.06 N on all 40
     e = _family(None)
     fc, asym = e[~np.isnan(e[:, 1])], e[np.isnan(e[:, 1])]
     assert abs(np.mean(fc[:, 0])) < 0.1  # N
@@ -107,13 +112,23 @@ def test_rig_family_with_the_stribeck_speed_known():
 
 
 def test_rig_family_with_the_default_stribeck_speed():
-    # the user's case: v_s is the project's default 20 mm/s whatever the rig's (5-40 mm/s);
-    # the interval covers v_s 5-40 mm/s, so it still covers the truth
+    # v_s is the project's default 20 mm/s whatever the rig's (5-40 mm/s); the interval
+    # covers v_s 5-40 mm/s, so it still covers the truth
     e = _family(0.02, asym=0.1)
     fc, asym = e[~np.isnan(e[:, 1])], e[np.isnan(e[:, 1])]
     assert abs(np.mean(fc[:, 0])) < 0.2  # N
     assert np.max(np.abs(fc[:, 1])) < 0.08
     assert np.mean(fc[:, 2]) >= 0.95 and np.mean(asym[:, 2]) >= 0.95
+
+
+def test_rig_family_with_default_v_s_and_k_f():
+    # the user without a load cell: v_s 20 mm/s and k_f 65 N s/m are defaults whatever the
+    # rig's (k_f 30-120 N s/m); F_c is then off by -dk_f * speed (up to ~30 %), and the
+    # interval, which covers k_f 32.5-130 N s/m, still covers the truth
+    e = _family(0.02, 65.0, asym=0.1)
+    fc, asym = e[~np.isnan(e[:, 1])], e[np.isnan(e[:, 1])]
+    assert np.mean(fc[:, 2]) >= 0.95 and np.mean(asym[:, 2]) >= 0.95
+    assert np.max(np.abs(fc[:, 1])) > 0.05  # the k_f error shows: the test can fail
 
 
 def test_asymmetric_friction_is_found():

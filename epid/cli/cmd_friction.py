@@ -1,38 +1,31 @@
 """``epid breakaway`` (static friction and the offset u_co from a ramp log, Figure 5) and
-``epid friction`` (the Stribeck curve of Eq. 2 from constant-velocity moves)."""
+``epid friction`` (the Stribeck curve of Eq. 2 from constant-velocity moves).
+
+Both declare only what differs from the shared path of :mod:`epid.cli.identification`.
+"""
 
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import (
-    ForceOpt,
-    JsonOpt,
-    PlotOpt,
-    ProjectOpt,
-    SaveOpt,
-    check_writable,
-    command,
-    print_json,
-    print_table,
-)
-from epid.cli.logopts import ColOpt, LogArg, UnitOpt
+from epid.cli.bounds import bounded
+from epid.cli.identification import Fit, Outcome, identification
+from epid.cli.options import loaded_option
+from epid.cli.render import CI_HIGH, CI_LOW, STD_ERROR, print_table
 
-LoadedOpt = Annotated[
-    bool,
-    typer.Option("--loaded", help="The load block was on: --save writes [friction.loaded]."),
-]
+AREA_RANGE = (1e-6, 0.1)  # m^2, as epid.workflow.AREA_RANGE (not imported: --help stays light)
 
+if TYPE_CHECKING:
+    from epid.workflow import Run
 
-def check_area(area: float | None) -> None:
-    """--area: a finite piston area in (0, 1) m^2, refused at the edge (exit 2)."""
-    from epid.workflow import _check_area
+__all__ = ["commands"]
 
-    _check_area(area)
+commands = typer.Typer()
+
+LoadedOpt = loaded_option("The load block was on: --save writes [friction.loaded].")
 
 
 class Offset(StrEnum):
@@ -40,38 +33,30 @@ class Offset(StrEnum):
     logged = "logged"
 
 
-AreaOpt = Annotated[
-    float | None,
+OffsetOpt = Annotated[
+    Offset,
     typer.Option(
-        "--area",
-        metavar="M^2",
-        help="Piston area in m^2 for the force area (p_A - p_B), between 0 and 1 "
-        "(the paper's 15 mm bore: 1.767e-4). Default: the project's A.",
+        "--offset",
+        help="Which command --save writes as u_co: 'static' (default) or 'logged'.",
     ),
 ]
 
 
-@app.command("breakaway")
-@command
-def breakaway_cmd(
-    log: LogArg,
-    loaded: LoadedOpt = False,
-    offset: Annotated[
-        Offset,
-        typer.Option(
-            "--offset",
-            help="Which command --save writes as u_co: 'static' (default) or 'logged'.",
-        ),
-    ] = Offset.static,
-    area: AreaOpt = None,
-    col: ColOpt = None,
-    unit: UnitOpt = None,
-    project: ProjectOpt = None,
-    json_out: JsonOpt = False,
-    plot: PlotOpt = None,
-    save: SaveOpt = False,
-    force: ForceOpt = False,
-) -> None:
+AreaOpt = Annotated[
+    float | None,
+    bounded(
+        "--area",
+        *AREA_RANGE,
+        "m^2",
+        help="Piston area in m^2 for the force area (p_A - p_B). Default: the project's A.",
+    ),
+]
+
+
+@identification(commands, "breakaway")
+def breakaway(
+    ctx: Fit, loaded: LoadedOpt = False, offset: OffsetOpt = Offset.static, area: AreaOpt = None
+) -> Outcome:
     """Static friction F_s, offset u_co (Figure 5) and F_c from the run-away, from a ramp log.
 
     The log holds time, both commands (u_A, u_B), both chamber pressures (transducer
@@ -111,37 +96,31 @@ def breakaway_cmd(
 
     Example: epid breakaway data/ramp.csv --save
     """
-    from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, breakaway_file, breakaway_updates, plot_breakaway
+    from epid.workflow import breakaway_file, breakaway_updates, plot_breakaway
 
-    check_area(area)
-    proj = load_project(project)
-    if plot is not None:
-        check_writable(plot, force)
-    run = breakaway_file(log, proj, loaded=loaded, area=area, **column_map(col=col, unit=unit))
-    res = run.result
-    if plot is not None:
-        plot_breakaway(run, plot)
-    section = "friction.loaded" if loaded else "friction.unloaded"
+    run = breakaway_file(ctx.log, ctx.project, loaded=loaded, area=area, **ctx.columns())
     key = "u_static" if offset is Offset.static else "u_co"
-    if save:
-        path = project or DEFAULT_PROJECT
-        updates = breakaway_updates(run, loaded, offset.value, project=proj)
-        save_project(apply_updates(proj, updates, f"epid breakaway {log} ({key})"), path)
-    if json_out:
-        d, u = res.to_dict(), res.units()
-        d.update(area=run.info["area"], force=run.info["force"])
-        u["area"] = "m^2"
-        print_json(d, u)
-        return
+    payload = {**run.result.to_dict(), "area": run.info["area"], "force": run.info["force"]}
+    return Outcome(
+        payload=payload,
+        units={**run.result.units(), "area": "m^2"},
+        render=lambda: _render_breakaway(run),
+        plot=lambda path: plot_breakaway(run, path),
+        updates=lambda: breakaway_updates(run, loaded, offset.value, project=ctx.project),
+        source=f"epid breakaway {ctx.log} ({key})",
+        saved_note=f" (u_co = {key})",
+    )
+
+
+def _render_breakaway(run: Run) -> None:
+    res = run.result
     for e in res.events:
-        side = (
-            ("A" if e.direction > 0 else "B")
-            if e.u_co is not None
-            else f"{e.direction:+d}"[0] + "x"
-        )
+        if e.u_co is not None:
+            side = "A" if e.direction > 0 else "B"
+        else:
+            side = "+x" if e.direction > 0 else "-x"
         r = e.runaway
+        F_c = None if r is None else r.F_c
         rows = [
             (f"F_s = {run.info['force']}", e.F_s, "N", e.sigma_F),
             ("u_co (logged command)", e.u_co, "V", e.sigma_u),
@@ -151,29 +130,23 @@ def breakaway_cmd(
             ("ramp rate", e.rate, "V/s"),
             ("valve lag rate*T_p", e.lag, "V"),
             ("x at rest", e.x_rest, "m"),
-            ("F_c from the run-away", None if r is None else r.F_c, "N",
-             None if r is None or r.F_c is None else r.stderr),
-            ("run-away speed (dF_c/dk_f = -it)", None if r is None else r.w_mean, "m/s"),
-        ]  # fmt: skip
+            ("F_c from the run-away", F_c, "N", None if F_c is None else r.stderr),
+            ("run-away speed (dF_c/dk_f = -it)", None if F_c is None else r.w_mean, "m/s"),
+        ]
         print_table(
             [(r_[0], "n/a" if r_[1] is None else r_[1], *r_[2:]) for r_ in rows],
-            header=("quantity", "value", "unit", "std"),
+            header=("quantity", "value", "unit", STD_ERROR),
             title=f"breakaway {side}",
         )
         if r is not None and r.note:
             typer.echo(f"note: {r.note}")
         typer.echo("")
     _direction_table(res)
-    if save:
-        written = ", ".join(updates[section])
-        typer.echo(f"saved [{section}] {written} (u_co = {key}) to {path}")
-    if plot is not None:
-        typer.echo(f"wrote {plot}")
 
 
-def _direction_table(res) -> None:  # noqa: ANN001
-    """F_s and F_c per direction, their means and the asymmetry, with 95 % intervals."""
-    rows = []
+def _direction_table(res: Any) -> None:
+    """F_s and F_c per direction, their means and the asymmetries, with 95 % intervals."""
+    rows: list[tuple] = []
     for d, name in ((1, "+x"), (-1, "-x")):
         F_s = res.breakaway_force(d)
         if F_s is not None:
@@ -190,34 +163,27 @@ def _direction_table(res) -> None:  # noqa: ANN001
         rows.append(("F_c mean of both", a.F_c, "N"))
         rows.append(("F_c asymmetry (+x - -x)/2", a.asym, "N", *a.ci))
     if len(res.events) > 1:
-        for k, label in (("F_s", "F_s (mean)"), ("u_co", "u_co (mean)"),
-                         ("u_static", "u_static (mean)")):  # fmt: skip
+        for k, label, unit in (("F_s", "F_s (mean)", "N"), ("u_co", "u_co (mean)", "V"),
+                               ("u_static", "u_static (mean)", "V")):  # fmt: skip
             v = res.mean(k)
-            rows.append((label, "n/a" if v is None else v, "N" if k == "F_s" else "V"))
+            rows.append((label, "n/a" if v is None else v, unit))
     if rows:
-        print_table(rows, header=("by direction", "value", "unit", "95% low", "95% high"))
+        print_table(rows, header=("by direction", "value", "unit", CI_LOW, CI_HIGH))
 
 
-@app.command(
-    "friction", short_help="Fit the Stribeck friction curve (Eq 2) to constant-speed moves."
+BiasOpt = Annotated[
+    bool, typer.Option("--bias", help="Also fit a constant force offset (a sensor zero error).")
+]
+
+
+@identification(
+    commands,
+    "friction",
+    short_help="Fit the Stribeck friction curve (Eq 2) to constant-speed moves.",
 )
-@command
-def friction_cmd(
-    log: LogArg,
-    loaded: LoadedOpt = False,
-    area: AreaOpt = None,
-    bias: Annotated[
-        bool,
-        typer.Option("--bias", help="Also fit a constant force offset (a sensor zero error)."),
-    ] = False,
-    col: ColOpt = None,
-    unit: UnitOpt = None,
-    project: ProjectOpt = None,
-    json_out: JsonOpt = False,
-    plot: PlotOpt = None,
-    save: SaveOpt = False,
-    force: ForceOpt = False,
-) -> None:
+def friction(
+    ctx: Fit, loaded: LoadedOpt = False, area: AreaOpt = None, bias: BiasOpt = False
+) -> Outcome:
     """The Stribeck friction curve of Eq. 2 from constant-velocity moves, with intervals.
 
     The log holds time, the position x and the force F that an external drive applies to
@@ -230,34 +196,29 @@ def friction_cmd(
 
     Example: epid friction data/friction.csv --plot friction.png
     """
-    from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, friction_file, friction_updates
+    from epid.workflow import friction_file, friction_updates
 
-    check_area(area)
-    proj = load_project(project)
-    if plot is not None:
-        check_writable(plot, force)
-    run = friction_file(log, proj, **column_map(col=col, unit=unit), area=area, bias=bias)
-    fit, A = run.result, run.info["area"]
-    if plot is not None:
+    run = friction_file(ctx.log, ctx.project, **ctx.columns(), area=area, bias=bias)
+    fit = run.result
+
+    def plot(path):  # noqa: ANN001, ANN202
         from epid.plots.friction import plot_friction
 
-        plot_friction(fit, plot)
-    section = "friction.loaded" if loaded else "friction.unloaded"
-    if save:
-        path = project or DEFAULT_PROJECT
-        updates = friction_updates(run, proj, loaded)
-        save_project(apply_updates(proj, updates, f"epid friction {log}"), path)
-    if json_out:
-        d = fit.to_dict()
-        d["area"] = A
-        u = fit.units()
-        u["area"] = "m^2"
-        print_json(d, u)
-        return
+        plot_friction(fit, path)
+
+    return Outcome(
+        payload={**fit.to_dict(), "area": run.info["area"]},
+        units={**fit.units(), "area": "m^2"},
+        render=lambda: _render_friction(run),
+        plot=plot,
+        updates=lambda: friction_updates(run, ctx.project, loaded),
+    )
+
+
+def _render_friction(run: Run) -> None:
     from epid.identify.friction import NAMES, UNITS
 
+    fit = run.result
     rows = []
     for name in (*NAMES, "bias"):
         val = fit.value(name) if name != "bias" else fit.bias
@@ -269,12 +230,7 @@ def friction_cmd(
         rows.append((name, val, UNITS[name], lo, hi))
     print_table(
         rows,
-        header=("parameter", "value", "unit", "95% lo", "95% hi"),
+        header=("parameter", "value", "unit", CI_LOW, CI_HIGH),
         title=f"Stribeck friction, Eq. 2 ({fit.model}; {len(fit.segments)} segments, "
         f"rms {fit.rms:.3g} N)",
     )
-    if save:
-        written = ", ".join(updates[section])
-        typer.echo(f"saved [{section}] {written} and [plant] k_f to {path}")
-    if plot is not None:
-        typer.echo(f"wrote {plot}")

@@ -639,6 +639,7 @@ def _event(
         runaway = coulomb_from_runaway(
             t, F, x, direction=valve, index=k_on, x_rest=x_rest, F_s=F_s, m=slide.m,
             k_f=slide.k_f, v_s=slide.v_s, delta=slide.delta, v_s_range=slide.v_s_range,
+            k_f_range=slide.k_f_range,
             stop=stop, stroke=stroke, rest=rest,
         )  # fmt: skip
     return BreakawayEvent(

@@ -42,20 +42,31 @@ about a parabola in time over the rest before the onset (``rest``; the true forc
 smooth there), over the number of blocks in the stretch. Over the stretch itself the
 force also varies for real (the chamber's air spring), which is signal, not noise; the
 stretch is used only when no rest is given. The interval is ``F_c +- t_{0.975} se``
-(Student's t on the blocks' degrees of freedom). The
-Stribeck speed is not identified by a ramp log, so the estimate is repeated at both ends
-of ``v_s_range`` (a default v_s: 0.25 to 2 times it; one identified by ``epid friction``:
-1/1.25 to 1.25 times it) and the interval is the union. A slow run-away (speeds near v_s)
-therefore gets a wide interval rather than a confident wrong value.
+(Student's t on the blocks' degrees of freedom).
+
+Neither the Stribeck speed nor k_f is identified by a ramp log (a joint fit of F_c and
+k_f was tried: the slide's speed varies too little, k_f came back +-16 N s/m rms on the
+tuning rigs). So the estimate is repeated at the corners of ``v_s_range`` x
+``k_f_range`` and the interval is the union of the statistical interval at each corner.
+The ranges come from whether the project's value was set (identified by ``epid friction``,
+or typed by the user; :meth:`Slide.for_values`): a default v_s 0.25 to 2 times it (5-40
+mm/s for 20 mm/s), a set one 1/1.25 to 1.25 times it; a default k_f 0.5 to 2 times it, a
+set one 1/1.1 to 1.1 times it (``epid friction`` finds k_f within 10 % on simulated logs).
+A slow run-away (speeds near v_s) or an unidentified k_f therefore gets a wide interval
+rather than a confident wrong value. The point estimate is at the project's values: with
+them it reproduces the measured force balance at the run-away speed (F_c + k_f w), which
+is what a controller that uses both needs.
 
 Assumptions and validity
 ------------------------
-- The moving mass and k_f are right: an error dk_f moves F_c by ``-dk_f * w_mean`` (the
-  result reports ``w_mean``), an error dm by ``-dm * (w_b - w_a) / T``.
+- The moving mass is right, and k_f within ``k_f_range``: an error dk_f moves F_c by
+  ``-dk_f * w_mean`` (the result reports ``w_mean``), an error dm by
+  ``-dm * (w_b - w_a) / T``.
 - The chamber pressures are measured at the piston (no lag between the measured pressure
   and the force); no other external force acts (horizontal drive, no spring, no cable)
   except what a force sensor in the log measures.
 - delta is the project's (2 by default); v_s within ``v_s_range``.
+- F_s is the breakaway force just measured (the Stribeck term starts from it).
 - The slide holds at least ``MIN_WINDOWS`` windows at or above the plateau speed;
   shorter run-aways give no F_c (None, with a note).
 
@@ -81,6 +92,8 @@ MIN_WINDOWS = 3  # windows needed in the stretch
 END_MARGIN = 1e-3  # m, the slide ends this close to an end stop
 DEFAULT_VS_RANGE = (0.25, 2.0)  # v_s range for a default v_s, as factors of it
 IDENTIFIED_VS_RANGE = (1 / 1.25, 1.25)  # for a v_s identified by epid friction
+DEFAULT_KF_RANGE = (0.5, 2.0)  # k_f range for a default k_f, as factors of it
+IDENTIFIED_KF_RANGE = (1 / 1.1, 1.1)  # for a k_f identified (epid friction: within 10 %)
 
 
 @dataclass(frozen=True)
@@ -91,7 +104,8 @@ class Slide:
     k_f : float, N*s/m     viscous coefficient
     v_s : float, m/s       Stribeck speed
     delta : float          Stribeck exponent
-    v_s_range : (float, float), m/s  the Stribeck speeds the interval covers
+    v_s_range : (float, float), m/s      the Stribeck speeds the interval covers
+    k_f_range : (float, float), N*s/m    the viscous coefficients it covers
     """
 
     m: float
@@ -99,12 +113,16 @@ class Slide:
     v_s: float
     delta: float
     v_s_range: tuple[float, float]
+    k_f_range: tuple[float, float]
 
     @classmethod
-    def for_vs(cls, m: float, k_f: float, v_s: float, delta: float, identified: bool) -> Slide:
-        """``v_s_range`` from whether the project's v_s was identified (module docstring)."""
-        lo, hi = IDENTIFIED_VS_RANGE if identified else DEFAULT_VS_RANGE
-        return cls(m, k_f, v_s, delta, (lo * v_s, hi * v_s))
+    def for_values(
+        cls, m: float, k_f: float, v_s: float, delta: float, *, vs_known: bool, kf_known: bool
+    ) -> Slide:
+        """The ranges from whether v_s and k_f were identified (module docstring)."""
+        a, b = IDENTIFIED_VS_RANGE if vs_known else DEFAULT_VS_RANGE
+        c, e = IDENTIFIED_KF_RANGE if kf_known else DEFAULT_KF_RANGE
+        return cls(m, k_f, v_s, delta, (a * v_s, b * v_s), (c * k_f, e * k_f))
 
 
 @dataclass(frozen=True)
@@ -113,9 +131,10 @@ class Runaway:
 
     direction : int          +1 (towards +x) or -1
     F_c : float or None, N   at the project's v_s
-    ci : (float, float), N   95 % interval (statistical, united over v_s_range)
-    stderr : float, N        statistical standard error at the project's v_s
-    F_c_vs : (float, float), N  F_c at the two ends of v_s_range
+    ci : (float, float), N   95 % interval (statistical, united over the corners)
+    stderr : float, N        statistical standard error at the project's v_s and k_f
+    corners : tuple of 4 float, N  F_c at (v_s, k_f) = (lo, lo), (lo, hi), (hi, lo), (hi, hi)
+                             of the ranges
     t_a, t_b : float, s      the stretch used
     w_mean : float, m/s      mean speed over it (dF_c/dk_f = -w_mean)
     w_peak : float, m/s      the slide's peak speed
@@ -128,7 +147,7 @@ class Runaway:
     F_c: float | None
     ci: tuple[float, float]
     stderr: float
-    F_c_vs: tuple[float, float]
+    corners: tuple[float, ...]
     t_a: float
     t_b: float
     w_mean: float
@@ -143,7 +162,7 @@ class Runaway:
             "F_c": self.F_c,
             "ci": list(self.ci),
             "stderr": self.stderr,
-            "F_c_vs": list(self.F_c_vs),
+            "corners": list(self.corners),
             "t_a": self.t_a,
             "t_b": self.t_b,
             "w_mean": self.w_mean,
@@ -160,7 +179,7 @@ class Runaway:
             "F_c": "N",
             "ci": "N",
             "stderr": "N",
-            "F_c_vs": "N",
+            "corners": "N",
             "t_a": "s",
             "t_b": "s",
             "w_mean": "m/s",
@@ -177,15 +196,15 @@ def _quantile(dof: int) -> float:
     return float(stats.t.ppf(0.975, max(dof, 1)))
 
 
-def _interval(F_c: float, ends: tuple[float, float], se: float, dof: int) -> tuple[float, float]:
-    """The statistical interval at F_c and at both v_s ends, united."""
+def _interval(F_c: float, corners: tuple[float, ...], se: float, dof: int) -> tuple[float, float]:
+    """The statistical interval at F_c and at every corner of the ranges, united."""
     q = _quantile(dof)
-    return (min(F_c, *ends) - q * se, max(F_c, *ends) + q * se)
+    return (min(F_c, *corners) - q * se, max(F_c, *corners) + q * se)
 
 
 def _none(direction: int, note: str, w_peak: float = 0.0) -> Runaway:
     nan = math.nan
-    return Runaway(direction, None, (nan, nan), nan, (nan, nan), nan, nan, nan, w_peak, 0, 0, note)
+    return Runaway(direction, None, (nan, nan), nan, (nan,) * 4, nan, nan, nan, w_peak, 0, 0, note)
 
 
 def _parabola(t: np.ndarray, s: np.ndarray, k: int, lo: int, hi: int, half: int):
@@ -217,6 +236,7 @@ def coulomb_from_runaway(
     v_s: float,
     delta: float,
     v_s_range: tuple[float, float] | None = None,
+    k_f_range: tuple[float, float] | None = None,
     stop: int | None = None,
     stroke: float | None = None,
     rest: tuple[int, int] | None = None,
@@ -239,6 +259,7 @@ def coulomb_from_runaway(
     v_s : float, m/s       Stribeck speed (the project's)
     delta : float          Stribeck exponent (the project's)
     v_s_range : (float, float) or None, m/s   the v_s the interval covers (None: v_s only)
+    k_f_range : (float, float) or None, N*s/m  the k_f it covers (None: k_f only)
     stop : int or None     the slide ends before this sample (where the piston rests again);
                            None: the log's end
     stroke : float or None, m  for the end-stop cut
@@ -300,14 +321,14 @@ def coulomb_from_runaway(
     # the speed along the stretch for the Stribeck term: linear between the speed samples
     w_line = np.interp(tf, tt[ks[ia : ib + 1]], w[ia : ib + 1])
 
-    def estimate(vs: float) -> tuple[float, float]:
+    def estimate(vs: float, kf: float) -> tuple[float, float]:
         S = np.exp(-((np.maximum(w_line, 0.0) / vs) ** delta))
         int_S = float(np.trapezoid(S, tf))
         T_S = T - int_S
-        F_c = (int_f - k_f * (s_b - s_a) - m * (w_b - w_a) - F_s * int_S) / T_S
+        F_c = (int_f - kf * (s_b - s_a) - m * (w_b - w_a) - F_s * int_S) / T_S
         return F_c, T_S
 
-    F_c, T_S = estimate(v_s)
+    F_c, T_S = estimate(v_s, k_f)
     # the mean force's standard error: block means of the force's noise
     if rest is not None and rest[1] - rest[0] >= 4 * step:
         tr = np.asarray(t[rest[0] : rest[1]], dtype=float)
@@ -326,24 +347,18 @@ def coulomb_from_runaway(
     se = math.sqrt(se_f**2 + ends_var / T_S**2)
     dof = max(len(blocks) - 1, 1)
     q = _quantile(dof)
-    lo_vs, hi_vs = v_s_range if v_s_range is not None else (v_s, v_s)
-    ends = (estimate(lo_vs)[0], estimate(hi_vs)[0])
-    ci = _interval(F_c, ends, se, dof)
+    vs_lo, vs_hi = v_s_range if v_s_range is not None else (v_s, v_s)
+    kf_lo, kf_hi = k_f_range if k_f_range is not None else (k_f, k_f)
+    corners = tuple(estimate(a, b)[0] for a in (vs_lo, vs_hi) for b in (kf_lo, kf_hi))
+    ci = _interval(F_c, corners, se, dof)
     w_mean = float((s_b - s_a) / T)
-    note = ""
-    spread = max(ends) - min(ends)
-    if spread > 2.0 * q * se and spread > 0.02 * abs(F_c):
-        note = (
-            f"the run-away ({w_mean * 1e3:.3g} mm/s) is not fast enough to separate F_c from "
-            f"the Stribeck term: F_c {min(ends):.3g}..{max(ends):.3g} N for v_s "
-            f"{lo_vs * 1e3:.3g}..{hi_vs * 1e3:.3g} mm/s"
-        )
+    note = _note(F_c, corners, w_mean, (vs_lo, vs_hi), (kf_lo, kf_hi), q * se)
     return Runaway(
         direction=d,
         F_c=float(F_c),
         ci=(float(ci[0]), float(ci[1])),
         stderr=float(se),
-        F_c_vs=(float(ends[0]), float(ends[1])),
+        corners=tuple(float(c) for c in corners),
         t_a=float(tt[ka]),
         t_b=float(tt[kb]),
         w_mean=w_mean,
@@ -354,11 +369,30 @@ def coulomb_from_runaway(
     )
 
 
+def _note(F_c, corners, w_mean, vs, kf, half) -> str:  # noqa: ANN001
+    """Which unknown widens the interval, when the corners spread it by more than the noise."""
+    by_vs = max(abs(corners[2] - corners[0]), abs(corners[3] - corners[1]))
+    by_kf = max(abs(corners[1] - corners[0]), abs(corners[3] - corners[2]))
+    parts = []
+    if by_vs > 2.0 * half and by_vs > 0.02 * abs(F_c):
+        parts.append(
+            f"the run-away ({w_mean * 1e3:.3g} mm/s) is not fast enough to separate F_c from "
+            f"the Stribeck term (v_s {vs[0] * 1e3:.3g}..{vs[1] * 1e3:.3g} mm/s moves F_c by "
+            f"{by_vs:.2g} N)"
+        )
+    if by_kf > 2.0 * half and by_kf > 0.02 * abs(F_c):
+        parts.append(
+            f"k_f {kf[0]:.3g}..{kf[1]:.3g} N s/m moves F_c by {by_kf:.2g} N at "
+            f"{w_mean * 1e3:.3g} mm/s (identify k_f with 'epid friction' to narrow it)"
+        )
+    return "; ".join(parts)
+
+
 def combine(runs: list[Runaway]) -> Runaway | None:
     """One direction's run-aways averaged (weights 1/se^2); None if none has an F_c.
 
-    The interval is the weighted mean's statistical interval widened by the common
-    Stribeck spread (the v_s ends move every run-away the same way).
+    The interval is the weighted mean's statistical interval united over the corners
+    (each corner moves every run-away the same way).
     """
     ok = [r for r in runs if r.F_c is not None]
     if not ok:
@@ -374,14 +408,14 @@ def combine(runs: list[Runaway]) -> Runaway | None:
     F_c = mean([r.F_c for r in ok])
     se = math.sqrt(float(np.sum((wts * np.array([r.stderr for r in ok])) ** 2)))
     dof = sum(r.dof for r in ok)
-    ends = (mean([r.F_c_vs[0] for r in ok]), mean([r.F_c_vs[1] for r in ok]))
-    ci = _interval(F_c, ends, se, dof)
+    corners = tuple(mean([r.corners[i] for r in ok]) for i in range(4))
+    ci = _interval(F_c, corners, se, dof)
     return Runaway(
         direction=ok[0].direction,
         F_c=F_c,
         ci=ci,
         stderr=se,
-        F_c_vs=ends,
+        corners=corners,
         t_a=min(r.t_a for r in ok),
         t_b=max(r.t_b for r in ok),
         w_mean=mean([r.w_mean for r in ok]),
@@ -421,13 +455,14 @@ class Asymmetry:
 def asymmetry(pos: Runaway | None, neg: Runaway | None) -> Asymmetry | None:
     """The direction asymmetry of F_c with its interval (None without both directions).
 
-    The v_s ends shift both directions alike, so the asymmetry is taken at each end and
-    at the project's v_s; its interval is their union widened by the statistical part.
+    The corners of the v_s and k_f ranges shift both directions alike, so the asymmetry is
+    taken at each corner and at the project's values; its interval is their union widened
+    by the statistical part.
     """
     if pos is None or neg is None or pos.F_c is None or neg.F_c is None:
         return None
     asym = 0.5 * (pos.F_c - neg.F_c)
-    ends = [0.5 * (pos.F_c_vs[i] - neg.F_c_vs[i]) for i in (0, 1)]
+    corners = tuple(0.5 * (pos.corners[i] - neg.corners[i]) for i in range(4))
     se = 0.5 * math.hypot(pos.stderr, neg.stderr)
-    ci = _interval(asym, (ends[0], ends[1]), se, min(pos.dof, neg.dof))
+    ci = _interval(asym, corners, se, min(pos.dof, neg.dof))
     return Asymmetry(F_c=0.5 * (pos.F_c + neg.F_c), asym=asym, ci=ci)
