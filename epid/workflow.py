@@ -300,8 +300,8 @@ def breakaway_file(
         T_p=project.pressure.T_p, quantum=1.0 / (pl.K_AD * pl.K_m), stroke=pl.stroke,
         slide=slide, where=str(log),
     )  # fmt: skip
-    force = " + ".join([f"A {'(p_A - p_B)' if len(parts) == 2 else parts[0]}"] * bool(parts)
-                       + ["F"] * (F is not None))  # fmt: skip
+    terms = [{2: "A (p_A - p_B)", 1: f"A {parts[0]}" if parts else ""}.get(len(parts), "")]
+    force = " + ".join([x for x in terms if x] + ["F"] * (F is not None))
     return Run(Path(log), res, data, {"area": A, "force": force, "loaded": loaded})
 
 

@@ -213,3 +213,130 @@ def test_too_few_samples():
         warnings.simplefilter("error")
         with pytest.raises(DataError, match="samples"):
             find_breakaways(t, t, t, t, t, t, A=P.plant.A)
+
+
+# ------------------------------------------------------------- F_c from the run-away, CLI
+
+
+@pytest.mark.parametrize("name,loaded", [("ramp.csv", False), ("ramp_loaded.csv", True)])
+def test_shipped_logs_give_F_c_per_direction(name, loaded):
+    # the shipped logs' truth: F_c = 0.7 F_s = 24.5 N unloaded, 30.8 N loaded (data/README)
+    args = ["breakaway", str(DATA / name), "--json"] + ["--loaded"] * loaded
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    truth = 30.8 if loaded else 24.5
+    for key in ("pos", "neg"):
+        c = d["coulomb"][key]
+        assert_allclose(c["F_c"], truth, rtol=0.01)
+        assert c["ci"][0] <= truth <= c["ci"][1]
+    assert_allclose(d["F_c"], truth, rtol=0.01)
+    a = d["coulomb"]["asymmetry"]
+    assert a["ci"][0] <= 0.0 <= a["ci"][1]
+    assert d["units"]["coulomb.pos.F_c"] == "N" and d["units"]["events.runaway.w_mean"] == "m/s"
+
+
+def _rig_log(tmp_path: Path, project: Project, name: str = "rig.csv", **cut) -> Path:
+    sim = run_experiment("ramp", project, loaded=False, seed=2)
+    if cut:
+        k = int(np.searchsorted(sim.columns["t [s]"], cut["until"]))
+        sim.columns = {key: v[:k] for key, v in sim.columns.items()}
+    return write_log(sim, tmp_path / name)
+
+
+def test_save_on_a_rig_whose_F_s_is_below_the_old_default(tmp_path: Path):
+    # issue 10: F_s = 23.7 N < the default F_c 24.5 N refused --save and lost the result;
+    # now F_s and the run-away's F_c (truth 0.8 * 23.7 = 18.96 N) are saved
+    import dataclasses
+
+    fr = dataclasses.replace(P.friction_unloaded, F_s=23.7, F_c=18.96)
+    log = _rig_log(tmp_path, dataclasses.replace(P, friction_unloaded=fr))
+    proj = tmp_path / "rig.toml"
+    r = runner.invoke(app, ["breakaway", str(log), "--save", "--project", str(proj)])
+    assert r.exit_code == 0, r.output
+    saved = load_project(proj).friction(False)
+    assert_allclose([saved.F_s, saved.F_c], [23.7, 18.96], rtol=0.02)
+    assert saved.F_s_asym == 0.0 and saved.F_c_asym == 0.0  # not significant: symmetric
+    assert "F_c" in r.stdout and "F_c_asym" in r.stdout  # the saved line names them
+
+
+def test_a_run_away_that_is_cut_saves_F_s_and_the_relative_F_c(tmp_path: Path):
+    # the log ends 0.12 s after A's breakaway (t 19.17 s in the seed-2 log): no F_c from it;
+    # F_c stays a default and follows the new F_s (0.7 F_s)
+    sim = run_experiment("ramp", P, loaded=False, seed=2)
+    t_break = sim.truth["events"][0]["t_break"]
+    log = _rig_log(tmp_path, P, until=t_break + 0.12)
+    proj = tmp_path / "p.toml"
+    r = runner.invoke(app, ["breakaway", str(log), "--save", "--project", str(proj), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["F_c"] is None and "the log ends at the breakaway" in d["events"][0]["runaway"]["note"]
+    fr = load_project(proj).friction(False)
+    assert_allclose(fr.F_c, 0.7 * fr.F_s)
+    assert "friction.unloaded.F_c" not in load_project(proj).sources
+
+
+def _force_log(tmp_path: Path, keep: tuple[str, ...], until: float | None = None) -> Path:
+    """The shipped unloaded ramp with its force A (p_A - p_B) as a sensor column F [N]."""
+    import pandas as pd
+
+    df = pd.read_csv(DATA / "ramp.csv")
+    tr = P.transducer
+    p_A = tr.gain * df["up_A [V]"] + tr.offset
+    p_B = tr.gain * df["up_B [V]"] + tr.offset
+    df["F [N]"] = P.plant.A * (p_A - p_B)
+    if until is not None:
+        df = df[df["t [s]"] < until]
+    path = tmp_path / "force.csv"
+    df[list(keep)].to_csv(path, index=False)
+    return path
+
+
+def test_a_force_sensor_log_without_commands(tmp_path: Path):
+    # t, x and a force sensor only: the same events (F_s 35 N, F_c 24.5 N), no u_co
+    log = _force_log(tmp_path, ("t [s]", "x [m]", "F [N]"))
+    proj = tmp_path / "p.toml"
+    r = runner.invoke(app, ["breakaway", str(log), "--json", "--save", "--project", str(proj)])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert [e["direction"] for e in d["events"]] == [1, -1]
+    assert all(e["u_co"] is None and e["u_static"] is None for e in d["events"])
+    assert_allclose([e["F_s"] for e in d["events"]], [35.0, 35.0], rtol=0.03)
+    assert_allclose(d["F_c"], 24.5, rtol=0.01)
+    assert d["force"] == "F"
+    saved = load_project(proj)
+    assert_allclose(saved.friction(False).F_c, 24.5, rtol=0.01)
+    assert "friction.unloaded.u_co" not in saved.sources  # no command: u_co not written
+    r = runner.invoke(app, ["breakaway", str(log)])
+    assert r.exit_code == 0 and "breakaway +x" in r.stdout and "breakaway -x" in r.stdout
+
+
+def test_one_pressure_and_another_area(tmp_path: Path):
+    # valve A's ramp only, chamber B vented (0 V) and not logged: F = area * p_A; with
+    # twice the project's area the breakaway force doubles (2 x 35 N)
+    log = _force_log(tmp_path, ("t [s]", "u_A [V]", "up_A [V]", "x [m]"), until=30.0)
+    base = ["breakaway", str(log), "--col", "p=up_A [V]", "--json"]
+    r = runner.invoke(app, base)
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert_allclose(d["F_s"], 35.0, rtol=0.03)
+    assert d["force"] == "A p_A"
+    r2 = runner.invoke(app, [*base, "--area", str(2 * P.plant.A)])
+    assert r2.exit_code == 0, r2.output
+    assert_allclose(json.loads(r2.stdout)["F_s"], 2 * d["F_s"], rtol=1e-6)
+
+
+def test_no_force_column_names_what_is_needed(tmp_path: Path):
+    log = _force_log(tmp_path, ("t [s]", "u_A [V]", "u_B [V]", "x [m]"))
+    r = runner.invoke(app, ["breakaway", str(log)])
+    assert r.exit_code == 1
+    assert "no force" in r.stderr and "force sensor column F" in r.stderr
+    assert "Traceback" not in r.output
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "0", "-1e-4", "1e300"])
+def test_area_out_of_range_is_refused_at_the_edge(value):
+    for cmd in ("breakaway", "friction"):
+        r = runner.invoke(app, [cmd, str(DATA / "ramp.csv"), "--area", value])
+        assert r.exit_code == 2, (cmd, value, r.output)
+        assert "1e-06 .. 0.1 m^2" in r.stderr
