@@ -439,12 +439,15 @@ def friction_file(
         p_A = 0.0 * p_B
     A = area if area is not None else project.plant.A
     fit = friction_from_log(data.t, data["x"], data["F"], p_A, p_B, A=A, bias=bias, where=str(log))
-    if fit.F_c < 0:
-        raise DataError(
-            f"{log}: the friction points along the motion (F_c = {fit.F_c:.3g} N): the force "
-            "or the pressure acts the other way; F must push towards +x and p_A towards +x "
-            "(map a pressure that pushes towards -x to p_B)"
-        )
+    for d, name in ((1, "+x"), (-1, "-x")):
+        F_c = fit.side("F_c", d)
+        if F_c < 0:
+            way = f" towards {name}" if fit.by_direction else ""
+            raise DataError(
+                f"{log}: the friction points along the motion (F_c = {F_c:.3g} N{way}): the "
+                "force or the pressure acts the other way; F must push towards +x and p_A "
+                "towards +x (map a pressure that pushes towards -x to p_B)"
+            )
     return Run(Path(log), fit, data, {"area": A})
 
 
@@ -453,6 +456,8 @@ def friction_updates(run: Run, project: Project, loaded: bool) -> dict[str, dict
 
     F_s is written only while the section's F_s was not measured by ``epid breakaway``:
     the breakaway test measures it directly, the Stribeck fit extrapolates it to v = 0.
+    Fitted by direction, F_c_asym (and F_s_asym) are written too: the asymmetry when its
+    95 % interval excludes zero, else 0. v_s is the mean of both directions'.
     """
     fit = run.result
     if fit.model != "stribeck":
@@ -462,8 +467,12 @@ def friction_updates(run: Run, project: Project, loaded: bool) -> dict[str, dict
         )
     section = "friction.loaded" if loaded else "friction.unloaded"
     values = {"F_c": fit.F_c, "v_s": fit.v_s, "delta": fit.delta}
-    if not project.sources.get(f"{section}.F_s", "").startswith("epid breakaway"):
+    keep_F_s = project.sources.get(f"{section}.F_s", "").startswith("epid breakaway")
+    if not keep_F_s:
         values["F_s"] = fit.F_s
+    if fit.by_direction:
+        for key in ("F_c",) if keep_F_s else ("F_c", "F_s"):
+            values[f"{key}_asym"] = fit.asym[key] if fit.significant(key) else 0.0
     return {section: values, "plant": {"k_f": fit.k_f}}
 
 

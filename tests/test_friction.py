@@ -114,6 +114,8 @@ def test_cli_table():
 def test_delft_log_reads_cleanly():
     # real rig: 25 mm bore (A = 4.909e-4 m^2), constant ~4 bar that pushes towards -x
     # (hence p_B), load cell force pushing towards +x; one speed each way (~11 and ~15 mm/s)
+    # With --bias: one F_c for both ways plus a force offset (the two cannot be told
+    # apart); tests/test_real_friction.py holds the per-direction fit to the published values
     args = ["friction", str(DELFT), "--col", "t=0", "--col", "x=4", "--col", "p_B=5",
             "--col", "F=6", "--unit", "t=ms", "--unit", "x=mm", "--unit", "p_B=bar",
             "--area", "4.909e-4", "--bias", "--json"]  # fmt: skip
@@ -121,8 +123,8 @@ def test_delft_log_reads_cleanly():
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     assert d["model"] == "coulomb"  # one speed level each way: F_s, v_s, delta not identified
-    assert d["F_s"] is None
-    assert 5.0 < d["F_c"] < 9.0  # about 7 N either way, with a 4.7 N offset between them
+    assert d["F_s"] is None and d["asymmetry"] == {}
+    assert 5.0 < d["F_c"] < 9.0  # about 7 N either way, with a 4.8 N offset between them
     assert 3.0 < d["bias"] < 6.5
     assert "do not span" in r.stderr
 
@@ -133,7 +135,7 @@ def test_delft_wrong_chamber_is_a_one_line_error():
             "--area", "4.909e-4"]  # fmt: skip
     r = runner.invoke(app, args)
     assert r.exit_code == 1
-    assert "points along the motion" in r.stderr
+    assert "points along the motion" in r.stderr and "towards -x" in r.stderr
     assert "Traceback" not in r.output
 
 
@@ -144,3 +146,88 @@ def test_cli_save_refuses_partial_fit(tmp_path: Path):
     r = runner.invoke(app, args)
     assert r.exit_code == 1
     assert "--save needs" in r.stderr
+
+
+# ------------------------------------------------------------------ friction by direction
+
+
+def _asym_project(F_c_asym: float, F_s_asym: float) -> Project:
+    import dataclasses
+
+    fr = dataclasses.replace(P.friction_unloaded, F_c_asym=F_c_asym, F_s_asym=F_s_asym)
+    return dataclasses.replace(P, friction_unloaded=fr)
+
+
+def _fit(project: Project, seed: int, **kw):
+    sim = run_experiment("friction", project, seed=seed)
+    c = sim.columns
+    tr = project.transducer
+    return friction_from_log(
+        c["t [s]"], c["x [m]"], c["F [N]"], tr.gain * c["up_A [V]"] + tr.offset,
+        tr.gain * c["up_B [V]"] + tr.offset, A=project.plant.A, **kw,
+    )  # fmt: skip
+
+
+def test_asymmetric_friction_intervals_cover_the_truth():
+    # simulator truth: F_c 24.5 +- 3 N (27.5 N towards +x, 21.5 N towards -x), F_s 35 +- 2 N;
+    # over 20 seeds each direction's interval and the asymmetry's cover the truth in at
+    # least 16 (bench/friction_accuracy.py measures 85-100 % over 60 seeds: the 95 %
+    # intervals run slightly narrow, the errors being 0.01-0.1 % of the values)
+    project = _asym_project(3.0, 2.0)
+    hits = {k: 0 for k in ("F_c+", "F_c-", "F_s+", "F_s-", "aF_c", "aF_s", "k_f")}
+    seeds = range(20, 40)
+    for seed in seeds:
+        fit = _fit(project, seed)
+        assert fit.by_direction and fit.model == "stribeck"
+        assert_allclose([fit.side("F_c", 1), fit.side("F_c", -1)], [27.5, 21.5], rtol=0.005)
+        assert_allclose([fit.side("F_s", 1), fit.side("F_s", -1)], [37.0, 33.0], rtol=0.005)
+        truth = {"F_c+": 27.5, "F_c-": 21.5, "F_s+": 37.0, "F_s-": 33.0}
+        for k, val in truth.items():
+            lo, hi = fit.side_ci[k]
+            hits[k] += lo <= val <= hi
+        for k, val in (("F_c", 3.0), ("F_s", 2.0)):
+            lo, hi = fit.asym_ci[k]
+            hits[f"a{k}"] += lo <= val <= hi
+        lo, hi = fit.ci["k_f"]
+        hits["k_f"] += lo <= 65.0 <= hi
+    assert all(h >= 16 for h in hits.values()), hits
+
+
+def test_one_level_for_both_ways_misfits_an_asymmetric_drive():
+    # F_c 27.5 N towards +x, 21.5 N towards -x: one F_c for both ways (main's fit) lands
+    # near the mean with a residual of about 3 N and an interval some 9 N wide, where the
+    # fit by direction resolves each direction to within 0.1 N
+    sym = _fit(_asym_project(3.0, 0.0), 21, by_direction=False)
+    assert sym.asym == {} and sym.rms > 2.0
+    assert sym.ci["F_c"][1] - sym.ci["F_c"][0] > 5.0
+    both = _fit(_asym_project(3.0, 0.0), 21)
+    for k, val in (("F_c+", 27.5), ("F_c-", 21.5)):
+        lo, hi = both.side_ci[k]
+        assert lo <= val <= hi and hi - lo < 0.2
+    assert both.rms < 0.1
+
+
+def test_cli_by_direction_table_and_save(tmp_path: Path):
+    from epid.simlog import write_log
+
+    sim = run_experiment("friction", _asym_project(3.0, 2.0), seed=5)
+    log = write_log(sim, tmp_path / "asym.csv")
+    proj = tmp_path / "p.toml"
+    r = runner.invoke(app, ["friction", str(log), "--save", "--project", str(proj)])
+    assert r.exit_code == 0, r.output
+    assert "F_c towards +x" in r.stdout and "F_c asymmetry (+x - -x)/2" in r.stdout
+    fr = load_project(proj).friction(False)
+    assert_allclose([fr.F_c_asym, fr.F_s_asym], [3.0, 2.0], rtol=0.02)
+    assert_allclose([fr.coulomb(1), fr.coulomb(-1)], [27.5, 21.5], rtol=0.005)
+    # a symmetric drive saves no asymmetry (its interval holds 0)
+    r = runner.invoke(app, ["friction", str(DATA / "friction.csv"), "--save", "--project",
+                            str(tmp_path / "q.toml")])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    q = load_project(tmp_path / "q.toml").friction(False)
+    assert q.F_c_asym == 0.0 and q.F_s_asym == 0.0
+
+
+def test_bias_and_direction_together_are_refused():
+    segs = [_seg(v, stribeck(v, **TRUTH)) for v in (0.01, 0.05, 0.2, -0.01, -0.05, -0.2)]
+    with pytest.raises(DataError, match="look the same"):
+        fit_stribeck(segs, bias=True, by_direction=True)

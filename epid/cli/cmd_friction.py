@@ -191,8 +191,16 @@ def friction(
     constant speeds both ways, and the chamber pressures p_A, p_B (either may be absent:
     a vented chamber; a single pressure given as --col p=N counts as p_A, the chamber that
     pushes towards +x). On each stretch of constant speed F_f = F + A (p_A - p_B); the fit
-    gives F_c, F_s, v_s, delta and k_f with 95 % intervals. --save writes F_c, F_s, v_s,
-    delta to [friction.unloaded] (or .loaded) and k_f to [plant].
+    gives F_c, F_s, v_s, delta and k_f with 95 % intervals.
+
+    With moves both ways F_c (and F_s, v_s when the speeds span the Stribeck region each
+    way) are fitted per direction: the table gives their mean, each direction's value and
+    the asymmetry (+x - -x)/2 with its interval; k_f and delta are shared. A force sensor's
+    zero error looks exactly like an asymmetry of F_c: --bias fits the offset with one F_c
+    for both ways instead.
+
+    --save writes F_c, F_s, v_s, delta (and F_c_asym, F_s_asym: the asymmetry when its
+    interval excludes zero, else 0) to [friction.unloaded] (or .loaded) and k_f to [plant].
 
     Example: epid friction data/friction.csv --plot friction.png
     """
@@ -216,7 +224,7 @@ def friction(
 
 
 def _render_friction(run: Run) -> None:
-    from epid.identify.friction import NAMES, UNITS
+    from epid.identify.friction import NAMES, SIDED, UNITS
 
     fit = run.result
     rows = []
@@ -227,10 +235,21 @@ def _render_friction(run: Run) -> None:
                 rows.append((name, "not identified", ""))
             continue
         lo, hi = fit.ci.get(name, (float("nan"), float("nan")))
-        rows.append((name, val, UNITS[name], lo, hi))
+        label = f"{name} (mean of both ways)" if name in fit.asym else name
+        rows.append((label, val, UNITS[name], lo, hi))
     print_table(
         rows,
         header=("parameter", "value", "unit", CI_LOW, CI_HIGH),
         title=f"Stribeck friction, Eq. 2 ({fit.model}; {len(fit.segments)} segments, "
         f"rms {fit.rms:.3g} N)",
     )
+    if not fit.by_direction:
+        return
+    rows = []
+    for name in (k for k in SIDED if k in fit.asym):
+        unit = UNITS[name]
+        rows.append((f"{name} towards +x", fit.side(name, 1), unit, *fit.side_ci[f"{name}+"]))
+        rows.append((f"{name} towards -x", fit.side(name, -1), unit, *fit.side_ci[f"{name}-"]))
+        rows.append((f"{name} asymmetry (+x - -x)/2", fit.asym[name], unit, *fit.asym_ci[name]))
+    typer.echo("")
+    print_table(rows, header=("by direction", "value", "unit", CI_LOW, CI_HIGH))
