@@ -1029,6 +1029,11 @@ def _fill_missing(table: _Table, cols: dict[str, int], raw: dict[str, np.ndarray
     for role in order:
         vals = raw[role][lo:hi]
         mask = np.isnan(vals) if role in gaps else None
+        if mask is not None and mask.all():  # nothing left to interpolate from
+            raise DataError(
+                f"{table.path}: {table.quoted(cols[role])} (role '{role}') has no value in "
+                "the rows where the other columns are complete; fill it or cut the log"
+            )
         if mask is not None and mask.any():
             idx = np.arange(lo, hi, dtype=np.float64)
             x = raw["t"] if role != "t" and "t" in raw else idx  # t is filled first

@@ -636,3 +636,15 @@ def test_logopts_is_import_light():
         "import sys, epid.cli.logopts; sys.exit(any(m in sys.modules for m in ('numpy', 'pandas')))"
     )
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_a_column_empty_in_every_complete_row_is_a_data_error(tmp_path):
+    # found by test_hysteresis's property test: t is missing in the one row where u_A and
+    # up_A are both present, so nothing is left to interpolate it from (was a numpy
+    # ValueError, 'array of sample points is empty')
+    f = tmp_path / "gap.csv"
+    f.write_text("t,u_A,up_A\n0.000,0.000\n,0.000,0.000\n0.000\n")
+    with pytest.raises(DataError, match=r"column 't' \(role 't'\) has no value"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EpidWarning)
+            read_log(f, ["u_A", "p_A"], transducer=Transducer())
