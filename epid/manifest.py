@@ -86,10 +86,14 @@ def load_manifest(folder: Path) -> Manifest:
         raise DataError(
             f"{path}: no manifest; write one naming each log (see 'epid run --help' for an example)"
         )
+    if not path.is_file():
+        raise DataError(f"{path} is not a file; the manifest must be a TOML file of that name")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise DataError(f"{path}: not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise DataError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     entries: dict[str, Entry] = {}
     for name, body in data.items():
         if name not in EXPERIMENTS:
@@ -102,13 +106,28 @@ def load_manifest(folder: Path) -> Manifest:
                 f"{path}: [{name}] has unknown key(s) {', '.join(sorted(extra))}; "
                 f"known: {', '.join(sorted(_KEYS))}"
             )
-        f = folder / str(body["file"])
+        if not isinstance(body["file"], str):
+            raise DataError(f'{path}: [{name}] file must be a text, file = "LOG.csv"')
+        f = folder / body["file"]
         if not f.exists():
             raise DataError(f"{path}: [{name}] file {f} does not exist")
+        if not f.is_file():
+            raise DataError(f"{path}: [{name}] file {f} is not a file")
         cols = body.get("columns", {})
         units = body.get("units", {})
         if not isinstance(cols, dict) or not isinstance(units, dict):
             raise DataError(f"{path}: [{name}] columns and units must be tables (role = value)")
+        for role, value in cols.items():
+            if isinstance(value, bool) or not isinstance(value, str | int):
+                raise DataError(
+                    f"{path}: [{name}] columns.{role} = {value!r}: give a column name "
+                    f'("u_A") or a 0-based index (3)'
+                )
+        for role, value in units.items():
+            if not isinstance(value, str):
+                raise DataError(
+                    f'{path}: [{name}] units.{role} = {value!r}: give a unit as text ("V", "bar")'
+                )
         valve = str(body.get("valve", "A")).upper()
         if valve not in ("A", "B"):
             raise DataError(f'{path}: [{name}] valve must be "A" or "B"')
