@@ -1,18 +1,16 @@
 """The command line. ``epid.cli.app`` holds the Typer app; :func:`main` is the entry point.
 
 Nothing is imported here at import time: the console script imports this package first,
-and :func:`main` imports the app inside its ``try``, so a Ctrl-C while the interpreter is
-still loading the app ends quietly (exit code 130) instead of with a traceback.
+and :func:`main` imports the app inside its ``try``, so a Ctrl-C while the app is still
+loading ends quietly (``epid: interrupted``, exit code 130) instead of with a traceback.
+(The few milliseconds before this package is imported belong to the interpreter's own
+start-up and the console-script wrapper, which no package can guard.)
 """
-
-from __future__ import annotations
-
-from typing import Any
 
 __all__ = ["app", "main"]
 
 
-def main() -> None:
+def main():  # noqa: ANN201 (no typing import here: see the module docstring)
     """Entry point of the ``epid`` console script and of ``python -m epid``."""
     import sys
 
@@ -25,7 +23,7 @@ def main() -> None:
         sys.exit(130)
 
 
-def __getattr__(name: str) -> Any:  # ``from epid.cli import app``, loaded on first use
+def __getattr__(name):  # noqa: ANN001, ANN202 (``from epid.cli import app``, on first use)
     if name == "app":
         from epid.cli.app import app
 

@@ -72,6 +72,7 @@ def breakaway(ctx: Fit, loaded: LoadedOpt = False, offset: OffsetOpt = Offset.st
         payload=run.result.to_dict(),
         units=run.result.units(),
         render=lambda: _render_breakaway(run),
+        columns=run.data.columns,
         plot=lambda path: plot_breakaway(run, path),
         updates=lambda: breakaway_updates(run, loaded, offset.value),
         source=f"epid breakaway {ctx.log} ({key})",
@@ -157,6 +158,7 @@ def friction(
         payload={**fit.to_dict(), "area": run.info["area"]},
         units={**fit.units(), "area": "m^2"},
         render=lambda: _render_friction(run),
+        columns=run.data.columns,
         plot=plot,
         updates=lambda: friction_updates(run, ctx.project, loaded),
     )

@@ -66,6 +66,7 @@ def fit_step(ctx: Fit, no_dead_time: NoDeadTimeOpt = False) -> Outcome:
         payload={**payload, **res.to_dict()},
         units=res.units(run.info["y_unit"], run.info["u_unit"]),
         render=lambda: _render_fit_step(run),
+        columns=run.data.columns,
         plot=lambda path: plot_fit_step(run, path),
         updates=lambda: step_updates(run),
     )
@@ -171,6 +172,7 @@ def calibrate(ctx: Fit) -> Outcome:
         payload={"file": str(ctx.log), **cal.to_dict()},
         units=cal.units(),
         render=lambda: _render_calibrate(run),
+        columns=run.data.columns,
         plot=plot,
         updates=lambda: calibrate_updates(run),
     )
@@ -252,6 +254,7 @@ def hysteresis(ctx: Fit, valve: ValveOpt = None) -> Outcome:
         payload={**payload, **hy.to_dict()},
         units=hy.units(),
         render=lambda: _render_hysteresis(run),
+        columns=run.data.columns,
         plot=plot,
         updates=lambda: hysteresis_updates(run),
         saved_note=f"; the controller's command limits are now {lo:.3g}-{hi:.3g} V",

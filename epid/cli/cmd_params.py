@@ -36,7 +36,10 @@ def params_cmd(
         check_writable(path, force)
         proj = load_project(None) if project is None or not path.exists() else load_project(path)
         save_project(proj, path)
-        typer.echo(f"wrote {path} (every key, values in SI units; edit it, then 'epid params')")
+        if json_out:
+            print_json({"file": str(path), "written": True}, {})
+        else:
+            typer.echo(f"wrote {path} (every key, values in SI units; edit it, then 'epid params')")
         return
     proj, _ = open_project(project, must_exist=True)
     rows = proj.rows()

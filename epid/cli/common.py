@@ -115,10 +115,13 @@ def open_project(project: Path | None, *, must_exist: bool = False) -> tuple[Pro
     ``must_exist``: a ``--project`` that does not exist is an error rather than the
     paper's defaults.
     """
+    from epid.cli.style import detail
     from epid.params import DEFAULT_PROJECT, load_project
 
     proj = load_project(project, allow_missing=not must_exist)
-    return proj, Path(project) if project is not None else DEFAULT_PROJECT
+    path = Path(project) if project is not None else DEFAULT_PROJECT
+    detail(f"project: {path}" if path.is_file() else "project: none, the paper's defaults")
+    return proj, path
 
 
 # ------------------------------------------------------------------------- output paths

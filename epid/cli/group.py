@@ -17,6 +17,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+import typer
 from typer.core import TyperGroup
 
 try:  # typer >= 0.20 carries its own click
@@ -101,7 +102,7 @@ class EpidGroup(TyperGroup):
         except ClickException as exc:
             report_error(_message(exc), exc.exit_code, _json_wanted(args))
             code = exc.exit_code
-        except click_exceptions.Abort:
+        except typer.Abort:
             report_error("aborted", 1, _json_wanted(args))
             code = 1
         if standalone_mode:

@@ -36,7 +36,7 @@ import typer
 from epid.cli.common import _probe, check_plot, command, open_project, print_json
 from epid.cli.logopts import COLUMN_OPTIONS, ColOpt, LogArg, UnitOpt
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt
-from epid.cli.style import note
+from epid.cli.style import detail, note
 
 if TYPE_CHECKING:
     from epid.params import Project
@@ -94,6 +94,8 @@ class Outcome:
         under ``--save``, so it may refuse (a log that cannot give them).
     source
         The ``[sources]`` text of the saved values (default ``epid NAME LOG``).
+    columns
+        The log's columns used, role -> column name (shown under ``-v``).
     saved_note
         Appended to the ``saved ...`` line (what the saved values now mean).
     """
@@ -105,6 +107,7 @@ class Outcome:
     updates: Callable[[], Updates] | None = None
     source: str | None = None
     saved_note: str = ""
+    columns: dict[str, str] | None = None
 
 
 _P = inspect.Parameter
@@ -192,6 +195,8 @@ def _run(
         _probe(folder, path)
     ctx = Fit(log, proj, path, save, json_out, column_options, col, unit)
     out = body(ctx, **own)
+    if out.columns:
+        detail(f"{log}: " + ", ".join(f"{role} = column {c}" for role, c in out.columns.items()))
     if plot is not None and out.plot is not None:
         out.plot(plot)
     saved = None
