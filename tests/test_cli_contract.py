@@ -167,10 +167,12 @@ UNWRITABLE = [
     ["tune", "--plot", "/proc/epid-test.png"],
     ["simulate", "step", "--out", "/proc/epid-test.csv"],
     ["fit-step", str(DATA / "step.csv"), "--plot", "/proc/epid-step.png"],
+    ["tune", "--save", "--project", "/proc/epid-test.toml"],
+    ["fit-step", str(DATA / "step.csv"), "--save", "--project", "/proc/epid-test.toml"],
 ]
 
 
-@pytest.mark.parametrize("args", UNWRITABLE, ids=lambda a: " ".join(a[:2]))
+@pytest.mark.parametrize("args", UNWRITABLE, ids=lambda a: " ".join(a[:1] + a[-2:]))
 def test_unwritable_output_is_one_line_before_any_work(args):
     t0 = time.perf_counter()
     r = runner.invoke(app, args)

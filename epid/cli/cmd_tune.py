@@ -7,8 +7,9 @@ from typing import Annotated
 import typer
 
 from epid.cli.bounds import bounded
-from epid.cli.common import check_plot, command, open_project, print_json, print_table
+from epid.cli.common import check_plot, check_save, command, open_project, print_json
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt, loaded_option
+from epid.cli.render import print_table
 from epid.cli.style import note
 
 __all__ = ["commands"]
@@ -61,6 +62,8 @@ def tune_cmd(
 
     proj, path = open_project(project)
     check_plot(plot, force)
+    if save:
+        check_save(path)
     res = tune(proj, loaded=loaded, load_mass=load_mass, D2=D2, D3=D3, D4=D4)
     if plot is not None:
         from epid.plots.tune import plot_tuning

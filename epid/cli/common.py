@@ -39,6 +39,7 @@ __all__ = [
     "SaveOpt",
     "check_folder",
     "check_plot",
+    "check_save",
     "check_writable",
     "command",
     "err",
@@ -153,6 +154,15 @@ def check_writable(path: Path, force: bool) -> None:
     if not parent.is_dir():
         raise UsageError(f"{path}: {parent} is not a folder")
     _probe(parent, path)
+
+
+def check_save(path: Path) -> None:
+    """``--save``: the project file's folder exists and takes a new file (the save writes a
+    temporary file beside it, then renames it), checked before any work."""
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise UsageError(f"{path}: folder {folder} does not exist (--save writes there)")
+    _probe(folder, Path(path))
 
 
 def check_plot(path: Path | None, force: bool) -> None:

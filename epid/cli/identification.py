@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
-from epid.cli.common import _probe, check_plot, command, open_project, print_json
+from epid.cli.common import check_plot, check_save, command, open_project, print_json
 from epid.cli.logopts import COLUMN_OPTIONS, ColOpt, LogArg, UnitOpt
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt
 from epid.cli.style import detail, note
@@ -187,12 +187,7 @@ def _run(
     proj, path = open_project(project)
     check_plot(plot, force)
     if save:
-        folder = path.parent
-        if not folder.is_dir():
-            from epid.errors import UsageError
-
-            raise UsageError(f"{path}: folder {folder} does not exist (--save writes there)")
-        _probe(folder, path)
+        check_save(path)
     ctx = Fit(log, proj, path, save, json_out, column_options, col, unit)
     out = body(ctx, **own)
     if out.columns:
