@@ -10,7 +10,9 @@ quantisation) and the potentiometer position (quantised to one ADC count, 0.244 
 
 ==============  ===========================================================================
 ``step``        piston locked at mid-stroke; valve A steps 1.2 -> 1.7 -> 2.2 -> 2.7 -> 3.1
-                and back 2.6 -> 2.1 -> 1.6 V, 2 s each (the paper's Figure 7 staircase)
+                and back 2.6 -> 2.1 -> 1.6 V, 2 s each (the paper's Figure 7 staircase;
+                ``u_lo``, ``u_hi`` map it onto another range, for a valve whose linear part
+                is elsewhere)
 ``sweep``       piston locked; valve A 0 -> 5 -> 0 V in 0.01 V increments, 0.4 s each, one
                 row per increment taken at its end (quasi-static, Figure 2a)
 ``calibration`` reference pressures 0 .. 0.5 MPa up and down against the transducer
@@ -122,8 +124,29 @@ def run_schedule(
 # ------------------------------------------------------------------------ experiments
 
 
-def step(project: Project, loaded: bool, config: SimConfig, hold: float = 2.0) -> SimLog:
-    levels = [1.2, 1.7, 2.2, 2.7, 3.1, 2.6, 2.1, 1.6]
+STEP_LEVELS = (1.2, 1.7, 2.2, 2.7, 3.1, 2.6, 2.1, 1.6)  # V, the paper's Figure 7 staircase
+
+
+def step_levels(u_lo: float = 1.2, u_hi: float = 3.1) -> list[float]:
+    """The staircase :data:`STEP_LEVELS` mapped linearly onto ``u_lo .. u_hi`` [V] (the
+    paper's levels exactly for the default 1.2 .. 3.1 V)."""
+    lo, hi = STEP_LEVELS[0], max(STEP_LEVELS)
+    if (u_lo, u_hi) == (lo, hi):
+        return list(STEP_LEVELS)
+    if not 0.0 <= u_lo < u_hi <= 5.0:
+        raise UsageError(f"step: need 0 <= u_lo < u_hi <= 5 V, got {u_lo} .. {u_hi} V")
+    return [u_lo + (u - lo) * (u_hi - u_lo) / (hi - lo) for u in STEP_LEVELS]
+
+
+def step(
+    project: Project,
+    loaded: bool,
+    config: SimConfig,
+    hold: float = 2.0,
+    u_lo: float = 1.2,
+    u_hi: float = 3.1,
+) -> SimLog:
+    levels = step_levels(u_lo, u_hi)
     cfg = dataclasses.replace(config, clamp_x=0.5 * project.plant.stroke)
 
     def schedule(t: float) -> tuple[float, float]:
@@ -250,7 +273,8 @@ def ramp(
                         "direction": 1 if active == "A" else -1,
                         "t_break": moved_at,
                         "u_co": vA if active == "A" else vB,
-                        "F_s": project.friction(loaded).F_s,
+                        "F_s": project.friction(loaded).breakaway(1 if active == "A" else -1),
+                        "F_c": project.friction(loaded).coulomb(1 if active == "A" else -1),
                     }
                 )
             if t_end is None and abs(drive.x - x_start) >= travel:
@@ -272,6 +296,8 @@ def ramp(
         "events": events,
         "F_s": fr.F_s,
         "F_c": fr.F_c,
+        "F_s_asym": fr.F_s_asym,
+        "F_c_asym": fr.F_c_asym,
         "rate": rate,
         "u_hold": u_hold,
         "A": project.plant.A,
@@ -287,10 +313,13 @@ def ramp(
 
 
 def _stribeck(v: float, fr, k_f: float) -> float:
+    """Eq. 2 at velocity v [m/s], with the direction's F_s and F_c."""
     if v == 0.0:
         return 0.0
     av = abs(v)
-    mag = fr.F_c + (fr.F_s - fr.F_c) * math.exp(-((av / fr.v_s) ** fr.delta)) + k_f * av
+    d = 1 if v > 0 else -1
+    F_s, F_c = fr.breakaway(d), fr.coulomb(d)
+    mag = F_c + (F_s - F_c) * math.exp(-((av / fr.v_s) ** fr.delta)) + k_f * av
     return math.copysign(mag, v)
 
 
@@ -352,6 +381,8 @@ def friction(
     truth = {
         "F_s": fr.F_s,
         "F_c": fr.F_c,
+        "F_s_asym": fr.F_s_asym,
+        "F_c_asym": fr.F_c_asym,
         "v_s": fr.v_s,
         "delta": fr.delta,
         "k_f": pl.k_f,

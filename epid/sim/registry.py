@@ -127,7 +127,13 @@ EXPERIMENTS: dict[str, Experiment] = {
             "step",
             f"{_EXP}:step",
             "valve A stepped 1.2-3.1 V and back, piston locked (Figure 7)",
-            {"hold": Param(2.0, "s", "time at each level", 0.05, 600.0)},
+            {
+                "hold": Param(2.0, "s", "time at each level", 0.05, 600.0),
+                "u_lo": Param(
+                    1.2, "V", "lowest level (the staircase is mapped onto u_lo .. u_hi)", 0.0, 5.0
+                ),
+                "u_hi": Param(3.1, "V", "highest level", 0.0, 5.0),
+            },
         ),
         Experiment(
             "sweep",
