@@ -82,4 +82,7 @@ COMMAND_MODULES = (
     cmd_export,  # export-c
 )
 for _module in COMMAND_MODULES:
-    app.add_typer(_module.commands)
+    # the module's commands and groups join the app itself (typer's add_typer without a
+    # name does this only from typer 0.15 on; pyproject allows 0.12)
+    app.registered_commands.extend(_module.commands.registered_commands)
+    app.registered_groups.extend(_module.commands.registered_groups)

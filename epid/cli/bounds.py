@@ -52,6 +52,10 @@ class Bounds:
     def describe(self) -> str:
         return describe_range(self.lo, self.hi, self.unit)
 
+    @property
+    def __name__(self) -> str:  # click < 8.2 (typer < 0.20) names a parser's type by it
+        return "integer" if self.integer else "float"
+
 
 def bounded(
     name: str,
@@ -84,6 +88,10 @@ class Choices:
     """A text option that takes one of ``choices`` (typer's ``parser``)."""
 
     choices: tuple[str, ...]
+
+    @property
+    def __name__(self) -> str:  # see Bounds.__name__
+        return "choice"
 
     def __call__(self, text: Any) -> str:
         if text not in self.choices:

@@ -96,11 +96,11 @@ class EpidGroup(TyperGroup):
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
             code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
-        except click_exceptions.NoArgsIsHelpError as exc:
-            exc.show()
-            code = exc.exit_code
         except ClickException as exc:
-            report_error(_message(exc), exc.exit_code, _json_wanted(args))
+            if type(exc).__name__ == "NoArgsIsHelpError":  # click >= 8.2: the help, as is
+                exc.show()
+            else:
+                report_error(_message(exc), exc.exit_code, _json_wanted(args))
             code = exc.exit_code
         except typer.Abort:
             report_error("aborted", 1, _json_wanted(args))
