@@ -13,7 +13,6 @@ path is checked (before any work) is :func:`check_writable` / :func:`check_plot`
 from __future__ import annotations
 
 import functools
-import os
 import tempfile
 import warnings
 from collections.abc import Callable, Iterable
@@ -189,6 +188,4 @@ def check_folder(out: Path, force: bool) -> None:
         existing = existing.parent
     if not existing.is_dir():
         raise UsageError(f"{out}: {existing} is not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise UsageError(f"{out}: cannot write into {existing} (permission denied)")
     _probe(existing, out)
