@@ -49,6 +49,8 @@ OUT_OF_RANGE = [
     (["tune", "--D2", "1e-10"], "--D2"),
     (["tune", "--D2", "1e-6"], "--D2"),
     (["tune", "--load-mass", "1e20"], "--load-mass"),
+    (["simulate", "step", "--seed", "-1"], "--seed"),
+    (["simulate", "calibration", "--readings", "1e9"], "--readings"),
 ]
 
 _CHILD = """
@@ -102,6 +104,7 @@ def test_every_numeric_option_of_simulate_and_tune_declares_its_range():
     assert found[("tune", "--D2")] == Bounds(0.01, 0.99, "")
     assert found[("tune", "--load-mass")] == Bounds(0.0, 1000.0, "kg")
     assert found[("simulate calibration", "--readings")].integer
+    assert found[("simulate step", "--seed")] == Bounds(0, 2**32 - 1, "", integer=True)
     cmds = {c for c, _ in found}
     assert {f"simulate {e}" for e in ("step", "sweep", "calibration", "ramp", "friction")} <= cmds
 

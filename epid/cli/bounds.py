@@ -12,6 +12,7 @@ option is an instance of :class:`Bounds` on its typer parameter, so
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -34,20 +35,26 @@ class Bounds:
     integer: bool = False
 
     def __call__(self, text: Any) -> float | int:
-        """Parse one option value (typer's ``parser``): the number, or BadParameter."""
+        """Parse one option value (typer's ``parser``): the number, or BadParameter.
+
+        A whole-number option is read as an int (exact, whatever its size: a seed).
+        """
+        if self.integer:
+            try:
+                n = int(str(text).strip())
+            except ValueError:
+                n = _whole(text)
+            if (self.lo is not None and n < self.lo) or (self.hi is not None and n > self.hi):
+                raise typer.BadParameter(f"{text}: {self.describe()}")
+            return n
         try:
             float(text)
         except (TypeError, ValueError):
             raise typer.BadParameter(f"{text!r} is not a number") from None
         try:
-            x = check_range("value", text, self.lo, self.hi, self.unit)
+            return check_range("value", text, self.lo, self.hi, self.unit)
         except UsageError:
             raise typer.BadParameter(f"{text}: {self.describe()}") from None
-        if self.integer:
-            if x != int(x):
-                raise typer.BadParameter(f"{text}: must be a whole number")
-            return int(x)
-        return x
 
     def describe(self) -> str:
         return describe_range(self.lo, self.hi, self.unit)
@@ -55,6 +62,17 @@ class Bounds:
     @property
     def __name__(self) -> str:  # click < 8.2 (typer < 0.20) names a parser's type by it
         return "integer" if self.integer else "float"
+
+
+def _whole(text: Any) -> int:
+    """``1e6`` as 1000000; anything not a whole number is a BadParameter."""
+    try:
+        x = float(text)
+    except (TypeError, ValueError):
+        x = float("nan")
+    if not (math.isfinite(x) and x.is_integer()):
+        raise typer.BadParameter(f"{text!r} is not a whole number")
+    return int(x)
 
 
 def bounded(

@@ -48,7 +48,7 @@ commands.add_typer(simulate, name="simulate")
 _P = inspect.Parameter
 
 LoadedOpt = loaded_option("With the load mass m_L.")
-SeedOpt = Annotated[int, typer.Option("--seed", help="Noise seed.")]
+SeedOpt = Annotated[int, bounded("--seed", 0, 2**32 - 1, help="Noise seed.", integer=True)]
 NoNoiseOpt = Annotated[
     bool, typer.Option("--no-noise", help="No sensor noise (quantisation stays).")
 ]

@@ -59,12 +59,16 @@ def span(lo: float | None, hi: float | None, unit: str = "") -> str:
     """``"within 0.05 .. 600 s"``, ``"at least 0 N"``, ``"at most 5 V"``, ``"finite"``."""
     u = f" {unit}" if unit and unit != "1" else ""
     if lo is not None and hi is not None:
-        return f"within {lo:g} .. {hi:g}{u}"
+        return f"within {_num(lo)} .. {_num(hi)}{u}"
     if lo is not None:
-        return f"at least {lo:g}{u}"
+        return f"at least {_num(lo)}{u}"
     if hi is not None:
-        return f"at most {hi:g}{u}"
+        return f"at most {_num(hi)}{u}"
     return "finite"
+
+
+def _num(x: float) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
 
 
 @dataclass(frozen=True)
