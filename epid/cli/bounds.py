@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import typer
 
@@ -25,8 +24,9 @@ from epid.sim.registry import check_range, describe_range
 __all__ = ["Bounds", "Choices", "bounded", "choice", "declared_ranges"]
 
 
-@dataclass(frozen=True)
-class Bounds:
+# NamedTuple, not a dataclass: it is built when the CLI is imported, and a frozen dataclass
+# costs 1-2 ms each there (``epid --help``), a NamedTuple a tenth of that.
+class Bounds(NamedTuple):
     """A closed range ``lo .. hi`` in ``unit`` (None: no bound on that side); finite only."""
 
     lo: float | None
@@ -101,8 +101,7 @@ def bounded(
     )
 
 
-@dataclass(frozen=True)
-class Choices:
+class Choices(NamedTuple):
     """A text option that takes one of ``choices`` (typer's ``parser``)."""
 
     choices: tuple[str, ...]

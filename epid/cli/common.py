@@ -13,7 +13,6 @@ path is checked (before any work) is :func:`check_writable` / :func:`check_plot`
 from __future__ import annotations
 
 import functools
-import tempfile
 import warnings
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -129,6 +128,8 @@ def open_project(project: Path | None, *, must_exist: bool = False) -> tuple[Pro
 
 def _probe(folder: Path, target: Path) -> None:
     """Refuse a folder that cannot take a new file (read-only, /proc, no permission)."""
+    import tempfile  # here, not at the top: it costs `epid --help` ~10 ms
+
     try:
         with tempfile.TemporaryFile(dir=folder):
             pass

@@ -27,9 +27,8 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import typer
 
@@ -46,8 +45,9 @@ __all__ = ["Fit", "Outcome", "identification"]
 Updates = dict[str, dict[str, float]]
 
 
-@dataclass(frozen=True)
-class Fit:
+# NamedTuple, not a dataclass: it is built when the CLI is imported, and a frozen dataclass
+# costs 1-2 ms each there (``epid --help``), a NamedTuple a tenth of that.
+class Fit(NamedTuple):
     """What the shared path hands an identification body: the log, the project, the
     column options as given, and the output flags (``save``: --save was given)."""
 
@@ -56,7 +56,7 @@ class Fit:
     project_path: Path
     save: bool
     json: bool
-    column_options: dict[str, str | None] = field(default_factory=dict)
+    column_options: dict[str, str | None]
     col: list[str] | None = None
     unit: list[str] | None = None
 
@@ -77,8 +77,7 @@ class Fit:
         )
 
 
-@dataclass(frozen=True)
-class Outcome:
+class Outcome(NamedTuple):
     """What an identification body returns to the shared path.
 
     Parameters

@@ -20,8 +20,7 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from epid.errors import UsageError
 
@@ -71,8 +70,9 @@ def _num(x: float) -> str:
     return str(x) if isinstance(x, int) else f"{x:g}"
 
 
-@dataclass(frozen=True)
-class Param:
+# NamedTuple, not a dataclass: it is built when the CLI is imported, and a frozen dataclass
+# costs 1-2 ms each there (``epid --help``), a NamedTuple a tenth of that.
+class Param(NamedTuple):
     """One option of an experiment, in SI units (the CLI may show it scaled: ``cli_unit``).
 
     ``lo`` / ``hi``: the accepted range, inclusive. ``choices``: for a text option.
@@ -101,8 +101,7 @@ class Param:
         return int(x) if self.integer else x
 
 
-@dataclass(frozen=True)
-class Experiment:
+class Experiment(NamedTuple):
     """A simulator experiment: the function that runs it, a one-line description, options.
 
     ``target`` is ``"module:function"``; the function is ``f(project, loaded, config,
@@ -112,7 +111,7 @@ class Experiment:
     name: str
     target: str
     help: str
-    options: dict[str, Param] = field(default_factory=dict)
+    options: dict[str, Param]
     closed_loop: bool = False
 
     @property
