@@ -96,21 +96,31 @@ def step_updates(run: Run) -> dict[str, dict[str, float]]:
 
 
 def plot_fit_step(run: Run, path: Path) -> Path:
+    """The fit-step figure: the output in MPa (residual in kPa) for a pressure log, in its
+    own raw unit otherwise; the axes named by the log's columns, units as read."""
     from epid.identify.step import step_model
-    from epid.plots.step import plot_step_fit
+    from epid.plots.step import StepAxes, plot_step_fit
 
     res, data = run.result, run.data
     yhat = step_model(
         data.t, data["u"], res.T_p, res.K_p, res.dead_time, res.initial_level,
         run.info["width"], z0=res.z_initial,
     )  # fmt: skip
+    u_name = _plain(data.columns["u"])
     if run.info["pressure"]:
-        scale, ylab = 1e-6, "p [MPa]"
+        axes = StepAxes("p", "MPa", 1e-6, "kPa", 1e-3, u_name, run.info["u_unit"])
     else:
-        scale, ylab = 1.0, f"{data.columns['p']} (raw)"
-    plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, ylab, scale,
-                  f"{data.columns['u']} [{run.info['u_unit']}]")  # fmt: skip
+        y_name = _plain(data.columns["p"])
+        axes = StepAxes(y_name, "raw", 1.0, "raw", 1.0, u_name, run.info["u_unit"])
+    plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, axes)
     return Path(path)
+
+
+def _plain(header: str) -> str:
+    """A column header without its unit: ``u_A [V]`` -> ``u_A``, ``p (bar)`` -> ``p``."""
+    import re
+
+    return re.sub(r"\s*[\[(][^\])]*[\])]\s*$", "", header.strip()) or header.strip()
 
 
 # ---------------------------------------------------------------------------- calibrate
@@ -259,11 +269,16 @@ def breakaway_updates(
     return {section: {"F_s": run.result.mean("F_s"), "u_co": u_save}}
 
 
-def plot_breakaway(run: Run, path: Path) -> Path:
+def plot_breakaway(run: Run, path: Path, offset: str = "static") -> Path:
+    """The breakaway figure, with the offset that ``--save`` writes for ``offset`` marked."""
     from epid.plots.friction import plot_breakaway as _plot
 
     d = run.data
-    _plot(run.result, d.t, d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"], path)
+    key = "u_static" if offset == "static" else "u_co"
+    value = run.result.mean(key)
+    what = "static equivalent u_static" if key == "u_static" else "the logged u_co"
+    saved = None if value is None else (float(value), f"mean {what}; --save writes it")
+    _plot(run.result, d.t, d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"], path, saved)
     return Path(path)
 
 

@@ -24,6 +24,7 @@ from epid.margins import (
 )
 from epid.params import Project
 from epid.tuning import sampled_loop, tune
+from tests.figures import layout_problems
 
 P = Project()
 runner = CliRunner()
@@ -252,6 +253,7 @@ def test_tune_plot_marks_the_margins(tmp_path):
     for loop in (m.continuous, m.sampled):
         assert f"GM {loop.gain_margin_db:.1f} dB" in texts
         assert f"PM {math.degrees(loop.phase_margin):.1f} deg" in texts
+    assert layout_problems(fig) == []
     labels = [x.get_text() for x in ax_mag.get_legend().get_texts()]
     assert labels[0].startswith("continuous: GM 25.3 dB, PM 41.4 deg")
     assert labels[1].startswith("sampled, dead time 10 ms: GM 11.7 dB, PM 33.0 deg")

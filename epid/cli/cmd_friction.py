@@ -72,7 +72,7 @@ def breakaway(ctx: Fit, loaded: LoadedOpt = False, offset: OffsetOpt = Offset.st
         payload=run.result.to_dict(),
         units=run.result.units(),
         render=lambda: _render_breakaway(run),
-        plot=lambda path: plot_breakaway(run, path),
+        plot=lambda path: plot_breakaway(run, path, offset.value),
         updates=lambda: breakaway_updates(run, loaded, offset.value),
         source=f"epid breakaway {ctx.log} ({key})",
         saved_note=f" (u_co = {key})",

@@ -1,4 +1,10 @@
-"""Figure of ``epid simulate square --plot``: the closed loop like the paper's Figure 8."""
+"""Figure of ``epid simulate square --plot``: the closed loop like the paper's Figure 8.
+
+Three panels against t [s]: the reference and the measured position [mm]; the error
+x - x_ref [mm] on a scale that shows the settled result (the +/-1 mm band the paper
+quotes, and +/-1 ADC count), where the moves run off the scale; the two valve commands
+[V]. The legends sit above their panels, off the traces.
+"""
 
 from __future__ import annotations
 
@@ -9,28 +15,80 @@ import numpy as np
 
 from epid.plots import figure, save
 
+__all__ = ["ERROR_BAND", "draw_square", "error_limit", "plot_square"]
 
-def plot_square(log: Any, path: Path) -> Path:
-    """Reference and position above [mm], both valve commands below [V], against t [s]."""
+#: The paper's accuracy: "the steady-state error of within +/-1 mm" (m).
+ERROR_BAND = 1e-3
+_TAIL = 0.5  # s, the end of each step that the steady-state error is taken over
+_MIN_LIMIT = 2.5e-3  # m, the error panel shows at least +/-2.5 mm
+
+
+def error_limit(t: np.ndarray, x: np.ndarray, r: np.ndarray) -> float:
+    """Half-height [m] of the error panel: 1.3 x the largest |x - x_ref| at rest (the last
+    0.5 s of each step), at least 2.5 mm, so the settled error and the band are both seen."""
+    T = float(t[1] - t[0]) if t.size > 1 else 1.0
+    n = max(1, int(round(_TAIL / T)))
+    ends = [*(np.nonzero(np.diff(r) != 0)[0] + 1), r.size]
+    tails = [np.abs(x[max(0, i - n) : i] - r[max(0, i - n) : i]) for i in ends[1:]]
+    worst = max((float(a.max()) for a in tails if a.size), default=0.0)
+    return max(_MIN_LIMIT, 1.3 * worst)
+
+
+def _legend_above(ax: Any, ncol: int) -> None:
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol, fontsize=8,
+              frameon=False, borderaxespad=0.2)  # fmt: skip
+
+
+def draw_square(log: Any) -> Any:
+    """The figure (matplotlib Figure) of a square-wave :class:`epid.sim.log.SimLog`."""
     c = log.columns
-    t = np.asarray(c["t [s]"])
-    fig, (ax1, ax2) = figure(2, 1, sharex=True)
-    ax1.step(t, 1e3 * np.asarray(c["r [m]"]), where="post", color="0.4", lw=1.0,
-             label="reference")  # fmt: skip
-    ax1.plot(t, 1e3 * np.asarray(c["x [m]"]), label="position (ADC)")
+    t = np.asarray(c["t [s]"], dtype=float)
+    r = np.asarray(c["r [m]"], dtype=float)
+    x = np.asarray(c["x [m]"], dtype=float)
+    fig, (ax1, ax_e, ax2) = figure(3, 1, sharex=True, figsize=(8, 8.2),
+                                   height_ratios=[2.0, 1.5, 1.0])  # fmt: skip
+    ax1.step(t, 1e3 * r, where="post", color="0.4", lw=1.0, label="reference x_ref")
+    ax1.plot(t, 1e3 * x, color="C0", label="position x (ADC)")
     ax1.set_ylabel("x [mm]")
+    _legend_above(ax1, 2)
+
     res = log.result
     law = res.get("law", "paper")
     which = "loaded" if log.truth.get("loaded") else "unloaded"
-    ax1.set_title(
-        f"square wave, {law} law, {which}: max overshoot "
-        f"{1e3 * res.get('max_overshoot', float('nan')):.2f} mm, max |sse| "
-        f"{1e3 * res.get('max_steady_state_error', float('nan')):.2f} mm"
+    settle = res.get("max_settling_time")
+    fig.suptitle(
+        f"square wave (Figure 8), {law} law, {which}\nworst step: overshoot "
+        f"{1e3 * res.get('max_overshoot', float('nan')):.2f} mm, error at rest "
+        f"{1e3 * res.get('max_steady_state_error', float('nan')):.2f} mm, "
+        + ("not settled (2 % band)" if settle is None else f"settles in {settle:.2f} s (2 %)"),
+        fontsize=10,
     )
-    ax1.legend(loc="lower right")
+
+    lim = error_limit(t, x, r)
+    e = 1e3 * (x - r)
+    ax_e.axhspan(-1e3 * ERROR_BAND, 1e3 * ERROR_BAND, color="C2", alpha=0.15, lw=0,
+                 label="+/-1 mm (the paper)")  # fmt: skip
+    ctrl = log.truth.get("controller") or {}
+    if ctrl.get("K_m") and ctrl.get("K_AD"):
+        count = 1e3 / (ctrl["K_m"] * ctrl["K_AD"])
+        ax_e.axhline(count, color="0.35", lw=0.8, ls="--",
+                     label=f"+/-1 count ({count:.3f} mm)")  # fmt: skip
+        ax_e.axhline(-count, color="0.35", lw=0.8, ls="--")
+    ax_e.axhline(0.0, color="0.6", lw=0.6)
+    ax_e.plot(t, np.clip(e, -1.2e3 * lim, 1.2e3 * lim), color="C0", lw=1.0,
+              label="x - x_ref (moves run off the scale)")  # fmt: skip
+    ax_e.set_ylim(-1e3 * lim, 1e3 * lim)
+    ax_e.set_ylabel("x - x_ref [mm]")
+    _legend_above(ax_e, 3)
+
     ax2.plot(t, c["u_A [V]"], label="u_A (valve A)")
     ax2.plot(t, c["u_B [V]"], label="u_B (valve B)")
     ax2.set_ylabel("command [V]")
     ax2.set_xlabel("t [s]")
-    ax2.legend(loc="upper right")
-    return save(fig, path)
+    _legend_above(ax2, 2)
+    return fig
+
+
+def plot_square(log: Any, path: Path) -> Path:
+    """Write :func:`draw_square` as PNG."""
+    return save(draw_square(log), path)

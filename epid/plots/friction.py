@@ -1,4 +1,4 @@
-"""Figures of ``epid breakaway`` (the ramp with the instants marked) and ``epid friction``."""
+"""Figures of ``epid breakaway`` (the ramp, the onsets, a zoom on each) and ``epid friction``."""
 
 from __future__ import annotations
 
@@ -9,19 +9,35 @@ import numpy as np
 
 from epid.plots import figure, save
 
+__all__ = ["draw_breakaway", "draw_friction", "plot_breakaway", "plot_friction"]
 
-def plot_breakaway(
-    res: Any,
-    t: np.ndarray,
-    u_A: np.ndarray,
-    u_B: np.ndarray,
-    p_A: np.ndarray,
-    p_B: np.ndarray,
-    x: np.ndarray,
-    path: Path,
-) -> Path:
-    """Commands, chamber pressures and position against time; each breakaway marked."""
-    fig, (ax_u, ax_p, ax_x) = figure(3, 1, sharex=True)
+_ZOOM_BEFORE = 0.6  # s before the onset in each zoom
+_ZOOM_AFTER = 0.15  # s after it
+_MAX_ZOOMS = 4
+
+
+def draw_breakaway(
+    res: Any, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray, p_A: np.ndarray,
+    p_B: np.ndarray, x: np.ndarray, saved: tuple[float, str] | None = None,
+) -> Any:  # fmt: skip
+    """The figure (matplotlib Figure): the whole ramp log, then a zoom on each onset.
+
+    Top three panels: commands [V] (the logged u_co at each onset, and the offset that is
+    saved as a line), chamber pressures [MPa], position [mm], each onset dashed. Bottom
+    row: each onset (up to four) on its own scale: the displacement from rest [mm] with
+    the resting band the detector used and the onset's +/- 1 sigma, and the active valve's
+    command [V] on the right axis with the logged u_co and the saved offset.
+    ``saved`` is (value [V], what it is), e.g. (1.858, "static equivalent u_static").
+    """
+    from epid.plots import pyplot
+
+    events = list(res.events)[:_MAX_ZOOMS]
+    ncol = max(1, len(events))
+    fig = pyplot().figure(figsize=(8, 10.5), layout="constrained")
+    gs = fig.add_gridspec(4, ncol, height_ratios=[1, 1, 1, 1.35])
+    ax_u = fig.add_subplot(gs[0, :])
+    ax_p = fig.add_subplot(gs[1, :], sharex=ax_u)
+    ax_x = fig.add_subplot(gs[2, :], sharex=ax_u)
     ax_u.plot(t, u_A, label="u_A")
     ax_u.plot(t, u_B, label="u_B")
     ax_u.set_ylabel("command [V]")
@@ -32,34 +48,68 @@ def plot_breakaway(
     ax_x.set_ylabel("x [mm]")
     ax_x.set_xlabel("t [s]")
     for e in res.events:
-        side = "A" if e.direction > 0 else "B"
         for ax in (ax_u, ax_p, ax_x):
             ax.axvline(e.t_break, color="r", lw=0.8, ls="--")
-        ax_u.plot([e.t_break], [e.u_co], "ro")
-        ax_u.annotate(
-            f"{side}: u_co = {e.u_co:.3f} V",
-            (e.t_break, e.u_co),
-            textcoords="offset points",
-            xytext=(-6, 6),
-            ha="right",
-            fontsize=8,
-        )
-        ax_x.annotate(
-            f"F_s = {e.F_s:.1f} N",
-            (e.t_break, e.x_rest * 1e3),
-            textcoords="offset points",
-            xytext=(-6, -12),
-            ha="right",
-            fontsize=8,
-        )
-    for ax in (ax_u, ax_p, ax_x):
-        ax.legend(loc="upper left", fontsize=8)
-    ax_u.set_title("breakaway: the ramp, and the motion onset (dashed)")
-    return save(fig, path)
+    ax_u.plot([e.t_break for e in res.events], [e.u_co for e in res.events], "ro", ms=5,
+              label="logged u_co at the onset")  # fmt: skip
+    if saved is not None:
+        ax_u.axhline(saved[0], color="C3", lw=1.0, ls=":",
+                     label=f"saved offset {saved[0]:.3f} V ({saved[1]})")  # fmt: skip
+    for ax, n in ((ax_u, 2), (ax_p, 2), (ax_x, 1)):
+        ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=n if ax is not ax_u else 4,
+                  fontsize=7, frameon=False, borderaxespad=0.2)  # fmt: skip
+    fig.suptitle("breakaway: the ramp, the motion onsets (dashed) and a zoom on each",
+                 fontsize=10)  # fmt: skip
+
+    for j, e in enumerate(events):
+        ax = fig.add_subplot(gs[3, j])
+        axc = ax.twinx()
+        w = (t >= e.t_break - _ZOOM_BEFORE) & (t <= e.t_break + _ZOOM_AFTER)
+        tz = t[w] - e.t_break
+        d = (x[w] - e.x_rest) * 1e3 * e.direction  # towards the motion
+        h = 1e3 * e.band
+        ax.axhspan(-h, h, color="0.9", zorder=0, label="resting band")
+        ax.axvspan(-e.sigma_t, e.sigma_t, color="r", alpha=0.15, lw=0, label="onset +/- 1 sigma")
+        ax.axvline(0.0, color="r", lw=0.8, ls="--")
+        ax.plot(tz, d, color="k", lw=1.0, label="displacement from rest")
+        ax.set_ylim(-3.0 * h, 10.0 * h)
+        ax.set_xlim(-_ZOOM_BEFORE, _ZOOM_AFTER)
+        ax.set_xlabel("t - t_break [s]")
+        ax.set_ylabel("x - x_rest [mm]" if e.direction > 0 else "x_rest - x [mm]")
+        u = (u_A if e.direction > 0 else u_B)[w]
+        axc.plot(tz, u, color="C0" if e.direction > 0 else "C1", lw=1.0, label="command")
+        axc.plot([0.0], [e.u_co], "ro", ms=5, label="logged u_co")
+        lo, hi = float(np.min(u)), float(np.max(u))
+        if saved is not None:
+            axc.axhline(saved[0], color="C3", lw=1.0, ls=":", label="saved offset")
+            lo, hi = min(lo, saved[0]), max(hi, saved[0])
+        pad = 0.08 * max(hi - lo, 0.01)
+        axc.set_ylim(lo - pad, hi + pad)
+        side = "A" if e.direction > 0 else "B"
+        axc.set_ylabel(f"u_{side} [V]")
+        ax.set_title(f"{side}: F_s = {e.F_s:.1f} N, u_co = {e.u_co:.3f} V", fontsize=9)
+        if j == 0:
+            handles = [*ax.get_legend_handles_labels()[0], *axc.get_legend_handles_labels()[0]]
+            fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=7,
+                       frameon=False)  # fmt: skip
+    return fig
+
+
+def plot_breakaway(
+    res: Any, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray, p_A: np.ndarray,
+    p_B: np.ndarray, x: np.ndarray, path: Path, saved: tuple[float, str] | None = None,
+) -> Path:  # fmt: skip
+    """Write :func:`draw_breakaway` as PNG."""
+    return save(draw_breakaway(res, t, u_A, u_B, p_A, p_B, x, saved), path)
 
 
 def plot_friction(fit: Any, path: Path) -> Path:
     """Friction force against velocity: the segments' means and the fitted Stribeck curve."""
+    return save(draw_friction(fit), path)
+
+
+def draw_friction(fit: Any) -> Any:
+    """The figure of :func:`plot_friction` (matplotlib Figure)."""
     fig, ax = figure(1, 1)
     v = np.array([s.v for s in fit.segments])
     F = np.array([s.F_f for s in fit.segments])
@@ -86,4 +136,4 @@ def plot_friction(fit: Any, path: Path) -> Path:
     ax.set_xlabel("v [mm/s]")
     ax.set_ylabel("F_f [N]")
     ax.legend(loc="upper left")
-    return save(fig, path)
+    return fig

@@ -9,12 +9,19 @@ import numpy as np
 
 from epid.plots import figure, save
 
+__all__ = ["draw_calibration", "draw_hysteresis", "plot_calibration", "plot_hysteresis"]
+
 
 def plot_calibration(cal: Any, path: Path) -> Path:
     """The transducer line over the points (Figure 1b), and the residuals in % of full scale.
 
     ``cal`` is an :class:`epid.identify.calibration.Calibration`.
     """
+    return save(draw_calibration(cal), path)
+
+
+def draw_calibration(cal: Any) -> Any:
+    """The figure of :func:`plot_calibration` (matplotlib Figure)."""
     fig, (ax, axr) = figure(2, 1, sharex=True)
     u = np.linspace(cal.u_p.min(), cal.u_p.max(), 50)
     ax.plot(cal.u_p, cal.p_ref * 1e-6, "o", ms=4, label="reference points")
@@ -33,14 +40,21 @@ def plot_calibration(cal: Any, path: Path) -> Path:
         f"largest deviation {cal.max_error_fs_percent:.3g} % of "
         f"{cal.full_scale * 1e-6:.4g} MPa full scale"
     )
-    return save(fig, path)
+    return fig
 
 
 def plot_hysteresis(hy: Any, path: Path) -> Path:
     """Both branches of the sweep with the loop model (Figure 2a), and the model's residuals.
 
-    ``hy`` is an :class:`epid.identify.hysteresis.Hysteresis`.
+    ``hy`` is an :class:`epid.identify.hysteresis.Hysteresis`. The shaded range is the one
+    ``--save`` writes as ``[valve] u_lo, u_hi``, the controller's command limits (the
+    model's rising linear range, :meth:`Hysteresis.valve_values`).
     """
+    return save(draw_hysteresis(hy), path)
+
+
+def draw_hysteresis(hy: Any) -> Any:
+    """The figure of :func:`plot_hysteresis` (matplotlib Figure)."""
     fig, (ax, axr) = figure(2, 1, sharex=True, height_ratios=(3, 1))
     k = hy.i_top + 1
     u, p, pm = hy.u, hy.p * 1e-6, hy.p_model * 1e-6
@@ -54,13 +68,16 @@ def plot_hysteresis(hy: Any, path: Path) -> Path:
         lw=1.0,
         label=f"model (play + saturated line), fit {hy.fit_percent:.1f} %",
     )
-    lo, hi = hy.rising.u_lo, hy.rising.u_hi
-    ax.axvspan(lo, hi, color="0.92", zorder=0, label=f"rising linear range {lo:.2f}-{hi:.2f} V")
+    saved = hy.valve_values()  # what --save writes: u_lo, u_hi are the command limits
+    lo, hi = saved["u_lo"], saved["u_hi"]
+    ax.axvspan(lo, hi, color="0.92", zorder=0,
+               label=f"command limits u_lo-u_hi {lo:.2f}-{hi:.2f} V (saved)")  # fmt: skip
     m = hy.model
     ax.set_title(
         f"E/P valve static curve: K_p = {hy.rising.K_p * 1e-6:.3g} MPa/V, "
         f"p_sat = {m.p_sat * 1e-6:.3g} MPa, width {hy.width_u:.3g} V, "
-        f"gap {hy.gap_p * 1e-6:.3g} MPa"
+        f"gap {hy.gap_p * 1e-6:.3g} MPa",
+        fontsize=10,
     )
     ax.set_ylabel("p [MPa]")
     ax.legend(loc="lower right", fontsize="small")
@@ -69,4 +86,4 @@ def plot_hysteresis(hy: Any, path: Path) -> Path:
     axr.plot(u[k:], (p - pm)[k:] * 1e3, ".", ms=2, color="C1")
     axr.set_ylabel("residual [kPa]")
     axr.set_xlabel("u [V]")
-    return save(fig, path)
+    return fig

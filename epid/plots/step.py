@@ -1,7 +1,17 @@
-"""Figure of ``epid fit-step``: the data, the fitted model, the residuals, the steps marked."""
+"""Figure of ``epid fit-step``: the data, the fitted model, each step's gain, the residuals.
+
+Top: the output (data and model) and the command on the right axis, the steps dashed
+(red: a reversal). A strip below gives each step's own K_p, in the middle of its level.
+Bottom: the residual in the output's unit (kPa for a pressure). The model assumes the
+plant at rest at the log's first sample; a log that starts while the pressure is still
+rising shows a start-up transient the model cannot follow. It is shaded, and the
+residual axis is scaled to the rest of the log (the start-up runs off it, its extreme
+value written beside it), so it does not hide the fit's residual.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -9,7 +19,11 @@ import numpy as np
 
 from epid.plots import figure, save
 
+__all__ = ["StepAxes", "draw_step_fit", "plot_step_fit", "startup_end"]
+
 _MAX_POINTS = 20000
+_STARTUP_SIGMAS = 4.0  # a smoothed residual beyond this many robust sigmas at the start
+_HORIZONTAL_LABELS = 16  # more steps than this: the per-step gains are written upright
 
 
 def _thin(n: int) -> slice:
@@ -17,58 +31,133 @@ def _thin(n: int) -> slice:
     return slice(None, None, max(1, n // _MAX_POINTS))
 
 
-def plot_step_fit(
-    result: Any,
-    t: np.ndarray,
-    u: np.ndarray,
-    y: np.ndarray,
-    yhat: np.ndarray,
-    path: Path,
-    y_label: str = "p [MPa]",
-    y_scale: float = 1e-6,
-    u_label: str = "u [V]",
-    title: str | None = None,
-) -> Path:
-    """Data and model (top, command on the right axis), residuals (bottom); steps marked.
+def startup_end(t: np.ndarray, resid: np.ndarray, t_first_step: float, T_p: float) -> int:
+    """Index just after the start-up transient, 0 if the log starts at rest.
+
+    The residual is smoothed over half a time constant (the valve's chatter averages out);
+    the start-up is the run of samples from the first one, before the first step, whose
+    smoothed residual lies beyond 4 robust sigmas (1.4826 MAD of the smoothed residual
+    after the first step). On the shipped step log: the first 0.3 s.
+    """
+    h = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    w = max(3, int(round(0.5 * T_p / h)))
+    if resid.size < 4 * w:
+        return 0
+    smooth = np.convolve(resid, np.ones(w) / w, mode="same")
+    after = smooth[(t >= t_first_step + w * h) & (t < t[-1] - w * h)]
+    if after.size < 10:
+        return 0
+    sigma = 1.4826 * float(np.median(np.abs(after - np.median(after))))
+    before = int(np.searchsorted(t, t_first_step))
+    out = np.abs(smooth[:before]) > _STARTUP_SIGMAS * sigma
+    if sigma <= 0 or before == 0 or not out[:w].any():
+        return 0
+    calm = np.nonzero(~out[w:])[0]  # the first calm sample after the first half-window
+    return int(calm[0] + w) if calm.size else before
+
+
+@dataclass(frozen=True)
+class StepAxes:
+    """How the output is shown: its name and display unit, the factor from its SI (or raw)
+    values, and the same for the residual; the command's name and unit."""
+
+    y_name: str = "p"
+    y_unit: str = "MPa"
+    y_scale: float = 1e-6
+    res_unit: str = "kPa"
+    res_scale: float = 1e-3
+    u_name: str = "u"
+    u_unit: str = "V"
+
+    @property
+    def k_unit(self) -> str:
+        return f"{self.y_unit}/{self.u_unit}"
+
+
+def draw_step_fit(
+    result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
+    axes: StepAxes = StepAxes(), title: str | None = None,
+) -> Any:  # fmt: skip
+    """The figure (matplotlib Figure).
 
     ``result`` is an :class:`epid.identify.step.StepFitResult`; ``yhat`` its model output
-    at ``t`` (:func:`epid.identify.step.step_model`); ``y_scale`` converts the output's
-    unit to the plotted one (1e-6: Pa -> MPa).
+    at ``t`` (:func:`epid.identify.step.step_model`); values in SI (or raw) units,
+    converted by ``axes``.
     """
-    fig, (ax, axr) = figure(2, 1, sharex=True, height_ratios=[2.2, 1])
+    steps = list(result.steps)
+    upright = len(steps) > _HORIZONTAL_LABELS
+    fig, (ax, axk, axr) = figure(3, 1, sharex=True, figsize=(8, 6.6),
+                                 height_ratios=[2.2, 0.55 if upright else 0.28, 1.1])  # fmt: skip
     k = _thin(t.size)
-    tt = t[k] - t[0]
-    ax.plot(tt, y[k] * y_scale, ".", ms=1.5, color="0.55", label="data")
-    ax.plot(tt, yhat[k] * y_scale, "-", lw=1.4, color="C0", label="model")
-    ax.set_ylabel(y_label)
+    t0 = t[0]
+    tt = t[k] - t0
+    ax.plot(tt, y[k] * axes.y_scale, ".", ms=1.5, color="0.55", label="data")
+    ax.plot(tt, yhat[k] * axes.y_scale, "-", lw=1.4, color="C0", label="model")
+    ax.set_ylabel(f"{axes.y_name} [{axes.y_unit}]")
     axu = ax.twinx()
     axu.step(tt, u[k], where="post", color="C2", lw=0.9, alpha=0.7, label="command")
-    axu.set_ylabel(u_label, color="C2")
-    for s in result.steps:
-        st = s.step
+    axu.set_ylabel(f"command {axes.u_name} [{axes.u_unit}]", color="C2")
+
+    resid = y - yhat
+    i_end = startup_end(t, resid, steps[0].step.t, result.T_p) if steps else 0
+    if i_end:
+        t_end = t[i_end - 1] - t0
         for a in (ax, axr):
-            a.axvline(st.t - t[0], color="C3" if st.reversal else "C1", lw=0.8, ls="--")
-        ax.annotate(
-            f"K={s.K_p * y_scale:.3g}" + (" (rev.)" if st.reversal else ""),
-            (st.t - t[0], 1.0),
-            xycoords=("data", "axes fraction"),
-            fontsize=7,
-            va="top",
-            rotation=90,
-        )
-    th = result.dead_time
-    ax.set_title(
-        title
-        or (
-            f"T_p = {result.T_p:.4g} s, K_p = {result.K_p * y_scale:.4g}, theta = {th:.3g} s, "
-            f"fit {result.fit_percent:.1f} %"
-        )
-    )
+            a.axvspan(0.0, t_end, color="0.9", zorder=0)
+        ax.axvspan(0.0, 0.0, color="0.9", label="start-up (not at rest): not modelled")
+    for a in (ax, axk, axr):
+        for s in steps:
+            a.axvline(s.step.t - t0, color="C3" if s.step.reversal else "C1", lw=0.8, ls="--")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = axu.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="best", fontsize=8)
-    axr.plot(tt, (y[k] - yhat[k]) * y_scale, ".", ms=1.5, color="0.35")
+    ax.legend(h1 + h2, l1 + l2, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=4,
+              fontsize=8, frameon=False, borderaxespad=0.2)  # fmt: skip
+    fig.suptitle(
+        title
+        or (
+            f"T_p = {result.T_p:.4g} s, K_p = {result.K_p * axes.y_scale:.4g} {axes.k_unit}, "
+            f"theta = {1e3 * result.dead_time:.3g} ms, fit {result.fit_percent:.1f} %"
+        ),
+        fontsize=10,
+    )
+
+    # the per-step gains, each in the middle of the level its step reached
+    ends = [s.step.t for s in steps[1:]] + [t[-1]]
+    every = max(1, int(np.ceil(len(steps) / 60)))
+    for i, (s, t_next) in enumerate(zip(steps, ends, strict=True)):
+        if i % every:
+            continue
+        mid = 0.5 * (s.step.t + t_next) - t0
+        text = f"{s.K_p * axes.y_scale:.3g}" + (" rev." if s.step.reversal else "")
+        axk.text(mid, 0.5, text, ha="center", va="center", fontsize=7,
+                 rotation=90 if upright else 0, color="C3" if s.step.reversal else "k",
+                 transform=axk.get_xaxis_transform())  # fmt: skip
+    axk.set_yticks([])
+    axk.set_ylabel(f"K_p\n[{axes.k_unit}]", fontsize=8, rotation=0, ha="right", va="center")
+    for side in ("top", "right", "left"):
+        axk.spines[side].set_visible(False)
+
+    r = resid * axes.res_scale
+    rest = r[i_end:]
+    lim = 1.15 * float(np.max(np.abs(rest))) if rest.size else 1.0
+    lim = lim if lim > 0 else 1.0
+    axr.plot(tt, np.clip(r[k], -1.1 * lim, 1.1 * lim), ".", ms=1.5, color="0.35")
     axr.axhline(0.0, color="C0", lw=0.8)
-    axr.set_ylabel("residual")
+    axr.set_ylim(-lim, lim)
+    if i_end and np.max(np.abs(r[:i_end])) > lim:
+        worst = r[:i_end][np.argmax(np.abs(r[:i_end]))]
+        axr.text(t[i_end - 1] - t0, 0.95 if worst > 0 else 0.05,
+                 f"  start-up: {worst:.3g} {axes.res_unit} (off the scale)", fontsize=7,
+                 va="top" if worst > 0 else "bottom", transform=axr.get_xaxis_transform(),
+                 )  # fmt: skip
+    axr.set_ylabel(f"residual [{axes.res_unit}]")
     axr.set_xlabel("t [s] (from the first sample)")
-    return save(fig, path)
+    return fig
+
+
+def plot_step_fit(
+    result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray, path: Path,
+    axes: StepAxes = StepAxes(), title: str | None = None,
+) -> Path:  # fmt: skip
+    """Write :func:`draw_step_fit` as PNG."""
+    return save(draw_step_fit(result, t, u, y, yhat, axes, title), path)

@@ -80,6 +80,9 @@ def draw_tuning(res: Any) -> Any:
     lm = res.margins
     for (name, color), m in zip(_LOOPS, (lm.continuous, lm.sampled), strict=True):
         w, mag, ph = lines[name]
+        # continuous marks labelled right of their bar, sampled ones left (they may coincide)
+        side = {"xytext": (4, 0) if name == "continuous" else (-4, 0),
+                "ha": "left" if name == "continuous" else "right"}  # fmt: skip
         label = f"{name}" + (f", dead time {theta}" if name == "sampled" else "")
         axm.semilogx(w, mag, color=color, label=f"{label}: {_margin_label(m)}")
         axp.semilogx(w, ph, color=color, label=label)
@@ -87,21 +90,19 @@ def draw_tuning(res: Any) -> Any:
             f = m.gain_margin_frequency
             axm.vlines(f, -m.gain_margin_db, 0.0, color=color, lw=2.5, alpha=0.6)
             axm.annotate(f"GM {m.gain_margin_db:.1f} dB", (f, -0.5 * m.gain_margin_db),
-                         xytext=(4, 0), textcoords="offset points", fontsize=7, color=color,
-                         va="center")  # fmt: skip
+                         textcoords="offset points", fontsize=7, color=color, va="center",
+                         **side)  # fmt: skip
         if m.lower_gain_margin is not None:
             f, db = m.lower_gain_margin_frequency, m.lower_gain_margin_db
             axm.vlines(f, 0.0, -db, color=color, lw=2.5, alpha=0.6)
-            axm.annotate(f"lower GM {db:.1f} dB", (f, -0.5 * db), xytext=(4, 0),
-                         textcoords="offset points", fontsize=7, color=color,
-                         va="center")  # fmt: skip
+            axm.annotate(f"lower GM {db:.1f} dB", (f, -0.5 * db), textcoords="offset points",
+                         fontsize=7, color=color, va="center", **side)  # fmt: skip
         if m.phase_margin is not None:
             f, pm = m.crossover_frequency, math.degrees(m.phase_margin)
             base = -180.0 - 360.0 * round((float(np.interp(f, w, ph)) + 180.0 - pm) / 360.0)
             axp.vlines(f, base, base + pm, color=color, lw=2.5, alpha=0.6)
-            axp.annotate(f"PM {pm:.1f} deg", (f, base + 0.5 * pm), xytext=(4, 0),
-                         textcoords="offset points", fontsize=7, color=color,
-                         va="center")  # fmt: skip
+            axp.annotate(f"PM {pm:.1f} deg", (f, base + 0.5 * pm), textcoords="offset points",
+                         fontsize=7, color=color, va="center", **side)  # fmt: skip
     axm.axhline(0.0, color="0.5", lw=0.8)
     axp.axhline(-180.0, color="0.5", lw=0.8)
     axm.axvline(math.pi / res.law.T, color="0.7", lw=0.8, ls=":")

@@ -1,0 +1,243 @@
+"""The figures, through matplotlib's objects (no pixels): labels and units, what each marks,
+and a layout with every text inside the figure and legends clear of the data.
+
+Issue 13, point 5: the square wave's error panel, the breakaway zoom and saved offset, the
+step fit's labels, units and residual, the valve curve's saved command limits.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from epid import workflow as wf
+from epid.params import Project
+from epid.plots.closedloop import ERROR_BAND, draw_square, error_limit
+from epid.plots.friction import draw_breakaway, draw_friction
+from epid.plots.identify import draw_calibration, draw_hysteresis
+from epid.plots.step import StepAxes, draw_step_fit, startup_end
+from epid.sim.experiments import run_experiment
+from tests.figures import layout_problems, legend_covers_data
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+P = Project()
+
+
+@pytest.fixture(scope="module", params=["paper", "improved"])
+def square(request):
+    return run_experiment("square", P, loaded=False, law=request.param)
+
+
+def _legend_labels(ax):
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+# ---------------------------------------------------------------------------- square
+
+
+def test_square_wave_has_an_error_panel_with_the_band_and_the_counts(square):
+    fig = draw_square(square)
+    ax_x, ax_e, ax_u = fig.axes
+    assert ax_x.get_ylabel() == "x [mm]" and ax_u.get_ylabel() == "command [V]"
+    assert ax_e.get_ylabel() == "x - x_ref [mm]" and ax_u.get_xlabel() == "t [s]"
+    # the error panel sits between the position and the commands, on the same time axis
+    assert ax_x.get_position().y0 > ax_e.get_position().y0 > ax_u.get_position().y0
+    assert ax_e.get_shared_x_axes().joined(ax_e, ax_x)
+    labels = _legend_labels(ax_e)
+    assert "+/-1 mm (the paper)" in labels and "+/-1 count (0.244 mm)" in labels
+    # the band spans exactly +/-1 mm; the count lines at +/-1/(K_m K_AD) = 0.244 mm
+    band = next(p for p in ax_e.patches)
+    ys = band.get_path().transformed(band.get_patch_transform()).vertices[:, 1]
+    assert_allclose([ys.min(), ys.max()], [-1.0, 1.0])
+    levels = sorted(ln.get_ydata()[0] for ln in ax_e.get_lines() if ln.get_linestyle() == "--")
+    assert_allclose(levels, [-1e3 / (20 * 204.8), 1e3 / (20 * 204.8)])
+    # the scale shows the settled error (improved: under 1 mm; paper: the limit cycle)
+    lo, hi = ax_e.get_ylim()
+    sse = 1e3 * square.result["max_steady_state_error"]
+    assert hi == -lo and hi >= max(2.5, 1.3 * sse - 1e-9) and hi < 20.0
+    # the error trace is x - x_ref in mm
+    c = square.columns
+    err = next(ln for ln in ax_e.get_lines() if ln.get_label().startswith("x - x_ref"))
+    e = 1e3 * (np.asarray(c["x [m]"]) - np.asarray(c["r [m]"]))
+    inside = np.abs(e) < hi
+    assert_allclose(err.get_ydata()[inside], e[inside])
+
+
+def test_square_wave_legends_are_off_the_traces(square):
+    fig = draw_square(square)
+    assert [legend_covers_data(ax) for ax in fig.axes] == [0, 0, 0]
+    assert layout_problems(fig) == []
+
+
+def test_error_limit_by_hand():
+    # two steps of 100 samples at T = 0.01 s; the last 0.5 s of each: |e| at most 2 mm
+    t = np.arange(200) * 0.01
+    r = np.r_[np.zeros(100), np.ones(100)]
+    x = r.copy()
+    x[60:100] = 0.002
+    x[150:200] = 1.0 - 0.001
+    assert_allclose(error_limit(t, x, r), max(2.5e-3, 1.3 * 0.001))  # the first interval
+    x[190] = 1.004  # is not a step (no change before it): only the second counts
+    assert_allclose(error_limit(t, x, r), 1.3 * 0.004)
+    assert ERROR_BAND == 1e-3
+
+
+# ------------------------------------------------------------------------- breakaway
+
+
+@pytest.mark.parametrize("log, offset", [("ramp.csv", "static"), ("ramp_loaded.csv", "logged")])
+def test_breakaway_zooms_on_each_onset_and_marks_the_saved_offset(log, offset, tmp_path):
+    run = wf.breakaway_file(DATA / log, P)
+    loaded = log == "ramp_loaded.csv"
+    saved = wf.breakaway_updates(run, loaded, offset)[
+        "friction.loaded" if loaded else "friction.unloaded"
+    ]["u_co"]
+    key = "u_static" if offset == "static" else "u_co"
+    d = run.data
+    fig = draw_breakaway(run.result, d.t, d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"],
+                         (saved, key))  # fmt: skip
+    events = run.result.events
+    ax_u, ax_p, ax_x, *zooms = fig.axes
+    assert ax_u.get_ylabel() == "command [V]" and ax_p.get_ylabel() == "pressure [MPa]"
+    assert ax_x.get_ylabel() == "x [mm]" and ax_x.get_xlabel() == "t [s]"
+    # a zoom (and its command axis) per onset: the onset at 0, a few mm, not 60
+    assert len(zooms) == 2 * len(events) == 4
+    for e, ax, axc in zip(events, zooms[0::2], zooms[1::2], strict=True):
+        assert ax.get_xlabel() == "t - t_break [s]"
+        assert ax.get_ylabel() in ("x - x_rest [mm]", "x_rest - x [mm]")
+        assert axc.get_ylabel() == ("u_A [V]" if e.direction > 0 else "u_B [V]")
+        lo, hi = ax.get_ylim()
+        assert hi - lo < 6.0 and lo < 0 < hi  # mm: the 60 mm move is off this scale
+        xl = ax.get_xlim()
+        assert xl[0] < 0 < xl[1] and xl[1] - xl[0] < 1.0  # s around the onset
+        assert f"F_s = {e.F_s:.1f} N" in ax.get_title()
+        # the saved offset (not only the logged u_co) on the command axis
+        flat = [ln for ln in axc.get_lines() if ln.get_label() == "saved offset"]
+        assert len(flat) == 1 and abs(flat[0].get_ydata()[0] - saved) < 1e-12
+        dot = next(ln for ln in axc.get_lines() if ln.get_label() == "logged u_co")
+        assert_allclose(dot.get_ydata(), [e.u_co])
+        assert axc.get_ylim()[0] <= saved <= axc.get_ylim()[1]
+    label = next(s for s in _legend_labels(ax_u) if s.startswith("saved offset"))
+    assert label.startswith(f"saved offset {saved:.3f} V ({key}")
+    assert layout_problems(fig) == []
+    assert [legend_covers_data(a) for a in (ax_u, ax_p, ax_x)] == [0, 0, 0]
+    out = wf.plot_breakaway(run, tmp_path / "b.png", offset)
+    assert out.stat().st_size > 10_000
+
+
+# --------------------------------------------------------------------------- fit-step
+
+
+@pytest.fixture(scope="module")
+def step_run():
+    return wf.fit_step_file(DATA / "step.csv", P)
+
+
+def _step_figure(run, axes=None):
+    from epid.identify.step import step_model
+
+    res, d = run.result, run.data
+    yhat = step_model(d.t, d["u"], res.T_p, res.K_p, res.dead_time, res.initial_level,
+                      run.info["width"], z0=res.z_initial)  # fmt: skip
+    axes = axes or StepAxes("p", "MPa", 1e-6, "kPa", 1e-3, "u_A", "V")
+    return draw_step_fit(res, d.t, d["u"], d["p"], yhat, axes), yhat
+
+
+def test_step_fit_labels_and_units(step_run, tmp_path):
+    fig, yhat = _step_figure(step_run)
+    ax, axk, axr, axu = fig.axes  # the command's twin axis is added last
+    assert ax.get_ylabel() == "p [MPa]"
+    assert axu.get_ylabel() == "command u_A [V]"  # was "u_A [V] [V]"
+    assert axr.get_ylabel() == "residual [kPa]"  # was "residual", no unit
+    assert axk.get_ylabel() == "K_p\n[MPa/V]"
+    title = fig._suptitle.get_text()
+    assert (
+        "K_p = 0.2217 MPa/V" in title and "theta = 8.66 ms" in title and "T_p = 0.1505 s" in title
+    )
+    # one gain per step, in MPa/V, the reversal marked
+    texts = [t.get_text() for t in axk.texts]
+    res = step_run.result
+    assert len(texts) == len(res.steps) == 7
+    for s, txt in zip(res.steps, texts, strict=True):
+        assert txt.startswith(f"{s.K_p * 1e-6:.3g}") and txt.endswith(" rev.") == s.step.reversal
+    assert layout_problems(fig) == []  # no clipped label, nothing on top of another
+    assert legend_covers_data(ax) == 0
+    # through the workflow: the header "u_A [V]" gives the name u_A, once
+    out = wf.plot_fit_step(step_run, tmp_path / "s.png")
+    assert out.stat().st_size > 10_000
+
+
+def test_step_fit_residual_is_the_fit_not_the_start_up(step_run):
+    fig, yhat = _step_figure(step_run)
+    axr = fig.axes[2]
+    d = step_run.data
+    r_kpa = (d["p"] - yhat) * 1e-3
+    i_end = startup_end(d.t, d["p"] - yhat, step_run.result.steps[0].step.t, 0.15)
+    # the shipped log starts while the pressure still rises: 0.3-0.4 s not at rest
+    assert 0.25 < d.t[i_end] - d.t[0] < 0.45
+    lo, hi = axr.get_ylim()
+    rest = np.abs(r_kpa[i_end:]).max()
+    assert_allclose(hi, 1.15 * rest) and lo == -hi
+    assert np.abs(r_kpa[:i_end]).max() > 3 * hi  # the start-up's -55 kPa is off the scale
+    note = next(t.get_text() for t in axr.texts)
+    assert note.strip().startswith("start-up: -54.6 kPa")
+
+
+def test_startup_detector_leaves_a_log_at_rest_alone():
+    # a log at rest from its first sample (white noise residual) has no start-up
+    rng = np.random.default_rng(3)
+    t = np.arange(1600) * 0.01
+    assert startup_end(t, rng.normal(0, 3e3, t.size), 2.0, 0.15) == 0
+    # an exponential start-up of 50 kPa, T_p = 0.15 s, on that noise: it ends where
+    # 50 kPa e^(-t/0.15) falls below 4 sigma of the noise smoothed over 8 samples,
+    # 4 x 3/sqrt(8) = 4.2 kPa, at t = 0.15 ln(50/4.2) = 0.37 s (the noise moves it a little)
+    r = rng.normal(0, 3e3, t.size) - 5e4 * np.exp(-t / 0.15)
+    assert 0.25 < t[startup_end(t, r, 2.0, 0.15)] < 0.5
+
+
+def test_step_fit_many_steps_upright_and_raw_units():
+    # a raw first-order log with 30 steps: gains upright, the axes in the raw unit
+    from epid.identify.step import fit_step, step_model
+
+    t = np.arange(30 * 100) * 0.01
+    u = np.repeat(np.tile([1.0, 2.0], 15), 100)
+    y = step_model(t, u, 0.2, 3.0, 0.0, 0.5, 0.0) + np.random.default_rng(0).normal(0, 0.01, t.size)
+    res = fit_step(t, u, y, dead_time=False)
+    yhat = step_model(t, u, res.T_p, res.K_p, res.dead_time, res.initial_level, 0.0)
+    fig = draw_step_fit(res, t, u, y, yhat, StepAxes("T_oven", "raw", 1.0, "raw", 1.0, "u", "V"))
+    ax, axk, axr, axu = fig.axes
+    assert ax.get_ylabel() == "T_oven [raw]" and axr.get_ylabel() == "residual [raw]"
+    assert all(t.get_rotation() == 90 for t in axk.texts) and len(axk.texts) == 29
+    assert layout_problems(fig) == []
+
+
+# -------------------------------------------------------------------------- valve curve
+
+
+def test_valve_curve_shades_the_saved_command_limits():
+    hy = wf.hysteresis_file(DATA / "sweep.csv", P).result
+    saved = wf.hysteresis_updates(wf.Run(DATA / "sweep.csv", hy, None, {}))["valve"]
+    fig = draw_hysteresis(hy)
+    ax, axr = fig.axes
+    span = ax.patches[0]
+    xs = span.get_path().transformed(span.get_patch_transform()).vertices[:, 0]
+    assert_allclose([xs.min(), xs.max()], [saved["u_lo"], saved["u_hi"]])
+    # (the rising branch's own range differs: 1.13-3.17 V on the shipped sweep)
+    assert abs(hy.rising.u_lo - saved["u_lo"]) > 0.01
+    label = next(s for s in _legend_labels(ax) if s.startswith("command limits"))
+    assert label == f"command limits u_lo-u_hi {saved['u_lo']:.2f}-{saved['u_hi']:.2f} V (saved)"
+    assert ax.get_ylabel() == "p [MPa]" and axr.get_ylabel() == "residual [kPa]"
+    assert axr.get_xlabel() == "u [V]"
+    assert layout_problems(fig) == [] and legend_covers_data(ax) == 0
+
+
+def test_calibration_and_friction_figures_keep_their_layout():
+    cal = wf.calibrate_file(DATA / "calibration.csv", P).result
+    fig = draw_calibration(cal)
+    assert [a.get_ylabel() for a in fig.axes] == ["p_ref [MPa]", "residual [% FS]"]
+    assert layout_problems(fig) == []
+    fr = wf.friction_file(DATA / "friction.csv", P).result
+    fig = draw_friction(fr)
+    assert fig.axes[0].get_xlabel() == "v [mm/s]" and fig.axes[0].get_ylabel() == "F_f [N]"
+    assert layout_problems(fig) == []
