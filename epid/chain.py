@@ -34,7 +34,7 @@ from typing import Any
 from epid.errors import EpidError
 from epid.manifest import Manifest
 from epid.params import Project, save_project
-from epid.report import Comparison, Report, Verdict, write_report
+from epid.report import Comparison, Verdict, write_report
 
 
 @dataclass
@@ -204,6 +204,8 @@ def run_chain(
     _closed_loop_stages(res, say, fig)
     _export_stages(res, say, pil, command)
     res.project_file = save_project(res.project, out / "epid.toml")
+    from epid.chain_report import build_report, comparisons
+
     res.comparisons = comparisons(res)
     res.report = write_report(build_report(res), out / "report.html")
     return res
@@ -300,107 +302,3 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
 
             _stage(res, f"export-c{flags} --check", None, say, go,
                    judge=lambda v: v.ok(res.require_all))  # fmt: skip
-
-
-# ------------------------------------------------------------------------- report
-
-
-def _done(res: ChainResult, name: str) -> Stage | None:
-    for s in res.stages:
-        if s.name == name and s.status == "done":
-            return s
-    return None
-
-
-def comparisons(res: ChainResult) -> list[Comparison]:
-    """The paper's printed numbers beside the chain's (None where one side has none)."""
-    rows: list[Comparison] = []
-    p = res.project
-
-    def add(quantity, unit, paper, value, section=None, key=None, source="", **kw):  # noqa: ANN001
-        if section is not None:
-            source = p.source(section, key)
-        rows.append(Comparison(quantity, unit, paper, value, source, **kw))
-
-    add("T_p, pressure time constant (Eq. 8)", "s", 0.15, p.pressure.T_p, "pressure", "T_p")
-    add("K_p, pressure gain (Eq. 8)", "Pa/V", 0.22e6, p.pressure.K_p, "pressure", "K_p")
-    tr = p.transducer
-    add("transducer gain (Eq. 9)", "Pa/V", 0.248e6, tr.gain, "transducer", "gain")
-    add("transducer offset (Eq. 9)", "Pa", -0.273e6, tr.offset, "transducer", "offset")
-    v = p.valve
-    add("valve slope (Figure 2b)", "Pa/V", 0.22e6, v.slope, "valve", "slope")
-    add("valve linear range, lower end", "V", 1.1, v.u_lo, "valve", "u_lo")
-    add("valve linear range, upper end", "V", 3.2, v.u_hi, "valve", "u_hi")
-    add("valve saturation pressure", "Pa", None, v.p_sat, "valve", "p_sat",
-        note="paper: saturation 'caused by limited supply pressure (0.52 MPa)'")  # fmt: skip
-    for loaded, fs, uco in ((False, 35.0, 1.85), (True, 44.0, 2.25)):
-        which = "loaded" if loaded else "unloaded"
-        sec = f"friction.{which}"
-        st = _done(res, "breakaway --loaded" if loaded else "breakaway")
-        fr = p.friction(loaded)
-        brk = st.result.result if st else None
-        add(f"F_s, breakaway force, {which} (Figure 5)", "N", fs,
-            brk.mean("F_s") if brk else fr.F_s, sec, "F_s")  # fmt: skip
-        add(f"u_co, command at breakaway, {which}", "V", uco, brk.mean("u_co") if brk else None,
-            source=st.log.name if st else "not identified")  # fmt: skip
-        note = "the steady command for F_s/A with the other chamber vented"
-        add(f"u_co used by the controller (static equivalent), {which}", "V", None, fr.u_co,
-            sec, "u_co", note=note)  # fmt: skip
-    add("k_f, viscous friction (Table 1)", "N*s/m", 65.0, p.plant.k_f, "plant", "k_f")
-    for loaded, gains in ((False, (10.45, 0.138, 0.043)), (True, (0.98, 0.525, 0.109))):
-        which = "loaded" if loaded else "unloaded"
-        c = p.controller(loaded)
-        for key, unit, paper in zip(("K_R", "T_1", "T_D"), ("V/V", "s", "s"), gains, strict=True):
-            add(
-                f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key), f"controller.{which}", key
-            )
-        st = _done(res, f"tune{' --loaded' if loaded else ''}")
-        if st is not None:
-            add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
-                note="paper: 'around 0.5'")  # fmt: skip
-    for case, r in res.closed_loop.items():
-        cmd = f"epid simulate square --law {case.split()[0]}"
-        add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
-            note="paper: 'no overshoot'")  # fmt: skip
-        add(f"max |steady-state error|, Figure 8 ({case})", "m", 1e-3,
-            r["max_steady_state_error"], source=cmd, bound=True,
-            note="paper: 'within +/-1 mm' on average")  # fmt: skip
-    return rows
-
-
-def build_report(res: ChainResult) -> Report:
-    figures = [
-        (s.name + (f" ({s.log.name})" if s.log else ""), s.figure)
-        for s in res.stages
-        if s.figure is not None
-    ]
-    verdicts = [
-        Verdict(
-            f"stage: {s.name}",
-            f"{s.status}: {s.note}" if s.status != "done" else s.note,
-            None if s.status == "skipped" else s.status == "done",
-        )
-        for s in res.stages
-        if s.status != "done" or s.name.startswith("export")
-    ]
-    verdicts += res.verdicts
-    notes = [
-        "Values in the paper's engineering units; epid.toml beside this page holds them in SI "
-        "with the source of each.",
-        "The closed loop is simulated on the identified model with the tuned gains; the paper's "
-        "figures are from the real rig.",
-        "Table 1 prints m_L = 3.98 kg; the experiments and the printed loaded gains fit the "
-        "3.8 kg block, which epid uses. The printed loaded gains fit about 4.67 kg of moving mass.",
-        "The paper's prefilter G_f(s) = 1/(1 + T_1 s + T_1 T_D s) has a typo: the last term is "
-        "T_1 T_D s^2.",
-    ]
-    notes += [f"{s.name}: {s.note}" for s in res.stages if s.status == "skipped"]
-    return Report(
-        title="epid report",
-        intro=f"The chain on the logs in {res.out}: identification, damping-optimum tuning, the "
-        "Figure 8 closed loop on the simulator and the C export with its checks.",
-        comparisons=res.comparisons,
-        verdicts=verdicts,
-        figures=figures,
-        notes=notes,
-    )

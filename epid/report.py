@@ -1,8 +1,14 @@
-"""``report.html``: one self-contained page that sets the paper's numbers beside epid's.
+"""``report.html``: one self-contained page that leads with the answer.
+
+Order: a one-screen summary (:class:`Summary`: one sentence of verdict, the rig's
+identified values beside the paper's, each controller's closed loop on the simulator in
+a sentence, the C checks' count), then the figures, then the details (every number
+beside the paper's, every check, the notes).
 
 The page embeds its figures as base64 PNG, so it can be mailed or archived as one file.
-A small script at the end counts the images that decoded and writes the count into the
-page title (``epid report: images 7/7``); the Chromium test reads it back.
+A small script at the end counts the images that decoded and measures the summary, and
+writes both into the page title (``epid report: images 7/7; summary 0-512 of 800 px``);
+the Chromium test reads it back at a 1280x800 window.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ class Comparison:
     source: str = ""  # where epid's number came from (command and log)
     note: str = ""
     bound: bool = False  # the paper's number is an upper bound on |epid|, not a value
+    summary: str = ""  # its short name in the summary (an identified value of the rig)
 
     def difference(self) -> tuple[str, str]:
         """(absolute difference in display units, relative difference in %); for a bound,
@@ -55,6 +62,30 @@ class Verdict:
     missing: tuple[str, ...] = ()
 
 
+@dataclass(frozen=True)
+class Sentence:
+    """A line of the summary and whether it is good news (True), bad (False) or neither."""
+
+    text: str
+    ok: bool | None = None
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The report's first screen.
+
+    verdict : Sentence              the answer, in one sentence
+    identified : list[Comparison]   the rig's identified values beside the paper's
+    controllers : list[Sentence]    each controller's closed loop on the simulator
+    checks : Sentence               the C checks' count (as ``epid export-c --check``)
+    """
+
+    verdict: Sentence
+    identified: list[Comparison] = field(default_factory=list)
+    controllers: list[Sentence] = field(default_factory=list)
+    checks: Sentence | None = None
+
+
 @dataclass
 class Report:
     title: str
@@ -63,6 +94,7 @@ class Report:
     verdicts: list[Verdict] = field(default_factory=list)
     figures: list[tuple[str, Path]] = field(default_factory=list)  # (caption, PNG)
     notes: list[str] = field(default_factory=list)
+    summary: Summary | None = None
 
 
 def _num(value: float | None, unit: str) -> str:
@@ -73,15 +105,26 @@ def _num(value: float | None, unit: str) -> str:
 
 
 _CSS = """
-body { font-family: system-ui, sans-serif; max-width: 60rem; margin: 2rem auto; padding: 0 1rem;
+body { font-family: system-ui, sans-serif; max-width: 76rem; margin: 1rem auto; padding: 0 1rem;
        color: #222; line-height: 1.45; }
-h1 { font-size: 1.6rem; } h2 { font-size: 1.2rem; margin-top: 2rem; border-bottom: 1px solid #ccc; }
+h1 { font-size: 1.5rem; margin: 0.2rem 0; } h2 { font-size: 1.2rem; margin-top: 2rem;
+     border-bottom: 1px solid #ccc; }
+#summary { border: 1px solid #ccc; border-radius: 6px; padding: 0.5rem 1rem; }
+#summary h3 { font-size: 1rem; margin: 0.4rem 0 0.2rem; }
+#summary .cols { display: flex; gap: 2rem; } #summary .cols > div { flex: 1; min-width: 0; }
+#summary table { font-size: 0.85rem; } #summary td, #summary th { padding: 0.1rem 0.4rem; }
+#summary ul { margin: 0.2rem 0; padding-left: 0; list-style: none; font-size: 0.88rem; }
+#summary li { margin-bottom: 0.25rem; } #summary td:first-child { white-space: nowrap; }
+p.checks { font-size: 0.88rem; margin: 0.2rem 0; }
+p.verdict { font-size: 1.05rem; font-weight: 600; margin: 0.3rem 0; }
+.sub { color: #555; font-size: 0.9rem; margin: 0; }
 table { border-collapse: collapse; width: 100%; font-size: 0.92rem; }
 th, td { text-align: left; padding: 0.25rem 0.5rem; border-bottom: 1px solid #eee;
          vertical-align: top; }
 td.n { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 .pass { color: #17702a; font-weight: 600; } .fail { color: #b00020; font-weight: 600; }
 .skip { color: #777; } figure { margin: 1.5rem 0; } img { max-width: 100%; border: 1px solid #ddd; }
+.figs { display: grid; grid-template-columns: repeat(auto-fit, minmax(34rem, 1fr)); gap: 1rem; }
 figcaption { font-size: 0.9rem; color: #555; } .src { color: #666; font-size: 0.85rem; }
 """
 
@@ -92,7 +135,13 @@ window.addEventListener('load', function () {
   for (var i = 0; i < imgs.length; i++) {
     if (imgs[i].complete && imgs[i].naturalWidth > 0) { ok++; }
   }
-  document.title = 'epid report: images ' + ok + '/' + imgs.length;
+  var t = 'epid report: images ' + ok + '/' + imgs.length, s = document.getElementById('summary');
+  if (s) {
+    var r = s.getBoundingClientRect();
+    t += '; summary ' + Math.round(r.top) + '-' + Math.round(r.bottom) + ' of ' +
+         window.innerHeight + ' px, ' + Math.round(r.right) + ' of ' + window.innerWidth;
+  }
+  document.title = t;
 });
 </script>
 """
@@ -109,10 +158,14 @@ def render(report: Report) -> str:
         f"<h1>{e(report.title)}</h1>",
     ]
     if report.intro:
-        out.append(f"<p>{e(report.intro)}</p>")
+        out.append(f"<p class='sub'>{e(report.intro)}</p>")
+    if report.summary is not None:
+        out += _summary(report.summary)
+    out += _figures(report.figures)
+    out.append("<h2>Details</h2>")
     if report.comparisons:
         out += [
-            "<h2>The paper's numbers beside epid's</h2>",
+            "<h3>Every number of the paper beside epid's</h3>",
             "<table><tr><th>quantity</th><th>unit</th><th>paper</th><th>epid</th>"
             "<th>difference</th><th>%</th><th>from</th></tr>",
         ]
@@ -129,7 +182,7 @@ def render(report: Report) -> str:
             )
         out.append("</table>")
     if report.verdicts:
-        out += ["<h2>Checks</h2>", "<table><tr><th>check</th><th>figure</th><th>verdict</th></tr>"]
+        out += ["<h3>Checks</h3>", "<table><tr><th>check</th><th>figure</th><th>verdict</th></tr>"]
         for v in report.verdicts:
             cls, word = {
                 True: ("pass", "pass"),
@@ -142,20 +195,73 @@ def render(report: Report) -> str:
                 f"<td class='{cls}'>{word}</td></tr>"
             )
         out.append("</table>")
-    if report.figures:
-        out.append("<h2>Figures</h2>")
-        for caption, path in report.figures:
-            data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-            out.append(
-                f"<figure><img alt='{e(caption)}' src='data:image/png;base64,{data}'>"
-                f"<figcaption>{e(caption)}</figcaption></figure>"
-            )
     if report.notes:
-        out.append("<h2>Notes</h2><ul>")
+        out.append("<h3>Notes</h3><ul>")
         out += [f"<li>{e(n)}</li>" for n in report.notes]
         out.append("</ul>")
     out += [_SCRIPT, "</body></html>"]
     return "\n".join(out) + "\n"
+
+
+_CLASS = {True: "pass", False: "fail", None: ""}
+_MARK = {True: "<span class='pass'>&#10004;</span> ", False: "<span class='fail'>&#10008;</span> ",
+         None: "<span class='skip'>&#9675;</span> "}  # fmt: skip
+
+
+def _summary(sm: Summary) -> list[str]:
+    """The first screen: the verdict, then identified values | controllers and checks."""
+    e = html.escape
+    out = [
+        "<section id='summary'>",
+        f"<p class='verdict {_CLASS[sm.verdict.ok]}'>{e(sm.verdict.text)}</p>",
+        "<div class='cols'><div>",
+        "<h3>The rig, identified, beside the paper</h3>",
+        "<table><tr><th>quantity</th><th>epid</th><th>paper</th><th>unit</th><th>%</th>"
+        "<th>from</th></tr>",
+    ]
+    for c in sm.identified:
+        _, rel = c.difference()
+        _, unit = to_display(1.0, c.unit)
+        out.append(
+            f"<tr><td>{e(c.summary)}</td><td class='n'>{_num(c.epid, c.unit)}</td>"
+            f"<td class='n'>{_num(c.paper, c.unit)}</td><td>{e(unit)}</td>"
+            f"<td class='n'>{e(rel)}</td><td class='src'>{e(_origin(c.source))}</td></tr>"
+        )
+    out += ["</table></div><div>", "<h3>The controllers on the simulator (Figure 8)</h3><ul>"]
+    out += [f"<li>{_MARK[c.ok]}{e(c.text)}</li>" for c in sm.controllers]
+    out.append("</ul>")
+    if sm.checks is not None:
+        out += ["<h3>The C export's checks</h3>",
+                f"<p class='checks'>{_MARK[sm.checks.ok]}{e(sm.checks.text)}</p>"]  # fmt: skip
+    out.append("</div></div></section>")
+    return out
+
+
+def _origin(source: str) -> str:
+    """A short provenance tag: the log a command identified it from, a default, or as is
+    (``set in FILE``)."""
+    if source.startswith("default"):
+        return "default"
+    if source.startswith("epid "):
+        words = source.split(",")[0].split(" (")[0].split()
+        logs = [w for w in words if "." in w]
+        return logs[-1] if logs else " ".join(words)
+    return source
+
+
+def _figures(figures: list[tuple[str, Path]]) -> list[str]:
+    if not figures:
+        return []
+    e = html.escape
+    out = ["<h2>Figures</h2>", "<div class='figs'>"]
+    for caption, path in figures:
+        data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+        out.append(
+            f"<figure><img alt='{e(caption)}' src='data:image/png;base64,{data}'>"
+            f"<figcaption>{e(caption)}</figcaption></figure>"
+        )
+    out.append("</div>")
+    return out
 
 
 def write_report(report: Report, path: Path) -> Path:

@@ -1,9 +1,11 @@
 """The whole chain: epid demo end to end, epid run on a folder with a manifest, the report."""
 
 import json
+import re
 import shutil
 import subprocess
 import tomllib
+from html import unescape
 from pathlib import Path
 
 import pytest
@@ -82,6 +84,26 @@ def test_demo_refuses_a_full_folder_without_force(demo):
     assert r.exit_code == 2 and "--force" in r.output
 
 
+def test_report_leads_with_the_answer_and_is_one_file(demo):
+    out, d = demo
+    html = (out / "report.html").read_text()
+    # the order: the summary, then the figures, then the details
+    i_sum, i_fig, i_det = (html.index(x) for x in ("id='summary'", "<h2>Figures", "<h2>Details"))
+    assert i_sum < i_fig < i_det and html.index("<img ") > i_fig
+    summary = unescape(html[i_sum:i_fig])
+    # the verdict sentence, the identified values beside the paper's, the controllers'
+    # closed-loop figures, the C checks' count (the same line as the demo prints)
+    assert "The improved law holds the paper's +/-1 mm on the simulator" in summary
+    for word in ("T_p (Eq. 8)", "0.1505", "0.15", "K_p (Eq. 8)", "F_s, loaded", "k_f (Table 1)",
+                 "overshoot", "error at rest", "settles in", "phase margin"):  # fmt: skip
+        assert word in summary, word
+    assert f"{d['check_summary']['line']}." in summary
+    assert summary.count("<li>") == 6  # gains of both loads, 2 laws x 2 loads
+    # self-contained: no file or URL outside the page
+    assert "<link" not in html and "src='http" not in html and 'src="http' not in html
+    assert html.count("src='data:image/png;base64,") == html.count("<img ")
+
+
 def test_report_renders_in_chromium_with_every_image(demo):
     out, _ = demo
     need("chromium")
@@ -94,10 +116,20 @@ def test_report_renders_in_chromium_with_every_image(demo):
     profile = out.parent / "chromium-profile"
     cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           f"--user-data-dir={profile}", "--virtual-time-budget=5000", "--dump-dom",
-           (out / "report.html").resolve().as_uri()]  # fmt: skip
+           f"--user-data-dir={profile}", "--window-size=1280,800", "--virtual-time-budget=5000",
+           "--dump-dom", (out / "report.html").resolve().as_uri()]  # fmt: skip
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert f"<title>epid report: images {n_img}/{n_img}</title>" in r.stdout
+    title = re.search(r"<title>(.*?)</title>", r.stdout).group(1)
+    # the page's own script: images decoded, and where the summary lies in the window
+    m = re.fullmatch(r"epid report: images (\d+)/(\d+); summary (-?\d+)-(\d+) of (\d+) px, "
+                     r"(\d+) of (\d+)", title)  # fmt: skip
+    assert m, title
+    ok, total, top, bottom, height, right, width = (int(g) for g in m.groups())
+    assert ok == total == n_img
+    # the whole summary inside the first viewport of a 1280x800 window (headless Chromium
+    # may count its window frame in the 800: the test holds the smaller of the two)
+    assert width == 1280 and height <= 800
+    assert 0 <= top < bottom <= height and right <= width
 
 
 def test_run_on_a_folder_with_a_manifest_skips_what_is_missing(tmp_path):
@@ -178,6 +210,7 @@ def _fake_checks(footprint_passes):
 def test_no_row_shows_a_failure_beside_pass(monkeypatch, tmp_path, capsys, footprint_passes):
     # issue 13, point 3: a stage row read "FAILED: footprint" beside a green "pass"
     from epid import chain
+    from epid.chain_report import build_report
     from epid.cli.cmd_demo import _render
     from epid.codegen import check as chk
     from epid.params import Project
@@ -185,7 +218,7 @@ def test_no_row_shows_a_failure_beside_pass(monkeypatch, tmp_path, capsys, footp
     monkeypatch.setattr(chk, "run_checks", _fake_checks(footprint_passes))
     res = chain.ChainResult(tmp_path, Project())
     chain._export_stages(res, lambda _msg: None, None, "test")
-    rows = chain.build_report(res).verdicts
+    rows = build_report(res).verdicts
     stage_rows = [v for v in rows if v.check.startswith("stage: export-c")]
     assert len(stage_rows) == 4
     for v in rows:

@@ -1,0 +1,249 @@
+"""What report.html says about a chain run: the paper's numbers beside epid's, the summary
+that leads the page, the figures and the checks (:func:`build_report`).
+
+The summary's verdict (one sentence): a law *holds the paper's accuracy* when, in both
+load cases, every step of the Figure 8 square wave settles (2 % band) and its error at
+rest is at most the paper's 1 mm (``max |steady-state error|``, the largest |x - x_ref|
+over the last 0.5 s of each step). Overshoot is reported beside it, not judged: the paper
+says "no overshoot", which a quantised position cannot show below one count.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+from epid.report import Comparison, Report, Sentence, Summary, Verdict
+
+if TYPE_CHECKING:
+    from epid.chain import ChainResult, Stage
+
+__all__ = ["ACCURACY", "build_report", "comparisons", "summary"]
+
+#: The paper's accuracy, "the steady-state error of within +/-1 mm" (m).
+ACCURACY = 1e-3
+
+
+def _done(res: ChainResult, name: str) -> Stage | None:
+    for s in res.stages:
+        if s.name == name and s.status == "done":
+            return s
+    return None
+
+
+def comparisons(res: ChainResult) -> list[Comparison]:
+    """The paper's printed numbers beside the chain's (None where one side has none)."""
+    rows: list[Comparison] = []
+    p = res.project
+
+    def add(quantity, unit, paper, value, section=None, key=None, source="", short="", **kw):  # noqa: ANN001, E501
+        """One row; ``short``: its name in the summary (the rig's identified values)."""
+        if section is not None:
+            source = p.source(section, key)
+        rows.append(Comparison(quantity, unit, paper, value, source, summary=short, **kw))
+
+    add("T_p, pressure time constant (Eq. 8)", "s", 0.15, p.pressure.T_p, "pressure", "T_p",
+        short="T_p (Eq. 8)")  # fmt: skip
+    add("K_p, pressure gain (Eq. 8)", "Pa/V", 0.22e6, p.pressure.K_p, "pressure", "K_p",
+        short="K_p (Eq. 8)")  # fmt: skip
+    tr = p.transducer
+    add("transducer gain (Eq. 9)", "Pa/V", 0.248e6, tr.gain, "transducer", "gain",
+        short="transducer gain (Eq. 9)")  # fmt: skip
+    add("transducer offset (Eq. 9)", "Pa", -0.273e6, tr.offset, "transducer", "offset",
+        short="transducer offset (Eq. 9)")  # fmt: skip
+    v = p.valve
+    add("valve slope (Figure 2b)", "Pa/V", 0.22e6, v.slope, "valve", "slope",
+        short="valve slope (Fig. 2b)")  # fmt: skip
+    add("valve linear range, lower end", "V", 1.1, v.u_lo, "valve", "u_lo",
+        short="command limit u_lo")  # fmt: skip
+    add("valve linear range, upper end", "V", 3.2, v.u_hi, "valve", "u_hi",
+        short="command limit u_hi")  # fmt: skip
+    add("valve saturation pressure", "Pa", None, v.p_sat, "valve", "p_sat",
+        note="paper: saturation 'caused by limited supply pressure (0.52 MPa)'")  # fmt: skip
+    for loaded, fs, uco in ((False, 35.0, 1.85), (True, 44.0, 2.25)):
+        which = "loaded" if loaded else "unloaded"
+        sec = f"friction.{which}"
+        st = _done(res, "breakaway --loaded" if loaded else "breakaway")
+        fr = p.friction(loaded)
+        brk = st.result.result if st else None
+        add(f"F_s, breakaway force, {which} (Figure 5)", "N", fs,
+            brk.mean("F_s") if brk else fr.F_s, sec, "F_s", short=f"F_s, {which}")  # fmt: skip
+        add(f"u_co, command at breakaway, {which}", "V", uco, brk.mean("u_co") if brk else None,
+            source=f"epid breakaway {st.log.name}" if st else "not identified",
+            short=f"u_co at breakaway, {which}")  # fmt: skip
+        note = "the steady command for F_s/A with the other chamber vented"
+        add(f"u_co used by the controller (static equivalent), {which}", "V", None, fr.u_co,
+            sec, "u_co", note=note)  # fmt: skip
+    add("k_f, viscous friction (Table 1)", "N*s/m", 65.0, p.plant.k_f, "plant", "k_f",
+        short="k_f (Table 1)")  # fmt: skip
+    for loaded, gains in ((False, (10.45, 0.138, 0.043)), (True, (0.98, 0.525, 0.109))):
+        which = "loaded" if loaded else "unloaded"
+        c = p.controller(loaded)
+        for key, unit, paper in zip(("K_R", "T_1", "T_D"), ("V/V", "s", "s"), gains, strict=True):
+            add(
+                f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key), f"controller.{which}", key
+            )
+        st = _done(res, f"tune{' --loaded' if loaded else ''}")
+        if st is not None:
+            add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
+                note="paper: 'around 0.5'")  # fmt: skip
+    for case, r in res.closed_loop.items():
+        cmd = f"epid simulate square --law {case.split()[0]}"
+        add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
+            note="paper: 'no overshoot'")  # fmt: skip
+        add(f"max |steady-state error|, Figure 8 ({case})", "m", 1e-3,
+            r["max_steady_state_error"], source=cmd, bound=True,
+            note="paper: 'within +/-1 mm' on average")  # fmt: skip
+    return rows
+
+
+def _law_word(law: str) -> str:
+    return {"paper": "The paper's law", "improved": "The improved law"}.get(law, f"The {law} law")
+
+
+def _closed_loop_sentence(case: str, r: dict[str, Any]) -> tuple[Sentence, bool]:
+    """One controller's figures on the simulator in a sentence, and whether it holds the
+    paper's accuracy (module docstring)."""
+    law, _, load = case.partition(" law, ")
+    ov, sse, settle = r["max_overshoot"], r["max_steady_state_error"], r["max_settling_time"]
+    held = settle is not None and sse <= ACCURACY
+    moves = f"settles in {settle:.2f} s" if settle is not None else "never settles (it hunts)"
+    tail = "within the paper's +/-1 mm" if held else "outside the paper's +/-1 mm"
+    text = (
+        f"{_law_word(law)}, {load}: overshoot {1e3 * ov:.2f} mm, error at rest "
+        f"{1e3 * sse:.2f} mm, {moves} (worst of {len(r.get('steps', []))} steps): {tail}."
+    )
+    return Sentence(text, held), held
+
+
+def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
+    """The tuned gains of one load case and their sampled loop's margins."""
+    st = _done(res, f"tune{' --loaded' if loaded else ''}")
+    if st is None:
+        return None
+    t = st.result
+    which = "loaded" if loaded else "unloaded"
+    text = f"I-PD gains, {which}: K_R {t.K_R:.4g} V/V, T_1 {t.T_1:.3g} s, T_D {t.T_D:.3g} s"
+    m = t.margins
+    if m is None:
+        return Sentence(text + ".")
+    s = m.sampled
+    theta = f"{1e3 * m.dead_time:.3g} ms"
+    if s.stable:
+        text += (
+            f"; sampled loop with the {theta} dead time: phase margin "
+            f"{math.degrees(s.phase_margin):.1f} deg, gain margin {s.gain_margin_db:.1f} dB."
+        )
+    else:
+        pm = (
+            ""
+            if s.phase_margin is None
+            else f", phase margin {math.degrees(s.phase_margin):.1f} deg"
+        )
+        text += f"; sampled loop with the {theta} dead time: unstable as a linear loop{pm}."
+    return Sentence(text, s.stable)
+
+
+def summary(res: ChainResult) -> Summary:
+    """The report's first screen (module docstring for the verdict)."""
+    controllers: list[Sentence] = []
+    held: dict[str, bool] = {}
+    worst: dict[str, float] = {}
+    for loaded in (False, True):
+        g = _gains_sentence(res, loaded)
+        if g is not None:
+            controllers.append(g)
+    for case, r in res.closed_loop.items():
+        sentence, ok = _closed_loop_sentence(case, r)
+        controllers.append(sentence)
+        law = case.partition(" law, ")[0]
+        held[law] = held.get(law, True) and ok
+        worst[law] = max(worst.get(law, 0.0), r["max_steady_state_error"])
+    good = [law for law, ok in held.items() if ok]
+    bad = [law for law, ok in held.items() if not ok]
+    if not held:
+        verdict = "No closed loop was simulated."
+    elif good:
+        names = " and ".join(_law_word(x).lower().removeprefix("the ") for x in good)
+        verdict = f"The {names} holds the paper's +/-1 mm on the simulator, unloaded and loaded"
+        if bad:
+            verdict += "; " + "; ".join(
+                f"{_law_word(x).lower()} does not (error at rest up to {1e3 * worst[x]:.2f} mm)"
+                for x in bad
+            )
+        verdict += "."
+    else:
+        verdict = (
+            "No law holds the paper's +/-1 mm on the simulator (error at rest up to "
+            f"{1e3 * max(worst.values()):.2f} mm)."
+        )
+    tally = res.tally()
+    if not tally.ok(res.require_all):
+        checks_ok: bool | None = False
+    else:
+        checks_ok = None if tally.not_run or not tally.total else True
+    checks = Sentence(f"{res.checks_line()}.", checks_ok)
+    counts = [f"{tally.passed} passed"]
+    counts += [f"{len(tally.failed)} failed"] if tally.failed else []
+    counts += [f"{len(tally.not_run)} not run"] if tally.not_run else []
+    failed = [s.name for s in res.stages if s.status == "failed"]
+    skipped = [s.name for s in res.stages if s.status == "skipped"]
+    verdict += f" C checks: {', '.join(counts)}."
+    if failed:
+        verdict = f"Failed: {', '.join(failed)}. " + verdict
+    if skipped:
+        verdict += f" Skipped (the project's values used): {', '.join(skipped)}."
+    ok = bool(good) and res.ok and not failed
+    return Summary(
+        verdict=Sentence(verdict, ok),
+        identified=[c for c in res.comparisons if c.summary],
+        controllers=controllers,
+        checks=checks,
+    )
+
+
+def _figure_order(name: str) -> int:
+    """The answer first: the closed loop, then the tuning, then the identification."""
+    return 0 if name.startswith("simulate") else (1 if name.startswith("tune") else 2)
+
+
+def build_report(res: ChainResult) -> Report:
+    stages = sorted((s for s in res.stages if s.figure is not None),
+                    key=lambda s: _figure_order(s.name))  # fmt: skip
+    figures = [(s.name + (f" ({s.log.name})" if s.log else ""), s.figure) for s in stages]
+    verdicts = [
+        Verdict(
+            f"stage: {s.name}",
+            f"{s.status}: {s.note}" if s.status != "done" else s.note,
+            None if s.status == "skipped" else s.status == "done",
+        )
+        for s in res.stages
+        if s.status != "done" or s.name.startswith("export")
+    ]
+    verdicts += res.verdicts
+    notes = [
+        "Values in the paper's engineering units; epid.toml beside this page holds them in SI "
+        "with the source of each.",
+        "The closed loop is simulated on the identified model with the tuned gains; the paper's "
+        "figures are from the real rig. A law holds the paper's +/-1 mm when every step settles "
+        "and its error at rest (the largest |x - x_ref| over the last 0.5 s of the step) is at "
+        "most 1 mm, unloaded and loaded.",
+        "Table 1 prints m_L = 3.98 kg; the experiments and the printed loaded gains fit the "
+        "3.8 kg block, which epid uses. The printed loaded gains fit about 4.67 kg of moving mass.",
+        "The paper's prefilter G_f(s) = 1/(1 + T_1 s + T_1 T_D s) has a typo: the last term is "
+        "T_1 T_D s^2.",
+        "Loop margins: the loop is broken at the valve command u; the sampled loop has the ZOH, "
+        "the valve's dead time ([pressure] theta) and the derivative filter (epid tune).",
+    ]
+    notes += [f"{s.name}: {s.note}" for s in res.stages if s.status == "skipped"]
+    return Report(
+        title="epid report",
+        intro=f"The chain on the logs in {res.out}: identification, damping-optimum tuning, the "
+        "Figure 8 closed loop on the simulator and the C export with its checks. Summary, "
+        "then the figures, then the details.",
+        comparisons=res.comparisons,
+        verdicts=verdicts,
+        figures=figures,
+        notes=notes,
+        summary=summary(res),
+    )

@@ -1,0 +1,81 @@
+"""epid.chain_report: the summary that leads report.html, on results made by hand (fast)."""
+
+from epid.chain import ChainResult, Stage
+from epid.chain_report import ACCURACY, summary
+from epid.codegen import check as chk
+from epid.params import Project
+from epid.report import Report, render
+
+
+def _loop(overshoot, sse, settle):
+    return {"max_overshoot": overshoot, "max_steady_state_error": sse,
+            "max_settling_time": settle, "steps": [{}] * 4, "law": "x"}  # fmt: skip
+
+
+def _result(tmp_path, loops, checks=None):
+    res = ChainResult(tmp_path, Project())
+    res.closed_loop = loops
+    res.exports = {"unloaded": chk.Verdict("unloaded", checks or [chk.Check("SIL", True, "")])}
+    return res
+
+
+def test_verdict_names_the_law_that_holds_the_paper_accuracy(tmp_path):
+    res = _result(tmp_path, {
+        "paper law, unloaded": _loop(7.67e-3, 7.18e-3, None),
+        "paper law, loaded": _loop(8.15e-3, 4.05e-3, 3.61),
+        "improved law, unloaded": _loop(0.1e-3, 0.63e-3, 1.12),
+        "improved law, loaded": _loop(1.32e-3, 0.83e-3, 2.72),
+    })  # fmt: skip
+    sm = summary(res)
+    assert sm.verdict.text == (
+        "The improved law holds the paper's +/-1 mm on the simulator, unloaded and loaded; "
+        "the paper's law does not (error at rest up to 7.18 mm). C checks: 1 passed."
+    )
+    assert sm.verdict.ok is True
+    texts = [c.text for c in sm.controllers]
+    assert texts[0] == (
+        "The paper's law, unloaded: overshoot 7.67 mm, error at rest 7.18 mm, never settles "
+        "(it hunts) (worst of 4 steps): outside the paper's +/-1 mm."
+    )
+    assert texts[3].endswith("settles in 2.72 s (worst of 4 steps): within the paper's +/-1 mm.")
+    assert [c.ok for c in sm.controllers] == [False, False, True, True]
+    assert sm.checks.text == "1 passed." and sm.checks.ok is True
+
+
+def test_accuracy_is_at_most_1_mm_at_rest_and_settled(tmp_path):
+    assert ACCURACY == 1e-3  # the paper: "within +/-1 mm"
+    res = _result(tmp_path, {
+        "improved law, unloaded": _loop(0.0, 1.0e-3, 1.0),  # exactly 1 mm: holds
+        "improved law, loaded": _loop(0.0, 1.01e-3, 1.0),  # just beyond
+    })  # fmt: skip
+    sm = summary(res)
+    assert sm.verdict.text.startswith(
+        "No law holds the paper's +/-1 mm on the simulator (error at rest up to 1.01 mm)."
+    )
+    assert sm.verdict.ok is False and [c.ok for c in sm.controllers] == [True, False]
+
+
+def test_failed_and_skipped_stages_and_checks_not_run_are_said(tmp_path):
+    checks = [chk.Check("SIL", True, ""),
+              chk.Check("PIL", None, "not run: x", missing=("qemu-system-arm",))]  # fmt: skip
+    res = _result(tmp_path, {"improved law, unloaded": _loop(0.0, 0.5e-3, 1.0)}, checks)
+    res.stages = [Stage("fit-step", None, "failed", "bad log"),
+                  Stage("calibrate", None, "skipped", "no log")]  # fmt: skip
+    sm = summary(res)
+    assert sm.verdict.text.startswith("Failed: fit-step. The improved law holds")
+    assert sm.verdict.text.endswith(
+        "C checks: 1 passed, 1 not run. Skipped (the project's values used): calibrate."
+    )
+    assert sm.verdict.ok is False  # a stage failed
+    # not run: neither good nor bad news, with what to install
+    assert sm.checks.ok is None
+    assert sm.checks.text == "1 passed, 1 not run (install: apt-get install qemu-system-arm)."
+    res.require_all = True
+    assert summary(res).checks.ok is False
+
+
+def test_summary_is_rendered_first(tmp_path):
+    res = _result(tmp_path, {"improved law, unloaded": _loop(0.0, 0.5e-3, 1.0)})
+    html = render(Report("t", summary=summary(res), notes=["n"]))
+    assert html.index("id='summary'") < html.index("<h2>Details") < html.index("<h3>Notes")
+    assert "within the paper&#x27;s +/-1 mm" in html
