@@ -36,7 +36,8 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     rows: list[Comparison] = []
     p = res.project
 
-    def add(quantity, unit, paper, value, section=None, key=None, source="", short="", **kw):  # noqa: ANN001, E501
+    def add(quantity, unit, paper, value, section=None, key=None, source="", short="",  # noqa: ANN001
+            **kw):  # fmt: skip
         """One row; ``short``: its name in the summary (the rig's identified values)."""
         if section is not None:
             source = p.source(section, key)
@@ -130,10 +131,9 @@ def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     s = m.sampled
     theta = f"{1e3 * m.dead_time:.3g} ms"
     if s.stable:
-        text += (
-            f"; sampled loop with the {theta} dead time: phase margin "
-            f"{math.degrees(s.phase_margin):.1f} deg, gain margin {s.gain_margin_db:.1f} dB."
-        )
+        pm = "none" if s.phase_margin is None else f"{math.degrees(s.phase_margin):.1f} deg"
+        gm = "infinite" if s.gain_margin_db is None else f"{s.gain_margin_db:.1f} dB"
+        text += f"; sampled loop with the {theta} dead time: phase margin {pm}, gain margin {gm}."
     else:
         pm = (
             ""
@@ -149,6 +149,7 @@ def summary(res: ChainResult) -> Summary:
     controllers: list[Sentence] = []
     held: dict[str, bool] = {}
     worst: dict[str, float] = {}
+    loads: dict[str, list[str]] = {}
     for loaded in (False, True):
         g = _gains_sentence(res, loaded)
         if g is not None:
@@ -156,7 +157,8 @@ def summary(res: ChainResult) -> Summary:
     for case, r in res.closed_loop.items():
         sentence, ok = _closed_loop_sentence(case, r)
         controllers.append(sentence)
-        law = case.partition(" law, ")[0]
+        law, _, load = case.partition(" law, ")
+        loads.setdefault(law, []).append(load)
         held[law] = held.get(law, True) and ok
         worst[law] = max(worst.get(law, 0.0), r["max_steady_state_error"])
     good = [law for law, ok in held.items() if ok]
@@ -165,7 +167,9 @@ def summary(res: ChainResult) -> Summary:
         verdict = "No closed loop was simulated."
     elif good:
         names = " and ".join(_law_word(x).lower().removeprefix("the ") for x in good)
-        verdict = f"The {names} holds the paper's +/-1 mm on the simulator, unloaded and loaded"
+        where = " and ".join(dict.fromkeys(x for law in good for x in loads[law]))
+        verb = "holds" if len(good) == 1 else "hold"
+        verdict = f"The {names} {verb} the paper's +/-1 mm on the simulator, {where}"
         if bad:
             verdict += "; " + "; ".join(
                 f"{_law_word(x).lower()} does not (error at rest up to {1e3 * worst[x]:.2f} mm)"
