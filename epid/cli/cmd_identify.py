@@ -50,7 +50,7 @@ def fit_step(ctx: Fit, no_dead_time: NoDeadTimeOpt = False) -> Outcome:
     log (a heater): K is then in output units per input unit and no hysteresis is applied.
     The 95 % intervals are from the Jacobian (noise correlation accounted for when the
     residuals are correlated, e.g. valve chatter); fit % is NRMSE as in MATLAB's compare.
-    --save writes [pressure] T_p, K_p.
+    --save writes [pressure] T_p, K_p and the dead time theta.
 
     Example: epid fit-step data/step.csv --plot step.png --save
     """
