@@ -307,8 +307,10 @@ def test_a_force_sensor_log_without_commands(tmp_path: Path):
     saved = load_project(proj)
     assert_allclose(saved.friction(False).F_c, 24.5, rtol=0.01)
     assert "friction.unloaded.u_co" not in saved.sources  # no command: u_co not written
-    r = runner.invoke(app, ["breakaway", str(log)])
+    png = tmp_path / "f.png"
+    r = runner.invoke(app, ["breakaway", str(log), "--plot", str(png)])
     assert r.exit_code == 0 and "breakaway +x" in r.stdout and "breakaway -x" in r.stdout
+    assert png.stat().st_size > 1000  # the figure without commands or pressures
 
 
 def test_one_pressure_and_another_area(tmp_path: Path):

@@ -105,7 +105,8 @@ def breakaway(
         payload=payload,
         units={**run.result.units(), "area": "m^2"},
         render=lambda: _render_breakaway(run),
-        plot=lambda path: plot_breakaway(run, path),
+        columns=run.data.columns,
+        plot=lambda path: plot_breakaway(run, path, offset.value),
         updates=lambda: breakaway_updates(run, loaded, offset.value, project=ctx.project),
         source=f"epid breakaway {ctx.log} ({key})",
         saved_note=f" (u_co = {key})",
@@ -218,6 +219,7 @@ def friction(
         payload={**fit.to_dict(), "area": run.info["area"]},
         units={**fit.units(), "area": "m^2"},
         render=lambda: _render_friction(run),
+        columns=run.data.columns,
         plot=plot,
         updates=lambda: friction_updates(run, ctx.project, loaded),
     )

@@ -27,16 +27,15 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import typer
 
-from epid.cli.common import _probe, check_plot, command, open_project, print_json
+from epid.cli.common import check_plot, check_save, command, open_project, print_json
 from epid.cli.logopts import COLUMN_OPTIONS, ColOpt, LogArg, UnitOpt
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt
-from epid.cli.style import note
+from epid.cli.style import detail, note
 
 if TYPE_CHECKING:
     from epid.params import Project
@@ -46,8 +45,9 @@ __all__ = ["Fit", "Outcome", "identification"]
 Updates = dict[str, dict[str, float]]
 
 
-@dataclass(frozen=True)
-class Fit:
+# NamedTuple, not a dataclass: it is built when the CLI is imported, and a frozen dataclass
+# costs 1-2 ms each there (``epid --help``), a NamedTuple a tenth of that.
+class Fit(NamedTuple):
     """What the shared path hands an identification body: the log, the project, the
     column options as given, and the output flags (``save``: --save was given)."""
 
@@ -56,7 +56,7 @@ class Fit:
     project_path: Path
     save: bool
     json: bool
-    column_options: dict[str, str | None] = field(default_factory=dict)
+    column_options: dict[str, str | None]
     col: list[str] | None = None
     unit: list[str] | None = None
 
@@ -77,8 +77,7 @@ class Fit:
         )
 
 
-@dataclass(frozen=True)
-class Outcome:
+class Outcome(NamedTuple):
     """What an identification body returns to the shared path.
 
     Parameters
@@ -94,6 +93,8 @@ class Outcome:
         under ``--save``, so it may refuse (a log that cannot give them).
     source
         The ``[sources]`` text of the saved values (default ``epid NAME LOG``).
+    columns
+        The log's columns used, role -> column name (shown under ``-v``).
     saved_note
         Appended to the ``saved ...`` line (what the saved values now mean).
     """
@@ -105,6 +106,7 @@ class Outcome:
     updates: Callable[[], Updates] | None = None
     source: str | None = None
     saved_note: str = ""
+    columns: dict[str, str] | None = None
 
 
 _P = inspect.Parameter
@@ -184,14 +186,11 @@ def _run(
     proj, path = open_project(project)
     check_plot(plot, force)
     if save:
-        folder = path.parent
-        if not folder.is_dir():
-            from epid.errors import UsageError
-
-            raise UsageError(f"{path}: folder {folder} does not exist (--save writes there)")
-        _probe(folder, path)
+        check_save(path)
     ctx = Fit(log, proj, path, save, json_out, column_options, col, unit)
     out = body(ctx, **own)
+    if out.columns:
+        detail(f"{log}: " + ", ".join(f"{role} = column {c}" for role, c in out.columns.items()))
     if plot is not None and out.plot is not None:
         out.plot(plot)
     saved = None

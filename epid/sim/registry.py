@@ -20,8 +20,7 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from epid.errors import UsageError
 
@@ -59,16 +58,21 @@ def span(lo: float | None, hi: float | None, unit: str = "") -> str:
     """``"within 0.05 .. 600 s"``, ``"at least 0 N"``, ``"at most 5 V"``, ``"finite"``."""
     u = f" {unit}" if unit and unit != "1" else ""
     if lo is not None and hi is not None:
-        return f"within {lo:g} .. {hi:g}{u}"
+        return f"within {_num(lo)} .. {_num(hi)}{u}"
     if lo is not None:
-        return f"at least {lo:g}{u}"
+        return f"at least {_num(lo)}{u}"
     if hi is not None:
-        return f"at most {hi:g}{u}"
+        return f"at most {_num(hi)}{u}"
     return "finite"
 
 
-@dataclass(frozen=True)
-class Param:
+def _num(x: float) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+# NamedTuple, not a dataclass: it is built when the CLI is imported, and a frozen dataclass
+# costs 1-2 ms each there (``epid --help``), a NamedTuple a tenth of that.
+class Param(NamedTuple):
     """One option of an experiment, in SI units (the CLI may show it scaled: ``cli_unit``).
 
     ``lo`` / ``hi``: the accepted range, inclusive. ``choices``: for a text option.
@@ -97,8 +101,7 @@ class Param:
         return int(x) if self.integer else x
 
 
-@dataclass(frozen=True)
-class Experiment:
+class Experiment(NamedTuple):
     """A simulator experiment: the function that runs it, a one-line description, options.
 
     ``target`` is ``"module:function"``; the function is ``f(project, loaded, config,
@@ -108,7 +111,7 @@ class Experiment:
     name: str
     target: str
     help: str
-    options: dict[str, Param] = field(default_factory=dict)
+    options: dict[str, Param]
     closed_loop: bool = False
 
     @property
