@@ -385,3 +385,58 @@ def test_property_cli_random_csv_exits_cleanly(tmp_path, header, rows):
     r = runner.invoke(app, ["hysteresis", str(f), "--project", str(tmp_path / "none.toml")])
     assert r.exit_code in (0, 1, 2), r.output
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+
+
+# ----------------------------------------------------------------------------- big logs
+
+
+def _held_sweep(per: int, noise: float = 3e3, seed: int = 1):
+    """The paper's sweep with every level held ``per`` samples (a DAQ logging fast)."""
+    u0 = sweep_command()
+    u = np.repeat(u0, per)
+    p = TRUTH.static(u) + np.random.default_rng(seed).normal(0.0, noise, u.size)
+    return u, p
+
+
+def test_a_big_sweep_is_fitted_on_its_runs_exactly(monkeypatch):
+    # 1001 levels x 60 samples = 60,060 > MAX_POINTS: fitted on 1003 weighted points (the top
+    # level split at its first and last sample, where the branches meet); the
+    # same samples fitted one by one (MAX_POINTS raised) give the same numbers: the model is
+    # one value per held level, so the least squares are the same problem
+    import epid.identify.hysteresis as hyst
+
+    u, p = _held_sweep(60)
+    assert u.size > hyst.MAX_POINTS
+    big = fit_hysteresis(u, p)
+    assert big.u.size == 1003 and big.n_samples == u.size
+    monkeypatch.setattr(hyst, "MAX_POINTS", 10**7)
+    full = fit_hysteresis(u, p)
+    assert full.u.size == u.size
+    for k in KEYS:
+        assert_allclose(getattr(big.model, k), getattr(full.model, k), rtol=1e-6, err_msg=k)
+        assert_allclose(big.model_stderr[k], full.model_stderr[k], rtol=1e-3, err_msg=k)
+    assert_allclose(big.fit_percent, full.fit_percent, rtol=1e-7)  # the optimiser stops
+    assert_allclose(big.rising.fit_percent, full.rising.fit_percent, rtol=1e-7)  # a hair apart
+    assert big.rising.n_points == full.rising.n_points
+    assert big.to_dict()["n_points"] == u.size
+
+
+def test_a_big_continuous_sweep_is_averaged_in_blocks():
+    # a continuous ramp 0 -> 5 -> 0 V over 120,001 samples (no two equal commands): blocks
+    # of 3 samples, 40,001 points; the curve still comes back within 1 % (truth: [valve])
+    u = np.r_[np.linspace(0.0, 5.0, 60_001), np.linspace(5.0, 0.0, 60_001)[1:]]
+    p = TRUTH.static(u) + np.random.default_rng(2).normal(0.0, 3e3, u.size)
+    h = fit_hysteresis(u, p)
+    assert h.u.size < 50_000 and h.n_samples == u.size
+    for k in ("u_dz", "slope", "p_sat", "width"):
+        assert_allclose(getattr(h.model, k), getattr(TRUTH, k), rtol=0.01, err_msg=k)
+
+
+def test_a_big_sweep_names_samples_in_messages():
+    # up to 5 V, down to 2.5 V, up to 4 V, down to 0 V, each level held 60 samples: the
+    # reversal at 2.5 V is level 750, its first sample 750 * 60 = 45,000
+    lv = np.r_[np.arange(0, 501), np.arange(499, 249, -1), np.arange(251, 401),
+               np.arange(399, -1, -1)] * 0.01  # fmt: skip
+    u = np.repeat(lv, 60)
+    with pytest.raises(DataError, match=r"reverses at sample 45000 \(2\.5 V\)"):
+        fit_hysteresis(u, TRUTH.static(u))

@@ -81,6 +81,7 @@ RATE_WINDOW = 0.3  # s, line through the commands before the onset
 RISING_RATE = 0.005  # V/s, a command rising faster than this is "ramping"
 LAG_WARN = 0.02  # V, warn when rate * T_p exceeds this
 END_MARGIN = 1e-3  # m, closer than this to 0 or the stroke is "at the end stop"
+_CP_POINTS = 200  # onsets on the first grid of the change-point search
 
 
 @dataclass(frozen=True)
@@ -333,28 +334,66 @@ def _rising_spans(t: np.ndarray, u: np.ndarray, window: int) -> np.ndarray:
     return m
 
 
+def _sse(t: np.ndarray, x: np.ndarray, grid: np.ndarray, sgn: float) -> np.ndarray:
+    """Squared error of the change-point model at each onset of ``grid`` (vectorised).
+
+    For each t_0: least squares of x on [1, tau, tau^2], tau = max(t - t_0, 0), by the
+    normal equations from the sums of tau^k and tau^k x (SSE = x'x - b'X'x); where the
+    fitted initial speed points against the motion the model without the linear term is
+    used instead (zero initial speed).
+    """
+    tc = t - t[0]
+    xc = x - np.mean(x)
+    xx = float(xc @ xc)
+    out = np.empty(len(grid))
+    batch = max(1, 4_000_000 // max(len(t), 1))
+    for a in range(0, len(grid), batch):
+        tau = np.maximum(tc[None, :] - (grid[a : a + batch, None] - t[0]), 0.0)
+        tau2 = tau * tau
+        S = [np.full(len(tau), float(len(t))), tau.sum(1), tau2.sum(1),
+             (tau2 * tau).sum(1), (tau2 * tau2).sum(1)]  # fmt: skip
+        T = [np.full(len(tau), float(xc.sum())), tau @ xc, tau2 @ xc]
+        M = np.stack([np.stack([S[i + j] for j in range(3)], -1) for i in range(3)], -2)
+        y = np.stack(T, -1)
+        coef = np.linalg.solve(M + 1e-300 * np.eye(3), y[..., None])[..., 0]
+        sse = xx - np.sum(coef * y, axis=1)
+        back = coef[:, 1] * sgn < 0  # a start against the motion: zero initial speed
+        if back.any():
+            M2 = M[back][:, [0, 2]][:, :, [0, 2]]
+            y2 = y[back][:, [0, 2]]
+            c2 = np.linalg.solve(M2 + 1e-300 * np.eye(2), y2[..., None])[..., 0]
+            sse[back] = xx - np.sum(c2 * y2, axis=1)
+        out[a : a + batch] = sse
+    return np.maximum(out, 0.0)
+
+
 def _change_point(
     t: np.ndarray, x: np.ndarray, t_lo: float, t_hi: float, sgn: float
 ) -> tuple[float, float]:
-    """Onset t_0 in [t_lo, t_hi] of ``x``: constant, then ramp + parabola. (t_0, sigma_t)."""
+    """Onset t_0 in [t_lo, t_hi] of ``x``: constant, then ramp + parabola. (t_0, sigma_t).
+
+    The squared error is evaluated on a grid of at most ``_CP_POINTS`` onsets, then on
+    finer grids (ten times finer each) over the onsets within one residual variance of the
+    best and a step either side, down to a tenth of a sample. sigma_t is half the span of
+    the onsets within one residual variance of the best (the profile of the error).
+    """
     dt = float(np.median(np.diff(t)))
-    grid = np.arange(t_lo, t_hi + 0.05 * dt, 0.1 * dt)
+    n = len(t)
+    step = max(dt, (t_hi - t_lo) / _CP_POINTS)
+    grid = np.arange(t_lo, t_hi + 0.5 * step, step)
     if len(grid) == 0:
         grid = np.array([t_hi])
-    n = len(t)
-    sse = np.empty(len(grid))
-    ones = np.ones(n)
-    for k, t0 in enumerate(grid):
-        tau = np.maximum(t - t0, 0.0)
-        X = np.column_stack([ones, tau, tau * tau])
-        coef, *_ = np.linalg.lstsq(X, x, rcond=None)
-        if coef[1] * sgn < 0:  # a start against the motion: refit with zero initial speed
-            X = X[:, [0, 2]]
-            coef, *_ = np.linalg.lstsq(X, x, rcond=None)
-        r = x - X @ coef
-        sse[k] = float(r @ r)
-    k = int(np.argmin(sse))
-    s2 = max(sse[k] / max(n - 4, 1), 1e-30)
+    sse = _sse(t, x, grid, sgn)
+    while True:
+        k = int(np.argmin(sse))
+        s2 = max(sse[k] / max(n - 4, 1), 1e-30)
+        if step <= 0.1 * dt * 1.0001:
+            break
+        near = grid[sse <= sse[k] + 2.0 * s2]
+        lo, hi = max(t_lo, float(near.min()) - step), min(t_hi, float(near.max()) + step)
+        step = max(0.1 * dt, step / 10.0)
+        fine = np.arange(lo, hi + 0.5 * step, step)
+        grid, sse = np.r_[grid, fine], np.r_[sse, _sse(t, x, fine, sgn)]
     inside = grid[sse <= sse[k] + s2]
     sigma = max(0.5 * float(inside.max() - inside.min()), 0.1 * dt / math.sqrt(12.0))
     return float(grid[k]), sigma

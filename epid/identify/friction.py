@@ -348,7 +348,7 @@ def fit_stribeck(
     FitError
         The least-squares problem did not converge.
     """
-    from scipy import stats
+    from scipy.special import stdtrit  # scipy.stats takes seconds to import
 
     if len(segments) < 2:
         raise DataError(
@@ -388,7 +388,7 @@ def fit_stribeck(
             cov = s2 * np.linalg.inv(J.T @ J)
         except np.linalg.LinAlgError:
             pass
-    tq = float(stats.t.ppf(0.975, max(dof, 1)))
+    tq = float(stdtrit(max(dof, 1), 0.975))
     values, ci, asym, asym_ci, side_ci = _report(names, p, cov, tq if dof > 0 else math.inf)
     out = StribeckFit(
         F_c=values["F_c"],

@@ -22,11 +22,21 @@ are estimated:
 
 The estimates are least squares on the static model; a sweep that is not quasi-static
 (each step held for several pressure time constants T_p) shows a loop wider than the valve's.
+
+Big logs: a sweep of more than ``MAX_POINTS`` samples is fitted on weighted points. Each run
+of consecutive samples with the same command becomes one point (its mean pressure, weight
+the run's length): the model is the same for every sample of a run, so the least-squares
+estimates are exactly those of all samples, and the fit % and standard errors add the
+scatter within the runs back. Only a sweep whose command changes at (nearly) every sample
+and still has more than ``MAX_POINTS`` runs is averaged further, over blocks of consecutive
+runs (an approximation: the command moves within a block). ``Hysteresis.u``, ``p`` and
+``p_model`` are then those points.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -36,13 +46,61 @@ from epid.errors import DataError, EpidWarning, FitError
 from epid.valve import Curve
 
 MIN_BRANCH_POINTS = 10
+MAX_POINTS = 50_000  # a longer sweep is fitted on weighted points (module docstring)
 
 
-def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
-    """NRMSE fit [%]: 100 (1 - ||y - yhat|| / ||y - mean(y)||)."""
+def fit_percent(
+    y: np.ndarray, yhat: np.ndarray, w: np.ndarray | None = None, ss: float = 0.0
+) -> float:
+    """NRMSE fit [%]: 100 (1 - ||y - yhat|| / ||y - mean(y)||).
+
+    With weights ``w`` (the samples each point stands for) and ``ss`` (their scatter about
+    the points), the same figure as on the samples themselves.
+    """
     y = np.asarray(y, dtype=float)
-    den = float(np.linalg.norm(y - y.mean()))
-    return 100.0 * (1.0 - float(np.linalg.norm(y - yhat)) / den) if den > 0 else float("nan")
+    w = np.ones_like(y) if w is None else np.asarray(w, dtype=float)
+    mean = float(np.sum(w * y) / np.sum(w))
+    den = math.sqrt(float(np.sum(w * (y - mean) ** 2)) + ss)
+    num = math.sqrt(float(np.sum(w * (y - yhat) ** 2)) + ss)
+    return 100.0 * (1.0 - num / den) if den > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class _Points:
+    """The sweep as weighted points (module docstring): ``n`` samples each, ``ss`` each
+    point's samples' sum of squares about it, ``first`` each point's first sample."""
+
+    u: np.ndarray
+    p: np.ndarray
+    n: np.ndarray
+    ss: np.ndarray
+    first: np.ndarray
+
+    @property
+    def samples(self) -> int:
+        return int(self.n.sum())
+
+
+def _points(u: np.ndarray, p: np.ndarray) -> _Points:
+    """Every sample as a point while the sweep is short; runs (then blocks) beyond."""
+    n = u.size
+    if n <= MAX_POINTS:
+        return _Points(u, p, np.ones(n), np.zeros(n), np.arange(n))
+    first = np.flatnonzero(np.r_[True, u[1:] != u[:-1]])
+    if first.size > MAX_POINTS:  # the command changes at nearly every sample: blocks
+        per = -(-first.size // MAX_POINTS)
+        first = first[::per]
+    # the branches end and start at the first and the last sample of the maximum
+    # (split_sweep): those two samples are points of their own
+    i_top = int(np.argmax(u))
+    j_top = n - 1 - int(np.argmax(u[::-1]))
+    first = np.unique(np.r_[first, i_top, i_top + 1, j_top, j_top + 1])
+    first = first[first < n]
+    counts = np.diff(np.r_[first, n])
+    u_pt = np.add.reduceat(u, first) / counts
+    p_pt = np.add.reduceat(p, first) / counts
+    ss = np.add.reduceat((p - np.repeat(p_pt, counts)) ** 2, first)
+    return _Points(u_pt, p_pt, counts.astype(float), ss, first)
 
 
 @dataclass(frozen=True)
@@ -120,9 +178,11 @@ class Hysteresis:
     model : Curve              the whole-loop model (play operator + saturated line)
     model_stderr : dict        standard error of each model parameter (same units)
     fit_percent : float, %     NRMSE fit of the model to all points
-    u, p : ndarray, V / Pa     the sweep, in time order
+    u, p : ndarray, V / Pa     the sweep, in time order (its points, for a big log)
     p_model : ndarray, Pa      the model's pressure along the sweep
-    i_top : int                index of the command's maximum (end of the rising branch)
+    i_top : int                index in ``u`` of the command's maximum (end of the rising
+                               branch); the sample index unless the log was reduced
+    n_samples : int            samples in the sweep
     """
 
     rising: Branch
@@ -136,6 +196,7 @@ class Hysteresis:
     p: np.ndarray = field(repr=False)
     p_model: np.ndarray = field(repr=False)
     i_top: int = 0
+    n_samples: int = 0
 
     def to_dict(self) -> dict:
         """JSON-ready result in SI units.
@@ -169,7 +230,7 @@ class Hysteresis:
             "rising": r.to_dict(),
             "falling": self.falling.to_dict(),
             "model": model,
-            "n_points": int(self.u.size),
+            "n_points": int(self.n_samples or self.u.size),
         }
 
     def units(self) -> dict[str, str]:
@@ -201,14 +262,23 @@ class Hysteresis:
 # ----------------------------------------------------------------------------- splitting
 
 
-def split_sweep(u: np.ndarray, name: str = "sweep") -> tuple[slice, slice]:
+def split_sweep(
+    u: np.ndarray,
+    name: str = "sweep",
+    sample: np.ndarray | None = None,
+    n: np.ndarray | None = None,
+) -> tuple[slice, slice]:
     """Slices of the rising and the falling branch of an up-and-down sweep.
 
     The rising branch ends at the first sample of the command's maximum, the falling
     branch starts at its last. Raises DataError if the command does not go up and come back
-    (or reverses on the way by more than 5 % of its span).
+    (or reverses on the way by more than 5 % of its span). ``sample`` (each point's first
+    sample) and ``n`` (samples per point) make the messages count samples when ``u`` holds
+    a big log's points.
     """
     u = np.asarray(u, dtype=float)
+    sample = np.arange(u.size) if sample is None else sample
+    n = np.ones(u.size) if n is None else n
     span = float(np.ptp(u))
     how = (
         "record a sweep 0 -> 5 -> 0 V (the paper: 0.01 V increments, each held until the "
@@ -224,7 +294,7 @@ def split_sweep(u: np.ndarray, name: str = "sweep") -> tuple[slice, slice]:
     if up < 0.5 * span or down < 0.5 * span or i_top < 2 or u.size - j_top < 3:
         raise DataError(
             f"{name}: the command does not go up and come back: it starts at {u[0]:.4g} V, "
-            f"peaks at {top:.4g} V (sample {i_top}) and ends at {u[-1]:.4g} V; {how}"
+            f"peaks at {top:.4g} V (sample {sample[i_top]}) and ends at {u[-1]:.4g} V; {how}"
         )
     rising, falling = u[: i_top + 1], u[j_top:]
     back = np.maximum.accumulate(rising) - rising
@@ -237,10 +307,11 @@ def split_sweep(u: np.ndarray, name: str = "sweep") -> tuple[slice, slice]:
         else:  # turns up at the running minimum before the first big rise
             k = j_top + int(np.argmin(falling[: int(np.argmax(fwd > tol)) + 1]))
             where = "after"
+        at = sample[i_top] if where == "before" else sample[j_top] + int(n[j_top]) - 1
         raise DataError(
-            f"{name}: the command reverses at sample {k} ({u[k]:.4g} V), {where} its maximum "
-            f"{top:.4g} V at sample {i_top if where == 'before' else j_top}; the hysteresis "
-            f"fit needs one single up-and-down sweep; {how}"
+            f"{name}: the command reverses at sample {sample[k]} ({u[k]:.4g} V), {where} its "
+            f"maximum {top:.4g} V at sample {at}; the hysteresis fit needs one single "
+            f"up-and-down sweep; {how}"
         )
     n_r, n_f = i_top + 1, u.size - j_top
     if min(n_r, n_f) < MIN_BRANCH_POINTS:
@@ -323,8 +394,12 @@ def _best_fit(resid, starts: list[np.ndarray], lb, ub, x_scale, what: str):
     return best
 
 
-def _fit_branch(u: np.ndarray, p: np.ndarray, side: str, name: str) -> Branch:
+def _fit_branch(
+    u: np.ndarray, p: np.ndarray, side: str, name: str, w: np.ndarray, ss: float = 0.0
+) -> Branch:
+    """One branch's curve; ``w`` the samples each point stands for, ``ss`` their scatter."""
     x0 = _guess_branch(u, p, side, name)
+    sw = np.sqrt(w)
     u_dz0, s0, ps0, _, _ = x0
     lin0 = ps0 / s0
     span = float(np.ptp(u))
@@ -333,7 +408,7 @@ def _fit_branch(u: np.ndarray, p: np.ndarray, side: str, name: str) -> Branch:
 
     def resid(x: np.ndarray) -> np.ndarray:
         c = Curve(x[0], x[1], x[2], 0.0, x[3], x[4])
-        return (c.rising_array(u) - p) / ps0
+        return sw * (c.rising_array(u) - p) / ps0
 
     starts = [np.array([u_dz0, s0, ps0, a * lin0, b * lin0]) for a, b in _KNEE_STARTS]
     scale = [0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02]
@@ -355,8 +430,8 @@ def _fit_branch(u: np.ndarray, p: np.ndarray, side: str, name: str) -> Branch:
         knee_hi=kh,
         u_lo=lo,
         u_hi=hi,
-        fit_percent=fit_percent(p, c.rising_array(u)),
-        n_points=int(u.size),
+        fit_percent=fit_percent(p, c.rising_array(u), w, ss),
+        n_points=int(w.sum()),
     )
 
 
@@ -424,9 +499,13 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
             f"{name}: {u.size} samples; a sweep needs at least {2 * MIN_BRANCH_POINTS}. "
             "Record a sweep 0 -> 5 -> 0 V in small increments (the paper: 0.01 V)"
         )
-    rs, fs = split_sweep(u, name)
-    rising = _fit_branch(u[rs], p[rs], "rising", name)
-    falling = _fit_branch(u[fs], p[fs], "falling", name)
+    n_samples = u.size
+    pts = _points(u, p)
+    u, p, w = pts.u, pts.p, pts.n
+    rs, fs = split_sweep(u, name, pts.first, w)
+    ss = pts.ss
+    rising = _fit_branch(u[rs], p[rs], "rising", name, w[rs], float(ss[rs].sum()))
+    falling = _fit_branch(u[fs], p[fs], "falling", name, w[fs], float(ss[fs].sum()))
     width_u, gap_p = loop_gaps(rising.curve, falling.curve, (float(u.min()), float(u.max())))
     if width_u < 0:
         warnings.warn(
@@ -454,6 +533,7 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
     # only, so it is kept for the widths last seen (a finite-difference Jacobian moves one
     # parameter at a time)
     states: dict[float, np.ndarray] = {}
+    sw = np.sqrt(w)
 
     def resid(x: np.ndarray) -> np.ndarray:
         c = Curve(*(float(v) for v in x))
@@ -462,7 +542,7 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
             if len(states) > 8:
                 states.clear()
             z = states[c.width] = c.play(u)
-        return (c.rising_array(z + 0.5 * c.width) - p) / ps0
+        return sw * (c.rising_array(z + 0.5 * c.width) - p) / ps0
 
     scale = [0.05, 0.05 * s0, 0.05 * ps0, 0.02, 0.02, 0.02]
     sol = _best_fit(resid, starts, lb, ub, scale, f"{name}: the hysteresis model fit")
@@ -478,9 +558,9 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
         (float(u.min()), float(u.max())),
     )
     p_model = curve.static(u)
-    # standard errors from the Jacobian (residuals scaled by ps0)
-    dof = max(u.size - sol.x.size, 1)
-    s2 = 2.0 * sol.cost / dof
+    # standard errors from the Jacobian (residuals scaled by ps0), over the samples
+    dof = max(n_samples - sol.x.size, 1)
+    s2 = (2.0 * sol.cost + float(ss.sum()) / ps0**2) / dof
     cov = np.linalg.pinv(sol.jac.T @ sol.jac) * s2
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return Hysteresis(
@@ -490,9 +570,10 @@ def fit_hysteresis(u: np.ndarray, p: np.ndarray, *, name: str = "sweep") -> Hyst
         gap_p=gap_p,
         model=curve,
         model_stderr={k: float(v) for k, v in zip(MODEL_KEYS, se, strict=True)},
-        fit_percent=fit_percent(p, p_model),
+        fit_percent=fit_percent(p, p_model, w, float(ss.sum())),
         u=u,
         p=p,
         p_model=p_model,
         i_top=rs.stop - 1,
+        n_samples=n_samples,
     )

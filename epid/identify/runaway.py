@@ -190,10 +190,10 @@ class Runaway:
 
 
 def _quantile(dof: int) -> float:
-    """Student's t 97.5 % quantile."""
-    from scipy import stats
+    """Student's t 97.5 % quantile (scipy.special: scipy.stats takes seconds to import)."""
+    from scipy.special import stdtrit
 
-    return float(stats.t.ppf(0.975, max(dof, 1)))
+    return float(stdtrit(max(dof, 1), 0.975))
 
 
 def _interval(F_c: float, corners: tuple[float, ...], se: float, dof: int) -> tuple[float, float]:

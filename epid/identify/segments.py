@@ -139,17 +139,18 @@ def find_segments(
         noise = float(np.median(np.abs(np.diff(fin)))) if len(fin) > 1 else 0.0
         v_min = max(5.0 * noise, 1e-4)
     gaps = np.flatnonzero(dt_all > 5.0 * dt) + 1  # a gap ends a stretch: starts of pieces
-    moving = np.isfinite(v) & (np.abs(v) >= v_min)
+    with np.errstate(invalid="ignore"):
+        moving = np.flatnonzero(np.abs(v) >= v_min)  # NaN compares False
     n_trim = int(round(trim / dt))
     segs: list[Segment] = []
     bounds = [0, *gaps.tolist(), n]
     for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
         k = lo
         while k < hi:
-            nxt = np.flatnonzero(moving[k:hi])
-            if not len(nxt):
+            j = int(np.searchsorted(moving, k))  # the next moving sample from k
+            if j >= len(moving) or moving[j] >= hi:
                 break
-            start = k + int(nxt[0])
+            start = int(moving[j])
             stop = _stretch_end(v, start, tol, v_min, hi)
             stop = max(stop, start + 1)
             a, b = start + n_trim, stop - n_trim
