@@ -148,8 +148,26 @@ def calibrate_file(
             f"{log}: the reference pressure column {data.columns['p_ref']} is read as "
             f"{data.units['p_ref']}; give its unit with --pressure-unit (MPa, bar, ...)"
         )
-    cal = fit_calibration(data["u_p"], data["p_ref"], name=str(log))
+    cal = fit_calibration(
+        data["u_p"], data["p_ref"], name=str(log), p_supply=project.plant.p_s,
+        swap_hint=_swap_hint(data),
+    )  # fmt: skip
     return Run(Path(log), cal, data, {})
+
+
+def _swap_hint(data: Any) -> str:
+    """The calibrate options that read the two columns the other way round."""
+
+    def name(role: str) -> str:
+        col = data.columns[role]
+        if col.startswith("column ") and col[7:].isdigit():
+            return col[7:]  # a file without a header: the 0-based index
+        return f'"{col}"' if any(c in col for c in " []") else col
+
+    return (
+        f"--voltage-col {name('p_ref')} --pressure-col {name('u_p')} --unit u_p=V "
+        "--pressure-unit MPa (or that column's pressure unit)"
+    )
 
 
 def calibrate_updates(run: Run) -> dict[str, dict[str, float]]:

@@ -163,7 +163,7 @@ def test_repeated_top_level_is_not_saturation():
 
 
 def test_swapped_sign_warns():
-    with pytest.warns(EpidWarning, match="columns are not swapped"):
+    with pytest.warns(EpidWarning, match="falls as the pressure rises.*columns swapped"):
         fit_calibration(-volts(P_LEVELS), P_LEVELS)
 
 
@@ -330,3 +330,56 @@ def test_property_cli_random_csv_exits_cleanly(tmp_path, header, rows):
     r = runner.invoke(app, ["calibrate", str(f), "--project", str(tmp_path / "none.toml")])
     assert r.exit_code in (0, 1, 2), r.output
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+
+
+# ------------------------------------------------------------------- plausibility (issue 14)
+
+
+def _swapped(tmp_path: Path) -> Path:
+    """The shipped calibration with its two headers exchanged: the voltages under
+    ``p_ref [MPa]`` and the pressures under ``u_p [V]``."""
+    lines = (DATA / "calibration.csv").read_text().splitlines()
+    path = tmp_path / "swapped.csv"
+    path.write_text("\n".join(["u_p [V],p_ref [MPa]", *lines[1:]]) + "\n")
+    return path
+
+
+def test_swapped_columns_warn_with_the_options_that_fix_them(tmp_path: Path):
+    # issue 14: swapped columns saved p = 4.03 u + 1.10 MPa without a word (and fit-step
+    # then reported a K_p 16 times too high); now the line's 1.10 MPa at 0 V and the
+    # 3.1 MPa references (6 x the 0.52 MPa supply) each warn, naming the options
+    log = _swapped(tmp_path)
+    r = runner.invoke(app, ["calibrate", str(log), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert_allclose([d["gain"], d["offset"]], [4.03e6, 1.10e6], rtol=0.01)
+    assert "reads 1.101 MPa at 0 V" in r.stderr and "over twice the supply" in r.stderr
+    fix = '--voltage-col "p_ref [MPa]" --pressure-col "u_p [V]" --unit u_p=V --pressure-unit MPa'
+    assert f"columns swapped? try {fix}" in r.stderr
+    # the suggestion, pasted, gives Eq. 9 back (0.248 MPa/V, -0.273 MPa) without a warning
+    args = ["calibrate", str(log), "--json", "--voltage-col", "p_ref [MPa]", "--pressure-col",
+            "u_p [V]", "--unit", "u_p=V", "--pressure-unit", "MPa"]  # fmt: skip
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert_allclose([d["gain"], d["offset"]], [0.248e6, -0.273e6], rtol=0.01)
+    assert "warning" not in r.stderr
+
+
+@pytest.mark.parametrize(
+    "gain,offset,p_top,p_s,expect",
+    [
+        (0.248e6, -0.273e6, 0.5e6, 0.52e6, []),  # the paper's transducer: plausible
+        (-0.248e6, 0.9e6, 0.5e6, 0.52e6, ["falls as the pressure rises", "at 0 V"]),
+        (4.03e6, 1.10e6, 3.1e6, 0.52e6, ["at 0 V", "over twice the supply"]),
+        (0.248e6, 0.005e6, 0.5e6, 0.52e6, []),  # 5 kPa at 0 V: within 10 kPa
+        (0.1e6, -0.1e6, 1.2e6, 0.52e6, ["over twice the supply"]),  # 2 x 0.52 + 0.1 MPa
+    ],
+)
+def test_implausible_lines(gain, offset, p_top, p_s, expect):
+    from epid.identify.calibration import implausible
+
+    reasons = implausible(gain, offset, np.array([0.0, p_top]), p_s)
+    assert len(reasons) == len(expect)
+    for r, e in zip(reasons, expect, strict=True):
+        assert e in r

@@ -17,7 +17,9 @@ Checks: at least 3 points on at least 2 pressure levels; finite numbers; a trans
 that is clipped (the voltage flat at its largest or smallest value while the reference
 pressure still changes) is reported with an :class:`~epid.errors.EpidWarning` and the
 clipped points are left out of the fit; a narrow band of reference pressures (span under
-20 % of the largest) and a falling line (swapped columns?) are warned about.
+20 % of the largest) and an implausible line (:func:`implausible`: falling, positive at
+0 V, or reference pressures beyond the rig's supply: swapped columns?) are warned about,
+with the options that swap the columns.
 """
 
 from __future__ import annotations
@@ -147,8 +149,47 @@ def _clipped(u: np.ndarray, p: np.ndarray) -> np.ndarray:
     return mask
 
 
+def implausible(
+    gain: float, offset: float, p_ref: np.ndarray, p_supply: float | None = None
+) -> list[str]:
+    """Why a fitted transducer line is implausible (empty if it is not).
+
+    - a falling line (gain < 0): a pressure transducer's voltage rises with the pressure;
+    - a line that reads a clearly positive pressure at 0 V (more than 5 % of the reference
+      span and 10 kPa): a transducer's output at zero pressure is 0 V or a live zero above
+      it, so p(0 V) is at most about zero. Swapped columns give exactly this (the issue's
+      p = 4.03 u + 1.10 MPa);
+    - reference pressures above twice the supply pressure ``p_supply`` (+0.1 MPa): more
+      than the rig can hold, a wrong unit or the voltages read as pressures.
+    """
+    out = []
+    if gain < 0:
+        out.append(
+            f"the transducer voltage falls as the pressure rises (gain {gain / 1e6:.4g} MPa/V)"
+        )
+    span = float(np.ptp(p_ref))
+    if offset > max(0.05 * span, 1e4):
+        out.append(
+            f"the line p = {gain / 1e6:.4g} u_p + {offset / 1e6:.4g} MPa reads "
+            f"{offset / 1e6:.4g} MPa at 0 V, where a transducer reads zero pressure or less"
+        )
+    top = float(np.max(p_ref))
+    if p_supply is not None and top > 2.0 * p_supply + 1e5:
+        out.append(
+            f"the reference pressures reach {top / 1e6:.4g} MPa, over twice the supply "
+            f"pressure ([plant] p_s = {p_supply / 1e6:.4g} MPa): a wrong --pressure-unit, or "
+            "voltages read as pressures"
+        )
+    return out
+
+
 def fit_calibration(
-    u_p: np.ndarray, p_ref: np.ndarray, *, name: str = "calibration"
+    u_p: np.ndarray,
+    p_ref: np.ndarray,
+    *,
+    name: str = "calibration",
+    p_supply: float | None = None,
+    swap_hint: str | None = None,
 ) -> Calibration:
     """Fit the transducer line p = gain * u_p + offset (Eq. 9) to calibration pairs.
 
@@ -160,6 +201,11 @@ def fit_calibration(
         Reference pressures, one per voltage (relative, as Eq. 9).
     name : str
         What to call the data in messages (the file name).
+    p_supply : float or None, Pa
+        The rig's supply pressure, for the plausibility check of the reference pressures.
+    swap_hint : str or None
+        The options that swap the two columns, named in the warning of an implausible
+        line (:func:`implausible`).
 
     Returns
     -------
@@ -170,7 +216,7 @@ def fit_calibration(
     DataError
         Fewer than 3 points, a single pressure level, a single voltage, or non-finite values.
     """
-    from scipy import stats
+    from scipy.special import stdtrit  # scipy.stats takes seconds to import
 
     u = np.asarray(u_p, dtype=float).ravel()
     p = np.asarray(p_ref, dtype=float).ravel()
@@ -238,7 +284,7 @@ def fit_calibration(
         jo = np.array([b / a**2, -1.0 / a])
         se_gain = float(np.sqrt(max(jg @ cov @ jg, 0.0)))
         se_offset = float(np.sqrt(max(jo @ cov @ jo, 0.0)))
-    tq = float(stats.t.ppf(0.975, u.size - 2))  # u.size >= 3
+    tq = float(stdtrit(u.size - 2, 0.975))  # u.size >= 3
 
     with np.errstate(all="ignore"):
         fitted = gain * u + offset
@@ -263,13 +309,9 @@ def fit_calibration(
             EpidWarning,
             stacklevel=2,
         )
-    if gain < 0:
-        warnings.warn(
-            f"{name}: the transducer voltage falls as the pressure rises (gain "
-            f"{gain / 1e6:.4g} MPa/V); check that the columns are not swapped",
-            EpidWarning,
-            stacklevel=2,
-        )
+    for reason in implausible(gain, offset, p, p_supply):
+        fix = f"columns swapped? try {swap_hint}" if swap_hint else "columns swapped?"
+        warnings.warn(f"{name}: {reason}; {fix}", EpidWarning, stacklevel=2)
     return Calibration(
         gain=gain,
         offset=offset,
