@@ -24,6 +24,7 @@ from epid.params import Project, load_project
 from epid.sim.experiments import run_experiment
 from epid.simlog import write_log
 from epid.valve import Curve
+from tests.rigs import ramp_arrays
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 P = Project()
@@ -32,16 +33,7 @@ runner = CliRunner()
 
 
 def _arrays(sim) -> dict[str, np.ndarray]:
-    c = sim.columns
-    tr = P.transducer
-    return {
-        "t": c["t [s]"],
-        "u_A": c["u_A [V]"],
-        "u_B": c["u_B [V]"],
-        "p_A": tr.gain * c["up_A [V]"] + tr.offset,
-        "p_B": tr.gain * c["up_B [V]"] + tr.offset,
-        "x": c["x [m]"],
-    }
+    return ramp_arrays(P, sim)
 
 
 def _find(d: dict, **kw):
