@@ -178,7 +178,11 @@ def test_no_header_by_index(tmp_path):
     log = read_log(path, ["u", "p"], columns={"t": 0, "u": "1", "p": 3})
     assert log.columns == {"t": "column 0", "u": "column 1", "p": "column 3"}
     assert_allclose(log["p"], 3e6)
-    with pytest.raises(DataError, match=r"no header row \(4 columns found\).*role 't'.*--time-col"):
+    # every missing role at once, with a line to paste (issue 11 point 15)
+    with pytest.raises(
+        DataError,
+        match=r"no header row \(4 columns found\).*roles 't' \(time\), 'u' .*--col t=N --col u=N",
+    ):
         read_log(path, ["u"])
     with pytest.raises(DataError, match=r"no header row \(4 columns found\).*role 'u'"):
         read_log(path, ["u"], columns={"t": 0})

@@ -1,4 +1,4 @@
-"""read_log on large files sniffed from their first 64 KB (epid.logs._head) gives the
+"""read_log on large files sniffed from their first 64 KB (epid.logs.source.Source.head) gives the
 results, messages and warnings of the whole-text path (expected values: that path)."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import pytest
 
 import epid.logs as L
 from epid.errors import DataError
+from epid.logs.source import Source
 
 N = 40000  # ~700 KB: beyond the 64 KB head
 BASE = "t,u,u_p\n" + "".join(f"{i * 1e-3:.4f},{1.5 + (i > N // 2)},0.5\n" for i in range(N))
@@ -41,7 +42,7 @@ CASES = {
 def _read(path, head: bool, monkeypatch):
     with monkeypatch.context() as m:
         if not head:
-            m.setattr(L, "_head", lambda p: None)
+            m.setattr(Source, "head", lambda self: None)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:

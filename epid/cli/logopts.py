@@ -140,7 +140,7 @@ def column_map(
     UsageError
         An unknown role or unit, or a ``--col`` / ``--unit`` value without ``=``.
     """
-    from epid.logs import ROLES, UNITS, _canonical_unit
+    from epid.logs import ROLES, UNITS, canonical_unit
 
     stems = dict(_STEMS, input=input_role, output=output_role, pressure=output_role)
     columns: dict[str, str | int] = {}
@@ -170,7 +170,7 @@ def column_map(
             raise UsageError(f"{shown}: unknown role '{role}'; known roles: {', '.join(ROLES)}")
         if what == "unit":
             allowed = UNITS[ROLES[role].kind]
-            canon = _canonical_unit(value)
+            canon = canonical_unit(value)
             if canon is None or canon not in allowed:
                 raise UsageError(
                     f"{shown}: unknown unit for {ROLES[role].what}; known units: "

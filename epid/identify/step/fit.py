@@ -557,7 +557,11 @@ def _per_step(t, y, steps, ev, J, T, th, c, dead_time, h, uni, n) -> list[StepFi
         own = (ev >= st.index) & (ev < nxt)
         tw, yw = t[a:b], y[a:b]
         # the joint model of every other jump (exact at the sample times)
-        base = c + resp.x_events(tw, t[ev[~own]] + th, J[~own], T)
+        if uni and ev.size <= _BLOCK_MAX_EVENTS:
+            base = np.full(b - a, c)
+            resp.add_x(base, 0, ev[~own] - a + th / h, J[~own], h / T, 1.0)
+        else:
+            base = c + resp.x_events(tw, t[ev[~own]] + th, J[~own], T)
         k0 = st.index - a
         if uni:
 

@@ -1,0 +1,247 @@
+"""The dialect of a log's text: separator, decimal mark, header, units row, where the data
+start. Pure: text in, a :class:`Dialect` out (no files, no pandas).
+
+Dialects (sniffed from the first 50 lines that are not comments or blank):
+
+- separator: tab, semicolon, comma or runs of whitespace;
+- decimal comma (``1,25;3,5``) when the separator is not a comma;
+- a header row or none; an optional units row under the header (``s;V;bar``); lines of
+  text above the header (``Date: ...``) are skipped with a note;
+- comment lines starting with ``#`` or ``%`` and blank lines are skipped anywhere;
+- a date and a time of day in a whitespace-separated file (``2021-03-04 12:00:01``) are
+  one field (``datetime_split``).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+from epid.errors import DataError
+from epid.logs.roles import canonical_unit
+
+__all__ = ["Dialect", "sniff", "iter_lines", "is_skipped", "split", "comment_char"]
+
+SAMPLE_LINES = 50
+_NL = re.compile(r"\r\n|\r|\n")
+_DEC_COMMA = re.compile(r"^[+-]?(\d+,\d*|,\d+)([eE][+-]?\d+)?$")
+_NUMS_IN_SPACE = re.compile(r"\d\s+[-+]?[\d.,]")
+_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
+_TIME = re.compile(r"^\d{1,2}:\d{2}(:\d{2}([.,]\d+)?)?$")
+DATETIME = re.compile(r"^\s*\d{4}-\d{2}-\d{2}([ T]\d{1,2}:\d{2}(:\d{2}([.,]\d+)?)?)?\s*$")
+
+
+@dataclass
+class Dialect:
+    """How the table is written, and where its data start in the text."""
+
+    sep: str  # "\t", ";", "," or "ws"
+    decimal: str  # "." or ","
+    has_header: bool
+    names: list[str]  # header names (units row merged), [] without a header
+    body_start: int  # offset of the first data line in the text
+    body_line: int  # its 1-based line number
+    ncol: int  # fields of the table
+    datetime_split: bool = False  # whitespace file with "date time" fields
+    notes: list[str] = field(default_factory=list)
+
+
+def iter_lines(
+    text: str, start: int = 0, stop: int | None = None
+) -> Iterator[tuple[str, int, int]]:
+    """(line text, offset of its start, offset after its terminator) from ``start``."""
+    end = len(text) if stop is None else stop
+    pos = start
+    while pos < end:
+        m = _NL.search(text, pos, end)
+        if m is None:
+            yield text[pos:end], pos, end
+            return
+        yield text[pos : m.start()], pos, m.end()
+        pos = m.end()
+
+
+def is_skipped(line: str) -> bool:
+    s = line.strip()
+    return not s or s[0] in "#%"
+
+
+def split(line: str, sep: str) -> list[str]:
+    return line.split() if sep == "ws" else line.split(sep)
+
+
+def _split_header_line(line: str, sep: str) -> list[str]:
+    """Header tokens; with whitespace separators ``t [s]`` stays one name."""
+    if sep != "ws":
+        return [tok.strip().strip("\"'").strip() for tok in line.split(sep)]
+    out: list[str] = []
+    for tok in line.split():
+        if out and tok[0] in "[(":
+            out[-1] = f"{out[-1]} {tok}"
+        else:
+            out.append(tok.strip("\"'"))
+    return out
+
+
+def is_number(tok: str, decimal: str) -> bool:
+    t = tok.strip().strip("\"'").strip()
+    if decimal == ",":
+        t = t.replace(",", ".")
+    try:
+        float(t)
+    except ValueError:
+        return False
+    return True
+
+
+def _sniff_sep(lines: list[str]) -> str:
+    """The separator of the sampled lines: tab, ';', ',' or 'ws' (runs of whitespace)."""
+    data = lines[1:] or lines
+    for sep in ("\t", ";", ","):
+        counts = sorted(ln.count(sep) for ln in data)
+        if counts[len(counts) // 2] < 1:
+            continue
+        if sep == ",":
+            toks = [tok.strip() for ln in data for tok in ln.split(",")]
+            if any(_NUMS_IN_SPACE.search(tok) and not DATETIME.match(tok) for tok in toks):
+                continue  # numbers separated by blanks, with decimal commas
+        return sep
+    return "ws"
+
+
+def _merge_datetime(toks: list[str]) -> list[str]:
+    """Whitespace tokens with a date followed by a time of day joined into one."""
+    out: list[str] = []
+    for tok in toks:
+        if out and _TIME.match(tok) and _DATE.match(out[-1]):
+            out[-1] = f"{out[-1]} {tok}"
+        else:
+            out.append(tok)
+    return out
+
+
+_MAX_SNIFF_LINE = 64 * 1024  # longer lines are sniffed by their start only
+
+
+def sniff(text: str, complete: bool, path: object = "") -> Dialect | None:
+    """The dialect of ``text``; None when ``text`` is only the file's head and cannot tell
+    (then sniff the whole text).
+
+    Raises
+    ------
+    DataError
+        No data (only comments or blank lines), no data rows under the header, or a data
+        line among the first with more fields than the table.
+    """
+    sample: list[tuple[str, int, int, int]] = []  # line, start, end, 1-based number
+    lineno = 0
+    for line, start, end in iter_lines(text):
+        lineno += 1
+        if end == len(text) and not complete:
+            return None  # perhaps cut: only the whole text can tell
+        if is_skipped(line):
+            continue
+        sample.append((line, start, end, lineno))
+        if len(sample) >= SAMPLE_LINES:
+            break
+    if not sample:
+        if not complete:
+            return None
+        raise DataError(f"{path}: no data, only comments or blank lines")
+
+    lines = [s[0][:_MAX_SNIFF_LINE] for s in sample]
+    sep = _sniff_sep(lines)
+    decimal = "."
+    if sep != ",":
+        toks = [tok.strip().strip("\"'") for ln in lines[1:] or lines for tok in split(ln, sep)]
+        if any(_DEC_COMMA.match(tok) for tok in toks):
+            decimal = ","
+
+    def fields(line: str) -> list[str]:
+        toks = split(line, sep)
+        return _merge_datetime(toks) if sep == "ws" else toks
+
+    def numeric(line: str) -> bool:
+        return all(
+            is_number(t, decimal) or not t.strip() or DATETIME.match(t) for t in fields(line)
+        )
+
+    def units_row(line: str) -> list[str] | None:
+        toks = [tok.strip().strip("\"'[]()").strip() for tok in split(line, sep)]
+        if any(toks) and all(not tok or canonical_unit(tok) for tok in toks):
+            return toks
+        return None
+
+    notes: list[str] = []
+    has_header = not numeric(lines[0])
+    names: list[str] = []
+    body_idx = 0
+    if has_header:
+        head_idx, unit_idx = 0, None
+        if len(sample) > 1 and units_row(lines[1]):
+            unit_idx = 1
+        body_idx = 2 if unit_idx else 1
+        # lines of text before the header ("Date: ...", "Operator: ..."): the header is the
+        # last line of text above the first numeric row, when it looks like one
+        first_num = next((i for i, ln in enumerate(lines) if numeric(ln)), None)
+        if first_num is not None and first_num > body_idx:
+            h = first_num - 1
+            u = None
+            if h >= 1 and units_row(lines[h]):
+                h, u = h - 1, h
+            cand = _split_header_line(lines[h], sep)
+            if len(cand) == len(fields(lines[first_num])) and not any(
+                is_number(t, decimal) for t in cand
+            ):
+                notes.append(
+                    f"{path}: skipped {h} line(s) of text above the header on line {sample[h][3]}"
+                )
+                head_idx, unit_idx, body_idx = h, u, first_num
+        names = _split_header_line(lines[head_idx], sep)
+        if unit_idx is not None:
+            toks = units_row(lines[unit_idx]) or []
+            names = [
+                f"{n} [{u}]" if u else n
+                for n, u in zip(names, toks + [""] * (len(names) - len(toks)), strict=False)
+            ]
+    if body_idx >= len(sample):
+        if not complete:
+            return None
+        raise DataError(f"{path}: no data rows under the header; the log is empty")
+    body_start, body_line = sample[body_idx][1], sample[body_idx][3]
+    counts = [len(fields(s[0])) for s in sample[body_idx:]]
+    typical = sorted(counts)[len(counts) // 2]
+    ncol = max(len(names), typical, 1) if has_header else max(typical, 1)
+    for (line, _, _, no), c in zip(sample[body_idx:], counts, strict=True):
+        if c > ncol and not (sep != "ws" and line.rstrip().endswith(sep) and c == ncol + 1):
+            raise DataError(
+                f"{path}: line {no} has {c} fields where the table has {ncol}; fix or delete "
+                "that line"
+            )
+    dt_split = sep == "ws" and any(
+        len(fields(s[0])) < len(split(s[0], sep)) for s in sample[body_idx:]
+    )
+    return Dialect(sep, decimal, has_header, names, body_start, body_line, ncol, dt_split, notes)
+
+
+def comment_char(text: str, start: int, limit: int = 10000) -> str | None:
+    """How comments occur after ``start``: None (none), ``"#"`` or ``"%"`` (only that
+    character, and only at the start of lines), or ``"mixed"`` (anything else)."""
+    chars = [c for c in "#%" if text.find(c, start) >= 0]
+    if not chars:
+        return None
+    if len(chars) > 1:
+        return "mixed"
+    c = chars[0]
+    pos = text.find(c, start)
+    for _ in range(limit):
+        if pos < 0:
+            return c
+        j = pos - 1
+        while j >= start and text[j] in " \t":
+            j -= 1
+        if j >= start and text[j] not in "\r\n":
+            return "mixed"  # inside a data line: "50%", "#N/A", "1,2 # note"
+        pos = text.find(c, pos + 1)
+    return "mixed"

@@ -1,0 +1,580 @@
+"""read_log: the columns a command needs, found by role, converted to SI and validated."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from epid.errors import DataError, EpidWarning
+from epid.logs import roles as R
+from epid.logs.table import Table, datetimes, parse, values
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
+
+    from epid.params import Transducer
+
+__all__ = ["Log", "read_log", "read_table", "convert", "MAX_GAP_FILL", "MAX_TIME"]
+
+#: Missing values in a row (per column) that are still filled; a longer run is an error.
+MAX_GAP_FILL = 3
+#: The largest time accepted, s (3000 years: beyond it the column holds no times).
+MAX_TIME = 1e11
+
+
+@dataclass(frozen=True, eq=False)
+class Log:
+    """A validated log: time and the requested roles, in SI units (or raw).
+
+    Attributes
+    ----------
+    path : Path
+        The file read.
+    t : ndarray, s
+        Sample times, float64, strictly increasing (not shifted to start at 0; a
+        date-time column: seconds since its first time stamp, ``t_origin``).
+    data : dict[str, ndarray]
+        Role -> values, converted to SI (V, Pa, m, N) or left as they are (``raw``).
+    units : dict[str, str]
+        Role -> ``"s"``, ``"V"``, ``"Pa"``, ``"m"``, ``"N"`` or ``"raw"`` (``t`` included).
+    columns : dict[str, str]
+        Role -> the column's header, or ``"column N"`` (0-based) in a file without one.
+    labels : dict[str, str]
+        Role -> the unit to show: the SI unit, or for a raw column the unit its header
+        names (``"%"``, ``"degF"``), else ``"raw"``.
+    defaulted : tuple of str
+        Roles whose unit was assumed (no unit in the header, none given).
+    t_origin : str or None
+        The date-time of t = 0 for a date-time column.
+    """
+
+    path: Path
+    t: np.ndarray
+    data: dict[str, np.ndarray]
+    units: dict[str, str]
+    columns: dict[str, str]
+    labels: dict[str, str] = field(default_factory=dict)
+    defaulted: tuple[str, ...] = ()
+    t_origin: str | None = None
+
+    def __getitem__(self, role: str) -> np.ndarray:
+        if role == "t":
+            return self.t
+        try:
+            return self.data[role]
+        except KeyError:
+            have = ", ".join(["t", *self.data]) or "none"
+            raise DataError(
+                f"{self.path}: the log has no '{role}' column (roles read: {have})"
+            ) from None
+
+    def __contains__(self, role: object) -> bool:
+        return role == "t" or role in self.data
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+def read_table(path: Path) -> pandas.DataFrame:
+    """The sniffed raw table: every column as float64, named by the header.
+
+    Parameters
+    ----------
+    path
+        A CSV-like text file (see :mod:`epid.logs` for the dialects).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One float64 column per file column (missing cells are NaN), named by the header,
+        or ``"0"``, ``"1"``, ... when the file has no header. ``attrs`` holds ``path``,
+        ``has_header``, ``sep`` (``"\\t"``, ``";"``, ``","`` or ``"whitespace"``) and
+        ``decimal``.
+
+    Raises
+    ------
+    DataError
+        Missing, unreadable or empty file; a non-numeric or infinite cell (with its line).
+    """
+    import pandas as pd
+
+    table = parse(Path(path))
+    names = table.names if table.has_header else [str(k) for k in range(table.ncol)]
+    out = pd.DataFrame(
+        {name: values(table, k) for k, name in enumerate(names)}, columns=names, copy=False
+    )
+    d = table.dialect
+    out.attrs.update(
+        path=str(table.path),
+        has_header=table.has_header,
+        sep="whitespace" if d.sep == "ws" else d.sep,
+        decimal=d.decimal,
+    )
+    return out
+
+
+# ----------------------------------------------------------------------------- columns
+
+
+def _find_column(table: Table, role: str, given: str | int | None, used: set[int]) -> int | None:
+    """The 0-based index of the column for ``role``; None when it is not found by name."""
+    ncol = table.ncol
+    found = ", ".join(table.names)
+    if given is not None:
+        if isinstance(given, bool):
+            raise DataError(f"{table.path}: column for role '{role}' must be a name or index")
+        if isinstance(given, str):
+            text = given.strip()
+            for k, name in enumerate(table.names):
+                if name.strip().lower() == text.lower():
+                    return k
+            hits: list[int] = []
+            if table.has_header:
+                base = R.split_header(text)[0]
+                hits = [k for k, n in enumerate(table.names) if R.split_header(n)[0] == base]
+                if len(hits) == 1:
+                    return hits[0]
+            if not text.lstrip("-").isdigit():
+                if not table.has_header:
+                    raise DataError(
+                        f"{table.path}: no column named '{given}' for role '{role}': the file "
+                        f"has no header row ({ncol} columns found); give a 0-based index"
+                    )
+                if len(hits) > 1:
+                    several = ", ".join(table.names[k] for k in hits)
+                    raise DataError(
+                        f"{table.path}: '{given}' for role '{role}' matches several columns "
+                        f"({several}); give the full header or a 0-based index"
+                    )
+                raise DataError(
+                    f"{table.path}: no column named '{given}' for role '{role}'; "
+                    f"columns found: {found}"
+                )
+            given = int(text)
+        idx = int(given)
+        if not 0 <= idx < ncol:
+            raise DataError(
+                f"{table.path}: column index {idx} for role '{role}' is out of range; "
+                f"the file has {ncol} columns (0 to {ncol - 1})"
+            )
+        return idx
+    if table.has_header:
+        bases = [R.split_header(n)[0] for n in table.names]
+        spec = R.ROLES[role]
+        for alias in spec.names + spec.fallback:
+            for k, b in enumerate(bases):
+                if b == alias and k not in used:
+                    return k
+    return None
+
+
+def _missing(table: Table, missing: list[str]) -> DataError:
+    """One error for every role without a column, with a ``--col`` line to paste."""
+    path, ncol = table.path, table.ncol
+    if len(missing) == 1:
+        role = missing[0]
+        what = R.ROLES[role].what
+        if not table.has_header:
+            hint = R.col_hint(role) + (" N" if role in R._OPTION else "")
+            return DataError(
+                f"{path}: the file has no header row ({ncol} columns found); give the "
+                f"column for role '{role}' ({what}) by 0-based index with {hint}"
+            )
+        return DataError(
+            f"{path}: no column for role '{role}' ({what}); columns found: "
+            f"{', '.join(table.names)}; name one with {R.col_hint(role)}"
+        )
+    listed = ", ".join(f"'{r}' ({R.ROLES[r].what})" for r in missing)
+    if not table.has_header:
+        paste = " ".join(f"--col {r}=N" for r in missing)
+        return DataError(
+            f"{path}: the file has no header row ({ncol} columns found); give the columns "
+            f"for roles {listed} by 0-based index: {paste}"
+        )
+    paste = " ".join(f"--col {r}=NAME" for r in missing)
+    return DataError(
+        f"{path}: no columns for roles {listed}; columns found: {', '.join(table.names)}; "
+        f"name them with {paste}"
+    )
+
+
+def _column_unit(
+    table: Table, role: str, k: int, override: str | None, free: bool
+) -> tuple[str, str, bool]:
+    """(canonical unit, the unit to show, assumed) of column ``k`` read as ``role``.
+
+    ``free``: a unit outside the role's kind is read as raw, shown as written.
+    """
+    spec = R.ROLES[role]
+    allowed = R.UNITS[spec.kind]
+    if override is not None:
+        unit = R.canonical_unit(str(override))
+        if unit is None or unit not in allowed:
+            if free and str(override).strip():
+                return "raw", str(override).strip(), False
+            raise DataError(
+                f"{table.path}: unknown unit '{override}' for role '{role}' "
+                f"({spec.what}); known units: {R.known_units(spec.kind)}"
+            )
+        return unit, unit, False
+    base, text = R.split_header(table.names[k]) if table.has_header else ("", None)
+    if text is None or not text.strip():
+        if spec.kind == "pressure" and base in R.voltage_names():
+            return "V", "V", True
+        return spec.default_unit, spec.default_unit, True
+    unit = R.canonical_unit(text)
+    if unit is None or unit not in allowed:
+        if free:
+            return "raw", text.strip(), False
+        raise DataError(
+            f"{table.path}: {table.quoted(k)} (role '{role}') has unit '{text}', "
+            f"which is not a unit of {spec.what}; known units: {R.known_units(spec.kind)}; "
+            f"give the unit with --unit {role}=UNIT (or raw)"
+        )
+    return unit, unit, False
+
+
+def convert(
+    values: np.ndarray | float,
+    role: str,
+    unit: str,
+    transducer: Transducer | None = None,
+    K_m: float | None = None,
+    inplace: bool = False,
+):
+    """``values`` of ``role`` in ``unit`` converted to SI units, and the SI unit.
+
+    A pressure in V goes through the transducer line ``p = gain * u_p + offset`` (Eq. 9,
+    default the paper's), a position in V through ``x = u / K_m``; ``raw`` is unchanged.
+    ``inplace`` overwrites ``values`` (an array the caller owns).
+    """
+    kind = R.ROLES[role].kind
+    if unit == "raw":
+        return values, "raw"
+    if kind == "pressure" and unit == "V":
+        if transducer is None:
+            from epid.params import Transducer
+
+            transducer = Transducer()
+        if inplace and isinstance(values, np.ndarray) and values.flags.writeable:
+            values *= transducer.gain
+            values += transducer.offset
+            return values, "Pa"
+        return transducer.gain * values + transducer.offset, "Pa"
+    if kind == "position" and unit == "V":
+        if K_m is None:
+            from epid.params import Plant
+
+            K_m = Plant().K_m
+        if not K_m > 0:
+            raise DataError(f"K_m = {K_m} V/m must be positive to convert a position in V")
+        return values / K_m, "m"
+    factor = R.unit_factor(unit)
+    return (values * factor if factor != 1.0 else values), R.SI[kind]
+
+
+# ------------------------------------------------------------------------ missing values
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of the runs of True in ``mask``, stop exclusive."""
+    if not mask.any():
+        return []
+    d = np.diff(np.concatenate(([0], mask.view(np.int8), [0])))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
+def _fmt_lines(table: Table, rows: list[int]) -> str:
+    lines = table.lines_of(rows)
+    return ", ".join(str(n) for n in lines[:8]) + (", ..." if len(lines) > 8 else "")
+
+
+def _fill_missing(table: Table, cols: dict[str, int], raw: dict[str, np.ndarray]) -> range:
+    """Fill short interior NaN runs, cut short ones at the ends; return the kept rows."""
+    n = next(iter(raw.values())).shape[0]
+    lo, hi = 0, n  # rows kept: lo..hi-1
+    filled: list[tuple[str, list[int]]] = []
+    gaps = [r for r, v in raw.items() if not math.isfinite(float(v.sum()))]
+    for role in gaps:
+        for a, b in _runs(np.isnan(raw[role])):
+            if b - a > MAX_GAP_FILL:
+                la, lb = table.lines_of([a, b - 1])
+                where = f"line {la}" if la == lb else f"lines {la}-{lb}"
+                raise DataError(
+                    f"{table.path}: {table.quoted(cols[role])} (role '{role}') has "
+                    f"{b - a} missing or NaN values in a row on {where}; fill them or cut the "
+                    f"log there (up to {MAX_GAP_FILL} in a row are interpolated)"
+                )
+            if a == 0:
+                lo = max(lo, b)
+            elif b == n:
+                hi = min(hi, a)
+    if lo >= hi:
+        raise DataError(f"{table.path}: no complete row in the columns read")
+    cut = list(range(lo)) + list(range(hi, n))
+    if cut:
+        warnings.warn(
+            f"{table.path}: ignored {len(cut)} incomplete row(s) at the start or end of the "
+            f"log (line {_fmt_lines(table, cut)})",
+            EpidWarning,
+            stacklevel=3,
+        )
+    for role in sorted(raw, key=lambda r: r != "t"):
+        vals = raw[role][lo:hi]
+        mask = np.isnan(vals) if role in gaps else None
+        if mask is not None and mask.any():
+            idx = np.arange(lo, hi, dtype=np.float64)
+            x = raw["t"] if role != "t" and "t" in raw else idx  # t is filled first
+            vals = vals.copy()
+            vals[mask] = np.interp(x[mask], x[~mask], vals[~mask])
+            filled.append((role, (np.flatnonzero(mask) + lo).tolist()))
+        raw[role] = vals
+    if filled:
+        parts = [
+            f"{table.quoted(cols[role])} line {_fmt_lines(table, rows)}" for role, rows in filled
+        ]
+        warnings.warn(
+            f"{table.path}: filled {sum(len(r) for _, r in filled)} missing value(s) by "
+            f"linear interpolation: {'; '.join(parts)}",
+            EpidWarning,
+            stacklevel=3,
+        )
+    return range(lo, hi)
+
+
+# ------------------------------------------------------------------------------ read_log
+
+
+def read_log(
+    path: Path,
+    roles: Sequence[str],
+    optional: Sequence[str] = (),
+    *,
+    columns: Mapping[str, str | int] | None = None,
+    units: Mapping[str, str] | None = None,
+    transducer: Transducer | None = None,
+    K_m: float | None = None,
+    min_rows: int = 10,
+    sample_time: float | None = None,
+    repeats: Sequence[str] = (),
+    free_units: Sequence[str] = (),
+    t_range: tuple[float | None, float | None] | None = None,
+) -> Log:
+    """Read a log and return the columns of the given roles in SI units.
+
+    Parameters
+    ----------
+    path
+        The log file (any dialect of :mod:`epid.logs`).
+    roles
+        Roles that must be present, e.g. ``["u", "p"]``; the time ``t`` is always read.
+    optional
+        Roles read when a column is found (or given), skipped otherwise.
+    columns
+        Role -> column header or 0-based index (a string of digits is an index when no
+        header has that name). Roles not given are found by name (:data:`ROLES`).
+    units
+        Role -> unit of the column, overriding the header: e.g. ``{"p": "bar"}``,
+        ``{"p": "raw"}``, ``{"t": "ms"}``. Known units per kind: :data:`UNITS`.
+    transducer
+        The line ``p = gain * u_p + offset`` (Eq. 9) for pressure columns in V; default
+        the paper's (gain 0.248 MPa/V, offset -0.273 MPa).
+    K_m : float, V/m
+        Gain of the position measurement, for a position column in V; default Table 1's.
+    min_rows
+        The fewest samples accepted (after the crop).
+    sample_time : float, s
+        The sampling interval of a log without a time column: t = k * sample_time (a
+        time column is then not read).
+    repeats
+        Roles (the command) whose change explains a repeated time stamp: two rows at the
+        same time, before and after a command change, become one row (the later row's
+        values of these roles, the mean of both rows' other values).
+    free_units
+        Roles whose header may name a unit outside the role's kind (``Q1 [%]``,
+        ``T [degF]``): read as raw, the unit kept in ``Log.labels``.
+    t_range
+        (from, to) in s of the log's time: only the rows inside are kept (None: open).
+
+    Returns
+    -------
+    Log
+        Time in s (strictly increasing) and ``data[role]`` in V, Pa, m, N or raw.
+
+    Raises
+    ------
+    DataError
+        With one line naming the file and the column or line: missing or empty file,
+        no column for one or several roles (all named at once), a non-numeric cell,
+        time not increasing or repeated, more than 3 missing values in a row, fewer than
+        ``min_rows`` samples, an unknown unit, times beyond ``MAX_TIME``.
+    """
+    path = Path(path)
+    columns = dict(columns or {})
+    units = dict(units or {})
+    wanted = ["t"] + [r for r in roles if r != "t"]
+    wanted += [r for r in optional if r not in wanted]
+    for role in [*wanted, *columns, *units]:
+        if role not in R.ROLES:
+            raise DataError(f"unknown role '{role}'; known roles: {', '.join(R.ROLES)}")
+    if sample_time is not None:
+        if not (math.isfinite(sample_time) and sample_time > 0):
+            raise DataError(f"the sample time {sample_time!r} s must be positive")
+        wanted.remove("t")
+    table = parse(path)
+
+    # a role only in `optional` may be absent; so may the time when "t" is optional
+    # (a calibration table has none): then t is the row number, unit "raw"
+    required = set(wanted) - (set(optional) - set(roles))
+    cols: dict[str, int] = {}
+    used: set[int] = set()
+    missing: list[str] = []
+    # explicit columns first, so that names found automatically do not take them
+    for role in sorted(wanted, key=lambda r: r not in columns):
+        k = _find_column(table, role, columns.get(role), used)
+        if k is not None:
+            cols[role] = k
+            used.add(k)
+        elif role in required:
+            missing.append(role)
+    if missing:
+        raise _missing(table, [r for r in wanted if r in missing])
+    cols = {r: cols[r] for r in wanted if r in cols}
+
+    free = set(free_units)
+    spec = {r: _column_unit(table, r, k, units.get(r), r in free) for r, k in cols.items()}
+    unit_of = {r: s[0] for r, s in spec.items()}
+    t_origin = None
+    raw: dict[str, np.ndarray] = {}
+    for r, k in cols.items():
+        if r == "t":
+            dt = datetimes(table, k)
+            if dt is not None:
+                raw[r], t_origin = dt
+                unit_of["t"] = "s"
+                spec["t"] = ("s", "s", False)
+                continue
+        raw[r] = values(table, k)
+    rows: np.ndarray = np.arange(table.nrows)[_fill_missing(table, cols, raw)]
+
+    if "t" in cols and repeats:
+        rows = _merge_repeats(table, raw, rows, cols, [r for r in repeats if r in raw])
+    if "t" not in cols:
+        h = 1.0 if sample_time is None else float(sample_time)
+        t = np.arange(rows.size, dtype=np.float64) * h
+    else:
+        t = _check_time(table, raw["t"], rows, cols["t"])
+        t, _ = convert(t, "t", unit_of["t"])
+        _check_time_range(table, t, cols["t"])
+    data: dict[str, np.ndarray] = {}
+    out_units = {"t": "s" if ("t" in cols or sample_time is not None) else "raw"}
+    labels = {"t": out_units["t"]}
+    for role in cols:
+        if role == "t":
+            continue
+        vals, unit = convert(raw[role], role, unit_of[role], transducer, K_m, inplace=True)
+        data[role] = np.ascontiguousarray(vals, dtype=np.float64)
+        out_units[role] = unit
+        labels[role] = unit if unit != "raw" else spec[role][1]
+    if t_range is not None:
+        t, data = _crop(path, t, data, t_range)
+    n_min = max(int(min_rows), 1)
+    if t.size < n_min:
+        raise DataError(
+            f"{path}: only {t.size} samples"
+            + (" in the time range given" if t_range is not None else "")
+            + f"; at least {n_min} are needed, record a longer log"
+        )
+    names = {r: table.label(k) for r, k in cols.items()}
+    if "t" not in cols:
+        names = {"t": "row number" if sample_time is None else f"row x {sample_time:g} s", **names}
+    return Log(
+        path=path,
+        t=np.ascontiguousarray(t, dtype=np.float64),
+        data=data,
+        units=out_units,
+        columns=names,
+        labels=labels,
+        defaulted=tuple(r for r, s in spec.items() if s[2]),
+        t_origin=t_origin,
+    )
+
+
+def _crop(path, t, data, t_range):
+    lo, hi = t_range
+    a = 0 if lo is None else int(np.searchsorted(t, lo, side="left"))
+    b = t.size if hi is None else int(np.searchsorted(t, hi, side="right"))
+    if a >= b:
+        raise DataError(
+            f"{path}: no sample between {lo if lo is not None else '-inf'} and "
+            f"{hi if hi is not None else 'inf'} s; the log runs from {t[0]:g} to {t[-1]:g} s"
+        )
+    return t[a:b], {r: v[a:b] for r, v in data.items()}
+
+
+def _merge_repeats(table, raw, rows, cols, by) -> np.ndarray:
+    """Rows at a repeated time where a role of ``by`` changes become the later row."""
+    t = raw["t"]
+    dup = np.flatnonzero(t[1:] == t[:-1])
+    if dup.size == 0 or not by:
+        return rows
+    changed = np.zeros(dup.size, dtype=bool)
+    for r in by:
+        changed |= raw[r][dup + 1] != raw[r][dup]
+    merge = dup[changed]
+    if merge.size == 0:
+        return rows
+    for r, v in raw.items():
+        if r not in by and r != "t":
+            v[merge + 1] = 0.5 * (v[merge] + v[merge + 1])
+    keep = np.ones(t.size, dtype=bool)
+    keep[merge] = False
+    lines = table.lines_of([int(rows[i + 1]) for i in merge[:8].tolist()])
+    warnings.warn(
+        f"{table.path}: {merge.size} time stamp(s) repeat where the command changes (line "
+        f"{', '.join(map(str, lines))}{', ...' if merge.size > 8 else ''}): each pair is one "
+        "sample, with the new command from that time on",
+        EpidWarning,
+        stacklevel=3,
+    )
+    for r in list(raw):
+        raw[r] = raw[r][keep]
+    return rows[keep]
+
+
+def _check_time(table: Table, t_raw: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
+    """``t_raw`` if strictly increasing, else a DataError naming the first bad line."""
+    path = table.path
+    with np.errstate(all="ignore"):
+        ok = (t_raw[1:] > t_raw[:-1]).all()
+    if ok:
+        return t_raw
+    bad = np.flatnonzero(~(t_raw[1:] > t_raw[:-1]))
+    i = int(bad[0])
+    l1, l2 = table.lines_of([int(rows[i]), int(rows[i + 1])])
+    name = table.quoted(k)
+    if t_raw[i + 1] == t_raw[i]:
+        raise DataError(
+            f"{path}: time repeats on line {l2} ({name} = {t_raw[i + 1]:g}, as on "
+            f"line {l1}); remove the repeated rows"
+        )
+    raise DataError(
+        f"{path}: time goes back on line {l2} ({name} = {t_raw[i + 1]:g} after "
+        f"{t_raw[i]:g} on line {l1}); the time must increase, sort the rows or split the log"
+    )
+
+
+def _check_time_range(table: Table, t: np.ndarray, k: int) -> None:
+    big = max(abs(float(t[0])), abs(float(t[-1])))
+    if not big <= MAX_TIME or not math.isfinite(float(t[-1] - t[0])):
+        raise DataError(
+            f"{table.path}: {table.quoted(k)} holds times up to {big:.3g} s, which are no "
+            f"times of a log (more than {MAX_TIME:.0e} s); check the time column "
+            "(--time-col) and its unit (--time-unit)"
+        )

@@ -1,0 +1,451 @@
+"""The table of a log: its cells parsed into columns, the one place that calls pandas.
+
+:func:`parse` sniffs the dialect (:mod:`epid.logs.dialect`) on the source's text
+(:mod:`epid.logs.source`) and parses the table:
+
+- a plain numeric table (no missing cells, no quotes, decimal point, one comment
+  character at most, no date-times) by ``numpy.loadtxt`` without importing pandas;
+- anything else by pandas' C engine (the python engine for whitespace files with
+  date-times), whose warnings become :class:`epid.errors.DataError` lines.
+
+A large UTF-8 file is sniffed from its first 64 KB and handed to the parser by its path,
+without being decoded here; when the head cannot settle the dialect, or the parser
+rejects the file, it is parsed again from the whole decoded text, so that messages and
+results are those of that path.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import mmap
+import re
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from epid.errors import DataError, EpidWarning
+from epid.logs import dialect as dl
+from epid.logs.source import Source, open_source
+
+__all__ = ["Table", "parse"]
+
+
+class _Retry(Exception):
+    """The head or the fast route could not settle it: parse from the whole text."""
+
+
+@dataclass
+class Table:
+    """The parsed raw table and what is needed to point at a file line."""
+
+    path: Path
+    source: Source
+    dialect: dl.Dialect
+    names: list[str]  # header name or "column k" per column
+    cols: list[Any]  # per column: a float64 array, or a pandas Series (text cells)
+    nrows: int
+    complete: bool  # the dialect was sniffed on the whole text
+    kept_lines: np.ndarray | None = None  # 1-based file line of every row (slow path only)
+    handed: set[int] = field(default_factory=set)  # columns whose array a Log owns
+
+    @property
+    def has_header(self) -> bool:
+        return self.dialect.has_header
+
+    @property
+    def ncol(self) -> int:
+        return len(self.cols)
+
+    @property
+    def text(self) -> str:
+        return self.source.text()[0]
+
+    def label(self, k: int) -> str:
+        return self.names[k]
+
+    def quoted(self, k: int) -> str:
+        """``column 'p [bar]'``, or ``column 3`` (0-based) in a file without a header."""
+        return f"column '{self.names[k]}'" if self.has_header else self.names[k]
+
+    def lines_of(self, rows: Sequence[int]) -> list[int]:
+        """1-based file lines of the given 0-based data rows."""
+        if self.kept_lines is not None:
+            return [int(self.kept_lines[r]) for r in rows]
+        text = self.text
+        d = self.dialect
+        start = d.body_start  # a head's offsets hold in the whole text (a UTF-8 prefix)
+        wanted = sorted(set(int(r) for r in rows))
+        found: dict[int, int] = {}
+        row = -1
+        lineno = d.body_line - 1
+        j = 0
+        for line, _, _ in dl.iter_lines(text, start):
+            lineno += 1
+            s = line.strip()
+            if s[:1] in ("#", "%") and s:
+                continue
+            if not s and not (d.sep == "\t" and "\t" in line):
+                continue  # a blank line (skipped; a line of tabs is a row)
+            row += 1
+            while j < len(wanted) and wanted[j] == row:
+                found[row] = lineno
+                j += 1
+            if j == len(wanted):
+                break
+        return [found.get(int(r), lineno) for r in rows]
+
+    def line_of(self, row: int) -> int:
+        return self.lines_of([row])[0]
+
+    def first_long_line(self, nfields: int) -> tuple[int, int] | None:
+        """(line, fields) of the first data line with more than ``nfields`` fields."""
+        d = self.dialect
+        lineno = d.body_line - 1
+        for line, _, _ in dl.iter_lines(self.text, d.body_start):
+            lineno += 1
+            if dl.is_skipped(line):
+                continue
+            n = len(dl.split(line, d.sep))
+            trailing = d.sep != "ws" and n == nfields + 1 and not line.split(d.sep)[-1].strip()
+            if n > nfields and not trailing:
+                return lineno, n
+        return None
+
+
+def _comment_char_file(src: Source, start: int, limit: int = 10000) -> str | None:
+    """:func:`dl.comment_char` on the file's bytes from byte ``start`` (``#``, ``%``,
+    blanks and line ends are single bytes in UTF-8); a NUL byte anywhere: _Retry (the
+    whole text's message, binary data)."""
+    with open(src.path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        if mm.find(b"\x00") >= 0:
+            raise _Retry
+        chars = [c for c in b"#%" if mm.find(bytes([c]), start) >= 0]
+        if not chars:
+            return None
+        if len(chars) > 1:
+            return "mixed"
+        c = bytes(chars)
+        pos = mm.find(c, start)
+        for _ in range(limit):
+            if pos < 0:
+                return c.decode()
+            j = pos - 1
+            while j >= start and mm[j] in b" \t":
+                j -= 1
+            if j >= start and mm[j] not in b"\r\n":
+                return "mixed"
+            pos = mm.find(c, pos + 1)
+        return "mixed"
+
+
+def parse(path: Path | Source) -> Table:
+    """Sniff the dialect and parse the whole table (module docstring)."""
+    src = path if isinstance(path, Source) else open_source(Path(path))
+    head = src.head()
+    table = None
+    if head is not None:
+        try:
+            table = _parse(src, head)
+        except _Retry:
+            table = None
+    if table is None:
+        table = _parse(src, None)
+    for msg in table.dialect.notes:
+        warnings.warn(msg, EpidWarning, stacklevel=3)
+    return table
+
+
+def _parse(src: Source, head: str | None) -> Table:
+    """Parse from the head (``head`` given: raise _Retry when it cannot settle it) or
+    from the whole text."""
+    path = src.path
+    more = head is not None
+    if more:
+        text, utf8, bom = head, None, 0
+    else:
+        text, utf8, bom = src.text()
+    d = dl.sniff(text, complete=not more, path=path)
+    if d is None:
+        raise _Retry
+    body_start = d.body_start
+    if more:
+        comment = _comment_char_file(src, len(text[:body_start].encode("utf-8")))
+        if comment == "mixed":
+            raise _Retry
+    else:
+        comment = dl.comment_char(text, body_start)
+
+    kept_lines = None
+    skiprows = 0
+    source: Any
+    if comment != "mixed":
+        prefix = text[:body_start]
+        plain = (
+            (body_start or not bom)
+            and not any(q in prefix for q in "\"'")
+            and (prefix.count("\r") == prefix.count("\r\n") or "\n" not in prefix)
+        )
+        if more and not plain:
+            raise _Retry
+        if (more or (utf8 is not None and src.regular)) and plain:
+            # fastest: the parser opens the file itself and skips the lines above the
+            # first data line; without quotes or mixed line ends above it, its line count
+            # is ours
+            source = path
+            skiprows = len(dl._NL.findall(prefix))
+        elif utf8 is not None:
+            offset = bom + len(text[:body_start].encode("utf-8"))
+            source = io.BytesIO(memoryview(utf8)[offset:])
+        else:
+            source = io.StringIO(text[body_start:])
+    else:
+        # comment characters inside data lines or both kinds of comment: drop the
+        # comment lines here (slower, but rare)
+        keep: list[str] = []
+        nums: list[int] = []
+        ln_no = d.body_line - 1
+        for line, _, _ in dl.iter_lines(text, body_start):
+            ln_no += 1
+            if dl.is_skipped(line):
+                continue
+            keep.append(line)
+            nums.append(ln_no)
+        source = io.StringIO("\n".join(keep))
+        kept_lines = np.asarray(nums, dtype=np.int64)
+        comment = None
+
+    table = Table(path, src, d, [], [], 0, complete=not more, kept_lines=kept_lines)
+    ncol = d.ncol
+    arr = None
+    if d.decimal == "." and not d.datetime_split and not _has_quotes_or_dates(text, body_start):
+        arr = _loadtxt(source, d, ncol, comment, skiprows)
+    if arr is not None:
+        cols: list[Any] = [arr[:, k] for k in range(arr.shape[1])]
+        nrows = arr.shape[0]
+    else:
+        if hasattr(source, "seek"):
+            source.seek(0)
+        cols, nrows = _pandas(table, source, ncol, comment, skiprows, more)
+    if nrows == 0:
+        if more:
+            raise _Retry
+        raise DataError(f"{path}: no data rows; the log is empty")
+
+    # names: header names, "column k" for extra or headerless columns; drop empty
+    # columns left by trailing separators
+    names = d.names
+    labels: list[str] = []
+    kept: list[Any] = []
+    for k, col in enumerate(cols):
+        name = names[k] if k < len(names) else ""
+        if not name and _all_missing(col):
+            continue
+        labels.append(name if name else f"column {k}")
+        kept.append(col)
+    if not kept:
+        raise DataError(f"{path}: no data columns found")
+    seen: dict[str, int] = {}
+    for i, name in enumerate(labels):
+        key = name.lower()
+        if key in seen:
+            seen[key] += 1
+            labels[i] = f"{name}.{seen[key]}"
+        else:
+            seen[key] = 0
+    table.cols = kept
+    table.nrows = nrows
+    table.names = labels if d.has_header else [f"column {k}" for k in range(len(kept))]
+    return table
+
+
+_DATEISH = re.compile(r"\d{4}-\d{2}-\d{2}|\d:\d\d")
+
+
+def _has_quotes_or_dates(text: str, start: int) -> bool:
+    """Quotes or date-times in the first data lines (the fast route cannot read them)."""
+    chunk = text[start : start + 4096]
+    return '"' in chunk or "'" in chunk or _DATEISH.search(chunk) is not None
+
+
+def _all_missing(col: Any) -> bool:
+    if isinstance(col, np.ndarray):
+        return bool(np.isnan(col).all())
+    return bool(col.isna().all())
+
+
+def _loadtxt(source: Any, d: dl.Dialect, ncol: int, comment, skiprows: int):
+    """numpy.loadtxt of a plain numeric table, or None when it is not one."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            arr = np.loadtxt(
+                source,
+                delimiter=None if d.sep == "ws" else d.sep,
+                comments=comment if comment in ("#", "%") else None,
+                skiprows=skiprows,
+                dtype=np.float64,
+                ndmin=2,
+                encoding="utf-8" if isinstance(source, Path) else None,
+            )
+    except (ValueError, UserWarning, OverflowError, UnicodeDecodeError, TypeError):
+        return None
+    if arr.shape[1] != ncol or arr.shape[0] == 0:
+        return None
+    if not math.isfinite(float(arr.sum())) and np.isinf(arr).any():
+        return None  # the slow route finds the line
+    return arr
+
+
+def _pandas(table: Table, source: Any, ncol: int, comment, skiprows: int, more: bool):
+    """The columns by pandas (every pandas warning is a DataError)."""
+    import pandas as pd
+
+    d = table.dialect
+    path = table.path
+    if d.datetime_split:
+        kw: dict[str, Any] = {"sep": r"\s+(?!\d{1,2}:\d{2})", "engine": "python"}
+    else:
+        kw = {"sep": r"\s+" if d.sep == "ws" else d.sep, "engine": "c"}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", pd.errors.DtypeWarning)
+            warnings.simplefilter("error")
+            df = pd.read_csv(
+                source,
+                decimal=d.decimal,
+                header=None,
+                names=list(range(ncol)),
+                index_col=False,
+                skip_blank_lines=True,
+                comment=comment if comment in ("#", "%") else None,
+                skiprows=skiprows,
+                encoding="utf-8" if isinstance(source, Path) else None,
+                **kw,
+            )
+    except pd.errors.EmptyDataError:
+        if more:
+            raise _Retry from None
+        raise DataError(f"{path}: no data rows; the log is empty") from None
+    except (pd.errors.ParserError, ValueError, OverflowError, Warning) as exc:
+        if more:
+            raise _Retry from None  # Latin-1 after the head, a bad line: the slow path
+        long = table.first_long_line(ncol)
+        if long is not None:
+            raise DataError(
+                f"{path}: line {long[0]} has {long[1]} fields where the table has {ncol}; "
+                "fix or delete that line"
+            ) from None
+        msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+        raise DataError(f"{path}: cannot parse the table ({msg})") from None
+    if len(df) == 0 and more:
+        raise _Retry
+    return [df[k] for k in range(df.shape[1])], len(df)
+
+
+def values(table: Table, k: int) -> np.ndarray:
+    """Column ``k`` as float64 (NaN = missing); a non-numeric or infinite cell is an error."""
+    s = table.cols[k]
+    if isinstance(s, np.ndarray):
+        if k in table.handed:
+            vals = np.array(s, dtype=np.float64)
+        else:
+            vals = np.ascontiguousarray(s, dtype=np.float64)
+        table.handed.add(k)
+        return _check_inf(table, k, vals)
+    import pandas as pd
+
+    kind = s.dtype.kind
+    if kind in "fiu":
+        vals = s.to_numpy(dtype=np.float64)
+        if k in table.handed or not _own(vals):
+            vals = vals.copy()
+        table.handed.add(k)
+    else:
+        txt = s.astype("string").str.strip()
+        if table.dialect.decimal == ",":
+            txt = txt.str.replace(",", ".", regex=False)
+        num = pd.to_numeric(txt, errors="coerce")
+        vals = np.asarray(num.to_numpy(dtype=np.float64, na_value=np.nan), dtype=np.float64)
+        blank = (s.isna() | (txt == "").fillna(True)).to_numpy(dtype=bool)
+        bad = np.flatnonzero(np.isnan(vals) & ~blank)
+        if bad.size and table.dialect.decimal == "." and table.dialect.sep != ",":
+            # decimal commas that first appear after the sniffed lines
+            num2 = pd.to_numeric(txt.str.replace(",", ".", regex=False), errors="coerce")
+            vals2 = np.asarray(num2.to_numpy(dtype=np.float64, na_value=np.nan))
+            if not (np.isnan(vals2) & ~blank).any():
+                vals, bad = vals2, bad[:0]
+        if kind == "b":
+            bad = np.arange(min(1, len(s)))
+        if bad.size:
+            r = int(bad[0])
+            cell = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(s.iloc[r]))
+            if len(cell) > 20:
+                cell = cell[:20] + "..."
+            raise DataError(
+                f"{table.path}: line {table.line_of(r)}, {table.quoted(k)}: "
+                f"'{cell}' is not a number; fix the cell or delete the line"
+            )
+        vals[blank] = np.nan
+    return _check_inf(table, k, vals)
+
+
+def _check_inf(table: Table, k: int, vals: np.ndarray) -> np.ndarray:
+    inf = np.flatnonzero(np.isinf(vals)) if not math.isfinite(float(vals.sum())) else vals[:0]
+    if inf.size:
+        r = int(inf[0])
+        raise DataError(
+            f"{table.path}: line {table.line_of(r)}, {table.quoted(k)}: "
+            "the value is infinite or too large; fix the cell or delete the line"
+        )
+    return vals
+
+
+def datetimes(table: Table, k: int) -> tuple[np.ndarray, str] | None:
+    """Column ``k`` as seconds since its first date-time, and that first one as text;
+    None when the column is not ISO date-times."""
+    s = table.cols[k]
+    if isinstance(s, np.ndarray) or s.dtype.kind in "fiub":
+        return None
+    txt = s.astype("string").str.strip()
+    first = txt.dropna()
+    if first.empty or not dl.DATETIME.match(str(first.iloc[0])):
+        return None
+    import pandas as pd
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            dt = pd.to_datetime(txt.str.replace(",", ".", regex=False), format="ISO8601")
+    except (ValueError, TypeError):
+        bad = next(
+            (i for i, v in enumerate(txt.tolist()) if v and not dl.DATETIME.match(str(v))), 0
+        )
+        raise DataError(
+            f"{table.path}: line {table.line_of(bad)}, {table.quoted(k)}: '{txt.iloc[bad]}' is "
+            "not an ISO date-time (YYYY-MM-DD hh:mm:ss); fix the cell or delete the line"
+        ) from None
+    ns = dt.to_numpy(dtype="datetime64[ns]")
+    valid = ~np.isnat(ns)
+    if not valid.any():
+        return None
+    i0 = int(np.argmax(valid))
+    secs = np.full(ns.size, np.nan)
+    secs[valid] = (ns[valid] - ns[i0]).astype(np.int64) / 1e9
+    return secs, str(dt.iloc[i0])
+
+
+def _own(vals: np.ndarray) -> bool:
+    """Make pandas' read-only view of a column writable for the Log (the DataFrame is
+    this module's and dropped after reading); False when it cannot be."""
+    if vals.flags.writeable:
+        return True
+    try:
+        vals.flags.writeable = True
+    except ValueError:
+        return False
+    return True
