@@ -9,13 +9,14 @@ that ``--save`` writes, and ``plot_*`` draws its figure. ``epid fit-step`` and f
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from epid.errors import DataError, EpidWarning, UsageError
+from epid.errors import DataError, EpidWarning, FitError, UsageError
 from epid.params import Project
 
 Columns = Mapping[str, str | int] | None
@@ -32,6 +33,16 @@ class Run:
     info: dict[str, Any]
 
 
+def is_paper_project(project: Project) -> bool:
+    """The project is the paper's rig: its [plant] is Table 1's and no [transducer] value
+    was identified. Messages compare with the paper's printed values only then."""
+    from epid.params import Plant
+
+    return project.plant == Plant() and not any(
+        k.startswith("transducer.") for k in project.sources
+    )
+
+
 # ----------------------------------------------------------------------------- fit-step
 
 
@@ -43,41 +54,141 @@ def fit_step_file(
     units: Units = None,
     dead_time: bool = True,
     require_pressure: bool = False,
+    u_before: float | None = None,
+    y0: float | None = None,
+    sample_time: float | None = None,
+    t_from: float | None = None,
+    t_to: float | None = None,
+    per_step: bool | None = None,
+    sensor_range: tuple[float, float] | None = None,
 ) -> Run:
     """``epid fit-step``: the pressure lag K_p/(T_p s + 1) with dead time (Eq. 8).
 
-    ``info``: ``pressure`` (the output is a pressure), ``width`` (the valve play applied
-    to the command, V), ``y_unit``, ``u_unit``. ``require_pressure`` (``--save``) refuses a
-    non-pressure output before any fitting.
+    Parameters
+    ----------
+    log, project
+        The step log and the project (its transducer line, valve play and linear range).
+    columns, units
+        ``read_log``'s column and unit choices.
+    dead_time
+        Estimate theta (False: fix it at 0).
+    require_pressure
+        ``--save``: refuse a non-pressure output before any fitting.
+    u_before : float, input unit
+        The command before the log (a log that starts at the step).
+    y0 : float, output column's unit
+        Fix the initial level (converted like the column: a transducer voltage by Eq. 9).
+    sample_time : float, s
+        The sampling interval of a log without a time column.
+    t_from, t_to : float, s
+        Crop the log to this time range (the log's own time); recorded in ``[sources]``.
+    per_step
+        Fit each step on its own window (None: unless the input is PRBS-like).
+    sensor_range : (float, float), output column's unit
+        The sensor's range (converted like the column): an output at its limits is
+        saturated.
+
+    Returns
+    -------
+    Run
+        ``info``: ``pressure`` (the output is a pressure), ``valve`` (a pressure against a
+        command in V: the valve's play and linear range apply), ``width`` (the play in the
+        joint fit, V), ``y_unit``, ``u_unit`` (the units shown: SI, or the log's own),
+        ``crop`` (the ``--from/--to`` text, "" if none), ``linear_range`` (the range used,
+        or None).
+
+    What is taken from the project (the decisions): the transducer line; for a valve log
+    the play width only when ``[sources]`` says it was identified (``epid hysteresis``),
+    and then only when the log has no reversal step (with one, the width is estimated from
+    the log and compared with the project's); the linear range ``u_lo..u_hi`` only when
+    identified (else plateaus of the settled output mark the levels to leave out). So the
+    result does not depend on the order in which the commands ran, beyond what the
+    identified linear range excludes.
     """
     from epid.identify.step import fit_step
-    from epid.logs import read_log
+    from epid.logs import convert, read_log
 
-    data = read_log(log, ["u", "p"], columns=columns, units=units, transducer=project.transducer)
-    y_unit = data.units["p"] if data.units["p"] in ("Pa", "V") else "raw"
-    u_unit = data.units["u"] if data.units["u"] == "V" else "raw"
-    pressure = y_unit == "Pa"
+    t_range = None if t_from is None and t_to is None else (t_from, t_to)
+    if t_from is not None and t_to is not None and not t_from < t_to:
+        raise UsageError(f"--from {t_from:g} must be before --to {t_to:g}")
+    data = read_log(
+        log, ["u", "p"], columns=columns, units=units, transducer=project.transducer,
+        sample_time=sample_time, repeats=("u",), free_units=("u", "p"), t_range=t_range,
+    )  # fmt: skip
+    pressure = data.units["p"] == "Pa"
+    valve = pressure and data.units["u"] == "V"
+    y_unit = "Pa" if pressure else data.labels.get("p", "raw")
+    u_unit = "V" if data.units["u"] == "V" else data.labels.get("u", "raw")
     if require_pressure and not pressure:
         _not_pressure(log, data)
-    width = project.valve.width if pressure and u_unit == "V" else 0.0
+    src = project.sources
+    width_known = "valve.width" in src
+    range_known = "valve.u_lo" in src and "valve.u_hi" in src
+    width = project.valve.width if valve and width_known else 0.0
+    lin = (project.valve.u_lo, project.valve.u_hi) if valve and range_known else None
+
+    def to_si(v: float | None) -> float | None:
+        if v is None:
+            return None
+        return float(convert(float(v), "p", data.read_units["p"], project.transducer)[0])
+
+    srange = None
+    if sensor_range is not None:
+        if not all(math.isfinite(v) for v in sensor_range) or sensor_range[0] == sensor_range[1]:
+            raise UsageError(
+                f"--sensor-range {sensor_range[0]:g} {sensor_range[1]:g}: give two "
+                "different finite limits of the sensor, LO HI"
+            )
+        lo, hi = sorted(to_si(v) for v in sensor_range)
+        srange = (lo, hi)
     names = {"u": f"command column {data.columns['u']}", "y": f"output column {data.columns['p']}"}
     try:
         res = fit_step(
-            data.t,
-            data["u"],
-            data["p"],
-            dead_time=dead_time,
-            play_width=width,
-            T_hint=project.pressure.T_p if pressure else None,
-            names=names,
-            warn_reversals=pressure,
-        )
-    except DataError as exc:
-        raise DataError(f"{log}: {exc}") from None
-    for w in res.warnings:
-        warnings.warn(w, EpidWarning, stacklevel=2)
-    info = {"pressure": pressure, "width": width, "y_unit": y_unit, "u_unit": u_unit}
+            data.t, data["u"], data["p"], dead_time=dead_time, play_width=width,
+            estimate_play=valve, play_reference=project.valve.width if valve else None,
+            T_hint=project.pressure.T_p if pressure else None, per_step=per_step,
+            names=names, warn_reversals=valve, u_before=u_before, y0=to_si(y0),
+            sensor_range=srange, linear_range=lin, plateaus=valve,
+        )  # fmt: skip
+    except (DataError, FitError) as exc:
+        raise type(exc)(f"{log}: {exc}") from None
+    warn = list(res.warnings)
+    warn += _time_unit_check(data, res, pressure)
+    for w in warn:
+        warnings.warn(f"{log}: {w}", EpidWarning, stacklevel=2)
+    crop = " ".join(
+        f"{opt} {v:g}" for opt, v in (("--from", t_from), ("--to", t_to)) if v is not None
+    )
+    info = {
+        "pressure": pressure, "valve": valve, "width": res.play_width, "y_unit": y_unit,
+        "u_unit": u_unit, "crop": crop, "linear_range": lin,
+    }  # fmt: skip
     return Run(Path(log), res, data, info)
+
+
+def _time_unit_check(data: Any, res: Any, pressure: bool) -> list[str]:
+    """A time column read as seconds by default whose figures fit milliseconds better.
+
+    A pressure lag of an E/P valve is some 10 ms to a few s; a sample time of a second or
+    more, or T_p above 10 s, from a time column without a unit is more likely a time in
+    ms (issue 11, 14). Only for pressure logs: a heater's minutes are plausible in s.
+    """
+    if not pressure or "t" not in data.defaulted:
+        return []
+    h, T = res.sample_time, res.T_p
+    if h < 0.5 and T <= 10.0:
+        return []
+    return [
+        f"the time column {data.columns['t']} has no unit and was read in s: a sample time "
+        f"of {h:.4g} s and T_p = {T:.4g} s are implausible for a valve's pressure lag; if "
+        f"it is in ms, give --time-unit ms (T_p would be {T * 1e-3:.4g} s)"
+    ]
+
+
+def step_source(run: Run, command: str = "epid fit-step") -> str:
+    """The ``[sources]`` text of a fit-step result: the command, the log, the crop."""
+    crop = run.info.get("crop", "")
+    return f"{command} {run.log}" + (f" {crop}" if crop else "")
 
 
 def _not_pressure(log: Path, data: Any) -> None:
@@ -102,14 +213,15 @@ def plot_fit_step(run: Run, path: Path) -> Path:
     res, data = run.result, run.data
     yhat = step_model(
         data.t, data["u"], res.T_p, res.K_p, res.dead_time, res.initial_level,
-        run.info["width"], z0=res.z_initial,
+        res.play_width, z0=res.z_initial, u_rest=res.u_rest,
     )  # fmt: skip
     if run.info["pressure"]:
         scale, ylab = 1e-6, "p [MPa]"
     else:
-        scale, ylab = 1.0, f"{data.columns['p']} (raw)"
+        scale, ylab = 1.0, f"{data.columns['p']} [{run.info['y_unit']}]"
+    t_label = "t [s]" + (f" from {data.t_origin}" if data.t_origin else "")
     plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, ylab, scale,
-                  f"{data.columns['u']} [{run.info['u_unit']}]")  # fmt: skip
+                  f"{data.columns['u']} [{run.info['u_unit']}]", t_label=t_label)  # fmt: skip
     return Path(path)
 
 

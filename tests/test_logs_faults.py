@@ -12,7 +12,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -129,7 +128,10 @@ def test_ten_megabyte_data_line_is_one_line_error(tmp_path):
 def test_time_near_1e300_names_file_and_column(tmp_path):
     # issue 14, 1: a time column near 1e300 gave a false fit error that named no file
     path = tmp_path / "t300.csv"
-    rows = [f"{1e300 * (1 + i * 1e-10)!r},{1.5 if i < 50 else 2.5},{0.2 + (i > 50) * 0.1}" for i in range(100)]  # fmt: skip
+    rows = [
+        f"{1e300 * (1 + i * 1e-10)!r},{1.5 if i < 50 else 2.5},{0.2 + (i > 50) * 0.1}"
+        for i in range(100)
+    ]
     path.write_text("t,u,p\n" + "\n".join(rows) + "\n")
     with pytest.raises(
         DataError, match=r"t300.csv: column 't' holds times up to 1e\+300 s.*--time-unit"

@@ -334,7 +334,9 @@ def test_cli_fit_step_json_plot_save(tmp_path, monkeypatch):
     assert set(d["stderr"]) >= {"T_p", "K_p", "dead_time"}
     assert d["units"]["K_p"] == "Pa/V" and d["units"]["T_p"] == "s"
     assert len(d["steps"]) == 6 and [s["reversal"] for s in d["steps"]].count(True) == 1
-    assert d["play_width"] == 0.2
+    # the log reverses: the play is estimated from it (simulator truth 0.2 V, issue 11)
+    assert d["play_estimated"] and abs(d["play_width"] - 0.2) < 0.01
+    assert d["ci95"]["play_width"][0] <= 0.2 <= d["ci95"]["play_width"][1]
 
     res = runner.invoke(
         app, ["fit-step", str(f), "--plot", str(tmp_path / "f.png"), "--save", "--no-dead-time"]

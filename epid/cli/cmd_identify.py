@@ -13,11 +13,13 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from epid.cli.bounds import bounded
 from epid.cli.identification import Fit, Outcome, identification
 from epid.cli.render import CI_HIGH, CI_LOW, STD_ERROR, print_cells, print_table
 from epid.errors import UsageError
 
 if TYPE_CHECKING:
+    from epid.params import Project
     from epid.workflow import Run
 
 __all__ = ["commands"]
@@ -29,6 +31,56 @@ commands = typer.Typer()
 NoDeadTimeOpt = Annotated[
     bool, typer.Option("--no-dead-time", help="Fix the dead time theta at 0 (default: fit it).")
 ]
+UBeforeOpt = Annotated[
+    float | None,
+    bounded(
+        "--u-before", -1e12, 1e12, metavar="U",
+        help="The command before the log, in the command's unit: for a log that starts at "
+        "the step (the plant rested at U)",
+    ),
+]  # fmt: skip
+Y0Opt = Annotated[
+    float | None,
+    bounded(
+        "--y0", -1e12, 1e12, metavar="Y",
+        help="Fix the initial level (the output at rest) at Y, in the output column's unit "
+        "(a transducer voltage goes through the [transducer] line). Default: estimated",
+    ),
+]  # fmt: skip
+SampleTimeOpt = Annotated[
+    float | None,
+    bounded(
+        "--sample-time", 1e-9, 1e6, "s", metavar="S",
+        help="Sampling interval of a log without a time column (t = row x S)",
+    ),
+]  # fmt: skip
+FromOpt = Annotated[
+    float | None,
+    bounded("--from", -1e11, 1e11, "s", metavar="T", help="Fit only from the log's time T on"),
+]
+ToOpt = Annotated[
+    float | None,
+    bounded("--to", -1e11, 1e11, "s", metavar="T", help="Fit only up to the log's time T"),
+]
+PerStepOpt = Annotated[
+    bool | None,
+    typer.Option(
+        "--per-step/--no-per-step",
+        help="Fit each step on its own window too. Default: yes, unless the input is "
+        "PRBS-like (more than 20 steps held under 3 T_p on median).",
+        show_default=False,
+    ),
+]
+SensorRangeOpt = Annotated[
+    tuple[float, float] | None,
+    typer.Option(
+        "--sensor-range",
+        metavar="LO HI",
+        help="The output sensor's range in the output column's unit: samples at its "
+        "limits are saturated. Default: an output held exactly at its extreme while a step "
+        "pushes it further.",
+    ),
+]
 
 
 @identification(
@@ -36,38 +88,66 @@ NoDeadTimeOpt = Annotated[
     "fit-step",
     columns=("time_col", "input_col", "output_col", "time_unit", "output_unit"),
 )
-def fit_step(ctx: Fit, no_dead_time: NoDeadTimeOpt = False) -> Outcome:
+def fit_step(
+    ctx: Fit,
+    no_dead_time: NoDeadTimeOpt = False,
+    u_before: UBeforeOpt = None,
+    y0: Y0Opt = None,
+    sample_time: SampleTimeOpt = None,
+    t_from: FromOpt = None,
+    t_to: ToOpt = None,
+    per_step: PerStepOpt = None,
+    sensor_range: SensorRangeOpt = None,
+) -> Outcome:
     """Fit the pressure lag K_p/(T_p s + 1) with a dead time to a step log (Eq. 8, Fig. 1a, 7).
 
     The log holds time, the valve command u [V] and the pressure (p, or the transducer
     voltage u_p, converted by the project's [transducer] line, Eq. 9), with one step or
     many (a staircase, up and down). Steps are found in the command; the model is fitted
     by least squares to the exact response to the logged (held) command, jointly over all
-    steps and on each step's own window; the initial level is estimated. K_p is dp/du.
-    For a pressure log the joint fit applies the valve's hysteresis (a play operator of the
-    project's [valve] width) to the command, so reversal steps (flagged in the step table,
-    their apparent gain is lower) do not bias K_p. --output-unit raw fits any first-order
-    log (a heater): K is then in output units per input unit and no hysteresis is applied.
-    The 95 % intervals are from the Jacobian (noise correlation accounted for when the
-    residuals are correlated, e.g. valve chatter); fit % is NRMSE as in MATLAB's compare.
-    --save writes [pressure] T_p, K_p.
+    steps and on each step's own window; the initial level is estimated (--y0 fixes it).
+    K_p is dp/du. Any first-order log fits too (a heater: --output-unit raw, or a unit
+    in the header such as 'T [degF]' and 'Q1 [%]'): K is then in the log's units.
+
+    What it assumes. The plant rests at the first command level (or at --u-before) when
+    the log starts, and the first step is a full step of the valve. In a staircase that
+    reverses, the valve's play swallows its loop width w of each reversal step: when the
+    log has a reversal, w is estimated from those steps, reported with its interval and
+    compared with the project's [valve] width; without one the play has no effect. Steps
+    to a level outside the valve's linear range (the project's u_lo..u_hi once 'epid
+    hysteresis --save' identified it, or a plateau of the settled output) are flagged and
+    left out of the joint fit, so run hysteresis before fit-step.
+
+    Real files: a repeated time stamp where the command changes is one sample; ISO
+    date-times are read as seconds; --sample-time for a log without a time column;
+    --from/--to crop the log (recorded in [sources] by --save). The 95 % intervals are
+    from the Jacobian (batch means when the residuals are correlated, e.g. valve chatter);
+    fit % is NRMSE as in MATLAB's compare. --save writes [pressure] T_p, K_p, theta.
 
     Example: epid fit-step data/step.csv --plot step.png --save
     """
-    from epid.workflow import fit_step_file, plot_fit_step, step_updates
+    from epid.workflow import fit_step_file, plot_fit_step, step_source, step_updates
 
     run = fit_step_file(
-        ctx.log, ctx.project, **ctx.columns(), dead_time=not no_dead_time,
-        require_pressure=ctx.save,
+        ctx.log, ctx.project, **ctx.columns(free_units=("u", "p")),
+        dead_time=not no_dead_time, require_pressure=ctx.save, u_before=u_before, y0=y0,
+        sample_time=sample_time, t_from=t_from, t_to=t_to, per_step=per_step,
+        sensor_range=sensor_range,
     )  # fmt: skip
     res, data = run.result, run.data
     payload = {"file": str(ctx.log), "command": data.columns["u"], "output": data.columns["p"]}
+    if run.info["crop"]:
+        payload["crop"] = {"from": t_from, "to": t_to}
+    units = res.units(run.info["y_unit"], run.info["u_unit"])
+    if run.info["crop"]:
+        units.update({"crop.from": "s", "crop.to": "s"})
     return Outcome(
         payload={**payload, **res.to_dict()},
-        units=res.units(run.info["y_unit"], run.info["u_unit"]),
+        units=units,
         render=lambda: _render_fit_step(run),
         plot=lambda path: plot_fit_step(run, path),
         updates=lambda: step_updates(run),
+        source=step_source(run),
     )
 
 
@@ -75,37 +155,56 @@ def _render_fit_step(run: Run) -> None:
     from epid.units import display_unit, to_display
 
     res = run.result
-    y_unit, u_unit, width = run.info["y_unit"], run.info["u_unit"], run.info["width"]
+    y_unit, u_unit, width = run.info["y_unit"], run.info["u_unit"], res.play_width
     k_unit = f"{y_unit}/{u_unit}"
     rows = []
     for key, label, unit_ in (
         ("T_p", "T_p", "s"),
         ("K_p", "K_p", k_unit),
         ("dead_time", "theta", "s"),
-        ("initial_level", "initial level", y_unit),
-    ):
+        ("initial_level", "initial level" + (" (fixed)" if res.initial_level_fixed else ""),
+         y_unit),
+    ):  # fmt: skip
         lo, hi = res.ci95[key]
         rows.append((label, getattr(res, key), unit_, res.stderr[key], lo, hi))
+    if res.play_estimated:
+        lo, hi = res.ci95["play_width"]
+        rows.append(("valve play (from the reversals)", width, u_unit,
+                     res.stderr["play_width"], lo, hi))  # fmt: skip
+    elif width:
+        rows.append(("valve play applied ([valve] width)", width, u_unit))
     rows.append(("fit", res.fit_percent, "%"))
     rows.append(("residual rms", res.rms, y_unit))
-    if width:
-        rows.append(("valve play applied", width, "V"))
+    n_steps = len(res.all_steps) or len(res.steps)
+    crop = run.info["crop"]
     print_table(
         rows,
         header=("quantity", "value", "unit", STD_ERROR, CI_LOW, CI_HIGH),
         title=(
-            f"first-order step fit of {run.log} ({len(res.steps)} step(s), {res.n} samples"
+            f"first-order step fit of {run.log} ({n_steps} step(s), {res.n} samples"
+            + (f", {crop}" if crop else "")
             + (", theta fixed at 0" if res.dead_time_fixed else "")
             + ")"
         ),
     )
     typer.echo(f"{STD_ERROR}s: {res.stderr_method} (see 'epid fit-step --help')")
+    if res.excluded:
+        lin = run.info["linear_range"]
+        where = f"u_lo..u_hi = {lin[0]:g}..{lin[1]:g} V" if lin else "a plateau of the output"
+        typer.echo(
+            f"left out of the joint fit ({where}): "
+            + ", ".join(f"the step at {s.t:g} s to {s.u_after:.4g}" for s in res.excluded)
+        )
     typer.echo("")
+    if not res.steps:
+        if res.per_step_note:
+            typer.echo(res.per_step_note)
+        return
     srows = []
     for s in res.steps:
         st = s.step
         note = s.note
-        if st.reversal and not note.startswith("reversal"):
+        if st.reversal and "reversal" not in note:
             note = "; ".join(x for x in ("reversal", note) if x)
         srows.append(
             (
@@ -121,11 +220,11 @@ def _render_fit_step(run: Run) -> None:
     hdr = ("step at [s]", f"du [{u_unit}]", "T_p [s]", f"K_p [{display_unit(k_unit)}]",
            "theta [s]", "fit %", "note")  # fmt: skip
     print_cells(
-        srows, hdr, title="each step on its own window (K_p: the step's apparent gain dp/du)"
+        srows, hdr, title="each step on its own window (K_p: the step's apparent gain dy/du)"
     )
     if any(s.step.reversal for s in res.steps) and width:
         typer.echo(
-            f"reversal steps move the valve by |du| - {width:g} V only: their own K_p is the "
+            f"reversal steps move the valve by |du| - {width:.3g} V only: their own K_p is the "
             "apparent gain; the joint K_p above has the play operator applied"
         )
 
@@ -170,13 +269,13 @@ def calibrate(ctx: Fit) -> Outcome:
     return Outcome(
         payload={"file": str(ctx.log), **cal.to_dict()},
         units=cal.units(),
-        render=lambda: _render_calibrate(run),
+        render=lambda: _render_calibrate(run, ctx.project),
         plot=plot,
         updates=lambda: calibrate_updates(run),
     )
 
 
-def _render_calibrate(run: Run) -> None:
+def _render_calibrate(run: Run, project: Project) -> None:
     cal = run.result
     print_table(
         [
@@ -191,10 +290,12 @@ def _render_calibrate(run: Run) -> None:
         header=("quantity", "value", "unit", CI_LOW, CI_HIGH),
         title=f"transducer line from {run.log} (Eq. 9)",
     )
+    from epid.workflow import is_paper_project
+
     sign = "-" if cal.offset < 0 else "+"
     typer.echo(
         f"p [MPa] = {cal.gain * 1e-6:.4g} u_p [V] {sign} {abs(cal.offset) * 1e-6:.4g}"
-        "   (the paper: p = 0.248 u_p - 0.273)"
+        + ("   (the paper: p = 0.248 u_p - 0.273)" if is_paper_project(project) else "")
     )
 
 

@@ -60,7 +60,9 @@ class Fit:
     col: list[str] | None = None
     unit: list[str] | None = None
 
-    def columns(self, input_role: str = "u", output_role: str = "p") -> dict[str, dict]:
+    def columns(
+        self, input_role: str = "u", output_role: str = "p", free_units: Sequence[str] = ()
+    ) -> dict[str, dict]:
         """``read_log``'s ``columns`` and ``units`` from every column option given.
 
         The one place where the named options (``--input-col``, ...), ``--col`` and
@@ -73,6 +75,7 @@ class Fit:
             output_role=output_role,
             col=self.col,
             unit=self.unit,
+            free_units=free_units,
             **self.column_options,
         )
 

@@ -125,6 +125,7 @@ def column_map(
     output_role: str = "p",
     col: Iterable[str] | None = None,
     unit: Iterable[str] | None = None,
+    free_units: Iterable[str] = (),
     **opts: str | int | None,
 ) -> dict[str, dict]:
     """Turn the given column and unit options into ``read_log``'s ``columns`` and ``units``.
@@ -137,6 +138,9 @@ def column_map(
         ``output_role="p_ref"`` for calibrate.
     col, unit
         The repeatable ``--col ROLE=NAME|N`` and ``--unit ROLE=UNIT`` values.
+    free_units
+        Roles whose unit may be any text (``%``, ``degF``): read as raw, shown as given
+        (fit-step's command and output).
     **opts
         ``<stem>_col`` and ``<stem>_unit`` values, None when not given; ``stem`` is
         ``time``, ``input``, ``output``, ``pressure`` or a role name (``x_col``,
@@ -197,7 +201,7 @@ def column_map(
     for what, role, shown, value in named:
         if role not in ROLES:
             raise UsageError(f"{shown}: unknown role '{role}'; known roles: {', '.join(ROLES)}")
-        if what == "unit":
+        if what == "unit" and role not in free_units:
             allowed = UNITS[ROLES[role].kind]
             canon = canonical_unit(value)
             if canon is None or canon not in allowed:

@@ -52,6 +52,9 @@ class Log:
         Roles whose unit was assumed (no unit in the header, none given).
     t_origin : str or None
         The date-time of t = 0 for a date-time column.
+    read_units : dict[str, str]
+        Role -> the canonical unit the column was read in (``"ms"``, ``"bar"``, ``"V"``),
+        for converting a value given in the column's unit (:func:`convert`).
     """
 
     path: Path
@@ -62,6 +65,7 @@ class Log:
     labels: dict[str, str] = field(default_factory=dict)
     defaulted: tuple[str, ...] = ()
     t_origin: str | None = None
+    read_units: dict[str, str] = field(default_factory=dict)
 
     def __getitem__(self, role: str) -> np.ndarray:
         if role == "t":
@@ -503,6 +507,7 @@ def read_log(
         labels=labels,
         defaulted=tuple(r for r, s in spec.items() if s[2]),
         t_origin=t_origin,
+        read_units=dict(unit_of),
     )
 
 
