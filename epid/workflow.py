@@ -148,7 +148,7 @@ def fit_step_file(
             estimate_play=valve, play_reference=project.valve.width if valve else None,
             T_hint=project.pressure.T_p if pressure else None, per_step=per_step,
             names=names, warn_reversals=valve, u_before=u_before, y0=to_si(y0),
-            sensor_range=srange, linear_range=lin, plateaus=valve,
+            sensor_range=srange, linear_range=lin, plateaus=valve and lin is None,
         )  # fmt: skip
     except (DataError, FitError) as exc:
         raise type(exc)(f"{log}: {exc}") from None
@@ -206,22 +206,24 @@ def step_updates(run: Run) -> dict[str, dict[str, float]]:
     return {"pressure": {"T_p": r.T_p, "K_p": r.K_p, "theta": r.dead_time}}
 
 
+def _label(column: str, unit: str) -> str:
+    """An axis label: the column's header, with the unit unless the header names one."""
+    return column if "[" in column or "(" in column else f"{column} [{unit}]"
+
+
 def plot_fit_step(run: Run, path: Path) -> Path:
-    from epid.identify.step import step_model
+    from epid.identify.step import predict
     from epid.plots.step import plot_step_fit
 
     res, data = run.result, run.data
-    yhat = step_model(
-        data.t, data["u"], res.T_p, res.K_p, res.dead_time, res.initial_level,
-        res.play_width, z0=res.z_initial, u_rest=res.u_rest,
-    )  # fmt: skip
+    yhat = predict(res, data.t, data["u"])
     if run.info["pressure"]:
         scale, ylab = 1e-6, "p [MPa]"
     else:
-        scale, ylab = 1.0, f"{data.columns['p']} [{run.info['y_unit']}]"
+        scale, ylab = 1.0, _label(data.columns["p"], run.info["y_unit"])
     t_label = "t [s]" + (f" from {data.t_origin}" if data.t_origin else "")
     plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, ylab, scale,
-                  f"{data.columns['u']} [{run.info['u_unit']}]", t_label=t_label)  # fmt: skip
+                  _label(data.columns["u"], run.info["u_unit"]), t_label=t_label)  # fmt: skip
     return Path(path)
 
 

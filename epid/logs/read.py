@@ -193,6 +193,7 @@ def _missing(table: Table, missing: list[str]) -> DataError:
         return DataError(
             f"{path}: no column for role '{role}' ({what}); columns found: "
             f"{', '.join(table.names)}; name one with {R.col_hint(role)}"
+            + (" (fit-step: or give --sample-time S for a log without one)" if role == "t" else "")
         )
     listed = ", ".join(f"'{r}' ({R.ROLES[r].what})" for r in missing)
     if not table.has_header:

@@ -10,8 +10,9 @@ Decisions (where the paper is silent):
 - A *reversal* is a step in the other direction than the step before it.
 - A level is *outside the linear range* when it lies outside ``[u_lo, u_hi]`` (the
   valve's range, when the project's was identified), or when the data show a plateau:
-  the settled output between two neighbouring levels grows by less than a third of the
-  log's median slope (the valve saturated, or sits in its dead zone).
+  the settled output's slope between two neighbouring levels (of the same direction) is
+  less than 3/4 of the steepest such slope (the valve saturated, or sits in its dead
+  zone).
 - The input is *PRBS-like* when it has more than 20 steps and their median hold is
   shorter than 3 time constants (no step settles: per-step fits mean nothing).
 - The sensor is *saturated* when the output sits exactly at its extreme value for at
@@ -30,7 +31,7 @@ import numpy as np
 
 from epid.errors import DataError
 
-__all__ = ["Step", "find_steps", "plateau_levels", "prbs_like", "start_drift"]
+__all__ = ["Step", "find_steps", "noise_level", "plateau_levels", "prbs_like", "start_drift"]
 
 
 @dataclass(frozen=True)
@@ -202,28 +203,31 @@ def settled_levels(t: np.ndarray, y: np.ndarray, steps: list[Step]) -> np.ndarra
 def plateau_levels(u_levels: np.ndarray, y_levels: np.ndarray) -> dict[int, str]:
     """Levels (indices) where the settled output stops following the command.
 
-    Sorted by command, the secant slope from each level to its inner neighbour is compared
-    with the median secant slope; from the top (and from the bottom) the levels whose
-    slope is below a third of the median are a plateau (saturation, dead zone).
-    Returns index -> reason. Needs at least 4 distinct levels with a settled output.
+    Sorted by command, each secant slope between neighbouring levels is compared with the
+    steepest one (a saturating valve is steepest on its linear part); from the top, and
+    from the bottom, the levels whose secant to their inner neighbour is below 3/4 of the
+    steepest are a plateau (saturation, dead zone). Returns index -> reason. Needs at
+    least 3 distinct levels with a settled output. (The 3/4 was set on the saturating
+    valve of tests/test_fit_step_files.py, 0.70 there, and checked not to flag the
+    shipped staircase, whose secants agree within 1 %.)
     """
     ok = np.isfinite(y_levels)
     uu = np.asarray(u_levels, dtype=float)
     distinct = np.unique(uu[ok])
-    if distinct.size < 4:
+    if distinct.size < 3:
         return {}
     ymean = np.array([y_levels[ok][uu[ok] == v].mean() for v in distinct])
     slopes = np.diff(ymean) / np.diff(distinct)
-    med = float(np.median(slopes))
-    if med == 0.0:
+    ref = float(slopes[np.argmax(np.abs(slopes))])
+    if ref == 0.0:
         return {}
+    rel = slopes / ref
     out: dict[int, str] = {}
-    # from the top: a level whose slope to the level below is under med/3
-    hi = distinct.size
-    while hi - 1 >= 2 and slopes[hi - 2] / med < 1.0 / 3.0:
+    hi = distinct.size  # levels distinct[hi:] are a plateau at the top
+    while hi >= 3 and rel[hi - 2] < 0.75:
         hi -= 1
-    lo = 0
-    while lo + 1 <= distinct.size - 3 and slopes[lo] / med < 1.0 / 3.0:
+    lo = 0  # levels distinct[:lo] are a plateau at the bottom
+    while lo <= hi - 3 and rel[lo] < 0.75:
         lo += 1
     for i, v in enumerate(uu):
         if not np.isfinite(v):
@@ -242,21 +246,29 @@ def prbs_like(steps: list[Step], T: float) -> bool:
     return float(np.median([s.duration for s in steps])) < 3.0 * T
 
 
-def start_drift(t: np.ndarray, y: np.ndarray, steps: list[Step], rms: float) -> float | None:
+def noise_level(y: np.ndarray) -> float:
+    """The white-noise standard deviation of ``y`` from its first differences (robust)."""
+    if y.size < 3:
+        return 0.0
+    d = np.diff(y)
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
+
+
+def start_drift(t: np.ndarray, y: np.ndarray, steps: list[Step], noise: float) -> float | None:
     """How far the output moves before the first step, when that is more than noise.
 
-    The first and last quarter of the samples before the first step are compared; a
-    change of more than 4 standard errors of their difference (from the residual RMS of
-    the fit) and 3 times that RMS is returned (output units), else None.
+    The first and last quarter of the samples before the first step (at least 40) are
+    compared; a change of more than 4 standard errors of their difference (from the
+    noise level), 3 times the noise and 2 % of the output's range is returned (output
+    units), else None.
     """
     if not steps or steps[0].index < 40:
         return None
     k = steps[0].index
     q = k // 4
-    a, b = y[:q], y[k - q : k]
-    d = float(b.mean() - a.mean())
-    se = rms * math.sqrt(2.0 / q)
-    if abs(d) > 4.0 * se and abs(d) > 3.0 * rms:
+    d = float(y[k - q : k].mean() - y[:q].mean())
+    se = noise * math.sqrt(2.0 / q)
+    if abs(d) > 4.0 * se and abs(d) > 3.0 * noise and abs(d) > 0.02 * float(np.ptp(y)):
         return d
     return None
 

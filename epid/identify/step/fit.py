@@ -266,6 +266,18 @@ def fit_step(
     if starts_at_step:
         ev = np.concatenate([[0], ev])
         jumps = [np.concatenate([[c[1] - c[0]], np.diff(c)[1:]]) for c in cols]
+    # a start not at rest: the lag's state at t0 is free (a unit jump at the first sample
+    # whose coefficient is the initial state), unless the log starts at a step or y0 is fixed
+    noise = det.noise_level(y[: steps[0].index]) if steps[0].index >= 40 else 0.0
+    drift = None if starts_at_step else det.start_drift(t, y, steps, noise)
+    free_start = drift is not None and y0 is None
+    if free_start:
+        ev = np.concatenate([[0], ev])
+        jumps = [np.concatenate([[0.0], j]) for j in jumps]
+        unit0 = np.zeros(ev.size)
+        unit0[0] = 1.0
+        jumps.append(unit0)
+        col_names.append("x0")
     design = _Design(t, ev, jumps, col_names, h, uni)
 
     # the samples fitted: not those of levels outside the linear range
@@ -339,6 +351,14 @@ def fit_step(
     se_all = stderrs(sol, cov)
     K = float(sol.b[0])
     c = float(sol.c)
+    offset0 = 0.0
+    if free_start:
+        # the rest level is c + a (the output the initial state decays to); y(t0) = c
+        i_c, i_a = sol.names.index("c"), sol.names.index("x0")
+        a0 = float(sol.b[col_names.index("x0")])
+        var = cov[i_c, i_c] + cov[i_a, i_a] + 2 * cov[i_c, i_a]
+        se_all["c"] = float(math.sqrt(max(var, 0.0)))
+        c, offset0 = c + a0, -a0
     se = {
         "T_p": se_all["T"],
         "K_p": se_all["K"],
@@ -354,7 +374,7 @@ def fit_step(
         se["play_width"] = float(math.sqrt(max(var, 0.0)))
     # the whole log's residual (the samples fitted) for fit % and RMS
     J = design.combined(sol.b)
-    yhat = _predict(t, ev, J, h, uni, T, th, c)
+    yhat = _predict(t, ev, J, h, uni, T, th, c + offset0)  # c + offset0: y(t0)
     r = y - yhat
     rk = r if keep_idx is None else r[keep_idx]
     yk = y if keep_idx is None else y[keep_idx]
@@ -383,14 +403,17 @@ def fit_step(
             f"the result is uncertain; hold the command for at least {MIN_SETTLE_TP * T:.3g} s "
             f"after the step (better {5 * T:.3g} s)"
         )
-    if not starts_at_step:
-        drift = det.start_drift(t, y, steps, rms)
-        if drift is not None:
-            warn.append(
-                f"the {names['y']} moves by {drift:.4g} before the first step (t = {first_t:g} s): "
-                "the plant was not at rest at the start; crop the log with --from (after it "
-                "settled) or record a longer rest before the first step"
-            )
+    if drift is not None:
+        how = (
+            "fitted with a free initial state of the lag"
+            if free_start
+            else "fitted through (the initial level is fixed)"
+        )
+        warn.append(
+            f"the {names['y']} moves by {drift:.4g} before the first step (t = {first_t:g} s): "
+            f"the plant was not at rest at the start ({how}); crop the log with --from once "
+            "it settled, or record a longer rest before the first step"
+        )
     if estimating:
         lo, hi = ci["play_width"]
         if (
@@ -428,7 +451,7 @@ def fit_step(
         per_step = False
     fits: list[StepFit] = []
     if per_step is None or per_step:
-        fits = _per_step(t, y, steps, ev, J, T, th, c, dead_time, h, uni, n)
+        fits = _per_step(t, y, steps, ev, J, T, th, c + offset0, dead_time, h, uni, n)
     z_rest = u_rest - first_dir * 0.5 * width
     return StepFitResult(
         T_p=T,
@@ -446,6 +469,7 @@ def fit_step(
         play_estimated=estimating,
         dead_time_fixed=not dead_time,
         initial_level_fixed=y0 is not None,
+        initial_offset=offset0,
         stderr_method=method,
         u_rest=u_rest,
         z_initial=float(lev_val[0] - direction[0] * 0.5 * width) if not starts_at_step else z_rest,
@@ -459,10 +483,14 @@ def fit_step(
 def predict(result: StepFitResult, t: np.ndarray, u: np.ndarray) -> np.ndarray:
     """The joint model's output at ``t`` for the logged command ``u`` (free levels aside:
     a level left out of the linear range is drawn at its commanded value)."""
-    return resp.step_model(
+    y = resp.step_model(
         t, u, result.T_p, result.K_p, result.dead_time, result.initial_level,
         result.play_width, z0=result.z_initial, u_rest=result.u_rest,
     )  # fmt: skip
+    if result.initial_offset:
+        tau = np.clip(t - t[0] - result.dead_time, 0.0, None)
+        y += result.initial_offset * np.exp(-tau / result.T_p)
+    return y
 
 
 def _predict(t, ev, J, h, uni, T, th, c) -> np.ndarray:
@@ -494,9 +522,16 @@ def _flag_outside(t, y, steps, linear_range, plateaus, names) -> list[Step]:
                     f"{names['u']} {s.u_after:.4g} below the valve's linear range (u_lo = {lo:.4g})"
                 )
     if plateaus:
+        # per direction: a valve's play shifts the falling branch against the rising one
         ys = det.settled_levels(t, y, steps)
-        for i, reason in det.plateau_levels(np.array([s.u_after for s in steps]), ys).items():
-            why.setdefault(i, f"the settled {names['y']} shows a plateau ({reason} of the command)")
+        ua = np.array([s.u_after for s in steps])
+        for sign in (1.0, -1.0):
+            idx = [i for i, s in enumerate(steps) if np.sign(s.size) == sign]
+            found = det.plateau_levels(ua[idx], ys[idx])
+            for j, reason in found.items():
+                why.setdefault(
+                    idx[j], f"the settled {names['y']} shows a plateau ({reason} of the command)"
+                )
     if not why:
         return steps
     return [dataclasses.replace(s, outside=why.get(i, "")) for i, s in enumerate(steps)]

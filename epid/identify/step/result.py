@@ -110,6 +110,9 @@ class StepFitResult:
         Mean (uniform) or median sample interval.
     uniform : bool
         Uniform sampling.
+    initial_offset : float
+        The output at the first sample minus the rest level, when the log starts before
+        the plant was at rest (a free initial state of the lag, decaying with T_p); 0 else.
     per_step_note : str
         Why the per-step fits were not made ("" when made).
     warnings : tuple of str
@@ -131,6 +134,7 @@ class StepFitResult:
     play_estimated: bool = False
     dead_time_fixed: bool = False
     initial_level_fixed: bool = False
+    initial_offset: float = 0.0
     stderr_method: str = "white"
     u_rest: float = 0.0
     z_initial: float = 0.0
@@ -160,6 +164,7 @@ class StepFitResult:
             "play_estimated": self.play_estimated,
             "dead_time_fixed": self.dead_time_fixed,
             "initial_level_fixed": self.initial_level_fixed,
+            "initial_offset": self.initial_offset,
             "stderr_method": self.stderr_method,
             "u_rest": self.u_rest,
             "sample_time": self.sample_time,
@@ -184,7 +189,7 @@ class StepFitResult:
             out[f"ci95.{k}"] = v
         out.update(
             {"fit_percent": "%", "rms": y_unit, "n": "1", "play_width": u_unit,
-             "u_rest": u_unit, "sample_time": "s"}
+             "u_rest": u_unit, "sample_time": "s", "initial_offset": y_unit}
         )  # fmt: skip
         step = {"t": "s", "t_end": "s", "u_before": u_unit, "u_after": u_unit,
                 "size": u_unit, "du_effective": u_unit}  # fmt: skip

@@ -1,0 +1,334 @@
+"""issue 11 through ``epid fit-step`` on files that look like the real thing: each of the
+points 1-12, 14, 15, the linear range and the play, on a synthetic log with known truth.
+
+Truth (unless a test says otherwise): the pressure lag T_p = 0.15 s, K_p = 0.22 MPa/V,
+dead time 0.02 s, initial level 0.08 MPa (the simulator's, tests/test_step.py); logs made
+by :func:`epid.identify.step.step_model` (exact ZOH response, checked against the closed
+form in tests/test_step.py) plus white noise of 2 kPa (1 % of a 0.22 MPa step).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+from epid.identify.step import fit_step, step_model
+from epid.params import load_project
+from epid.valve import Curve
+
+T, K, TH, Y0 = 0.15, 0.22e6, 0.02, 0.08e6
+GAIN, OFFSET = 0.248e6, -0.273e6  # Eq. 9
+runner = CliRunner()
+
+
+def staircase(t, levels, hold, t0=0.5):
+    u = np.full(t.size, float(levels[0]))
+    for j, v in enumerate(levels[1:]):
+        u[t >= t0 + j * hold - 1e-12] = v
+    return u
+
+
+def noisy(p, seed=0, sd=2e3):
+    return p + sd * np.random.default_rng(seed).standard_normal(p.size)
+
+
+def write_csv(path, header, cols, sep=",", decimal=".", fmt="{:.7g}"):
+    lines = [sep.join(header)]
+    for row in zip(*cols, strict=True):
+        cells = [c if isinstance(c, str) else fmt.format(c) for c in row]
+        lines.append(sep.join(x.replace(".", decimal) for x in cells))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def fit_json(*args, project=None):
+    extra = ["--project", str(project)] if project else []
+    res = runner.invoke(app, ["fit-step", *map(str, args), "--json", *extra])
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout), res.stderr
+
+
+# ------------------------------------------------------------------- reading real files
+
+
+def test_1_u_before_for_a_log_that_starts_at_the_step(tmp_path):
+    # the logger started with the step: the first sample already holds the new command
+    t = np.arange(0, 3.0, 0.01)
+    u = np.full(t.size, 2.5)
+    p = noisy(step_model(t, u, T, K, TH, Y0, u_rest=1.5))
+    f = write_csv(tmp_path / "starts.csv", ["t", "u", "p [Pa]"], [t, u, p])
+    res = runner.invoke(app, ["fit-step", str(f)])
+    assert res.exit_code == 1 and "--u-before" in res.output
+    d, _ = fit_json(f, "--u-before", "1.5")
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    assert abs(d["dead_time"] - TH) < 0.01 and d["u_rest"] == 1.5
+
+
+def test_2_repeated_time_stamp_where_the_command_changes(tmp_path):
+    # heater-kit style: at each step two rows at the same time, old and new command
+    t = np.arange(0, 6.0, 0.01)
+    u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0))
+    rows = ["t,u,p [Pa]"]
+    for i in range(t.size):
+        if i and u[i] != u[i - 1]:
+            rows.append(f"{t[i]:.2f},{u[i - 1]:g},{p[i]:.1f}")
+        rows.append(f"{t[i]:.2f},{u[i]:g},{p[i]:.1f}")
+    f = tmp_path / "repeats.csv"
+    f.write_text("\n".join(rows) + "\n")
+    d, err = fit_json(f)
+    assert "2 time stamp(s) repeat where the command changes" in err
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+
+
+def test_3_iso_date_times(tmp_path):
+    # whitespace separated, a date and a time of day per row (the split that broke it)
+    t = np.arange(0, 6.0, 0.01)
+    u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0))
+    base = np.datetime64("2021-03-04T12:00:00.000")
+    stamps = [str(base + np.timedelta64(int(round(x * 1000)), "ms")).replace("T", " ") for x in t]
+    rows = zip(stamps, u, p, strict=True)
+    lines = ["date u p_kPa"] + [f"{s} {a:g} {b / 1e3:.4f}" for s, a, b in rows]
+    f = tmp_path / "dates.txt"
+    f.write_text("\n".join(lines) + "\n")
+    d, _ = fit_json(f)
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    assert_allclose(d["steps"][0]["t"], 1.0, atol=1e-9)  # seconds since the first stamp
+
+
+def test_4_sample_time_for_a_log_without_a_time_column(tmp_path):
+    t = np.arange(0, 6.0, 0.01)
+    u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0))
+    f = write_csv(tmp_path / "notime.csv", ["u", "p [Pa]"], [u, p])
+    res = runner.invoke(app, ["fit-step", str(f)])
+    assert res.exit_code == 1 and "--sample-time" in res.output
+    d, _ = fit_json(f, "--sample-time", "0.01")
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+
+
+def test_10_units_from_the_log(tmp_path):
+    # a heater in % and degC: K in degC/%, not raw/V (truth K = 0.6 degC/%, T = 150 s)
+    t = np.arange(0, 1800.0, 1.0)
+    q = staircase(t, (0, 50, 20), 600.0, t0=60.0)
+    y = step_model(t, q, 150.0, 0.6, 10.0, 21.0)
+    y += 0.05 * np.random.default_rng(1).standard_normal(t.size)
+    f = write_csv(tmp_path / "heater.csv", ["t [s]", "Q1 [%]", "T1 [degC]"], [t, q, y])
+    d, _ = fit_json(f, "--input-col", "Q1", "--output-col", "T1")
+    assert d["units"]["K_p"] == "degC/%" and d["units"]["initial_level"] == "degC"
+    assert_allclose([d["T_p"], d["K_p"]], [150.0, 0.6], rtol=0.02)
+    res = runner.invoke(app, ["fit-step", str(f), "--input-col", "Q1", "--output-col", "T1"])
+    assert "degC/%" in res.stdout and "raw" not in res.stdout
+
+
+def test_11_per_step_off_for_prbs_and_by_option(tmp_path):
+    rng = np.random.default_rng(2)
+    h = 0.01
+    bits = np.repeat(rng.integers(0, 2, 120), rng.integers(4, 12, 120))
+    u = 1.5 + 1.0 * bits[:3000].astype(float)
+    t = np.arange(u.size) * h
+    p = noisy(step_model(t, u, T, K, TH, Y0))
+    f = write_csv(tmp_path / "prbs.csv", ["t", "u", "p [Pa]"], [t, u, p])
+    d, _ = fit_json(f)
+    assert d["steps"] == [] and "PRBS" in d["per_step_note"]
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    d2, _ = fit_json(f, "--per-step")
+    assert len(d2["steps"]) > 20
+    res = runner.invoke(app, ["fit-step", str(f)])
+    assert "per-step fits skipped" in res.stdout and res.stdout.count("\n") < 30
+    t = np.arange(0, 6.0, 0.01)
+    u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0))
+    g = write_csv(tmp_path / "stair.csv", ["t", "u", "p [Pa]"], [t, u, p])
+    assert len(fit_json(g)[0]["steps"]) == 2 and fit_json(g, "--no-per-step")[0]["steps"] == []
+
+
+def test_12_the_paper_only_for_the_papers_project(tmp_path):
+    p_ref = np.linspace(0, 0.5e6, 11)
+    u_p = (p_ref - OFFSET) / GAIN
+    f = write_csv(tmp_path / "cal.csv", ["p_ref [Pa]", "u_p [V]"], [p_ref, u_p])
+    res = runner.invoke(app, ["calibrate", str(f), "--project", str(tmp_path / "none.toml")])
+    assert res.exit_code in (0, 2)
+    res = runner.invoke(app, ["calibrate", str(f)])
+    assert res.exit_code == 0 and "(the paper: p = 0.248 u_p - 0.273)" in res.stdout
+    rig = tmp_path / "rig.toml"
+    rig.write_text("[plant]\nA = 3.14e-4\n")
+    res = runner.invoke(app, ["calibrate", str(f), "--project", str(rig)])
+    assert res.exit_code == 0 and "the paper" not in res.stdout
+
+
+def test_14_time_in_ms_without_a_unit(tmp_path):
+    t = np.arange(0, 6.0, 0.01)
+    u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0))
+    f = write_csv(tmp_path / "ms.csv", ["t", "u", "p [Pa]"], [np.round(t * 1000), u, p])
+    d, err = fit_json(f)
+    assert "--time-unit ms" in err and "T_p would be 0.1" in err
+    assert_allclose(d["T_p"], 150.0, rtol=0.02)  # read in s, as told: the warning says why
+    d, err = fit_json(f, "--time-unit", "ms")
+    assert_allclose(d["T_p"], T, rtol=0.02) and "--time-unit" not in err
+
+
+def test_15_every_missing_column_at_once(tmp_path):
+    f = write_csv(tmp_path / "ramp.csv", ["time", "a", "b", "c"], [np.arange(20.0)] * 4)
+    res = runner.invoke(app, ["breakaway", str(f)])
+    assert res.exit_code == 1
+    msg = res.output.strip()
+    assert len(msg.splitlines()) == 1
+    assert "--col u_A=NAME --col u_B=NAME --col p_A=NAME --col p_B=NAME --col x=NAME" in msg
+
+
+# --------------------------------------------------------------- fitting real responses
+
+
+def test_5_dead_time_over_the_range_the_data_support():
+    # PRBS-type input, bits of 0.05-0.15 s, dead time 0.22 s: longer than half the
+    # shortest hold (the old cap) and than every hold
+    rng = np.random.default_rng(3)
+    h = 0.01
+    u = 1.5 + np.repeat(rng.integers(0, 2, 400), rng.integers(5, 16, 400)).astype(float)[:4000]
+    t = np.arange(u.size) * h
+    p = noisy(step_model(t, u, T, K, 0.22, Y0))
+    r = fit_step(t, u, p)
+    assert abs(r.dead_time - 0.22) < h
+    assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
+    # a dead time beyond half the data after the step sits on the bound: a warning
+    t = np.arange(0, 2.0, 0.01)
+    u = np.where(t >= 0.5, 2.5, 1.5)
+    r = fit_step(t, u, noisy(step_model(t, u, 0.05, K, 0.9, Y0)))
+    assert any("upper bound" in w for w in r.warnings), r.warnings
+
+
+def test_6_saturation_from_the_sensor_range_not_the_shape(tmp_path):
+    # a long dead time (0.4 s) before a falling response from the log's maximum: the
+    # output waits at its maximum, which is no saturation
+    t = np.arange(0, 8.0, 0.01)
+    u = staircase(t, (2.0, 3.0, 1.5), 3.0, t0=1.0)
+    p = step_model(t, u, T, K, 0.4, Y0)
+    p = GAIN * np.round((p - OFFSET) / GAIN * 204.8) / 204.8 + OFFSET  # 12-bit transducer
+    r = fit_step(t, u, p)
+    assert_allclose([r.T_p, r.K_p, r.dead_time], [T, K, 0.4], rtol=0.02)
+    # the sensor's range given: an output at its limit is saturated
+    f = write_csv(tmp_path / "sat.csv", ["t", "u", "p [Pa]"], [t, u, np.minimum(p, 0.25e6)])
+    res = runner.invoke(app, ["fit-step", str(f), "--sensor-range", "0", "250000"])
+    assert res.exit_code == 1 and "sensor's range" in res.output and "sat.csv" in res.output
+
+
+def test_8_y0_fixes_the_initial_level(tmp_path):
+    t = np.arange(0, 6.0, 0.01)
+    u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0))
+    f = write_csv(tmp_path / "y0.csv", ["t", "u", "u_p [V]"], [t, u, (p - OFFSET) / GAIN])
+    u0 = (Y0 - OFFSET) / GAIN  # the rest level as the transducer voltage of the column
+    d, _ = fit_json(f, "--y0", f"{u0:.9f}")
+    assert d["initial_level_fixed"] and d["stderr"]["initial_level"] == 0.0
+    assert_allclose(d["initial_level"], Y0, rtol=1e-6)
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+
+
+def test_9_a_start_not_at_rest_is_flagged_and_crop_recorded(tmp_path, monkeypatch):
+    # the log starts 0.2 s after a step 1.0 -> 1.5 V: the output still rises
+    tt = np.round(np.arange(-0.2, 7.0, 0.01), 9)
+    uu = np.where(tt < 0, 1.0, staircase(tt, (1.5, 2.5, 2.0), 2.0, t0=3.0))
+    keep = tt >= 0
+    t, u = tt[keep], uu[keep]
+    p = noisy(step_model(tt, uu, T, K, TH, Y0)[keep])
+    f = write_csv(tmp_path / "runup.csv", ["t", "u", "p [Pa]"], [t, u, p])
+    monkeypatch.chdir(tmp_path)
+    d, err = fit_json(f)
+    assert "not at rest" in err and "--from" in err
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)  # the free initial state
+    res = runner.invoke(app, ["fit-step", str(f), "--from", "2", "--save"])
+    assert res.exit_code == 0, res.output
+    assert "not at rest" not in res.stderr
+    proj = load_project(tmp_path / "epid.toml")
+    assert "--from 2" in proj.source("pressure", "T_p")
+    assert_allclose(proj.pressure.T_p, T, rtol=0.02)
+
+
+# ---------------------------------------------------------------------- linear range
+
+
+def saturating_valve_log(u_sat=2.85, seed=0):
+    """A staircase to 3.0 V through a valve that saturates at u_sat (p_sat = 0.22 MPa/V
+    x (u_sat - 0.95 V)): the simulator's valve curve, then the lag."""
+    t = np.arange(0, 14.5, 0.01)
+    u = staircase(t, (1.5, 2.0, 2.5, 3.0, 2.5, 2.0, 1.5), 2.0)
+    curve = Curve(0.95, K, K * (u_sat - 0.95), 0.0, knee_lo=0.05, knee_hi=0.02)
+    p_static = curve.rising_array(u)  # the valve's static pressure, then the lag
+    p = noisy(step_model(t, p_static, T, 1.0, TH, 0.0), seed)
+    return t, u, p
+
+
+def test_linear_range_from_the_project_and_from_a_plateau(tmp_path):
+    t, u, p = saturating_valve_log()
+    # fitted like the others, the saturated step biases T_p and K_p
+    r0 = fit_step(t, u, p)
+    assert abs(r0.K_p / K - 1) > 0.03 or abs(r0.T_p / T - 1) > 0.03
+    # the project's identified range: the step to 3.0 V is left out, the rest is right
+    r = fit_step(t, u, p, linear_range=(1.1, 2.8))
+    assert [s.u_after for s in r.excluded] == [3.0]
+    assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
+    assert any("3 above the valve's linear range (u_hi = 2.8)" in w for w in r.warnings)
+    # no identified range: the plateau of the settled output tells
+    r = fit_step(t, u, p, plateaus=True)
+    assert [s.u_after for s in r.excluded] == [3.0]
+    assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
+    # through the CLI with a project whose range hysteresis identified
+    f = write_csv(tmp_path / "sat.csv", ["t", "u", "p [Pa]"], [t, u, p])
+    proj = tmp_path / "rig.toml"
+    proj.write_text(
+        '[valve]\nu_lo = 1.1\nu_hi = 2.8\n[sources]\n"valve.u_lo" = "epid hysteresis"\n'
+        '"valve.u_hi" = "epid hysteresis"\n'
+    )
+    d, err = fit_json(f, project=proj)
+    assert [s["u_after"] for s in d["excluded_steps"]] == [3.0] and "left out" in err
+    # every step outside: an error that says which levels to record
+    with pytest.raises(
+        Exception, match=r"no step is left inside the valve's linear range 1.1 .. 1.4"
+    ):
+        fit_step(t, u, p, linear_range=(1.1, 1.4))
+
+
+# ------------------------------------------------------------------------------ play
+
+
+def no_hysteresis_log(tmp_path):
+    """A staircase from a valve without hysteresis: semicolon, decimal comma, ms, a 30 ms
+    dead time; truth T_p = 0.09 s, K_p = 0.19 MPa/V (issue 11)."""
+    t = np.arange(0, 14.5, 0.005)
+    u = staircase(t, (1.5, 2.0, 2.5, 3.0, 2.5, 2.0, 1.5), 2.0)
+    p = noisy(step_model(t, u, 0.09, 0.19e6, 0.03, 0.05e6))
+    f = write_csv(tmp_path / "nohyst.csv", ["t [ms]", "u [V]", "p [kPa]"],
+                  [np.round(t * 1000, 3), u, p / 1e3], sep=";", decimal=",")  # fmt: skip
+    return f
+
+
+def test_play_from_the_data_and_order_independence(tmp_path):
+    f = no_hysteresis_log(tmp_path)
+    d, err = fit_json(f)
+    assert d["play_estimated"]
+    lo, hi = d["ci95"]["play_width"]
+    assert lo <= 0.0 <= hi and abs(d["play_width"]) < 0.01
+    assert_allclose([d["T_p"], d["K_p"]], [0.09, 0.19e6], rtol=0.02)
+    assert "the project's [valve] width is 0.2" in err
+    # after `hysteresis --save` identified another width, the same answer
+    proj = tmp_path / "after.toml"
+    proj.write_text('[valve]\nwidth = 0.35\n[sources]\n"valve.width" = "epid hysteresis"\n')
+    d2, _ = fit_json(f, project=proj)
+    assert_allclose([d2["T_p"], d2["K_p"]], [d["T_p"], d["K_p"]], rtol=1e-9)
+    # a valve with a 0.2 V play: the width comes back with an interval that covers it
+    t = np.arange(0, 14.5, 0.01)
+    u = staircase(t, (1.5, 2.0, 2.5, 3.0, 2.5, 2.0, 1.5), 2.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0, play_width=0.2))
+    r = fit_step(t, u, p, estimate_play=True, play_reference=0.2)
+    lo, hi = r.ci95["play_width"]
+    assert lo <= 0.2 <= hi and abs(r.play_width - 0.2) < 0.01
+    assert not any("differs" in w for w in r.warnings)
+    assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
