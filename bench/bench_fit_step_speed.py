@@ -1,13 +1,15 @@
-"""Speed of ``epid fit-step`` on a 1,000,000-row log (10 kHz for 100 s), CSV parsing included.
+"""Speed of ``epid fit-step`` on a 1,000,000-row log (10 kHz for 100 s), as a user times it:
+the whole process, start-up and imports included, paired with a user's naive script.
 
-Compared with the script a user would write for one step: ``pandas.read_csv``, cut out
-the first step, ``scipy.optimize.curve_fit`` of y0 + K du (1 - exp(-(t - t_s - theta)/T)).
-epid does more in its time: it finds the 5 steps, fits all of them jointly with the exact
-ZOH model (and the valve's play operator), fits each step on its own window, and computes
-the intervals.
+The naive script is what a user would write for one step (``python naive.py LOG``):
+``pandas.read_csv``, cut out the first step, ``scipy.optimize.curve_fit`` of
+y0 + K du (1 - exp(-(t - t_s - theta)/T)). epid does more in its time: it finds the 5
+steps, fits all of them jointly with the exact ZOH model (and the valve's play, estimated
+from the reversal steps), fits each step on its own window and computes the intervals.
 
-The epid side calls in-process exactly what the CLI command calls: load_project,
-column_map and epid.workflow.fit_step_file (the sniffing CSV reader, then fit_step).
+Each repeat runs both processes back to back (in alternating order) and the ratio is
+taken per pair, so that the load of the shared machine cancels; the figure is the median
+of the paired ratios. The target (issue 11): epid at most 0.5 times the naive script.
 
 Run: python bench/bench_fit_step_speed.py [repeats]
 """
@@ -15,8 +17,10 @@ Run: python bench/bench_fit_step_speed.py [repeats]
 from __future__ import annotations
 
 import statistics
+import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -25,38 +29,14 @@ import numpy as np
 T, K, TH, Y0 = 0.15, 0.22e6, 0.02, 0.08e6
 GAIN, OFFSET = 0.248e6, -0.273e6  # Eq. 9
 
-
-def make_log(path: Path) -> None:
-    import pandas as pd
-
-    fs, n = 1e4, 1_000_000
-    t = np.arange(n) / fs
-    u = np.full(n, 1.5)
-    for ts, v in ((5, 2.5), (25, 3.0), (45, 2.0), (65, 2.8), (85, 1.6)):
-        u[t >= ts] = v
-    from epid.identify.step import step_model
-
-    p = step_model(t, u, T, K, TH, Y0, play_width=0.2)
-    p += 3e3 * np.random.default_rng(0).standard_normal(n)
-    pd.DataFrame({"t": t, "u": u, "u_p": (p - OFFSET) / GAIN}).to_csv(
-        path, index=False, float_format="%.7g"
-    )
-
-
-def run_epid(path: Path):
-    # exactly what `epid fit-step LOG` calls (epid.cli.cmd_identify.fit_step_cmd)
-    from epid.cli.logopts import column_map
-    from epid.params import load_project
-    from epid.workflow import fit_step_file
-
-    return fit_step_file(path, load_project(None), **column_map()).result
-
-
-def run_naive(path: Path):
+NAIVE = textwrap.dedent(
+    """
+    import sys
+    import numpy as np
     import pandas as pd
     from scipy.optimize import curve_fit
 
-    df = pd.read_csv(path)
+    df = pd.read_csv(sys.argv[1])
     t = df["t"].to_numpy()
     u = df["u"].to_numpy()
     p = 0.248e6 * df["u_p"].to_numpy() - 0.273e6
@@ -69,39 +49,75 @@ def run_naive(path: Path):
         return y0 + K * du * (1 - np.exp(-np.clip(t - ts - th, 0, None) / T))
 
     popt, pcov = curve_fit(model, tt, pp, p0=[pp[0], 2e5, 0.1, 0.01])
-    return popt
+    print(*popt)
+    """
+)
 
 
-def main(repeats: int = 3) -> None:
+def make_log(path: Path) -> None:
+    from epid.identify.step import step_model
+
+    fs, n = 1e4, 1_000_000
+    t = np.arange(n) / fs
+    u = np.full(n, 1.5)
+    for ts, v in ((5, 2.5), (25, 3.0), (45, 2.0), (65, 2.8), (85, 1.6)):
+        u[t >= ts] = v
+    p = step_model(t, u, T, K, TH, Y0, play_width=0.2)
+    p += 3e3 * np.random.default_rng(0).standard_normal(n)
+    with open(path, "w") as f:
+        f.write("t,u,u_p\n")
+        np.savetxt(f, np.column_stack([t, u, (p - OFFSET) / GAIN]), fmt="%.7g", delimiter=",")
+
+
+def timed(cmd: list[str], cwd: Path) -> tuple[float, str]:
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"{cmd[0]} failed: {r.stderr[-2000:]}")
+    return dt, r.stdout
+
+
+def main(repeats: int = 7) -> None:
+    epid = [sys.executable, "-m", "epid", "fit-step"]
     with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "big.csv"
-        make_log(path)
-        size = path.stat().st_size / 1e6
-        run_epid(path)  # warm the imports
-        run_naive(path)
-        te, tn = [], []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            r = run_epid(path)
-            te.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            popt = run_naive(path)
-            tn.append(time.perf_counter() - t0)
-    print(f"1,000,000 rows (10 kHz, 100 s, 5 steps), CSV {size:.1f} MB, {repeats} repeats")
+        d = Path(d)
+        log = d / "big.csv"
+        make_log(log)
+        naive = d / "naive.py"
+        naive.write_text(NAIVE)
+        size = log.stat().st_size / 1e6
+        timed([*epid, str(log)], d)  # warm the file cache and the byte-code
+        timed([sys.executable, str(naive), str(log)], d)
+        te, tn, ratios = [], [], []
+        for i in range(repeats):
+            pair = [
+                ("epid", [*epid, str(log), "--json"]),
+                ("naive", [sys.executable, str(naive), str(log)]),
+            ]
+            if i % 2:
+                pair.reverse()
+            got = {name: timed(cmd, d) for name, cmd in pair}
+            te.append(got["epid"][0])
+            tn.append(got["naive"][0])
+            ratios.append(te[-1] / tn[-1])
+        import json
+
+        r = json.loads(got["epid"][1])
+        popt = [float(x) for x in got["naive"][1].split()]
+    print(f"1,000,000 rows (10 kHz, 100 s, 5 steps), CSV {size:.1f} MB, {repeats} paired runs")
+    print(f"epid fit-step LOG (whole process):        median {statistics.median(te):.3f} s "
+          f"(min {min(te):.3f})")  # fmt: skip
+    print(f"python naive.py LOG (pandas + curve_fit): median {statistics.median(tn):.3f} s "
+          f"(min {min(tn):.3f})")  # fmt: skip
+    print(f"ratio epid / naive, paired: median {statistics.median(ratios):.2f} "
+          f"(range {min(ratios):.2f} .. {max(ratios):.2f}; target <= 0.5)")  # fmt: skip
     print(
-        f"epid fit-step (read_log + joint and 5 per-step fits): "
-        f"median {statistics.median(te):.3f} s (min {min(te):.3f})"
-    )
-    print(
-        f"pandas.read_csv + curve_fit of the first step:        "
-        f"median {statistics.median(tn):.3f} s (min {min(tn):.3f})"
-    )
-    print(
-        f"epid: T_p = {r.T_p:.5f} s, K_p = {r.K_p * 1e-6:.5f} MPa/V, theta = {r.dead_time:.5f} s"
-        f"; naive: T_p = {popt[2]:.5f} s, K_p = {popt[1] * 1e-6:.5f} MPa/V, "
-        f"theta = {popt[3]:.5f} s (truth 0.15, 0.22, 0.02)"
+        f"epid: T_p = {r['T_p']:.5f} s, K_p = {r['K_p'] * 1e-6:.5f} MPa/V, theta = "
+        f"{r['dead_time']:.5f} s, play {r['play_width']:.4f} V; naive: T_p = {popt[2]:.5f} s, "
+        f"K_p = {popt[1] * 1e-6:.5f} MPa/V, theta = {popt[3]:.5f} s (truth 0.15, 0.22, 0.02, 0.2)"
     )
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 7)

@@ -466,7 +466,8 @@ def read_log(
                 spec["t"] = ("s", "s", False)
                 continue
         raw[r] = values(table, k)
-    rows: np.ndarray = np.arange(table.nrows)[_fill_missing(table, cols, raw)]
+    kept = _fill_missing(table, cols, raw)
+    rows: np.ndarray = np.arange(kept.start, kept.stop)
 
     if "t" in cols and repeats:
         rows = _merge_repeats(table, raw, rows, cols, [r for r in repeats if r in raw])

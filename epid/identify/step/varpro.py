@@ -154,7 +154,7 @@ class Solver:
     # ---------------------------------------------------------------------- the grid
     def grid_points(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         decades = math.log10(self.T_hi / self.T_lo)
-        Ts = np.geomspace(self.T_lo, self.T_hi, max(18, int(math.ceil(6 * decades)) + 1))
+        Ts = np.geomspace(self.T_lo, self.T_hi, max(18, int(math.ceil(4 * decades)) + 1))
         if self.fix_theta:
             ths = np.array([0.0])
         else:
@@ -225,12 +225,31 @@ class Solver:
             A = A / np.outer(sc, sc)
             g = g / sc
             improved = False
+            q = len(self.linear) + (self.c_fixed is None)
+            free = np.ones(A.shape[0], dtype=bool)  # an active bound holds its parameter
             for _ in range(12):
                 try:
-                    step = np.linalg.solve(A + lam * np.eye(A.shape[0]), g) / sc
+                    step = np.zeros(A.shape[0])
+                    Af = A[np.ix_(free, free)]
+                    step[free] = np.linalg.solve(Af + lam * np.eye(Af.shape[0]), g[free])
+                    step /= sc
                 except np.linalg.LinAlgError:
                     break
-                q = len(self.linear) + (self.c_fixed is None)
+                if (
+                    not self.fix_theta
+                    and free[q + 1]
+                    and (
+                        (theta <= 0.0 and step[q + 1] < 0)
+                        or (theta >= self.theta_max and step[q + 1] > 0)
+                    )
+                ):
+                    free[q + 1] = False  # theta on its bound, pushed out: step without it
+                    continue
+                if free[q] and (
+                    (T <= self.T_lo and step[q] < 0) or (T >= self.T_hi and step[q] > 0)
+                ):
+                    free[q] = False
+                    continue
                 Tn = min(max(T + step[q], T / 3, self.T_lo), 3 * T, self.T_hi)
                 thn = 0.0 if self.fix_theta else min(max(theta + step[q + 1], 0.0), self.theta_max)
                 Xn = d.X(Tn, thn)
