@@ -10,8 +10,8 @@ values (the paper's defaults) for what that stage would have identified, and say
 Stages, in order (each uses what the stages before it identified):
 
 1. calibrate (transducer line)  -> [transducer]
-2. fit-step (pressure lag)      -> [pressure]
-3. hysteresis (valve curve)     -> [valve]
+2. hysteresis (valve curve)     -> [valve] (fit-step uses its linear range)
+3. fit-step (pressure lag)      -> [pressure]
 4. breakaway, unloaded / loaded -> [friction.unloaded] / [friction.loaded] F_s, u_co
 5. friction (Stribeck curve)    -> F_c, v_s, delta and [plant] k_f
 6. tune, unloaded / loaded      -> [controller.*]
@@ -183,12 +183,13 @@ def run_chain(
     ident("calibrate", "calibration", "calibration",
           lambda e: wf.calibrate_file(e.file, res.project, **opts(e)),
           wf.calibrate_updates, lambda r, p: plot_calibration(r.result, p))  # fmt: skip
-    ident("fit-step", "step", "step",
-          lambda e: wf.fit_step_file(e.file, res.project, **opts(e), require_pressure=True),
-          wf.step_updates, wf.plot_fit_step)  # fmt: skip
+    # the sweep first: fit-step leaves out steps beyond the linear range it identifies
     ident("hysteresis", "sweep", "sweep",
           lambda e: wf.hysteresis_file(e.file, res.project, valve=e.valve, **opts(e)),
           wf.hysteresis_updates, lambda r, p: plot_hysteresis(r.result, p))  # fmt: skip
+    ident("fit-step", "step", "step",
+          lambda e: wf.fit_step_file(e.file, res.project, **opts(e), require_pressure=True),
+          wf.step_updates, wf.plot_fit_step)  # fmt: skip
     for key, loaded in (("ramp", False), ("ramp_loaded", True)):
         ident(f"breakaway{' --loaded' if loaded else ''}", key, "ramp",
               lambda e: wf.breakaway_file(e.file, res.project, **opts(e)),

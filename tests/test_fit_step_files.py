@@ -332,3 +332,24 @@ def test_play_from_the_data_and_order_independence(tmp_path):
     assert lo <= 0.2 <= hi and abs(r.play_width - 0.2) < 0.01
     assert not any("differs" in w for w in r.warnings)
     assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
+
+
+def test_the_fit_step_path_imports_neither_pandas_nor_scipy(tmp_path):
+    """issue 11, speed: a plain numeric log is read by numpy and fitted without scipy;
+    importing pandas and scipy.optimize costs 0.3 and 0.45 s at start-up."""
+    import subprocess
+    import sys
+
+    t = np.arange(0, 6.0, 0.01)
+    u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
+    u_p = (noisy(step_model(t, u, T, K, TH, Y0)) - OFFSET) / GAIN
+    f = write_csv(tmp_path / "plain.csv", ["t", "u", "u_p"], [t, u, u_p])
+    code = (
+        "import sys\nfrom epid.cli import main\n"
+        "sys.argv = ['epid', 'fit-step', sys.argv[1], '--json']\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('pandas', 'scipy', 'matplotlib') if m in sys.modules))"
+    )
+    r = subprocess.run([sys.executable, "-c", code, str(f)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout[-500:]
