@@ -313,8 +313,8 @@ def _pandas(table: Table, source: Any, ncol: int, comment, skiprows: int, more: 
         kw = {"sep": r"\s+" if d.sep == "ws" else d.sep, "engine": "c"}
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", pd.errors.DtypeWarning)
-            warnings.simplefilter("error")
+            warnings.simplefilter("error")  # a pandas warning is a message for the user
+            warnings.simplefilter("ignore", pd.errors.DtypeWarning)  # (checked first)
             df = pd.read_csv(
                 source,
                 decimal=d.decimal,

@@ -20,98 +20,21 @@ import numpy as np
 from epid.errors import DataError, FitError
 from epid.identify.step import detection as det
 from epid.identify.step import response as resp
+from epid.identify.step.design import (
+    BLOCK_MAX_EVENTS,
+    BLOCK_MIN_N,
+    Design,
+    block_data,
+    mean_blocks,
+    predict_events,
+)  # fmt: skip
 from epid.identify.step.detection import Step
+from epid.identify.step.perstep import MIN_SETTLE_TP, fit_each_step
 from epid.identify.step.result import StepFit, StepFitResult
 from epid.identify.step.uncertainty import Z95, covariance, fit_stats, stderrs
 from epid.identify.step.varpro import DataSet, Solver
 
 __all__ = ["fit_step", "MIN_SETTLE_TP"]
-
-#: Data wanted after the first step, in time constants (less gives a warning).
-MIN_SETTLE_TP = 3.0
-_BLOCK_MIN_N = 50_000  # uniform logs this long with few command changes: exact block means
-_BLOCK_MAX_EVENTS = 64
-
-
-class _Design:
-    """The joint model's columns as jumps at the command's change instants."""
-
-    def __init__(self, t, ev, jumps, names, h, uniform):
-        self.t, self.ev, self.jumps, self.names = t, ev, jumps, names
-        self.s = t[ev] if ev.size else t[:0]
-        self.h, self.uniform = h, uniform
-        self._full = None
-
-    def full_signals(self) -> np.ndarray:
-        """Each column's held input (jumps accumulated) at every sample, at rest before."""
-        if self._full is None:
-            n = self.t.size
-            out = np.zeros((len(self.names), n))
-            for j in range(len(self.names)):
-                out[j] = np.repeat(
-                    np.concatenate([[0.0], np.cumsum(self.jumps[j])]),
-                    np.diff(np.concatenate([[0], self.ev, [n]])),
-                )
-            self._full = out
-        return self._full
-
-    def X_samples(self, T: float, th: float, keep=None) -> np.ndarray:
-        if self.uniform:
-            W = self.full_signals()
-            X = np.array([resp.x_uniform(w, self.h, T, th) for w in W])
-        else:
-            X = np.array([resp.x_events(self.t, self.s + th, dv, T) for dv in self.jumps])
-        return X if keep is None else X[:, keep]
-
-    def X_at(self, tt: np.ndarray, T: float, th: float) -> np.ndarray:
-        return np.array([resp.x_events(tt, self.s + th, dv, T) for dv in self.jumps])
-
-    def X_blocks(self, a, m, T: float, th: float) -> np.ndarray:
-        sig = self.ev + th / self.h
-        return np.array([resp.x_blocks(a, m, sig, dv, self.h / T) for dv in self.jumps])
-
-    def X_blocks_many(self, a, m, Ts, th: float) -> np.ndarray:
-        sig = self.ev + th / self.h
-        return np.array([resp.x_blocks_many(a, m, sig, dv, self.h / Ts) for dv in self.jumps])
-
-    def combined(self, b: np.ndarray) -> np.ndarray:
-        """The output's jump at each change instant (``sum_j b_j jumps_j``)."""
-        return np.asarray(b) @ np.asarray(self.jumps)
-
-
-def _block_data(design: _Design, y: np.ndarray, starts: np.ndarray, drop: np.ndarray | None):
-    n = y.size
-    m = np.diff(np.append(starts, n)).astype(float)
-    yb = np.add.reduceat(y, starts) / m
-    a = starts.astype(float)
-    keep = None if drop is None else ~drop[starts]
-    a_k, m_k, y_k = (a, m, yb) if keep is None else (a[keep], m[keep], yb[keep])
-
-    def X(T, th):
-        Xf = design.X_blocks(a, m, T, th)
-        return Xf if keep is None else Xf[:, keep]
-
-    def X_many(Ts, th):
-        Xf = design.X_blocks_many(a, m, Ts, th)
-        return Xf if keep is None else Xf[:, :, keep]
-
-    return DataSet(y_k, m_k, X, X_many), (a_k, m_k)
-
-
-def _mean_blocks(design, t, y, keep_idx, m):
-    """Block means of ``m`` kept samples; the model at the blocks' mean times."""
-    tk = t if keep_idx is None else t[keep_idx]
-    yk = y if keep_idx is None else y[keep_idx]
-    n = tk.size
-    nb = n // m
-    tt = tk[: nb * m].reshape(nb, m).mean(1)
-    yy = yk[: nb * m].reshape(nb, m).mean(1)
-    ww = np.full(nb, float(m))
-    if nb * m < n:
-        tt = np.append(tt, tk[nb * m :].mean())
-        yy = np.append(yy, yk[nb * m :].mean())
-        ww = np.append(ww, float(n - nb * m))
-    return DataSet(yy, ww, lambda T, th: design.X_at(tt, T, th))
 
 
 def fit_step(
@@ -278,7 +201,7 @@ def fit_step(
         unit0[0] = 1.0
         jumps.append(unit0)
         col_names.append("x0")
-    design = _Design(t, ev, jumps, col_names, h, uni)
+    design = Design(t, ev, jumps, col_names, h, uni)
 
     # the samples fitted: not those of levels outside the linear range
     drop = None
@@ -297,20 +220,20 @@ def fit_step(
     theta_max = max(0.5 * (float(t[-1]) - first_t), 2 * h)
     solver = Solver((T_lo, T_hi), theta_max, not dead_time, tuple(col_names), c=y0)
 
-    blocks = uni and n >= _BLOCK_MIN_N and 0 < ev.size <= _BLOCK_MAX_EVENTS
+    blocks = uni and n >= BLOCK_MIN_N and 0 < ev.size <= BLOCK_MAX_EVENTS
     if blocks:
         win = det.windows(steps, t)
         breaks = [*ev.tolist(), *[a for a, _ in win], *[b for _, b in win]]
-        coarse, _ = _block_data(design, y, resp.block_starts(n, max(1, n // 1000), breaks), drop)
+        coarse, _ = block_data(design, y, resp.block_starts(n, max(1, n // 1000), breaks), drop)
         T0, th0 = solver.grid(coarse, h)
         s0 = solver.polish(coarse, T0, th0, iters=40, tol=1e-9)
         fine_starts = resp.block_starts(n, max(1, int(math.floor(s0.T / 20.0 / h))), breaks)
-        fine, fine_blocks = _block_data(design, y, fine_starts, drop)
+        fine, fine_blocks = block_data(design, y, fine_starts, drop)
         sol = solver.polish(fine, s0.T, s0.theta, iters=10, tol=1e-7)
     else:
         nk = n if keep_idx is None else keep_idx.size
         m1 = max(1, nk // 2000)
-        coarse = _mean_blocks(design, t, y, keep_idx, m1) if m1 > 1 else None
+        coarse = mean_blocks(design, t, y, keep_idx, m1) if m1 > 1 else None
         full = DataSet(
             y if keep_idx is None else y[keep_idx], None,
             lambda T, th: design.X_samples(T, th, keep_idx),
@@ -321,11 +244,11 @@ def fit_step(
         T0, th0 = s0.T, s0.theta
         m2 = int(max(1, min(math.floor(T0 / 20.0 / h), nk // 2000)))
         if coarse is not None and m2 < m1:
-            s0 = solver.polish(_mean_blocks(design, t, y, keep_idx, m2), T0, th0, 10, 1e-6)
+            s0 = solver.polish(mean_blocks(design, t, y, keep_idx, m2), T0, th0, 10, 1e-6)
             T0, th0 = s0.T, s0.theta
         if nk > 200000:
             mf = max(1, int(math.floor(T0 / 100.0 / h)))
-            last = _mean_blocks(design, t, y, keep_idx, mf) if mf > 1 else full
+            last = mean_blocks(design, t, y, keep_idx, mf) if mf > 1 else full
             sol = solver.polish(last, T0, th0, iters=3, tol=1e-4)
         else:
             sol = solver.polish(full, T0, th0, iters=3 if nk > 40000 else 20, tol=1e-7)
@@ -374,7 +297,7 @@ def fit_step(
         se["play_width"] = float(math.sqrt(max(var, 0.0)))
     # the whole log's residual (the samples fitted) for fit % and RMS
     J = design.combined(sol.b)
-    yhat = _predict(t, ev, J, h, uni, T, th, c + offset0)  # c + offset0: y(t0)
+    yhat = predict_events(t, ev, J, h, uni, T, th, c + offset0)  # c + offset0: y(t0)
     r = y - yhat
     rk = r if keep_idx is None else r[keep_idx]
     yk = y if keep_idx is None else y[keep_idx]
@@ -451,7 +374,7 @@ def fit_step(
         per_step = False
     fits: list[StepFit] = []
     if per_step is None or per_step:
-        fits = _per_step(t, y, steps, ev, J, T, th, c + offset0, dead_time, h, uni, n)
+        fits = fit_each_step(t, y, steps, ev, J, T, th, c + offset0, dead_time, h, uni, n)
     z_rest = u_rest - first_dir * 0.5 * width
     return StepFitResult(
         T_p=T,
@@ -491,21 +414,6 @@ def predict(result: StepFitResult, t: np.ndarray, u: np.ndarray) -> np.ndarray:
         tau = np.clip(t - t[0] - result.dead_time, 0.0, None)
         y += result.initial_offset * np.exp(-tau / result.T_p)
     return y
-
-
-def _predict(t, ev, J, h, uni, T, th, c) -> np.ndarray:
-    """c + the response to the output jumps ``J`` at the samples ``ev``, every sample."""
-    n = t.size
-    if uni and ev.size <= _BLOCK_MAX_EVENTS:
-        out = np.full(n, c)
-        resp.add_x(out, 0, ev + th / h, J, h / T, 1.0)
-        return out
-    if uni:
-        w = np.repeat(
-            np.concatenate([[0.0], np.cumsum(J)]), np.diff(np.concatenate([[0], ev, [n]]))
-        )
-        return c + resp.x_uniform(w, h, T, th)
-    return c + resp.x_events(t, t[ev] + th, J, T)
 
 
 def _flag_outside(t, y, steps, linear_range, plateaus, names) -> list[Step]:
@@ -561,94 +469,3 @@ def _gain_sign(t, y, steps) -> float:
             acc += (v - prev) * s.size
             prev = v
     return -1.0 if acc < 0 else 1.0
-
-
-def _step_note(st: Step, T_own: float, T_hi: float, dur: float, T: float) -> str:
-    """The note of a step's own fit: a reversal step (the valve's play), outside the
-    linear range, a time constant at its upper bound, or a short window."""
-    parts = []
-    if st.outside:
-        parts.append("outside the linear range: left out of the joint fit")
-    if st.reversal and abs(st.du_effective) < 1e-12:
-        parts.append("reversal step inside the valve's dead band: no response expected")
-    elif st.reversal and abs(st.du_effective - st.size) > 1e-12:
-        parts.append("reversal: apparent gain lowered by the valve's hysteresis")
-    if T_own >= 0.999 * T_hi:
-        parts.append("no settled response in the window")
-    elif dur < MIN_SETTLE_TP * T:
-        parts.append(f"window {dur / T:.1f} T_p < {MIN_SETTLE_TP:g} T_p: own fit uncertain")
-    return "; ".join(parts)
-
-
-def _per_step(t, y, steps, ev, J, T, th, c, dead_time, h, uni, n) -> list[StepFit]:
-    """Each step on its own window, the joint model of the other jumps subtracted.
-
-    Windows of at least 4000 samples are fitted on block means of T/20 (uniform logs:
-    exact block means of the model).
-    """
-    out: list[StepFit] = []
-    for i, (st, (a, b)) in enumerate(zip(steps, det.windows(steps, t), strict=True)):
-        nxt = steps[i + 1].index if i + 1 < len(steps) else n
-        own = (ev >= st.index) & (ev < nxt)
-        tw, yw = t[a:b], y[a:b]
-        # the joint model of every other jump (exact at the sample times)
-        if uni and ev.size <= _BLOCK_MAX_EVENTS:
-            base = np.full(b - a, c)
-            resp.add_x(base, 0, ev[~own] - a + th / h, J[~own], h / T, 1.0)
-        else:
-            base = c + resp.x_events(tw, t[ev[~own]] + th, J[~own], T)
-        k0 = st.index - a
-        if uni:
-
-            def X(Tq, thq, k0=k0, m=b - a, size=st.size):
-                x = np.zeros(m)
-                resp.add_x(x, 0, np.array([k0 + thq / h]), np.array([size]), h / Tq, 1.0)
-                return x[None, :]
-        else:
-            t_s = st.t
-
-            def X(Tq, thq, tw=tw, t_s=t_s, size=st.size):
-                return (size * -np.expm1(-np.clip(tw - t_s - thq, 0.0, None) / Tq))[None, :]
-
-        dur = st.duration
-        solver = Solver(
-            (max(0.25 * h, 1e-3 * dur), 5.0 * dur), max(min(0.5 * dur, 4 * T), 2 * h),
-            not dead_time, ("K",),
-        )  # fmt: skip
-        yr = yw - base
-        if yw.size > 4000 and uni:
-            mb = max(1, int(math.floor(T / 20.0 / h)))
-            starts = resp.block_starts(b - a, mb, [k0])
-            mm = np.diff(np.append(starts, b - a)).astype(float)
-            yb = np.add.reduceat(yr, starts) / mm
-            sa = starts.astype(float)
-            sig0 = np.array([float(k0)])
-            dv0 = np.array([st.size])
-
-            def Xb(Tq, thq, sa=sa, mm=mm, sig0=sig0, dv0=dv0):
-                return resp.x_blocks(sa, mm, sig0 + thq / h, dv0, h / Tq)[None, :]
-
-            data = DataSet(yb, mm, Xb)
-        else:
-            data = DataSet(yr, None, X)
-        sol = solver.polish(data, T, th)
-        cov, _ = covariance(sol)
-        se_all = stderrs(sol, cov)
-        se = {
-            "T_p": se_all["T"],
-            "K_p": se_all["K"],
-            "dead_time": se_all.get("theta", 0.0),
-            "initial_level": se_all.get("c", 0.0),
-        }
-        Ti, Ki, thi, ci = sol.T, float(sol.b[0]), sol.theta, sol.c
-        yhat = base + ci + Ki * X(Ti, thi)[0]
-        fp, rms = fit_stats(yw, yw - yhat)
-        level = float(base[k0] + ci) if k0 < base.size else float(ci)
-        out.append(
-            StepFit(
-                step=st, T_p=Ti, K_p=Ki, dead_time=thi, initial_level=level, stderr=se,
-                fit_percent=fp, rms=rms, n=int(b - a), t_start=float(t[a]),
-                note=_step_note(st, Ti, solver.T_hi, dur, T),
-            )
-        )  # fmt: skip
-    return out

@@ -1,0 +1,174 @@
+"""Which column holds each role, in which unit, and the conversion to SI."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from epid.errors import DataError
+from epid.logs import roles as R
+from epid.logs.table import Table
+
+if TYPE_CHECKING:  # pragma: no cover
+    from epid.params import Transducer
+
+__all__ = ["find_column", "missing_columns", "column_unit", "convert"]
+
+
+def find_column(table: Table, role: str, given: str | int | None, used: set[int]) -> int | None:
+    """The 0-based index of the column for ``role``; None when it is not found by name."""
+    ncol = table.ncol
+    found = ", ".join(table.names)
+    if given is not None:
+        if isinstance(given, bool):
+            raise DataError(f"{table.path}: column for role '{role}' must be a name or index")
+        if isinstance(given, str):
+            text = given.strip()
+            for k, name in enumerate(table.names):
+                if name.strip().lower() == text.lower():
+                    return k
+            hits: list[int] = []
+            if table.has_header:
+                base = R.split_header(text)[0]
+                hits = [k for k, n in enumerate(table.names) if R.split_header(n)[0] == base]
+                if len(hits) == 1:
+                    return hits[0]
+            if not text.lstrip("-").isdigit():
+                if not table.has_header:
+                    raise DataError(
+                        f"{table.path}: no column named '{given}' for role '{role}': the file "
+                        f"has no header row ({ncol} columns found); give a 0-based index"
+                    )
+                if len(hits) > 1:
+                    several = ", ".join(table.names[k] for k in hits)
+                    raise DataError(
+                        f"{table.path}: '{given}' for role '{role}' matches several columns "
+                        f"({several}); give the full header or a 0-based index"
+                    )
+                raise DataError(
+                    f"{table.path}: no column named '{given}' for role '{role}'; "
+                    f"columns found: {found}"
+                )
+            given = int(text)
+        idx = int(given)
+        if not 0 <= idx < ncol:
+            raise DataError(
+                f"{table.path}: column index {idx} for role '{role}' is out of range; "
+                f"the file has {ncol} columns (0 to {ncol - 1})"
+            )
+        return idx
+    if table.has_header:
+        bases = [R.split_header(n)[0] for n in table.names]
+        spec = R.ROLES[role]
+        for alias in spec.names + spec.fallback:
+            for k, b in enumerate(bases):
+                if b == alias and k not in used:
+                    return k
+    return None
+
+
+def missing_columns(table: Table, missing: list[str]) -> DataError:
+    """One error for every role without a column, with a ``--col`` line to paste."""
+    path, ncol = table.path, table.ncol
+    if len(missing) == 1:
+        role = missing[0]
+        what = R.ROLES[role].what
+        if not table.has_header:
+            hint = R.col_hint(role) + (" N" if role in R._OPTION else "")
+            return DataError(
+                f"{path}: the file has no header row ({ncol} columns found); give the "
+                f"column for role '{role}' ({what}) by 0-based index with {hint}"
+            )
+        return DataError(
+            f"{path}: no column for role '{role}' ({what}); columns found: "
+            f"{', '.join(table.names)}; name one with {R.col_hint(role)}"
+            + (" (fit-step: or give --sample-time S for a log without one)" if role == "t" else "")
+        )
+    listed = ", ".join(f"'{r}' ({R.ROLES[r].what})" for r in missing)
+    if not table.has_header:
+        paste = " ".join(f"--col {r}=N" for r in missing)
+        return DataError(
+            f"{path}: the file has no header row ({ncol} columns found); give the columns "
+            f"for roles {listed} by 0-based index: {paste}"
+        )
+    paste = " ".join(f"--col {r}=NAME" for r in missing)
+    return DataError(
+        f"{path}: no columns for roles {listed}; columns found: {', '.join(table.names)}; "
+        f"name them with {paste}"
+    )
+
+
+def column_unit(
+    table: Table, role: str, k: int, override: str | None, free: bool
+) -> tuple[str, str, bool]:
+    """(canonical unit, the unit to show, assumed) of column ``k`` read as ``role``.
+
+    ``free``: a unit outside the role's kind is read as raw, shown as written.
+    """
+    spec = R.ROLES[role]
+    allowed = R.UNITS[spec.kind]
+    if override is not None:
+        unit = R.canonical_unit(str(override))
+        if unit is None or unit not in allowed:
+            if free and str(override).strip():
+                return "raw", str(override).strip(), False
+            raise DataError(
+                f"{table.path}: unknown unit '{override}' for role '{role}' "
+                f"({spec.what}); known units: {R.known_units(spec.kind)}"
+            )
+        return unit, unit, False
+    base, text = R.split_header(table.names[k]) if table.has_header else ("", None)
+    if text is None or not text.strip():
+        if spec.kind == "pressure" and base in R.voltage_names():
+            return "V", "V", True
+        return spec.default_unit, spec.default_unit, True
+    unit = R.canonical_unit(text)
+    if unit is None or unit not in allowed:
+        if free:
+            return "raw", text.strip(), False
+        raise DataError(
+            f"{table.path}: {table.quoted(k)} (role '{role}') has unit '{text}', "
+            f"which is not a unit of {spec.what}; known units: {R.known_units(spec.kind)}; "
+            f"give the unit with --unit {role}=UNIT (or raw)"
+        )
+    return unit, unit, False
+
+
+def convert(
+    values: np.ndarray | float,
+    role: str,
+    unit: str,
+    transducer: Transducer | None = None,
+    K_m: float | None = None,
+    inplace: bool = False,
+):
+    """``values`` of ``role`` in ``unit`` converted to SI units, and the SI unit.
+
+    A pressure in V goes through the transducer line ``p = gain * u_p + offset`` (Eq. 9,
+    default the paper's), a position in V through ``x = u / K_m``; ``raw`` is unchanged.
+    ``inplace`` overwrites ``values`` (an array the caller owns).
+    """
+    kind = R.ROLES[role].kind
+    if unit == "raw":
+        return values, "raw"
+    if kind == "pressure" and unit == "V":
+        if transducer is None:
+            from epid.params import Transducer
+
+            transducer = Transducer()
+        if inplace and isinstance(values, np.ndarray) and values.flags.writeable:
+            values *= transducer.gain
+            values += transducer.offset
+            return values, "Pa"
+        return transducer.gain * values + transducer.offset, "Pa"
+    if kind == "position" and unit == "V":
+        if K_m is None:
+            from epid.params import Plant
+
+            K_m = Plant().K_m
+        if not K_m > 0:
+            raise DataError(f"K_m = {K_m} V/m must be positive to convert a position in V")
+        return values / K_m, "m"
+    factor = R.unit_factor(unit)
+    return (values * factor if factor != 1.0 else values), R.SI[kind]
