@@ -9,13 +9,15 @@ from the reversal steps), fits each step on its own window and computes the inte
 
 Each repeat runs both processes back to back (in alternating order) and the ratio is
 taken per pair, so that the load of the shared machine cancels; the figure is the median
-of the paired ratios. The target (issue 11): epid at most 0.5 times the naive script.
+of the paired ratios of wall time, and beside it that of CPU time (user + system).
+The target (issue 11): epid at most 0.5 times the naive script.
 
 Run: python bench/bench_fit_step_speed.py [repeats]
 """
 
 from __future__ import annotations
 
+import resource
 import statistics
 import subprocess
 import sys
@@ -69,13 +71,17 @@ def make_log(path: Path) -> None:
         np.savetxt(f, np.column_stack([t, u, (p - OFFSET) / GAIN]), fmt="%.7g", delimiter=",")
 
 
-def timed(cmd: list[str], cwd: Path) -> tuple[float, str]:
+def timed(cmd: list[str], cwd: Path) -> tuple[float, str, float]:
+    """(wall time, stdout, CPU time user + system) of one process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
     dt = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if r.returncode != 0:
         raise SystemExit(f"{cmd[0]} failed: {r.stderr[-2000:]}")
-    return dt, r.stdout
+    return dt, r.stdout, cpu
 
 
 def main(repeats: int = 7) -> None:
@@ -89,7 +95,7 @@ def main(repeats: int = 7) -> None:
         size = log.stat().st_size / 1e6
         timed([*epid, str(log)], d)  # warm the file cache and the byte-code
         timed([sys.executable, str(naive), str(log)], d)
-        te, tn, ratios = [], [], []
+        te, tn, ratios, cpu = [], [], [], []
         for i in range(repeats):
             pair = [
                 ("epid", [*epid, str(log), "--json"]),
@@ -101,6 +107,7 @@ def main(repeats: int = 7) -> None:
             te.append(got["epid"][0])
             tn.append(got["naive"][0])
             ratios.append(te[-1] / tn[-1])
+            cpu.append(got["epid"][2] / got["naive"][2])
         import json
 
         r = json.loads(got["epid"][1])
@@ -112,6 +119,8 @@ def main(repeats: int = 7) -> None:
           f"(min {min(tn):.3f})")  # fmt: skip
     print(f"ratio epid / naive, paired: median {statistics.median(ratios):.2f} "
           f"(range {min(ratios):.2f} .. {max(ratios):.2f}; target <= 0.5)")  # fmt: skip
+    print(f"ratio of CPU time (user + system), paired: median {statistics.median(cpu):.2f} "
+          "(what a busy machine disturbs least)")  # fmt: skip
     print(
         f"epid: T_p = {r['T_p']:.5f} s, K_p = {r['K_p'] * 1e-6:.5f} MPa/V, theta = "
         f"{r['dead_time']:.5f} s, play {r['play_width']:.4f} V; naive: T_p = {popt[2]:.5f} s, "

@@ -206,25 +206,31 @@ def step_updates(run: Run) -> dict[str, dict[str, float]]:
     return {"pressure": {"T_p": r.T_p, "K_p": r.K_p, "theta": r.dead_time}}
 
 
-def _label(column: str, unit: str) -> str:
-    """An axis label: the column's header, with the unit unless the header names one."""
-    return column if "[" in column or "(" in column else f"{column} [{unit}]"
-
-
 def plot_fit_step(run: Run, path: Path) -> Path:
+    """The fit-step figure: the output in MPa (residual in kPa) for a pressure log, in its
+    own unit otherwise (as the log names it); the axes named by the log's columns; the
+    time axis the log's own (a date-time column: seconds from its first time stamp)."""
     from epid.identify.step import predict
-    from epid.plots.step import plot_step_fit
+    from epid.plots.step import StepAxes, plot_step_fit
 
     res, data = run.result, run.data
     yhat = predict(res, data.t, data["u"])
+    u_name = _plain(data.columns["u"])
     if run.info["pressure"]:
-        scale, ylab = 1e-6, "p [MPa]"
+        axes = StepAxes("p", "MPa", 1e-6, "kPa", 1e-3, u_name, run.info["u_unit"])
     else:
-        scale, ylab = 1.0, _label(data.columns["p"], run.info["y_unit"])
+        y_name, y_unit = _plain(data.columns["p"]), run.info["y_unit"]
+        axes = StepAxes(y_name, y_unit, 1.0, y_unit, 1.0, u_name, run.info["u_unit"])
     t_label = "t [s]" + (f" from {data.t_origin}" if data.t_origin else "")
-    plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, ylab, scale,
-                  _label(data.columns["u"], run.info["u_unit"]), t_label=t_label)  # fmt: skip
+    plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, axes, t_label=t_label)
     return Path(path)
+
+
+def _plain(header: str) -> str:
+    """A column header without its unit: ``u_A [V]`` -> ``u_A``, ``p (bar)`` -> ``p``."""
+    import re
+
+    return re.sub(r"\s*[\[(][^\])]*[\])]\s*$", "", header.strip()) or header.strip()
 
 
 # ---------------------------------------------------------------------------- calibrate
@@ -373,11 +379,16 @@ def breakaway_updates(
     return {section: {"F_s": run.result.mean("F_s"), "u_co": u_save}}
 
 
-def plot_breakaway(run: Run, path: Path) -> Path:
+def plot_breakaway(run: Run, path: Path, offset: str = "static") -> Path:
+    """The breakaway figure, with the offset that ``--save`` writes for ``offset`` marked."""
     from epid.plots.friction import plot_breakaway as _plot
 
     d = run.data
-    _plot(run.result, d.t, d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"], path)
+    key = "u_static" if offset == "static" else "u_co"
+    value = run.result.mean(key)
+    what = "static equivalent u_static" if key == "u_static" else "the logged u_co"
+    saved = None if value is None else (float(value), f"mean {what}; --save writes it")
+    _plot(run.result, d.t, d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"], path, saved)
     return Path(path)
 
 

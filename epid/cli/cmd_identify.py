@@ -122,7 +122,8 @@ def fit_step(
     date-times are read as seconds; --sample-time for a log without a time column;
     --from/--to crop the log (recorded in [sources] by --save). The 95 % intervals are
     from the Jacobian (batch means when the residuals are correlated, e.g. valve chatter);
-    fit % is NRMSE as in MATLAB's compare. --save writes [pressure] T_p, K_p, theta.
+    fit % is NRMSE as in MATLAB's compare. --save writes [pressure] T_p, K_p and the dead
+    time theta.
 
     Example: epid fit-step data/step.csv --plot step.png --save
     """
@@ -145,6 +146,7 @@ def fit_step(
         payload={**payload, **res.to_dict()},
         units=units,
         render=lambda: _render_fit_step(run),
+        columns=run.data.columns,
         plot=lambda path: plot_fit_step(run, path),
         updates=lambda: step_updates(run),
         source=step_source(run),
@@ -270,6 +272,7 @@ def calibrate(ctx: Fit) -> Outcome:
         payload={"file": str(ctx.log), **cal.to_dict()},
         units=cal.units(),
         render=lambda: _render_calibrate(run, ctx.project),
+        columns=run.data.columns,
         plot=plot,
         updates=lambda: calibrate_updates(run),
     )
@@ -353,6 +356,7 @@ def hysteresis(ctx: Fit, valve: ValveOpt = None) -> Outcome:
         payload={**payload, **hy.to_dict()},
         units=hy.units(),
         render=lambda: _render_hysteresis(run),
+        columns=run.data.columns,
         plot=plot,
         updates=lambda: hysteresis_updates(run),
         saved_note=f"; the controller's command limits are now {lo:.3g}-{hi:.3g} V",

@@ -17,6 +17,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+import typer
 from typer.core import TyperGroup
 
 try:  # typer >= 0.20 carries its own click
@@ -95,13 +96,13 @@ class EpidGroup(TyperGroup):
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
             code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
-        except click_exceptions.NoArgsIsHelpError as exc:
-            exc.show()
-            code = exc.exit_code
         except ClickException as exc:
-            report_error(_message(exc), exc.exit_code, _json_wanted(args))
+            if type(exc).__name__ == "NoArgsIsHelpError":  # click >= 8.2: the help, as is
+                exc.show()
+            else:
+                report_error(_message(exc), exc.exit_code, _json_wanted(args))
             code = exc.exit_code
-        except click_exceptions.Abort:
+        except typer.Abort:
             report_error("aborted", 1, _json_wanted(args))
             code = 1
         if standalone_mode:
