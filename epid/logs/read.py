@@ -313,13 +313,13 @@ def read_log(
                 continue
         raw[r] = values(table, k)
     kept = _fill_missing(table, cols, raw)
-    rows: np.ndarray = np.arange(kept.start, kept.stop)
+    rows: range | np.ndarray = kept  # the table row of each sample (for line numbers)
 
     if "t" in cols and repeats:
         rows = _merge_repeats(table, raw, rows, cols, [r for r in repeats if r in raw])
     if "t" not in cols:
         h = 1.0 if sample_time is None else float(sample_time)
-        t = np.arange(rows.size, dtype=np.float64) * h
+        t = np.arange(len(rows), dtype=np.float64) * h
     else:
         t = _check_time(table, raw["t"], rows, cols["t"])
         t, _ = convert(t, "t", unit_of["t"])
@@ -371,7 +371,7 @@ def _crop(path, t, data, t_range):
     return t[a:b], {r: v[a:b] for r, v in data.items()}
 
 
-def _merge_repeats(table, raw, rows, cols, by) -> np.ndarray:
+def _merge_repeats(table, raw, rows, cols, by) -> range | np.ndarray:
     """Rows at a repeated time where a role of ``by`` changes become the later row."""
     t = raw["t"]
     dup = np.flatnonzero(t[1:] == t[:-1])
@@ -398,10 +398,10 @@ def _merge_repeats(table, raw, rows, cols, by) -> np.ndarray:
     )
     for r in list(raw):
         raw[r] = raw[r][keep]
-    return rows[keep]
+    return np.asarray(rows)[keep]
 
 
-def _check_time(table: Table, t_raw: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
+def _check_time(table: Table, t_raw: np.ndarray, rows, k: int) -> np.ndarray:
     """``t_raw`` if strictly increasing, else a DataError naming the first bad line."""
     path = table.path
     with np.errstate(all="ignore"):
