@@ -228,7 +228,7 @@ def fit_step(
         T0, th0 = solver.grid(coarse, h)
         s0 = solver.polish(coarse, T0, th0, iters=40, tol=1e-9)
         fine_starts = resp.block_starts(n, max(1, int(math.floor(s0.T / 20.0 / h))), breaks)
-        fine, fine_blocks = block_data(design, y, fine_starts, drop)
+        fine, _ = block_data(design, y, fine_starts, drop)
         sol = solver.polish(fine, s0.T, s0.theta, iters=10, tol=1e-7)
     else:
         nk = n if keep_idx is None else keep_idx.size
