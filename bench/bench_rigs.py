@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -80,6 +81,12 @@ def seed_kind(seeds: list[int]) -> str:
     return text
 
 
+def warning_kind(note: str) -> str:
+    """A chain warning without its numbers: "warning (tune): with the valve's dead time
+    theta = # ms the sampled loop is unstable ..." (the first 110 characters)."""
+    return re.sub(r"[-+]?\d[\d.e+-]*", "#", note)[:110]
+
+
 def worst_lines(s: LawSummary) -> list[str]:
     out = [f"  five worst rigs, {s.law}, {s.load} (moves within 1 mm, worst error):"]
     for w in s.worst:
@@ -114,20 +121,19 @@ def report(res: FamilyResult, seeds: list[int], wall: float) -> list[str]:
     lines.append("")
     lines.append(f"failures (identification, or a closed loop that could not run): {len(fails)}")
     lines += [f"  rig {seed}: {step}: {msg[:300]}" for seed, step, msg in sorted(fails)]
-    work = res.workarounds()
-    rigs_w = sorted({s for s, _ in work})
-    lines.append(
-        f"chain workarounds (breakaway --save refused by the default F_c; F_c = 0.7 F_s set by "
-        f"hand): {len(rigs_w)} rigs" + _list(rigs_w)
-    )
     adapted = res.adaptations()
     n_step = len({s for s, n in adapted if "step staircase" in n})
     ramps = sorted({s for s, n in adapted if "ramp" in n})
     lines.append(f"adapted experiments: step staircase on {n_step} rigs; ramp with the opposite "
                  f"valve vented on {len(ramps)} rigs" + _list(ramps))  # fmt: skip
-    warned = sorted({o.rig.seed for o in res.outcomes
-                     if any(n.startswith("warning") for n in o.identified.notes)})  # fmt: skip
-    lines.append(f"rigs with warnings in the chain: {len(warned)}" + _list(warned))
+    kinds: dict[str, set[int]] = {}
+    for o in res.outcomes:
+        for n in o.identified.notes:
+            if n.startswith("warning ("):
+                kinds.setdefault(warning_kind(n), set()).add(o.rig.seed)
+    lines.append(f"warnings in the chain, by kind: {len(kinds)}")
+    for kind, seeds_w in sorted(kinds.items(), key=lambda kv: -len(kv[1])):
+        lines.append(f"  {len(seeds_w):3d} rigs: {kind}")
     lines.append(f"wall time: {wall:.1f} s")
     return lines
 

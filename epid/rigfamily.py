@@ -29,11 +29,10 @@ would adapt them to the rig, and each adaptation is recorded in the rig's notes:
   weak valve), the ramp is run again with the opposite valve vented, as a user would.
 
 Failures are outcomes, not hidden: an :class:`~epid.errors.EpidError` of any step ends that
-rig's chain, and :class:`Identified` records the step and the message. One workaround is
-applied and recorded (a finding for the identification developers, issue 10 part 4): when
-``breakaway --save`` is refused because the *default* F_c exceeds the identified F_s, the
-user sets F_c = 0.7 F_s by hand (the relative default the issue asks for) and saves again.
-Warnings (:class:`~epid.errors.EpidWarning`) are recorded in the notes.
+rig's chain, and :class:`Identified` records the step and the message; nothing is worked
+around. (Before F_c defaulted to 0.7 F_s, ``breakaway --save`` was refused on the 19 of 100
+validation rigs whose F_s lies below the old absolute default of 24.5 N.) Warnings
+(:class:`~epid.errors.EpidWarning`) are recorded in the notes.
 
 Cache. :func:`identify_rig` keeps each rig's identified project as TOML (and its notes as
 JSON) in a cache folder, keyed by the rig's seed and a hash of the rig's truths and of the
@@ -55,7 +54,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from epid.errors import DataError, EpidError, EpidWarning, UsageError
+from epid.errors import EpidError, EpidWarning, UsageError
 from epid.params import Project, load_project, save_project
 from epid.rigstats import LawSummary, MoveRecord, RigFailure, summarise
 from epid.sim.rigs import Rig, noise_seed, rig
@@ -64,23 +63,20 @@ if TYPE_CHECKING:  # pragma: no cover
     from epid.rigloop import LawSpec
 
 __all__ = [
-    "CHAIN_MODULES", "FamilyResult", "Identified", "RigOutcome", "chain_hash", "evaluate",
+    "CHAIN_SOURCES", "FamilyResult", "Identified", "RigOutcome", "chain_hash", "evaluate",
     "identify_rig", "user_project",
 ]  # fmt: skip
 
-#: the modules whose source makes an identified project (hashed into the cache key)
-CHAIN_MODULES = (
-    "epid.rigfamily", "epid.sim.rigs", "epid.sim.plant", "epid.sim.noise",
-    "epid.sim.experiments", "epid.simlog", "epid.logs", "epid.params", "epid.valve",
-    "epid.workflow", "epid.tuning", "epid.identify.hysteresis", "epid.identify.step",
-    "epid.identify.breakaway",
+#: the sources that make an identified project, relative to the package (a folder: every
+#: .py file in it), hashed into the cache key; the law's modules are not among them
+CHAIN_SOURCES = (
+    "rigfamily.py", "sim/", "identify/", "workflow.py", "tuning.py", "margins.py",
+    "params.py", "valve.py", "logs.py", "simlog.py", "errors.py",
 )  # fmt: skip
 
 #: the paper's staircase of the step experiment, and its margins inside 1.1-3.2 V
 PAPER_STAIRCASE = (1.2, 3.1)
 STEP_MARGINS = (0.1, 0.07)
-#: F_c the user sets by hand when the default refuses a save (issue 10, part 4)
-F_C_BY_HAND = 0.7
 
 
 @dataclass(frozen=True)
@@ -91,7 +87,7 @@ class Identified:
     project : Project | None  the identified user project (None when a step failed)
     failed_step : str     the step that failed ("" when none did)
     error : str           its message
-    notes : tuple[str, ...]  adaptations, workarounds and warnings, in order
+    notes : tuple[str, ...]  adaptations and warnings, in order
     seconds : float, s    wall time of the chain (0 when read from the cache)
     cached : bool         read from the cache
     """
@@ -108,10 +104,6 @@ class Identified:
     def ok(self) -> bool:
         return self.project is not None
 
-    def workarounds(self) -> tuple[str, ...]:
-        """The notes that record a chain problem the harness worked around."""
-        return tuple(n for n in self.notes if n.startswith("workaround"))
-
     def to_dict(self) -> dict:
         return {
             "seed": self.seed,
@@ -127,14 +119,14 @@ class Identified:
 
 
 def chain_hash(rig: Rig) -> str:
-    """12 hex digits: the rig's truths and the source of :data:`CHAIN_MODULES`."""
-    import importlib
-
+    """12 hex digits: the rig's truths and the source files of :data:`CHAIN_SOURCES`."""
+    root = Path(__file__).resolve().parent
     h = hashlib.sha256(json.dumps(rig.to_dict(), sort_keys=True).encode())
-    for name in CHAIN_MODULES:
-        mod = importlib.import_module(name)
-        h.update(name.encode())
-        h.update(Path(mod.__file__).read_bytes())
+    for name in CHAIN_SOURCES:
+        files = sorted((root / name).rglob("*.py")) if name.endswith("/") else [root / name]
+        for f in files:
+            h.update(f.relative_to(root).as_posix().encode())
+            h.update(f.read_bytes())
     return h.hexdigest()[:12]
 
 
@@ -247,18 +239,7 @@ class _Chain:
             )
         run = breakaway_file(path, self.project)
         updates = breakaway_updates(run, loaded)
-        source = f"epid breakaway {name}{' --loaded' if loaded else ''} (u_static)"
-        try:
-            self.save(updates, source)
-        except DataError as exc:
-            section = "friction.loaded" if loaded else "friction.unloaded"
-            F_s = updates[section]["F_s"]
-            if not self.project.friction(loaded).F_c > F_s:
-                raise
-            self.notes.append(f"workaround: breakaway{' --loaded' if loaded else ''} --save "
-                              f"refused ({exc}); F_c set by hand to {F_C_BY_HAND} F_s")  # fmt: skip
-            self.save({section: {"F_c": F_C_BY_HAND * F_s}}, "set by hand (0.7 F_s)")
-            self.save(updates, source)
+        self.save(updates, f"epid breakaway {name}{' --loaded' if loaded else ''} (u_static)")
 
     def tune(self, loaded: bool) -> None:
         from epid.tuning import tune
@@ -374,10 +355,6 @@ class FamilyResult:
 
     def summaries(self) -> list[LawSummary]:
         return [self.summary(law, loaded) for law in self.laws for loaded in self.loads]
-
-    def workarounds(self) -> list[tuple[int, str]]:
-        """(seed, note) of every chain problem the harness worked around."""
-        return [(o.rig.seed, n) for o in self.outcomes for n in o.identified.workarounds()]
 
     def adaptations(self) -> list[tuple[int, str]]:
         """(seed, note) of every experiment adapted to its rig."""

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from epid import rigfamily
 from epid.params import Plant, Project
 from epid.rigfamily import chain_hash, evaluate, identify_rig, user_project
 from epid.rigloop import HOLD, LawSpec, experiment, moves_of, run_c, run_python
@@ -148,17 +149,16 @@ def test_the_chain_recovers_the_truths(identified):
         assert p.source("valve", "width").startswith("epid hysteresis sweep.csv")
 
 
-def test_the_chain_records_adaptations_and_workarounds(identified):
-    # rig 5007's F_s (23.5 N) is below the default F_c = 24.5 N: breakaway --save is refused
-    # (issue 10's bug); the harness sets F_c = 0.7 F_s by hand and says so
+def test_the_chain_records_adaptations_and_saves_a_low_F_s(identified):
+    # rig 5007's F_s (23.5 N) is below the old absolute default F_c = 24.5 N, which made
+    # breakaway --save refuse it (issue 10); F_c now follows 0.7 F_s while it is not set
     r = rig(5007)
     assert r.F_s < 24.5
-    ident = identified[5007]
-    (w, *_) = ident.workarounds()
-    assert "F_c = 24.5 N exceeds F_s" in w
-    assert_allclose(ident.project.friction(False).F_c, 0.7 * ident.project.friction(False).F_s)
+    p = identified[5007].project
+    for loaded in (False, True):
+        assert_allclose(p.friction(loaded).F_c, 0.7 * p.friction(loaded).F_s)
     # the paper's staircase leaves this valve's usable range: the step was adapted
-    assert any(n.startswith("adapted: step staircase") for n in ident.notes)
+    assert any(n.startswith("adapted: step staircase") for n in identified[5007].notes)
 
 
 def test_a_failing_step_is_the_rigs_outcome():
@@ -171,7 +171,7 @@ def test_a_failing_step_is_the_rigs_outcome():
     assert any("opposite valve vented" in n for n in ident.notes)
 
 
-def test_the_cache_is_keyed_by_the_rig_and_the_code(cache, identified):
+def test_the_cache_is_keyed_by_the_rig_and_the_code(cache, identified, monkeypatch):
     r = rig(5007)
     first = identified[5007]
     assert not first.cached and first.seconds > 0
@@ -180,6 +180,11 @@ def test_the_cache_is_keyed_by_the_rig_and_the_code(cache, identified):
     assert len(list(cache.glob("rig-5007-*.toml"))) == 1
     other = dataclasses.replace(r, T_p=r.T_p * 1.01)
     assert chain_hash(other) != chain_hash(r)
+    # the key covers whole packages: without identify/ (the step fit's package) it differs
+    key = chain_hash(r)
+    monkeypatch.setattr(rigfamily, "CHAIN_SOURCES",
+                        tuple(x for x in rigfamily.CHAIN_SOURCES if x != "identify/"))  # fmt: skip
+    assert chain_hash(r) != key
     assert user_project(r).source("plant", "m_p").startswith("weighed by the user")
 
 
@@ -218,7 +223,7 @@ def test_evaluate_runs_the_family(cache, identified):
     assert (s.rigs, s.moves) == (1, 10) and s.failures == ()
     assert res.summary("paper (deadband=0.05)", False).moves == 10
     assert s.worst[0].seed == 5007 and s.worst[0].text.startswith("rig 5007")
-    assert [seed for seed, _ in res.workarounds()] == [5007, 5007]
+    assert [seed for seed, _ in res.adaptations()] == [5007]
 
 
 # ------------------------------------------------------------------------- statistics
