@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 from epid.controller import LAWS
-from epid.rigfamily import FamilyResult, evaluate
+from epid.rigeval import FamilyResult, evaluate
 from epid.rigloop import HOLD
 from epid.rigstats import ROW_HEADER, LawSummary
 from epid.sim.rigs import CI_SEEDS, DESIGN_SEEDS, VALIDATION_SEEDS

@@ -49,23 +49,14 @@ import json
 import tempfile
 import time
 import warnings
-from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from epid.errors import EpidError, EpidWarning, UsageError
+from epid.errors import EpidError, EpidWarning
 from epid.params import Project, load_project, save_project
-from epid.rigstats import LawSummary, MoveRecord, RigFailure, summarise
-from epid.sim.rigs import Rig, noise_seed, rig
+from epid.sim.rigs import Rig, noise_seed
 
-if TYPE_CHECKING:  # pragma: no cover
-    from epid.rigloop import LawSpec
-
-__all__ = [
-    "CHAIN_SOURCES", "FamilyResult", "Identified", "RigOutcome", "chain_hash", "evaluate",
-    "identify_rig", "user_project",
-]  # fmt: skip
+__all__ = ["CHAIN_SOURCES", "Identified", "chain_hash", "identify_rig", "user_project"]
 
 #: the sources that make an identified project, relative to the package (a folder: every
 #: .py file in it), hashed into the cache key; the law's modules are not among them
@@ -113,6 +104,10 @@ class Identified:
             "notes": list(self.notes),
             "seconds": self.seconds,
         }
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {"seed": "1", "seconds": "s"}
 
 
 # ------------------------------------------------------------------------------ cache
@@ -305,134 +300,3 @@ def identify_rig(rig: Rig, cache: Path | None = None, logs: Path | None = None) 
     if cache is not None:
         _write_cache(Path(cache), rig, ident)
     return ident
-
-
-# --------------------------------------------------------------------------- evaluation
-
-
-@dataclass(frozen=True)
-class RigOutcome:
-    """One rig through the chain and every law and load: its moves and failures."""
-
-    rig: Rig
-    identified: Identified
-    records: tuple[MoveRecord, ...]
-    failures: tuple[tuple[str, bool, RigFailure], ...]  # (law title, loaded, failure)
-    seconds: float
-
-
-@dataclass(frozen=True)
-class FamilyResult:
-    """Laws on a family of rigs: every move, every failure, and their summaries.
-
-    ``laws`` are the titles (:attr:`epid.rigloop.LawSpec.title`), ``loads`` the load cases.
-    """
-
-    laws: tuple[str, ...]
-    loads: tuple[bool, ...]
-    outcomes: tuple[RigOutcome, ...]
-    backend: str
-    seconds: float
-
-    @property
-    def records(self) -> list[MoveRecord]:
-        return [r for o in self.outcomes for r in o.records]
-
-    def failures(self, law: str, loaded: bool) -> list[RigFailure]:
-        """Identification failures (every law) and this law and load's closed-loop ones."""
-        out = []
-        for o in self.outcomes:
-            i = o.identified
-            if not i.ok:
-                out.append(RigFailure(i.seed, i.failed_step, i.error))
-            out += [f for lw, ld, f in o.failures if lw == law and ld == loaded]
-        return out
-
-    def summary(self, law: str, loaded: bool, n_worst: int = 5) -> LawSummary:
-        """The :class:`~epid.rigstats.LawSummary` of one law (by title) and load."""
-        text = {o.rig.seed: o.rig.describe() for o in self.outcomes}
-        return summarise(law, loaded, self.records, self.failures(law, loaded), text, n_worst)
-
-    def summaries(self) -> list[LawSummary]:
-        return [self.summary(law, loaded) for law in self.laws for loaded in self.loads]
-
-    def adaptations(self) -> list[tuple[int, str]]:
-        """(seed, note) of every experiment adapted to its rig."""
-        return [(o.rig.seed, n) for o in self.outcomes for n in o.identified.notes
-                if n.startswith("adapted")]  # fmt: skip
-
-
-def _one_rig(args: tuple) -> RigOutcome:
-    seed, specs, loads, cache, backend = args
-    from epid.rigloop import moves_of, run_c, run_python
-
-    t0 = time.perf_counter()
-    r = rig(seed)
-    ident = identify_rig(r, cache)
-    records: list[MoveRecord] = []
-    failures: list[tuple[str, bool, RigFailure]] = []
-    if ident.ok:
-        for spec in specs:
-            for loaded in loads:
-                try:
-                    if backend == "c":
-                        traj = run_c(r, ident.project, spec, loaded)
-                    else:
-                        traj = run_python(r, ident.project, spec, loaded)
-                    records += moves_of(r, spec.title, loaded, traj)
-                except EpidError as exc:
-                    step = f"closed loop ({spec.title}, {'loaded' if loaded else 'unloaded'})"
-                    failures.append((spec.title, loaded, RigFailure(seed, step, str(exc))))
-    return RigOutcome(r, ident, tuple(records), tuple(failures), time.perf_counter() - t0)
-
-
-def evaluate(
-    seeds: Iterable[int],
-    laws: Sequence[str | LawSpec] = ("paper",),
-    loads: Sequence[bool] = (False, True),
-    *,
-    cache: Path | None = None,
-    jobs: int = 1,
-    backend: str = "c",
-) -> FamilyResult:
-    """Every law on every rig of ``seeds``, the chain included: the one call of a test.
-
-    Parameters
-    ----------
-    seeds : iterable of int
-        The rigs (:func:`epid.sim.rigs.rig`); see the seed ranges there.
-    laws : sequence of str or LawSpec
-        Laws of :data:`epid.controller.LAWS` by name, or with overrides (``LawSpec``).
-    loads : sequence of bool
-        The load cases (False unloaded, True loaded).
-    cache : Path | None
-        Folder of identified projects (:func:`identify_rig`); None identifies afresh.
-    jobs : int
-        Worker processes (one rig each at a time).
-    backend : str
-        "c" (the exported controller and the C plant, built with make and cc) or "python"
-        (:func:`epid.sim.closedloop.run_loop`, bit-identical DACs).
-
-    Returns
-    -------
-    FamilyResult
-        ``.summary(law, loaded)`` gives the figures of :mod:`epid.rigstats`.
-    """
-    from epid.rigloop import LawSpec as _LawSpec
-
-    if backend not in ("c", "python"):
-        raise UsageError(f"backend {backend!r}: choose c or python")
-    specs = tuple(_LawSpec.of(x) for x in laws)
-    loads = tuple(loads)
-    seeds = [int(s) for s in seeds]
-    tasks = [(s, specs, loads, cache, backend) for s in seeds]
-    t0 = time.perf_counter()
-    if jobs > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
-            outcomes = tuple(pool.imap(_one_rig, tasks, chunksize=1))
-    else:
-        outcomes = tuple(_one_rig(t) for t in tasks)
-    return FamilyResult(tuple(s.title for s in specs), loads, outcomes, backend,
-                        time.perf_counter() - t0)  # fmt: skip

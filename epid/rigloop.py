@@ -36,7 +36,10 @@ from epid.sim.closedloop import Trajectory, step_results
 from epid.sim.plant import SimConfig
 from epid.sim.rigs import Rig, move_plan, noise_seed
 
-__all__ = ["HOLD", "LawSpec", "MoveExperiment", "experiment", "moves_of", "run_c", "run_python"]
+__all__ = [
+    "HOLD", "LawSpec", "MoveExperiment", "ToolFailed", "experiment", "moves_of", "run_c",
+    "run_python",
+]  # fmt: skip
 
 #: seconds each move is held, unloaded and loaded (issue 10)
 HOLD = {False: 4.0, True: 8.0}
@@ -93,7 +96,20 @@ class MoveExperiment:
 
 
 def experiment(rig: Rig, loaded: bool) -> tuple[MoveExperiment, SimConfig]:
-    """The rig's move experiment and the simulator settings of its true plant."""
+    """The rig's move experiment and the simulator settings of its true plant.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig (its seed gives the moves and the noise seed).
+    loaded : bool
+        With the load: holds of ``HOLD[True]`` s.
+
+    Returns
+    -------
+    MoveExperiment, SimConfig
+        The reference schedule, and the true plant's settings (its valve delay, noise).
+    """
     seed = noise_seed(rig.seed, "loop_loaded" if loaded else "loop")
     exp = MoveExperiment(move_plan(rig.seed), HOLD[loaded], seed=seed)
     return exp, rig.config(seed=seed)
@@ -111,7 +127,26 @@ def run_python(
     overrides: Mapping[str, Any] | None = None,
 ) -> Trajectory:
     """The closed loop in Python: the reference controller from ``identified`` on the
-    rig's true :class:`~epid.sim.plant.Drive` (for debugging a rig)."""
+    rig's true :class:`~epid.sim.plant.Drive` (for debugging a rig).
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig: its truths are the plant.
+    identified : Project
+        The project the chain identified on it: the controller's.
+    law : str or LawSpec
+        A law of :data:`epid.controller.LAWS`, or one with overrides.
+    loaded : bool
+        The load case.
+    overrides : mapping, optional
+        More ``ControllerParams`` overrides (with a law given by name).
+
+    Returns
+    -------
+    Trajectory
+        The run, one row a sample (``epid.sim.closedloop.run_loop``).
+    """
     from epid.sim.closedloop import run_loop
 
     spec = _spec(law, overrides)
@@ -132,9 +167,23 @@ def run_c(
     """The closed loop in C: ``export_c`` of ``identified`` with the rig's truth as the
     plant, built with its Makefile (``make sil_host``) and run.
 
-    ``work``: the folder to export into (default: a temporary one, removed). The returned
-    trajectory has the C run's t, x (the ADC count in m), x_true and the DACs; the other
-    columns are zero. Raises :class:`~epid.errors.EpidError` (a tool failed).
+    Parameters
+    ----------
+    rig, identified, law, loaded, overrides
+        As for :func:`run_python`.
+    work : Path, optional
+        The folder to export into (default: a temporary one, removed).
+
+    Returns
+    -------
+    Trajectory
+        The C run's t, x (the ADC count in m), x_true and the DACs; x_ref is the float64
+        reference; the other columns are zero.
+
+    Raises
+    ------
+    ToolFailed
+        make or the SIL program failed (an :class:`~epid.errors.EpidError`).
     """
     from epid.codegen.export import export_c, write
 
@@ -185,7 +234,24 @@ def _trajectory(text: str, ref: np.ndarray, truth: Project) -> Trajectory:
 
 
 def moves_of(rig: Rig, law: str, loaded: bool, traj: Trajectory) -> list[MoveRecord]:
-    """The per-move records of a run (:func:`epid.sim.closedloop.step_results`)."""
+    """The per-move records of a run (:func:`epid.sim.closedloop.step_results`).
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig the run was on.
+    law : str
+        The law's title, kept in each record.
+    loaded : bool
+        The load case.
+    traj : Trajectory
+        The run (:func:`run_c` or :func:`run_python`).
+
+    Returns
+    -------
+    list of MoveRecord
+        One per reference step, with its nominal size.
+    """
     steps = step_results(traj)
     before = [float(traj.x_ref[0])] + [s.x_ref for s in steps[:-1]]
     return [MoveRecord.from_step(rig.seed, law, loaded, s, abs(s.x_ref - b))

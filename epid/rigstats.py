@@ -87,6 +87,12 @@ class MoveRecord:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @staticmethod
+    def units() -> dict[str, str]:
+        u = {k: "m" for k in ("x_ref", "size", "overshoot", "settled_error")}
+        u.update(seed="1", settling_time="s", quiet="1")
+        return u
+
 
 @dataclass(frozen=True)
 class WorstRig:
@@ -192,7 +198,25 @@ def summarise(
 ) -> LawSummary:
     """The :class:`LawSummary` of the records of ``law`` and ``loaded`` (others ignored).
 
-    ``describe``: rig seed -> its one-line description, for the worst rigs.
+    Parameters
+    ----------
+    law : str
+        The law's title (``MoveRecord.law``).
+    loaded : bool
+        The load case.
+    records : iterable of MoveRecord
+        The moves (of any law and load).
+    failures : iterable of RigFailure
+        The rigs this law and load could not run on (kept in the summary).
+    describe : mapping int -> str, optional
+        Rig seed -> its one-line description, for the worst rigs.
+    n_worst : int
+        How many worst rigs to keep.
+
+    Returns
+    -------
+    LawSummary
+        The figures of the module docstring (fractions 0..1, SI).
     """
     recs = [r for r in records if r.law == law and r.loaded == loaded]
     if not recs:

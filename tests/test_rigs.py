@@ -12,7 +12,8 @@ from numpy.testing import assert_allclose
 
 from epid import rigfamily
 from epid.params import Plant, Project
-from epid.rigfamily import chain_hash, evaluate, identify_rig, user_project
+from epid.rigeval import evaluate
+from epid.rigfamily import chain_hash, identify_rig, user_project
 from epid.rigloop import HOLD, LawSpec, experiment, moves_of, run_c, run_python
 from epid.rigstats import COUNT, MoveRecord, RigFailure, summarise
 from epid.sim.experiments import STEP_LEVELS, step_levels
@@ -272,3 +273,24 @@ def test_summary_statistics_on_hand_made_moves():
 def test_rig_dataclass_round_trips():
     r = rig(5)
     assert Rig(**r.to_dict()) == r
+
+
+def test_export_c_takes_the_truth_as_its_plant(identified):
+    # the controller's constants from the identified project, the plant's from the truth
+    from epid.codegen.export import c_float, export_c
+
+    r = rig(5009)
+    p = identified[5009].project
+    exp, cfg = experiment(r, False)
+    ex, traj = export_c(p, False, "epid", experiment=exp, plant=r.project(), plant_config=cfg,
+                        python_run=False, law="paper")  # fmt: skip
+    assert traj is None
+    plant, ctrl = ex.files["epid_plant.c"], ex.files["epid_ctrl.c"]
+    assert f"F_S = {r.F_s!r};" in plant and f"F_S = {p.friction(False).F_s!r};" not in plant
+    u_co = ex.info["params"].u_co
+    assert u_co == p.friction(False).u_co != r.project().friction(False).u_co
+    # the valve delay of the rig: a ring buffer of delay / dt + 1 entries
+    n_buf = round(r.valve_delay / 1e-3) + 1
+    assert f"EPID_PLANT_NBUF {n_buf} " in ex.files["epid_plant.h"]
+    assert f"SEED = {cfg.seed}u" in ex.files["sil_main.c"]
+    assert f"U_CO = {c_float(u_co)};" in ctrl

@@ -220,7 +220,18 @@ def _draw(rng: np.random.Generator) -> dict[str, float]:
 
 
 def rig(seed: int) -> Rig:
-    """The rig of ``seed`` (see the module docstring for the ranges and the redraw rule)."""
+    """The rig of ``seed`` (see the module docstring for the ranges and the redraw rule).
+
+    Parameters
+    ----------
+    seed : int
+        The rig's seed (:data:`DESIGN_SEEDS`, :data:`VALIDATION_SEEDS`, :data:`CI_SEEDS`).
+
+    Returns
+    -------
+    Rig
+        The same rig for the same seed, on any machine (numpy's PCG64 stream).
+    """
     rng = np.random.default_rng(int(seed))
     for redraws in range(_MAX_REDRAWS):
         d = _draw(rng)
@@ -240,6 +251,22 @@ def move_plan(
     evenly on a log scale over 3-200 mm (one in each of ``n_random`` equal log strata, in
     random order) in a random direction, flipped when the target would leave
     ``margin .. stroke - margin``; targets are rounded to 0.1 mm.
+
+    Parameters
+    ----------
+    seed : int
+        The rig's seed (the moves use their own stream, ``default_rng([1, seed])``).
+    stroke : float, m
+        The cylinder's stroke.
+    n_random : int
+        Moves after Figure 8's two.
+    margin : float, m
+        Targets keep this far from both ends.
+
+    Returns
+    -------
+    tuple of float, m
+        The targets in order (the run starts at 150 mm).
     """
     rng = np.random.default_rng([1, int(seed)])
     lo, hi = np.log(3e-3), np.log(0.2)
