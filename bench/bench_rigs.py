@@ -30,7 +30,7 @@ from pathlib import Path
 from epid.controller import LAWS
 from epid.rigeval import FamilyResult, evaluate
 from epid.rigloop import HOLD
-from epid.rigstats import ROW_HEADER, LawSummary
+from epid.rigstats import ERROR_HEADER, ROW_HEADER, LawSummary
 from epid.sim.rigs import CI_SEEDS, DESIGN_SEEDS, VALIDATION_SEEDS
 
 DEFAULT_CACHE = Path(__file__).resolve().parent / ".rigcache"
@@ -134,6 +134,9 @@ def report(res: FamilyResult, seeds: list[int], wall: float) -> list[str]:
     lines.append(f"warnings in the chain, by kind: {len(kinds)}")
     for kind, seeds_w in sorted(kinds.items(), key=lambda kv: -len(kv[1])):
         lines.append(f"  {len(seeds_w):3d} rigs: {kind}")
+    lines += ["", "identification against the truths (epid.rigstats.identification_errors):",
+              "", ERROR_HEADER] + [e.row() for e in res.identification()]  # fmt: skip
+    lines.append("")
     lines.append(f"wall time: {wall:.1f} s")
     return lines
 
@@ -170,6 +173,7 @@ def main(argv: list[str] | None = None) -> None:
             "backend": res.backend,
             "summaries": [s.to_dict() for s in res.summaries()],
             "identification": [o.identified.to_dict() for o in res.outcomes],
+            "identification_errors": [e.to_dict() for e in res.identification()],
             "seconds": wall,
             "units": {**LawSummary.units(), "seconds": "s"},
         }

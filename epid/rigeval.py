@@ -27,7 +27,15 @@ from pathlib import Path
 from epid.errors import EpidError, UsageError
 from epid.rigfamily import Identified, identify_rig
 from epid.rigloop import LawSpec
-from epid.rigstats import LawSummary, MoveRecord, RigFailure, summarise
+from epid.rigstats import (
+    ErrorStats,
+    LawSummary,
+    MoveRecord,
+    RigFailure,
+    error_stats,
+    identification_errors,
+    summarise,
+)
 from epid.sim.rigs import Rig, rig
 
 __all__ = ["FamilyResult", "RigOutcome", "evaluate"]
@@ -78,6 +86,11 @@ class FamilyResult:
 
     def summaries(self) -> list[LawSummary]:
         return [self.summary(law, loaded) for law in self.laws for loaded in self.loads]
+
+    def identification(self) -> list[ErrorStats]:
+        """The identification's errors against the truths, over the identified rigs."""
+        return error_stats({o.rig.seed: identification_errors(o.rig, o.identified.project)
+                            for o in self.outcomes if o.identified.ok})  # fmt: skip
 
     def adaptations(self) -> list[tuple[int, str]]:
         """(seed, note) of every experiment adapted to its rig."""

@@ -19,6 +19,11 @@ and load. Definitions (SI; the report prints mm and s):
   worst error, max(overshoot, |settled error|), first);
 - **failures**: rigs whose identification failed; their moves are not in the figures (the
   summary says how many rigs the figures cover).
+
+The identification's own accuracy (:func:`identification_errors`, :func:`error_stats`):
+each identified quantity against the rig's truth, relative for T_p, K_p, slope, p_sat and
+F_s, in V for u_dz, width and u_co (against the static equivalent of the true F_s), in s
+for theta (against the valve's transport delay).
 """
 
 from __future__ import annotations
@@ -29,7 +34,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["COUNT", "MM", "MoveRecord", "LawSummary", "RigFailure", "WorstRig", "summarise"]
+__all__ = [
+    "COUNT", "ERROR_HEADER", "IDENT_QUANTITIES", "MM", "ROW_HEADER", "ErrorStats", "LawSummary",
+    "MoveRecord", "RigFailure", "WorstRig", "error_stats", "identification_errors", "summarise",
+]  # fmt: skip
 
 COUNT = 1.0 / (20.0 * 204.8)  # m, one ADC count of the paper's position chain (0.244 mm)
 MM = 1e-3
@@ -254,3 +262,82 @@ def summarise(
         worst=worst,
         failures=tuple(failures),
     )
+
+
+# ------------------------------------------------------------------ identification errors
+
+#: identified quantity -> (unit of its error, "rel" for identified / truth - 1, else "abs")
+IDENT_QUANTITIES: dict[str, tuple[str, str]] = {
+    "T_p": ("1", "rel"), "K_p": ("1", "rel"), "theta": ("s", "abs"), "slope": ("1", "rel"),
+    "u_dz": ("V", "abs"), "width": ("V", "abs"), "p_sat": ("1", "rel"),
+    "F_s": ("1", "rel"), "F_s loaded": ("1", "rel"),
+    "u_co": ("V", "abs"), "u_co loaded": ("V", "abs"),
+}  # fmt: skip
+
+
+def identification_errors(rig, project) -> dict[str, float]:  # noqa: ANN001
+    """The identified ``project``'s errors against the truths of ``rig``
+    (:data:`IDENT_QUANTITIES`: relative ones as identified / truth - 1, theta against the
+    valve delay, u_co against the static equivalent of the true F_s)."""
+    t = rig.project()
+    p = project
+    ident = {
+        "T_p": p.pressure.T_p, "K_p": p.pressure.K_p, "theta": p.pressure.theta,
+        "slope": p.valve.slope, "u_dz": p.valve.u_dz, "width": p.valve.width,
+        "p_sat": p.valve.p_sat, "F_s": p.friction(False).F_s, "F_s loaded": p.friction(True).F_s,
+        "u_co": p.friction(False).u_co, "u_co loaded": p.friction(True).u_co,
+    }  # fmt: skip
+    truth = {
+        "T_p": rig.T_p, "K_p": rig.K_p, "theta": rig.valve_delay, "slope": rig.K_p,
+        "u_dz": rig.u_dz, "width": rig.width, "p_sat": rig.p_sat, "F_s": rig.F_s,
+        "F_s loaded": rig.F_s_loaded, "u_co": t.friction(False).u_co,
+        "u_co loaded": t.friction(True).u_co,
+    }  # fmt: skip
+    return {
+        k: ident[k] / truth[k] - 1.0 if how == "rel" else ident[k] - truth[k]
+        for k, (_, how) in IDENT_QUANTITIES.items()
+    }
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """One identified quantity over the rigs: mean and standard deviation of its error, the
+    largest |error| and the rig it was on (``unit``: "1" for a relative error)."""
+
+    quantity: str
+    unit: str
+    mean: float
+    sd: float
+    max_abs: float
+    seed: int
+    rigs: int
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def row(self) -> str:
+        """A Markdown row: relative errors in %, V in mV, s in ms."""
+        scale, unit = {"1": (100.0, "%"), "V": (1e3, "mV"), "s": (1e3, "ms")}[self.unit]
+        return (f"| {self.quantity} | {unit} | {scale * self.mean:+.2f} | {scale * self.sd:.2f} | "
+                f"{scale * self.max_abs:.2f} | {self.seed} |")  # fmt: skip
+
+
+ERROR_HEADER = (
+    "| identified | unit | mean error | sd | largest \\|error\\| | on rig |\n"
+    "|---|---|---|---|---|---|"
+)
+
+
+def error_stats(errors: Mapping[int, Mapping[str, float]]) -> list[ErrorStats]:
+    """Per quantity of :data:`IDENT_QUANTITIES`, the statistics of ``errors`` (rig seed ->
+    :func:`identification_errors`); empty without rigs."""
+    if not errors:
+        return []
+    seeds = list(errors)
+    out = []
+    for k, (unit, _) in IDENT_QUANTITIES.items():
+        v = np.array([errors[s][k] for s in seeds])
+        j = int(np.argmax(np.abs(v)))
+        out.append(ErrorStats(k, unit, float(v.mean()), float(v.std()), float(abs(v[j])),
+                              seeds[j], len(seeds)))  # fmt: skip
+    return out

@@ -15,7 +15,15 @@ from epid.params import Plant, Project
 from epid.rigeval import evaluate
 from epid.rigfamily import chain_hash, identify_rig, user_project
 from epid.rigloop import HOLD, LawSpec, experiment, moves_of, run_c, run_python
-from epid.rigstats import COUNT, MoveRecord, RigFailure, summarise
+from epid.rigstats import (
+    COUNT,
+    IDENT_QUANTITIES,
+    MoveRecord,
+    RigFailure,
+    error_stats,
+    identification_errors,
+    summarise,
+)
 from epid.sim.experiments import STEP_LEVELS, step_levels
 from epid.sim.rigs import (
     CI_SEEDS,
@@ -66,6 +74,7 @@ def test_a_rig_is_a_consistent_set_of_truths():
     p = r.project()
     # the valve: one slope for the lag and the curve; usable range = linear range
     assert p.valve.slope == p.pressure.K_p == r.K_p
+    assert p.pressure.theta == r.valve_delay == r.config().valve_delay
     c = Curve.from_valve(p.valve)
     assert (p.valve.u_lo, p.valve.u_hi) == c.linear_range
     assert_allclose(p.valve.u_lo, r.u_dz + 0.15)  # knee_lo stays the epid default
@@ -106,17 +115,18 @@ def test_step_levels_map_the_paper_staircase():
 
 # ------------------------------------------------------------------------- the chain
 
-# Tolerances of the identification on the rigs (from 70 rigs, seeds 0-59 and 5000-5009:
-# the largest error seen, then some room). Biased ones, and why:
-# - valve width: +2.3..3.4 mV mean, up to 8.7 mV; the sweep's 0.4 s hold is not
-#   quasi-static for a slow valve: the lag shifts the rising branch right and the falling
-#   branch left by about rate x T_p each (rate 0.025 V/s);
-# - T_p: -1.0..-1.2 % mean, up to -4.7 %, worse for a large T_p: fit-step applies the
-#   project's (too wide) play to the command; on rig 53 the truth's width gives -0.8 %;
-# - K_p: +1.0 % mean, up to +1.9 % (also without noise);
-# - F_s, u_co: +0.5 % and +5 mV mean (the detected onset is a little late on the ramp).
-TOL = {"T_p": 0.06, "K_p": 0.03, "slope": 0.01, "p_sat": 0.005, "F_s": 0.02}
-TOL_V = {"u_dz": 0.015, "width": 0.015, "u_co": 0.02}
+# Tolerances of the identification on the rigs: the largest error over 170 rigs (seeds
+# 0-59, 1000-1099 by bench_rigs.py, 5000-5009), then some room. Biased ones, and why:
+# - valve width: +3.5 mV mean, up to 9.9 mV (rig 1011, T_p 0.30 s); the sweep's 0.4 s hold
+#   is not quasi-static for a slow valve: the lag shifts the rising branch right and the
+#   falling branch left by about rate x T_p each (rate 0.025 V/s);
+# - T_p: -1.2 % mean, up to -6.2 % (rig 1011), worse for a large T_p: fit-step applies the
+#   project's (too wide) play to the command; on rig 53 the truth's width gives -0.8 %
+#   instead of -4.6 %;
+# - K_p: +1.1 % mean, up to +2.3 % (also without noise); theta: -2.0 ms mean, up to -6 ms;
+# - F_s, u_co: +0.5 % and +6 mV mean (the detected onset is a little late on the ramp).
+TOL = {"T_p": 0.08, "K_p": 0.03, "slope": 0.01, "p_sat": 0.005, "F_s": 0.02}
+TOL_V = {"u_dz": 0.015, "width": 0.015, "u_co": 0.02, "theta": 0.008}
 
 
 @pytest.fixture(scope="module")
@@ -140,6 +150,7 @@ def test_the_chain_recovers_the_truths(identified):
         assert_allclose(p.valve.p_sat, r.p_sat, rtol=TOL["p_sat"])
         assert_allclose(p.valve.u_dz, r.u_dz, atol=TOL_V["u_dz"])
         assert_allclose(p.valve.width, r.width, atol=TOL_V["width"])
+        assert_allclose(p.pressure.theta, r.valve_delay, atol=TOL_V["theta"])
         for loaded in (False, True):
             assert_allclose(p.friction(loaded).F_s, t.friction(loaded).F_s, rtol=TOL["F_s"])
             assert_allclose(p.friction(loaded).u_co, t.friction(loaded).u_co, atol=TOL_V["u_co"])
@@ -294,3 +305,25 @@ def test_export_c_takes_the_truth_as_its_plant(identified):
     assert f"EPID_PLANT_NBUF {n_buf} " in ex.files["epid_plant.h"]
     assert f"SEED = {cfg.seed}u" in ex.files["sil_main.c"]
     assert f"U_CO = {c_float(u_co)};" in ctrl
+
+
+def test_identification_errors_against_the_truths():
+    r = rig(5003)
+    # the truth itself has no error
+    assert all(v == 0.0 for v in identification_errors(r, r.project()).values())
+    t = r.project()
+    off = dataclasses.replace(
+        t,
+        pressure=dataclasses.replace(t.pressure, T_p=1.1 * r.T_p, theta=r.valve_delay - 2e-3),
+        valve=dataclasses.replace(t.valve, width=r.width + 0.01),
+    )
+    e = identification_errors(r, off)
+    assert_allclose([e["T_p"], e["theta"], e["width"]], [0.1, -2e-3, 0.01], atol=1e-12)
+    assert e["K_p"] == 0.0 and set(e) == set(IDENT_QUANTITIES)
+    stats = {s.quantity: s for s in error_stats({1: e, 2: identification_errors(r, t)})}
+    # T_p errors 0.1 and 0: mean 0.05, sd 0.05, largest 0.1 on rig 1
+    st = stats["T_p"]
+    assert_allclose([st.mean, st.sd, st.max_abs], [0.05, 0.05, 0.1]) and st.seed == 1
+    assert st.row() == "| T_p | % | +5.00 | 5.00 | 10.00 | 1 |"
+    assert stats["theta"].row() == "| theta | ms | -1.00 | 1.00 | 2.00 | 1 |"
+    assert error_stats({}) == []
