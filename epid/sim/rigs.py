@@ -168,8 +168,8 @@ class Rig:
         """The drive the simulator runs (controller sections: the epid defaults)."""
         plant = dataclasses.replace(Plant(), m_p=self.m_p, m_L=self.m_L, k_f=self.k_f)
         src = f"epid.sim.rigs seed {self.seed}"
-        keys = ["plant.m_p", "plant.m_L", "plant.k_f", "pressure.T_p", "pressure.K_p",
-                "pressure.theta"]
+        keys = ["plant.m_p", "plant.m_L", "plant.k_f"]
+        keys += [f"pressure.{k}" for k in ("T_p", "K_p", "theta")]
         keys += [f"valve.{k}" for k in ("u_dz", "slope", "p_sat", "width", "u_lo", "u_hi")]
         keys += [f"friction.{w}.{k}" for w in ("unloaded", "loaded")
                  for k in ("F_s", "F_c", "u_co", "v_s")]  # fmt: skip
