@@ -13,8 +13,6 @@ path is checked (before any work) is :func:`check_writable` / :func:`check_plot`
 from __future__ import annotations
 
 import functools
-import os
-import tempfile
 import warnings
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -39,6 +37,7 @@ __all__ = [
     "SaveOpt",
     "check_folder",
     "check_plot",
+    "check_save",
     "check_writable",
     "command",
     "err",
@@ -115,10 +114,13 @@ def open_project(project: Path | None, *, must_exist: bool = False) -> tuple[Pro
     ``must_exist``: a ``--project`` that does not exist is an error rather than the
     paper's defaults.
     """
+    from epid.cli.style import detail
     from epid.params import DEFAULT_PROJECT, load_project
 
     proj = load_project(project, allow_missing=not must_exist)
-    return proj, Path(project) if project is not None else DEFAULT_PROJECT
+    path = Path(project) if project is not None else DEFAULT_PROJECT
+    detail(f"project: {path}" if path.is_file() else "project: none, the paper's defaults")
+    return proj, path
 
 
 # ------------------------------------------------------------------------- output paths
@@ -126,6 +128,8 @@ def open_project(project: Path | None, *, must_exist: bool = False) -> tuple[Pro
 
 def _probe(folder: Path, target: Path) -> None:
     """Refuse a folder that cannot take a new file (read-only, /proc, no permission)."""
+    import tempfile  # here, not at the top: it costs `epid --help` ~10 ms
+
     try:
         with tempfile.TemporaryFile(dir=folder):
             pass
@@ -152,6 +156,15 @@ def check_writable(path: Path, force: bool) -> None:
     _probe(parent, path)
 
 
+def check_save(path: Path) -> None:
+    """``--save``: the project file's folder exists and takes a new file (the save writes a
+    temporary file beside it, then renames it), checked before any work."""
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise UsageError(f"{path}: folder {folder} does not exist (--save writes there)")
+    _probe(folder, Path(path))
+
+
 def check_plot(path: Path | None, force: bool) -> None:
     """``--plot PATH``: a format matplotlib writes (by the suffix; none means PNG, written
     to exactly the name given), then :func:`check_writable`."""
@@ -176,6 +189,4 @@ def check_folder(out: Path, force: bool) -> None:
         existing = existing.parent
     if not existing.is_dir():
         raise UsageError(f"{out}: {existing} is not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise UsageError(f"{out}: cannot write into {existing} (permission denied)")
     _probe(existing, out)
