@@ -168,13 +168,14 @@ class Rig:
         """The drive the simulator runs (controller sections: the epid defaults)."""
         plant = dataclasses.replace(Plant(), m_p=self.m_p, m_L=self.m_L, k_f=self.k_f)
         src = f"epid.sim.rigs seed {self.seed}"
-        keys = ["plant.m_p", "plant.m_L", "plant.k_f", "pressure.T_p", "pressure.K_p"]
+        keys = ["plant.m_p", "plant.m_L", "plant.k_f"]
+        keys += [f"pressure.{k}" for k in ("T_p", "K_p", "theta")]
         keys += [f"valve.{k}" for k in ("u_dz", "slope", "p_sat", "width", "u_lo", "u_hi")]
         keys += [f"friction.{w}.{k}" for w in ("unloaded", "loaded")
                  for k in ("F_s", "F_c", "u_co", "v_s")]  # fmt: skip
         return Project(
             plant=plant,
-            pressure=Pressure(T_p=self.T_p, K_p=self.K_p),
+            pressure=Pressure(T_p=self.T_p, K_p=self.K_p, theta=self.valve_delay),
             valve=self.valve(),
             friction_unloaded=self.friction(False),
             friction_loaded=self.friction(True),
@@ -220,7 +221,18 @@ def _draw(rng: np.random.Generator) -> dict[str, float]:
 
 
 def rig(seed: int) -> Rig:
-    """The rig of ``seed`` (see the module docstring for the ranges and the redraw rule)."""
+    """The rig of ``seed`` (see the module docstring for the ranges and the redraw rule).
+
+    Parameters
+    ----------
+    seed : int
+        The rig's seed (:data:`DESIGN_SEEDS`, :data:`VALIDATION_SEEDS`, :data:`CI_SEEDS`).
+
+    Returns
+    -------
+    Rig
+        The same rig for the same seed, on any machine (numpy's PCG64 stream).
+    """
     rng = np.random.default_rng(int(seed))
     for redraws in range(_MAX_REDRAWS):
         d = _draw(rng)
@@ -240,6 +252,22 @@ def move_plan(
     evenly on a log scale over 3-200 mm (one in each of ``n_random`` equal log strata, in
     random order) in a random direction, flipped when the target would leave
     ``margin .. stroke - margin``; targets are rounded to 0.1 mm.
+
+    Parameters
+    ----------
+    seed : int
+        The rig's seed (the moves use their own stream, ``default_rng([1, seed])``).
+    stroke : float, m
+        The cylinder's stroke.
+    n_random : int
+        Moves after Figure 8's two.
+    margin : float, m
+        Targets keep this far from both ends.
+
+    Returns
+    -------
+    tuple of float, m
+        The targets in order (the run starts at 150 mm).
     """
     rng = np.random.default_rng([1, int(seed)])
     lo, hi = np.log(3e-3), np.log(0.2)
