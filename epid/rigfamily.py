@@ -62,7 +62,7 @@ __all__ = ["CHAIN_SOURCES", "Identified", "chain_hash", "identify_rig", "user_pr
 #: .py file in it), hashed into the cache key; the law's modules are not among them
 CHAIN_SOURCES = (
     "rigfamily.py", "sim/", "identify/", "workflow.py", "tuning.py", "margins.py",
-    "params.py", "valve.py", "logs.py", "simlog.py", "errors.py",
+    "params.py", "valve.py", "logs/", "simlog.py", "errors.py",
 )  # fmt: skip
 
 #: the paper's staircase of the step experiment, and its margins inside 1.1-3.2 V
