@@ -29,11 +29,10 @@ would adapt them to the rig, and each adaptation is recorded in the rig's notes:
   weak valve), the ramp is run again with the opposite valve vented, as a user would.
 
 Failures are outcomes, not hidden: an :class:`~epid.errors.EpidError` of any step ends that
-rig's chain, and :class:`Identified` records the step and the message. One workaround is
-applied and recorded (a finding for the identification developers, issue 10 part 4): when
-``breakaway --save`` is refused because the *default* F_c exceeds the identified F_s, the
-user sets F_c = 0.7 F_s by hand (the relative default the issue asks for) and saves again.
-Warnings (:class:`~epid.errors.EpidWarning`) are recorded in the notes.
+rig's chain, and :class:`Identified` records the step and the message; nothing is worked
+around. (Before F_c defaulted to 0.7 F_s, ``breakaway --save`` was refused on the 19 of 100
+validation rigs whose F_s lies below the old absolute default of 24.5 N.) Warnings
+(:class:`~epid.errors.EpidWarning`) are recorded in the notes.
 
 Cache. :func:`identify_rig` keeps each rig's identified project as TOML (and its notes as
 JSON) in a cache folder, keyed by the rig's seed and a hash of the rig's truths and of the
@@ -50,37 +49,25 @@ import json
 import tempfile
 import time
 import warnings
-from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from epid.errors import DataError, EpidError, EpidWarning, UsageError
+from epid.errors import EpidError, EpidWarning
 from epid.params import Project, load_project, save_project
-from epid.rigstats import LawSummary, MoveRecord, RigFailure, summarise
-from epid.sim.rigs import Rig, noise_seed, rig
+from epid.sim.rigs import Rig, noise_seed
 
-if TYPE_CHECKING:  # pragma: no cover
-    from epid.rigloop import LawSpec
+__all__ = ["CHAIN_SOURCES", "Identified", "chain_hash", "identify_rig", "user_project"]
 
-__all__ = [
-    "CHAIN_MODULES", "FamilyResult", "Identified", "RigOutcome", "chain_hash", "evaluate",
-    "identify_rig", "user_project",
-]  # fmt: skip
-
-#: the modules whose source makes an identified project (hashed into the cache key)
-CHAIN_MODULES = (
-    "epid.rigfamily", "epid.sim.rigs", "epid.sim.plant", "epid.sim.noise",
-    "epid.sim.experiments", "epid.simlog", "epid.logs", "epid.params", "epid.valve",
-    "epid.workflow", "epid.tuning", "epid.identify.hysteresis", "epid.identify.step",
-    "epid.identify.breakaway",
+#: the sources that make an identified project, relative to the package (a folder: every
+#: .py file in it), hashed into the cache key; the law's modules are not among them
+CHAIN_SOURCES = (
+    "rigfamily.py", "sim/", "identify/", "workflow.py", "tuning.py", "margins.py",
+    "params.py", "valve.py", "logs/", "simlog.py", "errors.py",
 )  # fmt: skip
 
 #: the paper's staircase of the step experiment, and its margins inside 1.1-3.2 V
 PAPER_STAIRCASE = (1.2, 3.1)
 STEP_MARGINS = (0.1, 0.07)
-#: F_c the user sets by hand when the default refuses a save (issue 10, part 4)
-F_C_BY_HAND = 0.7
 
 
 @dataclass(frozen=True)
@@ -91,7 +78,7 @@ class Identified:
     project : Project | None  the identified user project (None when a step failed)
     failed_step : str     the step that failed ("" when none did)
     error : str           its message
-    notes : tuple[str, ...]  adaptations, workarounds and warnings, in order
+    notes : tuple[str, ...]  adaptations and warnings, in order
     seconds : float, s    wall time of the chain (0 when read from the cache)
     cached : bool         read from the cache
     """
@@ -108,10 +95,6 @@ class Identified:
     def ok(self) -> bool:
         return self.project is not None
 
-    def workarounds(self) -> tuple[str, ...]:
-        """The notes that record a chain problem the harness worked around."""
-        return tuple(n for n in self.notes if n.startswith("workaround"))
-
     def to_dict(self) -> dict:
         return {
             "seed": self.seed,
@@ -122,19 +105,23 @@ class Identified:
             "seconds": self.seconds,
         }
 
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {"seed": "1", "seconds": "s"}
+
 
 # ------------------------------------------------------------------------------ cache
 
 
 def chain_hash(rig: Rig) -> str:
-    """12 hex digits: the rig's truths and the source of :data:`CHAIN_MODULES`."""
-    import importlib
-
+    """12 hex digits: the rig's truths and the source files of :data:`CHAIN_SOURCES`."""
+    root = Path(__file__).resolve().parent
     h = hashlib.sha256(json.dumps(rig.to_dict(), sort_keys=True).encode())
-    for name in CHAIN_MODULES:
-        mod = importlib.import_module(name)
-        h.update(name.encode())
-        h.update(Path(mod.__file__).read_bytes())
+    for name in CHAIN_SOURCES:
+        files = sorted((root / name).rglob("*.py")) if name.endswith("/") else [root / name]
+        for f in files:
+            h.update(f.relative_to(root).as_posix().encode())
+            h.update(f.read_bytes())
     return h.hexdigest()[:12]
 
 
@@ -247,18 +234,7 @@ class _Chain:
             )
         run = breakaway_file(path, self.project)
         updates = breakaway_updates(run, loaded)
-        source = f"epid breakaway {name}{' --loaded' if loaded else ''} (u_static)"
-        try:
-            self.save(updates, source)
-        except DataError as exc:
-            section = "friction.loaded" if loaded else "friction.unloaded"
-            F_s = updates[section]["F_s"]
-            if not self.project.friction(loaded).F_c > F_s:
-                raise
-            self.notes.append(f"workaround: breakaway{' --loaded' if loaded else ''} --save "
-                              f"refused ({exc}); F_c set by hand to {F_C_BY_HAND} F_s")  # fmt: skip
-            self.save({section: {"F_c": F_C_BY_HAND * F_s}}, "set by hand (0.7 F_s)")
-            self.save(updates, source)
+        self.save(updates, f"epid breakaway {name}{' --loaded' if loaded else ''} (u_static)")
 
     def tune(self, loaded: bool) -> None:
         from epid.tuning import tune
@@ -324,138 +300,3 @@ def identify_rig(rig: Rig, cache: Path | None = None, logs: Path | None = None) 
     if cache is not None:
         _write_cache(Path(cache), rig, ident)
     return ident
-
-
-# --------------------------------------------------------------------------- evaluation
-
-
-@dataclass(frozen=True)
-class RigOutcome:
-    """One rig through the chain and every law and load: its moves and failures."""
-
-    rig: Rig
-    identified: Identified
-    records: tuple[MoveRecord, ...]
-    failures: tuple[tuple[str, bool, RigFailure], ...]  # (law title, loaded, failure)
-    seconds: float
-
-
-@dataclass(frozen=True)
-class FamilyResult:
-    """Laws on a family of rigs: every move, every failure, and their summaries.
-
-    ``laws`` are the titles (:attr:`epid.rigloop.LawSpec.title`), ``loads`` the load cases.
-    """
-
-    laws: tuple[str, ...]
-    loads: tuple[bool, ...]
-    outcomes: tuple[RigOutcome, ...]
-    backend: str
-    seconds: float
-
-    @property
-    def records(self) -> list[MoveRecord]:
-        return [r for o in self.outcomes for r in o.records]
-
-    def failures(self, law: str, loaded: bool) -> list[RigFailure]:
-        """Identification failures (every law) and this law and load's closed-loop ones."""
-        out = []
-        for o in self.outcomes:
-            i = o.identified
-            if not i.ok:
-                out.append(RigFailure(i.seed, i.failed_step, i.error))
-            out += [f for lw, ld, f in o.failures if lw == law and ld == loaded]
-        return out
-
-    def summary(self, law: str, loaded: bool, n_worst: int = 5) -> LawSummary:
-        """The :class:`~epid.rigstats.LawSummary` of one law (by title) and load."""
-        text = {o.rig.seed: o.rig.describe() for o in self.outcomes}
-        return summarise(law, loaded, self.records, self.failures(law, loaded), text, n_worst)
-
-    def summaries(self) -> list[LawSummary]:
-        return [self.summary(law, loaded) for law in self.laws for loaded in self.loads]
-
-    def workarounds(self) -> list[tuple[int, str]]:
-        """(seed, note) of every chain problem the harness worked around."""
-        return [(o.rig.seed, n) for o in self.outcomes for n in o.identified.workarounds()]
-
-    def adaptations(self) -> list[tuple[int, str]]:
-        """(seed, note) of every experiment adapted to its rig."""
-        return [(o.rig.seed, n) for o in self.outcomes for n in o.identified.notes
-                if n.startswith("adapted")]  # fmt: skip
-
-
-def _one_rig(args: tuple) -> RigOutcome:
-    seed, specs, loads, cache, backend = args
-    from epid.rigloop import moves_of, run_c, run_python
-
-    t0 = time.perf_counter()
-    r = rig(seed)
-    ident = identify_rig(r, cache)
-    records: list[MoveRecord] = []
-    failures: list[tuple[str, bool, RigFailure]] = []
-    if ident.ok:
-        for spec in specs:
-            for loaded in loads:
-                try:
-                    if backend == "c":
-                        traj = run_c(r, ident.project, spec, loaded)
-                    else:
-                        traj = run_python(r, ident.project, spec, loaded)
-                    records += moves_of(r, spec.title, loaded, traj)
-                except EpidError as exc:
-                    step = f"closed loop ({spec.title}, {'loaded' if loaded else 'unloaded'})"
-                    failures.append((spec.title, loaded, RigFailure(seed, step, str(exc))))
-    return RigOutcome(r, ident, tuple(records), tuple(failures), time.perf_counter() - t0)
-
-
-def evaluate(
-    seeds: Iterable[int],
-    laws: Sequence[str | LawSpec] = ("paper",),
-    loads: Sequence[bool] = (False, True),
-    *,
-    cache: Path | None = None,
-    jobs: int = 1,
-    backend: str = "c",
-) -> FamilyResult:
-    """Every law on every rig of ``seeds``, the chain included: the one call of a test.
-
-    Parameters
-    ----------
-    seeds : iterable of int
-        The rigs (:func:`epid.sim.rigs.rig`); see the seed ranges there.
-    laws : sequence of str or LawSpec
-        Laws of :data:`epid.controller.LAWS` by name, or with overrides (``LawSpec``).
-    loads : sequence of bool
-        The load cases (False unloaded, True loaded).
-    cache : Path | None
-        Folder of identified projects (:func:`identify_rig`); None identifies afresh.
-    jobs : int
-        Worker processes (one rig each at a time).
-    backend : str
-        "c" (the exported controller and the C plant, built with make and cc) or "python"
-        (:func:`epid.sim.closedloop.run_loop`, bit-identical DACs).
-
-    Returns
-    -------
-    FamilyResult
-        ``.summary(law, loaded)`` gives the figures of :mod:`epid.rigstats`.
-    """
-    from epid.rigloop import LawSpec as _LawSpec
-
-    if backend not in ("c", "python"):
-        raise UsageError(f"backend {backend!r}: choose c or python")
-    specs = tuple(_LawSpec.of(x) for x in laws)
-    loads = tuple(loads)
-    seeds = [int(s) for s in seeds]
-    tasks = [(s, specs, loads, cache, backend) for s in seeds]
-    t0 = time.perf_counter()
-    if jobs > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
-            outcomes = tuple(pool.imap(_one_rig, tasks, chunksize=1))
-    else:
-        outcomes = tuple(_one_rig(t) for t in tasks)
-    return FamilyResult(tuple(s.title for s in specs), loads, outcomes, backend,
-                        time.perf_counter() - t0)  # fmt: skip

@@ -321,10 +321,12 @@ def test_one_pressure_and_another_area(tmp_path: Path):
 
 
 def test_no_force_column_names_what_is_needed(tmp_path: Path):
+    # neither pressures nor a force sensor: the paper's ramp log's columns that are missing,
+    # all at once, ready to paste (issue 11, point 15)
     log = _force_log(tmp_path, ("t [s]", "u_A [V]", "u_B [V]", "x [m]"))
     r = runner.invoke(app, ["breakaway", str(log)])
     assert r.exit_code == 1
-    assert "no force" in r.stderr and "force sensor column F" in r.stderr
+    assert "--col p_A=NAME --col p_B=NAME" in r.stderr
     assert "Traceback" not in r.output
 
 

@@ -152,9 +152,8 @@ def test_step_fit_labels_and_units(step_run, tmp_path):
     assert axr.get_ylabel() == "residual [kPa]"  # was "residual", no unit
     assert axk.get_ylabel() == "K_p\n[MPa/V]"
     title = fig._suptitle.get_text()
-    assert (
-        "K_p = 0.2217 MPa/V" in title and "theta = 8.66 ms" in title and "T_p = 0.1505 s" in title
-    )
+    # fit-step on the shipped log (simulator truth 0.15 s, 0.22 MPa/V, 10 ms)
+    assert "K_p = 0.22 MPa/V" in title and "theta = 9.83 ms" in title and "T_p = 0.1501 s" in title
     # one gain per step, in MPa/V, the reversal marked
     texts = [t.get_text() for t in axk.texts]
     res = step_run.result
@@ -174,14 +173,20 @@ def test_step_fit_residual_is_the_fit_not_the_start_up(step_run):
     d = step_run.data
     r_kpa = (d["p"] - yhat) * 1e-3
     i_end = startup_end(d.t, d["p"] - yhat, step_run.result.steps[0].step.t, 0.15)
-    # the shipped log starts while the pressure still rises: 0.3-0.4 s not at rest
-    assert 0.25 < d.t[i_end] - d.t[0] < 0.45
+    # the shipped log starts while the pressure still rises. fit-step models that as a free
+    # initial state of the lag (issue 11, point 9): its own model leaves no start-up ...
+    from epid.identify.step import predict
+
+    y_fit = predict(step_run.result, d.t, d["u"])
+    assert startup_end(d.t, d["p"] - y_fit, step_run.result.steps[0].step.t, 0.15) == 0
+    # ... while against a model at rest from the first sample, 0.3-0.6 s are not at rest
+    assert 0.25 < d.t[i_end] - d.t[0] < 0.6
     lo, hi = axr.get_ylim()
     rest = np.abs(r_kpa[i_end:]).max()
     assert_allclose(hi, 1.15 * rest) and lo == -hi
     assert np.abs(r_kpa[:i_end]).max() > 3 * hi  # the start-up's -55 kPa is off the scale
     note = next(t.get_text() for t in axr.texts)
-    assert note.strip().startswith("start-up: -54.6 kPa")
+    assert note.strip().startswith("start-up: -56.8 kPa")
 
 
 def test_startup_detector_leaves_a_log_at_rest_alone():

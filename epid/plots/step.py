@@ -76,20 +76,22 @@ class StepAxes:
 
 def draw_step_fit(
     result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
-    axes: StepAxes = StepAxes(), title: str | None = None,
+    axes: StepAxes = StepAxes(), title: str | None = None, t_label: str = "t [s]",
 ) -> Any:  # fmt: skip
     """The figure (matplotlib Figure).
 
     ``result`` is an :class:`epid.identify.step.StepFitResult`; ``yhat`` its model output
     at ``t`` (:func:`epid.identify.step.step_model`); values in SI (or raw) units,
-    converted by ``axes``.
+    converted by ``axes``. The time axis is the log's own time (``t_label``). Steps left
+    out of the joint fit (outside the valve's linear range) are marked grey.
     """
     steps = list(result.steps)
+    marks = list(getattr(result, "all_steps", ())) or [s.step for s in steps]
     upright = len(steps) > _HORIZONTAL_LABELS
     fig, (ax, axk, axr) = figure(3, 1, sharex=True, figsize=(8, 6.6),
                                  height_ratios=[2.2, 0.55 if upright else 0.28, 1.1])  # fmt: skip
     k = _thin(t.size)
-    t0 = t[0]
+    t0 = 0.0  # the log's own time, not re-zeroed (issue 11, point 10)
     tt = t[k] - t0
     ax.plot(tt, y[k] * axes.y_scale, ".", ms=1.5, color="0.55", label="data")
     ax.plot(tt, yhat[k] * axes.y_scale, "-", lw=1.4, color="C0", label="model")
@@ -99,15 +101,16 @@ def draw_step_fit(
     axu.set_ylabel(f"command {axes.u_name} [{axes.u_unit}]", color="C2")
 
     resid = y - yhat
-    i_end = startup_end(t, resid, steps[0].step.t, result.T_p) if steps else 0
+    i_end = startup_end(t, resid, marks[0].t, result.T_p) if marks else 0
     if i_end:
         t_end = t[i_end - 1] - t0
         for a in (ax, axr):
             a.axvspan(0.0, t_end, color="0.9", zorder=0)
         ax.axvspan(0.0, 0.0, color="0.9", label="start-up (not at rest): not modelled")
     for a in (ax, axk, axr):
-        for s in steps:
-            a.axvline(s.step.t - t0, color="C3" if s.step.reversal else "C1", lw=0.8, ls="--")
+        for st in marks:
+            color = "0.6" if getattr(st, "outside", "") else ("C3" if st.reversal else "C1")
+            a.axvline(st.t - t0, color=color, lw=0.8, ls="--")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = axu.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=4,
@@ -151,13 +154,13 @@ def draw_step_fit(
                  va="top" if worst > 0 else "bottom", transform=axr.get_xaxis_transform(),
                  )  # fmt: skip
     axr.set_ylabel(f"residual [{axes.res_unit}]")
-    axr.set_xlabel("t [s] (from the first sample)")
+    axr.set_xlabel(t_label)
     return fig
 
 
 def plot_step_fit(
     result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray, path: Path,
-    axes: StepAxes = StepAxes(), title: str | None = None,
+    axes: StepAxes = StepAxes(), title: str | None = None, t_label: str = "t [s]",
 ) -> Path:  # fmt: skip
     """Write :func:`draw_step_fit` as PNG."""
-    return save(draw_step_fit(result, t, u, y, yhat, axes, title), path)
+    return save(draw_step_fit(result, t, u, y, yhat, axes, title, t_label), path)
