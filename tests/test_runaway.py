@@ -154,3 +154,19 @@ def test_a_slide_too_short_gives_no_F_c():
     )  # fmt: skip
     assert r.F_c is None and "slide lasts only" in r.note
     assert math.isnan(r.ci[0])
+
+
+def test_two_runs_one_way_are_averaged_by_their_errors():
+    # hand-made: 20 N (se 0.1) and 21 N (se 0.2): weights 4:1 -> 20.2 N, se sqrt(0.8^2 0.01
+    # + 0.2^2 0.04) = 0.0894 N; the corners average the same way
+    from epid.identify.runaway import Runaway, combine
+
+    def run(F_c: float, se: float, corners: tuple) -> Runaway:
+        return Runaway(1, F_c, (F_c - 3 * se, F_c + 3 * se), se, corners, 0.0, 1.0, 0.1,
+                       0.12, 5, 8)  # fmt: skip
+
+    c = combine([run(20.0, 0.1, (19.0, 19.5, 20.5, 21.0)), run(21.0, 0.2, (20.0,) * 4)])
+    assert_allclose([c.F_c, c.stderr], [20.2, math.sqrt(0.8**2 * 0.01 + 0.2**2 * 0.04)])
+    assert_allclose(c.corners, [19.2, 19.6, 20.4, 20.8])
+    assert c.dof == 16 and c.ci[0] < 19.2 and c.ci[1] > 20.8
+    assert combine([]) is None
