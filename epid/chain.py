@@ -33,7 +33,7 @@ from typing import Any
 
 from epid.errors import EpidError
 from epid.manifest import Manifest
-from epid.params import Project, save_project
+from epid.params import Project
 from epid.report import Comparison, Report, Verdict, write_report
 
 
@@ -107,6 +107,7 @@ def run_chain(
     pil: bool | None = None,
     progress: Progress | None = None,
     command: str = "epid run",
+    keep_gains: bool = False,
 ) -> ChainResult:
     """Run every stage on the logs of ``manifest`` and write the results into ``out``.
 
@@ -114,6 +115,8 @@ def run_chain(
     the C in ``out/c-unloaded``, ``out/c-loaded`` (the paper's law) and
     ``out/c-unloaded-improved``, ``out/c-loaded-improved``, and ``out/report.html``.
     ``pil``: run the PIL check (None: when its tools are installed; False: --no-pil).
+    ``keep_gains``: use the project's controller gains instead of tuning them (a stage note
+    warns when they were tuned for other values than the identified ones).
     """
     from epid import workflow as wf
 
@@ -135,7 +138,9 @@ def run_chain(
             r = run(entry)
             p = plot(r, fig / f"{key}.png")
             source = f"epid {name} {entry.file.name}, in {command}"
-            res.project = wf.apply_updates(res.project, updates(r), source)
+            res.project = wf.apply_updates(
+                res.project, updates(r), source, command=name.split()[0], read=r.info.get("read")
+            )
             return r, "", p
 
         return _stage(res, name, entry.file, say, go)
@@ -166,10 +171,12 @@ def run_chain(
           lambda r: wf.friction_updates(r, res.project, entry.loaded if entry else False),
           lambda r, p: plot_friction(r.result, p))  # fmt: skip
 
-    _tune_stages(res, say, fig, command)
+    _tune_stages(res, say, fig, command, keep_gains)
     _closed_loop_stages(res, say, fig)
     _export_stages(res, say, pil, command)
-    res.project_file = save_project(res.project, out / "epid.toml")
+    from epid.projectfile import new_project_text, write_project_text
+
+    res.project_file = write_project_text(out / "epid.toml", new_project_text(res.project))
     res.comparisons = comparisons(res)
     res.report = write_report(build_report(res), out / "report.html")
     return res
@@ -178,22 +185,32 @@ def run_chain(
 # -------------------------------------------------------------------------- tune
 
 
-def _tune_stages(res: ChainResult, say: Progress, fig: Path, command: str) -> None:
+def _tune_stages(
+    res: ChainResult, say: Progress, fig: Path, command: str, keep_gains: bool = False
+) -> None:
     from epid.plots.tune import plot_tuning
+    from epid.provenance import check_gains, gains_for, tuned_project
     from epid.tuning import linear_responses, tune
 
     for loaded in (False, True):
         name = f"tune{' --loaded' if loaded else ''}"
 
         def go(loaded: bool = loaded, name: str = name) -> tuple[Any, str, Path | None]:
-            t = tune(res.project, loaded)
-            section = "controller.loaded" if loaded else "controller.unloaded"
-            values = {k: getattr(t, k) for k in ("K_R", "T_1", "T_D", "D2", "D3", "D4")}
-            res.project = res.project.updated(section, values, source=f"epid {name}, in {command}")
+            before = check_gains(res.project, loaded)
+            if keep_gains:
+                _, _, warns = gains_for(res.project, loaded, keep_gains=True)
+                c = res.project.controller(loaded)
+                note = f"--keep-gains: K_R {c.K_R:.4g}, T_1 {c.T_1:.4g} s, T_D {c.T_D:.4g} s"
+                return None, "; ".join([note, *warns]), None
+            c = res.project.controller(loaded)
+            t = tune(res.project, loaded, D2=c.D2, D3=c.D3, D4=c.D4)
+            res.project = tuned_project(res.project, t, source=f"epid {name}, in {command}")
             p = plot_tuning(
                 t, *linear_responses(t), fig / f"tune_{'loaded' if loaded else 'unloaded'}.png"
             )
             note = f"K_R {t.K_R:.4g}, T_1 {t.T_1:.4g} s, T_D {t.T_D:.4g} s"
+            if before.stale:
+                note += f" (retuned: the project's gains were for other values: {before.what()})"
             return t, note, p
 
         _stage(res, name, None, say, go)
@@ -327,7 +344,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
                 f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key), f"controller.{which}", key
             )
         st = _done(res, f"tune{' --loaded' if loaded else ''}")
-        if st is not None:
+        if st is not None and st.result is not None:
             add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
                 note="paper: 'around 0.5'")  # fmt: skip
     for case, r in res.closed_loop.items():

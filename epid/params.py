@@ -1,10 +1,13 @@
-"""The project file: every parameter of the drive, its unit and where it came from.
+"""The project file: every parameter of the drive, its unit, its plausible range and where it
+came from.
 
-The project file is TOML (``./epid.toml`` by default, ``--project PATH`` everywhere). Keys
-are the paper's symbols and values are in SI units. A file may hold only some keys; the
-others take the defaults below, which are the paper's Table 1 and its identified values.
+The project file is TOML. Which file a command uses is :func:`epid.projectfile.find_project`'s
+rule (``--project``, else ``$EPID_PROJECT``, else ``./epid.toml``, else the nearest
+``epid.toml`` in a parent folder, else the paper's defaults). Keys are the paper's symbols and
+values are in SI units. A file may hold only some keys; the others take the defaults below,
+which are the paper's Table 1 and its identified values.
 
-Sections (see the dataclasses for every key, unit and default)::
+Sections (see the dataclasses for every key, unit, range and default)::
 
     [plant]               Table 1, plus the stroke
     [pressure]            T_p, K_p of the pressure lag K_p/(T_p s + 1), Eq. 8
@@ -14,7 +17,20 @@ Sections (see the dataclasses for every key, unit and default)::
     [friction.loaded]     the same with the load block on the slider (Figure 5b)
     [controller.unloaded] I-PD gains by the damping optimum, Eq. 15
     [controller.loaded]
-    [sources]             "section.key" = "where the value came from"
+    [columns]             role = column name (or 0-based index) of the user's logs
+    [units]               role = unit of that column (V, mm, bar, ...)
+    [sources]             "section.key" = "where the value came from", and
+                          "section@command" = "outputs <- the project values it read"
+
+Provenance (:meth:`Project.source`): a value with a ``[sources]`` entry shows that entry; a
+value present in the file without one shows as ``set in <file>``; only values absent from the
+file show as defaults (with the default's origin).
+
+Ranges: every key has a plausible range (``lo``, ``hi`` in SI, both inclusive unless the
+field says otherwise), chosen generously to admit every real rig of this kind (bores of 2.5 to
+350 mm, strokes of 10 mm to 10 m, 8- to 24-bit converters, sampling from 10 us to 1 s); a
+value outside it is refused with the range, so a typo (1e308, 1e-300) cannot reach the
+numerics or the C.
 
 Decisions where the paper is silent or inconsistent (also in the README):
 
@@ -31,7 +47,6 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import math
-import os
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -46,48 +61,70 @@ PAPER_ID = "paper, identified value"
 EPID = "epid default (the paper is silent; see README)"
 
 
-def _p(default: float, unit: str, doc: str, check: str = "positive", source: str = PAPER):
-    """A parameter field: default in SI, its unit, a one-line meaning and a check."""
-    return field(
-        default=default, metadata={"unit": unit, "doc": doc, "check": check, "source": source}
-    )
+def _p(
+    default: float,
+    unit: str,
+    doc: str,
+    lo: float,
+    hi: float,
+    source: str = PAPER,
+    *,
+    open_lo: bool = False,
+    open_hi: bool = False,
+):
+    """A parameter field: default in SI, its unit, a one-line meaning and its plausible range.
+
+    ``lo`` .. ``hi`` (SI) is inclusive unless ``open_lo`` / ``open_hi``; see the module
+    docstring for how the ranges were chosen.
+    """
+    meta = {"unit": unit, "doc": doc, "lo": lo, "hi": hi, "source": source,
+            "open_lo": open_lo, "open_hi": open_hi}  # fmt: skip
+    return field(default=default, metadata=meta)
 
 
 @dataclass(frozen=True)
 class Plant:
-    """Table 1 of the paper, in SI units."""
+    """Table 1 of the paper, in SI units, with each key's plausible range."""
 
-    A: float = _p(1.767e-4, "m^2", "piston cross-section (15 mm bore)")
-    V: float = _p(8.835e-5, "m^3", "total cylinder volume (A * stroke)")
-    p_s: float = _p(5.2e5, "Pa", "supply pressure (relative)")
-    p_0: float = _p(1.0e5, "Pa", "ambient pressure (absolute)")
-    m_p: float = _p(0.91, "kg", "piston and slider mass")
+    # bores of about 1 mm to 350 mm
+    A: float = _p(1.767e-4, "m^2", "piston cross-section (15 mm bore)", 1e-6, 0.1)
+    V: float = _p(8.835e-5, "m^3", "total cylinder volume (A * stroke)", 1e-8, 1.0)
+    p_s: float = _p(5.2e5, "Pa", "supply pressure (relative)", 1e4, 5e6)
+    # from a high mountain lab (30 kPa) to a pressurised room
+    p_0: float = _p(1.0e5, "Pa", "ambient pressure (absolute)", 3e4, 2e5)
+    m_p: float = _p(0.91, "kg", "piston and slider mass", 1e-3, 1e3)
     m_L: float = _p(
-        3.8, "kg", "load mass", source="paper, text: the 3.8 kg block (Table 1 prints 3.98)"
-    )
-    k_f: float = _p(65.0, "N*s/m", "viscous friction coefficient")
-    K_v: float = _p(0.825e-7, "kg/(s*Pa*V)", "valve flow coefficient, Eq. 4")
-    K_DA: float = _p(2.44e-3, "V/count", "D/A converter gain (12 bit)")
-    K_AD: float = _p(204.8, "count/V", "A/D converter gain (12 bit)")
-    K_m: float = _p(20.0, "V/m", "position measuring system gain")
-    T: float = _p(0.01, "s", "sampling time")
-    stroke: float = _p(0.5, "m", "cylinder stroke", source="paper, text")
+        3.8, "kg", "load mass", 0.0, 1e4,
+        source="paper, text: the 3.8 kg block (Table 1 prints 3.98)",
+    )  # fmt: skip
+    k_f: float = _p(65.0, "N*s/m", "viscous friction coefficient", 1e-3, 1e5)
+    K_v: float = _p(0.825e-7, "kg/(s*Pa*V)", "valve flow coefficient, Eq. 4", 1e-13, 1e-3)
+    # 8-bit over 10 V (0.04 V/count) down to 24-bit over 1 V
+    K_DA: float = _p(2.44e-3, "V/count", "D/A converter gain (12 bit)", 1e-8, 1.0)
+    K_AD: float = _p(204.8, "count/V", "A/D converter gain (12 bit)", 1.0, 1e8)
+    # a potentiometer over 10 m (0.5 V/m) up to an LVDT of 10 V/mm
+    K_m: float = _p(20.0, "V/m", "position measuring system gain", 1e-2, 1e5)
+    T: float = _p(0.01, "s", "sampling time", 1e-5, 1.0)
+    stroke: float = _p(0.5, "m", "cylinder stroke", 0.01, 10.0, source="paper, text")
 
 
 @dataclass(frozen=True)
 class Pressure:
     """The identified pressure lag K_p / (T_p s + 1), Eq. 8."""
 
-    T_p: float = _p(0.15, "s", "pressure time constant", source=PAPER_ID)
-    K_p: float = _p(0.22e6, "Pa/V", "forward gain dp/du on the linear part", source=PAPER_ID)
+    T_p: float = _p(0.15, "s", "pressure time constant", 1e-3, 100.0, source=PAPER_ID)
+    K_p: float = _p(
+        0.22e6, "Pa/V", "forward gain dp/du on the linear part", 1e3, 1e8, source=PAPER_ID
+    )
 
 
 @dataclass(frozen=True)
 class Transducer:
     """The pressure transducer line p = gain * u_p + offset, Eq. 9."""
 
-    gain: float = _p(0.248e6, "Pa/V", "slope of Eq. 9", source=PAPER_ID)
-    offset: float = _p(-0.273e6, "Pa", "offset of Eq. 9", check="any", source=PAPER_ID)
+    # 10 bar over 10 V (1e5 Pa/V) .. a 100 mV bridge over 1 MPa (1e7 Pa/V), generously
+    gain: float = _p(0.248e6, "Pa/V", "slope of Eq. 9", 1e2, 1e9, source=PAPER_ID)
+    offset: float = _p(-0.273e6, "Pa", "offset of Eq. 9", -1e7, 1e7, source=PAPER_ID)
 
 
 @dataclass(frozen=True)
@@ -98,28 +135,33 @@ class Valve:
     ``slope * (u - u_dz)`` and levels off at ``p_sat``; both corners are rounded by a
     quadratic blend of half-width ``knee_lo`` / ``knee_hi``. The falling branch is the rising
     branch moved left by ``width``. ``u_lo`` .. ``u_hi`` is the usable command range that
-    the controller limits its commands to (the paper's 1.1-3.2 V).
+    the controller limits its commands to (the paper's 1.1-3.2 V). Commands up to 24 V are
+    admitted (0-5 V, 0-10 V and 24 V-range valves).
     """
 
-    u_dz: float = _p(0.95, "V", "dead-zone end of the rising branch (line meets 0)", source=EPID)
-    u_lo: float = _p(1.1, "V", "usable range, lower end (controller limit)", source="paper, text")
-    u_hi: float = _p(3.2, "V", "usable range, upper end (controller limit)", source="paper, text")
-    slope: float = _p(0.22e6, "Pa/V", "slope of the linear part", source=PAPER_ID)
-    p_sat: float = _p(0.50e6, "Pa", "saturation pressure (below supply)", source=EPID)
-    width: float = _p(0.2, "V", "hysteresis loop width (play operator)", "nonneg", source=EPID)
-    knee_lo: float = _p(0.15, "V", "half-width of the rounded dead-zone corner", "nonneg", EPID)
-    knee_hi: float = _p(0.05, "V", "half-width of the rounded saturation corner", "nonneg", EPID)
+    u_dz: float = _p(0.95, "V", "dead-zone end of the rising branch (line meets 0)",
+                     -5.0, 24.0, EPID)  # fmt: skip
+    u_lo: float = _p(1.1, "V", "usable range, lower end (controller limit)", 0.0, 24.0,
+                     source="paper, text")  # fmt: skip
+    u_hi: float = _p(3.2, "V", "usable range, upper end (controller limit)", 0.0, 24.0,
+                     source="paper, text", open_lo=True)  # fmt: skip
+    slope: float = _p(0.22e6, "Pa/V", "slope of the linear part", 1e3, 1e8, PAPER_ID)
+    p_sat: float = _p(0.50e6, "Pa", "saturation pressure (below supply)", 1e3, 5e6, EPID)
+    width: float = _p(0.2, "V", "hysteresis loop width (play operator)", 0.0, 5.0, EPID)
+    knee_lo: float = _p(0.15, "V", "half-width of the rounded dead-zone corner", 0.0, 5.0, EPID)
+    knee_hi: float = _p(0.05, "V", "half-width of the rounded saturation corner", 0.0, 5.0, EPID)
 
 
 @dataclass(frozen=True)
 class Friction:
     """Stribeck friction, Eq. 2, and the controller's friction offset u_co."""
 
-    F_s: float = _p(35.0, "N", "breakaway (static) friction force", source=PAPER_ID)
-    F_c: float = _p(24.5, "N", "Coulomb friction force", source=EPID)
-    u_co: float = _p(1.85, "V", "offset command that starts the motion", source=PAPER_ID)
-    v_s: float = _p(0.02, "m/s", "Stribeck speed", source=EPID)
-    delta: float = _p(2.0, "1", "Stribeck exponent", source=EPID)
+    F_s: float = _p(35.0, "N", "breakaway (static) friction force", 0.0, 1e5, PAPER_ID,
+                    open_lo=True)  # fmt: skip
+    F_c: float = _p(24.5, "N", "Coulomb friction force", 0.0, 1e5, EPID)
+    u_co: float = _p(1.85, "V", "offset command that starts the motion", 0.0, 24.0, PAPER_ID)
+    v_s: float = _p(0.02, "m/s", "Stribeck speed", 1e-5, 10.0, EPID)
+    delta: float = _p(2.0, "1", "Stribeck exponent", 0.1, 10.0, EPID)
 
 
 LOADED_FRICTION = Friction(F_s=44.0, F_c=30.8, u_co=2.25)
@@ -129,12 +171,13 @@ LOADED_FRICTION = Friction(F_s=44.0, F_c=30.8, u_co=2.25)
 class Controller:
     """I-PD gains by the damping optimum (Eq. 15) and the characteristic ratios used."""
 
-    K_R: float = _p(10.45, "V/V", "proportional gain", source=PAPER_ID)
-    T_1: float = _p(0.138, "s", "integral time constant (= T_e)", source=PAPER_ID)
-    T_D: float = _p(0.043, "s", "derivative time constant", "nonneg", source=PAPER_ID)
-    D2: float = _p(0.37, "1", "characteristic ratio D2", "fraction", source=PAPER_ID)
-    D3: float = _p(0.5, "1", "characteristic ratio D3", "fraction", source=PAPER_ID)
-    D4: float = _p(0.5, "1", "characteristic ratio D4", "fraction", source=PAPER_ID)
+    K_R: float = _p(10.45, "V/V", "proportional gain", 1e-6, 1e6, PAPER_ID)
+    T_1: float = _p(0.138, "s", "integral time constant (= T_e)", 1e-4, 1e4, PAPER_ID)
+    T_D: float = _p(0.043, "s", "derivative time constant", 0.0, 1e3, PAPER_ID)
+    # the damping optimum uses ratios near 0.5 (0.37 aperiodic); any in 0.05 .. 0.95
+    D2: float = _p(0.37, "1", "characteristic ratio D2", 0.05, 0.95, PAPER_ID)
+    D3: float = _p(0.5, "1", "characteristic ratio D3", 0.05, 0.95, PAPER_ID)
+    D4: float = _p(0.5, "1", "characteristic ratio D4", 0.05, 0.95, PAPER_ID)
 
 
 LOADED_CONTROLLER = Controller(K_R=0.98, T_1=0.525, T_D=0.109)
@@ -152,11 +195,21 @@ SECTIONS: dict[str, tuple[str, type, Any]] = {
 }
 
 
+def _key_of(section: str, key: str) -> str:
+    return f"{section}.{key}"
+
+
 @dataclass(frozen=True)
 class Project:
     """All parameters of one drive; ``sources`` maps ``"section.key"`` to its origin.
 
-    Keys without an entry in ``sources`` are defaults; :meth:`source` says which.
+    ``in_file`` holds the ``"section.key"`` names present in the file it was read from
+    (``file_name``); :meth:`source` labels them ``set in <file>`` when ``sources`` has no
+    entry. ``base`` is the project as it was read (before :meth:`updated`): saving writes
+    only what differs from it (:func:`epid.projectfile.save_project`). ``columns`` and
+    ``column_units`` are the ``[columns]`` table (role -> column, role -> unit). ``sources``
+    also holds the ``"section@command"`` records of :mod:`epid.provenance`.
+    None of ``in_file``, ``file_name``, ``base`` take part in equality.
     """
 
     plant: Plant = field(default_factory=Plant)
@@ -168,6 +221,11 @@ class Project:
     controller_unloaded: Controller = field(default_factory=Controller)
     controller_loaded: Controller = LOADED_CONTROLLER
     sources: dict[str, str] = field(default_factory=dict)
+    columns: dict[str, str | int] = field(default_factory=dict)
+    column_units: dict[str, str] = field(default_factory=dict)
+    in_file: frozenset[str] = field(default=frozenset(), compare=False, repr=False)
+    file_name: str = field(default="", compare=False, repr=False)
+    base: Project | None = field(default=None, compare=False, repr=False)
 
     def friction(self, loaded: bool) -> Friction:
         return self.friction_loaded if loaded else self.friction_unloaded
@@ -182,14 +240,27 @@ class Project:
     def section(self, name: str) -> Any:
         return getattr(self, SECTIONS[name][0])
 
+    def value(self, name: str) -> float:
+        """The value of ``"section.key"``."""
+        section, _, key = name.rpartition(".")
+        return float(getattr(self.section(section), key))
+
     def source(self, section: str, key: str) -> str:
-        """Where ``section.key`` came from: a recorded source or the default's origin."""
-        recorded = self.sources.get(f"{section}.{key}")
+        """Where ``section.key`` came from: its ``[sources]`` entry, ``set in <file>`` when
+        the file holds the key without one, else ``default: <origin of the default>``."""
+        recorded = self.sources.get(_key_of(section, key))
         if recorded:
             return recorded
+        if _key_of(section, key) in self.in_file:
+            return f"set in {self.file_name or 'the project file'}"
         cls = SECTIONS[section][1]
         meta = {f.name: f.metadata for f in fields(cls)}[key]
         return "default: " + meta["source"]
+
+    def is_default(self, section: str, key: str) -> bool:
+        """True when ``section.key`` is neither in the file nor recorded by a command."""
+        name = _key_of(section, key)
+        return name not in self.in_file and not self.sources.get(name)
 
     def updated(self, section: str, values: dict[str, float], source: str) -> Project:
         """A copy with ``values`` set in ``section`` and their source recorded.
@@ -207,8 +278,19 @@ class Project:
         _check_section(section, new, "the update")
         stamp = f"{source} ({_dt.date.today().isoformat()})"
         sources = dict(self.sources)
-        sources.update({f"{section}.{k}": stamp for k in values})
-        return dataclasses.replace(self, **{attr: new, "sources": sources})
+        sources.update({_key_of(section, k): stamp for k in values})
+        base = self.base if self.base is not None else self._as_base()
+        return dataclasses.replace(self, **{attr: new, "sources": sources, "base": base})
+
+    def with_sources(self, entries: dict[str, str]) -> Project:
+        """A copy with extra ``[sources]`` entries (``"section@command"`` records)."""
+        for k, v in entries.items():
+            _check_source(k, v, "the update")
+        base = self.base if self.base is not None else self._as_base()
+        return dataclasses.replace(self, sources={**self.sources, **entries}, base=base)
+
+    def _as_base(self) -> Project:
+        return dataclasses.replace(self, base=None)
 
     def rows(self) -> list[tuple[str, str, float, str, str, str]]:
         """(section, key, value SI, unit, meaning, source) for every parameter."""
@@ -229,6 +311,15 @@ class Project:
         return out
 
 
+def parameter_range(section: str, key: str) -> tuple[float, float, str]:
+    """(lo, hi, text) of a key's plausible range, e.g. ``(1e-06, 0.1, "1e-06 .. 0.1 m^2")``."""
+    meta = {f.name: f.metadata for f in fields(SECTIONS[section][1])}[key]
+    lo, hi = meta["lo"], meta["hi"]
+    left = "(" if meta["open_lo"] else ""
+    right = ")" if meta["open_hi"] else ""
+    return lo, hi, f"{left}{lo:g}{' excl.' if left else ''} .. {hi:g}{right} {meta['unit']}"
+
+
 # ---------------------------------------------------------------------------- checks
 
 
@@ -242,23 +333,26 @@ def _check_value(cls: type, section: str, key: str, value: Any, where: str) -> N
             f"{where}: [{section}] {key} must be a number in {specs[key]['unit']}, "
             f"got {type(value).__name__} {value!r}"
         )
-    v = float(value)
-    check = specs[key]["check"]
+    try:
+        v = float(value)
+    except OverflowError:  # a TOML integer beyond float
+        v = math.inf
+    m = specs[key]
+    lo, hi = m["lo"], m["hi"]
     bad = (
         not math.isfinite(v)
-        or (check == "positive" and v <= 0)
-        or (check == "nonneg" and v < 0)
-        or (check == "fraction" and not 0 < v < 1)
+        or v < lo
+        or v > hi
+        or (m["open_lo"] and v == lo)
+        or (m["open_hi"] and v == hi)
     )
     if bad:
-        need = {
-            "positive": "a positive number",
-            "nonneg": "zero or positive",
-            "fraction": "between 0 and 1 (exclusive)",
-            "any": "a finite number",
-        }[check]
+        span = f"{lo:g} .. {hi:g} {m['unit']}"
+        if m["open_lo"] and lo == 0:
+            span = f"above 0 and at most {hi:g} {m['unit']}"
         raise DataError(
-            f"{where}: [{section}] {key} = {value!r} is not physical; it must be {need}"
+            f"{where}: [{section}] {key} = {value!r} is outside the plausible range {span} "
+            f"({m['doc']}); check its unit (SI) and digits"
         )
 
 
@@ -275,24 +369,82 @@ def _check_section(section: str, obj: Any, where: str) -> None:
         )
 
 
+def _check_source(k: str, v: Any, where: str) -> None:
+    sec, at, cmd = k.partition("@")
+    if at:
+        if sec not in SECTIONS or not cmd:
+            raise DataError(f"{where}: [sources] names an unknown record '{k}'")
+    else:
+        sec, _, key = k.rpartition(".")
+        if sec not in SECTIONS or key not in {f.name for f in fields(SECTIONS[sec][1])}:
+            raise DataError(f"{where}: [sources] names an unknown parameter '{k}'")
+    if not isinstance(v, str):
+        raise DataError(f"{where}: [sources] '{k}' must be a text")
+
+
+def _check_columns(body: Any, where: str) -> tuple[dict[str, str | int], dict[str, str]]:
+    """The ``[columns]`` table: role = column name or 0-based index, ``units`` = {role = unit}."""
+    from epid.logs import ROLES, UNITS, _canonical_unit
+
+    if not isinstance(body, dict):
+        raise DataError(f'{where}: [columns] must be a table of role = "column name"')
+    columns: dict[str, str | int] = {}
+    units: dict[str, str] = {}
+    for role, value in body.items():
+        if role == "units":
+            if not isinstance(value, dict):
+                raise DataError(f'{where}: [columns.units] must be a table of role = "unit"')
+            for r, u in value.items():
+                if r not in ROLES:
+                    raise DataError(
+                        f"{where}: [columns.units] unknown role '{r}'; known roles: "
+                        f"{', '.join(ROLES)}"
+                    )
+                allowed = UNITS[ROLES[r].kind]
+                if not isinstance(u, str) or _canonical_unit(u) not in allowed:
+                    raise DataError(
+                        f"{where}: [columns.units] {r} = {u!r}: unknown unit for "
+                        f"{ROLES[r].what}; known units: {', '.join(allowed)}"
+                    )
+                units[r] = u
+            continue
+        if role not in ROLES:
+            raise DataError(
+                f"{where}: [columns] unknown role '{role}'; known roles: {', '.join(ROLES)}"
+            )
+        if isinstance(value, bool) or not isinstance(value, str | int) or value == "":
+            raise DataError(
+                f"{where}: [columns] {role} must be a column name (text) or a 0-based index, "
+                f"got {value!r}"
+            )
+        if isinstance(value, int) and value < 0:
+            raise DataError(f"{where}: [columns] {role} = {value}: an index counts from 0")
+        columns[role] = value
+    return columns, units
+
+
 # ------------------------------------------------------------------------------ file I/O
 
 
 def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
-    """Build a :class:`Project` from the parsed TOML mapping, checking every key."""
+    """Build a :class:`Project` from the parsed TOML mapping, checking every key.
+
+    The result knows which keys the mapping held (``in_file``) and is its own ``base``.
+    """
     kwargs: dict[str, Any] = {}
     flat: dict[str, Any] = {}
     for top, body in data.items():
-        if top == "sources":
+        if top in ("sources", "columns"):
             continue
         if top in ("friction", "controller") and isinstance(body, dict):
             for sub, inner in body.items():
                 flat[f"{top}.{sub}"] = inner
         else:
             flat[top] = body
+    in_file: set[str] = set()
     for name, body in flat.items():
         if name not in SECTIONS:
-            known = ", ".join(f"[{s}]" for s in SECTIONS)
+            known = ", ".join(f"[{s}]" for s in (*SECTIONS, "columns", "sources"))
             raise DataError(f"{where}: unknown section [{name}]; known sections: {known}")
         if not isinstance(body, dict):
             raise DataError(f"{where}: [{name}] must be a table of keys")
@@ -302,20 +454,42 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
         obj = dataclasses.replace(default, **{k: float(v) for k, v in body.items()})
         _check_section(name, obj, where)
         kwargs[attr] = obj
+        in_file.update(_key_of(name, k) for k in body)
     sources = data.get("sources", {})
     if not isinstance(sources, dict):
         raise DataError(f'{where}: [sources] must be a table of "section.key" = "text"')
     for k, v in sources.items():
-        sec, _, key = k.rpartition(".")
-        if sec not in SECTIONS or key not in {f.name for f in fields(SECTIONS[sec][1])}:
-            raise DataError(f"{where}: [sources] names an unknown parameter '{k}'")
-        if not isinstance(v, str):
-            raise DataError(f"{where}: [sources] '{k}' must be a text")
-    return Project(**kwargs, sources=dict(sources))
+        _check_source(k, v, where)
+    if "columns" in data:
+        kwargs["columns"], kwargs["column_units"] = _check_columns(data["columns"], where)
+    proj = Project(
+        **kwargs, sources=dict(sources), in_file=frozenset(in_file), file_name=Path(where).name
+    )
+    return dataclasses.replace(proj, base=proj)
+
+
+def read_project_text(path: Path) -> str:
+    """The text of a project file; a folder, a missing file or bad bytes are a DataError."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"{path}: cannot read the project file ({exc})") from None
+
+
+def parse_project(text: str, where: str) -> Project:
+    """A :class:`Project` from the text of a project file (``where`` names it in errors)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DataError(f"{where}: not valid TOML ({exc})") from None
+    return project_from_dict(data, where=where)
 
 
 def load_project(path: Path | None = None, *, allow_missing: bool = True) -> Project:
     """Read a project file; a missing default file means all defaults.
+
+    Which file a command uses is :func:`epid.projectfile.find_project`'s rule; this reads
+    one given file.
 
     Parameters
     ----------
@@ -333,25 +507,27 @@ def load_project(path: Path | None = None, *, allow_missing: bool = True) -> Pro
                 f"'epid params --init --project {path}'"
             )
         return Project()
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise DataError(f"{path}: not valid TOML ({exc})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: cannot read the project file ({exc})") from None
-    return project_from_dict(data, where=str(path))
+    return parse_project(read_project_text(path), str(path))
 
 
 def _toml_value(v: Any) -> str:
     if isinstance(v, float):
         return repr(v)
+    if isinstance(v, int):
+        return str(v)
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     raise TypeError(v)
 
 
+def key_comment(section: str, key: str) -> str:
+    """The comment written beside a key: unit, meaning and plausible range."""
+    meta = {f.name: f.metadata for f in fields(SECTIONS[section][1])}[key]
+    return f"{meta['unit']}: {meta['doc']}; range {parameter_range(section, key)[2]}"
+
+
 def dumps_project(project: Project) -> str:
-    """The complete project file as TOML text, one commented key per line."""
+    """The complete project file as TOML text, one commented key per line (every key)."""
     lines = [
         "# epid project file: values in SI units, keys are the paper's symbols.",
         "# 'epid params' shows each value in engineering units with its source.",
@@ -361,7 +537,13 @@ def dumps_project(project: Project) -> str:
         lines += ["", f"[{name}]"]
         for f in fields(cls):
             val = _toml_value(float(getattr(obj, f.name)))
-            lines.append(f"{f.name} = {val:<24} # {f.metadata['unit']}: {f.metadata['doc']}")
+            lines.append(f"{f.name} = {val:<24} # {key_comment(name, f.name)}")
+    if project.columns or project.column_units:
+        lines += ["", "[columns]"]
+        lines += [f"{r} = {_toml_value(c)}" for r, c in project.columns.items()]
+        if project.column_units:
+            lines += ["", "[columns.units]"]
+            lines += [f"{r} = {_toml_value(u)}" for r, u in project.column_units.items()]
     if project.sources:
         lines += ["", "[sources]"]
         for k in sorted(project.sources):
@@ -370,13 +552,12 @@ def dumps_project(project: Project) -> str:
 
 
 def save_project(project: Project, path: Path | None = None) -> Path:
-    """Write the whole project file atomically (temporary file, then rename)."""
-    path = Path(path) if path is not None else DEFAULT_PROJECT
-    text = dumps_project(project)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise DataError(f"{path}: cannot write the project file ({exc})") from None
-    return path
+    """Save ``project`` into ``path`` (default ``./epid.toml``), editing, not regenerating.
+
+    See :func:`epid.projectfile.save_project`: only the values that differ from what was
+    read (``project.base``) and their ``[sources]`` lines are written, under a lock, through
+    a unique temporary file, fsync and rename; the previous file is kept as ``NAME.bak``.
+    """
+    from epid.projectfile import save_project as _save
+
+    return _save(project, path if path is not None else DEFAULT_PROJECT)

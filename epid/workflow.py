@@ -17,6 +17,7 @@ from typing import Any
 
 from epid.errors import DataError, EpidWarning, UsageError
 from epid.params import Project
+from epid.provenance import records_reads, with_records
 
 Columns = Mapping[str, str | int] | None
 Units = Mapping[str, str] | None
@@ -32,9 +33,34 @@ class Run:
     info: dict[str, Any]
 
 
+def _read(log: Path, roles: list[str], optional: list[str] | None = None, *, project: Project,
+          columns: Columns, units: Units, **kwargs: Any) -> Any:  # fmt: skip
+    """:func:`epid.logs.read_log` with the project's ``[columns]`` map under the given one.
+
+    The given ``columns`` / ``units`` (``--col``, ``--unit``, a manifest's) win over the
+    project's. A project column for an optional role that this log lacks is dropped (the
+    map names the rig's columns; not every log has all of them).
+    """
+    from epid.logs import read_log
+
+    optional = list(optional or [])
+    cols = {**project.columns, **dict(columns or {})}
+    unts = {**project.column_units, **dict(units or {})}
+    soft = [r for r in optional if r in project.columns and r not in (columns or {})]
+    try:
+        return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
+    except DataError:
+        if not soft:
+            raise
+    for r in soft:
+        cols.pop(r, None)
+    return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
+
+
 # ----------------------------------------------------------------------------- fit-step
 
 
+@records_reads
 def fit_step_file(
     log: Path,
     project: Project,
@@ -51,9 +77,9 @@ def fit_step_file(
     non-pressure output before any fitting.
     """
     from epid.identify.step import fit_step
-    from epid.logs import read_log
 
-    data = read_log(log, ["u", "p"], columns=columns, units=units, transducer=project.transducer)
+    data = _read(log, ["u", "p"], project=project, columns=columns, units=units,
+                 transducer=project.transducer)  # fmt: skip
     y_unit = data.units["p"] if data.units["p"] in ("Pa", "V") else "raw"
     u_unit = data.units["u"] if data.units["u"] == "V" else "raw"
     pressure = y_unit == "Pa"
@@ -115,15 +141,15 @@ def plot_fit_step(run: Run, path: Path) -> Path:
 # ---------------------------------------------------------------------------- calibrate
 
 
+@records_reads
 def calibrate_file(
     log: Path, project: Project, *, columns: Columns = None, units: Units = None
 ) -> Run:
     """``epid calibrate``: the transducer line p = gain * u_p + offset (Eq. 9)."""
     from epid.identify.calibration import fit_calibration
-    from epid.logs import read_log
 
-    data = read_log(
-        log, ["u_p", "p_ref"], optional=["t"], columns=columns, units=units,
+    data = _read(
+        log, ["u_p", "p_ref"], ["t"], project=project, columns=columns, units=units,
         transducer=project.transducer, min_rows=2,
     )  # fmt: skip
     if data.units["u_p"] != "V":
@@ -175,6 +201,7 @@ def _sweep_roles(data: Any, log: Path, valve: str | None) -> tuple[str, str]:
     return "u", "p"
 
 
+@records_reads
 def hysteresis_file(
     log: Path,
     project: Project,
@@ -188,17 +215,17 @@ def hysteresis_file(
     ``info``: ``u_role``, ``p_role`` (the columns used).
     """
     from epid.identify.hysteresis import fit_hysteresis
-    from epid.logs import read_log
 
     tr = project.transducer
     if valve is None:
-        data = read_log(
-            log, ["u"], optional=["t", "p", "u_B", "p_B"], columns=columns, units=units,
+        data = _read(
+            log, ["u"], ["t", "p", "u_B", "p_B"], project=project, columns=columns, units=units,
             transducer=tr,
         )  # fmt: skip
     else:
         roles = [f"u_{valve}", f"p_{valve}"]
-        data = read_log(log, roles, optional=["t"], columns=columns, units=units, transducer=tr)
+        data = _read(log, roles, ["t"], project=project, columns=columns, units=units,
+                     transducer=tr)  # fmt: skip
     u_role, p_role = _sweep_roles(data, log, valve)
     if data.units[p_role] != "Pa":
         raise DataError(
@@ -222,17 +249,17 @@ def hysteresis_updates(run: Run) -> dict[str, dict[str, float]]:
 # ---------------------------------------------------------------------------- breakaway
 
 
+@records_reads
 def breakaway_file(
     log: Path, project: Project, *, columns: Columns = None, units: Units = None
 ) -> Run:
     """``epid breakaway``: F_s and u_co at each motion onset of a ramp log (Figure 5)."""
     from epid.identify.breakaway import find_breakaways
-    from epid.logs import read_log
     from epid.valve import Curve
 
     pl = project.plant
-    data = read_log(
-        log, ["u_A", "u_B", "p_A", "p_B", "x"], columns=columns, units=units,
+    data = _read(
+        log, ["u_A", "u_B", "p_A", "p_B", "x"], project=project, columns=columns, units=units,
         transducer=project.transducer, K_m=pl.K_m,
     )  # fmt: skip
     res = find_breakaways(
@@ -269,6 +296,7 @@ def plot_breakaway(run: Run, path: Path) -> Path:
 # ----------------------------------------------------------------------------- friction
 
 
+@records_reads
 def friction_file(
     log: Path,
     project: Project,
@@ -283,7 +311,6 @@ def friction_file(
     ``info``: ``area`` (m^2, the piston area used).
     """
     from epid.identify.friction import friction_from_log
-    from epid.logs import read_log
 
     if area is not None and not area > 0:
         raise UsageError(f"--area {area}: the piston area must be positive (m^2)")
@@ -292,8 +319,8 @@ def friction_file(
         if "p_A" in columns:
             raise UsageError("--col p and --col p_A name the same chamber; give one of them")
         optional = ["p", "p_B"]
-    data = read_log(
-        log, ["x", "F"], optional, columns=columns, units=units,
+    data = _read(
+        log, ["x", "F"], optional, project=project, columns=columns, units=units,
         transducer=project.transducer, K_m=project.plant.K_m,
     )  # fmt: skip
     p_A = data["p"] if "p" in data else (data["p_A"] if "p_A" in data else None)
@@ -340,8 +367,22 @@ def friction_updates(run: Run, project: Project, loaded: bool) -> dict[str, dict
 # ------------------------------------------------------------------------------ saving
 
 
-def apply_updates(project: Project, updates: dict[str, dict[str, float]], source: str) -> Project:
-    """The project with every section's values set and their source recorded."""
+def apply_updates(
+    project: Project,
+    updates: dict[str, dict[str, float]],
+    source: str,
+    *,
+    command: str | None = None,
+    read: dict[str, float] | None = None,
+) -> Project:
+    """The project with every section's values set and their source recorded.
+
+    With ``command`` and ``read`` (a run's ``info["read"]``), each updated section also
+    gets its ``"section@command"`` record of what was read (:mod:`epid.provenance`), so
+    ``epid params --check`` can tell when the values it read change later.
+    """
     for section, values in updates.items():
         project = project.updated(section, values, source=source)
+    if command is not None:
+        project = with_records(project, updates, command, read)
     return project

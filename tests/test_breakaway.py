@@ -173,6 +173,7 @@ def test_both_valves_ramping():
 
 def test_cli_save_and_offset_choice(tmp_path: Path):
     proj = tmp_path / "rig.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     log = str(DATA / "ramp_loaded.csv")
     r = runner.invoke(app, ["breakaway", log, "--loaded", "--save", "--project", str(proj)])
     assert r.exit_code == 0, r.output

@@ -192,6 +192,7 @@ def test_cli_recovers_eq9_from_the_shipped_calibration():
 
 def test_cli_save_and_plot(tmp_path):
     proj = tmp_path / "rig.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     png = tmp_path / "cal.png"
     args = ["calibrate", str(DATA / "calibration.csv"), "--project", str(proj)]
     r = runner.invoke(app, [*args, "--save", "--plot", str(png)])
@@ -327,6 +328,7 @@ def test_property_cli_random_csv_exits_cleanly(tmp_path, header, rows):
     f = tmp_path / "cal.csv"
     text = (header + "\n" if header else "") + "".join(",".join(r) + "\n" for r in rows)
     f.write_text(text)
+    (tmp_path / "none.toml").write_text("")  # an empty project: the paper's values
     r = runner.invoke(app, ["calibrate", str(f), "--project", str(tmp_path / "none.toml")])
     assert r.exit_code in (0, 1, 2), r.output
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)

@@ -262,7 +262,7 @@ def test_cli_check_json(tmp_path):
     out = tmp_path / "c"
     res = runner.invoke(app, ["export-c", "--loaded", "--out", str(out), "--check", "--json"])
     assert res.exit_code == 0, res.output
-    data = json.loads(res.output)
+    data = json.loads(res.stdout)
     assert data["check"]["passed"] is True and data["case"] == "loaded"
     assert data["check"]["checks"]["SIL"]["status"] == "pass"
     assert data["units"]["check.checks.SIL.rms_position_diff"] == "m"
@@ -516,7 +516,7 @@ def test_cli_law_option(tmp_path):
     out = tmp_path / "c"
     res = runner.invoke(app, ["export-c", "--law", "improved", "--out", str(out), "--json"])
     assert res.exit_code == 0, res.output
-    assert json.loads(res.output)["law"] == "improved"
+    assert json.loads(res.stdout)["law"] == "improved"
     text = (out / "epid_ctrl.h").read_text()
     assert "#define EPID_LAW_IMPROVED 1" in text and "--law improved" in text
     res = runner.invoke(app, ["export-c", "--law", "pid", "--out", str(tmp_path / "d")])

@@ -88,6 +88,7 @@ def test_no_segments():
 
 def test_cli_shipped_log_json_and_save(tmp_path: Path):
     proj = tmp_path / "rig.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     png = tmp_path / "f.png"
     r = runner.invoke(
         app,
@@ -141,6 +142,7 @@ def test_cli_save_refuses_partial_fit(tmp_path: Path):
     args = ["friction", str(DELFT), "--col", "t=0", "--col", "x=4", "--col", "p_B=5",
             "--col", "F=6", "--unit", "t=ms", "--unit", "x=mm", "--unit", "p_B=bar",
             "--area", "4.909e-4", "--save", "--project", str(tmp_path / "p.toml")]  # fmt: skip
+    (tmp_path / "p.toml").write_text("")
     r = runner.invoke(app, args)
     assert r.exit_code == 1
     assert "--save needs" in r.stderr

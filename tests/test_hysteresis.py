@@ -244,6 +244,7 @@ def test_shipped_sweep_recovers_the_simulator_valve():
 
 def test_cli_shipped_sweep_json_and_save(tmp_path):
     proj = tmp_path / "rig.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     png = tmp_path / "loop.png"
     args = ["hysteresis", str(DATA / "sweep.csv"), "--project", str(proj)]
     r = runner.invoke(app, [*args, "--json", "--save", "--plot", str(png)])
@@ -382,6 +383,7 @@ def test_property_cli_random_csv_exits_cleanly(tmp_path, header, rows):
     f = tmp_path / "sweep.csv"
     text = (header + "\n" if header else "") + "".join(",".join(r) + "\n" for r in rows)
     f.write_text(text)
+    (tmp_path / "none.toml").write_text("")  # an empty project: the paper's values
     r = runner.invoke(app, ["hysteresis", str(f), "--project", str(tmp_path / "none.toml")])
     assert r.exit_code in (0, 1, 2), r.output
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)

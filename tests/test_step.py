@@ -357,7 +357,9 @@ def test_cli_bad_logs(tmp_path):
     f = _write(tmp_path / "flat.csv", t, np.full(t.size, 2.0), np.full(t.size, 1e5))
     res = runner.invoke(app, ["fit-step", str(f)])
     assert res.exit_code == 1 and "no step" in res.output and "record" in res.output
-    assert len(res.output.strip().splitlines()) == 1
+    # one error line (stderr also says which project was used: none here)
+    assert len([x for x in res.output.splitlines() if x.startswith("epid: error")]) == 1
+    assert res.stderr.splitlines()[0] == "project: none, the paper's defaults"
     t, u, p = log(1000.0, 2e3, levels=(1.5, 2.5), hold=0.3)
     f = _write(tmp_path / "short.csv", t, u, p)
     res = runner.invoke(app, ["fit-step", str(f)])

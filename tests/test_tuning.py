@@ -199,12 +199,14 @@ def test_step_metrics_by_hand():
 def test_cli_tune_json_keys_and_save(tmp_path):
     runner = CliRunner()
     proj = tmp_path / "p.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     res = runner.invoke(app, ["tune", "--loaded", "--json", "--save", "--project", str(proj)])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     keys = {"K_R", "T_1", "T_D", "T_e", "D2", "D3", "D4", "b0", "a1", "a2", "poles",
-            "predicted", "discrete", "units"}  # fmt: skip
+            "predicted", "discrete", "units", "project"}  # fmt: skip
     assert set(data) == keys
+    assert data["project"] == {"path": str(proj), "found_by": "--project"}
     assert data["units"]["K_R"] == "V/V" and data["units"]["b0"] == "m/(V*s)"
     saved = load_project(proj).controller(True)
     assert_allclose([saved.K_R, saved.T_1, saved.T_D], [data["K_R"], data["T_1"], data["T_D"]])

@@ -8,7 +8,15 @@ from typing import Annotated
 import typer
 
 from epid.cli.app import app
-from epid.cli.common import ForceOpt, JsonOpt, ProjectOpt, command, print_json
+from epid.cli.common import (
+    ForceOpt,
+    JsonOpt,
+    KeepGainsOpt,
+    ProjectOpt,
+    command,
+    print_json,
+    use_project,
+)
 
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Output folder.", file_okay=False)]
 PilOpt = Annotated[
@@ -83,6 +91,8 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
 @command
 def demo_cmd(
     out: OutOpt = None,
+    project: ProjectOpt = None,
+    keep_gains: KeepGainsOpt = False,
     pil: PilOpt = None,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
@@ -94,7 +104,9 @@ def demo_cmd(
     OUT/figures/, the C in OUT/c-unloaded/ and OUT/c-loaded/ (the paper's law) and
     OUT/c-unloaded-improved/, OUT/c-loaded-improved/, and OUT/report.html, which sets the
     paper's numbers beside epid's. Progress goes to stderr; exit code 1 if a stage or a check
-    fails.
+    fails. The chain starts from the project in use (the lookup rule of 'epid params
+    --help'; none: the paper's values); the chain's own identification then replaces what
+    it identifies. --keep-gains uses the project's gains instead of tuning them.
 
     Example: epid demo --out /tmp/epid-demo
     """
@@ -102,13 +114,15 @@ def demo_cmd(
     from epid.manifest import MANIFEST, default_manifest_text, load_manifest
     from epid.sim.datasets import generate
 
+    proj, _ = use_project(project)
     out = out or Path("epid-demo")
     _check_out(out, force)
     logs = out / "logs"
     _progress(f"writing the shipped logs into {logs}/ ...")
     generate(logs)
     (logs / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
-    res = run_chain(load_manifest(logs), out, progress=_progress, pil=pil, command="epid demo")
+    res = run_chain(load_manifest(logs), out, project=proj, progress=_progress, pil=pil,
+                    command="epid demo", keep_gains=keep_gains)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)
@@ -125,6 +139,7 @@ def run_cmd(
     ],
     out: OutOpt = None,
     project: ProjectOpt = None,
+    keep_gains: KeepGainsOpt = False,
     pil: PilOpt = None,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
@@ -133,8 +148,11 @@ def run_cmd(
 
     The manifest says which log is which experiment (calibration, step, sweep, ramp,
     ramp_loaded, friction), with optional column and unit options per log. Missing
-    experiments are skipped and the project's values (--project, else the paper's) are used
-    for them, which the report says. Output as for 'epid demo' (default OUT: FOLDER/epid-out).
+    experiments are skipped and the project's values are used for them, which the report
+    says. The project is found as by every command (--project, $EPID_PROJECT, ./epid.toml,
+    the nearest epid.toml in a parent folder, else the paper's values); its [columns] map
+    applies to every log, under the manifest's columns. Output as for 'epid demo' (default
+    OUT: FOLDER/epid-out). --keep-gains uses the project's gains instead of tuning them.
 
     \b
     Example manifest (FOLDER/epid-run.toml):
@@ -148,13 +166,13 @@ def run_cmd(
     """
     from epid.chain import run_chain
     from epid.manifest import load_manifest
-    from epid.params import load_project
 
+    proj, _ = use_project(project)
     manifest = load_manifest(folder)
-    proj = load_project(project, allow_missing=False) if project else None
     out = out or folder / "epid-out"
     _check_out(out, force)
-    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil, command="epid run")
+    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil,
+                    command="epid run", keep_gains=keep_gains)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)

@@ -8,7 +8,17 @@ from typing import Annotated
 import typer
 
 from epid.cli.app import app
-from epid.cli.common import ForceOpt, JsonOpt, ProjectOpt, command, print_json, print_table
+from epid.cli.common import (
+    ForceOpt,
+    JsonOpt,
+    KeepGainsOpt,
+    ProjectOpt,
+    command,
+    fit_gains,
+    print_json,
+    print_table,
+    use_project,
+)
 
 
 @app.command("export-c")
@@ -40,6 +50,7 @@ def export_c_cmd(
         ),
     ] = False,
     project: ProjectOpt = None,
+    keep_gains: KeepGainsOpt = False,
     json_out: JsonOpt = False,
     force: ForceOpt = False,
 ) -> None:
@@ -52,21 +63,24 @@ def export_c_cmd(
     --law improved exports the improved law (rest detector, in-position window, creep
     pulses with a learned preload) instead of the paper's I-PD.
 
+    Gains that were tuned for other values than the project's (or the paper's gains on
+    another plant) are retuned first, and a line says which values changed; --keep-gains
+    exports the saved gains instead, with a warning.
+
     Example: epid export-c --loaded --law improved --out ctrl-loaded --check
     """
     from epid.codegen.export import export_c, validate_prefix, write
     from epid.controller import LAWS
     from epid.errors import UsageError
-    from epid.params import DEFAULT_PROJECT, load_project
 
     validate_prefix(prefix)
     if law not in LAWS:
         raise UsageError(f"--law {law!r}: choose {' or '.join(LAWS)}")
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
         raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
-    proj = load_project(project)
-    path = project or DEFAULT_PROJECT
-    name = str(path) if path.exists() else "the paper's values (no project file)"
+    proj, where = use_project(project)
+    proj = fit_gains(proj, loaded, keep_gains, "epid export-c")
+    name = str(where.path) if where.path else "the paper's values (no project file)"
     flags = (" --loaded" if loaded else "") + (" --law improved" if law == "improved" else "")
     cmd = f"epid export-c{flags} --prefix {prefix}"
     ex, traj = export_c(proj, loaded, prefix, command=cmd, project_name=name, law=law)

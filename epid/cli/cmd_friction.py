@@ -19,6 +19,9 @@ from epid.cli.common import (
     command,
     print_json,
     print_table,
+    report_reads,
+    save_result,
+    use_project,
 )
 from epid.cli.logopts import ColOpt, LogArg, UnitOpt
 
@@ -76,22 +79,23 @@ def breakaway_cmd(
     Example: epid breakaway data/ramp.csv --save
     """
     from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, breakaway_file, breakaway_updates, plot_breakaway
+    from epid.workflow import breakaway_file, breakaway_updates, plot_breakaway
 
-    proj = load_project(project)
+    proj, where = use_project(project)
     if plot is not None:
         check_writable(plot, force)
     run = breakaway_file(log, proj, **column_map(col=col, unit=unit))
+    section = "friction.loaded" if loaded else "friction.unloaded"
+    report_reads(proj, run, written=(f"{section}.F_s", f"{section}.u_co"))
     res = run.result
     if plot is not None:
         plot_breakaway(run, plot)
-    section = "friction.loaded" if loaded else "friction.unloaded"
     key = "u_static" if offset is Offset.static else "u_co"
+    path = where.save_path
     if save:
-        path = project or DEFAULT_PROJECT
         updates = breakaway_updates(run, loaded, offset.value)
-        save_project(apply_updates(proj, updates, f"epid breakaway {log} ({key})"), path)
+        save_result(proj, where, updates, f"epid breakaway {log} ({key})", command="breakaway",
+                    run=run)  # fmt: skip
     if json_out:
         print_json(res.to_dict(), res.units())
         return
@@ -165,23 +169,23 @@ def friction_cmd(
     Example: epid friction data/friction.csv --plot friction.png
     """
     from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, friction_file, friction_updates
+    from epid.workflow import friction_file, friction_updates
 
-    proj = load_project(project)
+    proj, where = use_project(project)
     if plot is not None:
         check_writable(plot, force)
     run = friction_file(log, proj, **column_map(col=col, unit=unit), area=area, bias=bias)
+    report_reads(proj, run, written=("plant.k_f",))
     fit, A = run.result, run.info["area"]
     if plot is not None:
         from epid.plots.friction import plot_friction
 
         plot_friction(fit, plot)
     section = "friction.loaded" if loaded else "friction.unloaded"
+    path = where.save_path
     if save:
-        path = project or DEFAULT_PROJECT
         updates = friction_updates(run, proj, loaded)
-        save_project(apply_updates(proj, updates, f"epid friction {log}"), path)
+        save_result(proj, where, updates, f"epid friction {log}", command="friction", run=run)
     if json_out:
         d = fit.to_dict()
         d["area"] = A

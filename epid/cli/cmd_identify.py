@@ -21,6 +21,9 @@ from epid.cli.common import (
     command,
     print_json,
     print_table,
+    report_reads,
+    save_result,
+    use_project,
 )
 from epid.cli.logopts import (
     ColOpt,
@@ -79,10 +82,9 @@ def fit_step_cmd(
     Example: epid fit-step data/step.csv --plot step.png --save
     """
     from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, fit_step_file, plot_fit_step, step_updates
+    from epid.workflow import fit_step_file, plot_fit_step, step_updates
 
-    proj = load_project(project)
+    proj, where = use_project(project)
     if plot is not None:
         check_writable(plot, force)
     opts = column_map(
@@ -95,13 +97,15 @@ def fit_step_cmd(
         unit=unit,
     )
     run = fit_step_file(log, proj, **opts, dead_time=not no_dead_time, require_pressure=save)
+    report_reads(proj, run, written=("pressure",))
     res, data = run.result, run.data
     y_unit, u_unit, width = run.info["y_unit"], run.info["u_unit"], run.info["width"]
     if plot is not None:
         plot_fit_step(run, plot)
-    path = project or DEFAULT_PROJECT
+    path = where.save_path
     if save:
-        save_project(apply_updates(proj, step_updates(run), f"epid fit-step {log}"), path)
+        save_result(proj, where, step_updates(run), f"epid fit-step {log}", command="fit-step",
+                    run=run)  # fmt: skip
     k_unit = f"{y_unit}/{u_unit}"
     if json_out:
         d = res.to_dict()
@@ -234,15 +238,14 @@ def calibrate_cmd(
     Example: epid calibrate data/calibration.csv --save
     """
     from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, calibrate_file, calibrate_updates
+    from epid.workflow import calibrate_file, calibrate_updates
 
     if pressure_unit is not None and pressure_unit.strip().lower() in ("v", "mv", "raw"):
         raise UsageError(
             f"--pressure-unit {pressure_unit}: the reference pressure must be in a pressure "
             "unit (Pa, kPa, MPa, bar, mbar, psi)"
         )
-    proj = load_project(project)
+    proj, where = use_project(project)
     if plot is not None:
         check_writable(plot, force)
     opts = column_map(
@@ -255,15 +258,16 @@ def calibrate_cmd(
         unit=unit,
     )
     run = calibrate_file(log, proj, **opts)
+    report_reads(proj, run, written=("transducer",))
     cal = run.result
     if plot is not None:
         from epid.plots.identify import plot_calibration
 
         plot_calibration(cal, plot)
-    path = project or DEFAULT_PROJECT
+    path = where.save_path
     if save:
-        new = apply_updates(proj, calibrate_updates(run), f"epid calibrate {log}")
-        save_project(new, path)
+        save_result(proj, where, calibrate_updates(run), f"epid calibrate {log}",
+                    command="calibrate", run=run)  # fmt: skip
     if json_out:
         print_json({"file": str(log), **cal.to_dict()}, cal.units())
         return
@@ -337,10 +341,9 @@ def hysteresis_cmd(
     Example: epid hysteresis data/sweep.csv --valve A --save
     """
     from epid.cli.logopts import column_map
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
-    from epid.workflow import apply_updates, hysteresis_file, hysteresis_updates
+    from epid.workflow import hysteresis_file, hysteresis_updates
 
-    proj = load_project(project)
+    proj, where = use_project(project)
     if plot is not None:
         check_writable(plot, force)
     u_role, p_role = ("u", "p") if valve is None else (f"u_{valve.value}", f"p_{valve.value}")
@@ -354,16 +357,17 @@ def hysteresis_cmd(
         unit=unit,
     )
     run = hysteresis_file(log, proj, valve=None if valve is None else valve.value, **opts)
+    report_reads(proj, run, written=("valve",))
     hy, data = run.result, run.data
     u_role, p_role = run.info["u_role"], run.info["p_role"]
     if plot is not None:
         from epid.plots.identify import plot_hysteresis
 
         plot_hysteresis(hy, plot)
-    path = project or DEFAULT_PROJECT
+    path = where.save_path
     if save:
-        new = apply_updates(proj, hysteresis_updates(run), f"epid hysteresis {log}")
-        save_project(new, path)
+        save_result(proj, where, hysteresis_updates(run), f"epid hysteresis {log}",
+                    command="hysteresis", run=run)  # fmt: skip
     if json_out:
         payload = {"file": str(log), "command": data.columns[u_role]}
         payload["pressure"] = data.columns[p_role]

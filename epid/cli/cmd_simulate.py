@@ -11,12 +11,15 @@ from epid.cli.app import app
 from epid.cli.common import (
     ForceOpt,
     JsonOpt,
+    KeepGainsOpt,
     PlotOpt,
     ProjectOpt,
     check_writable,
     command,
+    fit_gains,
     print_json,
     print_table,
+    use_project,
 )
 from epid.errors import UsageError
 
@@ -60,6 +63,7 @@ def simulate_cmd(
         typer.Option("--law", help="square: controller law, paper | improved (default paper)."),
     ] = None,
     project: ProjectOpt = None,
+    keep_gains: KeepGainsOpt = False,
     plot: PlotOpt = None,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
@@ -72,10 +76,11 @@ def simulate_cmd(
 
     square: per-step overshoot, rise time, 2 % settling time and steady-state error; --law
     improved runs the in-position/creep law of epid.controller; --plot draws Figure 8.
+    Gains tuned for other values (or the paper's on another plant) are retuned first, and
+    a line says so; --keep-gains runs the saved gains, with a warning.
 
     Example: epid simulate ramp --loaded --out ramp_loaded.csv
     """
-    from epid.params import load_project
     from epid.sim.experiments import EXPERIMENTS, run_experiment
     from epid.simlog import write_log
 
@@ -110,7 +115,9 @@ def simulate_cmd(
         if not EXPERIMENTS[experiment].closed_loop:
             raise UsageError(f"--plot applies to the closed-loop experiments, not '{experiment}'")
         check_writable(plot, force)
-    proj = load_project(project, allow_missing=False)
+    proj, _ = use_project(project)
+    if EXPERIMENTS[experiment].closed_loop:
+        proj = fit_gains(proj, loaded, keep_gains, f"epid simulate {experiment}")
     log = run_experiment(experiment, proj, loaded=loaded, seed=seed, noise=not no_noise, **opts)
     write_log(log, path)
     t = log.columns.get("t [s]")

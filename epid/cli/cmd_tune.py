@@ -16,6 +16,7 @@ from epid.cli.common import (
     command,
     print_json,
     print_table,
+    use_project,
 )
 
 
@@ -48,10 +49,11 @@ def tune_cmd(
 
     Example: epid tune --loaded --save
     """
-    from epid.params import DEFAULT_PROJECT, load_project, save_project
+    from epid.params import save_project
+    from epid.provenance import tuned_project
     from epid.tuning import tune
 
-    proj = load_project(project)
+    proj, where = use_project(project)
     if plot is not None:
         from epid.cli.common import check_writable
 
@@ -63,17 +65,21 @@ def tune_cmd(
 
         plot_tuning(res, *linear_responses(res), plot)
     if save:
+        # the record of what the gains were tuned from goes with them ([sources]); a
+        # --load-mass is saved as [plant] m_L, so the loaded section and the plant agree
         section = "controller.loaded" if res.loaded else "controller.unloaded"
-        values = {"K_R": res.K_R, "T_1": res.T_1, "T_D": res.T_D, "D2": D2, "D3": D3, "D4": D4}
-        path = project or DEFAULT_PROJECT
-        new = proj.updated(section, values, source="epid tune")
-        save_project(new, path)
+        path = where.save_path
+        save_project(tuned_project(proj, res, "epid tune", load_mass=load_mass), path)
     if json_out:
         print_json(res.to_dict(), res.units())
         return
     _render(res)
     if save:
-        typer.echo(f"saved [{section}] K_R, T_1, T_D, D2, D3, D4 to {path}")
+        mass = "" if load_mass is None else f"[plant] m_L = {load_mass:g} kg (--load-mass) and "
+        typer.echo(
+            f"saved {mass}[{section}] K_R, T_1, T_D, D2, D3, D4 to {path}, with the values "
+            "they were tuned from"
+        )
     if plot is not None:
         typer.echo(f"wrote {plot}")
 

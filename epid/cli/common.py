@@ -26,8 +26,16 @@ ProjectOpt = Annotated[
     Path | None,
     typer.Option(
         "--project",
-        help="Project file (TOML). Default: ./epid.toml, or the paper's values if absent.",
-        dir_okay=False,
+        help="Project file (TOML); it must exist. Default: $EPID_PROJECT, else ./epid.toml, "
+        "else the nearest epid.toml in a parent folder, else the paper's values.",
+    ),
+]
+KeepGainsOpt = Annotated[
+    bool,
+    typer.Option(
+        "--keep-gains",
+        help="Use the saved controller gains even when they were tuned for other values "
+        "(default: retune them, and say so).",
     ),
 ]
 JsonOpt = Annotated[
@@ -38,6 +46,64 @@ SaveOpt = Annotated[bool, typer.Option("--save", help="Write the result into the
 PlotOpt = Annotated[
     Path | None, typer.Option("--plot", help="Write a PNG figure to this path.", dir_okay=False)
 ]
+
+
+# what the running command chose (reset by @command): --json carries it
+_RUN: dict[str, Any] = {}
+
+
+def use_project(option: Path | None) -> tuple[Any, Any]:
+    """The project by the one lookup rule (:func:`epid.projectfile.find_project`).
+
+    Says on stderr which file it is (``project: ./epid.toml``, or ``project: none, the
+    paper's defaults``), and :func:`print_json` adds it as ``"project"``. Returns
+    ``(Project, ProjectChoice)``; ``choice.save_path`` is where ``--save`` writes.
+    """
+    from epid.projectfile import open_project
+
+    proj, choice = open_project(option)
+    _RUN["project"] = choice
+    typer.echo(choice.label(), err=True)
+    return proj, choice
+
+
+def save_result(
+    proj: Any, choice: Any, updates: dict, source: str, *, command: str, run: Any = None
+) -> Path:
+    """``--save``: the updates (with the record of what ``run`` read) into the project in use."""
+    from epid.params import save_project
+    from epid.workflow import apply_updates
+
+    read = run.info.get("read") if run is not None else None
+    new = apply_updates(proj, updates, source, command=command, read=read)
+    return save_project(new, choice.save_path)
+
+
+def report_reads(proj: Any, run: Any, written: Iterable[str] = ()) -> None:
+    """Say on stderr what ``run`` took from the project, and from where."""
+    from epid.provenance import took_lines
+
+    for line in took_lines(proj, run.info.get("read", {}), written):
+        note(line)
+
+
+def fit_gains(proj: Any, loaded: bool, keep_gains: bool, command: str) -> Any:
+    """The project with controller gains that fit it (:func:`epid.provenance.gains_for`):
+    stale or default gains on another plant are retuned (a line says which values changed),
+    or kept with a warning under ``--keep-gains``."""
+    from epid.provenance import gains_for
+
+    new, notes, warns = gains_for(proj, loaded, keep_gains=keep_gains, command=command)
+    for line in notes:
+        note(line)
+    for line in warns:
+        warnings.warn(line, EpidWarning, stacklevel=2)
+    return new
+
+
+def note(message: str) -> None:
+    """A line on stderr about what the command did besides its result."""
+    typer.echo(f"epid: {message}", err=True)
 
 
 def err(message: str) -> None:
@@ -60,6 +126,7 @@ def command(func: Callable) -> Callable:
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        _RUN.clear()
         caught: list[warnings.WarningMessage] = []
         try:
             with warnings.catch_warnings(record=True) as caught:
@@ -167,6 +234,8 @@ def _clean(obj: Any) -> Any:
 def print_json(data: dict[str, Any], units: dict[str, str] | None = None) -> None:
     """One JSON object on stdout; ``units`` names the SI unit of every numeric key."""
     payload = dict(data)
+    if "project" in _RUN and "project" not in payload:
+        payload["project"] = _RUN["project"].to_dict()
     if units is not None:
         payload["units"] = units
     sys.stdout.write(json.dumps(_clean(payload), indent=2, allow_nan=False) + "\n")

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from epid import __version__
-from epid.errors import UsageError
+from epid.errors import DataError, UsageError
 from epid.params import Project
 
 # fmt: off
@@ -779,6 +779,47 @@ def _readme(
     return fill("README.md", values)
 
 
+def check_float32(params: Any) -> None:
+    """Refuse a controller whose values the float32 C cannot hold (issue 14).
+
+    Every float field of ``params`` and the reciprocals the C multiplies by (1/K_AD,
+    1/K_DA) must be zero or within float32's normal range (1.18e-38 .. 3.40e38), and every
+    constant :meth:`ControllerParams.float32_constants` writes must come out finite and not
+    subnormal: K_AD = 1e300 would export INV_K_AD = 0.0f, a controller that cannot see.
+
+    Raises
+    ------
+    DataError
+        Naming the value, the float32 limit and the project key it comes from.
+    """
+    import dataclasses
+
+    tiny = float(np.finfo(np.float32).tiny)
+    big = float(np.finfo(np.float32).max)
+    values = {
+        f.name: getattr(params, f.name)
+        for f in dataclasses.fields(params)
+        if isinstance(getattr(params, f.name), float)
+    }
+    values["1/K_AD"] = 1.0 / params.K_AD
+    values["1/K_DA"] = 1.0 / params.K_DA
+    with np.errstate(all="ignore"):
+        consts = params.float32_constants()
+    values.update({f"C constant {k}": float(v) for k, v in consts.items()
+                   if isinstance(v, np.floating)})  # fmt: skip
+    for name, v in values.items():
+        if not math.isfinite(v) or abs(v) > big:
+            raise DataError(
+                f"{name} = {v!r} overflows float32 (largest {big:.4g}); the C cannot hold it: "
+                "check the project's value (epid params)"
+            )
+        if v != 0.0 and abs(v) < tiny:
+            raise DataError(
+                f"{name} = {v!r} underflows float32 (smallest normal {tiny:.4g}): the C would "
+                "compute with 0; check the project's value (epid params)"
+            )
+
+
 def export_c(
     project: Project,
     loaded: bool = False,
@@ -799,6 +840,7 @@ def export_c(
     exp = experiment or Experiment()
     params = ControllerParams.from_project(project, loaded, **overrides)
     check_law(params)
+    check_float32(params)
     ref = exp.reference(project)
     config = exp.config()
     traj = run_loop(project, loaded, ref, config, x0=float(ref[0]), **overrides)

@@ -1,0 +1,375 @@
+"""What each saved result was computed from, and which saved values are stale.
+
+A command that reads another command's result (fit-step reads the valve's width, breakaway
+the valve curve and T_p, tune the plant and the pressure lag) records what it read when it
+saves. The record is a ``[sources]`` entry named ``"section@command"``::
+
+    "controller.unloaded@tune" = "K_R = 3.21, T_1 = 0.31, T_D = 0.05 <- plant.A = 0.000491, ..."
+
+left of ``<-`` the values the command wrote into the section, right of it the project
+values it read. A record is *stale* when a value it read has changed since; the values it
+wrote are then identified from stale inputs (``epid params --check`` lists them). A value
+that no longer equals what the record says it wrote was changed afterwards (by hand or by
+another command): the record no longer speaks for it.
+
+What a workflow function read is found by :func:`reading`, a view of the project that notes
+every ``section.key`` looked up; :func:`records_reads` puts it into ``run.info["read"]``.
+
+The controller's gains (:func:`check_gains`, :func:`gains_for`): ``tune --save`` records
+the plant and identified values it tuned from. ``export-c``, ``simulate square``, ``run``
+and ``demo`` compare that record with the current values. The default ``[controller.*]``
+sections are the paper's gains, tuned from the paper's values (Table 1, T_p = 0.15 s,
+K_p = 0.22 MPa/V): they are stale as soon as one of those differs. Stale or default-stale
+gains are retuned (the default, with a line that says which values changed), or, with
+``--keep-gains``, used as saved with a warning. Gains typed into the file by hand (no
+record, or values other than the record's) are used as given, with a note.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+from epid.params import SECTIONS, Project
+
+__all__ = [
+    "Change",
+    "GainsCheck",
+    "Stale",
+    "check_gains",
+    "format_record",
+    "gains_for",
+    "parse_record",
+    "reading",
+    "records_reads",
+    "stale_values",
+    "took_lines",
+    "tune_inputs",
+    "tuned_project",
+    "with_records",
+]
+
+GAINS = ("K_R", "T_1", "T_D")
+RATIOS = ("D2", "D3", "D4")
+_REL = 1e-9  # values equal to this relative tolerance are the same (repr round trip is exact)
+
+
+# ------------------------------------------------------------------------- what was read
+
+
+class _SectionView:
+    """A section whose attribute reads are noted in ``log`` as ``section.key``."""
+
+    def __init__(self, obj: Any, name: str, log: dict[str, float]) -> None:
+        object.__setattr__(self, "_obj", obj)
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_log", log)
+
+    def __getattr__(self, key: str) -> Any:
+        value = getattr(self._obj, key)
+        if isinstance(value, int | float) and not key.startswith("_"):
+            self._log[f"{self._name}.{key}"] = float(value)
+        return value
+
+
+_ATTR_TO_SECTION = {attr: name for name, (attr, _, _) in SECTIONS.items()}
+
+
+class RecordingProject:
+    """A read-only view of a :class:`Project` that notes every ``section.key`` read.
+
+    ``read`` maps ``"section.key"`` to the value read. Anything else (``sources``,
+    ``source()``, ``moving_mass()``) passes through.
+    """
+
+    def __init__(self, project: Project) -> None:
+        object.__setattr__(self, "_project", project)
+        object.__setattr__(self, "read", {})
+
+    def __getattr__(self, name: str) -> Any:
+        value = getattr(self._project, name)
+        if name in _ATTR_TO_SECTION:
+            return _SectionView(value, _ATTR_TO_SECTION[name], self.read)
+        return value
+
+    def friction(self, loaded: bool) -> Any:
+        return getattr(self, "friction_loaded" if loaded else "friction_unloaded")
+
+    def controller(self, loaded: bool) -> Any:
+        return getattr(self, "controller_loaded" if loaded else "controller_unloaded")
+
+    def section(self, name: str) -> Any:
+        return getattr(self, SECTIONS[name][0])
+
+    def moving_mass(self, loaded: bool) -> float:
+        return self.plant.m_p + (self.plant.m_L if loaded else 0.0)
+
+
+def reading(project: Project) -> RecordingProject:
+    """A view of ``project`` that notes what is read (``.read``)."""
+    return RecordingProject(project)
+
+
+def records_reads(func: Callable) -> Callable:
+    """Decorate a workflow ``*_file(log, project, ...)``: ``run.info["read"]`` is then the
+    ``{"section.key": value}`` the function read from the project."""
+
+    @functools.wraps(func)
+    def wrapper(log: Any, project: Project, *args: Any, **kwargs: Any) -> Any:
+        view = reading(project)
+        run = func(log, view, *args, **kwargs)
+        run.info["read"] = dict(view.read)
+        return run
+
+    return wrapper
+
+
+def _unit(name: str) -> str:
+    section, _, key = name.rpartition(".")
+    return {f.name: f.metadata["unit"] for f in fields(SECTIONS[section][1])}[key]
+
+
+def _shown(name: str, value: float) -> str:
+    from epid.units import to_display
+
+    v, unit = to_display(value, _unit(name))
+    return f"{v:.6g} {unit}".rstrip()
+
+
+def took_lines(
+    project: Project, read: Mapping[str, float], written: Iterable[str] = ()
+) -> list[str]:
+    """Lines saying what a command took from the project and from where, one per origin.
+
+    ``written`` (``"section.key"`` or a whole ``"section"``) are left out: what a command
+    writes is its result, even when it read the old value as a starting point.
+    """
+    skip = set(written)
+    groups: dict[str, list[str]] = {}
+    for name, value in read.items():
+        section, _, key = name.rpartition(".")
+        if name in skip or section in skip:
+            continue
+        origin = project.source(section, key)
+        groups.setdefault(origin, []).append(f"{name} = {_shown(name, value)}")
+    return [f"took {', '.join(v)} from the project ({origin})" for origin, v in groups.items()]
+
+
+# ------------------------------------------------------------------------------ records
+
+
+def format_record(outputs: Mapping[str, float], inputs: Mapping[str, float]) -> str:
+    """``"K = v, ... <- section.key = v, ..."`` (repr floats: exact round trip)."""
+    left = ", ".join(f"{k} = {float(v)!r}" for k, v in outputs.items())
+    right = ", ".join(f"{k} = {float(v)!r}" for k, v in sorted(inputs.items()))
+    return f"{left} <- {right}"
+
+
+def parse_record(text: str) -> tuple[dict[str, float], dict[str, float]] | None:
+    """The (outputs, inputs) of a record, or None if the text is not one."""
+    left, arrow, right = text.partition(" <- ")
+    if not arrow:
+        return None
+
+    def pairs(part: str) -> dict[str, float]:
+        out = {}
+        for item in part.split(", "):
+            if not item.strip():
+                continue
+            k, eq, v = item.partition(" = ")
+            if not eq:
+                raise ValueError(item)
+            out[k.strip()] = float(v)
+        return out
+
+    try:
+        return pairs(left), pairs(right)
+    except ValueError:
+        return None
+
+
+def _same(a: float, b: float) -> bool:
+    return a == b or math.isclose(a, b, rel_tol=_REL, abs_tol=0.0)
+
+
+def with_records(
+    project: Project,
+    updates: Mapping[str, Mapping[str, float]],
+    command: str,
+    read: Mapping[str, float] | None,
+) -> Project:
+    """``project`` with a ``"section@command"`` record per updated section: the values
+    written and what was read (less what was written). No record when nothing was read."""
+    if not read:
+        return project
+    written = {f"{s}.{k}" for s, vals in updates.items() for k in vals}
+    inputs = {k: v for k, v in read.items() if k not in written}
+    if not inputs:
+        return project
+    entries = {f"{s}@{command}": format_record(vals, inputs) for s, vals in updates.items()}
+    return project.with_sources(entries)
+
+
+@dataclass(frozen=True)
+class Change:
+    """A value a record read, then (``was``) and now (``now``)."""
+
+    name: str
+    was: float
+    now: float
+
+    def text(self) -> str:
+        return f"{self.name} {_shown(self.name, self.was)} -> {_shown(self.name, self.now)}"
+
+
+@dataclass(frozen=True)
+class Stale:
+    """Values of ``section`` written by ``command`` from inputs that have changed since."""
+
+    section: str
+    command: str
+    keys: tuple[str, ...]
+    changes: tuple[Change, ...]
+
+    def text(self) -> str:
+        keys = ", ".join(f"{self.section}.{k}" for k in self.keys)
+        what = "; ".join(c.text() for c in self.changes)
+        return (
+            f"{keys}: identified by epid {self.command} from values that changed since "
+            f"({what}); run epid {self.command} --save again"
+        )
+
+
+def _changes(project: Project, inputs: Mapping[str, float]) -> tuple[Change, ...]:
+    out = []
+    for name, was in inputs.items():
+        try:
+            now = project.value(name)
+        except (KeyError, AttributeError):
+            continue
+        if not _same(was, now):
+            out.append(Change(name, was, now))
+    return tuple(out)
+
+
+def stale_values(project: Project) -> list[Stale]:
+    """Every saved value identified from inputs that have changed since it was saved."""
+    out = []
+    for key, text in sorted(project.sources.items()):
+        section, at, command = key.partition("@")
+        parsed = parse_record(text) if at else None
+        if parsed is None or section not in SECTIONS:
+            continue
+        outputs, inputs = parsed
+        sec = project.section(section)
+        keys = tuple(
+            k for k, v in outputs.items() if hasattr(sec, k) and _same(float(getattr(sec, k)), v)
+        )
+        changes = _changes(project, inputs)
+        if keys and changes:
+            out.append(Stale(section, command, keys, changes))
+    return out
+
+
+# ------------------------------------------------------------------------------- gains
+
+
+def tune_inputs(project: Project, loaded: bool) -> dict[str, float]:
+    """The project values a tuning for ``loaded`` depends on (Eq. 11, 15 and the law at T)."""
+    names = ["plant.A", "plant.k_f", "plant.K_m", "plant.T", "plant.m_p"]
+    names += ["plant.m_L"] if loaded else []
+    names += ["pressure.T_p", "pressure.K_p"]
+    section = "controller.loaded" if loaded else "controller.unloaded"
+    names += [f"{section}.{d}" for d in RATIOS]
+    return {n: project.value(n) for n in names}
+
+
+def tuned_project(
+    project: Project, tuning: Any, source: str, *, load_mass: float | None = None
+) -> Project:
+    """``project`` with a tuning's gains (and ratios) in its controller section, the record
+    of what they were tuned from, and, for ``--load-mass``, that mass as ``[plant] m_L``."""
+    if load_mass is not None:
+        project = project.updated("plant", {"m_L": load_mass}, source=f"{source} --load-mass")
+    section = "controller.loaded" if tuning.loaded else "controller.unloaded"
+    values = {k: float(getattr(tuning, k)) for k in (*GAINS, *RATIOS)}
+    project = project.updated(section, values, source=source)
+    gains = {k: values[k] for k in GAINS}
+    record = format_record(gains, tune_inputs(project, tuning.loaded))
+    return project.with_sources({f"{section}@tune": record})
+
+
+@dataclass(frozen=True)
+class GainsCheck:
+    """Whether a controller section's gains fit the current values.
+
+    ``status``: ``"tuned"`` (a record that still matches), ``"paper"`` (the default gains on
+    the paper's values), ``"stale"`` (a record whose inputs changed), ``"paper-stale"`` (the
+    default gains, but the plant is another), ``"hand"`` (set in the file without a matching
+    record: used as given).
+    """
+
+    section: str
+    status: str
+    changes: tuple[Change, ...] = ()
+
+    @property
+    def stale(self) -> bool:
+        return self.status in ("stale", "paper-stale")
+
+    def what(self) -> str:
+        return "; ".join(c.text() for c in self.changes)
+
+
+def check_gains(project: Project, loaded: bool) -> GainsCheck:
+    """Compare ``[controller.*]`` with what it was tuned from (module docstring)."""
+    section = "controller.loaded" if loaded else "controller.unloaded"
+    ctl = project.controller(loaded)
+    parsed = parse_record(project.sources.get(f"{section}@tune", ""))
+    if parsed is not None:
+        outputs, inputs = parsed
+        if all(k in outputs and _same(getattr(ctl, k), outputs[k]) for k in GAINS):
+            changes = _changes(project, inputs)
+            return GainsCheck(section, "stale" if changes else "tuned", changes)
+        return GainsCheck(section, "hand")
+    if any(not project.is_default(section, k) for k in GAINS):
+        return GainsCheck(section, "hand")
+    changes = _changes(project, tune_inputs(Project(), loaded))
+    return GainsCheck(section, "paper-stale" if changes else "paper", changes)
+
+
+def gains_for(
+    project: Project, loaded: bool, *, keep_gains: bool = False, command: str = "epid"
+) -> tuple[Project, list[str], list[str]]:
+    """The project with gains that fit it, and the lines to say so.
+
+    Returns ``(project, notes, warnings)``: stale (or default-stale) gains are retuned in
+    memory (nothing is saved) unless ``keep_gains``, which keeps them with a warning.
+    """
+    chk = check_gains(project, loaded)
+    which = f"[{chk.section}]"
+    if chk.status == "hand":
+        return project, [f"{which} gains set in the project file: used as given"], []
+    if not chk.stale:
+        return project, [], []
+    origin = "the paper's gains" if chk.status == "paper-stale" else "the saved gains"
+    if keep_gains:
+        warn = (
+            f"--keep-gains: using {origin} of {which}, tuned for other values ({chk.what()}); "
+            "they may not suit this drive"
+        )
+        return project, [], [warn]
+    from epid.tuning import tune
+
+    c = project.controller(loaded)
+    t = tune(project, loaded, D2=c.D2, D3=c.D3, D4=c.D4)
+    new = tuned_project(project, t, source=f"retuned by {command} (not saved)")
+    note = (
+        f"retuned {which}: {origin} were tuned for other values ({chk.what()}); "
+        f"now K_R = {t.K_R:.4g}, T_1 = {t.T_1:.4g} s, T_D = {t.T_D:.4g} s "
+        "(--keep-gains uses the saved ones; 'epid tune --save' stores these)"
+    )
+    return new, [note], []
