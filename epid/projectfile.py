@@ -280,38 +280,40 @@ def _fsync_dir(folder: Path) -> None:
             os.close(fd)
 
 
-def _replace(dest: Path, data: bytes, mode: int) -> None:
-    """Write ``data`` to a new temporary file of a unique name beside ``dest``, fsync it and
-    rename it onto ``dest`` (atomic on POSIX)."""
+def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True) -> None:
+    """Write ``data`` to a new temporary file of a unique name beside ``dest`` (fsync it
+    when ``sync``) and rename it onto ``dest`` (atomic on POSIX)."""
     fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
-            os.fsync(fh.fileno())
+            if sync:
+                os.fsync(fh.fileno())
         os.chmod(tmp, mode)
         os.replace(tmp, dest)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-    _fsync_dir(dest.parent)
 
 
 def write_atomic(target: Path, text: str, *, backup: bool = True) -> None:
-    """Replace ``target`` by ``text`` atomically; keep the previous file as ``NAME.bak``."""
-    mode = 0o644
-    old: bytes | None = None
+    """Replace ``target`` by ``text`` atomically; keep the previous file as ``NAME.bak``.
+
+    The new text is fsynced before the rename and the folder after it; the backup is a
+    copy made first (not fsynced: the target itself is never in a partial state).
+    """
     if target.exists():
         mode = target.stat().st_mode & 0o7777
-        old = target.read_bytes() if backup else None
+        if backup:
+            _replace(target.with_name(target.name + ".bak"), target.read_bytes(), mode, sync=False)
     else:
         umask = os.umask(0)
         os.umask(umask)
         mode = 0o666 & ~umask
-    if old is not None:
-        _replace(target.with_name(target.name + ".bak"), old, mode)
     _replace(target, text.encode("utf-8"), mode)
+    _fsync_dir(target.parent)
 
 
 def _target(path: Path) -> Path:
@@ -326,13 +328,16 @@ def project_lock(target: Path) -> Iterator[None]:
 
     lock = FileLock(str(target) + ".lock", timeout=LOCK_TIMEOUT)
     try:
-        with lock:
-            yield
+        lock.acquire(poll_interval=0.002)  # a second saver waits ms, not filelock's 50 ms
     except Timeout:
         raise DataError(
             f"{target}: another epid has held {target.name}.lock for {LOCK_TIMEOUT:g} s; "
             "wait for it, or remove the lock file if no epid is running"
         ) from None
+    try:
+        yield
+    finally:
+        lock.release()
 
 
 def write_project_text(path: Path | str, text: str) -> Path:
