@@ -1,0 +1,289 @@
+"""What saved values were computed from (epid/provenance.py), stale gains, and the project's
+ranges, [columns] map and --init (issues 12 and 14)."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+from epid.errors import DataError
+from epid.params import SECTIONS, Project, load_project
+
+runner = CliRunner()
+DATA = Path(__file__).resolve().parent.parent / "data"
+BORE_25 = "[plant]\nA = 4.909e-4   # 25 mm bore\n"
+
+
+def _tuned_K_R(text: str, loaded: bool = False) -> float:
+    """K_R of Eq. 15 for the project text (the tuner, not the export, is the truth here)."""
+    from epid.params import parse_project
+    from epid.tuning import tune
+
+    return tune(parse_project(text, "p"), loaded).K_R
+
+
+def _export(tmp_path: Path, project: Path, *extra: str):
+    out = tmp_path / f"c{len(list(tmp_path.iterdir()))}"
+    r = runner.invoke(
+        app, ["export-c", "--out", str(out), "--project", str(project), "--json", *extra]
+    )
+    assert r.exit_code == 0, r.output
+    return json.loads(r.stdout), r.stderr
+
+
+# ------------------------------------------------------------------------------ gains
+
+
+def test_export_on_another_plant_retunes_and_says_why(tmp_path):
+    # issue 12, point 4: with a 25 mm bore export-c exported the paper's K_R = 10.45, exit 0
+    f = tmp_path / "rig.toml"
+    f.write_text(BORE_25)
+    data, err = _export(tmp_path, f)
+    expected = _tuned_K_R(BORE_25)  # Eq. 15 with A = 4.909e-4: K_R scales as 1/A
+    assert_allclose(expected, 10.45 * 1.767e-4 / 4.909e-4, rtol=0.01)
+    assert_allclose(data["constants"]["K_R"], expected, rtol=1e-6)
+    assert "retuned [controller.unloaded]" in err and "plant.A 176.7 mm^2 -> 490.9 mm^2" in err
+    # --keep-gains exports the saved (here the paper's) gains, with a warning
+    data, err = _export(tmp_path, f, "--keep-gains")
+    assert_allclose(data["constants"]["K_R"], 10.45, rtol=1e-6)
+    assert "warning: --keep-gains: using the paper's gains" in err and "plant.A" in err
+
+
+def test_the_papers_plant_keeps_the_papers_gains(tmp_path):
+    f = tmp_path / "rig.toml"
+    f.write_text("[plant]\nm_p = 0.91\n")  # the paper's value, typed in
+    data, err = _export(tmp_path, f)
+    assert_allclose(data["constants"]["K_R"], 10.45, rtol=1e-6)
+    assert "retuned" not in err
+
+
+def test_tune_save_records_what_it_tuned_from(tmp_path):
+    f = tmp_path / "rig.toml"
+    f.write_text(BORE_25)
+    r = runner.invoke(app, ["tune", "--save", "--project", str(f)])
+    assert r.exit_code == 0, r.output
+    rec = tomllib.loads(f.read_text())["sources"]["controller.unloaded@tune"]
+    assert "plant.A = 0.0004909" in rec and "pressure.T_p = 0.15" in rec
+    data, err = _export(tmp_path, f)
+    assert "retuned" not in err
+    assert_allclose(data["constants"]["K_R"], _tuned_K_R(BORE_25), rtol=1e-6)
+    r = runner.invoke(app, ["params", "--check", "--project", str(f)])
+    # the loaded section still holds the paper's gains, for the 15 mm bore
+    assert r.exit_code == 1 and "[controller.unloaded]" not in r.stdout
+    assert "[controller.loaded] K_R, T_1, T_D: the paper's gains" in r.stdout
+    # T_p identified afterwards: the saved gains are stale
+    text = f.read_text().replace("[plant]", "[pressure]\nT_p = 0.3\n\n[plant]")
+    f.write_text(text)
+    data, err = _export(tmp_path, f)
+    assert "pressure.T_p 0.15 s -> 0.3 s" in err
+    assert_allclose(data["constants"]["K_R"], _tuned_K_R(text), rtol=1e-6)
+    r = runner.invoke(app, ["params", "--check", "--project", str(f)])
+    assert r.exit_code == 1 and "[controller.unloaded] K_R, T_1, T_D" in r.stdout
+
+
+def test_gains_typed_by_hand_are_used_as_given(tmp_path):
+    f = tmp_path / "rig.toml"
+    f.write_text(BORE_25 + "[controller.unloaded]\nK_R = 5.0\n")
+    data, err = _export(tmp_path, f)
+    assert data["constants"]["K_R"] == 5.0
+    assert "gains set in the project file: used as given" in err
+
+
+def test_simulate_square_retunes_too(tmp_path):
+    f = tmp_path / "rig.toml"
+    f.write_text(BORE_25)
+    args = ["simulate", "square", "--duration", "2", "--out", str(tmp_path / "sq.csv")]
+    r = runner.invoke(app, [*args, "--project", str(f)])
+    assert r.exit_code == 0, r.output
+    assert "retuned [controller.unloaded]" in r.stderr
+
+
+def test_tune_load_mass_save_records_the_mass(tmp_path):
+    # issue 14, point 8: 'tune --load-mass 0 --save' wrote the 0.91 kg gains into the
+    # loaded section without recording the mass
+    f = tmp_path / "rig.toml"
+    f.write_text("")
+    r = runner.invoke(app, ["tune", "--load-mass", "0", "--save", "--project", str(f)])
+    assert r.exit_code == 0, r.output
+    assert "[plant] m_L = 0 kg (--load-mass)" in r.stdout
+    p = load_project(f)
+    assert p.plant.m_L == 0.0
+    assert_allclose(p.controller(True).K_R, 10.45, rtol=0.01)  # m = m_p: the unloaded gains
+    from epid.provenance import check_gains
+
+    assert check_gains(p, True).status == "tuned"
+
+
+# ------------------------------------------------------------------ order independence
+
+
+def test_stale_breakaway_after_hysteresis_and_what_fit_step_took(tmp_path):
+    # issue 12, point 5: results depended on the order of the commands, silently
+    f = tmp_path / "rig.toml"
+    f.write_text("")
+    r = runner.invoke(app, ["breakaway", str(DATA / "ramp.csv"), "--save", "--project", str(f)])
+    assert r.exit_code == 0, r.output
+    assert "took " in r.stderr and "valve.u_dz = 0.95 V" in r.stderr
+    r = runner.invoke(app, ["params", "--check", "--project", str(f)])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(
+        app, ["hysteresis", str(DATA / "sweep.csv"), "--valve", "A", "--save", "--project", str(f)]
+    )
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["params", "--check", "--project", str(f)])
+    assert r.exit_code == 1
+    line = next(x for x in r.stdout.splitlines() if "friction.unloaded.F_s" in x)
+    assert "epid breakaway" in line and "valve.width" in line and "breakaway --save" in line
+    r = runner.invoke(app, ["fit-step", str(DATA / "step.csv"), "--project", str(f)])
+    assert r.exit_code == 0, r.output
+    took = next(x for x in r.stderr.splitlines() if "valve.width" in x)
+    assert "from the project (epid hysteresis" in took
+
+
+# --------------------------------------------------------------------------- columns
+
+
+def test_columns_map_is_used_and_overridden(tmp_path):
+    text = (DATA / "step.csv").read_text().splitlines()
+    text[0] = "time,cmd_A,cmd_B,pa_volts,pb_volts,pos"
+    log = tmp_path / "rig_step.csv"
+    log.write_text("\n".join(text) + "\n")
+    ref = runner.invoke(app, ["fit-step", str(DATA / "step.csv"), "--json"])
+    T_ref = json.loads(ref.stdout)["T_p"]
+    f = tmp_path / "rig.toml"
+    f.write_text(
+        '[columns]\nt = "time"\nu = "cmd_A"\np = "pa_volts"\nx = "pos"\n'
+        '[columns.units]\np = "V"\nt = "s"\n'
+    )
+    r = runner.invoke(app, ["fit-step", str(log), "--json", "--project", str(f)])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["T_p"] == T_ref and json.loads(r.stdout)["output"] == "pa_volts"
+    # --col wins over the map
+    r = runner.invoke(app, ["fit-step", str(log), "--json", "--project", str(f),
+                            "--col", "u=cmd_B"])  # fmt: skip
+    assert r.exit_code == 1 and "no step" in r.stderr  # valve B's command is not stepped
+    # a bad map is refused with the role
+    f.write_text('[columns]\nq = "x"\n')
+    r = runner.invoke(app, ["fit-step", str(log), "--project", str(f)])
+    assert r.exit_code == 1 and "[columns] unknown role 'q'" in r.stderr
+
+
+def test_project_columns_for_an_absent_optional_role_are_dropped(tmp_path):
+    from epid.workflow import calibrate_file
+
+    p = Project(columns={"t": "time"})  # the rig's time column; a calibration table has none
+    run = calibrate_file(DATA / "calibration.csv", p)
+    assert_allclose(run.result.gain, 0.248e6, rtol=0.01)  # Eq. 9
+
+
+# ---------------------------------------------------------------------------- ranges
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["[plant]\nm_p = 1e308\n", "[plant]\nm_p = 1e-308\n", "[controller.unloaded]\nK_R = 1e300\n",
+     "[pressure]\nT_p = 1e-300\n", "[plant]\nT = 1e9\n", "[plant]\nstroke = 0.001\n",
+     "[plant]\nK_AD = 1e300\n", "[plant]\nA = 1e400\n"],
+)  # fmt: skip
+def test_implausible_values_are_refused_with_the_range(tmp_path, text):
+    # issue 14, point 6: these crashed or looped
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    r = runner.invoke(app, ["tune", "--project", str(f)])
+    assert r.exit_code == 1, r.output
+    assert "outside the plausible range" in r.stderr and str(f) in r.stderr
+    assert "Traceback" not in r.output
+
+
+def test_ranges_admit_other_rigs(tmp_path):
+    """A 32 mm bore, 1 m stroke, 16-bit converters over 10 V, 1 ms sampling, an LVDT of
+    100 V/m: loads, tunes and exports."""
+    f = tmp_path / "big.toml"
+    f.write_text(
+        "[plant]\nA = 8.04e-4\nV = 8.04e-4\nstroke = 1.0\nm_p = 2.5\nk_f = 150.0\n"
+        "K_AD = 6553.6\nK_DA = 1.526e-4\nK_m = 100.0\nT = 0.001\np_s = 6e5\n"
+    )
+    data, err = _export(tmp_path, f)
+    assert_allclose(data["constants"]["K_R"], _tuned_K_R(f.read_text()), rtol=1e-6)
+
+
+@pytest.mark.parametrize("section", list(SECTIONS))
+def test_every_key_has_a_range_and_its_ends_do_not_crash(section):
+    from dataclasses import fields
+
+    import warnings
+
+    from epid.errors import EpidError, EpidWarning
+    from epid.params import parameter_range
+    from epid.provenance import tune_inputs
+    from epid.tuning import tune
+
+    cls = SECTIONS[section][1]
+    for f in fields(cls):
+        lo, hi, text = parameter_range(section, f.name)
+        assert lo < hi and f.metadata["unit"] in text
+        default = getattr(SECTIONS[section][2], f.name)
+        assert lo <= default <= hi
+        for v in (lo, hi):
+            if (v == lo and f.metadata["open_lo"]) or (v == hi and f.metadata["open_hi"]):
+                continue
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")  # a numpy overflow would be a finding
+                warnings.simplefilter("ignore", EpidWarning)  # epid's own advice is fine
+                try:
+                    p = Project().updated(section, {f.name: v}, source="t")
+                    if f"{section}.{f.name}" in tune_inputs(p, True):  # what tune reads
+                        tune(p, loaded=True)
+                except EpidError:
+                    pass  # refused with a message (e.g. F_c > F_s): fine; a crash is not
+
+
+def test_float32_underflow_is_refused_before_export():
+    # issue 14, point 6: K_AD = 1e300 exported INV_K_AD = 0.0f
+    from epid.codegen.export import export_c
+
+    import dataclasses
+
+    from epid.codegen.export import check_float32
+    from epid.controller import ControllerParams
+
+    with pytest.raises(DataError, match=r"K_AD = 1e\+300 overflows float32"):
+        export_c(Project(), False, K_AD=1e300)
+    params = ControllerParams.from_project(Project(), False)
+    check_float32(params)  # the paper's values pass
+    with pytest.raises(DataError, match="u_co = 1e-40 underflows float32"):
+        check_float32(dataclasses.replace(params, u_co=1e-40))
+
+
+# ------------------------------------------------------------------------------ init
+
+
+def test_init_writes_the_papers_values(tmp_path, monkeypatch):
+    # issue 14, point 8: 'params --init --project new.toml' copied ./epid.toml's values;
+    # '--init --force' kept the old ones; '--init --json' printed text
+    monkeypatch.chdir(tmp_path)
+    Path("epid.toml").write_text("[plant]\nm_p = 2.0\n")
+    r = runner.invoke(app, ["params", "--init", "--project", "new.toml"])
+    assert r.exit_code == 0, r.output
+    assert load_project(Path("new.toml")).plant.m_p == 0.91
+    r = runner.invoke(app, ["params", "--init"])
+    assert r.exit_code == 2 and "--force" in r.stderr
+    r = runner.invoke(app, ["params", "--init", "--force", "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["file"] == "epid.toml"
+    assert load_project(Path("epid.toml")).plant.m_p == 0.91
+    assert "m_p = 2.0" in Path("epid.toml.bak").read_text()
+    # the written controller sections know what they were tuned from
+    from epid.provenance import check_gains
+
+    p = load_project(Path("new.toml"))
+    assert check_gains(p, False).status == "tuned"
+    q = p.updated("plant", {"A": 4.909e-4}, source="t")
+    assert check_gains(q, False).stale and math.isfinite(q.plant.A)
