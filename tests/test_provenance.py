@@ -216,9 +216,8 @@ def test_ranges_admit_other_rigs(tmp_path):
 
 @pytest.mark.parametrize("section", list(SECTIONS))
 def test_every_key_has_a_range_and_its_ends_do_not_crash(section):
-    from dataclasses import fields
-
     import warnings
+    from dataclasses import fields
 
     from epid.errors import EpidError, EpidWarning
     from epid.params import parameter_range
@@ -247,11 +246,9 @@ def test_every_key_has_a_range_and_its_ends_do_not_crash(section):
 
 def test_float32_underflow_is_refused_before_export():
     # issue 14, point 6: K_AD = 1e300 exported INV_K_AD = 0.0f
-    from epid.codegen.export import export_c
-
     import dataclasses
 
-    from epid.codegen.export import check_float32
+    from epid.codegen.export import check_float32, export_c
     from epid.controller import ControllerParams
 
     with pytest.raises(DataError, match=r"K_AD = 1e\+300 overflows float32"):
