@@ -40,6 +40,7 @@ from epid.params import (
     DEFAULT_PROJECT,
     SECTIONS,
     Project,
+    follows_default,
     key_comment,
     parse_project,
     read_project_text,
@@ -182,6 +183,8 @@ def _changes(project: Project) -> dict[str, Any]:
             key = f"{name}.{f.name}"
             moved = getattr(new, f.name) != getattr(old, f.name)
             resourced = project.sources.get(key) != base.sources.get(key)
+            if moved and key not in project.sources and follows_default(new, f.name):
+                continue  # F_c following F_s: the file's F_s gives it back
             if moved or (resourced and key in project.sources):
                 values[key] = float(getattr(new, f.name))
     sources = {k: v for k, v in project.sources.items() if base.sources.get(k) != v}
@@ -265,7 +268,8 @@ def new_project_text(project: Project) -> str:
         for f in fields(cls):
             key = f"{name}.{f.name}"
             v = getattr(obj, f.name)
-            if key in project.in_file or key in project.sources or v != getattr(ref, f.name):
+            kept = key in project.in_file or key in project.sources
+            if kept or (v != getattr(ref, f.name) and not follows_default(obj, f.name)):
                 changes["values"][key] = float(v)
     _apply(doc, changes)
     return tomlkit.dumps(doc)

@@ -7,18 +7,22 @@ from typing import Annotated
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import (
-    ForceOpt,
-    JsonOpt,
-    KeepGainsOpt,
-    ProjectOpt,
-    command,
-    print_json,
-    use_project,
-)
+from epid.cli.common import check_folder, command, open_project, print_json
+from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt
+from epid.cli.style import note
+
+__all__ = ["commands"]
+
+commands = typer.Typer()
 
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Output folder.", file_okay=False)]
+RequireAllOpt = Annotated[
+    bool,
+    typer.Option(
+        "--require-all",
+        help="A C check that could not run (a tool missing, --no-pil) fails the run (exit 1).",
+    ),
+]
 PilOpt = Annotated[
     bool | None,
     typer.Option(
@@ -27,17 +31,8 @@ PilOpt = Annotated[
 ]
 
 
-def _check_out(out: Path, force: bool) -> None:
-    from epid.errors import UsageError
-
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"{out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
-        raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
-
-
 def _progress(msg: str) -> None:
-    typer.echo(msg, err=True)
+    note(msg, err=True)
 
 
 def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; imported lazily)
@@ -60,10 +55,13 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
             ],
             "checks": [{"check": v.check, "figure": v.figure, "passed": v.passed,
                         "missing": list(v.missing)} for v in res.verdicts],
+            "check_summary": {**res.tally().to_dict(), "line": res.checks_line(),
+                              "require_all": res.require_all},
             "closed_loop": res.closed_loop,
         }  # fmt: skip
         print_json(data, {"stages.seconds": "s", "comparisons.paper": "comparisons.unit",
-                          "comparisons.epid": "comparisons.unit"})  # fmt: skip
+                          "comparisons.epid": "comparisons.unit",
+                          "check_summary.passed": "1"})  # fmt: skip
         return
     rows = []
     for c in res.comparisons:
@@ -74,26 +72,22 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
     print_table(rows, header=("quantity", "epid", "unit", "paper", "difference", "%"),
                 title="the paper's numbers beside epid's")  # fmt: skip
     failed = [s for s in res.stages if s.status == "failed"]
-    checks = [v for v in res.verdicts if v.passed is not None]
-    n_pass = sum(1 for v in checks if v.passed)
     typer.echo("")
-    not_run = len(res.verdicts) - len(checks)
-    typer.echo(
-        f"C checks: {n_pass}/{len(checks)} passed" + (f"; {not_run} not run" if not_run else "")
-    )
+    typer.echo(f"C checks: {res.checks_line()}")
     for s in failed:
         typer.echo(f"stage failed: {s.name}: {s.note}")
     typer.echo(f"project file: {res.project_file}")
     typer.echo(f"report: {res.report}")
 
 
-@app.command("demo")
+@commands.command("demo")
 @command
 def demo_cmd(
     out: OutOpt = None,
     project: ProjectOpt = None,
     keep_gains: KeepGainsOpt = False,
     pil: PilOpt = None,
+    require_all: RequireAllOpt = False,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
@@ -104,9 +98,12 @@ def demo_cmd(
     OUT/figures/, the C in OUT/c-unloaded/ and OUT/c-loaded/ (the paper's law) and
     OUT/c-unloaded-improved/, OUT/c-loaded-improved/, and OUT/report.html, which sets the
     paper's numbers beside epid's. Progress goes to stderr; exit code 1 if a stage or a check
-    fails. The chain starts from the project in use (the lookup rule of 'epid params
-    --help'; none: the paper's values); the chain's own identification then replaces what
-    it identifies. --keep-gains uses the project's gains instead of tuning them.
+    fails. The last lines say how many C checks passed, failed and did not run (and which
+    packages to install for those).
+
+    The chain starts from the project in use (the lookup rule of every command; none: the
+    paper's values); what the chain identifies then replaces it. --keep-gains uses the
+    project's controller gains instead of tuning them.
 
     Example: epid demo --out /tmp/epid-demo
     """
@@ -114,21 +111,22 @@ def demo_cmd(
     from epid.manifest import MANIFEST, default_manifest_text, load_manifest
     from epid.sim.datasets import generate
 
-    proj, _ = use_project(project)
+    proj, _ = open_project(project)
     out = out or Path("epid-demo")
-    _check_out(out, force)
+    check_folder(out, force)
     logs = out / "logs"
     _progress(f"writing the shipped logs into {logs}/ ...")
     generate(logs)
     (logs / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
     res = run_chain(load_manifest(logs), out, project=proj, progress=_progress, pil=pil,
-                    command="epid demo", keep_gains=keep_gains)  # fmt: skip
+                    command="epid demo", require_all=require_all,
+                    keep_gains=keep_gains)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)
 
 
-@app.command("run")
+@commands.command("run")
 @command
 def run_cmd(
     folder: Annotated[
@@ -141,6 +139,7 @@ def run_cmd(
     project: ProjectOpt = None,
     keep_gains: KeepGainsOpt = False,
     pil: PilOpt = None,
+    require_all: RequireAllOpt = False,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
@@ -167,12 +166,12 @@ def run_cmd(
     from epid.chain import run_chain
     from epid.manifest import load_manifest
 
-    proj, _ = use_project(project)
+    proj, _ = open_project(project)
     manifest = load_manifest(folder)
     out = out or folder / "epid-out"
-    _check_out(out, force)
-    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil,
-                    command="epid run", keep_gains=keep_gains)  # fmt: skip
+    check_folder(out, force)
+    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil, command="epid run",
+                    require_all=require_all, keep_gains=keep_gains)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)

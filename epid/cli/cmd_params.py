@@ -6,12 +6,16 @@ from typing import Annotated
 
 import typer
 
-from epid.cli.app import app
-from epid.cli.common import ForceOpt, JsonOpt, ProjectOpt, command, print_json, use_project
+from epid.cli.common import check_writable, command, open_project, print_json
+from epid.cli.options import ForceOpt, JsonOpt, ProjectOpt
 from epid.units import to_display
 
+__all__ = ["commands"]
 
-@app.command("params")
+commands = typer.Typer()
+
+
+@commands.command("params")
 @command
 def params_cmd(
     project: ProjectOpt = None,
@@ -46,7 +50,7 @@ def params_cmd(
     if init:
         _init(project, force, json_out)
         return
-    proj, where = use_project(project)
+    proj, _ = open_project(project)
     if check:
         _check(proj, json_out)
         return
@@ -84,7 +88,6 @@ def params_cmd(
 
 
 def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path or None)
-    from epid.cli.common import check_writable
     from epid.params import DEFAULT_PROJECT, Project, dumps_project
     from epid.projectfile import write_project_text
     from epid.provenance import format_record, tune_inputs
