@@ -200,7 +200,8 @@ def test_values_in_the_file_are_labelled_set_in_it(tmp_path):
 
 
 def test_report_uses_the_same_labels(tmp_path):
-    from epid.chain import ChainResult, comparisons
+    from epid.chain import ChainResult
+    from epid.chain_report import comparisons
 
     f = tmp_path / "rig.toml"
     f.write_text(HAND)

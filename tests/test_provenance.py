@@ -23,10 +23,15 @@ BORE_25 = "[plant]\nA = 4.909e-4   # 25 mm bore\n"
 
 def _tuned_K_R(text: str, loaded: bool = False) -> float:
     """K_R of Eq. 15 for the project text (the tuner, not the export, is the truth here)."""
+    import warnings
+
+    from epid.errors import EpidWarning
     from epid.params import parse_project
     from epid.tuning import tune
 
-    return tune(parse_project(text, "p"), loaded).K_R
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", EpidWarning)  # the dead-time margins advice
+        return tune(parse_project(text, "p"), loaded).K_R
 
 
 def _export(tmp_path: Path, project: Path, *extra: str):

@@ -109,7 +109,7 @@ def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path
         records[f"{section}@tune"] = format_record(gains, tune_inputs(paper, loaded))
     write_project_text(path, dumps_project(paper.with_sources(records)))
     if json_out:
-        print_json({"file": str(path), "written": True, "values": "the paper's"}, {})
+        print_json({"file": str(path), "written": True}, {})
         return
     typer.echo(f"wrote {path} (every key, the paper's values in SI units; edit it, then "
                "'epid params')")  # fmt: skip

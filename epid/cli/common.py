@@ -13,8 +13,6 @@ path is checked (before any work) is :func:`check_writable` / :func:`check_plot`
 from __future__ import annotations
 
 import functools
-import os
-import tempfile
 import warnings
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -25,7 +23,7 @@ import typer
 from epid.cli.group import CommandFailed
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt
 from epid.cli.render import RUN, print_json, print_table
-from epid.cli.style import quiet, warning_line
+from epid.cli.style import note, quiet, warning_line
 from epid.errors import EpidError, EpidWarning, UsageError
 
 if TYPE_CHECKING:
@@ -39,6 +37,7 @@ __all__ = [
     "SaveOpt",
     "check_folder",
     "check_plot",
+    "check_save",
     "check_writable",
     "command",
     "err",
@@ -80,16 +79,25 @@ def command(func: Callable) -> Callable:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         RUN.clear()
         caught: list[warnings.WarningMessage] = []
+        done = False
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", EpidWarning)
                 try:
-                    return func(*args, **kwargs)
+                    result = func(*args, **kwargs)
+                    done = True
+                    return result
+                except typer.Exit:
+                    done = True  # the command ran and chose its exit code (a failed check)
+                    raise
                 except EpidError as exc:
                     raise CommandFailed(str(exc), exc.exit_code) from None
                 except KeyboardInterrupt:
                     raise CommandFailed("interrupted", 130) from None
         finally:
+            if done:  # an error stays one line: these go with a result only
+                for line in RUN.get("notes", ()):
+                    note(line, err=True)
             for line in warning_lines(caught):
                 warn(line)
 
@@ -122,25 +130,30 @@ def open_project(project: Path | None, *, must_exist: bool = True) -> tuple[Proj
     paper's defaults``), and :func:`print_json` carries it as ``"project"``.
     ``must_exist`` is kept for callers of the earlier signature: it is always so.
     """
-    from epid.cli.style import note
     from epid.projectfile import open_project as _open
 
     proj, choice = _open(project)
     RUN["project"] = choice
-    note(choice.label(), err=True)
+    say(choice.label())
     return proj, choice.save_path
+
+
+def say(line: str) -> None:
+    """A line on stderr about the project (which file, what was taken from it, a retune),
+    printed when the command has run (not with an error, which stays one line; not
+    under -q)."""
+    RUN.setdefault("notes", []).append(line)
 
 
 def fit_gains(proj: Project, loaded: bool, keep_gains: bool, command: str) -> Project:
     """The project with controller gains that fit it (:func:`epid.provenance.gains_for`):
     stale gains, or the paper's on another plant, are retuned (a line says which values
     changed), or kept with a warning under ``--keep-gains``."""
-    from epid.cli.style import note
     from epid.provenance import gains_for
 
     new, notes, warns = gains_for(proj, loaded, keep_gains=keep_gains, command=command)
     for line in notes:
-        note(f"epid: {line}", err=True)
+        say(f"epid: {line}")
     for line in warns:
         warnings.warn(line, EpidWarning, stacklevel=2)
     return new
@@ -148,11 +161,10 @@ def fit_gains(proj: Project, loaded: bool, keep_gains: bool, command: str) -> Pr
 
 def report_reads(proj: Project, run: Any, written: Iterable[str] = ()) -> None:
     """Say on stderr what ``run`` took from the project and from where (not under -q)."""
-    from epid.cli.style import note
     from epid.provenance import took_lines
 
     for line in took_lines(proj, run.info.get("read", {}), written):
-        note(f"epid: {line}", err=True)
+        say(f"epid: {line}")
 
 
 # ------------------------------------------------------------------------- output paths
@@ -160,6 +172,8 @@ def report_reads(proj: Project, run: Any, written: Iterable[str] = ()) -> None:
 
 def _probe(folder: Path, target: Path) -> None:
     """Refuse a folder that cannot take a new file (read-only, /proc, no permission)."""
+    import tempfile  # here, not at the top: it costs `epid --help` ~10 ms
+
     try:
         with tempfile.TemporaryFile(dir=folder):
             pass
@@ -186,6 +200,15 @@ def check_writable(path: Path, force: bool) -> None:
     _probe(parent, path)
 
 
+def check_save(path: Path) -> None:
+    """``--save``: the project file's folder exists and takes a new file (the save writes a
+    temporary file beside it, then renames it), checked before any work."""
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise UsageError(f"{path}: folder {folder} does not exist (--save writes there)")
+    _probe(folder, Path(path))
+
+
 def check_plot(path: Path | None, force: bool) -> None:
     """``--plot PATH``: a format matplotlib writes (by the suffix; none means PNG, written
     to exactly the name given), then :func:`check_writable`."""
@@ -210,6 +233,4 @@ def check_folder(out: Path, force: bool) -> None:
         existing = existing.parent
     if not existing.is_dir():
         raise UsageError(f"{out}: {existing} is not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise UsageError(f"{out}: cannot write into {existing} (permission denied)")
     _probe(existing, out)
