@@ -115,7 +115,7 @@ def test_export_check_prints_what_ran_and_what_to_install(monkeypatch, tmp_path)
     _no_optional_tools(monkeypatch)
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--check"])
     assert r.exit_code == 0, r.output
-    last = r.output.strip().splitlines()[-1]
+    last = r.stdout.strip().splitlines()[-1]  # the last line of the result
     # back-to-back, SIL, strict gcc, sanitizers, faults ran; PIL, clang, arm gcc, cppcheck,
     # footprint need the optional packages
     assert last == (
@@ -146,7 +146,7 @@ def test_project_limit_fails_the_export(tmp_path):
     assert r.exit_code == 1
     row = next(ln for ln in r.output.splitlines() if ln.startswith("footprint"))
     assert "FAIL" in row and "of 600 B max" in row and "project [target] text_max" in row
-    assert "1 failed (footprint)" in r.output.strip().splitlines()[-1]
+    assert "1 failed (footprint)" in r.stdout.strip().splitlines()[-1]
 
 
 @pytest.mark.parametrize("bad", ["-1", '"big"'])
