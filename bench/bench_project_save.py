@@ -101,8 +101,9 @@ def main() -> None:
         print(f"SIGKILL during 'epid calibrate --save': {n} kills, file parses and is old or "
               f"new in {intact}, a complete save had landed in {changed}")  # fmt: skip
         n, lost = pairs(args.pairs, folder)
-        print(f"simultaneous 'calibrate --save' + 'hysteresis --save': {n} pairs, "
-              f"{lost} updates lost")
+        print(
+            f"simultaneous 'calibrate --save' + 'hysteresis --save': {n} pairs, {lost} updates lost"
+        )
 
 
 if __name__ == "__main__":

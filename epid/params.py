@@ -510,7 +510,7 @@ def _check_source(k: str, v: Any, where: str) -> None:
 
 def _check_columns(body: Any, where: str) -> tuple[dict[str, str | int], dict[str, str]]:
     """The ``[columns]`` table: role = column name or 0-based index, ``units`` = {role = unit}."""
-    from epid.logs import ROLES, UNITS, _canonical_unit
+    from epid.logs import ROLES, UNITS, canonical_unit
 
     if not isinstance(body, dict):
         raise DataError(f'{where}: [columns] must be a table of role = "column name"')
@@ -527,7 +527,7 @@ def _check_columns(body: Any, where: str) -> tuple[dict[str, str | int], dict[st
                         f"{', '.join(ROLES)}"
                     )
                 allowed = UNITS[ROLES[r].kind]
-                if not isinstance(u, str) or _canonical_unit(u) not in allowed:
+                if not isinstance(u, str) or canonical_unit(u) not in allowed:
                     raise DataError(
                         f"{where}: [columns.units] {r} = {u!r}: unknown unit for "
                         f"{ROLES[r].what}; known units: {', '.join(allowed)}"

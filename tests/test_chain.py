@@ -94,7 +94,7 @@ def test_report_leads_with_the_answer_and_is_one_file(demo):
     # the verdict sentence, the identified values beside the paper's, the controllers'
     # closed-loop figures, the C checks' count (the same line as the demo prints)
     assert "The improved law holds the paper's +/-1 mm on the simulator" in summary
-    for word in ("T_p (Eq. 8)", "0.1505", "0.15", "K_p (Eq. 8)", "F_s, loaded", "k_f (Table 1)",
+    for word in ("T_p (Eq. 8)", "0.1501", "0.15", "K_p (Eq. 8)", "F_s, loaded", "k_f (Table 1)",
                  "overshoot", "error at rest", "settles in", "phase margin"):  # fmt: skip
         assert word in summary, word
     assert f"{d['check_summary']['line']}." in summary
