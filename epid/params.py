@@ -29,7 +29,7 @@ value present in the file without one shows as ``set in <file>``; only values ab
 file show as defaults (with the default's origin).
 
 Ranges: every key has a plausible range (``lo``, ``hi`` in SI, both inclusive unless the
-field says otherwise), chosen generously to admit every real rig of this kind (bores of 2.5 to
+field says otherwise), chosen generously to admit every real rig of this kind (bores of 1 to
 350 mm, strokes of 10 mm to 10 m, 8- to 24-bit converters, sampling from 0.1 ms to 1 s); a
 value outside it is refused with the range, so a typo (1e308, 1e-300) cannot reach the
 numerics or the C.
