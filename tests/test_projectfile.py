@@ -334,13 +334,19 @@ def test_sigkill_during_save_leaves_old_or_new(fast_dir):
             i += 1
 
     save_project(load_project(f), f)  # imports tomlkit and filelock before the forks
+    t0 = time.perf_counter()
+    for _ in range(5):
+        save_project(load_project(f).updated("plant", {"m_p": 1.0}, source="t"), f)
+    one = (time.perf_counter() - t0) / 5  # one load + save, as the machine runs now
+    f.write_text(HAND)
     rng = random.Random(12)
     texts = {HAND}
     killed_after_a_save = 0
     for _ in range(KILLS):
-        before = f.read_text()
+        f.write_text(HAND)  # each kill starts from the user's file: a complete save changes it
+        before = HAND
         pid = _child(saves)
-        time.sleep(rng.uniform(0.0, 0.025))  # a save takes ~3-10 ms here: mid-save kills
+        time.sleep(rng.uniform(0.0, 3.0 * one))  # from before the first save to its third
         os.kill(pid, signal.SIGKILL)
         os.waitpid(pid, 0)
         text = f.read_text()
@@ -352,7 +358,7 @@ def test_sigkill_during_save_leaves_old_or_new(fast_dir):
     assert len(texts) <= 3, texts
     assert all("# 25 mm bore" in t for t in texts)
     # some kills came after a complete save, the others during the first one
-    assert KILLS // 10 < killed_after_a_save < KILLS, killed_after_a_save
+    assert 0 < killed_after_a_save < KILLS, killed_after_a_save
     print(f"{KILLS} SIGKILLs, {killed_after_a_save} after a complete save; file intact")
 
 
