@@ -194,8 +194,8 @@ def _changes(project: Project) -> dict[str, Any]:
 
 
 def _table(doc: Any, dotted: str, *, comment: str | None = None) -> Any:
-    """The table ``dotted`` ("plant", "friction.loaded") of a tomlkit document, created at
-    the end (a new sub-table after its siblings) when missing."""
+    """The table ``dotted`` ("plant", "friction.loaded") of a tomlkit document, created when
+    missing: at the end, before ``[sources]`` (a new sub-table after its siblings)."""
     import tomlkit
 
     node = doc
@@ -206,7 +206,13 @@ def _table(doc: Any, dotted: str, *, comment: str | None = None) -> Any:
             t = tomlkit.table(is_super_table=not last)
             if last and comment:
                 t.comment(comment)
-            node.add(part, t)
+            if i == 0 and part != "sources" and "sources" in doc:
+                sources = doc["sources"]  # a new section goes before [sources], kept last
+                doc.remove("sources")
+                doc.add(part, t)
+                doc.add("sources", sources)
+            else:
+                node.add(part, t)
         node = node[part]
     return node
 
