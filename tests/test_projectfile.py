@@ -235,6 +235,11 @@ def test_save_keeps_the_users_text(tmp_path):
     assert (tmp_path / "epid.toml.bak").read_text() == HAND
     p = load_project(f)
     assert abs(p.transducer.gain - 0.248e6) < 0.002e6  # the shipped log's line, Eq. 9
+    # a section the file did not have goes before [sources], which stays last
+    save_project(p.updated("valve", {"width": 0.21}, source="t"), f)
+    new = f.read_text()
+    assert new.index("[friction]") < new.index("[valve]") < new.index("[sources]")
+    assert "# from the data sheet" in new
 
 
 def test_save_into_a_missing_default_file_writes_only_what_changed(tmp_path):
