@@ -18,6 +18,7 @@ from typing import Any
 
 from epid.errors import DataError, EpidWarning, FitError, UsageError
 from epid.params import Project
+from epid.provenance import records_reads, with_records
 
 Columns = Mapping[str, str | int] | None
 Units = Mapping[str, str] | None
@@ -33,6 +34,30 @@ class Run:
     info: dict[str, Any]
 
 
+def _read(log: Path, roles: list[str], optional: list[str] | None = None, *, project: Project,
+          columns: Columns, units: Units, **kwargs: Any) -> Any:  # fmt: skip
+    """:func:`epid.logs.read_log` with the project's ``[columns]`` map under the given one.
+
+    The given ``columns`` / ``units`` (``--col``, ``--unit``, a manifest's) win over the
+    project's. A project column for an optional role that this log lacks is dropped (the
+    map names the rig's columns; not every log has all of them).
+    """
+    from epid.logs import read_log
+
+    optional = list(optional or [])
+    cols = {**project.columns, **dict(columns or {})}
+    unts = {**project.column_units, **dict(units or {})}
+    soft = [r for r in optional if r in project.columns and r not in (columns or {})]
+    try:
+        return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
+    except DataError:
+        if not soft:
+            raise
+    for r in soft:
+        cols.pop(r, None)
+    return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
+
+
 def is_paper_project(project: Project) -> bool:
     """The project is the paper's rig: its [plant] is Table 1's and no [transducer] value
     was identified. Messages compare with the paper's printed values only then."""
@@ -46,6 +71,7 @@ def is_paper_project(project: Project) -> bool:
 # ----------------------------------------------------------------------------- fit-step
 
 
+@records_reads
 def fit_step_file(
     log: Path,
     project: Project,
@@ -106,13 +132,14 @@ def fit_step_file(
     identified linear range excludes.
     """
     from epid.identify.step import fit_step
-    from epid.logs import convert, read_log
+    from epid.logs import convert
 
     t_range = None if t_from is None and t_to is None else (t_from, t_to)
     if t_from is not None and t_to is not None and not t_from < t_to:
         raise UsageError(f"--from {t_from:g} must be before --to {t_to:g}")
-    data = read_log(
-        log, ["u", "p"], columns=columns, units=units, transducer=project.transducer,
+    data = _read(
+        log, ["u", "p"], project=project, columns=columns, units=units,
+        transducer=project.transducer,
         sample_time=sample_time, repeats=("u",), free_units=("u", "p"), t_range=t_range,
     )  # fmt: skip
     pressure = data.units["p"] == "Pa"
@@ -236,15 +263,15 @@ def _plain(header: str) -> str:
 # ---------------------------------------------------------------------------- calibrate
 
 
+@records_reads
 def calibrate_file(
     log: Path, project: Project, *, columns: Columns = None, units: Units = None
 ) -> Run:
     """``epid calibrate``: the transducer line p = gain * u_p + offset (Eq. 9)."""
     from epid.identify.calibration import fit_calibration
-    from epid.logs import read_log
 
-    data = read_log(
-        log, ["u_p", "p_ref"], optional=["t"], columns=columns, units=units,
+    data = _read(
+        log, ["u_p", "p_ref"], ["t"], project=project, columns=columns, units=units,
         transducer=project.transducer, min_rows=2,
     )  # fmt: skip
     if data.units["u_p"] != "V":
@@ -257,8 +284,11 @@ def calibrate_file(
             f"{log}: the reference pressure column {data.columns['p_ref']} is read as "
             f"{data.units['p_ref']}; give its unit with --pressure-unit (MPa, bar, ...)"
         )
+    # the supply pressure only bounds a plausibility warning: not an input of the line, so it
+    # is read past the recording view (it would mark the saved line stale when p_s changes)
+    p_supply = getattr(project, "_project", project).plant.p_s
     cal = fit_calibration(
-        data["u_p"], data["p_ref"], name=str(log), p_supply=project.plant.p_s,
+        data["u_p"], data["p_ref"], name=str(log), p_supply=p_supply,
         swap_hint=_swap_hint(data),
     )  # fmt: skip
     return Run(Path(log), cal, data, {})
@@ -314,6 +344,7 @@ def _sweep_roles(data: Any, log: Path, valve: str | None) -> tuple[str, str]:
     return "u", "p"
 
 
+@records_reads
 def hysteresis_file(
     log: Path,
     project: Project,
@@ -327,17 +358,17 @@ def hysteresis_file(
     ``info``: ``u_role``, ``p_role`` (the columns used).
     """
     from epid.identify.hysteresis import fit_hysteresis
-    from epid.logs import read_log
 
     tr = project.transducer
     if valve is None:
-        data = read_log(
-            log, ["u"], optional=["t", "p", "u_B", "p_B"], columns=columns, units=units,
+        data = _read(
+            log, ["u"], ["t", "p", "u_B", "p_B"], project=project, columns=columns, units=units,
             transducer=tr,
         )  # fmt: skip
     else:
         roles = [f"u_{valve}", f"p_{valve}"]
-        data = read_log(log, roles, optional=["t"], columns=columns, units=units, transducer=tr)
+        data = _read(log, roles, ["t"], project=project, columns=columns, units=units,
+                     transducer=tr)  # fmt: skip
     u_role, p_role = _sweep_roles(data, log, valve)
     if data.units[p_role] != "Pa":
         raise DataError(
@@ -376,6 +407,7 @@ def _chamber(data: Any, role: str) -> Any:
     return data[role] if role in data else None
 
 
+@records_reads
 def breakaway_file(
     log: Path,
     project: Project,
@@ -395,20 +427,20 @@ def breakaway_file(
     """
     from epid.identify.breakaway import find_breakaways
     from epid.identify.runaway import Slide
-    from epid.logs import read_log
     from epid.valve import Curve
 
     _check_area(area)
     pl = project.plant
-    opts = {"columns": columns, "units": units, "transducer": project.transducer, "K_m": pl.K_m}
+    opts = {"project": project, "columns": columns, "units": units,
+            "transducer": project.transducer, "K_m": pl.K_m}  # fmt: skip
     flexible = ["u_A", "u_B", *_pressures(log, columns), "F"]
     try:  # the paper's ramp log; its error names every column it lacks
-        data = read_log(log, ["u_A", "u_B", "p_A", "p_B", "x"], ["F"], **opts)
+        data = _read(log, ["u_A", "u_B", "p_A", "p_B", "x"], ["F"], **opts)
     except DataError as full:
         # another log (a force sensor, one pressure, no commands): read what it has; if
         # that is not enough either, the paper's log's error says what to give
         try:
-            data = read_log(log, ["x"], flexible, **opts)
+            data = _read(log, ["x"], flexible, **opts)
         except DataError:
             raise full from None
         if not {"p", "p_A", "p_B", "F"} & set(data.columns):
@@ -448,13 +480,8 @@ AREA_RANGE = (1e-6, 0.1)  # m^2, the piston areas accepted (the CLI's --area ran
 
 
 def _is_set(project: Project, section: str, key: str) -> bool:
-    """Was ``section.key`` set (a recorded source, or a value other than the default)?"""
-    from epid.params import SECTIONS
-
-    default = getattr(SECTIONS[section][2], key)
-    return (
-        f"{section}.{key}" in project.sources or getattr(project.section(section), key) != default
-    )
+    """Was ``section.key`` set: in the project file or recorded by a command (not a default)?"""
+    return not project.is_default(section, key)
 
 
 def _by_friction(project: Project, key: str) -> bool:
@@ -557,6 +584,7 @@ def plot_breakaway(run: Run, path: Path, offset: str = "static") -> Path:
 # ----------------------------------------------------------------------------- friction
 
 
+@records_reads
 def friction_file(
     log: Path,
     project: Project,
@@ -571,11 +599,10 @@ def friction_file(
     ``info``: ``area`` (m^2, the piston area used).
     """
     from epid.identify.friction import friction_from_log
-    from epid.logs import read_log
 
     _check_area(area)
-    data = read_log(
-        log, ["x", "F"], _pressures(log, columns), columns=columns, units=units,
+    data = _read(
+        log, ["x", "F"], _pressures(log, columns), project=project, columns=columns, units=units,
         transducer=project.transducer, K_m=project.plant.K_m,
     )  # fmt: skip
     p_A, p_B = _chamber(data, "p_A"), _chamber(data, "p_B")
@@ -630,8 +657,22 @@ def friction_updates(run: Run, project: Project, loaded: bool) -> dict[str, dict
 # ------------------------------------------------------------------------------ saving
 
 
-def apply_updates(project: Project, updates: dict[str, dict[str, float]], source: str) -> Project:
-    """The project with every section's values set and their source recorded."""
+def apply_updates(
+    project: Project,
+    updates: dict[str, dict[str, float]],
+    source: str,
+    *,
+    command: str | None = None,
+    read: dict[str, float] | None = None,
+) -> Project:
+    """The project with every section's values set and their source recorded.
+
+    With ``command`` and ``read`` (a run's ``info["read"]``), each updated section also
+    gets its ``"section@command"`` record of what was read (:mod:`epid.provenance`), so
+    ``epid params --check`` can tell when the values it read change later.
+    """
     for section, values in updates.items():
         project = project.updated(section, values, source=source)
+    if command is not None:
+        project = with_records(project, updates, command, read)
     return project

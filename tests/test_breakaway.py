@@ -165,6 +165,7 @@ def test_both_valves_ramping():
 
 def test_cli_save_and_offset_choice(tmp_path: Path):
     proj = tmp_path / "rig.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     log = str(DATA / "ramp_loaded.csv")
     r = runner.invoke(app, ["breakaway", log, "--loaded", "--save", "--project", str(proj)])
     assert r.exit_code == 0, r.output
@@ -244,6 +245,7 @@ def test_save_on_a_rig_whose_F_s_is_below_the_old_default(tmp_path: Path):
     fr = dataclasses.replace(P.friction_unloaded, F_s=23.7, F_c=18.96)
     log = _rig_log(tmp_path, dataclasses.replace(P, friction_unloaded=fr))
     proj = tmp_path / "rig.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     r = runner.invoke(app, ["breakaway", str(log), "--save", "--project", str(proj)])
     assert r.exit_code == 0, r.output
     saved = load_project(proj).friction(False)
@@ -259,6 +261,7 @@ def test_a_run_away_that_is_cut_saves_F_s_and_the_relative_F_c(tmp_path: Path):
     t_break = sim.truth["events"][0]["t_break"]
     log = _rig_log(tmp_path, P, until=t_break + 0.12)
     proj = tmp_path / "p.toml"
+    proj.write_text("")
     r = runner.invoke(app, ["breakaway", str(log), "--save", "--project", str(proj), "--json"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
@@ -288,6 +291,7 @@ def test_a_force_sensor_log_without_commands(tmp_path: Path):
     # t, x and a force sensor only: the same events (F_s 35 N, F_c 24.5 N), no u_co
     log = _force_log(tmp_path, ("t [s]", "x [m]", "F [N]"))
     proj = tmp_path / "p.toml"
+    proj.write_text("")
     r = runner.invoke(app, ["breakaway", str(log), "--json", "--save", "--project", str(proj)])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)

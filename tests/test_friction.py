@@ -88,6 +88,7 @@ def test_no_segments():
 
 def test_cli_shipped_log_json_and_save(tmp_path: Path):
     proj = tmp_path / "rig.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     png = tmp_path / "f.png"
     r = runner.invoke(
         app,
@@ -143,6 +144,7 @@ def test_cli_save_refuses_partial_fit(tmp_path: Path):
     args = ["friction", str(DELFT), "--col", "t=0", "--col", "x=4", "--col", "p_B=5",
             "--col", "F=6", "--unit", "t=ms", "--unit", "x=mm", "--unit", "p_B=bar",
             "--area", "4.909e-4", "--save", "--project", str(tmp_path / "p.toml")]  # fmt: skip
+    (tmp_path / "p.toml").write_text("")
     r = runner.invoke(app, args)
     assert r.exit_code == 1
     assert "--save needs" in r.stderr
@@ -213,6 +215,7 @@ def test_cli_by_direction_table_and_save(tmp_path: Path):
     sim = run_experiment("friction", _asym_project(3.0, 2.0), seed=5)
     log = write_log(sim, tmp_path / "asym.csv")
     proj = tmp_path / "p.toml"
+    proj.write_text("")  # a --project must exist (issue 14)
     r = runner.invoke(app, ["friction", str(log), "--save", "--project", str(proj)])
     assert r.exit_code == 0, r.output
     assert "F_c towards +x" in r.stdout and "F_c asymmetry (+x - -x)/2" in r.stdout
@@ -220,6 +223,7 @@ def test_cli_by_direction_table_and_save(tmp_path: Path):
     assert_allclose([fr.F_c_asym, fr.F_s_asym], [3.0, 2.0], rtol=0.02)
     assert_allclose([fr.coulomb(1), fr.coulomb(-1)], [27.5, 21.5], rtol=0.005)
     # a symmetric drive saves no asymmetry (its interval holds 0)
+    (tmp_path / "q.toml").write_text("")
     r = runner.invoke(app, ["friction", str(DATA / "friction.csv"), "--save", "--project",
                             str(tmp_path / "q.toml")])  # fmt: skip
     assert r.exit_code == 0, r.output

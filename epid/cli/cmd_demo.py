@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from epid.cli.common import check_folder, command, open_project, print_json
-from epid.cli.options import ForceOpt, JsonOpt, ProjectOpt
+from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt
 from epid.cli.style import note
 
 __all__ = ["commands"]
@@ -84,6 +84,8 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
 @command
 def demo_cmd(
     out: OutOpt = None,
+    project: ProjectOpt = None,
+    keep_gains: KeepGainsOpt = False,
     pil: PilOpt = None,
     require_all: RequireAllOpt = False,
     force: ForceOpt = False,
@@ -99,20 +101,26 @@ def demo_cmd(
     fails. The last lines say how many C checks passed, failed and did not run (and which
     packages to install for those).
 
+    The chain starts from the project in use (the lookup rule of every command; none: the
+    paper's values); what the chain identifies then replaces it. --keep-gains uses the
+    project's controller gains instead of tuning them.
+
     Example: epid demo --out /tmp/epid-demo
     """
     from epid.chain import run_chain
     from epid.manifest import MANIFEST, default_manifest_text, load_manifest
     from epid.sim.datasets import generate
 
+    proj, _ = open_project(project)
     out = out or Path("epid-demo")
     check_folder(out, force)
     logs = out / "logs"
     _progress(f"writing the shipped logs into {logs}/ ...")
     generate(logs)
     (logs / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
-    res = run_chain(load_manifest(logs), out, progress=_progress, pil=pil, command="epid demo",
-                    require_all=require_all)  # fmt: skip
+    res = run_chain(load_manifest(logs), out, project=proj, progress=_progress, pil=pil,
+                    command="epid demo", require_all=require_all,
+                    keep_gains=keep_gains)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)
@@ -129,6 +137,7 @@ def run_cmd(
     ],
     out: OutOpt = None,
     project: ProjectOpt = None,
+    keep_gains: KeepGainsOpt = False,
     pil: PilOpt = None,
     require_all: RequireAllOpt = False,
     force: ForceOpt = False,
@@ -138,8 +147,11 @@ def run_cmd(
 
     The manifest says which log is which experiment (calibration, step, sweep, ramp,
     ramp_loaded, friction), with optional column and unit options per log. Missing
-    experiments are skipped and the project's values (--project, else the paper's) are used
-    for them, which the report says. Output as for 'epid demo' (default OUT: FOLDER/epid-out).
+    experiments are skipped and the project's values are used for them, which the report
+    says. The project is found as by every command (--project, $EPID_PROJECT, ./epid.toml,
+    the nearest epid.toml in a parent folder, else the paper's values); its [columns] map
+    applies to every log, under the manifest's columns. Output as for 'epid demo' (default
+    OUT: FOLDER/epid-out). --keep-gains uses the project's gains instead of tuning them.
 
     \b
     Example manifest (FOLDER/epid-run.toml):
@@ -154,12 +166,12 @@ def run_cmd(
     from epid.chain import run_chain
     from epid.manifest import load_manifest
 
+    proj, _ = open_project(project)
     manifest = load_manifest(folder)
-    proj = open_project(project, must_exist=True)[0] if project else None
     out = out or folder / "epid-out"
     check_folder(out, force)
     res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil, command="epid run",
-                    require_all=require_all)  # fmt: skip
+                    require_all=require_all, keep_gains=keep_gains)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)

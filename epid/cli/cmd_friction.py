@@ -110,6 +110,8 @@ def breakaway(
         updates=lambda: breakaway_updates(run, loaded, offset.value, project=ctx.project),
         source=f"epid breakaway {ctx.log} ({key})",
         saved_note=f" (u_co = {key})",
+        run=run,
+        writes=(f"friction.{'loaded' if loaded else 'unloaded'}",),
     )
 
 
@@ -222,6 +224,8 @@ def friction(
         columns=run.data.columns,
         plot=plot,
         updates=lambda: friction_updates(run, ctx.project, loaded),
+        run=run,
+        writes=(f"friction.{'loaded' if loaded else 'unloaded'}", "plant.k_f"),
     )
 
 

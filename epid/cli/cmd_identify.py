@@ -150,6 +150,8 @@ def fit_step(
         plot=lambda path: plot_fit_step(run, path),
         updates=lambda: step_updates(run),
         source=step_source(run),
+        run=run,
+        writes=("pressure",),
     )
 
 
@@ -275,6 +277,8 @@ def calibrate(ctx: Fit) -> Outcome:
         columns=run.data.columns,
         plot=plot,
         updates=lambda: calibrate_updates(run),
+        run=run,
+        writes=("transducer",),
     )
 
 
@@ -360,6 +364,8 @@ def hysteresis(ctx: Fit, valve: ValveOpt = None) -> Outcome:
         plot=plot,
         updates=lambda: hysteresis_updates(run),
         saved_note=f"; the controller's command limits are now {lo:.3g}-{hi:.3g} V",
+        run=run,
+        writes=("valve",),
     )
 
 

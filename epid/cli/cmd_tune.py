@@ -60,6 +60,7 @@ def tune_cmd(
     Example: epid tune --loaded --save
     """
     from epid.params import save_project
+    from epid.provenance import tuned_project
     from epid.tuning import tune
 
     proj, path = open_project(project)
@@ -72,16 +73,20 @@ def tune_cmd(
 
         plot_tuning(res, plot)
     if save:
+        # the record of what the gains were tuned from goes with them ([sources]); a
+        # --load-mass is saved as [plant] m_L, so the loaded section and the plant agree
         section = "controller.loaded" if res.loaded else "controller.unloaded"
-        values = {"K_R": res.K_R, "T_1": res.T_1, "T_D": res.T_D, "D2": D2, "D3": D3, "D4": D4}
-        new = proj.updated(section, values, source="epid tune")
-        save_project(new, path)
+        save_project(tuned_project(proj, res, "epid tune", load_mass=load_mass), path)
     if json_out:
         print_json(res.to_dict(), res.units())
         return
     _render(res)
     if save:
-        note(f"saved [{section}] K_R, T_1, T_D, D2, D3, D4 to {path}")
+        mass = "" if load_mass is None else f"[plant] m_L = {load_mass:g} kg (--load-mass) and "
+        note(
+            f"saved {mass}[{section}] K_R, T_1, T_D, D2, D3, D4 to {path}, with the values "
+            "they were tuned from"
+        )
     if plot is not None:
         note(f"wrote {plot}")
 

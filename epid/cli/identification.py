@@ -32,7 +32,14 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import typer
 
-from epid.cli.common import check_plot, check_save, command, open_project, print_json
+from epid.cli.common import (
+    check_plot,
+    check_save,
+    command,
+    open_project,
+    print_json,
+    report_reads,
+)
 from epid.cli.logopts import COLUMN_OPTIONS, ColOpt, LogArg, UnitOpt
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt
 from epid.cli.style import detail, note
@@ -100,6 +107,12 @@ class Outcome(NamedTuple):
         The log's columns used, role -> column name (shown under ``-v``).
     saved_note
         Appended to the ``saved ...`` line (what the saved values now mean).
+    run
+        The :class:`epid.workflow.Run`: what it read from the project (``info["read"]``)
+        is said on stderr and recorded with the saved values (:mod:`epid.provenance`).
+    writes
+        The ``"section"`` or ``"section.key"`` names the command's result is (left out of
+        what it says it took from the project).
     """
 
     payload: dict[str, Any]
@@ -110,6 +123,8 @@ class Outcome(NamedTuple):
     source: str | None = None
     saved_note: str = ""
     columns: dict[str, str] | None = None
+    run: Any = None
+    writes: tuple[str, ...] = ()
 
 
 _P = inspect.Parameter
@@ -192,6 +207,8 @@ def _run(
         check_save(path)
     ctx = Fit(log, proj, path, save, json_out, column_options, col, unit)
     out = body(ctx, **own)
+    if out.run is not None:
+        report_reads(proj, out.run, out.writes)
     if out.columns:
         detail(f"{log}: " + ", ".join(f"{role} = column {c}" for role, c in out.columns.items()))
     if plot is not None and out.plot is not None:
@@ -203,7 +220,8 @@ def _run(
 
         updates = out.updates()
         source = out.source or f"epid {name} {log}"
-        save_project(apply_updates(proj, updates, source), path)
+        read = out.run.info.get("read") if out.run is not None else None
+        save_project(apply_updates(proj, updates, source, command=name, read=read), path)
         saved = "; ".join(f"[{sec}] {', '.join(vals)}" for sec, vals in updates.items())
     if json_out:
         print_json(out.payload, out.units)

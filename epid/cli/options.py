@@ -8,14 +8,22 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["ForceOpt", "JsonOpt", "PlotOpt", "ProjectOpt", "SaveOpt"]
+__all__ = ["ForceOpt", "JsonOpt", "KeepGainsOpt", "PlotOpt", "ProjectOpt", "SaveOpt"]
 
 ProjectOpt = Annotated[
     Path | None,
     typer.Option(
         "--project",
-        help="Project file (TOML). Default: ./epid.toml, or the paper's values if absent.",
-        dir_okay=False,
+        help="Project file (TOML); it must exist. Default: $EPID_PROJECT, else ./epid.toml, "
+        "else the nearest epid.toml in a parent folder, else the paper's values.",
+    ),
+]
+KeepGainsOpt = Annotated[
+    bool,
+    typer.Option(
+        "--keep-gains",
+        help="Use the saved controller gains even when they were tuned for other values "
+        "(default: retune them, and say so).",
     ),
 ]
 JsonOpt = Annotated[
