@@ -1,0 +1,891 @@
+r"""The adaptive law: model-based force control, learned jumps and a predictive brake.
+
+Why a new law. The paper's I-PD hunts in a stick-slip cycle on the simulator, and the
+improved law of epid 0.1 holds +/-1 mm only on the drive its constants were tuned on
+(docs/closed_loop.md). Both drive the valves as if the force followed the command at once;
+it does not: every valve adds a dead time and a lag T_p, has a play of its loop width, and
+the piston's friction drops from F_s to F_c once it moves, so each breakaway runs away for
+as long as the force cannot fall. This law is built on what the identification measured
+(the valve curve, T_p, the dead time theta, F_s, F_c, the moving mass) and learns on line
+what it cannot know (how far a given push moves this drive).
+
+The pieces, in the order of a step (:meth:`AdaptiveController.step`; the C port in
+``epid/codegen/templates/ctrl_adaptive.c`` does the same float32 operations in the same
+order, compiled with -ffp-contract=off)::
+
+  1. faults: as the paper's law (latched, both valves vented)
+  2. the pressure model of each valve: the commands issued, delayed by theta (whole
+     samples and a fraction), through the play operator and the linear static curve,
+     then the lag T_p, exact for a command held over a sample; the chambers' isothermal
+     volume change from the measured position (V_dead + A x, V_dead + A (L - x)). F_hat =
+     A (p_A - p_B) is the force the valves make now; the controller has no pressure input.
+  3. the force allocation: a force F is made by both valves around a bias, the low side
+     no lower than its falling branch reaches (else vented), the high side F/A above it.
+     A command is the play operator's inverse of the set pressure (rising or falling
+     branch), limited to u_lo .. u_hi or 0 V. "Deadbeat": the set pressure that brings the
+     chamber to its goal one sample after the command acts (through the dead time).
+  4. the rest detector: the position within one count for ``n_still`` samples, and the
+     mean of the ADC over the rest (the noise dithers it below one count).
+  5. the modes:
+
+     HOLD   both valves vented. Entered when the rest position is within ``e_in`` of the
+            reference; ``e_in`` starts at ``e_in0`` counts and, from ``t_relax`` s after
+            the reference changed, grows by ``relax`` counts/s up to ``e_in_max``: a drive
+            that cannot get closer in time stops trying (quiet at rest, no limit cycle).
+            Left when the error exceeds e_in + 2 counts (at least ``e_out``).
+     JUMP   from rest, one push toward the target: PRE (deadbeat to the preload
+            F_pre = F_s (1 - gap) - gap_abs, held until the model has settled there), SUS
+            (the knob u = n + a: n samples of full drive, then one sample a of the way from
+            full reverse to full forward), BRK (deadbeat toward -F_b until the piston rests
+            again). The jump J(u) [m] is read from a table at ``knots`` of u, linear
+            between them, learned from every jump (both directions share it); its prior
+            comes from the identified drive simulated at export time (the twin).
+            The knob is the largest whose predicted jump lands within ``allow`` beyond the
+            target, aiming at ``jump_aim`` (``jump_aim_big`` above ``D_big``) of the
+            distance, ``aim_unseen`` where the table has not been learned; a cliff in the
+            table (a segment steeper than 2 ``allow``: the outcome is either end) is used
+            only at its ends. While sustaining, the brake guard of MOVE (with a safety
+            factor ``sus_safety``) brakes early if the jump would run past the target.
+     MOVE   a long move (the table's longest jump, times ``move_factor``, falls short of
+            the distance and it is above ``D_move``): PRE, full drive until it breaks
+            loose, full drive on; each sample the stopping distance S of a brake issued now
+            is predicted (below) and the brake is issued when S reaches the distance less
+            ``aim_abs + aim_rel S``. The prediction, times a learned ratio ``lam``
+            (actual / predicted over the last stops), is a coarse forward simulation:
+            the force holds for the dead time, then falls at the full-reversal rate down
+            to -F_b; m v' = F - F_c - k_f v. k_f is estimated on line from the move so far
+            (m dv = (F - F_c) dt - k_f dx) and kept for the next moves.
+     BRAKE  after MOVE's brake: deadbeat toward -F_b until at rest, then the learned
+            ratio is updated and JUMP decides again.
+
+Learning of the table (``learn``): the knots around the knob move toward the observed
+jump (``eta``, ``eta_small`` for jumps under 3 counts); knots never observed follow the
+nearest observed one's ratio to the prior; the table is kept non-decreasing.
+
+Constants and where they come from. Physical ones from the identified project (valve
+curve, T_p, theta, F_s, F_c, m, k_f as the first guess of k_f). The others (gap, F_b,
+the aims, the margins, the learning rates, the HOLD schedule) were chosen on the rig
+family's DESIGN seeds 0-99 (:mod:`epid.sim.rigs`) and are validated on its VALIDATION
+seeds 1000-1099 (``bench/bench_rigs.py``), which no choice looked at.
+
+Storage (what makes the C state small): the table as one byte per knot, a small float
+(:func:`encode_jump`): 5 bits of mantissa and 3 of exponent over ``J_UNIT`` (50 um):
+linear to 1.55 mm in 50 um steps, then 3 %; the delayed set pressures as uint16 in
+``P_UNIT`` (10 Pa). The reference quantises them the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from epid.errors import UsageError
+
+f32 = np.float32
+
+__all__ = [
+    "KNOTS",
+    "AdaptiveController",
+    "AdaptiveParams",
+    "decode_jump",
+    "encode_jump",
+]
+
+#: The knob values [samples of full drive] at which the jump table is kept.
+KNOTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.5, 4.0,
+         5.0, 6.0, 8.0, 10.0, 12.0, 16.0, 20.0, 24.0)  # fmt: skip
+J_UNIT = 50e-6  # m, the jump table's unit
+P_UNIT = 10.0  # Pa, the delayed set pressures' unit
+MAX_DELAY = 4  # whole samples of valve dead time the C state can hold
+
+MODE_HOLD, MODE_JUMP, MODE_MOVE, MODE_BRAKE = 0, 1, 2, 3
+P_DECIDE, P_PRE, P_SUS, P_BRK, P_KICK = 0, 1, 2, 3, 4
+
+FAULT_REF, FAULT_ADC_RAIL, FAULT_ADC_RANGE, FAULT_NOT_INIT = 1, 2, 4, 8
+
+
+def encode_jump(j_m: float) -> int:
+    """The byte of a jump [m] (round to nearest): 0..31 are j/J_UNIT, then 5-bit mantissa
+    (32..63) and 3-bit exponent: ``(32 + m) << (e - 1)`` units for e = 1..7."""
+    q = int(math.floor(float(f32(j_m) / f32(J_UNIT)) + 0.5))
+    if q < 32:
+        return max(q, 0)
+    e = 1
+    while e < 7 and q >= (64 << (e - 1)):
+        e += 1
+    m = int(math.floor(q / (1 << (e - 1)) + 0.5)) - 32
+    if m > 31:
+        if e == 7:
+            m = 31
+        else:
+            e, m = e + 1, 0
+    return (e << 5) | m
+
+
+def decode_jump(code: int) -> float:
+    """The jump [m] of a byte (:func:`encode_jump`)."""
+    e, m = code >> 5, code & 31
+    q = m if e == 0 else (32 + m) << (e - 1)
+    return q * J_UNIT
+
+
+@dataclass(frozen=True)
+class AdaptiveParams:
+    """Everything the adaptive law needs, SI units (floats rounded to float32 on use).
+
+    Sensors and sampling: T [s], K_m [V/m], K_AD [count/V], K_DA [V/count], stroke [m],
+    x_margin [m], dac_max, adc_max. Air and piston: A [m^2], V_dead [m^3] (each chamber's
+    dead volume), p_0 [Pa], m [kg]. Valve (identified by ``epid hysteresis``): slope
+    [Pa/V], u_dz, width, u_lo, u_hi [V]; T_p [s], theta [s] (``epid fit-step``).
+    Friction (``epid breakaway``): F_s, F_c [N]; k_f [N s/m] (the first guess of the on-line
+    estimate). ``prior``: the jump table's prior at :data:`KNOTS` [m] (the twin's).
+    The rest are the law's constants (module docstring; chosen on DESIGN seeds).
+    """
+
+    T: float
+    K_m: float
+    K_AD: float
+    K_DA: float
+    A: float
+    p_0: float
+    m: float
+    slope: float
+    u_dz: float
+    width: float
+    u_lo: float
+    u_hi: float
+    T_p: float
+    theta: float
+    F_s: float
+    F_c: float
+    k_f: float
+    prior: tuple[float, ...]
+    stroke: float = 0.5
+    x_margin: float = 0.01
+    dac_max: int = 2049
+    adc_max: int = 4095
+    V_dead: float = 5e-6
+    law: str = "adaptive"
+    # the law's constants
+    gap: float = 0.06
+    gap_abs: float = 0.5
+    brake: float = 0.3
+    tol_p: float = 1000.0
+    a_v: float = 0.5
+    v_min: float = 0.02
+    n_still: int = 5
+    n_rest: int = 3
+    n_pre_max: int = 100
+    n_kick_max: int = 30
+    e_in0: float = 0.5
+    e_out: float = 2.5
+    t_relax: float = 1.0
+    relax: float = 1.5
+    e_in_max: float = 4.0
+    allow: float = 0.5e-3
+    jump_aim: float = 0.9
+    jump_aim_big: float = 0.6
+    D_big: float = 4e-3
+    aim_unseen: float = 0.4
+    move_factor: float = 1.5
+    D_move: float = 0.04
+    sus_safety: float = 2.0
+    aim_abs: float = 1e-3
+    aim_rel: float = 0.15
+    lam0: float = 1.0
+    lam_gain: float = 0.7
+    eta: float = 0.8
+    eta_small: float = 0.4
+    sim_n: int = 10
+    sim_dt: float = 0.02
+    knots: tuple[float, ...] = KNOTS
+
+    def __post_init__(self) -> None:
+        for name in ("T", "K_m", "K_AD", "K_DA", "A", "p_0", "m", "slope", "T_p", "F_s",
+                     "stroke", "V_dead", "k_f"):  # fmt: skip
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise UsageError(f"adaptive law: {name} = {v!r} must be positive")
+        if not 0.0 <= self.theta <= MAX_DELAY * self.T:
+            raise UsageError(
+                f"adaptive law: the valve dead time theta = {self.theta * 1e3:g} ms must be "
+                f"within 0 .. {MAX_DELAY * self.T * 1e3:g} ms (the C state holds "
+                f"{MAX_DELAY} samples); sample faster or shorten the tubing"
+            )
+        if not 0.0 <= self.u_lo < self.u_hi:
+            raise UsageError(f"usable range u_lo = {self.u_lo} .. u_hi = {self.u_hi} V is empty")
+        if self.u_lo <= self.u_dz:
+            raise UsageError(
+                f"adaptive law: u_lo = {self.u_lo} V must be above the dead-zone end u_dz = "
+                f"{self.u_dz} V (the model's static curve is the straight part)"
+            )
+        if not 0.0 < self.F_c <= self.F_s:
+            raise UsageError(
+                f"adaptive law: need 0 < F_c = {self.F_c} N <= F_s = {self.F_s} N"
+            )
+        if self.F_pre <= 0 or self.F_max <= self.F_s:
+            raise UsageError(
+                f"adaptive law: the valves reach {self.F_max:.4g} N, not more than F_s = "
+                f"{self.F_s:.4g} N: this drive cannot break away within u_lo .. u_hi"
+            )
+        if len(self.prior) != len(self.knots):
+            raise UsageError("adaptive law: the prior needs one jump per knot")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def F_pre(self) -> float:
+        return self.F_s * (1.0 - self.gap) - self.gap_abs
+
+    @property
+    def p_hi(self) -> float:
+        return self.slope * (self.u_hi - self.u_dz)
+
+    @property
+    def F_max(self) -> float:
+        return self.A * self.p_hi
+
+    @property
+    def n_delay(self) -> int:
+        return int(math.floor(self.theta / self.T + 1e-9))
+
+    @property
+    def count(self) -> float:
+        """One ADC count [m]."""
+        return 1.0 / (self.K_m * self.K_AD)
+
+    @classmethod
+    def from_project(cls, project: Any, loaded: bool, prior: Any = None,
+                     **overrides: Any) -> AdaptiveParams:  # fmt: skip
+        """The law for ``project``'s identified drive; ``prior`` (one jump per knot, m) is
+        the twin's (:func:`epid.laws.twin.jump_prior`) unless given."""
+        pl, fr, va = project.plant, project.friction(loaded), project.valve
+        values: dict[str, Any] = dict(
+            T=pl.T, K_m=pl.K_m, K_AD=pl.K_AD, K_DA=pl.K_DA, A=pl.A, p_0=pl.p_0,
+            m=project.moving_mass(loaded), slope=va.slope, u_dz=va.u_dz, width=va.width,
+            u_lo=va.u_lo, u_hi=va.u_hi, T_p=project.pressure.T_p,
+            theta=project.pressure.theta, F_s=fr.F_s, F_c=fr.F_c, k_f=pl.k_f,
+            stroke=pl.stroke, dac_max=min(4095, int(math.floor(5.0 / pl.K_DA + 1e-9))),
+            prior=tuple([0.0] * len(KNOTS)),
+        )  # fmt: skip
+        values.update(overrides)
+        p = cls(**values)
+        if prior is None:
+            from epid.laws.twin import jump_prior
+
+            prior = jump_prior(p)
+        return replace(p, prior=tuple(float(j) for j in prior))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def float32_constants(self) -> dict[str, Any]:
+        """The constants the step uses, float32 (ints as int): what the C writes."""
+        T, T_p = self.T, self.T_p
+        nd = self.n_delay
+        f = self.theta / T - nd
+        a_f = math.exp(-f * T / T_p)
+        a_r = math.exp(-(1.0 - f) * T / T_p)
+        adc_stroke = math.floor((self.stroke + self.x_margin) * self.K_m * self.K_AD)
+        w = self.width
+        k = {
+            "count": f32(self.count),
+            "inv_T": f32(1.0 / T),
+            "T": f32(T),
+            "ref_max": f32(self.stroke),
+            "adc_stroke": min(int(adc_stroke), self.adc_max),
+            "inv_K_DA": f32(1.0 / self.K_DA),
+            "A": f32(self.A),
+            "L": f32(self.stroke),
+            "V_dead": f32(self.V_dead),
+            "p_0": f32(self.p_0),
+            "slope": f32(self.slope),
+            "inv_slope": f32(1.0 / self.slope),
+            "u_dz": f32(self.u_dz),
+            "half_w": f32(0.5 * w),
+            "u_lo": f32(self.u_lo),
+            "u_hi": f32(self.u_hi),
+            "u_on": f32(self.u_lo),  # the static curve's straight part begins here
+            "p_hi": f32(self.p_hi),
+            "p_lo": f32(self.slope * (self.u_lo + w - self.u_dz)),
+            "p_lo_rise": f32(self.slope * (self.u_lo - self.u_dz)),
+            "p_b": f32(0.5 * (self.p_hi + self.slope * (self.u_lo + w - self.u_dz))),
+            "inv_A": f32(1.0 / self.A),
+            "n_delay": nd,
+            "a_f": f32(a_f),
+            "a_r": f32(a_r),
+            "a_T": f32(a_f * a_r),
+            "inv_1m_aT": f32(1.0 / (1.0 - a_f * a_r)),
+            "tol_p": f32(self.tol_p),
+            "F_s": f32(self.F_s),
+            "F_c": f32(self.F_c),
+            "F_pre": f32(self.F_pre),
+            "F_b": f32(self.brake * self.F_s),
+            "F_max": f32(self.F_max),
+            "F_tol": f32(0.15),
+            "m": f32(self.m),
+            "inv_m": f32(1.0 / self.m),
+            "theta": f32(self.theta),
+            "k_f0": f32(self.k_f),
+            "a_v": f32(self.a_v),
+            "b_v": f32(1.0 - self.a_v),
+            "v_min": f32(self.v_min),
+            "sim_dt": f32(self.sim_dt),
+            "a_sim": f32(math.exp(-self.sim_dt / T_p)),
+            "e_in0": f32(self.e_in0),
+            "e_out": f32(self.e_out),
+            "t_relax": f32(self.t_relax),
+            "relax": f32(self.relax),
+            "e_in_max": f32(self.e_in_max),
+            "allow": f32(self.allow),
+            "cliff": f32(2.0 * self.allow),
+            "jump_aim": f32(self.jump_aim),
+            "jump_aim_big": f32(self.jump_aim_big),
+            "D_big": f32(self.D_big),
+            "aim_unseen": f32(self.aim_unseen),
+            "move_factor": f32(self.move_factor),
+            "D_move": f32(self.D_move),
+            "sus_safety": f32(self.sus_safety),
+            "aim_abs": f32(self.aim_abs),
+            "aim_rel": f32(self.aim_rel),
+            "lam0": f32(self.lam0),
+            "lam_gain": f32(self.lam_gain),
+            "eta": f32(self.eta),
+            "eta_small": f32(self.eta_small),
+            "small": f32(3.0 * self.count),
+            "J_unit": f32(J_UNIT),
+            "J_floor": f32(1e-4),
+            "inv_J_unit": f32(1.0 / J_UNIT),
+            "P_unit": f32(P_UNIT),
+            "inv_P_unit": f32(1.0 / P_UNIT),
+        }
+        k["knots"] = [f32(u) for u in self.knots]
+        k["prior_code"] = [encode_jump(j) for j in self.prior]
+        return k
+
+
+@dataclass
+class _Valve:
+    """One valve's model state: the chamber pressure p [Pa], the play state z [V] of the
+    commands issued, and the set pressures of the last n_delay + 1 commands (newest
+    first) in P_UNIT, as the C stores them."""
+
+    p: np.float32 = f32(0.0)
+    z: np.float32 = f32(0.0)
+    buf: list[int] = field(default_factory=list)
+
+
+class AdaptiveController:
+    """The adaptive law's reference (float32, the C's order). Interface as
+    :class:`epid.controller.IPDController`: ``init(adc)``, ``step(adc, ref_m)``."""
+
+    def __init__(self, params: AdaptiveParams) -> None:
+        self.params = params
+        self.k = params.float32_constants()
+        self.nk = len(params.knots)
+        self.faults = FAULT_NOT_INIT
+        self.initialised = False
+        self._reset(0)
+
+    # ------------------------------------------------------------------ state
+    def _reset(self, adc: int) -> None:
+        k = self.k
+        nd = k["n_delay"]
+        self.va = [_Valve(f32(0.0), f32(-k["half_w"]), [0] * (nd + 1)) for _ in range(2)]
+        self.mode = MODE_HOLD
+        self.phase = P_DECIDE
+        self.dir = 1
+        self.k_ph = 0
+        self.still = 0
+        self.anchor = adc
+        self.x_prev = adc
+        self.rest_sum = adc
+        self.rest_n = 1
+        self.rest0 = f32(adc)
+        self.n_ref = 0
+        self.ref_last = f32(-1.0)
+        self.vf = f32(0.0)
+        self.u = f32(0.0)
+        self.lam = f32(k["lam0"])
+        self.k_f = f32(k["k_f0"])
+        self.mv_F = f32(0.0)
+        self.mv_n = 0
+        self.x_mark = adc  # ADC at the move's start, then at its brake
+        self.S_brk = f32(0.0)
+        self.table = list(k["prior_code"])
+        self.seen = 0
+
+    # ------------------------------------------------------------------ faults
+    def _adc_faults(self, adc: int) -> int:
+        if adc < 0 or adc > self.params.adc_max:
+            return FAULT_ADC_RANGE
+        if adc == 0 or adc == self.params.adc_max:
+            return FAULT_ADC_RAIL
+        if adc > self.k["adc_stroke"]:
+            return FAULT_ADC_RANGE
+        return 0
+
+    def init(self, adc_pos: int) -> None:
+        """Start at rest at the current position, both valves taken as vented: the law
+        holds (vented) until the reference moves away."""
+        adc = int(adc_pos)
+        self.faults = self._adc_faults(adc)
+        self.initialised = self.faults == 0
+        self._reset(adc if self.faults == 0 else 0)
+
+    # ------------------------------------------------------------------ valve model
+    def _set_p(self, z: np.float32) -> np.float32:
+        """The static set pressure of a play state: linear from u_lo, 0 below."""
+        k = self.k
+        q = z + k["half_w"]
+        if q < k["u_on"]:
+            return f32(0.0)
+        return k["slope"] * (q - k["u_dz"])
+
+    def _predict(self, v: _Valve) -> np.float32:
+        """The chamber pressure when a command issued now starts acting (t + theta)."""
+        k = self.k
+        a_f, a_r = k["a_f"], k["a_r"]
+        p = v.p
+        nd = k["n_delay"]
+        P = k["P_unit"]
+        for j in range(nd):
+            s0 = f32(v.buf[nd - j]) * P
+            p = s0 + (p - s0) * a_f
+            s1 = f32(v.buf[nd - j - 1]) * P
+            p = s1 + (p - s1) * a_r
+        s0 = f32(v.buf[0]) * P
+        return s0 + (p - s0) * a_f
+
+    def _issue_set(self, v: _Valve, ps: np.float32) -> np.float32:
+        """The command [V] for set pressure ps: the play's inverse, limited to u_lo..u_hi
+        (0 V below what the rising branch reaches). Advances the model one sample."""
+        k = self.k
+        h = k["half_w"]
+        if ps <= f32(0.0):
+            u = f32(0.0)
+        else:
+            zt = ps * k["inv_slope"] + k["u_dz"] - h
+            u = zt + h if zt >= v.z else zt - h
+            if u > k["u_hi"]:
+                u = k["u_hi"]
+            elif u < k["u_lo"]:
+                u = k["u_lo"] if ps >= k["p_lo_rise"] else f32(0.0)
+        lo, hi = u - h, u + h
+        z = v.z
+        if z < lo:
+            z = lo
+        elif z > hi:
+            z = hi
+        v.z = z
+        real = self._set_p(z)
+        code = int(math.floor(float(real * k["inv_P_unit"] + f32(0.5))))
+        nd = k["n_delay"]
+        P = k["P_unit"]
+        oldest = f32(v.buf[nd]) * P
+        v.buf = [code, *v.buf[:nd]]
+        newer = f32(v.buf[nd]) * P
+        p = oldest + (v.p - oldest) * k["a_f"]
+        v.p = newer + (p - newer) * k["a_r"]
+        return u
+
+    def _issue_goal(self, v: _Valve, goal: np.float32) -> np.float32:
+        """Deadbeat toward a chamber pressure goal (static command within tol_p of it)."""
+        k = self.k
+        p0 = self._predict(v)
+        d = p0 - goal
+        if -k["tol_p"] < d < k["tol_p"]:
+            return self._issue_set(v, goal)
+        ps = (goal - p0 * k["a_T"]) * k["inv_1m_aT"]
+        return self._issue_set(v, ps)
+
+    def _alloc(self, F: np.float32) -> tuple[np.float32, np.float32]:
+        k = self.k
+        d = abs(F) * k["inv_A"]
+        lo = k["p_b"] - d * f32(0.5)
+        if lo < k["p_lo"]:
+            lo = k["p_lo"]
+        hi = lo + d
+        if hi > k["p_hi"]:
+            hi = k["p_hi"]
+            lo = hi - d
+            if lo < k["p_lo"]:
+                lo = f32(0.0)
+                hi = d if d < k["p_hi"] else k["p_hi"]
+        return (hi, lo) if F >= f32(0.0) else (lo, hi)
+
+    def _force(self, F: np.float32, goal: bool) -> tuple[int, int]:
+        pa, pb = self._alloc(F)
+        if goal:
+            ua, ub = self._issue_goal(self.va[0], pa), self._issue_goal(self.va[1], pb)
+        else:
+            ua, ub = self._issue_set(self.va[0], pa), self._issue_set(self.va[1], pb)
+        return self._dac(ua), self._dac(ub)
+
+    def _vent(self) -> tuple[int, int]:
+        self._issue_set(self.va[0], f32(0.0))
+        self._issue_set(self.va[1], f32(0.0))
+        return 0, 0
+
+    def _dac(self, u: np.float32) -> int:
+        n = int(math.floor(float(u * self.k["inv_K_DA"] + f32(0.5))))
+        return min(max(n, 0), self.params.dac_max)
+
+    def F_hat(self) -> np.float32:
+        return self.k["A"] * (self.va[0].p - self.va[1].p)
+
+    def _F_pred(self) -> np.float32:
+        return self.k["A"] * (self._predict(self.va[0]) - self._predict(self.va[1]))
+
+    # ------------------------------------------------------------------ the table
+    def _J(self, u: np.float32) -> np.float32:
+        """The table's jump [m] at knob u (linear between knots, the last segment on)."""
+        kn = self.k["knots"]
+        n = self.nk
+        i = 0
+        while i < n - 2 and kn[i + 1] < u:
+            i += 1
+        j0, j1 = self._jk(i), self._jk(i + 1)
+        return j0 + (j1 - j0) * ((u - kn[i]) / (kn[i + 1] - kn[i]))
+
+    def _jk(self, i: int) -> np.float32:
+        code = self.table[i]
+        e, m = code >> 5, code & 31
+        q = m if e == 0 else (32 + m) << (e - 1)
+        return f32(q) * self.k["J_unit"]
+
+    def _store(self, i: int, j: np.float32) -> None:
+        self.table[i] = encode_jump(float(j)) if j > f32(0.0) else 0
+
+    def _seen(self, u: np.float32) -> bool:
+        kn = self.k["knots"]
+        i = 0
+        while i < self.nk - 2 and kn[i + 1] < u:
+            i += 1
+        w = (u - kn[i]) / (kn[i + 1] - kn[i])
+        b = i if w < f32(0.5) else i + 1
+        return bool(self.seen >> b & 1)
+
+    def _u_for(self, d: np.float32, limit: np.float32) -> np.float32:
+        """The knob whose jump is d [m]; at a cliff the lower end, or the upper one where
+        its jump stays within ``limit``."""
+        kn = self.k["knots"]
+        n = self.nk
+        if d >= self._jk(n - 1):
+            return kn[n - 1]
+        i = 0
+        while self._jk(i + 1) < d:
+            i += 1
+        j0, j1 = self._jk(i), self._jk(i + 1)
+        if j1 - j0 > self.k["cliff"]:
+            return kn[i + 1] if j1 <= limit else kn[i]
+        if j1 - j0 <= f32(0.0):
+            return kn[i]
+        return kn[i] + (kn[i + 1] - kn[i]) * ((d - j0) / (j1 - j0))
+
+    def _learn(self, u: np.float32, jo: np.float32) -> None:
+        """The knots around u move toward the observed jump jo [m]; the unobserved follow
+        the nearest observed one's ratio to the prior; the table stays non-decreasing."""
+        k = self.k
+        kn = k["knots"]
+        n = self.nk
+        i = 0
+        while i < n - 2 and kn[i + 1] < u:
+            i += 1
+        w = (u - kn[i]) / (kn[i + 1] - kn[i])
+        if w > f32(1.0):
+            w = f32(1.0)
+        jp = self._J(u)
+        err = jo - jp
+        eta = k["eta"] if (jo > k["small"] or jp > k["small"]) else k["eta_small"]
+        self._store(i, self._jk(i) + eta * err * (f32(1.0) - w))
+        self._store(i + 1, self._jk(i + 1) + eta * err * w)
+        self.seen |= 1 << (i if w < f32(0.5) else i + 1)
+        # the unobserved knots: the ratio (J + f) / (prior + f) of the nearest observed one
+        # (f = J_floor; ties: the one below), one pass up and one down
+        f = k["J_floor"]
+        prior = k["prior_code"]
+        r_below = [f32(0.0)] * n
+        d_below = [255] * n
+        ratio = f32(0.0)
+        dist = 255
+        for j in range(n):
+            if self.seen >> j & 1:
+                ratio = (self._jk(j) + f) / (self._pk(prior[j]) + f)
+                dist = 0
+            elif dist < 255:
+                dist += 1
+            r_below[j] = ratio
+            d_below[j] = dist
+        ratio = f32(0.0)
+        dist = 255
+        for j in range(n - 1, -1, -1):
+            if self.seen >> j & 1:
+                ratio = (self._jk(j) + f) / (self._pk(prior[j]) + f)
+                dist = 0
+                continue
+            if dist < 255:
+                dist += 1
+            use = r_below[j] if d_below[j] <= dist else ratio
+            if d_below[j] < 255 or dist < 255:
+                self._store(j, (self._pk(prior[j]) + f) * use - f)
+        for j in range(i + 1, n):
+            if self.table[j] < self.table[j - 1]:
+                self.table[j] = self.table[j - 1]
+        for j in range(i, -1, -1):
+            if self.table[j] > self.table[j + 1]:
+                self.table[j] = self.table[j + 1]
+
+    def _pk(self, code: int) -> np.float32:
+        e, m = code >> 5, code & 31
+        q = m if e == 0 else (32 + m) << (e - 1)
+        return f32(q) * self.k["J_unit"]
+
+    def _smallest_jump(self) -> np.float32:
+        for i in range(self.nk):
+            j = self._jk(i)
+            if j >= f32(2.0) * self.k["count"]:
+                return j
+        return self._jk(self.nk - 1)
+
+    # ------------------------------------------------------------------ braking
+    def _stop_distance(self, v: np.float32, F0: np.float32, k_f: np.float32) -> np.float32:
+        """Distance [m] to rest if the brake is issued now (module docstring, MOVE)."""
+        k = self.k
+        m, inv_m, F_c = k["m"], k["inv_m"], k["F_c"]
+        th = k["theta"]
+        dt = k["sim_dt"]
+        a = k["a_sim"]
+        F_b, F_t = k["F_b"], k["F_max"]
+        v1 = (v + th * (F0 - F_c) * inv_m) / (f32(1.0) + th * k_f * inv_m)
+        if v1 < f32(0.0):
+            v1 = f32(0.0)
+        x = f32(0.5) * (v + v1) * th
+        v = v1
+        F = F0
+        den = f32(1.0) / (f32(1.0) + dt * k_f * inv_m)
+        for _ in range(self.params.sim_n):
+            F = (F + F_t) * a - F_t
+            if F < -F_b:
+                F = -F_b
+            v1 = (v + dt * (F - F_c) * inv_m) * den
+            if v1 <= f32(0.0):
+                return x + f32(0.5) * v * v * dt / (v - v1)
+            x = x + f32(0.5) * (v + v1) * dt
+            v = v1
+        return x + f32(2.0) * v * dt
+
+    def _kf_est(self, s: int, x: np.float32) -> np.float32:
+        k = self.k
+        dx = f32(s) * (x - f32(self.x_mark) * k["count"])
+        if dx < f32(0.005) or self.mv_n < 5:
+            return self.k_f
+        num = self.mv_F - k["F_c"] * f32(self.mv_n) * k["T"] - k["m"] * f32(s) * self.vf
+        kf = num / dx
+        if kf < f32(10.0):
+            kf = f32(10.0)
+        elif kf > f32(300.0):
+            kf = f32(300.0)
+        return kf
+
+    # ------------------------------------------------------------------ the step
+    def step(self, adc_pos: int, ref_m: float) -> tuple[int, int, int]:
+        """One sample: ADC count, reference [m] -> (dac_a, dac_b, fault flags)."""
+        k = self.k
+        adc = int(adc_pos)
+        flags = self.faults | self._adc_faults(adc)
+        r = f32(ref_m)
+        if not (r >= f32(0.0) and r <= k["ref_max"]):
+            flags |= FAULT_REF
+        if flags:
+            self.faults = flags
+            self._vent()
+            return 0, 0, flags
+        x = f32(adc) * k["count"]
+        if r != self.ref_last:
+            self.ref_last = r
+            self.n_ref = 0
+        if self.n_ref < 65535:
+            self.n_ref += 1
+        if adc != self.x_prev:  # the chambers' volume change (isothermal)
+            A, L, V0, p0 = k["A"], k["L"], k["V_dead"], k["p_0"]
+            xp = f32(self.x_prev) * k["count"]
+            va, vb = self.va
+            va.p = (va.p + p0) * ((V0 + A * xp) / (V0 + A * x)) - p0
+            vb.p = (vb.p + p0) * ((V0 + A * (L - xp)) / (V0 + A * (L - x))) - p0
+        self.vf = k["a_v"] * self.vf + k["b_v"] * ((x - f32(self.x_prev) * k["count"]) * k["inv_T"])
+        self.x_prev = adc
+        if abs(adc - self.anchor) <= 1:
+            if self.still < 255:
+                self.still += 1
+            if self.rest_n < 255:
+                self.rest_sum += adc
+                self.rest_n += 1
+        else:
+            self.anchor = adc
+            self.still = 0
+            self.rest_sum = adc
+            self.rest_n = 1
+        e = r - x
+        if self.mode == MODE_HOLD:
+            lim = self._e_in() + f32(2.0)
+            if lim < k["e_out"]:
+                lim = k["e_out"]
+            if abs(e) <= lim * k["count"]:
+                return (*self._vent(), 0)
+            self.mode = MODE_JUMP
+            self.phase = P_DECIDE
+        if self.mode == MODE_MOVE:
+            return (*self._move(x, e), 0)
+        if self.mode == MODE_BRAKE:
+            return (*self._brake(x, r), 0)
+        return (*self._jump(adc, x, r), 0)
+
+    def _e_in(self) -> np.float32:
+        k = self.k
+        t = f32(self.n_ref) * k["T"] - k["t_relax"]
+        e_in = k["e_in0"]
+        if t > f32(0.0):
+            e_in = e_in + t * k["relax"]
+        return e_in if e_in < k["e_in_max"] else k["e_in_max"]
+
+    def _move(self, x: np.float32, e: np.float32) -> tuple[int, int]:
+        k = self.k
+        s = 1 if e > f32(0.0) else -1
+        self.mv_F = self.mv_F + f32(s) * self.F_hat() * k["T"]
+        if self.mv_n < 65535:
+            self.mv_n += 1
+        if self.still >= self.params.n_still and self.mv_n > self.params.n_still:
+            # at rest short of the target: decide again (a jump), never creep from rest
+            self.mode = MODE_JUMP
+            self.phase = P_DECIDE
+            return self._jump(self.anchor, x, self.ref_last)
+        v = f32(s) * self.vf
+        if v > k["v_min"]:
+            kf = self._kf_est(s, x)
+            S_phys = self._stop_distance(v, f32(s) * self._F_pred(), kf)
+            S = self.lam * S_phys
+            if abs(e) - S <= k["aim_abs"] + k["aim_rel"] * S:
+                if self.mv_n > 10:
+                    self.k_f = kf
+                self.mode = MODE_BRAKE
+                self.dir = s
+                self.x_mark = self.x_prev
+                self.S_brk = S_phys
+                return self._force(f32(-s) * k["F_b"], True)
+        return self._force(f32(s) * k["F_max"], False)
+
+    def _brake(self, x: np.float32, r: np.float32) -> tuple[int, int]:
+        k = self.k
+        s = self.dir
+        if self.still >= 2:
+            S_act = f32(s) * (x - f32(self.x_mark) * k["count"])
+            c = k["count"]
+            if self.S_brk > f32(2.0) * c:
+                ratio = (S_act + c) / (self.S_brk + c)
+                if ratio < f32(0.3):
+                    ratio = f32(0.3)
+                elif ratio > f32(3.0):
+                    ratio = f32(3.0)
+                # lam <- lam * ratio^0.7, as lam * (1 + 0.7 (ratio - 1)) (no libm)
+                lam = self.lam * (f32(1.0) + k["lam_gain"] * (ratio - f32(1.0)))
+                if lam < f32(0.3):
+                    lam = f32(0.3)
+                elif lam > f32(3.0):
+                    lam = f32(3.0)
+                self.lam = lam
+            self.mode = MODE_JUMP
+            self.phase = P_DECIDE
+            return self._jump(self.anchor, x, r)
+        return self._force(f32(-s) * k["F_b"], True)
+
+    def _decide(self, adc: int, r: np.float32) -> tuple[int, int] | None:
+        """At rest: HOLD, or the next push (direction, knob, long move or jump)."""
+        k = self.k
+        rest = f32(self.rest_sum) / f32(self.rest_n)
+        e = r - rest * k["count"]
+        ae = abs(e)
+        if ae <= self._e_in() * k["count"]:
+            self.mode = MODE_HOLD
+            return self._vent()
+        s = 1 if e > f32(0.0) else -1
+        self.dir = s
+        self.rest0 = rest
+        limit = ae + k["allow"]
+        if (self._jk(self.nk - 1) * k["move_factor"] < ae and ae > k["D_move"]):
+            self.u = f32(-1.0)  # a long move
+        else:
+            aim = k["jump_aim"] if ae < k["D_big"] else k["jump_aim_big"]
+            d = aim * ae
+            if limit < d:
+                d = limit
+            u = self._u_for(d, limit)
+            if not self._seen(u):  # an unseen part of the table: aim shorter
+                u = self._u_for(k["aim_unseen"] * ae, limit)
+            self.u = u if u > f32(0.0) else f32(0.0)
+        self.phase = P_PRE
+        self.k_ph = 0
+        self.ok = 0
+        return None
+
+    def _jump(self, adc: int, x: np.float32, r: np.float32) -> tuple[int, int]:
+        k = self.k
+        if self.phase == P_DECIDE:
+            out = self._decide(adc, r)
+            if out is not None:
+                return out
+        s = self.dir
+        moved = f32(s) * (f32(adc) - self.rest0)
+        if self.phase == P_PRE:
+            self.k_ph += 1
+            if moved >= f32(2.0):  # the preload broke it loose: brake now
+                self.phase = P_BRK
+                self.k_ph = 0
+                return self._force(f32(-s) * k["F_b"], True)
+            err = f32(s) * self._F_pred() - k["F_pre"]
+            self.ok = self.ok + 1 if (-k["F_tol"] < err < k["F_tol"]) else 0
+            if self.ok >= 2 or self.k_ph > self.params.n_pre_max:
+                self.phase = P_KICK if self.u < f32(0.0) else P_SUS
+                self.k_ph = 0
+            return self._force(f32(s) * k["F_pre"], True)
+        if self.phase == P_KICK:  # a long move: full drive until it breaks loose
+            self.k_ph += 1
+            if moved >= f32(1.0) or self.k_ph > self.params.n_kick_max:
+                self.mode = MODE_MOVE
+                self.x_mark = int(round(float(self.rest0)))
+                self.mv_F = f32(0.0)
+                self.mv_n = 0
+            return self._force(f32(s) * k["F_max"], False)
+        if self.phase == P_SUS:
+            n = int(self.u)
+            a = self.u - f32(n)
+            j = self.k_ph
+            self.k_ph += 1
+            v = f32(s) * self.vf
+            if v > k["v_min"]:
+                S = k["sus_safety"] * self.lam * self._stop_distance(v, f32(s) * self._F_pred(),
+                                                                     self.k_f)
+                if S >= abs(r - x) + k["allow"]:
+                    self.u = f32(j)  # what was issued
+                    self.phase = P_BRK
+                    self.k_ph = 0
+                    return self._force(f32(-s) * k["F_b"], True)
+            if j < n:
+                return self._force(f32(s) * k["F_max"], False)
+            self.phase = P_BRK
+            self.k_ph = 0
+            F = f32(s) * (a * f32(2.0) * k["F_max"] - k["F_max"])
+            return self._force(F, False)
+        # P_BRK: deadbeat toward -F_b until at rest, then learn and decide again
+        self.k_ph += 1
+        if self.still >= self.params.n_rest and self.k_ph > 3:
+            rest = f32(self.rest_sum) / f32(self.rest_n)
+            M = int(math.floor(float(f32(s) * (rest - self.rest0)) + 0.5))
+            jo = f32(M if M > 0 else 0) * k["count"]
+            if self.u >= f32(0.0):
+                self._learn(self.u, jo)
+            self.phase = P_DECIDE
+            return self._jump(adc, x, r)
+        return self._force(f32(-s) * k["F_b"], True)
