@@ -95,9 +95,10 @@ __all__ = [
 ]
 
 #: The knob values [samples of full drive] at which the jump table is kept.
-KNOTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.5, 4.0,
-         5.0, 6.0, 8.0, 10.0, 12.0, 16.0, 20.0, 24.0)  # fmt: skip
+KNOTS = (0.0, 0.5, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, 8.0, 12.0,
+         24.0)  # fmt: skip
 J_UNIT = 50e-6  # m, the jump table's unit
+S_UNIT = 10e-6  # m, the stored predicted stopping distance's unit
 P_UNIT = 10.0  # Pa, the delayed set pressures' unit
 MAX_DELAY = 4  # whole samples of valve dead time the C state can hold
 
@@ -108,15 +109,23 @@ FAULT_REF, FAULT_ADC_RAIL, FAULT_ADC_RANGE, FAULT_NOT_INIT = 1, 2, 4, 8
 
 
 def encode_jump(j_m: float) -> int:
-    """The byte of a jump [m] (round to nearest): 0..31 are j/J_UNIT, then 5-bit mantissa
-    (32..63) and 3-bit exponent: ``(32 + m) << (e - 1)`` units for e = 1..7."""
-    q = int(math.floor(float(f32(j_m) / f32(J_UNIT)) + 0.5))
+    """The byte of a jump [m], rounded (float32 and integer steps, as the C):
+    ``q = floor(j / J_UNIT + 0.5)``; 0..31 are q itself, then a 5-bit mantissa (32..63)
+    and a 3-bit exponent: ``(32 + m) << (e - 1)`` units for e = 1..7 (up to 0.2 m)."""
+    j = f32(j_m)
+    if not j > f32(0.0):
+        return 0
+    qf = j / f32(J_UNIT) + f32(0.5)
+    if qf >= f32(8064.0):
+        return 255
+    q = int(qf)
     if q < 32:
-        return max(q, 0)
+        return q
     e = 1
     while e < 7 and q >= (64 << (e - 1)):
         e += 1
-    m = int(math.floor(q / (1 << (e - 1)) + 0.5)) - 32
+    mq = q if e == 1 else (q + (1 << (e - 2))) >> (e - 1)
+    m = mq - 32
     if m > 31:
         if e == 7:
             m = 31
@@ -169,6 +178,9 @@ class AdaptiveParams:
     adc_max: int = 4095
     V_dead: float = 5e-6
     law: str = "adaptive"
+    rest_mean: int = 1
+    prop_global: int = 0
+    guard_simple: float = 0.0
     # the law's constants
     gap: float = 0.06
     gap_abs: float = 0.5
@@ -268,7 +280,7 @@ class AdaptiveParams:
             u_lo=va.u_lo, u_hi=va.u_hi, T_p=project.pressure.T_p,
             theta=project.pressure.theta, F_s=fr.F_s, F_c=fr.F_c, k_f=pl.k_f,
             stroke=pl.stroke, dac_max=min(4095, int(math.floor(5.0 / pl.K_DA + 1e-9))),
-            prior=tuple([0.0] * len(KNOTS)),
+            prior=tuple([0.0] * len(overrides.get("knots", KNOTS))),
         )  # fmt: skip
         values.update(overrides)
         p = cls(**values)
@@ -357,6 +369,8 @@ class AdaptiveParams:
             "small": f32(3.0 * self.count),
             "J_unit": f32(J_UNIT),
             "J_floor": f32(1e-4),
+            "S_unit": f32(S_UNIT),
+            "inv_S_unit": f32(1.0 / S_UNIT),
             "inv_J_unit": f32(1.0 / J_UNIT),
             "P_unit": f32(P_UNIT),
             "inv_P_unit": f32(1.0 / P_UNIT),
@@ -364,6 +378,12 @@ class AdaptiveParams:
         k["knots"] = [f32(u) for u in self.knots]
         k["prior_code"] = [encode_jump(j) for j in self.prior]
         return k
+
+
+def _floor(x: np.float32) -> int:
+    """floor of a float32 as an int, as the C's floor_i (no libm)."""
+    i = int(x)
+    return i - 1 if float(i) > float(x) else i
 
 
 @dataclass
@@ -413,7 +433,7 @@ class AdaptiveController:
         self.mv_F = f32(0.0)
         self.mv_n = 0
         self.x_mark = adc  # ADC at the move's start, then at its brake
-        self.S_brk = f32(0.0)
+        self.S_brk = 0  # [S_UNIT]
         self.table = list(k["prior_code"])
         self.seen = 0
 
@@ -557,7 +577,7 @@ class AdaptiveController:
         return f32(q) * self.k["J_unit"]
 
     def _store(self, i: int, j: np.float32) -> None:
-        self.table[i] = encode_jump(float(j)) if j > f32(0.0) else 0
+        self.table[i] = encode_jump(j)
 
     def _seen(self, u: np.float32) -> bool:
         kn = self.k["knots"]
@@ -603,6 +623,22 @@ class AdaptiveController:
         self._store(i, self._jk(i) + eta * err * (f32(1.0) - w))
         self._store(i + 1, self._jk(i + 1) + eta * err * w)
         self.seen |= 1 << (i if w < f32(0.5) else i + 1)
+        if self.params.prop_global:
+            # the unobserved knots: the prior times the ratio at the knot just learned
+            f = k["J_floor"]
+            prior = k["prior_code"]
+            b = i if w < f32(0.5) else i + 1
+            g = (self._jk(b) + f) / (self._pk(prior[b]) + f)
+            for j in range(n):
+                if not (self.seen >> j & 1):
+                    self._store(j, (self._pk(prior[j]) + f) * g - f)
+            for j in range(i + 1, n):
+                if self.table[j] < self.table[j - 1]:
+                    self.table[j] = self.table[j - 1]
+            for j in range(i, -1, -1):
+                if self.table[j] > self.table[j + 1]:
+                    self.table[j] = self.table[j + 1]
+            return
         # the unobserved knots: the ratio (J + f) / (prior + f) of the nearest observed one
         # (f = J_floor; ties: the one below), one pass up and one down
         f = k["J_floor"]
@@ -642,13 +678,6 @@ class AdaptiveController:
         e, m = code >> 5, code & 31
         q = m if e == 0 else (32 + m) << (e - 1)
         return f32(q) * self.k["J_unit"]
-
-    def _smallest_jump(self) -> np.float32:
-        for i in range(self.nk):
-            j = self._jk(i)
-            if j >= f32(2.0) * self.k["count"]:
-                return j
-        return self._jk(self.nk - 1)
 
     # ------------------------------------------------------------------ braking
     def _stop_distance(self, v: np.float32, F0: np.float32, k_f: np.float32) -> np.float32:
@@ -738,9 +767,9 @@ class AdaptiveController:
             self.mode = MODE_JUMP
             self.phase = P_DECIDE
         if self.mode == MODE_MOVE:
-            return (*self._move(x, e), 0)
+            return (*self._move(adc, x, e), 0)
         if self.mode == MODE_BRAKE:
-            return (*self._brake(x, r), 0)
+            return (*self._brake(adc, x, r), 0)
         return (*self._jump(adc, x, r), 0)
 
     def _e_in(self) -> np.float32:
@@ -751,7 +780,7 @@ class AdaptiveController:
             e_in = e_in + t * k["relax"]
         return e_in if e_in < k["e_in_max"] else k["e_in_max"]
 
-    def _move(self, x: np.float32, e: np.float32) -> tuple[int, int]:
+    def _move(self, adc: int, x: np.float32, e: np.float32) -> tuple[int, int]:
         k = self.k
         s = 1 if e > f32(0.0) else -1
         self.mv_F = self.mv_F + f32(s) * self.F_hat() * k["T"]
@@ -761,7 +790,7 @@ class AdaptiveController:
             # at rest short of the target: decide again (a jump), never creep from rest
             self.mode = MODE_JUMP
             self.phase = P_DECIDE
-            return self._jump(self.anchor, x, self.ref_last)
+            return self._jump(adc, x, self.ref_last)
         v = f32(s) * self.vf
         if v > k["v_min"]:
             kf = self._kf_est(s, x)
@@ -773,18 +802,20 @@ class AdaptiveController:
                 self.mode = MODE_BRAKE
                 self.dir = s
                 self.x_mark = self.x_prev
-                self.S_brk = S_phys
+                sq = S_phys * k["inv_S_unit"] + f32(0.5)
+                self.S_brk = 65535 if sq >= f32(65535.0) else int(sq)
                 return self._force(f32(-s) * k["F_b"], True)
         return self._force(f32(s) * k["F_max"], False)
 
-    def _brake(self, x: np.float32, r: np.float32) -> tuple[int, int]:
+    def _brake(self, adc: int, x: np.float32, r: np.float32) -> tuple[int, int]:
         k = self.k
         s = self.dir
         if self.still >= 2:
             S_act = f32(s) * (x - f32(self.x_mark) * k["count"])
             c = k["count"]
-            if self.S_brk > f32(2.0) * c:
-                ratio = (S_act + c) / (self.S_brk + c)
+            S_brk = f32(self.S_brk) * k["S_unit"]
+            if S_brk > f32(2.0) * c:
+                ratio = (S_act + c) / (S_brk + c)
                 if ratio < f32(0.3):
                     ratio = f32(0.3)
                 elif ratio > f32(3.0):
@@ -798,13 +829,13 @@ class AdaptiveController:
                 self.lam = lam
             self.mode = MODE_JUMP
             self.phase = P_DECIDE
-            return self._jump(self.anchor, x, r)
+            return self._jump(adc, x, r)
         return self._force(f32(-s) * k["F_b"], True)
 
     def _decide(self, adc: int, r: np.float32) -> tuple[int, int] | None:
         """At rest: HOLD, or the next push (direction, knob, long move or jump)."""
         k = self.k
-        rest = f32(self.rest_sum) / f32(self.rest_n)
+        rest = f32(self.rest_sum) / f32(self.rest_n) if self.params.rest_mean else f32(self.anchor)
         e = r - rest * k["count"]
         ae = abs(e)
         if ae <= self._e_in() * k["count"]:
@@ -838,8 +869,9 @@ class AdaptiveController:
                 return out
         s = self.dir
         moved = f32(s) * (f32(adc) - self.rest0)
-        if self.phase == P_PRE:
+        if self.k_ph < 255:
             self.k_ph += 1
+        if self.phase == P_PRE:
             if moved >= f32(2.0):  # the preload broke it loose: brake now
                 self.phase = P_BRK
                 self.k_ph = 0
@@ -851,22 +883,23 @@ class AdaptiveController:
                 self.k_ph = 0
             return self._force(f32(s) * k["F_pre"], True)
         if self.phase == P_KICK:  # a long move: full drive until it breaks loose
-            self.k_ph += 1
             if moved >= f32(1.0) or self.k_ph > self.params.n_kick_max:
                 self.mode = MODE_MOVE
-                self.x_mark = int(round(float(self.rest0)))
+                self.x_mark = int(self.rest0 + f32(0.5))
                 self.mv_F = f32(0.0)
                 self.mv_n = 0
             return self._force(f32(s) * k["F_max"], False)
         if self.phase == P_SUS:
             n = int(self.u)
             a = self.u - f32(n)
-            j = self.k_ph
-            self.k_ph += 1
+            j = self.k_ph - 1
             v = f32(s) * self.vf
             if v > k["v_min"]:
-                S = k["sus_safety"] * self.lam * self._stop_distance(v, f32(s) * self._F_pred(),
-                                                                     self.k_f)
+                if self.params.guard_simple > 0:
+                    S = f32(self.params.guard_simple) * v * f32(self.params.theta + self.params.T_p)
+                else:
+                    S = k["sus_safety"] * self.lam * self._stop_distance(v, f32(s) * self._F_pred(),
+                                                                         self.k_f)
                 if S >= abs(r - x) + k["allow"]:
                     self.u = f32(j)  # what was issued
                     self.phase = P_BRK
@@ -879,10 +912,9 @@ class AdaptiveController:
             F = f32(s) * (a * f32(2.0) * k["F_max"] - k["F_max"])
             return self._force(F, False)
         # P_BRK: deadbeat toward -F_b until at rest, then learn and decide again
-        self.k_ph += 1
         if self.still >= self.params.n_rest and self.k_ph > 3:
-            rest = f32(self.rest_sum) / f32(self.rest_n)
-            M = int(math.floor(float(f32(s) * (rest - self.rest0)) + 0.5))
+            rest = f32(self.rest_sum) / f32(self.rest_n) if self.params.rest_mean else f32(self.anchor)
+            M = _floor(f32(s) * (rest - self.rest0) + f32(0.5))
             jo = f32(M if M > 0 else 0) * k["count"]
             if self.u >= f32(0.0):
                 self._learn(self.u, jo)

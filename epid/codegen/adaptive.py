@@ -1,0 +1,149 @@
+"""The adaptive law's C: its constants (literals with their sources) and template values.
+
+The constants are :meth:`epid.laws.adaptive.AdaptiveParams.float32_constants` bit for bit,
+each with where it came from: a project key (``[valve] slope`` ...) or the law's default
+(chosen on the rig family's design seeds, ``epid/laws/adaptive.py``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from epid.codegen.export import Const, _src, c_float, comment
+
+__all__ = ["C_NAMES", "constants", "template_values"]
+
+#: C name -> (float32_constants key, C type, meaning and unit, project key or None)
+C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
+    "COUNT": ("count", "float", "one ADC count [m], 1/(K_m K_AD)", ("plant", "K_AD")),
+    "INV_T": ("inv_T", "float", "1/T [1/s]", ("plant", "T")),
+    "T_S": ("T", "float", "sampling time T [s]", ("plant", "T")),
+    "REF_MAX": ("ref_max", "float", "largest reference [m] (the stroke)", ("plant", "stroke")),
+    "INV_K_DA": ("inv_K_DA", "float", "DAC counts per volt", ("plant", "K_DA")),
+    "AREA": ("A", "float", "piston area A [m^2]", ("plant", "A")),
+    "LEN": ("L", "float", "stroke [m], the chambers' length", ("plant", "stroke")),
+    "V_DEAD": ("V_dead", "float", "dead volume of each chamber [m^3] (epid default)", None),
+    "P_0": ("p_0", "float", "ambient pressure [Pa]", ("plant", "p_0")),
+    "SLOPE": ("slope", "float", "valve curve slope [Pa/V]", ("valve", "slope")),
+    "INV_SLOPE": ("inv_slope", "float", "1/slope [V/Pa]", ("valve", "slope")),
+    "U_DZ": ("u_dz", "float", "dead-zone end of the rising branch [V]", ("valve", "u_dz")),
+    "HALF_W": ("half_w", "float", "half the loop width [V] (play)", ("valve", "width")),
+    "U_LO": ("u_lo", "float", "usable range, lower end [V]", ("valve", "u_lo")),
+    "U_HI": ("u_hi", "float", "usable range, upper end [V]", ("valve", "u_hi")),
+    "U_ON": ("u_on", "float", "the straight part of the curve begins [V]", ("valve", "u_lo")),
+    "P_HI": ("p_hi", "float", "set pressure at u_hi [Pa]", ("valve", "u_hi")),
+    "P_LO": ("p_lo", "float", "lowest falling-branch set pressure [Pa]", ("valve", "width")),
+    "P_LO_RISE": ("p_lo_rise", "float", "lowest rising-branch set pressure [Pa]",
+                  ("valve", "u_lo")),  # fmt: skip
+    "P_B": ("p_b", "float", "the valves' bias pressure [Pa]", ("valve", "u_hi")),
+    "INV_A": ("inv_A", "float", "1/A [1/m^2]", ("plant", "A")),
+    "A_F": ("a_f", "float", "lag over the dead time's fraction of a sample",
+            ("pressure", "theta")),  # fmt: skip
+    "A_R": ("a_r", "float", "lag over the rest of the sample", ("pressure", "T_p")),
+    "A_T": ("a_T", "float", "lag over one sample, exp(-T/T_p)", ("pressure", "T_p")),
+    "INV_1M_AT": ("inv_1m_aT", "float", "1/(1 - exp(-T/T_p)): deadbeat gain",
+                  ("pressure", "T_p")),  # fmt: skip
+    "TOL_P": ("tol_p", "float", "deadbeat: static command within this of the goal [Pa]",
+              None),  # fmt: skip
+    "F_C": ("F_c", "float", "Coulomb force F_c [N]", ("friction", "F_c")),
+    "F_PRE": ("F_pre", "float", "preload of a jump [N], F_s (1 - gap) - gap_abs",
+              ("friction", "F_s")),  # fmt: skip
+    "F_B": ("F_b", "float", "brake goal [N], brake F_s", ("friction", "F_s")),
+    "F_MAX": ("F_max", "float", "full drive [N], A p_hi", ("valve", "u_hi")),
+    "F_TOL": ("F_tol", "float", "preload settled within this [N]", None),
+    "MASS": ("m", "float", "moving mass [kg]", ("plant", "m_p")),
+    "INV_M": ("inv_m", "float", "1/m [1/kg]", ("plant", "m_p")),
+    "THETA": ("theta", "float", "valve dead time [s]", ("pressure", "theta")),
+    "K_F0": ("k_f0", "float", "first guess of k_f [N s/m]", ("plant", "k_f")),
+    "A_V": ("a_v", "float", "velocity filter pole", None),
+    "B_V": ("b_v", "float", "velocity filter gain, 1 - a_v", None),
+    "V_MIN": ("v_min", "float", "moving: speed above this [m/s]", None),
+    "SIM_DT": ("sim_dt", "float", "brake prediction step [s]", None),
+    "A_SIM": ("a_sim", "float", "lag over a prediction step", ("pressure", "T_p")),
+    "E_IN0": ("e_in0", "float", "HOLD window at first [counts]", None),
+    "E_OUT": ("e_out", "float", "HOLD is left beyond at least this [counts]", None),
+    "T_RELAX": ("t_relax", "float", "the HOLD window grows from this [s] after a new "
+                "reference", None),  # fmt: skip
+    "RELAX": ("relax", "float", "the HOLD window grows by this [counts/s]", None),
+    "E_IN_MAX": ("e_in_max", "float", "largest HOLD window [counts]", None),
+    "ALLOW": ("allow", "float", "a jump may land this far beyond the target [m]", None),
+    "CLIFF": ("cliff", "float", "a table segment steeper than this is a cliff [m]", None),
+    "JUMP_AIM": ("jump_aim", "float", "aim of a jump, fraction of the distance", None),
+    "JUMP_AIM_BIG": ("jump_aim_big", "float", "aim beyond D_BIG", None),
+    "D_BIG": ("D_big", "float", "distance above which jumps aim shorter [m]", None),
+    "AIM_UNSEEN": ("aim_unseen", "float", "aim where the table was not observed", None),
+    "MOVE_FACTOR": ("move_factor", "float", "a long move beyond the longest jump times "
+                    "this", None),  # fmt: skip
+    "D_MOVE": ("D_move", "float", "and beyond this distance [m]", None),
+    "SUS_SAFETY": ("sus_safety", "float", "safety of the brake guard in a jump", None),
+    "AIM_ABS": ("aim_abs", "float", "long move: brake this short of the target [m]", None),
+    "AIM_REL": ("aim_rel", "float", "and this fraction of the stopping distance", None),
+    "LAM0": ("lam0", "float", "first stopping-distance ratio", None),
+    "LAM_GAIN": ("lam_gain", "float", "its learning gain", None),
+    "ETA": ("eta", "float", "jump table learning gain", None),
+    "ETA_SMALL": ("eta_small", "float", "for jumps below SMALL", None),
+    "SMALL": ("small", "float", "a small jump [m], 3 counts", ("plant", "K_AD")),
+    "J_UNIT": ("J_unit", "float", "the jump table's unit [m]", None),
+    "J_FLOOR": ("J_floor", "float", "floor of the table's ratios [m]", None),
+    "S_UNIT": ("S_unit", "float", "the stored stopping distance's unit [m]", None),
+    "INV_S_UNIT": ("inv_S_unit", "float", "1/S_UNIT", None),
+    "P_UNIT": ("P_unit", "float", "the stored set pressures' unit [Pa]", None),
+    "INV_P_UNIT": ("inv_P_unit", "float", "1/P_UNIT", None),
+}
+
+#: integer constants: C name -> (attribute of the params or constant key, meaning)
+INTS: dict[str, tuple[str, str, str]] = {
+    "ADC_MAX": ("uint16_t", "adc_max", "full-scale ADC count"),
+    "ADC_STROKE": ("uint16_t", "adc_stroke", "ADC count of the stroke plus margin"),
+    "DAC_MAX": ("uint16_t", "dac_max", "largest DAC count (5 V)"),
+    "ND": ("int", "n_delay", "whole samples of the valves' dead time"),
+    "N_STILL": ("uint8_t", "n_still", "samples within a count: at rest"),
+    "N_REST": ("uint8_t", "n_rest", "samples at rest that end a jump's brake"),
+    "N_PRE_MAX": ("uint8_t", "n_pre_max", "longest preload [samples]"),
+    "N_KICK_MAX": ("uint8_t", "n_kick_max", "longest kick of a long move [samples]"),
+    "SIM_N": ("int", "sim_n", "steps of the brake prediction"),
+}
+
+
+def _source(project: Any, loaded: bool, key: tuple[str, str] | None) -> str:
+    if key is None:
+        return "the law's default (epid/laws/adaptive.py, chosen on the rig family's design seeds)"
+    section, name = key
+    if section == "friction":
+        section = "friction.loaded" if loaded else "friction.unloaded"
+    return _src(project, section, name)
+
+
+def constants(project: Any, loaded: bool, params: Any) -> list[Const]:
+    """The ``static const`` lines of NAME_ctrl.c for the adaptive law."""
+    k = params.float32_constants()
+    out = []
+    for name, (ctype, key, doc) in INTS.items():
+        v = int(k[key]) if key in k else int(getattr(params, key))
+        out.append(Const(ctype, name, f"{v}u" if ctype != "int" else str(v), f"{doc}: {v}",
+                         "the export (epid/codegen/adaptive.py)"))  # fmt: skip
+    for name, (key, ctype, doc, src) in C_NAMES.items():
+        out.append(Const(ctype, name, c_float(k[key]), f"{doc}: {float(k[key]):.6g}",
+                         _source(project, loaded, src)))  # fmt: skip
+    return out
+
+
+def template_values(project: Any, loaded: bool, params: Any) -> dict[str, str]:
+    """The values the adaptive templates take besides the common ones."""
+    k = params.float32_constants()
+    knots = ", ".join(c_float(u) for u in k["knots"])
+    prior = ", ".join(f"{c}u" for c in k["prior_code"])
+    lines = "\n".join(c.render() for c in constants(project, loaded, params))
+    lines += (
+        "\n/* the knots of the jump table [samples of full drive] */\n"
+        f"static const float KNOTS[{len(k['knots'])}] = {{{knots}}};\n"
+        "/* the table's prior: the law's own jumps on the identified drive, simulated at\n"
+        " *   export (epid/laws/twin.py), one byte a knot (encode_jump) */\n"
+        f"static const uint8_t PRIOR[{len(k['knots'])}] = {{{prior}}};"
+    )
+    return {
+        "constants": lines,
+        "n_buf": str(int(k["n_delay"]) + 1),
+        "n_knots": str(len(k["knots"])),
+        "law": comment(params.law),
+    }
