@@ -30,31 +30,49 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
     "HALF_W": ("half_w", "float", "half the loop width [V] (play)", ("valve", "width")),
     "U_LO": ("u_lo", "float", "usable range, lower end [V]", ("valve", "u_lo")),
     "U_HI": ("u_hi", "float", "usable range, upper end [V]", ("valve", "u_hi")),
-    "U_ON": ("u_on", "float", "the straight part of the curve begins [V]", ("valve", "u_lo")),
     "P_HI": ("p_hi", "float", "set pressure at u_hi [Pa]", ("valve", "u_hi")),
     "P_LO": ("p_lo", "float", "lowest falling-branch set pressure [Pa]", ("valve", "width")),
-    "P_LO_RISE": ("p_lo_rise", "float", "lowest rising-branch set pressure [Pa]",
-                  ("valve", "u_lo")),  # fmt: skip
+    "P_LO_RISE": (
+        "p_lo_rise",
+        "float",
+        "lowest rising-branch set pressure [Pa]",
+        ("valve", "u_lo"),
+    ),  # fmt: skip
     "P_B": ("p_b", "float", "the valves' bias pressure [Pa]", ("valve", "u_hi")),
     "INV_A": ("inv_A", "float", "1/A [1/m^2]", ("plant", "A")),
-    "A_F": ("a_f", "float", "lag over the dead time's fraction of a sample",
-            ("pressure", "theta")),  # fmt: skip
+    "A_F": (
+        "a_f",
+        "float",
+        "lag over the dead time's fraction of a sample",
+        ("pressure", "theta"),
+    ),  # fmt: skip
     "A_R": ("a_r", "float", "lag over the rest of the sample", ("pressure", "T_p")),
     "A_T": ("a_T", "float", "lag over one sample, exp(-T/T_p)", ("pressure", "T_p")),
-    "INV_1M_AT": ("inv_1m_aT", "float", "1/(1 - exp(-T/T_p)): deadbeat gain",
-                  ("pressure", "T_p")),  # fmt: skip
-    "TOL_P": ("tol_p", "float", "deadbeat: static command within this of the goal [Pa]",
-              None),  # fmt: skip
+    "INV_1M_AT": (
+        "inv_1m_aT",
+        "float",
+        "1/(1 - exp(-T/T_p)): deadbeat gain",
+        ("pressure", "T_p"),
+    ),  # fmt: skip
+    "TOL_P": (
+        "tol_p",
+        "float",
+        "deadbeat: static command within this of the goal [Pa]",
+        None,
+    ),  # fmt: skip
     "F_C": ("F_c", "float", "Coulomb force F_c [N]", ("friction", "F_c")),
-    "F_PRE": ("F_pre", "float", "preload of a jump [N], F_s (1 - gap) - gap_abs",
-              ("friction", "F_s")),  # fmt: skip
+    "F_PRE": (
+        "F_pre",
+        "float",
+        "preload of a jump [N], F_s (1 - gap) - gap_abs",
+        ("friction", "F_s"),
+    ),  # fmt: skip
     "F_B": ("F_b", "float", "brake goal [N], brake F_s", ("friction", "F_s")),
     "F_MAX": ("F_max", "float", "full drive [N], A p_hi", ("valve", "u_hi")),
-    "F_TOL": ("F_tol", "float", "preload settled within this [N]", None),
-    "MASS": ("m", "float", "moving mass [kg]", ("plant", "m_p")),
+    "F_TOL": ("F_tol", "float", "the preload is settled within this [N]", None),
     "INV_M": ("inv_m", "float", "1/m [1/kg]", ("plant", "m_p")),
     "THETA": ("theta", "float", "valve dead time [s]", ("pressure", "theta")),
-    "K_F0": ("k_f0", "float", "first guess of k_f [N s/m]", ("plant", "k_f")),
+    "K_F": ("k_f", "float", "viscous friction k_f [N s/m] (the brake guard's)", ("plant", "k_f")),
     "A_V": ("a_v", "float", "velocity filter pole", None),
     "B_V": ("b_v", "float", "velocity filter gain, 1 - a_v", None),
     "V_MIN": ("v_min", "float", "moving: speed above this [m/s]", None),
@@ -62,8 +80,12 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
     "A_SIM": ("a_sim", "float", "lag over a prediction step", ("pressure", "T_p")),
     "E_IN0": ("e_in0", "float", "HOLD window at first [counts]", None),
     "E_OUT": ("e_out", "float", "HOLD is left beyond at least this [counts]", None),
-    "T_RELAX": ("t_relax", "float", "the HOLD window grows from this [s] after a new "
-                "reference", None),  # fmt: skip
+    "T_RELAX": (
+        "t_relax",
+        "float",
+        "the HOLD window grows from this [s] after a new reference",
+        None,
+    ),  # fmt: skip
     "RELAX": ("relax", "float", "the HOLD window grows by this [counts/s]", None),
     "E_IN_MAX": ("e_in_max", "float", "largest HOLD window [counts]", None),
     "ALLOW": ("allow", "float", "a jump may land this far beyond the target [m]", None),
@@ -72,21 +94,12 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
     "JUMP_AIM_BIG": ("jump_aim_big", "float", "aim beyond D_BIG", None),
     "D_BIG": ("D_big", "float", "distance above which jumps aim shorter [m]", None),
     "AIM_UNSEEN": ("aim_unseen", "float", "aim where the table was not observed", None),
-    "MOVE_FACTOR": ("move_factor", "float", "a long move beyond the longest jump times "
-                    "this", None),  # fmt: skip
-    "D_MOVE": ("D_move", "float", "and beyond this distance [m]", None),
     "SUS_SAFETY": ("sus_safety", "float", "safety of the brake guard in a jump", None),
-    "AIM_ABS": ("aim_abs", "float", "long move: brake this short of the target [m]", None),
-    "AIM_REL": ("aim_rel", "float", "and this fraction of the stopping distance", None),
-    "LAM0": ("lam0", "float", "first stopping-distance ratio", None),
-    "LAM_GAIN": ("lam_gain", "float", "its learning gain", None),
     "ETA": ("eta", "float", "jump table learning gain", None),
     "ETA_SMALL": ("eta_small", "float", "for jumps below SMALL", None),
     "SMALL": ("small", "float", "a small jump [m], 3 counts", ("plant", "K_AD")),
     "J_UNIT": ("J_unit", "float", "the jump table's unit [m]", None),
     "J_FLOOR": ("J_floor", "float", "floor of the table's ratios [m]", None),
-    "S_UNIT": ("S_unit", "float", "the stored stopping distance's unit [m]", None),
-    "INV_S_UNIT": ("inv_S_unit", "float", "1/S_UNIT", None),
     "P_UNIT": ("P_unit", "float", "the stored set pressures' unit [Pa]", None),
     "INV_P_UNIT": ("inv_P_unit", "float", "1/P_UNIT", None),
 }
@@ -97,10 +110,8 @@ INTS: dict[str, tuple[str, str, str]] = {
     "ADC_STROKE": ("uint16_t", "adc_stroke", "ADC count of the stroke plus margin"),
     "DAC_MAX": ("uint16_t", "dac_max", "largest DAC count (5 V)"),
     "ND": ("int", "n_delay", "whole samples of the valves' dead time"),
-    "N_STILL": ("uint8_t", "n_still", "samples within a count: at rest"),
-    "N_REST": ("uint8_t", "n_rest", "samples at rest that end a jump's brake"),
+    "N_REST": ("uint8_t", "n_rest", "samples within a count: at rest (ends a jump's brake)"),
     "N_PRE_MAX": ("uint8_t", "n_pre_max", "longest preload [samples]"),
-    "N_KICK_MAX": ("uint8_t", "n_kick_max", "longest kick of a long move [samples]"),
     "SIM_N": ("int", "sim_n", "steps of the brake prediction"),
 }
 

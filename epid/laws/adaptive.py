@@ -1,4 +1,4 @@
-r"""The adaptive law: model-based force control, learned jumps and a predictive brake.
+r"""The adaptive law: model-based force control, learned jumps and a predictive brake guard.
 
 Why a new law. The paper's I-PD hunts in a stick-slip cycle on the simulator, and the
 improved law of epid 0.1 holds +/-1 mm only on the drive its constants were tuned on
@@ -7,9 +7,12 @@ it does not: every valve adds a dead time and a lag T_p, has a play of its loop 
 the piston's friction drops from F_s to F_c once it moves, so each breakaway runs away for
 as long as the force cannot fall. This law is built on what the identification measured
 (the valve curve, T_p, the dead time theta, F_s, F_c, the moving mass) and learns on line
-what it cannot know (how far a given push moves this drive).
+what it cannot know: how far a given push moves this drive.
 
-The pieces, in the order of a step (:meth:`AdaptiveController.step`; the C port in
+Every move is made of jumps from rest. A jump is a force pulse of a size (the knob u)
+read from a learned table of how far each size moves the drive; between jumps the piston
+rests, and the law holds with both valves vented once it is close enough. The pieces, in
+the order of a step (:meth:`AdaptiveController.step`; the C port in
 ``epid/codegen/templates/ctrl_adaptive.c`` does the same float32 operations in the same
 order, compiled with -ffp-contract=off)::
 
@@ -17,61 +20,55 @@ order, compiled with -ffp-contract=off)::
   2. the pressure model of each valve: the commands issued, delayed by theta (whole
      samples and a fraction), through the play operator and the linear static curve,
      then the lag T_p, exact for a command held over a sample; the chambers' isothermal
-     volume change from the measured position (V_dead + A x, V_dead + A (L - x)). F_hat =
-     A (p_A - p_B) is the force the valves make now; the controller has no pressure input.
-  3. the force allocation: a force F is made by both valves around a bias, the low side
-     no lower than its falling branch reaches (else vented), the high side F/A above it.
-     A command is the play operator's inverse of the set pressure (rising or falling
+     volume change from the measured position (V_dead + A x, V_dead + A (L - x)). The
+     controller has no pressure input: the model is its pressure sensor.
+  3. the force allocation: a force F is made by both valves around a bias p_b, the low
+     side no lower than its falling branch reaches (else vented), the high side F/A above
+     it. A command is the play operator's inverse of the set pressure (rising or falling
      branch), limited to u_lo .. u_hi or 0 V. "Deadbeat": the set pressure that brings the
      chamber to its goal one sample after the command acts (through the dead time).
-  4. the rest detector: the position within one count for ``n_still`` samples, and the
+  4. the rest detector: the position within one count for ``n_rest`` samples, and the
      mean of the ADC over the rest (the noise dithers it below one count).
-  5. the modes:
+  5. the phases:
 
      HOLD   both valves vented. Entered when the rest position is within ``e_in`` of the
             reference; ``e_in`` starts at ``e_in0`` counts and, from ``t_relax`` s after
             the reference changed, grows by ``relax`` counts/s up to ``e_in_max``: a drive
             that cannot get closer in time stops trying (quiet at rest, no limit cycle).
             Left when the error exceeds e_in + 2 counts (at least ``e_out``).
-     JUMP   from rest, one push toward the target: PRE (deadbeat to the preload
-            F_pre = F_s (1 - gap) - gap_abs, held until the model has settled there), SUS
-            (the knob u = n + a: n samples of full drive, then one sample a of the way from
-            full reverse to full forward), BRK (deadbeat toward -F_b until the piston rests
-            again). The jump J(u) [m] is read from a table at ``knots`` of u, linear
-            between them, learned from every jump (both directions share it); its prior
-            comes from the identified drive simulated at export time (the twin).
-            The knob is the largest whose predicted jump lands within ``allow`` beyond the
-            target, aiming at ``jump_aim`` (``jump_aim_big`` above ``D_big``) of the
-            distance, ``aim_unseen`` where the table has not been learned; a cliff in the
-            table (a segment steeper than 2 ``allow``: the outcome is either end) is used
-            only at its ends. While sustaining, the brake guard of MOVE (with a safety
-            factor ``sus_safety``) brakes early if the jump would run past the target.
-     MOVE   a long move (the table's longest jump, times ``move_factor``, falls short of
-            the distance and it is above ``D_move``): PRE, full drive until it breaks
-            loose, full drive on; each sample the stopping distance S of a brake issued now
-            is predicted (below) and the brake is issued when S reaches the distance less
-            ``aim_abs + aim_rel S``. The prediction, times a learned ratio ``lam``
-            (actual / predicted over the last stops), is a coarse forward simulation:
-            the force holds for the dead time, then falls at the full-reversal rate down
-            to -F_b; m v' = F - F_c - k_f v. k_f is estimated on line from the move so far
-            (m dv = (F - F_c) dt - k_f dx) and kept for the next moves.
-     BRAKE  after MOVE's brake: deadbeat toward -F_b until at rest, then the learned
-            ratio is updated and JUMP decides again.
+     PRE    the jump's preload: deadbeat to F_pre = F_s (1 - gap) - gap_abs toward the
+            target, until the model has settled there (two samples within ``f_tol``).
+     SUS    the knob u = n + a: n samples of full drive, then one sample a of the way from
+            full reverse to full forward. Each sample of it the brake guard predicts the
+            distance S to rest of a brake issued now (the force holds for the dead time,
+            then falls at the full-reversal rate down to -F_b; m v' = F - F_c - k_f v)
+            and brakes at once where ``sus_safety`` S reaches the distance to the target
+            plus ``allow``: long moves are jumps with a large knob, ended by the guard.
+     BRK    deadbeat toward -F_b = -``brake`` F_s until the piston rests again; the jump
+            moved is learned, and the next jump (or HOLD) is decided.
 
-Learning of the table (``learn``): the knots around the knob move toward the observed
-jump (``eta``, ``eta_small`` for jumps under 3 counts); knots never observed follow the
-nearest observed one's ratio to the prior; the table is kept non-decreasing.
+The jump J(u) [m] is read from a table at ``knots`` of u, linear between them, learned
+from every jump (both directions share it); its prior comes from the identified drive
+simulated at export time (the twin, :mod:`epid.laws.twin`). The knob is the largest whose
+predicted jump lands within ``allow`` beyond the target, aiming at ``jump_aim``
+(``jump_aim_big`` above ``D_big``) of the distance, ``aim_unseen`` where the table has not
+been observed; a cliff in the table (a segment steeper than 2 ``allow``: the outcome is
+either end) is used only at its ends. Learning (:meth:`AdaptiveController._learn`): the
+two knots around the knob move toward the observed jump (``eta``, ``eta_small`` for jumps
+under 3 counts) and the nearer is marked seen; the unseen knots beyond it, up to the next
+seen one each way, take its ratio (J + J_floor) / (prior + J_floor); the table is kept
+non-decreasing.
 
 Constants and where they come from. Physical ones from the identified project (valve
-curve, T_p, theta, F_s, F_c, m, k_f as the first guess of k_f). The others (gap, F_b,
-the aims, the margins, the learning rates, the HOLD schedule) were chosen on the rig
-family's DESIGN seeds 0-99 (:mod:`epid.sim.rigs`) and are validated on its VALIDATION
-seeds 1000-1099 (``bench/bench_rigs.py``), which no choice looked at.
+curve, T_p, theta, F_s, F_c, m, k_f). The others (gap, brake, the aims, the margins, the
+learning rates, the HOLD schedule, the knots) were chosen on the rig family's DESIGN seeds
+0-99 (:mod:`epid.sim.rigs`) and are validated on its VALIDATION seeds 1000-1099
+(``bench/bench_rigs.py``), which no choice looked at.
 
-Storage (what makes the C state small): the table as one byte per knot, a small float
-(:func:`encode_jump`): 5 bits of mantissa and 3 of exponent over ``J_UNIT`` (50 um):
-linear to 1.55 mm in 50 um steps, then 3 %; the delayed set pressures as uint16 in
-``P_UNIT`` (10 Pa). The reference quantises them the same way.
+Storage (what keeps the C state within 96 bytes): the table as one byte per knot, a small
+float (:func:`encode_jump`); the delayed set pressures as uint16 in ``P_UNIT`` (10 Pa);
+the rest's ADC sum as uint16 over at most :data:`REST_N_MAX` samples. The reference
+quantises them the same way.
 """
 
 from __future__ import annotations
@@ -96,22 +93,24 @@ __all__ = [
 
 #: The knob values [samples of full drive] at which the jump table is kept.
 KNOTS = (0.0, 0.5, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, 8.0, 12.0,
-         24.0)  # fmt: skip
+         24.0, 40.0, 64.0)  # fmt: skip
+MAX_KNOTS = 32  # the C keeps the seen knots as the bits of a uint32
 J_UNIT = 50e-6  # m, the jump table's unit
-S_UNIT = 10e-6  # m, the stored predicted stopping distance's unit
+J_FLOOR = 1e-4  # m, added to both sides of a table ratio (a jump of 0 has a ratio)
 P_UNIT = 10.0  # Pa, the delayed set pressures' unit
 MAX_DELAY = 4  # whole samples of valve dead time the C state can hold
+REST_N_MAX = 16  # samples in the rest's sum (16 x 4095 fits a uint16)
 
-MODE_HOLD, MODE_JUMP, MODE_MOVE, MODE_BRAKE = 0, 1, 2, 3
-P_DECIDE, P_PRE, P_SUS, P_BRK, P_KICK = 0, 1, 2, 3, 4
+PH_HOLD, PH_PRE, PH_SUS, PH_BRK = 0, 1, 2, 3
 
 FAULT_REF, FAULT_ADC_RAIL, FAULT_ADC_RANGE, FAULT_NOT_INIT = 1, 2, 4, 8
 
 
 def encode_jump(j_m: float) -> int:
-    """The byte of a jump [m], rounded (float32 and integer steps, as the C):
-    ``q = floor(j / J_UNIT + 0.5)``; 0..31 are q itself, then a 5-bit mantissa (32..63)
-    and a 3-bit exponent: ``(32 + m) << (e - 1)`` units for e = 1..7 (up to 0.2 m)."""
+    """The byte of a jump [m] (float32 and integer steps, as the C). q = round(j / J_UNIT)
+    units; 0..31 are q itself; above, q is shifted right by h, rounding half up, to
+    32..63, and the byte is ``(h + 1) << 5 | (q - 32)``: a 5-bit mantissa and a 3-bit
+    exponent, linear to 1.55 mm in 50 um steps, then within 1.6 %, up to 0.2 m."""
     j = f32(j_m)
     if not j > f32(0.0):
         return 0
@@ -121,24 +120,25 @@ def encode_jump(j_m: float) -> int:
     q = int(qf)
     if q < 32:
         return q
-    e = 1
-    while e < 7 and q >= (64 << (e - 1)):
-        e += 1
-    mq = q if e == 1 else (q + (1 << (e - 2))) >> (e - 1)
-    m = mq - 32
-    if m > 31:
-        if e == 7:
-            m = 31
-        else:
-            e, m = e + 1, 0
-    return (e << 5) | m
+    h = 0
+    while (q >> h) >= 64:
+        h += 1
+    q = (q + ((1 << h) >> 1)) >> h
+    if q >= 64:
+        q >>= 1
+        h += 1
+    return 255 if h > 6 else (h + 1) << 5 | (q - 32)
+
+
+def decode_units(code: int) -> int:
+    """The jump of a byte in J_UNIT (:func:`encode_jump`)."""
+    e, m = code >> 5, code & 31
+    return m if e == 0 else (32 + m) << (e - 1)
 
 
 def decode_jump(code: int) -> float:
     """The jump [m] of a byte (:func:`encode_jump`)."""
-    e, m = code >> 5, code & 31
-    q = m if e == 0 else (32 + m) << (e - 1)
-    return q * J_UNIT
+    return decode_units(code) * J_UNIT
 
 
 @dataclass(frozen=True)
@@ -149,8 +149,8 @@ class AdaptiveParams:
     x_margin [m], dac_max, adc_max. Air and piston: A [m^2], V_dead [m^3] (each chamber's
     dead volume), p_0 [Pa], m [kg]. Valve (identified by ``epid hysteresis``): slope
     [Pa/V], u_dz, width, u_lo, u_hi [V]; T_p [s], theta [s] (``epid fit-step``).
-    Friction (``epid breakaway``): F_s, F_c [N]; k_f [N s/m] (the first guess of the on-line
-    estimate). ``prior``: the jump table's prior at :data:`KNOTS` [m] (the twin's).
+    Friction (``epid breakaway``): F_s, F_c [N]; k_f [N s/m] (the project's, for the brake
+    prediction). ``prior``: the jump table's prior at ``knots`` [m] (the twin's).
     The rest are the law's constants (module docstring; chosen on DESIGN seeds).
     """
 
@@ -178,20 +178,16 @@ class AdaptiveParams:
     adc_max: int = 4095
     V_dead: float = 5e-6
     law: str = "adaptive"
-    rest_mean: int = 1
-    prop_global: int = 0
-    guard_simple: float = 0.0
     # the law's constants
     gap: float = 0.06
     gap_abs: float = 0.5
     brake: float = 0.3
     tol_p: float = 1000.0
+    f_tol: float = 0.15
     a_v: float = 0.5
     v_min: float = 0.02
-    n_still: int = 5
     n_rest: int = 3
     n_pre_max: int = 100
-    n_kick_max: int = 30
     e_in0: float = 0.5
     e_out: float = 2.5
     t_relax: float = 1.0
@@ -199,16 +195,10 @@ class AdaptiveParams:
     e_in_max: float = 4.0
     allow: float = 0.5e-3
     jump_aim: float = 0.9
-    jump_aim_big: float = 0.6
+    jump_aim_big: float = 0.8
     D_big: float = 4e-3
-    aim_unseen: float = 0.4
-    move_factor: float = 1.5
-    D_move: float = 0.04
+    aim_unseen: float = 0.6
     sus_safety: float = 2.0
-    aim_abs: float = 1e-3
-    aim_rel: float = 0.15
-    lam0: float = 1.0
-    lam_gain: float = 0.7
     eta: float = 0.8
     eta_small: float = 0.4
     sim_n: int = 10
@@ -235,16 +225,16 @@ class AdaptiveParams:
                 f"{self.u_dz} V (the model's static curve is the straight part)"
             )
         if not 0.0 < self.F_c <= self.F_s:
-            raise UsageError(
-                f"adaptive law: need 0 < F_c = {self.F_c} N <= F_s = {self.F_s} N"
-            )
+            raise UsageError(f"adaptive law: need 0 < F_c = {self.F_c} N <= F_s = {self.F_s} N")
         if self.F_pre <= 0 or self.F_max <= self.F_s:
             raise UsageError(
                 f"adaptive law: the valves reach {self.F_max:.4g} N, not more than F_s = "
                 f"{self.F_s:.4g} N: this drive cannot break away within u_lo .. u_hi"
             )
-        if len(self.prior) != len(self.knots):
-            raise UsageError("adaptive law: the prior needs one jump per knot")
+        if len(self.prior) != len(self.knots) or not 2 <= len(self.knots) <= MAX_KNOTS:
+            raise UsageError(
+                f"adaptive law: 2 .. {MAX_KNOTS} knots, and the prior needs one jump per knot"
+            )
 
     # ------------------------------------------------------------------ derived
     @property
@@ -302,6 +292,7 @@ class AdaptiveParams:
         a_r = math.exp(-(1.0 - f) * T / T_p)
         adc_stroke = math.floor((self.stroke + self.x_margin) * self.K_m * self.K_AD)
         w = self.width
+        p_lo = self.slope * (self.u_lo + w - self.u_dz)
         k = {
             "count": f32(self.count),
             "inv_T": f32(1.0 / T),
@@ -319,11 +310,10 @@ class AdaptiveParams:
             "half_w": f32(0.5 * w),
             "u_lo": f32(self.u_lo),
             "u_hi": f32(self.u_hi),
-            "u_on": f32(self.u_lo),  # the static curve's straight part begins here
             "p_hi": f32(self.p_hi),
-            "p_lo": f32(self.slope * (self.u_lo + w - self.u_dz)),
+            "p_lo": f32(p_lo),
             "p_lo_rise": f32(self.slope * (self.u_lo - self.u_dz)),
-            "p_b": f32(0.5 * (self.p_hi + self.slope * (self.u_lo + w - self.u_dz))),
+            "p_b": f32(0.5 * (self.p_hi + p_lo)),
             "inv_A": f32(1.0 / self.A),
             "n_delay": nd,
             "a_f": f32(a_f),
@@ -331,16 +321,14 @@ class AdaptiveParams:
             "a_T": f32(a_f * a_r),
             "inv_1m_aT": f32(1.0 / (1.0 - a_f * a_r)),
             "tol_p": f32(self.tol_p),
-            "F_s": f32(self.F_s),
             "F_c": f32(self.F_c),
             "F_pre": f32(self.F_pre),
             "F_b": f32(self.brake * self.F_s),
             "F_max": f32(self.F_max),
-            "F_tol": f32(0.15),
-            "m": f32(self.m),
+            "F_tol": f32(self.f_tol),
             "inv_m": f32(1.0 / self.m),
             "theta": f32(self.theta),
-            "k_f0": f32(self.k_f),
+            "k_f": f32(self.k_f),
             "a_v": f32(self.a_v),
             "b_v": f32(1.0 - self.a_v),
             "v_min": f32(self.v_min),
@@ -357,21 +345,12 @@ class AdaptiveParams:
             "jump_aim_big": f32(self.jump_aim_big),
             "D_big": f32(self.D_big),
             "aim_unseen": f32(self.aim_unseen),
-            "move_factor": f32(self.move_factor),
-            "D_move": f32(self.D_move),
             "sus_safety": f32(self.sus_safety),
-            "aim_abs": f32(self.aim_abs),
-            "aim_rel": f32(self.aim_rel),
-            "lam0": f32(self.lam0),
-            "lam_gain": f32(self.lam_gain),
             "eta": f32(self.eta),
             "eta_small": f32(self.eta_small),
             "small": f32(3.0 * self.count),
             "J_unit": f32(J_UNIT),
-            "J_floor": f32(1e-4),
-            "S_unit": f32(S_UNIT),
-            "inv_S_unit": f32(1.0 / S_UNIT),
-            "inv_J_unit": f32(1.0 / J_UNIT),
+            "J_floor": f32(J_FLOOR),
             "P_unit": f32(P_UNIT),
             "inv_P_unit": f32(1.0 / P_UNIT),
         }
@@ -414,11 +393,11 @@ class AdaptiveController:
         k = self.k
         nd = k["n_delay"]
         self.va = [_Valve(f32(0.0), f32(-k["half_w"]), [0] * (nd + 1)) for _ in range(2)]
-        self.mode = MODE_HOLD
-        self.phase = P_DECIDE
+        self.phase = PH_HOLD
         self.dir = 1
         self.k_ph = 0
         self.still = 0
+        self.ok = 0
         self.anchor = adc
         self.x_prev = adc
         self.rest_sum = adc
@@ -428,12 +407,6 @@ class AdaptiveController:
         self.ref_last = f32(-1.0)
         self.vf = f32(0.0)
         self.u = f32(0.0)
-        self.lam = f32(k["lam0"])
-        self.k_f = f32(k["k_f0"])
-        self.mv_F = f32(0.0)
-        self.mv_n = 0
-        self.x_mark = adc  # ADC at the move's start, then at its brake
-        self.S_brk = 0  # [S_UNIT]
         self.table = list(k["prior_code"])
         self.seen = 0
 
@@ -456,14 +429,6 @@ class AdaptiveController:
         self._reset(adc if self.faults == 0 else 0)
 
     # ------------------------------------------------------------------ valve model
-    def _set_p(self, z: np.float32) -> np.float32:
-        """The static set pressure of a play state: linear from u_lo, 0 below."""
-        k = self.k
-        q = z + k["half_w"]
-        if q < k["u_on"]:
-            return f32(0.0)
-        return k["slope"] * (q - k["u_dz"])
-
     def _predict(self, v: _Valve) -> np.float32:
         """The chamber pressure when a command issued now starts acting (t + theta)."""
         k = self.k
@@ -493,15 +458,15 @@ class AdaptiveController:
                 u = k["u_hi"]
             elif u < k["u_lo"]:
                 u = k["u_lo"] if ps >= k["p_lo_rise"] else f32(0.0)
-        lo, hi = u - h, u + h
         z = v.z
-        if z < lo:
-            z = lo
-        elif z > hi:
-            z = hi
+        if z < u - h:
+            z = u - h
+        elif z > u + h:
+            z = u + h
         v.z = z
-        real = self._set_p(z)
-        code = int(math.floor(float(real * k["inv_P_unit"] + f32(0.5))))
+        q = z + h
+        real = f32(0.0) if q < k["u_lo"] else k["slope"] * (q - k["u_dz"])
+        code = int(real * k["inv_P_unit"] + f32(0.5))
         nd = k["n_delay"]
         P = k["P_unit"]
         oldest = f32(v.buf[nd]) * P
@@ -518,10 +483,11 @@ class AdaptiveController:
         d = p0 - goal
         if -k["tol_p"] < d < k["tol_p"]:
             return self._issue_set(v, goal)
-        ps = (goal - p0 * k["a_T"]) * k["inv_1m_aT"]
-        return self._issue_set(v, ps)
+        return self._issue_set(v, (goal - p0 * k["a_T"]) * k["inv_1m_aT"])
 
-    def _alloc(self, F: np.float32) -> tuple[np.float32, np.float32]:
+    def _force(self, F: np.float32, goal: bool) -> tuple[int, int]:
+        """The force F [N] by both valves around the bias p_b: the low side no lower than
+        p_lo (else vented), the high side F/A above it."""
         k = self.k
         d = abs(F) * k["inv_A"]
         lo = k["p_b"] - d * f32(0.5)
@@ -534,15 +500,9 @@ class AdaptiveController:
             if lo < k["p_lo"]:
                 lo = f32(0.0)
                 hi = d if d < k["p_hi"] else k["p_hi"]
-        return (hi, lo) if F >= f32(0.0) else (lo, hi)
-
-    def _force(self, F: np.float32, goal: bool) -> tuple[int, int]:
-        pa, pb = self._alloc(F)
-        if goal:
-            ua, ub = self._issue_goal(self.va[0], pa), self._issue_goal(self.va[1], pb)
-        else:
-            ua, ub = self._issue_set(self.va[0], pa), self._issue_set(self.va[1], pb)
-        return self._dac(ua), self._dac(ub)
+        pa, pb = (hi, lo) if F >= f32(0.0) else (lo, hi)
+        issue = self._issue_goal if goal else self._issue_set
+        return self._dac(issue(self.va[0], pa)), self._dac(issue(self.va[1], pb))
 
     def _vent(self) -> tuple[int, int]:
         self._issue_set(self.va[0], f32(0.0))
@@ -550,43 +510,40 @@ class AdaptiveController:
         return 0, 0
 
     def _dac(self, u: np.float32) -> int:
-        n = int(math.floor(float(u * self.k["inv_K_DA"] + f32(0.5))))
-        return min(max(n, 0), self.params.dac_max)
+        n = int(u * self.k["inv_K_DA"] + f32(0.5))
+        return min(n, self.params.dac_max)
 
     def F_hat(self) -> np.float32:
+        """The model's force now [N]."""
         return self.k["A"] * (self.va[0].p - self.va[1].p)
 
     def _F_pred(self) -> np.float32:
         return self.k["A"] * (self._predict(self.va[0]) - self._predict(self.va[1]))
 
     # ------------------------------------------------------------------ the table
-    def _J(self, u: np.float32) -> np.float32:
-        """The table's jump [m] at knob u (linear between knots, the last segment on)."""
-        kn = self.k["knots"]
-        n = self.nk
-        i = 0
-        while i < n - 2 and kn[i + 1] < u:
-            i += 1
-        j0, j1 = self._jk(i), self._jk(i + 1)
-        return j0 + (j1 - j0) * ((u - kn[i]) / (kn[i + 1] - kn[i]))
-
     def _jk(self, i: int) -> np.float32:
-        code = self.table[i]
-        e, m = code >> 5, code & 31
-        q = m if e == 0 else (32 + m) << (e - 1)
-        return f32(q) * self.k["J_unit"]
+        return f32(decode_units(self.table[i])) * self.k["J_unit"]
 
-    def _store(self, i: int, j: np.float32) -> None:
-        self.table[i] = encode_jump(j)
+    def _pk(self, i: int) -> np.float32:
+        return f32(decode_units(self.k["prior_code"][i])) * self.k["J_unit"]
 
-    def _seen(self, u: np.float32) -> bool:
+    def _segment(self, u: np.float32) -> tuple[int, np.float32]:
+        """The segment of the knots that holds u (the last one beyond), u's place in it."""
         kn = self.k["knots"]
         i = 0
         while i < self.nk - 2 and kn[i + 1] < u:
             i += 1
-        w = (u - kn[i]) / (kn[i + 1] - kn[i])
-        b = i if w < f32(0.5) else i + 1
-        return bool(self.seen >> b & 1)
+        return i, (u - kn[i]) / (kn[i + 1] - kn[i])
+
+    def _J(self, u: np.float32) -> np.float32:
+        """The table's jump [m] at knob u (linear between knots)."""
+        i, w = self._segment(u)
+        j0 = self._jk(i)
+        return j0 + (self._jk(i + 1) - j0) * w
+
+    def _seen(self, u: np.float32) -> bool:
+        i, w = self._segment(u)
+        return bool(self.seen >> (i if w < f32(0.5) else i + 1) & 1)
 
     def _u_for(self, d: np.float32, limit: np.float32) -> np.float32:
         """The knob whose jump is d [m]; at a cliff the lower end, or the upper one where
@@ -606,84 +563,41 @@ class AdaptiveController:
         return kn[i] + (kn[i + 1] - kn[i]) * ((d - j0) / (j1 - j0))
 
     def _learn(self, u: np.float32, jo: np.float32) -> None:
-        """The knots around u move toward the observed jump jo [m]; the unobserved follow
-        the nearest observed one's ratio to the prior; the table stays non-decreasing."""
+        """The knots around u move toward the observed jump jo [m] and the nearer is
+        marked seen; the unseen knots on either side, up to the next seen one, take its
+        ratio to the prior; the table stays non-decreasing."""
         k = self.k
-        kn = k["knots"]
         n = self.nk
-        i = 0
-        while i < n - 2 and kn[i + 1] < u:
-            i += 1
-        w = (u - kn[i]) / (kn[i + 1] - kn[i])
+        i, w = self._segment(u)
         if w > f32(1.0):
             w = f32(1.0)
-        jp = self._J(u)
+        j0 = self._jk(i)
+        jp = j0 + (self._jk(i + 1) - j0) * w
         err = jo - jp
         eta = k["eta"] if (jo > k["small"] or jp > k["small"]) else k["eta_small"]
-        self._store(i, self._jk(i) + eta * err * (f32(1.0) - w))
-        self._store(i + 1, self._jk(i + 1) + eta * err * w)
-        self.seen |= 1 << (i if w < f32(0.5) else i + 1)
-        if self.params.prop_global:
-            # the unobserved knots: the prior times the ratio at the knot just learned
-            f = k["J_floor"]
-            prior = k["prior_code"]
-            b = i if w < f32(0.5) else i + 1
-            g = (self._jk(b) + f) / (self._pk(prior[b]) + f)
-            for j in range(n):
-                if not (self.seen >> j & 1):
-                    self._store(j, (self._pk(prior[j]) + f) * g - f)
-            for j in range(i + 1, n):
-                if self.table[j] < self.table[j - 1]:
-                    self.table[j] = self.table[j - 1]
-            for j in range(i, -1, -1):
-                if self.table[j] > self.table[j + 1]:
-                    self.table[j] = self.table[j + 1]
-            return
-        # the unobserved knots: the ratio (J + f) / (prior + f) of the nearest observed one
-        # (f = J_floor; ties: the one below), one pass up and one down
+        self.table[i] = encode_jump(j0 + eta * err * (f32(1.0) - w))
+        self.table[i + 1] = encode_jump(self._jk(i + 1) + eta * err * w)
+        b = i if w < f32(0.5) else i + 1
+        self.seen |= 1 << b
         f = k["J_floor"]
-        prior = k["prior_code"]
-        r_below = [f32(0.0)] * n
-        d_below = [255] * n
-        ratio = f32(0.0)
-        dist = 255
-        for j in range(n):
-            if self.seen >> j & 1:
-                ratio = (self._jk(j) + f) / (self._pk(prior[j]) + f)
-                dist = 0
-            elif dist < 255:
-                dist += 1
-            r_below[j] = ratio
-            d_below[j] = dist
-        ratio = f32(0.0)
-        dist = 255
-        for j in range(n - 1, -1, -1):
-            if self.seen >> j & 1:
-                ratio = (self._jk(j) + f) / (self._pk(prior[j]) + f)
-                dist = 0
-                continue
-            if dist < 255:
-                dist += 1
-            use = r_below[j] if d_below[j] <= dist else ratio
-            if d_below[j] < 255 or dist < 255:
-                self._store(j, (self._pk(prior[j]) + f) * use - f)
-        for j in range(i + 1, n):
+        g = (self._jk(b) + f) / (self._pk(b) + f)
+        for step, end in ((1, n), (-1, -1)):
+            j = b + step
+            while j != end and not (self.seen >> j & 1):
+                self.table[j] = encode_jump((self._pk(j) + f) * g - f)
+                j += step
+        for j in range(i + 1, n):  # non-decreasing: what rose lifts those above,
             if self.table[j] < self.table[j - 1]:
                 self.table[j] = self.table[j - 1]
-        for j in range(i, -1, -1):
+        for j in range(i, -1, -1):  # what fell lowers those below
             if self.table[j] > self.table[j + 1]:
                 self.table[j] = self.table[j + 1]
 
-    def _pk(self, code: int) -> np.float32:
-        e, m = code >> 5, code & 31
-        q = m if e == 0 else (32 + m) << (e - 1)
-        return f32(q) * self.k["J_unit"]
-
     # ------------------------------------------------------------------ braking
-    def _stop_distance(self, v: np.float32, F0: np.float32, k_f: np.float32) -> np.float32:
-        """Distance [m] to rest if the brake is issued now (module docstring, MOVE)."""
+    def _stop_distance(self, v: np.float32, F0: np.float32) -> np.float32:
+        """Distance [m] to rest if the brake is issued now (module docstring, SUS)."""
         k = self.k
-        m, inv_m, F_c = k["m"], k["inv_m"], k["F_c"]
+        inv_m, F_c, k_f = k["inv_m"], k["F_c"], k["k_f"]
         th = k["theta"]
         dt = k["sim_dt"]
         a = k["a_sim"]
@@ -706,19 +620,6 @@ class AdaptiveController:
             v = v1
         return x + f32(2.0) * v * dt
 
-    def _kf_est(self, s: int, x: np.float32) -> np.float32:
-        k = self.k
-        dx = f32(s) * (x - f32(self.x_mark) * k["count"])
-        if dx < f32(0.005) or self.mv_n < 5:
-            return self.k_f
-        num = self.mv_F - k["F_c"] * f32(self.mv_n) * k["T"] - k["m"] * f32(s) * self.vf
-        kf = num / dx
-        if kf < f32(10.0):
-            kf = f32(10.0)
-        elif kf > f32(300.0):
-            kf = f32(300.0)
-        return kf
-
     # ------------------------------------------------------------------ the step
     def step(self, adc_pos: int, ref_m: float) -> tuple[int, int, int]:
         """One sample: ADC count, reference [m] -> (dac_a, dac_b, fault flags)."""
@@ -738,18 +639,18 @@ class AdaptiveController:
             self.n_ref = 0
         if self.n_ref < 65535:
             self.n_ref += 1
+        xp = f32(self.x_prev) * k["count"]
         if adc != self.x_prev:  # the chambers' volume change (isothermal)
             A, L, V0, p0 = k["A"], k["L"], k["V_dead"], k["p_0"]
-            xp = f32(self.x_prev) * k["count"]
             va, vb = self.va
             va.p = (va.p + p0) * ((V0 + A * xp) / (V0 + A * x)) - p0
             vb.p = (vb.p + p0) * ((V0 + A * (L - xp)) / (V0 + A * (L - x))) - p0
-        self.vf = k["a_v"] * self.vf + k["b_v"] * ((x - f32(self.x_prev) * k["count"]) * k["inv_T"])
+        self.vf = k["a_v"] * self.vf + k["b_v"] * ((x - xp) * k["inv_T"])
         self.x_prev = adc
-        if abs(adc - self.anchor) <= 1:
+        if abs(adc - self.anchor) <= 1:  # the rest detector
             if self.still < 255:
                 self.still += 1
-            if self.rest_n < 255:
+            if self.rest_n < REST_N_MAX:
                 self.rest_sum += adc
                 self.rest_n += 1
         else:
@@ -757,19 +658,18 @@ class AdaptiveController:
             self.still = 0
             self.rest_sum = adc
             self.rest_n = 1
-        e = r - x
-        if self.mode == MODE_HOLD:
+        if self.phase == PH_HOLD:
             lim = self._e_in() + f32(2.0)
             if lim < k["e_out"]:
                 lim = k["e_out"]
-            if abs(e) <= lim * k["count"]:
+            if abs(r - x) <= lim * k["count"]:
                 return (*self._vent(), 0)
-            self.mode = MODE_JUMP
-            self.phase = P_DECIDE
-        if self.mode == MODE_MOVE:
-            return (*self._move(adc, x, e), 0)
-        if self.mode == MODE_BRAKE:
-            return (*self._brake(adc, x, r), 0)
+            return (*self._decide(adc, x, r), 0)
+        if self.phase == PH_BRK and self.still >= self.params.n_rest and self.k_ph >= 3:
+            rest = self._rest()
+            M = _floor(f32(self.dir) * (rest - self.rest0) + f32(0.5))
+            self._learn(self.u, f32(M if M > 0 else 0) * k["count"])
+            return (*self._decide(adc, x, r), 0)
         return (*self._jump(adc, x, r), 0)
 
     def _e_in(self) -> np.float32:
@@ -780,144 +680,65 @@ class AdaptiveController:
             e_in = e_in + t * k["relax"]
         return e_in if e_in < k["e_in_max"] else k["e_in_max"]
 
-    def _move(self, adc: int, x: np.float32, e: np.float32) -> tuple[int, int]:
-        k = self.k
-        s = 1 if e > f32(0.0) else -1
-        self.mv_F = self.mv_F + f32(s) * self.F_hat() * k["T"]
-        if self.mv_n < 65535:
-            self.mv_n += 1
-        if self.still >= self.params.n_still and self.mv_n > self.params.n_still:
-            # at rest short of the target: decide again (a jump), never creep from rest
-            self.mode = MODE_JUMP
-            self.phase = P_DECIDE
-            return self._jump(adc, x, self.ref_last)
-        v = f32(s) * self.vf
-        if v > k["v_min"]:
-            kf = self._kf_est(s, x)
-            S_phys = self._stop_distance(v, f32(s) * self._F_pred(), kf)
-            S = self.lam * S_phys
-            if abs(e) - S <= k["aim_abs"] + k["aim_rel"] * S:
-                if self.mv_n > 10:
-                    self.k_f = kf
-                self.mode = MODE_BRAKE
-                self.dir = s
-                self.x_mark = self.x_prev
-                sq = S_phys * k["inv_S_unit"] + f32(0.5)
-                self.S_brk = 65535 if sq >= f32(65535.0) else int(sq)
-                return self._force(f32(-s) * k["F_b"], True)
-        return self._force(f32(s) * k["F_max"], False)
+    def _rest(self) -> np.float32:
+        return f32(self.rest_sum) / f32(self.rest_n)
 
-    def _brake(self, adc: int, x: np.float32, r: np.float32) -> tuple[int, int]:
+    def _decide(self, adc: int, x: np.float32, r: np.float32) -> tuple[int, int]:
+        """At rest: HOLD, or the next jump (direction and knob), which starts now."""
         k = self.k
-        s = self.dir
-        if self.still >= 2:
-            S_act = f32(s) * (x - f32(self.x_mark) * k["count"])
-            c = k["count"]
-            S_brk = f32(self.S_brk) * k["S_unit"]
-            if S_brk > f32(2.0) * c:
-                ratio = (S_act + c) / (S_brk + c)
-                if ratio < f32(0.3):
-                    ratio = f32(0.3)
-                elif ratio > f32(3.0):
-                    ratio = f32(3.0)
-                # lam <- lam * ratio^0.7, as lam * (1 + 0.7 (ratio - 1)) (no libm)
-                lam = self.lam * (f32(1.0) + k["lam_gain"] * (ratio - f32(1.0)))
-                if lam < f32(0.3):
-                    lam = f32(0.3)
-                elif lam > f32(3.0):
-                    lam = f32(3.0)
-                self.lam = lam
-            self.mode = MODE_JUMP
-            self.phase = P_DECIDE
-            return self._jump(adc, x, r)
-        return self._force(f32(-s) * k["F_b"], True)
-
-    def _decide(self, adc: int, r: np.float32) -> tuple[int, int] | None:
-        """At rest: HOLD, or the next push (direction, knob, long move or jump)."""
-        k = self.k
-        rest = f32(self.rest_sum) / f32(self.rest_n) if self.params.rest_mean else f32(self.anchor)
+        rest = self._rest()
         e = r - rest * k["count"]
         ae = abs(e)
         if ae <= self._e_in() * k["count"]:
-            self.mode = MODE_HOLD
+            self.phase = PH_HOLD
             return self._vent()
-        s = 1 if e > f32(0.0) else -1
-        self.dir = s
+        self.dir = 1 if e > f32(0.0) else -1
         self.rest0 = rest
         limit = ae + k["allow"]
-        if (self._jk(self.nk - 1) * k["move_factor"] < ae and ae > k["D_move"]):
-            self.u = f32(-1.0)  # a long move
-        else:
-            aim = k["jump_aim"] if ae < k["D_big"] else k["jump_aim_big"]
-            d = aim * ae
-            if limit < d:
-                d = limit
-            u = self._u_for(d, limit)
-            if not self._seen(u):  # an unseen part of the table: aim shorter
-                u = self._u_for(k["aim_unseen"] * ae, limit)
-            self.u = u if u > f32(0.0) else f32(0.0)
-        self.phase = P_PRE
+        d = (k["jump_aim"] if ae < k["D_big"] else k["jump_aim_big"]) * ae
+        if limit < d:
+            d = limit
+        u = self._u_for(d, limit)
+        if not self._seen(u):  # an unseen part of the table: aim shorter
+            u = self._u_for(k["aim_unseen"] * ae, limit)
+        self.u = u if u > f32(0.0) else f32(0.0)
+        self.phase = PH_PRE
         self.k_ph = 0
         self.ok = 0
-        return None
+        return self._jump(adc, x, r)
+
+    def _brake(self) -> tuple[int, int]:
+        self.phase = PH_BRK
+        self.k_ph = 0
+        return self._force(f32(-self.dir) * self.k["F_b"], True)
 
     def _jump(self, adc: int, x: np.float32, r: np.float32) -> tuple[int, int]:
         k = self.k
-        if self.phase == P_DECIDE:
-            out = self._decide(adc, r)
-            if out is not None:
-                return out
-        s = self.dir
-        moved = f32(s) * (f32(adc) - self.rest0)
+        s = f32(self.dir)
         if self.k_ph < 255:
             self.k_ph += 1
-        if self.phase == P_PRE:
-            if moved >= f32(2.0):  # the preload broke it loose: brake now
-                self.phase = P_BRK
-                self.k_ph = 0
-                return self._force(f32(-s) * k["F_b"], True)
-            err = f32(s) * self._F_pred() - k["F_pre"]
+        if self.phase == PH_PRE:
+            if s * (f32(adc) - self.rest0) >= f32(2.0):  # broke loose on the preload
+                return self._brake()
+            err = s * self._F_pred() - k["F_pre"]
             self.ok = self.ok + 1 if (-k["F_tol"] < err < k["F_tol"]) else 0
             if self.ok >= 2 or self.k_ph > self.params.n_pre_max:
-                self.phase = P_KICK if self.u < f32(0.0) else P_SUS
+                self.phase = PH_SUS
                 self.k_ph = 0
-            return self._force(f32(s) * k["F_pre"], True)
-        if self.phase == P_KICK:  # a long move: full drive until it breaks loose
-            if moved >= f32(1.0) or self.k_ph > self.params.n_kick_max:
-                self.mode = MODE_MOVE
-                self.x_mark = int(self.rest0 + f32(0.5))
-                self.mv_F = f32(0.0)
-                self.mv_n = 0
-            return self._force(f32(s) * k["F_max"], False)
-        if self.phase == P_SUS:
+            return self._force(s * k["F_pre"], True)
+        if self.phase == PH_SUS:
             n = int(self.u)
-            a = self.u - f32(n)
             j = self.k_ph - 1
-            v = f32(s) * self.vf
-            if v > k["v_min"]:
-                if self.params.guard_simple > 0:
-                    S = f32(self.params.guard_simple) * v * f32(self.params.theta + self.params.T_p)
-                else:
-                    S = k["sus_safety"] * self.lam * self._stop_distance(v, f32(s) * self._F_pred(),
-                                                                         self.k_f)
+            v = s * self.vf
+            if v > k["v_min"]:  # the brake guard
+                S = k["sus_safety"] * self._stop_distance(v, s * self._F_pred())
                 if S >= abs(r - x) + k["allow"]:
                     self.u = f32(j)  # what was issued
-                    self.phase = P_BRK
-                    self.k_ph = 0
-                    return self._force(f32(-s) * k["F_b"], True)
+                    return self._brake()
             if j < n:
-                return self._force(f32(s) * k["F_max"], False)
-            self.phase = P_BRK
+                return self._force(s * k["F_max"], False)
+            self.phase = PH_BRK
             self.k_ph = 0
-            F = f32(s) * (a * f32(2.0) * k["F_max"] - k["F_max"])
-            return self._force(F, False)
-        # P_BRK: deadbeat toward -F_b until at rest, then learn and decide again
-        if self.still >= self.params.n_rest and self.k_ph > 3:
-            rest = f32(self.rest_sum) / f32(self.rest_n) if self.params.rest_mean else f32(self.anchor)
-            M = _floor(f32(s) * (rest - self.rest0) + f32(0.5))
-            jo = f32(M if M > 0 else 0) * k["count"]
-            if self.u >= f32(0.0):
-                self._learn(self.u, jo)
-            self.phase = P_DECIDE
-            return self._jump(adc, x, r)
-        return self._force(f32(-s) * k["F_b"], True)
+            a = self.u - f32(n)
+            return self._force(s * (a * f32(2.0) * k["F_max"] - k["F_max"]), False)
+        return self._force(-s * k["F_b"], True)  # PH_BRK until at rest

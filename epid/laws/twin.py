@@ -15,14 +15,14 @@ import dataclasses
 
 import numpy as np
 
-from epid.laws.adaptive import MODE_JUMP, P_PRE, AdaptiveController, AdaptiveParams
+from epid.laws.adaptive import PH_PRE, AdaptiveController, AdaptiveParams
 
 __all__ = ["jump", "jump_prior", "twin_project"]
 
 
 def twin_project(p: AdaptiveParams):
     """The simulator's project of the identified drive the law was made for."""
-    from epid.params import Friction, Plant, Pressure, Project, Valve
+    from epid.params import Friction, Pressure, Project, Valve
     from epid.valve import Curve
 
     base = Project()
@@ -31,8 +31,19 @@ def twin_project(p: AdaptiveParams):
                   max(p.u_lo - p.u_dz, 0.0)), knee_hi=base.valve.knee_hi)  # fmt: skip
     Curve.from_valve(valve)
     fr = Friction(F_s=p.F_s, F_c=p.F_c, u_co=base.friction_unloaded.u_co)
-    plant = dataclasses.replace(base.plant, A=p.A, p_0=p.p_0, m_p=p.m, m_L=0.0, k_f=p.k_f,
-                                K_m=p.K_m, K_AD=p.K_AD, K_DA=p.K_DA, T=p.T, stroke=p.stroke)
+    plant = dataclasses.replace(
+        base.plant,
+        A=p.A,
+        p_0=p.p_0,
+        m_p=p.m,
+        m_L=0.0,
+        k_f=p.k_f,
+        K_m=p.K_m,
+        K_AD=p.K_AD,
+        K_DA=p.K_DA,
+        T=p.T,
+        stroke=p.stroke,
+    )
     return dataclasses.replace(base, plant=plant, pressure=Pressure(T_p=p.T_p, K_p=p.slope,
                                theta=p.theta), valve=valve, friction_unloaded=fr)  # fmt: skip
 
@@ -52,7 +63,7 @@ def jump(p: AdaptiveParams, u: float, project=None, x0: float | None = None) -> 
     c.step(adc, float(np.float32(x0)))
     d.advance(0, 0)
     start = d.x
-    c.mode, c.phase, c.k_ph, c.ok = MODE_JUMP, P_PRE, 0, 0
+    c.phase, c.k_ph, c.ok = PH_PRE, 0, 0
     c.dir, c.rest0, c.u = 1, np.float32(c.anchor), np.float32(u)
     learned: list[tuple] = []
     c._learn = lambda uu, jo: learned.append((uu, jo))  # type: ignore[method-assign]

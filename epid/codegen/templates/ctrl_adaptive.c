@@ -12,13 +12,19 @@
  *      (from_project); sources in the comments ---- */
 ${constants}
 
-enum { P_DECIDE, P_PRE, P_SUS, P_BRK, P_KICK };
+#define NK ((int)${guard}_NKNOTS)
+#define REST_N_MAX 16u
 
 /* floor of a float as an int (no libm) */
 static int floor_i(float x)
 {
     int i = (int)x;
     return ((float)i > x) ? i - 1 : i;
+}
+
+static float absf(float x)
+{
+    return (x < 0.0f) ? -x : x;
 }
 
 /* Sensor faults of one ADC reading (FAULT_ADC_RANGE, FAULT_ADC_RAIL or 0). */
@@ -57,7 +63,7 @@ static float predict(const ${prefix}_ctrl_state *s, int v)
  * (0 V below the rising branch); advances the model one sample. */
 static float issue_set(${prefix}_ctrl_state *s, int v, float ps)
 {
-    float u, zt, z, lo, hi, real, oldest, newer, p;
+    float u, zt, z, real, oldest, newer, p;
     int j;
     if (ps <= 0.0f) {
         u = 0.0f;
@@ -70,17 +76,15 @@ static float issue_set(${prefix}_ctrl_state *s, int v, float ps)
             u = (ps >= P_LO_RISE) ? U_LO : 0.0f;
         }
     }
-    lo = u - HALF_W;
-    hi = u + HALF_W;
     z = s->z[v];
-    if (z < lo) {
-        z = lo;
-    } else if (z > hi) {
-        z = hi;
+    if (z < u - HALF_W) {
+        z = u - HALF_W;
+    } else if (z > u + HALF_W) {
+        z = u + HALF_W;
     }
     s->z[v] = z;
     real = z + HALF_W;
-    real = (real < U_ON) ? 0.0f : SLOPE * (real - U_DZ);
+    real = (real < U_LO) ? 0.0f : SLOPE * (real - U_DZ);
     oldest = (float)s->buf[v][ND] * P_UNIT;
     for (j = ND; j > 0; j--) {
         s->buf[v][j] = s->buf[v][j - 1];
@@ -111,8 +115,8 @@ static uint16_t dac_count(float u)
 /* The force F [N] by both valves around the bias (goal: deadbeat, else the static set). */
 static void force(${prefix}_ctrl_state *s, float F, int goal, uint16_t *dac_a, uint16_t *dac_b)
 {
-    float d = ((F < 0.0f) ? -F : F) * INV_A;
-    float lo = P_B - d * 0.5f, hi, pa, pb, ua, ub;
+    float d = absf(F) * INV_A;
+    float lo = P_B - d * 0.5f, hi, pa, pb;
     if (lo < P_LO) {
         lo = P_LO;
     }
@@ -127,10 +131,8 @@ static void force(${prefix}_ctrl_state *s, float F, int goal, uint16_t *dac_a, u
     }
     pa = (F >= 0.0f) ? hi : lo;
     pb = (F >= 0.0f) ? lo : hi;
-    ua = goal ? issue_goal(s, 0, pa) : issue_set(s, 0, pa);
-    ub = goal ? issue_goal(s, 1, pb) : issue_set(s, 1, pb);
-    *dac_a = dac_count(ua);
-    *dac_b = dac_count(ub);
+    *dac_a = dac_count(goal ? issue_goal(s, 0, pa) : issue_set(s, 0, pa));
+    *dac_b = dac_count(goal ? issue_goal(s, 1, pb) : issue_set(s, 1, pb));
 }
 
 static void vent(${prefix}_ctrl_state *s, uint16_t *dac_a, uint16_t *dac_b)
@@ -139,11 +141,6 @@ static void vent(${prefix}_ctrl_state *s, uint16_t *dac_a, uint16_t *dac_b)
     (void)issue_set(s, 1, 0.0f);
     *dac_a = 0u;
     *dac_b = 0u;
-}
-
-static float f_hat(const ${prefix}_ctrl_state *s)
-{
-    return AREA * (s->p[0] - s->p[1]);
 }
 
 static float f_pred(const ${prefix}_ctrl_state *s)
@@ -163,7 +160,7 @@ static float jk(uint8_t code)
 static uint8_t encode(float j)
 {
     float qf;
-    unsigned q, e = 1u, mq, m;
+    unsigned q, h = 0u;
     if (!(j > 0.0f)) {
         return 0u;
     }
@@ -175,40 +172,26 @@ static uint8_t encode(float j)
     if (q < 32u) {
         return (uint8_t)q;
     }
-    while (e < 7u && q >= (64u << (e - 1u))) {
-        e++;
+    while ((q >> h) >= 64u) {
+        h++;
     }
-    mq = (e == 1u) ? q : (q + (1u << (e - 2u))) >> (e - 1u);
-    m = mq - 32u;
-    if (m > 31u) {
-        if (e == 7u) {
-            m = 31u;
-        } else {
-            e++;
-            m = 0u;
-        }
+    q = (q + ((1u << h) >> 1)) >> h;
+    if (q >= 64u) {
+        q >>= 1;
+        h++;
     }
-    return (uint8_t)((e << 5) | m);
+    return (h > 6u) ? 255u : (uint8_t)(((h + 1u) << 5) | (q - 32u));
 }
 
-/* The segment of the knots that holds u, and u's place in it. */
+/* The segment of the knots that holds u (the last one beyond), and u's place in it. */
 static int segment(float u, float *w)
 {
     int i = 0;
-    while (i < (int)${guard}_NKNOTS - 2 && KNOTS[i + 1] < u) {
+    while (i < NK - 2 && KNOTS[i + 1] < u) {
         i++;
     }
     *w = (u - KNOTS[i]) / (KNOTS[i + 1] - KNOTS[i]);
     return i;
-}
-
-static float table_J(const ${prefix}_ctrl_state *s, float u)
-{
-    float w, j0, j1;
-    int i = segment(u, &w);
-    j0 = jk(s->table[i]);
-    j1 = jk(s->table[i + 1]);
-    return j0 + (j1 - j0) * w;
 }
 
 static int seen_at(const ${prefix}_ctrl_state *s, float u)
@@ -223,8 +206,8 @@ static float u_for(const ${prefix}_ctrl_state *s, float d, float limit)
 {
     float j0, j1;
     int i = 0;
-    if (d >= jk(s->table[${guard}_NKNOTS - 1u])) {
-        return KNOTS[${guard}_NKNOTS - 1u];
+    if (d >= jk(s->table[NK - 1])) {
+        return KNOTS[NK - 1];
     }
     while (jk(s->table[i + 1]) < d) {
         i++;
@@ -240,72 +223,50 @@ static float u_for(const ${prefix}_ctrl_state *s, float d, float limit)
     return KNOTS[i] + (KNOTS[i + 1] - KNOTS[i]) * ((d - j0) / (j1 - j0));
 }
 
-/* Learning: the knots around u toward the observed jump jo; the unobserved ones follow the
- * nearest observed one's ratio to the prior; the table stays non-decreasing. */
+/* Learning: the knots around u toward the observed jump jo, the nearer marked seen; the
+ * unseen ones beyond it, up to the next seen one each way, take its ratio to the prior;
+ * the table stays non-decreasing. */
 static void learn(${prefix}_ctrl_state *s, float u, float jo)
 {
-    float w, jp, err, eta, ratio, use;
-    float r_below[${guard}_NKNOTS];
-    uint8_t d_below[${guard}_NKNOTS];
-    int i = segment(u, &w), j;
-    unsigned dist;
+    float w, j0, jp, err, eta, g;
+    int i = segment(u, &w), b, j, step;
     if (w > 1.0f) {
         w = 1.0f;
     }
-    jp = table_J(s, u);
+    j0 = jk(s->table[i]);
+    jp = j0 + (jk(s->table[i + 1]) - j0) * w;
     err = jo - jp;
     eta = (jo > SMALL || jp > SMALL) ? ETA : ETA_SMALL;
-    s->table[i] = encode(jk(s->table[i]) + eta * err * (1.0f - w));
+    s->table[i] = encode(j0 + eta * err * (1.0f - w));
     s->table[i + 1] = encode(jk(s->table[i + 1]) + eta * err * w);
-    s->seen |= 1ul << ((w < 0.5f) ? i : i + 1);
-    ratio = 0.0f;
-    dist = 255u;
-    for (j = 0; j < (int)${guard}_NKNOTS; j++) {
-        if ((s->seen >> j) & 1u) {
-            ratio = (jk(s->table[j]) + J_FLOOR) / (jk(PRIOR[j]) + J_FLOOR);
-            dist = 0u;
-        } else if (dist < 255u) {
-            dist++;
-        }
-        r_below[j] = ratio;
-        d_below[j] = (uint8_t)dist;
-    }
-    ratio = 0.0f;
-    dist = 255u;
-    for (j = (int)${guard}_NKNOTS - 1; j >= 0; j--) {
-        if ((s->seen >> j) & 1u) {
-            ratio = (jk(s->table[j]) + J_FLOOR) / (jk(PRIOR[j]) + J_FLOOR);
-            dist = 0u;
-            continue;
-        }
-        if (dist < 255u) {
-            dist++;
-        }
-        use = (d_below[j] <= dist) ? r_below[j] : ratio;
-        if (d_below[j] < 255u || dist < 255u) {
-            s->table[j] = encode((jk(PRIOR[j]) + J_FLOOR) * use - J_FLOOR);
+    b = (w < 0.5f) ? i : i + 1;
+    s->seen |= 1ul << b;
+    g = (jk(s->table[b]) + J_FLOOR) / (jk(PRIOR[b]) + J_FLOOR);
+    for (step = 1; step >= -1; step -= 2) {
+        for (j = b + step; j >= 0 && j < NK && !((s->seen >> j) & 1u); j += step) {
+            s->table[j] = encode((jk(PRIOR[j]) + J_FLOOR) * g - J_FLOOR);
         }
     }
-    for (j = i + 1; j < (int)${guard}_NKNOTS; j++) {
+    for (j = i + 1; j < NK; j++) { /* what rose lifts those above */
         if (s->table[j] < s->table[j - 1]) {
             s->table[j] = s->table[j - 1];
         }
     }
-    for (j = i; j >= 0; j--) {
+    for (j = i; j >= 0; j--) { /* what fell lowers those below */
         if (s->table[j] > s->table[j + 1]) {
             s->table[j] = s->table[j + 1];
         }
     }
 }
 
-/* ---- the predictive brake ---- */
+/* ---- the brake guard ---- */
 
 /* Distance [m] to rest if the brake is issued now: the force F0 holds for the dead time,
  * then falls at the full-reversal rate down to -F_B; m v' = F - F_C - k_f v. */
-static float stop_distance(float v, float F0, float k_f)
+static float stop_distance(float v, float F0)
 {
-    float v1 = (v + THETA * (F0 - F_C) * INV_M) / (1.0f + THETA * k_f * INV_M);
-    float x, F = F0, den = 1.0f / (1.0f + SIM_DT * k_f * INV_M);
+    float v1 = (v + THETA * (F0 - F_C) * INV_M) / (1.0f + THETA * K_F * INV_M);
+    float x, F = F0, den = 1.0f / (1.0f + SIM_DT * K_F * INV_M);
     int n;
     if (v1 < 0.0f) {
         v1 = 0.0f;
@@ -327,24 +288,7 @@ static float stop_distance(float v, float F0, float k_f)
     return x + 2.0f * v * SIM_DT;
 }
 
-/* k_f from the long move so far: m dv = (F - F_C) dt - k_f dx. */
-static float kf_est(const ${prefix}_ctrl_state *s, float sd, float x)
-{
-    float dx = sd * (x - (float)s->x_mark * COUNT), num, kf;
-    if (dx < 0.005f || s->mv_n < 5u) {
-        return s->k_f;
-    }
-    num = s->mv_F - F_C * (float)s->mv_n * T_S - MASS * sd * s->vf;
-    kf = num / dx;
-    if (kf < 10.0f) {
-        kf = 10.0f;
-    } else if (kf > 300.0f) {
-        kf = 300.0f;
-    }
-    return kf;
-}
-
-/* ---- the modes ---- */
+/* ---- the phases ---- */
 
 static float e_in(const ${prefix}_ctrl_state *s)
 {
@@ -360,185 +304,82 @@ static float rest_mean(const ${prefix}_ctrl_state *s)
     return (float)s->rest_sum / (float)s->rest_n;
 }
 
-/* At rest: HOLD (returns 1), or the next push: direction, knob (or a long move). */
-static int decide(${prefix}_ctrl_state *s, float r, uint16_t *dac_a, uint16_t *dac_b)
+static void brake(${prefix}_ctrl_state *s, uint16_t *dac_a, uint16_t *dac_b)
 {
-    float rest = rest_mean(s), e = r - rest * COUNT, ae = (e < 0.0f) ? -e : e, limit, d;
-    float u, aim;
-    if (ae <= e_in(s) * COUNT) {
-        s->mode = ${guard}_MODE_HOLD;
-        vent(s, dac_a, dac_b);
-        return 1;
-    }
-    s->dir = (int8_t)((e > 0.0f) ? 1 : -1);
-    s->rest0 = rest;
-    limit = ae + ALLOW;
-    if (jk(s->table[${guard}_NKNOTS - 1u]) * MOVE_FACTOR < ae && ae > D_MOVE) {
-        s->u = -1.0f; /* a long move */
-    } else {
-        aim = (ae < D_BIG) ? JUMP_AIM : JUMP_AIM_BIG;
-        d = aim * ae;
-        if (limit < d) {
-            d = limit;
-        }
-        u = u_for(s, d, limit);
-        if (!seen_at(s, u)) { /* an unseen part of the table: aim shorter */
-            u = u_for(s, AIM_UNSEEN * ae, limit);
-        }
-        s->u = (u > 0.0f) ? u : 0.0f;
-    }
-    s->phase = P_PRE;
+    s->phase = ${guard}_PH_BRK;
     s->k_ph = 0u;
-    s->ok = 0u;
-    return 0;
+    force(s, -(float)s->dir * F_B, 1, dac_a, dac_b);
 }
 
+/* PRE, SUS or BRK of the current jump. */
 static void jump(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16_t *dac_a,
                  uint16_t *dac_b)
 {
-    float sd, moved, err, a, v, S, rest, jo, F;
-    int n, j, M, pass;
-    for (pass = 0; pass < 2; pass++) { /* a second pass decides after a brake ends */
-    if (s->phase == P_DECIDE && decide(s, r, dac_a, dac_b)) {
-        return;
-    }
-    sd = (float)s->dir;
-    moved = sd * ((float)adc - s->rest0);
+    float sd = (float)s->dir, err, v;
+    int n, j;
     if (s->k_ph < 255u) {
         s->k_ph++;
     }
-    if (s->phase == P_PRE) {
-        if (moved >= 2.0f) { /* the preload broke it loose: brake now */
-            s->phase = P_BRK;
-            s->k_ph = 0u;
-            force(s, -sd * F_B, 1, dac_a, dac_b);
+    if (s->phase == ${guard}_PH_PRE) {
+        if (sd * ((float)adc - s->rest0) >= 2.0f) { /* broke loose on the preload */
+            brake(s, dac_a, dac_b);
             return;
         }
         err = sd * f_pred(s) - F_PRE;
         s->ok = (err > -F_TOL && err < F_TOL) ? (uint8_t)(s->ok + 1u) : 0u;
         if (s->ok >= 2u || s->k_ph > N_PRE_MAX) {
-            s->phase = (s->u < 0.0f) ? P_KICK : P_SUS;
+            s->phase = ${guard}_PH_SUS;
             s->k_ph = 0u;
         }
         force(s, sd * F_PRE, 1, dac_a, dac_b);
         return;
     }
-    if (s->phase == P_KICK) { /* a long move: full drive until it breaks loose */
-        if (moved >= 1.0f || s->k_ph > N_KICK_MAX) {
-            s->mode = ${guard}_MODE_MOVE;
-            s->x_mark = (uint16_t)(s->rest0 + 0.5f);
-            s->mv_F = 0.0f;
-            s->mv_n = 0u;
-        }
-        force(s, sd * F_MAX, 0, dac_a, dac_b);
-        return;
-    }
-    if (s->phase == P_SUS) {
+    if (s->phase == ${guard}_PH_SUS) {
         n = (int)s->u;
-        a = s->u - (float)n;
         j = (int)s->k_ph - 1;
         v = sd * s->vf;
-        if (v > V_MIN) {
-            S = SUS_SAFETY * s->lam * stop_distance(v, sd * f_pred(s), s->k_f);
-            if (S >= ((r - x < 0.0f) ? x - r : r - x) + ALLOW) {
-                s->u = (float)j; /* what was issued */
-                s->phase = P_BRK;
-                s->k_ph = 0u;
-                force(s, -sd * F_B, 1, dac_a, dac_b);
-                return;
-            }
+        if (v > V_MIN && SUS_SAFETY * stop_distance(v, sd * f_pred(s)) >= absf(r - x) + ALLOW) {
+            s->u = (float)j; /* the brake guard: what was issued */
+            brake(s, dac_a, dac_b);
+            return;
         }
         if (j < n) {
             force(s, sd * F_MAX, 0, dac_a, dac_b);
             return;
         }
-        s->phase = P_BRK;
+        s->phase = ${guard}_PH_BRK;
         s->k_ph = 0u;
-        F = sd * (a * 2.0f * F_MAX - F_MAX);
-        force(s, F, 0, dac_a, dac_b);
+        force(s, sd * ((s->u - (float)n) * 2.0f * F_MAX - F_MAX), 0, dac_a, dac_b);
         return;
     }
-    /* P_BRK: deadbeat toward -F_B until at rest, then learn and decide again */
-    if (s->still >= N_REST && s->k_ph > 3u) {
-        rest = rest_mean(s);
-        M = floor_i(sd * (rest - s->rest0) + 0.5f);
-        jo = (float)((M > 0) ? M : 0) * COUNT;
-        if (s->u >= 0.0f) {
-            learn(s, s->u, jo);
-        }
-        s->phase = P_DECIDE;
-        continue;
-    }
-    force(s, -sd * F_B, 1, dac_a, dac_b);
-    return;
-    }
+    force(s, -sd * F_B, 1, dac_a, dac_b); /* BRK until at rest */
 }
 
-static void move(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16_t *dac_a,
-                 uint16_t *dac_b)
+/* At rest: HOLD, or the next jump (direction and knob), which starts now. */
+static void decide(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16_t *dac_a,
+                   uint16_t *dac_b)
 {
-    float e = r - x, sd = (e > 0.0f) ? 1.0f : -1.0f, v, kf, S_phys, S, ae, sq;
-    s->mv_F = s->mv_F + sd * f_hat(s) * T_S;
-    if (s->mv_n < 65535u) {
-        s->mv_n++;
-    }
-    if (s->still >= N_STILL && s->mv_n > N_STILL) {
-        /* at rest short of the target: decide again (a jump), never creep from rest */
-        s->mode = ${guard}_MODE_JUMP;
-        s->phase = P_DECIDE;
-        jump(s, adc, x, s->ref_last, dac_a, dac_b);
+    float rest = rest_mean(s), e = r - rest * COUNT, ae = absf(e), limit = ae + ALLOW, d, u;
+    if (ae <= e_in(s) * COUNT) {
+        s->phase = ${guard}_PH_HOLD;
+        vent(s, dac_a, dac_b);
         return;
     }
-    v = sd * s->vf;
-    if (v > V_MIN) {
-        kf = kf_est(s, sd, x);
-        S_phys = stop_distance(v, sd * f_pred(s), kf);
-        S = s->lam * S_phys;
-        ae = (e < 0.0f) ? -e : e;
-        if (ae - S <= AIM_ABS + AIM_REL * S) {
-            if (s->mv_n > 10u) {
-                s->k_f = kf;
-            }
-            s->mode = ${guard}_MODE_BRAKE;
-            s->dir = (int8_t)sd;
-            s->x_mark = s->x_prev;
-            sq = S_phys * INV_S_UNIT + 0.5f;
-            s->S_brk = (sq >= 65535.0f) ? 65535u : (uint16_t)sq;
-            force(s, -sd * F_B, 1, dac_a, dac_b);
-            return;
-        }
+    s->dir = (int8_t)((e > 0.0f) ? 1 : -1);
+    s->rest0 = rest;
+    d = ((ae < D_BIG) ? JUMP_AIM : JUMP_AIM_BIG) * ae;
+    if (limit < d) {
+        d = limit;
     }
-    force(s, sd * F_MAX, 0, dac_a, dac_b);
-}
-
-static void brake(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16_t *dac_a,
-                  uint16_t *dac_b)
-{
-    float sd = (float)s->dir, S_act, S_brk, ratio, lam;
-    if (s->still >= 2u) {
-        S_act = sd * (x - (float)s->x_mark * COUNT);
-        S_brk = (float)s->S_brk * S_UNIT;
-        if (S_brk > 2.0f * COUNT) {
-            ratio = (S_act + COUNT) / (S_brk + COUNT);
-            if (ratio < 0.3f) {
-                ratio = 0.3f;
-            } else if (ratio > 3.0f) {
-                ratio = 3.0f;
-            }
-            lam = s->lam * (1.0f + LAM_GAIN * (ratio - 1.0f));
-            if (lam < 0.3f) {
-                lam = 0.3f;
-            } else if (lam > 3.0f) {
-                lam = 3.0f;
-            }
-            s->lam = lam;
-        }
-        s->mode = ${guard}_MODE_JUMP;
-        s->phase = P_DECIDE;
-        jump(s, adc, x, r, dac_a, dac_b);
-        return;
+    u = u_for(s, d, limit);
+    if (!seen_at(s, u)) { /* an unseen part of the table: aim shorter */
+        u = u_for(s, AIM_UNSEEN * ae, limit);
     }
-    force(s, -sd * F_B, 1, dac_a, dac_b);
+    s->u = (u > 0.0f) ? u : 0.0f;
+    s->phase = ${guard}_PH_PRE;
+    s->k_ph = 0u;
+    s->ok = 0u;
+    jump(s, adc, x, r, dac_a, dac_b);
 }
 
 /* ---- the interface ---- */
@@ -557,11 +398,11 @@ void ${prefix}_ctrl_init(${prefix}_ctrl_state *s, uint16_t adc_pos)
     s->p[1] = 0.0f;
     s->z[0] = -HALF_W;
     s->z[1] = -HALF_W;
-    s->mode = ${guard}_MODE_HOLD;
-    s->phase = P_DECIDE;
+    s->phase = ${guard}_PH_HOLD;
     s->dir = 1;
     s->k_ph = 0u;
     s->still = 0u;
+    s->ok = 0u;
     s->anchor = adc;
     s->x_prev = adc;
     s->rest_sum = adc;
@@ -571,14 +412,7 @@ void ${prefix}_ctrl_init(${prefix}_ctrl_state *s, uint16_t adc_pos)
     s->ref_last = -1.0f;
     s->vf = 0.0f;
     s->u = 0.0f;
-    s->ok = 0u;
-    s->lam = LAM0;
-    s->k_f = K_F0;
-    s->mv_F = 0.0f;
-    s->mv_n = 0u;
-    s->x_mark = adc;
-    s->S_brk = 0u;
-    for (j = 0; j < (int)${guard}_NKNOTS; j++) {
+    for (j = 0; j < NK; j++) {
         s->table[j] = PRIOR[j];
     }
     s->seen = 0u;
@@ -589,8 +423,8 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
                       uint16_t *dac_a, uint16_t *dac_b)
 {
     uint8_t flags = s->faults;
-    float x, xp, e, lim;
-    int d;
+    float x, xp, lim;
+    int d, M;
 
     /* 1. faults (latched): both valves vented */
     if (s->ready != ${guard}_READY) {
@@ -632,8 +466,8 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
         if (s->still < 255u) {
             s->still++;
         }
-        if (s->rest_n < 255u) {
-            s->rest_sum += adc_pos;
+        if (s->rest_n < REST_N_MAX) {
+            s->rest_sum = (uint16_t)(s->rest_sum + adc_pos);
             s->rest_n++;
         }
     } else {
@@ -642,26 +476,25 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
         s->rest_sum = adc_pos;
         s->rest_n = 1u;
     }
-    /* 4. the modes */
-    e = ref_m - x;
-    if (s->mode == ${guard}_MODE_HOLD) {
+    /* 4. the phases */
+    if (s->phase == ${guard}_PH_HOLD) {
         lim = e_in(s) + 2.0f;
         if (lim < E_OUT) {
             lim = E_OUT;
         }
-        if (e <= lim * COUNT && e >= -lim * COUNT) {
+        if (absf(ref_m - x) <= lim * COUNT) {
             vent(s, dac_a, dac_b);
-            return 0u;
+        } else {
+            decide(s, adc_pos, x, ref_m, dac_a, dac_b);
         }
-        s->mode = ${guard}_MODE_JUMP;
-        s->phase = P_DECIDE;
+        return 0u;
     }
-    if (s->mode == ${guard}_MODE_MOVE) {
-        move(s, adc_pos, x, ref_m, dac_a, dac_b);
-    } else if (s->mode == ${guard}_MODE_BRAKE) {
-        brake(s, adc_pos, x, ref_m, dac_a, dac_b);
-    } else {
-        jump(s, adc_pos, x, ref_m, dac_a, dac_b);
+    if (s->phase == ${guard}_PH_BRK && s->still >= N_REST && s->k_ph >= 3u) {
+        M = floor_i((float)s->dir * (rest_mean(s) - s->rest0) + 0.5f);
+        learn(s, s->u, (float)((M > 0) ? M : 0) * COUNT);
+        decide(s, adc_pos, x, ref_m, dac_a, dac_b);
+        return 0u;
     }
+    jump(s, adc_pos, x, ref_m, dac_a, dac_b);
     return 0u;
 }
