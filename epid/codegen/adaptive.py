@@ -94,6 +94,18 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
     "JUMP_AIM_BIG": ("jump_aim_big", "float", "aim beyond D_BIG", None),
     "D_BIG": ("D_big", "float", "distance above which jumps aim shorter [m]", None),
     "AIM_UNSEEN": ("aim_unseen", "float", "aim where the table was not observed", None),
+    "T_GIVE": (
+        "t_give",
+        "float",
+        "from this [s] after a new reference, a jump that cannot get nearer is not made",
+        None,
+    ),  # fmt: skip
+    "GIVE_F": (
+        "give_f",
+        "float",
+        "nearer: a landing error below this fraction of the error",
+        None,
+    ),  # fmt: skip
     "SUS_SAFETY": ("sus_safety", "float", "safety of the brake guard in a jump", None),
     "ETA": ("eta", "float", "jump table learning gain", None),
     "ETA_SMALL": ("eta_small", "float", "for jumps below SMALL", None),

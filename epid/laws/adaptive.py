@@ -35,7 +35,12 @@ order, compiled with -ffp-contract=off)::
             reference; ``e_in`` starts at ``e_in0`` counts and, from ``t_relax`` s after
             the reference changed, grows by ``relax`` counts/s up to ``e_in_max``: a drive
             that cannot get closer in time stops trying (quiet at rest, no limit cycle).
-            Left when the error exceeds e_in + 2 counts (at least ``e_out``).
+            Left when the error exceeds e_in + 2 counts (at least ``e_out``). Also
+            entered, from ``t_give`` s after the reference changed, when no jump is worth
+            making: the knob would be the lower end of a cliff of the table that was seen
+            to move less than a count, and the upper end would not land nearer than
+            ``give_f`` of the error (a drive whose smallest slip is larger than the error
+            stops trying instead of pushing against its friction for ever).
      PRE    the jump's preload: deadbeat to F_pre = F_s (1 - gap) - gap_abs toward the
             target, until the model has settled there (two samples within ``f_tol``).
      SUS    the knob u = n + a: n samples of full drive, then one sample a of the way from
@@ -190,7 +195,7 @@ class AdaptiveParams:
     n_pre_max: int = 100
     e_in0: float = 0.5
     e_out: float = 2.5
-    t_relax: float = 1.0
+    t_relax: float = 2.0
     relax: float = 1.5
     e_in_max: float = 4.0
     allow: float = 0.5e-3
@@ -198,6 +203,8 @@ class AdaptiveParams:
     jump_aim_big: float = 0.8
     D_big: float = 4e-3
     aim_unseen: float = 0.6
+    t_give: float = 2.5
+    give_f: float = 0.8
     sus_safety: float = 2.0
     eta: float = 0.8
     eta_small: float = 0.4
@@ -345,6 +352,8 @@ class AdaptiveParams:
             "jump_aim_big": f32(self.jump_aim_big),
             "D_big": f32(self.D_big),
             "aim_unseen": f32(self.aim_unseen),
+            "t_give": f32(self.t_give),
+            "give_f": f32(self.give_f),
             "sus_safety": f32(self.sus_safety),
             "eta": f32(self.eta),
             "eta_small": f32(self.eta_small),
@@ -545,10 +554,13 @@ class AdaptiveController:
         i, w = self._segment(u)
         return bool(self.seen >> (i if w < f32(0.5) else i + 1) & 1)
 
-    def _u_for(self, d: np.float32, limit: np.float32) -> np.float32:
+    def _u_for(self, d: np.float32, limit: np.float32, late: bool) -> np.float32:
         """The knob whose jump is d [m]; at a cliff the lower end, or the upper one where
-        its jump stays within ``limit``."""
-        kn = self.k["knots"]
+        its jump stays within ``limit``. ``late``: where the lower end was seen to move
+        less than a count, the upper one if it lands nearer than ``give_f`` of the
+        distance now, else -1 (no jump is worth making)."""
+        k = self.k
+        kn = k["knots"]
         n = self.nk
         if d >= self._jk(n - 1):
             return kn[n - 1]
@@ -556,8 +568,13 @@ class AdaptiveController:
         while self._jk(i + 1) < d:
             i += 1
         j0, j1 = self._jk(i), self._jk(i + 1)
-        if j1 - j0 > self.k["cliff"]:
-            return kn[i + 1] if j1 <= limit else kn[i]
+        if j1 - j0 > k["cliff"]:
+            if j1 <= limit:
+                return kn[i + 1]
+            if late and j0 < k["count"] and self.seen >> i & 1:
+                ae = limit - k["allow"]
+                return kn[i + 1] if abs(j1 - ae) < k["give_f"] * ae else f32(-1.0)
+            return kn[i]
         if j1 - j0 <= f32(0.0):
             return kn[i]
         return kn[i] + (kn[i + 1] - kn[i]) * ((d - j0) / (j1 - j0))
@@ -698,10 +715,14 @@ class AdaptiveController:
         d = (k["jump_aim"] if ae < k["D_big"] else k["jump_aim_big"]) * ae
         if limit < d:
             d = limit
-        u = self._u_for(d, limit)
-        if not self._seen(u):  # an unseen part of the table: aim shorter
-            u = self._u_for(k["aim_unseen"] * ae, limit)
-        self.u = u if u > f32(0.0) else f32(0.0)
+        late = f32(self.n_ref) * k["T"] > k["t_give"]
+        u = self._u_for(d, limit, late)
+        if u >= f32(0.0) and not self._seen(u):  # an unseen part of the table: aim shorter
+            u = self._u_for(k["aim_unseen"] * ae, limit, late)
+        if u < f32(0.0):  # nothing worth a jump: give up (vented)
+            self.phase = PH_HOLD
+            return self._vent()
+        self.u = u
         self.phase = PH_PRE
         self.k_ph = 0
         self.ok = 0

@@ -201,10 +201,12 @@ static int seen_at(const ${prefix}_ctrl_state *s, float u)
     return (int)((s->seen >> ((w < 0.5f) ? i : i + 1)) & 1u);
 }
 
-/* The knob whose jump is d [m]; at a cliff its lower end, or the upper one within limit. */
-static float u_for(const ${prefix}_ctrl_state *s, float d, float limit)
+/* The knob whose jump is d [m]; at a cliff its lower end, or the upper one within limit.
+ * late: where the lower end was seen to move less than a count, the upper one if it lands
+ * nearer than GIVE_F of the distance now, else -1 (no jump is worth making). */
+static float u_for(const ${prefix}_ctrl_state *s, float d, float limit, int late)
 {
-    float j0, j1;
+    float j0, j1, ae;
     int i = 0;
     if (d >= jk(s->table[NK - 1])) {
         return KNOTS[NK - 1];
@@ -215,7 +217,14 @@ static float u_for(const ${prefix}_ctrl_state *s, float d, float limit)
     j0 = jk(s->table[i]);
     j1 = jk(s->table[i + 1]);
     if (j1 - j0 > CLIFF) {
-        return (j1 <= limit) ? KNOTS[i + 1] : KNOTS[i];
+        if (j1 <= limit) {
+            return KNOTS[i + 1];
+        }
+        if (late && j0 < COUNT && ((s->seen >> i) & 1u)) {
+            ae = limit - ALLOW;
+            return (absf(j1 - ae) < GIVE_F * ae) ? KNOTS[i + 1] : -1.0f;
+        }
+        return KNOTS[i];
     }
     if (j1 - j0 <= 0.0f) {
         return KNOTS[i];
@@ -360,6 +369,7 @@ static void decide(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint
                    uint16_t *dac_b)
 {
     float rest = rest_mean(s), e = r - rest * COUNT, ae = absf(e), limit = ae + ALLOW, d, u;
+    int late;
     if (ae <= e_in(s) * COUNT) {
         s->phase = ${guard}_PH_HOLD;
         vent(s, dac_a, dac_b);
@@ -371,11 +381,17 @@ static void decide(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint
     if (limit < d) {
         d = limit;
     }
-    u = u_for(s, d, limit);
-    if (!seen_at(s, u)) { /* an unseen part of the table: aim shorter */
-        u = u_for(s, AIM_UNSEEN * ae, limit);
+    late = (float)s->n_ref * T_S > T_GIVE;
+    u = u_for(s, d, limit, late);
+    if (u >= 0.0f && !seen_at(s, u)) { /* an unseen part of the table: aim shorter */
+        u = u_for(s, AIM_UNSEEN * ae, limit, late);
     }
-    s->u = (u > 0.0f) ? u : 0.0f;
+    if (u < 0.0f) { /* nothing worth a jump: give up (vented) */
+        s->phase = ${guard}_PH_HOLD;
+        vent(s, dac_a, dac_b);
+        return;
+    }
+    s->u = u;
     s->phase = ${guard}_PH_PRE;
     s->k_ph = 0u;
     s->ok = 0u;
