@@ -94,12 +94,6 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
     "JUMP_AIM_BIG": ("jump_aim_big", "float", "aim beyond D_BIG", None),
     "D_BIG": ("D_big", "float", "distance above which jumps aim shorter [m]", None),
     "AIM_UNSEEN": ("aim_unseen", "float", "aim where the table was not observed", None),
-    "T_GIVE": (
-        "t_give",
-        "float",
-        "from this [s] after a new reference, a jump that cannot get nearer is not made",
-        None,
-    ),  # fmt: skip
     "GIVE_F": (
         "give_f",
         "float",
@@ -125,6 +119,7 @@ INTS: dict[str, tuple[str, str, str]] = {
     "N_REST": ("uint8_t", "n_rest", "samples within a count: at rest (ends a jump's brake)"),
     "N_PRE_MAX": ("uint8_t", "n_pre_max", "longest preload [samples]"),
     "SIM_N": ("int", "sim_n", "steps of the brake prediction"),
+    "N_GIVE": ("uint8_t", "n_give", "jumps in a row under a count before one is given up"),
 }
 
 

@@ -36,11 +36,15 @@ order, compiled with -ffp-contract=off)::
             the reference changed, grows by ``relax`` counts/s up to ``e_in_max``: a drive
             that cannot get closer in time stops trying (quiet at rest, no limit cycle).
             Left when the error exceeds e_in + 2 counts (at least ``e_out``). Also
-            entered, from ``t_give`` s after the reference changed, when no jump is worth
-            making: the knob would be the lower end of a cliff of the table that was seen
-            to move less than a count, and the upper end would not land nearer than
-            ``give_f`` of the error (a drive whose smallest slip is larger than the error
-            stops trying instead of pushing against its friction for ever).
+            entered, once ``n_give`` jumps in a row since the reference changed moved
+            less than a count, when no jump is worth making: the knob would be the lower
+            end of a cliff of the table that was seen to move less than a count, and the
+            upper end would not land nearer than ``give_f`` of the error, or beyond the
+            target by more than ``allow`` (a drive whose smallest slip is larger than the
+            error stops trying instead of pushing against its friction for ever). A count
+            of failed jumps, not a time: a time-based rule (2.5 s after the reference)
+            gave up good loaded moves that were merely slow (design seeds 50-99 loaded:
+            92.0 % within 1 mm against 95.0 % with the count).
      PRE    the jump's preload: deadbeat to F_pre = F_s (1 - gap) - gap_abs toward the
             target, until the model has settled there (two samples within ``f_tol``).
      SUS    the knob u = n + a: n samples of full drive, then one sample a of the way from
@@ -183,7 +187,9 @@ class AdaptiveParams:
     adc_max: int = 4095
     V_dead: float = 5e-6
     law: str = "adaptive"
-    # the law's constants
+    # the law's constants: chosen on the rig family's DESIGN seeds 0-49 (epid.sim.rigs),
+    # checked on design seeds 50-99; the VALIDATION seeds (1000-1099) judge them in
+    # bench/bench_rigs.py and were never used to choose them
     gap: float = 0.06
     gap_abs: float = 0.5
     brake: float = 0.3
@@ -203,7 +209,7 @@ class AdaptiveParams:
     jump_aim_big: float = 0.8
     D_big: float = 4e-3
     aim_unseen: float = 0.6
-    t_give: float = 2.5
+    n_give: int = 4
     give_f: float = 0.8
     sus_safety: float = 2.0
     eta: float = 0.8
@@ -352,7 +358,6 @@ class AdaptiveParams:
             "jump_aim_big": f32(self.jump_aim_big),
             "D_big": f32(self.D_big),
             "aim_unseen": f32(self.aim_unseen),
-            "t_give": f32(self.t_give),
             "give_f": f32(self.give_f),
             "sus_safety": f32(self.sus_safety),
             "eta": f32(self.eta),
@@ -418,6 +423,7 @@ class AdaptiveController:
         self.u = f32(0.0)
         self.table = list(k["prior_code"])
         self.seen = 0
+        self.nulls = 0
 
     # ------------------------------------------------------------------ faults
     def _adc_faults(self, adc: int) -> int:
@@ -573,7 +579,8 @@ class AdaptiveController:
                 return kn[i + 1]
             if late and j0 < k["count"] and self.seen >> i & 1:
                 ae = limit - k["allow"]
-                return kn[i + 1] if abs(j1 - ae) < k["give_f"] * ae else f32(-1.0)
+                near = abs(j1 - ae) < k["give_f"] * ae and j1 <= limit + k["allow"]
+                return kn[i + 1] if near else f32(-1.0)
             return kn[i]
         if j1 - j0 <= f32(0.0):
             return kn[i]
@@ -654,6 +661,7 @@ class AdaptiveController:
         if r != self.ref_last:
             self.ref_last = r
             self.n_ref = 0
+            self.nulls = 0
         if self.n_ref < 65535:
             self.n_ref += 1
         xp = f32(self.x_prev) * k["count"]
@@ -685,6 +693,7 @@ class AdaptiveController:
         if self.phase == PH_BRK and self.still >= self.params.n_rest and self.k_ph >= 3:
             rest = self._rest()
             M = _floor(f32(self.dir) * (rest - self.rest0) + f32(0.5))
+            self.nulls = 0 if M > 0 else min(self.nulls + 1, 255)
             self._learn(self.u, f32(M if M > 0 else 0) * k["count"])
             return (*self._decide(adc, x, r), 0)
         return (*self._jump(adc, x, r), 0)
@@ -715,7 +724,7 @@ class AdaptiveController:
         d = (k["jump_aim"] if ae < k["D_big"] else k["jump_aim_big"]) * ae
         if limit < d:
             d = limit
-        late = f32(self.n_ref) * k["T"] > k["t_give"]
+        late = self.nulls >= self.params.n_give
         u = self._u_for(d, limit, late)
         if u >= f32(0.0) and not self._seen(u):  # an unseen part of the table: aim shorter
             u = self._u_for(k["aim_unseen"] * ae, limit, late)

@@ -202,8 +202,9 @@ static int seen_at(const ${prefix}_ctrl_state *s, float u)
 }
 
 /* The knob whose jump is d [m]; at a cliff its lower end, or the upper one within limit.
- * late: where the lower end was seen to move less than a count, the upper one if it lands
- * nearer than GIVE_F of the distance now, else -1 (no jump is worth making). */
+ * late (N_GIVE jumps in a row moved less than a count): where the lower end was seen to
+ * move less than a count, the upper one if it lands nearer than GIVE_F of the distance now
+ * and within limit + ALLOW, else -1 (no jump is worth making). */
 static float u_for(const ${prefix}_ctrl_state *s, float d, float limit, int late)
 {
     float j0, j1, ae;
@@ -222,7 +223,7 @@ static float u_for(const ${prefix}_ctrl_state *s, float d, float limit, int late
         }
         if (late && j0 < COUNT && ((s->seen >> i) & 1u)) {
             ae = limit - ALLOW;
-            return (absf(j1 - ae) < GIVE_F * ae) ? KNOTS[i + 1] : -1.0f;
+            return (absf(j1 - ae) < GIVE_F * ae && j1 <= limit + ALLOW) ? KNOTS[i + 1] : -1.0f;
         }
         return KNOTS[i];
     }
@@ -379,7 +380,7 @@ static void decide(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint
     if (limit < d) {
         d = limit;
     }
-    late = (float)s->n_ref * T_S > T_GIVE;
+    late = s->nulls >= N_GIVE;
     u = u_for(s, d, limit, late);
     if (u >= 0.0f && !seen_at(s, u)) { /* an unseen part of the table: aim shorter */
         u = u_for(s, AIM_UNSEEN * ae, limit, late);
@@ -423,6 +424,7 @@ void ${prefix}_ctrl_init(${prefix}_ctrl_state *s, uint16_t adc_pos)
     s->rest_n = 1u;
     s->rest0 = (float)adc;
     s->n_ref = 0u;
+    s->nulls = 0u;
     s->ref_last = -1.0f;
     s->vf = 0.0f;
     s->u = 0.0f;
@@ -462,6 +464,7 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     if (ref_m != s->ref_last) {
         s->ref_last = ref_m;
         s->n_ref = 0u;
+        s->nulls = 0u;
     }
     if (s->n_ref < 65535u) {
         s->n_ref++;
@@ -505,6 +508,11 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     }
     if (s->phase == ${guard}_PH_BRK && s->still >= N_REST && s->k_ph >= 3u) {
         int M = floor_i((float)s->dir * (rest_mean(s) - s->rest0) + 0.5f);
+        if (M > 0) {
+            s->nulls = 0u;
+        } else if (s->nulls < 255u) {
+            s->nulls++;
+        }
         learn(s, s->u, (float)((M > 0) ? M : 0) * COUNT);
         decide(s, adc_pos, x, ref_m, dac_a, dac_b);
         return 0u;

@@ -58,6 +58,7 @@ typedef struct {
     uint8_t still;     /* samples at rest (saturates)                              */
     uint8_t rest_n;    /* samples in rest_sum (at most REST_N_MAX = 16)            */
     uint8_t ok;        /* preload: samples within tolerance of its goal            */
+    uint8_t nulls;     /* jumps in a row that moved less than a count (saturates)  */
     int8_t dir;        /* this jump's direction: +1 toward +x, -1                  */
     uint8_t faults;    /* latched fault flags                                      */
     uint8_t ready;     /* ${guard}_READY once init has run                         */
