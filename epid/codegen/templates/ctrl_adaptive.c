@@ -207,7 +207,7 @@ static int seen_at(const ${prefix}_ctrl_state *s, float u)
  * and within limit + ALLOW, else -1 (no jump is worth making). */
 static float u_for(const ${prefix}_ctrl_state *s, float d, float limit, int late)
 {
-    float j0, j1, ae;
+    float j0, j1;
     int i = 0;
     if (d >= jk(s->table[NK - 1])) {
         return KNOTS[NK - 1];
@@ -222,7 +222,7 @@ static float u_for(const ${prefix}_ctrl_state *s, float d, float limit, int late
             return KNOTS[i + 1];
         }
         if (late && j0 < COUNT && ((s->seen >> i) & 1u)) {
-            ae = limit - ALLOW;
+            float ae = limit - ALLOW;
             return (absf(j1 - ae) < GIVE_F * ae && j1 <= limit + ALLOW) ? KNOTS[i + 1] : -1.0f;
         }
         return KNOTS[i];
