@@ -63,12 +63,12 @@ static float predict(const ${prefix}_ctrl_state *s, int v)
  * (0 V below the rising branch); advances the model one sample. */
 static float issue_set(${prefix}_ctrl_state *s, int v, float ps)
 {
-    float u, zt, z, real, oldest, newer, p;
+    float u, z, real, oldest, newer, p;
     int j;
     if (ps <= 0.0f) {
         u = 0.0f;
     } else {
-        zt = ps * INV_SLOPE + U_DZ - HALF_W;
+        float zt = ps * INV_SLOPE + U_DZ - HALF_W;
         u = (zt >= s->z[v]) ? zt + HALF_W : zt - HALF_W;
         if (u > U_HI) {
             u = U_HI;
@@ -240,16 +240,16 @@ static void learn(${prefix}_ctrl_state *s, float u, float jo)
     s->table[i] = encode(j0 + eta * err * (1.0f - w));
     s->table[i + 1] = encode(jk(s->table[i + 1]) + eta * err * w);
     b = (w < 0.5f) ? i : i + 1;
-    s->seen |= 1ul << b;
+    s->seen |= (uint32_t)1u << b;
     g = (jk(s->table[b]) + J_FLOOR) / (jk(PRIOR[b]) + J_FLOOR);
     for (step = 1; step >= -1; step -= 2) {
         for (j = b + step; j >= 0 && j < NK && !((s->seen >> j) & 1u); j += step) {
             s->table[j] = encode((jk(PRIOR[j]) + J_FLOOR) * g - J_FLOOR);
         }
     }
-    for (j = i + 1; j < NK; j++) { /* what rose lifts those above */
-        if (s->table[j] < s->table[j - 1]) {
-            s->table[j] = s->table[j - 1];
+    for (j = i; j + 1 < NK; j++) { /* what rose lifts those above */
+        if (s->table[j + 1] < s->table[j]) {
+            s->table[j + 1] = s->table[j];
         }
     }
     for (j = i; j >= 0; j--) { /* what fell lowers those below */
@@ -315,8 +315,7 @@ static void brake(${prefix}_ctrl_state *s, uint16_t *dac_a, uint16_t *dac_b)
 static void jump(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16_t *dac_a,
                  uint16_t *dac_b)
 {
-    float sd = (float)s->dir, err, v;
-    int n, j;
+    float sd = (float)s->dir;
     if (s->k_ph < 255u) {
         s->k_ph++;
     }
@@ -325,7 +324,7 @@ static void jump(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16
             brake(s, dac_a, dac_b);
             return;
         }
-        err = sd * f_pred(s) - F_PRE;
+        float err = sd * f_pred(s) - F_PRE;
         s->ok = (err > -F_TOL && err < F_TOL) ? (uint8_t)(s->ok + 1u) : 0u;
         if (s->ok >= 2u || s->k_ph > N_PRE_MAX) {
             s->phase = ${guard}_PH_SUS;
@@ -335,9 +334,8 @@ static void jump(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16
         return;
     }
     if (s->phase == ${guard}_PH_SUS) {
-        n = (int)s->u;
-        j = (int)s->k_ph - 1;
-        v = sd * s->vf;
+        int n = (int)s->u, j = (int)s->k_ph - 1;
+        float v = sd * s->vf;
         if (v > V_MIN && SUS_SAFETY * stop_distance(v, sd * f_pred(s)) >= absf(r - x) + ALLOW) {
             s->u = (float)j; /* the brake guard: what was issued */
             brake(s, dac_a, dac_b);
@@ -423,8 +421,8 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
                       uint16_t *dac_a, uint16_t *dac_b)
 {
     uint8_t flags = s->faults;
-    float x, xp, lim;
-    int d, M;
+    float x, xp;
+    int d;
 
     /* 1. faults (latched): both valves vented */
     if (s->ready != ${guard}_READY) {
@@ -478,7 +476,7 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     }
     /* 4. the phases */
     if (s->phase == ${guard}_PH_HOLD) {
-        lim = e_in(s) + 2.0f;
+        float lim = e_in(s) + 2.0f;
         if (lim < E_OUT) {
             lim = E_OUT;
         }
@@ -490,7 +488,7 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
         return 0u;
     }
     if (s->phase == ${guard}_PH_BRK && s->still >= N_REST && s->k_ph >= 3u) {
-        M = floor_i((float)s->dir * (rest_mean(s) - s->rest0) + 0.5f);
+        int M = floor_i((float)s->dir * (rest_mean(s) - s->rest0) + 0.5f);
         learn(s, s->u, (float)((M > 0) ? M : 0) * COUNT);
         decide(s, adc_pos, x, ref_m, dac_a, dac_b);
         return 0u;
