@@ -27,12 +27,13 @@ import sys
 import time
 from pathlib import Path
 
-from epid.controller import LAWS
+from epid.laws.registry import names
 from epid.rigeval import FamilyResult, evaluate
 from epid.rigloop import HOLD
 from epid.rigstats import ERROR_HEADER, ROW_HEADER, LawSummary
 from epid.sim.rigs import CI_SEEDS, DESIGN_SEEDS, VALIDATION_SEEDS
 
+LAWS = names()
 DEFAULT_CACHE = Path(__file__).resolve().parent / ".rigcache"
 
 
@@ -145,7 +146,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rigs", type=int, default=100, help="rigs from the validation range")
     ap.add_argument("--seeds", help="a seed range A-B instead (overrides --rigs)")
-    ap.add_argument("--laws", default=",".join(LAWS), help="laws of epid.controller.LAWS")
+    ap.add_argument("--laws", default=",".join(LAWS), help="laws of epid.laws.registry")
     ap.add_argument("--loads", default="unloaded,loaded", help="unloaded, loaded or both")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="identified projects")
@@ -157,7 +158,7 @@ def main(argv: list[str] | None = None) -> None:
     laws = [x.strip() for x in a.laws.split(",") if x.strip()]
     bad = [x for x in laws if x not in LAWS]
     if bad:
-        sys.exit(f"--laws: {', '.join(bad)} not in epid.controller.LAWS ({', '.join(LAWS)})")
+        sys.exit(f"--laws: {', '.join(bad)} not in epid.laws.registry ({', '.join(LAWS)})")
     names = {"unloaded": False, "loaded": True}
     loads = [x.strip() for x in a.loads.split(",") if x.strip()]
     if not loads or any(x not in names for x in loads):

@@ -145,8 +145,8 @@ def run_chain(
     """Run every stage on the logs of ``manifest`` and write the results into ``out``.
 
     Writes ``out/epid.toml`` (every identified value with its source), one PNG per stage,
-    the C in ``out/c-unloaded``, ``out/c-loaded`` (the paper's law) and
-    ``out/c-unloaded-improved``, ``out/c-loaded-improved``, and ``out/report.html``.
+    the C in ``out/c-unloaded``, ``out/c-loaded`` (the default, adaptive law) and
+    ``out/c-unloaded-paper``, ``out/c-loaded-paper`` (the paper's), and ``out/report.html``.
     ``pil``: run the PIL check (None: when its tools are installed; False: --no-pil).
     ``require_all``: a C check not run fails the chain (``--require-all``).
     ``keep_gains``: use the project's controller gains instead of tuning them (a stage note
@@ -256,9 +256,21 @@ def _tune_stages(
 
 
 def _laws() -> tuple[str, ...]:
-    from epid.controller import LAWS
+    """The laws the chain shows side by side (:data:`epid.laws.registry.CHAIN_LAWS`)."""
+    from epid.laws.registry import CHAIN_LAWS
 
-    return tuple(LAWS)
+    return CHAIN_LAWS
+
+
+def law_case(law: str, loaded: bool) -> tuple[str, str]:
+    """The C folder's case (``unloaded``, ``loaded-paper``: the default law has no suffix)
+    and the ``epid export-c`` flags that write it."""
+    from epid.laws.registry import DEFAULT_LAW
+
+    other = law != DEFAULT_LAW
+    case = ("loaded" if loaded else "unloaded") + (f"-{law}" if other else "")
+    flags = (" --loaded" if loaded else "") + (f" --law {law}" if other else "")
+    return case, flags
 
 
 def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
@@ -295,8 +307,7 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
 
     for law in _laws():
         for loaded in (False, True):
-            case = ("loaded" if loaded else "unloaded") + ("" if law == "paper" else f"-{law}")
-            flags = (" --loaded" if loaded else "") + ("" if law == "paper" else f" --law {law}")
+            case, flags = law_case(law, loaded)
 
             def go(
                 loaded: bool = loaded, case: str = case, law: str = law, flags: str = flags

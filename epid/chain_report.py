@@ -99,7 +99,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
 
 
 def _law_word(law: str) -> str:
-    return {"paper": "The paper's law", "improved": "The improved law"}.get(law, f"The {law} law")
+    return {"paper": "The paper's law"}.get(law, f"The {law} law")
 
 
 def _closed_loop_sentence(case: str, r: dict[str, Any]) -> tuple[Sentence, bool]:

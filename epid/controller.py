@@ -6,11 +6,13 @@ written so that a C port reproduces it bit for bit: every state variable and eve
 intermediate is an IEEE-754 single (``numpy.float32``), the operations are scalar and
 happen in the order written below (one rounding per operation, no fused multiply-add:
 compile the C with ``-ffp-contract=off``), and the constants are the float32 roundings of
-the float64 values that :meth:`ControllerParams.from_project` computes.
+the float64 values that :meth:`IPDParams.from_project` computes (the improved law's:
+:class:`ImprovedParams`, which extends them). Both laws are entries of
+:mod:`epid.laws.registry`.
 
 Interface (mirrors the C)::
 
-    c = IPDController(ControllerParams.from_project(project, loaded=False))
+    c = IPDController(IPDParams.from_project(project, loaded=False))
     c.init(adc)                                  # bumpless start at the current position
     dac_a, dac_b, faults = c.step(adc, ref_m)    # once per sample T
 
@@ -63,7 +65,7 @@ Around zero the rule has a deadband (|u| < u_db: both vented, the piston held by
 stiction) and a hysteresis (a valve is switched on only when |u| exceeds u_db + u_hy), so
 the one-count flicker of the ADC does not toggle the valves.
 
-The improved law (``law="improved"``; the default stays ``"paper"``). Steps 1-5 are
+The improved law (:class:`ImprovedParams`, ``--law improved``). Steps 1-5 are
 computed exactly as above (same float32 operations in the same order); the rules below
 replace steps 6-7. Why: on the simulator the paper's law hunts in a stick-slip limit cycle
 (docs/closed_loop.md): every breakaway from rest releases F_s - F_c that the lagging
@@ -155,6 +157,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -184,8 +187,7 @@ DEFAULT_DEADBAND = 0.0
 DEFAULT_HYSTERESIS = 0.0
 DEFAULT_E_BAND = 0.0
 
-#: The improved law's defaults (``law="improved"``; rules I0-I7 in the module docstring).
-LAWS = ("paper", "improved")
+#: The improved law's defaults (:class:`ImprovedParams`; rules I0-I7 in the module docstring).
 #: The improved law's float (>= 0) and whole-number (>= 1) parameters.
 IMPROVED_FLOATS = (
     "e_in", "e_out", "e_near", "e_far", "e_coast", "pre_drop", "pre_step", "pre_gain", "e_pre",
@@ -223,8 +225,8 @@ def fault_text(flags: int) -> str:
 
 
 @dataclass(frozen=True)
-class ControllerParams:
-    """Everything the controller needs, in SI units (floats rounded to float32 on use).
+class IPDParams:
+    """Everything the paper's I-PD needs, in SI units (floats rounded to float32 on use).
 
     K_R : float, V/V        proportional gain (on the measurement)
     c_i : float, V/V        integral increment per sample and volt of error, K_R T / T_1
@@ -267,34 +269,13 @@ class ControllerParams:
     e_band: float = DEFAULT_E_BAND
     e_hysteresis: float = 0.0
     by_error: bool = False
-    law: str = "paper"
-    e_in: float = IMPROVED_E_IN
-    e_out: float = IMPROVED_E_OUT
-    e_near: float = IMPROVED_E_NEAR
-    e_far: float = IMPROVED_E_FAR
-    e_coast: float = IMPROVED_E_COAST
-    n_still: int = IMPROVED_N_STILL
-    n_vent: int = IMPROVED_N_VENT
-    n_pre: int = IMPROVED_N_PRE
-    n_pulse: int = IMPROVED_N_PULSE
-    n_brake: int = IMPROVED_N_BRAKE
-    pre_drop: float = IMPROVED_PRE_DROP
-    pre_step: float = IMPROVED_PRE_STEP
-    pre_gain: float = IMPROVED_PRE_GAIN
-    e_pre: float = IMPROVED_E_PRE
-    pre_max: float = IMPROVED_PRE_MAX
-    pre_slope: float = IMPROVED_PRE_SLOPE
-    pre_up0: float = IMPROVED_PRE_UP0
-    pre_up: float = IMPROVED_PRE_UP
-    pre_up_max: float = IMPROVED_PRE_UP_MAX
-    cap_drop: float = IMPROVED_CAP_DROP
-    cap_up: float = IMPROVED_CAP_UP
-    n_abort: int = IMPROVED_N_ABORT
-    n_abort_from: int = IMPROVED_N_ABORT_FROM
     stroke: float = 0.5
     x_margin: float = 0.01
     dac_max: int = 2049
     adc_max: int = 4095
+
+    #: the law's name in :data:`epid.laws.registry.LAWS` (a class constant, not a field)
+    law: ClassVar[str] = "paper"
 
     def __post_init__(self) -> None:
         for name in ("K_R", "c_i", "T", "T_1", "N", "K_m", "K_AD", "K_DA", "stroke"):
@@ -305,26 +286,6 @@ class ControllerParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise UsageError(f"controller parameter {name} = {v!r} must be zero or positive")
-        if self.law not in LAWS:
-            raise UsageError(f"controller law {self.law!r} is not one of: {', '.join(LAWS)}")
-        if self.law == "improved":
-            for name in IMPROVED_FLOATS:
-                v = getattr(self, name)
-                if not (math.isfinite(v) and v >= 0):
-                    raise UsageError(f"controller parameter {name} = {v!r} must be >= 0")
-            if not self.e_in < self.e_out < self.e_near < self.e_far:
-                raise UsageError(
-                    "improved law: the windows need e_in < e_out < e_near < e_far, got "
-                    f"{self.e_in}, {self.e_out}, {self.e_near}, {self.e_far} m"
-                )
-            if not (self.e_pre < self.e_in and self.e_coast < self.e_near):
-                raise UsageError(
-                    f"improved law: need e_pre < e_in and e_coast < e_near, got {self.e_pre}, "
-                    f"{self.e_in}, {self.e_coast}, {self.e_near} m"
-                )
-            for name in IMPROVED_INTS:
-                if int(getattr(self, name)) < 1:
-                    raise UsageError(f"improved law: {name} must be a whole number >= 1")
         if not 0.0 <= self.a_d < 1.0:
             raise UsageError(f"derivative filter pole a_d = {self.a_d!r} must be in [0, 1)")
         if not (0.0 <= self.u_lo < self.u_hi):
@@ -336,7 +297,7 @@ class ControllerParams:
             )
 
     @classmethod
-    def from_project(cls, project: Project, loaded: bool, **overrides: float) -> ControllerParams:
+    def from_project(cls, project: Project, loaded: bool, **overrides: float) -> IPDParams:
         """Gains from ``[controller.*]`` (K_R, T_1, T_D), the law of :mod:`epid.tuning`.
 
         ``overrides`` replace any field (deadband, hysteresis, e_band, N, ...); N is applied
@@ -362,7 +323,8 @@ class ControllerParams:
         return cls(**values)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Every field (SI) and the law's name."""
+        return {"law": self.law, **asdict(self)}
 
     def float32_constants(self) -> dict[str, np.float32]:
         """The float32 constants the step uses (what the C export writes as literals)."""
@@ -386,7 +348,79 @@ class ControllerParams:
             "ref_min": f32(0.0),
             "ref_max": f32(self.stroke),
             "adc_stroke": min(int(adc_stroke), self.adc_max),
-            # the improved law (law="improved"), windows in V of the position signal
+        }
+
+
+#: The name of epid 0.1 for the paper's parameters.
+ControllerParams = IPDParams
+
+
+@dataclass(frozen=True)
+class ImprovedParams(IPDParams):
+    """The improved law's parameters: the paper's I-PD (:class:`IPDParams`, steps 1-5) and
+    the rules I0-I7 that replace its steps 6-7 (module docstring); SI units.
+
+    e_in, e_out : float, m      in-position window, enter and leave
+    e_near, e_far : float, m    creep zone and its outer edge
+    e_coast : float, m          I6: a relaunched piston is braked this far from the target
+    n_still, n_vent, n_pre, n_pulse, n_brake : int   samples (rest, creep cycle parts)
+    pre_drop, pre_step, pre_max, pre_up0, pre_up, pre_up_max, cap_drop, cap_up : float, V
+    pre_gain : float, V/m       extra preload per metre of error beyond e_pre [m]
+    pre_slope : float, V/count  preload per ADC count a pulse moves
+    n_abort : int               ADC counts of move during the preload that abort it (I7)
+    n_abort_from : int          samples into the preload before I7 watches
+    """
+
+    e_in: float = IMPROVED_E_IN
+    e_out: float = IMPROVED_E_OUT
+    e_near: float = IMPROVED_E_NEAR
+    e_far: float = IMPROVED_E_FAR
+    e_coast: float = IMPROVED_E_COAST
+    n_still: int = IMPROVED_N_STILL
+    n_vent: int = IMPROVED_N_VENT
+    n_pre: int = IMPROVED_N_PRE
+    n_pulse: int = IMPROVED_N_PULSE
+    n_brake: int = IMPROVED_N_BRAKE
+    pre_drop: float = IMPROVED_PRE_DROP
+    pre_step: float = IMPROVED_PRE_STEP
+    pre_gain: float = IMPROVED_PRE_GAIN
+    e_pre: float = IMPROVED_E_PRE
+    pre_max: float = IMPROVED_PRE_MAX
+    pre_slope: float = IMPROVED_PRE_SLOPE
+    pre_up0: float = IMPROVED_PRE_UP0
+    pre_up: float = IMPROVED_PRE_UP
+    pre_up_max: float = IMPROVED_PRE_UP_MAX
+    cap_drop: float = IMPROVED_CAP_DROP
+    cap_up: float = IMPROVED_CAP_UP
+    n_abort: int = IMPROVED_N_ABORT
+    n_abort_from: int = IMPROVED_N_ABORT_FROM
+
+    law: ClassVar[str] = "improved"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in IMPROVED_FLOATS:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise UsageError(f"controller parameter {name} = {v!r} must be >= 0")
+        if not self.e_in < self.e_out < self.e_near < self.e_far:
+            raise UsageError(
+                "improved law: the windows need e_in < e_out < e_near < e_far, got "
+                f"{self.e_in}, {self.e_out}, {self.e_near}, {self.e_far} m"
+            )
+        if not (self.e_pre < self.e_in and self.e_coast < self.e_near):
+            raise UsageError(
+                f"improved law: need e_pre < e_in and e_coast < e_near, got {self.e_pre}, "
+                f"{self.e_in}, {self.e_coast}, {self.e_near} m"
+            )
+        for name in IMPROVED_INTS:
+            if int(getattr(self, name)) < 1:
+                raise UsageError(f"improved law: {name} must be a whole number >= 1")
+
+    def float32_constants(self) -> dict[str, np.float32]:
+        """The paper's constants and the improved law's (windows in V of the position signal)."""
+        return {
+            **super().float32_constants(),
             "e_in": f32(self.e_in * self.K_m),
             "e_out": f32(self.e_out * self.K_m),
             "e_near": f32(self.e_near * self.K_m),
@@ -414,7 +448,7 @@ class IPDController:
     ``initialised`` (bool); ``u`` is the last control action u_c [V] (for logs).
     """
 
-    def __init__(self, params: ControllerParams) -> None:
+    def __init__(self, params: IPDParams) -> None:
         self.params = params
         k = params.float32_constants()
         self._K_R, self._c_i, self._a_d, self._c_d = k["K_R"], k["c_i"], k["a_d"], k["c_d"]
@@ -439,8 +473,13 @@ class IPDController:
         self.direction = 0
         self.faults = FAULT_NOT_INIT
         self.initialised = False
-        # ---- improved law (law="improved") only
-        self._improved = params.law == "improved"
+        self._improved = isinstance(params, ImprovedParams)
+        if self._improved:
+            self._improved_constants(params, k)
+        self._reset_improved()
+
+    def _improved_constants(self, params: ImprovedParams, k: dict[str, np.float32]) -> None:
+        """The improved law's constants (rules I0-I7)."""
         self._e_in, self._e_out, self._e_near = k["e_in"], k["e_out"], k["e_near"]
         self._u_pre0, self._pre_step, self._pre_gain = k["u_pre0"], k["pre_step"], k["pre_gain"]
         self._n_still = int(params.n_still)
@@ -451,10 +490,11 @@ class IPDController:
         self._pre_up0, self._pre_up, self._pre_up_max = k["pre_up0"], k["pre_up"], k["pre_up_max"]
         self._cap_drop, self._cap_up = k["cap_drop"], k["cap_up"]
         self._n_abort, self._n_abort_from = int(params.n_abort), int(params.n_abort_from)
-        self._reset_improved()
 
     def _reset_improved(self) -> None:
         self.mode = MODE_MOVE
+        if not self._improved:
+            return
         self.still = 0  # samples at rest (within one count of adc_anchor)
         self.adc_anchor = -10  # never a reading: the first sample starts a new count
         self.phase_n = 0  # samples into the creep cycle

@@ -552,6 +552,18 @@ def _check_columns(body: Any, where: str) -> tuple[dict[str, str | int], dict[st
 # ------------------------------------------------------------------------------ file I/O
 
 
+def _refuse_law(section: str, where: str) -> None:
+    """The controller law is chosen per export (``--law``), not kept in the project file:
+    the file holds the drive's values (each a number with a unit, a range and a source), and
+    ``epid demo`` / ``epid run`` export two laws side by side from one project."""
+    from epid.laws.registry import choices_text
+
+    raise DataError(
+        f"{where}: [{section}] law: the controller law is not a project value; choose it "
+        f"with --law ({choices_text()}; default adaptive) and remove this key"
+    )
+
+
 def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
     """Build a :class:`Project` from the parsed TOML mapping, checking every key.
 
@@ -564,6 +576,8 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
             continue
         if top in ("friction", "controller") and isinstance(body, dict):
             for sub, inner in body.items():
+                if top == "controller" and sub == "law":
+                    _refuse_law("controller", where)
                 flat[f"{top}.{sub}"] = inner
         else:
             flat[top] = body
@@ -576,6 +590,8 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
             raise DataError(f"{where}: [{name}] must be a table of keys")
         attr, cls, default = SECTIONS[name]
         for key, value in body.items():
+            if key == "law" and name.startswith("controller"):
+                _refuse_law(name, where)
             _check_value(cls, name, key, value, where)
         in_file.update(_key_of(name, k) for k in body)
         body = _with_defaults(name, body, default)

@@ -138,7 +138,7 @@ def evaluate(
     seeds : iterable of int
         The rigs (:func:`epid.sim.rigs.rig`); see the seed ranges there.
     laws : sequence of str or LawSpec
-        Laws of :data:`epid.controller.LAWS` by name, or with overrides (``LawSpec``).
+        Laws of :data:`epid.laws.registry.LAWS` by name, or with overrides (``LawSpec``).
     loads : sequence of bool
         The load cases (False unloaded, True loaded).
     cache : Path | None

@@ -2,7 +2,7 @@ r"""The closed loop on a rig: the controller identified on it, the plant its tru
 
 The controller is the one ``epid export-c`` writes (:func:`epid.codegen.export.export_c`)
 from the rig's IDENTIFIED project (:mod:`epid.rigfamily`), a law of
-:data:`epid.controller.LAWS` chosen by name plus any parameter overrides; the plant is the
+:data:`epid.laws.registry.LAWS` chosen by name plus any parameter overrides; the plant is the
 C build of the simulator (``NAME_plant.c``) with the rig's TRUE parameters and its valve
 delay. ``sil_main.c`` runs the rig's moves (:func:`epid.sim.rigs.move_plan`) as a
 piecewise-constant reference: Figure 8's 150 -> 350 -> 150 mm, then moves of 3-200 mm both
@@ -48,10 +48,10 @@ X0 = 0.15  # m, where every run starts (Figure 8's lower level)
 
 @dataclass(frozen=True)
 class LawSpec:
-    """A law of :data:`epid.controller.LAWS` by name, with parameter overrides.
+    """A law of :data:`epid.laws.registry.LAWS` by name, with parameter overrides.
 
-    name : str         the law (``ControllerParams.law``)
-    overrides : tuple  (field, value) pairs passed to ``ControllerParams.from_project``
+    name : str         the law (its parameters' ``law``)
+    overrides : tuple  (field, value) pairs passed to the law's ``from_project``
     label : str        how reports name it (default: the name, plus the overrides)
     """
 
@@ -136,11 +136,11 @@ def run_python(
     identified : Project
         The project the chain identified on it: the controller's.
     law : str or LawSpec
-        A law of :data:`epid.controller.LAWS`, or one with overrides.
+        A law of :data:`epid.laws.registry.LAWS`, or one with overrides.
     loaded : bool
         The load case.
     overrides : mapping, optional
-        More ``ControllerParams`` overrides (with a law given by name).
+        More overrides of the law's parameters (with a law given by name).
 
     Returns
     -------

@@ -32,8 +32,17 @@ def demo(tmp_path_factory):
 def test_demo_writes_everything_and_reproduces_the_paper(demo):
     out, d = demo
     assert d["ok"] is True
-    for f in ("epid.toml", "report.html", "c-unloaded/epid_ctrl.c", "c-loaded/Makefile"):
+    for f in ("epid.toml", "report.html", "c-unloaded/epid_ctrl.c", "c-loaded/Makefile",
+              "c-unloaded-paper/epid_ctrl.c", "c-loaded-paper/epid_ctrl.h"):  # fmt: skip
         assert (out / f).exists(), f
+    # the default law's C in c-*, the paper's beside it in c-*-paper (issue 10, part 5)
+    assert "#define EPID_LAW_ADAPTIVE 1" in (out / "c-loaded/epid_ctrl.h").read_text()
+    assert "#define EPID_LAW_IMPROVED 0" in (out / "c-loaded-paper/epid_ctrl.h").read_text()
+    names = [s["name"] for s in d["stages"]]
+    for stage in ("simulate square (adaptive law, unloaded)",
+                  "simulate square (paper law, loaded)", "export-c --loaded --check",
+                  "export-c --loaded --law paper --check"):  # fmt: skip
+        assert stage in names, stage
     assert all(s["status"] == "done" for s in d["stages"])
     # the identified values against the paper's printed ones (tolerances: issue targets)
     by = {c["quantity"]: c for c in d["comparisons"]}
@@ -93,7 +102,7 @@ def test_report_leads_with_the_answer_and_is_one_file(demo):
     summary = unescape(html[i_sum:i_fig])
     # the verdict sentence, the identified values beside the paper's, the controllers'
     # closed-loop figures, the C checks' count (the same line as the demo prints)
-    assert "The improved law holds the paper's +/-1 mm on the simulator" in summary
+    assert "The adaptive law holds the paper's +/-1 mm on the simulator" in summary
     for word in ("T_p (Eq. 8)", "0.1501", "0.15", "K_p (Eq. 8)", "F_s, loaded", "k_f (Table 1)",
                  "overshoot", "error at rest", "settles in", "phase margin"):  # fmt: skip
         assert word in summary, word

@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 from epid.cli.app import app
 from epid.codegen import check as chk
 from epid.codegen.export import export_c
+from epid.laws.registry import LAWS
 from epid.params import Project
 from tests.toolchains import need
 
@@ -67,14 +68,15 @@ def test_a_check_not_run_for_another_reason_says_why():
 
 
 def test_footprint_limits_default_per_law_and_from_the_project():
-    # the lead's numbers: today's laws keep 1536 B / 64 B
+    # the lead's numbers: the I-PD laws keep 1536 B / 64 B, the adaptive law 4096 B / 96 B
+    assert chk.law_footprint("adaptive") == (4096, 96)
     for law in ("paper", "improved"):
         lim = chk.footprint_limits(law, P)
         assert (lim.text, lim.state) == (
             1536,
             64,
         ) and lim.text_source == f"default of the {law} law"
-    assert chk.law_footprint("paper") == chk.LAW_FOOTPRINT["paper"]
+    assert chk.law_footprint("paper") == LAWS["paper"].footprint
     proj = P.updated("target", {"text_max": 2048, "state_max": 96}, source="test")
     lim = chk.footprint_limits("paper", proj)
     assert (lim.text, lim.state) == (2048, 96)
@@ -91,7 +93,7 @@ def test_footprint_limits_default_per_law_and_from_the_project():
 
 def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
     need("make", "arm-none-eabi-gcc")
-    ex, _ = export_c(P, False, "epid", date="2000-01-01")
+    ex, _ = export_c(P, False, "epid", date="2000-01-01", law="paper")
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
     ok = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("paper", P))

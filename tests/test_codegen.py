@@ -20,11 +20,11 @@ from epid.codegen.export import (
     c_double,
     c_float,
     export_c,
-    settle_ops,
     validate_prefix,
     write,
 )
-from epid.controller import ControllerParams
+from epid.codegen.improved_law import B2B_PHASES, mode_coverage, settle_ops
+from epid.controller import ControllerParams, ImprovedParams
 from epid.errors import UsageError
 from epid.params import Project
 from tests.toolchains import ran
@@ -33,14 +33,15 @@ P = Project()
 runner = CliRunner()
 
 
+# the paper's I-PD (the adaptive law's export: tests/test_adaptive_export.py)
 @pytest.fixture(scope="module")
 def unloaded():
-    return export_c(P, False, "epid", date="2000-01-01")
+    return export_c(P, False, "epid", date="2000-01-01", law="paper")
 
 
 @pytest.fixture(scope="module")
 def loaded():
-    return export_c(P, True, "rig_loaded", date="2000-01-01")
+    return export_c(P, True, "rig_loaded", date="2000-01-01", law="paper")
 
 
 # ------------------------------------------------------------------ tier 1: golden text
@@ -142,7 +143,7 @@ def test_constants_are_the_reference_float32(unloaded, loaded):
 
 def test_sources_from_the_project_file_reach_the_comments():
     proj = P.updated("controller.unloaded", {"K_R": 9.5}, source="epid tune data/step.csv")
-    ex, _ = export_c(proj, False, "epid")
+    ex, _ = export_c(proj, False, "epid", law="paper")
     text = ex.files["epid_ctrl.c"]
     assert "[controller.unloaded] K_R = 9.5 (epid tune data/step.csv (" in text
     assert c_float(9.5) in text
@@ -285,7 +286,7 @@ def test_pil_says_not_run_when_qemu_is_missing(monkeypatch, tmp_path):
 def test_every_check_says_not_run_on_a_machine_without_tools(monkeypatch, tmp_path):
     # a machine with Python only: no check fails, each names what it lacks
     monkeypatch.setattr(chk, "have", lambda tool: False)
-    ex, traj = export_c(P, False, "epid", date="2000-01-01")
+    ex, traj = export_c(P, False, "epid", date="2000-01-01", law="paper")
     v = chk.run_checks(ex.files, P, traj, ex.info["params"], "epid", "unloaded")
     assert [c.passed for c in v.checks] == [None] * 10
     assert v.checks[2].missing == ("make", "arm-none-eabi-gcc", "qemu-system-arm")
@@ -369,7 +370,7 @@ def test_improved_constants_are_the_reference_float32(improved_unloaded, improve
         (improved_unloaded, False, "epid"),
         (improved_loaded, True, "rig_loaded"),
     ):
-        p = ControllerParams.from_project(P, is_loaded, law="improved")
+        p = ImprovedParams.from_project(P, is_loaded)
         k = p.float32_constants()
         text = ex.files[f"{prefix}_ctrl.c"]
         lits = dict(re.findall(r"static const float (\w+) = ([^;]+);", text))
@@ -405,7 +406,7 @@ def test_improved_override_reaches_the_c_and_the_reference():
     ex, traj = export_c(P, False, "epid", law="improved", n_pulse=3, e_in=0.4e-3)
     text = ex.files["epid_ctrl.c"]
     assert "static const uint16_t N_PULSE = 3u;" in text
-    assert "ControllerParams.n_pulse = 3 (an override)" in text
+    assert "ImprovedParams.n_pulse = 3 (an override)" in text
     assert ex.info["params"].n_pulse == 3 and ex.info["params"].law == "improved"
 
 
@@ -419,8 +420,8 @@ def test_b2b_input_covers_every_mode_of_the_improved_law(improved_unloaded, impr
     # sequence after it moves the preload (rule I4) to both limits
     for ex, _ in (improved_unloaded, improved_loaded):
         params = ex.info["params"]
-        cov = chk.mode_coverage(params, chk_ops(ex))
-        for phase in chk.B2B_PHASES:
+        cov = mode_coverage(params, chk_ops(ex))
+        for phase in B2B_PHASES:
             assert cov[phase] > 0, phase
         assert cov["preload_learned"] > 20 and cov["creep_decisions"] > cov["preload_learned"]
         u_learn = []
@@ -440,7 +441,7 @@ def test_b2b_input_covers_every_mode_of_the_improved_law(improved_unloaded, impr
 def test_improved_fault_scenarios_strike_in_every_phase():
     # every phase of the improved law gets a NaN reference and a rail ADC; in the preload,
     # pulse and brake phases a valve is on at the step before: the fault vents it
-    params = ControllerParams.from_project(P, True, law="improved")
+    params = ImprovedParams.from_project(P, True)
     scen = chk.fault_scenarios(params)
     labels = [s[0] for s in scen]
     for phase in ("HOLD", "CREEP vent", "CREEP preload", "CREEP pulse", "CREEP brake"):
@@ -485,7 +486,7 @@ def test_improved_figures(case, request):
         # bit-identical: every DAC count of every sample, fault flags too
         assert vals["match"] == 1.0 and vals["max_diff"] == 0 and vals["fault_flags_equal"]
         # the closed loop (16 s at T = 10 ms), then the settle and the learning sequences
-        params = ControllerParams.from_project(P, case.endswith("_loaded"), law="improved")
+        params = ImprovedParams.from_project(P, case.endswith("_loaded"))
         settle = sum(op[0] == "S" for op in settle_ops(params))
         assert vals["samples"] == 1600 + settle + vals["learning_samples"]
         assert vals["modes_missing"] == [] and "HOLD" in v[name].figure
@@ -520,4 +521,4 @@ def test_cli_law_option(tmp_path):
     text = (out / "epid_ctrl.h").read_text()
     assert "#define EPID_LAW_IMPROVED 1" in text and "--law improved" in text
     res = runner.invoke(app, ["export-c", "--law", "pid", "--out", str(tmp_path / "d")])
-    assert res.exit_code == 2 and "choose paper or improved" in res.output
+    assert res.exit_code == 2 and "choose adaptive, paper or improved" in res.output

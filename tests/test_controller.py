@@ -14,7 +14,9 @@ from epid.controller import (
     FAULT_NOT_INIT,
     FAULT_REF,
     ControllerParams,
+    ImprovedParams,
     IPDController,
+    IPDParams,
     fault_text,
 )
 from epid.errors import UsageError
@@ -30,8 +32,9 @@ BASE = dict(
 )  # fmt: skip
 
 
-def make(**kw) -> IPDController:
-    return IPDController(ControllerParams(**{**BASE, **kw}))
+def make(improved: bool = False, **kw) -> IPDController:
+    cls = ImprovedParams if improved else IPDParams
+    return IPDController(cls(**{**BASE, **kw}))
 
 
 def dac(u: float) -> int:
@@ -209,7 +212,7 @@ def test_bad_parameters_refused():
 # BASE: K_m = 20 V/m, 1/K_AD = 10/2048 V a count (0.244 mm); windows e_in 0.5 mm, e_out 1 mm,
 # e_near 15 mm, e_far 20 mm, e_coast 3 mm (epid.controller defaults); u_pre0 = u_co - pre_drop
 # = 1.5 - 0.15 V; the extra preload (pre_gain / K_m) (|e| - e_pre) = 1.0 V/V (|e| - 0.005 V).
-IMP = dict(law="improved", n_still=3, n_vent=2, n_pre=3, n_pulse=2, n_brake=2)
+IMP = dict(improved=True, n_still=3, n_vent=2, n_pre=3, n_pulse=2, n_brake=2)
 ONE = 1024 / (20.0 * 204.8)  # m, the position of ADC count 1024
 
 
@@ -330,15 +333,35 @@ def test_improved_far_error_runs_the_paper_law():
 
 
 def test_improved_parameters_checked():
-    with pytest.raises(UsageError, match="law"):
-        ControllerParams(**{**BASE, "law": "fuzzy"})
+    # the law is the class (epid.laws.registry): a law= field is no more
+    assert ImprovedParams.law == "improved" and IPDParams.law == "paper"
+    assert ControllerParams is IPDParams  # epid 0.1's name of the paper's parameters
+    with pytest.raises(TypeError, match="law"):
+        IPDParams(**{**BASE, "law": "fuzzy"})
     with pytest.raises(UsageError, match="e_in < e_out < e_near < e_far"):
-        ControllerParams(**{**BASE, "law": "improved", "e_in": 2e-3})
+        ImprovedParams(**{**BASE, "e_in": 2e-3})
     with pytest.raises(UsageError, match="e_in < e_out < e_near < e_far"):
-        ControllerParams(**{**BASE, "law": "improved", "e_far": 10e-3})
+        ImprovedParams(**{**BASE, "e_far": 10e-3})
     with pytest.raises(UsageError, match="e_coast < e_near"):
-        ControllerParams(**{**BASE, "law": "improved", "e_coast": 16e-3})
+        ImprovedParams(**{**BASE, "e_coast": 16e-3})
     with pytest.raises(UsageError, match="n_abort"):
-        ControllerParams(**{**BASE, "law": "improved", "n_abort": 0})
+        ImprovedParams(**{**BASE, "n_abort": 0})
     with pytest.raises(UsageError, match="n_pulse"):
-        ControllerParams(**{**BASE, "law": "improved", "n_pulse": 0})
+        ImprovedParams(**{**BASE, "n_pulse": 0})
+
+
+def test_the_paper_parameters_hold_only_the_paper_fields():
+    # issue 10, part 6: ControllerParams had 47 fields, 23 of them the improved law's; the
+    # paper's I-PD now has its 24 (23 fields and its law's name), the improved law extends it
+    from dataclasses import fields
+
+    paper = {f.name for f in fields(IPDParams)}
+    improved = {f.name for f in fields(ImprovedParams)}
+    assert len(paper) == 23 and len(improved - paper) == 23 and paper < improved
+    assert "e_in" not in paper and "n_pulse" in improved
+    p = IPDParams.from_project(Project(), False)
+    assert "e_in" not in p.float32_constants() and p.to_dict()["law"] == "paper"
+    q = ImprovedParams.from_project(Project(), False)
+    k = q.float32_constants()
+    assert {key: v for key, v in k.items() if key in p.float32_constants()} == p.float32_constants()
+    assert k["e_in"] == f32(0.5e-3 * q.K_m) and q.to_dict()["n_pulse"] == 4

@@ -35,10 +35,13 @@ def _tuned_K_R(text: str, loaded: bool = False) -> float:
 
 
 def _export(tmp_path: Path, project: Path, *extra: str):
+    # the paper's I-PD: these are its gains (the adaptive law has none)
     out = tmp_path / f"c{len(list(tmp_path.iterdir()))}"
     r = runner.invoke(
-        app, ["export-c", "--out", str(out), "--project", str(project), "--json", *extra]
-    )
+        app,
+        ["export-c", "--law", "paper", "--out", str(out), "--project", str(project), "--json",
+         *extra],
+    )  # fmt: skip
     assert r.exit_code == 0, r.output
     return json.loads(r.stdout), r.stderr
 
@@ -217,6 +220,11 @@ def test_ranges_admit_other_rigs(tmp_path):
     )
     data, err = _export(tmp_path, f)
     assert_allclose(data["constants"]["K_R"], _tuned_K_R(f.read_text()), rtol=1e-6)
+    # the adaptive law (the default) holds at most 4 samples of valve dead time in its C
+    # state: at T = 1 ms the default theta = 10 ms is refused in one line, naming the fix
+    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "a"), "--project", str(f)])
+    assert r.exit_code == 2 and "theta = 10 ms must be within 0 .. 4 ms" in r.output
+    assert "sample faster or shorten the tubing" in r.output and "Traceback" not in r.output
 
 
 @pytest.mark.parametrize("section", list(SECTIONS))

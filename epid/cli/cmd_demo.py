@@ -95,11 +95,11 @@ def demo_cmd(
 
     The logs are the ones in data/ (the simulator writes them anew into OUT/logs, byte for
     byte the same, so the demo also runs from an installed package). Writes OUT/epid.toml,
-    OUT/figures/, the C in OUT/c-unloaded/ and OUT/c-loaded/ (the paper's law) and
-    OUT/c-unloaded-improved/, OUT/c-loaded-improved/, and OUT/report.html, which sets the
-    paper's numbers beside epid's. Progress goes to stderr; exit code 1 if a stage or a check
-    fails. The last lines say how many C checks passed, failed and did not run (and which
-    packages to install for those).
+    OUT/figures/, the C in OUT/c-unloaded/ and OUT/c-loaded/ (the adaptive law, the
+    default) and OUT/c-unloaded-paper/, OUT/c-loaded-paper/ (the paper's I-PD beside it),
+    and OUT/report.html, which sets the paper's numbers beside epid's. Progress goes to
+    stderr; exit code 1 if a stage or a check fails. The last lines say how many C checks
+    passed, failed and did not run (and which packages to install for those).
 
     The chain starts from the project in use (the lookup rule of every command; none: the
     paper's values); what the chain identifies then replaces it. --keep-gains uses the

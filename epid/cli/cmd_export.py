@@ -16,10 +16,16 @@ from epid.cli.common import (
     print_table,
 )
 from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt, loaded_option
+from epid.laws.registry import DEFAULT_LAW, LAWS
+from epid.laws.registry import get as get_law
 
 __all__ = ["commands"]
 
 commands = typer.Typer()
+
+LAW_HELP = "Controller law (default adaptive): " + "; ".join(
+    f"{law.name}: {law.help}" for law in LAWS.values()
+)
 
 
 @commands.command("export-c")
@@ -34,12 +40,8 @@ def export_c_cmd(
     ] = "epid",
     law: Annotated[
         str,
-        typer.Option(
-            "--law",
-            help="Controller law: paper (the paper's I-PD) or improved (in-position window "
-            "and creep pulses, epid.controller).",
-        ),
-    ] = "paper",
+        typer.Option("--law", help=LAW_HELP),
+    ] = DEFAULT_LAW,
     check: Annotated[
         bool,
         typer.Option(
@@ -69,8 +71,10 @@ def export_c_cmd(
     sil_main.c, b2b_main.c with a recorded sensor sequence, a Makefile (make sil / b2b /
     target / pil), a start-up file and linker script for qemu's mps2-an386, and README.md.
 
-    --law improved exports the improved law (rest detector, in-position window, creep
-    pulses with a learned preload) instead of the paper's I-PD.
+    The default law is the adaptive one (a model of both valves, learned jumps and a brake
+    guard, both valves driven around a bias pressure): it holds +/-1 mm on rigs where the
+    paper's I-PD hunts. --law paper exports the paper's I-PD, --law improved epid 0.1's
+    improved law (in-position window and creep pulses).
 
     Gains tuned for other values than the project's (or the paper's gains on another
     plant) are retuned first, and a line says which values changed; --keep-gains exports
@@ -78,24 +82,23 @@ def export_c_cmd(
 
     --check ends with one line, e.g. "8 passed, 2 not run (install: apt-get install clang
     cppcheck)"; --require-all makes a check not run fail. The footprint limits are the law's
-    (1536 B text, 64 B state) unless the project's [target] text_max / state_max set them.
+    (adaptive 4096 B text, 96 B state; paper and improved 1536 B, 64 B) unless the
+    project's [target] text_max / state_max set them; the figure prints them.
 
-    Example: epid export-c --loaded --law improved --out ctrl-loaded --check
+    Example: epid export-c --loaded --out ctrl-loaded --check
     """
     from epid.codegen.export import export_c, validate_prefix, write
-    from epid.controller import LAWS
     from epid.errors import UsageError
 
     validate_prefix(prefix)
     if require_all and not check:
         raise UsageError("--require-all needs --check (it decides how the checks are judged)")
-    if law not in LAWS:
-        raise UsageError(f"--law {law!r}: choose {' or '.join(LAWS)}")
+    get_law(law)
     check_folder(out, force)
     proj, path = open_project(project)
     proj = fit_gains(proj, loaded, keep_gains, "epid export-c")
     name = str(path) if path.exists() else "the paper's values (no project file)"
-    flags = (" --loaded" if loaded else "") + (" --law improved" if law == "improved" else "")
+    flags = (" --loaded" if loaded else "") + ("" if law == DEFAULT_LAW else f" --law {law}")
     cmd = f"epid export-c{flags} --prefix {prefix}"
     ex, traj = export_c(proj, loaded, prefix, command=cmd, project_name=name, law=law)
     written = write(ex, out, force=force)
@@ -121,16 +124,14 @@ def export_c_cmd(
         print_json(data, units)
     else:
         p = ex.info["params"]
-        rows = [
-            ("folder", str(out), ""),
-            ("files", len(written), ""),
-            ("K_R", p.K_R, "V/V"),
-            ("T_1", p.T_1, "s"),
-            ("T_D", p.T_D, "s"),
-            ("u_co", p.u_co, "V"),
-            ("T", p.T, "s"),
-            ("law", law, ""),
-        ]
+        rows = [("folder", str(out), ""), ("files", len(written), "")]
+        if hasattr(p, "K_R"):  # the I-PD laws' gains
+            rows += [("K_R", p.K_R, "V/V"), ("T_1", p.T_1, "s"), ("T_D", p.T_D, "s"),
+                     ("u_co", p.u_co, "V")]  # fmt: skip
+        else:  # the adaptive law: what the identification gave it
+            rows += [("F_s", p.F_s, "N"), ("F_c", p.F_c, "N"), ("T_p", p.T_p, "s"),
+                     ("theta", p.theta, "s")]  # fmt: skip
+        rows += [("T", p.T, "s"), ("law", law, "")]
         print_table(rows, title=f"epid export-c: wrote {out}/ ({prefix}_ctrl.c, {case}, {law})")
         if verdict is not None:
             typer.echo("")

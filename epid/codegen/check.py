@@ -70,10 +70,6 @@ B2B_MAX_DIFF = 1  # counts
 SIL_RMS = 0.5e-3  # m
 SIL_REL = 0.05  # metrics
 
-#: The default footprint limits (text, state) in bytes of each law, and of a law this table
-#: does not name. :func:`law_footprint` is the one place that reads them.
-LAW_FOOTPRINT: dict[str, tuple[int, int]] = {"paper": (1536, 64), "improved": (1536, 64)}
-DEFAULT_FOOTPRINT = (1536, 64)
 
 #: The Debian packages that bring each tool a check runs (for the "install: ..." hint).
 TOOL_PACKAGES = {
@@ -278,10 +274,11 @@ def _guard(name: str, func: Callable[[], Check]) -> Check:
 
 
 def python_outputs(params: Any, ops: list[tuple]) -> np.ndarray:
-    """The reference controller on a b2b sequence: rows (dac_a, dac_b, faults) per step."""
-    from epid.controller import IPDController
+    """The law's reference controller on a b2b sequence: rows (dac_a, dac_b, faults) per
+    step (the law of ``params``, :func:`epid.laws.registry.law_of`)."""
+    from epid.laws.registry import law_of
 
-    c = IPDController(params)
+    c = law_of(params).make_controller(params)
     out = []
     for op in ops:
         if op[0] == "I":
@@ -289,53 +286,6 @@ def python_outputs(params: Any, ops: list[tuple]) -> np.ndarray:
         else:
             out.append(c.step(op[1], float(np.float32(op[2]))))
     return np.asarray(out, dtype=np.int64).reshape(-1, 3)
-
-
-#: What the improved law does at a step (after it): its mode, and in CREEP the part of the
-#: cycle (the decision sample counts as preload, the sample that ends a cycle as vent).
-PHASES = ("MOVE", "HOLD", "vent", "preload", "pulse", "brake")
-#: The phases the back-to-back sequence must contain for the improved law.
-B2B_PHASES = ("MOVE", "HOLD", "preload", "pulse", "brake")
-
-
-def _phase(c: Any) -> str:
-    from epid.controller import MODE_HOLD, MODE_MOVE
-
-    if c.mode == MODE_MOVE:
-        return "MOVE"
-    if c.mode == MODE_HOLD:
-        return "HOLD"
-    p = c.params
-    j = c.phase_n - 1 - p.n_vent  # phase_n = k + 1 after the step; 1 after a cycle's end
-    if j < 0:
-        return "vent"
-    if j < p.n_pre:
-        return "preload"
-    return "pulse" if j < p.n_pre + p.n_pulse else "brake"
-
-
-def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
-    """Samples of each phase (:data:`PHASES`) of the improved law in a sequence, its creep
-    decisions and how many of them changed the learned preload (rule I4)."""
-    from epid.controller import IPDController
-
-    c = IPDController(params)
-    counts = dict.fromkeys(PHASES, 0)
-    decisions = learned = 0
-    for op in ops:
-        if op[0] == "I":
-            c.init(op[1])
-            continue
-        before = c.u_learn
-        c.step(op[1], float(np.float32(op[2])))
-        ph = _phase(c)
-        counts[ph] += 1
-        if ph == "preload" and c.phase_n == params.n_vent + 1:  # this step decided
-            decisions += 1
-            learned += int(c.u_learn != before)
-    counts["creep_decisions"] = decisions
-    counts["preload_learned"] = learned
-    return counts
 
 
 def parse_b2b(text: str) -> np.ndarray:
@@ -360,12 +310,44 @@ def compare_dacs(c_out: np.ndarray, py_out: np.ndarray) -> dict[str, Any]:
     }
 
 
-def outputs_in_range(out: np.ndarray, dac_lo: int, dac_hi: int) -> bool:
-    """Every DAC count 0 or inside the usable range, and never both valves on."""
+def outputs_in_range(out: np.ndarray, dac_lo: int, dac_hi: int, both: bool = False) -> bool:
+    """Every DAC count 0 or inside the usable range, and never both valves on (unless
+    ``both``: a law that drives both valves at once, :data:`epid.laws.registry.VALVES_BOTH`)."""
     a, b = out[:, 0], out[:, 1]
     ok_a = (a == 0) | ((a >= dac_lo) & (a <= dac_hi))
     ok_b = (b == 0) | ((b >= dac_lo) & (b <= dac_hi))
-    return bool(np.all(ok_a & ok_b & ((a == 0) | (b == 0))))
+    return bool(np.all(ok_a & ok_b & (both | (a == 0) | (b == 0))))
+
+
+def _both(params: Any) -> bool:
+    from epid.laws.registry import VALVES_BOTH, law_of
+
+    return law_of(params).valves == VALVES_BOTH
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """What a back-to-back sequence covers of a law (its registry entry's ``coverage``).
+
+    counts : dict     samples of each phase and counts of events (name -> int)
+    required : tuple  the keys that must be non-zero for the check to pass
+    text : str        the figure's part that tells it ("; HOLD 120, PRE 40, ...")
+    extra : dict      further values for the check's JSON
+    units : dict      the unit of each key of ``counts`` and ``extra``
+    samples : str     a note after the sample count (" (431 preload learning)")
+    """
+
+    counts: dict[str, int]
+    required: tuple[str, ...]
+    text: str
+    extra: dict[str, Any] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+    samples: str = ""
+
+    @property
+    def missing(self) -> list[str]:
+        """The required keys the sequence did not cover."""
+        return [k for k in self.required if not self.counts.get(k)]
 
 
 def sequence_figures(py_out: np.ndarray, dac_hi: int) -> dict[str, Any]:
@@ -399,14 +381,15 @@ def check_b2b(work: Path, params: Any, ops: list[tuple], name: str = "back-to-ba
 
 def _dac_verdict(name: str, c_out: np.ndarray, params: Any, ops: list[tuple]) -> Check:
     """Back-to-back figures of the C outputs ``c_out`` against the reference on ``ops``;
-    for the improved law also the phases the sequence covers (all of B2B_PHASES needed)."""
+    where the law's entry has a ``coverage``, also what the sequence covers (all of its
+    required phases and events needed)."""
     from epid.codegen.export import dac_range
 
     dac_lo, dac_hi = dac_range(params)
     py_out = python_outputs(params, ops)
     v = compare_dacs(c_out, py_out)
     v.update(sequence_figures(py_out, dac_hi))
-    v["in_range"] = outputs_in_range(c_out, dac_lo, dac_hi)
+    v["in_range"] = outputs_in_range(c_out, dac_lo, dac_hi, _both(params))
     ok = (
         v["max_diff"] is not None
         and v["match"] >= B2B_MATCH
@@ -416,27 +399,20 @@ def _dac_verdict(name: str, c_out: np.ndarray, params: Any, ops: list[tuple]) ->
     units = {"match": "1", "max_diff": "count", "samples": "1"}
     of = f"{v['samples']}"
     modes = ""
-    if getattr(params, "law", "paper") == "improved":
-        from epid.codegen.export import learning_ops
+    from epid.laws.registry import law_of
 
-        cov = mode_coverage(params, ops)
-        missing = [ph for ph in B2B_PHASES if cov[ph] == 0]
-        v["modes"] = cov
-        v["modes_missing"] = missing
-        v["learning_samples"] = sum(op[0] == "S" for op in learning_ops(params))
-        units.update({f"modes.{key}": "sample" for key in PHASES})
-        units.update({"modes.creep_decisions": "1", "modes.preload_learned": "1"})
-        units["learning_samples"] = "1"
-        ok = ok and not missing
-        creep = cov["vent"] + cov["preload"] + cov["pulse"] + cov["brake"]
-        of += f" ({v['learning_samples']} preload learning)"
-        modes = (
-            f"; MOVE {cov['MOVE']}, HOLD {cov['HOLD']}, CREEP {creep} (pulse {cov['pulse']}, "
-            f"brake {cov['brake']}), {cov['creep_decisions']} creep cycles, preload learned "
-            f"{cov['preload_learned']}x"
-        )
-        if missing:
-            modes += "; not covered: " + ", ".join(missing)
+    cov = law_of(params).call("coverage", params, ops)
+    if cov is not None:
+        v["modes"] = dict(cov.counts)
+        v["modes_missing"] = cov.missing
+        v.update(cov.extra)
+        units.update({f"modes.{key}": u for key, u in cov.units.items() if key in cov.counts})
+        units.update({key: u for key, u in cov.units.items() if key in cov.extra})
+        ok = ok and not cov.missing
+        of += cov.samples
+        modes = cov.text
+        if cov.missing:
+            modes += "; not covered: " + ", ".join(cov.missing)
     fig = (
         f"{100 * v['match']:.2f} % identical of {of}, max diff {v['max_diff']} count "
         f"({v['saturated']} saturated, {v['valve_switches']} switches){modes}"
@@ -602,7 +578,8 @@ def _sanitizers(work: Path) -> Check:
 def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     """(name, ops, index of the step to look at, flag expected there (0 = none)).
 
-    Every scenario starts with a bumpless init at mid-stroke and ten good steps."""
+    Every common scenario starts with a bumpless init at mid-stroke and ten good steps; the
+    law's entry adds the faults in each of its phases (its ``faults``)."""
     k = params.float32_constants()
     adc_mid = int(round(0.5 * params.stroke * params.K_m * params.K_AD))
     ref = 0.5 * params.stroke + 0.05
@@ -638,54 +615,9 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     for label, r in (("ref at 0", 0.0), ("ref at the stroke end", stroke)):
         ops = [*start, *[("S", adc_mid, r)] * 10]
         out.append((label + " (allowed)", ops, 15, 0))
-    if getattr(params, "law", "paper") == "improved":
-        out += improved_fault_scenarios(params)
-    return out
+    from epid.laws.registry import law_of
 
-
-#: The improved law's phases in which a fault must vent both valves (faults check).
-FAULT_PHASES = ("HOLD", "vent", "preload", "pulse", "brake")
-
-
-def improved_fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
-    """Faults that strike in every phase of the improved law (HOLD and each part of a creep
-    cycle; MOVE is the paper's scenarios above): a reference NaN and an ADC at 4095 at
-    the step after the one in that phase, the same 5 steps later (latched), and a re-init
-    after it. Python runs the reference to find the step (piston held, so the creep
-    cycles repeat): the target is the measured position (HOLD) or 3 mm-ish beyond it."""
-    from epid.controller import IPDController
-
-    per_count = params.K_m * params.K_AD
-    adc0 = int(round(0.5 * params.stroke * per_count))
-    off = max(1, int(round(0.5 * (params.e_out + params.e_near) * per_count)))
-    n = params.n_still + 3 + params.n_vent + params.n_pre + params.n_pulse + params.n_brake
-    out = []
-    for phase in FAULT_PHASES:
-        ref = float(np.float32((adc0 + (0 if phase == "HOLD" else off)) / per_count))
-        c = IPDController(params)
-        c.init(adc0)
-        ops: list[tuple] = [("I", adc0)]
-        for _ in range(n):
-            ops.append(("S", adc0, ref))
-            c.step(adc0, ref)
-            if _phase(c) == phase and (phase != "vent" or c.phase_n > 1):
-                break
-        else:  # the phase never came: a scenario that fails (named) rather than none
-            out.append((f"{phase}: not reached", ops, len(ops) - 2, -1))
-            continue
-        i = len(ops) - 1  # the index of the next step (steps are ops minus the init)
-        good = [("S", adc0, ref)] * 5
-        where = f"{'CREEP ' if phase != 'HOLD' else ''}{phase}"
-        for what, bad, flag in (
-            ("ref NaN", ("S", adc0, float("nan")), 1),
-            ("ADC at 4095", ("S", 4095, ref), 2),
-        ):
-            seq = [*ops, bad, *good]
-            label = f"{what} in {where}"
-            out.append((label, seq, i, flag))
-            out.append((label + ", latched", seq, i + 5, flag))
-        seq = [*ops, ("S", adc0, float("nan")), ("I", adc0), *good]
-        out.append((f"re-init after a fault in {where}", seq, i + 1, 0))
+    out += law_of(params).call("faults", params) or []
     return out
 
 
@@ -701,6 +633,7 @@ def check_faults(work: Path, params: Any) -> Check:
         from epid.codegen.export import dac_range
 
         n_lo, n_hi = dac_range(params)
+        both = _both(params)
         bad = []
         scen = fault_scenarios(params)
         for label, ops, idx, flag in scen:
@@ -714,14 +647,18 @@ def check_faults(work: Path, params: Any) -> Check:
                 expect = here[2] == 0
             else:  # the flag is set and both valves are vented
                 expect = (here[2] & flag) == flag and here[0] == 0 and here[1] == 0
-            in_range = outputs_in_range(c_out, n_lo, n_hi)
+            in_range = outputs_in_range(c_out, n_lo, n_hi, both)
             if not (in_range and expect and np.array_equal(c_out, py)):
                 bad.append(label)
         ok = not bad
-        modes = " (MOVE, HOLD, every creep phase)" if params.law == "improved" else ""
+        from epid.laws.registry import law_of
+
+        phases = law_of(params).phases
+        modes = f" (in every phase: {', '.join(phases)})" if len(phases) > 1 else ""
+        valves = ", both valves at once allowed" if both else ", one valve at a time"
         fig = (
-            f"{len(scen)} cases{modes}, outputs in {n_lo}..{n_hi} or 0, safe state and flags "
-            "as expected"
+            f"{len(scen)} cases{modes}, outputs in {n_lo}..{n_hi} or 0{valves}, safe state "
+            "and flags as expected"
         )
         if bad:
             fig = f"{len(bad)} of {len(scen)} cases wrong: " + "; ".join(bad)[:160]
@@ -765,8 +702,11 @@ class FootprintLimits:
 
 
 def law_footprint(law: str) -> tuple[int, int]:
-    """The default (text, state) limits of ``law`` in bytes (:data:`LAW_FOOTPRINT`)."""
-    return LAW_FOOTPRINT.get(law, DEFAULT_FOOTPRINT)
+    """The default (text, state) limits of ``law`` in bytes: its registry entry's
+    ``footprint`` (:mod:`epid.laws.registry`)."""
+    from epid.laws.registry import get
+
+    return get(law).footprint
 
 
 def footprint_limits(law: str, project: Any = None) -> FootprintLimits:

@@ -1,9 +1,9 @@
 """Write the C folder of ``epid export-c``: Python decides, the templates only receive text.
 
-The controller law (``law="paper"`` or ``"improved"``) reaches the C as one preprocessor
-constant, ``NAME_LAW_IMPROVED`` 0 or 1 in ``NAME_ctrl.h``; the improved law's rules and
-state are inside ``#if NAME_LAW_IMPROVED`` blocks and its constants are written only for it,
-so the paper law's code path compiles to the same object as before the improved law.
+The law (an entry of :mod:`epid.laws.registry`) names its C templates and the function that
+fills them (the I-PD laws: :mod:`epid.codegen.ipd`; the adaptive law:
+:mod:`epid.codegen.adaptive`); this module adds what every law's files share (the prefix,
+the sample time, the ADC and DAC ranges), the C plant, the harnesses and the README.
 
 Every number that reaches C is formatted here so that it round-trips exactly:
 ``%.9g`` with an ``f`` suffix for float32 (9 significant digits identify every single),
@@ -34,6 +34,7 @@ import numpy as np
 
 from epid import __version__
 from epid.errors import DataError, UsageError
+from epid.laws.registry import DEFAULT_LAW, VALVES_BOTH
 from epid.params import Project
 
 # fmt: off
@@ -131,206 +132,6 @@ class Const:
 def _src(project: Project, section: str, key: str) -> str:
     value = getattr(project.section(section), key)
     return f"[{section}] {key} = {value!r} ({project.source(section, key)})"
-
-
-def controller_constants(project: Project, loaded: bool, params: Any) -> list[Const]:
-    """The controller's float32 constants (exactly :meth:`ControllerParams.float32_constants`)
-    with the project keys they come from."""
-    from epid.controller import ControllerParams
-
-    p: ControllerParams = params
-    k = p.float32_constants()
-    case = "loaded" if loaded else "unloaded"
-    ctl, fr = f"controller.{case}", f"friction.{case}"
-
-    def s(*keys: tuple[str, str]) -> str:
-        return "; ".join(_src(project, sec, key) for sec, key in keys)
-
-    STROKE = ("plant", "stroke")
-    T, KR, T1, TD = ("plant", "T"), (ctl, "K_R"), (ctl, "T_1"), (ctl, "T_D")
-    filt = f"N = {p.N!r} (epid.tuning.DERIVATIVE_FILTER_N)"
-    ctrl_defaults = "epid.controller defaults (ControllerParams)"
-    rows = [
-        ("K_R", "K_R", f"K_R [V/V] proportional gain on the measurement = {p.K_R!r}", s(KR)),
-        ("C_I", "c_i", f"c_i = K_R T / T_1 [V/V] integral increment = {p.c_i!r}", s(KR, T1, T)),
-        (
-            "A_D",
-            "a_d",
-            f"a_d = T_f / (T_f + T), T_f = T_D / N [1] derivative filter pole = {p.a_d!r}",
-            s(TD, T) + "; " + filt,
-        ),
-        (
-            "C_D",
-            "c_d",
-            f"c_d = K_R T_D / (T_f + T) [V/V] derivative gain = {p.c_d!r}",
-            s(KR, TD, T) + "; " + filt,
-        ),
-        ("K_M", "K_m", f"K_m [V/m] position measuring gain = {p.K_m!r}", s(("plant", "K_m"))),
-        (
-            "INV_K_AD",
-            "inv_K_AD",
-            f"1 / K_AD [V/count] ADC count to volts = {1.0 / p.K_AD!r}",
-            s(("plant", "K_AD")),
-        ),
-        (
-            "INV_K_DA",
-            "inv_K_DA",
-            f"1 / K_DA [count/V] volts to DAC count = {1.0 / p.K_DA!r}",
-            s(("plant", "K_DA")),
-        ),
-        ("U_CO", "u_co", f"u_co [V] friction offset = {p.u_co!r}", s((fr, "u_co"))),
-        ("U_LO", "u_lo", f"u_lo [V] usable range, lower end = {p.u_lo!r}", s(("valve", "u_lo"))),
-        ("U_HI", "u_hi", f"u_hi [V] usable range, upper end = {p.u_hi!r}", s(("valve", "u_hi"))),
-        (
-            "U_SPAN",
-            "u_span",
-            f"u_hi - u_co [V] largest |u_c| the valve range expresses = {p.u_hi - p.u_co!r}",
-            s(("valve", "u_hi"), (fr, "u_co")),
-        ),
-        (
-            "S_ON",
-            "e_on" if p.by_error else "u_on",
-            (
-                f"K_m (e_band + e_hysteresis) [V] |e| that switches a valve on = "
-                f"{(p.e_band + p.e_hysteresis) * p.K_m!r}"
-                if p.by_error
-                else f"deadband + hysteresis [V] |u_c| that switches a valve on = "
-                f"{p.deadband + p.hysteresis!r}"
-            ),
-            ctrl_defaults,
-        ),
-        (
-            "S_OFF",
-            "e_band" if p.by_error else "u_off",
-            (
-                f"K_m e_band [V] |e| below which both valves vent = {p.e_band * p.K_m!r}"
-                if p.by_error
-                else f"deadband [V] |u_c| below which both valves vent = {p.deadband!r}"
-            ),
-            ctrl_defaults,
-        ),
-        (
-            "E_BAND",
-            "e_band",
-            f"e_band K_m [V] integration band = {p.e_band * p.K_m!r}",
-            ctrl_defaults + "; " + s(("plant", "K_m")),
-        ),
-        ("REF_MIN", "ref_min", "smallest reference [m] = 0.0", "the stroke's start"),
-        ("REF_MAX", "ref_max", f"largest reference = stroke [m] = {p.stroke!r}", s(STROKE)),
-    ]  # fmt: skip
-    if p.law == "improved":
-        rows += improved_rows(p, s(("plant", "K_m")), s((fr, "u_co")), s(("valve", "u_hi")))
-    out = [Const("float", name, c_float(k[key]), doc, src) for name, key, doc, src in rows]
-    if p.law == "improved":
-        for name, key, doc in (
-            ("N_STILL", "n_still", "samples within one count: the piston is at rest"),
-            ("N_VENT", "n_vent", "creep cycle: samples with both valves vented"),
-            ("N_PRE", "n_pre", "creep cycle: samples of preload on the driving valve"),
-            ("N_PULSE", "n_pulse", "creep cycle: samples of the driving valve at u_hi"),
-            ("N_BRAKE", "n_brake", "creep cycle: samples of the other valve at u_hi"),
-            ("N_ABORT", "n_abort", "ADC counts of move during the preload that abort it (I7)"),
-            ("N_ABORT_FROM", "n_abort_from", "preload samples before I7 watches the move"),
-        ):
-            value = int(getattr(p, key))
-            out.append(Const("uint16_t", name, f"{value}u", f"{doc} = {value}", _law_src(p, key)))
-    out += [
-        Const("uint16_t", "ADC_MAX", f"{int(p.adc_max)}u", "full-scale ADC count (12 bit)", "ADC"),
-        Const(
-            "uint16_t",
-            "ADC_STROKE",
-            f"{int(k['adc_stroke'])}u",
-            f"largest plausible ADC count: floor((stroke + {p.x_margin!r} m) K_m K_AD)",
-            s(("plant", "stroke"), ("plant", "K_m"), ("plant", "K_AD")),
-        ),
-        Const(
-            "uint16_t",
-            "DAC_MAX",
-            f"{int(p.dac_max)}u",
-            "largest DAC count: floor(5 V / K_DA), the valves' input range",
-            s(("plant", "K_DA")),
-        ),
-    ]
-    return out
-
-
-#: The improved law's integer parameters must fit the C state's uint16_t counters.
-N_MAX = 10000
-#: sizeof(NAME_ctrl_state) on the Cortex-M4F per law (the footprint check measures it).
-STATE_BYTES = {"paper": 20, "improved": 48}
-
-
-def _law_src(p: Any, key: str) -> str:
-    """Where an improved-law parameter came from: the epid default or the export's override."""
-    import epid.controller as ctl
-
-    default = getattr(ctl, "IMPROVED_" + key.upper())
-    value = getattr(p, key)
-    how = (
-        f"the default epid.controller.IMPROVED_{key.upper()}" if value == default else "an override"
-    )
-    return f"ControllerParams.{key} = {value!r} ({how})"
-
-
-def improved_rows(p: Any, src_km: str, src_uco: str, src_uhi: str) -> list[tuple]:
-    """The improved law's float constants: (C name, float32_constants key, doc, source)."""
-    return [
-        ("E_IN", "e_in", f"K_m e_in [V] in-position window, enter = {p.e_in * p.K_m!r}",
-         _law_src(p, "e_in") + "; " + src_km),
-        ("E_OUT", "e_out", f"K_m e_out [V] in-position window, leave = {p.e_out * p.K_m!r}",
-         _law_src(p, "e_out") + "; " + src_km),
-        ("E_NEAR", "e_near", f"K_m e_near [V] near zone: creep pulses = {p.e_near * p.K_m!r}",
-         _law_src(p, "e_near") + "; " + src_km),
-        ("E_FAR", "e_far",
-         f"K_m e_far [V] creep zone's outer edge (I5, I6) = {p.e_far * p.K_m!r}",
-         _law_src(p, "e_far") + "; " + src_km),
-        ("E_COAST", "e_coast",
-         f"K_m e_coast [V] I6: brake a relaunched piston here = {p.e_coast * p.K_m!r}",
-         _law_src(p, "e_coast") + "; " + src_km),
-        ("U_PRE0", "u_pre0", f"u_co - pre_drop [V] first creep preload = {p.u_co - p.pre_drop!r}",
-         _law_src(p, "pre_drop") + "; " + src_uco),
-        ("PRE_STEP", "pre_step",
-         f"pre_step [V] preload raise after a one-count move = {p.pre_step!r}",
-         _law_src(p, "pre_step")),
-        ("PRE_GAIN", "pre_gain",
-         f"pre_gain / K_m [V/V] extra preload per volt of error = {p.pre_gain / p.K_m!r}",
-         _law_src(p, "pre_gain") + "; " + src_km),
-        ("E_PRE", "e_pre", f"K_m e_pre [V] error of zero extra preload = {p.e_pre * p.K_m!r}",
-         _law_src(p, "e_pre") + "; " + src_km),
-        ("PRE_MAX", "pre_max", f"pre_max [V] largest extra preload = {p.pre_max!r}",
-         _law_src(p, "pre_max")),
-        ("PRE_SLOPE", "pre_slope",
-         f"pre_slope [V/count] preload per count a pulse moves = {p.pre_slope!r}",
-         _law_src(p, "pre_slope")),
-        ("PRE_UP0", "pre_up0", f"pre_up0 [V] first raise after no move = {p.pre_up0!r}",
-         _law_src(p, "pre_up0")),
-        ("PRE_UP", "pre_up", f"pre_up [V] raise after no move following a move = {p.pre_up!r}",
-         _law_src(p, "pre_up")),
-        ("PRE_UP_MAX", "pre_up_max",
-         f"pre_up_max [V] the doubling raise's limit = {p.pre_up_max!r}",
-         _law_src(p, "pre_up_max")),
-        ("CAP_DROP", "cap_drop",
-         f"cap_drop [V] preload limit below a preload that broke away = {p.cap_drop!r}",
-         _law_src(p, "cap_drop")),
-        ("CAP_UP", "cap_up", f"cap_up [V] limit raise after a capped no-move = {p.cap_up!r}",
-         _law_src(p, "cap_up")),
-    ]  # fmt: skip
-
-
-def check_law(params: Any) -> None:
-    """UsageError unless the C templates can express ``params``' law exactly."""
-    law = getattr(params, "law", "paper")
-    if law not in ("paper", "improved"):
-        raise UsageError(
-            f"controller law '{law}' has no C template (the export knows paper and improved)"
-        )
-    if law == "improved":
-        for key in ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake", "n_abort", "n_abort_from"):
-            v = getattr(params, key)
-            if int(v) != v or not 1 <= int(v) <= N_MAX:
-                raise UsageError(
-                    f"improved law: {key} = {v!r} must be a whole number 1 .. {N_MAX} for the C "
-                    "export (uint16_t counters)"
-                )
 
 
 def plant_constants(project: Project, loaded: bool, config: Any) -> list[Const]:
@@ -481,6 +282,9 @@ def render(
         "project": comment(project_name),
         "case": case,
     }
+    from epid.laws.registry import law_of
+
+    law = law_of(params)
     k = params.float32_constants()
     ctrl = dict(
         common,
@@ -490,11 +294,9 @@ def render(
         adc_max=str(int(params.adc_max)),
         adc_stroke=str(int(k["adc_stroke"])),
         dac_max=str(int(params.dac_max)),
-        switch_var="e" if params.by_error else "u",
-        law=params.law,
-        law_improved="1" if params.law == "improved" else "0",
-        constants="\n".join(c.render() for c in controller_constants(project, loaded, params)),
+        **law.call("values", project, loaded, params),
     )
+    header, source = law.templates
     from epid.sim.plant import Drive
 
     drive_project = project if plant is None else plant
@@ -515,8 +317,8 @@ def render(
         ref_m=", ".join(c_float(r) for r in sil.ref_m),
     )
     files = {
-        f"{prefix}_ctrl.h": fill("ctrl.h", ctrl),
-        f"{prefix}_ctrl.c": fill("ctrl.c", ctrl),
+        f"{prefix}_ctrl.h": fill(header, ctrl),
+        f"{prefix}_ctrl.c": fill(source, ctrl),
         f"{prefix}_plant.h": fill("plant.h", plant_values),
         f"{prefix}_plant.c": fill("plant.c", plant_values),
         "sil_main.c": fill("sil_main.c", silv),
@@ -528,7 +330,8 @@ def render(
     }
     if readme:
         files["README.md"] = readme
-    return Export(prefix, loaded, files, {"constants": {n: float(v) for n, v in k.items()}})
+    consts = {n: float(v) for n, v in k.items() if isinstance(v, int | float | np.floating)}
+    return Export(prefix, loaded, files, {"constants": consts})
 
 
 def write(export: Export, out: Path, force: bool = False) -> list[Path]:
@@ -603,111 +406,16 @@ def sensor_ops(project: Project, trajectory: Any) -> list[tuple]:
     return ops
 
 
-def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
-    """A sensor sequence that drives the improved law's preload learning (rule I4) to both
-    limits: a bumpless init (e_out + e_near) / 2 short of the target, then creep cycles in
-    which the piston never moves (the preload rises by pre_up0, then pre_up_max per cycle,
-    up to u_hi), then cycles in which every decision finds it past the target by as much
-    (the move model pulls the preload down to u_lo), each continued two cycles into its
-    limit; then the relaunch brake, the preload abort and a one-count move
-    (:func:`relaunch_ops`). ``[]`` for the paper's law. Python runs the reference
-    controller to know where the decisions fall."""
-    from epid.controller import MODE_CREEP, IPDController
-
-    if params.law != "improved":
-        return []
-    k = params.float32_constants()
-    per_count = params.K_m * params.K_AD
-    ref = float(np.float32(0.5 * params.stroke))
-    adc_ref = int(round(ref * per_count))
-    off = max(1, int(round(0.5 * (params.e_out + params.e_near) * per_count)))  # counts
-    cycle = params.n_vent + params.n_pre + params.n_pulse + params.n_brake
-    span = float(k["u_hi"] - k["u_lo"])
-    step = float(k["pre_step"])
-    cycles = min(max_cycles, (int(math.ceil(span / step)) if step > 0 else 0) + 3)
-    c = IPDController(params)
-    ops: list[tuple] = [("I", adc_ref - off)]
-    c.init(adc_ref - off)
-    for limit, past in ((k["u_hi"], False), (k["u_lo"], True)):
-        extra, adc = 2, adc_ref - off
-        for _ in range((cycles + 1) * cycle + params.n_still + 2):
-            if past and c.mode == MODE_CREEP and c.phase_n == params.n_vent:
-                adc = adc_ref + off * c.creep_dir  # the next decision finds it past
-            decided = c.mode == MODE_CREEP and c.phase_n == params.n_vent
-            ops.append(("S", adc, ref))
-            c.step(adc, ref)
-            if decided and c.u_learn == limit:
-                extra -= 1
-                if extra < 0:
-                    break
-    return ops + relaunch_ops(params)
-
-
-def relaunch_ops(params: Any) -> list[tuple]:
-    """A sensor sequence through the improved law's relaunch brake (rule I6) and preload
-    abort (rule I7), which the closed loop visits only on some drives: a bumpless init
-    halfway between e_near and e_far short of the target, ``n_still + 5`` samples at rest
-    there (MOVE, the piston stuck), a jump to 0.9 e_coast short (I6 brakes), one count
-    toward the target at each of the five decisions after the first (I4's one-count rule),
-    then at rest until a creep preload has run ``n_abort_from`` samples, a move of
-    ``n_abort`` counts toward the target (I7 brakes) and cycles at rest (nothing learned
-    at the first decision after it).
-    ``[]`` for the paper's law. Python runs the reference controller to know where the
-    preload and the decisions fall."""
-    from epid.controller import MODE_CREEP, IPDController
-
-    if params.law != "improved":
-        return []
-    per_count = params.K_m * params.K_AD
-    adc_ref = int(round(0.5 * params.stroke * per_count))
-    ref = float(np.float32(adc_ref / per_count))
-    far = int(round(0.5 * (params.e_near + params.e_far) * per_count))
-    coast = max(1, int(0.9 * params.e_coast * per_count))
-    cycle = params.n_vent + params.n_pre + params.n_pulse + params.n_brake
-    c = IPDController(params)
-    adc = adc_ref - far
-    ops: list[tuple] = [("I", adc)]
-    c.init(adc)
-    seq = [adc] * (params.n_still + 5) + [adc_ref - coast]
-    for a in seq:
-        ops.append(("S", a, ref))
-        c.step(a, ref)
-    adc, moved, decisions = adc_ref - coast, False, 0
-    for _ in range(9 * cycle):
-        creep = c.mode == MODE_CREEP
-        if creep and c.phase_n == params.n_vent:  # this step decides
-            decisions += 1
-            if 2 <= decisions <= 6:
-                adc += c.creep_dir  # one count toward the target
-        at = params.n_vent + 1 + params.n_abort_from
-        if creep and decisions >= 7 and not moved and c.phase_n == at:
-            adc, moved = adc + c.creep_dir * params.n_abort, True  # I7
-        ops.append(("S", adc, ref))
-        c.step(adc, ref)
-    return ops
-
-
-def settle_ops(params: Any, hold: int = 20) -> list[tuple]:
-    """A piston resting on its target, so the improved law's in-position rule is compared
-    whatever the closed-loop run did: a bumpless init on the target, ``n_still + hold``
-    samples at rest there (the law must enter HOLD), a push one count beyond ``e_out`` for
-    ``hold`` samples (it must leave HOLD), and back to rest. ``[]`` for the paper's law."""
-    if params.law != "improved":
-        return []
-    per_count = params.K_m * params.K_AD
-    adc_ref = int(round(0.5 * params.stroke * per_count))
-    ref = float(np.float32(adc_ref / per_count))
-    push = int(math.ceil(params.e_out * per_count)) + 1
-    rest = [("S", adc_ref, ref)] * (params.n_still + hold)
-    return [("I", adc_ref), *rest, *[("S", adc_ref + push, ref)] * hold, *rest]
-
-
 def b2b_ops(project: Project, trajectory: Any, params: Any) -> list[tuple]:
-    """The back-to-back input: the closed-loop sequence (:func:`sensor_ops`), and for the
-    improved law a settle sequence (:func:`settle_ops`) and its preload-learning sequence
-    (:func:`learning_ops`) after it, so every mode is compared even when the closed loop
-    does not visit it."""
-    return sensor_ops(project, trajectory) + settle_ops(params) + learning_ops(params)
+    """The back-to-back input: the closed-loop sequence (:func:`sensor_ops`; none when
+    ``trajectory`` is None), then the law's own sequences (its registry entry's
+    ``sequences``: for the improved law a settle and a preload-learning sequence, for the
+    adaptive law jumps through every phase), so every phase is compared even when the
+    closed loop does not visit it."""
+    from epid.laws.registry import law_of
+
+    ops = [] if trajectory is None else sensor_ops(project, trajectory)
+    return ops + (law_of(params).call("sequences", params) or [])
 
 
 # --------------------------------------------------------------------------- the export
@@ -724,55 +432,26 @@ def dac_range(params: Any) -> tuple[int, int]:
 def _readme(
     project: Project, loaded: bool, prefix: str, params: Any, common: dict[str, str]
 ) -> str:
+    from epid.laws.registry import law_of
+
+    law = law_of(params)
     k = params.float32_constants()
-    case = "loaded" if loaded else "unloaded"
-    ctl, fr = f"controller.{case}", f"friction.{case}"
-    rows = [
-        ("K_R", f"{params.K_R:g} V/V", project.source(ctl, "K_R")),
-        ("T_1", f"{params.T_1:g} s", project.source(ctl, "T_1")),
-        ("T_D", f"{params.T_D:g} s", project.source(ctl, "T_D")),
-        ("N (derivative filter)", f"{params.N:g}", "epid.tuning.DERIVATIVE_FILTER_N"),
-        ("T (sample time)", f"{params.T * 1e3:g} ms", project.source("plant", "T")),
-        ("u_co (friction offset)", f"{params.u_co:g} V", project.source(fr, "u_co")),
-        ("u_lo .. u_hi", f"{params.u_lo:g} .. {params.u_hi:g} V", project.source("valve", "u_lo")),
-        ("K_m", f"{params.K_m:g} V/m", project.source("plant", "K_m")),
-        ("K_AD", f"{params.K_AD:g} count/V", project.source("plant", "K_AD")),
-        ("K_DA", f"{params.K_DA:g} V/count", project.source("plant", "K_DA")),
-        ("stroke", f"{params.stroke * 1e3:g} mm", project.source("plant", "stroke")),
-        ("deadband / hysteresis", f"{params.deadband:g} / {params.hysteresis:g} V", "epid default"),
-        ("controller law", params.law, "epid export-c --law (epid.controller, law=)"),
-    ]  # fmt: skip
-    if params.law == "improved":
-        rows += [
-            ("e_in / e_out (in-position window)",
-             f"{params.e_in * 1e3:g} / {params.e_out * 1e3:g} mm", _law_src(params, "e_in")),
-            ("e_near / e_far (creep zone, its outer edge)",
-             f"{params.e_near * 1e3:g} / {params.e_far * 1e3:g} mm", _law_src(params, "e_near")),
-            ("e_coast (I6: brake a relaunched piston)", f"{params.e_coast * 1e3:g} mm",
-             _law_src(params, "e_coast")),
-            ("n_still", f"{params.n_still} samples", _law_src(params, "n_still")),
-            ("creep cycle: vent / preload / pulse / brake",
-             f"{params.n_vent} / {params.n_pre} / {params.n_pulse} / {params.n_brake} samples",
-             "epid.controller defaults or overrides"),
-            ("first preload u_co - pre_drop", f"{params.u_co - params.pre_drop:g} V",
-             _law_src(params, "pre_drop")),
-            ("preload gain / zero at / max", f"{params.pre_gain:g} V/m / "
-             f"{params.e_pre * 1e3:g} mm / {params.pre_max:g} V", _law_src(params, "pre_gain")),
-            ("preload learning: slope / one-count step / no-move raise",
-             f"{params.pre_slope:g} V/count / {params.pre_step:g} V / {params.pre_up0:g}, "
-             f"{params.pre_up:g} .. {params.pre_up_max:g} V", _law_src(params, "pre_slope")),
-            ("preload limit (I7): abort / drop / raise",
-             f"{params.n_abort} counts after {params.n_abort_from} samples / "
-             f"{params.cap_drop:g} V / {params.cap_up:g} V", _law_src(params, "cap_drop")),
-        ]  # fmt: skip
+    rows = law.call("readme", project, loaded, params)
     numbers = "\n".join(f"| {a} | {b} | {c.replace('|', '/')} |" for a, b, c in rows)
-    dac_lo = int(math.floor(float(k["u_lo"] * k["inv_K_DA"] + np.float32(0.5))))
-    dac_hi = min(
-        int(math.floor(float(k["u_hi"] * k["inv_K_DA"] + np.float32(0.5)))), params.dac_max
-    )
+    dac_lo, dac_hi = dac_range(params)
+    if law.valves == VALVES_BOTH:
+        valves = (
+            "Both may be non-zero at once: the law drives the two valves together around "
+            "a bias pressure, and vents both (0 V) at rest in position."
+        )
+    else:
+        valves = "At most one of them is non-zero; the other valve is vented (0 V)."
     values = dict(
         common,
-        state_bytes=str(STATE_BYTES[params.law]),
+        law_title=law.title,
+        valves=valves,
+        reference=law.controller.partition(":")[0].replace(".", "/") + ".py",
+        state_bytes=str(law.state_size(params)),
         ref_example=c_float(0.5 * params.stroke)[:-1],
         T_us=str(int(round(params.T * 1e6))),
         T_ms=f"{params.T * 1e3:g}",
@@ -795,7 +474,7 @@ def check_float32(params: Any) -> None:
 
     Every float field of ``params`` and the reciprocals the C multiplies by (1/K_AD,
     1/K_DA) must be zero or within float32's normal range (1.18e-38 .. 3.40e38), and every
-    constant :meth:`ControllerParams.float32_constants` writes must come out finite and not
+    constant the law's ``float32_constants`` writes must come out finite and not
     subnormal: K_AD = 1e300 would export INV_K_AD = 0.0f, a controller that cannot see.
 
     Raises
@@ -843,12 +522,14 @@ def export_c(
     plant: Project | None = None,
     plant_config: Any = None,
     python_run: bool = True,
-    **overrides: float,
+    law: str = DEFAULT_LAW,
+    **overrides: Any,
 ) -> tuple[Export, Any]:
     """Render the whole folder for one case; also returns the Python closed-loop run
     (:class:`epid.sim.closedloop.Trajectory`) whose sensor sequence is ``b2b_input.txt``.
 
-    The controller comes from ``project`` (and ``overrides``). The drive that the C plant
+    The controller is law ``law`` (a name of :data:`epid.laws.registry.LAWS`, default the
+    adaptive law) from ``project`` (and ``overrides`` of its parameters). The drive that the C plant
     and the Python run simulate is ``plant`` with the simulator settings ``plant_config``
     (a :class:`~epid.sim.plant.SimConfig`: its valve delay, noise and seed also reach
     ``sil_main.c``); by default the same ``project`` with ``experiment.config()``. Passing a
@@ -856,27 +537,26 @@ def export_c(
     (:mod:`epid.rigloop`). ``experiment``: anything with ``reference(project)`` (x_ref per
     sample, piecewise constant), ``config()``, ``seed`` and ``noise``, like
     :class:`Experiment`. ``python_run=False`` skips the Python closed loop: the returned
-    run is None and ``b2b_input.txt`` holds only the law's mode sequences.
+    run is None and ``b2b_input.txt`` holds only the law's own sequences.
     """
-    from epid.controller import ControllerParams
+    from epid.laws.registry import get
     from epid.sim.closedloop import run_loop
 
     prefix = validate_prefix(prefix)
+    entry = get(law)
     exp = experiment or Experiment()
-    params = ControllerParams.from_project(project, loaded, **overrides)
-    check_law(params)
+    params = entry.make_params(project, loaded, **overrides)
+    entry.call("validate", params)
     check_float32(params)
     drive = project if plant is None else plant
     ref = exp.reference(drive)
     config = exp.config() if plant_config is None else plant_config
     traj = None
     if python_run:
-        traj = run_loop(drive, loaded, ref, config, x0=float(ref[0]), tuned=project, **overrides)
+        traj = run_loop(drive, loaded, ref, config, x0=float(ref[0]), tuned=project, law=law,
+                        params=params)  # fmt: skip
     sil = replace(sil_spec(exp, ref), noise=config.noise, seed=config.seed)
-    if traj is None:
-        ops = settle_ops(params) + learning_ops(params)
-    else:
-        ops = b2b_ops(project, traj, params)
+    ops = b2b_ops(project, traj, params)
     ex = render(
         project,
         loaded,

@@ -3,8 +3,9 @@
 Each sample T: ``adc, up_A, up_B = drive.measure()``, ``dac_a, dac_b, faults =
 controller.step(adc, x_ref)``, ``drive.advance(dac_a, dac_b)`` (the DAC holds the counts for
 one period; the valves add their own transport delay in the simulator). The controller is
-:class:`epid.controller.IPDController` with :meth:`ControllerParams.from_project` (the
-project's ``[controller.*]`` gains), so the loop runs exactly the law the C export runs.
+the reference controller of a law of :mod:`epid.laws.registry`, chosen by name (the
+adaptive law by default; ``law="paper"`` the paper's I-PD from the project's
+``[controller.*]`` gains), so the loop runs exactly the law the C export runs.
 
 Per-step metrics (a step is the interval between two reference changes), from the measured
 position ``x = adc / (K_m K_AD)`` (what the rig sees, one count = 0.244 mm):
@@ -29,11 +30,12 @@ within about +/-1 mm.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
-from epid.controller import ControllerParams, IPDController
 from epid.errors import UsageError
+from epid.laws.registry import DEFAULT_LAW
 from epid.params import Project
 from epid.sim.log import OPEN_LOOP_COLUMNS, SimLog
 from epid.sim.plant import Drive, SimConfig
@@ -96,16 +98,47 @@ def run_loop(
     config: SimConfig | None = None,
     x0: float | None = None,
     tuned: Project | None = None,
-    **overrides: float,
+    law: str = DEFAULT_LAW,
+    params: Any = None,
+    **overrides: Any,
 ) -> Trajectory:
-    """Run the controller against the simulated drive for ``len(ref)`` samples.
+    """Run a law's reference controller against the simulated drive for ``len(ref)`` samples.
 
-    ``tuned``: the project the controller is built from (default ``project``, the drive's);
-    a different one runs a controller tuned on other values than the drive's (robustness).
+    Parameters
+    ----------
+    project : Project
+        The drive (SI).
+    loaded : bool
+        With the load mass m_L.
+    ref : array
+        The reference x_ref [m], one per sample T.
+    config : SimConfig, optional
+        The simulator's settings (noise, seed, valve delay).
+    x0 : float, optional
+        The start position [m] (default ``ref[0]``).
+    tuned : Project, optional
+        The project the controller is built from (default ``project``, the drive's); a
+        different one runs a controller made for other values than the drive's (robustness).
+    law : str
+        The law by name (:data:`epid.laws.registry.LAWS`; default the adaptive law).
+    params : optional
+        The law's parameters, already made (then ``tuned`` and ``overrides`` are unused).
+    **overrides
+        Fields of the law's parameters to replace.
+
+    Returns
+    -------
+    Trajectory
+        One row a sample; ``u_c`` is the I-PD's action [V] (0 for a law without one).
     """
+    from epid.laws.registry import get
+
     pl = project.plant
-    params = ControllerParams.from_project(tuned or project, loaded, **overrides)
-    ctl = IPDController(params)
+    entry = get(law)
+    if params is None:
+        params = entry.make_params(tuned or project, loaded, **overrides)
+    ctl = entry.make_controller(params)
+    action = entry.action
     x0 = float(ref[0]) if x0 is None else x0
     drive = Drive(project, loaded=loaded, config=config or SimConfig(), x0=x0)
     n = len(ref)
@@ -122,7 +155,7 @@ def run_loop(
         cols["x_true"][k] = drive.x
         cols["dac_a"][k], cols["dac_b"][k] = a, b
         cols["u_a"][k], cols["u_b"][k] = drive.dac_to_volt(a), drive.dac_to_volt(b)
-        cols["u_c"][k] = float(ctl.u)
+        cols["u_c"][k] = float(getattr(ctl, action)) if action else 0.0
         cols["up_a"][k], cols["up_b"][k] = up_a, up_b
         cols["faults"][k] = f
         drive.advance(a, b)
@@ -179,7 +212,7 @@ def square(
     amplitude: float = 0.1,
     period: float = 8.0,
     duration: float = 16.0,
-    law: str = "paper",
+    law: str = DEFAULT_LAW,
 ) -> SimLog:
     pl = project.plant
     center = 0.5 * pl.stroke
@@ -193,7 +226,10 @@ def square(
     # the run starts at the lower level and steps up at t = 0 + one sample
     ref = square_reference(t - pl.T, center, amplitude, period)
     ref[0] = center - amplitude
-    tr = run_loop(project, loaded, ref, config, x0=center - amplitude, law=law)
+    from epid.laws.registry import make_params
+
+    params = make_params(law, project, loaded)
+    tr = run_loop(project, loaded, ref, config, x0=center - amplitude, law=law, params=params)
     steps = step_results(tr)
     summ = summary(steps)
     columns = {"t [s]": tr.t, "r [m]": tr.x_ref}
@@ -206,7 +242,7 @@ def square(
         "step_units": STEP_UNITS,
     }
     truth = {
-        "controller": ControllerParams.from_project(project, loaded, law=law).to_dict(),
+        "controller": params.to_dict(),
         "amplitude": amplitude,
         "period": period,
     }

@@ -23,6 +23,8 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from epid.errors import UsageError
+from epid.laws.registry import DEFAULT_LAW
+from epid.laws.registry import names as law_names
 
 if TYPE_CHECKING:
     from epid.params import Project
@@ -179,7 +181,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "square",
             f"{_LOOP}:square",
-            "closed loop: square-wave position reference, the tuned I-PD (Figure 8)",
+            "closed loop: square-wave position reference, a controller law (Figure 8)",
             {
                 "amplitude": Param(
                     0.1,
@@ -192,7 +194,12 @@ EXPERIMENTS: dict[str, Experiment] = {
                 ),  # fmt: skip
                 "period": Param(8.0, "s", "period of the square wave", 0.1, 600.0),
                 "duration": Param(16.0, "s", "length of the run", 0.1, 3600.0),
-                "law": Param("paper", "", "the controller's law", choices=("paper", "improved")),
+                "law": Param(
+                    DEFAULT_LAW,
+                    "",
+                    "the controller's law (epid.laws.registry)",
+                    choices=law_names(),
+                ),  # fmt: skip
             },
             closed_loop=True,
         ),

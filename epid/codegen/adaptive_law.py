@@ -1,0 +1,275 @@
+"""What the export and the checks need of the adaptive law, beside its C (epid/codegen/adaptive.py).
+
+Its registry entry (:mod:`epid.laws.registry`) names the functions here:
+
+- :func:`readme_rows`: the generated README's table, each value with its source;
+- :func:`state_bytes`: sizeof its C state (``ctrl_adaptive.h``'s layout);
+- :func:`sequences`: the back-to-back input after the closed-loop run, which drives every
+  phase whatever the closed loop did: a piston held short of its target (:func:`held_ops`:
+  HOLD, PRE, SUS to the knob's end, BRK, a jump of nothing learned, the HOLD window's
+  growth, a re-init), one that runs while the law pushes (:func:`runaway_ops`: the brake
+  guard ends SUS) and jumps on the identified drive (:func:`moving_ops`: a long move,
+  short ones, a re-init and a move after it);
+- :func:`coverage`: what a sequence covers, counted on the reference controller (the
+  check fails unless every item of :data:`REQUIRED` occurs);
+- :func:`fault_scenarios`: a NaN reference and an ADC at the rail in each phase (HOLD, PRE,
+  SUS, BRK), latched, and a re-init after.
+
+Only the law's interface is used: ``init``, ``step``, ``.phase``, ``.u`` (the knob), and
+``.table`` (the learned jump table, to tell that a jump was learned).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from epid.codegen.check import Coverage
+
+__all__ = [
+    "PHASE_NAMES", "REQUIRED", "coverage", "fault_scenarios", "held_ops", "moving_ops",
+    "readme_rows", "runaway_ops", "sequences", "state_bytes",
+]  # fmt: skip
+
+#: The law's phases by their number (``AdaptiveController.phase``).
+PHASE_NAMES = ("HOLD", "PRE", "SUS", "BRK")
+#: What the back-to-back input must cover: samples in each phase, a SUS ended by the brake
+#: guard and one ended by its knob, a jump learned and a re-init after learning.
+REQUIRED = ("HOLD", "PRE", "SUS", "BRK", "guard_brakes", "knob_ends", "jumps_learned",
+            "reinits_after_learning")  # fmt: skip
+
+
+def _law_src() -> str:
+    return "the law's default (epid/laws/adaptive.py, chosen on the rig family's design seeds)"
+
+
+def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
+    """The generated README's table: (quantity, value, source)."""
+    p = params
+    fr = "friction.loaded" if loaded else "friction.unloaded"
+    src = project.source
+    mass = "plant m_p + m_L (weighed)" if loaded else src("plant", "m_p")
+    rows = [
+        ("T (sample time)", f"{p.T * 1e3:g} ms", src("plant", "T")),
+        ("valve slope", f"{p.slope * 1e-6:g} MPa/V", src("valve", "slope")),
+        ("valve dead-zone end u_dz / loop width", f"{p.u_dz:g} / {p.width:g} V",
+         src("valve", "u_dz")),
+        ("u_lo .. u_hi", f"{p.u_lo:g} .. {p.u_hi:g} V", src("valve", "u_lo")),
+        ("T_p (pressure lag)", f"{p.T_p * 1e3:g} ms", src("pressure", "T_p")),
+        ("theta (valve dead time)", f"{p.theta * 1e3:g} ms", src("pressure", "theta")),
+        ("F_s / F_c", f"{p.F_s:g} / {p.F_c:g} N", src(fr, "F_s")),
+        ("moving mass", f"{p.m:g} kg", mass),
+        ("k_f", f"{p.k_f:g} N s/m", src("plant", "k_f")),
+        ("A (piston area)", f"{p.A * 1e4:g} cm^2", src("plant", "A")),
+        ("K_m", f"{p.K_m:g} V/m", src("plant", "K_m")),
+        ("K_AD", f"{p.K_AD:g} count/V", src("plant", "K_AD")),
+        ("K_DA", f"{p.K_DA:g} V/count", src("plant", "K_DA")),
+        ("stroke", f"{p.stroke * 1e3:g} mm", src("plant", "stroke")),
+        ("jump table", f"{len(p.knots)} knots, {p.knots[0]:g} .. {p.knots[-1]:g} samples of "
+         "full drive", "its prior: the law's jumps on the identified drive, simulated at "
+         "export (epid/laws/twin.py)"),
+        ("preload gap / brake", f"{p.gap:g} F_s + {p.gap_abs:g} N / {p.brake:g} F_s",
+         _law_src()),
+        ("HOLD window", f"{p.e_in0:g} .. {p.e_in_max:g} counts (grows {p.relax:g} counts/s "
+         f"from {p.t_relax:g} s), left beyond {p.e_out:g}", _law_src()),
+        ("jump aim / allowance", f"{p.jump_aim:g} ({p.jump_aim_big:g} beyond "
+         f"{p.D_big * 1e3:g} mm) / {p.allow * 1e3:g} mm", _law_src()),
+        ("controller law", p.law, "epid export-c --law (epid.laws.registry)"),
+    ]  # fmt: skip
+    return rows
+
+
+def state_bytes(params: Any) -> int:
+    """sizeof the C state on the Cortex-M4F [byte], from ``ctrl_adaptive.h``'s layout:
+    8 floats and a uint32 (36 B), the delayed set pressures (2 x NBUF uint16), 4 uint16,
+    the table (one byte a knot) and 8 bytes, padded to 4 (tests compare it with the
+    compiler's)."""
+    n_buf = int(params.n_delay) + 1
+    size = 36 + 4 * n_buf + 8 + len(params.knots) + 8
+    return 4 * math.ceil(size / 4)
+
+
+# ------------------------------------------------------------------------ sequences
+
+
+def _count(params: Any) -> float:
+    """One ADC count [m]."""
+    return 1.0 / (params.K_m * params.K_AD)
+
+
+def _ref(adc: float, params: Any) -> float:
+    """The reference [m] of an ADC count, as float32 (what b2b_input.txt holds)."""
+    return float(np.float32(adc * _count(params)))
+
+
+def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
+    """The piston held at mid-stroke while the reference is ``off`` counts away, then 2
+    counts away, each for ``hold_s`` s: HOLD (the reference on the piston), jumps whose SUS
+    runs to its knob's end (no motion, so the guard never brakes) and BRK, each learned
+    as a jump of nothing, until the HOLD window has grown to the 2 counts (the relaxed
+    HOLD). Then a re-init (the table back to its prior) and 0.5 s on the target."""
+    adc0 = int(round(0.5 * params.stroke / _count(params)))
+    n = int(round(hold_s / params.T))
+    ops: list[tuple] = [("I", adc0)]
+    ops += [("S", adc0, _ref(adc0, params))] * 20
+    for d in (off, 2):
+        ops += [("S", adc0, _ref(adc0 + d, params))] * n
+    ops.append(("I", adc0))
+    ops += [("S", adc0, _ref(adc0, params))] * int(round(0.5 / params.T))
+    return ops
+
+
+def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0) -> list[tuple]:
+    """A piston that runs toward its target at ``speed`` counts a sample (0.2 m/s at the
+    paper's 0.244 mm) while the law is in SUS, and rests otherwise, the target ``off``
+    counts from mid-stroke, for ``hold_s`` s: the brake guard sees the speed and brakes
+    before the knob ends, whatever the drive. Python runs the reference to know when it is
+    in SUS."""
+    adc0 = int(round(0.5 * params.stroke / _count(params)))
+    ref = _ref(adc0 + off, params)
+    c = _controller(params)
+    c.init(adc0)
+    ops: list[tuple] = [("I", adc0)]
+    adc = adc0
+    for _ in range(int(round(hold_s / params.T))):
+        if c.phase == 2 and adc + speed <= adc0 + off + 4 * speed:
+            adc += speed
+        ops.append(("S", adc, ref))
+        c.step(adc, ref)
+    return ops
+
+
+def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
+    """Jumps on the identified drive (the twin of :mod:`epid.laws.twin`, sensor noise off):
+    from 30 % of the stroke a long move of 20 % of it (a large knob that the brake guard
+    ends), back 2 mm, on 0.5 mm, then a re-init where the piston is and a move of 10 mm
+    (the prior again), each held ``hold_s`` s. Python runs the reference on the twin to
+    record the ADC counts."""
+    from epid.laws.twin import twin_project
+    from epid.sim.plant import Drive, SimConfig
+
+    proj = twin_project(params)
+    cfg = SimConfig(valve_delay=round(params.theta, 3), noise=False, seed=0, V_dead=params.V_dead)
+    x0 = 0.3 * params.stroke
+    drive = Drive(proj, loaded=False, config=cfg, x0=x0)
+    c = _controller(params)
+    n = int(round(hold_s / params.T))
+    targets = (x0, x0 + 0.2 * params.stroke, None, None, "init", None)
+    steps = (0.0, 0.0, -2e-3, 0.5e-3, 0.0, 10e-3)
+    ops: list[tuple] = []
+    x_ref = x0
+    for i, (target, step) in enumerate(zip(targets, steps, strict=True)):
+        adc, _, _ = drive.measure()
+        if i == 0 or target == "init":
+            ops.append(("I", int(adc)))
+            c.init(int(adc))
+            if target == "init":
+                x_ref = adc * _count(params)
+            continue
+        x_ref = float(target) if target is not None else x_ref + step
+        r = float(np.float32(x_ref))
+        for _ in range(n):
+            adc, _, _ = drive.measure()
+            ops.append(("S", int(adc), r))
+            a, b, _f = c.step(int(adc), r)
+            drive.advance(a, b)
+    return ops
+
+
+def sequences(params: Any) -> list[tuple]:
+    """The back-to-back input after the closed-loop run: :func:`held_ops`,
+    :func:`runaway_ops`, then :func:`moving_ops`; :func:`coverage` of it has every item of
+    :data:`REQUIRED`."""
+    return held_ops(params) + runaway_ops(params) + moving_ops(params)
+
+
+def _controller(params: Any) -> Any:
+    from epid.laws.adaptive import AdaptiveController
+
+    return AdaptiveController(params)
+
+
+def coverage(params: Any, ops: list[tuple]) -> Coverage:
+    """What ``ops`` covers of the adaptive law, counted on its reference controller:
+    samples in each phase (after the step), the SUS phases the brake guard ended (the knob
+    set to the samples issued) and those that ran to the knob's end (n + 1 samples for a
+    knob n + a, a > 0), jumps learned (the table changed when a BRK ended) and re-inits
+    after a learned jump."""
+    c = _controller(params)
+    counts = dict.fromkeys(PHASE_NAMES, 0)
+    guard = knob = learned = reinits = 0
+    seen_learning = False
+    u0, n_sus = 0.0, 0
+    for op in ops:
+        if op[0] == "I":
+            reinits += int(seen_learning)
+            c.init(op[1])
+            continue
+        before, table = c.phase, list(getattr(c, "table", ()))
+        if before != 2:
+            u0, n_sus = float(c.u), 0
+        c.step(op[1], float(np.float32(op[2])))
+        counts[PHASE_NAMES[c.phase]] += 1
+        if before == 2:
+            n_sus += 1
+            if c.phase == 3:
+                if float(c.u) != u0:
+                    guard += 1
+                elif n_sus == int(u0) + 1 and u0 != int(u0):
+                    knob += 1
+        elif c.phase == 2:
+            u0, n_sus = float(c.u), 0
+        if before == 3 and c.phase != 3 and list(c.table) != table:
+            learned += 1
+            seen_learning = True
+    counts.update(guard_brakes=guard, knob_ends=knob, jumps_learned=learned,
+                  reinits_after_learning=reinits)  # fmt: skip
+    units = {name: "sample" for name in PHASE_NAMES}
+    units.update({k: "1" for k in REQUIRED[4:]})
+    text = (
+        f"; HOLD {counts['HOLD']}, PRE {counts['PRE']}, SUS {counts['SUS']}, BRK "
+        f"{counts['BRK']}; SUS ended by the brake guard {guard}x, by the knob {knob}x; "
+        f"{learned} jumps learned, {reinits} re-init after learning"
+    )
+    return Coverage(counts, REQUIRED, text, {}, units)
+
+
+# --------------------------------------------------------------------------- faults
+
+
+def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
+    """Faults in every phase of the adaptive law (HOLD, PRE, SUS, BRK): the piston held at
+    mid-stroke, the reference on it (HOLD) or 40 counts away (the others); at the step after
+    the one that left the law in that phase a NaN reference, or the ADC at 4095; the flag
+    expected there and 5 steps later (latched), and none after a re-init. Python runs the
+    reference to find the step; a phase never reached is a scenario that fails, by name."""
+    adc0 = int(round(0.5 * params.stroke / _count(params)))
+    n = int(round(4.0 / params.T))
+    out = []
+    for ph, name in enumerate(PHASE_NAMES):
+        ref = _ref(adc0 + (0 if name == "HOLD" else 40), params)
+        c = _controller(params)
+        c.init(adc0)
+        ops: list[tuple] = [("I", adc0)]
+        for _ in range(n):
+            ops.append(("S", adc0, ref))
+            c.step(adc0, ref)
+            if c.phase == ph:
+                break
+        else:
+            out.append((f"{name}: not reached", ops, len(ops) - 2, -1))
+            continue
+        i = len(ops) - 1  # the index of the next step (steps are ops minus the init)
+        good = [("S", adc0, ref)] * 5
+        for what, bad, flag in (
+            ("ref NaN", ("S", adc0, float("nan")), 1),
+            ("ADC at 4095", ("S", 4095, ref), 2),
+        ):
+            seq = [*ops, bad, *good]
+            out.append((f"{what} in {name}", seq, i, flag))
+            out.append((f"{what} in {name}, latched", seq, i + 5, flag))
+        seq = [*ops, ("S", adc0, float("nan")), ("I", adc0), *good]
+        out.append((f"re-init after a fault in {name}", seq, i + 1, 0))
+    return out

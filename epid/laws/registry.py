@@ -1,0 +1,218 @@
+"""What a controller law is: one entry per law, the one place every part of epid reads.
+
+A :class:`Law` names, for one law, its parameters (a frozen dataclass with
+``from_project(project, loaded, **overrides)``), its Python reference controller (``init(adc)``,
+``step(adc, ref_m) -> (dac_a, dac_b, flags)``), its C templates and the function that fills
+them, the size of its C state, its default footprint limits on the Cortex-M4F, what its
+outputs may be (one valve at a time, or both) and what the back-to-back and fault checks
+need to drive every phase of it. The export (:mod:`epid.codegen.export`), the checks
+(:mod:`epid.codegen.check`), the closed loop (:func:`epid.sim.closedloop.run_loop`), the
+chain (``epid demo`` / ``epid run``) and the CLI's ``--law`` choices all read :data:`LAWS`.
+
+Functions and classes are named as ``"module:attribute"`` and imported only when used, so
+this module imports neither numpy nor a law (``epid --help`` stays fast); nothing registers
+itself on import. Adding a law is one module (its parameters and reference controller,
+with its C templates) plus one entry here: docs/DEVELOPING.md, "Adding a law".
+
+The default law (:data:`DEFAULT_LAW`) is the adaptive law: on the rig family it holds
++/-1 mm where the paper's I-PD and epid 0.1's improved law do not (README, "Controller
+laws"); ``--law paper`` keeps the paper's.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any
+
+from epid.errors import UsageError
+
+__all__ = [
+    "CHAIN_LAWS",
+    "DEFAULT_LAW",
+    "LAWS",
+    "VALVES_BOTH",
+    "VALVES_ONE",
+    "Law",
+    "choices_text",
+    "get",
+    "law_of",
+    "make_params",
+    "names",
+    "resolve",
+]
+
+#: At most one valve is driven at a time; the other is vented (0 V).
+VALVES_ONE = "one"
+#: Both valves may be driven at once (around a bias pressure).
+VALVES_BOTH = "both"
+
+
+def resolve(ref: str) -> Any:
+    """The object ``"module:attribute"`` names (imported now)."""
+    module, _, attr = ref.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+@dataclass(frozen=True)
+class Law:
+    """One controller law: everything export, checks, chain and CLI need to know of it.
+
+    name : str             the ``--law`` value and ``params.law``
+    title : str            how reports name it ("the paper's I-PD")
+    help : str             one line for ``--law`` help
+    params : str           its parameter dataclass, ``"module:Class"``, with
+                           ``from_project(project, loaded, **overrides)``
+    controller : str       its reference controller class, ``"module:Class"(params)``
+    templates : tuple      the C templates (header, source) under epid/codegen/templates
+    values : str           ``"module:function"(project, loaded, params) -> dict``: the
+                           template values beyond the common ones (``constants``, ...)
+    readme : str           ``"module:function"(project, loaded, params) -> rows`` of the
+                           generated README's table (quantity, value, source)
+    state_bytes : int|str  sizeof the C state on the Cortex-M4F [byte], or
+                           ``"module:function"(params) -> int`` where it depends on them
+    footprint : tuple      default (text, state) limits [byte] of the footprint check
+    valves : str           :data:`VALVES_ONE` or :data:`VALVES_BOTH`
+    validate : str         ``"module:function"(params)``: UsageError unless the C can hold
+                           them ("" for none)
+    sequences : str        ``"module:function"(params) -> ops``: the back-to-back input that
+                           drives the phases a closed loop may not visit ("" for none)
+    coverage : str         ``"module:function"(params, ops) -> Coverage``: what a sequence
+                           covers, and what it must ("" for none)
+    faults : str           ``"module:function"(params) -> scenarios``: faults in every phase
+                           of the law, beyond the common ones ("" for none)
+    phases : tuple         the law's phases, named in the fault check's figure
+    action : str           the controller attribute holding the action u_c [V] for the
+                           closed loop's ``u_c`` column ("" for none: the column is 0)
+    """
+
+    name: str
+    title: str
+    help: str
+    params: str
+    controller: str
+    templates: tuple[str, str]
+    values: str
+    readme: str
+    state_bytes: int | str
+    footprint: tuple[int, int]
+    valves: str = VALVES_ONE
+    validate: str = ""
+    sequences: str = ""
+    coverage: str = ""
+    faults: str = ""
+    phases: tuple[str, ...] = ()
+    action: str = ""
+
+    def make_params(self, project: Any, loaded: bool, **overrides: Any) -> Any:
+        """The law's parameters for ``project`` (``overrides`` replace fields)."""
+        return resolve(self.params).from_project(project, loaded, **overrides)
+
+    def make_controller(self, params: Any) -> Any:
+        """A fresh reference controller (not initialised: ``init(adc)`` first)."""
+        return resolve(self.controller)(params)
+
+    def state_size(self, params: Any) -> int:
+        """sizeof the C state [byte] for ``params``."""
+        if isinstance(self.state_bytes, int):
+            return self.state_bytes
+        return int(resolve(self.state_bytes)(params))
+
+    def call(self, what: str, *args: Any) -> Any:
+        """Call the function of field ``what`` (None when the law has none)."""
+        ref = getattr(self, what)
+        return resolve(ref)(*args) if ref else None
+
+
+_IPD = "epid.codegen.ipd"
+LAWS: dict[str, Law] = {
+    law.name: law
+    for law in (
+        Law(
+            name="adaptive",
+            title="the adaptive law",
+            help="model-based force control with learned jumps and a brake guard, both "
+            "valves around a bias pressure (epid/laws/adaptive.py)",
+            params="epid.laws.adaptive:AdaptiveParams",
+            controller="epid.laws.adaptive:AdaptiveController",
+            templates=("ctrl_adaptive.h", "ctrl_adaptive.c"),
+            values="epid.codegen.adaptive:template_values",
+            readme="epid.codegen.adaptive_law:readme_rows",
+            state_bytes="epid.codegen.adaptive_law:state_bytes",
+            footprint=(4096, 96),  # the lead sets these; (4096, 96) for now
+            valves=VALVES_BOTH,
+            sequences="epid.codegen.adaptive_law:sequences",
+            coverage="epid.codegen.adaptive_law:coverage",
+            faults="epid.codegen.adaptive_law:fault_scenarios",
+            phases=("HOLD", "PRE", "SUS", "BRK"),
+        ),
+        Law(
+            name="paper",
+            title="the paper's I-PD",
+            help="the paper's I-PD (Figure 4): one valve at a time by the sign of the action",
+            params="epid.controller:IPDParams",
+            controller="epid.controller:IPDController",
+            templates=("ctrl.h", "ctrl.c"),
+            values=f"{_IPD}:template_values",
+            readme=f"{_IPD}:readme_rows",
+            state_bytes=20,
+            footprint=(1536, 64),
+            validate=f"{_IPD}:validate",
+            phases=("MOVE",),
+            action="u",
+        ),
+        Law(
+            name="improved",
+            title="the improved law",
+            help="epid 0.1's improved I-PD: in-position window and creep pulses with a "
+            "learned preload (epid/controller.py)",
+            params="epid.controller:ImprovedParams",
+            controller="epid.controller:IPDController",
+            templates=("ctrl.h", "ctrl.c"),
+            values=f"{_IPD}:template_values",
+            readme=f"{_IPD}:readme_rows",
+            state_bytes=48,
+            footprint=(1536, 64),
+            validate=f"{_IPD}:validate",
+            sequences="epid.codegen.improved_law:sequences",
+            coverage="epid.codegen.improved_law:coverage",
+            faults="epid.codegen.improved_law:fault_scenarios",
+            phases=("MOVE", "HOLD", "vent", "preload", "pulse", "brake"),
+            action="u",
+        ),
+    )
+}
+
+#: The law of ``export-c``, ``simulate square``, ``demo`` and ``run`` without ``--law``.
+DEFAULT_LAW = "adaptive"
+#: The laws ``epid demo`` and ``epid run`` show side by side (closed loop, C and checks).
+CHAIN_LAWS = ("adaptive", "paper")
+
+
+def names() -> tuple[str, ...]:
+    """Every law's name, the default first."""
+    return tuple(LAWS)
+
+
+def choices_text() -> str:
+    """``"adaptive, paper or improved"``."""
+    n = names()
+    return ", ".join(n[:-1]) + " or " + n[-1]
+
+
+def get(name: str) -> Law:
+    """The law called ``name``; a UsageError naming the choices otherwise."""
+    try:
+        return LAWS[name]
+    except (KeyError, TypeError):
+        raise UsageError(f"--law {name!r}: choose {choices_text()}") from None
+
+
+def law_of(params: Any) -> Law:
+    """The law whose parameters ``params`` are (by ``params.law``)."""
+    return get(getattr(params, "law", "paper"))
+
+
+def make_params(law: str, project: Any, loaded: bool, **overrides: Any) -> Any:
+    """The parameters of law ``law`` for ``project`` (:meth:`Law.make_params`)."""
+    return get(law).make_params(project, loaded, **overrides)
