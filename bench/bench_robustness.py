@@ -1,12 +1,13 @@
 """Robustness of the closed loop: the drive's truths off the values the controller was tuned on.
 
 The controller is built from the nominal project (the law's ``from_project``: gains, offset
-u_co, the adaptive law's identified values); the simulated drive gets the moving mass (m_p and m_L), the pressure lag T_p,
-the valve slope K_p or the friction (F_s, with F_c = 0.7 F_s kept in proportion) at -30 %
-and +30 %, or the valve transport delay at 0 / 25 ms (nominal 10 ms, a simulator setting)
-or the loop width at 0 / 0.3 V (nominal 0.2 V). The square wave of ``epid simulate square``
-(150 <-> 350 mm, period 8 s, 16 s), every law of ``epid.laws.registry.LAWS``, unloaded and
-loaded, seeds 0-2; the worst over the seeds is reported.
+u_co, the adaptive law's identified values); the simulated drive gets the moving mass (m_p
+and m_L), the pressure lag T_p, the valve slope K_p or the friction (F_s, with F_c = 0.7 F_s
+kept in proportion) at -30 % and +30 %, or the valve transport delay at 0 / 25 ms (nominal
+10 ms, a simulator setting) or the loop width at 0 / 0.3 V (nominal 0.2 V). The square wave
+of ``epid simulate square`` (150 <-> 350 mm, period 8 s, 16 s), every law of
+``epid.laws.registry.LAWS``, unloaded and loaded, seeds 0-2; the worst over the seeds is
+reported.
 
 Run: ``python bench/bench_robustness.py [docs/robustness.md]`` (prints the table and writes
 it, with the README's table of the same figures).
