@@ -157,3 +157,16 @@ def test_target_limits_are_checked(tmp_path, bad):
     proj.write_text(f"[target]\ntext_max = {bad}\n")
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--project", str(proj)])
     assert r.exit_code == 1 and "[target] text_max" in r.output
+
+
+def test_a_cppcheck_finding_is_the_figure(tmp_path):
+    # the figure names the file, line and finding (not "cppcheck ...: exit 1")
+    need("cppcheck")
+    (tmp_path / "t_ctrl.c").write_text(
+        "int f(int a);\nint f(int a) {\n    int b;\n    if (a > 0) {\n        b = 2 * a;\n"
+        "        return b;\n    }\n    return 0;\n}\n"
+    )
+    (c,) = [c for c in chk.check_strict(tmp_path) if c.name == "cppcheck"]
+    assert c.passed is False
+    assert c.figure.startswith("t_ctrl.c:3:") and "variableScope" in c.figure, c.figure
+    assert c.values["findings"][0] == c.figure

@@ -41,6 +41,7 @@ Tools run through :func:`subprocess.run` with argument lists and timeouts (never
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -542,7 +543,13 @@ def check_strict(work: Path) -> list[Check]:
     else:
 
         def cpp() -> Check:
-            run([*CPPCHECK, "--std=c99", *files], work)
+            try:
+                run([*CPPCHECK, "--std=c99", *files], work)
+            except ToolError as exc:  # the figure names the first finding, not the command
+                found = [ln for ln in str(exc).splitlines() if re.match(r"\S+\.c:\d+:\d+: ", ln)]
+                if not found:
+                    raise
+                return Check("cppcheck", False, found[0][:200], {"findings": found})
             return Check("cppcheck", True, "nothing reported", {})
 
         out.append(_guard("cppcheck", cpp))
