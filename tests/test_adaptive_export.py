@@ -1,0 +1,303 @@
+"""The adaptive law's C export (``epid export-c``'s default law, issue 10 part 5).
+
+Tier 1, text: the files, the C API of ctrl.h, float32 only and no libm, every constant the
+reference's float32 with its source. Tier 2, compiled: back-to-back bit-exact on the
+nominal project and on rigs of :mod:`epid.sim.rigs` (CI seeds), with the coverage of every
+phase asserted; faults in every phase; every check of ``run_checks``. Then the CLI: the
+default law is the adaptive one, ``--law paper`` keeps the paper's.
+"""
+
+import json
+import re
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+from epid.codegen import adaptive as cad
+from epid.codegen import adaptive_law as law
+from epid.codegen import check as chk
+from epid.codegen.export import b2b_ops, export_c
+from epid.laws.adaptive import AdaptiveController, AdaptiveParams
+from epid.laws.registry import LAWS
+from epid.params import Project
+from epid.rigloop import experiment
+from epid.sim.rigs import CI_SEEDS, rig
+from tests.test_codegen import chk_ops
+from tests.toolchains import need, ran
+
+P = Project()
+runner = CliRunner()
+ENTRY = LAWS["adaptive"]
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    # the default law: no law= given
+    return {loaded: export_c(P, loaded, "epid", date="2000-01-01") for loaded in (False, True)}
+
+
+# ------------------------------------------------------------------ tier 1: the text
+
+
+def test_files_and_the_c_api_of_ctrl_h(nominal):
+    for ex, _ in nominal.values():
+        assert ex.info["params"].law == "adaptive"
+        assert {"epid_ctrl.h", "epid_ctrl.c", "epid_plant.h", "epid_plant.c", "sil_main.c",
+                "b2b_main.c", "b2b_input.txt", "Makefile", "startup_mps2.s", "mps2_an386.ld",
+                "README.md"} == set(ex.files)  # fmt: skip
+        for name, text in ex.files.items():
+            assert "${" not in text, name
+        h = re.sub(r"\s+", " ", ex.files["epid_ctrl.h"])
+        # the same API as the paper's ctrl.h (the harnesses and the firmware call these)
+        assert "} epid_ctrl_state;" in h and "#define EPID_LAW_ADAPTIVE 1" in h
+        assert "void epid_ctrl_init(epid_ctrl_state *s, uint16_t adc_pos);" in h
+        assert ("uint8_t epid_ctrl_step(epid_ctrl_state *s, uint16_t adc_pos, float ref_m, "
+                "uint16_t *dac_a, uint16_t *dac_b);") in h  # fmt: skip
+        for flag in ("EPID_FAULT_REF 1u", "EPID_FAULT_ADC_RAIL 2u", "EPID_FAULT_ADC_RANGE 4u",
+                     "EPID_FAULT_NOT_INIT 8u"):  # fmt: skip
+            assert flag in h, flag
+
+
+def test_the_controller_is_float32_only_and_needs_no_libm(nominal):
+    libm = r"\b(sqrt|fabs|exp|log|pow|floor|ceil|round|lround|fmin|fmax|sin|cos|tanh)f?\s*\("
+    for ex, _ in nominal.values():
+        for name in ("epid_ctrl.h", "epid_ctrl.c"):
+            code = re.sub(r"/\*.*?\*/", "", ex.files[name], flags=re.S)
+            assert not re.search(r"\bdouble\b", code), name
+            assert "math.h" not in code and "malloc" not in code, name
+            assert not re.search(libm, code), (name, re.search(libm, code))
+            for lit in re.findall(r"(?<![\w.])\d+\.\d*(?:e[-+]?\d+)?[fF]?", code):
+                assert lit.endswith("f"), (name, lit)
+
+
+def test_every_constant_is_the_reference_float32_with_its_source(nominal):
+    for loaded, (ex, _) in nominal.items():
+        params = ex.info["params"]
+        k = params.float32_constants()
+        text = ex.files["epid_ctrl.c"]
+        # each literal with the comment before it (its meaning, value and source)
+        found = dict(re.findall(r"static const float (\w+) = ([^;]+);", text))
+        for name, (key, _ctype, _doc, src) in cad.C_NAMES.items():
+            assert np.float32(float(found[name][:-1])) == k[key], name
+            block = text[: text.index(f"static const float {name} =")].rsplit("*/", 2)[-2]
+            if src is None:
+                assert "the law's default (epid/laws/adaptive.py" in block, name
+            else:
+                section = src[0]
+                if section == "friction":
+                    section = f"friction.{'loaded' if loaded else 'unloaded'}"
+                assert f"from [{section}] {src[1]} = " in block, name
+        # the knots and the prior (the twin's jumps, epid/laws/twin.py) as arrays
+        knots = re.search(r"KNOTS\[(\d+)\] = \{([^}]*)\}", text)
+        assert int(knots.group(1)) == len(k["knots"])
+        vals = [np.float32(float(v.strip()[:-1])) for v in knots.group(2).split(",")]
+        assert vals == [np.float32(v) for v in k["knots"]]
+        prior = re.search(r"PRIOR\[\d+\] = \{([^}]*)\}", text).group(1)
+        assert [int(v.strip()[:-1]) for v in prior.split(",")] == list(k["prior_code"])
+        # the F_s of the case reaches the C's comments from its section
+        assert f"[friction.{'loaded' if loaded else 'unloaded'}] F_s" in text
+
+
+def test_an_identified_value_reaches_the_c_with_its_source():
+    proj = P.updated("pressure", {"T_p": 0.12}, source="epid fit-step data/step.csv")
+    ex, _ = export_c(proj, False, "epid", python_run=False)
+    assert "[pressure] T_p = 0.12 (epid fit-step data/step.csv (" in ex.files["epid_ctrl.c"]
+    assert ex.info["params"].T_p == 0.12
+
+
+def test_the_readme_says_both_valves_and_the_law(nominal):
+    ex, _ = nominal[False]
+    text = ex.files["README.md"]
+    params = ex.info["params"]
+    assert "the adaptive law in C" in text and "Both may be non-zero at once" in text
+    assert "epid/laws/adaptive.py" in text and "| controller law | adaptive |" in text
+    assert f"{ENTRY.state_size(params)}" in text
+
+
+def test_the_state_size_is_the_headers_layout():
+    # ctrl_adaptive.h: 8 floats and a uint32 (36 B), 2 x NBUF uint16 (NBUF = n_delay + 1),
+    # 4 uint16 (8 B), one byte a knot, 9 uint8/int8; padded to 4. Nominal: theta = 10 ms =
+    # one sample, NBUF 2; 19 knots: 36 + 8 + 8 + 19 + 9 = 80 B (the footprint check
+    # measures the compiler's sizeof: test_figures)
+    params = AdaptiveParams.from_project(P, False)
+    assert params.n_delay == 1 and len(params.knots) == 19
+    assert ENTRY.state_size(params) == 80
+    # 4 samples of dead time (theta = 40 ms, the most the C holds): NBUF 5, 92 B
+    slow = AdaptiveParams.from_project(P.updated("pressure", {"theta": 0.04}, source="t"), False)
+    assert slow.n_delay == 4 and ENTRY.state_size(slow) == 92
+
+
+# ------------------------------------------------------------ the b2b input's coverage
+
+
+def test_the_b2b_input_covers_every_phase(nominal):
+    for ex, _ in nominal.values():
+        params = ex.info["params"]
+        cov = law.coverage(params, chk_ops(ex))
+        assert cov.missing == [], cov.text
+        for key in law.REQUIRED:
+            assert cov.counts[key] > 0, key
+        # the sequences alone cover every phase, whatever the closed loop did
+        alone = law.coverage(params, law.sequences(params))
+        assert alone.missing == [], alone.text
+
+
+def test_coverage_says_what_a_sequence_misses():
+    # a piston held still never runs away, so the brake guard never ends a SUS: the
+    # coverage of the held sequence alone must name it (a coverage that cannot fail is no
+    # check); the runaway sequence has it
+    params = AdaptiveParams.from_project(P, False)
+    held = law.coverage(params, law.held_ops(params))
+    assert "guard_brakes" in held.missing and held.counts["knob_ends"] > 0
+    runaway = law.coverage(params, law.runaway_ops(params))
+    assert runaway.counts["guard_brakes"] > 0
+    assert law.coverage(params, [("I", 1024)]).missing == list(law.REQUIRED)
+
+
+# ------------------------------------------------------------------------ faults
+
+
+def test_fault_scenarios_strike_in_every_phase():
+    params = AdaptiveParams.from_project(P, True)
+    scen = law.fault_scenarios(params)
+    labels = [s[0] for s in scen]
+    assert not [x for x in labels if "not reached" in x]
+    for ph in law.PHASE_NAMES:
+        for what in ("ref NaN", "ADC at 4095"):
+            assert f"{what} in {ph}" in labels and f"{what} in {ph}, latched" in labels
+        assert f"re-init after a fault in {ph}" in labels
+    # on the reference: the step before the fault is in the named phase, and there the law
+    # drives at least one valve in PRE, SUS and BRK; at the fault both are vented with the flag
+    for label, ops, idx, flag in scen:
+        if "latched" in label or "re-init" in label or " in " not in label:
+            continue
+        phase = label.rsplit(" in ", 1)[1]
+        c = AdaptiveController(params)
+        out = []
+        for op in ops:
+            if op[0] == "I":
+                c.init(op[1])
+                continue
+            out.append(c.step(op[1], op[2]))
+            if len(out) == idx:
+                assert law.PHASE_NAMES[c.phase] == phase, label
+        a, b, f = out[idx]
+        assert f & flag == flag and a == 0 and b == 0, label
+        if phase != "HOLD":
+            assert out[idx - 1][0] > 0 or out[idx - 1][1] > 0, label
+    # the common scenarios (before init, ADC stuck, beyond the stroke) come first
+    common = " | ".join(s[0] for s in chk.fault_scenarios(params))
+    assert "step before init" in common and "ADC stuck at 0" in common
+
+
+# --------------------------------------------------------- tier 2: compile and run
+
+
+@pytest.fixture(scope="module")
+def verdicts(nominal):
+    return {
+        loaded: chk.run_checks(
+            ex.files, P, traj, ex.info["params"], "epid", "loaded" if loaded else "unloaded"
+        )  # fmt: skip
+        for loaded, (ex, traj) in nominal.items()
+    }
+
+
+@pytest.mark.parametrize("loaded", [False, True])
+def test_every_check_passes(verdicts, loaded):
+    v = verdicts[loaded]
+    assert [c.name for c in v.checks] == [
+        "back-to-back", "SIL", "PIL", "strict gcc", "strict clang", "strict arm-none-eabi-gcc",
+        "cppcheck", "sanitizers", "faults", "footprint",
+    ]  # fmt: skip
+    for c in v.checks:
+        assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
+        assert (c.passed is None) == bool(c.missing), c.name
+    ran(v.checks)
+
+
+@pytest.mark.parametrize("loaded", [False, True])
+def test_figures(verdicts, nominal, loaded):
+    checks = verdicts[loaded].checks
+    ran(checks, ("back-to-back", "PIL", "SIL", "faults", "footprint"))
+    v = {c.name: c for c in checks}
+    ex, traj = nominal[loaded]
+    params = ex.info["params"]
+    own = sum(op[0] == "S" for op in law.sequences(params))
+    for name in ("back-to-back", "PIL"):
+        vals = v[name].values
+        # bit-identical: every DAC count and fault flag of the closed loop (16 s at 10 ms)
+        # and of the law's own sequences
+        assert vals["match"] == 1.0 and vals["max_diff"] == 0 and vals["fault_flags_equal"]
+        assert vals["samples"] == len(traj.t) + own
+        assert vals["modes_missing"] == [] and "brake guard" in v[name].figure
+    assert v["SIL"].values["rms_position_diff"] == 0.0
+    assert v["faults"].values["failed"] == [] and "HOLD, PRE, SUS, BRK" in v["faults"].figure
+    assert "both valves at once allowed" in v["faults"].figure
+    fp = v["footprint"].values
+    # the registry's limits (4096, 96) are printed beside the figures
+    assert (fp["text_max"], fp["state_max"]) == ENTRY.footprint
+    assert "of 4096 B max" in v["footprint"].figure and "of 96 B max" in v["footprint"].figure
+    assert fp["state"] == ENTRY.state_size(params)  # the compiler's sizeof, the layout's
+
+
+def test_back_to_back_catches_a_wrong_constant(nominal, tmp_path):
+    need("make")
+    ex, traj = nominal[False]
+    params = ex.info["params"]
+    files = dict(ex.files)
+    slope = re.search(r"SLOPE = ([^;]+);", files["epid_ctrl.c"]).group(1)
+    wrong = f"{1.01 * float(slope[:-1])!r}f"
+    files["epid_ctrl.c"] = files["epid_ctrl.c"].replace(f"SLOPE = {slope};", f"SLOPE = {wrong};")
+    for n, text in files.items():
+        (tmp_path / n).write_text(text)
+    c = chk.check_b2b(tmp_path, params, b2b_ops(P, traj, params))
+    assert c.passed is False and c.values["match"] < 1.0
+
+
+@pytest.mark.parametrize(("seed", "loaded"), [(CI_SEEDS[0], False), (CI_SEEDS[7], True)])
+def test_back_to_back_bit_exact_on_a_rig(seed, loaded, tmp_path):
+    # a rig of the family (CI seeds 5000-5009) as the controller's project and the plant:
+    # its moves (epid.rigloop.experiment) in closed loop, then the law's sequences
+    need("make")
+    r = rig(seed)
+    exp, cfg = experiment(r, loaded)
+    ex, traj = export_c(r.project(), loaded, "epid", experiment=exp, plant_config=cfg)
+    params = ex.info["params"]
+    assert params.theta == r.valve_delay
+    for n, text in ex.files.items():
+        (tmp_path / n).write_text(text)
+    c = chk.check_b2b(tmp_path, params, b2b_ops(r.project(), traj, params))
+    assert c.passed, c.figure
+    assert c.values["match"] == 1.0 and c.values["max_diff"] == 0
+    assert c.values["modes_missing"] == []
+    assert c.values["samples"] == len(traj.t) + sum(op[0] == "S" for op in law.sequences(params))
+
+
+# ------------------------------------------------------------------------- the CLI
+
+
+def test_the_cli_default_is_the_adaptive_law_and_law_paper_keeps_the_papers(tmp_path):
+    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "a"), "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["law"] == "adaptive"
+    assert "#define EPID_LAW_ADAPTIVE 1" in (tmp_path / "a" / "epid_ctrl.h").read_text()
+    r = runner.invoke(app, ["export-c", "--law", "paper", "--out", str(tmp_path / "p")])
+    assert r.exit_code == 0, r.output
+    h = (tmp_path / "p" / "epid_ctrl.h").read_text()
+    assert "#define EPID_LAW_IMPROVED 0" in h and "--law paper" in h
+    assert "K_R" in r.output and "paper" in r.output
+    r = runner.invoke(app, ["export-c", "--help"])
+    assert "default adaptive" in r.output and "paper" in r.output
+
+
+def test_simulate_square_runs_the_adaptive_law_by_default(tmp_path):
+    for extra, name in (((), "adaptive"), (("--law", "paper"), "paper")):
+        out = tmp_path / f"sq_{name}.csv"
+        r = runner.invoke(app, ["simulate", "square", "--duration", "2", "--out", str(out),
+                                "--json", *extra])  # fmt: skip
+        assert r.exit_code == 0, r.output
+        data = json.loads(r.stdout)
+        assert data["truth"]["controller"]["law"] == name, data["truth"]["controller"]
