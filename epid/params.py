@@ -18,7 +18,8 @@ Sections (see the dataclasses for every key, unit, range and default)::
     [friction.loaded]     the same with the load block on the slider (Figure 5b)
     [controller.unloaded] I-PD gains by the damping optimum, Eq. 15
     [controller.loaded]
-    [target]              the microcontroller's budget for the controller (footprint check)
+    [target]              the microcontroller's budget for the controller (footprint and
+                          instructions checks)
     [columns]             role = column name (or 0-based index) of the user's logs, and
     [columns.units]       role = unit of that column (V, mm, bar, ...)
     [sources]             "section.key" = "where the value came from", and
@@ -226,7 +227,9 @@ class Target:
     """The microcontroller's budget for the exported controller (``epid export-c --check``).
 
     0 means the law's default limit (:func:`epid.codegen.check.law_footprint`: 1536 B of
-    text and 64 B of state for the paper's and the improved law).
+    text and 64 B of state for the paper's and the improved law;
+    :func:`epid.codegen.cycles.instruction_limit`: 150, 250 and 300 instructions a step for
+    the paper's, the improved and the adaptive law).
     """
 
     # up to 16 MiB of flash and 1 MiB of RAM
@@ -234,6 +237,11 @@ class Target:
         0.0, "byte", "most flash (text) for the controller, 0: the law's", 0.0, 16 * 2**20, EPID
     )
     state_max: float = _p(0.0, "byte", "most RAM for its state, 0: the law's", 0.0, 2.0**20, EPID)
+    # a step of 10 ms on a 1 GHz core is 10^7 instructions
+    instructions_max: float = _p(
+        0.0, "1", "most instructions of one step (worst case, callgrind), 0: the law's", 0.0,
+        1e7, EPID,
+    )  # fmt: skip
 
 
 # section name in the file -> (attribute of Project, dataclass, default instance)

@@ -117,10 +117,10 @@ def test_export_check_prints_what_ran_and_what_to_install(monkeypatch, tmp_path)
     assert r.exit_code == 0, r.output
     last = r.stdout.strip().splitlines()[-1]  # the last line of the result
     # back-to-back, SIL, strict gcc, sanitizers, faults ran; PIL, clang, arm gcc, cppcheck,
-    # footprint need the optional packages
+    # footprint, instructions need the optional packages
     assert last == (
-        "checks (unloaded): 5 passed, 5 not run (install: apt-get install gcc-arm-none-eabi "
-        "libnewlib-arm-none-eabi qemu-system-arm clang cppcheck)"
+        "checks (unloaded): 5 passed, 6 not run (install: apt-get install gcc-arm-none-eabi "
+        "libnewlib-arm-none-eabi qemu-system-arm clang cppcheck valgrind)"
     )
     assert "all passed" not in r.output
 
@@ -132,7 +132,7 @@ def test_require_all_turns_not_run_into_failure(monkeypatch, tmp_path):
     assert r.exit_code == 1
     d = json.loads(r.stdout)
     assert d["check"]["ok"] is False and d["check"]["passed"] is True
-    assert d["check"]["summary"].startswith("5 passed, 5 not run (install: apt-get install ")
+    assert d["check"]["summary"].startswith("5 passed, 6 not run (install: apt-get install ")
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "d"), "--require-all"])
     assert r.exit_code == 2 and "--require-all needs --check" in r.output
 
@@ -149,9 +149,10 @@ def test_project_limit_fails_the_export(tmp_path):
     assert "1 failed (footprint)" in r.stdout.strip().splitlines()[-1]
 
 
+@pytest.mark.parametrize("key", ["text_max", "instructions_max"])
 @pytest.mark.parametrize("bad", ["-1", '"big"'])
-def test_target_limits_are_checked(tmp_path, bad):
+def test_target_limits_are_checked(tmp_path, bad, key):
     proj = tmp_path / "epid.toml"
-    proj.write_text(f"[target]\ntext_max = {bad}\n")
+    proj.write_text(f"[target]\n{key} = {bad}\n")
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--project", str(proj)])
-    assert r.exit_code == 1 and "[target] text_max" in r.output
+    assert r.exit_code == 1 and f"[target] {key}" in r.output
