@@ -216,7 +216,7 @@ def test_every_check_passes(case, request):
     names = [c.name for c in v.checks]
     assert names == ["back-to-back", "SIL", "PIL", "strict gcc", "strict clang",
                      "strict arm-none-eabi-gcc", "cppcheck", "sanitizers", "faults",
-                     "footprint"]  # fmt: skip
+                     "footprint", "instructions"]  # fmt: skip
     for c in v.checks:
         assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
         assert (c.passed is None) == bool(c.missing), c.name
@@ -234,6 +234,9 @@ def test_figures_meet_the_issue(case, request):
     assert v["SIL"].values["rms_position_diff"] <= 0.5e-3
     assert v["SIL"].values["max_settled_diff"] <= 1.0
     assert v["footprint"].values["text"] < 1536 and v["footprint"].values["state"] < 64
+    ran(checks, ("instructions",))
+    # issue 10: at most 300 instructions a step at worst (the paper's law: 101, README)
+    assert v["instructions"].values["worst"] <= 300
 
 
 def test_back_to_back_catches_a_wrong_constant(unloaded, tmp_path):

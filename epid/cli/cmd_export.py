@@ -78,7 +78,9 @@ def export_c_cmd(
 
     --check ends with one line, e.g. "8 passed, 2 not run (install: apt-get install clang
     cppcheck)"; --require-all makes a check not run fail. The footprint limits are the law's
-    (1536 B text, 64 B state) unless the project's [target] text_max / state_max set them.
+    (1536 B text, 64 B state) unless the project's [target] text_max / state_max set them;
+    the instructions check's (the worst step under callgrind: 150 for the paper's law, 250
+    for the improved) unless [target] instructions_max sets it.
 
     Example: epid export-c --loaded --law improved --out ctrl-loaded --check
     """

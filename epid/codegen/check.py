@@ -27,6 +27,12 @@ faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, AD
 footprint       the controller object for the Cortex-M4F: text and state at most the limits
                 of :func:`footprint_limits` (the law's default, 1536 B / 64 B for the paper's
                 and the improved law, or the project's ``[target]``), printed beside them
+instructions    every ``NAME_ctrl_step`` call of the b2b sequence and a ladder of moves
+                counted on its own (host gcc -O2 under valgrind's callgrind): the worst at
+                most the law's limit (150 / 250 / 300 for the paper's / improved / adaptive
+                law, or ``[target] instructions_max``), printed beside it with the median,
+                the worst step's phase and functions, and the Cortex-M4F -Os count (qemu)
+                (:mod:`epid.codegen.cycles`)
 ==============  =============================================================================
 
 A :class:`Verdict` says what ran: :meth:`Verdict.summary` is the one line every output
