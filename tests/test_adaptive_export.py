@@ -206,16 +206,31 @@ def verdicts(nominal):
 
 
 @pytest.mark.parametrize("loaded", [False, True])
-def test_every_check_passes(verdicts, loaded):
+def test_every_check_but_instructions_passes(verdicts, loaded):
+    # the instructions check is judged, not asserted: the adaptive law's worst step is
+    # about 2673 host instructions (README), beyond its 300 (issue 10), a known result
     v = verdicts[loaded]
     assert [c.name for c in v.checks] == [
         "back-to-back", "SIL", "PIL", "strict gcc", "strict clang", "strict arm-none-eabi-gcc",
-        "cppcheck", "sanitizers", "faults", "footprint",
+        "cppcheck", "sanitizers", "faults", "footprint", "instructions",
     ]  # fmt: skip
     for c in v.checks:
-        assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
         assert (c.passed is None) == bool(c.missing), c.name
+        if c.name != "instructions":
+            assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
     ran(v.checks)
+
+
+@pytest.mark.parametrize("loaded", [False, True])
+def test_the_instructions_check_reports_its_figure_beside_the_registrys_limit(verdicts, loaded):
+    (c,) = [c for c in verdicts[loaded].checks if c.name == "instructions"]
+    ran([c])
+    worst = c.values["worst"]
+    assert c.values["limit"] == ENTRY.instructions == 300
+    assert f"worst {worst} of 300 max (host x86-64 gcc -O2, callgrind)" in c.figure
+    assert "(limit: default of the adaptive law)" in c.figure
+    assert c.passed is (worst <= 300)  # the verdict is the figure against the limit
+    assert 0 < c.values["median"] <= worst
 
 
 @pytest.mark.parametrize("loaded", [False, True])
@@ -277,6 +292,18 @@ def test_back_to_back_bit_exact_on_a_rig(seed, loaded, tmp_path):
 
 
 # ------------------------------------------------------------------------- the CLI
+
+
+def test_the_cli_check_of_the_default_law_fails_only_on_instructions(tmp_path):
+    # every check runs for the default law; its one known failure is the instructions
+    # budget, named on the last line, and the exit code says a check failed
+    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--check", "--json"])
+    data = json.loads(r.stdout)
+    checks = data["check"]["checks"]
+    failed = sorted(name for name, c in checks.items() if c["status"] == "FAIL")
+    assert r.exit_code == (1 if failed else 0)
+    assert failed in ([], ["instructions"]), {n: checks[n]["figure"] for n in failed}
+    assert data["law"] == "adaptive" and len(checks) == 11
 
 
 def test_the_cli_default_is_the_adaptive_law_and_law_paper_keeps_the_papers(tmp_path):

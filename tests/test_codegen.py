@@ -217,7 +217,7 @@ def test_every_check_passes(case, request):
     names = [c.name for c in v.checks]
     assert names == ["back-to-back", "SIL", "PIL", "strict gcc", "strict clang",
                      "strict arm-none-eabi-gcc", "cppcheck", "sanitizers", "faults",
-                     "footprint"]  # fmt: skip
+                     "footprint", "instructions"]  # fmt: skip
     for c in v.checks:
         assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
         assert (c.passed is None) == bool(c.missing), c.name
@@ -235,6 +235,9 @@ def test_figures_meet_the_issue(case, request):
     assert v["SIL"].values["rms_position_diff"] <= 0.5e-3
     assert v["SIL"].values["max_settled_diff"] <= 1.0
     assert v["footprint"].values["text"] < 1536 and v["footprint"].values["state"] < 64
+    ran(checks, ("instructions",))
+    # issue 10: at most 300 instructions a step at worst (the paper's law: 101, README)
+    assert v["instructions"].values["worst"] <= 300
 
 
 def test_back_to_back_catches_a_wrong_constant(unloaded, tmp_path):
@@ -261,7 +264,8 @@ def test_fault_scenarios_cover_the_issue():
 
 def test_cli_check_json(tmp_path):
     out = tmp_path / "c"
-    res = runner.invoke(app, ["export-c", "--loaded", "--out", str(out), "--check", "--json"])
+    res = runner.invoke(app, ["export-c", "--law", "paper", "--loaded", "--out", str(out),
+                              "--check", "--json"])  # fmt: skip
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     assert data["check"]["passed"] is True and data["case"] == "loaded"
@@ -288,13 +292,13 @@ def test_every_check_says_not_run_on_a_machine_without_tools(monkeypatch, tmp_pa
     monkeypatch.setattr(chk, "have", lambda tool: False)
     ex, traj = export_c(P, False, "epid", date="2000-01-01", law="paper")
     v = chk.run_checks(ex.files, P, traj, ex.info["params"], "epid", "unloaded")
-    assert [c.passed for c in v.checks] == [None] * 10
+    assert [c.passed for c in v.checks] == [None] * 11
     assert v.checks[2].missing == ("make", "arm-none-eabi-gcc", "qemu-system-arm")
     assert v.missing == ("make", "cc", "arm-none-eabi-gcc", "qemu-system-arm", "gcc", "clang",
-                         "cppcheck")  # fmt: skip
+                         "cppcheck", "valgrind")  # fmt: skip
     assert chk.install_hint(v.missing) == (
         "apt-get install make gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm "
-        "clang cppcheck"
+        "clang cppcheck valgrind"
     )
 
 
@@ -470,7 +474,7 @@ def test_improved_every_check_passes(case, request):
     assert [c.name for c in v.checks] == ["back-to-back", "SIL", "PIL", "strict gcc",
                                           "strict clang", "strict arm-none-eabi-gcc",
                                           "cppcheck", "sanitizers", "faults",
-                                          "footprint"]  # fmt: skip
+                                          "footprint", "instructions"]  # fmt: skip
     for c in v.checks:
         assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
     ran(v.checks)

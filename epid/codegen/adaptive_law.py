@@ -30,7 +30,7 @@ from epid.codegen.check import Coverage
 
 __all__ = [
     "PHASE_NAMES", "REQUIRED", "coverage", "fault_scenarios", "held_ops", "moving_ops",
-    "readme_rows", "runaway_ops", "sequences", "state_bytes",
+    "phase_of", "readme_rows", "runaway_ops", "sequences", "state_bytes", "step_note",
 ]  # fmt: skip
 
 #: The law's phases by their number (``AdaptiveController.phase``).
@@ -235,6 +235,25 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
         f"{learned} jumps learned, {reinits} re-init after learning"
     )
     return Coverage(counts, REQUIRED, text, {}, units)
+
+
+# ------------------------------------------------------------- what a step did
+
+
+def phase_of(c: Any) -> str:
+    """The phase (:data:`PHASE_NAMES`) the adaptive law's reference controller ``c`` is in."""
+    return PHASE_NAMES[c.phase]
+
+
+def step_note(before: str, after: str, c: Any) -> str:
+    """What a step from phase ``before`` to ``after`` did beyond that: the end of a jump
+    (its table learned and the next jump decided) or the brake guard (SUS while the
+    filtered speed toward the target exceeds v_min)."""
+    if before == "BRK" and after != "BRK":
+        return ": jump ended, learned, next decided"
+    if before == "SUS" and c.dir * float(c.vf) > float(c.k["v_min"]):
+        return ": brake guard"
+    return ""
 
 
 # --------------------------------------------------------------------------- faults

@@ -5,11 +5,14 @@ missing); :func:`run_checks` runs them all in a temporary copy of the folder (th
 folder gets no build products) and returns a :class:`Verdict`.
 
 ==============  =============================================================================
-back-to-back    the C controller (host gcc) and :class:`epid.controller.IPDController` fed the
-                same sensor sequence (a closed-loop run that saturates and switches valves):
-                identical DAC counts on >= 99.9 % of the samples, never > 1 count apart.
-                Improved law: a preload-learning sequence follows the closed-loop one, and
-                the input must cover MOVE, HOLD and the creep preload, pulse and brake
+back-to-back    the C controller (host gcc) and the law's Python reference (its registry
+                entry, :mod:`epid.laws.registry`) fed the same sensor sequence (a closed-loop
+                run that saturates and switches valves): identical DAC counts on >= 99.9 %
+                of the samples, never > 1 count apart. The law's own sequences follow the
+                closed-loop one, and the input must cover what its entry's ``coverage``
+                requires (improved: MOVE, HOLD, the creep preload, pulse and brake;
+                adaptive: HOLD, PRE, SUS ended by the brake guard and by the knob, BRK,
+                learning, a re-init after it)
 SIL             the C closed loop (controller + C plant) against ``epid.sim.closedloop``:
                 position within 0.5 mm RMS, the same settled position (tail mean) to one ADC
                 count per step, overshoot / settling time / steady-state error within 5 %
@@ -21,12 +24,20 @@ strict          no warning under -std=c99 -Wall -Wextra -Wpedantic -Wconversion
                 -fsanitize=address,undefined (and its output unchanged)
 faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, ADC beyond
                 the stroke, step before init: outputs in range, both valves vented and the
-                right flag latched until init; C and Python agree on every output.
-                Improved law: also a NaN reference and an ADC rail in HOLD and in each
-                part of a creep cycle (vent, preload, pulse, brake), and a re-init after it
+                right flag latched until init; C and Python agree on every output; and
+                the law's own (its registry entry's ``faults``): a NaN reference and an
+                ADC rail in every phase of the law (the improved law's HOLD and creep
+                parts, the adaptive law's HOLD, PRE, SUS, BRK), latched, a re-init after
 footprint       the controller object for the Cortex-M4F: text and state at most the limits
-                of :func:`footprint_limits` (the law's default, 1536 B / 64 B for the paper's
-                and the improved law, or the project's ``[target]``), printed beside them
+                of :func:`footprint_limits` (the law's registry entry: 1536 B / 64 B for the
+                paper's and the improved law, 4096 B / 96 B for the adaptive law; or the
+                project's ``[target]``), printed beside them
+instructions    every ``NAME_ctrl_step`` call of the b2b sequence and a ladder of moves
+                counted on its own (host gcc -O2 under valgrind's callgrind): the worst at
+                most the law's limit (its registry entry: 150 / 250 / 300 for the paper's /
+                improved / adaptive law; or ``[target] instructions_max``), printed beside
+                it with the median, the worst step's phase and functions, and the
+                Cortex-M4F -Os count (qemu) (:mod:`epid.codegen.cycles`)
 ==============  =============================================================================
 
 A :class:`Verdict` says what ran: :meth:`Verdict.summary` is the one line every output
@@ -81,6 +92,7 @@ TOOL_PACKAGES = {
     "arm-none-eabi-gcc": ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi"),
     "qemu-system-arm": ("qemu-system-arm",),
     "cppcheck": ("cppcheck",),
+    "valgrind": ("valgrind",),
 }
 
 
@@ -763,6 +775,54 @@ def check_footprint(work: Path, prefix: str, limits: FootprintLimits | None = No
     return _guard(name, go)
 
 
+def check_instructions(
+    work: Path,
+    params: Any,
+    ops: list[tuple],
+    prefix: str,
+    limit: Any = None,
+    project: Any = None,
+    loaded: bool = False,
+) -> Check:
+    """The instructions of every ``NAME_ctrl_step`` call on ``ops`` (host gcc -O2 under
+    callgrind, :mod:`epid.codegen.cycles`), and with ``project`` on the ladder of moves of
+    :func:`~epid.codegen.cycles.worst_path_ops` after them: the worst at most ``limit`` (an
+    :class:`~epid.codegen.cycles.InstructionLimit`, default the project's or the law's,
+    :func:`~epid.codegen.cycles.instruction_limit`), printed beside it
+    with the median, the worst step's phase and its functions; the Cortex-M4F -Os count
+    (qemu) beside it where arm-none-eabi-gcc and qemu-system-arm exist."""
+    from epid.codegen import cycles
+
+    name = "instructions"
+    limit = limit or cycles.instruction_limit(getattr(params, "law", "paper"), project)
+    if skipped := not_run(name, "gcc", "valgrind"):
+        return skipped
+
+    def go() -> Check:
+        n_b2b = sum(op[0] == "S" for op in ops)
+        seq = ops + (cycles.worst_path_ops(project, loaded, params) if project else [])
+        (work / "cycles_main.c").write_text(cycles.driver_source(prefix, seq))
+        n = sum(op[0] == "S" for op in seq)
+        host = cycles.host_counts(work, prefix, n)
+        phase = cycles.step_phases(params, seq)[host.worst_step]
+        if host.worst_step >= n_b2b:
+            phase += f"; ladder step {host.worst_step - n_b2b}"
+        target, why = None, ""
+        if lacking := [t for t in ("arm-none-eabi-gcc", "qemu-system-arm") if not have(t)]:
+            why = f"{', '.join(lacking)} not installed"
+        else:
+            target = cycles.target_counts(work, prefix, n)
+        v = {**host.to_dict(), "worst_phase": phase, "limit": limit.limit}
+        units = {**host.units(), "limit": "instruction"}
+        if target is not None:
+            v["cortex_m4"] = target.to_dict()
+            units.update({f"cortex_m4.{k}": u for k, u in target.units().items()})
+        fig = cycles.instructions_figure(host, limit, phase, target, why)
+        return Check(name, host.worst <= limit.limit, fig, v, units)
+
+    return _guard(name, go)
+
+
 # --------------------------------------------------------------------------- driver
 
 
@@ -789,4 +849,6 @@ def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, pref
         checks.append(check_faults(work, params))
         limits = footprint_limits(getattr(params, "law", "paper"), project)
         checks.append(check_footprint(work, prefix, limits))
+        loaded = case.startswith("loaded")  # the case: "loaded" or "unloaded" (and -law)
+        checks.append(check_instructions(work, params, ops, prefix, project=project, loaded=loaded))
     return Verdict(case, checks)

@@ -18,7 +18,7 @@ from epid.codegen.check import Coverage
 
 __all__ = [
     "B2B_PHASES", "FAULT_PHASES", "PHASES", "coverage", "fault_scenarios", "learning_ops",
-    "mode_coverage", "relaunch_ops", "sequences", "settle_ops",
+    "mode_coverage", "phase_of", "relaunch_ops", "sequences", "settle_ops",
 ]  # fmt: skip
 
 
@@ -128,7 +128,8 @@ PHASES = ("MOVE", "HOLD", "vent", "preload", "pulse", "brake")
 B2B_PHASES = ("MOVE", "HOLD", "preload", "pulse", "brake")
 
 
-def _phase(c: Any) -> str:
+def phase_of(c: Any) -> str:
+    """The phase (:data:`PHASES`) the improved law's reference controller ``c`` is in."""
     from epid.controller import MODE_HOLD, MODE_MOVE
 
     if c.mode == MODE_MOVE:
@@ -158,7 +159,7 @@ def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
             continue
         before = c.u_learn
         c.step(op[1], float(np.float32(op[2])))
-        ph = _phase(c)
+        ph = phase_of(c)
         counts[ph] += 1
         if ph == "preload" and c.phase_n == params.n_vent + 1:  # this step decided
             decisions += 1
@@ -209,7 +210,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
         for _ in range(n):
             ops.append(("S", adc0, ref))
             c.step(adc0, ref)
-            if _phase(c) == phase and (phase != "vent" or c.phase_n > 1):
+            if phase_of(c) == phase and (phase != "vent" or c.phase_n > 1):
                 break
         else:  # the phase never came: a scenario that fails (named) rather than none
             out.append((f"{phase}: not reached", ops, len(ops) - 2, -1))

@@ -72,6 +72,8 @@ class Law:
     state_bytes : int|str  sizeof the C state on the Cortex-M4F [byte], or
                            ``"module:function"(params) -> int`` where it depends on them
     footprint : tuple      default (text, state) limits [byte] of the footprint check
+    instructions : int     default limit of the instructions check: the most instructions
+                           of one step at worst (host gcc -O2, callgrind)
     valves : str           :data:`VALVES_ONE` or :data:`VALVES_BOTH`
     validate : str         ``"module:function"(params)``: UsageError unless the C can hold
                            them ("" for none)
@@ -82,6 +84,11 @@ class Law:
     faults : str           ``"module:function"(params) -> scenarios``: faults in every phase
                            of the law, beyond the common ones ("" for none)
     phases : tuple         the law's phases, named in the fault check's figure
+    phase_of : str         ``"module:function"(controller) -> str``: the phase the
+                           reference controller is in (the instructions check names the
+                           worst step's); "" for a law of one phase (its ``phases[0]``)
+    step_note : str        ``"module:function"(before, after, controller) -> str``: what
+                           a step did beyond its phases (": brake guard"); "" for none
     action : str           the controller attribute holding the action u_c [V] for the
                            closed loop's ``u_c`` column ("" for none: the column is 0)
     """
@@ -96,12 +103,15 @@ class Law:
     readme: str
     state_bytes: int | str
     footprint: tuple[int, int]
+    instructions: int
     valves: str = VALVES_ONE
     validate: str = ""
     sequences: str = ""
     coverage: str = ""
     faults: str = ""
     phases: tuple[str, ...] = ()
+    phase_of: str = ""
+    step_note: str = ""
     action: str = ""
 
     def make_params(self, project: Any, loaded: bool, **overrides: Any) -> Any:
@@ -117,6 +127,10 @@ class Law:
         if isinstance(self.state_bytes, int):
             return self.state_bytes
         return int(resolve(self.state_bytes)(params))
+
+    def phase_name(self, controller: Any) -> str:
+        """The phase ``controller`` (this law's reference) is in."""
+        return self.call("phase_of", controller) if self.phase_of else self.phases[0]
 
     def call(self, what: str, *args: Any) -> Any:
         """Call the function of field ``what`` (None when the law has none)."""
@@ -140,11 +154,14 @@ LAWS: dict[str, Law] = {
             readme="epid.codegen.adaptive_law:readme_rows",
             state_bytes="epid.codegen.adaptive_law:state_bytes",
             footprint=(4096, 96),  # the lead sets these; (4096, 96) for now
+            instructions=300,  # issue 10 (its worst step is about 2673: README)
             valves=VALVES_BOTH,
             sequences="epid.codegen.adaptive_law:sequences",
             coverage="epid.codegen.adaptive_law:coverage",
             faults="epid.codegen.adaptive_law:fault_scenarios",
             phases=("HOLD", "PRE", "SUS", "BRK"),
+            phase_of="epid.codegen.adaptive_law:phase_of",
+            step_note="epid.codegen.adaptive_law:step_note",
         ),
         Law(
             name="paper",
@@ -157,8 +174,9 @@ LAWS: dict[str, Law] = {
             readme=f"{_IPD}:readme_rows",
             state_bytes=20,
             footprint=(1536, 64),
+            instructions=150,  # its worst 101 on the paper's drive (README) and ~40 %
             validate=f"{_IPD}:validate",
-            phases=("MOVE",),
+            phases=("I-PD",),
             action="u",
         ),
         Law(
@@ -173,11 +191,13 @@ LAWS: dict[str, Law] = {
             readme=f"{_IPD}:readme_rows",
             state_bytes=48,
             footprint=(1536, 64),
+            instructions=250,  # its worst 177 on the paper's drive (README) and ~40 %
             validate=f"{_IPD}:validate",
             sequences="epid.codegen.improved_law:sequences",
             coverage="epid.codegen.improved_law:coverage",
             faults="epid.codegen.improved_law:fault_scenarios",
             phases=("MOVE", "HOLD", "vent", "preload", "pulse", "brake"),
+            phase_of="epid.codegen.improved_law:phase_of",
             action="u",
         ),
     )
