@@ -144,6 +144,12 @@ def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     return Sentence(text, s.stable)
 
 
+def _failed_checks(result: Any) -> str:
+    """`` (instructions)``: the checks that failed an export stage (none for other stages)."""
+    names = [c.name for c in getattr(result, "checks", ()) if c.passed is False]
+    return f" ({', '.join(names)})" if names else ""
+
+
 def summary(res: ChainResult) -> Summary:
     """The report's first screen (module docstring for the verdict)."""
     controllers: list[Sentence] = []
@@ -190,7 +196,7 @@ def summary(res: ChainResult) -> Summary:
     counts = [f"{tally.passed} passed"]
     counts += [f"{len(tally.failed)} failed"] if tally.failed else []
     counts += [f"{len(tally.not_run)} not run"] if tally.not_run else []
-    failed = [s.name for s in res.stages if s.status == "failed"]
+    failed = [s.name + _failed_checks(s.result) for s in res.stages if s.status == "failed"]
     skipped = [s.name for s in res.stages if s.status == "skipped"]
     verdict += f" C checks: {', '.join(counts)}."
     if failed:

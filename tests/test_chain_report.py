@@ -79,3 +79,17 @@ def test_summary_is_rendered_first(tmp_path):
     html = render(Report("t", summary=summary(res), notes=["n"]))
     assert html.index("id='summary'") < html.index("<h2>Details") < html.index("<h3>Notes")
     assert "within the paper&#x27;s +/-1 mm" in html
+
+
+def test_a_failed_export_names_the_checks_that_failed_it(tmp_path):
+    # the adaptive law's instructions check fails its 300 (README): the verdict says which
+    # check failed the export stage, not only that the stage failed
+    checks = [chk.Check("SIL", True, ""),
+              chk.Check("instructions", False, "worst 2694 of 300 max")]  # fmt: skip
+    res = _result(tmp_path, {"adaptive law, unloaded": _loop(0.0, 0.2e-3, 1.0)}, checks)
+    res.stages = [Stage("export-c --check", None, "failed", "1 failed (instructions), 1 passed",
+                        result=res.exports["unloaded"])]  # fmt: skip
+    sm = summary(res)
+    assert sm.verdict.text.startswith("Failed: export-c --check (instructions). The adaptive ")
+    assert sm.verdict.text.endswith("C checks: 1 passed, 1 failed.") and sm.verdict.ok is False
+    assert sm.checks.text == "1 failed (unloaded: instructions), 1 passed."
