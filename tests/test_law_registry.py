@@ -35,7 +35,9 @@ def test_every_entry_resolves():
         assert flags == 0 and 0 <= a <= params.dac_max and 0 <= b <= params.dac_max
         for name in law.templates:
             assert templates.joinpath(name).is_file(), name
-        for field in ("values", "readme", "validate", "sequences", "coverage", "faults"):
+        assert law.phase_name(c) in law.phases
+        for field in ("values", "readme", "validate", "sequences", "coverage", "faults",
+                      "phase_of", "step_note"):  # fmt: skip
             ref = getattr(law, field)
             assert ref == "" or callable(reg.resolve(ref)), (law.name, field)
         assert law.valves in (reg.VALVES_ONE, reg.VALVES_BOTH)
@@ -45,6 +47,10 @@ def test_every_entry_resolves():
     # the lead's footprint limits: the I-PD laws 1536 B / 64 B, the adaptive law 4096 / 96
     assert reg.LAWS["adaptive"].footprint == (4096, 96)
     assert reg.LAWS["paper"].footprint == reg.LAWS["improved"].footprint == (1536, 64)
+    # the instructions check's limits: issue 10's 300 for the adaptive law; the I-PD laws'
+    # worst measured (101, 177 on the paper's drive, README) with about 40 % of margin
+    assert {n: law.instructions for n, law in reg.LAWS.items()} == {
+        "adaptive": 300, "paper": 150, "improved": 250}  # fmt: skip
 
 
 def test_an_unknown_law_names_the_choices():
