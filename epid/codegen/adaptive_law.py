@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage
+from epid.codegen.check import Coverage, faults_in_phase
 
 __all__ = [
     "PHASE_NAMES", "REQUIRED", "coverage", "fault_scenarios", "held_ops", "moving_ops",
@@ -281,15 +281,5 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
         else:
             out.append((f"{name}: not reached", ops, len(ops) - 2, -1))
             continue
-        i = len(ops) - 1  # the index of the next step (steps are ops minus the init)
-        good = [("S", adc0, ref)] * 5
-        for what, bad, flag in (
-            ("ref NaN", ("S", adc0, float("nan")), 1),
-            ("ADC at 4095", ("S", 4095, ref), 2),
-        ):
-            seq = [*ops, bad, *good]
-            out.append((f"{what} in {name}", seq, i, flag))
-            out.append((f"{what} in {name}, latched", seq, i + 5, flag))
-        seq = [*ops, ("S", adc0, float("nan")), ("I", adc0), *good]
-        out.append((f"re-init after a fault in {name}", seq, i + 1, 0))
+        out += faults_in_phase(ops, adc0, ref, name)
     return out

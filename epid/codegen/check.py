@@ -640,6 +640,26 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     return out
 
 
+def faults_in_phase(ops: list[tuple], adc: int, ref: float, where: str) -> list[tuple]:
+    """The fault scenarios of one phase of a law, after ``ops`` (an init and the steps that
+    left the law in that phase, the piston held at ``adc``, reference ``ref`` [m]): a NaN
+    reference and the ADC at 4095 at the next step (the flag expected there and 5 steps
+    later, latched), and a re-init after a fault (no flag). The laws' ``faults`` use it."""
+    i = len(ops) - 1  # the index of the next step (steps are ops minus the init)
+    good = [("S", adc, ref)] * 5
+    out = []
+    for what, bad, flag in (
+        ("ref NaN", ("S", adc, float("nan")), 1),  # epid.controller.FAULT_REF
+        ("ADC at 4095", ("S", 4095, ref), 2),  # FAULT_ADC_RAIL
+    ):
+        seq = [*ops, bad, *good]
+        out.append((f"{what} in {where}", seq, i, flag))
+        out.append((f"{what} in {where}, latched", seq, i + 5, flag))
+    seq = [*ops, ("S", adc, float("nan")), ("I", adc), *good]
+    out.append((f"re-init after a fault in {where}", seq, i + 1, 0))
+    return out
+
+
 def check_faults(work: Path, params: Any) -> Check:
     from epid.codegen.export import b2b_text
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage
+from epid.codegen.check import Coverage, faults_in_phase
 
 __all__ = [
     "B2B_PHASES", "FAULT_PHASES", "PHASES", "coverage", "fault_scenarios", "learning_ops",
@@ -215,17 +215,6 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
         else:  # the phase never came: a scenario that fails (named) rather than none
             out.append((f"{phase}: not reached", ops, len(ops) - 2, -1))
             continue
-        i = len(ops) - 1  # the index of the next step (steps are ops minus the init)
-        good = [("S", adc0, ref)] * 5
         where = f"{'CREEP ' if phase != 'HOLD' else ''}{phase}"
-        for what, bad, flag in (
-            ("ref NaN", ("S", adc0, float("nan")), 1),
-            ("ADC at 4095", ("S", 4095, ref), 2),
-        ):
-            seq = [*ops, bad, *good]
-            label = f"{what} in {where}"
-            out.append((label, seq, i, flag))
-            out.append((label + ", latched", seq, i + 5, flag))
-        seq = [*ops, ("S", adc0, float("nan")), ("I", adc0), *good]
-        out.append((f"re-init after a fault in {where}", seq, i + 1, 0))
+        out += faults_in_phase(ops, adc0, ref, where)
     return out
