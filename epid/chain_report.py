@@ -99,7 +99,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
 
 
 def _law_word(law: str) -> str:
-    return {"paper": "The paper's law", "improved": "The improved law"}.get(law, f"The {law} law")
+    return {"paper": "The paper's law"}.get(law, f"The {law} law")
 
 
 def _closed_loop_sentence(case: str, r: dict[str, Any]) -> tuple[Sentence, bool]:
@@ -142,6 +142,12 @@ def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
         )
         text += f"; sampled loop with the {theta} dead time: unstable as a linear loop{pm}."
     return Sentence(text, s.stable)
+
+
+def _failed_checks(result: Any) -> str:
+    """`` (instructions)``: the checks that failed an export stage (none for other stages)."""
+    names = [c.name for c in getattr(result, "checks", ()) if c.passed is False]
+    return f" ({', '.join(names)})" if names else ""
 
 
 def summary(res: ChainResult) -> Summary:
@@ -190,7 +196,7 @@ def summary(res: ChainResult) -> Summary:
     counts = [f"{tally.passed} passed"]
     counts += [f"{len(tally.failed)} failed"] if tally.failed else []
     counts += [f"{len(tally.not_run)} not run"] if tally.not_run else []
-    failed = [s.name for s in res.stages if s.status == "failed"]
+    failed = [s.name + _failed_checks(s.result) for s in res.stages if s.status == "failed"]
     skipped = [s.name for s in res.stages if s.status == "skipped"]
     verdict += f" C checks: {', '.join(counts)}."
     if failed:

@@ -18,7 +18,8 @@ Sections (see the dataclasses for every key, unit, range and default)::
     [friction.loaded]     the same with the load block on the slider (Figure 5b)
     [controller.unloaded] I-PD gains by the damping optimum, Eq. 15
     [controller.loaded]
-    [target]              the microcontroller's budget for the controller (footprint check)
+    [target]              the microcontroller's budget for the controller (footprint and
+                          instructions checks)
     [columns]             role = column name (or 0-based index) of the user's logs, and
     [columns.units]       role = unit of that column (V, mm, bar, ...)
     [sources]             "section.key" = "where the value came from", and
@@ -226,7 +227,9 @@ class Target:
     """The microcontroller's budget for the exported controller (``epid export-c --check``).
 
     0 means the law's default limit (:func:`epid.codegen.check.law_footprint`: 1536 B of
-    text and 64 B of state for the paper's and the improved law).
+    text and 64 B of state for the paper's and the improved law;
+    :func:`epid.codegen.cycles.instruction_limit`: 150, 250 and 300 instructions a step for
+    the paper's, the improved and the adaptive law).
     """
 
     # up to 16 MiB of flash and 1 MiB of RAM
@@ -234,6 +237,11 @@ class Target:
         0.0, "byte", "most flash (text) for the controller, 0: the law's", 0.0, 16 * 2**20, EPID
     )
     state_max: float = _p(0.0, "byte", "most RAM for its state, 0: the law's", 0.0, 2.0**20, EPID)
+    # a step of 10 ms on a 1 GHz core is 10^7 instructions
+    instructions_max: float = _p(
+        0.0, "1", "most instructions of one step (worst case, callgrind), 0: the law's", 0.0,
+        1e7, EPID,
+    )  # fmt: skip
 
 
 # section name in the file -> (attribute of Project, dataclass, default instance)
@@ -552,6 +560,18 @@ def _check_columns(body: Any, where: str) -> tuple[dict[str, str | int], dict[st
 # ------------------------------------------------------------------------------ file I/O
 
 
+def _refuse_law(section: str, where: str) -> None:
+    """The controller law is chosen per export (``--law``), not kept in the project file:
+    the file holds the drive's values (each a number with a unit, a range and a source), and
+    ``epid demo`` / ``epid run`` export two laws side by side from one project."""
+    from epid.laws.registry import choices_text
+
+    raise DataError(
+        f"{where}: [{section}] law: the controller law is not a project value; choose it "
+        f"with --law ({choices_text()}; default adaptive) and remove this key"
+    )
+
+
 def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
     """Build a :class:`Project` from the parsed TOML mapping, checking every key.
 
@@ -564,6 +584,8 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
             continue
         if top in ("friction", "controller") and isinstance(body, dict):
             for sub, inner in body.items():
+                if top == "controller" and sub == "law":
+                    _refuse_law("controller", where)
                 flat[f"{top}.{sub}"] = inner
         else:
             flat[top] = body
@@ -576,6 +598,8 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
             raise DataError(f"{where}: [{name}] must be a table of keys")
         attr, cls, default = SECTIONS[name]
         for key, value in body.items():
+            if key == "law" and name.startswith("controller"):
+                _refuse_law(name, where)
             _check_value(cls, name, key, value, where)
         in_file.update(_key_of(name, k) for k in body)
         body = _with_defaults(name, body, default)

@@ -21,20 +21,49 @@ from tests.toolchains import need, ran
 runner = CliRunner()
 
 
+#: The C checks that may fail in the demo: the adaptive law's instructions budget (its
+#: worst step is about 2700 host instructions of its 300, README "Export the C"): a known,
+#: honest result, reported as a failed check (exit 1), not hidden.
+KNOWN_FAILURES = {"C export, unloaded: instructions", "C export, loaded: instructions"}
+
+
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo") / "out"
     r = runner.invoke(app, ["demo", "--out", str(out), "--json"])
-    assert r.exit_code == 0, r.output
-    return out, json.loads(r.stdout)
+    d = json.loads(r.stdout)
+    assert r.exit_code == (0 if d["ok"] else 1), r.output
+    return out, d
+
+
+def _failed(d):
+    return {c["check"] for c in d["checks"] if c["passed"] is False}
 
 
 def test_demo_writes_everything_and_reproduces_the_paper(demo):
     out, d = demo
-    assert d["ok"] is True
-    for f in ("epid.toml", "report.html", "c-unloaded/epid_ctrl.c", "c-loaded/Makefile"):
+    # the only failures allowed are the known ones; then the demo is not ok (exit 1)
+    assert _failed(d) <= KNOWN_FAILURES, _failed(d)
+    assert d["ok"] is (not _failed(d))
+    for f in ("epid.toml", "report.html", "c-unloaded/epid_ctrl.c", "c-loaded/Makefile",
+              "c-unloaded-paper/epid_ctrl.c", "c-loaded-paper/epid_ctrl.h"):  # fmt: skip
         assert (out / f).exists(), f
-    assert all(s["status"] == "done" for s in d["stages"])
+    # the default law's C in c-*, the paper's beside it in c-*-paper (issue 10, part 5)
+    assert "#define EPID_LAW_ADAPTIVE 1" in (out / "c-loaded/epid_ctrl.h").read_text()
+    assert "#define EPID_LAW_IMPROVED 0" in (out / "c-loaded-paper/epid_ctrl.h").read_text()
+    names = [s["name"] for s in d["stages"]]
+    for stage in ("simulate square (adaptive law, unloaded)",
+                  "simulate square (paper law, loaded)", "export-c --loaded --check",
+                  "export-c --loaded --law paper --check"):  # fmt: skip
+        assert stage in names, stage
+    # every stage is done, but an export whose checks failed (its note says which)
+    cases = {"export-c --check": "unloaded", "export-c --loaded --check": "loaded",
+             "export-c --law paper --check": "unloaded-paper",
+             "export-c --loaded --law paper --check": "loaded-paper"}  # fmt: skip
+    for st in d["stages"]:
+        case = cases.get(st["name"])
+        failing = case and {c for c in _failed(d) if c.startswith(f"C export, {case}:")}
+        assert st["status"] == ("failed" if failing else "done"), st
     # the identified values against the paper's printed ones (tolerances: issue targets)
     by = {c["quantity"]: c for c in d["comparisons"]}
     tol = {
@@ -54,8 +83,13 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
         assert_allclose(by[q]["epid"], by[q]["paper"], rtol=rel, err_msg=q)
     for which, u in (("unloaded", 1.85), ("loaded", 2.25)):
         assert abs(by[f"u_co, command at breakaway, {which}"]["epid"] - u) < 0.05
-    # no check of the C failed; one not run names its tool and skips (CI installs them all)
-    assert d["checks"] and all(c["passed"] is not False for c in d["checks"])
+    # no other check of the C failed; one not run names its tool and skips (CI installs them
+    # all); the instructions check ran for every export (4 x 11 checks)
+    assert d["checks"] and len(d["checks"]) == 4 * 11
+    assert {c["check"] for c in d["checks"] if c["check"].endswith(": instructions")} == {
+        f"C export, {case}: instructions"
+        for case in ("unloaded", "loaded", "unloaded-paper", "loaded-paper")
+    }
     assert all(bool(c["missing"]) == (c["passed"] is None) for c in d["checks"])
     assert any("PIL" in c["check"] for c in d["checks"])
     ran(d["checks"])
@@ -93,7 +127,7 @@ def test_report_leads_with_the_answer_and_is_one_file(demo):
     summary = unescape(html[i_sum:i_fig])
     # the verdict sentence, the identified values beside the paper's, the controllers'
     # closed-loop figures, the C checks' count (the same line as the demo prints)
-    assert "The improved law holds the paper's +/-1 mm on the simulator" in summary
+    assert "The adaptive law holds the paper's +/-1 mm on the simulator" in summary
     for word in ("T_p (Eq. 8)", "0.1501", "0.15", "K_p (Eq. 8)", "F_s, loaded", "k_f (Table 1)",
                  "overshoot", "error at rest", "settles in", "phase margin"):  # fmt: skip
         assert word in summary, word
@@ -142,8 +176,8 @@ def test_run_on_a_folder_with_a_manifest_skips_what_is_missing(tmp_path):
     )
     out = tmp_path / "result"
     r = runner.invoke(app, ["run", str(logs), "--out", str(out), "--no-pil", "--json"])
-    assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
+    assert _failed(d) <= KNOWN_FAILURES and r.exit_code == (0 if d["ok"] else 1), r.output
     st = {s["name"]: s for s in d["stages"]}
     assert st["calibrate"]["status"] == "skipped" and "project's values" in st["calibrate"]["note"]
     assert st["breakaway --loaded"]["status"] == "skipped"

@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 from epid.cli.app import app
 from epid.codegen import check as chk
 from epid.codegen.export import export_c
+from epid.laws.registry import LAWS
 from epid.params import Project
 from tests.toolchains import need
 
@@ -67,14 +68,15 @@ def test_a_check_not_run_for_another_reason_says_why():
 
 
 def test_footprint_limits_default_per_law_and_from_the_project():
-    # the lead's numbers: today's laws keep 1536 B / 64 B
+    # the lead's numbers: the I-PD laws keep 1536 B / 64 B, the adaptive law 4096 B / 96 B
+    assert chk.law_footprint("adaptive") == (4096, 96)
     for law in ("paper", "improved"):
         lim = chk.footprint_limits(law, P)
         assert (lim.text, lim.state) == (
             1536,
             64,
         ) and lim.text_source == f"default of the {law} law"
-    assert chk.law_footprint("paper") == chk.LAW_FOOTPRINT["paper"]
+    assert chk.law_footprint("paper") == LAWS["paper"].footprint
     proj = P.updated("target", {"text_max": 2048, "state_max": 96}, source="test")
     lim = chk.footprint_limits("paper", proj)
     assert (lim.text, lim.state) == (2048, 96)
@@ -91,7 +93,7 @@ def test_footprint_limits_default_per_law_and_from_the_project():
 
 def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
     need("make", "arm-none-eabi-gcc")
-    ex, _ = export_c(P, False, "epid", date="2000-01-01")
+    ex, _ = export_c(P, False, "epid", date="2000-01-01", law="paper")
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
     ok = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("paper", P))
@@ -117,10 +119,10 @@ def test_export_check_prints_what_ran_and_what_to_install(monkeypatch, tmp_path)
     assert r.exit_code == 0, r.output
     last = r.stdout.strip().splitlines()[-1]  # the last line of the result
     # back-to-back, SIL, strict gcc, sanitizers, faults ran; PIL, clang, arm gcc, cppcheck,
-    # footprint need the optional packages
+    # footprint, instructions need the optional packages
     assert last == (
-        "checks (unloaded): 5 passed, 5 not run (install: apt-get install gcc-arm-none-eabi "
-        "libnewlib-arm-none-eabi qemu-system-arm clang cppcheck)"
+        "checks (unloaded): 5 passed, 6 not run (install: apt-get install gcc-arm-none-eabi "
+        "libnewlib-arm-none-eabi qemu-system-arm clang cppcheck valgrind)"
     )
     assert "all passed" not in r.output
 
@@ -132,7 +134,7 @@ def test_require_all_turns_not_run_into_failure(monkeypatch, tmp_path):
     assert r.exit_code == 1
     d = json.loads(r.stdout)
     assert d["check"]["ok"] is False and d["check"]["passed"] is True
-    assert d["check"]["summary"].startswith("5 passed, 5 not run (install: apt-get install ")
+    assert d["check"]["summary"].startswith("5 passed, 6 not run (install: apt-get install ")
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "d"), "--require-all"])
     assert r.exit_code == 2 and "--require-all needs --check" in r.output
 
@@ -141,17 +143,32 @@ def test_project_limit_fails_the_export(tmp_path):
     need("make", "arm-none-eabi-gcc")
     proj = tmp_path / "epid.toml"
     proj.write_text("[target]\ntext_max = 600\n")
-    r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--check", "--project",
-                            str(proj)])  # fmt: skip
+    # the paper's law (664 B of text), whose every other check passes
+    r = runner.invoke(app, ["export-c", "--law", "paper", "--out", str(tmp_path / "c"),
+                            "--check", "--project", str(proj)])  # fmt: skip
     assert r.exit_code == 1
     row = next(ln for ln in r.output.splitlines() if ln.startswith("footprint"))
     assert "FAIL" in row and "of 600 B max" in row and "project [target] text_max" in row
     assert "1 failed (footprint)" in r.stdout.strip().splitlines()[-1]
 
 
+@pytest.mark.parametrize("key", ["text_max", "instructions_max"])
 @pytest.mark.parametrize("bad", ["-1", '"big"'])
-def test_target_limits_are_checked(tmp_path, bad):
+def test_target_limits_are_checked(tmp_path, bad, key):
     proj = tmp_path / "epid.toml"
-    proj.write_text(f"[target]\ntext_max = {bad}\n")
+    proj.write_text(f"[target]\n{key} = {bad}\n")
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--project", str(proj)])
-    assert r.exit_code == 1 and "[target] text_max" in r.output
+    assert r.exit_code == 1 and f"[target] {key}" in r.output
+
+
+def test_a_cppcheck_finding_is_the_figure(tmp_path):
+    # the figure names the file, line and finding (not "cppcheck ...: exit 1")
+    need("cppcheck")
+    (tmp_path / "t_ctrl.c").write_text(
+        "int f(int a);\nint f(int a) {\n    int b;\n    if (a > 0) {\n        b = 2 * a;\n"
+        "        return b;\n    }\n    return 0;\n}\n"
+    )
+    (c,) = [c for c in chk.check_strict(tmp_path) if c.name == "cppcheck"]
+    assert c.passed is False
+    assert c.figure.startswith("t_ctrl.c:3:") and "variableScope" in c.figure, c.figure
+    assert c.values["findings"][0] == c.figure
