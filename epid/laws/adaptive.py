@@ -70,9 +70,10 @@ non-decreasing.
 
 Constants and where they come from. Physical ones from the identified project (valve
 curve, T_p, theta, F_s, F_c, m, k_f). The others (gap, brake, the aims, the margins, the
-learning rates, the HOLD schedule, the knots) were chosen on the rig family's DESIGN seeds
-0-99 (:mod:`epid.sim.rigs`) and are validated on its VALIDATION seeds 1000-1099
-(``bench/bench_rigs.py``), which no choice looked at.
+learning rates, the HOLD schedule, the knots, the give-up count) were chosen on the rig
+family's DESIGN seeds 0-49 (:mod:`epid.sim.rigs`), checked on design seeds 50-99, and are
+validated on its VALIDATION seeds 1000-1099 (``bench/bench_rigs.py``), which no choice
+looked at; the CI floor (tests/test_rig_floor.py) runs the CI seeds 5000-5009.
 
 Storage (what keeps the C state within 96 bytes): the table as one byte per knot, a small
 float (:func:`encode_jump`); the delayed set pressures as uint16 in ``P_UNIT`` (10 Pa);
