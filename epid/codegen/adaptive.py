@@ -100,6 +100,8 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
         "nearer: a landing error below this fraction of the error",
         None,
     ),  # fmt: skip
+    "G_MAX": ("g_max", "float", "largest ratio carried to the unseen knots", None),
+    "G_MIN": ("g_min", "float", "smallest ratio carried, 1/G_MAX", None),
     "SUS_SAFETY": ("sus_safety", "float", "safety of the brake guard in a jump", None),
     "ETA": ("eta", "float", "jump table learning gain", None),
     "ETA_SMALL": ("eta_small", "float", "for jumps below SMALL", None),

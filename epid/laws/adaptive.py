@@ -211,6 +211,7 @@ class AdaptiveParams:
     D_big: float = 4e-3
     aim_unseen: float = 0.6
     n_give: int = 4
+    g_max: float = 2.0
     give_f: float = 0.8
     sus_safety: float = 2.0
     eta: float = 0.8
@@ -366,6 +367,8 @@ class AdaptiveParams:
             "small": f32(3.0 * self.count),
             "J_unit": f32(J_UNIT),
             "J_floor": f32(J_FLOOR),
+            "g_max": f32(self.g_max),
+            "g_min": f32(1.0 / self.g_max),
             "P_unit": f32(P_UNIT),
             "inv_P_unit": f32(1.0 / P_UNIT),
         }
@@ -590,7 +593,8 @@ class AdaptiveController:
     def _learn(self, u: np.float32, jo: np.float32) -> None:
         """The knots around u move toward the observed jump jo [m] and the nearer is
         marked seen; the unseen knots on either side, up to the next seen one, take its
-        ratio to the prior; the table stays non-decreasing."""
+        ratio to the prior (within 1/g_max .. g_max, and no further than that seen
+        knot's jump); the table stays non-decreasing."""
         k = self.k
         n = self.nk
         i, w = self._segment(u)
@@ -606,10 +610,22 @@ class AdaptiveController:
         self.seen |= 1 << b
         f = k["J_floor"]
         g = (self._jk(b) + f) / (self._pk(b) + f)
+        if g > k["g_max"]:  # a prior of about 0 (the twin put a cliff elsewhere)
+            g = k["g_max"]  # has no ratio worth carrying
+        if g < k["g_min"]:
+            g = k["g_min"]
         for step, end in ((1, n), (-1, -1)):
+            e = b + step  # the next seen knot this way (or the end)
+            while e != end and not (self.seen >> e & 1):
+                e += step
             j = b + step
-            while j != end and not (self.seen >> j & 1):
-                self.table[j] = encode_jump((self._pk(j) + f) * g - f)
+            while j != e:  # carried no further than the seen knot's own jump
+                v = (self._pk(j) + f) * g - f
+                if e != end:
+                    je = self._jk(e)
+                    if (v > je) if step > 0 else (v < je):
+                        v = je
+                self.table[j] = encode_jump(v)
                 j += step
         for j in range(i + 1, n):  # non-decreasing: what rose lifts those above,
             if self.table[j] < self.table[j - 1]:

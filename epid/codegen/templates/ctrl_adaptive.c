@@ -234,8 +234,9 @@ static float u_for(const ${prefix}_ctrl_state *s, float d, float limit, int late
 }
 
 /* Learning: the knots around u toward the observed jump jo, the nearer marked seen; the
- * unseen ones beyond it, up to the next seen one each way, take its ratio to the prior;
- * the table stays non-decreasing. */
+ * unseen ones beyond it, up to the next seen one each way, take its ratio to the prior
+ * (within G_MIN .. G_MAX, and no further than that seen knot's jump); the table stays
+ * non-decreasing. */
 static void learn(${prefix}_ctrl_state *s, float u, float jo)
 {
     float w, j0, jp, err, eta, g;
@@ -252,9 +253,26 @@ static void learn(${prefix}_ctrl_state *s, float u, float jo)
     b = (w < 0.5f) ? i : i + 1;
     s->seen |= (uint32_t)1u << b;
     g = (jk(s->table[b]) + J_FLOOR) / (jk(PRIOR[b]) + J_FLOOR);
+    if (g > G_MAX) { /* a prior of about 0 has no ratio worth carrying */
+        g = G_MAX;
+    }
+    if (g < G_MIN) {
+        g = G_MIN;
+    }
     for (step = 1; step >= -1; step -= 2) {
-        for (j = b + step; j >= 0 && j < NK && !((s->seen >> j) & 1u); j += step) {
-            s->table[j] = encode((jk(PRIOR[j]) + J_FLOOR) * g - J_FLOOR);
+        int e = b + step; /* the next seen knot this way (or the end) */
+        while (e >= 0 && e < NK && !((s->seen >> e) & 1u)) {
+            e += step;
+        }
+        for (j = b + step; j != e; j += step) { /* no further than the seen knot's jump */
+            float v = (jk(PRIOR[j]) + J_FLOOR) * g - J_FLOOR;
+            if (e >= 0 && e < NK) {
+                float je = jk(s->table[e]);
+                if ((step > 0) ? (v > je) : (v < je)) {
+                    v = je;
+                }
+            }
+            s->table[j] = encode(v);
         }
     }
     for (j = i; j + 1 < NK; j++) { /* what rose lifts those above */
