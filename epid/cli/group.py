@@ -20,6 +20,8 @@ from typing import Any
 import typer
 from typer.core import TyperGroup
 
+from epid.cli.coerce import install
+
 try:  # typer >= 0.20 carries its own click
     from typer._click import exceptions as click_exceptions
 except ImportError:  # pragma: no cover - typer on click
@@ -72,9 +74,13 @@ class EpidGroup(TyperGroup):
 
     noun = "command"
 
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        install(self, ctx)  # the group's own options (epid.cli.coerce)
+        return super().parse_args(ctx, args)
+
     def resolve_command(self, ctx: Any, args: list[str]) -> Any:
         try:
-            return super().resolve_command(ctx, args)
+            name, cmd, rest = super().resolve_command(ctx, args)
         except UsageError:
             name = args[0] if args else ""
             if name and not name.startswith("-") and self.get_command(ctx, name) is None:
@@ -83,6 +89,8 @@ class EpidGroup(TyperGroup):
                     f"unknown {self.noun} '{name}'; choose one of: {known}", ctx=ctx
                 ) from None
             raise
+        install(cmd, ctx)  # its plain option values coerced without pydantic (epid.cli.coerce)
+        return name, cmd, rest
 
     def main(
         self,
