@@ -26,6 +26,25 @@ def test_python_dash_m_runs():
     assert r.returncode == 0 and __version__ in r.stdout
 
 
+def test_the_command_line_runs_openblas_on_one_thread_unless_the_user_chose():
+    """epid.cli.main: OpenBLAS's thread pool is not started (0.03 s CPU at numpy's import)
+    unless a thread count is set: the command runs with OPENBLAS_NUM_THREADS=1."""
+    import os
+
+    code = (
+        "import os, sys\nfrom epid.cli import main\nsys.argv = ['epid', 'params', '--json']\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\n"
+        "print(os.environ.get('OPENBLAS_NUM_THREADS'))"
+    )
+    clean = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    for extra, want in (({}, "1"), ({"OMP_NUM_THREADS": "2"}, "None"),
+                        ({"OPENBLAS_NUM_THREADS": "3"}, "3")):  # fmt: skip
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env={**clean, **extra})  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.split()[-1] == want, (extra, r.stdout[-300:])
+
+
 def test_help_does_not_import_heavy_libraries():
     code = (
         "import sys; from epid.cli.app import app\n"

@@ -5,15 +5,30 @@ and :func:`main` imports the app inside its ``try``, so a Ctrl-C while the app i
 loading ends quietly (``epid: interrupted``, exit code 130) instead of with a traceback.
 (The few milliseconds before this package is imported belong to the interpreter's own
 start-up and the console-script wrapper, which no package can guard.)
+
+:func:`main` also runs OpenBLAS (numpy's linear algebra from PyPI) on one thread, unless
+the user chose a thread count (``OPENBLAS_NUM_THREADS``, ``GOTO_NUM_THREADS`` or
+``OMP_NUM_THREADS`` set): epid's matrices have a few columns, too few for threads to
+pay, while starting OpenBLAS's thread pool when numpy is imported cost 0.03 s of CPU and
+up to 0.1 s of wall time on a loaded 2-core machine (``epid fit-step`` on a 1,000,000-row
+log: 0.51 -> 0.49 s CPU, medians of 9 paired runs, the fit itself no slower). One thread
+also keeps the order of the sums inside BLAS the same whatever the machine's core count.
+It must be set before numpy is imported, hence here; ``import epid`` as a library
+changes nothing.
 """
 
 __all__ = ["app", "main"]
 
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
 
 def main():  # noqa: ANN201 (no typing import here: see the module docstring)
     """Entry point of the ``epid`` console script and of ``python -m epid``."""
+    import os
     import sys
 
+    if not any(os.environ.get(k) for k in _BLAS_THREADS):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"  # see the module docstring
     try:
         from epid.cli.app import app
 
