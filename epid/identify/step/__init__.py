@@ -26,7 +26,8 @@ Modules
 - :mod:`.varpro`: the one solver (variable projection over T and theta);
 - :mod:`.uncertainty`: covariance (white or batch means) and fit %;
 - :mod:`.fit`: :func:`fit_step`, the joint fit and each step's own fit;
-- :mod:`.result`: :class:`StepFit`, :class:`StepFitResult`.
+- :mod:`.result`: :class:`StepFit`, :class:`StepFitResult`;
+- :mod:`.order`: the median and the distinct values (numpy's, without importing numpy.ma).
 
 Estimator
 ---------

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from epid.errors import DataError
+from epid.identify.step.order import distinct, median
 
 __all__ = ["Step", "find_steps", "noise_level", "plateau_levels", "prbs_like", "start_drift"]
 
@@ -124,7 +125,7 @@ def _find_steps(t, u, min_size, d, nzi, u_rest=None) -> list[Step]:
     if rng == 0.0:
         return []
     nz = d[nzi]
-    noise = 1.4826 * float(np.median(np.abs(nz - np.median(nz)))) if nz.size > 20 else 0.0
+    noise = 1.4826 * median(np.abs(nz - median(nz))) if nz.size > 20 else 0.0
     if noise > 0 and nz.size < 0.2 * d.size:
         noise = 0.0  # a clean staircase: the few changes are the steps themselves
     thr = max(0.02 * rng, 8.0 * noise) if min_size is None else float(min_size)
@@ -151,9 +152,9 @@ def _find_steps(t, u, min_size, d, nzi, u_rest=None) -> list[Step]:
         idx = a + 1
         nxt = groups[i + 1][0] + 1 if i + 1 < len(groups) else n
         lo = max(0, a - 2) if noise > 0 else a
-        before = float(np.median(u[max(0, lo - 20) : a + 1])) if noise > 0 else float(u[a])
+        before = median(u[max(0, lo - 20) : a + 1]) if noise > 0 else float(u[a])
         hi = min(nxt, b + 1 + 21)
-        after = float(np.median(u[b + 1 : hi])) if noise > 0 else float(u[b + 1])
+        after = median(u[b + 1 : hi]) if noise > 0 else float(u[b + 1])
         t_end = float(t[nxt]) if nxt < n else float(t[-1])
         steps.append(Step(idx, float(t[idx]), t_end, before, after, after - before))
     return steps
@@ -213,29 +214,29 @@ def plateau_levels(u_levels: np.ndarray, y_levels: np.ndarray) -> dict[int, str]
     """
     ok = np.isfinite(y_levels)
     uu = np.asarray(u_levels, dtype=float)
-    distinct = np.unique(uu[ok])
-    if distinct.size < 3:
+    levels = distinct(uu[ok])
+    if levels.size < 3:
         return {}
-    ymean = np.array([y_levels[ok][uu[ok] == v].mean() for v in distinct])
-    slopes = np.diff(ymean) / np.diff(distinct)
+    ymean = np.array([y_levels[ok][uu[ok] == v].mean() for v in levels])
+    slopes = np.diff(ymean) / np.diff(levels)
     ref = float(slopes[np.argmax(np.abs(slopes))])
     if ref == 0.0:
         return {}
     rel = slopes / ref
     out: dict[int, str] = {}
-    hi = distinct.size  # levels distinct[hi:] are a plateau at the top
+    hi = levels.size  # levels[hi:] are a plateau at the top
     while hi >= 3 and rel[hi - 2] < 0.75:
         hi -= 1
-    lo = 0  # levels distinct[:lo] are a plateau at the bottom
+    lo = 0  # levels[:lo] are a plateau at the bottom
     while lo <= hi - 3 and rel[lo] < 0.75:
         lo += 1
     for i, v in enumerate(uu):
         if not np.isfinite(v):
             continue
-        if hi < distinct.size and v >= distinct[hi]:
-            out[i] = f"output plateau above {distinct[hi - 1]:.4g}"
-        elif lo > 0 and v <= distinct[lo - 1]:
-            out[i] = f"output plateau below {distinct[lo]:.4g}"
+        if hi < levels.size and v >= levels[hi]:
+            out[i] = f"output plateau above {levels[hi - 1]:.4g}"
+        elif lo > 0 and v <= levels[lo - 1]:
+            out[i] = f"output plateau below {levels[lo]:.4g}"
     return out
 
 
@@ -243,7 +244,7 @@ def prbs_like(steps: list[Step], T: float) -> bool:
     """More than 20 steps whose median hold is shorter than 3 time constants."""
     if len(steps) <= 20:
         return False
-    return float(np.median([s.duration for s in steps])) < 3.0 * T
+    return median([s.duration for s in steps]) < 3.0 * T
 
 
 def noise_level(y: np.ndarray) -> float:
@@ -251,7 +252,7 @@ def noise_level(y: np.ndarray) -> float:
     if y.size < 3:
         return 0.0
     d = np.diff(y)
-    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
+    return float(1.4826 * median(np.abs(d - median(d))) / math.sqrt(2.0))
 
 
 def start_drift(t: np.ndarray, y: np.ndarray, steps: list[Step], noise: float) -> float | None:

@@ -29,6 +29,7 @@ from epid.identify.step.design import (
     predict_events,
 )  # fmt: skip
 from epid.identify.step.detection import Step
+from epid.identify.step.order import median
 from epid.identify.step.perstep import MIN_SETTLE_TP, fit_each_step
 from epid.identify.step.result import StepFit, StepFitResult
 from epid.identify.step.uncertainty import Z95, covariance, fit_stats, stderrs
@@ -128,7 +129,7 @@ def fit_step(
         dt = np.diff(t)
         if np.any(dt <= 0):
             raise DataError("time must be strictly increasing")
-        h = float(np.median(dt))
+        h = median(dt)
         del dt
 
     d_u = np.diff(u)
@@ -366,7 +367,7 @@ def fit_step(
 
     note = ""
     if per_step is None and det.prbs_like(steps, T):
-        med = float(np.median([s.duration for s in steps]))
+        med = median([s.duration for s in steps])
         note = (
             f"per-step fits skipped: {len(steps)} steps held {med / T:.2g} T_p on median "
             "(a PRBS-like input, no step settles); pass --per-step to make them"

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from epid.identify.step.order import distinct
+
 __all__ = ["play", "step_model", "ar1", "x_uniform", "x_events", "x_blocks", "is_uniform"]
 
 CHUNK = 6.0  # exponent range of one chunk of the exponential sum (e^6 ~ 400)
@@ -262,7 +264,7 @@ def add_x(out: np.ndarray, lo: int, sig: np.ndarray, dv: np.ndarray, hT: float, 
 
 def block_starts(n: int, m: int, breaks) -> np.ndarray:
     """Starts of blocks of ``m`` samples, restarted at every break (a step, a window)."""
-    br = np.unique(np.clip(np.concatenate([[0], np.asarray(breaks, dtype=np.int64)]), 0, n))
+    br = distinct(np.clip(np.concatenate([[0], np.asarray(breaks, dtype=np.int64)]), 0, n))
     br = br[br < n]
     ends = np.append(br[1:], n)
     return np.concatenate([np.arange(a0, a1, m) for a0, a1 in zip(br, ends, strict=True)])
