@@ -36,6 +36,20 @@ CASES = {
     "long line": _with(20000, "20.0000,2.5,0.5,7").encode(),
     "gap": _with(20000, "20.0000,,").encode(),
     "semicolons": BASE.replace(",", ";").replace(".", ",").encode(),
+    # after the head, what numpy.loadtxt without comments must refuse (epid.logs.table
+    # scans the rest of the file only then)
+    "percent comment late": _with(20000, "% a note").encode(),
+    "comment at the end": (BASE + "# end of log\n").encode(),
+    "note after a cell late": _with(20000, "20.0000,2.5,0.5 # valve warm").encode(),
+    "nul padding at the end": BASE.encode() + b"\x00" * 5000,
+    "nul line late": _with(20000, "\x00\x00\x00").encode(),
+    "blank lines late": _with(20000, "").encode() + b"\n\n",
+    "blanks on a line late": _with(20000, "   ").encode(),
+    "inf late": _with(20000, "20.0000,inf,0.5").encode(),
+    "whitespace, comment late": BASE.replace(",", " ")
+    .replace("t u u_p", "t u u_p")
+    .replace("\n20.0000 ", "\n# pause\n20.0000 ")
+    .encode(),
 }
 
 

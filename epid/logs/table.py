@@ -9,9 +9,10 @@
   date-times), whose warnings become :class:`epid.errors.DataError` lines.
 
 A large UTF-8 file is sniffed from its first 64 KB and handed to the parser by its path,
-without being decoded here; when the head cannot settle the dialect, or the parser
-rejects the file, it is parsed again from the whole decoded text, so that messages and
-results are those of that path.
+without being decoded here; the rest of it is scanned for comment characters and NUL
+bytes only when the plain numeric route fails (that route refuses them all). When the
+head cannot settle the dialect, or the parser rejects the file, it is parsed again from
+the whole decoded text, so that messages and results are those of that path.
 """
 
 from __future__ import annotations
@@ -143,6 +144,19 @@ def _comment_char_file(src: Source, start: int, limit: int = 10000) -> str | Non
         return "mixed"
 
 
+_UNSCANNED = "unscanned"  # the file after its head not yet scanned for comments
+_MARKS = re.compile("[#%\x00]")
+
+
+def _scan_file(src: Source, head: str, body_start: int) -> str | None:
+    """The comment character of the file after the head's ``body_start`` (see
+    :func:`_comment_char_file`); comment characters inside data lines: _Retry."""
+    comment = _comment_char_file(src, len(head[:body_start].encode("utf-8")))
+    if comment == "mixed":
+        raise _Retry
+    return comment
+
+
 def parse(path: Path | Source) -> Table:
     """Sniff the dialect and parse the whole table (module docstring)."""
     src = path if isinstance(path, Source) else open_source(Path(path))
@@ -174,9 +188,12 @@ def _parse(src: Source, head: str | None) -> Table:
         raise _Retry
     body_start = d.body_start
     if more:
-        comment = _comment_char_file(src, len(text[:body_start].encode("utf-8")))
-        if comment == "mixed":
-            raise _Retry
+        # the rest of a large file is scanned for comment characters and NUL bytes only
+        # when needed (10 ms on 20 MB): a body whose head holds none is first read by
+        # numpy.loadtxt without comments, which refuses any '#', '%' or NUL (none is part
+        # of a number), so its success shows the file has none (see _scan_file)
+        clean = _MARKS.search(text, body_start) is None
+        comment = _UNSCANNED if clean else _scan_file(src, text, body_start)
     else:
         comment = dl.comment_char(text, body_start)
 
@@ -222,8 +239,17 @@ def _parse(src: Source, head: str | None) -> Table:
     table = Table(path, src, d, [], [], 0, complete=not more, kept_lines=kept_lines)
     ncol = d.ncol
     arr = None
-    if d.decimal == "." and not d.datetime_split and not _has_quotes_or_dates(text, body_start):
-        arr = _loadtxt(source, d, ncol, comment, skiprows)
+    numeric = d.decimal == "." and not d.datetime_split
+    numeric = numeric and not _has_quotes_or_dates(text, body_start)
+    if numeric:
+        arr = _loadtxt(source, d, ncol, None if comment is _UNSCANNED else comment, skiprows)
+    if comment is _UNSCANNED:
+        if arr is not None:
+            comment = None  # loadtxt read every line as numbers: no comment, no NUL
+        else:
+            comment = _scan_file(src, text, body_start)
+            if numeric and comment is not None:
+                arr = _loadtxt(source, d, ncol, comment, skiprows)
     if arr is not None:
         cols: list[Any] = [arr[:, k] for k in range(arr.shape[1])]
         nrows = arr.shape[0]
