@@ -14,7 +14,7 @@ import numpy as np
 from epid.errors import DataError, EpidWarning
 from epid.logs import roles as R
 from epid.logs.columns import column_unit, convert, find_column, missing_columns
-from epid.logs.table import Table, datetimes, parse, values
+from epid.logs.table import Table, all_finite, datetimes, parse, values
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -146,7 +146,7 @@ def _fill_missing(table: Table, cols: dict[str, int], raw: dict[str, np.ndarray]
     n = next(iter(raw.values())).shape[0]
     lo, hi = 0, n  # rows kept: lo..hi-1
     filled: list[tuple[str, list[int]]] = []
-    gaps = [r for r, v in raw.items() if not math.isfinite(float(v.sum()))]
+    gaps = [r for r, v in raw.items() if not all_finite(v)]
     for role in gaps:
         for a, b in _runs(np.isnan(raw[role])):
             if b - a > MAX_GAP_FILL:

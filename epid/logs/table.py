@@ -322,7 +322,7 @@ def _loadtxt(source: Any, d: dl.Dialect, ncol: int, comment, skiprows: int):
         return None
     if arr.shape[1] != ncol or arr.shape[0] == 0:
         return None
-    if not math.isfinite(float(arr.sum())) and np.isinf(arr).any():
+    if not all_finite(arr) and np.isinf(arr).any():
         return None  # the slow route finds the line
     return arr
 
@@ -420,8 +420,15 @@ def values(table: Table, k: int) -> np.ndarray:
     return _check_inf(table, k, vals)
 
 
+def all_finite(vals: np.ndarray) -> bool:
+    """Every value finite, by one sum (False may still mean finite: a sum that overflows,
+    values near 1e308; check those exactly). No numpy warning for an overflow."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return math.isfinite(float(vals.sum()))
+
+
 def _check_inf(table: Table, k: int, vals: np.ndarray) -> np.ndarray:
-    inf = np.flatnonzero(np.isinf(vals)) if not math.isfinite(float(vals.sum())) else vals[:0]
+    inf = np.flatnonzero(np.isinf(vals)) if not all_finite(vals) else vals[:0]
     if inf.size:
         r = int(inf[0])
         raise DataError(
