@@ -85,7 +85,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
                 f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key), f"controller.{which}", key
             )
         st = _done(res, f"tune{' --loaded' if loaded else ''}")
-        if st is not None:
+        if st is not None and st.result is not None:  # None: --keep-gains, not tuned
             add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
                 note="paper: 'around 0.5'")  # fmt: skip
     for case, r in res.closed_loop.items():
@@ -120,7 +120,7 @@ def _closed_loop_sentence(case: str, r: dict[str, Any]) -> tuple[Sentence, bool]
 def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     """The tuned gains of one load case and their sampled loop's margins."""
     st = _done(res, f"tune{' --loaded' if loaded else ''}")
-    if st is None:
+    if st is None or st.result is None:  # None: --keep-gains, not tuned
         return None
     t = st.result
     which = "loaded" if loaded else "unloaded"

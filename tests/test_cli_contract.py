@@ -170,6 +170,9 @@ UNWRITABLE = [
     ["tune", "--plot", "/proc/epid-test.png"],
     ["simulate", "step", "--out", "/proc/epid-test.csv"],
     ["fit-step", str(DATA / "step.csv"), "--plot", "/proc/epid-step.png"],
+]
+# a --project that does not exist is refused first (exit 2, issue 14), before --save's folder
+MISSING_PROJECT = [
     ["tune", "--save", "--project", "/proc/epid-test.toml"],
     ["fit-step", str(DATA / "step.csv"), "--save", "--project", "/proc/epid-test.toml"],
 ]
@@ -182,6 +185,13 @@ def test_unwritable_output_is_one_line_before_any_work(args):
     assert r.exit_code == 2, (r.output, r.exception)
     assert r.output.count("\n") == 1 and "/proc" in r.output and "cannot write" in r.output
     assert time.perf_counter() - t0 < 5  # refused before the work (the demo takes a minute)
+
+
+@pytest.mark.parametrize("args", MISSING_PROJECT, ids=lambda a: " ".join(a[:1] + a[-2:]))
+def test_a_missing_project_is_one_line_before_any_work(args):
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2, (r.output, r.exception)
+    assert r.output.count("\n") == 1 and "/proc/epid-test.toml: project file not found" in r.output
 
 
 # ---------------------------------------------------------------------- manifests
@@ -285,7 +295,7 @@ def test_params_init_json_prints_one_json_object(tmp_path):
         (["fit-step", "missing.csv", "--json"], 2),  # a parse error of click
         (["simulate", "step", "--hold", "0", "--json"], 2),  # a range
         (["simulate", "nonsense", "--json"], 2),  # an unknown experiment
-        (["params", "--project", "missing.toml", "--json"], 1),  # an EpidError in the body
+        (["params", "--project", "missing.toml", "--json"], 2),  # a missing --project
         (["fit-step", str(DATA / "calibration.csv"), "--json"], 1),  # bad data
     ],
 )
@@ -342,7 +352,7 @@ def test_quiet_hides_notes_and_warnings_verbose_says_what_was_read(tmp_path):
     assert "K_R" in r.stdout  # the result itself stays
     r = runner.invoke(app, ["-v", "fit-step", str(DATA / "step.csv")])
     assert r.exit_code == 0
-    assert "epid: project:" in r.stderr and "u = column u_A [V]" in r.stderr
+    assert "project: none, the paper's defaults" in r.stderr and "u = column u_A [V]" in r.stderr
 
 
 def test_shell_completion_is_offered():

@@ -7,8 +7,15 @@ from typing import Annotated
 
 import typer
 
-from epid.cli.common import check_folder, command, open_project, print_json, print_table
-from epid.cli.options import ForceOpt, JsonOpt, ProjectOpt, loaded_option
+from epid.cli.common import (
+    check_folder,
+    command,
+    fit_gains,
+    open_project,
+    print_json,
+    print_table,
+)
+from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt, loaded_option
 
 __all__ = ["commands"]
 
@@ -52,6 +59,7 @@ def export_c_cmd(
         ),
     ] = False,
     project: ProjectOpt = None,
+    keep_gains: KeepGainsOpt = False,
     json_out: JsonOpt = False,
     force: ForceOpt = False,
 ) -> None:
@@ -63,6 +71,10 @@ def export_c_cmd(
 
     --law improved exports the improved law (rest detector, in-position window, creep
     pulses with a learned preload) instead of the paper's I-PD.
+
+    Gains tuned for other values than the project's (or the paper's gains on another
+    plant) are retuned first, and a line says which values changed; --keep-gains exports
+    the saved gains instead, with a warning.
 
     --check ends with one line, e.g. "8 passed, 2 not run (install: apt-get install clang
     cppcheck)"; --require-all makes a check not run fail. The footprint limits are the law's
@@ -81,6 +93,7 @@ def export_c_cmd(
         raise UsageError(f"--law {law!r}: choose {' or '.join(LAWS)}")
     check_folder(out, force)
     proj, path = open_project(project)
+    proj = fit_gains(proj, loaded, keep_gains, "epid export-c")
     name = str(path) if path.exists() else "the paper's values (no project file)"
     flags = (" --loaded" if loaded else "") + (" --law improved" if law == "improved" else "")
     cmd = f"epid export-c{flags} --prefix {prefix}"

@@ -77,6 +77,8 @@ def breakaway(ctx: Fit, loaded: LoadedOpt = False, offset: OffsetOpt = Offset.st
         updates=lambda: breakaway_updates(run, loaded, offset.value),
         source=f"epid breakaway {ctx.log} ({key})",
         saved_note=f" (u_co = {key})",
+        run=run,
+        writes=(f"friction.{'loaded' if loaded else 'unloaded'}",),
     )
 
 
@@ -161,6 +163,8 @@ def friction(
         columns=run.data.columns,
         plot=plot,
         updates=lambda: friction_updates(run, ctx.project, loaded),
+        run=run,
+        writes=(f"friction.{'loaded' if loaded else 'unloaded'}", "plant.k_f"),
     )
 
 

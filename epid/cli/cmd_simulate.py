@@ -20,12 +20,13 @@ from epid.cli.common import (
     check_plot,
     check_writable,
     command,
+    fit_gains,
     open_project,
     print_json,
     print_table,
 )
 from epid.cli.group import ExperimentGroup
-from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, loaded_option
+from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, PlotOpt, ProjectOpt, loaded_option
 from epid.sim.registry import EXPERIMENTS, Experiment, Param
 
 __all__ = ["commands"]
@@ -96,7 +97,8 @@ def _round(x: float) -> float:
 
 def _make(exp: Experiment) -> None:
     own = [_option(n, p) for n, p in exp.options.items()]
-    rows = [*_SHARED, *own, *(("plot", PlotOpt, None),) * exp.closed_loop, *_TAIL]
+    loop = (("plot", PlotOpt, None), ("keep_gains", KeepGainsOpt, False))
+    rows = [*_SHARED, *own, *loop * exp.closed_loop, *_TAIL]
     params = [_P(n, _P.KEYWORD_ONLY, annotation=a, default=d) for n, a, d in rows]
 
     def run(**kw: Any) -> None:
@@ -112,7 +114,9 @@ def _make(exp: Experiment) -> None:
     run.__name__ = run.__qualname__ = f"simulate_{exp.name}"
     extra = (
         "\n\nPer-step overshoot, rise time, 2 % settling time and steady-state error; --law "
-        "improved runs the in-position/creep law of epid.controller; --plot draws Figure 8."
+        "improved runs the in-position/creep law of epid.controller; --plot draws Figure 8. "
+        "Gains tuned for other values (or the paper's on another plant) are retuned first, "
+        "and a line says so; --keep-gains runs the saved gains, with a warning."
         if exp.closed_loop
         else ""
     )
@@ -141,6 +145,7 @@ def _simulate(
     force: bool,
     json_out: bool,
     plot: Path | None = None,
+    keep_gains: bool = False,
 ) -> None:
     from epid.sim.registry import run_experiment
     from epid.simlog import write_log
@@ -148,7 +153,9 @@ def _simulate(
     path = out or Path(f"{exp.name}{'_loaded' if loaded else ''}.csv")
     check_writable(path, force)
     check_plot(plot, force)
-    proj, _ = open_project(project, must_exist=True)
+    proj, _ = open_project(project)
+    if exp.closed_loop:
+        proj = fit_gains(proj, loaded, keep_gains, f"epid simulate {exp.name}")
     log = run_experiment(exp.name, proj, loaded=loaded, seed=seed, noise=not no_noise, **options)
     write_log(log, path)
     t = log.columns.get("t [s]")

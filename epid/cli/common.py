@@ -22,8 +22,8 @@ import typer
 
 from epid.cli.group import CommandFailed
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt
-from epid.cli.render import print_json, print_table
-from epid.cli.style import quiet, warning_line
+from epid.cli.render import RUN, print_json, print_table
+from epid.cli.style import note, quiet, warning_line
 from epid.errors import EpidError, EpidWarning, UsageError
 
 if TYPE_CHECKING:
@@ -41,9 +41,11 @@ __all__ = [
     "check_writable",
     "command",
     "err",
+    "fit_gains",
     "open_project",
     "print_json",
     "print_table",
+    "report_reads",
     "warn",
     "warning_lines",
 ]
@@ -75,17 +77,27 @@ def command(func: Callable) -> Callable:
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        RUN.clear()
         caught: list[warnings.WarningMessage] = []
+        done = False
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", EpidWarning)
                 try:
-                    return func(*args, **kwargs)
+                    result = func(*args, **kwargs)
+                    done = True
+                    return result
+                except typer.Exit:
+                    done = True  # the command ran and chose its exit code (a failed check)
+                    raise
                 except EpidError as exc:
                     raise CommandFailed(str(exc), exc.exit_code) from None
                 except KeyboardInterrupt:
                     raise CommandFailed("interrupted", 130) from None
         finally:
+            if done:  # an error stays one line: these go with a result only
+                for line in RUN.get("notes", ()):
+                    note(line, err=True)
             for line in warning_lines(caught):
                 warn(line)
 
@@ -107,20 +119,52 @@ def warning_lines(caught: Iterable[warnings.WarningMessage]) -> list[str]:
 # ------------------------------------------------------------------------------ project
 
 
-def open_project(project: Path | None, *, must_exist: bool = False) -> tuple[Project, Path]:
+def open_project(project: Path | None, *, must_exist: bool = True) -> tuple[Project, Path]:
     """The project a command works on, and the file ``--save`` writes.
 
-    The one place where a command loads its project (the lookup rule lives here).
-    ``must_exist``: a ``--project`` that does not exist is an error rather than the
-    paper's defaults.
+    The one place where a command loads its project, by the one lookup rule of
+    :func:`epid.projectfile.find_project` (``--project``, ``$EPID_PROJECT``,
+    ``./epid.toml``, the nearest ``epid.toml`` in a parent folder, the paper's defaults).
+    A ``--project`` that does not exist is an error (exit 2), never the paper's defaults.
+    Says on stderr which file it is (``project: ./epid.toml``, or ``project: none, the
+    paper's defaults``), and :func:`print_json` carries it as ``"project"``.
+    ``must_exist`` is kept for callers of the earlier signature: it is always so.
     """
-    from epid.cli.style import detail
-    from epid.params import DEFAULT_PROJECT, load_project
+    from epid.projectfile import open_project as _open
 
-    proj = load_project(project, allow_missing=not must_exist)
-    path = Path(project) if project is not None else DEFAULT_PROJECT
-    detail(f"project: {path}" if path.is_file() else "project: none, the paper's defaults")
-    return proj, path
+    proj, choice = _open(project)
+    RUN["project"] = choice
+    say(choice.label())
+    return proj, choice.save_path
+
+
+def say(line: str) -> None:
+    """A line on stderr about the project (which file, what was taken from it, a retune),
+    printed when the command has run (not with an error, which stays one line; not
+    under -q)."""
+    RUN.setdefault("notes", []).append(line)
+
+
+def fit_gains(proj: Project, loaded: bool, keep_gains: bool, command: str) -> Project:
+    """The project with controller gains that fit it (:func:`epid.provenance.gains_for`):
+    stale gains, or the paper's on another plant, are retuned (a line says which values
+    changed), or kept with a warning under ``--keep-gains``."""
+    from epid.provenance import gains_for
+
+    new, notes, warns = gains_for(proj, loaded, keep_gains=keep_gains, command=command)
+    for line in notes:
+        say(f"epid: {line}")
+    for line in warns:
+        warnings.warn(line, EpidWarning, stacklevel=2)
+    return new
+
+
+def report_reads(proj: Project, run: Any, written: Iterable[str] = ()) -> None:
+    """Say on stderr what ``run`` took from the project and from where (not under -q)."""
+    from epid.provenance import took_lines
+
+    for line in took_lines(proj, run.info.get("read", {}), written):
+        say(f"epid: {line}")
 
 
 # ------------------------------------------------------------------------- output paths

@@ -108,9 +108,19 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
+# what the running command chose, set by epid.cli.common.open_project and reset by its
+# @command wrapper: --json carries the project used as "project"
+RUN: dict[str, Any] = {}
+
+
 def print_json(data: dict[str, Any], units: dict[str, str] | None = None) -> None:
-    """One JSON object on stdout; ``units`` names the SI unit of every numeric key."""
+    """One JSON object on stdout; ``units`` names the SI unit of every numeric key.
+
+    The project the command used is added as ``"project"`` (``{"path", "found_by"}``).
+    """
     payload = dict(data)
+    if "project" in RUN and "project" not in payload:
+        payload["project"] = RUN["project"].to_dict()
     if units is not None:
         payload["units"] = units
     sys.stdout.write(json.dumps(_clean(payload), indent=2, allow_nan=False) + "\n")
