@@ -10,6 +10,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from enum import Enum
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -86,8 +87,11 @@ def test_the_plain_route_covers_every_plain_kind_epid_declares():
                 p.name,
                 d.annotation,
             )
-    kinds = {type(coerce.plain_route(p.type_descriptor)).__name__ for _, p, _ in PARAMS}
-    assert "function" in kinds and len(left) < len(PARAMS) / 2
+    # and every kind epid declares is among the plain ones (a path, a text, a list of
+    # texts, a parser's value)
+    plain = [p.type_descriptor for c, p, _ in PARAMS if (c, p.name) not in left]
+    kinds = {d.annotation if d.parameter_info.parser is None else "parser" for d in plain}
+    assert {Path, str, list[str], "parser"} <= kinds, kinds
 
 
 def test_a_command_run_leaves_pydantic_unimported(tmp_path):
