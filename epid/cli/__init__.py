@@ -30,9 +30,9 @@ def main():  # noqa: ANN201 (no typing import here: see the module docstring)
     if not any(os.environ.get(k) for k in _BLAS_THREADS):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"  # see the module docstring
     try:
-        from epid.cli.app import app
+        from epid.cli.app import app_for
 
-        app(prog_name="epid")
+        app_for(sys.argv[1:])(prog_name="epid")  # only the command's own module
     except KeyboardInterrupt:
         sys.stderr.write("epid: interrupted\n")
         sys.exit(130)
