@@ -9,14 +9,22 @@ from the reversal steps), fits each step on its own window and computes the inte
 
 Each repeat runs both processes back to back (in alternating order) and the ratio is
 taken per pair, so that the load of the shared machine cancels; the figure is the median
-of the paired ratios of wall time, and beside it that of CPU time (user + system).
+of the paired ratios of wall time, and beside it that of CPU time (user + system), with
+their spread (range and quartiles) and the machine's load average before and after.
 The target (issue 11): epid at most 0.5 times the naive script.
+
+epid's byte-code is compiled first (``compileall``, what ``pip install`` does; a user's
+interpreter also writes it on the first run), as the naive script's pandas and scipy come
+compiled: with PYTHONDONTWRITEBYTECODE=1 and an editable install, epid's modules would
+otherwise be compiled from source at every start (0.045 s of CPU, measured).
 
 Run: python bench/bench_fit_step_speed.py [repeats]
 """
 
 from __future__ import annotations
 
+import compileall
+import os
 import resource
 import statistics
 import subprocess
@@ -84,6 +92,15 @@ def timed(cmd: list[str], cwd: Path) -> tuple[float, str, float]:
     return dt, r.stdout, cpu
 
 
+def _spread(x: list[float]) -> str:
+    """Range and, from 4 values on, the quartiles."""
+    out = f"range {min(x):.2f} .. {max(x):.2f}"
+    if len(x) >= 4:
+        q1, _, q3 = statistics.quantiles(x, n=4)
+        out += f", quartiles {q1:.2f} .. {q3:.2f}"
+    return out
+
+
 def main(repeats: int = 7) -> None:
     epid = [sys.executable, "-m", "epid", "fit-step"]
     with tempfile.TemporaryDirectory() as d:
@@ -93,7 +110,11 @@ def main(repeats: int = 7) -> None:
         naive = d / "naive.py"
         naive.write_text(NAIVE)
         size = log.stat().st_size / 1e6
-        timed([*epid, str(log)], d)  # warm the file cache and the byte-code
+        import epid as package
+
+        compileall.compile_dir(Path(package.__file__).parent, quiet=1)  # as pip install does
+        load0 = os.getloadavg()
+        timed([*epid, str(log)], d)  # warm the file cache
         timed([sys.executable, str(naive), str(log)], d)
         te, tn, ratios, cpu = [], [], [], []
         for i in range(repeats):
@@ -112,15 +133,18 @@ def main(repeats: int = 7) -> None:
 
         r = json.loads(got["epid"][1])
         popt = [float(x) for x in got["naive"][1].split()]
-    print(f"1,000,000 rows (10 kHz, 100 s, 5 steps), CSV {size:.1f} MB, {repeats} paired runs")
+        load1 = os.getloadavg()
+    print(f"1,000,000 rows (10 kHz, 100 s, 5 steps), CSV {size:.1f} MB, {repeats} paired runs; "
+          f"load average {load0[0]:.2f} before, {load1[0]:.2f} after "
+          f"({os.cpu_count()} cores)")  # fmt: skip
     print(f"epid fit-step LOG (whole process):        median {statistics.median(te):.3f} s "
           f"(min {min(te):.3f})")  # fmt: skip
     print(f"python naive.py LOG (pandas + curve_fit): median {statistics.median(tn):.3f} s "
           f"(min {min(tn):.3f})")  # fmt: skip
     print(f"ratio epid / naive, paired: median {statistics.median(ratios):.2f} "
-          f"(range {min(ratios):.2f} .. {max(ratios):.2f}; target <= 0.5)")  # fmt: skip
+          f"({_spread(ratios)}; target <= 0.5)")  # fmt: skip
     print(f"ratio of CPU time (user + system), paired: median {statistics.median(cpu):.2f} "
-          "(what a busy machine disturbs least)")  # fmt: skip
+          f"({_spread(cpu)}; what a busy machine disturbs least)")  # fmt: skip
     print(
         f"epid: T_p = {r['T_p']:.5f} s, K_p = {r['K_p'] * 1e-6:.5f} MPa/V, theta = "
         f"{r['dead_time']:.5f} s, play {r['play_width']:.4f} V; naive: T_p = {popt[2]:.5f} s, "
