@@ -45,6 +45,21 @@ def test_the_command_line_runs_openblas_on_one_thread_unless_the_user_chose():
         assert r.stdout.split()[-1] == want, (extra, r.stdout[-300:])
 
 
+def test_the_command_line_freezes_the_gc_objects_when_done(tmp_path):
+    """epid.cli.main: gc.freeze() at the end spares the shutdown's collections (0.02 s
+    CPU); a file the command wrote is complete (closed by its with block)."""
+    out = tmp_path / "p.toml"
+    code = (
+        "import gc, sys\nfrom epid.cli import main\n"
+        f"sys.argv = ['epid', 'params', '--init', '--project', {str(out)!r}]\n"
+        "try:\n    main()\nexcept SystemExit as e:\n    print('exit', e.code)\n"
+        "print('frozen', gc.get_freeze_count() > 1000)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.split()[-3:] == ["0", "frozen", "True"], r.stdout + r.stderr
+    assert "[plant]" in out.read_text()
+
+
 def test_help_does_not_import_heavy_libraries():
     code = (
         "import sys; from epid.cli.app import app\n"

@@ -15,6 +15,14 @@ log: 0.51 -> 0.49 s CPU, medians of 9 paired runs, the fit itself no slower). On
 also keeps the order of the sums inside BLAS the same whatever the machine's core count.
 It must be set before numpy is imported, hence here; ``import epid`` as a library
 changes nothing.
+
+When the command is done, :func:`main` freezes the garbage collector's objects
+(``gc.freeze()``): the interpreter's shutdown then skips its collections over the tens of
+thousands of objects the imports made, 0.02 s of CPU at the end of every command
+(``epid fit-step`` on the 1,000,000-row log: 0.40 -> 0.38 s CPU, medians of 15 paired
+runs). Objects still in reference cycles at exit are left to the operating system, whose
+finalizers Python does not promise at exit anyway; every file epid writes is closed by
+its ``with`` block, and atexit handlers run as before.
 """
 
 __all__ = ["app", "main"]
@@ -24,6 +32,7 @@ _BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
 
 def main():  # noqa: ANN201 (no typing import here: see the module docstring)
     """Entry point of the ``epid`` console script and of ``python -m epid``."""
+    import gc
     import os
     import sys
 
@@ -36,6 +45,8 @@ def main():  # noqa: ANN201 (no typing import here: see the module docstring)
     except KeyboardInterrupt:
         sys.stderr.write("epid: interrupted\n")
         sys.exit(130)
+    finally:
+        gc.freeze()  # see the module docstring
 
 
 def __getattr__(name):  # noqa: ANN001, ANN202 (``from epid.cli import app``, on first use)
