@@ -12,7 +12,7 @@ Stages, in order (each uses what the stages before it identified):
 1. calibrate (transducer line)  -> [transducer]
 2. hysteresis (valve curve)     -> [valve] (fit-step uses its linear range)
 3. fit-step (pressure lag)      -> [pressure]
-4. breakaway, unloaded / loaded -> [friction.unloaded] / [friction.loaded] F_s, u_co
+4. breakaway, unloaded / loaded -> [friction.unloaded] / [friction.loaded] F_s, u_co, F_c
 5. friction (Stribeck curve)    -> F_c, v_s, delta and [plant] k_f
 6. tune, unloaded / loaded      -> [controller.*]
 7. the Figure 8 closed loop on the simulator, both loads, both laws
@@ -197,8 +197,9 @@ def run_chain(
           wf.step_updates, wf.plot_fit_step)  # fmt: skip
     for key, loaded in (("ramp", False), ("ramp_loaded", True)):
         ident(f"breakaway{' --loaded' if loaded else ''}", key, "ramp",
-              lambda e: wf.breakaway_file(e.file, res.project, **opts(e)),
-              lambda r, loaded=loaded: wf.breakaway_updates(r, loaded),
+              lambda e, loaded=loaded: wf.breakaway_file(e.file, res.project, loaded=loaded,
+                                                         **opts(e)),
+              lambda r, loaded=loaded: wf.breakaway_updates(r, loaded, project=res.project),
               wf.plot_breakaway)  # fmt: skip
     entry = manifest.get("friction")
     ident("friction", "friction", "friction",

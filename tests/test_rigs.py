@@ -163,12 +163,18 @@ def test_the_chain_recovers_the_truths(identified):
 
 def test_the_chain_records_adaptations_and_saves_a_low_F_s(identified):
     # rig 5007's F_s (23.5 N) is below the old absolute default F_c = 24.5 N, which made
-    # breakaway --save refuse it (issue 10); F_c now follows 0.7 F_s while it is not set
+    # breakaway --save refuse it (issue 10); the save goes through (F_c follows 0.7 F_s
+    # while it is not set), and breakaway also saves F_c from the run-away: with the
+    # default k_f 65 N s/m against the rig's 106 it is high by about 41 N s/m times the
+    # run-away speed, within its reported interval
     r = rig(5007)
     assert r.F_s < 24.5
     p = identified[5007].project
     for loaded in (False, True):
-        assert_allclose(p.friction(loaded).F_c, 0.7 * p.friction(loaded).F_s)
+        fr = p.friction(loaded)
+        section = f"friction.{'loaded' if loaded else 'unloaded'}"
+        assert p.source(section, "F_c").startswith("epid breakaway")
+        assert r.F_c_ratio * fr.F_s < fr.F_c < fr.F_s
     # the paper's staircase leaves this valve's usable range: the step was adapted
     assert any(n.startswith("adapted: step staircase") for n in identified[5007].notes)
 
@@ -297,7 +303,8 @@ def test_export_c_takes_the_truth_as_its_plant(identified):
                         python_run=False, law="paper")  # fmt: skip
     assert traj is None
     plant, ctrl = ex.files["epid_plant.c"], ex.files["epid_ctrl.c"]
-    assert f"F_S = {r.F_s!r};" in plant and f"F_S = {p.friction(False).F_s!r};" not in plant
+    # the C plant holds the friction per direction (F_S_P towards +x; symmetric rigs)
+    assert f"F_S_P = {r.F_s!r};" in plant and f"F_S_P = {p.friction(False).F_s!r};" not in plant
     u_co = ex.info["params"].u_co
     assert u_co == p.friction(False).u_co != r.project().friction(False).u_co
     # the valve delay of the rig: a ring buffer of delay / dt + 1 entries

@@ -50,7 +50,8 @@ def draw_breakaway(
     for e in res.events:
         for ax in (ax_u, ax_p, ax_x):
             ax.axvline(e.t_break, color="r", lw=0.8, ls="--")
-    ax_u.plot([e.t_break for e in res.events], [e.u_co for e in res.events], "ro", ms=5,
+    ax_u.plot([e.t_break for e in res.events],
+              [np.nan if e.u_co is None else e.u_co for e in res.events], "ro", ms=5,
               label="logged u_co at the onset")  # fmt: skip
     if saved is not None:
         ax_u.axhline(saved[0], color="C3", lw=1.0, ls=":",
@@ -77,17 +78,21 @@ def draw_breakaway(
         ax.set_xlabel("t - t_break [s]")
         ax.set_ylabel("x - x_rest [mm]" if e.direction > 0 else "x_rest - x [mm]")
         u = (u_A if e.direction > 0 else u_B)[w]
-        axc.plot(tz, u, color="C0" if e.direction > 0 else "C1", lw=1.0, label="command")
-        axc.plot([0.0], [e.u_co], "ro", ms=5, label="logged u_co")
-        lo, hi = float(np.min(u)), float(np.max(u))
-        if saved is not None:
-            axc.axhline(saved[0], color="C3", lw=1.0, ls=":", label="saved offset")
-            lo, hi = min(lo, saved[0]), max(hi, saved[0])
-        pad = 0.08 * max(hi - lo, 0.01)
-        axc.set_ylim(lo - pad, hi + pad)
         side = "A" if e.direction > 0 else "B"
-        axc.set_ylabel(f"u_{side} [V]")
-        ax.set_title(f"{side}: F_s = {e.F_s:.1f} N, u_co = {e.u_co:.3f} V", fontsize=9)
+        if e.u_co is not None and np.isfinite(u).any():  # a log without commands has none
+            axc.plot(tz, u, color="C0" if e.direction > 0 else "C1", lw=1.0, label="command")
+            axc.plot([0.0], [e.u_co], "ro", ms=5, label="logged u_co")
+            lo, hi = float(np.nanmin(u)), float(np.nanmax(u))
+            if saved is not None:
+                axc.axhline(saved[0], color="C3", lw=1.0, ls=":", label="saved offset")
+                lo, hi = min(lo, saved[0]), max(hi, saved[0])
+            pad = 0.08 * max(hi - lo, 0.01)
+            axc.set_ylim(lo - pad, hi + pad)
+            axc.set_ylabel(f"u_{side} [V]")
+            ax.set_title(f"{side}: F_s = {e.F_s:.1f} N, u_co = {e.u_co:.3f} V", fontsize=9)
+        else:
+            way = "+x" if e.direction > 0 else "-x"
+            ax.set_title(f"{way}: F_s = {e.F_s:.1f} N", fontsize=9)
         if j == 0:
             handles = [*ax.get_legend_handles_labels()[0], *axc.get_legend_handles_labels()[0]]
             fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=7,
