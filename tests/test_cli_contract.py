@@ -101,7 +101,7 @@ def test_every_numeric_option_of_simulate_and_tune_declares_its_range():
     assert found[("simulate square", "--duration")] == Bounds(0.1, 3600.0, "s")
     assert found[("simulate square", "--amplitude")] == Bounds(0.1, 500.0, "mm")
     assert found[("simulate step", "--hold")] == Bounds(0.05, 600.0, "s")
-    assert found[("tune", "--D2")] == Bounds(0.01, 0.99, "")
+    assert found[("tune", "--D2")] == Bounds(0.05, 0.95, "")  # the project file's range
     assert found[("tune", "--load-mass")] == Bounds(0.0, 1000.0, "kg")
     assert found[("simulate calibration", "--readings")].integer
     assert found[("simulate step", "--seed")] == Bounds(0, 2**32 - 1, "", integer=True)
@@ -114,7 +114,7 @@ def test_every_numeric_option_of_simulate_and_tune_declares_its_range():
     [
         ["simulate", "step", "--hold", "0.05"],  # the lower ends of the ranges still run
         ["simulate", "ramp", "--rate", "5"],
-        ["tune", "--D2", "0.01"],
+        ["tune", "--D2", "0.05"],
         ["tune", "--load-mass", "1000"],
     ],
 )
@@ -344,10 +344,10 @@ def test_colour_on_a_terminal_none_when_piped_or_with_no_color(tmp_path):
 
 def test_quiet_hides_notes_and_warnings_verbose_says_what_was_read(tmp_path):
     png = tmp_path / "t.png"
-    # D3 = 0.99 gives an unstable sampled loop: a warning (epid.tuning)
-    r = runner.invoke(app, ["tune", "--D3", "0.99", "--plot", str(png)])
+    # D3 = 0.95 gives an unstable sampled loop: a warning (epid.tuning)
+    r = runner.invoke(app, ["tune", "--D3", "0.95", "--plot", str(png)])
     assert "wrote" in r.output and "epid: warning:" in r.stderr
-    r = runner.invoke(app, ["-q", "tune", "--D3", "0.99", "--plot", str(png), "--force"])
+    r = runner.invoke(app, ["-q", "tune", "--D3", "0.95", "--plot", str(png), "--force"])
     assert r.exit_code == 0 and "wrote" not in r.output and r.stderr == ""
     assert "K_R" in r.stdout  # the result itself stays
     r = runner.invoke(app, ["-v", "fit-step", str(DATA / "step.csv")])

@@ -17,9 +17,12 @@ __all__ = ["commands"]
 commands = typer.Typer()
 
 # The characteristic ratios: the damping optimum takes each in (0, 1) (0.5 is the
-# standard form, D2 = 0.37 aperiodic); 0.01 .. 0.99 covers every design in use and keeps
-# the predicted responses short to compute (below 0.01 their horizon grows without bound).
-_D = (0.01, 0.99)
+# standard form, D2 = 0.37 aperiodic). The range is the project file's for D2, D3, D4
+# (epid.params, [controller.*]), so every ratio tune takes can be saved; a test holds the
+# two equal (epid.params is not imported here: it would slow 'epid --help'). It covers
+# every design in use and keeps the predicted responses short to compute (at 0.01 with a
+# 1000 kg load they took 30 s and 0.6 GB; their horizon grows without bound below).
+_D = (0.05, 0.95)
 
 
 def _ratio(name: str, what: str) -> object:

@@ -1,0 +1,44 @@
+"""What the fuzz harness (tests/test_fuzz.py, issue 14) found, each case reproduced.
+
+Every test here failed on main before its fix; the comment above it names the command
+line the harness drew.
+"""
+
+from __future__ import annotations
+
+import pytest
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+
+runner = CliRunner()
+
+
+# ---------------------------------------------------------------- tune's D ratios
+# Drawn: epid tune --D2 0.5 --D3 0.03125 --D4 0.5 --save --plot fig.png
+# tune took D3 = 0.03125 (its own range was 0.01 .. 0.99), did the work, then --save
+# refused it ("the update: ... outside the plausible range 0.05 .. 0.95"): exit 1 after the
+# work, naming no file. The option now takes the project's range, so the value is refused
+# when parsed.
+
+
+@pytest.mark.parametrize("key", ["D2", "D3", "D4"])
+def test_tune_takes_the_ratios_the_project_file_can_hold(key):
+    from epid.cli.bounds import declared_ranges
+    from epid.params import parameter_range
+
+    found = {(cmd, opt): b for cmd, opt, b in declared_ranges(app)}
+    b = found[("tune", f"--{key}")]
+    for section in ("controller.unloaded", "controller.loaded"):
+        lo, hi, _ = parameter_range(section, key)
+        assert (b.lo, b.hi) == (lo, hi), (key, section)
+
+
+def test_tune_save_of_a_ratio_the_project_cannot_hold_is_refused_before_any_work(
+    tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["tune", "--D3", "0.03125", "--save"])
+    assert r.exit_code == 2, r.output
+    assert "--D3" in r.output and "0.05 .. 0.95" in r.output
+    assert not (tmp_path / "epid.toml").exists()
