@@ -322,7 +322,8 @@ class Project:
         """A copy with ``values`` set in ``section`` and their source recorded.
 
         ``source`` is a short text such as ``"epid fit-step data/step.csv"``; the date is
-        appended here. Values are checked like those read from a file. A default that
+        appended here. Values are checked like those read from a file; an error names
+        ``source`` (the command and the log the value came from). A default that
         follows a value being set (F_c = 0.7 F_s while F_c is not set) moves with it,
         without a source of its own.
         """
@@ -331,12 +332,12 @@ class Project:
         attr, cls, _ = SECTIONS[section]
         current = getattr(self, attr)
         for key, value in values.items():
-            _check_value(cls, section, key, value, "the update")
+            _check_value(cls, section, key, value, source)
         followed = _following(section, current, values, self.sources)  # no source recorded
         new = dataclasses.replace(
             current, **{k: float(v) for k, v in {**followed, **values}.items()}
         )
-        _check_section(section, new, "the update")
+        _check_section(section, new, source)
         stamp = f"{source} ({_dt.date.today().isoformat()})"
         sources = dict(self.sources)
         sources.update({_key_of(section, k): stamp for k in values})
@@ -463,11 +464,12 @@ def _check_value(cls: type, section: str, key: str, value: Any, where: str) -> N
         or (m["open_hi"] and v == hi)
     )
     if bad:
+        shown = value if type(value) in (int, float) else v  # a numpy scalar: its number
         span = f"{lo:g} .. {hi:g} {m['unit']}"
         if m["open_lo"] and lo == 0:
             span = f"above 0 and at most {hi:g} {m['unit']}"
         raise DataError(
-            f"{where}: [{section}] {key} = {value!r} is outside the plausible range {span} "
+            f"{where}: [{section}] {key} = {shown!r} is outside the plausible range {span} "
             f"({m['doc']}); check its unit (SI) and digits"
         )
 

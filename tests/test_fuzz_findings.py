@@ -42,3 +42,23 @@ def test_tune_save_of_a_ratio_the_project_cannot_hold_is_refused_before_any_work
     assert r.exit_code == 2, r.output
     assert "--D3" in r.output and "0.05 .. 0.95" in r.output
     assert not (tmp_path / "epid.toml").exists()
+
+
+# ------------------------------------------------------- a value --save cannot hold
+# Drawn with the above: a value that --save refused was "the update: [section] key = ...",
+# naming no file. Reproduced by a log read in the wrong time unit: T_p = 540 s.
+
+
+def test_a_value_save_cannot_hold_names_the_log_it_came_from(tmp_path, monkeypatch):
+    from tests.fuzzing import DATA
+
+    monkeypatch.chdir(tmp_path)
+    log = DATA / "step.csv"
+    r = runner.invoke(app, ["fit-step", str(log), "--time-unit", "h", "--save"])
+    assert r.exit_code == 1, r.output
+    error = r.stderr.strip().splitlines()[-1]
+    # T_p = 0.150 s of the shipped log, read in hours instead of seconds: 540 s
+    assert error.startswith(f"epid: error: epid fit-step {log}: [pressure] T_p = 540.")
+    assert "np.float64" not in error and "the update" not in error
+    assert "0.001 .. 100 s" in error
+    assert not (tmp_path / "epid.toml").exists()
