@@ -62,3 +62,35 @@ def test_a_value_save_cannot_hold_names_the_log_it_came_from(tmp_path, monkeypat
     assert "np.float64" not in error and "the update" not in error
     assert "0.001 .. 100 s" in error
     assert not (tmp_path / "epid.toml").exists()
+
+
+# ------------------------------------------- sanitizers under an address-space limit
+# Drawn: epid export-c --loaded --law improved --out ctrl-loaded --check --project p.toml
+# Under the harness's memory cap (RLIMIT_AS, as 'ulimit -v' sets it on shared machines)
+# AddressSanitizer cannot reserve its shadow memory (terabytes of address space), and the
+# check said "sanitizers FAIL ... output differs": a fault of the controller that is not
+# there. It is "not run", with the reason.
+
+_UNDER_ULIMIT = """
+import json, resource, subprocess, sys
+limit = 3 << 30
+r = subprocess.run([sys.executable, "-m", "epid", "export-c", "--out", sys.argv[1], "--check",
+                    "--json"], capture_output=True, text=True,
+                   preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (limit, limit)))
+print(r.stdout)
+"""
+
+
+def test_sanitizers_under_an_address_space_limit_are_not_run_not_failed(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-c", _UNDER_ULIMIT, str(tmp_path / "c")],
+        capture_output=True, text=True, timeout=600, cwd=tmp_path,
+    )  # fmt: skip
+    data = json.loads(r.stdout)
+    san = data["check"]["checks"]["sanitizers"]
+    assert san["status"] == "not run", san
+    assert "ulimit -v" in san["figure"] and "3072 MB" in san["figure"]

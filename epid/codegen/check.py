@@ -41,6 +41,7 @@ Tools run through :func:`subprocess.run` with argument lists and timeouts (never
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -576,6 +577,26 @@ def check_strict(work: Path) -> list[Check]:
     return out
 
 
+# AddressSanitizer could not reserve its shadow memory (terabytes of address space) when
+# the program started: no verdict on the controller
+_NO_SHADOW = re.compile(
+    r"AddressSanitizer failed to allocate 0x[0-9a-f]+ .*errno: 12|ReserveShadowMemoryRange failed"
+)
+
+
+def _address_space_limit() -> str:
+    """Why the sanitizers could not start, and what to do."""
+    import resource
+
+    soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+    if soft == resource.RLIM_INFINITY:
+        return "AddressSanitizer cannot reserve its shadow memory on this machine"
+    return (
+        f"AddressSanitizer cannot reserve its shadow memory under the address-space limit "
+        f"of {soft >> 20} MB (ulimit -v); lift it to run this check"
+    )
+
+
 def _sanitizers(work: Path) -> Check:
     name = "sanitizers"
     prefix = next(p.name[: -len("_ctrl.c")] for p in work.glob("*_ctrl.c"))
@@ -587,6 +608,8 @@ def _sanitizers(work: Path) -> Check:
         ["./sil_san"], cwd=work, capture_output=True, text=True, timeout=TIMEOUT, env=env,
         stdin=subprocess.DEVNULL, check=False,
     )  # fmt: skip
+    if res.returncode != 0 and _NO_SHADOW.search(res.stderr):
+        return Check(name, None, "not run: " + _address_space_limit())
     clean = res.returncode == 0 and not res.stderr.strip()
     make("sil_host", work)
     same = run(["./sil_host"], work) == res.stdout
