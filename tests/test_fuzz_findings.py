@@ -94,3 +94,33 @@ def test_sanitizers_under_an_address_space_limit_are_not_run_not_failed(tmp_path
     san = data["check"]["checks"]["sanitizers"]
     assert san["status"] == "not run", san
     assert "ulimit -v" in san["figure"] and "3072 MB" in san["figure"]
+
+
+# --------------------------------------------------------- '--' as an option's value
+# Drawn: epid simulate friction --load-cell-noise -- --project data/step.csv --json
+#        --no-such-option
+# click takes '--' as the value of --load-cell-noise and reads --json as the flag, but the
+# error path took '--' for the end of the options: no JSON error object under --json.
+
+
+def test_json_error_when_an_option_takes_dashdash_as_its_value():
+    import json
+
+    r = runner.invoke(
+        app, ["simulate", "friction", "--load-cell-noise", "--", "--json", "--no-such-option"]
+    )
+    assert r.exit_code == 2
+    assert json.loads(r.stdout) == {"error": json.loads(r.stdout)["error"], "exit_code": 2}
+    assert "--no-such-option" in r.stderr
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["fit-step", "--", "--json"],  # after '--': a file named --json, not the flag
+        ["fit-step", "--col", "--json", "x.csv"],  # the value of --col
+    ],
+)
+def test_json_that_is_not_the_flag_prints_no_json(args):
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2 and r.stdout == "", r.output

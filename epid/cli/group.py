@@ -39,11 +39,24 @@ class CommandFailed(ClickException):
         self.exit_code = exit_code
 
 
-def _json_wanted(args: Sequence[str]) -> bool:
-    args = list(args)
-    if "--" in args:
-        args = args[: args.index("--")]
-    return "--json" in args
+def _json_wanted(group: Any, args: Sequence[str]) -> bool:
+    """Whether ``--json`` is among the options as click reads ``args``: through the
+    sub-commands named, skipping the values of options that take one (``--col --json``,
+    ``--period --``), up to a ``--`` that ends the options."""
+    cmd, rest = group, list(args)
+    while rest:
+        tok = rest.pop(0)
+        if tok == "--":
+            return False
+        if tok == "--json":
+            return True
+        if tok.startswith("-"):
+            opt = next((p for p in getattr(cmd, "params", ()) if tok in p.opts), None)
+            if opt is not None and not getattr(opt, "is_flag", False):
+                del rest[: max(opt.nargs, 1)]
+        elif tok in (getattr(cmd, "commands", None) or {}):
+            cmd = cmd.commands[tok]
+    return False
 
 
 def report_error(message: str, exit_code: int, json_out: bool) -> None:
@@ -100,10 +113,10 @@ class EpidGroup(TyperGroup):
             if type(exc).__name__ == "NoArgsIsHelpError":  # click >= 8.2: the help, as is
                 exc.show()
             else:
-                report_error(_message(exc), exc.exit_code, _json_wanted(args))
+                report_error(_message(exc), exc.exit_code, _json_wanted(self, args))
             code = exc.exit_code
         except typer.Abort:
-            report_error("aborted", 1, _json_wanted(args))
+            report_error("aborted", 1, _json_wanted(self, args))
             code = 1
         if standalone_mode:
             sys.exit(code)
