@@ -67,6 +67,7 @@ __all__ = [
     "margins",
     "sampled_open_loop",
     "zoh_plant",
+    "zoh_states",
 ]
 
 BREAK_POINT = "valve command u (plant input)"
@@ -98,8 +99,12 @@ def _zoh_parts(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.n
     return E[:n, :n], E[:n, n:]
 
 
-def zoh_plant(plant, T: float, dead_time: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
-    """ZOH discretisation of ``K_m G_p(s) e^{-theta s}``: (num, den), descending powers of z.
+def zoh_states(
+    plant,
+    T: float,
+    dead_time: float = 0.0,  # noqa: ANN001
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ZOH discretisation of ``K_m G_p(s) e^{-theta s}`` in state space: (Ad, Bd, Cd).
 
     With ``theta = d T + tau`` (``0 <= tau < T``) the held command reaches the plant ``tau``
     into a period one sample late, so (the modified z-transform)::
@@ -108,24 +113,11 @@ def zoh_plant(plant, T: float, dead_time: float = 0.0) -> tuple[np.ndarray, np.n
         Phi = e^{A T},  Gamma0 = int_0^{T-tau} e^{A s} ds B,
         Gamma1 = e^{A (T-tau)} int_0^{tau} e^{A s} ds B
 
-    realised with d + 1 delay states and turned into a transfer function.
-
-    Parameters
-    ----------
-    plant : epid.tuning.PlantModel
-        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
-    T : float, s
-        Sampling time.
-    dead_time : float, s
-        The valve's dead time theta (>= 0).
-
-    Returns
-    -------
-    (num, den) : ndarray
-        Monic ``den``; the gain from the command [V] to the position signal [V].
+    realised with d + 1 delay states after the plant's three (position, speed,
+    acceleration): ``z[k+1] = Ad z[k] + Bd u[k]``, the position signal ``Cd z[k]`` [V].
+    Unlike its transfer function (:func:`zoh_plant`) it stays well conditioned when T is
+    small against the plant's time constants.
     """
-    from scipy.signal import ss2tf
-
     if not (math.isfinite(dead_time) and dead_time >= 0):
         raise ValueError(f"dead time {dead_time!r} s must be zero or positive")
     A, B, C = _plant_ss(plant)
@@ -150,6 +142,31 @@ def zoh_plant(plant, T: float, dead_time: float = 0.0) -> tuple[np.ndarray, np.n
         Ad[n + i, n + i - 1] = 1.0
     Cd = np.zeros((1, n + m))
     Cd[0, :n] = C
+    return Ad, Bd, Cd
+
+
+def zoh_plant(plant, T: float, dead_time: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """ZOH discretisation of ``K_m G_p(s) e^{-theta s}``: (num, den), descending powers of z.
+
+    The transfer function of :func:`zoh_states` (which says how the dead time enters).
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    T : float, s
+        Sampling time.
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    (num, den) : ndarray
+        Monic ``den``; the gain from the command [V] to the position signal [V].
+    """
+    from scipy.signal import ss2tf
+
+    Ad, Bd, Cd = zoh_states(plant, T, dead_time)
     num, den = ss2tf(Ad, Bd, Cd, np.zeros((1, 1)))
     num, den = num[0] / den[0], den / den[0]
     # ss2tf leaves rounding noise (~1e-15) where a coefficient is 0: drop it, then the

@@ -113,6 +113,10 @@ from epid.params import Project
 #: K_R T_D / T, grows only 17 %. The sampling, not N, limits the D bandwidth here.
 DERIVATIVE_FILTER_N = 20.0
 
+#: The most instants the predicted step of the sampled loop is computed at (every k-th
+#: sample beyond; see _sampled_step).
+STEP_POINTS = 20001
+
 #: Warn when T > T_e / MIN_TE_OVER_T (at least 10 samples per equivalent time constant).
 MIN_TE_OVER_T = 10.0
 
@@ -549,12 +553,63 @@ def _continuous_step(plant: PlantModel, K_R: float, T_1: float, T_D: float, t_en
     return t, y
 
 
-def _sampled_step(plant: PlantModel, law: DiscreteIPD, n: int, dead_time: float = 0.0):
-    from scipy.signal import dlti, dstep
+def _closed_loop_states(
+    plant: PlantModel, law: DiscreteIPD, dead_time: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sampled loop r -> y in state space: (Phi, g, c), ``z[k+1] = Phi z[k] + g r``,
+    ``y[k] = c z[k]``.
 
-    num, den = sampled_loop(plant, law, dead_time)
-    t, (y,) = dstep(dlti(num, den, dt=law.T), n=n)
-    return np.asarray(t).ravel(), np.asarray(y).ravel()
+    The plant's ZOH states (:func:`epid.margins.zoh_states`, with the dead time) and the
+    law's, in the order of the module docstring per sample: ``I += c_i (r - y)``, ``D =
+    a_d D - c_d (y - y_prev)``, ``u = I - K_R y + D``, ``y_prev = y``. The same loop as
+    :func:`sampled_loop`, but well conditioned when T is small against T_e (the
+    polynomial's roots crowd z = 1 there, and its step came out as NaN or noise).
+    """
+    from epid.margins import zoh_states
+
+    Ad, Bd, Cd = zoh_states(plant, law.T, dead_time)
+    nx = Ad.shape[0]
+    c = Cd[0]
+    i, d, yp = nx, nx + 1, nx + 2  # the law's states: integral, derivative, previous y
+    Phi = np.zeros((nx + 3, nx + 3))
+    g = np.zeros(nx + 3)
+    Phi[i, :nx], Phi[i, i], g[i] = -law.c_i * c, 1.0, law.c_i
+    Phi[d, :nx], Phi[d, d], Phi[d, yp] = -law.c_d * c, law.a_d, law.c_d
+    Phi[yp, :nx] = c
+    u = Phi[i] + Phi[d]  # u = I' - K_R y + D', from the new I' and D'
+    u[:nx] -= law.K_R * c
+    Phi[:nx] = np.outer(Bd[:, 0], u)
+    Phi[:nx, :nx] += Ad
+    g[:nx] = Bd[:, 0] * (g[i] + g[d])
+    out = np.zeros(nx + 3)
+    out[:nx] = c
+    return Phi, g, out
+
+
+def _sampled_step(plant: PlantModel, law: DiscreteIPD, n: int, dead_time: float = 0.0):
+    """The sampled loop's unit step over ``n`` samples of T: (t [s], y [1]).
+
+    At every sample, or, when ``n`` exceeds :data:`STEP_POINTS` (a slow design sampled
+    fast: 15 T_e / T samples), at every k-th sample with k = ceil(n / STEP_POINTS), exactly:
+    with the loop in state space (:func:`_closed_loop_states`) and the step r = 1,
+    z[j + k] = Phi^k z[j] + (I + Phi + ... + Phi^(k-1)) g, from the power of [[Phi, g],
+    [0, 1]]. So the time and memory stay bounded (dlsim took minutes and gigabytes for 1e7
+    samples).
+    """
+    Phi, g, c = _closed_loop_states(plant, law, dead_time)
+    m = Phi.shape[0]
+    k = max(1, -(-n // STEP_POINTS))
+    M = np.zeros((m + 1, m + 1))
+    M[:m, :m], M[:m, m], M[m, m] = Phi, g, 1.0
+    Mk = np.linalg.matrix_power(M, k)
+    Pk, gk = Mk[:m, :m], Mk[:m, m]
+    count = (n - 1) // k + 1
+    y = np.empty(count)
+    z = np.zeros(m)
+    for j in range(count):
+        y[j] = c @ z
+        z = Pk @ z + gk
+    return np.arange(count) * (k * law.T), y
 
 
 def linear_responses(tuning: Tuning, t_end: float | None = None):

@@ -124,3 +124,62 @@ def test_json_error_when_an_option_takes_dashdash_as_its_value():
 def test_json_that_is_not_the_flag_prints_no_json(args):
     r = runner.invoke(app, args)
     assert r.exit_code == 2 and r.stdout == "", r.output
+
+
+# ---------------------------------------------------- tune's predicted sampled step
+# Drawn: epid tune --save --plot fig.pdf --json --force --load-mass 1000 --D2 0.01 --D4 0.01
+# (75 s of CPU, 1.1 GB). On a project of a heavy, slow drive sampled at 1 ms (m = 11 t,
+# k_f = 0.001 N s/m, T_p = 0.1 s, D2 = D3 = D4 = 0.05: each in its range) the predicted
+# step of the sampled loop asks for 15 T_e / T = 1.2e7 samples: minutes of dlsim and
+# gigabytes. The step is computed at most at STEP_POINTS instants (every k-th sample,
+# exactly), so tune stays within seconds.
+
+_SLOW_DESIGN = """
+import resource, sys, time
+resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+resource.setrlimit(resource.RLIMIT_CPU, (60, 60))
+from epid.params import Project, Plant, Pressure
+from epid.tuning import tune
+p = Project(plant=Plant(T=1e-3, m_p=1000.0, m_L=10000.0, k_f=1e-3),
+            pressure=Pressure(T_p=0.1))
+t0 = time.process_time()
+r = tune(p, loaded=True, D2=0.05, D3=0.05, D4=0.05)
+print(time.process_time() - t0, r.T_e, r.sampled.settling_time)
+"""
+
+
+def test_tune_of_a_slow_design_on_a_fast_sampling_stays_bounded(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-c", _SLOW_DESIGN], capture_output=True, text=True, timeout=300,
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])  # -24: 60 s of CPU were not enough
+    seconds, T_e, settling = map(float, r.stdout.split())
+    assert seconds < 20
+    # T_e = a2 / (a1 D2 D3 D4) = T_p / 0.05^3 = 800 s (a2 / a1 = m T_p / (m + k_f T_p) = T_p
+    # for m / k_f = 1.1e7 s >> T_p); the step settles within its horizon of 15 T_e
+    assert abs(T_e - 800) < 1 and T_e < settling < 15 * T_e
+
+
+def test_the_sampled_step_at_every_kth_sample_is_the_full_one_there():
+    import numpy as np
+    from numpy.testing import assert_allclose
+
+    from epid.params import Project
+    from epid.tuning import STEP_POINTS, _sampled_step, tune
+
+    r = tune(Project(), dead_time=0.0)
+    n = 7 * STEP_POINTS  # every 7th sample
+    t, y = _sampled_step(r.plant, r.law, n)
+    # the full response by the recursion of the sampled loop's transfer function
+    from scipy.signal import lfilter
+
+    from epid.tuning import sampled_loop
+
+    num, den = (np.atleast_1d(np.squeeze(a)) for a in sampled_loop(r.plant, r.law))
+    full = lfilter(np.concatenate([np.zeros(len(den) - len(num)), num]), den, np.ones(n))
+    assert len(y) <= STEP_POINTS and t[1] == 7 * r.law.T
+    assert_allclose(y, full[::7], rtol=1e-9, atol=1e-9)
