@@ -47,7 +47,14 @@ def _preload() -> None:
     import scipy.signal  # noqa: F401
     import scipy.stats  # noqa: F401
 
-    import epid.cli.app  # noqa: F401
+    import pkgutil
+
+    import epid
+
+    # every epid module, so that a case does not import one again (rigfamily and the
+    # benchmarks' helpers too: importing them has no effect)
+    for mod in pkgutil.walk_packages(epid.__path__, "epid."):
+        __import__(mod.name)
 
 
 _ANSWERS: list[int] = []  # the server's answer pipe, closed in each child

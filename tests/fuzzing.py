@@ -637,7 +637,8 @@ def path_value(file_okay: bool, dir_okay: bool, hostile: bool) -> st.SearchStrat
     files = st.sampled_from(EXISTING_FILES)
     folders = st.sampled_from(FOLDERS)
     new = st.sampled_from(NEW_NAMES)
-    fitting = [files, new] if file_okay else []
+    # p.toml (a complete project file) as often as all the others: --project takes it
+    fitting = [files, new, st.just("p.toml")] if file_okay else []
     fitting += [folders] if dir_okay else []
     if not hostile:
         return st.one_of(*fitting)
