@@ -38,6 +38,8 @@ def _preload() -> None:
     import matplotlib
 
     matplotlib.use("Agg")
+    import pkgutil
+
     import matplotlib.pyplot  # noqa: F401
     import numpy  # noqa: F401
     import pandas  # noqa: F401
@@ -46,8 +48,6 @@ def _preload() -> None:
     import scipy.optimize  # noqa: F401
     import scipy.signal  # noqa: F401
     import scipy.stats  # noqa: F401
-
-    import pkgutil
 
     import epid
 
