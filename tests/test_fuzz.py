@@ -189,8 +189,17 @@ def test_random_project_files_keep_the_contract(sandbox, folders, content, line)
 @given(
     content=manifest_file(),
     extra=st.sampled_from([[], ["--json"], ["--no-pil"], ["--project", "p.toml", "--json"]]),
+    project=st.one_of(st.none(), project_file()),
 )
-def test_random_manifests_keep_the_contract(sandbox, folders, content, extra):
+def test_random_manifests_keep_the_contract(sandbox, folders, content, extra, project):
+    # run reads the manifest, and the project (--project, else ./epid.toml by the lookup):
+    # now and then a random one of those too
     template, root = folders
-    line = Line(("run", "data", *extra), frozenset(), "--json" in extra, False, None)
-    check_case(sandbox, template, root, line, next(_N), files={"data/epid-run.toml": content})
+    name = "p.toml" if "--project" in extra else "epid.toml"
+    line = Line(("run", "data", *extra), frozenset(), "--json" in extra, False, name)
+    files = {"data/epid-run.toml": content}
+    if project is not None:
+        files[name] = project
+    run = check_case(sandbox, template, root, line, next(_N), files=files)
+    if project is not None:
+        check_project_refused(root, project, run, line)
