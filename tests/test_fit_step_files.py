@@ -187,9 +187,9 @@ def test_15_every_missing_column_at_once(tmp_path):
 # --------------------------------------------------------------- fitting real responses
 
 
-def test_5_dead_time_over_the_range_the_data_support():
+def test_5_dead_time_over_the_range_the_data_support(tmp_path):
     # PRBS-type input, bits of 0.05-0.15 s, dead time 0.22 s: longer than half the
-    # shortest hold (the old cap) and than every hold
+    # shortest hold (the old cap: 0.025 s) and than every hold (at most 0.15 s)
     rng = np.random.default_rng(3)
     h = 0.01
     u = 1.5 + np.repeat(rng.integers(0, 2, 400), rng.integers(5, 16, 400)).astype(float)[:4000]
@@ -198,11 +198,26 @@ def test_5_dead_time_over_the_range_the_data_support():
     r = fit_step(t, u, p)
     assert abs(r.dead_time - 0.22) < h
     assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
-    # a dead time beyond half the data after the step sits on the bound: a warning
+    # the same log as a file through the CLI (a command without a unit: a raw input, so
+    # neither the valve's play nor its linear range enter)
+    f = write_csv(tmp_path / "prbs.csv", ["t [s]", "u", "p [Pa]"], [t, u, p])
+    d, err = fit_json(f)
+    assert abs(d["dead_time"] - 0.22) < h and "upper bound" not in err
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    lo, hi = d["ci95"]["dead_time"]
+    assert lo <= 0.22 <= hi and hi - lo < 0.02  # an estimate, not a bound: a real interval
+    # a dead time beyond half the data after the step (0.9 s of 1.5 s) sits on the
+    # bound: a warning that names it (0.745 s = half of the 1.99 - 0.5 s after the step),
+    # through the CLI too
     t = np.arange(0, 2.0, 0.01)
     u = np.where(t >= 0.5, 2.5, 1.5)
-    r = fit_step(t, u, noisy(step_model(t, u, 0.05, K, 0.9, Y0)))
+    p = noisy(step_model(t, u, 0.05, K, 0.9, Y0))
+    r = fit_step(t, u, p)
     assert any("upper bound" in w for w in r.warnings), r.warnings
+    g = write_csv(tmp_path / "late.csv", ["t [s]", "u", "p [Pa]"], [t, u, p])
+    d, err = fit_json(g)
+    assert "late.csv" in err and "the dead time sits at its upper bound 0.745 s" in err
+    assert_allclose(d["dead_time"], 0.745, rtol=1e-3)
 
 
 def test_6_saturation_from_the_sensor_range_not_the_shape(tmp_path):
@@ -289,11 +304,51 @@ def test_linear_range_from_the_project_and_from_a_plateau(tmp_path):
     )
     d, err = fit_json(f, project=proj)
     assert [s["u_after"] for s in d["excluded_steps"]] == [3.0] and "left out" in err
+    # the human table flags the step left out, on its own row, and names the range
+    res = runner.invoke(app, ["fit-step", str(f), "--project", str(proj)])
+    assert res.exit_code == 0, res.output
+    assert "left out of the joint fit (u_lo..u_hi = 1.1..2.8 V): the step at 4.5 s to 3" in (
+        res.stdout
+    )
+    rows = _step_rows(res.stdout)
+    assert [r.split()[0] for r in rows] == ["0.5", "2.5", "4.5", "6.5", "8.5", "10.5"]
+    flagged = [r.split()[0] for r in rows if "outside the linear range" in r]
+    assert flagged == ["4.5"]  # the step to 3.0 V, the third: at t = 0.5 + 2 x 2 s
     # every step outside: an error that says which levels to record
     with pytest.raises(
         Exception, match=r"no step is left inside the valve's linear range 1.1 .. 1.4"
     ):
         fit_step(t, u, p, linear_range=(1.1, 1.4))
+
+
+def _step_rows(stdout: str) -> list[str]:
+    """The rows of the per-step table (after its header) of a human run."""
+    lines = stdout.splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith("step at [s]"))
+    rows = []
+    for ln in lines[i + 1 :]:
+        if not ln.strip() or not ln.split()[0].replace(".", "").isdigit():
+            break
+        rows.append(ln)
+    return rows
+
+
+def test_linear_range_from_a_plateau_through_the_cli(tmp_path, monkeypatch):
+    # no project, so no identified range: the plateau of the settled output at 3.0 V
+    # (the valve saturates at 2.85 V, saturating_valve_log) marks the step to leave out
+    monkeypatch.chdir(tmp_path)
+    t, u, p = saturating_valve_log()
+    f = write_csv(tmp_path / "plateau.csv", ["t [s]", "u_A [V]", "p [Pa]"], [t, u, p])
+    d, err = fit_json(f)
+    assert [s["u_after"] for s in d["excluded_steps"]] == [3.0]
+    assert "plateau.csv" in err and "the step at t = 4.5 s to 3 is left out" in err
+    assert "shows a plateau" in err
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    res = runner.invoke(app, ["fit-step", str(f)])
+    assert res.exit_code == 0, res.output
+    assert "left out of the joint fit (a plateau of the output): the step at 4.5 s" in res.stdout
+    flagged = [r.split()[0] for r in _step_rows(res.stdout) if "left out" in r]
+    assert flagged == ["4.5"]
 
 
 # ------------------------------------------------------------------------------ play
@@ -332,6 +387,42 @@ def test_play_from_the_data_and_order_independence(tmp_path):
     assert lo <= 0.2 <= hi and abs(r.play_width - 0.2) < 0.01
     assert not any("differs" in w for w in r.warnings)
     assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
+    # the same log as a file through the CLI: the project's 0.2 V (the default) agrees,
+    # no warning; a project whose hysteresis run saved 0.35 V is told it differs
+    f = write_csv(tmp_path / "play.csv", ["t [s]", "u_A [V]", "p [Pa]"], [t, u, p])
+    d, err = fit_json(f)
+    assert d["play_estimated"] and abs(d["play_width"] - 0.2) < 0.01
+    lo, hi = d["ci95"]["play_width"]
+    assert lo <= 0.2 <= hi and "differs" not in err
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    res = runner.invoke(app, ["fit-step", str(f)])
+    row = next(ln for ln in res.stdout.splitlines() if ln.startswith("valve play"))
+    assert row.split()[4:6] == ["reversals)", f"{d['play_width']:.4g}"]
+    d2, err = fit_json(f, project=proj)
+    assert_allclose(d2["play_width"], d["play_width"], rtol=1e-9)  # from the data, not 0.35
+    assert "the project's [valve] width is 0.35" in err and "play.csv" in err
+
+
+def test_play_without_a_reversal_leaves_the_fit_unchanged(tmp_path):
+    # a staircase that only rises: no reversal, so the width is not identifiable from
+    # the log. The project's width, identified (`epid hysteresis`) or not, has no effect:
+    # on steps of one direction the play operator shifts every level by the same -w/2
+    # (the first step is a full step), so each jump, and the fit, is the same
+    t = np.arange(0, 8.5, 0.01)
+    u = staircase(t, (1.5, 2.0, 2.5, 3.0), 2.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0, play_width=0.2))
+    f = write_csv(tmp_path / "rising.csv", ["t [s]", "u_A [V]", "p [Pa]"], [t, u, p])
+    d0, err0 = fit_json(f)
+    assert not d0["play_estimated"] and d0["play_width"] == 0.0  # default width: not used
+    assert "reverse" not in err0
+    assert_allclose([d0["T_p"], d0["K_p"], d0["dead_time"]], [T, K, TH], rtol=0.03)
+    proj = tmp_path / "identified.toml"
+    proj.write_text('[valve]\nwidth = 0.35\n[sources]\n"valve.width" = "epid hysteresis"\n')
+    d1, _ = fit_json(f, project=proj)
+    assert not d1["play_estimated"] and d1["play_width"] == 0.35  # applied, as identified
+    for key in ("T_p", "K_p", "dead_time", "initial_level", "fit_percent"):
+        assert_allclose(d1[key], d0[key], rtol=1e-9, atol=1e-12, err_msg=key)
+    assert [s["K_p"] for s in d1["steps"]] == pytest.approx([s["K_p"] for s in d0["steps"]])
 
 
 def test_the_fit_step_path_imports_neither_pandas_nor_scipy(tmp_path):
