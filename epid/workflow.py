@@ -168,7 +168,11 @@ def fit_step_file(
             )
         lo, hi = sorted(to_si(v) for v in sensor_range)
         srange = (lo, hi)
-    names = {"u": f"command column {data.columns['u']}", "y": f"output column {data.columns['p']}"}
+    names = {
+        "u": f"command column {data.columns['u']}",
+        "y": f"output column {data.columns['p']}",
+        "y_unit": "" if y_unit == "raw" else y_unit,  # a transducer voltage is fitted in Pa
+    }
     try:
         res = fit_step(
             data.t, data["u"], data["p"], dead_time=dead_time, play_width=width,

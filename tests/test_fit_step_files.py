@@ -10,6 +10,7 @@ form in tests/test_step.py) plus white noise of 2 kPa (1 % of a 0.22 MPa step).
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from epid.params import load_project
 from epid.valve import Curve
 
 T, K, TH, Y0 = 0.15, 0.22e6, 0.02, 0.08e6
+DATA = Path(__file__).resolve().parent.parent / "data"
 GAIN, OFFSET = 0.248e6, -0.273e6  # Eq. 9
 runner = CliRunner()
 
@@ -235,6 +237,18 @@ def test_6_saturation_from_the_sensor_range_not_the_shape(tmp_path):
     assert res.exit_code == 1 and "sensor's range" in res.output and "sat.csv" in res.output
 
 
+def test_6_the_sensor_range_of_a_transducer_column_is_told_in_mpa(tmp_path):
+    # the range given in the column's unit (transducer volts), the message in the unit
+    # the output is fitted in: -0.025 .. 0.25 MPa = Eq. 9 at 1.0 and 2.10887 V
+    t = np.arange(0, 8.0, 0.01)
+    u = staircase(t, (2.0, 3.0, 1.5), 3.0, t0=1.0)
+    p = np.minimum(step_model(t, u, T, K, 0.4, Y0), 0.25e6)
+    f = write_csv(tmp_path / "sat_v.csv", ["t", "u", "u_p [V]"], [t, u, (p - OFFSET) / GAIN])
+    res = runner.invoke(app, ["fit-step", str(f), "--sensor-range", "1.0", "2.10887"])
+    assert res.exit_code == 1
+    assert "reaches the sensor's range -0.025 MPa .. 0.25 MPa after the step" in res.output
+
+
 def test_8_y0_fixes_the_initial_level(tmp_path):
     t = np.arange(0, 6.0, 0.01)
     u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
@@ -265,6 +279,21 @@ def test_9_a_start_not_at_rest_is_flagged_and_crop_recorded(tmp_path, monkeypatc
     proj = load_project(tmp_path / "epid.toml")
     assert "--from 2" in proj.source("pressure", "T_p")
     assert_allclose(proj.pressure.T_p, T, rtol=0.02)
+
+
+def test_9_the_shipped_step_log_is_not_at_rest_and_says_so_in_mpa():
+    # data/step.csv (the simulator, seed 1) starts with the chamber vented, p = 0.7 kPa
+    # at t = 0, while u_A already holds 1.2 V: the pressure settles at 55 kPa within
+    # 0.8 s (5 T_p). The rule (detection.start_drift) compares the first and the last
+    # quarter of the 2 s before the first step: means 37.5 and 54.9 kPa, 17.4 kPa apart,
+    # above 2 % of the log's 0.48 MPa range and many times the noise: the log is not at
+    # rest and the warning is right. The value is a pressure (the column is a transducer
+    # voltage, fitted in Pa by Eq. 9), so it is printed in MPa, not as 1.741e+04 beside
+    # "[V]"
+    res = runner.invoke(app, ["fit-step", str(DATA / "step.csv")])
+    assert res.exit_code == 0, res.output
+    assert "the output column up_A [V] moves by 0.01741 MPa before the first step" in res.stderr
+    assert "e+04" not in res.stderr
 
 
 # ---------------------------------------------------------------------- linear range

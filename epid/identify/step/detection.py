@@ -32,7 +32,10 @@ import numpy as np
 from epid.errors import DataError
 from epid.identify.step.order import distinct, median
 
-__all__ = ["Step", "find_steps", "noise_level", "plateau_levels", "prbs_like", "start_drift"]
+__all__ = [
+    "Step", "find_steps", "level_text", "noise_level", "plateau_levels", "prbs_like",
+    "start_drift",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -247,6 +250,19 @@ def prbs_like(steps: list[Step], T: float) -> bool:
     return median([s.duration for s in steps]) < 3.0 * T
 
 
+def level_text(value: float, names: dict[str, str], digits: int = 4) -> str:
+    """An output value for a message, in the engineering unit of ``names["y_unit"]`` (the
+    output's SI unit, e.g. Pa -> MPa: a transducer-voltage column is fitted in Pa), or
+    bare when the unit is not known."""
+    from epid.units import to_display
+
+    unit = names.get("y_unit", "")
+    if not unit:
+        return f"{value:.{digits}g}"
+    v, shown = to_display(value, unit)
+    return f"{v:.{digits}g} {shown}"
+
+
 def noise_level(y: np.ndarray) -> float:
     """The white-noise standard deviation of ``y`` from its first differences (robust)."""
     if y.size < 3:
@@ -291,9 +307,10 @@ def check_saturation(
             at = (seg >= hi) | (seg <= lo)
             if seg.size and at.mean() >= 0.25:
                 raise DataError(
-                    f"the {names['y']} reaches the sensor's range {lo:g} .. {hi:g} after the "
-                    f"step at t = {st.t:g} s for {100 * at.mean():.0f} % of that step: the sensor "
-                    "is saturated; record again with commands that keep the output inside it"
+                    f"the {names['y']} reaches the sensor's range {level_text(lo, names, 6)} "
+                    f".. {level_text(hi, names, 6)} after the step at t = {st.t:g} s for "
+                    f"{100 * at.mean():.0f} % of that step: the sensor is saturated; record "
+                    "again with commands that keep the output inside it"
                 )
         return
     ends = ((float(np.max(y)), "maximum", 1.0), (float(np.min(y)), "minimum", -1.0))
@@ -311,8 +328,9 @@ def check_saturation(
             flat_end = float(t[k + j - 1]) if j > 0 else st.t
             if flat_end - st.t >= 0.25 * st.duration:
                 raise DataError(
-                    f"the {names['y']} stays at its {word} {extreme:.6g} from the step at "
-                    f"t = {st.t:g} s until t = {flat_end:g} s while the {names['u']} pushes it "
+                    f"the {names['y']} stays at its {word} {level_text(extreme, names, 6)} "
+                    f"from the step at t = {st.t:g} s until t = {flat_end:g} s while the "
+                    f"{names['u']} pushes it "
                     "further: the sensor or its ADC is saturated; record again with commands "
                     "that keep the output inside the sensor's range"
                 )

@@ -83,7 +83,8 @@ def fit_step(
     min_step : float, input unit
         Smallest command change counted as a step (default: automatic).
     names : dict
-        ``{"u": ..., "y": ...}`` column names for messages.
+        ``{"u": ..., "y": ...}`` column names for messages, and ``"y_unit"``: the unit of
+        ``y`` (SI, e.g. "Pa"; values in messages are shown in its engineering unit, MPa).
     warn_reversals : bool
         Warn when steps reverse and no play is applied (valve logs).
     u_before : float, input unit
@@ -334,7 +335,8 @@ def fit_step(
             else "fitted through (the initial level is fixed)"
         )
         warn.append(
-            f"the {names['y']} moves by {drift:.4g} before the first step (t = {first_t:g} s): "
+            f"the {names['y']} moves by {det.level_text(drift, names)} before the first step "
+            f"(t = {first_t:g} s): "
             f"the plant was not at rest at the start ({how}); crop the log with --from once "
             "it settled, or record a longer rest before the first step"
         )
