@@ -238,11 +238,20 @@ def step_updates(run: Run) -> dict[str, dict[str, float]]:
 
 
 def plot_fit_step(run: Run, path: Path) -> Path:
-    """The fit-step figure: the output in MPa (residual in kPa) for a pressure log, in its
-    own unit otherwise (as the log names it); the axes named by the log's columns; the
-    time axis the log's own (a date-time column: seconds from its first time stamp)."""
+    """Save :func:`draw_fit_step`'s figure to ``path`` (format by suffix)."""
+    from epid.plots import save
+
+    save(draw_fit_step(run), path)
+    return Path(path)
+
+
+def draw_fit_step(run: Run) -> Any:
+    """The fit-step figure (matplotlib Figure): the output in MPa (residual in kPa) for a
+    pressure log, in its own unit otherwise (as the log names it); the axes named by the
+    log's columns; the time axis the log's own (a date-time column: seconds from its first
+    time stamp)."""
     from epid.identify.step import predict
-    from epid.plots.step import StepAxes, plot_step_fit
+    from epid.plots.step import StepAxes, draw_step_fit
 
     res, data = run.result, run.data
     yhat = predict(res, data.t, data["u"])
@@ -253,8 +262,7 @@ def plot_fit_step(run: Run, path: Path) -> Path:
         y_name, y_unit = _plain(data.columns["p"]), run.info["y_unit"]
         axes = StepAxes(y_name, y_unit, 1.0, y_unit, 1.0, u_name, run.info["u_unit"])
     t_label = "t [s]" + (f" from {data.t_origin}" if data.t_origin else "")
-    plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, axes, t_label=t_label)
-    return Path(path)
+    return draw_step_fit(res, data.t, data["u"], data["p"], yhat, axes, t_label=t_label)
 
 
 def _plain(header: str) -> str:

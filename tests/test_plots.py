@@ -189,6 +189,48 @@ def test_step_fit_residual_is_the_fit_not_the_start_up(step_run):
     assert note.strip().startswith("start-up: -56.8 kPa")
 
 
+def _late_log(tmp_path, name, at_rest=True):
+    """A staircase log whose time starts at t = 100 s (a logger's own clock): 1.5 -> 2.5
+    -> 2.0 V at 101 and 103 s, the lag 0.15 s / 0.22 MPa/V / 10 ms; not at rest: the
+    pressure starts at 0 and rises towards the 1.5 V level (as data/step.csv does)."""
+    from epid.identify.step import step_model
+
+    t = np.round(100.0 + np.arange(500) * 0.01, 9)
+    u = np.where(t < 101.0, 1.5, np.where(t < 103.0, 2.5, 2.0))
+    p = step_model(t, u, 0.15, 0.22e6, 0.01, 0.08e6)
+    if not at_rest:
+        p -= 0.08e6 * np.exp(-(t - t[0]) / 0.15)  # from 0 Pa: a vented chamber
+    p += np.random.default_rng(5).normal(0, 2e3, t.size)
+    rows = zip(t, u, p, strict=True)
+    lines = ["t [s],u_A [V],p [Pa]"] + [f"{a:.2f},{b:g},{c:.1f}" for a, b, c in rows]
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_step_fit_time_axis_is_the_logs_own(tmp_path):
+    # issue 11, point 10: the time axis was re-zeroed at the first sample; a log that
+    # starts at t = 100 s is drawn at 100 .. 105 s, its steps at 101 and 103 s
+    run = wf.fit_step_file(_late_log(tmp_path, "late.csv"), P)
+    fig = wf.draw_fit_step(run)
+    ax, axk, axr, axu = fig.axes
+    data = ax.get_lines()[0].get_xdata()
+    assert_allclose([data.min(), data.max()], [100.0, 104.99])
+    assert_allclose(ax.get_xlim(), [100.0 - 0.05 * 4.99, 104.99 + 0.05 * 4.99])  # 5 % margins
+    assert axr.get_xlim() == ax.get_xlim() and axr.get_xlabel() == "t [s]"
+    marks = sorted({ln.get_xdata()[0] for ln in ax.get_lines()[2:]})
+    assert_allclose(marks, [101.0, 103.0])
+    # a start not at rest against a model at rest: the start-up band starts at the log's
+    # first sample (100 s), not at 0 (which stretched the axis to -5 .. 105 s)
+    run = wf.fit_step_file(_late_log(tmp_path, "runup.csv", at_rest=False), P)
+    fig, _ = _step_figure(run)
+    ax = fig.axes[0]
+    band = ax.patches[0].get_path().transformed(ax.patches[0].get_patch_transform())
+    assert_allclose(band.vertices[:, 0].min(), 100.0)
+    assert 100.3 < band.vertices[:, 0].max() < 100.8  # the rise, some 2-5 T_p
+    assert_allclose(ax.get_xlim(), [100.0 - 0.05 * 4.99, 104.99 + 0.05 * 4.99])
+
+
 def test_startup_detector_leaves_a_log_at_rest_alone():
     # a log at rest from its first sample (white noise residual) has no start-up
     rng = np.random.default_rng(3)

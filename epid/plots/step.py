@@ -104,9 +104,10 @@ def draw_step_fit(
     i_end = startup_end(t, resid, marks[0].t, result.T_p) if marks else 0
     if i_end:
         t_end = t[i_end - 1] - t0
+        t_start = t[0] - t0  # the log's first sample (not 0: a log may start at t = 100 s)
         for a in (ax, axr):
-            a.axvspan(0.0, t_end, color="0.9", zorder=0)
-        ax.axvspan(0.0, 0.0, color="0.9", label="start-up (not at rest): not modelled")
+            a.axvspan(t_start, t_end, color="0.9", zorder=0)
+        ax.axvspan(t_start, t_start, color="0.9", label="start-up (not at rest): not modelled")
     for a in (ax, axk, axr):
         for st in marks:
             color = "0.6" if getattr(st, "outside", "") else ("C3" if st.reversal else "C1")
