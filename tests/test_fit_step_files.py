@@ -378,6 +378,9 @@ def test_linear_range_from_a_plateau_through_the_cli(tmp_path, monkeypatch):
     assert "left out of the joint fit (a plateau of the output): the step at 4.5 s" in res.stdout
     flagged = [r.split()[0] for r in _step_rows(res.stdout) if "left out" in r]
     assert flagged == ["4.5"]
+    # no play in the valve: the estimate, -0.0002 V, is no loop for a reversal note
+    # (it printed "move the valve by |du| - -0.000218 V only")
+    assert abs(d["play_width"]) < 0.002 and "reversal steps move the valve" not in res.stdout
 
 
 # ------------------------------------------------------------------------------ play

@@ -226,7 +226,7 @@ def _render_fit_step(run: Run) -> None:
     print_cells(
         srows, hdr, title="each step on its own window (K_p: the step's apparent gain dy/du)"
     )
-    if any(s.step.reversal for s in res.steps) and width:
+    if any(s.step.reversal for s in res.steps) and width > 0:  # not an estimate below 0
         typer.echo(
             f"reversal steps move the valve by |du| - {width:.3g} V only: their own K_p is the "
             "apparent gain; the joint K_p above has the play operator applied"
