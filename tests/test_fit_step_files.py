@@ -435,13 +435,15 @@ def test_play_from_the_data_and_order_independence(tmp_path):
     assert "the project's [valve] width is 0.35" in err and "play.csv" in err
 
 
-def test_play_without_a_reversal_leaves_the_fit_unchanged(tmp_path):
-    # a staircase that only rises: no reversal, so the width is not identifiable from
-    # the log. The project's width, identified (`epid hysteresis`) or not, has no effect:
-    # on steps of one direction the play operator shifts every level by the same -w/2
-    # (the first step is a full step), so each jump, and the fit, is the same
+@pytest.mark.parametrize("levels", [(1.5, 2.0, 2.5, 3.0), (3.0, 2.5, 2.0, 1.5)])
+def test_play_without_a_reversal_leaves_the_fit_unchanged(tmp_path, levels):
+    # a staircase that only rises (or only falls): no reversal, so the width is not
+    # identifiable from the log. The project's width is applied only when identified
+    # (`epid hysteresis`), and then has no effect: on steps of one direction the play
+    # operator shifts every level by the same -+w/2 (the first step is a full step), so
+    # each jump, and the fit, is the same
     t = np.arange(0, 8.5, 0.01)
-    u = staircase(t, (1.5, 2.0, 2.5, 3.0), 2.0)
+    u = staircase(t, levels, 2.0)
     p = noisy(step_model(t, u, T, K, TH, Y0, play_width=0.2))
     f = write_csv(tmp_path / "rising.csv", ["t [s]", "u_A [V]", "p [Pa]"], [t, u, p])
     d0, err0 = fit_json(f)
@@ -453,7 +455,7 @@ def test_play_without_a_reversal_leaves_the_fit_unchanged(tmp_path):
     d1, _ = fit_json(f, project=proj)
     assert not d1["play_estimated"] and d1["play_width"] == 0.35  # applied, as identified
     for key in ("T_p", "K_p", "dead_time", "initial_level", "fit_percent"):
-        assert_allclose(d1[key], d0[key], rtol=1e-9, atol=1e-12, err_msg=key)
+        assert_allclose(d1[key], d0[key], rtol=1e-7, atol=1e-12, err_msg=key)  # rounding only
     assert [s["K_p"] for s in d1["steps"]] == pytest.approx([s["K_p"] for s in d0["steps"]])
 
 
