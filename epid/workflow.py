@@ -168,7 +168,11 @@ def fit_step_file(
             )
         lo, hi = sorted(to_si(v) for v in sensor_range)
         srange = (lo, hi)
-    names = {"u": f"command column {data.columns['u']}", "y": f"output column {data.columns['p']}"}
+    names = {
+        "u": f"command column {data.columns['u']}",
+        "y": f"output column {data.columns['p']}",
+        "y_unit": "" if y_unit == "raw" else y_unit,  # a transducer voltage is fitted in Pa
+    }
     try:
         res = fit_step(
             data.t, data["u"], data["p"], dead_time=dead_time, play_width=width,
@@ -234,11 +238,20 @@ def step_updates(run: Run) -> dict[str, dict[str, float]]:
 
 
 def plot_fit_step(run: Run, path: Path) -> Path:
-    """The fit-step figure: the output in MPa (residual in kPa) for a pressure log, in its
-    own unit otherwise (as the log names it); the axes named by the log's columns; the
-    time axis the log's own (a date-time column: seconds from its first time stamp)."""
+    """Save :func:`draw_fit_step`'s figure to ``path`` (format by suffix)."""
+    from epid.plots import save
+
+    save(draw_fit_step(run), path)
+    return Path(path)
+
+
+def draw_fit_step(run: Run) -> Any:
+    """The fit-step figure (matplotlib Figure): the output in MPa (residual in kPa) for a
+    pressure log, in its own unit otherwise (as the log names it); the axes named by the
+    log's columns; the time axis the log's own (a date-time column: seconds from its first
+    time stamp)."""
     from epid.identify.step import predict
-    from epid.plots.step import StepAxes, plot_step_fit
+    from epid.plots.step import StepAxes, draw_step_fit
 
     res, data = run.result, run.data
     yhat = predict(res, data.t, data["u"])
@@ -249,8 +262,7 @@ def plot_fit_step(run: Run, path: Path) -> Path:
         y_name, y_unit = _plain(data.columns["p"]), run.info["y_unit"]
         axes = StepAxes(y_name, y_unit, 1.0, y_unit, 1.0, u_name, run.info["u_unit"])
     t_label = "t [s]" + (f" from {data.t_origin}" if data.t_origin else "")
-    plot_step_fit(res, data.t, data["u"], data["p"], yhat, path, axes, t_label=t_label)
-    return Path(path)
+    return draw_step_fit(res, data.t, data["u"], data["p"], yhat, axes, t_label=t_label)
 
 
 def _plain(header: str) -> str:

@@ -10,6 +10,7 @@ form in tests/test_step.py) plus white noise of 2 kPa (1 % of a 0.22 MPa step).
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from epid.params import load_project
 from epid.valve import Curve
 
 T, K, TH, Y0 = 0.15, 0.22e6, 0.02, 0.08e6
+DATA = Path(__file__).resolve().parent.parent / "data"
 GAIN, OFFSET = 0.248e6, -0.273e6  # Eq. 9
 runner = CliRunner()
 
@@ -187,9 +189,9 @@ def test_15_every_missing_column_at_once(tmp_path):
 # --------------------------------------------------------------- fitting real responses
 
 
-def test_5_dead_time_over_the_range_the_data_support():
+def test_5_dead_time_over_the_range_the_data_support(tmp_path):
     # PRBS-type input, bits of 0.05-0.15 s, dead time 0.22 s: longer than half the
-    # shortest hold (the old cap) and than every hold
+    # shortest hold (the old cap: 0.025 s) and than every hold (at most 0.15 s)
     rng = np.random.default_rng(3)
     h = 0.01
     u = 1.5 + np.repeat(rng.integers(0, 2, 400), rng.integers(5, 16, 400)).astype(float)[:4000]
@@ -198,11 +200,26 @@ def test_5_dead_time_over_the_range_the_data_support():
     r = fit_step(t, u, p)
     assert abs(r.dead_time - 0.22) < h
     assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
-    # a dead time beyond half the data after the step sits on the bound: a warning
+    # the same log as a file through the CLI (a command without a unit: a raw input, so
+    # neither the valve's play nor its linear range enter)
+    f = write_csv(tmp_path / "prbs.csv", ["t [s]", "u", "p [Pa]"], [t, u, p])
+    d, err = fit_json(f)
+    assert abs(d["dead_time"] - 0.22) < h and "upper bound" not in err
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    lo, hi = d["ci95"]["dead_time"]
+    assert lo <= 0.22 <= hi and hi - lo < 0.02  # an estimate, not a bound: a real interval
+    # a dead time beyond half the data after the step (0.9 s of 1.5 s) sits on the
+    # bound: a warning that names it (0.745 s = half of the 1.99 - 0.5 s after the step),
+    # through the CLI too
     t = np.arange(0, 2.0, 0.01)
     u = np.where(t >= 0.5, 2.5, 1.5)
-    r = fit_step(t, u, noisy(step_model(t, u, 0.05, K, 0.9, Y0)))
+    p = noisy(step_model(t, u, 0.05, K, 0.9, Y0))
+    r = fit_step(t, u, p)
     assert any("upper bound" in w for w in r.warnings), r.warnings
+    g = write_csv(tmp_path / "late.csv", ["t [s]", "u", "p [Pa]"], [t, u, p])
+    d, err = fit_json(g)
+    assert "late.csv" in err and "the dead time sits at its upper bound 0.745 s" in err
+    assert_allclose(d["dead_time"], 0.745, rtol=1e-3)
 
 
 def test_6_saturation_from_the_sensor_range_not_the_shape(tmp_path):
@@ -218,6 +235,18 @@ def test_6_saturation_from_the_sensor_range_not_the_shape(tmp_path):
     f = write_csv(tmp_path / "sat.csv", ["t", "u", "p [Pa]"], [t, u, np.minimum(p, 0.25e6)])
     res = runner.invoke(app, ["fit-step", str(f), "--sensor-range", "0", "250000"])
     assert res.exit_code == 1 and "sensor's range" in res.output and "sat.csv" in res.output
+
+
+def test_6_the_sensor_range_of_a_transducer_column_is_told_in_mpa(tmp_path):
+    # the range given in the column's unit (transducer volts), the message in the unit
+    # the output is fitted in: -0.025 .. 0.25 MPa = Eq. 9 at 1.0 and 2.10887 V
+    t = np.arange(0, 8.0, 0.01)
+    u = staircase(t, (2.0, 3.0, 1.5), 3.0, t0=1.0)
+    p = np.minimum(step_model(t, u, T, K, 0.4, Y0), 0.25e6)
+    f = write_csv(tmp_path / "sat_v.csv", ["t", "u", "u_p [V]"], [t, u, (p - OFFSET) / GAIN])
+    res = runner.invoke(app, ["fit-step", str(f), "--sensor-range", "1.0", "2.10887"])
+    assert res.exit_code == 1
+    assert "reaches the sensor's range -0.025 MPa .. 0.25 MPa after the step" in res.output
 
 
 def test_8_y0_fixes_the_initial_level(tmp_path):
@@ -250,6 +279,21 @@ def test_9_a_start_not_at_rest_is_flagged_and_crop_recorded(tmp_path, monkeypatc
     proj = load_project(tmp_path / "epid.toml")
     assert "--from 2" in proj.source("pressure", "T_p")
     assert_allclose(proj.pressure.T_p, T, rtol=0.02)
+
+
+def test_9_the_shipped_step_log_is_not_at_rest_and_says_so_in_mpa():
+    # data/step.csv (the simulator, seed 1) starts with the chamber vented, p = 0.7 kPa
+    # at t = 0, while u_A already holds 1.2 V: the pressure settles at 55 kPa within
+    # 0.8 s (5 T_p). The rule (detection.start_drift) compares the first and the last
+    # quarter of the 2 s before the first step: means 37.5 and 54.9 kPa, 17.4 kPa apart,
+    # above 2 % of the log's 0.48 MPa range and many times the noise: the log is not at
+    # rest and the warning is right. The value is a pressure (the column is a transducer
+    # voltage, fitted in Pa by Eq. 9), so it is printed in MPa, not as 1.741e+04 beside
+    # "[V]"
+    res = runner.invoke(app, ["fit-step", str(DATA / "step.csv")])
+    assert res.exit_code == 0, res.output
+    assert "the output column up_A [V] moves by 0.01741 MPa before the first step" in res.stderr
+    assert "e+04" not in res.stderr
 
 
 # ---------------------------------------------------------------------- linear range
@@ -289,11 +333,54 @@ def test_linear_range_from_the_project_and_from_a_plateau(tmp_path):
     )
     d, err = fit_json(f, project=proj)
     assert [s["u_after"] for s in d["excluded_steps"]] == [3.0] and "left out" in err
+    # the human table flags the step left out, on its own row, and names the range
+    res = runner.invoke(app, ["fit-step", str(f), "--project", str(proj)])
+    assert res.exit_code == 0, res.output
+    assert "left out of the joint fit (u_lo..u_hi = 1.1..2.8 V): the step at 4.5 s to 3" in (
+        res.stdout
+    )
+    rows = _step_rows(res.stdout)
+    assert [r.split()[0] for r in rows] == ["0.5", "2.5", "4.5", "6.5", "8.5", "10.5"]
+    flagged = [r.split()[0] for r in rows if "outside the linear range" in r]
+    assert flagged == ["4.5"]  # the step to 3.0 V, the third: at t = 0.5 + 2 x 2 s
     # every step outside: an error that says which levels to record
     with pytest.raises(
         Exception, match=r"no step is left inside the valve's linear range 1.1 .. 1.4"
     ):
         fit_step(t, u, p, linear_range=(1.1, 1.4))
+
+
+def _step_rows(stdout: str) -> list[str]:
+    """The rows of the per-step table (after its header) of a human run."""
+    lines = stdout.splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith("step at [s]"))
+    rows = []
+    for ln in lines[i + 1 :]:
+        if not ln.strip() or not ln.split()[0].replace(".", "").isdigit():
+            break
+        rows.append(ln)
+    return rows
+
+
+def test_linear_range_from_a_plateau_through_the_cli(tmp_path, monkeypatch):
+    # no project, so no identified range: the plateau of the settled output at 3.0 V
+    # (the valve saturates at 2.85 V, saturating_valve_log) marks the step to leave out
+    monkeypatch.chdir(tmp_path)
+    t, u, p = saturating_valve_log()
+    f = write_csv(tmp_path / "plateau.csv", ["t [s]", "u_A [V]", "p [Pa]"], [t, u, p])
+    d, err = fit_json(f)
+    assert [s["u_after"] for s in d["excluded_steps"]] == [3.0]
+    assert "plateau.csv" in err and "the step at t = 4.5 s to 3 is left out" in err
+    assert "shows a plateau" in err
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    res = runner.invoke(app, ["fit-step", str(f)])
+    assert res.exit_code == 0, res.output
+    assert "left out of the joint fit (a plateau of the output): the step at 4.5 s" in res.stdout
+    flagged = [r.split()[0] for r in _step_rows(res.stdout) if "left out" in r]
+    assert flagged == ["4.5"]
+    # no play in the valve: the estimate, -0.0002 V, is no loop for a reversal note
+    # (it printed "move the valve by |du| - -0.000218 V only")
+    assert abs(d["play_width"]) < 0.002 and "reversal steps move the valve" not in res.stdout
 
 
 # ------------------------------------------------------------------------------ play
@@ -332,6 +419,44 @@ def test_play_from_the_data_and_order_independence(tmp_path):
     assert lo <= 0.2 <= hi and abs(r.play_width - 0.2) < 0.01
     assert not any("differs" in w for w in r.warnings)
     assert_allclose([r.T_p, r.K_p], [T, K], rtol=0.02)
+    # the same log as a file through the CLI: the project's 0.2 V (the default) agrees,
+    # no warning; a project whose hysteresis run saved 0.35 V is told it differs
+    f = write_csv(tmp_path / "play.csv", ["t [s]", "u_A [V]", "p [Pa]"], [t, u, p])
+    d, err = fit_json(f)
+    assert d["play_estimated"] and abs(d["play_width"] - 0.2) < 0.01
+    lo, hi = d["ci95"]["play_width"]
+    assert lo <= 0.2 <= hi and "differs" not in err
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    res = runner.invoke(app, ["fit-step", str(f)])
+    row = next(ln for ln in res.stdout.splitlines() if ln.startswith("valve play"))
+    assert row.split()[4:6] == ["reversals)", f"{d['play_width']:.4g}"]
+    d2, err = fit_json(f, project=proj)
+    assert_allclose(d2["play_width"], d["play_width"], rtol=1e-9)  # from the data, not 0.35
+    assert "the project's [valve] width is 0.35" in err and "play.csv" in err
+
+
+@pytest.mark.parametrize("levels", [(1.5, 2.0, 2.5, 3.0), (3.0, 2.5, 2.0, 1.5)])
+def test_play_without_a_reversal_leaves_the_fit_unchanged(tmp_path, levels):
+    # a staircase that only rises (or only falls): no reversal, so the width is not
+    # identifiable from the log. The project's width is applied only when identified
+    # (`epid hysteresis`), and then has no effect: on steps of one direction the play
+    # operator shifts every level by the same -+w/2 (the first step is a full step), so
+    # each jump, and the fit, is the same
+    t = np.arange(0, 8.5, 0.01)
+    u = staircase(t, levels, 2.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0, play_width=0.2))
+    f = write_csv(tmp_path / "rising.csv", ["t [s]", "u_A [V]", "p [Pa]"], [t, u, p])
+    d0, err0 = fit_json(f)
+    assert not d0["play_estimated"] and d0["play_width"] == 0.0  # default width: not used
+    assert "reverse" not in err0
+    assert_allclose([d0["T_p"], d0["K_p"], d0["dead_time"]], [T, K, TH], rtol=0.03)
+    proj = tmp_path / "identified.toml"
+    proj.write_text('[valve]\nwidth = 0.35\n[sources]\n"valve.width" = "epid hysteresis"\n')
+    d1, _ = fit_json(f, project=proj)
+    assert not d1["play_estimated"] and d1["play_width"] == 0.35  # applied, as identified
+    for key in ("T_p", "K_p", "dead_time", "initial_level", "fit_percent"):
+        assert_allclose(d1[key], d0[key], rtol=1e-7, atol=1e-12, err_msg=key)  # rounding only
+    assert [s["K_p"] for s in d1["steps"]] == pytest.approx([s["K_p"] for s in d0["steps"]])
 
 
 def test_the_fit_step_path_imports_neither_pandas_nor_scipy(tmp_path):

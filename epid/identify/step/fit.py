@@ -29,6 +29,7 @@ from epid.identify.step.design import (
     predict_events,
 )  # fmt: skip
 from epid.identify.step.detection import Step
+from epid.identify.step.order import median
 from epid.identify.step.perstep import MIN_SETTLE_TP, fit_each_step
 from epid.identify.step.result import StepFit, StepFitResult
 from epid.identify.step.uncertainty import Z95, covariance, fit_stats, stderrs
@@ -82,7 +83,8 @@ def fit_step(
     min_step : float, input unit
         Smallest command change counted as a step (default: automatic).
     names : dict
-        ``{"u": ..., "y": ...}`` column names for messages.
+        ``{"u": ..., "y": ...}`` column names for messages, and ``"y_unit"``: the unit of
+        ``y`` (SI, e.g. "Pa"; values in messages are shown in its engineering unit, MPa).
     warn_reversals : bool
         Warn when steps reverse and no play is applied (valve logs).
     u_before : float, input unit
@@ -128,7 +130,7 @@ def fit_step(
         dt = np.diff(t)
         if np.any(dt <= 0):
             raise DataError("time must be strictly increasing")
-        h = float(np.median(dt))
+        h = median(dt)
         del dt
 
     d_u = np.diff(u)
@@ -333,7 +335,8 @@ def fit_step(
             else "fitted through (the initial level is fixed)"
         )
         warn.append(
-            f"the {names['y']} moves by {drift:.4g} before the first step (t = {first_t:g} s): "
+            f"the {names['y']} moves by {det.level_text(drift, names)} before the first step "
+            f"(t = {first_t:g} s): "
             f"the plant was not at rest at the start ({how}); crop the log with --from once "
             "it settled, or record a longer rest before the first step"
         )
@@ -366,7 +369,7 @@ def fit_step(
 
     note = ""
     if per_step is None and det.prbs_like(steps, T):
-        med = float(np.median([s.duration for s in steps]))
+        med = median([s.duration for s in steps])
         note = (
             f"per-step fits skipped: {len(steps)} steps held {med / T:.2g} T_p on median "
             "(a PRBS-like input, no step settles); pass --per-step to make them"
