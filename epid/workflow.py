@@ -39,23 +39,41 @@ def _read(log: Path, roles: list[str], optional: list[str] | None = None, *, pro
     """:func:`epid.logs.read_log` with the project's ``[columns]`` map under the given one.
 
     The given ``columns`` / ``units`` (``--col``, ``--unit``, a manifest's) win over the
-    project's. A project column for an optional role that this log lacks is dropped (the
-    map names the rig's columns; not every log has all of them).
+    project's. In each map the unqualified roles ``u``, ``p`` and valve A's ``u_A``,
+    ``p_A`` stand for each other (:func:`epid.logs.roles.with_valve_a`): a rig's map of
+    ``u_A`` serves fit-step, which reads ``u``, and a map of ``u`` serves
+    ``hysteresis --valve A``. A project column for an optional role that this log lacks
+    is dropped (the map names the rig's columns; not every log has all of them), and so is
+    one the project map got from its counterpart; when the log cannot be read without
+    that one either, the first error (naming the mapped column) is raised.
     """
     from epid.logs import read_log
+    from epid.logs.roles import with_valve_a
 
     optional = list(optional or [])
-    cols = {**project.columns, **dict(columns or {})}
-    unts = {**project.column_units, **dict(units or {})}
-    soft = [r for r in optional if r in project.columns and r not in (columns or {})]
+    mine, mine_units, derived = with_valve_a(project.columns, project.column_units)
+    given, given_units, _ = with_valve_a(columns or {}, units or {})
+    cols = {**mine, **given}
+    unts = {**mine_units, **given_units}
+    soft = [r for r in optional if r in project.columns and r not in given]
+    guessed = [r for r in derived if r not in given]
+    try:
+        return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
+    except DataError as first:
+        if not soft and not guessed:
+            raise
+        error = first
+    for r in [*soft, *guessed]:
+        cols.pop(r, None)
+    for r in guessed:
+        if r not in project.column_units and r not in given_units:
+            unts.pop(r, None)
     try:
         return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
     except DataError:
-        if not soft:
+        if not guessed:
             raise
-    for r in soft:
-        cols.pop(r, None)
-    return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
+        raise error from None
 
 
 def is_paper_project(project: Project) -> bool:

@@ -180,6 +180,77 @@ def test_columns_map_is_used_and_overridden(tmp_path):
     assert r.exit_code == 1 and "[columns] unknown role 'q'" in r.stderr
 
 
+def _rig_log(tmp_path, name):
+    """A shipped log with the README rig's column names, time in ms, position in mm
+    (the same numbers: a fit of it must give the shipped log's result)."""
+    lines = (DATA / f"{name}.csv").read_text().splitlines()
+    rows = [[float(v) for v in ln.split(",")] for ln in lines[1:]]
+    out = ["time_ms,cmd_A,cmd_B,pA_volts,pB_volts,pos"]
+    out += [",".join(f"{v:.10g}" for v in (1e3 * r[0], *r[1:5], 1e3 * r[5])) for r in rows]
+    log = tmp_path / f"rig_{name}.csv"
+    log.write_text("\n".join(out) + "\n")
+    return log
+
+
+def test_columns_map_by_valve_role_serves_the_unqualified_roles_and_back(tmp_path):
+    # issue 12: the README's map names valve A's roles (u_A, p_A); fit-step and a plain
+    # hysteresis read u and p, and failed "no column for role 'u'". Mapped as u / p,
+    # hysteresis --valve A failed "no column for role 'u_A'". Expected numbers: the same
+    # command on the shipped log (the same samples under the paper's names).
+    step, sweep = _rig_log(tmp_path, "step"), _rig_log(tmp_path, "sweep")
+    units = '[columns.units]\nt = "ms"\np_A = "V"\np_B = "V"\nx = "mm"\n'
+    by_valve = tmp_path / "readme.toml"  # the README's map
+    by_valve.write_text(
+        '[columns]\nt = "time_ms"\nu_A = "cmd_A"\nu_B = "cmd_B"\np_A = "pA_volts"\n'
+        'p_B = "pB_volts"\nx = "pos"\n' + units
+    )
+    plain = tmp_path / "plain.toml"  # the unqualified roles (and their units)
+    plain.write_text(
+        '[columns]\nt = "time_ms"\nu = "cmd_A"\np = "pA_volts"\n'
+        + units.replace("p_A", "p").replace('p_B = "V"\n', "")
+    )
+
+    def run(*args):
+        r = runner.invoke(app, [*args, "--json"])
+        assert r.exit_code == 0, r.output
+        return json.loads(r.stdout)
+
+    T_ref = run("fit-step", str(DATA / "step.csv"))["T_p"]
+    hy_ref = run("hysteresis", str(DATA / "sweep.csv"))
+    for project in (by_valve, plain):
+        fit = run("fit-step", str(step), "--project", str(project))
+        assert (fit["command"], fit["output"]) == ("cmd_A", "pA_volts")
+        assert_allclose(fit["T_p"], T_ref, rtol=1e-9)
+        for extra in ([], ["--valve", "A"]):
+            hy = run("hysteresis", str(sweep), "--project", str(project), *extra)
+            assert (hy["command"], hy["pressure"]) == ("cmd_A", "pA_volts")
+            assert_allclose([hy["K_p"], hy["u_lo"]], [hy_ref["K_p"], hy_ref["u_lo"]], rtol=1e-9)
+    # --col still wins over the counterpart the map lent: valve B's command is not stepped
+    r = runner.invoke(app, ["fit-step", str(step), "--project", str(by_valve),
+                            "--col", "u=cmd_B"])  # fmt: skip
+    assert r.exit_code == 1 and "no step" in r.stderr, r.output
+    # and --col names a pair too: u_A given on the command line serves fit-step's u
+    r = runner.invoke(app, ["fit-step", str(step), "--project", str(by_valve),
+                            "--col", "u_A=cmd_B"])  # fmt: skip
+    assert r.exit_code == 1 and "no step" in r.stderr, r.output
+
+
+def test_a_counterpart_lent_by_the_map_gives_way_on_a_log_without_it(tmp_path):
+    from epid.workflow import breakaway_file, breakaway_updates, fit_step_file
+
+    # a step rig's map of u / p (columns this ramp log lacks): breakaway reads u_A and
+    # p_A, which the map lends from u / p; on this log they are found by name instead,
+    # as before the map lent them (F_s: the shipped log's own result)
+    ref = breakaway_file(DATA / "ramp.csv", Project())
+    p = Project(columns={"u": "command", "p": "pressure"})
+    run = breakaway_file(DATA / "ramp.csv", p)
+    assert run.data.columns["u_A"] == "u_A [V]"
+    assert breakaway_updates(run, False) == breakaway_updates(ref, False)
+    # a misspelt map on a log that needs it: the error names the mapped column
+    with pytest.raises(DataError, match="no column named 'cmdA' for role 'u'"):
+        fit_step_file(_rig_log(tmp_path, "step"), Project(columns={"u_A": "cmdA"}))
+
+
 def test_project_columns_for_an_absent_optional_role_are_dropped(tmp_path):
     from epid.workflow import calibrate_file
 

@@ -8,14 +8,17 @@ This is the public role mapping: :data:`ROLES` (role -> :class:`Role`), :data:`U
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 __all__ = [
     "ROLES",
     "UNITS",
     "Role",
+    "VALVE_A",
     "canonical_unit",
     "col_hint",
+    "with_valve_a",
     "known_units",
     "split_header",
     "unit_factor",
@@ -145,6 +148,43 @@ ROLES: dict[str, Role] = {
     "x": Role("position", ("x", "position", "pos", "s"), "m", "position"),
     "F": Role("force", ("f", "force", "load", "f_load"), "N", "force"),
 }
+
+#: The unqualified roles and valve A's: one and the same column of a one-valve log. A
+#: column map (``[columns]``, ``--col``, a manifest's ``columns``) that names one of a pair
+#: names the other too (:func:`with_valve_a`), as the names do (``u`` falls back on the
+#: names of ``u_A``).
+VALVE_A = {"u": "u_A", "p": "p_A"}
+
+
+def with_valve_a(
+    columns: Mapping[str, str | int], units: Mapping[str, str]
+) -> tuple[dict[str, str | int], dict[str, str], frozenset[str]]:
+    """A column map with each role of :data:`VALVE_A` filled from its counterpart.
+
+    Parameters
+    ----------
+    columns
+        Role -> column name or index, of one source (the project's map, or ``--col``).
+    units
+        Role -> unit, of the same source.
+
+    Returns
+    -------
+    columns, units, added
+        The map with ``u`` <- ``u_A``, ``u_A`` <- ``u``, ``p`` <- ``p_A``, ``p_A`` <- ``p``
+        where one of a pair is mapped and the other is not (its unit goes with it when
+        the other has none of its own), and the roles so added.
+    """
+    cols, unts = dict(columns), dict(units)
+    added = set()
+    for a, b in [*VALVE_A.items(), *((b, a) for a, b in VALVE_A.items())]:
+        if a not in columns and b in columns:
+            cols[a] = columns[b]
+            added.add(a)
+            if a not in units and b in units:
+                unts[a] = units[b]
+    return cols, unts, frozenset(added)
+
 
 # options that name a role's column, for the hints in messages (see epid.cli.logopts)
 _OPTION = {"t": "--time-col", "u": "--input-col", "p": "--output-col"}
