@@ -226,6 +226,9 @@ def run_chain(
 def _tune_stages(
     res: ChainResult, say: Progress, fig: Path, command: str, keep_gains: bool = False
 ) -> None:
+    import warnings
+
+    from epid.errors import EpidWarning
     from epid.plots.tune import plot_tuning
     from epid.provenance import check_gains, gains_for, tuned_project
     from epid.tuning import tune
@@ -237,6 +240,8 @@ def _tune_stages(
             before = check_gains(res.project, loaded)
             if keep_gains:
                 _, _, warns = gains_for(res.project, loaded, keep_gains=True)
+                for w in warns:  # as export-c says it: a warning line, not only a note
+                    warnings.warn(w, EpidWarning, stacklevel=2)
                 c = res.project.controller(loaded)
                 note = f"--keep-gains: K_R {c.K_R:.4g}, T_1 {c.T_1:.4g} s, T_D {c.T_D:.4g} s"
                 return None, "; ".join([note, *warns]), None

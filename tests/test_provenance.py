@@ -69,6 +69,39 @@ def test_the_papers_plant_keeps_the_papers_gains(tmp_path):
     assert "retuned" not in err
 
 
+@pytest.mark.parametrize("command", ["run", "demo"])
+def test_the_chain_keeping_the_gains_of_another_plant_warns_with_the_changed_values(
+    tmp_path, command
+):
+    # issue 12, point 4 for the chain (epid.chain._tune_stages): --keep-gains on a 25 mm
+    # bore uses the paper's gains, and says so naming the values that changed, as
+    # export-c does: a warning line, and the tune stages' notes (the report's)
+    f = tmp_path / "rig.toml"
+    f.write_text(BORE_25)
+    if command == "run":
+        logs = tmp_path / "rig"
+        logs.mkdir()
+        (logs / "step.csv").write_text((DATA / "step.csv").read_text())
+        (logs / "epid-run.toml").write_text('[step]\nfile = "step.csv"\n')
+        args = ["run", str(logs)]
+    else:
+        args = ["demo"]
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "out"), "--no-pil", "--keep-gains",
+                            "--project", str(f), "--json"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    notes = {s["name"]: s["note"] for s in d["stages"]}
+    for stage, section in (("tune", "unloaded"), ("tune --loaded", "loaded")):
+        # plant.A: BORE_25 against Table 1's 15 mm bore (176.7 mm^2)
+        said = (f"--keep-gains: using the paper's gains of [controller.{section}], tuned for "
+                "other values (plant.A 176.7 mm^2 -> 490.9 mm^2; ")  # fmt: skip
+        assert said in notes[stage]
+        assert f"epid: warning: {said}" in r.stderr
+    # the gains kept are the paper's (Table 2), not retuned for the bore (K_R ~ 1/A: 3.76)
+    by = {c["quantity"]: c["epid"] for c in d["comparisons"]}
+    assert_allclose([by["K_R, unloaded (Eq. 15)"], by["K_R, loaded (Eq. 15)"]], [10.45, 0.98])
+
+
 def test_tune_save_records_what_it_tuned_from(tmp_path):
     f = tmp_path / "rig.toml"
     f.write_text(BORE_25)
