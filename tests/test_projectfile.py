@@ -276,6 +276,41 @@ def test_unique_temporary_name_and_symlinks(tmp_path):
     assert leftovers == ["rig.toml.tmp"]  # only the user's own
 
 
+def test_save_fsyncs_the_new_text_before_the_rename_and_the_folder_after(tmp_path, monkeypatch):
+    # issue 12: "a temporary file and a rename ... and an fsync before the rename": a
+    # crash after the rename must find the new text on disk, not an empty file. Recorded
+    # by wrapping os.fsync and os.replace: what each fsync'd descriptor was (and held)
+    f = tmp_path / "epid.toml"
+    f.write_text(HAND)
+    p = load_project(f)
+    events = []
+    fsync, replace = os.fsync, os.replace
+
+    def rec_fsync(fd):
+        path = os.readlink(f"/proc/self/fd/{fd}")
+        held = Path(path).read_text() if os.path.isfile(path) else None
+        events.append(("fsync", path, held))
+        fsync(fd)
+
+    def rec_replace(src, dst):
+        events.append(("replace", str(src), str(dst)))
+        replace(src, dst)
+
+    monkeypatch.setattr(os, "fsync", rec_fsync)
+    monkeypatch.setattr(os, "replace", rec_replace)
+    save_project(p.updated("pressure", {"T_p": 0.2}, source="t"), f)
+    monkeypatch.undo()
+    new = f.read_text()
+    assert load_project(f).pressure.T_p == 0.2
+    (k,) = [i for i, e in enumerate(events) if e[0] == "replace" and e[2] == str(f)]
+    tmp = events[k][1]
+    assert Path(tmp).parent == tmp_path and Path(tmp).name != f.name
+    # the temporary file was fsynced holding the whole new text, before its rename
+    assert ("fsync", tmp, new) in events[:k]
+    # and the folder after it (the rename itself on disk)
+    assert ("fsync", str(tmp_path), None) in events[k + 1 :]
+
+
 def test_save_refuses_a_merge_that_breaks_the_file(tmp_path):
     f = tmp_path / "epid.toml"
     f.write_text("[friction.unloaded]\nF_s = 30.0\nF_c = 20.0\n")
