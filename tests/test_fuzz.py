@@ -8,7 +8,10 @@ memory cap, held to the command line's contract (tests/fuzzing.py says how).
 from __future__ import annotations
 
 import itertools
+import os
 import shutil
+import subprocess
+import time
 
 import pytest
 from hypothesis import Phase, given, settings
@@ -76,31 +79,56 @@ RUNAWAYS = {
     "blocked": ("import os; os.mkfifo('f'); open('f')", "killed"),
     # 10 GB asked of numpy: a MemoryError under the cap, not the machine's memory
     "memory": ("import numpy; numpy.ones(10 << 27)", "out of memory"),
-    # a tool it started that hangs goes with it (the whole process group is killed)
-    "tool": ("import subprocess; subprocess.run(['sleep', '60'])", "killed"),
+    # a tool it started that hangs goes with it (the whole process group is killed); MARK
+    # makes its command line this case's own (sleep 60.MARK, a number GNU sleep takes)
+    "tool": ("import subprocess; subprocess.run(['sleep', '60.MARK'])", "killed"),
     "traceback": ("raise ValueError('a bug')", "traceback"),
 }
 
 
 @pytest.mark.parametrize("name", sorted(RUNAWAYS))
 def test_the_sandbox_stops_a_runaway_and_the_contract_sees_it(name, sandbox, folders):
-    import time
-
     code, words = RUNAWAYS[name]
+    mark = f"{os.getpid()}{time.time_ns() % 10**9:09d}"
     folder = folders[1] / f"guard-{name}"
     folder.mkdir()
     t0 = time.monotonic()
-    run = sandbox.run([], folder, timeout=2, cpu=1, python=code)
+    run = sandbox.run([], folder, timeout=2, cpu=1, python=code.replace("MARK", mark))
     assert time.monotonic() - t0 < 10
     with pytest.raises(AssertionError, match=words):
         check_contract(run, json_out=False)
-    if name == "tool":  # no sleep left behind
-        import subprocess
-
-        ps = subprocess.run(["pgrep", "-f", "^sleep 60$"], capture_output=True, text=True)
-        assert ps.stdout == "", ps.stdout
+    if name == "tool":  # no sleep of this case left behind (another process's is no matter)
+        assert _sleeping(mark) == []
     if name == "memory":
         assert run.peak_rss < MEMORY_CAP
+
+
+def _sleeping(mark: str) -> list[str]:
+    """Pids of the processes ``sleep 60.MARK`` on the machine."""
+    ps = subprocess.run(["pgrep", "-f", rf"^sleep 60\.{mark}$"], capture_output=True, text=True)
+    return ps.stdout.split()
+
+
+def test_the_tool_guard_sees_only_its_own_sleep():
+    # the guard looked for any "sleep 60" on the machine (pgrep -f '^sleep 60$'), so another
+    # process's sleep 60 failed it (it did, on the shared machine); with a decoy of that
+    # kind running, the old look finds it and the new one does not, yet the new one finds
+    # a sleep carrying its mark
+    mark = f"{os.getpid()}{time.time_ns() % 10**9:09d}"
+    decoy = subprocess.Popen(["sleep", "60"])
+    mine = subprocess.Popen(["sleep", f"60.{mark}"])
+    try:
+        time.sleep(0.2)  # both exec'd
+        old = subprocess.run(["pgrep", "-f", "^sleep 60$"], capture_output=True, text=True)
+        assert str(decoy.pid) in old.stdout.split()
+        assert _sleeping(mark) == [str(mine.pid)]
+        mine.kill()
+        mine.wait()
+        assert _sleeping(mark) == []
+    finally:
+        for p in (decoy, mine):
+            p.kill()
+            p.wait()
 
 
 def test_every_option_of_every_command_has_fuzz_values():
