@@ -187,6 +187,71 @@ def test_unwritable_output_is_one_line_before_any_work(args):
     assert time.perf_counter() - t0 < 5  # refused before the work (the demo takes a minute)
 
 
+@pytest.fixture
+def read_only(tmp_path, monkeypatch):
+    """A folder that answers as a read-only mount does (access(2) W_OK false; creating a
+    file or folder in it EROFS): os.access, os.open and os.mkdir are wrapped for it alone.
+    (A real one needs mount privileges; by hand, under ``unshare -m`` with a tmpfs mounted
+    ro, epid says the same.)"""
+    import errno
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    real_open, real_access, real_mkdir = os.open, os.access, os.mkdir
+
+    def inside(path) -> bool:
+        if not isinstance(path, (str, bytes, os.PathLike)):
+            return False  # a descriptor
+        return Path(os.fsdecode(path)).resolve().is_relative_to(ro)
+
+    def erofs(path):
+        return OSError(errno.EROFS, os.strerror(errno.EROFS), os.fsdecode(path))
+
+    def fake_open(path, flags, *args, **kwargs):
+        writes = os.O_CREAT | os.O_WRONLY | os.O_RDWR | getattr(os, "O_TMPFILE", 0)
+        if flags & writes and inside(path):
+            raise erofs(path)
+        return real_open(path, flags, *args, **kwargs)
+
+    def fake_access(path, mode, *args, **kwargs):
+        if mode & os.W_OK and inside(path):
+            return False
+        return real_access(path, mode, *args, **kwargs)
+
+    def fake_mkdir(path, *args, **kwargs):
+        if inside(path):
+            raise erofs(path)
+        return real_mkdir(path, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", fake_open)
+    monkeypatch.setattr(os, "access", fake_access)
+    monkeypatch.setattr(os, "mkdir", fake_mkdir)
+    return ro
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["export-c", "--out", "c"],
+        ["demo", "--out", "d"],
+        ["tune", "--plot", "t.png"],
+        ["simulate", "step", "--out", "s.csv"],
+    ],  # fmt: skip
+    ids=lambda a: " ".join(a),
+)
+def test_a_read_only_file_system_is_named_as_such_before_any_work(args, read_only):
+    # issue 14, point 6 (commit bcd5feb): export-c --out / demo --out on a read-only file
+    # system said "permission denied" (os.access, which a read-only mount also fails, was
+    # asked before the probe); the probe alone decides, and names the reason
+    *head, name = args
+    t0 = time.perf_counter()
+    r = runner.invoke(app, [*head, str(read_only / name)])
+    assert r.exit_code == 2, (r.output, r.exception)
+    assert r.output.count("\n") == 1, r.output
+    assert f"cannot write into {read_only} (Read-only file system)" in r.output, r.output
+    assert time.perf_counter() - t0 < 5 and list(read_only.iterdir()) == []
+
+
 @pytest.mark.parametrize("args", MISSING_PROJECT, ids=lambda a: " ".join(a[:1] + a[-2:]))
 def test_a_missing_project_is_one_line_before_any_work(args):
     r = runner.invoke(app, args)
