@@ -77,6 +77,58 @@ def test_pipe_is_not_called_empty():
     assert r.stdout.strip() == "100"
 
 
+@pytest.mark.parametrize("extra", [0, 1])
+def test_a_stream_beyond_the_size_limit_is_one_line_error(tmp_path, extra):
+    # issue 14: "non-regular files are read once, with a size limit" (MAX_STREAM_BYTES,
+    # 1 GiB, set to 1 MiB here): a FIFO holding a valid log of limit + 1 bytes is refused
+    # by the CLI with one line, exit 1, no traceback; one of exactly the limit is read
+    from epid.logs import source
+
+    assert source.MAX_STREAM_BYTES == 1 << 30
+    limit = 1 << 20
+    rows = [f"{i * 0.01:.2f},{1.5 if i % 200 < 100 else 2.5},0.2" for i in range(80000)]
+    text = "t,u,p\n" + "\n".join(rows) + "\n"
+    text = text[: text.rindex("\n", 0, limit - 20) + 1]  # whole rows, then a comment
+    text += "#" * (limit + extra - len(text) - 1) + "\n"
+    assert len(text.encode()) == limit + extra
+    full = tmp_path / "log.csv"
+    full.write_text(text)
+    fifo = tmp_path / "log.fifo"
+    os.mkfifo(fifo)
+    r = _python(
+        f"""
+        import shutil, sys, threading
+        from pathlib import Path
+        def write():
+            try:
+                with open({str(fifo)!r}, "wb") as f, open({str(full)!r}, "rb") as g:
+                    shutil.copyfileobj(g, f)
+            except BrokenPipeError:  # the reader stops at the limit + 1 bytes
+                pass
+        threading.Thread(target=write, daemon=True).start()
+        from epid.logs import read_log, source
+        source.MAX_STREAM_BYTES = {limit}
+        if {extra}:
+            from epid.cli import main
+            sys.argv = ["epid", "fit-step", {str(fifo)!r}]
+            main()
+        else:
+            print(len(read_log(Path({str(fifo)!r}), ["u", "p"])))
+        """
+    )
+    assert "Traceback" not in r.stderr, r.stderr[-2000:]
+    if extra:
+        assert r.returncode == 1, r.stderr
+        assert r.stderr.splitlines()[-1] == (
+            f"epid: error: {fifo}: more than 1 MiB from a pipe or device; write the log to a "
+            "file first"
+        )
+        assert sum(ln.startswith("epid: error:") for ln in r.stderr.splitlines()) == 1
+    else:
+        assert r.returncode == 0, r.stderr
+        assert int(r.stdout) == text.count(",2.5,") + text.count(",1.5,")  # every row
+
+
 def test_long_comment_preamble(tmp_path):
     # issue 14, 9: more than 256 KB of comments before the table gave "no data, only comments"
     path = tmp_path / "preamble.csv"
