@@ -18,10 +18,10 @@ __all__ = [
     "VALVE_A",
     "canonical_unit",
     "col_hint",
-    "with_valve_a",
     "known_units",
     "split_header",
     "unit_factor",
+    "with_valve_a",
 ]
 
 # canonical unit -> (kind, factor to the SI unit of that kind); "V" of a pressure or a
@@ -176,7 +176,7 @@ def with_valve_a(
         the other has none of its own), and the roles so added.
     """
     cols, unts = dict(columns), dict(units)
-    added = set()
+    added: set[str] = set()
     for a, b in [*VALVE_A.items(), *((b, a) for a, b in VALVE_A.items())]:
         if a not in columns and b in columns:
             cols[a] = columns[b]
