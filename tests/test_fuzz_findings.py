@@ -6,7 +6,10 @@ line the harness drew.
 
 from __future__ import annotations
 
+import json
+
 import pytest
+from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
 from epid.cli.app import app
@@ -183,3 +186,55 @@ def test_the_sampled_step_at_every_kth_sample_is_the_full_one_there():
     full = lfilter(np.concatenate([np.zeros(len(den) - len(num)), num]), den, np.ones(n))
     assert len(y) <= STEP_POINTS and t[1] == 7 * r.law.T
     assert_allclose(y, full[::7], rtol=1e-9, atol=1e-9)
+
+
+# ------------------------------------------------- a sample time not a multiple of 1 ms
+# Drawn (EPID_FUZZ=long, seed 20261216): a project with [plant] T = 0.0001 (and others),
+# then epid export-c --loaded --law improved --out ctrl-loaded --check: a ValueError
+# traceback, "sample time 0.0001 s is not a whole multiple of dt 0.001 s". Any T inside
+# the key's range (0.1 ms .. 1 s) that is not a whole multiple of the simulator's 1 ms
+# step (2.5 ms, 0.5 ms, 0.1 ms) did so, in export-c and in every simulate experiment.
+# The drive now integrates with the largest step below 1 ms that divides T.
+
+
+def test_the_integration_step_divides_any_sample_time():
+    from epid.sim.plant import integration_step
+
+    assert integration_step(0.01, 1e-3) == (1e-3, 10)  # the paper's T: unchanged, exactly
+    assert integration_step(0.0025, 1e-3) == (0.0025 / 3, 3)
+    assert integration_step(1e-4, 1e-3) == (1e-4, 1)
+    for T in (1e-4, 3.3e-4, 0.0025, 0.0137, 1.0):
+        h, n = integration_step(T, 1e-3)
+        assert h <= 1e-3 and abs(n * h - T) <= 1e-12 * T, T
+
+
+@pytest.mark.parametrize("T", [0.0025, 0.0001])
+def test_a_drive_sampled_at_a_fraction_of_a_millisecond_simulates_and_fits(tmp_path, T):
+    # simulator truth: T_p 0.15 s, K_p 0.22 MPa/V, dead time 0.01 s (the project's
+    # defaults, Table 1); fit-step finds them in the noise-free step log of this T as on
+    # the paper's 10 ms (0.1501 s, 0.2200 MPa/V there)
+    p = tmp_path / "rig.toml"
+    p.write_text(f"[plant]\nT = {T}\n")
+    log = tmp_path / "step.csv"
+    r = runner.invoke(app, ["simulate", "step", "--no-noise", "--out", str(log),
+                            "--project", str(p)])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["fit-step", str(log), "--project", str(p), "--json"])
+    assert r.exit_code == 0, r.output
+    fit = json.loads(r.stdout)
+    assert_allclose([fit["T_p"], fit["K_p"]], [0.15, 0.22e6], rtol=0.01)
+    assert_allclose(fit["dead_time"], 0.01, rtol=0.05)
+
+
+def test_export_check_on_a_2_5_ms_drive_runs_and_passes(tmp_path):
+    # the drawn command (gcc is assumed; PIL runs where qemu is, and is not asserted)
+    p = tmp_path / "rig.toml"
+    p.write_text("[plant]\nT = 0.0025\n")
+    out = tmp_path / "c"
+    r = runner.invoke(app, ["export-c", "--loaded", "--law", "improved", "--check", "--out",
+                            str(out), "--project", str(p), "--json"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    check = json.loads(r.stdout)["check"]
+    assert check["checks"]["back-to-back"]["status"] == "pass"
+    assert check["checks"]["SIL"]["status"] == "pass"
+    assert "static const int N_SUB = 3;" in (out / "epid_plant.c").read_text()  # 3 x 0.833 ms

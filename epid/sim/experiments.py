@@ -40,7 +40,7 @@ from epid.errors import UsageError
 from epid.params import Project
 from epid.sim import noise as _noise
 from epid.sim.log import OPEN_LOOP_COLUMNS, SimLog
-from epid.sim.plant import Drive, SimConfig
+from epid.sim.plant import Drive, SimConfig, integration_step
 from epid.sim.registry import EXPERIMENTS, MAX_SIMULATED, run_experiment
 from epid.valve import Curve
 
@@ -334,8 +334,7 @@ def friction(
     fr = project.friction(loaded)
     m = project.moving_mass(loaded)
     A, L, p0, T = pl.A, pl.stroke, pl.p_0, pl.T
-    h = config.dt
-    n_sub = round(T / h)
+    h, n_sub = integration_step(T, config.dt)
     alpha = math.exp(-h / project.pressure.T_p)
     speeds = [0.005, 0.01, 0.02, 0.04, 0.08, 0.15, 0.3]
     acc = 1.0  # m/s^2

@@ -84,7 +84,8 @@ _BLOCK = 4096
 class SimConfig:
     """Settings of the simulator that are not properties of the drive.
 
-    dt : float, s             integration step (T must be a whole multiple of it)
+    dt : float, s             largest integration step (:func:`integration_step`: dt itself
+                              when T is a whole multiple of it, else the step that divides T)
     valve_delay : float, s    transport delay of the valves (command -> outlet), whole dt
     V_dead : float, m^3       dead volume of each chamber
     noise : bool              sensor noise and chatter on (False: only quantisation)
@@ -112,6 +113,33 @@ class SimConfig:
     sample_time: float | None = None
 
 
+def integration_step(T: float, dt: float) -> tuple[float, int]:
+    """The integration step and the number of steps in a sample period.
+
+    Parameters
+    ----------
+    T : float, s
+        The sample period (the DAC holds its counts for T).
+    dt : float, s
+        The largest integration step (:attr:`SimConfig.dt`).
+
+    Returns
+    -------
+    h : float, s
+        ``dt`` when T is a whole multiple of it (the paper's 10 ms in steps of 1 ms,
+        unchanged), else ``T / n``, the largest step below ``dt`` that divides T: a
+        rig's 2.5 ms in 3 steps of 0.833 ms, 0.1 ms in one step (a T that was not a
+        multiple of 1 ms was a ValueError traceback in export-c and every simulation).
+    n_sub : int
+        Steps per sample, ``T / h``.
+    """
+    n = round(T / dt)
+    if n >= 1 and abs(n * dt - T) <= 1e-12 * T:
+        return dt, n
+    n = max(1, math.ceil(T / dt))
+    return T / n, n
+
+
 class Drive:
     """The simulated drive: hold DAC counts for one sample with :meth:`advance`,
     read the sensors with :meth:`measure`.
@@ -137,10 +165,7 @@ class Drive:
         pl = project.plant
         self.project, self.loaded, self.config = project, loaded, cfg
         self.T = cfg.sample_time if cfg.sample_time is not None else pl.T
-        self.n_sub = round(self.T / cfg.dt)
-        if self.n_sub < 1 or abs(self.n_sub * cfg.dt - self.T) > 1e-12 * self.T:
-            raise ValueError(f"sample time {self.T} s is not a whole multiple of dt {cfg.dt} s")
-        self.h = cfg.dt
+        self.h, self.n_sub = integration_step(self.T, cfg.dt)
         fr = project.friction(loaded)
         self.m = project.moving_mass(loaded)
         self.A, self.L, self.p0, self.ps = pl.A, pl.stroke, pl.p_0, pl.p_s
