@@ -564,7 +564,7 @@ def number_text(b: Bounds, hostile: bool) -> st.SearchStrategy[str]:
 def _vocabulary() -> dict[str, list[str]]:
     """What a user types into a text option, by the placeholder of its metavar: column
     names (NAME), indices (N), roles (ROLE), units (UNIT); and all of it (``words``)."""
-    from epid.controller import LAWS
+    from epid.laws.registry import LAWS
     from epid.logs import ROLES, UNITS
 
     heads: list[str] = []
