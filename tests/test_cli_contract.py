@@ -435,3 +435,33 @@ def test_one_vocabulary_for_table_headers():
     sources = "".join(p.read_text() for p in (ROOT / "epid" / "cli").glob("cmd_*.py"))
     for word in ('"std"', '"95% lo"', '"95% hi"', '"std. error"', '"95% low"'):
         assert word not in sources  # headers come from epid.cli.render's vocabulary
+
+
+def test_completion_without_a_shell_to_detect_is_a_one_line_usage_error(monkeypatch, capsys):
+    # found by the fuzz harness: under a process with no shell above it, typer printed
+    # 'Shell  not supported.' and exited 1 (no 'epid:', no hint)
+    import shellingham
+
+    from epid.cli import main
+
+    def no_shell():
+        raise shellingham.ShellDetectionFailure()
+
+    for detect, found in (
+        (no_shell, "no shell was found"),
+        (lambda: ("tcsh", "/bin/tcsh"), "tcsh"),
+    ):
+        monkeypatch.setattr(shellingham, "detect_shell", detect)
+        for flag in ("--show-completion", "--install-completion"):
+            monkeypatch.setattr(sys, "argv", ["epid", flag])
+            with pytest.raises(SystemExit) as e:
+                main()
+            err = capsys.readouterr().err
+            assert e.value.code == 2, flag
+            assert err.startswith(f"epid: error: {flag}: completion is for bash, zsh"), err
+            assert found in err and err.count("\n") == 1
+    monkeypatch.setattr(shellingham, "detect_shell", lambda: ("zsh", "/bin/zsh"))
+    monkeypatch.setattr(sys, "argv", ["epid", "--show-completion"])  # a shell it knows
+    with pytest.raises(SystemExit) as e:
+        main()
+    assert e.value.code == 0 and "compdef" in capsys.readouterr().out

@@ -39,8 +39,12 @@ def main():  # noqa: ANN201 (no typing import here: see the module docstring)
     if not any(os.environ.get(k) for k in _BLAS_THREADS):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"  # see the module docstring
     try:
-        from epid.cli.app import app_for
+        from epid.cli.app import app_for, completion_problem
 
+        problem = completion_problem(sys.argv[1:])
+        if problem:
+            sys.stderr.write(f"epid: error: {problem}\n")
+            sys.exit(2)
         app_for(sys.argv[1:])(prog_name="epid")  # only the command's own module
     except KeyboardInterrupt:
         sys.stderr.write("epid: interrupted\n")

@@ -87,6 +87,31 @@ def app_for(args: Sequence[str]) -> typer.Typer:
     return make_app()
 
 
+#: the shells typer writes completion for
+COMPLETION_SHELLS = ("bash", "zsh", "fish", "powershell", "pwsh")
+
+
+def completion_problem(args: Sequence[str]) -> str | None:
+    """What stops ``--show-completion`` / ``--install-completion`` (None if nothing):
+    typer writes the script for the shell it detects above epid and, where it finds
+    none it knows (under a service, a sandbox, another shell), says only 'Shell  not
+    supported.' and exits 1. The options take no shell name."""
+    flag = next((a for a in args if a in ("--show-completion", "--install-completion")), None)
+    if flag is None:
+        return None
+    try:
+        import shellingham
+
+        shell = str(shellingham.detect_shell()[0])
+    except Exception:  # ShellDetectionFailure, or shellingham missing
+        shell = ""
+    if shell.lower() in COMPLETION_SHELLS:
+        return None
+    found = f"it runs under {shell}" if shell else "no shell was found above epid"
+    shells = ", ".join(COMPLETION_SHELLS)
+    return f"{flag}: completion is for {shells}; {found}: run it from one of them"
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"epid {__version__}")
