@@ -91,8 +91,11 @@ def test_the_chain_keeping_the_gains_of_another_plant_warns_with_the_changed_val
         args = ["demo"]
     r = runner.invoke(app, [*args, "--out", str(tmp_path / "out"), "--no-pil", "--keep-gains",
                             "--project", str(f), "--json"])  # fmt: skip
-    assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
+    # exit 1 only for the adaptive law's instructions check (tests/test_chain.py)
+    failed = {c["check"] for c in d["checks"] if c["passed"] is False}
+    assert failed <= {"C export, unloaded: instructions", "C export, loaded: instructions"}
+    assert r.exit_code == (1 if failed else 0), r.output
     notes = {s["name"]: s["note"] for s in d["stages"]}
     for stage, section in (("tune", "unloaded"), ("tune --loaded", "loaded")):
         # plant.A: BORE_25 against Table 1's 15 mm bore (176.7 mm^2)
