@@ -100,6 +100,7 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
         "nearer: a landing error below this fraction of the error",
         None,
     ),  # fmt: skip
+    "PRE_GO": ("pre_go", "float", "a knob this long goes on when the preload slips", None),
     "G_MAX": ("g_max", "float", "largest ratio carried to the unseen knots", None),
     "G_MIN": ("g_min", "float", "smallest ratio carried, 1/G_MAX", None),
     "SUS_SAFETY": ("sus_safety", "float", "safety of the brake guard in a jump", None),

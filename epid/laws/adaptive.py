@@ -47,6 +47,10 @@ order, compiled with -ffp-contract=off)::
             92.0 % within 1 mm against 95.0 % with the count).
      PRE    the jump's preload: deadbeat to F_pre = F_s (1 - gap) - gap_abs toward the
             target, until the model has settled there (two samples within ``f_tol``).
+            A piston that breaks loose on the preload (2 counts) is braked, unless the
+            knob is ``pre_go`` samples or more: then its pulse starts at once (a drive
+            whose friction fell below the identified F_s would otherwise end every jump
+            after the slip: 110-130 mm short in the robustness table at F_s -30 %).
      SUS    the knob u = n + a: n samples of full drive, then one sample a of the way from
             full reverse to full forward. Each sample of it the brake guard predicts the
             distance S to rest of a brake issued now (the force holds for the dead time,
@@ -212,6 +216,7 @@ class AdaptiveParams:
     aim_unseen: float = 0.6
     n_give: int = 4
     g_max: float = 2.0
+    pre_go: float = 4.0
     give_f: float = 0.8
     sus_safety: float = 2.0
     eta: float = 0.8
@@ -367,6 +372,7 @@ class AdaptiveParams:
             "small": f32(3.0 * self.count),
             "J_unit": f32(J_UNIT),
             "J_floor": f32(J_FLOOR),
+            "pre_go": f32(self.pre_go),
             "g_max": f32(self.g_max),
             "g_min": f32(1.0 / self.g_max),
             "P_unit": f32(P_UNIT),
@@ -766,6 +772,11 @@ class AdaptiveController:
             self.k_ph += 1
         if self.phase == PH_PRE:
             if s * (f32(adc) - self.rest0) >= f32(2.0):  # broke loose on the preload
+                if self.u >= k["pre_go"]:  # a pulse of pre_go samples or more was
+                    self.phase = PH_SUS  # asked for: it starts now (the friction is
+                    # lower than identified; braking here ends every jump after a slip)
+                    self.k_ph = 1
+                    return self._force(s * k["F_max"], False)
                 return self._brake()
             err = s * self._F_pred() - k["F_pre"]
             self.ok = self.ok + 1 if (-k["F_tol"] < err < k["F_tol"]) else 0

@@ -349,6 +349,12 @@ static void jump(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16
     }
     if (s->phase == ${guard}_PH_PRE) {
         if (sd * ((float)adc - s->rest0) >= 2.0f) { /* broke loose on the preload */
+            if (s->u >= PRE_GO) { /* a long pulse was asked for: it starts now */
+                s->phase = ${guard}_PH_SUS;
+                s->k_ph = 1u;
+                force(s, sd * F_MAX, 0, dac_a, dac_b);
+                return;
+            }
             brake(s, dac_a, dac_b);
             return;
         }
