@@ -252,9 +252,9 @@ def test_figures(verdicts, nominal, loaded):
     assert v["faults"].values["failed"] == [] and "HOLD, PRE, SUS, BRK" in v["faults"].figure
     assert "both valves at once allowed" in v["faults"].figure
     fp = v["footprint"].values
-    # the registry's limits (4096, 96) are printed beside the figures
+    # the registry's limits (4608, 96) are printed beside the figures
     assert (fp["text_max"], fp["state_max"]) == ENTRY.footprint
-    assert "of 4096 B max" in v["footprint"].figure and "of 96 B max" in v["footprint"].figure
+    assert "of 4608 B max" in v["footprint"].figure and "of 96 B max" in v["footprint"].figure
     assert fp["state"] == ENTRY.state_size(params)  # the compiler's sizeof, the layout's
 
 

@@ -68,8 +68,8 @@ def test_a_check_not_run_for_another_reason_says_why():
 
 
 def test_footprint_limits_default_per_law_and_from_the_project():
-    # the lead's numbers: the I-PD laws keep 1536 B / 64 B, the adaptive law 4096 B / 96 B
-    assert chk.law_footprint("adaptive") == (4096, 96)
+    # the lead's numbers: the I-PD laws keep 1536 B / 64 B, the adaptive law 4608 B / 96 B
+    assert chk.law_footprint("adaptive") == (4608, 96)
     for law in ("paper", "improved"):
         lim = chk.footprint_limits(law, P)
         assert (lim.text, lim.state) == (

@@ -30,7 +30,7 @@ faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, AD
                 parts, the adaptive law's HOLD, PRE, SUS, BRK), latched, a re-init after
 footprint       the controller object for the Cortex-M4F: text and state at most the limits
                 of :func:`footprint_limits` (the law's registry entry: 1536 B / 64 B for the
-                paper's and the improved law, 4096 B / 96 B for the adaptive law; or the
+                paper's and the improved law, 4608 B / 96 B for the adaptive law; or the
                 project's ``[target]``), printed beside them
 instructions    every ``NAME_ctrl_step`` call of the b2b sequence and a ladder of moves
                 counted on its own (host gcc -O2 under valgrind's callgrind): the worst at

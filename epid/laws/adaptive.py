@@ -626,12 +626,10 @@ class AdaptiveController:
                 e += step
             j = b + step
             while j != e:  # carried no further than the seen knot's own jump
-                v = (self._pk(j) + f) * g - f
-                if e != end:
-                    je = self._jk(e)
-                    if (v > je) if step > 0 else (v < je):
-                        v = je
-                self.table[j] = encode_jump(v)
+                c = encode_jump((self._pk(j) + f) * g - f)
+                if e != end and ((c > self.table[e]) if step > 0 else (c < self.table[e])):
+                    c = self.table[e]  # codes order as their jumps do
+                self.table[j] = c
                 j += step
         for j in range(i + 1, n):  # non-decreasing: what rose lifts those above,
             if self.table[j] < self.table[j - 1]:

@@ -265,14 +265,11 @@ static void learn(${prefix}_ctrl_state *s, float u, float jo)
             e += step;
         }
         for (j = b + step; j != e; j += step) { /* no further than the seen knot's jump */
-            float v = (jk(PRIOR[j]) + J_FLOOR) * g - J_FLOOR;
-            if (e >= 0 && e < NK) {
-                float je = jk(s->table[e]);
-                if ((step > 0) ? (v > je) : (v < je)) {
-                    v = je;
-                }
+            uint8_t c = encode((jk(PRIOR[j]) + J_FLOOR) * g - J_FLOOR);
+            if (e >= 0 && e < NK && ((step > 0) ? (c > s->table[e]) : (c < s->table[e]))) {
+                c = s->table[e]; /* codes order as their jumps do */
             }
-            s->table[j] = encode(v);
+            s->table[j] = c;
         }
     }
     for (j = i; j + 1 < NK; j++) { /* what rose lifts those above */
@@ -348,23 +345,26 @@ static void jump(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16
         s->k_ph++;
     }
     if (s->phase == ${guard}_PH_PRE) {
+        float F = F_PRE;
+        int goal = 1;
         if (sd * ((float)adc - s->rest0) >= 2.0f) { /* broke loose on the preload */
-            if (s->u >= PRE_GO) { /* a long pulse was asked for: it starts now */
-                s->phase = ${guard}_PH_SUS;
-                s->k_ph = 1u;
-                force(s, sd * F_MAX, 0, dac_a, dac_b);
+            if (s->u < PRE_GO) {
+                brake(s, dac_a, dac_b);
                 return;
             }
-            brake(s, dac_a, dac_b);
-            return;
+            s->phase = ${guard}_PH_SUS; /* a long pulse was asked for: it starts now */
+            s->k_ph = 1u;
+            F = F_MAX;
+            goal = 0;
+        } else {
+            float err = sd * f_pred(s) - F_PRE;
+            s->ok = (err > -F_TOL && err < F_TOL) ? (uint8_t)(s->ok + 1u) : 0u;
+            if (s->ok >= 2u || s->k_ph > N_PRE_MAX) {
+                s->phase = ${guard}_PH_SUS;
+                s->k_ph = 0u;
+            }
         }
-        float err = sd * f_pred(s) - F_PRE;
-        s->ok = (err > -F_TOL && err < F_TOL) ? (uint8_t)(s->ok + 1u) : 0u;
-        if (s->ok >= 2u || s->k_ph > N_PRE_MAX) {
-            s->phase = ${guard}_PH_SUS;
-            s->k_ph = 0u;
-        }
-        force(s, sd * F_PRE, 1, dac_a, dac_b);
+        force(s, sd * F, goal, dac_a, dac_b);
         return;
     }
     if (s->phase == ${guard}_PH_SUS) {
