@@ -216,7 +216,7 @@ class AdaptiveParams:
     aim_unseen: float = 0.6
     n_give: int = 4
     g_max: float = 2.0
-    pre_go: float = 4.0
+    pre_go: float = 12.0
     give_f: float = 0.8
     sus_safety: float = 2.0
     eta: float = 0.8
