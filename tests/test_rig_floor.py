@@ -6,7 +6,7 @@ epid's own chain from its own simulated logs, then the exported C controller aga
 C plant of the rig's truth, both loads: 10 rigs x 10 moves per load. The floor is the
 issue's: at least 90 % of the moves within 1 mm (overshoot and settled error), so the law
 cannot quietly regress. On the code of this commit the sample gives 92 % unloaded and
-97 % loaded (the improved law 65 % / 65 %, the paper's 0 % / 5 %); about 25 s of CPU.
+94 % loaded (the improved law 65 % / 65 %, the paper's 0 % / 5 %); about 25 s of CPU.
 """
 
 from __future__ import annotations
