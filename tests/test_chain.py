@@ -22,7 +22,7 @@ runner = CliRunner()
 
 
 #: The C checks that may fail in the demo: the adaptive law's instructions budget (its
-#: worst step is about 2700 host instructions of its 300, README "Export the C"): a known,
+#: worst step is about 2800 host instructions of its 300, README "Export the C"): a known,
 #: honest result, reported as a failed check (exit 1), not hidden.
 KNOWN_FAILURES = {"C export, unloaded: instructions", "C export, loaded: instructions"}
 

@@ -86,7 +86,7 @@ def export_c_cmd(
     project's [target] text_max / state_max set them; the instructions check's (the worst
     step under callgrind: adaptive 300, paper 150, improved 250) unless [target]
     instructions_max sets it. Each figure prints its limit. The adaptive law fails its
-    instructions check today (about 2700 at the end of a jump, where its table is learned):
+    instructions check today (about 2800 at the end of a jump, where its table is learned):
     every other check passes for it.
 
     Example: epid export-c --loaded --out ctrl-loaded --check
