@@ -194,7 +194,7 @@ class AdaptiveParams:
     law: str = "adaptive"
     # the law's constants: chosen on the rig family's DESIGN seeds 0-49 (epid.sim.rigs),
     # checked on design seeds 50-99; the VALIDATION seeds (1000-1099) judge them in
-    # bench/bench_rigs.py and were never used to choose them
+    # bench/bench_rigs.py (docs/closed_loop.md says which of its runs led to a change)
     gap: float = 0.06
     gap_abs: float = 0.5
     brake: float = 0.3
@@ -214,9 +214,9 @@ class AdaptiveParams:
     jump_aim_big: float = 0.8
     D_big: float = 4e-3
     aim_unseen: float = 0.6
-    n_give: int = 4
-    g_max: float = 2.0
-    pre_go: float = 12.0
+    n_give: int = 4  # design 0-49, checked on 50-99 (a time-based rule: 92.0 % loaded)
+    g_max: float = 2.0  # design 0-99 (the fix of validation rig 1060's runaway table)
+    pre_go: float = 12.0  # design 0-99 and the robustness table (bench_robustness.py)
     give_f: float = 0.8
     sus_safety: float = 2.0
     eta: float = 0.8
