@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from epid.cli.common import check_folder, command, open_project, print_json
 from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt
 from epid.cli.style import note
+
+if TYPE_CHECKING:
+    from epid.manifest import Manifest
+    from epid.params import Project
 
 __all__ = ["commands"]
 
@@ -80,6 +84,20 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
     typer.echo(f"report: {res.report}")
 
 
+def _run_and_render(manifest: Manifest, out: Path, proj: Project, command_line: str,
+                    pil: bool | None, require_all: bool, keep_gains: bool,
+                    json_out: bool) -> None:  # fmt: skip
+    """The chain of demo and run with the CLI's progress, rendered; exit 1 unless ok."""
+    from epid.chain import run_chain
+
+    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil,
+                    command=command_line, require_all=require_all,
+                    keep_gains=keep_gains)  # fmt: skip
+    _render(res, json_out)
+    if not res.ok:
+        raise typer.Exit(1)
+
+
 @commands.command("demo")
 @command
 def demo_cmd(
@@ -107,7 +125,6 @@ def demo_cmd(
 
     Example: epid demo --out /tmp/epid-demo
     """
-    from epid.chain import run_chain
     from epid.manifest import MANIFEST, default_manifest_text, load_manifest
     from epid.sim.datasets import generate
 
@@ -118,12 +135,8 @@ def demo_cmd(
     _progress(f"writing the shipped logs into {logs}/ ...")
     generate(logs)
     (logs / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
-    res = run_chain(load_manifest(logs), out, project=proj, progress=_progress, pil=pil,
-                    command="epid demo", require_all=require_all,
-                    keep_gains=keep_gains)  # fmt: skip
-    _render(res, json_out)
-    if not res.ok:
-        raise typer.Exit(1)
+    _run_and_render(load_manifest(logs), out, proj, "epid demo", pil, require_all, keep_gains,
+                    json_out)  # fmt: skip
 
 
 @commands.command("run")
@@ -163,15 +176,10 @@ def run_cmd(
 
     Example: epid run rig-logs/ --out rig-logs/result
     """
-    from epid.chain import run_chain
     from epid.manifest import load_manifest
 
     proj, _ = open_project(project)
     manifest = load_manifest(folder)
     out = out or folder / "epid-out"
     check_folder(out, force)
-    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil, command="epid run",
-                    require_all=require_all, keep_gains=keep_gains)  # fmt: skip
-    _render(res, json_out)
-    if not res.ok:
-        raise typer.Exit(1)
+    _run_and_render(manifest, out, proj, "epid run", pil, require_all, keep_gains, json_out)
