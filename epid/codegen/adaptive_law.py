@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage, faults_in_phase
+from epid.codegen.check import Coverage, faults_when
 
 __all__ = [
     "PHASE_NAMES", "REQUIRED", "coverage", "fault_scenarios", "held_ops", "moving_ops",
@@ -270,16 +270,6 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     out = []
     for ph, name in enumerate(PHASE_NAMES):
         ref = _ref(adc0 + (0 if name == "HOLD" else 40), params)
-        c = _controller(params)
-        c.init(adc0)
-        ops: list[tuple] = [("I", adc0)]
-        for _ in range(n):
-            ops.append(("S", adc0, ref))
-            c.step(adc0, ref)
-            if c.phase == ph:
-                break
-        else:
-            out.append((f"{name}: not reached", ops, len(ops) - 2, -1))
-            continue
-        out += faults_in_phase(ops, adc0, ref, name)
+        out += faults_when(_controller(params), adc0, ref, n,
+                           lambda c, ph=ph: c.phase == ph, name)  # fmt: skip
     return out

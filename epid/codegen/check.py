@@ -682,6 +682,22 @@ def faults_in_phase(ops: list[tuple], adc: int, ref: float, where: str) -> list[
     return out
 
 
+def faults_when(controller: Any, adc: int, ref: float, n: int, reached: Any,
+                where: str) -> list[tuple]:  # fmt: skip
+    """The fault scenarios of the phase where ``reached(controller)`` holds: a fresh
+    ``controller`` is started at ``adc`` and stepped, the piston held, toward ``ref`` [m]
+    for at most ``n`` steps until it is there, then :func:`faults_in_phase`. A phase never
+    reached is one scenario that fails, named ``WHERE: not reached``."""
+    controller.init(adc)
+    ops: list[tuple] = [("I", adc)]
+    for _ in range(n):
+        ops.append(("S", adc, ref))
+        controller.step(adc, ref)
+        if reached(controller):
+            return faults_in_phase(ops, adc, ref, where)
+    return [(f"{where}: not reached", ops, len(ops) - 2, -1)]
+
+
 def check_faults(work: Path, params: Any) -> Check:
     from epid.codegen.export import b2b_text
 

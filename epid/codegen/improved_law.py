@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage, faults_in_phase
+from epid.codegen.check import Coverage, faults_when
 
 __all__ = [
     "B2B_PHASES", "FAULT_PHASES", "PHASES", "coverage", "fault_scenarios", "learning_ops",
@@ -204,17 +204,10 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     out = []
     for phase in FAULT_PHASES:
         ref = float(np.float32((adc0 + (0 if phase == "HOLD" else off)) / per_count))
-        c = IPDController(params)
-        c.init(adc0)
-        ops: list[tuple] = [("I", adc0)]
-        for _ in range(n):
-            ops.append(("S", adc0, ref))
-            c.step(adc0, ref)
-            if phase_of(c) == phase and (phase != "vent" or c.phase_n > 1):
-                break
-        else:  # the phase never came: a scenario that fails (named) rather than none
-            out.append((f"{phase}: not reached", ops, len(ops) - 2, -1))
-            continue
+
+        def reached(c: Any, phase: str = phase) -> bool:
+            return phase_of(c) == phase and (phase != "vent" or c.phase_n > 1)
+
         where = f"{'CREEP ' if phase != 'HOLD' else ''}{phase}"
-        out += faults_in_phase(ops, adc0, ref, where)
+        out += faults_when(IPDController(params), adc0, ref, n, reached, where)
     return out
