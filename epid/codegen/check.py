@@ -53,234 +53,39 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-WARN = [
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Wpedantic",
-    "-Wconversion",
-    "-Wdouble-promotion",
-    "-Wshadow",
-    "-Werror",
-]
-ARM_ARCH = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
-CPPCHECK = ["cppcheck", "--enable=warning,style,performance", "--error-exitcode=1", "-q"]
-TIMEOUT = 300  # s, any single tool run
+from epid.codegen.toolchain import (  # noqa: F401 (the names the checks' callers import)
+    ARM_ARCH,
+    CPPCHECK,
+    TIMEOUT,
+    WARN,
+    ToolError,
+    have,
+    make,
+    not_run,
+    run,
+)
+from epid.codegen.toolchain import guard as _guard
+from epid.codegen.verdict import (  # noqa: F401
+    TOOL_PACKAGES,
+    Check,
+    Tally,
+    Verdict,
+    install_hint,
+    tally,
+)
 
 B2B_MATCH = 0.999  # fraction of samples with identical DAC counts
 B2B_MAX_DIFF = 1  # counts
 SIL_RMS = 0.5e-3  # m
 SIL_REL = 0.05  # metrics
-
-
-#: The Debian packages that bring each tool a check runs (for the "install: ..." hint).
-TOOL_PACKAGES = {
-    "make": ("make",),
-    "cc": ("gcc",),
-    "gcc": ("gcc",),
-    "clang": ("clang",),
-    "arm-none-eabi-gcc": ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi"),
-    "qemu-system-arm": ("qemu-system-arm",),
-    "cppcheck": ("cppcheck",),
-    "valgrind": ("valgrind",),
-}
-
-
-@dataclass(frozen=True)
-class Check:
-    """One line of the verdict: ``passed`` None means not run (``missing`` names the tools)."""
-
-    name: str
-    passed: bool | None
-    figure: str
-    values: dict[str, Any] = field(default_factory=dict)
-    units: dict[str, str] = field(default_factory=dict)
-    missing: tuple[str, ...] = ()
-
-    @property
-    def status(self) -> str:
-        return "not run" if self.passed is None else ("pass" if self.passed else "FAIL")
-
-
-@dataclass(frozen=True)
-class Tally:
-    """How many checks passed, which failed and which did not run (and what they lack).
-
-    ``failed`` and ``not_run`` name the checks; ``missing`` the tools whose absence kept
-    checks from running; ``reasons`` the other causes (``PIL: --no-pil``).
-    """
-
-    passed: int
-    failed: tuple[str, ...] = ()
-    not_run: tuple[str, ...] = ()
-    missing: tuple[str, ...] = ()
-    reasons: tuple[str, ...] = ()
-
-    @property
-    def total(self) -> int:
-        return self.passed + len(self.failed) + len(self.not_run)
-
-    def ok(self, require_all: bool = False) -> bool:
-        """No check failed (and, with ``require_all``, none was left unrun)."""
-        return not self.failed and not (require_all and self.not_run)
-
-    def line(self, require_all: bool = False) -> str:
-        """``1 failed (footprint), 7 passed, 2 not run (install: apt-get install ...)``."""
-        parts = []
-        if self.failed:
-            parts.append(f"{len(self.failed)} failed ({', '.join(self.failed)})")
-        parts.append(f"{self.passed} passed")
-        if self.not_run:
-            why = list(self.reasons)
-            if self.missing:
-                why.insert(0, "install: " + install_hint(self.missing))
-            parts.append(f"{len(self.not_run)} not run" + (f" ({'; '.join(why)})" if why else ""))
-        text = ", ".join(parts)
-        if require_all and self.not_run:
-            text += "; --require-all: a check not run fails"
-        return text
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "passed": self.passed,
-            "failed": list(self.failed),
-            "not_run": list(self.not_run),
-            "missing_tools": list(self.missing),
-            "install": install_hint(self.missing) if self.missing else None,
-        }
-
-
-def tally(checks: Iterable[Check], prefix: str = "") -> Tally:
-    """The :class:`Tally` of ``checks`` (names prefixed with ``prefix``)."""
-    checks = list(checks)
-    failed = tuple(prefix + c.name for c in checks if c.passed is False)
-    not_run = [c for c in checks if c.passed is None]
-    reasons = tuple(
-        f"{prefix}{c.name}: {c.figure.removeprefix('not run: ')}" for c in not_run if not c.missing
-    )
-    return Tally(
-        passed=sum(c.passed is True for c in checks),
-        failed=failed,
-        not_run=tuple(prefix + c.name for c in not_run),
-        missing=tuple(dict.fromkeys(t for c in not_run for t in c.missing)),
-        reasons=tuple(dict.fromkeys(reasons)),
-    )
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """All checks of one export. ``passed``: no check failed (not-run ones excepted);
-    :meth:`ok` with ``require_all`` also fails on a check not run."""
-
-    case: str
-    checks: list[Check]
-
-    @property
-    def passed(self) -> bool:
-        return all(c.passed is not False for c in self.checks)
-
-    def ok(self, require_all: bool = False) -> bool:
-        return self.tally().ok(require_all)
-
-    def tally(self) -> Tally:
-        return tally(self.checks)
-
-    def summary(self, require_all: bool = False) -> str:
-        """The verdict line: ``N passed, M not run (install: ...)``, failures first."""
-        return self.tally().line(require_all)
-
-    def to_dict(self, require_all: bool = False) -> dict[str, Any]:
-        return {
-            "case": self.case,
-            "passed": self.passed,
-            "ok": self.ok(require_all),
-            "require_all": require_all,
-            "summary": self.summary(require_all),
-            "tally": self.tally().to_dict(),
-            "checks": {
-                c.name: {"status": c.status, "figure": c.figure, **c.values} for c in self.checks
-            },
-        }
-
-    def units(self) -> dict[str, str]:
-        out = {"tally.passed": "1"}
-        out.update({f"checks.{c.name}.{k}": u for c in self.checks for k, u in c.units.items()})
-        return out
-
-    @property
-    def missing(self) -> tuple[str, ...]:
-        """The tools whose absence kept a check from running, in check order."""
-        return tuple(dict.fromkeys(t for c in self.checks for t in c.missing))
-
-
-def install_hint(tools: Sequence[str]) -> str:
-    """The Debian packages that bring ``tools``: ``apt-get install gcc-arm-none-eabi ...``."""
-    pkgs = dict.fromkeys(p for t in tools for p in TOOL_PACKAGES.get(t, (t,)))
-    return "apt-get install " + " ".join(pkgs)
-
-
-# ----------------------------------------------------------------------------- tools
-
-
-class ToolError(RuntimeError):
-    """A tool failed; the message carries its output."""
-
-
-def have(tool: str) -> bool:
-    return shutil.which(tool) is not None
-
-
-def not_run(name: str, *tools: str) -> Check | None:
-    """A "not run" check when one of ``tools`` is missing, else None."""
-    missing = tuple(t for t in tools if not have(t))
-    if not missing:
-        return None
-    return Check(name, None, f"not run: {', '.join(missing)} not installed", missing=missing)
-
-
-def run(cmd: Sequence[str], cwd: Path, timeout: float = TIMEOUT, **kw: Any) -> str:
-    """Run a command (list, no shell) and return its stdout; ToolError on failure."""
-    try:
-        res = subprocess.run(
-            list(cmd),
-            cwd=cwd,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-            stdin=subprocess.DEVNULL,
-            check=False,
-            **kw,
-        )
-    except subprocess.TimeoutExpired:
-        raise ToolError(f"{' '.join(cmd)}: timed out after {timeout:g} s") from None
-    except OSError as exc:
-        raise ToolError(f"{cmd[0]}: {exc}") from None
-    if res.returncode != 0:
-        tail = (res.stderr or res.stdout).strip().splitlines()[-12:]
-        raise ToolError(f"{' '.join(cmd)}: exit {res.returncode}\n" + "\n".join(tail))
-    return res.stdout
-
-
-def make(target: str, cwd: Path, *extra: str) -> str:
-    return run(["make", "-s", target, *extra], cwd)
-
-
-def _guard(name: str, func: Callable[[], Check]) -> Check:
-    """A check whose tool failed is a failed check with the tool's message as figure."""
-    try:
-        return func()
-    except ToolError as exc:
-        return Check(name, False, "error: " + str(exc).splitlines()[0][:200], {"error": str(exc)})
 
 
 # ---------------------------------------------------------------------- references

@@ -174,7 +174,7 @@ def parse_callgrind(text: str, source_name: str = "", spans: Any = ()) -> tuple[
     its self cost by function; lines of the file ending in ``source_name`` go to the
     function of ``spans`` that holds them (:func:`function_spans`), the rest to callgrind's
     function name. The costs add up to the total (a ToolError says otherwise)."""
-    from epid.codegen.check import ToolError
+    from epid.codegen.toolchain import ToolError
 
     total = None
     by: Counter = Counter()
@@ -211,7 +211,7 @@ def parse_callgrind(text: str, source_name: str = "", spans: Any = ()) -> tuple[
 
 def host_counts(work: Path, prefix: str, n_steps: int) -> Counts:
     """Every step call of ``cycles_main.c`` in ``work``, host gcc -O2, under callgrind."""
-    from epid.codegen.check import WARN, ToolError, run
+    from epid.codegen.toolchain import WARN, ToolError, run
 
     src = f"{prefix}_ctrl.c"
     warn = [w for w in WARN if w != "-Werror"]
@@ -246,7 +246,7 @@ def host_counts(work: Path, prefix: str, n_steps: int) -> Counts:
 
 
 def _symbols(elf: Path, work: Path) -> dict[str, tuple[int, int]]:
-    from epid.codegen.check import run
+    from epid.codegen.toolchain import run
 
     out = {}
     for line in run(["arm-none-eabi-nm", "-S", elf.name], work).splitlines():
@@ -259,7 +259,7 @@ def _symbols(elf: Path, work: Path) -> dict[str, tuple[int, int]]:
 def _qemu_trace(work: Path, elf: str, log: str) -> None:
     """Run ``elf`` on mps2-an386 with one instruction per block and the execution log
     (``-singlestep`` on qemu before 8.1, ``-accel tcg,one-insn-per-tb=on`` after)."""
-    from epid.codegen.check import ToolError, run
+    from epid.codegen.toolchain import ToolError, run
 
     base = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none",
             "-semihosting-config", "enable=on,target=native", "-kernel", elf,
@@ -272,7 +272,7 @@ def _qemu_trace(work: Path, elf: str, log: str) -> None:
 
 def target_counts(work: Path, prefix: str, n_steps: int) -> Counts:
     """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
-    from epid.codegen.check import ARM_ARCH, WARN, ToolError, run
+    from epid.codegen.toolchain import ARM_ARCH, WARN, ToolError, run
 
     run(["arm-none-eabi-gcc", *WARN, *ARM_ARCH, "-Os", "-ffp-contract=off", "-nostartfiles",
          "--specs=nosys.specs", "-T", "mps2_an386.ld", "-o", "cycles.elf", "startup_mps2.s",
