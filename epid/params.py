@@ -224,23 +224,43 @@ LOADED_CONTROLLER = Controller(K_R=0.98, T_1=0.525, T_D=0.109)
 
 @dataclass(frozen=True)
 class Target:
-    """The microcontroller's budget for the exported controller (``epid export-c --check``).
+    """The microcontroller the controller runs on, and what ``epid export-c --check`` judges.
 
-    0 means the law's default limit (:func:`epid.codegen.check.law_footprint`: 1536 B of
-    text and 64 B of state for the paper's and the improved law;
-    :func:`epid.codegen.cycles.instruction_limit`: 150, 250 and 300 instructions a step for
-    the paper's, the improved and the adaptive law).
+    The defaults describe a small Cortex-M4F part (64 KiB flash, 16 KiB RAM) at a
+    conservative clock of 48 MHz with one flash wait state (README, "Export the C"):
+
+    - ``tolerance``: the accuracy check's band for overshoot and settled error (the paper's
+      +/-1 mm);
+    - ``clock_hz``, ``wait_states``, ``cpu_share_max``: the real-time check passes when the
+      worst step's cycle bound takes at most ``cpu_share_max`` of the sample period T at
+      ``clock_hz`` (:mod:`epid.codegen.realtime`);
+    - ``flash``, ``ram``: the part's memory; the footprint check passes when the controller
+      takes at most a quarter of each (:data:`epid.codegen.check.MEMORY_SHARE`);
+    - ``text_max``, ``state_max``, ``instructions_max``: optional budgets of your own, 0 for
+      none (judged only where set).
     """
 
-    # up to 16 MiB of flash and 1 MiB of RAM
+    tolerance: float = _p(1e-3, "m", "accuracy check: most overshoot and settled error", 1e-6,
+                          0.05, "paper, Experimental results (+/-1 mm)")  # fmt: skip
+    # 1 MHz (a slow low-power part) to 1 GHz (a Cortex-M7 at its fastest)
+    clock_hz: float = _p(48e6, "Hz", "the target's CPU clock (real-time check)", 1e6, 1e9, EPID)
+    wait_states: float = _p(1.0, "1", "flash wait states per instruction fetch (real-time "
+                            "check)", 0.0, 15.0, EPID)  # fmt: skip
+    cpu_share_max: float = _p(0.10, "1", "most share of the sample period the worst step may "
+                              "take", 1e-3, 1.0, EPID)  # fmt: skip
+    # 4 KiB to 16 MiB of flash, 1 KiB to 16 MiB of RAM
+    flash: float = _p(65536.0, "byte", "the target's flash", 4096.0, 16 * 2**20, EPID)
+    ram: float = _p(16384.0, "byte", "the target's RAM", 1024.0, 16 * 2**20, EPID)
     text_max: float = _p(
-        0.0, "byte", "most flash (text) for the controller, 0: the law's", 0.0, 16 * 2**20, EPID
-    )
-    state_max: float = _p(0.0, "byte", "most RAM for its state, 0: the law's", 0.0, 2.0**20, EPID)
+        0.0, "byte", "your own flash (text) budget for the controller, 0: none", 0.0,
+        16 * 2**20, EPID,
+    )  # fmt: skip
+    state_max: float = _p(0.0, "byte", "your own RAM budget for its state, 0: none", 0.0,
+                          2.0**20, EPID)  # fmt: skip
     # a step of 10 ms on a 1 GHz core is 10^7 instructions
     instructions_max: float = _p(
-        0.0, "1", "most instructions of one step (worst case, callgrind), 0: the law's", 0.0,
-        1e7, EPID,
+        0.0, "1", "your own budget of instructions in the worst step (Cortex-M4F), 0: none",
+        0.0, 1e7, EPID,
     )  # fmt: skip
 
 

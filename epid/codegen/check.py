@@ -55,6 +55,7 @@ import os
 import re
 import subprocess
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -572,67 +573,87 @@ def target_size(work: Path) -> dict[str, int]:
     raise ToolError("no size line in 'make target' output")
 
 
+#: The share of the part's flash and RAM the controller may take: the rest is the
+#: application's (start-up, HAL, communication, the firmware's own state).
+MEMORY_SHARE = 0.25
+
+
 @dataclass(frozen=True)
 class FootprintLimits:
-    """The most the controller may take on the target, in bytes: ``text`` (flash) and
-    ``state`` (sizeof the state struct, RAM); ``source`` says where each came from."""
+    """The most the controller may take on the target, in bytes: ``text`` (flash: code and
+    constants) and ``state`` (RAM: the state struct and any static data); ``source`` says
+    where each came from. ``flash`` / ``ram`` are the part's memory the shares are of
+    (0 when unknown)."""
 
     text: int
     state: int
     text_source: str = "default"
     state_source: str = "default"
+    flash: int = 0
+    ram: int = 0
 
 
 def law_footprint(law: str) -> tuple[int, int]:
-    """The default (text, state) limits of ``law`` in bytes: its registry entry's
-    ``footprint`` (:mod:`epid.laws.registry`)."""
+    """The (text, state) goals of ``law`` in bytes (its registry entry's ``footprint``,
+    :mod:`epid.laws.registry`): ``bench/bench_instructions.py`` reports against them; a
+    user's check is judged on the target's memory (:func:`footprint_limits`)."""
     from epid.laws.registry import get
 
     return get(law).footprint
 
 
-def footprint_limits(law: str, project: Any = None) -> FootprintLimits:
-    """The footprint limits for ``law``: the project's ``[target]`` ``text_max`` and
-    ``state_max`` where set (non-zero), else the law's default (:func:`law_footprint`)."""
-    text, state = law_footprint(law)
-    default = f"default of the {law} law"
-    t_src = s_src = default
-    target = getattr(project, "target", None)
-    if target is not None and target.text_max > 0:
+def footprint_limits(law: str = "", project: Any = None) -> FootprintLimits:
+    """The footprint limits on ``project``'s target (``[target]``, defaults when None):
+    :data:`MEMORY_SHARE` of its ``flash`` and ``ram``, or ``text_max`` / ``state_max``
+    where set (non-zero) and smaller. ``law`` is not used: a law's goals are a benchmark
+    (:func:`law_footprint`), not a verdict."""
+    from epid.params import Target
+
+    target = getattr(project, "target", None) or Target()
+    flash, ram = int(target.flash), int(target.ram)
+    text, state = int(MEMORY_SHARE * flash), int(MEMORY_SHARE * ram)
+    share = f"{MEMORY_SHARE:.0%} of [target]"
+    t_src, s_src = f"{share} flash = {flash} B", f"{share} ram = {ram} B"
+    if 0 < target.text_max < text:
         text, t_src = int(target.text_max), "project [target] text_max"
-    if target is not None and target.state_max > 0:
+    if 0 < target.state_max < state:
         state, s_src = int(target.state_max), "project [target] state_max"
-    return FootprintLimits(text, state, t_src, s_src)
+    return FootprintLimits(text, state, t_src, s_src, flash, ram)
 
 
 def footprint_figure(sizes: dict[str, int], limits: FootprintLimits) -> str:
-    """``text 1532 B of 1536 B, data 0 B, bss 0 B, state 48 B of 64 B (limits: ...)``."""
-    src = (
-        limits.text_source
-        if limits.text_source == limits.state_source
-        else f"text: {limits.text_source}; state: {limits.state_source}"
-    )
+    """``Cortex-M4F flash 4065 B of 16384 B max (6.2 % of 65536 B), RAM 80 B of 4096 B max
+    (0.5 % of 16384 B); text 4065 B, data 0 B, bss 0 B, state 80 B``."""
+
+    def of(n: int, total: int) -> str:
+        return f" ({100 * n / total:.2g} % of {total} B)" if total else ""
+
+    flash, ram = sizes["text"] + sizes["data"], sizes["state"] + sizes["data"] + sizes["bss"]
     return (
-        f"Cortex-M4F text {sizes['text']} B of {limits.text} B max, data {sizes['data']} B, "
-        f"bss {sizes['bss']} B, state {sizes['state']} B of {limits.state} B max "
-        f"(limits: {src})"
+        f"Cortex-M4F flash {flash} B of {limits.text} B max{of(flash, limits.flash)}, "
+        f"RAM {ram} B of {limits.state} B max{of(ram, limits.ram)}; text {sizes['text']} B, "
+        f"data {sizes['data']} B, bss {sizes['bss']} B, state {sizes['state']} B"
     )
 
 
 def check_footprint(work: Path, prefix: str, limits: FootprintLimits | None = None) -> Check:
-    """Text and state of the controller on the Cortex-M4F against ``limits`` (default: the
-    paper law's); the figure prints each limit beside its size."""
+    """The controller on the Cortex-M4F against ``limits`` (default: the default target's,
+    :func:`footprint_limits`): flash (text + data) and RAM (the state + data + bss), each
+    printed beside its limit and as a share of the part's memory."""
     name = "footprint"
-    limits = limits or footprint_limits("paper")
+    limits = limits or footprint_limits()
     if skipped := not_run(name, "make", "arm-none-eabi-gcc"):
         return skipped
 
     def go() -> Check:
         sz = target_size(work)
-        v = {**sz, "state": state_size(work, prefix)}
-        ok = v["text"] <= limits.text and v["state"] <= limits.state
-        units = {k: "byte" for k in (*v, "text_max", "state_max")}
-        v.update(text_max=limits.text, state_max=limits.state)
+        v: dict[str, Any] = {**sz, "state": state_size(work, prefix)}
+        flash, ram = v["text"] + v["data"], v["state"] + v["data"] + v["bss"]
+        ok = flash <= limits.text and ram <= limits.state
+        units = {k: "byte" for k in (*v, "flash_used", "ram_used", "flash_max", "ram_max",
+                                     "flash", "ram")}  # fmt: skip
+        v.update(flash_used=flash, ram_used=ram, flash_max=limits.text, ram_max=limits.state,
+                 flash=limits.flash, ram=limits.ram)  # fmt: skip
         return Check(name, ok, footprint_figure(v, limits), v, units)
 
     return _guard(name, go)
@@ -690,28 +711,53 @@ def check_instructions(
 
 
 def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, prefix: str,
-               case: str, pil: bool = True) -> Verdict:  # fmt: skip
+               case: str, pil: bool = True, progress: Any = None) -> Verdict:  # fmt: skip
     """All checks on the rendered ``files`` (name -> text), in a temporary folder.
 
-    ``pil`` False leaves PIL not run (``--no-pil``); the footprint limits are the
-    project's or the law's (:func:`footprint_limits`).
+    ``pil`` False leaves PIL not run (``--no-pil``). ``progress``, if given, is called with
+    each :class:`Check` as it finishes (and its seconds).
     """
-    from epid.codegen.export import b2b_ops
+    import time
 
+    from epid.codegen.accuracy import check_accuracy
+    from epid.codegen.export import b2b_ops
+    from epid.codegen.linear import check_linear
+    from epid.codegen.realtime import check_realtime
+    from epid.laws.registry import law_of
+
+    law = law_of(params)
+    loaded = case.startswith("loaded")  # the case: "loaded" or "unloaded" (and -law)
     ops = b2b_ops(project, traj, params)
+    checks: list[Check] = []
+
+    def add(*made: Check, t0: float) -> None:
+        dt = time.monotonic() - t0
+        for c in made:
+            checks.append(c)
+            if progress is not None:
+                progress(c, dt / len(made))
+
     with tempfile.TemporaryDirectory(prefix="epid-check-") as tmp:
         work = Path(tmp)
         for n, text in files.items():
             (work / n).write_text(text, encoding="utf-8")
-        checks = [check_b2b(work, params, ops), check_sil(work, project, traj)]
-        if pil:
-            checks.append(check_pil(work, params, ops))
-        else:
-            checks.append(Check("PIL", None, "not run: --no-pil"))
-        checks += check_strict(work)
-        checks.append(check_faults(work, params))
-        limits = footprint_limits(getattr(params, "law", "paper"), project)
-        checks.append(check_footprint(work, prefix, limits))
-        loaded = case.startswith("loaded")  # the case: "loaded" or "unloaded" (and -law)
-        checks.append(check_instructions(work, params, ops, prefix, project=project, loaded=loaded))
+        steps: list[Callable[[], Check | list[Check]]] = [
+            lambda: check_accuracy(work, project, params, prefix, loaded),
+        ]
+        if law.gains:
+            steps.append(lambda: check_linear(project, params, loaded))
+        steps += [
+            lambda: check_b2b(work, params, ops),
+            lambda: check_sil(work, project, traj),
+            (lambda: check_pil(work, params, ops)) if pil
+            else (lambda: Check("PIL", None, "not run: --no-pil")),
+            lambda: check_strict(work),
+            lambda: check_faults(work, params),
+            lambda: check_footprint(work, prefix, footprint_limits(law.name, project)),
+            lambda: check_realtime(work, params, ops, prefix, project, loaded),
+        ]  # fmt: skip
+        for step in steps:
+            t0 = time.monotonic()
+            made = step()
+            add(*(made if isinstance(made, list) else [made]), t0=t0)
     return Verdict(case, checks)

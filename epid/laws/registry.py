@@ -71,9 +71,14 @@ class Law:
                            generated README's table (quantity, value, source)
     state_bytes : int|str  sizeof the C state on the Cortex-M4F [byte], or
                            ``"module:function"(params) -> int`` where it depends on them
-    footprint : tuple      default (text, state) limits [byte] of the footprint check
-    instructions : int     default limit of the instructions check: the most instructions
-                           of one step at worst (host gcc -O2, callgrind)
+    footprint : tuple      (text, state) goals [byte] of ``bench/bench_instructions.py``
+                           (a benchmark: a user's footprint check is judged on the target's
+                           memory, ``[target] flash`` / ``ram``)
+    instructions : int     goal of ``bench/bench_instructions.py``: the most instructions of
+                           one step at worst (a benchmark, never a user's verdict)
+    gains : bool           the law runs the I-PD gains ``[controller.*]`` (K_R, T_1, T_D):
+                           ``export-c`` retunes them when stale, and ``--check`` judges
+                           their sampled loop with the dead time (the linear-loop check)
     valves : str           :data:`VALVES_ONE` or :data:`VALVES_BOTH`
     validate : str         ``"module:function"(params)``: UsageError unless the C can hold
                            them ("" for none)
@@ -104,6 +109,7 @@ class Law:
     state_bytes: int | str
     footprint: tuple[int, int]
     instructions: int
+    gains: bool = False
     valves: str = VALVES_ONE
     validate: str = ""
     sequences: str = ""
@@ -153,10 +159,10 @@ LAWS: dict[str, Law] = {
             values="epid.codegen.adaptive:template_values",
             readme="epid.codegen.adaptive_law:readme_rows",
             state_bytes="epid.codegen.adaptive_law:state_bytes",
-            # issue 10 asks 2048 B of text: not met (4.1 KB at -Os; without every optional
-            # feature about 3.0 KB); 4608 B guards against growth, with room for a fix
-            footprint=(4608, 96),
-            instructions=300,  # issue 10 (its worst step is about 2673: README)
+            # goals (bench/bench_instructions.py, issue 18): 4 KiB of text (today 4065 B),
+            # 1000 instructions in the worst step on the M4F (today 3230)
+            footprint=(4096, 96),
+            instructions=1000,
             valves=VALVES_BOTH,
             sequences="epid.codegen.adaptive_law:sequences",
             coverage="epid.codegen.adaptive_law:coverage",
@@ -177,6 +183,7 @@ LAWS: dict[str, Law] = {
             state_bytes=20,
             footprint=(1536, 64),
             instructions=150,  # its worst 101 on the paper's drive (README) and ~40 %
+            gains=True,
             validate=f"{_IPD}:validate",
             phases=("I-PD",),
             action="u",
@@ -194,6 +201,7 @@ LAWS: dict[str, Law] = {
             state_bytes=48,
             footprint=(1536, 64),
             instructions=250,  # its worst 177 on the paper's drive (README) and ~40 %
+            gains=True,
             validate=f"{_IPD}:validate",
             sequences="epid.codegen.improved_law:sequences",
             coverage="epid.codegen.improved_law:coverage",

@@ -1,0 +1,56 @@
+"""The linear-loop check, for a law that runs the I-PD gains (its registry entry's ``gains``).
+
+The sampled loop that :func:`epid.margins.loop_margins` builds: the law's discrete I-PD
+(K_R, T_1, T_D at T, the derivative filter N) around the zero-order hold of the project's
+plant (Eq. 10) with the identified valve dead time ``[pressure] theta``, broken at the
+plant input. It passes when that loop is stable; its figure is the phase margin, the gain
+margin and the delay margin, the same numbers ``epid tune`` prints. Gains that ``tune``
+calls unstable fail it: the paper's unloaded design with its 10 ms dead time has a phase
+margin of about -7 deg and hunts on the simulator.
+
+The check needs no tool (it is numerical); the accuracy check judges the nonlinear loop.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = ["check_linear", "linear_figure"]
+
+
+def linear_figure(m: Any, dead_time: float) -> str:
+    """``sampled loop with dead time 10 ms: stable, phase margin 34 deg at 12 rad/s, ...``."""
+    theta = f"dead time {dead_time * 1e3:.3g} ms"
+    pm = "none" if m.phase_margin is None else f"{math.degrees(m.phase_margin):.3g} deg"
+    wc = "" if m.crossover_frequency is None else f" at {m.crossover_frequency:.3g} rad/s"
+    if not m.stable:
+        fix = ""
+        if m.stable_gain_range is not None:
+            lo, hi = m.stable_gain_range
+            fix = f"; stable with K_R scaled by {lo:.2g} ... {hi:.2g}"
+        return (f"UNSTABLE: sampled loop with {theta}, phase margin {pm}{wc}{fix}; retune "
+                "(epid tune) or use the adaptive law")  # fmt: skip
+    gm = "unbounded" if m.gain_margin_db is None else f"{m.gain_margin_db:.3g} dB"
+    dm = "unbounded" if m.delay_margin is None else f"{m.delay_margin * 1e3:.3g} ms"
+    return (
+        f"stable: sampled loop with {theta}, phase margin {pm}{wc}, gain margin {gm}, "
+        f"delay margin {dm}"
+    )
+
+
+def check_linear(project: Any, params: Any, loaded: bool) -> Any:
+    """The linear-loop check (module docstring) of the gains in ``params``."""
+    from epid.codegen.verdict import Check
+    from epid.margins import loop_margins
+    from epid.tuning import discrete_ipd, plant_from_project
+
+    name = "linear loop"
+    plant = plant_from_project(project, loaded)
+    law = discrete_ipd(params.K_R, params.T_1, params.T_D, params.T, params.N)
+    theta = float(project.pressure.theta)
+    m = loop_margins(plant, params.K_R, params.T_1, params.T_D, law, theta).sampled
+    v = {**m.to_dict(), "dead_time": theta, "K_R": params.K_R, "T_1": params.T_1,
+         "T_D": params.T_D}  # fmt: skip
+    units = {**m.units(), "dead_time": "s", "K_R": "V/V", "T_1": "s", "T_D": "s"}
+    return Check(name, bool(m.stable), linear_figure(m, theta), v, units)
