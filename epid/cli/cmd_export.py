@@ -9,6 +9,7 @@ import typer
 
 from epid.cli.common import (
     check_folder,
+    check_progress,
     command,
     fit_gains,
     open_project,
@@ -16,6 +17,7 @@ from epid.cli.common import (
     print_table,
 )
 from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt, loaded_option
+from epid.cli.style import note, short, status, verbosity
 from epid.laws.registry import DEFAULT_LAW, LAWS
 from epid.laws.registry import get as get_law
 
@@ -80,14 +82,24 @@ def export_c_cmd(
     plant) are retuned first, and a line says which values changed; --keep-gains exports
     the saved gains instead, with a warning.
 
-    --check ends with one line, e.g. "9 passed, 2 not run (install: apt-get install clang
-    cppcheck)"; --require-all makes a check not run fail. The footprint limits are the law's
-    (adaptive 4608 B text, 96 B state; paper and improved 1536 B, 64 B) unless the
-    project's [target] text_max / state_max set them; the instructions check's (the worst
-    step under callgrind: adaptive 300, paper 150, improved 250) unless [target]
-    instructions_max sets it. Each figure prints its limit. The adaptive law fails its
-    instructions check today (about 2800 at the end of a jump, where its table is learned):
-    every other check passes for it.
+    --check runs, in a temporary folder, and prints each check as it finishes:
+
+    \b
+    - accuracy: the exported C in closed loop (SIL) on the project's drive with its dead
+      time, Figure 8 and eight moves of 3-200 mm: overshoot and settled error within
+      [target] tolerance (1 mm), valves quiet at rest; the 2 % settling time;
+    - linear loop (the I-PD laws): the sampled loop with the dead time is stable, with
+      its margins;
+    - back-to-back, SIL, PIL: the C does what the Python reference does (host, qemu);
+    - strict warnings (gcc, clang, arm-none-eabi-gcc), cppcheck, sanitizers, faults;
+    - footprint: flash and RAM at most a quarter of [target] flash / ram (64 KiB, 16 KiB);
+    - real-time: a bound on the worst step's cycles on the Cortex-M4F, at most
+      [target] cpu_share_max (10 %) of T at [target] clock_hz (48 MHz).
+
+    It ends with one line, e.g. "13 passed" or "2 failed (accuracy, linear loop), 11
+    passed", writes checks.json into the folder and the verdict at the top of its
+    README.md. Without --check the README says that the code is not checked.
+    --require-all makes a check not run (a tool missing) fail.
 
     Example: epid export-c --loaded --out ctrl-loaded --check
     """
@@ -97,10 +109,11 @@ def export_c_cmd(
     validate_prefix(prefix)
     if require_all and not check:
         raise UsageError("--require-all needs --check (it decides how the checks are judged)")
-    get_law(law)
+    entry = get_law(law)
     check_folder(out, force)
     proj, path = open_project(project)
-    proj = fit_gains(proj, loaded, keep_gains, "epid export-c")
+    if entry.gains:  # a law that does not run the I-PD gains is not retuned, nor warned of
+        proj = fit_gains(proj, loaded, keep_gains, "epid export-c")
     name = str(path) if path.exists() else "the paper's values (no project file)"
     flags = (" --loaded" if loaded else "") + ("" if law == DEFAULT_LAW else f" --law {law}")
     cmd = f"epid export-c{flags} --prefix {prefix}"
@@ -110,10 +123,15 @@ def export_c_cmd(
     verdict = None
     if check:
         from epid.codegen.check import run_checks
+        from epid.codegen.record import write_checks
 
-        verdict = run_checks(ex.files, proj, traj, ex.info["params"], prefix, case)
+        verdict = run_checks(ex.files, proj, traj, ex.info["params"], prefix, case,
+                             progress=None if json_out else check_progress(case))  # fmt: skip
+        readme = ex.info["readme"](verdict=verdict, require_all=require_all)
+        write_checks(out, verdict, cmd, readme, require_all)
     if json_out:
         data = {
+            "checked": verdict is not None,
             "out": str(out),
             "prefix": prefix,
             "case": case,
@@ -128,8 +146,8 @@ def export_c_cmd(
         print_json(data, units)
     else:
         p = ex.info["params"]
-        rows = [("folder", str(out), ""), ("files", len(written), "")]
-        if hasattr(p, "K_R"):  # the I-PD laws' gains
+        rows = [("folder", str(out), ""), ("files", len(written) + (verdict is not None), "")]
+        if entry.gains:  # the I-PD laws' gains
             rows += [("K_R", p.K_R, "V/V"), ("T_1", p.T_1, "s"), ("T_D", p.T_D, "s"),
                      ("u_co", p.u_co, "V")]  # fmt: skip
         else:  # the adaptive law: what the identification gave it
@@ -140,10 +158,17 @@ def export_c_cmd(
         if verdict is not None:
             typer.echo("")
             print_table(
-                [(c.name, c.status, c.figure) for c in verdict.checks],
+                [
+                    (c.name, status(c.status), c.figure if verbosity() > 0 else short(c.figure))
+                    for c in verdict.checks
+                ],  # fmt: skip
                 header=("check", "verdict", "figure"),
                 title=f"checks ({case}):",
             )
             typer.echo(f"checks ({case}): {verdict.summary(require_all)}")
+            note(f"wrote {out / 'checks.json'} and the verdict into {out / 'README.md'}")
+        else:
+            note(f"not checked: {out / 'README.md'} says so; check with "
+                 f"'{cmd} --check --force --out {out}'")  # fmt: skip
     if verdict is not None and not verdict.ok(require_all):
         raise typer.Exit(1)

@@ -77,6 +77,22 @@ def header(text: str) -> str:
     return _paint(text, sys.stdout, bold=True)
 
 
+def short(text: str, width: int = 90) -> str:
+    """``text`` cut to ``width`` characters at a word, with an ellipsis (the whole text is
+    in ``--json`` and under ``-v``)."""
+    if len(text) <= width:
+        return text
+    cut = text[: width - 3].rsplit(" ", 1)[0]
+    return cut.rstrip(",;:") + " ..."
+
+
+def status(text: str, stream: TextIO | None = None) -> str:
+    """A check's verdict (``pass``, ``FAIL``, ``not run``) in colour on a terminal."""
+    stream = sys.stdout if stream is None else stream
+    fg = {"pass": "green", "FAIL": "red", "not run": "yellow"}.get(text)
+    return _paint(text, stream, fg=fg, bold=text == "FAIL") if fg else text
+
+
 def note(message: str, *, err: bool = False) -> None:
     """A line about what was done (``wrote x.png``); not shown under ``-q``."""
     if not quiet():

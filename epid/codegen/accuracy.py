@@ -143,20 +143,21 @@ def evaluate(traj: Any, x0: float, tolerance: float) -> Accuracy:
 
 
 def figure(acc: Accuracy) -> str:
-    """``10 of 10 moves within 1 mm: overshoot <= 0.34 mm, settled error <= 0.24 mm, ...``."""
-    n_in = sum(acc.within)
-    i_err = int(np.argmax(np.abs(acc.settled_error)))
+    """``10/10 moves within 1 mm (worst 0.59 mm), quiet 100 %, 200 mm move settles in 1.18 s``
+    (failed: the worst move and the hunting first)."""
+    worst = [max(o, abs(e)) for o, e in zip(acc.overshoot, acc.settled_error, strict=True)]
+    i = int(np.argmax(worst))
+    what = "overshoot" if acc.overshoot[i] >= abs(acc.settled_error[i]) else "settled error"
     settle = acc.largest_move_settling()
-    text = (
-        f"{n_in} of {len(acc.sizes)} moves (3-200 mm and Figure 8) within "
-        f"{acc.tolerance * 1e3:g} mm: overshoot <= {max(acc.overshoot) * 1e3:.3g} mm, settled "
-        f"error <= {abs(acc.settled_error[i_err]) * 1e3:.3g} mm, quiet "
-        f"{100 * acc.quiet_share:.0f} % of holds, 2 % settling of the "
-        f"{max(acc.sizes) * 1e3:.0f} mm move " + ("never" if settle is None else f"{settle:.3g} s")
+    quiet = f"quiet {100 * acc.quiet_share:.0f} %"
+    if acc.quiet_share < QUIET_MIN:
+        quiet += " (valves busy at rest: hunting)"
+    return (
+        f"{sum(acc.within)}/{len(acc.sizes)} moves within {acc.tolerance * 1e3:g} mm (worst "
+        f"{worst[i] * 1e3:.3g} mm {what}, {acc.sizes[i] * 1e3:.3g} mm move), {quiet}, "
+        f"{max(acc.sizes) * 1e3:.0f} mm move settles "
+        + ("never" if settle is None else f"in {settle:.3g} s")
     )
-    if not acc.passed:
-        text = acc.reason() + "; " + text
-    return text
 
 
 def check_accuracy(work: Path, project: Any, params: Any, prefix: str, loaded: bool) -> Any:

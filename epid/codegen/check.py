@@ -622,17 +622,18 @@ def footprint_limits(law: str = "", project: Any = None) -> FootprintLimits:
 
 
 def footprint_figure(sizes: dict[str, int], limits: FootprintLimits) -> str:
-    """``Cortex-M4F flash 4065 B of 16384 B max (6.2 % of 65536 B), RAM 80 B of 4096 B max
-    (0.5 % of 16384 B); text 4065 B, data 0 B, bss 0 B, state 80 B``."""
+    """``flash 4065 B (6.2 % of 65536 B, max 16384 B), RAM 80 B (0.49 % of 16384 B, max
+    4096 B); text 4065, data 0, bss 0, state 80``."""
 
-    def of(n: int, total: int) -> str:
-        return f" ({100 * n / total:.2g} % of {total} B)" if total else ""
+    def of(n: int, total: int, most: int) -> str:
+        share = f"{100 * n / total:.2g} % of {total} B, " if total else ""
+        return f"{n} B ({share}max {most} B)"
 
     flash, ram = sizes["text"] + sizes["data"], sizes["state"] + sizes["data"] + sizes["bss"]
     return (
-        f"Cortex-M4F flash {flash} B of {limits.text} B max{of(flash, limits.flash)}, "
-        f"RAM {ram} B of {limits.state} B max{of(ram, limits.ram)}; text {sizes['text']} B, "
-        f"data {sizes['data']} B, bss {sizes['bss']} B, state {sizes['state']} B"
+        f"flash {of(flash, limits.flash, limits.text)}, RAM {of(ram, limits.ram, limits.state)}"
+        f"; Cortex-M4F text {sizes['text']}, data {sizes['data']}, bss {sizes['bss']}, "
+        f"state {sizes['state']}"
     )
 
 

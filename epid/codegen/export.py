@@ -22,6 +22,7 @@ Files written (``NAME`` = the prefix)::
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import math
 import re
 import string
@@ -342,6 +343,9 @@ def write(export: Export, out: Path, force: bool = False) -> list[Path]:
     if out.exists() and any(out.iterdir()) and not force:
         raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
     out.mkdir(parents=True, exist_ok=True)
+    from epid.codegen.record import CHECKS_FILE
+
+    (out / CHECKS_FILE).unlink(missing_ok=True)  # an earlier export's verdict is not theirs
     paths = []
     for name, text in export.files.items():
         p = out / name
@@ -430,8 +434,16 @@ def dac_range(params: Any) -> tuple[int, int]:
 
 
 def _readme(
-    project: Project, loaded: bool, prefix: str, params: Any, common: dict[str, str]
+    project: Project,
+    loaded: bool,
+    prefix: str,
+    params: Any,
+    common: dict[str, str],
+    verdict: Any = None,
+    require_all: bool = False,
 ) -> str:
+    """The folder's README; ``verdict`` (of ``--check``) None says it was not checked."""
+    from epid.codegen.record import banner, checks_section
     from epid.laws.registry import law_of
 
     law = law_of(params)
@@ -465,6 +477,8 @@ def _readme(
         adc_max=str(int(params.adc_max)),
         adc_stroke=str(int(k["adc_stroke"])),
         numbers=numbers,
+        check_banner=banner(verdict, common["command"], require_all),
+        checks_section=checks_section(verdict, common["command"], common["date"], require_all),
     )
     return fill("README.md", values)
 
@@ -580,5 +594,6 @@ def export_c(
         "case": "loaded" if loaded else "unloaded",
     }
     ex.files["README.md"] = _readme(project, loaded, prefix, params, common)
-    ex.info.update({"params": params, "experiment": exp})
+    readme = functools.partial(_readme, project, loaded, prefix, params, common)
+    ex.info.update({"params": params, "experiment": exp, "readme": readme})
     return ex, traj

@@ -21,7 +21,7 @@ __all__ = ["check_linear", "linear_figure"]
 
 def linear_figure(m: Any, dead_time: float) -> str:
     """``sampled loop with dead time 10 ms: stable, phase margin 34 deg at 12 rad/s, ...``."""
-    theta = f"dead time {dead_time * 1e3:.3g} ms"
+    theta = f"the {dead_time * 1e3:.3g} ms dead time"
     pm = "none" if m.phase_margin is None else f"{math.degrees(m.phase_margin):.3g} deg"
     wc = "" if m.crossover_frequency is None else f" at {m.crossover_frequency:.3g} rad/s"
     if not m.stable:
@@ -29,8 +29,7 @@ def linear_figure(m: Any, dead_time: float) -> str:
         if m.stable_gain_range is not None:
             lo, hi = m.stable_gain_range
             fix = f"; stable with K_R scaled by {lo:.2g} ... {hi:.2g}"
-        return (f"UNSTABLE: sampled loop with {theta}, phase margin {pm}{wc}{fix}; retune "
-                "(epid tune) or use the adaptive law")  # fmt: skip
+        return f"UNSTABLE with {theta}: phase margin {pm}{wc}{fix}; retune (epid tune)"
     gm = "unbounded" if m.gain_margin_db is None else f"{m.gain_margin_db:.3g} dB"
     dm = "unbounded" if m.delay_margin is None else f"{m.delay_margin * 1e3:.3g} ms"
     return (

@@ -250,17 +250,14 @@ def target_costs(work: Path, prefix: str, n_steps: int, wait_states: int) -> Ste
 
 def realtime_figure(costs: StepCosts, T: float, clock_hz: float, share_max: float,
                     phase: str = "") -> str:  # fmt: skip
-    """``worst step <= 8123 cycles, 169 us at 48 MHz: 1.7 % of T = 10 ms (max 10 %); ...``."""
+    """``1.9 % of T (max 10 %): worst step <= 9301 cycles = 194 us at 48 MHz; 3230
+    instructions (median 271) at step 6642 (BRK->PRE ...)``."""
     worst_s = costs.worst_cycles / clock_hz
-    share = worst_s / T
-    top = ", ".join(n for n, _ in costs.worst_functions[:3])
     return (
-        f"worst step <= {costs.worst_cycles} cycles = {worst_s * 1e6:.3g} us at "
-        f"{clock_hz / 1e6:g} MHz: {100 * share:.2g} % of T = {T * 1e3:g} ms "
-        f"(max {100 * share_max:g} %); at step {costs.worst_step}"
-        + (f" ({phase})" if phase else "")
-        + f" in {top}; M4F instructions worst {costs.worst_instructions}, "
-        f"median {costs.median_instructions:g}, {len(costs.cycles)} steps"
+        f"{100 * worst_s / T:.2g} % of T (max {100 * share_max:g} %): worst step <= "
+        f"{costs.worst_cycles} cycles = {worst_s * 1e6:.3g} us at {clock_hz / 1e6:g} MHz; "
+        f"{costs.worst_instructions} instructions (median {costs.median_instructions:g}) at "
+        f"step {costs.worst_step} of {len(costs.cycles)}" + (f" ({phase})" if phase else "")
     )
 
 

@@ -1,0 +1,123 @@
+"""The verdict kept with the code: ``checks.json`` and the README's banner and Checks section.
+
+An export folder says at the top of its README whether its files were checked:
+
+- written without ``--check``, or when the checks were interrupted (Ctrl-C, SIGTERM): *not
+  checked*, with the command that checks them; no ``checks.json``;
+- after ``--check``: whether every check passed, which failed and which did not run, and a
+  Checks section with one row per check, written from the same results as ``checks.json``
+  (the object of ``--json``'s ``check``, plus the epid version, the date and the command).
+
+Both files are written to a temporary name in the folder and renamed, so an interrupted
+write leaves the previous text, never half of one.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "CHECKS_FILE", "banner", "check_command", "checks_record", "checks_section", "write_atomic",
+    "write_checks",
+]  # fmt: skip
+
+#: The verdict's file in the export folder.
+CHECKS_FILE = "checks.json"
+
+
+def check_command(command: str) -> str:
+    """The command line that checks an export made by ``command``."""
+    return f"{command} --check --require-all"
+
+
+def banner(verdict: Any, command: str, require_all: bool = False) -> str:
+    """The README's first lines on what was checked (``verdict`` None: nothing ran)."""
+    if verdict is None:
+        return (
+            "> **Not checked.** No check has run on these files. Check them before they go "
+            f"on the rig:\n> `{check_command(command)} --force --out <this folder>`"
+        )
+    line = verdict.summary(require_all)
+    if not verdict.ok(require_all):
+        failed = ", ".join(c.name for c in verdict.checks if c.passed is False)
+        return (
+            f"> **Checks FAILED** ({failed}): {line}. Do not flash this controller; see "
+            f"Checks below and `{CHECKS_FILE}`."
+        )
+    if any(c.passed is None for c in verdict.checks):
+        return (
+            f"> **Checked in part:** {line}. The checks not run are listed below; run "
+            f"`{check_command(command)}` where their tools are installed."
+        )
+    return f"> **Checked: {line}** (see Checks below and `{CHECKS_FILE}`)."
+
+
+def checks_section(verdict: Any, command: str, date: str, require_all: bool = False) -> str:
+    """The README's Checks section: one row per check (what ran, passed, failed, not run)."""
+    if verdict is None:
+        return (
+            "No check has run on these files. `epid export-c --check` compiles and runs "
+            "them: the closed loop on the project's drive (accuracy), the linear loop with "
+            "the dead time (I-PD laws), back-to-back against the Python reference, SIL, PIL "
+            "on an emulated Cortex-M4F, strict warnings, cppcheck, sanitizers, the fault "
+            "cases, the footprint and the real-time bound. Run:\n\n"
+            f"    {check_command(command)}"
+        )
+    rows = "\n".join(
+        f"| {c.name} | {c.status} | {c.figure.replace('|', '/')} |" for c in verdict.checks
+    )
+    return (
+        f"`{command} --check` ran on {date}: **{verdict.summary(require_all)}**. The same "
+        f"results are in `{CHECKS_FILE}`.\n\n| check | verdict | figure |\n|---|---|---|\n" + rows
+    )
+
+
+def checks_record(verdict: Any, command: str, require_all: bool = False) -> dict[str, Any]:
+    """The object of ``checks.json``: ``--json``'s ``check`` with its units, the epid
+    version, the date and time (UTC, ISO 8601) and the command."""
+    from epid import __version__
+
+    return {
+        "epid_version": __version__,
+        "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "command": f"{command} --check" + (" --require-all" if require_all else ""),
+        "check": verdict.to_dict(require_all),
+        "units": {"check." + k: u for k, u in verdict.units().items()},
+    }
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_checks(folder: Path, verdict: Any, command: str, readme: str,
+                 require_all: bool = False) -> None:  # fmt: skip
+    """``checks.json`` and the README (``readme``, its text with the verdict) into
+    ``folder``."""
+    record = checks_record(verdict, command, require_all)
+    write_atomic(Path(folder) / CHECKS_FILE, json.dumps(record, indent=2, default=_json) + "\n")
+    write_atomic(Path(folder) / "README.md", readme)
+
+
+def _json(o: Any) -> Any:
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, tuple | set):
+        return list(o)
+    raise TypeError(f"not JSON: {type(o).__name__}")
