@@ -72,15 +72,107 @@ class ChainResult:
 
         return _sum_tallies([tally(v.checks, f"{case}: ") for case, v in self.exports.items()])
 
+    def controllers(self) -> list[ControllerVerdict]:
+        """Every export's verdict, the recommended (the default law's) first."""
+        out = [controller_verdict(self.out, case, v, self.require_all)
+               for case, v in self.exports.items()]  # fmt: skip
+        return sorted(out, key=lambda c: not c.recommended)
+
+    def verdict_line(self) -> str:
+        """The run's answer in one line: which folders to flash, and whether they passed."""
+        rec = [c for c in self.controllers() if c.recommended]
+        if not rec:
+            return "no controller was exported (see the failed stages)"
+        names = " and ".join(f"{c.folder.name}/ ({c.load})" for c in rec)
+        if all(c.passed for c in rec):
+            return f"the recommended controllers pass their checks: flash {names}"
+        bad = [c for c in rec if not c.passed]
+        return "do not flash: " + "; ".join(
+            f"{c.folder.name}/ failed ({', '.join(c.failed) or 'checks not run'})" for c in bad
+        )
+
     def checks_line(self) -> str:
         """The C checks' verdict line, as ``epid export-c --check`` prints it."""
         return self.tally().line(self.require_all)
 
     @property
     def ok(self) -> bool:
-        """No stage failed and no check failed (skipped stages aside; a check not run
-        fails only with ``require_all``)."""
-        return all(s.status != "failed" for s in self.stages) and self.tally().ok(self.require_all)
+        """No stage failed and every recommended controller passed its checks (a check not
+        run fails only with ``require_all``); the comparison laws' failures are findings."""
+        return all(s.status != "failed" for s in self.stages) and all(
+            c.passed for c in self.controllers() if c.recommended
+        )
+
+
+@dataclass(frozen=True)
+class ControllerVerdict:
+    """One exported controller's verdict, as the first lines of demo / run say it.
+
+    ``recommended``: the default law's export, the one to flash; another law's is shown
+    for comparison (its failure is a finding, not the run's). ``accuracy``, ``cpu`` and
+    ``footprint`` are the figures of its accuracy, real-time and footprint checks.
+    """
+
+    case: str
+    folder: Path
+    law: str
+    loaded: bool
+    recommended: bool
+    passed: bool
+    summary: str
+    failed: tuple[str, ...]
+    accuracy: str
+    cpu: str
+    footprint: str
+
+    @property
+    def load(self) -> str:
+        return "loaded" if self.loaded else "unloaded"
+
+    def figures(self) -> str:
+        return "; ".join(x for x in (self.accuracy, self.cpu, self.footprint) if x)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"case": self.case, "folder": str(self.folder), "law": self.law,
+                "loaded": self.loaded, "recommended": self.recommended, "passed": self.passed,
+                "summary": self.summary, "failed": list(self.failed),
+                "accuracy": self.accuracy, "cpu": self.cpu,
+                "footprint": self.footprint}  # fmt: skip
+
+
+def controller_verdict(out: Path, case: str, verdict: Any, require_all: bool) -> ControllerVerdict:
+    """The :class:`ControllerVerdict` of the export ``case`` (``unloaded``, ``loaded-paper``)."""
+    from epid.laws.registry import DEFAULT_LAW
+
+    load, _, law = case.partition("-")
+    by = {c.name: c for c in verdict.checks}
+
+    def values(name: str) -> dict[str, Any] | None:
+        c = by.get(name)
+        return c.values if c is not None and c.passed is not None else None
+
+    acc = ""
+    if (a := values("accuracy")) is not None:
+        worst = max(a["max_overshoot"], a["max_settled_error"])
+        acc = (f"{a['within']}/{a['moves']} moves within {a['tolerance'] * 1e3:g} mm on the "
+               f"simulator (worst {worst * 1e3:.2g} mm)")  # fmt: skip
+        if a["quiet_share"] < a["quiet_min"]:
+            acc += ", hunting at rest"
+    cpu = ""
+    if (r := values("real-time")) is not None:
+        cpu = f"CPU {100 * r['cpu_share']:.2g} % of T at {r['clock_hz'] / 1e6:g} MHz"
+    fp = ""
+    if (f := values("footprint")) is not None:
+        fp = f"flash {f['flash_used']} B, RAM {f['ram_used']} B"
+    if (lin := by.get("linear loop")) is not None and lin.passed is False:
+        acc += ("; " if acc else "") + "linear loop unstable with the dead time"
+    return ControllerVerdict(
+        case=case, folder=out / f"c-{case}", law=law or DEFAULT_LAW, loaded=load == "loaded",
+        recommended=not law or law == DEFAULT_LAW, passed=verdict.ok(require_all),
+        summary=verdict.summary(require_all),
+        failed=tuple(c.name for c in verdict.checks if c.passed is False),
+        accuracy=acc, cpu=cpu, footprint=fp,
+    )  # fmt: skip
 
 
 def _sum_tallies(parts: list[Any]) -> Any:
@@ -307,33 +399,58 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
 
 
 def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: str) -> None:
+    """Export every law and load, then run their checks side by side (one worker a core):
+    each export's line as it finishes; the stages in the order of the exports."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
     from epid.codegen.check import run_checks
     from epid.codegen.export import export_c, write
+    from epid.codegen.record import write_checks
+    from epid.laws.registry import DEFAULT_LAW
 
+    jobs = []
     for law in _laws():
         for loaded in (False, True):
             case, flags = law_case(law, loaded)
-
-            def go(
-                loaded: bool = loaded, case: str = case, law: str = law, flags: str = flags
-            ) -> tuple[Any, str, Path | None]:
-                cmd = f"{command} (epid export-c{flags})"
-                ex, traj = export_c(
-                    res.project, loaded, "epid", command=cmd, project_name="epid.toml", law=law
-                )
+            cmd = f"{command} (epid export-c{flags})"
+            name = f"export-c{flags} --check"
+            t0 = time.perf_counter()
+            try:
+                ex, traj = export_c(res.project, loaded, "epid", command=cmd,
+                                    project_name="epid.toml", law=law)  # fmt: skip
                 write(ex, res.out / f"c-{case}", force=True)
-                params = ex.info["params"]
-                v = run_checks(
-                    ex.files, res.project, traj, params, "epid", case, pil=pil is not False
-                )
-                res.exports[case] = v
-                for c in v.checks:
-                    res.verdicts.append(
-                        Verdict(
-                            f"C export, {case}: {c.name}", c.figure, c.passed, missing=c.missing
-                        )
-                    )
-                return v, v.summary(res.require_all), None
+            except EpidError as exc:
+                res.stages.append(Stage(name, None, "failed", str(exc),
+                                        time.perf_counter() - t0))  # fmt: skip
+                continue
+            jobs.append((name, case, law, cmd, ex, traj, time.perf_counter() - t0))
+    n0 = len(res.stages) + 1
+    say(f"[{n0:2d}] export-c --check: {len(jobs)} exports, their checks side by side ...")
 
-            _stage(res, f"export-c{flags} --check", None, say, go,
-                   judge=lambda v: v.ok(res.require_all))  # fmt: skip
+    def check(job: tuple) -> tuple[Any, float]:
+        name, case, law, cmd, ex, traj, _ = job
+        t0 = time.perf_counter()
+        v = run_checks(ex.files, res.project, traj, ex.info["params"], "epid", case,
+                       pil=pil is not False)  # fmt: skip
+        write_checks(res.out / f"c-{case}", v, cmd,
+                     ex.info["readme"](verdict=v, require_all=res.require_all),
+                     res.require_all)  # fmt: skip
+        dt = time.perf_counter() - t0
+        say(f"     c-{case}/: {v.summary(res.require_all)} in {dt:.1f} s")
+        return v, dt
+
+    with ThreadPoolExecutor(max_workers=max(1, min(len(jobs), os.cpu_count() or 1))) as pool:
+        done = list(pool.map(check, jobs))
+    for (name, case, law, _cmd, _ex, _traj, t_export), (v, dt) in zip(jobs, done, strict=True):
+        res.exports[case] = v
+        for c in v.checks:
+            res.verdicts.append(
+                Verdict(f"C export, {case}: {c.name}", c.figure, c.passed, missing=c.missing)
+            )
+        # the default law's exports are the recommended controllers: their failure fails
+        # the run; another law's is a finding (shown, not failed)
+        recommended = law == DEFAULT_LAW
+        status = "done" if v.ok(res.require_all) or not recommended else "failed"
+        res.stages.append(Stage(name, None, status, v.summary(res.require_all),
+                                t_export + dt, None, v))  # fmt: skip

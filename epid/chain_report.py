@@ -198,17 +198,26 @@ def summary(res: ChainResult) -> Summary:
     counts += [f"{len(tally.not_run)} not run"] if tally.not_run else []
     failed = [s.name + _failed_checks(s.result) for s in res.stages if s.status == "failed"]
     skipped = [s.name for s in res.stages if s.status == "skipped"]
-    verdict += f" C checks: {', '.join(counts)}."
+    verdict += f" C checks, every export: {', '.join(counts)}."
+    line = res.verdict_line()
+    verdict = f"{line[0].upper()}{line[1:]}. " + verdict
     if failed:
         verdict = f"Failed: {', '.join(failed)}. " + verdict
     if skipped:
         verdict += f" Skipped (the project's values used): {', '.join(skipped)}."
-    ok = bool(good) and res.ok and not failed
+    ok = res.ok
+    exports = []
+    for c in res.controllers():
+        word = "passes" if c.passed else f"FAILS ({', '.join(c.failed)})"
+        role = "flash" if c.recommended else f"for comparison, the {c.law} law"
+        text = f"{c.folder.name}/ ({role}, {c.load}) {word}: {c.figures()}."
+        exports.append(Sentence(text, c.passed))
     return Summary(
         verdict=Sentence(verdict, ok),
         identified=[c for c in res.comparisons if c.summary],
         controllers=controllers,
         checks=checks,
+        exports=exports,
     )
 
 

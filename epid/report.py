@@ -78,12 +78,15 @@ class Summary:
     identified : list[Comparison]   the rig's identified values beside the paper's
     controllers : list[Sentence]    each controller's closed loop on the simulator
     checks : Sentence               the C checks' count (as ``epid export-c --check``)
+    exports : list[Sentence]        each exported controller's verdict and figures, the
+                                    ones to flash first (shown right under the verdict)
     """
 
     verdict: Sentence
     identified: list[Comparison] = field(default_factory=list)
     controllers: list[Sentence] = field(default_factory=list)
     checks: Sentence | None = None
+    exports: list[Sentence] = field(default_factory=list)
 
 
 @dataclass
@@ -214,6 +217,12 @@ def _summary(sm: Summary) -> list[str]:
     out = [
         "<section id='summary'>",
         f"<p class='verdict {_CLASS[sm.verdict.ok]}'>{e(sm.verdict.text)}</p>",
+    ]
+    if sm.exports:
+        out += ["<ul class='exports'>"]
+        out += [f"<li>{_MARK[c.ok]}{e(c.text)}</li>" for c in sm.exports]
+        out += ["</ul>"]
+    out += [
         "<div class='cols'><div>",
         "<h3>The rig, identified, beside the paper</h3>",
         "<table><tr><th>quantity</th><th>epid</th><th>paper</th><th>unit</th><th>%</th>"

@@ -45,6 +45,8 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
     if json_out:
         data = {
             "ok": res.ok,
+            "verdict": res.verdict_line(),
+            "controllers": [c.to_dict() for c in res.controllers()],
             "report": str(res.report),
             "project_file": str(res.project_file),
             "stages": [
@@ -67,6 +69,7 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
                           "comparisons.epid": "comparisons.unit",
                           "check_summary.passed": "1"})  # fmt: skip
         return
+    _render_verdict(res)
     rows = []
     for c in res.comparisons:
         if c.paper is None or c.epid is None:
@@ -77,11 +80,29 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
                 title="the paper's numbers beside epid's")  # fmt: skip
     failed = [s for s in res.stages if s.status == "failed"]
     typer.echo("")
-    typer.echo(f"C checks: {res.checks_line()}")
+    typer.echo(f"C checks, every export: {res.checks_line()}")
     for s in failed:
         typer.echo(f"stage failed: {s.name}: {s.note}")
     typer.echo(f"project file: {res.project_file}")
     typer.echo(f"report: {res.report}")
+
+
+def _render_verdict(res) -> None:  # noqa: ANN001 (a ChainResult)
+    """The first lines: the answer, each recommended controller with its figures, then the
+    comparison law's findings."""
+    from epid.cli.style import header, status
+
+    typer.echo(header(f"verdict: {res.verdict_line()}"))
+    for c in res.controllers():
+        word = status("pass" if c.passed else "FAIL")
+        if c.recommended:
+            typer.echo(f"  {c.load:<9} {c.folder.name + '/':<20} {word:<4}  {c.figures()}")
+    findings = [c for c in res.controllers() if not c.recommended]
+    for c in findings:
+        what = "passes" if c.passed else f"fails ({', '.join(c.failed)})"
+        typer.echo(f"  for comparison, {c.law} law, {c.load}: {c.folder.name}/ {what}"
+                   + (f": {c.accuracy}" if c.accuracy else ""))  # fmt: skip
+    typer.echo("")
 
 
 def _run_and_render(manifest: Manifest, out: Path, proj: Project, command_line: str,
