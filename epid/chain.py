@@ -147,22 +147,24 @@ def controller_verdict(out: Path, case: str, verdict: Any, require_all: bool) ->
     load, _, law = case.partition("-")
     by = {c.name: c for c in verdict.checks}
 
-    def values(name: str) -> dict[str, Any] | None:
+    def values(name: str, *keys: str) -> dict[str, Any] | None:
+        """The figures of check ``name`` when it ran and has all of ``keys``."""
         c = by.get(name)
-        return c.values if c is not None and c.passed is not None else None
+        ran = c is not None and c.passed is not None and all(k in c.values for k in keys)
+        return c.values if ran else None
 
     acc = ""
-    if (a := values("accuracy")) is not None:
+    if (a := values("accuracy", "max_overshoot", "max_settled_error", "within")) is not None:
         worst = max(a["max_overshoot"], a["max_settled_error"])
         acc = (f"{a['within']}/{a['moves']} moves within {a['tolerance'] * 1e3:g} mm on the "
                f"simulator (worst {worst * 1e3:.2g} mm)")  # fmt: skip
         if a["quiet_share"] < a["quiet_min"]:
             acc += ", hunting at rest"
     cpu = ""
-    if (r := values("real-time")) is not None:
+    if (r := values("real-time", "cpu_share", "clock_hz")) is not None:
         cpu = f"CPU {100 * r['cpu_share']:.2g} % of T at {r['clock_hz'] / 1e6:g} MHz"
     fp = ""
-    if (f := values("footprint")) is not None:
+    if (f := values("footprint", "flash_used", "ram_used")) is not None:
         fp = f"flash {f['flash_used']} B, RAM {f['ram_used']} B"
     if (lin := by.get("linear loop")) is not None and lin.passed is False:
         acc += ("; " if acc else "") + "linear loop unstable with the dead time"

@@ -200,9 +200,11 @@ def summary(res: ChainResult) -> Summary:
     skipped = [s.name for s in res.stages if s.status == "skipped"]
     verdict += f" C checks, every export: {', '.join(counts)}."
     line = res.verdict_line()
-    verdict = f"{line[0].upper()}{line[1:]}. " + verdict
+    failed = [x for x in failed if not x.startswith("export-c")]  # said by the line
+    lead = f"{line[0].upper()}{line[1:]}."
     if failed:
-        verdict = f"Failed: {', '.join(failed)}. " + verdict
+        lead += f" Failed: {', '.join(failed)}."
+    verdict = f"{lead} {verdict}"
     if skipped:
         verdict += f" Skipped (the project's values used): {', '.join(skipped)}."
     ok = res.ok
@@ -210,7 +212,8 @@ def summary(res: ChainResult) -> Summary:
     for c in res.controllers():
         word = "passes" if c.passed else f"FAILS ({', '.join(c.failed)})"
         role = "flash" if c.recommended else f"for comparison, the {c.law} law"
-        text = f"{c.folder.name}/ ({role}, {c.load}) {word}: {c.figures()}."
+        figs = c.figures()
+        text = f"{c.folder.name}/ ({role}, {c.load}) {word}" + (f": {figs}." if figs else ".")
         exports.append(Sentence(text, c.passed))
     return Summary(
         verdict=Sentence(verdict, ok),

@@ -27,10 +27,14 @@ def test_verdict_names_the_law_that_holds_the_paper_accuracy(tmp_path):
         "improved law, loaded": _loop(1.32e-3, 0.83e-3, 2.72),
     })  # fmt: skip
     sm = summary(res)
+    # the answer first: which folder to flash and whether it passed (issue 18)
     assert sm.verdict.text == (
+        "The recommended controllers pass their checks: flash c-unloaded/ (unloaded). "
         "The improved law holds the paper's +/-1 mm on the simulator, unloaded and loaded; "
-        "the paper's law does not (error at rest up to 7.18 mm). C checks: 1 passed."
+        "the paper's law does not (error at rest up to 7.18 mm). C checks, every export: "
+        "1 passed."
     )
+    assert [e.text for e in sm.exports] == ["c-unloaded/ (flash, unloaded) passes."]
     assert sm.verdict.ok is True
     texts = [c.text for c in sm.controllers]
     assert texts[0] == (
@@ -49,10 +53,12 @@ def test_accuracy_is_at_most_1_mm_at_rest_and_settled(tmp_path):
         "improved law, loaded": _loop(0.0, 1.01e-3, 1.0),  # just beyond
     })  # fmt: skip
     sm = summary(res)
-    assert sm.verdict.text.startswith(
+    assert (
         "No law holds the paper's +/-1 mm on the simulator (error at rest up to 1.01 mm)."
+        in sm.verdict.text
     )
-    assert sm.verdict.ok is False and [c.ok for c in sm.controllers] == [True, False]
+    # the Figure 8 sentences are figures; the verdict is the export's checks
+    assert sm.verdict.ok is True and [c.ok for c in sm.controllers] == [True, False]
 
 
 def test_failed_and_skipped_stages_and_checks_not_run_are_said(tmp_path):
@@ -62,9 +68,13 @@ def test_failed_and_skipped_stages_and_checks_not_run_are_said(tmp_path):
     res.stages = [Stage("fit-step", None, "failed", "bad log"),
                   Stage("calibrate", None, "skipped", "no log")]  # fmt: skip
     sm = summary(res)
-    assert sm.verdict.text.startswith("Failed: fit-step. The improved law holds")
+    assert sm.verdict.text.startswith(
+        "The recommended controllers pass their checks: flash c-unloaded/ (unloaded). "
+        "Failed: fit-step. The improved law holds"
+    )
     assert sm.verdict.text.endswith(
-        "C checks: 1 passed, 1 not run. Skipped (the project's values used): calibrate."
+        "C checks, every export: 1 passed, 1 not run. Skipped (the project's values used): "
+        "calibrate."
     )
     assert sm.verdict.ok is False  # a stage failed
     # not run: neither good nor bad news, with what to install
@@ -82,14 +92,36 @@ def test_summary_is_rendered_first(tmp_path):
 
 
 def test_a_failed_export_names_the_checks_that_failed_it(tmp_path):
-    # the adaptive law's instructions check fails its 300 (README): the verdict says which
-    # check failed the export stage, not only that the stage failed
+    # the verdict says which folder not to flash and which check failed it
     checks = [chk.Check("SIL", True, ""),
-              chk.Check("instructions", False, "worst 2694 of 300 max")]  # fmt: skip
+              chk.Check("real-time", False, "12 % of T (max 10 %)")]  # fmt: skip
     res = _result(tmp_path, {"adaptive law, unloaded": _loop(0.0, 0.2e-3, 1.0)}, checks)
-    res.stages = [Stage("export-c --check", None, "failed", "1 failed (instructions), 1 passed",
+    res.stages = [Stage("export-c --check", None, "failed", "1 failed (real-time), 1 passed",
                         result=res.exports["unloaded"])]  # fmt: skip
     sm = summary(res)
-    assert sm.verdict.text.startswith("Failed: export-c --check (instructions). The adaptive ")
-    assert sm.verdict.text.endswith("C checks: 1 passed, 1 failed.") and sm.verdict.ok is False
-    assert sm.checks.text == "1 failed (unloaded: instructions), 1 passed."
+    assert sm.verdict.text.startswith("Do not flash: c-unloaded/ failed (real-time). The adapt")
+    assert sm.verdict.text.endswith("C checks, every export: 1 passed, 1 failed.")
+    assert sm.verdict.ok is False
+    assert sm.checks.text == "1 failed (unloaded: real-time), 1 passed."
+    assert sm.exports[0].text == "c-unloaded/ (flash, unloaded) FAILS (real-time)."
+
+
+def test_the_comparison_laws_failure_is_a_finding_not_the_verdict(tmp_path):
+    acc = {"within": 0, "moves": 10, "tolerance": 1e-3, "max_overshoot": 7.42e-3,
+           "max_settled_error": 6.9e-3, "quiet_share": 0.0, "quiet_min": 0.9}  # fmt: skip
+    res = _result(tmp_path, {})
+    res.exports["unloaded-paper"] = chk.Verdict(
+        "unloaded-paper",
+        [chk.Check("accuracy", False, "0/10", acc), chk.Check("linear loop", False, "UNSTABLE")],
+    )
+    assert res.ok
+    sm = summary(res)
+    assert sm.verdict.ok is True and sm.verdict.text.startswith(
+        "The recommended controllers pass their checks: flash c-unloaded/ (unloaded)."
+    )
+    assert sm.exports[1].text == (
+        "c-unloaded-paper/ (for comparison, the paper law, unloaded) FAILS (accuracy, linear "
+        "loop): 0/10 moves within 1 mm on the simulator (worst 7.4 mm), hunting at rest; "
+        "linear loop unstable with the dead time."
+    )
+    assert sm.exports[1].ok is False

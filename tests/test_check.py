@@ -67,27 +67,31 @@ def test_a_check_not_run_for_another_reason_says_why():
     assert chk.tally(checks, "loaded: ").not_run == ("loaded: PIL",)
 
 
-def test_footprint_limits_default_per_law_and_from_the_project():
-    # the lead's numbers: the I-PD laws keep 1536 B / 64 B, the adaptive law 4608 B / 96 B
-    assert chk.law_footprint("adaptive") == (4608, 96)
-    for law in ("paper", "improved"):
+def test_footprint_limits_are_a_quarter_of_the_targets_memory_or_a_budget():
+    # [target] flash 65536 B, ram 16384 B (a small Cortex-M4F part): a quarter of each
+    for law in ("adaptive", "paper", "improved"):
         lim = chk.footprint_limits(law, P)
-        assert (lim.text, lim.state) == (
-            1536,
-            64,
-        ) and lim.text_source == f"default of the {law} law"
-    assert chk.law_footprint("paper") == LAWS["paper"].footprint
+        assert (lim.text, lim.state, lim.flash, lim.ram) == (16384, 4096, 65536, 16384)
+        assert lim.text_source == "25% of [target] flash = 65536 B"
+    # the laws' own numbers are bench goals (issue 18: the adaptive law's 4 KiB of text)
+    assert chk.law_footprint("adaptive") == (4096, 96) == LAWS["adaptive"].footprint
+    big = P.updated("target", {"flash": 2.0**20, "ram": 2.0**17}, source="test")
+    assert (chk.footprint_limits("", big).text, chk.footprint_limits("", big).state) == (
+        2**18, 2**15,
+    )  # fmt: skip
+    # a budget of your own applies where it is below the share
     proj = P.updated("target", {"text_max": 2048, "state_max": 96}, source="test")
     lim = chk.footprint_limits("paper", proj)
     assert (lim.text, lim.state) == (2048, 96)
     assert lim.text_source == "project [target] text_max"
     only_text = P.updated("target", {"text_max": 600}, source="test")
     lim = chk.footprint_limits("paper", only_text)
-    assert (lim.text, lim.state, lim.state_source) == (600, 64, "default of the paper law")
+    assert (lim.text, lim.state) == (600, 4096)
     fig = chk.footprint_figure({"text": 664, "data": 0, "bss": 0, "state": 20}, lim)
+    # 664 / 65536 = 1.0 %, 20 / 16384 = 0.12 %
     assert fig == (
-        "Cortex-M4F text 664 B of 600 B max, data 0 B, bss 0 B, state 20 B of 64 B max "
-        "(limits: text: project [target] text_max; state: default of the paper law)"
+        "flash 664 B (1 % of 65536 B, max 600 B), RAM 20 B (0.12 % of 16384 B, max 4096 B); "
+        "Cortex-M4F text 664, data 0, bss 0, state 20"
     )
 
 
@@ -98,19 +102,26 @@ def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
         (tmp_path / n).write_text(text)
     ok = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("paper", P))
     # the paper law's controller: 664 B text, 20 B state (README benchmark table)
-    assert ok.passed and "of 1536 B max" in ok.figure and "of 64 B max" in ok.figure
-    assert ok.values["text_max"] == 1536 and ok.units["text_max"] == "byte"
-    text = ok.values["text"]
-    tight = chk.FootprintLimits(text - 1, 64, "test", "test")
+    assert ok.passed and "max 16384 B" in ok.figure and "max 4096 B" in ok.figure
+    assert ok.values["flash_max"] == 16384 and ok.units["flash_max"] == "byte"
+    flash = ok.values["flash_used"]
+    tight = chk.FootprintLimits(flash - 1, 64, "test", "test")
     bad = chk.check_footprint(tmp_path, "epid", tight)
-    assert bad.passed is False and f"text {text} B of {text - 1} B max" in bad.figure
-    exact = chk.FootprintLimits(text, ok.values["state"])  # "at most": the limit itself passes
+    assert bad.passed is False and f"flash {flash} B (max {flash - 1} B)" in bad.figure
+    exact = chk.FootprintLimits(flash, ok.values["ram_used"])  # "at most": the limit passes
     assert chk.check_footprint(tmp_path, "epid", exact).passed
+    small = P.updated("target", {"flash": 4096.0}, source="test")  # a quarter: 1024 B
+    assert chk.check_footprint(tmp_path, "epid", chk.footprint_limits("", small)).passed
+    tiny_ram = P.updated("target", {"ram": 1024.0, "state_max": 16.0}, source="test")
+    bad = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("", tiny_ram))
+    assert bad.passed is False and "RAM 20 B (2 % of 1024 B, max 16 B)" in bad.figure
 
 
 def _no_optional_tools(monkeypatch):
     """A machine with Python and a C compiler only (gcc, cc, make)."""
-    monkeypatch.setattr(chk, "have", lambda tool: tool in ("make", "cc", "gcc"))
+    from epid.codegen import toolchain
+
+    monkeypatch.setattr(toolchain, "have", lambda tool: tool in ("make", "cc", "gcc"))
 
 
 def test_export_check_prints_what_ran_and_what_to_install(monkeypatch, tmp_path):
@@ -118,11 +129,11 @@ def test_export_check_prints_what_ran_and_what_to_install(monkeypatch, tmp_path)
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--check"])
     assert r.exit_code == 0, r.output
     last = r.stdout.strip().splitlines()[-1]  # the last line of the result
-    # back-to-back, SIL, strict gcc, sanitizers, faults ran; PIL, clang, arm gcc, cppcheck,
-    # footprint, instructions need the optional packages
+    # accuracy, back-to-back, SIL, strict gcc, sanitizers, faults ran; PIL, clang, arm gcc,
+    # cppcheck, footprint, real-time need the optional packages
     assert last == (
-        "checks (unloaded): 5 passed, 6 not run (install: apt-get install gcc-arm-none-eabi "
-        "libnewlib-arm-none-eabi qemu-system-arm clang cppcheck valgrind)"
+        "checks (unloaded): 6 passed, 6 not run (install: apt-get install gcc-arm-none-eabi "
+        "libnewlib-arm-none-eabi qemu-system-arm clang cppcheck)"
     )
     assert "all passed" not in r.output
 
@@ -134,7 +145,7 @@ def test_require_all_turns_not_run_into_failure(monkeypatch, tmp_path):
     assert r.exit_code == 1
     d = json.loads(r.stdout)
     assert d["check"]["ok"] is False and d["check"]["passed"] is True
-    assert d["check"]["summary"].startswith("5 passed, 6 not run (install: apt-get install ")
+    assert d["check"]["summary"].startswith("6 passed, 6 not run (install: apt-get install ")
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "d"), "--require-all"])
     assert r.exit_code == 2 and "--require-all needs --check" in r.output
 
@@ -143,12 +154,12 @@ def test_project_limit_fails_the_export(tmp_path):
     need("make", "arm-none-eabi-gcc")
     proj = tmp_path / "epid.toml"
     proj.write_text("[target]\ntext_max = 600\n")
-    # the paper's law (664 B of text), whose every other check passes
-    r = runner.invoke(app, ["export-c", "--law", "paper", "--out", str(tmp_path / "c"),
-                            "--check", "--project", str(proj)])  # fmt: skip
+    # the adaptive law (about 4 KB of text), whose every other check passes
+    r = runner.invoke(app, ["-v", "export-c", "--out", str(tmp_path / "c"), "--check",
+                            "--project", str(proj)])  # fmt: skip
     assert r.exit_code == 1
     row = next(ln for ln in r.output.splitlines() if ln.startswith("footprint"))
-    assert "FAIL" in row and "of 600 B max" in row and "project [target] text_max" in row
+    assert "FAIL" in row and "max 600 B)" in row
     assert "1 failed (footprint)" in r.stdout.strip().splitlines()[-1]
 
 

@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.codegen import check as chk
+from epid.codegen import toolchain
 from epid.codegen.export import (
     CTemplate,
     c_double,
@@ -276,7 +277,7 @@ def test_cli_check_json(tmp_path):
 
 def test_pil_says_not_run_when_qemu_is_missing(monkeypatch, tmp_path):
     # the only allowed skip: a clear "not run" verdict naming the missing tool
-    monkeypatch.setattr(chk, "have", lambda tool: tool != "qemu-system-arm")
+    monkeypatch.setattr(toolchain, "have", lambda tool: tool != "qemu-system-arm")
     params = ControllerParams.from_project(P, False)
     c = chk.check_pil(tmp_path, params, [("I", 1024)])
     assert c.passed is None and c.figure == "not run: qemu-system-arm not installed"
@@ -289,7 +290,7 @@ def test_pil_says_not_run_when_qemu_is_missing(monkeypatch, tmp_path):
 
 def test_every_check_says_not_run_on_a_machine_without_tools(monkeypatch, tmp_path):
     # a machine with Python only: no check fails, each names what it lacks
-    monkeypatch.setattr(chk, "have", lambda tool: False)
+    monkeypatch.setattr(toolchain, "have", lambda tool: False)
     ex, traj = export_c(P, False, "epid", date="2000-01-01", law="paper")
     v = chk.run_checks(ex.files, P, traj, ex.info["params"], "epid", "unloaded")
     assert [c.passed for c in v.checks] == [None] * 11

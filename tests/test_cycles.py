@@ -1,4 +1,5 @@
-"""The instructions check (epid/codegen/cycles.py, check.check_instructions)."""
+"""The instruction counts (epid/codegen/cycles.py, check.check_instructions): the figures of
+``bench/bench_instructions.py`` against the laws' goals (a benchmark, not a user's check)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 
 from epid.codegen import check as chk
-from epid.codegen import cycles
+from epid.codegen import cycles, toolchain
 from epid.codegen.export import export_c
 from epid.params import Project
 from tests.toolchains import need
@@ -131,10 +132,10 @@ def test_the_templates_functions_are_found():
 
 
 def test_limits_per_law_and_from_the_project():
-    # issue 10: 300 for the adaptive law; the paper's and the improved law measured 101 and
+    # issue 18: 1000 for the adaptive law; the paper's and the improved law measured 101 and
     # 177 on the paper's drive (README) and keep about 40 % of margin
     assert cycles.instruction_limit("adaptive", P) == cycles.InstructionLimit(
-        300, "default of the adaptive law"
+        1000, "goal of the adaptive law"
     )
     assert cycles.instruction_limit("paper").limit == 150
     assert cycles.instruction_limit("improved").limit == 250
@@ -157,7 +158,7 @@ def test_the_check_prints_its_limit_and_fails_beyond_it(tmp_path):
     # the paper's law: 101 instructions at worst on the host (README), a step of one path
     assert ok.passed, ok.figure
     assert "of 150 max (host x86-64 gcc -O2, callgrind)" in ok.figure
-    assert "(limit: default of the paper law)" in ok.figure and "(I-PD" in ok.figure
+    assert "(limit: goal of the paper law)" in ok.figure and "(I-PD" in ok.figure
     n_b2b = sum(op[0] == "S" for op in ops)
     assert ok.values["steps"] == n_b2b + 7 * 2 * 250  # the ladder: 7 rungs, 2 x 2.5 s each
     assert 60 <= ok.values["median"] <= ok.values["worst"] <= 150
@@ -175,7 +176,7 @@ def test_the_check_prints_its_limit_and_fails_beyond_it(tmp_path):
 
 
 def test_the_check_is_not_run_without_valgrind(monkeypatch, tmp_path):
-    monkeypatch.setattr(chk, "have", lambda tool: tool != "valgrind")
+    monkeypatch.setattr(toolchain, "have", lambda tool: tool != "valgrind")
     c = chk.check_instructions(tmp_path, None, [], "epid")
     assert c.passed is None and c.missing == ("valgrind",)
     assert chk.install_hint(c.missing) == "apt-get install valgrind"
@@ -206,17 +207,16 @@ def test_the_adaptive_laws_phases_name_the_end_of_a_jump():
     assert any(lb.endswith("brake guard") for lb in labels) and "HOLD" in labels
 
 
-def test_a_project_limit_fails_the_export(tmp_path):
-    need("valgrind")
+def test_a_project_instruction_budget_fails_the_real_time_check(tmp_path):
+    need("arm-none-eabi-gcc", "qemu-system-arm")
     from typer.testing import CliRunner
 
     from epid.cli.app import app
 
     proj = tmp_path / "epid.toml"
-    proj.write_text("[target]\ninstructions_max = 50\n")  # below the paper law's 101
-    args = ["export-c", "--law", "paper", "--out", str(tmp_path / "c"), "--check", "--project",
-            str(proj)]  # fmt: skip
+    proj.write_text("[target]\ninstructions_max = 50\n")  # below the paper law's 125 (M4F)
+    args = ["-v", "export-c", "--out", str(tmp_path / "c"), "--check", "--project", str(proj)]
     r = CliRunner().invoke(app, args)
-    row = next(ln for ln in r.output.splitlines() if ln.startswith("instructions"))
-    assert "FAIL" in row and "of 50 max" in row and "project [target] instructions_max" in row
-    assert r.exit_code == 1 and "1 failed (instructions)" in r.stdout.strip().splitlines()[-1]
+    row = next(ln for ln in r.output.splitlines() if ln.startswith("real-time"))
+    assert "FAIL" in row and "instructions at most 50 ([target] instructions_max)" in row
+    assert r.exit_code == 1 and "1 failed (real-time)" in r.stdout.strip().splitlines()[-1]

@@ -44,13 +44,15 @@ def test_every_entry_resolves():
         assert law.state_size(params) > 0 and len(law.footprint) == 2
     assert reg.LAWS["adaptive"].valves == reg.VALVES_BOTH
     assert reg.LAWS["paper"].valves == reg.VALVES_ONE == reg.LAWS["improved"].valves
-    # the lead's footprint limits: the I-PD laws 1536 B / 64 B, the adaptive law 4608 / 96
-    assert reg.LAWS["adaptive"].footprint == (4608, 96)
+    # the bench's goals (bench/bench_instructions.py), never a user's verdict: issue 18's
+    # 4 KiB and 1000 instructions for the adaptive law; the I-PD laws' 1536 B / 64 B and
+    # their worst measured (101, 177 on the paper's drive, README) with about 40 % of margin
+    assert reg.LAWS["adaptive"].footprint == (4096, 96)
     assert reg.LAWS["paper"].footprint == reg.LAWS["improved"].footprint == (1536, 64)
-    # the instructions check's limits: issue 10's 300 for the adaptive law; the I-PD laws'
-    # worst measured (101, 177 on the paper's drive, README) with about 40 % of margin
     assert {n: law.instructions for n, law in reg.LAWS.items()} == {
-        "adaptive": 300, "paper": 150, "improved": 250}  # fmt: skip
+        "adaptive": 1000, "paper": 150, "improved": 250}  # fmt: skip
+    # the laws that run the I-PD gains: their linear loop is checked, their gains retuned
+    assert {n for n, law in reg.LAWS.items() if law.gains} == {"paper", "improved"}
 
 
 def test_an_unknown_law_names_the_choices():

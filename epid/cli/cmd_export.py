@@ -166,9 +166,10 @@ def export_c_cmd(
                 title=f"checks ({case}):",
             )
             typer.echo(f"checks ({case}): {verdict.summary(require_all)}")
-            note(f"wrote {out / 'checks.json'} and the verdict into {out / 'README.md'}")
+            note(f"wrote {out / 'checks.json'} and the verdict into {out / 'README.md'}",
+                 err=True)  # fmt: skip
         else:
             note(f"not checked: {out / 'README.md'} says so; check with "
-                 f"'{cmd} --check --force --out {out}'")  # fmt: skip
+                 f"'{cmd} --check --force --out {out}'", err=True)  # fmt: skip
     if verdict is not None and not verdict.ok(require_all):
         raise typer.Exit(1)

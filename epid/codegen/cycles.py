@@ -70,15 +70,16 @@ class InstructionLimit:
 
 def instruction_limit(law: str, project: Any = None) -> InstructionLimit:
     """The project's ``[target] instructions_max`` where set (non-zero), else the law's
-    default: its registry entry's ``instructions`` (:mod:`epid.laws.registry`: paper 150
-    and improved 250, their worst measured, 101 and 177 on the paper's drive, README, with
-    a margin of about 40 %; adaptive 300, issue 10)."""
+    goal for ``bench/bench_instructions.py``: its registry entry's ``instructions``
+    (:mod:`epid.laws.registry`: paper 150 and improved 250, their worst measured, 101 and
+    177 on the paper's drive, README, with a margin of about 40 %; adaptive 1000, issue 18).
+    A benchmark's limit: a user's check is the real-time one (:mod:`epid.codegen.realtime`)."""
     from epid.laws.registry import get
 
     target = getattr(project, "target", None)
     if target is not None and getattr(target, "instructions_max", 0) > 0:
         return InstructionLimit(int(target.instructions_max), "project [target] instructions_max")
-    return InstructionLimit(get(law).instructions, f"default of the {law} law")
+    return InstructionLimit(get(law).instructions, f"goal of the {law} law")
 
 
 @dataclass(frozen=True)
