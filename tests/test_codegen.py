@@ -211,15 +211,20 @@ def verdict_loaded(loaded):
 
 
 @pytest.mark.parametrize("case", ["verdict_unloaded", "verdict_loaded"])
-def test_every_check_passes(case, request):
-    # a check that ran passed; one not run names its tool and skips this test (CI, with
-    # EPID_REQUIRE_TOOLCHAINS=1, fails instead)
+def test_every_check_of_the_c_passes(case, request):
+    # a check of the C that ran passed; one not run names its tool and skips this test (CI,
+    # with EPID_REQUIRE_TOOLCHAINS=1, fails instead)
     v = request.getfixturevalue(case)
     names = [c.name for c in v.checks]
-    assert names == ["back-to-back", "SIL", "PIL", "strict gcc", "strict clang",
-                     "strict arm-none-eabi-gcc", "cppcheck", "sanitizers", "faults",
-                     "footprint", "instructions"]  # fmt: skip
-    for c in v.checks:
+    assert names == ["accuracy", "linear loop", "back-to-back", "SIL", "PIL", "strict gcc",
+                     "strict clang", "strict arm-none-eabi-gcc", "cppcheck", "sanitizers",
+                     "faults", "footprint", "real-time"]  # fmt: skip
+    # the paper's law hunts some mm around the set point (issue 18): the accuracy check
+    # fails it, and its unloaded gains are unstable with the 10 ms dead time
+    by = {c.name: c for c in v.checks}
+    assert by["accuracy"].passed is False and "moves within 1 mm (worst" in by["accuracy"].figure
+    assert by["linear loop"].passed is (v.case == "loaded")
+    for c in v.checks[2:]:
         assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
         assert (c.passed is None) == bool(c.missing), c.name
     ran(v.checks)
@@ -236,9 +241,10 @@ def test_figures_meet_the_issue(case, request):
     assert v["SIL"].values["rms_position_diff"] <= 0.5e-3
     assert v["SIL"].values["max_settled_diff"] <= 1.0
     assert v["footprint"].values["text"] < 1536 and v["footprint"].values["state"] < 64
-    ran(checks, ("instructions",))
-    # issue 10: at most 300 instructions a step at worst (the paper's law: 101, README)
-    assert v["instructions"].values["worst"] <= 300
+    ran(checks, ("real-time",))
+    # the paper's law: 125 instructions at worst on the M4F (README), far below 1 % of T
+    assert v["real-time"].values["worst_instructions"] <= 150
+    assert v["real-time"].values["cpu_share"] < 0.01 and v["real-time"].passed
 
 
 def test_back_to_back_catches_a_wrong_constant(unloaded, tmp_path):
@@ -265,7 +271,8 @@ def test_fault_scenarios_cover_the_issue():
 
 def test_cli_check_json(tmp_path):
     out = tmp_path / "c"
-    res = runner.invoke(app, ["export-c", "--law", "paper", "--loaded", "--out", str(out),
+    # the improved law, loaded: every check passes (the paper's law fails its accuracy)
+    res = runner.invoke(app, ["export-c", "--law", "improved", "--loaded", "--out", str(out),
                               "--check", "--json"])  # fmt: skip
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
@@ -289,17 +296,18 @@ def test_pil_says_not_run_when_qemu_is_missing(monkeypatch, tmp_path):
 
 
 def test_every_check_says_not_run_on_a_machine_without_tools(monkeypatch, tmp_path):
-    # a machine with Python only: no check fails, each names what it lacks
+    # a machine with Python only: every check of the C names what it lacks; the linear
+    # loop needs no tool (it fails the paper's unloaded gains with the dead time anywhere)
     monkeypatch.setattr(toolchain, "have", lambda tool: False)
     ex, traj = export_c(P, False, "epid", date="2000-01-01", law="paper")
     v = chk.run_checks(ex.files, P, traj, ex.info["params"], "epid", "unloaded")
-    assert [c.passed for c in v.checks] == [None] * 11
-    assert v.checks[2].missing == ("make", "arm-none-eabi-gcc", "qemu-system-arm")
+    assert [c.passed for c in v.checks] == [None, False] + [None] * 11
+    assert v.checks[4].missing == ("make", "arm-none-eabi-gcc", "qemu-system-arm")
     assert v.missing == ("make", "cc", "arm-none-eabi-gcc", "qemu-system-arm", "gcc", "clang",
-                         "cppcheck", "valgrind")  # fmt: skip
+                         "cppcheck")  # fmt: skip
     assert chk.install_hint(v.missing) == (
         "apt-get install make gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm "
-        "clang cppcheck valgrind"
+        "clang cppcheck"
     )
 
 
@@ -472,12 +480,16 @@ def verdict_improved_loaded(improved_loaded):
 @pytest.mark.parametrize("case", ["verdict_improved_unloaded", "verdict_improved_loaded"])
 def test_improved_every_check_passes(case, request):
     v = request.getfixturevalue(case)
-    assert [c.name for c in v.checks] == ["back-to-back", "SIL", "PIL", "strict gcc",
-                                          "strict clang", "strict arm-none-eabi-gcc",
-                                          "cppcheck", "sanitizers", "faults",
-                                          "footprint", "instructions"]  # fmt: skip
+    assert [c.name for c in v.checks] == ["accuracy", "linear loop", "back-to-back", "SIL",
+                                          "PIL", "strict gcc", "strict clang",
+                                          "strict arm-none-eabi-gcc", "cppcheck", "sanitizers",
+                                          "faults", "footprint", "real-time"]  # fmt: skip
+    # the improved law holds 1 mm on the paper's drive, with the paper's gains: unstable as
+    # a linear loop unloaded (the in-position window stops the hunting)
     for c in v.checks:
-        assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
+        if c.name != "linear loop":
+            assert c.passed is not False, f"{c.name}: {c.status}: {c.figure}"
+    assert v.checks[1].passed is (v.case == "loaded")
     ran(v.checks)
 
 
