@@ -156,8 +156,8 @@ def controller_verdict(out: Path, case: str, verdict: Any, require_all: bool) ->
     acc = ""
     if (a := values("accuracy", "max_overshoot", "max_settled_error", "within")) is not None:
         worst = max(a["max_overshoot"], a["max_settled_error"])
-        acc = (f"{a['within']}/{a['moves']} moves within {a['tolerance'] * 1e3:g} mm on the "
-               f"simulator (worst {worst * 1e3:.2g} mm)")  # fmt: skip
+        acc = (f"{a['within']}/{a['moves']} moves within {a['tolerance'] * 1e3:g} mm "
+               f"(worst {worst * 1e3:.2g} mm)")  # fmt: skip
         if a["quiet_share"] < a["quiet_min"]:
             acc += ", hunting at rest"
     cpu = ""

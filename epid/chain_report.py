@@ -193,12 +193,8 @@ def summary(res: ChainResult) -> Summary:
     else:
         checks_ok = None if tally.not_run or not tally.total else True
     checks = Sentence(f"{res.checks_line()}.", checks_ok)
-    counts = [f"{tally.passed} passed"]
-    counts += [f"{len(tally.failed)} failed"] if tally.failed else []
-    counts += [f"{len(tally.not_run)} not run"] if tally.not_run else []
     failed = [s.name + _failed_checks(s.result) for s in res.stages if s.status == "failed"]
     skipped = [s.name for s in res.stages if s.status == "skipped"]
-    verdict += f" C checks, every export: {', '.join(counts)}."
     line = res.verdict_line()
     failed = [x for x in failed if not x.startswith("export-c")]  # said by the line
     lead = f"{line[0].upper()}{line[1:]}."
@@ -211,8 +207,8 @@ def summary(res: ChainResult) -> Summary:
     exports = []
     for c in res.controllers():
         word = "passes" if c.passed else f"FAILS ({', '.join(c.failed)})"
-        role = "flash" if c.recommended else f"for comparison, the {c.law} law"
-        figs = c.figures()
+        role = "flash" if c.recommended else f"{c.law} law, for comparison"
+        figs = c.figures() if c.recommended else c.accuracy  # a finding: what it got wrong
         text = f"{c.folder.name}/ ({role}, {c.load}) {word}" + (f": {figs}." if figs else ".")
         exports.append(Sentence(text, c.passed))
     return Summary(
@@ -233,12 +229,16 @@ def build_report(res: ChainResult) -> Report:
     stages = sorted((s for s in res.stages if s.figure is not None),
                     key=lambda s: _figure_order(s.name))  # fmt: skip
     figures = [(s.name + (f" ({s.log.name})" if s.log else ""), s.figure) for s in stages]
+    def passed(s: Stage) -> bool | None:
+        if s.status == "skipped":
+            return None
+        if s.name.startswith("export") and hasattr(s.result, "ok"):  # its checks' verdict
+            return bool(s.result.ok(res.require_all))  # (a comparison law's: a finding)
+        return s.status == "done"
+
     verdicts = [
-        Verdict(
-            f"stage: {s.name}",
-            f"{s.status}: {s.note}" if s.status != "done" else s.note,
-            None if s.status == "skipped" else s.status == "done",
-        )
+        Verdict(f"stage: {s.name}", f"{s.status}: {s.note}" if s.status != "done" else s.note,
+                passed(s))  # fmt: skip
         for s in res.stages
         if s.status != "done" or s.name.startswith("export")
     ]

@@ -21,10 +21,11 @@ from tests.toolchains import need, ran
 runner = CliRunner()
 
 
-#: The C checks that may fail in the demo: the adaptive law's instructions budget (its
-#: worst step is about 2800 host instructions of its 300, README "Export the C"): a known,
-#: honest result, reported as a failed check (exit 1), not hidden.
-KNOWN_FAILURES = {"C export, unloaded: instructions", "C export, loaded: instructions"}
+#: The C checks that fail in the demo: the paper's law, exported for comparison, hunts some
+#: mm around the set point (accuracy) and its unloaded gains are unstable with the 10 ms
+#: dead time (linear loop). Findings, shown: they do not fail the demo (issue 18).
+KNOWN_FAILURES = {"C export, unloaded-paper: accuracy", "C export, loaded-paper: accuracy",
+                  "C export, unloaded-paper: linear loop"}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +43,19 @@ def _failed(d):
 
 def test_demo_writes_everything_and_reproduces_the_paper(demo):
     out, d = demo
-    # the only failures allowed are the known ones; then the demo is not ok (exit 1)
-    assert _failed(d) <= KNOWN_FAILURES, _failed(d)
-    assert d["ok"] is (not _failed(d))
+    # the paper's law fails as a finding; the recommended controllers pass: exit 0
+    assert _failed(d) == KNOWN_FAILURES, _failed(d)
+    assert d["ok"] is True
+    assert d["verdict"] == (
+        "the recommended controllers pass their checks: flash c-unloaded/ (unloaded) and "
+        "c-loaded/ (loaded)"
+    )
+    rec = [c for c in d["controllers"] if c["recommended"]]
+    assert [(c["case"], c["passed"]) for c in rec] == [("unloaded", True), ("loaded", True)]
+    for c in rec:
+        assert c["accuracy"].startswith("10/10 moves within 1 mm (worst ")
+        assert c["cpu"].startswith("CPU ") and c["cpu"].endswith(" % of T at 48 MHz")
+        assert c["footprint"].startswith("flash ") and (out / f"c-{c['case']}/checks.json").exists()
     for f in ("epid.toml", "report.html", "c-unloaded/epid_ctrl.c", "c-loaded/Makefile",
               "c-unloaded-paper/epid_ctrl.c", "c-loaded-paper/epid_ctrl.h"):  # fmt: skip
         assert (out / f).exists(), f
@@ -56,14 +67,12 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
                   "simulate square (paper law, loaded)", "export-c --loaded --check",
                   "export-c --loaded --law paper --check"):  # fmt: skip
         assert stage in names, stage
-    # every stage is done, but an export whose checks failed (its note says which)
-    cases = {"export-c --check": "unloaded", "export-c --loaded --check": "loaded",
-             "export-c --law paper --check": "unloaded-paper",
-             "export-c --loaded --law paper --check": "loaded-paper"}  # fmt: skip
+    # every stage is done: the comparison law's failed checks are findings (its note says)
     for st in d["stages"]:
-        case = cases.get(st["name"])
-        failing = case and {c for c in _failed(d) if c.startswith(f"C export, {case}:")}
-        assert st["status"] == ("failed" if failing else "done"), st
+        assert st["status"] == "done", st
+    assert "failed (accuracy, linear loop)" in next(
+        st["note"] for st in d["stages"] if st["name"] == "export-c --law paper --check"
+    )
     # the identified values against the paper's printed ones (tolerances: issue targets)
     by = {c["quantity"]: c for c in d["comparisons"]}
     tol = {
@@ -84,10 +93,11 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
     for which, u in (("unloaded", 1.85), ("loaded", 2.25)):
         assert abs(by[f"u_co, command at breakaway, {which}"]["epid"] - u) < 0.05
     # no other check of the C failed; one not run names its tool and skips (CI installs them
-    # all); the instructions check ran for every export (4 x 11 checks)
-    assert d["checks"] and len(d["checks"]) == 4 * 11
-    assert {c["check"] for c in d["checks"] if c["check"].endswith(": instructions")} == {
-        f"C export, {case}: instructions"
+    # all); the real-time check ran for every export (2 x 12 checks, the paper's 2 x 13 with
+    # its linear loop)
+    assert d["checks"] and len(d["checks"]) == 2 * 12 + 2 * 13
+    assert {c["check"] for c in d["checks"] if c["check"].endswith(": real-time")} == {
+        f"C export, {case}: real-time"
         for case in ("unloaded", "loaded", "unloaded-paper", "loaded-paper")
     }
     assert all(bool(c["missing"]) == (c["passed"] is None) for c in d["checks"])
@@ -132,7 +142,12 @@ def test_report_leads_with_the_answer_and_is_one_file(demo):
                  "overshoot", "error at rest", "settles in", "phase margin"):  # fmt: skip
         assert word in summary, word
     assert f"{d['check_summary']['line']}." in summary
-    assert summary.count("<li>") == 6  # gains of both loads, 2 laws x 2 loads
+    # the verdict first: which folders to flash, then every export with its figures
+    assert summary.index(
+        "The recommended controllers pass their checks: flash c-unloaded/"
+    ) < summary.index("c-unloaded/ (flash, unloaded) passes: 10/10 moves within 1 mm")
+    assert "c-unloaded-paper/ (paper law, for comparison, unloaded) FAILS" in summary
+    assert summary.count("<li>") == 10  # 4 exports; gains of both loads, 2 laws x 2 loads
     # self-contained: no file or URL outside the page
     assert "<link" not in html and "src='http" not in html and 'src="http' not in html
     assert html.count("src='data:image/png;base64,") == html.count("<img ")
@@ -177,7 +192,7 @@ def test_run_on_a_folder_with_a_manifest_skips_what_is_missing(tmp_path):
     out = tmp_path / "result"
     r = runner.invoke(app, ["run", str(logs), "--out", str(out), "--no-pil", "--json"])
     d = json.loads(r.stdout)
-    assert _failed(d) <= KNOWN_FAILURES and r.exit_code == (0 if d["ok"] else 1), r.output
+    assert _failed(d) <= KNOWN_FAILURES and r.exit_code == 0 and d["ok"], r.output
     st = {s["name"]: s for s in d["stages"]}
     assert st["calibrate"]["status"] == "skipped" and "project's values" in st["calibrate"]["note"]
     assert st["breakaway --loaded"]["status"] == "skipped"
@@ -229,12 +244,12 @@ def test_run_without_manifest_is_a_one_line_error(tmp_path):
 def _fake_checks(footprint_passes):
     from epid.codegen import check as chk
 
-    def run_checks(files, project, traj, params, prefix, case, pil=True):
+    def run_checks(files, project, traj, params, prefix, case, pil=True, progress=None):
         return chk.Verdict(case, [
             chk.Check("SIL", True, "RMS 0 mm"),
             chk.Check("PIL", None, "not run: qemu-system-arm not installed",
                       missing=("qemu-system-arm",)),
-            chk.Check("footprint", footprint_passes, "Cortex-M4F text 1552 B of 1536 B max"),
+            chk.Check("footprint", footprint_passes, "flash 1552 B (max 1536 B)"),
         ])  # fmt: skip
 
     return run_checks
@@ -264,13 +279,25 @@ def test_no_row_shows_a_failure_beside_pass(monkeypatch, tmp_path, capsys, footp
     )
     assert all(v.figure.endswith(expect) for v in stage_rows)
     assert all(v.passed is footprint_passes for v in stage_rows)
-    assert res.ok is footprint_passes
-    # the demo's line is the same tally over the four exports, in export-c's words
+    assert res.ok is footprint_passes  # the recommended (default law's) exports decide
+    # the demo's first lines: the verdict, the folders to flash, the comparison law after
     res.comparisons, res.report, res.project_file = [], tmp_path / "r.html", tmp_path / "p.toml"
     _render(res, json_out=False)
-    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("C checks:"))
-    assert line.startswith("C checks: 8 passed" if footprint_passes else "C checks: 4 failed (")
-    assert line.endswith("4 not run (install: apt-get install qemu-system-arm)")
-    assert line[len("C checks: ") :] == res.checks_line()
+    lines = capsys.readouterr().out.splitlines()
+    if footprint_passes:
+        assert lines[0] == ("verdict: the recommended controllers pass their checks: flash "
+                            "c-unloaded/ (unloaded) and c-loaded/ (loaded)")  # fmt: skip
+        assert lines[3] == "  for comparison, paper law, unloaded: c-unloaded-paper/ passes"
+    else:
+        assert lines[0] == ("verdict: do not flash: c-unloaded/ failed (footprint); c-loaded/ "
+                            "failed (footprint)")  # fmt: skip
+    assert lines[1].split()[:3] == ["unloaded", "c-unloaded/", "pass" if footprint_passes
+                                    else "FAIL"]  # fmt: skip
+    # the tally over the four exports, in export-c's words, after the table
+    line = next(ln for ln in lines if ln.startswith("C checks, every export:"))
+    body = line[len("C checks, every export: ") :]
+    assert body.startswith("8 passed" if footprint_passes else "4 failed (")
+    assert body.endswith("4 not run (install: apt-get install qemu-system-arm)")
+    assert body == res.checks_line()
     res.require_all = True
     assert res.ok is False and res.checks_line().endswith("--require-all: a check not run fails")

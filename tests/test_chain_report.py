@@ -31,8 +31,7 @@ def test_verdict_names_the_law_that_holds_the_paper_accuracy(tmp_path):
     assert sm.verdict.text == (
         "The recommended controllers pass their checks: flash c-unloaded/ (unloaded). "
         "The improved law holds the paper's +/-1 mm on the simulator, unloaded and loaded; "
-        "the paper's law does not (error at rest up to 7.18 mm). C checks, every export: "
-        "1 passed."
+        "the paper's law does not (error at rest up to 7.18 mm)."
     )
     assert [e.text for e in sm.exports] == ["c-unloaded/ (flash, unloaded) passes."]
     assert sm.verdict.ok is True
@@ -72,10 +71,7 @@ def test_failed_and_skipped_stages_and_checks_not_run_are_said(tmp_path):
         "The recommended controllers pass their checks: flash c-unloaded/ (unloaded). "
         "Failed: fit-step. The improved law holds"
     )
-    assert sm.verdict.text.endswith(
-        "C checks, every export: 1 passed, 1 not run. Skipped (the project's values used): "
-        "calibrate."
-    )
+    assert sm.verdict.text.endswith("Skipped (the project's values used): calibrate.")
     assert sm.verdict.ok is False  # a stage failed
     # not run: neither good nor bad news, with what to install
     assert sm.checks.ok is None
@@ -100,7 +96,6 @@ def test_a_failed_export_names_the_checks_that_failed_it(tmp_path):
                         result=res.exports["unloaded"])]  # fmt: skip
     sm = summary(res)
     assert sm.verdict.text.startswith("Do not flash: c-unloaded/ failed (real-time). The adapt")
-    assert sm.verdict.text.endswith("C checks, every export: 1 passed, 1 failed.")
     assert sm.verdict.ok is False
     assert sm.checks.text == "1 failed (unloaded: real-time), 1 passed."
     assert sm.exports[0].text == "c-unloaded/ (flash, unloaded) FAILS (real-time)."
@@ -120,8 +115,8 @@ def test_the_comparison_laws_failure_is_a_finding_not_the_verdict(tmp_path):
         "The recommended controllers pass their checks: flash c-unloaded/ (unloaded)."
     )
     assert sm.exports[1].text == (
-        "c-unloaded-paper/ (for comparison, the paper law, unloaded) FAILS (accuracy, linear "
-        "loop): 0/10 moves within 1 mm on the simulator (worst 7.4 mm), hunting at rest; "
-        "linear loop unstable with the dead time."
+        "c-unloaded-paper/ (paper law, for comparison, unloaded) FAILS (accuracy, linear "
+        "loop): 0/10 moves within 1 mm (worst 7.4 mm), hunting at rest; linear loop unstable "
+        "with the dead time."
     )
     assert sm.exports[1].ok is False
