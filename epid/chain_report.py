@@ -229,6 +229,7 @@ def build_report(res: ChainResult) -> Report:
     stages = sorted((s for s in res.stages if s.figure is not None),
                     key=lambda s: _figure_order(s.name))  # fmt: skip
     figures = [(s.name + (f" ({s.log.name})" if s.log else ""), s.figure) for s in stages]
+
     def passed(s: Stage) -> bool | None:
         if s.status == "skipped":
             return None
@@ -237,8 +238,9 @@ def build_report(res: ChainResult) -> Report:
         return s.status == "done"
 
     verdicts = [
-        Verdict(f"stage: {s.name}", f"{s.status}: {s.note}" if s.status != "done" else s.note,
-                passed(s))  # fmt: skip
+        Verdict(
+            f"stage: {s.name}", f"{s.status}: {s.note}" if s.status != "done" else s.note, passed(s)
+        )  # fmt: skip
         for s in res.stages
         if s.status != "done" or s.name.startswith("export")
     ]
@@ -260,9 +262,8 @@ def build_report(res: ChainResult) -> Report:
     notes += [f"{s.name}: {s.note}" for s in res.stages if s.status == "skipped"]
     return Report(
         title="epid report",
-        intro=f"The chain on the logs in {res.out}: identification, damping-optimum tuning, the "
-        "Figure 8 closed loop on the simulator and the C export with its checks. Summary, "
-        "then the figures, then the details.",
+        intro=f"The chain on the logs in {res.out}: identification, tuning, the closed loop "
+        "and the C export with its checks.",
         comparisons=res.comparisons,
         verdicts=verdicts,
         figures=figures,
