@@ -188,11 +188,14 @@ def summary(res: ChainResult) -> Summary:
             f"{1e3 * max(worst.values()):.2f} mm)."
         )
     tally = res.tally()
-    if not tally.ok(res.require_all):
+    rec_ok = all(c.passed for c in res.controllers() if c.recommended)
+    if not rec_ok:
         checks_ok: bool | None = False
+    elif not tally.ok(res.require_all):  # only the comparison law's: findings
+        checks_ok = None
     else:
         checks_ok = None if tally.not_run or not tally.total else True
-    checks = Sentence(f"{res.checks_line()}.", checks_ok)
+    checks = Sentence(f"every export: {res.checks_line()}.", checks_ok)
     failed = [s.name + _failed_checks(s.result) for s in res.stages if s.status == "failed"]
     skipped = [s.name for s in res.stages if s.status == "skipped"]
     line = res.verdict_line()

@@ -141,7 +141,7 @@ def test_report_leads_with_the_answer_and_is_one_file(demo):
     for word in ("T_p (Eq. 8)", "0.1501", "0.15", "K_p (Eq. 8)", "F_s, loaded", "k_f (Table 1)",
                  "overshoot", "error at rest", "settles in", "phase margin"):  # fmt: skip
         assert word in summary, word
-    assert f"{d['check_summary']['line']}." in summary
+    assert f"every export: {d['check_summary']['line']}." in summary
     # the verdict first: which folders to flash, then every export with its figures
     assert summary.index(
         "The recommended controllers pass their checks: flash c-unloaded/"

@@ -42,7 +42,7 @@ def test_verdict_names_the_law_that_holds_the_paper_accuracy(tmp_path):
     )
     assert texts[3].endswith("settles in 2.72 s (worst of 4 steps): within the paper's +/-1 mm.")
     assert [c.ok for c in sm.controllers] == [False, False, True, True]
-    assert sm.checks.text == "1 passed." and sm.checks.ok is True
+    assert sm.checks.text == "every export: 1 passed." and sm.checks.ok is True
 
 
 def test_accuracy_is_at_most_1_mm_at_rest_and_settled(tmp_path):
@@ -75,7 +75,9 @@ def test_failed_and_skipped_stages_and_checks_not_run_are_said(tmp_path):
     assert sm.verdict.ok is False  # a stage failed
     # not run: neither good nor bad news, with what to install
     assert sm.checks.ok is None
-    assert sm.checks.text == "1 passed, 1 not run (install: apt-get install qemu-system-arm)."
+    assert sm.checks.text == (
+        "every export: 1 passed, 1 not run (install: apt-get install qemu-system-arm)."
+    )
     res.require_all = True
     assert summary(res).checks.ok is False
 
@@ -97,7 +99,7 @@ def test_a_failed_export_names_the_checks_that_failed_it(tmp_path):
     sm = summary(res)
     assert sm.verdict.text.startswith("Do not flash: c-unloaded/ failed (real-time). The adapt")
     assert sm.verdict.ok is False
-    assert sm.checks.text == "1 failed (unloaded: real-time), 1 passed."
+    assert sm.checks.text == "every export: 1 failed (unloaded: real-time), 1 passed."
     assert sm.exports[0].text == "c-unloaded/ (flash, unloaded) FAILS (real-time)."
 
 
@@ -120,3 +122,4 @@ def test_the_comparison_laws_failure_is_a_finding_not_the_verdict(tmp_path):
         "with the dead time."
     )
     assert sm.exports[1].ok is False
+    assert sm.checks.ok is None  # the comparison law's failures: neither good nor bad news
