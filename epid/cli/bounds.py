@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from typing import Any, NamedTuple
+from dataclasses import dataclass
+from typing import Any
 
 import typer
 
@@ -26,8 +27,12 @@ __all__ = ["Bounds", "Choices", "bounded", "choice", "declared_ranges"]
 
 # NamedTuple, not a dataclass: it is built when the CLI is imported, and a frozen dataclass
 # costs 1-2 ms each there (``epid --help``), a NamedTuple a tenth of that.
-class Bounds(NamedTuple):
-    """A closed range ``lo .. hi`` in ``unit`` (None: no bound on that side); finite only."""
+@dataclass(frozen=True)
+class Bounds:
+    """A closed range ``lo .. hi`` in ``unit`` (None: no bound on that side); finite only.
+
+    A frozen dataclass, not a NamedTuple: typing.NamedTuple drops a ``__name__`` of the
+    class body, which click before 8.2 reads off a parser (typer before 0.20)."""
 
     lo: float | None
     hi: float | None
@@ -60,7 +65,7 @@ class Bounds(NamedTuple):
         return describe_range(self.lo, self.hi, self.unit)
 
     @property
-    def __name__(self) -> str:  # click < 8.2 (typer < 0.20) names a parser's type by it
+    def __name__(self) -> str:  # click < 8.2 (typer < 0.20) names a parser by it
         return "integer" if self.integer else "float"
 
 
@@ -101,7 +106,8 @@ def bounded(
     )
 
 
-class Choices(NamedTuple):
+@dataclass(frozen=True)
+class Choices:
     """A text option that takes one of ``choices`` (typer's ``parser``)."""
 
     choices: tuple[str, ...]
