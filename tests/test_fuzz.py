@@ -93,8 +93,12 @@ def test_the_sandbox_stops_a_runaway_and_the_contract_sees_it(name, sandbox, fol
     folder = folders[1] / f"guard-{name}"
     folder.mkdir()
     t0 = time.monotonic()
-    run = sandbox.run([], folder, timeout=2, cpu=1, python=code.replace("MARK", mark))
-    assert time.monotonic() - t0 < 10
+    # the endless loop must meet its CPU bound before the wall-clock one, also on a loaded
+    # machine where 1 s of CPU takes longer than 2 s of wall time (it failed so, on 2 busy
+    # cores): 30 s of wall time for it; the others need the short wall bound
+    wall = 30 if name == "loop" else 2
+    run = sandbox.run([], folder, timeout=wall, cpu=1, python=code.replace("MARK", mark))
+    assert time.monotonic() - t0 < wall + 8
     with pytest.raises(AssertionError, match=words):
         check_contract(run, json_out=False)
     if name == "tool":  # no sleep of this case left behind (another process's is no matter)

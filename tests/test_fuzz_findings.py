@@ -226,15 +226,24 @@ def test_a_drive_sampled_at_a_fraction_of_a_millisecond_simulates_and_fits(tmp_p
     assert_allclose(fit["dead_time"], 0.01, rtol=0.05)
 
 
-def test_export_check_on_a_2_5_ms_drive_runs_and_passes(tmp_path):
-    # the drawn command (gcc is assumed; PIL runs where qemu is, and is not asserted)
+def test_export_check_on_a_2_5_ms_drive_runs_and_its_c_passes(tmp_path):
+    # the drawn command (gcc is assumed; PIL runs where qemu is, and is not asserted): every
+    # check of the C passes; the closed loop is judged, not assumed (issue 18): the improved
+    # law's loaded gains at 2.5 ms overshoot by some mm there (2.78 mm on 2026-12-22), and
+    # the accuracy check says so in mm
     p = tmp_path / "rig.toml"
     p.write_text("[plant]\nT = 0.0025\n")
     out = tmp_path / "c"
     r = runner.invoke(app, ["export-c", "--loaded", "--law", "improved", "--check", "--out",
                             str(out), "--project", str(p), "--json"])  # fmt: skip
-    assert r.exit_code == 0, r.output
     check = json.loads(r.stdout)["check"]
+    closed_loop = {"accuracy", "linear loop"}
+    c_failed = [n for n, c in check["checks"].items()
+                if c["status"] == "FAIL" and n not in closed_loop]  # fmt: skip
+    assert c_failed == [], r.output
     assert check["checks"]["back-to-back"]["status"] == "pass"
     assert check["checks"]["SIL"]["status"] == "pass"
+    acc = check["checks"]["accuracy"]
+    assert acc["status"] in ("pass", "FAIL") and " mm (worst " in acc["figure"]
+    assert r.exit_code == (0 if acc["status"] == "pass" else 1)
     assert "static const int N_SUB = 3;" in (out / "epid_plant.c").read_text()  # 3 x 0.833 ms

@@ -92,10 +92,9 @@ def test_the_chain_keeping_the_gains_of_another_plant_warns_with_the_changed_val
     r = runner.invoke(app, [*args, "--out", str(tmp_path / "out"), "--no-pil", "--keep-gains",
                             "--project", str(f), "--json"])  # fmt: skip
     d = json.loads(r.stdout)
-    # exit 1 only for the adaptive law's instructions check (tests/test_chain.py)
-    failed = {c["check"] for c in d["checks"] if c["passed"] is False}
-    assert failed <= {"C export, unloaded: instructions", "C export, loaded: instructions"}
-    assert r.exit_code == (1 if failed else 0), r.output
+    # the controllers are judged on this project's drive (a 25 mm bore fed the 15 mm rig's
+    # logs): its verdict decides the exit code; the warnings are what this test holds
+    assert r.exit_code == (0 if d["ok"] else 1), r.output
     notes = {s["name"]: s["note"] for s in d["stages"]}
     for stage, section in (("tune", "unloaded"), ("tune --loaded", "loaded")):
         # plant.A: BORE_25 against Table 1's 15 mm bore (176.7 mm^2)
