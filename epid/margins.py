@@ -65,7 +65,14 @@ __all__ = [
     "frequency_response",
     "loop_margins",
     "margins",
+    "delta_poles",
+    "inside_unit_circle",
     "sampled_open_loop",
+    "sampled_open_loop_states",
+    "sampled_response",
+    "state_margins",
+    "state_response",
+    "zoh_delta_states",
     "zoh_plant",
     "zoh_states",
 ]
@@ -89,14 +96,68 @@ def _plant_ss(plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN0
 
 
 def _zoh_parts(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e^{A h}, int_0^h e^{A s} ds B), by the exponential of the augmented matrix."""
+    """(e^{A h} - I, int_0^h e^{A s} ds B), without forming e^{A h} first.
+
+    With ``Psi = int_0^h e^{A s} ds`` (the exponential of the augmented matrix
+    ``[[A h, I h], [0, 0]]``), ``e^{A h} - I = A Psi``: a small entry of ``e^{A h} - I``
+    (the plant's slow poles, a short h) keeps its digits instead of being what is left
+    of 1 + tiny (see :func:`zoh_delta_states`).
+    """
     from scipy.linalg import expm
 
     n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n:] = A * h, B * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n:]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n], M[:n, n:] = A * h, np.eye(n) * h
+    Psi = expm(M)[:n, n:]
+    return A @ Psi, Psi @ B
+
+
+def _zoh_pieces(plant, T: float, dead_time: float):  # noqa: ANN001, ANN202
+    """(Phi - I, Gamma0, Gamma1, d, C) of :func:`zoh_states` (3 plant states, d whole
+    samples of the dead time)."""
+    if not (math.isfinite(dead_time) and dead_time >= 0):
+        raise ValueError(f"dead time {dead_time!r} s must be zero or positive")
+    A, B, C = _plant_ss(plant)
+    d = int(math.floor(dead_time / T + 1e-9))
+    tau = max(0.0, dead_time - d * T)
+    Phi_1, _ = _zoh_parts(A, B, T)
+    P1_1, G0 = _zoh_parts(A, B, T - tau)
+    _, Gt = _zoh_parts(A, B, tau)
+    G1 = Gt + P1_1 @ Gt  # e^{A (T - tau)} Gt
+    return Phi_1, G0, G1, d, C
+
+
+def zoh_delta_states(
+    plant,
+    T: float,
+    dead_time: float = 0.0,  # noqa: ANN001
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`zoh_states` in the delta form: (Ad - I, Bd, Cd), ``Ad - I`` computed directly.
+
+    Why: at a sampling time short against the plant's time constants every pole of the
+    sampled plant lies within ``T/tau`` of z = 1, and ``Ad`` itself holds only the digits
+    of ``1 + T/tau`` that survive the rounding of 1. ``Ad - I`` (the plant's integrator an
+    exact zero column, its slow poles ``~ -T/tau``) keeps them, so the poles z = 1 + lambda
+    of a loop built on it come out to the absolute rounding of lambda (~1e-16 ||Ad - I||),
+    not of 1.
+    """
+    Phi_1, G0, G1, d, C = _zoh_pieces(plant, T, dead_time)
+    n = Phi_1.shape[0]
+    m = d + 1  # delay states: u[k-1] ... u[k-d-1]
+    F = -np.eye(n + m)
+    Bd = np.zeros((n + m, 1))
+    F[:n, :n] = Phi_1
+    if d == 0:
+        Bd[:n] = G0
+    else:
+        F[:n, n + d - 1 : n + d] = G0
+    F[:n, n + d : n + d + 1] = G1
+    Bd[n, 0] = 1.0
+    for i in range(1, m):
+        F[n + i, n + i - 1] = 1.0
+    Cd = np.zeros((1, n + m))
+    Cd[0, :n] = C
+    return F, Bd, Cd
 
 
 def zoh_states(
@@ -116,33 +177,11 @@ def zoh_states(
     realised with d + 1 delay states after the plant's three (position, speed,
     acceleration): ``z[k+1] = Ad z[k] + Bd u[k]``, the position signal ``Cd z[k]`` [V].
     Unlike its transfer function (:func:`zoh_plant`) it stays well conditioned when T is
-    small against the plant's time constants.
+    small against the plant's time constants; for poles and margins use its delta form
+    (:func:`zoh_delta_states`).
     """
-    if not (math.isfinite(dead_time) and dead_time >= 0):
-        raise ValueError(f"dead time {dead_time!r} s must be zero or positive")
-    A, B, C = _plant_ss(plant)
-    n = A.shape[0]
-    d = int(math.floor(dead_time / T + 1e-9))
-    tau = max(0.0, dead_time - d * T)
-    Phi, _ = _zoh_parts(A, B, T)
-    P1, G0 = _zoh_parts(A, B, T - tau)
-    _, Gt = _zoh_parts(A, B, tau)
-    G1 = P1 @ Gt
-    m = d + 1  # delay states: u[k-1] ... u[k-d-1]
-    Ad = np.zeros((n + m, n + m))
-    Bd = np.zeros((n + m, 1))
-    Ad[:n, :n] = Phi
-    if d == 0:
-        Bd[:n] = G0
-    else:
-        Ad[:n, n + d - 1 : n + d] = G0
-    Ad[:n, n + d : n + d + 1] = G1
-    Bd[n, 0] = 1.0
-    for i in range(1, m):
-        Ad[n + i, n + i - 1] = 1.0
-    Cd = np.zeros((1, n + m))
-    Cd[0, :n] = C
-    return Ad, Bd, Cd
+    F, Bd, Cd = zoh_delta_states(plant, T, dead_time)
+    return F + np.eye(F.shape[0]), Bd, Cd
 
 
 def zoh_plant(plant, T: float, dead_time: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
@@ -207,6 +246,85 @@ def sampled_open_loop(plant, law, dead_time: float = 0.0) -> tuple[np.ndarray, n
         + law.c_d * np.polymul(zm1, zm1)
     )
     return np.polymul(c_num, Bg), np.polymul(np.polymul(zm1, zma), Ag)
+
+
+def sampled_open_loop_states(
+    plant,
+    law,
+    dead_time: float = 0.0,  # noqa: ANN001
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """L(z) of :func:`sampled_open_loop` in the delta form: (F, B, C), ``F = A_L - I``.
+
+    States: the plant's (:func:`zoh_delta_states`), then the law's integral ``I``, its
+    filtered derivative ``D`` and the previous measurement ``y_prev``. From ``y = Cd x`` the
+    law gives (r = 0) ``u = I + a_d D + c_d y_prev - (c_i + K_R + c_d) y`` with ``I += -c_i
+    y``, ``D = a_d D - c_d (y - y_prev)``; the loop is broken at the plant input, so
+    ``L = C ((z - 1) I - F)^-1 B`` is the plant input's path back to ``-u``, and the loop
+    closed with its gain scaled by k has the poles ``z = 1 + eig(F - k B C)``. The law's
+    integrator is an exact zero row and column of F, ``a_d - 1 = -T / (T_f + T)`` is
+    computed as such.
+    """
+    Fp, Bd, Cd = zoh_delta_states(plant, law.T, dead_time)
+    nx = Fp.shape[0]
+    c = Cd[0]
+    i, d, yp = nx, nx + 1, nx + 2
+    F = np.zeros((nx + 3, nx + 3))
+    F[:nx, :nx] = Fp
+    F[i, :nx] = -law.c_i * c
+    F[d, :nx], F[d, d], F[d, yp] = -law.c_d * c, -law.T / (law.T_f + law.T), law.c_d
+    F[yp, :nx], F[yp, yp] = c, -1.0
+    B = np.zeros((nx + 3, 1))
+    B[:nx] = Bd
+    C = np.zeros((1, nx + 3))
+    C[0, :nx] = (law.c_i + law.K_R + law.c_d) * c
+    C[0, i], C[0, d], C[0, yp] = -1.0, -law.a_d, -law.c_d
+    return F, B, C
+
+
+def sampled_response(plant, law, dead_time: float, w: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """L at ``z = e^{j w T}`` of :func:`sampled_open_loop_states`, by its parts, with
+    ``x = z - 1 = expm1(j w T)``::
+
+        G(z) = Cd (x I - (Phi - I))^-1 (Gamma0 + Gamma1 / z) z^-d
+        C(z) = c_i z / x + K_R + c_d x / (x + T / (T_f + T))
+
+    The same as ``C ((z - 1) I - F)^-1 B`` (:func:`state_response`), but a 3-state solve
+    whatever the dead time (d delay states cost 10 s at T = 0.1 ms and 10 ms).
+    """
+    T = law.T
+    Phi_1, G0, G1, d, C = _zoh_pieces(plant, T, dead_time)
+    w = np.atleast_1d(np.asarray(w, dtype=float))
+    x = np.expm1(1j * w * T)
+    z = 1.0 + x
+    M = x[:, None, None] * np.eye(3) - Phi_1[None, :, :]
+    rhs = G0[None, :, :] + G1[None, :, :] / z[:, None, None]
+    g = (C @ np.linalg.solve(M, rhs))[:, 0, 0] * np.exp(-1j * w * T * d)
+    c = law.c_i * z / x + law.K_R + law.c_d * x / (x + T / (law.T_f + T))
+    return c * g
+
+
+def inside_unit_circle(lam: np.ndarray) -> np.ndarray:
+    """|1 + lambda| < 1 for poles z = 1 + lambda, as ``2 Re lambda + |lambda|^2 < 0``
+    (no rounding of 1 + lambda)."""
+    lam = np.asarray(lam, dtype=complex)
+    return 2.0 * lam.real + np.abs(lam) ** 2 < 0.0
+
+
+def delta_poles(F: np.ndarray) -> np.ndarray:
+    """The eigenvalues lambda of a delta-form matrix (the poles are z = 1 + lambda)."""
+    return np.linalg.eigvals(np.asarray(F, dtype=float))
+
+
+def state_response(
+    F: np.ndarray, B: np.ndarray, C: np.ndarray, w: np.ndarray, T: float
+) -> np.ndarray:
+    """``C ((z - 1) I - F)^-1 B`` at ``z = e^{j w T}``, with ``z - 1 = expm1(j w T)``."""
+    w = np.atleast_1d(np.asarray(w, dtype=float))
+    x = np.expm1(1j * w * T)
+    n = F.shape[0]
+    M = x[:, None, None] * np.eye(n) - F[None, :, :]
+    rhs = np.broadcast_to(B.astype(complex), (w.size, n, 1))
+    return (C @ np.linalg.solve(M, rhs))[:, 0, 0]
 
 
 def frequency_response(
@@ -317,12 +435,10 @@ def _stable(num: np.ndarray, den: np.ndarray, k: float, T: float | None) -> bool
     return bool(np.all(np.abs(poles) < 1.0))
 
 
-def _grid(num: np.ndarray, den: np.ndarray, T: float | None) -> np.ndarray:
-    """Log-spaced frequencies spanning the loop's corner frequencies (to Nyquist if T)."""
-    roots = np.concatenate([np.roots(num), np.roots(den)]).astype(complex)
-    if T is not None:
-        roots = np.log(roots[np.abs(roots) > 1e-12]) / T
-    mags = np.abs(roots)
+def _grid(mags: np.ndarray, T: float | None) -> np.ndarray:
+    """Log-spaced frequencies spanning the corner frequencies ``mags`` [rad/s] (to Nyquist
+    if T)."""
+    mags = np.abs(np.asarray(mags, dtype=complex))
     mags = mags[mags > 1e-6 * max(1.0, mags.max(initial=1.0))]  # integrators (s = 0, z = 1) aside
     lo = (mags.min() if mags.size else 1.0) / _SPAN
     hi = (mags.max() if mags.size else 1.0) * _SPAN
@@ -330,6 +446,14 @@ def _grid(num: np.ndarray, den: np.ndarray, T: float | None) -> np.ndarray:
         hi = math.pi / T * (1.0 - 1e-9)
         lo = min(lo, hi / _SPAN)
     return np.geomspace(lo, hi, _GRID)
+
+
+def _corners(num: np.ndarray, den: np.ndarray, T: float | None) -> np.ndarray:
+    """The poles and zeros of ``num/den`` as s-plane frequencies [rad/s]."""
+    roots = np.concatenate([np.roots(num), np.roots(den)]).astype(complex)
+    if T is not None:
+        roots = np.log(roots[np.abs(roots) > 1e-12]) / T
+    return roots
 
 
 def _crossings(f, w: np.ndarray, values: np.ndarray, ok: np.ndarray) -> list[float]:  # noqa: ANN001
@@ -356,21 +480,63 @@ def margins(num: np.ndarray, den: np.ndarray, T: float | None = None) -> Margins
     Returns
     -------
     Margins
+
+    The sampled loop of a tuning is better held in state space (:func:`state_margins`):
+    a polynomial in z has its roots crowded at z = 1 when T is short, and rooting it can put
+    an integrator outside the unit circle.
     """
     num, den = np.atleast_1d(np.asarray(num, float)), np.atleast_1d(np.asarray(den, float))
-    w = _grid(num, den, T)
+    return _margins(
+        lambda w: frequency_response(num, den, w, T),
+        lambda k: _stable(num, den, k, T),
+        _grid(_corners(num, den, T), T),
+        T,
+    )
+
+
+def state_margins(
+    F: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    T: float,
+    response=None,  # noqa: ANN001
+) -> Margins:
+    """The margins of a sampled loop in the delta form (:func:`sampled_open_loop_states`).
+
+    The frequency response is ``C ((z - 1) I - F)^-1 B`` with ``z - 1 = expm1(j w T)``
+    (or ``response(w)``, the same computed otherwise: :func:`sampled_response`), the
+    closed loop with the gain scaled by k is stable when every ``lambda`` of ``F - k B C``
+    has ``|1 + lambda| < 1`` (:func:`inside_unit_circle`): neither rounds z near 1, so a
+    marginal integrator stays marginal and a slow pole inside (``lambda ~ -T/tau``) stays
+    inside down to ``|lambda| ~ 1e-16 ||F||``. The grid spans the open and the closed
+    loop's poles.
+    """
+    F, B, C = (np.asarray(a, dtype=float) for a in (F, B, C))
+    BC = B @ C
+    lam = np.concatenate([delta_poles(F), delta_poles(F - BC)])
+    return _margins(
+        response or (lambda w: state_response(F, B, C, w, T)),
+        lambda k: bool(np.all(inside_unit_circle(delta_poles(F - k * BC)))),
+        _grid(np.log1p(lam[np.abs(1.0 + lam) > 1e-12].astype(complex)) / T, T),
+        T,
+    )
+
+
+def _margins(response, stable_at, w: np.ndarray, T: float | None) -> Margins:  # noqa: ANN001
+    """The margins from the frequency response ``response(w)`` (vectorised), the stability
+    of the loop with its gain scaled by k, ``stable_at(k)``, and the grid ``w``."""
 
     def L(x: float) -> complex:
-        return complex(frequency_response(num, den, np.array([x]), T)[0])
+        return complex(response(np.array([x]))[0])
 
-    resp = frequency_response(num, den, w, T)
+    resp = response(w)
     logmag = np.log(np.abs(resp))
     gain_x = _crossings(lambda x: math.log(abs(L(x))), w, logmag, np.ones(w.size, bool))
     # arg(-L) = 0 at a phase crossover; away from 0 it wraps at +/-pi (not a crossing)
     arg = np.angle(-resp)
     phase_x = _crossings(lambda x: float(np.angle(-L(x))), w, arg, np.abs(arg) < 0.5 * math.pi)
 
-    stable = _stable(num, den, 1.0, T)
+    stable = stable_at(1.0)
     factors = sorted({1.0 / abs(L(x)) for x in phase_x})
     freq_of = {1.0 / abs(L(x)): x for x in phase_x}
     # stability only changes at these factors: test between them
@@ -378,7 +544,7 @@ def margins(num: np.ndarray, den: np.ndarray, T: float | None = None) -> Margins
     intervals = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         mid = 2.0 * a if math.isinf(b) else (0.5 * b if a == 0.0 else math.sqrt(a * b))
-        if mid > 0 and _stable(num, den, mid, T):
+        if mid > 0 and stable_at(mid):
             intervals.append((a, b))
     pm_list = []
     for x in gain_x:
@@ -455,5 +621,9 @@ def loop_margins(plant, K_R: float, T_1: float, T_D: float, law, dead_time: floa
         The valve's dead time in the sampled loop.
     """
     cont = margins(*continuous_loop(plant, K_R, T_1, T_D, law.N))
-    samp = margins(*sampled_open_loop(plant, law, dead_time), T=law.T)
+    samp = state_margins(
+        *sampled_open_loop_states(plant, law, dead_time),
+        T=law.T,
+        response=lambda w: sampled_response(plant, law, dead_time, w),
+    )
     return LoopMargins(cont, samp, float(dead_time))

@@ -69,9 +69,11 @@ The sampled loop is this law around the zero-order-hold discretisation of ``K_m 
 ``theta`` (``[pressure] theta``, which fit-step identifies) the plant is that of
 ``K_m G_p(s) e^{-theta s}``. :func:`tune` gives the sampled step with and without it, and
 the stability margins (:mod:`epid.margins`) of the continuous loop and of the sampled loop
-with it. For the paper's unloaded design the dead time matters: the sampled loop has 14 deg
-of phase margin without it and is unstable with 10 ms (-7.7 deg), while the loaded design
-keeps 33 deg.
+with it. The sampled loop's poles (:func:`sampled_poles`) and margins are those of its
+state space in the delta form (``z = 1 + lambda``), not the roots of its polynomial in z,
+which crowd z = 1 when T is short against T_e. For the paper's unloaded design the dead
+time matters: the sampled loop has 14 deg of phase margin without it and is unstable with
+10 ms (-7.7 deg), while the loaded design keeps 33 deg.
 
 Step-response metrics (:func:`step_metrics`) are defined here, for the linear loop and the
 simulator alike, on a step from ``y0`` to ``y_final`` of size ``h = y_final - y0``:
@@ -553,37 +555,59 @@ def _continuous_step(plant: PlantModel, K_R: float, T_1: float, T_D: float, t_en
     return t, y
 
 
+def _closed_loop_delta(
+    plant: PlantModel, law: DiscreteIPD, dead_time: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sampled loop r -> y in the delta form: (F, g, c), ``z[k+1] - z[k] = F z[k] + g r``,
+    ``y[k] = c z[k]``.
+
+    The open loop of :func:`epid.margins.sampled_open_loop_states` (the plant's ZOH states
+    with the dead time, then the law's integral, derivative and previous y) closed: ``F =
+    F_L - B_L C_L``; the reference enters the integral (``I += c_i (r - y)``) and, through
+    ``u``, the plant. Its poles are ``z = 1 + eig(F)`` (:func:`sampled_poles`).
+    """
+    from epid.margins import sampled_open_loop_states
+
+    F_L, B_L, C_L = sampled_open_loop_states(plant, law, dead_time)
+    F = F_L - B_L @ C_L
+    nx = F.shape[0] - 3
+    g = np.zeros(F.shape[0])
+    g[nx] = law.c_i
+    g[:nx] = B_L[:nx, 0] * law.c_i
+    out = np.zeros(F.shape[0])
+    out[:nx] = C_L[0, :nx] / (law.c_i + law.K_R + law.c_d)
+    return F, g, out
+
+
 def _closed_loop_states(
     plant: PlantModel, law: DiscreteIPD, dead_time: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The sampled loop r -> y in state space: (Phi, g, c), ``z[k+1] = Phi z[k] + g r``,
-    ``y[k] = c z[k]``.
+    ``y[k] = c z[k]``; ``Phi = I + F`` of :func:`_closed_loop_delta`.
 
-    The plant's ZOH states (:func:`epid.margins.zoh_states`, with the dead time) and the
-    law's, in the order of the module docstring per sample: ``I += c_i (r - y)``, ``D =
-    a_d D - c_d (y - y_prev)``, ``u = I - K_R y + D``, ``y_prev = y``. The same loop as
-    :func:`sampled_loop`, but well conditioned when T is small against T_e (the
-    polynomial's roots crowd z = 1 there, and its step came out as NaN or noise).
+    The same loop as :func:`sampled_loop`, but well conditioned when T is small against T_e
+    (the polynomial's roots crowd z = 1 there, and its step came out as NaN or noise).
     """
-    from epid.margins import zoh_states
+    F, g, c = _closed_loop_delta(plant, law, dead_time)
+    return F + np.eye(F.shape[0]), g, c
 
-    Ad, Bd, Cd = zoh_states(plant, law.T, dead_time)
-    nx = Ad.shape[0]
-    c = Cd[0]
-    i, d, yp = nx, nx + 1, nx + 2  # the law's states: integral, derivative, previous y
-    Phi = np.zeros((nx + 3, nx + 3))
-    g = np.zeros(nx + 3)
-    Phi[i, :nx], Phi[i, i], g[i] = -law.c_i * c, 1.0, law.c_i
-    Phi[d, :nx], Phi[d, d], Phi[d, yp] = -law.c_d * c, law.a_d, law.c_d
-    Phi[yp, :nx] = c
-    u = Phi[i] + Phi[d]  # u = I' - K_R y + D', from the new I' and D'
-    u[:nx] -= law.K_R * c
-    Phi[:nx] = np.outer(Bd[:, 0], u)
-    Phi[:nx, :nx] += Ad
-    g[:nx] = Bd[:, 0] * (g[i] + g[d])
-    out = np.zeros(nx + 3)
-    out[:nx] = c
-    return Phi, g, out
+
+def sampled_poles(plant: PlantModel, law: DiscreteIPD, dead_time: float = 0.0) -> np.ndarray:
+    """The sampled loop's poles z, largest |z| first: ``1 + lambda``, lambda the eigenvalues
+    of its delta-form matrix (:func:`_closed_loop_delta`).
+
+    Not the roots of :func:`sampled_loop`'s denominator: when T is short against the
+    plant's time constants they crowd z = 1, and rooting the polynomial moves them by
+    ~eps^(1/n) (a slow design at T = 1 ms: the largest |z| came out as 1.0002, unstable,
+    for a loop whose slowest pole is 1 - 1.3e-6). Here lambda carries an absolute error of
+    ~1e-16 ||F||, and forming 1 + lambda rounds |z| by at most 1e-16: a pole inside stays
+    inside unless it is within that of the circle.
+    """
+    from epid.margins import delta_poles
+
+    F, _, _ = _closed_loop_delta(plant, law, dead_time)
+    z = 1.0 + delta_poles(F)
+    return z[np.argsort(-np.abs(z), kind="stable")]
 
 
 def _sampled_step(plant: PlantModel, law: DiscreteIPD, n: int, dead_time: float = 0.0):
@@ -682,8 +706,7 @@ def tune(
             stacklevel=2,
         )
     law = discrete_ipd(K_R, T_1, T_D, T, N)
-    _, den = sampled_loop(plant, law)
-    z_poles = tuple(complex(p) for p in sorted(np.roots(den), key=lambda p: -abs(p)))
+    z_poles = tuple(complex(p) for p in sampled_poles(plant, law))
     t_end = 15.0 * T_e
     tc, yc = _continuous_step(plant, K_R, T_1, T_D, t_end)
     predicted = step_metrics(tc, yc, 0.0, 1.0)

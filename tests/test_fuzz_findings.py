@@ -152,12 +152,16 @@ print(time.process_time() - t0, r.T_e, r.sampled.settling_time)
 
 
 def test_tune_of_a_slow_design_on_a_fast_sampling_stays_bounded(tmp_path):
+    import os
     import subprocess
     import sys
+    from pathlib import Path
 
+    # this checkout's epid, not the one pip installed (another worktree's, maybe)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     r = subprocess.run(
         [sys.executable, "-c", _SLOW_DESIGN], capture_output=True, text=True, timeout=300,
-        cwd=tmp_path,
+        cwd=tmp_path, env=env,
     )  # fmt: skip
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])  # -24: 60 s of CPU were not enough
     seconds, T_e, settling = map(float, r.stdout.split())

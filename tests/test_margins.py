@@ -5,6 +5,7 @@ loop's discretisation is held against a simulation of the continuous plant with 
 delayed held command, and each margin against the closed-loop poles it promises.
 """
 
+import dataclasses
 import json
 import math
 
@@ -18,12 +19,16 @@ from epid.cli.app import app
 from epid.margins import (
     continuous_loop,
     frequency_response,
+    inside_unit_circle,
     margins,
     sampled_open_loop,
+    sampled_open_loop_states,
+    sampled_response,
+    state_response,
     zoh_plant,
 )
-from epid.params import Project
-from epid.tuning import sampled_loop, tune
+from epid.params import Plant, Pressure, Project
+from epid.tuning import _closed_loop_delta, sampled_loop, sampled_poles, tune
 from tests.figures import layout_problems
 
 P = Project()
@@ -71,15 +76,27 @@ def test_the_issue_numbers_for_the_paper_designs():
 
 
 @pytest.mark.filterwarnings("ignore:stability_margins")  # python-control's own fall-back
-def test_sampled_margins_match_python_control_on_the_same_loop():
+@pytest.mark.parametrize("form", ["states", "polynomial"])
+def test_sampled_margins_match_python_control_on_the_same_loop(form):
     t = tune(P, True)
-    num, den = sampled_open_loop(t.plant, t.law, t.dead_time)
-    m = margins(num, den, t.law.T)
-    gm, pm, _, wpc, wgc, _ = control.stability_margins(
-        control.tf(num, den, t.law.T), returnall=True
-    )
-    assert_allclose([m.gain_margin, m.gain_margin_frequency], [gm[0], wpc[0]], rtol=1e-6)
-    assert_allclose([math.degrees(m.phase_margin), m.crossover_frequency], [pm[0], wgc[0]],
+    T = t.law.T
+    if form == "states":  # what tune reports: the delta form, python-control on Ad = I + F
+        m = t.margins.sampled
+        F, B, C = sampled_open_loop_states(t.plant, t.law, t.dead_time)
+        sys = control.ss(F + np.eye(F.shape[0]), B, C, 0, T)
+    else:
+        num, den = sampled_open_loop(t.plant, t.law, t.dead_time)
+        m = margins(num, den, T)
+        sys = control.tf(num, den, T)
+    gm, pm, _, wpc, wgc, _ = control.stability_margins(sys, returnall=True)
+    # the loop's phase starts at -180 deg (two integrators): where the rounding of the
+    # polynomial puts it a hair above or below, python-control may list a phase crossover
+    # at ~1e-5 rad/s with 1/|L| ~ 1e-11, which depends on numpy's last digits. The gain
+    # margin is the nearest crossover factor above 1, as in the continuous test.
+    g, w = min((g, w) for g, w in zip(gm, wpc, strict=True) if g > 1)
+    assert_allclose([m.gain_margin, m.gain_margin_frequency], [g, w], rtol=1e-6)
+    i = int(np.argmin(pm))
+    assert_allclose([math.degrees(m.phase_margin), m.crossover_frequency], [pm[i], wgc[i]],
                     rtol=1e-6)  # fmt: skip
 
 
@@ -259,3 +276,99 @@ def test_tune_plot_marks_the_margins(tmp_path):
     assert labels[1].startswith("sampled, dead time 10 ms: GM 11.7 dB, PM 33.0 deg")
     r = runner.invoke(app, ["tune", "--plot", str(tmp_path / "t.png")])
     assert r.exit_code == 0 and (tmp_path / "t.png").stat().st_size > 10_000
+
+
+# ---------------------------------------- a slow design sampled fast (issue 21, point 1)
+# m = 11 t, k_f = 0.001 N s/m, T_p = 0.1 s, T = 1 ms, D2 = D3 = D4 = 0.05 (the fuzz finding
+# of tests/test_fuzz_findings.py): every pole of the sampled loop lies within 0.01 of
+# z = 1. Rooting the polynomial of sampled_loop gave the largest |z| = 1.0002 on numpy
+# 2.4.6 (an integrator pushed outside by rounding); the delta-form eigenproblem gives
+# 1 - 1.32e-6.
+
+SLOW = Project(plant=Plant(T=1e-3, m_p=1000.0, m_L=10000.0, k_f=1e-3), pressure=Pressure(T_p=0.1))
+
+
+def _slow():
+    return tune(SLOW, loaded=True, D2=0.05, D3=0.05, D4=0.05)
+
+
+def _scaled(law, k):
+    """The law with the loop gain scaled by k (every gain of C(z) by k)."""
+    return dataclasses.replace(law, K_R=k * law.K_R, c_i=k * law.c_i, c_d=k * law.c_d)
+
+
+def test_a_slow_design_sampled_fast_is_stable_and_its_slowest_pole_is_the_designs():
+    t = _slow()
+    assert t.stable and t.sampled is not None and t.margins.sampled.stable
+    assert t.sampled_dead_time is not None
+    # as T -> 0 the sampled poles go to e^{s T}: the slowest pole of Eq. 12, -1.3195e-3 1/s
+    # (the continuous design; the derivative filter and the ZOH move it by 0.02 % here)
+    slow_s = max(p.real for p in t.poles)
+    z = t.z_poles[0]
+    assert abs(z.imag) < 1e-12 and abs(z) < 1.0
+    assert_allclose(np.log(abs(z)) / t.law.T, slow_s, rtol=2e-3)
+    assert_allclose(slow_s, -1.3195e-3, rtol=1e-3)  # Eq. 12's roots, this design
+    # every pole is 1 + lambda with lambda the delta form's: none is rounded onto the circle
+    lam = np.linalg.eigvals(_closed_loop_delta(t.plant, t.law)[0])
+    assert np.all(inside_unit_circle(lam))
+
+
+def test_a_slow_design_scaled_beyond_its_gain_margins_is_unstable():
+    # the rounding fix does not make everything stable: the loop gain scaled past either
+    # gain margin (upper 17.1, lower 0.0025 here, with the 10 ms dead time) puts a pole
+    # outside, by its eigenvalues
+    t = _slow()
+    m = t.margins.sampled
+    assert m.gain_margin is not None and m.lower_gain_margin is not None
+    for k, stable in ((0.97 * m.gain_margin, True), (1.03 * m.gain_margin, False),
+                      (1.03 * m.lower_gain_margin, True),
+                      (0.97 * m.lower_gain_margin, False)):  # fmt: skip
+        z = sampled_poles(t.plant, _scaled(t.law, k), t.dead_time)
+        assert bool(np.abs(z).max() < 1.0) is stable, (k, np.abs(z).max())
+
+
+def test_the_paper_design_with_the_dead_time_stays_unstable_by_its_poles():
+    # the paper's unloaded gains with the 10 ms valve delay: PM -7.7 deg (test above); the
+    # closed loop's poles say the same as the margins (|z| > 1), and the loaded design's
+    # are inside (it keeps 33 deg)
+    with pytest.warns(Warning, match="unstable as a linear loop"):
+        t = tune(P)
+    assert np.abs(sampled_poles(t.plant, t.law, t.dead_time)).max() > 1.0
+    assert not t.margins.sampled.stable
+    tl = tune(P, True)
+    assert np.abs(sampled_poles(tl.plant, tl.law, tl.dead_time)).max() < 1.0
+
+
+def test_the_delta_form_is_the_polynomial_loop_where_that_is_well_conditioned():
+    # at T = 10 ms (the paper's rig) the polynomial of sampled_loop is well conditioned:
+    # its roots and the delta form's poles agree (the realisation's poles at z = 0
+    # aside, which the transfer function cancels), and so do the two frequency responses
+    for t in (tune(P, True), tune(P, dead_time=0.0)):
+        for theta in (0.0, 0.01):
+            z = sampled_poles(t.plant, t.law, theta)
+            z = z[np.abs(z) > 1e-9]  # the state's poles at z = 0 (y_prev, delays) aside
+            _, den = sampled_loop(t.plant, t.law, theta)
+            roots = np.roots(den)
+            assert_allclose(np.sort_complex(z), np.sort_complex(roots), atol=1e-9)
+            F, B, C = sampled_open_loop_states(t.plant, t.law, theta)
+            w = np.geomspace(1.0, 300.0, 40)  # away from z = 1, where the polynomial loses
+            num, den = sampled_open_loop(t.plant, t.law, theta)
+            assert_allclose(state_response(F, B, C, w, t.law.T),
+                            frequency_response(num, den, w, t.law.T), rtol=1e-8)  # fmt: skip
+            # tune's margins take L by its parts (a 3-state solve, z^-d): the same L,
+            # down to 1e-4 rad/s where the polynomial has lost its digits
+            w = np.geomspace(1e-4, 300.0, 40)
+            assert_allclose(sampled_response(t.plant, t.law, theta, w),
+                            state_response(F, B, C, w, t.law.T), rtol=1e-9)  # fmt: skip
+
+
+def test_tune_of_the_slow_design_prints_a_stable_sampled_loop(tmp_path):
+    proj = tmp_path / "epid.toml"
+    proj.write_text("[plant]\nT = 0.001\nm_p = 1000.0\nm_L = 10000.0\nk_f = 0.001\n\n"
+                    "[pressure]\nT_p = 0.1\n")  # fmt: skip
+    r = runner.invoke(app, ["tune", "--project", str(proj), "--loaded", "--D2", "0.05",
+                            "--D3", "0.05", "--D4", "0.05"], terminal_width=200)  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert "unstable" not in r.output.lower(), r.output
+    row = next(ln for ln in r.output.splitlines() if ln.startswith("largest |z|"))
+    assert "stable (|z| - 1 = -1.3e-06)" in row

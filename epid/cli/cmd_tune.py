@@ -142,12 +142,13 @@ def _render(res) -> None:  # noqa: ANN001 (a Tuning; imported lazily)
     _render_margins(res)
     typer.echo("")
     law = res.law
+    zmax = max(abs(z) for z in res.z_poles)
     print_table(
         [("c_i = K_R T / T_1", law.c_i, "V/V"), ("K_R", law.K_R, "V/V"),
          ("a_d = T_f / (T_f + T)", law.a_d, "1"), ("c_d = K_R T_D / (T_f + T)", law.c_d, "V/V"),
          ("N (T_f = T_D / N)", law.N, "1"),
-         ("largest |z|, sampled loop without dead time", max(abs(z) for z in res.z_poles), "1",
-          "stable" if res.stable else "UNSTABLE")],
+         ("largest |z|, sampled loop without dead time", zmax, "1",
+          f"{'stable' if res.stable else 'UNSTABLE'} (|z| - 1 = {zmax - 1:.2g})")],
         title="discrete law: I += c_i (r - y); D = a_d D - c_d (y - y_prev); u = I - K_R y + D",
     )  # fmt: skip
 
