@@ -162,6 +162,9 @@ def fit_step_file(
     )  # fmt: skip
     pressure = data.units["p"] == "Pa"
     valve = pressure and data.units["u"] == "V"
+    if u_before is None and "u" in data.before:
+        # the first two rows share t0, the command before the step and after it
+        u_before = data.before["u"]
     y_unit = "Pa" if pressure else data.labels.get("p", "raw")
     u_unit = "V" if data.units["u"] == "V" else data.labels.get("u", "raw")
     if require_pressure and not pressure:
@@ -203,6 +206,7 @@ def fit_step_file(
         raise type(exc)(f"{log}: {exc}") from None
     warn = list(res.warnings)
     warn += _time_unit_check(data, res, pressure)
+    warn += _pressure_unit_check(data, res, project) if pressure else []
     for w in warn:
         warnings.warn(f"{log}: {w}", EpidWarning, stacklevel=2)
     crop = " ".join(
@@ -213,6 +217,76 @@ def fit_step_file(
         "u_unit": u_unit, "crop": crop, "linear_range": lin,
     }  # fmt: skip
     return Run(Path(log), res, data, info)
+
+
+#: Pressure units a column without one may really be in, with their factor to Pa.
+_PRESSURE_GUESSES = (("bar", 1e5), ("psi", 6894.757293168), ("kPa", 1e3), ("mbar", 1e2),
+                     ("Pa", 1.0))  # fmt: skip
+#: A pressure above this many times the supply, or a K_p this many times off the valve's
+#: slope (either way), from a column whose unit was assumed, is a unit question.
+PRESSURE_UNIT_FACTOR = 3.0
+
+
+def _pressure_unit_check(data: Any, res: Any, project: Project) -> list[str]:
+    """An output pressure column without a unit (read in MPa by default) whose values or
+    gain fit another pressure unit better (issue 21: bar in a bare column gave
+    K_p = 2.2 MPa/V, silently).
+
+    Two signs, either enough: the largest value is above ``PRESSURE_UNIT_FACTOR`` times the
+    supply ``[plant] p_s`` (an absolute pressure of a valve fed at p_s cannot be), or K_p is
+    more than that factor off the valve's slope ``[valve] slope`` (the static gain the
+    pressure lag's K_p is; Table 1: both 0.22 MPa/V). The unit named is the one that puts
+    the values below that bound and K_p nearest the slope (within a factor 2, else none is
+    named); a column whose unit the header or an option names is never questioned, nor one in V
+    (the transducer line converts it).
+    """
+    import numpy as np
+
+    if "p" not in data.defaulted or data.read_units.get("p") in ("V", "raw"):
+        return []
+    unit = data.read_units["p"]
+    p_s, slope = project.plant.p_s, project.valve.slope
+    top = float(np.max(data["p"]))  # Pa
+    shown = top / unit_factor_of(unit)  # as written in the file
+    high = top > PRESSURE_UNIT_FACTOR * p_s
+    ratio = abs(res.K_p) / slope if slope > 0 else 1.0
+    off = not (1.0 / PRESSURE_UNIT_FACTOR <= ratio <= PRESSURE_UNIT_FACTOR)
+    if not (high or off):
+        return []
+    # the unit that puts the values below the supply (with the same slack) and K_p
+    # nearest the valve's slope
+    scale = unit_factor_of(unit)
+    fits = [(u, f) for u, f in _PRESSURE_GUESSES
+            if u != unit and shown * f <= PRESSURE_UNIT_FACTOR * p_s]  # fmt: skip
+    guess = min(fits, key=lambda uf: abs(math.log(ratio * uf[1] / scale)), default=None)
+    if guess is not None and abs(math.log(ratio * guess[1] / scale)) > math.log(2.0):
+        guess = None
+    col = data.columns["p"]
+    why = []
+    if high:
+        why.append(f"values up to {shown:.3g} ({top * 1e-6:.3g} MPa, above the supply "
+                   f"p_s = {p_s * 1e-6:.3g} MPa)")  # fmt: skip
+    if off:
+        why.append(f"K_p = {res.K_p * 1e-6:.3g} MPa/V, {ratio:.3g} times the valve's slope "
+                   f"{slope * 1e-6:.3g} MPa/V")  # fmt: skip
+    hint = (
+        f"{guess[0]}? give --unit p={guess[0]} (K_p would be "
+        f"{res.K_p * guess[1] / unit_factor_of(unit) * 1e-6:.3g} MPa/V)"
+        if guess is not None
+        else "check its unit and give it with --unit p=UNIT"
+    )
+    return [
+        f"the output column {col} has no unit and was read in {unit}: "
+        + " and ".join(why)
+        + f"; {hint}"
+    ]
+
+
+def unit_factor_of(unit: str) -> float:
+    """Factor from a pressure unit of :mod:`epid.logs` to Pa."""
+    from epid.logs.roles import unit_factor
+
+    return unit_factor(unit)
 
 
 def _time_unit_check(data: Any, res: Any, pressure: bool) -> list[str]:

@@ -385,3 +385,29 @@ def test_implausible_lines(gain, offset, p_top, p_s, expect):
     assert len(reasons) == len(expect)
     for r, e in zip(reasons, expect, strict=True):
         assert e in r
+
+
+def test_a_pressure_unit_that_contradicts_the_header_warns(tmp_path):
+    # issue 21, point 4d: --pressure-unit bar on a p_ref [MPa] header was taken silently
+    # (a gain 10 times too small). The option is used (it is the later word: a header may
+    # be wrong) and a warning names both units; the same unit as the header says nothing.
+    import json
+
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+
+    p = np.linspace(0.1, 0.6, 12)  # MPa; the line of Eq. 9: u = (p + 0.273) / 0.248
+    f = tmp_path / "cal.csv"
+    f.write_text("p_ref [MPa],u_p [V]\n" + "".join(
+        f"{a:.4f},{(a + 0.273) / 0.248:.6f}\n" for a in p))  # fmt: skip
+    runner = CliRunner()
+    r = runner.invoke(app, ["calibrate", str(f), "--pressure-unit", "bar", "--json"])
+    assert r.exit_code == 0, r.output
+    assert "says MPa in its header, but bar was given" in r.stderr
+    assert "if the header is right, drop that unit" in r.stderr
+    assert abs(json.loads(r.stdout)["gain"] - 0.0248e6) < 5  # read in bar: 0.1 x 0.248 MPa/V
+    for args in ([], ["--pressure-unit", "MPa"]):
+        r = runner.invoke(app, ["calibrate", str(f), *args, "--json"])
+        assert r.exit_code == 0 and "header" not in r.stderr, r.stderr
+        assert abs(json.loads(r.stdout)["gain"] - 0.248e6) < 50

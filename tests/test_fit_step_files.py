@@ -10,6 +10,7 @@ form in tests/test_step.py) plus white noise of 2 kPa (1 % of a 0.22 MPa step).
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -478,3 +479,80 @@ def test_the_fit_step_path_imports_neither_pandas_nor_scipy(tmp_path):
     r = subprocess.run([sys.executable, "-c", code, str(f)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout[-500:]
+
+
+# ------------------------------------------ issue 21, point 4: files from other labs
+
+
+def test_21_4a_a_repeat_in_the_first_two_rows_fits_like_one_mid_log(tmp_path):
+    # heater-kit style, the logger started at the step: the first two rows share t = 0,
+    # the command before the step and after it; the next step (at 3 s) is written the same
+    # way. It used to be "no step in the command column"; the first row is now the
+    # command before the log (as --u-before 1.5 says), the mid-log pair one sample.
+    t = np.arange(0, 6.0, 0.01)
+    u = np.where(t < 3.0 - 1e-9, 2.5, 2.0)
+    p = noisy(step_model(t, u, T, K, TH, Y0, u_rest=1.5))
+    rows = ["t,u,p [Pa]", f"0.00,1.5,{Y0:.1f}"]
+    for i in range(t.size):
+        if i and u[i] != u[i - 1]:
+            rows.append(f"{t[i]:.2f},{u[i - 1]:g},{p[i]:.1f}")
+        rows.append(f"{t[i]:.2f},{u[i]:g},{p[i]:.1f}")
+    f = tmp_path / "starts_repeated.csv"
+    f.write_text("\n".join(rows) + "\n")
+    d, err = fit_json(f)
+    assert "2 time stamp(s) repeat where the command changes" in err
+    assert "the first row's command is the one before the log" in err
+    assert d["u_rest"] == 1.5 and len(d["steps"]) == 2
+    assert_allclose([d["T_p"], d["K_p"]], [T, K], rtol=0.02)
+    assert abs(d["dead_time"] - TH) < 0.01
+    # the same as giving the command before with --u-before on the log without that row
+    g = tmp_path / "starts.csv"
+    g.write_text("\n".join(rows[:1] + rows[2:]) + "\n")
+    e, _ = fit_json(g, "--u-before", "1.5")
+    # the first row's output is averaged into the first sample: the same fit to 1e-3
+    assert_allclose([d["T_p"], d["K_p"]], [e["T_p"], e["K_p"]], rtol=1e-3)
+
+
+def _bar_log(tmp_path, name="bar.csv"):
+    # a lab that logs the pressure in bar under a bare header "pressure" (Delft's
+    # friction logs are in bar too), the command in V
+    t = np.arange(0, 6.0, 0.01)
+    u = staircase(t, (1.5, 2.5, 2.0), 2.0, t0=1.0)
+    # Pa: from 0.15 MPa at rest (u = 1.5 V) up to 0.15 + 0.22 = 0.37 MPa = 3.7 bar
+    p = noisy(step_model(t, u, T, K, TH, 0.15e6))
+    return write_csv(tmp_path / name, ["time", "command", "pressure"], [t, u, p / 1e5])
+
+
+def test_21_4b_bar_in_a_column_without_a_unit_warns_and_names_it(tmp_path):
+    f = _bar_log(tmp_path)
+    d, err = fit_json(f)
+    # read in MPa (the default): K_p = 2.2 MPa/V, 10 times the valve's slope 0.22 MPa/V
+    assert_allclose(d["K_p"], 10 * K, rtol=0.02)
+    assert "the output column pressure has no unit and was read in MPa" in err
+    assert "values up to 3.7" in err and "above the supply p_s = 0.52 MPa" in err
+    assert re.search(r"K_p = 2.2 MPa/V, (9\.9\d|10\.0) times the valve's slope 0.22", err)
+    assert "bar? give --unit p=bar (K_p would be 0.22 MPa/V)" in err
+    d, err = fit_json(f, "--unit", "p=bar")
+    assert_allclose(d["K_p"], K, rtol=0.02)
+    assert "has no unit" not in err
+    # the same column in MPa (the default's right) draws no warning
+    g = tmp_path / "mpa.csv"
+    g.write_text("\n".join(
+        [ln if i == 0 else ",".join([*ln.split(",")[:2], f"{float(ln.split(',')[2]) / 10:.6g}"])
+         for i, ln in enumerate(f.read_text().splitlines())]) + "\n")  # fmt: skip
+    d, err = fit_json(g)
+    assert_allclose(d["K_p"], K, rtol=0.02)
+    assert "has no unit" not in err
+
+
+def test_21_4c_an_unknown_unit_is_refused_with_the_known_ones(tmp_path):
+    f = _bar_log(tmp_path)
+    for args in (["--unit", "p=bars"], ["--output-unit", "bars"], ["--unit", "u=volt5"]):
+        r = runner.invoke(app, ["fit-step", str(f), *args])
+        assert r.exit_code == 2, (args, r.output)
+        assert "unknown unit" in r.stderr and "known units:" in r.stderr, r.stderr
+    r = runner.invoke(app, ["fit-step", str(f), "--unit", "p=bars"])
+    assert "V, Pa, kPa, MPa, bar, mbar, psi, raw" in r.stderr
+    # raw stays the way to fit a column in a unit epid does not know
+    r = runner.invoke(app, ["fit-step", str(f), "--unit", "p=raw", "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["units"]["K_p"] == "raw/V"

@@ -130,7 +130,7 @@ def fit_step(
     from epid.workflow import fit_step_file, plot_fit_step, step_source, step_updates
 
     run = fit_step_file(
-        ctx.log, ctx.project, **ctx.columns(free_units=("u", "p")),
+        ctx.log, ctx.project, **ctx.columns(),
         dead_time=not no_dead_time, require_pressure=ctx.save, u_before=u_before, y0=y0,
         sample_time=sample_time, t_from=t_from, t_to=t_to, per_step=per_step,
         sensor_range=sensor_range,

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from epid.errors import DataError
+from epid.errors import DataError, EpidWarning
 from epid.logs import roles as R
 from epid.logs.table import Table
 
@@ -104,21 +105,38 @@ def column_unit(
 ) -> tuple[str, str, bool]:
     """(canonical unit, the unit to show, assumed) of column ``k`` read as ``role``.
 
-    ``free``: a unit outside the role's kind is read as raw, shown as written.
+    ``free``: a unit outside the role's kind *in the header* (``Q1 [%]``, ``T [degF]``) is
+    read as raw, shown as written. A unit *given* (``override``: an option, the project's
+    ``[columns]``) must be one of the kind's (:data:`epid.logs.roles.UNITS`): a typo
+    (``bars``) is refused rather than read as raw, which would change the fit; ``raw``
+    stands for any other. A given unit that contradicts the header's (``--pressure-unit
+    bar`` on ``p_ref [MPa]``) is used, with an :class:`~epid.errors.EpidWarning` naming
+    both (the header may be wrong; the option is the later word); not when the header's
+    name is another role's (a column mapped to this role on purpose).
     """
     spec = R.ROLES[role]
     allowed = R.UNITS[spec.kind]
+    base, text = R.split_header(table.names[k]) if table.has_header else ("", None)
     if override is not None:
         unit = R.canonical_unit(str(override))
         if unit is None or unit not in allowed:
-            if free and str(override).strip():
-                return "raw", str(override).strip(), False
             raise DataError(
                 f"{table.path}: unknown unit '{override}' for role '{role}' "
-                f"({spec.what}); known units: {R.known_units(spec.kind)}"
+                f"({spec.what}); known units: {R.known_units(spec.kind)} (raw for any other)"
+            )
+        said = R.canonical_unit(text) if text else None
+        # a header that names another role (u_p [V] taken as p_ref: the columns swapped
+        # on purpose) describes that role's quantity, not this one's
+        other = base in R.all_names() and base not in spec.names + spec.fallback
+        if said in allowed and said != unit and unit != "raw" and not other:
+            warnings.warn(
+                f"{table.path}: {table.quoted(k)} (role '{role}') says {said} in its header, "
+                f"but {unit} was given (an option or the project's [columns]): read in "
+                f"{unit}; if the header is right, drop that unit",
+                EpidWarning,
+                stacklevel=4,
             )
         return unit, unit, False
-    base, text = R.split_header(table.names[k]) if table.has_header else ("", None)
     if text is None or not text.strip():
         if spec.kind == "pressure" and base in R.voltage_names():
             return "V", "V", True

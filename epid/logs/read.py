@@ -57,6 +57,11 @@ class Log:
     read_units : dict[str, str]
         Role -> the canonical unit the column was read in (``"ms"``, ``"bar"``, ``"V"``),
         for converting a value given in the column's unit (:func:`convert`).
+    before : dict[str, float]
+        Role (of ``repeats``) -> its value, converted like the column, in the first row
+        when the first two rows share their time stamp and that role changes between
+        them: the command before a log that starts at its step (fit-step takes it as
+        ``--u-before``).
     """
 
     path: Path
@@ -68,6 +73,7 @@ class Log:
     defaulted: tuple[str, ...] = ()
     t_origin: str | None = None
     read_units: dict[str, str] = field(default_factory=dict)
+    before: dict[str, float] = field(default_factory=dict)
 
     def __getitem__(self, role: str) -> np.ndarray:
         if role == "t":
@@ -315,8 +321,9 @@ def read_log(
     kept = _fill_missing(table, cols, raw)
     rows: range | np.ndarray = kept  # the table row of each sample (for line numbers)
 
+    before_raw: dict[str, float] = {}
     if "t" in cols and repeats:
-        rows = _merge_repeats(table, raw, rows, cols, [r for r in repeats if r in raw])
+        rows = _merge_repeats(table, raw, rows, cols, [r for r in repeats if r in raw], before_raw)
     if "t" not in cols:
         h = 1.0 if sample_time is None else float(sample_time)
         t = np.arange(len(rows), dtype=np.float64) * h
@@ -334,7 +341,13 @@ def read_log(
         data[role] = np.ascontiguousarray(vals, dtype=np.float64)
         out_units[role] = unit
         labels[role] = unit if unit != "raw" else spec[role][1]
+    before = {
+        r: float(convert(np.array([v]), r, unit_of[r], transducer, K_m)[0][0])
+        for r, v in before_raw.items()
+    }
     if t_range is not None:
+        if t_range[0] is not None and t_range[0] > t[0]:
+            before = {}  # the crop starts later: the first row is not the log's start
         t, data = _crop(path, t, data, t_range)
     n_min = max(int(min_rows), 1)
     if t.size < n_min:
@@ -356,6 +369,7 @@ def read_log(
         defaulted=tuple(r for r, s in spec.items() if s[2]),
         t_origin=t_origin,
         read_units=dict(unit_of),
+        before=before,
     )
 
 
@@ -371,8 +385,14 @@ def _crop(path, t, data, t_range):
     return t[a:b], {r: v[a:b] for r, v in data.items()}
 
 
-def _merge_repeats(table, raw, rows, cols, by) -> range | np.ndarray:
-    """Rows at a repeated time where a role of ``by`` changes become the later row."""
+def _merge_repeats(table, raw, rows, cols, by, before) -> range | np.ndarray:
+    """Rows at a repeated time where a role of ``by`` changes become the later row.
+
+    A repeat in the first two rows has no sample before it that holds the old command
+    (mid-log the previous sample does): the first row's values of ``by`` go into
+    ``before`` (the log starts at its step from there), so it fits as a mid-log repeat
+    does instead of leaving a log without a step.
+    """
     t = raw["t"]
     dup = np.flatnonzero(t[1:] == t[:-1])
     if dup.size == 0 or not by:
@@ -383,6 +403,8 @@ def _merge_repeats(table, raw, rows, cols, by) -> range | np.ndarray:
     merge = dup[changed]
     if merge.size == 0:
         return rows
+    if merge[0] == 0:
+        before.update({r: float(raw[r][0]) for r in by})
     for r, v in raw.items():
         if r not in by and r != "t":
             v[merge + 1] = 0.5 * (v[merge] + v[merge + 1])
@@ -392,7 +414,8 @@ def _merge_repeats(table, raw, rows, cols, by) -> range | np.ndarray:
     warnings.warn(
         f"{table.path}: {merge.size} time stamp(s) repeat where the command changes (line "
         f"{', '.join(map(str, lines))}{', ...' if merge.size > 8 else ''}): each pair is one "
-        "sample, with the new command from that time on",
+        "sample, with the new command from that time on"
+        + (" (the first row's command is the one before the log)" if merge[0] == 0 else ""),
         EpidWarning,
         stacklevel=3,
     )
