@@ -10,7 +10,9 @@ left of ``<-`` the values the command wrote into the section, right of it the pr
 values it read. A record is *stale* when a value it read has changed since; the values it
 wrote are then identified from stale inputs (``epid params --check`` lists them). A value
 that no longer equals what the record says it wrote was changed afterwards (by hand or by
-another command): the record no longer speaks for it.
+another command): the record no longer speaks for it. "Changed" means by more than
+:data:`STALE_REL` (1 %) of the value read: a value identified again within its own
+uncertainty invalidates nothing.
 
 What a workflow function read is found by :func:`reading`, a view of the project that notes
 every ``section.key`` looked up; :func:`records_reads` puts it into ``run.info["read"]``.
@@ -55,6 +57,16 @@ __all__ = [
 GAINS = ("K_R", "T_1", "T_D")
 RATIOS = ("D2", "D3", "D4")
 _REL = 1e-9  # values equal to this relative tolerance are the same (repr round trip is exact)
+
+#: An input a record read has *moved* (and what was computed from it is stale) only when it
+#: differs from the value read by more than this fraction of it. Why 1 %: a value identified
+#: again from a log of the same rig comes back within its own 95 % interval, which on the
+#: shipped logs is 0.02 % (K_p) to 1.7 % (delta) wide each way (T_p 0.7 %, k_f 0.4 %, v_s
+#: 0.4 %); the README's sequence moves k_f by 0.02 %, T_p by 0.09 %, K_p by 0.02 %, which
+#: changes nothing computed from them beyond their own uncertainty. The project does not
+#: keep the intervals, so this one tolerance stands for them; a value moved from exactly 0
+#: has always moved.
+STALE_REL = 0.01
 
 
 # ------------------------------------------------------------------------- what was read
@@ -195,6 +207,11 @@ def _same(a: float, b: float) -> bool:
     return a == b or math.isclose(a, b, rel_tol=_REL, abs_tol=0.0)
 
 
+def _moved(was: float, now: float) -> bool:
+    """An input changed by more than :data:`STALE_REL` of its value."""
+    return not (was == now or math.isclose(was, now, rel_tol=STALE_REL, abs_tol=0.0))
+
+
 def with_records(
     project: Project,
     updates: Mapping[str, Mapping[str, float]],
@@ -239,8 +256,15 @@ class Stale:
         what = "; ".join(c.text() for c in self.changes)
         return (
             f"{keys}: identified by epid {self.command} from values that changed since "
-            f"({what}); run epid {self.command} --save again"
+            f"({what}); run epid {self.refresh} again"
         )
+
+    @property
+    def refresh(self) -> str:
+        """The command line that identifies the values again (``--loaded`` for a loaded
+        section: ``breakaway --loaded --save``)."""
+        loaded = " --loaded" if self.section.endswith(".loaded") else ""
+        return f"{self.command}{loaded} --save"
 
 
 def _changes(project: Project, inputs: Mapping[str, float]) -> tuple[Change, ...]:
@@ -250,7 +274,7 @@ def _changes(project: Project, inputs: Mapping[str, float]) -> tuple[Change, ...
             now = project.value(name)
         except (KeyError, AttributeError):
             continue
-        if not _same(was, now):
+        if _moved(was, now):
             out.append(Change(name, was, now))
     return tuple(out)
 

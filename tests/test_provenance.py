@@ -99,8 +99,10 @@ def test_the_chain_keeping_the_gains_of_another_plant_warns_with_the_changed_val
     notes = {s["name"]: s["note"] for s in d["stages"]}
     for stage, section in (("tune", "unloaded"), ("tune --loaded", "loaded")):
         # plant.A: BORE_25 against Table 1's 15 mm bore (176.7 mm^2)
+        # (other values may follow; the step's T_p under run, 0.09 % off the paper's
+        # 0.15 s, is within the 1 % staleness tolerance and is not one of them)
         said = (f"--keep-gains: using the paper's gains of [controller.{section}], tuned for "
-                "other values (plant.A 176.7 mm^2 -> 490.9 mm^2; ")  # fmt: skip
+                "other values (plant.A 176.7 mm^2 -> 490.9 mm^2")  # fmt: skip
         assert said in notes[stage]
         assert f"epid: warning: {said}" in r.stderr
     # the gains kept are the paper's (Table 2), not retuned for the bore (K_R ~ 1/A: 3.76)
@@ -407,3 +409,77 @@ def test_init_writes_the_papers_values(tmp_path, monkeypatch):
     assert check_gains(p, False).status == "tuned"
     q = p.updated("plant", {"A": 4.909e-4}, source="t")
     assert check_gains(q, False).stale and math.isfinite(q.plant.A)
+
+
+# ------------------------------------------- staleness with a tolerance (issue 21, point 5)
+
+README_SEQUENCE = [
+    ["calibrate", "calibration.csv"],
+    ["hysteresis", "sweep.csv", "--valve", "A"],
+    ["fit-step", "step.csv"],
+    ["breakaway", "ramp.csv"],
+    ["breakaway", "ramp_loaded.csv", "--loaded"],
+    ["friction", "friction.csv"],
+]
+
+
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory) -> str:
+    """The project text after the README's "Identify" sequence on the shipped logs."""
+    d = tmp_path_factory.mktemp("sequence")
+    f = d / "epid.toml"
+    r = runner.invoke(app, ["params", "--init", "--project", str(f)])
+    assert r.exit_code == 0, r.output
+    for cmd, log, *extra in README_SEQUENCE:
+        r = runner.invoke(app, [cmd, str(DATA / log), *extra, "--save", "--project", str(f)])
+        assert r.exit_code == 0, (cmd, r.output)
+    return f.read_text()
+
+
+def _check(tmp_path: Path, text: str):
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    return runner.invoke(app, ["params", "--check", "--project", str(f)])
+
+
+def test_the_readme_sequence_leaves_nothing_stale(tmp_path, identified):
+    # it moved k_f by 0.02 % (65 -> 64.988 N s/m, friction), T_p by 0.09 % and K_p by
+    # 0.02 % (fit-step): within their own 95 % intervals (0.4 %, 0.7 %, 0.02 % each way)
+    # and the 1 % tolerance; that invalidated breakaway and the gains (6 entries, the
+    # gains twice)
+    r = _check(tmp_path, identified)
+    assert r.exit_code == 0, r.output
+    assert "no stale values" in r.stdout
+
+
+@pytest.mark.parametrize("factor,stale", [(1.005, False), (1.02, True), (0.98, True)])
+def test_an_input_is_stale_only_beyond_the_tolerance_and_listed_once(
+    tmp_path, identified, factor, stale
+):
+    import re
+
+    k_f = float(re.search(r"(?m)^k_f = ([0-9.e+-]+)", identified).group(1))
+    text = re.sub(r"(?m)^k_f = [0-9.e+-]+", f"k_f = {k_f * factor!r}", identified)
+    r = _check(tmp_path, text)
+    assert r.exit_code == (1 if stale else 0), r.output
+    if not stale:
+        return
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("- ")]
+    # breakaway (both) read k_f, and so did the two tunings: four sections, each once
+    assert len(lines) == 4 and r.stdout.startswith("4 stale:")
+    for section, refresh in (("friction.unloaded", "epid breakaway --save again"),
+                             ("friction.loaded", "epid breakaway --loaded --save again"),
+                             ("[controller.unloaded]", "epid tune --save"),
+                             ("[controller.loaded]", "epid tune --loaded --save")):  # fmt: skip
+        mine = [ln for ln in lines if ln.startswith(f"- {section}")]
+        assert len(mine) == 1, (section, lines)
+        assert "plant.k_f" in mine[0] and mine[0].endswith(refresh), mine[0]
+
+
+def test_the_tolerance_is_relative_and_a_move_from_zero_counts():
+    from epid.provenance import STALE_REL, _moved
+
+    assert STALE_REL == 0.01
+    assert not _moved(65.0, 65.0 * (1 + 0.9 * STALE_REL))
+    assert _moved(65.0, 65.0 * (1 + 1.1 * STALE_REL)) and _moved(65.0, -65.0)
+    assert _moved(0.0, 1e-12) and not _moved(0.0, 0.0)

@@ -118,7 +118,9 @@ def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path
 def _check(proj, json_out: bool) -> None:  # noqa: ANN001 (a Project)
     from epid.provenance import check_gains, stale_values
 
-    stale = [s.text() for s in stale_values(proj)]
+    # the controller's records are the gains' check below (which also knows the paper's
+    # default gains and the --loaded of the command): one line per stale section
+    stale = [s.text() for s in stale_values(proj) if not s.section.startswith("controller.")]
     for loaded in (False, True):
         g = check_gains(proj, loaded)
         if g.stale:
