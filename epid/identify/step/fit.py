@@ -139,7 +139,7 @@ def fit_step(
     del d_u
     if not steps:
         raise DataError(
-            f"no step in the {names['u']} column (it varies by {np.ptp(u):.4g} at most); "
+            f"no step in the {names['u']} (it varies by {np.ptp(u):.4g} at most); "
             "record a log in which the command jumps at least once and is then held, or, "
             "if the log starts at the step, give the command before it with --u-before"
         )
