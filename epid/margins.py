@@ -59,6 +59,7 @@ import numpy as np
 __all__ = [
     "BREAK_POINT",
     "bode",
+    "bode_of",
     "LoopMargins",
     "Margins",
     "continuous_loop",
@@ -354,9 +355,15 @@ def bode(
     """Magnitude [dB] and phase [deg] of L at ``w`` [rad/s]; the phase is unwrapped and
     starts on the branch of its low-frequency asymptote (-90 deg per integrator)."""
     resp = frequency_response(num, den, w, T)
+    n = _integrators(np.asarray(num, float), np.asarray(den, float), T)
+    return bode_of(resp, n)
+
+
+def bode_of(resp: np.ndarray, integrators: int) -> tuple[np.ndarray, np.ndarray]:
+    """Magnitude [dB] and phase [deg] of the response ``resp``, the phase unwrapped and
+    started on the branch of -90 deg per integrator (the sampled loop of a tuning: 2)."""
     phase = np.degrees(np.unwrap(np.angle(resp)))
-    start = -90.0 * _integrators(np.asarray(num, float), np.asarray(den, float), T)
-    phase -= 360.0 * np.round((phase[0] - start) / 360.0)
+    phase -= 360.0 * np.round((phase[0] + 90.0 * integrators) / 360.0)
     return 20.0 * np.log10(np.abs(resp)), phase
 
 

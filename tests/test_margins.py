@@ -372,3 +372,20 @@ def test_tune_of_the_slow_design_prints_a_stable_sampled_loop(tmp_path):
     assert "unstable" not in r.output.lower(), r.output
     row = next(ln for ln in r.output.splitlines() if ln.startswith("largest |z|"))
     assert "stable (|z| - 1 = -1.3e-06)" in row
+
+
+def test_the_slow_designs_sampled_bode_is_the_continuous_one_at_low_frequency():
+    # the figure takes L by its parts too. Far below the Nyquist frequency (3142 rad/s) the
+    # sampled loop is the continuous one (the ZOH's half sample and the 10 ms dead time
+    # shift the phase by w (T/2 + theta) < 0.1 deg below 0.1 rad/s); its polynomial in z
+    # gave a magnitude slope of -5 dB/decade at the grid's low end instead of the
+    # continuous loop's -55 (its plant pole at k_f/m = 9e-8 rad/s and three integrators)
+    from epid.plots.tune import _bode_lines
+
+    lines = _bode_lines(_slow())
+    ws, mag, ph = lines["sampled"]
+    wc, magc, phc = lines["continuous"]
+    low = ws < 0.1
+    assert low.sum() > 100 and np.all(np.isfinite(mag)) and np.all(np.isfinite(ph))
+    assert_allclose(mag[low], np.interp(ws[low], wc, magc), atol=0.05)
+    assert_allclose(ph[low], np.interp(ws[low], wc, phc), atol=0.2)

@@ -23,7 +23,7 @@ _LOOPS = (("continuous", "C0"), ("sampled", "C1"))
 
 def _bode_lines(res: Any) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """(w, |L| dB, phase deg) of the continuous and the sampled loop."""
-    from epid.margins import bode, continuous_loop, sampled_open_loop
+    from epid.margins import bode, bode_of, continuous_loop, sampled_response
 
     lm, law = res.margins, res.law
     freqs = [
@@ -38,8 +38,10 @@ def _bode_lines(res: Any) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]
     w = np.geomspace(lo, hi, 1500)
     ws = w[w < nyq * (1 - 1e-6)]
     c = continuous_loop(res.plant, res.K_R, res.T_1, res.T_D, law.N)
-    s = sampled_open_loop(res.plant, law, lm.dead_time)
-    return {"continuous": (w, *bode(*c, w)), "sampled": (ws, *bode(*s, ws, law.T))}
+    # the sampled loop by its parts (as its margins): its polynomial in z loses its digits
+    # near z = 1 when T is short; two integrators (the plant's and the law's)
+    s = sampled_response(res.plant, law, lm.dead_time, ws)
+    return {"continuous": (w, *bode(*c, w)), "sampled": (ws, *bode_of(s, 2))}
 
 
 def _margin_label(m: Any) -> str:
