@@ -70,15 +70,16 @@ class InstructionLimit:
 
 def instruction_limit(law: str, project: Any = None) -> InstructionLimit:
     """The project's ``[target] instructions_max`` where set (non-zero), else the law's
-    default: its registry entry's ``instructions`` (:mod:`epid.laws.registry`: paper 150
-    and improved 250, their worst measured, 101 and 177 on the paper's drive, README, with
-    a margin of about 40 %; adaptive 300, issue 10)."""
+    goal for ``bench/bench_instructions.py``: its registry entry's ``instructions``
+    (:mod:`epid.laws.registry`: paper 150 and improved 250, their worst measured, 101 and
+    177 on the paper's drive, README, with a margin of about 40 %; adaptive 1000, issue 18).
+    A benchmark's limit: a user's check is the real-time one (:mod:`epid.codegen.realtime`)."""
     from epid.laws.registry import get
 
     target = getattr(project, "target", None)
     if target is not None and getattr(target, "instructions_max", 0) > 0:
         return InstructionLimit(int(target.instructions_max), "project [target] instructions_max")
-    return InstructionLimit(get(law).instructions, f"default of the {law} law")
+    return InstructionLimit(get(law).instructions, f"goal of the {law} law")
 
 
 @dataclass(frozen=True)
@@ -174,7 +175,7 @@ def parse_callgrind(text: str, source_name: str = "", spans: Any = ()) -> tuple[
     its self cost by function; lines of the file ending in ``source_name`` go to the
     function of ``spans`` that holds them (:func:`function_spans`), the rest to callgrind's
     function name. The costs add up to the total (a ToolError says otherwise)."""
-    from epid.codegen.check import ToolError
+    from epid.codegen.toolchain import ToolError
 
     total = None
     by: Counter = Counter()
@@ -211,7 +212,7 @@ def parse_callgrind(text: str, source_name: str = "", spans: Any = ()) -> tuple[
 
 def host_counts(work: Path, prefix: str, n_steps: int) -> Counts:
     """Every step call of ``cycles_main.c`` in ``work``, host gcc -O2, under callgrind."""
-    from epid.codegen.check import WARN, ToolError, run
+    from epid.codegen.toolchain import WARN, ToolError, run
 
     src = f"{prefix}_ctrl.c"
     warn = [w for w in WARN if w != "-Werror"]
@@ -246,7 +247,7 @@ def host_counts(work: Path, prefix: str, n_steps: int) -> Counts:
 
 
 def _symbols(elf: Path, work: Path) -> dict[str, tuple[int, int]]:
-    from epid.codegen.check import run
+    from epid.codegen.toolchain import run
 
     out = {}
     for line in run(["arm-none-eabi-nm", "-S", elf.name], work).splitlines():
@@ -259,7 +260,7 @@ def _symbols(elf: Path, work: Path) -> dict[str, tuple[int, int]]:
 def _qemu_trace(work: Path, elf: str, log: str) -> None:
     """Run ``elf`` on mps2-an386 with one instruction per block and the execution log
     (``-singlestep`` on qemu before 8.1, ``-accel tcg,one-insn-per-tb=on`` after)."""
-    from epid.codegen.check import ToolError, run
+    from epid.codegen.toolchain import ToolError, run
 
     base = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none",
             "-semihosting-config", "enable=on,target=native", "-kernel", elf,
@@ -272,7 +273,7 @@ def _qemu_trace(work: Path, elf: str, log: str) -> None:
 
 def target_counts(work: Path, prefix: str, n_steps: int) -> Counts:
     """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
-    from epid.codegen.check import ARM_ARCH, WARN, ToolError, run
+    from epid.codegen.toolchain import ARM_ARCH, WARN, ToolError, run
 
     run(["arm-none-eabi-gcc", *WARN, *ARM_ARCH, "-Os", "-ffp-contract=off", "-nostartfiles",
          "--specs=nosys.specs", "-T", "mps2_an386.ld", "-o", "cycles.elf", "startup_mps2.s",
