@@ -95,9 +95,13 @@ def test_to_dict_and_units():
     for key in ("gain", "offset", "r2", "max_error_fs_percent"):
         assert key in d
     assert units["gain"] == "Pa/V" and units["offset"] == "Pa"
-    flat = [k for k, v in d.items() if not isinstance(v, dict)]
+    # every numeric key has a unit; a list of objects (outliers) per object key; the
+    # verdict (plausible, problems) is not a number
+    flat = [k for k, v in d.items() if isinstance(v, float | int) and not isinstance(v, bool)]
     flat += [f"{k}.{s}" for k, v in d.items() if isinstance(v, dict) for s in v]
+    flat += ["outliers.row", "outliers.u_p", "outliers.p_ref", "outliers.deviation_fs_percent"]
     assert set(flat) == set(units)
+    assert d["outliers"] == [] and d["plausible"] is True and d["problems"] == []
 
 
 @pytest.mark.parametrize(
@@ -385,3 +389,114 @@ def test_implausible_lines(gain, offset, p_top, p_s, expect):
     assert len(reasons) == len(expect)
     for r, e in zip(reasons, expect, strict=True):
         assert e in r
+
+
+# ------------------------------------------------- outliers and plausibility (issue 23)
+
+# the shipped calibration's line, fitted today by least squares on all 21 points
+SHIPPED_GAIN, SHIPPED_OFFSET = 248024.78575670806, -273036.0238085026
+
+
+def _shipped() -> tuple[np.ndarray, np.ndarray]:
+    d = np.loadtxt(DATA / "calibration.csv", delimiter=",", skiprows=1)
+    return d[:, 1], d[:, 0] * 1e6  # u_p [V], p_ref [Pa]
+
+
+def test_clean_shipped_calibration_is_unchanged_and_plausible():
+    # the numbers before the robust check (least squares on every point), to rounding
+    u, p = _shipped()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cal = fit_calibration(u, p)
+    assert_allclose([cal.gain, cal.offset], [SHIPPED_GAIN, SHIPPED_OFFSET], rtol=1e-12)
+    assert cal.outliers == () and cal.problems == () and cal.plausible
+    assert cal.n_points == 21
+
+
+@pytest.mark.parametrize("row", range(21))
+def test_a_0V_dropout_at_any_row_is_named_and_left_out(row):
+    """Issue 23: one 0 V dropout at 0.5 MPa (row 11) gave gain +72 %, R^2 0.25 and a
+    deviation of 215 % without a word. The threshold (5 % of the span) was chosen on these
+    21 cases; it is validated on the noisy, Norris and 10 %-off cases below."""
+    u, p = _shipped()
+    u[row] = 0.0
+    with pytest.warns(EpidWarning, match=rf"left out of the fit: data row {row + 1} \(u_p = 0 V"):
+        cal = fit_calibration(u, p, name="cal.csv")
+    # the other 20 points are the clean line to its standard error (0.02 %)
+    assert_allclose(cal.gain, SHIPPED_GAIN, rtol=5e-4)
+    assert_allclose(cal.offset, SHIPPED_OFFSET, rtol=5e-4)
+    assert [o.row for o in cal.outliers] == [row + 1] and cal.n_points == 20
+    assert cal.outliers[0].u_p == 0.0 and cal.outliers[0].p_ref == p[row]
+    assert not cal.plausible and f"data row {row + 1}" in cal.problems[0]
+    assert cal.r2 > 0.9999
+
+
+def test_noisy_calibrations_are_not_flagged():
+    # validation: 200 calibrations of Eq. 9 with 2 mV (0.5 kPa) noise: none has an outlier
+    # or a problem (a false alarm would need a 50 sigma point)
+    rng = np.random.default_rng(23)
+    for _ in range(200):
+        cal = fit_calibration(volts(P_LEVELS) + rng.normal(0.0, 2e-3, P_LEVELS.size), P_LEVELS)
+        assert cal.plausible and cal.outliers == ()
+
+
+def test_nist_norris_calibration_is_not_flagged():
+    # validation: the certified NIST Norris line (36 points, tests/test_real_logs.py) has no
+    # point 5 % of its span off, so it is fitted on every point, plausible
+    f = Path(__file__).resolve().parent / "data" / "real" / "nist_norris_ozone_calibration.txt"
+    args = ["calibrate", str(f), "--pressure-col", "x", "--voltage-col", "y"]
+    r = runner.invoke(app, [*args, "--pressure-unit", "Pa", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["n_points"] == 36 and d["outliers"] == [] and d["plausible"] is True
+
+
+@pytest.mark.parametrize("k", range(0, 21, 2))
+def test_a_point_10_percent_off_is_flagged_at_any_level(k):
+    # validation: Eq. 9 exact but point k reads 10 % of the span (50 kPa) high
+    u = volts(P_LEVELS)
+    u[k] += 0.05e6 / GAIN
+    with pytest.warns(EpidWarning, match=f"data row {k + 1} "):
+        cal = fit_calibration(u, P_LEVELS)
+    assert_allclose(cal.gain, GAIN, rtol=1e-9)
+    assert_allclose(cal.outliers[0].deviation_fs_percent, 10.0, rtol=1e-6)
+
+
+def test_scatter_everywhere_is_implausible_not_outliers():
+    # noise of 0.1 V (25 kPa, 5 % of the span) on every point: no single bad point to drop
+    # (at most a quarter), but R^2 and the deviation are beyond their thresholds
+    rng = np.random.default_rng(5)
+    u = volts(P_LEVELS) + rng.normal(0.0, 0.1, P_LEVELS.size)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        cal = fit_calibration(u, P_LEVELS, name="cal.csv")
+    assert not cal.plausible
+    assert any("scatter about the line" in str(x.message) for x in w)
+    assert cal.max_error_fs_percent > 5.0 or cal.r2 < 0.99
+
+
+def test_cli_dropout_refuses_save_without_force(tmp_path):
+    # issue 23: the dropout used to be saved (gain 0.426 MPa/V); now --save refuses it in
+    # one line naming the row and --force, and --force saves the line without the dropout
+    lines = (DATA / "calibration.csv").read_text().splitlines()
+    lines[11] = "0.5000,0.000000"  # data row 11: 0.5 MPa, a 0 V dropout
+    log = tmp_path / "dropout.csv"
+    log.write_text("\n".join(lines) + "\n")
+    proj = tmp_path / "rig.toml"
+    proj.write_text("")
+    args = ["calibrate", str(log), "--project", str(proj), "--save"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 1, r.output
+    err = [x for x in r.output.splitlines() if x.startswith("epid: error:")]
+    assert len(err) == 1 and "not saved, the calibration is implausible" in err[0]
+    assert "data row 11 (u_p = 0 V at p_ref = 0.5 MPa" in err[0] and "--force" in err[0]
+    assert proj.read_text() == ""
+    r = runner.invoke(app, [*args, "--force"])
+    assert r.exit_code == 0, r.output
+    assert "outlier, row 11 (left out)" in r.output and "implausible" in r.output
+    assert_allclose(load_project(proj).transducer.gain, SHIPPED_GAIN, rtol=5e-4)
+    # JSON names the outlier in SI
+    r = runner.invoke(app, ["calibrate", str(log), "--json"])
+    d = json.loads(r.stdout)
+    assert d["outliers"][0]["row"] == 11 and d["outliers"][0]["p_ref"] == 0.5e6
+    assert d["plausible"] is False and d["units"]["outliers.p_ref"] == "Pa"

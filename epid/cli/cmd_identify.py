@@ -16,7 +16,7 @@ import typer
 from epid.cli.bounds import bounded
 from epid.cli.identification import Fit, Outcome, identification
 from epid.cli.render import CI_HIGH, CI_LOW, STD_ERROR, print_cells, print_table
-from epid.errors import UsageError
+from epid.errors import DataError, UsageError
 
 if TYPE_CHECKING:
     from epid.params import Project
@@ -250,7 +250,10 @@ def calibrate(ctx: Fit) -> Outcome:
     The reference is taken as exact and the voltage as noisy (classical calibration).
     Prints gain and offset with 95 % intervals, R^2 and the largest deviation in % of the
     full scale (the span of the reference pressures); --save writes [transducer], which
-    every later command uses to turn transducer voltages into pressures.
+    every later command uses to turn transducer voltages into pressures. A point more than
+    5 % of the span off a robust line is an outlier (named by row, left out of the fit);
+    an outlier, R^2 under 0.99 or a point used more than 5 % off make the calibration
+    implausible, and --save then refuses it unless --force.
 
     Example: epid calibrate data/calibration.csv --save
     """
@@ -264,6 +267,11 @@ def calibrate(ctx: Fit) -> Outcome:
         )
     run = calibrate_file(ctx.log, ctx.project, **ctx.columns("u_p", "p_ref"))
     cal = run.result
+    if ctx.save and not ctx.force and cal.problems:
+        raise DataError(
+            f"{ctx.log}: not saved, the calibration is implausible: {'; '.join(cal.problems)}; "
+            "re-record the calibration, or give --force to save this line"
+        )
 
     def plot(path):  # noqa: ANN001, ANN202
         from epid.plots.identify import plot_calibration
@@ -293,6 +301,10 @@ def _render_calibrate(run: Run, project: Project) -> None:
             ("full scale", cal.full_scale, "Pa"),
             ("rms residual", cal.rms_error, "Pa"),
             ("points used", cal.n_points, "1"),
+            *[
+                (f"outlier, row {o.row} (left out)", o.deviation_fs_percent, "%")
+                for o in cal.outliers
+            ],
         ],
         header=("quantity", "value", "unit", CI_LOW, CI_HIGH),
         title=f"transducer line from {run.log} (Eq. 9)",
@@ -304,6 +316,13 @@ def _render_calibrate(run: Run, project: Project) -> None:
         f"p [MPa] = {cal.gain * 1e-6:.4g} u_p [V] {sign} {abs(cal.offset) * 1e-6:.4g}"
         + ("   (the paper: p = 0.248 u_p - 0.273)" if is_paper_project(project) else "")
     )
+    from epid.identify.calibration import MAX_DEV_FS, R2_MIN
+
+    limits = f"R^2 >= {R2_MIN:g}, every point within {MAX_DEV_FS:g} % of the full scale"
+    if cal.plausible:
+        typer.echo(f"plausible: {limits}")
+    else:
+        typer.echo(f"implausible ({limits}): " + "; ".join(cal.problems))
 
 
 # -------------------------------------------------------------------------- hysteresis

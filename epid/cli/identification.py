@@ -56,7 +56,8 @@ Updates = dict[str, dict[str, float]]
 # costs 1-2 ms each there (``epid --help``), a NamedTuple a tenth of that.
 class Fit(NamedTuple):
     """What the shared path hands an identification body: the log, the project, the
-    column options as given, and the output flags (``save``: --save was given)."""
+    column options as given, and the output flags (``save``: --save was given; ``force``:
+    --force was given, which a body may take as leave to save a result it doubts)."""
 
     log: Path
     project: Project
@@ -66,6 +67,7 @@ class Fit(NamedTuple):
     column_options: dict[str, str | None]
     col: list[str] | None = None
     unit: list[str] | None = None
+    force: bool = False
 
     def columns(
         self, input_role: str = "u", output_role: str = "p", free_units: Sequence[str] = ()
@@ -205,7 +207,7 @@ def _run(
     check_plot(plot, force)
     if save:
         check_save(path)
-    ctx = Fit(log, proj, path, save, json_out, column_options, col, unit)
+    ctx = Fit(log, proj, path, save, json_out, column_options, col, unit, force)
     out = body(ctx, **own)
     if out.run is not None:
         report_reads(proj, out.run, out.writes)

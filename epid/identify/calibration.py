@@ -20,6 +20,32 @@ clipped points are left out of the fit; a narrow band of reference pressures (sp
 20 % of the largest) and an implausible line (:func:`implausible`: falling, positive at
 0 V, or reference pressures beyond the rig's supply: swapped columns?) are warned about,
 with the options that swap the columns.
+
+Outliers and plausibility
+-------------------------
+One bad point (a 0 V dropout, a reading taken before the pressure settled, a typo) pulls
+the least-squares line far off: a dropout at 0.5 MPa among the 21 points of
+``data/calibration.csv`` moved the gain by 72 % (R^2 0.25). So the points are first
+checked against a robust line, the Theil-Sen line of ``u_p`` on ``p_ref`` (the median of
+the slopes of all pairs; it tolerates up to 29 % bad points): a point further from it
+than :data:`OUTLIER_FS` (5 %) of the reference span is an outlier, reported with its data
+row and values (an :class:`~epid.errors.EpidWarning`) and left out of the least-squares
+fit, as long as the outliers are a minority (at most a quarter of the points) and 3 points
+on 2 levels remain. Without outliers the fit is exactly the least-squares fit above.
+
+The calibration is then judged (:attr:`Calibration.problems`, empty when plausible): an
+outlier, an R^2 of the points used under :data:`R2_MIN` (0.99), or a point of those used
+further than :data:`MAX_DEV_FS` (5 %) of the span from the line. ``epid calibrate --save``
+refuses an implausible calibration unless ``--force``. The thresholds: the shipped
+calibration deviates by 0.04 % of the span at most (rms 0.025 %); single unaveraged samples
+of the paper's transducers scatter by about 2.8 kPa (sigma at rest in ``data/ramp.csv``),
+0.6 % of a 0.5 MPa span, so a point 5 % off is 9 sigma of even an unaveraged reading,
+and R^2 < 0.99 means an rms scatter of about 3 % of the span (1 - R^2 ~ sigma^2 / var(p),
+var(p) = 0.11 span^2 for levels spread evenly): both fail only at scatter 100 times the
+shipped calibration's. They were chosen on ``data/calibration.csv`` with a dropout at
+each of its 21 rows and validated on other data: 400 simulated calibrations with 2 mV
+noise (none flagged), the NIST Norris calibration (certified line, none flagged) and a
+point 10 % off at every level of Eq. 9 (all flagged).
 """
 
 from __future__ import annotations
@@ -32,6 +58,35 @@ import numpy as np
 from epid.errors import DataError, EpidWarning, FitError
 
 MIN_POINTS = 3
+OUTLIER_FS = 5.0  # %, a point further than this from the robust line is an outlier
+MAX_DEV_FS = 5.0  # %, the largest deviation of the points used that is still plausible
+R2_MIN = 0.99  # the smallest plausible R^2 of the points used
+
+
+@dataclass(frozen=True)
+class Outlier:
+    """A calibration point left out of the fit: its data row (1-based, as read), its
+    voltage [V] and reference pressure [Pa], and its distance from the robust line in %
+    of the reference span."""
+
+    row: int
+    u_p: float
+    p_ref: float
+    deviation_fs_percent: float
+
+    def to_dict(self) -> dict:
+        return {
+            "row": self.row,
+            "u_p": self.u_p,
+            "p_ref": self.p_ref,
+            "deviation_fs_percent": self.deviation_fs_percent,
+        }
+
+    def describe(self) -> str:
+        return (
+            f"data row {self.row} (u_p = {self.u_p:.4g} V at p_ref = {self.p_ref / 1e6:.4g} MPa, "
+            f"{self.deviation_fs_percent:.3g} % of the span off the line)"
+        )
 
 
 @dataclass(frozen=True)
@@ -52,6 +107,8 @@ class Calibration:
     u_p, p_ref : ndarray, V / Pa    the points used in the fit
     n_points : int                  number of points used
     n_clipped : int                 points left out because the transducer was clipped
+    outliers : tuple of Outlier     points left out as outliers (module docstring)
+    problems : tuple of str         why the calibration is implausible (empty: plausible)
     """
 
     gain: float
@@ -69,6 +126,13 @@ class Calibration:
     p_ref: np.ndarray = field(repr=False)
     n_points: int = 0
     n_clipped: int = 0
+    outliers: tuple[Outlier, ...] = ()
+    problems: tuple[str, ...] = ()
+
+    @property
+    def plausible(self) -> bool:
+        """No outlier, R^2 and the largest deviation within their thresholds."""
+        return not self.problems
 
     def pressure(self, u_p: np.ndarray | float) -> np.ndarray | float:
         """The pressure [Pa] that this line gives for a transducer voltage [V]."""
@@ -87,6 +151,14 @@ class Calibration:
             "rms_error": self.rms_error,
             "n_points": self.n_points,
             "n_clipped": self.n_clipped,
+            "outliers": [o.to_dict() for o in self.outliers],
+            "plausible": self.plausible,
+            "problems": list(self.problems),
+            "thresholds": {
+                "r2_min": R2_MIN,
+                "max_error_fs_percent": MAX_DEV_FS,
+                "outlier_fs_percent": OUTLIER_FS,
+            },
         }
 
     def units(self) -> dict[str, str]:
@@ -104,6 +176,13 @@ class Calibration:
             "rms_error": "Pa",
             "n_points": "1",
             "n_clipped": "1",
+            "outliers.row": "1",
+            "outliers.u_p": "V",
+            "outliers.p_ref": "Pa",
+            "outliers.deviation_fs_percent": "%",
+            "thresholds.r2_min": "1",
+            "thresholds.max_error_fs_percent": "%",
+            "thresholds.outlier_fs_percent": "%",
         }
 
 
@@ -147,6 +226,39 @@ def _clipped(u: np.ndarray, p: np.ndarray) -> np.ndarray:
         if np.isfinite(a) and abs(a) * np.ptp(p[on]) > 10 * tol:
             mask |= on
     return mask
+
+
+def _robust_deviation(u: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+    """Each point's distance [Pa] from the Theil-Sen line of u on p, in pressure
+    (None when that line is flat or not finite)."""
+    i, j = np.triu_indices(u.size, 1)
+    dp = p[j] - p[i]
+    keep = dp != 0
+    if not keep.any():
+        return None
+    with np.errstate(all="ignore"):
+        a = float(np.median((u[j] - u[i])[keep] / dp[keep]))
+        b = float(np.median(u - a * p))
+        dev = p - (u - b) / a
+    if a == 0 or not np.isfinite(dev).all():
+        return None
+    return dev
+
+
+def _judge(r2: float, max_fs: float, outliers: tuple[Outlier, ...]) -> tuple[str, ...]:
+    """Why the calibration is implausible (module docstring, "Outliers and plausibility")."""
+    out = []
+    if outliers:
+        out.append(
+            f"{len(outliers)} outlier(s) left out: " + "; ".join(o.describe() for o in outliers)
+        )
+    if r2 < R2_MIN:
+        out.append(f"R^2 {r2:.4g} of the points used is under {R2_MIN:g}")
+    if max_fs > MAX_DEV_FS:
+        out.append(
+            f"a point used is {max_fs:.3g} % of the span off the line (more than {MAX_DEV_FS:g} %)"
+        )
+    return tuple(out)
 
 
 def implausible(
@@ -246,6 +358,7 @@ def fit_calibration(
             "transducer's supply and wiring, and that the voltage column is the right one"
         )
 
+    rows = np.arange(1, u.size + 1)  # the data row of each point, for messages
     clip = _clipped(u, p)
     n_clipped = int(clip.sum())
     if n_clipped:
@@ -258,13 +371,42 @@ def fit_calibration(
             EpidWarning,
             stacklevel=2,
         )
-        u, p = u[~clip], p[~clip]
+        u, p, rows = u[~clip], p[~clip], rows[~clip]
         if u.size < MIN_POINTS or np.unique(p).size < 2:
             raise DataError(
                 f"{name}: only {u.size} point(s) on {np.unique(p).size} pressure level(s) "
                 "remain below the saturated voltage; record 3 or more reference pressures "
                 "inside the transducer's range"
             )
+
+    # outliers against the robust line (module docstring), left out if a minority
+    outliers: tuple[Outlier, ...] = ()
+    dev = _robust_deviation(u, p)
+    if dev is not None:
+        far = np.abs(dev) > OUTLIER_FS / 100.0 * float(np.ptp(p))
+        n_far = int(far.sum())
+        rest = ~far
+        if (
+            0 < n_far <= u.size // 4
+            and rest.sum() >= MIN_POINTS
+            and np.unique(p[rest]).size >= 2
+            and np.ptp(u[rest]) > 0
+        ):
+            span = float(np.ptp(p))
+            outliers = tuple(
+                Outlier(int(rows[k]), float(u[k]), float(p[k]), 100.0 * abs(float(dev[k])) / span)
+                for k in np.flatnonzero(far)
+            )
+            shown = "; ".join(o.describe() for o in outliers[:5])
+            more = f" and {n_far - 5} more" if n_far > 5 else ""
+            warnings.warn(
+                f"{name}: {n_far} point(s) far off the line of the others, left out of the "
+                f"fit: {shown}{more}; a dropout or a reading before the pressure settled? "
+                "Check those rows and re-record them",
+                EpidWarning,
+                stacklevel=2,
+            )
+            u, p, rows = u[rest], p[rest], rows[rest]
 
     # classical calibration: u_p = a p_ref + b, then invert (module docstring)
     with np.errstate(all="ignore"):
@@ -312,6 +454,15 @@ def fit_calibration(
     for reason in implausible(gain, offset, p, p_supply):
         fix = f"columns swapped? try {swap_hint}" if swap_hint else "columns swapped?"
         warnings.warn(f"{name}: {reason}; {fix}", EpidWarning, stacklevel=2)
+    problems = _judge(r2, max_fs, outliers)
+    scatter = [x for x in problems if not x.startswith(f"{len(outliers)} outlier")]
+    if scatter:
+        warnings.warn(
+            f"{name}: the points scatter about the line: {'; '.join(scatter)}; check the "
+            "reference, that each reading settled, and the transducer",
+            EpidWarning,
+            stacklevel=2,
+        )
     return Calibration(
         gain=gain,
         offset=offset,
@@ -328,4 +479,6 @@ def fit_calibration(
         p_ref=p,
         n_points=int(u.size),
         n_clipped=n_clipped,
+        outliers=outliers,
+        problems=problems,
     )
