@@ -499,11 +499,20 @@ def breakaway_file(
         data.t, data["u_A"] if has_u else None, data["u_B"] if has_u else None, p_A, p_B,
         data["x"], A=A, F_ext=F, curve=Curve.from_valve(project.valve) if F is None else None,
         T_p=project.pressure.T_p, quantum=1.0 / (pl.K_AD * pl.K_m), stroke=pl.stroke,
-        slide=slide, where=str(log),
+        slide=slide, where=str(log), names=_chamber_names(data),
     )  # fmt: skip
     terms = [{2: "A (p_A - p_B)", 1: f"A {parts[0]}" if parts else ""}.get(len(parts), "")]
     force = " + ".join([x for x in terms if x] + ["F"] * (F is not None))
     return Run(Path(log), res, data, {"area": A, "force": force, "loaded": loaded})
+
+
+def _chamber_names(data: Any) -> dict[str, str]:
+    """Role -> the log's column name for the breakaway's messages (p_A is read from the
+    role p when there is one, as :func:`_chamber`)."""
+    names = dict(data.columns)
+    if "p" in names:
+        names["p_A"] = names["p"]
+    return names
 
 
 AREA_RANGE = (1e-6, 0.1)  # m^2, the piston areas accepted (the CLI's --area range)

@@ -340,3 +340,74 @@ def test_area_out_of_range_is_refused_at_the_edge(value):
         r = runner.invoke(app, [cmd, str(DATA / "ramp.csv"), "--area", value])
         assert r.exit_code == 2, (cmd, value, r.output)
         assert "1e-06 .. 0.1 m^2" in r.stderr
+
+
+# ------------------------------------------------------ stuck transducer (issue 23)
+
+
+def _frozen(tmp_path: Path, column: int, value: str | None = None, name: str = "x.csv") -> Path:
+    """data/ramp.csv with one column (3: up_A, 4: up_B) frozen at its first reading (or at
+    ``value``), as a transducer that is stuck writes it."""
+    lines = (DATA / "ramp.csv").read_text().splitlines()
+    first = value if value is not None else lines[1].split(",")[column]
+    out = [lines[0]]
+    for line in lines[1:]:
+        f = line.split(",")
+        f[column] = first
+        out.append(",".join(f))
+    path = tmp_path / name
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def test_a_stuck_chamber_A_transducer_is_an_error_naming_its_column(tmp_path: Path):
+    """Issue 23: up_A frozen while u_A ramps gave F_s = 0.17 N, saved, with only a warning
+    about the direction of x. The share (a quarter of the valve curve's rise) was chosen on
+    data/ramp.csv (both chambers rise by 0.89 of it); validated on the cases below."""
+    log = _frozen(tmp_path, 3)
+    proj = tmp_path / "rig.toml"
+    proj.write_text("")
+    r = runner.invoke(app, ["breakaway", str(log), "--save", "--project", str(proj)])
+    assert r.exit_code == 1, r.output
+    err = [x for x in r.output.splitlines() if x.startswith("epid: error:")]
+    assert len(err) == 1
+    assert "chamber A (column up_A [V]) stays at" in err[0]
+    assert "valve A's command (column u_A [V]) ramps from 0 to 1.89 V" in err[0]
+    assert "stuck or disconnected" in err[0] and "--col p_A=COLUMN" in err[0]
+    assert proj.read_text() == ""  # nothing saved
+
+
+def test_a_stuck_chamber_B_transducer_is_an_error(tmp_path: Path):
+    # validation: the other chamber, frozen at a mid-range reading (2 V, 0.22 MPa)
+    r = runner.invoke(app, ["breakaway", str(_frozen(tmp_path, 4, "2.000000"))])
+    assert r.exit_code == 1 and "chamber B (column up_B [V]) stays at 0.223 MPa" in r.output
+
+
+def test_a_transducer_reading_only_noise_is_an_error():
+    # validation: chamber A's transducer disconnected (its noise around 0 Pa only)
+    sim = run_experiment("ramp", P, seed=3)
+    d = _arrays(sim)
+    d["p_A"] = np.random.default_rng(3).normal(0.0, 2.8e3, d["p_A"].size)
+    with pytest.raises(DataError, match=r"chamber A \(column p_A\) barely moves .* looks stuck"):
+        _find(d)
+
+
+@pytest.mark.parametrize(
+    "loaded, seed, rate", [(False, 1, 0.02), (True, 2, 0.05), (True, 5, 0.1), (False, 9, 0.1)]
+)
+def test_working_transducers_are_not_flagged(loaded: bool, seed: int, rate: float):
+    # validation: simulated ramps of other seeds, rates and loads (their chambers rise by
+    # 0.86-0.91 of the curve's rise) find both breakaways
+    sim = run_experiment("ramp", P, loaded=loaded, seed=seed, rate=rate)
+    res = _find(_arrays(sim))
+    assert [e.direction for e in res.events] == [+1, -1]
+
+
+def test_a_project_curve_with_a_dead_zone_0_4_V_low_does_not_flag(tmp_path: Path):
+    # validation: the check reads the project's curve; one whose dead zone is 0.4 V too
+    # low expects 0.29 MPa where the shipped log rises by 0.18 (0.62 of it, over 0.25)
+    proj = tmp_path / "rig.toml"
+    proj.write_text("[valve]\nu_dz = 0.55\n")
+    for name in ("ramp.csv", "ramp_loaded.csv"):
+        r = runner.invoke(app, ["breakaway", str(DATA / name), "--project", str(proj)])
+        assert r.exit_code == 0, r.output

@@ -51,8 +51,28 @@ static curve equals ``F_s / A`` with the opposite chamber vented:
 and acts quasi-statically near rest needs (see ``epid breakaway --help``).
 
 Bad input raises :class:`~epid.errors.DataError` (no motion, motion from the first sample,
-piston at an end stop, both valves ramping at once); a ramp too fast for the valve lag
-gives an :class:`~epid.errors.EpidWarning`.
+piston at an end stop, both valves ramping at once, a stuck transducer); a ramp too fast
+for the valve lag gives an :class:`~epid.errors.EpidWarning`.
+
+Stuck transducer
+----------------
+A chamber's transducer that does not move while its valve's command ramps (stuck, not
+powered, the wrong A/D channel) leaves the force to the other chamber alone: issue 23's
+log with ``up_A`` frozen gave F_s = 0.17 N and only a warning about the direction of x.
+So for each valve whose command and chamber pressure are both logged, the pressure's rise
+from the lowest tenth of the command's range to its highest (medians) is compared with
+the rise the valve's static curve gives over that range: under :data:`STUCK_SHARE` (a
+quarter) of it is a :class:`~epid.errors.DataError` naming the column (the result would be
+wrong whatever is saved). The check is made only when the curve says the command should
+raise the pressure by :data:`STUCK_MIN_RISE` (50 kPa, 18 sigma of a single reading) or
+more, and not without a curve (a force sensor's log). The share was chosen on
+``data/ramp.csv`` (both chambers rise by 0.89 of the curve's 0.206 MPa; frozen: 0), and
+validated on ``data/ramp_loaded.csv`` (0.90 and 0.89 of 0.293 MPa), on the first 25
+validation rigs of :mod:`epid.sim.rigs` unloaded and loaded (0.82 to 0.92 of their own
+curve's rise; 0.62 to 1.14 of the paper's default curve, as before ``epid hysteresis
+--save``), on simulated ramps of other seeds and rates, on a frozen chamber B and on a
+transducer that reads only its noise (both flagged). The rise falls short of the curve's
+by the valve's play (half the loop width on the rising branch).
 """
 
 from __future__ import annotations
@@ -80,6 +100,8 @@ FORCE_WINDOW = 0.3  # s, line through the force before the onset
 RATE_WINDOW = 0.3  # s, line through the commands before the onset
 RISING_RATE = 0.005  # V/s, a command rising faster than this is "ramping"
 LAG_WARN = 0.02  # V, warn when rate * T_p exceeds this
+STUCK_SHARE = 0.25  # a chamber pressure rising by less than this share of the curve's: stuck
+STUCK_MIN_RISE = 5e4  # Pa, the curve's rise over the ramp from which the check is made
 END_MARGIN = 1e-3  # m, closer than this to 0 or the stroke is "at the end stop"
 _CP_POINTS = 200  # onsets on the first grid of the change-point search
 
@@ -428,6 +450,36 @@ def _leaves_band(
     return None
 
 
+def _check_moves(
+    given: dict[str, np.ndarray], side: str, curve: Curve, where: str, names: dict[str, str]
+) -> None:
+    """A DataError if chamber ``side``'s pressure does not follow its valve's ramp (module
+    docstring, "Stuck transducer")."""
+    u, p = given.get(f"u_{side}"), given.get(f"p_{side}")
+    if u is None or p is None:
+        return
+    lo, hi = float(np.min(u)), float(np.max(u))
+    expected = curve.rising(hi) - curve.rising(lo)
+    if expected < STUCK_MIN_RISE:
+        return
+    span = hi - lo
+    p_lo = float(np.median(p[u <= lo + 0.1 * span]))
+    p_hi = float(np.median(p[u >= hi - 0.1 * span]))
+    if p_hi - p_lo >= STUCK_SHARE * expected:
+        return
+    col_p = names.get(f"p_{side}", f"p_{side}")
+    col_u = names.get(f"u_{side}", f"u_{side}")
+    flat = "stays at" if np.ptp(p) == 0 else "barely moves from"
+    raise DataError(
+        f"{where}: the pressure of chamber {side} (column {col_p}) {flat} "
+        f"{p_lo / 1e6:.4g} MPa while valve {side}'s command (column {col_u}) ramps from "
+        f"{lo:.3g} to {hi:.3g} V: it rises by {(p_hi - p_lo) / 1e3:.3g} kPa, where the valve "
+        f"curve gives {expected / 1e6:.3g} MPa. Chamber {side}'s transducer looks stuck or "
+        "disconnected: check its supply, wiring and A/D channel, and that the column is the "
+        f"right one (--col p_{side}=COLUMN)"
+    )
+
+
 def _next_rest(t, x, start: int, w_rest: int, quantum: float, noise_x: float) -> int:
     """The start of the next resting window from ``start`` (len(x) if none)."""
     n = len(x)
@@ -465,6 +517,7 @@ def find_breakaways(
     stroke: float | None = None,
     slide: Slide | None = None,
     where: str = "the log",
+    names: dict[str, str] | None = None,
 ) -> Breakaway:
     """Find every breakaway in a ramp log.
 
@@ -487,6 +540,7 @@ def find_breakaways(
     slide : Slide or None     mass, k_f and Stribeck terms: each event then also gets F_c
                               from its run-away (:mod:`epid.identify.runaway`)
     where : str               names the data in messages (the file name)
+    names : dict or None      role -> the log's column name, for messages (default: roles)
 
     Returns
     -------
@@ -497,7 +551,8 @@ def find_breakaways(
     ------
     DataError
         No motion, motion from the first sample, piston at an end stop, both valves
-        ramping at once, no force, or too few samples.
+        ramping at once, no force, too few samples, or a chamber's transducer that does not
+        move while its valve's command ramps (module docstring, "Stuck transducer").
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
@@ -524,6 +579,9 @@ def find_breakaways(
             k = int(np.argmax(~np.isfinite(a)))
             raise DataError(f"{where}: column {name} is not a finite number at row {k + 1}")
     u_A, u_B = given.get("u_A"), given.get("u_B")
+    if curve is not None:
+        for side in ("A", "B"):
+            _check_moves(given, side, curve, where, names or {})
     F = np.zeros(n)
     if "p_A" in given:
         F += A * given["p_A"]
