@@ -374,8 +374,12 @@ def test_missing_values(tmp_path):
     with pytest.warns(EpidWarning, match=r"filled 2 missing value.*'u' line 4.*'p' line 5"):
         log = read_log(write(tmp_path, text), ["u", "p"])
     assert_allclose(log["u"][:5], [0, 1, 2, 4, 5])  # u(t=2) interpolated between t=1 and t=4
-    # a truncated last row (the logger stopped mid-line) is cut with a warning
+    # a truncated last row (the logger stopped mid-line) is an error naming the line (issue
+    # 23: it used to be cut with a warning); a last row with an empty cell is cut, warned
     text = "t,u,p\n" + rows(12, "{i},1,2") + "12,1"
+    with pytest.raises(DataError, match=r"line 14 \(the last\) has 2 of .* looks truncated"):
+        read_log(write(tmp_path, text), ["u", "p"])
+    text = "t,u,p\n" + rows(12, "{i},1,2") + "12,1,\n"
     with pytest.warns(EpidWarning, match=r"ignored 1 incomplete row.*line 14"):
         log = read_log(write(tmp_path, text), ["u", "p"])
     assert len(log) == 12
@@ -645,9 +649,10 @@ def test_logopts_is_import_light():
 def test_a_column_empty_in_every_complete_row_is_a_data_error(tmp_path):
     # found by test_hysteresis's property test: t is missing in the one row where u_A and
     # up_A are both present, so nothing is left to interpolate it from (was a numpy
-    # ValueError, 'array of sample points is empty')
+    # ValueError, 'array of sample points is empty'); the last row's cells are written
+    # empty (a last row short of fields is a truncated file, test_truncated_logs)
     f = tmp_path / "gap.csv"
-    f.write_text("t,u_A,up_A\n0.000,0.000\n,0.000,0.000\n0.000\n")
+    f.write_text("t,u_A,up_A\n0.000,0.000\n,0.000,0.000\n0.000,,\n")
     with pytest.raises(DataError, match=r"column 't' \(role 't'\) has no value"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", EpidWarning)

@@ -15,6 +15,7 @@ from epid.errors import DataError, EpidWarning
 from epid.logs import roles as R
 from epid.logs.columns import column_unit, convert, find_column, missing_columns
 from epid.logs.table import Table, all_finite, datetimes, parse, values
+from epid.logs.truncated import check_truncated
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -279,6 +280,7 @@ def read_log(
             raise DataError(f"the sample time {sample_time!r} s must be positive")
         wanted.remove("t")
     table = parse(path)
+    check_truncated(table)  # a last line cut off (issue 23): before its NaNs are cut
 
     # a role only in `optional` may be absent; so may the time when "t" is optional
     # (a calibration table has none): then t is the row number, unit "raw"
