@@ -500,3 +500,16 @@ def test_cli_dropout_refuses_save_without_force(tmp_path):
     d = json.loads(r.stdout)
     assert d["outliers"][0]["row"] == 11 and d["outliers"][0]["p_ref"] == 0.5e6
     assert d["plausible"] is False and d["units"]["outliers.p_ref"] == "Pa"
+
+
+def test_a_long_calibration_log_takes_a_sample_of_pairs():
+    # 20000 points (2e8 pairs): the robust line's median is over 50000 random pairs, so the
+    # memory stays small; the dropout is still found (truth: Eq. 9, 2 mV noise)
+    rng = np.random.default_rng(2)
+    p = np.linspace(0.0, 0.5e6, 20000)
+    u = volts(p) + rng.normal(0.0, 2e-3, p.size)
+    u[1234] = 0.0
+    with pytest.warns(EpidWarning, match="data row 1235 "):
+        cal = fit_calibration(u, p)
+    assert [o.row for o in cal.outliers] == [1235]
+    assert_allclose(cal.gain, GAIN, rtol=1e-3)

@@ -61,6 +61,7 @@ MIN_POINTS = 3
 OUTLIER_FS = 5.0  # %, a point further than this from the robust line is an outlier
 MAX_DEV_FS = 5.0  # %, the largest deviation of the points used that is still plausible
 R2_MIN = 0.99  # the smallest plausible R^2 of the points used
+MAX_PAIRS = 50_000  # pairs of points whose slopes the robust line takes the median of
 
 
 @dataclass(frozen=True)
@@ -230,8 +231,14 @@ def _clipped(u: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def _robust_deviation(u: np.ndarray, p: np.ndarray) -> np.ndarray | None:
     """Each point's distance [Pa] from the Theil-Sen line of u on p, in pressure
-    (None when that line is flat or not finite)."""
-    i, j = np.triu_indices(u.size, 1)
+    (None when that line is flat or not finite). Over :data:`MAX_PAIRS` pairs (a long
+    log), the slopes of that many pairs drawn at random (a fixed seed) stand for all."""
+    n = u.size
+    if n * (n - 1) // 2 <= MAX_PAIRS:
+        i, j = np.triu_indices(n, 1)
+    else:
+        rng = np.random.default_rng(0)
+        i, j = rng.integers(0, n, MAX_PAIRS), rng.integers(0, n, MAX_PAIRS)
     dp = p[j] - p[i]
     keep = dp != 0
     if not keep.any():
