@@ -8,6 +8,11 @@ click in non-standalone mode and reports every error the same way, whatever rais
 - stderr: ``epid: error: <message>``, one line;
 - stdout, when ``--json`` was given: exactly one object ``{"error": ..., "exit_code": ...}``;
 - exit code: 2 for usage errors, 1 for data and fit errors, 130 for Ctrl-C.
+
+Typing habits: a mistyped command or option gets the closest known name (difflib):
+``no command 'fit-stpe'; did you mean 'fit-step'?``, ``tune: no option '--loded'; did you
+mean '--loaded'?``; and the root's ``-q`` / ``-v`` are taken after the command too
+(``epid tune -q``): :func:`lift_root_flags` moves them before it.
 """
 
 from __future__ import annotations
@@ -27,10 +32,77 @@ try:  # typer >= 0.20 carries its own click
 except ImportError:  # pragma: no cover - typer on click
     from click import exceptions as click_exceptions  # type: ignore[no-redef]
 
-__all__ = ["CommandFailed", "EpidGroup", "ExperimentGroup", "report_error"]
+__all__ = [
+    "CommandFailed",
+    "EpidGroup",
+    "ExperimentGroup",
+    "closest",
+    "lift_root_flags",
+    "report_error",
+]
 
 ClickException = click_exceptions.ClickException
 UsageError = click_exceptions.UsageError
+NoSuchOption = click_exceptions.NoSuchOption
+
+#: the root's flags that are also taken after the command (the names of their parameters)
+ROOT_FLAGS = ("quiet", "verbose")
+
+
+class Misspelt(UsageError):
+    """An unknown name with the closest known one: the line needs no pointer to the help."""
+
+
+def _printable(text: str) -> str:
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def closest(name: str, known: Sequence[str]) -> str | None:
+    """The known name closest to ``name`` (difflib's ratio at least 0.6), or None."""
+    from difflib import get_close_matches  # only on an error
+
+    found = get_close_matches(name, list(known), n=1)
+    return found[0] if found else None
+
+
+def _no_such_option(exc: Any) -> tuple[str, bool]:
+    """``no option '--loded'; did you mean '--loaded'?``, and whether it has a guess."""
+    cmd = getattr(exc.ctx, "command", None)
+    known = [o for p in getattr(cmd, "params", ()) for o in (*p.opts, *p.secondary_opts)]
+    guess = closest(exc.option_name, [o for o in known if o.startswith("--")]) or closest(
+        exc.option_name, known
+    )
+    name = _printable(exc.option_name)
+    if guess is None:
+        return f"no option '{name}'", False
+    return f"no option '{name}'; did you mean '{guess}'?", True
+
+
+def lift_root_flags(group: Any, args: Sequence[str]) -> list[str]:
+    """``args`` with the root's ``-q`` / ``-v`` (:data:`ROOT_FLAGS`) that follow the
+    command moved before it, as click reads ``args``: through the sub-commands named,
+    skipping the values of options that take one, up to a ``--``; a command's own option
+    of the same name stays where it is."""
+    flags = {o for p in group.params if p.name in ROOT_FLAGS for o in p.opts}
+    cmd, rest, kept, lifted = group, list(args), [], []
+    while rest:
+        tok = rest.pop(0)
+        if tok == "--":
+            kept += [tok, *rest]
+            break
+        own = next((p for p in getattr(cmd, "params", ()) if tok in p.opts), None)
+        if cmd is not group and tok in flags and own is None:
+            lifted.append(tok)
+            continue
+        kept.append(tok)
+        if tok.startswith("-"):
+            if own is not None and not getattr(own, "is_flag", False):
+                n = max(own.nargs, 1)
+                kept += rest[:n]
+                del rest[:n]
+        elif tok in (getattr(cmd, "commands", None) or {}):
+            cmd = cmd.commands[tok]
+    return lifted + kept
 
 
 class CommandFailed(ClickException):
@@ -74,11 +146,18 @@ def report_error(message: str, exit_code: int, json_out: bool) -> None:
 
 
 def _message(exc: ClickException) -> str:
-    text = exc.format_message()
+    """The error's line: the sub-command's path (none for the root), the message, and
+    where the help is (not after a "did you mean")."""
     ctx = getattr(exc, "ctx", None)
+    text, guessed = exc.format_message(), isinstance(exc, Misspelt)
+    if isinstance(exc, NoSuchOption):
+        text, guessed = _no_such_option(exc)
     if isinstance(exc, UsageError) and ctx is not None:
         path = ctx.command_path
-        text = f"{path.partition(' ')[2] or path}: {text} (see '{path} --help')"
+        sub = path.partition(" ")[2]
+        if not guessed:
+            text = f"{text} (see '{path} --help')"
+        text = f"{sub}: {text}" if sub else text
     return text
 
 
@@ -97,10 +176,14 @@ class EpidGroup(TyperGroup):
         except UsageError:
             name = args[0] if args else ""
             if name and not name.startswith("-") and self.get_command(ctx, name) is None:
-                known = ", ".join(self.list_commands(ctx))
-                raise UsageError(
-                    f"unknown {self.noun} '{name}'; choose one of: {known}", ctx=ctx
-                ) from None
+                known = self.list_commands(ctx)
+                shown = _printable(name)
+                guess = closest(name, known)
+                if guess is not None:
+                    text = f"no {self.noun} '{shown}'; did you mean '{guess}'?"
+                    raise Misspelt(text, ctx=ctx) from None
+                text = f"no {self.noun} '{shown}'; choose one of: {', '.join(known)}"
+                raise UsageError(text, ctx=ctx) from None
             raise
         install(cmd, ctx)  # its plain option values coerced without pydantic (epid.cli.coerce)
         return name, cmd, rest
@@ -113,7 +196,7 @@ class EpidGroup(TyperGroup):
         standalone_mode: bool = True,
         **extra: Any,
     ) -> Any:
-        args = list(sys.argv[1:] if args is None else args)
+        args = lift_root_flags(self, sys.argv[1:] if args is None else args)
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
             code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
