@@ -288,3 +288,89 @@ def test_calibration_and_friction_figures_keep_their_layout():
     fig = draw_friction(fr)
     assert fig.axes[0].get_xlabel() == "v [mm/s]" and fig.axes[0].get_ylabel() == "F_f [N]"
     assert layout_problems(fig) == []
+
+
+# ------------------------------------------------------------------------------ tune
+
+
+def _curves_inside(ax):
+    lo, hi = ax.get_ylim()
+    for line in ax.get_lines():
+        y = np.asarray(line.get_ydata(), float)
+        if y.size > 10:  # the curves (markers and 0 dB / -180 deg lines aside)
+            assert lo <= y.min() and y.max() <= hi, (line.get_label(), lo, hi)
+
+
+def _texts(ax):
+    return [t.get_text() for t in ax.texts]
+
+
+def test_tune_bode_draws_an_unstable_loop_inside_the_axes_and_says_so():
+    """The paper's unloaded design with the valve's 10 ms dead time: the sampled loop's
+    phase runs to about -540 deg at Nyquist (it ran off the axes below -300 deg before);
+    its phase margin is negative (tests/test_margins.py: -7.67 deg)."""
+    import math
+
+    from epid.plots.tune import draw_tuning
+    from epid.tuning import tune
+
+    with pytest.warns(Warning, match="unstable"):
+        t = tune(P, False)
+    m = t.margins
+    assert not m.sampled.stable and m.continuous.stable
+    fig = draw_tuning(t)
+    _, ax_mag, ax_ph = fig.axes[:3]
+    assert ax_mag.get_ylabel() == "|L| [dB]" and ax_ph.get_ylabel() == "phase of L [deg]"
+    assert ax_ph.get_xlabel() == "frequency [rad/s]" and ax_ph.get_xscale() == "log"
+    for ax in (ax_mag, ax_ph):
+        _curves_inside(ax)
+    assert ax_ph.get_ylim()[0] < -500.0  # the sampled phase at Nyquist, whole
+    pm = math.degrees(m.sampled.phase_margin)
+    assert f"PM {pm:.1f} deg" in _texts(ax_ph) and "unstable" in _texts(ax_ph)
+    labels = _legend_labels(ax_mag)
+    assert labels[1].startswith(f"sampled, dead time 10 ms: unstable, PM {pm:.1f} deg")
+    assert "stable with the gain x 0.1 ... 0.78" in labels[1]
+    # the continuous loop's every margin, where it is read
+    c = m.continuous
+    assert f"GM {c.gain_margin_db:.1f} dB" in _texts(ax_mag)
+    assert f"lower GM {c.lower_gain_margin_db:.1f} dB" in _texts(ax_mag)
+    assert f"PM {math.degrees(c.phase_margin):.1f} deg" in _texts(ax_ph)
+    assert "DM 16.6 ms" in _texts(ax_ph)  # 0.5933 rad / 35.70 rad/s (the tune table)
+    assert layout_problems(fig) == []
+    assert legend_covers_data(ax_mag) == 0 and legend_covers_data(ax_ph) == 0
+
+
+def _markers(ax, marker):
+    return [ln for ln in ax.get_lines() if ln.get_marker() == marker]
+
+
+def test_tune_bode_marks_each_margin_at_its_frequency_for_both_loops():
+    """Loaded: both loops stable. GM bars at the phase crossovers (x on the phase curve),
+    the PM at the gain crossover (o on 0 dB), the DM with it."""
+    import math
+
+    from epid.plots.tune import draw_tuning
+    from epid.tuning import tune
+
+    t = tune(P, True)
+    fig = draw_tuning(t)
+    _, ax_mag, ax_ph = fig.axes[:3]
+    for ax in (ax_mag, ax_ph):
+        _curves_inside(ax)
+    crossovers = sorted(float(ln.get_xdata()[0]) for ln in _markers(ax_mag, "o"))
+    m = t.margins
+    assert_allclose(crossovers, sorted([m.continuous.crossover_frequency,
+                                        m.sampled.crossover_frequency]))  # fmt: skip
+    assert all(float(ln.get_ydata()[0]) == 0.0 for ln in _markers(ax_mag, "o"))
+    phase_x = sorted(float(ln.get_xdata()[0]) for ln in _markers(ax_ph, "x"))
+    assert_allclose(phase_x, sorted([m.continuous.gain_margin_frequency,
+                                     m.sampled.gain_margin_frequency]))  # fmt: skip
+    # the phase there is -180 deg (mod 360): where the gain margin is read
+    for ln in _markers(ax_ph, "x"):
+        assert abs((float(ln.get_ydata()[0]) + 180.0 + 180.0) % 360.0 - 180.0) < 1.0
+    for loop in (m.continuous, m.sampled):
+        assert f"GM {loop.gain_margin_db:.1f} dB" in _texts(ax_mag)
+        assert f"PM {math.degrees(loop.phase_margin):.1f} deg" in _texts(ax_ph)
+        assert f"DM {1e3 * loop.delay_margin:.3g} ms" in _texts(ax_ph)
+    assert "unstable" not in _texts(ax_ph)
+    assert layout_problems(fig) == []

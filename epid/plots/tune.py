@@ -2,8 +2,11 @@
 
 Top: the unit step of x/x_ref of the continuous loop (Eq. 12), of the sampled loop and of
 the sampled loop with the valve's dead time. Below: magnitude and phase of the open loop
-broken at the valve command (:mod:`epid.margins`), continuous and sampled (to the Nyquist
-frequency), with the gain and phase margins drawn as bars at their frequencies.
+broken at the valve command (:mod:`epid.margins`), continuous and sampled with the valve's
+dead time (to the Nyquist frequency); each margin is marked where it is read (gain margins
+as bars on the magnitude at the phase crossovers, the phase margin as a bar on the phase
+at the gain crossover, the delay margin PM / w_c with it), and an unstable loop is drawn
+whole, inside the axes, and labelled "unstable".
 """
 
 from __future__ import annotations
@@ -45,9 +48,102 @@ def _bode_lines(res: Any) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]
 def _margin_label(m: Any) -> str:
     if not m.stable:
         pm = "" if m.phase_margin is None else f", PM {math.degrees(m.phase_margin):.1f} deg"
-        return f"unstable{pm}"
+        rng = m.stable_gain_range
+        fix = "" if rng is None else f"; stable with the gain x {rng[0]:.2g} ... {rng[1]:.2g}"
+        return f"unstable{pm}{fix}"
     gm = "GM inf" if m.gain_margin_db is None else f"GM {m.gain_margin_db:.1f} dB"
     return f"{gm}, PM {math.degrees(m.phase_margin):.1f} deg, DM {1e3 * m.delay_margin:.3g} ms"
+
+
+def _at(x: float, w: np.ndarray, y: np.ndarray) -> float:
+    """``y`` at the frequency ``x``, interpolated on the log axis."""
+    return float(np.interp(math.log(x), np.log(w), y))
+
+
+def _draw_bode(axm: Any, axp: Any, res: Any) -> None:
+    """Magnitude and phase of both loops; each margin marked where it is read.
+
+    The gain margins are bars on the magnitude at the phase crossovers (marked x on the
+    phase curve, a dotted line joining the panels); the phase margin is a bar on the phase
+    at the gain crossover (marked o on 0 dB), the delay margin PM / w_c is read there too.
+    An unstable loop has a phase margin only (negative): it is labelled "unstable" there.
+    The limits hold every curve, an unstable loop's too.
+    """
+    lines = _bode_lines(res)
+    lm = res.margins
+    theta = f"{1e3 * lm.dead_time:.3g} ms"
+    mags = np.concatenate([lines[n][1] for n, _ in _LOOPS])
+    phs = np.concatenate([lines[n][2] for n, _ in _LOOPS])
+    lo, hi = float(mags.min()), float(mags.max())
+    axm.set_ylim(lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+    lo, hi = min(float(phs.min()), -180.0), max(float(phs.max()), -180.0)
+    plo, phi = lo - 0.06 * (hi - lo), hi + 0.06 * (hi - lo)
+    axp.set_ylim(plo, phi)
+    for k in range(math.ceil((lo + 180.0) / 360.0), math.floor((hi + 180.0) / 360.0) + 1):
+        axp.axhline(-180.0 + 360.0 * k, color="0.5", lw=0.8)  # -180 deg (mod 360)
+    axm.axhline(0.0, color="0.5", lw=0.8)
+    # the phase margins' labels: left of their crossover, below the curves (the phase
+    # leaves -180 deg downwards right of the crossover), one height per loop
+    pm_height = {"continuous": 0.62, "sampled": 0.42}
+    for (name, color), m in zip(_LOOPS, (lm.continuous, lm.sampled), strict=True):
+        w, mag, ph = lines[name]
+        bar = {"color": color, "lw": 2.5, "alpha": 0.6}
+        text = {"fontsize": 7, "color": color}
+        label = f"{name}" + (f", dead time {theta}" if name == "sampled" else "")
+        axm.semilogx(w, mag, color=color, label=f"{label}: {_margin_label(m)}")
+        axp.semilogx(w, ph, color=color, label=label)
+        gms = ((m.gain_margin_frequency, m.gain_margin_db, "GM"),
+               (m.lower_gain_margin_frequency, m.lower_gain_margin_db, "lower GM"))  # fmt: skip
+        for f, db, what in gms:
+            if f is None:
+                continue
+            axm.vlines(f, -db, 0.0, **bar)
+            # at the bar's middle, on the side away from the curve (the magnitude falls
+            # with frequency): right of it under 0 dB, left of it over 0 dB
+            right = db > 0
+            axm.annotate(f"{what} {db:.1f} dB", (f, -0.5 * db), xytext=(4 if right else -4, 0),
+                         textcoords="offset points", ha="left" if right else "right",
+                         va="center", **text)  # fmt: skip
+            axp.plot([f], [_at(f, w, ph)], "x", color=color, ms=6, mew=1.5)
+            for a in (axm, axp):
+                a.axvline(f, color=color, lw=0.7, ls=":", alpha=0.7)
+        if m.phase_margin is not None:
+            f, pm = m.crossover_frequency, math.degrees(m.phase_margin)
+            at = _at(f, w, ph)
+            base = -180.0 - 360.0 * round((at + 180.0 - pm) / 360.0)
+            axp.vlines(f, base, base + pm, **bar)
+            axm.plot([f], [0.0], "o", color=color, ms=4)
+            for a in (axm, axp):
+                a.axvline(f, color=color, lw=0.7, ls=":", alpha=0.7)
+            if m.stable:
+                below = "" if m.delay_margin is None else f"DM {1e3 * m.delay_margin:.3g} ms"
+            else:
+                below = "unstable"
+            x, y = f / 1.3, plo + pm_height[name] * (phi - plo)
+            arrow = {"arrowstyle": "-", "color": color, "lw": 0.6, "alpha": 0.8}
+            axp.annotate("", (f, base + 0.5 * pm), xytext=(x, y), arrowprops=arrow)
+            axp.annotate(f"PM {pm:.1f} deg", (x, y), xytext=(0, 1), textcoords="offset points",
+                         ha="right", va="bottom", **text)  # fmt: skip
+            if below:
+                axp.annotate(below, (x, y), xytext=(0, -1), textcoords="offset points",
+                             ha="right", va="top", **text,
+                             fontweight="normal" if m.stable else "bold")  # fmt: skip
+    nyq = math.pi / res.law.T
+    axm.axvline(nyq, color="0.7", lw=0.8, ls="--")
+    axp.axvline(nyq, color="0.7", lw=0.8, ls="--", label="Nyquist pi/T")
+    axm.set_ylabel("|L| [dB]")
+    axm.set_title(f"open loop broken at the {lm.break_point}", fontsize=9)
+    axm.legend(loc="lower left", fontsize=7)
+    axp.yaxis.set_major_locator(_degrees_locator(hi - lo))
+    axp.set_ylabel("phase of L [deg]")
+    axp.set_xlabel("frequency [rad/s]")
+    axp.legend(loc="lower left", fontsize=7)
+
+
+def _degrees_locator(span: float) -> Any:
+    from matplotlib.ticker import MultipleLocator
+
+    return MultipleLocator(90.0 if span > 240.0 else 45.0)
 
 
 def draw_tuning(res: Any) -> Any:
@@ -76,46 +172,7 @@ def draw_tuning(res: Any) -> Any:
     ax.set_ylabel("x / x_ref [1]")
     ax.legend(loc="lower right", fontsize=8)
 
-    lines = _bode_lines(res)
-    lm = res.margins
-    for (name, color), m in zip(_LOOPS, (lm.continuous, lm.sampled), strict=True):
-        w, mag, ph = lines[name]
-        # continuous marks labelled right of their bar, sampled ones left (they may coincide)
-        side = {"xytext": (4, 0) if name == "continuous" else (-4, 0),
-                "ha": "left" if name == "continuous" else "right"}  # fmt: skip
-        label = f"{name}" + (f", dead time {theta}" if name == "sampled" else "")
-        axm.semilogx(w, mag, color=color, label=f"{label}: {_margin_label(m)}")
-        axp.semilogx(w, ph, color=color, label=label)
-        if m.gain_margin is not None:
-            f = m.gain_margin_frequency
-            axm.vlines(f, -m.gain_margin_db, 0.0, color=color, lw=2.5, alpha=0.6)
-            axm.annotate(f"GM {m.gain_margin_db:.1f} dB", (f, -0.5 * m.gain_margin_db),
-                         textcoords="offset points", fontsize=7, color=color, va="center",
-                         **side)  # fmt: skip
-        if m.lower_gain_margin is not None:
-            f, db = m.lower_gain_margin_frequency, m.lower_gain_margin_db
-            axm.vlines(f, 0.0, -db, color=color, lw=2.5, alpha=0.6)
-            axm.annotate(f"lower GM {db:.1f} dB", (f, -0.5 * db), textcoords="offset points",
-                         fontsize=7, color=color, va="center", **side)  # fmt: skip
-        if m.phase_margin is not None:
-            f, pm = m.crossover_frequency, math.degrees(m.phase_margin)
-            base = -180.0 - 360.0 * round((float(np.interp(f, w, ph)) + 180.0 - pm) / 360.0)
-            axp.vlines(f, base, base + pm, color=color, lw=2.5, alpha=0.6)
-            axp.annotate(f"PM {pm:.1f} deg", (f, base + 0.5 * pm), textcoords="offset points",
-                         fontsize=7, color=color, va="center", **side)  # fmt: skip
-    axm.axhline(0.0, color="0.5", lw=0.8)
-    axp.axhline(-180.0, color="0.5", lw=0.8)
-    axm.axvline(math.pi / res.law.T, color="0.7", lw=0.8, ls=":")
-    axp.axvline(math.pi / res.law.T, color="0.7", lw=0.8, ls=":", label="Nyquist pi/T")
-    axm.set_ylabel("|L| [dB]")
-    axm.set_title(f"open loop broken at the {lm.break_point}", fontsize=9)
-    axm.legend(loc="lower left", fontsize=7)
-    mags = np.concatenate([lines[n][1] for n, _ in _LOOPS])
-    axm.set_ylim(max(-80.0, float(mags.min())), min(80.0, float(mags.max())) + 5.0)
-    axp.set_ylabel("phase of L [deg]")
-    axp.set_xlabel("frequency [rad/s]")
-    axp.set_ylim(-300.0, -90.0)
-    axp.legend(loc="lower left", fontsize=7)
+    _draw_bode(axm, axp, res)
     axm.sharex(axp)
     return fig
 
