@@ -607,8 +607,24 @@ def plot_breakaway(run: Run, path: Path, offset: str = "static") -> Path:
         return np.full(len(d), np.nan) if got is None else got
 
     cols = [col(r) for r in ("u_A", "u_B", "p_A", "p_B")]
-    _plot(run.result, d.t, *cols, d["x"], path, saved)
+    _plot(run.result, d.t, *cols, d["x"], path, saved, breakaway_force(run))
     return Path(path)
+
+
+def breakaway_force(run: Run) -> tuple[Any, str]:
+    """The force [N] that drives the slider, as :func:`breakaway_file` took it (a missing
+    chamber vented, a force sensor added), and what it is made of."""
+    import numpy as np
+
+    d = run.data
+    F = np.zeros(len(d))
+    for role, sign in (("p_A", 1.0), ("p_B", -1.0)):
+        p = _chamber(d, role)
+        if p is not None:
+            F = F + sign * run.info["area"] * np.asarray(p, float)
+    if "F" in d:
+        F = F + np.asarray(d["F"], float)
+    return F, run.info["force"]
 
 
 # ----------------------------------------------------------------------------- friction

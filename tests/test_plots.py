@@ -126,6 +126,39 @@ def test_breakaway_zooms_on_each_onset_and_marks_the_saved_offset(log, offset, t
     assert out.stat().st_size > 10_000
 
 
+@pytest.mark.parametrize("log, F_s", [("ramp.csv", 35.0), ("ramp_loaded.csv", 44.0)])
+def test_breakaway_shows_the_force_against_each_F_s_at_its_onset(log, F_s):
+    """Issue 22: the force F = A (p_A - p_B) [N], not the pressures, with each detected
+    F_s marked at its t_break (F_s: the simulator's truth, data/README.md)."""
+    run = wf.breakaway_file(DATA / log, P)
+    d = run.data
+    F, what = wf.breakaway_force(run)
+    assert what == "A (p_A - p_B)"
+    assert_allclose(F, P.plant.A * (np.asarray(d["p_A"]) - np.asarray(d["p_B"])))
+    fig = draw_breakaway(run.result, d.t, d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"],
+                         None, (F, what))  # fmt: skip
+    ax_f = fig.axes[1]
+    assert ax_f.get_ylabel() == "F [N]"
+    events = run.result.events
+    force = next(ln for ln in ax_f.get_lines() if ln.get_label() == "F = A (p_A - p_B)")
+    assert_allclose(force.get_ydata(), F)
+    # the F_s marks: at t_break, signed like the force (+ towards +x), +/- 1 sigma
+    dots = next(c for c in ax_f.containers if c.get_label().startswith("F_s at the onset"))
+    tb, Fs = (np.asarray(a, float) for a in dots.lines[0].get_data())
+    assert_allclose(tb, [e.t_break for e in events])
+    assert_allclose(Fs, [e.direction * e.F_s for e in events])
+    assert sorted(e.direction for e in events) == [-1, 1]
+    texts = [t.get_text() for t in ax_f.texts]
+    assert texts == [f"F_s = {e.F_s:.1f} N" for e in events]
+    assert_allclose([e.F_s for e in events], [F_s, F_s], atol=1.0)
+    # the onsets dashed on the force too, every curve and mark inside the axes
+    dashed = [float(ln.get_xdata()[0]) for ln in ax_f.get_lines() if ln.get_linestyle() == "--"]
+    assert_allclose(dashed, [e.t_break for e in events])
+    lo, hi = ax_f.get_ylim()
+    assert lo < min(np.nanmin(F), *Fs) and max(np.nanmax(F), *Fs) < hi
+    assert layout_problems(fig) == [] and legend_covers_data(ax_f) == 0
+
+
 # --------------------------------------------------------------------------- fit-step
 
 

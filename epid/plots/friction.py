@@ -1,4 +1,5 @@
-"""Figures of ``epid breakaway`` (the ramp, the onsets, a zoom on each) and ``epid friction``."""
+"""Figures of ``epid breakaway`` (the ramp, the driving force against each F_s, a zoom on
+each onset) and ``epid friction`` (the Stribeck fit and its residuals)."""
 
 from __future__ import annotations
 
@@ -19,11 +20,15 @@ _MAX_ZOOMS = 4
 def draw_breakaway(
     res: Any, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray, p_A: np.ndarray,
     p_B: np.ndarray, x: np.ndarray, saved: tuple[float, str] | None = None,
+    force: tuple[np.ndarray, str] | None = None,
 ) -> Any:  # fmt: skip
     """The figure (matplotlib Figure): the whole ramp log, then a zoom on each onset.
 
     Top three panels: commands [V] (the logged u_co at each onset, and the offset that is
-    saved as a line), chamber pressures [MPa], position [mm], each onset dashed. Bottom
+    saved as a line); the driving force F [N] (``force``: the array, + towards +x, and what
+    it is made of, e.g. "A (p_A - p_B)") with each detected F_s (+/- 1 sigma) marked at its
+    onset, or without ``force`` the chamber pressures [MPa]; position [mm]; each onset
+    dashed. Bottom
     row: each onset (up to four) on its own scale: the displacement from rest [mm] with
     the resting band the detector used and the onset's +/- 1 sigma, and the active valve's
     command [V] on the right axis with the logged u_co and the saved offset.
@@ -41,9 +46,12 @@ def draw_breakaway(
     ax_u.plot(t, u_A, label="u_A")
     ax_u.plot(t, u_B, label="u_B")
     ax_u.set_ylabel("command [V]")
-    ax_p.plot(t, p_A * 1e-6, lw=0.8, label="p_A")
-    ax_p.plot(t, p_B * 1e-6, lw=0.8, label="p_B")
-    ax_p.set_ylabel("pressure [MPa]")
+    if force is None:
+        ax_p.plot(t, p_A * 1e-6, lw=0.8, label="p_A")
+        ax_p.plot(t, p_B * 1e-6, lw=0.8, label="p_B")
+        ax_p.set_ylabel("pressure [MPa]")
+    else:
+        _draw_force(ax_p, res, t, *force)
     ax_x.plot(t, x * 1e3, color="k", lw=0.8, label="x")
     ax_x.set_ylabel("x [mm]")
     ax_x.set_xlabel("t [s]")
@@ -56,7 +64,7 @@ def draw_breakaway(
     if saved is not None:
         ax_u.axhline(saved[0], color="C3", lw=1.0, ls=":",
                      label=f"saved offset {saved[0]:.3f} V ({saved[1]})")  # fmt: skip
-    for ax, n in ((ax_u, 2), (ax_p, 2), (ax_x, 1)):
+    for ax, n in ((ax_u, 2), (ax_p, 2 if force is None else 3), (ax_x, 1)):
         ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=n if ax is not ax_u else 4,
                   fontsize=7, frameon=False, borderaxespad=0.2)  # fmt: skip
     fig.suptitle("breakaway: the ramp, the motion onsets (dashed) and a zoom on each",
@@ -100,12 +108,36 @@ def draw_breakaway(
     return fig
 
 
+def _draw_force(ax: Any, res: Any, t: np.ndarray, F: np.ndarray, what: str) -> None:
+    """The driving force F [N] and, at each onset, the F_s detected (+/- 1 sigma_F),
+    labelled beyond the peak (above it towards +x, below it towards -x)."""
+    ax.plot(t, F, color="0.3", lw=0.7, label=f"F = {what}")
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    events = list(res.events)
+    tb = [e.t_break for e in events]
+    Fs = [e.direction * e.F_s for e in events]
+    ax.errorbar(tb, Fs, yerr=[e.sigma_F for e in events], fmt="o", color="r", ms=5,
+                capsize=3, zorder=3, label="F_s at the onset (+/- 1 sigma)")  # fmt: skip
+    for e, f in zip(events, Fs, strict=True):
+        up = e.direction > 0
+        ax.annotate(f"F_s = {e.F_s:.1f} N", (e.t_break, f), xytext=(-6, 4 if up else -4),
+                    textcoords="offset points", ha="right", va="bottom" if up else "top",
+                    fontsize=7, color="r")  # fmt: skip
+    finite = F[np.isfinite(F)]
+    lo = min(0.0, *Fs, float(finite.min()) if finite.size else 0.0)
+    hi = max(0.0, *Fs, float(finite.max()) if finite.size else 0.0)
+    pad = 0.22 * max(hi - lo, 1.0)  # room for the labels beyond the peaks
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.set_ylabel("F [N]")
+
+
 def plot_breakaway(
     res: Any, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray, p_A: np.ndarray,
     p_B: np.ndarray, x: np.ndarray, path: Path, saved: tuple[float, str] | None = None,
+    force: tuple[np.ndarray, str] | None = None,
 ) -> Path:  # fmt: skip
     """Write :func:`draw_breakaway` as PNG."""
-    return save(draw_breakaway(res, t, u_A, u_B, p_A, p_B, x, saved), path)
+    return save(draw_breakaway(res, t, u_A, u_B, p_A, p_B, x, saved, force), path)
 
 
 def plot_friction(fit: Any, path: Path) -> Path:
