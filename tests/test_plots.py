@@ -319,8 +319,31 @@ def test_calibration_and_friction_figures_keep_their_layout():
     assert layout_problems(fig) == []
     fr = wf.friction_file(DATA / "friction.csv", P).result
     fig = draw_friction(fr)
-    assert fig.axes[0].get_xlabel() == "v [mm/s]" and fig.axes[0].get_ylabel() == "F_f [N]"
+    assert fig.axes[1].get_xlabel() == "v [mm/s]" and fig.axes[0].get_ylabel() == "F_f [N]"
     assert layout_problems(fig) == []
+
+
+def test_friction_has_a_residual_panel_of_each_segment():
+    """Issue 22: below the fit, each segment's mean minus the fitted curve [N], on the same
+    velocity axis, +/- the standard error of that mean (F_std / sqrt(n))."""
+    fr = wf.friction_file(DATA / "friction.csv", P).result
+    fig = draw_friction(fr)
+    ax, axr = fig.axes
+    assert axr.get_ylabel() == "residual [N]" and axr.get_xlabel() == "v [mm/s]"
+    assert axr.get_shared_x_axes().joined(ax, axr)
+    assert ax.get_position().y0 > axr.get_position().y0
+    v = np.array([s.v for s in fr.segments])
+    r = np.array([s.F_f for s in fr.segments]) - fr.curve(v)
+    pts = next(c for c in axr.containers if c.get_label().startswith("segment mean - fit"))
+    x, y = (np.asarray(a, float) for a in pts.lines[0].get_data())
+    assert_allclose(x, 1e3 * v) and assert_allclose(y, r)
+    rms = float(np.sqrt(np.mean(r * r)))
+    assert pts.get_label().endswith(f"(rms {rms:.2g} N)")
+    # the shipped log is the simulator's Stribeck curve: residuals well under 1 N
+    assert rms < 0.1
+    lo, hi = axr.get_ylim()
+    assert lo < y.min() and y.max() < hi and hi < 1.0  # the scale is the residuals', not F_f's
+    assert layout_problems(fig) == [] and legend_covers_data(ax) == 0
 
 
 # ------------------------------------------------------------------------------ tune

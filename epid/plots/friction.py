@@ -141,13 +141,17 @@ def plot_breakaway(
 
 
 def plot_friction(fit: Any, path: Path) -> Path:
-    """Friction force against velocity: the segments' means and the fitted Stribeck curve."""
+    """Friction force against velocity: the segments' means and the fitted Stribeck curve,
+    and below it the residuals."""
     return save(draw_friction(fit), path)
 
 
 def draw_friction(fit: Any) -> Any:
-    """The figure of :func:`plot_friction` (matplotlib Figure)."""
-    fig, ax = figure(1, 1)
+    """The figure of :func:`plot_friction` (matplotlib Figure): F_f [N] against v [mm/s]
+    (each segment's mean and standard deviation, the fitted curve of Eq. 2), and the
+    residual panel, each segment's mean minus the fit [N] +/- its standard error, with the
+    rms."""
+    fig, (ax, axr) = figure(2, 1, sharex=True, figsize=(8, 4.6), height_ratios=[2.2, 1.0])
     v = np.array([s.v for s in fit.segments])
     F = np.array([s.F_f for s in fit.segments])
     err = np.array([s.F_std for s in fit.segments])
@@ -156,8 +160,9 @@ def draw_friction(fit: Any) -> Any:
     for sgn in (-1.0, 1.0):
         vv = sgn * np.geomspace(vmax * 1e-3, vmax, 300)
         ax.plot(vv * 1e3, fit.curve(vv), "r-", label="fit, Eq. 2" if sgn > 0 else None)
-    ax.axhline(0.0, color="0.6", lw=0.6)
-    ax.axvline(0.0, color="0.6", lw=0.6)
+    for a in (ax, axr):
+        a.axhline(0.0, color="0.6", lw=0.6)
+        a.axvline(0.0, color="0.6", lw=0.6)
     parts = [f"F_c = {fit.F_c:.3g} N"]
     if fit.F_s is not None:
         parts.append(f"F_s = {fit.F_s:.3g} N")
@@ -170,7 +175,20 @@ def draw_friction(fit: Any) -> Any:
     if fit.bias is not None:
         parts.append(f"bias = {fit.bias:.3g} N")
     ax.set_title(f"friction ({fit.model}): " + ", ".join(parts), fontsize=9)
-    ax.set_xlabel("v [mm/s]")
     ax.set_ylabel("F_f [N]")
     ax.legend(loc="upper left")
+
+    # the residual of each segment's mean, +/- the standard error of that mean (its
+    # scatter F_std over its n samples: what the fit weighs it by)
+    r = F - fit.curve(v)
+    se = np.array([s.F_std / np.sqrt(max(getattr(s, "n", 1), 1)) for s in fit.segments])
+    rms = float(np.sqrt(np.mean(r * r)))
+    axr.errorbar(v * 1e3, r, yerr=se, fmt="o", ms=4, capsize=2, color="C0",
+                 label=f"segment mean - fit, +/- its std. error (rms {rms:.2g} N)")  # fmt: skip
+    lim = 1.25 * float(np.max(np.abs(r) + se)) if r.size else 1.0
+    axr.set_ylim(-max(lim, 1e-3), max(lim, 1e-3))
+    axr.set_ylabel("residual [N]")
+    axr.set_xlabel("v [mm/s]")
+    axr.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), fontsize=7, frameon=False,
+               borderaxespad=0.2)  # fmt: skip
     return fig
