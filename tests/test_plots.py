@@ -70,6 +70,52 @@ def test_square_wave_legends_are_off_the_traces(square):
     assert layout_problems(fig) == []
 
 
+def test_square_wave_commands_are_readable_valve_a_up_b_down_and_means_per_100_ms(square):
+    """Issue 22: the command panel was a solid block of valve switching (the paper's law
+    switches a valve every few 10 ms samples): valve A is drawn up, valve B down, each as
+    its held steps (thin) and its mean per 100 ms (bold, 10 samples a window)."""
+    fig = draw_square(square)
+    ax_u = fig.axes[2]
+    assert ax_u.get_ylabel() == "command [V]" and ax_u.get_xlabel() == "t [s]"
+    c = square.columns
+    t = np.asarray(c["t [s]"], float)
+    u_A, u_B = (np.asarray(c[k], float) for k in ("u_A [V]", "u_B [V]"))
+    line = {ln.get_label(): ln for ln in ax_u.get_lines()}
+    assert set(_legend_labels(ax_u)) == {
+        "u_A (valve A, up), held", "u_A mean per 100 ms",
+        "u_B (valve B, down), held", "u_B mean per 100 ms",
+    }  # fmt: skip
+    assert line["u_A (valve A, up), held"].get_drawstyle() == "steps-post"
+    assert_allclose(line["u_A (valve A, up), held"].get_ydata(), u_A)
+    assert_allclose(line["u_B (valve B, down), held"].get_ydata(), -u_B)
+    # the means by hand: 16 s of 10 ms samples, 160 windows of 10 samples (+ the end point)
+    for name, u, sign in (("u_A", u_A, 1.0), ("u_B", u_B, -1.0)):
+        mean = line[f"{name} mean per 100 ms"]
+        assert mean.get_drawstyle() == "steps-post" and mean.get_linewidth() > 1.0
+        n = (t.size // 10) * 10
+        expect = u[:n].reshape(-1, 10).mean(axis=1)
+        assert_allclose(sign * np.asarray(mean.get_ydata())[: expect.size], expect, atol=1e-12)
+        assert_allclose(np.asarray(mean.get_xdata())[:3], t[0] + np.array([0.0, 0.1, 0.2]))
+    # the tick labels are the commands' own values, up and down
+    fig.canvas.draw()
+    ticks = {round(y, 6): tl.get_text() for y, tl in zip(ax_u.get_yticks(),
+             ax_u.get_yticklabels(), strict=True)}  # fmt: skip
+    assert ticks[2.0] == ticks[-2.0] == "2" and ticks[0.0] == "0"
+    lo, hi = ax_u.get_ylim()
+    assert lo < -u_B.max() and u_A.max() < hi
+    assert layout_problems(fig) == [] and legend_covers_data(ax_u) == 0
+
+
+def test_window_means_by_hand():
+    from epid.plots.closedloop import window_means
+
+    t = np.arange(0.0, 0.35, 0.05)  # 7 samples: windows [0, 0.1) [0.1, 0.2) ... of 2, 2, 2, 1
+    u = np.array([0.0, 2.0, 3.0, 3.0, 1.0, 0.0, 4.0])
+    tw, uw = window_means(t, u, 0.1)
+    assert_allclose(tw, [0.0, 0.1, 0.2, 0.3, 0.4])
+    assert_allclose(uw, [1.0, 3.0, 0.5, 4.0, 4.0])
+
+
 def test_error_limit_by_hand():
     # two steps of 100 samples at T = 0.01 s; the last 0.5 s of each: |e| at most 2 mm
     t = np.arange(200) * 0.01

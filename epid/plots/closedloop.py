@@ -3,7 +3,10 @@
 Three panels against t [s]: the reference and the measured position [mm]; the error
 x - x_ref [mm] on a scale that shows the settled result (the +/-1 mm band the paper
 quotes, and +/-1 ADC count), where the moves run off the scale; the two valve commands
-[V]. The legends sit above their panels, off the traces.
+[V], valve A up and valve B drawn down (the tick labels are the commands' own values), each
+as its sample-and-hold steps (thin) and its mean per 100 ms (bold): a law that switches a
+valve every few samples reads as a duty, not as a solid block. The legends sit above their
+panels, off the traces.
 """
 
 from __future__ import annotations
@@ -15,12 +18,14 @@ import numpy as np
 
 from epid.plots import figure, save
 
-__all__ = ["ERROR_BAND", "draw_square", "error_limit", "plot_square"]
+__all__ = ["ERROR_BAND", "MEAN_WINDOW", "draw_square", "error_limit", "plot_square", "window_means"]
 
 #: The paper's accuracy: "the steady-state error of within +/-1 mm" (m).
 ERROR_BAND = 1e-3
 _TAIL = 0.5  # s, the end of each step that the steady-state error is taken over
 _MIN_LIMIT = 2.5e-3  # m, the error panel shows at least +/-2.5 mm
+#: s, the window of the valve commands' means in the command panel
+MEAN_WINDOW = 0.1
 
 
 def error_limit(t: np.ndarray, x: np.ndarray, r: np.ndarray) -> float:
@@ -34,6 +39,40 @@ def error_limit(t: np.ndarray, x: np.ndarray, r: np.ndarray) -> float:
     return max(_MIN_LIMIT, 1.3 * worst)
 
 
+def window_means(t: np.ndarray, u: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """(start of each window [s], mean of ``u`` over it) for windows of ``width`` [s] from
+    t[0]; a last point at the end of the last window, for a step plot (where="post")."""
+    k = np.floor((t - t[0]) / width + 1e-9).astype(int)
+    counts = np.bincount(k)
+    sums = np.bincount(k, weights=u)
+    ok = counts > 0
+    starts = t[0] + width * np.arange(counts.size)[ok]
+    means = sums[ok] / counts[ok]
+    return np.append(starts, starts[-1] + width), np.append(means, means[-1])
+
+
+def _draw_commands(ax: Any, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray) -> None:
+    """Valve A up, valve B down: the held commands (thin) and their 100 ms means (bold)."""
+    from matplotlib.ticker import FuncFormatter
+
+    T = float(np.median(np.diff(t))) if t.size > 1 else MEAN_WINDOW
+    means = T < 0.5 * MEAN_WINDOW  # a window holds a few samples at least
+    for u, sign, color, name in ((u_A, 1.0, "C0", "u_A (valve A, up)"),
+                                 (u_B, -1.0, "C1", "u_B (valve B, down)")):  # fmt: skip
+        ax.step(t, sign * u, where="post", color=color, lw=0.5, alpha=0.35 if means else 1.0,
+                label=f"{name}, held" if means else name)  # fmt: skip
+        if means:
+            tw, uw = window_means(t, u, MEAN_WINDOW)
+            ms = f"{1e3 * MEAN_WINDOW:.0f} ms"
+            ax.step(tw, sign * uw, where="post", color=color, lw=1.6,
+                    label=f"{name[:3]} mean per {ms}")  # fmt: skip
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{abs(y):g}"))
+    top = max(float(np.nanmax(np.abs(u_A), initial=0.0)),
+              float(np.nanmax(np.abs(u_B), initial=0.0)), 0.1)  # fmt: skip
+    ax.set_ylim(-1.08 * top, 1.08 * top)
+
+
 def _legend_above(ax: Any, ncol: int) -> None:
     ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol, fontsize=8,
               frameon=False, borderaxespad=0.2)  # fmt: skip
@@ -45,8 +84,8 @@ def draw_square(log: Any) -> Any:
     t = np.asarray(c["t [s]"], dtype=float)
     r = np.asarray(c["r [m]"], dtype=float)
     x = np.asarray(c["x [m]"], dtype=float)
-    fig, (ax1, ax_e, ax2) = figure(3, 1, sharex=True, figsize=(8, 8.2),
-                                   height_ratios=[2.0, 1.5, 1.0])  # fmt: skip
+    fig, (ax1, ax_e, ax2) = figure(3, 1, sharex=True, figsize=(8, 8.6),
+                                   height_ratios=[2.0, 1.5, 1.4])  # fmt: skip
     ax1.step(t, 1e3 * r, where="post", color="0.4", lw=1.0, label="reference x_ref")
     ax1.plot(t, 1e3 * x, color="C0", label="position x (ADC)")
     ax1.set_ylabel("x [mm]")
@@ -81,11 +120,10 @@ def draw_square(log: Any) -> Any:
     ax_e.set_ylabel("x - x_ref [mm]")
     _legend_above(ax_e, 3)
 
-    ax2.plot(t, c["u_A [V]"], label="u_A (valve A)")
-    ax2.plot(t, c["u_B [V]"], label="u_B (valve B)")
+    _draw_commands(ax2, t, np.asarray(c["u_A [V]"], float), np.asarray(c["u_B [V]"], float))
     ax2.set_ylabel("command [V]")
     ax2.set_xlabel("t [s]")
-    _legend_above(ax2, 2)
+    _legend_above(ax2, 4)
     return fig
 
 
