@@ -70,6 +70,52 @@ def test_square_wave_legends_are_off_the_traces(square):
     assert layout_problems(fig) == []
 
 
+def test_square_wave_commands_are_readable_valve_a_up_b_down_and_means_per_100_ms(square):
+    """Issue 22: the command panel was a solid block of valve switching (the paper's law
+    switches a valve every few 10 ms samples): valve A is drawn up, valve B down, each as
+    its held steps (thin) and its mean per 100 ms (bold, 10 samples a window)."""
+    fig = draw_square(square)
+    ax_u = fig.axes[2]
+    assert ax_u.get_ylabel() == "command [V]" and ax_u.get_xlabel() == "t [s]"
+    c = square.columns
+    t = np.asarray(c["t [s]"], float)
+    u_A, u_B = (np.asarray(c[k], float) for k in ("u_A [V]", "u_B [V]"))
+    line = {ln.get_label(): ln for ln in ax_u.get_lines()}
+    assert set(_legend_labels(ax_u)) == {
+        "u_A (valve A, up), held", "u_A mean per 100 ms",
+        "u_B (valve B, down), held", "u_B mean per 100 ms",
+    }  # fmt: skip
+    assert line["u_A (valve A, up), held"].get_drawstyle() == "steps-post"
+    assert_allclose(line["u_A (valve A, up), held"].get_ydata(), u_A)
+    assert_allclose(line["u_B (valve B, down), held"].get_ydata(), -u_B)
+    # the means by hand: 16 s of 10 ms samples, 160 windows of 10 samples (+ the end point)
+    for name, u, sign in (("u_A", u_A, 1.0), ("u_B", u_B, -1.0)):
+        mean = line[f"{name} mean per 100 ms"]
+        assert mean.get_drawstyle() == "steps-post" and mean.get_linewidth() > 1.0
+        n = (t.size // 10) * 10
+        expect = u[:n].reshape(-1, 10).mean(axis=1)
+        assert_allclose(sign * np.asarray(mean.get_ydata())[: expect.size], expect, atol=1e-12)
+        assert_allclose(np.asarray(mean.get_xdata())[:3], t[0] + np.array([0.0, 0.1, 0.2]))
+    # the tick labels are the commands' own values, up and down
+    fig.canvas.draw()
+    ticks = {round(y, 6): tl.get_text() for y, tl in zip(ax_u.get_yticks(),
+             ax_u.get_yticklabels(), strict=True)}  # fmt: skip
+    assert ticks[2.0] == ticks[-2.0] == "2" and ticks[0.0] == "0"
+    lo, hi = ax_u.get_ylim()
+    assert lo < -u_B.max() and u_A.max() < hi
+    assert layout_problems(fig) == [] and legend_covers_data(ax_u) == 0
+
+
+def test_window_means_by_hand():
+    from epid.plots.closedloop import window_means
+
+    t = np.arange(0.0, 0.35, 0.05)  # 7 samples: windows [0, 0.1) [0.1, 0.2) ... of 2, 2, 2, 1
+    u = np.array([0.0, 2.0, 3.0, 3.0, 1.0, 0.0, 4.0])
+    tw, uw = window_means(t, u, 0.1)
+    assert_allclose(tw, [0.0, 0.1, 0.2, 0.3, 0.4])
+    assert_allclose(uw, [1.0, 3.0, 0.5, 4.0, 4.0])
+
+
 def test_error_limit_by_hand():
     # two steps of 100 samples at T = 0.01 s; the last 0.5 s of each: |e| at most 2 mm
     t = np.arange(200) * 0.01
@@ -124,6 +170,39 @@ def test_breakaway_zooms_on_each_onset_and_marks_the_saved_offset(log, offset, t
     assert [legend_covers_data(a) for a in (ax_u, ax_p, ax_x)] == [0, 0, 0]
     out = wf.plot_breakaway(run, tmp_path / "b.png", offset)
     assert out.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("log, F_s", [("ramp.csv", 35.0), ("ramp_loaded.csv", 44.0)])
+def test_breakaway_shows_the_force_against_each_F_s_at_its_onset(log, F_s):
+    """Issue 22: the force F = A (p_A - p_B) [N], not the pressures, with each detected
+    F_s marked at its t_break (F_s: the simulator's truth, data/README.md)."""
+    run = wf.breakaway_file(DATA / log, P)
+    d = run.data
+    F, what = wf.breakaway_force(run)
+    assert what == "A (p_A - p_B)"
+    assert_allclose(F, P.plant.A * (np.asarray(d["p_A"]) - np.asarray(d["p_B"])))
+    fig = draw_breakaway(run.result, d.t, d["u_A"], d["u_B"], d["p_A"], d["p_B"], d["x"],
+                         None, (F, what))  # fmt: skip
+    ax_f = fig.axes[1]
+    assert ax_f.get_ylabel() == "F [N]"
+    events = run.result.events
+    force = next(ln for ln in ax_f.get_lines() if ln.get_label() == "F = A (p_A - p_B)")
+    assert_allclose(force.get_ydata(), F)
+    # the F_s marks: at t_break, signed like the force (+ towards +x), +/- 1 sigma
+    dots = next(c for c in ax_f.containers if c.get_label().startswith("F_s at the onset"))
+    tb, Fs = (np.asarray(a, float) for a in dots.lines[0].get_data())
+    assert_allclose(tb, [e.t_break for e in events])
+    assert_allclose(Fs, [e.direction * e.F_s for e in events])
+    assert sorted(e.direction for e in events) == [-1, 1]
+    texts = [t.get_text() for t in ax_f.texts]
+    assert texts == [f"F_s = {e.F_s:.1f} N" for e in events]
+    assert_allclose([e.F_s for e in events], [F_s, F_s], atol=1.0)
+    # the onsets dashed on the force too, every curve and mark inside the axes
+    dashed = [float(ln.get_xdata()[0]) for ln in ax_f.get_lines() if ln.get_linestyle() == "--"]
+    assert_allclose(dashed, [e.t_break for e in events])
+    lo, hi = ax_f.get_ylim()
+    assert lo < min(np.nanmin(F), *Fs) and max(np.nanmax(F), *Fs) < hi
+    assert layout_problems(fig) == [] and legend_covers_data(ax_f) == 0
 
 
 # --------------------------------------------------------------------------- fit-step
@@ -286,5 +365,114 @@ def test_calibration_and_friction_figures_keep_their_layout():
     assert layout_problems(fig) == []
     fr = wf.friction_file(DATA / "friction.csv", P).result
     fig = draw_friction(fr)
-    assert fig.axes[0].get_xlabel() == "v [mm/s]" and fig.axes[0].get_ylabel() == "F_f [N]"
+    assert fig.axes[1].get_xlabel() == "v [mm/s]" and fig.axes[0].get_ylabel() == "F_f [N]"
+    assert layout_problems(fig) == []
+
+
+def test_friction_has_a_residual_panel_of_each_segment():
+    """Issue 22: below the fit, each segment's mean minus the fitted curve [N], on the same
+    velocity axis, +/- the standard error of that mean (F_std / sqrt(n))."""
+    fr = wf.friction_file(DATA / "friction.csv", P).result
+    fig = draw_friction(fr)
+    ax, axr = fig.axes
+    assert axr.get_ylabel() == "residual [N]" and axr.get_xlabel() == "v [mm/s]"
+    assert axr.get_shared_x_axes().joined(ax, axr)
+    assert ax.get_position().y0 > axr.get_position().y0
+    v = np.array([s.v for s in fr.segments])
+    r = np.array([s.F_f for s in fr.segments]) - fr.curve(v)
+    pts = next(c for c in axr.containers if c.get_label().startswith("segment mean - fit"))
+    x, y = (np.asarray(a, float) for a in pts.lines[0].get_data())
+    assert_allclose(x, 1e3 * v) and assert_allclose(y, r)
+    rms = float(np.sqrt(np.mean(r * r)))
+    assert pts.get_label().endswith(f"(rms {rms:.2g} N)")
+    # the shipped log is the simulator's Stribeck curve: residuals well under 1 N
+    assert rms < 0.1
+    lo, hi = axr.get_ylim()
+    assert lo < y.min() and y.max() < hi and hi < 1.0  # the scale is the residuals', not F_f's
+    assert layout_problems(fig) == [] and legend_covers_data(ax) == 0
+
+
+# ------------------------------------------------------------------------------ tune
+
+
+def _curves_inside(ax):
+    lo, hi = ax.get_ylim()
+    for line in ax.get_lines():
+        y = np.asarray(line.get_ydata(), float)
+        if y.size > 10:  # the curves (markers and 0 dB / -180 deg lines aside)
+            assert lo <= y.min() and y.max() <= hi, (line.get_label(), lo, hi)
+
+
+def _texts(ax):
+    return [t.get_text() for t in ax.texts]
+
+
+def test_tune_bode_draws_an_unstable_loop_inside_the_axes_and_says_so():
+    """The paper's unloaded design with the valve's 10 ms dead time: the sampled loop's
+    phase runs to about -540 deg at Nyquist (it ran off the axes below -300 deg before);
+    its phase margin is negative (tests/test_margins.py: -7.67 deg)."""
+    import math
+
+    from epid.plots.tune import draw_tuning
+    from epid.tuning import tune
+
+    with pytest.warns(Warning, match="unstable"):
+        t = tune(P, False)
+    m = t.margins
+    assert not m.sampled.stable and m.continuous.stable
+    fig = draw_tuning(t)
+    _, ax_mag, ax_ph = fig.axes[:3]
+    assert ax_mag.get_ylabel() == "|L| [dB]" and ax_ph.get_ylabel() == "phase of L [deg]"
+    assert ax_ph.get_xlabel() == "frequency [rad/s]" and ax_ph.get_xscale() == "log"
+    for ax in (ax_mag, ax_ph):
+        _curves_inside(ax)
+    assert ax_ph.get_ylim()[0] < -500.0  # the sampled phase at Nyquist, whole
+    pm = math.degrees(m.sampled.phase_margin)
+    assert f"PM {pm:.1f} deg" in _texts(ax_ph) and "unstable" in _texts(ax_ph)
+    labels = _legend_labels(ax_mag)
+    assert labels[1].startswith(f"sampled, dead time 10 ms: unstable, PM {pm:.1f} deg")
+    assert "stable with the gain x 0.1 ... 0.78" in labels[1]
+    # the continuous loop's every margin, where it is read
+    c = m.continuous
+    assert f"GM {c.gain_margin_db:.1f} dB" in _texts(ax_mag)
+    assert f"lower GM {c.lower_gain_margin_db:.1f} dB" in _texts(ax_mag)
+    assert f"PM {math.degrees(c.phase_margin):.1f} deg" in _texts(ax_ph)
+    assert "DM 16.6 ms" in _texts(ax_ph)  # 0.5933 rad / 35.70 rad/s (the tune table)
+    assert layout_problems(fig) == []
+    assert legend_covers_data(ax_mag) == 0 and legend_covers_data(ax_ph) == 0
+
+
+def _markers(ax, marker):
+    return [ln for ln in ax.get_lines() if ln.get_marker() == marker]
+
+
+def test_tune_bode_marks_each_margin_at_its_frequency_for_both_loops():
+    """Loaded: both loops stable. GM bars at the phase crossovers (x on the phase curve),
+    the PM at the gain crossover (o on 0 dB), the DM with it."""
+    import math
+
+    from epid.plots.tune import draw_tuning
+    from epid.tuning import tune
+
+    t = tune(P, True)
+    fig = draw_tuning(t)
+    _, ax_mag, ax_ph = fig.axes[:3]
+    for ax in (ax_mag, ax_ph):
+        _curves_inside(ax)
+    crossovers = sorted(float(ln.get_xdata()[0]) for ln in _markers(ax_mag, "o"))
+    m = t.margins
+    assert_allclose(crossovers, sorted([m.continuous.crossover_frequency,
+                                        m.sampled.crossover_frequency]))  # fmt: skip
+    assert all(float(ln.get_ydata()[0]) == 0.0 for ln in _markers(ax_mag, "o"))
+    phase_x = sorted(float(ln.get_xdata()[0]) for ln in _markers(ax_ph, "x"))
+    assert_allclose(phase_x, sorted([m.continuous.gain_margin_frequency,
+                                     m.sampled.gain_margin_frequency]))  # fmt: skip
+    # the phase there is -180 deg (mod 360): where the gain margin is read
+    for ln in _markers(ax_ph, "x"):
+        assert abs((float(ln.get_ydata()[0]) + 180.0 + 180.0) % 360.0 - 180.0) < 1.0
+    for loop in (m.continuous, m.sampled):
+        assert f"GM {loop.gain_margin_db:.1f} dB" in _texts(ax_mag)
+        assert f"PM {math.degrees(loop.phase_margin):.1f} deg" in _texts(ax_ph)
+        assert f"DM {1e3 * loop.delay_margin:.3g} ms" in _texts(ax_ph)
+    assert "unstable" not in _texts(ax_ph)
     assert layout_problems(fig) == []
