@@ -621,11 +621,44 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
     return dataclasses.replace(proj, base=proj)
 
 
-def read_project_text(path: Path) -> str:
-    """The text of a project file; a folder, a missing file or bad bytes are a DataError."""
+def read_project_bytes(path: Path) -> bytes:
+    """The bytes of a project file, which must be a regular file: a device, a FIFO or a
+    socket is a UsageError before anything is read (opened without blocking, so a FIFO
+    never hangs); a folder, a missing file or a failed read are a DataError."""
+    import os
+    import stat
+
+    from epid.errors import UsageError
+
     try:
-        return Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read the project file ({exc})") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise DataError(f"{path}: is a folder, not a project file")
+        if not stat.S_ISREG(mode):
+            raise UsageError(f"{path} is not a regular file (the project file); give a .toml file")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            return fh.read()
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read the project file ({exc})") from None
+    finally:
+        os.close(fd)
+
+
+def read_project_text(path: Path) -> str:
+    """The text of a project file (:func:`read_project_bytes`), UTF-8 with or without a
+    byte order mark, its line ends read as newlines; bad bytes are a DataError."""
+    return decode_project(read_project_bytes(path), path)
+
+
+def decode_project(raw: bytes, path: Path | str) -> str:
+    """The text of a project file's bytes (see :func:`read_project_text`)."""
+    try:
+        return raw.decode("utf-8-sig").replace("\r\n", "\n")
+    except UnicodeDecodeError as exc:
         raise DataError(f"{path}: cannot read the project file ({exc})") from None
 
 

@@ -40,17 +40,21 @@ from epid.params import (
     DEFAULT_PROJECT,
     SECTIONS,
     Project,
+    decode_project,
     follows_default,
     key_comment,
     parse_project,
+    read_project_bytes,
     read_project_text,
 )
+from epid.paths import check_kind
 
 __all__ = [
     "CEILING_ENV",
     "ENV",
     "LOCK_TIMEOUT",
     "ProjectChoice",
+    "check_save_target",
     "find_project",
     "new_project_text",
     "open_project",
@@ -100,6 +104,7 @@ class ProjectChoice:
 
 
 def _given(path: Path, how: str) -> ProjectChoice:
+    check_kind(path, f"the project, given by {how}")  # no device, FIFO, socket, long name
     if path.is_dir():
         raise UsageError(f"{path}: the project ({how}) is a folder; give a .toml file")
     if not path.exists():
@@ -331,6 +336,20 @@ def _target(path: Path) -> Path:
     return Path(os.path.realpath(path)) if path.is_symlink() else path
 
 
+def check_save_target(path: Path | str) -> Path:
+    """The file a save of ``path`` writes (:func:`_target`), checked: it, its ``.bak``
+    and its ``.lock`` are regular files or missing (a UsageError names the one that is a
+    device, a FIFO or a socket: a rename onto it would replace the node, opening a FIFO
+    would block)."""
+    path = Path(path)
+    check_kind(path, "the project file")
+    target = _target(path)
+    check_kind(target, "the project file")
+    check_kind(target.with_name(target.name + ".bak"), "the backup of the project file")
+    check_kind(target.with_name(target.name + ".lock"), "the lock of the project file")
+    return target
+
+
 @contextlib.contextmanager
 def project_lock(target: Path) -> Iterator[None]:
     """Hold ``NAME.lock`` beside ``target`` (filelock) for a read-modify-write."""
@@ -354,13 +373,23 @@ def write_project_text(path: Path | str, text: str) -> Path:
     """Replace the project file ``path`` by ``text`` (``epid params --init --force``), by the
     same lock, unique temporary file, fsync, rename, symlink and ``.bak`` rules as a save."""
     path = Path(path)
-    target = _target(path)
+    target = check_save_target(path)
     try:
         with project_lock(target):
             write_atomic(target, text, backup=True)
     except OSError as exc:
         raise DataError(f"{path}: cannot write the project file ({exc})") from None
     return path
+
+
+def _like(raw: bytes, text: str) -> str:
+    """``text`` with the line ends (CRLF or LF) and the byte order mark of the file it
+    edits (``raw``), so a save changes only the values."""
+    if b"\r\n" in raw:
+        text = text.replace("\r\n", "\n").replace("\n", "\r\n")
+    if raw.startswith(b"\xef\xbb\xbf"):
+        text = "\ufeff" + text
+    return text
 
 
 def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
@@ -383,7 +412,7 @@ def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
         (another writer changed a value this one depends on).
     """
     path = Path(path)
-    target = _target(path)
+    target = check_save_target(path)
     if target.is_dir():
         raise DataError(f"{path}: is a folder, not a project file")
     try:
@@ -391,7 +420,8 @@ def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
             if target.exists():
                 import tomlkit
 
-                text = read_project_text(target)
+                raw = read_project_bytes(target)
+                text = decode_project(raw, path)
                 parse_project(text, str(path))  # the file as it is now must be valid
                 doc = tomlkit.parse(text)
                 _apply(doc, _changes(project))
@@ -399,7 +429,7 @@ def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
                 if new == text:
                     return path
                 parse_project(new, str(path))
-                write_atomic(target, new)
+                write_atomic(target, _like(raw, new))
             else:
                 write_atomic(target, new_project_text(project), backup=False)
     except OSError as exc:

@@ -265,6 +265,6 @@ def _figures(figures: list[tuple[str, Path]]) -> list[str]:
 
 
 def write_report(report: Report, path: Path) -> Path:
-    path = Path(path)
-    path.write_text(render(report), encoding="utf-8")
-    return path
+    from epid.paths import write_file
+
+    return write_file(Path(path), render(report), "the report")

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 
-from epid.errors import DataError
 from epid.sim.log import SimLog
 
 # decimals per column unit: enough to hold the 12-bit quantisation exactly enough
@@ -29,9 +28,6 @@ def format_log(log: SimLog) -> str:
 
 def write_log(log: SimLog, path: Path) -> Path:
     """Write ``log`` to ``path`` (the caller has checked that it may be overwritten)."""
-    path = Path(path)
-    try:
-        path.write_text(format_log(log), encoding="utf-8")
-    except OSError as exc:
-        raise DataError(f"{path}: cannot write the log ({exc})") from None
-    return path
+    from epid.paths import write_file
+
+    return write_file(Path(path), format_log(log), "the log")

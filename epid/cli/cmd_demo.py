@@ -126,6 +126,7 @@ def demo_cmd(
     Example: epid demo --out /tmp/epid-demo
     """
     from epid.manifest import MANIFEST, default_manifest_text, load_manifest
+    from epid.paths import write_file
     from epid.sim.datasets import generate
 
     proj, _ = open_project(project)
@@ -134,7 +135,7 @@ def demo_cmd(
     logs = out / "logs"
     _progress(f"writing the shipped logs into {logs}/ ...")
     generate(logs)
-    (logs / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
+    write_file(logs / MANIFEST, default_manifest_text(), "the manifest")
     _run_and_render(load_manifest(logs), out, proj, "epid demo", pil, require_all, keep_gains,
                     json_out)  # fmt: skip
 

@@ -185,13 +185,21 @@ def _probe(folder: Path, target: Path) -> None:
 
 
 def check_writable(path: Path, force: bool) -> None:
-    """Check an output file before any work: not a folder, no overwrite without ``--force``,
+    """Check an output file before any work: a regular file, a symbolic link (replaced by
+    the new file, never written through) or missing, not a device, FIFO, socket or a name
+    over 255 bytes (:mod:`epid.paths`); not a folder; no overwrite without ``--force``;
     and its folder exists and takes a new file."""
+    from epid.paths import check_kind
+
     path = Path(path)
-    if path.is_dir():
+    k = check_kind(path, "an output", follow=False)
+    if k == "folder" or (k == "symlink" and path.is_dir()):
         raise UsageError(f"{path} is a folder; give a file name")
-    if path.exists() and not force:
-        raise UsageError(f"{path} exists; pass --force to overwrite it")
+    if k is not None and not force:
+        link = " (a symbolic link: --force replaces the link, not what it points to)"
+        raise UsageError(
+            f"{path} exists{link if k == 'symlink' else ''}; pass --force to overwrite it"
+        )
     parent = path.parent
     if not parent.exists():
         raise UsageError(f"{path}: folder {parent} does not exist")
@@ -201,9 +209,14 @@ def check_writable(path: Path, force: bool) -> None:
 
 
 def check_save(path: Path) -> None:
-    """``--save``: the project file's folder exists and takes a new file (the save writes a
-    temporary file beside it, then renames it), checked before any work."""
-    folder = Path(path).parent
+    """``--save``: the project file is a regular file or missing (and its ``.bak`` and
+    ``.lock``: :func:`epid.projectfile.check_save_target`), and its folder exists and takes
+    a new file (the save writes a temporary file beside it, then renames it), checked
+    before any work."""
+    from epid.projectfile import check_save_target
+
+    target = check_save_target(path)
+    folder = target.parent
     if not folder.is_dir():
         raise UsageError(f"{path}: folder {folder} does not exist (--save writes there)")
     _probe(folder, Path(path))
@@ -214,19 +227,28 @@ def check_plot(path: Path | None, force: bool) -> None:
     to exactly the name given), then :func:`check_writable`."""
     if path is None:
         return
+    from epid.paths import check_name
     from epid.plots.formats import plot_format
 
+    check_name(path, "--plot")
     plot_format(path)  # a UsageError for a format matplotlib cannot write
     check_writable(path, force)
 
 
 def check_folder(out: Path, force: bool) -> None:
     """An output folder: not a file, not a non-empty folder without ``--force``, and
-    writable (or creatable under a writable folder) before any work starts."""
+    writable (or creatable under a writable folder) before any work starts. Its files are
+    written by :func:`epid.paths.write_file` (a symbolic link in it is replaced, never
+    followed out of it)."""
+    from epid.paths import check_kind
+
     out = Path(out)
-    if out.exists() and not out.is_dir():
+    k = check_kind(out, "an output folder")
+    if k is not None and k != "folder":
         raise UsageError(f"{out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
+    if k is None and out.is_symlink():
+        raise UsageError(f"{out} is a broken symbolic link; remove it or give another folder")
+    if k == "folder" and any(out.iterdir()) and not force:
         raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
     existing = out
     while not existing.exists():

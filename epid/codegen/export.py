@@ -341,12 +341,16 @@ def write(export: Export, out: Path, force: bool = False) -> list[Path]:
         raise UsageError(f"{out} exists and is not a folder")
     if out.exists() and any(out.iterdir()) and not force:
         raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
+    from epid.paths import check_kind, write_file
+
+    for name in export.files:  # before any file: no device, FIFO or socket among the names
+        check_kind(out / name, "a file of the export", follow=False)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, text in export.files.items():
-        p = out / name
-        p.write_text(text, encoding="utf-8")
-        paths.append(p)
+        # a temporary file, then a rename: a symlink of that name is replaced, never
+        # followed out of the folder; a full disk leaves the old file, never a half one
+        paths.append(write_file(out / name, text, "the export"))
     return paths
 
 

@@ -34,9 +34,13 @@ def save(fig: Any, path: Path) -> Path:
 
     The format is the suffix's (PNG without one, :func:`epid.plots.formats.plot_format`).
     """
+    from epid.paths import temporary_beside
     from epid.plots.formats import plot_format
 
     path = Path(path)
-    fig.savefig(path, dpi=110, format=plot_format(path))
-    pyplot().close(fig)
+    try:
+        with temporary_beside(path, "the figure") as tmp:  # a full disk leaves no half file
+            fig.savefig(tmp, dpi=110, format=plot_format(path))
+    finally:
+        pyplot().close(fig)
     return path
