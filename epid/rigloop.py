@@ -20,7 +20,6 @@ error over the hold's last 0.5 s, 2 % settling time, valves quiet at rest), made
 
 from __future__ import annotations
 
-import subprocess
 import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -31,6 +30,7 @@ import numpy as np
 
 from epid.errors import EpidError
 from epid.params import Project
+from epid.procs import run_tool
 from epid.rigstats import MoveRecord
 from epid.sim.closedloop import Trajectory, step_results
 from epid.sim.plant import SimConfig
@@ -209,8 +209,7 @@ class ToolFailed(EpidError):
 
 def _make_and_run(folder: Path) -> str:
     for cmd in (["make", "-s", "sil_host"], ["./sil_host"]):
-        res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False,
-                             stdin=subprocess.DEVNULL, timeout=600)  # fmt: skip
+        res = run_tool(cmd, folder, 600)  # its own process group, killed on an interrupt
         if res.returncode != 0:
             tail = (res.stderr or res.stdout).strip().splitlines()[-5:]
             raise ToolFailed(f"{' '.join(cmd)} in {folder}: exit {res.returncode}: " +

@@ -69,10 +69,12 @@ def command(func: Callable) -> Callable:
 
     The error goes to :class:`epid.cli.group.EpidGroup` (as :class:`CommandFailed`), which
     prints it (and, under ``--json``, the JSON error object). Ctrl-C is ``interrupted``,
-    exit code 130. Warnings are recorded while the command runs and printed once it is
-    done, each once, as ``epid: warning: ...`` lines. A warning that epid did not raise
-    (numpy, pandas) gets its category and origin appended. They are printed after the
-    recording context has closed: printing inside it would record them again, without end.
+    exit code 130; SIGTERM and SIGHUP are ``terminated by SIGTERM`` (143) and ``... SIGHUP``
+    (129): :class:`epid.cli.group.Terminated`, raised as Ctrl-C is, so the command
+    unwinds. Warnings are recorded while the command runs and printed once it is done,
+    each once, as ``epid: warning: ...`` lines. A warning that epid did not raise (numpy,
+    pandas) gets its category and origin appended. They are printed after the recording
+    context has closed: printing inside it would record them again, without end.
     """
 
     @functools.wraps(func)
@@ -92,8 +94,10 @@ def command(func: Callable) -> Callable:
                     raise
                 except EpidError as exc:
                     raise CommandFailed(str(exc), exc.exit_code) from None
-                except KeyboardInterrupt:
-                    raise CommandFailed("interrupted", 130) from None
+                except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (Terminated)
+                    signum = getattr(exc, "signum", 2)
+                    what = "interrupted" if signum == 2 else f"terminated by {exc}"
+                    raise CommandFailed(what, 128 + signum) from None
         finally:
             if done:  # an error stays one line: these go with a result only
                 for line in RUN.get("notes", ()):

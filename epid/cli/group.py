@@ -7,12 +7,26 @@ click in non-standalone mode and reports every error the same way, whatever rais
 
 - stderr: ``epid: error: <message>``, one line;
 - stdout, when ``--json`` was given: exactly one object ``{"error": ..., "exit_code": ...}``;
-- exit code: 2 for usage errors, 1 for data and fit errors, 130 for Ctrl-C.
+- exit code: 2 for usage errors, 1 for data and fit errors, 128 + the signal for an
+  interruption: 130 for Ctrl-C (SIGINT), 143 for SIGTERM, 129 for SIGHUP.
+
+SIGTERM and SIGHUP are Ctrl-C (:class:`Terminated`, a KeyboardInterrupt): the command
+unwinds, so its child processes are ended (:func:`epid.codegen.check.run`) and its
+temporary folders removed; a second signal while it unwinds is ignored.
+
+stdout that cannot be written (``> /dev/full``, a full disk) is one line on stderr and
+exit code 1, not a traceback (:class:`_Stdout`); a closed stdout (``>&-``) is refused
+before any work (exit 2: redirect it to /dev/null to discard the output). A broken pipe
+(``| head``) ends quietly with exit code 1, as click does.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import os
+import signal
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -27,7 +41,14 @@ try:  # typer >= 0.20 carries its own click
 except ImportError:  # pragma: no cover - typer on click
     from click import exceptions as click_exceptions  # type: ignore[no-redef]
 
-__all__ = ["CommandFailed", "EpidGroup", "ExperimentGroup", "report_error"]
+__all__ = [
+    "CommandFailed",
+    "EpidGroup",
+    "ExperimentGroup",
+    "StdoutFailed",
+    "Terminated",
+    "report_error",
+]
 
 ClickException = click_exceptions.ClickException
 UsageError = click_exceptions.UsageError
@@ -39,6 +60,115 @@ class CommandFailed(ClickException):
     def __init__(self, message: str, exit_code: int) -> None:
         super().__init__(message)
         self.exit_code = exit_code
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised as Ctrl-C is (``signum`` says which)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class StdoutFailed(OSError):
+    """A write to stdout failed (a full disk, ``/dev/full``, a broken pipe)."""
+
+
+_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+_received: list[int] = []
+
+
+def _on_signal(signum: int, frame: Any) -> None:
+    if _received:
+        return  # already unwinding: let the cleanup finish
+    _received.append(signum)
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _signals_as_interrupts() -> Any:
+    """SIGTERM and SIGHUP raise :class:`Terminated` while the command runs (main thread
+    only; the previous handlers are restored after)."""
+    _received.clear()
+    try:
+        old = {s: signal.signal(s, _on_signal) for s in _SIGNALS}
+    except ValueError:  # not the main thread: leave the signals alone
+        old = {}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+class _StdoutRaw(io.RawIOBase):
+    """fd 1, whose failed writes are :class:`StdoutFailed` (told from any other OSError)."""
+
+    def __init__(self, fd: int) -> None:
+        super().__init__()
+        self._fd = fd
+
+    def writable(self) -> bool:
+        return True
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def isatty(self) -> bool:
+        return os.isatty(self._fd)
+
+    failed = False
+
+    def write(self, b: Any) -> int:
+        if self.failed:  # reported once; what follows is dropped (no second error at exit)
+            return len(b)
+        try:
+            return os.write(self._fd, b)
+        except OSError as exc:
+            self.failed = True
+            raise StdoutFailed(exc.errno, exc.strerror) from None
+
+    def close(self) -> None:  # the fd stays open: it is the process's stdout
+        super().close()
+
+
+@contextlib.contextmanager
+def _guarded_stdout() -> Any:
+    """Replace the process's own stdout by one whose failures are :class:`StdoutFailed`
+    (a stdout a test harness replaced is left alone)."""
+    out = sys.stdout
+    if out is None or out is not sys.__stdout__:
+        yield
+        return
+    try:
+        fd = out.fileno()
+        out.flush()
+    except (OSError, ValueError):
+        yield
+        return
+    sys.stdout = io.TextIOWrapper(
+        io.BufferedWriter(_StdoutRaw(fd)), encoding=out.encoding, errors=out.errors,
+        line_buffering=out.line_buffering, write_through=False,
+    )  # fmt: skip
+    try:
+        yield
+        sys.stdout.flush()
+    finally:
+        guarded, sys.stdout = sys.stdout, out
+        with contextlib.suppress(OSError):
+            guarded.detach()
+
+
+def _stdout_closed() -> bool:
+    if sys.stdout is None:
+        return True
+    if sys.stdout is not sys.__stdout__:
+        return False
+    try:
+        os.fstat(sys.stdout.fileno())
+    except (OSError, ValueError):
+        return True
+    return False
 
 
 def _json_wanted(group: Any, args: Sequence[str]) -> bool:
@@ -114,20 +244,39 @@ class EpidGroup(TyperGroup):
         **extra: Any,
     ) -> Any:
         args = list(sys.argv[1:] if args is None else args)
-        try:
-            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-            code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
-        except ClickException as exc:
-            if type(exc).__name__ == "NoArgsIsHelpError":  # click >= 8.2: the help, as is
-                exc.show()
-            else:
-                report_error(_message(exc), exc.exit_code, _json_wanted(self, args))
-            code = exc.exit_code
-        except typer.Abort:
-            report_error("aborted", 1, _json_wanted(self, args))
-            code = 1
+        if _stdout_closed():
+            report_error("stdout is closed; redirect it to /dev/null to discard the output",
+                         2, False)  # fmt: skip
+            code = 2
+        else:
+            code = self._main(args, prog_name, complete_var, **extra)
         if standalone_mode:
             sys.exit(code)
+        return code
+
+    def _main(self, args: list[str], prog_name: Any, complete_var: Any, **extra: Any) -> int:
+        try:
+            with _signals_as_interrupts(), _guarded_stdout():
+                try:
+                    rv = super().main(args, prog_name, complete_var, standalone_mode=False,
+                                      **extra)  # fmt: skip
+                    code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+                except ClickException as exc:
+                    if type(exc).__name__ == "NoArgsIsHelpError":  # click >= 8.2: the help
+                        exc.show()
+                    else:
+                        report_error(_message(exc), exc.exit_code, _json_wanted(self, args))
+                    code = exc.exit_code
+                except typer.Abort:
+                    report_error("aborted", 1, _json_wanted(self, args))
+                    code = 1
+                if _received and code == 130:  # a signal before or after the command body
+                    code = 128 + _received[0]
+        except StdoutFailed as exc:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (nothing more reaches fd 1)
+            report_error(f"cannot write to stdout ({exc.strerror}); the output is lost", 1,
+                         False)  # fmt: skip
+            code = 1
         return code
 
 

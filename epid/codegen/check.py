@@ -250,17 +250,10 @@ def not_run(name: str, *tools: str) -> Check | None:
 
 def run(cmd: Sequence[str], cwd: Path, timeout: float = TIMEOUT, **kw: Any) -> str:
     """Run a command (list, no shell) and return its stdout; ToolError on failure."""
+    from epid.procs import run_tool  # its own process group, killed on an interrupt
+
     try:
-        res = subprocess.run(
-            list(cmd),
-            cwd=cwd,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-            stdin=subprocess.DEVNULL,
-            check=False,
-            **kw,
-        )
+        res = run_tool(cmd, cwd, timeout, **kw)
     except subprocess.TimeoutExpired:
         raise ToolError(f"{' '.join(cmd)}: timed out after {timeout:g} s") from None
     except OSError as exc:
