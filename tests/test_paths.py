@@ -189,3 +189,97 @@ def test_a_project_with_a_byte_order_mark_and_crlf_is_read_and_kept_so(tmp_path)
     assert raw.startswith(b"\xef\xbb\xbf# mine\r\n[plant]\r\nA = 4.909e-4\r\n")
     assert b"[transducer]" in raw and raw.count(b"\n") == raw.count(b"\r\n")
     assert read_project_text(p).startswith("# mine\n")
+
+
+# ----------------------------------------------------------------- writes that fail
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 64 kB tmpfs at ``tmp_path / "disk"`` (or a skip naming why it cannot be had)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(disk)],
+                       capture_output=True, text=True)  # fmt: skip
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs to fill ({r.stderr.strip() or 'not root'})")
+    yield disk
+    subprocess.run(["umount", "-l", str(disk)], capture_output=True)
+
+
+def fill(disk: Path, leave: int = 0) -> None:
+    """Fill ``disk`` but ``leave`` bytes (in whole pages)."""
+    st = os.statvfs(disk)
+    free = st.f_bavail * st.f_frsize - leave
+    if free > 0:
+        (disk / "filler").write_bytes(b"\0" * free)
+
+
+def one_line_exit_1(r) -> str:
+    assert r.exit_code == 1, r.output
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("epid: error: "), r.output
+    return lines[0]
+
+
+def test_simulate_out_on_a_full_disk_leaves_the_old_log_and_no_half_file(full_disk):
+    # the finding: simulate --out on a full disk left a truncated CSV
+    out = full_disk / "s.csv"
+    out.write_text("old\n")
+    fill(full_disk)
+    r = runner.invoke(app, ["simulate", "step", "--out", str(out), "--force"])
+    assert "No space left on device" in one_line_exit_1(r)
+    assert out.read_text() == "old\n"
+    assert sorted(p.name for p in full_disk.iterdir()) == ["filler", "s.csv"]
+
+
+def test_a_plot_on_a_full_disk_is_one_line_and_no_file(full_disk):
+    fill(full_disk, leave=8192)
+    plot = full_disk / "cal.png"
+    r = runner.invoke(app, ["calibrate", str(DATA / "calibration.csv"), "--plot", str(plot)])
+    assert "cannot write the figure" in one_line_exit_1(r)
+    assert sorted(p.name for p in full_disk.iterdir()) == ["filler"]
+
+
+def test_export_on_a_full_disk_leaves_whole_files_or_none(full_disk, tmp_path):
+    # the finding: export-c on a full disk left a truncated epid_ctrl.c
+    ref = tmp_path / "ref"
+    assert runner.invoke(app, ["export-c", "--out", str(ref)]).exit_code == 0
+    whole = {p.name: p.read_bytes() for p in ref.iterdir()}
+    fill(full_disk, leave=16384)
+    out = full_disk / "c"
+    r = runner.invoke(app, ["export-c", "--out", str(out)])
+    assert "No space left on device" in one_line_exit_1(r)
+    for p in out.iterdir():  # every file there is whole; no temporary file is left
+        assert p.name in whole and p.read_bytes() == whole[p.name], p.name
+    assert len(list(out.iterdir())) < len(whole)
+
+
+@pytest.mark.parametrize("json_out", [False, True], ids=["table", "json"])
+def test_a_full_stdout_is_one_line_and_a_non_zero_exit(json_out):
+    # the finding: epid ... > /dev/full was a traceback (and exit 0 for some commands)
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full on this system")
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "epid", "params", *(["--json"] * json_out)],
+                           cwd=ROOT, stdout=full, stderr=subprocess.PIPE, text=True,
+                           timeout=60)  # fmt: skip
+    assert r.returncode == 1, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert lines == ["epid: error: cannot write to stdout (No space left on device); "
+                     "the output is lost"], r.stderr  # fmt: skip
+
+
+def test_a_closed_stdout_is_refused_before_any_work(tmp_path):
+    # the finding: with stdout closed, --json's output was lost (a traceback, exit 1),
+    # after the work was done
+    out = tmp_path / "s.csv"
+    r = subprocess.run(
+        ["sh", "-c", f'exec "$0" -m epid simulate step --json --out {out} >&-', sys.executable],
+        cwd=ROOT, stderr=subprocess.PIPE, text=True, timeout=60,
+    )  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "epid: error: stdout is closed; redirect it to /dev/null to discard the output"
+    ]
+    assert not out.exists()
