@@ -7,7 +7,8 @@ included:
 2. else ``$EPID_PROJECT`` (the same: it must exist);
 3. else ``./epid.toml``;
 4. else the nearest ``epid.toml`` in a parent folder (up to the file system's root, or to
-   ``$EPID_PROJECT_CEILING`` when set, as git's ceiling directories);
+   ``$EPID_PROJECT_CEILING`` when set, as git's ceiling directories: a ceiling that is not
+   the working folder or above it does not apply);
 5. else none: the paper's defaults (``--save`` then creates ``./epid.toml``).
 
 Saving (:func:`save_project`) edits the file, it does not regenerate it:
@@ -116,6 +117,15 @@ def _given(path: Path, how: str) -> ProjectChoice:
     return ProjectChoice(path, how)
 
 
+def _ceiling(value: str, here: Path) -> Path | None:
+    """The ceiling of the parent search (``$EPID_PROJECT_CEILING``, folders separated by
+    ``os.pathsep`` as git's): the nearest one that is ``here`` or above it; one elsewhere
+    does not apply (git ignores it too), so it never turns the search off."""
+    stops = [Path(c).resolve() for c in value.split(os.pathsep) if c]
+    above = [c for c in stops if c == here or c in here.parents]
+    return max(above, key=lambda c: len(c.parts)) if above else None
+
+
 def find_project(
     option: Path | str | None,
     *,
@@ -154,8 +164,7 @@ def find_project(
         if not local.is_file():
             raise UsageError(f"./{NAME} is not a readable file; remove it or give --project")
         return ProjectChoice(DEFAULT_PROJECT if cwd is None else local, "./epid.toml")
-    ceiling = env.get(CEILING_ENV)
-    stop = Path(ceiling).resolve() if ceiling else None
+    stop = _ceiling(env.get(CEILING_ENV, ""), here.resolve())
     for parent in here.resolve().parents:
         if stop is not None and (parent == stop or stop not in parent.parents):
             break

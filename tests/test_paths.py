@@ -283,3 +283,18 @@ def test_a_closed_stdout_is_refused_before_any_work(tmp_path):
         "epid: error: stdout is closed; redirect it to /dev/null to discard the output"
     ]
     assert not out.exists()
+
+
+def test_a_ceiling_outside_the_working_folder_does_not_turn_the_search_off(tmp_path):
+    # the finding: EPID_PROJECT_CEILING naming a folder elsewhere stopped the parent search
+    # at once (git ignores such a ceiling)
+    from epid.projectfile import find_project
+
+    (tmp_path / "epid.toml").write_text("")
+    deep, elsewhere = tmp_path / "x" / "y", tmp_path / "other"
+    deep.mkdir(parents=True)
+    elsewhere.mkdir()
+    env = {"EPID_PROJECT_CEILING": str(elsewhere)}
+    assert find_project(None, cwd=deep, environ=env).path == tmp_path / "epid.toml"
+    env = {"EPID_PROJECT_CEILING": os.pathsep.join([str(elsewhere), str(tmp_path / "x")])}
+    assert find_project(None, cwd=deep, environ=env).found_by == "none"
