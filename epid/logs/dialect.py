@@ -29,7 +29,9 @@ _DEC_COMMA = re.compile(r"^[+-]?(\d+,\d*|,\d+)([eE][+-]?\d+)?$")
 _NUMS_IN_SPACE = re.compile(r"\d\s+[-+]?[\d.,]")
 _DATE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
 _TIME = re.compile(r"^\d{1,2}:\d{2}(:\d{2}([.,]\d+)?)?$")
-DATETIME = re.compile(r"^\s*\d{4}-\d{2}-\d{2}([ T]\d{1,2}:\d{2}(:\d{2}([.,]\d+)?)?)?\s*$")
+DATETIME = re.compile(  # a UTC offset (Z, +01:00, -0500) may follow the time
+    r"^\s*\d{4}-\d{2}-\d{2}([ T]\d{1,2}:\d{2}(:\d{2}([.,]\d+)?)?(Z|[+-]\d{2}(:?\d{2})?)?)?\s*$"
+)
 
 
 @dataclass

@@ -453,7 +453,11 @@ def datetimes(table: Table, k: int) -> tuple[np.ndarray, str] | None:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            dt = pd.to_datetime(txt.str.replace(",", ".", regex=False), format="ISO8601")
+            # times with a UTC offset are taken in UTC (offsets may differ, as across a
+            # change of summer time); the seconds between them are what counts
+            zoned = bool(txt.str.contains(r":\d\d(?:[.,]\d+)?(?:Z|[+-]\d\d(?::?\d\d)?)$").any())
+            dt = pd.to_datetime(txt.str.replace(",", ".", regex=False), format="ISO8601",
+                                utc=zoned)  # fmt: skip
     except (ValueError, TypeError):
         bad = next(
             (i for i, v in enumerate(txt.tolist()) if v and not dl.DATETIME.match(str(v))), 0
