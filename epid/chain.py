@@ -214,7 +214,9 @@ def run_chain(
     from epid.projectfile import new_project_text, write_project_text
 
     # a new file of what the chain has (not an edit of an older run's output)
-    res.project_file = write_project_text(out / "epid.toml", new_project_text(res.project))
+    res.project_file = write_project_text(  # in the output folder: a link there is replaced
+        out / "epid.toml", new_project_text(res.project), force=True, follow=False
+    )
     res.comparisons = comparisons(res)
     res.report = write_report(build_report(res), out / "report.html")
     return res

@@ -737,13 +737,14 @@ def dumps_project(project: Project) -> str:
     return "\n".join(lines) + "\n"
 
 
-def save_project(project: Project, path: Path | None = None) -> Path:
+def save_project(project: Project, path: Path | None = None, *, force: bool = False) -> Path:
     """Save ``project`` into ``path`` (default ``./epid.toml``), editing, not regenerating.
 
     See :func:`epid.projectfile.save_project`: only the values that differ from what was
     read (``project.base``) and their ``[sources]`` lines are written, under a lock, through
-    a unique temporary file, fsync and rename; the previous file is kept as ``NAME.bak``.
+    a unique temporary file, fsync and rename; the previous file is kept as ``NAME.bak``
+    (``force``: also when a ``NAME.bak`` is there that epid did not write).
     """
     from epid.projectfile import save_project as _save
 
-    return _save(project, path if path is not None else DEFAULT_PROJECT)
+    return _save(project, path if path is not None else DEFAULT_PROJECT, force=force)

@@ -23,12 +23,17 @@ Saving (:func:`save_project`) edits the file, it does not regenerate it:
   name that could be a user's file or a symlink), is fsynced, and replaces the target by a
   rename; a SIGKILL at any moment leaves either the old file or the new one;
 - a symlinked ``epid.toml`` is written through to the file it points to (the link stays);
-- the previous file is kept as ``NAME.bak`` beside the target.
+- the previous file is kept as ``NAME.bak`` beside the target, marked as epid's (the
+  extended attribute ``user.epid.backup``); a ``NAME.bak`` without the mark is a user's
+  file, which a save replaces only with ``--force`` (a file system without extended
+  attributes cannot tell: there the ``.bak`` is replaced, as before);
+- the file's line ends (CRLF or LF) and a UTF-8 byte order mark are kept.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -55,6 +60,7 @@ __all__ = [
     "ENV",
     "LOCK_TIMEOUT",
     "ProjectChoice",
+    "check_backup",
     "check_save_target",
     "find_project",
     "new_project_text",
@@ -68,6 +74,7 @@ ENV = "EPID_PROJECT"
 CEILING_ENV = "EPID_PROJECT_CEILING"
 LOCK_TIMEOUT = 60.0  # s: another epid saving into the same file holds the lock this long at most
 NAME = DEFAULT_PROJECT.name
+BACKUP_MARK = "user.epid.backup"  # the extended attribute of a NAME.bak that epid wrote
 
 
 # ------------------------------------------------------------------------------ lookup
@@ -304,9 +311,10 @@ def _fsync_dir(folder: Path) -> None:
             os.close(fd)
 
 
-def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True) -> None:
+def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True, mark: bool = False) -> None:
     """Write ``data`` to a new temporary file of a unique name beside ``dest`` (fsync it
-    when ``sync``) and rename it onto ``dest`` (atomic on POSIX)."""
+    when ``sync``; give it epid's backup mark when ``mark``) and rename it onto ``dest``
+    (atomic on POSIX)."""
     fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -315,6 +323,9 @@ def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True) -> None:
             if sync:
                 os.fsync(fh.fileno())
         os.chmod(tmp, mode)
+        if mark:
+            with contextlib.suppress(OSError, AttributeError):  # a file system without xattrs
+                os.setxattr(tmp, BACKUP_MARK, b"1")
         os.replace(tmp, dest)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -322,8 +333,41 @@ def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True) -> None:
         raise
 
 
-def write_atomic(target: Path, text: str, *, backup: bool = True) -> None:
-    """Replace ``target`` by ``text`` atomically; keep the previous file as ``NAME.bak``.
+def backup_of(target: Path) -> Path:
+    """``NAME.bak`` beside ``target``."""
+    return target.with_name(target.name + ".bak")
+
+
+def _backup_is_epids(bak: Path) -> bool:
+    """Whether a save may replace ``bak``: missing, marked as epid's backup (the extended
+    attribute ``user.epid.backup``), or on a file system that cannot tell (no extended
+    attributes: as before the mark)."""
+    if not os.path.lexists(bak):
+        return True
+    try:
+        os.getxattr(bak, BACKUP_MARK, follow_symlinks=False)
+    except AttributeError:
+        return True  # no xattrs in this Python (not Linux)
+    except OSError as exc:
+        return exc.errno != errno.ENODATA  # ENODATA: a file that is not epid's backup
+    return True
+
+
+def check_backup(path: Path | str, force: bool) -> None:
+    """A UsageError when the save of ``path`` would replace a ``NAME.bak`` that epid did
+    not write (a user's own file), unless ``force``."""
+    bak = backup_of(_target(Path(path)))
+    if not force and Path(path).exists() and not _backup_is_epids(bak):
+        raise UsageError(
+            f"{bak} is not a backup epid made, and a save would replace it; move it away, "
+            "or pass --force to let the save replace it"
+        )
+
+
+def write_atomic(target: Path, text: str, *, backup: bool = True, force: bool = False) -> None:
+    """Replace ``target`` by ``text`` atomically; keep the previous file as ``NAME.bak``
+    (marked as epid's: a ``NAME.bak`` without the mark is a user's file, replaced only
+    with ``force``, :func:`check_backup`).
 
     The new text is fsynced before the rename and the folder after it; the backup is a
     copy made first (not fsynced: the target itself is never in a partial state).
@@ -331,7 +375,8 @@ def write_atomic(target: Path, text: str, *, backup: bool = True) -> None:
     if target.exists():
         mode = target.stat().st_mode & 0o7777
         if backup:
-            _replace(target.with_name(target.name + ".bak"), target.read_bytes(), mode, sync=False)
+            check_backup(target, force)
+            _replace(backup_of(target), target.read_bytes(), mode, sync=False, mark=True)
     else:
         umask = os.umask(0)
         os.umask(umask)
@@ -378,14 +423,21 @@ def project_lock(target: Path) -> Iterator[None]:
         lock.release()
 
 
-def write_project_text(path: Path | str, text: str) -> Path:
+def write_project_text(
+    path: Path | str, text: str, *, force: bool = False, follow: bool = True
+) -> Path:
     """Replace the project file ``path`` by ``text`` (``epid params --init --force``), by the
-    same lock, unique temporary file, fsync, rename, symlink and ``.bak`` rules as a save."""
+    same lock, unique temporary file, fsync, rename, symlink and ``.bak`` rules as a save
+    (``force``: a ``NAME.bak`` epid did not write may be replaced). ``follow`` False: a
+    symlink ``path`` is replaced by the file, not written through (an output folder's
+    ``epid.toml``: a write stays in its folder)."""
     path = Path(path)
-    target = check_save_target(path)
+    target = check_save_target(path) if follow else path
+    if not follow:
+        check_kind(path, "the project file", follow=False)
     try:
         with project_lock(target):
-            write_atomic(target, text, backup=True)
+            write_atomic(target, text, backup=True, force=force)
     except OSError as exc:
         raise DataError(f"{path}: cannot write the project file ({exc})") from None
     return path
@@ -401,7 +453,9 @@ def _like(raw: bytes, text: str) -> str:
     return text
 
 
-def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
+def save_project(
+    project: Project, path: Path | str = DEFAULT_PROJECT, *, force: bool = False
+) -> Path:
     """Save what ``project`` changed into ``path`` (editing it), or create it.
 
     See the module docstring. An existing file gets only the values that differ from
@@ -438,7 +492,7 @@ def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
                 if new == text:
                     return path
                 parse_project(new, str(path))
-                write_atomic(target, _like(raw, new))
+                write_atomic(target, _like(raw, new), force=force)
             else:
                 write_atomic(target, new_project_text(project), backup=False)
     except OSError as exc:

@@ -8,6 +8,7 @@ disk leaves nothing half written). Each test reproduces a finding of the campaig
 
 from __future__ import annotations
 
+import errno
 import os
 import socket
 import stat
@@ -298,3 +299,48 @@ def test_a_ceiling_outside_the_working_folder_does_not_turn_the_search_off(tmp_p
     assert find_project(None, cwd=deep, environ=env).path == tmp_path / "epid.toml"
     env = {"EPID_PROJECT_CEILING": os.pathsep.join([str(elsewhere), str(tmp_path / "x")])}
     assert find_project(None, cwd=deep, environ=env).found_by == "none"
+
+
+# ------------------------------------------------------------------ the project's backup
+
+
+def _calibrate_save(p: Path, *extra: str):
+    return runner.invoke(app, ["calibrate", str(DATA / "calibration.csv"), "--project", str(p),
+                               "--save", *extra])  # fmt: skip
+
+
+def test_a_users_own_bak_is_not_replaced_by_a_save_without_force(tmp_path):
+    # the finding: a user's own epid.toml.bak was overwritten by --save without --force
+    p, bak = tmp_path / "epid.toml", tmp_path / "epid.toml.bak"
+    p.write_text("[plant]\nA = 4.909e-4\n")
+    bak.write_text("my own notes\n")
+    try:
+        os.getxattr(p, "user.epid.backup")
+    except OSError as exc:
+        if exc.errno != errno.ENODATA:
+            pytest.skip(f"no extended attributes on {tmp_path} ({exc.strerror})")
+    r = _calibrate_save(p)
+    assert "not a backup epid made" in one_line_exit_2(r)
+    assert bak.read_text() == "my own notes\n" and "transducer" not in p.read_text()
+    r = _calibrate_save(p, "--force")
+    assert r.exit_code == 0, r.output
+    assert bak.read_text() == "[plant]\nA = 4.909e-4\n"  # now epid's backup (marked)
+    before = p.read_text()
+    r = runner.invoke(app, ["tune", "--project", str(p), "--save"])  # epid's own: replaced
+    assert r.exit_code == 0, r.output
+    assert bak.read_text() == before
+
+
+def test_the_project_of_an_output_folder_replaces_a_symlink_there(tmp_path):
+    # demo / run write OUT/epid.toml: a symlink of that name is replaced, not written through
+    from epid.projectfile import write_project_text
+
+    outside = tmp_path / "mine.toml"
+    outside.write_text("# mine\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "epid.toml").symlink_to(outside)
+    write_project_text(out / "epid.toml", "[plant]\nA = 4.909e-4\n", force=True, follow=False)
+    assert outside.read_text() == "# mine\n"
+    assert not (out / "epid.toml").is_symlink()
+    assert (out / "epid.toml").read_text() == "[plant]\nA = 4.909e-4\n"

@@ -107,7 +107,7 @@ def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path
         ctl = paper.controller(loaded)
         gains = {k: getattr(ctl, k) for k in ("K_R", "T_1", "T_D")}
         records[f"{section}@tune"] = format_record(gains, tune_inputs(paper, loaded))
-    write_project_text(path, dumps_project(paper.with_sources(records)))
+    write_project_text(path, dumps_project(paper.with_sources(records)), force=force)
     if json_out:
         print_json({"file": str(path), "written": True}, {})
         return

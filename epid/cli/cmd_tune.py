@@ -69,7 +69,7 @@ def tune_cmd(
     proj, path = open_project(project)
     check_plot(plot, force)
     if save:
-        check_save(path)
+        check_save(path, force)
     res = tune(proj, loaded=loaded, load_mass=load_mass, D2=D2, D3=D3, D4=D4)
     if plot is not None:
         from epid.plots.tune import plot_tuning
@@ -79,7 +79,8 @@ def tune_cmd(
         # the record of what the gains were tuned from goes with them ([sources]); a
         # --load-mass is saved as [plant] m_L, so the loaded section and the plant agree
         section = "controller.loaded" if res.loaded else "controller.unloaded"
-        save_project(tuned_project(proj, res, "epid tune", load_mass=load_mass), path)
+        save_project(tuned_project(proj, res, "epid tune", load_mass=load_mass), path,
+                     force=force)  # fmt: skip
     if json_out:
         print_json(res.to_dict(), res.units())
         return

@@ -200,10 +200,8 @@ def check_writable(path: Path, force: bool) -> None:
     if k == "folder" or (k == "symlink" and path.is_dir()):
         raise UsageError(f"{path} is a folder; give a file name")
     if k is not None and not force:
-        link = " (a symbolic link: --force replaces the link, not what it points to)"
-        raise UsageError(
-            f"{path} exists{link if k == 'symlink' else ''}; pass --force to overwrite it"
-        )
+        link = " (a symbolic link)" if k == "symlink" else ""
+        raise UsageError(f"{path} exists{link}; pass --force to overwrite it")
     parent = path.parent
     if not parent.exists():
         raise UsageError(f"{path}: folder {parent} does not exist")
@@ -212,14 +210,16 @@ def check_writable(path: Path, force: bool) -> None:
     _probe(parent, path)
 
 
-def check_save(path: Path) -> None:
+def check_save(path: Path, force: bool = False) -> None:
     """``--save``: the project file is a regular file or missing (and its ``.bak`` and
-    ``.lock``: :func:`epid.projectfile.check_save_target`), and its folder exists and takes
-    a new file (the save writes a temporary file beside it, then renames it), checked
-    before any work."""
-    from epid.projectfile import check_save_target
+    ``.lock``: :func:`epid.projectfile.check_save_target`), a ``.bak`` there is epid's own
+    unless ``force`` (:func:`epid.projectfile.check_backup`), and its folder exists and
+    takes a new file (the save writes a temporary file beside it, then renames it),
+    checked before any work."""
+    from epid.projectfile import check_backup, check_save_target
 
     target = check_save_target(path)
+    check_backup(path, force)
     folder = target.parent
     if not folder.is_dir():
         raise UsageError(f"{path}: folder {folder} does not exist (--save writes there)")

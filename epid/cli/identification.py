@@ -204,7 +204,7 @@ def _run(
     proj, path = open_project(project)
     check_plot(plot, force)
     if save:
-        check_save(path)
+        check_save(path, force)
     ctx = Fit(log, proj, path, save, json_out, column_options, col, unit)
     out = body(ctx, **own)
     if out.run is not None:
@@ -221,7 +221,8 @@ def _run(
         updates = out.updates()
         source = out.source or f"epid {name} {log}"
         read = out.run.info.get("read") if out.run is not None else None
-        save_project(apply_updates(proj, updates, source, command=name, read=read), path)
+        save_project(apply_updates(proj, updates, source, command=name, read=read), path,
+                     force=force)  # fmt: skip
         saved = "; ".join(f"[{sec}] {', '.join(vals)}" for sec, vals in updates.items())
     if json_out:
         print_json(out.payload, out.units)
