@@ -16,9 +16,11 @@ How a case runs
     Each case gets a folder of its own (:func:`case_folder`): the shipped logs under
     ``data/`` with their manifest ``data/epid-run.toml``, a complete project file
     ``p.toml``, and the odd files a user has (an empty file, binary junk, a folder, a
-    symlink). It is the child's working folder and ``HOME``; the only paths outside it a
-    case names are under ``/proc``, which no process can write (the cases run as root on
-    the team's machine: no path of the machine is ever an output).
+    symlink, a dangling one; a character device, a FIFO and a socket, :data:`SPECIALS`,
+    which must stay what they are; names over 255 bytes are among the paths drawn). It is
+    the child's working folder and ``HOME``; the only paths outside it a case names are
+    under ``/proc``, which no process can write (the cases run as root on the team's
+    machine: no path of the machine is ever an output).
 
 The contract (:func:`check_contract`)
     exit code 0, 1 or 2; no traceback; at most one ``epid: error:`` line (exactly one for
@@ -48,6 +50,7 @@ Profiles
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -55,6 +58,7 @@ import os
 import re
 import shutil
 import signal
+import stat
 import subprocess
 import sys
 import tempfile
@@ -156,6 +160,9 @@ class Sandbox:
             OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg"
         )
         env.pop("NO_COLOR", None)
+        # this checkout's epid, not the one pip installed editable (another worktree's):
+        # `python tests/fuzz_server.py` puts tests/, not the root, first on sys.path
+        env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [env.get("PYTHONPATH")])])
         self._proc = subprocess.Popen(
             [sys.executable, str(SERVER)],
             stdin=subprocess.PIPE,
@@ -244,6 +251,14 @@ ODD_FILES: dict[str, bytes | None] = {
     "full/old.txt": b"the user's file\n",
 }
 LINKS = {"link.csv": "data/step.csv", "dangling.csv": "no-such-file.csv"}
+#: Nodes that are no regular file, made in every case folder (a copy would read them): a
+#: character device (1, 3: what /dev/null is), a FIFO and a socket. No case may replace,
+#: read or block on them (issue 23): :func:`check_specials`. A FIFO as a LOG argument
+#: would wait for a writer as ``cat`` does (logs may be pipes), so arguments never get it.
+SPECIALS = {"dev.toml": stat.S_IFCHR, "fifo.toml": stat.S_IFIFO, "sock.csv": stat.S_IFSOCK}
+FIFOS = [n for n, k in SPECIALS.items() if k == stat.S_IFIFO]
+#: A name of one component over 255 bytes (the file system refuses it).
+LONG_NAME = "n" * 300 + ".csv"
 
 
 def _project_text() -> str:
@@ -279,7 +294,21 @@ def case_folder(template: Template, root: Path, name: str) -> Path:
     """A fresh copy of the template for one case."""
     folder = Path(root) / name
     shutil.copytree(template.path, folder, symlinks=True)
+    for node, kind in SPECIALS.items():
+        with contextlib.suppress(PermissionError):  # not root: the case has no such node
+            os.mknod(folder / node, 0o666 | kind, os.makedev(1, 3) if kind == stat.S_IFCHR else 0)
     return folder
+
+
+def check_specials(folder: Path, run: Run) -> None:
+    """The device, the FIFO and the socket of the case folder are still what they were
+    (``--force`` or not): a write replaced none of them."""
+    for node, kind in SPECIALS.items():
+        try:
+            mode = os.lstat(folder / node).st_mode
+        except FileNotFoundError:
+            continue  # not made (not root)
+        assert stat.S_IFMT(mode) == kind, f"{node} was replaced:\n{run.shown()}"
 
 
 def snapshot(folder: Path) -> dict[str, str]:
@@ -643,7 +672,8 @@ def path_value(file_okay: bool, dir_okay: bool, hostile: bool) -> st.SearchStrat
     if not hostile:
         return st.one_of(*fitting)
     rand = st.lists(_component(), min_size=1, max_size=3).map("/".join)
-    return st.one_of(files, folders, new, rand, st.sampled_from(OUTSIDE))
+    kinds = st.sampled_from([*SPECIALS, LONG_NAME, f"full/{LONG_NAME}", "dangling.csv"])
+    return st.one_of(files, folders, new, rand, st.sampled_from(OUTSIDE), kinds)
 
 
 _CACHE: dict[tuple[int, str, bool], st.SearchStrategy] = {}  # built once per parameter (speed)
@@ -703,7 +733,8 @@ def _argument_values(param: Any, example: Sequence[str], hostile: bool) -> st.Se
     if not named and kind == "path":
         named = ["data/step.csv"] if detail[0] else ["data"]
     usual = st.sampled_from(named) if named else value_strategy(param, False)
-    value = st.one_of(usual, usual, value_strategy(param, True)) if hostile else usual
+    odd = value_strategy(param, True).filter(lambda v: v not in FIFOS)  # a pipe waits
+    value = st.one_of(usual, usual, odd) if hostile else usual
     return value.map(lambda v: [v])
 
 
@@ -809,6 +840,7 @@ def check_case(
         check_names_a_file(run, line)
         project = _relative(line.project) if line.project else "epid.toml"
         after = snapshot(folder)
+        check_specials(folder, run)
         check_files(before, after, run, project)
         check_saved_project(folder, project, before, after, run)
         return run
