@@ -188,27 +188,38 @@ def summary(res: ChainResult) -> Summary:
             f"{1e3 * max(worst.values()):.2f} mm)."
         )
     tally = res.tally()
-    if not tally.ok(res.require_all):
+    rec_ok = all(c.passed for c in res.controllers() if c.recommended)
+    if not rec_ok:
         checks_ok: bool | None = False
+    elif not tally.ok(res.require_all):  # only the comparison law's: findings
+        checks_ok = None
     else:
         checks_ok = None if tally.not_run or not tally.total else True
-    checks = Sentence(f"{res.checks_line()}.", checks_ok)
-    counts = [f"{tally.passed} passed"]
-    counts += [f"{len(tally.failed)} failed"] if tally.failed else []
-    counts += [f"{len(tally.not_run)} not run"] if tally.not_run else []
+    checks = Sentence(f"every export: {res.checks_line()}.", checks_ok)
     failed = [s.name + _failed_checks(s.result) for s in res.stages if s.status == "failed"]
     skipped = [s.name for s in res.stages if s.status == "skipped"]
-    verdict += f" C checks: {', '.join(counts)}."
+    line = res.verdict_line()
+    failed = [x for x in failed if not x.startswith("export-c")]  # said by the line
+    lead = f"{line[0].upper()}{line[1:]}."
     if failed:
-        verdict = f"Failed: {', '.join(failed)}. " + verdict
+        lead += f" Failed: {', '.join(failed)}."
+    verdict = f"{lead} {verdict}"
     if skipped:
         verdict += f" Skipped (the project's values used): {', '.join(skipped)}."
-    ok = bool(good) and res.ok and not failed
+    ok = res.ok
+    exports = []
+    for c in res.controllers():
+        word = "passes" if c.passed else f"FAILS ({', '.join(c.failed)})"
+        role = "flash" if c.recommended else f"{c.law} law, for comparison"
+        figs = c.figures() if c.recommended else c.accuracy  # a finding: what it got wrong
+        text = f"{c.folder.name}/ ({role}, {c.load}) {word}" + (f": {figs}." if figs else ".")
+        exports.append(Sentence(text, c.passed))
     return Summary(
         verdict=Sentence(verdict, ok),
         identified=[c for c in res.comparisons if c.summary],
         controllers=controllers,
         checks=checks,
+        exports=exports,
     )
 
 
@@ -221,12 +232,18 @@ def build_report(res: ChainResult) -> Report:
     stages = sorted((s for s in res.stages if s.figure is not None),
                     key=lambda s: _figure_order(s.name))  # fmt: skip
     figures = [(s.name + (f" ({s.log.name})" if s.log else ""), s.figure) for s in stages]
+
+    def passed(s: Stage) -> bool | None:
+        if s.status == "skipped":
+            return None
+        if s.name.startswith("export") and hasattr(s.result, "ok"):  # its checks' verdict
+            return bool(s.result.ok(res.require_all))  # (a comparison law's: a finding)
+        return s.status == "done"
+
     verdicts = [
         Verdict(
-            f"stage: {s.name}",
-            f"{s.status}: {s.note}" if s.status != "done" else s.note,
-            None if s.status == "skipped" else s.status == "done",
-        )
+            f"stage: {s.name}", f"{s.status}: {s.note}" if s.status != "done" else s.note, passed(s)
+        )  # fmt: skip
         for s in res.stages
         if s.status != "done" or s.name.startswith("export")
     ]
@@ -248,9 +265,8 @@ def build_report(res: ChainResult) -> Report:
     notes += [f"{s.name}: {s.note}" for s in res.stages if s.status == "skipped"]
     return Report(
         title="epid report",
-        intro=f"The chain on the logs in {res.out}: identification, damping-optimum tuning, the "
-        "Figure 8 closed loop on the simulator and the C export with its checks. Summary, "
-        "then the figures, then the details.",
+        intro=f"The chain on the logs in {res.out}: identification, tuning, the closed loop "
+        "and the C export with its checks.",
         comparisons=res.comparisons,
         verdicts=verdicts,
         figures=figures,

@@ -53,227 +53,40 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-WARN = [
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Wpedantic",
-    "-Wconversion",
-    "-Wdouble-promotion",
-    "-Wshadow",
-    "-Werror",
-]
-ARM_ARCH = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
-CPPCHECK = ["cppcheck", "--enable=warning,style,performance", "--error-exitcode=1", "-q"]
-TIMEOUT = 300  # s, any single tool run
+from epid.codegen.toolchain import (  # noqa: F401 (the names the checks' callers import)
+    ARM_ARCH,
+    CPPCHECK,
+    TIMEOUT,
+    WARN,
+    ToolError,
+    have,
+    make,
+    not_run,
+    run,
+)
+from epid.codegen.toolchain import guard as _guard
+from epid.codegen.verdict import (  # noqa: F401
+    TOOL_PACKAGES,
+    Check,
+    Tally,
+    Verdict,
+    install_hint,
+    tally,
+)
 
 B2B_MATCH = 0.999  # fraction of samples with identical DAC counts
 B2B_MAX_DIFF = 1  # counts
 SIL_RMS = 0.5e-3  # m
 SIL_REL = 0.05  # metrics
-
-
-#: The Debian packages that bring each tool a check runs (for the "install: ..." hint).
-TOOL_PACKAGES = {
-    "make": ("make",),
-    "cc": ("gcc",),
-    "gcc": ("gcc",),
-    "clang": ("clang",),
-    "arm-none-eabi-gcc": ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi"),
-    "qemu-system-arm": ("qemu-system-arm",),
-    "cppcheck": ("cppcheck",),
-    "valgrind": ("valgrind",),
-}
-
-
-@dataclass(frozen=True)
-class Check:
-    """One line of the verdict: ``passed`` None means not run (``missing`` names the tools)."""
-
-    name: str
-    passed: bool | None
-    figure: str
-    values: dict[str, Any] = field(default_factory=dict)
-    units: dict[str, str] = field(default_factory=dict)
-    missing: tuple[str, ...] = ()
-
-    @property
-    def status(self) -> str:
-        return "not run" if self.passed is None else ("pass" if self.passed else "FAIL")
-
-
-@dataclass(frozen=True)
-class Tally:
-    """How many checks passed, which failed and which did not run (and what they lack).
-
-    ``failed`` and ``not_run`` name the checks; ``missing`` the tools whose absence kept
-    checks from running; ``reasons`` the other causes (``PIL: --no-pil``).
-    """
-
-    passed: int
-    failed: tuple[str, ...] = ()
-    not_run: tuple[str, ...] = ()
-    missing: tuple[str, ...] = ()
-    reasons: tuple[str, ...] = ()
-
-    @property
-    def total(self) -> int:
-        return self.passed + len(self.failed) + len(self.not_run)
-
-    def ok(self, require_all: bool = False) -> bool:
-        """No check failed (and, with ``require_all``, none was left unrun)."""
-        return not self.failed and not (require_all and self.not_run)
-
-    def line(self, require_all: bool = False) -> str:
-        """``1 failed (footprint), 7 passed, 2 not run (install: apt-get install ...)``."""
-        parts = []
-        if self.failed:
-            parts.append(f"{len(self.failed)} failed ({', '.join(self.failed)})")
-        parts.append(f"{self.passed} passed")
-        if self.not_run:
-            why = list(self.reasons)
-            if self.missing:
-                why.insert(0, "install: " + install_hint(self.missing))
-            parts.append(f"{len(self.not_run)} not run" + (f" ({'; '.join(why)})" if why else ""))
-        text = ", ".join(parts)
-        if require_all and self.not_run:
-            text += "; --require-all: a check not run fails"
-        return text
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "passed": self.passed,
-            "failed": list(self.failed),
-            "not_run": list(self.not_run),
-            "missing_tools": list(self.missing),
-            "install": install_hint(self.missing) if self.missing else None,
-        }
-
-
-def tally(checks: Iterable[Check], prefix: str = "") -> Tally:
-    """The :class:`Tally` of ``checks`` (names prefixed with ``prefix``)."""
-    checks = list(checks)
-    failed = tuple(prefix + c.name for c in checks if c.passed is False)
-    not_run = [c for c in checks if c.passed is None]
-    reasons = tuple(
-        f"{prefix}{c.name}: {c.figure.removeprefix('not run: ')}" for c in not_run if not c.missing
-    )
-    return Tally(
-        passed=sum(c.passed is True for c in checks),
-        failed=failed,
-        not_run=tuple(prefix + c.name for c in not_run),
-        missing=tuple(dict.fromkeys(t for c in not_run for t in c.missing)),
-        reasons=tuple(dict.fromkeys(reasons)),
-    )
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """All checks of one export. ``passed``: no check failed (not-run ones excepted);
-    :meth:`ok` with ``require_all`` also fails on a check not run."""
-
-    case: str
-    checks: list[Check]
-
-    @property
-    def passed(self) -> bool:
-        return all(c.passed is not False for c in self.checks)
-
-    def ok(self, require_all: bool = False) -> bool:
-        return self.tally().ok(require_all)
-
-    def tally(self) -> Tally:
-        return tally(self.checks)
-
-    def summary(self, require_all: bool = False) -> str:
-        """The verdict line: ``N passed, M not run (install: ...)``, failures first."""
-        return self.tally().line(require_all)
-
-    def to_dict(self, require_all: bool = False) -> dict[str, Any]:
-        return {
-            "case": self.case,
-            "passed": self.passed,
-            "ok": self.ok(require_all),
-            "require_all": require_all,
-            "summary": self.summary(require_all),
-            "tally": self.tally().to_dict(),
-            "checks": {
-                c.name: {"status": c.status, "figure": c.figure, **c.values} for c in self.checks
-            },
-        }
-
-    def units(self) -> dict[str, str]:
-        out = {"tally.passed": "1"}
-        out.update({f"checks.{c.name}.{k}": u for c in self.checks for k, u in c.units.items()})
-        return out
-
-    @property
-    def missing(self) -> tuple[str, ...]:
-        """The tools whose absence kept a check from running, in check order."""
-        return tuple(dict.fromkeys(t for c in self.checks for t in c.missing))
-
-
-def install_hint(tools: Sequence[str]) -> str:
-    """The Debian packages that bring ``tools``: ``apt-get install gcc-arm-none-eabi ...``."""
-    pkgs = dict.fromkeys(p for t in tools for p in TOOL_PACKAGES.get(t, (t,)))
-    return "apt-get install " + " ".join(pkgs)
-
-
-# ----------------------------------------------------------------------------- tools
-
-
-class ToolError(RuntimeError):
-    """A tool failed; the message carries its output."""
-
-
-def have(tool: str) -> bool:
-    return shutil.which(tool) is not None
-
-
-def not_run(name: str, *tools: str) -> Check | None:
-    """A "not run" check when one of ``tools`` is missing, else None."""
-    missing = tuple(t for t in tools if not have(t))
-    if not missing:
-        return None
-    return Check(name, None, f"not run: {', '.join(missing)} not installed", missing=missing)
-
-
-def run(cmd: Sequence[str], cwd: Path, timeout: float = TIMEOUT, **kw: Any) -> str:
-    """Run a command (list, no shell) and return its stdout; ToolError on failure."""
-    from epid.procs import run_tool  # its own process group, killed on an interrupt
-
-    try:
-        res = run_tool(cmd, cwd, timeout, **kw)
-    except subprocess.TimeoutExpired:
-        raise ToolError(f"{' '.join(cmd)}: timed out after {timeout:g} s") from None
-    except OSError as exc:
-        raise ToolError(f"{cmd[0]}: {exc}") from None
-    if res.returncode != 0:
-        tail = (res.stderr or res.stdout).strip().splitlines()[-12:]
-        raise ToolError(f"{' '.join(cmd)}: exit {res.returncode}\n" + "\n".join(tail))
-    return res.stdout
-
-
-def make(target: str, cwd: Path, *extra: str) -> str:
-    return run(["make", "-s", target, *extra], cwd)
-
-
-def _guard(name: str, func: Callable[[], Check]) -> Check:
-    """A check whose tool failed is a failed check with the tool's message as figure."""
-    try:
-        return func()
-    except ToolError as exc:
-        return Check(name, False, "error: " + str(exc).splitlines()[0][:200], {"error": str(exc)})
 
 
 # ---------------------------------------------------------------------- references
@@ -760,67 +573,88 @@ def target_size(work: Path) -> dict[str, int]:
     raise ToolError("no size line in 'make target' output")
 
 
+#: The share of the part's flash and RAM the controller may take: the rest is the
+#: application's (start-up, HAL, communication, the firmware's own state).
+MEMORY_SHARE = 0.25
+
+
 @dataclass(frozen=True)
 class FootprintLimits:
-    """The most the controller may take on the target, in bytes: ``text`` (flash) and
-    ``state`` (sizeof the state struct, RAM); ``source`` says where each came from."""
+    """The most the controller may take on the target, in bytes: ``text`` (flash: code and
+    constants) and ``state`` (RAM: the state struct and any static data); ``source`` says
+    where each came from. ``flash`` / ``ram`` are the part's memory the shares are of
+    (0 when unknown)."""
 
     text: int
     state: int
     text_source: str = "default"
     state_source: str = "default"
+    flash: int = 0
+    ram: int = 0
 
 
 def law_footprint(law: str) -> tuple[int, int]:
-    """The default (text, state) limits of ``law`` in bytes: its registry entry's
-    ``footprint`` (:mod:`epid.laws.registry`)."""
+    """The (text, state) goals of ``law`` in bytes (its registry entry's ``footprint``,
+    :mod:`epid.laws.registry`): ``bench/bench_instructions.py`` reports against them; a
+    user's check is judged on the target's memory (:func:`footprint_limits`)."""
     from epid.laws.registry import get
 
     return get(law).footprint
 
 
-def footprint_limits(law: str, project: Any = None) -> FootprintLimits:
-    """The footprint limits for ``law``: the project's ``[target]`` ``text_max`` and
-    ``state_max`` where set (non-zero), else the law's default (:func:`law_footprint`)."""
-    text, state = law_footprint(law)
-    default = f"default of the {law} law"
-    t_src = s_src = default
-    target = getattr(project, "target", None)
-    if target is not None and target.text_max > 0:
+def footprint_limits(law: str = "", project: Any = None) -> FootprintLimits:
+    """The footprint limits on ``project``'s target (``[target]``, defaults when None):
+    :data:`MEMORY_SHARE` of its ``flash`` and ``ram``, or ``text_max`` / ``state_max``
+    where set (non-zero) and smaller. ``law`` is not used: a law's goals are a benchmark
+    (:func:`law_footprint`), not a verdict."""
+    from epid.params import Target
+
+    target = getattr(project, "target", None) or Target()
+    flash, ram = int(target.flash), int(target.ram)
+    text, state = int(MEMORY_SHARE * flash), int(MEMORY_SHARE * ram)
+    share = f"{MEMORY_SHARE:.0%} of [target]"
+    t_src, s_src = f"{share} flash = {flash} B", f"{share} ram = {ram} B"
+    if 0 < target.text_max < text:
         text, t_src = int(target.text_max), "project [target] text_max"
-    if target is not None and target.state_max > 0:
+    if 0 < target.state_max < state:
         state, s_src = int(target.state_max), "project [target] state_max"
-    return FootprintLimits(text, state, t_src, s_src)
+    return FootprintLimits(text, state, t_src, s_src, flash, ram)
 
 
 def footprint_figure(sizes: dict[str, int], limits: FootprintLimits) -> str:
-    """``text 1532 B of 1536 B, data 0 B, bss 0 B, state 48 B of 64 B (limits: ...)``."""
-    src = (
-        limits.text_source
-        if limits.text_source == limits.state_source
-        else f"text: {limits.text_source}; state: {limits.state_source}"
-    )
+    """``flash 4065 B (6.2 % of 65536 B, max 16384 B), RAM 80 B (0.49 % of 16384 B, max
+    4096 B); text 4065, data 0, bss 0, state 80``."""
+
+    def of(n: int, total: int, most: int) -> str:
+        share = f"{100 * n / total:.2g} % of {total} B, " if total else ""
+        return f"{n} B ({share}max {most} B)"
+
+    flash, ram = sizes["text"] + sizes["data"], sizes["state"] + sizes["data"] + sizes["bss"]
     return (
-        f"Cortex-M4F text {sizes['text']} B of {limits.text} B max, data {sizes['data']} B, "
-        f"bss {sizes['bss']} B, state {sizes['state']} B of {limits.state} B max "
-        f"(limits: {src})"
+        f"flash {of(flash, limits.flash, limits.text)}, RAM {of(ram, limits.ram, limits.state)}"
+        f"; Cortex-M4F text {sizes['text']}, data {sizes['data']}, bss {sizes['bss']}, "
+        f"state {sizes['state']}"
     )
 
 
 def check_footprint(work: Path, prefix: str, limits: FootprintLimits | None = None) -> Check:
-    """Text and state of the controller on the Cortex-M4F against ``limits`` (default: the
-    paper law's); the figure prints each limit beside its size."""
+    """The controller on the Cortex-M4F against ``limits`` (default: the default target's,
+    :func:`footprint_limits`): flash (text + data) and RAM (the state + data + bss), each
+    printed beside its limit and as a share of the part's memory."""
     name = "footprint"
-    limits = limits or footprint_limits("paper")
+    limits = limits or footprint_limits()
     if skipped := not_run(name, "make", "arm-none-eabi-gcc"):
         return skipped
 
     def go() -> Check:
         sz = target_size(work)
-        v = {**sz, "state": state_size(work, prefix)}
-        ok = v["text"] <= limits.text and v["state"] <= limits.state
-        units = {k: "byte" for k in (*v, "text_max", "state_max")}
-        v.update(text_max=limits.text, state_max=limits.state)
+        v: dict[str, Any] = {**sz, "state": state_size(work, prefix)}
+        flash, ram = v["text"] + v["data"], v["state"] + v["data"] + v["bss"]
+        ok = flash <= limits.text and ram <= limits.state
+        units = {k: "byte" for k in (*v, "flash_used", "ram_used", "flash_max", "ram_max",
+                                     "flash", "ram")}  # fmt: skip
+        v.update(flash_used=flash, ram_used=ram, flash_max=limits.text, ram_max=limits.state,
+                 flash=limits.flash, ram=limits.ram)  # fmt: skip
         return Check(name, ok, footprint_figure(v, limits), v, units)
 
     return _guard(name, go)
@@ -878,28 +712,53 @@ def check_instructions(
 
 
 def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, prefix: str,
-               case: str, pil: bool = True) -> Verdict:  # fmt: skip
+               case: str, pil: bool = True, progress: Any = None) -> Verdict:  # fmt: skip
     """All checks on the rendered ``files`` (name -> text), in a temporary folder.
 
-    ``pil`` False leaves PIL not run (``--no-pil``); the footprint limits are the
-    project's or the law's (:func:`footprint_limits`).
+    ``pil`` False leaves PIL not run (``--no-pil``). ``progress``, if given, is called with
+    each :class:`Check` as it finishes (and its seconds).
     """
-    from epid.codegen.export import b2b_ops
+    import time
 
+    from epid.codegen.accuracy import check_accuracy
+    from epid.codegen.export import b2b_ops
+    from epid.codegen.linear import check_linear
+    from epid.codegen.realtime import check_realtime
+    from epid.laws.registry import law_of
+
+    law = law_of(params)
+    loaded = case.startswith("loaded")  # the case: "loaded" or "unloaded" (and -law)
     ops = b2b_ops(project, traj, params)
+    checks: list[Check] = []
+
+    def add(*made: Check, t0: float) -> None:
+        dt = time.monotonic() - t0
+        for c in made:
+            checks.append(c)
+            if progress is not None:
+                progress(c, dt / len(made))
+
     with tempfile.TemporaryDirectory(prefix="epid-check-") as tmp:
         work = Path(tmp)
         for n, text in files.items():
             (work / n).write_text(text, encoding="utf-8")
-        checks = [check_b2b(work, params, ops), check_sil(work, project, traj)]
-        if pil:
-            checks.append(check_pil(work, params, ops))
-        else:
-            checks.append(Check("PIL", None, "not run: --no-pil"))
-        checks += check_strict(work)
-        checks.append(check_faults(work, params))
-        limits = footprint_limits(getattr(params, "law", "paper"), project)
-        checks.append(check_footprint(work, prefix, limits))
-        loaded = case.startswith("loaded")  # the case: "loaded" or "unloaded" (and -law)
-        checks.append(check_instructions(work, params, ops, prefix, project=project, loaded=loaded))
+        steps: list[Callable[[], Check | list[Check]]] = [
+            lambda: check_accuracy(work, project, params, prefix, loaded),
+        ]
+        if law.gains:
+            steps.append(lambda: check_linear(project, params, loaded))
+        steps += [
+            lambda: check_b2b(work, params, ops),
+            lambda: check_sil(work, project, traj),
+            (lambda: check_pil(work, params, ops)) if pil
+            else (lambda: Check("PIL", None, "not run: --no-pil")),
+            lambda: check_strict(work),
+            lambda: check_faults(work, params),
+            lambda: check_footprint(work, prefix, footprint_limits(law.name, project)),
+            lambda: check_realtime(work, params, ops, prefix, project, loaded),
+        ]  # fmt: skip
+        for step in steps:
+            t0 = time.monotonic()
+            made = step()
+            add(*(made if isinstance(made, list) else [made]), t0=t0)
     return Verdict(case, checks)
