@@ -272,6 +272,11 @@ class EpidGroup(TyperGroup):
                     code = 1
                 if _received and code == 130:  # a signal before or after the command body
                     code = 128 + _received[0]
+        except KeyboardInterrupt as exc:  # outside the command (while its output is flushed)
+            signum = getattr(exc, "signum", signal.SIGINT)
+            what = "interrupted" if signum == signal.SIGINT else f"terminated by {exc}"
+            report_error(what, 128 + signum, False)
+            code = 128 + signum
         except StdoutFailed as exc:
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (nothing more reaches fd 1)
             report_error(f"cannot write to stdout ({exc.strerror}); the output is lost", 1,
