@@ -82,16 +82,26 @@ def _on_signal(signum: int, frame: Any) -> None:
     if _received:
         return  # already unwinding: let the cleanup finish
     _received.append(signum)
+    procs = sys.modules.get("epid.procs")
+    if procs is not None:  # the tools of other threads (the chain's checks) end too
+        procs.cancel_all()
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise Terminated(signum)
 
 
 @contextlib.contextmanager
 def _signals_as_interrupts() -> Any:
-    """SIGTERM and SIGHUP raise :class:`Terminated` while the command runs (main thread
-    only; the previous handlers are restored after)."""
+    """SIGTERM and SIGHUP raise :class:`Terminated`, SIGINT KeyboardInterrupt, while the
+    command runs, each after ending every tool epid runs (:func:`epid.procs.cancel_all`:
+    the tools have sessions of their own, so a terminal's Ctrl-C no longer reaches them);
+    main thread only; the previous handlers are restored after."""
     _received.clear()
+    procs = sys.modules.get("epid.procs")
+    if procs is not None:
+        procs.reset()
     try:
-        old = {s: signal.signal(s, _on_signal) for s in _SIGNALS}
+        old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, *_SIGNALS)}
     except ValueError:  # not the main thread: leave the signals alone
         old = {}
     try:
@@ -270,7 +280,7 @@ class EpidGroup(TyperGroup):
                 except typer.Abort:
                     report_error("aborted", 1, _json_wanted(self, args))
                     code = 1
-                if _received and code == 130:  # a signal before or after the command body
+                if _received and code == 130:  # a signal: 128 + its number
                     code = 128 + _received[0]
         except KeyboardInterrupt as exc:  # outside the command (while its output is flushed)
             signum = getattr(exc, "signum", signal.SIGINT)
