@@ -7,7 +7,8 @@ included:
 2. else ``$EPID_PROJECT`` (the same: it must exist);
 3. else ``./epid.toml``;
 4. else the nearest ``epid.toml`` in a parent folder (up to the file system's root, or to
-   ``$EPID_PROJECT_CEILING`` when set, as git's ceiling directories);
+   ``$EPID_PROJECT_CEILING`` when set, as git's ceiling directories: a ceiling that is not
+   the working folder or above it does not apply);
 5. else none: the paper's defaults (``--save`` then creates ``./epid.toml``).
 
 Saving (:func:`save_project`) edits the file, it does not regenerate it:
@@ -22,12 +23,17 @@ Saving (:func:`save_project`) edits the file, it does not regenerate it:
   name that could be a user's file or a symlink), is fsynced, and replaces the target by a
   rename; a SIGKILL at any moment leaves either the old file or the new one;
 - a symlinked ``epid.toml`` is written through to the file it points to (the link stays);
-- the previous file is kept as ``NAME.bak`` beside the target.
+- the previous file is kept as ``NAME.bak`` beside the target, marked as epid's (the
+  extended attribute ``user.epid.backup``); a ``NAME.bak`` without the mark is a user's
+  file, which a save replaces only with ``--force`` (a file system without extended
+  attributes cannot tell: there the ``.bak`` is replaced, as before);
+- the file's line ends (CRLF or LF) and a UTF-8 byte order mark are kept.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -40,17 +46,22 @@ from epid.params import (
     DEFAULT_PROJECT,
     SECTIONS,
     Project,
+    decode_project,
     follows_default,
     key_comment,
     parse_project,
+    read_project_bytes,
     read_project_text,
 )
+from epid.paths import check_kind
 
 __all__ = [
     "CEILING_ENV",
     "ENV",
     "LOCK_TIMEOUT",
     "ProjectChoice",
+    "check_backup",
+    "check_save_target",
     "find_project",
     "new_project_text",
     "open_project",
@@ -63,6 +74,7 @@ ENV = "EPID_PROJECT"
 CEILING_ENV = "EPID_PROJECT_CEILING"
 LOCK_TIMEOUT = 60.0  # s: another epid saving into the same file holds the lock this long at most
 NAME = DEFAULT_PROJECT.name
+BACKUP_MARK = "user.epid.backup"  # the extended attribute of a NAME.bak that epid wrote
 
 
 # ------------------------------------------------------------------------------ lookup
@@ -100,6 +112,7 @@ class ProjectChoice:
 
 
 def _given(path: Path, how: str) -> ProjectChoice:
+    check_kind(path, f"the project, given by {how}")  # no device, FIFO, socket, long name
     if path.is_dir():
         raise UsageError(f"{path}: the project ({how}) is a folder; give a .toml file")
     if not path.exists():
@@ -109,6 +122,15 @@ def _given(path: Path, how: str) -> ProjectChoice:
             f"create it with 'epid params --init --project {path}'"
         )
     return ProjectChoice(path, how)
+
+
+def _ceiling(value: str, here: Path) -> Path | None:
+    """The ceiling of the parent search (``$EPID_PROJECT_CEILING``, folders separated by
+    ``os.pathsep`` as git's): the nearest one that is ``here`` or above it; one elsewhere
+    does not apply (git ignores it too), so it never turns the search off."""
+    stops = [Path(c).resolve() for c in value.split(os.pathsep) if c]
+    above = [c for c in stops if c == here or c in here.parents]
+    return max(above, key=lambda c: len(c.parts)) if above else None
 
 
 def find_project(
@@ -149,8 +171,7 @@ def find_project(
         if not local.is_file():
             raise UsageError(f"./{NAME} is not a readable file; remove it or give --project")
         return ProjectChoice(DEFAULT_PROJECT if cwd is None else local, "./epid.toml")
-    ceiling = env.get(CEILING_ENV)
-    stop = Path(ceiling).resolve() if ceiling else None
+    stop = _ceiling(env.get(CEILING_ENV, ""), here.resolve())
     for parent in here.resolve().parents:
         if stop is not None and (parent == stop or stop not in parent.parents):
             break
@@ -290,9 +311,10 @@ def _fsync_dir(folder: Path) -> None:
             os.close(fd)
 
 
-def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True) -> None:
+def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True, mark: bool = False) -> None:
     """Write ``data`` to a new temporary file of a unique name beside ``dest`` (fsync it
-    when ``sync``) and rename it onto ``dest`` (atomic on POSIX)."""
+    when ``sync``; give it epid's backup mark when ``mark``) and rename it onto ``dest``
+    (atomic on POSIX)."""
     fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -301,6 +323,9 @@ def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True) -> None:
             if sync:
                 os.fsync(fh.fileno())
         os.chmod(tmp, mode)
+        if mark:
+            with contextlib.suppress(OSError, AttributeError):  # a file system without xattrs
+                os.setxattr(tmp, BACKUP_MARK, b"1")
         os.replace(tmp, dest)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -308,8 +333,41 @@ def _replace(dest: Path, data: bytes, mode: int, *, sync: bool = True) -> None:
         raise
 
 
-def write_atomic(target: Path, text: str, *, backup: bool = True) -> None:
-    """Replace ``target`` by ``text`` atomically; keep the previous file as ``NAME.bak``.
+def backup_of(target: Path) -> Path:
+    """``NAME.bak`` beside ``target``."""
+    return target.with_name(target.name + ".bak")
+
+
+def _backup_is_epids(bak: Path) -> bool:
+    """Whether a save may replace ``bak``: missing, marked as epid's backup (the extended
+    attribute ``user.epid.backup``), or on a file system that cannot tell (no extended
+    attributes: as before the mark)."""
+    if not os.path.lexists(bak):
+        return True
+    try:
+        os.getxattr(bak, BACKUP_MARK, follow_symlinks=False)
+    except AttributeError:
+        return True  # no xattrs in this Python (not Linux)
+    except OSError as exc:
+        return exc.errno != errno.ENODATA  # ENODATA: a file that is not epid's backup
+    return True
+
+
+def check_backup(path: Path | str, force: bool) -> None:
+    """A UsageError when the save of ``path`` would replace a ``NAME.bak`` that epid did
+    not write (a user's own file), unless ``force``."""
+    bak = backup_of(_target(Path(path)))
+    if not force and Path(path).exists() and not _backup_is_epids(bak):
+        raise UsageError(
+            f"{bak} is not a backup epid made, and a save would replace it; move it away, "
+            "or pass --force to let the save replace it"
+        )
+
+
+def write_atomic(target: Path, text: str, *, backup: bool = True, force: bool = False) -> None:
+    """Replace ``target`` by ``text`` atomically; keep the previous file as ``NAME.bak``
+    (marked as epid's: a ``NAME.bak`` without the mark is a user's file, replaced only
+    with ``force``, :func:`check_backup`).
 
     The new text is fsynced before the rename and the folder after it; the backup is a
     copy made first (not fsynced: the target itself is never in a partial state).
@@ -317,7 +375,8 @@ def write_atomic(target: Path, text: str, *, backup: bool = True) -> None:
     if target.exists():
         mode = target.stat().st_mode & 0o7777
         if backup:
-            _replace(target.with_name(target.name + ".bak"), target.read_bytes(), mode, sync=False)
+            check_backup(target, force)
+            _replace(backup_of(target), target.read_bytes(), mode, sync=False, mark=True)
     else:
         umask = os.umask(0)
         os.umask(umask)
@@ -329,6 +388,20 @@ def write_atomic(target: Path, text: str, *, backup: bool = True) -> None:
 def _target(path: Path) -> Path:
     """The file a save writes: ``path``, or the file a symlink (chain) points to."""
     return Path(os.path.realpath(path)) if path.is_symlink() else path
+
+
+def check_save_target(path: Path | str) -> Path:
+    """The file a save of ``path`` writes (:func:`_target`), checked: it, its ``.bak``
+    and its ``.lock`` are regular files or missing (a UsageError names the one that is a
+    device, a FIFO or a socket: a rename onto it would replace the node, opening a FIFO
+    would block)."""
+    path = Path(path)
+    check_kind(path, "the project file")
+    target = _target(path)
+    check_kind(target, "the project file")
+    check_kind(target.with_name(target.name + ".bak"), "the backup of the project file")
+    check_kind(target.with_name(target.name + ".lock"), "the lock of the project file")
+    return target
 
 
 @contextlib.contextmanager
@@ -350,20 +423,39 @@ def project_lock(target: Path) -> Iterator[None]:
         lock.release()
 
 
-def write_project_text(path: Path | str, text: str) -> Path:
+def write_project_text(
+    path: Path | str, text: str, *, force: bool = False, follow: bool = True
+) -> Path:
     """Replace the project file ``path`` by ``text`` (``epid params --init --force``), by the
-    same lock, unique temporary file, fsync, rename, symlink and ``.bak`` rules as a save."""
+    same lock, unique temporary file, fsync, rename, symlink and ``.bak`` rules as a save
+    (``force``: a ``NAME.bak`` epid did not write may be replaced). ``follow`` False: a
+    symlink ``path`` is replaced by the file, not written through (an output folder's
+    ``epid.toml``: a write stays in its folder)."""
     path = Path(path)
-    target = _target(path)
+    target = check_save_target(path) if follow else path
+    if not follow:
+        check_kind(path, "the project file", follow=False)
     try:
         with project_lock(target):
-            write_atomic(target, text, backup=True)
+            write_atomic(target, text, backup=True, force=force)
     except OSError as exc:
         raise DataError(f"{path}: cannot write the project file ({exc})") from None
     return path
 
 
-def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
+def _like(raw: bytes, text: str) -> str:
+    """``text`` with the line ends (CRLF or LF) and the byte order mark of the file it
+    edits (``raw``), so a save changes only the values."""
+    if b"\r\n" in raw:
+        text = text.replace("\r\n", "\n").replace("\n", "\r\n")
+    if raw.startswith(b"\xef\xbb\xbf"):
+        text = "\ufeff" + text
+    return text
+
+
+def save_project(
+    project: Project, path: Path | str = DEFAULT_PROJECT, *, force: bool = False
+) -> Path:
     """Save what ``project`` changed into ``path`` (editing it), or create it.
 
     See the module docstring. An existing file gets only the values that differ from
@@ -383,7 +475,7 @@ def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
         (another writer changed a value this one depends on).
     """
     path = Path(path)
-    target = _target(path)
+    target = check_save_target(path)
     if target.is_dir():
         raise DataError(f"{path}: is a folder, not a project file")
     try:
@@ -391,7 +483,8 @@ def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
             if target.exists():
                 import tomlkit
 
-                text = read_project_text(target)
+                raw = read_project_bytes(target)
+                text = decode_project(raw, path)
                 parse_project(text, str(path))  # the file as it is now must be valid
                 doc = tomlkit.parse(text)
                 _apply(doc, _changes(project))
@@ -399,7 +492,7 @@ def save_project(project: Project, path: Path | str = DEFAULT_PROJECT) -> Path:
                 if new == text:
                     return path
                 parse_project(new, str(path))
-                write_atomic(target, new)
+                write_atomic(target, _like(raw, new), force=force)
             else:
                 write_atomic(target, new_project_text(project), backup=False)
     except OSError as exc:

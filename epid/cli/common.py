@@ -71,10 +71,12 @@ def command(func: Callable) -> Callable:
 
     The error goes to :class:`epid.cli.group.EpidGroup` (as :class:`CommandFailed`), which
     prints it (and, under ``--json``, the JSON error object). Ctrl-C is ``interrupted``,
-    exit code 130. Warnings are recorded while the command runs and printed once it is
-    done, each once, as ``epid: warning: ...`` lines. A warning that epid did not raise
-    (numpy, pandas) gets its category and origin appended. They are printed after the
-    recording context has closed: printing inside it would record them again, without end.
+    exit code 130; SIGTERM and SIGHUP are ``terminated by SIGTERM`` (143) and ``... SIGHUP``
+    (129): :class:`epid.cli.group.Terminated`, raised as Ctrl-C is, so the command
+    unwinds. Warnings are recorded while the command runs and printed once it is done,
+    each once, as ``epid: warning: ...`` lines. A warning that epid did not raise (numpy,
+    pandas) gets its category and origin appended. They are printed after the recording
+    context has closed: printing inside it would record them again, without end.
     """
 
     @functools.wraps(func)
@@ -94,8 +96,10 @@ def command(func: Callable) -> Callable:
                     raise
                 except EpidError as exc:
                     raise CommandFailed(str(exc), exc.exit_code) from None
-                except KeyboardInterrupt:
-                    raise CommandFailed("interrupted", 130) from None
+                except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (Terminated)
+                    signum = getattr(exc, "signum", 2)
+                    what = "interrupted" if signum == 2 else f"terminated by {exc}"
+                    raise CommandFailed(what, 128 + signum) from None
         finally:
             if done:  # an error stays one line: these go with a result only
                 for line in RUN.get("notes", ()):
@@ -200,13 +204,19 @@ def _probe(folder: Path, target: Path) -> None:
 
 
 def check_writable(path: Path, force: bool) -> None:
-    """Check an output file before any work: not a folder, no overwrite without ``--force``,
+    """Check an output file before any work: a regular file, a symbolic link (replaced by
+    the new file, never written through) or missing, not a device, FIFO, socket or a name
+    over 255 bytes (:mod:`epid.paths`); not a folder; no overwrite without ``--force``;
     and its folder exists and takes a new file."""
+    from epid.paths import check_kind
+
     path = Path(path)
-    if path.is_dir():
+    k = check_kind(path, "an output", follow=False)
+    if k == "folder" or (k == "symlink" and path.is_dir()):
         raise UsageError(f"{path} is a folder; give a file name")
-    if path.exists() and not force:
-        raise UsageError(f"{path} exists; pass --force to overwrite it")
+    if k is not None and not force:
+        link = " (a symbolic link)" if k == "symlink" else ""
+        raise UsageError(f"{path} exists{link}; pass --force to overwrite it")
     parent = path.parent
     if not parent.exists():
         raise UsageError(f"{path}: folder {parent} does not exist")
@@ -215,10 +225,17 @@ def check_writable(path: Path, force: bool) -> None:
     _probe(parent, path)
 
 
-def check_save(path: Path) -> None:
-    """``--save``: the project file's folder exists and takes a new file (the save writes a
-    temporary file beside it, then renames it), checked before any work."""
-    folder = Path(path).parent
+def check_save(path: Path, force: bool = False) -> None:
+    """``--save``: the project file is a regular file or missing (and its ``.bak`` and
+    ``.lock``: :func:`epid.projectfile.check_save_target`), a ``.bak`` there is epid's own
+    unless ``force`` (:func:`epid.projectfile.check_backup`), and its folder exists and
+    takes a new file (the save writes a temporary file beside it, then renames it),
+    checked before any work."""
+    from epid.projectfile import check_backup, check_save_target
+
+    target = check_save_target(path)
+    check_backup(path, force)
+    folder = target.parent
     if not folder.is_dir():
         raise UsageError(f"{path}: folder {folder} does not exist (--save writes there)")
     _probe(folder, Path(path))
@@ -229,19 +246,28 @@ def check_plot(path: Path | None, force: bool) -> None:
     to exactly the name given), then :func:`check_writable`."""
     if path is None:
         return
+    from epid.paths import check_name
     from epid.plots.formats import plot_format
 
+    check_name(path, "--plot")
     plot_format(path)  # a UsageError for a format matplotlib cannot write
     check_writable(path, force)
 
 
 def check_folder(out: Path, force: bool) -> None:
     """An output folder: not a file, not a non-empty folder without ``--force``, and
-    writable (or creatable under a writable folder) before any work starts."""
+    writable (or creatable under a writable folder) before any work starts. Its files are
+    written by :func:`epid.paths.write_file` (a symbolic link in it is replaced, never
+    followed out of it)."""
+    from epid.paths import check_kind
+
     out = Path(out)
-    if out.exists() and not out.is_dir():
+    k = check_kind(out, "an output folder")
+    if k is not None and k != "folder":
         raise UsageError(f"{out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
+    if k is None and out.is_symlink():
+        raise UsageError(f"{out} is a broken symbolic link; remove it or give another folder")
+    if k == "folder" and any(out.iterdir()) and not force:
         raise UsageError(f"{out} exists and is not empty; pass --force to overwrite its files")
     existing = out
     while not existing.exists():
