@@ -46,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
 import tempfile
 import time
 import warnings
@@ -145,7 +146,7 @@ def _write_cache(cache: Path, rig: Rig, ident: Identified) -> None:
     toml, meta = _cache_paths(cache, rig)
     if ident.project is not None:
         save_project(ident.project, toml)
-    tmp = meta.with_name(meta.name + ".tmp")
+    tmp = meta.with_name(f"{meta.name}.{os.getpid()}.tmp")  # two processes may write it
     tmp.write_text(json.dumps(ident.to_dict(), indent=1), encoding="utf-8")
     tmp.replace(meta)
 
