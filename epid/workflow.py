@@ -58,7 +58,7 @@ def _read(log: Path, roles: list[str], optional: list[str] | None = None, *, pro
     soft = [r for r in optional if r in project.columns and r not in given]
     guessed = [r for r in derived if r not in given]
     try:
-        return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
+        return _measured(read_log(log, roles, optional, columns=cols, units=unts, **kwargs))
     except DataError as first:
         if not soft and not guessed:
             raise
@@ -69,11 +69,38 @@ def _read(log: Path, roles: list[str], optional: list[str] | None = None, *, pro
         if r not in project.column_units and r not in given_units:
             unts.pop(r, None)
     try:
-        return read_log(log, roles, optional, columns=cols, units=unts, **kwargs)
+        return _measured(read_log(log, roles, optional, columns=cols, units=unts, **kwargs))
     except DataError:
         if not guessed:
             raise
         raise error from None
+
+
+#: The largest magnitude a measured value may have, in SI (Pa, V, m, N) or as it was read
+#: (raw): far beyond any drive's, and small enough that the fits' squares and products
+#: of such values stay finite (issue 23: a step log near 1e300 crashed fit-step with a
+#: NaN deep in the fit, near 1e90 its uncertainty came out NaN).
+MEASURED_MAX = 1e30
+
+
+def _measured(data: Any) -> Any:
+    """``data`` when every value of its roles (time aside: :func:`epid.logs.read_log`
+    bounds it) is within +/- :data:`MEASURED_MAX`, else a DataError naming the file, the
+    column, the time and the value."""
+    import numpy as np
+
+    for role, values in data.data.items():
+        big = np.flatnonzero(np.abs(values) > MEASURED_MAX)
+        if big.size:
+            k = int(big[0])
+            unit = data.labels.get(role, data.units.get(role, ""))
+            raise DataError(
+                f"{data.path}: column '{data.columns[role]}' gives {role} = "
+                f"{float(values[k]):.4g} {unit} at t = {float(data.t[k]):g} s, beyond any "
+                f"measurement (|value| <= {MEASURED_MAX:g}); check the column's unit or "
+                "fix the cell"
+            )
+    return data
 
 
 def is_paper_project(project: Project) -> bool:

@@ -129,6 +129,7 @@ def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0
     before the knob ends, whatever the drive. Python runs the reference to know when it is
     in SUS."""
     adc0 = int(round(0.5 * params.stroke / _count(params)))
+    off = min(off, int(0.8 * adc0))  # inside a short stroke (issue 23: 30 mm)
     ref = _ref(adc0 + off, params)
     c = _controller(params)
     c.init(adc0)
@@ -269,7 +270,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     n = int(round(4.0 / params.T))
     out = []
     for ph, name in enumerate(PHASE_NAMES):
-        ref = _ref(adc0 + (0 if name == "HOLD" else 40), params)
+        ref = _ref(adc0 + (0 if name == "HOLD" else min(40, int(0.8 * adc0))), params)
         out += faults_when(_controller(params), adc0, ref, n,
                            lambda c, ph=ph: c.phase == ph, name)  # fmt: skip
     return out

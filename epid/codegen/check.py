@@ -429,7 +429,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     law's entry adds the faults in each of its phases (its ``faults``)."""
     k = params.float32_constants()
     adc_mid = int(round(0.5 * params.stroke * params.K_m * params.K_AD))
-    ref = 0.5 * params.stroke + 0.05
+    ref = 0.5 * params.stroke + min(0.05, 0.1 * params.stroke)  # inside a short stroke too
     good = [("S", adc_mid, ref)] * 10
     start = [("I", adc_mid), *good]
     nan, inf = float("nan"), float("inf")

@@ -364,7 +364,9 @@ def write(export: Export, out: Path, force: bool = False) -> list[Path]:
 @dataclass(frozen=True)
 class Experiment:
     """The closed-loop square wave both the SIL and the back-to-back use (the ``square``
-    experiment of :mod:`epid.sim.closedloop`: 150 <-> 350 mm, period 8 s, 16 s)."""
+    experiment of :mod:`epid.sim.closedloop`: 150 <-> 350 mm, period 8 s, 16 s). On a
+    stroke shorter than 400 mm the amplitude is scaled by stroke / 500 mm, as the accuracy
+    check scales its moves (issue 23: a 10 mm stroke put the 100 mm wave outside it)."""
 
     amplitude: float = 0.1
     period: float = 8.0
@@ -378,10 +380,11 @@ class Experiment:
 
         pl = project.plant
         center = 0.5 * pl.stroke
+        amplitude = self.amplitude * (1.0 if pl.stroke >= 0.4 else pl.stroke / 0.5)
         n = int(round(self.duration / pl.T))
         t = np.arange(n) * pl.T
-        ref = square_reference(t - pl.T, center, self.amplitude, self.period)
-        ref[0] = center - self.amplitude
+        ref = square_reference(t - pl.T, center, amplitude, self.period)
+        ref[0] = center - amplitude
         return ref
 
     def config(self) -> Any:

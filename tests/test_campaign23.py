@@ -1,0 +1,122 @@
+"""The fault campaign of issue 23, its remaining findings, each reproduced.
+
+Every test here failed on main before its fix (the comment above it says how).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from epid.cli.app import app
+
+runner = CliRunner()
+DATA = Path(__file__).resolve().parent.parent / "data"
+
+
+def _scaled(tmp_path: Path, name: str, factor: float, columns: slice) -> Path:
+    """``data/<name>`` with the values of ``columns`` multiplied by ``factor``."""
+    lines = (DATA / name).read_text().splitlines()
+    out = [lines[0]]
+    for line in lines[1:]:
+        f = line.split(",")
+        f[columns] = [repr(float(v) * factor) for v in f[columns]]
+        out.append(",".join(f))
+    path = tmp_path / f"x{factor:g}.csv"
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def _one_line_error(r, code: int = 1) -> str:
+    assert r.exit_code == code, r.output
+    assert "Traceback" not in r.output
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("epid: error:")]
+    assert len(lines) == 1, r.stderr
+    return lines[0]
+
+
+# ------------------------------------------------------------ 1. tracebacks
+# Before: `epid fit-step` on data/step.csv times 1e300 ended in "ValueError: cannot
+# convert float NaN to integer" (response.x_uniform); at 1e90 the fit's uncertainty came
+# out NaN and the error blamed the columns ("gain 2.2e+05 +- nan").
+
+
+@pytest.mark.parametrize("factor", [1e300, 1e90, -1e31])
+def test_fit_step_on_values_beyond_any_measurement_is_one_line(tmp_path, factor):
+    log = _scaled(tmp_path, "step.csv", factor, slice(1, None))
+    line = _one_line_error(runner.invoke(app, ["fit-step", str(log)]))
+    assert str(log) in line and "column 'u_A [V]'" in line and "t = 0 s" in line
+    assert "beyond any measurement" in line
+
+
+def test_values_up_to_the_bound_still_fit(tmp_path):
+    # data/step.csv times 1e20 (V and Pa both far below 1e30): a fit, not a refusal
+    log = _scaled(tmp_path, "step.csv", 1e20, slice(1, None))
+    r = runner.invoke(app, ["fit-step", str(log), "--json"])
+    assert r.exit_code == 0, r.output
+
+
+@pytest.mark.parametrize("column", [1, 3, 5])
+def test_breakaway_with_a_1_8e308_cell_is_one_line(tmp_path, column):
+    lines = (DATA / "ramp.csv").read_text().splitlines()
+    f = lines[50].split(",")
+    f[column] = "1.8e308"
+    lines[50] = ",".join(f)
+    log = tmp_path / "r.csv"
+    log.write_text("\n".join(lines) + "\n")
+    line = _one_line_error(runner.invoke(app, ["breakaway", str(log)]))
+    assert str(log) in line and "line 51" in line
+
+
+def test_breakaway_on_a_pressure_beyond_any_measurement_is_one_line(tmp_path):
+    log = _scaled(tmp_path, "ramp.csv", 1e300, slice(3, 5))
+    line = _one_line_error(runner.invoke(app, ["breakaway", str(log)]))
+    assert "column 'up_A [V]' gives p_A" in line
+
+
+# Before: `[plant] stroke = 0.01` (its range's minimum) in export-c ended in "ValueError:
+# initial position -0.095 m is outside the stroke 0..0.01 m" (the 100 mm square wave of
+# the export); with --check, the faults' "good" reference (mid-stroke + 50 mm), the
+# runaway sequence's target (200 counts on) and the phases' jumps (40 counts) left the
+# stroke: back-to-back, PIL and faults failed on the checks' own sequences.
+
+
+def test_export_on_the_shortest_stroke(tmp_path):
+    proj = tmp_path / "p.toml"
+    proj.write_text("[plant]\nstroke = 0.01\n")
+    r = runner.invoke(app, ["export-c", "--project", str(proj), "--out", str(tmp_path / "a")])
+    assert r.exit_code == 0, r.output
+
+
+@pytest.mark.parametrize("stroke", [0.01, 0.03])
+def test_check_on_a_short_stroke_judges_the_controller_not_its_own_sequences(tmp_path, stroke):
+    from epid.codegen.check import fault_scenarios
+    from epid.codegen.export import Experiment, export_c
+    from epid.laws.registry import make_params
+    from epid.params import Project
+
+    p = Project().updated("plant", {"stroke": stroke}, source="t")
+    ref = Experiment().reference(p)
+    assert 0 < ref.min() < ref.max() < stroke
+    export_c(p, False, "epid")  # was a ValueError
+    params = make_params("adaptive", p, False)
+    # every common fault scenario's good reference is inside the stroke
+    for name, ops, _, _ in fault_scenarios(params):
+        if name == "init clears the faults":
+            assert all(0 <= op[2] <= stroke for op in ops if op[0] == "S"), name
+    out = tmp_path / "c"
+    r = runner.invoke(app, ["export-c", "--project", _write(tmp_path, stroke), "--out",
+                            str(out), "--check"])  # fmt: skip
+    assert "Traceback" not in r.output
+    checks = json.loads((out / "checks.json").read_text())["check"]["checks"]
+    for name in ("back-to-back", "faults", "SIL"):
+        assert checks[name]["status"] == "pass", (name, checks[name]["figure"])
+
+
+def _write(tmp_path: Path, stroke: float) -> str:
+    f = tmp_path / "s.toml"
+    f.write_text(f"[plant]\nstroke = {stroke}\n")
+    return str(f)
