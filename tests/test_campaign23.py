@@ -120,3 +120,24 @@ def _write(tmp_path: Path, stroke: float) -> str:
     f = tmp_path / "s.toml"
     f.write_text(f"[plant]\nstroke = {stroke}\n")
     return str(f)
+
+
+# ------------------------------------------------------ 4. exit codes of project data
+# Before: a project value the law refuses (here T = 0.1 ms with the default theta = 10 ms,
+# more dead time than the adaptive law's C state holds) was a UsageError: exit 2, as if
+# an option were wrong, naming no file.
+
+
+def test_a_project_value_the_law_refuses_is_a_data_error(tmp_path):
+    proj = tmp_path / "fast.toml"
+    proj.write_text("[plant]\nT = 1e-4\n")
+    r = runner.invoke(app, ["export-c", "--project", str(proj), "--out", str(tmp_path / "a")])
+    line = _one_line_error(r, code=1)
+    assert "fast.toml: adaptive law: the valve dead time theta = 10 ms" in line
+    # the same refusal for a value given to the parameters themselves stays a usage error
+    from epid.errors import UsageError
+    from epid.laws.registry import make_params
+    from epid.params import Project
+
+    with pytest.raises(UsageError, match="theta"):
+        make_params("adaptive", Project(), False, theta=1.0)

@@ -330,8 +330,10 @@ def test_ranges_admit_other_rigs(tmp_path):
     assert_allclose(data["constants"]["K_R"], _tuned_K_R(f.read_text()), rtol=1e-6)
     # the adaptive law (the default) holds at most 4 samples of valve dead time in its C
     # state: at T = 1 ms the default theta = 10 ms is refused in one line, naming the fix
+    # and the file; the project's data (exit 1), not an option (issue 23)
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "a"), "--project", str(f)])
-    assert r.exit_code == 2 and "theta = 10 ms must be within 0 .. 4 ms" in r.output
+    assert r.exit_code == 1 and "theta = 10 ms must be within 0 .. 4 ms" in r.output
+    assert "big.toml: adaptive law" in r.stderr
     assert "sample faster or shorten the tubing" in r.output and "Traceback" not in r.output
 
 

@@ -25,7 +25,7 @@ import importlib
 from dataclasses import dataclass
 from typing import Any
 
-from epid.errors import UsageError
+from epid.errors import DataError, UsageError
 
 __all__ = [
     "CHAIN_LAWS",
@@ -121,8 +121,18 @@ class Law:
     action: str = ""
 
     def make_params(self, project: Any, loaded: bool, **overrides: Any) -> Any:
-        """The law's parameters for ``project`` (``overrides`` replace fields)."""
-        return resolve(self.params).from_project(project, loaded, **overrides)
+        """The law's parameters for ``project`` (``overrides`` replace fields).
+
+        Without overrides every value came from the project, so a value the law refuses
+        is the project's data: a DataError naming the file (exit 1), not the UsageError
+        the parameters raise for a field given to them (issue 23)."""
+        try:
+            return resolve(self.params).from_project(project, loaded, **overrides)
+        except UsageError as exc:
+            if overrides:
+                raise
+            where = getattr(project, "file_name", "") or "the project"
+            raise DataError(f"{where}: {exc}") from None
 
     def make_controller(self, params: Any) -> Any:
         """A fresh reference controller (not initialised: ``init(adc)`` first)."""
