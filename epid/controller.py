@@ -144,7 +144,33 @@ FAULT_ADC_RAIL      2    ADC count at a rail (0 or adc_max = 4095): a broken pot
 FAULT_ADC_RANGE     4    count outside 0 .. adc_max (not a 12-bit reading) or beyond the
                          stroke by more than x_margin (count > adc_stroke)
 FAULT_NOT_INIT      8    step() before init()
+FAULT_ADC_STUCK     16   the ADC unchanged (not by one count) for ``n_stuck`` samples in a row
+                         while the law drove one valve (the same one) at ``u_stuck`` or more:
+                         a frozen sensor (a stuck converter, a potentiometer wiper that lost
+                         its track) while the piston runs. Without it a frozen mid-range
+                         reading lets the I-PD wind up and drive the piston into the end stop.
 ==================  ===  =====================================================================
+
+The stuck-sensor fault (step 1b and step 9). Step 1b: if the last sample drove a valve at
+u_stuck or more (``stuck_dir`` != 0) and ``adc == adc_prev``: ``n_st += 1`` (it saturates at
+n_stuck), else ``n_st = 0``; then ``adc_prev = adc``; ``n_st >= n_stuck`` sets the fault.
+Step 9, after the valves: ``w`` = +1 if dac_a >= dac_stuck, -1 if dac_b >= dac_stuck, else
+0; a ``w`` other than ``stuck_dir`` restarts the count (``n_st = 0``); ``stuck_dir = w``.
+The watched level is halfway from breakaway to full drive, ``u_stuck = (u_co + u_hi) / 2``
+(``dac_stuck`` its DAC count, step 7's rounding), so that a command creeping just above the
+friction offset (the I-PD's stick phase, an identified u_co a little low) is not watched,
+and the time a piston needs to move a count there is finite. ``n_stuck`` is that time, from
+the identified drive, times :data:`STUCK_SAFETY` (:func:`stuck_samples`): with
+``F_k = F_s + A slope (u_stuck - u_co)`` the static force of the watched command,
+
+    t_1 = theta + T_p ln(F_k / (F_k - F_s)) + sqrt(2 m c / (F_k - F_c))
+    n_stuck = ceil(STUCK_SAFETY t_1 / T), limited to STUCK_N_MIN .. STUCK_N_MAX
+
+(the valve's dead time; the lag until a chamber vented at first reaches the breakaway
+force F_s; the time to move one count c = 1 / (K_m K_AD) under the force left once the
+friction has dropped to F_c, viscous friction neglected). Paper's project: 0.141 s, 29
+samples unloaded; 0.201 s, 41 samples loaded (T = 10 ms). On the Figure 8 experiment the
+longest such run without a count is 12 samples (paper's law) and 11 (improved law).
 
 Anti-windup: conditional integration with clamping (step 5) rather than back-calculation,
 because it needs no tracking gain, never lets the integral carry the command past its limit
@@ -170,6 +196,7 @@ FAULT_REF = 1
 FAULT_ADC_RAIL = 2
 FAULT_ADC_RANGE = 4
 FAULT_NOT_INIT = 8
+FAULT_ADC_STUCK = 16
 MODE_MOVE, MODE_HOLD, MODE_CREEP = 0, 1, 2  # improved law's modes
 
 FAULT_NAMES = {
@@ -177,7 +204,18 @@ FAULT_NAMES = {
     FAULT_ADC_RAIL: "position ADC at a rail (0 or 4095)",
     FAULT_ADC_RANGE: "position ADC out of range / beyond the stroke",
     FAULT_NOT_INIT: "step before init",
+    FAULT_ADC_STUCK: "position ADC frozen while a valve drives",
 }
+
+#: The stuck-sensor fault's safety factor on the time the identified drive needs to move
+#: one count beyond the watched level (:func:`stuck_samples`).
+STUCK_SAFETY = 2.0
+#: n_stuck's range [samples]: at least 20 (a slow sample time never decides on a few
+#: samples; the checks' common fault cases drive a held piston for 15), at most 2000
+#: (the C's uint16 counter; 20 s at 10 ms).
+STUCK_N_MIN, STUCK_N_MAX = 20, 2000
+#: n_stuck of an IPDParams made without a project (``from_project`` computes it).
+STUCK_N_DEFAULT = 50
 
 #: Direction-switch deadband and hysteresis [V of u_c], and the integration band [m].
 #: The defaults (all 0) are the paper's rule exactly: the valve follows the sign of u_c.
@@ -219,6 +257,33 @@ IMPROVED_N_ABORT = 2  # ADC counts of move during the preload that abort the cyc
 IMPROVED_N_ABORT_FROM = 5  # samples into the preload before I7 watches
 
 
+def stuck_samples(
+    T: float,
+    T_p: float,
+    theta: float,
+    m: float,
+    count: float,
+    F_s: float,
+    F_c: float,
+    F_k: float,
+) -> tuple[int, float]:
+    """The stuck-sensor fault's window: (n_stuck [samples], t_1 [s]).
+
+    t_1 is the time the drive needs to move one ADC count ``count`` [m] once its command's
+    static force is ``F_k`` [N] (beyond the breakaway force F_s): the dead time ``theta``,
+    the lag ``T_p`` until a vented chamber's force reaches F_s, and the move under
+    ``F_k - F_c`` of the mass ``m`` (module docstring). n_stuck = ceil(STUCK_SAFETY t_1 / T)
+    within STUCK_N_MIN .. STUCK_N_MAX (the largest where t_1 is not finite).
+    """
+    if not (F_k > F_s and F_k > F_c and m > 0 and count > 0 and T > 0):
+        return STUCK_N_MAX, math.inf
+    t_1 = theta + T_p * math.log(F_k / (F_k - F_s)) + math.sqrt(2.0 * m * count / (F_k - F_c))
+    n = STUCK_SAFETY * t_1 / T
+    if not math.isfinite(n) or n >= STUCK_N_MAX:
+        return STUCK_N_MAX, t_1
+    return max(STUCK_N_MIN, math.ceil(n - 1e-9)), t_1
+
+
 def fault_text(flags: int) -> str:
     """The names of the set fault bits, '' for none."""
     return ", ".join(name for bit, name in FAULT_NAMES.items() if flags & bit)
@@ -248,6 +313,10 @@ class IPDParams:
     x_margin : float, m     positions beyond stroke + x_margin are a sensor fault
     dac_max : int           largest DAC count (the valves' 5 V input: 5 / K_DA)
     adc_max : int           full-scale ADC count
+    n_stuck : int           stuck-sensor fault: samples without a count at u_stuck or more
+                            (:func:`stuck_samples` in ``from_project``)
+    t_stuck : float, s      the drive's time to move one count at u_stuck (its source)
+    F_stuck : float, N      the static force of u_stuck (0: not computed)
     """
 
     K_R: float
@@ -273,6 +342,9 @@ class IPDParams:
     x_margin: float = 0.01
     dac_max: int = 2049
     adc_max: int = 4095
+    n_stuck: int = STUCK_N_DEFAULT
+    t_stuck: float = 0.0
+    F_stuck: float = 0.0
 
     #: the law's name in :data:`epid.laws.registry.LAWS` (a class constant, not a field)
     law: ClassVar[str] = "paper"
@@ -294,6 +366,11 @@ class IPDParams:
             raise UsageError(
                 f"friction offset u_co = {self.u_co} V is not below u_hi = {self.u_hi} V: "
                 "the controller would have no command range left"
+            )
+        if int(self.n_stuck) != self.n_stuck or not 1 <= self.n_stuck <= STUCK_N_MAX:
+            raise UsageError(
+                f"controller parameter n_stuck = {self.n_stuck!r} must be a whole number "
+                f"1 .. {STUCK_N_MAX}"
             )
 
     @classmethod
@@ -320,6 +397,17 @@ class IPDParams:
             dac_max=min(4095, int(math.floor(5.0 / pl.K_DA + 1e-9))),
         )  # fmt: skip
         values.update(overrides)
+        if "n_stuck" not in overrides:
+            # the stuck-sensor window: the static force at u_stuck = (u_co + u_hi) / 2 is
+            # F_s plus the valve curve's A slope (u_stuck - u_co)
+            u_co, u_hi = float(values["u_co"]), float(values["u_hi"])
+            F_k = fr.F_s + pl.A * va.slope * 0.5 * (u_hi - u_co)
+            count = 1.0 / (float(values["K_m"]) * float(values["K_AD"]))
+            pr = project.pressure
+            m = project.moving_mass(loaded)
+            n, t_1 = stuck_samples(float(values["T"]), pr.T_p, pr.theta, m, count, fr.F_s,
+                                   fr.F_c, F_k)  # fmt: skip
+            values.update(n_stuck=n, t_stuck=t_1, F_stuck=F_k)
         return cls(**values)
 
     def to_dict(self) -> dict:
@@ -348,7 +436,28 @@ class IPDParams:
             "ref_min": f32(0.0),
             "ref_max": f32(self.stroke),
             "adc_stroke": min(int(adc_stroke), self.adc_max),
+            "dac_stuck": self.dac_stuck,
+            "n_stuck": int(self.n_stuck),
         }
+
+    @property
+    def u_stuck(self) -> float:
+        """The stuck-sensor fault's watched command [V]: halfway from u_co to u_hi."""
+        return 0.5 * (self.u_co + self.u_hi)
+
+    @property
+    def stuck_watch(self) -> str:
+        """What the stuck-sensor fault watches, in words (the generated README's)."""
+        return (
+            f"a valve driven at u_stuck = (u_co + u_hi) / 2 = {self.u_stuck:.4g} V or more "
+            f"(DAC {self.dac_stuck})"
+        )
+
+    @property
+    def dac_stuck(self) -> int:
+        """The DAC count of :attr:`u_stuck` (step 7's float32 rounding)."""
+        n = math.floor(float(f32(self.u_stuck) * f32(1.0 / self.K_DA) + f32(0.5)))
+        return int(min(max(n, 1), self.dac_max))
 
 
 #: The name of epid 0.1 for the paper's parameters.
@@ -466,6 +575,10 @@ class IPDController:
         self._adc_stroke = k["adc_stroke"]
         self._adc_max = int(params.adc_max)
         self._dac_max = int(params.dac_max)
+        self._n_stuck, self._dac_stuck = int(k["n_stuck"]), int(k["dac_stuck"])
+        self.adc_prev = 0  # stuck-sensor fault: the last ADC count,
+        self.n_st = 0  # samples of drive without a count (saturates at n_stuck),
+        self.stuck_dir = 0  # the valve the last sample drove at u_stuck or more
         self.I = f32(0.0)
         self.D = f32(0.0)
         self.y_prev = f32(0.0)
@@ -530,6 +643,9 @@ class IPDController:
         self.y_prev = y
         self.u = f32(0.0)
         self.direction = 0
+        self.adc_prev = adc
+        self.n_st = 0
+        self.stuck_dir = 0
         self.initialised = self.faults == 0
         self._reset_improved()
 
@@ -542,6 +658,15 @@ class IPDController:
         r_m = f32(ref_m)
         if not (r_m >= self._ref_min and r_m <= self._ref_max):  # NaN fails both
             flags |= FAULT_REF
+        # 1b. the stuck sensor: the last sample drove at u_stuck or more, and no count
+        if self.stuck_dir != 0 and adc == self.adc_prev:
+            if self.n_st < self._n_stuck:
+                self.n_st += 1
+        else:
+            self.n_st = 0
+        self.adc_prev = adc
+        if self.n_st >= self._n_stuck:
+            flags |= FAULT_ADC_STUCK
         if flags:
             self.faults = flags
             self.direction = 0
@@ -572,8 +697,16 @@ class IPDController:
         self.y_prev = y
         self.u = u
         if self._improved:  # ---- improved law: rules I1-I6 replace steps 6-7
-            return self._improved_step(adc, e, y, u, I_old)
-        return self._paper_valves(e, u)
+            return self._watch(*self._improved_step(adc, e, y, u, I_old))
+        return self._watch(*self._paper_valves(e, u))
+
+    def _watch(self, dac_a: int, dac_b: int, flags: int) -> tuple[int, int, int]:
+        """Step 9: the valve driven at u_stuck or more; another one restarts the count."""
+        w = 1 if dac_a >= self._dac_stuck else (-1 if dac_b >= self._dac_stuck else 0)
+        if w != self.stuck_dir:
+            self.n_st = 0
+        self.stuck_dir = w
+        return dac_a, dac_b, flags
 
     def _paper_valves(self, e: np.float32, u: np.float32) -> tuple[int, int, int]:
         """Steps 6-7: the valve from the direction rule, the offset command, DAC counts."""

@@ -227,7 +227,7 @@ class Target:
     """The microcontroller's budget for the exported controller (``epid export-c --check``).
 
     0 means the law's default limit (:func:`epid.codegen.check.law_footprint`: 1536 B of
-    text and 64 B of state for the paper's and the improved law;
+    text and 64 B of state for the paper's law, 1792 B and 64 B for the improved law;
     :func:`epid.codegen.cycles.instruction_limit`: 150, 250 and 300 instructions a step for
     the paper's, the improved and the adaptive law).
     """

@@ -56,7 +56,7 @@ def test_files_and_the_c_api_of_ctrl_h(nominal):
         assert ("uint8_t epid_ctrl_step(epid_ctrl_state *s, uint16_t adc_pos, float ref_m, "
                 "uint16_t *dac_a, uint16_t *dac_b);") in h  # fmt: skip
         for flag in ("EPID_FAULT_REF 1u", "EPID_FAULT_ADC_RAIL 2u", "EPID_FAULT_ADC_RANGE 4u",
-                     "EPID_FAULT_NOT_INIT 8u"):  # fmt: skip
+                     "EPID_FAULT_NOT_INIT 8u", "EPID_FAULT_ADC_STUCK 16u"):  # fmt: skip
             assert flag in h, flag
 
 
@@ -118,15 +118,16 @@ def test_the_readme_says_both_valves_and_the_law(nominal):
 
 def test_the_state_size_is_the_headers_layout():
     # ctrl_adaptive.h: 8 floats and a uint32 (36 B), 2 x NBUF uint16 (NBUF = n_delay + 1),
-    # 4 uint16 (8 B), one byte a knot, 9 uint8/int8; padded to 4. Nominal: theta = 10 ms =
-    # one sample, NBUF 2; 19 knots: 36 + 8 + 8 + 19 + 9 = 80 B (the footprint check
-    # measures the compiler's sizeof: test_figures)
+    # 5 uint16 (10 B), one byte a knot, 10 uint8/int8; padded to 4. Nominal: theta = 10 ms =
+    # one sample, NBUF 2; 19 knots: 36 + 8 + 10 + 19 + 10 = 83 -> 84 B (the footprint check
+    # measures the compiler's sizeof: test_figures); issue 23's stuck-sensor fault added
+    # a uint16 and an int8 to the 80 B before
     params = AdaptiveParams.from_project(P, False)
     assert params.n_delay == 1 and len(params.knots) == 19
-    assert ENTRY.state_size(params) == 80
-    # 4 samples of dead time (theta = 40 ms, the most the C holds): NBUF 5, 92 B
+    assert ENTRY.state_size(params) == 84
+    # 4 samples of dead time (theta = 40 ms, the most the C holds): NBUF 5, 96 B
     slow = AdaptiveParams.from_project(P.updated("pressure", {"theta": 0.04}, source="t"), False)
-    assert slow.n_delay == 4 and ENTRY.state_size(slow) == 92
+    assert slow.n_delay == 4 and ENTRY.state_size(slow) == 96
 
 
 # ------------------------------------------------------------ the b2b input's coverage
@@ -190,6 +191,7 @@ def test_fault_scenarios_strike_in_every_phase():
     # the common scenarios (before init, ADC stuck, beyond the stroke) come first
     common = " | ".join(s[0] for s in chk.fault_scenarios(params))
     assert "step before init" in common and "ADC stuck at 0" in common
+    assert "ADC frozen mid-range while the reference moves, latched" in common
 
 
 # --------------------------------------------------------- tier 2: compile and run

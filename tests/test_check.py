@@ -68,14 +68,13 @@ def test_a_check_not_run_for_another_reason_says_why():
 
 
 def test_footprint_limits_default_per_law_and_from_the_project():
-    # the lead's numbers: the I-PD laws keep 1536 B / 64 B, the adaptive law 4608 B / 96 B
+    # the lead's numbers: the I-PD laws keep 1536 B / 64 B, the adaptive law 4608 B / 96 B;
+    # the improved law 1792 B since issue 23's stuck-sensor fault
     assert chk.law_footprint("adaptive") == (4608, 96)
-    for law in ("paper", "improved"):
+    for law, text in (("paper", 1536), ("improved", 1792)):
         lim = chk.footprint_limits(law, P)
-        assert (lim.text, lim.state) == (
-            1536,
-            64,
-        ) and lim.text_source == f"default of the {law} law"
+        assert (lim.text, lim.state) == (text, 64)
+        assert lim.text_source == f"default of the {law} law"
     assert chk.law_footprint("paper") == LAWS["paper"].footprint
     proj = P.updated("target", {"text_max": 2048, "state_max": 96}, source="test")
     lim = chk.footprint_limits("paper", proj)

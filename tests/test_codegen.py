@@ -26,6 +26,7 @@ from epid.codegen.export import (
 from epid.codegen.improved_law import B2B_PHASES, mode_coverage, settle_ops
 from epid.controller import ControllerParams, ImprovedParams
 from epid.errors import UsageError
+from epid.laws.registry import LAWS
 from epid.params import Project
 from tests.toolchains import ran
 
@@ -166,6 +167,10 @@ def test_readme_names_the_integration_and_the_numbers(unloaded):
     for needle in ("TIMER_IRQHandler", "epid_ctrl_step(&ctrl", "EPID_FAULT_ADC_RAIL",
                    "10 ms", "| K_R | 10.45 V/V |", "-ffp-contract=off"):  # fmt: skip
         assert needle in text
+    # the stuck-sensor fault and how its window came from the drive (issue 23): 2 x 0.1406 s
+    # at T = 10 ms (tests/test_controller.py derives it by hand)
+    assert "| `EPID_FAULT_ADC_STUCK` | 16 |" in text and "for 29 samples (290 ms)" in text
+    assert "`N_STUCK` = ceil(2 t_1 / T) = 29 samples" in text and "= 140.6 ms" in text
 
 
 def test_b2b_sequence_saturates_and_switches(unloaded):
@@ -403,7 +408,7 @@ def test_improved_files_are_float32_only_and_complete(improved_unloaded, improve
                     assert lit.endswith("f"), (name, lit)
         # the README names the law and the state size the footprint check measures (40 B)
         assert "| controller law | improved |" in ex.files["README.md"]
-        assert "state, 48 bytes" in ex.files["README.md"]
+        assert "state, 52 bytes" in ex.files["README.md"]
 
 
 def test_improved_override_reaches_the_c_and_the_reference():
@@ -496,8 +501,9 @@ def test_improved_figures(case, request):
         assert vals["modes_missing"] == [] and "HOLD" in v[name].figure
     # the C closed loop is the Python closed loop of the improved law, sample for sample
     assert v["SIL"].values["identical_trajectory"] is True
-    assert v["faults"].values["failed"] == [] and v["faults"].values["cases"] == 48
-    assert v["footprint"].values["text"] < 1536 and v["footprint"].values["state"] == 48
+    assert v["faults"].values["failed"] == [] and v["faults"].values["cases"] == 51
+    text_max = LAWS["improved"].footprint[0]  # 1792 B since the stuck-sensor fault
+    assert v["footprint"].values["text"] < text_max and v["footprint"].values["state"] == 52
 
 
 def test_improved_b2b_catches_a_wrong_learning_step(improved_unloaded, tmp_path):

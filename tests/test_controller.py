@@ -11,13 +11,17 @@ from numpy.testing import assert_allclose
 from epid.controller import (
     FAULT_ADC_RAIL,
     FAULT_ADC_RANGE,
+    FAULT_ADC_STUCK,
     FAULT_NOT_INIT,
     FAULT_REF,
+    STUCK_N_MAX,
+    STUCK_N_MIN,
     ControllerParams,
     ImprovedParams,
     IPDController,
     IPDParams,
     fault_text,
+    stuck_samples,
 )
 from epid.errors import UsageError
 from epid.params import Project
@@ -85,7 +89,7 @@ def test_all_state_is_float32():
 
 
 def test_saturation_and_anti_windup():
-    c = make()
+    c = make(n_stuck=STUCK_N_MAX)  # a held piston: the stuck-sensor fault after 2000 samples
     c.init(1024)
     a, _, _ = c.step(1024, 0.5)  # e = 5 V: candidate u = 2.5 > u_span = 3.2 - 1.5 = 1.7
     assert a == dac(3.2) == 1311  # limited to u_hi
@@ -352,12 +356,13 @@ def test_improved_parameters_checked():
 
 def test_the_paper_parameters_hold_only_the_paper_fields():
     # issue 10, part 6: ControllerParams had 47 fields, 23 of them the improved law's; the
-    # paper's I-PD now has its 24 (23 fields and its law's name), the improved law extends it
+    # paper's I-PD now has its 24 (23 fields and its law's name), the improved law extends it;
+    # issue 23 added the stuck-sensor fault's three (n_stuck, t_stuck, F_stuck)
     from dataclasses import fields
 
     paper = {f.name for f in fields(IPDParams)}
     improved = {f.name for f in fields(ImprovedParams)}
-    assert len(paper) == 23 and len(improved - paper) == 23 and paper < improved
+    assert len(paper) == 26 and len(improved - paper) == 23 and paper < improved
     assert "e_in" not in paper and "n_pulse" in improved
     p = IPDParams.from_project(Project(), False)
     assert "e_in" not in p.float32_constants() and p.to_dict()["law"] == "paper"
@@ -365,3 +370,107 @@ def test_the_paper_parameters_hold_only_the_paper_fields():
     k = q.float32_constants()
     assert {key: v for key, v in k.items() if key in p.float32_constants()} == p.float32_constants()
     assert k["e_in"] == f32(0.5e-3 * q.K_m) and q.to_dict()["n_pulse"] == 4
+
+
+# ------------------------------------------------------------ the stuck-sensor fault (issue 23)
+
+
+def test_the_stuck_window_from_the_papers_drive():
+    # hand derivation (epid.controller, "The stuck-sensor fault"): A slope = 1.767e-4 m^2 x
+    # 0.22 MPa/V = 38.874 N/V; unloaded F_k = 35 + 38.874 (3.2 - 1.85) / 2 = 61.24 N, t_1 =
+    # 0.01 + 0.15 ln(61.24 / 26.24) + sqrt(2 0.91 kg 0.2441 mm / 36.74 N) = 0.1406 s, N =
+    # ceil(2 t_1 / 10 ms) = 29; loaded F_k = 44 + 38.874 x 0.475 = 62.47 N, t_1 = 0.01 +
+    # 0.15 ln(62.47 / 18.47) + sqrt(2 4.71 kg 0.2441 mm / 31.67 N) = 0.2013 s, N = 41. The
+    # adaptive law's F_k = (F_s + A slope (u_hi - u_dz)) / 2 = (44 + 87.47) / 2 = 65.73 N
+    # loaded: 0.1841 s, N = 37 (unloaded 61.23 N: 29 again, u_co's force being F_s there)
+    from epid.laws.registry import make_params
+
+    proj = Project()
+    for law, loaded, n, t_1, F_k in (
+        ("paper", False, 29, 0.1406, 61.24), ("paper", True, 41, 0.2013, 62.47),
+        ("improved", True, 41, 0.2013, 62.47), ("adaptive", False, 29, 0.1406, 61.23),
+        ("adaptive", True, 37, 0.1841, 65.73),
+    ):  # fmt: skip
+        p = make_params(law, proj, loaded)
+        assert p.n_stuck == n, (law, loaded)
+        assert_allclose(p.t_stuck, t_1, atol=2e-4)
+        assert_allclose(p.F_stuck, F_k, atol=0.01)
+    assert stuck_samples(0.01, 0.15, 0.01, 1.0, 1e-4, 30.0, 30.0, 30.0)[0] == STUCK_N_MAX
+    assert stuck_samples(1.0, 0.15, 0.01, 1.0, 1e-4, 30.0, 20.0, 60.0)[0] == STUCK_N_MIN
+
+
+def test_the_stuck_fault_counts_drive_samples_without_a_count():
+    c = make()  # n_stuck = 50 (STUCK_N_DEFAULT), u_stuck = (1.5 + 3.2) / 2 = 2.35 V
+    assert c.params.n_stuck == 50 and c.params.dac_stuck == dac(2.35)
+    c.init(1024)
+    for k in range(50):  # full drive toward 0.5 m, the ADC frozen: 50 samples of drive
+        a, b, f = c.step(1024, 0.5)
+        assert a == 1311 and f == 0, k
+    a, b, f = c.step(1024, 0.5)  # ... and the 51st step finds no count: vented
+    assert (a, b, f) == (0, 0, FAULT_ADC_STUCK) and "frozen" in fault_text(f)
+    assert c.step(1100, 0.3) == (0, 0, FAULT_ADC_STUCK)  # latched until init
+    c.init(1024)
+    assert c.step(1024, 0.5)[2] == 0
+    # one count of motion restarts the count; so does a drive below u_stuck
+    c.init(1024)
+    for k in range(200):
+        adc = 1024 + (k // 40)  # a count every 40 samples
+        assert c.step(adc, 0.5)[2] == 0, k
+    c = make()
+    c.init(1024)
+    for _ in range(200):  # a small push (u_c < 0.2 V above u_co, 1.5 V): not watched
+        a, _, f = c.step(1024, 0.2501)
+        assert 0 < a < dac(2.35) and f == 0
+
+
+def _frozen_run(law: str, loaded: bool, proj: Project) -> tuple[float, int]:
+    """The Python closed loop at mid-stroke; after 1 s the ADC freezes and the reference
+    moves 100 mm: (the largest true position [m], the faults set)."""
+    from epid.laws.registry import get
+    from epid.sim.plant import Drive, SimConfig
+
+    entry = get(law)
+    c = entry.make_controller(entry.make_params(proj, loaded))
+    x0 = 0.5 * proj.plant.stroke
+    drive = Drive(proj, loaded=loaded, config=SimConfig(), x0=x0)
+    frozen, x_max, flags = None, x0, 0
+    for k in range(600):  # 6 s
+        adc, _, _ = drive.measure()
+        if k == 0:
+            c.init(adc)
+        if k >= 100:
+            frozen = adc if frozen is None else frozen
+        a, b, f = c.step(adc if frozen is None else frozen, x0 if k < 100 else x0 + 0.1)
+        flags |= f
+        drive.advance(a, b)
+        x_max = max(x_max, drive.x)
+    return x_max, flags
+
+
+@pytest.mark.parametrize("loaded", [False, True], ids=["unloaded", "loaded"])
+def test_a_frozen_adc_no_longer_drives_the_piston_into_the_end_stop(loaded):
+    # before issue 23 every law drove the piston the 250 mm from mid-stroke into its end
+    # stop (x = stroke) and set no fault; now the fault vents both valves. Simulated: the
+    # I-PDs stop within 111 / 166 mm (unloaded / loaded), the adaptive law (whose preload
+    # comes first) within 205 / 220 mm
+    from epid.laws.registry import names
+
+    proj = Project()
+    for law in names():
+        x_max, flags = _frozen_run(law, loaded, proj)
+        assert flags == FAULT_ADC_STUCK, law
+        assert x_max < proj.plant.stroke - 0.02, (law, x_max)
+
+
+def test_no_stuck_fault_on_the_papers_figure_8_experiment():
+    # epid simulate square (the paper's Figure 8, 0.1 m steps every 4 s), both loads, every
+    # law: no fault at all (the longest drive without a count there is 12 samples, of 29)
+    from epid.laws.registry import names
+    from epid.sim.closedloop import square
+    from epid.sim.plant import SimConfig
+
+    proj = Project()
+    for law in names():
+        for loaded in (False, True):
+            tr = square(proj, loaded, SimConfig(), law=law).trajectory
+            assert not np.any(tr.faults), (law, loaded)

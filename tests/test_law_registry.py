@@ -44,9 +44,11 @@ def test_every_entry_resolves():
         assert law.state_size(params) > 0 and len(law.footprint) == 2
     assert reg.LAWS["adaptive"].valves == reg.VALVES_BOTH
     assert reg.LAWS["paper"].valves == reg.VALVES_ONE == reg.LAWS["improved"].valves
-    # the lead's footprint limits: the I-PD laws 1536 B / 64 B, the adaptive law 4608 / 96
+    # the lead's footprint limits: the I-PD laws 1536 B / 64 B, the adaptive law 4608 / 96;
+    # the improved law 1792 B since issue 23's stuck-sensor fault (about 1.6 KB)
     assert reg.LAWS["adaptive"].footprint == (4608, 96)
-    assert reg.LAWS["paper"].footprint == reg.LAWS["improved"].footprint == (1536, 64)
+    assert reg.LAWS["paper"].footprint == (1536, 64)
+    assert reg.LAWS["improved"].footprint == (1792, 64)
     # the instructions check's limits: issue 10's 300 for the adaptive law; the I-PD laws'
     # worst measured (101, 177 on the paper's drive, README) with about 40 % of margin
     assert {n: law.instructions for n, law in reg.LAWS.items()} == {

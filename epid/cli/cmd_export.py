@@ -82,7 +82,7 @@ def export_c_cmd(
 
     --check ends with one line, e.g. "9 passed, 2 not run (install: apt-get install clang
     cppcheck)"; --require-all makes a check not run fail. The footprint limits are the law's
-    (adaptive 4608 B text, 96 B state; paper and improved 1536 B, 64 B) unless the
+    (adaptive 4608 B text, 96 B state; paper 1536 B, 64 B; improved 1792 B, 64 B) unless the
     project's [target] text_max / state_max set them; the instructions check's (the worst
     step under callgrind: adaptive 300, paper 150, improved 250) unless [target]
     instructions_max sets it. Each figure prints its limit. The adaptive law fails its

@@ -123,7 +123,11 @@ INTS: dict[str, tuple[str, str, str]] = {
     "N_PRE_MAX": ("uint8_t", "n_pre_max", "longest preload [samples]"),
     "SIM_N": ("int", "sim_n", "steps of the brake prediction"),
     "N_GIVE": ("uint8_t", "n_give", "jumps in a row under a count before one is given up"),
-}
+    "N_STUCK": ("uint16_t", "n_stuck", "stuck-sensor fault: samples of drive without a count "
+                "(2 x the time the identified drive needs to move a count at F_stuck)"),
+    "P_STUCK": ("uint16_t", "p_stuck", "stuck-sensor fault: set pressures this far apart "
+                "[10 Pa] drive at F_stuck = (F_s + F_max) / 2 or more"),
+}  # fmt: skip
 
 
 def _source(project: Any, loaded: bool, key: tuple[str, str] | None) -> str:
@@ -166,5 +170,6 @@ def template_values(project: Any, loaded: bool, params: Any) -> dict[str, str]:
         "constants": lines,
         "n_buf": str(int(k["n_delay"]) + 1),
         "n_knots": str(len(k["knots"])),
+        "n_stuck": str(int(k["n_stuck"])),
         "law": comment(params.law),
     }

@@ -83,12 +83,12 @@ def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str,
 
 def state_bytes(params: Any) -> int:
     """sizeof the C state on the Cortex-M4F [byte], from ``ctrl_adaptive.h``'s layout:
-    8 floats and a uint32 (36 B), the delayed set pressures (2 x NBUF uint16), 4 uint16,
-    the table (one byte a knot) and 9 bytes (phase, k_ph, still, rest_n, ok, dir, faults,
-    ready, nulls), padded to 4 (the footprint check measures the compiler's; a test
-    compares the two)."""
+    8 floats and a uint32 (36 B), the delayed set pressures (2 x NBUF uint16), 5 uint16,
+    the table (one byte a knot) and 10 bytes (phase, k_ph, still, rest_n, ok, dir,
+    stuck_dir, faults, ready, nulls), padded to 4 (the footprint check measures the
+    compiler's; a test compares the two)."""
     n_buf = int(params.n_delay) + 1
-    size = 36 + 4 * n_buf + 8 + len(params.knots) + 9
+    size = 36 + 4 * n_buf + 10 + len(params.knots) + 10
     return 4 * math.ceil(size / 4)
 
 

@@ -656,10 +656,45 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     for label, r in (("ref at 0", 0.0), ("ref at the stroke end", stroke)):
         ops = [*start, *[("S", adc_mid, r)] * 10]
         out.append((label + " (allowed)", ops, 15, 0))
+    out += stuck_scenarios(params, adc_mid)
     from epid.laws.registry import law_of
 
     out += law_of(params).call("faults", params) or []
     return out
+
+
+#: epid.controller.FAULT_ADC_STUCK (the laws share the fault bits)
+_FAULT_STUCK = 16
+
+
+def stuck_scenarios(params: Any, adc: int) -> list[tuple]:
+    """The stuck-sensor fault: the ADC frozen at the mid-range count ``adc`` after a
+    bumpless init there while the reference moves 20 % of the stroke away. The law's
+    reference controller finds the step of the fault (within 10 s); the flag expected
+    there, 10 steps later (latched, the ADC moving again after 5) and none after a
+    re-init. A law that never sets it is one scenario that fails, by name."""
+    from epid.laws.registry import law_of
+
+    name = "ADC frozen mid-range while the reference moves"
+    c = law_of(params).make_controller(params)
+    ref = float(np.float32(adc / (params.K_m * params.K_AD) + 0.2 * params.stroke))
+    c.init(adc)
+    ops: list[tuple] = [("I", adc)]
+    for _ in range(int(round(10.0 / params.T))):
+        ops.append(("S", adc, ref))
+        if c.step(adc, ref)[2] & _FAULT_STUCK:
+            break
+    else:
+        return [(f"{name}: no fault", ops, len(ops) - 2, -1)]
+    i = len(ops) - 2  # the step of the fault
+    after = [("S", adc, ref)] * 5 + [("S", adc + 3, ref)] * 5
+    seq = [*ops, *after]
+    again = [*ops, ("I", adc), *[("S", adc, ref)] * 5]
+    return [
+        (name, seq, i, _FAULT_STUCK),
+        (f"{name}, latched", seq, i + 10, _FAULT_STUCK),
+        ("re-init after a frozen ADC", again, i + 1, 0),
+    ]
 
 
 def faults_in_phase(ops: list[tuple], adc: int, ref: float, where: str) -> list[tuple]:

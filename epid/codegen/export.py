@@ -465,8 +465,34 @@ def _readme(
         adc_max=str(int(params.adc_max)),
         adc_stroke=str(int(k["adc_stroke"])),
         numbers=numbers,
+        n_stuck=str(int(params.n_stuck)),
+        stuck_ms=f"{int(params.n_stuck) * params.T * 1e3:g}",
+        stuck=_stuck_text(project, loaded, params),
     )
     return fill("README.md", values)
+
+
+def _stuck_text(project: Project, loaded: bool, params: Any) -> str:
+    """The generated README's paragraph on the stuck-sensor window N_STUCK."""
+    from epid.controller import STUCK_N_MAX, STUCK_N_MIN, STUCK_SAFETY
+
+    fr, pr = project.friction(loaded), project.pressure
+    count = 1.0 / (params.K_m * params.K_AD)
+    n, t_1, F_k = int(params.n_stuck), float(params.t_stuck), float(params.F_stuck)
+    if not (t_1 > 0 and math.isfinite(t_1) and F_k > 0):
+        return f"`N_STUCK` = {n} samples (given, not derived from the drive)."
+    return (
+        f"`N_STUCK` = ceil({STUCK_SAFETY:g} t_1 / T) = {n} samples (limited to {STUCK_N_MIN} .. "
+        f"{STUCK_N_MAX}), {STUCK_SAFETY:g} times the time t_1 = theta + T_p ln(F_k / (F_k - "
+        f"F_s)) + sqrt(2 m c / (F_k - F_c)) = {t_1 * 1e3:.4g} ms that the identified drive "
+        f"needs to move one count c = {count * 1e3:.4g} mm once it is driven beyond "
+        f"breakaway: the valve's dead time theta = {pr.theta * 1e3:g} ms, the pressure lag "
+        f"T_p = {pr.T_p * 1e3:g} ms from vented chambers to the breakaway force F_s = "
+        f"{fr.F_s:g} N, then the move of m = {project.moving_mass(loaded):g} kg under F_k - "
+        f"F_c (F_c = {fr.F_c:g} N), F_k = {F_k:.4g} N the force of the watched command, "
+        f"halfway from breakaway to full drive. Watched: {params.stuck_watch}; a command "
+        "just above breakaway (the piston sticking before it slips) is not."
+    )
 
 
 def check_float32(params: Any) -> None:

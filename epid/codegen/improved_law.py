@@ -29,7 +29,10 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     up to u_hi), then cycles in which every decision finds it past the target by as much
     (the move model pulls the preload down to u_lo), each continued two cycles into its
     limit; then the relaunch brake, the preload abort and a one-count move
-    (:func:`relaunch_ops`). Python runs the reference
+    (:func:`relaunch_ops`). The ADC reads one count away from the target for one sample
+    in the middle of each preload (a live sensor's flicker, which no rule of the law
+    reacts to): a preload near u_hi for n_pre samples with an ADC that never changes is
+    what the stuck-sensor fault must latch on. Python runs the reference
     controller to know where the decisions fall."""
     from epid.controller import MODE_CREEP, IPDController
 
@@ -51,8 +54,10 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
             if past and c.mode == MODE_CREEP and c.phase_n == params.n_vent:
                 adc = adc_ref + off * c.creep_dir  # the next decision finds it past
             decided = c.mode == MODE_CREEP and c.phase_n == params.n_vent
-            ops.append(("S", adc, ref))
-            c.step(adc, ref)
+            mid = c.mode == MODE_CREEP and c.phase_n == params.n_vent + params.n_pre // 2
+            a = adc - c.creep_dir if mid else adc  # the flicker (stuck-sensor fault)
+            ops.append(("S", a, ref))
+            c.step(a, ref)
             if decided and c.u_learn == limit:
                 extra -= 1
                 if extra < 0:

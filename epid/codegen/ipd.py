@@ -133,8 +133,36 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
             "largest DAC count: floor(5 V / K_DA), the valves' input range",
             s(("plant", "K_DA")),
         ),
+        Const(
+            "uint16_t",
+            "DAC_STUCK",
+            f"{int(k['dac_stuck'])}u",
+            f"stuck-sensor fault: a valve at this count or more drives, (u_co + u_hi) / 2 = "
+            f"{p.u_stuck:.6g} V",
+            s((fr, "u_co"), ("valve", "u_hi"), ("plant", "K_DA")),
+        ),
+        Const(
+            "uint16_t",
+            "N_STUCK",
+            f"{int(k['n_stuck'])}u",
+            f"stuck-sensor fault: samples of drive without a count = {stuck_why(p)}",
+            s(("pressure", "T_p"), (fr, "F_s"))
+            + "; theta, m, F_c, A, slope too (epid.controller.stuck_samples)",
+        ),
     ]
     return out
+
+
+def stuck_why(p: Any) -> str:
+    """How n_stuck came about: ``29 (2 x 0.141 s to move a count, T = 10 ms)``."""
+    from epid.controller import STUCK_SAFETY
+
+    if not p.t_stuck > 0:
+        return f"{int(p.n_stuck)} (given)"
+    return (
+        f"{int(p.n_stuck)} ({STUCK_SAFETY:g} x {p.t_stuck:.3g} s to move a count, "
+        f"T = {p.T * 1e3:g} ms)"
+    )
 
 
 #: The improved law's integer parameters must fit the C state's uint16_t counters.
@@ -218,6 +246,7 @@ def template_values(project: Project, loaded: bool, params: Any) -> dict[str, st
         "switch_var": "e" if params.by_error else "u",
         "law": params.law,
         "law_improved": "1" if params.law == "improved" else "0",
+        "n_stuck": str(int(params.n_stuck)),
         "constants": "\n".join(c.render() for c in controller_constants(project, loaded, params)),
     }
 

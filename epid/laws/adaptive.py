@@ -16,7 +16,16 @@ the order of a step (:meth:`AdaptiveController.step`; the C port in
 ``epid/codegen/templates/ctrl_adaptive.c`` does the same float32 operations in the same
 order, compiled with -ffp-contract=off)::
 
-  1. faults: as the paper's law (latched, both valves vented)
+  1. faults: as the paper's law (latched, both valves vented), with its stuck-sensor
+     fault (FAULT_ADC_STUCK, :mod:`epid.controller`) on the differential command: the ADC
+     unchanged for ``n_stuck`` samples while the set pressures issued ask, the same way,
+     for a force of ``F_k`` or more, halfway from the breakaway force F_s to full drive
+     (F_k = (F_s + F_max) / 2, F_max = A slope (u_hi - u_dz)); the set pressures are
+     compared as the stored codes, ``|buf_A[0] - buf_B[0]| >= p_stuck``. n_stuck is
+     :func:`epid.controller.stuck_samples`: 2 x (theta + T_p ln(F_k / (F_k - F_s)) +
+     sqrt(2 m c / (F_k - F_c))) / T, within 20 .. 2000 samples: the time the identified
+     drive needs to move one count c with such a command, from vented chambers (paper's
+     project: 0.141 s, 29 samples unloaded; 0.184 s, 37 loaded).
   2. the pressure model of each valve: the commands issued, delayed by theta (whole
      samples and a fraction), through the play operator and the linear static curve,
      then the lag T_p, exact for a command held over a sample; the chambers' isothermal
@@ -117,7 +126,7 @@ REST_N_MAX = 16  # samples in the rest's sum (16 x 4095 fits a uint16)
 
 PH_HOLD, PH_PRE, PH_SUS, PH_BRK = 0, 1, 2, 3
 
-FAULT_REF, FAULT_ADC_RAIL, FAULT_ADC_RANGE, FAULT_NOT_INIT = 1, 2, 4, 8
+FAULT_REF, FAULT_ADC_RAIL, FAULT_ADC_RANGE, FAULT_NOT_INIT, FAULT_ADC_STUCK = 1, 2, 4, 8, 16
 
 
 def encode_jump(j_m: float) -> int:
@@ -270,6 +279,35 @@ class AdaptiveParams:
         return self.A * self.p_hi
 
     @property
+    def F_stuck(self) -> float:
+        """The stuck-sensor fault's watched force [N]: halfway from F_s to F_max."""
+        return 0.5 * (self.F_s + self.F_max)
+
+    @property
+    def stuck(self) -> tuple[int, float]:
+        """(n_stuck [samples], t_1 [s]): :func:`epid.controller.stuck_samples` at F_stuck."""
+        from epid.controller import stuck_samples
+
+        return stuck_samples(self.T, self.T_p, self.theta, self.m, self.count, self.F_s,
+                             self.F_c, self.F_stuck)  # fmt: skip
+
+    @property
+    def n_stuck(self) -> int:
+        return self.stuck[0]
+
+    @property
+    def t_stuck(self) -> float:
+        return self.stuck[1]
+
+    @property
+    def stuck_watch(self) -> str:
+        """What the stuck-sensor fault watches, in words (the generated README's)."""
+        return (
+            f"set pressures that ask for F_stuck = (F_s + F_max) / 2 = {self.F_stuck:.4g} N "
+            "or more, the same way"
+        )
+
+    @property
     def n_delay(self) -> int:
         return int(math.floor(self.theta / self.T + 1e-9))
 
@@ -377,6 +415,8 @@ class AdaptiveParams:
             "g_min": f32(1.0 / self.g_max),
             "P_unit": f32(P_UNIT),
             "inv_P_unit": f32(1.0 / P_UNIT),
+            "n_stuck": self.n_stuck,
+            "p_stuck": int(min(max(math.ceil(self.F_stuck / (self.A * P_UNIT)), 1), 65535)),
         }
         k["knots"] = [f32(u) for u in self.knots]
         k["prior_code"] = [encode_jump(j) for j in self.prior]
@@ -434,6 +474,8 @@ class AdaptiveController:
         self.table = list(k["prior_code"])
         self.seen = 0
         self.nulls = 0
+        self.n_st = 0  # stuck sensor: samples of drive without a count (saturates)
+        self.stuck_dir = 0  # the way the last sample's set pressures drove (F_stuck), or 0
 
     # ------------------------------------------------------------------ faults
     def _adc_faults(self, adc: int) -> int:
@@ -674,10 +716,28 @@ class AdaptiveController:
         r = f32(ref_m)
         if not (r >= f32(0.0) and r <= k["ref_max"]):
             flags |= FAULT_REF
+        if self.stuck_dir != 0 and adc == self.x_prev:  # the stuck sensor
+            if self.n_st < k["n_stuck"]:
+                self.n_st += 1
+        else:
+            self.n_st = 0
+        if self.n_st >= k["n_stuck"]:
+            flags |= FAULT_ADC_STUCK
         if flags:
             self.faults = flags
             self._vent()
             return 0, 0, flags
+        a, b = self._phases(adc, r)
+        d = self.va[0].buf[0] - self.va[1].buf[0]  # the set pressures just issued
+        w = 1 if d >= k["p_stuck"] else (-1 if d <= -k["p_stuck"] else 0)
+        if w != self.stuck_dir:
+            self.n_st = 0
+        self.stuck_dir = w
+        return a, b, 0
+
+    def _phases(self, adc: int, r: np.float32) -> tuple[int, int]:
+        """Steps 2-5 (no fault): the model, the rest detector, the phases."""
+        k = self.k
         x = f32(adc) * k["count"]
         if r != self.ref_last:
             self.ref_last = r
@@ -709,15 +769,15 @@ class AdaptiveController:
             if lim < k["e_out"]:
                 lim = k["e_out"]
             if abs(r - x) <= lim * k["count"]:
-                return (*self._vent(), 0)
-            return (*self._decide(adc, x, r), 0)
+                return self._vent()
+            return self._decide(adc, x, r)
         if self.phase == PH_BRK and self.still >= self.params.n_rest and self.k_ph >= 3:
             rest = self._rest()
             M = _floor(f32(self.dir) * (rest - self.rest0) + f32(0.5))
             self.nulls = 0 if M > 0 else min(self.nulls + 1, 255)
             self._learn(self.u, f32(M if M > 0 else 0) * k["count"])
-            return (*self._decide(adc, x, r), 0)
-        return (*self._jump(adc, x, r), 0)
+            return self._decide(adc, x, r)
+        return self._jump(adc, x, r)
 
     def _e_in(self) -> np.float32:
         k = self.k

@@ -26,6 +26,17 @@ static uint8_t adc_faults(uint16_t adc)
     return 0u;
 }
 
+/* Step 9, the stuck-sensor fault: the valve this step drives at DAC_STUCK or more (+1 A,
+ * -1 B, 0 none); another one than the last step's restarts the count. */
+static void watch(${prefix}_ctrl_state *s, uint16_t dac_a, uint16_t dac_b)
+{
+    const int8_t w = (dac_a >= DAC_STUCK) ? 1 : ((dac_b >= DAC_STUCK) ? -1 : 0);
+    if (w != s->stuck_dir) {
+        s->n_stuck = 0u;
+    }
+    s->stuck_dir = w;
+}
+
 #if ${guard}_LAW_IMPROVED
 /* ---- the improved law (rules I0-I7 of epid/controller.py), after steps 1-5 ---- */
 
@@ -227,6 +238,9 @@ void ${prefix}_ctrl_init(${prefix}_ctrl_state *s, uint16_t adc_pos)
     s->y_prev = y;
     s->u = 0.0f;
     s->direction = 0;
+    s->adc_prev = adc_pos;
+    s->n_stuck = 0u;
+    s->stuck_dir = 0;
 #if ${guard}_LAW_IMPROVED
     s->mode = ${guard}_MODE_MOVE;
     s->still = 0u;
@@ -244,34 +258,18 @@ void ${prefix}_ctrl_init(${prefix}_ctrl_state *s, uint16_t adc_pos)
     s->ready = ${guard}_READY;
 }
 
-uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m,
-                      uint16_t *dac_a, uint16_t *dac_b)
+/* Steps 2-8 (no fault): the outputs, both 0 on entry. */
+static void control(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m, uint16_t *dac_a,
+                    uint16_t *dac_b)
 {
     float y, r, e, t, D, Ic, u, w, m;
     int8_t d;
-    uint8_t flags = s->faults;
 #if ${guard}_LAW_IMPROVED
     float I_old;
 #else
     uint16_t n;
 #endif
 
-    /* 1. faults (latched): both valves vented */
-    if (s->ready != ${guard}_READY) {
-        flags |= ${guard}_FAULT_NOT_INIT;
-    }
-    flags |= adc_faults(adc_pos);
-    if (!(ref_m >= REF_MIN && ref_m <= REF_MAX)) { /* NaN fails both */
-        flags |= ${guard}_FAULT_REF;
-    }
-    *dac_a = 0u;
-    *dac_b = 0u;
-    if (flags != 0u) {
-        s->faults = flags;
-        s->direction = 0;
-        s->u = 0.0f;
-        return flags;
-    }
     /* 2. measurement and error, volts of the position signal */
     y = (float)adc_pos * INV_K_AD;
     r = ref_m * K_M;
@@ -305,7 +303,7 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     s->u = u;
 #if ${guard}_LAW_IMPROVED
     if (improved_rules(s, adc_pos, e, y, I_old, dac_a, dac_b) != 0) {
-        return 0u; /* HOLD or CREEP (or entering them): the valves are set */
+        return; /* HOLD or CREEP (or entering them): the valves are set */
     }
 #endif
     /* 6. direction (which valve): switching variable w = ${switch_var} with the thresholds
@@ -333,7 +331,7 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     }
     s->direction = d;
     if (d == 0) {
-        return 0u;
+        return;
     }
     /* 7. valve command: friction offset in the direction of the action, usable range,
      *    DAC count (m >= U_LO > 0, so truncation is floor) */
@@ -354,5 +352,43 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
         *dac_b = n;
     }
 #endif
+}
+
+uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m,
+                      uint16_t *dac_a, uint16_t *dac_b)
+{
+    uint8_t flags = s->faults;
+
+    /* 1. faults (latched): both valves vented */
+    if (s->ready != ${guard}_READY) {
+        flags |= ${guard}_FAULT_NOT_INIT;
+    }
+    flags |= adc_faults(adc_pos);
+    if (!(ref_m >= REF_MIN && ref_m <= REF_MAX)) { /* NaN fails both */
+        flags |= ${guard}_FAULT_REF;
+    }
+    /* 1b. the stuck sensor: the last step drove a valve at DAC_STUCK or more and the ADC
+     *     has not moved by one count */
+    if (s->stuck_dir != 0 && adc_pos == s->adc_prev) {
+        if (s->n_stuck < N_STUCK) {
+            s->n_stuck++;
+        }
+    } else {
+        s->n_stuck = 0u;
+    }
+    s->adc_prev = adc_pos;
+    if (s->n_stuck >= N_STUCK) {
+        flags |= ${guard}_FAULT_ADC_STUCK;
+    }
+    *dac_a = 0u;
+    *dac_b = 0u;
+    if (flags != 0u) {
+        s->faults = flags;
+        s->direction = 0;
+        s->u = 0.0f;
+        return flags;
+    }
+    control(s, adc_pos, ref_m, dac_a, dac_b);
+    watch(s, *dac_a, *dac_b);
     return 0u;
 }

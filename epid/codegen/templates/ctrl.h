@@ -21,6 +21,7 @@ extern "C" {
 #define ${guard}_FAULT_ADC_RAIL  2u /* position ADC at a rail (0 or ${adc_max}): broken wire/short */
 #define ${guard}_FAULT_ADC_RANGE 4u /* ADC above ${adc_max} or beyond the stroke (> ${adc_stroke}) */
 #define ${guard}_FAULT_NOT_INIT  8u /* step before init                              */
+#define ${guard}_FAULT_ADC_STUCK 16u /* ADC unchanged ${n_stuck} samples while a valve drives */
 
 #define ${guard}_SAMPLE_TIME_S ${T}   /* T [s]: call ${prefix}_ctrl_step() at this period */
 #define ${guard}_DAC_MAX ${dac_max}u  /* largest DAC count written (5 V valve input)     */
@@ -54,6 +55,9 @@ typedef struct {
     uint8_t relaunch;    /* 1: stuck in MOVE short of the creep zone (I6)    */
     uint8_t skip;        /* 1: no learning at the next decision              */
 #endif
+    uint16_t adc_prev; /* last ADC count (stuck-sensor fault)                */
+    uint16_t n_stuck;  /* samples of drive without a count (saturates)      */
+    int8_t stuck_dir;  /* valve the last sample drove beyond u_stuck, or 0  */
     int8_t direction; /* +1: valve A drives +x, -1: valve B, 0: both vented  */
     uint8_t faults;   /* latched fault flags                                 */
     uint8_t ready;    /* ${guard}_READY once init has run                    */

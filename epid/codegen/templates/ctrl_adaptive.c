@@ -456,33 +456,18 @@ void ${prefix}_ctrl_init(${prefix}_ctrl_state *s, uint16_t adc_pos)
         s->table[j] = PRIOR[j];
     }
     s->seen = 0u;
+    s->n_stuck = 0u;
+    s->stuck_dir = 0;
     s->ready = ${guard}_READY;
 }
 
-uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m,
-                      uint16_t *dac_a, uint16_t *dac_b)
+/* Steps 2-4 (no fault): the model, the rest detector, the phases set both outputs. */
+static void phases(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m, uint16_t *dac_a,
+                   uint16_t *dac_b)
 {
-    uint8_t flags = s->faults;
     float x, xp;
     int d;
 
-    /* 1. faults (latched): both valves vented */
-    if (s->ready != ${guard}_READY) {
-        flags |= ${guard}_FAULT_NOT_INIT;
-    }
-    flags |= adc_faults(adc_pos);
-    if (!(ref_m >= 0.0f && ref_m <= REF_MAX)) { /* NaN fails both */
-        flags |= ${guard}_FAULT_REF;
-    }
-    if (flags != 0u) {
-        s->faults = flags;
-        if (s->ready == ${guard}_READY) {
-            vent(s, dac_a, dac_b); /* the model follows the vented valves */
-        }
-        *dac_a = 0u;
-        *dac_b = 0u;
-        return flags;
-    }
     /* 2. the position, the reference's age, the chambers' volume change */
     x = (float)adc_pos * COUNT;
     if (ref_m != s->ref_last) {
@@ -528,7 +513,7 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
         } else {
             decide(s, adc_pos, x, ref_m, dac_a, dac_b);
         }
-        return 0u;
+        return;
     }
     if (s->phase == ${guard}_PH_BRK && s->still >= N_REST && s->k_ph >= 3u) {
         int M = floor_i((float)s->dir * (rest_mean(s) - s->rest0) + 0.5f);
@@ -539,8 +524,52 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
         }
         learn(s, s->u, (float)((M > 0) ? M : 0) * COUNT);
         decide(s, adc_pos, x, ref_m, dac_a, dac_b);
-        return 0u;
+        return;
     }
     jump(s, adc_pos, x, ref_m, dac_a, dac_b);
+}
+
+uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m,
+                      uint16_t *dac_a, uint16_t *dac_b)
+{
+    uint8_t flags = s->faults;
+    int d;
+
+    /* 1. faults (latched): both valves vented */
+    if (s->ready != ${guard}_READY) {
+        flags |= ${guard}_FAULT_NOT_INIT;
+    }
+    flags |= adc_faults(adc_pos);
+    if (!(ref_m >= 0.0f && ref_m <= REF_MAX)) { /* NaN fails both */
+        flags |= ${guard}_FAULT_REF;
+    }
+    /* the stuck sensor: the last set pressures drove at F_STUCK or more, and no count */
+    if (s->stuck_dir != 0 && adc_pos == s->x_prev) {
+        if (s->n_stuck < N_STUCK) {
+            s->n_stuck++;
+        }
+    } else {
+        s->n_stuck = 0u;
+    }
+    if (s->n_stuck >= N_STUCK) {
+        flags |= ${guard}_FAULT_ADC_STUCK;
+    }
+    if (flags != 0u) {
+        s->faults = flags;
+        if (s->ready == ${guard}_READY) {
+            vent(s, dac_a, dac_b); /* the model follows the vented valves */
+        }
+        *dac_a = 0u;
+        *dac_b = 0u;
+        return flags;
+    }
+    phases(s, adc_pos, ref_m, dac_a, dac_b);
+    /* the way the set pressures just issued drive: a new one restarts the count */
+    d = (int)s->buf[0][0] - (int)s->buf[1][0];
+    d = (d >= (int)P_STUCK) ? 1 : ((d <= -(int)P_STUCK) ? -1 : 0);
+    if (d != s->stuck_dir) {
+        s->n_stuck = 0u;
+    }
+    s->stuck_dir = (int8_t)d;
     return 0u;
 }

@@ -23,6 +23,7 @@ extern "C" {
 #define ${guard}_FAULT_ADC_RAIL  2u /* position ADC at a rail (0 or ${adc_max}): broken wire/short */
 #define ${guard}_FAULT_ADC_RANGE 4u /* ADC above ${adc_max} or beyond the stroke (> ${adc_stroke}) */
 #define ${guard}_FAULT_NOT_INIT  8u /* step before init                              */
+#define ${guard}_FAULT_ADC_STUCK 16u /* ADC unchanged ${n_stuck} samples while the valves drive */
 
 #define ${guard}_SAMPLE_TIME_S ${T}   /* T [s]: call ${prefix}_ctrl_step() at this period */
 #define ${guard}_DAC_MAX ${dac_max}u  /* largest DAC count written (5 V valve input)     */
@@ -52,6 +53,7 @@ typedef struct {
     uint16_t x_prev;   /* last ADC                                                 */
     uint16_t n_ref;    /* samples since the reference changed (saturates)          */
     uint16_t rest_sum; /* sum of the ADC over the current rest                     */
+    uint16_t n_stuck;  /* samples of drive without a count (saturates)             */
     uint8_t table[${guard}_NKNOTS]; /* learned jump at each knot (a small float)    */
     uint8_t phase;     /* ${guard}_PH_*                                            */
     uint8_t k_ph;      /* samples into the phase (saturates)                       */
@@ -60,6 +62,7 @@ typedef struct {
     uint8_t ok;        /* preload: samples within tolerance of its goal            */
     uint8_t nulls;     /* jumps in a row that moved less than a count (saturates)  */
     int8_t dir;        /* this jump's direction: +1 toward +x, -1                  */
+    int8_t stuck_dir;  /* the way the last set pressures drove (F_stuck), or 0     */
     uint8_t faults;    /* latched fault flags                                      */
     uint8_t ready;     /* ${guard}_READY once init has run                         */
 } ${prefix}_ctrl_state;
