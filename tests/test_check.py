@@ -171,3 +171,26 @@ def test_a_cppcheck_finding_is_the_figure(tmp_path):
     assert c.passed is False
     assert c.figure.startswith("t_ctrl.c:3:") and "variableScope" in c.figure, c.figure
     assert c.values["findings"][0] == c.figure
+
+
+def _exported(law: str, tmp_path, valve: dict | None = None):
+    """The files of law ``law`` (no closed-loop run) written into ``tmp_path``, with the
+    ``[valve]`` keys of ``valve``; returns its params."""
+    proj = P.updated("valve", valve, source="test") if valve else P
+    ex, _ = export_c(proj, False, law=law, python_run=False, date="2000-01-01")
+    for name, text in ex.files.items():
+        (tmp_path / name).write_text(text)
+    return ex.info["params"]
+
+
+@pytest.mark.parametrize("law", list(LAWS))
+def test_a_nan_reference_vents_the_valves_when_built_with_fast_math(law, tmp_path):
+    # issue 23: built with -Ofast (-ffast-math assumes no NaN), the C's range test of the
+    # reference was folded away and a NaN reference drove the valves in every law; the
+    # faults check builds it so and runs every fault case, NaN in every phase among them
+    need("make", "cc")
+    params = _exported(law, tmp_path)
+    c = chk.check_faults(tmp_path, params)
+    assert c.passed is True and c.values["fast_math_failed"] == [], c.figure
+    assert "built with -Ofast too" in c.figure and c.values["fast_math_identical"] > 0
+    assert "not_finite(ref_m)" in (tmp_path / "epid_ctrl.c").read_text()

@@ -733,7 +733,28 @@ def faults_when(controller: Any, adc: int, ref: float, n: int, reached: Any,
     return [(f"{where}: not reached", ops, len(ops) - 2, -1)]
 
 
+#: The faults check's second build: what a firmware built for speed may use (-Ofast is
+#: -O3 -ffast-math, which assumes no NaN and no inf: a NaN test by comparison may vanish).
+FAST_MATH = ["-std=c99", "-Ofast"]
+
+
+def _fault_expected(here: np.ndarray, flag: int) -> bool:
+    """The step a fault scenario looks at: as its ``flag`` says (-1: never built)."""
+    if flag < 0:  # the scenario could not be built
+        return False
+    if flag == 0:  # a good sample: no flag
+        return bool(here[2] == 0)
+    # the flag is set and both valves are vented
+    return bool((here[2] & flag) == flag and here[0] == 0 and here[1] == 0)
+
+
 def check_faults(work: Path, params: Any) -> Check:
+    """Every fault scenario through the C (host gcc -O2): outputs in range, the expected
+    flag and safe state, and every output as the Python reference's; then the same
+    scenarios through the controller built with -Ofast (:data:`FAST_MATH`): outputs in
+    range and the expected flag and safe state (its DAC counts may differ in the last
+    rounding: -ffast-math reorders float operations; the figure says how many cases stay
+    bit-identical)."""
     from epid.codegen.export import b2b_text
 
     name = "faults"
@@ -742,39 +763,50 @@ def check_faults(work: Path, params: Any) -> Check:
 
     def go() -> Check:
         make("b2b_host", work)
+        prefix = next(p.name[: -len("_ctrl.c")] for p in work.glob("*_ctrl.c"))
+        run(["cc", *FAST_MATH, "-o", "b2b_fast", "b2b_main.c", f"{prefix}_ctrl.c"], work)
         from epid.codegen.export import dac_range
 
         n_lo, n_hi = dac_range(params)
         both = _both(params)
-        bad = []
+        bad, bad_fast, same_fast = [], [], 0
         scen = fault_scenarios(params)
         for label, ops, idx, flag in scen:
             (work / "fault_ops.txt").write_text(b2b_text(ops))
             c_out = parse_b2b(run(["./b2b_host", "fault_ops.txt"], work))
             py = python_outputs(params, ops)
-            here = c_out[idx]
-            if flag < 0:  # the scenario could not be built
-                expect = False
-            elif flag == 0:  # a good sample: no flag
-                expect = here[2] == 0
-            else:  # the flag is set and both valves are vented
-                expect = (here[2] & flag) == flag and here[0] == 0 and here[1] == 0
             in_range = outputs_in_range(c_out, n_lo, n_hi, both)
-            if not (in_range and expect and np.array_equal(c_out, py)):
+            if not (in_range and _fault_expected(c_out[idx], flag) and np.array_equal(c_out, py)):
                 bad.append(label)
-        ok = not bad
+            f_out = parse_b2b(run(["./b2b_fast", "fault_ops.txt"], work))
+            same_fast += int(np.array_equal(f_out, py))
+            if not (
+                outputs_in_range(f_out, n_lo, n_hi, both) and _fault_expected(f_out[idx], flag)
+            ):
+                bad_fast.append(label)
+        ok = not bad and not bad_fast
         from epid.laws.registry import law_of
 
         phases = law_of(params).phases
         modes = f" (in every phase: {', '.join(phases)})" if len(phases) > 1 else ""
         valves = ", both valves at once allowed" if both else ", one valve at a time"
+        fast = (
+            f"; built with {' '.join(FAST_MATH[1:])} too ({same_fast} of {len(scen)} "
+            "bit-identical to the reference)"
+        )
         fig = (
             f"{len(scen)} cases{modes}, outputs in {n_lo}..{n_hi} or 0{valves}, safe state "
-            "and flags as expected"
+            "and flags as expected" + fast
         )
-        if bad:
-            fig = f"{len(bad)} of {len(scen)} cases wrong: " + "; ".join(bad)[:160]
-        return Check(name, ok, fig, {"cases": len(scen), "failed": bad})
+        if bad or bad_fast:
+            wrong = [f"{len(bad)} of {len(scen)} cases wrong: " + "; ".join(bad)] if bad else []
+            if bad_fast:
+                wrong.append(f"{' '.join(FAST_MATH[1:])}: {len(bad_fast)} of {len(scen)} "
+                             "cases wrong: " + "; ".join(bad_fast))  # fmt: skip
+            fig = " | ".join(wrong)[:200]
+        v = {"cases": len(scen), "failed": bad, "fast_math_failed": bad_fast,
+             "fast_math_identical": same_fast}  # fmt: skip
+        return Check(name, ok, fig, v, {"cases": "1", "fast_math_identical": "1"})
 
     return _guard(name, go)
 
