@@ -13,7 +13,7 @@ from epid.cli.app import app
 from epid.codegen import check as chk
 from epid.codegen.export import export_c
 from epid.laws.registry import LAWS
-from epid.params import Project
+from epid.params import Project, parameter_range
 from tests.toolchains import need
 
 runner = CliRunner()
@@ -194,3 +194,32 @@ def test_a_nan_reference_vents_the_valves_when_built_with_fast_math(law, tmp_pat
     assert c.passed is True and c.values["fast_math_failed"] == [], c.figure
     assert "built with -Ofast too" in c.figure and c.values["fast_math_identical"] > 0
     assert "not_finite(ref_m)" in (tmp_path / "epid_ctrl.c").read_text()
+
+
+@pytest.mark.parametrize(
+    ("law", "key", "end"),
+    [("adaptive", "u_hi", 1), ("adaptive", "slope", 1), ("adaptive", "u_dz", 0),
+     ("paper", "u_hi", 1), ("improved", "u_hi", 1)],
+)  # fmt: skip
+def test_extreme_valve_keys_export_and_pass_the_sanitizers(law, key, end, tmp_path):
+    # issue 23: at the ends of their ranges (params.parameter_range: u_hi = 24 V, slope =
+    # 1e8 Pa/V, u_dz = -5 V) the adaptive law's C converted set pressures of up to 507100
+    # x 10 Pa to uint16_t (undefined behaviour, which gcc's -fsanitize=undefined does not
+    # look for); the codes are limited to 65535 before the conversion, in the C and the
+    # reference alike, and the sanitizers check adds float-cast-overflow
+    need("make", "gcc")
+    value = parameter_range("valve", key)[end]
+    params = _exported(law, tmp_path, {key: value})
+    c = chk._guard("sanitizers", lambda: chk._sanitizers(tmp_path))
+    if c.passed is None:  # AddressSanitizer cannot start on this machine: no verdict
+        pytest.skip(c.figure)
+    assert c.passed is True and "float-cast-overflow" in c.figure, c.figure
+    # the C and the reference agree on the law's own sequences (every phase) there too
+    ops = LAWS[law].call("sequences", params) or []
+    if ops:
+        from epid.codegen.export import b2b_text
+
+        (tmp_path / "ops.txt").write_text(b2b_text(ops))
+        chk.make("b2b_host", tmp_path)
+        c_out = chk.parse_b2b(chk.run(["./b2b_host", "ops.txt"], tmp_path))
+        assert (c_out == chk.python_outputs(params, ops)).all()

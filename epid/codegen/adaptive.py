@@ -118,6 +118,7 @@ INTS: dict[str, tuple[str, str, str]] = {
     "ADC_MAX": ("uint16_t", "adc_max", "full-scale ADC count"),
     "ADC_STROKE": ("uint16_t", "adc_stroke", "ADC count of the stroke plus margin"),
     "DAC_MAX": ("uint16_t", "dac_max", "largest DAC count (5 V)"),
+    "CODE_MAX": ("uint16_t", "code_max", "largest stored set pressure [10 Pa] (uint16)"),
     "ND": ("int", "n_delay", "whole samples of the valves' dead time"),
     "N_REST": ("uint8_t", "n_rest", "samples within a count: at rest (ends a jump's brake)"),
     "N_PRE_MAX": ("uint8_t", "n_pre_max", "longest preload [samples]"),

@@ -591,11 +591,18 @@ def _address_space_limit() -> str:
     )
 
 
+#: The sanitizers of the SIL build: gcc's ``undefined`` leaves out ``float-cast-overflow``
+#: (a float converted to an integer type that cannot hold it), which is named here.
+SANITIZE = "address,undefined,float-cast-overflow"
+
+
 def _sanitizers(work: Path) -> Check:
+    """The SIL (controller and plant) built with the sanitizers of :data:`SANITIZE`: clean
+    (no report, exit 0) and printing what the plain build prints."""
     name = "sanitizers"
     prefix = next(p.name[: -len("_ctrl.c")] for p in work.glob("*_ctrl.c"))
     srcs = ["sil_main.c", f"{prefix}_ctrl.c", f"{prefix}_plant.c"]
-    flags = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
+    flags = [f"-fsanitize={SANITIZE}", "-fno-sanitize-recover=all", "-g", "-O1"]
     run(["gcc", *WARN, "-ffp-contract=off", *flags, "-o", "sil_san", *srcs, "-lm"], work)
     env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1", UBSAN_OPTIONS="halt_on_error=1")
     res = subprocess.run(
@@ -608,7 +615,7 @@ def _sanitizers(work: Path) -> Check:
     make("sil_host", work)
     same = run(["./sil_host"], work) == res.stdout
     fig = (
-        "SIL clean under address,undefined"
+        f"SIL clean under {SANITIZE}"
         if clean
         else "sanitizer report: "
         + (res.stderr.strip().splitlines() or [f"exit {res.returncode}"])[0][:160]

@@ -121,6 +121,8 @@ MAX_KNOTS = 32  # the C keeps the seen knots as the bits of a uint32
 J_UNIT = 50e-6  # m, the jump table's unit
 J_FLOOR = 1e-4  # m, added to both sides of a table ratio (a jump of 0 has a ratio)
 P_UNIT = 10.0  # Pa, the delayed set pressures' unit
+CODE_MAX = 65535  # the largest stored set pressure [P_UNIT] (uint16; 655 kPa): a valve
+# curve that reaches more (u_hi = 24 V, slope = 1e8 Pa/V, u_dz = -5 V) is held there
 MAX_DELAY = 4  # whole samples of valve dead time the C state can hold
 REST_N_MAX = 16  # samples in the rest's sum (16 x 4095 fits a uint16)
 
@@ -415,8 +417,9 @@ class AdaptiveParams:
             "g_min": f32(1.0 / self.g_max),
             "P_unit": f32(P_UNIT),
             "inv_P_unit": f32(1.0 / P_UNIT),
+            "code_max": CODE_MAX,
             "n_stuck": self.n_stuck,
-            "p_stuck": int(min(max(math.ceil(self.F_stuck / (self.A * P_UNIT)), 1), 65535)),
+            "p_stuck": int(min(max(math.ceil(self.F_stuck / (self.A * P_UNIT)), 1), CODE_MAX)),
         }
         k["knots"] = [f32(u) for u in self.knots]
         k["prior_code"] = [encode_jump(j) for j in self.prior]
@@ -533,7 +536,8 @@ class AdaptiveController:
         v.z = z
         q = z + h
         real = f32(0.0) if q < k["u_lo"] else k["slope"] * (q - k["u_dz"])
-        code = int(real * k["inv_P_unit"] + f32(0.5))
+        code = real * k["inv_P_unit"] + f32(0.5)  # limited to the uint16 code first
+        code = CODE_MAX if code >= f32(CODE_MAX) else int(code)
         nd = k["n_delay"]
         P = k["P_unit"]
         oldest = f32(v.buf[nd]) * P

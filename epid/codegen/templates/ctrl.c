@@ -62,7 +62,10 @@ static uint16_t dac_count(float m)
         m = U_HI;
     }
     m = m * INV_K_DA + 0.5f;
-    return (m >= (float)DAC_MAX) ? DAC_MAX : (uint16_t)m;
+    if (m >= (float)DAC_MAX) {
+        return DAC_MAX; /* limited before the conversion */
+    }
+    return (uint16_t)m;
 }
 
 /* Valve A (dir > 0) or valve B (dir < 0) at command m [V]; the other stays vented. */
@@ -357,7 +360,11 @@ static void control(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m, uint
         m = U_HI;
     }
     m = m * INV_K_DA + 0.5f;
-    n = (m >= (float)DAC_MAX) ? DAC_MAX : (uint16_t)m;
+    if (m >= (float)DAC_MAX) { /* limited before the conversion */
+        n = DAC_MAX;
+    } else {
+        n = (uint16_t)m;
+    }
     if (d > 0) {
         *dac_a = n;
     } else {

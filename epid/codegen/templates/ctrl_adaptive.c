@@ -101,7 +101,12 @@ static float issue_set(${prefix}_ctrl_state *s, int v, float ps)
     for (j = ND; j > 0; j--) {
         s->buf[v][j] = s->buf[v][j - 1];
     }
-    s->buf[v][0] = (uint16_t)(real * INV_P_UNIT + 0.5f);
+    real = real * INV_P_UNIT + 0.5f; /* the code, limited before the conversion */
+    if (real >= (float)CODE_MAX) {
+        s->buf[v][0] = CODE_MAX;
+    } else {
+        s->buf[v][0] = (uint16_t)real;
+    }
     newer = (float)s->buf[v][ND] * P_UNIT;
     p = oldest + (s->p[v] - oldest) * A_F;
     s->p[v] = newer + (p - newer) * A_R;
@@ -121,7 +126,10 @@ static float issue_goal(${prefix}_ctrl_state *s, int v, float goal)
 static uint16_t dac_count(float u)
 {
     u = u * INV_K_DA + 0.5f; /* u >= 0, so truncation is floor */
-    return (u >= (float)DAC_MAX) ? DAC_MAX : (uint16_t)u;
+    if (u >= (float)DAC_MAX) {
+        return DAC_MAX; /* limited before the conversion */
+    }
+    return (uint16_t)u;
 }
 
 /* The force F [N] by both valves around the bias (goal: deadbeat, else the static set). */
