@@ -176,7 +176,8 @@ LAWS: dict[str, Law] = {
             readme=f"{_IPD}:readme_rows",
             state_bytes=24,
             footprint=(1536, 64),
-            instructions=150,  # its worst 101 on the paper's drive (README) and ~40 %
+            instructions=150,  # its worst 101 on the paper's drive and ~40 % (132 since the
+            # stuck-sensor fault of issue 23: README)
             validate=f"{_IPD}:validate",
             phases=("I-PD",),
             action="u",
@@ -194,7 +195,8 @@ LAWS: dict[str, Law] = {
             state_bytes=52,
             # 1536 B until issue 23's stuck-sensor fault took it to about 1.6 KB
             footprint=(1792, 64),
-            instructions=250,  # its worst 177 on the paper's drive (README) and ~40 %
+            instructions=250,  # its worst 177 on the paper's drive and ~40 % (198 since
+            # issue 23: README)
             validate=f"{_IPD}:validate",
             sequences="epid.codegen.improved_law:sequences",
             coverage="epid.codegen.improved_law:coverage",
