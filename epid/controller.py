@@ -151,11 +151,15 @@ FAULT_ADC_STUCK     16   the ADC unchanged (not by one count) for ``n_stuck`` sa
                          reading lets the I-PD wind up and drive the piston into the end stop.
 ==================  ===  =====================================================================
 
-The stuck-sensor fault (step 1b and step 9). Step 1b: if the last sample drove a valve at
-u_stuck or more (``stuck_dir`` != 0) and ``adc == adc_prev``: ``n_st += 1`` (it saturates at
-n_stuck), else ``n_st = 0``; then ``adc_prev = adc``; ``n_st >= n_stuck`` sets the fault.
-Step 9, after the valves: ``w`` = +1 if dac_a >= dac_stuck, -1 if dac_b >= dac_stuck, else
-0; a ``w`` other than ``stuck_dir`` restarts the count (``n_st = 0``); ``stuck_dir = w``.
+The stuck-sensor fault (step 1b and step 9). ``n_st`` counts the samples since the ADC last
+changed in which the law drove one valve (the same one) at u_stuck or more. Step 1b: if
+``adc != adc_prev``: ``n_st = 0``; then ``adc_prev = adc``; ``n_st >= n_stuck`` sets the
+fault. Step 9, after the valves: ``w`` = +1 if dac_a >= dac_stuck, -1 if dac_b >=
+dac_stuck, else 0; if ``w != 0``: a ``w`` other than ``stuck_dir`` restarts the count
+(``n_st = 0``, ``stuck_dir = w``), then ``n_st += 1`` (it stops at n_stuck). Samples
+without such a drive neither count nor restart it: a law that drives in pulses (the
+adaptive law's jumps, 12 samples of full drive between a preload and a brake) is caught as
+one that drives without a pause.
 The watched level is halfway from breakaway to full drive, ``u_stuck = (u_co + u_hi) / 2``
 (``dac_stuck`` its DAC count, step 7's rounding), so that a command creeping just above the
 friction offset (the I-PD's stick phase, an identified u_co a little low) is not watched,
@@ -170,7 +174,9 @@ the identified drive, times :data:`STUCK_SAFETY` (:func:`stuck_samples`): with
 force F_s; the time to move one count c = 1 / (K_m K_AD) under the force left once the
 friction has dropped to F_c, viscous friction neglected). Paper's project: 0.141 s, 29
 samples unloaded; 0.201 s, 41 samples loaded (T = 10 ms). On the Figure 8 experiment the
-longest such run without a count is 12 samples (paper's law) and 11 (improved law).
+most such samples without a count are 13 (paper's law) and 11 (improved law), 5 for the
+adaptive law; on the CI rigs 5000-5009 (identified controllers on the true drives, both
+loads) at most 0.54 of their n_stuck (0.19 for the adaptive law).
 
 Anti-windup: conditional integration with clamping (step 5) rather than back-calculation,
 because it needs no tracking gain, never lets the integral carry the command past its limit
@@ -450,7 +456,8 @@ class IPDParams:
         """What the stuck-sensor fault watches, in words (the generated README's)."""
         return (
             f"a valve driven at u_stuck = (u_co + u_hi) / 2 = {self.u_stuck:.4g} V or more "
-            f"(DAC {self.dac_stuck})"
+            f"(DAC {self.dac_stuck}), counted since the ADC last changed (samples without "
+            "such a drive pause the count, the other valve restarts it)"
         )
 
     @property
@@ -577,8 +584,8 @@ class IPDController:
         self._dac_max = int(params.dac_max)
         self._n_stuck, self._dac_stuck = int(k["n_stuck"]), int(k["dac_stuck"])
         self.adc_prev = 0  # stuck-sensor fault: the last ADC count,
-        self.n_st = 0  # samples of drive without a count (saturates at n_stuck),
-        self.stuck_dir = 0  # the valve the last sample drove at u_stuck or more
+        self.n_st = 0  # samples of drive since the last count (saturates at n_stuck),
+        self.stuck_dir = 0  # the valve they drove at u_stuck or more
         self.I = f32(0.0)
         self.D = f32(0.0)
         self.y_prev = f32(0.0)
@@ -658,11 +665,8 @@ class IPDController:
         r_m = f32(ref_m)
         if not (r_m >= self._ref_min and r_m <= self._ref_max):  # NaN fails both
             flags |= FAULT_REF
-        # 1b. the stuck sensor: the last sample drove at u_stuck or more, and no count
-        if self.stuck_dir != 0 and adc == self.adc_prev:
-            if self.n_st < self._n_stuck:
-                self.n_st += 1
-        else:
+        # 1b. the stuck sensor: n_stuck samples of drive at u_stuck or more, and no count
+        if adc != self.adc_prev:
             self.n_st = 0
         self.adc_prev = adc
         if self.n_st >= self._n_stuck:
@@ -701,11 +705,14 @@ class IPDController:
         return self._watch(*self._paper_valves(e, u))
 
     def _watch(self, dac_a: int, dac_b: int, flags: int) -> tuple[int, int, int]:
-        """Step 9: the valve driven at u_stuck or more; another one restarts the count."""
+        """Step 9: a sample of drive at u_stuck or more counts; another valve restarts."""
         w = 1 if dac_a >= self._dac_stuck else (-1 if dac_b >= self._dac_stuck else 0)
-        if w != self.stuck_dir:
-            self.n_st = 0
-        self.stuck_dir = w
+        if w != 0:
+            if w != self.stuck_dir:
+                self.n_st = 0
+                self.stuck_dir = w
+            if self.n_st < self._n_stuck:
+                self.n_st += 1
         return dac_a, dac_b, flags
 
     def _paper_valves(self, e: np.float32, u: np.float32) -> tuple[int, int, int]:

@@ -451,8 +451,8 @@ def _frozen_run(law: str, loaded: bool, proj: Project) -> tuple[float, int]:
 def test_a_frozen_adc_no_longer_drives_the_piston_into_the_end_stop(loaded):
     # before issue 23 every law drove the piston the 250 mm from mid-stroke into its end
     # stop (x = stroke) and set no fault; now the fault vents both valves. Simulated: the
-    # I-PDs stop within 111 / 166 mm (unloaded / loaded), the adaptive law (whose preload
-    # comes first) within 205 / 220 mm
+    # I-PDs stop within 111 / 166 mm (unloaded / loaded), the adaptive law (its jumps'
+    # drives counted over the jumps) within 102 / 119 mm
     from epid.laws.registry import names
 
     proj = Project()
@@ -464,7 +464,7 @@ def test_a_frozen_adc_no_longer_drives_the_piston_into_the_end_stop(loaded):
 
 def test_no_stuck_fault_on_the_papers_figure_8_experiment():
     # epid simulate square (the paper's Figure 8, 0.1 m steps every 4 s), both loads, every
-    # law: no fault at all (the longest drive without a count there is 12 samples, of 29)
+    # law: no fault at all (the most drive samples without a count there are 13, of 29)
     from epid.laws.registry import names
     from epid.sim.closedloop import square
     from epid.sim.plant import SimConfig
@@ -474,3 +474,25 @@ def test_no_stuck_fault_on_the_papers_figure_8_experiment():
         for loaded in (False, True):
             tr = square(proj, loaded, SimConfig(), law=law).trajectory
             assert not np.any(tr.faults), (law, loaded)
+
+
+def test_a_frozen_adc_is_caught_between_the_adaptive_laws_jumps():
+    # a 25 mm bore (A = 4.909e-4 m^2): the adaptive law pushes a frozen piston in jumps of
+    # at most 16 samples of full drive (a preload before, a brake after), fewer than its
+    # n_stuck = 20; counting only consecutive samples it never set the fault (the demo's
+    # chain found it), counting the drive since the last count it does within 60 steps
+    from epid.codegen.check import stuck_scenarios
+    from epid.laws.adaptive import AdaptiveController, AdaptiveParams
+
+    proj = Project().updated("plant", {"A": 4.909e-4}, source="test")
+    for loaded in (False, True):
+        p = AdaptiveParams.from_project(proj, loaded)
+        assert p.n_stuck == 20
+        adc = 1024
+        ref = float(f32(adc * p.count + 0.2 * p.stroke))
+        c = AdaptiveController(p)
+        c.init(adc)
+        flags = [c.step(adc, ref)[2] for _ in range(60)]
+        assert FAULT_ADC_STUCK in flags, loaded
+        scen = stuck_scenarios(p, adc)
+        assert len(scen) == 3 and all(flag >= 0 for _, _, _, flag in scen), scen[0][0]

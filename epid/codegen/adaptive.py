@@ -70,6 +70,12 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
     "F_B": ("F_b", "float", "brake goal [N], brake F_s", ("friction", "F_s")),
     "F_MAX": ("F_max", "float", "full drive [N], A p_hi", ("valve", "u_hi")),
     "F_TOL": ("F_tol", "float", "the preload is settled within this [N]", None),
+    "F_STUCK": (
+        "F_stuck",
+        "float",
+        "stuck-sensor fault: a force asked of this or more drives [N], (F_s + F_max) / 2",
+        ("friction", "F_s"),
+    ),  # fmt: skip
     "INV_M": ("inv_m", "float", "1/m [1/kg]", ("plant", "m_p")),
     "THETA": ("theta", "float", "valve dead time [s]", ("pressure", "theta")),
     "K_F": ("k_f", "float", "viscous friction k_f [N s/m] (the brake guard's)", ("plant", "k_f")),
@@ -126,8 +132,6 @@ INTS: dict[str, tuple[str, str, str]] = {
     "N_GIVE": ("uint8_t", "n_give", "jumps in a row under a count before one is given up"),
     "N_STUCK": ("uint16_t", "n_stuck", "stuck-sensor fault: samples of drive without a count "
                 "(2 x the time the identified drive needs to move a count at F_stuck)"),
-    "P_STUCK": ("uint16_t", "p_stuck", "stuck-sensor fault: set pressures this far apart "
-                "[10 Pa] drive at F_stuck = (F_s + F_max) / 2 or more"),
 }  # fmt: skip
 
 

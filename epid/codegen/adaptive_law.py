@@ -110,13 +110,18 @@ def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
     counts away, each for ``hold_s`` s: HOLD (the reference on the piston), jumps whose SUS
     runs to its knob's end (no motion, so the guard never brakes) and BRK, each learned
     as a jump of nothing, until the HOLD window has grown to the 2 counts (the relaxed
-    HOLD). Then a re-init (the table back to its prior) and 0.5 s on the target."""
+    HOLD). Then a re-init (the table back to its prior) and 0.5 s on the target. Every
+    tenth sample of the held parts reads one count toward the reference (a live sensor's
+    flicker, under the half count that would make a jump's move or the rest's mean, and
+    too slow for the brake guard): a piston held with an ADC that never changes is what
+    the stuck-sensor fault must latch on."""
     adc0 = int(round(0.5 * params.stroke / _count(params)))
     n = int(round(hold_s / params.T))
     ops: list[tuple] = [("I", adc0)]
     ops += [("S", adc0, _ref(adc0, params))] * 20
     for d in (off, 2):
-        ops += [("S", adc0, _ref(adc0 + d, params))] * n
+        r = _ref(adc0 + d, params)
+        ops += [("S", adc0 + (1 if k % 10 == 9 else 0), r) for k in range(n)]
     ops.append(("I", adc0))
     ops += [("S", adc0, _ref(adc0, params))] * int(round(0.5 / params.T))
     return ops

@@ -17,15 +17,19 @@ the order of a step (:meth:`AdaptiveController.step`; the C port in
 order, compiled with -ffp-contract=off)::
 
   1. faults: as the paper's law (latched, both valves vented), with its stuck-sensor
-     fault (FAULT_ADC_STUCK, :mod:`epid.controller`) on the differential command: the ADC
-     unchanged for ``n_stuck`` samples while the set pressures issued ask, the same way,
-     for a force of ``F_k`` or more, halfway from the breakaway force F_s to full drive
-     (F_k = (F_s + F_max) / 2, F_max = A slope (u_hi - u_dz)); the set pressures are
-     compared as the stored codes, ``|buf_A[0] - buf_B[0]| >= p_stuck``. n_stuck is
-     :func:`epid.controller.stuck_samples`: 2 x (theta + T_p ln(F_k / (F_k - F_s)) +
-     sqrt(2 m c / (F_k - F_c))) / T, within 20 .. 2000 samples: the time the identified
-     drive needs to move one count c with such a command, from vented chambers (paper's
-     project: 0.141 s, 29 samples unloaded; 0.184 s, 37 loaded).
+     fault (FAULT_ADC_STUCK, :mod:`epid.controller`) on the force the law asks of its two
+     valves (the force allocation's F, step 3): the ADC unchanged while F was ``F_k`` or
+     more toward the jump's target in ``n_stuck`` samples since it last changed. Only a
+     jump's drive (SUS, full drive) asks that much: its preload (F_s (1 - gap), deadbeat),
+     its last sample's reverse and its brake (-brake F_s) neither count nor restart the
+     count, so jumps that push a frozen sensor's piston add up; a jump the other way
+     restarts it. F_k is
+     halfway from the breakaway force F_s to full drive (F_k = (F_s + F_max) / 2, F_max =
+     A slope (u_hi - u_dz)). n_stuck is :func:`epid.controller.stuck_samples`: 2 x (theta
+     + T_p ln(F_k / (F_k - F_s)) + sqrt(2 m c / (F_k - F_c))) / T, within 20 .. 2000
+     samples: the time the identified drive needs to move one count c with such a
+     command, from vented chambers (paper's project: 0.141 s, 29 samples unloaded;
+     0.184 s, 37 loaded).
   2. the pressure model of each valve: the commands issued, delayed by theta (whole
      samples and a fraction), through the play operator and the linear static curve,
      then the lag T_p, exact for a command held over a sample; the chambers' isothermal
@@ -305,8 +309,9 @@ class AdaptiveParams:
     def stuck_watch(self) -> str:
         """What the stuck-sensor fault watches, in words (the generated README's)."""
         return (
-            f"set pressures that ask for F_stuck = (F_s + F_max) / 2 = {self.F_stuck:.4g} N "
-            "or more, the same way"
+            f"the force asked of the valves, F_stuck = (F_s + F_max) / 2 = "
+            f"{self.F_stuck:.4g} N or more (a jump's full drive), counted over the jumps "
+            "since the ADC last changed (a drive the other way restarts the count)"
         )
 
     @property
@@ -419,7 +424,7 @@ class AdaptiveParams:
             "inv_P_unit": f32(1.0 / P_UNIT),
             "code_max": CODE_MAX,
             "n_stuck": self.n_stuck,
-            "p_stuck": int(min(max(math.ceil(self.F_stuck / (self.A * P_UNIT)), 1), CODE_MAX)),
+            "F_stuck": f32(self.F_stuck),
         }
         k["knots"] = [f32(u) for u in self.knots]
         k["prior_code"] = [encode_jump(j) for j in self.prior]
@@ -477,8 +482,8 @@ class AdaptiveController:
         self.table = list(k["prior_code"])
         self.seen = 0
         self.nulls = 0
-        self.n_st = 0  # stuck sensor: samples of drive without a count (saturates)
-        self.stuck_dir = 0  # the way the last sample's set pressures drove (F_stuck), or 0
+        self.n_st = 0  # stuck sensor: samples of drive since the last count (saturates)
+        self.stuck_dir = 0  # the way they drove (a force asked of F_stuck or more)
 
     # ------------------------------------------------------------------ faults
     def _adc_faults(self, adc: int) -> int:
@@ -560,6 +565,14 @@ class AdaptiveController:
         """The force F [N] by both valves around the bias p_b: the low side no lower than
         p_lo (else vented), the high side F/A above it."""
         k = self.k
+        w = 1 if F >= k["F_stuck"] else (-1 if F <= -k["F_stuck"] else 0)
+        if w != 0 and w == self.dir:  # the stuck sensor: a jump's drive counts (not its
+            # reverse, which brakes); a jump the other way restarts the count
+            if w != self.stuck_dir:
+                self.n_st = 0
+                self.stuck_dir = w
+            if self.n_st < k["n_stuck"]:
+                self.n_st += 1
         d = abs(F) * k["inv_A"]
         lo = k["p_b"] - d * f32(0.5)
         if lo < k["p_lo"]:
@@ -720,10 +733,7 @@ class AdaptiveController:
         r = f32(ref_m)
         if not (r >= f32(0.0) and r <= k["ref_max"]):
             flags |= FAULT_REF
-        if self.stuck_dir != 0 and adc == self.x_prev:  # the stuck sensor
-            if self.n_st < k["n_stuck"]:
-                self.n_st += 1
-        else:
+        if adc != self.x_prev:  # the stuck sensor: a count restarts it
             self.n_st = 0
         if self.n_st >= k["n_stuck"]:
             flags |= FAULT_ADC_STUCK
@@ -732,11 +742,6 @@ class AdaptiveController:
             self._vent()
             return 0, 0, flags
         a, b = self._phases(adc, r)
-        d = self.va[0].buf[0] - self.va[1].buf[0]  # the set pressures just issued
-        w = 1 if d >= k["p_stuck"] else (-1 if d <= -k["p_stuck"] else 0)
-        if w != self.stuck_dir:
-            self.n_st = 0
-        self.stuck_dir = w
         return a, b, 0
 
     def _phases(self, adc: int, r: np.float32) -> tuple[int, int]:

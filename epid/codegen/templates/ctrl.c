@@ -38,15 +38,21 @@ static int not_finite(float x)
     return (b & 0x7F800000u) == 0x7F800000u;
 }
 
-/* Step 9, the stuck-sensor fault: the valve this step drives at DAC_STUCK or more (+1 A,
- * -1 B, 0 none); another one than the last step's restarts the count. */
+/* Step 9, the stuck-sensor fault: a step that drives a valve at DAC_STUCK or more (+1 A,
+ * -1 B) counts; the other valve restarts the count, a step without such a drive neither
+ * counts nor restarts it (a count of the ADC does, step 1b). */
 static void watch(${prefix}_ctrl_state *s, uint16_t dac_a, uint16_t dac_b)
 {
     const int8_t w = (dac_a >= DAC_STUCK) ? 1 : ((dac_b >= DAC_STUCK) ? -1 : 0);
-    if (w != s->stuck_dir) {
-        s->n_stuck = 0u;
+    if (w != 0) {
+        if (w != s->stuck_dir) {
+            s->n_stuck = 0u;
+            s->stuck_dir = w;
+        }
+        if (s->n_stuck < N_STUCK) {
+            s->n_stuck++;
+        }
     }
-    s->stuck_dir = w;
 }
 
 #if ${guard}_LAW_IMPROVED
@@ -386,13 +392,9 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     if (not_finite(ref_m) || !(ref_m >= REF_MIN && ref_m <= REF_MAX)) {
         flags |= ${guard}_FAULT_REF;
     }
-    /* 1b. the stuck sensor: the last step drove a valve at DAC_STUCK or more and the ADC
-     *     has not moved by one count */
-    if (s->stuck_dir != 0 && adc_pos == s->adc_prev) {
-        if (s->n_stuck < N_STUCK) {
-            s->n_stuck++;
-        }
-    } else {
+    /* 1b. the stuck sensor: N_STUCK steps of drive at DAC_STUCK or more since the ADC
+     *     last moved by one count */
+    if (adc_pos != s->adc_prev) {
         s->n_stuck = 0u;
     }
     s->adc_prev = adc_pos;

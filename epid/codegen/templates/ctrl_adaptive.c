@@ -137,6 +137,18 @@ static void force(${prefix}_ctrl_state *s, float F, int goal, uint16_t *dac_a, u
 {
     float d = absf(F) * INV_A;
     float lo = P_B - d * 0.5f, hi, pa, pb;
+    /* the stuck sensor: a jump's drive counts (not its reverse, which brakes); a jump the
+     * other way restarts the count */
+    const int8_t w = (F >= F_STUCK) ? 1 : ((F <= -F_STUCK) ? -1 : 0);
+    if (w != 0 && w == s->dir) {
+        if (w != s->stuck_dir) {
+            s->n_stuck = 0u;
+            s->stuck_dir = w;
+        }
+        if (s->n_stuck < N_STUCK) {
+            s->n_stuck++;
+        }
+    }
     if (lo < P_LO) {
         lo = P_LO;
     }
@@ -553,7 +565,6 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
                       uint16_t *dac_a, uint16_t *dac_b)
 {
     uint8_t flags = s->faults;
-    int d;
 
     /* 1. faults (latched): both valves vented */
     if (s->ready != ${guard}_READY) {
@@ -563,12 +574,9 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
     if (not_finite(ref_m) || !(ref_m >= 0.0f && ref_m <= REF_MAX)) {
         flags |= ${guard}_FAULT_REF;
     }
-    /* the stuck sensor: the last set pressures drove at F_STUCK or more, and no count */
-    if (s->stuck_dir != 0 && adc_pos == s->x_prev) {
-        if (s->n_stuck < N_STUCK) {
-            s->n_stuck++;
-        }
-    } else {
+    /* the stuck sensor: N_STUCK steps that asked for F_STUCK or more (force()) since the
+     * ADC last moved by one count */
+    if (adc_pos != s->x_prev) {
         s->n_stuck = 0u;
     }
     if (s->n_stuck >= N_STUCK) {
@@ -584,12 +592,5 @@ uint8_t ${prefix}_ctrl_step(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref
         return flags;
     }
     phases(s, adc_pos, ref_m, dac_a, dac_b);
-    /* the way the set pressures just issued drive: a new one restarts the count */
-    d = (int)s->buf[0][0] - (int)s->buf[1][0];
-    d = (d >= (int)P_STUCK) ? 1 : ((d <= -(int)P_STUCK) ? -1 : 0);
-    if (d != s->stuck_dir) {
-        s->n_stuck = 0u;
-    }
-    s->stuck_dir = (int8_t)d;
     return 0u;
 }
