@@ -176,7 +176,7 @@ LAWS: dict[str, Law] = {
             readme=f"{_IPD}:readme_rows",
             state_bytes=24,
             footprint=(1536, 64),
-            instructions=150,  # its worst 101 on the paper's drive and ~40 % (132 since the
+            instructions=150,  # its worst 101 on the paper's drive and ~40 % (125 since the
             # stuck-sensor fault of issue 23: README)
             validate=f"{_IPD}:validate",
             phases=("I-PD",),
