@@ -45,10 +45,12 @@ def test_every_entry_resolves():
     assert reg.LAWS["adaptive"].valves == reg.VALVES_BOTH
     assert reg.LAWS["paper"].valves == reg.VALVES_ONE == reg.LAWS["improved"].valves
     # the bench's goals (bench/bench_instructions.py), never a user's verdict: issue 18's
-    # 4 KiB and 1000 instructions for the adaptive law; the I-PD laws' 1536 B / 64 B and
-    # their worst measured (101, 177 on the paper's drive, README) with about 40 % of margin
+    # 4 KiB and 1000 instructions for the adaptive law; the I-PD laws' 1536 B / 64 B (the
+    # improved law 1792 B since issue 23's stuck-sensor fault, about 1.6 KB) and their worst
+    # measured (101, 177 on the paper's drive, README) with about 40 % of margin
     assert reg.LAWS["adaptive"].footprint == (4096, 96)
-    assert reg.LAWS["paper"].footprint == reg.LAWS["improved"].footprint == (1536, 64)
+    assert reg.LAWS["paper"].footprint == (1536, 64)
+    assert reg.LAWS["improved"].footprint == (1792, 64)
     assert {n: law.instructions for n, law in reg.LAWS.items()} == {
         "adaptive": 1000, "paper": 150, "improved": 250}  # fmt: skip
     # the laws that run the I-PD gains: their linear loop is checked, their gains retuned

@@ -180,9 +180,10 @@ LAWS: dict[str, Law] = {
             templates=("ctrl.h", "ctrl.c"),
             values=f"{_IPD}:template_values",
             readme=f"{_IPD}:readme_rows",
-            state_bytes=20,
+            state_bytes=24,
             footprint=(1536, 64),
-            instructions=150,  # its worst 101 on the paper's drive (README) and ~40 %
+            instructions=150,  # its worst 101 on the paper's drive and ~40 % (125 since the
+            # stuck-sensor fault of issue 23: README)
             gains=True,
             validate=f"{_IPD}:validate",
             phases=("I-PD",),
@@ -198,9 +199,11 @@ LAWS: dict[str, Law] = {
             templates=("ctrl.h", "ctrl.c"),
             values=f"{_IPD}:template_values",
             readme=f"{_IPD}:readme_rows",
-            state_bytes=48,
-            footprint=(1536, 64),
-            instructions=250,  # its worst 177 on the paper's drive (README) and ~40 %
+            state_bytes=52,
+            # bench goals: 1536 B until issue 23's stuck-sensor fault took it to about 1.6 KB
+            footprint=(1792, 64),
+            instructions=250,  # its worst 177 on the paper's drive and ~40 % (198 since
+            # issue 23: README)
             gains=True,
             validate=f"{_IPD}:validate",
             sequences="epid.codegen.improved_law:sequences",
