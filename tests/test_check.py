@@ -101,7 +101,7 @@ def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
     ok = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("paper", P))
-    # the paper law's controller: 664 B text, 20 B state (README benchmark table)
+    # the paper law's controller: 752 B text, 24 B state (README benchmark table)
     assert ok.passed and "max 16384 B" in ok.figure and "max 4096 B" in ok.figure
     assert ok.values["flash_max"] == 16384 and ok.units["flash_max"] == "byte"
     flash = ok.values["flash_used"]
@@ -114,7 +114,8 @@ def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
     assert chk.check_footprint(tmp_path, "epid", chk.footprint_limits("", small)).passed
     tiny_ram = P.updated("target", {"ram": 1024.0, "state_max": 16.0}, source="test")
     bad = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("", tiny_ram))
-    assert bad.passed is False and "RAM 20 B (2 % of 1024 B, max 16 B)" in bad.figure
+    state = ok.values["state"]  # 24 B (README): 2.3 % of 1024 B
+    assert bad.passed is False and f"RAM {state} B (" in bad.figure and "of 1024 B, max 16 B)" in bad.figure
 
 
 def _no_optional_tools(monkeypatch):

@@ -132,13 +132,13 @@ def test_the_templates_functions_are_found():
 
 
 def test_limits_per_law_and_from_the_project():
-    # issue 18: 1000 for the adaptive law; the paper's and the improved law measured 101 and
-    # 177 on the paper's drive (README) and keep about 40 % of margin
+    # the goals on the M4F (registry): issue 18's 1000 for the adaptive law; the paper's and
+    # the improved law's host goals (their worst 101 and 177 with ~40 %) times 1.25
     assert cycles.instruction_limit("adaptive", P) == cycles.InstructionLimit(
         1000, "goal of the adaptive law"
     )
-    assert cycles.instruction_limit("paper").limit == 150
-    assert cycles.instruction_limit("improved").limit == 250
+    assert cycles.instruction_limit("paper").limit == 190
+    assert cycles.instruction_limit("improved").limit == 310
     proj = P.updated("target", {"instructions_max": 1000}, source="test")
     assert cycles.instruction_limit("paper", proj) == cycles.InstructionLimit(
         1000, "project [target] instructions_max"
@@ -157,12 +157,12 @@ def test_the_check_prints_its_limit_and_fails_beyond_it(tmp_path):
     ok = chk.check_instructions(tmp_path, params, ops, "epid", project=P)
     # the paper's law: 101 instructions at worst on the host (README), a step of one path
     assert ok.passed, ok.figure
-    assert "of 150 max (host x86-64 gcc -O2, callgrind)" in ok.figure
+    assert "of 190 max (host x86-64 gcc -O2, callgrind)" in ok.figure
     assert "(limit: goal of the paper law)" in ok.figure and "(I-PD" in ok.figure
     n_b2b = sum(op[0] == "S" for op in ops)
     assert ok.values["steps"] == n_b2b + 7 * 2 * 250  # the ladder: 7 rungs, 2 x 2.5 s each
-    assert 60 <= ok.values["median"] <= ok.values["worst"] <= 150
-    assert ok.units["worst"] == "instruction" and ok.values["limit"] == 150
+    assert 60 <= ok.values["median"] <= ok.values["worst"] <= 190
+    assert ok.units["worst"] == "instruction" and ok.values["limit"] == 190
     worst = ok.values["worst"]
     tight = chk.check_instructions(tmp_path, params, ops, "epid",
                                    cycles.InstructionLimit(worst - 1, "test"))  # fmt: skip

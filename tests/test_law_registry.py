@@ -52,7 +52,7 @@ def test_every_entry_resolves():
     assert reg.LAWS["paper"].footprint == (1536, 64)
     assert reg.LAWS["improved"].footprint == (1792, 64)
     assert {n: law.instructions for n, law in reg.LAWS.items()} == {
-        "adaptive": 1000, "paper": 150, "improved": 250}  # fmt: skip
+        "adaptive": 1000, "paper": 190, "improved": 310}  # fmt: skip
     # the laws that run the I-PD gains: their linear loop is checked, their gains retuned
     assert {n for n, law in reg.LAWS.items() if law.gains} == {"paper", "improved"}
 

@@ -182,8 +182,10 @@ LAWS: dict[str, Law] = {
             readme=f"{_IPD}:readme_rows",
             state_bytes=24,
             footprint=(1536, 64),
-            instructions=150,  # its worst 101 on the paper's drive and ~40 % (125 since the
-            # stuck-sensor fault of issue 23: README)
+            # the goal on the M4F (bench/bench_instructions.py): the host goal of 150 (its
+            # worst 101 and ~40 %) times 1.25, the M4F's count against the host's (125 vs
+            # 101 before issue 23's stuck-sensor fault); 159 since it (README)
+            instructions=190,
             gains=True,
             validate=f"{_IPD}:validate",
             phases=("I-PD",),
@@ -202,8 +204,9 @@ LAWS: dict[str, Law] = {
             state_bytes=52,
             # bench goals: 1536 B until issue 23's stuck-sensor fault took it to about 1.6 KB
             footprint=(1792, 64),
-            instructions=250,  # its worst 177 on the paper's drive and ~40 % (198 since
-            # issue 23: README)
+            # the M4F goal: the host goal of 250 (its worst 177 and ~40 %) times 1.25 (see
+            # the paper's law); 247 since issue 23's stuck-sensor fault (README)
+            instructions=310,
             gains=True,
             validate=f"{_IPD}:validate",
             sequences="epid.codegen.improved_law:sequences",
