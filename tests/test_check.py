@@ -115,7 +115,8 @@ def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
     tiny_ram = P.updated("target", {"ram": 1024.0, "state_max": 16.0}, source="test")
     bad = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("", tiny_ram))
     state = ok.values["state"]  # 24 B (README): 2.3 % of 1024 B
-    assert bad.passed is False and f"RAM {state} B (" in bad.figure and "of 1024 B, max 16 B)" in bad.figure
+    assert bad.passed is False and f"RAM {state} B (" in bad.figure
+    assert "of 1024 B, max 16 B)" in bad.figure
 
 
 def _no_optional_tools(monkeypatch):
