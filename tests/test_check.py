@@ -13,7 +13,7 @@ from epid.cli.app import app
 from epid.codegen import check as chk
 from epid.codegen.export import export_c
 from epid.laws.registry import LAWS
-from epid.params import Project
+from epid.params import Project, parameter_range
 from tests.toolchains import need
 
 runner = CliRunner()
@@ -101,7 +101,7 @@ def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
     ok = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("paper", P))
-    # the paper law's controller: 664 B text, 20 B state (README benchmark table)
+    # the paper law's controller: 752 B text, 24 B state (README benchmark table)
     assert ok.passed and "max 16384 B" in ok.figure and "max 4096 B" in ok.figure
     assert ok.values["flash_max"] == 16384 and ok.units["flash_max"] == "byte"
     flash = ok.values["flash_used"]
@@ -114,7 +114,9 @@ def test_footprint_check_fails_beyond_its_limit_and_prints_it(tmp_path):
     assert chk.check_footprint(tmp_path, "epid", chk.footprint_limits("", small)).passed
     tiny_ram = P.updated("target", {"ram": 1024.0, "state_max": 16.0}, source="test")
     bad = chk.check_footprint(tmp_path, "epid", chk.footprint_limits("", tiny_ram))
-    assert bad.passed is False and "RAM 20 B (2 % of 1024 B, max 16 B)" in bad.figure
+    state = ok.values["state"]  # 24 B (README): 2.3 % of 1024 B
+    assert bad.passed is False and f"RAM {state} B (" in bad.figure
+    assert "of 1024 B, max 16 B)" in bad.figure
 
 
 def _no_optional_tools(monkeypatch):
@@ -183,3 +185,55 @@ def test_a_cppcheck_finding_is_the_figure(tmp_path):
     assert c.passed is False
     assert c.figure.startswith("t_ctrl.c:3:") and "variableScope" in c.figure, c.figure
     assert c.values["findings"][0] == c.figure
+
+
+def _exported(law: str, tmp_path, valve: dict | None = None):
+    """The files of law ``law`` (no closed-loop run) written into ``tmp_path``, with the
+    ``[valve]`` keys of ``valve``; returns its params."""
+    proj = P.updated("valve", valve, source="test") if valve else P
+    ex, _ = export_c(proj, False, law=law, python_run=False, date="2000-01-01")
+    for name, text in ex.files.items():
+        (tmp_path / name).write_text(text)
+    return ex.info["params"]
+
+
+@pytest.mark.parametrize("law", list(LAWS))
+def test_a_nan_reference_vents_the_valves_when_built_with_fast_math(law, tmp_path):
+    # issue 23: built with -Ofast (-ffast-math assumes no NaN), the C's range test of the
+    # reference was folded away and a NaN reference drove the valves in every law; the
+    # faults check builds it so and runs every fault case, NaN in every phase among them
+    need("make", "cc")
+    params = _exported(law, tmp_path)
+    c = chk.check_faults(tmp_path, params)
+    assert c.passed is True and c.values["fast_math_failed"] == [], c.figure
+    assert "built with -Ofast too" in c.figure and c.values["fast_math_identical"] > 0
+    assert "not_finite(ref_m)" in (tmp_path / "epid_ctrl.c").read_text()
+
+
+@pytest.mark.parametrize(
+    ("law", "key", "end"),
+    [("adaptive", "u_hi", 1), ("adaptive", "slope", 1), ("adaptive", "u_dz", 0),
+     ("paper", "u_hi", 1), ("improved", "u_hi", 1)],
+)  # fmt: skip
+def test_extreme_valve_keys_export_and_pass_the_sanitizers(law, key, end, tmp_path):
+    # issue 23: at the ends of their ranges (params.parameter_range: u_hi = 24 V, slope =
+    # 1e8 Pa/V, u_dz = -5 V) the adaptive law's C converted set pressures of up to 507100
+    # x 10 Pa to uint16_t (undefined behaviour, which gcc's -fsanitize=undefined does not
+    # look for); the codes are limited to 65535 before the conversion, in the C and the
+    # reference alike, and the sanitizers check adds float-cast-overflow
+    need("make", "gcc")
+    value = parameter_range("valve", key)[end]
+    params = _exported(law, tmp_path, {key: value})
+    c = chk._guard("sanitizers", lambda: chk._sanitizers(tmp_path))
+    if c.passed is None:  # AddressSanitizer cannot start on this machine: no verdict
+        pytest.skip(c.figure)
+    assert c.passed is True and "float-cast-overflow" in c.figure, c.figure
+    # the C and the reference agree on the law's own sequences (every phase) there too
+    ops = LAWS[law].call("sequences", params) or []
+    if ops:
+        from epid.codegen.export import b2b_text
+
+        (tmp_path / "ops.txt").write_text(b2b_text(ops))
+        chk.make("b2b_host", tmp_path)
+        c_out = chk.parse_b2b(chk.run(["./b2b_host", "ops.txt"], tmp_path))
+        assert (c_out == chk.python_outputs(params, ops)).all()

@@ -397,11 +397,18 @@ def _address_space_limit() -> str:
     )
 
 
+#: The sanitizers of the SIL build: gcc's ``undefined`` leaves out ``float-cast-overflow``
+#: (a float converted to an integer type that cannot hold it), which is named here.
+SANITIZE = "address,undefined,float-cast-overflow"
+
+
 def _sanitizers(work: Path) -> Check:
+    """The SIL (controller and plant) built with the sanitizers of :data:`SANITIZE`: clean
+    (no report, exit 0) and printing what the plain build prints."""
     name = "sanitizers"
     prefix = next(p.name[: -len("_ctrl.c")] for p in work.glob("*_ctrl.c"))
     srcs = ["sil_main.c", f"{prefix}_ctrl.c", f"{prefix}_plant.c"]
-    flags = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
+    flags = [f"-fsanitize={SANITIZE}", "-fno-sanitize-recover=all", "-g", "-O1"]
     run(["gcc", *WARN, "-ffp-contract=off", *flags, "-o", "sil_san", *srcs, "-lm"], work)
     env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1", UBSAN_OPTIONS="halt_on_error=1")
     res = subprocess.run(
@@ -414,7 +421,7 @@ def _sanitizers(work: Path) -> Check:
     make("sil_host", work)
     same = run(["./sil_host"], work) == res.stdout
     fig = (
-        "SIL clean under address,undefined"
+        f"SIL clean under {SANITIZE}"
         if clean
         else "sanitizer report: "
         + (res.stderr.strip().splitlines() or [f"exit {res.returncode}"])[0][:160]
@@ -462,10 +469,45 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     for label, r in (("ref at 0", 0.0), ("ref at the stroke end", stroke)):
         ops = [*start, *[("S", adc_mid, r)] * 10]
         out.append((label + " (allowed)", ops, 15, 0))
+    out += stuck_scenarios(params, adc_mid)
     from epid.laws.registry import law_of
 
     out += law_of(params).call("faults", params) or []
     return out
+
+
+#: epid.controller.FAULT_ADC_STUCK (the laws share the fault bits)
+_FAULT_STUCK = 16
+
+
+def stuck_scenarios(params: Any, adc: int) -> list[tuple]:
+    """The stuck-sensor fault: the ADC frozen at the mid-range count ``adc`` after a
+    bumpless init there while the reference moves 20 % of the stroke away. The law's
+    reference controller finds the step of the fault (within 10 s); the flag expected
+    there, 10 steps later (latched, the ADC moving again after 5) and none after a
+    re-init. A law that never sets it is one scenario that fails, by name."""
+    from epid.laws.registry import law_of
+
+    name = "ADC frozen mid-range while the reference moves"
+    c = law_of(params).make_controller(params)
+    ref = float(np.float32(adc / (params.K_m * params.K_AD) + 0.2 * params.stroke))
+    c.init(adc)
+    ops: list[tuple] = [("I", adc)]
+    for _ in range(int(round(10.0 / params.T))):
+        ops.append(("S", adc, ref))
+        if c.step(adc, ref)[2] & _FAULT_STUCK:
+            break
+    else:
+        return [(f"{name}: no fault", ops, len(ops) - 2, -1)]
+    i = len(ops) - 2  # the step of the fault
+    after = [("S", adc, ref)] * 5 + [("S", adc + 3, ref)] * 5
+    seq = [*ops, *after]
+    again = [*ops, ("I", adc), *[("S", adc, ref)] * 5]
+    return [
+        (name, seq, i, _FAULT_STUCK),
+        (f"{name}, latched", seq, i + 10, _FAULT_STUCK),
+        ("re-init after a frozen ADC", again, i + 1, 0),
+    ]
 
 
 def faults_in_phase(ops: list[tuple], adc: int, ref: float, where: str) -> list[tuple]:
@@ -504,7 +546,28 @@ def faults_when(controller: Any, adc: int, ref: float, n: int, reached: Any,
     return [(f"{where}: not reached", ops, len(ops) - 2, -1)]
 
 
+#: The faults check's second build: what a firmware built for speed may use (-Ofast is
+#: -O3 -ffast-math, which assumes no NaN and no inf: a NaN test by comparison may vanish).
+FAST_MATH = ["-std=c99", "-Ofast"]
+
+
+def _fault_expected(here: np.ndarray, flag: int) -> bool:
+    """The step a fault scenario looks at: as its ``flag`` says (-1: never built)."""
+    if flag < 0:  # the scenario could not be built
+        return False
+    if flag == 0:  # a good sample: no flag
+        return bool(here[2] == 0)
+    # the flag is set and both valves are vented
+    return bool((here[2] & flag) == flag and here[0] == 0 and here[1] == 0)
+
+
 def check_faults(work: Path, params: Any) -> Check:
+    """Every fault scenario through the C (host gcc -O2): outputs in range, the expected
+    flag and safe state, and every output as the Python reference's; then the same
+    scenarios through the controller built with -Ofast (:data:`FAST_MATH`): outputs in
+    range and the expected flag and safe state (its DAC counts may differ in the last
+    rounding: -ffast-math reorders float operations; the figure says how many cases stay
+    bit-identical)."""
     from epid.codegen.export import b2b_text
 
     name = "faults"
@@ -513,39 +576,50 @@ def check_faults(work: Path, params: Any) -> Check:
 
     def go() -> Check:
         make("b2b_host", work)
+        prefix = next(p.name[: -len("_ctrl.c")] for p in work.glob("*_ctrl.c"))
+        run(["cc", *FAST_MATH, "-o", "b2b_fast", "b2b_main.c", f"{prefix}_ctrl.c"], work)
         from epid.codegen.export import dac_range
 
         n_lo, n_hi = dac_range(params)
         both = _both(params)
-        bad = []
+        bad, bad_fast, same_fast = [], [], 0
         scen = fault_scenarios(params)
         for label, ops, idx, flag in scen:
             (work / "fault_ops.txt").write_text(b2b_text(ops))
             c_out = parse_b2b(run(["./b2b_host", "fault_ops.txt"], work))
             py = python_outputs(params, ops)
-            here = c_out[idx]
-            if flag < 0:  # the scenario could not be built
-                expect = False
-            elif flag == 0:  # a good sample: no flag
-                expect = here[2] == 0
-            else:  # the flag is set and both valves are vented
-                expect = (here[2] & flag) == flag and here[0] == 0 and here[1] == 0
             in_range = outputs_in_range(c_out, n_lo, n_hi, both)
-            if not (in_range and expect and np.array_equal(c_out, py)):
+            if not (in_range and _fault_expected(c_out[idx], flag) and np.array_equal(c_out, py)):
                 bad.append(label)
-        ok = not bad
+            f_out = parse_b2b(run(["./b2b_fast", "fault_ops.txt"], work))
+            same_fast += int(np.array_equal(f_out, py))
+            if not (
+                outputs_in_range(f_out, n_lo, n_hi, both) and _fault_expected(f_out[idx], flag)
+            ):
+                bad_fast.append(label)
+        ok = not bad and not bad_fast
         from epid.laws.registry import law_of
 
         phases = law_of(params).phases
         modes = f" (in every phase: {', '.join(phases)})" if len(phases) > 1 else ""
         valves = ", both valves at once allowed" if both else ", one valve at a time"
+        fast = (
+            f"; built with {' '.join(FAST_MATH[1:])} too ({same_fast} of {len(scen)} "
+            "bit-identical to the reference)"
+        )
         fig = (
             f"{len(scen)} cases{modes}, outputs in {n_lo}..{n_hi} or 0{valves}, safe state "
-            "and flags as expected"
+            "and flags as expected" + fast
         )
-        if bad:
-            fig = f"{len(bad)} of {len(scen)} cases wrong: " + "; ".join(bad)[:160]
-        return Check(name, ok, fig, {"cases": len(scen), "failed": bad})
+        if bad or bad_fast:
+            wrong = [f"{len(bad)} of {len(scen)} cases wrong: " + "; ".join(bad)] if bad else []
+            if bad_fast:
+                wrong.append(f"{' '.join(FAST_MATH[1:])}: {len(bad_fast)} of {len(scen)} "
+                             "cases wrong: " + "; ".join(bad_fast))  # fmt: skip
+            fig = " | ".join(wrong)[:200]
+        v = {"cases": len(scen), "failed": bad, "fast_math_failed": bad_fast,
+             "fast_math_identical": same_fast}  # fmt: skip
+        return Check(name, ok, fig, v, {"cases": "1", "fast_math_identical": "1"})
 
     return _guard(name, go)
 

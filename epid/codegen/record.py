@@ -64,7 +64,8 @@ def checks_section(verdict: Any, command: str, date: str, require_all: bool = Fa
             "them: the closed loop on the project's drive (accuracy), the linear loop with "
             "the dead time (I-PD laws), back-to-back against the Python reference, SIL, PIL "
             "on an emulated Cortex-M4F, strict warnings, cppcheck, sanitizers, the fault "
-            "cases, the footprint and the real-time bound. Run:\n\n"
+            "cases above (also built with -Ofast; a frozen mid-range ADC among them), the "
+            "footprint and the real-time bound. Run:\n\n"
             f"    {check_command(command)}"
         )
     rows = "\n".join(
