@@ -141,3 +141,39 @@ def test_a_project_value_the_law_refuses_is_a_data_error(tmp_path):
 
     with pytest.raises(UsageError, match="theta"):
         make_params("adaptive", Project(), False, theta=1.0)
+
+
+# ------------------------------------------------- 3. a fast sampling, T = 0.1 ms
+# Before: `[plant] T = 1e-4` (with theta = 0.4 ms, what the adaptive law's C state holds)
+# ran export-c --check for 133 s, and its real-time check failed on the tool, not the
+# controller: the 705 000 steps of the back-to-back input and the ladder overflowed the
+# board's flash by 0.7 MB. Now at most cycles.MAX_STEPS steps are traced.
+
+
+def test_the_real_time_sequence_is_capped_by_cutting_holds():
+    from epid.codegen.cycles import capped
+
+    ops = [("I", 5), *[("S", 5, 0.1)] * 10, *[("S", 6, 0.2)] * 3, ("I", 6), *[("S", 6, 0.2)] * 8]
+    assert capped(ops, 21) == (ops, None)  # fits: unchanged
+    out, h = capped(ops, 12)  # the largest h with min(10, h) + min(3, h) + min(8, h) <= 12
+    assert h == 4 and sum(op[0] == "S" for op in out) == 11
+    assert out[0] == ("I", 5) and out[1:5] == [("S", 5, 0.1)] * 4 and ("I", 6) in out
+    # a hold ends at an init even when the reference stays
+    assert out.index(("I", 6)) == 1 + 4 + 3
+
+
+def test_the_ladder_at_a_fast_sampling_has_at_most_its_share_of_steps():
+    from epid.codegen import cycles
+    from epid.laws.registry import make_params
+    from epid.params import Project
+
+    p = Project().updated("plant", {"T": 1e-4}, source="t")
+    p = p.updated("pressure", {"theta": 4e-4}, source="t")
+    params = make_params("adaptive", p, False)
+    half = cycles.MAX_STEPS // 2
+    ladder = cycles.worst_path_ops(p, False, params, max_steps=half)
+    assert sum(op[0] == "S" for op in ladder) <= half
+    # the paper's T = 10 ms: the ladder is the full one (2.5 s holds)
+    q = Project()
+    full = cycles.worst_path_ops(q, False, make_params("adaptive", q, False), max_steps=half)
+    assert sum(op[0] == "S" for op in full) == 2 * len(cycles.LADDER) * 250

@@ -43,6 +43,8 @@ import numpy as np
 __all__ = [
     "Counts",
     "InstructionLimit",
+    "MAX_STEPS",
+    "capped",
     "driver_source",
     "function_spans",
     "host_counts",
@@ -57,6 +59,11 @@ __all__ = [
 #: The ladder of moves of :func:`worst_path_ops` [m]; 0 stands for two ADC counts.
 LADDER = (0.0, 1e-3, 3e-3, 10e-3, 30e-3, 100e-3, 200e-3)
 LADDER_HOLD = 2.5  # s, each reference of the ladder
+#: The most steps the target's cycle count traces (:func:`capped`): qemu logs every
+#: translation block of every step (~3000 steps/s here) and the driver's sequence must
+#: fit the board's 4 MiB of flash (issue 23: at T = 0.1 ms the 705 000 steps of the
+#: back-to-back input and the ladder overflowed it by 0.7 MB, after ~130 s).
+MAX_STEPS = 40_000
 
 
 @dataclass(frozen=True)
@@ -348,18 +355,22 @@ def step_phases(params: Any, ops: list[tuple]) -> list[str]:
 # ------------------------------------------------------------------- the input sequence
 
 
-def worst_path_ops(project: Any, loaded: bool, params: Any, config: Any = None) -> list[tuple]:
+def worst_path_ops(project: Any, loaded: bool, params: Any, config: Any = None,
+                   max_steps: int | None = None) -> list[tuple]:  # fmt: skip
     """A ladder of moves (:data:`LADDER`: 2 counts, 1 mm ... 200 mm, each up and back down
     about mid-stroke, every reference held :data:`LADDER_HOLD` s) in closed loop with the
     Python reference on the simulated drive; a re-init (``I``) before each rung, so that
     every rung's first jump decides on, and learns into, a fresh table. ``config``: the
-    simulator's settings (default :class:`~epid.sim.plant.SimConfig`)."""
+    simulator's settings (default :class:`~epid.sim.plant.SimConfig`). ``max_steps``: the
+    holds are shortened (in samples) so the ladder has at most that many steps."""
     from epid.sim.plant import Drive, SimConfig
 
     pl = project.plant
     count = 1.0 / (pl.K_m * pl.K_AD)
     mid = 0.5 * pl.stroke
     hold = max(1, int(round(LADDER_HOLD / pl.T)))
+    if max_steps is not None:
+        hold = max(1, min(hold, max_steps // (2 * len(LADDER))))
     c = _reference(params)
     drive = Drive(project, loaded=loaded, config=config or SimConfig(), x0=mid)
     ops: list[tuple] = []
@@ -375,6 +386,33 @@ def worst_path_ops(project: Any, loaded: bool, params: Any, config: Any = None) 
                 a, b, _ = c.step(adc, ref)
                 drive.advance(a, b)
     return ops
+
+
+def capped(ops: list[tuple], max_steps: int) -> tuple[list[tuple], int | None]:
+    """``ops`` with every hold (a run of steps with the same reference, between inits) cut
+    to its first ``h`` steps, the largest ``h`` that leaves at most ``max_steps`` steps;
+    ``(ops, None)`` when they fit as they are. Inits are kept, and so is each hold's start
+    (the jump and what follows it)."""
+    holds: list[list[tuple]] = []
+    for op in ops:
+        if op[0] == "S" and holds and holds[-1][0][0] == "S" and holds[-1][0][2] == op[2]:
+            holds[-1].append(op)
+        else:
+            holds.append([op])
+    lengths = [len(h) for h in holds if h[0][0] == "S"]
+    if sum(lengths) <= max_steps:
+        return ops, None
+    lo, hi = 1, max(lengths)  # the largest h with sum(min(n, h)) <= max_steps
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if sum(min(n, mid) for n in lengths) <= max_steps:
+            lo = mid
+        else:
+            hi = mid - 1
+    out: list[tuple] = []
+    for h in holds:
+        out += h if h[0][0] == "I" else h[:lo]
+    return out, lo
 
 
 def instructions_figure(host: Counts, limit: InstructionLimit, phase: str = "",

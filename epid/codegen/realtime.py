@@ -277,8 +277,13 @@ def check_realtime(work: Path, params: Any, ops: list[tuple], prefix: str, proje
     target = getattr(project, "target", None) or Target()
 
     def go() -> Check:
-        n_b2b = sum(op[0] == "S" for op in ops)
-        seq = ops + cycles.worst_path_ops(project, loaded, params)
+        # at most cycles.MAX_STEPS steps: half for the ladder, its holds shortened, the
+        # rest for the back-to-back input, its holds cut (a fast sampling, issue 23)
+        ladder = cycles.worst_path_ops(project, loaded, params, max_steps=cycles.MAX_STEPS // 2)
+        n_ladder = sum(op[0] == "S" for op in ladder)
+        b2b, cut = cycles.capped(ops, cycles.MAX_STEPS - n_ladder)
+        n_b2b = sum(op[0] == "S" for op in b2b)
+        seq = b2b + ladder
         (work / "cycles_main.c").write_text(cycles.driver_source(prefix, seq))
         n = sum(op[0] == "S" for op in seq)
         costs = target_costs(work, prefix, n, int(target.wait_states))
@@ -290,6 +295,14 @@ def check_realtime(work: Path, params: Any, ops: list[tuple], prefix: str, proje
         share = worst_s / T
         ok = share <= target.cpu_share_max
         fig = realtime_figure(costs, T, target.clock_hz, target.cpu_share_max, phase)
+        full = int(round(cycles.LADDER_HOLD / T))
+        ladder_hold = max(1, min(full, (cycles.MAX_STEPS // 2) // (2 * len(cycles.LADDER))))
+        if cut is not None or ladder_hold < full:
+            held = f"back-to-back holds cut to {cut} samples, " if cut is not None else ""
+            fig += (
+                f"; {held}ladder holds {ladder_hold} samples ({ladder_hold * T * 1e3:.3g} "
+                f"ms): at most {cycles.MAX_STEPS} steps traced"
+            )
         budget = int(target.instructions_max)
         if budget > 0:
             ok &= costs.worst_instructions <= budget
@@ -309,12 +322,15 @@ def check_realtime(work: Path, params: Any, ops: list[tuple], prefix: str, proje
             "steps": len(costs.cycles),
             "instructions_max": budget or None,
             "worst_functions": dict(costs.worst_functions),
+            "holds_cut": cut,
+            "ladder_hold": ladder_hold,
         }
         units = {"worst_cycles": "cycle", "worst_time": "s", "cpu_share": "1",
                  "cpu_share_max": "1", "clock_hz": "Hz", "wait_states": "cycle", "T": "s",
                  "worst_step": "1", "worst_instructions": "instruction",
                  "median_instructions": "instruction", "steps": "1",
-                 "instructions_max": "instruction", "worst_functions": "cycle"}  # fmt: skip
+                 "instructions_max": "instruction", "worst_functions": "cycle",
+                 "holds_cut": "sample", "ladder_hold": "sample"}  # fmt: skip
         return Check(name, ok, fig, v, units)
 
     return guard(name, go)
