@@ -186,13 +186,18 @@ class Friction:
 
     F_s: float = _p(35.0, "N", "breakaway (static) friction force", 0.0, 1e5, PAPER_ID,
                     open_lo=True)  # fmt: skip
-    F_c: float = _p(24.5, "N", "Coulomb friction force", 0.0, 1e5, F_C_DEFAULT)
+    # F_c > 0 (issue 23: a range end must load; _check_section refuses F_c = 0)
+    F_c: float = _p(24.5, "N", "Coulomb friction force", 0.0, 1e5, F_C_DEFAULT, open_lo=True)
     u_co: float = _p(1.85, "V", "offset command that starts the motion", 0.0, 24.0, PAPER_ID)
     v_s: float = _p(0.02, "m/s", "Stribeck speed", 1e-5, 10.0, EPID)
     delta: float = _p(2.0, "1", "Stribeck exponent", 0.1, 10.0, EPID)
-    # the cross checks of _check_section keep each direction's F_s, F_c positive
-    F_s_asym: float = _p(0.0, "N", "(F_s(+x) - F_s(-x)) / 2", -1e5, 1e5, source=SYMMETRIC)
-    F_c_asym: float = _p(0.0, "N", "(F_c(+x) - F_c(-x)) / 2", -1e5, 1e5, source=SYMMETRIC)
+    # the cross checks of _check_section keep each direction's F_s, F_c positive, so
+    # |asym| < F_s, F_c <= 1e5 N: the ends +/-1e5 N are excluded (issue 23: they could
+    # never load)
+    F_s_asym: float = _p(0.0, "N", "(F_s(+x) - F_s(-x)) / 2", -1e5, 1e5, source=SYMMETRIC,
+                         open_lo=True, open_hi=True)  # fmt: skip
+    F_c_asym: float = _p(0.0, "N", "(F_c(+x) - F_c(-x)) / 2", -1e5, 1e5, source=SYMMETRIC,
+                         open_lo=True, open_hi=True)  # fmt: skip
 
     def breakaway(self, direction: int) -> float:
         """F_s [N] towards +x (direction +1) or -x (-1)."""

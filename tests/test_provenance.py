@@ -370,6 +370,71 @@ def test_every_key_has_a_range_and_its_ends_do_not_crash(section):
                     pass  # refused with a message (e.g. F_c > F_s): fine; a crash is not
 
 
+def _range_ends():
+    """(section, key, value) of every key at both ends of its range (an excluded end
+    left out)."""
+    from dataclasses import fields
+
+    from epid.params import parameter_range
+
+    for section, (_, cls, _) in SECTIONS.items():
+        for f in fields(cls):
+            lo, hi, _ = parameter_range(section, f.name)
+            if not f.metadata["open_lo"]:
+                yield section, f.name, lo
+            if not f.metadata["open_hi"]:
+                yield section, f.name, hi
+
+
+def _export_at(tmp_path, section, key, value, *extra):
+    """``epid export-c`` on a project holding only ``[section] key = value``: exit 0, or
+    exit 1 with one ``epid: error:`` line naming the file; never a traceback."""
+    f = tmp_path / f"{section}.{key}.{value:g}.toml"
+    f.write_text(f"[{section}]\n{key} = {value!r}\n")
+    out = tmp_path / f.stem
+    r = runner.invoke(app, ["export-c", "--project", str(f), "--out", str(out), *extra])
+    case = f"[{section}] {key} = {value!r}"
+    assert "Traceback" not in r.output, (case, r.output)
+    assert r.exception is None or isinstance(r.exception, SystemExit), (case, r.exception)
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("epid: error:")]
+    if "--check" in extra and r.exit_code == 1 and not errors:
+        return r, out  # a verdict: checks.json says which check failed
+    assert r.exit_code in (0, 1), (case, r.exit_code, r.stderr)
+    if r.exit_code == 1:
+        assert len(errors) == 1 and f.name in errors[0], (case, r.stderr)
+    return r, out
+
+
+def test_every_key_at_both_ends_of_its_range_exports(tmp_path):
+    """Issue 23, "ranges that are true": every key of every section at its range's lo
+    and hi through ``epid export-c`` (the adaptive law, unloaded): exit 0 or one
+    DataError line naming the file (a cross check with another key, e.g. F_c above the
+    default F_s), never a traceback nor exit 2. ~30 s (122 exports). Before: [plant]
+    stroke = 0.01 crashed (the 100 mm square wave left the stroke) and the law's
+    refusals (A = 1e-6 m^2, T = 0.1 ms, theta = 2 s, ...) exited 2."""
+    refused = []
+    for section, key, value in _range_ends():
+        r, _ = _export_at(tmp_path, section, key, value)
+        if r.exit_code:
+            refused.append(f"{section}.{key}")
+    # the ends refused here, each by a cross check that another key's value lifts
+    assert "plant.stroke" not in refused and "plant.K_AD" not in refused
+
+
+# the ends --check runs on (~7 s each; the whole walk with --check takes ~15 min, beyond
+# a unit test): the stroke and the sampling time, which size every check's sequences
+CHECKED_ENDS = [("plant", "stroke", 0.01), ("plant", "stroke", 10.0), ("plant", "T", 1.0)]
+
+
+@pytest.mark.parametrize(("section", "key", "value"), CHECKED_ENDS)
+def test_range_ends_export_and_check(tmp_path, section, key, value):
+    """``export-c --check`` at a range end: runs to a verdict or one DataError line."""
+    r, out = _export_at(tmp_path, section, key, value, "--check")
+    if r.exit_code == 0 or (out / "checks.json").exists():
+        checks = json.loads((out / "checks.json").read_text())["check"]["checks"]
+        assert checks, r.output
+
+
 def test_float32_underflow_is_refused_before_export():
     # issue 14, point 6: K_AD = 1e300 exported INV_K_AD = 0.0f
     import dataclasses
