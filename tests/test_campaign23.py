@@ -177,3 +177,22 @@ def test_the_ladder_at_a_fast_sampling_has_at_most_its_share_of_steps():
     q = Project()
     full = cycles.worst_path_ops(q, False, make_params("adaptive", q, False), max_steps=half)
     assert sum(op[0] == "S" for op in full) == 2 * len(cycles.LADDER) * 250
+
+
+# ------------------------------------------------ 4. matplotlib's bare lines on stderr
+# Before: matplotlib's logger (e.g. "posx and posy should be finite values" for a text
+# at an infinite position, "Locator attempting to generate ... ticks") printed bare lines on
+# stderr through Python's last-resort handler, beside epid's "epid: warning:" lines.
+
+
+def test_matplotlibs_log_lines_are_epid_warnings(capfd):
+    import logging
+
+    from epid.errors import EpidWarning
+    from epid.plots import pyplot
+
+    pyplot()  # what every figure of epid takes matplotlib from
+    msg = "Locator attempting to generate 2001 ticks, which exceeds Locator.MAXTICKS (1000)."
+    with pytest.warns(EpidWarning, match="the figure: Locator attempting"):
+        logging.getLogger("matplotlib.ticker").warning(msg)  # as matplotlib.ticker logs it
+    assert "Locator" not in capfd.readouterr().err

@@ -7,12 +7,36 @@ shared helpers.
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
 
+class _AsWarning(logging.Handler):
+    """matplotlib's log records as EpidWarnings, so the CLI prints them as its own
+    ``epid: warning: the figure: ...`` lines (issue 23: matplotlib's logger printed bare
+    lines on stderr, e.g. "posx and posy should be finite values")."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        import warnings
+
+        from epid.errors import EpidWarning
+
+        warnings.warn(f"the figure: {record.getMessage()}", EpidWarning, stacklevel=2)
+
+
+def _route_matplotlib_log() -> None:
+    log = logging.getLogger("matplotlib")
+    if not any(isinstance(h, _AsWarning) for h in log.handlers):
+        handler = _AsWarning(logging.WARNING)
+        log.addHandler(handler)
+        log.propagate = False  # not also Python's last-resort handler (a bare line)
+
+
 def pyplot() -> Any:
-    """matplotlib.pyplot with the non-interactive Agg backend (imported on first use)."""
+    """matplotlib.pyplot with the non-interactive Agg backend (imported on first use);
+    matplotlib's warnings in its log become EpidWarnings."""
+    _route_matplotlib_log()  # before the import: its font-cache note is logged then
     import matplotlib
 
     matplotlib.use("Agg")
