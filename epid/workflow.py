@@ -219,6 +219,42 @@ def fit_step_file(
     return Run(Path(log), res, data, info)
 
 
+def validate_step_file(
+    run: Run,
+    other: Path,
+    project: Project,
+    *,
+    columns: Columns = None,
+    units: Units = None,
+    sample_time: float | None = None,
+) -> Any:
+    """``epid fit-step LOG --validate OTHER``: the fitted lag on a log it was not fitted to.
+
+    OTHER is read with LOG's columns and units (the same rig's logger) and the project's
+    transducer line; its output must be in LOG's unit. The model is simulated on OTHER's
+    command from rest (:func:`epid.identify.step.residuals.validate`; nothing is taken from
+    OTHER's output) and compared with its output: a
+    :class:`~epid.identify.step.residuals.Validation` (fit %, RMS).
+    """
+    from epid.identify.step.residuals import validate
+
+    data = _read(
+        other, ["u", "p"], project=project, columns=columns, units=units,
+        transducer=project.transducer, sample_time=sample_time, repeats=("u",),
+        free_units=("u", "p"),
+    )  # fmt: skip
+    mine = run.data.units
+    if (data.units["u"], data.units["p"]) != (mine["u"], mine["p"]):
+        raise DataError(
+            f"{other}: its command and output are in {data.units['u']} and {data.units['p']}, "
+            f"{run.log}'s in {mine['u']} and {mine['p']}; give --validate a log of the same "
+            "quantities"
+        )
+    if data.t.size < 2:
+        raise DataError(f"{other}: only {data.t.size} sample(s) to validate on")
+    return validate(run.result, data.t, data["u"], data["p"])
+
+
 #: Pressure units a column without one may really be in, with their factor to Pa.
 _PRESSURE_GUESSES = (("bar", 1e5), ("psi", 6894.757293168), ("kPa", 1e3), ("mbar", 1e2),
                      ("Pa", 1.0))  # fmt: skip

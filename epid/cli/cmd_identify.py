@@ -9,6 +9,7 @@ Each command declares only what differs from the shared path of
 from __future__ import annotations
 
 from enum import StrEnum
+from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
@@ -19,6 +20,7 @@ from epid.cli.render import CI_HIGH, CI_LOW, STD_ERROR, print_cells, print_table
 from epid.errors import DataError, UsageError
 
 if TYPE_CHECKING:
+    from epid.identify.step.residuals import Validation, Whiteness
     from epid.params import Project
     from epid.workflow import Run
 
@@ -81,6 +83,15 @@ SensorRangeOpt = Annotated[
         "pushes it further.",
     ),
 ]
+ValidateOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--validate", metavar="OTHER.csv", exists=True, dir_okay=False, readable=True,
+        help="A second log of the same rig, not used to fit: the identified lag (with its "
+        "dead time) is simulated on its command from rest and compared with its output "
+        "(fit %, as MATLAB's compare). Read with LOG's columns and units",
+    ),
+]  # fmt: skip
 
 
 @identification(
@@ -98,6 +109,7 @@ def fit_step(
     t_to: ToOpt = None,
     per_step: PerStepOpt = None,
     sensor_range: SensorRangeOpt = None,
+    validate: ValidateOpt = None,
 ) -> Outcome:
     """Fit the pressure lag K_p/(T_p s + 1) with a dead time to a step log (Eq. 8, Fig. 1a, 7).
 
@@ -125,9 +137,21 @@ def fit_step(
     fit % is NRMSE as in MATLAB's compare. --save writes [pressure] T_p, K_p and the dead
     time theta.
 
+    Residuals, as MATLAB's resid: their autocorrelation at lags 1..25 samples with the
+    99 % band +-2.58/sqrt(N), and a whiteness verdict (Ljung-Box over those lags at 1 %).
+    Valve chatter makes a real valve's residuals correlated: that verdict is expected, the
+    estimates stand and their intervals come from batch means. --validate OTHER.csv gives
+    the fit % of the identified model on a log that was not used to fit.
+
     Example: epid fit-step data/step.csv --plot step.png --save
     """
-    from epid.workflow import fit_step_file, plot_fit_step, step_source, step_updates
+    from epid.workflow import (
+        fit_step_file,
+        plot_fit_step,
+        step_source,
+        step_updates,
+        validate_step_file,
+    )
 
     run = fit_step_file(
         ctx.log, ctx.project, **ctx.columns(),
@@ -142,10 +166,17 @@ def fit_step(
     units = res.units(run.info["y_unit"], run.info["u_unit"])
     if run.info["crop"]:
         units.update({"crop.from": "s", "crop.to": "s"})
+    check = None
+    if validate is not None:
+        check = validate_step_file(
+            run, validate, ctx.project, **ctx.columns(), sample_time=sample_time
+        )
+        units.update(check.units(run.info["y_unit"]))
+    extra = {} if check is None else {"validation": {"file": str(validate), **check.to_dict()}}
     return Outcome(
-        payload={**payload, **res.to_dict()},
+        payload={**payload, **res.to_dict(), **extra},
         units=units,
-        render=lambda: _render_fit_step(run),
+        render=lambda: _render_fit_step(run, validate, check),
         columns=run.data.columns,
         plot=lambda path: plot_fit_step(run, path),
         updates=lambda: step_updates(run),
@@ -155,7 +186,7 @@ def fit_step(
     )
 
 
-def _render_fit_step(run: Run) -> None:
+def _render_fit_step(run: Run, other: Path | None = None, check: Validation | None = None) -> None:
     from epid.units import display_unit, to_display
 
     res = run.result
@@ -199,6 +230,14 @@ def _render_fit_step(run: Run) -> None:
             f"left out of the joint fit ({where}): "
             + ", ".join(f"the step at {s.t:g} s to {s.u_after:.4g}" for s in res.excluded)
         )
+    if res.residuals is not None:
+        _render_residuals(res.residuals)
+    if check is not None:
+        print_table(
+            [("fit", check.fit_percent, "%"), ("residual rms", check.rms, y_unit)],
+            title=f"validation on {other} ({check.n} samples, the model simulated on its "
+            "command from rest)",
+        )
     typer.echo("")
     if not res.steps:
         if res.per_step_note:
@@ -231,6 +270,27 @@ def _render_fit_step(run: Run) -> None:
             f"reversal steps move the valve by |du| - {width:.3g} V only: their own K_p is the "
             "apparent gain; the joint K_p above has the play operator applied"
         )
+
+
+def _render_residuals(w: Whiteness) -> None:
+    """The verdict, then the autocorrelation in rows of five lags (* outside the band)."""
+    typer.echo(f"residuals: {w.verdict}")
+    if not w.white:
+        typer.echo(
+            "  expected with valve chatter (band-limited noise): the estimates stand and "
+            "their intervals come from batch means; structure after each step in the "
+            "residual plot (--plot) would mean the model does not fit"
+        )
+    cells = [f"{a:+.3f}{'*' if abs(a) > w.band else ' '}" for a in w.acf]
+    rows = [
+        [f"{k + 1}-{min(k + 5, len(cells))}", *cells[k : k + 5]] for k in range(0, len(cells), 5)
+    ]
+    print_cells(
+        rows,
+        ("lags", "autocorrelation"),
+        title=f"residual autocorrelation, one lag = {w.lag_time:.4g} s, 99 % band "
+        f"+-{w.band:.3g} (* outside)",
+    )
 
 
 # --------------------------------------------------------------------------- calibrate

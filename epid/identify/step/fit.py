@@ -31,6 +31,7 @@ from epid.identify.step.design import (
 from epid.identify.step.detection import Step
 from epid.identify.step.order import median
 from epid.identify.step.perstep import MIN_SETTLE_TP, fit_each_step
+from epid.identify.step.residuals import whiteness
 from epid.identify.step.result import StepFit, StepFitResult
 from epid.identify.step.uncertainty import Z95, covariance, fit_stats, stderrs
 from epid.identify.step.varpro import DataSet, Solver
@@ -319,6 +320,7 @@ def fit_step(
             lo = max(lo, 0.0)
         ci[k] = (float(lo), float(hi))
     fit_pc, rms = fit_stats(yk, rk)
+    white = whiteness(rk, h)
 
     after = float(t[-1]) - first_t
     if after < MIN_SETTLE_TP * T:
@@ -403,6 +405,7 @@ def fit_step(
         uniform=uni,
         per_step_note=note,
         warnings=tuple(warn),
+        residuals=white,
     )
 
 

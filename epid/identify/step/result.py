@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from epid.identify.step.detection import Step
+from epid.identify.step.residuals import Whiteness
 
 __all__ = ["StepFit", "StepFitResult"]
 
@@ -117,6 +118,8 @@ class StepFitResult:
         Why the per-step fits were not made ("" when made).
     warnings : tuple of str
         What the user should look at (printed by the CLI).
+    residuals : Whiteness or None
+        The joint fit's residual autocorrelation and whiteness verdict (:mod:`.residuals`).
     """
 
     T_p: float
@@ -142,6 +145,7 @@ class StepFitResult:
     uniform: bool = True
     per_step_note: str = ""
     warnings: tuple[str, ...] = field(default=())
+    residuals: Whiteness | None = None
 
     @property
     def excluded(self) -> tuple[Step, ...]:
@@ -173,6 +177,7 @@ class StepFitResult:
             "excluded_steps": [s.to_dict() for s in self.excluded],
             "steps": [s.to_dict() for s in self.steps],
             "warnings": list(self.warnings),
+            **({"residuals": self.residuals.to_dict()} if self.residuals else {}),
         }
 
     @staticmethod
@@ -201,4 +206,5 @@ class StepFitResult:
             out[f"steps.stderr.{k}"] = v
         out.update({"steps.t_start": "s", "steps.fit_percent": "%", "steps.rms": y_unit,
                     "steps.n": "1"})  # fmt: skip
+        out.update(Whiteness.units("residuals."))
         return out
