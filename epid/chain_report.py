@@ -70,7 +70,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
         add(f"F_s, breakaway force, {which} (Figure 5)", "N", fs,
             brk.mean("F_s") if brk else fr.F_s, sec, "F_s", short=f"F_s, {which}")  # fmt: skip
         add(f"u_co, command at breakaway, {which}", "V", uco, brk.mean("u_co") if brk else None,
-            source=f"epid breakaway {st.log.name}" if st else "not identified",
+            source=_breakaway_command_source(p, sec, st),
             short=f"u_co at breakaway, {which}")  # fmt: skip
         note = "the steady command for F_s/A with the other chamber vented"
         add(f"u_co used by the controller (static equivalent), {which}", "V", None, fr.u_co,
@@ -96,6 +96,28 @@ def comparisons(res: ChainResult) -> list[Comparison]:
             r["max_steady_state_error"], source=cmd, bound=True,
             note="paper: 'within +/-1 mm' on average")  # fmt: skip
     return rows
+
+
+def _breakaway_command_source(p: Any, section: str, st: Stage | None) -> str:
+    """Where the "u_co, command at breakaway" row's number came from, told as its F_s row
+    tells its own (issue 22: a project whose F_s a breakaway run saved said "not
+    identified" for the u_co that the same run saved).
+
+    The logged command at breakaway is the breakaway stage's result; a project keeps only
+    the static equivalent ``u_co`` (the row below it). So: the stage ran: the source its
+    save recorded (the F_s row's); it did not, and the project's F_s and u_co came from a
+    breakaway run: the row has no number and says that run saved the controller's u_co
+    (the static equivalent, or the logged command with ``--offset logged``); neither: not
+    identified.
+    """
+    src_F = p.source(section, "F_s")
+    if st is not None:
+        mine = src_F.startswith("epid breakaway") and st.log.name in src_F
+        return src_F if mine else f"epid {st.name} {st.log.name}"
+    src_u = p.source(section, "u_co")
+    if src_u.startswith("epid breakaway"):
+        return f"not in the project (a log's command; {src_u} saved the controller's u_co below)"
+    return "not identified"
 
 
 def _law_word(law: str) -> str:

@@ -123,3 +123,46 @@ def test_the_comparison_laws_failure_is_a_finding_not_the_verdict(tmp_path):
     )
     assert sm.exports[1].ok is False
     assert sm.checks.ok is None  # the comparison law's failures: neither good nor bad news
+
+
+def _row(rows, start):
+    return next(r for r in rows if r.quantity.startswith(start))
+
+
+def test_breakaway_rows_credit_the_same_run(tmp_path):
+    # issue 22: a project whose [friction.loaded] F_s and u_co one breakaway run saved
+    # (epid breakaway ramp_loaded.csv --loaded --save), run on logs without ramp_loaded:
+    # the u_co row said "not identified" while the F_s row credited ramp_loaded.csv
+    from pathlib import Path
+
+    from epid.chain_report import comparisons
+
+    src = "epid breakaway --loaded data/ramp_loaded.csv"
+    proj = Project().updated("friction.loaded", {"F_s": 44.2, "u_co": 2.09}, source=src)
+    rows = comparisons(ChainResult(tmp_path, proj))
+    f_s = _row(rows, "F_s, breakaway force, loaded")
+    u_co = _row(rows, "u_co, command at breakaway, loaded")
+    assert f_s.source.startswith(src) and f_s.epid == 44.2
+    # the logged command is not in a project: no number, and the same run named
+    assert u_co.epid is None and "not identified" not in u_co.source
+    assert src in u_co.source and "u_co below" in u_co.source
+    # nothing identified (the unloaded case here): both rows say so
+    assert _row(rows, "u_co, command at breakaway, unloaded").source == "not identified"
+    assert _row(rows, "F_s, breakaway force, unloaded").source.startswith("default")
+
+    # the stage ran in this chain: both rows carry the source its save recorded
+    class Brk:
+        def mean(self, key):
+            return {"F_s": 44.25, "u_co": 2.257}[key]
+
+    class Run:
+        result = Brk()
+
+    chain_src = "epid breakaway --loaded ramp_loaded.csv, in epid run"
+    res = ChainResult(tmp_path, Project().updated("friction.loaded", {"F_s": 44.25}, chain_src))
+    res.stages = [Stage("breakaway --loaded", Path("ramp_loaded.csv"), "done", result=Run())]
+    rows = comparisons(res)
+    f_s = _row(rows, "F_s, breakaway force, loaded")
+    u_co = _row(rows, "u_co, command at breakaway, loaded")
+    assert u_co.source == f_s.source and f_s.source.startswith(chain_src)
+    assert (f_s.epid, u_co.epid) == (44.25, 2.257)
