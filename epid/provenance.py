@@ -47,6 +47,7 @@ __all__ = [
     "parse_record",
     "reading",
     "records_reads",
+    "sources_of",
     "stale_values",
     "took_lines",
     "tune_inputs",
@@ -137,6 +138,16 @@ def records_reads(func: Callable) -> Callable:
         return run
 
     return wrapper
+
+
+def sources_of(project: Project, *keys: tuple[str, str, str]) -> str:
+    """The source of one table row that shows several values, each ``(label, section,
+    key)``: the one source when they share it, else ``"label: source; ..."`` (the export
+    README's "F_s / F_c" row: F_s from breakaway, F_c from friction)."""
+    found = [(label, project.source(section, key)) for label, section, key in keys]
+    if len({src for _, src in found}) == 1:
+        return found[0][1]
+    return "; ".join(f"{label}: {src}" for label, src in found)
 
 
 def _unit(name: str) -> str:

@@ -50,16 +50,21 @@ def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str,
     p = params
     fr = "friction.loaded" if loaded else "friction.unloaded"
     src = project.source
-    mass = "plant m_p + m_L (weighed)" if loaded else src("plant", "m_p")
+    from epid.provenance import sources_of
+
+    masses = [("m_p", "plant", "m_p")] + ([("m_L", "plant", "m_L")] if loaded else [])
+    mass = sources_of(project, *masses)
     rows = [
         ("T (sample time)", f"{p.T * 1e3:g} ms", src("plant", "T")),
         ("valve slope", f"{p.slope * 1e-6:g} MPa/V", src("valve", "slope")),
         ("valve dead-zone end u_dz / loop width", f"{p.u_dz:g} / {p.width:g} V",
-         src("valve", "u_dz")),
-        ("u_lo .. u_hi", f"{p.u_lo:g} .. {p.u_hi:g} V", src("valve", "u_lo")),
+         sources_of(project, ("u_dz", "valve", "u_dz"), ("width", "valve", "width"))),
+        ("u_lo .. u_hi", f"{p.u_lo:g} .. {p.u_hi:g} V",
+         sources_of(project, ("u_lo", "valve", "u_lo"), ("u_hi", "valve", "u_hi"))),
         ("T_p (pressure lag)", f"{p.T_p * 1e3:g} ms", src("pressure", "T_p")),
         ("theta (valve dead time)", f"{p.theta * 1e3:g} ms", src("pressure", "theta")),
-        ("F_s / F_c", f"{p.F_s:g} / {p.F_c:g} N", src(fr, "F_s")),
+        ("F_s / F_c", f"{p.F_s:g} / {p.F_c:g} N",
+         sources_of(project, ("F_s", fr, "F_s"), ("F_c", fr, "F_c"))),
         ("moving mass", f"{p.m:g} kg", mass),
         ("k_f", f"{p.k_f:g} N s/m", src("plant", "k_f")),
         ("A (piston area)", f"{p.A * 1e4:g} cm^2", src("plant", "A")),

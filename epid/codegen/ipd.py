@@ -141,6 +141,16 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
 N_MAX = 10000
 
 
+def _switch_src(p: Any) -> str:
+    """The direction switch's deadband / hysteresis: epid.controller's defaults or an
+    override (not a project key)."""
+    import epid.controller as ctl
+
+    default = (p.deadband, p.hysteresis) == (ctl.DEFAULT_DEADBAND, ctl.DEFAULT_HYSTERESIS)
+    how = "the defaults" if default else "an override of the defaults"
+    return f"{how} epid.controller.DEFAULT_DEADBAND / DEFAULT_HYSTERESIS"
+
+
 def _law_src(p: Any, key: str) -> str:
     """Where an improved-law parameter came from: the epid default or the export's override."""
     import epid.controller as ctl
@@ -224,6 +234,8 @@ def template_values(project: Project, loaded: bool, params: Any) -> dict[str, st
 
 def readme_rows(project: Project, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
     """The generated README's table: (quantity, value, source)."""
+    from epid.provenance import sources_of
+
     case = "loaded" if loaded else "unloaded"
     ctl, fr = f"controller.{case}", f"friction.{case}"
     rows = [
@@ -233,12 +245,14 @@ def readme_rows(project: Project, loaded: bool, params: Any) -> list[tuple[str, 
         ("N (derivative filter)", f"{params.N:g}", "epid.tuning.DERIVATIVE_FILTER_N"),
         ("T (sample time)", f"{params.T * 1e3:g} ms", project.source("plant", "T")),
         ("u_co (friction offset)", f"{params.u_co:g} V", project.source(fr, "u_co")),
-        ("u_lo .. u_hi", f"{params.u_lo:g} .. {params.u_hi:g} V", project.source("valve", "u_lo")),
+        ("u_lo .. u_hi", f"{params.u_lo:g} .. {params.u_hi:g} V",
+         sources_of(project, ("u_lo", "valve", "u_lo"), ("u_hi", "valve", "u_hi"))),
         ("K_m", f"{params.K_m:g} V/m", project.source("plant", "K_m")),
         ("K_AD", f"{params.K_AD:g} count/V", project.source("plant", "K_AD")),
         ("K_DA", f"{params.K_DA:g} V/count", project.source("plant", "K_DA")),
         ("stroke", f"{params.stroke * 1e3:g} mm", project.source("plant", "stroke")),
-        ("deadband / hysteresis", f"{params.deadband:g} / {params.hysteresis:g} V", "epid default"),
+        ("deadband / hysteresis", f"{params.deadband:g} / {params.hysteresis:g} V",
+         _switch_src(params)),
         ("controller law", params.law, "epid export-c --law (epid.laws.registry)"),
     ]  # fmt: skip
     if params.law == "improved":
