@@ -252,7 +252,19 @@ def validate_step_file(
         )
     if data.t.size < 2:
         raise DataError(f"{other}: only {data.t.size} sample(s) to validate on")
-    return validate(run.result, data.t, data["u"], data["p"])
+    check = validate(run.result, data.t, data["u"], data["p"])
+    if check.start_drift is not None:
+        from epid.units import to_display
+
+        shown, unit = to_display(check.start_drift, run.info["y_unit"])
+        warnings.warn(
+            f"{other}: the output moves by {shown:.4g} {unit} before the first step: the "
+            "log did not start at rest, and its start-up counts against the validation fit "
+            "(the model starts at rest); validate on a log that starts at rest",
+            EpidWarning,
+            stacklevel=2,
+        )
+    return check
 
 
 #: Pressure units a column without one may really be in, with their factor to Pa.

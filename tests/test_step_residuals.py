@@ -142,3 +142,36 @@ def test_shipped_step_log_says_correlated_plainly(data_dir):
     assert "residuals: correlated" in res.stdout
     assert "expected with valve chatter" in res.stdout
     assert "residual" not in "".join(ln for ln in res.output.splitlines() if "warning" in ln)
+
+
+def test_long_residual_uses_its_middle():
+    # more than MAX_N samples: the figures are of the middle MAX_N (speed), band of that N
+    from epid.identify.step.residuals import MAX_N
+
+    r = np.random.default_rng(5).standard_normal(MAX_N + 100_000)
+    w = whiteness(r, 1e-3)
+    assert w.n == MAX_N
+    assert_allclose(w.band, Z99 / math.sqrt(MAX_N), rtol=1e-12)
+    assert w.white
+
+
+def test_validate_on_a_log_not_at_rest_warns(tmp_path):
+    # the other log's output still settles before its first step (a start-up from 0.02 MPa
+    # below its rest level, decaying with T_p): flagged, and counted against its fit
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+
+    t, u, y = second_log()
+    y = y - 0.02e6 * np.exp(-t / T_TRUE)
+    f = _write(tmp_path / "fit.csv", *log(1000.0, 2e3))
+    other = _write(tmp_path / "other.csv", t, u, y)
+    res = CliRunner().invoke(app, ["fit-step", str(f), "--validate", str(other), "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    # detection.start_drift: the mean of the last quarter of the 0.5 s before the step
+    # minus that of the first, of -0.02 MPa exp(-t/T_p) (hand integral): 12.4 kPa
+    k, q, T = 0.5, 0.125, T_TRUE
+    drift = 0.02e6 * T / q * ((1 - math.exp(-q / T)) - (math.exp(-(k - q) / T) - math.exp(-k / T)))
+    assert_allclose(d["validation"]["start_drift"], drift, rtol=0.05)
+    assert "did not start at rest" in res.stderr

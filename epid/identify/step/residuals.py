@@ -4,7 +4,8 @@ Whiteness (``resid``)
 ---------------------
 The normalised autocorrelation of the joint fit's residual ``r = y - yhat`` (the samples
 fitted, in log order; a level left out of the linear range is simply skipped) at lags
-1..``LAGS`` samples, ``rho_k = sum r_i r_(i+k) / sum r_i^2`` (mean removed), with the
+1..``LAGS`` samples, ``rho_k = sum r_i r_(i+k) / sum r_i^2`` (mean removed; a log of more
+than ``MAX_N`` = 262,144 fitted samples: its middle ``MAX_N``, and N is that), with the
 99 % band ``+- 2.58 / sqrt(N)`` that white residuals stay inside (MATLAB ``resid``'s
 default band). The verdict is the Ljung-Box statistic ``Q = N (N + 2) sum_k rho_k^2 /
 (N - k)`` over those lags against chi-square with ``LAGS`` degrees of freedom (no
@@ -13,12 +14,13 @@ same 1 % level: "white" when ``p >= 0.01``, else "correlated". The share of lags
 the band is reported beside it (white residuals leave about 1 % of the lags out).
 
 What "correlated" means here (the decision). E/P valve chatter is band-limited noise of
-tens of Hz, so the residuals of a good fit to a real valve log are correlated: every
-shipped log is. That is not a failed fit: the estimates are still least squares, and the
-standard errors then come from batch means (:mod:`.uncertainty`), which is what the verdict
-tells. Correlation from a wrong model (not first order, the valve outside its linear range)
-shows as structure after each step in the residual plot (``--plot``) and a lower fit %;
-the verdict alone cannot tell the two apart, so it names both and raises no warning.
+tens of Hz, so the residuals of a good fit to a real valve log are correlated (the
+shipped ``data/step.csv``'s are). That is not a failed fit: the estimates are still least
+squares, and the standard errors then come from batch means (:mod:`.uncertainty`), which
+the CLI says beside the verdict; it raises no warning. Correlation from a wrong model (not
+first order, the valve outside its linear range) shows as structure after each step in
+the residual plot (``--plot``) and a lower fit %; the verdict alone cannot tell the two
+apart, so the CLI names both.
 
 Validation (``compare``)
 ------------------------
@@ -47,6 +49,9 @@ LAGS = 25
 Z99 = 2.5758293035489004
 #: The level of the verdict.
 ALPHA = 0.01
+#: At most this many residual samples (the middle of a longer log) enter the figures:
+#: 25 lags of 1,000,000 samples took 25 ms, a 6 % of fit-step on such a log.
+MAX_N = 262144
 
 
 @dataclass(frozen=True)
@@ -68,7 +73,7 @@ class Whiteness:
     p_value : float
         P(chi2(len(acf)) > Q).
     n : int
-        Residual samples.
+        Residual samples used (at most ``MAX_N``, the middle of a longer log).
     white : bool
         ``p_value >= 0.01``.
     """
@@ -119,15 +124,20 @@ class Whiteness:
 
 def whiteness(r: np.ndarray, lag_time: float, lags: int = LAGS) -> Whiteness:
     """The autocorrelation of the residual ``r`` at lags 1..``lags`` and its verdict."""
+    from epid.identify.step.varpro import dot
+
     r = np.asarray(r, dtype=float)
+    if r.size > MAX_N:  # a long log: its middle (speed; the band is that segment's)
+        a = (r.size - MAX_N) // 2
+        r = r[a : a + MAX_N]
     n = r.size
     lags = max(1, min(lags, n // 4))
     v = r - r.mean()
-    c0 = float(np.dot(v, v))
+    c0 = dot(v, v)
     if c0 <= 0.0:
         acf = np.zeros(lags)
     else:
-        acf = np.array([float(np.dot(v[:-k], v[k:])) / c0 for k in range(1, lags + 1)])
+        acf = np.array([dot(v[:-k], v[k:]) / c0 for k in range(1, lags + 1)])
     band = Z99 / math.sqrt(n)
     k = np.arange(1, lags + 1)
     q = float(n * (n + 2) * np.sum(acf**2 / (n - k)))
@@ -178,12 +188,17 @@ class Validation:
         Samples compared.
     initial_level : float
         The model's output at rest at the other log's first command (output unit).
+    start_drift : float or None
+        How far the other log's output moves before its first step when that is more than
+        its noise (it did not start at rest, and the start-up counts against the fit),
+        else None (output unit).
     """
 
     fit_percent: float
     rms: float
     n: int
     initial_level: float
+    start_drift: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -191,11 +206,13 @@ class Validation:
             "rms": self.rms,
             "n": self.n,
             "initial_level": self.initial_level,
+            "start_drift": self.start_drift,
         }
 
     @staticmethod
     def units(y_unit: str = "Pa", prefix: str = "validation.") -> dict[str, str]:
-        keys = {"fit_percent": "%", "rms": y_unit, "n": "1", "initial_level": y_unit}
+        keys = {"fit_percent": "%", "rms": y_unit, "n": "1", "initial_level": y_unit,
+                "start_drift": y_unit}  # fmt: skip
         return {prefix + k: v for k, v in keys.items()}
 
 
@@ -213,9 +230,17 @@ def simulate(result: Any, t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, flo
 
 def validate(result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray) -> Validation:
     """Fit % of the identified model (a :class:`.StepFitResult`) on another log."""
+    from epid.identify.step import detection as det
     from epid.identify.step.uncertainty import fit_stats
 
+    t = np.asarray(t, dtype=float)
+    u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     yhat, y0 = simulate(result, t, u)
     fp, rms = fit_stats(y, y - yhat)
-    return Validation(fit_percent=fp, rms=rms, n=int(y.size), initial_level=float(y0))
+    steps = det.find_steps(t, u)
+    k = steps[0].index if steps else 0
+    drift = det.start_drift(t, y, steps, det.noise_level(y[:k])) if k >= 40 else None
+    return Validation(
+        fit_percent=fp, rms=rms, n=int(y.size), initial_level=float(y0), start_drift=drift
+    )
