@@ -175,3 +175,18 @@ def test_validate_on_a_log_not_at_rest_warns(tmp_path):
     drift = 0.02e6 * T / q * ((1 - math.exp(-q / T)) - (math.exp(-(k - q) / T) - math.exp(-k / T)))
     assert_allclose(d["validation"]["start_drift"], drift, rtol=0.05)
     assert "did not start at rest" in res.stderr
+
+
+def test_validate_refuses_a_fifo_before_reading(tmp_path):
+    # epid.paths: a file an option names is a regular file; a FIFO would block the read
+    import os
+
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+
+    f = _write(tmp_path / "fit.csv", *log(100.0, 2e3))
+    fifo = tmp_path / "other.csv"
+    os.mkfifo(fifo)
+    res = CliRunner().invoke(app, ["fit-step", str(f), "--validate", str(fifo)])
+    assert res.exit_code == 2 and "FIFO" in res.output, res.output

@@ -153,6 +153,10 @@ def fit_step(
         validate_step_file,
     )
 
+    if validate is not None:  # as every file an option names (epid.paths): no FIFO, device
+        from epid.paths import check_kind
+
+        check_kind(validate, "--validate")
     run = fit_step_file(
         ctx.log, ctx.project, **ctx.columns(),
         dead_time=not no_dead_time, require_pressure=ctx.save, u_before=u_before, y0=y0,
