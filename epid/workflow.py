@@ -264,6 +264,16 @@ def validate_step_file(
             EpidWarning,
             stacklevel=2,
         )
+    if check.outside_share > 0.05:
+        lo, hi = check.command_range
+        warnings.warn(
+            f"{other}: {100 * check.outside_share:.0f} % of its samples have the command "
+            f"outside {lo:.4g} .. {hi:.4g} {run.info['u_unit']}, the levels {run.log} was "
+            "fitted on: the linear lag extrapolates there (a valve's dead zone and "
+            "saturation are not in it), which lowers the validation fit",
+            EpidWarning,
+            stacklevel=2,
+        )
     return check
 
 

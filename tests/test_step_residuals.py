@@ -190,3 +190,27 @@ def test_validate_refuses_a_fifo_before_reading(tmp_path):
     os.mkfifo(fifo)
     res = CliRunner().invoke(app, ["fit-step", str(f), "--validate", str(fifo)])
     assert res.exit_code == 2 and "FIFO" in res.output, res.output
+
+
+def test_validate_says_when_the_command_leaves_the_fitted_range(tmp_path):
+    # log() steps 1.5 .. 3.0 V; second_log() stays inside (share 0); a staircase to 4 V
+    # for 2 of its 8 s is outside a quarter of the time (hand count: 2000 of 8000 samples)
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+
+    res = fit_step(*log(1000.0, 2e3))
+    inside = validate(res, *second_log())
+    assert inside.outside_share == 0.0
+    assert_allclose(inside.command_range, (1.5, 3.0), atol=1e-12)
+    t = np.arange(0, 8, 1e-3)
+    u = staircase(t, (2.0, 3.0, 4.0, 2.5), 2.0)
+    y = closed_form(t, u, y0=Y0 + K_TRUE * 0.5)
+    out = validate(res, t, u, y)
+    assert_allclose(out.outside_share, 2000 / 8000, atol=1e-3)
+    f = _write(tmp_path / "fit.csv", *log(1000.0, 2e3))
+    other = _write(tmp_path / "other.csv", t, u, y)
+    cli = CliRunner().invoke(app, ["fit-step", str(f), "--validate", str(other), "--json"])
+    assert cli.exit_code == 0, cli.output
+    assert "25 % of its samples have the command outside 1.5 .. 3 V" in cli.stderr
+    assert json.loads(cli.stdout)["units"]["validation.command_range"] == "V"

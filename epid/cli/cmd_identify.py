@@ -175,7 +175,7 @@ def fit_step(
         check = validate_step_file(
             run, validate, ctx.project, **ctx.columns(), sample_time=sample_time
         )
-        units.update(check.units(run.info["y_unit"]))
+        units.update(check.units(run.info["y_unit"], run.info["u_unit"]))
     extra = {} if check is None else {"validation": {"file": str(validate), **check.to_dict()}}
     return Outcome(
         payload={**payload, **res.to_dict(), **extra},

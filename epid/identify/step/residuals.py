@@ -192,6 +192,11 @@ class Validation:
         How far the other log's output moves before its first step when that is more than
         its noise (it did not start at rest, and the start-up counts against the fit),
         else None (output unit).
+    command_range : (float, float), input unit
+        The levels of the command the model was fitted on (the joint fit's steps).
+    outside_share : float
+        The share of the other log's samples whose command is outside that range: the
+        linear lag extrapolates there (a valve's dead zone and saturation are not in it).
     """
 
     fit_percent: float
@@ -199,6 +204,8 @@ class Validation:
     n: int
     initial_level: float
     start_drift: float | None = None
+    command_range: tuple[float, float] = (float("nan"), float("nan"))
+    outside_share: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -207,12 +214,14 @@ class Validation:
             "n": self.n,
             "initial_level": self.initial_level,
             "start_drift": self.start_drift,
+            "command_range": list(self.command_range),
+            "outside_share": self.outside_share,
         }
 
     @staticmethod
-    def units(y_unit: str = "Pa", prefix: str = "validation.") -> dict[str, str]:
+    def units(y_unit: str = "Pa", u_unit: str = "V", prefix: str = "validation.") -> dict[str, str]:
         keys = {"fit_percent": "%", "rms": y_unit, "n": "1", "initial_level": y_unit,
-                "start_drift": y_unit}  # fmt: skip
+                "start_drift": y_unit, "command_range": u_unit, "outside_share": "1"}  # fmt: skip
         return {prefix + k: v for k, v in keys.items()}
 
 
@@ -241,6 +250,12 @@ def validate(result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray) -> Valida
     steps = det.find_steps(t, u)
     k = steps[0].index if steps else 0
     drift = det.start_drift(t, y, steps, det.noise_level(y[:k])) if k >= 40 else None
+    kept = [s for s in result.all_steps if not s.outside] or list(result.all_steps)
+    levels = [result.u_rest] + [s.u_after for s in kept]
+    lo, hi = min(levels), max(levels)
+    tol = 1e-9 * max(abs(lo), abs(hi), 1.0)
+    share = float(np.mean((u < lo - tol) | (u > hi + tol))) if u.size else 0.0
     return Validation(
-        fit_percent=fp, rms=rms, n=int(y.size), initial_level=float(y0), start_drift=drift
-    )
+        fit_percent=fp, rms=rms, n=int(y.size), initial_level=float(y0), start_drift=drift,
+        command_range=(float(lo), float(hi)), outside_share=share,
+    )  # fmt: skip
