@@ -25,6 +25,8 @@ Modules
   a saturated sensor, a start not at rest;
 - :mod:`.varpro`: the one solver (variable projection over T and theta);
 - :mod:`.uncertainty`: covariance (white or batch means) and fit %;
+- :mod:`.residuals`: the residuals' autocorrelation and whiteness verdict (MATLAB
+  ``resid``), and the fit % on a log not fitted (``compare``, ``fit-step --validate``);
 - :mod:`.fit`: :func:`fit_step`, the joint fit and each step's own fit;
 - :mod:`.result`: :class:`StepFit`, :class:`StepFitResult`;
 - :mod:`.order`: the median and the distinct values (numpy's, without importing numpy.ma).
