@@ -112,33 +112,10 @@ def write_file(path: Path | str, data: str | bytes, what: str = "the file") -> P
     A failure (a full disk, a folder that refuses files) removes the temporary file,
     leaves ``path`` as it was, and is a DataError naming the path and the reason.
     """
-    import tempfile
-
-    path = Path(path)
     raw = data.encode("utf-8") if isinstance(data, str) else data
-    _not_special(path, what)
-    mode = _mode_for(path)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name[:200]}.",
-                                   suffix=".tmp")  # fmt: skip
-    except OSError as exc:
-        raise DataError(f"{path}: cannot write {what} ({exc.strerror or exc}); "
-                        "choose another folder") from None  # fmt: skip
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(raw)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        if isinstance(exc, OSError):
-            raise DataError(
-                f"{path}: cannot write {what} ({exc.strerror or exc}); nothing was written "
-                "there: free some space or choose another path"
-            ) from None
-        raise
-    return path
+    with temporary_beside(path, what) as tmp, open(tmp, "wb") as fh:
+        fh.write(raw)
+    return Path(path)
 
 
 @contextlib.contextmanager
