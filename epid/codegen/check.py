@@ -1,10 +1,17 @@
-"""``epid export-c --check``: compile and run the generated C against the Python reference.
+"""``epid export-c --check``: does the controller work on the drive, and does the C do what
+the Python reference does?
 
 Every check returns a :class:`Check` (its figure, pass/fail or "not run" when a tool is
 missing); :func:`run_checks` runs them all in a temporary copy of the folder (the user's
-folder gets no build products) and returns a :class:`Verdict`.
+folder gets no build products) and returns a :class:`Verdict`. In order:
 
 ==============  =============================================================================
+accuracy        the exported C in closed loop with the C plant of the project (its dead
+                time, sensor noise) on Figure 8 and eight moves of 3-200 mm: overshoot and
+                settled error at most ``[target] tolerance``, valves quiet at rest
+                (:mod:`epid.codegen.accuracy`)
+linear loop     (laws with ``gains``) the sampled I-PD loop with the identified dead time is
+                stable; its margins are the figure (:mod:`epid.codegen.linear`)
 back-to-back    the C controller (host gcc) and the law's Python reference (its registry
                 entry, :mod:`epid.laws.registry`) fed the same sensor sequence (a closed-loop
                 run that saturates and switches valves): identical DAC counts on >= 99.9 %
@@ -21,24 +28,22 @@ PIL             the back-to-back on qemu's mps2-an386 Cortex-M4F (arm-none-eabi-
 strict          no warning under -std=c99 -Wall -Wextra -Wpedantic -Wconversion
                 -Wdouble-promotion -Wshadow -Werror with gcc, clang, arm-none-eabi-gcc;
                 cppcheck --enable=warning,style,performance clean; the SIL clean under
-                -fsanitize=address,undefined (and its output unchanged)
-faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, ADC beyond
-                the stroke, step before init: outputs in range, both valves vented and the
-                right flag latched until init; C and Python agree on every output; and
-                the law's own (its registry entry's ``faults``): a NaN reference and an
-                ADC rail in every phase of the law (the improved law's HOLD and creep
-                parts, the adaptive law's HOLD, PRE, SUS, BRK), latched, a re-init after
-footprint       the controller object for the Cortex-M4F: text and state at most the limits
-                of :func:`footprint_limits` (the law's registry entry: 1536 B / 64 B for the
-                paper's and the improved law, 4608 B / 96 B for the adaptive law; or the
-                project's ``[target]``), printed beside them
-instructions    every ``NAME_ctrl_step`` call of the b2b sequence and a ladder of moves
-                counted on its own (host gcc -O2 under valgrind's callgrind): the worst at
-                most the law's limit (its registry entry: 150 / 250 / 300 for the paper's /
-                improved / adaptive law; or ``[target] instructions_max``), printed beside
-                it with the median, the worst step's phase and functions, and the
-                Cortex-M4F -Os count (qemu) (:mod:`epid.codegen.cycles`)
+                -fsanitize=address,undefined,float-cast-overflow (and its output unchanged)
+faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, a frozen
+                mid-range ADC while the reference moves, ADC beyond the stroke, step before
+                init: outputs in range, both valves vented and the right flag latched until
+                init; C and Python agree on every output; the law's own (its registry
+                entry's ``faults``) in every phase of the law; and every case again with the
+                controller built with -Ofast (flags and the safe state)
+footprint       the controller object for the Cortex-M4F: flash (text + data) and RAM (state
+                + data + bss) at most a quarter of ``[target] flash`` / ``ram``, or the
+                project's ``text_max`` / ``state_max`` (:func:`footprint_limits`)
+real-time       a bound on the cycles of the worst step on the Cortex-M4F as a share of T at
+                ``[target] clock_hz``, at most ``cpu_share_max`` (:mod:`epid.codegen.realtime`)
 ==============  =============================================================================
+
+The instruction counts of :mod:`epid.codegen.cycles` (host callgrind, qemu single-step) and
+the laws' goals are a benchmark (``bench/bench_instructions.py``), not a check.
 
 A :class:`Verdict` says what ran: :meth:`Verdict.summary` is the one line every output
 shows (``8 passed, 2 not run (install: apt-get install clang cppcheck)``), the same in
@@ -46,7 +51,8 @@ shows (``8 passed, 2 not run (install: apt-get install clang cppcheck)``), the s
 the checks of several exports). A check not run (its tool missing, ``--no-pil``) is not a
 failure, unless ``require_all`` (``--require-all``) asks for every check.
 
-Tools run through :func:`subprocess.run` with argument lists and timeouts (never a shell).
+Tools run through :func:`epid.codegen.toolchain.run` with argument lists and timeouts
+(never a shell).
 """
 
 from __future__ import annotations
