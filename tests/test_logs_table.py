@@ -1,7 +1,7 @@
-"""epid.logs.table: the plain numeric route (numpy.loadtxt, no pandas) and the general route
-(pandas' C parser) read the same file into the same table, bit for bit, with the same
-warnings and the same error messages (the oracle: the general route, forced by turning
-the plain route off).
+"""epid.logs.table: the plain numeric route (numpy.loadtxt, no pandas; for a big file pandas'
+C parser straight into float64) and the general route (pandas' C parser) read the same file
+into the same table, bit for bit, with the same warnings and the same error messages (the
+oracle: the general route, forced by turning the plain route off).
 
 Decimal numbers of up to 17 significant digits are rounded correctly by both parsers; a
 file of such numbers is what a logger writes (``%.7g``, ``%.17g``, ``%e``, integers).
@@ -25,9 +25,10 @@ from epid.errors import DataError
 from epid.logs import read_log, read_table
 
 
-def _read(path: Path, plain: bool, monkeypatch, how: str = "table"):
+def _read(path: Path, plain: bool, monkeypatch, how: str = "table", big: bool = False):
     """What the file reads to: ("ok", names, arrays) or ("error", message), and the
-    warnings; ``plain=False`` turns the plain route off. ``route``: which one read it."""
+    warnings; ``plain=False`` turns the plain route off, ``big=True`` makes every file
+    big (pandas' plain route first). ``route``: which one read it."""
     used = []
     real = tb._loadtxt
 
@@ -38,6 +39,7 @@ def _read(path: Path, plain: bool, monkeypatch, how: str = "table"):
 
     with monkeypatch.context() as m:
         m.setattr(tb, "_loadtxt", spy)
+        m.setattr(tb, "BIG_BYTES", 0 if big else 1 << 60)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
@@ -52,14 +54,22 @@ def _read(path: Path, plain: bool, monkeypatch, how: str = "table"):
     return out, [str(w.message) for w in caught], any(used)
 
 
-def _same(path: Path, monkeypatch, how: str = "table") -> tuple[bool, list[str]]:
-    """Assert both routes agree; return whether the plain route read the file, and the
+def _same(path: Path, monkeypatch, how: str = "table", big: bool = False) -> tuple[bool, list[str]]:
+    """Assert both routes agree (``big``: the plain route as for a big file, and agreeing
+    with numpy.loadtxt's too); return whether the plain route read the file, and the
     warnings."""
     (a, wa, plain), (b, wb, _) = (
-        _read(path, True, monkeypatch, how),
+        _read(path, True, monkeypatch, how, big),
         _read(path, False, monkeypatch, how),
     )
+    if big:
+        _agree(a, _read(path, True, monkeypatch, how)[0])
     assert wa == wb
+    _agree(a, b)
+    return plain, wa
+
+
+def _agree(a, b, signed_zeros: bool = False) -> None:
     assert a[0] == b[0], (a, b)
     if a[0] == "error":
         assert a[1] == b[1]
@@ -72,7 +82,8 @@ def _same(path: Path, monkeypatch, how: str = "table") -> tuple[bool, list[str]]
             # integer 0, numpy as -0.0 (equal numbers; -0.0 only when written so)
             zero = x == 0
             assert np.array_equal(x[~zero].view(np.int64), y[~zero].view(np.int64))
-    return plain, wa
+            if signed_zeros:  # pandas' plain route parses every cell as float64: -0.0
+                assert np.array_equal(np.signbit(x), np.signbit(y))
 
 
 ROWS = "\n".join(f"{i * 1e-3:.4f},{1.5 + (i > 50)},{0.5 + 1e-3 * i:.6g}" for i in range(100))
@@ -123,6 +134,50 @@ def test_plain_route_reads_as_the_general_route(tmp_path, monkeypatch, name):
         _same(path, monkeypatch, how="log")  # and so does read_log, its messages too
 
 
+@pytest.mark.parametrize("name", list(FILES))
+def test_the_big_file_route_reads_as_numpy_loadtxt(tmp_path, monkeypatch, name):
+    # every file taken for big: pandas' plain route first, then loadtxt if it declines
+    path = tmp_path / "log.csv"
+    path.write_bytes(FILES[name].encode())
+    took = []
+    real = tb._read_csv_plain
+
+    def spy(*a, **k):
+        arr = real(*a, **k)
+        took.append(arr is not None)
+        return arr
+
+    monkeypatch.setattr(tb, "_read_csv_plain", spy)
+    plain, _ = _same(path, monkeypatch, big=True)
+    assert plain == (name in PLAIN)
+    # pandas read every plain file named by its path, but for the one with -1e308 +
+    # 1.8e308 (the sum that checks finiteness overflows: loadtxt's route decides)
+    assert any(took) == (name in PLAIN - {"near the largest float"})
+    if name in ("comma", "crlf", "units row", "17 digits", "a text cell", "a long line"):
+        _same(path, monkeypatch, how="log", big=True)
+    if name in PLAIN:  # pandas parses "-0" as float64 -0.0, as loadtxt does
+        _agree(
+            _read(path, True, monkeypatch, big=True)[0],
+            _read(path, True, monkeypatch)[0],
+            signed_zeros=True,
+        )
+
+
+def test_the_big_file_route_is_taken_from_big_bytes_on(tmp_path, monkeypatch):
+    rows = "\n".join(
+        f"{i * 1e-4:.4f},{1.5 + (i > 20000)},{0.5 + 1e-7 * i:.7g}" for i in range(40000)
+    )
+    path = tmp_path / "big.csv"
+    path.write_text("t,u,u_p\n" + rows + "\n")
+    took = []
+    monkeypatch.setattr(tb, "_read_csv_plain", lambda *a, **k: took.append(1))
+    read_log(path, ["u", "p"])
+    assert took == []  # 1 MB: numpy.loadtxt
+    monkeypatch.setattr(tb, "BIG_BYTES", path.stat().st_size)
+    read_log(path, ["u", "p"])
+    assert took == [1]
+
+
 def test_a_large_file_read_from_its_head_reads_as_the_general_route(tmp_path, monkeypatch):
     # beyond the 64 KB head: the path handed to numpy.loadtxt, the rest not scanned
     rows = "\n".join(
@@ -131,8 +186,17 @@ def test_a_large_file_read_from_its_head_reads_as_the_general_route(tmp_path, mo
     path = tmp_path / "big.csv"
     path.write_text("t,u,u_p\n" + rows + "\n")
     assert _same(path, monkeypatch, how="log")[0]
+    assert _same(path, monkeypatch, how="log", big=True)[0]
     path.write_text("t,u,u_p\n" + rows.replace("\n3.0000,", "\n3.0000,x", 1) + "\n")
     assert not _same(path, monkeypatch, how="log")[0]  # a text cell: the general route's error
+    assert not _same(path, monkeypatch, how="log", big=True)[0]
+    # a missing cell, "NA", a short line, a line of blanks, a quoted number far beyond
+    # the head: pandas' plain route declines, the message or the fill is loadtxt's route's
+    for bad in (",,", ",NA,", ",1.5\n", ',"1.5",'):
+        path.write_text("t,u,u_p\n" + rows.replace("\n3.0000,1.5,", f"\n3.0000{bad}", 1) + "\n")
+        _same(path, monkeypatch, how="log", big=True)
+    path.write_text("t,u,u_p\n" + rows.replace("\n3.0000,", "\n   \n3.0000,", 1) + "\n")
+    _same(path, monkeypatch, how="log", big=True)
 
 
 NUMBERS = st.one_of(
@@ -161,10 +225,10 @@ def numeric_table(draw):
     return "\n".join(lines) + draw(st.sampled_from(["", "\n", "\r\n"]))
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(text=numeric_table())
-def test_random_numeric_tables_read_the_same_by_both_routes(text):
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(text=numeric_table(), big=st.booleans())
+def test_random_numeric_tables_read_the_same_by_both_routes(text, big):
     with tempfile.TemporaryDirectory() as tmp, pytest.MonkeyPatch.context() as mp:
         path = Path(tmp) / "log.csv"
         path.write_text(text, newline="")
-        _same(path, mp)
+        _same(path, mp, big=big)
