@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 import epid.logs.table as tb
 from epid.errors import DataError
 from epid.logs import read_log, read_table
+from tests.realdata import REALDATA
 
 
 def _read(path: Path, plain: bool, monkeypatch, how: str = "table", big: bool = False):
@@ -232,3 +233,17 @@ def test_random_numeric_tables_read_the_same_by_both_routes(text, big):
         path = Path(tmp) / "log.csv"
         path.write_text(text, newline="")
         _same(path, mp, big=big)
+
+
+SHIPPED = sorted((Path(__file__).resolve().parents[1] / "data").glob("*.csv"))
+REAL = sorted(p for p in REALDATA.glob("*") if p.suffix in (".csv", ".tsv"))
+
+
+@pytest.mark.parametrize("path", SHIPPED + REAL, ids=lambda p: p.name)
+def test_shipped_and_real_logs_read_the_same_as_big_files(path, monkeypatch):
+    # the logs as they are, each taken for big (pandas' plain route) and not
+    assert len(SHIPPED) >= 8 and len(REAL) >= 2
+    big, warned_big, _ = _read(path, True, monkeypatch, big=True)
+    small, warned, _ = _read(path, True, monkeypatch)
+    assert big[0] == "ok" and warned_big == warned
+    _agree(big, small, signed_zeros=True)
