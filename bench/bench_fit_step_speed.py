@@ -1,24 +1,32 @@
-"""Speed of ``epid fit-step`` on a 1,000,000-row log (10 kHz for 100 s), as a user times it:
-the whole process, start-up and imports included, paired with a user's naive script.
+"""Speed of ``epid fit-step`` on logs of 1e5 to 1e7 rows, as a user times it: the whole
+process, start-up and imports included, paired with a user's naive script (issue 21,
+point 6: at most 0.5 times the naive script's wall time on each log).
 
-The naive script is what a user would write for one step (``python naive.py LOG``):
+The logs differ in length, sampling rate, column count and number format (``LOGS``): from
+100,000 rows at 100 Hz to 10,000,000 rows at 10 kHz, 2 to 6 columns (2: no time column,
+``--sample-time``), ``%.6g``, ``%.7g``, ``%.9f`` and ``%.6e`` (the time to its sampling
+interval's decimals, as loggers write it); each has the 5 steps of
+the lag (at 5, 25, 45, 65 and 85 % of its length) and 3 kPa noise. They are written once
+into ``$TMPDIR/epid_bench_fit_step_speed`` (the big ones take a while) and kept there.
+
+The naive script is what a user would write for one step (``python naive.py LOG [dt]``):
 ``pandas.read_csv``, cut out the first step, ``scipy.optimize.curve_fit`` of
 y0 + K du (1 - exp(-(t - t_s - theta)/T)). epid does more in its time: it finds the 5
 steps, fits all of them jointly with the exact ZOH model (and the valve's play, estimated
 from the reversal steps), fits each step on its own window and computes the intervals.
 
 Each repeat runs both processes back to back (in alternating order) and the ratio is
-taken per pair, so that the load of the shared machine cancels; the figure is the median
-of the paired ratios of wall time, and beside it that of CPU time (user + system), with
-their spread (range and quartiles) and the machine's load average before and after.
-The target (issue 11): epid at most 0.5 times the naive script.
+taken per pair, so that the load of the shared machine cancels; the figure per log is the
+median of the paired ratios of wall time with their quartiles, and beside it that of CPU
+time (user + system), with the machine's load average before and after.
 
 epid's byte-code is compiled first (``compileall``, what ``pip install`` does; a user's
 interpreter also writes it on the first run), as the naive script's pandas and scipy come
 compiled: with PYTHONDONTWRITEBYTECODE=1 and an editable install, epid's modules would
 otherwise be compiled from source at every start (0.045 s of CPU, measured).
 
-Run: python bench/bench_fit_step_speed.py [repeats]
+Run: python bench/bench_fit_step_speed.py [repeats] [log names...]
+(default 7 pairs, 5 for the 1e7-row logs; names from ``LOGS``, default all)
 """
 
 from __future__ import annotations
@@ -47,7 +55,7 @@ NAIVE = textwrap.dedent(
     from scipy.optimize import curve_fit
 
     df = pd.read_csv(sys.argv[1])
-    t = df["t"].to_numpy()
+    t = df["t"].to_numpy() if "t" in df else np.arange(len(df)) * float(sys.argv[2])
     u = df["u"].to_numpy()
     p = 0.248e6 * df["u_p"].to_numpy() - 0.273e6
     k = np.flatnonzero(np.diff(u))
@@ -64,19 +72,55 @@ NAIVE = textwrap.dedent(
 )
 
 
-def make_log(path: Path) -> None:
+#: name -> (rows, sampling rate Hz, columns, number format); the columns beyond t, u, u_p
+#: are a position and auxiliary channels a rig logs beside them.
+LOGS = {
+    "100k-100Hz-3col-g6": (100_000, 100.0, ("t", "u", "u_p"), "%.6g"),
+    "100k-1kHz-2col-f9": (100_000, 1e3, ("u", "u_p"), "%.9f"),
+    "1M-10kHz-3col-g7": (1_000_000, 1e4, ("t", "u", "u_p"), "%.7g"),
+    "1M-10kHz-3col-g6": (1_000_000, 1e4, ("t", "u", "u_p"), "%.6g"),
+    "1M-1kHz-6col-e6": (1_000_000, 1e3, ("t", "u", "u_p", "x", "aux1", "aux2"), "%.6e"),
+    "10M-10kHz-3col-g6": (10_000_000, 1e4, ("t", "u", "u_p"), "%.6g"),
+    "10M-2kHz-4col-f9": (10_000_000, 2e3, ("t", "u", "u_p", "x"), "%.9f"),
+}
+CACHE = Path(tempfile.gettempdir()) / "epid_bench_fit_step_speed"
+
+
+def make_log(path: Path, n: int, fs: float, names: tuple[str, ...], fmt: str) -> None:
+    """The 5-step log of the lag (truth T, K, TH, Y0, play 0.2 V), written once."""
     from epid.identify.step import step_model
 
-    fs, n = 1e4, 1_000_000
     t = np.arange(n) / fs
     u = np.full(n, 1.5)
-    for ts, v in ((5, 2.5), (25, 3.0), (45, 2.0), (65, 2.8), (85, 1.6)):
-        u[t >= ts] = v
+    for frac, v in ((0.05, 2.5), (0.25, 3.0), (0.45, 2.0), (0.65, 2.8), (0.85, 1.6)):
+        u[t >= frac * n / fs] = v
+    rng = np.random.default_rng(0)
     p = step_model(t, u, T, K, TH, Y0, play_width=0.2)
-    p += 3e3 * np.random.default_rng(0).standard_normal(n)
-    with open(path, "w") as f:
-        f.write("t,u,u_p\n")
-        np.savetxt(f, np.column_stack([t, u, (p - OFFSET) / GAIN]), fmt="%.7g", delimiter=",")
+    p += 3e3 * rng.standard_normal(n)
+    cols = {"t": t, "u": u, "u_p": (p - OFFSET) / GAIN}
+    cols["x"] = np.round(0.1 + 0.05 * np.sin(2 * np.pi * t / 50), 4)
+    for k in (1, 2):
+        cols[f"aux{k}"] = 20 + rng.standard_normal(n)
+    tmp = path.with_suffix(".tmp")
+    with open(tmp, "w") as f:
+        f.write(",".join(names) + "\n")
+        # the time as a logger writes it, to its sampling interval's decimals (%.6g of
+        # 10 kHz samples past 100 s would repeat time stamps); the format: the others
+        dec = next(k for k in range(10) if round(1 / fs, k) == 1 / fs)
+        fmts = [f"%.{dec}f" if c == "t" else fmt for c in names]
+        for a in range(0, n, 1_000_000):  # in blocks: savetxt of 1e7 rows at once is big
+            block = np.column_stack([cols[c][a : a + 1_000_000] for c in names])
+            np.savetxt(f, block, fmt=fmts, delimiter=",")
+    tmp.replace(path)
+
+
+def log_path(name: str) -> Path:
+    n, fs, names, fmt = LOGS[name]
+    path = CACHE / f"{name}.csv"
+    if not path.exists():
+        CACHE.mkdir(exist_ok=True)
+        make_log(path, n, fs, names, fmt)
+    return path
 
 
 def timed(cmd: list[str], cwd: Path) -> tuple[float, str, float]:
@@ -92,65 +136,68 @@ def timed(cmd: list[str], cwd: Path) -> tuple[float, str, float]:
     return dt, r.stdout, cpu
 
 
-def _spread(x: list[float]) -> str:
-    """Range and, from 4 values on, the quartiles."""
-    out = f"range {min(x):.2f} .. {max(x):.2f}"
-    if len(x) >= 4:
-        q1, _, q3 = statistics.quantiles(x, n=4)
-        out += f", quartiles {q1:.2f} .. {q3:.2f}"
-    return out
+def _q(x: list[float]) -> str:
+    """median (quartiles)"""
+    if len(x) < 4:
+        return f"{statistics.median(x):.2f} ({min(x):.2f}-{max(x):.2f})"
+    q1, q2, q3 = statistics.quantiles(x, n=4)
+    return f"{statistics.median(x):.2f} ({q1:.2f}-{q3:.2f})"
 
 
-def main(repeats: int = 7) -> None:
-    epid = [sys.executable, "-m", "epid", "fit-step"]
+def bench_log(name: str, repeats: int, d: Path, naive: Path) -> dict:
+    n, fs, names, fmt = LOGS[name]
+    log = log_path(name)
+    extra = [] if "t" in names else [f"{1 / fs:.17g}"]
+    epid = [sys.executable, "-m", "epid", "fit-step", str(log), "--json"]
+    if extra:
+        epid += ["--sample-time", extra[0]]
+    nv = [sys.executable, str(naive), str(log), *extra]
+    timed(epid, d)  # warm the file cache
+    timed(nv, d)
+    te, tn, wall, cpu = [], [], [], []
+    for i in range(repeats):
+        pair = [("epid", epid), ("naive", nv)]
+        if i % 2:
+            pair.reverse()
+        got = {who: timed(cmd, d) for who, cmd in pair}
+        te.append(got["epid"][0])
+        tn.append(got["naive"][0])
+        wall.append(te[-1] / tn[-1])
+        cpu.append(got["epid"][2] / got["naive"][2])
+    import json
+
+    r = json.loads(got["epid"][1])
+    return dict(name=name, mb=log.stat().st_size / 1e6, te=te, tn=tn, wall=wall, cpu=cpu, r=r)
+
+
+def main(repeats: int | None = None, names: list[str] | None = None) -> None:
+    import epid as package
+
+    compileall.compile_dir(Path(package.__file__).parent, quiet=1)  # as pip install does
+    names = names or list(LOGS)
+    for name in names:
+        log_path(name)  # written before any timing
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
-        log = d / "big.csv"
-        make_log(log)
         naive = d / "naive.py"
         naive.write_text(NAIVE)
-        size = log.stat().st_size / 1e6
-        import epid as package
-
-        compileall.compile_dir(Path(package.__file__).parent, quiet=1)  # as pip install does
         load0 = os.getloadavg()
-        timed([*epid, str(log)], d)  # warm the file cache
-        timed([sys.executable, str(naive), str(log)], d)
-        te, tn, ratios, cpu = [], [], [], []
-        for i in range(repeats):
-            pair = [
-                ("epid", [*epid, str(log), "--json"]),
-                ("naive", [sys.executable, str(naive), str(log)]),
-            ]
-            if i % 2:
-                pair.reverse()
-            got = {name: timed(cmd, d) for name, cmd in pair}
-            te.append(got["epid"][0])
-            tn.append(got["naive"][0])
-            ratios.append(te[-1] / tn[-1])
-            cpu.append(got["epid"][2] / got["naive"][2])
-        import json
-
-        r = json.loads(got["epid"][1])
-        popt = [float(x) for x in got["naive"][1].split()]
+        rows = []
+        for name in names:
+            reps = repeats or (5 if LOGS[name][0] >= 10_000_000 else 7)
+            rows.append(bench_log(name, reps, d, naive))
+            x = rows[-1]
+            print(f"{name:20s} {x['mb']:6.0f} MB  {len(x['wall'])} pairs  epid "
+                  f"{statistics.median(x['te']):6.2f} s  naive {statistics.median(x['tn']):6.2f} s"
+                  f"  ratio wall {_q(x['wall'])}  CPU {_q(x['cpu'])}  T_p {x['r']['T_p']:.4f} s"
+                  f" K_p {x['r']['K_p'] * 1e-6:.4f} MPa/V", flush=True)  # fmt: skip
         load1 = os.getloadavg()
-    print(f"1,000,000 rows (10 kHz, 100 s, 5 steps), CSV {size:.1f} MB, {repeats} paired runs; "
-          f"load average {load0[0]:.2f} before, {load1[0]:.2f} after "
-          f"({os.cpu_count()} cores)")  # fmt: skip
-    print(f"epid fit-step LOG (whole process):        median {statistics.median(te):.3f} s "
-          f"(min {min(te):.3f})")  # fmt: skip
-    print(f"python naive.py LOG (pandas + curve_fit): median {statistics.median(tn):.3f} s "
-          f"(min {min(tn):.3f})")  # fmt: skip
-    print(f"ratio epid / naive, paired: median {statistics.median(ratios):.2f} "
-          f"({_spread(ratios)}; target <= 0.5)")  # fmt: skip
-    print(f"ratio of CPU time (user + system), paired: median {statistics.median(cpu):.2f} "
-          f"({_spread(cpu)}; what a busy machine disturbs least)")  # fmt: skip
-    print(
-        f"epid: T_p = {r['T_p']:.5f} s, K_p = {r['K_p'] * 1e-6:.5f} MPa/V, theta = "
-        f"{r['dead_time']:.5f} s, play {r['play_width']:.4f} V; naive: T_p = {popt[2]:.5f} s, "
-        f"K_p = {popt[1] * 1e-6:.5f} MPa/V, theta = {popt[3]:.5f} s (truth 0.15, 0.22, 0.02, 0.2)"
-    )
+    print(f"paired ratios epid / naive: median (quartiles), target wall <= 0.5; load average "
+          f"{load0[0]:.2f} before, {load1[0]:.2f} after ({os.cpu_count()} cores); truth "
+          f"T_p {T} s, K_p {K * 1e-6} MPa/V")  # fmt: skip
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 7)
+    args = sys.argv[1:]
+    reps = int(args.pop(0)) if args and args[0].isdigit() else None
+    main(reps, args or None)
