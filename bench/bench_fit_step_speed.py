@@ -123,11 +123,18 @@ def log_path(name: str) -> Path:
     return path
 
 
+#: The repository this script belongs to: the epid timed is its own (``PYTHONPATH``), not
+#: whichever one is installed (an editable install of another worktree, say).
+ROOT = Path(__file__).resolve().parents[1]
+_PATHS = [str(ROOT), os.environ.get("PYTHONPATH", "")]
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in _PATHS if p)}
+
+
 def timed(cmd: list[str], cwd: Path) -> tuple[float, str, float]:
     """(wall time, stdout, CPU time user + system) of one process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=ENV)
     dt = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -171,9 +178,12 @@ def bench_log(name: str, repeats: int, d: Path, naive: Path) -> dict:
 
 
 def main(repeats: int | None = None, names: list[str] | None = None) -> None:
+    sys.path.insert(0, str(ROOT))
     import epid as package
 
-    compileall.compile_dir(Path(package.__file__).parent, quiet=1)  # as pip install does
+    assert Path(package.__file__).parent == ROOT / "epid", package.__file__
+    compileall.compile_dir(ROOT / "epid", quiet=1)  # as pip install does
+    print(f"epid from {ROOT / 'epid'}", flush=True)
     names = names or list(LOGS)
     for name in names:
         log_path(name)  # written before any timing

@@ -247,3 +247,11 @@ def test_shipped_and_real_logs_read_the_same_as_big_files(path, monkeypatch):
     small, warned, _ = _read(path, True, monkeypatch)
     assert big[0] == "ok" and warned_big == warned
     _agree(big, small, signed_zeros=True)
+
+
+def test_pandas_before_3_1_parses_with_its_round_trip_converter():
+    # its default ('high') converter can be an ulp off; 3.1 has one converter, deprecating
+    # the argument (a warning there would send every big file to loadtxt)
+    assert tb._exact("2.2.2") == tb._exact("3.0.3") == {"float_precision": "round_trip"}
+    assert tb._exact("3.1.2") == tb._exact("4.0.0.dev0+12") == {}
+    assert tb._exact("unknown") == {"float_precision": "round_trip"}

@@ -358,6 +358,7 @@ def _read_csv_plain(path: Path, d: dl.Dialect, ncol: int, comment, skiprows: int
                 comment=comment if comment in ("#", "%") else None,
                 skiprows=skiprows,
                 encoding="utf-8",
+                **_exact(pd.__version__),
             )
     except (
         ValueError,
@@ -377,6 +378,17 @@ def _read_csv_plain(path: Path, d: dl.Dialect, ncol: int, comment, skiprows: int
     if not _own(arr):
         arr = np.asfortranarray(arr.copy(order="F"))
     return arr
+
+
+def _exact(version: str) -> dict[str, str]:
+    """What makes pandas' C parser round every decimal number correctly, as numpy (and
+    Python's float) do: its one converter from pandas 3.1 on; before, the ``round_trip``
+    one (the default ``high`` one can be an ulp off on long numbers)."""
+    try:
+        major, minor = (int(x) for x in version.split(".")[:2])
+    except ValueError:
+        return {"float_precision": "round_trip"}
+    return {} if (major, minor) >= (3, 1) else {"float_precision": "round_trip"}
 
 
 def _numpy_loadtxt(source: Any, d: dl.Dialect, ncol: int, comment, skiprows: int):
