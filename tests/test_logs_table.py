@@ -11,6 +11,8 @@ pandas (an integer zero has no sign).
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -255,3 +257,22 @@ def test_pandas_before_3_1_parses_with_its_round_trip_converter():
     assert tb._exact("2.2.2") == tb._exact("3.0.3") == {"float_precision": "round_trip"}
     assert tb._exact("3.1.2") == tb._exact("4.0.0.dev0+12") == {}
     assert tb._exact("unknown") == {"float_precision": "round_trip"}
+
+
+def test_pandas_is_imported_only_for_a_big_plain_file(tmp_path):
+    rows = "".join(
+        f"{i * 1e-3:.3f},{1.5 + (i > 5000)},{0.5 + 1e-6 * i:.7g}\n" for i in range(10000)
+    )
+    path = tmp_path / "log.csv"
+    path.write_text("t,u,u_p\n" + rows)
+    code = (
+        "import sys; import epid.logs.table as tb; from epid.logs import read_log\n"
+        "tb.BIG_BYTES = int(sys.argv[2]); read_log(sys.argv[1], ['u', 'p'])\n"
+        "print('pandas' in sys.modules)"
+    )
+    size = path.stat().st_size
+    for big, imported in ((size + 1, "False"), (size, "True")):
+        r = subprocess.run(
+            [sys.executable, "-c", code, str(path), str(big)], capture_output=True, text=True
+        )
+        assert r.stdout.strip() == imported, r.stderr
