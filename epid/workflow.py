@@ -219,6 +219,64 @@ def fit_step_file(
     return Run(Path(log), res, data, info)
 
 
+def validate_step_file(
+    run: Run,
+    other: Path,
+    project: Project,
+    *,
+    columns: Columns = None,
+    units: Units = None,
+    sample_time: float | None = None,
+) -> Any:
+    """``epid fit-step LOG --validate OTHER``: the fitted lag on a log it was not fitted to.
+
+    OTHER is read with LOG's columns and units (the same rig's logger) and the project's
+    transducer line; its output must be in LOG's unit. The model is simulated on OTHER's
+    command from rest (:func:`epid.identify.step.residuals.validate`; nothing is taken from
+    OTHER's output) and compared with its output: a
+    :class:`~epid.identify.step.residuals.Validation` (fit %, RMS).
+    """
+    from epid.identify.step.residuals import validate
+
+    data = _read(
+        other, ["u", "p"], project=project, columns=columns, units=units,
+        transducer=project.transducer, sample_time=sample_time, repeats=("u",),
+        free_units=("u", "p"),
+    )  # fmt: skip
+    mine = run.data.units
+    if (data.units["u"], data.units["p"]) != (mine["u"], mine["p"]):
+        raise DataError(
+            f"{other}: its command and output are in {data.units['u']} and {data.units['p']}, "
+            f"{run.log}'s in {mine['u']} and {mine['p']}; give --validate a log of the same "
+            "quantities"
+        )
+    if data.t.size < 2:
+        raise DataError(f"{other}: only {data.t.size} sample(s) to validate on")
+    check = validate(run.result, data.t, data["u"], data["p"])
+    if check.start_drift is not None:
+        from epid.units import to_display
+
+        shown, unit = to_display(check.start_drift, run.info["y_unit"])
+        warnings.warn(
+            f"{other}: the output moves by {shown:.4g} {unit} before the first step: the "
+            "log did not start at rest, and its start-up counts against the validation fit "
+            "(the model starts at rest); validate on a log that starts at rest",
+            EpidWarning,
+            stacklevel=2,
+        )
+    if check.outside_share > 0.05:
+        lo, hi = check.command_range
+        warnings.warn(
+            f"{other}: {100 * check.outside_share:.0f} % of its samples have the command "
+            f"outside {lo:.4g} .. {hi:.4g} {run.info['u_unit']}, the levels {run.log} was "
+            "fitted on: the linear lag extrapolates there (a valve's dead zone and "
+            "saturation are not in it), which lowers the validation fit",
+            EpidWarning,
+            stacklevel=2,
+        )
+    return check
+
+
 #: Pressure units a column without one may really be in, with their factor to Pa.
 _PRESSURE_GUESSES = (("bar", 1e5), ("psi", 6894.757293168), ("kPa", 1e3), ("mbar", 1e2),
                      ("Pa", 1.0))  # fmt: skip

@@ -70,6 +70,12 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
     "F_B": ("F_b", "float", "brake goal [N], brake F_s", ("friction", "F_s")),
     "F_MAX": ("F_max", "float", "full drive [N], A p_hi", ("valve", "u_hi")),
     "F_TOL": ("F_tol", "float", "the preload is settled within this [N]", None),
+    "F_STUCK": (
+        "F_stuck",
+        "float",
+        "stuck-sensor fault: a force asked of this or more drives [N], (F_s + F_max) / 2",
+        ("friction", "F_s"),
+    ),  # fmt: skip
     "INV_M": ("inv_m", "float", "1/m [1/kg]", ("plant", "m_p")),
     "THETA": ("theta", "float", "valve dead time [s]", ("pressure", "theta")),
     "K_F": ("k_f", "float", "viscous friction k_f [N s/m] (the brake guard's)", ("plant", "k_f")),
@@ -118,12 +124,15 @@ INTS: dict[str, tuple[str, str, str]] = {
     "ADC_MAX": ("uint16_t", "adc_max", "full-scale ADC count"),
     "ADC_STROKE": ("uint16_t", "adc_stroke", "ADC count of the stroke plus margin"),
     "DAC_MAX": ("uint16_t", "dac_max", "largest DAC count (5 V)"),
+    "CODE_MAX": ("uint16_t", "code_max", "largest stored set pressure [10 Pa] (uint16)"),
     "ND": ("int", "n_delay", "whole samples of the valves' dead time"),
     "N_REST": ("uint8_t", "n_rest", "samples within a count: at rest (ends a jump's brake)"),
     "N_PRE_MAX": ("uint8_t", "n_pre_max", "longest preload [samples]"),
     "SIM_N": ("int", "sim_n", "steps of the brake prediction"),
     "N_GIVE": ("uint8_t", "n_give", "jumps in a row under a count before one is given up"),
-}
+    "N_STUCK": ("uint16_t", "n_stuck", "stuck-sensor fault: samples of drive without a count "
+                "(2 x the time the identified drive needs to move a count at F_stuck)"),
+}  # fmt: skip
 
 
 def _source(project: Any, loaded: bool, key: tuple[str, str] | None) -> str:
@@ -166,5 +175,6 @@ def template_values(project: Any, loaded: bool, params: Any) -> dict[str, str]:
         "constants": lines,
         "n_buf": str(int(k["n_delay"]) + 1),
         "n_knots": str(len(k["knots"])),
+        "n_stuck": str(int(k["n_stuck"])),
         "law": comment(params.law),
     }

@@ -133,12 +133,50 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
             "largest DAC count: floor(5 V / K_DA), the valves' input range",
             s(("plant", "K_DA")),
         ),
+        Const(
+            "uint16_t",
+            "DAC_STUCK",
+            f"{int(k['dac_stuck'])}u",
+            f"stuck-sensor fault: a valve at this count or more drives, (u_co + u_hi) / 2 = "
+            f"{p.u_stuck:.6g} V",
+            s((fr, "u_co"), ("valve", "u_hi"), ("plant", "K_DA")),
+        ),
+        Const(
+            "uint16_t",
+            "N_STUCK",
+            f"{int(k['n_stuck'])}u",
+            f"stuck-sensor fault: samples of drive without a count = {stuck_why(p)}",
+            s(("pressure", "T_p"), (fr, "F_s"))
+            + "; theta, m, F_c, A, slope too (epid.controller.stuck_samples)",
+        ),
     ]
     return out
 
 
+def stuck_why(p: Any) -> str:
+    """How n_stuck came about: ``29 (2 x 0.141 s to move a count, T = 10 ms)``."""
+    from epid.controller import STUCK_SAFETY
+
+    if not p.t_stuck > 0:
+        return f"{int(p.n_stuck)} (given)"
+    return (
+        f"{int(p.n_stuck)} ({STUCK_SAFETY:g} x {p.t_stuck:.3g} s to move a count, "
+        f"T = {p.T * 1e3:g} ms)"
+    )
+
+
 #: The improved law's integer parameters must fit the C state's uint16_t counters.
 N_MAX = 10000
+
+
+def _switch_src(p: Any) -> str:
+    """The direction switch's deadband / hysteresis: epid.controller's defaults or an
+    override (not a project key)."""
+    import epid.controller as ctl
+
+    default = (p.deadband, p.hysteresis) == (ctl.DEFAULT_DEADBAND, ctl.DEFAULT_HYSTERESIS)
+    how = "the defaults" if default else "an override of the defaults"
+    return f"{how} epid.controller.DEFAULT_DEADBAND / DEFAULT_HYSTERESIS"
 
 
 def _law_src(p: Any, key: str) -> str:
@@ -218,12 +256,15 @@ def template_values(project: Project, loaded: bool, params: Any) -> dict[str, st
         "switch_var": "e" if params.by_error else "u",
         "law": params.law,
         "law_improved": "1" if params.law == "improved" else "0",
+        "n_stuck": str(int(params.n_stuck)),
         "constants": "\n".join(c.render() for c in controller_constants(project, loaded, params)),
     }
 
 
 def readme_rows(project: Project, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
     """The generated README's table: (quantity, value, source)."""
+    from epid.provenance import sources_of
+
     case = "loaded" if loaded else "unloaded"
     ctl, fr = f"controller.{case}", f"friction.{case}"
     rows = [
@@ -233,12 +274,14 @@ def readme_rows(project: Project, loaded: bool, params: Any) -> list[tuple[str, 
         ("N (derivative filter)", f"{params.N:g}", "epid.tuning.DERIVATIVE_FILTER_N"),
         ("T (sample time)", f"{params.T * 1e3:g} ms", project.source("plant", "T")),
         ("u_co (friction offset)", f"{params.u_co:g} V", project.source(fr, "u_co")),
-        ("u_lo .. u_hi", f"{params.u_lo:g} .. {params.u_hi:g} V", project.source("valve", "u_lo")),
+        ("u_lo .. u_hi", f"{params.u_lo:g} .. {params.u_hi:g} V",
+         sources_of(project, ("u_lo", "valve", "u_lo"), ("u_hi", "valve", "u_hi"))),
         ("K_m", f"{params.K_m:g} V/m", project.source("plant", "K_m")),
         ("K_AD", f"{params.K_AD:g} count/V", project.source("plant", "K_AD")),
         ("K_DA", f"{params.K_DA:g} V/count", project.source("plant", "K_DA")),
         ("stroke", f"{params.stroke * 1e3:g} mm", project.source("plant", "stroke")),
-        ("deadband / hysteresis", f"{params.deadband:g} / {params.hysteresis:g} V", "epid default"),
+        ("deadband / hysteresis", f"{params.deadband:g} / {params.hysteresis:g} V",
+         _switch_src(params)),
         ("controller law", params.law, "epid export-c --law (epid.laws.registry)"),
     ]  # fmt: skip
     if params.law == "improved":
