@@ -145,6 +145,7 @@ def test_limits_per_law_and_from_the_project():
     )
 
 
+@pytest.mark.long  # the bench's host count (callgrind over 5000 steps, about 10 s)
 def test_the_check_prints_its_limit_and_fails_beyond_it(tmp_path):
     need("valgrind")
     ex, traj = export_c(P, False, "epid", date="2000-01-01", law="paper")

@@ -182,7 +182,11 @@ def test_the_fuzzer_gives_every_option(cmd):
     assert {p.opts[0] for p in cmd.params} <= seen
 
 
-@pytest.mark.parametrize("cmd", COMMANDS, ids=lambda c: c.name)
+@pytest.mark.parametrize(
+    "cmd",
+    [pytest.param(c, marks=pytest.mark.long) if c.name in CHAIN else c for c in COMMANDS],
+    ids=lambda c: c.name,
+)  # the chain's cases (demo, run: 20-30 s each) in the long profile (conftest.py)
 def test_command_lines_keep_the_contract(cmd, sandbox, folders):
     template, root = folders
     n = itertools.count()
@@ -217,6 +221,7 @@ def test_random_project_files_keep_the_contract(sandbox, folders, content, line)
     check_project_refused(root, content, run, line)
 
 
+@pytest.mark.long  # three chain runs (about 20 s)
 @examples(3, 80, shrink=False)
 @given(
     content=manifest_file(),

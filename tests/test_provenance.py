@@ -72,7 +72,9 @@ def test_the_papers_plant_keeps_the_papers_gains(tmp_path):
     assert "retuned" not in err
 
 
-@pytest.mark.parametrize("command", ["run", "demo"])
+@pytest.mark.parametrize(
+    "command", [pytest.param("run", marks=pytest.mark.long), "demo"]
+)  # the same warnings by both fronts; run's in the long profile
 def test_the_chain_keeping_the_gains_of_another_plant_warns_with_the_changed_values(
     tmp_path, command
 ):
@@ -405,6 +407,7 @@ def _export_at(tmp_path, section, key, value, *extra):
     return r, out
 
 
+@pytest.mark.long  # every key at both ends through export-c (about 30 s)
 def test_every_key_at_both_ends_of_its_range_exports(tmp_path):
     """Issue 23, "ranges that are true": every key of every section at its range's lo
     and hi through ``epid export-c`` (the adaptive law, unloaded): exit 0 or one

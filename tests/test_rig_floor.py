@@ -11,6 +11,7 @@ cannot quietly regress. On the code of this commit the sample gives 92 % unloade
 
 from __future__ import annotations
 
+import pytest
 from toolchains import need
 
 from epid.rigeval import evaluate
@@ -19,6 +20,7 @@ from epid.sim.rigs import CI_SEEDS
 FLOOR = 0.90
 
 
+@pytest.mark.long  # ten rigs through the chain and the C closed loop (about 25 s)
 def test_the_adaptive_law_holds_1_mm_on_the_ci_rigs(tmp_path):
     need("make", "gcc")
     res = evaluate(CI_SEEDS, laws=("adaptive",), loads=(False, True), cache=tmp_path, jobs=2)
