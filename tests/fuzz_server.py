@@ -23,6 +23,7 @@ a runaway (a hang in C, an allocation of terabytes) stays in the child.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import resource
@@ -77,10 +78,17 @@ def _child(req: dict) -> None:
             f = os.open(req[name], os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
             os.dup2(f, fd)
             os.close(f)
+        if req.get("sink") == "/dev/full":  # a stdout that cannot be written (issue 23)
+            full = os.open("/dev/full", os.O_WRONLY)
+            os.dup2(full, 1)
+            os.close(full)
         enc, errors = sys.stdout.encoding, sys.stdout.errors
         sys.stdin = open(0, encoding=enc, closefd=False)  # noqa: SIM115
         sys.stdout = open(1, "w", encoding=enc, errors=errors, closefd=False)  # noqa: SIM115
         sys.stderr = open(2, "w", encoding=enc, errors="backslashreplace", closefd=False)  # noqa: SIM115
+        # the process's own streams, as in a real epid process (epid guards its own stdout
+        # only, not one a test harness put in its place)
+        sys.__stdout__, sys.__stderr__ = sys.stdout, sys.stderr
         os.chdir(req["cwd"])
         os.environ.update(req.get("env", {}))
         sys.argv = ["epid", *req["argv"]]
@@ -118,7 +126,15 @@ def _run(req: dict) -> dict:
     if pid == 0:
         _child(req)
     pidfd = os.pidfd_open(pid)
-    ready, _, _ = select.select([pidfd], [], [], float(req["timeout"]))
+    timeout = float(req["timeout"])
+    if req.get("signal"):  # SIGTERM / SIGHUP after a delay, by pid, as a service manager
+        signum, delay = int(req["signal"][0]), float(req["signal"][1])
+        ready, _, _ = select.select([pidfd], [], [], delay)
+        if not ready:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signum)
+        timeout = max(0.0, timeout - delay)
+    ready, _, _ = select.select([pidfd], [], [], timeout)
     timed_out = not ready
     if timed_out:
         for kill in (os.killpg, os.kill):

@@ -184,8 +184,14 @@ class Sandbox:
         timeout: float = TIME_BOUND,
         cpu: int = CPU_BOUND,
         python: str | None = None,
+        sink: str = "",
+        send: tuple[int, float] | None = None,
+        env: dict[str, str] | None = None,
     ) -> Run:
-        """Run ``epid ARGV`` in ``cwd`` (or, for the tests of the guards, ``python`` code)."""
+        """Run ``epid ARGV`` in ``cwd`` (or, for the tests of the guards, ``python`` code).
+
+        ``sink`` "/dev/full": its stdout cannot be written (what it printed is then lost);
+        ``send`` (signal, delay s): the signal sent by pid after the delay."""
         cwd = Path(cwd)
         out, err = cwd.parent / f"{cwd.name}.stdout", cwd.parent / f"{cwd.name}.stderr"
         req = {
@@ -196,10 +202,14 @@ class Sandbox:
             "timeout": timeout,
             "cpu": cpu,
             "memory": MEMORY_CAP,
-            "env": {"HOME": str(cwd)},
+            "env": {"HOME": str(cwd), **(env or {})},
         }
         if python is not None:
             req["python"] = python
+        if sink:
+            req["sink"] = sink
+        if send is not None:
+            req["signal"] = [int(send[0]), float(send[1])]
         self._proc.stdin.write(json.dumps(req) + "\n")
         self._proc.stdin.flush()
         line = self._proc.stdout.readline()

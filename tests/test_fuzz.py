@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 import os
 import shutil
+import signal
 import subprocess
 import time
 
@@ -25,9 +26,11 @@ from tests.fuzzing import (
     Sandbox,
     Template,
     Uncovered,
+    case_folder,
     check_case,
     check_contract,
     check_project_refused,
+    check_specials,
     command_line,
     commands,
     examples,
@@ -240,3 +243,45 @@ def test_random_manifests_keep_the_contract(sandbox, folders, content, extra, pr
     run = check_case(sandbox, template, root, line, next(_N), files=files)
     if project is not None:
         check_project_refused(root, project, run, line)
+
+
+# ------------------------------------------------------- sinks and signals (issue 23)
+
+SIGNALLED = [c for c in COMMANDS if c.name not in CHAIN]
+
+
+@examples(12, 300, shrink=False)
+@given(
+    line=st.sampled_from(SIGNALLED).flatmap(lambda c: command_line(c, ROOT_OPTIONS)),
+    sink=st.sampled_from(["", "/dev/full"]),
+    send=st.one_of(
+        st.none(),
+        st.tuples(
+            st.sampled_from([signal.SIGTERM, signal.SIGHUP]), st.sampled_from([0.05, 0.3, 1.0, 3.0])
+        ),
+    ),  # fmt: skip
+)
+def test_sinks_and_signals_keep_the_contract(sandbox, folders, line, sink, send):
+    # any command line with its stdout on /dev/full, or SIGTERM / SIGHUP by pid at some
+    # moment: exit 0, 1, 2 or 128 + the signal, no traceback, at most one error line, and
+    # nothing left behind: no epid-check-* folder in its TMPDIR (its tools ended with it)
+    template, root = folders
+    folder = case_folder(template, root, f"case{next(_N)}")
+    tmp = folder / "tmp"
+    tmp.mkdir()
+    try:
+        run = sandbox.run(line.argv, folder, sink=sink, send=send, env={"TMPDIR": str(tmp)})
+        shown = run.shown()
+        allowed = {0, 1, 2} | ({128 + int(send[0])} if send else set())
+        assert not run.timed_out, f"no answer within the bound:\n{shown}"
+        assert run.exit_code in allowed, f"exit code {run.exit_code}:\n{shown}"
+        assert "Traceback (most recent call last)" not in run.stderr, f"a traceback:\n{shown}"
+        errors = [ln for ln in run.stderr.splitlines() if ln.startswith("epid: error:")]
+        assert len(errors) <= 1, f"{len(errors)} error lines:\n{shown}"
+        if sink and run.exit_code == 0:  # a command that printed nothing on stdout
+            assert not line.json_out, f"--json on a full stdout, yet exit 0:\n{shown}"
+        left = sorted(p.name for p in tmp.iterdir())
+        assert not [n for n in left if n.startswith("epid-")], f"left behind {left}:\n{shown}"
+        check_specials(folder, run)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
