@@ -91,7 +91,9 @@ def test_export_on_the_shortest_stroke(tmp_path):
     assert r.exit_code == 0, r.output
 
 
-@pytest.mark.parametrize("stroke", [0.01, 0.03])
+@pytest.mark.parametrize(
+    "stroke", [0.01, pytest.param(0.03, marks=pytest.mark.long)]
+)  # the range's end in the README's command, 30 mm in the long profile
 def test_check_on_a_short_stroke_judges_the_controller_not_its_own_sequences(tmp_path, stroke):
     from epid.codegen.check import fault_scenarios
     from epid.codegen.export import Experiment, export_c

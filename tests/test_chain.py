@@ -204,6 +204,7 @@ def test_run_on_a_folder_with_a_manifest_skips_what_is_missing(tmp_path):
     assert "skipped" in (out / "report.html").read_text()
 
 
+@pytest.mark.long  # a whole chain with its exports and checks (about 20 s)
 def test_run_reports_a_bad_log_as_a_failed_stage(tmp_path):
     logs = tmp_path / "rig"
     logs.mkdir()
