@@ -52,10 +52,14 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
     )
     rec = [c for c in d["controllers"] if c["recommended"]]
     assert [(c["case"], c["passed"]) for c in rec] == [("unloaded", True), ("loaded", True)]
+    arm = shutil.which("arm-none-eabi-gcc") is not None
+    qemu = arm and shutil.which("qemu-system-arm") is not None
     for c in rec:
         assert c["accuracy"].startswith("10/10 moves within 1 mm (worst ")
-        assert c["cpu"].startswith("CPU ") and c["cpu"].endswith(" % of T at 48 MHz")
-        assert c["footprint"].startswith("flash ") and (out / f"c-{c['case']}/checks.json").exists()
+        assert (out / f"c-{c['case']}/checks.json").exists()
+        # the real-time and footprint figures need the Cortex-M4F tools (not run without)
+        assert c["cpu"].endswith(" % of T at 48 MHz") if qemu else c["cpu"] == ""
+        assert c["footprint"].startswith("flash ") if arm else c["footprint"] == ""
     for f in ("epid.toml", "report.html", "c-unloaded/epid_ctrl.c", "c-loaded/Makefile",
               "c-unloaded-paper/epid_ctrl.c", "c-loaded-paper/epid_ctrl.h"):  # fmt: skip
         assert (out / f).exists(), f
