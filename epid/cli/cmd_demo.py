@@ -93,12 +93,14 @@ def _render_verdict(res) -> None:  # noqa: ANN001 (a ChainResult)
     from epid.cli.style import header, status
 
     typer.echo(header(f"verdict: {res.verdict_line()}"))
-    for c in res.controllers():
+    controllers = res.controllers()  # each export's checks judged once
+    for c in controllers:
         word = status("pass" if c.passed else "FAIL")
         if c.recommended:
             typer.echo(f"  {c.load:<9} {c.folder.name + '/':<20} {word:<4}  {c.figures()}")
-    findings = [c for c in res.controllers() if not c.recommended]
-    for c in findings:
+    for c in controllers:
+        if c.recommended:
+            continue
         what = "passes" if c.passed else f"fails ({', '.join(c.failed)})"
         typer.echo(f"  for comparison, {c.law} law, {c.load}: {c.folder.name}/ {what}"
                    + (f": {c.accuracy}" if c.accuracy else ""))  # fmt: skip

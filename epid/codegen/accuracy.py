@@ -108,23 +108,6 @@ class Accuracy:
     def largest_move_settling(self) -> float | None:
         return self.settling_time[int(np.argmax(self.sizes))]
 
-    def reason(self) -> str:
-        """Why it failed, in a few words ("" when it passed)."""
-        why = []
-        bad = [i for i, ok in enumerate(self.within) if not ok]
-        if bad:
-            i = max(bad, key=lambda j: max(self.overshoot[j], abs(self.settled_error[j])))
-            what = ("overshoot" if self.overshoot[i] >= abs(self.settled_error[i])
-                    else "settled error")  # fmt: skip
-            err = max(self.overshoot[i], abs(self.settled_error[i]))
-            why.append(f"{len(bad)} of {len(self.sizes)} moves off by more than "
-                       f"{self.tolerance * 1e3:g} mm (worst: {what} {err * 1e3:.3g} mm on the "
-                       f"{self.sizes[i] * 1e3:.3g} mm move)")  # fmt: skip
-        if self.quiet_share < QUIET_MIN:
-            why.append(f"valves busy at rest in {100 * (1 - self.quiet_share):.0f} % of the "
-                       "holds (hunting)")  # fmt: skip
-        return "; ".join(why)
-
 
 def evaluate(traj: Any, x0: float, tolerance: float) -> Accuracy:
     """The :class:`Accuracy` of a closed-loop run (a Trajectory) that starts at ``x0``."""
@@ -163,12 +146,11 @@ def figure(acc: Accuracy) -> str:
 def check_accuracy(work: Path, project: Any, params: Any, prefix: str, loaded: bool) -> Any:
     """The accuracy check (module docstring) on the controller ``params`` of the export in
     ``work`` (its ``NAME_ctrl.c`` is the one compiled)."""
-    from epid.codegen.check import read_sil_csv
+    from epid.codegen.check import read_sil_csv, sil_trajectory
     from epid.codegen.export import render, sil_spec
     from epid.codegen.toolchain import guard, make, not_run, run
     from epid.codegen.verdict import Check
     from epid.params import Target
-    from epid.sim.closedloop import Trajectory
 
     name = "accuracy"
     if skipped := not_run(name, "make", "cc"):
@@ -190,17 +172,7 @@ def check_accuracy(work: Path, project: Any, params: Any, prefix: str, loaded: b
             (folder / n).write_text((work / n).read_text(encoding="utf-8"), encoding="utf-8")
         make("sil_host", folder)
         c = read_sil_csv(run(["./sil_host"], folder))
-        pl = project.plant
-        n = len(ref)
-        if len(c["t"]) != n:
-            from epid.codegen.toolchain import ToolError
-
-            raise ToolError(f"the accuracy run printed {len(c['t'])} samples, expected {n}")
-        z = np.zeros(n)
-        traj = Trajectory(
-            t=c["t"], x_ref=ref, x=c["adc"] / (pl.K_m * pl.K_AD), x_true=c["x"],
-            dac_a=c["dac_A"], dac_b=c["dac_B"], u_a=z, u_b=z, u_c=z, up_a=z, up_b=z, faults=z,
-        )  # fmt: skip
+        traj = sil_trajectory(c, ref, project.plant, "the accuracy run")
         acc = evaluate(traj, exp.x0, target.tolerance)
         settle = acc.largest_move_settling()
         v = {

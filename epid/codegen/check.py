@@ -269,6 +269,25 @@ def read_sil_csv(text: str) -> dict[str, np.ndarray]:
     return {h: arr[:, i] for i, h in enumerate(header)}
 
 
+def sil_trajectory(c: dict[str, np.ndarray], x_ref: np.ndarray, plant: Any,
+                   what: str = "SIL") -> Any:  # fmt: skip
+    """The C closed loop's columns (:func:`read_sil_csv`) as a
+    :class:`~epid.sim.closedloop.Trajectory`: x the ADC count in m (``plant``'s K_m K_AD),
+    x_true the C plant's position, ``x_ref`` the float64 reference; the other columns zero.
+    ToolError when the run printed another number of samples than ``x_ref`` has."""
+    from epid.sim.closedloop import Trajectory
+
+    n = len(x_ref)
+    if len(c["t"]) != n:
+        raise ToolError(f"{what} printed {len(c['t'])} samples, expected {n}")
+    count = 1.0 / (plant.K_m * plant.K_AD)
+    z = np.zeros(n)
+    return Trajectory(
+        t=c["t"], x_ref=np.asarray(x_ref, float), x=c["adc"] * count, x_true=c["x"],
+        dac_a=c["dac_A"], dac_b=c["dac_B"], u_a=z, u_b=z, u_c=z, up_a=z, up_b=z, faults=z,
+    )  # fmt: skip
+
+
 def _close(a: float | None, b: float | None, floor: float) -> bool:
     if a is None or b is None:
         return a is None and b is None
@@ -276,7 +295,7 @@ def _close(a: float | None, b: float | None, floor: float) -> bool:
 
 
 def check_sil(work: Path, project: Any, traj: Any) -> Check:
-    from epid.sim.closedloop import Trajectory, step_results
+    from epid.sim.closedloop import step_results
 
     name = "SIL"
     if skipped := not_run(name, "make", "cc"):
@@ -288,14 +307,8 @@ def check_sil(work: Path, project: Any, traj: Any) -> Check:
         pl = project.plant
         count = 1.0 / (pl.K_m * pl.K_AD)
         n = len(traj.t)
-        if len(c["t"]) != n:
-            raise ToolError(f"SIL printed {len(c['t'])} samples, expected {n}")
+        c_tr = sil_trajectory(c, traj.x_ref, pl)
         rms = float(np.sqrt(np.mean((c["x"] - traj.x_true) ** 2)))
-        z = np.zeros(n)
-        c_tr = Trajectory(
-            t=c["t"], x_ref=traj.x_ref, x=c["adc"] * count, x_true=c["x"],
-            dac_a=c["dac_A"], dac_b=c["dac_B"], u_a=z, u_b=z, u_c=z, up_a=z, up_b=z, faults=z,
-        )  # fmt: skip
         s_c, s_p = step_results(c_tr), step_results(traj)
         tail = max(1, int(round(0.5 / pl.T)))
         changes = [int(i) for i in np.nonzero(np.diff(traj.x_ref) != 0)[0] + 1] + [n]

@@ -278,14 +278,22 @@ def _qemu_trace(work: Path, elf: str, log: str) -> None:
         run([*base, "-accel", "tcg,one-insn-per-tb=on"], work)
 
 
-def target_counts(work: Path, prefix: str, n_steps: int) -> Counts:
-    """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
-    from epid.codegen.toolchain import ARM_ARCH, WARN, ToolError, run
+def build_target(work: Path, prefix: str) -> dict[str, tuple[int, int]]:
+    """``cycles.elf``: ``cycles_main.c`` and the controller for qemu's Cortex-M4F as the
+    firmware gets it (arm-none-eabi-gcc -Os); its symbols (name -> address, size)."""
+    from epid.codegen.toolchain import ARM_ARCH, WARN, run
 
     run(["arm-none-eabi-gcc", *WARN, *ARM_ARCH, "-Os", "-ffp-contract=off", "-nostartfiles",
          "--specs=nosys.specs", "-T", "mps2_an386.ld", "-o", "cycles.elf", "startup_mps2.s",
          "cycles_main.c", f"{prefix}_ctrl.c"], work)  # fmt: skip
-    syms = _symbols(work / "cycles.elf", work)
+    return _symbols(work / "cycles.elf", work)
+
+
+def target_counts(work: Path, prefix: str, n_steps: int) -> Counts:
+    """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
+    from epid.codegen.toolchain import ToolError
+
+    syms = build_target(work, prefix)
     entry = syms[f"{prefix}_ctrl_step"][0]
     main_lo, main_n = syms["main"]
     log = work / "cycles_trace.log"

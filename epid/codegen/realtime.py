@@ -225,13 +225,10 @@ def parse_trace(lines: Any, entry: int, main: tuple[int, int], wait_states: int)
 
 def target_costs(work: Path, prefix: str, n_steps: int, wait_states: int) -> StepCosts:
     """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
-    from epid.codegen.cycles import _symbols
-    from epid.codegen.toolchain import ARM_ARCH, WARN, ToolError, run
+    from epid.codegen.cycles import build_target
+    from epid.codegen.toolchain import ToolError, run
 
-    run(["arm-none-eabi-gcc", *WARN, *ARM_ARCH, "-Os", "-ffp-contract=off", "-nostartfiles",
-         "--specs=nosys.specs", "-T", "mps2_an386.ld", "-o", "cycles.elf", "startup_mps2.s",
-         "cycles_main.c", f"{prefix}_ctrl.c"], work)  # fmt: skip
-    syms = _symbols(work / "cycles.elf", work)
+    syms = build_target(work, prefix)
     log = work / "cycles_trace.log"
     run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none",
          "-semihosting-config", "enable=on,target=native", "-kernel", "cycles.elf",

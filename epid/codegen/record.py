@@ -8,21 +8,19 @@ An export folder says at the top of its README whether its files were checked:
   Checks section with one row per check, written from the same results as ``checks.json``
   (the object of ``--json``'s ``check``, plus the epid version, the date and the command).
 
-Both files are written to a temporary name in the folder and renamed, so an interrupted
-write leaves the previous text, never half of one.
+Both files are written by :func:`epid.paths.write_file` (a temporary name in the folder,
+then a rename), so an interrupted write leaves the previous text, never half of one.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 __all__ = [
-    "CHECKS_FILE", "banner", "check_command", "checks_record", "checks_section", "write_atomic",
-    "write_checks",
+    "CHECKS_FILE", "banner", "check_command", "checks_record", "checks_section", "write_checks",
 ]  # fmt: skip
 
 #: The verdict's file in the export folder.
@@ -91,27 +89,16 @@ def checks_record(verdict: Any, command: str, require_all: bool = False) -> dict
     }
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def write_checks(folder: Path, verdict: Any, command: str, readme: str,
                  require_all: bool = False) -> None:  # fmt: skip
     """``checks.json`` and the README (``readme``, its text with the verdict) into
     ``folder``."""
+    from epid.paths import write_file
+
     record = checks_record(verdict, command, require_all)
-    write_atomic(Path(folder) / CHECKS_FILE, json.dumps(record, indent=2, default=_json) + "\n")
-    write_atomic(Path(folder) / "README.md", readme)
+    text = json.dumps(record, indent=2, default=_json) + "\n"
+    write_file(Path(folder) / CHECKS_FILE, text, "the checks' record")
+    write_file(Path(folder) / "README.md", readme, "the export's README")
 
 
 def _json(o: Any) -> Any:
