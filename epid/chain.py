@@ -378,6 +378,17 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
     from epid.plots.closedloop import plot_square
     from epid.sim.experiments import run_experiment
 
+    def compared() -> tuple[Any, str, Path | None]:  # the report's first figure: epid compare
+        from epid.plots.compare import plot_compare
+        from epid.sim.compare import compare, controllers
+
+        cases = controllers(_laws(), [("epid.toml", res.project)], loads=(False, True))
+        cmp = compare(res.project, cases, "square", plant_name="the identified drive")
+        note = ", ".join(f"{r.controller.label} {1e3 * r.metrics.max_steady_state_error:.2f} mm"
+                         for r in cmp.runs)  # fmt: skip
+        return cmp, f"max |sse|: {note}", plot_compare(cmp, fig / "compare.png")
+
+    _stage(res, f"simulate compare ({' vs '.join(_laws())}, both loads)", None, say, compared)
     for law in _laws():
         for loaded in (False, True):
             case = f"{law} law, {'loaded' if loaded else 'unloaded'}"

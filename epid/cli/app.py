@@ -32,7 +32,8 @@ from epid.cli.style import set_verbosity
 __all__ = ["COMMANDS", "COMMAND_MODULES", "app", "app_for", "make_app"]  # noqa: F822 (see __getattr__)
 
 #: The command modules, in the order of the tool chain (the demo, the project, the
-#: simulator, identification, tuning, export), and the commands or groups each holds.
+#: simulator, identification, tuning, comparing controllers, export), and the commands or
+#: groups each holds.
 COMMANDS: dict[str, tuple[str, ...]] = {
     "cmd_demo": ("demo", "run"),
     "cmd_params": ("params",),
@@ -40,6 +41,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "cmd_identify": ("fit-step", "calibrate", "hysteresis"),
     "cmd_friction": ("breakaway", "friction"),
     "cmd_tune": ("tune",),
+    "cmd_compare": ("compare",),
     "cmd_export": ("export-c",),
 }
 _MODULE_OF = {name: module for module, names in COMMANDS.items() for name in names}

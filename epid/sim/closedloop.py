@@ -91,6 +91,30 @@ def square_reference(t: np.ndarray, center: float, amplitude: float, period: flo
     return np.where(phase, center + amplitude, center - amplitude)
 
 
+def square_wave(
+    project: Project, amplitude: float = 0.1, period: float = 8.0, duration: float = 16.0
+) -> tuple[np.ndarray, float]:
+    """The reference of the paper's Figure 8 and where the piston starts.
+
+    A square wave of ``amplitude`` [m] around mid-stroke and ``period`` [s], one value per
+    sample T for ``duration`` [s]: the run starts at the lower level (``x0`` [m]) and steps
+    up one sample later. ``square`` and :mod:`epid.sim.compare` run it.
+    """
+    pl = project.plant
+    center = 0.5 * pl.stroke
+    if amplitude >= center:
+        raise UsageError(
+            f"square: amplitude {amplitude * 1e3:g} mm leaves the stroke "
+            f"({pl.stroke * 1e3:g} mm around its middle); choose less than {center * 1e3:g} mm"
+        )
+    n = int(round(duration / pl.T))
+    t = np.arange(n) * pl.T
+    # the run starts at the lower level and steps up at t = 0 + one sample
+    ref = square_reference(t - pl.T, center, amplitude, period)
+    ref[:1] = center - amplitude
+    return ref, center - amplitude
+
+
 def run_loop(
     project: Project,
     loaded: bool,
@@ -214,22 +238,11 @@ def square(
     duration: float = 16.0,
     law: str = DEFAULT_LAW,
 ) -> SimLog:
-    pl = project.plant
-    center = 0.5 * pl.stroke
-    if amplitude >= center:
-        raise UsageError(
-            f"square: amplitude {amplitude * 1e3:g} mm leaves the stroke "
-            f"({pl.stroke * 1e3:g} mm around its middle); choose less than {center * 1e3:g} mm"
-        )
-    n = int(round(duration / pl.T))
-    t = np.arange(n) * pl.T
-    # the run starts at the lower level and steps up at t = 0 + one sample
-    ref = square_reference(t - pl.T, center, amplitude, period)
-    ref[0] = center - amplitude
+    ref, x0 = square_wave(project, amplitude, period, duration)
     from epid.laws.registry import make_params
 
     params = make_params(law, project, loaded)
-    tr = run_loop(project, loaded, ref, config, x0=center - amplitude, law=law, params=params)
+    tr = run_loop(project, loaded, ref, config, x0=x0, law=law, params=params)
     steps = step_results(tr)
     summ = summary(steps)
     columns = {"t [s]": tr.t, "r [m]": tr.x_ref}

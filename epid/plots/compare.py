@@ -1,0 +1,98 @@
+"""Figure of ``epid compare --plot``: two or more controllers on the same experiment.
+
+One column per load case of the comparison (unloaded, loaded), two panels against t [s]:
+
+- the reference and each controller's measured position [mm], with the +/-1 mm band
+  (the comparison's tolerance) around each reference once it is held;
+- the error x - x_ref [mm] of each controller on the scale that shows the settled result
+  (:func:`epid.plots.closedloop.error_limit`, the largest of the controllers'), with the
+  +/-1 mm band and +/-1 ADC count; the moves run off the scale.
+
+The controllers' legend sits above the panels, one colour a controller in every column.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from epid.plots import figure, save
+from epid.plots.closedloop import error_limit
+
+__all__ = ["draw_compare", "plot_compare"]
+
+_TITLES = {"square": "the square wave of Figure 8", "moves": "the rig family's moves"}
+
+
+def _holds(t: np.ndarray, r: np.ndarray) -> list[tuple[float, float, float]]:
+    """(start, end, target) of each reference level after the first sample [s, s, m]."""
+    starts = [*(np.nonzero(np.diff(r) != 0)[0] + 1)]
+    ends = [*starts[1:], r.size - 1]
+    T = float(t[1] - t[0]) if t.size > 1 else 0.0
+    return [(float(t[i]), float(t[j]) + (T if j == r.size - 1 else 0.0), float(r[i]))
+            for i, j in zip(starts, ends, strict=True)]  # fmt: skip
+
+
+def _legend_above(ax: Any, ncol: int) -> None:
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol, fontsize=8,
+              frameon=False, borderaxespad=0.2)  # fmt: skip
+
+
+def draw_compare(cmp: Any) -> Any:
+    """The figure (matplotlib Figure) of a :class:`epid.sim.compare.Comparison`."""
+    loads = cmp.loads
+    ncol = len(loads)
+    n = len(cmp.runs)
+    # one colour a controller, the same in every column (its name: the label without load)
+    names = list(dict.fromkeys(r.controller.name or r.controller.label for r in cmp.runs))
+    rows_leg = -(-(len(names) + 2) // (3 if ncol == 1 else 4))  # legend rows above
+    fig, axes = figure(2, ncol, sharex="col", squeeze=False, figsize=(8 if ncol == 1 else 11,
+                       6.4 + 0.2 * rows_leg), height_ratios=[2.0, 1.5])  # fmt: skip
+    tol = 1e3 * cmp.tolerance
+    for k, loaded in enumerate(loads):
+        ax_x, ax_e = axes[0, k], axes[1, k]
+        runs = [r for r in cmp.runs if r.controller.loaded == loaded]
+        tr0 = runs[0].trajectory
+        t, r = tr0.t, tr0.x_ref
+        ax_x.step(t, 1e3 * r, where="post", color="0.35", lw=1.0, label="reference x_ref")
+        for i, (t0, t1, target) in enumerate(_holds(t, r)):
+            band = f"+/-{tol:g} mm" if i == 0 else None
+            ax_x.fill_between([t0, t1], 1e3 * target - tol, 1e3 * target + tol, color="C2",
+                              alpha=0.35, lw=0, label=band)  # fmt: skip
+        lim = max(error_limit(run.trajectory.t, run.trajectory.x, run.trajectory.x_ref)
+                  for run in runs)  # fmt: skip
+        ax_e.axhspan(-tol, tol, color="C2", alpha=0.15, lw=0, label=f"+/-{tol:g} mm")
+        count = 1e3 * cmp.count
+        ax_e.axhline(count, color="0.35", lw=0.8, ls="--", label=f"+/-1 count ({count:.3f} mm)")
+        ax_e.axhline(-count, color="0.35", lw=0.8, ls="--")
+        ax_e.axhline(0.0, color="0.6", lw=0.6)
+        for run in runs:
+            name = run.controller.name or run.controller.label
+            color = f"C{names.index(name) % 10}"
+            tr = run.trajectory
+            ax_x.plot(tr.t, 1e3 * tr.x, color=color, lw=1.0, label=name)
+            e = np.clip(1e3 * (tr.x - tr.x_ref), -1.2e3 * lim, 1.2e3 * lim)
+            ax_e.plot(tr.t, e, color=color, lw=0.9, label=name)
+        ax_e.set_ylim(-1e3 * lim, 1e3 * lim)
+        which = "loaded" if loaded else "unloaded"
+        ax_x.set_ylabel(f"x [mm], {which}" if ncol > 1 else "x [mm]")
+        ax_e.set_ylabel("x - x_ref [mm]")
+        ax_e.set_xlabel("t [s]")
+        if k == 0:
+            _legend_above(ax_x, 3 if ncol == 1 else 4)
+            handles, labels = ax_e.get_legend_handles_labels()
+            keep = [i for i, lb in enumerate(labels) if lb.startswith("+/-")]
+            ax_e.legend([handles[i] for i in keep], [labels[i] for i in keep],
+                        loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, fontsize=8,
+                        frameon=False, borderaxespad=0.2)  # fmt: skip
+    what = _TITLES.get(cmp.experiment, cmp.experiment)
+    noise = f"noise seed {cmp.seed}" if cmp.noise else "no noise"
+    fig.suptitle(f"{n} runs on {what}, one drive ({cmp.plant}), {noise}", fontsize=10)
+    return fig
+
+
+def plot_compare(cmp: Any, path: Path) -> Path:
+    """Write :func:`draw_compare` to ``path`` (the format by its suffix, PNG without one)."""
+    return save(draw_compare(cmp), path)
