@@ -367,11 +367,17 @@ def test_help_teaches_with_an_example():
     )
 
 
-def test_the_chain_compares_the_chain_laws_with_the_core(tmp_path):
+def test_the_chain_compares_the_chain_laws_with_the_core(tmp_path, monkeypatch):
     # the report's comparison figure is epid compare's, on the project the chain tuned;
-    # its figures equal the chain's per-law square runs (the report's numbers)
+    # its figures equal the chain's per-law square runs (the report's numbers). Both take
+    # their reference from closedloop.square_wave: cut to 2 s here, to keep the test fast
+    import epid.plots.closedloop as pcl
+    import epid.sim.closedloop as cl
     from epid.chain import ChainResult, _closed_loop_stages
 
+    wave = cl.square_wave
+    monkeypatch.setattr(cl, "square_wave", lambda p, a, per, d: wave(p, a, per, 2.0))
+    monkeypatch.setattr(pcl, "plot_square", lambda log, path: path)  # not this test's figure
     res = ChainResult(tmp_path, P)
     (tmp_path / "figures").mkdir()
     _closed_loop_stages(res, lambda _m: None, tmp_path / "figures")
