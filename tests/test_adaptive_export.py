@@ -15,11 +15,11 @@ import pytest
 from typer.testing import CliRunner
 
 from epid.cli.app import app
-from epid.codegen import adaptive as cad
-from epid.codegen import adaptive_law as law
 from epid.codegen import check as chk
 from epid.codegen.export import b2b_ops, export_c
-from epid.laws.adaptive import AdaptiveController, AdaptiveParams
+from epid.laws.adaptive import c_values as cad
+from epid.laws.adaptive import checks as law
+from epid.laws.adaptive.law import AdaptiveController, AdaptiveParams
 from epid.laws.registry import LAWS
 from epid.params import Project
 from epid.rigloop import experiment

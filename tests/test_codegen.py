@@ -24,9 +24,9 @@ from epid.codegen.export import (
     validate_prefix,
     write,
 )
-from epid.codegen.improved_law import B2B_PHASES, mode_coverage, settle_ops
-from epid.controller import ControllerParams, ImprovedParams
 from epid.errors import UsageError
+from epid.laws.improved.checks import B2B_PHASES, mode_coverage, settle_ops
+from epid.laws.paper.law import ControllerParams, ImprovedParams
 from epid.laws.registry import LAWS
 from epid.params import Project
 from tests.toolchains import ran
@@ -443,7 +443,7 @@ def test_b2b_input_covers_every_mode_of_the_improved_law(improved_unloaded, impr
             assert cov[phase] > 0, phase
         assert cov["preload_learned"] > 20 and cov["creep_decisions"] > cov["preload_learned"]
         u_learn = []
-        from epid.controller import IPDController
+        from epid.laws.paper.law import IPDController
 
         c = IPDController(params)
         for op in chk_ops(ex):

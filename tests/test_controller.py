@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from epid.controller import (
+from epid.errors import UsageError
+from epid.laws.paper.law import (
     FAULT_ADC_RAIL,
     FAULT_ADC_RANGE,
     FAULT_ADC_STUCK,
@@ -23,7 +24,6 @@ from epid.controller import (
     fault_text,
     stuck_samples,
 )
-from epid.errors import UsageError
 from epid.params import Project
 from epid.tuning import discrete_ipd
 
@@ -482,7 +482,7 @@ def test_a_frozen_adc_is_caught_between_the_adaptive_laws_jumps():
     # n_stuck = 20; counting only consecutive samples it never set the fault (the demo's
     # chain found it), counting the drive since the last count it does within 60 steps
     from epid.codegen.check import stuck_scenarios
-    from epid.laws.adaptive import AdaptiveController, AdaptiveParams
+    from epid.laws.adaptive.law import AdaptiveController, AdaptiveParams
 
     proj = Project().updated("plant", {"A": 4.909e-4}, source="test")
     for loaded in (False, True):

@@ -125,7 +125,7 @@ def test_a_profile_is_parsed_by_source_function():
 def test_the_templates_functions_are_found():
     from epid.codegen.export import template
 
-    spans = cycles.function_spans(template("ctrl_adaptive.c").template)
+    spans = cycles.function_spans(template("laws/adaptive/templates/ctrl_adaptive.c").template)
     names = [n for _, _, n in spans]
     assert {"learn", "decide", "stop_distance", "jump", "force", "encode"} <= set(names)
     assert all(a < b for a, b, _ in spans) and len(names) == len(set(names))
@@ -184,7 +184,7 @@ def test_the_check_is_not_run_without_valgrind(monkeypatch, tmp_path):
 
 
 def test_the_ladder_moves_the_drive_from_a_fresh_init_each_rung():
-    from epid.controller import ControllerParams
+    from epid.laws.paper.law import ControllerParams
 
     params = ControllerParams.from_project(P, False)
     ops = cycles.worst_path_ops(P, False, params)
@@ -198,7 +198,7 @@ def test_the_ladder_moves_the_drive_from_a_fresh_init_each_rung():
 
 
 def test_the_adaptive_laws_phases_name_the_end_of_a_jump():
-    from epid.laws.adaptive import AdaptiveParams
+    from epid.laws.adaptive.law import AdaptiveParams
 
     params = AdaptiveParams.from_project(P, False)
     ops = cycles.worst_path_ops(P, False, params)

@@ -25,7 +25,7 @@ def test_every_entry_resolves():
     assert reg.names() == ("adaptive", "paper", "improved")
     assert reg.DEFAULT_LAW == "adaptive" == reg.names()[0]
     assert set(reg.CHAIN_LAWS) <= set(reg.names()) and reg.CHAIN_LAWS[0] == reg.DEFAULT_LAW
-    templates = resources.files("epid.codegen").joinpath("templates")
+    templates = resources.files("epid")
     for law in reg.LAWS.values():
         params = law.make_params(P, False)
         assert params.law == law.name and reg.law_of(params) is law
@@ -70,7 +70,7 @@ def test_the_registry_imports_no_law_and_no_numpy():
     # its entries name modules; nothing is imported (or registered) until a law is used
     code = (
         "import sys; import epid.laws.registry\n"
-        "print(','.join(m for m in ('numpy', 'epid.controller', 'epid.laws.adaptive', "
+        "print(','.join(m for m in ('numpy', 'epid.laws.paper.law', 'epid.laws.adaptive.law', "
         "'epid.codegen.export') if m in sys.modules))"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -111,7 +111,7 @@ def test_adding_a_law_is_one_entry(monkeypatch, tmp_path):
 
 
 def _twin_params():
-    from epid.controller import IPDParams
+    from epid.laws.paper.law import IPDParams
 
     @dataclasses.dataclass(frozen=True)
     class TwinParams(IPDParams):

@@ -443,7 +443,7 @@ def test_float32_underflow_is_refused_before_export():
     import dataclasses
 
     from epid.codegen.export import check_float32, export_c
-    from epid.controller import ControllerParams
+    from epid.laws.paper.law import ControllerParams
 
     with pytest.raises(DataError, match=r"K_AD = 1e\+300 overflows float32"):
         export_c(Project(), False, K_AD=1e300)

@@ -81,7 +81,7 @@ def test_the_papers_law_fails_it_and_says_by_how_many_mm(tmp_path):
 
 
 def test_the_linear_loop_fails_for_the_papers_unstable_gains_and_passes_for_stable_ones():
-    from epid.controller import IPDParams
+    from epid.laws.paper.law import IPDParams
 
     params = IPDParams.from_project(P, False)
     bad = check_linear(P, params, False)

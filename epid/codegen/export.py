@@ -232,7 +232,11 @@ class Export:
 
 
 def template(name: str) -> CTemplate:
-    text = resources.files("epid.codegen").joinpath("templates", name).read_text("utf-8")
+    """Template ``name`` of epid/codegen/templates, or a path under epid/ (a law's templates,
+    :attr:`epid.laws.registry.Law.templates`)."""
+    root = resources.files("epid")
+    where = root if "/" in name else root.joinpath("codegen", "templates")
+    text = where.joinpath(name).read_text("utf-8")
     return CTemplate(text)
 
 
@@ -495,7 +499,7 @@ def _readme(
 
 def _stuck_text(project: Project, loaded: bool, params: Any) -> str:
     """The generated README's paragraph on the stuck-sensor window N_STUCK."""
-    from epid.controller import STUCK_N_MAX, STUCK_N_MIN, STUCK_SAFETY
+    from epid.laws.paper.law import STUCK_N_MAX, STUCK_N_MIN, STUCK_SAFETY
 
     fr, pr = project.friction(loaded), project.pressure
     count = 1.0 / (params.K_m * params.K_AD)

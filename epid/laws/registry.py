@@ -64,7 +64,7 @@ class Law:
     params : str           its parameter dataclass, ``"module:Class"``, with
                            ``from_project(project, loaded, **overrides)``
     controller : str       its reference controller class, ``"module:Class"(params)``
-    templates : tuple      the C templates (header, source) under epid/codegen/templates
+    templates : tuple      the C templates (header, source), paths under epid/
     values : str           ``"module:function"(project, loaded, params) -> dict``: the
                            template values beyond the common ones (``constants``, ...)
     readme : str           ``"module:function"(project, loaded, params) -> rows`` of the
@@ -154,7 +154,7 @@ class Law:
         return resolve(ref)(*args) if ref else None
 
 
-_IPD = "epid.codegen.ipd"
+_IPD = "epid.laws.paper.c_values"
 LAWS: dict[str, Law] = {
     law.name: law
     for law in (
@@ -163,31 +163,34 @@ LAWS: dict[str, Law] = {
             title="the adaptive law",
             help="model-based force control with learned jumps and a brake guard, both "
             "valves around a bias pressure (epid/laws/adaptive.py)",
-            params="epid.laws.adaptive:AdaptiveParams",
-            controller="epid.laws.adaptive:AdaptiveController",
-            templates=("ctrl_adaptive.h", "ctrl_adaptive.c"),
-            values="epid.codegen.adaptive:template_values",
-            readme="epid.codegen.adaptive_law:readme_rows",
-            state_bytes="epid.codegen.adaptive_law:state_bytes",
+            params="epid.laws.adaptive.law:AdaptiveParams",
+            controller="epid.laws.adaptive.law:AdaptiveController",
+            templates=(
+                "laws/adaptive/templates/ctrl_adaptive.h",
+                "laws/adaptive/templates/ctrl_adaptive.c",
+            ),
+            values="epid.laws.adaptive.c_values:template_values",
+            readme="epid.laws.adaptive.checks:readme_rows",
+            state_bytes="epid.laws.adaptive.checks:state_bytes",
             # goals (bench/bench_instructions.py, issue 18): 4 KiB of text (today 4065 B),
             # 1000 instructions in the worst step on the M4F (today 3230)
             footprint=(4096, 96),
             instructions=1000,
             valves=VALVES_BOTH,
-            sequences="epid.codegen.adaptive_law:sequences",
-            coverage="epid.codegen.adaptive_law:coverage",
-            faults="epid.codegen.adaptive_law:fault_scenarios",
+            sequences="epid.laws.adaptive.checks:sequences",
+            coverage="epid.laws.adaptive.checks:coverage",
+            faults="epid.laws.adaptive.checks:fault_scenarios",
             phases=("HOLD", "PRE", "SUS", "BRK"),
-            phase_of="epid.codegen.adaptive_law:phase_of",
-            step_note="epid.codegen.adaptive_law:step_note",
+            phase_of="epid.laws.adaptive.checks:phase_of",
+            step_note="epid.laws.adaptive.checks:step_note",
         ),
         Law(
             name="paper",
             title="the paper's I-PD",
             help="the paper's I-PD (Figure 4): one valve at a time by the sign of the action",
-            params="epid.controller:IPDParams",
-            controller="epid.controller:IPDController",
-            templates=("ctrl.h", "ctrl.c"),
+            params="epid.laws.paper.law:IPDParams",
+            controller="epid.laws.paper.law:IPDController",
+            templates=("laws/paper/templates/ctrl.h", "laws/paper/templates/ctrl.c"),
             values=f"{_IPD}:template_values",
             readme=f"{_IPD}:readme_rows",
             state_bytes=24,
@@ -206,9 +209,9 @@ LAWS: dict[str, Law] = {
             title="the improved law",
             help="epid 0.1's improved I-PD: in-position window and creep pulses with a "
             "learned preload (epid/controller.py)",
-            params="epid.controller:ImprovedParams",
-            controller="epid.controller:IPDController",
-            templates=("ctrl.h", "ctrl.c"),
+            params="epid.laws.paper.law:ImprovedParams",
+            controller="epid.laws.paper.law:IPDController",
+            templates=("laws/paper/templates/ctrl.h", "laws/paper/templates/ctrl.c"),
             values=f"{_IPD}:template_values",
             readme=f"{_IPD}:readme_rows",
             state_bytes=52,
@@ -219,11 +222,11 @@ LAWS: dict[str, Law] = {
             instructions=310,
             gains=True,
             validate=f"{_IPD}:validate",
-            sequences="epid.codegen.improved_law:sequences",
-            coverage="epid.codegen.improved_law:coverage",
-            faults="epid.codegen.improved_law:fault_scenarios",
+            sequences="epid.laws.improved.checks:sequences",
+            coverage="epid.laws.improved.checks:coverage",
+            faults="epid.laws.improved.checks:fault_scenarios",
             phases=("MOVE", "HOLD", "vent", "preload", "pulse", "brake"),
-            phase_of="epid.codegen.improved_law:phase_of",
+            phase_of="epid.laws.improved.checks:phase_of",
             action="u",
         ),
     )

@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 
-from epid.laws.adaptive import PH_PRE, AdaptiveController, AdaptiveParams
+from epid.laws.adaptive.law import PH_PRE, AdaptiveController, AdaptiveParams
 
 __all__ = ["jump", "jump_prior", "twin_project"]
 

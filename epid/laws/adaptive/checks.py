@@ -159,7 +159,7 @@ def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
     ends), back 2 mm, on 0.5 mm, then a re-init where the piston is and a move of 10 mm
     (the prior again), each held ``hold_s`` s. Python runs the reference on the twin to
     record the ADC counts."""
-    from epid.laws.twin import twin_project
+    from epid.laws.adaptive.prior import twin_project
     from epid.sim.plant import Drive, SimConfig
 
     proj = twin_project(params)
@@ -198,7 +198,7 @@ def sequences(params: Any) -> list[tuple]:
 
 
 def _controller(params: Any) -> Any:
-    from epid.laws.adaptive import AdaptiveController
+    from epid.laws.adaptive.law import AdaptiveController
 
     return AdaptiveController(params)
 

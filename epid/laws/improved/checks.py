@@ -34,7 +34,7 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     reacts to): a preload near u_hi for n_pre samples with an ADC that never changes is
     what the stuck-sensor fault must latch on. Python runs the reference
     controller to know where the decisions fall."""
-    from epid.controller import MODE_CREEP, IPDController
+    from epid.laws.paper.law import MODE_CREEP, IPDController
 
     k = params.float32_constants()
     per_count = params.K_m * params.K_AD
@@ -76,7 +76,7 @@ def relaunch_ops(params: Any) -> list[tuple]:
     at the first decision after it).
     Python runs the reference controller to know where the
     preload and the decisions fall."""
-    from epid.controller import MODE_CREEP, IPDController
+    from epid.laws.paper.law import MODE_CREEP, IPDController
 
     per_count = params.K_m * params.K_AD
     adc_ref = int(round(0.5 * params.stroke * per_count))
@@ -135,7 +135,7 @@ B2B_PHASES = ("MOVE", "HOLD", "preload", "pulse", "brake")
 
 def phase_of(c: Any) -> str:
     """The phase (:data:`PHASES`) the improved law's reference controller ``c`` is in."""
-    from epid.controller import MODE_HOLD, MODE_MOVE
+    from epid.laws.paper.law import MODE_HOLD, MODE_MOVE
 
     if c.mode == MODE_MOVE:
         return "MOVE"
@@ -153,7 +153,7 @@ def phase_of(c: Any) -> str:
 def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
     """Samples of each phase (:data:`PHASES`) of the improved law in a sequence, its creep
     decisions and how many of them changed the learned preload (rule I4)."""
-    from epid.controller import IPDController
+    from epid.laws.paper.law import IPDController
 
     c = IPDController(params)
     counts = dict.fromkeys(PHASES, 0)
@@ -200,7 +200,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     the step after the one in that phase, the same 5 steps later (latched), and a re-init
     after it. Python runs the reference to find the step (piston held, so the creep
     cycles repeat): the target is the measured position (HOLD) or 3 mm-ish beyond it."""
-    from epid.controller import IPDController
+    from epid.laws.paper.law import IPDController
 
     per_count = params.K_m * params.K_AD
     adc0 = int(round(0.5 * params.stroke * per_count))

@@ -155,7 +155,7 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
 
 def stuck_why(p: Any) -> str:
     """How n_stuck came about: ``29 (2 x 0.141 s to move a count, T = 10 ms)``."""
-    from epid.controller import STUCK_SAFETY
+    from epid.laws.paper.law import STUCK_SAFETY
 
     if not p.t_stuck > 0:
         return f"{int(p.n_stuck)} (given)"
@@ -172,7 +172,7 @@ N_MAX = 10000
 def _switch_src(p: Any) -> str:
     """The direction switch's deadband / hysteresis: epid.controller's defaults or an
     override (not a project key)."""
-    import epid.controller as ctl
+    import epid.laws.paper.law as ctl
 
     default = (p.deadband, p.hysteresis) == (ctl.DEFAULT_DEADBAND, ctl.DEFAULT_HYSTERESIS)
     how = "the defaults" if default else "an override of the defaults"
@@ -181,7 +181,7 @@ def _switch_src(p: Any) -> str:
 
 def _law_src(p: Any, key: str) -> str:
     """Where an improved-law parameter came from: the epid default or the export's override."""
-    import epid.controller as ctl
+    import epid.laws.paper.law as ctl
 
     default = getattr(ctl, "IMPROVED_" + key.upper())
     value = getattr(p, key)

@@ -292,7 +292,7 @@ class AdaptiveParams:
     @property
     def stuck(self) -> tuple[int, float]:
         """(n_stuck [samples], t_1 [s]): :func:`epid.controller.stuck_samples` at F_stuck."""
-        from epid.controller import stuck_samples
+        from epid.laws.paper.law import stuck_samples
 
         return stuck_samples(self.T, self.T_p, self.theta, self.m, self.count, self.F_s,
                              self.F_c, self.F_stuck)  # fmt: skip
@@ -340,7 +340,7 @@ class AdaptiveParams:
         values.update(overrides)
         p = cls(**values)
         if prior is None:
-            from epid.laws.twin import jump_prior
+            from epid.laws.adaptive.prior import jump_prior
 
             prior = jump_prior(p)
         return replace(p, prior=tuple(float(j) for j in prior))
