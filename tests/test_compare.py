@@ -201,9 +201,11 @@ def test_the_figure_overlays_every_controller_with_the_band_and_errors(laws2):
     lines = {ln.get_label(): ln for ln in ax_x2.get_lines()}
     run = next(r for r in laws2.runs if r.controller.label == "paper, loaded")
     assert_allclose(lines["paper"].get_ydata(), 1e3 * run.trajectory.x)
-    # one colour a controller in both columns
-    first = {ln.get_label(): ln.get_color() for ln in ax_x.get_lines()}
-    assert first["paper"] == lines["paper"].get_color() != first["adaptive"]
+    # one colour a controller in both columns; the hunting paper's law drawn below
+    first = {ln.get_label(): ln for ln in ax_x.get_lines()}
+    assert first["paper"].get_color() == lines["paper"].get_color()
+    assert first["paper"].get_color() != first["adaptive"].get_color()
+    assert first["paper"].get_zorder() < first["adaptive"].get_zorder()
     # the +/-1 mm band around each target once held: 350 mm then 150 mm
     spans = []
     for band in ax_x.collections:  # the bands are the panel's only filled areas

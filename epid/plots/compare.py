@@ -8,7 +8,9 @@ One column per load case of the comparison (unloaded, loaded), two panels agains
   (:func:`epid.plots.closedloop.error_limit`, the largest of the controllers'), with the
   +/-1 mm band and +/-1 ADC count; the moves run off the scale.
 
-The controllers' legend sits above the panels, one colour a controller in every column.
+The controllers' legend sits above the panels, one colour a controller in every column;
+the one with the larger settled error is drawn below the others (a hunting loop would
+hide them).
 """
 
 from __future__ import annotations
@@ -47,6 +49,13 @@ def draw_compare(cmp: Any) -> Any:
     n = len(cmp.runs)
     # one colour a controller, the same in every column (its name: the label without load)
     names = list(dict.fromkeys(r.controller.name or r.controller.label for r in cmp.runs))
+    # the controller with the larger settled error drawn below: a hunting one would hide
+    # the others
+    worst = {n: 0.0 for n in names}
+    for r in cmp.runs:
+        n_ = r.controller.name or r.controller.label
+        worst[n_] = max(worst[n_], r.metrics.max_steady_state_error)
+    z = {n: 2.0 + i / len(names) for i, n in enumerate(sorted(names, key=lambda n: -worst[n]))}
     rows_leg = -(-(len(names) + 2) // (3 if ncol == 1 else 4))  # legend rows above
     fig, axes = figure(2, ncol, sharex="col", squeeze=False, figsize=(8 if ncol == 1 else 11,
                        6.4 + 0.2 * rows_leg), height_ratios=[2.0, 1.5])  # fmt: skip
@@ -72,9 +81,9 @@ def draw_compare(cmp: Any) -> Any:
             name = run.controller.name or run.controller.label
             color = f"C{names.index(name) % 10}"
             tr = run.trajectory
-            ax_x.plot(tr.t, 1e3 * tr.x, color=color, lw=1.0, label=name)
+            ax_x.plot(tr.t, 1e3 * tr.x, color=color, lw=1.0, label=name, zorder=z[name])
             e = np.clip(1e3 * (tr.x - tr.x_ref), -1.2e3 * lim, 1.2e3 * lim)
-            ax_e.plot(tr.t, e, color=color, lw=0.9, label=name)
+            ax_e.plot(tr.t, e, color=color, lw=0.9, label=name, zorder=z[name])
         ax_e.set_ylim(-1e3 * lim, 1e3 * lim)
         which = "loaded" if loaded else "unloaded"
         ax_x.set_ylabel(f"x [mm], {which}" if ncol > 1 else "x [mm]")
