@@ -148,9 +148,10 @@ def export_c_cmd(
         p = ex.info["params"]
         rows = [("folder", str(out), ""), ("files", len(written) + (verdict is not None), "")]
         if entry.gains:  # the I-PD laws' gains
-            rows += [("K_R", p.K_R, "V/V"), ("T_1", p.T_1, "s"), ("T_D", p.T_D, "s"),
-                     ("u_co", p.u_co, "V")]  # fmt: skip
-        else:  # the adaptive law: what the identification gave it
+            rows += [("K_R", p.K_R, "V/V"), ("T_1", p.T_1, "s"), ("T_D", p.T_D, "s")]
+            if hasattr(p, "u_co"):  # the paper's and the improved law's offset
+                rows.append(("u_co", p.u_co, "V"))
+        if hasattr(p, "F_s"):  # the adaptive and combined laws: what identification gave
             rows += [("F_s", p.F_s, "N"), ("F_c", p.F_c, "N"), ("T_p", p.T_p, "s"),
                      ("theta", p.theta, "s")]  # fmt: skip
         rows += [("T", p.T, "s"), ("law", law, "")]

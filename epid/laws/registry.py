@@ -159,6 +159,33 @@ LAWS: dict[str, Law] = {
     law.name: law
     for law in (
         Law(
+            name="combined",
+            title="the combined law",
+            help="the damping-optimum I-PD ([controller] K_R, T_1, T_D) drives a move longer "
+            "than 20 mm as a force demand, the adaptive law's jumps end it "
+            "(epid/laws/adaptive/combined.py)",
+            params="epid.laws.adaptive.combined:CombinedParams",
+            controller="epid.laws.adaptive.law:AdaptiveController",
+            templates=(
+                "laws/adaptive/templates/ctrl_adaptive.h",
+                "laws/adaptive/templates/ctrl_adaptive.c",
+            ),
+            values="epid.laws.adaptive.c_values:template_values",
+            readme="epid.laws.adaptive.checks:readme_rows",
+            state_bytes="epid.laws.adaptive.checks:state_bytes",
+            # goals: the adaptive law's plus its MOVE (about 0.5 KB of text, 20 B of state)
+            footprint=(4608, 116),
+            instructions=1000,
+            gains=True,
+            valves=VALVES_BOTH,
+            sequences="epid.laws.adaptive.checks:sequences",
+            coverage="epid.laws.adaptive.checks:coverage",
+            faults="epid.laws.adaptive.checks:fault_scenarios",
+            phases=("HOLD", "PRE", "SUS", "BRK", "MOVE", "MBRK"),
+            phase_of="epid.laws.adaptive.checks:phase_of",
+            step_note="epid.laws.adaptive.checks:step_note",
+        ),
+        Law(
             name="adaptive",
             title="the adaptive law",
             help="model-based force control with learned jumps and a brake guard, both "
@@ -233,7 +260,7 @@ LAWS: dict[str, Law] = {
 }
 
 #: The law of ``export-c``, ``simulate square``, ``demo`` and ``run`` without ``--law``.
-DEFAULT_LAW = "adaptive"
+DEFAULT_LAW = "combined"
 #: The laws ``epid demo`` and ``epid run`` show side by side (closed loop, C and checks).
 CHAIN_LAWS = ("adaptive", "paper")
 

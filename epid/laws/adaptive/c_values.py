@@ -135,12 +135,35 @@ INTS: dict[str, tuple[str, str, str]] = {
 }  # fmt: skip
 
 
+#: the combined law's MOVE (epid/laws/adaptive/combined.py): C name -> as C_NAMES
+MOVE_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
+    "K_R": ("K_R", "float", "the I-PD's proportional gain K_R [V/V]", ("controller", "K_R")),
+    "C_I": ("c_i", "float", "integral increment per sample and volt, K_R T / T_1 (T_1 the "
+            "I-PD's integral time [s])",
+            ("controller", "T_1")),
+    "A_D": ("a_d", "float", "derivative filter pole, T_f / (T_f + T), T_f = T_D / N",
+            ("controller", "T_D")),
+    "C_D": ("c_d", "float", "derivative gain, K_R T_D / (T_f + T)", ("controller", "T_D")),
+    "INV_K_AD": ("inv_K_AD", "float", "volts of the position signal per count",
+                 ("plant", "K_AD")),
+    "K_M": ("K_m", "float", "position measuring gain [V/m]", ("plant", "K_m")),
+    "F_U": ("F_u", "float", "force of a volt of the I-PD, A K_p [N/V] (Eq. 11)",
+            ("pressure", "K_p")),
+    "U_SPAN": ("u_span", "float", "anti-windup span of the I-PD, F_MAX / F_U [V]",
+               ("pressure", "K_p")),
+    "U_PRE": ("u_pre", "float", "the I-PD's start, F_PRE / F_U [V]", ("friction", "F_s")),
+    "D_MOVE": ("d_move", "float", "moves longer than this start with the I-PD [m]", None),
+    "MV_SAFETY": ("mv_safety", "float", "safety of the brake guard in MOVE", None),
+    "MV_ALLOW": ("mv_allow", "float", "MOVE brakes this far beyond the target [m]", None),
+}  # fmt: skip
+
+
 def _source(project: Any, loaded: bool, key: tuple[str, str] | None) -> str:
     if key is None:
         return "the law's default (epid/laws/adaptive.py, chosen on the rig family's design seeds)"
     section, name = key
-    if section == "friction":
-        section = "friction.loaded" if loaded else "friction.unloaded"
+    if section in ("friction", "controller"):
+        section += ".loaded" if loaded else ".unloaded"
     return _src(project, section, name)
 
 
@@ -152,7 +175,8 @@ def constants(project: Any, loaded: bool, params: Any) -> list[Const]:
         v = int(k[key]) if key in k else int(getattr(params, key))
         out.append(Const(ctype, name, f"{v}u" if ctype != "int" else str(v), f"{doc}: {v}",
                          "the export (epid/codegen/adaptive.py)"))  # fmt: skip
-    for name, (key, ctype, doc, src) in C_NAMES.items():
+    names = {**C_NAMES, **MOVE_NAMES} if "move" in k else C_NAMES
+    for name, (key, ctype, doc, src) in names.items():
         out.append(Const(ctype, name, c_float(k[key]), f"{doc}: {float(k[key]):.6g}",
                          _source(project, loaded, src)))  # fmt: skip
     return out
@@ -177,4 +201,5 @@ def template_values(project: Any, loaded: bool, params: Any) -> dict[str, str]:
         "n_knots": str(len(k["knots"])),
         "n_stuck": str(int(k["n_stuck"])),
         "law": comment(params.law),
+        "move": "1" if "move" in k else "0",
     }

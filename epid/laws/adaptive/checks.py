@@ -26,19 +26,33 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage, faults_when
+from epid.codegen.check import Coverage, faults_in_phase, faults_when
 
 __all__ = [
     "PHASE_NAMES", "REQUIRED", "coverage", "fault_scenarios", "held_ops", "moving_ops",
     "phase_of", "readme_rows", "runaway_ops", "sequences", "state_bytes", "step_note",
 ]  # fmt: skip
 
-#: The law's phases by their number (``AdaptiveController.phase``).
+#: The law's phases by their number (``AdaptiveController.phase``); the combined law
+#: (:mod:`epid.laws.adaptive.combined`) adds its I-PD's MOVE and its brake MBRK.
 PHASE_NAMES = ("HOLD", "PRE", "SUS", "BRK")
+COMBINED_PHASES = (*PHASE_NAMES, "MOVE", "MBRK")
 #: What the back-to-back input must cover: samples in each phase, a SUS ended by the brake
 #: guard and one ended by its knob, a jump learned and a re-init after learning.
 REQUIRED = ("HOLD", "PRE", "SUS", "BRK", "guard_brakes", "knob_ends", "jumps_learned",
             "reinits_after_learning")  # fmt: skip
+#: The combined law's: the adaptive law's, samples in MOVE and MBRK, a MOVE ended by its
+#: brake guard and one that came to rest (the jumps end it).
+COMBINED_REQUIRED = (*REQUIRED, "MOVE", "MBRK", "move_brakes", "move_rests")
+
+
+def _combined(params: Any) -> bool:
+    return getattr(params, "law", "") == "combined"
+
+
+def phase_names(params: Any) -> tuple[str, ...]:
+    """The phases of ``params``' law by their number."""
+    return COMBINED_PHASES if _combined(params) else PHASE_NAMES
 
 
 def _law_src() -> str:
@@ -94,6 +108,8 @@ def state_bytes(params: Any) -> int:
     compiler's; a test compares the two)."""
     n_buf = int(params.n_delay) + 1
     size = 36 + 4 * n_buf + 10 + len(params.knots) + 10
+    if _combined(params):  # MOVE: I, D, y_prev, r_move and the byte ``moved``
+        size += 4 * 4 + 1
     return 4 * math.ceil(size / 4)
 
 
@@ -146,7 +162,7 @@ def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0
     ops: list[tuple] = [("I", adc0)]
     adc = adc0
     for _ in range(int(round(hold_s / params.T))):
-        if c.phase == 2 and adc + speed <= adc0 + off + 4 * speed:
+        if c.phase in (2, 4) and adc + speed <= adc0 + off + 4 * speed:  # SUS or MOVE
             adc += speed
         ops.append(("S", adc, ref))
         c.step(adc, ref)
@@ -190,11 +206,34 @@ def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
     return ops
 
 
+def move_rest_ops(params: Any, speed: int = 1, n_run: int = 6, hold_s: float = 2.0) -> list[tuple]:
+    """The combined law's MOVE that comes to rest: the target 1.5 d_move from mid-stroke,
+    the piston runs ``speed`` counts a sample for the first ``n_run`` samples of MOVE (too
+    slow and too far for its brake guard), then rests: MOVE ends at rest and the jumps
+    take over, for ``hold_s`` s."""
+    adc0 = int(round(0.5 * params.stroke / _count(params)))
+    off = min(int(math.ceil(1.5 * params.d_move / _count(params))), int(0.8 * adc0))
+    ref = _ref(adc0 + off, params)
+    c = _controller(params)
+    c.init(adc0)
+    ops: list[tuple] = [("I", adc0)]
+    adc, k_run = adc0, 0
+    for _ in range(int(round(hold_s / params.T))):
+        if c.phase == 4 and k_run < n_run:
+            adc += speed
+            k_run += 1
+        ops.append(("S", adc, ref))
+        c.step(adc, ref)
+    return ops
+
+
 def sequences(params: Any) -> list[tuple]:
     """The back-to-back input after the closed-loop run: :func:`held_ops`,
-    :func:`runaway_ops`, then :func:`moving_ops`; :func:`coverage` of it has every item of
-    :data:`REQUIRED`."""
-    return held_ops(params) + runaway_ops(params) + moving_ops(params)
+    :func:`runaway_ops`, then :func:`moving_ops` (and the combined law's
+    :func:`move_rest_ops`); :func:`coverage` of it has every item of :data:`REQUIRED`
+    (:data:`COMBINED_REQUIRED`)."""
+    ops = held_ops(params) + runaway_ops(params) + moving_ops(params)
+    return ops + move_rest_ops(params) if _combined(params) else ops
 
 
 def _controller(params: Any) -> Any:
@@ -210,8 +249,9 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
     knob n + a, a > 0), jumps learned (the table changed when a BRK ended) and re-inits
     after a learned jump."""
     c = _controller(params)
-    counts = dict.fromkeys(PHASE_NAMES, 0)
-    guard = knob = learned = reinits = 0
+    names = phase_names(params)
+    counts = dict.fromkeys(names, 0)
+    guard = knob = learned = reinits = move_brakes = move_rests = 0
     seen_learning = False
     u0, n_sus = 0.0, 0
     for op in ops:
@@ -223,7 +263,10 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
         if before != 2:
             u0, n_sus = float(c.u), 0
         c.step(op[1], float(np.float32(op[2])))
-        counts[PHASE_NAMES[c.phase]] += 1
+        counts[names[c.phase]] += 1
+        if before == 4 and c.phase != 4:  # a MOVE ended: by its brake, or at rest
+            move_brakes += int(c.phase == 5)
+            move_rests += int(c.phase != 5)
         if before == 2:
             n_sus += 1
             if c.phase == 3:
@@ -238,22 +281,30 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
             seen_learning = True
     counts.update(guard_brakes=guard, knob_ends=knob, jumps_learned=learned,
                   reinits_after_learning=reinits)  # fmt: skip
-    units = {name: "sample" for name in PHASE_NAMES}
+    required = REQUIRED
+    units = {name: "sample" for name in names}
     units.update({k: "1" for k in REQUIRED[4:]})
     text = (
         f"; HOLD {counts['HOLD']}, PRE {counts['PRE']}, SUS {counts['SUS']}, BRK "
         f"{counts['BRK']}; SUS ended by the brake guard {guard}x, by the knob {knob}x; "
         f"{learned} jumps learned, {reinits} re-init after learning"
     )
-    return Coverage(counts, REQUIRED, text, {}, units)
+    if _combined(params):
+        required = COMBINED_REQUIRED
+        counts.update(move_brakes=move_brakes, move_rests=move_rests)
+        units.update(move_brakes="1", move_rests="1")
+        text += (f"; MOVE {counts['MOVE']}, MBRK {counts['MBRK']}; MOVE ended by its brake "
+                 f"guard {move_brakes}x, at rest {move_rests}x")  # fmt: skip
+    return Coverage(counts, required, text, {}, units)
 
 
 # ------------------------------------------------------------- what a step did
 
 
 def phase_of(c: Any) -> str:
-    """The phase (:data:`PHASE_NAMES`) the adaptive law's reference controller ``c`` is in."""
-    return PHASE_NAMES[c.phase]
+    """The phase (:data:`COMBINED_PHASES`) the adaptive or combined law's reference
+    controller ``c`` is in."""
+    return COMBINED_PHASES[c.phase]
 
 
 def step_note(before: str, after: str, c: Any) -> str:
@@ -262,7 +313,7 @@ def step_note(before: str, after: str, c: Any) -> str:
     filtered speed toward the target exceeds v_min)."""
     if before == "BRK" and after != "BRK":
         return ": jump ended, learned, next decided"
-    if before == "SUS" and c.dir * float(c.vf) > float(c.k["v_min"]):
+    if before in ("SUS", "MOVE") and c.dir * float(c.vf) > float(c.k["v_min"]):
         return ": brake guard"
     return ""
 
@@ -283,4 +334,24 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
         ref = _ref(adc0 + (0 if name == "HOLD" else min(40, int(0.8 * adc0))), params)
         out += faults_when(_controller(params), adc0, ref, n,
                            lambda c, ph=ph: c.phase == ph, name)  # fmt: skip
+    if _combined(params):
+        out += _move_faults(params, adc0, n)
     return out
+
+
+def _move_faults(params: Any, adc0: int, n: int) -> list[tuple]:
+    """The combined law's MOVE (the reference beyond d_move, the piston held) and MBRK
+    (the reference moved by a count during MOVE: it brakes)."""
+    off = min(int(math.ceil(1.5 * params.d_move / _count(params))), int(0.8 * adc0))
+    ref = _ref(adc0 + off, params)
+    out = faults_when(_controller(params), adc0, ref, n, lambda c: c.phase == 4, "MOVE")
+    c = _controller(params)
+    c.init(adc0)
+    ops: list[tuple] = [("I", adc0)]
+    for k in range(n):
+        r = ref if k < 5 else _ref(adc0 + off + 1, params)
+        ops.append(("S", adc0, r))
+        c.step(adc0, r)
+        if c.phase == 5:
+            return out + faults_in_phase(ops, adc0, r, "MBRK")
+    return [*out, ("MBRK: not reached", ops, len(ops) - 2, -1)]

@@ -131,6 +131,8 @@ MAX_DELAY = 4  # whole samples of valve dead time the C state can hold
 REST_N_MAX = 16  # samples in the rest's sum (16 x 4095 fits a uint16)
 
 PH_HOLD, PH_PRE, PH_SUS, PH_BRK = 0, 1, 2, 3
+#: the combined law's phases (epid.laws.adaptive.combined): the I-PD's move, its brake
+PH_MOVE, PH_MBRK = 4, 5
 
 FAULT_REF, FAULT_ADC_RAIL, FAULT_ADC_RANGE, FAULT_NOT_INIT, FAULT_ADC_STUCK = 1, 2, 4, 8, 16
 
@@ -484,6 +486,14 @@ class AdaptiveController:
         self.nulls = 0
         self.n_st = 0  # stuck sensor: samples of drive since the last count (saturates)
         self.stuck_dir = 0  # the way they drove (a force asked of F_stuck or more)
+        # the combined law's MOVE (epid.laws.adaptive.combined): the I-PD's integral, its
+        # filtered derivative, the last measurement [V], the move's reference [m], and
+        # whether this reference had its MOVE
+        self.I = f32(0.0)
+        self.D = f32(0.0)
+        self.y_prev = f32(0.0)
+        self.r_move = f32(0.0)
+        self.moved = 0
 
     # ------------------------------------------------------------------ faults
     def _adc_faults(self, adc: int) -> int:
@@ -752,6 +762,7 @@ class AdaptiveController:
             self.ref_last = r
             self.n_ref = 0
             self.nulls = 0
+            self.moved = 0
         if self.n_ref < 65535:
             self.n_ref += 1
         xp = f32(self.x_prev) * k["count"]
@@ -780,6 +791,10 @@ class AdaptiveController:
             if abs(r - x) <= lim * k["count"]:
                 return self._vent()
             return self._decide(adc, x, r)
+        if self.phase == PH_MOVE:
+            return self._move(adc, x, r)
+        if self.phase == PH_MBRK and self.still >= self.params.n_rest and self.k_ph >= 3:
+            return self._decide(adc, x, r)  # the MOVE braked: nothing to learn
         if self.phase == PH_BRK and self.still >= self.params.n_rest and self.k_ph >= 3:
             rest = self._rest()
             M = _floor(f32(self.dir) * (rest - self.rest0) + f32(0.5))
@@ -805,6 +820,8 @@ class AdaptiveController:
         rest = self._rest()
         e = r - rest * k["count"]
         ae = abs(e)
+        if "move" in k and self.moved == 0 and ae > k["d_move"]:
+            return self._start_move(adc, x, r, e, rest)
         if ae <= self._e_in() * k["count"]:
             self.phase = PH_HOLD
             return self._vent()
@@ -866,4 +883,63 @@ class AdaptiveController:
             self.k_ph = 0
             a = self.u - f32(n)
             return self._force(s * (a * f32(2.0) * k["F_max"] - k["F_max"]), False)
-        return self._force(-s * k["F_b"], True)  # PH_BRK until at rest
+        return self._force(-s * k["F_b"], True)  # PH_BRK (and PH_MBRK) until at rest
+
+    # ------------------------------------------------------------------ the combined law
+    def _start_move(self, adc: int, x: np.float32, r: np.float32, e: np.float32,
+                    rest: np.float32) -> tuple[int, int]:  # fmt: skip
+        """MOVE from rest: the I-PD's integral at the preload toward the target."""
+        k = self.k
+        self.dir = 1 if e > f32(0.0) else -1
+        self.rest0 = rest
+        self.r_move = r
+        self.moved = 1
+        y = f32(adc) * k["inv_K_AD"]
+        self.I = k["K_R"] * y + f32(self.dir) * k["u_pre"]
+        self.D = f32(0.0)
+        self.y_prev = y
+        self.phase = PH_MOVE
+        self.k_ph = 0
+        return self._move(adc, x, r)
+
+    def _move(self, adc: int, x: np.float32, r: np.float32) -> tuple[int, int]:
+        """One sample of MOVE: the end at rest, the brake guard, else the I-PD's force."""
+        k = self.k
+        if self.k_ph < 255:
+            self.k_ph += 1
+        s = f32(self.dir)
+        if self.still >= self.params.n_rest and s * (f32(adc) - self.rest0) >= f32(2.0):
+            return self._decide(adc, x, r)  # it moved and rests: the jumps end it
+        dist = s * (r - x)
+        brk = dist < -k["mv_allow"] or r != self.r_move
+        v = s * self.vf
+        if not brk and v > k["v_min"]:
+            S = k["mv_safety"] * self._stop_distance(v, s * self._F_pred())
+            brk = S >= dist + k["mv_allow"]
+        if brk:
+            self.phase = PH_MBRK
+            self.k_ph = 0
+            return self._force(-s * k["F_b"], True)
+        y = f32(adc) * k["inv_K_AD"]
+        e = r * k["K_m"] - y
+        D = k["a_d"] * self.D - k["c_d"] * (y - self.y_prev)
+        Ic = self.I + k["c_i"] * e
+        u = (Ic - k["K_R"] * y) + D
+        span = k["u_span"]
+        if u > span and e > f32(0.0):
+            c = Ic - (u - span)
+            Ic = c if c > self.I else self.I
+            u = (Ic - k["K_R"] * y) + D
+        elif u < -span and e < f32(0.0):
+            c = Ic - (u + span)
+            Ic = c if c < self.I else self.I
+            u = (Ic - k["K_R"] * y) + D
+        self.I = Ic
+        self.D = D
+        self.y_prev = y
+        F = u * k["F_u"]
+        if F > k["F_max"]:
+            F = k["F_max"]
+        elif F < -k["F_max"]:
+            F = -k["F_max"]
+        return self._force(F, False)

@@ -419,12 +419,23 @@ static void jump(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16
     force(s, -sd * F_B, 1, dac_a, dac_b); /* BRK until at rest */
 }
 
+#if ${guard}_MOVE
+static void start_move(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, float e,
+                       float rest, uint16_t *dac_a, uint16_t *dac_b);
+#endif
+
 /* At rest: HOLD, or the next jump (direction and knob), which starts now. */
 static void decide(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16_t *dac_a,
                    uint16_t *dac_b)
 {
     float rest = rest_mean(s), e = r - rest * COUNT, ae = absf(e), limit = ae + ALLOW, d, u;
     int late;
+#if ${guard}_MOVE
+    if (s->moved == 0u && ae > D_MOVE) { /* a long move: the I-PD drives it */
+        start_move(s, adc, x, r, e, rest, dac_a, dac_b);
+        return;
+    }
+#endif
     if (ae <= e_in(s) * COUNT) {
         s->phase = ${guard}_PH_HOLD;
         vent(s, dac_a, dac_b);
@@ -452,6 +463,78 @@ static void decide(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint
     s->ok = 0u;
     jump(s, adc, x, r, dac_a, dac_b);
 }
+
+#if ${guard}_MOVE
+/* ---- the combined law's MOVE: the damping-optimum I-PD as a force demand ---- */
+
+/* One sample of MOVE: its end at rest, the brake guard, else the I-PD's force. */
+static void move(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, uint16_t *dac_a,
+                 uint16_t *dac_b)
+{
+    float sd = (float)s->dir, dist, v, y, e, D, Ic, u, c, F;
+    int brk;
+    if (s->k_ph < 255u) {
+        s->k_ph++;
+    }
+    if (s->still >= N_REST && sd * ((float)adc - s->rest0) >= 2.0f) {
+        decide(s, adc, x, r, dac_a, dac_b); /* it moved and rests: the jumps end it */
+        return;
+    }
+    dist = sd * (r - x);
+    brk = dist < -MV_ALLOW || r != s->r_move;
+    v = sd * s->vf;
+    if (!brk && v > V_MIN) {
+        brk = MV_SAFETY * stop_distance(v, sd * f_pred(s)) >= dist + MV_ALLOW;
+    }
+    if (brk) {
+        s->phase = ${guard}_PH_MBRK;
+        s->k_ph = 0u;
+        force(s, -sd * F_B, 1, dac_a, dac_b);
+        return;
+    }
+    y = (float)adc * INV_K_AD;
+    e = r * K_M - y;
+    D = A_D * s->ipd_d - C_D * (y - s->y_prev);
+    Ic = s->ipd_i + C_I * e;
+    u = (Ic - K_R * y) + D;
+    if (u > U_SPAN && e > 0.0f) { /* anti-windup: the integral stops at the span */
+        c = Ic - (u - U_SPAN);
+        Ic = (c > s->ipd_i) ? c : s->ipd_i;
+        u = (Ic - K_R * y) + D;
+    } else if (u < -U_SPAN && e < 0.0f) {
+        c = Ic - (u + U_SPAN);
+        Ic = (c < s->ipd_i) ? c : s->ipd_i;
+        u = (Ic - K_R * y) + D;
+    }
+    s->ipd_i = Ic;
+    s->ipd_d = D;
+    s->y_prev = y;
+    F = u * F_U; /* Eq. 11: the force of u volts */
+    if (F > F_MAX) {
+        F = F_MAX;
+    } else if (F < -F_MAX) {
+        F = -F_MAX;
+    }
+    force(s, F, 0, dac_a, dac_b);
+}
+
+/* MOVE from rest: the I-PD's integral at the preload toward the target. */
+static void start_move(${prefix}_ctrl_state *s, uint16_t adc, float x, float r, float e,
+                       float rest, uint16_t *dac_a, uint16_t *dac_b)
+{
+    float y = (float)adc * INV_K_AD;
+    s->dir = (int8_t)((e > 0.0f) ? 1 : -1);
+    s->rest0 = rest;
+    s->r_move = r;
+    s->moved = 1u;
+    s->ipd_i = K_R * y + (float)s->dir * U_PRE;
+    s->ipd_d = 0.0f;
+    s->y_prev = y;
+    s->phase = ${guard}_PH_MOVE;
+    s->k_ph = 0u;
+    move(s, adc, x, r, dac_a, dac_b);
+}
+#endif
 
 /* ---- the interface ---- */
 
@@ -490,6 +573,13 @@ void ${prefix}_ctrl_init(${prefix}_ctrl_state *s, uint16_t adc_pos)
     s->seen = 0u;
     s->n_stuck = 0u;
     s->stuck_dir = 0;
+#if ${guard}_MOVE
+    s->ipd_i = 0.0f;
+    s->ipd_d = 0.0f;
+    s->y_prev = 0.0f;
+    s->r_move = 0.0f;
+    s->moved = 0u;
+#endif
     s->ready = ${guard}_READY;
 }
 
@@ -506,6 +596,9 @@ static void phases(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m, uint1
         s->ref_last = ref_m;
         s->n_ref = 0u;
         s->nulls = 0u;
+#if ${guard}_MOVE
+        s->moved = 0u;
+#endif
     }
     if (s->n_ref < 65535u) {
         s->n_ref++;
@@ -547,6 +640,16 @@ static void phases(${prefix}_ctrl_state *s, uint16_t adc_pos, float ref_m, uint1
         }
         return;
     }
+#if ${guard}_MOVE
+    if (s->phase == ${guard}_PH_MOVE) {
+        move(s, adc_pos, x, ref_m, dac_a, dac_b);
+        return;
+    }
+    if (s->phase == ${guard}_PH_MBRK && s->still >= N_REST && s->k_ph >= 3u) {
+        decide(s, adc_pos, x, ref_m, dac_a, dac_b); /* the MOVE braked: nothing to learn */
+        return;
+    }
+#endif
     if (s->phase == ${guard}_PH_BRK && s->still >= N_REST && s->k_ph >= 3u) {
         int M = floor_i((float)s->dir * (rest_mean(s) - s->rest0) + 0.5f);
         if (M > 0) {

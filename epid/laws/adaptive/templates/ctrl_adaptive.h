@@ -35,6 +35,11 @@ extern "C" {
 #define ${guard}_PH_PRE  1u /* a jump's preload toward the target              */
 #define ${guard}_PH_SUS  2u /* its pulse of full drive, with the brake guard     */
 #define ${guard}_PH_BRK  3u /* its brake, until at rest                          */
+#define ${guard}_PH_MOVE 4u /* the combined law: the I-PD drives a long move     */
+#define ${guard}_PH_MBRK 5u /* the combined law: the move's brake, until at rest */
+
+/* 1: the combined law (the damping-optimum I-PD's MOVE, then the adaptive law's jumps) */
+#define ${guard}_MOVE ${move}
 
 #define ${guard}_NBUF   ${n_buf}u   /* commands in flight through the valves' dead time */
 #define ${guard}_NKNOTS ${n_knots}u /* knots of the learned jump table                 */
@@ -48,6 +53,12 @@ typedef struct {
     float u;           /* this jump's knob [samples of full drive]                 */
     float rest0;       /* mean ADC of the rest this jump started from [counts]     */
     uint32_t seen;     /* knots of the table that were observed (bit i: knot i)    */
+#if ${guard}_MOVE
+    float ipd_i;       /* MOVE: the I-PD's integral [V]                            */
+    float ipd_d;       /* MOVE: its filtered derivative [V]                        */
+    float y_prev;      /* MOVE: the last position signal [V]                       */
+    float r_move;      /* MOVE: the reference it started for [m]                   */
+#endif
     uint16_t buf[2][${guard}_NBUF]; /* set pressures of the last commands [10 Pa]  */
     uint16_t anchor;   /* ADC the rest detector compares with                      */
     uint16_t x_prev;   /* last ADC                                                 */
@@ -65,6 +76,9 @@ typedef struct {
     int8_t stuck_dir;  /* the way the last set pressures drove (F_stuck), or 0     */
     uint8_t faults;    /* latched fault flags                                      */
     uint8_t ready;     /* ${guard}_READY once init has run                         */
+#if ${guard}_MOVE
+    uint8_t moved;     /* MOVE: this reference had its MOVE                        */
+#endif
 } ${prefix}_ctrl_state;
 
 #define ${guard}_READY 0xA5u
