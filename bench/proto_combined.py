@@ -1,7 +1,15 @@
-"""Scratch: the combined law (damping-optimum I-PD drives the move, the adaptive law's
-jumps finish it) as a Python prototype, registered at run time, on the rig family.
+"""The combined law (epid/laws/adaptive/combined.py) on the rig family, with the gains of a
+dead-time-robust damping optimum (a stand-in for tune19's `epid tune` default design).
 
-Run: python bench/proto_combined.py --seeds 0-19 [--over k=v,...] [--laws adaptive,combined]
+Each identified rig project gets [controller.unloaded|loaded] from :func:`robust_gains`:
+the damping optimum with D2 = 0.37, D3 = D4 = 0.5 s, the largest s (bisection) whose loop
+with the identified dead time, the sample hold and the discrete law has a phase margin of
+45 deg and a gain margin of 6 dB (:func:`fast_margins`, the frequency response; about 4 deg
+more pessimistic than epid.margins' sampled loop on the paper's project). --paper-gains
+keeps the chain's own `epid tune` gains.
+
+Run: python bench/proto_combined.py --seeds 0-19 [--laws adaptive,combined] [--over k=v,...]
+[--backend c|python] [--dump FILE]
 """
 
 from __future__ import annotations
@@ -11,25 +19,10 @@ import math
 import pickle
 import sys
 import time
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from epid.laws import registry
-from epid.laws.adaptive import (
-    PH_BRK,
-    AdaptiveController,
-    AdaptiveParams,
-)
-
-f32 = np.float32
-PH_MOVE = 4
-PH_MBRK = 5
-
-
-GAIN_CACHE = Path("/work/rigcache-combined19/gains.json")
 
 
 def fast_margins(plant, g, T, theta, N=10.0):
@@ -96,193 +89,34 @@ def ipd_gains(project: Any, loaded: bool, D3: float = 0.3, D4: float = 0.35):
     return robust_gains(project, loaded)
 
 
-@dataclass(frozen=True)
-class CombinedParams(AdaptiveParams):
-    K_R: float = 1.0
-    T_1: float = 1.0
-    T_D: float = 0.1
-    N_d: float = 10.0
-    K_p: float = 1e5
-    d_move: float = 20e-3  # m: moves longer than this start with the I-PD
-    d_hand: float = 4e-3  # m: the I-PD hands over at rest within this
-    n_hand: int = 3  # samples at rest
-    ff_c: float = 0.0  # fraction of F_c added in the I-PD's direction
-    mv_safety: float = 2.0  # the brake guard's safety in MOVE (0: off)
-    mv_allow: float = 0.0  # m
-    D3: float = 0.0  # 0: the robust search (PM 45, GM 6 dB)
-    D4: float = 0.0
-    pre_u: float = 1.0  # the I-PD starts at this fraction of F_pre
-    n_min_mv: int = 0
-    law: str = "combined"
+def with_robust_gains(project: Any) -> Any:
+    """The project with [controller.unloaded|loaded] replaced by the stand-in robust design
+    (what tune19's `epid tune --save` will write), for the bench before it lands."""
+    import dataclasses
 
-    @classmethod
-    def from_project(cls, project, loaded, prior=None, **overrides):
-        D3 = overrides.get("D3", 0.0)
-        D4 = overrides.get("D4", 0.0)
-        K_R, T_1, T_D = ipd_gains(project, loaded, D3, D4)
-        gains = dict(K_R=K_R, T_1=T_1, T_D=T_D, K_p=project.pressure.K_p)
-        gains.update(overrides)
-        return super().from_project(project, loaded, prior=prior, **gains)
-
-    def float32_constants(self):
-        k = super().float32_constants()
-        T = self.T
-        Tf = self.T_D / self.N_d
-        k["K_R"] = f32(self.K_R)
-        k["c_i"] = f32(self.K_R * T / self.T_1)
-        k["a_d"] = f32(Tf / (Tf + T))
-        k["c_d"] = f32(self.K_R * self.T_D / (Tf + T))
-        k["inv_K_AD"] = f32(1.0 / self.K_AD)
-        k["K_m"] = f32(self.K_m)
-        k["F_u"] = f32(self.A * self.K_p)  # N/V: Eq. 11's static force of a volt
-        k["u_span"] = f32(self.F_max / (self.A * self.K_p))
-        k["d_move"] = f32(self.d_move)
-        k["d_hand"] = f32(self.d_hand)
-        k["ff_c"] = f32(self.ff_c * self.F_c)
-        k["mv_safety"] = f32(self.mv_safety)
-        k["mv_allow"] = f32(self.mv_allow)
-        k["u_pre"] = f32(
-            self.pre_u * max(self.F_pre - self.ff_c * self.F_c, 0.0) / (self.A * self.K_p)
-        )
-        return k
+    out = project
+    for loaded, attr in ((False, "controller_unloaded"), (True, "controller_loaded")):
+        K_R, T_1, T_D = robust_gains(project, loaded)
+        c = dataclasses.replace(getattr(project, attr), K_R=K_R, T_1=T_1, T_D=T_D)
+        out = dataclasses.replace(out, **{attr: c})
+    return out
 
 
-class CombinedController(AdaptiveController):
-    def _reset(self, adc):
-        super()._reset(adc)
-        self.I = f32(0.0)
-        self.Dd = f32(0.0)
-        self.y_prev = f32(0.0)
-        self.moved = 0
+def patch_identify() -> None:
+    """Every identified rig project carries the stand-in robust gains (epid.rigeval)."""
+    import dataclasses
 
-    def _decide(self, adc, x, r):
-        k = self.k
-        rest = self._rest()
-        e = r - rest * k["count"]
-        if abs(e) > k["d_move"] and not self.moved:
-            y = f32(adc) * k["inv_K_AD"]
-            self.phase = PH_MOVE
-            self.k_ph = 0
-            self.dir = 1 if e > f32(0.0) else -1
-            self.I = k["K_R"] * y + f32(self.dir) * k["u_pre"]  # starts at the preload
-            self.rest0 = rest
-            self.r_move = r
-            self.Dd = f32(0.0)
-            self.y_prev = y
-            return self._move(adc, x, r)
-        return super()._decide(adc, x, r)
+    import epid.rigeval as rigeval
 
-    def _move(self, adc, x, r):
-        k = self.k
-        if self.k_ph < 255:
-            self.k_ph += 1
-        if self.still >= self.params.n_hand and (
-            abs(r - x) <= k["d_hand"]
-            or abs(f32(adc) - self.rest0) >= f32(2.0)
-            and self.k_ph > self.params.n_min_mv
-        ):
-            self.phase = PH_BRK  # rest: decide now (no learning)
-            self.nulls = 0
-            self.moved = 1
-            return AdaptiveController._decide(self, adc, x, r)
-        s = f32(self.dir)
-        dist = s * (r - x)
-        v = s * self.vf
-        brk = dist < -k["mv_allow"] or r != self.r_move
-        if not brk and k["mv_safety"] > f32(0.0) and v > k["v_min"]:
-            brk = (
-                k["mv_safety"] * self._stop_distance(v, s * self._F_pred()) >= dist + k["mv_allow"]
-            )
-        if brk:
-            self.phase = PH_MBRK
-            self.k_ph = 0
-            return self._force(-s * k["F_b"], True)
-        y = f32(adc) * k["inv_K_AD"]
-        e = r * k["K_m"] - y
-        Dd = k["a_d"] * self.Dd - k["c_d"] * (y - self.y_prev)
-        Ic = self.I + k["c_i"] * e
-        u = (Ic - k["K_R"] * y) + Dd
-        span = k["u_span"]
-        if u > span and e > f32(0.0):
-            Ic = max(self.I, Ic - (u - span))
-            u = (Ic - k["K_R"] * y) + Dd
-        elif u < -span and e < f32(0.0):
-            Ic = min(self.I, Ic - (u + span))
-            u = (Ic - k["K_R"] * y) + Dd
-        self.I, self.Dd, self.y_prev = Ic, Dd, y
-        F = u * k["F_u"]
-        if F > f32(0.0):
-            F = F + k["ff_c"]
-        elif F < f32(0.0):
-            F = F - k["ff_c"]
-        if F > k["F_max"]:
-            F = k["F_max"]
-        elif F < -k["F_max"]:
-            F = -k["F_max"]
-        return self._force(F, False)
+    orig = rigeval.identify_rig
 
-    def _phases(self, adc, r):
-        if self.phase == PH_MBRK:
-            x = self._bookkeeping(adc, r)
-            self.k_ph = min(self.k_ph + 1, 255)
-            if self.still >= self.params.n_rest and self.k_ph >= 3:
-                self.nulls = 0
-                self.moved = 1
-                return self._decide(adc, x, r)
-            return self._force(f32(-self.dir) * self.k["F_b"], True)
-        if self.phase != PH_MOVE:
-            if r != self.ref_last:
-                self.moved = 0
-            return super()._phases(adc, r)
-        x = self._bookkeeping(adc, r)
-        return self._move(adc, x, r)
+    def identify(rig, cache):
+        i = orig(rig, cache)
+        if i.ok:
+            i = dataclasses.replace(i, project=with_robust_gains(i.project))
+        return i
 
-    def _bookkeeping(self, adc, r):
-        k = self.k
-        x = f32(adc) * k["count"]
-        if r != self.ref_last:
-            self.moved = 0
-            self.ref_last = r
-            self.n_ref = 0
-            self.nulls = 0
-        if self.n_ref < 65535:
-            self.n_ref += 1
-        xp = f32(self.x_prev) * k["count"]
-        if adc != self.x_prev:
-            A, L, V0, p0 = k["A"], k["L"], k["V_dead"], k["p_0"]
-            va, vb = self.va
-            va.p = (va.p + p0) * ((V0 + A * xp) / (V0 + A * x)) - p0
-            vb.p = (vb.p + p0) * ((V0 + A * (L - xp)) / (V0 + A * (L - x))) - p0
-        self.vf = k["a_v"] * self.vf + k["b_v"] * ((x - xp) * k["inv_T"])
-        self.x_prev = adc
-        if abs(adc - self.anchor) <= 1:
-            if self.still < 255:
-                self.still += 1
-            if self.rest_n < 16:
-                self.rest_sum += adc
-                self.rest_n += 1
-        else:
-            self.anchor = adc
-            self.still = 0
-            self.rest_sum = adc
-            self.rest_n = 1
-        return x
-
-
-def phase_of(c):
-    return {0: "HOLD", 1: "PRE", 2: "SUS", 3: "BRK", 4: "MOVE", 5: "MBRK"}[c.phase]
-
-
-def register(name="combined"):
-    base = registry.LAWS["adaptive"]
-    registry.LAWS[name] = replace(
-        base,
-        name=name,
-        params="proto_combined:CombinedParams",
-        controller="proto_combined:CombinedController",
-        phase_of="proto_combined:phase_of",
-        gains=True,
-    )
+    rigeval.identify_rig = identify
 
 
 def parse_over(text):
@@ -300,14 +134,17 @@ def parse_over(text):
 
 
 def main():
-    sys.path.insert(0, str(Path(__file__).parent))
-    register()
+    paper = "--paper-gains" in sys.argv
+    if paper:
+        sys.argv.remove("--paper-gains")
+    else:
+        patch_identify()
     from epid.rigeval import evaluate
     from epid.rigloop import LawSpec
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", default="0-19")
-    ap.add_argument("--laws", default="combined")
+    ap.add_argument("--laws", default="adaptive,combined")
     ap.add_argument("--over", action="append", default=[])
     ap.add_argument("--loads", default="unloaded,loaded")
     ap.add_argument("--jobs", type=int, default=2)
@@ -318,8 +155,8 @@ def main():
     seeds = list(range(int(lo), int(hi) + 1))
     specs = []
     for law in a.laws.split(","):
-        if law == "combined" and a.over:
-            for i, o in enumerate(a.over):
+        if a.over:
+            for o in a.over:
                 ov = parse_over(o)
                 specs.append(LawSpec(law, tuple(sorted(ov.items())), label=f"{law}[{o}]"))
         else:
@@ -329,19 +166,14 @@ def main():
     res = evaluate(
         seeds, specs, loads, cache=Path("/work/rigcache-combined19"), jobs=a.jobs, backend=a.backend
     )
-    from epid.rigstats import ROW_HEADER
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_rigs import report
 
-    print(ROW_HEADER)
-    for s in res.summaries():
-        print(s.row())
-    for s in res.summaries():
-        print(
-            f"  worst {s.law} {s.load}: "
-            + "; ".join(
-                f"{w.seed}:{100 * w.within_1mm:.0f}%/{1e3 * w.worst:.1f}mm" for w in s.worst
-            )
-        )
-    print(f"wall {time.perf_counter() - t0:.0f} s")
+    print("\n".join(report(res, seeds, time.perf_counter() - t0)))
+    print(
+        "gains: "
+        + ("the chain's `epid tune`" if paper else "the stand-in robust design (robust_gains)")
+    )
     if a.dump:
         with open(a.dump, "wb") as fh:
             pickle.dump([r for r in res.records], fh)

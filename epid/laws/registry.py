@@ -260,7 +260,7 @@ LAWS: dict[str, Law] = {
 }
 
 #: The law of ``export-c``, ``simulate square``, ``demo`` and ``run`` without ``--law``.
-DEFAULT_LAW = "combined"
+DEFAULT_LAW = "adaptive"
 #: The laws ``epid demo`` and ``epid run`` show side by side (closed loop, C and checks).
 CHAIN_LAWS = ("adaptive", "paper")
 

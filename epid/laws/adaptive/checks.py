@@ -229,11 +229,15 @@ def move_rest_ops(params: Any, speed: int = 1, n_run: int = 6, hold_s: float = 2
 
 def sequences(params: Any) -> list[tuple]:
     """The back-to-back input after the closed-loop run: :func:`held_ops`,
-    :func:`runaway_ops`, then :func:`moving_ops` (and the combined law's
-    :func:`move_rest_ops`); :func:`coverage` of it has every item of :data:`REQUIRED`
-    (:data:`COMBINED_REQUIRED`)."""
-    ops = held_ops(params) + runaway_ops(params) + moving_ops(params)
-    return ops + move_rest_ops(params) if _combined(params) else ops
+    :func:`runaway_ops`, then :func:`moving_ops` (the combined law: a runaway in a jump
+    shorter than d_move, one in MOVE, and :func:`move_rest_ops`); :func:`coverage` of it has
+    every item of :data:`REQUIRED` (:data:`COMBINED_REQUIRED`)."""
+    if not _combined(params):
+        return held_ops(params) + runaway_ops(params) + moving_ops(params)
+    # the combined law: a runaway in a jump (shorter than d_move) and one in MOVE
+    short = max(8, int(0.8 * params.d_move / _count(params)))
+    return (held_ops(params) + runaway_ops(params, off=min(200, short)) + runaway_ops(params)
+            + moving_ops(params) + move_rest_ops(params))  # fmt: skip
 
 
 def _controller(params: Any) -> Any:
