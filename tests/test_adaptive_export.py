@@ -19,7 +19,8 @@ from epid.codegen import check as chk
 from epid.codegen.export import b2b_ops, export_c
 from epid.laws.adaptive import c_values as cad
 from epid.laws.adaptive import checks as law
-from epid.laws.adaptive.law import AdaptiveController, AdaptiveParams
+from epid.laws.adaptive.law import AdaptiveController
+from epid.laws.adaptive.params import AdaptiveParams
 from epid.laws.registry import LAWS
 from epid.params import Project
 from epid.rigloop import experiment
@@ -149,7 +150,7 @@ def test_coverage_says_what_a_sequence_misses():
     # a piston held still never runs away, so the brake guard never ends a SUS: the
     # coverage of the held sequence alone must name it (a coverage that cannot fail is no
     # check); the runaway sequence has it
-    params = AdaptiveParams.from_project(P, False)
+    params = ENTRY.make_params(P, False)
     held = law.coverage(params, law.held_ops(params))
     assert "guard_brakes" in held.missing and held.counts["knob_ends"] > 0
     runaway = law.coverage(params, law.runaway_ops(params))
@@ -161,7 +162,7 @@ def test_coverage_says_what_a_sequence_misses():
 
 
 def test_fault_scenarios_strike_in_every_phase():
-    params = AdaptiveParams.from_project(P, True)
+    params = ENTRY.make_params(P, True)
     scen = law.fault_scenarios(params)
     labels = [s[0] for s in scen]
     assert not [x for x in labels if "not reached" in x]

@@ -3,7 +3,7 @@
 Tier 1 (golden text) checks what the templates receive: names, numbers that round-trip,
 the exact interface of the issue, no double in the controller. Tier 2 compiles and runs
 the C with gcc, clang, arm-none-eabi-gcc, qemu-system-arm and cppcheck (installed by
-.ci/run) and holds it against epid.controller / epid.sim.closedloop (the truth).
+.ci/run) and holds it against epid.laws / epid.sim.closedloop (the truth).
 """
 
 import json
@@ -26,7 +26,8 @@ from epid.codegen.export import (
 )
 from epid.errors import UsageError
 from epid.laws.improved.checks import B2B_PHASES, mode_coverage, settle_ops
-from epid.laws.paper.law import ControllerParams, ImprovedParams
+from epid.laws.improved.law import ImprovedParams
+from epid.laws.paper.law import ControllerParams
 from epid.laws.registry import LAWS
 from epid.params import Project
 from tests.toolchains import ran
@@ -383,7 +384,8 @@ def test_paper_code_path_is_the_same_text_in_both_laws(unloaded, improved_unload
 
 def test_improved_constants_are_the_reference_float32(improved_unloaded, improved_loaded):
     # E_IN .. PRE_GAIN are ControllerParams.float32_constants() bit for bit; the counts
-    # are the integer parameters (defaults IMPROVED_* of epid.controller)
+    # are the integer parameters (defaults IMPROVED_* of epid.laws.improved.law; the C's
+    # comment keeps the name epid.controller, bit-identical C)
     for (ex, _), is_loaded, prefix in (
         (improved_unloaded, False, "epid"),
         (improved_loaded, True, "rig_loaded"),
@@ -443,9 +445,9 @@ def test_b2b_input_covers_every_mode_of_the_improved_law(improved_unloaded, impr
             assert cov[phase] > 0, phase
         assert cov["preload_learned"] > 20 and cov["creep_decisions"] > cov["preload_learned"]
         u_learn = []
-        from epid.laws.paper.law import IPDController
+        from epid.laws.improved.law import ImprovedController
 
-        c = IPDController(params)
+        c = ImprovedController(params)
         for op in chk_ops(ex):
             if op[0] == "I":
                 c.init(op[1])

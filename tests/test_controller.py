@@ -1,4 +1,5 @@
-"""Tests of epid.controller: the reference I-PD, sample by sample, in float32."""
+"""Tests of the I-PD laws (epid.laws.paper, epid.laws.improved, epid.laws.common): the
+reference controllers, sample by sample, in float32."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from epid.errors import UsageError
-from epid.laws.paper.law import (
+from epid.laws.common import (
     FAULT_ADC_RAIL,
     FAULT_ADC_RANGE,
     FAULT_ADC_STUCK,
@@ -17,13 +18,11 @@ from epid.laws.paper.law import (
     FAULT_REF,
     STUCK_N_MAX,
     STUCK_N_MIN,
-    ControllerParams,
-    ImprovedParams,
-    IPDController,
-    IPDParams,
     fault_text,
     stuck_samples,
 )
+from epid.laws.improved.law import ImprovedController, ImprovedParams
+from epid.laws.paper.law import ControllerParams, IPDController, IPDParams
 from epid.params import Project
 from epid.tuning import discrete_ipd
 
@@ -37,8 +36,9 @@ BASE = dict(
 
 
 def make(improved: bool = False, **kw) -> IPDController:
-    cls = ImprovedParams if improved else IPDParams
-    return IPDController(cls(**{**BASE, **kw}))
+    if improved:
+        return ImprovedController(ImprovedParams(**{**BASE, **kw}))
+    return IPDController(IPDParams(**{**BASE, **kw}))
 
 
 def dac(u: float) -> int:
@@ -214,8 +214,9 @@ def test_bad_parameters_refused():
 
 # ---------------------------------------------------------------- the improved law
 # BASE: K_m = 20 V/m, 1/K_AD = 10/2048 V a count (0.244 mm); windows e_in 0.5 mm, e_out 1 mm,
-# e_near 15 mm, e_far 20 mm, e_coast 3 mm (epid.controller defaults); u_pre0 = u_co - pre_drop
-# = 1.5 - 0.15 V; the extra preload (pre_gain / K_m) (|e| - e_pre) = 1.0 V/V (|e| - 0.005 V).
+# e_near 15 mm, e_far 20 mm, e_coast 3 mm (epid.laws.improved.law defaults);
+# u_pre0 = u_co - pre_drop = 1.5 - 0.15 V; the extra preload (pre_gain / K_m) (|e| - e_pre)
+# = 1.0 V/V (|e| - 0.005 V).
 IMP = dict(improved=True, n_still=3, n_vent=2, n_pre=3, n_pulse=2, n_brake=2)
 ONE = 1024 / (20.0 * 204.8)  # m, the position of ADC count 1024
 
@@ -376,7 +377,7 @@ def test_the_paper_parameters_hold_only_the_paper_fields():
 
 
 def test_the_stuck_window_from_the_papers_drive():
-    # hand derivation (epid.controller, "The stuck-sensor fault"): A slope = 1.767e-4 m^2 x
+    # hand derivation (epid.laws.common, "The stuck-sensor fault"): A slope = 1.767e-4 m^2 x
     # 0.22 MPa/V = 38.874 N/V; unloaded F_k = 35 + 38.874 (3.2 - 1.85) / 2 = 61.24 N, t_1 =
     # 0.01 + 0.15 ln(61.24 / 26.24) + sqrt(2 0.91 kg 0.2441 mm / 36.74 N) = 0.1406 s, N =
     # ceil(2 t_1 / 10 ms) = 29; loaded F_k = 44 + 38.874 x 0.475 = 62.47 N, t_1 = 0.01 +
@@ -482,11 +483,12 @@ def test_a_frozen_adc_is_caught_between_the_adaptive_laws_jumps():
     # n_stuck = 20; counting only consecutive samples it never set the fault (the demo's
     # chain found it), counting the drive since the last count it does within 60 steps
     from epid.codegen.check import stuck_scenarios
-    from epid.laws.adaptive.law import AdaptiveController, AdaptiveParams
+    from epid.laws.adaptive.law import AdaptiveController
+    from epid.laws.registry import make_params
 
     proj = Project().updated("plant", {"A": 4.909e-4}, source="test")
     for loaded in (False, True):
-        p = AdaptiveParams.from_project(proj, loaded)
+        p = make_params("adaptive", proj, loaded)
         assert p.n_stuck == 20
         adc = 1024
         ref = float(f32(adc * p.count + 0.2 * p.stroke))

@@ -198,9 +198,9 @@ def test_the_ladder_moves_the_drive_from_a_fresh_init_each_rung():
 
 
 def test_the_adaptive_laws_phases_name_the_end_of_a_jump():
-    from epid.laws.adaptive.law import AdaptiveParams
+    from epid.laws.registry import make_params
 
-    params = AdaptiveParams.from_project(P, False)
+    params = make_params("adaptive", P, False)
     ops = cycles.worst_path_ops(P, False, params)
     labels = cycles.step_phases(params, ops)
     assert len(labels) == sum(op[0] == "S" for op in ops)

@@ -2,7 +2,7 @@
 each row names where each of its values came from, never a fixed text.
 
 Truth: the project's own ``source()`` of every key (epid.params); the rows are from the
-laws' ``readme_rows`` (epid.codegen.adaptive_law, epid.codegen.ipd).
+laws' ``readme_rows`` (epid.laws.adaptive.checks, epid.laws.paper.c_values).
 """
 
 from __future__ import annotations

@@ -70,7 +70,8 @@ def test_the_registry_imports_no_law_and_no_numpy():
     # its entries name modules; nothing is imported (or registered) until a law is used
     code = (
         "import sys; import epid.laws.registry\n"
-        "print(','.join(m for m in ('numpy', 'epid.laws.paper.law', 'epid.laws.adaptive.law', "
+        "print(','.join(m for m in ('numpy', 'epid.laws.paper.law', 'epid.laws.improved.law', "
+        "'epid.laws.adaptive.law', 'epid.laws.adaptive.params', "
         "'epid.codegen.export') if m in sys.modules))"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -132,3 +133,28 @@ def test_the_law_is_not_a_project_value():
         parse_project('[controller]\nlaw = "paper"\n', "rig.toml")
     with pytest.raises(DataError, match=r"rig.toml: .*--law"):
         parse_project('[controller.unloaded]\nlaw = "paper"\n', "rig.toml")
+
+
+def test_the_adaptive_laws_parameters_are_built_without_the_simulator():
+    # from_project imports neither the simulator nor the prior (its prior is zeros); the
+    # twin's prior is the entry's next step in make_params, skipped for a given prior
+    code = (
+        "import sys\n"
+        "from epid.params import Project\n"
+        "from epid.laws.adaptive.params import AdaptiveParams\n"
+        "p = AdaptiveParams.from_project(Project(), False)\n"
+        "print(sorted(set(p.prior)), 'epid.sim.plant' in sys.modules, "
+        "'epid.laws.adaptive.prior' in sys.modules)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[0.0] False False"
+    from epid.laws.adaptive.params import AdaptiveParams
+    from epid.laws.adaptive.prior import jump_prior
+
+    bare = AdaptiveParams.from_project(P, False)
+    p = reg.make_params("adaptive", P, False)
+    assert p.prior == tuple(jump_prior(bare)) and p.prior[-1] > 0.05  # m, the largest knob
+    assert dataclasses.replace(p, prior=bare.prior) == bare
+    given = tuple(0.001 * i for i in range(len(bare.knots)))
+    assert reg.make_params("adaptive", P, False, prior=given).prior == given

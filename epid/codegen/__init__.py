@@ -6,6 +6,6 @@
 - :mod:`epid.codegen.check` compiles and runs the generated C against the Python
   reference (back-to-back, SIL, PIL, strictness, faults) and returns a verdict.
 
-The C controller mirrors :class:`epid.controller.IPDController` operation by operation in
+The C controller mirrors :class:`epid.laws.paper.law.IPDController` operation by operation in
 float32; the C plant mirrors :class:`epid.sim.plant.Drive` in double.
 """

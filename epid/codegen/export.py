@@ -1,13 +1,12 @@
 """Write the C folder of ``epid export-c``: Python decides, the templates only receive text.
 
 The law (an entry of :mod:`epid.laws.registry`) names its C templates and the function that
-fills them (the I-PD laws: :mod:`epid.codegen.ipd`; the adaptive law:
-:mod:`epid.codegen.adaptive`); this module adds what every law's files share (the prefix,
+fills them (the I-PD laws: :mod:`epid.laws.paper.c_values`; the adaptive law:
+:mod:`epid.laws.adaptive.c_values`); this module adds what every law's files share (the prefix,
 the sample time, the ADC and DAC ranges), the C plant, the harnesses and the README.
 
-Every number that reaches C is formatted here so that it round-trips exactly:
-``%.9g`` with an ``f`` suffix for float32 (9 significant digits identify every single),
-``%.17g`` for double. Every name is checked here (the prefix must be a C identifier).
+Every number that reaches C is formatted by :mod:`epid.codegen.literals` so that it
+round-trips exactly, and every name is checked there (the prefix must be a C identifier).
 
 Files written (``NAME`` = the prefix)::
 
@@ -24,8 +23,6 @@ from __future__ import annotations
 import datetime as _dt
 import functools
 import math
-import re
-import string
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -34,105 +31,18 @@ from typing import Any
 import numpy as np
 
 from epid import __version__
+from epid.codegen.literals import (
+    Const,
+    CTemplate,
+    _src,
+    c_double,
+    c_float,
+    comment,
+    validate_prefix,
+)
 from epid.errors import DataError, UsageError
-from epid.laws.registry import DEFAULT_LAW, VALVES_BOTH
+from epid.laws.registry import DEFAULT_LAW, VALVES_BOTH, Law
 from epid.params import Project
-
-# fmt: off
-C_KEYWORDS = frozenset("""
-auto break case char const continue default do double else enum extern float for goto if
-inline int long register restrict return short signed sizeof static struct switch typedef
-union unsigned void volatile while _Bool _Complex _Imaginary main
-""".split())
-# fmt: on
-
-_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-
-
-class CTemplate(string.Template):
-    """``string.Template`` that only knows ``${name}``: a bare ``$`` (``$(CC)``, ``$@`` in
-    the Makefile) is left alone, so each template stays a real file of its kind."""
-
-    pattern = r"""
-    \$(?:
-      (?P<escaped>(?!))              |
-      (?P<named>(?!))                |
-      \{(?P<braced>[a-z][a-z0-9_]*)\} |
-      (?P<invalid>(?!))
-    )
-    """
-
-
-# --------------------------------------------------------------------------- numbers
-
-
-def _c_real(text: str) -> str:
-    if not re.search(r"[.eEn]", text):  # "20" -> "20.0": a real literal, not an int
-        text += ".0"
-    return text
-
-
-def c_float(x: float) -> str:
-    """A float32 C literal that round-trips: ``%.9g`` of the float32 rounding, ``f``."""
-    v = np.float32(x)
-    if not np.isfinite(v):
-        raise ValueError(f"{x!r} has no finite C float literal")
-    return _c_real(f"{float(v):.9g}") + "f"
-
-
-def c_double(x: float) -> str:
-    """A double C literal that round-trips: ``%.17g``."""
-    if not math.isfinite(x):
-        raise ValueError(f"{x!r} has no finite C double literal")
-    return _c_real(f"{float(x):.17g}")
-
-
-def comment(text: str) -> str:
-    """Text made safe inside a C comment (ASCII, no comment terminator)."""
-    text = text.encode("ascii", "replace").decode("ascii")
-    return text.replace("*/", "* /").replace("/*", "/ *")
-
-
-def validate_prefix(prefix: str) -> str:
-    """The prefix as given, if it is a usable C identifier; UsageError otherwise."""
-    if not _IDENT.match(prefix or ""):
-        raise UsageError(
-            f"--prefix '{prefix}' is not a C identifier: use letters, digits and '_', "
-            "not starting with a digit (e.g. --prefix epid)"
-        )
-    if prefix in C_KEYWORDS:
-        raise UsageError(f"--prefix '{prefix}' is a C keyword; choose another name")
-    if prefix.startswith("__") or re.match(r"_[A-Z]", prefix):
-        raise UsageError(f"--prefix '{prefix}' is reserved in C (leading __ or _X); drop it")
-    if len(prefix) > 24:
-        raise UsageError(f"--prefix '{prefix}' is longer than 24 characters")
-    return prefix
-
-
-# ------------------------------------------------------------------------ constants
-
-
-@dataclass(frozen=True)
-class Const:
-    """One ``static const`` of a generated file."""
-
-    ctype: str
-    name: str
-    literal: str
-    doc: str  # meaning, unit and value
-    source: str  # where it came from
-
-    def render(self) -> str:
-        src = "\n *        ".join(comment(x) for x in self.source.split("; "))
-        return (
-            f"/* {comment(self.doc)}\n *   from {src} */\n"
-            f"static const {self.ctype} {self.name} = {self.literal};"
-        )
-
-
-def _src(project: Project, section: str, key: str) -> str:
-    value = getattr(project.section(section), key)
-    return f"[{section}] {key} = {value!r} ({project.source(section, key)})"
 
 
 def plant_constants(project: Project, loaded: bool, config: Any) -> list[Const]:
@@ -271,10 +181,12 @@ def render(
     date: str | None = None,
     readme: str = "",
     plant: Project | None = None,
+    law: Law | None = None,
 ) -> Export:
     """Fill every template; returns the file texts (nothing is written).
 
     ``plant``: the drive the C plant models (default ``project``, the controller's).
+    ``law``: the registry entry of ``params`` (default: looked up by ``params.law``).
     """
     prefix = validate_prefix(prefix)
     case = "loaded" if loaded else "unloaded"
@@ -287,9 +199,7 @@ def render(
         "project": comment(project_name),
         "case": case,
     }
-    from epid.laws.registry import law_of
-
-    law = law_of(params)
+    law = _entry(law, params)
     k = params.float32_constants()
     ctrl = dict(
         common,
@@ -421,16 +331,24 @@ def sensor_ops(project: Project, trajectory: Any) -> list[tuple]:
     return ops
 
 
-def b2b_ops(project: Project, trajectory: Any, params: Any) -> list[tuple]:
+def b2b_ops(project: Project, trajectory: Any, params: Any, law: Law | None = None) -> list[tuple]:
     """The back-to-back input: the closed-loop sequence (:func:`sensor_ops`; none when
     ``trajectory`` is None), then the law's own sequences (its registry entry's
     ``sequences``: for the improved law a settle and a preload-learning sequence, for the
     adaptive law jumps through every phase), so every phase is compared even when the
-    closed loop does not visit it."""
+    closed loop does not visit it. ``law``: the registry entry of ``params`` (default:
+    looked up by ``params.law``)."""
+    ops = [] if trajectory is None else sensor_ops(project, trajectory)
+    return ops + (_entry(law, params).call("sequences", params) or [])
+
+
+def _entry(law: Law | None, params: Any) -> Law:
+    """``law``, or the entry of ``params.law`` when the caller has none."""
+    if law is not None:
+        return law
     from epid.laws.registry import law_of
 
-    ops = [] if trajectory is None else sensor_ops(project, trajectory)
-    return ops + (law_of(params).call("sequences", params) or [])
+    return law_of(params)
 
 
 # --------------------------------------------------------------------------- the export
@@ -452,12 +370,12 @@ def _readme(
     common: dict[str, str],
     verdict: Any = None,
     require_all: bool = False,
+    law: Law | None = None,
 ) -> str:
     """The folder's README; ``verdict`` (of ``--check``) None says it was not checked."""
     from epid.codegen.record import banner, checks_section
-    from epid.laws.registry import law_of
 
-    law = law_of(params)
+    law = _entry(law, params)
     k = params.float32_constants()
     rows = law.call("readme", project, loaded, params)
     numbers = "\n".join(f"| {a} | {b} | {c.replace('|', '/')} |" for a, b, c in rows)
@@ -499,7 +417,7 @@ def _readme(
 
 def _stuck_text(project: Project, loaded: bool, params: Any) -> str:
     """The generated README's paragraph on the stuck-sensor window N_STUCK."""
-    from epid.laws.paper.law import STUCK_N_MAX, STUCK_N_MIN, STUCK_SAFETY
+    from epid.laws.common import STUCK_N_MAX, STUCK_N_MIN, STUCK_SAFETY
 
     fr, pr = project.friction(loaded), project.pressure
     count = 1.0 / (params.K_m * params.K_AD)
@@ -573,15 +491,16 @@ def export_c(
     plant: Project | None = None,
     plant_config: Any = None,
     python_run: bool = True,
-    law: str = DEFAULT_LAW,
+    law: str | Law = DEFAULT_LAW,
     **overrides: Any,
 ) -> tuple[Export, Any]:
     """Render the whole folder for one case; also returns the Python closed-loop run
     (:class:`epid.sim.closedloop.Trajectory`) whose sensor sequence is ``b2b_input.txt``.
 
-    The controller is law ``law`` (a name of :data:`epid.laws.registry.LAWS`, default the
-    adaptive law) from ``project`` (and ``overrides`` of its parameters). The drive that the C plant
-    and the Python run simulate is ``plant`` with the simulator settings ``plant_config``
+    The controller is law ``law`` (a name of :data:`epid.laws.registry.LAWS` or its entry,
+    default the adaptive law; the entry is handed on, never looked up again) from
+    ``project`` (and ``overrides`` of its parameters). The drive that the C plant and the
+    Python run simulate is ``plant`` with the simulator settings ``plant_config``
     (a :class:`~epid.sim.plant.SimConfig`: its valve delay, noise and seed also reach
     ``sil_main.c``); by default the same ``project`` with ``experiment.config()``. Passing a
     rig's truth as ``plant`` runs an identified controller on the true drive
@@ -594,7 +513,7 @@ def export_c(
     from epid.sim.closedloop import run_loop
 
     prefix = validate_prefix(prefix)
-    entry = get(law)
+    entry = law if isinstance(law, Law) else get(law)
     exp = experiment or Experiment()
     params = entry.make_params(project, loaded, **overrides)
     entry.call("validate", params)
@@ -604,10 +523,10 @@ def export_c(
     config = exp.config() if plant_config is None else plant_config
     traj = None
     if python_run:
-        traj = run_loop(drive, loaded, ref, config, x0=float(ref[0]), tuned=project, law=law,
-                        params=params)  # fmt: skip
+        traj = run_loop(drive, loaded, ref, config, x0=float(ref[0]), tuned=project,
+                        law=entry.name, params=params)  # fmt: skip
     sil = replace(sil_spec(exp, ref), noise=config.noise, seed=config.seed)
-    ops = b2b_ops(project, traj, params)
+    ops = b2b_ops(project, traj, params, entry)
     ex = render(
         project,
         loaded,
@@ -620,6 +539,7 @@ def export_c(
         project_name=project_name,
         date=date,
         plant=drive,
+        law=entry,
     )
     common = {
         "prefix": prefix,
@@ -630,7 +550,7 @@ def export_c(
         "project": project_name,
         "case": "loaded" if loaded else "unloaded",
     }
-    ex.files["README.md"] = _readme(project, loaded, prefix, params, common)
-    readme = functools.partial(_readme, project, loaded, prefix, params, common)
+    readme = functools.partial(_readme, project, loaded, prefix, params, common, law=entry)
+    ex.files["README.md"] = readme()
     ex.info.update({"params": params, "experiment": exp, "readme": readme})
     return ex, traj

@@ -11,8 +11,9 @@ chain (``epid demo`` / ``epid run``) and the CLI's ``--law`` choices all read :d
 
 Functions and classes are named as ``"module:attribute"`` and imported only when used, so
 this module imports neither numpy nor a law (``epid --help`` stays fast); nothing registers
-itself on import. Adding a law is one module (its parameters and reference controller,
-with its C templates) plus one entry here: docs/DEVELOPING.md, "Adding a law".
+itself on import. Adding a law is one package ``epid/laws/<name>/`` (its parameters and
+reference controller, its C values and templates, what its checks drive) plus one entry
+here: docs/DEVELOPING.md, "Adding a law".
 
 The default law (:data:`DEFAULT_LAW`) is the adaptive law: on the rig family it holds
 +/-1 mm where the paper's I-PD and epid 0.1's improved law do not (README, "Controller
@@ -62,15 +63,19 @@ class Law:
     title : str            how reports name it ("the paper's I-PD")
     help : str             one line for ``--law`` help
     params : str           its parameter dataclass, ``"module:Class"``, with
-                           ``from_project(project, loaded, **overrides)``
+                           ``from_project(project, loaded, **overrides)`` (no simulator)
+    prior : str            ``"module:function"(params) -> params``: the step after
+                           ``from_project`` that completes them from a simulation of the
+                           identified drive (the adaptive law's jump prior); "" for none
     controller : str       its reference controller class, ``"module:Class"(params)``
     templates : tuple      the C templates (header, source), paths under epid/
     values : str           ``"module:function"(project, loaded, params) -> dict``: the
                            template values beyond the common ones (``constants``, ...)
     readme : str           ``"module:function"(project, loaded, params) -> rows`` of the
                            generated README's table (quantity, value, source)
-    state_bytes : int|str  sizeof the C state on the Cortex-M4F [byte], or
-                           ``"module:function"(params) -> int`` where it depends on them
+    state_bytes : int|str  sizeof the C state on the Cortex-M4F [byte]: ``"module:NAME"``
+                           of the law's int, or ``"module:function"(params) -> int`` where
+                           it depends on them
     footprint : tuple      (text, state) goals [byte] of ``bench/bench_instructions.py``
                            (a benchmark: a user's footprint check is judged on the target's
                            memory, ``[target] flash`` / ``ram``)
@@ -88,7 +93,8 @@ class Law:
                            covers, and what it must ("" for none)
     faults : str           ``"module:function"(params) -> scenarios``: faults in every phase
                            of the law, beyond the common ones ("" for none)
-    phases : tuple         the law's phases, named in the fault check's figure
+    phase_names : str      ``"module:NAME"`` of the law's phases (a tuple of names, named
+                           in the fault check's figure; :attr:`phases` reads it)
     phase_of : str         ``"module:function"(controller) -> str``: the phase the
                            reference controller is in (the instructions check names the
                            worst step's); "" for a law of one phase (its ``phases[0]``)
@@ -110,12 +116,13 @@ class Law:
     footprint: tuple[int, int]
     instructions: int
     gains: bool = False
+    prior: str = ""
     valves: str = VALVES_ONE
     validate: str = ""
     sequences: str = ""
     coverage: str = ""
     faults: str = ""
-    phases: tuple[str, ...] = ()
+    phase_names: str = ""
     phase_of: str = ""
     step_note: str = ""
     action: str = ""
@@ -127,7 +134,10 @@ class Law:
         is the project's data: a DataError naming the file (exit 1), not the UsageError
         the parameters raise for a field given to them (issue 23)."""
         try:
-            return resolve(self.params).from_project(project, loaded, **overrides)
+            params = resolve(self.params).from_project(project, loaded, **overrides)
+            if self.prior and overrides.get("prior") is None:
+                params = resolve(self.prior)(params)
+            return params
         except UsageError as exc:
             if overrides:
                 raise
@@ -140,9 +150,13 @@ class Law:
 
     def state_size(self, params: Any) -> int:
         """sizeof the C state [byte] for ``params``."""
-        if isinstance(self.state_bytes, int):
-            return self.state_bytes
-        return int(resolve(self.state_bytes)(params))
+        size = self.state_bytes if isinstance(self.state_bytes, int) else resolve(self.state_bytes)
+        return int(size if isinstance(size, int) else size(params))
+
+    @property
+    def phases(self) -> tuple[str, ...]:
+        """The law's phases (imported now from :attr:`phase_names`)."""
+        return tuple(resolve(self.phase_names))
 
     def phase_name(self, controller: Any) -> str:
         """The phase ``controller`` (this law's reference) is in."""
@@ -155,6 +169,8 @@ class Law:
 
 
 _IPD = "epid.laws.paper.c_values"
+_PAPER = "epid.laws.paper.law"
+_IMPROVED = "epid.laws.improved.law"
 LAWS: dict[str, Law] = {
     law.name: law
     for law in (
@@ -162,8 +178,9 @@ LAWS: dict[str, Law] = {
             name="adaptive",
             title="the adaptive law",
             help="model-based force control with learned jumps and a brake guard, both "
-            "valves around a bias pressure (epid/laws/adaptive.py)",
-            params="epid.laws.adaptive.law:AdaptiveParams",
+            "valves around a bias pressure (epid/laws/adaptive/)",
+            params="epid.laws.adaptive.params:AdaptiveParams",
+            prior="epid.laws.adaptive.prior:with_prior",
             controller="epid.laws.adaptive.law:AdaptiveController",
             templates=(
                 "laws/adaptive/templates/ctrl_adaptive.h",
@@ -171,7 +188,7 @@ LAWS: dict[str, Law] = {
             ),
             values="epid.laws.adaptive.c_values:template_values",
             readme="epid.laws.adaptive.checks:readme_rows",
-            state_bytes="epid.laws.adaptive.checks:state_bytes",
+            state_bytes="epid.laws.adaptive.c_values:state_bytes",
             # goals (bench/bench_instructions.py, issue 18): 4 KiB of text (today 4065 B),
             # 1000 instructions in the worst step on the M4F (today 3230)
             footprint=(4096, 96),
@@ -180,7 +197,7 @@ LAWS: dict[str, Law] = {
             sequences="epid.laws.adaptive.checks:sequences",
             coverage="epid.laws.adaptive.checks:coverage",
             faults="epid.laws.adaptive.checks:fault_scenarios",
-            phases=("HOLD", "PRE", "SUS", "BRK"),
+            phase_names="epid.laws.adaptive.params:PHASES",
             phase_of="epid.laws.adaptive.checks:phase_of",
             step_note="epid.laws.adaptive.checks:step_note",
         ),
@@ -188,12 +205,12 @@ LAWS: dict[str, Law] = {
             name="paper",
             title="the paper's I-PD",
             help="the paper's I-PD (Figure 4): one valve at a time by the sign of the action",
-            params="epid.laws.paper.law:IPDParams",
-            controller="epid.laws.paper.law:IPDController",
+            params=f"{_PAPER}:IPDParams",
+            controller=f"{_PAPER}:IPDController",
             templates=("laws/paper/templates/ctrl.h", "laws/paper/templates/ctrl.c"),
             values=f"{_IPD}:template_values",
             readme=f"{_IPD}:readme_rows",
-            state_bytes=24,
+            state_bytes=f"{_PAPER}:STATE_BYTES",
             footprint=(1536, 64),
             # the goal on the M4F (bench/bench_instructions.py): the host goal of 150 (its
             # worst 101 and ~40 %) times 1.25, the M4F's count against the host's (125 vs
@@ -201,20 +218,20 @@ LAWS: dict[str, Law] = {
             instructions=190,
             gains=True,
             validate=f"{_IPD}:validate",
-            phases=("I-PD",),
+            phase_names=f"{_PAPER}:PHASES",
             action="u",
         ),
         Law(
             name="improved",
             title="the improved law",
             help="epid 0.1's improved I-PD: in-position window and creep pulses with a "
-            "learned preload (epid/controller.py)",
-            params="epid.laws.paper.law:ImprovedParams",
-            controller="epid.laws.paper.law:IPDController",
+            "learned preload (epid/laws/improved/)",
+            params=f"{_IMPROVED}:ImprovedParams",
+            controller=f"{_IMPROVED}:ImprovedController",
             templates=("laws/paper/templates/ctrl.h", "laws/paper/templates/ctrl.c"),
             values=f"{_IPD}:template_values",
             readme=f"{_IPD}:readme_rows",
-            state_bytes=52,
+            state_bytes=f"{_IMPROVED}:STATE_BYTES",
             # bench goals: 1536 B until issue 23's stuck-sensor fault took it to about 1.6 KB
             footprint=(1792, 64),
             # the M4F goal: the host goal of 250 (its worst 177 and ~40 %) times 1.25 (see
@@ -225,7 +242,7 @@ LAWS: dict[str, Law] = {
             sequences="epid.laws.improved.checks:sequences",
             coverage="epid.laws.improved.checks:coverage",
             faults="epid.laws.improved.checks:fault_scenarios",
-            phases=("MOVE", "HOLD", "vent", "preload", "pulse", "brake"),
+            phase_names=f"{_IMPROVED}:PHASES",
             phase_of="epid.laws.improved.checks:phase_of",
             action="u",
         ),

@@ -67,13 +67,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from epid.laws.common import ADC_MAX, DAC_MAX, U_MAX  # 12-bit converters, 0..5 V valves
 from epid.params import Project
 from epid.sim import noise as _noise
 from epid.valve import Curve
-
-U_MAX = 5.0  # V, the valves' command input range is 0..5 V
-ADC_MAX = 4095
-DAC_MAX = 4095
 
 # noise streams
 _S_POT, _S_CH_A, _S_CH_B, _S_UP_A, _S_UP_B = range(5)

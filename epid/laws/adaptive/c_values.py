@@ -1,17 +1,21 @@
-"""The adaptive law's C: its constants (literals with their sources) and template values.
+"""The adaptive law's C: its constants (literals with their sources), template values and
+the size of its C state.
 
-The constants are :meth:`epid.laws.adaptive.AdaptiveParams.float32_constants` bit for bit,
-each with where it came from: a project key (``[valve] slope`` ...) or the law's default
-(chosen on the rig family's design seeds, ``epid/laws/adaptive.py``).
+The constants are :meth:`epid.laws.adaptive.params.AdaptiveParams.float32_constants` bit
+for bit, each with where it came from: a project key (``[valve] slope`` ...) or the law's
+default (chosen on the rig family's design seeds, ``epid/laws/adaptive/params.py``; the C
+comments name the module it had before issue 20, ``epid/laws/adaptive.py``, so that the
+exported C stays bit-identical).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-from epid.codegen.export import Const, _src, c_float, comment
+from epid.codegen.literals import Const, _src, c_float, comment
 
-__all__ = ["C_NAMES", "constants", "template_values"]
+__all__ = ["C_NAMES", "constants", "state_bytes", "template_values"]
 
 #: C name -> (float32_constants key, C type, meaning and unit, project key or None)
 C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
@@ -178,3 +182,14 @@ def template_values(project: Any, loaded: bool, params: Any) -> dict[str, str]:
         "n_stuck": str(int(k["n_stuck"])),
         "law": comment(params.law),
     }
+
+
+def state_bytes(params: Any) -> int:
+    """sizeof the C state on the Cortex-M4F [byte], from ``ctrl_adaptive.h``'s layout:
+    8 floats and a uint32 (36 B), the delayed set pressures (2 x NBUF uint16), 5 uint16,
+    the table (one byte a knot) and 10 bytes (phase, k_ph, still, rest_n, ok, dir,
+    stuck_dir, faults, ready, nulls), padded to 4 (the footprint check measures the
+    compiler's; a test compares the two)."""
+    n_buf = int(params.n_delay) + 1
+    size = 36 + 4 * n_buf + 10 + len(params.knots) + 10
+    return 4 * math.ceil(size / 4)

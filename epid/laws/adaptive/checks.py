@@ -1,9 +1,8 @@
-"""What the export and the checks need of the adaptive law, beside its C (epid/codegen/adaptive.py).
+"""What the export and the checks need of the adaptive law, beside its C (c_values.py).
 
 Its registry entry (:mod:`epid.laws.registry`) names the functions here:
 
 - :func:`readme_rows`: the generated README's table, each value with its source;
-- :func:`state_bytes`: sizeof its C state (``ctrl_adaptive.h``'s layout);
 - :func:`sequences`: the back-to-back input after the closed-loop run, which drives every
   phase whatever the closed loop did: a piston held short of its target (:func:`held_ops`:
   HOLD, PRE, SUS to the knob's end, BRK, a jump of nothing learned, the HOLD window's
@@ -21,20 +20,20 @@ Only the law's interface is used: ``init``, ``step``, ``.phase``, ``.u`` (the kn
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from epid.codegen.check import Coverage, faults_when
+from epid.laws.adaptive.params import PHASES
 
 __all__ = [
     "PHASE_NAMES", "REQUIRED", "coverage", "fault_scenarios", "held_ops", "moving_ops",
-    "phase_of", "readme_rows", "runaway_ops", "sequences", "state_bytes", "step_note",
+    "phase_of", "readme_rows", "runaway_ops", "sequences", "step_note",
 ]  # fmt: skip
 
 #: The law's phases by their number (``AdaptiveController.phase``).
-PHASE_NAMES = ("HOLD", "PRE", "SUS", "BRK")
+PHASE_NAMES = PHASES
 #: What the back-to-back input must cover: samples in each phase, a SUS ended by the brake
 #: guard and one ended by its knob, a jump learned and a re-init after learning.
 REQUIRED = ("HOLD", "PRE", "SUS", "BRK", "guard_brakes", "knob_ends", "jumps_learned",
@@ -84,17 +83,6 @@ def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str,
         ("controller law", p.law, "epid export-c --law (epid.laws.registry)"),
     ]  # fmt: skip
     return rows
-
-
-def state_bytes(params: Any) -> int:
-    """sizeof the C state on the Cortex-M4F [byte], from ``ctrl_adaptive.h``'s layout:
-    8 floats and a uint32 (36 B), the delayed set pressures (2 x NBUF uint16), 5 uint16,
-    the table (one byte a knot) and 10 bytes (phase, k_ph, still, rest_n, ok, dir,
-    stuck_dir, faults, ready, nulls), padded to 4 (the footprint check measures the
-    compiler's; a test compares the two)."""
-    n_buf = int(params.n_delay) + 1
-    size = 36 + 4 * n_buf + 10 + len(params.knots) + 10
-    return 4 * math.ceil(size / 4)
 
 
 # ------------------------------------------------------------------------ sequences
@@ -154,9 +142,9 @@ def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0
 
 
 def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
-    """Jumps on the identified drive (the twin of :mod:`epid.laws.twin`, sensor noise off):
-    from 30 % of the stroke a long move of 20 % of it (a large knob that the brake guard
-    ends), back 2 mm, on 0.5 mm, then a re-init where the piston is and a move of 10 mm
+    """Jumps on the identified drive (the twin of :mod:`epid.laws.adaptive.prior`, sensor
+    noise off): from 30 % of the stroke a long move of 20 % of it (a large knob that the
+    brake guard ends), back 2 mm, on 0.5 mm, then a re-init where the piston is and a move of 10 mm
     (the prior again), each held ``hold_s`` s. Python runs the reference on the twin to
     record the ADC counts."""
     from epid.laws.adaptive.prior import twin_project

@@ -3,21 +3,27 @@
 The twin is the simulator (:mod:`epid.sim.plant`) with the project's identified values:
 the valve curve, T_p, the dead time, F_s, F_c, the moving mass, and the project's k_f,
 v_s and delta (defaults where not identified). For each knot u of
-:data:`epid.laws.adaptive.KNOTS` the reference controller makes one jump with that knob from
+:data:`epid.laws.adaptive.params.KNOTS` the reference controller makes one jump with that knob from
 rest, sensor noise off; the distance moved is the prior of the table, made
 non-decreasing. On the rig the controller learns the table from there (the twin's k_f and
 v_s are guesses), so the prior sets the first moves' size, not the final precision.
+
+The prior is a step after the parameters (:func:`with_prior`, the registry entry's
+``prior``): :meth:`~epid.laws.adaptive.params.AdaptiveParams.from_project` needs no
+simulator, and the law's modules do not import this one.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import replace
 
 import numpy as np
 
-from epid.laws.adaptive.law import PH_PRE, AdaptiveController, AdaptiveParams
+from epid.laws.adaptive.law import AdaptiveController
+from epid.laws.adaptive.params import PH_PRE, AdaptiveParams
 
-__all__ = ["jump", "jump_prior", "twin_project"]
+__all__ = ["jump", "jump_prior", "twin_project", "with_prior"]
 
 
 def twin_project(p: AdaptiveParams):
@@ -83,3 +89,10 @@ def jump_prior(p: AdaptiveParams) -> list[float]:
     for i in range(1, len(out)):
         out[i] = max(out[i], out[i - 1])
     return out
+
+
+def with_prior(p: AdaptiveParams) -> AdaptiveParams:
+    """``p`` with the twin's jump prior (:func:`jump_prior`): the step after
+    :meth:`~epid.laws.adaptive.params.AdaptiveParams.from_project` (the registry's
+    ``prior``)."""
+    return replace(p, prior=tuple(float(j) for j in jump_prior(p)))

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from epid.codegen.check import Coverage, faults_when
+from epid.laws.improved.law import PHASES
 
 __all__ = [
     "B2B_PHASES", "FAULT_PHASES", "PHASES", "coverage", "fault_scenarios", "learning_ops",
@@ -34,7 +35,7 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     reacts to): a preload near u_hi for n_pre samples with an ADC that never changes is
     what the stuck-sensor fault must latch on. Python runs the reference
     controller to know where the decisions fall."""
-    from epid.laws.paper.law import MODE_CREEP, IPDController
+    from epid.laws.improved.law import MODE_CREEP, ImprovedController
 
     k = params.float32_constants()
     per_count = params.K_m * params.K_AD
@@ -45,7 +46,7 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     span = float(k["u_hi"] - k["u_lo"])
     step = float(k["pre_step"])
     cycles = min(max_cycles, (int(math.ceil(span / step)) if step > 0 else 0) + 3)
-    c = IPDController(params)
+    c = ImprovedController(params)
     ops: list[tuple] = [("I", adc_ref - off)]
     c.init(adc_ref - off)
     for limit, past in ((k["u_hi"], False), (k["u_lo"], True)):
@@ -76,7 +77,7 @@ def relaunch_ops(params: Any) -> list[tuple]:
     at the first decision after it).
     Python runs the reference controller to know where the
     preload and the decisions fall."""
-    from epid.laws.paper.law import MODE_CREEP, IPDController
+    from epid.laws.improved.law import MODE_CREEP, ImprovedController
 
     per_count = params.K_m * params.K_AD
     adc_ref = int(round(0.5 * params.stroke * per_count))
@@ -84,7 +85,7 @@ def relaunch_ops(params: Any) -> list[tuple]:
     far = int(round(0.5 * (params.e_near + params.e_far) * per_count))
     coast = max(1, int(0.9 * params.e_coast * per_count))
     cycle = params.n_vent + params.n_pre + params.n_pulse + params.n_brake
-    c = IPDController(params)
+    c = ImprovedController(params)
     adc = adc_ref - far
     ops: list[tuple] = [("I", adc)]
     c.init(adc)
@@ -126,16 +127,13 @@ def sequences(params: Any) -> list[tuple]:
     return settle_ops(params) + learning_ops(params)
 
 
-#: What the improved law does at a step (after it): its mode, and in CREEP the part of the
-#: cycle (the decision sample counts as preload, the sample that ends a cycle as vent).
-PHASES = ("MOVE", "HOLD", "vent", "preload", "pulse", "brake")
 #: The phases the back-to-back sequence must contain for the improved law.
 B2B_PHASES = ("MOVE", "HOLD", "preload", "pulse", "brake")
 
 
 def phase_of(c: Any) -> str:
     """The phase (:data:`PHASES`) the improved law's reference controller ``c`` is in."""
-    from epid.laws.paper.law import MODE_HOLD, MODE_MOVE
+    from epid.laws.improved.law import MODE_HOLD, MODE_MOVE
 
     if c.mode == MODE_MOVE:
         return "MOVE"
@@ -153,9 +151,9 @@ def phase_of(c: Any) -> str:
 def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
     """Samples of each phase (:data:`PHASES`) of the improved law in a sequence, its creep
     decisions and how many of them changed the learned preload (rule I4)."""
-    from epid.laws.paper.law import IPDController
+    from epid.laws.improved.law import ImprovedController
 
-    c = IPDController(params)
+    c = ImprovedController(params)
     counts = dict.fromkeys(PHASES, 0)
     decisions = learned = 0
     for op in ops:
@@ -200,7 +198,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     the step after the one in that phase, the same 5 steps later (latched), and a re-init
     after it. Python runs the reference to find the step (piston held, so the creep
     cycles repeat): the target is the measured position (HOLD) or 3 mm-ish beyond it."""
-    from epid.laws.paper.law import IPDController
+    from epid.laws.improved.law import ImprovedController
 
     per_count = params.K_m * params.K_AD
     adc0 = int(round(0.5 * params.stroke * per_count))
@@ -214,5 +212,5 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
             return phase_of(c) == phase and (phase != "vent" or c.phase_n > 1)
 
         where = f"{'CREEP ' if phase != 'HOLD' else ''}{phase}"
-        out += faults_when(IPDController(params), adc0, ref, n, reached, where)
+        out += faults_when(ImprovedController(params), adc0, ref, n, reached, where)
     return out

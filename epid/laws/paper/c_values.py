@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from epid.codegen.export import Const, _src, c_float
+from epid.codegen.literals import Const, _src, c_float
 from epid.errors import UsageError
 from epid.params import Project
 
@@ -106,18 +106,30 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
         rows += improved_rows(p, s(("plant", "K_m")), s((fr, "u_co")), s(("valve", "u_hi")))
     out = [Const("float", name, c_float(k[key]), doc, src) for name, key, doc, src in rows]
     if p.law == "improved":
-        for name, key, doc in (
-            ("N_STILL", "n_still", "samples within one count: the piston is at rest"),
-            ("N_VENT", "n_vent", "creep cycle: samples with both valves vented"),
-            ("N_PRE", "n_pre", "creep cycle: samples of preload on the driving valve"),
-            ("N_PULSE", "n_pulse", "creep cycle: samples of the driving valve at u_hi"),
-            ("N_BRAKE", "n_brake", "creep cycle: samples of the other valve at u_hi"),
-            ("N_ABORT", "n_abort", "ADC counts of move during the preload that abort it (I7)"),
-            ("N_ABORT_FROM", "n_abort_from", "preload samples before I7 watches the move"),
-        ):
-            value = int(getattr(p, key))
-            out.append(Const("uint16_t", name, f"{value}u", f"{doc} = {value}", _law_src(p, key)))
-    out += [
+        out += _improved_ints(p)
+    return out + _io_constants(p, k, s, fr)
+
+
+def _improved_ints(p: Any) -> list[Const]:
+    """The improved law's integer constants (uint16_t counts and samples)."""
+    out = []
+    for name, key, doc in (
+        ("N_STILL", "n_still", "samples within one count: the piston is at rest"),
+        ("N_VENT", "n_vent", "creep cycle: samples with both valves vented"),
+        ("N_PRE", "n_pre", "creep cycle: samples of preload on the driving valve"),
+        ("N_PULSE", "n_pulse", "creep cycle: samples of the driving valve at u_hi"),
+        ("N_BRAKE", "n_brake", "creep cycle: samples of the other valve at u_hi"),
+        ("N_ABORT", "n_abort", "ADC counts of move during the preload that abort it (I7)"),
+        ("N_ABORT_FROM", "n_abort_from", "preload samples before I7 watches the move"),
+    ):
+        value = int(getattr(p, key))
+        out.append(Const("uint16_t", name, f"{value}u", f"{doc} = {value}", _law_src(p, key)))
+    return out
+
+
+def _io_constants(p: Any, k: dict[str, Any], s: Any, fr: str) -> list[Const]:
+    """The converters' and the stuck-sensor fault's constants (both I-PD laws)."""
+    return [
         Const("uint16_t", "ADC_MAX", f"{int(p.adc_max)}u", "full-scale ADC count (12 bit)", "ADC"),
         Const(
             "uint16_t",
@@ -150,12 +162,11 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
             + "; theta, m, F_c, A, slope too (epid.controller.stuck_samples)",
         ),
     ]
-    return out
 
 
 def stuck_why(p: Any) -> str:
     """How n_stuck came about: ``29 (2 x 0.141 s to move a count, T = 10 ms)``."""
-    from epid.laws.paper.law import STUCK_SAFETY
+    from epid.laws.common import STUCK_SAFETY
 
     if not p.t_stuck > 0:
         return f"{int(p.n_stuck)} (given)"
@@ -170,7 +181,7 @@ N_MAX = 10000
 
 
 def _switch_src(p: Any) -> str:
-    """The direction switch's deadband / hysteresis: epid.controller's defaults or an
+    """The direction switch's deadband / hysteresis: epid.laws.paper.law's defaults or an
     override (not a project key)."""
     import epid.laws.paper.law as ctl
 
@@ -181,7 +192,7 @@ def _switch_src(p: Any) -> str:
 
 def _law_src(p: Any, key: str) -> str:
     """Where an improved-law parameter came from: the epid default or the export's override."""
-    import epid.laws.paper.law as ctl
+    import epid.laws.improved.law as ctl
 
     default = getattr(ctl, "IMPROVED_" + key.upper())
     value = getattr(p, key)
