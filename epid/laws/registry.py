@@ -171,6 +171,7 @@ class Law:
 _IPD = "epid.laws.paper.c_values"
 _PAPER = "epid.laws.paper.law"
 _IMPROVED = "epid.laws.improved.law"
+_IMPROVED_C = "epid.laws.improved.c_values"
 LAWS: dict[str, Law] = {
     law.name: law
     for law in (
@@ -217,7 +218,6 @@ LAWS: dict[str, Law] = {
             # 101 before issue 23's stuck-sensor fault); 159 since it (README)
             instructions=190,
             gains=True,
-            validate=f"{_IPD}:validate",
             phase_names=f"{_PAPER}:PHASES",
             action="u",
         ),
@@ -229,8 +229,8 @@ LAWS: dict[str, Law] = {
             params=f"{_IMPROVED}:ImprovedParams",
             controller=f"{_IMPROVED}:ImprovedController",
             templates=("laws/paper/templates/ctrl.h", "laws/paper/templates/ctrl.c"),
-            values=f"{_IPD}:template_values",
-            readme=f"{_IPD}:readme_rows",
+            values=f"{_IMPROVED_C}:template_values",
+            readme=f"{_IMPROVED_C}:readme_rows",
             state_bytes=f"{_IMPROVED}:STATE_BYTES",
             # bench goals: 1536 B until issue 23's stuck-sensor fault took it to about 1.6 KB
             footprint=(1792, 64),
@@ -238,7 +238,7 @@ LAWS: dict[str, Law] = {
             # the paper's law); 247 since issue 23's stuck-sensor fault (README)
             instructions=310,
             gains=True,
-            validate=f"{_IPD}:validate",
+            validate=f"{_IMPROVED_C}:validate",
             sequences="epid.laws.improved.checks:sequences",
             coverage="epid.laws.improved.checks:coverage",
             faults="epid.laws.improved.checks:fault_scenarios",

@@ -1,27 +1,36 @@
-"""The C of the I-PD laws (the paper's and the improved one): constants, template values,
-README rows and what the C can hold.
+"""The C of the paper's I-PD: constants, template values and README rows; the improved law
+(:mod:`epid.laws.improved.c_values`) extends them.
 
 Both laws fill one template pair, ``ctrl.h`` / ``ctrl.c``; the law reaches the C as one
 preprocessor constant, ``NAME_LAW_IMPROVED`` 0 or 1 in ``NAME_ctrl.h``. The improved law's
 rules and state are inside ``#if NAME_LAW_IMPROVED`` blocks and its constants are written
 only for it, so the paper law's code path compiles to the same object as before the
-improved law. Their registry entries (:mod:`epid.laws.registry`) name the functions here.
+improved law. The paper's registry entry (:mod:`epid.laws.registry`) names the functions
+here.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from epid.codegen.literals import Const, _src, c_float
-from epid.errors import UsageError
 from epid.params import Project
 
-__all__ = ["N_MAX", "controller_constants", "readme_rows", "template_values", "validate"]
+__all__ = ["controller_constants", "readme_rows", "stuck_why", "template_values"]
 
 
-def controller_constants(project: Project, loaded: bool, params: Any) -> list[Const]:
+def controller_constants(
+    project: Project,
+    loaded: bool,
+    params: Any,
+    floats: Sequence[tuple[str, str, str, str]] = (),
+    ints: Sequence[Const] = (),
+) -> list[Const]:
     """The controller's float32 constants (exactly :meth:`IPDParams.float32_constants`)
-    with the project keys they come from."""
+    with the project keys they come from; a law that extends the I-PD adds its ``floats``
+    (C name, float32_constants key, doc, source) and its ``ints`` (the improved law's:
+    :mod:`epid.laws.improved.c_values`)."""
     p = params
     k = p.float32_constants()
     case = "loaded" if loaded else "unloaded"
@@ -102,29 +111,9 @@ def controller_constants(project: Project, loaded: bool, params: Any) -> list[Co
         ("REF_MIN", "ref_min", "smallest reference [m] = 0.0", "the stroke's start"),
         ("REF_MAX", "ref_max", f"largest reference = stroke [m] = {p.stroke!r}", s(STROKE)),
     ]  # fmt: skip
-    if p.law == "improved":
-        rows += improved_rows(p, s(("plant", "K_m")), s((fr, "u_co")), s(("valve", "u_hi")))
+    rows += floats
     out = [Const("float", name, c_float(k[key]), doc, src) for name, key, doc, src in rows]
-    if p.law == "improved":
-        out += _improved_ints(p)
-    return out + _io_constants(p, k, s, fr)
-
-
-def _improved_ints(p: Any) -> list[Const]:
-    """The improved law's integer constants (uint16_t counts and samples)."""
-    out = []
-    for name, key, doc in (
-        ("N_STILL", "n_still", "samples within one count: the piston is at rest"),
-        ("N_VENT", "n_vent", "creep cycle: samples with both valves vented"),
-        ("N_PRE", "n_pre", "creep cycle: samples of preload on the driving valve"),
-        ("N_PULSE", "n_pulse", "creep cycle: samples of the driving valve at u_hi"),
-        ("N_BRAKE", "n_brake", "creep cycle: samples of the other valve at u_hi"),
-        ("N_ABORT", "n_abort", "ADC counts of move during the preload that abort it (I7)"),
-        ("N_ABORT_FROM", "n_abort_from", "preload samples before I7 watches the move"),
-    ):
-        value = int(getattr(p, key))
-        out.append(Const("uint16_t", name, f"{value}u", f"{doc} = {value}", _law_src(p, key)))
-    return out
+    return out + list(ints) + _io_constants(p, k, s, fr)
 
 
 def _io_constants(p: Any, k: dict[str, Any], s: Any, fr: str) -> list[Const]:
@@ -176,10 +165,6 @@ def stuck_why(p: Any) -> str:
     )
 
 
-#: The improved law's integer parameters must fit the C state's uint16_t counters.
-N_MAX = 10000
-
-
 def _switch_src(p: Any) -> str:
     """The direction switch's deadband / hysteresis: epid.laws.paper.law's defaults or an
     override (not a project key)."""
@@ -190,85 +175,20 @@ def _switch_src(p: Any) -> str:
     return f"{how} epid.controller.DEFAULT_DEADBAND / DEFAULT_HYSTERESIS"
 
 
-def _law_src(p: Any, key: str) -> str:
-    """Where an improved-law parameter came from: the epid default or the export's override."""
-    import epid.laws.improved.law as ctl
-
-    default = getattr(ctl, "IMPROVED_" + key.upper())
-    value = getattr(p, key)
-    how = (
-        f"the default epid.controller.IMPROVED_{key.upper()}" if value == default else "an override"
-    )
-    return f"ImprovedParams.{key} = {value!r} ({how})"
-
-
-def improved_rows(p: Any, src_km: str, src_uco: str, src_uhi: str) -> list[tuple]:
-    """The improved law's float constants: (C name, float32_constants key, doc, source)."""
-    return [
-        ("E_IN", "e_in", f"K_m e_in [V] in-position window, enter = {p.e_in * p.K_m!r}",
-         _law_src(p, "e_in") + "; " + src_km),
-        ("E_OUT", "e_out", f"K_m e_out [V] in-position window, leave = {p.e_out * p.K_m!r}",
-         _law_src(p, "e_out") + "; " + src_km),
-        ("E_NEAR", "e_near", f"K_m e_near [V] near zone: creep pulses = {p.e_near * p.K_m!r}",
-         _law_src(p, "e_near") + "; " + src_km),
-        ("E_FAR", "e_far",
-         f"K_m e_far [V] creep zone's outer edge (I5, I6) = {p.e_far * p.K_m!r}",
-         _law_src(p, "e_far") + "; " + src_km),
-        ("E_COAST", "e_coast",
-         f"K_m e_coast [V] I6: brake a relaunched piston here = {p.e_coast * p.K_m!r}",
-         _law_src(p, "e_coast") + "; " + src_km),
-        ("U_PRE0", "u_pre0", f"u_co - pre_drop [V] first creep preload = {p.u_co - p.pre_drop!r}",
-         _law_src(p, "pre_drop") + "; " + src_uco),
-        ("PRE_STEP", "pre_step",
-         f"pre_step [V] preload raise after a one-count move = {p.pre_step!r}",
-         _law_src(p, "pre_step")),
-        ("PRE_GAIN", "pre_gain",
-         f"pre_gain / K_m [V/V] extra preload per volt of error = {p.pre_gain / p.K_m!r}",
-         _law_src(p, "pre_gain") + "; " + src_km),
-        ("E_PRE", "e_pre", f"K_m e_pre [V] error of zero extra preload = {p.e_pre * p.K_m!r}",
-         _law_src(p, "e_pre") + "; " + src_km),
-        ("PRE_MAX", "pre_max", f"pre_max [V] largest extra preload = {p.pre_max!r}",
-         _law_src(p, "pre_max")),
-        ("PRE_SLOPE", "pre_slope",
-         f"pre_slope [V/count] preload per count a pulse moves = {p.pre_slope!r}",
-         _law_src(p, "pre_slope")),
-        ("PRE_UP0", "pre_up0", f"pre_up0 [V] first raise after no move = {p.pre_up0!r}",
-         _law_src(p, "pre_up0")),
-        ("PRE_UP", "pre_up", f"pre_up [V] raise after no move following a move = {p.pre_up!r}",
-         _law_src(p, "pre_up")),
-        ("PRE_UP_MAX", "pre_up_max",
-         f"pre_up_max [V] the doubling raise's limit = {p.pre_up_max!r}",
-         _law_src(p, "pre_up_max")),
-        ("CAP_DROP", "cap_drop",
-         f"cap_drop [V] preload limit below a preload that broke away = {p.cap_drop!r}",
-         _law_src(p, "cap_drop")),
-        ("CAP_UP", "cap_up", f"cap_up [V] limit raise after a capped no-move = {p.cap_up!r}",
-         _law_src(p, "cap_up")),
-    ]  # fmt: skip
-
-
-def validate(params: Any) -> None:
-    """UsageError unless the C template can express ``params`` exactly: the improved law's
-    counts must fit its uint16_t counters."""
-    if params.law != "improved":
-        return
-    for key in ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake", "n_abort", "n_abort_from"):
-        v = getattr(params, key)
-        if int(v) != v or not 1 <= int(v) <= N_MAX:
-            raise UsageError(
-                f"improved law: {key} = {v!r} must be a whole number 1 .. {N_MAX} for the C "
-                "export (uint16_t counters)"
-            )
-
-
-def template_values(project: Project, loaded: bool, params: Any) -> dict[str, str]:
-    """The values ``ctrl.h`` / ``ctrl.c`` take besides the common ones."""
+def template_values(
+    project: Project, loaded: bool, params: Any, constants: Sequence[Const] | None = None
+) -> dict[str, str]:
+    """The values ``ctrl.h`` / ``ctrl.c`` take besides the common ones; ``constants``
+    those of a law that extends the I-PD (default the paper's, ``LAW_IMPROVED`` 0)."""
+    improved = constants is not None
+    if constants is None:
+        constants = controller_constants(project, loaded, params)
     return {
         "switch_var": "e" if params.by_error else "u",
         "law": params.law,
-        "law_improved": "1" if params.law == "improved" else "0",
+        "law_improved": "1" if improved else "0",
         "n_stuck": str(int(params.n_stuck)),
-        "constants": "\n".join(c.render() for c in controller_constants(project, loaded, params)),
+        "constants": "\n".join(c.render() for c in constants),
     }
 
 
@@ -295,27 +215,4 @@ def readme_rows(project: Project, loaded: bool, params: Any) -> list[tuple[str, 
          _switch_src(params)),
         ("controller law", params.law, "epid export-c --law (epid.laws.registry)"),
     ]  # fmt: skip
-    if params.law == "improved":
-        rows += [
-            ("e_in / e_out (in-position window)",
-             f"{params.e_in * 1e3:g} / {params.e_out * 1e3:g} mm", _law_src(params, "e_in")),
-            ("e_near / e_far (creep zone, its outer edge)",
-             f"{params.e_near * 1e3:g} / {params.e_far * 1e3:g} mm", _law_src(params, "e_near")),
-            ("e_coast (I6: brake a relaunched piston)", f"{params.e_coast * 1e3:g} mm",
-             _law_src(params, "e_coast")),
-            ("n_still", f"{params.n_still} samples", _law_src(params, "n_still")),
-            ("creep cycle: vent / preload / pulse / brake",
-             f"{params.n_vent} / {params.n_pre} / {params.n_pulse} / {params.n_brake} samples",
-             "epid.controller defaults or overrides"),
-            ("first preload u_co - pre_drop", f"{params.u_co - params.pre_drop:g} V",
-             _law_src(params, "pre_drop")),
-            ("preload gain / zero at / max", f"{params.pre_gain:g} V/m / "
-             f"{params.e_pre * 1e3:g} mm / {params.pre_max:g} V", _law_src(params, "pre_gain")),
-            ("preload learning: slope / one-count step / no-move raise",
-             f"{params.pre_slope:g} V/count / {params.pre_step:g} V / {params.pre_up0:g}, "
-             f"{params.pre_up:g} .. {params.pre_up_max:g} V", _law_src(params, "pre_slope")),
-            ("preload limit (I7): abort / drop / raise",
-             f"{params.n_abort} counts after {params.n_abort_from} samples / "
-             f"{params.cap_drop:g} V / {params.cap_up:g} V", _law_src(params, "cap_drop")),
-        ]  # fmt: skip
     return rows
