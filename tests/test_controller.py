@@ -337,6 +337,16 @@ def test_improved_far_error_runs_the_paper_law():
     assert imp.mode == 0
 
 
+def test_each_controller_runs_only_its_own_rules():
+    # the improved law's controller extends the paper's (issue 20): given the other law's
+    # parameters, either refuses instead of running rules they were not made for
+    with pytest.raises(TypeError, match="improved"):
+        IPDController(ImprovedParams(**BASE))
+    with pytest.raises(TypeError, match="paper"):
+        ImprovedController(IPDParams(**BASE))
+    assert type(make(improved=True)) is ImprovedController and type(make()) is IPDController
+
+
 def test_improved_parameters_checked():
     # the law is the class (epid.laws.registry): a law= field is no more
     assert ImprovedParams.law == "improved" and IPDParams.law == "paper"

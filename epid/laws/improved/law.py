@@ -167,6 +167,7 @@ class ImprovedParams(IPDParams):
     n_abort_from: int = IMPROVED_N_ABORT_FROM
 
     law: ClassVar[str] = "improved"
+    rules: ClassVar[str] = "improved"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -216,6 +217,8 @@ class ImprovedController(IPDController):
     rules I0-I7 (module docstring). Extra state: ``mode``, ``still``, ``adc_anchor``,
     ``phase_n``, ``creep_dir``, ``adc_cycle``, ``relaunch``, ``skip`` (ints), ``u_learn``,
     ``u_pre``, ``u_up``, ``u_cap`` (float32)."""
+
+    rules: ClassVar[str] = "improved"
 
     def _law_constants(self, params: ImprovedParams, k: dict[str, np.float32]) -> None:
         """The improved law's constants (rules I0-I7)."""

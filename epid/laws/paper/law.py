@@ -175,6 +175,8 @@ class IPDParams:
 
     #: the law's name in :data:`epid.laws.registry.LAWS` (a class constant, not a field)
     law: ClassVar[str] = "paper"
+    #: the rules after steps 1-5 (the controller class that runs them checks it)
+    rules: ClassVar[str] = "paper"
 
     def __post_init__(self) -> None:
         for name in ("K_R", "c_i", "T", "T_1", "N", "K_m", "K_AD", "K_DA", "stroke"):
@@ -301,7 +303,15 @@ class IPDController:
     ``initialised`` (bool); ``u`` is the last control action u_c [V] (for logs).
     """
 
+    #: the rules after steps 1-5 it runs (:attr:`IPDParams.rules`)
+    rules: ClassVar[str] = "paper"
+
     def __init__(self, params: IPDParams) -> None:
+        if params.rules != self.rules:
+            raise TypeError(
+                f"{type(self).__name__} runs the {self.rules} rules, not {params.rules}'s: "
+                "make the controller with the law's registry entry (make_controller)"
+            )
         self.params = params
         k = params.float32_constants()
         self._K_R, self._c_i, self._a_d, self._c_d = k["K_R"], k["c_i"], k["a_d"], k["c_d"]
