@@ -117,7 +117,7 @@ def export_c_cmd(
     name = str(path) if path.exists() else "the paper's values (no project file)"
     flags = (" --loaded" if loaded else "") + ("" if law == DEFAULT_LAW else f" --law {law}")
     cmd = f"epid export-c{flags} --prefix {prefix}"
-    ex, traj = export_c(proj, loaded, prefix, command=cmd, project_name=name, law=law)
+    ex, traj = export_c(proj, loaded, prefix, command=cmd, project_name=name, law=entry)
     written = write(ex, out, force=force)
     case = "loaded" if loaded else "unloaded"
     verdict = None
