@@ -1,6 +1,6 @@
 """The laws on a family of rigs, each identified by epid's own chain (issue 10, part 2).
 
-Seeds (epid.sim.rigs): DESIGN seeds 0-199 are the ones a law's constants may be chosen
+Seeds (epid.rigs.family): DESIGN seeds 0-199 are the ones a law's constants may be chosen
 on; VALIDATION seeds 1000-1099 are what this benchmark reports on by default (no law's
 constant was chosen on them); CI seeds 5000-5009 are the fast test floor's
 (tests/test_rigs.py). Keep the three disjoint.
@@ -8,10 +8,10 @@ constant was chosen on them); CI seeds 5000-5009 are the fast test floor's
 Per rig: the sweep, step, ramp and loaded-ramp logs simulated on the rig's truth with
 noise, ``hysteresis``, ``fit-step``, ``breakaway``, ``breakaway --loaded`` and both ``tune``
 through the CLI's own functions on a user project that knows only m_p and m_L
-(epid.rigfamily; identified projects are cached), then the controller of
+(epid.rigs.identify; identified projects are cached), then the controller of
 ``export-c`` from the identified project against the C plant of the rig's truth
-(epid.rigloop): Figure 8's 150 <-> 350 mm and 8 moves of 3-200 mm, held 4 s unloaded and
-8 s loaded. Figures per law and load: epid.rigstats.
+(epid.rigs.loop): Figure 8's 150 <-> 350 mm and 8 moves of 3-200 mm, held 4 s unloaded and
+8 s loaded. Figures per law and load: epid.rigs.stats.
 
 Run: ``python bench/bench_rigs.py [--rigs 100] [--seeds A-B] [--laws paper,improved]
 [--loads unloaded,loaded] [--jobs 2] [--cache DIR | --no-cache] [--backend c|python]
@@ -28,10 +28,10 @@ import time
 from pathlib import Path
 
 from epid.laws.registry import names
-from epid.rigeval import FamilyResult, evaluate
-from epid.rigloop import HOLD
-from epid.rigstats import ERROR_HEADER, ROW_HEADER, LawSummary
-from epid.sim.rigs import CI_SEEDS, DESIGN_SEEDS, VALIDATION_SEEDS
+from epid.rigs.evaluate import FamilyResult, evaluate
+from epid.rigs.family import CI_SEEDS, DESIGN_SEEDS, VALIDATION_SEEDS
+from epid.rigs.loop import HOLD
+from epid.rigs.stats import ERROR_HEADER, ROW_HEADER, LawSummary
 
 LAWS = names()
 DEFAULT_CACHE = Path(__file__).resolve().parent / ".rigcache"
@@ -135,7 +135,7 @@ def report(res: FamilyResult, seeds: list[int], wall: float) -> list[str]:
     lines.append(f"warnings in the chain, by kind: {len(kinds)}")
     for kind, seeds_w in sorted(kinds.items(), key=lambda kv: -len(kv[1])):
         lines.append(f"  {len(seeds_w):3d} rigs: {kind}")
-    lines += ["", "identification against the truths (epid.rigstats.identification_errors):",
+    lines += ["", "identification against the truths (epid.rigs.stats.identification_errors):",
               "", ERROR_HEADER] + [e.row() for e in res.identification()]  # fmt: skip
     lines.append("")
     lines.append(f"wall time: {wall:.1f} s")

@@ -2,7 +2,7 @@
 
 Tier 1, text: the files, the C API of ctrl.h, float32 only and no libm, every constant the
 reference's float32 with its source. Tier 2, compiled: back-to-back bit-exact on the
-nominal project and on rigs of :mod:`epid.sim.rigs` (CI seeds), with the coverage of every
+nominal project and on rigs of :mod:`epid.rigs.family` (CI seeds), with the coverage of every
 phase asserted; faults in every phase; every check of ``run_checks``. Then the CLI: the
 default law is the adaptive one, ``--law paper`` keeps the paper's.
 """
@@ -22,8 +22,8 @@ from epid.codegen.export import b2b_ops, export_c
 from epid.laws.adaptive import AdaptiveController, AdaptiveParams
 from epid.laws.registry import LAWS
 from epid.params import Project
-from epid.rigloop import experiment
-from epid.sim.rigs import CI_SEEDS, rig
+from epid.rigs.family import CI_SEEDS, rig
+from epid.rigs.loop import experiment
 from tests.test_codegen import chk_ops
 from tests.toolchains import need, ran
 
@@ -279,7 +279,7 @@ def test_back_to_back_catches_a_wrong_constant(nominal, tmp_path):
 @pytest.mark.parametrize(("seed", "loaded"), [(CI_SEEDS[0], False), (CI_SEEDS[7], True)])
 def test_back_to_back_bit_exact_on_a_rig(seed, loaded, tmp_path):
     # a rig of the family (CI seeds 5000-5009) as the controller's project and the plant:
-    # its moves (epid.rigloop.experiment) in closed loop, then the law's sequences
+    # its moves (epid.rigs.loop.experiment) in closed loop, then the law's sequences
     need("make")
     r = rig(seed)
     exp, cfg = experiment(r, loaded)

@@ -22,7 +22,7 @@ from epid.errors import DataError, EpidWarning
 from epid.identify.breakaway import find_breakaways
 from epid.params import Project, load_project
 from epid.sim.experiments import run_experiment
-from epid.simlog import write_log
+from epid.sim.write import write_log
 from epid.valve import Curve
 from tests.rigs import ramp_arrays
 

@@ -7,7 +7,7 @@ import pytest
 from epid.params import Project
 from epid.sim.datasets import DATASETS
 from epid.sim.experiments import run_experiment
-from epid.simlog import format_log
+from epid.sim.write import format_log
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 

@@ -210,7 +210,7 @@ def test_one_level_for_both_ways_misfits_an_asymmetric_drive():
 
 
 def test_cli_by_direction_table_and_save(tmp_path: Path):
-    from epid.simlog import write_log
+    from epid.sim.write import write_log
 
     sim = run_experiment("friction", _asym_project(3.0, 2.0), seed=5)
     log = write_log(sim, tmp_path / "asym.csv")

@@ -20,7 +20,7 @@ from epid.errors import DataError
 from epid.logs.read import read_log
 from epid.params import Project
 from epid.sim.experiments import run_experiment
-from epid.simlog import write_log
+from epid.sim.write import write_log
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 runner = CliRunner()

@@ -1,6 +1,6 @@
 """The adaptive law's floor on a small rig sample (issue 10, "Done when").
 
-The CI seeds 5000-5009 of :mod:`epid.sim.rigs` (no law constant was chosen on them: the
+The CI seeds 5000-5009 of :mod:`epid.rigs.family` (no law constant was chosen on them: the
 adaptive law's were chosen on design seeds 0-49 and checked on 50-99), each identified by
 epid's own chain from its own simulated logs, then the exported C controller against the
 C plant of the rig's truth, both loads: 10 rigs x 10 moves per load. The floor is the
@@ -14,8 +14,8 @@ from __future__ import annotations
 import pytest
 from toolchains import need
 
-from epid.rigeval import evaluate
-from epid.sim.rigs import CI_SEEDS
+from epid.rigs.evaluate import evaluate
+from epid.rigs.family import CI_SEEDS
 
 FLOOR = 0.90
 

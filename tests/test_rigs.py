@@ -1,5 +1,5 @@
-"""Tests of the rig family (epid.sim.rigs), its chain (epid.rigfamily), its closed loop
-(epid.rigloop) and its statistics (epid.rigstats); issue 10, parts 1 and 2."""
+"""Tests of the rig family (epid.rigs.family), its chain (epid.rigs.identify), its closed loop
+(epid.rigs.loop) and its statistics (epid.rigs.stats); issue 10, parts 1 and 2."""
 
 from __future__ import annotations
 
@@ -10,22 +10,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from epid import rigfamily
 from epid.params import Plant, Project
-from epid.rigeval import evaluate
-from epid.rigfamily import chain_hash, identify_rig, user_project
-from epid.rigloop import HOLD, LawSpec, experiment, moves_of, run_c, run_python
-from epid.rigstats import (
-    COUNT,
-    IDENT_QUANTITIES,
-    MoveRecord,
-    RigFailure,
-    error_stats,
-    identification_errors,
-    summarise,
-)
-from epid.sim.experiments import STEP_LEVELS, step_levels
-from epid.sim.rigs import (
+from epid.rigs import identify as rigfamily
+from epid.rigs.evaluate import evaluate
+from epid.rigs.family import (
     CI_SEEDS,
     DESIGN_SEEDS,
     MARGIN,
@@ -35,6 +23,18 @@ from epid.sim.rigs import (
     move_plan,
     rig,
 )
+from epid.rigs.identify import chain_hash, identify_rig, user_project
+from epid.rigs.loop import HOLD, LawSpec, experiment, moves_of, run_c, run_python
+from epid.rigs.stats import (
+    COUNT,
+    IDENT_QUANTITIES,
+    MoveRecord,
+    RigFailure,
+    error_stats,
+    identification_errors,
+    summarise,
+)
+from epid.sim.experiments import STEP_LEVELS, step_levels
 from epid.valve import Curve
 
 # ------------------------------------------------------------------------- the generator
@@ -201,7 +201,7 @@ def test_the_cache_is_keyed_by_the_rig_and_the_code(cache, identified, monkeypat
     # the key covers whole packages: without identify/ (the step fit's package) it differs
     key = chain_hash(r)
     monkeypatch.setattr(rigfamily, "CHAIN_SOURCES",
-                        tuple(x for x in rigfamily.CHAIN_SOURCES if x != "identify/"))  # fmt: skip
+                        tuple(x for x in rigfamily.CHAIN_SOURCES if x != "identify"))  # fmt: skip
     assert chain_hash(r) != key
     assert user_project(r).source("plant", "m_p").startswith("weighed by the user")
 

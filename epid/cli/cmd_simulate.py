@@ -149,7 +149,7 @@ def _simulate(
     keep_gains: bool = False,
 ) -> None:
     from epid.sim.registry import run_experiment
-    from epid.simlog import write_log
+    from epid.sim.write import write_log
 
     path = out or Path(f"{exp.name}{'_loaded' if loaded else ''}.csv")
     check_writable(path, force)

@@ -43,7 +43,7 @@ QUIET_MIN = 0.9
 
 def moves(stroke: float) -> tuple[float, tuple[float, ...]]:
     """(start, targets) [m] of the check's moves on a cylinder of ``stroke`` [m]."""
-    from epid.sim.rigs import move_plan
+    from epid.rigs.family import move_plan
 
     if stroke >= 0.4:
         return 0.15, move_plan(SEED, stroke)
@@ -65,7 +65,7 @@ class AccuracyExperiment:
 
     @classmethod
     def of(cls, project: Any, loaded: bool) -> AccuracyExperiment:
-        from epid.rigloop import HOLD
+        from epid.rigs.loop import HOLD
 
         x0, targets = moves(project.plant.stroke)
         return cls(x0, targets, HOLD[loaded], float(project.pressure.theta))

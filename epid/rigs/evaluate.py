@@ -1,19 +1,19 @@
 r"""Laws on a family of rigs: every rig through the chain and every law, and the figures.
 
 :func:`evaluate` is the one call a test or ``bench/bench_rigs.py`` makes: for each seed the
-rig (:func:`epid.sim.rigs.rig`), its identification by the user's chain
-(:func:`epid.rigfamily.identify_rig`, cached), then each law and load on the rig's closed
-loop (:mod:`epid.rigloop`, C by default) and the per-move records; a
-:class:`FamilyResult` gives the :class:`~epid.rigstats.LawSummary` of any law and load. A
+rig (:func:`epid.rigs.family.rig`), its identification by the user's chain
+(:func:`epid.rigs.identify.identify_rig`, cached), then each law and load on the rig's closed
+loop (:mod:`epid.rigs.loop`, C by default) and the per-move records; a
+:class:`FamilyResult` gives the :class:`~epid.rigs.stats.LawSummary` of any law and load. A
 floor test on the CI rigs reads::
 
-    from epid.rigeval import evaluate
-    from epid.sim.rigs import CI_SEEDS
+    from epid.rigs.evaluate import evaluate
+    from epid.rigs.family import CI_SEEDS
 
     res = evaluate(CI_SEEDS, ["improved"])           # about 2 s a rig on this machine
     assert res.summary("improved", True).within_1mm >= 0.9
 
-This module is not part of the identification cache's key (:data:`epid.rigfamily.
+This module is not part of the identification cache's key (:data:`epid.rigs.identify.
 CHAIN_SOURCES`): changing it, or a law, re-runs only the closed loops.
 """
 
@@ -25,9 +25,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from epid.errors import EpidError, UsageError
-from epid.rigfamily import Identified, identify_rig
-from epid.rigloop import LawSpec
-from epid.rigstats import (
+from epid.rigs.family import Rig, rig
+from epid.rigs.identify import Identified, identify_rig
+from epid.rigs.loop import LawSpec
+from epid.rigs.stats import (
     ErrorStats,
     LawSummary,
     MoveRecord,
@@ -36,7 +37,6 @@ from epid.rigstats import (
     identification_errors,
     summarise,
 )
-from epid.sim.rigs import Rig, rig
 
 __all__ = ["FamilyResult", "RigOutcome", "evaluate"]
 
@@ -56,7 +56,7 @@ class RigOutcome:
 class FamilyResult:
     """Laws on a family of rigs: every move, every failure, and their summaries.
 
-    ``laws`` are the titles (:attr:`epid.rigloop.LawSpec.title`), ``loads`` the load cases.
+    ``laws`` are the titles (:attr:`epid.rigs.loop.LawSpec.title`), ``loads`` the load cases.
     """
 
     laws: tuple[str, ...]
@@ -80,7 +80,7 @@ class FamilyResult:
         return out
 
     def summary(self, law: str, loaded: bool, n_worst: int = 5) -> LawSummary:
-        """The :class:`~epid.rigstats.LawSummary` of one law (by title) and load."""
+        """The :class:`~epid.rigs.stats.LawSummary` of one law (by title) and load."""
         text = {o.rig.seed: o.rig.describe() for o in self.outcomes}
         return summarise(law, loaded, self.records, self.failures(law, loaded), text, n_worst)
 
@@ -100,7 +100,7 @@ class FamilyResult:
 
 def _one_rig(args: tuple) -> RigOutcome:
     seed, specs, loads, cache, backend = args
-    from epid.rigloop import moves_of, run_c, run_python
+    from epid.rigs.loop import moves_of, run_c, run_python
 
     t0 = time.perf_counter()
     r = rig(seed)
@@ -136,7 +136,7 @@ def evaluate(
     Parameters
     ----------
     seeds : iterable of int
-        The rigs (:func:`epid.sim.rigs.rig`); see the seed ranges there.
+        The rigs (:func:`epid.rigs.family.rig`); see the seed ranges there.
     laws : sequence of str or LawSpec
         Laws of :data:`epid.laws.registry.LAWS` by name, or with overrides (``LawSpec``).
     loads : sequence of bool
@@ -152,7 +152,7 @@ def evaluate(
     Returns
     -------
     FamilyResult
-        ``.summary(law, loaded)`` gives the figures of :mod:`epid.rigstats`.
+        ``.summary(law, loaded)`` gives the figures of :mod:`epid.rigs.stats`.
     """
     if backend not in ("c", "python"):
         raise UsageError(f"backend {backend!r}: choose c or python")

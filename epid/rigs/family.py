@@ -167,7 +167,7 @@ class Rig:
     def project(self) -> Project:
         """The drive the simulator runs (controller sections: the epid defaults)."""
         plant = dataclasses.replace(Plant(), m_p=self.m_p, m_L=self.m_L, k_f=self.k_f)
-        src = f"epid.sim.rigs seed {self.seed}"
+        src = f"epid.rigs.family seed {self.seed}"
         keys = ["plant.m_p", "plant.m_L", "plant.k_f"]
         keys += [f"pressure.{k}" for k in ("T_p", "K_p", "theta")]
         keys += [f"valve.{k}" for k in ("u_dz", "slope", "p_sat", "width", "u_lo", "u_hi")]

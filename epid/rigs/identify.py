@@ -1,7 +1,7 @@
 r"""The chain on each rig of the family, exactly as a user runs it: logs -> identified project.
 
-For a rig of :mod:`epid.sim.rigs` the simulator writes the logs a user would record on it,
-as CSV files like ``epid simulate`` writes them (:func:`epid.simlog.write_log`), and the
+For a rig of :mod:`epid.rigs.family` the simulator writes the logs a user would record on it,
+as CSV files like ``epid simulate`` writes them (:func:`epid.sim.write.write_log`), and the
 identification commands run on those files through the functions the CLI's ``--save``
 runs (:mod:`epid.workflow`, :func:`epid.tuning.tune`, ``Project.updated``). The user
 weighed the masses: the project starts from the defaults with only ``[plant] m_p, m_L``
@@ -55,15 +55,16 @@ from pathlib import Path
 
 from epid.errors import EpidError, EpidWarning
 from epid.params import Project, load_project, save_project
-from epid.sim.rigs import Rig, noise_seed
+from epid.rigs.family import Rig, noise_seed
 
 __all__ = ["CHAIN_SOURCES", "Identified", "chain_hash", "identify_rig", "user_project"]
 
-#: the sources that make an identified project, relative to the package (a folder: every
-#: .py file in it), hashed into the cache key; the law's modules are not among them
+#: the sources that make an identified project, as module paths relative to the ``epid``
+#: package: ``NAME`` is ``NAME.py`` or, for a package, every .py file under ``NAME/``;
+#: hashed into the cache key; the law's modules are not among them
 CHAIN_SOURCES = (
-    "rigfamily.py", "sim/", "identify/", "workflow.py", "tuning.py", "margins.py",
-    "params.py", "valve.py", "logs/", "simlog.py", "errors.py",
+    "rigs/identify", "rigs/family", "sim", "identify", "workflow", "tuning", "margins",
+    "params", "projectfile", "valve", "logs", "errors",
 )  # fmt: skip
 
 #: the paper's staircase of the step experiment, and its margins inside 1.1-3.2 V
@@ -116,14 +117,25 @@ class Identified:
 
 def chain_hash(rig: Rig) -> str:
     """12 hex digits: the rig's truths and the source files of :data:`CHAIN_SOURCES`."""
-    root = Path(__file__).resolve().parent
+    root = Path(__file__).resolve().parent.parent  # the epid package
     h = hashlib.sha256(json.dumps(rig.to_dict(), sort_keys=True).encode())
     for name in CHAIN_SOURCES:
-        files = sorted((root / name).rglob("*.py")) if name.endswith("/") else [root / name]
-        for f in files:
+        for f in _source_files(root, name):
             h.update(f.relative_to(root).as_posix().encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:12]
+
+
+def _source_files(root: Path, name: str) -> list[Path]:
+    """The files of module ``name`` (``rigs/identify``, ``logs``) under ``root``: the module,
+    or every .py file of the package; a name that is neither is a bug (FileNotFoundError),
+    so a moved module cannot silently drop out of the key."""
+    module, package = root / f"{name}.py", root / name
+    if module.is_file():
+        return [module]
+    if package.is_dir():
+        return sorted(package.rglob("*.py"))
+    raise FileNotFoundError(f"CHAIN_SOURCES: no module or package epid/{name}")
 
 
 def _cache_paths(cache: Path, rig: Rig) -> tuple[Path, Path]:
@@ -164,7 +176,7 @@ def user_project(rig: Rig) -> Project:
 def _simulate(rig: Rig, name: str, path: Path, loaded: bool = False, **options: float) -> dict:
     """Run ``epid simulate NAME`` on the rig's truth and write the CSV; returns the truth."""
     from epid.sim.experiments import EXPERIMENTS
-    from epid.simlog import write_log
+    from epid.sim.write import write_log
 
     key = f"{name}_loaded" if loaded else name
     cfg = rig.config(seed=noise_seed(rig.seed, key))

@@ -1,10 +1,10 @@
 r"""The closed loop on a rig: the controller identified on it, the plant its truth.
 
 The controller is the one ``epid export-c`` writes (:func:`epid.codegen.export.export_c`)
-from the rig's IDENTIFIED project (:mod:`epid.rigfamily`), a law of
+from the rig's IDENTIFIED project (:mod:`epid.rigs.identify`), a law of
 :data:`epid.laws.registry.LAWS` chosen by name plus any parameter overrides; the plant is the
 C build of the simulator (``NAME_plant.c``) with the rig's TRUE parameters and its valve
-delay. ``sil_main.c`` runs the rig's moves (:func:`epid.sim.rigs.move_plan`) as a
+delay. ``sil_main.c`` runs the rig's moves (:func:`epid.rigs.family.move_plan`) as a
 piecewise-constant reference: Figure 8's 150 -> 350 -> 150 mm, then moves of 3-200 mm both
 ways, each held :data:`HOLD` s (4 s unloaded, 8 s loaded). :func:`run_c` compiles and runs
 it (``make sil_host``, gcc/cc and make); :func:`run_python` runs the same loop with the
@@ -15,7 +15,7 @@ Python reference controller and :class:`epid.sim.plant.Drive`
 
 The per-move metrics are :func:`epid.sim.closedloop.step_results` (overshoot, the settled
 error over the hold's last 0.5 s, 2 % settling time, valves quiet at rest), made into
-:class:`epid.rigstats.MoveRecord` rows by :func:`moves_of`.
+:class:`epid.rigs.stats.MoveRecord` rows by :func:`moves_of`.
 """
 
 from __future__ import annotations
@@ -31,10 +31,10 @@ import numpy as np
 from epid.errors import EpidError
 from epid.params import Project
 from epid.procs import run_tool
-from epid.rigstats import MoveRecord
+from epid.rigs.family import Rig, move_plan, noise_seed
+from epid.rigs.stats import MoveRecord
 from epid.sim.closedloop import Trajectory, step_results
 from epid.sim.plant import SimConfig
-from epid.sim.rigs import Rig, move_plan, noise_seed
 
 __all__ = [
     "HOLD", "LawSpec", "MoveExperiment", "ToolFailed", "experiment", "moves_of", "run_c",
@@ -192,7 +192,7 @@ def run_c(
     truth = rig.project()
     ex, _ = export_c(
         identified, loaded, "epid", experiment=exp, plant=truth, plant_config=cfg,
-        python_run=False, command=f"epid.rigloop rig {rig.seed}", project_name="identified",
+        python_run=False, command=f"epid.rigs.loop rig {rig.seed}", project_name="identified",
         **spec.kwargs(),
     )  # fmt: skip
     ref = exp.reference(truth)

@@ -51,7 +51,7 @@ for _ds in _CLOSED_LOOP:
 def generate(out_dir: Path, project: Project | None = None) -> list[Path]:
     """Write every dataset into ``out_dir`` (existing files are replaced)."""
     from epid.sim.experiments import run_experiment
-    from epid.simlog import write_log
+    from epid.sim.write import write_log
 
     project = project or Project()
     out_dir = Path(out_dir)
