@@ -285,7 +285,7 @@ class Template:
     project: str = field(default_factory=_project_text)
 
     def __post_init__(self) -> None:
-        from epid.manifest import MANIFEST, default_manifest_text
+        from epid.chain.manifest import MANIFEST, default_manifest_text
 
         shutil.copytree(DATA, self.path / "data")
         (self.path / "data" / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
@@ -1041,9 +1041,9 @@ def project_file(draw: st.DrawFn) -> bytes:
 
 @st.composite
 def manifest_file(draw: st.DrawFn) -> bytes:
-    """A random ``epid-run.toml`` for the logs of ``data/`` (:mod:`epid.manifest`)."""
+    """A random ``epid-run.toml`` for the logs of ``data/`` (:mod:`epid.chain.manifest`)."""
+    from epid.chain.manifest import EXPERIMENTS
     from epid.logs import ROLES
-    from epid.manifest import EXPERIMENTS
 
     files = sorted(p.name for p in DATA.glob("*.csv"))
     word = st.sampled_from(WORDS)

@@ -12,9 +12,9 @@ import pytest
 from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
+from epid.chain.manifest import MANIFEST, load_manifest
 from epid.cli.app import app
 from epid.errors import DataError
-from epid.manifest import MANIFEST, load_manifest
 from epid.sim.datasets import generate
 from tests.toolchains import need, ran
 
@@ -263,8 +263,8 @@ def _fake_checks(footprint_passes):
 @pytest.mark.parametrize("footprint_passes", [False, True])
 def test_no_row_shows_a_failure_beside_pass(monkeypatch, tmp_path, capsys, footprint_passes):
     # issue 13, point 3: a stage row read "FAILED: footprint" beside a green "pass"
-    from epid import chain
-    from epid.chain_report import build_report
+    from epid.chain import run as chain
+    from epid.chain.summary import build_report
     from epid.cli.cmd_demo import _render
     from epid.codegen import check as chk
     from epid.params import Project

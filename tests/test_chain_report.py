@@ -1,10 +1,10 @@
-"""epid.chain_report: the summary that leads report.html, on results made by hand (fast)."""
+"""epid.chain.summary: the summary that leads report.html, on results made by hand (fast)."""
 
-from epid.chain import ChainResult, Stage
-from epid.chain_report import ACCURACY, summary
+from epid.chain import ChainResult, Stage, StageKind
+from epid.chain.report import Report, render
+from epid.chain.summary import ACCURACY, summary
 from epid.codegen import check as chk
 from epid.params import Project
-from epid.report import Report, render
 
 
 def _loop(overshoot, sse, settle):
@@ -64,8 +64,10 @@ def test_failed_and_skipped_stages_and_checks_not_run_are_said(tmp_path):
     checks = [chk.Check("SIL", True, ""),
               chk.Check("PIL", None, "not run: x", missing=("qemu-system-arm",))]  # fmt: skip
     res = _result(tmp_path, {"improved law, unloaded": _loop(0.0, 0.5e-3, 1.0)}, checks)
-    res.stages = [Stage("fit-step", None, "failed", "bad log"),
-                  Stage("calibrate", None, "skipped", "no log")]  # fmt: skip
+    res.stages = [
+        Stage("fit-step", None, "failed", "bad log", kind=StageKind.FIT_STEP),
+        Stage("calibrate", None, "skipped", "no log", kind=StageKind.CALIBRATE),
+    ]
     sm = summary(res)
     assert sm.verdict.text.startswith(
         "The recommended controllers pass their checks: flash c-unloaded/ (unloaded). "
@@ -95,7 +97,7 @@ def test_a_failed_export_names_the_checks_that_failed_it(tmp_path):
               chk.Check("real-time", False, "12 % of T (max 10 %)")]  # fmt: skip
     res = _result(tmp_path, {"adaptive law, unloaded": _loop(0.0, 0.2e-3, 1.0)}, checks)
     res.stages = [Stage("export-c --check", None, "failed", "1 failed (real-time), 1 passed",
-                        result=res.exports["unloaded"])]  # fmt: skip
+                        result=res.exports["unloaded"], kind=StageKind.EXPORT)]  # fmt: skip
     sm = summary(res)
     assert sm.verdict.text.startswith("Do not flash: c-unloaded/ failed (real-time). The adapt")
     assert sm.verdict.ok is False
@@ -135,7 +137,7 @@ def test_breakaway_rows_credit_the_same_run(tmp_path):
     # the u_co row said "not identified" while the F_s row credited ramp_loaded.csv
     from pathlib import Path
 
-    from epid.chain_report import comparisons
+    from epid.chain.summary import comparisons
 
     src = "epid breakaway --loaded data/ramp_loaded.csv"
     proj = Project().updated("friction.loaded", {"F_s": 44.2, "u_co": 2.09}, source=src)
@@ -160,7 +162,8 @@ def test_breakaway_rows_credit_the_same_run(tmp_path):
 
     chain_src = "epid breakaway --loaded ramp_loaded.csv, in epid run"
     res = ChainResult(tmp_path, Project().updated("friction.loaded", {"F_s": 44.25}, chain_src))
-    res.stages = [Stage("breakaway --loaded", Path("ramp_loaded.csv"), "done", result=Run())]
+    res.stages = [Stage("breakaway --loaded", Path("ramp_loaded.csv"), "done", result=Run(),
+                        kind=StageKind.BREAKAWAY, loaded=True)]  # fmt: skip
     rows = comparisons(res)
     f_s = _row(rows, "F_s, breakaway force, loaded")
     u_co = _row(rows, "u_co, command at breakaway, loaded")

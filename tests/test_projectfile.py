@@ -158,13 +158,15 @@ def test_run_and_demo_pick_up_the_local_project(tmp_path, ceiling, monkeypatch):
 
     calls: list = []
     monkeypatch.setattr(epid.chain, "run_chain", _fake_chain(calls))
-    import epid.manifest
+    import epid.chain.manifest
 
     monkeypatch.setattr(
         epid.sim.datasets, "generate", lambda folder: Path(folder).mkdir(parents=True)
     )
     monkeypatch.setattr(
-        epid.manifest, "load_manifest", lambda folder: epid.manifest.Manifest(folder, {})
+        epid.chain.manifest,
+        "load_manifest",
+        lambda folder: epid.chain.manifest.Manifest(folder, {}),
     )
     monkeypatch.chdir(tmp_path)
     (tmp_path / "epid.toml").write_text("[plant]\nA = 4.909e-4\n")
@@ -201,7 +203,7 @@ def test_values_in_the_file_are_labelled_set_in_it(tmp_path):
 
 def test_report_uses_the_same_labels(tmp_path):
     from epid.chain import ChainResult
-    from epid.chain_report import comparisons
+    from epid.chain.summary import comparisons
 
     f = tmp_path / "rig.toml"
     f.write_text(HAND)

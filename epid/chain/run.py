@@ -1,7 +1,7 @@
 """The whole chain: logs -> identified project -> tuned gains -> closed loop -> C -> report.
 
 ``epid demo`` runs it on the shipped logs, ``epid run DIR`` on a folder of the user's logs
-named by ``DIR/epid-run.toml`` (:mod:`epid.manifest`). Every identification stage calls
+named by ``DIR/epid-run.toml`` (:mod:`epid.chain.manifest`). Every identification stage calls
 the same :mod:`epid.workflow` function as its command, so a log gives the same numbers
 here as with ``epid fit-step`` and friends. A stage whose log is missing is skipped, one
 whose log is bad is reported as failed; either way the chain goes on with the project's
@@ -27,169 +27,19 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from epid.chain.manifest import Manifest
+from epid.chain.report import Verdict, write_report
+from epid.chain.result import ChainResult, Stage, StageKind
 from epid.errors import EpidError
-from epid.manifest import Manifest
 from epid.params import Project
-from epid.report import Comparison, Verdict, write_report
 
+if TYPE_CHECKING:
+    from epid.codegen.verdict import Verdict as Checks
 
-@dataclass
-class Stage:
-    """One stage's outcome: ``status`` is "done", "skipped" or "failed"."""
-
-    name: str
-    log: Path | None
-    status: str
-    note: str = ""
-    seconds: float = 0.0
-    figure: Path | None = None
-    result: Any = None
-
-
-@dataclass
-class ChainResult:
-    """What the chain did. ``exports``: the C checks of each export (case -> Verdict);
-    ``verdicts``: the same as report rows; ``require_all``: a check not run fails."""
-
-    out: Path
-    project: Project
-    stages: list[Stage] = field(default_factory=list)
-    comparisons: list[Comparison] = field(default_factory=list)
-    verdicts: list[Verdict] = field(default_factory=list)
-    exports: dict[str, Any] = field(default_factory=dict)
-    closed_loop: dict[str, dict[str, Any]] = field(default_factory=dict)
-    report: Path | None = None
-    project_file: Path | None = None
-    require_all: bool = False
-
-    def tally(self) -> Any:
-        """The :class:`epid.codegen.check.Tally` of every C check of every export."""
-        from epid.codegen.check import tally
-
-        return _sum_tallies([tally(v.checks, f"{case}: ") for case, v in self.exports.items()])
-
-    def controllers(self) -> list[ControllerVerdict]:
-        """Every export's verdict, the recommended (the default law's) first."""
-        out = [controller_verdict(self.out, case, v, self.require_all)
-               for case, v in self.exports.items()]  # fmt: skip
-        return sorted(out, key=lambda c: not c.recommended)
-
-    def verdict_line(self) -> str:
-        """The run's answer in one line: which folders to flash, and whether they passed."""
-        rec = [c for c in self.controllers() if c.recommended]
-        if not rec:
-            return "no controller was exported (see the failed stages)"
-        names = " and ".join(f"{c.folder.name}/ ({c.load})" for c in rec)
-        if all(c.passed for c in rec):
-            return f"the recommended controllers pass their checks: flash {names}"
-        bad = [c for c in rec if not c.passed]
-        return "do not flash: " + "; ".join(
-            f"{c.folder.name}/ failed ({', '.join(c.failed) or 'checks not run'})" for c in bad
-        )
-
-    def checks_line(self) -> str:
-        """The C checks' verdict line, as ``epid export-c --check`` prints it."""
-        return self.tally().line(self.require_all)
-
-    @property
-    def ok(self) -> bool:
-        """No stage failed and every recommended controller passed its checks (a check not
-        run fails only with ``require_all``); the comparison laws' failures are findings."""
-        return all(s.status != "failed" for s in self.stages) and all(
-            c.passed for c in self.controllers() if c.recommended
-        )
-
-
-@dataclass(frozen=True)
-class ControllerVerdict:
-    """One exported controller's verdict, as the first lines of demo / run say it.
-
-    ``recommended``: the default law's export, the one to flash; another law's is shown
-    for comparison (its failure is a finding, not the run's). ``accuracy``, ``cpu`` and
-    ``footprint`` are the figures of its accuracy, real-time and footprint checks.
-    """
-
-    case: str
-    folder: Path
-    law: str
-    loaded: bool
-    recommended: bool
-    passed: bool
-    summary: str
-    failed: tuple[str, ...]
-    accuracy: str
-    cpu: str
-    footprint: str
-
-    @property
-    def load(self) -> str:
-        return "loaded" if self.loaded else "unloaded"
-
-    def figures(self) -> str:
-        return "; ".join(x for x in (self.accuracy, self.cpu, self.footprint) if x)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"case": self.case, "folder": str(self.folder), "law": self.law,
-                "loaded": self.loaded, "recommended": self.recommended, "passed": self.passed,
-                "summary": self.summary, "failed": list(self.failed),
-                "accuracy": self.accuracy, "cpu": self.cpu,
-                "footprint": self.footprint}  # fmt: skip
-
-
-def controller_verdict(out: Path, case: str, verdict: Any, require_all: bool) -> ControllerVerdict:
-    """The :class:`ControllerVerdict` of the export ``case`` (``unloaded``, ``loaded-paper``)."""
-    from epid.laws.registry import DEFAULT_LAW
-
-    load, _, law = case.partition("-")
-    by = {c.name: c for c in verdict.checks}
-
-    def values(name: str, *keys: str) -> dict[str, Any] | None:
-        """The figures of check ``name`` when it ran and has all of ``keys``."""
-        c = by.get(name)
-        ran = c is not None and c.passed is not None and all(k in c.values for k in keys)
-        return c.values if ran else None
-
-    acc = ""
-    if (a := values("accuracy", "max_overshoot", "max_settled_error", "within")) is not None:
-        worst = max(a["max_overshoot"], a["max_settled_error"])
-        acc = (f"{a['within']}/{a['moves']} moves within {a['tolerance'] * 1e3:g} mm "
-               f"(worst {worst * 1e3:.2g} mm)")  # fmt: skip
-        if a["quiet_share"] < a["quiet_min"]:
-            acc += ", hunting at rest"
-    cpu = ""
-    if (r := values("real-time", "cpu_share", "clock_hz")) is not None:
-        cpu = f"CPU {100 * r['cpu_share']:.2g} % of T at {r['clock_hz'] / 1e6:g} MHz"
-    fp = ""
-    if (f := values("footprint", "flash_used", "ram_used")) is not None:
-        fp = f"flash {f['flash_used']} B, RAM {f['ram_used']} B"
-    if (lin := by.get("linear loop")) is not None and lin.passed is False:
-        acc += ("; " if acc else "") + "linear loop unstable with the dead time"
-    return ControllerVerdict(
-        case=case, folder=out / f"c-{case}", law=law or DEFAULT_LAW, loaded=load == "loaded",
-        recommended=not law or law == DEFAULT_LAW, passed=verdict.ok(require_all),
-        summary=verdict.summary(require_all),
-        failed=tuple(c.name for c in verdict.checks if c.passed is False),
-        accuracy=acc, cpu=cpu, footprint=fp,
-    )  # fmt: skip
-
-
-def _sum_tallies(parts: list[Any]) -> Any:
-    from epid.codegen.check import Tally
-
-    def cat(key: str) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(x for p in parts for x in getattr(p, key)))
-
-    return Tally(
-        passed=sum(p.passed for p in parts),
-        failed=cat("failed"),
-        not_run=cat("not_run"),
-        missing=cat("missing"),
-        reasons=cat("reasons"),
-    )
+__all__ = ["law_case", "run_chain"]
 
 
 Progress = Callable[[str], None]
@@ -197,31 +47,34 @@ Progress = Callable[[str], None]
 
 def _stage(
     res: ChainResult,
+    kind: StageKind,
     name: str,
     log: Path | None,
     progress: Progress,
     func: Callable[[], tuple[Any, str, Path | None]],
-    judge: Callable[[Any], bool] | None = None,
+    loaded: bool = False,
 ) -> Stage:
-    """Run ``func`` as a stage; an EpidError marks the stage failed (the chain goes on),
-    and so does a result that ``judge`` finds wanting (an export whose checks failed)."""
+    """Run ``func`` as a stage; an EpidError marks the stage failed (the chain goes on)."""
     n = len(res.stages) + 1
     progress(f"[{n:2d}] {name}{f' ({log.name})' if log else ''} ...")
     t0 = time.perf_counter()
     try:
         result, note, fig = func()
-        status = "done" if judge is None or judge(result) else "failed"
-        st = Stage(name, log, status, note, time.perf_counter() - t0, fig, result)
+        st = Stage(name, log, "done", note, time.perf_counter() - t0, fig, result, kind=kind,
+                   loaded=loaded)  # fmt: skip
     except EpidError as exc:
-        st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0)
+        st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0, kind=kind,
+                   loaded=loaded)  # fmt: skip
     res.stages.append(st)
     progress(f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}")
     return st
 
 
-def _skip(res: ChainResult, name: str, what: str, progress: Progress) -> None:
+def _skip(
+    res: ChainResult, kind: StageKind, name: str, what: str, progress: Progress, loaded: bool
+) -> None:
     note = f"no {what} log in the manifest: the project's values are used"
-    res.stages.append(Stage(name, None, "skipped", note))
+    res.stages.append(Stage(name, None, "skipped", note, kind=kind, loaded=loaded))
     progress(f"[{len(res.stages):2d}] {name}: skipped ({note})")
 
 
@@ -256,10 +109,12 @@ def run_chain(
     fig = out / "figures"
     fig.mkdir(exist_ok=True)
 
-    def ident(name: str, key: str, what: str, run: Callable, updates: Callable, plot: Callable):
+    def ident(kind: StageKind, key: str, what: str, run: Callable, updates: Callable,
+              plot: Callable, loaded: bool = False) -> Stage | None:  # fmt: skip
+        name = kind.value + (" --loaded" if loaded else "")
         entry = manifest.get(key)
         if entry is None:
-            _skip(res, name, what, say)
+            _skip(res, kind, name, what, say, loaded)
             return None
 
         def go() -> tuple[Any, str, Path | None]:
@@ -267,11 +122,11 @@ def run_chain(
             p = plot(r, fig / f"{key}.png")
             source = f"epid {name} {entry.file.name}, in {command}"
             res.project = wf.apply_updates(
-                res.project, updates(r), source, command=name.split()[0], read=r.info.get("read")
+                res.project, updates(r), source, command=kind.value, read=r.info.get("read")
             )
             return r, "", p
 
-        return _stage(res, name, entry.file, say, go)
+        return _stage(res, kind, name, entry.file, say, go, loaded)
 
     def opts(e):  # noqa: ANN001, ANN202
         return {"columns": e.columns or None, "units": e.units or None}
@@ -279,24 +134,24 @@ def run_chain(
     from epid.plots.friction import plot_friction
     from epid.plots.identify import plot_calibration, plot_hysteresis
 
-    ident("calibrate", "calibration", "calibration",
+    ident(StageKind.CALIBRATE, "calibration", "calibration",
           lambda e: wf.calibrate_file(e.file, res.project, **opts(e)),
           wf.calibrate_updates, lambda r, p: plot_calibration(r.result, p))  # fmt: skip
     # the sweep first: fit-step leaves out steps beyond the linear range it identifies
-    ident("hysteresis", "sweep", "sweep",
+    ident(StageKind.HYSTERESIS, "sweep", "sweep",
           lambda e: wf.hysteresis_file(e.file, res.project, valve=e.valve, **opts(e)),
           wf.hysteresis_updates, lambda r, p: plot_hysteresis(r.result, p))  # fmt: skip
-    ident("fit-step", "step", "step",
+    ident(StageKind.FIT_STEP, "step", "step",
           lambda e: wf.fit_step_file(e.file, res.project, **opts(e), require_pressure=True),
           wf.step_updates, wf.plot_fit_step)  # fmt: skip
     for key, loaded in (("ramp", False), ("ramp_loaded", True)):
-        ident(f"breakaway{' --loaded' if loaded else ''}", key, "ramp",
+        ident(StageKind.BREAKAWAY, key, "ramp",
               lambda e, loaded=loaded: wf.breakaway_file(e.file, res.project, loaded=loaded,
                                                          **opts(e)),
               lambda r, loaded=loaded: wf.breakaway_updates(r, loaded, project=res.project),
-              wf.plot_breakaway)  # fmt: skip
+              wf.plot_breakaway, loaded)  # fmt: skip
     entry = manifest.get("friction")
-    ident("friction", "friction", "friction",
+    ident(StageKind.FRICTION, "friction", "friction",
           lambda e: wf.friction_file(e.file, res.project, **opts(e)),
           lambda r: wf.friction_updates(r, res.project, entry.loaded if entry else False),
           lambda r, p: plot_friction(r.result, p))  # fmt: skip
@@ -304,7 +159,7 @@ def run_chain(
     _tune_stages(res, say, fig, command, keep_gains)
     _closed_loop_stages(res, say, fig)
     _export_stages(res, say, pil, command)
-    from epid.chain_report import build_report, comparisons
+    from epid.chain.summary import build_report, comparisons
     from epid.projectfile import new_project_text, write_project_text
 
     # a new file of what the chain has (not an edit of an older run's output)
@@ -350,7 +205,7 @@ def _tune_stages(
                 note += f" (retuned: the project's gains were for other values: {before.what()})"
             return t, note, p
 
-        _stage(res, name, None, say, go)
+        _stage(res, StageKind.TUNE, name, None, say, go, loaded)
 
 
 # -------------------------------------------------------------------- closed loop
@@ -396,7 +251,7 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
                 )
                 return r, note, p
 
-            _stage(res, f"simulate square ({case})", None, say, go)
+            _stage(res, StageKind.SIMULATE, f"simulate square ({case})", None, say, go, loaded)
 
 
 # ------------------------------------------------------------------------- export
@@ -425,15 +280,15 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                                     project_name="epid.toml", law=law)  # fmt: skip
                 write(ex, res.out / f"c-{case}", force=True)
             except EpidError as exc:
-                res.stages.append(Stage(name, None, "failed", str(exc),
-                                        time.perf_counter() - t0))  # fmt: skip
+                res.stages.append(Stage(name, None, "failed", str(exc), time.perf_counter() - t0,
+                                        kind=StageKind.EXPORT, loaded=loaded))  # fmt: skip
                 continue
-            jobs.append((name, case, law, cmd, ex, traj, time.perf_counter() - t0))
+            jobs.append((name, case, law, loaded, cmd, ex, traj, time.perf_counter() - t0))
     n0 = len(res.stages) + 1
     say(f"[{n0:2d}] export-c --check: {len(jobs)} exports, their checks side by side ...")
 
-    def check(job: tuple) -> tuple[Any, float]:
-        name, case, law, cmd, ex, traj, _ = job
+    def check(job: tuple) -> tuple[Checks, float]:
+        name, case, law, loaded, cmd, ex, traj, _ = job
         t0 = time.perf_counter()
         v = run_checks(ex.files, res.project, traj, ex.info["params"], "epid", case,
                        pil=pil is not False)  # fmt: skip
@@ -446,7 +301,9 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
 
     with ThreadPoolExecutor(max_workers=max(1, min(len(jobs), os.cpu_count() or 1))) as pool:
         done = list(pool.map(check, jobs))
-    for (name, case, law, _cmd, _ex, _traj, t_export), (v, dt) in zip(jobs, done, strict=True):
+    for (name, case, law, loaded, _cmd, _ex, _traj, t_export), (v, dt) in zip(
+        jobs, done, strict=True
+    ):
         res.exports[case] = v
         for c in v.checks:
             res.verdicts.append(
@@ -456,5 +313,5 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
         # the run; another law's is a finding (shown, not failed)
         recommended = law == DEFAULT_LAW
         status = "done" if v.ok(res.require_all) or not recommended else "failed"
-        res.stages.append(Stage(name, None, status, v.summary(res.require_all),
-                                t_export + dt, None, v))  # fmt: skip
+        res.stages.append(Stage(name, None, status, v.summary(res.require_all), t_export + dt,
+                                None, v, kind=StageKind.EXPORT, loaded=loaded))  # fmt: skip

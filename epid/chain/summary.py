@@ -13,22 +13,16 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
-from epid.report import Comparison, Report, Sentence, Summary, Verdict
+from epid.chain.report import Comparison, Report, Sentence, Summary, Verdict
+from epid.chain.result import ChainResult, Stage, StageKind
 
 if TYPE_CHECKING:
-    from epid.chain import ChainResult, Stage
+    from epid.params import Project
 
 __all__ = ["ACCURACY", "build_report", "comparisons", "summary"]
 
 #: The paper's accuracy, "the steady-state error of within +/-1 mm" (m).
 ACCURACY = 1e-3
-
-
-def _done(res: ChainResult, name: str) -> Stage | None:
-    for s in res.stages:
-        if s.name == name and s.status == "done":
-            return s
-    return None
 
 
 def comparisons(res: ChainResult) -> list[Comparison]:
@@ -64,7 +58,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     for loaded, fs, uco in ((False, 35.0, 1.85), (True, 44.0, 2.25)):
         which = "loaded" if loaded else "unloaded"
         sec = f"friction.{which}"
-        st = _done(res, "breakaway --loaded" if loaded else "breakaway")
+        st = res.done(StageKind.BREAKAWAY, loaded)
         fr = p.friction(loaded)
         brk = st.result.result if st else None
         add(f"F_s, breakaway force, {which} (Figure 5)", "N", fs,
@@ -84,7 +78,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
             add(
                 f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key), f"controller.{which}", key
             )
-        st = _done(res, f"tune{' --loaded' if loaded else ''}")
+        st = res.done(StageKind.TUNE, loaded)
         if st is not None and st.result is not None:  # None: --keep-gains, not tuned
             add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
                 note="paper: 'around 0.5'")  # fmt: skip
@@ -98,7 +92,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     return rows
 
 
-def _breakaway_command_source(p: Any, section: str, st: Stage | None) -> str:
+def _breakaway_command_source(p: Project, section: str, st: Stage | None) -> str:
     """Where the "u_co, command at breakaway" row's number came from, told as its F_s row
     tells its own (issue 22: a project whose F_s a breakaway run saved said "not
     identified" for the u_co that the same run saved).
@@ -141,7 +135,7 @@ def _closed_loop_sentence(case: str, r: dict[str, Any]) -> tuple[Sentence, bool]
 
 def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     """The tuned gains of one load case and their sampled loop's margins."""
-    st = _done(res, f"tune{' --loaded' if loaded else ''}")
+    st = res.done(StageKind.TUNE, loaded)
     if st is None or st.result is None:  # None: --keep-gains, not tuned
         return None
     t = st.result
@@ -166,9 +160,10 @@ def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     return Sentence(text, s.stable)
 
 
-def _failed_checks(result: Any) -> str:
+def _failed_checks(st: Stage) -> str:
     """`` (instructions)``: the checks that failed an export stage (none for other stages)."""
-    names = [c.name for c in getattr(result, "checks", ()) if c.passed is False]
+    checks = st.result.checks if st.kind is StageKind.EXPORT and st.result is not None else ()
+    names = [c.name for c in checks if c.passed is False]
     return f" ({', '.join(names)})" if names else ""
 
 
@@ -218,10 +213,13 @@ def summary(res: ChainResult) -> Summary:
     else:
         checks_ok = None if tally.not_run or not tally.total else True
     checks = Sentence(f"every export: {res.checks_line()}.", checks_ok)
-    failed = [s.name + _failed_checks(s.result) for s in res.stages if s.status == "failed"]
+    failed = [
+        s.name + _failed_checks(s)
+        for s in res.stages
+        if s.status == "failed" and s.kind is not StageKind.EXPORT
+    ]  # said by the line
     skipped = [s.name for s in res.stages if s.status == "skipped"]
     line = res.verdict_line()
-    failed = [x for x in failed if not x.startswith("export-c")]  # said by the line
     lead = f"{line[0].upper()}{line[1:]}."
     if failed:
         lead += f" Failed: {', '.join(failed)}."
@@ -245,20 +243,20 @@ def summary(res: ChainResult) -> Summary:
     )
 
 
-def _figure_order(name: str) -> int:
+def _figure_order(st: Stage) -> int:
     """The answer first: the closed loop, then the tuning, then the identification."""
-    return 0 if name.startswith("simulate") else (1 if name.startswith("tune") else 2)
+    return {StageKind.SIMULATE: 0, StageKind.TUNE: 1}.get(st.kind, 2)
 
 
 def build_report(res: ChainResult) -> Report:
     stages = sorted((s for s in res.stages if s.figure is not None),
-                    key=lambda s: _figure_order(s.name))  # fmt: skip
+                    key=_figure_order)  # fmt: skip
     figures = [(s.name + (f" ({s.log.name})" if s.log else ""), s.figure) for s in stages]
 
     def passed(s: Stage) -> bool | None:
         if s.status == "skipped":
             return None
-        if s.name.startswith("export") and hasattr(s.result, "ok"):  # its checks' verdict
+        if s.kind is StageKind.EXPORT and s.result is not None:  # its checks' verdict
             return bool(s.result.ok(res.require_all))  # (a comparison law's: a finding)
         return s.status == "done"
 
@@ -267,7 +265,7 @@ def build_report(res: ChainResult) -> Report:
             f"stage: {s.name}", f"{s.status}: {s.note}" if s.status != "done" else s.note, passed(s)
         )  # fmt: skip
         for s in res.stages
-        if s.status != "done" or s.name.startswith("export")
+        if s.status != "done" or s.kind is StageKind.EXPORT
     ]
     verdicts += res.verdicts
     notes = [

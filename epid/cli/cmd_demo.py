@@ -12,7 +12,7 @@ from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt
 from epid.cli.style import note
 
 if TYPE_CHECKING:
-    from epid.manifest import Manifest
+    from epid.chain.manifest import Manifest
     from epid.params import Project
 
 __all__ = ["commands"]
@@ -148,7 +148,7 @@ def demo_cmd(
 
     Example: epid demo --out /tmp/epid-demo
     """
-    from epid.manifest import MANIFEST, default_manifest_text, load_manifest
+    from epid.chain.manifest import MANIFEST, default_manifest_text, load_manifest
     from epid.paths import write_file
     from epid.sim.datasets import generate
 
@@ -200,7 +200,7 @@ def run_cmd(
 
     Example: epid run rig-logs/ --out rig-logs/result
     """
-    from epid.manifest import load_manifest
+    from epid.chain.manifest import load_manifest
 
     proj, _ = open_project(project)
     manifest = load_manifest(folder)
