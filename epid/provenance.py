@@ -15,7 +15,7 @@ another command): the record no longer speaks for it. "Changed" means by more th
 uncertainty invalidates nothing.
 
 What a workflow function read is found by :func:`reading`, a view of the project that notes
-every ``section.key`` looked up; :func:`records_reads` puts it into ``run.info["read"]``.
+every ``section.key`` looked up; :func:`records_reads` puts it into ``run.read``.
 
 The controller's gains (:func:`check_gains`, :func:`gains_for`): ``tune --save`` records
 the plant and identified values it tuned from. ``export-c``, ``simulate square``, ``run``
@@ -29,6 +29,7 @@ record, or values other than the record's) are used as given, with a note.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Callable, Iterable, Mapping
@@ -127,15 +128,14 @@ def reading(project: Project) -> RecordingProject:
 
 
 def records_reads(func: Callable) -> Callable:
-    """Decorate a workflow ``*_file(log, project, ...)``: ``run.info["read"]`` is then the
-    ``{"section.key": value}`` the function read from the project."""
+    """Decorate a workflow ``*_file(log, project, ...)``: the :class:`~epid.workflow.Run`
+    it returns then has ``read``, the ``{"section.key": value}`` it read from the project."""
 
     @functools.wraps(func)
     def wrapper(log: Any, project: Project, *args: Any, **kwargs: Any) -> Any:
         view = reading(project)
         run = func(log, view, *args, **kwargs)
-        run.info["read"] = dict(view.read)
-        return run
+        return dataclasses.replace(run, read=dict(view.read))
 
     return wrapper
 

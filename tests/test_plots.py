@@ -218,7 +218,7 @@ def _step_figure(run, axes=None):
 
     res, d = run.result, run.data
     yhat = step_model(d.t, d["u"], res.T_p, res.K_p, res.dead_time, res.initial_level,
-                      run.info["width"], z0=res.z_initial)  # fmt: skip
+                      run.info.width, z0=res.z_initial)  # fmt: skip
     axes = axes or StepAxes("p", "MPa", 1e-6, "kPa", 1e-3, "u_A", "V")
     return draw_step_fit(res, d.t, d["u"], d["p"], yhat, axes), yhat
 

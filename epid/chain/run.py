@@ -122,7 +122,7 @@ def run_chain(
             p = plot(r, fig / f"{key}.png")
             source = f"epid {name} {entry.file.name}, in {command}"
             res.project = wf.apply_updates(
-                res.project, updates(r), source, command=kind.value, read=r.info.get("read")
+                res.project, updates(r), source, command=kind.value, read=r.read
             )
             return r, "", p
 

@@ -100,7 +100,7 @@ def breakaway(
 
     run = breakaway_file(ctx.log, ctx.project, loaded=loaded, area=area, **ctx.columns())
     key = "u_static" if offset is Offset.static else "u_co"
-    payload = {**run.result.to_dict(), "area": run.info["area"], "force": run.info["force"]}
+    payload = {**run.result.to_dict(), "area": run.info.area, "force": run.info.force}
     return Outcome(
         payload=payload,
         units={**run.result.units(), "area": "m^2"},
@@ -125,7 +125,7 @@ def _render_breakaway(run: Run) -> None:
         r = e.runaway
         F_c = None if r is None else r.F_c
         rows = [
-            (f"F_s = {run.info['force']}", e.F_s, "N", e.sigma_F),
+            (f"F_s = {run.info.force}", e.F_s, "N", e.sigma_F),
             ("u_co (logged command)", e.u_co, "V", e.sigma_u),
             ("u_static (static curve, other vented)", e.u_static, "V"),
             ("t_break", e.t_break, "s", e.sigma_t),
@@ -218,7 +218,7 @@ def friction(
         plot_friction(fit, path)
 
     return Outcome(
-        payload={**fit.to_dict(), "area": run.info["area"]},
+        payload={**fit.to_dict(), "area": run.info.area},
         units={**fit.units(), "area": "m^2"},
         render=lambda: _render_friction(run),
         columns=run.data.columns,

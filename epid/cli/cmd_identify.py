@@ -165,17 +165,17 @@ def fit_step(
     )  # fmt: skip
     res, data = run.result, run.data
     payload = {"file": str(ctx.log), "command": data.columns["u"], "output": data.columns["p"]}
-    if run.info["crop"]:
+    if run.info.crop:
         payload["crop"] = {"from": t_from, "to": t_to}
-    units = res.units(run.info["y_unit"], run.info["u_unit"])
-    if run.info["crop"]:
+    units = res.units(run.info.y_unit, run.info.u_unit)
+    if run.info.crop:
         units.update({"crop.from": "s", "crop.to": "s"})
     check = None
     if validate is not None:
         check = validate_step_file(
             run, validate, ctx.project, **ctx.columns(), sample_time=sample_time
         )
-        units.update(check.units(run.info["y_unit"], run.info["u_unit"]))
+        units.update(check.units(run.info.y_unit, run.info.u_unit))
     extra = {} if check is None else {"validation": {"file": str(validate), **check.to_dict()}}
     return Outcome(
         payload={**payload, **res.to_dict(), **extra},
@@ -194,7 +194,7 @@ def _render_fit_step(run: Run, other: Path | None = None, check: Validation | No
     from epid.units import display_unit, to_display
 
     res = run.result
-    y_unit, u_unit, width = run.info["y_unit"], run.info["u_unit"], res.play_width
+    y_unit, u_unit, width = run.info.y_unit, run.info.u_unit, res.play_width
     k_unit = f"{y_unit}/{u_unit}"
     rows = []
     for key, label, unit_ in (
@@ -215,7 +215,7 @@ def _render_fit_step(run: Run, other: Path | None = None, check: Validation | No
     rows.append(("fit", res.fit_percent, "%"))
     rows.append(("residual rms", res.rms, y_unit))
     n_steps = len(res.all_steps) or len(res.steps)
-    crop = run.info["crop"]
+    crop = run.info.crop
     print_table(
         rows,
         header=("quantity", "value", "unit", STD_ERROR, CI_LOW, CI_HIGH),
@@ -228,7 +228,7 @@ def _render_fit_step(run: Run, other: Path | None = None, check: Validation | No
     )
     typer.echo(f"{STD_ERROR}s: {res.stderr_method} (see 'epid fit-step --help')")
     if res.excluded:
-        lin = run.info["linear_range"]
+        lin = run.info.linear_range
         where = f"u_lo..u_hi = {lin[0]:g}..{lin[1]:g} V" if lin else "a plateau of the output"
         typer.echo(
             f"left out of the joint fit ({where}): "
@@ -429,7 +429,7 @@ def hysteresis(ctx: Fit, valve: ValveOpt = None) -> Outcome:
     which = None if valve is None else valve.value
     run = hysteresis_file(ctx.log, ctx.project, valve=which, **ctx.columns(*roles))
     hy, data = run.result, run.data
-    u_role, p_role = run.info["u_role"], run.info["p_role"]
+    u_role, p_role = run.info.u_role, run.info.p_role
     payload = {"file": str(ctx.log), "command": data.columns[u_role]}
     payload["pressure"] = data.columns[p_role]
     lo, hi = hy.model.linear_range
@@ -454,7 +454,7 @@ def hysteresis(ctx: Fit, valve: ValveOpt = None) -> Outcome:
 
 def _render_hysteresis(run: Run) -> None:
     hy, data = run.result, run.data
-    u_role, p_role = run.info["u_role"], run.info["p_role"]
+    u_role, p_role = run.info.u_role, run.info.p_role
     r, f, m = hy.rising, hy.falling, hy.model
     print_table(
         [

@@ -182,7 +182,7 @@ def report_reads(proj: Project, run: Any, written: Iterable[str] = ()) -> None:
     """Say on stderr what ``run`` took from the project and from where (not under -q)."""
     from epid.provenance import took_lines
 
-    for line in took_lines(proj, run.info.get("read", {}), written):
+    for line in took_lines(proj, run.read, written):
         say(f"epid: {line}")
 
 

@@ -110,7 +110,7 @@ class Outcome(NamedTuple):
     saved_note
         Appended to the ``saved ...`` line (what the saved values now mean).
     run
-        The :class:`epid.workflow.Run`: what it read from the project (``info["read"]``)
+        The :class:`epid.workflow.Run`: what it read from the project (``read``)
         is said on stderr and recorded with the saved values (:mod:`epid.provenance`).
     writes
         The ``"section"`` or ``"section.key"`` names the command's result is (left out of
@@ -222,7 +222,7 @@ def _run(
 
         updates = out.updates()
         source = out.source or f"epid {name} {log}"
-        read = out.run.info.get("read") if out.run is not None else None
+        read = out.run.read if out.run is not None else None
         save_project(apply_updates(proj, updates, source, command=name, read=read), path,
                      force=force)  # fmt: skip
         saved = "; ".join(f"[{sec}] {', '.join(vals)}" for sec, vals in updates.items())

@@ -1,119 +1,54 @@
-"""Each identification step from a log file to a result: the I/O edge the CLI and the chain share.
-
-A ``*_file`` function reads a log with :func:`epid.logs.read_log`, checks what only the
-file can tell (units, which columns), calls the numerical core and returns a small run
-object (the result, what was read). ``*_updates`` turns a result into the project values
-that ``--save`` writes, and ``plot_*`` draws its figure. ``epid fit-step`` and friends and
-``epid demo`` / ``epid run`` call exactly these, so a log gives the same numbers both ways.
-"""
+"""``epid fit-step``: the pressure lag from a step log, its checks, its save and its figure."""
 
 from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from epid.errors import DataError, EpidWarning, FitError, UsageError
 from epid.params import Project
-from epid.provenance import records_reads, with_records
+from epid.provenance import records_reads
+from epid.workflow.run import Columns, Run, Units, _read
 
-Columns = Mapping[str, str | int] | None
-Units = Mapping[str, str] | None
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from epid.identify.step import StepFitResult
+    from epid.identify.step.residuals import Validation
+    from epid.logs import Log
+
+    #: A fit-step run: the step fit and its :class:`StepInfo`.
+    StepRun = Run[StepFitResult, "StepInfo"]
+
+
+__all__ = ["PRESSURE_UNIT_FACTOR", "StepInfo", "draw_fit_step", "fit_step_file",
+           "plot_fit_step", "step_source", "step_updates", "unit_factor_of",
+           "validate_step_file"]  # fmt: skip
 
 
 @dataclass(frozen=True)
-class Run:
-    """A result with the log it came from: ``data`` is the :class:`epid.logs.Log` read."""
+class StepInfo:
+    """What a fit-step run knows beside its result.
 
-    log: Path
-    result: Any
-    data: Any
-    info: dict[str, Any]
-
-
-def _read(log: Path, roles: list[str], optional: list[str] | None = None, *, project: Project,
-          columns: Columns, units: Units, **kwargs: Any) -> Any:  # fmt: skip
-    """:func:`epid.logs.read_log` with the project's ``[columns]`` map under the given one.
-
-    The given ``columns`` / ``units`` (``--col``, ``--unit``, a manifest's) win over the
-    project's. In each map the unqualified roles ``u``, ``p`` and valve A's ``u_A``,
-    ``p_A`` stand for each other (:func:`epid.logs.roles.with_valve_a`): a rig's map of
-    ``u_A`` serves fit-step, which reads ``u``, and a map of ``u`` serves
-    ``hysteresis --valve A``. A project column for an optional role that this log lacks
-    is dropped (the map names the rig's columns; not every log has all of them), and so is
-    one the project map got from its counterpart; when the log cannot be read without
-    that one either, the first error (naming the mapped column) is raised.
+    pressure : bool        the output is a pressure
+    valve : bool           a pressure against a command in V: the valve's play and linear
+                           range apply
+    width : float, V       the play in the joint fit
+    y_unit, u_unit : str   the units shown: SI, or the log's own
+    crop : str             the ``--from/--to`` text, "" if none
+    linear_range : (float, float) | None, V   the range used, or None
     """
-    from epid.logs import read_log
-    from epid.logs.roles import with_valve_a
 
-    optional = list(optional or [])
-    mine, mine_units, derived = with_valve_a(project.columns, project.column_units)
-    given, given_units, _ = with_valve_a(columns or {}, units or {})
-    cols = {**mine, **given}
-    unts = {**mine_units, **given_units}
-    soft = [r for r in optional if r in project.columns and r not in given]
-    guessed = [r for r in derived if r not in given]
-    try:
-        return _measured(read_log(log, roles, optional, columns=cols, units=unts, **kwargs))
-    except DataError as first:
-        if not soft and not guessed:
-            raise
-        error = first
-    for r in [*soft, *guessed]:
-        cols.pop(r, None)
-    for r in guessed:
-        if r not in project.column_units and r not in given_units:
-            unts.pop(r, None)
-    try:
-        return _measured(read_log(log, roles, optional, columns=cols, units=unts, **kwargs))
-    except DataError:
-        if not guessed:
-            raise
-        raise error from None
-
-
-#: The largest magnitude a measured value may have, in SI (Pa, V, m, N) or as it was read
-#: (raw): far beyond any drive's, and small enough that the fits' squares and products
-#: of such values stay finite (issue 23: a step log near 1e300 crashed fit-step with a
-#: NaN deep in the fit, near 1e90 its uncertainty came out NaN).
-MEASURED_MAX = 1e30
-
-
-def _measured(data: Any) -> Any:
-    """``data`` when every value of its roles (time aside: :func:`epid.logs.read_log`
-    bounds it) is within +/- :data:`MEASURED_MAX`, else a DataError naming the file, the
-    column, the time and the value."""
-    import numpy as np
-
-    for role, values in data.data.items():
-        big = np.flatnonzero(np.abs(values) > MEASURED_MAX)
-        if big.size:
-            k = int(big[0])
-            unit = data.labels.get(role, data.units.get(role, ""))
-            raise DataError(
-                f"{data.path}: column '{data.columns[role]}' gives {role} = "
-                f"{float(values[k]):.4g} {unit} at t = {float(data.t[k]):g} s, beyond any "
-                f"measurement (|value| <= {MEASURED_MAX:g}); check the column's unit or "
-                "fix the cell"
-            )
-    return data
-
-
-def is_paper_project(project: Project) -> bool:
-    """The project is the paper's rig: its [plant] is Table 1's and no [transducer] value
-    was identified. Messages compare with the paper's printed values only then."""
-    from epid.params import Plant
-
-    return project.plant == Plant() and not any(
-        k.startswith("transducer.") for k in project.sources
-    )
-
-
-# ----------------------------------------------------------------------------- fit-step
+    pressure: bool
+    valve: bool
+    width: float
+    y_unit: str
+    u_unit: str
+    crop: str
+    linear_range: tuple[float, float] | None
 
 
 @records_reads
@@ -132,7 +67,7 @@ def fit_step_file(
     t_to: float | None = None,
     per_step: bool | None = None,
     sensor_range: tuple[float, float] | None = None,
-) -> Run:
+) -> StepRun:
     """``epid fit-step``: the pressure lag K_p/(T_p s + 1) with dead time (Eq. 8).
 
     Parameters
@@ -162,11 +97,7 @@ def fit_step_file(
     Returns
     -------
     Run
-        ``info``: ``pressure`` (the output is a pressure), ``valve`` (a pressure against a
-        command in V: the valve's play and linear range apply), ``width`` (the play in the
-        joint fit, V), ``y_unit``, ``u_unit`` (the units shown: SI, or the log's own),
-        ``crop`` (the ``--from/--to`` text, "" if none), ``linear_range`` (the range used,
-        or None).
+        The :class:`~epid.identify.step.StepFitResult` and its :class:`StepInfo`.
 
     What is taken from the project (the decisions): the transducer line; for a valve log
     the play width only when ``[sources]`` says it was identified (``epid hysteresis``),
@@ -239,22 +170,20 @@ def fit_step_file(
     crop = " ".join(
         f"{opt} {v:g}" for opt, v in (("--from", t_from), ("--to", t_to)) if v is not None
     )
-    info = {
-        "pressure": pressure, "valve": valve, "width": res.play_width, "y_unit": y_unit,
-        "u_unit": u_unit, "crop": crop, "linear_range": lin,
-    }  # fmt: skip
+    info = StepInfo(pressure=pressure, valve=valve, width=res.play_width, y_unit=y_unit,
+                    u_unit=u_unit, crop=crop, linear_range=lin)  # fmt: skip
     return Run(Path(log), res, data, info)
 
 
 def validate_step_file(
-    run: Run,
+    run: StepRun,
     other: Path,
     project: Project,
     *,
     columns: Columns = None,
     units: Units = None,
     sample_time: float | None = None,
-) -> Any:
+) -> Validation:
     """``epid fit-step LOG --validate OTHER``: the fitted lag on a log it was not fitted to.
 
     OTHER is read with LOG's columns and units (the same rig's logger) and the project's
@@ -283,7 +212,7 @@ def validate_step_file(
     if check.start_drift is not None:
         from epid.units import to_display
 
-        shown, unit = to_display(check.start_drift, run.info["y_unit"])
+        shown, unit = to_display(check.start_drift, run.info.y_unit)
         warnings.warn(
             f"{other}: the output moves by {shown:.4g} {unit} before the first step: the "
             "log did not start at rest, and its start-up counts against the validation fit "
@@ -295,7 +224,7 @@ def validate_step_file(
         lo, hi = check.command_range
         warnings.warn(
             f"{other}: {100 * check.outside_share:.0f} % of its samples have the command "
-            f"outside {lo:.4g} .. {hi:.4g} {run.info['u_unit']}, the levels {run.log} was "
+            f"outside {lo:.4g} .. {hi:.4g} {run.info.u_unit}, the levels {run.log} was "
             "fitted on: the linear lag extrapolates there (a valve's dead zone and "
             "saturation are not in it), which lowers the validation fit",
             EpidWarning,
@@ -312,7 +241,7 @@ _PRESSURE_GUESSES = (("bar", 1e5), ("psi", 6894.757293168), ("kPa", 1e3), ("mbar
 PRESSURE_UNIT_FACTOR = 3.0
 
 
-def _pressure_unit_check(data: Any, res: Any, project: Project) -> list[str]:
+def _pressure_unit_check(data: Log, res: StepFitResult, project: Project) -> list[str]:
     """An output pressure column without a unit (read in MPa by default) whose values or
     gain fit another pressure unit better (issue 21: bar in a bare column gave
     K_p = 2.2 MPa/V, silently).
@@ -374,7 +303,7 @@ def unit_factor_of(unit: str) -> float:
     return unit_factor(unit)
 
 
-def _time_unit_check(data: Any, res: Any, pressure: bool) -> list[str]:
+def _time_unit_check(data: Log, res: StepFitResult, pressure: bool) -> list[str]:
     """A time column read as seconds by default whose figures fit milliseconds better.
 
     A pressure lag of an E/P valve is some 10 ms to a few s; a sample time of a second or
@@ -393,13 +322,13 @@ def _time_unit_check(data: Any, res: Any, pressure: bool) -> list[str]:
     ]
 
 
-def step_source(run: Run, command: str = "epid fit-step") -> str:
+def step_source(run: StepRun, command: str = "epid fit-step") -> str:
     """The ``[sources]`` text of a fit-step result: the command, the log, the crop."""
-    crop = run.info.get("crop", "")
+    crop = run.info.crop
     return f"{command} {run.log}" + (f" {crop}" if crop else "")
 
 
-def _not_pressure(log: Path, data: Any) -> None:
+def _not_pressure(log: Path, data: Log) -> None:
     raise UsageError(
         f"--save writes [pressure] T_p, K_p, but {log}'s output column "
         f"{data.columns['p']} is {data.units['p']}, not a pressure; drop --save, "
@@ -407,14 +336,15 @@ def _not_pressure(log: Path, data: Any) -> None:
     )
 
 
-def step_updates(run: Run) -> dict[str, dict[str, float]]:
-    if not run.info["pressure"]:
+def step_updates(run: StepRun) -> dict[str, dict[str, float]]:
+    """``[pressure]`` T_p, K_p, theta of a fit on a pressure log (else a UsageError)."""
+    if not run.info.pressure:
         _not_pressure(run.log, run.data)
     r = run.result
     return {"pressure": {"T_p": r.T_p, "K_p": r.K_p, "theta": r.dead_time}}
 
 
-def plot_fit_step(run: Run, path: Path) -> Path:
+def plot_fit_step(run: StepRun, path: Path) -> Path:
     """Save :func:`draw_fit_step`'s figure to ``path`` (format by suffix)."""
     from epid.plots import save
 
@@ -422,7 +352,7 @@ def plot_fit_step(run: Run, path: Path) -> Path:
     return Path(path)
 
 
-def draw_fit_step(run: Run) -> Any:
+def draw_fit_step(run: StepRun) -> Figure:
     """The fit-step figure (matplotlib Figure): the output in MPa (residual in kPa) for a
     pressure log, in its own unit otherwise (as the log names it); the axes named by the
     log's columns; the time axis the log's own (a date-time column: seconds from its first
@@ -433,11 +363,11 @@ def draw_fit_step(run: Run) -> Any:
     res, data = run.result, run.data
     yhat = predict(res, data.t, data["u"])
     u_name = _plain(data.columns["u"])
-    if run.info["pressure"]:
-        axes = StepAxes("p", "MPa", 1e-6, "kPa", 1e-3, u_name, run.info["u_unit"])
+    if run.info.pressure:
+        axes = StepAxes("p", "MPa", 1e-6, "kPa", 1e-3, u_name, run.info.u_unit)
     else:
-        y_name, y_unit = _plain(data.columns["p"]), run.info["y_unit"]
-        axes = StepAxes(y_name, y_unit, 1.0, y_unit, 1.0, u_name, run.info["u_unit"])
+        y_name, y_unit = _plain(data.columns["p"]), run.info.y_unit
+        axes = StepAxes(y_name, y_unit, 1.0, y_unit, 1.0, u_name, run.info.u_unit)
     t_label = "t [s]" + (f" from {data.t_origin}" if data.t_origin else "")
     return draw_step_fit(res, data.t, data["u"], data["p"], yhat, axes, t_label=t_label)
 
@@ -447,446 +377,3 @@ def _plain(header: str) -> str:
     import re
 
     return re.sub(r"\s*[\[(][^\])]*[\])]\s*$", "", header.strip()) or header.strip()
-
-
-# ---------------------------------------------------------------------------- calibrate
-
-
-@records_reads
-def calibrate_file(
-    log: Path, project: Project, *, columns: Columns = None, units: Units = None
-) -> Run:
-    """``epid calibrate``: the transducer line p = gain * u_p + offset (Eq. 9)."""
-    from epid.identify.calibration import fit_calibration
-
-    data = _read(
-        log, ["u_p", "p_ref"], ["t"], project=project, columns=columns, units=units,
-        transducer=project.transducer, min_rows=2,
-    )  # fmt: skip
-    if data.units["u_p"] != "V":
-        raise DataError(
-            f"{log}: the transducer voltage column {data.columns['u_p']} is read as "
-            f"{data.units['u_p']}; the line of Eq. 9 needs volts: give --unit u_p=V (or mV)"
-        )
-    if data.units["p_ref"] != "Pa":
-        raise DataError(
-            f"{log}: the reference pressure column {data.columns['p_ref']} is read as "
-            f"{data.units['p_ref']}; give its unit with --pressure-unit (MPa, bar, ...)"
-        )
-    # the supply pressure only bounds a plausibility warning: not an input of the line, so it
-    # is read past the recording view (it would mark the saved line stale when p_s changes)
-    p_supply = getattr(project, "_project", project).plant.p_s
-    cal = fit_calibration(
-        data["u_p"], data["p_ref"], name=str(log), p_supply=p_supply,
-        swap_hint=_swap_hint(data),
-    )  # fmt: skip
-    return Run(Path(log), cal, data, {})
-
-
-def _swap_hint(data: Any) -> str:
-    """The calibrate options that read the two columns the other way round."""
-
-    def name(role: str) -> str:
-        col = data.columns[role]
-        if col.startswith("column ") and col[7:].isdigit():
-            return col[7:]  # a file without a header: the 0-based index
-        return f'"{col}"' if any(c in col for c in " []") else col
-
-    return (
-        f"--voltage-col {name('p_ref')} --pressure-col {name('u_p')} --unit u_p=V "
-        "--pressure-unit MPa (or that column's pressure unit)"
-    )
-
-
-def calibrate_updates(run: Run) -> dict[str, dict[str, float]]:
-    return {"transducer": {"gain": run.result.gain, "offset": run.result.offset}}
-
-
-# --------------------------------------------------------------------------- hysteresis
-
-
-def _sweep_roles(data: Any, log: Path, valve: str | None) -> tuple[str, str]:
-    """The (command, pressure) roles of the sweep: given by ``valve``, or found.
-
-    Without a valve the log was read for ``u`` and ``p`` (which fall back on valve A's
-    columns) and, if present, ``u_B`` and ``p_B``: valve B is taken when its command is the
-    one that changes.
-    """
-    if valve is not None:
-        return f"u_{valve}", f"p_{valve}"
-    import numpy as np
-
-    b_moves = "u_B" in data and "p_B" in data and np.ptp(data["u_B"]) > 0
-    if b_moves and np.ptp(data["u"]) > 0:
-        raise UsageError(
-            f"{log}: both valves' commands change ({data.columns['u']} and "
-            f"{data.columns['u_B']}); choose the swept one with --valve A or --valve B"
-        )
-    if b_moves:
-        return "u_B", "p_B"
-    if "p" not in data:
-        raise DataError(
-            f"{log}: no pressure column for the command {data.columns['u']}; the sweep "
-            "needs a pressure (p, p_A/p_B, or transducer voltages up_A/up_B): name it with "
-            "--output-col"
-        )
-    return "u", "p"
-
-
-@records_reads
-def hysteresis_file(
-    log: Path,
-    project: Project,
-    *,
-    valve: str | None = None,
-    columns: Columns = None,
-    units: Units = None,
-) -> Run:
-    """``epid hysteresis``: the valve's static curve and loop from a 0 -> 5 -> 0 V sweep.
-
-    ``info``: ``u_role``, ``p_role`` (the columns used).
-    """
-    from epid.identify.hysteresis import fit_hysteresis
-
-    tr = project.transducer
-    if valve is None:
-        data = _read(
-            log, ["u"], ["t", "p", "u_B", "p_B"], project=project, columns=columns, units=units,
-            transducer=tr,
-        )  # fmt: skip
-    else:
-        roles = [f"u_{valve}", f"p_{valve}"]
-        data = _read(log, roles, ["t"], project=project, columns=columns, units=units,
-                     transducer=tr)  # fmt: skip
-    u_role, p_role = _sweep_roles(data, log, valve)
-    if data.units[p_role] != "Pa":
-        raise DataError(
-            f"{log}: the pressure column {data.columns[p_role]} is read as "
-            f"{data.units[p_role]}; the valve curve needs a pressure: give its unit with "
-            "--output-unit (V for a transducer voltage, MPa, bar, ...)"
-        )
-    if data.units[u_role] != "V":
-        raise DataError(
-            f"{log}: the command column {data.columns[u_role]} is read as "
-            f"{data.units[u_role]}; give --unit {u_role}=V"
-        )
-    hy = fit_hysteresis(data[u_role], data[p_role], name=str(log))
-    return Run(Path(log), hy, data, {"u_role": u_role, "p_role": p_role})
-
-
-def hysteresis_updates(run: Run) -> dict[str, dict[str, float]]:
-    return {"valve": run.result.valve_values()}
-
-
-# ---------------------------------------------------------------------------- breakaway
-
-
-def _pressures(log: Path, columns: Columns) -> list[str]:
-    """The optional pressure roles to read: ``--col p=N`` stands for chamber A."""
-    if columns and "p" in columns:
-        if "p_A" in columns:
-            raise UsageError("--col p and --col p_A name the same chamber; give one of them")
-        return ["p", "p_B"]
-    return ["p_A", "p_B"]
-
-
-def _chamber(data: Any, role: str) -> Any:
-    if role == "p_A" and "p" in data:
-        return data["p"]
-    return data[role] if role in data else None
-
-
-@records_reads
-def breakaway_file(
-    log: Path,
-    project: Project,
-    *,
-    loaded: bool = False,
-    columns: Columns = None,
-    units: Units = None,
-    area: float | None = None,
-) -> Run:
-    """``epid breakaway``: F_s and u_co at each motion onset of a ramp log (Figure 5), and
-    F_c from the run-away after it (:mod:`epid.identify.runaway`).
-
-    The driving force is ``area (p_A - p_B) + F``: both chamber pressures (the paper's
-    rig), one (the other vented), or a force sensor column ``F`` (+ towards +x), with or
-    without pressures. The commands u_A, u_B are optional (without them there is no
-    u_co). ``info``: ``area`` (m^2), ``force`` (what the driving force was made of).
-    """
-    from epid.identify.breakaway import find_breakaways
-    from epid.identify.runaway import Slide
-    from epid.valve import Curve
-
-    _check_area(area)
-    pl = project.plant
-    opts = {"project": project, "columns": columns, "units": units,
-            "transducer": project.transducer, "K_m": pl.K_m}  # fmt: skip
-    flexible = ["u_A", "u_B", *_pressures(log, columns), "F"]
-    try:  # the paper's ramp log; its error names every column it lacks
-        data = _read(log, ["u_A", "u_B", "p_A", "p_B", "x"], ["F"], **opts)
-    except DataError as full:
-        # another log (a force sensor, one pressure, no commands): read what it has; if
-        # that is not enough either, the paper's log's error says what to give
-        try:
-            data = _read(log, ["x"], flexible, **opts)
-        except DataError:
-            raise full from None
-        if not {"p", "p_A", "p_B", "F"} & set(data.columns):
-            raise full from None
-    p_A, p_B = _chamber(data, "p_A"), _chamber(data, "p_B")
-    F = data["F"] if "F" in data else None
-    parts = [name for name, a in (("p_A", p_A), ("p_B", p_B)) if a is not None]
-    single = bool(columns) and "p" in columns  # one pressure, named on purpose
-    if len(parts) == 1 and F is None and not single and "u_A" in data and "u_B" in data:
-        other = "p_B" if parts == ["p_A"] else "p_A"
-        warnings.warn(
-            f"{log}: only {parts[0]} found, so {other} is taken as vented (0); if the log "
-            f"has it, name it with --col {other}=COLUMN",
-            EpidWarning,
-            stacklevel=2,
-        )
-    has_u = "u_A" in data and "u_B" in data
-    A = area if area is not None else pl.A
-    section = f"friction.{'loaded' if loaded else 'unloaded'}"
-    fr = project.friction(loaded)
-    slide = Slide.for_values(
-        project.moving_mass(loaded), pl.k_f, fr.v_s, fr.delta,
-        vs_known=_is_set(project, section, "v_s"), kf_known=_is_set(project, "plant", "k_f"),
-    )  # fmt: skip
-    res = find_breakaways(
-        data.t, data["u_A"] if has_u else None, data["u_B"] if has_u else None, p_A, p_B,
-        data["x"], A=A, F_ext=F, curve=Curve.from_valve(project.valve) if F is None else None,
-        T_p=project.pressure.T_p, quantum=1.0 / (pl.K_AD * pl.K_m), stroke=pl.stroke,
-        slide=slide, where=str(log), names=_chamber_names(data),
-    )  # fmt: skip
-    terms = [{2: "A (p_A - p_B)", 1: f"A {parts[0]}" if parts else ""}.get(len(parts), "")]
-    force = " + ".join([x for x in terms if x] + ["F"] * (F is not None))
-    return Run(Path(log), res, data, {"area": A, "force": force, "loaded": loaded})
-
-
-def _chamber_names(data: Any) -> dict[str, str]:
-    """Role -> the log's column name for the breakaway's messages (p_A is read from the
-    role p when there is one, as :func:`_chamber`)."""
-    names = dict(data.columns)
-    if "p" in names:
-        names["p_A"] = names["p"]
-    return names
-
-
-AREA_RANGE = (1e-6, 0.1)  # m^2, the piston areas accepted (the CLI's --area range)
-
-
-def _is_set(project: Project, section: str, key: str) -> bool:
-    """Was ``section.key`` set: in the project file or recorded by a command (not a default)?"""
-    return not project.is_default(section, key)
-
-
-def _by_friction(project: Project, key: str) -> bool:
-    """Was ``section.key`` identified by ``epid friction``?"""
-    return project.sources.get(key, "").startswith("epid friction")
-
-
-def _check_area(area: float | None) -> None:
-    """The piston area of a call that did not come through the CLI's bounded --area."""
-    lo, hi = AREA_RANGE
-    if area is not None and not (math.isfinite(area) and lo <= area <= hi):
-        raise UsageError(
-            f"--area {area}: the piston area must be a finite number within {lo:g} .. {hi:g} "
-            "m^2 (the paper's 15 mm bore: 1.767e-4)"
-        )
-
-
-def breakaway_updates(
-    run: Run, loaded: bool, offset: str = "static", project: Project | None = None
-) -> dict[str, dict[str, float]]:
-    """The friction section's F_s (per direction), u_co and F_c (from the run-away).
-
-    Per direction: with both directions, ``F_s`` is their mean and ``F_s_asym`` half their
-    difference when its 95 % interval excludes zero, else 0 (likewise F_c); with one, that
-    direction's value is written so that the project's asymmetry is kept. u_co is the mean
-    over the events (the static-equivalent offset, or the logged command). F_c is left out
-    while ``epid friction`` measured it (its source says so) or the run-away gave none; an
-    F_c above the direction's F_s within its interval is saved as F_s, beyond it left out
-    with a warning.
-    """
-    res = run.result
-    section = "friction.loaded" if loaded else "friction.unloaded"
-    fr = project.friction(loaded) if project is not None else None
-    values: dict[str, float] = {}
-    F_s = {d: res.breakaway_force(d) for d in res.directions()}
-    values.update(_by_direction("F_s", F_s, fr, res.breakaway_asymmetry()))
-    key = "u_static" if offset == "static" else "u_co"
-    if any(e.u_co is not None for e in res.events):
-        u_save = res.mean(key)
-        if u_save is None:
-            raise DataError(
-                f"{run.log}: no static-equivalent offset (the breakaway pressure is outside "
-                "the valve's curve); use --offset logged"
-            )
-        values["u_co"] = u_save
-    measured = project is not None and _by_friction(project, f"{section}.F_c")
-    if not measured:
-        F_c = {}
-        for d in F_s:
-            r = res.coulomb(d)
-            if r is None:
-                continue
-            if r.F_c <= F_s[d]:
-                F_c[d] = r.F_c
-            elif r.ci[0] <= F_s[d]:
-                F_c[d] = F_s[d]
-            else:
-                warnings.warn(
-                    f"{run.log}: the run-away gives F_c = {r.F_c:.4g} N above F_s = "
-                    f"{F_s[d]:.4g} N towards {'+' if d > 0 else '-'}x, beyond its interval; "
-                    "check the moving mass and k_f in the project; F_c not saved",
-                    EpidWarning,
-                    stacklevel=2,
-                )
-        if len(F_c) == len(F_s):
-            values.update(_by_direction("F_c", F_c, fr, res.asymmetry()))
-    return {section: values}
-
-
-def _by_direction(key: str, by: dict[int, float], fr: Any, asym: Any) -> dict[str, float]:
-    """``key`` and ``key_asym`` from per-direction values (``asym``: their Asymmetry)."""
-    if len(by) == 2:
-        half = 0.5 * (by[1] - by[-1]) if asym is not None and asym.significant else 0.0
-        return {key: 0.5 * (by[1] + by[-1]), f"{key}_asym": half}
-    ((d, val),) = by.items()
-    asym = getattr(fr, f"{key}_asym") if fr is not None else 0.0
-    return {key: val - d * asym}
-
-
-def plot_breakaway(run: Run, path: Path, offset: str = "static") -> Path:
-    """The breakaway figure, with the offset that ``--save`` writes for ``offset`` marked."""
-    from epid.plots.friction import plot_breakaway as _plot
-
-    d = run.data
-    key = "u_static" if offset == "static" else "u_co"
-    value = run.result.mean(key)
-    what = "static equivalent u_static" if key == "u_static" else "the logged u_co"
-    saved = None if value is None else (float(value), f"mean {what}; --save writes it")
-    import numpy as np
-
-    def col(role: str) -> Any:  # a column the log does not have: nothing drawn
-        got = _chamber(d, role) if role.startswith("p_") else (d[role] if role in d else None)
-        return np.full(len(d), np.nan) if got is None else got
-
-    cols = [col(r) for r in ("u_A", "u_B", "p_A", "p_B")]
-    _plot(run.result, d.t, *cols, d["x"], path, saved, breakaway_force(run))
-    return Path(path)
-
-
-def breakaway_force(run: Run) -> tuple[Any, str]:
-    """The force [N] that drives the slider, as :func:`breakaway_file` took it (a missing
-    chamber vented, a force sensor added), and what it is made of."""
-    import numpy as np
-
-    d = run.data
-    F = np.zeros(len(d))
-    for role, sign in (("p_A", 1.0), ("p_B", -1.0)):
-        p = _chamber(d, role)
-        if p is not None:
-            F = F + sign * run.info["area"] * np.asarray(p, float)
-    if "F" in d:
-        F = F + np.asarray(d["F"], float)
-    return F, run.info["force"]
-
-
-# ----------------------------------------------------------------------------- friction
-
-
-@records_reads
-def friction_file(
-    log: Path,
-    project: Project,
-    *,
-    columns: Columns = None,
-    units: Units = None,
-    area: float | None = None,
-    bias: bool = False,
-) -> Run:
-    """``epid friction``: the Stribeck curve of Eq. 2 from constant-velocity moves.
-
-    ``info``: ``area`` (m^2, the piston area used).
-    """
-    from epid.identify.friction import friction_from_log
-
-    _check_area(area)
-    data = _read(
-        log, ["x", "F"], _pressures(log, columns), project=project, columns=columns, units=units,
-        transducer=project.transducer, K_m=project.plant.K_m,
-    )  # fmt: skip
-    p_A, p_B = _chamber(data, "p_A"), _chamber(data, "p_B")
-    if p_A is None and p_B is None:
-        warnings.warn(
-            f"{log}: no chamber pressure columns; taking the friction as F alone",
-            EpidWarning,
-            stacklevel=2,
-        )
-        p_A = 0.0 * data["x"]
-    elif p_A is None:
-        p_A = 0.0 * p_B
-    A = area if area is not None else project.plant.A
-    fit = friction_from_log(data.t, data["x"], data["F"], p_A, p_B, A=A, bias=bias, where=str(log))
-    for d, name in ((1, "+x"), (-1, "-x")):
-        F_c = fit.side("F_c", d)
-        if F_c < 0:
-            way = f" towards {name}" if fit.by_direction else ""
-            raise DataError(
-                f"{log}: the friction points along the motion (F_c = {F_c:.3g} N{way}): the "
-                "force or the pressure acts the other way; F must push towards +x and p_A "
-                "towards +x (map a pressure that pushes towards -x to p_B)"
-            )
-    return Run(Path(log), fit, data, {"area": A})
-
-
-def friction_updates(run: Run, project: Project, loaded: bool) -> dict[str, dict[str, float]]:
-    """F_c, v_s, delta (and F_s) for the friction section, k_f for [plant].
-
-    F_s is written only while the section's F_s was not measured by ``epid breakaway``:
-    the breakaway test measures it directly, the Stribeck fit extrapolates it to v = 0.
-    Fitted by direction, F_c_asym (and F_s_asym) are written too: the asymmetry when its
-    95 % interval excludes zero, else 0. v_s is the mean of both directions'.
-    """
-    fit = run.result
-    if fit.model != "stribeck":
-        raise DataError(
-            f"{run.log}: only {fit.model} could be fitted; --save needs all of F_c, F_s, v_s, "
-            "delta and k_f (moves at more speeds)"
-        )
-    section = "friction.loaded" if loaded else "friction.unloaded"
-    values = {"F_c": fit.F_c, "v_s": fit.v_s, "delta": fit.delta}
-    keep_F_s = project.sources.get(f"{section}.F_s", "").startswith("epid breakaway")
-    if not keep_F_s:
-        values["F_s"] = fit.F_s
-    if fit.by_direction:
-        for key in ("F_c",) if keep_F_s else ("F_c", "F_s"):
-            values[f"{key}_asym"] = fit.asym[key] if fit.significant(key) else 0.0
-    return {section: values, "plant": {"k_f": fit.k_f}}
-
-
-# ------------------------------------------------------------------------------ saving
-
-
-def apply_updates(
-    project: Project,
-    updates: dict[str, dict[str, float]],
-    source: str,
-    *,
-    command: str | None = None,
-    read: dict[str, float] | None = None,
-) -> Project:
-    """The project with every section's values set and their source recorded.
-
-    With ``command`` and ``read`` (a run's ``info["read"]``), each updated section also
-    gets its ``"section@command"`` record of what was read (:mod:`epid.provenance`), so
-    ``epid params --check`` can tell when the values it read change later.
-    """
-    for section, values in updates.items():
-        project = project.updated(section, values, source=source)
-    if command is not None:
-        project = with_records(project, updates, command, read)
-    return project
