@@ -57,14 +57,10 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 from typing import Any
 
 from epid.errors import DataError
-
-DEFAULT_PROJECT = Path("epid.toml")
 
 PAPER = "paper, Table 1"
 PAPER_ID = "paper, identified value"
@@ -186,12 +182,12 @@ class Friction:
 
     F_s: float = _p(35.0, "N", "breakaway (static) friction force", 0.0, 1e5, PAPER_ID,
                     open_lo=True)  # fmt: skip
-    # F_c > 0 (issue 23: a range end must load; _check_section refuses F_c = 0)
+    # F_c > 0 (issue 23: a range end must load; check_section refuses F_c = 0)
     F_c: float = _p(24.5, "N", "Coulomb friction force", 0.0, 1e5, F_C_DEFAULT, open_lo=True)
     u_co: float = _p(1.85, "V", "offset command that starts the motion", 0.0, 24.0, PAPER_ID)
     v_s: float = _p(0.02, "m/s", "Stribeck speed", 1e-5, 10.0, EPID)
     delta: float = _p(2.0, "1", "Stribeck exponent", 0.1, 10.0, EPID)
-    # the cross checks of _check_section keep each direction's F_s, F_c positive, so
+    # the cross checks of check_section keep each direction's F_s, F_c positive, so
     # |asym| < F_s, F_c <= 1e5 N: the ends +/-1e5 N are excluded (issue 23: they could
     # never load)
     F_s_asym: float = _p(0.0, "N", "(F_s(+x) - F_s(-x)) / 2", -1e5, 1e5, source=SYMMETRIC,
@@ -283,7 +279,7 @@ SECTIONS: dict[str, tuple[str, type, Any]] = {
 }
 
 
-def _key_of(section: str, key: str) -> str:
+def key_of(section: str, key: str) -> str:
     return f"{section}.{key}"
 
 
@@ -337,10 +333,10 @@ class Project:
     def source(self, section: str, key: str) -> str:
         """Where ``section.key`` came from: its ``[sources]`` entry, ``set in <file>`` when
         the file holds the key without one, else ``default: <origin of the default>``."""
-        recorded = self.sources.get(_key_of(section, key))
+        recorded = self.sources.get(key_of(section, key))
         if recorded:
             return recorded
-        if _key_of(section, key) in self.in_file:
+        if key_of(section, key) in self.in_file:
             return f"set in {self.file_name or 'the project file'}"
         cls = SECTIONS[section][1]
         meta = {f.name: f.metadata for f in fields(cls)}[key]
@@ -348,7 +344,7 @@ class Project:
 
     def is_default(self, section: str, key: str) -> bool:
         """True when ``section.key`` is neither in the file nor recorded by a command."""
-        name = _key_of(section, key)
+        name = key_of(section, key)
         return name not in self.in_file and not self.sources.get(name)
 
     def updated(self, section: str, values: dict[str, float], source: str) -> Project:
@@ -365,22 +361,22 @@ class Project:
         attr, cls, _ = SECTIONS[section]
         current = getattr(self, attr)
         for key, value in values.items():
-            _check_value(cls, section, key, value, source)
+            check_value(cls, section, key, value, source)
         followed = _following(section, current, values, self.sources)  # no source recorded
         new = dataclasses.replace(
             current, **{k: float(v) for k, v in {**followed, **values}.items()}
         )
-        _check_section(section, new, source)
+        check_section(section, new, source)
         stamp = f"{source} ({_dt.date.today().isoformat()})"
         sources = dict(self.sources)
-        sources.update({_key_of(section, k): stamp for k in values})
+        sources.update({key_of(section, k): stamp for k in values})
         base = self.base if self.base is not None else self._as_base()
         return dataclasses.replace(self, **{attr: new, "sources": sources, "base": base})
 
     def with_sources(self, entries: dict[str, str]) -> Project:
         """A copy with extra ``[sources]`` entries (``"section@command"`` records)."""
         for k, v in entries.items():
-            _check_source(k, v, "the update")
+            check_source(k, v, "the update")
         base = self.base if self.base is not None else self._as_base()
         return dataclasses.replace(self, sources={**self.sources, **entries}, base=base)
 
@@ -444,7 +440,7 @@ def _following(
     return out
 
 
-def _with_defaults(section: str, body: dict[str, Any], default: Any) -> dict[str, Any]:
+def with_followers(section: str, body: dict[str, Any], default: Any) -> dict[str, Any]:
     """A friction section read from a file: a follower absent from it follows its leader."""
     if not isinstance(default, Friction):
         return body
@@ -473,7 +469,7 @@ def follows_default(obj: Any, key: str) -> bool:
 # ---------------------------------------------------------------------------- checks
 
 
-def _check_value(cls: type, section: str, key: str, value: Any, where: str) -> None:
+def check_value(cls: type, section: str, key: str, value: Any, where: str) -> None:
     specs = {f.name: f.metadata for f in fields(cls)}
     if key not in specs:
         known = ", ".join(specs)
@@ -507,7 +503,7 @@ def _check_value(cls: type, section: str, key: str, value: Any, where: str) -> N
         )
 
 
-def _check_section(section: str, obj: Any, where: str) -> None:
+def check_section(section: str, obj: Any, where: str) -> None:
     """Checks that involve more than one key of a section."""
     if isinstance(obj, Friction):
         for d, name in ((1, "+x"), (-1, "-x")):
@@ -530,7 +526,7 @@ def _check_section(section: str, obj: Any, where: str) -> None:
         )
 
 
-def _check_source(k: str, v: Any, where: str) -> None:
+def check_source(k: str, v: Any, where: str) -> None:
     sec, at, cmd = k.partition("@")
     if at:
         if sec not in SECTIONS or not cmd:
@@ -541,235 +537,3 @@ def _check_source(k: str, v: Any, where: str) -> None:
             raise DataError(f"{where}: [sources] names an unknown parameter '{k}'")
     if not isinstance(v, str):
         raise DataError(f"{where}: [sources] '{k}' must be a text")
-
-
-def _check_columns(body: Any, where: str) -> tuple[dict[str, str | int], dict[str, str]]:
-    """The ``[columns]`` table: role = column name or 0-based index, ``units`` = {role = unit}."""
-    from epid.logs import ROLES, UNITS, canonical_unit
-
-    if not isinstance(body, dict):
-        raise DataError(f'{where}: [columns] must be a table of role = "column name"')
-    columns: dict[str, str | int] = {}
-    units: dict[str, str] = {}
-    for role, value in body.items():
-        if role == "units":
-            if not isinstance(value, dict):
-                raise DataError(f'{where}: [columns.units] must be a table of role = "unit"')
-            for r, u in value.items():
-                if r not in ROLES:
-                    raise DataError(
-                        f"{where}: [columns.units] unknown role '{r}'; known roles: "
-                        f"{', '.join(ROLES)}"
-                    )
-                allowed = UNITS[ROLES[r].kind]
-                if not isinstance(u, str) or canonical_unit(u) not in allowed:
-                    raise DataError(
-                        f"{where}: [columns.units] {r} = {u!r}: unknown unit for "
-                        f"{ROLES[r].what}; known units: {', '.join(allowed)}"
-                    )
-                units[r] = u
-            continue
-        if role not in ROLES:
-            raise DataError(
-                f"{where}: [columns] unknown role '{role}'; known roles: {', '.join(ROLES)}"
-            )
-        if isinstance(value, bool) or not isinstance(value, str | int) or value == "":
-            raise DataError(
-                f"{where}: [columns] {role} must be a column name (text) or a 0-based index, "
-                f"got {value!r}"
-            )
-        if isinstance(value, int) and value < 0:
-            raise DataError(f"{where}: [columns] {role} = {value}: an index counts from 0")
-        columns[role] = value
-    return columns, units
-
-
-# ------------------------------------------------------------------------------ file I/O
-
-
-def _refuse_law(section: str, where: str) -> None:
-    """The controller law is chosen per export (``--law``), not kept in the project file:
-    the file holds the drive's values (each a number with a unit, a range and a source), and
-    ``epid demo`` / ``epid run`` export two laws side by side from one project."""
-    from epid.laws.registry import choices_text
-
-    raise DataError(
-        f"{where}: [{section}] law: the controller law is not a project value; choose it "
-        f"with --law ({choices_text()}; default adaptive) and remove this key"
-    )
-
-
-def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
-    """Build a :class:`Project` from the parsed TOML mapping, checking every key.
-
-    The result knows which keys the mapping held (``in_file``) and is its own ``base``.
-    """
-    kwargs: dict[str, Any] = {}
-    flat: dict[str, Any] = {}
-    for top, body in data.items():
-        if top in ("sources", "columns"):
-            continue
-        if top in ("friction", "controller") and isinstance(body, dict):
-            for sub, inner in body.items():
-                if top == "controller" and sub == "law":
-                    _refuse_law("controller", where)
-                flat[f"{top}.{sub}"] = inner
-        else:
-            flat[top] = body
-    in_file: set[str] = set()
-    for name, body in flat.items():
-        if name not in SECTIONS:
-            known = ", ".join(f"[{s}]" for s in (*SECTIONS, "columns", "sources"))
-            raise DataError(f"{where}: unknown section [{name}]; known sections: {known}")
-        if not isinstance(body, dict):
-            raise DataError(f"{where}: [{name}] must be a table of keys")
-        attr, cls, default = SECTIONS[name]
-        for key, value in body.items():
-            if key == "law" and name.startswith("controller"):
-                _refuse_law(name, where)
-            _check_value(cls, name, key, value, where)
-        in_file.update(_key_of(name, k) for k in body)
-        body = _with_defaults(name, body, default)
-        obj = dataclasses.replace(default, **{k: float(v) for k, v in body.items()})
-        _check_section(name, obj, where)
-        kwargs[attr] = obj
-    sources = data.get("sources", {})
-    if not isinstance(sources, dict):
-        raise DataError(f'{where}: [sources] must be a table of "section.key" = "text"')
-    for k, v in sources.items():
-        _check_source(k, v, where)
-    if "columns" in data:
-        kwargs["columns"], kwargs["column_units"] = _check_columns(data["columns"], where)
-    proj = Project(
-        **kwargs, sources=dict(sources), in_file=frozenset(in_file), file_name=Path(where).name
-    )
-    return dataclasses.replace(proj, base=proj)
-
-
-def read_project_bytes(path: Path) -> bytes:
-    """The bytes of a project file, which must be a regular file: a device, a FIFO or a
-    socket is a UsageError before anything is read (opened without blocking, so a FIFO
-    never hangs); a folder, a missing file or a failed read are a DataError."""
-    import os
-    import stat
-
-    from epid.errors import UsageError
-
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read the project file ({exc})") from None
-    try:
-        mode = os.fstat(fd).st_mode
-        if stat.S_ISDIR(mode):
-            raise DataError(f"{path}: is a folder, not a project file")
-        if not stat.S_ISREG(mode):
-            raise UsageError(f"{path} is not a regular file (the project file); give a .toml file")
-        with os.fdopen(fd, "rb", closefd=False) as fh:
-            return fh.read()
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read the project file ({exc})") from None
-    finally:
-        os.close(fd)
-
-
-def read_project_text(path: Path) -> str:
-    """The text of a project file (:func:`read_project_bytes`), UTF-8 with or without a
-    byte order mark, its line ends read as newlines; bad bytes are a DataError."""
-    return decode_project(read_project_bytes(path), path)
-
-
-def decode_project(raw: bytes, path: Path | str) -> str:
-    """The text of a project file's bytes (see :func:`read_project_text`)."""
-    try:
-        return raw.decode("utf-8-sig").replace("\r\n", "\n")
-    except UnicodeDecodeError as exc:
-        raise DataError(f"{path}: cannot read the project file ({exc})") from None
-
-
-def parse_project(text: str, where: str) -> Project:
-    """A :class:`Project` from the text of a project file (``where`` names it in errors)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise DataError(f"{where}: not valid TOML ({exc})") from None
-    return project_from_dict(data, where=where)
-
-
-def load_project(path: Path | None = None, *, allow_missing: bool = True) -> Project:
-    """Read a project file; a missing default file means all defaults.
-
-    Which file a command uses is :func:`epid.projectfile.find_project`'s rule; this reads
-    one given file.
-
-    Parameters
-    ----------
-    path
-        The file, or None for ``./epid.toml``.
-    allow_missing
-        If False, a missing file that was named explicitly is an error.
-    """
-    explicit = path is not None
-    path = Path(path) if explicit else DEFAULT_PROJECT
-    if not path.exists():
-        if explicit and not allow_missing:
-            raise DataError(
-                f"{path}: project file not found; create one with "
-                f"'epid params --init --project {path}'"
-            )
-        return Project()
-    return parse_project(read_project_text(path), str(path))
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    raise TypeError(v)
-
-
-def key_comment(section: str, key: str) -> str:
-    """The comment written beside a key: unit, meaning and plausible range."""
-    meta = {f.name: f.metadata for f in fields(SECTIONS[section][1])}[key]
-    return f"{meta['unit']}: {meta['doc']}; range {parameter_range(section, key)[2]}"
-
-
-def dumps_project(project: Project) -> str:
-    """The complete project file as TOML text, one commented key per line (every key)."""
-    lines = [
-        "# epid project file: values in SI units, keys are the paper's symbols.",
-        "# 'epid params' shows each value in engineering units with its source.",
-    ]
-    for name, (attr, cls, _) in SECTIONS.items():
-        obj = getattr(project, attr)
-        lines += ["", f"[{name}]"]
-        for f in fields(cls):
-            val = _toml_value(float(getattr(obj, f.name)))
-            lines.append(f"{f.name} = {val:<24} # {key_comment(name, f.name)}")
-    if project.columns or project.column_units:
-        lines += ["", "[columns]"]
-        lines += [f"{r} = {_toml_value(c)}" for r, c in project.columns.items()]
-        if project.column_units:
-            lines += ["", "[columns.units]"]
-            lines += [f"{r} = {_toml_value(u)}" for r, u in project.column_units.items()]
-    if project.sources:
-        lines += ["", "[sources]"]
-        for k in sorted(project.sources):
-            lines.append(f"{_toml_value(k)} = {_toml_value(project.sources[k])}")
-    return "\n".join(lines) + "\n"
-
-
-def save_project(project: Project, path: Path | None = None, *, force: bool = False) -> Path:
-    """Save ``project`` into ``path`` (default ``./epid.toml``), editing, not regenerating.
-
-    See :func:`epid.projectfile.save_project`: only the values that differ from what was
-    read (``project.base``) and their ``[sources]`` lines are written, under a lock, through
-    a unique temporary file, fsync and rename; the previous file is kept as ``NAME.bak``
-    (``force``: also when a ``NAME.bak`` is there that epid did not write).
-    """
-    from epid.projectfile import save_project as _save
-
-    return _save(project, path if path is not None else DEFAULT_PROJECT, force=force)

@@ -272,7 +272,8 @@ LONG_NAME = "n" * 300 + ".csv"
 
 
 def _project_text() -> str:
-    from epid.params import Project, dumps_project
+    from epid.params import Project
+    from epid.projectfile import dumps_project
 
     return dumps_project(Project())
 
@@ -424,7 +425,7 @@ def check_saved_project(
 ) -> None:
     """A project file that the run wrote (``--save``, ``params --init``) loads again."""
     from epid.errors import DataError
-    from epid.params import load_project
+    from epid.projectfile import load_project
 
     if project is None or project not in after or after[project] == before.get(project):
         return
@@ -1124,7 +1125,7 @@ def project_line(draw: st.DrawFn, cmds: Sequence[Command]) -> Line:
 def check_project_refused(folder_root: Path, content: bytes, run: Run, line: Line) -> None:
     """A project file that does not load is an error naming it, never the paper's values."""
     from epid.errors import DataError
-    from epid.params import load_project
+    from epid.projectfile import load_project
 
     probe = Path(tempfile.mkdtemp(dir=folder_root)) / Path(line.project).name
     probe.write_bytes(content)

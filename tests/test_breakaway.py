@@ -20,7 +20,8 @@ from typer.testing import CliRunner
 from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.breakaway import find_breakaways
-from epid.params import Project, load_project
+from epid.params import Project
+from epid.projectfile import load_project
 from epid.sim.experiments import run_experiment
 from epid.sim.write import write_log
 from epid.valve import Curve

@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.calibration import fit_calibration
-from epid.params import load_project
+from epid.projectfile import load_project
 from tests.realdata import REALDATA
 
 runner = CliRunner()

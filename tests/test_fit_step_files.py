@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.identify.step import fit_step, step_model
-from epid.params import load_project
+from epid.projectfile import load_project
 from epid.valve import Curve
 
 T, K, TH, Y0 = 0.15, 0.22e6, 0.02, 0.08e6

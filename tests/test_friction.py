@@ -19,7 +19,8 @@ from typer.testing import CliRunner
 from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.friction import Segment, fit_stribeck, friction_from_log, stribeck
-from epid.params import Project, load_project
+from epid.params import Project
+from epid.projectfile import load_project
 from epid.sim.experiments import run_experiment
 from tests.realdata import REALDATA
 

@@ -15,7 +15,8 @@ from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.hysteresis import fit_hysteresis, split_sweep
 from epid.logs import read_log
-from epid.params import Valve, load_project
+from epid.params import Valve
+from epid.projectfile import load_project
 from epid.valve import Curve
 
 runner = CliRunner()

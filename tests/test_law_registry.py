@@ -13,7 +13,8 @@ from epid.cli.app import app
 from epid.codegen.export import Experiment, export_c
 from epid.errors import DataError, UsageError
 from epid.laws import registry as reg
-from epid.params import Project, parse_project
+from epid.params import Project
+from epid.projectfile import parse_project
 from epid.sim.closedloop import run_loop
 
 P = Project()

@@ -6,7 +6,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from epid.errors import DataError
-from epid.params import Project, dumps_project, load_project, project_from_dict, save_project
+from epid.params import Project
+from epid.projectfile import dumps_project, load_project, project_from_dict, save_project
 
 
 def test_defaults_are_the_papers_values():

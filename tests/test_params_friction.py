@@ -11,7 +11,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from epid.errors import DataError
-from epid.params import F_C_RATIO, Friction, Project, load_project, save_project
+from epid.params import F_C_RATIO, Friction, Project
+from epid.projectfile import load_project, save_project
 
 
 def test_a_new_F_s_below_the_old_default_F_c_is_saved():

@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.errors import UsageError
-from epid.params import read_project_text
+from epid.projectfile import read_project_text
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parent.parent

@@ -21,7 +21,8 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.errors import UsageError
-from epid.params import Project, load_project, save_project
+from epid.params import Project
+from epid.projectfile import load_project, save_project
 
 runner = CliRunner()
 DATA = Path(__file__).resolve().parent.parent / "data"

@@ -14,7 +14,8 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.errors import DataError
-from epid.params import SECTIONS, Project, load_project
+from epid.params import SECTIONS, Project
+from epid.projectfile import load_project
 
 runner = CliRunner()
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -26,7 +27,7 @@ def _tuned_K_R(text: str, loaded: bool = False) -> float:
     import warnings
 
     from epid.errors import EpidWarning
-    from epid.params import parse_project
+    from epid.projectfile import parse_project
     from epid.tuning import tune
 
     with warnings.catch_warnings():

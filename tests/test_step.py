@@ -319,7 +319,7 @@ def test_cli_fit_step_json_plot_save(tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
     from epid.cli.app import app
-    from epid.params import load_project
+    from epid.projectfile import load_project
 
     monkeypatch.chdir(tmp_path)
     t, u, p = hysteretic_log()

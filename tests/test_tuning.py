@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.errors import EpidWarning, UsageError
-from epid.params import Project, load_project
+from epid.params import Project
+from epid.projectfile import load_project
 from epid.tuning import (
     characteristic_ratios,
     closed_loop_polynomial,

@@ -88,8 +88,8 @@ def params_cmd(
 
 
 def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path or None)
-    from epid.params import DEFAULT_PROJECT, Project, dumps_project
-    from epid.projectfile import write_project_text
+    from epid.params import Project
+    from epid.projectfile import DEFAULT_PROJECT, dumps_project, write_project_text
     from epid.provenance import format_record, tune_inputs
 
     path = project or DEFAULT_PROJECT

@@ -62,7 +62,7 @@ def tune_cmd(
 
     Example: epid tune --loaded --save
     """
-    from epid.params import save_project
+    from epid.projectfile import save_project
     from epid.provenance import tuned_project
     from epid.tuning import tune
 

@@ -217,7 +217,7 @@ def _run(
         out.plot(plot)
     saved = None
     if save and out.updates is not None:
-        from epid.params import save_project
+        from epid.projectfile import save_project
         from epid.workflow import apply_updates
 
         updates = out.updates()

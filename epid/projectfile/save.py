@@ -1,15 +1,4 @@
-"""Which project file a command uses, and how ``--save`` edits it.
-
-The lookup rule (:func:`find_project`), the same for every command, ``run`` and ``demo``
-included:
-
-1. ``--project PATH``; a path that does not exist is an error (exit 2), not a fallback;
-2. else ``$EPID_PROJECT`` (the same: it must exist);
-3. else ``./epid.toml``;
-4. else the nearest ``epid.toml`` in a parent folder (up to the file system's root, or to
-   ``$EPID_PROJECT_CEILING`` when set, as git's ceiling directories: a ceiling that is not
-   the working folder or above it does not apply);
-5. else none: the paper's defaults (``--save`` then creates ``./epid.toml``).
+"""How ``--save`` edits the project file, under a lock and atomically.
 
 Saving (:func:`save_project`) edits the file, it does not regenerate it:
 
@@ -37,269 +26,24 @@ import errno
 import os
 import tempfile
 from collections.abc import Iterator
-from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
 
 from epid.errors import DataError, UsageError
-from epid.params import (
+from epid.params import Project
+from epid.paths import check_kind
+from epid.projectfile.read import (
     DEFAULT_PROJECT,
-    SECTIONS,
-    Project,
     decode_project,
-    follows_default,
-    key_comment,
     parse_project,
     read_project_bytes,
-    read_project_text,
 )
-from epid.paths import check_kind
+from epid.projectfile.write import apply_changes, new_project_text, project_changes
 
-__all__ = [
-    "CEILING_ENV",
-    "ENV",
-    "LOCK_TIMEOUT",
-    "ProjectChoice",
-    "check_backup",
-    "check_save_target",
-    "find_project",
-    "new_project_text",
-    "open_project",
-    "save_project",
-    "write_atomic",
-    "write_project_text",
-]
+__all__ = ["LOCK_TIMEOUT", "check_backup", "check_save_target", "save_project", "write_atomic",
+           "write_project_text"]  # fmt: skip
 
-ENV = "EPID_PROJECT"
-CEILING_ENV = "EPID_PROJECT_CEILING"
 LOCK_TIMEOUT = 60.0  # s: another epid saving into the same file holds the lock this long at most
-NAME = DEFAULT_PROJECT.name
 BACKUP_MARK = "user.epid.backup"  # the extended attribute of a NAME.bak that epid wrote
-
-
-# ------------------------------------------------------------------------------ lookup
-
-
-@dataclass(frozen=True)
-class ProjectChoice:
-    """The project file a command uses: ``path`` (None: the paper's defaults) and the rule
-    that found it (``"--project"``, ``"$EPID_PROJECT"``, ``"./epid.toml"``,
-    ``"parent folder"`` or ``"none"``)."""
-
-    path: Path | None
-    found_by: str
-
-    @property
-    def save_path(self) -> Path:
-        """Where ``--save`` writes: the file in use, or ``./epid.toml`` when there is none."""
-        return self.path if self.path is not None else DEFAULT_PROJECT
-
-    def label(self) -> str:
-        """The stderr line: ``project: ./epid.toml`` or ``project: none, the paper's defaults``."""
-        if self.path is None:
-            return "project: none, the paper's defaults"
-        if self.found_by == "./epid.toml":
-            return f"project: ./{NAME}"
-        if self.found_by == "parent folder":
-            return f"project: {self.path} (the nearest {NAME} in a parent folder)"
-        if self.found_by == f"${ENV}":
-            return f"project: {self.path} (from ${ENV})"
-        return f"project: {self.path}"
-
-    def to_dict(self) -> dict[str, Any]:
-        """For ``--json``: ``{"path": str | None, "found_by": ...}``."""
-        return {"path": None if self.path is None else str(self.path), "found_by": self.found_by}
-
-
-def _given(path: Path, how: str) -> ProjectChoice:
-    check_kind(path, f"the project, given by {how}")  # no device, FIFO, socket, long name
-    if path.is_dir():
-        raise UsageError(f"{path}: the project ({how}) is a folder; give a .toml file")
-    if not path.exists():
-        broken = " (a broken symbolic link)" if path.is_symlink() else ""
-        raise UsageError(
-            f"{path}: project file not found{broken} (given by {how}); check the name, or "
-            f"create it with 'epid params --init --project {path}'"
-        )
-    return ProjectChoice(path, how)
-
-
-def _ceiling(value: str, here: Path) -> Path | None:
-    """The ceiling of the parent search (``$EPID_PROJECT_CEILING``, folders separated by
-    ``os.pathsep`` as git's): the nearest one that is ``here`` or above it; one elsewhere
-    does not apply (git ignores it too), so it never turns the search off."""
-    stops = [Path(c).resolve() for c in value.split(os.pathsep) if c]
-    above = [c for c in stops if c == here or c in here.parents]
-    return max(above, key=lambda c: len(c.parts)) if above else None
-
-
-def find_project(
-    option: Path | str | None,
-    *,
-    cwd: Path | None = None,
-    environ: dict[str, str] | None = None,
-) -> ProjectChoice:
-    """The project file to use, by the rule of the module docstring.
-
-    Parameters
-    ----------
-    option
-        The ``--project`` value, or None.
-    cwd
-        The folder to start from (default: the current one).
-    environ
-        The environment (default ``os.environ``): ``EPID_PROJECT``, ``EPID_PROJECT_CEILING``.
-
-    Returns
-    -------
-    ProjectChoice
-
-    Raises
-    ------
-    UsageError
-        A ``--project`` or ``$EPID_PROJECT`` that does not exist or is a folder, or a
-        ``./epid.toml`` that is not a file.
-    """
-    env = os.environ if environ is None else environ
-    if option is not None:
-        return _given(Path(option), "--project")
-    if env.get(ENV):
-        return _given(Path(env[ENV]), f"${ENV}")
-    here = Path(cwd) if cwd is not None else Path.cwd()
-    local = here / NAME
-    if local.exists() or local.is_symlink():
-        if not local.is_file():
-            raise UsageError(f"./{NAME} is not a readable file; remove it or give --project")
-        return ProjectChoice(DEFAULT_PROJECT if cwd is None else local, "./epid.toml")
-    stop = _ceiling(env.get(CEILING_ENV, ""), here.resolve())
-    for parent in here.resolve().parents:
-        if stop is not None and (parent == stop or stop not in parent.parents):
-            break
-        if (parent / NAME).is_file():
-            return ProjectChoice(parent / NAME, "parent folder")
-    return ProjectChoice(None, "none")
-
-
-def open_project(
-    option: Path | str | None, *, cwd: Path | None = None, environ: dict[str, str] | None = None
-) -> tuple[Project, ProjectChoice]:
-    """The project a command uses (:func:`find_project`) and the choice, read and checked."""
-    choice = find_project(option, cwd=cwd, environ=environ)
-    if choice.path is None:
-        return Project(), choice
-    path = choice.path
-    return parse_project(read_project_text(path), str(path)), choice
-
-
-# ------------------------------------------------------------------------------ saving
-
-
-def _changes(project: Project) -> dict[str, Any]:
-    """What ``project`` changed relative to what was read: values, sources and columns."""
-    base = project.base if project.base is not None else Project()
-    values: dict[str, float] = {}
-    for name, (attr, cls, _) in SECTIONS.items():
-        new, old = getattr(project, attr), getattr(base, attr)
-        for f in fields(cls):
-            key = f"{name}.{f.name}"
-            moved = getattr(new, f.name) != getattr(old, f.name)
-            resourced = project.sources.get(key) != base.sources.get(key)
-            if moved and key not in project.sources and follows_default(new, f.name):
-                continue  # F_c following F_s: the file's F_s gives it back
-            if moved or (resourced and key in project.sources):
-                values[key] = float(getattr(new, f.name))
-    sources = {k: v for k, v in project.sources.items() if base.sources.get(k) != v}
-    columns = {k: v for k, v in project.columns.items() if base.columns.get(k) != v}
-    units = {k: v for k, v in project.column_units.items() if base.column_units.get(k) != v}
-    return {"values": values, "sources": sources, "columns": columns, "units": units}
-
-
-def _table(doc: Any, dotted: str, *, comment: str | None = None) -> Any:
-    """The table ``dotted`` ("plant", "friction.loaded") of a tomlkit document, created when
-    missing: at the end, before ``[sources]`` (a new sub-table after its siblings)."""
-    import tomlkit
-
-    node = doc
-    parts = dotted.split(".")
-    for i, part in enumerate(parts):
-        if part not in node:
-            last = i == len(parts) - 1
-            t = tomlkit.table(is_super_table=not last)
-            if last and comment:
-                t.comment(comment)
-            if i == 0 and part != "sources" and "sources" in doc:
-                sources = doc["sources"]  # a new section goes before [sources], kept last
-                doc.remove("sources")
-                doc.add(part, t)
-                doc.add("sources", sources)
-            else:
-                node.add(part, t)
-        node = node[part]
-    return node
-
-
-def _set(table: Any, key: str, value: Any, comment: str | None) -> None:
-    """Set ``key``, keeping an existing key's comment and place; a new key gets ``comment``."""
-    import tomlkit
-    import tomlkit.items
-
-    if key in table:
-        old = table[key]
-        item = tomlkit.item(value)
-        trivia = getattr(old, "trivia", None)
-        if trivia is not None and hasattr(item, "trivia"):
-            item.trivia.comment = trivia.comment
-            item.trivia.comment_ws = trivia.comment_ws
-            item.trivia.indent = trivia.indent
-        table[key] = item
-        return
-    item = tomlkit.item(value)
-    if comment and not isinstance(table, tomlkit.items.InlineTable):
-        item.comment(comment)
-    table[key] = item
-
-
-def _apply(doc: Any, changes: dict[str, Any]) -> None:
-    """Write ``changes`` into the tomlkit document, leaving everything else as it is."""
-    for full, value in changes["values"].items():
-        section, _, key = full.rpartition(".")
-        _set(_table(doc, section), key, value, key_comment(section, key))
-    if changes["columns"] or changes["units"]:
-        cols = _table(doc, "columns")
-        for role, col in changes["columns"].items():
-            _set(cols, role, col, None)
-        if changes["units"]:
-            units = _table(doc, "columns.units")
-            for role, unit in changes["units"].items():
-                _set(units, role, unit, None)
-    if changes["sources"]:
-        src = _table(doc, "sources", comment="where each value came from (written by epid)")
-        for k in sorted(changes["sources"]):
-            _set(src, k, changes["sources"][k], None)
-
-
-def new_project_text(project: Project) -> str:
-    """A new project file holding only what is not a default: the values the project read
-    from a file, those a command identified, and those that differ from the default."""
-    import tomlkit
-
-    doc = tomlkit.document()
-    doc.add(tomlkit.comment("epid project file: values in SI units, keys are the paper's symbols."))
-    doc.add(tomlkit.comment("Keys not written here take the paper's defaults ('epid params')."))
-    default = Project()
-    changes: dict[str, Any] = {"values": {}, "sources": dict(project.sources),
-                               "columns": dict(project.columns),
-                               "units": dict(project.column_units)}  # fmt: skip
-    for name, (attr, cls, _) in SECTIONS.items():
-        obj, ref = getattr(project, attr), getattr(default, attr)
-        for f in fields(cls):
-            key = f"{name}.{f.name}"
-            v = getattr(obj, f.name)
-            kept = key in project.in_file or key in project.sources
-            if kept or (v != getattr(ref, f.name) and not follows_default(obj, f.name)):
-                changes["values"][key] = float(v)
-    _apply(doc, changes)
-    return tomlkit.dumps(doc)
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -487,7 +231,7 @@ def save_project(
                 text = decode_project(raw, path)
                 parse_project(text, str(path))  # the file as it is now must be valid
                 doc = tomlkit.parse(text)
-                _apply(doc, _changes(project))
+                apply_changes(doc, project_changes(project))
                 new = tomlkit.dumps(doc)
                 if new == text:
                     return path

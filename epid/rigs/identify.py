@@ -54,7 +54,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from epid.errors import EpidError, EpidWarning
-from epid.params import Project, load_project, save_project
+from epid.params import Project
+from epid.projectfile import load_project, save_project
 from epid.rigs.family import Rig, noise_seed
 
 __all__ = ["CHAIN_SOURCES", "Identified", "chain_hash", "identify_rig", "user_project"]
