@@ -167,16 +167,13 @@ def _failed_checks(st: Stage) -> str:
     return f" ({', '.join(names)})" if names else ""
 
 
-def summary(res: ChainResult) -> Summary:
-    """The report's first screen (module docstring for the verdict)."""
+def _laws_verdict(res: ChainResult) -> tuple[list[Sentence], str]:
+    """Each closed loop's sentence, and which laws hold the paper's accuracy (module
+    docstring), in one sentence."""
     controllers: list[Sentence] = []
     held: dict[str, bool] = {}
     worst: dict[str, float] = {}
     loads: dict[str, list[str]] = {}
-    for loaded in (False, True):
-        g = _gains_sentence(res, loaded)
-        if g is not None:
-            controllers.append(g)
     for case, r in res.closed_loop.items():
         sentence, ok = _closed_loop_sentence(case, r)
         controllers.append(sentence)
@@ -187,23 +184,27 @@ def summary(res: ChainResult) -> Summary:
     good = [law for law, ok in held.items() if ok]
     bad = [law for law, ok in held.items() if not ok]
     if not held:
-        verdict = "No closed loop was simulated."
-    elif good:
-        names = " and ".join(_law_word(x).lower().removeprefix("the ") for x in good)
-        where = " and ".join(dict.fromkeys(x for law in good for x in loads[law]))
-        verb = "holds" if len(good) == 1 else "hold"
-        verdict = f"The {names} {verb} the paper's +/-1 mm on the simulator, {where}"
-        if bad:
-            verdict += "; " + "; ".join(
-                f"{_law_word(x).lower()} does not (error at rest up to {1e3 * worst[x]:.2f} mm)"
-                for x in bad
-            )
-        verdict += "."
-    else:
-        verdict = (
+        return controllers, "No closed loop was simulated."
+    if not good:
+        return controllers, (
             "No law holds the paper's +/-1 mm on the simulator (error at rest up to "
             f"{1e3 * max(worst.values()):.2f} mm)."
         )
+    names = " and ".join(_law_word(x).lower().removeprefix("the ") for x in good)
+    where = " and ".join(dict.fromkeys(x for law in good for x in loads[law]))
+    verb = "holds" if len(good) == 1 else "hold"
+    verdict = f"The {names} {verb} the paper's +/-1 mm on the simulator, {where}"
+    if bad:
+        verdict += "; " + "; ".join(
+            f"{_law_word(x).lower()} does not (error at rest up to {1e3 * worst[x]:.2f} mm)"
+            for x in bad
+        )
+    return controllers, verdict + "."
+
+
+def _checks_sentence(res: ChainResult) -> Sentence:
+    """The C checks' count: bad news when a recommended controller failed; neither good
+    nor bad when only the comparison law's failed, or a check did not run."""
     tally = res.tally()
     rec_ok = all(c.passed for c in res.controllers() if c.recommended)
     if not rec_ok:
@@ -212,21 +213,29 @@ def summary(res: ChainResult) -> Summary:
         checks_ok = None
     else:
         checks_ok = None if tally.not_run or not tally.total else True
-    checks = Sentence(f"every export: {res.checks_line()}.", checks_ok)
+    return Sentence(f"every export: {res.checks_line()}.", checks_ok)
+
+
+def _stages_said(res: ChainResult, laws: str) -> str:
+    """The verdict sentence: the run's line, the failed stages, the laws', the skipped."""
     failed = [
         s.name + _failed_checks(s)
         for s in res.stages
         if s.status == "failed" and s.kind is not StageKind.EXPORT
-    ]  # said by the line
+    ]  # an export's failure is said by the line
     skipped = [s.name for s in res.stages if s.status == "skipped"]
     line = res.verdict_line()
     lead = f"{line[0].upper()}{line[1:]}."
     if failed:
         lead += f" Failed: {', '.join(failed)}."
-    verdict = f"{lead} {verdict}"
+    verdict = f"{lead} {laws}"
     if skipped:
         verdict += f" Skipped (the project's values used): {', '.join(skipped)}."
-    ok = res.ok
+    return verdict
+
+
+def _export_sentences(res: ChainResult) -> list[Sentence]:
+    """One sentence an exported controller: flash it, or the comparison law's finding."""
     exports = []
     for c in res.controllers():
         word = "passes" if c.passed else f"FAILS ({', '.join(c.failed)})"
@@ -234,12 +243,19 @@ def summary(res: ChainResult) -> Summary:
         figs = c.figures() if c.recommended else c.accuracy  # a finding: what it got wrong
         text = f"{c.folder.name}/ ({role}, {c.load}) {word}" + (f": {figs}." if figs else ".")
         exports.append(Sentence(text, c.passed))
+    return exports
+
+
+def summary(res: ChainResult) -> Summary:
+    """The report's first screen (module docstring for the verdict)."""
+    gains = [g for g in (_gains_sentence(res, ld) for ld in (False, True)) if g is not None]
+    loops, laws = _laws_verdict(res)
     return Summary(
-        verdict=Sentence(verdict, ok),
+        verdict=Sentence(_stages_said(res, laws), res.ok),
         identified=[c for c in res.comparisons if c.summary],
-        controllers=controllers,
-        checks=checks,
-        exports=exports,
+        controllers=gains + loops,
+        checks=_checks_sentence(res),
+        exports=_export_sentences(res),
     )
 
 

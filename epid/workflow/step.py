@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -127,26 +128,14 @@ def fit_step_file(
     u_unit = "V" if data.units["u"] == "V" else data.labels.get("u", "raw")
     if require_pressure and not pressure:
         _not_pressure(log, data)
-    src = project.sources
-    width_known = "valve.width" in src
-    range_known = "valve.u_lo" in src and "valve.u_hi" in src
-    width = project.valve.width if valve and width_known else 0.0
-    lin = (project.valve.u_lo, project.valve.u_hi) if valve and range_known else None
+    width, lin = _identified_valve(project, valve)
 
     def to_si(v: float | None) -> float | None:
         if v is None:
             return None
         return float(convert(float(v), "p", data.read_units["p"], project.transducer)[0])
 
-    srange = None
-    if sensor_range is not None:
-        if not all(math.isfinite(v) for v in sensor_range) or sensor_range[0] == sensor_range[1]:
-            raise UsageError(
-                f"--sensor-range {sensor_range[0]:g} {sensor_range[1]:g}: give two "
-                "different finite limits of the sensor, LO HI"
-            )
-        lo, hi = sorted(to_si(v) for v in sensor_range)
-        srange = (lo, hi)
+    srange = _sensor_range(sensor_range, to_si)
     names = {
         "u": f"command column {data.columns['u']}",
         "y": f"output column {data.columns['p']}",
@@ -167,12 +156,43 @@ def fit_step_file(
     warn += _pressure_unit_check(data, res, project) if pressure else []
     for w in warn:
         warnings.warn(f"{log}: {w}", EpidWarning, stacklevel=2)
-    crop = " ".join(
-        f"{opt} {v:g}" for opt, v in (("--from", t_from), ("--to", t_to)) if v is not None
-    )
+    crop = _crop_text(t_from, t_to)
     info = StepInfo(pressure=pressure, valve=valve, width=res.play_width, y_unit=y_unit,
                     u_unit=u_unit, crop=crop, linear_range=lin)  # fmt: skip
     return Run(Path(log), res, data, info)
+
+
+def _identified_valve(project: Project, valve: bool) -> tuple[float, tuple[float, float] | None]:
+    """The play width [V] and the linear range [V] that a valve log's fit takes from the
+    project: each only when ``[sources]`` says it was identified (else 0 and None)."""
+    src = project.sources
+    width_known = "valve.width" in src
+    range_known = "valve.u_lo" in src and "valve.u_hi" in src
+    width = project.valve.width if valve and width_known else 0.0
+    lin = (project.valve.u_lo, project.valve.u_hi) if valve and range_known else None
+    return width, lin
+
+
+def _sensor_range(
+    sensor_range: tuple[float, float] | None, to_si: Callable[[float], float | None]
+) -> tuple[float, float] | None:
+    """``--sensor-range LO HI`` in SI (sorted), checked: two different finite limits."""
+    if sensor_range is None:
+        return None
+    if not all(math.isfinite(v) for v in sensor_range) or sensor_range[0] == sensor_range[1]:
+        raise UsageError(
+            f"--sensor-range {sensor_range[0]:g} {sensor_range[1]:g}: give two "
+            "different finite limits of the sensor, LO HI"
+        )
+    lo, hi = sorted(to_si(v) for v in sensor_range)
+    return lo, hi
+
+
+def _crop_text(t_from: float | None, t_to: float | None) -> str:
+    """The ``--from/--to`` options as given ("" for none), for ``[sources]``."""
+    return " ".join(
+        f"{opt} {v:g}" for opt, v in (("--from", t_from), ("--to", t_to)) if v is not None
+    )
 
 
 def validate_step_file(
