@@ -265,8 +265,11 @@ class Target:
     )  # fmt: skip
 
 
+#: A section of the project: one of the dataclasses above.
+Section = Plant | Pressure | Transducer | Valve | Friction | Controller | Target
+
 # section name in the file -> (attribute of Project, dataclass, default instance)
-SECTIONS: dict[str, tuple[str, type, Any]] = {
+SECTIONS: dict[str, tuple[str, type[Section], Section]] = {
     "plant": ("plant", Plant, Plant()),
     "pressure": ("pressure", Pressure, Pressure()),
     "transducer": ("transducer", Transducer, Transducer()),
@@ -322,7 +325,7 @@ class Project:
         """m = m_p (+ m_L when loaded), kg."""
         return self.plant.m_p + (self.plant.m_L if loaded else 0.0)
 
-    def section(self, name: str) -> Any:
+    def section(self, name: str) -> Section:
         return getattr(self, SECTIONS[name][0])
 
     def value(self, name: str) -> float:

@@ -34,9 +34,12 @@ import functools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from epid.params import SECTIONS, Project
+
+if TYPE_CHECKING:
+    from epid.tuning import Tuning
 
 __all__ = [
     "Change",
@@ -323,7 +326,7 @@ def tune_inputs(project: Project, loaded: bool) -> dict[str, float]:
 
 
 def tuned_project(
-    project: Project, tuning: Any, source: str, *, load_mass: float | None = None
+    project: Project, tuning: Tuning, source: str, *, load_mass: float | None = None
 ) -> Project:
     """``project`` with a tuning's gains (and ratios) in its controller section, the record
     of what they were tuned from, and, for ``--load-mass``, that mass as ``[plant] m_L``."""
