@@ -1,4 +1,4 @@
-"""The project file on disk (epid/projectfile.py): which file, and how --save edits it.
+"""The project file on disk (epid/projectfile/): which file, and how --save edits it.
 
 Issue 12 (one lookup rule; --save edits, keeps comments, a lock, a backup) and issue 14
 (a missing --project is an error; a unique temporary name; a symlink written through).

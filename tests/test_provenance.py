@@ -79,7 +79,7 @@ def test_the_papers_plant_keeps_the_papers_gains(tmp_path):
 def test_the_chain_keeping_the_gains_of_another_plant_warns_with_the_changed_values(
     tmp_path, command
 ):
-    # issue 12, point 4 for the chain (epid.chain._tune_stages): --keep-gains on a 25 mm
+    # issue 12, point 4 for the chain (epid.chain.run._tune_stages): --keep-gains on a 25 mm
     # bore uses the paper's gains, and says so naming the values that changed, as
     # export-c does: a warning line, and the tune stages' notes (the report's)
     f = tmp_path / "rig.toml"
