@@ -43,9 +43,10 @@ class StageKind(enum.Enum):
 class Stage:
     """One stage's outcome: ``status`` is "done", "skipped" or "failed".
 
-    ``name`` is the stage as shown (progress, ``--json``, the report); ``kind`` and
-    ``loaded`` say which it is (the load case of a breakaway, tune, simulate or export
-    stage; False for the others). ``result``: an identification's
+    ``name`` is the stage as shown (progress, ``--json``, the report); ``kind``, ``loaded``
+    and ``law`` say which it is (the load case of a breakaway, tune, simulate or export
+    stage, False for the others; the law of a simulate or export stage, "" for the
+    others). ``result``: an identification's
     :class:`~epid.workflow.Run`, a :class:`~epid.tuning.Tuning` (None with
     ``--keep-gains``), the closed loop's metrics (``SimLog.result``, SI), an export's
     checks; None when the stage failed or was skipped.
@@ -60,6 +61,7 @@ class Stage:
     result: Run | Tuning | dict[str, Any] | Verdict | None = None
     kind: StageKind = field(kw_only=True)
     loaded: bool = field(default=False, kw_only=True)
+    law: str = field(default="", kw_only=True)
 
 
 @dataclass
@@ -78,10 +80,10 @@ class ChainResult:
     project_file: Path | None = None
     require_all: bool = False
 
-    def done(self, kind: StageKind, loaded: bool = False) -> Stage | None:
-        """The stage of ``kind`` (and load) that is done, or None."""
+    def done(self, kind: StageKind, loaded: bool = False, law: str = "") -> Stage | None:
+        """The stage of ``kind`` (and load, and law) that is done, or None."""
         for s in self.stages:
-            if s.kind is kind and s.loaded == loaded and s.status == "done":
+            if (s.kind, s.loaded, s.law, s.status) == (kind, loaded, law, "done"):
                 return s
         return None
 

@@ -53,6 +53,7 @@ def _stage(
     progress: Progress,
     func: Callable[[], tuple[Any, str, Path | None]],
     loaded: bool = False,
+    law: str = "",
 ) -> Stage:
     """Run ``func`` as a stage; an EpidError marks the stage failed (the chain goes on)."""
     n = len(res.stages) + 1
@@ -61,10 +62,10 @@ def _stage(
     try:
         result, note, fig = func()
         st = Stage(name, log, "done", note, time.perf_counter() - t0, fig, result, kind=kind,
-                   loaded=loaded)  # fmt: skip
+                   loaded=loaded, law=law)  # fmt: skip
     except EpidError as exc:
         st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0, kind=kind,
-                   loaded=loaded)  # fmt: skip
+                   loaded=loaded, law=law)  # fmt: skip
     res.stages.append(st)
     progress(f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}")
     return st
@@ -251,7 +252,8 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
                 )
                 return r, note, p
 
-            _stage(res, StageKind.SIMULATE, f"simulate square ({case})", None, say, go, loaded)
+            _stage(res, StageKind.SIMULATE, f"simulate square ({case})", None, say, go, loaded,
+                   law)  # fmt: skip
 
 
 # ------------------------------------------------------------------------- export
@@ -281,7 +283,8 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                 write(ex, res.out / f"c-{case}", force=True)
             except EpidError as exc:
                 res.stages.append(Stage(name, None, "failed", str(exc), time.perf_counter() - t0,
-                                        kind=StageKind.EXPORT, loaded=loaded))  # fmt: skip
+                                        kind=StageKind.EXPORT, loaded=loaded,
+                                        law=law))  # fmt: skip
                 continue
             jobs.append((name, case, law, loaded, cmd, ex, traj, time.perf_counter() - t0))
     n0 = len(res.stages) + 1
@@ -314,4 +317,5 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
         recommended = law == DEFAULT_LAW
         status = "done" if v.ok(res.require_all) or not recommended else "failed"
         res.stages.append(Stage(name, None, status, v.summary(res.require_all), t_export + dt,
-                                None, v, kind=StageKind.EXPORT, loaded=loaded))  # fmt: skip
+                                None, v, kind=StageKind.EXPORT, loaded=loaded,
+                                law=law))  # fmt: skip
