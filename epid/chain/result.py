@@ -20,6 +20,7 @@ from epid.params import Project
 
 if TYPE_CHECKING:
     from epid.codegen.verdict import Tally, Verdict
+    from epid.sim.compare import Comparison as LawComparison
     from epid.tuning import Tuning
     from epid.workflow import Run
 
@@ -36,6 +37,7 @@ class StageKind(enum.Enum):
     FRICTION = "friction"
     TUNE = "tune"
     SIMULATE = "simulate"
+    COMPARE = "compare"
     EXPORT = "export-c"
 
 
@@ -48,8 +50,9 @@ class Stage:
     stage, False for the others; the law of a simulate or export stage, "" for the
     others). ``result``: an identification's
     :class:`~epid.workflow.Run`, a :class:`~epid.tuning.Tuning` (None with
-    ``--keep-gains``), the closed loop's metrics (``SimLog.result``, SI), an export's
-    checks; None when the stage failed or was skipped.
+    ``--keep-gains``), the closed loop's metrics (``SimLog.result``, SI), the laws
+    compared (:class:`epid.sim.compare.Comparison`), an export's checks; None when the
+    stage failed or was skipped.
     """
 
     name: str
@@ -58,7 +61,7 @@ class Stage:
     note: str = ""
     seconds: float = 0.0
     figure: Path | None = None
-    result: Run | Tuning | dict[str, Any] | Verdict | None = None
+    result: Run | Tuning | dict[str, Any] | LawComparison | Verdict | None = None
     kind: StageKind = field(kw_only=True)
     loaded: bool = field(default=False, kw_only=True)
     law: str = field(default="", kw_only=True)

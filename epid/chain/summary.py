@@ -261,7 +261,7 @@ def summary(res: ChainResult) -> Summary:
 
 def _figure_order(st: Stage) -> int:
     """The answer first: the closed loop, then the tuning, then the identification."""
-    return {StageKind.SIMULATE: 0, StageKind.TUNE: 1}.get(st.kind, 2)
+    return {StageKind.COMPARE: 0, StageKind.SIMULATE: 0, StageKind.TUNE: 1}.get(st.kind, 2)
 
 
 def build_report(res: ChainResult) -> Report:
