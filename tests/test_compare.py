@@ -375,7 +375,7 @@ def test_the_chain_compares_the_chain_laws_with_the_core(tmp_path, monkeypatch):
     # their reference from closedloop.square_wave: cut to 2 s here, to keep the test fast
     import epid.plots.closedloop as pcl
     import epid.sim.closedloop as cl
-    from epid.chain import ChainResult, _closed_loop_stages
+    from epid.chain.run import ChainResult, _closed_loop_stages
 
     wave = cl.square_wave
     monkeypatch.setattr(cl, "square_wave", lambda p, a, per, d: wave(p, a, per, 2.0))

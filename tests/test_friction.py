@@ -19,7 +19,8 @@ from typer.testing import CliRunner
 from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.friction import Segment, fit_stribeck, friction_from_log, stribeck
-from epid.params import Project, load_project
+from epid.params import Project
+from epid.projectfile import load_project
 from epid.sim.experiments import run_experiment
 from tests.realdata import REALDATA
 
@@ -210,7 +211,7 @@ def test_one_level_for_both_ways_misfits_an_asymmetric_drive():
 
 
 def test_cli_by_direction_table_and_save(tmp_path: Path):
-    from epid.simlog import write_log
+    from epid.sim.write import write_log
 
     sim = run_experiment("friction", _asym_project(3.0, 2.0), seed=5)
     log = write_log(sim, tmp_path / "asym.csv")

@@ -14,7 +14,8 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.errors import DataError
-from epid.params import SECTIONS, Project, load_project
+from epid.params import SECTIONS, Project
+from epid.projectfile import load_project
 
 runner = CliRunner()
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -26,7 +27,7 @@ def _tuned_K_R(text: str, loaded: bool = False) -> float:
     import warnings
 
     from epid.errors import EpidWarning
-    from epid.params import parse_project
+    from epid.projectfile import parse_project
     from epid.tuning import tune
 
     with warnings.catch_warnings():
@@ -78,7 +79,7 @@ def test_the_papers_plant_keeps_the_papers_gains(tmp_path):
 def test_the_chain_keeping_the_gains_of_another_plant_warns_with_the_changed_values(
     tmp_path, command
 ):
-    # issue 12, point 4 for the chain (epid.chain._tune_stages): --keep-gains on a 25 mm
+    # issue 12, point 4 for the chain (epid.chain.run._tune_stages): --keep-gains on a 25 mm
     # bore uses the paper's gains, and says so naming the values that changed, as
     # export-c does: a warning line, and the tune stages' notes (the report's)
     f = tmp_path / "rig.toml"
