@@ -176,7 +176,8 @@ def test_the_sampled_step_at_every_kth_sample_is_the_full_one_there():
     from numpy.testing import assert_allclose
 
     from epid.params import Project
-    from epid.tuning import STEP_POINTS, _sampled_step, tune
+    from epid.tuning import STEP_POINTS, tune
+    from epid.tuning.sampled import _sampled_step
 
     r = tune(Project(), dead_time=0.0)
     n = 7 * STEP_POINTS  # every 7th sample

@@ -1,4 +1,4 @@
-"""epid.margins: the loop's margins against python-control, by hand, and by invariants.
+"""epid.tuning.margins: the loop's margins against python-control, by hand, and by invariants.
 
 python-control (a test dependency only) is the oracle on the continuous loop; the sampled
 loop's discretisation is held against a simulation of the continuous plant with the
@@ -16,7 +16,9 @@ from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
 from epid.cli.app import app
-from epid.margins import (
+from epid.params import Plant, Pressure, Project
+from epid.tuning import sampled_loop, sampled_poles, tune
+from epid.tuning.margins import (
     continuous_loop,
     frequency_response,
     inside_unit_circle,
@@ -27,8 +29,7 @@ from epid.margins import (
     state_response,
     zoh_plant,
 )
-from epid.params import Plant, Pressure, Project
-from epid.tuning import _closed_loop_delta, sampled_loop, sampled_poles, tune
+from epid.tuning.sampled import _closed_loop_delta
 from tests.figures import layout_problems
 
 P = Project()

@@ -41,8 +41,8 @@ def linear_figure(m: Any, dead_time: float) -> str:
 def check_linear(project: Any, params: Any, loaded: bool) -> Any:
     """The linear-loop check (module docstring) of the gains in ``params``."""
     from epid.codegen.verdict import Check
-    from epid.margins import loop_margins
     from epid.tuning import discrete_ipd, plant_from_project
+    from epid.tuning.margins import loop_margins
 
     name = "linear loop"
     plant = plant_from_project(project, loaded)

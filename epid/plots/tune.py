@@ -2,7 +2,7 @@
 
 Top: the unit step of x/x_ref of the continuous loop (Eq. 12), of the sampled loop and of
 the sampled loop with the valve's dead time. Below: magnitude and phase of the open loop
-broken at the valve command (:mod:`epid.margins`), continuous and sampled with the valve's
+broken at the valve command (:mod:`epid.tuning.margins`), continuous and sampled with the valve's
 dead time (to the Nyquist frequency); each margin is marked where it is read (gain margins
 as bars on the magnitude at the phase crossovers, the phase margin as a bar on the phase
 at the gain crossover, the delay margin PM / w_c with it), and an unstable loop is drawn
@@ -26,7 +26,7 @@ _LOOPS = (("continuous", "C0"), ("sampled", "C1"))
 
 def _bode_lines(res: Any) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """(w, |L| dB, phase deg) of the continuous and the sampled loop."""
-    from epid.margins import bode, bode_of, continuous_loop, sampled_response
+    from epid.tuning.margins import bode, bode_of, continuous_loop, sampled_response
 
     lm, law = res.margins, res.law
     freqs = [
