@@ -21,9 +21,11 @@ The controller's gains (:func:`check_gains`, :func:`gains_for`): ``tune --save``
 the plant and identified values it tuned from. ``export-c``, ``simulate square``, ``run``
 and ``demo`` compare that record with the current values. The default ``[controller.*]``
 sections are the paper's gains, tuned from the paper's values (Table 1, T_p = 0.15 s,
-K_p = 0.22 MPa/V): they are stale as soon as one of those differs. Stale or default-stale
-gains are retuned (the default, with a line that says which values changed), or, with
-``--keep-gains``, used as saved with a warning. Gains typed into the file by hand (no
+K_p = 0.22 MPa/V): they are stale as soon as one of those differs. Stale gains, and the
+default ones (the paper's design, unstable with the paper's own dead time), are retuned
+by ``epid tune``'s default design, the robust one (:func:`epid.tuning.default_design`),
+with a line that says why; with ``--keep-gains`` they are used as saved (stale: with a
+warning). Gains typed into the file by hand (no
 record, or values other than the record's) are used as given, with a note.
 """
 
@@ -388,23 +390,30 @@ def gains_for(
     which = f"[{chk.section}]"
     if chk.status == "hand":
         return project, [f"{which} gains set in the project file: used as given"], []
-    if not chk.stale:
+    if chk.status == "tuned" or (keep_gains and chk.status == "paper"):
         return project, [], []
-    origin = "the paper's gains" if chk.status == "paper-stale" else "the saved gains"
+    origin = "the paper's gains" if chk.status.startswith("paper") else "the saved gains"
     if keep_gains:
         warn = (
             f"--keep-gains: using {origin} of {which}, tuned for other values ({chk.what()}); "
             "they may not suit this drive"
         )
         return project, [], [warn]
-    from epid.tuning import tune
+    from epid.tuning import PAPER_RATIOS, default_design
 
-    c = project.controller(loaded)
-    t = tune(project, loaded, D2=c.D2, D3=c.D3, D4=c.D4)
-    new = tuned_project(project, t, source=f"retuned by {command} (not saved)")
+    # the default gains (the paper's design) and stale ones: epid tune's default design
+    t, design = default_design(project, loaded)
+    if chk.status == "paper" and (t.D2, t.D3, t.D4) == PAPER_RATIOS:
+        return project, [], []  # the paper's design is the robust one here: its own gains
+    new = tuned_project(project, t, source=f"retuned by {command}, {design} design (not saved)")
+    if chk.status == "paper":
+        theta = f"{1e3 * project.pressure.theta:.3g} ms"
+        why = f"the default gains, the paper's design, miss the margins with the {theta} dead time"
+    else:
+        why = f"{origin} were tuned for other values ({chk.what()})"
     note = (
-        f"retuned {which}: {origin} were tuned for other values ({chk.what()}); "
-        f"now K_R = {t.K_R:.4g}, T_1 = {t.T_1:.4g} s, T_D = {t.T_D:.4g} s "
+        f"retuned {which}: {why}; now the {design} design, K_R = {t.K_R:.4g}, "
+        f"T_1 = {t.T_1:.4g} s, T_D = {t.T_D:.4g} s "
         "(--keep-gains uses the saved ones; 'epid tune --save' stores these)"
     )
     return new, [note], []

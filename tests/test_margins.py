@@ -225,7 +225,7 @@ def test_sampled_closed_loop_with_dead_time_against_time_simulation():
 
 
 def test_tune_json_has_every_margin_with_units():
-    r = runner.invoke(app, ["tune", "--loaded", "--json"])
+    r = runner.invoke(app, ["tune", "--loaded", "--json", "--paper"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     m, u = d["margins"], d["units"]
@@ -243,7 +243,7 @@ def test_tune_json_has_every_margin_with_units():
 
 
 def test_tune_prints_both_loops_margins():
-    r = runner.invoke(app, ["tune"], terminal_width=200)
+    r = runner.invoke(app, ["tune", "--paper"], terminal_width=200)  # its margins in full
     assert r.exit_code == 0, r.output
     lines = r.output.splitlines()
     head = next(ln for ln in lines if ln.startswith("margins"))

@@ -22,16 +22,17 @@ BORE_25 = "[plant]\nA = 4.909e-4   # 25 mm bore\n"
 
 
 def _tuned_K_R(text: str, loaded: bool = False) -> float:
-    """K_R of Eq. 15 for the project text (the tuner, not the export, is the truth here)."""
+    """K_R of tune's default design (the robust damping optimum, issue 19) for the project
+    text (the tuner, not the export, is the truth here)."""
     import warnings
 
     from epid.errors import EpidWarning
     from epid.params import parse_project
-    from epid.tuning import tune
+    from epid.tuning import default_design
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", EpidWarning)  # the dead-time margins advice
-        return tune(parse_project(text, "p"), loaded).K_R
+        warnings.simplefilter("ignore", EpidWarning)
+        return default_design(parse_project(text, "p"), loaded)[0].K_R
 
 
 def _export(tmp_path: Path, project: Path, *extra: str):
@@ -55,7 +56,8 @@ def test_export_on_another_plant_retunes_and_says_why(tmp_path):
     f.write_text(BORE_25)
     data, err = _export(tmp_path, f)
     expected = _tuned_K_R(BORE_25)  # Eq. 15 with A = 4.909e-4: K_R scales as 1/A
-    assert_allclose(expected, 10.45 * 1.767e-4 / 4.909e-4, rtol=0.01)
+    # (the loop gain K_R b0 and so the robust ratios are the 15 mm bore's: K_R 1.8366 there)
+    assert_allclose(expected, 1.8366 * 1.767e-4 / 4.909e-4, rtol=0.01)
     assert_allclose(data["constants"]["K_R"], expected, rtol=1e-6)
     assert "retuned [controller.unloaded]" in err and "plant.A 176.7 mm^2 -> 490.9 mm^2" in err
     # --keep-gains exports the saved (here the paper's) gains, with a warning
@@ -64,12 +66,17 @@ def test_export_on_another_plant_retunes_and_says_why(tmp_path):
     assert "warning: --keep-gains: using the paper's gains" in err and "plant.A" in err
 
 
-def test_the_papers_plant_keeps_the_papers_gains(tmp_path):
+def test_the_papers_plant_exports_the_robust_design(tmp_path):
+    # issue 19: the default gains (the paper's design) are unstable with the paper's own
+    # 10 ms dead time; export-c retunes them by tune's default, the robust design
     f = tmp_path / "rig.toml"
     f.write_text("[plant]\nm_p = 0.91\n")  # the paper's value, typed in
     data, err = _export(tmp_path, f)
+    assert_allclose(data["constants"]["K_R"], _tuned_K_R(""), rtol=1e-6)
+    assert "retuned [controller.unloaded]: the default gains, the paper's design, miss" in err
+    data, err = _export(tmp_path, f, "--keep-gains")  # the paper's, and nothing to warn of
     assert_allclose(data["constants"]["K_R"], 10.45, rtol=1e-6)
-    assert "retuned" not in err
+    assert "retuned" not in err and "warning" not in err
 
 
 @pytest.mark.parametrize(
@@ -162,7 +169,8 @@ def test_tune_load_mass_save_records_the_mass(tmp_path):
     assert "[plant] m_L = 0 kg (--load-mass)" in r.stdout
     p = load_project(f)
     assert p.plant.m_L == 0.0
-    assert_allclose(p.controller(True).K_R, 10.45, rtol=0.01)  # m = m_p: the unloaded gains
+    # m = m_p: the unloaded design (the robust one, exported by default: issue 19)
+    assert_allclose(p.controller(True).K_R, _tuned_K_R(""), rtol=1e-9)
     from epid.provenance import check_gains
 
     assert check_gains(p, True).status == "tuned"

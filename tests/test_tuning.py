@@ -203,9 +203,11 @@ def test_cli_tune_json_keys_and_save(tmp_path):
     res = runner.invoke(app, ["tune", "--loaded", "--json", "--save", "--project", str(proj)])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
+    # the exported design's keys as before, then both designs and the search (issue 19)
     keys = {"K_R", "T_1", "T_D", "T_e", "D2", "D3", "D4", "b0", "a1", "a2", "poles",
-            "predicted", "discrete", "margins", "units", "project"}  # fmt: skip
-    assert set(data) == keys
+            "predicted", "discrete", "margins", "units", "project", "exported", "designs",
+            "robust_search", "warning"}  # fmt: skip
+    assert set(data) == keys and data["exported"] == "robust"
     assert data["project"] == {"path": str(proj), "found_by": "--project"}
     assert data["units"]["K_R"] == "V/V" and data["units"]["b0"] == "m/(V*s)"
     saved = load_project(proj).controller(True)
@@ -214,7 +216,7 @@ def test_cli_tune_json_keys_and_save(tmp_path):
 
 def test_cli_tune_table_and_refusal():
     runner = CliRunner()
-    res = runner.invoke(app, ["tune"])
+    res = runner.invoke(app, ["tune", "--paper"])  # the paper's design in full
     assert res.exit_code == 0 and "paper 10.45" in res.output
     res = runner.invoke(app, ["tune", "--D2", "1.5"])
     assert res.exit_code == 2 and "D2" in res.output

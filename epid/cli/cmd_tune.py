@@ -10,7 +10,7 @@ from epid.cli.bounds import bounded
 from epid.cli.common import check_plot, check_save, command, open_project, print_json
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt, loaded_option
 from epid.cli.render import print_table
-from epid.cli.style import note
+from epid.cli.style import header, note
 
 __all__ = ["commands"]
 
@@ -43,9 +43,12 @@ def tune_cmd(
             help="Load mass in kg instead of m_L (implies --loaded).",
         ),
     ] = None,
-    D2: Annotated[float, _ratio("D2", " (aperiodic: 0.37)")] = 0.37,
-    D3: Annotated[float, _ratio("D3", "")] = 0.5,
-    D4: Annotated[float, _ratio("D4", "")] = 0.5,
+    D2: Annotated[float | None, _ratio("D2", " (the paper's: 0.37, aperiodic)")] = None,
+    D3: Annotated[float | None, _ratio("D3", " (the paper's: 0.5)")] = None,
+    D4: Annotated[float | None, _ratio("D4", " (the paper's: 0.5)")] = None,
+    paper: Annotated[
+        bool, typer.Option("--paper", help="Export the paper's design (D2 0.37, D3 = D4 = 0.5).")
+    ] = False,
     project: ProjectOpt = None,
     json_out: JsonOpt = False,
     save: SaveOpt = False,
@@ -54,23 +57,33 @@ def tune_cmd(
 ) -> None:
     """Tune the I-PD position controller by the damping optimum (Eq. 15) and check it.
 
-    Prints the plant of Eq. 11, the gains, D4 by Eq. 16, the closed-loop poles, the
-    predicted step response of the linear loop, of the sampled loop and of the sampled loop
-    with the valve's dead time ([pressure] theta), the stability margins (gain, phase, delay,
-    crossover) of the continuous and of the sampled loop, broken at the valve command, and
-    the discrete law at the sampling time T. --plot adds the Bode plot with the margins.
+    Two designs side by side: the paper's (D2 = 0.37, D3 = D4 = 0.5) and the robust one,
+    the fastest damping optimum (D2 = 0.37, D3 = D4 lowered) whose sampled loop, with the
+    valve's dead time ([pressure] theta), keeps a phase margin of 45 deg and a gain margin
+    of 6 dB. Each with its gains, margins (continuous, and sampled with the dead time) and
+    predicted step (sampled, with the dead time). The robust design is exported (--save,
+    --json's top-level keys, --plot); --paper exports the paper's, --D2/--D3/--D4 export
+    the ratios given (the others the paper's). Without a robust design (a dead time too
+    long) the paper's is exported with a warning.
+
+    Then the exported design in full: the plant of Eq. 11, the gains, D4 by Eq. 16, the
+    closed-loop poles, the predicted steps (linear, sampled, sampled with the dead time),
+    the margins broken at the valve command, and the discrete law at T. --plot adds its
+    Bode plot with the margins.
 
     Example: epid tune --loaded --save
     """
     from epid.params import save_project
     from epid.provenance import tuned_project
-    from epid.tuning import tune
+    from epid.tuning import tune_designs
 
     proj, path = open_project(project)
     check_plot(plot, force)
     if save:
         check_save(path, force)
-    res = tune(proj, loaded=loaded, load_mass=load_mass, D2=D2, D3=D3, D4=D4)
+    designs = tune_designs(proj, loaded=loaded, load_mass=load_mass, paper=paper,
+                           D2=D2, D3=D3, D4=D4)  # fmt: skip
+    res = designs.export
     if plot is not None:
         from epid.plots.tune import plot_tuning
 
@@ -79,23 +92,93 @@ def tune_cmd(
         # the record of what the gains were tuned from goes with them ([sources]); a
         # --load-mass is saved as [plant] m_L, so the loaded section and the plant agree
         section = "controller.loaded" if res.loaded else "controller.unloaded"
-        save_project(tuned_project(proj, res, "epid tune", load_mass=load_mass), path,
+        source = f"epid tune, {designs.exported} design"
+        save_project(tuned_project(proj, res, source, load_mass=load_mass), path,
                      force=force)  # fmt: skip
     if json_out:
-        print_json(res.to_dict(), res.units())
+        print_json(designs.to_dict(), designs.units())
         return
+    _render_plant(res)
+    typer.echo("")
+    _render_designs(designs)
+    typer.echo("")
+    typer.echo(header(f"exported: {designs.describe()}"))
     _render(res)
     if save:
         mass = "" if load_mass is None else f"[plant] m_L = {load_mass:g} kg (--load-mass) and "
         note(
-            f"saved {mass}[{section}] K_R, T_1, T_D, D2, D3, D4 to {path}, with the values "
-            "they were tuned from"
+            f"saved {mass}[{section}] K_R, T_1, T_D, D2, D3, D4 of the {designs.exported} "
+            f"design to {path}, with the values they were tuned from"
         )
     if plot is not None:
-        note(f"wrote {plot}")
+        note(f"wrote {plot} (the {designs.exported} design)")
 
 
-def _render(res) -> None:  # noqa: ANN001 (a Tuning; imported lazily)
+_STEP_ROWS = (
+    ("overshoot", "overshoot", "%"),
+    ("t_100", "t_100", "s"),
+    ("rise time 10-90 %", "rise_time", "s"),
+    ("settling time 2 %", "settling_time", "s"),
+)
+
+
+def _render_designs(designs) -> None:  # noqa: ANN001 (a Designs; imported lazily)
+    """The designs side by side: ratios, gains, margins, the predicted step."""
+    items = designs.items()
+    theta = f"{1e3 * designs.search.dead_time:.3g} ms"
+
+    def row(label: str, unit: str, cell) -> tuple:  # noqa: ANN001
+        cells = [cell(t) for _, t in items]
+        return (label, cells[0], unit, *cells[1:])
+
+    rows = [
+        row("D2, D3, D4", "", lambda t: f"{t.D2:.4g}, {t.D3:.4g}, {t.D4:.4g}"),
+        row("K_R", "V/V", lambda t: t.K_R),
+        row("T_1 = T_e", "s", lambda t: t.T_1),
+        row("T_D", "s", lambda t: t.T_D),
+    ]
+    for loop, label in (("continuous", "continuous"), ("sampled", f"sampled, {theta}")):
+        rows += [
+            row(f"phase margin, {label}", "rad",
+                lambda t, lp=loop: _margin_cell(getattr(t.margins, lp), "phase_margin")),
+            row(f"gain margin, {label}", "dB",
+                lambda t, lp=loop: _margin_cell(getattr(t.margins, lp), "gain_margin_db")),
+        ]  # fmt: skip
+    rows += [
+        row(f"lower gain margin, sampled, {theta}", "dB",
+            lambda t: _margin_cell(t.margins.sampled, "lower_gain_margin_db")),
+        row(f"crossover, sampled, {theta}", "rad/s",
+            lambda t: _margin_cell(t.margins.sampled, "crossover_frequency")),
+        row("meets the margins", "", lambda t: _meets(designs, t)),
+    ]  # fmt: skip
+    for label, key, unit in _STEP_ROWS:
+        rows.append(row(f"step {label}", unit, lambda t, k=key: _metric(t.sampled_dead_time, k)))
+    head = [f"{n}{' (exported)' if n == designs.exported else ''}" for n, _ in items]
+    print_table(
+        rows,
+        header=("design", head[0], "unit", *head[1:]),
+        title=(f"designs side by side; required of the sampled loop: "
+               f"{designs.search.requirements.text()}; step: sampled at "
+               f"T = {designs.paper.law.T:g} s with the {theta} dead time"),
+    )  # fmt: skip
+    s = designs.search
+    if s.found:
+        faster = "" if s.faster is None else (
+            f"; D3 = D4 = {s.faster:.4g} misses: {', '.join(s.faster_misses)}")  # fmt: skip
+        typer.echo(
+            f"  robust: D2 = {s.ratios[0]:g} kept, D3 = D4 lowered from 0.5 to the largest "
+            f"that keeps the margins ({s.evaluations} candidates){faster}"
+        )
+    else:
+        typer.echo(f"  robust: none; {s.reason}")
+
+
+def _meets(designs, t) -> str:  # noqa: ANN001 (a Designs, a Tuning)
+    misses = designs.search.requirements.violations(t.margins.sampled)
+    return "yes" if not misses else "no: " + ", ".join(misses)
+
+
+def _render_plant(res) -> None:  # noqa: ANN001 (a Tuning)
     p = res.plant
     which = f"loaded, m = {p.m:.3g} kg" if res.loaded else f"unloaded, m = {p.m:.3g} kg"
     print_table(
@@ -103,11 +186,14 @@ def _render(res) -> None:  # noqa: ANN001 (a Tuning; imported lazily)
          ("a2 = m T_p / k_f", p.a2, "s^2"), ("K_m (in the loop gain)", p.K_m, "V/m")],
         title=f"plant, Eq. 11 ({which})",
     )  # fmt: skip
+
+
+def _render(res) -> None:  # noqa: ANN001 (a Tuning; imported lazily)
     rows = [("K_R", res.K_R, "V/V"), ("T_1 = T_e", res.T_1, "s"), ("T_D", res.T_D, "s")]
     if res.paper_gains:
         rows = [(*r, f"paper {g:g}") for r, g in zip(rows, res.paper_gains, strict=True)]
     rows += [
-        ("D2, D3, D4 (chosen)", f"{res.D2:g}, {res.D3:g}, {res.D4:g}", ""),
+        ("D2, D3, D4", f"{res.D2:.4g}, {res.D3:.4g}, {res.D4:.4g}", ""),
         ("D4 by Eq. 16 (these gains)", res.D4_eq16, "1"),
     ]
     if res.D4_eq16_paper is not None:

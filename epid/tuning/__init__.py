@@ -7,7 +7,11 @@ One concern a module:
 - :mod:`epid.tuning.metrics`: step-response metrics (the tuner's and the simulator's);
 - :mod:`epid.tuning.loops`: the open loops (the ZOH plant with the dead time, L(s), L(z));
 - :mod:`epid.tuning.margins`: the stability margins, continuous and sampled;
-- :mod:`epid.tuning.tuner`: :func:`tune`, one design and its checks.
+- :mod:`epid.tuning.tuner`: :func:`tune`, one design and its checks;
+- :mod:`epid.tuning.robust`: the fastest damping optimum that keeps its margins with the
+  dead time (:func:`robust_ratios`);
+- :mod:`epid.tuning.designs`: the paper's, the robust and a chosen design side by side,
+  and the one exported (:func:`tune_designs`, :func:`default_design`).
 
 The names below are re-exported so ``from epid.tuning import tune`` keeps working.
 """
@@ -28,7 +32,9 @@ from epid.tuning.design import (
     plant_from_project,
     plant_model,
 )
+from epid.tuning.designs import DESIGNS, Designs, default_design, tune_designs
 from epid.tuning.metrics import StepMetrics, step_metrics
+from epid.tuning.robust import Requirements, RobustSearch, robust_ratios
 from epid.tuning.sampled import (
     DERIVATIVE_FILTER_N,
     STEP_POINTS,
@@ -40,6 +46,13 @@ from epid.tuning.sampled import (
 from epid.tuning.tuner import MIN_TE_OVER_T, Tuning, linear_responses, tune
 
 __all__ = [
+    "DESIGNS",
+    "Designs",
+    "Requirements",
+    "RobustSearch",
+    "default_design",
+    "robust_ratios",
+    "tune_designs",
     "DERIVATIVE_FILTER_N",
     "MIN_TE_OVER_T",
     "PAPER_GAINS",

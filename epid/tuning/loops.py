@@ -18,6 +18,8 @@ __all__ = [
     "continuous_loop",
     "delta_poles",
     "inside_unit_circle",
+    "law_response",
+    "plant_response",
     "sampled_open_loop",
     "sampled_open_loop_states",
     "sampled_response",
@@ -247,16 +249,30 @@ def sampled_response(plant, law, dead_time: float, w: np.ndarray) -> np.ndarray:
     The same as ``C ((z - 1) I - F)^-1 B`` (:func:`state_response`), but a 3-state solve
     whatever the dead time (d delay states cost 10 s at T = 0.1 ms and 10 ms).
     """
-    T = law.T
+    return law_response(law, w) * plant_response(plant, law.T, dead_time, w)
+
+
+def plant_response(plant, T: float, dead_time: float, w: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """``G(z)`` of :func:`sampled_response` at ``z = e^{j w T}``: the ZOH plant with the
+    dead time, from the command [V] to the position signal [V]. It does not depend on the
+    gains: the robust search (:mod:`epid.tuning.robust`) computes it once on its grid."""
     Phi_1, G0, G1, d, C = _zoh_pieces(plant, T, dead_time)
     w = np.atleast_1d(np.asarray(w, dtype=float))
     x = np.expm1(1j * w * T)
     z = 1.0 + x
     M = x[:, None, None] * np.eye(3) - Phi_1[None, :, :]
     rhs = G0[None, :, :] + G1[None, :, :] / z[:, None, None]
-    g = (C @ np.linalg.solve(M, rhs))[:, 0, 0] * np.exp(-1j * w * T * d)
-    c = law.c_i * z / x + law.K_R + law.c_d * x / (x + T / (law.T_f + T))
-    return c * g
+    return (C @ np.linalg.solve(M, rhs))[:, 0, 0] * np.exp(-1j * w * T * d)
+
+
+def law_response(law, w: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """``C(z)`` of :func:`sampled_response` at ``z = e^{j w T}``: the discrete law's
+    feedback path from ``y`` to ``-u`` (:class:`epid.tuning.DiscreteIPD` ``law``)."""
+    T = law.T
+    w = np.atleast_1d(np.asarray(w, dtype=float))
+    x = np.expm1(1j * w * T)
+    z = 1.0 + x
+    return law.c_i * z / x + law.K_R + law.c_d * x / (x + T / (law.T_f + T))
 
 
 def inside_unit_circle(lam: np.ndarray) -> np.ndarray:

@@ -84,6 +84,7 @@ __all__ = [
     "sampled_open_loop",
     "sampled_open_loop_states",
     "sampled_response",
+    "sampled_margins",
     "state_margins",
     "state_response",
     "zoh_delta_states",
@@ -400,9 +401,14 @@ def loop_margins(plant, K_R: float, T_1: float, T_D: float, law, dead_time: floa
         The valve's dead time in the sampled loop.
     """
     cont = margins(*continuous_loop(plant, K_R, T_1, T_D, law.N))
-    samp = state_margins(
+    return LoopMargins(cont, sampled_margins(plant, law, dead_time), float(dead_time))
+
+
+def sampled_margins(plant, law, dead_time: float) -> Margins:  # noqa: ANN001
+    """The sampled loop's margins (those of :func:`loop_margins`): the law ``law`` at its T
+    around the ZOH plant with the dead time ``dead_time`` [s]."""
+    return state_margins(
         *sampled_open_loop_states(plant, law, dead_time),
         T=law.T,
         response=lambda w: sampled_response(plant, law, dead_time, w),
     )
-    return LoopMargins(cont, samp, float(dead_time))
