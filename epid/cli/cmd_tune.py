@@ -111,7 +111,7 @@ def tune_cmd(
             f"design to {path}, with the values they were tuned from"
         )
     if plot is not None:
-        note(f"wrote {plot} (the {designs.exported} design)")
+        note(f"wrote {plot}")
 
 
 _STEP_ROWS = (

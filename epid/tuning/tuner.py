@@ -237,22 +237,7 @@ def tune(
         td, yd = _sampled_step(plant, law, int(round(t_end / T)) + 1, theta)
         sampled_theta = step_metrics(td, yd, 0.0, 1.0)
     elif result_sampled is not None:
-        pm, gains = lm.sampled.phase_margin, lm.sampled.stable_gain_range
-        fix = (
-            f"; it would be stable with K_R scaled by {gains[0]:.2g} ... {gains[1]:.2g} "
-            "(K_R grows with D3 D4^2: a smaller D4 or D3 lowers it)"
-            if gains is not None and gains[1] < 1.0
-            else ""
-        )
-        warnings.warn(
-            f"with the valve's dead time theta = {1e3 * theta:.3g} ms the sampled loop is "
-            "unstable as a linear loop"
-            + ("" if pm is None else f" (phase margin {math.degrees(pm):.2g} deg)")
-            + ": expect hunting near the set point"
-            + fix,
-            EpidWarning,
-            stacklevel=2,
-        )
+        _warn_unstable_with_dead_time(lm, theta)
     return Tuning(
         K_R=K_R,
         T_1=T_1,
@@ -274,4 +259,25 @@ def tune(
         dead_time=theta,
         sampled_dead_time=sampled_theta,
         margins=lm,
+    )
+
+
+def _warn_unstable_with_dead_time(lm: LoopMargins, theta: float) -> None:
+    """The warning of :func:`tune` when the sampled loop is stable without the dead time
+    ``theta`` [s] and unstable with it, with the gain factors that would stabilise it."""
+    pm, gains = lm.sampled.phase_margin, lm.sampled.stable_gain_range
+    fix = (
+        f"; it would be stable with K_R scaled by {gains[0]:.2g} ... {gains[1]:.2g} "
+        "(K_R grows with D3 D4^2: a smaller D4 or D3 lowers it)"
+        if gains is not None and gains[1] < 1.0
+        else ""
+    )
+    warnings.warn(
+        f"with the valve's dead time theta = {1e3 * theta:.3g} ms the sampled loop is "
+        "unstable as a linear loop"
+        + ("" if pm is None else f" (phase margin {math.degrees(pm):.2g} deg)")
+        + ": expect hunting near the set point"
+        + fix,
+        EpidWarning,
+        stacklevel=3,
     )
