@@ -217,8 +217,10 @@ def test_an_interrupted_check_leaves_the_readme_not_checked(tmp_path, monkeypatc
 def test_checks_json_and_the_readme_agree(tmp_path):
     need("make", "cc")
     out = tmp_path / "c"
+    # --keep-gains: the paper's own gains (without, export-c retunes them by the robust
+    # design, whose linear loop passes: issue 19), so two checks fail
     r = runner.invoke(app, ["export-c", "--law", "paper", "--out", str(out), "--check",
-                            "--json"])  # fmt: skip
+                            "--json", "--keep-gains"])  # fmt: skip
     assert r.exit_code == 1
     data = json.loads(r.stdout)
     rec = json.loads((out / "checks.json").read_text())

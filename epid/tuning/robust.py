@@ -47,14 +47,19 @@ The search (:func:`robust_ratios`): d = 0.5 first; then down by factors of 0.8 t
 first d that meets the margins (at most to the floor :data:`D_MIN` 0.05, the project
 file's for a ratio, and above ``a2/a1^2``, below which T_D < 0); then bisection between
 it and the step above, in log d, to :data:`REL_TOL`. Stepping down from the top, not
-bisecting the whole range, keeps "the largest feasible d" right even where the margins
-were not monotone in d. The plant's frequency response is computed once on one grid
-(:func:`epid.tuning.margins.sampled_margins`), so one candidate costs an eigenproblem and
-``C(z)`` on the grid: about 2 ms, 12 candidates on the paper's project.
+bisecting the whole range, keeps the largest feasible d of the scan even where the margins
+were not monotone in d (a feasible pocket narrower than one step, above it, would be
+missed; none was seen). The plant's frequency response is computed once on one grid
+(:func:`epid.tuning.loops.plant_response`), so a candidate costs ``C(z)`` on the grid and,
+only when its phase margin is met, three eigenproblems (:func:`_misses`): 10-13 candidates
+and about 20 ms of CPU a search (``bench/bench_tune.py``). A dead time of many samples
+makes those eigenproblems large (200 states at 2 s and T = 10 ms: seconds).
 
-Validated beyond the paper's project (the seeds of :mod:`tests.test_tuning_robust`): the
-rig family's plants and a dead time swept from 0 to 60 ms, the margins are met by the
-design found and missed by one 1 % faster.
+Written on the paper's project; validated (``tests/test_tuning_robust.py``) on 8 of the
+rig family's validation plants (``tests/rigs.py``, seeds 100-107, each with its own valve
+delay of 2-22 ms, both loads): the design found meets the margins by the full margins of
+:mod:`epid.tuning.margins`, and one 1 % faster misses them; and on the paper's project at
+dead times of 0 to 40 ms, where the search's judge and the full margins agree.
 """
 
 from __future__ import annotations
