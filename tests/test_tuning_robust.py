@@ -273,3 +273,27 @@ def test_export_c_on_the_default_gains_exports_the_robust_design(tmp_path):
                             "--json", "--keep-gains"])  # fmt: skip
     assert json.loads(r.stdout)["constants"]["K_R"] == pytest.approx(10.45, rel=1e-6)
     assert "retuned" not in r.stderr
+
+
+def test_the_requirements_judge_each_margin_and_the_lower_gain_margin_only_where_there_is_one():
+    from epid.tuning.margins import Margins
+
+    def m(pm_deg: float, gm_db: float | None, lgm_db: float | None, stable: bool = True):
+        f = lambda db: None if db is None else 10 ** (db / 20)  # noqa: E731
+        return Margins(stable, f(gm_db), 1.0, f(lgm_db), 1.0, math.radians(pm_deg), 1.0, 0.1)
+
+    assert REQ.violations(m(45.0, 6.0, None)) == []  # at the limits: met
+    assert REQ.violations(m(50.0, None, -6.0)) == []  # GM infinite, lower GM at -6 dB
+    assert REQ.violations(m(44.9, 6.0, None)) == ["phase margin 44.90 deg < 45 deg"]
+    assert REQ.violations(m(50.0, 5.9, None)) == ["gain margin 5.90 dB < 6 dB"]
+    # conditionally stable: a gain that may drop only to -3 dB is not enough (-6 dB asked)
+    assert REQ.violations(m(50.0, 8.0, -3.0)) == ["lower gain margin -3.00 dB > -6 dB"]
+    assert REQ.violations(m(-5.0, None, None, stable=False)) == ["unstable"]
+
+
+def test_the_search_is_short():
+    # 12 candidates unloaded, 10 loaded on the paper's project (bench/bench_tune.py: about
+    # 20 ms of CPU each search); a scan or bisection that lost its way would take more
+    for loaded, most in ((False, 12), (True, 10)):
+        s = robust_ratios(plant_from_project(P, loaded), 0.01, 0.01)
+        assert s.evaluations <= most
