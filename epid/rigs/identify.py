@@ -64,7 +64,7 @@ __all__ = ["CHAIN_SOURCES", "Identified", "chain_hash", "identify_rig", "user_pr
 #: package: ``NAME`` is ``NAME.py`` or, for a package, every .py file under ``NAME/``;
 #: hashed into the cache key; the law's modules are not among them
 CHAIN_SOURCES = (
-    "rigs/identify", "rigs/family", "sim", "identify", "workflow", "tuning", "margins",
+    "rigs/identify", "rigs/family", "sim", "identify", "workflow", "tuning",
     "params", "projectfile", "valve", "logs", "errors",
 )  # fmt: skip
 
