@@ -22,10 +22,10 @@ runner = CliRunner()
 
 
 #: The C checks that fail in the demo: the paper's law, exported for comparison, hunts some
-#: mm around the set point (accuracy) and its unloaded gains are unstable with the 10 ms
-#: dead time (linear loop). Findings, shown: they do not fail the demo (issue 18).
-KNOWN_FAILURES = {"C export, unloaded-paper: accuracy", "C export, loaded-paper: accuracy",
-                  "C export, unloaded-paper: linear loop"}  # fmt: skip
+#: mm around the set point (accuracy). Its gains are the robust design's (issue 19), so its
+#: linear loop with the 10 ms dead time passes (the paper's own gains failed it). Findings,
+#: shown: they do not fail the demo (issue 18).
+KNOWN_FAILURES = {"C export, unloaded-paper: accuracy", "C export, loaded-paper: accuracy"}
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +74,7 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
     # every stage is done: the comparison law's failed checks are findings (its note says)
     for st in d["stages"]:
         assert st["status"] == "done", st
-    assert "failed (accuracy, linear loop)" in next(
+    assert "failed (accuracy)," in next(
         st["note"] for st in d["stages"] if st["name"] == "export-c --law paper --check"
     )
     # the identified values against the paper's printed ones (tolerances: issue targets)
@@ -88,9 +88,9 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
         "F_s, breakaway force, unloaded (Figure 5)": 0.05,
         "F_s, breakaway force, loaded (Figure 5)": 0.05,
         "k_f, viscous friction (Table 1)": 0.10,
-        "K_R, unloaded (Eq. 15)": 0.03,
-        "T_1, unloaded (Eq. 15)": 0.03,
-        "T_D, unloaded (Eq. 15)": 0.03,
+        "K_R, unloaded (Eq. 15, the paper's design)": 0.03,
+        "T_1, unloaded (Eq. 15, the paper's design)": 0.03,
+        "T_D, unloaded (Eq. 15, the paper's design)": 0.03,
     }
     for q, rel in tol.items():
         assert_allclose(by[q]["epid"], by[q]["paper"], rtol=rel, err_msg=q)
@@ -116,7 +116,9 @@ def test_demo_project_file_records_sources(demo):
     assert src["pressure.T_p"].startswith("epid fit-step step.csv, in epid demo (")
     assert src["transducer.gain"].startswith("epid calibrate calibration.csv, in epid demo")
     assert src["friction.loaded.F_s"].startswith("epid breakaway --loaded ramp_loaded.csv")
-    assert src["controller.unloaded.K_R"].startswith("epid tune, in epid demo")
+    assert src["controller.unloaded.K_R"].startswith("epid tune, robust design, in epid demo")
+    # the exported design is the robust one (issue 19): 1.84 V/V on the paper's drive
+    assert abs(data["controller"]["unloaded"]["K_R"] / 1.8366 - 1) < 0.05
 
 
 def test_demo_logs_are_the_shipped_ones(demo):

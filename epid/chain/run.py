@@ -183,7 +183,7 @@ def _tune_stages(
     from epid.errors import EpidWarning
     from epid.plots.tune import plot_tuning
     from epid.provenance import check_gains, gains_for, tuned_project
-    from epid.tuning import tune
+    from epid.tuning import tune_designs
 
     for loaded in (False, True):
         name = f"tune{' --loaded' if loaded else ''}"
@@ -197,14 +197,18 @@ def _tune_stages(
                 c = res.project.controller(loaded)
                 note = f"--keep-gains: K_R {c.K_R:.4g}, T_1 {c.T_1:.4g} s, T_D {c.T_D:.4g} s"
                 return None, "; ".join([note, *warns]), None
-            c = res.project.controller(loaded)
-            t = tune(res.project, loaded, D2=c.D2, D3=c.D3, D4=c.D4)
-            res.project = tuned_project(res.project, t, source=f"epid {name}, in {command}")
+            # as `epid tune --save`: the paper's design beside the exported (robust) one
+            d = tune_designs(res.project, loaded)
+            t = d.export
+            source = f"epid {name}, {d.exported} design, in {command}"
+            res.project = tuned_project(res.project, t, source=source)
             p = plot_tuning(t, fig / f"tune_{'loaded' if loaded else 'unloaded'}.png")
-            note = f"K_R {t.K_R:.4g}, T_1 {t.T_1:.4g} s, T_D {t.T_D:.4g} s"
+            note = f"{d.exported} design: K_R {t.K_R:.4g}, T_1 {t.T_1:.4g} s, T_D {t.T_D:.4g} s"
+            if d.warning:
+                warnings.warn(d.warning, EpidWarning, stacklevel=2)
             if before.stale:
                 note += f" (retuned: the project's gains were for other values: {before.what()})"
-            return t, note, p
+            return d, note, p
 
         _stage(res, StageKind.TUNE, name, None, say, go, loaded)
 

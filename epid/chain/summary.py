@@ -74,14 +74,21 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     for loaded, gains in ((False, (10.45, 0.138, 0.043)), (True, (0.98, 0.525, 0.109))):
         which = "loaded" if loaded else "unloaded"
         c = p.controller(loaded)
-        for key, unit, paper in zip(("K_R", "T_1", "T_D"), ("V/V", "s", "s"), gains, strict=True):
-            add(
-                f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key), f"controller.{which}", key
-            )
         st = res.done(StageKind.TUNE, loaded)
-        if st is not None and st.result is not None:  # None: --keep-gains, not tuned
-            add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
-                note="paper: 'around 0.5'")  # fmt: skip
+        designs = st.result if st is not None else None  # None: --keep-gains, not tuned
+        keys = (("K_R", "T_1", "T_D"), ("V/V", "s", "s"), gains)
+        if designs is None:
+            for key, unit, paper in zip(*keys, strict=True):
+                add(f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key),
+                    f"controller.{which}", key)  # fmt: skip
+            continue
+        # the paper's design is the oracle here; the exported one (robust to the dead time:
+        # [controller.*], the C) is the gains sentence's (it has no printed value)
+        for key, unit, paper in zip(*keys, strict=True):
+            add(f"{key}, {which} (Eq. 15, the paper's design)", unit, paper,
+                getattr(designs.paper, key), source="epid tune")  # fmt: skip
+        add(f"D4 by Eq. 16, {which}", "1", 0.5, designs.paper.D4_eq16, source="epid tune",
+            note="paper: 'around 0.5'")  # fmt: skip
     for case, r in res.closed_loop.items():
         cmd = f"epid simulate square --law {case.split()[0]}"
         add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
@@ -138,9 +145,10 @@ def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     st = res.done(StageKind.TUNE, loaded)
     if st is None or st.result is None:  # None: --keep-gains, not tuned
         return None
-    t = st.result
+    t = st.result.export
     which = "loaded" if loaded else "unloaded"
-    text = f"I-PD gains, {which}: K_R {t.K_R:.4g} V/V, T_1 {t.T_1:.3g} s, T_D {t.T_D:.3g} s"
+    text = (f"I-PD gains ({st.result.exported} design), {which}: K_R {t.K_R:.4g} V/V, "
+            f"T_1 {t.T_1:.3g} s, T_D {t.T_D:.3g} s")  # fmt: skip
     m = t.margins
     if m is None:
         return Sentence(text + ".")

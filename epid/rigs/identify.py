@@ -251,9 +251,9 @@ class _Chain:
         self.save(updates, f"epid breakaway {name}{' --loaded' if loaded else ''} (u_static)")
 
     def tune(self, loaded: bool) -> None:
-        from epid.tuning import tune
+        from epid.tuning import default_design
 
-        t = tune(self.project, loaded)
+        t, _ = default_design(self.project, loaded)  # as `epid tune --save`: the exported design
         values = {k: getattr(t, k) for k in ("K_R", "T_1", "T_D", "D2", "D3", "D4")}
         section = "controller.loaded" if loaded else "controller.unloaded"
         self.project = self.project.updated(
