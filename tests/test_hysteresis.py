@@ -15,7 +15,7 @@ from epid.cli.app import app
 from epid.errors import DataError, EpidWarning
 from epid.identify.hysteresis import fit_hysteresis, split_sweep
 from epid.logs import read_log
-from epid.params import Valve, load_project
+from epid.params import Transducer, Valve, load_project
 from epid.valve import Curve
 
 runner = CliRunner()
@@ -221,7 +221,7 @@ def test_reversed_loop_warns():
 def test_shipped_sweep_recovers_the_simulator_valve():
     # data/sweep.csv: valve A with the [valve] defaults (TRUTH), 0.4 s per 0.01 V step
     # (2.7 T_p: the pressure lags ~0.0008 V per branch), 3 kPa chatter, 12-bit transducer
-    log = read_log(DATA / "sweep.csv", ["u_A", "p_A"])
+    log = read_log(DATA / "sweep.csv", ["u_A", "p_A"], transducer=Transducer())  # Eq. 9's
     h = fit_hysteresis(log["u_A"], log["p_A"])
     for k in ("u_dz", "slope", "p_sat", "width"):
         assert_allclose(getattr(h.model, k), getattr(TRUTH, k), rtol=0.03, err_msg=k)

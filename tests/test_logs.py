@@ -29,10 +29,11 @@ from epid.cli.logopts import (
 )
 from epid.errors import DataError, EpidWarning, UsageError
 from epid.logs import ROLES, Log, read_log, read_table
-from epid.params import Transducer
+from epid.params import Plant, Transducer
 from tests.realdata import REALDATA
 
 DATA = Path(__file__).resolve().parents[1] / "data"
+TR = Transducer()  # the paper's line (Eq. 9), which the caller of read_log gives
 
 
 def write(tmp_path: Path, text: str, name: str = "log.csv", encoding: str = "utf-8") -> Path:
@@ -195,13 +196,13 @@ def test_no_header_by_index(tmp_path):
 
 def test_names_case_insensitive_aliases_and_simulator_header(tmp_path):
     text = "T [S],U_A [V],u_b [V],up_A [V],upB [V],X [M]\n" + rows(12, "{i},1,2,2.0,1.5,0.1")
-    log = read_log(write(tmp_path, text), ["u_A", "u_B", "p_A", "p_B", "x"])
+    log = read_log(write(tmp_path, text), ["u_A", "u_B", "p_A", "p_B", "x"], transducer=TR)
     # Eq. 9: 0.248 * 2.0 - 0.273 = 0.223 MPa; 0.248 * 1.5 - 0.273 = 0.099 MPa
     assert_allclose(log["p_A"], 0.223e6, rtol=1e-12)
     assert_allclose(log["p_B"], 0.099e6, rtol=1e-12)
     assert log.units["p_A"] == "Pa" and log.units["x"] == "m"
     # the same file read as a one-valve step: u and p fall back on valve A
-    log = read_log(write(tmp_path, text), ["u", "p"])
+    log = read_log(write(tmp_path, text), ["u", "p"], transducer=TR)
     assert log.columns == {"t": "T [S]", "u": "U_A [V]", "p": "up_A [V]"}
 
 
@@ -210,7 +211,7 @@ def test_shipped_simulator_logs():
         path = DATA / f"{name}.csv"
         if not path.exists():  # written by another developer; the header is what matters
             continue
-        log = read_log(path, ["u_A", "u_B", "p_A", "p_B", "x"], ["F"])
+        log = read_log(path, ["u_A", "u_B", "p_A", "p_B", "x"], ["F"], transducer=TR)
         assert log.units["p_A"] == "Pa" and np.all(np.diff(log.t) > 0)
     path = DATA / "calibration.csv"
     if path.exists():
@@ -239,7 +240,12 @@ def test_unit_conversions(tmp_path):
 def test_transducer_and_potentiometer_voltages(tmp_path):
     path = write(tmp_path, "t [s],u_p [V],x [V]\n" + rows(12, "{i},2.0,5.0"))
     # u_p is a voltage name: read as the pressure p it is converted by Eq. 9
-    log = read_log(path, ["p", "x"])
+    # logs builds no defaults: the caller gives the transducer line and K_m
+    with pytest.raises(DataError, match="transducer line"):
+        read_log(path, ["p"])
+    with pytest.raises(DataError, match="K_m"):
+        read_log(path, ["x"])
+    log = read_log(path, ["p", "x"], transducer=TR, K_m=Plant().K_m)
     assert_allclose(log["p"], 0.223e6, rtol=1e-12)  # 0.248 * 2.0 - 0.273 = 0.223 MPa
     assert_allclose(log["x"], 0.25)  # 5 V / 20 V/m (Table 1's K_m)
     log = read_log(path, ["p", "x"], transducer=Transducer(gain=1e5, offset=-1e4), K_m=50.0)

@@ -25,7 +25,10 @@ from hypothesis import strategies as st
 import epid.logs.table as tb
 from epid.errors import DataError
 from epid.logs import read_log, read_table
+from epid.params import Transducer
 from tests.realdata import REALDATA
+
+TR = Transducer()
 
 
 def _read(path: Path, plain: bool, monkeypatch, how: str = "table", big: bool = False):
@@ -50,7 +53,7 @@ def _read(path: Path, plain: bool, monkeypatch, how: str = "table", big: bool = 
                     df = read_table(path)
                     out = ("ok", list(df.columns), [df[c].to_numpy() for c in df.columns])
                 else:
-                    log = read_log(path, ["u", "p"])
+                    log = read_log(path, ["u", "p"], transducer=TR)
                     out = ("ok", log.columns, [log.t, log["u"], log["p"]])
             except DataError as exc:
                 out = ("error", str(exc))
@@ -174,10 +177,10 @@ def test_the_big_file_route_is_taken_from_big_bytes_on(tmp_path, monkeypatch):
     path.write_text("t,u,u_p\n" + rows + "\n")
     took = []
     monkeypatch.setattr(tb, "_read_csv_plain", lambda *a, **k: took.append(1))
-    read_log(path, ["u", "p"])
+    read_log(path, ["u", "p"], transducer=TR)
     assert took == []  # 1 MB: numpy.loadtxt
     monkeypatch.setattr(tb, "BIG_BYTES", path.stat().st_size)
-    read_log(path, ["u", "p"])
+    read_log(path, ["u", "p"], transducer=TR)
     assert took == [1]
 
 
@@ -267,7 +270,9 @@ def test_pandas_is_imported_only_for_a_big_plain_file(tmp_path):
     path.write_text("t,u,u_p\n" + rows)
     code = (
         "import sys; import epid.logs.table as tb; from epid.logs import read_log\n"
-        "tb.BIG_BYTES = int(sys.argv[2]); read_log(sys.argv[1], ['u', 'p'])\n"
+        "from epid.params import Transducer\n"
+        "tb.BIG_BYTES = int(sys.argv[2])\n"
+        "read_log(sys.argv[1], ['u', 'p'], transducer=Transducer())\n"
         "print('pandas' in sys.modules)"
     )
     size = path.stat().st_size

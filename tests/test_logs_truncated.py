@@ -84,7 +84,9 @@ def test_fit_step_on_a_truncated_simulator_log_names_the_line(tmp_path, step_log
 @pytest.mark.parametrize("name", sorted(p.name for p in DATA.glob("*.csv")))
 def test_shipped_logs_are_not_flagged(name):
     # validation: every shipped log reads as before
-    read_log(DATA / name, [], optional=["t", "u_A", "p_A", "u_p", "p_ref", "x", "F"])
+    pr = Project()
+    opt = ["t", "u_A", "p_A", "u_p", "p_ref", "x", "F"]
+    read_log(DATA / name, [], optional=opt, transducer=pr.transducer, K_m=pr.plant.K_m)
 
 
 def test_complete_files_without_a_final_newline_are_not_flagged(tmp_path):

@@ -163,8 +163,9 @@ def convert(
 ):
     """``values`` of ``role`` in ``unit`` converted to SI units, and the SI unit.
 
-    A pressure in V goes through the transducer line ``p = gain * u_p + offset`` (Eq. 9,
-    default the paper's), a position in V through ``x = u / K_m``; ``raw`` is unchanged.
+    A pressure in V goes through the transducer line ``p = gain * u_p + offset`` (Eq. 9), a
+    position in V through ``x = u / K_m``, both given by the caller (the project's: logs
+    builds no defaults; a DataError when one is needed and not given); ``raw`` is unchanged.
     ``inplace`` overwrites ``values`` (an array the caller owns).
     """
     kind = R.ROLES[role].kind
@@ -172,9 +173,10 @@ def convert(
         return values, "raw"
     if kind == "pressure" and unit == "V":
         if transducer is None:
-            from epid.params import Transducer
-
-            transducer = Transducer()
+            raise DataError(
+                f"the {R.ROLES[role].what} is in V: converting it needs the transducer line "
+                "p = gain * u_p + offset (Eq. 9), which the caller gives (transducer=)"
+            )
         if inplace and isinstance(values, np.ndarray) and values.flags.writeable:
             values *= transducer.gain
             values += transducer.offset
@@ -182,9 +184,10 @@ def convert(
         return transducer.gain * values + transducer.offset, "Pa"
     if kind == "position" and unit == "V":
         if K_m is None:
-            from epid.params import Plant
-
-            K_m = Plant().K_m
+            raise DataError(
+                f"the {R.ROLES[role].what} is in V: converting it needs the gain K_m of the "
+                "position measurement, which the caller gives (K_m=)"
+            )
         if not K_m > 0:
             raise DataError(f"K_m = {K_m} V/m must be positive to convert a position in V")
         return values / K_m, "m"

@@ -241,10 +241,11 @@ def read_log(
         Role -> unit of the column, overriding the header: e.g. ``{"p": "bar"}``,
         ``{"p": "raw"}``, ``{"t": "ms"}``. Known units per kind: :data:`UNITS`.
     transducer
-        The line ``p = gain * u_p + offset`` (Eq. 9) for pressure columns in V; default
-        the paper's (gain 0.248 MPa/V, offset -0.273 MPa).
+        The line ``p = gain * u_p + offset`` (Eq. 9) for pressure columns in V (the
+        project's ``[transducer]``); needed only when such a column is read.
     K_m : float, V/m
-        Gain of the position measurement, for a position column in V; default Table 1's.
+        Gain of the position measurement, for a position column in V (the project's);
+        needed only when such a column is read.
     min_rows
         The fewest samples accepted (after the crop).
     sample_time : float, s
@@ -276,6 +277,46 @@ def read_log(
     path = Path(path)
     columns = dict(columns or {})
     units = dict(units or {})
+    wanted = _wanted(roles, optional, columns, units, sample_time)
+    table = parse(path)
+    check_truncated(table)  # a last line cut off (issue 23): before its NaNs are cut
+    cols = _find_columns(table, wanted, roles, optional, columns)
+    spec = {
+        r: column_unit(table, r, k, units.get(r), r in set(free_units)) for r, k in cols.items()
+    }
+    raw, t_origin = _raw(table, cols, spec)
+    unit_of = {r: s[0] for r, s in spec.items()}
+    rows: range | np.ndarray = _fill_missing(table, cols, raw)  # each sample's table row
+    before_raw: dict[str, float] = {}
+    if "t" in cols and repeats:
+        rows = _merge_repeats(table, raw, rows, cols, [r for r in repeats if r in raw], before_raw)
+    t = _time(table, raw, rows, cols, unit_of, sample_time)
+    data, out_units, labels = _converted(raw, cols, spec, transducer, K_m, sample_time)
+    before = {
+        r: float(convert(np.array([v]), r, unit_of[r], transducer, K_m)[0][0])
+        for r, v in before_raw.items()
+    }
+    if t_range is not None:
+        if t_range[0] is not None and t_range[0] > t[0]:
+            before = {}  # the crop starts later: the first row is not the log's start
+        t, data = _crop(path, t, data, t_range)
+    _check_rows(path, t.size, min_rows, t_range)
+    return Log(
+        path=path,
+        t=np.ascontiguousarray(t, dtype=np.float64),
+        data=data,
+        units=out_units,
+        columns=_column_names(table, cols, sample_time),
+        labels=labels,
+        defaulted=tuple(r for r, s in spec.items() if s[2]),
+        t_origin=t_origin,
+        read_units=dict(unit_of),
+        before=before,
+    )
+
+
+def _wanted(roles, optional, columns, units, sample_time) -> list[str]:
+    """The roles to read, time first (not with a sample time); unknown roles refused."""
     wanted = ["t"] + [r for r in roles if r != "t"]
     wanted += [r for r in optional if r not in wanted]
     for role in [*wanted, *columns, *units]:
@@ -285,9 +326,12 @@ def read_log(
         if not (math.isfinite(sample_time) and sample_time > 0):
             raise DataError(f"the sample time {sample_time!r} s must be positive")
         wanted.remove("t")
-    table = parse(path)
-    check_truncated(table)  # a last line cut off (issue 23): before its NaNs are cut
+    return wanted
 
+
+def _find_columns(table: Table, wanted, roles, optional, columns) -> dict[str, int]:
+    """Role -> column index, in the order of ``wanted``; every required role missing is
+    named in one error."""
     # a role only in `optional` may be absent; so may the time when "t" is optional
     # (a calibration table has none): then t is the row number, unit "raw"
     required = set(wanted) - (set(optional) - set(roles))
@@ -304,11 +348,14 @@ def read_log(
             missing.append(role)
     if missing:
         raise missing_columns(table, [r for r in wanted if r in missing])
-    cols = {r: cols[r] for r in wanted if r in cols}
+    return {r: cols[r] for r in wanted if r in cols}
 
-    free = set(free_units)
-    spec = {r: column_unit(table, r, k, units.get(r), r in free) for r, k in cols.items()}
-    unit_of = {r: s[0] for r, s in spec.items()}
+
+def _raw(
+    table: Table, cols: dict[str, int], spec: dict
+) -> tuple[dict[str, np.ndarray], str | None]:
+    """Each role's values as read (a date-time column in s since its first time stamp,
+    ``spec["t"]`` then set to s), and that first time stamp."""
     t_origin = None
     raw: dict[str, np.ndarray] = {}
     for r, k in cols.items():
@@ -316,63 +363,53 @@ def read_log(
             dt = datetimes(table, k)
             if dt is not None:
                 raw[r], t_origin = dt
-                unit_of["t"] = "s"
                 spec["t"] = ("s", "s", False)
                 continue
         raw[r] = values(table, k)
-    kept = _fill_missing(table, cols, raw)
-    rows: range | np.ndarray = kept  # the table row of each sample (for line numbers)
+    return raw, t_origin
 
-    before_raw: dict[str, float] = {}
-    if "t" in cols and repeats:
-        rows = _merge_repeats(table, raw, rows, cols, [r for r in repeats if r in raw], before_raw)
+
+def _time(table: Table, raw, rows, cols, unit_of, sample_time) -> np.ndarray:
+    """The time in s, checked; without a time column the row number (times the sample time)."""
     if "t" not in cols:
         h = 1.0 if sample_time is None else float(sample_time)
-        t = np.arange(len(rows), dtype=np.float64) * h
-    else:
-        t = _check_time(table, raw["t"], rows, cols["t"])
-        t, _ = convert(t, "t", unit_of["t"])
-        _check_time_range(table, t, cols["t"])
+        return np.arange(len(rows), dtype=np.float64) * h
+    t = _check_time(table, raw["t"], rows, cols["t"])
+    t, _ = convert(t, "t", unit_of["t"])
+    _check_time_range(table, t, cols["t"])
+    return t
+
+
+def _converted(raw, cols, spec, transducer, K_m, sample_time):
+    """Each role but time converted to SI (in place), its unit and its label."""
     data: dict[str, np.ndarray] = {}
     out_units = {"t": "s" if ("t" in cols or sample_time is not None) else "raw"}
     labels = {"t": out_units["t"]}
     for role in cols:
         if role == "t":
             continue
-        vals, unit = convert(raw[role], role, unit_of[role], transducer, K_m, inplace=True)
+        vals, unit = convert(raw[role], role, spec[role][0], transducer, K_m, inplace=True)
         data[role] = np.ascontiguousarray(vals, dtype=np.float64)
         out_units[role] = unit
         labels[role] = unit if unit != "raw" else spec[role][1]
-    before = {
-        r: float(convert(np.array([v]), r, unit_of[r], transducer, K_m)[0][0])
-        for r, v in before_raw.items()
-    }
-    if t_range is not None:
-        if t_range[0] is not None and t_range[0] > t[0]:
-            before = {}  # the crop starts later: the first row is not the log's start
-        t, data = _crop(path, t, data, t_range)
+    return data, out_units, labels
+
+
+def _check_rows(path: Path, n: int, min_rows: int, t_range) -> None:
     n_min = max(int(min_rows), 1)
-    if t.size < n_min:
+    if n < n_min:
         raise DataError(
-            f"{path}: only {t.size} samples"
+            f"{path}: only {n} samples"
             + (" in the time range given" if t_range is not None else "")
             + f"; at least {n_min} are needed, record a longer log"
         )
+
+
+def _column_names(table: Table, cols: dict[str, int], sample_time) -> dict[str, str]:
     names = {r: table.label(k) for r, k in cols.items()}
     if "t" not in cols:
         names = {"t": "row number" if sample_time is None else f"row x {sample_time:g} s", **names}
-    return Log(
-        path=path,
-        t=np.ascontiguousarray(t, dtype=np.float64),
-        data=data,
-        units=out_units,
-        columns=names,
-        labels=labels,
-        defaulted=tuple(r for r, s in spec.items() if s[2]),
-        t_origin=t_origin,
-        read_units=dict(unit_of),
-        before=before,
-    )
+    return names
 
 
 def _crop(path, t, data, t_range):
