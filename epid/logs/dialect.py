@@ -126,6 +126,30 @@ def _merge_datetime(toks: list[str]) -> list[str]:
 _MAX_SNIFF_LINE = 64 * 1024  # longer lines are sniffed by their start only
 
 
+@dataclass(frozen=True)
+class _Fields:
+    """How the sampled lines split into fields, and what a field is."""
+
+    sep: str
+    decimal: str
+
+    def fields(self, line: str) -> list[str]:
+        toks = split(line, self.sep)
+        return _merge_datetime(toks) if self.sep == "ws" else toks
+
+    def numeric(self, line: str) -> bool:
+        return all(
+            is_number(t, self.decimal) or not t.strip() or DATETIME.match(t)
+            for t in self.fields(line)
+        )
+
+    def units_row(self, line: str) -> list[str] | None:
+        toks = [tok.strip().strip("\"'[]()").strip() for tok in split(line, self.sep)]
+        if any(toks) and all(not tok or canonical_unit(tok) for tok in toks):
+            return toks
+        return None
+
+
 def sniff(text: str, complete: bool, path: object = "") -> Dialect | None:
     """The dialect of ``text``; None when ``text`` is only the file's head and cannot tell
     (then sniff the whole text).
@@ -136,7 +160,29 @@ def sniff(text: str, complete: bool, path: object = "") -> Dialect | None:
         No data (only comments or blank lines), no data rows under the header, or a data
         line among the first with more fields than the table.
     """
-    sample: list[tuple[str, int, int, int]] = []  # line, start, end, 1-based number
+    sample = _sample(text, complete, path)
+    if sample is None:
+        return None
+    lines = [s[0][:_MAX_SNIFF_LINE] for s in sample]
+    sep = _sniff_sep(lines)
+    f = _Fields(sep, _sniff_decimal(lines, sep))
+    notes: list[str] = []
+    has_header = not f.numeric(lines[0])
+    names, body_idx = _header(lines, sample, f, path, notes) if has_header else ([], 0)
+    if body_idx >= len(sample):
+        if not complete:
+            return None
+        raise DataError(f"{path}: no data rows under the header; the log is empty")
+    body = sample[body_idx:]
+    ncol = _ncol(body, f, len(names) if has_header else 0, path)
+    dt_split = sep == "ws" and any(len(f.fields(s[0])) < len(split(s[0], sep)) for s in body)
+    return Dialect(sep, f.decimal, has_header, names, body[0][1], body[0][3], ncol, dt_split, notes)
+
+
+def _sample(text: str, complete: bool, path: object) -> list[tuple[str, int, int, int]] | None:
+    """The first lines that are not comments or blank: (line, start, end, 1-based number);
+    None when the head of a file cannot tell (its last line perhaps cut, or no data yet)."""
+    sample: list[tuple[str, int, int, int]] = []
     lineno = 0
     for line, start, end in iter_lines(text):
         lineno += 1
@@ -151,80 +197,75 @@ def sniff(text: str, complete: bool, path: object = "") -> Dialect | None:
         if not complete:
             return None
         raise DataError(f"{path}: no data, only comments or blank lines")
+    return sample
 
-    lines = [s[0][:_MAX_SNIFF_LINE] for s in sample]
-    sep = _sniff_sep(lines)
-    decimal = "."
+
+def _sniff_decimal(lines: list[str], sep: str) -> str:
+    """A decimal comma when a field of the data lines is written with one (not with a
+    comma separator)."""
     if sep != ",":
         toks = [tok.strip().strip("\"'") for ln in lines[1:] or lines for tok in split(ln, sep)]
         if any(_DEC_COMMA.match(tok) for tok in toks):
-            decimal = ","
+            return ","
+    return "."
 
-    def fields(line: str) -> list[str]:
-        toks = split(line, sep)
-        return _merge_datetime(toks) if sep == "ws" else toks
 
-    def numeric(line: str) -> bool:
-        return all(
-            is_number(t, decimal) or not t.strip() or DATETIME.match(t) for t in fields(line)
+def _header(lines, sample, f: _Fields, path, notes: list[str]) -> tuple[list[str], int]:
+    """The header's names (a units row under it merged) and the index of the first data
+    line in ``sample``; lines of text above the header are noted in ``notes``."""
+    head_idx, unit_idx = 0, None
+    if len(sample) > 1 and f.units_row(lines[1]):
+        unit_idx = 1
+    body_idx = 2 if unit_idx else 1
+    above = _text_above_header(lines, f, body_idx)
+    if above is not None:
+        head_idx, unit_idx, body_idx = above
+        notes.append(
+            f"{path}: skipped {head_idx} line(s) of text above the header on line "
+            f"{sample[head_idx][3]}"
         )
+    names = _split_header_line(lines[head_idx], f.sep)
+    if unit_idx is not None:
+        toks = f.units_row(lines[unit_idx]) or []
+        names = [
+            f"{n} [{u}]" if u else n
+            for n, u in zip(names, toks + [""] * (len(names) - len(toks)), strict=False)
+        ]
+    return names, body_idx
 
-    def units_row(line: str) -> list[str] | None:
-        toks = [tok.strip().strip("\"'[]()").strip() for tok in split(line, sep)]
-        if any(toks) and all(not tok or canonical_unit(tok) for tok in toks):
-            return toks
+
+def _text_above_header(lines, f: _Fields, body_idx: int) -> tuple[int, int | None, int] | None:
+    """Lines of text before the header ("Date: ...", "Operator: ..."): the header is the
+    last line of text above the first numeric row, when it looks like one. Returns (header,
+    units row or None, first data line), or None."""
+    first_num = next((i for i, ln in enumerate(lines) if f.numeric(ln)), None)
+    if first_num is None or first_num <= body_idx:
         return None
+    h = first_num - 1
+    u = None
+    if h >= 1 and f.units_row(lines[h]):
+        h, u = h - 1, h
+    cand = _split_header_line(lines[h], f.sep)
+    if len(cand) == len(f.fields(lines[first_num])) and not any(
+        is_number(t, f.decimal) for t in cand
+    ):
+        return h, u, first_num
+    return None
 
-    notes: list[str] = []
-    has_header = not numeric(lines[0])
-    names: list[str] = []
-    body_idx = 0
-    if has_header:
-        head_idx, unit_idx = 0, None
-        if len(sample) > 1 and units_row(lines[1]):
-            unit_idx = 1
-        body_idx = 2 if unit_idx else 1
-        # lines of text before the header ("Date: ...", "Operator: ..."): the header is the
-        # last line of text above the first numeric row, when it looks like one
-        first_num = next((i for i, ln in enumerate(lines) if numeric(ln)), None)
-        if first_num is not None and first_num > body_idx:
-            h = first_num - 1
-            u = None
-            if h >= 1 and units_row(lines[h]):
-                h, u = h - 1, h
-            cand = _split_header_line(lines[h], sep)
-            if len(cand) == len(fields(lines[first_num])) and not any(
-                is_number(t, decimal) for t in cand
-            ):
-                notes.append(
-                    f"{path}: skipped {h} line(s) of text above the header on line {sample[h][3]}"
-                )
-                head_idx, unit_idx, body_idx = h, u, first_num
-        names = _split_header_line(lines[head_idx], sep)
-        if unit_idx is not None:
-            toks = units_row(lines[unit_idx]) or []
-            names = [
-                f"{n} [{u}]" if u else n
-                for n, u in zip(names, toks + [""] * (len(names) - len(toks)), strict=False)
-            ]
-    if body_idx >= len(sample):
-        if not complete:
-            return None
-        raise DataError(f"{path}: no data rows under the header; the log is empty")
-    body_start, body_line = sample[body_idx][1], sample[body_idx][3]
-    counts = [len(fields(s[0])) for s in sample[body_idx:]]
+
+def _ncol(body, f: _Fields, n_names: int, path) -> int:
+    """The table's fields: the typical count of the sampled data lines (at least the
+    header's); a sampled line with more (a trailing separator aside) is an error."""
+    counts = [len(f.fields(s[0])) for s in body]
     typical = sorted(counts)[len(counts) // 2]
-    ncol = max(len(names), typical, 1) if has_header else max(typical, 1)
-    for (line, _, _, no), c in zip(sample[body_idx:], counts, strict=True):
-        if c > ncol and not (sep != "ws" and line.rstrip().endswith(sep) and c == ncol + 1):
+    ncol = max(n_names, typical, 1)
+    for (line, _, _, no), c in zip(body, counts, strict=True):
+        if c > ncol and not (f.sep != "ws" and line.rstrip().endswith(f.sep) and c == ncol + 1):
             raise DataError(
                 f"{path}: line {no} has {c} fields where the table has {ncol}; fix or delete "
                 "that line"
             )
-    dt_split = sep == "ws" and any(
-        len(fields(s[0])) < len(split(s[0], sep)) for s in sample[body_idx:]
-    )
-    return Dialect(sep, decimal, has_header, names, body_start, body_line, ncol, dt_split, notes)
+    return ncol
 
 
 def comment_char(text: str, start: int, limit: int = 10000) -> str | None:
