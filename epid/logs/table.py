@@ -191,85 +191,103 @@ def _parse(src: Source, head: str | None) -> Table:
     d = dl.sniff(text, complete=not more, path=path)
     if d is None:
         raise _Retry
-    body_start = d.body_start
-    if more:
-        # the rest of a large file is scanned for comment characters and NUL bytes only
-        # when needed (10 ms on 20 MB): a body whose head holds none is first read by
-        # numpy.loadtxt without comments, which refuses any '#', '%' or NUL (none is part
-        # of a number), so its success shows the file has none (see _scan_file)
-        clean = _MARKS.search(text, body_start) is None
-        comment = _UNSCANNED if clean else _scan_file(src, text, body_start)
-    else:
-        comment = dl.comment_char(text, body_start)
-
-    kept_lines = None
-    skiprows = 0
-    source: Any
+    comment = _comments(src, text, d.body_start, more)
     if comment != "mixed":
-        prefix = text[:body_start]
-        plain = (
-            (body_start or not bom)
-            and not any(q in prefix for q in "\"'")
-            and (prefix.count("\r") == prefix.count("\r\n") or "\n" not in prefix)
-        )
-        if more and not plain:
-            raise _Retry
-        if (more or (utf8 is not None and src.regular)) and plain:
-            # fastest: the parser opens the file itself and skips the lines above the
-            # first data line; without quotes or mixed line ends above it, its line count
-            # is ours
-            source = path
-            skiprows = len(dl._NL.findall(prefix))
-        elif utf8 is not None:
-            offset = bom + len(text[:body_start].encode("utf-8"))
-            source = io.BytesIO(memoryview(utf8)[offset:])
-        else:
-            source = io.StringIO(text[body_start:])
+        source, skiprows = _source(src, text, d.body_start, utf8, bom, more)
+        kept_lines = None
     else:
-        # comment characters inside data lines or both kinds of comment: drop the
-        # comment lines here (slower, but rare)
-        keep: list[str] = []
-        nums: list[int] = []
-        ln_no = d.body_line - 1
-        for line, _, _ in dl.iter_lines(text, body_start):
-            ln_no += 1
-            if dl.is_skipped(line):
-                continue
-            keep.append(line)
-            nums.append(ln_no)
-        source = io.StringIO("\n".join(keep))
-        kept_lines = np.asarray(nums, dtype=np.int64)
-        comment = None
-
+        source, kept_lines = _without_comment_lines(text, d)
+        skiprows, comment = 0, None
     table = Table(path, src, d, [], [], 0, complete=not more, kept_lines=kept_lines)
+    cols, nrows = _cells(table, text, source, comment, skiprows, more)
+    if nrows == 0:
+        if more:
+            raise _Retry
+        raise DataError(f"{path}: no data rows; the log is empty")
+    labels, kept = _named_columns(d.names, cols, path)
+    table.cols = kept
+    table.nrows = nrows
+    table.names = labels if d.has_header else [f"column {k}" for k in range(len(kept))]
+    return table
+
+
+def _comments(src: Source, text: str, body_start: int, more: bool) -> str | None:
+    """The comment character of the body (:func:`dl.comment_char`), or _UNSCANNED."""
+    if not more:
+        return dl.comment_char(text, body_start)
+    # the rest of a large file is scanned for comment characters and NUL bytes only
+    # when needed (10 ms on 20 MB): a body whose head holds none is first read by
+    # numpy.loadtxt without comments, which refuses any '#', '%' or NUL (none is part
+    # of a number), so its success shows the file has none (see _scan_file)
+    clean = _MARKS.search(text, body_start) is None
+    return _UNSCANNED if clean else _scan_file(src, text, body_start)
+
+
+def _source(src: Source, text: str, body_start: int, utf8, bom: int, more: bool):
+    """What the parser reads (the path, bytes or text from the first data line) and the
+    lines it skips; _Retry for a head whose lines above the data the parser would count
+    otherwise."""
+    prefix = text[:body_start]
+    plain = (
+        (body_start or not bom)
+        and not any(q in prefix for q in "\"'")
+        and (prefix.count("\r") == prefix.count("\r\n") or "\n" not in prefix)
+    )
+    if more and not plain:
+        raise _Retry
+    if (more or (utf8 is not None and src.regular)) and plain:
+        # fastest: the parser opens the file itself and skips the lines above the
+        # first data line; without quotes or mixed line ends above it, its line count
+        # is ours
+        return src.path, len(dl._NL.findall(prefix))
+    if utf8 is not None:
+        offset = bom + len(text[:body_start].encode("utf-8"))
+        return io.BytesIO(memoryview(utf8)[offset:]), 0
+    return io.StringIO(text[body_start:]), 0
+
+
+def _without_comment_lines(text: str, d: dl.Dialect) -> tuple[io.StringIO, np.ndarray]:
+    """Comment characters inside data lines or both kinds of comment: the comment lines
+    dropped here (slower, but rare), and the file line of each line kept."""
+    keep: list[str] = []
+    nums: list[int] = []
+    ln_no = d.body_line - 1
+    for line, _, _ in dl.iter_lines(text, d.body_start):
+        ln_no += 1
+        if dl.is_skipped(line):
+            continue
+        keep.append(line)
+        nums.append(ln_no)
+    return io.StringIO("\n".join(keep)), np.asarray(nums, dtype=np.int64)
+
+
+def _cells(table: Table, text: str, source: Any, comment, skiprows: int, more: bool):
+    """The columns and the row count: a plain numeric table by :func:`_loadtxt`, anything
+    else by :func:`_pandas`."""
+    d = table.dialect
     ncol = d.ncol
     arr = None
     numeric = d.decimal == "." and not d.datetime_split
-    numeric = numeric and not _has_quotes_or_dates(text, body_start)
+    numeric = numeric and not _has_quotes_or_dates(text, d.body_start)
     if numeric:
         arr = _loadtxt(source, d, ncol, None if comment is _UNSCANNED else comment, skiprows)
     if comment is _UNSCANNED:
         if arr is not None:
             comment = None  # loadtxt read every line as numbers: no comment, no NUL
         else:
-            comment = _scan_file(src, text, body_start)
+            comment = _scan_file(table.source, text, d.body_start)
             if numeric and comment is not None:
                 arr = _loadtxt(source, d, ncol, comment, skiprows)
     if arr is not None:
-        cols: list[Any] = [arr[:, k] for k in range(arr.shape[1])]
-        nrows = arr.shape[0]
-    else:
-        if hasattr(source, "seek"):
-            source.seek(0)
-        cols, nrows = _pandas(table, source, ncol, comment, skiprows, more)
-    if nrows == 0:
-        if more:
-            raise _Retry
-        raise DataError(f"{path}: no data rows; the log is empty")
+        return [arr[:, k] for k in range(arr.shape[1])], arr.shape[0]
+    if hasattr(source, "seek"):
+        source.seek(0)
+    return _pandas(table, source, ncol, comment, skiprows, more)
 
-    # names: header names, "column k" for extra or headerless columns; drop empty
-    # columns left by trailing separators
-    names = d.names
+
+def _named_columns(names: list[str], cols: list[Any], path: Path) -> tuple[list[str], list[Any]]:
+    """Header names, "column k" for extra or headerless columns, repeated names made
+    unique (``p``, ``p.1``); empty columns left by trailing separators dropped."""
     labels: list[str] = []
     kept: list[Any] = []
     for k, col in enumerate(cols):
@@ -288,10 +306,7 @@ def _parse(src: Source, head: str | None) -> Table:
             labels[i] = f"{name}.{seen[key]}"
         else:
             seen[key] = 0
-    table.cols = kept
-    table.nrows = nrows
-    table.names = labels if d.has_header else [f"column {k}" for k in range(len(kept))]
-    return table
+    return labels, kept
 
 
 _DATEISH = re.compile(r"\d{4}-\d{2}-\d{2}|\d:\d\d")
