@@ -1,0 +1,79 @@
+"""One breakaway event: its offsets (u_co, u_static), its warnings and its run-away."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from epid.errors import EpidWarning
+from epid.identify.breakaway.result import BreakawayEvent
+from epid.identify.breakaway.settings import LAG_WARN
+from epid.identify.runaway import coulomb_from_runaway
+
+__all__ = ["make_event"]
+
+
+def make_event(
+    t, x, F, u_act, t0, sigma_t, k_on, valve, sgn, F_s, F_se, F_slope, F_noise, rate,
+    x_rest, h, stop, rest, *, A, curve, T_p, slide, stroke, where,
+) -> BreakawayEvent:  # fmt: skip
+    """One event's offsets, warnings and run-away (the checks of
+    :func:`~epid.identify.breakaway.find_breakaways`)."""
+    u_at = float(np.interp(t0, t, u_act)) if u_act is not None else None
+    u_static = None
+    if curve is not None and u_act is not None:
+        try:
+            u_static = float(curve.inverse_rising(F_s / A))
+        except ValueError:
+            warnings.warn(
+                f"{where}: the breakaway pressure {F_s / A * 1e-6:.3g} MPa at "
+                f"t = {t0:.3g} s is outside the valve's static curve; no u_static",
+                EpidWarning,
+                stacklevel=4,  # the caller of find_breakaways (via its scan)
+            )
+    lag = max(rate or 0.0, 0.0) * (T_p or 0.0)
+    if T_p is not None and lag > LAG_WARN:
+        warnings.warn(
+            f"{where}: the ramp at t = {t0:.3g} s rises at {rate:.3g} V/s, so the "
+            f"logged command leads the pressure by about {lag:.3g} V (rate * T_p, "
+            f"T_p = {T_p:g} s); ramp slower than {LAG_WARN / T_p:.2g} V/s for u_co "
+            "or use u_static",
+            EpidWarning,
+            stacklevel=4,  # the caller of find_breakaways (via its scan)
+        )
+    if valve * sgn < 0:
+        drives = f"valve {'A' if valve > 0 else 'B'}" if u_act is not None else "the force"
+        warnings.warn(
+            f"{where}: at t = {t0:.3g} s the position moves {'-' if sgn < 0 else '+'}x "
+            f"while {drives} drives {'+' if valve > 0 else '-'}x; does x point the other "
+            "way in this log?",
+            EpidWarning,
+            stacklevel=4,  # the caller of find_breakaways (via its scan)
+        )
+    runaway = None
+    if slide is not None:
+        runaway = coulomb_from_runaway(
+            t, F, x, direction=valve, index=k_on, x_rest=x_rest, F_s=F_s, m=slide.m,
+            k_f=slide.k_f, v_s=slide.v_s, delta=slide.delta, v_s_range=slide.v_s_range,
+            k_f_range=slide.k_f_range,
+            stop=stop, stroke=stroke, rest=rest,
+        )  # fmt: skip
+    return BreakawayEvent(
+        t_break=t0,
+        direction=valve,
+        F_s=float(F_s),
+        u_co=u_at,
+        u_static=u_static,
+        rate=None if rate is None else float(rate),
+        lag=float(lag),
+        sigma_t=float(sigma_t),
+        sigma_F=float(math.hypot(F_se, F_slope * sigma_t)),
+        sigma_u=None if rate is None else float(abs(rate) * sigma_t),
+        F_noise=float(F_noise),
+        x_rest=float(x_rest),
+        band=float(h),
+        index=k_on,
+        runaway=runaway,
+    )
