@@ -337,6 +337,50 @@ def fit_calibration(
     """
     from scipy.special import stdtrit  # scipy.stats takes seconds to import
 
+    u, p = _checked(u_p, p_ref, name)
+    rows = np.arange(1, u.size + 1)  # the data row of each point, for messages
+    u, p, rows, n_clipped = _without_clipped(u, p, rows, name)
+    u, p, rows, outliers = _without_outliers(u, p, rows, name)
+    gain, offset, se_gain, se_offset = _inverse_line(u, p, name)
+    tq = float(stdtrit(u.size - 2, 0.975))  # u.size >= 3
+    with np.errstate(all="ignore"):
+        fitted = gain * u + offset
+        res = p - fitted
+        # R^2 = squared correlation of u_p and p_ref: the same for either regression
+        # direction (and what a spreadsheet's trend line shows)
+        r2 = float(np.corrcoef(u, p)[0, 1] ** 2)
+    if not (np.isfinite(res).all() and np.isfinite([gain, offset, se_gain, se_offset, r2]).all()):
+        raise FitError(
+            f"{name}: the fitted line is not finite (numbers out of range); check the "
+            "columns and their units"
+        )
+    fs = float(np.ptp(p))
+    max_fs = 100.0 * float(np.max(np.abs(res))) / fs
+    problems = _judge(r2, max_fs, outliers)
+    _warn_after(name, p, gain, offset, p_supply, swap_hint, problems, len(outliers))
+    return Calibration(
+        gain=gain,
+        offset=offset,
+        stderr_gain=se_gain,
+        stderr_offset=se_offset,
+        ci_gain=(gain - tq * se_gain, gain + tq * se_gain),
+        ci_offset=(offset - tq * se_offset, offset + tq * se_offset),
+        r2=r2,
+        full_scale=fs,
+        max_error_fs_percent=max_fs,
+        rms_error=float(np.sqrt(np.mean(res**2))),
+        residuals=res,
+        u_p=u,
+        p_ref=p,
+        n_points=int(u.size),
+        n_clipped=n_clipped,
+        outliers=outliers,
+        problems=problems,
+    )
+
+
+def _checked(u_p, p_ref, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs as float arrays; a DataError for pairs no line can be fitted to."""
     u = np.asarray(u_p, dtype=float).ravel()
     p = np.asarray(p_ref, dtype=float).ravel()
     if u.size != p.size:
@@ -364,58 +408,71 @@ def fit_calibration(
             f"{name}: the transducer voltage is {u[0]:.4g} V at every pressure; check the "
             "transducer's supply and wiring, and that the voltage column is the right one"
         )
+    return u, p
 
-    rows = np.arange(1, u.size + 1)  # the data row of each point, for messages
+
+def _without_clipped(u, p, rows, name: str):
+    """The points without those of a saturated transducer (:func:`_clipped`), with a
+    warning, and how many were left out."""
     clip = _clipped(u, p)
     n_clipped = int(clip.sum())
-    if n_clipped:
-        level = float(u[clip][0])
-        warnings.warn(
-            f"{name}: the transducer voltage is flat at {level:.4g} V for {n_clipped} points "
-            f"whose reference pressures span {np.ptp(p[clip]) / 1e6:.4g} MPa: the transducer "
-            "(or its A/D input) is saturated there. Those points are left out; record the "
-            "calibration within the transducer's range",
-            EpidWarning,
-            stacklevel=2,
+    if not n_clipped:
+        return u, p, rows, 0
+    level = float(u[clip][0])
+    warnings.warn(
+        f"{name}: the transducer voltage is flat at {level:.4g} V for {n_clipped} points "
+        f"whose reference pressures span {np.ptp(p[clip]) / 1e6:.4g} MPa: the transducer "
+        "(or its A/D input) is saturated there. Those points are left out; record the "
+        "calibration within the transducer's range",
+        EpidWarning,
+        stacklevel=3,  # the caller of fit_calibration
+    )
+    u, p, rows = u[~clip], p[~clip], rows[~clip]
+    if u.size < MIN_POINTS or np.unique(p).size < 2:
+        raise DataError(
+            f"{name}: only {u.size} point(s) on {np.unique(p).size} pressure level(s) "
+            "remain below the saturated voltage; record 3 or more reference pressures "
+            "inside the transducer's range"
         )
-        u, p, rows = u[~clip], p[~clip], rows[~clip]
-        if u.size < MIN_POINTS or np.unique(p).size < 2:
-            raise DataError(
-                f"{name}: only {u.size} point(s) on {np.unique(p).size} pressure level(s) "
-                "remain below the saturated voltage; record 3 or more reference pressures "
-                "inside the transducer's range"
-            )
+    return u, p, rows, n_clipped
 
-    # outliers against the robust line (module docstring), left out if a minority
-    outliers: tuple[Outlier, ...] = ()
+
+def _without_outliers(u, p, rows, name: str):
+    """The points without the outliers against the robust line (module docstring), when
+    they are a minority, with a warning; and the outliers."""
     dev = _robust_deviation(u, p)
-    if dev is not None:
-        far = np.abs(dev) > OUTLIER_FS / 100.0 * float(np.ptp(p))
-        n_far = int(far.sum())
-        rest = ~far
-        if (
-            0 < n_far <= u.size // 4
-            and rest.sum() >= MIN_POINTS
-            and np.unique(p[rest]).size >= 2
-            and np.ptp(u[rest]) > 0
-        ):
-            span = float(np.ptp(p))
-            outliers = tuple(
-                Outlier(int(rows[k]), float(u[k]), float(p[k]), 100.0 * abs(float(dev[k])) / span)
-                for k in np.flatnonzero(far)
-            )
-            shown = "; ".join(o.describe() for o in outliers[:5])
-            more = f" and {n_far - 5} more" if n_far > 5 else ""
-            warnings.warn(
-                f"{name}: {n_far} point(s) far off the line of the others, left out of the "
-                f"fit: {shown}{more}; a dropout or a reading before the pressure settled? "
-                "Check those rows and re-record them",
-                EpidWarning,
-                stacklevel=2,
-            )
-            u, p, rows = u[rest], p[rest], rows[rest]
+    if dev is None:
+        return u, p, rows, ()
+    far = np.abs(dev) > OUTLIER_FS / 100.0 * float(np.ptp(p))
+    n_far = int(far.sum())
+    rest = ~far
+    if not (
+        0 < n_far <= u.size // 4
+        and rest.sum() >= MIN_POINTS
+        and np.unique(p[rest]).size >= 2
+        and np.ptp(u[rest]) > 0
+    ):
+        return u, p, rows, ()
+    span = float(np.ptp(p))
+    outliers = tuple(
+        Outlier(int(rows[k]), float(u[k]), float(p[k]), 100.0 * abs(float(dev[k])) / span)
+        for k in np.flatnonzero(far)
+    )
+    shown = "; ".join(o.describe() for o in outliers[:5])
+    more = f" and {n_far - 5} more" if n_far > 5 else ""
+    warnings.warn(
+        f"{name}: {n_far} point(s) far off the line of the others, left out of the "
+        f"fit: {shown}{more}; a dropout or a reading before the pressure settled? "
+        "Check those rows and re-record them",
+        EpidWarning,
+        stacklevel=3,  # the caller of fit_calibration
+    )
+    return u[rest], p[rest], rows[rest], outliers
 
-    # classical calibration: u_p = a p_ref + b, then invert (module docstring)
+
+def _inverse_line(u, p, name: str) -> tuple[float, float, float, float]:
+    """Classical calibration: u_p = a p_ref + b, then inverted (module docstring):
+    (gain, offset, their standard errors by the delta method)."""
     with np.errstate(all="ignore"):
         sxx = float(np.sum((p - p.mean()) ** 2))
         a, b, cov = _line(p, u) if sxx > 0 and np.isfinite(sxx) else (0.0, 0.0, None)
@@ -433,21 +490,13 @@ def fit_calibration(
         jo = np.array([b / a**2, -1.0 / a])
         se_gain = float(np.sqrt(max(jg @ cov @ jg, 0.0)))
         se_offset = float(np.sqrt(max(jo @ cov @ jo, 0.0)))
-    tq = float(stdtrit(u.size - 2, 0.975))  # u.size >= 3
+    return gain, offset, se_gain, se_offset
 
-    with np.errstate(all="ignore"):
-        fitted = gain * u + offset
-        res = p - fitted
-        # R^2 = squared correlation of u_p and p_ref: the same for either regression
-        # direction (and what a spreadsheet's trend line shows)
-        r2 = float(np.corrcoef(u, p)[0, 1] ** 2)
-    if not (np.isfinite(res).all() and np.isfinite([gain, offset, se_gain, se_offset, r2]).all()):
-        raise FitError(
-            f"{name}: the fitted line is not finite (numbers out of range); check the "
-            "columns and their units"
-        )
+
+def _warn_after(name, p, gain, offset, p_supply, swap_hint, problems, n_outliers) -> None:
+    """The warnings on the fitted line: a narrow band of pressures, an implausible line,
+    points that scatter about it (the caller of fit_calibration is named)."""
     fs = float(np.ptp(p))
-    max_fs = 100.0 * float(np.max(np.abs(res))) / fs
     top = float(np.max(np.abs(p)))
     if fs < 0.2 * top:
         warnings.warn(
@@ -456,36 +505,16 @@ def fit_calibration(
             "the line is extrapolated outside that band. Record reference pressures over the "
             "whole working range (e.g. 0 to 0.5 MPa)",
             EpidWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
     for reason in implausible(gain, offset, p, p_supply):
         fix = f"columns swapped? try {swap_hint}" if swap_hint else "columns swapped?"
-        warnings.warn(f"{name}: {reason}; {fix}", EpidWarning, stacklevel=2)
-    problems = _judge(r2, max_fs, outliers)
-    scatter = [x for x in problems if not x.startswith(f"{len(outliers)} outlier")]
+        warnings.warn(f"{name}: {reason}; {fix}", EpidWarning, stacklevel=3)
+    scatter = [x for x in problems if not x.startswith(f"{n_outliers} outlier")]
     if scatter:
         warnings.warn(
             f"{name}: the points scatter about the line: {'; '.join(scatter)}; check the "
             "reference, that each reading settled, and the transducer",
             EpidWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
-    return Calibration(
-        gain=gain,
-        offset=offset,
-        stderr_gain=se_gain,
-        stderr_offset=se_offset,
-        ci_gain=(gain - tq * se_gain, gain + tq * se_gain),
-        ci_offset=(offset - tq * se_offset, offset + tq * se_offset),
-        r2=r2,
-        full_scale=fs,
-        max_error_fs_percent=max_fs,
-        rms_error=float(np.sqrt(np.mean(res**2))),
-        residuals=res,
-        u_p=u,
-        p_ref=p,
-        n_points=int(u.size),
-        n_clipped=n_clipped,
-        outliers=outliers,
-        problems=problems,
-    )

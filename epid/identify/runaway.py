@@ -275,6 +275,55 @@ def coulomb_from_runaway(
     stop = n if stop is None else min(stop, n)
     if index >= stop - 3:
         return _none(d, "the log ends at the breakaway")
+    sl = _slide(t, x, index, stop, x_rest, d, stroke)
+    if isinstance(sl, str):
+        return _none(d, sl)
+    tt, s, half, step = sl
+    f = d * np.asarray(F[index : index + len(s)], dtype=float)
+    st = _stretch(tt, s, half, step, d)
+    if isinstance(st, Runaway):
+        return st
+    seg = slice(st.ka, st.kb + 1)
+    tf, ff = tt[seg], f[seg]
+    # the speed along the stretch for the Stribeck term: linear between the speed samples
+    w_line = np.interp(tf, tt[st.ks[st.ia : st.ib + 1]], st.w[st.ia : st.ib + 1])
+    bal = _Balance(tf, float(np.trapezoid(ff, tf)), w_line, st, m, F_s, delta)
+    F_c, T_S = bal.estimate(v_s, k_f)
+    # the mean force's standard error: block means of the force's noise
+    if rest is not None and rest[1] - rest[0] >= 4 * step:
+        tr = np.asarray(t[rest[0] : rest[1]], dtype=float)
+        fr = np.asarray(F[rest[0] : rest[1]], dtype=float)
+    else:
+        tr, fr = tf, ff
+    se_f, dof = _force_noise(tr, fr, len(ff), step)
+    ends_var = m**2 * (st.v_wa + st.v_wb) + k_f**2 * (st.v_sa + st.v_sb)
+    se = math.sqrt(se_f**2 + ends_var / T_S**2)
+    q = _quantile(dof)
+    vs_lo, vs_hi = v_s_range if v_s_range is not None else (v_s, v_s)
+    kf_lo, kf_hi = k_f_range if k_f_range is not None else (k_f, k_f)
+    corners = tuple(bal.estimate(a, b)[0] for a in (vs_lo, vs_hi) for b in (kf_lo, kf_hi))
+    ci = _interval(F_c, corners, se, dof)
+    w_mean = float((st.s_b - st.s_a) / st.T)
+    note = _note(F_c, corners, w_mean, (vs_lo, vs_hi), (kf_lo, kf_hi), q * se)
+    return Runaway(
+        direction=d,
+        F_c=float(F_c),
+        ci=(float(ci[0]), float(ci[1])),
+        stderr=float(se),
+        corners=tuple(float(c) for c in corners),
+        t_a=float(tt[st.ka]),
+        t_b=float(tt[st.kb]),
+        w_mean=w_mean,
+        w_peak=st.w_peak,
+        n_windows=int(st.ib - st.ia),
+        dof=dof,
+        note=note,
+    )
+
+
+def _slide(t, x, index: int, stop: int, x_rest: float, d: int, stroke):
+    """The slide from ``index``: (times, distance from rest, parabola half-width and
+    speed-sample step in samples), cut at an end stop; a note when it is too short."""
     dt = float(np.median(np.diff(t[max(0, index - 10) : stop])))
     tt = np.asarray(t[index:stop], dtype=float)
     xx = np.asarray(x[index:stop], dtype=float)
@@ -287,9 +336,38 @@ def coulomb_from_runaway(
     half = max(3, int(round(HALF_WINDOW / dt)))
     step = max(2, int(round(WINDOW / dt)))
     if end < 2 * half + 2 * step:
-        return _none(d, f"the slide lasts only {end * dt:.2g} s; no F_c from it")
-    tt, s, xx = tt[:end], s[:end], xx[:end]
-    f = d * np.asarray(F[index : index + end], dtype=float)
+        return f"the slide lasts only {end * dt:.2g} s; no F_c from it"
+    return tt[:end], s[:end], half, step
+
+
+@dataclass(frozen=True, eq=False)
+class _Stretch:
+    """The run-away's stretch: speed samples ``w`` at ``ks``, the stretch's first and last
+    (``ia``, ``ib``; samples ``ka``, ``kb``), their distances, speeds and variances, its
+    duration ``T`` and the slide's peak speed."""
+
+    ks: np.ndarray
+    w: np.ndarray
+    w_peak: float
+    ia: int
+    ib: int
+    ka: int
+    kb: int
+    s_a: float
+    w_a: float
+    v_sa: float
+    v_wa: float
+    s_b: float
+    w_b: float
+    v_sb: float
+    v_wb: float
+    T: float
+
+
+def _stretch(tt, s, half: int, step: int, d: int) -> _Stretch | Runaway:
+    """The longest run of speed samples at or above PLATEAU times the peak (a Runaway
+    without F_c when there is none long enough)."""
+    end = len(s)
     # speed samples every `step`, parabolas inside the slide
     ks = np.arange(half, end - half, step)
     fits = [_parabola(tt, s, int(k), 0, end, half) for k in ks]
@@ -315,58 +393,45 @@ def coulomb_from_runaway(
     s_a, w_a, (v_sa, v_wa) = fits[ia][0], fits[ia][1], s2_x * fits[ia][2]
     s_b, w_b, (v_sb, v_wb) = fits[ib][0], fits[ib][1], s2_x * fits[ib][2]
     T = float(tt[kb] - tt[ka])
-    seg = slice(ka, kb + 1)
-    tf, ff = tt[seg], f[seg]
-    int_f = float(np.trapezoid(ff, tf))
-    # the speed along the stretch for the Stribeck term: linear between the speed samples
-    w_line = np.interp(tf, tt[ks[ia : ib + 1]], w[ia : ib + 1])
+    return _Stretch(ks, w, w_peak, ia, ib, ka, kb, s_a, w_a, v_sa, v_wa, s_b, w_b, v_sb, v_wb, T)
 
-    def estimate(vs: float, kf: float) -> tuple[float, float]:
-        S = np.exp(-((np.maximum(w_line, 0.0) / vs) ** delta))
-        int_S = float(np.trapezoid(S, tf))
-        T_S = T - int_S
-        F_c = (int_f - kf * (s_b - s_a) - m * (w_b - w_a) - F_s * int_S) / T_S
+
+@dataclass(frozen=True, eq=False)
+class _Balance:
+    """The force balance over the stretch (module docstring), for a v_s and k_f."""
+
+    tf: np.ndarray
+    int_f: float
+    w_line: np.ndarray
+    st: _Stretch
+    m: float
+    F_s: float
+    delta: float
+
+    def estimate(self, vs: float, kf: float) -> tuple[float, float]:
+        """(F_c, T_S): F_c and the duration less the Stribeck term's integral."""
+        st = self.st
+        S = np.exp(-((np.maximum(self.w_line, 0.0) / vs) ** self.delta))
+        int_S = float(np.trapezoid(S, self.tf))
+        T_S = st.T - int_S
+        F_c = (
+            self.int_f - kf * (st.s_b - st.s_a) - self.m * (st.w_b - st.w_a) - self.F_s * int_S
+        ) / T_S
         return F_c, T_S
 
-    F_c, T_S = estimate(v_s, k_f)
-    # the mean force's standard error: block means of the force's noise
-    if rest is not None and rest[1] - rest[0] >= 4 * step:
-        tr = np.asarray(t[rest[0] : rest[1]], dtype=float)
-        fr = np.asarray(F[rest[0] : rest[1]], dtype=float)
-    else:
-        tr, fr = tf, ff
+
+def _force_noise(tr, fr, n_stretch: int, step: int) -> tuple[float, int]:
+    """The mean force's standard error over ``n_stretch`` samples, from block means of the
+    force's scatter about a parabola over (tr, fr), and its degrees of freedom."""
     tc = tr - tr.mean()
     X = np.column_stack([np.ones_like(tc), tc, tc * tc])
     coef, *_ = np.linalg.lstsq(X, fr, rcond=None)
     r = fr - X @ coef
     n_blk = max(len(r) // step, 1)
     blocks = r[: n_blk * step].reshape(n_blk, -1).mean(axis=1) if n_blk > 1 else r
-    n_plateau = max(len(ff) // step, 1)
+    n_plateau = max(n_stretch // step, 1)
     se_f = float(np.std(blocks, ddof=1)) / math.sqrt(n_plateau) if len(blocks) > 1 else 0.0
-    ends_var = m**2 * (v_wa + v_wb) + k_f**2 * (v_sa + v_sb)
-    se = math.sqrt(se_f**2 + ends_var / T_S**2)
-    dof = max(len(blocks) - 1, 1)
-    q = _quantile(dof)
-    vs_lo, vs_hi = v_s_range if v_s_range is not None else (v_s, v_s)
-    kf_lo, kf_hi = k_f_range if k_f_range is not None else (k_f, k_f)
-    corners = tuple(estimate(a, b)[0] for a in (vs_lo, vs_hi) for b in (kf_lo, kf_hi))
-    ci = _interval(F_c, corners, se, dof)
-    w_mean = float((s_b - s_a) / T)
-    note = _note(F_c, corners, w_mean, (vs_lo, vs_hi), (kf_lo, kf_hi), q * se)
-    return Runaway(
-        direction=d,
-        F_c=float(F_c),
-        ci=(float(ci[0]), float(ci[1])),
-        stderr=float(se),
-        corners=tuple(float(c) for c in corners),
-        t_a=float(tt[ka]),
-        t_b=float(tt[kb]),
-        w_mean=w_mean,
-        w_peak=w_peak,
-        n_windows=int(ib - ia),
-        dof=dof,
-        note=note,
-    )
+    return se_f, max(len(blocks) - 1, 1)
 
 
 def _note(F_c, corners, w_mean, vs, kf, half) -> str:  # noqa: ANN001
