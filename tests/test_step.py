@@ -413,3 +413,23 @@ def test_per_step_levels_and_residuals_on_both_paths(fs, n):
         assert_allclose(s.initial_level, clean[k - 1], atol=1e3)
         assert_allclose(s.rms, 2e3, rtol=0.1)
         assert s.fit_percent > 90
+
+
+def test_fit_step_takes_its_options_as_a_dataclass_or_as_keywords():
+    from epid.identify.step import FitStepOptions
+
+    t = np.arange(3000) * 0.005
+    u = np.where(t >= 2.0, 2.5, 1.5)
+    y = step_model(t, u, 0.3, 2e5, 0.04, 1e5) + 500.0 * np.random.default_rng(5).standard_normal(
+        t.size
+    )
+    opts = FitStepOptions(dead_time=False, per_step=False)
+    a = fit_step(t, u, y, opts)
+    b = fit_step(t, u, y, dead_time=False, per_step=False)
+    c = fit_step(t, u, y, FitStepOptions(dead_time=True), dead_time=False, per_step=False)
+    assert a == b == c  # the same fit whichever way the options come
+    assert a.dead_time == 0.0 and a.dead_time_fixed and a.steps == ()
+    assert_allclose(a.K_p, 2e5, rtol=0.01)  # the gain's truth; T_p absorbs the dead time
+    assert fit_step(t, u, y).dead_time == pytest.approx(0.04, abs=0.005)  # default: estimated
+    with pytest.raises(TypeError, match="bogus"):
+        fit_step(t, u, y, bogus=1)

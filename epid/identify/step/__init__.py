@@ -27,7 +27,11 @@ Modules
 - :mod:`.uncertainty`: covariance (white or batch means) and fit %;
 - :mod:`.residuals`: the residuals' autocorrelation and whiteness verdict (MATLAB
   ``resid``), and the fit % on a log not fitted (``compare``, ``fit-step --validate``);
-- :mod:`.fit`: :func:`fit_step`, the joint fit and each step's own fit;
+- :mod:`.fit`: :func:`fit_step`, the front: the joint fit and each step's own fit, over
+  :class:`.options.FitStepOptions`; its steps: :mod:`.inputs` (the input checks, the steps
+  fitted), :mod:`.joint` (the design), :mod:`.solve` (the bounds and the search),
+  :mod:`.estimates` (the estimates and their intervals) and :mod:`.judge` (bounds,
+  significance, settling, drift, reversals);
 - :mod:`.result`: :class:`StepFit`, :class:`StepFitResult`;
 - :mod:`.order`: the median and the distinct values (numpy's, without importing numpy.ma).
 
@@ -65,11 +69,13 @@ What fit-step assumes (the decisions)
 
 from epid.identify.step.detection import Step, find_steps
 from epid.identify.step.fit import MIN_SETTLE_TP, fit_step, predict
+from epid.identify.step.options import FitStepOptions
 from epid.identify.step.response import play, step_model
 from epid.identify.step.result import StepFit, StepFitResult
 
 __all__ = [
     "MIN_SETTLE_TP",
+    "FitStepOptions",
     "Step",
     "StepFit",
     "StepFitResult",
