@@ -51,8 +51,10 @@ class Joint:
         How far the output moves before the first step when not at rest.
     free_start : bool
         The lag's initial state is estimated (``x0``).
+    drop : ndarray of bool or None
+        The samples not fitted (those of levels outside the linear range; None: none).
     keep_idx : ndarray of int or None
-        The samples fitted (None: all; levels outside the linear range are not).
+        The samples fitted (None: all).
     """
 
     design: Design
