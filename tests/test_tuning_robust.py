@@ -16,7 +16,8 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.errors import EpidWarning
-from epid.params import Project, load_project
+from epid.params import Project
+from epid.projectfile import load_project
 from epid.tuning import (
     PAPER_RATIOS,
     Requirements,
