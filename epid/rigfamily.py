@@ -65,6 +65,9 @@ CHAIN_SOURCES = (
     "rigfamily.py", "sim/", "identify/", "workflow.py", "tuning.py", "margins.py",
     "params.py", "valve.py", "logs/", "simlog.py", "errors.py",
 )  # fmt: skip
+#: files under those folders that no identification reads (the reach prediction reads the
+#: identified project): editing them keeps the cache
+CHAIN_EXCLUDE = ("sim/reach.py",)
 
 #: the paper's staircase of the step experiment, and its margins inside 1.1-3.2 V
 PAPER_STAIRCASE = (1.2, 3.1)
@@ -121,6 +124,8 @@ def chain_hash(rig: Rig) -> str:
     for name in CHAIN_SOURCES:
         files = sorted((root / name).rglob("*.py")) if name.endswith("/") else [root / name]
         for f in files:
+            if f.relative_to(root).as_posix() in CHAIN_EXCLUDE:
+                continue
             h.update(f.relative_to(root).as_posix().encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:12]
