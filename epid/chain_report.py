@@ -182,6 +182,11 @@ def summary(res: ChainResult) -> Summary:
         g = _gains_sentence(res, loaded)
         if g is not None:
             controllers.append(g)
+    from epid.sim.reach import summary_sentence  # what this rig can reach (issue 19)
+
+    reach = summary_sentence(res.project)
+    if reach is not None:
+        controllers.append(Sentence(*reach))
     for case, r in res.closed_loop.items():
         sentence, ok = _closed_loop_sentence(case, r)
         controllers.append(sentence)
@@ -285,6 +290,9 @@ def build_report(res: ChainResult) -> Report:
         "the valve's dead time ([pressure] theta) and the derivative filter (epid tune).",
     ]
     notes += [f"{s.name}: {s.note}" for s in res.stages if s.status == "skipped"]
+    from epid.sim.reach import warnings_of  # what this rig can reach (issue 19)
+
+    notes += warnings_of(res.project)
     return Report(
         title="epid report",
         intro=f"The chain on the logs in {res.out}: identification, tuning, the closed loop "

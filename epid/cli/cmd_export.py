@@ -119,6 +119,9 @@ def export_c_cmd(
     cmd = f"epid export-c{flags} --prefix {prefix}"
     ex, traj = export_c(proj, loaded, prefix, command=cmd, project_name=name, law=law)
     written = write(ex, out, force=force)
+    from epid.cli import reach  # what this rig can reach (epid.sim.reach; the adaptive law)
+
+    rch = reach.warn(ex.info.get("reach"))
     case = "loaded" if loaded else "unloaded"
     verdict = None
     if check:
@@ -143,6 +146,9 @@ def export_c_cmd(
         if verdict is not None:
             data["check"] = verdict.to_dict(require_all)
             units.update({"check." + k: u for k, u in verdict.units().items()})
+        if rch is not None:
+            data["reach"] = rch.to_dict()
+            units.update(reach.json_units(rch))
         print_json(data, units)
     else:
         p = ex.info["params"]
@@ -155,6 +161,8 @@ def export_c_cmd(
                      ("theta", p.theta, "s")]  # fmt: skip
         rows += [("T", p.T, "s"), ("law", law, "")]
         print_table(rows, title=f"epid export-c: wrote {out}/ ({prefix}_ctrl.c, {case}, {law})")
+        if rch is not None:
+            reach.print_reach(rch)
         if verdict is not None:
             typer.echo("")
             print_table(

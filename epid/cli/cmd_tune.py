@@ -81,10 +81,19 @@ def tune_cmd(
         section = "controller.loaded" if res.loaded else "controller.unloaded"
         save_project(tuned_project(proj, res, "epid tune", load_mass=load_mass), path,
                      force=force)  # fmt: skip
+    from epid.cli import reach  # what this rig can reach (epid.sim.reach)
+
+    at = proj if load_mass is None else proj.updated("plant", {"m_L": load_mass}, "--load-mass")
+    r = reach.predict(at, res.loaded)
     if json_out:
-        print_json(res.to_dict(), res.units())
+        data, units = res.to_dict(), res.units()
+        if r is not None:
+            data, units = {**data, "reach": r.to_dict()}, {**units, **reach.json_units(r)}
+        print_json(data, units)
         return
     _render(res)
+    if r is not None:
+        reach.print_reach(r)
     if save:
         mass = "" if load_mass is None else f"[plant] m_L = {load_mass:g} kg (--load-mass) and "
         note(

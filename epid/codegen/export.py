@@ -626,7 +626,12 @@ def export_c(
         "project": project_name,
         "case": "loaded" if loaded else "unloaded",
     }
+    from epid.sim import reach  # what this rig can reach (issue 19), said in the README
+
+    law_name = getattr(params, "law", "paper")
+    rch = reach.reach_or_none(project, loaded) if law_name == "adaptive" else (None, "")
+    common["reach"] = reach.readme_section(*rch, law_name)
     ex.files["README.md"] = _readme(project, loaded, prefix, params, common)
     readme = functools.partial(_readme, project, loaded, prefix, params, common)
-    ex.info.update({"params": params, "experiment": exp, "readme": readme})
+    ex.info.update({"params": params, "experiment": exp, "readme": readme, "reach": rch[0]})
     return ex, traj
