@@ -182,11 +182,6 @@ def summary(res: ChainResult) -> Summary:
         g = _gains_sentence(res, loaded)
         if g is not None:
             controllers.append(g)
-    from epid.sim.reach import summary_sentence  # what this rig can reach (issue 19)
-
-    reach = summary_sentence(res.project)
-    if reach is not None:
-        controllers.append(Sentence(*reach))
     for case, r in res.closed_loop.items():
         sentence, ok = _closed_loop_sentence(case, r)
         controllers.append(sentence)
@@ -194,6 +189,11 @@ def summary(res: ChainResult) -> Summary:
         loads.setdefault(law, []).append(load)
         held[law] = held.get(law, True) and ok
         worst[law] = max(worst.get(law, 0.0), r["max_steady_state_error"])
+    from epid.sim.reach import summary_sentence  # what this rig can reach (issue 19)
+
+    reach = summary_sentence(res.project)
+    if reach is not None:
+        controllers.append(Sentence(*reach))
     good = [law for law, ok in held.items() if ok]
     bad = [law for law, ok in held.items() if not ok]
     if not held:

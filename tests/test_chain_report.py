@@ -41,7 +41,12 @@ def test_verdict_names_the_law_that_holds_the_paper_accuracy(tmp_path):
         "(it hunts) (worst of 4 steps): outside the paper's +/-1 mm."
     )
     assert texts[3].endswith("settles in 2.72 s (worst of 4 steps): within the paper's +/-1 mm.")
-    assert [c.ok for c in sm.controllers] == [False, False, True, True]
+    assert [c.ok for c in sm.controllers] == [False, False, True, True, True]
+    assert texts[4] == (  # epid.sim.reach on the paper's project (tests/test_reach.py)
+        "What this rig can reach, predicted (adaptive law): expected worst error unloaded "
+        "0.83 mm (smallest move 1.27 mm), loaded 0.26 mm (smallest move 0.25 mm); within the "
+        "tolerance 1.00 mm."
+    )
     assert sm.checks.text == "every export: 1 passed." and sm.checks.ok is True
 
 
@@ -57,7 +62,7 @@ def test_accuracy_is_at_most_1_mm_at_rest_and_settled(tmp_path):
         in sm.verdict.text
     )
     # the Figure 8 sentences are figures; the verdict is the export's checks
-    assert sm.verdict.ok is True and [c.ok for c in sm.controllers] == [True, False]
+    assert sm.verdict.ok is True and [c.ok for c in sm.controllers] == [True, False, True]
 
 
 def test_failed_and_skipped_stages_and_checks_not_run_are_said(tmp_path):

@@ -204,7 +204,7 @@ def test_cli_tune_json_keys_and_save(tmp_path):
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     keys = {"K_R", "T_1", "T_D", "T_e", "D2", "D3", "D4", "b0", "a1", "a2", "poles",
-            "predicted", "discrete", "margins", "units", "project"}  # fmt: skip
+            "predicted", "discrete", "margins", "units", "project", "reach"}  # fmt: skip
     assert set(data) == keys
     assert data["project"] == {"path": str(proj), "found_by": "--project"}
     assert data["units"]["K_R"] == "V/V" and data["units"]["b0"] == "m/(V*s)"

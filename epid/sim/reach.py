@@ -11,37 +11,45 @@ moves the piston by at least a *slip* s before it sticks again. The adaptive law
 every move of jumps from rest (:mod:`epid.laws.adaptive`); a position it cannot land on
 with a jump it cannot reach.
 
-Definitions (SI).
+Definitions (SI; c = 1/(K_m K_AD) is one ADC count).
 
-- **smallest move from rest** ``slip`` [m]: the smallest distance, of at least one ADC
-  count c = 1/(K_m K_AD), that one jump of the adaptive law moves the identified drive
-  from rest. It is simulated on the law's twin (:func:`epid.laws.twin.twin_project`: the
-  simulator with the identified valve curve, T_p, dead time, F_s, F_c, moving mass and
-  the project's k_f, v_s, delta; sensor noise off), the jump made by the law's own
-  reference controller (its preload F_s (1 - gap) - gap_abs, then the knob u: u samples of
-  full drive, the brake guard, the brake), the distance read from the simulated position.
-  The jump J(u) is taken at the law's knots; where it first reaches a count, between the
-  knots u_0 (J < c) and u_1 (J >= c), the knob is bisected ``N_BISECT`` times and ``slip``
-  is J at the upper end: the smallest visible jump. Jumps below a count (the creep
-  before the breakaway, ``creep``) are not moves: the law cannot see them.
+- **jump J(u)** [m]: the distance one jump of the adaptive law with knob u moves the
+  identified drive from rest. Simulated on the law's twin
+  (:func:`epid.laws.twin.twin_project`: the simulator with the identified valve curve,
+  T_p, dead time, F_s, F_c, moving mass and the project's k_f, v_s, delta; sensor noise
+  off) with the law's own reference controller, as :func:`epid.laws.twin.jump` makes the
+  law's prior: the preload F_s (1 - gap) - gap_abs, u samples of full drive, the brake
+  guard, the brake, and the distance read when the piston rests again.
+- **the law's smallest move from rest** ``step`` [m]: the law keeps J at its ``knots``
+  and uses a *cliff* of that table (a segment that rises by more than 2 ``allow`` = 1 mm)
+  only at its ends (:meth:`~epid.laws.adaptive.AdaptiveController._u_for`). With u_1 the
+  first knot whose jump reaches a count and u_0 the knot below it: when u_0 .. u_1 is a
+  cliff, ``step`` = J(u_1), the smallest jump the law will make; otherwise the law
+  interpolates, and ``step`` = ``slip``.
+- **the drive's smallest move** ``slip`` [m]: u_0 .. u_1 bisected ``N_BISECT`` times for
+  the smallest knob whose jump reaches a count; ``slip`` is its jump. On most drives it is
+  about one count (J(u) is continuous, if steep); where the Stribeck drop runs away it is
+  more (a jump of J). ``step`` >= ``slip``. Jumps below a count (``creep``) are not
+  moves: the law cannot see them.
 - **accuracy to expect** ``accuracy`` [m]: the worst settled error, |x - x_ref| at rest,
   that the law is expected to end a move with::
 
-      accuracy = slip / (1 + give_f) + c / 2
+      accuracy = step / (1 + give_f) + c / 2
 
-  Derivation. Jumps of every size from ``slip`` up can be made (J(u) grows with u past
-  the cliff), so an error e >= slip is closed by a jump. An error e < slip can only be
-  jumped across: the piston lands slip - e beyond the target. The law jumps across when
-  that lands nearer than ``give_f`` times the error now (its give-up rule,
-  :class:`~epid.laws.adaptive.AdaptiveParams` ``give_f`` = 0.8), i.e. when
-  slip - e < give_f e, e > slip / (1 + give_f); it holds, vented, otherwise. The largest
-  error it keeps is therefore slip / (1 + give_f) (and one that it jumps across lands
-  nearer). The position is known to one count, rounded: half a count more. For a drive
-  whose smallest move is one count it is 1.06 counts (0.26 mm on the paper's chain).
-  No constant is fitted: give_f is the law's (chosen on the rig family's design seeds),
-  and the prediction is validated on the VALIDATION seeds 1000-1099 by
-  ``bench/bench_reach.py`` against the measured worst error of each rig (README,
-  "What this rig can reach").
+  Derivation. Jumps of every size from ``step`` up can be made (J(u) grows with u past
+  u_1, and the law interpolates there), so an error e >= step is closed by a jump. An
+  error e < step can only be jumped across: the piston lands step - e beyond the target.
+  The law jumps across when that lands nearer than ``give_f`` times the error now (its
+  give-up rule, :class:`~epid.laws.adaptive.AdaptiveParams` ``give_f`` = 0.8), i.e. when
+  step - e < give_f e, e > step / (1 + give_f); otherwise it holds, vented. The largest
+  error it keeps is therefore step / (1 + give_f), and a jump across lands nearer. The
+  position is known to a count, rounded: half a count more. For a drive whose smallest
+  move is one count that is 1.06 counts (0.26 mm on the paper's chain); for the paper's
+  drive unloaded (a cliff from 0.02 mm at knob 1.5 to 1.27 mm at 1.75) 0.83 mm.
+  No constant is fitted: give_f, allow and the knots are the law's (chosen on the rig
+  family's design seeds), and the prediction is validated on the VALIDATION seeds
+  1000-1099 by ``bench/bench_reach.py`` against each rig's measured worst settled error
+  (README, "What this rig can reach").
 
 What would help (:class:`Lever`), each the same prediction on a changed project:
 
@@ -56,8 +64,10 @@ What would help (:class:`Lever`), each the same prediction on a changed project:
   slips. The bias is a constant of the law, not of the project: this lever is for the
   law's designer.
 
-Cost: about 15 jumps of a few hundred simulated milliseconds each, 0.1-0.3 s per load
-on this machine, and as much again for each lever.
+Cost: the jumps up to the first knot that moves a count and the bisection, 5-20 jumps of
+a few hundred simulated milliseconds from one drive set up once: 0.05-0.3 s of CPU per
+load on this machine (bench_reach.py prints the figures), and up to as much again for each
+lever (levers are computed only when the accuracy exceeds the tolerance).
 """
 
 from __future__ import annotations
