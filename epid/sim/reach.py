@@ -81,8 +81,9 @@ import numpy as np
 
 from epid.errors import EpidError
 
-__all__ = ["BIAS_STEP", "N_BISECT", "SPEED_UP", "SUPPLY_DROP", "Lever", "Reach", "reach",
-           "reach_or_none"]  # fmt: skip
+__all__ = ["BIAS_STEP", "N_BISECT", "SPEED_UP", "SUPPLY_DROP", "SUPPLY_MARGIN", "Lever",
+           "Moves", "Reach", "accuracy_of", "reach", "reach_or_none", "readme_section",
+           "smallest_move", "summary_sentence", "warnings_of"]  # fmt: skip
 
 N_BISECT = 6  # bisections of the knob below the first knot that moves a count: 1/64
 SUPPLY_DROP = 0.3  # the supply lever: 30 % lower
@@ -93,7 +94,7 @@ BIAS_STEP = 50e3  # Pa, the bias lever
 
 @dataclass(frozen=True)
 class Lever:
-    """One change that would help, and the prediction with it.
+    """A change that may help (a what-if), and the prediction with it.
 
     name : str            "supply", "valve" or "bias"
     change : str          the change in words, with its numbers
@@ -159,16 +160,6 @@ class Reach:
         u.update({"knob": "samples of full drive", "give_f": "1", "levers.step": "m",
                   "levers.accuracy": "m"})  # fmt: skip
         return u
-
-    def line(self) -> str:
-        """One line in engineering units."""
-        case = "loaded" if self.loaded else "unloaded"
-        verdict = "MORE than" if self.exceeds else "within"
-        return (
-            f"reach ({case}, adaptive law): smallest move from rest {_mm(self.step)}, "
-            f"accuracy to expect {_mm(self.accuracy)}, {verdict} [target] tolerance "
-            f"{_mm(self.tolerance)}"
-        )
 
     def warning(self) -> str | None:
         """The warning when the accuracy exceeds the tolerance, with what would help."""
