@@ -152,3 +152,23 @@ def test_the_paper_drive_is_not_warned_of(tmp_path):
     assert r.exit_code == 0, r.output
     assert "reach (loaded)" not in r.stderr
     assert "[target] tolerance" in r.stdout and "EXCEEDED" not in r.stdout
+
+
+def test_the_identification_cache_does_not_hash_this_module(monkeypatch):
+    """epid.rigfamily.CHAIN_EXCLUDE: editing epid/sim/reach.py keeps the rigs' cache."""
+    from epid import rigfamily
+    from epid.sim.rigs import rig
+
+    r = rig(1000)
+    key = rigfamily.chain_hash(r)
+    monkeypatch.setattr(rigfamily, "CHAIN_EXCLUDE", ())
+    assert rigfamily.chain_hash(r) != key  # the module is under sim/, which is hashed
+
+
+def test_a_drive_the_adaptive_law_refuses_is_not_predicted_and_says_why(tmp_path):
+    path = tmp_path / "epid.toml"
+    path.write_text("[pressure]\ntheta = 0.05\n", encoding="utf-8")  # > 4 samples of T
+    r = CliRunner().invoke(app, ["tune", "--project", str(path), "--json"])
+    assert r.exit_code == 0, r.output
+    assert "reach" not in json.loads(r.stdout)
+    assert "epid: reach: not predicted (adaptive law: the valve dead time theta = 50 ms" in r.stderr

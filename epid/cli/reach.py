@@ -13,12 +13,12 @@ __all__ = ["json_units", "predict", "print_reach", "warn"]
 def predict(project: Any, loaded: bool) -> Any:
     """The :class:`~epid.sim.reach.Reach` of ``project`` (None, with a note on stderr, when
     the adaptive law refuses it); warns (an EpidWarning) when it exceeds the tolerance."""
-    from epid.cli.style import note
+    from epid.cli.common import say
     from epid.sim.reach import reach_or_none
 
     res, why = reach_or_none(project, loaded)
     if res is None:
-        note(f"epid: reach: not predicted ({why})", err=True)
+        say(f"epid: reach: not predicted ({why})")
         return None
     return warn(res)
 
