@@ -172,3 +172,15 @@ def test_a_drive_the_adaptive_law_refuses_is_not_predicted_and_says_why(tmp_path
     assert r.exit_code == 0, r.output
     assert "reach" not in json.loads(r.stdout)
     assert "epid: reach: not predicted (adaptive law: the valve dead time theta = 50 ms" in r.stderr
+
+
+def test_the_report_says_it_and_carries_the_warning(tmp_path):
+    from epid.chain import ChainResult
+    from epid.chain_report import build_report
+
+    rep = build_report(ChainResult(tmp_path, slow_steep()))
+    said = [c for c in rep.summary.controllers if c.text.startswith("What this rig can reach")]
+    assert (
+        len(said) == 1 and said[0].ok is False and "MORE than the tolerance 1.00 mm" in said[0].text
+    )
+    assert any(n.startswith("reach (unloaded): this drive is expected to end") for n in rep.notes)
