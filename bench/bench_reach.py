@@ -92,6 +92,56 @@ def collect(seeds: list[int], cache: Path | None, jobs: int) -> tuple[list[Row],
     return rows, failed
 
 
+def _lever_one(args: tuple) -> tuple:
+    """One what-if on the bench: the rig's truth and its identified project changed alike
+    (as if the rig were rebuilt and identified again), the adaptive law's worst settled
+    error measured, beside the lever's prediction."""
+    import dataclasses
+
+    from epid.rigfamily import identify_rig
+    from epid.rigloop import moves_of, run_c
+    from epid.sim.reach import SPEED_UP, reach
+    from epid.sim.rigs import rig
+
+    seed, loaded, cache = args
+    r = rig(seed)
+    proj = identify_rig(r, cache).project
+    pred = {lv.name: lv for lv in reach(proj, loaded, levers=True).levers}
+    out = []
+    k = 1.0 - SPEED_UP
+    theta = math.floor(proj.pressure.theta * k * 1e3 + 0.5) * 1e-3
+    fast = proj.updated("pressure", {"T_p": proj.pressure.T_p * k, "theta": theta}, "what-if")
+    delay = math.floor(r.valve_delay * k * 1e3 + 0.5) * 1e-3
+    cases = [("valve", dataclasses.replace(r, T_p=r.T_p * k, valve_delay=delay), fast)]
+    if "supply" in pred:  # the lever's u_hi, the truth's saturation lowered with it
+        lv = pred["supply"]
+        u_hi = float(lv.change.split("-> ")[1].split(" V")[0])
+        va = proj.valve
+        drop = 1.0 - (u_hi - va.u_dz + va.knee_hi) * va.slope / va.p_sat
+        low = proj.updated("valve", {"u_hi": u_hi, "p_sat": va.p_sat * (1 - drop)}, "what-if")
+        cases.append(("supply", dataclasses.replace(r, p_sat=r.p_sat * (1 - drop)), low))
+    for name, truth, ident in cases:
+        moves = moves_of(truth, "adaptive", loaded, run_c(truth, ident, "adaptive", loaded))
+        out.append((seed, loaded, name, pred[name].accuracy,
+                    max(abs(m.settled_error) for m in moves)))  # fmt: skip
+    return out
+
+
+def lever_check(rows: list[Row], cache: Path | None, n: int, jobs: int) -> list[tuple]:
+    """The valve and supply what-ifs on the ``n`` rig-loads predicted worst: (seed, loaded,
+    lever, predicted accuracy, measured worst settled error)."""
+    worst = sorted(rows, key=lambda r: -r.predicted)[:n]
+    tasks = [(r.seed, r.loaded, cache) for r in worst]
+    if jobs > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(jobs) as pool:
+            res = pool.map(_lever_one, tasks, chunksize=1)
+    else:
+        res = [_lever_one(t) for t in tasks]
+    return [x for part in res for x in part]
+
+
 def _ranks(x: np.ndarray) -> np.ndarray:
     order = np.argsort(x, kind="stable")
     r = np.empty(len(x))
@@ -216,21 +266,41 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-cache", action="store_true", help="identify every rig afresh")
     ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "reach.png")
     ap.add_argument("--json", action="store_true", help="JSON (SI units) instead of text")
+    ap.add_argument("--levers", type=int, default=0, metavar="N",
+                    help="valve, supply what-ifs on the N rig-loads predicted worst")  # fmt: skip
     a = ap.parse_args(argv)
     seeds = parse_seeds(a.seeds, a.rigs)
     t0 = time.perf_counter()
     rows, failed = collect(seeds, None if a.no_cache else a.cache, a.jobs)
     st = stats(rows)
     figure(rows, st, a.figure)
+    levers = (
+        lever_check(rows, None if a.no_cache else a.cache, a.levers, a.jobs) if a.levers else []
+    )
     wall = time.perf_counter() - t0
     if a.json:
         units = {k: "m" for k in ("predicted", "step", "slip", "settled", "worst", "tolerance")}
         units.update(within_1mm="1", seconds="s")
         print(json.dumps({"seeds": seeds, "seed_kind": seed_kind(seeds), "failed": failed,
                           "rows": [asdict(r) for r in rows], "stats": st, "figure": str(a.figure),
+                          "levers": [dict(zip(("seed", "loaded", "lever", "predicted", "settled"),
+                                              x, strict=True)) for x in levers],
                           "seconds": wall, "units": units}, indent=1))  # fmt: skip
         return
     print("\n".join(report(rows, st, failed, seeds, wall)))
+    if levers:
+        base = {(r.seed, r.loaded): r for r in rows}
+        print("\nwhat-ifs on the bench (truth and identified project changed alike), mm:")
+        print(
+            f"{'rig':>5} {'load':8} {'lever':7} {'predicted':>9} {'measured':>8}  (as is: "
+            "predicted, measured)"
+        )
+        for seed, loaded, name, p, m in levers:
+            b = base[(seed, loaded)]
+            print(
+                f"{seed:5d} {'loaded' if loaded else 'unloaded':8} {name:7} {1e3 * p:9.2f} "
+                f"{1e3 * m:8.2f}  ({1e3 * b.predicted:.2f}, {1e3 * b.settled:.2f})"
+            )
     print(f"figure: {a.figure}")
 
 
