@@ -55,14 +55,17 @@ What would help (:class:`Lever`), each the same prediction on a changed project:
 
 - ``supply``: a supply pressure 30 % lower (the valve's saturation p_sat with it, and so
   its usable top u_hi = u_dz + p_sat / slope - knee_hi): the full drive pushes less
-  hard, so the force overshoots F_s less during the dead time. Not below what still
-  pushes ``SUPPLY_MARGIN`` (1.25, the rig family's plausibility margin) times F_s;
+  hard, so the force overshoots F_s less during the dead time, but it also rises more
+  slowly and brakes with less. Not below what still pushes ``SUPPLY_MARGIN`` (1.25, the
+  rig family's plausibility margin) times F_s. On the bench (``bench_reach.py
+  --levers 12``) it made 10 of the 11 worst rig-loads worse, and is predicted to help on 3;
 - ``valve``: a valve 30 % faster (T_p and the dead time theta x 0.7): the force falls
-  sooner after the breakaway;
+  sooner after the breakaway. On the bench it helped on 11 of the 12 worst rig-loads
+  (predicted to help on 11; the predicted error is mostly the larger);
 - ``bias``: the law's bias pressure p_b (around which both valves make the force) raised
   by ``BIAS_STEP`` = 50 kPa: stiffer air in both chambers holds the piston back as it
   slips. The bias is a constant of the law, not of the project: this lever is for the
-  law's designer.
+  law's designer (not checked on the bench: the export has no such option).
 
 Cost: the jumps up to the first knot that moves a count and the bisection, 5-20 jumps of
 a few hundred simulated milliseconds from one drive set up once: 0.05-0.3 s of CPU per
