@@ -207,7 +207,7 @@ def test_cli_tune_json_keys_and_save(tmp_path):
     # the exported design's keys as before, then both designs and the search (issue 19)
     keys = {"K_R", "T_1", "T_D", "T_e", "D2", "D3", "D4", "b0", "a1", "a2", "poles",
             "predicted", "discrete", "margins", "units", "project", "exported", "designs",
-            "robust_search", "warning"}  # fmt: skip
+            "robust_search", "warning", "reach"}  # fmt: skip
     assert set(data) == keys and data["exported"] == "robust"
     assert data["project"] == {"path": str(proj), "found_by": "--project"}
     assert data["units"]["K_R"] == "V/V" and data["units"]["b0"] == "m/(V*s)"

@@ -189,6 +189,11 @@ def _laws_verdict(res: ChainResult) -> tuple[list[Sentence], str]:
         loads.setdefault(law, []).append(load)
         held[law] = held.get(law, True) and ok
         worst[law] = max(worst.get(law, 0.0), r["max_steady_state_error"])
+    from epid.sim.reach import summary_sentence  # what this rig can reach (issue 19)
+
+    reach = summary_sentence(res.project)
+    if reach is not None:
+        controllers.append(Sentence(*reach))
     good = [law for law, ok in held.items() if ok]
     bad = [law for law, ok in held.items() if not ok]
     if not held:
@@ -307,6 +312,9 @@ def build_report(res: ChainResult) -> Report:
         "the valve's dead time ([pressure] theta) and the derivative filter (epid tune).",
     ]
     notes += [f"{s.name}: {s.note}" for s in res.stages if s.status == "skipped"]
+    from epid.sim.reach import warnings_of  # what this rig can reach (issue 19)
+
+    notes += warnings_of(res.project)
     return Report(
         title="epid report",
         intro=f"The chain on the logs in {res.out}: identification, tuning, the closed loop "

@@ -95,8 +95,15 @@ def tune_cmd(
         source = f"epid tune, {designs.exported} design"
         save_project(tuned_project(proj, res, source, load_mass=load_mass), path,
                      force=force)  # fmt: skip
+    from epid.cli import reach  # what this rig can reach (epid.sim.reach)
+
+    at = proj if load_mass is None else proj.updated("plant", {"m_L": load_mass}, "--load-mass")
+    r = reach.predict(at, res.loaded)
     if json_out:
-        print_json(designs.to_dict(), designs.units())
+        data, units = designs.to_dict(), designs.units()
+        if r is not None:
+            data, units = {**data, "reach": r.to_dict()}, {**units, **reach.json_units(r)}
+        print_json(data, units)
         return
     _render_plant(res)
     typer.echo("")
@@ -104,6 +111,8 @@ def tune_cmd(
     typer.echo("")
     typer.echo(header(f"exported: {designs.describe()}"))
     _render(res)
+    if r is not None:
+        reach.print_reach(r)
     if save:
         mass = "" if load_mass is None else f"[plant] m_L = {load_mass:g} kg (--load-mass) and "
         note(

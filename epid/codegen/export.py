@@ -550,7 +550,11 @@ def export_c(
         "project": project_name,
         "case": "loaded" if loaded else "unloaded",
     }
+    from epid.sim import reach  # what this rig can reach (issue 19), said in the README
+
+    rch = reach.reach_or_none(project, loaded) if entry.name == "adaptive" else (None, "")
+    common["reach"] = reach.readme_section(*rch, entry.name)
     readme = functools.partial(_readme, project, loaded, prefix, params, common, law=entry)
     ex.files["README.md"] = readme()
-    ex.info.update({"params": params, "experiment": exp, "readme": readme})
+    ex.info.update({"params": params, "experiment": exp, "readme": readme, "reach": rch[0]})
     return ex, traj

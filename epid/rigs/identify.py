@@ -67,6 +67,9 @@ CHAIN_SOURCES = (
     "rigs/identify", "rigs/family", "sim", "identify", "workflow", "tuning",
     "params", "projectfile", "valve", "logs", "errors",
 )  # fmt: skip
+#: files under those folders that no identification reads (the reach prediction reads the
+#: identified project): editing them keeps the cache
+CHAIN_EXCLUDE = ("sim/reach.py",)
 
 #: the paper's staircase of the step experiment, and its margins inside 1.1-3.2 V
 PAPER_STAIRCASE = (1.2, 3.1)
@@ -122,6 +125,8 @@ def chain_hash(rig: Rig) -> str:
     h = hashlib.sha256(json.dumps(rig.to_dict(), sort_keys=True).encode())
     for name in CHAIN_SOURCES:
         for f in _source_files(root, name):
+            if f.relative_to(root).as_posix() in CHAIN_EXCLUDE:
+                continue
             h.update(f.relative_to(root).as_posix().encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:12]
