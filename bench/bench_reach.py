@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_rigs import DEFAULT_CACHE, parse_seeds, seed_kind  # noqa: E402
 
-from epid.rigeval import evaluate  # noqa: E402
+from epid.rigs.evaluate import evaluate  # noqa: E402
 
 TOL = 1e-3  # m, [target] tolerance's default (the paper's +/-1 mm)
 ROOT = Path(__file__).resolve().parent.parent
@@ -98,10 +98,10 @@ def _lever_one(args: tuple) -> tuple:
     error measured, beside the lever's prediction."""
     import dataclasses
 
-    from epid.rigfamily import identify_rig
-    from epid.rigloop import moves_of, run_c
+    from epid.rigs.family import rig
+    from epid.rigs.identify import identify_rig
+    from epid.rigs.loop import moves_of, run_c
     from epid.sim.reach import SPEED_UP, reach
-    from epid.sim.rigs import rig
 
     seed, loaded, cache = args
     r = rig(seed)

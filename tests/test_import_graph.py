@@ -119,3 +119,43 @@ if __name__ == "__main__":
         print(" <-> ".join(c))
     print(f"{len(comps)} circle(s)")
     sys.exit(1 if comps else 0)
+
+
+def unresolved_imports(
+    roots: tuple[Path, ...] = (ROOT, ROOT.parent / "tests", ROOT.parent / "bench"),
+) -> list[str]:  # noqa: E501
+    """Every absolute ``import epid...`` / ``from epid... import x`` (lazy ones inside
+    functions included) whose module or name does not exist: a module that moved leaves
+    such lines behind where no test runs them (a merge found four in epid/sim/reach.py)."""
+    import importlib
+
+    bad = []
+    for root in roots:
+        for f in sorted(root.rglob("*.py")):
+            for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"), str(f))):
+                if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    mods = [(node.module, [a.name for a in node.names])]
+                elif isinstance(node, ast.Import):
+                    mods = [(a.name, []) for a in node.names]
+                else:
+                    continue
+                for mod, names in mods:
+                    if mod != "epid" and not mod.startswith("epid."):
+                        continue
+                    where = f"{f.relative_to(ROOT.parent)}:{node.lineno}"
+                    try:
+                        m = importlib.import_module(mod)
+                    except ImportError as exc:
+                        bad.append(f"{where}: {mod} ({exc})")
+                        continue
+                    for n in names:
+                        if n != "*" and not hasattr(m, n):
+                            try:
+                                importlib.import_module(f"{mod}.{n}")
+                            except ImportError:
+                                bad.append(f"{where}: {mod}.{n}")
+    return bad
+
+
+def test_every_epid_import_resolves():
+    assert unresolved_imports() == []

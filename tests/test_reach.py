@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
 from epid.cli.app import app
-from epid.laws.adaptive import KNOTS, AdaptiveParams
+from epid.laws.adaptive.params import KNOTS, AdaptiveParams
 from epid.params import Project
 from epid.sim import reach as rc
 
@@ -92,7 +92,9 @@ def test_without_a_cliff_the_law_reaches_the_drives_smallest_move(monkeypatch):
 def test_the_prediction_on_the_paper_drive_is_the_twins_prior():
     """The jump at the first knot of the table is the one the law's prior holds
     (epid.laws.twin.jump_prior, the export's own simulation of the same jumps)."""
-    prior = AdaptiveParams.from_project(Project(), False).prior
+    from epid.laws.registry import make_params
+
+    prior = make_params("adaptive", Project(), False).prior  # the registry adds the prior
     r = rc.reach(Project(), False)
     i = list(KNOTS).index(r.knob)
     assert_allclose(r.step, prior[i], rtol=1e-12)
@@ -155,9 +157,9 @@ def test_the_paper_drive_is_not_warned_of(tmp_path):
 
 
 def test_the_identification_cache_does_not_hash_this_module(monkeypatch):
-    """epid.rigfamily.CHAIN_EXCLUDE: editing epid/sim/reach.py keeps the rigs' cache."""
-    from epid import rigfamily
-    from epid.sim.rigs import rig
+    """epid.rigs.identify.CHAIN_EXCLUDE: editing epid/sim/reach.py keeps the rigs' cache."""
+    from epid.rigs import identify as rigfamily
+    from epid.rigs.family import rig
 
     r = rig(1000)
     key = rigfamily.chain_hash(r)
@@ -176,7 +178,7 @@ def test_a_drive_the_adaptive_law_refuses_is_not_predicted_and_says_why(tmp_path
 
 def test_the_report_says_it_and_carries_the_warning(tmp_path):
     from epid.chain import ChainResult
-    from epid.chain_report import build_report
+    from epid.chain.summary import build_report
 
     rep = build_report(ChainResult(tmp_path, slow_steep()))
     said = [c for c in rep.summary.controllers if c.text.startswith("What this rig can reach")]

@@ -199,7 +199,7 @@ class _Twin:
     drive at rest, copied for every jump (its set-up is most of a jump's cost)."""
 
     def __init__(self, p: Any, consts: dict[str, Any] | None = None) -> None:
-        from epid.laws.twin import twin_project
+        from epid.laws.adaptive.prior import twin_project
         from epid.sim.plant import Drive, SimConfig
 
         self.p, self.consts = p, dict(consts or {})
@@ -213,7 +213,7 @@ class _Twin:
         ``consts``."""
         import copy
 
-        from epid.laws.adaptive import PH_PRE, AdaptiveController
+        from epid.laws.adaptive.law import PH_PRE, AdaptiveController
 
         p = self.p
         d = copy.deepcopy(self.drive)
@@ -304,7 +304,7 @@ def _lever(name: str, change: str, q: Any, consts: dict[str, Any] | None = None)
 
 def _levers(project: Any, loaded: bool, p: Any) -> list[Lever]:
     """What would help (module docstring), each predicted."""
-    from epid.laws.adaptive import KNOTS, AdaptiveParams
+    from epid.laws.adaptive.params import KNOTS, AdaptiveParams
 
     out: list[Lever] = []
     va = project.valve
@@ -357,7 +357,7 @@ def reach(project: Any, loaded: bool = False, levers: bool | None = None) -> Rea
     EpidError
         When the adaptive law cannot be made for the project (its message says why).
     """
-    from epid.laws.adaptive import KNOTS, AdaptiveParams
+    from epid.laws.adaptive.params import KNOTS, AdaptiveParams
 
     p = AdaptiveParams.from_project(project, loaded, prior=[0.0] * len(KNOTS))
     m = smallest_move(p)
