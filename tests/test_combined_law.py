@@ -18,13 +18,14 @@ from epid.codegen.export import b2b_ops, export_c
 from epid.laws.adaptive import c_values as cad
 from epid.laws.adaptive import checks as law
 from epid.laws.adaptive.combined import CombinedParams, move_gains
-from epid.laws.adaptive.law import PH_MBRK, PH_MOVE, AdaptiveController
+from epid.laws.adaptive.law import AdaptiveController
+from epid.laws.adaptive.params import PH_MBRK, PH_MOVE
 from epid.laws.registry import LAWS
 from epid.params import Project
-from epid.rigloop import experiment
+from epid.rigs.family import CI_SEEDS, rig
+from epid.rigs.loop import experiment
 from epid.sim.closedloop import run_loop, step_results
 from epid.sim.plant import SimConfig
-from epid.sim.rigs import CI_SEEDS, rig
 from tests.test_codegen import chk_ops
 from tests.toolchains import need
 
@@ -140,7 +141,7 @@ def test_a_long_move_runs_the_ipd_then_the_jumps():
 
 
 def test_coverage_and_faults_name_move_and_mbrk():
-    p = CombinedParams.from_project(PR, True)
+    p = LAWS["combined"].make_params(PR, True)  # with the twin's prior
     cov = law.coverage(p, law.sequences(p))
     assert cov.missing == [], cov.text
     for key in ("MOVE", "MBRK", "move_brakes", "move_rests"):

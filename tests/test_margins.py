@@ -1,4 +1,4 @@
-"""epid.margins: the loop's margins against python-control, by hand, and by invariants.
+"""epid.tuning.margins: the loop's margins against python-control, by hand, and by invariants.
 
 python-control (a test dependency only) is the oracle on the continuous loop; the sampled
 loop's discretisation is held against a simulation of the continuous plant with the
@@ -16,7 +16,9 @@ from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
 from epid.cli.app import app
-from epid.margins import (
+from epid.params import Plant, Pressure, Project
+from epid.tuning import sampled_loop, sampled_poles, tune
+from epid.tuning.margins import (
     continuous_loop,
     frequency_response,
     inside_unit_circle,
@@ -27,8 +29,7 @@ from epid.margins import (
     state_response,
     zoh_plant,
 )
-from epid.params import Plant, Pressure, Project
-from epid.tuning import _closed_loop_delta, sampled_loop, sampled_poles, tune
+from epid.tuning.sampled import _closed_loop_delta
 from tests.figures import layout_problems
 
 P = Project()
@@ -224,7 +225,7 @@ def test_sampled_closed_loop_with_dead_time_against_time_simulation():
 
 
 def test_tune_json_has_every_margin_with_units():
-    r = runner.invoke(app, ["tune", "--loaded", "--json"])
+    r = runner.invoke(app, ["tune", "--loaded", "--json", "--paper"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     m, u = d["margins"], d["units"]
@@ -242,7 +243,7 @@ def test_tune_json_has_every_margin_with_units():
 
 
 def test_tune_prints_both_loops_margins():
-    r = runner.invoke(app, ["tune"], terminal_width=200)
+    r = runner.invoke(app, ["tune", "--paper"], terminal_width=200)  # its margins in full
     assert r.exit_code == 0, r.output
     lines = r.output.splitlines()
     head = next(ln for ln in lines if ln.startswith("margins"))

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from epid.errors import UsageError
-from epid.laws.adaptive.law import AdaptiveParams
+from epid.laws.adaptive.params import AdaptiveParams
 
 f32 = np.float32
 

@@ -13,22 +13,16 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
-from epid.report import Comparison, Report, Sentence, Summary, Verdict
+from epid.chain.report import Comparison, Report, Sentence, Summary, Verdict
+from epid.chain.result import ChainResult, Stage, StageKind
 
 if TYPE_CHECKING:
-    from epid.chain import ChainResult, Stage
+    from epid.params import Project
 
 __all__ = ["ACCURACY", "build_report", "comparisons", "summary"]
 
 #: The paper's accuracy, "the steady-state error of within +/-1 mm" (m).
 ACCURACY = 1e-3
-
-
-def _done(res: ChainResult, name: str) -> Stage | None:
-    for s in res.stages:
-        if s.name == name and s.status == "done":
-            return s
-    return None
 
 
 def comparisons(res: ChainResult) -> list[Comparison]:
@@ -64,7 +58,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     for loaded, fs, uco in ((False, 35.0, 1.85), (True, 44.0, 2.25)):
         which = "loaded" if loaded else "unloaded"
         sec = f"friction.{which}"
-        st = _done(res, "breakaway --loaded" if loaded else "breakaway")
+        st = res.done(StageKind.BREAKAWAY, loaded)
         fr = p.friction(loaded)
         brk = st.result.result if st else None
         add(f"F_s, breakaway force, {which} (Figure 5)", "N", fs,
@@ -80,14 +74,21 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     for loaded, gains in ((False, (10.45, 0.138, 0.043)), (True, (0.98, 0.525, 0.109))):
         which = "loaded" if loaded else "unloaded"
         c = p.controller(loaded)
-        for key, unit, paper in zip(("K_R", "T_1", "T_D"), ("V/V", "s", "s"), gains, strict=True):
-            add(
-                f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key), f"controller.{which}", key
-            )
-        st = _done(res, f"tune{' --loaded' if loaded else ''}")
-        if st is not None and st.result is not None:  # None: --keep-gains, not tuned
-            add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
-                note="paper: 'around 0.5'")  # fmt: skip
+        st = res.done(StageKind.TUNE, loaded)
+        designs = st.result if st is not None else None  # None: --keep-gains, not tuned
+        keys = (("K_R", "T_1", "T_D"), ("V/V", "s", "s"), gains)
+        if designs is None:
+            for key, unit, paper in zip(*keys, strict=True):
+                add(f"{key}, {which} (Eq. 15)", unit, paper, getattr(c, key),
+                    f"controller.{which}", key)  # fmt: skip
+            continue
+        # the paper's design is the oracle here; the exported one (robust to the dead time:
+        # [controller.*], the C) is the gains sentence's (it has no printed value)
+        for key, unit, paper in zip(*keys, strict=True):
+            add(f"{key}, {which} (Eq. 15, the paper's design)", unit, paper,
+                getattr(designs.paper, key), source="epid tune")  # fmt: skip
+        add(f"D4 by Eq. 16, {which}", "1", 0.5, designs.paper.D4_eq16, source="epid tune",
+            note="paper: 'around 0.5'")  # fmt: skip
     for case, r in res.closed_loop.items():
         cmd = f"epid simulate square --law {case.split()[0]}"
         add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
@@ -98,7 +99,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     return rows
 
 
-def _breakaway_command_source(p: Any, section: str, st: Stage | None) -> str:
+def _breakaway_command_source(p: Project, section: str, st: Stage | None) -> str:
     """Where the "u_co, command at breakaway" row's number came from, told as its F_s row
     tells its own (issue 22: a project whose F_s a breakaway run saved said "not
     identified" for the u_co that the same run saved).
@@ -141,12 +142,13 @@ def _closed_loop_sentence(case: str, r: dict[str, Any]) -> tuple[Sentence, bool]
 
 def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     """The tuned gains of one load case and their sampled loop's margins."""
-    st = _done(res, f"tune{' --loaded' if loaded else ''}")
+    st = res.done(StageKind.TUNE, loaded)
     if st is None or st.result is None:  # None: --keep-gains, not tuned
         return None
-    t = st.result
+    t = st.result.export
     which = "loaded" if loaded else "unloaded"
-    text = f"I-PD gains, {which}: K_R {t.K_R:.4g} V/V, T_1 {t.T_1:.3g} s, T_D {t.T_D:.3g} s"
+    text = (f"I-PD gains ({st.result.exported} design), {which}: K_R {t.K_R:.4g} V/V, "
+            f"T_1 {t.T_1:.3g} s, T_D {t.T_D:.3g} s")  # fmt: skip
     m = t.margins
     if m is None:
         return Sentence(text + ".")
@@ -166,22 +168,20 @@ def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     return Sentence(text, s.stable)
 
 
-def _failed_checks(result: Any) -> str:
+def _failed_checks(st: Stage) -> str:
     """`` (instructions)``: the checks that failed an export stage (none for other stages)."""
-    names = [c.name for c in getattr(result, "checks", ()) if c.passed is False]
+    checks = st.result.checks if st.kind is StageKind.EXPORT and st.result is not None else ()
+    names = [c.name for c in checks if c.passed is False]
     return f" ({', '.join(names)})" if names else ""
 
 
-def summary(res: ChainResult) -> Summary:
-    """The report's first screen (module docstring for the verdict)."""
+def _laws_verdict(res: ChainResult) -> tuple[list[Sentence], str]:
+    """Each closed loop's sentence, and which laws hold the paper's accuracy (module
+    docstring), in one sentence."""
     controllers: list[Sentence] = []
     held: dict[str, bool] = {}
     worst: dict[str, float] = {}
     loads: dict[str, list[str]] = {}
-    for loaded in (False, True):
-        g = _gains_sentence(res, loaded)
-        if g is not None:
-            controllers.append(g)
     for case, r in res.closed_loop.items():
         sentence, ok = _closed_loop_sentence(case, r)
         controllers.append(sentence)
@@ -189,26 +189,35 @@ def summary(res: ChainResult) -> Summary:
         loads.setdefault(law, []).append(load)
         held[law] = held.get(law, True) and ok
         worst[law] = max(worst.get(law, 0.0), r["max_steady_state_error"])
+    from epid.sim.reach import summary_sentence  # what this rig can reach (issue 19)
+
+    reach = summary_sentence(res.project)
+    if reach is not None:
+        controllers.append(Sentence(*reach))
     good = [law for law, ok in held.items() if ok]
     bad = [law for law, ok in held.items() if not ok]
     if not held:
-        verdict = "No closed loop was simulated."
-    elif good:
-        names = " and ".join(_law_word(x).lower().removeprefix("the ") for x in good)
-        where = " and ".join(dict.fromkeys(x for law in good for x in loads[law]))
-        verb = "holds" if len(good) == 1 else "hold"
-        verdict = f"The {names} {verb} the paper's +/-1 mm on the simulator, {where}"
-        if bad:
-            verdict += "; " + "; ".join(
-                f"{_law_word(x).lower()} does not (error at rest up to {1e3 * worst[x]:.2f} mm)"
-                for x in bad
-            )
-        verdict += "."
-    else:
-        verdict = (
+        return controllers, "No closed loop was simulated."
+    if not good:
+        return controllers, (
             "No law holds the paper's +/-1 mm on the simulator (error at rest up to "
             f"{1e3 * max(worst.values()):.2f} mm)."
         )
+    names = " and ".join(_law_word(x).lower().removeprefix("the ") for x in good)
+    where = " and ".join(dict.fromkeys(x for law in good for x in loads[law]))
+    verb = "holds" if len(good) == 1 else "hold"
+    verdict = f"The {names} {verb} the paper's +/-1 mm on the simulator, {where}"
+    if bad:
+        verdict += "; " + "; ".join(
+            f"{_law_word(x).lower()} does not (error at rest up to {1e3 * worst[x]:.2f} mm)"
+            for x in bad
+        )
+    return controllers, verdict + "."
+
+
+def _checks_sentence(res: ChainResult) -> Sentence:
+    """The C checks' count: bad news when a recommended controller failed; neither good
+    nor bad when only the comparison law's failed, or a check did not run."""
     tally = res.tally()
     rec_ok = all(c.passed for c in res.controllers() if c.recommended)
     if not rec_ok:
@@ -217,18 +226,29 @@ def summary(res: ChainResult) -> Summary:
         checks_ok = None
     else:
         checks_ok = None if tally.not_run or not tally.total else True
-    checks = Sentence(f"every export: {res.checks_line()}.", checks_ok)
-    failed = [s.name + _failed_checks(s.result) for s in res.stages if s.status == "failed"]
+    return Sentence(f"every export: {res.checks_line()}.", checks_ok)
+
+
+def _stages_said(res: ChainResult, laws: str) -> str:
+    """The verdict sentence: the run's line, the failed stages, the laws', the skipped."""
+    failed = [
+        s.name + _failed_checks(s)
+        for s in res.stages
+        if s.status == "failed" and s.kind is not StageKind.EXPORT
+    ]  # an export's failure is said by the line
     skipped = [s.name for s in res.stages if s.status == "skipped"]
     line = res.verdict_line()
-    failed = [x for x in failed if not x.startswith("export-c")]  # said by the line
     lead = f"{line[0].upper()}{line[1:]}."
     if failed:
         lead += f" Failed: {', '.join(failed)}."
-    verdict = f"{lead} {verdict}"
+    verdict = f"{lead} {laws}"
     if skipped:
         verdict += f" Skipped (the project's values used): {', '.join(skipped)}."
-    ok = res.ok
+    return verdict
+
+
+def _export_sentences(res: ChainResult) -> list[Sentence]:
+    """One sentence an exported controller: flash it, or the comparison law's finding."""
     exports = []
     for c in res.controllers():
         word = "passes" if c.passed else f"FAILS ({', '.join(c.failed)})"
@@ -236,29 +256,36 @@ def summary(res: ChainResult) -> Summary:
         figs = c.figures() if c.recommended else c.accuracy  # a finding: what it got wrong
         text = f"{c.folder.name}/ ({role}, {c.load}) {word}" + (f": {figs}." if figs else ".")
         exports.append(Sentence(text, c.passed))
+    return exports
+
+
+def summary(res: ChainResult) -> Summary:
+    """The report's first screen (module docstring for the verdict)."""
+    gains = [g for g in (_gains_sentence(res, ld) for ld in (False, True)) if g is not None]
+    loops, laws = _laws_verdict(res)
     return Summary(
-        verdict=Sentence(verdict, ok),
+        verdict=Sentence(_stages_said(res, laws), res.ok),
         identified=[c for c in res.comparisons if c.summary],
-        controllers=controllers,
-        checks=checks,
-        exports=exports,
+        controllers=gains + loops,
+        checks=_checks_sentence(res),
+        exports=_export_sentences(res),
     )
 
 
-def _figure_order(name: str) -> int:
+def _figure_order(st: Stage) -> int:
     """The answer first: the closed loop, then the tuning, then the identification."""
-    return 0 if name.startswith("simulate") else (1 if name.startswith("tune") else 2)
+    return {StageKind.COMPARE: 0, StageKind.SIMULATE: 0, StageKind.TUNE: 1}.get(st.kind, 2)
 
 
 def build_report(res: ChainResult) -> Report:
     stages = sorted((s for s in res.stages if s.figure is not None),
-                    key=lambda s: _figure_order(s.name))  # fmt: skip
+                    key=_figure_order)  # fmt: skip
     figures = [(s.name + (f" ({s.log.name})" if s.log else ""), s.figure) for s in stages]
 
     def passed(s: Stage) -> bool | None:
         if s.status == "skipped":
             return None
-        if s.name.startswith("export") and hasattr(s.result, "ok"):  # its checks' verdict
+        if s.kind is StageKind.EXPORT and s.result is not None:  # its checks' verdict
             return bool(s.result.ok(res.require_all))  # (a comparison law's: a finding)
         return s.status == "done"
 
@@ -267,7 +294,7 @@ def build_report(res: ChainResult) -> Report:
             f"stage: {s.name}", f"{s.status}: {s.note}" if s.status != "done" else s.note, passed(s)
         )  # fmt: skip
         for s in res.stages
-        if s.status != "done" or s.name.startswith("export")
+        if s.status != "done" or s.kind is StageKind.EXPORT
     ]
     verdicts += res.verdicts
     notes = [
@@ -285,6 +312,9 @@ def build_report(res: ChainResult) -> Report:
         "the valve's dead time ([pressure] theta) and the derivative filter (epid tune).",
     ]
     notes += [f"{s.name}: {s.note}" for s in res.stages if s.status == "skipped"]
+    from epid.sim.reach import warnings_of  # what this rig can reach (issue 19)
+
+    notes += warnings_of(res.project)
     return Report(
         title="epid report",
         intro=f"The chain on the logs in {res.out}: identification, tuning, the closed loop "
