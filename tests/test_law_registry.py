@@ -23,7 +23,7 @@ runner = CliRunner()
 
 def test_every_entry_resolves():
     # each "module:attribute" names what it says; each template is a file of the package
-    assert reg.names() == ("adaptive", "paper", "improved")
+    assert reg.names() == ("adaptive", "combined", "paper", "improved")
     assert reg.DEFAULT_LAW == "adaptive" == reg.names()[0]
     assert set(reg.CHAIN_LAWS) <= set(reg.names()) and reg.CHAIN_LAWS[0] == reg.DEFAULT_LAW
     templates = resources.files("epid")
@@ -52,16 +52,20 @@ def test_every_entry_resolves():
     assert reg.LAWS["adaptive"].footprint == (4096, 96)
     assert reg.LAWS["paper"].footprint == (1536, 64)
     assert reg.LAWS["improved"].footprint == (1792, 64)
+    # the combined law: the adaptive law's C and its MOVE (5026 B and 100 B on the paper's
+    # project, README)
+    assert reg.LAWS["combined"].footprint == (5120, 112)
     assert {n: law.instructions for n, law in reg.LAWS.items()} == {
-        "adaptive": 1000, "paper": 190, "improved": 310}  # fmt: skip
+        "adaptive": 1000, "combined": 1000, "paper": 190, "improved": 310}  # fmt: skip
     # the laws that run the I-PD gains: their linear loop is checked, their gains retuned
-    assert {n for n, law in reg.LAWS.items() if law.gains} == {"paper", "improved"}
+    assert {n for n, law in reg.LAWS.items() if law.gains} == {"combined", "paper", "improved"}
 
 
 def test_an_unknown_law_names_the_choices():
-    with pytest.raises(UsageError, match=r"--law 'pid': choose adaptive, paper or improved"):
+    choices = "choose adaptive, combined, paper or improved"
+    with pytest.raises(UsageError, match=rf"--law 'pid': {choices}"):
         reg.get("pid")
-    with pytest.raises(UsageError, match="choose adaptive, paper or improved"):
+    with pytest.raises(UsageError, match="choose adaptive, combined, paper or improved"):
         export_c(P, False, "epid", law="pid")
     with pytest.raises(UsageError, match="choose"):
         run_loop(P, False, np.full(10, 0.25), law="pid")

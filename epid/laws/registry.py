@@ -176,6 +176,33 @@ LAWS: dict[str, Law] = {
     law.name: law
     for law in (
         Law(
+            name="adaptive",
+            title="the adaptive law",
+            help="model-based force control with learned jumps and a brake guard, both "
+            "valves around a bias pressure (epid/laws/adaptive/)",
+            params="epid.laws.adaptive.params:AdaptiveParams",
+            prior="epid.laws.adaptive.prior:with_prior",
+            controller="epid.laws.adaptive.law:AdaptiveController",
+            templates=(
+                "laws/adaptive/templates/ctrl_adaptive.h",
+                "laws/adaptive/templates/ctrl_adaptive.c",
+            ),
+            values="epid.laws.adaptive.c_values:template_values",
+            readme="epid.laws.adaptive.checks:readme_rows",
+            state_bytes="epid.laws.adaptive.c_values:state_bytes",
+            # goals (bench/bench_instructions.py, issue 18): 4 KiB of text (today 4065 B),
+            # 1000 instructions in the worst step on the M4F (today 3230)
+            footprint=(4096, 96),
+            instructions=1000,
+            valves=VALVES_BOTH,
+            sequences="epid.laws.adaptive.checks:sequences",
+            coverage="epid.laws.adaptive.checks:coverage",
+            faults="epid.laws.adaptive.checks:fault_scenarios",
+            phase_names="epid.laws.adaptive.params:PHASES",
+            phase_of="epid.laws.adaptive.checks:phase_of",
+            step_note="epid.laws.adaptive.checks:step_note",
+        ),
+        Law(
             name="combined",
             title="the combined law",
             help="the damping-optimum I-PD ([controller] K_R, T_1, T_D) drives a move longer "
@@ -200,33 +227,6 @@ LAWS: dict[str, Law] = {
             coverage="epid.laws.adaptive.checks:coverage",
             faults="epid.laws.adaptive.checks:fault_scenarios",
             phase_names="epid.laws.adaptive.params:COMBINED_PHASES",
-            phase_of="epid.laws.adaptive.checks:phase_of",
-            step_note="epid.laws.adaptive.checks:step_note",
-        ),
-        Law(
-            name="adaptive",
-            title="the adaptive law",
-            help="model-based force control with learned jumps and a brake guard, both "
-            "valves around a bias pressure (epid/laws/adaptive/)",
-            params="epid.laws.adaptive.params:AdaptiveParams",
-            prior="epid.laws.adaptive.prior:with_prior",
-            controller="epid.laws.adaptive.law:AdaptiveController",
-            templates=(
-                "laws/adaptive/templates/ctrl_adaptive.h",
-                "laws/adaptive/templates/ctrl_adaptive.c",
-            ),
-            values="epid.laws.adaptive.c_values:template_values",
-            readme="epid.laws.adaptive.checks:readme_rows",
-            state_bytes="epid.laws.adaptive.c_values:state_bytes",
-            # goals (bench/bench_instructions.py, issue 18): 4 KiB of text (today 4065 B),
-            # 1000 instructions in the worst step on the M4F (today 3230)
-            footprint=(4096, 96),
-            instructions=1000,
-            valves=VALVES_BOTH,
-            sequences="epid.laws.adaptive.checks:sequences",
-            coverage="epid.laws.adaptive.checks:coverage",
-            faults="epid.laws.adaptive.checks:fault_scenarios",
-            phase_names="epid.laws.adaptive.params:PHASES",
             phase_of="epid.laws.adaptive.checks:phase_of",
             step_note="epid.laws.adaptive.checks:step_note",
         ),
