@@ -174,7 +174,8 @@ def test_the_core_refuses_what_cannot_be_compared():
 
     with pytest.raises(UsageError, match="two or more controllers, got 1"):
         controllers(["paper"], [("p", P)])
-    with pytest.raises(UsageError, match="runs no I-PD gains; add --law paper or improved"):
+    gainless = "runs no I-PD gains; add --law combined or paper or improved"
+    with pytest.raises(UsageError, match=gainless):
         controllers(["adaptive"], [("p", P)], [Gains.of(1.0, 0.1, 0.01)] * 2)
     with pytest.raises(UsageError, match="at most 8"):
         controllers(["paper"] * 9, [("p", P)])

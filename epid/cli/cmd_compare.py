@@ -153,8 +153,8 @@ def compare_cmd(
     check_plot(plot, force)
     projects, plant_path = _projects(project)
     gain_sets = [_gains(g) for g in gains or ()]
-    if gain_sets and not law:  # the first law that runs the gains (the paper's)
-        laws = [next(n for n, e in LAWS.items() if e.gains)]
+    if gain_sets and not law:  # gains without a law: the paper's law runs them
+        laws = ["paper"]
     loads = (False, True) if both_loads else (loaded,)
 
     def prepare(proj: Project, case: bool) -> Project:
