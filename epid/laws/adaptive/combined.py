@@ -26,11 +26,13 @@ Why a force demand: the valves' static curve, the bias pressure and the play are
 adaptive law's model already; the I-PD's volts become the pressure difference K_p u that
 the paper's design assumes, without the one-valve-at-a-time switching of the paper's law.
 
-Constants chosen on the rig family's DESIGN seeds 0-49 (bench/bench_rigs.py, Python
-reference, `bench/proto_combined.py`), checked on 50-99: ``d_move`` 20 mm, ``mv_safety``
-1.5 (2.0 gave 0.4 points less within 1 mm loaded), ``mv_allow`` 0 (0.5 mm, the jumps'
-allowance, overshot beyond 1 mm on 42 of 500 unloaded moves). The validation seeds
-1000-1099 judge them (README, "Controller laws").
+Constants chosen on the rig family's DESIGN seeds 0-49 (the Python reference on each rig
+identified from its own logs, `bench/proto_combined.py`, gains of the robust damping
+optimum): ``mv_safety`` 1.5 (2.0: within a count 52.6 / 49.4 % against 56.2 / 52.0 %
+unloaded / loaded, quiet holds 98.8 / 99.2 % against 99.2 / 99.8 %), ``mv_allow`` 0 (the
+jumps' allowance of 0.5 mm let 42 of 500 unloaded moves overshoot by more than 1 mm);
+``d_move`` 20 mm was set, not searched (five times the adaptive law's ``D_big``). The
+VALIDATION seeds 1000-1099 judge them (README, "Controller laws"); none was chosen there.
 """
 
 from __future__ import annotations
