@@ -6,7 +6,7 @@ For each law (adaptive, paper, improved) and load on the paper's drive: the sequ
 real-time check (the closed-loop back-to-back run and the ladder of moves,
 epid.codegen.cycles.worst_path_ops), every NAME_ctrl_step call counted on its own on the
 host (gcc -O2, callgrind, where valgrind is installed) and on the Cortex-M4F (-Os, qemu's
-translation log, epid.codegen.realtime); the worst and the median, the cycle bound, and the
+translation log, epid.codegen.checks.realtime); the worst and the median, the cycle bound, and the
 controller's text on the M4F.
 
 The goals are the law's registry entry's (``instructions``, ``footprint``) and, for the
@@ -22,7 +22,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from epid.codegen import cycles, realtime
+from epid.codegen import cycles
+from epid.codegen.checks import realtime
 from epid.codegen.check import target_size
 from epid.codegen.export import b2b_ops, export_c
 from epid.laws.registry import LAWS

@@ -238,7 +238,7 @@ class Target:
       +/-1 mm);
     - ``clock_hz``, ``wait_states``, ``cpu_share_max``: the real-time check passes when the
       worst step's cycle bound takes at most ``cpu_share_max`` of the sample period T at
-      ``clock_hz`` (:mod:`epid.codegen.realtime`);
+      ``clock_hz`` (:mod:`epid.codegen.checks.realtime`);
     - ``flash``, ``ram``: the part's memory; the footprint check passes when the controller
       takes at most a quarter of each (:data:`epid.codegen.check.MEMORY_SHARE`);
     - ``text_max``, ``state_max``, ``instructions_max``: optional budgets of your own, 0 for

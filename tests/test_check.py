@@ -224,7 +224,9 @@ def test_extreme_valve_keys_export_and_pass_the_sanitizers(law, key, end, tmp_pa
     need("make", "gcc")
     value = parameter_range("valve", key)[end]
     params = _exported(law, tmp_path, {key: value})
-    c = chk._guard("sanitizers", lambda: chk._sanitizers(tmp_path))
+    from epid.codegen.checks.sanitizers import check_sanitizers
+
+    c = check_sanitizers(tmp_path)
     if c.passed is None:  # AddressSanitizer cannot start on this machine: no verdict
         pytest.skip(c.figure)
     assert c.passed is True and "float-cast-overflow" in c.figure, c.figure

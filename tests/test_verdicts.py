@@ -17,10 +17,10 @@ from typer.testing import CliRunner
 
 import epid
 from epid.cli.app import app
-from epid.codegen import realtime
-from epid.codegen.accuracy import AccuracyExperiment, check_accuracy, moves
+from epid.codegen.checks import realtime
+from epid.codegen.checks.accuracy import AccuracyExperiment, check_accuracy, moves
 from epid.codegen.export import export_c
-from epid.codegen.linear import check_linear
+from epid.codegen.checks.linear import check_linear
 from epid.params import Project
 from tests.toolchains import need
 

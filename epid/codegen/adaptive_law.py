@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage, faults_when
+from epid.codegen.checks.scenarios import Coverage, faults_when
 
 __all__ = [
     "PHASE_NAMES", "REQUIRED", "coverage", "fault_scenarios", "held_ops", "moving_ops",

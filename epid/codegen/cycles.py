@@ -80,7 +80,7 @@ def instruction_limit(law: str, project: Any = None) -> InstructionLimit:
     goal for ``bench/bench_instructions.py``: its registry entry's ``instructions``
     (:mod:`epid.laws.registry`: paper 150 and improved 250, their worst measured, 101 and
     177 on the paper's drive, README, with a margin of about 40 %; adaptive 1000, issue 18).
-    A benchmark's limit: a user's check is the real-time one (:mod:`epid.codegen.realtime`)."""
+    A benchmark's limit: a user's check is the real-time one (:mod:`epid.codegen.checks.realtime`)."""
     from epid.laws.registry import get
 
     target = getattr(project, "target", None)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage, faults_when
+from epid.codegen.checks.scenarios import Coverage, faults_when
 
 __all__ = [
     "B2B_PHASES", "FAULT_PHASES", "PHASES", "coverage", "fault_scenarios", "learning_ops",

@@ -146,7 +146,7 @@ def figure(acc: Accuracy) -> str:
 def check_accuracy(work: Path, project: Any, params: Any, prefix: str, loaded: bool) -> Any:
     """The accuracy check (module docstring) on the controller ``params`` of the export in
     ``work`` (its ``NAME_ctrl.c`` is the one compiled)."""
-    from epid.codegen.check import read_sil_csv, sil_trajectory
+    from epid.codegen.checks.sil import read_sil_csv, sil_trajectory
     from epid.codegen.export import render, sil_spec
     from epid.codegen.toolchain import guard, make, not_run, run
     from epid.codegen.verdict import Check

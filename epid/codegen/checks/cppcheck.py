@@ -1,0 +1,32 @@
+"""The cppcheck check: ``cppcheck --enable=warning,style,performance`` reports nothing on
+the export's C files (:data:`~epid.codegen.toolchain.CPPCHECK`)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from epid.codegen.toolchain import CPPCHECK, ToolError, guard, not_run, run
+from epid.codegen.verdict import Check
+
+__all__ = ["check_cppcheck"]
+
+
+def check_cppcheck(work: Path, files: list[str]) -> Check:
+    """cppcheck on ``files`` in ``work``: passed when it reports nothing; the figure names
+    its first finding (not the command)."""
+    name = "cppcheck"
+    if skipped := not_run(name, "cppcheck"):
+        return skipped
+
+    def go() -> Check:
+        try:
+            run([*CPPCHECK, "--std=c99", *files], work)
+        except ToolError as exc:
+            found = [ln for ln in str(exc).splitlines() if re.match(r"\S+\.c:\d+:\d+: ", ln)]
+            if not found:
+                raise
+            return Check(name, False, found[0][:200], {"findings": found})
+        return Check(name, True, "nothing reported", {})
+
+    return guard(name, go)
