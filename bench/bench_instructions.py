@@ -23,10 +23,10 @@ import tempfile
 from pathlib import Path
 
 from epid.codegen import cycles
-from epid.codegen.checks import realtime
 from epid.codegen.check import target_size
+from epid.codegen.checks import realtime
 from epid.codegen.export import b2b_ops, export_c
-from epid.laws.registry import LAWS
+from epid.laws.registry import LAWS, law_of
 from epid.params import Project
 
 #: The median goal of issue 18 for the adaptive law (the others have none).
@@ -40,7 +40,9 @@ def measure(project: Project, law: str, loaded: bool) -> dict:
         work = Path(tmp)
         for n, text in ex.files.items():
             (work / n).write_text(text)
-        seq = b2b_ops(project, traj, params) + cycles.worst_path_ops(project, loaded, params)
+        seq = b2b_ops(project, traj, params) + cycles.worst_path_ops(
+            project, loaded, law_of(params), params
+        )
         (work / "cycles_main.c").write_text(cycles.driver_source("epid", seq))
         n = sum(op[0] == "S" for op in seq)
         m4 = realtime.target_costs(work, "epid", n, wait_states=1)

@@ -411,7 +411,7 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
     from epid.codegen.check import run_checks
     from epid.codegen.export import export_c, write
     from epid.codegen.record import write_checks
-    from epid.laws.registry import DEFAULT_LAW
+    from epid.laws.registry import DEFAULT_LAW, get
 
     jobs = []
     for law in _laws():
@@ -436,7 +436,7 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
         name, case, law, cmd, ex, traj, _ = job
         t0 = time.perf_counter()
         v = run_checks(ex.files, res.project, traj, ex.info["params"], "epid", case,
-                       pil=pil is not False)  # fmt: skip
+                       pil=pil is not False, law=get(law))  # fmt: skip
         write_checks(res.out / f"c-{case}", v, cmd,
                      ex.info["readme"](verdict=v, require_all=res.require_all),
                      res.require_all)  # fmt: skip

@@ -20,7 +20,7 @@ from epid.codegen import adaptive_law as law
 from epid.codegen import check as chk
 from epid.codegen.export import b2b_ops, export_c
 from epid.laws.adaptive import AdaptiveController, AdaptiveParams
-from epid.laws.registry import LAWS
+from epid.laws.registry import LAWS, law_of
 from epid.params import Project
 from epid.rigloop import experiment
 from epid.sim.rigs import CI_SEEDS, rig
@@ -189,7 +189,7 @@ def test_fault_scenarios_strike_in_every_phase():
         if phase != "HOLD":
             assert out[idx - 1][0] > 0 or out[idx - 1][1] > 0, label
     # the common scenarios (before init, ADC stuck, beyond the stroke) come first
-    common = " | ".join(s[0] for s in chk.fault_scenarios(params))
+    common = " | ".join(s[0] for s in chk.fault_scenarios(law_of(params), params))
     assert "step before init" in common and "ADC stuck at 0" in common
     assert "ADC frozen mid-range while the reference moves, latched" in common
 
@@ -272,7 +272,7 @@ def test_back_to_back_catches_a_wrong_constant(nominal, tmp_path):
     files["epid_ctrl.c"] = files["epid_ctrl.c"].replace(f"SLOPE = {slope};", f"SLOPE = {wrong};")
     for n, text in files.items():
         (tmp_path / n).write_text(text)
-    c = chk.check_b2b(tmp_path, params, b2b_ops(P, traj, params))
+    c = chk.check_b2b(tmp_path, law_of(params), params, b2b_ops(P, traj, params))
     assert c.passed is False and c.values["match"] < 1.0
 
 
@@ -288,7 +288,7 @@ def test_back_to_back_bit_exact_on_a_rig(seed, loaded, tmp_path):
     assert params.theta == r.valve_delay
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
-    c = chk.check_b2b(tmp_path, params, b2b_ops(r.project(), traj, params))
+    c = chk.check_b2b(tmp_path, law_of(params), params, b2b_ops(r.project(), traj, params))
     assert c.passed, c.figure
     assert c.values["match"] == 1.0 and c.values["max_diff"] == 0
     assert c.values["modes_missing"] == []

@@ -12,6 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from epid.cli.app import app
+from epid.laws.registry import LAWS, law_of
 
 runner = CliRunner()
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -106,7 +107,7 @@ def test_check_on_a_short_stroke_judges_the_controller_not_its_own_sequences(tmp
     export_c(p, False, "epid")  # was a ValueError
     params = make_params("adaptive", p, False)
     # every common fault scenario's good reference is inside the stroke
-    for name, ops, _, _ in fault_scenarios(params):
+    for name, ops, _, _ in fault_scenarios(law_of(params), params):
         if name == "init clears the faults":
             assert all(0 <= op[2] <= stroke for op in ops if op[0] == "S"), name
     out = tmp_path / "c"
@@ -173,11 +174,12 @@ def test_the_ladder_at_a_fast_sampling_has_at_most_its_share_of_steps():
     p = p.updated("pressure", {"theta": 4e-4}, source="t")
     params = make_params("adaptive", p, False)
     half = cycles.MAX_STEPS // 2
-    ladder = cycles.worst_path_ops(p, False, params, max_steps=half)
+    ladder = cycles.worst_path_ops(p, False, law_of(params), params, max_steps=half)
     assert sum(op[0] == "S" for op in ladder) <= half
     # the paper's T = 10 ms: the ladder is the full one (2.5 s holds)
     q = Project()
-    full = cycles.worst_path_ops(q, False, make_params("adaptive", q, False), max_steps=half)
+    full = cycles.worst_path_ops(q, False, LAWS["adaptive"], make_params("adaptive", q, False),
+                                 max_steps=half)  # fmt: skip
     assert sum(op[0] == "S" for op in full) == 2 * len(cycles.LADDER) * 250
 
 

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from epid.cli.app import app
 from epid.codegen import check as chk
 from epid.codegen.export import export_c
-from epid.laws.registry import LAWS
+from epid.laws.registry import LAWS, law_of
 from epid.params import Project, parameter_range
 from tests.toolchains import need
 
@@ -204,7 +204,7 @@ def test_a_nan_reference_vents_the_valves_when_built_with_fast_math(law, tmp_pat
     # faults check builds it so and runs every fault case, NaN in every phase among them
     need("make", "cc")
     params = _exported(law, tmp_path)
-    c = chk.check_faults(tmp_path, params)
+    c = chk.check_faults(tmp_path, law_of(params), params)
     assert c.passed is True and c.values["fast_math_failed"] == [], c.figure
     assert "built with -Ofast too" in c.figure and c.values["fast_math_identical"] > 0
     assert "not_finite(ref_m)" in (tmp_path / "epid_ctrl.c").read_text()
@@ -238,4 +238,4 @@ def test_extreme_valve_keys_export_and_pass_the_sanitizers(law, key, end, tmp_pa
         (tmp_path / "ops.txt").write_text(b2b_text(ops))
         chk.make("b2b_host", tmp_path)
         c_out = chk.parse_b2b(chk.run(["./b2b_host", "ops.txt"], tmp_path))
-        assert (c_out == chk.python_outputs(params, ops)).all()
+        assert (c_out == chk.python_outputs(law_of(params), params, ops)).all()

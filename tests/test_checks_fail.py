@@ -14,6 +14,7 @@ import pytest
 
 from epid.codegen import check as chk
 from epid.codegen.export import b2b_ops, export_c
+from epid.laws.registry import law_of
 from epid.params import Project
 from tests.toolchains import need
 
@@ -57,8 +58,8 @@ def test_pil_fails_when_the_controller_differs_on_the_target_only(paper, tmp_pat
                                        "m = m * INV_K_DA + 0.5f + DEFECT;")  # fmt: skip
     _write(tmp_path, files, "epid_ctrl.c", "DEFECT;", "DEFECT;")
     ops = b2b_ops(P, traj, params)
-    assert chk.check_b2b(tmp_path, params, ops).passed  # the host build is right
-    c = chk.check_pil(tmp_path, params, ops)
+    assert chk.check_b2b(tmp_path, law_of(params), params, ops).passed  # the host build is right
+    c = chk.check_pil(tmp_path, law_of(params), params, ops)
     assert c.passed is False and c.values["match"] < 1.0, c.figure
 
 
@@ -87,5 +88,5 @@ def test_faults_fail_when_a_nan_reference_is_not_flagged(paper, tmp_path):
     need("make", "cc")
     ex, _, params = paper
     _write(tmp_path, ex.files, "epid_ctrl.c", "flags |= EPID_FAULT_REF;", "flags |= 0u;")
-    c = chk.check_faults(tmp_path, params)
+    c = chk.check_faults(tmp_path, law_of(params), params)
     assert c.passed is False and "ref NaN" in c.figure, c.figure

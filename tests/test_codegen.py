@@ -27,7 +27,7 @@ from epid.codegen.export import (
 from epid.codegen.improved_law import B2B_PHASES, mode_coverage, settle_ops
 from epid.controller import ControllerParams, ImprovedParams
 from epid.errors import UsageError
-from epid.laws.registry import LAWS
+from epid.laws.registry import LAWS, law_of
 from epid.params import Project
 from tests.toolchains import ran
 
@@ -178,7 +178,7 @@ def test_b2b_sequence_saturates_and_switches(unloaded):
     # the issue asks for a sequence from a closed loop that saturates and switches valves
     ex, traj = unloaded
     params = ex.info["params"]
-    py = chk.python_outputs(params, chk_ops(ex))
+    py = chk.python_outputs(law_of(params), params, chk_ops(ex))
     fig = chk.sequence_figures(py, 1311)  # 1311 = round(3.2 V / 2.44 mV), u_hi
     assert fig["saturated"] > 10 and fig["valve_switches"] > 10
 
@@ -262,13 +262,13 @@ def test_back_to_back_catches_a_wrong_constant(unloaded, tmp_path):
     )
     for n, text in files.items():
         (tmp_path / n).write_text(text)
-    c = chk.check_b2b(tmp_path, ex.info["params"], chk_ops(ex))
+    c = chk.check_b2b(tmp_path, law_of(ex.info["params"]), ex.info["params"], chk_ops(ex))
     assert c.passed is False and c.values["match"] < 0.999
 
 
 def test_fault_scenarios_cover_the_issue():
     params = ControllerParams.from_project(P, False)
-    labels = " | ".join(s[0] for s in chk.fault_scenarios(params))
+    labels = " | ".join(s[0] for s in chk.fault_scenarios(law_of(params), params))
     for needle in ("ref NaN", "ADC stuck at 0", "ADC stuck at 4095", "beyond the stroke",
                    "step before init"):  # fmt: skip
         assert needle in labels
@@ -291,7 +291,7 @@ def test_pil_says_not_run_when_qemu_is_missing(monkeypatch, tmp_path):
     # the only allowed skip: a clear "not run" verdict naming the missing tool
     monkeypatch.setattr(toolchain, "have", lambda tool: tool != "qemu-system-arm")
     params = ControllerParams.from_project(P, False)
-    c = chk.check_pil(tmp_path, params, [("I", 1024)])
+    c = chk.check_pil(tmp_path, law_of(params), params, [("I", 1024)])
     assert c.passed is None and c.figure == "not run: qemu-system-arm not installed"
     assert c.missing == ("qemu-system-arm",)
     v = chk.Verdict("unloaded", [c])
@@ -460,16 +460,17 @@ def test_improved_fault_scenarios_strike_in_every_phase():
     # every phase of the improved law gets a NaN reference and a rail ADC; in the preload,
     # pulse and brake phases a valve is on at the step before: the fault vents it
     params = ImprovedParams.from_project(P, True)
-    scen = chk.fault_scenarios(params)
+    scen = chk.fault_scenarios(law_of(params), params)
     labels = [s[0] for s in scen]
     for phase in ("HOLD", "CREEP vent", "CREEP preload", "CREEP pulse", "CREEP brake"):
         assert f"ref NaN in {phase}" in labels and f"ADC at 4095 in {phase}" in labels
     for label, ops, idx, _flag in scen:
         if label.startswith("ref NaN in CREEP") and label.split()[-1] in ("preload", "pulse",
                                                                            "brake"):  # fmt: skip
-            py = chk.python_outputs(params, ops)
+            py = chk.python_outputs(law_of(params), params, ops)
             assert py[idx - 1, :2].max() > 0 and py[idx].tolist() == [0, 0, 1], label
-    assert len(scen) == len(chk.fault_scenarios(ControllerParams.from_project(P, True))) + 25
+    improved = ControllerParams.from_project(P, True)
+    assert len(scen) == len(chk.fault_scenarios(law_of(improved), improved)) + 25
 
 
 @pytest.fixture(scope="module")
@@ -532,7 +533,7 @@ def test_improved_b2b_catches_a_wrong_learning_step(improved_unloaded, tmp_path)
     assert files["epid_ctrl.c"] != ex.files["epid_ctrl.c"]
     for n, text in files.items():
         (tmp_path / n).write_text(text)
-    c = chk.check_b2b(tmp_path, params, chk_ops(ex))
+    c = chk.check_b2b(tmp_path, law_of(params), params, chk_ops(ex))
     assert c.passed is False and c.values["match"] < 0.999
 
 

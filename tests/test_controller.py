@@ -24,6 +24,7 @@ from epid.controller import (
     stuck_samples,
 )
 from epid.errors import UsageError
+from epid.laws.registry import law_of
 from epid.params import Project
 from epid.tuning import discrete_ipd
 
@@ -494,5 +495,5 @@ def test_a_frozen_adc_is_caught_between_the_adaptive_laws_jumps():
         c.init(adc)
         flags = [c.step(adc, ref)[2] for _ in range(60)]
         assert FAULT_ADC_STUCK in flags, loaded
-        scen = stuck_scenarios(p, adc)
+        scen = stuck_scenarios(law_of(p), p, adc)
         assert len(scen) == 3 and all(flag >= 0 for _, _, _, flag in scen), scen[0][0]

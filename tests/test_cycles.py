@@ -9,6 +9,7 @@ import pytest
 from epid.codegen import check as chk
 from epid.codegen import cycles, toolchain
 from epid.codegen.export import export_c
+from epid.laws.registry import LAWS, law_of
 from epid.params import Project
 from tests.toolchains import need
 
@@ -134,13 +135,13 @@ def test_the_templates_functions_are_found():
 def test_limits_per_law_and_from_the_project():
     # the goals on the M4F (registry): issue 18's 1000 for the adaptive law; the paper's and
     # the improved law's host goals (their worst 101 and 177 with ~40 %) times 1.25
-    assert cycles.instruction_limit("adaptive", P) == cycles.InstructionLimit(
+    assert cycles.instruction_limit(LAWS["adaptive"], P) == cycles.InstructionLimit(
         1000, "goal of the adaptive law"
     )
-    assert cycles.instruction_limit("paper").limit == 190
-    assert cycles.instruction_limit("improved").limit == 310
+    assert cycles.instruction_limit(LAWS["paper"]).limit == 190
+    assert cycles.instruction_limit(LAWS["improved"]).limit == 310
     proj = P.updated("target", {"instructions_max": 1000}, source="test")
-    assert cycles.instruction_limit("paper", proj) == cycles.InstructionLimit(
+    assert cycles.instruction_limit(LAWS["paper"], proj) == cycles.InstructionLimit(
         1000, "project [target] instructions_max"
     )
 
@@ -155,7 +156,7 @@ def test_the_check_prints_its_limit_and_fails_beyond_it(tmp_path):
     from epid.codegen.export import b2b_ops
 
     ops = b2b_ops(P, traj, params)
-    ok = chk.check_instructions(tmp_path, params, ops, "epid", project=P)
+    ok = chk.check_instructions(tmp_path, law_of(params), params, ops, "epid", project=P)
     # the paper's law: 101 instructions at worst on the host (README), a step of one path
     assert ok.passed, ok.figure
     assert "of 190 max (host x86-64 gcc -O2, callgrind)" in ok.figure
@@ -165,10 +166,10 @@ def test_the_check_prints_its_limit_and_fails_beyond_it(tmp_path):
     assert 60 <= ok.values["median"] <= ok.values["worst"] <= 190
     assert ok.units["worst"] == "instruction" and ok.values["limit"] == 190
     worst = ok.values["worst"]
-    tight = chk.check_instructions(tmp_path, params, ops, "epid",
+    tight = chk.check_instructions(tmp_path, law_of(params), params, ops, "epid",
                                    cycles.InstructionLimit(worst - 1, "test"))  # fmt: skip
     assert tight.passed is False and f"worst {worst} of {worst - 1} max" in tight.figure
-    exact = chk.check_instructions(tmp_path, params, ops, "epid",
+    exact = chk.check_instructions(tmp_path, law_of(params), params, ops, "epid",
                                    cycles.InstructionLimit(worst, "test"))  # fmt: skip
     assert exact.passed  # "at most": the limit itself passes
     if "cortex_m4" in ok.values:
@@ -178,7 +179,7 @@ def test_the_check_prints_its_limit_and_fails_beyond_it(tmp_path):
 
 def test_the_check_is_not_run_without_valgrind(monkeypatch, tmp_path):
     monkeypatch.setattr(toolchain, "have", lambda tool: tool != "valgrind")
-    c = chk.check_instructions(tmp_path, None, [], "epid")
+    c = chk.check_instructions(tmp_path, LAWS["paper"], None, [], "epid")
     assert c.passed is None and c.missing == ("valgrind",)
     assert chk.install_hint(c.missing) == "apt-get install valgrind"
 
@@ -187,7 +188,7 @@ def test_the_ladder_moves_the_drive_from_a_fresh_init_each_rung():
     from epid.controller import ControllerParams
 
     params = ControllerParams.from_project(P, False)
-    ops = cycles.worst_path_ops(P, False, params)
+    ops = cycles.worst_path_ops(P, False, law_of(params), params)
     inits = [i for i, op in enumerate(ops) if op[0] == "I"]
     assert len(inits) == len(cycles.LADDER) and inits[0] == 0
     adc = np.array([op[1] for op in ops])
@@ -201,8 +202,8 @@ def test_the_adaptive_laws_phases_name_the_end_of_a_jump():
     from epid.laws.adaptive import AdaptiveParams
 
     params = AdaptiveParams.from_project(P, False)
-    ops = cycles.worst_path_ops(P, False, params)
-    labels = cycles.step_phases(params, ops)
+    ops = cycles.worst_path_ops(P, False, law_of(params), params)
+    labels = cycles.step_phases(law_of(params), params, ops)
     assert len(labels) == sum(op[0] == "S" for op in ops)
     assert any(lb.startswith("BRK->PRE: jump ended, learned") for lb in labels)
     assert any(lb.endswith("brake guard") for lb in labels) and "HOLD" in labels

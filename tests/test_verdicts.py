@@ -19,8 +19,9 @@ import epid
 from epid.cli.app import app
 from epid.codegen.checks import realtime
 from epid.codegen.checks.accuracy import AccuracyExperiment, check_accuracy, moves
-from epid.codegen.export import export_c
 from epid.codegen.checks.linear import check_linear
+from epid.codegen.export import export_c
+from epid.laws.registry import law_of
 from epid.params import Project
 from tests.toolchains import need
 
@@ -176,7 +177,7 @@ def test_a_slow_clock_fails_the_real_time_check(tmp_path):
 
     params = _folder(tmp_path, law="paper")
     ops = b2b_ops(P, None, params)
-    ok = realtime.check_realtime(tmp_path, params, ops, "epid", P, False)
+    ok = realtime.check_realtime(tmp_path, law_of(params), params, ops, "epid", P, False)
     v = ok.values
     # the paper's law: about 125 instructions at worst on the M4F, a few hundred cycles:
     # well under 1 % of 10 ms at 48 MHz
@@ -184,7 +185,7 @@ def test_a_slow_clock_fails_the_real_time_check(tmp_path):
     assert v["worst_cycles"] >= v["worst_instructions"] >= 100
     assert v["cpu_share"] == pytest.approx(v["worst_cycles"] / 48e6 / 0.01)
     slow = P.updated("target", {"clock_hz": 1e6, "cpu_share_max": 0.02}, source="test")
-    bad = realtime.check_realtime(tmp_path, params, ops, "epid", slow, False)
+    bad = realtime.check_realtime(tmp_path, law_of(params), params, ops, "epid", slow, False)
     assert bad.passed is False and "% of T (max 2 %)" in bad.figure and "at 1 MHz" in bad.figure
 
 

@@ -126,7 +126,8 @@ def export_c_cmd(
         from epid.codegen.record import write_checks
 
         verdict = run_checks(ex.files, proj, traj, ex.info["params"], prefix, case,
-                             progress=None if json_out else check_progress(case))  # fmt: skip
+                             progress=None if json_out else check_progress(case),
+                             law=entry)  # fmt: skip
         readme = ex.info["readme"](verdict=verdict, require_all=require_all)
         write_checks(out, verdict, cmd, readme, require_all)
     if json_out:

@@ -39,7 +39,8 @@ footprint       the controller object for the Cortex-M4F: flash (text + data) an
                 + data + bss) at most a quarter of ``[target] flash`` / ``ram``, or the
                 project's ``text_max`` / ``state_max`` (:func:`footprint_limits`)
 real-time       a bound on the cycles of the worst step on the Cortex-M4F as a share of T at
-                ``[target] clock_hz``, at most ``cpu_share_max`` (:mod:`epid.codegen.checks.realtime`)
+                ``[target] clock_hz``, at most ``cpu_share_max``
+                (:mod:`epid.codegen.checks.realtime`)
 ==============  =============================================================================
 
 The instruction counts of :mod:`epid.codegen.cycles` (host callgrind, qemu single-step) and
@@ -67,6 +68,7 @@ from epid.codegen.checks.accuracy import check_accuracy
 from epid.codegen.checks.b2b import (
     B2B_MATCH,
     B2B_MAX_DIFF,
+    both_valves,
     check_b2b,
     check_pil,
     compare_dacs,
@@ -95,12 +97,14 @@ from epid.codegen.checks.sil import SIL_REL, SIL_RMS, check_sil, read_sil_csv, s
 from epid.codegen.checks.strict import check_strict
 from epid.codegen.toolchain import ToolError, guard, have, make, not_run, run
 from epid.codegen.verdict import TOOL_PACKAGES, Check, Tally, Verdict, install_hint, tally
+from epid.laws.registry import Law
 
 __all__ = [
     "B2B_MATCH", "B2B_MAX_DIFF", "FAST_MATH", "MEMORY_SHARE", "SANITIZE", "SIL_REL", "SIL_RMS",
     "TOOL_PACKAGES", "Check", "Coverage", "FootprintLimits", "Tally", "ToolError", "Verdict",
-    "check_accuracy", "check_b2b", "check_faults", "check_footprint", "check_instructions",
-    "check_linear", "check_pil", "check_realtime", "check_sil", "check_strict", "compare_dacs",
+    "both_valves", "check_accuracy", "check_b2b", "check_faults", "check_footprint",
+    "check_instructions", "check_linear", "check_pil", "check_realtime", "check_sil",
+    "check_strict", "compare_dacs",
     "fault_scenarios", "faults_in_phase", "faults_when", "footprint_figure", "footprint_limits",
     "guard", "have", "install_hint", "law_footprint", "make", "not_run", "outputs_in_range",
     "parse_b2b", "python_outputs", "read_sil_csv", "run", "run_checks", "sequence_figures",
@@ -109,18 +113,21 @@ __all__ = [
 
 
 def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, prefix: str,
-               case: str, pil: bool = True, progress: Any = None) -> Verdict:  # fmt: skip
+               case: str, pil: bool = True, progress: Any = None,
+               law: Law | None = None) -> Verdict:  # fmt: skip
     """All checks on the rendered ``files`` (name -> text), in a temporary folder.
 
-    ``pil`` False leaves PIL not run (``--no-pil``). ``progress``, if given, is called with
-    each :class:`Check` as it finishes (and its seconds).
+    ``law`` is the registry entry the export was made with (the one of ``params.law``
+    when None); every check is given it. ``pil`` False leaves PIL not run (``--no-pil``).
+    ``progress``, if given, is called with each :class:`Check` as it finishes (and its
+    seconds).
     """
     import time
 
     from epid.codegen.export import b2b_ops
     from epid.laws.registry import law_of
 
-    law = law_of(params)
+    law = law or law_of(params)
     loaded = case.startswith("loaded")  # the case: "loaded" or "unloaded" (and -law)
     ops = b2b_ops(project, traj, params)
     checks: list[Check] = []
@@ -142,14 +149,14 @@ def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, pref
         if law.gains:
             steps.append(lambda: check_linear(project, params, loaded))
         steps += [
-            lambda: check_b2b(work, params, ops),
+            lambda: check_b2b(work, law, params, ops),
             lambda: check_sil(work, project, traj),
-            (lambda: check_pil(work, params, ops)) if pil
+            (lambda: check_pil(work, law, params, ops)) if pil
             else (lambda: Check("PIL", None, "not run: --no-pil")),
             lambda: check_strict(work),
-            lambda: check_faults(work, params),
+            lambda: check_faults(work, law, params),
             lambda: check_footprint(work, prefix, footprint_limits(law.name, project)),
-            lambda: check_realtime(work, params, ops, prefix, project, loaded),
+            lambda: check_realtime(work, law, params, ops, prefix, project, loaded),
         ]  # fmt: skip
         for step in steps:
             t0 = time.monotonic()

@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from epid.laws.registry import Law
+
 __all__ = [
     "Counts",
     "InstructionLimit",
@@ -75,18 +77,17 @@ class InstructionLimit:
     source: str = "default"
 
 
-def instruction_limit(law: str, project: Any = None) -> InstructionLimit:
-    """The project's ``[target] instructions_max`` where set (non-zero), else the law's
+def instruction_limit(law: Law, project: Any = None) -> InstructionLimit:
+    """The project's ``[target] instructions_max`` where set (non-zero), else ``law``'s
     goal for ``bench/bench_instructions.py``: its registry entry's ``instructions``
     (:mod:`epid.laws.registry`: paper 150 and improved 250, their worst measured, 101 and
     177 on the paper's drive, README, with a margin of about 40 %; adaptive 1000, issue 18).
-    A benchmark's limit: a user's check is the real-time one (:mod:`epid.codegen.checks.realtime`)."""
-    from epid.laws.registry import get
-
+    A benchmark's limit: a user's check is the real-time one
+    (:mod:`epid.codegen.checks.realtime`)."""
     target = getattr(project, "target", None)
     if target is not None and getattr(target, "instructions_max", 0) > 0:
         return InstructionLimit(int(target.instructions_max), "project [target] instructions_max")
-    return InstructionLimit(get(law).instructions, f"goal of the {law} law")
+    return InstructionLimit(law.instructions, f"goal of the {law.name} law")
 
 
 @dataclass(frozen=True)
@@ -328,20 +329,10 @@ def target_counts(work: Path, prefix: str, n_steps: int) -> Counts:
 # ----------------------------------------------------------------- what the law was doing
 
 
-def _reference(params: Any) -> Any:
-    """The law's Python reference controller (its registry entry's)."""
-    from epid.laws.registry import law_of
-
-    return law_of(params).make_controller(params)
-
-
-def step_phases(params: Any, ops: list[tuple]) -> list[str]:
-    """What the law did at each step of ``ops``, from its Python reference: ``BEFORE->AFTER``
+def step_phases(law: Law, params: Any, ops: list[tuple]) -> list[str]:
+    """What ``law`` did at each step of ``ops``, from its Python reference: ``BEFORE->AFTER``
     (the phase or mode), with what the adaptive law's step did beyond that (``jump ended:
     learned, next decided``, ``brake guard``) and ``fault`` where the step flagged one."""
-    from epid.laws.registry import law_of
-
-    law = law_of(params)
     c = law.make_controller(params)
     out = []
     for op in ops:
@@ -363,11 +354,11 @@ def step_phases(params: Any, ops: list[tuple]) -> list[str]:
 # ------------------------------------------------------------------- the input sequence
 
 
-def worst_path_ops(project: Any, loaded: bool, params: Any, config: Any = None,
+def worst_path_ops(project: Any, loaded: bool, law: Law, params: Any, config: Any = None,
                    max_steps: int | None = None) -> list[tuple]:  # fmt: skip
     """A ladder of moves (:data:`LADDER`: 2 counts, 1 mm ... 200 mm, each up and back down
     about mid-stroke, every reference held :data:`LADDER_HOLD` s) in closed loop with the
-    Python reference on the simulated drive; a re-init (``I``) before each rung, so that
+    Python reference of ``law`` on the simulated drive; a re-init (``I``) before each rung, so that
     every rung's first jump decides on, and learns into, a fresh table. ``config``: the
     simulator's settings (default :class:`~epid.sim.plant.SimConfig`). ``max_steps``: the
     holds are shortened (in samples) so the ladder has at most that many steps."""
@@ -379,7 +370,7 @@ def worst_path_ops(project: Any, loaded: bool, params: Any, config: Any = None,
     hold = max(1, int(round(LADDER_HOLD / pl.T)))
     if max_steps is not None:
         hold = max(1, min(hold, max_steps // (2 * len(LADDER))))
-    c = _reference(params)
+    c = law.make_controller(params)
     drive = Drive(project, loaded=loaded, config=config or SimConfig(), x0=mid)
     ops: list[tuple] = []
     for d in LADDER:

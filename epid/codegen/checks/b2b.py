@@ -11,17 +11,16 @@ import numpy as np
 
 from epid.codegen.toolchain import ToolError, guard, make, not_run, run
 from epid.codegen.verdict import Check
+from epid.laws.registry import VALVES_BOTH, Law
 
 B2B_MATCH = 0.999  # fraction of samples with identical DAC counts
 B2B_MAX_DIFF = 1  # counts
 
 
-def python_outputs(params: Any, ops: list[tuple]) -> np.ndarray:
-    """The law's reference controller on a b2b sequence: rows (dac_a, dac_b, faults) per
-    step (the law of ``params``, :func:`epid.laws.registry.law_of`)."""
-    from epid.laws.registry import law_of
-
-    c = law_of(params).make_controller(params)
+def python_outputs(law: Law, params: Any, ops: list[tuple]) -> np.ndarray:
+    """The reference controller of ``law`` (its registry entry) with ``params`` on a b2b
+    sequence: rows (dac_a, dac_b, faults) per step."""
+    c = law.make_controller(params)
     out = []
     for op in ops:
         if op[0] == "I":
@@ -62,10 +61,9 @@ def outputs_in_range(out: np.ndarray, dac_lo: int, dac_hi: int, both: bool = Fal
     return bool(np.all(ok_a & ok_b & (both | (a == 0) | (b == 0))))
 
 
-def _both(params: Any) -> bool:
-    from epid.laws.registry import VALVES_BOTH, law_of
-
-    return law_of(params).valves == VALVES_BOTH
+def both_valves(law: Law) -> bool:
+    """``law`` may drive both valves at once (:data:`epid.laws.registry.VALVES_BOTH`)."""
+    return law.valves == VALVES_BOTH
 
 
 def sequence_figures(py_out: np.ndarray, dac_hi: int) -> dict[str, Any]:
@@ -82,7 +80,9 @@ def sequence_figures(py_out: np.ndarray, dac_hi: int) -> dict[str, Any]:
 # -------------------------------------------------------------------------- checks
 
 
-def check_b2b(work: Path, params: Any, ops: list[tuple], name: str = "back-to-back") -> Check:
+def check_b2b(work: Path, law: Law, params: Any, ops: list[tuple],
+              name: str = "back-to-back") -> Check:  # fmt: skip
+    """The C controller in ``work`` (host gcc) against ``law``'s reference on ``ops``."""
     from epid.codegen.export import b2b_text
 
     if skipped := not_run(name, "make", "cc"):
@@ -92,22 +92,23 @@ def check_b2b(work: Path, params: Any, ops: list[tuple], name: str = "back-to-ba
         (work / "b2b_ops.txt").write_text(b2b_text(ops))
         make("b2b_host", work)
         c_out = parse_b2b(run(["./b2b_host", "b2b_ops.txt"], work))
-        return _dac_verdict(name, c_out, params, ops)
+        return _dac_verdict(name, c_out, law, params, ops)
 
     return guard(name, go)
 
 
-def _dac_verdict(name: str, c_out: np.ndarray, params: Any, ops: list[tuple]) -> Check:
+def _dac_verdict(name: str, c_out: np.ndarray, law: Law, params: Any,
+                 ops: list[tuple]) -> Check:  # fmt: skip
     """Back-to-back figures of the C outputs ``c_out`` against the reference on ``ops``;
     where the law's entry has a ``coverage``, also what the sequence covers (all of its
     required phases and events needed)."""
     from epid.codegen.export import dac_range
 
     dac_lo, dac_hi = dac_range(params)
-    py_out = python_outputs(params, ops)
+    py_out = python_outputs(law, params, ops)
     v = compare_dacs(c_out, py_out)
     v.update(sequence_figures(py_out, dac_hi))
-    v["in_range"] = outputs_in_range(c_out, dac_lo, dac_hi, _both(params))
+    v["in_range"] = outputs_in_range(c_out, dac_lo, dac_hi, both_valves(law))
     ok = (
         v["max_diff"] is not None
         and v["match"] >= B2B_MATCH
@@ -117,9 +118,7 @@ def _dac_verdict(name: str, c_out: np.ndarray, params: Any, ops: list[tuple]) ->
     units = {"match": "1", "max_diff": "count", "samples": "1"}
     of = f"{v['samples']}"
     modes = ""
-    from epid.laws.registry import law_of
-
-    cov = law_of(params).call("coverage", params, ops)
+    cov = law.call("coverage", params, ops)
     if cov is not None:
         v["modes"] = dict(cov.counts)
         v["modes_missing"] = cov.missing
@@ -138,7 +137,8 @@ def _dac_verdict(name: str, c_out: np.ndarray, params: Any, ops: list[tuple]) ->
     return Check(name, ok, fig, v, units)
 
 
-def check_pil(work: Path, params: Any, ops: list[tuple]) -> Check:
+def check_pil(work: Path, law: Law, params: Any, ops: list[tuple]) -> Check:
+    """The back-to-back on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
     from epid.codegen.export import b2b_text
 
     name = "PIL"
@@ -149,7 +149,7 @@ def check_pil(work: Path, params: Any, ops: list[tuple]) -> Check:
         (work / "b2b_input.txt").write_text(b2b_text(ops))
         make("pil.elf", work)
         out = make("pil", work)
-        c = _dac_verdict(name, parse_b2b(out), params, ops)
+        c = _dac_verdict(name, parse_b2b(out), law, params, ops)
         return Check(name, c.passed, c.figure + " on Cortex-M4F (qemu)", c.values, c.units)
 
     return guard(name, go)

@@ -9,12 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.checks.b2b import _both, outputs_in_range, parse_b2b, python_outputs
+from epid.codegen.checks.b2b import both_valves, outputs_in_range, parse_b2b, python_outputs
 from epid.codegen.toolchain import guard, make, not_run, run
 from epid.codegen.verdict import Check
+from epid.laws.registry import Law
 
 
-def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
+def fault_scenarios(law: Law, params: Any) -> list[tuple[str, list[tuple], int, int]]:
     """(name, ops, index of the step to look at, flag expected there (0 = none)).
 
     Every common scenario starts with a bumpless init at mid-stroke and ten good steps; the
@@ -54,10 +55,8 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     for label, r in (("ref at 0", 0.0), ("ref at the stroke end", stroke)):
         ops = [*start, *[("S", adc_mid, r)] * 10]
         out.append((label + " (allowed)", ops, 15, 0))
-    out += stuck_scenarios(params, adc_mid)
-    from epid.laws.registry import law_of
-
-    out += law_of(params).call("faults", params) or []
+    out += stuck_scenarios(law, params, adc_mid)
+    out += law.call("faults", params) or []
     return out
 
 
@@ -65,16 +64,14 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
 _FAULT_STUCK = 16
 
 
-def stuck_scenarios(params: Any, adc: int) -> list[tuple]:
+def stuck_scenarios(law: Law, params: Any, adc: int) -> list[tuple]:
     """The stuck-sensor fault: the ADC frozen at the mid-range count ``adc`` after a
     bumpless init there while the reference moves 20 % of the stroke away. The law's
     reference controller finds the step of the fault (within 10 s); the flag expected
     there, 10 steps later (latched, the ADC moving again after 5) and none after a
     re-init. A law that never sets it is one scenario that fails, by name."""
-    from epid.laws.registry import law_of
-
     name = "ADC frozen mid-range while the reference moves"
-    c = law_of(params).make_controller(params)
+    c = law.make_controller(params)
     ref = float(np.float32(adc / (params.K_m * params.K_AD) + 0.2 * params.stroke))
     c.init(adc)
     ops: list[tuple] = [("I", adc)]
@@ -110,7 +107,7 @@ def _fault_expected(here: np.ndarray, flag: int) -> bool:
     return bool((here[2] & flag) == flag and here[0] == 0 and here[1] == 0)
 
 
-def check_faults(work: Path, params: Any) -> Check:
+def check_faults(work: Path, law: Law, params: Any) -> Check:
     """Every fault scenario through the C (host gcc -O2): outputs in range, the expected
     flag and safe state, and every output as the Python reference's; then the same
     scenarios through the controller built with -Ofast (:data:`FAST_MATH`): outputs in
@@ -130,13 +127,13 @@ def check_faults(work: Path, params: Any) -> Check:
         from epid.codegen.export import dac_range
 
         n_lo, n_hi = dac_range(params)
-        both = _both(params)
+        both = both_valves(law)
         bad, bad_fast, same_fast = [], [], 0
-        scen = fault_scenarios(params)
+        scen = fault_scenarios(law, params)
         for label, ops, idx, flag in scen:
             (work / "fault_ops.txt").write_text(b2b_text(ops))
             c_out = parse_b2b(run(["./b2b_host", "fault_ops.txt"], work))
-            py = python_outputs(params, ops)
+            py = python_outputs(law, params, ops)
             in_range = outputs_in_range(c_out, n_lo, n_hi, both)
             if not (in_range and _fault_expected(c_out[idx], flag) and np.array_equal(c_out, py)):
                 bad.append(label)
@@ -147,9 +144,7 @@ def check_faults(work: Path, params: Any) -> Check:
             ):
                 bad_fast.append(label)
         ok = not bad and not bad_fast
-        from epid.laws.registry import law_of
-
-        phases = law_of(params).phases
+        phases = law.phases
         modes = f" (in every phase: {', '.join(phases)})" if len(phases) > 1 else ""
         valves = ", both valves at once allowed" if both else ", one valve at a time"
         fast = (

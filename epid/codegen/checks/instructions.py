@@ -9,10 +9,12 @@ from typing import Any
 
 from epid.codegen.toolchain import guard, have, not_run
 from epid.codegen.verdict import Check
+from epid.laws.registry import Law
 
 
 def check_instructions(
     work: Path,
+    law: Law,
     params: Any,
     ops: list[tuple],
     prefix: str,
@@ -23,24 +25,24 @@ def check_instructions(
     """The instructions of every ``NAME_ctrl_step`` call on ``ops`` (host gcc -O2 under
     callgrind, :mod:`epid.codegen.cycles`), and with ``project`` on the ladder of moves of
     :func:`~epid.codegen.cycles.worst_path_ops` after them: the worst at most ``limit`` (an
-    :class:`~epid.codegen.cycles.InstructionLimit`, default the project's or the law's,
+    :class:`~epid.codegen.cycles.InstructionLimit`, default the project's or ``law``'s,
     :func:`~epid.codegen.cycles.instruction_limit`), printed beside it
     with the median, the worst step's phase and its functions; the Cortex-M4F -Os count
     (qemu) beside it where arm-none-eabi-gcc and qemu-system-arm exist."""
     from epid.codegen import cycles
 
     name = "instructions"
-    limit = limit or cycles.instruction_limit(getattr(params, "law", "paper"), project)
+    limit = limit or cycles.instruction_limit(law, project)
     if skipped := not_run(name, "gcc", "valgrind"):
         return skipped
 
     def go() -> Check:
         n_b2b = sum(op[0] == "S" for op in ops)
-        seq = ops + (cycles.worst_path_ops(project, loaded, params) if project else [])
+        seq = ops + (cycles.worst_path_ops(project, loaded, law, params) if project else [])
         (work / "cycles_main.c").write_text(cycles.driver_source(prefix, seq))
         n = sum(op[0] == "S" for op in seq)
         host = cycles.host_counts(work, prefix, n)
-        phase = cycles.step_phases(params, seq)[host.worst_step]
+        phase = cycles.step_phases(law, params, seq)[host.worst_step]
         if host.worst_step >= n_b2b:
             phase += f"; ladder step {host.worst_step - n_b2b}"
         target, why = None, ""

@@ -258,11 +258,12 @@ def realtime_figure(costs: StepCosts, T: float, clock_hz: float, share_max: floa
     )
 
 
-def check_realtime(work: Path, params: Any, ops: list[tuple], prefix: str, project: Any,
-                   loaded: bool) -> Any:  # fmt: skip
+def check_realtime(work: Path, law: Any, params: Any, ops: list[tuple], prefix: str,
+                   project: Any, loaded: bool) -> Any:  # fmt: skip
     """The real-time check (module docstring): the worst step's cycle bound on the
     Cortex-M4F as a share of T at ``[target] clock_hz``, at most ``[target] cpu_share_max``;
-    and, where ``[target] instructions_max`` is set, the worst instructions at most that."""
+    and, where ``[target] instructions_max`` is set, the worst instructions at most that.
+    ``law`` is the registry entry of ``params``' law (:class:`epid.laws.registry.Law`)."""
     from epid.codegen import cycles
     from epid.codegen.toolchain import guard, not_run
     from epid.codegen.verdict import Check
@@ -276,7 +277,8 @@ def check_realtime(work: Path, params: Any, ops: list[tuple], prefix: str, proje
     def go() -> Check:
         # at most cycles.MAX_STEPS steps: half for the ladder, its holds shortened, the
         # rest for the back-to-back input, its holds cut (a fast sampling, issue 23)
-        ladder = cycles.worst_path_ops(project, loaded, params, max_steps=cycles.MAX_STEPS // 2)
+        half = cycles.MAX_STEPS // 2
+        ladder = cycles.worst_path_ops(project, loaded, law, params, max_steps=half)
         n_ladder = sum(op[0] == "S" for op in ladder)
         b2b, cut = cycles.capped(ops, cycles.MAX_STEPS - n_ladder)
         n_b2b = sum(op[0] == "S" for op in b2b)
@@ -284,7 +286,7 @@ def check_realtime(work: Path, params: Any, ops: list[tuple], prefix: str, proje
         (work / "cycles_main.c").write_text(cycles.driver_source(prefix, seq))
         n = sum(op[0] == "S" for op in seq)
         costs = target_costs(work, prefix, n, int(target.wait_states))
-        phase = cycles.step_phases(params, seq)[costs.worst_step]
+        phase = cycles.step_phases(law, params, seq)[costs.worst_step]
         if costs.worst_step >= n_b2b:
             phase += f"; ladder step {costs.worst_step - n_b2b}"
         T = float(params.T)
