@@ -111,9 +111,14 @@ class Plant:
     K_v: float = _p(0.825e-7, "kg/(s*Pa*V)", "valve flow coefficient, Eq. 4", 1e-13, 1e-3)
     # 8-bit over 10 V (0.04 V/count) down to 24-bit over 1 V
     K_DA: float = _p(2.44e-3, "V/count", "D/A converter gain (12 bit)", 1e-8, 1.0)
-    K_AD: float = _p(204.8, "count/V", "A/D converter gain (12 bit)", 1.0, 1e8)
-    # a potentiometer over 10 m (0.5 V/m) up to an LVDT of 10 V/mm
-    K_m: float = _p(20.0, "V/m", "position measuring system gain", 1e-2, 1e5)
+    # the laws read a 12-bit ADC (adc_max = 4095): its 4095 counts over 100 V (a divider in
+    # front) down to 0.1 V (issue 23: 1 count/V, 4 kV full scale, put 10 counts on the
+    # paper's stroke and 1e8 count/V, 41 uV full scale, is below any converter's noise)
+    K_AD: float = _p(204.8, "count/V", "A/D converter gain (12 bit)", 40.0, 4.1e4)
+    # a potentiometer over 10 m (0.5 V/m) up to an LVDT of 10 V/mm (issue 23: the range
+    # was 0.01 .. 1e5 V/m, beyond its own reasons: 0.01 V/m put the paper's 0.5 m stroke
+    # on one ADC count, and the checks' fault phases were never reached)
+    K_m: float = _p(20.0, "V/m", "position measuring system gain", 0.5, 1e4)
     # 10 kHz (a fast microcontroller loop; T_p is ~0.1 s) to 1 Hz
     T: float = _p(0.01, "s", "sampling time", 1e-4, 1.0)
     stroke: float = _p(0.5, "m", "cylinder stroke", 0.01, 10.0, source="paper, text")

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from epid.codegen.checks.b2b import both_valves, outputs_in_range, parse_b2b, python_outputs
+from epid.codegen.checks.scenarios import FAULT_STUCK, measured_span
 from epid.codegen.toolchain import guard, make, not_run, run
 from epid.codegen.verdict import Check
 from epid.laws.registry import Law
@@ -18,11 +19,16 @@ from epid.laws.registry import Law
 def fault_scenarios(law: Law, params: Any) -> list[tuple[str, list[tuple], int, int]]:
     """(name, ops, index of the step to look at, flag expected there (0 = none)).
 
-    Every common scenario starts with a bumpless init at mid-stroke and ten good steps; the
-    law's entry adds the faults in each of its phases (its ``faults``)."""
+    Every common scenario starts with a bumpless init in the middle of the measured span
+    (:func:`~epid.codegen.checks.scenarios.measured_span`: mid-stroke, unless the ADC
+    reads only a part of the stroke) and ten good steps; the ADC's rail and beyond are the
+    law's ``adc_max``. The law's entry adds the faults in each of its phases (its
+    ``faults``)."""
     k = params.float32_constants()
-    adc_mid = int(round(0.5 * params.stroke * params.K_m * params.K_AD))
-    ref = 0.5 * params.stroke + min(0.05, 0.1 * params.stroke)  # inside a short stroke too
+    span = measured_span(params)
+    adc_mid = int(round(0.5 * span * params.K_m * params.K_AD))
+    ref = 0.5 * span + min(0.05, 0.1 * span)  # inside a short stroke too
+    adc_max = int(params.adc_max)
     good = [("S", adc_mid, ref)] * 10
     start = [("I", adc_mid), *good]
     nan, inf = float("nan"), float("inf")
@@ -40,9 +46,9 @@ def fault_scenarios(law: Law, params: Any) -> list[tuple[str, list[tuple], int, 
         out.append((label + ", latched", ops, 20, 1))
     for label, adc, flag in (
         ("ADC stuck at 0", 0, 2),
-        ("ADC stuck at 4095", 4095, 2),
+        (f"ADC stuck at {adc_max}", adc_max, 2),
         ("ADC beyond the stroke", int(k["adc_stroke"]) + 1, 4),
-        ("ADC above 12 bit", 5000, 4),
+        ("ADC above 12 bit", max(5000, adc_max + 1), 4),
     ):
         ops = [*start, *[("S", adc, ref)] * 10, *good]
         out.append((label, ops, 15, flag))
@@ -61,25 +67,50 @@ def fault_scenarios(law: Law, params: Any) -> list[tuple[str, list[tuple], int, 
 
 
 #: epid.controller.FAULT_ADC_STUCK (the laws share the fault bits)
-_FAULT_STUCK = 16
+_FAULT_STUCK = FAULT_STUCK
+#: The time the stuck-sensor scenario gives the law to drive a valve up to the watched
+#: level before its window (``n_stuck`` samples) starts [s].
+STUCK_WIND_UP = 10.0
+#: The window's samples count only while the law drives (the adaptive law's SUS): the
+#: scenario waits this many windows, for a law that drives a tenth of the time or more
+#: (the adaptive law: about a fifth at T = 1 s, 142 steps for n_stuck = 20; 0.37 at
+#: T_p = 100 s, 5356 steps for n_stuck = 2000).
+STUCK_DUTY = 10
+
+
+def stuck_window(params: Any) -> int:
+    """The most steps :func:`stuck_scenarios` waits for the fault: :data:`STUCK_WIND_UP`
+    plus :data:`STUCK_DUTY` times the law's window ``n_stuck`` (a slow sampling, T = 1 s,
+    or a slow drive, T_p = 100 s, has a window of 20 s and more: issue 23)."""
+    return int(round(STUCK_WIND_UP / params.T)) + STUCK_DUTY * int(getattr(params, "n_stuck", 0))
 
 
 def stuck_scenarios(law: Law, params: Any, adc: int) -> list[tuple]:
     """The stuck-sensor fault: the ADC frozen at the mid-range count ``adc`` after a
-    bumpless init there while the reference moves 20 % of the stroke away. The law's
-    reference controller finds the step of the fault (within 10 s); the flag expected
-    there, 10 steps later (latched, the ADC moving again after 5) and none after a
-    re-init. A law that never sets it is one scenario that fails, by name."""
+    bumpless init there while the reference moves 20 % of the measured span away. The law's
+    reference controller finds the step of the fault (within :func:`stuck_window`); the
+    flag expected there, 10 steps later (latched, the ADC moving again after 5) and none
+    after a re-init. Where the law never drove a valve up to the watched level
+    (``dac_stuck``, the I-PD laws' u_stuck) in the window (gains that hardly act, K_R =
+    1e-6 or T_1 = 1e4 s), no fault is due: the case is that no flag is raised. A law that
+    drives and never sets it is one scenario that fails, by name."""
     name = "ADC frozen mid-range while the reference moves"
     c = law.make_controller(params)
-    ref = float(np.float32(adc / (params.K_m * params.K_AD) + 0.2 * params.stroke))
+    ref = float(np.float32(adc / (params.K_m * params.K_AD) + 0.2 * measured_span(params)))
     c.init(adc)
     ops: list[tuple] = [("I", adc)]
-    for _ in range(int(round(10.0 / params.T))):
+    most = 0
+    for _ in range(stuck_window(params)):
         ops.append(("S", adc, ref))
-        if c.step(adc, ref)[2] & _FAULT_STUCK:
+        a, b, flags = c.step(adc, ref)
+        most = max(most, a, b)
+        if flags & _FAULT_STUCK:
             break
     else:
+        watched = params.float32_constants().get("dac_stuck")
+        if watched is not None and most < int(watched):
+            return [(f"{name} (no drive at the watched level: no fault due)", ops,
+                     len(ops) - 2, 0)]  # fmt: skip
         return [(f"{name}: no fault", ops, len(ops) - 2, -1)]
     i = len(ops) - 2  # the step of the fault
     after = [("S", adc, ref)] * 5 + [("S", adc + 3, ref)] * 5
@@ -90,6 +121,18 @@ def stuck_scenarios(law: Law, params: Any, adc: int) -> list[tuple]:
         (f"{name}, latched", seq, i + 10, _FAULT_STUCK),
         ("re-init after a frozen ADC", again, i + 1, 0),
     ]
+
+
+def span_note(params: Any) -> str:
+    """``"the ADC reads 1 m of the 10 m stroke (40960 counts over it, 4095 at most): "``
+    where it reads only a part of it (the law's own scenarios at mid-stroke then read
+    beyond the ADC: a project to fix, ``[plant] K_m``, ``K_AD`` or ``stroke``); else ""."""
+    span = measured_span(params)
+    if span >= params.stroke:
+        return ""
+    n = params.stroke * params.K_m * params.K_AD
+    return (f"the ADC reads {span:.3g} m of the {params.stroke:.3g} m stroke ({n:.4g} "
+            f"counts over it, {int(params.adc_max)} at most): ")  # fmt: skip
 
 
 #: The faults check's second build: what a firmware built for speed may use (-Ofast is
@@ -160,9 +203,13 @@ def check_faults(work: Path, law: Law, params: Any) -> Check:
             if bad_fast:
                 wrong.append(f"{' '.join(FAST_MATH[1:])}: {len(bad_fast)} of {len(scen)} "
                              "cases wrong: " + "; ".join(bad_fast))  # fmt: skip
-            fig = " | ".join(wrong)[:200]
+            fig = (span_note(params) + " | ".join(wrong))[:200]
         v = {"cases": len(scen), "failed": bad, "fast_math_failed": bad_fast,
              "fast_math_identical": same_fast}  # fmt: skip
-        return Check(name, ok, fig, v, {"cases": "1", "fast_math_identical": "1"})
+        units = {"cases": "1", "fast_math_identical": "1"}
+        if measured_span(params) < params.stroke:
+            v["measured_span"] = measured_span(params)
+            units["measured_span"] = "m"
+        return Check(name, ok, fig, v, units)
 
     return guard(name, go)

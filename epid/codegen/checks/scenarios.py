@@ -57,17 +57,61 @@ def faults_in_phase(ops: list[tuple], adc: int, ref: float, where: str) -> list[
     return out
 
 
+def measured_span(params: Any) -> float:
+    """The part of the stroke [m] the position ADC reads below its top rail: the stroke,
+    or less where the sensor's counts over the stroke, stroke K_m K_AD, exceed the ADC's
+    ``adc_max`` (a 10 m stroke at 20 V/m and 204.8 count/V spans 40960 counts: the ADC
+    reads its first 1.0 m). The fault scenarios sit in it."""
+    per_m = params.K_m * params.K_AD
+    return min(float(params.stroke), (int(params.adc_max) - 1) / per_m)
+
+
+#: The live sensor of :func:`faults_when`'s second try: one sample one count off every
+#: this many samples, fewer than the stuck-sensor fault's least window
+#: (:data:`epid.controller.STUCK_N_MIN`, 20 samples), so a held piston on a sensor that
+#: still reads its noise never looks frozen.
+FLICKER_EVERY = 10
+#: epid.controller.FAULT_ADC_STUCK (the laws share the fault bits)
+FAULT_STUCK = 16
+
+
+def _search(controller: Any, adc: int, ref: float, n: int, reached: Any,
+            flicker: bool) -> tuple[list[tuple], bool, int]:  # fmt: skip
+    """Step ``controller`` from an init at ``adc`` toward ``ref`` for at most ``n`` steps
+    until ``reached``: (the ops, reached, the flags it raised on the way). With
+    ``flicker`` the ADC reads one count less on every :data:`FLICKER_EVERY`-th step."""
+    controller.init(adc)
+    ops: list[tuple] = [("I", adc)]
+    flags = 0
+    for i in range(n):
+        a = adc - 1 if flicker and i % FLICKER_EVERY == FLICKER_EVERY - 1 else adc
+        ops.append(("S", a, ref))
+        flags |= int(controller.step(a, ref)[2])
+        if reached(controller):
+            return ops, True, flags
+    return ops, False, flags
+
+
 def faults_when(controller: Any, adc: int, ref: float, n: int, reached: Any,
                 where: str) -> list[tuple]:  # fmt: skip
     """The fault scenarios of the phase where ``reached(controller)`` holds: a fresh
     ``controller`` is started at ``adc`` and stepped, the piston held, toward ``ref`` [m]
-    for at most ``n`` steps until it is there, then :func:`faults_in_phase`. A phase never
-    reached is one scenario that fails, named ``WHERE: not reached``."""
-    controller.init(adc)
-    ops: list[tuple] = [("I", adc)]
-    for _ in range(n):
-        ops.append(("S", adc, ref))
-        controller.step(adc, ref)
-        if reached(controller):
-            return faults_in_phase(ops, adc, ref, where)
-    return [(f"{where}: not reached", ops, len(ops) - 2, -1)]
+    for at most ``n`` steps until it is there, then :func:`faults_in_phase`.
+
+    A held piston whose ADC never changes is what the stuck-sensor fault
+    (:data:`FAULT_STUCK`) is for: where a phase comes later than the fault's window (a
+    slow drive: a large viscous friction, a weak valve), the law latches it first and the
+    phase is never reached. Then the search is made again, as long, on a live sensor (one
+    count of noise every :data:`FLICKER_EVERY` samples, the piston still held). A phase
+    reached on neither is one scenario that fails, named ``WHERE: not reached`` (with the
+    flags the law raised on the way)."""
+    import copy
+
+    fresh = copy.deepcopy(controller)
+    ops, ok, flags = _search(controller, adc, ref, n, reached, flicker=False)
+    if not ok and flags & FAULT_STUCK:
+        ops, ok, flags = _search(fresh, adc, ref, n, reached, flicker=True)
+    if ok:
+        return faults_in_phase(ops, adc, ref, where)
+    why = f" (flags {flags} on the way)" if flags else ""
+    return [(f"{where}: not reached{why}", ops, len(ops) - 2, -1)]
