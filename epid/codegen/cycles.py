@@ -139,7 +139,9 @@ def driver_source(prefix: str, ops: list[tuple], version: str = "") -> str:
     from epid.codegen.export import fill
 
     op = ["0" if o[0] == "I" else "1" for o in ops]
-    adc = [f"{int(o[1])}u" for o in ops]
+    # the C takes the count as uint16_t: as b2b_main.c's (uint16_t) cast (a closed loop's
+    # count beyond 65535, a sensor spanning more than the ADC, was a -Werror overflow here)
+    adc = [f"{int(o[1]) & 0xFFFF}u" for o in ops]
     ref = [
         "0x00000000u" if o[0] == "I" else f"0x{int(np.float32(o[2]).view(np.uint32)):08x}u"
         for o in ops
