@@ -34,7 +34,10 @@ faults          NaN/inf and out-of-stroke references, ADC stuck at 0 or 4095, a 
                 init: outputs in range, both valves vented and the right flag latched until
                 init; C and Python agree on every output; the law's own (its registry
                 entry's ``faults``) in every phase of the law; and every case again with the
-                controller built with -Ofast (flags and the safe state)
+                controller built with -Ofast (flags and the safe state); the scenarios
+                sized from the project (the stuck window from T and n_stuck, a live
+                sensor where a held piston would trip the stuck fault first, the span
+                the ADC reads: :mod:`epid.codegen.checks.faults`)
 footprint       the controller object for the Cortex-M4F: flash (text + data) and RAM (state
                 + data + bss) at most a quarter of ``[target] flash`` / ``ram``, or the
                 project's ``text_max`` / ``state_max`` (:func:`footprint_limits`)
