@@ -15,27 +15,33 @@ another command): the record no longer speaks for it. "Changed" means by more th
 uncertainty invalidates nothing.
 
 What a workflow function read is found by :func:`reading`, a view of the project that notes
-every ``section.key`` looked up; :func:`records_reads` puts it into ``run.info["read"]``.
+every ``section.key`` looked up; :func:`records_reads` puts it into ``run.read``.
 
 The controller's gains (:func:`check_gains`, :func:`gains_for`): ``tune --save`` records
 the plant and identified values it tuned from. ``export-c``, ``simulate square``, ``run``
 and ``demo`` compare that record with the current values. The default ``[controller.*]``
 sections are the paper's gains, tuned from the paper's values (Table 1, T_p = 0.15 s,
-K_p = 0.22 MPa/V): they are stale as soon as one of those differs. Stale or default-stale
-gains are retuned (the default, with a line that says which values changed), or, with
-``--keep-gains``, used as saved with a warning. Gains typed into the file by hand (no
+K_p = 0.22 MPa/V): they are stale as soon as one of those differs. Stale gains, and the
+default ones (the paper's design, unstable with the paper's own dead time), are retuned
+by ``epid tune``'s default design, the robust one (:func:`epid.tuning.default_design`),
+with a line that says why; with ``--keep-gains`` they are used as saved (stale: with a
+warning). Gains typed into the file by hand (no
 record, or values other than the record's) are used as given, with a note.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from epid.params import SECTIONS, Project
+
+if TYPE_CHECKING:
+    from epid.tuning import Tuning
 
 __all__ = [
     "Change",
@@ -127,15 +133,14 @@ def reading(project: Project) -> RecordingProject:
 
 
 def records_reads(func: Callable) -> Callable:
-    """Decorate a workflow ``*_file(log, project, ...)``: ``run.info["read"]`` is then the
-    ``{"section.key": value}`` the function read from the project."""
+    """Decorate a workflow ``*_file(log, project, ...)``: the :class:`~epid.workflow.Run`
+    it returns then has ``read``, the ``{"section.key": value}`` it read from the project."""
 
     @functools.wraps(func)
     def wrapper(log: Any, project: Project, *args: Any, **kwargs: Any) -> Any:
         view = reading(project)
         run = func(log, view, *args, **kwargs)
-        run.info["read"] = dict(view.read)
-        return run
+        return dataclasses.replace(run, read=dict(view.read))
 
     return wrapper
 
@@ -323,7 +328,7 @@ def tune_inputs(project: Project, loaded: bool) -> dict[str, float]:
 
 
 def tuned_project(
-    project: Project, tuning: Any, source: str, *, load_mass: float | None = None
+    project: Project, tuning: Tuning, source: str, *, load_mass: float | None = None
 ) -> Project:
     """``project`` with a tuning's gains (and ratios) in its controller section, the record
     of what they were tuned from, and, for ``--load-mass``, that mass as ``[plant] m_L``."""
@@ -388,23 +393,30 @@ def gains_for(
     which = f"[{chk.section}]"
     if chk.status == "hand":
         return project, [f"{which} gains set in the project file: used as given"], []
-    if not chk.stale:
+    if chk.status == "tuned" or (keep_gains and chk.status == "paper"):
         return project, [], []
-    origin = "the paper's gains" if chk.status == "paper-stale" else "the saved gains"
+    origin = "the paper's gains" if chk.status.startswith("paper") else "the saved gains"
     if keep_gains:
         warn = (
             f"--keep-gains: using {origin} of {which}, tuned for other values ({chk.what()}); "
             "they may not suit this drive"
         )
         return project, [], [warn]
-    from epid.tuning import tune
+    from epid.tuning import PAPER_RATIOS, default_design
 
-    c = project.controller(loaded)
-    t = tune(project, loaded, D2=c.D2, D3=c.D3, D4=c.D4)
-    new = tuned_project(project, t, source=f"retuned by {command} (not saved)")
+    # the default gains (the paper's design) and stale ones: epid tune's default design
+    t, design = default_design(project, loaded)
+    if chk.status == "paper" and (t.D2, t.D3, t.D4) == PAPER_RATIOS:
+        return project, [], []  # the paper's design is the robust one here: its own gains
+    new = tuned_project(project, t, source=f"retuned by {command}, {design} design (not saved)")
+    if chk.status == "paper":
+        theta = f"{1e3 * project.pressure.theta:.3g} ms"
+        why = f"the default gains, the paper's design, miss the margins with the {theta} dead time"
+    else:
+        why = f"{origin} were tuned for other values ({chk.what()})"
     note = (
-        f"retuned {which}: {origin} were tuned for other values ({chk.what()}); "
-        f"now K_R = {t.K_R:.4g}, T_1 = {t.T_1:.4g} s, T_D = {t.T_D:.4g} s "
+        f"retuned {which}: {why}; now the {design} design, K_R = {t.K_R:.4g}, "
+        f"T_1 = {t.T_1:.4g} s, T_D = {t.T_D:.4g} s "
         "(--keep-gains uses the saved ones; 'epid tune --save' stores these)"
     )
     return new, [note], []

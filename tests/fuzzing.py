@@ -272,7 +272,8 @@ LONG_NAME = "n" * 300 + ".csv"
 
 
 def _project_text() -> str:
-    from epid.params import Project, dumps_project
+    from epid.params import Project
+    from epid.projectfile import dumps_project
 
     return dumps_project(Project())
 
@@ -285,7 +286,7 @@ class Template:
     project: str = field(default_factory=_project_text)
 
     def __post_init__(self) -> None:
-        from epid.manifest import MANIFEST, default_manifest_text
+        from epid.chain.manifest import MANIFEST, default_manifest_text
 
         shutil.copytree(DATA, self.path / "data")
         (self.path / "data" / MANIFEST).write_text(default_manifest_text(), encoding="utf-8")
@@ -424,7 +425,7 @@ def check_saved_project(
 ) -> None:
     """A project file that the run wrote (``--save``, ``params --init``) loads again."""
     from epid.errors import DataError
-    from epid.params import load_project
+    from epid.projectfile import load_project
 
     if project is None or project not in after or after[project] == before.get(project):
         return
@@ -1041,9 +1042,9 @@ def project_file(draw: st.DrawFn) -> bytes:
 
 @st.composite
 def manifest_file(draw: st.DrawFn) -> bytes:
-    """A random ``epid-run.toml`` for the logs of ``data/`` (:mod:`epid.manifest`)."""
+    """A random ``epid-run.toml`` for the logs of ``data/`` (:mod:`epid.chain.manifest`)."""
+    from epid.chain.manifest import EXPERIMENTS
     from epid.logs import ROLES
-    from epid.manifest import EXPERIMENTS
 
     files = sorted(p.name for p in DATA.glob("*.csv"))
     word = st.sampled_from(WORDS)
@@ -1124,7 +1125,7 @@ def project_line(draw: st.DrawFn, cmds: Sequence[Command]) -> Line:
 def check_project_refused(folder_root: Path, content: bytes, run: Run, line: Line) -> None:
     """A project file that does not load is an error naming it, never the paper's values."""
     from epid.errors import DataError
-    from epid.params import load_project
+    from epid.projectfile import load_project
 
     probe = Path(tempfile.mkdtemp(dir=folder_root)) / Path(line.project).name
     probe.write_bytes(content)

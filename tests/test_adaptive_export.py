@@ -2,7 +2,7 @@
 
 Tier 1, text: the files, the C API of ctrl.h, float32 only and no libm, every constant the
 reference's float32 with its source. Tier 2, compiled: back-to-back bit-exact on the
-nominal project and on rigs of :mod:`epid.sim.rigs` (CI seeds), with the coverage of every
+nominal project and on rigs of :mod:`epid.rigs.family` (CI seeds), with the coverage of every
 phase asserted; faults in every phase; every check of ``run_checks``. Then the CLI: the
 default law is the adaptive one, ``--law paper`` keeps the paper's.
 """
@@ -19,11 +19,12 @@ from epid.codegen import check as chk
 from epid.codegen.export import b2b_ops, export_c
 from epid.laws.adaptive import c_values as cad
 from epid.laws.adaptive import checks as law
-from epid.laws.adaptive.law import AdaptiveController, AdaptiveParams
+from epid.laws.adaptive.law import AdaptiveController
+from epid.laws.adaptive.params import AdaptiveParams
 from epid.laws.registry import LAWS, law_of
 from epid.params import Project
-from epid.rigloop import experiment
-from epid.sim.rigs import CI_SEEDS, rig
+from epid.rigs.family import CI_SEEDS, rig
+from epid.rigs.loop import experiment
 from tests.test_codegen import chk_ops
 from tests.toolchains import need, ran
 
@@ -149,7 +150,7 @@ def test_coverage_says_what_a_sequence_misses():
     # a piston held still never runs away, so the brake guard never ends a SUS: the
     # coverage of the held sequence alone must name it (a coverage that cannot fail is no
     # check); the runaway sequence has it
-    params = AdaptiveParams.from_project(P, False)
+    params = ENTRY.make_params(P, False)
     held = law.coverage(params, law.held_ops(params))
     assert "guard_brakes" in held.missing and held.counts["knob_ends"] > 0
     runaway = law.coverage(params, law.runaway_ops(params))
@@ -161,7 +162,7 @@ def test_coverage_says_what_a_sequence_misses():
 
 
 def test_fault_scenarios_strike_in_every_phase():
-    params = AdaptiveParams.from_project(P, True)
+    params = ENTRY.make_params(P, True)
     scen = law.fault_scenarios(params)
     labels = [s[0] for s in scen]
     assert not [x for x in labels if "not reached" in x]
@@ -279,7 +280,7 @@ def test_back_to_back_catches_a_wrong_constant(nominal, tmp_path):
 @pytest.mark.parametrize(("seed", "loaded"), [(CI_SEEDS[0], False), (CI_SEEDS[7], True)])
 def test_back_to_back_bit_exact_on_a_rig(seed, loaded, tmp_path):
     # a rig of the family (CI seeds 5000-5009) as the controller's project and the plant:
-    # its moves (epid.rigloop.experiment) in closed loop, then the law's sequences
+    # its moves (epid.rigs.loop.experiment) in closed loop, then the law's sequences
     need("make")
     r = rig(seed)
     exp, cfg = experiment(r, loaded)

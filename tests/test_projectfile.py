@@ -1,4 +1,4 @@
-"""The project file on disk (epid/projectfile.py): which file, and how --save edits it.
+"""The project file on disk (epid/projectfile/): which file, and how --save edits it.
 
 Issue 12 (one lookup rule; --save edits, keeps comments, a lock, a backup) and issue 14
 (a missing --project is an error; a unique temporary name; a symlink written through).
@@ -21,7 +21,8 @@ from typer.testing import CliRunner
 
 from epid.cli.app import app
 from epid.errors import UsageError
-from epid.params import Project, load_project, save_project
+from epid.params import Project
+from epid.projectfile import load_project, save_project
 
 runner = CliRunner()
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -158,13 +159,15 @@ def test_run_and_demo_pick_up_the_local_project(tmp_path, ceiling, monkeypatch):
 
     calls: list = []
     monkeypatch.setattr(epid.chain, "run_chain", _fake_chain(calls))
-    import epid.manifest
+    import epid.chain.manifest
 
     monkeypatch.setattr(
         epid.sim.datasets, "generate", lambda folder: Path(folder).mkdir(parents=True)
     )
     monkeypatch.setattr(
-        epid.manifest, "load_manifest", lambda folder: epid.manifest.Manifest(folder, {})
+        epid.chain.manifest,
+        "load_manifest",
+        lambda folder: epid.chain.manifest.Manifest(folder, {}),
     )
     monkeypatch.chdir(tmp_path)
     (tmp_path / "epid.toml").write_text("[plant]\nA = 4.909e-4\n")
@@ -201,7 +204,7 @@ def test_values_in_the_file_are_labelled_set_in_it(tmp_path):
 
 def test_report_uses_the_same_labels(tmp_path):
     from epid.chain import ChainResult
-    from epid.chain_report import comparisons
+    from epid.chain.summary import comparisons
 
     f = tmp_path / "rig.toml"
     f.write_text(HAND)
