@@ -93,9 +93,9 @@ def test_each_row_is_what_simulate_square_reports_for_its_law_and_load(laws2):
 
 
 def test_the_moves_are_the_accuracy_checks_and_judged_by_its_functions():
-    # the accuracy check's experiment (epid.codegen.accuracy): start 150 mm, Figure 8's
+    # the accuracy check's experiment (epid.codegen.checks.accuracy): start 150 mm, Figure 8's
     # 350 -> 150 mm, then the rig family's plan, each held 4 s unloaded; 9 s = 3 steps
-    from epid.codegen.accuracy import AccuracyExperiment, evaluate, moves
+    from epid.codegen.checks.accuracy import AccuracyExperiment, evaluate, moves
 
     exp = AccuracyExperiment.of(P, False)
     ref, x0, config = reference("moves", P, False, duration=9.0)
