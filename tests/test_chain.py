@@ -153,7 +153,7 @@ def test_report_leads_with_the_answer_and_is_one_file(demo):
         "The recommended controllers pass their checks: flash c-unloaded/"
     ) < summary.index("c-unloaded/ (flash, unloaded) passes: 10/10 moves within 1 mm")
     assert "c-unloaded-paper/ (paper law, for comparison, unloaded) FAILS" in summary
-    assert summary.count("<li>") == 10  # 4 exports; gains of both loads, 2 laws x 2 loads
+    assert summary.count("<li>") == 11  # 4 exports; gains of both loads, 2 laws x 2 loads, reach
     # self-contained: no file or URL outside the page
     assert "<link" not in html and "src='http" not in html and 'src="http' not in html
     assert html.count("src='data:image/png;base64,") == html.count("<img ")
@@ -251,7 +251,7 @@ def test_run_without_manifest_is_a_one_line_error(tmp_path):
 def _fake_checks(footprint_passes):
     from epid.codegen import check as chk
 
-    def run_checks(files, project, traj, params, prefix, case, pil=True, progress=None):
+    def run_checks(files, project, traj, params, prefix, case, pil=True, progress=None, law=None):
         return chk.Verdict(case, [
             chk.Check("SIL", True, "RMS 0 mm"),
             chk.Check("PIL", None, "not run: qemu-system-arm not installed",

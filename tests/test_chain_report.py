@@ -43,9 +43,8 @@ def test_verdict_names_the_law_that_holds_the_paper_accuracy(tmp_path):
     assert texts[3].endswith("settles in 2.72 s (worst of 4 steps): within the paper's +/-1 mm.")
     assert [c.ok for c in sm.controllers] == [False, False, True, True, True]
     assert texts[4] == (  # epid.sim.reach on the paper's project (tests/test_reach.py)
-        "What this rig can reach, predicted (adaptive law): expected worst error unloaded "
-        "0.83 mm (smallest move 1.27 mm), loaded 0.26 mm (smallest move 0.25 mm); within the "
-        "tolerance 1.00 mm."
+        "Predicted reach (adaptive law): worst error unloaded 0.83 mm (smallest move 1.27 mm), "
+        "loaded 0.26 mm (smallest move 0.25 mm); within the tolerance 1.00 mm."
     )
     assert sm.checks.text == "every export: 1 passed." and sm.checks.ok is True
 

@@ -273,15 +273,30 @@ def test_cli_json_is_si_with_a_unit_for_every_number():
     missing = {k for k in numbers({x: y for x, y in d.items() if x not in ("units", "project")})
                if k not in units}  # fmt: skip
     assert missing == set()
-    # the improved law runs I-PD gains (shown, SI); the adaptive law none
+    # the improved law runs I-PD gains (shown, SI); the adaptive law none. The project's
+    # default gains (the paper's design) are retuned, as export-c does, to the design epid
+    # tune exports (robust to the dead time: issue 19)
+    from epid.tuning import default_design
+
     assert d["controllers"][0]["gains"] is None
-    assert d["controllers"][1]["gains"] == {"K_R": 10.45, "T_1": 0.138, "T_D": 0.043}
+    t, _ = default_design(P, False)
+    assert d["controllers"][1]["gains"] == {"K_R": t.K_R, "T_1": t.T_1, "T_D": t.T_D}
 
 
 def test_cli_table_in_mm_s_and_percent(tmp_path):
     png = tmp_path / "cmp.png"
-    r = _invoke("--law", "paper", "--both-loads", "--duration", "4", "--period", "4",
-                "--plot", str(png))  # fmt: skip
+    r = _invoke(
+        "--law",
+        "paper",
+        "--both-loads",
+        "--duration",
+        "4",
+        "--period",
+        "4",
+        "--plot",
+        str(png),
+        "--keep-gains",
+    )  # fmt: skip  (the paper's own gains)
     assert r.exit_code == 0, r.output
     assert png.stat().st_size > 0 and f"wrote {png}" in r.stdout
     lines = r.stdout.splitlines()

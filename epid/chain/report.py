@@ -112,12 +112,12 @@ body { font-family: system-ui, sans-serif; max-width: 76rem; margin: 1rem auto; 
        color: #222; line-height: 1.45; }
 h1 { font-size: 1.5rem; margin: 0.2rem 0; } h2 { font-size: 1.2rem; margin-top: 2rem;
      border-bottom: 1px solid #ccc; }
-#summary { border: 1px solid #ccc; border-radius: 6px; padding: 0.5rem 1rem; }
+#summary { border: 1px solid #ccc; border-radius: 6px; padding: 0.5rem 1rem; line-height: 1.3; }
 #summary h3 { font-size: 1rem; margin: 0.4rem 0 0.2rem; }
 #summary .cols { display: flex; gap: 2rem; } #summary .cols > div { flex: 1; min-width: 0; }
 #summary table { font-size: 0.85rem; } #summary td, #summary th { padding: 0.1rem 0.4rem; }
 #summary ul { margin: 0.2rem 0; padding-left: 0; list-style: none; font-size: 0.88rem; }
-#summary li { margin-bottom: 0.25rem; } #summary td:first-child { white-space: nowrap; }
+#summary li { margin-bottom: 0.15rem; } #summary td:first-child { white-space: nowrap; }
 p.checks { font-size: 0.88rem; margin: 0.2rem 0; }
 p.verdict { font-size: 1.05rem; font-weight: 600; margin: 0.3rem 0; }
 .sub { color: #555; font-size: 0.9rem; margin: 0; }

@@ -157,14 +157,10 @@ def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     if s.stable:
         pm = "none" if s.phase_margin is None else f"{math.degrees(s.phase_margin):.1f} deg"
         gm = "infinite" if s.gain_margin_db is None else f"{s.gain_margin_db:.1f} dB"
-        text += f"; sampled loop with the {theta} dead time: phase margin {pm}, gain margin {gm}."
+        text += f"; with the {theta} dead time: phase margin {pm}, gain margin {gm}."
     else:
-        pm = (
-            ""
-            if s.phase_margin is None
-            else f", phase margin {math.degrees(s.phase_margin):.1f} deg"
-        )
-        text += f"; sampled loop with the {theta} dead time: unstable as a linear loop{pm}."
+        pm = "" if s.phase_margin is None else f", PM {math.degrees(s.phase_margin):.1f} deg"
+        text += f"; with the {theta} dead time: unstable as a linear loop{pm}."
     return Sentence(text, s.stable)
 
 

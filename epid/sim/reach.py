@@ -430,7 +430,7 @@ def summary_sentence(project: Any) -> tuple[str, bool] | None:
                       f"move {_mm(r.step)})" for r in both)  # fmt: skip
     ok = not any(r.exceeds for r in both)
     word = "within" if ok else "MORE than"
-    text = (f"What this rig can reach, predicted (adaptive law): expected worst error {parts}; "
+    text = (f"Predicted reach (adaptive law): worst error {parts}; "
             f"{word} the tolerance {_mm(both[0].tolerance)}.")  # fmt: skip
     return text, ok
 
