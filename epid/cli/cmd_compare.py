@@ -36,95 +36,108 @@ _SQUARE = _SIM["square"].options  # the ranges of simulate square's options
 _WITH_GAINS = ", ".join(n for n, e in LAWS.items() if e.gains)
 
 
+#: the options (their help texts), kept apart so the command reads in a minute
+_LawOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--law",
+        metavar="LAW[,LAW...]",
+        help="The laws to compare, comma-separated or repeated: "
+        f"{choices_text()} "
+        f"(epid.laws.registry). Default: the default law ({DEFAULT_LAW}), or with "
+        "--gains the first that runs I-PD gains.",
+    ),
+]
+_GainsOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--gains",
+        metavar="K_R,T_1,T_D|PROJECT",
+        help=f"I-PD gains for the laws that run them ({_WITH_GAINS}): three numbers "
+        "(V/V, s, s), or a project file whose [controller.*] gains are taken. Repeat "
+        "it to compare several.",
+    ),
+]
+_ProjectOpt = Annotated[
+    list[Path] | None,
+    typer.Option(
+        "--project",
+        metavar="FILE",
+        help="Project file (TOML); repeat it to compare the controllers made from "
+        "each. The first is the drive every controller runs on. Default: "
+        "$EPID_PROJECT, else ./epid.toml, else the nearest epid.toml in a parent "
+        "folder, else the paper's values.",
+        dir_okay=False,
+    ),
+]
+_BothLoadsOpt = Annotated[
+    bool,
+    typer.Option("--both-loads", help="Run every controller unloaded and loaded."),
+]
+_ExperimentOpt = Annotated[
+    str,
+    choice(
+        "--experiment",
+        _EXPERIMENTS,
+        help="square: the paper's Figure 8 (epid simulate square); moves: Figure 8 "
+        "then eight moves of 3-200 mm held 4 s (8 s loaded), the accuracy check's "
+        "(export-c --check). Default: square.",
+    ),
+]
+_DurationOpt = Annotated[
+    float | None,
+    bounded(
+        "--duration",
+        _SQUARE["duration"].lo,
+        _SQUARE["duration"].hi,
+        "s",
+        help="Length of each run; default the experiment's (16 s; the whole plan of moves)",
+    ),
+]
+_PeriodOpt = Annotated[
+    float | None,
+    bounded(
+        "--period",
+        _SQUARE["period"].lo,
+        _SQUARE["period"].hi,
+        "s",
+        help="Period of the square wave; default 8",
+    ),
+]
+_AmplitudeOpt = Annotated[
+    float | None,
+    bounded(
+        "--amplitude",
+        1e3 * _SQUARE["amplitude"].lo,
+        1e3 * _SQUARE["amplitude"].hi,
+        "mm",
+        help="Half the square wave's step; default 100",
+    ),
+]
+_SeedOpt = Annotated[
+    int, bounded("--seed", 0, 2**32 - 1, help="Noise seed of every run.", integer=True)
+]
+_NoNoiseOpt = Annotated[
+    bool, typer.Option("--no-noise", help="No sensor noise (quantisation stays).")
+]
+
+
 @commands.command(
     "compare", short_help="Compare two or more controllers on the same simulated experiment."
 )
 @command
 def compare_cmd(
-    law: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--law",
-            metavar="LAW[,LAW...]",
-            help="The laws to compare, comma-separated or repeated: "
-            f"{choices_text()} "
-            f"(epid.laws.registry). Default: the default law ({DEFAULT_LAW}), or with "
-            "--gains the first that runs I-PD gains.",
-        ),
-    ] = None,
-    gains: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--gains",
-            metavar="K_R,T_1,T_D|PROJECT",
-            help=f"I-PD gains for the laws that run them ({_WITH_GAINS}): three numbers "
-            "(V/V, s, s), or a project file whose [controller.*] gains are taken. Repeat "
-            "it to compare several.",
-        ),
-    ] = None,
-    project: Annotated[
-        list[Path] | None,
-        typer.Option(
-            "--project",
-            metavar="FILE",
-            help="Project file (TOML); repeat it to compare the controllers made from "
-            "each. The first is the drive every controller runs on. Default: "
-            "$EPID_PROJECT, else ./epid.toml, else the nearest epid.toml in a parent "
-            "folder, else the paper's values.",
-            dir_okay=False,
-        ),
-    ] = None,
+    law: _LawOpt = None,
+    gains: _GainsOpt = None,
+    project: _ProjectOpt = None,
     loaded: loaded_option("The drive with the load mass m_L, and the loaded controllers.") = False,
-    both_loads: Annotated[
-        bool,
-        typer.Option("--both-loads", help="Run every controller unloaded and loaded."),
-    ] = False,
-    experiment: Annotated[
-        str,
-        choice(
-            "--experiment",
-            _EXPERIMENTS,
-            help="square: the paper's Figure 8 (epid simulate square); moves: Figure 8 "
-            "then eight moves of 3-200 mm held 4 s (8 s loaded), the accuracy check's "
-            "(export-c --check). Default: square.",
-        ),
-    ] = "square",
-    duration: Annotated[
-        float | None,
-        bounded(
-            "--duration",
-            _SQUARE["duration"].lo,
-            _SQUARE["duration"].hi,
-            "s",
-            help="Length of each run; default the experiment's (16 s; the whole plan of moves)",
-        ),
-    ] = None,  # fmt: skip
-    period: Annotated[
-        float | None,
-        bounded(
-            "--period",
-            _SQUARE["period"].lo,
-            _SQUARE["period"].hi,
-            "s",
-            help="Period of the square wave; default 8",
-        ),
-    ] = None,  # fmt: skip
-    amplitude: Annotated[
-        float | None,
-        bounded(
-            "--amplitude",
-            1e3 * _SQUARE["amplitude"].lo,
-            1e3 * _SQUARE["amplitude"].hi,
-            "mm",
-            help="Half the square wave's step; default 100",
-        ),
-    ] = None,  # fmt: skip
-    seed: Annotated[
-        int, bounded("--seed", 0, 2**32 - 1, help="Noise seed of every run.", integer=True)
-    ] = 0,
-    no_noise: Annotated[
-        bool, typer.Option("--no-noise", help="No sensor noise (quantisation stays).")
-    ] = False,
+    both_loads: _BothLoadsOpt = False,
+    experiment: _ExperimentOpt = "square",
+    duration: _DurationOpt = None,
+    period: _PeriodOpt = None,
+    amplitude: _AmplitudeOpt = None,
+    seed: _SeedOpt = 0,
+    no_noise: _NoNoiseOpt = False,
     keep_gains: KeepGainsOpt = False,
     plot: PlotOpt = None,
     force: ForceOpt = False,

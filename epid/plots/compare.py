@@ -42,6 +42,45 @@ def _legend_above(ax: Any, ncol: int) -> None:
               frameon=False, borderaxespad=0.2)  # fmt: skip
 
 
+def _stacking(cmp: Any, names: list[str]) -> dict[str, float]:
+    """Each controller's zorder: the one with the larger settled error drawn below (a
+    hunting one would hide the others)."""
+    worst = {n: 0.0 for n in names}
+    for r in cmp.runs:
+        n_ = r.controller.name or r.controller.label
+        worst[n_] = max(worst[n_], r.metrics.max_steady_state_error)
+    return {n: 2.0 + i / len(names) for i, n in enumerate(sorted(names, key=lambda n: -worst[n]))}
+
+
+def _bands(ax_x: Any, ax_e: Any, runs: list, tol: float, count: float) -> float:
+    """The reference, its +/-tol bands and the error panel's bands and count lines; the
+    error panel's limit [m]."""
+    tr0 = runs[0].trajectory
+    t, r = tr0.t, tr0.x_ref
+    ax_x.step(t, 1e3 * r, where="post", color="0.35", lw=1.0, label="reference x_ref")
+    for i, (t0, t1, target) in enumerate(_holds(t, r)):
+        band = f"+/-{tol:g} mm" if i == 0 else None
+        ax_x.fill_between([t0, t1], 1e3 * target - tol, 1e3 * target + tol, color="C2",
+                          alpha=0.35, lw=0, label=band)  # fmt: skip
+    lim = max(error_limit(run.trajectory.t, run.trajectory.x, run.trajectory.x_ref)
+              for run in runs)  # fmt: skip
+    ax_e.axhspan(-tol, tol, color="C2", alpha=0.15, lw=0, label=f"+/-{tol:g} mm")
+    ax_e.axhline(count, color="0.35", lw=0.8, ls="--", label=f"+/-1 count ({count:.3f} mm)")
+    ax_e.axhline(-count, color="0.35", lw=0.8, ls="--")
+    ax_e.axhline(0.0, color="0.6", lw=0.6)
+    return lim
+
+
+def _legends(ax_x: Any, ax_e: Any, ncol: int) -> None:
+    """The controllers' legend above the first column, the bands' above its error panel."""
+    _legend_above(ax_x, 3 if ncol == 1 else 4)
+    handles, labels = ax_e.get_legend_handles_labels()
+    keep = [i for i, lb in enumerate(labels) if lb.startswith("+/-")]
+    ax_e.legend([handles[i] for i in keep], [labels[i] for i in keep],
+                loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, fontsize=8,
+                frameon=False, borderaxespad=0.2)  # fmt: skip
+
+
 def draw_compare(cmp: Any) -> Any:
     """The figure (matplotlib Figure) of a :class:`epid.sim.compare.Comparison`."""
     loads = cmp.loads
@@ -49,13 +88,7 @@ def draw_compare(cmp: Any) -> Any:
     n = len(cmp.runs)
     # one colour a controller, the same in every column (its name: the label without load)
     names = list(dict.fromkeys(r.controller.name or r.controller.label for r in cmp.runs))
-    # the controller with the larger settled error drawn below: a hunting one would hide
-    # the others
-    worst = {n: 0.0 for n in names}
-    for r in cmp.runs:
-        n_ = r.controller.name or r.controller.label
-        worst[n_] = max(worst[n_], r.metrics.max_steady_state_error)
-    z = {n: 2.0 + i / len(names) for i, n in enumerate(sorted(names, key=lambda n: -worst[n]))}
+    z = _stacking(cmp, names)
     rows_leg = -(-(len(names) + 2) // (3 if ncol == 1 else 4))  # legend rows above
     fig, axes = figure(2, ncol, sharex="col", squeeze=False, figsize=(8 if ncol == 1 else 11,
                        6.4 + 0.2 * rows_leg), height_ratios=[2.0, 1.5])  # fmt: skip
@@ -63,20 +96,7 @@ def draw_compare(cmp: Any) -> Any:
     for k, loaded in enumerate(loads):
         ax_x, ax_e = axes[0, k], axes[1, k]
         runs = [r for r in cmp.runs if r.controller.loaded == loaded]
-        tr0 = runs[0].trajectory
-        t, r = tr0.t, tr0.x_ref
-        ax_x.step(t, 1e3 * r, where="post", color="0.35", lw=1.0, label="reference x_ref")
-        for i, (t0, t1, target) in enumerate(_holds(t, r)):
-            band = f"+/-{tol:g} mm" if i == 0 else None
-            ax_x.fill_between([t0, t1], 1e3 * target - tol, 1e3 * target + tol, color="C2",
-                              alpha=0.35, lw=0, label=band)  # fmt: skip
-        lim = max(error_limit(run.trajectory.t, run.trajectory.x, run.trajectory.x_ref)
-                  for run in runs)  # fmt: skip
-        ax_e.axhspan(-tol, tol, color="C2", alpha=0.15, lw=0, label=f"+/-{tol:g} mm")
-        count = 1e3 * cmp.count
-        ax_e.axhline(count, color="0.35", lw=0.8, ls="--", label=f"+/-1 count ({count:.3f} mm)")
-        ax_e.axhline(-count, color="0.35", lw=0.8, ls="--")
-        ax_e.axhline(0.0, color="0.6", lw=0.6)
+        lim = _bands(ax_x, ax_e, runs, tol, 1e3 * cmp.count)
         for run in runs:
             name = run.controller.name or run.controller.label
             color = f"C{names.index(name) % 10}"
@@ -90,12 +110,7 @@ def draw_compare(cmp: Any) -> Any:
         ax_e.set_ylabel("x - x_ref [mm]")
         ax_e.set_xlabel("t [s]")
         if k == 0:
-            _legend_above(ax_x, 3 if ncol == 1 else 4)
-            handles, labels = ax_e.get_legend_handles_labels()
-            keep = [i for i, lb in enumerate(labels) if lb.startswith("+/-")]
-            ax_e.legend([handles[i] for i in keep], [labels[i] for i in keep],
-                        loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, fontsize=8,
-                        frameon=False, borderaxespad=0.2)  # fmt: skip
+            _legends(ax_x, ax_e, ncol)
     what = _TITLES.get(cmp.experiment, cmp.experiment)
     noise = f"noise seed {cmp.seed}" if cmp.noise else "no noise"
     fig.suptitle(f"{n} runs on {what}, one drive ({cmp.plant}), {noise}", fontsize=10)
