@@ -15,7 +15,7 @@ through the CLI's own functions on a user project that knows only m_p and m_L
 
 Run: ``python bench/bench_rigs.py [--rigs 100] [--seeds A-B] [--laws paper,improved]
 [--loads unloaded,loaded] [--jobs 2] [--cache DIR | --no-cache] [--backend c|python]
-[--json]``
+[--json] [-q]``. A line per rig on stderr as it finishes, with a bar on a terminal.
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ import sys
 import time
 from pathlib import Path
 
+from epid.cli.progress import Progress
 from epid.laws.registry import names
-from epid.rigeval import FamilyResult, evaluate
+from epid.rigeval import FamilyResult, RigOutcome, evaluate
 from epid.rigloop import HOLD
 from epid.rigstats import ERROR_HEADER, ROW_HEADER, LawSummary
 from epid.sim.rigs import CI_SEEDS, DESIGN_SEEDS, VALIDATION_SEEDS
@@ -96,6 +97,18 @@ def worst_lines(s: LawSummary) -> list[str]:
     return out
 
 
+def rig_line(o: RigOutcome) -> str:
+    """A rig's progress line: ``rig 1003: 40 moves, 2 beyond 1 mm in 12.3 s``."""
+    if not o.identified.ok:
+        what = f"identification failed at {o.identified.failed_step}"
+    else:
+        out = sum(1 for r in o.records if not r.within_1mm)
+        what = f"{len(o.records)} moves, {out} beyond 1 mm"
+        what += f", {len(o.failures)} closed loops failed" if o.failures else ""
+    cached = " (identified: cached)" if o.identified.cached else ""
+    return f"rig {o.rig.seed}: {what} in {o.seconds:.1f} s{cached}"
+
+
 def report(res: FamilyResult, seeds: list[int], wall: float) -> list[str]:
     n_ok = sum(o.identified.ok for o in res.outcomes)
     cached = sum(o.identified.cached for o in res.outcomes)
@@ -153,6 +166,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-cache", action="store_true", help="identify every rig afresh")
     ap.add_argument("--backend", choices=("c", "python"), default="c")
     ap.add_argument("--json", action="store_true", help="JSON (SI units) instead of text")
+    ap.add_argument("-q", "--quiet", action="store_true", help="no line per rig on stderr")
     a = ap.parse_args(argv)
     seeds = parse_seeds(a.seeds, a.rigs)
     laws = [x.strip() for x in a.laws.split(",") if x.strip()]
@@ -164,8 +178,11 @@ def main(argv: list[str] | None = None) -> None:
     if not loads or any(x not in names for x in loads):
         sys.exit("--loads: give unloaded, loaded or unloaded,loaded")
     t0 = time.perf_counter()
-    res = evaluate(seeds, laws, [names[x] for x in loads], cache=None if a.no_cache else a.cache,
-                   jobs=a.jobs, backend=a.backend)  # fmt: skip
+    # a line per rig as it finishes on stderr, and a bar on a terminal (epid.cli.progress)
+    with Progress(len(seeds), quiet=a.quiet) as bar:
+        res = evaluate(seeds, laws, [names[x] for x in loads],
+                       cache=None if a.no_cache else a.cache, jobs=a.jobs, backend=a.backend,
+                       progress=lambda o: bar.finished(rig_line(o)))  # fmt: skip
     wall = time.perf_counter() - t0
     if a.json:
         data = {

@@ -195,6 +195,19 @@ def _sum_tallies(parts: list[Any]) -> Any:
 Progress = Callable[[str], None]
 
 
+def _finished(progress: Progress, line: str) -> None:
+    """The line of a stage or check that has finished: ``progress.finished(line)`` where
+    the progress has it (:class:`epid.cli.progress.Progress` counts it on its bar)."""
+    getattr(progress, "finished", progress)(line)
+
+
+def step_count() -> int:
+    """How many finished lines :func:`run_chain` gives its progress: the six
+    identification stages (run or skipped), both tunes, the compare, a square wave and an
+    export's checks per law and load."""
+    return 6 + 2 + 1 + 2 * 2 * len(_laws())
+
+
 def _stage(
     res: ChainResult,
     name: str,
@@ -215,14 +228,16 @@ def _stage(
     except EpidError as exc:
         st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0)
     res.stages.append(st)
-    progress(f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}")
+    _finished(
+        progress, f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}"
+    )
     return st
 
 
 def _skip(res: ChainResult, name: str, what: str, progress: Progress) -> None:
     note = f"no {what} log in the manifest: the project's values are used"
     res.stages.append(Stage(name, None, "skipped", note))
-    progress(f"[{len(res.stages):2d}] {name}: skipped ({note})")
+    _finished(progress, f"[{len(res.stages):2d}] {name}: skipped ({note})")
 
 
 def run_chain(
@@ -438,6 +453,7 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
             except EpidError as exc:
                 res.stages.append(Stage(name, None, "failed", str(exc),
                                         time.perf_counter() - t0))  # fmt: skip
+                _finished(say, f"     {name}: failed: {exc}")
                 continue
             jobs.append((name, case, law, cmd, ex, traj, time.perf_counter() - t0))
     n0 = len(res.stages) + 1
@@ -452,7 +468,7 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                      ex.info["readme"](verdict=v, require_all=res.require_all),
                      res.require_all)  # fmt: skip
         dt = time.perf_counter() - t0
-        say(f"     c-{case}/: {v.summary(res.require_all)} in {dt:.1f} s")
+        _finished(say, f"     c-{case}/: {v.summary(res.require_all)} in {dt:.1f} s")
         return v, dt
 
     with ThreadPoolExecutor(max_workers=max(1, min(len(jobs), os.cpu_count() or 1))) as pool:

@@ -88,13 +88,14 @@ def comparisons(res: ChainResult) -> list[Comparison]:
         if st is not None and st.result is not None:  # None: --keep-gains, not tuned
             add(f"D4 by Eq. 16, {which}", "1", 0.5, st.result.D4_eq16, source="epid tune",
                 note="paper: 'around 0.5'")  # fmt: skip
+    count = 1.0 / (p.plant.K_m * p.plant.K_AD)  # the measured position's ADC count [m]
     for case, r in res.closed_loop.items():
         cmd = f"epid simulate square --law {case.split()[0]}"
         add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
-            note="paper: 'no overshoot'")  # fmt: skip
+            note="paper: 'no overshoot'", step=count)  # fmt: skip
         add(f"max |steady-state error|, Figure 8 ({case})", "m", 1e-3,
             r["max_steady_state_error"], source=cmd, bound=True,
-            note="paper: 'within +/-1 mm' on average")  # fmt: skip
+            note="paper: 'within +/-1 mm' on average", step=count)  # fmt: skip
     return rows
 
 

@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from epid.units import to_display
+from epid.units import fmt, fmt_step, quantity_of, to_display
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,15 @@ class Comparison:
     note: str = ""
     bound: bool = False  # the paper's number is an upper bound on |epid|, not a value
     summary: str = ""  # its short name in the summary (an identified value of the rig)
+    step: float | None = None  # the quantisation of epid's value (an ADC count) [unit]
+
+    def shown(self, value: float) -> str:
+        """``value`` (SI) in the display unit, without it: to the count for a quantised
+        value (:func:`epid.units.fmt_step`), else 4 significant digits."""
+        shown, _ = to_display(value, self.unit, quantity_of(self.quantity))
+        if self.step is None:
+            return fmt(shown)
+        return fmt_step(shown, to_display(self.step, self.unit, quantity_of(self.quantity))[0])
 
     def difference(self) -> tuple[str, str]:
         """(absolute difference in display units, relative difference in %); for a bound,
@@ -41,13 +50,13 @@ class Comparison:
         if self.paper is None or self.epid is None:
             return "", ""
         if self.bound:
-            over, _ = to_display(abs(self.epid) - self.paper, self.unit)
-            return ("within" if over <= 0 else f"exceeds by {over:.4g}"), ""
-        d, _ = to_display(self.epid - self.paper, self.unit)
+            over = abs(self.epid) - self.paper
+            return ("within" if over <= 0 else f"exceeds by {self.shown(over)}"), ""
+        d = self.epid - self.paper
         rel = (
             "" if self.paper == 0 else f"{100 * (self.epid - self.paper) / abs(self.paper):+.1f} %"
         )
-        return f"{d:+.4g}", rel
+        return ("+" if d >= 0 else "") + self.shown(d), rel
 
 
 @dataclass(frozen=True)
@@ -100,11 +109,13 @@ class Report:
     summary: Summary | None = None
 
 
-def _num(value: float | None, unit: str) -> str:
+def _num(value: float | None, unit: str, c: Comparison | None = None) -> str:
+    """A value of the tables; ``c``: epid's value of that comparison (to its count)."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "&ndash;"
-    shown, _ = to_display(value, unit)
-    return f"{shown:.4g}"
+    if c is not None:
+        return c.shown(value)
+    return fmt(to_display(value, unit)[0])
 
 
 _CSS = """
@@ -174,12 +185,12 @@ def render(report: Report) -> str:
         ]
         for c in report.comparisons:
             d_abs, d_rel = c.difference()
-            _, unit = to_display(1.0, c.unit)
+            _, unit = to_display(1.0, c.unit, quantity_of(c.quantity))
             note = f"<br><span class='src'>{e(c.note)}</span>" if c.note else ""
             out.append(
                 f"<tr><td>{e(c.quantity)}{note}</td><td>{e(unit)}</td>"
                 f"<td class='n'>{_num(c.paper, c.unit)}</td>"
-                f"<td class='n'>{_num(c.epid, c.unit)}</td>"
+                f"<td class='n'>{_num(c.epid, c.unit, c)}</td>"
                 f"<td class='n'>{e(d_abs)}</td><td class='n'>{e(d_rel)}</td>"
                 f"<td class='src'>{e(c.source)}</td></tr>"
             )
@@ -230,9 +241,9 @@ def _summary(sm: Summary) -> list[str]:
     ]
     for c in sm.identified:
         _, rel = c.difference()
-        _, unit = to_display(1.0, c.unit)
+        _, unit = to_display(1.0, c.unit, quantity_of(c.quantity))
         out.append(
-            f"<tr><td>{e(c.summary)}</td><td class='n'>{_num(c.epid, c.unit)}</td>"
+            f"<tr><td>{e(c.summary)}</td><td class='n'>{_num(c.epid, c.unit, c)}</td>"
             f"<td class='n'>{_num(c.paper, c.unit)}</td><td>{e(unit)}</td>"
             f"<td class='n'>{e(rel)}</td><td class='src'>{e(_origin(c.source))}</td></tr>"
         )

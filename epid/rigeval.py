@@ -20,7 +20,7 @@ CHAIN_SOURCES`): changing it, or a law, re-runs only the closed loops.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -122,6 +122,15 @@ def _one_rig(args: tuple) -> RigOutcome:
     return RigOutcome(r, ident, tuple(records), tuple(failures), time.perf_counter() - t0)
 
 
+def _told(
+    outcomes: Iterable[RigOutcome], progress: Callable[[RigOutcome], None] | None
+) -> Iterator[RigOutcome]:
+    for o in outcomes:
+        if progress is not None:
+            progress(o)
+        yield o
+
+
 def evaluate(
     seeds: Iterable[int],
     laws: Sequence[str | LawSpec] = ("paper",),
@@ -130,6 +139,7 @@ def evaluate(
     cache: Path | None = None,
     jobs: int = 1,
     backend: str = "c",
+    progress: Callable[[RigOutcome], None] | None = None,
 ) -> FamilyResult:
     """Every law on every rig of ``seeds``, the chain included: the one call of a test.
 
@@ -148,6 +158,8 @@ def evaluate(
     backend : str
         "c" (the exported controller and the C plant, built with make and cc) or "python"
         (:func:`epid.sim.closedloop.run_loop`, bit-identical DACs).
+    progress : callable or None
+        Called with each rig's outcome as it finishes, in the order of ``seeds``.
 
     Returns
     -------
@@ -165,8 +177,8 @@ def evaluate(
         import multiprocessing as mp
 
         with mp.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
-            outcomes = tuple(pool.imap(_one_rig, tasks, chunksize=1))
+            outcomes = tuple(_told(pool.imap(_one_rig, tasks, chunksize=1), progress))
     else:
-        outcomes = tuple(_one_rig(t) for t in tasks)
+        outcomes = tuple(_told((_one_rig(t) for t in tasks), progress))
     return FamilyResult(tuple(s.title for s in specs), loads, outcomes, backend,
                         time.perf_counter() - t0)  # fmt: skip

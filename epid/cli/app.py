@@ -27,7 +27,7 @@ import typer
 
 from epid import __version__
 from epid.cli.group import EpidGroup
-from epid.cli.style import set_verbosity
+from epid.cli.style import set_no_color, set_verbosity
 
 __all__ = ["COMMANDS", "COMMAND_MODULES", "app", "app_for", "make_app"]  # noqa: F822 (see __getattr__)
 
@@ -134,9 +134,14 @@ def _root(
     verbose: Annotated[
         bool, typer.Option("-v", "--verbose", help="Also say what was read and from where.")
     ] = False,
+    no_color: Annotated[
+        bool,
+        typer.Option("--no-color", help="No colour, on a terminal too (as NO_COLOR=1 does)."),
+    ] = False,
 ) -> None:
     """Identify, tune, simulate and export a pneumatic drive with two E/P valves."""
     set_verbosity(-1 if quiet else (1 if verbose else 0))
+    set_no_color(no_color)
 
 
 def __getattr__(name: str) -> Any:

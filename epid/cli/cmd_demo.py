@@ -70,12 +70,19 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
                           "check_summary.passed": "1"})  # fmt: skip
         return
     _render_verdict(res)
+    from epid.units import display_unit, fmt, quantity_of, to_display
+
     rows = []
     for c in res.comparisons:
         if c.paper is None or c.epid is None:
             continue
         d, rel = c.difference()
-        rows.append((c.quantity, c.epid, c.unit, c.paper, d, rel))
+        if c.step is None:
+            rows.append((c.quantity, c.epid, c.unit, c.paper, d, rel))
+        else:  # a measured position: to its ADC count (epid.units.fmt_step)
+            unit = display_unit(c.unit, quantity_of(c.quantity))
+            paper = fmt(to_display(c.paper, c.unit)[0])
+            rows.append((c.quantity, c.shown(c.epid), unit, paper, d, rel))
     print_table(rows, header=("quantity", "epid", "unit", "paper", "difference", "%"),
                 title="the paper's numbers beside epid's")  # fmt: skip
     failed = [s for s in res.stages if s.status == "failed"]
@@ -90,7 +97,8 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
 def _render_verdict(res) -> None:  # noqa: ANN001 (a ChainResult)
     """The first lines: the answer, each recommended controller with its figures, then the
     comparison law's findings."""
-    from epid.cli.style import header, status
+    from epid.cli.progress import WIDTH
+    from epid.cli.style import header, short, status, verbosity
 
     typer.echo(header(f"verdict: {res.verdict_line()}"))
     controllers = res.controllers()  # each export's checks judged once
@@ -102,8 +110,10 @@ def _render_verdict(res) -> None:  # noqa: ANN001 (a ChainResult)
         if c.recommended:
             continue
         what = "passes" if c.passed else f"fails ({', '.join(c.failed)})"
-        typer.echo(f"  for comparison, {c.law} law, {c.load}: {c.folder.name}/ {what}"
-                   + (f": {c.accuracy}" if c.accuracy else ""))  # fmt: skip
+        line = f"  for comparison, {c.law} law, {c.load}: {c.folder.name}/ {what}" + (
+            f": {c.accuracy}" if c.accuracy else ""
+        )
+        typer.echo(line if verbosity() > 0 else short(line, WIDTH))  # whole in -v, --json
     typer.echo("")
 
 
@@ -111,11 +121,13 @@ def _run_and_render(manifest: Manifest, out: Path, proj: Project, command_line: 
                     pil: bool | None, require_all: bool, keep_gains: bool,
                     json_out: bool) -> None:  # fmt: skip
     """The chain of demo and run with the CLI's progress, rendered; exit 1 unless ok."""
-    from epid.chain import run_chain
+    from epid.chain import run_chain, step_count
+    from epid.cli.progress import Progress
 
-    res = run_chain(manifest, out, project=proj, progress=_progress, pil=pil,
-                    command=command_line, require_all=require_all,
-                    keep_gains=keep_gains)  # fmt: skip
+    with Progress(step_count()) as progress:  # a bar on a terminal (epid.cli.progress)
+        res = run_chain(manifest, out, project=proj, progress=progress, pil=pil,
+                        command=command_line, require_all=require_all,
+                        keep_gains=keep_gains)  # fmt: skip
     _render(res, json_out)
     if not res.ok:
         raise typer.Exit(1)

@@ -191,7 +191,7 @@ def fit_step(
 
 
 def _render_fit_step(run: Run, other: Path | None = None, check: Validation | None = None) -> None:
-    from epid.units import display_unit, to_display
+    from epid.units import display_unit, fmt, to_display
 
     res = run.result
     y_unit, u_unit, width = run.info["y_unit"], run.info["u_unit"], res.play_width
@@ -257,15 +257,15 @@ def _render_fit_step(run: Run, other: Path | None = None, check: Validation | No
             (
                 f"{st.t:.6g}",
                 f"{st.size:+.4g}",
-                f"{s.T_p:.4g}",
-                f"{to_display(s.K_p, k_unit)[0]:.4g}",
-                f"{s.dead_time:.4g}",
+                fmt(s.T_p),
+                fmt(to_display(s.K_p, k_unit)[0]),
+                fmt(to_display(s.dead_time, "s", "theta")[0]),
                 f"{s.fit_percent:.1f}",
                 note,
             )
         )
     hdr = ("step at [s]", f"du [{u_unit}]", "T_p [s]", f"K_p [{display_unit(k_unit)}]",
-           "theta [s]", "fit %", "note")  # fmt: skip
+           f"theta [{display_unit('s', 'theta')}]", "fit %", "note")  # fmt: skip
     print_cells(
         srows, hdr, title="each step on its own window (K_p: the step's apparent gain dy/du)"
     )

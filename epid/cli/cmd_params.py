@@ -8,7 +8,7 @@ import typer
 
 from epid.cli.common import check_writable, command, open_project, print_json
 from epid.cli.options import ForceOpt, JsonOpt, ProjectOpt
-from epid.units import to_display
+from epid.units import fmt, to_display
 
 __all__ = ["commands"]
 
@@ -70,8 +70,8 @@ def params_cmd(
         return
     table = []
     for sec, key, value, unit, _doc, src in rows:
-        shown, disp = to_display(value, unit)
-        table.append((f"{sec}.{key}", f"{shown:.6g}", disp, src))
+        shown, disp = to_display(value, unit, key)
+        table.append((f"{sec}.{key}", fmt(shown), disp, src))
     widths = [max(len(r[i]) for r in table) for i in range(3)]
     typer.echo(
         f"{'parameter'.ljust(widths[0])}  {'value'.rjust(widths[1])}  "

@@ -13,7 +13,8 @@ click in non-standalone mode and reports every error the same way, whatever rais
 Typing habits: a mistyped command or option gets the closest known name (difflib):
 ``no command 'fit-stpe'; did you mean 'fit-step'?``, ``tune: no option '--loded'; did you
 mean '--loaded'?``; and the root's ``-q`` / ``-v`` are taken after the command too
-(``epid tune -q``): :func:`lift_root_flags` moves them before it.
+(``epid tune -q``), and so is ``--no-color``: :func:`lift_root_flags` moves them before
+it.
 
 SIGTERM and SIGHUP are Ctrl-C (:class:`Terminated`, a KeyboardInterrupt): the command
 unwinds, so its child processes are ended (:func:`epid.codegen.check.run`) and its
@@ -62,7 +63,7 @@ UsageError = click_exceptions.UsageError
 NoSuchOption = click_exceptions.NoSuchOption
 
 #: the root's flags that are also taken after the command (the names of their parameters)
-ROOT_FLAGS = ("quiet", "verbose")
+ROOT_FLAGS = ("quiet", "verbose", "no_color")
 
 
 class Misspelt(UsageError):

@@ -15,7 +15,7 @@ from typing import Any
 import typer
 
 from epid.cli.style import header as _bold
-from epid.units import to_display
+from epid.units import fmt, fmt_error, fmt_interval, quantity_of, to_display
 
 __all__ = ["CI_HIGH", "CI_LOW", "HEADERS", "STD_ERROR", "print_json", "print_table"]
 
@@ -31,12 +31,7 @@ def _fmt(value: Any) -> str:
     if isinstance(value, int):
         return str(value)
     if isinstance(value, float):
-        if not math.isfinite(value):
-            return str(value)
-        a = abs(value)
-        if a != 0 and (a < 1e-3 or a >= 1e6):
-            return f"{value:.4g}"
-        return f"{value:.4g}" if a < 1 else f"{value:.5g}"
+        return fmt(value)
     return str(value)
 
 
@@ -47,22 +42,37 @@ def print_table(
 ) -> None:
     """A compact table. Each row is (label, value in SI, SI unit, *extra columns).
 
-    Values are converted to the paper's engineering units (MPa, mm, ...). An extra
-    column that holds a float is converted with the row's unit too (an interval, say).
+    Values are converted to the paper's engineering units (MPa, mm, ...; the unit of the
+    label's quantity where it has its own, :func:`epid.units.to_display`). An extra column
+    that holds a float is converted with the row's unit too (an interval, say). One
+    precision per quantity (:mod:`epid.units`): 4 significant digits, a standard error 2,
+    and a value with its 95 % interval at the precision that shows the interval's width.
     """
+    header = tuple(header)
+    lo_col = header.index(CI_LOW) if CI_LOW in header else None
+    hi_col = header.index(CI_HIGH) if CI_HIGH in header else None
+    se_col = header.index(STD_ERROR) if STD_ERROR in header else None
     out_rows = []
     for row in rows:
         label, value, unit, *extra = row
-        if isinstance(value, float | int) and not isinstance(value, bool):
-            shown, disp = to_display(float(value), unit)
+        quantity = quantity_of(str(label))
+        numeric = isinstance(value, float | int) and not isinstance(value, bool)
+        if numeric:
+            shown, disp = to_display(float(value), unit, quantity)
             cells = [str(label), _fmt(shown), disp]
         else:
             cells = [str(label), _fmt(value), unit]
-        for x in extra:
+        for i, x in enumerate(extra, start=3):
             if isinstance(x, float) and not isinstance(x, bool):
-                cells.append(_fmt(to_display(x, unit)[0]))
+                x = to_display(x, unit, quantity)[0]
+                cells.append(fmt_error(x) if i == se_col and math.isfinite(x) else _fmt(x))
             else:
                 cells.append(_fmt(x))
+        if numeric and lo_col is not None and hi_col is not None and hi_col < len(row):
+            lo, hi = row[lo_col], row[hi_col]
+            if isinstance(lo, float | int) and isinstance(hi, float | int):
+                v, lo_d, hi_d = (to_display(float(x), unit, quantity)[0] for x in (value, lo, hi))
+                cells[1], cells[lo_col], cells[hi_col] = fmt_interval(v, lo_d, hi_d)
         out_rows.append(cells)
     print_cells(out_rows, header, title, rule=True)
 

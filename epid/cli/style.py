@@ -2,7 +2,8 @@
 
 Colour is plain ANSI through ``typer.style`` (no rich import, so ``epid --help`` stays
 fast). It is used when the stream it goes to is a terminal, ``NO_COLOR`` is unset or empty
-(https://no-color.org) and ``TERM`` is not ``dumb``; ``FORCE_COLOR`` turns it on anyway.
+(https://no-color.org), the root option ``--no-color`` was not given and ``TERM`` is not
+``dumb``; ``FORCE_COLOR`` turns it on anyway (not over ``--no-color``).
 
 Verbosity is set once per run by the root options ``-q`` (only results and errors: no
 ``wrote ...`` / ``saved ...`` notes, no progress, no warnings) and ``-v`` (also what the
@@ -24,12 +25,18 @@ __all__ = [
     "header",
     "note",
     "quiet",
+    "set_no_color",
     "set_verbosity",
     "verbosity",
     "warning_line",
 ]
 
-_state = {"verbosity": 0}
+_state = {"verbosity": 0, "no_color": False}
+
+
+def set_no_color(off: bool) -> None:
+    """``--no-color``: no colour on any stream for the rest of the run."""
+    _state["no_color"] = bool(off)
 
 
 def set_verbosity(level: int) -> None:
@@ -47,7 +54,7 @@ def quiet() -> bool:
 
 def colour(stream: TextIO | None = None) -> bool:
     """Whether to colour what goes to ``stream`` (stdout by default)."""
-    if os.environ.get("NO_COLOR"):
+    if _state["no_color"] or os.environ.get("NO_COLOR"):
         return False
     if os.environ.get("FORCE_COLOR"):
         return True

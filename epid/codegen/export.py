@@ -37,6 +37,7 @@ from epid import __version__
 from epid.errors import DataError, UsageError
 from epid.laws.registry import DEFAULT_LAW, VALVES_BOTH
 from epid.params import Project
+from epid.units import fmt, show
 
 # fmt: off
 C_KEYWORDS = frozenset("""
@@ -477,13 +478,13 @@ def _readme(
         state_bytes=str(law.state_size(params)),
         ref_example=c_float(0.5 * params.stroke)[:-1],
         T_us=str(int(round(params.T * 1e6))),
-        T_ms=f"{params.T * 1e3:g}",
-        K_DA=f"{params.K_DA:g}",
+        T_shown=show(params.T, "s", "T"),
+        K_DA=show(params.K_DA, "V/count"),
         dac_lo=str(dac_lo),
         dac_hi=str(dac_hi),
         dac_max=str(int(params.dac_max)),
-        u_lo=f"{params.u_lo:g}",
-        u_hi=f"{params.u_hi:g}",
+        u_lo=fmt(params.u_lo),
+        u_hi=fmt(params.u_hi),
         stroke_mm=f"{params.stroke * 1e3:g}",
         adc_max=str(int(params.adc_max)),
         adc_stroke=str(int(k["adc_stroke"])),
@@ -509,12 +510,13 @@ def _stuck_text(project: Project, loaded: bool, params: Any) -> str:
     return (
         f"`N_STUCK` = ceil({STUCK_SAFETY:g} t_1 / T) = {n} samples (limited to {STUCK_N_MIN} .. "
         f"{STUCK_N_MAX}), {STUCK_SAFETY:g} times the time t_1 = theta + T_p ln(F_k / (F_k - "
-        f"F_s)) + sqrt(2 m c / (F_k - F_c)) = {t_1 * 1e3:.4g} ms that the identified drive "
-        f"needs to move one count c = {count * 1e3:.4g} mm once it is driven beyond "
-        f"breakaway: the valve's dead time theta = {pr.theta * 1e3:g} ms, the pressure lag "
-        f"T_p = {pr.T_p * 1e3:g} ms from vented chambers to the breakaway force F_s = "
-        f"{fr.F_s:g} N, then the move of m = {project.moving_mass(loaded):g} kg under F_k - "
-        f"F_c (F_c = {fr.F_c:g} N), F_k = {F_k:.4g} N the force of the watched command, "
+        f"F_s)) + sqrt(2 m c / (F_k - F_c)) = {show(t_1, 's')} that the identified drive "
+        f"needs to move one count c = {show(count, 'm')} once it is driven beyond "
+        f"breakaway: the valve's dead time theta = {show(pr.theta, 's', 'theta')}, the "
+        f"pressure lag T_p = {show(pr.T_p, 's', 'T_p')} from vented chambers to the "
+        f"breakaway force F_s = {show(fr.F_s, 'N')}, then the move of m = "
+        f"{show(project.moving_mass(loaded), 'kg')} under F_k - F_c (F_c = "
+        f"{show(fr.F_c, 'N')}), F_k = {show(F_k, 'N')} the force of the watched command, "
         f"halfway from breakaway to full drive. Watched: {params.stuck_watch}; a command "
         "just above breakaway (the piston sticking before it slips) is not."
     )

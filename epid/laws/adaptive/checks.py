@@ -51,27 +51,28 @@ def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str,
     fr = "friction.loaded" if loaded else "friction.unloaded"
     src = project.source
     from epid.provenance import sources_of
+    from epid.units import show, show_many
 
     masses = [("m_p", "plant", "m_p")] + ([("m_L", "plant", "m_L")] if loaded else [])
     mass = sources_of(project, *masses)
     rows = [
-        ("T (sample time)", f"{p.T * 1e3:g} ms", src("plant", "T")),
-        ("valve slope", f"{p.slope * 1e-6:g} MPa/V", src("valve", "slope")),
-        ("valve dead-zone end u_dz / loop width", f"{p.u_dz:g} / {p.width:g} V",
+        ("T (sample time)", show(p.T, "s", "T"), src("plant", "T")),
+        ("valve slope", show(p.slope, "Pa/V"), src("valve", "slope")),
+        ("valve dead-zone end u_dz / loop width", show_many((p.u_dz, p.width), "V"),
          sources_of(project, ("u_dz", "valve", "u_dz"), ("width", "valve", "width"))),
-        ("u_lo .. u_hi", f"{p.u_lo:g} .. {p.u_hi:g} V",
+        ("u_lo .. u_hi", show_many((p.u_lo, p.u_hi), "V", " .. "),
          sources_of(project, ("u_lo", "valve", "u_lo"), ("u_hi", "valve", "u_hi"))),
-        ("T_p (pressure lag)", f"{p.T_p * 1e3:g} ms", src("pressure", "T_p")),
-        ("theta (valve dead time)", f"{p.theta * 1e3:g} ms", src("pressure", "theta")),
-        ("F_s / F_c", f"{p.F_s:g} / {p.F_c:g} N",
+        ("T_p (pressure lag)", show(p.T_p, "s", "T_p"), src("pressure", "T_p")),
+        ("theta (valve dead time)", show(p.theta, "s", "theta"), src("pressure", "theta")),
+        ("F_s / F_c", show_many((p.F_s, p.F_c), "N"),
          sources_of(project, ("F_s", fr, "F_s"), ("F_c", fr, "F_c"))),
-        ("moving mass", f"{p.m:g} kg", mass),
-        ("k_f", f"{p.k_f:g} N s/m", src("plant", "k_f")),
-        ("A (piston area)", f"{p.A * 1e4:g} cm^2", src("plant", "A")),
-        ("K_m", f"{p.K_m:g} V/m", src("plant", "K_m")),
-        ("K_AD", f"{p.K_AD:g} count/V", src("plant", "K_AD")),
-        ("K_DA", f"{p.K_DA:g} V/count", src("plant", "K_DA")),
-        ("stroke", f"{p.stroke * 1e3:g} mm", src("plant", "stroke")),
+        ("moving mass", show(p.m, "kg"), mass),
+        ("k_f", show(p.k_f, "N*s/m"), src("plant", "k_f")),
+        ("A (piston area)", show(p.A, "m^2"), src("plant", "A")),
+        ("K_m", show(p.K_m, "V/m"), src("plant", "K_m")),
+        ("K_AD", show(p.K_AD, "count/V"), src("plant", "K_AD")),
+        ("K_DA", show(p.K_DA, "V/count"), src("plant", "K_DA")),
+        ("stroke", show(p.stroke, "m"), src("plant", "stroke")),
         ("jump table", f"{len(p.knots)} knots, {p.knots[0]:g} .. {p.knots[-1]:g} samples of "
          "full drive", "its prior: the law's jumps on the identified drive, simulated at "
          "export (epid/laws/twin.py)"),

@@ -264,22 +264,23 @@ def template_values(project: Project, loaded: bool, params: Any) -> dict[str, st
 def readme_rows(project: Project, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
     """The generated README's table: (quantity, value, source)."""
     from epid.provenance import sources_of
+    from epid.units import show, show_many
 
     case = "loaded" if loaded else "unloaded"
     ctl, fr = f"controller.{case}", f"friction.{case}"
     rows = [
-        ("K_R", f"{params.K_R:g} V/V", project.source(ctl, "K_R")),
-        ("T_1", f"{params.T_1:g} s", project.source(ctl, "T_1")),
-        ("T_D", f"{params.T_D:g} s", project.source(ctl, "T_D")),
+        ("K_R", show(params.K_R, "V/V"), project.source(ctl, "K_R")),
+        ("T_1", show(params.T_1, "s"), project.source(ctl, "T_1")),
+        ("T_D", show(params.T_D, "s"), project.source(ctl, "T_D")),
         ("N (derivative filter)", f"{params.N:g}", "epid.tuning.DERIVATIVE_FILTER_N"),
-        ("T (sample time)", f"{params.T * 1e3:g} ms", project.source("plant", "T")),
-        ("u_co (friction offset)", f"{params.u_co:g} V", project.source(fr, "u_co")),
-        ("u_lo .. u_hi", f"{params.u_lo:g} .. {params.u_hi:g} V",
+        ("T (sample time)", show(params.T, "s", "T"), project.source("plant", "T")),
+        ("u_co (friction offset)", show(params.u_co, "V"), project.source(fr, "u_co")),
+        ("u_lo .. u_hi", show_many((params.u_lo, params.u_hi), "V", " .. "),
          sources_of(project, ("u_lo", "valve", "u_lo"), ("u_hi", "valve", "u_hi"))),
-        ("K_m", f"{params.K_m:g} V/m", project.source("plant", "K_m")),
-        ("K_AD", f"{params.K_AD:g} count/V", project.source("plant", "K_AD")),
-        ("K_DA", f"{params.K_DA:g} V/count", project.source("plant", "K_DA")),
-        ("stroke", f"{params.stroke * 1e3:g} mm", project.source("plant", "stroke")),
+        ("K_m", show(params.K_m, "V/m"), project.source("plant", "K_m")),
+        ("K_AD", show(params.K_AD, "count/V"), project.source("plant", "K_AD")),
+        ("K_DA", show(params.K_DA, "V/count"), project.source("plant", "K_DA")),
+        ("stroke", show(params.stroke, "m"), project.source("plant", "stroke")),
         ("deadband / hysteresis", f"{params.deadband:g} / {params.hysteresis:g} V",
          _switch_src(params)),
         ("controller law", params.law, "epid export-c --law (epid.laws.registry)"),
