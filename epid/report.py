@@ -140,6 +140,7 @@ td.n { text-align: right; font-variant-numeric: tabular-nums; white-space: nowra
 .skip { color: #777; } figure { margin: 1.5rem 0; } img { max-width: 100%; border: 1px solid #ddd; }
 .figs { display: grid; grid-template-columns: repeat(auto-fit, minmax(34rem, 1fr)); gap: 1rem; }
 figcaption { font-size: 0.9rem; color: #555; } .src { color: #666; font-size: 0.85rem; }
+td.src { overflow-wrap: anywhere; }
 """
 
 _SCRIPT = """

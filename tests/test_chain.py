@@ -185,6 +185,50 @@ def test_report_renders_in_chromium_with_every_image(demo):
     assert 0 <= top < bottom <= height and right <= width
 
 
+#: appended to a copy of the report: each table's box and its container's, in the DOM
+_MEASURE = """<script>
+window.addEventListener('load', function () {
+  var out = [], ts = document.getElementsByTagName('table');
+  for (var i = 0; i < ts.length; i++) {
+    var r = ts[i].getBoundingClientRect(), p = ts[i].parentElement.getBoundingClientRect();
+    out.push({left: r.left, right: r.right, scroll: ts[i].scrollWidth,
+              client: ts[i].clientWidth, box: p.right,
+              head: ts[i].rows[0].textContent});
+  }
+  var d = document.createElement('pre');
+  d.id = 'epid-widths';
+  d.textContent = JSON.stringify({tables: out, page: document.documentElement.scrollWidth,
+                                  viewport: window.innerWidth});
+  document.body.appendChild(d);
+});
+</script>"""
+
+
+def test_report_tables_fit_1280_px_in_chromium(demo, tmp_path):
+    """Issue 22, part 7: every table of the report inside its column and the window of
+    1280 px (the summary's "from" column overflowed its column by 1 px before
+    ``td.src { overflow-wrap: anywhere }``), and no horizontal scroll of the page."""
+    out, _ = demo
+    need("chromium")
+    page = tmp_path / "report.html"
+    page.write_text((out / "report.html").read_text().replace("</body>", _MEASURE + "</body>"))
+    cmd = [shutil.which("chromium"), "--headless", "--no-sandbox", "--disable-gpu",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
+           "--window-size=1280,800", "--virtual-time-budget=5000", "--dump-dom",
+           page.resolve().as_uri()]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    m = re.search(r'<pre id="epid-widths">(.*?)</pre>', r.stdout, re.S)
+    assert m, r.stderr[-2000:]
+    d = json.loads(unescape(m.group(1)))
+    assert d["viewport"] == 1280 and d["page"] <= 1280
+    assert len(d["tables"]) >= 3  # the summary's, every number of the paper's, the checks
+    for t in d["tables"]:
+        # half a pixel for the collapsed borders' rounding
+        assert t["right"] <= t["box"] + 0.5 and t["right"] <= 1280, t
+        assert t["scroll"] <= t["client"], t
+
+
 def test_run_on_a_folder_with_a_manifest_skips_what_is_missing(tmp_path):
     logs = tmp_path / "rig"
     generate(logs)

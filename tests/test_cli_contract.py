@@ -396,11 +396,14 @@ def _run_on_pty(args: list[str], env: dict[str, str]) -> str:
 
 
 def test_colour_on_a_terminal_none_when_piped_or_with_no_color(tmp_path):
+    """NO_COLOR and --no-color: no colour on a terminal either."""
     env = {k: v for k, v in os.environ.items() if k not in ("NO_COLOR", "FORCE_COLOR")}
     env["TERM"] = "xterm"
     args = ["simulate", "calibration", "--out", str(tmp_path / "c.csv"), "--force"]
     assert "\x1b[" in _run_on_pty(args, env)
     assert "\x1b[" not in _run_on_pty(args, {**env, "NO_COLOR": "1"})
+    assert "\x1b[" not in _run_on_pty(args + ["--no-color"], env)  # after the command too
+    assert "\x1b[" not in _run_on_pty(["--no-color", *args], env)
     piped = subprocess.run(_console_script() + args, capture_output=True, text=True, env=env)
     assert piped.returncode == 0 and "\x1b[" not in piped.stdout + piped.stderr
     err = _run_on_pty(["simulate", "step", "--hold", "0"], env)

@@ -78,6 +78,7 @@ def test_verbose_after_the_command_is_verbose():
         (["tune", "-q"], ["-q", "tune"]),
         (["simulate", "square", "--verbose"], ["--verbose", "simulate", "square"]),
         (["-q", "tune"], ["-q", "tune"]),  # already before it
+        (["tune", "--no-color"], ["--no-color", "tune"]),
         # the value of an option stays its value, and after -- nothing is an option
         (["fit-step", "--col", "-q", "x.csv"], ["fit-step", "--col", "-q", "x.csv"]),
         (["fit-step", "--", "-q"], ["fit-step", "--", "-q"]),
