@@ -171,7 +171,7 @@ def test_readme_names_the_integration_and_the_numbers(unloaded):
     # the stuck-sensor fault and how its window came from the drive (issue 23): 2 x 0.1406 s
     # at T = 10 ms (tests/test_controller.py derives it by hand)
     assert "| `EPID_FAULT_ADC_STUCK` | 16 |" in text and "for 29 samples (290 ms)" in text
-    assert "`N_STUCK` = ceil(2 t_1 / T) = 29 samples" in text and "= 140.6 ms" in text
+    assert "`N_STUCK` = ceil(2 t_1 / T) = 29 samples" in text and "= 0.1406 s" in text
 
 
 def test_b2b_sequence_saturates_and_switches(unloaded):

@@ -459,11 +459,13 @@ def _render_hysteresis(run: Run) -> None:
     print_table(
         [
             ("K_p (slope)", r.K_p, "Pa/V", f.K_p),
-            ("dead-zone end u_dz", r.u_dz, "V", f.u_dz),
-            ("linear range u_lo", r.u_lo, "V", f.u_lo),
-            ("linear range u_hi", r.u_hi, "V", f.u_hi),
+            # a branch's own ends, not named u_dz, u_lo ...: those are the model's, below
+            # (the values saved; one screen showed two different u_lo, issue 22)
+            ("dead-zone end", r.u_dz, "V", f.u_dz),
+            ("linear range, low end", r.u_lo, "V", f.u_lo),
+            ("linear range, high end", r.u_hi, "V", f.u_hi),
             ("saturation knee", r.u_knee, "V", f.u_knee),
-            ("saturation p_sat", r.p_sat, "Pa", f.p_sat),
+            ("saturation pressure", r.p_sat, "Pa", f.p_sat),
             ("corner half-width lo", r.knee_lo, "V", f.knee_lo),
             ("corner half-width hi", r.knee_hi, "V", f.knee_hi),
             ("branch fit", r.fit_percent, "%", f.fit_percent),
