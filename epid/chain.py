@@ -468,7 +468,8 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                      ex.info["readme"](verdict=v, require_all=res.require_all),
                      res.require_all)  # fmt: skip
         dt = time.perf_counter() - t0
-        _finished(say, f"     c-{case}/: {v.summary(res.require_all)} in {dt:.1f} s")
+        # the time before the summary, as a stage's line has it (a long summary is cut)
+        _finished(say, f"     c-{case}/ in {dt:.1f} s: {v.summary(res.require_all)}")
         return v, dt
 
     with ThreadPoolExecutor(max_workers=max(1, min(len(jobs), os.cpu_count() or 1))) as pool:

@@ -249,9 +249,6 @@ def test_the_chain_s_progress_lines_are_short(shipped):
     are in --json and under -v); the warnings are sentences, not result lines."""
     texts, _, _ = shipped
     lines = [x for x in texts["demo (stderr)"].splitlines() if not x.startswith("epid: ")]
-    assert sum(1 for x in lines if re.match(r"\s+(done|failed|c-\S+/:) ", x)) >= 17
+    assert sum(1 for x in lines if re.match(r"\s+(done|failed|c-\S+/ in) ", x)) >= 17
     long = [x for x in lines if len(x) > WIDTH]
     assert not long, long
-    for line in texts["demo (stdout)"].splitlines():
-        if line.startswith("  for comparison"):
-            assert len(line) <= WIDTH, line

@@ -1,12 +1,17 @@
 """epid.cli.progress: a line per finished part, a bar on a terminal only (issue 22, part 1)."""
 
 import io
+import re
 
 import pytest
 
 from epid.chain import step_count
 from epid.cli import style
 from epid.cli.progress import WIDTH, Progress, bar_text
+
+
+def _plain(text: str) -> str:
+    return re.sub(r"\x1b\[[0-9;]*m", "", text)
 
 
 class _Tty(io.StringIO):
@@ -40,8 +45,8 @@ def test_a_terminal_gets_a_bar_below_the_lines_and_it_is_cleared_at_the_end():
         p.finished("     done in 1.0 s")
         p.finished("     done in 2.0 s")
     out = tty.getvalue()
-    assert "[ 1] calibrate ...\n" in out and "     done in 2.0 s\n" in out
-    plain = out.replace("\x1b[36m", "").replace("\x1b[0m", "")
+    plain = _plain(out)
+    assert "[ 1] calibrate ...\n" in plain and "     done in 2.0 s\n" in plain
     assert "[#############-------]  2/3" in plain  # after the second finished line
     assert "\x1b[36m[" in out  # cyan on a terminal
     assert out.endswith("\r\x1b[K")  # the bar is cleared: the lines stay
@@ -69,7 +74,7 @@ def test_no_bar_when_piped_nor_under_quiet_nor_without_a_count(monkeypatch):
     tty = _Tty()
     with Progress(None, tty) as p:
         p.finished("     done in 1.0 s")
-    assert tty.getvalue() == "     done in 1.0 s\n"
+    assert _plain(tty.getvalue()) == "     done in 1.0 s\n"
     style.set_verbosity(-1)  # -q: no progress at all
     tty = _Tty()
     with Progress(2, tty) as p:
@@ -81,7 +86,7 @@ def test_no_bar_when_piped_nor_under_quiet_nor_without_a_count(monkeypatch):
     tty = _Tty()
     with Progress(2, tty) as p:
         p.finished("     done")
-    assert tty.getvalue() == "     done\n"
+    assert _plain(tty.getvalue()) == "     done\n"
 
 
 def test_a_long_line_is_cut_to_the_width_and_whole_under_verbose():
@@ -100,3 +105,49 @@ def test_the_chain_counts_its_finished_lines():
     # 6 identification stages, 2 tunes, the compare, then per law (adaptive, paper) and
     # load a square wave and an export's checks: 9 + 2 * 2 * 2
     assert step_count() == 17
+
+
+def test_verdicts_are_coloured_on_a_terminal_only(monkeypatch):
+    line = "     c-loaded-paper/ in 8.6 s: 1 failed (accuracy), 11 passed, 1 not run (PIL)"
+    tty = _Tty()
+    Progress(None, tty)(line)
+    out = tty.getvalue()
+    assert "\x1b[31m\x1b[1m1 failed\x1b[0m" in out and "\x1b[32m11 passed\x1b[0m" in out
+    assert "\x1b[33m1 not run\x1b[0m" in out
+    tty = _Tty()
+    Progress(None, tty)("     done in 1.0 s: K_R 10.45")
+    assert tty.getvalue().startswith("     \x1b[32mdone\x1b[0m in 1.0 s")
+    monkeypatch.setenv("NO_COLOR", "1")
+    tty = _Tty()
+    Progress(None, tty)(line)
+    assert tty.getvalue() == line + "\n"
+    piped = io.StringIO()
+    monkeypatch.delenv("NO_COLOR")
+    Progress(None, piped)(line)
+    assert piped.getvalue() == line + "\n"
+
+
+def test_the_rig_family_tells_each_rig_as_it_finishes(monkeypatch):
+    import epid.rigeval as rigeval
+
+    # the rigs themselves are tests/test_rigs.py's (10 s each): here a stand-in outcome
+    monkeypatch.setattr(rigeval, "_one_rig", lambda task: ("outcome", task[0]))
+    seen = []
+    res = rigeval.evaluate([5000, 5001, 5002], ["paper"], jobs=1, progress=seen.append)
+    assert seen == [("outcome", 5000), ("outcome", 5001), ("outcome", 5002)]
+    assert res.outcomes == tuple(seen)
+
+
+def test_bench_rigs_line():
+    from types import SimpleNamespace as NS
+
+    from bench.bench_rigs import rig_line
+
+    rec = [NS(within_1mm=True)] * 9 + [NS(within_1mm=False)]
+    ok = NS(rig=NS(seed=1003), identified=NS(ok=True, cached=True), records=rec, failures=(),
+            seconds=12.34)  # fmt: skip
+    assert rig_line(ok) == "rig 1003: 10 moves, 1 beyond 1 mm in 12.3 s (identified: cached)"
+    bad = NS(rig=NS(seed=7), identified=NS(ok=False, failed_step="fit-step", cached=False),
+             records=[], failures=(), seconds=1.0)  # fmt: skip
+    assert rig_line(bad) == "rig 7: identification failed at fit-step in 1.0 s"
+    assert len(rig_line(ok)) <= WIDTH

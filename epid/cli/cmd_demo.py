@@ -97,8 +97,7 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
 def _render_verdict(res) -> None:  # noqa: ANN001 (a ChainResult)
     """The first lines: the answer, each recommended controller with its figures, then the
     comparison law's findings."""
-    from epid.cli.progress import WIDTH
-    from epid.cli.style import header, short, status, verbosity
+    from epid.cli.style import header, status
 
     typer.echo(header(f"verdict: {res.verdict_line()}"))
     controllers = res.controllers()  # each export's checks judged once
@@ -110,10 +109,8 @@ def _render_verdict(res) -> None:  # noqa: ANN001 (a ChainResult)
         if c.recommended:
             continue
         what = "passes" if c.passed else f"fails ({', '.join(c.failed)})"
-        line = f"  for comparison, {c.law} law, {c.load}: {c.folder.name}/ {what}" + (
-            f": {c.accuracy}" if c.accuracy else ""
-        )
-        typer.echo(line if verbosity() > 0 else short(line, WIDTH))  # whole in -v, --json
+        typer.echo(f"  for comparison, {c.law} law, {c.load}: {c.folder.name}/ {what}"
+                   + (f": {c.accuracy}" if c.accuracy else ""))  # fmt: skip
     typer.echo("")
 
 

@@ -7,7 +7,8 @@ is known (issue 22, part 1).
 finished parts, and clears it when done. The bar is drawn on a terminal only: never when
 stderr is piped or a file, nor under ``-q`` (no progress at all then), nor with
 ``EPID_NO_PROGRESS`` set. Its colour follows :func:`epid.cli.style.colour` (``NO_COLOR``,
-``--no-color``, none when piped).
+``--no-color``, none when piped), and so does that of the lines' verdicts (a stage
+``done`` or ``failed``, a check tally's ``passed``, ``failed``, ``not run``).
 
 A line is at most :data:`WIDTH` characters (a long note is cut at a word, with ``...``);
 ``-v`` shows it whole, and ``--json`` has every detail. Parts may finish in threads (the
@@ -18,6 +19,7 @@ No dependency: plain ANSI (``\\r`` and erase-line) on the terminal.
 from __future__ import annotations
 
 import os
+import re
 import sys
 import threading
 import time
@@ -33,6 +35,16 @@ __all__ = ["WIDTH", "Progress", "bar_text"]
 #: the longest progress line (issue 22: result lines of at most about 100 characters)
 WIDTH = 100
 _BAR = 20  # characters of the bar itself
+
+
+# a stage's status and a check tally's counts: pass green, FAIL red, not run yellow
+_VERDICT = re.compile(r"(?<=^     )(done|failed)\b|\b\d+ (passed|failed|not run)\b")
+_STYLE = {
+    "done": {"fg": "green"},
+    "passed": {"fg": "green"},
+    "failed": {"fg": "red", "bold": True},
+    "not run": {"fg": "yellow"},
+}
 
 
 def bar_text(done: int, total: int, seconds: float, width: int = _BAR) -> str:
@@ -78,6 +90,8 @@ class Progress:
         if self.quiet:
             return
         text = line if verbosity() > 0 else short(line, WIDTH)
+        if colour(self.stream):
+            text = _VERDICT.sub(lambda m: typer.style(m[0], **_STYLE[m[1] or m[2]]), text)
         with self._lock:
             self._clear()
             self.stream.write(text + "\n")
