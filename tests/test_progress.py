@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from epid.chain import step_count
+from epid.chain.run import step_count
 from epid.cli import style
 from epid.cli.progress import WIDTH, Progress, bar_text
 
@@ -128,7 +128,7 @@ def test_verdicts_are_coloured_on_a_terminal_only(monkeypatch):
 
 
 def test_the_rig_family_tells_each_rig_as_it_finishes(monkeypatch):
-    import epid.rigeval as rigeval
+    import epid.rigs.evaluate as rigeval
 
     # the rigs themselves are tests/test_rigs.py's (10 s each): here a stand-in outcome
     monkeypatch.setattr(rigeval, "_one_rig", lambda task: ("outcome", task[0]))

@@ -12,7 +12,7 @@ from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt
 from epid.cli.style import note
 
 if TYPE_CHECKING:
-    from epid.manifest import Manifest
+    from epid.chain.manifest import Manifest
     from epid.params import Project
 
 __all__ = ["commands"]
@@ -118,7 +118,7 @@ def _run_and_render(manifest: Manifest, out: Path, proj: Project, command_line: 
                     pil: bool | None, require_all: bool, keep_gains: bool,
                     json_out: bool) -> None:  # fmt: skip
     """The chain of demo and run with the CLI's progress, rendered; exit 1 unless ok."""
-    from epid.chain import run_chain, step_count
+    from epid.chain.run import run_chain, step_count
     from epid.cli.progress import Progress
 
     with Progress(step_count()) as progress:  # a bar on a terminal (epid.cli.progress)
@@ -157,7 +157,7 @@ def demo_cmd(
 
     Example: epid demo --out /tmp/epid-demo
     """
-    from epid.manifest import MANIFEST, default_manifest_text, load_manifest
+    from epid.chain.manifest import MANIFEST, default_manifest_text, load_manifest
     from epid.paths import write_file
     from epid.sim.datasets import generate
 
@@ -209,7 +209,7 @@ def run_cmd(
 
     Example: epid run rig-logs/ --out rig-logs/result
     """
-    from epid.manifest import load_manifest
+    from epid.chain.manifest import load_manifest
 
     proj, _ = open_project(project)
     manifest = load_manifest(folder)

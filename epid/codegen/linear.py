@@ -1,6 +1,6 @@
 """The linear-loop check, for a law that runs the I-PD gains (its registry entry's ``gains``).
 
-The sampled loop that :func:`epid.margins.loop_margins` builds: the law's discrete I-PD
+The sampled loop that :func:`epid.tuning.margins.loop_margins` builds: the law's discrete I-PD
 (K_R, T_1, T_D at T, the derivative filter N) around the zero-order hold of the project's
 plant (Eq. 10) with the identified valve dead time ``[pressure] theta``, broken at the
 plant input. It passes when that loop is stable; its figure is the phase margin, the gain
@@ -41,8 +41,8 @@ def linear_figure(m: Any, dead_time: float) -> str:
 def check_linear(project: Any, params: Any, loaded: bool) -> Any:
     """The linear-loop check (module docstring) of the gains in ``params``."""
     from epid.codegen.verdict import Check
-    from epid.margins import loop_margins
     from epid.tuning import discrete_ipd, plant_from_project
+    from epid.tuning.margins import loop_margins
 
     name = "linear loop"
     plant = plant_from_project(project, loaded)
