@@ -210,6 +210,8 @@ COMMANDS = {
     "tune --loaded": ["tune", "--loaded"],
     "params": ["params"],
     "compare": ["compare", "--law", "adaptive,paper", "--duration", "2"],
+    "simulate step": ["simulate", "step", "--out", "{logs}/../sim-step.csv"],
+    "simulate square": ["simulate", "square", "--duration", "4", "--out", "{logs}/../sq.csv"],
 }
 
 
@@ -252,3 +254,25 @@ def test_the_chain_s_progress_lines_are_short(shipped):
     assert sum(1 for x in lines if re.match(r"\s+(done|failed|c-\S+/ in) ", x)) >= 17
     long = [x for x in lines if len(x) > WIDTH]
     assert not long, long
+
+
+def test_measured_positions_are_shown_to_the_count(shipped):
+    """A position read through the ADC (one count 0.244 mm) has 2 decimals in mm: the demo's
+    Figure 8 rows and simulate square's (were 7.4219 mm and 0.5859 mm)."""
+    texts, html, _ = shipped
+    rows = [
+        line
+        for name in ("demo (stdout)", "epid simulate square (stdout)")
+        for line in texts[name].splitlines()
+        if re.match(r"(max overshoot|max \|steady-state error\||step \d .*overshoot)", line)
+    ]
+    assert len(rows) >= 8 + 2
+    for line in rows:
+        value = re.search(r"\s(\d+\.\d+)\s+mm", line)
+        assert value and re.fullmatch(r"\d+\.\d\d", value.group(1)), line
+    cells = re.findall(
+        r"Figure 8 \([^)]*\)(?:<br>.*?)?</td><td>mm</td><td class='n'>[^<]*</td>"
+        r"<td class='n'>([^<]*)</td>",
+        html["report.html"],
+    )
+    assert len(cells) == 8 and all(re.fullmatch(r"\d+\.\d\d", c) for c in cells), cells

@@ -197,4 +197,6 @@ def _simulate(
         ]  # fmt: skip
     if plot is not None:
         rows.append(("plot", str(plot), ""))
-    print_table(rows, title=f"simulated {exp.name}{' (loaded)' if loaded else ''}")
+    # a closed loop's positions are the measured ones: to the ADC count (0.59 mm, not 0.5859)
+    count = {"m": 1.0 / (proj.plant.K_m * proj.plant.K_AD)} if log.result else None
+    print_table(rows, title=f"simulated {exp.name}{' (loaded)' if loaded else ''}", step=count)

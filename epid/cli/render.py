@@ -15,7 +15,7 @@ from typing import Any
 import typer
 
 from epid.cli.style import header as _bold
-from epid.units import fmt, fmt_error, fmt_interval, quantity_of, to_display
+from epid.units import fmt, fmt_error, fmt_interval, fmt_step, quantity_of, to_display
 
 __all__ = ["CI_HIGH", "CI_LOW", "HEADERS", "STD_ERROR", "print_json", "print_table"]
 
@@ -39,6 +39,8 @@ def print_table(
     rows: Iterable[Sequence[Any]],
     header: Sequence[str] = HEADERS,
     title: str | None = None,
+    *,
+    step: dict[str, float] | None = None,
 ) -> None:
     """A compact table. Each row is (label, value in SI, SI unit, *extra columns).
 
@@ -47,6 +49,8 @@ def print_table(
     that holds a float is converted with the row's unit too (an interval, say). One
     precision per quantity (:mod:`epid.units`): 4 significant digits, a standard error 2,
     and a value with its 95 % interval at the precision that shows the interval's width.
+    ``step``: SI unit -> the quantisation of the values in it (``{"m": one ADC count}``:
+    a measured position to its count, :func:`epid.units.fmt_step`).
     """
     header = tuple(header)
     lo_col = header.index(CI_LOW) if CI_LOW in header else None
@@ -60,6 +64,8 @@ def print_table(
         if numeric:
             shown, disp = to_display(float(value), unit, quantity)
             cells = [str(label), _fmt(shown), disp]
+            if step and unit in step and math.isfinite(shown):
+                cells[1] = fmt_step(shown, to_display(step[unit], unit, quantity)[0])
         else:
             cells = [str(label), _fmt(value), unit]
         for i, x in enumerate(extra, start=3):

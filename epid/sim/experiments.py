@@ -167,7 +167,7 @@ def step(
     summary = [
         ("T_p (truth)", project.pressure.T_p, "s"),
         ("K_p (truth)", project.valve.slope, "Pa/V"),
-        ("dead time (truth)", cfg.valve_delay, "s"),
+        ("theta, dead time (truth)", cfg.valve_delay, "s"),  # in ms, as theta everywhere
     ]
     return SimLog("step", _columns(rows), truth, summary)
 
