@@ -11,7 +11,7 @@ controller alone. The experiments (:data:`EXPERIMENTS`):
   simulator's default settings: a controller's figures here are exactly those of
   ``epid simulate square`` with its law, load and seed;
 - ``moves``: the rig family's moves, as the accuracy check of ``epid export-c --check``
-  runs them (:class:`epid.codegen.accuracy.AccuracyExperiment`: Figure 8's 150 -> 350 ->
+  runs them (:class:`epid.codegen.checks.accuracy.AccuracyExperiment`: Figure 8's 150 -> 350 ->
   150 mm, then the eight moves of 3-200 mm of :func:`epid.sim.rigs.move_plan`, held 4 s
   unloaded and 8 s loaded, with the project's valve dead time ``[pressure] theta``).
 
@@ -20,7 +20,7 @@ functions (README, "Definitions of the metrics"): per step
 :func:`epid.sim.closedloop.step_results`, their maxima :func:`epid.sim.closedloop.summary`
 (``max_overshoot``, ``max_steady_state_error`` (the settled error), ``max_settling_time``
 (2 %, None when a step never settles)), the accuracy check's judgement
-:func:`epid.codegen.accuracy.evaluate` (``quiet_share``, the share of holds with both
+:func:`epid.codegen.checks.accuracy.evaluate` (``quiet_share``, the share of holds with both
 valves vented over their whole last 0.5 s; ``within``, the moves with overshoot and
 settled error both within 1 mm), and the back-to-back check's count of valve switches
 (:func:`epid.codegen.check.sequence_figures`: reversals between driving valve A and
@@ -250,7 +250,7 @@ def reference(
         ref, x0 = square_wave(project, amplitude, period, 16.0 if duration is None else duration)
         config = SimConfig(seed=seed, noise=noise)
     elif experiment == "moves":
-        from epid.codegen.accuracy import AccuracyExperiment
+        from epid.codegen.checks.accuracy import AccuracyExperiment
 
         exp = AccuracyExperiment.of(project, loaded)
         ref, x0 = exp.reference(project), exp.x0
@@ -295,8 +295,8 @@ class Metrics:
     @classmethod
     def of(cls, traj: Trajectory, x0: float, tolerance: float = TOLERANCE) -> Metrics:
         """The figures of a closed-loop run that starts at ``x0`` [m]."""
-        from epid.codegen.accuracy import evaluate
-        from epid.codegen.check import sequence_figures
+        from epid.codegen.checks.accuracy import evaluate
+        from epid.codegen.checks.b2b import sequence_figures
         from epid.sim.closedloop import step_results
 
         steps = step_results(traj)

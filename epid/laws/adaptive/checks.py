@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage, faults_when
+from epid.codegen.checks.scenarios import Coverage, faults_when
 from epid.laws.adaptive.params import PHASES
 
 __all__ = [
