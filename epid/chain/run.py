@@ -39,10 +39,23 @@ from epid.params import Project
 if TYPE_CHECKING:
     from epid.codegen.verdict import Verdict as Checks
 
-__all__ = ["law_case", "run_chain"]
+__all__ = ["law_case", "run_chain", "step_count"]
 
 
 Progress = Callable[[str], None]
+
+
+def _finished(progress: Progress, line: str) -> None:
+    """The line of a stage or check that has finished: ``progress.finished(line)`` where
+    the progress has it (:class:`epid.cli.progress.Progress` counts it on its bar)."""
+    getattr(progress, "finished", progress)(line)
+
+
+def step_count() -> int:
+    """How many finished lines :func:`run_chain` gives its progress: the six
+    identification stages (run or skipped), both tunes, the compare, a square wave and an
+    export's checks per law and load."""
+    return 6 + 2 + 1 + 2 * 2 * len(_laws())
 
 
 def _stage(
@@ -67,7 +80,9 @@ def _stage(
         st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0, kind=kind,
                    loaded=loaded, law=law)  # fmt: skip
     res.stages.append(st)
-    progress(f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}")
+    _finished(
+        progress, f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}"
+    )
     return st
 
 
@@ -76,7 +91,7 @@ def _skip(
 ) -> None:
     note = f"no {what} log in the manifest: the project's values are used"
     res.stages.append(Stage(name, None, "skipped", note, kind=kind, loaded=loaded))
-    progress(f"[{len(res.stages):2d}] {name}: skipped ({note})")
+    _finished(progress, f"[{len(res.stages):2d}] {name}: skipped ({note})")
 
 
 def run_chain(
@@ -301,6 +316,7 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                 res.stages.append(Stage(name, None, "failed", str(exc), time.perf_counter() - t0,
                                         kind=StageKind.EXPORT, loaded=loaded,
                                         law=law))  # fmt: skip
+                _finished(say, f"     {name}: failed: {exc}")
                 continue
             jobs.append((name, case, law, loaded, cmd, ex, traj, time.perf_counter() - t0))
     n0 = len(res.stages) + 1
@@ -315,7 +331,8 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                      ex.info["readme"](verdict=v, require_all=res.require_all),
                      res.require_all)  # fmt: skip
         dt = time.perf_counter() - t0
-        say(f"     c-{case}/: {v.summary(res.require_all)} in {dt:.1f} s")
+        # the time before the summary, as a stage's line has it (a long summary is cut)
+        _finished(say, f"     c-{case}/ in {dt:.1f} s: {v.summary(res.require_all)}")
         return v, dt
 
     with ThreadPoolExecutor(max_workers=max(1, min(len(jobs), os.cpu_count() or 1))) as pool:
