@@ -58,8 +58,10 @@ _GainsOpt = Annotated[
         "it to compare several.",
     ),
 ]
+#: texts, made paths in _projects: open_project checks each (a folder, a device: one line),
+#: and the plain coercion (epid.cli.coerce) keeps typer's pydantic route unimported
 _ProjectOpt = Annotated[
-    list[Path] | None,
+    list[str] | None,
     typer.Option(
         "--project",
         metavar="FILE",
@@ -67,7 +69,6 @@ _ProjectOpt = Annotated[
         "each. The first is the drive every controller runs on. Default: "
         "$EPID_PROJECT, else ./epid.toml, else the nearest epid.toml in a parent "
         "folder, else the paper's values.",
-        dir_okay=False,
     ),
 ]
 _BothLoadsOpt = Annotated[
@@ -213,14 +214,15 @@ def _laws(given: list[str] | None) -> list[str]:
     return laws
 
 
-def _projects(given: list[Path] | None) -> tuple[list[tuple[str, Project]], str]:
+def _projects(given: list[str] | None) -> tuple[list[tuple[str, Project]], str]:
     """(name, project) of each ``--project`` (or the one the lookup finds), and the
     drive's name (the first). ``--json``'s ``project`` is the drive's."""
     from epid.cli.render import RUN
 
     out = []
     first = None
-    for path in given or [None]:
+    for text in given or [None]:
+        path = None if text is None else Path(text)
         proj, _ = open_project(path)
         first = first or RUN.get("project")
         name = str(path) if path is not None else (proj.file_name or "the paper's defaults")
