@@ -18,7 +18,31 @@ __all__ = ["find_column", "missing_columns", "column_unit", "convert"]
 
 
 def find_column(table: Table, role: str, given: str | int | None, used: set[int]) -> int | None:
-    """The 0-based index of the column for ``role``; None when it is not found by name."""
+    """The 0-based index of the column for ``role``; None when it is not found by name.
+
+    Parameters
+    ----------
+    table : Table
+        The parsed log.
+    role : str
+        A role of :data:`epid.logs.roles.ROLES` (``"t"``, ``"p_ref"``, ...).
+    given : str | int | None
+        The column the caller names: a header (matched without case, or by its base name
+        when one header alone has it), or a 0-based index (an int or its text); None: look
+        for the role's names and fallbacks among the headers.
+    used : set[int]
+        Indices already taken by other roles, skipped when looking by name.
+
+    Returns
+    -------
+    int | None
+        The column's index; None when ``given`` is None and no free header names the role.
+
+    Raises
+    ------
+    DataError
+        ``given`` is a bool, names no column (or several), or is an index out of range.
+    """
     ncol = table.ncol
     found = ", ".join(table.names)
     if given is not None:
@@ -70,7 +94,20 @@ def find_column(table: Table, role: str, given: str | int | None, used: set[int]
 
 
 def missing_columns(table: Table, missing: list[str]) -> DataError:
-    """One error for every role without a column, with a ``--col`` line to paste."""
+    """One error for every role without a column, with a ``--col`` line to paste.
+
+    Parameters
+    ----------
+    table : Table
+        The parsed log (its path, header and column count go into the message).
+    missing : list[str]
+        The roles without a column (at least one).
+
+    Returns
+    -------
+    DataError
+        The error to raise (not raised here): one role, or all of them in one message.
+    """
     path, ncol = table.path, table.ncol
     if len(missing) == 1:
         role = missing[0]
@@ -113,6 +150,31 @@ def column_unit(
     bar`` on ``p_ref [MPa]``) is used, with an :class:`~epid.errors.EpidWarning` naming
     both (the header may be wrong; the option is the later word); not when the header's
     name is another role's (a column mapped to this role on purpose).
+
+    Parameters
+    ----------
+    table : Table
+        The parsed log.
+    role : str
+        The role the column is read as (its kind sets the accepted units).
+    k : int
+        0-based index of the column.
+    override : str | None
+        A unit given by the caller; None: the header's unit, else the role's default (V
+        for a pressure column named like a voltage).
+    free : bool
+        Read a header unit outside the role's kind as raw instead of refusing it.
+
+    Returns
+    -------
+    tuple[str, str, bool]
+        The canonical unit (``"raw"`` for a free one), the unit as shown, and whether it was
+        assumed (the header gives none).
+
+    Raises
+    ------
+    DataError
+        ``override`` is not a unit of the role's kind, or (not ``free``) the header's is not.
     """
     spec = R.ROLES[role]
     allowed = R.UNITS[spec.kind]
@@ -167,6 +229,34 @@ def convert(
     position in V through ``x = u / K_m``, both given by the caller (the project's: logs
     builds no defaults; a DataError when one is needed and not given); ``raw`` is unchanged.
     ``inplace`` overwrites ``values`` (an array the caller owns).
+
+    Parameters
+    ----------
+    values : numpy.ndarray | float
+        The column's values in ``unit``.
+    role : str
+        The role they are read as (its kind picks the conversion).
+    unit : str
+        A canonical unit (:func:`epid.logs.roles.canonical_unit`), or ``"raw"``.
+    transducer : Transducer | None
+        The pressure transducer line (gain in Pa/V, offset in Pa); needed only for a
+        pressure in V.
+    K_m : float | None, V/m
+        Gain of the position measurement; needed only for a position in V.
+    inplace : bool
+        Scale a writeable array in place (pressure in V only) instead of copying it.
+
+    Returns
+    -------
+    tuple[numpy.ndarray | float, str]
+        The values in SI (unchanged for ``raw``) and their unit (``"Pa"``, ``"m"``, ``"s"``,
+        ``"V"``, ``"N"`` or ``"raw"``).
+
+    Raises
+    ------
+    DataError
+        A pressure in V without ``transducer``, or a position in V without a positive
+        ``K_m``.
     """
     kind = R.ROLES[role].kind
     if unit == "raw":

@@ -52,7 +52,23 @@ class Dialect:
 def iter_lines(
     text: str, start: int = 0, stop: int | None = None
 ) -> Iterator[tuple[str, int, int]]:
-    """(line text, offset of its start, offset after its terminator) from ``start``."""
+    """(line text, offset of its start, offset after its terminator) from ``start``.
+
+    Parameters
+    ----------
+    text : str
+        The log's text; CR LF, CR and LF all end a line.
+    start : int
+        Offset in ``text`` of the first line.
+    stop : int | None
+        Offset where to stop; None: the end of ``text``.
+
+    Yields
+    ------
+    tuple[str, int, int]
+        Each line without its terminator, its start offset, and the offset after its
+        terminator (the next line's start).
+    """
     end = len(text) if stop is None else stop
     pos = start
     while pos < end:
@@ -65,11 +81,37 @@ def iter_lines(
 
 
 def is_skipped(line: str) -> bool:
+    """Whether ``line`` is blank or a comment (its first non-blank character ``#`` or ``%``).
+
+    Parameters
+    ----------
+    line : str
+        One line of the log, without its terminator.
+
+    Returns
+    -------
+    bool
+        True for a line the parser skips.
+    """
     s = line.strip()
     return not s or s[0] in "#%"
 
 
 def split(line: str, sep: str) -> list[str]:
+    """The fields of ``line`` split at ``sep``.
+
+    Parameters
+    ----------
+    line : str
+        One line of the log.
+    sep : str
+        A tab, ``";"``, ``","``, or ``"ws"`` for runs of whitespace.
+
+    Returns
+    -------
+    list[str]
+        The fields, unstripped (with ``"ws"``, no empty ones).
+    """
     return line.split() if sep == "ws" else line.split(sep)
 
 
@@ -153,6 +195,21 @@ class _Fields:
 def sniff(text: str, complete: bool, path: object = "") -> Dialect | None:
     """The dialect of ``text``; None when ``text`` is only the file's head and cannot tell
     (then sniff the whole text).
+
+    Parameters
+    ----------
+    text : str
+        The log's text, or its head.
+    complete : bool
+        ``text`` is the whole file (else its last line may be cut).
+    path : object
+        The file's name, for messages.
+
+    Returns
+    -------
+    Dialect | None
+        Separator, decimal mark, header names, where the data start, and the column count;
+        None when ``complete`` is False and the head cannot settle it.
 
     Raises
     ------
@@ -270,7 +327,22 @@ def _ncol(body, f: _Fields, n_names: int, path) -> int:
 
 def comment_char(text: str, start: int, limit: int = 10000) -> str | None:
     """How comments occur after ``start``: None (none), ``"#"`` or ``"%"`` (only that
-    character, and only at the start of lines), or ``"mixed"`` (anything else)."""
+    character, and only at the start of lines), or ``"mixed"`` (anything else).
+
+    Parameters
+    ----------
+    text : str
+        The log's text.
+    start : int
+        Offset of the first data line; text before it is not looked at.
+    limit : int
+        At most this many occurrences are checked; beyond it the answer is ``"mixed"``.
+
+    Returns
+    -------
+    str | None
+        None, ``"#"``, ``"%"`` or ``"mixed"``.
+    """
     chars = [c for c in "#%" if text.find(c, start) >= 0]
     if not chars:
         return None

@@ -200,21 +200,66 @@ def all_names() -> frozenset[str]:
 
 
 def col_hint(role: str) -> str:
-    """The option that names the column of ``role``."""
+    """The option that names the column of ``role``.
+
+    Parameters
+    ----------
+    role : str
+        A role of :data:`ROLES`.
+
+    Returns
+    -------
+    str
+        The option's text, e.g. ``--col t=NAME`` (or the role's own option when it has one).
+    """
     return _OPTION.get(role, f"--col {role}=NAME")
 
 
 def canonical_unit(text: str) -> str | None:
-    """The canonical spelling of a unit (``"msec"`` -> ``"ms"``), None if unknown."""
+    """The canonical spelling of a unit (``"msec"`` -> ``"ms"``), None if unknown.
+
+    Parameters
+    ----------
+    text : str
+        A unit as written (case and surrounding blanks ignored).
+
+    Returns
+    -------
+    str | None
+        The canonical unit, or None for a spelling not known.
+    """
     return _UNIT_SPELLINGS.get(text.strip().lower())
 
 
 def unit_factor(unit: str) -> float:
-    """Factor from a canonical unit to its SI unit (1 for V, raw)."""
+    """Factor from a canonical unit to its SI unit (1 for V, raw).
+
+    Parameters
+    ----------
+    unit : str
+        A canonical unit (:func:`canonical_unit`); a KeyError for any other.
+
+    Returns
+    -------
+    float
+        The factor: SI value = factor * value (e.g. 1e5 for bar, 1e-3 for ms and mm).
+    """
     return _UNIT_FACTORS[unit][1]
 
 
 def known_units(kind: str) -> str:
+    """The units accepted for a kind, listed for a message.
+
+    Parameters
+    ----------
+    kind : str
+        A kind of :data:`UNITS` (``"time"``, ``"pressure"``, ...).
+
+    Returns
+    -------
+    str
+        The canonical units, comma-separated.
+    """
     return ", ".join(UNITS[kind])
 
 
@@ -227,7 +272,19 @@ _SLASH = re.compile(r"^(?P<base>[^/]+?)\s*/\s*(?P<unit>[^/\s]+)$")
 
 
 def split_header(name: str) -> tuple[str, str | None]:
-    """Base name (normalised, lower case) and unit text (or None) of a column header."""
+    """Base name (normalised, lower case) and unit text (or None) of a column header.
+
+    Parameters
+    ----------
+    name : str
+        A header as written: ``p_ref [MPa]``, ``p_ref (bar)``, ``t/ms``, ``x_mm``.
+
+    Returns
+    -------
+    tuple[str, str | None]
+        The base name (blanks and dashes as ``_``, lower case) and the unit's text as
+        written, None when the header carries no unit.
+    """
     text = name.strip().strip("\"'").strip()
     m = _BRACKET.match(text)
     if m and m.group("base"):

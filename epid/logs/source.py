@@ -79,6 +79,16 @@ class Source:
 def open_source(path: Path) -> Source:
     """The file at ``path``; a non-regular file is read here, once.
 
+    Parameters
+    ----------
+    path : pathlib.Path
+        The log file, or a pipe or device (``/dev/stdin``).
+
+    Returns
+    -------
+    Source
+        The file (its size; the bytes, for a non-regular file) to read the text from.
+
     Raises
     ------
     DataError

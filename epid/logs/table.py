@@ -163,7 +163,27 @@ def _scan_file(src: Source, head: str, body_start: int) -> str | None:
 
 
 def parse(path: Path | Source) -> Table:
-    """Sniff the dialect and parse the whole table (module docstring)."""
+    """Sniff the dialect and parse the whole table (module docstring).
+
+    The dialect's notes (text skipped above the header) are issued as
+    :class:`~epid.errors.EpidWarning`.
+
+    Parameters
+    ----------
+    path : pathlib.Path | Source
+        The log file, or a :class:`Source` already opened.
+
+    Returns
+    -------
+    Table
+        The raw columns (floats; text cells kept), their names and the row count.
+
+    Raises
+    ------
+    DataError
+        The file cannot be read, or has no data, no data rows or no data columns, or a line
+        that does not fit the table.
+    """
     src = path if isinstance(path, Source) else open_source(Path(path))
     head = src.head()
     table = None
