@@ -106,7 +106,21 @@ EXPERIMENT_INDEX = {"sweep": 0, "step": 1, "ramp": 2, "ramp_loaded": 3, "loop": 
 
 
 def noise_seed(rig_seed: int, experiment: str) -> int:
-    """The simulator's noise seed for one experiment of a rig (distinct for every pair)."""
+    """The simulator's noise seed for one experiment of a rig (distinct for every pair).
+
+    Parameters
+    ----------
+    rig_seed : int
+        The rig's seed.
+    experiment : str
+        A key of :data:`EXPERIMENT_INDEX` (``"sweep"``, ``"step"``, ``"ramp"``,
+        ``"ramp_loaded"``, ``"loop"``, ``"loop_loaded"``); a KeyError for any other.
+
+    Returns
+    -------
+    int
+        ``8 * rig_seed`` plus the experiment's index.
+    """
     return 8 * int(rig_seed) + EXPERIMENT_INDEX[experiment]
 
 

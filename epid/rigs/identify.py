@@ -120,7 +120,19 @@ class Identified:
 
 
 def chain_hash(rig: Rig) -> str:
-    """12 hex digits: the rig's truths and the source files of :data:`CHAIN_SOURCES`."""
+    """12 hex digits: the rig's truths and the source files of :data:`CHAIN_SOURCES`.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig whose truths (all fields, SI) enter the hash.
+
+    Returns
+    -------
+    str
+        The first 12 hex digits of the SHA-256 over the truths and the source files (their
+        paths and bytes, :data:`CHAIN_EXCLUDE` left out): the key of the rig's cache entry.
+    """
     root = Path(__file__).resolve().parent.parent  # the epid package
     h = hashlib.sha256(json.dumps(rig.to_dict(), sort_keys=True).encode())
     for name in CHAIN_SOURCES:
@@ -173,7 +185,18 @@ def _write_cache(cache: Path, rig: Rig, ident: Identified) -> None:
 
 
 def user_project(rig: Rig) -> Project:
-    """The project a user starts from: the defaults, with the masses they weighed."""
+    """The project a user starts from: the defaults, with the masses they weighed.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig; only its masses ``m_p`` and ``m_L`` (kg) are taken.
+
+    Returns
+    -------
+    Project
+        The default project with ``[plant] m_p`` and ``m_L`` set to the rig's.
+    """
     p = Project()
     p = p.updated("plant", {"m_p": rig.m_p, "m_L": rig.m_L}, source="weighed by the user")
     return p

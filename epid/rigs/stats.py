@@ -278,7 +278,21 @@ IDENT_QUANTITIES: dict[str, tuple[str, str]] = {
 def identification_errors(rig, project) -> dict[str, float]:  # noqa: ANN001
     """The identified ``project``'s errors against the truths of ``rig``
     (:data:`IDENT_QUANTITIES`: relative ones as identified / truth - 1, theta against the
-    valve delay, u_co against the static equivalent of the true F_s)."""
+    valve delay, u_co against the static equivalent of the true F_s).
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig whose truths the identification should have found.
+    project : Project
+        The project identified from the rig's logs.
+
+    Returns
+    -------
+    dict[str, float]
+        Quantity of :data:`IDENT_QUANTITIES` -> its error: dimensionless for the relative
+        ones (T_p, K_p, slope, p_sat, F_s), s for theta, V for u_dz, width and u_co.
+    """
     t = rig.project()
     p = project
     ident = {
@@ -330,7 +344,19 @@ ERROR_HEADER = (
 
 def error_stats(errors: Mapping[int, Mapping[str, float]]) -> list[ErrorStats]:
     """Per quantity of :data:`IDENT_QUANTITIES`, the statistics of ``errors`` (rig seed ->
-    :func:`identification_errors`); empty without rigs."""
+    :func:`identification_errors`); empty without rigs.
+
+    Parameters
+    ----------
+    errors : Mapping[int, Mapping[str, float]]
+        Rig seed -> the errors of :func:`identification_errors` (every quantity present).
+
+    Returns
+    -------
+    list[ErrorStats]
+        One per quantity, in the order of :data:`IDENT_QUANTITIES`: mean, population standard
+        deviation, largest absolute error and its rig's seed, in the quantity's unit.
+    """
     if not errors:
         return []
     seeds = list(errors)
