@@ -161,6 +161,26 @@ def controllers(
     varies between the controllers (the law, the gains, the project, the load), and
     ``#2``, ``#3`` tell equal ones apart.
 
+    Parameters
+    ----------
+    laws : Sequence[str]
+        Names of laws of :data:`epid.laws.registry.LAWS`.
+    projects : Sequence[tuple[str, Project]]
+        (name, project) pairs the controllers are made from.
+    gains : Sequence[Gains]
+        I-PD gains to apply to each project for the laws that run them; empty: the
+        projects' own.
+    loads : Sequence[bool]
+        The load cases (False: unloaded, True: loaded).
+    prepare : Callable[[Project, bool], Project] | None
+        Fits a project's gains to it for a load case before a law that runs gains uses it;
+        None: the projects as given.
+
+    Returns
+    -------
+    tuple[Controller, ...]
+        The controllers, uniquely labelled, in the order laws, gains, projects, loads.
+
     Raises
     ------
     UsageError
@@ -241,8 +261,35 @@ def reference(
     """The reference [m] (one a sample T), the start x0 [m] and the simulator settings of
     ``experiment`` (module docstring) on ``project`` for the load case.
 
-    ``duration`` [s]: the run's length (default: the square wave's 16 s; the whole move
-    plan); ``amplitude`` [m] and ``period`` [s]: the square wave's.
+    Parameters
+    ----------
+    experiment : str
+        ``"square"`` or ``"moves"`` (:data:`EXPERIMENTS`).
+    project : Project
+        The plant project (its sample time T, stroke, valve dead time).
+    loaded : bool
+        The load case (the ``moves`` plan holds longer loaded).
+    duration : float | None, s
+        The run's length; None: the square wave's 16 s, or the whole move plan.
+    amplitude : float, m
+        The square wave's amplitude (``square`` only).
+    period : float, s
+        The square wave's period (``square`` only).
+    seed : int
+        The simulator's noise seed.
+    noise : bool
+        Simulate sensor noise.
+
+    Returns
+    -------
+    tuple[numpy.ndarray, float, SimConfig]
+        The reference position per sample [m], the start position x0 [m], and the simulator
+        settings (with ``seed`` and ``noise``).
+
+    Raises
+    ------
+    UsageError
+        An unknown experiment, or a ``duration`` shorter than two samples.
     """
     if experiment == "square":
         from epid.sim.closedloop import square_wave

@@ -63,7 +63,20 @@ __all__ = [
 
 
 def volt_to_dac(u: float, K_DA: float) -> int:
-    """The DAC count nearest to ``u`` volts (0..4095)."""
+    """The DAC count nearest to ``u`` volts (0..4095).
+
+    Parameters
+    ----------
+    u : float, V
+        The command voltage.
+    K_DA : float, V/count
+        The DAC's volts per count.
+
+    Returns
+    -------
+    int
+        ``u / K_DA`` rounded half up, clipped to the 12-bit range 0 .. 4095.
+    """
     return min(max(int(math.floor(u / K_DA + 0.5)), 0), 4095)
 
 
@@ -103,6 +116,30 @@ def run_schedule(
     """Apply ``schedule(t) -> (u_A, u_B)`` [V] each sample for ``duration`` s and log.
 
     ``every``: keep one row in ``every`` samples (``record_last``: the last of each group).
+
+    Parameters
+    ----------
+    project : Project
+        The plant the drive simulates.
+    loaded : bool
+        With the load mass.
+    config : SimConfig
+        The simulator's settings (noise, seed, sample time, clamp).
+    schedule : Callable[[float], tuple[float, float]]
+        Time [s] -> the commands (u_A, u_B) [V] of valves A and B, each quantised to a DAC
+        count before it is applied.
+    duration : float, s
+        How long to run (rounded to whole samples).
+    every : int
+        Keep one row in this many samples.
+    record_last : bool
+        Keep the last sample of each group of ``every`` rather than the first.
+
+    Returns
+    -------
+    tuple[Drive, list]
+        The drive at the end, and the rows kept: (t [s], u_A [V], u_B [V], up_A [V],
+        up_B [V], x [m]), the commands as the DAC output them.
     """
     drive = Drive(project, loaded, config)
     K_DA = project.plant.K_DA
@@ -146,6 +183,32 @@ def step(
     u_lo: float = 1.2,
     u_hi: float = 3.1,
 ) -> SimLog:
+    """The ``step`` experiment (module docstring): valve A's staircase on the locked piston.
+
+    Parameters
+    ----------
+    project : Project
+        The plant (its valve and pressure lag are the truths).
+    loaded : bool
+        With the load mass.
+    config : SimConfig
+        The simulator's settings; the piston is clamped at mid-stroke.
+    hold : float, s
+        How long each level is held.
+    u_lo, u_hi : float, V
+        The staircase's lowest and highest level (:func:`step_levels`; the paper's for the
+        default 1.2 .. 3.1 V).
+
+    Returns
+    -------
+    SimLog
+        The open-loop columns, with the truth (valve curve, levels, hold, dead time [s]).
+
+    Raises
+    ------
+    UsageError
+        ``u_lo`` .. ``u_hi`` is not an increasing range within 0 .. 5 V.
+    """
     levels = step_levels(u_lo, u_hi)
     cfg = dataclasses.replace(config, clamp_x=0.5 * project.plant.stroke)
 
@@ -175,6 +238,32 @@ def step(
 def sweep(
     project: Project, loaded: bool, config: SimConfig, hold: float = 0.4, increment: float = 0.01
 ) -> SimLog:
+    """The ``sweep`` experiment (module docstring): valve A 0 -> 5 -> 0 V on the locked piston.
+
+    Parameters
+    ----------
+    project : Project
+        The plant (its valve curve is the truth).
+    loaded : bool
+        With the load mass.
+    config : SimConfig
+        The simulator's settings; the piston is clamped at mid-stroke.
+    hold : float, s
+        How long each increment is held (rounded to whole samples, at least one); one row is
+        kept per increment, its last sample.
+    increment : float, V
+        The step between levels.
+
+    Returns
+    -------
+    SimLog
+        The open-loop columns, with the truth (valve curve, increment, the hold used [s]).
+
+    Raises
+    ------
+    UsageError
+        The sweep would simulate more than :data:`MAX_SIMULATED` seconds.
+    """
     n_up = round(5.0 / increment)
     if 2 * n_up * hold > MAX_SIMULATED:
         raise UsageError(
@@ -210,6 +299,26 @@ def sweep(
 
 
 def calibration(project: Project, loaded: bool, config: SimConfig, readings: float = 100) -> SimLog:
+    """The ``calibration`` experiment (module docstring): the transducer against reference
+    pressures 0 .. 0.5 MPa in 0.05 MPa steps, up and down.
+
+    Parameters
+    ----------
+    project : Project
+        The plant (its transducer line and ADC gain are the truths).
+    loaded : bool
+        Unused (the same for both loads; kept for the experiments' common signature).
+    config : SimConfig
+        The simulator's settings (noise, its level and seed).
+    readings : float
+        Readings averaged per pressure (taken as an int).
+
+    Returns
+    -------
+    SimLog
+        Columns ``p_ref [MPa]`` and ``u_p [V]`` (the mean of the quantised readings), with the
+        truth gain [Pa/V] and offset [Pa].
+    """
     tr = project.transducer
     K_AD = project.plant.K_AD
     up_levels = [0.05 * i for i in range(11)]
@@ -238,6 +347,37 @@ def ramp(
     u_hold: float = -1.0,
     travel: float = 0.02,
 ) -> SimLog:
+    """The ``ramp`` experiment (module docstring): breakaway by valve A, then by valve B.
+
+    Parameters
+    ----------
+    project : Project
+        The plant (its friction for the load case is the truth).
+    loaded : bool
+        With the load mass and the loaded friction.
+    config : SimConfig
+        The simulator's settings.
+    rate : float, V/s
+        The ramp's rate.
+    u_start : float, V
+        Where each ramp starts.
+    u_hold : float, V
+        The opposite valve's command during the ramps; negative: the default, 1.11 V loaded
+        (the paper's 44 N <-> 2.25 V pair) and 0 V unloaded.
+    travel : float, m
+        Each ramp stops 0.3 s after the piston has moved this far (or at 5 V).
+
+    Returns
+    -------
+    SimLog
+        The open-loop columns, with the truth: each breakaway's time [s], command [V], F_s
+        and F_c [N], and the friction, area [m^2] and moving mass [kg].
+
+    Raises
+    ------
+    UsageError
+        ``rate`` is not positive.
+    """
     if rate <= 0:
         raise UsageError("ramp: rate must be positive (V/s)")
     if u_hold < 0:
@@ -329,6 +469,24 @@ def friction(
     """The slider is moved kinematically (a position-controlled drive); the load cell reads
     ``F = m a + F_f(v) - A (p_A - p_B)``, the valves are vented (0 V) and the chambers follow
     the volume change (compressibility) and vent through the valves' lag.
+
+    Parameters
+    ----------
+    project : Project
+        The plant (its friction for the load case and k_f are the truths).
+    loaded : bool
+        With the load mass and the loaded friction.
+    config : SimConfig
+        The simulator's settings (noise, seed, integration step, dead volume).
+    load_cell_noise : float, N
+        Standard deviation of the load cell's noise (with ``config.noise``).
+
+    Returns
+    -------
+    SimLog
+        The open-loop columns and ``F [N]``, moves at seven speeds 5 .. 300 mm/s in both
+        directions, with the truth: F_s, F_c [N], v_s [m/s], delta, k_f [N*s/m], the
+        speeds [m/s], m [kg] and A [m^2].
     """
     pl = project.plant
     fr = project.friction(loaded)

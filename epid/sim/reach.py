@@ -262,7 +262,24 @@ def smallest_move(p: Any, consts: dict[str, Any] | None = None, slip: bool = Tru
     """The jumps of the adaptive law's params ``p`` on its twin (module docstring), the
     law's constants changed by ``consts``; inf where no knob moves a count. ``slip``
     False skips the bisection where the law's step does not need it (a cliff): ``slip``
-    and ``knob`` are then the knot's."""
+    and ``knob`` are then the knot's.
+
+    Parameters
+    ----------
+    p : AdaptiveParams
+        The adaptive law's parameters (its knots, one count [m], ``allow`` [m], and the
+        identified drive its twin is made from).
+    consts : dict[str, Any] | None
+        The law's constants to change for the jumps; None: the law's own.
+    slip : bool
+        Bisect for the drive's smallest move even where the law's step is a cliff's end.
+
+    Returns
+    -------
+    Moves
+        ``step`` and ``slip`` [m] with their knobs [samples], and ``creep`` [m]; the
+        distances and knobs are inf when no knot's jump reaches a count.
+    """
     twin = _Twin(p, consts)
     count = p.count
     below, lo = 0.0, None  # the largest knot jump below a count, its knot
@@ -290,7 +307,22 @@ def smallest_move(p: Any, consts: dict[str, Any] | None = None, slip: bool = Tru
 
 
 def accuracy_of(step: float, count: float, give_f: float) -> float:
-    """The accuracy to expect [m]: step / (1 + give_f) + count / 2 (module docstring)."""
+    """The accuracy to expect [m]: step / (1 + give_f) + count / 2 (module docstring).
+
+    Parameters
+    ----------
+    step : float, m
+        The law's smallest move from rest.
+    count : float, m
+        One ADC count.
+    give_f : float, 1
+        The law's give-up fraction.
+
+    Returns
+    -------
+    float, m
+        The expected worst settled error.
+    """
     return step / (1.0 + give_f) + 0.5 * count
 
 
@@ -370,7 +402,21 @@ def reach(project: Any, loaded: bool = False, levers: bool | None = None) -> Rea
 
 
 def reach_or_none(project: Any, loaded: bool = False) -> tuple[Reach | None, str]:
-    """:func:`reach`, or None and the reason when the adaptive law refuses the project."""
+    """:func:`reach`, or None and the reason when the adaptive law refuses the project.
+
+    Parameters
+    ----------
+    project : Project
+        The identified project.
+    loaded : bool
+        The load case.
+
+    Returns
+    -------
+    tuple[Reach | None, str]
+        The prediction (with what would help when it exceeds the tolerance) and ``""``; or
+        None and the refusal's message (any :class:`~epid.errors.EpidError`).
+    """
     try:
         return reach(project, loaded), ""
     except EpidError as exc:
@@ -379,7 +425,23 @@ def reach_or_none(project: Any, loaded: bool = False) -> tuple[Reach | None, str
 
 def readme_section(res: Reach | None, why: str, law: str) -> str:
     """The exported folder's paragraph (markdown) on what this rig can reach: ``res``
-    (None: not predicted, ``why`` says why) for law ``law``."""
+    (None: not predicted, ``why`` says why) for law ``law``.
+
+    Parameters
+    ----------
+    res : Reach | None
+        The prediction; None: not predicted.
+    why : str
+        Why not (used when ``res`` is None).
+    law : str
+        The exported law; only ``"adaptive"`` is predicted.
+
+    Returns
+    -------
+    str
+        The paragraph: step, slip and accuracy in mm, against ``[target] tolerance``, and
+        what would help when it exceeds it.
+    """
     if law != "adaptive":
         return (
             f"Not predicted for the {law} law: the prediction (`epid.sim.reach`) is the "
@@ -422,7 +484,20 @@ def _both(project: Any) -> list[Reach]:
 
 
 def summary_sentence(project: Any) -> tuple[str, bool] | None:
-    """The report's sentence on both loads (text, good news), None when not predicted."""
+    """The report's sentence on both loads (text, good news), None when not predicted.
+
+    Parameters
+    ----------
+    project : Project
+        The identified project (both load cases are predicted; the last project's
+        predictions are reused).
+
+    Returns
+    -------
+    tuple[str, bool] | None
+        The sentence (worst error and smallest move per load, in mm) and whether both are
+        within the tolerance; None when neither load could be predicted.
+    """
     both = _both(project)
     if not both:
         return None
@@ -436,5 +511,17 @@ def summary_sentence(project: Any) -> tuple[str, bool] | None:
 
 
 def warnings_of(project: Any) -> list[str]:
-    """The report's notes: each load's warning (with what would help), if any."""
+    """The report's notes: each load's warning (with what would help), if any.
+
+    Parameters
+    ----------
+    project : Project
+        The identified project (both load cases are predicted).
+
+    Returns
+    -------
+    list[str]
+        One warning per load whose expected accuracy exceeds ``[target] tolerance``; empty
+        when none does (or neither load is predicted).
+    """
     return [w for r in _both(project) for w in [r.warning()] if w is not None]

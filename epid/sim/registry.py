@@ -41,6 +41,27 @@ def check_range(
     """``value`` as a float, or a UsageError that names ``name`` and the range.
 
     Non-finite values (nan, inf) are refused always; ``lo`` and ``hi`` are inclusive.
+
+    Parameters
+    ----------
+    name : str
+        The option's name, for the message.
+    value : float
+        The value given (anything ``float()`` takes).
+    lo, hi : float | None
+        The inclusive bounds, in the value's unit; None: unbounded on that side.
+    unit : str
+        The unit shown in the message (``"1"`` or empty: none).
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
+    Raises
+    ------
+    UsageError
+        Not a number, not finite, or outside ``lo`` .. ``hi``.
     """
     try:
         x = float(value)
