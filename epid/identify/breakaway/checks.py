@@ -28,7 +28,31 @@ __all__ = [
 
 def check_log(t: np.ndarray, x: np.ndarray, given: dict[str, np.ndarray], where: str) -> int:
     """The samples of a resting window; a DataError for a log no search can use (no force,
-    different lengths, too few samples, time not increasing, a value not finite)."""
+    different lengths, too few samples, time not increasing, a value not finite).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    x : numpy.ndarray, m
+        Piston position.
+    given : dict[str, numpy.ndarray]
+        The logged columns by role (``u_A``, ``u_B`` [V], ``p_A``, ``p_B`` [Pa], ``F`` [N]),
+        those not logged left out.
+    where : str
+        Names the data in messages (the file name).
+
+    Returns
+    -------
+    int
+        The samples in :data:`REST_WINDOW` (0.2 s) at the median sample time, at least 10.
+
+    Raises
+    ------
+    DataError
+        No pressure nor force column, columns of different lengths, fewer than three resting
+        windows of samples, a time that does not increase, or a value that is not finite.
+    """
     n = len(t)
     if not {"p_A", "p_B", "F"} & set(given):
         raise DataError(f"{where}: no force: give a chamber pressure or a force sensor column")
@@ -56,7 +80,30 @@ def check_moves(
     given: dict[str, np.ndarray], side: str, curve: Curve, where: str, names: dict[str, str]
 ) -> None:
     """A DataError if chamber ``side``'s pressure does not follow its valve's ramp (module
-    docstring, "Stuck transducer")."""
+    docstring, "Stuck transducer").
+
+    Nothing is checked when the command or the pressure of ``side`` is not logged, or when
+    the valve curve's rise over the command's range is below :data:`STUCK_MIN_RISE` (50 kPa).
+
+    Parameters
+    ----------
+    given : dict[str, numpy.ndarray]
+        The logged columns by role (``u_A``, ``u_B`` [V], ``p_A``, ``p_B`` [Pa], ...).
+    side : str
+        ``"A"`` or ``"B"``.
+    curve : Curve
+        The valve's static curve (its rising branch gives the expected rise, Pa).
+    where : str
+        Names the data in messages (the file name).
+    names : dict[str, str]
+        Role -> the log's column name, for the message (a role missing: the role's name).
+
+    Raises
+    ------
+    DataError
+        The chamber's median pressure rises between the command's bottom and top tenths by
+        less than :data:`STUCK_SHARE` (25 %) of what the curve gives.
+    """
     u, p = given.get(f"u_{side}"), given.get(f"p_{side}")
     if u is None or p is None:
         return
@@ -83,7 +130,24 @@ def check_moves(
 
 
 def check_one_valve(t, u_A, u_B, w_rest: int, where: str) -> None:
-    """A DataError when both valves' commands rise together (over a resting window)."""
+    """A DataError when both valves' commands rise together (over a resting window).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    u_A, u_B : numpy.ndarray | None, V
+        The valves' commands; None (either): nothing to check.
+    w_rest : int
+        Samples in a resting window: both must rise together for at least this many samples.
+    where : str
+        Names the data in messages (the file name).
+
+    Raises
+    ------
+    DataError
+        Both commands rise faster than :data:`RISING_RATE` over ``w_rest`` samples or more.
+    """
     if u_A is None or u_B is None:
         return
     both = rising_spans(t, u_A, w_rest) & rising_spans(t, u_B, w_rest)
@@ -97,7 +161,32 @@ def check_one_valve(t, u_A, u_B, w_rest: int, where: str) -> None:
 
 def first_rest(t, x, w_rest: int, quantum: float, where: str) -> float:
     """The position noise in the first resting window; a DataError when the piston moves
-    from the first sample."""
+    from the first sample.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    x : numpy.ndarray, m
+        Piston position.
+    w_rest : int
+        Samples in a resting window.
+    quantum : float, m
+        Position quantisation step (0 if unknown).
+    where : str
+        Names the data in messages (the file name).
+
+    Returns
+    -------
+    float, m
+        The residual standard deviation of x about its line over the first ``w_rest``
+        samples.
+
+    Raises
+    ------
+    DataError
+        The piston is not at rest (:func:`rest_test`) over the first window.
+    """
     at_rest, _, noise_x = rest_test(t[:w_rest], x[:w_rest], quantum)
     if not at_rest:
         dx = float(x[w_rest - 1] - x[0])
@@ -109,7 +198,24 @@ def first_rest(t, x, w_rest: int, quantum: float, where: str) -> float:
 
 
 def check_end_stop(x_rest: float, stroke: float | None, t0: float, where: str) -> None:
-    """A DataError when the piston rests at an end stop before a breakaway."""
+    """A DataError when the piston rests at an end stop before a breakaway.
+
+    Parameters
+    ----------
+    x_rest : float, m
+        The resting position before the breakaway.
+    stroke : float | None, m
+        The stroke; None: no check.
+    t0 : float, s
+        The breakaway's time, for the message.
+    where : str
+        Names the data in messages (the file name).
+
+    Raises
+    ------
+    DataError
+        ``x_rest`` is within :data:`END_MARGIN` (1 mm) of 0 or of the stroke.
+    """
     if stroke is not None and (x_rest < END_MARGIN or x_rest > stroke - END_MARGIN):
         end = "0" if x_rest < END_MARGIN else f"the stroke ({stroke * 1e3:.4g} mm)"
         raise DataError(
@@ -120,7 +226,29 @@ def check_end_stop(x_rest: float, stroke: float | None, t0: float, where: str) -
 
 
 def no_motion(t, x, F, h: float, stroke: float | None, where: str) -> DataError:
-    """The error of a log without a breakaway (at an end stop, or the largest force)."""
+    """The error of a log without a breakaway (at an end stop, or the largest force).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    x : numpy.ndarray, m
+        Piston position.
+    F : numpy.ndarray, N
+        The force that drives the slider (its largest magnitude, smoothed over 5 samples,
+        goes into the message).
+    h : float, m
+        Half-width of the resting band.
+    stroke : float | None, m
+        The stroke, for the end-stop message; None: not checked.
+    where : str
+        Names the data in messages (the file name).
+
+    Returns
+    -------
+    DataError
+        The error to raise (not raised here).
+    """
     # the largest force, smoothed over 5 samples so that one chatter peak does not count
     Fs = np.convolve(np.abs(F), np.ones(5) / 5.0, mode="same")
     k = int(np.argmax(Fs))

@@ -20,7 +20,69 @@ def make_event(
     x_rest, h, stop, rest, *, A, curve, T_p, slide, stroke, where,
 ) -> BreakawayEvent:  # fmt: skip
     """One event's offsets, warnings and run-away (the checks of
-    :func:`~epid.identify.breakaway.find_breakaways`)."""
+    :func:`~epid.identify.breakaway.find_breakaways`).
+
+    Warns (:class:`~epid.errors.EpidWarning`) when the breakaway pressure is outside the
+    valve's static curve, when the ramp is so fast that the logged command leads the
+    pressure by more than :data:`LAG_WARN` (rate * T_p), and when the piston moves against
+    the driving valve.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    x : numpy.ndarray, m
+        Piston position.
+    F : numpy.ndarray, N
+        The force that drives the slider, + towards +x.
+    u_act : numpy.ndarray | None, V
+        The active valve's command; None: not logged (no u_co, u_static).
+    t0 : float, s
+        The motion onset (change-point fit).
+    sigma_t : float, s
+        Standard deviation of ``t0``.
+    k_on : int
+        First sample after the onset.
+    valve : int
+        +1: valve A drives (towards +x), -1: valve B.
+    sgn : float
+        The sign of the motion (+1 towards +x).
+    F_s : float, N
+        The breakaway force, in the valve's direction.
+    F_se : float, N
+        Standard error of the force line at the onset.
+    F_slope : float, N/s
+        Slope of the force line before the onset.
+    F_noise : float, N
+        Residual standard deviation of the force about its line at rest.
+    rate : float | None, V/s
+        The active command's ramp rate; None: no commands.
+    x_rest : float, m
+        The resting position before the onset.
+    h : float, m
+        Half-width of the resting band.
+    stop : int
+        Where the piston rests again (the run-away ends before it).
+    rest : tuple[int, int]
+        Samples where the piston rested before the onset (for the run-away's force noise).
+    A : float, m^2
+        Piston area.
+    curve : Curve | None
+        The valve's static curve, for ``u_static``; None: not computed.
+    T_p : float | None, s
+        The valve lag, for the lag warning; None: no warning.
+    slide : Slide | None
+        Mass, k_f and Stribeck terms for F_c from the run-away; None: not estimated.
+    stroke : float | None, m
+        The stroke, for the run-away's end-stop cut.
+    where : str
+        Names the data in messages (the file name).
+
+    Returns
+    -------
+    BreakawayEvent
+        The event (SI): F_s, u_co, u_static, their uncertainties, the lag and the run-away.
+    """
     u_at = float(np.interp(t0, t, u_act)) if u_act is not None else None
     u_static = None
     if curve is not None and u_act is not None:

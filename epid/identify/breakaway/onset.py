@@ -21,7 +21,22 @@ __all__ = [
 
 
 def line_fit(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float]:
-    """Least-squares line through (t, y): (value at t[-1], slope, se at t[-1], resid std)."""
+    """Least-squares line through (t, y): (value at t[-1], slope, se at t[-1], resid std).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times (at least two).
+    y : numpy.ndarray
+        The values, in their unit.
+
+    Returns
+    -------
+    tuple[float, float, float, float]
+        The line's value at ``t[-1]``, its slope (unit of y per s), the standard error of
+        that value, and the residual standard deviation (n - 2 degrees of freedom, at
+        least 1).
+    """
     n = len(t)
     tc = t - t[-1]
     X = np.column_stack([np.ones(n), tc])
@@ -34,6 +49,22 @@ def line_fit(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def samples_in(t: np.ndarray, seconds: float, minimum: int) -> int:
+    """The samples in ``seconds`` at the log's median sample time, at least ``minimum``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times (at least two).
+    seconds : float, s
+        The span.
+    minimum : int
+        The fewest samples to return.
+
+    Returns
+    -------
+    int
+        ``round(seconds / median(diff(t)))``, at least ``minimum``.
+    """
     dt = float(np.median(np.diff(t)))
     return max(minimum, int(round(seconds / dt)))
 
@@ -45,6 +76,23 @@ def rest_test(
 
     ``noise`` is the position noise found at rest before (None for the first window): a
     later window must not be noisier than that, so a slowing piston does not pass.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times of the window.
+    x : numpy.ndarray, m
+        Position over the window.
+    quantum : float, m
+        Position quantisation step (0 if unknown).
+    noise : float | None, m
+        The position noise at rest found before; None: the window's own residual.
+
+    Returns
+    -------
+    tuple[bool, float, float]
+        Whether the drift and the span stay within the noise's bounds, the median position
+        [m], and the residual standard deviation of x about its line [m].
     """
     _, slope, _, s = line_fit(t, x)
     ref = s if noise is None else noise
@@ -59,7 +107,23 @@ def rest_test(
 
 
 def rising_spans(t: np.ndarray, u: np.ndarray, window: int) -> np.ndarray:
-    """Boolean mask: the command rises faster than RISING_RATE over the next ``window``."""
+    """Boolean mask: the command rises faster than RISING_RATE over the next ``window``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    u : numpy.ndarray, V
+        A valve's command.
+    window : int
+        Samples ahead over which the rise is taken.
+
+    Returns
+    -------
+    numpy.ndarray
+        Bool per sample; False for the last ``window`` samples (all False when the log is
+        not longer than ``window``).
+    """
     n = len(u)
     m = np.zeros(n, dtype=bool)
     if n <= window:
@@ -112,6 +176,23 @@ def change_point(
     finer grids (ten times finer each) over the onsets within one residual variance of the
     best and a step either side, down to a tenth of a sample. sigma_t is half the span of
     the onsets within one residual variance of the best (the profile of the error).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times around the onset.
+    x : numpy.ndarray, m
+        Position over them.
+    t_lo, t_hi : float, s
+        The interval searched for the onset.
+    sgn : float
+        The direction of the motion (+1 towards +x, -1).
+
+    Returns
+    -------
+    tuple[float, float]
+        The onset t_0 [s] and its standard deviation sigma_t [s] (at least a tenth of a
+        sample / sqrt(12)).
     """
     dt = float(np.median(np.diff(t)))
     n = len(t)
@@ -143,6 +224,25 @@ def leaves_band(
     Returns (detection index, index where 3 h is reached, sign) or None. Scans in chunks
     so that a long log is not copied; a noisy sample that falls back into the band
     does not count.
+
+    Parameters
+    ----------
+    x : numpy.ndarray, m
+        Piston position.
+    x_rest : float, m
+        The resting position (the band's centre).
+    h : float, m
+        The band's half-width.
+    start : int
+        First sample to look at.
+    w_conf : int
+        Samples after leaving the band within which it must reach 3 h (staying outside).
+
+    Returns
+    -------
+    tuple[int, int, float] | None
+        The first sample outside the band, the sample where 3 h is reached, and the sign of
+        the motion (+1.0 towards +x); None when the piston never leaves for good.
     """
     n = len(x)
     chunk = max(4 * w_conf, 65536)
@@ -162,7 +262,28 @@ def leaves_band(
 
 
 def next_rest(t, x, start: int, w_rest: int, quantum: float, noise_x: float) -> int:
-    """The start of the next resting window from ``start`` (len(x) if none)."""
+    """The start of the next resting window from ``start`` (len(x) if none).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    x : numpy.ndarray, m
+        Piston position.
+    start : int
+        First sample to look from (windows are tried every quarter window).
+    w_rest : int
+        Samples in a resting window.
+    quantum : float, m
+        Position quantisation step.
+    noise_x : float, m
+        The position noise at rest found before (:func:`rest_test`'s ``noise``).
+
+    Returns
+    -------
+    int
+        The first sample of the next window at rest, or ``len(x)``.
+    """
     n = len(x)
     s = start
     while s + w_rest < n:
