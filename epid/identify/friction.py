@@ -73,7 +73,28 @@ SIDED = ("F_c", "F_s", "v_s")  # the parameters that may differ by direction
 
 
 def stribeck(v: np.ndarray, F_c: float, F_s: float, v_s: float, delta: float, k_f: float):
-    """Eq. 2: the friction force [N] at velocity ``v`` [m/s] (0 at v = 0)."""
+    """Eq. 2: the friction force [N] at velocity ``v`` [m/s] (0 at v = 0).
+
+    Parameters
+    ----------
+    v : numpy.ndarray, m/s
+        Velocities (anything array-like).
+    F_c : float, N
+        Coulomb friction.
+    F_s : float, N
+        Breakaway (static) friction.
+    v_s : float, m/s
+        Stribeck speed.
+    delta : float, 1
+        Stribeck exponent.
+    k_f : float, N*s/m
+        Viscous coefficient.
+
+    Returns
+    -------
+    numpy.ndarray, N
+        ``sign(v) (F_c + (F_s - F_c) exp(-(|v| / v_s)^delta) + k_f |v|)``, the shape of ``v``.
+    """
     v = np.asarray(v, dtype=float)
     av = np.abs(v)
     return np.sign(v) * (F_c + (F_s - F_c) * np.exp(-((av / v_s) ** delta)) + k_f * av)
@@ -333,18 +354,32 @@ def fit_stribeck(
 ) -> StribeckFit:
     """Fit Eq. 2 to the segments' (v, F_f).
 
+    Warns (:class:`~epid.errors.EpidWarning`) when a Stribeck parameter's 95 % interval is
+    infinite or wider than twice its value.
+
     Parameters
     ----------
-    segments : list of Segment     from :func:`~epid.identify.segments.find_segments`
-    bias : bool                    also fit a constant force offset (sensor zero error);
-                                   F_c is then symmetric (module docstring)
-    by_direction : bool or None    fit F_c (F_s, v_s) per direction; None: when both
-                                   directions are present and no bias is fitted
+    segments : list[Segment]
+        From :func:`~epid.identify.segments.find_segments`.
+    bias : bool
+        Also fit a constant force offset (sensor zero error); F_c is then symmetric (module
+        docstring).
+    by_direction : bool | None
+        Fit F_c (F_s, v_s) per direction; None: when both directions are present and no bias
+        is fitted.
+
+    Returns
+    -------
+    StribeckFit
+        The model chosen (``"stribeck"``, ``"coulomb+viscous"`` or ``"coulomb"``), its values
+        (SI: N, m/s, N*s/m) with 95 % intervals, the RMS residual [N] and, by direction, the
+        asymmetries.
 
     Raises
     ------
     DataError
-        Fewer than two segments, or (with ``bias`` or ``by_direction``) only one direction.
+        Fewer than two segments, (with ``bias`` or ``by_direction``) only one direction, or
+        both ``bias`` and ``by_direction``.
     FitError
         The least-squares problem did not converge.
     """
@@ -473,6 +508,45 @@ def friction_from_log(
 
     ``p_B`` None means a single chamber (or a vented B). ``force_sign`` -1 is for a load
     cell that reads the slider's push on it (the real Delft rig: friction = p A - F).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    x : numpy.ndarray, m
+        Slider position.
+    F : numpy.ndarray, N
+        The load cell's force.
+    p_A : numpy.ndarray, Pa
+        Chamber A's pressure (relative).
+    p_B : numpy.ndarray | None, Pa
+        Chamber B's pressure; None: a single chamber, or B vented.
+    A : float, m^2
+        Piston area.
+    force_sign : float
+        +1 or -1, the load cell's sign (above).
+    bias : bool
+        Also fit a constant force offset (:func:`fit_stribeck`).
+    by_direction : bool | None
+        Fit per direction (:func:`fit_stribeck`); None: when both directions are present.
+    where : str
+        Names the data in messages (the file name).
+    **segment_opts : float
+        Passed to :func:`~epid.identify.segments.find_segments` (``v_min``, ``tol``,
+        ``min_duration``, ``trim``, ``window``).
+
+    Returns
+    -------
+    StribeckFit
+        As :func:`fit_stribeck`.
+
+    Raises
+    ------
+    DataError
+        Fewer than 20 samples or fewer than two stretches of constant velocity, or as
+        :func:`fit_stribeck`.
+    FitError
+        As :func:`fit_stribeck`.
     """
     t = np.asarray(t, dtype=float)
     p_L = np.asarray(p_A, dtype=float) - (0.0 if p_B is None else np.asarray(p_B, dtype=float))

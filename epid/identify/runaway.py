@@ -458,6 +458,18 @@ def combine(runs: list[Runaway]) -> Runaway | None:
 
     The interval is the weighted mean's statistical interval united over the corners
     (each corner moves every run-away the same way).
+
+    Parameters
+    ----------
+    runs : list[Runaway]
+        One direction's run-aways (those without an F_c are left out).
+
+    Returns
+    -------
+    Runaway | None
+        The weighted mean (F_c [N], its standard error and 95 % interval, the corners, the
+        span t_a .. t_b [s], the summed windows and degrees of freedom); the run-away itself
+        when only one has an F_c; None when none has.
     """
     ok = [r for r in runs if r.F_c is not None]
     if not ok:
@@ -523,6 +535,17 @@ def asymmetry(pos: Runaway | None, neg: Runaway | None) -> Asymmetry | None:
     The corners of the v_s and k_f ranges shift both directions alike, so the asymmetry is
     taken at each corner and at the project's values; its interval is their union widened
     by the statistical part.
+
+    Parameters
+    ----------
+    pos, neg : Runaway | None
+        The combined run-aways towards +x and towards -x (:func:`combine`).
+
+    Returns
+    -------
+    Asymmetry | None
+        The mean F_c [N], the asymmetry (F_c(+x) - F_c(-x)) / 2 [N] and its 95 % interval
+        [N]; None when either direction has no F_c.
     """
     if pos is None or neg is None or pos.F_c is None or neg.F_c is None:
         return None

@@ -45,7 +45,23 @@ class Segment:
 
 def local_slope(t: np.ndarray, x: np.ndarray, half: int) -> np.ndarray:
     """Slope of a least-squares line through x over samples k-half .. k+half (NaN at the
-    ends), from cumulative sums of t, x, t^2 and t x (t taken from its first sample)."""
+    ends), from cumulative sums of t, x, t^2 and t x (t taken from its first sample).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    x : numpy.ndarray, m
+        Position.
+    half : int
+        Half-width of the window, in samples (the window is 2 half + 1 samples).
+
+    Returns
+    -------
+    numpy.ndarray, m/s
+        The local speed per sample; NaN for the first and last ``half`` samples (all NaN
+        when the log is shorter than the window).
+    """
     n = len(t)
     v = np.full(n, np.nan)
     w = 2 * half + 1
