@@ -69,6 +69,26 @@ class Design:
 
 
 def block_data(design: Design, y: np.ndarray, starts: np.ndarray, drop: np.ndarray | None):
+    """The exact block means of a uniform log as a data set (module docstring).
+
+    Parameters
+    ----------
+    design : Design
+        The joint model's columns.
+    y : numpy.ndarray
+        The output at every sample (output unit).
+    starts : numpy.ndarray of int
+        First sample of each block, increasing (the last block runs to the end).
+    drop : numpy.ndarray of bool | None
+        Per sample, left out of the fit (levels outside the linear range); a block is left
+        out when its first sample is. None: every block is kept.
+
+    Returns
+    -------
+    tuple[DataSet, tuple[numpy.ndarray, numpy.ndarray]]
+        The kept blocks' means weighted by their lengths, with the model's exact block means
+        as columns; and the kept blocks' starts and lengths (samples, as floats).
+    """
     n = y.size
     m = np.diff(np.append(starts, n)).astype(float)
     yb = np.add.reduceat(y, starts) / m
@@ -88,7 +108,27 @@ def block_data(design: Design, y: np.ndarray, starts: np.ndarray, drop: np.ndarr
 
 
 def mean_blocks(design, t, y, keep_idx, m):
-    """Block means of ``m`` kept samples; the model at the blocks' mean times."""
+    """Block means of ``m`` kept samples; the model at the blocks' mean times.
+
+    Parameters
+    ----------
+    design : Design
+        The joint model's columns.
+    t : numpy.ndarray, s
+        Sample times.
+    y : numpy.ndarray
+        The output (output unit).
+    keep_idx : numpy.ndarray of int | None
+        The samples fitted; None: all.
+    m : int
+        Samples per block; a shorter last block takes the rest.
+
+    Returns
+    -------
+    DataSet
+        The block means weighted by their lengths, with the model evaluated at the blocks'
+        mean times (an approximation, for a coarse start of the search).
+    """
     tk = t if keep_idx is None else t[keep_idx]
     yk = y if keep_idx is None else y[keep_idx]
     n = tk.size
@@ -104,7 +144,32 @@ def mean_blocks(design, t, y, keep_idx, m):
 
 
 def predict_events(t, ev, J, h, uni, T, th, c) -> np.ndarray:
-    """c + the response to the output jumps ``J`` at the samples ``ev``, every sample."""
+    """c + the response to the output jumps ``J`` at the samples ``ev``, every sample.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    ev : numpy.ndarray of int
+        The samples where the (held) input jumps.
+    J : numpy.ndarray
+        The output's jump at each of them (output unit; :meth:`Design.combined`).
+    h : float, s
+        The sample time (uniform) or the median interval.
+    uni : bool
+        The sampling is uniform (exact ZOH recursion); else event sums at ``t``.
+    T : float, s
+        The lag's time constant.
+    th : float, s
+        The dead time.
+    c : float
+        The initial level (output unit).
+
+    Returns
+    -------
+    numpy.ndarray
+        The model's output at every sample (output unit).
+    """
     n = t.size
     if uni and ev.size <= BLOCK_MAX_EVENTS:
         out = np.full(n, c)

@@ -214,6 +214,19 @@ def plateau_levels(u_levels: np.ndarray, y_levels: np.ndarray) -> dict[int, str]
     least 3 distinct levels with a settled output. (The 3/4 was set on the saturating
     valve of tests/test_fit_step_files.py, 0.70 there, and checked not to flag the
     shipped staircase, whose secants agree within 1 %.)
+
+    Parameters
+    ----------
+    u_levels : numpy.ndarray
+        The command of each level (input unit); NaN: skipped.
+    y_levels : numpy.ndarray
+        The settled output at each level (output unit); NaN: not settled.
+
+    Returns
+    -------
+    dict[int, str]
+        Index into ``u_levels`` -> the reason (``"output plateau above ..."`` or
+        ``"... below ..."``); empty when none, or with fewer than 3 distinct settled levels.
     """
     ok = np.isfinite(y_levels)
     uu = np.asarray(u_levels, dtype=float)
@@ -244,7 +257,20 @@ def plateau_levels(u_levels: np.ndarray, y_levels: np.ndarray) -> dict[int, str]
 
 
 def prbs_like(steps: list[Step], T: float) -> bool:
-    """More than 20 steps whose median hold is shorter than 3 time constants."""
+    """More than 20 steps whose median hold is shorter than 3 time constants.
+
+    Parameters
+    ----------
+    steps : list[Step]
+        The command's steps.
+    T : float, s
+        The time constant.
+
+    Returns
+    -------
+    bool
+        True for a PRBS-like command (many short holds).
+    """
     if len(steps) <= 20:
         return False
     return median([s.duration for s in steps]) < 3.0 * T
@@ -253,7 +279,22 @@ def prbs_like(steps: list[Step], T: float) -> bool:
 def level_text(value: float, names: dict[str, str], digits: int = 4) -> str:
     """An output value for a message, in the engineering unit of ``names["y_unit"]`` (the
     output's SI unit, e.g. Pa -> MPa: a transducer-voltage column is fitted in Pa), or
-    bare when the unit is not known."""
+    bare when the unit is not known.
+
+    Parameters
+    ----------
+    value : float
+        The output value, in its SI unit.
+    names : dict[str, str]
+        The messages' names; ``"y_unit"`` is the output's SI unit (missing or empty: none).
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    str
+        The value with its engineering unit (``"0.35 MPa"``), or the bare number.
+    """
     from epid.units import to_display
 
     unit = names.get("y_unit", "")
@@ -264,7 +305,19 @@ def level_text(value: float, names: dict[str, str], digits: int = 4) -> str:
 
 
 def noise_level(y: np.ndarray) -> float:
-    """The white-noise standard deviation of ``y`` from its first differences (robust)."""
+    """The white-noise standard deviation of ``y`` from its first differences (robust).
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        The samples (any unit).
+
+    Returns
+    -------
+    float
+        1.4826 * the median absolute deviation of the differences / sqrt(2), in the unit of
+        ``y``; 0 for fewer than 3 samples.
+    """
     if y.size < 3:
         return 0.0
     d = np.diff(y)
@@ -278,6 +331,23 @@ def start_drift(t: np.ndarray, y: np.ndarray, steps: list[Step], noise: float) -
     compared; a change of more than 4 standard errors of their difference (from the
     noise level), 3 times the noise and 2 % of the output's range is returned (output
     units), else None.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times (not used).
+    y : numpy.ndarray
+        The output (output unit).
+    steps : list[Step]
+        The command's steps (the first one's index bounds the stretch).
+    noise : float
+        The output's noise standard deviation (:func:`noise_level`, output unit).
+
+    Returns
+    -------
+    float | None
+        The mean of the last quarter less that of the first (output unit); None when it is
+        within the noise, or fewer than 40 samples precede the first step.
     """
     if not steps or steps[0].index < 40:
         return None

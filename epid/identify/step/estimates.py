@@ -34,7 +34,22 @@ class Estimates:
 
 
 def estimates(sol: Solution, joint: Joint) -> Estimates:
-    """The estimates of ``sol`` (theta below 1e-9 T printed as 0: a bound reached)."""
+    """The estimates of ``sol`` (theta below 1e-9 T printed as 0: a bound reached).
+
+    Parameters
+    ----------
+    sol : Solution
+        The joint fit's optimum.
+    joint : Joint
+        Its design (whether the start is free and the play width estimated).
+
+    Returns
+    -------
+    Estimates
+        T_p [s], K_p (output unit per input unit), dead time [s], the rest level and the
+        initial offset (output unit), the play width (input unit), with standard errors, 95 %
+        intervals and the covariance's method.
+    """
     T, th = sol.T, sol.theta
     if th < 1e-9 * T:
         th = 0.0  # a bound reached numerically: print 0, not 1e-23

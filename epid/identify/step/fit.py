@@ -141,7 +141,22 @@ def _result(
 
 def predict(result: StepFitResult, t: np.ndarray, u: np.ndarray) -> np.ndarray:
     """The joint model's output at ``t`` for the logged command ``u`` (free levels aside:
-    a level left out of the linear range is drawn at its commanded value)."""
+    a level left out of the linear range is drawn at its commanded value).
+
+    Parameters
+    ----------
+    result : StepFitResult
+        The fit (T_p [s], K_p, dead time [s], initial level and offset, play width).
+    t : numpy.ndarray, s
+        Sample times.
+    u : numpy.ndarray
+        The logged command (input unit).
+
+    Returns
+    -------
+    numpy.ndarray
+        The model's output at each ``t`` (output unit).
+    """
     y = resp.step_model(
         t, u, result.T_p, result.K_p, result.dead_time, result.initial_level,
         result.play_width, z0=result.z_initial, u_rest=result.u_rest,

@@ -55,6 +55,23 @@ class Samples:
 def samples(t, u, y, names: dict[str, str]) -> Samples:
     """The arrays checked and the sample time found.
 
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    u : numpy.ndarray
+        The command (input unit).
+    y : numpy.ndarray
+        The output (output unit).
+    names : dict[str, str]
+        The messages' names; ``"u"`` and ``"y"`` name the command and the output.
+
+    Returns
+    -------
+    Samples
+        Contiguous float64 copies, the sample time [s] (uniform, or the median interval) and
+        whether the sampling is uniform; ``nzi`` left empty.
+
     Raises
     ------
     DataError
@@ -89,6 +106,21 @@ def fitted_steps(
 ) -> tuple[Samples, list[Step]]:
     """The command's steps (reversals marked, those left out flagged) and ``s`` with the
     command's change points.
+
+    Parameters
+    ----------
+    s : Samples
+        The checked samples (:func:`samples`).
+    opts : FitStepOptions
+        The fit's options (smallest step, command before the log, linear range, plateaus,
+        sensor range).
+    names : dict[str, str]
+        The messages' names (``"u"``, ``"y"``, ``"y_unit"``).
+
+    Returns
+    -------
+    tuple[Samples, list[Step]]
+        ``s`` with ``nzi`` (the samples after which the command changes), and the steps.
 
     Raises
     ------

@@ -75,7 +75,24 @@ class Joint:
 
 def joint_design(s: Samples, steps: list[Step], opts: FitStepOptions) -> Joint:
     """The joint fit's design for the steps of ``s`` (``steps`` from
-    :func:`epid.identify.step.inputs.fitted_steps`)."""
+    :func:`epid.identify.step.inputs.fitted_steps`).
+
+    Parameters
+    ----------
+    s : Samples
+        The checked samples, with the command's change points.
+    steps : list[Step]
+        The command's steps (reversals marked, those left out flagged).
+    opts : FitStepOptions
+        The fit's options (command before the log, play width or its estimate, fixed y0).
+
+    Returns
+    -------
+    Joint
+        The design (columns as jumps at the change instants), the levels and their
+        directions, the play width applied or estimated, the drift before the first step
+        and whether the start is free, and the samples left out.
+    """
     lev_idx = np.concatenate([[0], s.nzi + 1])
     lev_val = s.u[lev_idx]
     first_dir = float(np.sign(steps[0].size))
