@@ -20,7 +20,26 @@ __all__ = ["time_constant", "dead_time_bound", "significance", "warnings"]
 
 
 def time_constant(T: float, b: Bounds, h: float, names: dict[str, str], T_hint) -> None:
-    """A FitError when T sits at a bound of the search: no first-order response."""
+    """A FitError when T sits at a bound of the search: no first-order response.
+
+    Parameters
+    ----------
+    T : float, s
+        The fitted time constant.
+    b : Bounds
+        The search's bounds (and the longest hold, for the message).
+    h : float, s
+        The sample time, for the message.
+    names : dict[str, str]
+        The messages' names (``"y"``: the output column).
+    T_hint : float | None, s
+        The expected T_p, named in the message when given.
+
+    Raises
+    ------
+    FitError
+        T is within 0.1 % of the search's lower or upper bound.
+    """
     if T >= 0.999 * b.T_hi or T <= 1.001 * b.T_lo:
         what = "slower than the log" if T >= 0.999 * b.T_hi else "faster than the sampling"
         raise FitError(
@@ -32,7 +51,22 @@ def time_constant(T: float, b: Bounds, h: float, names: dict[str, str], T_hint) 
 
 
 def dead_time_bound(theta: float, b: Bounds, dead_time: bool) -> list[str]:
-    """A warning when the dead time sits at its upper bound."""
+    """A warning when the dead time sits at its upper bound.
+
+    Parameters
+    ----------
+    theta : float, s
+        The fitted dead time.
+    b : Bounds
+        The search's bounds.
+    dead_time : bool
+        The dead time was fitted (else no warning).
+
+    Returns
+    -------
+    list[str]
+        One warning when theta is within 0.1 % of ``b.theta_max``; else empty.
+    """
     if dead_time and theta >= 0.999 * b.theta_max:
         return [
             f"the dead time sits at its upper bound {b.theta_max:.4g} s (half the data after "
@@ -42,7 +76,24 @@ def dead_time_bound(theta: float, b: Bounds, dead_time: bool) -> list[str]:
 
 
 def significance(e: Estimates, names: dict[str, str], yk, rk) -> None:
-    """A FitError when the gain is within 4 standard errors of 0: no response."""
+    """A FitError when the gain is within 4 standard errors of 0: no response.
+
+    Parameters
+    ----------
+    e : Estimates
+        The joint fit's estimates (K and its standard error).
+    names : dict[str, str]
+        The messages' names (``"y"``, ``"u"``).
+    yk : numpy.ndarray
+        The fitted output samples (output unit), for the fit % in the message.
+    rk : numpy.ndarray
+        Their residuals (output unit).
+
+    Raises
+    ------
+    FitError
+        ``|K| <= 4 se(K)``.
+    """
     if not abs(e.K) > 4.0 * e.se["K_p"]:
         raise FitError(
             f"the {names['y']} does not respond to the steps of the {names['u']} (gain "
@@ -56,7 +107,30 @@ def warnings(
     opts: FitStepOptions, names: dict[str, str],
 ) -> list[str]:  # fmt: skip
     """The warnings after the fit: settling, drift, the play's width, reversals, levels
-    left out."""
+    left out.
+
+    Parameters
+    ----------
+    e : Estimates
+        The joint fit's estimates.
+    joint : Joint
+        Its design (the drift before the first step, the play width).
+    steps : list[Step]
+        The command's steps.
+    t_end : float, s
+        The log's last time.
+    first_t : float, s
+        The first step's time.
+    opts : FitStepOptions
+        The fit's options (the play's reference width, whether to warn on reversals).
+    names : dict[str, str]
+        The messages' names.
+
+    Returns
+    -------
+    list[str]
+        The warnings, in that order; empty when there are none.
+    """
     return [
         *_settling(e.T, t_end - first_t, first_t),
         *_drift(joint, names, first_t),

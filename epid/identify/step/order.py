@@ -15,7 +15,18 @@ __all__ = ["distinct", "median"]
 
 
 def distinct(a: np.ndarray) -> np.ndarray:
-    """``np.unique(a)`` (flattened, sorted) for values without NaN."""
+    """``np.unique(a)`` (flattened, sorted) for values without NaN.
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The values (any shape; no NaN).
+
+    Returns
+    -------
+    numpy.ndarray
+        The distinct values, sorted ascending.
+    """
     s = np.sort(np.ravel(np.asarray(a)))
     if s.size < 2:
         return s
@@ -27,7 +38,18 @@ def distinct(a: np.ndarray) -> np.ndarray:
 
 def median(a) -> float:
     """``float(np.median(a))`` of the flattened values: NaN if one is NaN or there are
-    none."""
+    none.
+
+    Parameters
+    ----------
+    a : array_like
+        The values (any shape).
+
+    Returns
+    -------
+    float
+        The median (the mean of the middle two for an even count), or NaN.
+    """
     v = np.ravel(np.asarray(a, dtype=float))
     n = v.size
     if n == 0:

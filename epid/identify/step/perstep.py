@@ -43,6 +43,39 @@ def fit_each_step(t, y, steps, ev, J, T, th, c, dead_time, h, uni, n) -> list[St
 
     Windows of at least 4000 samples are fitted on block means of T/20 (uniform logs:
     exact block means of the model).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times.
+    y : numpy.ndarray
+        The output (output unit).
+    steps : list[Step]
+        The steps to fit, each on its window (:func:`~epid.identify.step.detection.windows`).
+    ev : numpy.ndarray of int
+        The samples where the joint model's input jumps.
+    J : numpy.ndarray
+        The joint model's output jump at each (output unit).
+    T : float, s
+        The joint fit's time constant (the start of each search).
+    th : float, s
+        The joint fit's dead time.
+    c : float
+        The joint fit's initial level (output unit).
+    dead_time : bool
+        Fit each step's dead time (else it is fixed at 0).
+    h : float, s
+        The sample time (uniform) or the median interval.
+    uni : bool
+        The sampling is uniform.
+    n : int
+        Samples in the log.
+
+    Returns
+    -------
+    list[StepFit]
+        Per step: T_p [s], K_p, dead time [s], the level before it (output unit), standard
+        errors, fit %, residual RMS, window size and start [s], and a note.
     """
     out: list[StepFit] = []
     for i, (st, (a, b)) in enumerate(zip(steps, det.windows(steps, t), strict=True)):

@@ -123,7 +123,23 @@ class Whiteness:
 
 
 def whiteness(r: np.ndarray, lag_time: float, lags: int = LAGS) -> Whiteness:
-    """The autocorrelation of the residual ``r`` at lags 1..``lags`` and its verdict."""
+    """The autocorrelation of the residual ``r`` at lags 1..``lags`` and its verdict.
+
+    Parameters
+    ----------
+    r : numpy.ndarray
+        The residual (output unit); a log longer than ``MAX_N`` is judged on its middle.
+    lag_time : float, s
+        One lag (the sample time; the median interval of an uneven log).
+    lags : int
+        Lags tested (at most a quarter of the samples, at least 1).
+
+    Returns
+    -------
+    Whiteness
+        The autocorrelation, the 99 % band, the lags outside it, Ljung-Box Q and its
+        p-value; white when p >= 0.01.
+    """
     from epid.identify.step.varpro import dot
 
     r = np.asarray(r, dtype=float)
@@ -238,7 +254,25 @@ def simulate(result: Any, t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, flo
 
 
 def validate(result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray) -> Validation:
-    """Fit % of the identified model (a :class:`.StepFitResult`) on another log."""
+    """Fit % of the identified model (a :class:`.StepFitResult`) on another log.
+
+    Parameters
+    ----------
+    result : StepFitResult
+        The identified model.
+    t : numpy.ndarray, s
+        The other log's sample times.
+    u : numpy.ndarray
+        Its command (input unit).
+    y : numpy.ndarray
+        Its output (output unit).
+
+    Returns
+    -------
+    Validation
+        Fit % and residual RMS, the model's initial level, the drift before the first step,
+        the command range fitted on and the share of samples outside it.
+    """
     from epid.identify.step import detection as det
     from epid.identify.step.uncertainty import fit_stats
 

@@ -67,7 +67,19 @@ def play(u: np.ndarray, width: float, z0: float | None = None) -> np.ndarray:
 
 
 def is_uniform(t: np.ndarray) -> tuple[bool, float]:
-    """(uniform, mean step): uniform if every time is within 1 % of a step of its grid."""
+    """(uniform, mean step): uniform if every time is within 1 % of a step of its grid.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, s
+        Sample times (at least two).
+
+    Returns
+    -------
+    tuple[bool, float]
+        Whether every ``t[k]`` is within 0.01 h of ``t[0] + k h``, and the mean step
+        h = (t[-1] - t[0]) / (n - 1) [s].
+    """
     n = t.size
     h = (t[-1] - t[0]) / (n - 1)
     # t - (t0 + h k) in chunks of 64 Ki samples: one small buffer, no array of length n
@@ -92,6 +104,18 @@ def ar1(v: np.ndarray, a: float) -> np.ndarray:
     a^-k v_k`` (a cumulative sum; the absolute rounding error stays that of the recursion,
     eps * sum_k a^(j-k) |v_k|), and the chunk ends carry into the next chunks through
     ``a^L``, ``a^2L``, ... until below 1e-18. Exact to rounding; no Python loop over samples.
+
+    Parameters
+    ----------
+    v : numpy.ndarray
+        The filter's input.
+    a : float
+        The pole, ``0 <= a < 1`` (``a <= 0``: the input is returned, copied).
+
+    Returns
+    -------
+    numpy.ndarray
+        The filter's output ``q``, the length of ``v`` (a new array).
     """
     v = np.asarray(v, dtype=float)
     n = v.size
@@ -123,7 +147,25 @@ def ar1(v: np.ndarray, a: float) -> np.ndarray:
 
 
 def x_uniform(w: np.ndarray, h: float, T: float, theta: float) -> np.ndarray:
-    """Exact ZOH response of 1/(T s + 1) to w (``w[-1] = 0``: at rest) delayed by theta."""
+    """Exact ZOH response of 1/(T s + 1) to w (``w[-1] = 0``: at rest) delayed by theta.
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        The held input at every sample of a uniform grid.
+    h : float, s
+        The sample time.
+    T : float, s
+        The lag's time constant.
+    theta : float, s
+        The dead time (any fraction of a sample).
+
+    Returns
+    -------
+    numpy.ndarray
+        The lag's output at every sample, in the unit of ``w`` (0 while the delayed input
+        has not arrived).
+    """
     n = w.size
     q = theta / h
     d = int(math.floor(q))
@@ -171,7 +213,24 @@ def decay_sum(t_out: np.ndarray, s: np.ndarray, dv: np.ndarray, T: float) -> np.
 
 
 def x_events(t_out: np.ndarray, s: np.ndarray, dv: np.ndarray, T: float) -> np.ndarray:
-    """x(t) = sum_{s_k < t} dv_k (1 - exp(-(t - s_k)/T)): exact for a ZOH input."""
+    """x(t) = sum_{s_k < t} dv_k (1 - exp(-(t - s_k)/T)): exact for a ZOH input.
+
+    Parameters
+    ----------
+    t_out : numpy.ndarray, s
+        The times to evaluate x at.
+    s : numpy.ndarray, s
+        The (delayed) jump instants, sorted.
+    dv : numpy.ndarray
+        The input's jump at each.
+    T : float, s
+        The lag's time constant.
+
+    Returns
+    -------
+    numpy.ndarray
+        x at each ``t_out``, in the unit of ``dv`` (zeros without jumps).
+    """
     if s.size == 0:
         return np.zeros(t_out.size)
     cv = np.concatenate([[0.0], np.cumsum(dv)])
@@ -187,6 +246,24 @@ def x_blocks(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT: 
     ``[a_b, a_b + m_b)``. A block that starts after a jump sums a geometric series,
     ``q^(a_b - sig_j) (1 - q^m_b) / (1 - q)``; the block in which a jump lands gets its
     partial sum. No approximation, whatever the block length.
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        Each block's first sample (as floats), increasing.
+    m : numpy.ndarray
+        Each block's length in samples (as floats).
+    sig : numpy.ndarray
+        The delayed jump instants, in samples (fractional), sorted.
+    dv : numpy.ndarray
+        The input's jump at each.
+    hT : float
+        The sample time over the time constant, h / T.
+
+    Returns
+    -------
+    numpy.ndarray
+        The mean of x over each block, in the unit of ``dv``.
     """
     g = -math.expm1(-hT)
     xs = np.zeros(a.size)

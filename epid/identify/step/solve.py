@@ -42,7 +42,21 @@ class Bounds:
 
 def bounds(s: Samples, steps: list[Step]) -> Bounds:
     """T from a quarter sample to 5 longest holds; theta up to half the data after the
-    first step (at least two samples)."""
+    first step (at least two samples).
+
+    Parameters
+    ----------
+    s : Samples
+        The checked samples (the sample time and the last time).
+    steps : list[Step]
+        The command's steps (at least one).
+
+    Returns
+    -------
+    Bounds
+        ``T_lo``, ``T_hi``, ``theta_max``, the longest hold and the first step's time, all
+        in s.
+    """
     first_t = steps[0].t
     longest = max(st.duration for st in steps)
     theta_max = max(0.5 * (float(s.t[-1]) - first_t), 2 * s.h)
@@ -52,7 +66,32 @@ def bounds(s: Samples, steps: list[Step]) -> Bounds:
 def solve(
     s: Samples, steps: list[Step], joint: Joint, b: Bounds, dead_time: bool, y0: float | None
 ) -> Solution:
-    """The least-squares solution of the joint fit."""
+    """The least-squares solution of the joint fit.
+
+    A long uniform log with few command changes is solved on exact block means, any
+    other on its samples.
+
+    Parameters
+    ----------
+    s : Samples
+        The checked samples.
+    steps : list[Step]
+        The command's steps.
+    joint : Joint
+        The joint fit's design.
+    b : Bounds
+        The search's bounds for T and theta.
+    dead_time : bool
+        Fit the dead time (else it is fixed at 0).
+    y0 : float | None
+        The initial level, fixed (output unit); None: fitted.
+
+    Returns
+    -------
+    Solution
+        T [s], theta [s], the level, the linear coefficients, the residual and the
+        Jacobian.
+    """
     solver = Solver((b.T_lo, b.T_hi), b.theta_max, not dead_time, tuple(joint.col_names), c=y0)
     if s.uniform and s.n >= BLOCK_MIN_N and 0 < joint.ev.size <= BLOCK_MAX_EVENTS:
         return _on_blocks(s, steps, joint, solver)
@@ -98,7 +137,27 @@ def _on_samples(s: Samples, joint: Joint, solver: Solver) -> Solution:
 
 
 def residual(s: Samples, joint: Joint, sol: Solution, theta: float, y_t0: float):
-    """The combined jumps ``J`` and the residuals and data of the samples fitted."""
+    """The combined jumps ``J`` and the residuals and data of the samples fitted.
+
+    Parameters
+    ----------
+    s : Samples
+        The checked samples.
+    joint : Joint
+        The joint fit's design (the samples kept).
+    sol : Solution
+        The joint fit's optimum (T, the linear coefficients).
+    theta : float, s
+        The dead time to predict with (the estimate's, 0 at a bound).
+    y_t0 : float
+        The output at the first sample (output unit).
+
+    Returns
+    -------
+    tuple[numpy.ndarray, numpy.ndarray, numpy.ndarray]
+        The output's jump at each change instant, and the residual and the output at the
+        samples fitted (output unit).
+    """
     J = joint.design.combined(sol.b)
     yhat = predict_events(s.t, joint.ev, J, s.h, s.uniform, sol.T, theta, y_t0)
     r = s.y - yhat

@@ -28,7 +28,20 @@ Z95 = 1.959963984540054
 
 def covariance(sol: Solution) -> tuple[np.ndarray, str]:
     """Parameter covariance (rows of ``sol.names``) and the method: "white" or
-    "batch means (L samples)". A block mean of m samples weighs m."""
+    "batch means (L samples)". A block mean of m samples weighs m.
+
+    Parameters
+    ----------
+    sol : Solution
+        The optimum (its Jacobian, residual and weights).
+
+    Returns
+    -------
+    tuple[numpy.ndarray, str]
+        The covariance matrix, in the products of the parameters' units (s^2 for T and
+        theta), and the method: ``"white"`` for an uncorrelated residual, else batch
+        means over 4 correlation lengths (at least 10 batches per parameter).
+    """
     C, r, w = sol.J, sol.r, sol.w
     p = C.shape[0]
     n = r.size
@@ -97,7 +110,21 @@ def centred_norm(y: np.ndarray) -> float:
 
 
 def fit_stats(y: np.ndarray, r: np.ndarray) -> tuple[float, float]:
-    """(fit %, RMS) of the residual ``r = y - yhat``."""
+    """(fit %, RMS) of the residual ``r = y - yhat``.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        The data (output unit).
+    r : numpy.ndarray
+        The residual (output unit).
+
+    Returns
+    -------
+    tuple[float, float]
+        The NRMSE fit, 100 (1 - |r| / |y - mean(y)|) % (NaN for a constant ``y``), and the
+        residual RMS (output unit).
+    """
     rn = math.sqrt(dot(r, r))
     den = centred_norm(y)
     fp = float("nan") if den == 0.0 else 100.0 * (1.0 - rn / den)

@@ -32,6 +32,16 @@ def dot(a: np.ndarray, b: np.ndarray) -> float:
     OpenBLAS splits a dot product of more than 10,000 elements between threads; on a
     machine whose other cores are busy, waking them costs milliseconds per call (measured:
     a 13,000-element ``a @ b`` 2 us median, 1.3 ms mean). einsum runs in this thread.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        1-D arrays of the same length.
+
+    Returns
+    -------
+    float
+        ``sum(a * b)``.
     """
     return float(np.einsum("i,i->", a, b))
 
