@@ -110,7 +110,34 @@ class PlantModel:
 
 
 def plant_model(A: float, K_p: float, k_f: float, T_p: float, m: float, K_m: float) -> PlantModel:
-    """Eq. 10-11: b0, a1, a2 from the physical parameters (SI: m^2, Pa/V, N*s/m, s, kg, V/m)."""
+    """Eq. 10-11: b0, a1, a2 from the physical parameters (SI).
+
+    Parameters
+    ----------
+    A : float, m^2
+        Piston area.
+    K_p : float, Pa/V
+        Static gain of the pressure lag, command voltage to pressure difference.
+    k_f : float, N*s/m
+        Viscous friction coefficient.
+    T_p : float, s
+        Time constant of the pressure lag.
+    m : float, kg
+        Moving mass.
+    K_m : float, V/m
+        Position measuring gain.
+
+    Returns
+    -------
+    PlantModel
+        ``b0 = A K_p / k_f`` [m/(V*s)], ``a1 = m / k_f + T_p`` [s], ``a2 = m T_p / k_f``
+        [s^2], with ``m`` and ``K_m``.
+
+    Raises
+    ------
+    UsageError
+        When a parameter is not a finite positive number.
+    """
     for name, v in (("A", A), ("K_p", K_p), ("k_f", k_f), ("T_p", T_p), ("m", m), ("K_m", K_m)):
         if not (math.isfinite(v) and v > 0):
             raise UsageError(f"{name} = {v!r} must be a positive number for the plant of Eq. 10")
@@ -120,7 +147,27 @@ def plant_model(A: float, K_p: float, k_f: float, T_p: float, m: float, K_m: flo
 def plant_from_project(
     project: Project, loaded: bool, load_mass: float | None = None
 ) -> PlantModel:
-    """The plant of Eq. 11 for the project; ``load_mass`` [kg] replaces m_L (implies loaded)."""
+    """The plant of Eq. 11 for the project; ``load_mass`` [kg] replaces m_L (implies loaded).
+
+    Parameters
+    ----------
+    project : Project
+        Plant (A, k_f, K_m, m_p, m_L) and pressure lag (K_p, T_p).
+    loaded : bool
+        Use m = m_p + m_L (else m = m_p); ignored when ``load_mass`` is given.
+    load_mass : float | None, kg
+        Replaces m_L, so m = m_p + load_mass; None: the project's mass per ``loaded``.
+
+    Returns
+    -------
+    PlantModel
+        As :func:`plant_model`.
+
+    Raises
+    ------
+    UsageError
+        When ``load_mass`` is negative or not finite, or a plant parameter is not positive.
+    """
     pl = project.plant
     if load_mass is not None:
         if not (math.isfinite(load_mass) and load_mass >= 0):
@@ -154,6 +201,18 @@ def damping_optimum_gains(
 ) -> tuple[float, float, float]:
     """Eq. 15: (K_R [V/V], T_1 [s], T_D [s]) of the I-PD; T_e = T_1.
 
+    Parameters
+    ----------
+    plant : PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m] of Eq. 11.
+    D2, D3, D4 : float
+        Characteristic ratios of Eq. 13, each in (0, 1) (paper: 0.37, 0.5, 0.5).
+
+    Returns
+    -------
+    (K_R, T_1, T_D) : tuple of float
+        Gain [V/V], integral time [s] (= T_e) and derivative time [s].
+
     Raises
     ------
     UsageError
@@ -177,23 +236,81 @@ def damping_optimum_gains(
 
 
 def d4_by_eq16(plant: PlantModel, K_R: float, T_e: float, D2: float, D3: float) -> float:
-    """Eq. 16: D4 = a2 / (K_R K_m b0 D2^3 D3^2 T_e^3)."""
+    """Eq. 16: D4 = a2 / (K_R K_m b0 D2^3 D3^2 T_e^3).
+
+    Parameters
+    ----------
+    plant : PlantModel
+        b0 [m/(V*s)], a2 [s^2], K_m [V/m] of Eq. 11.
+    K_R : float, V/V
+        Controller gain.
+    T_e : float, s
+        Equivalent time constant (= T_1).
+    D2, D3 : float
+        Characteristic ratios used in the design.
+
+    Returns
+    -------
+    float
+        The ratio D4 the gains imply (dimensionless).
+    """
     return plant.a2 / (K_R * plant.K_m * plant.b0 * D2**3 * D3**2 * T_e**3)
 
 
 def closed_loop_polynomial(plant: PlantModel, K_R: float, T_1: float, T_D: float) -> np.ndarray:
-    """Eq. 14: coefficients of the characteristic polynomial, ascending powers, c0 = 1."""
+    """Eq. 14: coefficients of the characteristic polynomial, ascending powers, c0 = 1.
+
+    Parameters
+    ----------
+    plant : PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m] of Eq. 11.
+    K_R : float, V/V
+        Controller gain.
+    T_1 : float, s
+        Integral time.
+    T_D : float, s
+        Derivative time.
+
+    Returns
+    -------
+    ndarray, shape (5,)
+        ``c0 .. c4`` of ``A(s)``, ascending powers of s (units s^i).
+    """
     k = K_R * plant.K_m * plant.b0
     return np.array([1.0, T_1, T_1 * (1.0 + k * T_D) / k, T_1 * plant.a1 / k, T_1 * plant.a2 / k])
 
 
 def damping_optimum_polynomial(T_e: float, D2: float, D3: float, D4: float) -> np.ndarray:
-    """Eq. 13: coefficients, ascending powers of s."""
+    """Eq. 13: coefficients, ascending powers of s.
+
+    Parameters
+    ----------
+    T_e : float, s
+        Equivalent time constant.
+    D2, D3, D4 : float
+        Characteristic ratios.
+
+    Returns
+    -------
+    ndarray, shape (5,)
+        ``1, T_e, D2 T_e^2, D2^2 D3 T_e^3, D2^3 D3^2 D4 T_e^4`` (units s^i).
+    """
     return np.array([1.0, T_e, D2 * T_e**2, D2**2 * D3 * T_e**3, D2**3 * D3**2 * D4 * T_e**4])
 
 
 def characteristic_ratios(coeffs: Sequence[float]) -> tuple[float, float, float, float]:
-    """(T_e, D2, D3, D4) of a 4th-order polynomial, ascending: D_i = c_i c_(i-2) / c_(i-1)^2."""
+    """(T_e, D2, D3, D4) of a 4th-order polynomial, ascending: D_i = c_i c_(i-2) / c_(i-1)^2.
+
+    Parameters
+    ----------
+    coeffs : sequence of float
+        Five coefficients ``c0 .. c4``, ascending powers of s; normalised by ``c0`` first.
+
+    Returns
+    -------
+    (T_e, D2, D3, D4) : tuple of float
+        Equivalent time constant [s] (``c1 / c0``) and the three characteristic ratios.
+    """
     c = np.asarray(coeffs, dtype=float) / coeffs[0]
     return (
         float(c[1]),
@@ -218,9 +335,26 @@ def damping_optimum_pid(
     For the paper's plant (``n = K_m b0``, ``den = s (a2 s^2 + a1 s + 1)``, a double pole
     at 0 in ``P``) this gives Eq. 15 with ``Kp = K_R``, ``Ki = K_R/T_1``, ``Kd = K_R T_D``.
 
+    Parameters
+    ----------
+    n : float
+        Numerator (gain) of the plant; for the paper's, ``K_m b0`` [1/s].
+    den : sequence of float
+        Four coefficients of the plant's denominator, descending powers of s.
+    D2, D3, D4 : float
+        Characteristic ratios of Eq. 13, each in (0, 1).
+
     Returns
     -------
-    (Kp, Ki, Kd, T_e)
+    (Kp, Ki, Kd, T_e) : tuple of float
+        The parallel gains (in the plant's units: for the paper's plant V/V, 1/s, s) and the
+        equivalent time constant [s].
+
+    Raises
+    ------
+    UsageError
+        When a ratio is outside (0, 1), Eq. 13 is unstable, or ``den`` has not four
+        coefficients.
     """
     _check_ratios(D2, D3, D4)
     d = np.asarray(den, dtype=float)
@@ -237,7 +371,22 @@ def damping_optimum_pid(
 def mass_fitting_gains(
     project: Project, gains: tuple[float, float, float], D2: float = 0.37
 ) -> float:
-    """Moving mass [kg] whose Eq. 15 gains best fit ``gains`` (least squares, relative)."""
+    """Moving mass [kg] whose Eq. 15 gains best fit ``gains`` (least squares, relative).
+
+    Parameters
+    ----------
+    project : Project
+        Plant (A, k_f, K_m) and pressure lag (K_p, T_p); its masses are not used.
+    gains : tuple of float
+        (K_R, T_1, T_D) to fit: V/V, s, s (e.g. the paper's printed ones, :data:`PAPER_GAINS`).
+    D2 : float
+        Characteristic ratio D2 of the design (D3 = D4 = 0.5).
+
+    Returns
+    -------
+    float, kg
+        The mass in [0.1, 50] kg minimising the sum of squared relative gain errors.
+    """
     from scipy.optimize import minimize_scalar
 
     pl = project.plant

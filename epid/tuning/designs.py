@@ -195,7 +195,27 @@ def default_design(
 ) -> tuple[Tuning, str]:
     """The design exported by default, and its name: the robust one, or the paper's (with
     the warning of :func:`tune_designs`) when there is none. What ``export-c`` retunes stale
-    or default gains with; one tuning, not three (the paper's is not computed here)."""
+    or default gains with; one tuning, not three (the paper's is not computed here).
+
+    Parameters
+    ----------
+    project : Project
+        The plant, the pressure lag and its dead time ``[pressure] theta``, T.
+    loaded : bool
+        Use m = m_p + m_L (else m = m_p).
+    N : float
+        Derivative filter ratio of the discrete law.
+
+    Returns
+    -------
+    (Tuning, str)
+        The tuning and its name, ``"robust"`` or ``"paper"``.
+
+    Warns
+    -----
+    EpidWarning
+        When no robust design exists and the paper's is returned; also :func:`tune`'s own.
+    """
     search = _search(project, loaded, None, N, None)
     if search.found:
         return tune(project, loaded, D2=search.ratios[0], D3=search.ratios[1],

@@ -98,6 +98,27 @@ def zoh_delta_states(
     exact zero column, its slow poles ``~ -T/tau``) keeps them, so the poles z = 1 + lambda
     of a loop built on it come out to the absolute rounding of lambda (~1e-16 ||Ad - I||),
     not of 1.
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    T : float, s
+        Sampling time.
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    (F, Bd, Cd) : ndarray
+        ``F = Ad - I`` and ``Bd`` over the 3 plant states and ``d + 1`` delay states
+        (``d = floor(theta / T)``), ``Cd`` the position signal [V] per state; input the
+        command [V].
+
+    Raises
+    ------
+    ValueError
+        When ``dead_time`` is negative or not finite.
     """
     Phi_1, G0, G1, d, C = _zoh_pieces(plant, T, dead_time)
     n = Phi_1.shape[0]
@@ -137,6 +158,21 @@ def zoh_states(
     Unlike its transfer function (:func:`zoh_plant`) it stays well conditioned when T is
     small against the plant's time constants; for poles and margins use its delta form
     (:func:`zoh_delta_states`).
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    T : float, s
+        Sampling time.
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    (Ad, Bd, Cd) : ndarray
+        Shapes (n, n), (n, 1), (1, n) with n = 3 + d + 1; from the command [V] to the
+        position signal [V].
     """
     F, Bd, Cd = zoh_delta_states(plant, T, dead_time)
     return F + np.eye(F.shape[0]), Bd, Cd
@@ -182,6 +218,25 @@ def continuous_loop(
     ``C(s) = K_R (1 + 1/(T_1 s) + T_D s/(T_f s + 1))`` over one denominator::
 
         C(s) = K_R [T_1 (T_D + T_f) s^2 + (T_1 + T_f) s + 1] / (T_1 s (T_f s + 1))
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    K_R : float, V/V
+        Controller gain.
+    T_1 : float, s
+        Integral time.
+    T_D : float, s
+        Derivative time.
+    N : float
+        Derivative filter ratio, ``T_f = T_D / N``.
+
+    Returns
+    -------
+    (num, den) : ndarray
+        The open loop broken at the valve command, descending powers of s (dimensionless
+        loop gain).
     """
     T_f = T_D / N
     c_num = K_R * np.array([T_1 * (T_D + T_f), T_1 + T_f, 1.0])
@@ -194,7 +249,22 @@ def continuous_loop(
 def sampled_open_loop(plant, law, dead_time: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
     """L(z) = C(z) G_theta(z) of the discrete law ``law`` (:class:`epid.tuning.DiscreteIPD`)::
 
-    C(z) = [c_i z (z - a_d) + K_R (z - 1)(z - a_d) + c_d (z - 1)^2] / ((z - 1)(z - a_d))
+        C(z) = [c_i z (z - a_d) + K_R (z - 1)(z - a_d) + c_d (z - 1)^2] / ((z - 1)(z - a_d))
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    law : epid.tuning.DiscreteIPD
+        The discrete law: its sampling time T [s], K_R, c_i, c_d [V/V], a_d, T_f [s].
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    (num, den) : ndarray
+        The open loop, descending powers of z (dimensionless loop gain). Ill conditioned
+        when T is short: prefer :func:`sampled_open_loop_states`.
     """
     Bg, Ag = zoh_plant(plant, law.T, dead_time)
     zm1, zma, zz = np.array([1.0, -1.0]), np.array([1.0, -law.a_d]), np.array([1.0, 0.0])
@@ -221,6 +291,20 @@ def sampled_open_loop_states(
     closed with its gain scaled by k has the poles ``z = 1 + eig(F - k B C)``. The law's
     integrator is an exact zero row and column of F, ``a_d - 1 = -T / (T_f + T)`` is
     computed as such.
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    law : epid.tuning.DiscreteIPD
+        The discrete law: its sampling time T [s], K_R, c_i, c_d [V/V], a_d, T_f [s].
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    (F, B, C) : ndarray
+        Shapes (n, n), (n, 1), (1, n), n = the plant's states with the delay ones + 3.
     """
     Fp, Bd, Cd = zoh_delta_states(plant, law.T, dead_time)
     nx = Fp.shape[0]
@@ -248,6 +332,22 @@ def sampled_response(plant, law, dead_time: float, w: np.ndarray) -> np.ndarray:
 
     The same as ``C ((z - 1) I - F)^-1 B`` (:func:`state_response`), but a 3-state solve
     whatever the dead time (d delay states cost 10 s at T = 0.1 ms and 10 ms).
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    law : epid.tuning.DiscreteIPD
+        The discrete law: its sampling time T [s], K_R, c_i, c_d [V/V], a_d, T_f [s].
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+    w : ndarray, rad/s
+        Frequencies.
+
+    Returns
+    -------
+    ndarray of complex
+        ``L(e^{j w T})`` at each ``w`` (dimensionless).
     """
     return law_response(law, w) * plant_response(plant, law.T, dead_time, w)
 
@@ -255,7 +355,24 @@ def sampled_response(plant, law, dead_time: float, w: np.ndarray) -> np.ndarray:
 def plant_response(plant, T: float, dead_time: float, w: np.ndarray) -> np.ndarray:  # noqa: ANN001
     """``G(z)`` of :func:`sampled_response` at ``z = e^{j w T}``: the ZOH plant with the
     dead time, from the command [V] to the position signal [V]. It does not depend on the
-    gains: the robust search (:mod:`epid.tuning.robust`) computes it once on its grid."""
+    gains: the robust search (:mod:`epid.tuning.robust`) computes it once on its grid.
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    T : float, s
+        Sampling time.
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+    w : ndarray, rad/s
+        Frequencies.
+
+    Returns
+    -------
+    ndarray of complex, V/V
+        ``G(e^{j w T})`` at each ``w``.
+    """
     Phi_1, G0, G1, d, C = _zoh_pieces(plant, T, dead_time)
     w = np.atleast_1d(np.asarray(w, dtype=float))
     x = np.expm1(1j * w * T)
@@ -267,7 +384,20 @@ def plant_response(plant, T: float, dead_time: float, w: np.ndarray) -> np.ndarr
 
 def law_response(law, w: np.ndarray) -> np.ndarray:  # noqa: ANN001
     """``C(z)`` of :func:`sampled_response` at ``z = e^{j w T}``: the discrete law's
-    feedback path from ``y`` to ``-u`` (:class:`epid.tuning.DiscreteIPD` ``law``)."""
+    feedback path from ``y`` to ``-u`` (:class:`epid.tuning.DiscreteIPD` ``law``).
+
+    Parameters
+    ----------
+    law : epid.tuning.DiscreteIPD
+        The discrete law: its sampling time T [s], K_R, c_i, c_d [V/V], a_d, T_f [s].
+    w : ndarray, rad/s
+        Frequencies.
+
+    Returns
+    -------
+    ndarray of complex, V/V
+        ``C(e^{j w T})`` at each ``w``.
+    """
     T = law.T
     w = np.atleast_1d(np.asarray(w, dtype=float))
     x = np.expm1(1j * w * T)
@@ -277,20 +407,58 @@ def law_response(law, w: np.ndarray) -> np.ndarray:  # noqa: ANN001
 
 def inside_unit_circle(lam: np.ndarray) -> np.ndarray:
     """|1 + lambda| < 1 for poles z = 1 + lambda, as ``2 Re lambda + |lambda|^2 < 0``
-    (no rounding of 1 + lambda)."""
+    (no rounding of 1 + lambda).
+
+    Parameters
+    ----------
+    lam : ndarray
+        The eigenvalues lambda of a delta-form matrix (complex).
+
+    Returns
+    -------
+    ndarray of bool
+        True where the pole z = 1 + lambda lies strictly inside the unit circle.
+    """
     lam = np.asarray(lam, dtype=complex)
     return 2.0 * lam.real + np.abs(lam) ** 2 < 0.0
 
 
 def delta_poles(F: np.ndarray) -> np.ndarray:
-    """The eigenvalues lambda of a delta-form matrix (the poles are z = 1 + lambda)."""
+    """The eigenvalues lambda of a delta-form matrix (the poles are z = 1 + lambda).
+
+    Parameters
+    ----------
+    F : ndarray, shape (n, n)
+        The delta-form matrix ``A - I``.
+
+    Returns
+    -------
+    ndarray of complex, shape (n,)
+        lambda, in the order :func:`numpy.linalg.eigvals` gives.
+    """
     return np.linalg.eigvals(np.asarray(F, dtype=float))
 
 
 def state_response(
     F: np.ndarray, B: np.ndarray, C: np.ndarray, w: np.ndarray, T: float
 ) -> np.ndarray:
-    """``C ((z - 1) I - F)^-1 B`` at ``z = e^{j w T}``, with ``z - 1 = expm1(j w T)``."""
+    """``C ((z - 1) I - F)^-1 B`` at ``z = e^{j w T}``, with ``z - 1 = expm1(j w T)``.
+
+    Parameters
+    ----------
+    F, B, C : ndarray
+        A single-input, single-output system in the delta form, shapes (n, n), (n, 1),
+        (1, n).
+    w : ndarray, rad/s
+        Frequencies.
+    T : float, s
+        Sampling time.
+
+    Returns
+    -------
+    ndarray of complex
+        The response at each ``w``.
+    """
     w = np.atleast_1d(np.asarray(w, dtype=float))
     x = np.expm1(1j * w * T)
     n = F.shape[0]

@@ -104,7 +104,22 @@ _SPAN = 1e4  # the grid spans the loop's corner frequencies by this factor each 
 def frequency_response(
     num: np.ndarray, den: np.ndarray, w: np.ndarray, T: float | None = None
 ) -> np.ndarray:  # noqa: E501
-    """L at the frequencies ``w`` [rad/s]: ``s = j w``, or ``z = e^{j w T}`` when T is given."""
+    """L at the frequencies ``w`` [rad/s]: ``s = j w``, or ``z = e^{j w T}`` when T is given.
+
+    Parameters
+    ----------
+    num, den : ndarray
+        The transfer function, descending powers of s (of z when T is given).
+    w : ndarray, rad/s
+        Frequencies.
+    T : float | None, s
+        Sampling time of a discrete loop; None for a continuous one.
+
+    Returns
+    -------
+    ndarray of complex
+        ``num/den`` at each ``w``.
+    """
     x = 1j * np.asarray(w, dtype=float)
     if T is not None:
         x = np.exp(x * T)
@@ -126,7 +141,22 @@ def bode(
     num: np.ndarray, den: np.ndarray, w: np.ndarray, T: float | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Magnitude [dB] and phase [deg] of L at ``w`` [rad/s]; the phase is unwrapped and
-    starts on the branch of its low-frequency asymptote (-90 deg per integrator)."""
+    starts on the branch of its low-frequency asymptote (-90 deg per integrator).
+
+    Parameters
+    ----------
+    num, den : ndarray
+        The open loop, descending powers of s (of z when T is given).
+    w : ndarray, rad/s
+        Frequencies, increasing (the phase is unwrapped along them).
+    T : float | None, s
+        Sampling time of a discrete loop; None for a continuous one.
+
+    Returns
+    -------
+    (magnitude, phase) : ndarray
+        ``20 lg |L|`` [dB] and the phase [deg] at each ``w``.
+    """
     resp = frequency_response(num, den, w, T)
     n = _integrators(np.asarray(num, float), np.asarray(den, float), T)
     return bode_of(resp, n)
@@ -134,7 +164,20 @@ def bode(
 
 def bode_of(resp: np.ndarray, integrators: int) -> tuple[np.ndarray, np.ndarray]:
     """Magnitude [dB] and phase [deg] of the response ``resp``, the phase unwrapped and
-    started on the branch of -90 deg per integrator (the sampled loop of a tuning: 2)."""
+    started on the branch of -90 deg per integrator (the sampled loop of a tuning: 2).
+
+    Parameters
+    ----------
+    resp : ndarray of complex
+        A frequency response on an increasing frequency grid.
+    integrators : int
+        Poles at s = 0 (z = 1) minus zeros there: sets the branch of the first phase.
+
+    Returns
+    -------
+    (magnitude, phase) : ndarray
+        ``20 lg |resp|`` [dB] and the phase [deg].
+    """
     phase = np.degrees(np.unwrap(np.angle(resp)))
     phase -= 360.0 * np.round((phase[0] + 90.0 * integrators) / 360.0)
     return 20.0 * np.log10(np.abs(resp)), phase
@@ -290,6 +333,22 @@ def state_margins(
     marginal integrator stays marginal and a slow pole inside (``lambda ~ -T/tau``) stays
     inside down to ``|lambda| ~ 1e-16 ||F||``. The grid spans the open and the closed
     loop's poles.
+
+    Parameters
+    ----------
+    F, B, C : array_like
+        The open loop in the delta form, shapes (n, n), (n, 1), (1, n).
+    T : float, s
+        Sampling time.
+    response : callable | None
+        ``response(w)`` [w in rad/s] -> the complex open-loop response at each ``w``; None:
+        :func:`state_response` of ``F, B, C``.
+
+    Returns
+    -------
+    Margins
+        Gain factors, phase margin [rad], frequencies [rad/s], delay margin [s];
+        ``sampling_time = T``.
     """
     F, B, C = (np.asarray(a, dtype=float) for a in (F, B, C))
     BC = B @ C
@@ -399,6 +458,12 @@ def loop_margins(plant, K_R: float, T_1: float, T_D: float, law, dead_time: floa
         The discrete law (its T, N, coefficients).
     dead_time : float, s
         The valve's dead time in the sampled loop.
+
+    Returns
+    -------
+    LoopMargins
+        The continuous loop's margins (filter N, no sampling, no delay), the sampled
+        loop's (:func:`sampled_margins`) and ``dead_time``.
     """
     cont = margins(*continuous_loop(plant, K_R, T_1, T_D, law.N))
     return LoopMargins(cont, sampled_margins(plant, law, dead_time), float(dead_time))
@@ -406,7 +471,22 @@ def loop_margins(plant, K_R: float, T_1: float, T_D: float, law, dead_time: floa
 
 def sampled_margins(plant, law, dead_time: float) -> Margins:  # noqa: ANN001
     """The sampled loop's margins (those of :func:`loop_margins`): the law ``law`` at its T
-    around the ZOH plant with the dead time ``dead_time`` [s]."""
+    around the ZOH plant with the dead time ``dead_time`` [s].
+
+    Parameters
+    ----------
+    plant : epid.tuning.PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    law : epid.tuning.DiscreteIPD
+        The discrete law: its sampling time T [s], K_R, c_i, c_d [V/V], a_d, T_f [s].
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    Margins
+        As :func:`state_margins`, ``sampling_time = law.T``.
+    """
     return state_margins(
         *sampled_open_loop_states(plant, law, dead_time),
         T=law.T,

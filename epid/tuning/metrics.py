@@ -78,6 +78,30 @@ def step_metrics(
     ``y0`` is the value before the step and ``y_final`` the target; the step size is
     ``h = y_final - y0`` (must be non-zero). ``band`` is the settling band, a fraction of
     ``|h|``.
+
+    Parameters
+    ----------
+    t : ndarray, s
+        Sample times, increasing; the step is at ``t[0]``.
+    y : ndarray
+        The response at ``t``, in any unit (the same as ``y0`` and ``y_final``).
+    y0 : float
+        The value before the step.
+    y_final : float
+        The target value.
+    band : float
+        Settling band, a fraction of ``|h|`` (0.02: 2 %).
+
+    Returns
+    -------
+    StepMetrics
+        Overshoot [%], t_100, rise and settling times [s] from ``t[0]``, each None when not
+        reached (definitions in the module docstring).
+
+    Raises
+    ------
+    UsageError
+        When the step size ``y_final - y0`` is zero or not finite.
     """
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)

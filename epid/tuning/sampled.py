@@ -87,7 +87,32 @@ class DiscreteIPD:
 def discrete_ipd(
     K_R: float, T_1: float, T_D: float, T: float, N: float = DERIVATIVE_FILTER_N
 ) -> DiscreteIPD:
-    """The coefficients of the discrete law (module docstring) at the sampling time T [s]."""
+    """The coefficients of the discrete law (module docstring) at the sampling time T [s].
+
+    Parameters
+    ----------
+    K_R : float, V/V
+        Controller gain (> 0).
+    T_1 : float, s
+        Integral time (> 0).
+    T_D : float, s
+        Derivative time (>= 0; 0: no derivative).
+    T : float, s
+        Sampling time (> 0).
+    N : float
+        Derivative filter ratio, ``T_f = T_D / N`` (> 0).
+
+    Returns
+    -------
+    DiscreteIPD
+        ``c_i = K_R T / T_1``, ``a_d = T_f / (T_f + T)``, ``c_d = K_R T_D / (T_f + T)``,
+        with K_R, T, N and T_f.
+
+    Raises
+    ------
+    UsageError
+        When K_R, T_1, T or N is not a positive number, or T_D is negative or not finite.
+    """
     for name, v in (("K_R", K_R), ("T_1", T_1), ("T", T), ("N", N)):
         if not (math.isfinite(v) and v > 0):
             raise UsageError(f"{name} = {v!r} must be positive for the discrete controller")
@@ -119,6 +144,20 @@ def sampled_loop(
 
     ``den`` is the open loop's denominator plus its numerator
     (:func:`epid.tuning.margins.sampled_open_loop`).
+
+    Parameters
+    ----------
+    plant : PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    law : DiscreteIPD
+        The discrete law (its T [s] and coefficients).
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    (num, den) : ndarray
+        From the reference to the position signal, both in V (static gain 1 when stable).
     """
     from epid.tuning.loops import sampled_open_loop, zoh_plant
 
@@ -186,6 +225,20 @@ def sampled_poles(plant: PlantModel, law: DiscreteIPD, dead_time: float = 0.0) -
     for a loop whose slowest pole is 1 - 1.3e-6). Here lambda carries an absolute error of
     ~1e-16 ||F||, and forming 1 + lambda rounds |z| by at most 1e-16: a pole inside stays
     inside unless it is within that of the circle.
+
+    Parameters
+    ----------
+    plant : PlantModel
+        b0 [m/(V*s)], a1 [s], a2 [s^2], K_m [V/m].
+    law : DiscreteIPD
+        The discrete law (its T [s] and coefficients).
+    dead_time : float, s
+        The valve's dead time theta (>= 0).
+
+    Returns
+    -------
+    ndarray of complex
+        The closed loop's poles z (dimensionless), sorted by decreasing ``|z|``.
     """
     from epid.tuning.loops import delta_poles
 

@@ -143,7 +143,21 @@ class Tuning:
 
 def linear_responses(tuning: Tuning, t_end: float | None = None):
     """Unit steps, (t, y) each: the continuous loop, the sampled loop, and the sampled loop
-    with the dead time (which may diverge: see ``tuning.margins.sampled.stable``)."""
+    with the dead time (which may diverge: see ``tuning.margins.sampled.stable``).
+
+    Parameters
+    ----------
+    tuning : Tuning
+        The design: its plant, gains, discrete law (T) and dead time [s].
+    t_end : float | None, s
+        Length of the steps; None: 15 T_e.
+
+    Returns
+    -------
+    ((t, y), (t, y), (t, y)) : tuple of ndarray pairs
+        Time [s] and the position per unit reference (dimensionless) of the continuous loop,
+        the sampled loop without and with ``tuning.dead_time``.
+    """
     t_end = t_end if t_end is not None else 15.0 * tuning.T_e
     tc, yc = _continuous_step(tuning.plant, tuning.K_R, tuning.T_1, tuning.T_D, t_end)
     n = int(round(t_end / tuning.law.T)) + 1
