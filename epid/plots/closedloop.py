@@ -30,7 +30,22 @@ MEAN_WINDOW = 0.1
 
 def error_limit(t: np.ndarray, x: np.ndarray, r: np.ndarray) -> float:
     """Half-height [m] of the error panel: 1.3 x the largest |x - x_ref| at rest (the last
-    0.5 s of each step), at least 2.5 mm, so the settled error and the band are both seen."""
+    0.5 s of each step), at least 2.5 mm, so the settled error and the band are both seen.
+
+    Parameters
+    ----------
+    t : ndarray, s
+        Sample times, evenly spaced (the spacing is ``t[1] - t[0]``).
+    x : ndarray, m
+        The measured position at ``t``.
+    r : ndarray, m
+        The reference x_ref at ``t`` (piecewise constant: its steps delimit the steps).
+
+    Returns
+    -------
+    float, m
+        The limit, at least 2.5e-3 m.
+    """
     T = float(t[1] - t[0]) if t.size > 1 else 1.0
     n = max(1, int(round(_TAIL / T)))
     ends = [*(np.nonzero(np.diff(r) != 0)[0] + 1), r.size]
@@ -41,7 +56,23 @@ def error_limit(t: np.ndarray, x: np.ndarray, r: np.ndarray) -> float:
 
 def window_means(t: np.ndarray, u: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
     """(start of each window [s], mean of ``u`` over it) for windows of ``width`` [s] from
-    t[0]; a last point at the end of the last window, for a step plot (where="post")."""
+    t[0]; a last point at the end of the last window, for a step plot (where="post").
+
+    Parameters
+    ----------
+    t : ndarray, s
+        Sample times, increasing.
+    u : ndarray
+        The signal at ``t`` (a valve command [V] in the figure).
+    width : float, s
+        Window length.
+
+    Returns
+    -------
+    (starts, means) : ndarray
+        The start of each window that holds a sample [s] and the mean of ``u`` over it (in
+        ``u``'s unit); one point more, the last window's end with its mean repeated.
+    """
     k = np.floor((t - t[0]) / width + 1e-9).astype(int)
     counts = np.bincount(k)
     sums = np.bincount(k, weights=u)
@@ -79,7 +110,20 @@ def _legend_above(ax: Any, ncol: int) -> None:
 
 
 def draw_square(log: Any) -> Any:
-    """The figure (matplotlib Figure) of a square-wave :class:`epid.sim.log.SimLog`."""
+    """The figure (matplotlib Figure) of a square-wave :class:`epid.sim.log.SimLog`.
+
+    Parameters
+    ----------
+    log : epid.sim.log.SimLog
+        Columns ``t [s]``, ``r [m]``, ``x [m]``, ``u_A [V]``, ``u_B [V]``; its ``result``
+        (worst overshoot and steady-state error [m], settling time [s]) and ``truth`` (loaded,
+        controller's K_m [V/m] and K_AD [count/V] for the ADC count) title the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved; :func:`epid.plots.save` writes and closes it.
+    """
     c = log.columns
     t = np.asarray(c["t [s]"], dtype=float)
     r = np.asarray(c["r [m]"], dtype=float)
@@ -128,5 +172,26 @@ def draw_square(log: Any) -> Any:
 
 
 def plot_square(log: Any, path: Path) -> Path:
-    """Write :func:`draw_square` as PNG."""
+    """Write :func:`draw_square` to ``path`` (the format by its suffix, PNG without one).
+
+    Parameters
+    ----------
+    log : epid.sim.log.SimLog
+        As :func:`draw_square`.
+    path : Path
+        The file to write; the format is its suffix's (PNG without one,
+        :func:`epid.plots.formats.plot_format`).
+
+    Returns
+    -------
+    Path
+        ``path``, written (atomically: a failed write leaves no partial file).
+
+    Raises
+    ------
+    UsageError
+        A suffix matplotlib cannot write, or ``path`` names a device, FIFO or socket.
+    DataError
+        The file cannot be written (no space, no permission).
+    """
     return save(draw_square(log), path)

@@ -82,7 +82,19 @@ def _legends(ax_x: Any, ax_e: Any, ncol: int) -> None:
 
 
 def draw_compare(cmp: Any) -> Any:
-    """The figure (matplotlib Figure) of a :class:`epid.sim.compare.Comparison`."""
+    """The figure (matplotlib Figure) of a :class:`epid.sim.compare.Comparison`.
+
+    Parameters
+    ----------
+    cmp : epid.sim.compare.Comparison
+        Its runs (each controller's trajectory t [s], x and x_ref [m], and metrics), load
+        cases, tolerance [m], ADC count [m], experiment, plant and noise seed.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved; :func:`epid.plots.save` writes and closes it.
+    """
     loads = cmp.loads
     ncol = len(loads)
     n = len(cmp.runs)
@@ -118,5 +130,26 @@ def draw_compare(cmp: Any) -> Any:
 
 
 def plot_compare(cmp: Any, path: Path) -> Path:
-    """Write :func:`draw_compare` to ``path`` (the format by its suffix, PNG without one)."""
+    """Write :func:`draw_compare` to ``path`` (the format by its suffix, PNG without one).
+
+    Parameters
+    ----------
+    cmp : epid.sim.compare.Comparison
+        As :func:`draw_compare`.
+    path : Path
+        The file to write; the format is its suffix's (PNG without one,
+        :func:`epid.plots.formats.plot_format`).
+
+    Returns
+    -------
+    Path
+        ``path``, written (atomically: a failed write leaves no partial file).
+
+    Raises
+    ------
+    UsageError
+        A suffix matplotlib cannot write, or ``path`` names a device, FIFO or socket.
+    DataError
+        The file cannot be written (no space, no permission).
+    """
     return save(draw_compare(cmp), path)

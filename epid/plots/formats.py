@@ -19,6 +19,16 @@ FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff
 def plot_format(path: Path) -> str:
     """The matplotlib format for ``path``: its suffix, or ``png`` without one.
 
+    Parameters
+    ----------
+    path : Path
+        The figure's file name (``--plot``); the suffix is compared in lower case.
+
+    Returns
+    -------
+    str
+        One of :data:`FORMATS`, e.g. ``"png"``.
+
     Raises
     ------
     UsageError

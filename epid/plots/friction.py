@@ -33,6 +33,31 @@ def draw_breakaway(
     the resting band the detector used and the onset's +/- 1 sigma, and the active valve's
     command [V] on the right axis with the logged u_co and the saved offset.
     ``saved`` is (value [V], what it is), e.g. (1.858, "static equivalent u_static").
+
+    Parameters
+    ----------
+    res : epid.identify.breakaway.Breakaway
+        The detected onsets (``events``: t_break [s], F_s [N], sigma_t [s], sigma_F [N],
+        u_co [V], x_rest [m], resting band [m], direction).
+    t : ndarray, s
+        Sample times of the ramp log.
+    u_A, u_B : ndarray, V
+        The valve commands.
+    p_A, p_B : ndarray, Pa
+        The chamber pressures (drawn in MPa when ``force`` is None).
+    x : ndarray, m
+        The position.
+    saved : (float, str) | None
+        (value [V], what it is) of the valve offset ``--save`` writes (the mean u_static
+        or u_co), drawn as a line; None: none.
+    force : (ndarray, str) | None
+        The driving force [N] (+ towards +x) and what it is made of, drawn instead of the
+        pressures; None: the pressures.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved; :func:`epid.plots.save` writes and closes it.
     """
     from epid.plots import pyplot
 
@@ -136,13 +161,71 @@ def plot_breakaway(
     p_B: np.ndarray, x: np.ndarray, path: Path, saved: tuple[float, str] | None = None,
     force: tuple[np.ndarray, str] | None = None,
 ) -> Path:  # fmt: skip
-    """Write :func:`draw_breakaway` as PNG."""
+    """Write :func:`draw_breakaway` to ``path`` (the format by its suffix, PNG without one).
+
+    Parameters
+    ----------
+    res : epid.identify.breakaway.Breakaway
+        The detected onsets (``events``: t_break [s], F_s [N], sigma_t [s], sigma_F [N],
+        u_co [V], x_rest [m], resting band [m], direction).
+    t : ndarray, s
+        Sample times of the ramp log.
+    u_A, u_B : ndarray, V
+        The valve commands.
+    p_A, p_B : ndarray, Pa
+        The chamber pressures (drawn in MPa when ``force`` is None).
+    x : ndarray, m
+        The position.
+    path : Path
+        The file to write; the format is its suffix's (PNG without one,
+        :func:`epid.plots.formats.plot_format`).
+    saved : (float, str) | None
+        (value [V], what it is) of the valve offset ``--save`` writes (the mean u_static
+        or u_co), drawn as a line; None: none.
+    force : (ndarray, str) | None
+        The driving force [N] (+ towards +x) and what it is made of, drawn instead of the
+        pressures; None: the pressures.
+
+    Returns
+    -------
+    Path
+        ``path``, written (atomically: a failed write leaves no partial file).
+
+    Raises
+    ------
+    UsageError
+        A suffix matplotlib cannot write, or ``path`` names a device, FIFO or socket.
+    DataError
+        The file cannot be written (no space, no permission).
+    """
     return save(draw_breakaway(res, t, u_A, u_B, p_A, p_B, x, saved, force), path)
 
 
 def plot_friction(fit: Any, path: Path) -> Path:
     """Friction force against velocity: the segments' means and the fitted Stribeck curve,
-    and below it the residuals."""
+    and below it the residuals (:func:`draw_friction`).
+
+    Parameters
+    ----------
+    fit : epid.identify.friction.StribeckFit
+        The segments (v [m/s], F_f and F_std [N], n) and the fitted Stribeck curve
+        (``curve(v)`` [N]; F_c, F_s [N], v_s [m/s], delta, k_f [N*s/m], bias [N]).
+    path : Path
+        The file to write; the format is its suffix's (PNG without one,
+        :func:`epid.plots.formats.plot_format`).
+
+    Returns
+    -------
+    Path
+        ``path``, written (atomically: a failed write leaves no partial file).
+
+    Raises
+    ------
+    UsageError
+        A suffix matplotlib cannot write, or ``path`` names a device, FIFO or socket.
+    DataError
+        The file cannot be written (no space, no permission).
+    """
     return save(draw_friction(fit), path)
 
 
@@ -150,7 +233,19 @@ def draw_friction(fit: Any) -> Any:
     """The figure of :func:`plot_friction` (matplotlib Figure): F_f [N] against v [mm/s]
     (each segment's mean and standard deviation, the fitted curve of Eq. 2), and the
     residual panel, each segment's mean minus the fit [N] +/- its standard error, with the
-    rms."""
+    rms.
+
+    Parameters
+    ----------
+    fit : epid.identify.friction.StribeckFit
+        The segments (v [m/s], F_f and F_std [N], n) and the fitted Stribeck curve
+        (``curve(v)`` [N]; F_c, F_s [N], v_s [m/s], delta, k_f [N*s/m], bias [N]).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved; :func:`epid.plots.save` writes and closes it.
+    """
     fig, (ax, axr) = figure(2, 1, sharex=True, figsize=(8, 4.6), height_ratios=[2.2, 1.0])
     v = np.array([s.v for s in fit.segments])
     F = np.array([s.F_f for s in fit.segments])

@@ -13,15 +13,47 @@ __all__ = ["draw_calibration", "draw_hysteresis", "plot_calibration", "plot_hyst
 
 
 def plot_calibration(cal: Any, path: Path) -> Path:
-    """The transducer line over the points (Figure 1b), and the residuals in % of full scale.
+    """The transducer line over the points (Figure 1b), and the residuals in % of full scale
+    (:func:`draw_calibration`).
 
-    ``cal`` is an :class:`epid.identify.calibration.Calibration`.
+    Parameters
+    ----------
+    cal : epid.identify.calibration.Calibration
+        The points (u_p [V], p_ref [Pa]), the line (gain [Pa/V], offset [Pa], R^2), its
+        residuals [Pa] and full scale [Pa].
+    path : Path
+        The file to write; the format is its suffix's (PNG without one,
+        :func:`epid.plots.formats.plot_format`).
+
+    Returns
+    -------
+    Path
+        ``path``, written (atomically: a failed write leaves no partial file).
+
+    Raises
+    ------
+    UsageError
+        A suffix matplotlib cannot write, or ``path`` names a device, FIFO or socket.
+    DataError
+        The file cannot be written (no space, no permission).
     """
     return save(draw_calibration(cal), path)
 
 
 def draw_calibration(cal: Any) -> Any:
-    """The figure of :func:`plot_calibration` (matplotlib Figure)."""
+    """The figure of :func:`plot_calibration` (matplotlib Figure).
+
+    Parameters
+    ----------
+    cal : epid.identify.calibration.Calibration
+        The points (u_p [V], p_ref [Pa]), the line (gain [Pa/V], offset [Pa], R^2), its
+        residuals [Pa] and full scale [Pa].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved; :func:`epid.plots.save` writes and closes it.
+    """
     fig, (ax, axr) = figure(2, 1, sharex=True)
     u = np.linspace(cal.u_p.min(), cal.u_p.max(), 50)
     ax.plot(cal.u_p, cal.p_ref * 1e-6, "o", ms=4, label="reference points")
@@ -46,15 +78,48 @@ def draw_calibration(cal: Any) -> Any:
 def plot_hysteresis(hy: Any, path: Path) -> Path:
     """Both branches of the sweep with the loop model (Figure 2a), and the model's residuals.
 
-    ``hy`` is an :class:`epid.identify.hysteresis.Hysteresis`. The shaded range is the one
-    ``--save`` writes as ``[valve] u_lo, u_hi``, the controller's command limits (the
-    model's rising linear range, :meth:`Hysteresis.valve_values`).
+    The shaded range is the one ``--save`` writes as ``[valve] u_lo, u_hi``, the
+    controller's command limits (the model's rising linear range,
+    :meth:`Hysteresis.valve_values`).
+
+    Parameters
+    ----------
+    hy : epid.identify.hysteresis.Hysteresis
+        The sweep (u [V], p [Pa], the rising branch up to ``i_top``), the model's output
+        p_model [Pa], its parameters and the command limits of ``valve_values()`` [V].
+    path : Path
+        The file to write; the format is its suffix's (PNG without one,
+        :func:`epid.plots.formats.plot_format`).
+
+    Returns
+    -------
+    Path
+        ``path``, written (atomically: a failed write leaves no partial file).
+
+    Raises
+    ------
+    UsageError
+        A suffix matplotlib cannot write, or ``path`` names a device, FIFO or socket.
+    DataError
+        The file cannot be written (no space, no permission).
     """
     return save(draw_hysteresis(hy), path)
 
 
 def draw_hysteresis(hy: Any) -> Any:
-    """The figure of :func:`plot_hysteresis` (matplotlib Figure)."""
+    """The figure of :func:`plot_hysteresis` (matplotlib Figure).
+
+    Parameters
+    ----------
+    hy : epid.identify.hysteresis.Hysteresis
+        The sweep (u [V], p [Pa], the rising branch up to ``i_top``), the model's output
+        p_model [Pa], its parameters and the command limits of ``valve_values()`` [V].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved; :func:`epid.plots.save` writes and closes it.
+    """
     fig, (ax, axr) = figure(2, 1, sharex=True, height_ratios=(3, 1))
     k = hy.i_top + 1
     u, p, pm = hy.u, hy.p * 1e-6, hy.p_model * 1e-6

@@ -38,6 +38,23 @@ def startup_end(t: np.ndarray, resid: np.ndarray, t_first_step: float, T_p: floa
     the start-up is the run of samples from the first one, before the first step, whose
     smoothed residual lies beyond 4 robust sigmas (1.4826 MAD of the smoothed residual
     after the first step). On the shipped step log: the first 0.3 s.
+
+    Parameters
+    ----------
+    t : ndarray, s
+        Sample times.
+    resid : ndarray
+        The fit's residual at ``t`` (any unit: only its scale against its own sigma counts).
+    t_first_step : float, s
+        Time of the first step.
+    T_p : float, s
+        The fitted time constant (the smoothing window is T_p / 2).
+
+    Returns
+    -------
+    int
+        The index of the first sample after the start-up; 0 when there is none (or the log
+        is too short to tell).
     """
     h = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     w = max(3, int(round(0.5 * T_p / h)))
@@ -84,6 +101,32 @@ def draw_step_fit(
     at ``t`` (:func:`epid.identify.step.step_model`); values in SI (or raw) units,
     converted by ``axes``. The time axis is the log's own time (``t_label``). Steps left
     out of the joint fit (outside the valve's linear range) are marked grey.
+
+    Parameters
+    ----------
+    result : epid.identify.step.StepFitResult
+        The fit: T_p [s], K_p, dead time [s], fit %, its steps (and ``all_steps``, with the
+        ones left out of the joint fit).
+    t : ndarray, s
+        The log's own time (not re-zeroed).
+    u : ndarray
+        The command at ``t`` (V, or as ``axes.u_unit`` says).
+    y : ndarray
+        The measured output at ``t``, in SI (Pa for a pressure) or raw units.
+    yhat : ndarray
+        The model's output at ``t`` (:func:`epid.identify.step.step_model`), as ``y``.
+    axes : StepAxes
+        Names, display units and the factors from ``y``'s units (default: a pressure in MPa,
+        the residual in kPa, the command in V).
+    title : str | None
+        The figure's title; None: T_p, K_p, theta and the fit %.
+    t_label : str
+        The time axis' label.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved; :func:`epid.plots.save` writes and closes it.
     """
     steps = list(result.steps)
     marks = list(getattr(result, "all_steps", ())) or [s.step for s in steps]
@@ -163,5 +206,42 @@ def plot_step_fit(
     result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray, path: Path,
     axes: StepAxes = StepAxes(), title: str | None = None, t_label: str = "t [s]",
 ) -> Path:  # fmt: skip
-    """Write :func:`draw_step_fit` as PNG."""
+    """Write :func:`draw_step_fit` to ``path`` (the format by its suffix, PNG without one).
+
+    Parameters
+    ----------
+    result : epid.identify.step.StepFitResult
+        The fit: T_p [s], K_p, dead time [s], fit %, its steps (and ``all_steps``, with the
+        ones left out of the joint fit).
+    t : ndarray, s
+        The log's own time (not re-zeroed).
+    u : ndarray
+        The command at ``t`` (V, or as ``axes.u_unit`` says).
+    y : ndarray
+        The measured output at ``t``, in SI (Pa for a pressure) or raw units.
+    yhat : ndarray
+        The model's output at ``t`` (:func:`epid.identify.step.step_model`), as ``y``.
+    path : Path
+        The file to write; the format is its suffix's (PNG without one,
+        :func:`epid.plots.formats.plot_format`).
+    axes : StepAxes
+        Names, display units and the factors from ``y``'s units (default: a pressure in MPa,
+        the residual in kPa, the command in V).
+    title : str | None
+        The figure's title; None: T_p, K_p, theta and the fit %.
+    t_label : str
+        The time axis' label.
+
+    Returns
+    -------
+    Path
+        ``path``, written (atomically: a failed write leaves no partial file).
+
+    Raises
+    ------
+    UsageError
+        A suffix matplotlib cannot write, or ``path`` names a device, FIFO or socket.
+    DataError
+        The file cannot be written (no space, no permission).
+    """
     return save(draw_step_fit(result, t, u, y, yhat, axes, title, t_label), path)

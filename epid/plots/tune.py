@@ -149,7 +149,19 @@ def _degrees_locator(span: float) -> Any:
 
 
 def draw_tuning(res: Any) -> Any:
-    """The figure (matplotlib Figure) for the :class:`epid.tuning.Tuning` ``res``."""
+    """The figure (matplotlib Figure) for the :class:`epid.tuning.Tuning` ``res``.
+
+    Parameters
+    ----------
+    res : epid.tuning.Tuning
+        The design: gains, plant, discrete law (T [s]), dead time [s] and the margins of
+        both loops.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved; :func:`epid.plots.save` writes and closes it.
+    """
     from epid.tuning import linear_responses
 
     fig, (ax, axm, axp) = figure(3, 1, figsize=(8, 9.2), height_ratios=[1.1, 1, 1])
@@ -180,5 +192,26 @@ def draw_tuning(res: Any) -> Any:
 
 
 def plot_tuning(res: Any, path: Path) -> Path:
-    """Write :func:`draw_tuning` as PNG."""
+    """Write :func:`draw_tuning` to ``path`` (the format by its suffix, PNG without one).
+
+    Parameters
+    ----------
+    res : epid.tuning.Tuning
+        As :func:`draw_tuning`.
+    path : Path
+        The file to write; the format is its suffix's (PNG without one,
+        :func:`epid.plots.formats.plot_format`).
+
+    Returns
+    -------
+    Path
+        ``path``, written (atomically: a failed write leaves no partial file).
+
+    Raises
+    ------
+    UsageError
+        A suffix matplotlib cannot write, or ``path`` names a device, FIFO or socket.
+    DataError
+        The file cannot be written (no space, no permission).
+    """
     return save(draw_tuning(res), path)
