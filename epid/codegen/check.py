@@ -124,6 +124,35 @@ def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, pref
     when None); every check is given it. ``pil`` False leaves PIL not run (``--no-pil``).
     ``progress``, if given, is called with each :class:`Check` as it finishes (and its
     seconds).
+
+    Parameters
+    ----------
+    files : dict of str to str
+        The exported files, name -> text (the C, the headers, the Makefile and the test
+        drivers), written into the temporary folder.
+    project : Project
+        The drive (its plant, target and tolerances).
+    traj : Any
+        The Python closed-loop trajectory of :func:`epid.codegen.export.export_c` (x, x_ref
+        [m] at t [s]): the back-to-back's sensor sequence and the SIL's reference.
+    params : Any
+        The law's exported parameters (gains, limits, T).
+    prefix : str
+        The C names' prefix.
+    case : str
+        ``"unloaded"`` or ``"loaded"`` (with ``-<law>``): the load case, and the verdict's name.
+    pil : bool
+        Run PIL on qemu (False: ``--no-pil``, PIL not run).
+    progress : callable | None
+        Called as ``progress(check, seconds)`` as each check finishes; None: not called.
+    law : Law | None
+        The law's registry entry; None: that of ``params``.
+
+    Returns
+    -------
+    Verdict
+        One :class:`Check` per check in the module docstring's order; a missing tool makes
+        its check "not run", a failing tool a failed check.
     """
     import time
 

@@ -83,7 +83,20 @@ def instruction_limit(law: Law, project: Any = None) -> InstructionLimit:
     (:mod:`epid.laws.registry`: paper 150 and improved 250, their worst measured, 101 and
     177 on the paper's drive, README, with a margin of about 40 %; adaptive 1000, issue 18).
     A benchmark's limit: a user's check is the real-time one
-    (:mod:`epid.codegen.checks.realtime`)."""
+    (:mod:`epid.codegen.checks.realtime`).
+
+    Parameters
+    ----------
+    law : Law
+        The law's registry entry (:mod:`epid.laws.registry`).
+    project : Project | None
+        Its ``[target] instructions_max``, if any; None: the law's goal.
+
+    Returns
+    -------
+    InstructionLimit
+        The most instructions per step and where the number came from.
+    """
     target = getattr(project, "target", None)
     if target is not None and getattr(target, "instructions_max", 0) > 0:
         return InstructionLimit(int(target.instructions_max), "project [target] instructions_max")
@@ -134,7 +147,24 @@ def _rows(values: list[str], per: int) -> str:
 
 
 def driver_source(prefix: str, ops: list[tuple], version: str = "") -> str:
-    """``cycles_main.c`` for ``ops`` (``("I", adc)`` and ``("S", adc, ref)``, as the b2b)."""
+    """``cycles_main.c`` for ``ops`` (``("I", adc)`` and ``("S", adc, ref)``, as the b2b).
+
+    Parameters
+    ----------
+    prefix : str
+        The C names' prefix (``PREFIX_ctrl.c``, ``PREFIX_ctrl_step``).
+    ops : list of tuple
+        The sensor sequence, as the back-to-back's: ``("I", adc)`` an init with the ADC
+        count, ``("S", adc, ref)`` a step with the count and the reference [m].
+    version : str
+        The epid version written into the file; empty: this epid's.
+
+    Returns
+    -------
+    str
+        The C source: the sequence in constant arrays (counts as uint16_t, references as the
+        bits of their float32), no stdio.
+    """
     from epid import __version__
     from epid.codegen.export import fill
 
@@ -157,7 +187,19 @@ _SIGNATURE = re.compile(r"^[A-Za-z_][\w \t\*]*?\b([A-Za-z_]\w*)\s*\(")
 
 def function_spans(source: str) -> list[tuple[int, int, str]]:
     """(first line, last line, name) of every function defined in a C file of the export's
-    layout (signature from column 0, ``{`` and ``}`` alone at column 0)."""
+    layout (signature from column 0, ``{`` and ``}`` alone at column 0).
+
+    Parameters
+    ----------
+    source : str
+        The C file's text.
+
+    Returns
+    -------
+    list of (int, int, str)
+        The signature's line and the closing ``}``'s (from 1, inclusive) and the
+        function's name, in file order.
+    """
     spans = []
     name, start, open_at = None, 0, None
     for i, line in enumerate(source.splitlines(), 1):
@@ -184,7 +226,27 @@ def parse_callgrind(text: str, source_name: str = "", spans: Any = ()) -> tuple[
     """The total of one callgrind profile (``--compress-strings=no --compress-pos=no``) and
     its self cost by function; lines of the file ending in ``source_name`` go to the
     function of ``spans`` that holds them (:func:`function_spans`), the rest to callgrind's
-    function name. The costs add up to the total (a ToolError says otherwise)."""
+    function name. The costs add up to the total (a ToolError says otherwise).
+
+    Parameters
+    ----------
+    text : str
+        The profile's text.
+    source_name : str
+        The C file whose lines are attributed by ``spans``; empty: none.
+    spans : iterable of (int, int, str)
+        :func:`function_spans` of that file.
+
+    Returns
+    -------
+    (int, Counter)
+        The total instructions and the self instructions by function name.
+
+    Raises
+    ------
+    ToolError
+        When the profile has no ``summary:`` line or its costs do not add up to it.
+    """
     from epid.codegen.toolchain import ToolError
 
     total = None
@@ -221,7 +283,27 @@ def parse_callgrind(text: str, source_name: str = "", spans: Any = ()) -> tuple[
 
 
 def host_counts(work: Path, prefix: str, n_steps: int) -> Counts:
-    """Every step call of ``cycles_main.c`` in ``work``, host gcc -O2, under callgrind."""
+    """Every step call of ``cycles_main.c`` in ``work``, host gcc -O2, under callgrind.
+
+    Parameters
+    ----------
+    work : Path
+        The build folder: the export's files and ``cycles_main.c`` (:func:`driver_source`).
+    prefix : str
+        The C names' prefix (``PREFIX_ctrl.c``, ``PREFIX_ctrl_step``).
+    n_steps : int
+        The step calls the harness makes (the ``S`` ops): the count expected.
+
+    Returns
+    -------
+    Counts
+        Instructions per call, the worst call and its instructions by C function.
+
+    Raises
+    ------
+    ToolError
+        When a tool fails or the profiles do not hold ``n_steps`` calls.
+    """
     from epid.codegen.toolchain import WARN, ToolError, run
 
     src = f"{prefix}_ctrl.c"
@@ -293,7 +375,28 @@ def build_target(work: Path, prefix: str) -> dict[str, tuple[int, int]]:
 
 
 def target_counts(work: Path, prefix: str, n_steps: int) -> Counts:
-    """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
+    """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os).
+
+    Parameters
+    ----------
+    work : Path
+        The build folder: the export's files (with the mps2 startup and linker script) and
+        ``cycles_main.c``.
+    prefix : str
+        The C names' prefix (``PREFIX_ctrl.c``, ``PREFIX_ctrl_step``).
+    n_steps : int
+        The step calls the harness makes (the ``S`` ops): the count expected.
+
+    Returns
+    -------
+    Counts
+        Instructions per call, the worst call and its instructions by symbol.
+
+    Raises
+    ------
+    ToolError
+        When a tool fails or qemu's trace does not hold ``n_steps`` calls.
+    """
     from epid.codegen.toolchain import ToolError
 
     syms = build_target(work, prefix)
@@ -334,7 +437,23 @@ def target_counts(work: Path, prefix: str, n_steps: int) -> Counts:
 def step_phases(law: Law, params: Any, ops: list[tuple]) -> list[str]:
     """What ``law`` did at each step of ``ops``, from its Python reference: ``BEFORE->AFTER``
     (the phase or mode), with what the adaptive law's step did beyond that (``jump ended:
-    learned, next decided``, ``brake guard``) and ``fault`` where the step flagged one."""
+    learned, next decided``, ``brake guard``) and ``fault`` where the step flagged one.
+
+    Parameters
+    ----------
+    law : Law
+        The law's registry entry (:mod:`epid.laws.registry`).
+    params : Any
+        The law's parameters, as exported.
+    ops : list of tuple
+        The sensor sequence, as the back-to-back's: ``("I", adc)`` an init with the ADC
+        count, ``("S", adc, ref)`` a step with the count and the reference [m].
+
+    Returns
+    -------
+    list of str
+        One label per ``S`` op (inits give none), in order.
+    """
     c = law.make_controller(params)
     out = []
     for op in ops:
@@ -360,10 +479,31 @@ def worst_path_ops(project: Any, loaded: bool, law: Law, params: Any, config: An
                    max_steps: int | None = None) -> list[tuple]:  # fmt: skip
     """A ladder of moves (:data:`LADDER`: 2 counts, 1 mm ... 200 mm, each up and back down
     about mid-stroke, every reference held :data:`LADDER_HOLD` s) in closed loop with the
-    Python reference of ``law`` on the simulated drive; a re-init (``I``) before each rung, so that
-    every rung's first jump decides on, and learns into, a fresh table. ``config``: the
+    Python reference of ``law`` on the simulated drive; a re-init (``I``) before each rung, so
+    that every rung's first jump decides on, and learns into, a fresh table. ``config``: the
     simulator's settings (default :class:`~epid.sim.plant.SimConfig`). ``max_steps``: the
-    holds are shortened (in samples) so the ladder has at most that many steps."""
+    holds are shortened (in samples) so the ladder has at most that many steps.
+
+    Parameters
+    ----------
+    project : Project
+        The drive (its plant: T [s], stroke [m], K_m [V/m], K_AD [count/V]).
+    loaded : bool
+        Simulate with the load mass.
+    law : Law
+        The law's registry entry (:mod:`epid.laws.registry`).
+    params : Any
+        The law's parameters, as exported.
+    config : SimConfig | None
+        The simulator's settings; None: the default.
+    max_steps : int | None
+        The most ``S`` steps of the ladder; None: each hold :data:`LADDER_HOLD` s.
+
+    Returns
+    -------
+    list of tuple
+        The ops, ``("I", adc)`` and ``("S", adc, ref)`` (ref in m), as the back-to-back's.
+    """
     from epid.sim.plant import Drive, SimConfig
 
     pl = project.plant
@@ -393,7 +533,22 @@ def capped(ops: list[tuple], max_steps: int) -> tuple[list[tuple], int | None]:
     """``ops`` with every hold (a run of steps with the same reference, between inits) cut
     to its first ``h`` steps, the largest ``h`` that leaves at most ``max_steps`` steps;
     ``(ops, None)`` when they fit as they are. Inits are kept, and so is each hold's start
-    (the jump and what follows it)."""
+    (the jump and what follows it).
+
+    Parameters
+    ----------
+    ops : list of tuple
+        The sensor sequence, as the back-to-back's: ``("I", adc)`` an init with the ADC
+        count, ``("S", adc, ref)`` a step with the count and the reference [m].
+    max_steps : int
+        The most ``S`` ops to keep (:data:`MAX_STEPS` for the target count).
+
+    Returns
+    -------
+    (list of tuple, int | None)
+        The ops and the hold length ``h`` they were cut to; ``ops`` itself and None when
+        they fit.
+    """
     holds: list[list[tuple]] = []
     for op in ops:
         if op[0] == "S" and holds and holds[-1][0][0] == "S" and holds[-1][0][2] == op[2]:
@@ -419,7 +574,26 @@ def capped(ops: list[tuple], max_steps: int) -> tuple[list[tuple], int | None]:
 def instructions_figure(host: Counts, limit: InstructionLimit, phase: str = "",
                         target: Counts | None = None, why_no_target: str = "") -> str:  # fmt: skip
     """``worst 101 of 150 max (host x86-64 gcc -O2, callgrind) at step 92 (I-PD), median 91,
-    1600 steps; in ...; Cortex-M4F -Os (qemu): worst 125, median 109 (limit: ...)``."""
+    1600 steps; in ...; Cortex-M4F -Os (qemu): worst 125, median 109 (limit: ...)``.
+
+    Parameters
+    ----------
+    host : Counts
+        The host's counts (:func:`host_counts`).
+    limit : InstructionLimit
+        The limit and its source.
+    phase : str
+        What the law did at the worst step (:func:`step_phases`); empty: not said.
+    target : Counts | None
+        The Cortex-M4F's counts (:func:`target_counts`); None: not counted.
+    why_no_target : str
+        Why the target was not counted, said when ``target`` is None; empty: not said.
+
+    Returns
+    -------
+    str
+        The check's one-line figure.
+    """
     top = ", ".join(f"{n} {c}" for n, c in host.worst_functions[:4])
     fig = (
         f"worst {host.worst} of {limit.limit} max ({host.build}) at step {host.worst_step}"

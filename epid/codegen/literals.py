@@ -56,7 +56,24 @@ def _c_real(text: str) -> str:
 
 
 def c_float(x: float) -> str:
-    """A float32 C literal that round-trips: ``%.9g`` of the float32 rounding, ``f``."""
+    """A float32 C literal that round-trips: ``%.9g`` of the float32 rounding, ``f``.
+
+    Parameters
+    ----------
+    x : float
+        The value, in whatever unit the constant carries; rounded to float32 first.
+
+    Returns
+    -------
+    str
+        E.g. ``"20.0f"``, ``"0.00999999978f"``: a real literal (never an integer one) with
+        the ``f`` suffix.
+
+    Raises
+    ------
+    ValueError
+        When ``x`` (or its float32 rounding) is not finite.
+    """
     v = np.float32(x)
     if not np.isfinite(v):
         raise ValueError(f"{x!r} has no finite C float literal")
@@ -64,20 +81,64 @@ def c_float(x: float) -> str:
 
 
 def c_double(x: float) -> str:
-    """A double C literal that round-trips: ``%.17g``."""
+    """A double C literal that round-trips: ``%.17g``.
+
+    Parameters
+    ----------
+    x : float
+        The value, in whatever unit the constant carries.
+
+    Returns
+    -------
+    str
+        E.g. ``"0.01"``, ``"20.0"``: a real literal, no suffix.
+
+    Raises
+    ------
+    ValueError
+        When ``x`` is not finite.
+    """
     if not math.isfinite(x):
         raise ValueError(f"{x!r} has no finite C double literal")
     return _c_real(f"{float(x):.17g}")
 
 
 def comment(text: str) -> str:
-    """Text made safe inside a C comment (ASCII, no comment terminator)."""
+    """Text made safe inside a C comment (ASCII, no comment terminator).
+
+    Parameters
+    ----------
+    text : str
+        Any text.
+
+    Returns
+    -------
+    str
+        ``text`` with non-ASCII characters as ``?`` and ``*/`` and ``/*`` broken by a space.
+    """
     text = text.encode("ascii", "replace").decode("ascii")
     return text.replace("*/", "* /").replace("/*", "/ *")
 
 
 def validate_prefix(prefix: str) -> str:
-    """The prefix as given, if it is a usable C identifier; UsageError otherwise."""
+    """The prefix as given, if it is a usable C identifier; UsageError otherwise.
+
+    Parameters
+    ----------
+    prefix : str
+        The ``--prefix`` of the exported names.
+
+    Returns
+    -------
+    str
+        ``prefix``, unchanged.
+
+    Raises
+    ------
+    UsageError
+        When it is not a C identifier, is a C keyword, is reserved (leading ``__`` or ``_``
+        and a capital) or is longer than 24 characters.
+    """
     if not _IDENT.match(prefix or ""):
         raise UsageError(
             f"--prefix '{prefix}' is not a C identifier: use letters, digits and '_', "

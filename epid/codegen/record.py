@@ -28,12 +28,39 @@ CHECKS_FILE = "checks.json"
 
 
 def check_command(command: str) -> str:
-    """The command line that checks an export made by ``command``."""
+    """The command line that checks an export made by ``command``.
+
+    Parameters
+    ----------
+    command : str
+        The ``epid export-c ...`` command line that made the export.
+
+    Returns
+    -------
+    str
+        ``command`` with ``--check --require-all``.
+    """
     return f"{command} --check --require-all"
 
 
 def banner(verdict: Any, command: str, require_all: bool = False) -> str:
-    """The README's first lines on what was checked (``verdict`` None: nothing ran)."""
+    """The README's first lines on what was checked (``verdict`` None: nothing ran).
+
+    Parameters
+    ----------
+    verdict : Verdict | None
+        The checks' :class:`epid.codegen.verdict.Verdict`; None: no check ran.
+    command : str
+        The ``epid export-c ...`` command line that made the export.
+    require_all : bool
+        ``--require-all``: a check not run counts as a failure.
+
+    Returns
+    -------
+    str
+        A Markdown quote: not checked (with the command that checks), checks FAILED (which),
+        checked in part, or checked.
+    """
     if verdict is None:
         return (
             "> **Not checked.** No check has run on these files. Check them before they go "
@@ -55,7 +82,25 @@ def banner(verdict: Any, command: str, require_all: bool = False) -> str:
 
 
 def checks_section(verdict: Any, command: str, date: str, require_all: bool = False) -> str:
-    """The README's Checks section: one row per check (what ran, passed, failed, not run)."""
+    """The README's Checks section: one row per check (what ran, passed, failed, not run).
+
+    Parameters
+    ----------
+    verdict : Verdict | None
+        The checks' :class:`epid.codegen.verdict.Verdict`; None: no check ran.
+    command : str
+        The ``epid export-c ...`` command line that made the export.
+    date : str
+        When the checks ran, as written in the section.
+    require_all : bool
+        ``--require-all``: a check not run counts as a failure.
+
+    Returns
+    -------
+    str
+        Markdown: the verdict line and a table (check, verdict, figure); with ``verdict``
+        None, what the checks are and the command that runs them.
+    """
     if verdict is None:
         return (
             "No check has run on these files. `epid export-c --check` compiles and runs "
@@ -77,7 +122,23 @@ def checks_section(verdict: Any, command: str, date: str, require_all: bool = Fa
 
 def checks_record(verdict: Any, command: str, require_all: bool = False) -> dict[str, Any]:
     """The object of ``checks.json``: ``--json``'s ``check`` with its units, the epid
-    version, the date and time (UTC, ISO 8601) and the command."""
+    version, the date and time (UTC, ISO 8601) and the command.
+
+    Parameters
+    ----------
+    verdict : Verdict
+        The checks' verdict (not None).
+    command : str
+        The ``epid export-c ...`` command line that made the export.
+    require_all : bool
+        ``--require-all``: a check not run counts as a failure.
+
+    Returns
+    -------
+    dict
+        ``epid_version``, ``date``, ``command``, ``check`` (:meth:`Verdict.to_dict`) and
+        ``units`` (SI, keyed ``check.<path>``).
+    """
     from epid import __version__
 
     return {
@@ -92,7 +153,28 @@ def checks_record(verdict: Any, command: str, require_all: bool = False) -> dict
 def write_checks(folder: Path, verdict: Any, command: str, readme: str,
                  require_all: bool = False) -> None:  # fmt: skip
     """``checks.json`` and the README (``readme``, its text with the verdict) into
-    ``folder``."""
+    ``folder``.
+
+    Parameters
+    ----------
+    folder : Path
+        The export folder.
+    verdict : Verdict
+        The checks' verdict (not None).
+    command : str
+        The ``epid export-c ...`` command line that made the export.
+    readme : str
+        The README's whole text, already carrying the verdict (:func:`banner`,
+        :func:`checks_section`).
+    require_all : bool
+        ``--require-all``: a check not run counts as a failure.
+
+    Raises
+    ------
+    DataError
+        When a file cannot be written (:func:`epid.paths.write_file`; the previous text is
+        kept).
+    """
     from epid.paths import write_file
 
     record = checks_record(verdict, command, require_all)

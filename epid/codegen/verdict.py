@@ -91,7 +91,22 @@ class Tally:
 
 
 def tally(checks: Iterable[Check], prefix: str = "") -> Tally:
-    """The :class:`Tally` of ``checks`` (names prefixed with ``prefix``)."""
+    """The :class:`Tally` of ``checks`` (names prefixed with ``prefix``).
+
+    Parameters
+    ----------
+    checks : iterable of Check
+        The checks of one export or of several.
+    prefix : str
+        Put before each check's name in ``failed``, ``not_run`` and ``reasons`` (e.g. the
+        export's case, to tell several apart).
+
+    Returns
+    -------
+    Tally
+        The count passed, the names failed and not run, the tools missing (in order, once
+        each) and the other reasons a check did not run.
+    """
     checks = list(checks)
     failed = tuple(prefix + c.name for c in checks if c.passed is False)
     not_run = [c for c in checks if c.passed is None]
@@ -154,6 +169,17 @@ class Verdict:
 
 
 def install_hint(tools: Sequence[str]) -> str:
-    """The Debian packages that bring ``tools``: ``apt-get install gcc-arm-none-eabi ...``."""
+    """The Debian packages that bring ``tools``: ``apt-get install gcc-arm-none-eabi ...``.
+
+    Parameters
+    ----------
+    tools : sequence of str
+        Executables' names; one not in :data:`TOOL_PACKAGES` is taken as its own package.
+
+    Returns
+    -------
+    str
+        ``apt-get install`` and the packages, each once, in order.
+    """
     pkgs = dict.fromkeys(p for t in tools for p in TOOL_PACKAGES.get(t, (t,)))
     return "apt-get install " + " ".join(pkgs)

@@ -42,7 +42,20 @@ QUIET_MIN = 0.9
 
 
 def moves(stroke: float) -> tuple[float, tuple[float, ...]]:
-    """(start, targets) [m] of the check's moves on a cylinder of ``stroke`` [m]."""
+    """(start, targets) [m] of the check's moves on a cylinder of ``stroke`` [m].
+
+    Parameters
+    ----------
+    stroke : float, m
+        The cylinder's stroke; below 0.4 m the plan (made for 500 mm) is scaled by
+        stroke / 0.5 m.
+
+    Returns
+    -------
+    (float, tuple of float), m
+        The start (0.15 m, scaled as the plan) and the targets in order: Figure 8, then the
+        eight moves of :func:`epid.rigs.family.move_plan` (seed :data:`SEED`).
+    """
     from epid.rigs.family import move_plan
 
     if stroke >= 0.4:
@@ -145,7 +158,31 @@ def figure(acc: Accuracy) -> str:
 
 def check_accuracy(work: Path, project: Any, params: Any, prefix: str, loaded: bool) -> Any:
     """The accuracy check (module docstring) on the controller ``params`` of the export in
-    ``work`` (its ``NAME_ctrl.c`` is the one compiled)."""
+    ``work`` (its ``NAME_ctrl.c`` is the one compiled).
+
+    Parameters
+    ----------
+    work : Path
+        The build folder holding the export's files (the checks' temporary copy).
+    project : Project
+        The drive: its plant (T [s], stroke [m]), pressure lag (dead time theta [s]) and
+        ``[target]`` settings.
+    params : Any
+        The law's exported parameters (gains, T [s], limits).
+    prefix : str
+        The C names' prefix (``PREFIX_ctrl.c``).
+    loaded : bool
+        The load case of the export (the load mass on the simulated drive).
+
+    Returns
+    -------
+    Check
+        Passed or failed with its figure; "not run" (``passed`` None, ``missing`` set) when
+        a tool is missing; failed with the tool's message when a tool fails
+        (:func:`epid.codegen.toolchain.guard`).
+        Its values: per move size, overshoot, settled error [m], settling time [s] and
+        quiet share, with the worst of each.
+    """
     from epid.codegen.checks.sil import read_sil_csv, sil_trajectory
     from epid.codegen.export import render, sil_spec
     from epid.codegen.toolchain import guard, make, not_run, run

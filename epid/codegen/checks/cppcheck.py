@@ -14,7 +14,23 @@ __all__ = ["check_cppcheck"]
 
 def check_cppcheck(work: Path, files: list[str]) -> Check:
     """cppcheck on ``files`` in ``work``: passed when it reports nothing; the figure names
-    its first finding (not the command)."""
+    its first finding (not the command).
+
+    Parameters
+    ----------
+    work : Path
+        The build folder holding the export's files (the checks' temporary copy).
+    files : list of str
+        The C files' names, relative to ``work``.
+
+    Returns
+    -------
+    Check
+        Passed or failed with its figure; "not run" (``passed`` None, ``missing`` set) when
+        a tool is missing; failed with the tool's message when a tool fails
+        (:func:`epid.codegen.toolchain.guard`).
+        Its values: every finding (``findings``) when it fails.
+    """
     name = "cppcheck"
     if skipped := not_run(name, "cppcheck"):
         return skipped

@@ -20,7 +20,22 @@ __all__ = ["check_linear", "linear_figure"]
 
 
 def linear_figure(m: Any, dead_time: float) -> str:
-    """``sampled loop with dead time 10 ms: stable, phase margin 34 deg at 12 rad/s, ...``."""
+    """``sampled loop with dead time 10 ms: stable, phase margin 34 deg at 12 rad/s, ...``.
+
+    Parameters
+    ----------
+    m : epid.tuning.margins.Margins
+        The sampled loop's margins (phase margin [rad], frequencies [rad/s], delay margin
+        [s]).
+    dead_time : float, s
+        The valve's dead time in that loop.
+
+    Returns
+    -------
+    str
+        The check's figure, in deg, dB, rad/s and ms; an unstable loop's says so, with the
+        gain factors that would stabilise it and the remedy.
+    """
     theta = f"the {dead_time * 1e3:.3g} ms dead time"
     pm = "none" if m.phase_margin is None else f"{math.degrees(m.phase_margin):.3g} deg"
     wc = "" if m.crossover_frequency is None else f" at {m.crossover_frequency:.3g} rad/s"
@@ -39,7 +54,24 @@ def linear_figure(m: Any, dead_time: float) -> str:
 
 
 def check_linear(project: Any, params: Any, loaded: bool) -> Any:
-    """The linear-loop check (module docstring) of the gains in ``params``."""
+    """The linear-loop check (module docstring) of the gains in ``params``.
+
+    Parameters
+    ----------
+    project : Project
+        The drive: its plant (T [s], stroke [m]), pressure lag (dead time theta [s]) and
+        ``[target]`` settings.
+    params : Any
+        The law's exported parameters: K_R [V/V], T_1, T_D, T [s] and N.
+    loaded : bool
+        The load case of the export (the load mass on the simulated drive).
+
+    Returns
+    -------
+    Check
+        Passed when the sampled loop with the dead time is stable; its values the sampled
+        loop's margins (SI: rad, rad/s, s), the dead time [s] and the gains. Needs no tool.
+    """
     from epid.codegen.verdict import Check
     from epid.tuning import discrete_ipd, plant_from_project
     from epid.tuning.margins import loop_margins

@@ -107,7 +107,20 @@ def _registers(operands: str) -> tuple[int, bool]:
 def instruction_cycles(mnemonic: str, operands: str = "") -> int:
     """The most cycles one instruction takes on the Cortex-M4 (module docstring's table),
     without wait states. ``mnemonic`` and ``operands`` as qemu's disassembler prints them
-    (``ldr.w``, ``vdiv.f32``, ``pop {r4, pc}``)."""
+    (``ldr.w``, ``vdiv.f32``, ``pop {r4, pc}``).
+
+    Parameters
+    ----------
+    mnemonic : str
+        The instruction's mnemonic, with width, data type and condition suffixes.
+    operands : str
+        Its operands (the register list and a PC destination matter).
+
+    Returns
+    -------
+    int, cycles
+        The worst case, at least 1.
+    """
     m, dtype = _base(mnemonic)
     first = operands.split(",", 1)[0].strip().lower()
     P = PIPELINE_REFILL
@@ -170,6 +183,28 @@ def parse_trace(lines: Any, entry: int, main: tuple[int, int], wait_states: int)
 
     ``entry`` is the address of ``NAME_ctrl_step``, ``main`` (start, size) the harness's
     ``main``: a call runs from a block at ``entry`` to the first block back in ``main``.
+
+    Parameters
+    ----------
+    lines : iterable of str
+        The log's lines.
+    entry : int
+        The address of ``NAME_ctrl_step``.
+    main : (int, int)
+        Start address and size [bytes] of ``main``.
+    wait_states : int, cycles
+        Added to every instruction for its fetch (``[target] wait_states``).
+
+    Returns
+    -------
+    StepCosts
+        Instructions and cycle bound per call, the worst call (by the bound) and its cycles
+        by symbol.
+
+    Raises
+    ------
+    ValueError
+        When the log executes a block it never showed, or holds no step call.
     """
     blocks: dict[tuple[int, str], tuple[int, int]] = {}  # (pc, flags) -> (insns, cycles)
     pending: dict[int, tuple[int, int]] = {}  # pc -> (insns, cycles) of a new translation
@@ -224,7 +259,29 @@ def parse_trace(lines: Any, entry: int, main: tuple[int, int], wait_states: int)
 
 
 def target_costs(work: Path, prefix: str, n_steps: int, wait_states: int) -> StepCosts:
-    """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
+    """Every step call of ``cycles_main.c`` on qemu's Cortex-M4F (arm-none-eabi-gcc -Os).
+
+    Parameters
+    ----------
+    work : Path
+        The build folder: the export's files and ``cycles_main.c``.
+    prefix : str
+        The C names' prefix (``PREFIX_ctrl_step``).
+    n_steps : int
+        The step calls the harness makes: the count expected.
+    wait_states : int, cycles
+        Flash wait states per instruction fetch.
+
+    Returns
+    -------
+    StepCosts
+        As :func:`parse_trace`.
+
+    Raises
+    ------
+    ToolError
+        When a tool fails, the log cannot be parsed, or it does not hold ``n_steps`` calls.
+    """
     from epid.codegen.cycles import build_target
     from epid.codegen.toolchain import ToolError, run
 
@@ -248,7 +305,26 @@ def target_costs(work: Path, prefix: str, n_steps: int, wait_states: int) -> Ste
 def realtime_figure(costs: StepCosts, T: float, clock_hz: float, share_max: float,
                     phase: str = "") -> str:  # fmt: skip
     """``1.9 % of T (max 10 %): worst step <= 9301 cycles = 194 us at 48 MHz; 3230
-    instructions (median 271) at step 6642 (BRK->PRE ...)``."""
+    instructions (median 271) at step 6642 (BRK->PRE ...)``.
+
+    Parameters
+    ----------
+    costs : StepCosts
+        The step calls' costs (:func:`target_costs`).
+    T : float, s
+        Sampling time.
+    clock_hz : float, Hz
+        The core clock.
+    share_max : float
+        The most share of T allowed (0.1: 10 %).
+    phase : str
+        What the law did at the worst step; empty: not said.
+
+    Returns
+    -------
+    str
+        The check's one-line figure (%, cycles, us, MHz).
+    """
     worst_s = costs.worst_cycles / clock_hz
     return (
         f"{100 * worst_s / T:.2g} % of T (max {100 * share_max:g} %): worst step <= "
@@ -263,7 +339,36 @@ def check_realtime(work: Path, law: Any, params: Any, ops: list[tuple], prefix: 
     """The real-time check (module docstring): the worst step's cycle bound on the
     Cortex-M4F as a share of T at ``[target] clock_hz``, at most ``[target] cpu_share_max``;
     and, where ``[target] instructions_max`` is set, the worst instructions at most that.
-    ``law`` is the registry entry of ``params``' law (:class:`epid.laws.registry.Law`)."""
+    ``law`` is the registry entry of ``params``' law (:class:`epid.laws.registry.Law`).
+
+    Parameters
+    ----------
+    work : Path
+        The build folder holding the export's files (the checks' temporary copy).
+    law : epid.laws.registry.Law
+        The law's registry entry (its Python reference, for the ladder and the phases).
+    params : Any
+        The law's exported parameters (gains, T [s], limits).
+    ops : list of tuple
+        The back-to-back input, ``("I", adc)`` and ``("S", adc, ref)`` (ref in m); cut to fit
+        :data:`epid.codegen.cycles.MAX_STEPS` with the ladder.
+    prefix : str
+        The C names' prefix (``PREFIX_ctrl.c``).
+    project : Project
+        The drive: its plant (T [s], stroke [m]), pressure lag (dead time theta [s]) and
+        ``[target]`` settings.
+    loaded : bool
+        The load case of the export (the load mass on the simulated drive).
+
+    Returns
+    -------
+    Check
+        Passed or failed with its figure; "not run" (``passed`` None, ``missing`` set) when
+        a tool is missing; failed with the tool's message when a tool fails
+        (:func:`epid.codegen.toolchain.guard`).
+        Its values: the worst cycles and time [s], the share of T, the clock [Hz], the
+        instructions and where the worst step's cycles went.
+    """
     from epid.codegen import cycles
     from epid.codegen.toolchain import guard, not_run
     from epid.codegen.verdict import Check

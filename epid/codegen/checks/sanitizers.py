@@ -69,5 +69,20 @@ def _sanitizers(work: Path) -> Check:
 
 def check_sanitizers(work: Path) -> Check:
     """The sanitizers check on the export in ``work`` (:func:`_sanitizers`); not run
-    without make and gcc."""
+    without make and gcc.
+
+    Parameters
+    ----------
+    work : Path
+        The build folder holding the export's files, with ``sil_main.c`` and the plant.
+
+    Returns
+    -------
+    Check
+        Passed or failed with its figure; "not run" (``passed`` None, ``missing`` set) when
+        a tool is missing; failed with the tool's message when a tool fails
+        (:func:`epid.codegen.toolchain.guard`).
+        Also "not run" when AddressSanitizer cannot reserve its shadow memory (an
+        address-space limit).
+    """
     return not_run("sanitizers", "make", "gcc") or guard("sanitizers", lambda: _sanitizers(work))
