@@ -167,7 +167,26 @@ class ControllerVerdict:
 def controller_verdict(
     out: Path, case: str, verdict: Verdict, require_all: bool
 ) -> ControllerVerdict:
-    """The :class:`ControllerVerdict` of the export ``case`` (``unloaded``, ``loaded-paper``)."""
+    """The :class:`ControllerVerdict` of the export ``case`` (``unloaded``, ``loaded-paper``).
+
+    Parameters
+    ----------
+    out : Path
+        The chain's output folder; the controller's folder is ``out/c-<case>``.
+    case : str
+        The export's case: the load, then ``-<law>`` unless it is the default law.
+    verdict : Verdict
+        The export's C checks (:class:`epid.codegen.verdict.Verdict`).
+    require_all : bool
+        A check not run fails the export (``--require-all``).
+
+    Returns
+    -------
+    ControllerVerdict
+        Its law, load, whether it is the one to flash, pass or fail, the failed checks and
+        the accuracy, CPU and footprint figures as text in engineering units (mm, %, MHz, B;
+        "" for a check that did not run).
+    """
     from epid.laws.registry import DEFAULT_LAW
 
     load, _, law = case.partition("-")

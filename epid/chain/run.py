@@ -95,10 +95,33 @@ def run_chain(
     Writes ``out/epid.toml`` (every identified value with its source), one PNG per stage,
     the C in ``out/c-unloaded``, ``out/c-loaded`` (the default, adaptive law) and
     ``out/c-unloaded-paper``, ``out/c-loaded-paper`` (the paper's), and ``out/report.html``.
-    ``pil``: run the PIL check (None: when its tools are installed; False: --no-pil).
-    ``require_all``: a C check not run fails the chain (``--require-all``).
-    ``keep_gains``: use the project's controller gains instead of tuning them (a stage note
-    warns when they were tuned for other values than the identified ones).
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The logs of each stage (:mod:`epid.chain.manifest`); a stage whose log it lacks is
+        skipped and the project's values stand in for it.
+    out : Path
+        The output folder (created, with ``out/figures``); existing outputs are replaced.
+    project : Project | None
+        The values the chain starts from; None: the paper's defaults (``Project()``).
+    pil : bool | None
+        Run the PIL check: None when its tools are installed; False: never (``--no-pil``).
+    progress : Callable[[str], None] | None
+        Called with each progress line; None: silent.
+    command : str
+        The command named in every value's source and in the C's banner.
+    require_all : bool
+        A C check not run fails the chain (``--require-all``).
+    keep_gains : bool
+        Use the project's controller gains instead of tuning them (a stage note warns when
+        they were tuned for other values than the identified ones).
+
+    Returns
+    -------
+    ChainResult
+        The stages in order (a failed stage's error is its note: the chain goes on), the
+        project as the chain left it, every export's verdict and the written files.
     """
     from epid import workflow as wf
 
@@ -225,7 +248,21 @@ def _laws() -> tuple[str, ...]:
 
 def law_case(law: str, loaded: bool) -> tuple[str, str]:
     """The C folder's case (``unloaded``, ``loaded-paper``: the default law has no suffix)
-    and the ``epid export-c`` flags that write it."""
+    and the ``epid export-c`` flags that write it.
+
+    Parameters
+    ----------
+    law : str
+        A law's registry name (``paper``, ``adaptive`` ...).
+    loaded : bool
+        The loaded case (m = m_p + m_L) rather than the unloaded one.
+
+    Returns
+    -------
+    tuple[str, str]
+        ``(case, flags)``: the folder's case (``out/c-<case>``) and the flags, each with its
+        leading space ("" for the default law unloaded).
+    """
     from epid.laws.registry import DEFAULT_LAW
 
     other = law != DEFAULT_LAW

@@ -26,7 +26,19 @@ ACCURACY = 1e-3
 
 
 def comparisons(res: ChainResult) -> list[Comparison]:
-    """The paper's printed numbers beside the chain's (None where one side has none)."""
+    """The paper's printed numbers beside the chain's (None where one side has none).
+
+    Parameters
+    ----------
+    res : ChainResult
+        A chain run; its ``project`` holds the identified and tuned values.
+
+    Returns
+    -------
+    list[Comparison]
+        One row per quantity: its name, SI unit, the paper's value, epid's and where epid's
+        came from (the project's source of that key).
+    """
     rows: list[Comparison] = []
     p = res.project
 
@@ -256,7 +268,19 @@ def _export_sentences(res: ChainResult) -> list[Sentence]:
 
 
 def summary(res: ChainResult) -> Summary:
-    """The report's first screen (module docstring for the verdict)."""
+    """The report's first screen (module docstring for the verdict).
+
+    Parameters
+    ----------
+    res : ChainResult
+        A chain run with its ``comparisons`` filled (:func:`comparisons`).
+
+    Returns
+    -------
+    Summary
+        The verdict sentence, the rig's identified values, a sentence per load's gains and
+        per law's closed loop, the C checks' sentence and one sentence per export.
+    """
     gains = [g for g in (_gains_sentence(res, ld) for ld in (False, True)) if g is not None]
     loops, laws = _laws_verdict(res)
     return Summary(
@@ -274,6 +298,20 @@ def _figure_order(st: Stage) -> int:
 
 
 def build_report(res: ChainResult) -> Report:
+    """The :class:`Report` of a chain run, as ``report.html`` shows it.
+
+    Parameters
+    ----------
+    res : ChainResult
+        A chain run with its ``comparisons`` filled (:func:`comparisons`).
+
+    Returns
+    -------
+    Report
+        The summary first, then the paper's numbers beside epid's, a verdict row per stage
+        not done and per export (and each export's C checks), the stages' figures (the
+        closed loop first) and the notes (the skipped stages, what the rig cannot reach).
+    """
     stages = sorted((s for s in res.stages if s.figure is not None),
                     key=_figure_order)  # fmt: skip
     figures = [(s.name + (f" ({s.log.name})" if s.log else ""), s.figure) for s in stages]
