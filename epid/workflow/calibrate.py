@@ -25,7 +25,31 @@ __all__ = ["calibrate_file", "calibrate_updates"]
 def calibrate_file(
     log: Path, project: Project, *, columns: Columns = None, units: Units = None
 ) -> CalibrationRun:
-    """``epid calibrate``: the transducer line p = gain * u_p + offset (Eq. 9)."""
+    """``epid calibrate``: the transducer line p = gain * u_p + offset (Eq. 9).
+
+    Parameters
+    ----------
+    log : Path
+        The calibration log: the transducer voltage ``u_p`` (V) beside the reference
+        pressure ``p_ref``.
+    project : Project
+        Its ``[columns]`` map and, for a plausibility warning only, the supply ``[plant] p_s``.
+    columns : Mapping[str, str | int] | None
+        Role -> column (name or 0-based index), over the project's map; None: the project's.
+    units : Mapping[str, str] | None
+        Role -> unit of its column (``--unit``), over the project's; None: the project's.
+
+    Returns
+    -------
+    Run
+        The :class:`~epid.identify.calibration.Calibration` (gain, Pa/V; offset, Pa) with the
+        log read; ``info`` is None.
+
+    Raises
+    ------
+    DataError
+        The log cannot be read, ``u_p`` is not read in volts or ``p_ref`` not as a pressure.
+    """
     from epid.identify.calibration import fit_calibration
 
     data = _read(
@@ -68,5 +92,16 @@ def _swap_hint(data: Log) -> str:
 
 
 def calibrate_updates(run: CalibrationRun) -> dict[str, dict[str, float]]:
-    """``[transducer]`` gain and offset."""
+    """``[transducer]`` gain and offset.
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`calibrate_file` run.
+
+    Returns
+    -------
+    dict[str, dict[str, float]]
+        ``{"transducer": {"gain": Pa/V, "offset": Pa}}``, as :func:`apply_updates` takes it.
+    """
     return {"transducer": {"gain": run.result.gain, "offset": run.result.offset}}

@@ -81,7 +81,39 @@ def breakaway_file(
     The driving force is ``area (p_A - p_B) + F``: both chamber pressures (the paper's
     rig), one (the other vented), or a force sensor column ``F`` (+ towards +x), with or
     without pressures. The commands u_A, u_B are optional (without them there is no
-    u_co). ``info``: the :class:`ForceInfo`.
+    u_co).
+
+    Parameters
+    ----------
+    log : Path
+        The ramp log: position ``x`` and the chamber pressures and/or a force column ``F``
+        (N), optionally the commands ``u_A``, ``u_B`` (V).
+    project : Project
+        Its column map, transducer line, plant (A, K_m, K_AD, stroke, k_f, masses), valve
+        curve, T_p and the load case's friction (v_s, delta for the run-away).
+    loaded : bool
+        The load case (m = m_p + m_L) of the log.
+    columns : Mapping[str, str | int] | None
+        Role -> column (name or 0-based index), over the project's map; ``p`` stands for
+        chamber A. None: the project's.
+    units : Mapping[str, str] | None
+        Role -> unit of its column, over the project's; None: the project's.
+    area : float | None, m^2
+        The piston area, within :data:`AREA_RANGE`; None: the project's ``[plant] A``.
+
+    Returns
+    -------
+    Run
+        The :class:`~epid.identify.breakaway.Breakaway` (F_s, F_c in N, u_co in V) with the
+        log read; ``info``: the :class:`ForceInfo` (the area and what the force is made of).
+
+    Raises
+    ------
+    UsageError
+        ``area`` is outside :data:`AREA_RANGE` or not finite, or ``p`` and ``p_A`` are both
+        mapped.
+    DataError
+        The log has neither a pressure nor a force column, or cannot be read.
     """
     from epid.identify.breakaway import find_breakaways
     from epid.identify.runaway import Slide
@@ -178,6 +210,29 @@ def breakaway_updates(
     while ``epid friction`` measured it (its source says so) or the run-away gave none; an
     F_c above the direction's F_s within its interval is saved as F_s, beyond it left out
     with a warning.
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`breakaway_file` run.
+    loaded : bool
+        The load case: the section written is ``friction.loaded`` or ``friction.unloaded``.
+    offset : str
+        ``"static"``: save the static-equivalent offset u_static; else the logged u_co (V).
+    project : Project | None
+        Its friction section (kept asymmetry of a one-direction log) and sources (an F_c
+        measured by ``epid friction`` is kept); None: asymmetry 0, F_c always written.
+
+    Returns
+    -------
+    dict[str, dict[str, float]]
+        ``{section: {"F_s", "F_s_asym", "u_co", "F_c", "F_c_asym": ...}}`` (N, V), only the
+        keys identified, as :func:`apply_updates` takes it.
+
+    Raises
+    ------
+    DataError
+        ``offset="static"`` and no event has a static-equivalent offset.
     """
     res = run.result
     section = "friction.loaded" if loaded else "friction.unloaded"
@@ -231,7 +286,22 @@ def _by_direction(
 
 
 def plot_breakaway(run: BreakawayRun, path: Path, offset: str = "static") -> Path:
-    """The breakaway figure, with the offset that ``--save`` writes for ``offset`` marked."""
+    """The breakaway figure, with the offset that ``--save`` writes for ``offset`` marked.
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`breakaway_file` run.
+    path : Path
+        The figure's file (format by suffix).
+    offset : str
+        ``"static"`` marks the mean u_static; else the mean logged u_co.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     from epid.plots.friction import plot_breakaway as _plot
 
     d = run.data
@@ -252,7 +322,18 @@ def plot_breakaway(run: BreakawayRun, path: Path, offset: str = "static") -> Pat
 
 def breakaway_force(run: BreakawayRun) -> tuple[np.ndarray, str]:
     """The force [N] that drives the slider, as :func:`breakaway_file` took it (a missing
-    chamber vented, a force sensor added), and what it is made of."""
+    chamber vented, a force sensor added), and what it is made of.
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`breakaway_file` run.
+
+    Returns
+    -------
+    tuple[numpy.ndarray, str]
+        The force per sample (N, + towards +x) and its text (``A (p_A - p_B) + F`` ...).
+    """
     import numpy as np
 
     d = run.data
@@ -281,7 +362,37 @@ def friction_file(
 ) -> FrictionRun:
     """``epid friction``: the Stribeck curve of Eq. 2 from constant-velocity moves.
 
-    ``info``: the :class:`ForceInfo` (``area``, the piston area used).
+    Parameters
+    ----------
+    log : Path
+        The log of constant-velocity moves: position ``x`` and force ``F`` (N), optionally
+        the chamber pressures ``p_A``, ``p_B`` (or ``p`` for chamber A).
+    project : Project
+        Its column map, transducer line, ``[plant] K_m`` and piston area ``A``.
+    columns : Mapping[str, str | int] | None
+        Role -> column (name or 0-based index), over the project's map; None: the project's.
+    units : Mapping[str, str] | None
+        Role -> unit of its column, over the project's; None: the project's.
+    area : float | None, m^2
+        The piston area, within :data:`AREA_RANGE`; None: the project's ``[plant] A``.
+    bias : bool
+        Fit a force sensor's offset too (``--bias``).
+
+    Returns
+    -------
+    Run
+        The :class:`~epid.identify.friction.StribeckFit` (F_c, F_s in N, v_s in m/s, delta
+    dimensionless, k_f in N s/m) with the log read;
+        ``info``: the :class:`ForceInfo` (``area``, the piston area used).
+
+    Raises
+    ------
+    UsageError
+        ``area`` is outside :data:`AREA_RANGE` or not finite, or ``p`` and ``p_A`` are both
+        mapped.
+    DataError
+        The log cannot be read, or the fitted F_c is negative (a force or pressure acting
+        the other way).
     """
     from epid.identify.friction import friction_from_log
 
@@ -323,6 +434,26 @@ def friction_updates(
     the breakaway test measures it directly, the Stribeck fit extrapolates it to v = 0.
     Fitted by direction, F_c_asym (and F_s_asym) are written too: the asymmetry when its
     95 % interval excludes zero, else 0. v_s is the mean of both directions'.
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`friction_file` run.
+    project : Project
+        Its ``[sources]``: an F_s measured by ``epid breakaway`` is kept.
+    loaded : bool
+        The load case: the section written is ``friction.loaded`` or ``friction.unloaded``.
+
+    Returns
+    -------
+    dict[str, dict[str, float]]
+        ``{section: {"F_c", "v_s", "delta", ["F_s"], [asymmetries]}, "plant": {"k_f"}}``
+        (forces N, v_s m/s, delta dimensionless, k_f N s/m), as :func:`apply_updates` takes it.
+
+    Raises
+    ------
+    DataError
+        The fit is not the full Stribeck model (too few speeds).
     """
     fit = run.result
     if fit.model != "stribeck":

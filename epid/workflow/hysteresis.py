@@ -69,7 +69,34 @@ def hysteresis_file(
 ) -> SweepRun:
     """``epid hysteresis``: the valve's static curve and loop from a 0 -> 5 -> 0 V sweep.
 
-    ``info``: the :class:`SweepInfo` (the roles of the columns used).
+    Parameters
+    ----------
+    log : Path
+        The sweep log: a valve command (V) and its pressure (a pressure column, or a
+        transducer voltage converted by the project's ``[transducer]`` line).
+    project : Project
+        Its ``[columns]`` map and its transducer line.
+    valve : str | None
+        The valve swept, ``"A"`` or ``"B"`` (reads ``u_A``, ``p_A`` or ``u_B``, ``p_B``);
+        None: ``u``, ``p``, or valve B when its command is the one that changes.
+    columns : Mapping[str, str | int] | None
+        Role -> column (name or 0-based index), over the project's map; None: the project's.
+    units : Mapping[str, str] | None
+        Role -> unit of its column, over the project's; None: the project's.
+
+    Returns
+    -------
+    Run
+        The :class:`~epid.identify.hysteresis.Hysteresis` (SI: V, Pa) with the log read;
+        ``info``: the :class:`SweepInfo` (the roles of the columns used).
+
+    Raises
+    ------
+    UsageError
+        Without ``valve``, both valves' commands change.
+    DataError
+        The log cannot be read, it has no pressure column, the pressure is not read as a
+        pressure or the command not in volts.
     """
     from epid.identify.hysteresis import fit_hysteresis
 
@@ -100,5 +127,17 @@ def hysteresis_file(
 
 
 def hysteresis_updates(run: SweepRun) -> dict[str, dict[str, float]]:
-    """``[valve]``: the identified curve's keys."""
+    """``[valve]``: the identified curve's keys.
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`hysteresis_file` run.
+
+    Returns
+    -------
+    dict[str, dict[str, float]]
+        ``{"valve": {...}}``: the curve's keys in SI (V, Pa, Pa/V), as
+        :func:`apply_updates` takes it.
+    """
     return {"valve": run.result.valve_values()}

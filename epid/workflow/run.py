@@ -124,7 +124,19 @@ def _measured(data: Log) -> Log:
 
 def is_paper_project(project: Project) -> bool:
     """The project is the paper's rig: its [plant] is Table 1's and no [transducer] value
-    was identified. Messages compare with the paper's printed values only then."""
+    was identified. Messages compare with the paper's printed values only then.
+
+    Parameters
+    ----------
+    project : Project
+        The project to test.
+
+    Returns
+    -------
+    bool
+        True when its ``[plant]`` equals the default (Table 1) and no ``transducer.*`` key
+        has a source.
+    """
     from epid.params import Plant
 
     return project.plant == Plant() and not any(
@@ -148,6 +160,24 @@ def apply_updates(
     With ``command`` and ``read`` (a run's ``read``), each updated section also
     gets its ``"section@command"`` record of what was read (:mod:`epid.provenance`), so
     ``epid params --check`` can tell when the values it read change later.
+
+    Parameters
+    ----------
+    project : Project
+        The project to update (not changed: a new one is returned).
+    updates : dict[str, dict[str, float]]
+        Section -> key -> value in SI, as the ``*_updates`` functions give it.
+    source : str
+        The ``[sources]`` text of every value set (the command and the log).
+    command : str | None
+        The command whose read record to add (``"fit-step"`` ...); None: no record.
+    read : dict[str, float] | None
+        ``{"section.key": value}`` the run read from the project (a :class:`Run`'s ``read``).
+
+    Returns
+    -------
+    Project
+        The project with the values, their sources and (with ``command``) the records.
     """
     for section, values in updates.items():
         project = project.updated(section, values, source=source)

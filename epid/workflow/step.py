@@ -211,6 +211,33 @@ def validate_step_file(
     command from rest (:func:`epid.identify.step.residuals.validate`; nothing is taken from
     OTHER's output) and compared with its output: a
     :class:`~epid.identify.step.residuals.Validation` (fit %, RMS).
+
+    Parameters
+    ----------
+    run : Run
+        The :func:`fit_step_file` run whose model is validated.
+    other : Path
+        The log to validate on.
+    project : Project
+        Its column map and transducer line.
+    columns : Mapping[str, str | int] | None
+        Role -> column, as given for LOG; None: the project's map.
+    units : Mapping[str, str] | None
+        Role -> unit, as given for LOG; None: the project's.
+    sample_time : float | None, s
+        The sampling interval of a log without a time column.
+
+    Returns
+    -------
+    Validation
+        Fit in %, the residual RMS (output unit), the command range fitted and the share of
+        OTHER's samples outside it.
+
+    Raises
+    ------
+    DataError
+        OTHER's command or output is in another unit than LOG's, it has fewer than 2
+        samples, or it cannot be read.
     """
     from epid.identify.step.residuals import validate
 
@@ -317,7 +344,18 @@ def _pressure_unit_check(data: Log, res: StepFitResult, project: Project) -> lis
 
 
 def unit_factor_of(unit: str) -> float:
-    """Factor from a pressure unit of :mod:`epid.logs` to Pa."""
+    """Factor from a pressure unit of :mod:`epid.logs` to Pa.
+
+    Parameters
+    ----------
+    unit : str
+        A pressure unit name (``Pa``, ``kPa``, ``MPa``, ``bar``, ``psi`` ...).
+
+    Returns
+    -------
+    float
+        Pa per one ``unit``.
+    """
     from epid.logs.roles import unit_factor
 
     return unit_factor(unit)
@@ -343,7 +381,20 @@ def _time_unit_check(data: Log, res: StepFitResult, pressure: bool) -> list[str]
 
 
 def step_source(run: StepRun, command: str = "epid fit-step") -> str:
-    """The ``[sources]`` text of a fit-step result: the command, the log, the crop."""
+    """The ``[sources]`` text of a fit-step result: the command, the log, the crop.
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`fit_step_file` run.
+    command : str
+        The command named first.
+
+    Returns
+    -------
+    str
+        ``"<command> <log>"``, then the ``--from``/``--to`` crop when there was one.
+    """
     crop = run.info.crop
     return f"{command} {run.log}" + (f" {crop}" if crop else "")
 
@@ -357,7 +408,24 @@ def _not_pressure(log: Path, data: Log) -> None:
 
 
 def step_updates(run: StepRun) -> dict[str, dict[str, float]]:
-    """``[pressure]`` T_p, K_p, theta of a fit on a pressure log (else a UsageError)."""
+    """``[pressure]`` T_p, K_p, theta of a fit on a pressure log (else a UsageError).
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`fit_step_file` run.
+
+    Returns
+    -------
+    dict[str, dict[str, float]]
+        ``{"pressure": {"T_p": s, "K_p": Pa/V, "theta": s}}``, as :func:`apply_updates`
+        takes it.
+
+    Raises
+    ------
+    UsageError
+        The log's output is not a pressure.
+    """
     if not run.info.pressure:
         _not_pressure(run.log, run.data)
     r = run.result
@@ -365,7 +433,20 @@ def step_updates(run: StepRun) -> dict[str, dict[str, float]]:
 
 
 def plot_fit_step(run: StepRun, path: Path) -> Path:
-    """Save :func:`draw_fit_step`'s figure to ``path`` (format by suffix)."""
+    """Save :func:`draw_fit_step`'s figure to ``path`` (format by suffix).
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`fit_step_file` run.
+    path : Path
+        The figure's file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     from epid.plots import save
 
     save(draw_fit_step(run), path)
@@ -376,7 +457,18 @@ def draw_fit_step(run: StepRun) -> Figure:
     """The fit-step figure (matplotlib Figure): the output in MPa (residual in kPa) for a
     pressure log, in its own unit otherwise (as the log names it); the axes named by the
     log's columns; the time axis the log's own (a date-time column: seconds from its first
-    time stamp)."""
+    time stamp).
+
+    Parameters
+    ----------
+    run : Run
+        A :func:`fit_step_file` run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, not saved.
+    """
     from epid.identify.step import predict
     from epid.plots.step import StepAxes, draw_step_fit
 
