@@ -382,7 +382,7 @@ def friction_file(
     -------
     Run
         The :class:`~epid.identify.friction.StribeckFit` (F_c, F_s in N, v_s in m/s, delta
-    dimensionless, k_f in N s/m) with the log read;
+        dimensionless, k_f in N s/m) with the log read;
         ``info``: the :class:`ForceInfo` (``area``, the piston area used).
 
     Raises
