@@ -134,7 +134,30 @@ def find_project(
 def open_project(
     option: Path | str | None, *, cwd: Path | None = None, environ: dict[str, str] | None = None
 ) -> tuple[Project, ProjectChoice]:
-    """The project a command uses (:func:`find_project`) and the choice, read and checked."""
+    """The project a command uses (:func:`find_project`) and the choice, read and checked.
+
+    Parameters
+    ----------
+    option : Path | str | None
+        The ``--project`` option; None: ``$EPID_PROJECT``, ``./epid.toml`` or a parent
+        folder's (:func:`find_project`).
+    cwd : Path | None
+        The folder to look from; None: the working folder.
+    environ : dict[str, str] | None
+        The environment to read ``EPID_PROJECT`` (and ``EPID_PROJECT_CEILING``) from; None:
+        ``os.environ``.
+
+    Returns
+    -------
+    tuple[Project, ProjectChoice]
+        The project read and checked (the paper's defaults when no file is found) and which
+        file was chosen by which rule.
+
+    Raises
+    ------
+    DataError
+        The chosen file cannot be read or is not a valid project file.
+    """
     choice = find_project(option, cwd=cwd, environ=environ)
     if choice.path is None:
         return Project(), choice

@@ -87,6 +87,24 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
     """Build a :class:`Project` from the parsed TOML mapping, checking every key.
 
     The result knows which keys the mapping held (``in_file``) and is its own ``base``.
+
+    Parameters
+    ----------
+    data : dict[str, Any]
+        The parsed TOML: sections of keys in SI, ``[sources]`` and ``[columns]``.
+    where : str
+        The file's name in error messages (and the project's ``file_name``).
+
+    Returns
+    -------
+    Project
+        The checked project.
+
+    Raises
+    ------
+    DataError
+        An unknown section or key, a value out of its range, a ``law`` key, or a malformed
+        ``[sources]`` or ``[columns]`` table.
     """
     kwargs: dict[str, Any] = {}
     flat: dict[str, Any] = {}
@@ -133,7 +151,25 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
 def read_project_bytes(path: Path) -> bytes:
     """The bytes of a project file, which must be a regular file: a device, a FIFO or a
     socket is a UsageError before anything is read (opened without blocking, so a FIFO
-    never hangs); a folder, a missing file or a failed read are a DataError."""
+    never hangs); a folder, a missing file or a failed read are a DataError.
+
+    Parameters
+    ----------
+    path : Path
+        The project file.
+
+    Returns
+    -------
+    bytes
+        Its content.
+
+    Raises
+    ------
+    UsageError
+        ``path`` is a device, a FIFO or a socket.
+    DataError
+        ``path`` is a folder, is missing or cannot be read.
+    """
     import os
     import stat
 
@@ -159,12 +195,46 @@ def read_project_bytes(path: Path) -> bytes:
 
 def read_project_text(path: Path) -> str:
     """The text of a project file (:func:`read_project_bytes`), UTF-8 with or without a
-    byte order mark, its line ends read as newlines; bad bytes are a DataError."""
+    byte order mark, its line ends read as newlines; bad bytes are a DataError.
+
+    Parameters
+    ----------
+    path : Path
+        The project file.
+
+    Returns
+    -------
+    str
+        Its text, without a byte order mark, CRLF read as LF.
+
+    Raises
+    ------
+    UsageError, DataError
+        As :func:`read_project_bytes`; a DataError too for bytes that are not UTF-8.
+    """
     return decode_project(read_project_bytes(path), path)
 
 
 def decode_project(raw: bytes, path: Path | str) -> str:
-    """The text of a project file's bytes (see :func:`read_project_text`)."""
+    """The text of a project file's bytes (see :func:`read_project_text`).
+
+    Parameters
+    ----------
+    raw : bytes
+        The file's bytes.
+    path : Path | str
+        The file, named in the error.
+
+    Returns
+    -------
+    str
+        The text, without a byte order mark, CRLF read as LF.
+
+    Raises
+    ------
+    DataError
+        The bytes are not UTF-8.
+    """
     try:
         return raw.decode("utf-8-sig").replace("\r\n", "\n")
     except UnicodeDecodeError as exc:
@@ -172,7 +242,25 @@ def decode_project(raw: bytes, path: Path | str) -> str:
 
 
 def parse_project(text: str, where: str) -> Project:
-    """A :class:`Project` from the text of a project file (``where`` names it in errors)."""
+    """A :class:`Project` from the text of a project file (``where`` names it in errors).
+
+    Parameters
+    ----------
+    text : str
+        The file's text (TOML).
+    where : str
+        The file's name in errors.
+
+    Returns
+    -------
+    Project
+        The checked project (:func:`project_from_dict`).
+
+    Raises
+    ------
+    DataError
+        Not valid TOML, or a section, key or value that :func:`project_from_dict` refuses.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -188,10 +276,22 @@ def load_project(path: Path | None = None, *, allow_missing: bool = True) -> Pro
 
     Parameters
     ----------
-    path
+    path : Path | None
         The file, or None for ``./epid.toml``.
-    allow_missing
+    allow_missing : bool
         If False, a missing file that was named explicitly is an error.
+
+    Returns
+    -------
+    Project
+        The file's values (SI), checked; the paper's defaults (``Project()``) when the
+        file is missing (and allowed to be).
+
+    Raises
+    ------
+    DataError
+        The file cannot be read, is not valid TOML or holds an unknown or out-of-range
+        key, or (``allow_missing`` False) the named file is missing.
     """
     explicit = path is not None
     path = Path(path) if explicit else DEFAULT_PROJECT

@@ -99,7 +99,20 @@ def _backup_is_epids(bak: Path) -> bool:
 
 def check_backup(path: Path | str, force: bool) -> None:
     """A UsageError when the save of ``path`` would replace a ``NAME.bak`` that epid did
-    not write (a user's own file), unless ``force``."""
+    not write (a user's own file), unless ``force``.
+
+    Parameters
+    ----------
+    path : Path | str
+        The project file to be saved (a symlink: the file it points to has the ``.bak``).
+    force : bool
+        Allow replacing a ``NAME.bak`` that epid did not write.
+
+    Raises
+    ------
+    UsageError
+        ``path`` exists, its ``NAME.bak`` lacks epid's mark and ``force`` is False.
+    """
     bak = backup_of(_target(Path(path)))
     if not force and Path(path).exists() and not _backup_is_epids(bak):
         raise UsageError(
@@ -115,6 +128,24 @@ def write_atomic(target: Path, text: str, *, backup: bool = True, force: bool = 
 
     The new text is fsynced before the rename and the folder after it; the backup is a
     copy made first (not fsynced: the target itself is never in a partial state).
+
+    Parameters
+    ----------
+    target : Path
+        The file to replace or create (not a symlink: :func:`check_save_target` resolves it).
+    text : str
+        The new content, written as UTF-8.
+    backup : bool
+        Keep the previous file as ``NAME.bak``.
+    force : bool
+        A ``NAME.bak`` epid did not write may be replaced.
+
+    Raises
+    ------
+    UsageError
+        The ``NAME.bak`` is not epid's and ``force`` is False (:func:`check_backup`).
+    OSError
+        The write or the rename fails (the target is left as it was).
     """
     if target.exists():
         mode = target.stat().st_mode & 0o7777
@@ -138,7 +169,23 @@ def check_save_target(path: Path | str) -> Path:
     """The file a save of ``path`` writes (:func:`_target`), checked: it, its ``.bak``
     and its ``.lock`` are regular files or missing (a UsageError names the one that is a
     device, a FIFO or a socket: a rename onto it would replace the node, opening a FIFO
-    would block)."""
+    would block).
+
+    Parameters
+    ----------
+    path : Path | str
+        The project file to save.
+
+    Returns
+    -------
+    Path
+        The file the save writes: ``path``, or the file its symlink chain points to.
+
+    Raises
+    ------
+    UsageError
+        ``path``, the target, its ``.bak`` or its ``.lock`` is a device, a FIFO or a socket.
+    """
     path = Path(path)
     check_kind(path, "the project file")
     target = _target(path)
@@ -174,7 +221,31 @@ def write_project_text(
     same lock, unique temporary file, fsync, rename, symlink and ``.bak`` rules as a save
     (``force``: a ``NAME.bak`` epid did not write may be replaced). ``follow`` False: a
     symlink ``path`` is replaced by the file, not written through (an output folder's
-    ``epid.toml``: a write stays in its folder)."""
+    ``epid.toml``: a write stays in its folder).
+
+    Parameters
+    ----------
+    path : Path | str
+        The project file to replace or create.
+    text : str
+        Its new content (TOML).
+    force : bool
+        A ``NAME.bak`` epid did not write may be replaced.
+    follow : bool
+        Write through a symlink ``path`` (else the link is replaced by the file).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    UsageError
+        A special file in the way, or a ``.bak`` that is not epid's without ``force``.
+    DataError
+        The file cannot be written or its lock is held by another epid.
+    """
     path = Path(path)
     target = check_save_target(path) if follow else path
     if not follow:
@@ -207,6 +278,15 @@ def save_project(
     ``[sources]`` lines, applied under the lock to the file as it is then. A new file gets
     every value that is not a default.
 
+    Parameters
+    ----------
+    project : Project
+        The values (SI) and sources to save; its ``base`` is what was read.
+    path : Path | str
+        The project file (a symlink is written through); default ``./epid.toml``.
+    force : bool
+        A ``NAME.bak`` epid did not write may be replaced.
+
     Returns
     -------
     Path
@@ -217,6 +297,9 @@ def save_project(
     DataError
         The file cannot be read, written or locked, or the merged file would not be valid
         (another writer changed a value this one depends on).
+    UsageError
+        The file, its ``.bak`` or ``.lock`` is a device, a FIFO or a socket, or the
+        ``.bak`` is not epid's and ``force`` is False.
     """
     path = Path(path)
     target = check_save_target(path)

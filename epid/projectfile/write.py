@@ -13,13 +13,39 @@ __all__ = ["apply_changes", "dumps_project", "key_comment", "new_project_text", 
 
 
 def key_comment(section: str, key: str) -> str:
-    """The comment written beside a key: unit, meaning and plausible range."""
+    """The comment written beside a key: unit, meaning and plausible range.
+
+    Parameters
+    ----------
+    section : str
+        The section (``"plant"``, ``"friction.loaded"`` ...).
+    key : str
+        A key of that section.
+
+    Returns
+    -------
+    str
+        ``"<SI unit>: <meaning>; range <lo .. hi>"``.
+    """
     meta = {f.name: f.metadata for f in fields(SECTIONS[section][1])}[key]
     return f"{meta['unit']}: {meta['doc']}; range {parameter_range(section, key)[2]}"
 
 
 def project_changes(project: Project) -> dict[str, Any]:
-    """What ``project`` changed relative to what was read: values, sources and columns."""
+    """What ``project`` changed relative to what was read: values, sources and columns.
+
+    Parameters
+    ----------
+    project : Project
+        The project; its ``base`` is what was read (None: the defaults).
+
+    Returns
+    -------
+    dict[str, Any]
+        ``{"values": {"section.key": SI value}, "sources": {...}, "columns": {...},
+        "units": {...}}``: the changed or newly sourced values, the changed sources and
+        column map entries (what :func:`apply_changes` writes).
+    """
     base = project.base if project.base is not None else Project()
     values: dict[str, float] = {}
     for name, (attr, cls, _) in SECTIONS.items():
@@ -84,7 +110,15 @@ def _set(table: Any, key: str, value: Any, comment: str | None) -> None:
 
 
 def apply_changes(doc: Any, changes: dict[str, Any]) -> None:
-    """Write ``changes`` into the tomlkit document, leaving everything else as it is."""
+    """Write ``changes`` into the tomlkit document, leaving everything else as it is.
+
+    Parameters
+    ----------
+    doc : tomlkit.TOMLDocument
+        The parsed project file, edited in place.
+    changes : dict[str, Any]
+        What :func:`project_changes` gives.
+    """
     for full, value in changes["values"].items():
         section, _, key = full.rpartition(".")
         _set(_table(doc, section), key, value, key_comment(section, key))
@@ -104,7 +138,19 @@ def apply_changes(doc: Any, changes: dict[str, Any]) -> None:
 
 def new_project_text(project: Project) -> str:
     """A new project file holding only what is not a default: the values the project read
-    from a file, those a command identified, and those that differ from the default."""
+    from a file, those a command identified, and those that differ from the default.
+
+    Parameters
+    ----------
+    project : Project
+        The values (SI), sources and column map to write.
+
+    Returns
+    -------
+    str
+        The file's text (TOML), two header comments first, each new key with its
+        :func:`key_comment`.
+    """
     import tomlkit
 
     doc = tomlkit.document()
