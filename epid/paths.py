@@ -40,7 +40,20 @@ _KINDS = {
 
 
 def check_name(path: Path | str, what: str) -> None:
-    """A UsageError when a component of ``path`` is longer than :data:`NAME_MAX` bytes."""
+    """A UsageError when a component of ``path`` is longer than :data:`NAME_MAX` bytes.
+
+    Parameters
+    ----------
+    path : Path | str
+        The path to check.
+    what : str
+        What the path is for, named in the error (``"the project file"``).
+
+    Raises
+    ------
+    UsageError
+        A component of ``path`` is longer than :data:`NAME_MAX` bytes (UTF-8).
+    """
     for part in Path(path).parts:
         if len(os.fsencode(part)) > NAME_MAX:
             raise UsageError(
@@ -52,7 +65,26 @@ def check_name(path: Path | str, what: str) -> None:
 def kind(path: Path | str, *, follow: bool = True) -> str | None:
     """What ``path`` is: None (missing, or a dangling link when ``follow``), "file",
     "folder", "symlink" (only when not ``follow``) or one of the special kinds ("a
-    character device", "a FIFO (named pipe)", ...)."""
+    character device", "a FIFO (named pipe)", ...).
+
+    Parameters
+    ----------
+    path : Path | str
+        The path to look at (nothing is opened).
+    follow : bool
+        Follow a symlink (``os.stat``); else look at the link itself (``os.lstat``).
+
+    Returns
+    -------
+    str | None
+        None, ``"file"``, ``"folder"``, ``"symlink"`` or the special kind's name; None too
+        when there is no permission to look.
+
+    Raises
+    ------
+    UsageError
+        The path is too long for the system, or a loop of symbolic links.
+    """
     try:
         st = os.stat(path) if follow else os.lstat(path)
     except FileNotFoundError:
@@ -78,8 +110,27 @@ def kind(path: Path | str, *, follow: bool = True) -> str | None:
 
 def check_kind(path: Path | str, what: str, *, follow: bool = True) -> str | None:
     """Check ``path`` before any work: a regular file, a folder or missing (or, when not
-    ``follow``, a symlink), else a one-line UsageError naming ``what`` it is for. Returns
-    :func:`kind`."""
+    ``follow``, a symlink), else a one-line UsageError naming ``what`` it is for.
+
+    Parameters
+    ----------
+    path : Path | str
+        The path to check.
+    what : str
+        What the path is for, named in the error (``"the project file"``).
+    follow : bool
+        Follow a symlink (else a symlink is accepted as such).
+
+    Returns
+    -------
+    str | None
+        :func:`kind` of ``path``: None (missing), ``"file"``, ``"folder"`` or ``"symlink"``.
+
+    Raises
+    ------
+    UsageError
+        ``path`` is a device, a FIFO, a socket, has too long a name or is a symlink loop.
+    """
     check_name(path, what)
     k = kind(path, follow=follow)
     if k in (None, "file", "folder", "symlink"):
@@ -111,6 +162,27 @@ def write_file(path: Path | str, data: str | bytes, what: str = "the file") -> P
 
     A failure (a full disk, a folder that refuses files) removes the temporary file,
     leaves ``path`` as it was, and is a DataError naming the path and the reason.
+
+    Parameters
+    ----------
+    path : Path | str
+        The file to write (a symlink there is replaced by the file).
+    data : str | bytes
+        The content; text is written as UTF-8.
+    what : str
+        What the file is, named in errors (``"the C source"``).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    UsageError
+        ``path`` is a device, a FIFO or a socket, or has too long a name.
+    DataError
+        The write or the rename failed; ``path`` is left as it was.
     """
     raw = data.encode("utf-8") if isinstance(data, str) else data
     with temporary_beside(path, what) as tmp, open(tmp, "wb") as fh:

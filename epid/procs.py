@@ -53,7 +53,13 @@ def reset() -> None:
 
 def kill_group(proc: subprocess.Popen) -> None:
     """SIGKILL the process group of ``proc`` (started with ``start_new_session``), then
-    reap ``proc`` and close its pipes."""
+    reap ``proc`` and close its pipes.
+
+    Parameters
+    ----------
+    proc : subprocess.Popen
+        A process started in a session of its own (its pid is its group's id).
+    """
     with contextlib.suppress(ProcessLookupError, PermissionError):
         os.killpg(proc.pid, signal.SIGKILL)
     with contextlib.suppress(ProcessLookupError):
@@ -69,7 +75,31 @@ def run_tool(
 ) -> subprocess.CompletedProcess:
     """``subprocess.run(cmd, capture_output=True, text=True, stdin=DEVNULL)`` in a new
     session; any exception while it runs (``subprocess.TimeoutExpired`` included, which
-    is re-raised) kills the whole group first (:func:`kill_group`)."""
+    is re-raised) kills the whole group first (:func:`kill_group`).
+
+    Parameters
+    ----------
+    cmd : Sequence[str]
+        The command and its arguments (no shell).
+    cwd : Path | str
+        The folder it runs in.
+    timeout : float, s
+        The wall-clock limit of the run.
+    **kw : Any
+        More ``subprocess.Popen`` arguments (``env`` ...).
+
+    Returns
+    -------
+    subprocess.CompletedProcess
+        The command, its return code and its stdout and stderr as text.
+
+    Raises
+    ------
+    subprocess.TimeoutExpired
+        The run took longer than ``timeout`` (its group is killed first).
+    Cancelled
+        :func:`cancel_all` was called before or while it started.
+    """
     # the signals wait while the child is started: one arriving in between is raised
     # inside the try below, with the child's id known, never with an orphan
     if _cancelled.is_set():

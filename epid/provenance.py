@@ -128,13 +128,37 @@ class RecordingProject:
 
 
 def reading(project: Project) -> RecordingProject:
-    """A view of ``project`` that notes what is read (``.read``)."""
+    """A view of ``project`` that notes what is read (``.read``).
+
+    Parameters
+    ----------
+    project : Project
+        The project to view (not changed).
+
+    Returns
+    -------
+    RecordingProject
+        A read-only view; its ``read`` maps each ``"section.key"`` looked up to its value
+        (SI).
+    """
     return RecordingProject(project)
 
 
 def records_reads(func: Callable) -> Callable:
     """Decorate a workflow ``*_file(log, project, ...)``: the :class:`~epid.workflow.Run`
-    it returns then has ``read``, the ``{"section.key": value}`` it read from the project."""
+    it returns then has ``read``, the ``{"section.key": value}`` it read from the project.
+
+    Parameters
+    ----------
+    func : Callable
+        A ``*_file(log, project, ...)`` function that returns a :class:`~epid.workflow.Run`.
+
+    Returns
+    -------
+    Callable
+        ``func`` called with a :func:`reading` view of the project, its Run's ``read`` set
+        to what it read.
+    """
 
     @functools.wraps(func)
     def wrapper(log: Any, project: Project, *args: Any, **kwargs: Any) -> Any:
@@ -148,7 +172,20 @@ def records_reads(func: Callable) -> Callable:
 def sources_of(project: Project, *keys: tuple[str, str, str]) -> str:
     """The source of one table row that shows several values, each ``(label, section,
     key)``: the one source when they share it, else ``"label: source; ..."`` (the export
-    README's "F_s / F_c" row: F_s from breakaway, F_c from friction)."""
+    README's "F_s / F_c" row: F_s from breakaway, F_c from friction).
+
+    Parameters
+    ----------
+    project : Project
+        The project whose ``[sources]`` are looked up.
+    *keys : tuple[str, str, str]
+        ``(label, section, key)`` of each value the row shows.
+
+    Returns
+    -------
+    str
+        The shared source, or ``"label: source; ..."``.
+    """
     found = [(label, project.source(section, key)) for label, section, key in keys]
     if len({src for _, src in found}) == 1:
         return found[0][1]
@@ -174,6 +211,21 @@ def took_lines(
 
     ``written`` (``"section.key"`` or a whole ``"section"``) are left out: what a command
     writes is its result, even when it read the old value as a starting point.
+
+    Parameters
+    ----------
+    project : Project
+        The project read; gives each value's source.
+    read : Mapping[str, float]
+        ``{"section.key": value}`` (SI) the command read (a Run's ``read``).
+    written : Iterable[str]
+        ``"section.key"`` or ``"section"`` names to leave out.
+
+    Returns
+    -------
+    list[str]
+        ``"took a = v unit, ... from the project (origin)"``, one per origin, the values in
+        engineering units.
     """
     skip = set(written)
     groups: dict[str, list[str]] = {}
@@ -190,14 +242,38 @@ def took_lines(
 
 
 def format_record(outputs: Mapping[str, float], inputs: Mapping[str, float]) -> str:
-    """``"K = v, ... <- section.key = v, ..."`` (repr floats: exact round trip)."""
+    """``"K = v, ... <- section.key = v, ..."`` (repr floats: exact round trip).
+
+    Parameters
+    ----------
+    outputs : Mapping[str, float]
+        The values the command wrote, by key (SI).
+    inputs : Mapping[str, float]
+        The values it read, by ``"section.key"`` (SI); written sorted.
+
+    Returns
+    -------
+    str
+        The record's text, as :func:`parse_record` reads it.
+    """
     left = ", ".join(f"{k} = {float(v)!r}" for k, v in outputs.items())
     right = ", ".join(f"{k} = {float(v)!r}" for k, v in sorted(inputs.items()))
     return f"{left} <- {right}"
 
 
 def parse_record(text: str) -> tuple[dict[str, float], dict[str, float]] | None:
-    """The (outputs, inputs) of a record, or None if the text is not one."""
+    """The (outputs, inputs) of a record, or None if the text is not one.
+
+    Parameters
+    ----------
+    text : str
+        A ``[sources]`` value.
+
+    Returns
+    -------
+    tuple[dict[str, float], dict[str, float]] | None
+        ``(outputs, inputs)``, or None when ``text`` has no `` <- `` or a pair is malformed.
+    """
     left, arrow, right = text.partition(" <- ")
     if not arrow:
         return None
@@ -235,7 +311,25 @@ def with_records(
     read: Mapping[str, float] | None,
 ) -> Project:
     """``project`` with a ``"section@command"`` record per updated section: the values
-    written and what was read (less what was written). No record when nothing was read."""
+    written and what was read (less what was written). No record when nothing was read.
+
+    Parameters
+    ----------
+    project : Project
+        The project, its sections already updated.
+    updates : Mapping[str, Mapping[str, float]]
+        Section -> key -> value (SI) the command wrote.
+    command : str
+        The command's name in the record's key (``"fit-step"``).
+    read : Mapping[str, float] | None
+        ``{"section.key": value}`` the command read; None or empty: no record.
+
+    Returns
+    -------
+    Project
+        ``project`` with the records in its ``[sources]`` (as given when nothing but the
+        written values was read).
+    """
     if not read:
         return project
     written = {f"{s}.{k}" for s, vals in updates.items() for k in vals}
@@ -296,7 +390,19 @@ def _changes(project: Project, inputs: Mapping[str, float]) -> tuple[Change, ...
 
 
 def stale_values(project: Project) -> list[Stale]:
-    """Every saved value identified from inputs that have changed since it was saved."""
+    """Every saved value identified from inputs that have changed since it was saved.
+
+    Parameters
+    ----------
+    project : Project
+        The project whose ``"section@command"`` records are checked.
+
+    Returns
+    -------
+    list[Stale]
+        One per record that still speaks for at least one value and has an input moved by
+        more than :data:`STALE_REL`, in the order of the record keys.
+    """
     out = []
     for key, text in sorted(project.sources.items()):
         section, at, command = key.partition("@")
@@ -318,7 +424,21 @@ def stale_values(project: Project) -> list[Stale]:
 
 
 def tune_inputs(project: Project, loaded: bool) -> dict[str, float]:
-    """The project values a tuning for ``loaded`` depends on (Eq. 11, 15 and the law at T)."""
+    """The project values a tuning for ``loaded`` depends on (Eq. 11, 15 and the law at T).
+
+    Parameters
+    ----------
+    project : Project
+        The project the tuning reads.
+    loaded : bool
+        The loaded case (adds ``plant.m_L``; the ratios of ``controller.loaded``).
+
+    Returns
+    -------
+    dict[str, float]
+        ``{"section.key": value}`` in SI: A (m^2), k_f (N s/m), K_m (V/m), T (s), the masses
+        (kg), T_p (s), K_p (Pa/V) and the ratios D2, D3, D4.
+    """
     names = ["plant.A", "plant.k_f", "plant.K_m", "plant.T", "plant.m_p"]
     names += ["plant.m_L"] if loaded else []
     names += ["pressure.T_p", "pressure.K_p"]
@@ -331,7 +451,24 @@ def tuned_project(
     project: Project, tuning: Tuning, source: str, *, load_mass: float | None = None
 ) -> Project:
     """``project`` with a tuning's gains (and ratios) in its controller section, the record
-    of what they were tuned from, and, for ``--load-mass``, that mass as ``[plant] m_L``."""
+    of what they were tuned from, and, for ``--load-mass``, that mass as ``[plant] m_L``.
+
+    Parameters
+    ----------
+    project : Project
+        The project the tuning was made for.
+    tuning : Tuning
+        The gains (K_R, T_1, T_D in s) and ratios; its ``loaded`` picks the section.
+    source : str
+        The ``[sources]`` text of the values written.
+    load_mass : float | None, kg
+        ``--load-mass``: written as ``[plant] m_L`` first; None: m_L unchanged.
+
+    Returns
+    -------
+    Project
+        The project with the section, its ``"controller.*@tune"`` record and the mass.
+    """
     if load_mass is not None:
         project = project.updated("plant", {"m_L": load_mass}, source=f"{source} --load-mass")
     section = "controller.loaded" if tuning.loaded else "controller.unloaded"
@@ -365,7 +502,21 @@ class GainsCheck:
 
 
 def check_gains(project: Project, loaded: bool) -> GainsCheck:
-    """Compare ``[controller.*]`` with what it was tuned from (module docstring)."""
+    """Compare ``[controller.*]`` with what it was tuned from (module docstring).
+
+    Parameters
+    ----------
+    project : Project
+        The project whose ``[controller.*]`` gains are checked.
+    loaded : bool
+        Check ``controller.loaded`` rather than ``controller.unloaded``.
+
+    Returns
+    -------
+    GainsCheck
+        The section, its status (``tuned``, ``paper``, ``stale``, ``paper-stale``, ``hand``)
+        and the inputs that moved.
+    """
     section = "controller.loaded" if loaded else "controller.unloaded"
     ctl = project.controller(loaded)
     parsed = parse_record(project.sources.get(f"{section}@tune", ""))
@@ -386,8 +537,26 @@ def gains_for(
 ) -> tuple[Project, list[str], list[str]]:
     """The project with gains that fit it, and the lines to say so.
 
-    Returns ``(project, notes, warnings)``: stale (or default-stale) gains are retuned in
-    memory (nothing is saved) unless ``keep_gains``, which keeps them with a warning.
+    Stale (or default-stale) gains are retuned in memory (nothing is saved) unless
+    ``keep_gains``, which keeps them with a warning.
+
+    Parameters
+    ----------
+    project : Project
+        The project whose ``[controller.*]`` gains are checked (:func:`check_gains`).
+    loaded : bool
+        Check the loaded section (m = m_p + m_L) rather than the unloaded one.
+    keep_gains : bool
+        Keep the saved gains even when stale (``--keep-gains``): a warning, no retune.
+    command : str
+        The command named in a retuned gain's source (``"epid export-c"``).
+
+    Returns
+    -------
+    tuple[Project, list[str], list[str]]
+        ``(project, notes, warnings)``: the project as given, or with the section retuned
+        by the default design (:func:`epid.tuning.default_design`; K_R in V/V, T_1 and T_D
+        in s); the lines that say why; the warnings (only with ``keep_gains``).
     """
     chk = check_gains(project, loaded)
     which = f"[{chk.section}]"
