@@ -50,7 +50,23 @@ VALVES_BOTH = "both"
 
 
 def resolve(ref: str) -> Any:
-    """The object ``"module:attribute"`` names (imported now)."""
+    """The object ``"module:attribute"`` names (imported now).
+
+    Parameters
+    ----------
+    ref : str
+        ``"module:attribute"`` (``"epid.laws.paper.law:IPDController"``).
+
+    Returns
+    -------
+    Any
+        The attribute, its module imported now.
+
+    Raises
+    ------
+    ImportError, AttributeError
+        The module or the attribute does not exist (a defect of the registry entry).
+    """
     module, _, attr = ref.partition(":")
     return getattr(importlib.import_module(module), attr)
 
@@ -256,18 +272,46 @@ CHAIN_LAWS = ("adaptive", "paper")
 
 
 def names() -> tuple[str, ...]:
-    """Every law's name, the default first."""
+    """Every law's name, the default first.
+
+    Returns
+    -------
+    tuple[str, ...]
+        The keys of :data:`LAWS`, in their order (``adaptive`` first).
+    """
     return tuple(LAWS)
 
 
 def choices_text() -> str:
-    """``"adaptive, paper or improved"``."""
+    """``"adaptive, paper or improved"``.
+
+    Returns
+    -------
+    str
+        The law names for a message, joined by commas and a last "or".
+    """
     n = names()
     return ", ".join(n[:-1]) + " or " + n[-1]
 
 
 def get(name: str) -> Law:
-    """The law called ``name``; a UsageError naming the choices otherwise."""
+    """The law called ``name``; a UsageError naming the choices otherwise.
+
+    Parameters
+    ----------
+    name : str
+        A law's name (``--law``).
+
+    Returns
+    -------
+    Law
+        Its registry entry.
+
+    Raises
+    ------
+    UsageError
+        No law has that name.
+    """
     try:
         return LAWS[name]
     except (KeyError, TypeError):
@@ -275,10 +319,50 @@ def get(name: str) -> Law:
 
 
 def law_of(params: Any) -> Law:
-    """The law whose parameters ``params`` are (by ``params.law``)."""
+    """The law whose parameters ``params`` are (by ``params.law``).
+
+    Parameters
+    ----------
+    params : Any
+        A law's parameter dataclass; one without a ``law`` field is the paper's.
+
+    Returns
+    -------
+    Law
+        Its registry entry.
+
+    Raises
+    ------
+    UsageError
+        ``params.law`` names no law.
+    """
     return get(getattr(params, "law", "paper"))
 
 
 def make_params(law: str, project: Any, loaded: bool, **overrides: Any) -> Any:
-    """The parameters of law ``law`` for ``project`` (:meth:`Law.make_params`)."""
+    """The parameters of law ``law`` for ``project`` (:meth:`Law.make_params`).
+
+    Parameters
+    ----------
+    law : str
+        The law's name.
+    project : Project
+        The identified drive (SI values).
+    loaded : bool
+        The loaded case (m = m_p + m_L) rather than the unloaded one.
+    **overrides : Any
+        Fields that replace the project's values (each in the field's unit).
+
+    Returns
+    -------
+    Any
+        The law's parameter dataclass, with its prior when the law has one.
+
+    Raises
+    ------
+    UsageError
+        An unknown law, or a value given in ``overrides`` that the law refuses.
+    DataError
+        Without overrides: a project value the law refuses (naming the file).
+    """
     return get(law).make_params(project, loaded, **overrides)

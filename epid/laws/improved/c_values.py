@@ -24,7 +24,23 @@ N_MAX = 10000
 
 
 def controller_constants(project: Project, loaded: bool, p: Any) -> list[Const]:
-    """The paper's constants with the improved law's floats and counts (in the C's order)."""
+    """The paper's constants with the improved law's floats and counts (in the C's order).
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (each constant's source).
+    loaded : bool
+        The load case.
+    p : ImprovedParams
+        The law's parameters (SI: V, m, s; counts in samples).
+
+    Returns
+    -------
+    list[Const]
+        The paper's constants with the improved law's floats and ``uint16_t`` counts
+        (:func:`epid.laws.paper.c_values.controller_constants`).
+    """
     fr = f"friction.{'loaded' if loaded else 'unloaded'}"
     src_km = _src(project, "plant", "K_m")
     floats = improved_rows(p, src_km, _src(project, fr, "u_co"), _src(project, "valve", "u_hi"))
@@ -32,13 +48,43 @@ def controller_constants(project: Project, loaded: bool, p: Any) -> list[Const]:
 
 
 def template_values(project: Project, loaded: bool, params: Any) -> dict[str, str]:
-    """The values ``ctrl.h`` / ``ctrl.c`` take besides the common ones (LAW_IMPROVED 1)."""
+    """The values ``ctrl.h`` / ``ctrl.c`` take besides the common ones (LAW_IMPROVED 1).
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (the constants' sources).
+    loaded : bool
+        The load case.
+    params : ImprovedParams
+        The law's parameters.
+
+    Returns
+    -------
+    dict[str, str]
+        The paper's template values with ``law_improved`` 1 and the improved constants.
+    """
     constants = controller_constants(project, loaded, params)
     return paper.template_values(project, loaded, params, constants)
 
 
 def readme_rows(project: Project, loaded: bool, p: Any) -> list[tuple[str, str, str]]:
-    """The generated README's table: the paper's rows, then the improved law's."""
+    """The generated README's table: the paper's rows, then the improved law's.
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (each row's source).
+    loaded : bool
+        The load case.
+    p : ImprovedParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    list[tuple[str, str, str]]
+        ``(quantity, value with its engineering unit, source)`` per row.
+    """
     return paper.readme_rows(project, loaded, p) + [
         ("e_in / e_out (in-position window)",
          f"{p.e_in * 1e3:g} / {p.e_out * 1e3:g} mm", _law_src(p, "e_in")),
@@ -65,7 +111,19 @@ def readme_rows(project: Project, loaded: bool, p: Any) -> list[tuple[str, str, 
 
 def validate(params: Any) -> None:
     """UsageError unless the C template can express ``params`` exactly: the improved law's
-    counts must fit its uint16_t counters."""
+    counts must fit its uint16_t counters.
+
+    Parameters
+    ----------
+    params : ImprovedParams
+        The law's parameters.
+
+    Raises
+    ------
+    UsageError
+        A count (``n_still``, ``n_vent``, ``n_pre``, ``n_pulse``, ``n_brake``, ``n_abort``,
+        ``n_abort_from``) is not a whole number within 1 .. :data:`N_MAX`.
+    """
     for key in ("n_still", "n_vent", "n_pre", "n_pulse", "n_brake", "n_abort", "n_abort_from"):
         v = getattr(params, key)
         if int(v) != v or not 1 <= int(v) <= N_MAX:

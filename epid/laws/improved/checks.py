@@ -34,7 +34,21 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     in the middle of each preload (a live sensor's flicker, which no rule of the law
     reacts to): a preload near u_hi for n_pre samples with an ADC that never changes is
     what the stuck-sensor fault must latch on. Python runs the reference
-    controller to know where the decisions fall."""
+    controller to know where the decisions fall.
+
+    Parameters
+    ----------
+    params : ImprovedParams
+        The law's parameters (SI: m, V; counts in samples).
+    max_cycles : int
+        The most creep cycles driven towards each limit.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m; :func:`relaunch_ops` last.
+    """
     from epid.laws.improved.law import MODE_CREEP, ImprovedController
 
     k = params.float32_constants()
@@ -76,7 +90,19 @@ def relaunch_ops(params: Any) -> list[tuple]:
     ``n_abort`` counts toward the target (I7 brakes) and cycles at rest (nothing learned
     at the first decision after it).
     Python runs the reference controller to know where the
-    preload and the decisions fall."""
+    preload and the decisions fall.
+
+    Parameters
+    ----------
+    params : ImprovedParams
+        The law's parameters (SI: m, V; counts in samples).
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m.
+    """
     from epid.laws.improved.law import MODE_CREEP, ImprovedController
 
     per_count = params.K_m * params.K_AD
@@ -112,7 +138,21 @@ def settle_ops(params: Any, hold: int = 20) -> list[tuple]:
     """A piston resting on its target, so the improved law's in-position rule is compared
     whatever the closed-loop run did: a bumpless init on the target, ``n_still + hold``
     samples at rest there (the law must enter HOLD), a push one count beyond ``e_out`` for
-    ``hold`` samples (it must leave HOLD), and back to rest."""
+    ``hold`` samples (it must leave HOLD), and back to rest.
+
+    Parameters
+    ----------
+    params : ImprovedParams
+        The law's parameters (SI: m; counts in samples).
+    hold : int
+        Samples beyond ``n_still`` at rest, and of the push, in samples.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m.
+    """
     per_count = params.K_m * params.K_AD
     adc_ref = int(round(0.5 * params.stroke * per_count))
     ref = float(np.float32(adc_ref / per_count))
@@ -123,7 +163,19 @@ def settle_ops(params: Any, hold: int = 20) -> list[tuple]:
 
 def sequences(params: Any) -> list[tuple]:
     """The back-to-back input after the closed-loop run: :func:`settle_ops`, then
-    :func:`learning_ops` (which ends with :func:`relaunch_ops`)."""
+    :func:`learning_ops` (which ends with :func:`relaunch_ops`).
+
+    Parameters
+    ----------
+    params : ImprovedParams
+        The law's parameters.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits, ``("S", adc, ref)`` steps (ADC counts,
+        reference in m).
+    """
     return settle_ops(params) + learning_ops(params)
 
 
@@ -132,7 +184,19 @@ B2B_PHASES = ("MOVE", "HOLD", "preload", "pulse", "brake")
 
 
 def phase_of(c: Any) -> str:
-    """The phase (:data:`PHASES`) the improved law's reference controller ``c`` is in."""
+    """The phase (:data:`PHASES`) the improved law's reference controller ``c`` is in.
+
+    Parameters
+    ----------
+    c : ImprovedController
+        The law's reference controller, after a step.
+
+    Returns
+    -------
+    str
+        ``"MOVE"``, ``"HOLD"``, or the creep cycle's ``"vent"``, ``"preload"``, ``"pulse"``
+        or ``"brake"``.
+    """
     from epid.laws.improved.law import MODE_HOLD, MODE_MOVE
 
     if c.mode == MODE_MOVE:
@@ -150,7 +214,20 @@ def phase_of(c: Any) -> str:
 
 def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
     """Samples of each phase (:data:`PHASES`) of the improved law in a sequence, its creep
-    decisions and how many of them changed the learned preload (rule I4)."""
+    decisions and how many of them changed the learned preload (rule I4).
+
+    Parameters
+    ----------
+    params : ImprovedParams
+        The law's parameters.
+    ops : list[tuple]
+        Back-to-back ops (``("I", adc)``, ``("S", adc, ref)``), run on a fresh reference.
+
+    Returns
+    -------
+    dict[str, int]
+        Samples per phase, ``creep_decisions`` and ``preload_learned`` (counts).
+    """
     from epid.laws.improved.law import ImprovedController
 
     c = ImprovedController(params)
@@ -173,7 +250,21 @@ def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
 
 
 def coverage(params: Any, ops: list[tuple]) -> Coverage:
-    """What ``ops`` covers of the improved law: every phase of :data:`B2B_PHASES` needed."""
+    """What ``ops`` covers of the improved law: every phase of :data:`B2B_PHASES` needed.
+
+    Parameters
+    ----------
+    params : ImprovedParams
+        The law's parameters.
+    ops : list[tuple]
+        The back-to-back ops compared (``("I", adc)``, ``("S", adc, ref)``).
+
+    Returns
+    -------
+    Coverage
+        The counts of :func:`mode_coverage` (samples), :data:`B2B_PHASES` required, the
+        figure's text and the learning sequence's sample count.
+    """
     cov = mode_coverage(params, ops)
     creep = cov["vent"] + cov["preload"] + cov["pulse"] + cov["brake"]
     learning = sum(op[0] == "S" for op in learning_ops(params))
@@ -197,7 +288,20 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     cycle; MOVE is the paper's scenarios above): a reference NaN and an ADC at 4095 at
     the step after the one in that phase, the same 5 steps later (latched), and a re-init
     after it. Python runs the reference to find the step (piston held, so the creep
-    cycles repeat): the target is the measured position (HOLD) or 3 mm-ish beyond it."""
+    cycles repeat): the target is the measured position (HOLD) or 3 mm-ish beyond it.
+
+    Parameters
+    ----------
+    params : ImprovedParams
+        The law's parameters.
+
+    Returns
+    -------
+    list[tuple[str, list[tuple], int, int]]
+        ``(name, ops, step, flag)`` per scenario: the step index whose fault flags are
+        compared and the flag expected there (0 none; -1 with a ``not reached`` name when
+        the phase was not reached).
+    """
     from epid.laws.improved.law import ImprovedController
 
     per_count = params.K_m * params.K_AD

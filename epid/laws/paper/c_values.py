@@ -30,7 +30,27 @@ def controller_constants(
     """The controller's float32 constants (exactly :meth:`IPDParams.float32_constants`)
     with the project keys they come from; a law that extends the I-PD adds its ``floats``
     (C name, float32_constants key, doc, source) and its ``ints`` (the improved law's:
-    :mod:`epid.laws.improved.c_values`)."""
+    :mod:`epid.laws.improved.c_values`).
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from; gives each constant's source.
+    loaded : bool
+        The load case (the ``controller.*`` and ``friction.*`` sections named as sources).
+    params : IPDParams
+        The law's parameters (SI: V, m, s); their :meth:`float32_constants` are written.
+    floats : Sequence[tuple[str, str, str, str]]
+        An extending law's float constants: (C name, float32_constants key, doc, source).
+    ints : Sequence[Const]
+        An extending law's integer constants, written after the floats.
+
+    Returns
+    -------
+    list[Const]
+        The float32 constants, then ``ints``, then the converters' and stuck-sensor
+        fault's ``uint16_t`` constants, each with its doc (unit in brackets) and source.
+    """
     p = params
     k = p.float32_constants()
     case = "loaded" if loaded else "unloaded"
@@ -154,7 +174,19 @@ def _io_constants(p: Any, k: dict[str, Any], s: Any, fr: str) -> list[Const]:
 
 
 def stuck_why(p: Any) -> str:
-    """How n_stuck came about: ``29 (2 x 0.141 s to move a count, T = 10 ms)``."""
+    """How n_stuck came about: ``29 (2 x 0.141 s to move a count, T = 10 ms)``.
+
+    Parameters
+    ----------
+    p : IPDParams
+        The law's parameters: ``n_stuck``, ``t_stuck`` (s; 0 when n_stuck was given) and T
+        (s).
+
+    Returns
+    -------
+    str
+        ``n_stuck`` and how it came about, T shown in ms.
+    """
     from epid.laws.common import STUCK_SAFETY
 
     if not p.t_stuck > 0:
@@ -179,7 +211,26 @@ def template_values(
     project: Project, loaded: bool, params: Any, constants: Sequence[Const] | None = None
 ) -> dict[str, str]:
     """The values ``ctrl.h`` / ``ctrl.c`` take besides the common ones; ``constants``
-    those of a law that extends the I-PD (default the paper's, ``LAW_IMPROVED`` 0)."""
+    those of a law that extends the I-PD (default the paper's, ``LAW_IMPROVED`` 0).
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (the constants' sources).
+    loaded : bool
+        The load case.
+    params : IPDParams
+        The law's parameters.
+    constants : Sequence[Const] | None
+        An extending law's constants (sets ``law_improved`` 1); None: the paper's
+        (:func:`controller_constants`).
+
+    Returns
+    -------
+    dict[str, str]
+        ``switch_var``, ``law``, ``law_improved``, ``n_stuck`` and ``constants`` (the C
+        lines), as ``string.Template`` fills them.
+    """
     improved = constants is not None
     if constants is None:
         constants = controller_constants(project, loaded, params)
@@ -193,7 +244,22 @@ def template_values(
 
 
 def readme_rows(project: Project, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
-    """The generated README's table: (quantity, value, source)."""
+    """The generated README's table: (quantity, value, source).
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (each row's source).
+    loaded : bool
+        The load case (which ``controller.*`` and ``friction.*`` sections are named).
+    params : IPDParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    list[tuple[str, str, str]]
+        ``(quantity, value with its engineering unit, source)`` per row.
+    """
     from epid.provenance import sources_of
 
     case = "loaded" if loaded else "unloaded"
