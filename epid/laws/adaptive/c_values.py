@@ -149,7 +149,23 @@ def _source(project: Any, loaded: bool, key: tuple[str, str] | None) -> str:
 
 
 def constants(project: Any, loaded: bool, params: Any) -> list[Const]:
-    """The ``static const`` lines of NAME_ctrl.c for the adaptive law."""
+    """The ``static const`` lines of NAME_ctrl.c for the adaptive law.
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (each constant's source).
+    loaded : bool
+        The load case (the ``friction.*`` section named as source).
+    params : AdaptiveParams
+        The law's parameters (SI); their ``float32_constants`` are written bit for bit.
+
+    Returns
+    -------
+    list[Const]
+        The integer constants (:data:`INTS`), then the float ones (:data:`C_NAMES`), each
+        with its doc (unit in brackets) and source.
+    """
     k = params.float32_constants()
     out = []
     for name, (ctype, key, doc) in INTS.items():
@@ -163,7 +179,23 @@ def constants(project: Any, loaded: bool, params: Any) -> list[Const]:
 
 
 def template_values(project: Any, loaded: bool, params: Any) -> dict[str, str]:
-    """The values the adaptive templates take besides the common ones."""
+    """The values the adaptive templates take besides the common ones.
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (the constants' sources).
+    loaded : bool
+        The load case.
+    params : AdaptiveParams
+        The law's parameters, with their prior (:func:`epid.laws.adaptive.prior.with_prior`).
+
+    Returns
+    -------
+    dict[str, str]
+        ``constants`` (the C lines, the knots and the prior's bytes), ``n_buf``,
+        ``n_knots``, ``n_stuck`` and ``law``, as ``string.Template`` fills them.
+    """
     k = params.float32_constants()
     knots = ", ".join(c_float(u) for u in k["knots"])
     prior = ", ".join(f"{c}u" for c in k["prior_code"])
@@ -189,7 +221,18 @@ def state_bytes(params: Any) -> int:
     8 floats and a uint32 (36 B), the delayed set pressures (2 x NBUF uint16), 5 uint16,
     the table (one byte a knot) and 10 bytes (phase, k_ph, still, rest_n, ok, dir,
     stuck_dir, faults, ready, nulls), padded to 4 (the footprint check measures the
-    compiler's; a test compares the two)."""
+    compiler's; a test compares the two).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (``n_delay``, ``knots``).
+
+    Returns
+    -------
+    int
+        The size in bytes, a multiple of 4.
+    """
     n_buf = int(params.n_delay) + 1
     size = 36 + 4 * n_buf + 10 + len(params.knots) + 10
     return 4 * math.ceil(size / 4)

@@ -45,7 +45,22 @@ def _law_src() -> str:
 
 
 def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
-    """The generated README's table: (quantity, value, source)."""
+    """The generated README's table: (quantity, value, source).
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (each row's source).
+    loaded : bool
+        The load case (the masses and the ``friction.*`` section named).
+    params : AdaptiveParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    list[tuple[str, str, str]]
+        ``(quantity, value with its engineering unit, source)`` per row.
+    """
     p = params
     fr = "friction.loaded" if loaded else "friction.unloaded"
     src = project.source
@@ -107,7 +122,23 @@ def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
     tenth sample of the held parts reads one count toward the reference (a live sensor's
     flicker, under the half count that would make a jump's move or the rest's mean, and
     too slow for the brake guard): a piston held with an ADC that never changes is what
-    the stuck-sensor fault must latch on."""
+    the stuck-sensor fault must latch on.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI: m, s).
+    off : int
+        The first reference's distance from the piston, in ADC counts.
+    hold_s : float, s
+        How long each reference is held.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m (float32).
+    """
     adc0 = int(round(0.5 * params.stroke / _count(params)))
     n = int(round(hold_s / params.T))
     ops: list[tuple] = [("I", adc0)]
@@ -125,7 +156,25 @@ def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0
     paper's 0.244 mm) while the law is in SUS, and rests otherwise, the target ``off``
     counts from mid-stroke, for ``hold_s`` s: the brake guard sees the speed and brakes
     before the knob ends, whatever the drive. Python runs the reference to know when it is
-    in SUS."""
+    in SUS.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI: m, s).
+    off : int
+        The target's distance from mid-stroke, in ADC counts (at most 0.8 of mid-stroke's).
+    speed : int
+        The piston's speed in SUS, in ADC counts a sample.
+    hold_s : float, s
+        The sequence's length.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m (float32).
+    """
     adc0 = int(round(0.5 * params.stroke / _count(params)))
     off = min(off, int(0.8 * adc0))  # inside a short stroke (issue 23: 30 mm)
     ref = _ref(adc0 + off, params)
@@ -146,7 +195,21 @@ def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
     noise off): from 30 % of the stroke a long move of 20 % of it (a large knob that the
     brake guard ends), back 2 mm, on 0.5 mm, then a re-init where the piston is and a move of 10 mm
     (the prior again), each held ``hold_s`` s. Python runs the reference on the twin to
-    record the ADC counts."""
+    record the ADC counts.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI), for the reference and its twin.
+    hold_s : float, s
+        How long each target is held.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m (float32).
+    """
     from epid.laws.adaptive.prior import twin_project
     from epid.sim.plant import Drive, SimConfig
 
@@ -181,7 +244,19 @@ def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
 def sequences(params: Any) -> list[tuple]:
     """The back-to-back input after the closed-loop run: :func:`held_ops`,
     :func:`runaway_ops`, then :func:`moving_ops`; :func:`coverage` of it has every item of
-    :data:`REQUIRED`."""
+    :data:`REQUIRED`.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits, ``("S", adc, ref)`` steps (ADC counts,
+        reference in m).
+    """
     return held_ops(params) + runaway_ops(params) + moving_ops(params)
 
 
@@ -196,7 +271,22 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
     samples in each phase (after the step), the SUS phases the brake guard ended (the knob
     set to the samples issued) and those that ran to the knob's end (n + 1 samples for a
     knob n + a, a > 0), jumps learned (the table changed when a BRK ended) and re-inits
-    after a learned jump."""
+    after a learned jump.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters.
+    ops : list[tuple]
+        The back-to-back ops compared (``("I", adc)``, ``("S", adc, ref)``), run on a fresh
+        reference.
+
+    Returns
+    -------
+    Coverage
+        Samples per phase and the counts ``guard_brakes``, ``knob_ends``,
+        ``jumps_learned``, ``reinits_after_learning``; :data:`REQUIRED` must be non-zero.
+    """
     c = _controller(params)
     counts = dict.fromkeys(PHASE_NAMES, 0)
     guard = knob = learned = reinits = 0
@@ -240,14 +330,40 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
 
 
 def phase_of(c: Any) -> str:
-    """The phase (:data:`PHASE_NAMES`) the adaptive law's reference controller ``c`` is in."""
+    """The phase (:data:`PHASE_NAMES`) the adaptive law's reference controller ``c`` is in.
+
+    Parameters
+    ----------
+    c : AdaptiveController
+        The law's reference controller, after a step.
+
+    Returns
+    -------
+    str
+        ``"HOLD"``, ``"PRE"``, ``"SUS"`` or ``"BRK"``.
+    """
     return PHASE_NAMES[c.phase]
 
 
 def step_note(before: str, after: str, c: Any) -> str:
     """What a step from phase ``before`` to ``after`` did beyond that: the end of a jump
     (its table learned and the next jump decided) or the brake guard (SUS while the
-    filtered speed toward the target exceeds v_min)."""
+    filtered speed toward the target exceeds v_min).
+
+    Parameters
+    ----------
+    before : str
+        The phase before the step (:func:`phase_of`).
+    after : str
+        The phase after it.
+    c : AdaptiveController
+        The reference controller after the step (its filtered speed ``vf``, m/s).
+
+    Returns
+    -------
+    str
+        ``": jump ended, learned, next decided"``, ``": brake guard"`` or "".
+    """
     if before == "BRK" and after != "BRK":
         return ": jump ended, learned, next decided"
     if before == "SUS" and c.dir * float(c.vf) > float(c.k["v_min"]):
@@ -263,7 +379,20 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     mid-stroke, the reference on it (HOLD) or 40 counts away (the others); at the step after
     the one that left the law in that phase a NaN reference, or the ADC at 4095; the flag
     expected there and 5 steps later (latched), and none after a re-init. Python runs the
-    reference to find the step; a phase never reached is a scenario that fails, by name."""
+    reference to find the step; a phase never reached is a scenario that fails, by name.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters.
+
+    Returns
+    -------
+    list[tuple[str, list[tuple], int, int]]
+        ``(name, ops, step, flag)`` per scenario: the step index whose fault flags are
+        compared and the flag expected there (0 none; -1 with a ``not reached`` name when
+        the phase was not reached).
+    """
     adc0 = int(round(0.5 * params.stroke / _count(params)))
     n = int(round(4.0 / params.T))
     out = []

@@ -51,7 +51,18 @@ def encode_jump(j_m: float) -> int:
     """The byte of a jump [m] (float32 and integer steps, as the C). q = round(j / J_UNIT)
     units; 0..31 are q itself; above, q is shifted right by h, rounding half up, to
     32..63, and the byte is ``(h + 1) << 5 | (q - 32)``: a 5-bit mantissa and a 3-bit
-    exponent, linear to 1.55 mm in 50 um steps, then within 1.6 %, up to 0.2 m."""
+    exponent, linear to 1.55 mm in 50 um steps, then within 1.6 %, up to 0.2 m.
+
+    Parameters
+    ----------
+    j_m : float, m
+        The jump; zero, negative or NaN encodes as 0.
+
+    Returns
+    -------
+    int
+        The byte, 0 .. 255 (255 for a jump at or beyond the largest code, 0.2 m).
+    """
     j = f32(j_m)
     if not j > f32(0.0):
         return 0
@@ -72,13 +83,35 @@ def encode_jump(j_m: float) -> int:
 
 
 def decode_units(code: int) -> int:
-    """The jump of a byte in J_UNIT (:func:`encode_jump`)."""
+    """The jump of a byte in J_UNIT (:func:`encode_jump`).
+
+    Parameters
+    ----------
+    code : int
+        A byte of :func:`encode_jump`.
+
+    Returns
+    -------
+    int
+        The jump in J_UNIT.
+    """
     e, m = code >> 5, code & 31
     return m if e == 0 else (32 + m) << (e - 1)
 
 
 def decode_jump(code: int) -> float:
-    """The jump [m] of a byte (:func:`encode_jump`)."""
+    """The jump [m] of a byte (:func:`encode_jump`).
+
+    Parameters
+    ----------
+    code : int
+        A byte of :func:`encode_jump`.
+
+    Returns
+    -------
+    float
+        The jump in m.
+    """
     return decode_units(code) * J_UNIT
 
 

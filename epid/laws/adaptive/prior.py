@@ -27,7 +27,19 @@ __all__ = ["jump", "jump_prior", "twin_project", "with_prior"]
 
 
 def twin_project(p: AdaptiveParams):
-    """The simulator's project of the identified drive the law was made for."""
+    """The simulator's project of the identified drive the law was made for.
+
+    Parameters
+    ----------
+    p : AdaptiveParams
+        The law's parameters (SI), holding the identified drive's values.
+
+    Returns
+    -------
+    Project
+        The paper's project with the drive's plant, pressure lag, valve and unloaded
+        friction (m_L 0, the moving mass ``p.m``).
+    """
     from epid.params import Friction, Pressure, Project, Valve
     from epid.valve import Curve
 
@@ -55,7 +67,24 @@ def twin_project(p: AdaptiveParams):
 
 
 def jump(p: AdaptiveParams, u: float, project=None, x0: float | None = None) -> float:
-    """The distance [m] one jump with knob ``u`` moves the twin from rest (toward +x)."""
+    """The distance [m] one jump with knob ``u`` moves the twin from rest (toward +x).
+
+    Parameters
+    ----------
+    p : AdaptiveParams
+        The law's parameters (SI).
+    u : float
+        The knob: samples of full drive (a knot of the table).
+    project : Project | None
+        The twin; None: :func:`twin_project` of ``p``.
+    x0 : float | None, m
+        Where the piston rests before the jump; None: 30 % of the stroke.
+
+    Returns
+    -------
+    float
+        The distance in m moved (toward +x) until the jump was learned, or in at most 8 s.
+    """
     from epid.sim.plant import Drive, SimConfig
 
     proj = project or twin_project(p)
@@ -83,7 +112,18 @@ def jump(p: AdaptiveParams, u: float, project=None, x0: float | None = None) -> 
 
 
 def jump_prior(p: AdaptiveParams) -> list[float]:
-    """The twin's jump [m] at every knot of ``p``, made non-decreasing."""
+    """The twin's jump [m] at every knot of ``p``, made non-decreasing.
+
+    Parameters
+    ----------
+    p : AdaptiveParams
+        The law's parameters (SI), its ``knots`` in samples of full drive.
+
+    Returns
+    -------
+    list[float]
+        One jump per knot in m, at least 0, non-decreasing.
+    """
     proj = twin_project(p)
     out = [max(jump(p, u, proj), 0.0) for u in p.knots]
     for i in range(1, len(out)):
@@ -94,5 +134,16 @@ def jump_prior(p: AdaptiveParams) -> list[float]:
 def with_prior(p: AdaptiveParams) -> AdaptiveParams:
     """``p`` with the twin's jump prior (:func:`jump_prior`): the step after
     :meth:`~epid.laws.adaptive.params.AdaptiveParams.from_project` (the registry's
-    ``prior``)."""
+    ``prior``).
+
+    Parameters
+    ----------
+    p : AdaptiveParams
+        The parameters from ``from_project``.
+
+    Returns
+    -------
+    AdaptiveParams
+        ``p`` with ``prior`` the twin's jumps (m) at its knots.
+    """
     return replace(p, prior=tuple(float(j) for j in jump_prior(p)))
