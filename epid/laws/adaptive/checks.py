@@ -340,7 +340,7 @@ def phase_of(c: Any) -> str:
     Returns
     -------
     str
-        ``"HOLD"``, ``"PRE"``, ``"SUS"`` or ``"BRK"``.
+        The name of its phase ``c.phase`` (:data:`PHASE_NAMES`).
     """
     return PHASE_NAMES[c.phase]
 
