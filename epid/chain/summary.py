@@ -37,7 +37,7 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     -------
     list[Comparison]
         One row per quantity: its name, SI unit, the paper's value, epid's and where epid's
-        came from (the project's source of that key).
+        came from (for a project value, its source in the project).
     """
     rows: list[Comparison] = []
     p = res.project

@@ -356,7 +356,8 @@ def make_params(law: str, project: Any, loaded: bool, **overrides: Any) -> Any:
     Returns
     -------
     Any
-        The law's parameter dataclass, with its prior when the law has one.
+        The law's parameter dataclass, completed by its prior when the law has one (and
+        ``overrides`` gives no ``prior``).
 
     Raises
     ------

@@ -111,7 +111,8 @@ def check_backup(path: Path | str, force: bool) -> None:
     Raises
     ------
     UsageError
-        ``path`` exists, its ``NAME.bak`` lacks epid's mark and ``force`` is False.
+        ``path`` exists, its ``NAME.bak`` exists without epid's mark and ``force`` is
+        False.
     """
     bak = backup_of(_target(Path(path)))
     if not force and Path(path).exists() and not _backup_is_epids(bak):
