@@ -39,10 +39,23 @@ from epid.params import Project
 if TYPE_CHECKING:
     from epid.codegen.verdict import Verdict as Checks
 
-__all__ = ["law_case", "run_chain"]
+__all__ = ["law_case", "run_chain", "step_count"]
 
 
 Progress = Callable[[str], None]
+
+
+def _finished(progress: Progress, line: str) -> None:
+    """The line of a stage or check that has finished: ``progress.finished(line)`` where
+    the progress has it (:class:`epid.cli.progress.Progress` counts it on its bar)."""
+    getattr(progress, "finished", progress)(line)
+
+
+def step_count() -> int:
+    """How many finished lines :func:`run_chain` gives its progress: the six
+    identification stages (run or skipped), both tunes, the compare, a square wave and an
+    export's checks per law and load."""
+    return 6 + 2 + 1 + 2 * 2 * len(_laws())
 
 
 def _stage(
@@ -67,7 +80,9 @@ def _stage(
         st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0, kind=kind,
                    loaded=loaded, law=law)  # fmt: skip
     res.stages.append(st)
-    progress(f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}")
+    _finished(
+        progress, f"     {st.status} in {st.seconds:.1f} s{': ' + st.note if st.note else ''}"
+    )
     return st
 
 
@@ -76,7 +91,7 @@ def _skip(
 ) -> None:
     note = f"no {what} log in the manifest: the project's values are used"
     res.stages.append(Stage(name, None, "skipped", note, kind=kind, loaded=loaded))
-    progress(f"[{len(res.stages):2d}] {name}: skipped ({note})")
+    _finished(progress, f"[{len(res.stages):2d}] {name}: skipped ({note})")
 
 
 def run_chain(
@@ -95,10 +110,33 @@ def run_chain(
     Writes ``out/epid.toml`` (every identified value with its source), one PNG per stage,
     the C in ``out/c-unloaded``, ``out/c-loaded`` (the default, adaptive law) and
     ``out/c-unloaded-paper``, ``out/c-loaded-paper`` (the paper's), and ``out/report.html``.
-    ``pil``: run the PIL check (None: when its tools are installed; False: --no-pil).
-    ``require_all``: a C check not run fails the chain (``--require-all``).
-    ``keep_gains``: use the project's controller gains instead of tuning them (a stage note
-    warns when they were tuned for other values than the identified ones).
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The logs of each stage (:mod:`epid.chain.manifest`); a stage whose log it lacks is
+        skipped and the project's values stand in for it.
+    out : Path
+        The output folder (created, with ``out/figures``); existing outputs are replaced.
+    project : Project | None
+        The values the chain starts from; None: the paper's defaults (``Project()``).
+    pil : bool | None
+        Run the PIL check: None when its tools are installed; False: never (``--no-pil``).
+    progress : Callable[[str], None] | None
+        Called with each progress line; None: silent.
+    command : str
+        The command named in every value's source and in the C's banner.
+    require_all : bool
+        A C check not run fails the chain (``--require-all``).
+    keep_gains : bool
+        Use the project's controller gains instead of tuning them (a stage note warns when
+        they were tuned for other values than the identified ones).
+
+    Returns
+    -------
+    ChainResult
+        The stages in order (a failed stage's error is its note: the chain goes on), the
+        project as the chain left it, every export's verdict and the written files.
     """
     from epid import workflow as wf
 
@@ -225,7 +263,21 @@ def _laws() -> tuple[str, ...]:
 
 def law_case(law: str, loaded: bool) -> tuple[str, str]:
     """The C folder's case (``unloaded``, ``loaded-paper``: the default law has no suffix)
-    and the ``epid export-c`` flags that write it."""
+    and the ``epid export-c`` flags that write it.
+
+    Parameters
+    ----------
+    law : str
+        A law's registry name (``paper``, ``adaptive`` ...).
+    loaded : bool
+        The loaded case (m = m_p + m_L) rather than the unloaded one.
+
+    Returns
+    -------
+    tuple[str, str]
+        ``(case, flags)``: the folder's case (``out/c-<case>``) and the flags, each with its
+        leading space ("" for the default law unloaded).
+    """
     from epid.laws.registry import DEFAULT_LAW
 
     other = law != DEFAULT_LAW
@@ -284,7 +336,7 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
     from epid.codegen.check import run_checks
     from epid.codegen.export import export_c, write
     from epid.codegen.record import write_checks
-    from epid.laws.registry import DEFAULT_LAW
+    from epid.laws.registry import DEFAULT_LAW, get
 
     jobs = []
     for law in _laws():
@@ -301,6 +353,7 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
                 res.stages.append(Stage(name, None, "failed", str(exc), time.perf_counter() - t0,
                                         kind=StageKind.EXPORT, loaded=loaded,
                                         law=law))  # fmt: skip
+                _finished(say, f"     {name}: failed: {exc}")
                 continue
             jobs.append((name, case, law, loaded, cmd, ex, traj, time.perf_counter() - t0))
     n0 = len(res.stages) + 1
@@ -310,12 +363,13 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
         name, case, law, loaded, cmd, ex, traj, _ = job
         t0 = time.perf_counter()
         v = run_checks(ex.files, res.project, traj, ex.info["params"], "epid", case,
-                       pil=pil is not False)  # fmt: skip
+                       pil=pil is not False, law=get(law))  # fmt: skip
         write_checks(res.out / f"c-{case}", v, cmd,
                      ex.info["readme"](verdict=v, require_all=res.require_all),
                      res.require_all)  # fmt: skip
         dt = time.perf_counter() - t0
-        say(f"     c-{case}/: {v.summary(res.require_all)} in {dt:.1f} s")
+        # the time before the summary, as a stage's line has it (a long summary is cut)
+        _finished(say, f"     c-{case}/ in {dt:.1f} s: {v.summary(res.require_all)}")
         return v, dt
 
     with ThreadPoolExecutor(max_workers=max(1, min(len(jobs), os.cpu_count() or 1))) as pool:

@@ -26,7 +26,19 @@ ACCURACY = 1e-3
 
 
 def comparisons(res: ChainResult) -> list[Comparison]:
-    """The paper's printed numbers beside the chain's (None where one side has none)."""
+    """The paper's printed numbers beside the chain's (None where one side has none).
+
+    Parameters
+    ----------
+    res : ChainResult
+        A chain run; its ``project`` holds the identified and tuned values.
+
+    Returns
+    -------
+    list[Comparison]
+        One row per quantity: its name, SI unit, the paper's value, epid's and where epid's
+        came from (for a project value, its source in the project).
+    """
     rows: list[Comparison] = []
     p = res.project
 
@@ -89,13 +101,14 @@ def comparisons(res: ChainResult) -> list[Comparison]:
                 getattr(designs.paper, key), source="epid tune")  # fmt: skip
         add(f"D4 by Eq. 16, {which}", "1", 0.5, designs.paper.D4_eq16, source="epid tune",
             note="paper: 'around 0.5'")  # fmt: skip
+    count = 1.0 / (p.plant.K_m * p.plant.K_AD)  # the measured position's ADC count [m]
     for case, r in res.closed_loop.items():
         cmd = f"epid simulate square --law {case.split()[0]}"
         add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
-            note="paper: 'no overshoot'")  # fmt: skip
+            note="paper: 'no overshoot'", step=count)  # fmt: skip
         add(f"max |steady-state error|, Figure 8 ({case})", "m", 1e-3,
             r["max_steady_state_error"], source=cmd, bound=True,
-            note="paper: 'within +/-1 mm' on average")  # fmt: skip
+            note="paper: 'within +/-1 mm' on average", step=count)  # fmt: skip
     return rows
 
 
@@ -157,14 +170,10 @@ def _gains_sentence(res: ChainResult, loaded: bool) -> Sentence | None:
     if s.stable:
         pm = "none" if s.phase_margin is None else f"{math.degrees(s.phase_margin):.1f} deg"
         gm = "infinite" if s.gain_margin_db is None else f"{s.gain_margin_db:.1f} dB"
-        text += f"; sampled loop with the {theta} dead time: phase margin {pm}, gain margin {gm}."
+        text += f"; with the {theta} dead time: phase margin {pm}, gain margin {gm}."
     else:
-        pm = (
-            ""
-            if s.phase_margin is None
-            else f", phase margin {math.degrees(s.phase_margin):.1f} deg"
-        )
-        text += f"; sampled loop with the {theta} dead time: unstable as a linear loop{pm}."
+        pm = "" if s.phase_margin is None else f", PM {math.degrees(s.phase_margin):.1f} deg"
+        text += f"; with the {theta} dead time: unstable as a linear loop{pm}."
     return Sentence(text, s.stable)
 
 
@@ -260,7 +269,19 @@ def _export_sentences(res: ChainResult) -> list[Sentence]:
 
 
 def summary(res: ChainResult) -> Summary:
-    """The report's first screen (module docstring for the verdict)."""
+    """The report's first screen (module docstring for the verdict).
+
+    Parameters
+    ----------
+    res : ChainResult
+        A chain run with its ``comparisons`` filled (:func:`comparisons`).
+
+    Returns
+    -------
+    Summary
+        The verdict sentence, the rig's identified values, a sentence per load's gains and
+        per law's closed loop, the C checks' sentence and one sentence per export.
+    """
     gains = [g for g in (_gains_sentence(res, ld) for ld in (False, True)) if g is not None]
     loops, laws = _laws_verdict(res)
     return Summary(
@@ -278,6 +299,20 @@ def _figure_order(st: Stage) -> int:
 
 
 def build_report(res: ChainResult) -> Report:
+    """The :class:`Report` of a chain run, as ``report.html`` shows it.
+
+    Parameters
+    ----------
+    res : ChainResult
+        A chain run with its ``comparisons`` filled (:func:`comparisons`).
+
+    Returns
+    -------
+    Report
+        The summary first, then the paper's numbers beside epid's, a verdict row per stage
+        not done and per export (and each export's C checks), the stages' figures (the
+        closed loop first) and the notes (the skipped stages, what the rig cannot reach).
+    """
     stages = sorted((s for s in res.stages if s.figure is not None),
                     key=_figure_order)  # fmt: skip
     figures = [(s.name + (f" ({s.log.name})" if s.log else ""), s.figure) for s in stages]

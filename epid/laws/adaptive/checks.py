@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from epid.codegen.check import Coverage, faults_in_phase, faults_when
+from epid.codegen.checks.scenarios import Coverage, faults_in_phase, faults_when
 from epid.laws.adaptive.params import COMBINED_PHASES, PHASES
 
 __all__ = [
@@ -60,32 +60,48 @@ def _law_src() -> str:
 
 
 def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
-    """The generated README's table: (quantity, value, source)."""
+    """The generated README's table: (quantity, value, source).
+
+    Parameters
+    ----------
+    project : Project
+        The project the parameters came from (each row's source).
+    loaded : bool
+        The load case (the masses and the ``friction.*`` section named).
+    params : AdaptiveParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    list[tuple[str, str, str]]
+        ``(quantity, value with its engineering unit, source)`` per row.
+    """
     p = params
     fr = "friction.loaded" if loaded else "friction.unloaded"
     src = project.source
     from epid.provenance import sources_of
+    from epid.units import show, show_many
 
     masses = [("m_p", "plant", "m_p")] + ([("m_L", "plant", "m_L")] if loaded else [])
     mass = sources_of(project, *masses)
     rows = [
-        ("T (sample time)", f"{p.T * 1e3:g} ms", src("plant", "T")),
-        ("valve slope", f"{p.slope * 1e-6:g} MPa/V", src("valve", "slope")),
-        ("valve dead-zone end u_dz / loop width", f"{p.u_dz:g} / {p.width:g} V",
+        ("T (sample time)", show(p.T, "s", "T"), src("plant", "T")),
+        ("valve slope", show(p.slope, "Pa/V"), src("valve", "slope")),
+        ("valve dead-zone end u_dz / loop width", show_many((p.u_dz, p.width), "V"),
          sources_of(project, ("u_dz", "valve", "u_dz"), ("width", "valve", "width"))),
-        ("u_lo .. u_hi", f"{p.u_lo:g} .. {p.u_hi:g} V",
+        ("u_lo .. u_hi", show_many((p.u_lo, p.u_hi), "V", " .. "),
          sources_of(project, ("u_lo", "valve", "u_lo"), ("u_hi", "valve", "u_hi"))),
-        ("T_p (pressure lag)", f"{p.T_p * 1e3:g} ms", src("pressure", "T_p")),
-        ("theta (valve dead time)", f"{p.theta * 1e3:g} ms", src("pressure", "theta")),
-        ("F_s / F_c", f"{p.F_s:g} / {p.F_c:g} N",
+        ("T_p (pressure lag)", show(p.T_p, "s", "T_p"), src("pressure", "T_p")),
+        ("theta (valve dead time)", show(p.theta, "s", "theta"), src("pressure", "theta")),
+        ("F_s / F_c", show_many((p.F_s, p.F_c), "N"),
          sources_of(project, ("F_s", fr, "F_s"), ("F_c", fr, "F_c"))),
-        ("moving mass", f"{p.m:g} kg", mass),
-        ("k_f", f"{p.k_f:g} N s/m", src("plant", "k_f")),
-        ("A (piston area)", f"{p.A * 1e4:g} cm^2", src("plant", "A")),
-        ("K_m", f"{p.K_m:g} V/m", src("plant", "K_m")),
-        ("K_AD", f"{p.K_AD:g} count/V", src("plant", "K_AD")),
-        ("K_DA", f"{p.K_DA:g} V/count", src("plant", "K_DA")),
-        ("stroke", f"{p.stroke * 1e3:g} mm", src("plant", "stroke")),
+        ("moving mass", show(p.m, "kg"), mass),
+        ("k_f", show(p.k_f, "N*s/m"), src("plant", "k_f")),
+        ("A (piston area)", show(p.A, "m^2"), src("plant", "A")),
+        ("K_m", show(p.K_m, "V/m"), src("plant", "K_m")),
+        ("K_AD", show(p.K_AD, "count/V"), src("plant", "K_AD")),
+        ("K_DA", show(p.K_DA, "V/count"), src("plant", "K_DA")),
+        ("stroke", show(p.stroke, "m"), src("plant", "stroke")),
         ("jump table", f"{len(p.knots)} knots, {p.knots[0]:g} .. {p.knots[-1]:g} samples of "
          "full drive", "its prior: the law's jumps on the identified drive, simulated at "
          "export (epid/laws/twin.py)"),
@@ -122,7 +138,23 @@ def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
     tenth sample of the held parts reads one count toward the reference (a live sensor's
     flicker, under the half count that would make a jump's move or the rest's mean, and
     too slow for the brake guard): a piston held with an ADC that never changes is what
-    the stuck-sensor fault must latch on."""
+    the stuck-sensor fault must latch on.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI: m, s).
+    off : int
+        The first reference's distance from the piston, in ADC counts.
+    hold_s : float, s
+        How long each reference is held.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m (float32).
+    """
     adc0 = int(round(0.5 * params.stroke / _count(params)))
     n = int(round(hold_s / params.T))
     ops: list[tuple] = [("I", adc0)]
@@ -140,7 +172,25 @@ def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0
     paper's 0.244 mm) while the law is in SUS, and rests otherwise, the target ``off``
     counts from mid-stroke, for ``hold_s`` s: the brake guard sees the speed and brakes
     before the knob ends, whatever the drive. Python runs the reference to know when it is
-    in SUS."""
+    in SUS.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI: m, s).
+    off : int
+        The target's distance from mid-stroke, in ADC counts (at most 0.8 of mid-stroke's).
+    speed : int
+        The piston's speed in SUS, in ADC counts a sample.
+    hold_s : float, s
+        The sequence's length.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m (float32).
+    """
     adc0 = int(round(0.5 * params.stroke / _count(params)))
     off = min(off, int(0.8 * adc0))  # inside a short stroke (issue 23: 30 mm)
     ref = _ref(adc0 + off, params)
@@ -161,7 +211,21 @@ def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
     noise off): from 30 % of the stroke a long move of 20 % of it (a large knob that the
     brake guard ends), back 2 mm, on 0.5 mm, then a re-init where the piston is and a move of 10 mm
     (the prior again), each held ``hold_s`` s. Python runs the reference on the twin to
-    record the ADC counts."""
+    record the ADC counts.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI), for the reference and its twin.
+    hold_s : float, s
+        How long each target is held.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits at an ADC count, ``("S", adc, ref)`` steps
+        with the reference in m (float32).
+    """
     from epid.laws.adaptive.prior import twin_project
     from epid.sim.plant import Drive, SimConfig
 
@@ -218,7 +282,19 @@ def sequences(params: Any) -> list[tuple]:
     """The back-to-back input after the closed-loop run: :func:`held_ops`,
     :func:`runaway_ops`, then :func:`moving_ops` (the combined law: a runaway in a jump
     shorter than d_move, one in MOVE, and :func:`move_rest_ops`); :func:`coverage` of it has
-    every item of :data:`REQUIRED` (:data:`COMBINED_REQUIRED`)."""
+    every item of :data:`REQUIRED` (:data:`COMBINED_REQUIRED`).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits, ``("S", adc, ref)`` steps (ADC counts,
+        reference in m).
+    """
     if not _combined(params):
         return held_ops(params) + runaway_ops(params) + moving_ops(params)
     # the combined law: a runaway in a jump (shorter than d_move) and one in MOVE
@@ -238,7 +314,22 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
     samples in each phase (after the step), the SUS phases the brake guard ended (the knob
     set to the samples issued) and those that ran to the knob's end (n + 1 samples for a
     knob n + a, a > 0), jumps learned (the table changed when a BRK ended) and re-inits
-    after a learned jump."""
+    after a learned jump.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters.
+    ops : list[tuple]
+        The back-to-back ops compared (``("I", adc)``, ``("S", adc, ref)``), run on a fresh
+        reference.
+
+    Returns
+    -------
+    Coverage
+        Samples per phase and the counts ``guard_brakes``, ``knob_ends``,
+        ``jumps_learned``, ``reinits_after_learning``; :data:`REQUIRED` must be non-zero.
+    """
     c = _controller(params)
     names = phase_names(params)
     counts = dict.fromkeys(names, 0)
@@ -294,14 +385,40 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
 
 def phase_of(c: Any) -> str:
     """The phase (:data:`COMBINED_PHASES`) the adaptive or combined law's reference
-    controller ``c`` is in."""
+    controller ``c`` is in.
+
+    Parameters
+    ----------
+    c : AdaptiveController
+        The law's reference controller, after a step.
+
+    Returns
+    -------
+    str
+        The name of its phase ``c.phase`` (:data:`COMBINED_PHASES`).
+    """
     return COMBINED_PHASES[c.phase]
 
 
 def step_note(before: str, after: str, c: Any) -> str:
     """What a step from phase ``before`` to ``after`` did beyond that: the end of a jump
     (its table learned and the next jump decided) or the brake guard (SUS while the
-    filtered speed toward the target exceeds v_min)."""
+    filtered speed toward the target exceeds v_min).
+
+    Parameters
+    ----------
+    before : str
+        The phase before the step (:func:`phase_of`).
+    after : str
+        The phase after it.
+    c : AdaptiveController
+        The reference controller after the step (its filtered speed ``vf``, m/s).
+
+    Returns
+    -------
+    str
+        ``": jump ended, learned, next decided"``, ``": brake guard"`` or "".
+    """
     if before == "BRK" and after != "BRK":
         return ": jump ended, learned, next decided"
     if before in ("SUS", "MOVE") and c.dir * float(c.vf) > float(c.k["v_min"]):
@@ -317,7 +434,20 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     mid-stroke, the reference on it (HOLD) or 40 counts away (the others); at the step after
     the one that left the law in that phase a NaN reference, or the ADC at 4095; the flag
     expected there and 5 steps later (latched), and none after a re-init. Python runs the
-    reference to find the step; a phase never reached is a scenario that fails, by name."""
+    reference to find the step; a phase never reached is a scenario that fails, by name.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters.
+
+    Returns
+    -------
+    list[tuple[str, list[tuple], int, int]]
+        ``(name, ops, step, flag)`` per scenario: the step index whose fault flags are
+        compared and the flag expected there (0 none; -1 with a ``not reached`` name when
+        the phase was not reached).
+    """
     adc0 = int(round(0.5 * params.stroke / _count(params)))
     n = int(round(4.0 / params.T))
     out = []
