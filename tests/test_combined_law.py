@@ -20,7 +20,7 @@ from epid.laws.adaptive import checks as law
 from epid.laws.adaptive.combined import CombinedParams, move_gains
 from epid.laws.adaptive.law import AdaptiveController
 from epid.laws.adaptive.params import PH_MBRK, PH_MOVE
-from epid.laws.registry import LAWS
+from epid.laws.registry import LAWS, law_of
 from epid.params import Project
 from epid.rigs.family import CI_SEEDS, rig
 from epid.rigs.loop import experiment
@@ -162,7 +162,7 @@ def test_back_to_back_bit_exact(exports, loaded, tmp_path):
     params = ex.info["params"]
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
-    c = chk.check_b2b(tmp_path, params, chk_ops(ex))
+    c = chk.check_b2b(tmp_path, law_of(params), params, chk_ops(ex))
     assert c.passed, c.figure
     assert c.values["match"] == 1.0 and c.values["max_diff"] == 0
     assert c.values["modes_missing"] == [] and c.values["modes"]["MOVE"] > 0
@@ -177,6 +177,6 @@ def test_back_to_back_bit_exact_on_a_rig(tmp_path):
     params = ex.info["params"]
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
-    c = chk.check_b2b(tmp_path, params, b2b_ops(proj, traj, params))
+    c = chk.check_b2b(tmp_path, law_of(params), params, b2b_ops(proj, traj, params))
     assert c.passed, c.figure
     assert c.values["match"] == 1.0 and c.values["modes"]["MOVE"] > 0
