@@ -554,7 +554,9 @@ def export_c(
     }
     from epid.sim import reach  # what this rig can reach (issue 19), said in the README
 
-    rch = reach.reach_or_none(project, loaded) if entry.name == "adaptive" else (None, "")
+    # the adaptive law's jumps end the combined law's moves too: the same prediction
+    predicted = entry.name in ("adaptive", "combined")
+    rch = reach.reach_or_none(project, loaded) if predicted else (None, "")
     common["reach"] = reach.readme_section(*rch, entry.name)
     readme = functools.partial(_readme, project, loaded, prefix, params, common, law=entry)
     ex.files["README.md"] = readme()

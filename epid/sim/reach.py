@@ -434,7 +434,8 @@ def readme_section(res: Reach | None, why: str, law: str) -> str:
     why : str
         Why not (used when ``res`` is None).
     law : str
-        The exported law; only ``"adaptive"`` is predicted.
+        The exported law; ``"adaptive"`` and ``"combined"`` (whose moves the adaptive
+        law's jumps end) are predicted.
 
     Returns
     -------
@@ -442,10 +443,11 @@ def readme_section(res: Reach | None, why: str, law: str) -> str:
         The paragraph: step, slip and accuracy in mm, against ``[target] tolerance``, and
         what would help when it exceeds it.
     """
-    if law != "adaptive":
+    if law not in ("adaptive", "combined"):
         return (
             f"Not predicted for the {law} law: the prediction (`epid.sim.reach`) is the "
-            "adaptive law's (`epid export-c` without `--law`)."
+            "adaptive law's jumps' (they end the combined law's moves too: `epid export-c` "
+            "without `--law`, or `--law adaptive`)."
         )
     if res is None:
         return f"Not predicted: {why}."
