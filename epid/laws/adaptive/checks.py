@@ -50,6 +50,12 @@ def _combined(params: Any) -> bool:
     return getattr(params, "law", "") == "combined"
 
 
+def _moves(params: Any) -> bool:
+    """The combined law on a stroke where the sequences' moves from mid-stroke (up to 40 %
+    of the stroke) exceed d_move: a MOVE to cover (a 30 mm stroke has none of 20 mm)."""
+    return _combined(params) and 0.4 * params.stroke > 1.2 * params.d_move
+
+
 def phase_names(params: Any) -> tuple[str, ...]:
     """The phases of ``params``' law by their number."""
     return COMBINED_PHASES if _combined(params) else PHASE_NAMES
@@ -295,7 +301,7 @@ def sequences(params: Any) -> list[tuple]:
         Back-to-back ops: ``("I", adc)`` inits, ``("S", adc, ref)`` steps (ADC counts,
         reference in m).
     """
-    if not _combined(params):
+    if not _moves(params):
         return held_ops(params) + runaway_ops(params) + moving_ops(params)
     # the combined law: a runaway in a jump (shorter than d_move) and one in MOVE
     short = max(8, int(0.8 * params.d_move / _count(params)))
@@ -372,7 +378,7 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
         f"{learned} jumps learned, {reinits} re-init after learning"
     )
     if _combined(params):
-        required = COMBINED_REQUIRED
+        required = COMBINED_REQUIRED if _moves(params) else REQUIRED
         counts.update(move_brakes=move_brakes, move_rests=move_rests)
         units.update(move_brakes="1", move_rests="1")
         text += (f"; MOVE {counts['MOVE']}, MBRK {counts['MBRK']}; MOVE ended by its brake "
@@ -455,7 +461,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
         ref = _ref(adc0 + (0 if name == "HOLD" else min(40, int(0.8 * adc0))), params)
         out += faults_when(_controller(params), adc0, ref, n,
                            lambda c, ph=ph: c.phase == ph, name)  # fmt: skip
-    if _combined(params):
+    if _moves(params):
         out += _move_faults(params, adc0, n)
     return out
 
