@@ -250,8 +250,8 @@ def test_tune_prints_both_loops_margins():
     assert "continuous" in head and "sampled (ZOH, T = 0.01 s, dead time 10 ms)" in head
     row = {ln.split("  ")[0]: ln.split() for ln in lines if ln.startswith(("phase margin",
            "gain margin", "delay margin", "crossover", "closed loop"))}  # fmt: skip
-    assert row["phase margin"][2:5] == ["33.995", "deg", "-7.6737"]
-    assert row["gain margin"][2:5] == ["20.463", "dB", "unstable"]
+    assert row["phase margin"][2:5] == ["34", "deg", "-7.674"]  # 4 significant digits
+    assert row["gain margin"][2:5] == ["20.46", "dB", "unstable"]
     assert row["crossover frequency"][2:4] == ["35.698", "rad/s"]
     assert row["closed loop"][2:] == ["stable", "UNSTABLE"]
     assert "unstable as a linear loop" in r.output  # the warning says what to do

@@ -181,7 +181,7 @@ def test_the_report_says_it_and_carries_the_warning(tmp_path):
     from epid.chain.summary import build_report
 
     rep = build_report(ChainResult(tmp_path, slow_steep()))
-    said = [c for c in rep.summary.controllers if c.text.startswith("What this rig can reach")]
+    said = [c for c in rep.summary.controllers if c.text.startswith("Predicted reach")]
     assert (
         len(said) == 1 and said[0].ok is False and "MORE than the tolerance 1.00 mm" in said[0].text
     )

@@ -226,9 +226,9 @@ def test_cli_table_shows_the_designs_side_by_side():
     head = next(ln for ln in lines if ln.startswith("design "))
     assert head.split() == ["design", "paper", "unit", "robust", "(exported)"]
     k_r = next(ln for ln in lines if ln.startswith("K_R ")).split()
-    assert k_r == ["K_R", "10.453", "V/V", "1.8366"]
+    assert k_r == ["K_R", "10.45", "V/V", "1.837"]  # 4 significant digits
     pm = next(ln for ln in lines if ln.startswith("phase margin, sampled, 10 ms")).split()
-    assert pm[5:8] == ["-7.6737", "deg", "45.033"]
+    assert pm[5:8] == ["-7.674", "deg", "45.03"]
     meets = next(ln for ln in lines if ln.startswith("meets the margins")).split()
     assert meets[3:] == ["no:", "unstable", "yes"]
     assert "exported: the robust design" in r.output

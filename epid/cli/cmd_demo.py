@@ -118,7 +118,8 @@ def _run_and_render(manifest: Manifest, out: Path, proj: Project, command_line: 
                     pil: bool | None, require_all: bool, keep_gains: bool,
                     json_out: bool) -> None:  # fmt: skip
     """The chain of demo and run with the CLI's progress, rendered; exit 1 unless ok."""
-    from epid.chain.run import run_chain, step_count
+    from epid.chain import run_chain
+    from epid.chain.run import step_count
     from epid.cli.progress import Progress
 
     with Progress(step_count()) as progress:  # a bar on a terminal (epid.cli.progress)
