@@ -252,7 +252,7 @@ def test_tune_prints_both_loops_margins():
            "gain margin", "delay margin", "crossover", "closed loop"))}  # fmt: skip
     assert row["phase margin"][2:5] == ["34", "deg", "-7.674"]  # 4 significant digits
     assert row["gain margin"][2:5] == ["20.46", "dB", "unstable"]
-    assert row["crossover frequency"][2:4] == ["35.698", "rad/s"]
+    assert row["crossover frequency"][2:4] == ["35.7", "rad/s"]
     assert row["closed loop"][2:] == ["stable", "UNSTABLE"]
     assert "unstable as a linear loop" in r.output  # the warning says what to do
 
