@@ -5,8 +5,10 @@ Each identified rig project gets [controller.unloaded|loaded] from :func:`robust
 the damping optimum with D2 = 0.37, D3 = D4 = 0.5 s, the largest s (bisection) whose loop
 with the identified dead time, the sample hold and the discrete law has a phase margin of
 45 deg and a gain margin of 6 dB (:func:`fast_margins`, the frequency response; about 4 deg
-more pessimistic than epid.margins' sampled loop on the paper's project). --paper-gains
-keeps the chain's own `epid tune` gains.
+more pessimistic than epid.tuning.margins' sampled loop on the paper's project; tune19's
+epid.tuning.robust is the same family with the exact margins and is what the chain's
+`epid tune` saves now). --paper-gains keeps the chain's own `epid tune` gains (the
+validation table of README, "Controller laws", is bench_rigs.py with those).
 
 Run: python bench/proto_combined.py --seeds 0-19 [--laws adaptive,combined] [--over k=v,...]
 [--backend c|python] [--dump FILE]
@@ -103,10 +105,10 @@ def with_robust_gains(project: Any) -> Any:
 
 
 def patch_identify() -> None:
-    """Every identified rig project carries the stand-in robust gains (epid.rigeval)."""
+    """Every identified rig project carries the stand-in robust gains (epid.rigs.evaluate)."""
     import dataclasses
 
-    import epid.rigeval as rigeval
+    import epid.rigs.evaluate as rigeval
 
     orig = rigeval.identify_rig
 
@@ -139,8 +141,8 @@ def main():
         sys.argv.remove("--paper-gains")
     else:
         patch_identify()
-    from epid.rigeval import evaluate
-    from epid.rigloop import LawSpec
+    from epid.rigs.evaluate import evaluate
+    from epid.rigs.loop import LawSpec
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", default="0-19")
