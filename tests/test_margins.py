@@ -390,3 +390,22 @@ def test_the_slow_designs_sampled_bode_is_the_continuous_one_at_low_frequency():
     assert low.sum() > 100 and np.all(np.isfinite(mag)) and np.all(np.isfinite(ph))
     assert_allclose(mag[low], np.interp(ws[low], wc, magc), atol=0.05)
     assert_allclose(ph[low], np.interp(ws[low], wc, phc), atol=0.2)
+
+
+def test_a_loop_stable_only_between_roundoff_close_factors_still_has_margins(tmp_path):
+    """[plant] T = 1 s: the paper's design's sampled loop is stable at the nominal gain with
+    no scaled gain tested stable around it (a phase crossover at |L| = 1 to roundoff): tune
+    and export-c gave a StopIteration traceback (issue 19's merge)."""
+    from typer.testing import CliRunner
+
+    from epid.cli.app import app
+
+    proj = tmp_path / "epid.toml"
+    proj.write_text("[plant]\nT = 1.0\n", encoding="utf-8")
+    r = CliRunner().invoke(app, ["tune", "--project", str(proj), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["exported"] == "robust" and d["designs"]["robust"]["meets_requirements"]
+    r = CliRunner().invoke(app, ["export-c", "--law", "paper", "--project", str(proj),
+                                 "--out", str(tmp_path / "c")])  # fmt: skip
+    assert r.exit_code == 0, r.output

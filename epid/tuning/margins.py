@@ -393,7 +393,13 @@ def _margins(response, stable_at, w: np.ndarray, T: float | None) -> Margins:  #
     if not stable:
         near = min(intervals, key=_log_distance_to_one, default=None)
         return Margins(False, None, None, None, None, pm, wc, None, near, T)
-    lo, hi = next(ab for ab in intervals if ab[0] < 1.0 < ab[1])
+    inside = [ab for ab in intervals if ab[0] <= 1.0 <= ab[1]]
+    if inside:
+        lo, hi = inside[0]
+    else:  # stable at 1 between factors as close to it as roundoff (|L| = 1 at a phase
+        # crossover): the margins are the factors around 1, about 0 dB either way
+        lo = max((f for f in factors if f <= 1.0), default=0.0)
+        hi = min((f for f in factors if f >= 1.0), default=math.inf)
     gm = None if math.isinf(hi) else hi
     lgm = None if lo == 0.0 else lo
     dm = min((p / x for p, x in pm_list if p > 0), default=None)
