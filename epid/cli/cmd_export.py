@@ -30,38 +30,44 @@ LAW_HELP = "Controller law (default adaptive): " + "; ".join(
 )
 
 
+#: the options (their help texts), kept apart so the command reads in a minute
+_OutOpt = Annotated[Path, typer.Option("--out", help="Output folder (created).", file_okay=False)]
+_PrefixOpt = Annotated[
+    str, typer.Option("--prefix", help="Name prefix of the C files and symbols.")
+]
+_LawOpt = Annotated[
+    str,
+    typer.Option("--law", help=LAW_HELP),
+]
+_CheckOpt = Annotated[
+    bool,
+    typer.Option(
+        "--check",
+        help="Compile and run the C against the Python reference (back-to-back, SIL, "
+        "PIL on qemu, strict warnings, cppcheck, sanitizers, faults, footprint); exit 1 "
+        "on a failure. A check whose tool is not installed is 'not run', named with the "
+        "package to install.",
+    ),
+]
+_RequireAllOpt = Annotated[
+    bool,
+    typer.Option(
+        "--require-all",
+        help="With --check: a check that could not run (a tool missing) fails too "
+        "(exit 1). Use it before a controller goes on the rig.",
+    ),
+]
+
+
 @commands.command("export-c")
 @command
 def export_c_cmd(
     loaded: loaded_option("Export the loaded gains and friction offset.") = False,
-    out: Annotated[
-        Path, typer.Option("--out", help="Output folder (created).", file_okay=False)
-    ] = Path("epid-c"),
-    prefix: Annotated[
-        str, typer.Option("--prefix", help="Name prefix of the C files and symbols.")
-    ] = "epid",
-    law: Annotated[
-        str,
-        typer.Option("--law", help=LAW_HELP),
-    ] = DEFAULT_LAW,
-    check: Annotated[
-        bool,
-        typer.Option(
-            "--check",
-            help="Compile and run the C against the Python reference (back-to-back, SIL, "
-            "PIL on qemu, strict warnings, cppcheck, sanitizers, faults, footprint); exit 1 "
-            "on a failure. A check whose tool is not installed is 'not run', named with the "
-            "package to install.",
-        ),
-    ] = False,
-    require_all: Annotated[
-        bool,
-        typer.Option(
-            "--require-all",
-            help="With --check: a check that could not run (a tool missing) fails too "
-            "(exit 1). Use it before a controller goes on the rig.",
-        ),
-    ] = False,
+    out: _OutOpt = Path("epid-c"),
+    prefix: _PrefixOpt = "epid",
+    law: _LawOpt = DEFAULT_LAW,
+    check: _CheckOpt = False,
+    require_all: _RequireAllOpt = False,
     project: ProjectOpt = None,
     keep_gains: KeepGainsOpt = False,
     json_out: JsonOpt = False,
@@ -134,52 +140,68 @@ def export_c_cmd(
         readme = ex.info["readme"](verdict=verdict, require_all=require_all)
         write_checks(out, verdict, cmd, readme, require_all)
     if json_out:
-        data = {
-            "checked": verdict is not None,
-            "out": str(out),
-            "prefix": prefix,
-            "case": case,
-            "law": law,
-            "files": [p.name for p in written],
-            "constants": ex.info["constants"],
-        }
-        units = {"constants": "per key, as in the C (V, V/V, m, count)"}
-        if verdict is not None:
-            data["check"] = verdict.to_dict(require_all)
-            units.update({"check." + k: u for k, u in verdict.units().items()})
-        if rch is not None:
-            data["reach"] = rch.to_dict()
-            units.update(reach.json_units(rch))
-        print_json(data, units)
+        _print_json(ex, out, prefix, case, law, written, verdict, rch, require_all)
     else:
-        p = ex.info["params"]
-        rows = [("folder", str(out), ""), ("files", len(written) + (verdict is not None), "")]
-        if entry.gains:  # the I-PD laws' gains
-            rows += [("K_R", p.K_R, "V/V"), ("T_1", p.T_1, "s"), ("T_D", p.T_D, "s")]
-            if hasattr(p, "u_co"):  # the paper's and the improved law's offset
-                rows.append(("u_co", p.u_co, "V"))
-        if hasattr(p, "F_s"):  # the adaptive and combined laws: what identification gave
-            rows += [("F_s", p.F_s, "N"), ("F_c", p.F_c, "N"), ("T_p", p.T_p, "s"),
-                     ("theta", p.theta, "s")]  # fmt: skip
-        rows += [("T", p.T, "s"), ("law", law, "")]
-        print_table(rows, title=f"epid export-c: wrote {out}/ ({prefix}_ctrl.c, {case}, {law})")
-        if rch is not None:
-            reach.print_reach(rch)
-        if verdict is not None:
-            typer.echo("")
-            print_table(
-                [
-                    (c.name, status(c.status), c.figure if verbosity() > 0 else short(c.figure))
-                    for c in verdict.checks
-                ],  # fmt: skip
-                header=("check", "verdict", "figure"),
-                title=f"checks ({case}):",
-            )
-            typer.echo(f"checks ({case}): {verdict.summary(require_all)}")
-            note(f"wrote {out / 'checks.json'} and the verdict into {out / 'README.md'}",
-                 err=True)  # fmt: skip
-        else:
-            note(f"not checked: {out / 'README.md'} says so; check with "
-                 f"'{cmd} --check --force --out {out}'", err=True)  # fmt: skip
+        _print_human(ex, entry, out, prefix, case, law, written, verdict, rch, cmd, require_all)
     if verdict is not None and not verdict.ok(require_all):
         raise typer.Exit(1)
+
+
+def _print_json(ex, out, prefix, case, law, written, verdict, rch, require_all) -> None:  # noqa: ANN001
+    """``--json``: the export (SI), its checks and what the rig can reach."""
+    from epid.cli import reach
+
+    data = {
+        "checked": verdict is not None,
+        "out": str(out),
+        "prefix": prefix,
+        "case": case,
+        "law": law,
+        "files": [p.name for p in written],
+        "constants": ex.info["constants"],
+    }
+    units = {"constants": "per key, as in the C (V, V/V, m, count)"}
+    if verdict is not None:
+        data["check"] = verdict.to_dict(require_all)
+        units.update({"check." + k: u for k, u in verdict.units().items()})
+    if rch is not None:
+        data["reach"] = rch.to_dict()
+        units.update(reach.json_units(rch))
+    print_json(data, units)
+
+
+def _print_human(
+    ex, entry, out, prefix, case, law, written, verdict, rch, cmd, require_all
+) -> None:  # noqa: ANN001, E501
+    """The export's table, the reach, the checks' table and the lines after them."""
+    from epid.cli import reach
+
+    p = ex.info["params"]
+    rows = [("folder", str(out), ""), ("files", len(written) + (verdict is not None), "")]
+    if entry.gains:  # the I-PD laws' gains
+        rows += [("K_R", p.K_R, "V/V"), ("T_1", p.T_1, "s"), ("T_D", p.T_D, "s")]
+        if hasattr(p, "u_co"):  # the paper's and the improved law's offset
+            rows.append(("u_co", p.u_co, "V"))
+    if hasattr(p, "F_s"):  # the adaptive and combined laws: what identification gave
+        rows += [("F_s", p.F_s, "N"), ("F_c", p.F_c, "N"), ("T_p", p.T_p, "s"),
+                 ("theta", p.theta, "s")]  # fmt: skip
+    rows += [("T", p.T, "s"), ("law", law, "")]
+    print_table(rows, title=f"epid export-c: wrote {out}/ ({prefix}_ctrl.c, {case}, {law})")
+    if rch is not None:
+        reach.print_reach(rch)
+    if verdict is not None:
+        typer.echo("")
+        print_table(
+            [
+                (c.name, status(c.status), c.figure if verbosity() > 0 else short(c.figure))
+                for c in verdict.checks
+            ],  # fmt: skip
+            header=("check", "verdict", "figure"),
+            title=f"checks ({case}):",
+        )
+        typer.echo(f"checks ({case}): {verdict.summary(require_all)}")
+        note(f"wrote {out / 'checks.json'} and the verdict into {out / 'README.md'}",
+             err=True)  # fmt: skip
+    else:
+        note(f"not checked: {out / 'README.md'} says so; check with "
+             f"'{cmd} --check --force --out {out}'", err=True)  # fmt: skip
