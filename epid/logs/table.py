@@ -23,12 +23,9 @@ the whole decoded text, so that messages and results are those of that path.
 from __future__ import annotations
 
 import io
-import math
 import mmap
 import re
 import warnings
-from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,91 +33,15 @@ import numpy as np
 
 from epid.errors import DataError, EpidWarning
 from epid.logs import dialect as dl
+from epid.logs.cells import all_finite, datetimes, own, values
+from epid.logs.frame import Table
 from epid.logs.source import Source, open_source
 
-__all__ = ["Table", "parse"]
+__all__ = ["Table", "all_finite", "datetimes", "parse", "values"]
 
 
 class _Retry(Exception):
     """The head or the fast route could not settle it: parse from the whole text."""
-
-
-@dataclass
-class Table:
-    """The parsed raw table and what is needed to point at a file line."""
-
-    path: Path
-    source: Source
-    dialect: dl.Dialect
-    names: list[str]  # header name or "column k" per column
-    cols: list[Any]  # per column: a float64 array, or a pandas Series (text cells)
-    nrows: int
-    complete: bool  # the dialect was sniffed on the whole text
-    kept_lines: np.ndarray | None = None  # 1-based file line of every row (slow path only)
-    handed: set[int] = field(default_factory=set)  # columns whose array a Log owns
-
-    @property
-    def has_header(self) -> bool:
-        return self.dialect.has_header
-
-    @property
-    def ncol(self) -> int:
-        return len(self.cols)
-
-    @property
-    def text(self) -> str:
-        return self.source.text()[0]
-
-    def label(self, k: int) -> str:
-        return self.names[k]
-
-    def quoted(self, k: int) -> str:
-        """``column 'p [bar]'``, or ``column 3`` (0-based) in a file without a header."""
-        return f"column '{self.names[k]}'" if self.has_header else self.names[k]
-
-    def lines_of(self, rows: Sequence[int]) -> list[int]:
-        """1-based file lines of the given 0-based data rows."""
-        if self.kept_lines is not None:
-            return [int(self.kept_lines[r]) for r in rows]
-        text = self.text
-        d = self.dialect
-        start = d.body_start  # a head's offsets hold in the whole text (a UTF-8 prefix)
-        wanted = sorted(set(int(r) for r in rows))
-        found: dict[int, int] = {}
-        row = -1
-        lineno = d.body_line - 1
-        j = 0
-        for line, _, _ in dl.iter_lines(text, start):
-            lineno += 1
-            s = line.strip()
-            if s[:1] in ("#", "%") and s:
-                continue
-            if not s and not (d.sep == "\t" and "\t" in line):
-                continue  # a blank line (skipped; a line of tabs is a row)
-            row += 1
-            while j < len(wanted) and wanted[j] == row:
-                found[row] = lineno
-                j += 1
-            if j == len(wanted):
-                break
-        return [found.get(int(r), lineno) for r in rows]
-
-    def line_of(self, row: int) -> int:
-        return self.lines_of([row])[0]
-
-    def first_long_line(self, nfields: int) -> tuple[int, int] | None:
-        """(line, fields) of the first data line with more than ``nfields`` fields."""
-        d = self.dialect
-        lineno = d.body_line - 1
-        for line, _, _ in dl.iter_lines(self.text, d.body_start):
-            lineno += 1
-            if dl.is_skipped(line):
-                continue
-            n = len(dl.split(line, d.sep))
-            trailing = d.sep != "ws" and n == nfields + 1 and not line.split(d.sep)[-1].strip()
-            if n > nfields and not trailing:
-                return lineno, n
-        return None
 
 
 def _comment_char_file(src: Source, start: int, limit: int = 10000) -> str | None:
@@ -410,7 +331,7 @@ def _read_csv_plain(path: Path, d: dl.Dialect, ncol: int, comment, skiprows: int
     del df
     if not all_finite(arr):
         return None  # NaN (loadtxt refuses "NA", takes "nan") or inf: loadtxt decides
-    if not _own(arr):
+    if not own(arr):
         arr = np.asfortranarray(arr.copy(order="F"))
     return arr
 
@@ -493,118 +414,3 @@ def _pandas(table: Table, source: Any, ncol: int, comment, skiprows: int, more: 
     if len(df) == 0 and more:
         raise _Retry
     return [df[k] for k in range(df.shape[1])], len(df)
-
-
-def values(table: Table, k: int) -> np.ndarray:
-    """Column ``k`` as float64 (NaN = missing); a non-numeric or infinite cell is an error."""
-    s = table.cols[k]
-    if isinstance(s, np.ndarray):
-        if k in table.handed:
-            vals = np.array(s, dtype=np.float64)
-        else:
-            vals = np.ascontiguousarray(s, dtype=np.float64)
-        table.handed.add(k)
-        return _check_inf(table, k, vals)
-    import pandas as pd
-
-    kind = s.dtype.kind
-    if kind in "fiu":
-        vals = s.to_numpy(dtype=np.float64)
-        if k in table.handed or not _own(vals):
-            vals = vals.copy()
-        table.handed.add(k)
-    else:
-        txt = s.astype("string").str.strip()
-        if table.dialect.decimal == ",":
-            txt = txt.str.replace(",", ".", regex=False)
-        num = pd.to_numeric(txt, errors="coerce")
-        vals = np.asarray(num.to_numpy(dtype=np.float64, na_value=np.nan), dtype=np.float64)
-        blank = (s.isna() | (txt == "").fillna(True)).to_numpy(dtype=bool)
-        bad = np.flatnonzero(np.isnan(vals) & ~blank)
-        if bad.size and table.dialect.decimal == "." and table.dialect.sep != ",":
-            # decimal commas that first appear after the sniffed lines
-            num2 = pd.to_numeric(txt.str.replace(",", ".", regex=False), errors="coerce")
-            vals2 = np.asarray(num2.to_numpy(dtype=np.float64, na_value=np.nan))
-            if not (np.isnan(vals2) & ~blank).any():
-                vals, bad = vals2, bad[:0]
-        if kind == "b":
-            bad = np.arange(min(1, len(s)))
-        if bad.size:
-            r = int(bad[0])
-            cell = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(s.iloc[r]))
-            if len(cell) > 20:
-                cell = cell[:20] + "..."
-            raise DataError(
-                f"{table.path}: line {table.line_of(r)}, {table.quoted(k)}: "
-                f"'{cell}' is not a number; fix the cell or delete the line"
-            )
-        vals[blank] = np.nan
-    return _check_inf(table, k, vals)
-
-
-def all_finite(vals: np.ndarray) -> bool:
-    """Every value finite, by one sum (False may still mean finite: a sum that overflows,
-    values near 1e308; check those exactly). No numpy warning for an overflow."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        return math.isfinite(float(vals.sum()))
-
-
-def _check_inf(table: Table, k: int, vals: np.ndarray) -> np.ndarray:
-    inf = np.flatnonzero(np.isinf(vals)) if not all_finite(vals) else vals[:0]
-    if inf.size:
-        r = int(inf[0])
-        raise DataError(
-            f"{table.path}: line {table.line_of(r)}, {table.quoted(k)}: "
-            "the value is infinite or too large; fix the cell or delete the line"
-        )
-    return vals
-
-
-def datetimes(table: Table, k: int) -> tuple[np.ndarray, str] | None:
-    """Column ``k`` as seconds since its first date-time, and that first one as text;
-    None when the column is not ISO date-times."""
-    s = table.cols[k]
-    if isinstance(s, np.ndarray) or s.dtype.kind in "fiub":
-        return None
-    txt = s.astype("string").str.strip()
-    first = txt.dropna()
-    if first.empty or not dl.DATETIME.match(str(first.iloc[0])):
-        return None
-    import pandas as pd
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            # times with a UTC offset are taken in UTC (offsets may differ, as across a
-            # change of summer time); the seconds between them are what counts
-            zoned = bool(txt.str.contains(r":\d\d(?:[.,]\d+)?(?:Z|[+-]\d\d(?::?\d\d)?)$").any())
-            dt = pd.to_datetime(txt.str.replace(",", ".", regex=False), format="ISO8601",
-                                utc=zoned)  # fmt: skip
-    except (ValueError, TypeError):
-        bad = next(
-            (i for i, v in enumerate(txt.tolist()) if v and not dl.DATETIME.match(str(v))), 0
-        )
-        raise DataError(
-            f"{table.path}: line {table.line_of(bad)}, {table.quoted(k)}: '{txt.iloc[bad]}' is "
-            "not an ISO date-time (YYYY-MM-DD hh:mm:ss); fix the cell or delete the line"
-        ) from None
-    ns = dt.to_numpy(dtype="datetime64[ns]")
-    valid = ~np.isnat(ns)
-    if not valid.any():
-        return None
-    i0 = int(np.argmax(valid))
-    secs = np.full(ns.size, np.nan)
-    secs[valid] = (ns[valid] - ns[i0]).astype(np.int64) / 1e9
-    return secs, str(dt.iloc[i0])
-
-
-def _own(vals: np.ndarray) -> bool:
-    """Make pandas' read-only view of a column writable for the Log (the DataFrame is
-    this module's and dropped after reading); False when it cannot be."""
-    if vals.flags.writeable:
-        return True
-    try:
-        vals.flags.writeable = True
-    except ValueError:
-        return False
-    return True
