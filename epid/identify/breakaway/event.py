@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -86,34 +87,9 @@ def make_event(
     u_at = float(np.interp(t0, t, u_act)) if u_act is not None else None
     u_static = None
     if curve is not None and u_act is not None:
-        try:
-            u_static = float(curve.inverse_rising(F_s / A))
-        except ValueError:
-            warnings.warn(
-                f"{where}: the breakaway pressure {F_s / A * 1e-6:.3g} MPa at "
-                f"t = {t0:.3g} s is outside the valve's static curve; no u_static",
-                EpidWarning,
-                stacklevel=4,  # the caller of find_breakaways (via its scan)
-            )
+        u_static = _static_command(curve, F_s, A, where, t0)
     lag = max(rate or 0.0, 0.0) * (T_p or 0.0)
-    if T_p is not None and lag > LAG_WARN:
-        warnings.warn(
-            f"{where}: the ramp at t = {t0:.3g} s rises at {rate:.3g} V/s, so the "
-            f"logged command leads the pressure by about {lag:.3g} V (rate * T_p, "
-            f"T_p = {T_p:g} s); ramp slower than {LAG_WARN / T_p:.2g} V/s for u_co "
-            "or use u_static",
-            EpidWarning,
-            stacklevel=4,  # the caller of find_breakaways (via its scan)
-        )
-    if valve * sgn < 0:
-        drives = f"valve {'A' if valve > 0 else 'B'}" if u_act is not None else "the force"
-        warnings.warn(
-            f"{where}: at t = {t0:.3g} s the position moves {'-' if sgn < 0 else '+'}x "
-            f"while {drives} drives {'+' if valve > 0 else '-'}x; does x point the other "
-            "way in this log?",
-            EpidWarning,
-            stacklevel=4,  # the caller of find_breakaways (via its scan)
-        )
+    _warn_lag_and_direction(where, t0, rate, T_p, lag, valve, sgn, u_act is not None)
     runaway = None
     if slide is not None:
         runaway = coulomb_from_runaway(
@@ -139,3 +115,44 @@ def make_event(
         index=k_on,
         runaway=runaway,
     )
+
+
+def _static_command(curve: Any, F_s: float, A: float, where: str, t0: float) -> float | None:
+    """The static command of the breakaway pressure F_s / A on the rising branch, or None
+    with a warning when it lies outside the curve."""
+    try:
+        return float(curve.inverse_rising(F_s / A))
+    except ValueError:
+        warnings.warn(
+            f"{where}: the breakaway pressure {F_s / A * 1e-6:.3g} MPa at "
+            f"t = {t0:.3g} s is outside the valve's static curve; no u_static",
+            EpidWarning,
+            stacklevel=5,  # the caller of find_breakaways (via its scan and make_event)
+        )
+        return None
+
+
+def _warn_lag_and_direction(  # noqa: PLR0913
+    where: str, t0: float, rate: float | None, T_p: float | None, lag: float, valve: int,
+    sgn: int, logged: bool,
+) -> None:  # fmt: skip
+    """A ramp too fast for u_co (its command leads the pressure by rate T_p), and a
+    position that moves against the valve that drives it."""
+    if T_p is not None and lag > LAG_WARN:
+        warnings.warn(
+            f"{where}: the ramp at t = {t0:.3g} s rises at {rate:.3g} V/s, so the "
+            f"logged command leads the pressure by about {lag:.3g} V (rate * T_p, "
+            f"T_p = {T_p:g} s); ramp slower than {LAG_WARN / T_p:.2g} V/s for u_co "
+            "or use u_static",
+            EpidWarning,
+            stacklevel=5,  # the caller of find_breakaways (via its scan and make_event)
+        )
+    if valve * sgn < 0:
+        drives = f"valve {'A' if valve > 0 else 'B'}" if logged else "the force"
+        warnings.warn(
+            f"{where}: at t = {t0:.3g} s the position moves {'-' if sgn < 0 else '+'}x "
+            f"while {drives} drives {'+' if valve > 0 else '-'}x; does x point the other "
+            "way in this log?",
+            EpidWarning,
+            stacklevel=5,  # the caller of find_breakaways (via its scan and make_event)
+        )
