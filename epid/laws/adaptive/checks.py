@@ -475,8 +475,10 @@ def _move_faults(params: Any, adc0: int, n: int) -> list[tuple]:
     c = _controller(params)
     c.init(adc0)
     ops: list[tuple] = [("I", adc0)]
-    for k in range(n):
-        r = ref if k < 5 else _ref(adc0 + off + 1, params)
+    r = ref
+    for _ in range(n):
+        if c.phase == 4:  # in MOVE (at T = 1 s it starts later than sample 5): move r
+            r = _ref(adc0 + off + 1, params)
         ops.append(("S", adc0, r))
         c.step(adc0, r)
         if c.phase == 5:
