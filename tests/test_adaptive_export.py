@@ -332,3 +332,24 @@ def test_simulate_square_runs_the_adaptive_law_by_default(tmp_path):
         assert r.exit_code == 0, r.output
         data = json.loads(r.stdout)
         assert data["truth"]["controller"]["law"] == name, data["truth"]["controller"]
+
+
+def test_a_jump_below_a_count_carries_no_ratio():
+    # the loaded paper drive's table: knot 2.5 jumps 0.1 mm (below a count, 0.244 mm),
+    # knot 3.0 0.95 mm. A jump at 2.5 seen as 0 counts lowers that knot only: the knots
+    # above keep their prior (before, the ratio 0 / 0.1 mm, clamped to 1 / g_max, halved
+    # them, and the next aim at 3.0 jumped 0.9 mm where 0.34 mm was expected: the chain's
+    # loaded check on a folder without the loaded friction logs, combined law)
+    c = AdaptiveController(LAWS["adaptive"].make_params(P, True))
+    kn = [float(v) for v in c.k["knots"]]
+    b = kn.index(2.5)
+    count = float(c.k["count"])
+    prior = [float(c._pk(i)) for i in range(c.nk)]
+    assert prior[b] < count < prior[b + 1]
+    c._learn(np.float32(2.5), np.float32(0.0))
+    assert float(c._jk(b)) < prior[b]
+    assert [float(c._jk(i)) for i in range(b + 1, c.nk)] == prior[b + 1 :]
+    # a jump of more than a count carries its ratio to the unseen knots above
+    c = AdaptiveController(LAWS["adaptive"].make_params(P, True))
+    c._learn(np.float32(3.0), np.float32(prior[b + 1] / 2))
+    assert float(c._jk(b + 2)) < 0.75 * prior[b + 2]

@@ -373,8 +373,9 @@ class AdaptiveController:
     def _learn(self, u: np.float32, jo: np.float32) -> None:
         """The knots around u move toward the observed jump jo [m] and the nearer is
         marked seen; the unseen knots on either side, up to the next seen one, take its
-        ratio to the prior (within 1/g_max .. g_max, and no further than that seen
-        knot's jump); the table stays non-decreasing."""
+        ratio to the prior (within 1/g_max .. g_max, none where the seen knot's jump and
+        its prior are both below a count, and no further than that seen knot's jump); the
+        table stays non-decreasing."""
         k = self.k
         n = self.nk
         i, w = self._segment(u)
@@ -390,6 +391,8 @@ class AdaptiveController:
         self.seen |= 1 << b
         f = k["J_floor"]
         g = (self._jk(b) + f) / (self._pk(b) + f)
+        if self._jk(b) < k["count"] and self._pk(b) < k["count"]:
+            g = f32(1.0)  # both below a count: jumps seen in whole counts give no ratio
         if g > k["g_max"]:  # a prior of about 0 (the twin put a cliff elsewhere)
             g = k["g_max"]  # has no ratio worth carrying
         if g < k["g_min"]:

@@ -267,8 +267,8 @@ static float u_for(const ${prefix}_ctrl_state *s, float d, float limit, int late
 
 /* Learning: the knots around u toward the observed jump jo, the nearer marked seen; the
  * unseen ones beyond it, up to the next seen one each way, take its ratio to the prior
- * (within G_MIN .. G_MAX, and no further than that seen knot's jump); the table stays
- * non-decreasing. */
+ * (within G_MIN .. G_MAX, none where its jump and prior are both below a count, and no
+ * further than that seen knot's jump); the table stays non-decreasing. */
 static void learn(${prefix}_ctrl_state *s, float u, float jo)
 {
     float w, j0, jp, err, eta, g;
@@ -285,6 +285,9 @@ static void learn(${prefix}_ctrl_state *s, float u, float jo)
     b = (w < 0.5f) ? i : i + 1;
     s->seen |= (uint32_t)1u << b;
     g = (jk(s->table[b]) + J_FLOOR) / (jk(PRIOR[b]) + J_FLOOR);
+    if (jk(s->table[b]) < COUNT && jk(PRIOR[b]) < COUNT) {
+        g = 1.0f; /* both below a count: jumps seen in whole counts give no ratio */
+    }
     if (g > G_MAX) { /* a prior of about 0 has no ratio worth carrying */
         g = G_MAX;
     }
