@@ -1,10 +1,11 @@
-"""The adaptive law's C export (``epid export-c``'s default law, issue 10 part 5).
+"""The adaptive law's C export (``epid export-c --law adaptive``, issue 10 part 5).
 
 Tier 1, text: the files, the C API of ctrl.h, float32 only and no libm, every constant the
 reference's float32 with its source. Tier 2, compiled: back-to-back bit-exact on the
 nominal project and on rigs of :mod:`epid.rigs.family` (CI seeds), with the coverage of every
 phase asserted; faults in every phase; every check of ``run_checks``. Then the CLI: the
-default law is the adaptive one, ``--law paper`` keeps the paper's.
+default law is the combined one (tests/test_combined_law.py), ``--law adaptive`` keeps the
+adaptive law and ``--law paper`` the paper's.
 """
 
 import json
@@ -35,8 +36,8 @@ ENTRY = LAWS["adaptive"]
 
 @pytest.fixture(scope="module")
 def nominal():
-    # the default law: no law= given
-    return {loaded: export_c(P, loaded, "epid", date="2000-01-01") for loaded in (False, True)}
+    return {loaded: export_c(P, loaded, "epid", date="2000-01-01", law="adaptive")
+            for loaded in (False, True)}  # fmt: skip
 
 
 # ------------------------------------------------------------------ tier 1: the text
@@ -307,25 +308,31 @@ def test_the_cli_check_of_the_default_law_passes(tmp_path):
     failed = sorted(name for name, c in checks.items() if c["status"] == "FAIL")
     assert failed == [], {n: checks[n]["figure"] for n in failed}
     assert r.exit_code == 0 and data["checked"] is True
-    assert data["law"] == "adaptive" and len(checks) == 12
+    # the combined law runs the I-PD gains: the linear loop is checked too (the default
+    # project's gains retuned to the robust design)
+    assert data["law"] == "combined" and len(checks) == 13 and "linear loop" in checks
 
 
-def test_the_cli_default_is_the_adaptive_law_and_law_paper_keeps_the_papers(tmp_path):
+def test_the_cli_default_is_the_combined_law_and_law_paper_keeps_the_papers(tmp_path):
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "a"), "--json"])
     assert r.exit_code == 0, r.output
-    assert json.loads(r.stdout)["law"] == "adaptive"
-    assert "#define EPID_LAW_ADAPTIVE 1" in (tmp_path / "a" / "epid_ctrl.h").read_text()
+    assert json.loads(r.stdout)["law"] == "combined"
+    h = (tmp_path / "a" / "epid_ctrl.h").read_text()
+    assert "#define EPID_LAW_ADAPTIVE 1" in h and "#define EPID_MOVE 1" in h
+    r = runner.invoke(app, ["export-c", "--law", "adaptive", "--out", str(tmp_path / "d")])
+    assert r.exit_code == 0, r.output
+    assert "#define EPID_MOVE 0" in (tmp_path / "d" / "epid_ctrl.h").read_text()
     r = runner.invoke(app, ["export-c", "--law", "paper", "--out", str(tmp_path / "p")])
     assert r.exit_code == 0, r.output
     h = (tmp_path / "p" / "epid_ctrl.h").read_text()
     assert "#define EPID_LAW_IMPROVED 0" in h and "--law paper" in h
     assert "K_R" in r.output and "paper" in r.output
     r = runner.invoke(app, ["export-c", "--help"])
-    assert "default adaptive" in r.output and "paper" in r.output
+    assert "default combined" in r.output and "paper" in r.output
 
 
-def test_simulate_square_runs_the_adaptive_law_by_default(tmp_path):
-    for extra, name in (((), "adaptive"), (("--law", "paper"), "paper")):
+def test_simulate_square_runs_the_combined_law_by_default(tmp_path):
+    for extra, name in (((), "combined"), (("--law", "paper"), "paper")):
         out = tmp_path / f"sq_{name}.csv"
         r = runner.invoke(app, ["simulate", "square", "--duration", "2", "--out", str(out),
                                 "--json", *extra])  # fmt: skip

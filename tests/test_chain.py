@@ -64,10 +64,12 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
               "c-unloaded-paper/epid_ctrl.c", "c-loaded-paper/epid_ctrl.h"):  # fmt: skip
         assert (out / f).exists(), f
     # the default law's C in c-*, the paper's beside it in c-*-paper (issue 10, part 5)
+    # the combined law: the adaptive template with its MOVE
     assert "#define EPID_LAW_ADAPTIVE 1" in (out / "c-loaded/epid_ctrl.h").read_text()
+    assert "#define EPID_MOVE 1" in (out / "c-loaded/epid_ctrl.h").read_text()
     assert "#define EPID_LAW_IMPROVED 0" in (out / "c-loaded-paper/epid_ctrl.h").read_text()
     names = [s["name"] for s in d["stages"]]
-    for stage in ("simulate square (adaptive law, unloaded)",
+    for stage in ("simulate square (combined law, unloaded)",
                   "simulate square (paper law, loaded)", "export-c --loaded --check",
                   "export-c --loaded --law paper --check"):  # fmt: skip
         assert stage in names, stage
@@ -97,9 +99,9 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
     for which, u in (("unloaded", 1.85), ("loaded", 2.25)):
         assert abs(by[f"u_co, command at breakaway, {which}"]["epid"] - u) < 0.05
     # no other check of the C failed; one not run names its tool and skips (CI installs them
-    # all); the real-time check ran for every export (2 x 12 checks, the paper's 2 x 13 with
-    # its linear loop)
-    assert d["checks"] and len(d["checks"]) == 2 * 12 + 2 * 13
+    # all); the real-time check ran for every export (4 x 13 checks: the combined and the
+    # paper's law run the gains, their linear loop is checked)
+    assert d["checks"] and len(d["checks"]) == 4 * 13
     assert {c["check"] for c in d["checks"] if c["check"].endswith(": real-time")} == {
         f"C export, {case}: real-time"
         for case in ("unloaded", "loaded", "unloaded-paper", "loaded-paper")
@@ -143,7 +145,7 @@ def test_report_leads_with_the_answer_and_is_one_file(demo):
     summary = unescape(html[i_sum:i_fig])
     # the verdict sentence, the identified values beside the paper's, the controllers'
     # closed-loop figures, the C checks' count (the same line as the demo prints)
-    assert "The adaptive law holds the paper's +/-1 mm on the simulator" in summary
+    assert "The combined law holds the paper's +/-1 mm on the simulator" in summary
     for word in ("T_p (Eq. 8)", "0.1501", "0.15", "K_p (Eq. 8)", "F_s, loaded", "k_f (Table 1)",
                  "overshoot", "error at rest", "settles in", "phase margin"):  # fmt: skip
         assert word in summary, word

@@ -131,10 +131,11 @@ def test_export_check_prints_what_ran_and_what_to_install(monkeypatch, tmp_path)
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "c"), "--check"])
     assert r.exit_code == 0, r.output
     last = r.stdout.strip().splitlines()[-1]  # the last line of the result
-    # accuracy, back-to-back, SIL, strict gcc, sanitizers, faults ran; PIL, clang, arm gcc,
-    # cppcheck, footprint, real-time need the optional packages
+    # accuracy, the linear loop (the default combined law runs the gains), back-to-back,
+    # SIL, strict gcc, sanitizers, faults ran; PIL, clang, arm gcc, cppcheck, footprint,
+    # real-time need the optional packages
     assert last == (
-        "checks (unloaded): 6 passed, 6 not run (install: apt-get install gcc-arm-none-eabi "
+        "checks (unloaded): 7 passed, 6 not run (install: apt-get install gcc-arm-none-eabi "
         "libnewlib-arm-none-eabi qemu-system-arm clang cppcheck)"
     )
     assert "all passed" not in r.output
@@ -147,7 +148,7 @@ def test_require_all_turns_not_run_into_failure(monkeypatch, tmp_path):
     assert r.exit_code == 1
     d = json.loads(r.stdout)
     assert d["check"]["ok"] is False and d["check"]["passed"] is True
-    assert d["check"]["summary"].startswith("6 passed, 6 not run (install: apt-get install ")
+    assert d["check"]["summary"].startswith("7 passed, 6 not run (install: apt-get install ")
     r = runner.invoke(app, ["export-c", "--out", str(tmp_path / "d"), "--require-all"])
     assert r.exit_code == 2 and "--require-all needs --check" in r.output
 

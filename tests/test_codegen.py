@@ -547,4 +547,4 @@ def test_cli_law_option(tmp_path):
     text = (out / "epid_ctrl.h").read_text()
     assert "#define EPID_LAW_IMPROVED 1" in text and "--law improved" in text
     res = runner.invoke(app, ["export-c", "--law", "pid", "--out", str(tmp_path / "d")])
-    assert res.exit_code == 2 and "choose adaptive, combined, paper or improved" in res.output
+    assert res.exit_code == 2 and "choose combined, adaptive, paper or improved" in res.output

@@ -23,8 +23,8 @@ runner = CliRunner()
 
 def test_every_entry_resolves():
     # each "module:attribute" names what it says; each template is a file of the package
-    assert reg.names() == ("adaptive", "combined", "paper", "improved")
-    assert reg.DEFAULT_LAW == "adaptive" == reg.names()[0]
+    assert reg.names() == ("combined", "adaptive", "paper", "improved")
+    assert reg.DEFAULT_LAW == "combined" == reg.names()[0]
     assert set(reg.CHAIN_LAWS) <= set(reg.names()) and reg.CHAIN_LAWS[0] == reg.DEFAULT_LAW
     templates = resources.files("epid")
     for law in reg.LAWS.values():
@@ -62,10 +62,10 @@ def test_every_entry_resolves():
 
 
 def test_an_unknown_law_names_the_choices():
-    choices = "choose adaptive, combined, paper or improved"
+    choices = "choose combined, adaptive, paper or improved"
     with pytest.raises(UsageError, match=rf"--law 'pid': {choices}"):
         reg.get("pid")
-    with pytest.raises(UsageError, match="choose adaptive, combined, paper or improved"):
+    with pytest.raises(UsageError, match="choose combined, adaptive, paper or improved"):
         export_c(P, False, "epid", law="pid")
     with pytest.raises(UsageError, match="choose"):
         run_loop(P, False, np.full(10, 0.25), law="pid")

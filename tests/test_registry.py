@@ -32,7 +32,7 @@ def test_run_experiment_checks_the_ranges_for_python_callers():
         run_experiment("step", Project(), hold=0.0)
     with pytest.raises(UsageError, match="must be within"):
         run_experiment("square", Project(), period=float("nan"))
-    with pytest.raises(UsageError, match="choose adaptive or combined or paper or improved"):
+    with pytest.raises(UsageError, match="choose combined or adaptive or paper or improved"):
         run_experiment("square", Project(), law="fuzzy")
     with pytest.raises(UsageError, match="has no option 'rate'"):
         run_experiment("step", Project(), rate=1.0)

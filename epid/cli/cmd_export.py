@@ -25,7 +25,7 @@ __all__ = ["commands"]
 
 commands = typer.Typer()
 
-LAW_HELP = "Controller law (default adaptive): " + "; ".join(
+LAW_HELP = f"Controller law (default {DEFAULT_LAW}): " + "; ".join(
     f"{law.name}: {law.help}" for law in LAWS.values()
 )
 
@@ -73,10 +73,12 @@ def export_c_cmd(
     sil_main.c, b2b_main.c with a recorded sensor sequence, a Makefile (make sil / b2b /
     target / pil), a start-up file and linker script for qemu's mps2-an386, and README.md.
 
-    The default law is the adaptive one (a model of both valves, learned jumps and a brake
-    guard, both valves driven around a bias pressure): it holds +/-1 mm on rigs where the
-    paper's I-PD hunts. --law paper exports the paper's I-PD, --law improved epid 0.1's
-    improved law (in-position window and creep pulses).
+    The default law is the combined one: the damping-optimum I-PD of [controller] (K_R,
+    T_1, T_D, what 'epid tune --save' writes) drives a move longer than 20 mm, the adaptive
+    law (a model of both valves, learned jumps and a brake guard, both valves driven around
+    a bias pressure) ends it: it holds +/-1 mm on rigs where the paper's I-PD hunts.
+    --law adaptive exports the adaptive law alone (no gains), --law paper the paper's I-PD,
+    --law improved epid 0.1's improved law (in-position window and creep pulses).
 
     Gains tuned for other values than the project's (or the paper's gains on another
     plant) are retuned first, and a line says which values changed; --keep-gains exports

@@ -114,7 +114,8 @@ def _make(exp: Experiment) -> None:
     run.__name__ = run.__qualname__ = f"simulate_{exp.name}"
     extra = (
         "\n\nPer-step overshoot, rise time, 2 % settling time and steady-state error; the "
-        "default law is the adaptive one (epid.laws.registry), --law paper runs the paper's "
+        "default law is the combined one (epid.laws.registry), --law adaptive the adaptive "
+        "law alone, --law paper the paper's "
         "I-PD, --law improved epid 0.1's improved law; --plot draws Figure 8. "
         "Gains tuned for other values (or the paper's on another plant) are retuned first, "
         "and a line says so; --keep-gains runs the saved gains, with a warning."

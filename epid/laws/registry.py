@@ -15,9 +15,11 @@ itself on import. Adding a law is one package ``epid/laws/<name>/`` (its paramet
 reference controller, its C values and templates, what its checks drive) plus one entry
 here: docs/DEVELOPING.md, "Adding a law".
 
-The default law (:data:`DEFAULT_LAW`) is the adaptive law: on the rig family it holds
-+/-1 mm where the paper's I-PD and epid 0.1's improved law do not (README, "Controller
-laws"); ``--law paper`` keeps the paper's.
+The default law (:data:`DEFAULT_LAW`) is the combined law: the damping-optimum I-PD of
+``[controller]`` drives a long move, the adaptive law's jumps end it; on the rig family's
+validation seeds it is ahead of the adaptive law in moves within 1 mm and within a count
+and settles a 200 mm move in 1.21 / 1.54 s against 1.69 / 2.26 s (README, "Controller
+laws"). ``--law adaptive`` keeps the adaptive law, ``--law paper`` the paper's.
 """
 
 from __future__ import annotations
@@ -192,33 +194,6 @@ LAWS: dict[str, Law] = {
     law.name: law
     for law in (
         Law(
-            name="adaptive",
-            title="the adaptive law",
-            help="model-based force control with learned jumps and a brake guard, both "
-            "valves around a bias pressure (epid/laws/adaptive/)",
-            params="epid.laws.adaptive.params:AdaptiveParams",
-            prior="epid.laws.adaptive.prior:with_prior",
-            controller="epid.laws.adaptive.law:AdaptiveController",
-            templates=(
-                "laws/adaptive/templates/ctrl_adaptive.h",
-                "laws/adaptive/templates/ctrl_adaptive.c",
-            ),
-            values="epid.laws.adaptive.c_values:template_values",
-            readme="epid.laws.adaptive.checks:readme_rows",
-            state_bytes="epid.laws.adaptive.c_values:state_bytes",
-            # goals (bench/bench_instructions.py, issue 18): 4 KiB of text (today 4065 B),
-            # 1000 instructions in the worst step on the M4F (today 3230)
-            footprint=(4096, 96),
-            instructions=1000,
-            valves=VALVES_BOTH,
-            sequences="epid.laws.adaptive.checks:sequences",
-            coverage="epid.laws.adaptive.checks:coverage",
-            faults="epid.laws.adaptive.checks:fault_scenarios",
-            phase_names="epid.laws.adaptive.params:PHASES",
-            phase_of="epid.laws.adaptive.checks:phase_of",
-            step_note="epid.laws.adaptive.checks:step_note",
-        ),
-        Law(
             name="combined",
             title="the combined law",
             help="the damping-optimum I-PD ([controller] K_R, T_1, T_D) drives a move longer "
@@ -243,6 +218,33 @@ LAWS: dict[str, Law] = {
             coverage="epid.laws.adaptive.checks:coverage",
             faults="epid.laws.adaptive.checks:fault_scenarios",
             phase_names="epid.laws.adaptive.params:COMBINED_PHASES",
+            phase_of="epid.laws.adaptive.checks:phase_of",
+            step_note="epid.laws.adaptive.checks:step_note",
+        ),
+        Law(
+            name="adaptive",
+            title="the adaptive law",
+            help="model-based force control with learned jumps and a brake guard, both "
+            "valves around a bias pressure (epid/laws/adaptive/)",
+            params="epid.laws.adaptive.params:AdaptiveParams",
+            prior="epid.laws.adaptive.prior:with_prior",
+            controller="epid.laws.adaptive.law:AdaptiveController",
+            templates=(
+                "laws/adaptive/templates/ctrl_adaptive.h",
+                "laws/adaptive/templates/ctrl_adaptive.c",
+            ),
+            values="epid.laws.adaptive.c_values:template_values",
+            readme="epid.laws.adaptive.checks:readme_rows",
+            state_bytes="epid.laws.adaptive.c_values:state_bytes",
+            # goals (bench/bench_instructions.py, issue 18): 4 KiB of text (today 4065 B),
+            # 1000 instructions in the worst step on the M4F (today 3230)
+            footprint=(4096, 96),
+            instructions=1000,
+            valves=VALVES_BOTH,
+            sequences="epid.laws.adaptive.checks:sequences",
+            coverage="epid.laws.adaptive.checks:coverage",
+            faults="epid.laws.adaptive.checks:fault_scenarios",
+            phase_names="epid.laws.adaptive.params:PHASES",
             phase_of="epid.laws.adaptive.checks:phase_of",
             step_note="epid.laws.adaptive.checks:step_note",
         ),
@@ -294,9 +296,9 @@ LAWS: dict[str, Law] = {
 }
 
 #: The law of ``export-c``, ``simulate square``, ``demo`` and ``run`` without ``--law``.
-DEFAULT_LAW = "adaptive"
+DEFAULT_LAW = "combined"
 #: The laws ``epid demo`` and ``epid run`` show side by side (closed loop, C and checks).
-CHAIN_LAWS = ("adaptive", "paper")
+CHAIN_LAWS = ("combined", "paper")
 
 
 def names() -> tuple[str, ...]:

@@ -75,11 +75,11 @@ def _refuse_law(section: str, where: str) -> None:
     """The controller law is chosen per export (``--law``), not kept in the project file:
     the file holds the drive's values (each a number with a unit, a range and a source), and
     ``epid demo`` / ``epid run`` export two laws side by side from one project."""
-    from epid.laws.registry import choices_text
+    from epid.laws.registry import DEFAULT_LAW, choices_text
 
     raise DataError(
         f"{where}: [{section}] law: the controller law is not a project value; choose it "
-        f"with --law ({choices_text()}; default adaptive) and remove this key"
+        f"with --law ({choices_text()}; default {DEFAULT_LAW}) and remove this key"
     )
 
 

@@ -446,8 +446,8 @@ def readme_section(res: Reach | None, why: str, law: str) -> str:
     if law not in ("adaptive", "combined"):
         return (
             f"Not predicted for the {law} law: the prediction (`epid.sim.reach`) is the "
-            "adaptive law's jumps' (`epid export-c` without `--law`; they end the moves of "
-            "`--law combined` too)."
+            "adaptive law's jumps' (they end the combined law's moves too: `epid export-c` "
+            "without `--law`, or `--law adaptive`)."
         )
     if res is None:
         return f"Not predicted: {why}."
