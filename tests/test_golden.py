@@ -1,5 +1,6 @@
-"""Golden outputs: every command's ``--json`` on the shipped data, and the exported C of
-every law and load, equal what they were when the golden files were written (issue 20:
+"""Golden outputs: every command's ``--json`` on the shipped data (its numbers to 1e-9),
+and the exported C of every law and load (byte for byte), equal what they were when the
+golden files were written (issue 20:
 "a golden test"; a behaviour-preserving refactor leaves them unchanged).
 
 The files are tests/golden/<name>.json (the JSON, paths of the scratch folder and timings
@@ -11,6 +12,7 @@ and the diff of tests/golden/ is part of the commit that changes the behaviour.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -67,9 +69,26 @@ def test_json_output_is_the_golden_one(name, scratch, monkeypatch):
     if UPDATE:
         path.write_text(got, encoding="utf-8")
     want = path.read_text(encoding="utf-8")
-    if got != want:  # the numbers first, for a readable failure
-        assert json.loads(got.split("\n", 1)[1]) == json.loads(want.split("\n", 1)[1]), name
-    assert got == want, name
+    assert got.split("\n", 1)[0] == want.split("\n", 1)[0], name  # the exit code
+    # the same keys, texts and numbers; a number to 1e-9 (numpy, scipy and pandas releases
+    # change last bits: the oldest versions pyproject allows gave 1e-14 apart in a CI)
+    _same(json.loads(got.split("\n", 1)[1]), json.loads(want.split("\n", 1)[1]), name)
+
+
+def _same(got, want, where: str) -> None:  # noqa: ANN001
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and sorted(got) == sorted(want), where
+        for k in want:
+            _same(got[k], want[k], f"{where}.{k}")
+    elif isinstance(want, list):
+        assert isinstance(got, list) and len(got) == len(want), where
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            _same(g, w, f"{where}[{i}]")
+    elif isinstance(want, float) and not isinstance(want, bool):
+        assert isinstance(got, int | float), where
+        assert math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-12), f"{where}: {got} != {want}"
+    else:
+        assert got == want, f"{where}: {got!r} != {want!r}"
 
 
 @pytest.mark.parametrize("loaded", [False, True], ids=["unloaded", "loaded"])
