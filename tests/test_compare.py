@@ -400,7 +400,7 @@ def test_the_chain_compares_the_chain_laws_with_the_core(tmp_path, monkeypatch):
     (tmp_path / "figures").mkdir()
     _closed_loop_stages(res, lambda _m: None, tmp_path / "figures")
     st = res.stages[0]
-    assert st.name == "simulate compare (adaptive vs paper, both loads)" and st.status == "done"
+    assert st.name == "simulate compare (combined vs paper, both loads)" and st.status == "done"
     assert st.figure == tmp_path / "figures" / "compare.png" and st.figure.exists()
     for run in st.result.runs:
         c = run.controller
