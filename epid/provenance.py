@@ -38,6 +38,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
+from epid.errors import DataError
 from epid.params import SECTIONS, Project
 
 if TYPE_CHECKING:
@@ -577,7 +578,20 @@ def gains_for(
     t, design = default_design(project, loaded)
     if chk.status == "paper" and (t.D2, t.D3, t.D4) == PAPER_RATIOS:
         return project, [], []  # the paper's design is the robust one here: its own gains
-    new = tuned_project(project, t, source=f"retuned by {command}, {design} design (not saved)")
+    try:
+        new = tuned_project(project, t, source=f"retuned by {command}, {design} design (not saved)")
+    except DataError as exc:  # gains beyond their range: the drive's values are the cause
+        where = getattr(project, "file_name", "") or "the project"
+        what = (
+            str(exc)
+            .split(": ", 1)[-1]
+            .split("; check its unit")[0]
+            .replace(" is outside", ", outside")
+        )
+        raise DataError(
+            f"{where}: the {design} design for this drive gives {what}; check the drive's "
+            "values (m_p, T_p, K_p, k_f, T), or set the gains by hand and use --keep-gains"
+        ) from None
     if chk.status == "paper":
         theta = f"{1e3 * project.pressure.theta:.3g} ms"
         why = f"the default gains, the paper's design, miss the margins with the {theta} dead time"

@@ -561,3 +561,17 @@ def test_the_tolerance_is_relative_and_a_move_from_zero_counts():
     assert not _moved(65.0, 65.0 * (1 + 0.9 * STALE_REL))
     assert _moved(65.0, 65.0 * (1 + 1.1 * STALE_REL)) and _moved(65.0, -65.0)
     assert _moved(0.0, 1e-12) and not _moved(0.0, 0.0)
+
+
+def test_gains_a_drive_cannot_have_are_one_line_naming_the_file(tmp_path):
+    """[plant] m_p = 0.001 kg (its range's end): no robust design, and the paper's gives
+    K_R = 6.6e6 V/V, beyond K_R's range. The default (combined) law runs the gains, so
+    export-c refuses in one line naming the project file (the long walk of the range ends
+    found it: the line named no file)."""
+    path = tmp_path / "p.toml"
+    path.write_text("[plant]\nm_p = 0.001\n", encoding="utf-8")
+    r = CliRunner().invoke(app, ["export-c", "--project", str(path), "--out", str(tmp_path / "c")])
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("epid: error:")]
+    assert r.exit_code == 1 and len(errors) == 1, r.output
+    assert "p.toml: the paper design for this drive gives [controller.unloaded] K_R" in errors[0]
+    assert "--keep-gains" in errors[0]
