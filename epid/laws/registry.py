@@ -51,6 +51,30 @@ VALVES_ONE = "one"
 VALVES_BOTH = "both"
 
 
+#: what the combined law shares with the adaptive law (one Python reference and one C
+#: template; the combined law's MOVE is a compile-time switch of it)
+_ADAPTIVE_SHARED: dict[str, Any] = {
+    "prior": "epid.laws.adaptive.prior:with_prior",
+    "controller": "epid.laws.adaptive.law:AdaptiveController",
+    "templates": (
+        "laws/adaptive/templates/ctrl_adaptive.h",
+        "laws/adaptive/templates/ctrl_adaptive.c",
+    ),
+    "values": "epid.laws.adaptive.c_values:template_values",
+    "readme": "epid.laws.adaptive.checks:readme_rows",
+    "state_bytes": "epid.laws.adaptive.c_values:state_bytes",
+}
+#: and what their checks drive
+_ADAPTIVE_CHECKS: dict[str, Any] = {
+    "valves": VALVES_BOTH,
+    "sequences": "epid.laws.adaptive.checks:sequences",
+    "coverage": "epid.laws.adaptive.checks:coverage",
+    "faults": "epid.laws.adaptive.checks:fault_scenarios",
+    "phase_of": "epid.laws.adaptive.checks:phase_of",
+    "step_note": "epid.laws.adaptive.checks:step_note",
+}
+
+
 def resolve(ref: str) -> Any:
     """The object ``"module:attribute"`` names (imported now).
 
@@ -200,26 +224,13 @@ LAWS: dict[str, Law] = {
             "than 20 mm as a force demand, the adaptive law's jumps end it "
             "(epid/laws/adaptive/combined.py)",
             params="epid.laws.adaptive.combined:CombinedParams",
-            prior="epid.laws.adaptive.prior:with_prior",
-            controller="epid.laws.adaptive.law:AdaptiveController",
-            templates=(
-                "laws/adaptive/templates/ctrl_adaptive.h",
-                "laws/adaptive/templates/ctrl_adaptive.c",
-            ),
-            values="epid.laws.adaptive.c_values:template_values",
-            readme="epid.laws.adaptive.checks:readme_rows",
-            state_bytes="epid.laws.adaptive.c_values:state_bytes",
+            **_ADAPTIVE_SHARED,
             # goals: the adaptive law's plus its MOVE (about 0.8 KB of text, 16 B of state)
             footprint=(5120, 112),
             instructions=1000,
             gains=True,
-            valves=VALVES_BOTH,
-            sequences="epid.laws.adaptive.checks:sequences",
-            coverage="epid.laws.adaptive.checks:coverage",
-            faults="epid.laws.adaptive.checks:fault_scenarios",
             phase_names="epid.laws.adaptive.params:COMBINED_PHASES",
-            phase_of="epid.laws.adaptive.checks:phase_of",
-            step_note="epid.laws.adaptive.checks:step_note",
+            **_ADAPTIVE_CHECKS,
         ),
         Law(
             name="adaptive",
@@ -227,26 +238,13 @@ LAWS: dict[str, Law] = {
             help="model-based force control with learned jumps and a brake guard, both "
             "valves around a bias pressure (epid/laws/adaptive/)",
             params="epid.laws.adaptive.params:AdaptiveParams",
-            prior="epid.laws.adaptive.prior:with_prior",
-            controller="epid.laws.adaptive.law:AdaptiveController",
-            templates=(
-                "laws/adaptive/templates/ctrl_adaptive.h",
-                "laws/adaptive/templates/ctrl_adaptive.c",
-            ),
-            values="epid.laws.adaptive.c_values:template_values",
-            readme="epid.laws.adaptive.checks:readme_rows",
-            state_bytes="epid.laws.adaptive.c_values:state_bytes",
+            **_ADAPTIVE_SHARED,
             # goals (bench/bench_instructions.py, issue 18): 4 KiB of text (today 4065 B),
             # 1000 instructions in the worst step on the M4F (today 3230)
             footprint=(4096, 96),
             instructions=1000,
-            valves=VALVES_BOTH,
-            sequences="epid.laws.adaptive.checks:sequences",
-            coverage="epid.laws.adaptive.checks:coverage",
-            faults="epid.laws.adaptive.checks:fault_scenarios",
             phase_names="epid.laws.adaptive.params:PHASES",
-            phase_of="epid.laws.adaptive.checks:phase_of",
-            step_note="epid.laws.adaptive.checks:step_note",
+            **_ADAPTIVE_CHECKS,
         ),
         Law(
             name="paper",
