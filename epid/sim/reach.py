@@ -15,7 +15,7 @@ Definitions (SI; c = 1/(K_m K_AD) is one ADC count).
 
 - **jump J(u)** [m]: the distance one jump of the adaptive law with knob u moves the
   identified drive from rest. Simulated on the law's twin
-  (:func:`epid.laws.twin.twin_project`: the simulator with the identified valve curve,
+  (:func:`epid.laws.adaptive.prior.twin_project`: the simulator with the identified valve curve,
   T_p, dead time, F_s, F_c, moving mass and the project's k_f, v_s, delta; sensor noise
   off) with the law's own reference controller, as :func:`epid.laws.twin.jump` makes the
   law's prior: the preload F_s (1 - gap) - gap_abs, u samples of full drive, the brake
@@ -195,17 +195,15 @@ def _mm(x: float) -> str:
 
 
 class _Twin:
-    """The law's twin of ``p`` (:func:`epid.laws.twin.twin_project`), ready to jump: one
+    """The law's twin of ``p`` (:func:`epid.laws.adaptive.prior.twin_project`), ready to jump: one
     drive at rest, copied for every jump (its set-up is most of a jump's cost)."""
 
     def __init__(self, p: Any, consts: dict[str, Any] | None = None) -> None:
-        from epid.laws.adaptive.prior import twin_project
-        from epid.sim.plant import Drive, SimConfig
+        from epid.laws.adaptive.prior import rest_drive
 
         self.p, self.consts = p, dict(consts or {})
-        cfg = SimConfig(valve_delay=round(p.theta, 3), noise=False, seed=0, V_dead=p.V_dead)
         self.x0 = 0.3 * p.stroke
-        self.drive = Drive(twin_project(p), loaded=False, config=cfg, x0=self.x0)
+        self.drive = rest_drive(p, None, self.x0)
 
     def jump(self, u: float) -> float:
         """The distance [m] one jump of knob ``u`` moves the twin from rest toward +x: the
@@ -213,29 +211,9 @@ class _Twin:
         ``consts``."""
         import copy
 
-        from epid.laws.adaptive.law import PH_PRE, AdaptiveController
+        from epid.laws.adaptive.prior import jump_from
 
-        p = self.p
-        d = copy.deepcopy(self.drive)
-        c = AdaptiveController(p)
-        c.k.update(self.consts)
-        adc, _, _ = d.measure()
-        c.init(adc)
-        target = float(np.float32(0.9 * p.stroke))
-        c.step(adc, float(np.float32(self.x0)))
-        d.advance(0, 0)
-        start = d.x
-        c.phase, c.k_ph, c.ok = PH_PRE, 0, 0
-        c.dir, c.rest0, c.u = 1, np.float32(c.anchor), np.float32(u)
-        learned: list[tuple] = []
-        c._learn = lambda uu, jo: learned.append((uu, jo))  # type: ignore[method-assign]
-        for _ in range(int(round(8.0 / p.T))):
-            adc, _, _ = d.measure()
-            a, b, _f = c.step(adc, target)
-            d.advance(a, b)
-            if learned:
-                break
-        return d.x - start
+        return jump_from(self.p, copy.deepcopy(self.drive), self.x0, u, self.consts)
 
 
 @dataclass(frozen=True)

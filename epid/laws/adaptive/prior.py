@@ -85,13 +85,60 @@ def jump(p: AdaptiveParams, u: float, project=None, x0: float | None = None) -> 
     float
         The distance in m moved (toward +x) until the jump was learned, or in at most 8 s.
     """
+    x0 = 0.3 * p.stroke if x0 is None else x0
+    return jump_from(p, rest_drive(p, project, x0), x0, u)
+
+
+def rest_drive(p: AdaptiveParams, project=None, x0: float | None = None):  # noqa: ANN001, ANN201
+    """The twin's drive at rest at ``x0`` (None: 30 % of the stroke), noise off: what
+    :func:`jump_from` moves (its set-up is most of a jump's cost: copy it to reuse it).
+
+    Parameters
+    ----------
+    p : AdaptiveParams
+        The law's parameters (SI).
+    project : Project | None
+        The twin; None: :func:`twin_project` of ``p``.
+    x0 : float | None, m
+        The piston's rest position.
+
+    Returns
+    -------
+    epid.sim.plant.Drive
+        The drive, not yet stepped.
+    """
     from epid.sim.plant import Drive, SimConfig
 
     proj = project or twin_project(p)
     cfg = SimConfig(valve_delay=round(p.theta, 3), noise=False, seed=0, V_dead=p.V_dead)
     x0 = 0.3 * p.stroke if x0 is None else x0
-    d = Drive(proj, loaded=False, config=cfg, x0=x0)
+    return Drive(proj, loaded=False, config=cfg, x0=x0)
+
+
+def jump_from(p: AdaptiveParams, d, x0: float, u: float, consts=None) -> float:  # noqa: ANN001
+    """The distance [m] one jump of knob ``u`` moves drive ``d`` (at rest at ``x0``) toward
+    +x, the law's constants changed by ``consts`` (a dict of ``AdaptiveController.k``).
+
+    Parameters
+    ----------
+    p : AdaptiveParams
+        The law's parameters (SI).
+    d : epid.sim.plant.Drive
+        A drive at rest (:func:`rest_drive`); it is stepped.
+    x0 : float, m
+        Its rest position.
+    u : float
+        The knob: samples of full drive.
+    consts : dict | None
+        Law constants to override (:mod:`epid.sim.reach`'s what-ifs); None: none.
+
+    Returns
+    -------
+    float
+        The distance in m moved until the jump was learned, or in at most 8 s.
+    """
     c = AdaptiveController(p)
+    c.k.update(consts or {})
     adc, _, _ = d.measure()
     c.init(adc)
     target = float(np.float32(0.9 * p.stroke))
