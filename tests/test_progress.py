@@ -151,3 +151,105 @@ def test_bench_rigs_line():
              records=[], failures=(), seconds=1.0)  # fmt: skip
     assert rig_line(bad) == "rig 7: identification failed at fit-step in 1.0 s"
     assert len(rig_line(ok)) <= WIDTH
+
+
+# --------------------------------------------------------------- epid export-c --check
+
+
+def _fake_checks(monkeypatch, n_seen):
+    """run_checks stand-in: check_count(law) checks, each told to progress as it finishes
+    (the real checks take 20-60 s: tests/test_check.py runs them)."""
+    from epid.codegen import check as chk
+
+    def run_checks(files, project, traj, params, prefix, case, pil=True, progress=None,
+                   law=None):  # fmt: skip
+        checks = [chk.Check(f"check {i}", i != 2, f"figure {i}: " + "word " * 30)
+                  for i in range(chk.check_count(law))]  # fmt: skip
+        checks[-1] = chk.Check("PIL", None, "not run: --no-pil")
+        for c in checks:
+            n_seen.append(c)
+            if progress is not None:
+                progress(c, 1.25)
+        return chk.Verdict(case, checks)
+
+    monkeypatch.setattr(chk, "run_checks", run_checks)
+
+
+def _export(tmp_path, monkeypatch, *args, tty=True, env=None):
+    from typer.testing import CliRunner
+
+    import epid.cli.progress as prog
+    from epid.cli.app import app
+
+    monkeypatch.setattr(prog, "_tty", lambda stream: tty)  # CliRunner's stderr is no tty
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("EPID_PROJECT", raising=False)
+    env = {"FORCE_COLOR": "1" if tty else "", **(env or {})}  # colour as on a terminal
+    r = CliRunner().invoke(app, ["export-c", "--check", "--out", "c", *args], env=env)
+    return r
+
+
+def test_export_c_check_draws_a_bar_and_a_line_per_check_time_first(tmp_path, monkeypatch):
+    from epid.codegen.check import check_count
+    from epid.laws.registry import DEFAULT_LAW
+    from epid.laws.registry import get as get_law
+
+    seen = []
+    _fake_checks(monkeypatch, seen)
+    r = _export(tmp_path, monkeypatch)
+    assert r.exit_code == 1, r.output  # check 2 failed
+    n = check_count(get_law(DEFAULT_LAW))
+    assert n == 13 and len(seen) == n  # the combined law has gains: the linear loop too
+    err = _plain(r.stderr)
+    lines = [ln for ln in err.replace("\r\x1b[K", "\n").splitlines() if " s  " in ln]
+    checks = [ln for ln in lines if "[unloaded]" in ln]
+    assert len(checks) == n
+    # each check's line: its time first, then its verdict, the case, its name and figure
+    assert checks[0].startswith("  1.2 s  pass     [unloaded] check 0: figure 0: word word")
+    assert checks[2].startswith("  1.2 s  FAIL     [unloaded] check 2: ")
+    assert checks[-1] == "  1.2 s  not run  [unloaded] PIL: not run: --no-pil"
+    assert all(len(ln) <= WIDTH for ln in checks)  # the figure cut (whole under -v)
+    # the bar after each finished check, cleared at the end
+    for k in (1, n // 2, n):
+        assert f"] {k:2d}/{n}  " in err
+    assert r.stderr.count("\r\x1b[K") == n  # every bar drawn is cleared
+    assert "\x1b[32mpass\x1b[0m" in r.stderr and "\x1b[31m\x1b[1mFAIL\x1b[0m" in r.stderr
+    # the checks' table and the tally after it: rows within WIDTH, the figure cut
+    out = r.stdout.splitlines()
+    assert "checks (unloaded): 1 failed (check 2), 11 passed, 1 not run (PIL: --no-pil)" in out
+    assert all(len(ln) <= WIDTH for ln in out), [ln for ln in out if len(ln) > WIDTH]
+
+
+@pytest.mark.parametrize("how", ["piped", "-q", "--json"])
+def test_export_c_check_has_no_bar_when_piped_nor_under_quiet(how, tmp_path, monkeypatch):
+    seen = []
+    _fake_checks(monkeypatch, seen)
+    args = {"piped": (), "-q": ("-q",), "--json": ("--json",)}[how]
+    r = _export(tmp_path, monkeypatch, *args, tty=how != "piped")
+    assert r.exit_code == 1 and len(seen) == 13
+    assert "\x1b[" not in r.stderr and "/13" not in r.stderr  # no bar, no colour
+    lines = [ln for ln in r.stderr.splitlines() if "[unloaded]" in ln]
+    assert len(lines) == (13 if how == "piped" else 0)  # -q, --json: no progress at all
+
+
+@pytest.mark.parametrize("how", ["NO_COLOR", "--no-color"])
+def test_export_c_check_bar_without_colour(how, tmp_path, monkeypatch):
+    """As demo/run (test_no_color_keeps_the_bar_without_colour): NO_COLOR and --no-color
+    take the colour away, the bar stays on a terminal."""
+    seen = []
+    _fake_checks(monkeypatch, seen)
+    args, env = ((), {"NO_COLOR": "1"}) if how == "NO_COLOR" else (("--no-color",), {})
+    r = _export(tmp_path, monkeypatch, *args, env=env)
+    assert r.exit_code == 1
+    assert "\x1b[3" not in r.stderr and "] 13/13  " in r.stderr
+
+
+def test_check_line_puts_the_time_first():
+    from epid.cli.progress import check_line
+    from epid.codegen.verdict import Check
+
+    line = check_line("loaded-paper", Check("accuracy", False, "0/10 moves within 1 mm"), 6.04)
+    assert line == "  6.0 s  FAIL     [loaded-paper] accuracy: 0/10 moves within 1 mm"
+    tty = _Tty()
+    Progress(None, tty)(line)
+    assert tty.getvalue().startswith("  6.0 s  \x1b[31m\x1b[1mFAIL\x1b[0m     [loaded-paper]")

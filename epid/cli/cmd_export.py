@@ -9,7 +9,6 @@ import typer
 
 from epid.cli.common import (
     check_folder,
-    check_progress,
     command,
     fit_gains,
     open_project,
@@ -17,6 +16,7 @@ from epid.cli.common import (
     print_table,
 )
 from epid.cli.options import ForceOpt, JsonOpt, KeepGainsOpt, ProjectOpt, loaded_option
+from epid.cli.progress import WIDTH
 from epid.cli.style import note, short, status, verbosity
 from epid.laws.registry import DEFAULT_LAW, LAWS
 from epid.laws.registry import get as get_law
@@ -133,12 +133,15 @@ def export_c_cmd(
     case = "loaded" if loaded else "unloaded"
     verdict = None
     if check:
-        from epid.codegen.check import run_checks
+        from epid.cli.progress import Progress, check_line
+        from epid.codegen.check import check_count, run_checks
         from epid.codegen.record import write_checks
 
-        verdict = run_checks(ex.files, proj, traj, ex.info["params"], prefix, case,
-                             progress=None if json_out else check_progress(case),
-                             law=entry)  # fmt: skip
+        # each check's line as it finishes, a bar on a terminal (none under --json, -q)
+        with Progress(check_count(entry), quiet=True if json_out else None) as bar:
+            verdict = run_checks(ex.files, proj, traj, ex.info["params"], prefix, case,
+                                 progress=lambda c, s: bar.finished(check_line(case, c, s)),
+                                 law=entry)  # fmt: skip
         readme = ex.info["readme"](verdict=verdict, require_all=require_all)
         write_checks(out, verdict, cmd, readme, require_all)
     if json_out:
@@ -193,9 +196,11 @@ def _print_human(
         reach.print_reach(rch)
     if verdict is not None:
         typer.echo("")
+        # a row of at most WIDTH characters: the figure cut at a word (whole under -v)
+        room = WIDTH - max(len(c.name) for c in verdict.checks) - len("  verdict  ")
         print_table(
             [
-                (c.name, status(c.status), c.figure if verbosity() > 0 else short(c.figure))
+                (c.name, status(c.status), c.figure if verbosity() > 0 else short(c.figure, room))
                 for c in verdict.checks
             ],  # fmt: skip
             header=("check", "verdict", "figure"),

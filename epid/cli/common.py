@@ -13,7 +13,6 @@ path is checked (before any work) is :func:`check_writable` / :func:`check_plot`
 from __future__ import annotations
 
 import functools
-import sys
 import warnings
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -31,7 +30,6 @@ if TYPE_CHECKING:
     from epid.params import Project
 
 __all__ = [
-    "check_progress",
     "ForceOpt",
     "JsonOpt",
     "PlotOpt",
@@ -142,19 +140,6 @@ def open_project(project: Path | None, *, must_exist: bool = True) -> tuple[Proj
     RUN["project"] = choice
     say(choice.label())
     return proj, choice.save_path
-
-
-def check_progress(case: str) -> Callable[[Any, float], None]:
-    """A ``progress`` for :func:`epid.codegen.check.run_checks`: each check's line on
-    stderr as it finishes, ``  [unloaded] accuracy  pass  0.4 s`` (not under -q)."""
-    from epid.cli.style import quiet, status
-
-    def show(check: Any, seconds: float) -> None:
-        if not quiet():
-            typer.echo(f"  [{case}] {check.name:<22} {status(check.status, sys.stderr):<8} "
-                       f"{seconds:5.1f} s", err=True)  # fmt: skip
-
-    return show
 
 
 def say(line: str) -> None:

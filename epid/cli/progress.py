@@ -8,7 +8,10 @@ finished parts, and clears it when done. The bar is drawn on a terminal only: ne
 stderr is piped or a file, nor under ``-q`` (no progress at all then), nor with
 ``EPID_NO_PROGRESS`` set. Its colour follows :func:`epid.cli.style.colour` (``NO_COLOR``,
 ``--no-color``, none when piped), and so does that of the lines' verdicts (a stage
-``done`` or ``failed``, a check tally's ``passed``, ``failed``, ``not run``).
+``done`` or ``failed``, a check tally's ``passed``, ``failed``, ``not run``, a check's
+``pass``, ``FAIL``, ``not run``). ``epid export-c --check`` knows its count of checks
+(:func:`epid.codegen.check.check_count`) and gives each check's line
+(:func:`check_line`, its time first) as the check finishes.
 
 A line is at most :data:`WIDTH` characters (a long note is cut at a word, with ``...``);
 ``-v`` shows it whole, and ``--json`` has every detail. Parts may finish in threads (the
@@ -23,14 +26,14 @@ import re
 import sys
 import threading
 import time
-from typing import TextIO
+from typing import Any, TextIO
 
 import typer
 
 from epid.cli.style import colour, short, verbosity
 from epid.cli.style import quiet as _quiet
 
-__all__ = ["WIDTH", "Progress", "bar_text"]
+__all__ = ["WIDTH", "Progress", "bar_text", "check_line"]
 
 #: the longest progress line (issue 22: result lines of at most about 100 characters)
 WIDTH = 100
@@ -39,8 +42,12 @@ _BAR = 20  # characters of the bar itself
 
 # a stage's status and a check tally's counts: pass green, FAIL red, not run yellow
 _VERDICT = re.compile(r"(?<=^     )(done|failed)\b|\b\d+ (passed|failed|not run)\b")
+# a check's line (check_line): its verdict after its time
+_CHECK = re.compile(r"^(\s*\d+\.\d s  )(pass|FAIL|not run)\b")
 _STYLE = {
     "done": {"fg": "green"},
+    "pass": {"fg": "green"},
+    "FAIL": {"fg": "red", "bold": True},
     "passed": {"fg": "green"},
     "failed": {"fg": "red", "bold": True},
     "not run": {"fg": "yellow"},
@@ -54,6 +61,16 @@ def bar_text(done: int, total: int, seconds: float, width: int = _BAR) -> str:
     done = max(0, min(done, total))
     filled = round(width * done / total)
     return f"[{'#' * filled}{'-' * (width - filled)}] {done:2d}/{total}  {seconds:.0f} s"
+
+
+def check_line(case: str, check: Any, seconds: float) -> str:
+    """The line of one finished check of ``epid export-c --check``, its time first:
+    ``  4.1 s  pass     [unloaded] accuracy: 10/10 moves within 1 mm (worst ...``.
+
+    ``check`` is an :class:`epid.codegen.verdict.Check` (its name, status and figure);
+    :class:`Progress` cuts the line to :data:`WIDTH` characters (whole under ``-v``).
+    """
+    return f"{seconds:5.1f} s  {check.status:<7}  [{case}] {check.name}: {check.figure}"
 
 
 def _tty(stream: TextIO) -> bool:
@@ -92,6 +109,7 @@ class Progress:
         text = line if verbosity() > 0 else short(line, WIDTH)
         if colour(self.stream):
             text = _VERDICT.sub(lambda m: typer.style(m[0], **_STYLE[m[1] or m[2]]), text)
+            text = _CHECK.sub(lambda m: m[1] + typer.style(m[2], **_STYLE[m[2]]), text)
         with self._lock:
             self._clear()
             self.stream.write(text + "\n")

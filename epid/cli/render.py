@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import sys
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -95,7 +96,8 @@ def print_cells(
     rows = [list(r) for r in rows]
     ncol = max([len(header)] + [len(r) for r in rows])
     head = list(header) + [""] * (ncol - len(header))
-    widths = [max([len(head[i])] + [len(r[i]) for r in rows if i < len(r)]) for i in range(ncol)]
+    widths = [max([len(head[i])] + [_width(r[i]) for r in rows if i < len(r)])
+              for i in range(ncol)]  # fmt: skip
     if title:
         typer.echo(_bold(title))
     typer.echo(_bold(_line(head, widths)))
@@ -105,8 +107,17 @@ def print_cells(
         typer.echo(_line(r + [""] * (ncol - len(r)), widths))
 
 
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def _width(cell: str) -> int:
+    """The characters ``cell`` takes on the screen: a coloured verdict's escape codes take
+    none (they made the column 9-13 characters too wide on a terminal)."""
+    return len(_ANSI.sub("", cell))
+
+
 def _line(cells: Sequence[str], widths: Sequence[int]) -> str:
-    return "  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)).rstrip()
+    return "  ".join(c + " " * (w - _width(c)) for c, w in zip(cells, widths, strict=True)).rstrip()
 
 
 def _clean(obj: Any) -> Any:

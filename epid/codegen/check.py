@@ -107,12 +107,22 @@ __all__ = [
     "TOOL_PACKAGES", "Check", "Coverage", "FootprintLimits", "Tally", "ToolError", "Verdict",
     "both_valves", "check_accuracy", "check_b2b", "check_faults", "check_footprint",
     "check_instructions", "check_linear", "check_pil", "check_realtime", "check_sil",
-    "check_strict", "compare_dacs",
+    "check_count", "check_strict", "compare_dacs",
     "fault_scenarios", "faults_in_phase", "faults_when", "footprint_figure", "footprint_limits",
     "guard", "have", "install_hint", "law_footprint", "make", "not_run", "outputs_in_range",
     "parse_b2b", "python_outputs", "read_sil_csv", "run", "run_checks", "sequence_figures",
     "sil_trajectory", "state_size", "stuck_scenarios", "tally", "target_size",
 ]  # fmt: skip
+
+
+def check_count(law: Law) -> int:
+    """How many :class:`Check` :func:`run_checks` returns for ``law`` (a progress bar's
+    count): accuracy, the linear loop (a law with ``gains``), back-to-back, SIL, PIL (run
+    or not), one strict check per compiler, cppcheck, sanitizers, faults, footprint and
+    real-time."""
+    from epid.codegen.checks.strict import COMPILERS
+
+    return 4 + bool(law.gains) + len(COMPILERS) + 2 + 3
 
 
 def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, prefix: str,
