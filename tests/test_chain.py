@@ -47,8 +47,7 @@ def test_demo_writes_everything_and_reproduces_the_paper(demo):
     assert _failed(d) == KNOWN_FAILURES, _failed(d)
     assert d["ok"] is True
     assert d["verdict"] == (
-        "the recommended controllers pass their checks: flash c-unloaded/ (unloaded) and "
-        "c-loaded/ (loaded)"
+        "the recommended controllers pass their checks: flash c-unloaded/ and c-loaded/"
     )
     rec = [c for c in d["controllers"] if c["recommended"]]
     assert [(c["case"], c["passed"]) for c in rec] == [("unloaded", True), ("loaded", True)]
@@ -339,18 +338,32 @@ def test_no_row_shows_a_failure_beside_pass(monkeypatch, tmp_path, capsys, footp
     lines = capsys.readouterr().out.splitlines()
     if footprint_passes:
         assert lines[0] == ("verdict: the recommended controllers pass their checks: flash "
-                            "c-unloaded/ (unloaded) and c-loaded/ (loaded)")  # fmt: skip
-        assert lines[3] == "  for comparison, paper law, unloaded: c-unloaded-paper/ passes"
+                            "c-unloaded/ and c-loaded/")  # fmt: skip
+        assert "  for comparison: c-unloaded-paper/ passes" in lines
     else:
         assert lines[0] == ("verdict: do not flash: c-unloaded/ failed (footprint); c-loaded/ "
                             "failed (footprint)")  # fmt: skip
-    assert lines[1].split()[:3] == ["unloaded", "c-unloaded/", "pass" if footprint_passes
-                                    else "FAIL"]  # fmt: skip
-    # the tally over the four exports, in export-c's words, after the table
-    line = next(ln for ln in lines if ln.startswith("C checks, every export:"))
-    body = line[len("C checks, every export: ") :]
-    assert body.startswith("8 passed" if footprint_passes else "4 failed (")
-    assert body.endswith("4 not run (install: apt-get install qemu-system-arm)")
-    assert body == res.checks_line()
+    assert lines[1].split()[:2] == ["c-unloaded/", "pass" if footprint_passes else "FAIL"]
+    # the tally over the four exports after the table: each check once, with its count of
+    # exports (issue 22: the line was 214 characters in the demo); whole under -v
+    line = next(ln for ln in lines if ln.startswith("C checks, 4 exports:"))
+    body = line[len("C checks, 4 exports: ") :]
+    assert body == ("" if footprint_passes else "4 failed (footprint in 4), ") + (
+        f"{4 * n_pass} passed, 4 not run (PIL in 4; tools missing)"
+    )
+    assert lines[lines.index(line) + 1] == (
+        "  the checks not run need: apt-get install qemu-system-arm"
+    )
+    assert all(len(ln) <= 100 for ln in lines), [ln for ln in lines if len(ln) > 100]
+    from epid.cli import style
+
+    style.set_verbosity(1)
+    try:
+        _render(res, json_out=False)
+    finally:
+        style.set_verbosity(0)
+    lines = capsys.readouterr().out.splitlines()
+    line = next(ln for ln in lines if ln.startswith("C checks, 4 exports:"))
+    assert line[len("C checks, 4 exports: ") :] == res.checks_line()
     res.require_all = True
     assert res.ok is False and res.checks_line().endswith("--require-all: a check not run fails")

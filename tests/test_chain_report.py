@@ -29,7 +29,7 @@ def test_verdict_names_the_law_that_holds_the_paper_accuracy(tmp_path):
     sm = summary(res)
     # the answer first: which folder to flash and whether it passed (issue 18)
     assert sm.verdict.text == (
-        "The recommended controllers pass their checks: flash c-unloaded/ (unloaded). "
+        "The recommended controllers pass their checks: flash c-unloaded/. "
         "The improved law holds the paper's +/-1 mm on the simulator, unloaded and loaded; "
         "the paper's law does not (error at rest up to 7.18 mm)."
     )
@@ -74,7 +74,7 @@ def test_failed_and_skipped_stages_and_checks_not_run_are_said(tmp_path):
     ]
     sm = summary(res)
     assert sm.verdict.text.startswith(
-        "The recommended controllers pass their checks: flash c-unloaded/ (unloaded). "
+        "The recommended controllers pass their checks: flash c-unloaded/. "
         "Failed: fit-step. The improved law holds"
     )
     assert sm.verdict.text.endswith("Skipped (the project's values used): calibrate.")
@@ -120,7 +120,7 @@ def test_the_comparison_laws_failure_is_a_finding_not_the_verdict(tmp_path):
     assert res.ok
     sm = summary(res)
     assert sm.verdict.ok is True and sm.verdict.text.startswith(
-        "The recommended controllers pass their checks: flash c-unloaded/ (unloaded)."
+        "The recommended controllers pass their checks: flash c-unloaded/."
     )
     assert sm.exports[1].text == (
         "c-unloaded-paper/ (paper law, for comparison, unloaded) FAILS (accuracy, linear "

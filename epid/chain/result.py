@@ -107,7 +107,7 @@ class ChainResult:
         rec = [c for c in self.controllers() if c.recommended]
         if not rec:
             return "no controller was exported (see the failed stages)"
-        names = " and ".join(f"{c.folder.name}/ ({c.load})" for c in rec)
+        names = " and ".join(f"{c.folder.name}/" for c in rec)  # c-loaded/: its load
         if all(c.passed for c in rec):
             return f"the recommended controllers pass their checks: flash {names}"
         bad = [c for c in rec if not c.passed]

@@ -3,7 +3,7 @@ that leads the page, the figures and the checks (:func:`build_report`).
 
 The summary's verdict (one sentence): a law *holds the paper's accuracy* when, in both
 load cases, every step of the Figure 8 square wave settles (2 % band) and its error at
-rest is at most the paper's 1 mm (``max |steady-state error|``, the largest |x - x_ref|
+rest is at most the paper's 1 mm (``max |error at rest|``, the largest |x - x_ref|
 over the last 0.5 s of each step). Overshoot is reported beside it, not judged: the paper
 says "no overshoot", which a quantised position cannot show below one count.
 """
@@ -104,9 +104,11 @@ def comparisons(res: ChainResult) -> list[Comparison]:
     count = 1.0 / (p.plant.K_m * p.plant.K_AD)  # the measured position's ADC count [m]
     for case, r in res.closed_loop.items():
         cmd = f"epid simulate square --law {case.split()[0]}"
-        add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
+        # "combined, unloaded": the demo's table rows within 100 characters (issue 22)
+        which = case.replace(" law,", ",")
+        add(f"max overshoot, Figure 8 ({which})", "m", 0.0, r["max_overshoot"], source=cmd,
             note="paper: 'no overshoot'", step=count)  # fmt: skip
-        add(f"max |steady-state error|, Figure 8 ({case})", "m", 1e-3,
+        add(f"max |error at rest|, Figure 8 ({which})", "m", 1e-3,
             r["max_steady_state_error"], source=cmd, bound=True,
             note="paper: 'within +/-1 mm' on average", step=count)  # fmt: skip
     return rows

@@ -41,6 +41,8 @@ def _progress(msg: str) -> None:
 
 def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; imported lazily)
     from epid.cli.common import print_table
+    from epid.cli.style import verbosity
+    from epid.codegen.verdict import install_hint
 
     if json_out:
         data = {
@@ -87,9 +89,11 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
                 title="the paper's numbers beside epid's")  # fmt: skip
     failed = [s for s in res.stages if s.status == "failed"]
     typer.echo("")
-    typer.echo(f"C checks, every export: {res.checks_line()}")
+    typer.echo(_checks_brief(res))
+    if res.tally().missing and verbosity() <= 0:  # what to install, on a line of its own
+        typer.echo(f"  the checks not run need: {install_hint(res.tally().missing)}")
     for s in failed:
-        typer.echo(f"stage failed: {s.name}: {s.note}")
+        typer.echo(_fit(f"stage failed: {s.name}: {s.note}"))
     typer.echo(f"project file: {res.project_file}")
     typer.echo(f"report: {res.report}")
 
@@ -99,19 +103,84 @@ def _render_verdict(res) -> None:  # noqa: ANN001 (a ChainResult)
     comparison law's findings."""
     from epid.cli.style import header, status
 
-    typer.echo(header(f"verdict: {res.verdict_line()}"))
+    typer.echo(header(_fit(f"verdict: {res.verdict_line()}")))
     controllers = res.controllers()  # each export's checks judged once
+    # the folder names the load (and the law when it is not the default): c-loaded-paper/
+    width = max((len(c.folder.name) + 1 for c in controllers if c.recommended), default=0)
     for c in controllers:
-        word = status("pass" if c.passed else "FAIL")
         if c.recommended:
-            typer.echo(f"  {c.load:<9} {c.folder.name + '/':<20} {word:<4}  {c.figures()}")
+            word = status("pass" if c.passed else "FAIL")  # in colour on a terminal
+            lines = _wrap([c.accuracy, c.cpu, c.footprint], indent=width + 10)
+            typer.echo(f"  {c.folder.name + '/':<{width}}  {word}  {lines[0] if lines else ''}")
+            for more in lines[1:]:  # the figures that did not fit, below the first
+                typer.echo(" " * (width + 10) + more)
     for c in controllers:
         if c.recommended:
             continue
-        what = "passes" if c.passed else f"fails ({', '.join(c.failed)})"
-        typer.echo(f"  for comparison, {c.law} law, {c.load}: {c.folder.name}/ {what}"
-                   + (f": {c.accuracy}" if c.accuracy else ""))  # fmt: skip
+        # a failed accuracy is said by its figure; another failed check by its name
+        other = [n for n in c.failed if n != "accuracy" or not c.accuracy]
+        what = "passes" if c.passed else "fails" + (f" ({', '.join(other)})" if other else "")
+        typer.echo(_fit(f"  for comparison: {c.folder.name}/ {what}"
+                        + (f": {c.accuracy}" if c.accuracy else "")))  # fmt: skip
     typer.echo("")
+
+
+def _wrap(parts: list[str], indent: int) -> list[str]:
+    """``parts`` joined by ``; `` into lines of at most :data:`epid.cli.progress.WIDTH`
+    characters after ``indent`` (a part is not split; one line under -v)."""
+    from epid.cli.progress import WIDTH
+    from epid.cli.style import verbosity
+
+    parts = [p for p in parts if p]
+    if verbosity() > 0:
+        return ["; ".join(parts)] if parts else []
+    lines: list[str] = []
+    for p in parts:
+        if lines and indent + len(lines[-1]) + 2 + len(p) <= WIDTH:
+            lines[-1] += "; " + p
+        else:
+            lines.append(p)
+    return lines
+
+
+def _fit(line: str) -> str:
+    """A result line of at most :data:`epid.cli.progress.WIDTH` characters, cut at a word
+    (whole under -v; every detail is in --json)."""
+    from epid.cli.progress import WIDTH
+    from epid.cli.style import short, verbosity
+
+    return line if verbosity() > 0 else short(line, WIDTH)
+
+
+def _checks_brief(res) -> str:  # noqa: ANN001 (a ChainResult)
+    """The C checks of every export in one line: the failed and not-run checks by name
+    with the count of exports (``accuracy in 2``), each reason once; the exports' own
+    names are in --json (``check_summary``), in -v and in each export's checks.json."""
+    from collections import Counter
+
+    from epid.cli.style import verbosity
+
+    t = res.tally()
+    head = f"C checks, {len(res.exports)} exports: "
+    if verbosity() > 0:
+        return head + res.checks_line()
+
+    def names(cases: tuple[str, ...]) -> str:
+        n = Counter(x.split(": ", 1)[-1] for x in cases)  # "loaded-paper: accuracy"
+        return ", ".join(k if v == 1 else f"{k} in {v}" for k, v in n.items())
+
+    parts = [f"{len(t.failed)} failed ({names(t.failed)})"] if t.failed else []
+    parts.append(f"{t.passed} passed")
+    if t.not_run:
+        why = list(dict.fromkeys(r.split(": ", 1)[-1] for r in t.reasons))
+        if t.missing:  # the packages on the next line
+            why.insert(0, "tools missing")
+        parts.append(f"{len(t.not_run)} not run ({names(t.not_run)}"
+                     + (f"; {'; '.join(why)}" if why else "") + ")")  # fmt: skip
+    text = ", ".join(parts)
+    if res.require_all and t.not_run:
+        text += "; --require-all: a check not run fails"
+    return _fit(head + text)
 
 
 def _run_and_render(manifest: Manifest, out: Path, proj: Project, command_line: str,

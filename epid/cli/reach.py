@@ -47,7 +47,7 @@ def print_reach(res: Any) -> None:
     case = "loaded" if res.loaded else "unloaded"
     rows = [
         ("smallest move from rest", res.step, "m",
-         f"the adaptive law's smallest jump, knob {res.knob:.3g} samples of full drive"),
+         f"the law's smallest jump: knob {res.knob:.3g} samples of full drive"),
         ("  of the drive, any knob", res.slip, "m", "the smallest jump the twin makes"),
         ("accuracy to expect", res.accuracy, "m",
          f"worst settled error = move / (1 + give_f {res.give_f:g}) + count / 2"),
