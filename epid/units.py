@@ -73,6 +73,8 @@ DISPLAY: dict[str, tuple[str, float]] = {
 #: their SI unit's row of :data:`DISPLAY` (theta, about 10 ms, would be 0.009831 s)
 QUANTITY_DISPLAY: dict[str, tuple[str, str, float]] = {
     "theta": ("s", "ms", 1e3),
+    # a loop's delay margin (tune's table, the linear loop check, the Bode figure's DM)
+    "delay": ("s", "ms", 1e3),
 }
 
 

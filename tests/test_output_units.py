@@ -11,6 +11,7 @@ fit-step's table and ``9.83 ms`` in its figure and in tune's warning).
 import re
 from html import unescape
 from html.parser import HTMLParser
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -215,14 +216,50 @@ COMMANDS = {
 }
 
 
+def figure_texts(fig) -> list[str]:
+    """Every text matplotlib writes into ``fig``: the titles, axis labels, annotations,
+    legends (tests/figures.py's ``labelled_texts``) and the tick labels, once drawn."""
+    from tests.figures import labelled_texts
+
+    fig.canvas.draw()
+    texts = [t.get_text() for _, t in labelled_texts(fig)]
+    texts += [leg_t.get_text() for leg in fig.legends for leg_t in leg.get_texts()]
+    for ax in fig.axes:
+        for t in [*ax.get_xticklabels(), *ax.get_yticklabels()]:
+            if t.get_visible() and t.get_text():
+                texts.append(t.get_text())
+    return [t.replace("\u2212", "-") for t in texts if t.strip()]  # matplotlib's minus
+
+
 @pytest.fixture(scope="module")
-def shipped(tmp_path_factory):
-    """The demo's stdout and stderr (human form), each command's on its logs and project,
-    the report and the C READMEs."""
+def demo_run(tmp_path_factory):
+    """One ``epid demo`` (human form, no PIL): its folder, its output and the texts of
+    every figure it wrote (collected as each is saved: Figure.savefig, Agg)."""
+    from matplotlib.figure import Figure
+
     out = tmp_path_factory.mktemp("units") / "demo"
-    r = runner.invoke(app, ["demo", "--out", str(out), "--no-pil"], env={"NO_COLOR": "1"})
+    figures: dict[str, list[str]] = {}
+    savefig = Figure.savefig
+
+    def collect(fig, fname, *args, **kwargs):
+        name = Path(str(fname)).name.split(".png")[0].lstrip(".")  # a temporary beside it
+        figures[name] = figure_texts(fig)
+        return savefig(fig, fname, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Figure, "savefig", collect)
+        r = runner.invoke(app, ["demo", "--out", str(out), "--no-pil"], env={"NO_COLOR": "1"})
     assert r.exit_code == 0, r.output
+    return out, r, figures
+
+
+@pytest.fixture(scope="module")
+def shipped(demo_run):
+    """The demo's stdout and stderr (human form), each command's on its logs and project,
+    the texts of the demo's figures, the report and the C READMEs."""
+    out, r, figures = demo_run
     texts = {"demo (stdout)": r.stdout, "demo (stderr)": r.stderr}
+    texts.update({f"figure {n}": "\n".join(ts) for n, ts in figures.items()})
     proj = str(out / "epid.toml")
     for name, args in COMMANDS.items():
         args = [a.format(logs=out / "logs") for a in args]
@@ -264,7 +301,9 @@ def test_measured_positions_are_shown_to_the_count(shipped):
         line
         for name in ("demo (stdout)", "epid simulate square (stdout)")
         for line in texts[name].splitlines()
-        if re.match(r"(max overshoot|max \|steady-state error\||step \d .*overshoot)", line)
+        if re.match(
+            r"(max overshoot|max \|(steady-state error|error at rest)\||step \d .*overshoot)", line
+        )
     ]
     assert len(rows) >= 8 + 2
     for line in rows:
@@ -276,3 +315,140 @@ def test_measured_positions_are_shown_to_the_count(shipped):
         html["report.html"],
     )
     assert len(cells) == 8 and all(re.fullmatch(r"\d+\.\d\d", c) for c in cells), cells
+
+
+# ------------------------------------------------------------ result lines (issue 22, 1)
+
+
+def test_every_result_line_of_the_demo_is_short(shipped):
+    """Every line the demo prints on stdout (the verdict, each controller, the table of the
+    paper's numbers, the C checks' tally; ``epid run`` renders the same): at most WIDTH
+    characters. The demo's verdict lines were 107-129 characters, its tally 214 and its
+    table 108; the details are in --json and under -v."""
+    texts, _, _ = shipped
+    lines = texts["demo (stdout)"].splitlines()
+    assert lines[0].startswith("verdict: ") and any(x.startswith("C checks, 4 exports: ")
+                                                    for x in lines)  # fmt: skip
+    assert len(lines) >= 30  # the table too
+    long = [x for x in lines if len(x) > WIDTH]
+    assert not long, long
+
+
+def _verdict_of(checks_json: Path):
+    """The Verdict an export's checks.json records (the real checks' figures)."""
+    import json
+
+    from epid.codegen.verdict import Check, Verdict
+
+    d = json.loads(checks_json.read_text())["check"]
+    checks = [
+        Check(name, {"pass": True, "FAIL": False}.get(c["status"]), c["figure"],
+              {k: v for k, v in c.items() if k not in ("status", "figure")})
+        for name, c in d["checks"].items()
+    ]  # fmt: skip
+    return Verdict(d["case"], checks)
+
+
+def test_export_c_check_lines_are_short_and_counted(demo_run, tmp_path, monkeypatch):
+    """``epid export-c --check``'s lines (each check's as it finishes, the checks' table,
+    the tally) at most WIDTH characters, on the demo's own checks (its checks.json: the
+    checks themselves take 20-60 s and run in tests/test_check.py); and the progress
+    bar's count, check_count(law), is the count of checks each export made."""
+    from epid.codegen import check as chk
+    from epid.laws.registry import get as get_law
+
+    out, _, _ = demo_run
+    for case in ("unloaded", "loaded", "unloaded-paper", "loaded-paper"):
+        law = case.partition("-")[2] or "combined"
+        assert len(_verdict_of(out / f"c-{case}" / "checks.json").checks) == chk.check_count(
+            get_law(law)
+        ), case
+    real = _verdict_of(out / "c-unloaded-paper" / "checks.json")  # a failure among them
+
+    def run_checks(files, project, traj, params, prefix, case, pil=True, progress=None,
+                   law=None):  # fmt: skip
+        for c in real.checks:
+            progress(c, 2.5)
+        return real
+
+    monkeypatch.setattr(chk, "run_checks", run_checks)
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["export-c", "--check", "--law", "paper", "--out", "c",
+                            "--project", str(out / "epid.toml")],
+                      env={"NO_COLOR": "1", "EPID_NO_PROGRESS": "1"})  # fmt: skip
+    assert r.exit_code == 1, r.output  # the paper's law fails its accuracy
+    err = [x for x in r.stderr.splitlines() if not x.startswith("epid: ")]
+    assert sum(1 for x in err if re.match(r"\s+\d+\.\d s  (pass|FAIL|not run) ", x)) == 13
+    assert any(x.startswith("accuracy  ") and "FAIL" in x for x in r.stdout.splitlines())
+    long = [x for x in r.stdout.splitlines() + err if len(x) > WIDTH]
+    assert not long, long
+
+
+# ------------------------------------------------------- the figures' own numbers (part 5)
+
+#: the demo's figures (tests/test_plots.py checks what each draws)
+FIGURES = {
+    "calibration", "sweep", "step", "ramp", "ramp_loaded", "friction", "tune_unloaded",
+    "tune_loaded", "compare", "square_combined_unloaded", "square_combined_loaded",
+    "square_paper_unloaded", "square_paper_loaded",
+}  # fmt: skip
+
+
+def significant_digits(number: str) -> int:
+    """Significant digits as written: ``0.04312`` 4, ``598.3`` 4, ``250`` 2, ``1e-05`` 1."""
+    mantissa = re.split(r"[eE]", number.lstrip("+-"))[0]
+    digits = mantissa.replace(".", "").lstrip("0")
+    if "." not in mantissa:
+        digits = digits.rstrip("0")
+    return max(len(digits), 1)
+
+
+def too_many_digits(texts: dict[str, str]) -> list[str]:
+    """Numbers of more than 4 significant digits in ``texts`` (name -> text); R^2 is shown
+    to 6 decimals as in epid calibrate's table (0.999999: its distance from 1 is the
+    figure)."""
+    bad = []
+    for where, text in texts.items():
+        for m in re.finditer(rf"(?<![\w.^]){NUMBER}(?![\w.])", text):
+            before = text[max(0, m.start() - 6) : m.start()]
+            if significant_digits(m.group()) > 4 and "R^2 =" not in before:
+                bad.append(
+                    f"{where}: {m.group()!r} in {text[max(0, m.start() - 30) : m.end() + 10]!r}"
+                )
+    return bad
+
+
+def test_the_digit_counter_and_the_figure_walker_can_fail():
+    assert [significant_digits(x) for x in ("0.04312", "598.3", "250", "1e-05", "-35.23")] == [
+        4, 4, 2, 1, 4]  # fmt: skip
+    bad = too_many_digits({"f": "theta = 9.8307 ms, T_1 0.1385 s, R^2 = 0.999998"})
+    assert len(bad) == 1 and bad[0].startswith("f: '9.8307' in ")
+    # a figure's theta in s beside the table's ms: two units (the walker of the texts)
+    seen = units_shown({"figure step": "theta = 0.009831 s", "table": "theta = 9.831 ms"}, {}, {})
+    assert set(two_units(seen)) == {"theta"}
+
+
+def test_every_figure_of_the_demo_shows_one_unit_and_four_digits(demo_run, shipped):
+    """The texts of every figure the demo writes (titles, legends, annotations, tick
+    labels; matplotlib's Figure objects, Agg): no number with more than 4 significant
+    digits, and each quantity in the unit of the tables (the walk of
+    test_every_quantity_is_shown_in_one_unit covers them with the text outputs; here:
+    that it found the figures' quantities). Before issue 22's part 5 the figures showed
+    theta 9.83 ms (tables 9.831), F_s 35.2 N (35.23), k_f 65 N s/m (64.99), u_lo-u_hi
+    1.10-3.18 V (1.096, 3.179), the ADC count 0.244 mm (0.2441)."""
+    _, _, figures = demo_run
+    assert set(figures) == FIGURES, set(figures) ^ FIGURES
+    texts = {f"figure {n}": "\n".join(ts) for n, ts in figures.items()}
+    bad = too_many_digits(texts)
+    assert not bad, bad
+    seen = units_shown(texts, {}, {})
+    for q in ("theta", "T_p", "K_p", "F_s", "F_c", "u_co", "K_R", "T_1", "T_D", "k_f", "v_s"):
+        assert q in seen, q  # the figures show them
+    assert set(seen["theta"]) == {"ms"} and set(seen["k_f"]) == {"N s/m"}  # N*s/m, as the tables
+    # and the figure's value is the table's (fit-step's table shows theta at the precision
+    # of its 95 % interval, fmt_interval: 9.83 beside the figure's 9.831)
+    table = re.search(r"theta\s+(\d+)\.(\d+)\s+ms", shipped[0]["epid fit-step (stdout)"])
+    shown = re.search(r"theta = (\d+\.\d+) ms", texts["figure step"])
+    assert table and shown
+    half = 0.5 * 10 ** -len(table.group(2))
+    assert abs(float(shown.group(1)) - float(f"{table.group(1)}.{table.group(2)}")) <= half

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from epid.plots import figure, save
+from epid.units import fmt, fmt_step, show
 
 __all__ = ["ERROR_BAND", "MEAN_WINDOW", "draw_square", "error_limit", "plot_square", "window_means"]
 
@@ -139,11 +140,18 @@ def draw_square(log: Any) -> Any:
     law = res.get("law", "paper")
     which = "loaded" if log.truth.get("loaded") else "unloaded"
     settle = res.get("max_settling_time")
+    ctrl = log.truth.get("controller") or {}
+    # one ADC count [m]: a measured position to the count, as the tables (epid.units)
+    step = 1.0 / (ctrl["K_m"] * ctrl["K_AD"]) if ctrl.get("K_m") and ctrl.get("K_AD") else 0.0
+
+    def mm(key: str) -> str:
+        v = 1e3 * res.get(key, float("nan"))
+        return f"{fmt_step(v, 1e3 * step) if step else fmt(v)} mm"
+
     fig.suptitle(
         f"square wave (Figure 8), {law} law, {which}\nworst step: overshoot "
-        f"{1e3 * res.get('max_overshoot', float('nan')):.2f} mm, error at rest "
-        f"{1e3 * res.get('max_steady_state_error', float('nan')):.2f} mm, "
-        + ("not settled (2 % band)" if settle is None else f"settles in {settle:.2f} s (2 %)"),
+        f"{mm('max_overshoot')}, error at rest {mm('max_steady_state_error')}, "
+        + ("not settled (2 % band)" if settle is None else f"settles in {show(settle, 's')} (2 %)"),
         fontsize=10,
     )
 
@@ -151,11 +159,10 @@ def draw_square(log: Any) -> Any:
     e = 1e3 * (x - r)
     ax_e.axhspan(-1e3 * ERROR_BAND, 1e3 * ERROR_BAND, color="C2", alpha=0.15, lw=0,
                  label="+/-1 mm (the paper)")  # fmt: skip
-    ctrl = log.truth.get("controller") or {}
-    if ctrl.get("K_m") and ctrl.get("K_AD"):
-        count = 1e3 / (ctrl["K_m"] * ctrl["K_AD"])
+    if step:
+        count = 1e3 * step
         ax_e.axhline(count, color="0.35", lw=0.8, ls="--",
-                     label=f"+/-1 count ({count:.3f} mm)")  # fmt: skip
+                     label=f"+/-1 count ({show(step, 'm')})")  # fmt: skip
         ax_e.axhline(-count, color="0.35", lw=0.8, ls="--")
     ax_e.axhline(0.0, color="0.6", lw=0.6)
     ax_e.plot(t, np.clip(e, -1.2e3 * lim, 1.2e3 * lim), color="C0", lw=1.0,

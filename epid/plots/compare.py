@@ -22,6 +22,7 @@ import numpy as np
 
 from epid.plots import figure, save
 from epid.plots.closedloop import error_limit
+from epid.units import show
 
 __all__ = ["draw_compare", "plot_compare"]
 
@@ -65,7 +66,9 @@ def _bands(ax_x: Any, ax_e: Any, runs: list, tol: float, count: float) -> float:
     lim = max(error_limit(run.trajectory.t, run.trajectory.x, run.trajectory.x_ref)
               for run in runs)  # fmt: skip
     ax_e.axhspan(-tol, tol, color="C2", alpha=0.15, lw=0, label=f"+/-{tol:g} mm")
-    ax_e.axhline(count, color="0.35", lw=0.8, ls="--", label=f"+/-1 count ({count:.3f} mm)")
+    ax_e.axhline(
+        count, color="0.35", lw=0.8, ls="--", label=f"+/-1 count ({show(count / 1e3, 'm')})"
+    )
     ax_e.axhline(-count, color="0.35", lw=0.8, ls="--")
     ax_e.axhline(0.0, color="0.6", lw=0.6)
     return lim

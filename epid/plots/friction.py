@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from epid.plots import figure, save
+from epid.units import show
 
 __all__ = ["draw_breakaway", "draw_friction", "plot_breakaway", "plot_friction"]
 
@@ -88,7 +89,7 @@ def draw_breakaway(
               label="logged u_co at the onset")  # fmt: skip
     if saved is not None:
         ax_u.axhline(saved[0], color="C3", lw=1.0, ls=":",
-                     label=f"saved offset {saved[0]:.3f} V ({saved[1]})")  # fmt: skip
+                     label=f"saved offset {show(saved[0], 'V')} ({saved[1]})")  # fmt: skip
     for ax, n in ((ax_u, 2), (ax_p, 2 if force is None else 3), (ax_x, 1)):
         ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=n if ax is not ax_u else 4,
                   fontsize=7, frameon=False, borderaxespad=0.2)  # fmt: skip
@@ -122,10 +123,11 @@ def draw_breakaway(
             pad = 0.08 * max(hi - lo, 0.01)
             axc.set_ylim(lo - pad, hi + pad)
             axc.set_ylabel(f"u_{side} [V]")
-            ax.set_title(f"{side}: F_s = {e.F_s:.1f} N, u_co = {e.u_co:.3f} V", fontsize=9)
+            ax.set_title(f"{side}: F_s = {show(e.F_s, 'N')}, u_co = {show(e.u_co, 'V')}",
+                         fontsize=9)  # fmt: skip
         else:
             way = "+x" if e.direction > 0 else "-x"
-            ax.set_title(f"{way}: F_s = {e.F_s:.1f} N", fontsize=9)
+            ax.set_title(f"{way}: F_s = {show(e.F_s, 'N')}", fontsize=9)
         if j == 0:
             handles = [*ax.get_legend_handles_labels()[0], *axc.get_legend_handles_labels()[0]]
             fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=7,
@@ -145,7 +147,7 @@ def _draw_force(ax: Any, res: Any, t: np.ndarray, F: np.ndarray, what: str) -> N
                 capsize=3, zorder=3, label="F_s at the onset (+/- 1 sigma)")  # fmt: skip
     for e, f in zip(events, Fs, strict=True):
         up = e.direction > 0
-        ax.annotate(f"F_s = {e.F_s:.1f} N", (e.t_break, f), xytext=(-6, 4 if up else -4),
+        ax.annotate(f"F_s = {show(e.F_s, 'N')}", (e.t_break, f), xytext=(-6, 4 if up else -4),
                     textcoords="offset points", ha="right", va="bottom" if up else "top",
                     fontsize=7, color="r")  # fmt: skip
     finite = F[np.isfinite(F)]
@@ -258,17 +260,17 @@ def draw_friction(fit: Any) -> Any:
     for a in (ax, axr):
         a.axhline(0.0, color="0.6", lw=0.6)
         a.axvline(0.0, color="0.6", lw=0.6)
-    parts = [f"F_c = {fit.F_c:.3g} N"]
+    parts = [f"F_c = {show(fit.F_c, 'N')}"]
     if fit.F_s is not None:
-        parts.append(f"F_s = {fit.F_s:.3g} N")
+        parts.append(f"F_s = {show(fit.F_s, 'N')}")
     if fit.v_s is not None:
-        parts.append(f"v_s = {fit.v_s * 1e3:.3g} mm/s")
+        parts.append(f"v_s = {show(fit.v_s, 'm/s')}")
     if fit.delta is not None:
-        parts.append(f"delta = {fit.delta:.3g}")
+        parts.append(f"delta = {show(fit.delta, '1')}")
     if fit.k_f is not None:
-        parts.append(f"k_f = {fit.k_f:.3g} N s/m")
+        parts.append(f"k_f = {show(fit.k_f, 'N*s/m')}")
     if fit.bias is not None:
-        parts.append(f"bias = {fit.bias:.3g} N")
+        parts.append(f"bias = {show(fit.bias, 'N')}")
     ax.set_title(f"friction ({fit.model}): " + ", ".join(parts), fontsize=9)
     ax.set_ylabel("F_f [N]")
     ax.legend(loc="upper left")
@@ -278,8 +280,9 @@ def draw_friction(fit: Any) -> Any:
     r = F - fit.curve(v)
     se = np.array([s.F_std / np.sqrt(max(getattr(s, "n", 1), 1)) for s in fit.segments])
     rms = float(np.sqrt(np.mean(r * r)))
+    rms_text = show(rms, "N", digits=3)  # as epid friction's "rms 0.0127 N"
     axr.errorbar(v * 1e3, r, yerr=se, fmt="o", ms=4, capsize=2, color="C0",
-                 label=f"segment mean - fit, +/- its std. error (rms {rms:.2g} N)")  # fmt: skip
+                 label=f"segment mean - fit, +/- its std. error (rms {rms_text})")  # fmt: skip
     lim = 1.25 * float(np.max(np.abs(r) + se)) if r.size else 1.0
     axr.set_ylim(-max(lim, 1e-3), max(lim, 1e-3))
     axr.set_ylabel("residual [N]")

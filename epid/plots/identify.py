@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from epid.plots import figure, save
+from epid.units import fmt, show, show_many
 
 __all__ = ["draw_calibration", "draw_hysteresis", "plot_calibration", "plot_hysteresis"]
 
@@ -58,10 +59,10 @@ def draw_calibration(cal: Any) -> Any:
     u = np.linspace(cal.u_p.min(), cal.u_p.max(), 50)
     ax.plot(cal.u_p, cal.p_ref * 1e-6, "o", ms=4, label="reference points")
     sign = "-" if cal.offset < 0 else "+"
-    line = f"p = {cal.gain * 1e-6:.4g} u_p {sign} {abs(cal.offset) * 1e-6:.4g} (MPa, V)"
+    line = f"p = {fmt(cal.gain * 1e-6)} u_p {sign} {fmt(abs(cal.offset) * 1e-6)} (MPa, V)"
     ax.plot(u, cal.pressure(u) * 1e-6, label=line)
     ax.set_ylabel("p_ref [MPa]")
-    ax.set_title(f"Pressure transducer (Eq. 9): R^2 = {cal.r2:.6f}")
+    ax.set_title(f"Pressure transducer (Eq. 9): R^2 = {cal.r2:.6f}")  # as its table: 6 decimals
     ax.legend(loc="upper left")
     res_fs = 100.0 * cal.residuals / cal.full_scale
     axr.axhline(0.0, color="0.6", lw=0.8)
@@ -69,8 +70,8 @@ def draw_calibration(cal: Any) -> Any:
     axr.set_ylabel("residual [% FS]")
     axr.set_xlabel("u_p [V]")
     axr.set_title(
-        f"largest deviation {cal.max_error_fs_percent:.3g} % of "
-        f"{cal.full_scale * 1e-6:.4g} MPa full scale"
+        f"largest deviation {show(cal.max_error_fs_percent, '%')} of "
+        f"{show(cal.full_scale, 'Pa')} full scale"
     )
     return fig
 
@@ -131,17 +132,18 @@ def draw_hysteresis(hy: Any) -> Any:
         "-",
         color="k",
         lw=1.0,
-        label=f"model (play + saturated line), fit {hy.fit_percent:.1f} %",
+        label=f"model (play + saturated line), fit {show(hy.fit_percent, '%')}",
     )
     saved = hy.valve_values()  # what --save writes: u_lo, u_hi are the command limits
     lo, hi = saved["u_lo"], saved["u_hi"]
     ax.axvspan(lo, hi, color="0.92", zorder=0,
-               label=f"command limits u_lo-u_hi {lo:.2f}-{hi:.2f} V (saved)")  # fmt: skip
+               label=f"command limits u_lo-u_hi {show_many([lo, hi], 'V', '-')} (saved)",
+               )  # fmt: skip
     m = hy.model
     ax.set_title(
-        f"E/P valve static curve: K_p = {hy.rising.K_p * 1e-6:.3g} MPa/V, "
-        f"p_sat = {m.p_sat * 1e-6:.3g} MPa, width {hy.width_u:.3g} V, "
-        f"gap {hy.gap_p * 1e-6:.3g} MPa",
+        f"E/P valve static curve: K_p = {show(hy.rising.K_p, 'Pa/V')}, "
+        f"p_sat = {show(m.p_sat, 'Pa')}, width {show(hy.width_u, 'V')}, "
+        f"gap {show(hy.gap_p, 'Pa')}",
         fontsize=10,
     )
     ax.set_ylabel("p [MPa]")

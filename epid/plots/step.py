@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from epid.plots import figure, save
+from epid.units import fmt, show
 
 __all__ = ["StepAxes", "draw_step_fit", "plot_step_fit", "startup_end"]
 
@@ -162,8 +163,9 @@ def draw_step_fit(
     fig.suptitle(
         title
         or (
-            f"T_p = {result.T_p:.4g} s, K_p = {result.K_p * axes.y_scale:.4g} {axes.k_unit}, "
-            f"theta = {1e3 * result.dead_time:.3g} ms, fit {result.fit_percent:.1f} %"
+            f"T_p = {show(result.T_p, 's')}, K_p = {fmt(result.K_p * axes.y_scale)} "
+            f"{axes.k_unit}, theta = {show(result.dead_time, 's', 'theta')}, "
+            f"fit {show(result.fit_percent, '%')}"
         ),
         fontsize=10,
     )
@@ -175,7 +177,7 @@ def draw_step_fit(
         if i % every:
             continue
         mid = 0.5 * (s.step.t + t_next) - t0
-        text = f"{s.K_p * axes.y_scale:.3g}" + (" rev." if s.step.reversal else "")
+        text = fmt(s.K_p * axes.y_scale) + (" rev." if s.step.reversal else "")
         axk.text(mid, 0.5, text, ha="center", va="center", fontsize=7,
                  rotation=90 if upright else 0, color="C3" if s.step.reversal else "k",
                  transform=axk.get_xaxis_transform())  # fmt: skip
@@ -194,7 +196,7 @@ def draw_step_fit(
     if i_end and np.max(np.abs(r[:i_end])) > lim:
         worst = r[:i_end][np.argmax(np.abs(r[:i_end]))]
         axr.text(t[i_end - 1] - t0, 0.95 if worst > 0 else 0.05,
-                 f"  start-up: {worst:.3g} {axes.res_unit} (off the scale)", fontsize=7,
+                 f"  start-up: {fmt(worst, 3)} {axes.res_unit} (off the scale)", fontsize=7,
                  va="top" if worst > 0 else "bottom", transform=axr.get_xaxis_transform(),
                  )  # fmt: skip
     axr.set_ylabel(f"residual [{axes.res_unit}]")

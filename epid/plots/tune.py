@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from epid.plots import figure, save
+from epid.units import show
 
 __all__ = ["draw_tuning", "plot_tuning"]
 
@@ -49,12 +50,13 @@ def _bode_lines(res: Any) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def _margin_label(m: Any) -> str:
     if not m.stable:
-        pm = "" if m.phase_margin is None else f", PM {math.degrees(m.phase_margin):.1f} deg"
+        pm = "" if m.phase_margin is None else f", PM {show(m.phase_margin, 'rad')}"
         rng = m.stable_gain_range
         fix = "" if rng is None else f"; stable with the gain x {rng[0]:.2g} ... {rng[1]:.2g}"
         return f"unstable{pm}{fix}"
-    gm = "GM inf" if m.gain_margin_db is None else f"GM {m.gain_margin_db:.1f} dB"
-    return f"{gm}, PM {math.degrees(m.phase_margin):.1f} deg, DM {1e3 * m.delay_margin:.3g} ms"
+    gm = "GM inf" if m.gain_margin_db is None else f"GM {show(m.gain_margin_db, 'dB')}"
+    pm = show(m.phase_margin, "rad")
+    return f"{gm}, PM {pm}, DM {show(m.delay_margin, 's', 'delay')}"
 
 
 def _at(x: float, w: np.ndarray, y: np.ndarray) -> float:
@@ -73,7 +75,7 @@ def _draw_bode(axm: Any, axp: Any, res: Any) -> None:
     """
     lines = _bode_lines(res)
     lm = res.margins
-    theta = f"{1e3 * lm.dead_time:.3g} ms"
+    theta = show(lm.dead_time, "s", "theta")
     mags = np.concatenate([lines[n][1] for n, _ in _LOOPS])
     phs = np.concatenate([lines[n][2] for n, _ in _LOOPS])
     lo, hi = float(mags.min()), float(mags.max())
@@ -103,7 +105,7 @@ def _draw_bode(axm: Any, axp: Any, res: Any) -> None:
             # at the bar's middle, on the side away from the curve (the magnitude falls
             # with frequency): right of it under 0 dB, left of it over 0 dB
             right = db > 0
-            axm.annotate(f"{what} {db:.1f} dB", (f, -0.5 * db), xytext=(4 if right else -4, 0),
+            axm.annotate(f"{what} {show(db, 'dB')}", (f, -0.5 * db), xytext=(4 if right else -4, 0),
                          textcoords="offset points", ha="left" if right else "right",
                          va="center", **text)  # fmt: skip
             axp.plot([f], [_at(f, w, ph)], "x", color=color, ms=6, mew=1.5)
@@ -118,14 +120,15 @@ def _draw_bode(axm: Any, axp: Any, res: Any) -> None:
             for a in (axm, axp):
                 a.axvline(f, color=color, lw=0.7, ls=":", alpha=0.7)
             if m.stable:
-                below = "" if m.delay_margin is None else f"DM {1e3 * m.delay_margin:.3g} ms"
+                below = "" if m.delay_margin is None else f"DM {show(m.delay_margin, 's', 'delay')}"
             else:
                 below = "unstable"
             x, y = f / 1.3, plo + pm_height[name] * (phi - plo)
             arrow = {"arrowstyle": "-", "color": color, "lw": 0.6, "alpha": 0.8}
             axp.annotate("", (f, base + 0.5 * pm), xytext=(x, y), arrowprops=arrow)
-            axp.annotate(f"PM {pm:.1f} deg", (x, y), xytext=(0, 1), textcoords="offset points",
-                         ha="right", va="bottom", **text)  # fmt: skip
+            axp.annotate(f"PM {show(m.phase_margin, 'rad')}", (x, y), xytext=(0, 1),
+                         textcoords="offset points", ha="right", va="bottom",
+                         **text)  # fmt: skip
             if below:
                 axp.annotate(below, (x, y), xytext=(0, -1), textcoords="offset points",
                              ha="right", va="top", **text,
@@ -166,7 +169,7 @@ def draw_tuning(res: Any) -> Any:
 
     fig, (ax, axm, axp) = figure(3, 1, figsize=(8, 9.2), height_ratios=[1.1, 1, 1])
     (tc, yc), (td, yd), (tt, yt) = linear_responses(res)
-    theta = f"{1e3 * res.dead_time:.3g} ms"
+    theta = show(res.dead_time, "s", "theta")
     ax.plot(tc, yc, color="C0", label="linear loop, Eq. 12")
     ax.step(td, yd, where="post", color="C2", label=f"sampled, T = {res.law.T:g} s (ZOH)")
     stable = res.margins.sampled.stable
@@ -178,8 +181,8 @@ def draw_tuning(res: Any) -> Any:
     ax.set_ylim(-0.05, top)  # an unstable response leaves the frame
     which = "loaded" if res.loaded else "unloaded"
     ax.set_title(
-        f"I-PD by the damping optimum ({which}): K_R = {res.K_R:.4g} V/V, "
-        f"T_1 = {res.T_1:.4g} s, T_D = {res.T_D:.4g} s",
+        f"I-PD by the damping optimum ({which}): K_R = {show(res.K_R, 'V/V')}, "
+        f"T_1 = {show(res.T_1, 's')}, T_D = {show(res.T_D, 's')}",
         fontsize=10,
     )
     ax.set_xlabel("t [s]")
