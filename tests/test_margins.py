@@ -30,6 +30,7 @@ from epid.tuning.margins import (
     zoh_plant,
 )
 from epid.tuning.sampled import _closed_loop_delta
+from epid.units import fmt
 from tests.figures import layout_problems
 
 P = Project()
@@ -269,12 +270,12 @@ def test_tune_plot_marks_the_margins(tmp_path):
     texts = [x.get_text() for a in (ax_mag, ax_ph) for x in a.texts]
     m = t.margins
     for loop in (m.continuous, m.sampled):
-        assert f"GM {loop.gain_margin_db:.1f} dB" in texts
-        assert f"PM {math.degrees(loop.phase_margin):.1f} deg" in texts
+        assert f"GM {fmt(loop.gain_margin_db)} dB" in texts  # 4 digits (epid.units)
+        assert f"PM {fmt(math.degrees(loop.phase_margin))} deg" in texts
     assert layout_problems(fig) == []
     labels = [x.get_text() for x in ax_mag.get_legend().get_texts()]
-    assert labels[0].startswith("continuous: GM 25.3 dB, PM 41.4 deg")
-    assert labels[1].startswith("sampled, dead time 10 ms: GM 11.7 dB, PM 33.0 deg")
+    assert labels[0].startswith("continuous: GM 25.27 dB, PM 41.42 deg")
+    assert labels[1].startswith("sampled, dead time 10 ms: GM 11.74 dB, PM 33.03 deg")
     r = runner.invoke(app, ["tune", "--plot", str(tmp_path / "t.png")])
     assert r.exit_code == 0 and (tmp_path / "t.png").stat().st_size > 10_000
 

@@ -18,6 +18,7 @@ from epid.plots.friction import draw_breakaway, draw_friction
 from epid.plots.identify import draw_calibration, draw_hysteresis
 from epid.plots.step import StepAxes, draw_step_fit, startup_end
 from epid.sim.experiments import run_experiment
+from epid.units import fmt, show
 from tests.figures import layout_problems, legend_covers_data
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -45,7 +46,7 @@ def test_square_wave_has_an_error_panel_with_the_band_and_the_counts(square):
     assert ax_x.get_position().y0 > ax_e.get_position().y0 > ax_u.get_position().y0
     assert ax_e.get_shared_x_axes().joined(ax_e, ax_x)
     labels = _legend_labels(ax_e)
-    assert "+/-1 mm (the paper)" in labels and "+/-1 count (0.244 mm)" in labels
+    assert "+/-1 mm (the paper)" in labels and "+/-1 count (0.2441 mm)" in labels
     # the band spans exactly +/-1 mm; the count lines at +/-1/(K_m K_AD) = 0.244 mm
     band = next(p for p in ax_e.patches)
     ys = band.get_path().transformed(band.get_patch_transform()).vertices[:, 1]
@@ -157,7 +158,7 @@ def test_breakaway_zooms_on_each_onset_and_marks_the_saved_offset(log, offset, t
         assert hi - lo < 6.0 and lo < 0 < hi  # mm: the 60 mm move is off this scale
         xl = ax.get_xlim()
         assert xl[0] < 0 < xl[1] and xl[1] - xl[0] < 1.0  # s around the onset
-        assert f"F_s = {e.F_s:.1f} N" in ax.get_title()
+        assert f"F_s = {show(e.F_s, 'N')}" in ax.get_title()  # 4 digits, as the table
         # the saved offset (not only the logged u_co) on the command axis
         flat = [ln for ln in axc.get_lines() if ln.get_label() == "saved offset"]
         assert len(flat) == 1 and abs(flat[0].get_ydata()[0] - saved) < 1e-12
@@ -165,7 +166,7 @@ def test_breakaway_zooms_on_each_onset_and_marks_the_saved_offset(log, offset, t
         assert_allclose(dot.get_ydata(), [e.u_co])
         assert axc.get_ylim()[0] <= saved <= axc.get_ylim()[1]
     label = next(s for s in _legend_labels(ax_u) if s.startswith("saved offset"))
-    assert label.startswith(f"saved offset {saved:.3f} V ({key}")
+    assert label.startswith(f"saved offset {show(saved, 'V')} ({key}")
     assert layout_problems(fig) == []
     assert [legend_covers_data(a) for a in (ax_u, ax_p, ax_x)] == [0, 0, 0]
     out = wf.plot_breakaway(run, tmp_path / "b.png", offset)
@@ -195,7 +196,7 @@ def test_breakaway_shows_the_force_against_each_F_s_at_its_onset(log, F_s):
     assert_allclose(Fs, [e.direction * e.F_s for e in events])
     assert sorted(e.direction for e in events) == [-1, 1]
     texts = [t.get_text() for t in ax_f.texts]
-    assert texts == [f"F_s = {e.F_s:.1f} N" for e in events]
+    assert texts == [f"F_s = {show(e.F_s, 'N')}" for e in events]
     assert_allclose([e.F_s for e in events], [F_s, F_s], atol=1.0)
     # the onsets dashed on the force too, every curve and mark inside the axes
     dashed = [float(ln.get_xdata()[0]) for ln in ax_f.get_lines() if ln.get_linestyle() == "--"]
@@ -232,13 +233,13 @@ def test_step_fit_labels_and_units(step_run, tmp_path):
     assert axk.get_ylabel() == "K_p\n[MPa/V]"
     title = fig._suptitle.get_text()
     # fit-step on the shipped log (simulator truth 0.15 s, 0.22 MPa/V, 10 ms)
-    assert "K_p = 0.22 MPa/V" in title and "theta = 9.83 ms" in title and "T_p = 0.1501 s" in title
+    assert "K_p = 0.22 MPa/V" in title and "theta = 9.831 ms" in title and "T_p = 0.1501 s" in title
     # one gain per step, in MPa/V, the reversal marked
     texts = [t.get_text() for t in axk.texts]
     res = step_run.result
     assert len(texts) == len(res.steps) == 7
     for s, txt in zip(res.steps, texts, strict=True):
-        assert txt.startswith(f"{s.K_p * 1e-6:.3g}") and txt.endswith(" rev.") == s.step.reversal
+        assert txt.startswith(fmt(s.K_p * 1e-6)) and txt.endswith(" rev.") == s.step.reversal
     assert layout_problems(fig) == []  # no clipped label, nothing on top of another
     assert legend_covers_data(ax) == 0
     # through the workflow: the header "u_A [V]" gives the name u_A, once
@@ -352,7 +353,7 @@ def test_valve_curve_shades_the_saved_command_limits():
     # (the rising branch's own range differs: 1.13-3.17 V on the shipped sweep)
     assert abs(hy.rising.u_lo - saved["u_lo"]) > 0.01
     label = next(s for s in _legend_labels(ax) if s.startswith("command limits"))
-    assert label == f"command limits u_lo-u_hi {saved['u_lo']:.2f}-{saved['u_hi']:.2f} V (saved)"
+    assert label == f"command limits u_lo-u_hi {fmt(saved['u_lo'])}-{fmt(saved['u_hi'])} V (saved)"
     assert ax.get_ylabel() == "p [MPa]" and axr.get_ylabel() == "residual [kPa]"
     assert axr.get_xlabel() == "u [V]"
     assert layout_problems(fig) == [] and legend_covers_data(ax) == 0
@@ -384,7 +385,7 @@ def test_friction_has_a_residual_panel_of_each_segment():
     x, y = (np.asarray(a, float) for a in pts.lines[0].get_data())
     assert_allclose(x, 1e3 * v) and assert_allclose(y, r)
     rms = float(np.sqrt(np.mean(r * r)))
-    assert pts.get_label().endswith(f"(rms {rms:.2g} N)")
+    assert pts.get_label().endswith(f"(rms {fmt(rms, 3)} N)")  # as epid friction
     # the shipped log is the simulator's Stribeck curve: residuals well under 1 N
     assert rms < 0.1
     lo, hi = axr.get_ylim()
@@ -428,16 +429,16 @@ def test_tune_bode_draws_an_unstable_loop_inside_the_axes_and_says_so():
         _curves_inside(ax)
     assert ax_ph.get_ylim()[0] < -500.0  # the sampled phase at Nyquist, whole
     pm = math.degrees(m.sampled.phase_margin)
-    assert f"PM {pm:.1f} deg" in _texts(ax_ph) and "unstable" in _texts(ax_ph)
+    assert f"PM {fmt(pm)} deg" in _texts(ax_ph) and "unstable" in _texts(ax_ph)
     labels = _legend_labels(ax_mag)
-    assert labels[1].startswith(f"sampled, dead time 10 ms: unstable, PM {pm:.1f} deg")
+    assert labels[1].startswith(f"sampled, dead time 10 ms: unstable, PM {fmt(pm)} deg")
     assert "stable with the gain x 0.1 ... 0.78" in labels[1]
     # the continuous loop's every margin, where it is read
     c = m.continuous
-    assert f"GM {c.gain_margin_db:.1f} dB" in _texts(ax_mag)
-    assert f"lower GM {c.lower_gain_margin_db:.1f} dB" in _texts(ax_mag)
-    assert f"PM {math.degrees(c.phase_margin):.1f} deg" in _texts(ax_ph)
-    assert "DM 16.6 ms" in _texts(ax_ph)  # 0.5933 rad / 35.70 rad/s (the tune table)
+    assert f"GM {fmt(c.gain_margin_db)} dB" in _texts(ax_mag)
+    assert f"lower GM {fmt(c.lower_gain_margin_db)} dB" in _texts(ax_mag)
+    assert f"PM {fmt(math.degrees(c.phase_margin))} deg" in _texts(ax_ph)
+    assert "DM 16.62 ms" in _texts(ax_ph)  # 0.5933 rad / 35.70 rad/s (the tune table)
     assert layout_problems(fig) == []
     assert legend_covers_data(ax_mag) == 0 and legend_covers_data(ax_ph) == 0
 
@@ -471,8 +472,8 @@ def test_tune_bode_marks_each_margin_at_its_frequency_for_both_loops():
     for ln in _markers(ax_ph, "x"):
         assert abs((float(ln.get_ydata()[0]) + 180.0 + 180.0) % 360.0 - 180.0) < 1.0
     for loop in (m.continuous, m.sampled):
-        assert f"GM {loop.gain_margin_db:.1f} dB" in _texts(ax_mag)
-        assert f"PM {math.degrees(loop.phase_margin):.1f} deg" in _texts(ax_ph)
-        assert f"DM {1e3 * loop.delay_margin:.3g} ms" in _texts(ax_ph)
+        assert f"GM {fmt(loop.gain_margin_db)} dB" in _texts(ax_mag)
+        assert f"PM {fmt(math.degrees(loop.phase_margin))} deg" in _texts(ax_ph)
+        assert f"DM {fmt(1e3 * loop.delay_margin)} ms" in _texts(ax_ph)
     assert "unstable" not in _texts(ax_ph)
     assert layout_problems(fig) == []
