@@ -92,6 +92,8 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
     typer.echo(_checks_brief(res))
     if res.tally().missing and verbosity() <= 0:  # what to install, on a line of its own
         typer.echo(f"  the checks not run need: {install_hint(res.tally().missing)}")
+    if res.require_all and res.tally().not_run and verbosity() <= 0:
+        typer.echo("  --require-all: a check not run fails")
     for s in failed:
         typer.echo(_fit(f"stage failed: {s.name}: {s.note}"))
     typer.echo(f"project file: {res.project_file}")
@@ -165,22 +167,20 @@ def _checks_brief(res) -> str:  # noqa: ANN001 (a ChainResult)
     if verbosity() > 0:
         return head + res.checks_line()
 
+    # a reason: "unloaded: PIL: --no-pil" -> the check "PIL", why "--no-pil"
+    why = dict(r.split(": ", 1)[-1].split(": ", 1) for r in t.reasons if r.count(": ") >= 2)
+
     def names(cases: tuple[str, ...]) -> str:
         n = Counter(x.split(": ", 1)[-1] for x in cases)  # "loaded-paper: accuracy"
-        return ", ".join(k if v == 1 else f"{k} in {v}" for k, v in n.items())
+        return ", ".join((k if v == 1 else f"{k} in {v}") + (f": {why[k]}" if k in why else "")
+                         for k, v in n.items())  # fmt: skip
 
     parts = [f"{len(t.failed)} failed ({names(t.failed)})"] if t.failed else []
     parts.append(f"{t.passed} passed")
     if t.not_run:
-        why = list(dict.fromkeys(r.split(": ", 1)[-1] for r in t.reasons))
-        if t.missing:  # the packages on the next line
-            why.insert(0, "tools missing")
-        parts.append(f"{len(t.not_run)} not run ({names(t.not_run)}"
-                     + (f"; {'; '.join(why)}" if why else "") + ")")  # fmt: skip
-    text = ", ".join(parts)
-    if res.require_all and t.not_run:
-        text += "; --require-all: a check not run fails"
-    return _fit(head + text)
+        missing = "; tools missing" if t.missing else ""  # the packages on the next line
+        parts.append(f"{len(t.not_run)} not run ({names(t.not_run)}{missing})")
+    return _fit(head + ", ".join(parts))
 
 
 def _run_and_render(manifest: Manifest, out: Path, proj: Project, command_line: str,
