@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 from epid.errors import DataError
 from epid.params import SECTIONS, Project
+from epid.units import show
 
 if TYPE_CHECKING:
     from epid.tuning import Tuning
@@ -593,7 +594,7 @@ def gains_for(
             "values (m_p, T_p, K_p, k_f, T), or set the gains by hand and use --keep-gains"
         ) from None
     if chk.status == "paper":
-        theta = f"{1e3 * project.pressure.theta:.3g} ms"
+        theta = show(project.pressure.theta, "s", "theta")
         why = f"the default gains, the paper's design, miss the margins with the {theta} dead time"
     else:
         why = f"{origin} were tuned for other values ({chk.what()})"

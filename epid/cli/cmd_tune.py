@@ -11,6 +11,7 @@ from epid.cli.common import check_plot, check_save, command, open_project, print
 from epid.cli.options import ForceOpt, JsonOpt, PlotOpt, ProjectOpt, SaveOpt, loaded_option
 from epid.cli.render import print_table
 from epid.cli.style import header, note
+from epid.units import show
 
 __all__ = ["commands"]
 
@@ -134,7 +135,7 @@ _STEP_ROWS = (
 def _render_designs(designs) -> None:  # noqa: ANN001 (a Designs; imported lazily)
     """The designs side by side: ratios, gains, margins, the predicted step."""
     items = designs.items()
-    theta = f"{1e3 * designs.search.dead_time:.3g} ms"
+    theta = show(designs.search.dead_time, "s", "theta")
 
     def row(label: str, unit: str, cell) -> tuple:  # noqa: ANN001
         cells = [cell(t) for _, t in items]
@@ -227,7 +228,7 @@ def _render(res) -> None:  # noqa: ANN001 (a Tuning; imported lazily)
         unit = "%" if key == "overshoot" else "s"
         cells = [_metric(m, key) for m in loops]
         metric_rows.append((label, cells[0], unit, *cells[1:]))
-    theta = f"{1e3 * res.dead_time:.3g} ms"
+    theta = show(res.dead_time, "s", "theta")
     print_table(
         metric_rows,
         header=("predicted step", "linear loop", "unit", f"sampled at T = {res.law.T:g} s",
@@ -275,8 +276,8 @@ def _render_margins(res) -> None:  # noqa: ANN001 (a Tuning)
                  else "UNSTABLE"))  # fmt: skip
     print_table(
         rows,
-        header=("margins", "continuous", "unit",
-                f"sampled (ZOH, T = {res.law.T:g} s, dead time {1e3 * lm.dead_time:.3g} ms)"),
+        header=("margins", "continuous", "unit", f"sampled (ZOH, T = {res.law.T:g} s, "
+                f"dead time {show(lm.dead_time, 's', 'theta')})"),
         title=f"loop margins, broken at the {lm.break_point}; D filter N = {res.law.N:g}",
     )  # fmt: skip
     s = lm.sampled

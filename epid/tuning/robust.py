@@ -74,6 +74,7 @@ from epid.tuning.design import PAPER_RATIOS, PlantModel, damping_optimum_gains
 from epid.tuning.loops import law_response
 from epid.tuning.margins import Margins
 from epid.tuning.sampled import DERIVATIVE_FILTER_N, discrete_ipd
+from epid.units import show
 
 __all__ = [
     "D_MAX",
@@ -316,7 +317,7 @@ def _no_design(
     """One line: no design in the range, why, and what would help."""
     return (
         f"no damping optimum (D2 = {D2:g}, D3 = D4 from 0.5 down to {d_min:.3g}) keeps "
-        f"the margins with the {1e3 * dead_time:.3g} ms dead time at T = {T:g} s (the "
+        f"the margins with the {show(dead_time, 's', 'theta')} dead time at T = {T:g} s (the "
         f"slowest misses: {'; '.join(misses)}); a shorter dead time (a faster valve, "
         "shorter hoses), a shorter T, or --D2/--D3/--D4 chosen by hand would help"
     )

@@ -35,6 +35,7 @@ from epid.tuning.sampled import (
     discrete_ipd,
     sampled_poles,
 )
+from epid.units import show
 
 __all__ = ["MIN_TE_OVER_T", "Tuning", "linear_responses", "tune"]
 
@@ -287,7 +288,7 @@ def _warn_unstable_with_dead_time(lm: LoopMargins, theta: float) -> None:
         else ""
     )
     warnings.warn(
-        f"with the valve's dead time theta = {1e3 * theta:.3g} ms the sampled loop is "
+        f"with the valve's dead time theta = {show(theta, 's', 'theta')} the sampled loop is "
         "unstable as a linear loop"
         + ("" if pm is None else f" (phase margin {math.degrees(pm):.2g} deg)")
         + ": expect hunting near the set point"
