@@ -85,7 +85,9 @@ last 0.5 s, and the position's noise (0.2 count rms) and rounding read a piston 
 0.3-1 count off, with the target between counts, as more than a count. The law's HOLD band
 (``e_in0`` 0.5 count on the rest's mean ADC) accepts such rests. The levers for within a
 count are therefore position-side: the HOLD band against the dither, and the cliffs (the
-knob between their ends). None is a pressure input.
+knob between their ends). None is a pressure input. A first look at the band (design
+seeds 0-49 only, not validated; ``--modes none --over e_in0=0.25``): 55.0 / 55.8 %
+within a count (52.0 / 52.2 % at 0.5), 93.8 / 93.8 % within 1 mm, 98.0 / 100.0 % quiet.
 
 Run: python bench/proto_pressure.py --seeds 0-49 [--modes none,oracle,obs:0.2,...]
 [--loads unloaded,loaded] [--cache DIR] [--jobs 2] [--over k=v,...] [--dump FILE]
