@@ -334,3 +334,34 @@ def test_identification_errors_against_the_truths():
     assert st.row() == "| T_p | % | +5.00 | 5.00 | 10.00 | 1 |"
     assert stats["theta"].row() == "| theta | ms | -1.00 | 1.00 | 2.00 | 1 |"
     assert error_stats({}) == []
+
+
+def test_moves_of_reports_the_piston_beside_the_reading():
+    """A piston that rests 0.1 mm from its target while the ADC reading, with noise, strays
+    one and a half counts: the reading's move misses a count, the piston's is within it (and
+    the summary carries both shares)."""
+    from types import SimpleNamespace
+
+    from epid.rigs.loop import moves_of
+    from epid.rigs.stats import COUNT
+    from epid.sim.closedloop import Trajectory
+
+    t = np.arange(0.0, 4.0, 0.01)
+    x_ref = np.where(t < 1.0, 0.15, 0.16)
+    x_true = np.where(t < 1.2, 0.15, 0.16 + 1e-4)  # rests 0.1 mm past the target
+    x = x_true.copy()
+    x[-10] += 1.5 * COUNT  # one noisy sample in the last 0.5 s
+    z = np.zeros_like(t)
+    traj = Trajectory(t=t, x_ref=x_ref, x=x, x_true=x_true, dac_a=z, dac_b=z, u_a=z, u_b=z,
+                      u_c=z, up_a=z, up_b=z, faults=z)  # fmt: skip
+    (rec,) = moves_of(SimpleNamespace(seed=7), "law", False, traj)
+    assert_allclose(rec.settled_error, 1e-4 + 1.5 * COUNT)
+    assert_allclose(rec.true_settled_error, 1e-4)
+    assert_allclose(rec.true_overshoot, 1e-4)
+    assert not rec.within_count and rec.true_within_count and rec.true_within_1mm
+    s = summarise("law", False, [rec])
+    assert (s.within_count, s.true_within_count, s.true_within_1mm) == (0.0, 1.0, 1.0)
+    assert s.row().endswith("| 100.0 | 100.0 |")
+    # a record without a true position leaves the piston's shares out, not as zero
+    bare = summarise("law", False, [_rec(1, 0.2, 0.0, 0.0, 1.0)])
+    assert bare.true_within_count is None and bare.row().endswith("| - | - |")

@@ -20,6 +20,7 @@ error over the hold's last 0.5 s, 2 % settling time, valves quiet at rest), made
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -252,6 +253,7 @@ def moves_of(rig: Rig, law: str, loaded: bool, traj: Trajectory) -> list[MoveRec
         One per reference step, with its nominal size.
     """
     steps = step_results(traj)
+    truth = step_results(dataclasses.replace(traj, x=traj.x_true))  # the piston, not the ADC
     before = [float(traj.x_ref[0])] + [s.x_ref for s in steps[:-1]]
-    return [MoveRecord.from_step(rig.seed, law, loaded, s, abs(s.x_ref - b))
-            for s, b in zip(steps, before, strict=True)]  # fmt: skip
+    return [MoveRecord.from_step(rig.seed, law, loaded, s, abs(s.x_ref - b), t)
+            for s, b, t in zip(steps, before, truth, strict=True)]  # fmt: skip

@@ -7,6 +7,11 @@ and load. Definitions (SI; the report prints mm and s):
 - **within 1 mm**: overshoot <= 1 mm and |settled error| <= 1 mm (the settled error is the
   largest |x - x_ref| over the hold's last 0.5 s, so a limit cycle is not averaged away);
 - **within one count**: |settled error| <= one ADC count, 1/(K_m K_AD) = 0.244 mm;
+- **the piston's** within 1 mm and within one count: the same two, of the piston's true
+  position instead of the controller's reading. The reading is the ADC count with the
+  sensor's noise (0.2 count rms on the rig family), so its largest |error| over 0.5 s can
+  exceed one count while the piston rests within a count of the target. Both are reported;
+  the reading's is what a user sees on the rig, the piston's what the law achieved;
 - **median, p95 settled error**: of |settled error| over all moves;
 - **median 2 % settling time**: of all moves, and of the 200 mm moves alone (Figure 8's
   150 <-> 350 mm; a move counts as 200 mm when its nominal size is within 0.5 mm of it). A
@@ -58,6 +63,9 @@ class MoveRecord:
     settled_error : float, m      signed largest-magnitude x - x_ref over the last 0.5 s
     settling_time : float | None, s  2 % settling time (None: not settled)
     quiet : float, 1              fraction of the last 0.5 s with both valves vented
+    true_overshoot : float | None, m       the overshoot of the piston's true position
+    true_settled_error : float | None, m   the settled error of the piston's true position
+                                           (None: the run had no true position)
     """
 
     seed: int
@@ -69,12 +77,25 @@ class MoveRecord:
     settled_error: float
     settling_time: float | None
     quiet: float
+    true_overshoot: float | None = None
+    true_settled_error: float | None = None
 
     @classmethod
-    def from_step(cls, seed: int, law: str, loaded: bool, step, size: float) -> MoveRecord:  # noqa: ANN001
-        """From an :class:`epid.sim.closedloop.StepResult`."""
+    def from_step(
+        cls,
+        seed: int,
+        law: str,
+        loaded: bool,
+        step,
+        size: float,
+        true_step=None,  # noqa: ANN001
+    ) -> MoveRecord:
+        """From an :class:`epid.sim.closedloop.StepResult` of the reading, and optionally
+        ``true_step``, the same move's StepResult of the piston's true position."""
+        t_os = None if true_step is None else true_step.overshoot
+        t_err = None if true_step is None else true_step.steady_state_error
         return cls(seed, law, loaded, step.x_ref, size, step.overshoot, step.steady_state_error,
-                   step.settling_time, step.quiet)  # fmt: skip
+                   step.settling_time, step.quiet, t_os, t_err)  # fmt: skip
 
     @property
     def within_1mm(self) -> bool:
@@ -83,6 +104,18 @@ class MoveRecord:
     @property
     def within_count(self) -> bool:
         return abs(self.settled_error) <= COUNT
+
+    @property
+    def true_within_1mm(self) -> bool | None:
+        if self.true_overshoot is None or self.true_settled_error is None:
+            return None
+        return self.true_overshoot <= MM and abs(self.true_settled_error) <= MM
+
+    @property
+    def true_within_count(self) -> bool | None:
+        if self.true_settled_error is None:
+            return None
+        return abs(self.true_settled_error) <= COUNT
 
     @property
     def quiet_hold(self) -> bool:
@@ -97,7 +130,8 @@ class MoveRecord:
 
     @staticmethod
     def units() -> dict[str, str]:
-        u = {k: "m" for k in ("x_ref", "size", "overshoot", "settled_error")}
+        u = {k: "m" for k in ("x_ref", "size", "overshoot", "settled_error", "true_overshoot",
+                              "true_settled_error")}  # fmt: skip
         u.update(seed="1", settling_time="s", quiet="1")
         return u
 
@@ -147,6 +181,9 @@ class LawSummary:
     quiet: float
     worst: tuple[WorstRig, ...]
     failures: tuple[RigFailure, ...]
+    #: the piston's true position's shares (None: a record without it)
+    true_within_1mm: float | None = None
+    true_within_count: float | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -157,8 +194,8 @@ class LawSummary:
     @staticmethod
     def units() -> dict[str, str]:
         u = {k: "1" for k in ("rigs", "moves", "within_1mm", "within_count", "settled_2pct",
-                              "quiet", "worst.seed", "worst.within_1mm", "worst.moves",
-                              "failures.seed")}  # fmt: skip
+                              "quiet", "true_within_1mm", "true_within_count", "worst.seed",
+                              "worst.within_1mm", "worst.moves", "failures.seed")}  # fmt: skip
         u.update({k: "m" for k in ("settled_median", "settled_p95", "worst.worst")})
         u.update(settling_median="s", settling_median_200="s")
         return u
@@ -173,20 +210,32 @@ class LawSummary:
         def s(v: float | None) -> str:
             return "not settled" if v is None else f"{v:.2f}"
 
+        def pct(v: float | None) -> str:
+            return "-" if v is None else f"{100 * v:.1f}"
+
         return (
             f"| {self.law} | {self.load} | {self.rigs} | {self.moves} | "
             f"{100 * self.within_1mm:.1f} | {100 * self.within_count:.1f} | "
             f"{1e3 * self.settled_median:.2f} | {1e3 * self.settled_p95:.2f} | "
             f"{s(self.settling_median)} | {s(self.settling_median_200)} | "
-            f"{100 * self.quiet:.1f} |"
+            f"{100 * self.quiet:.1f} | {pct(self.true_within_1mm)} | "
+            f"{pct(self.true_within_count)} |"
         )
 
 
 ROW_HEADER = (
     "| law | load | rigs | moves | within 1 mm [%] | within 1 count [%] | median settled "
     "error [mm] | p95 settled error [mm] | median 2 % settling [s] | median 2 % settling, "
-    "200 mm [s] | quiet holds [%] |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    "200 mm [s] | quiet holds [%] | piston within 1 mm [%] | piston within 1 count [%] |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
+
+
+def _share(flags: Sequence[bool | None]) -> float | None:
+    """The fraction of True among ``flags``; None when any is None (no true position)."""
+    if not flags or any(f is None for f in flags):
+        return None
+    return float(np.mean(flags))
 
 
 def _median_time(times: Sequence[float | None]) -> float | None:
@@ -261,6 +310,8 @@ def summarise(
         quiet=float(np.mean([r.quiet_hold for r in recs])),
         worst=worst,
         failures=tuple(failures),
+        true_within_1mm=_share([r.true_within_1mm for r in recs]),
+        true_within_count=_share([r.true_within_count for r in recs]),
     )
 
 
