@@ -116,3 +116,129 @@ def test_the_faults_check_passes_at_T_1_s(law, tmp_path):
     c = faults.check_faults(tmp_path, LAWS[law], params)
     assert c.passed is True, c.figure
     assert c.values["failed"] == [] and c.values["fast_math_failed"] == []
+
+
+# ------------------------------------------- the improved law's CREEP on a short stroke
+
+
+def test_the_improved_creep_faults_are_built_on_the_shortest_stroke():
+    # [plant] stroke = 0.01 m (its range's end): the creep target was 8 mm beyond the
+    # piston at mid-stroke, 12.9 mm, beyond the 10 mm stroke: a reference fault (flags 1)
+    # and "CREEP vent/preload/pulse/brake: not reached". Now the error fits the stroke
+    # (12 counts, 2.9 mm) and is still in the creep zone (beyond e_in, within e_near)
+    from epid.laws.improved import checks as improved
+
+    params = _params("improved", "plant", "stroke", 0.01)
+    per_count = params.K_m * params.K_AD
+    assert improved.room(params) == 19 and improved.creep_off(params) == 12
+    assert params.e_in < 12 / per_count <= params.e_near
+    scen = faults.fault_scenarios(LAWS["improved"], params)
+    assert [s[0] for s in scen if s[3] < 0] == []
+    creep = [s for s in scen if s[0].startswith("ref NaN in CREEP")]
+    names = {f"ref NaN in CREEP {p}{x}" for p in ("vent", "preload", "pulse", "brake")
+             for x in ("", ", latched")}  # fmt: skip
+    assert {s[0] for s in creep} == names
+    for _, ops, _, _ in creep:
+        assert all(op[2] <= params.stroke for op in ops if op[0] == "S" and op[2] == op[2])
+    # the paper's stroke: the same 33 counts (8 mm) as before
+    assert improved.creep_off(_params("improved", "plant", "T", 0.01)) == 33
+
+
+@pytest.mark.parametrize("stroke", [0.01, 0.02])
+def test_the_improved_sequences_read_inside_a_short_stroke(stroke):
+    # the learning sequence started 33 counts below mid-stroke, at count -13 of a 10 mm
+    # stroke (a fault: 13390 samples that compared a vented law), and the relaunch at -52
+    from epid.laws.improved import checks as improved
+
+    params = _params("improved", "plant", "stroke", stroke)
+    top = int(params.stroke * params.K_m * params.K_AD)
+    ops = improved.sequences(params)
+    assert min(op[1] for op in ops) >= 1 and max(op[1] for op in ops) <= top
+    assert max(op[2] for op in ops if op[0] == "S") <= params.stroke
+    assert improved.coverage(params, ops).missing == []
+    # I6 starts from an error of (e_near + e_far) / 2 = 17.5 mm at rest: a 20 mm stroke
+    # holds it (target raised to 73 counts), a 10 mm one cannot (no relaunch sequence)
+    relaunch = improved.relaunch_ops(params)
+    assert (relaunch == []) == (stroke == 0.01)
+
+
+def test_the_improved_faults_check_passes_on_a_10_mm_stroke(tmp_path):
+    # before: "4 of 35 cases wrong: CREEP vent: not reached (flags 1 on the way); ..."
+    need("make", "cc")
+    proj = Project().updated("plant", {"stroke": 0.01}, source="test")
+    ex, _ = export_c(proj, False, law="improved", python_run=False, date="2000-01-01")
+    for name, text in ex.files.items():
+        (tmp_path / name).write_text(text)
+    c = faults.check_faults(tmp_path, LAWS["improved"], ex.info["params"])
+    assert c.passed is True, c.figure
+    assert c.values["cases"] == 51 and c.values["failed"] == []
+
+
+# ------------------------------------ the adaptive law's coverage at T = 1 s, T_p = 100 s
+
+
+SLOW_ENDS = [("plant", "T", 1.0), ("pressure", "T_p", 100.0)]
+
+
+@pytest.mark.parametrize(("section", "key", "value"), SLOW_ENDS)
+def test_the_adaptive_sequences_cover_every_phase_at_the_ends(section, key, value):
+    # before: T = 1 s "not covered: guard_brakes" (4 s of hold were 4 samples, and the
+    # runaway's 8 counts a sample, 2 mm/s, never showed the guard a speed above v_min);
+    # T_p = 100 s "not covered: knob_ends" (every jump's knob is the last knot, 64.0, a
+    # whole number, which the old count did not tell from a guard's brake)
+    from epid.laws.adaptive import checks as adaptive
+
+    params = _params("adaptive", section, key, value)
+    cov = adaptive.coverage(params, adaptive.sequences(params))
+    assert cov.missing == [], cov.text
+
+
+def test_a_whole_knob_that_runs_out_is_a_knob_end():
+    from epid.laws.adaptive import checks as adaptive
+
+    params = _params("adaptive", "pressure", "T_p", 100.0)
+    ops = adaptive.held_ops(params)
+    c = adaptive._controller(params)
+    knobs = set()
+    for op in ops:
+        if op[0] == "I":
+            c.init(op[1])
+            continue
+        before = c.phase
+        c.step(op[1], op[2])
+        if before == 1 and c.phase == 2:  # PRE -> SUS: the knob is set
+            knobs.add(float(c.u))
+    assert knobs == {64.0}  # the table's last knot: no jump of the twin moves at all
+    cov = adaptive.coverage(params, ops)
+    assert cov.counts["knob_ends"] >= 2 and cov.counts["guard_brakes"] == 0
+
+
+def test_the_runaway_is_sized_for_a_slow_sampling():
+    from epid.laws.adaptive import checks as adaptive
+
+    params = _params("adaptive", "plant", "T", 1.0)
+    assert adaptive.run_speed(params) == 328  # 4 v_min T: 80 mm a sample
+    assert adaptive.jump_samples(params) == 170
+    ops = adaptive.runaway_ops(params)
+    assert len(ops) == 1 + 170  # 3 s were 3 samples, before PRE had ended
+    adc = [op[1] for op in ops]
+    assert max(adc) == adc[0] + 2 * 328  # two samples of run, on the target
+    assert adaptive.coverage(params, ops).counts["guard_brakes"] >= 1
+    # the paper's T: as before (8 counts a sample, 300 samples)
+    p0 = _params("adaptive", "plant", "T", 0.01)
+    assert adaptive.run_speed(p0) == 8 and len(adaptive.runaway_ops(p0)) == 301
+
+
+@pytest.mark.parametrize(("section", "key", "value"), SLOW_ENDS)
+def test_the_adaptive_back_to_back_passes_at_the_ends(section, key, value, tmp_path):
+    need("make", "cc")
+    from epid.codegen.checks.b2b import check_b2b
+    from tests.test_codegen import chk_ops
+
+    proj = Project().updated(section, {key: value}, source="test")
+    ex, _ = export_c(proj, False, law="adaptive", python_run=False, date="2000-01-01")
+    for name, text in ex.files.items():
+        (tmp_path / name).write_text(text)
+    c = check_b2b(tmp_path, LAWS["adaptive"], ex.info["params"], chk_ops(ex))
+    assert c.passed is True, c.figure
+    assert c.values["modes_missing"] == [] and c.values["match"] == 1.0

@@ -14,8 +14,10 @@ Its registry entry (:mod:`epid.laws.registry`) names the functions here:
 - :func:`fault_scenarios`: a NaN reference and an ADC at the rail in each phase (HOLD, PRE,
   SUS, BRK), latched, and a re-init after.
 
-Only the law's interface is used: ``init``, ``step``, ``.phase``, ``.u`` (the knob), and
-``.table`` (the learned jump table, to tell that a jump was learned).
+Only the law's interface is used: ``init``, ``step``, ``.phase``, ``.u`` (the knob),
+``.table`` (the learned jump table, to tell that a jump was learned), and in
+:func:`coverage` its ``_brake`` watched (to tell the brake guard's end of a SUS from its
+knob's).
 """
 
 from __future__ import annotations
@@ -135,6 +137,31 @@ def _ref(adc: float, params: Any) -> float:
     return float(np.float32(adc * _count(params)))
 
 
+def jump_samples(params: Any) -> int:
+    """The most samples one jump of a held piston takes, decision to decision: PRE until
+    the model settles (at most ``n_pre_max`` + 1), SUS to the largest knob's end (its
+    whole samples + 1), BRK until the rest detector has ``n_rest`` samples (at least 3),
+    and the decision (170 samples with the defaults: 1.7 s at T = 10 ms, 170 s at T = 1 s).
+    """
+    return int(params.n_pre_max) + 1 + int(params.knots[-1]) + 1 + max(int(params.n_rest), 3) + 1
+
+
+def hold_samples(params: Any, hold_s: float, jumps: int = 2) -> int:
+    """The samples a sequence holds a reference: ``hold_s`` s, and at least ``jumps``
+    whole jumps (:func:`jump_samples`). The phases of a jump are counted in samples, not
+    in seconds: at T = 1 s, 4 s were 4 samples, and no jump ended (issue 23)."""
+    return max(int(round(hold_s / params.T)), jumps * jump_samples(params))
+
+
+def run_speed(params: Any, speed: int = 8) -> int:
+    """The counts a sample a runaway piston moves: ``speed``, or more where that is too
+    slow for the brake guard: at least 4 v_min T of motion a sample, so that the filtered
+    speed the guard reads after the first sample (a_v = 0.5 of it) is 2 v_min (T = 1 s:
+    328 counts a sample, 80 mm/s; 8 counts at T = 10 ms was 2 mm/s there, below v_min)."""
+    need = 4.0 * params.v_min * params.T / _count(params)
+    return max(int(speed), int(math.ceil(need)))
+
+
 def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
     """The piston held at mid-stroke while the reference is ``off`` counts away, then 2
     counts away, each for ``hold_s`` s: HOLD (the reference on the piston), jumps whose SUS
@@ -162,7 +189,7 @@ def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
         with the reference in m (float32).
     """
     adc0 = int(round(0.5 * params.stroke / _count(params)))
-    n = int(round(hold_s / params.T))
+    n = hold_samples(params, hold_s)
     ops: list[tuple] = [("I", adc0)]
     ops += [("S", adc0, _ref(adc0, params))] * 20
     for d in (off, 2):
@@ -198,14 +225,20 @@ def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0
         with the reference in m (float32).
     """
     adc0 = int(round(0.5 * params.stroke / _count(params)))
-    off = min(off, int(0.8 * adc0))  # inside a short stroke (issue 23: 30 mm)
+    room = int(0.8 * adc0)
+    off = min(off, room)  # inside a short stroke (issue 23: 30 mm)
+    fast = run_speed(params, speed)
+    if fast > speed:  # a slow sampling: the target whole samples of run away (two where
+        speed = fast  # the stroke has room), so the piston is on it at full speed
+        off = fast * max(1, min(max(2, round(off / fast)), room // fast))
+    end = min(adc0 + off + 4 * speed, int(params.stroke / _count(params)) - 1)
     ref = _ref(adc0 + off, params)
     c = _controller(params)
     c.init(adc0)
     ops: list[tuple] = [("I", adc0)]
     adc = adc0
-    for _ in range(int(round(hold_s / params.T))):
-        if c.phase in (2, 4) and adc + speed <= adc0 + off + 4 * speed:  # SUS or MOVE
+    for _ in range(hold_samples(params, hold_s, jumps=1)):
+        if c.phase in (2, 4) and adc + speed <= end:  # SUS or MOVE, inside the stroke
             adc += speed
         ops.append(("S", adc, ref))
         c.step(adc, ref)
@@ -240,7 +273,7 @@ def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
     x0 = 0.3 * params.stroke
     drive = Drive(proj, loaded=False, config=cfg, x0=x0)
     c = _controller(params)
-    n = int(round(hold_s / params.T))
+    n = hold_samples(params, hold_s, jumps=1)
     targets = (x0, x0 + 0.2 * params.stroke, None, None, "init", None)
     steps = (0.0, 0.0, -2e-3, 0.5e-3, 0.0, 10e-3)
     ops: list[tuple] = []
@@ -275,7 +308,7 @@ def move_rest_ops(params: Any, speed: int = 1, n_run: int = 6, hold_s: float = 2
     c.init(adc0)
     ops: list[tuple] = [("I", adc0)]
     adc, k_run = adc0, 0
-    for _ in range(int(round(hold_s / params.T))):
+    for _ in range(hold_samples(params, hold_s, jumps=1)):
         if c.phase == 4 and k_run < n_run:
             adc += speed
             k_run += 1
@@ -315,11 +348,28 @@ def _controller(params: Any) -> Any:
     return AdaptiveController(params)
 
 
+def _watch_brakes(c: Any) -> list[bool]:
+    """A list that the reference controller ``c`` appends to whenever it brakes
+    (``_brake``: in a step that starts in SUS, only the brake guard does): the guard's end
+    of a SUS told from its knob's end. Before, the knob was told by its value (the guard
+    sets it to the samples issued), and a knob that is a whole number (a knot: 64 at T_p =
+    100 s, where every jump of the twin is nil) was neither (issue 23)."""
+    calls: list[bool] = []
+    brake = c._brake
+
+    def watched() -> Any:
+        calls.append(True)
+        return brake()
+
+    c._brake = watched
+    return calls
+
+
 def coverage(params: Any, ops: list[tuple]) -> Coverage:
     """What ``ops`` covers of the adaptive law, counted on its reference controller:
-    samples in each phase (after the step), the SUS phases the brake guard ended (the knob
-    set to the samples issued) and those that ran to the knob's end (n + 1 samples for a
-    knob n + a, a > 0), jumps learned (the table changed when a BRK ended) and re-inits
+    samples in each phase (after the step), the SUS phases the brake guard ended (a
+    brake issued in SUS: :func:`_watch_brakes`) and those that ran to the knob's end (n + 1
+    samples for a knob n + a), jumps learned (the table changed when a BRK ended) and re-inits
     after a learned jump.
 
     Parameters
@@ -337,33 +387,26 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
         ``jumps_learned``, ``reinits_after_learning``; :data:`REQUIRED` must be non-zero.
     """
     c = _controller(params)
+    braked = _watch_brakes(c)
     names = phase_names(params)
     counts = dict.fromkeys(names, 0)
     guard = knob = learned = reinits = move_brakes = move_rests = 0
     seen_learning = False
-    u0, n_sus = 0.0, 0
     for op in ops:
         if op[0] == "I":
             reinits += int(seen_learning)
             c.init(op[1])
             continue
         before, table = c.phase, list(getattr(c, "table", ()))
-        if before != 2:
-            u0, n_sus = float(c.u), 0
+        braked.clear()
         c.step(op[1], float(np.float32(op[2])))
         counts[names[c.phase]] += 1
         if before == 4 and c.phase != 4:  # a MOVE ended: by its brake, or at rest
             move_brakes += int(c.phase == 5)
             move_rests += int(c.phase != 5)
-        if before == 2:
-            n_sus += 1
-            if c.phase == 3:
-                if float(c.u) != u0:
-                    guard += 1
-                elif n_sus == int(u0) + 1 and u0 != int(u0):
-                    knob += 1
-        elif c.phase == 2:
-            u0, n_sus = float(c.u), 0
+        if before == 2 and c.phase == 3:  # a SUS ended: the guard braked, or the knob
+            guard += int(bool(braked))  # ran out (n + 1 samples for a knob n + a)
+            knob += int(not braked)
         if before == 3 and c.phase != 3 and list(c.table) != table:
             learned += 1
             seen_learning = True

@@ -18,9 +18,30 @@ from epid.codegen.checks.scenarios import Coverage, faults_when
 from epid.laws.improved.law import PHASES
 
 __all__ = [
-    "B2B_PHASES", "FAULT_PHASES", "PHASES", "coverage", "fault_scenarios", "learning_ops",
-    "mode_coverage", "phase_of", "relaunch_ops", "sequences", "settle_ops",
+    "B2B_PHASES", "FAULT_PHASES", "PHASES", "coverage", "creep_off", "fault_scenarios",
+    "learning_ops", "mode_coverage", "phase_of", "relaunch_ops", "room", "sequences",
+    "settle_ops",
 ]  # fmt: skip
+
+
+def room(params: Any) -> int:
+    """The counts from mid-stroke (the sequences' target) to the nearer end of what the
+    ADC reads inside the stroke: count 1 (0 is the rail fault) or the stroke's last count
+    (1023 on the paper's 0.5 m stroke, 19 on a 10 mm one)."""
+    per_count = params.K_m * params.K_AD
+    mid = int(round(0.5 * params.stroke * per_count))
+    return min(mid - 1, int(math.floor(params.stroke * per_count)) - mid)
+
+
+def creep_off(params: Any) -> int:
+    """An error in the creep zone, in counts from mid-stroke: halfway from e_out to
+    e_near, or to the :func:`room` where the stroke is shorter than e_near both ways
+    (33 counts, 8 mm, on the paper's stroke; 12 counts, 2.9 mm, on a 10 mm stroke, where
+    8 mm from mid-stroke is beyond the stroke's end: a reference there is a fault, and the
+    law's CREEP was "not reached", issue 23)."""
+    per_count = params.K_m * params.K_AD
+    near = min(params.e_near, room(params) / per_count)
+    return max(1, int(round(0.5 * (params.e_out + near) * per_count)))
 
 
 def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
@@ -55,7 +76,7 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     per_count = params.K_m * params.K_AD
     ref = float(np.float32(0.5 * params.stroke))
     adc_ref = int(round(ref * per_count))
-    off = max(1, int(round(0.5 * (params.e_out + params.e_near) * per_count)))  # counts
+    off = creep_off(params)  # counts
     cycle = params.n_vent + params.n_pre + params.n_pulse + params.n_brake
     span = float(k["u_hi"] - k["u_lo"])
     step = float(k["pre_step"])
@@ -88,9 +109,11 @@ def relaunch_ops(params: Any) -> list[tuple]:
     toward the target at each of the five decisions after the first (I4's one-count rule),
     then at rest until a creep preload has run ``n_abort_from`` samples, a move of
     ``n_abort`` counts toward the target (I7 brakes) and cycles at rest (nothing learned
-    at the first decision after it).
-    Python runs the reference controller to know where the
-    preload and the decisions fall.
+    at the first decision after it). The target is at mid-stroke, or as high as the start
+    needs on a short stroke (a 30 mm one); on a stroke that does not hold the start's
+    error (the paper's windows: about 17.6 mm), where I6 cannot occur, there is none (an
+    empty sequence: neither rule is among :data:`B2B_PHASES`). Python runs the reference
+    controller to know where the preload and the decisions fall.
 
     Parameters
     ----------
@@ -106,9 +129,12 @@ def relaunch_ops(params: Any) -> list[tuple]:
     from epid.laws.improved.law import MODE_CREEP, ImprovedController
 
     per_count = params.K_m * params.K_AD
-    adc_ref = int(round(0.5 * params.stroke * per_count))
-    ref = float(np.float32(adc_ref / per_count))
     far = int(round(0.5 * (params.e_near + params.e_far) * per_count))
+    # the target at mid-stroke, or higher where the start would read at or below 0
+    adc_ref = max(int(round(0.5 * params.stroke * per_count)), far + 1)
+    if adc_ref > math.floor(params.stroke * per_count):
+        return []  # the stroke is shorter than the error I6 starts from
+    ref = float(np.float32(adc_ref / per_count))
     coast = max(1, int(0.9 * params.e_coast * per_count))
     cycle = params.n_vent + params.n_pre + params.n_pulse + params.n_brake
     c = ImprovedController(params)
@@ -288,7 +314,8 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     cycle; MOVE is the paper's scenarios above): a reference NaN and an ADC at 4095 at
     the step after the one in that phase, the same 5 steps later (latched), and a re-init
     after it. Python runs the reference to find the step (piston held, so the creep
-    cycles repeat): the target is the measured position (HOLD) or 3 mm-ish beyond it.
+    cycles repeat): the target is the measured position (HOLD) or :func:`creep_off`
+    counts beyond it (8 mm on the paper's stroke; inside a shorter one).
 
     Parameters
     ----------
@@ -306,7 +333,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
 
     per_count = params.K_m * params.K_AD
     adc0 = int(round(0.5 * params.stroke * per_count))
-    off = max(1, int(round(0.5 * (params.e_out + params.e_near) * per_count)))
+    off = creep_off(params)
     n = params.n_still + 3 + params.n_vent + params.n_pre + params.n_pulse + params.n_brake
     out = []
     for phase in FAULT_PHASES:
