@@ -61,6 +61,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from epid.errors import DataError
+from epid.laws.common import ADC_MAX, STROKE_COUNT_MAX
 
 PAPER = "paper, Table 1"
 PAPER_ID = "paper, identified value"
@@ -511,8 +512,77 @@ def check_value(cls: type, section: str, key: str, value: Any, where: str) -> No
         )
 
 
+#: The fewest ADC counts the stroke may span. The adaptive and combined laws' windows are
+#: counts (HOLD is left 2.5 counts from the target, its window grows to 4): on a 10 mm
+#: stroke at 12 counts their faults check finds no frozen-ADC fault (a reference 20 % of
+#: the stroke away is inside the window), at 4 no jump phase at all; from 16 every law's
+#: back-to-back sequences and fault cases are built (issue 23, measured on 4 .. 48
+#: counts). The paper's rig has 2048; 16 counts are 4 bits, below any converter of a rig.
+SPAN_MIN = 16
+
+
+def _floor4(x: float) -> float:
+    """``x`` > 0 rounded down to 4 significant digits (a limit a user can type)."""
+    unit = 10.0 ** (math.floor(math.log10(x)) - 3)
+    return math.floor(x / unit) * unit
+
+
+def _ceil4(x: float) -> float:
+    """``x`` > 0 rounded up to 4 significant digits."""
+    unit = 10.0 ** (math.floor(math.log10(x)) - 3)
+    return math.ceil(x / unit) * unit
+
+
+def check_sensor_span(obj: Plant, section: str, where: str) -> None:
+    """The position sensor over the stroke fits the laws' 12-bit ADC: the stroke spans
+    :data:`SPAN_MIN` .. ``STROKE_COUNT_MAX`` (4093) counts, stroke K_m K_AD. A wider sensor
+    reads only a part of the stroke, and its end at or beyond the rail (4095: the rail
+    fault; 4094 reads beyond the stroke, the range fault): the law cannot hold a position
+    there, and the checks' scenarios read beyond the ADC (issue 23: a 10 m stroke at 20 V/m
+    and 204.8 count/V spans 40960 counts; the faults check, back-to-back and cppcheck
+    failed). The paper's rig: 2048 counts."""
+    stroke, K_m, K_AD = obj.stroke, obj.K_m, obj.K_AD
+    n = stroke * K_m * K_AD
+    product = (f"{where}: [{section}] stroke x K_m x K_AD = {stroke:g} m x {K_m:g} V/m x "
+               f"{K_AD:g} count/V = {n:.6g} counts")  # fmt: skip
+    if n < SPAN_MIN:
+        fixes = _fixes(section, "raise", {"K_m": SPAN_MIN / (stroke * K_AD),
+                       "K_AD": SPAN_MIN / (stroke * K_m),
+                       "stroke": SPAN_MIN / (K_m * K_AD)})  # fmt: skip
+        raise DataError(
+            f"{product}, fewer than the {SPAN_MIN} the laws need over the stroke (one "
+            f"count is {1e3 / (K_m * K_AD):.4g} mm); {fixes}"
+        )
+    top = STROKE_COUNT_MAX
+    if n > top:
+        fixes = _fixes(section, "lower", {"K_m": top / (stroke * K_AD),
+                       "K_AD": top / (stroke * K_m), "stroke": top / (K_m * K_AD)})  # fmt: skip
+        raise DataError(
+            f"{product}, more than the 12-bit position ADC reads: the stroke must read at "
+            f"most {top} counts (above, a reading is the range or the rail fault, "
+            f"{ADC_MAX}); {fixes}"
+        )
+
+
+def _fixes(section: str, way: str, limits: dict[str, float]) -> str:
+    """``"lower K_m to at most 1.997 V/m or ..."``: each key's limit (the others kept) that
+    lies in the key's own range, rounded to 4 digits the safe way."""
+    out = []
+    for key, x in limits.items():
+        lo, hi, _ = parameter_range(section, key)
+        if x <= 0:  # the margin alone is beyond the ADC: no stroke fits
+            continue
+        x = _floor4(x) if way == "lower" else _ceil4(x)
+        if lo <= x <= hi:
+            unit = {f.name: f.metadata["unit"] for f in fields(Plant)}[key]
+            out.append(f"{key} to at {'most' if way == 'lower' else 'least'} {x:g} {unit}")
+    return f"{way} " + " or ".join(out) if out else f"{way} K_m or K_AD"
+
+
 def check_section(section: str, obj: Any, where: str) -> None:
     """Checks that involve more than one key of a section."""
+    if isinstance(obj, Plant):
+        check_sensor_span(obj, section, where)
     if isinstance(obj, Friction):
         for d, name in ((1, "+x"), (-1, "-x")):
             way = "" if obj.F_s_asym == 0 and obj.F_c_asym == 0 else f" towards {name}"

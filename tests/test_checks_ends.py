@@ -11,6 +11,7 @@ import pytest
 
 from epid.codegen.checks import faults, scenarios
 from epid.codegen.export import export_c
+from epid.errors import DataError
 from epid.laws.registry import LAWS
 from epid.params import Project, parameter_range
 from tests.toolchains import need
@@ -88,19 +89,17 @@ def test_gains_that_never_drive_are_not_expected_to_trip_the_stuck_fault():
     assert flag == 0 and "no fault due" in name and i == len(ops) - 2
 
 
-def test_the_common_scenarios_sit_where_the_adc_reads():
-    # a 10 m stroke at 20 V/m and 204.8 count/V spans 40960 counts: the ADC reads 1 m
-    params = _params("paper", "plant", "stroke", 10.0)
-    span = scenarios.measured_span(params)
-    assert span == pytest.approx(4094 / (20 * 204.8))
-    scen = faults.fault_scenarios(LAWS["paper"], params)
-    mid = scen[0][1][0][1]  # the init's count
-    assert 0 < mid < params.adc_max and mid == round(0.5 * span * 20 * 204.8)
+@pytest.mark.parametrize("law", list(LAWS))
+def test_the_common_scenarios_sit_at_mid_stroke_of_a_10_m_stroke(law):
+    # a 10 m stroke is refused at 20 V/m (40960 counts: tests/test_params_adc.py); at
+    # 0.5 V/m it spans 1024 counts, and every scenario is built at mid-stroke
+    with pytest.raises(DataError, match="stroke x K_m x K_AD"):
+        _params(law, "plant", "stroke", 10.0)
+    p = Project().updated("plant", {"stroke": 10.0, "K_m": 0.5}, source="test")
+    params = LAWS[law].make_params(p, False)
+    scen = faults.fault_scenarios(LAWS[law], params)
+    assert scen[0][1][0] == ("I", 512)  # the init's count: mid-stroke
     assert [s[0] for s in scen if s[3] < 0] == []
-    assert "the ADC reads 1 m of the 10 m stroke" in faults.span_note(params)
-    # the paper's stroke is read whole: the scenarios as before
-    assert scenarios.measured_span(_params("paper", "plant", "T", 0.01)) == 0.5
-    assert faults.span_note(_params("paper", "plant", "T", 0.01)) == ""
 
 
 @pytest.mark.parametrize("law", ["adaptive", "paper"])
@@ -242,3 +241,33 @@ def test_the_adaptive_back_to_back_passes_at_the_ends(section, key, value, tmp_p
     c = check_b2b(tmp_path, LAWS["adaptive"], ex.info["params"], chk_ops(ex))
     assert c.passed is True, c.figure
     assert c.values["modes_missing"] == [] and c.values["match"] == 1.0
+
+
+def test_a_coarse_sensor_reaches_the_combined_laws_phases():
+    # 0.5 m at 0.5 V/m and 64 count/V: 16 counts, 31 mm a count. 1.5 d_move was one
+    # count, inside the HOLD window (2.5 counts): "MOVE: not reached", "MBRK: not reached";
+    # now three counts. On 10 m at 0.5 V/m (9.8 mm a count) a jump's target beyond the
+    # HOLD window is beyond d_move: PRE, SUS, BRK were "not reached"; now after a MOVE
+    from epid.laws.adaptive import checks as adaptive
+
+    p = Project().updated("plant", {"K_m": 0.5, "K_AD": 64.0}, source="test")
+    params = LAWS["combined"].make_params(p, False)
+    assert adaptive.move_off(params, 8) == 3
+    scen = faults.fault_scenarios(LAWS["combined"], params)
+    assert [s[0] for s in scen if s[3] < 0] == []
+    assert {"ref NaN in MOVE", "ref NaN in MBRK"} <= {s[0] for s in scen}
+    p = Project().updated("plant", {"stroke": 10.0, "K_m": 0.5}, source="test")
+    params = LAWS["combined"].make_params(p, False)
+    [pre] = [s for s in faults.fault_scenarios(LAWS["combined"], params)
+             if s[0] == "ref NaN in PRE"]  # fmt: skip
+    c = adaptive._controller(params)
+    phases = set()
+    for op in pre[1][: pre[2] + 1]:  # the init and the steps before the fault
+        if op[0] == "I":
+            c.init(op[1])
+        else:
+            c.step(op[1], op[2])
+            phases.add(c.phase)
+    assert 4 in phases and c.phase == 1  # through MOVE, then PRE
+    # the paper's sensor: the MOVE target as before (1.5 d_move, 123 counts)
+    assert adaptive.move_off(_params("combined", "plant", "T", 0.01), 1024) == 123

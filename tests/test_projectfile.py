@@ -31,7 +31,7 @@ HAND = """\
 # my rig, measured 2026-11-02
 [plant]
 A = 4.909e-4      # 25 mm bore (not the paper's 15 mm)
-stroke = 1.0      # m
+stroke = 0.8      # m
 
 [transducer]
 gain = 250000.0   # from the data sheet

@@ -330,12 +330,14 @@ def test_implausible_values_are_refused_with_the_range(tmp_path, text):
 
 
 def test_ranges_admit_other_rigs(tmp_path):
-    """A 32 mm bore, 1 m stroke, 16-bit converters over 10 V, 1 ms sampling, an LVDT of
-    100 V/m: loads, tunes and exports."""
+    """A 32 mm bore, 1 m stroke, a 16-bit DAC over 10 V, 1 ms sampling, a sensor of
+    10 V/m over the stroke read by the laws' 12-bit ADC over 10.24 V (4000 counts; a
+    16-bit ADC, 655360 counts, is more than the laws read: tests/test_params_adc.py):
+    loads, tunes and exports."""
     f = tmp_path / "big.toml"
     f.write_text(
         "[plant]\nA = 8.04e-4\nV = 8.04e-4\nstroke = 1.0\nm_p = 2.5\nk_f = 150.0\n"
-        "K_AD = 6553.6\nK_DA = 1.526e-4\nK_m = 100.0\nT = 0.001\np_s = 6e5\n"
+        "K_AD = 400.0\nK_DA = 1.526e-4\nK_m = 10.0\nT = 0.001\np_s = 6e5\n"
     )
     data, err = _export(tmp_path, f)
     assert_allclose(data["constants"]["K_R"], _tuned_K_R(f.read_text()), rtol=1e-6)
@@ -424,13 +426,16 @@ def test_every_key_at_both_ends_of_its_range_exports(tmp_path):
     default F_s), never a traceback nor exit 2. ~30 s (122 exports). Before: [plant]
     stroke = 0.01 crashed (the 100 mm square wave left the stroke) and the law's
     refusals (A = 1e-6 m^2, T = 0.1 ms, theta = 2 s, ...) exited 2."""
-    refused = []
+    refused = {}
     for section, key, value in _range_ends():
         r, _ = _export_at(tmp_path, section, key, value)
         if r.exit_code:
-            refused.append(f"{section}.{key}")
-    # the ends refused here, each by a cross check that another key's value lifts
-    assert "plant.stroke" not in refused and "plant.K_AD" not in refused
+            refused[f"{section}.{key} = {value:g}"] = r.stderr
+    # the ends refused here, each by a cross check that another key's value lifts: the
+    # sensor's upper ends with the paper's other two (40960, 1.024e6, 410000 counts), which
+    # load with partners that fit (tests/test_params_adc.py)
+    span = {k for k, err in refused.items() if "stroke x K_m x K_AD" in err}
+    assert span == {"plant.stroke = 10", "plant.K_m = 10000", "plant.K_AD = 41000"}
 
 
 # the ends --check runs on (~7 s each; the whole walk with --check takes ~15 min, beyond

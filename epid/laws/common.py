@@ -91,6 +91,21 @@ STUCK_N_MIN, STUCK_N_MAX = 20, 2000
 STUCK_N_DEFAULT = 50
 
 
+#: The highest count the stroke may read (params.check_sensor_span): below the rail
+#: (ADC_MAX, the rail fault) and below the count that reads beyond the stroke.
+STROKE_COUNT_MAX = ADC_MAX - 2
+
+
+def adc_stroke(stroke: float, x_margin: float, K_m: float, K_AD: float) -> int:
+    """The range fault's limit ``adc_stroke`` [count]: the stroke and ``x_margin`` [m]
+    beyond it, floor((stroke + x_margin) K_m K_AD), at most :data:`STROKE_COUNT_MAX`, so
+    that a reading beyond it (``count > adc_stroke``) is a count below the rail: the margin
+    shrinks where the ADC cannot show all of it (a 10 mm stroke at 4000 counts; before,
+    ``adc_stroke`` was the rail itself and the C's ``adc > ADC_STROKE`` could never hold,
+    issue 23)."""
+    return min(int(math.floor((stroke + x_margin) * K_m * K_AD)), STROKE_COUNT_MAX)
+
+
 def dac_limit(K_DA: float) -> int:
     """The largest DAC count a law writes: the valves' 5 V input, floor(5 V / K_DA), at
     most :data:`DAC_MAX`."""

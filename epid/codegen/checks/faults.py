@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from epid.codegen.checks.b2b import both_valves, outputs_in_range, parse_b2b, python_outputs
-from epid.codegen.checks.scenarios import FAULT_STUCK, measured_span
+from epid.codegen.checks.scenarios import FAULT_STUCK
 from epid.codegen.toolchain import guard, make, not_run, run
 from epid.codegen.verdict import Check
 from epid.laws.registry import Law
@@ -19,13 +19,12 @@ from epid.laws.registry import Law
 def fault_scenarios(law: Law, params: Any) -> list[tuple[str, list[tuple], int, int]]:
     """(name, ops, index of the step to look at, flag expected there (0 = none)).
 
-    Every common scenario starts with a bumpless init in the middle of the measured span
-    (:func:`~epid.codegen.checks.scenarios.measured_span`: mid-stroke, unless the ADC
-    reads only a part of the stroke) and ten good steps; the ADC's rail and beyond are the
-    law's ``adc_max``. The law's entry adds the faults in each of its phases (its
-    ``faults``)."""
+    Every common scenario starts with a bumpless init at mid-stroke (the whole stroke reads
+    inside the ADC: :func:`epid.params.check_sensor_span`) and ten good steps; the ADC's
+    rail and beyond are the law's ``adc_max``. The law's entry adds the faults in each of
+    its phases (its ``faults``)."""
     k = params.float32_constants()
-    span = measured_span(params)
+    span = params.stroke
     adc_mid = int(round(0.5 * span * params.K_m * params.K_AD))
     ref = 0.5 * span + min(0.05, 0.1 * span)  # inside a short stroke too
     adc_max = int(params.adc_max)
@@ -87,7 +86,7 @@ def stuck_window(params: Any) -> int:
 
 def stuck_scenarios(law: Law, params: Any, adc: int) -> list[tuple]:
     """The stuck-sensor fault: the ADC frozen at the mid-range count ``adc`` after a
-    bumpless init there while the reference moves 20 % of the measured span away. The law's
+    bumpless init there while the reference moves 20 % of the stroke away. The law's
     reference controller finds the step of the fault (within :func:`stuck_window`); the
     flag expected there, 10 steps later (latched, the ADC moving again after 5) and none
     after a re-init. Where the law never drove a valve up to the watched level
@@ -96,7 +95,7 @@ def stuck_scenarios(law: Law, params: Any, adc: int) -> list[tuple]:
     drives and never sets it is one scenario that fails, by name."""
     name = "ADC frozen mid-range while the reference moves"
     c = law.make_controller(params)
-    ref = float(np.float32(adc / (params.K_m * params.K_AD) + 0.2 * measured_span(params)))
+    ref = float(np.float32(adc / (params.K_m * params.K_AD) + 0.2 * params.stroke))
     c.init(adc)
     ops: list[tuple] = [("I", adc)]
     most = 0
@@ -121,18 +120,6 @@ def stuck_scenarios(law: Law, params: Any, adc: int) -> list[tuple]:
         (f"{name}, latched", seq, i + 10, _FAULT_STUCK),
         ("re-init after a frozen ADC", again, i + 1, 0),
     ]
-
-
-def span_note(params: Any) -> str:
-    """``"the ADC reads 1 m of the 10 m stroke (40960 counts over it, 4095 at most): "``
-    where it reads only a part of it (the law's own scenarios at mid-stroke then read
-    beyond the ADC: a project to fix, ``[plant] K_m``, ``K_AD`` or ``stroke``); else ""."""
-    span = measured_span(params)
-    if span >= params.stroke:
-        return ""
-    n = params.stroke * params.K_m * params.K_AD
-    return (f"the ADC reads {span:.3g} m of the {params.stroke:.3g} m stroke ({n:.4g} "
-            f"counts over it, {int(params.adc_max)} at most): ")  # fmt: skip
 
 
 #: The faults check's second build: what a firmware built for speed may use (-Ofast is
@@ -203,13 +190,10 @@ def check_faults(work: Path, law: Law, params: Any) -> Check:
             if bad_fast:
                 wrong.append(f"{' '.join(FAST_MATH[1:])}: {len(bad_fast)} of {len(scen)} "
                              "cases wrong: " + "; ".join(bad_fast))  # fmt: skip
-            fig = (span_note(params) + " | ".join(wrong))[:200]
+            fig = " | ".join(wrong)[:200]
         v = {"cases": len(scen), "failed": bad, "fast_math_failed": bad_fast,
              "fast_math_identical": same_fast}  # fmt: skip
         units = {"cases": "1", "fast_math_identical": "1"}
-        if measured_span(params) < params.stroke:
-            v["measured_span"] = measured_span(params)
-            units["measured_span"] = "m"
         return Check(name, ok, fig, v, units)
 
     return guard(name, go)

@@ -57,15 +57,6 @@ def faults_in_phase(ops: list[tuple], adc: int, ref: float, where: str) -> list[
     return out
 
 
-def measured_span(params: Any) -> float:
-    """The part of the stroke [m] the position ADC reads below its top rail: the stroke,
-    or less where the sensor's counts over the stroke, stroke K_m K_AD, exceed the ADC's
-    ``adc_max`` (a 10 m stroke at 20 V/m and 204.8 count/V spans 40960 counts: the ADC
-    reads its first 1.0 m). The fault scenarios sit in it."""
-    per_m = params.K_m * params.K_AD
-    return min(float(params.stroke), (int(params.adc_max) - 1) / per_m)
-
-
 #: The live sensor of :func:`faults_when`'s second try: one sample one count off every
 #: this many samples, fewer than the stuck-sensor fault's least window
 #: (:data:`epid.controller.STUCK_N_MIN`, 20 samples), so a held piston on a sensor that

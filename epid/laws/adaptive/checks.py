@@ -162,6 +162,26 @@ def run_speed(params: Any, speed: int = 8) -> int:
     return max(int(speed), int(math.ceil(need)))
 
 
+def move_off(params: Any, adc0: int) -> int:
+    """The combined law's MOVE target from mid-stroke ``adc0`` [counts]: 1.5 d_move, and
+    beyond the HOLD window it starts from (e_out, 2.5 counts: on a coarse sensor, a count
+    of 16 mm, 1.5 d_move is 2 counts, which the law holds), inside the stroke (0.8 of
+    mid-stroke's counts)."""
+    n = max(int(math.ceil(1.5 * params.d_move / _count(params))), int(params.e_out) + 1)
+    return min(n, int(0.8 * adc0))
+
+
+def jump_off(params: Any, off: int) -> int:
+    """A target ``off`` counts from mid-stroke, or nearer where the law would not jump
+    there: inside the stroke (0.8 of mid-stroke's counts) and, for the combined law,
+    within 0.8 d_move (beyond it, its I-PD's MOVE drives: 40 counts of a 1.2 mm count,
+    K_m = 4 V/m, are 49 mm, and the faults' PRE, SUS and BRK were "not reached")."""
+    n = min(off, int(0.8 * round(0.5 * params.stroke / _count(params))))
+    if _combined(params):
+        n = min(n, max(1, int(0.8 * params.d_move / _count(params))))
+    return n
+
+
 def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
     """The piston held at mid-stroke while the reference is ``off`` counts away, then 2
     counts away, each for ``hold_s`` s: HOLD (the reference on the piston), jumps whose SUS
@@ -192,7 +212,7 @@ def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
     n = hold_samples(params, hold_s)
     ops: list[tuple] = [("I", adc0)]
     ops += [("S", adc0, _ref(adc0, params))] * 20
-    for d in (off, 2):
+    for d in (jump_off(params, off), 2):
         r = _ref(adc0 + d, params)
         ops += [("S", adc0 + (1 if k % 10 == 9 else 0), r) for k in range(n)]
     ops.append(("I", adc0))
@@ -302,7 +322,7 @@ def move_rest_ops(params: Any, speed: int = 1, n_run: int = 6, hold_s: float = 2
     slow and too far for its brake guard), then rests: MOVE ends at rest and the jumps
     take over, for ``hold_s`` s."""
     adc0 = int(round(0.5 * params.stroke / _count(params)))
-    off = min(int(math.ceil(1.5 * params.d_move / _count(params))), int(0.8 * adc0))
+    off = move_off(params, adc0)
     ref = _ref(adc0 + off, params)
     c = _controller(params)
     c.init(adc0)
@@ -480,7 +500,8 @@ def step_note(before: str, after: str, c: Any) -> str:
 
 def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     """Faults in every phase of the adaptive law (HOLD, PRE, SUS, BRK): the piston held at
-    mid-stroke, the reference on it (HOLD) or 40 counts away (the others); at the step after
+    mid-stroke, the reference on it (HOLD) or 40 counts away (the others; nearer where the
+    law would not jump there: :func:`jump_off`); at the step after
     the one that left the law in that phase a NaN reference, or the ADC at 4095; the flag
     expected there and 5 steps later (latched), and none after a re-init. Python runs the
     reference to find the step; a phase never reached is a scenario that fails, by name.
@@ -501,18 +522,44 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     n = int(round(4.0 / params.T))
     out = []
     for ph, name in enumerate(PHASE_NAMES):
-        ref = _ref(adc0 + (0 if name == "HOLD" else min(40, int(0.8 * adc0))), params)
-        out += faults_when(_controller(params), adc0, ref, n,
-                           lambda c, ph=ph: c.phase == ph, name)  # fmt: skip
+        ref = _ref(adc0 + (0 if name == "HOLD" else jump_off(params, 40)), params)
+        found = faults_when(_controller(params), adc0, ref, n,
+                            lambda c, ph=ph: c.phase == ph, name)  # fmt: skip
+        if found[0][3] < 0 and _combined(params) and name != "HOLD":
+            found = _after_a_move(params, adc0, ph, name, n)
+        out += found
     if _moves(params):
         out += _move_faults(params, adc0, n)
     return out
 
 
+def _after_a_move(params: Any, adc0: int, ph: int, where: str, n: int) -> list[tuple]:
+    """The combined law's phase ``ph`` of a jump where no jump starts from rest: on a
+    coarse sensor a target beyond its HOLD window (2.5 counts) is beyond d_move too (a 9.8
+    mm count, 10 m at 0.5 V/m: 24 mm), so its I-PD's MOVE drives. Here the reference is
+    1.5 d_move (at least 4 counts) away, the piston moves 2 counts in MOVE and rests: the
+    jumps end the move, the piston held from there (faults in that phase, or one scenario
+    that fails, ``WHERE: not reached after a MOVE``)."""
+    off = min(max(4, int(math.ceil(1.5 * params.d_move / _count(params)))), int(0.8 * adc0))
+    ref = _ref(adc0 + off, params)
+    c = _controller(params)
+    c.init(adc0)
+    ops: list[tuple] = [("I", adc0)]
+    adc = adc0
+    for _ in range(n):
+        if c.phase == 4 and adc < adc0 + 2:  # in MOVE: a count a sample, twice
+            adc += 1
+        ops.append(("S", adc, ref))
+        c.step(adc, ref)
+        if c.phase == ph:
+            return faults_in_phase(ops, adc, ref, where)
+    return [(f"{where}: not reached after a MOVE", ops, len(ops) - 2, -1)]
+
+
 def _move_faults(params: Any, adc0: int, n: int) -> list[tuple]:
     """The combined law's MOVE (the reference beyond d_move, the piston held) and MBRK
     (the reference moved by a count during MOVE: it brakes)."""
-    off = min(int(math.ceil(1.5 * params.d_move / _count(params))), int(0.8 * adc0))
+    off = move_off(params, adc0)
     ref = _ref(adc0 + off, params)
     out = faults_when(_controller(params), adc0, ref, n, lambda c: c.phase == 4, "MOVE")
     c = _controller(params)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from epid.errors import UsageError
-from epid.laws.common import ADC_MAX, dac_limit
+from epid.laws.common import ADC_MAX, adc_stroke, dac_limit
 
 f32 = np.float32
 
@@ -304,7 +304,6 @@ class AdaptiveParams:
         f = self.theta / T - nd
         a_f = math.exp(-f * T / T_p)
         a_r = math.exp(-(1.0 - f) * T / T_p)
-        adc_stroke = math.floor((self.stroke + self.x_margin) * self.K_m * self.K_AD)
         w = self.width
         p_lo = self.slope * (self.u_lo + w - self.u_dz)
         k = {
@@ -312,7 +311,9 @@ class AdaptiveParams:
             "inv_T": f32(1.0 / T),
             "T": f32(T),
             "ref_max": f32(self.stroke),
-            "adc_stroke": min(int(adc_stroke), self.adc_max),
+            "adc_stroke": min(
+                adc_stroke(self.stroke, self.x_margin, self.K_m, self.K_AD), self.adc_max
+            ),
             "inv_K_DA": f32(1.0 / self.K_DA),
             "A": f32(self.A),
             "L": f32(self.stroke),

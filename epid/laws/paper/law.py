@@ -93,6 +93,7 @@ from epid.laws.common import (
     FAULT_REF,
     STUCK_N_DEFAULT,
     STUCK_N_MAX,
+    adc_stroke,
     dac_limit,
     stuck_samples,
 )
@@ -245,7 +246,6 @@ class IPDParams:
 
     def float32_constants(self) -> dict[str, np.float32]:
         """The float32 constants the step uses (what the C export writes as literals)."""
-        adc_stroke = math.floor((self.stroke + self.x_margin) * self.K_m * self.K_AD)
         return {
             "K_R": f32(self.K_R),
             "c_i": f32(self.c_i),
@@ -264,7 +264,9 @@ class IPDParams:
             "e_on": f32((self.e_band + self.e_hysteresis) * self.K_m),
             "ref_min": f32(0.0),
             "ref_max": f32(self.stroke),
-            "adc_stroke": min(int(adc_stroke), self.adc_max),
+            "adc_stroke": min(
+                adc_stroke(self.stroke, self.x_margin, self.K_m, self.K_AD), self.adc_max
+            ),
             "dac_stuck": self.dac_stuck,
             "n_stuck": int(self.n_stuck),
         }
