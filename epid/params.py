@@ -516,8 +516,9 @@ def check_value(cls: type, section: str, key: str, value: Any, where: str) -> No
 #: counts (HOLD is left 2.5 counts from the target, its window grows to 4): on a 10 mm
 #: stroke at 12 counts their faults check finds no frozen-ADC fault (a reference 20 % of
 #: the stroke away is inside the window), at 4 no jump phase at all; from 16 every law's
-#: back-to-back sequences and fault cases are built (issue 23, measured on 4 .. 48
-#: counts). The paper's rig has 2048; 16 counts are 4 bits, below any converter of a rig.
+#: back-to-back sequences and fault cases are built, and every check but accuracy passes
+#: (issue 23, measured on 4 .. 128 counts). The paper's rig has 2048; 16 counts are 4
+#: bits, below any converter of a rig.
 SPAN_MIN = 16
 
 
@@ -559,8 +560,8 @@ def check_sensor_span(obj: Plant, section: str, where: str) -> None:
                        "K_AD": top / (stroke * K_m), "stroke": top / (K_m * K_AD)})  # fmt: skip
         raise DataError(
             f"{product}, more than the 12-bit position ADC reads: the stroke must read at "
-            f"most {top} counts (above, a reading is the range or the rail fault, "
-            f"{ADC_MAX}); {fixes}"
+            f"most {top} counts (a reading above is a fault: beyond the stroke, or the rail "
+            f"at {ADC_MAX}); {fixes}"
         )
 
 
@@ -570,8 +571,6 @@ def _fixes(section: str, way: str, limits: dict[str, float]) -> str:
     out = []
     for key, x in limits.items():
         lo, hi, _ = parameter_range(section, key)
-        if x <= 0:  # the margin alone is beyond the ADC: no stroke fits
-            continue
         x = _floor4(x) if way == "lower" else _ceil4(x)
         if lo <= x <= hi:
             unit = {f.name: f.metadata["unit"] for f in fields(Plant)}[key]

@@ -157,7 +157,8 @@ def run_speed(params: Any, speed: int = 8) -> int:
     """The counts a sample a runaway piston moves: ``speed``, or more where that is too
     slow for the brake guard: at least 4 v_min T of motion a sample, so that the filtered
     speed the guard reads after the first sample (a_v = 0.5 of it) is 2 v_min (T = 1 s:
-    328 counts a sample, 80 mm/s; 8 counts at T = 10 ms was 2 mm/s there, below v_min)."""
+    328 counts a sample, 80 mm/s; 8 counts a sample, 0.2 m/s at T = 10 ms, are 2 mm/s
+    there, below v_min)."""
     need = 4.0 * params.v_min * params.T / _count(params)
     return max(int(speed), int(math.ceil(need)))
 
@@ -537,11 +538,10 @@ def _after_a_move(params: Any, adc0: int, ph: int, where: str, n: int) -> list[t
     """The combined law's phase ``ph`` of a jump where no jump starts from rest: on a
     coarse sensor a target beyond its HOLD window (2.5 counts) is beyond d_move too (a 9.8
     mm count, 10 m at 0.5 V/m: 24 mm), so its I-PD's MOVE drives. Here the reference is
-    1.5 d_move (at least 4 counts) away, the piston moves 2 counts in MOVE and rests: the
+    :func:`move_off` away (4 counts there), the piston moves 2 counts in MOVE and rests: the
     jumps end the move, the piston held from there (faults in that phase, or one scenario
     that fails, ``WHERE: not reached after a MOVE``)."""
-    off = min(max(4, int(math.ceil(1.5 * params.d_move / _count(params)))), int(0.8 * adc0))
-    ref = _ref(adc0 + off, params)
+    ref = _ref(adc0 + move_off(params, adc0), params)
     c = _controller(params)
     c.init(adc0)
     ops: list[tuple] = [("I", adc0)]
