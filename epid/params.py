@@ -31,7 +31,7 @@ file show as defaults (with the default's origin).
 
 Ranges: every key has a plausible range (``lo``, ``hi`` in SI, both inclusive unless the
 field says otherwise), chosen generously to admit every real rig of this kind (bores of 1 to
-350 mm, strokes of 10 mm to 10 m, 8- to 24-bit converters, sampling from 0.1 ms to 1 s); a
+350 mm, strokes of 10 mm to 10 m, the laws' 12-bit converters, sampling from 0.1 ms to 1 s); a
 value outside it is refused with the range, so a typo (1e308, 1e-300) cannot reach the
 numerics or the C.
 
@@ -61,7 +61,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from epid.errors import DataError
-from epid.laws.common import ADC_MAX, STROKE_COUNT_MAX
+from epid.laws.common import ADC_MAX, COUNT_LENGTH_MAX, DAC_MAX, STROKE_COUNT_MAX, U_MAX
 
 PAPER = "paper, Table 1"
 PAPER_ID = "paper, identified value"
@@ -106,8 +106,12 @@ class Plant:
     )  # fmt: skip
     k_f: float = _p(65.0, "N*s/m", "viscous friction coefficient", 1e-3, 1e5)
     K_v: float = _p(0.825e-7, "kg/(s*Pa*V)", "valve flow coefficient, Eq. 4", 1e-13, 1e-3)
-    # 8-bit over 10 V (0.04 V/count) down to 24-bit over 1 V
-    K_DA: float = _p(2.44e-3, "V/count", "D/A converter gain (12 bit)", 1e-8, 1.0)
+    # the laws write a 12-bit DAC (DAC_MAX = 4095): its counts over 0.5 V up to 1 V a
+    # count (5 counts to the valves' 5 V: coarse, but every check but accuracy passes,
+    # issue 23); its 4095 counts must reach the valve's u_hi (check_dac_span, which names
+    # what fits, e.g. for a 16-bit DAC's 1.526e-4). The range was 1e-8 (24 bit over 1 V):
+    # 41 uV for the laws' 4095 counts, below any valve's command
+    K_DA: float = _p(2.44e-3, "V/count", "D/A converter gain (12 bit)", 1.22e-4, 1.0)
     # the laws read a 12-bit ADC (adc_max = 4095): its 4095 counts over 100 V (a divider in
     # front) down to 0.1 V (issue 23: 1 count/V, 4 kV full scale, put 10 counts on the
     # paper's stroke and 1e8 count/V, 41 uV full scale, is below any converter's noise)
@@ -380,7 +384,10 @@ class Project:
         sources = dict(self.sources)
         sources.update({key_of(section, k): stamp for k in values})
         base = self.base if self.base is not None else self._as_base()
-        return dataclasses.replace(self, **{attr: new, "sources": sources, "base": base})
+        out = dataclasses.replace(self, **{attr: new, "sources": sources, "base": base})
+        if section in ("plant", "valve"):  # the cross-section checks (check_project)
+            check_project(out, source)
+        return out
 
     def with_sources(self, entries: dict[str, str]) -> Project:
         """A copy with extra ``[sources]`` entries (``"section@command"`` records)."""
@@ -554,6 +561,16 @@ def check_sensor_span(obj: Plant, section: str, where: str) -> None:
             f"{product}, fewer than the {SPAN_MIN} the laws need over the stroke (one "
             f"count is {1e3 / (K_m * K_AD):.4g} mm); {fixes}"
         )
+    count = 1.0 / (K_m * K_AD)
+    if count > COUNT_LENGTH_MAX:
+        per_m = 1.0 / COUNT_LENGTH_MAX  # counts a metre
+        fixes = _fixes(section, "raise", {"K_m": per_m / K_AD, "K_AD": per_m / K_m})
+        raise DataError(
+            f"{where}: [{section}] K_m x K_AD = {K_m:g} V/m x {K_AD:g} count/V = "
+            f"{K_m * K_AD:.6g} counts a metre: one count is {1e3 * count:.5g} mm, longer "
+            f"than the {1e3 * COUNT_LENGTH_MAX:g} mm the laws resolve (the improved law's "
+            f"creep zone holds no count); {fixes}"
+        )
     top = STROKE_COUNT_MAX
     if n > top:
         fixes = _fixes(section, "lower", {"K_m": top / (stroke * K_AD),
@@ -565,7 +582,7 @@ def check_sensor_span(obj: Plant, section: str, where: str) -> None:
         )
 
 
-def _fixes(section: str, way: str, limits: dict[str, float]) -> str:
+def _fixes(section: str, way: str, limits: dict[str, float], fallback: str = "K_m or K_AD") -> str:
     """``"lower K_m to at most 1.997 V/m or ..."``: each key's limit (the others kept) that
     lies in the key's own range, rounded to 4 digits the safe way."""
     out = []
@@ -575,7 +592,49 @@ def _fixes(section: str, way: str, limits: dict[str, float]) -> str:
         if lo <= x <= hi:
             unit = {f.name: f.metadata["unit"] for f in fields(Plant)}[key]
             out.append(f"{key} to at {'most' if way == 'lower' else 'least'} {x:g} {unit}")
-    return f"{way} " + " or ".join(out) if out else f"{way} K_m or K_AD"
+    return f"{way} " + " or ".join(out) if out else f"{way} {fallback}"
+
+
+def dac_needed(valve: Valve) -> float:
+    """The command [V] the laws' 12-bit DAC must reach: the valve's full drive ``u_hi``,
+    at most the valves' 5 V input (:data:`~epid.laws.common.U_MAX`: no law writes more,
+    :func:`~epid.laws.common.dac_limit`)."""
+    return min(valve.u_hi, U_MAX)
+
+
+def check_dac_span(plant: Plant, valve: Valve, where: str) -> None:
+    """The laws' 12-bit DAC reaches the valve's full drive: DAC_MAX K_DA >= ``u_hi`` (at
+    most 5 V, :func:`dac_needed`). Every law commands within u_lo .. u_hi: the paper's I-PD
+    clamps its command there, the improved law's creep pulse and brake are u_hi, and the
+    adaptive laws' full drive F_max is the pressure at u_hi; a DAC whose 4095 counts are
+    less writes every stronger command as its top count (issue 23: a 16-bit DAC's 1.526e-4
+    V/count gives 0.62 V, below u_lo = 1.1 V, so every command is the same count and the
+    piston never moves). Measured on the paper's drive, every law (README): the top at
+    0.62, 1.19 and 2.05 V fails accuracy by 12 to 258 mm while the other checks pass (the
+    C and the reference clamp alike). The other end, a coarse DAC, is not refused: K_DA =
+    1 V/count (5 counts up to 5 V, 0.22 MPa a count) breaks no check but accuracy."""
+    top = DAC_MAX * plant.K_DA
+    need = dac_needed(valve)
+    if top >= need:
+        return
+    if valve.u_hi <= U_MAX:
+        what = f"the valve's u_hi = {valve.u_hi:g} V"
+    else:
+        what = f"the valves' {U_MAX:g} V input (u_hi = {valve.u_hi:g} V is above it)"
+    fixes = _fixes("plant", "raise", {"K_DA": need / DAC_MAX}, "K_DA")
+    u_fix = _floor4(top)
+    if valve.u_lo < u_fix and valve.u_hi <= U_MAX:
+        fixes += f", or lower [valve] u_hi to at most {u_fix:g} V"
+    raise DataError(
+        f"{where}: [plant] K_DA x {DAC_MAX} = {plant.K_DA:g} V/count x {DAC_MAX} counts = "
+        f"{top:.4g} V, below {what}: the laws' 12-bit DAC cannot write their full drive "
+        f"(every command above {top:.4g} V comes out as its top count); {fixes}"
+    )
+
+
+def check_project(project: Project, where: str) -> None:
+    """Checks that involve keys of more than one section: :func:`check_dac_span`."""
+    check_dac_span(project.plant, project.valve, where)
 
 
 def check_section(section: str, obj: Any, where: str) -> None:

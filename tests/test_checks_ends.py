@@ -25,7 +25,7 @@ ENDS = [
     ("plant", "T", 1.0),
     ("pressure", "T_p", 100.0),
     ("plant", "k_f", 1e5),
-    ("plant", "K_DA", 1e-8),
+    ("plant", "K_DA", 1.0),
     ("valve", "u_dz", -5.0),
 ]
 
@@ -244,18 +244,21 @@ def test_the_adaptive_back_to_back_passes_at_the_ends(section, key, value, tmp_p
 
 
 def test_a_coarse_sensor_reaches_the_combined_laws_phases():
-    # 0.5 m at 0.5 V/m and 64 count/V: 16 counts, 31 mm a count. 1.5 d_move was one
-    # count, inside the HOLD window (2.5 counts): "MOVE: not reached", "MBRK: not reached";
-    # now three counts. On 10 m at 0.5 V/m (9.8 mm a count) a jump's target beyond the
-    # HOLD window is beyond d_move: PRE, SUS, BRK were "not reached"; now after a MOVE
+    # 0.5 m at 0.5 V/m and 133.4 count/V: 33 counts, 15 mm a count (the longest count the
+    # laws admit, tests/test_params_adc.py). 1.5 d_move is two counts, inside the HOLD
+    # window (2.5 counts): the MOVE target is three. On 10 m at 0.5 V/m (9.8 mm a count)
+    # a jump's target beyond the HOLD window is beyond d_move: PRE, SUS, BRK were "not
+    # reached"; now after a MOVE
     from epid.laws.adaptive import checks as adaptive
 
-    p = Project().updated("plant", {"K_m": 0.5, "K_AD": 64.0}, source="test")
+    p = Project().updated("plant", {"K_m": 0.5, "K_AD": 133.4}, source="test")
     params = LAWS["combined"].make_params(p, False)
-    assert adaptive.move_off(params, 8) == 3
+    assert adaptive.move_off(params, 17) == 3
     scen = faults.fault_scenarios(LAWS["combined"], params)
     assert [s[0] for s in scen if s[3] < 0] == []
     assert {"ref NaN in MOVE", "ref NaN in MBRK"} <= {s[0] for s in scen}
+    cov = adaptive.coverage(params, adaptive.sequences(params))
+    assert cov.missing == [] and cov.counts["move_rests"] >= 1, cov.text
     p = Project().updated("plant", {"stroke": 10.0, "K_m": 0.5}, source="test")
     params = LAWS["combined"].make_params(p, False)
     [pre] = [s for s in faults.fault_scenarios(LAWS["combined"], params)
@@ -271,3 +274,80 @@ def test_a_coarse_sensor_reaches_the_combined_laws_phases():
     assert 4 in phases and c.phase == 1  # through MOVE, then PRE
     # the paper's sensor: the MOVE target as before (1.5 d_move, 123 counts)
     assert adaptive.move_off(_params("combined", "plant", "T", 0.01), 1024) == 123
+
+
+def test_the_improved_creep_is_reached_on_the_longest_count():
+    # 15 mm a count (0.5 m at 0.5 V/m and 133.4 count/V): the creep error is one count,
+    # inside e_near = 15 mm; at 15.6 mm (128 count/V) CREEP's preload, pulse and brake
+    # were "not reached", and such a sensor is refused now (tests/test_params_adc.py)
+    from epid.laws.improved import checks as improved
+
+    params = _params("improved", "plant", "K_AD", 204.8)  # the paper's: 33 counts, 8 mm
+    assert improved.creep_off(params) == 33
+    p = Project().updated("plant", {"K_m": 0.5, "K_AD": 133.4}, source="test")
+    params = LAWS["improved"].make_params(p, False)
+    assert improved.creep_off(params) == 1
+    cov = improved.coverage(params, improved.sequences(params))
+    assert cov.missing == [] and cov.counts["pulse"] > 0, cov.text
+
+
+@pytest.mark.parametrize(("section", "key", "value"), [*SLOW_ENDS, ("plant", "A", 0.1)])
+def test_the_combined_sequences_cover_every_phase_at_the_ends(section, key, value):
+    # the combined law: T = 1 s "not covered: guard_brakes" (its jumps start within d_move
+    # = 20 mm, and a run fast enough for the guard, 2 v_min T = 40 mm in a sample, is
+    # beyond it: now a jump after a MOVE, guard_after_move_ops); A = 0.1 m^2 "not covered:
+    # move_rests" (the guard braked the MOVE's run: now a count only at v_min)
+    from epid.laws.adaptive import checks as adaptive
+
+    params = _params("combined", section, key, value)
+    cov = adaptive.coverage(params, adaptive.sequences(params))
+    assert cov.missing == [], cov.text
+
+
+def test_the_combined_guard_after_a_move_only_where_the_runaways_miss_it():
+    from epid.laws.adaptive import checks as adaptive
+
+    params = _params("combined", "plant", "T", 1.0)
+    ops = adaptive.guard_after_move_ops(params)
+    assert adaptive._guard_brakes(params, ops) == 1
+    # the piston reads the target in the jump's one SUS sample: 0.8 of mid-stroke away
+    assert max(op[1] for op in ops) == 1024 + int(0.8 * 1024)
+    # the paper's T: the runaways brake by the guard, the sequence as before
+    p0 = _params("combined", "plant", "T", 0.01)
+    short = max(8, int(0.8 * p0.d_move / adaptive._count(p0)))
+    runs = adaptive.runaway_ops(p0, off=min(200, short)) + adaptive.runaway_ops(p0)
+    assert adaptive._guard_brakes(p0, runs) >= 1
+    assert len(adaptive.sequences(p0)) == len(
+        adaptive.held_ops(p0) + runs + adaptive.moving_ops(p0) + adaptive.move_rest_ops(p0)
+    )
+
+
+def test_the_move_that_rests_is_slow_where_the_guard_would_brake_it():
+    # A = 0.1 m^2: one count a sample (24 mm/s) is above v_min, and the large bore's
+    # model force predicts a long stop: the guard braked (MBRK), MOVE never rested
+    from epid.laws.adaptive import checks as adaptive
+
+    params = _params("combined", "plant", "A", 0.1)
+    fast, rested = adaptive._move_rest(params, 1, 6, 2.0, slow=False)
+    assert not rested
+    ops = adaptive.move_rest_ops(params)
+    assert adaptive.coverage(params, ops).counts["move_rests"] == 1
+    # the paper's drive: the run of one count a sample rests, the sequence as before
+    p0 = _params("combined", "plant", "T", 0.01)
+    ops0, rested0 = adaptive._move_rest(p0, 1, 6, 2.0, slow=False)
+    assert rested0 and adaptive.move_rest_ops(p0) == ops0
+
+
+@pytest.mark.parametrize(("section", "key", "value"), [("plant", "T", 1.0), ("plant", "A", 0.1)])
+def test_the_combined_back_to_back_passes_at_the_ends(section, key, value, tmp_path):
+    need("make", "cc")
+    from epid.codegen.checks.b2b import check_b2b
+    from tests.test_codegen import chk_ops
+
+    proj = Project().updated(section, {key: value}, source="test")
+    ex, _ = export_c(proj, False, law="combined", python_run=False, date="2000-01-01")
+    for name, text in ex.files.items():
+        (tmp_path / name).write_text(text)
+    c = check_b2b(tmp_path, LAWS["combined"], ex.info["params"], chk_ops(ex))
+    assert c.passed is True, c.figure
+    assert c.values["modes_missing"] == [] and c.values["match"] == 1.0

@@ -330,14 +330,15 @@ def test_implausible_values_are_refused_with_the_range(tmp_path, text):
 
 
 def test_ranges_admit_other_rigs(tmp_path):
-    """A 32 mm bore, 1 m stroke, a 16-bit DAC over 10 V, 1 ms sampling, a sensor of
-    10 V/m over the stroke read by the laws' 12-bit ADC over 10.24 V (4000 counts; a
-    16-bit ADC, 655360 counts, is more than the laws read: tests/test_params_adc.py):
-    loads, tunes and exports."""
+    """A 32 mm bore, 1 m stroke, the laws' 12-bit DAC over 10 V (a 16-bit DAC's 1.526e-4
+    V/count writes at most 0.62 V, below the valve's u_hi: tests/test_params_adc.py), 1 ms
+    sampling, a sensor of 10 V/m over the stroke read by the laws' 12-bit ADC over 10.24 V
+    (4000 counts; a 16-bit ADC, 655360 counts, is more than the laws read): loads, tunes
+    and exports."""
     f = tmp_path / "big.toml"
     f.write_text(
         "[plant]\nA = 8.04e-4\nV = 8.04e-4\nstroke = 1.0\nm_p = 2.5\nk_f = 150.0\n"
-        "K_AD = 400.0\nK_DA = 1.526e-4\nK_m = 10.0\nT = 0.001\np_s = 6e5\n"
+        "K_AD = 400.0\nK_DA = 2.442e-3\nK_m = 10.0\nT = 0.001\np_s = 6e5\n"
     )
     data, err = _export(tmp_path, f)
     assert_allclose(data["constants"]["K_R"], _tuned_K_R(f.read_text()), rtol=1e-6)
@@ -436,6 +437,10 @@ def test_every_key_at_both_ends_of_its_range_exports(tmp_path):
     # load with partners that fit (tests/test_params_adc.py)
     span = {k for k, err in refused.items() if "stroke x K_m x K_AD" in err}
     assert span == {"plant.stroke = 10", "plant.K_m = 10000", "plant.K_AD = 41000"}
+    # the DAC's low end (4095 counts over 0.5 V) with the paper's u_hi = 3.2 V: it loads
+    # with a valve of u_hi up to 0.4996 V (tests/test_params_adc.py)
+    dac = {k for k, err in refused.items() if "K_DA x 4095" in err}
+    assert dac == {"plant.K_DA = 0.000122"}
 
 
 # the ends --check runs on (~7 s each; the whole walk with --check takes ~15 min, beyond

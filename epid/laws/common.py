@@ -96,6 +96,16 @@ STUCK_N_DEFAULT = 50
 STROKE_COUNT_MAX = ADC_MAX - 2
 
 
+#: The longest ADC count [m] the laws use (params.check_sensor_span): the improved law's
+#: creep zone, e_near = 15 mm (IMPROVED_E_NEAR), the laws' finest zone in metres (the
+#: combined law's d_move is 20 mm). On a longer count no piston position lies in the creep
+#: zone and the improved law never creeps (issue 23, measured on a 0.5 m stroke at 0.5 V/m:
+#: CREEP's preload, pulse and brake "not reached" at 15.6 mm a count, reached at 14.7
+#: mm; the combined law's MOVE never ends at rest at 31 mm, does at 20.8 mm). The paper's
+#: rig reads 0.24 mm a count.
+COUNT_LENGTH_MAX = 15e-3
+
+
 def adc_stroke(stroke: float, x_margin: float, K_m: float, K_AD: float) -> int:
     """The range fault's limit ``adc_stroke`` [count]: the stroke and ``x_margin`` [m]
     beyond it, floor((stroke + x_margin) K_m K_AD), at most :data:`STROKE_COUNT_MAX`, so

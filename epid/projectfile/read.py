@@ -16,6 +16,7 @@ from epid.errors import DataError
 from epid.params import (
     SECTIONS,
     Project,
+    check_project,
     check_section,
     check_source,
     check_value,
@@ -145,6 +146,7 @@ def project_from_dict(data: dict[str, Any], where: str = "project") -> Project:
     proj = Project(
         **kwargs, sources=dict(sources), in_file=frozenset(in_file), file_name=Path(where).name
     )
+    check_project(proj, where)
     return dataclasses.replace(proj, base=proj)
 
 

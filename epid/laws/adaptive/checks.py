@@ -321,21 +321,88 @@ def move_rest_ops(params: Any, speed: int = 1, n_run: int = 6, hold_s: float = 2
     """The combined law's MOVE that comes to rest: the target 1.5 d_move from mid-stroke,
     the piston runs ``speed`` counts a sample for the first ``n_run`` samples of MOVE (too
     slow and too far for its brake guard), then rests: MOVE ends at rest and the jumps
-    take over, for ``hold_s`` s."""
+    take over, for ``hold_s`` s. Where the guard brakes that run all the same (A = 0.1
+    m^2: the model's force of the large bore predicts a long stop from the run's 24 mm/s,
+    and MOVE never ended at rest, issue 23), the piston moves a count only where the
+    law's filtered speed stays at its v_min (the guard looks only above it), at most to a
+    count short of the target (:func:`_move_rest`)."""
+    ops, rested = _move_rest(params, speed, n_run, hold_s, slow=False)
+    if not rested:
+        ops, _ = _move_rest(params, speed, n_run, hold_s, slow=True)
+    return ops
+
+
+def _move_rest(params: Any, speed: int, n_run: int, hold_s: float,
+               slow: bool) -> tuple[list[tuple], bool]:  # fmt: skip
+    """:func:`move_rest_ops`'s sequence, and whether its MOVE ended at rest. ``slow``: a
+    count only where the filtered speed after it, a_v vf + (1 - a_v) count / T, is at most
+    v_min, and no nearer the target than a count."""
     adc0 = int(round(0.5 * params.stroke / _count(params)))
     off = move_off(params, adc0)
     ref = _ref(adc0 + off, params)
     c = _controller(params)
     c.init(adc0)
     ops: list[tuple] = [("I", adc0)]
-    adc, k_run = adc0, 0
+    adc, k_run, rested = adc0, 0, False
+    if slow:
+        n_run = min(n_run, max(2, off - 1))
+    v_count = (1.0 - params.a_v) * speed * _count(params) / params.T
     for _ in range(hold_samples(params, hold_s, jumps=1)):
         if c.phase == 4 and k_run < n_run:
-            adc += speed
+            if not slow or params.a_v * float(c.vf) + v_count <= params.v_min:
+                adc += speed
+                k_run += 1
+        ops.append(("S", adc, ref))
+        before = c.phase
+        c.step(adc, ref)
+        rested |= before == 4 and c.phase not in (4, 5)
+    return ops, rested
+
+
+def guard_after_move_ops(params: Any, hold_s: float = 3.0) -> list[tuple]:
+    """The combined law's brake guard in a jump after a MOVE, where no runaway within
+    d_move is fast enough for it (T = 1 s: the guard looks above v_min, 20 mm/s, and a
+    run of 2 v_min T is 40 mm, twice d_move: "not covered: guard_brakes", issue 23). The
+    target 0.8 of mid-stroke's counts away; MOVE moves the piston 2 counts (each count
+    only where the filtered speed stays at v_min, so its own guard does not look) and ends
+    at rest; the jump that follows (no second MOVE for the reference) has knob 0, a
+    single SUS sample, in which the piston reads the target: the speed the law filters,
+    (1 - a_v) of the run over T, is what its guard brakes on. Python runs the reference
+    to know the phases."""
+    adc0 = int(round(0.5 * params.stroke / _count(params)))
+    off = int(0.8 * adc0)
+    ref = _ref(adc0 + off, params)
+    c = _controller(params)
+    c.init(adc0)
+    ops: list[tuple] = [("I", adc0)]
+    adc, k_run, ran = adc0, 0, False
+    v_count = (1.0 - params.a_v) * _count(params) / params.T
+    for _ in range(hold_samples(params, hold_s, jumps=1)):
+        slow = params.a_v * float(c.vf) + v_count <= params.v_min or v_count > params.v_min
+        if c.phase == 4 and k_run < 2 and slow:
+            adc += 1
             k_run += 1
+        elif c.phase == 2 and not ran:  # the jump's SUS: the piston reads the target
+            adc, ran = adc0 + off, True
         ops.append(("S", adc, ref))
         c.step(adc, ref)
     return ops
+
+
+def _guard_brakes(params: Any, ops: list[tuple]) -> int:
+    """How many SUS phases of ``ops`` the brake guard ended (:func:`coverage`'s count)."""
+    c = _controller(params)
+    braked = _watch_brakes(c)
+    n = 0
+    for op in ops:
+        if op[0] == "I":
+            c.init(op[1])
+            continue
+        before = c.phase
+        braked.clear()
+        c.step(op[1], float(np.float32(op[2])))
+        n += int(before == 2 and c.phase == 3 and bool(braked))
+    return n
 
 
 def sequences(params: Any) -> list[tuple]:
@@ -359,8 +426,10 @@ def sequences(params: Any) -> list[tuple]:
         return held_ops(params) + runaway_ops(params) + moving_ops(params)
     # the combined law: a runaway in a jump (shorter than d_move) and one in MOVE
     short = max(8, int(0.8 * params.d_move / _count(params)))
-    return (held_ops(params) + runaway_ops(params, off=min(200, short)) + runaway_ops(params)
-            + moving_ops(params) + move_rest_ops(params))  # fmt: skip
+    runs = runaway_ops(params, off=min(200, short)) + runaway_ops(params)
+    if not _guard_brakes(params, runs):  # a slow sampling: the guard after a MOVE
+        runs += guard_after_move_ops(params)
+    return held_ops(params) + runs + moving_ops(params) + move_rest_ops(params)
 
 
 def _controller(params: Any) -> Any:
