@@ -90,24 +90,30 @@ def stuck_scenarios(law: Law, params: Any, adc: int) -> list[tuple]:
     reference controller finds the step of the fault (within :func:`stuck_window`); the
     flag expected there, 10 steps later (latched, the ADC moving again after 5) and none
     after a re-init. Where the law never drove a valve up to the watched level
-    (``dac_stuck``, the I-PD laws' u_stuck) in the window (gains that hardly act, K_R =
-    1e-6 or T_1 = 1e4 s), no fault is due: the case is that no flag is raised. A law that
+    (``dac_stuck``, the I-PD laws' u_stuck; the adaptive laws' F_stuck, where their stuck
+    counter ``n_st`` never counted) in the window (gains that hardly act, K_R = 1e-6 or
+    T_1 = 1e4 s), no fault is due: the case is that no flag is raised. A law that
     drives and never sets it is one scenario that fails, by name."""
     name = "ADC frozen mid-range while the reference moves"
     c = law.make_controller(params)
     ref = float(np.float32(adc / (params.K_m * params.K_AD) + 0.2 * params.stroke))
     c.init(adc)
     ops: list[tuple] = [("I", adc)]
-    most = 0
+    most = counted = 0
     for _ in range(stuck_window(params)):
         ops.append(("S", adc, ref))
         a, b, flags = c.step(adc, ref)
         most = max(most, a, b)
+        counted = max(counted, int(getattr(c, "n_st", 0)))
         if flags & _FAULT_STUCK:
             break
     else:
         watched = params.float32_constants().get("dac_stuck")
-        if watched is not None and most < int(watched):
+        # the adaptive laws watch a force (F_stuck): their counter n_st never counted a
+        # sample (A = 0.1 m^2 with the retuned K_R = 0.0032: the combined law's MOVE
+        # reached 3.9 kN of the 24.8 kN watched in the window, issue 23)
+        idle = most < int(watched) if watched is not None else counted == 0
+        if idle:
             return [(f"{name} (no drive at the watched level: no fault due)", ops,
                      len(ops) - 2, 0)]  # fmt: skip
         return [(f"{name}: no fault", ops, len(ops) - 2, -1)]
