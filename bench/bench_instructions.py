@@ -35,7 +35,7 @@ MEDIAN_GOAL = {"adaptive": 300}
 
 def measure(project: Project, law: str, loaded: bool) -> dict:
     ex, traj = export_c(project, loaded, "epid", date="2000-01-01", law=law)
-    params = ex.info["params"]
+    params = ex.params
     with tempfile.TemporaryDirectory(prefix="epid-bench-") as tmp:
         work = Path(tmp)
         for n, text in ex.files.items():

@@ -45,7 +45,7 @@ def nominal():
 
 def test_files_and_the_c_api_of_ctrl_h(nominal):
     for ex, _ in nominal.values():
-        assert ex.info["params"].law == "adaptive"
+        assert ex.params.law == "adaptive"
         assert {"epid_ctrl.h", "epid_ctrl.c", "epid_plant.h", "epid_plant.c", "sil_main.c",
                 "b2b_main.c", "b2b_input.txt", "Makefile", "startup_mps2.s", "mps2_an386.ld",
                 "README.md"} == set(ex.files)  # fmt: skip
@@ -76,7 +76,7 @@ def test_the_controller_is_float32_only_and_needs_no_libm(nominal):
 
 def test_every_constant_is_the_reference_float32_with_its_source(nominal):
     for loaded, (ex, _) in nominal.items():
-        params = ex.info["params"]
+        params = ex.params
         k = params.float32_constants()
         text = ex.files["epid_ctrl.c"]
         # each literal with the comment before it (its meaning, value and source)
@@ -106,13 +106,13 @@ def test_an_identified_value_reaches_the_c_with_its_source():
     proj = P.updated("pressure", {"T_p": 0.12}, source="epid fit-step data/step.csv")
     ex, _ = export_c(proj, False, "epid", python_run=False)
     assert "[pressure] T_p = 0.12 (epid fit-step data/step.csv (" in ex.files["epid_ctrl.c"]
-    assert ex.info["params"].T_p == 0.12
+    assert ex.params.T_p == 0.12
 
 
 def test_the_readme_says_both_valves_and_the_law(nominal):
     ex, _ = nominal[False]
     text = ex.files["README.md"]
-    params = ex.info["params"]
+    params = ex.params
     assert "the adaptive law in C" in text and "Both may be non-zero at once" in text
     assert "epid/laws/adaptive.py" in text and "| controller law | adaptive |" in text
     assert f"{ENTRY.state_size(params)}" in text
@@ -137,7 +137,7 @@ def test_the_state_size_is_the_headers_layout():
 
 def test_the_b2b_input_covers_every_phase(nominal):
     for ex, _ in nominal.values():
-        params = ex.info["params"]
+        params = ex.params
         cov = law.coverage(params, chk_ops(ex))
         assert cov.missing == [], cov.text
         for key in law.REQUIRED:
@@ -203,7 +203,7 @@ def test_fault_scenarios_strike_in_every_phase():
 def verdicts(nominal):
     return {
         loaded: chk.run_checks(
-            ex.files, P, traj, ex.info["params"], "epid", "loaded" if loaded else "unloaded"
+            ex.files, P, traj, ex.params, "epid", "loaded" if loaded else "unloaded"
         )  # fmt: skip
         for loaded, (ex, traj) in nominal.items()
     }
@@ -244,7 +244,7 @@ def test_figures(verdicts, nominal, loaded):
     ran(checks, ("back-to-back", "PIL", "SIL", "faults", "footprint"))
     v = {c.name: c for c in checks}
     ex, traj = nominal[loaded]
-    params = ex.info["params"]
+    params = ex.params
     own = sum(op[0] == "S" for op in law.sequences(params))
     for name in ("back-to-back", "PIL"):
         vals = v[name].values
@@ -267,7 +267,7 @@ def test_figures(verdicts, nominal, loaded):
 def test_back_to_back_catches_a_wrong_constant(nominal, tmp_path):
     need("make")
     ex, traj = nominal[False]
-    params = ex.info["params"]
+    params = ex.params
     files = dict(ex.files)
     slope = re.search(r"SLOPE = ([^;]+);", files["epid_ctrl.c"]).group(1)
     wrong = f"{1.01 * float(slope[:-1])!r}f"
@@ -286,7 +286,7 @@ def test_back_to_back_bit_exact_on_a_rig(seed, loaded, tmp_path):
     r = rig(seed)
     exp, cfg = experiment(r, loaded)
     ex, traj = export_c(r.project(), loaded, "epid", experiment=exp, plant_config=cfg)
-    params = ex.info["params"]
+    params = ex.params
     assert params.theta == r.valve_delay
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)

@@ -1,20 +1,27 @@
 """epid.chain.summary: the summary that leads report.html, on results made by hand (fast)."""
 
-from epid.chain import ChainResult, Stage, StageKind
+from epid.chain import ChainResult, ClosedLoop, LoopKey, Stage, StageKind
 from epid.chain.report import Report, render
 from epid.chain.summary import ACCURACY, summary
 from epid.codegen import check as chk
 from epid.params import Project
+from epid.sim.closedloop import StepResult
 
 
 def _loop(overshoot, sse, settle):
-    return {"max_overshoot": overshoot, "max_steady_state_error": sse,
-            "max_settling_time": settle, "steps": [{}] * 4, "law": "x"}  # fmt: skip
+    """(overshoot, sse, settle) of a square wave of 4 steps; its law and load: its label's."""
+    return overshoot, sse, settle
 
 
 def _result(tmp_path, loops, checks=None):
     res = ChainResult(tmp_path, Project())
-    res.closed_loop = loops
+    step = StepResult(0.0, 0.15, 0.35, 0.0, 0.5, 1.0, 0.0, 0.0, 1.0)
+    for label, (overshoot, sse, settle) in loops.items():
+        law, _, load = label.partition(" law, ")
+        key = LoopKey(law, load == "loaded")
+        res.closed_loop[key] = ClosedLoop(law, key.loaded, overshoot, sse, 0.0, settle, 1.0,
+                                          (step,) * 4)  # fmt: skip
+        assert key.label == label
     res.exports = {"unloaded": chk.Verdict("unloaded", checks or [chk.Check("SIL", True, "")])}
     return res
 

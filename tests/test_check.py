@@ -195,7 +195,7 @@ def _exported(law: str, tmp_path, valve: dict | None = None):
     ex, _ = export_c(proj, False, law=law, python_run=False, date="2000-01-01")
     for name, text in ex.files.items():
         (tmp_path / name).write_text(text)
-    return ex.info["params"]
+    return ex.params
 
 
 @pytest.mark.parametrize("law", list(LAWS))

@@ -112,7 +112,7 @@ def test_the_faults_check_passes_at_T_1_s(law, tmp_path):
     ex, _ = export_c(proj, False, law=law, python_run=False, date="2000-01-01")
     for name, text in ex.files.items():
         (tmp_path / name).write_text(text)
-    params = ex.info["params"]
+    params = ex.params
     c = faults.check_faults(tmp_path, LAWS[law], params)
     assert c.passed is True, c.figure
     assert c.values["failed"] == [] and c.values["fast_math_failed"] == []

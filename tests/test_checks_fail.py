@@ -24,7 +24,7 @@ P = Project()
 @pytest.fixture(scope="module")
 def paper():
     ex, traj = export_c(P, False, "epid", date="2000-01-01", law="paper")
-    return ex, traj, ex.info["params"]
+    return ex, traj, ex.params
 
 
 def _write(tmp_path, files, name, old, new):

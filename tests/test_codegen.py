@@ -178,7 +178,7 @@ def test_readme_names_the_integration_and_the_numbers(unloaded):
 def test_b2b_sequence_saturates_and_switches(unloaded):
     # the issue asks for a sequence from a closed loop that saturates and switches valves
     ex, traj = unloaded
-    params = ex.info["params"]
+    params = ex.params
     py = chk.python_outputs(law_of(params), params, chk_ops(ex))
     fig = chk.sequence_figures(py, 1311)  # 1311 = round(3.2 V / 2.44 mV), u_hi
     assert fig["saturated"] > 10 and fig["valve_switches"] > 10
@@ -203,7 +203,7 @@ def chk_ops(ex):
 
 def _verdict(ex_traj, case):
     ex, traj = ex_traj
-    return chk.run_checks(ex.files, P, traj, ex.info["params"], ex.prefix, case)
+    return chk.run_checks(ex.files, P, traj, ex.params, ex.prefix, case)
 
 
 @pytest.fixture(scope="module")
@@ -256,14 +256,14 @@ def test_figures_meet_the_issue(case, request):
 def test_back_to_back_catches_a_wrong_constant(unloaded, tmp_path):
     # a controller whose K_R literal is off by 1 % must fail the back-to-back
     ex, traj = unloaded
-    k_r = c_float(ex.info["params"].K_R)
+    k_r = c_float(ex.params.K_R)
     files = dict(ex.files)
     files["epid_ctrl.c"] = files["epid_ctrl.c"].replace(
-        f"K_R = {k_r}", f"K_R = {c_float(1.01 * ex.info['params'].K_R)}"
+        f"K_R = {k_r}", f"K_R = {c_float(1.01 * ex.params.K_R)}"
     )
     for n, text in files.items():
         (tmp_path / n).write_text(text)
-    c = chk.check_b2b(tmp_path, law_of(ex.info["params"]), ex.info["params"], chk_ops(ex))
+    c = chk.check_b2b(tmp_path, law_of(ex.params), ex.params, chk_ops(ex))
     assert c.passed is False and c.values["match"] < 0.999
 
 
@@ -306,7 +306,7 @@ def test_every_check_says_not_run_on_a_machine_without_tools(monkeypatch, tmp_pa
     # loop needs no tool (it fails the paper's unloaded gains with the dead time anywhere)
     monkeypatch.setattr(toolchain, "have", lambda tool: False)
     ex, traj = export_c(P, False, "epid", date="2000-01-01", law="paper")
-    v = chk.run_checks(ex.files, P, traj, ex.info["params"], "epid", "unloaded")
+    v = chk.run_checks(ex.files, P, traj, ex.params, "epid", "unloaded")
     assert [c.passed for c in v.checks] == [None, False] + [None] * 11
     assert v.checks[4].missing == ("make", "arm-none-eabi-gcc", "qemu-system-arm")
     assert v.missing == ("make", "cc", "arm-none-eabi-gcc", "qemu-system-arm", "gcc", "clang",
@@ -427,7 +427,7 @@ def test_improved_override_reaches_the_c_and_the_reference():
     text = ex.files["epid_ctrl.c"]
     assert "static const uint16_t N_PULSE = 3u;" in text
     assert "ImprovedParams.n_pulse = 3 (an override)" in text
-    assert ex.info["params"].n_pulse == 3 and ex.info["params"].law == "improved"
+    assert ex.params.n_pulse == 3 and ex.params.law == "improved"
 
 
 def test_improved_counts_must_fit_the_c_counters():
@@ -439,7 +439,7 @@ def test_b2b_input_covers_every_mode_of_the_improved_law(improved_unloaded, impr
     # the closed-loop sequence holds, creeps (pulses and brakes) and moves; the learning
     # sequence after it moves the preload (rule I4) to both limits
     for ex, _ in (improved_unloaded, improved_loaded):
-        params = ex.info["params"]
+        params = ex.params
         cov = mode_coverage(params, chk_ops(ex))
         for phase in B2B_PHASES:
             assert cov[phase] > 0, phase
@@ -526,7 +526,7 @@ def test_improved_b2b_catches_a_wrong_learning_step(improved_unloaded, tmp_path)
     # a PRE_STEP (the one-count raise) 10 % off must be caught by the learning sequence
     # (its one-count move), whatever the closed-loop part did
     ex, _ = improved_unloaded
-    params = ex.info["params"]
+    params = ex.params
     good = c_float(params.pre_step)
     files = dict(ex.files)
     files["epid_ctrl.c"] = files["epid_ctrl.c"].replace(

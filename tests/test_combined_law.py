@@ -71,27 +71,27 @@ def exports():
 def test_the_c_carries_the_gains_with_their_source(exports):
     ex, _ = exports[False]
     text = ex.files["epid_ctrl.c"]
-    k = ex.info["params"].float32_constants()
+    k = ex.params.float32_constants()
     found = dict(re.findall(r"static const float (\w+) = ([^;]+);", text))
     for name, (key, _ctype, _doc, _src) in cad.MOVE_NAMES.items():
         assert np.float32(float(found[name][:-1])) == k[key], name
     assert "from [controller.unloaded] K_R = 1.739 (epid tune --save (test)" in text
     assert "#define EPID_MOVE 1" in ex.files["epid_ctrl.h"]
     # the export's constants (its --json) hold K_R, T_1 and T_D
-    c = ex.info["constants"]
+    c = ex.constants
     assert (c["K_R"], c["T_1"], c["T_D"]) == tuple(
         float(np.float32(v)) for v in (1.739, 0.4576, 0.1212)
     )
     # the adaptive law runs no gains: none in its C, MOVE compiled out
     ad, _ = export_c(PR, False, "epid", date="2000-01-01", law="adaptive", python_run=False)
-    assert "K_R" not in ad.info["constants"] and "C_I =" not in ad.files["epid_ctrl.c"]
+    assert "K_R" not in ad.constants and "C_I =" not in ad.files["epid_ctrl.c"]
     assert "#define EPID_MOVE 0" in ad.files["epid_ctrl.h"]
 
 
 def test_other_gains_change_the_export():
     other = PR.updated("controller.unloaded", {"K_R": 2.5}, source="t")
     ex, _ = export_c(other, False, "epid", law="combined", python_run=False)
-    assert ex.info["constants"]["K_R"] == 2.5
+    assert ex.constants["K_R"] == 2.5
     assert "from [controller.unloaded] K_R = 2.5 (t" in ex.files["epid_ctrl.c"]
 
 
@@ -159,7 +159,7 @@ def test_coverage_and_faults_name_move_and_mbrk():
 def test_back_to_back_bit_exact(exports, loaded, tmp_path):
     need("make")
     ex, traj = exports[loaded]
-    params = ex.info["params"]
+    params = ex.params
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
     c = chk.check_b2b(tmp_path, law_of(params), params, chk_ops(ex))
@@ -174,7 +174,7 @@ def test_back_to_back_bit_exact_on_a_rig(tmp_path):
     exp, cfg = experiment(r, False)
     proj = r.project().updated("controller.unloaded", ROBUST, source="t")
     ex, traj = export_c(proj, False, "epid", experiment=exp, plant_config=cfg, law="combined")
-    params = ex.info["params"]
+    params = ex.params
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
     c = chk.check_b2b(tmp_path, law_of(params), params, b2b_ops(proj, traj, params))

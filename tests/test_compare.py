@@ -391,6 +391,7 @@ def test_the_chain_compares_the_chain_laws_with_the_core(tmp_path, monkeypatch):
     # their reference from closedloop.square_wave: cut to 2 s here, to keep the test fast
     import epid.plots.closedloop as pcl
     import epid.sim.closedloop as cl
+    from epid.chain.result import LoopKey
     from epid.chain.run import ChainResult, _closed_loop_stages
 
     wave = cl.square_wave
@@ -404,9 +405,9 @@ def test_the_chain_compares_the_chain_laws_with_the_core(tmp_path, monkeypatch):
     assert st.figure == tmp_path / "figures" / "compare.png" and st.figure.exists()
     for run in st.result.runs:
         c = run.controller
-        loop = res.closed_loop[f"{c.law} law, {'loaded' if c.loaded else 'unloaded'}"]
-        assert run.metrics.max_overshoot == loop["max_overshoot"]
-        assert run.metrics.max_steady_state_error == loop["max_steady_state_error"]
+        loop = res.closed_loop[LoopKey(c.law, c.loaded)]
+        assert run.metrics.max_overshoot == loop.max_overshoot
+        assert run.metrics.max_steady_state_error == loop.max_steady_state_error
 
 
 def test_the_readme_lists_the_command():

@@ -152,7 +152,7 @@ def test_the_check_prints_its_limit_and_fails_beyond_it(tmp_path):
     ex, traj = export_c(P, False, "epid", date="2000-01-01", law="paper")
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
-    params = ex.info["params"]
+    params = ex.params
     from epid.codegen.export import b2b_ops
 
     ops = b2b_ops(P, traj, params)

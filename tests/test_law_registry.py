@@ -104,7 +104,7 @@ def test_adding_a_law_is_one_entry(monkeypatch, tmp_path):
                                params="tests.test_law_registry:TwinParams")  # fmt: skip
     monkeypatch.setitem(reg.LAWS, "twin", twin)
     ex, traj = export_c(P, False, "epid", law="twin", experiment=Experiment(duration=2.0))
-    assert ex.info["params"].law == "twin" and "twin law" in ex.files["README.md"]
+    assert ex.params.law == "twin" and "twin law" in ex.files["README.md"]
     ref = ex.files["epid_ctrl.c"]
     paper, _ = export_c(P, False, "epid", law="paper", experiment=Experiment(duration=2.0))
     assert ref.replace("twin", "paper") == paper.files["epid_ctrl.c"]

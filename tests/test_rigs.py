@@ -305,7 +305,7 @@ def test_export_c_takes_the_truth_as_its_plant(identified):
     plant, ctrl = ex.files["epid_plant.c"], ex.files["epid_ctrl.c"]
     # the C plant holds the friction per direction (F_S_P towards +x; symmetric rigs)
     assert f"F_S_P = {r.F_s!r};" in plant and f"F_S_P = {p.friction(False).F_s!r};" not in plant
-    u_co = ex.info["params"].u_co
+    u_co = ex.params.u_co
     assert u_co == p.friction(False).u_co != r.project().friction(False).u_co
     # the valve delay of the rig: a ring buffer of delay / dt + 1 entries
     n_buf = round(r.valve_delay / 1e-3) + 1

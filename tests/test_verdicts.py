@@ -33,7 +33,7 @@ def _folder(tmp_path, law="adaptive", loaded=False, project=P):
     ex, _ = export_c(project, loaded, "epid", date="2000-01-01", law=law, python_run=False)
     for n, text in ex.files.items():
         (tmp_path / n).write_text(text)
-    return ex.info["params"]
+    return ex.params
 
 
 # ------------------------------------------------------------------------ accuracy

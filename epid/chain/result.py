@@ -12,7 +12,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from epid.chain.report import Comparison
 from epid.chain.report import Verdict as Row
@@ -20,11 +20,15 @@ from epid.params import Project
 
 if TYPE_CHECKING:
     from epid.codegen.verdict import Tally, Verdict
+    from epid.sim.closedloop import StepResult
     from epid.sim.compare import Comparison as LawComparison
-    from epid.tuning import Tuning
+    from epid.tuning.designs import Designs
     from epid.workflow import Run
 
-__all__ = ["ChainResult", "ControllerVerdict", "Stage", "StageKind", "controller_verdict"]
+__all__ = [
+    "ChainResult", "ClosedLoop", "ControllerVerdict", "LoopKey", "Stage", "StageKind",
+    "controller_verdict",
+]  # fmt: skip
 
 
 class StageKind(enum.Enum):
@@ -49,10 +53,10 @@ class Stage:
     and ``law`` say which it is (the load case of a breakaway, tune, simulate or export
     stage, False for the others; the law of a simulate or export stage, "" for the
     others). ``result``: an identification's
-    :class:`~epid.workflow.Run`, a :class:`~epid.tuning.Tuning` (None with
-    ``--keep-gains``), the closed loop's metrics (``SimLog.result``, SI), the laws
-    compared (:class:`epid.sim.compare.Comparison`), an export's checks; None when the
-    stage failed or was skipped.
+    :class:`~epid.workflow.Run`, a tune's :class:`~epid.tuning.designs.Designs` (None
+    with ``--keep-gains``), a square wave's :class:`ClosedLoop`, the laws compared
+    (:class:`epid.sim.compare.Comparison`), an export's checks
+    (:class:`epid.codegen.verdict.Verdict`); None when the stage failed or was skipped.
     """
 
     name: str
@@ -61,16 +65,114 @@ class Stage:
     note: str = ""
     seconds: float = 0.0
     figure: Path | None = None
-    result: Run | Tuning | dict[str, Any] | LawComparison | Verdict | None = None
+    result: Run | Designs | ClosedLoop | LawComparison | Verdict | None = None
     kind: StageKind = field(kw_only=True)
     loaded: bool = field(default=False, kw_only=True)
     law: str = field(default="", kw_only=True)
 
 
+class LoopKey(NamedTuple):
+    """Which closed loop: the law (a registry name) and the load case."""
+
+    law: str
+    loaded: bool
+
+    @property
+    def load(self) -> str:
+        """``"loaded"`` or ``"unloaded"``."""
+        return "loaded" if self.loaded else "unloaded"
+
+    @property
+    def label(self) -> str:
+        """How ``--json`` and the report name it: ``"combined law, unloaded"``."""
+        return f"{self.law} law, {self.load}"
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """One law's Figure 8 square wave on the simulator, one load case (SI): the figures of
+    ``epid simulate square`` (:func:`epid.sim.closedloop.square`), per step and their
+    worst.
+
+    ``max_overshoot``, ``max_steady_state_error`` (the largest |x - x_ref| over a step's
+    last 0.5 s) and ``max_steady_state_spread`` [m]; ``max_settling_time`` [s] (2 % band;
+    None when a step never settles); ``min_quiet`` [1] the least share of a step's tail with
+    both valves vented; ``steps`` each step's :class:`~epid.sim.closedloop.StepResult`.
+    """
+
+    law: str
+    loaded: bool
+    max_overshoot: float
+    max_steady_state_error: float
+    max_steady_state_spread: float
+    max_settling_time: float | None
+    min_quiet: float
+    steps: tuple[StepResult, ...]
+
+    @property
+    def key(self) -> LoopKey:
+        """Its key in :attr:`ChainResult.closed_loop`."""
+        return LoopKey(self.law, self.loaded)
+
+    @classmethod
+    def of(cls, result: dict[str, Any], loaded: bool) -> ClosedLoop:
+        """From the metrics of a ``square`` run (``SimLog.result``) of load ``loaded``.
+
+        Parameters
+        ----------
+        result : dict
+            ``SimLog.result`` of :func:`epid.sim.closedloop.square`: ``law``, ``steps``
+            (each a :meth:`StepResult.to_dict`) and the maxima (SI).
+        loaded : bool
+            The load case it was run for.
+
+        Returns
+        -------
+        ClosedLoop
+            The same figures, typed.
+        """
+        from epid.sim.closedloop import StepResult
+
+        return cls(
+            law=result["law"],
+            loaded=loaded,
+            max_overshoot=result["max_overshoot"],
+            max_steady_state_error=result["max_steady_state_error"],
+            max_steady_state_spread=result["max_steady_state_spread"],
+            max_settling_time=result["max_settling_time"],
+            min_quiet=result["min_quiet"],
+            steps=tuple(StepResult(**d) for d in result["steps"]),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """As ``epid simulate square --json`` has it (SI; ``step_units`` the steps' units).
+
+        Returns
+        -------
+        dict
+            ``law``, ``steps``, the maxima and ``step_units``: the keys and values of the
+            run's ``SimLog.result``.
+        """
+        from epid.sim.closedloop import STEP_UNITS
+
+        return {
+            "law": self.law,
+            "steps": [s.to_dict() for s in self.steps],
+            "max_overshoot": self.max_overshoot,
+            "max_steady_state_error": self.max_steady_state_error,
+            "max_steady_state_spread": self.max_steady_state_spread,
+            "max_settling_time": self.max_settling_time,
+            "min_quiet": self.min_quiet,
+            "step_units": STEP_UNITS,
+        }
+
+
 @dataclass
 class ChainResult:
     """What the chain did. ``exports``: the C checks of each export (case -> Verdict);
-    ``verdicts``: the same as report rows; ``require_all``: a check not run fails."""
+    ``verdicts``: the same as report rows; ``closed_loop``: each law's and load's square
+    wave on the simulator (:class:`LoopKey` -> :class:`ClosedLoop`, in the order run);
+    ``require_all``: a check not run fails."""
 
     out: Path
     project: Project
@@ -78,7 +180,7 @@ class ChainResult:
     comparisons: list[Comparison] = field(default_factory=list)
     verdicts: list[Row] = field(default_factory=list)
     exports: dict[str, Verdict] = field(default_factory=dict)
-    closed_loop: dict[str, dict[str, Any]] = field(default_factory=dict)
+    closed_loop: dict[LoopKey, ClosedLoop] = field(default_factory=dict)
     report: Path | None = None
     project_file: Path | None = None
     require_all: bool = False
@@ -89,6 +191,11 @@ class ChainResult:
             if (s.kind, s.loaded, s.law, s.status) == (kind, loaded, law, "done"):
                 return s
         return None
+
+    def closed_loop_dict(self) -> dict[str, dict[str, Any]]:
+        """The closed loops as ``--json`` has them: label (``"combined law, unloaded"``)
+        -> :meth:`ClosedLoop.to_dict` (SI)."""
+        return {k.label: loop.to_dict() for k, loop in self.closed_loop.items()}
 
     def tally(self) -> Tally:
         """The :class:`epid.codegen.check.Tally` of every C check of every export."""

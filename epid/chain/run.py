@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 from epid.chain.manifest import Manifest
 from epid.chain.report import Verdict, write_report
-from epid.chain.result import ChainResult, Stage, StageKind
+from epid.chain.result import ChainResult, ClosedLoop, LoopKey, Stage, StageKind
 from epid.errors import EpidError
 from epid.params import Project
 
@@ -304,24 +304,21 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
     _stage(res, StageKind.COMPARE, name, None, say, compared)
     for law in _laws():
         for loaded in (False, True):
-            case = f"{law} law, {'loaded' if loaded else 'unloaded'}"
+            key = LoopKey(law, loaded)
 
-            def go(
-                loaded: bool = loaded, law: str = law, case: str = case
-            ) -> tuple[Any, str, Path | None]:
-                log = run_experiment("square", res.project, loaded=loaded, law=law)
-                tag = f"square_{law}_{'loaded' if loaded else 'unloaded'}"
-                p = plot_square(log, fig / f"{tag}.png")
-                r = log.result
-                res.closed_loop[case] = r
+            def go(key: LoopKey = key) -> tuple[ClosedLoop, str, Path | None]:
+                log = run_experiment("square", res.project, loaded=key.loaded, law=key.law)
+                p = plot_square(log, fig / f"square_{key.law}_{key.load}.png")
+                r = ClosedLoop.of(log.result, key.loaded)
+                res.closed_loop[key] = r
                 note = (
-                    f"max overshoot {1e3 * r['max_overshoot']:.2f} mm, "
-                    f"max |sse| {1e3 * r['max_steady_state_error']:.2f} mm"
+                    f"max overshoot {1e3 * r.max_overshoot:.2f} mm, "
+                    f"max |sse| {1e3 * r.max_steady_state_error:.2f} mm"
                 )
                 return r, note, p
 
-            _stage(res, StageKind.SIMULATE, f"simulate square ({case})", None, say, go, loaded,
-                   law)  # fmt: skip
+            _stage(res, StageKind.SIMULATE, f"simulate square ({key.label})", None, say, go,
+                   loaded, law)  # fmt: skip
 
 
 # ------------------------------------------------------------------------- export
@@ -362,10 +359,10 @@ def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: s
     def check(job: tuple) -> tuple[Checks, float]:
         name, case, law, loaded, cmd, ex, traj, _ = job
         t0 = time.perf_counter()
-        v = run_checks(ex.files, res.project, traj, ex.info["params"], "epid", case,
+        v = run_checks(ex.files, res.project, traj, ex.params, "epid", case,
                        pil=pil is not False, law=get(law))  # fmt: skip
         write_checks(res.out / f"c-{case}", v, cmd,
-                     ex.info["readme"](verdict=v, require_all=res.require_all),
+                     ex.readme(verdict=v, require_all=res.require_all),
                      res.require_all)  # fmt: skip
         dt = time.perf_counter() - t0
         # the time before the summary, as a stage's line has it (a long summary is cut)

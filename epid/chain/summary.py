@@ -11,10 +11,10 @@ says "no overshoot", which a quantised position cannot show below one count.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from epid.chain.report import Comparison, Report, Sentence, Summary, Verdict
-from epid.chain.result import ChainResult, Stage, StageKind
+from epid.chain.result import ChainResult, ClosedLoop, LoopKey, Stage, StageKind
 
 if TYPE_CHECKING:
     from epid.params import Project
@@ -102,12 +102,12 @@ def comparisons(res: ChainResult) -> list[Comparison]:
         add(f"D4 by Eq. 16, {which}", "1", 0.5, designs.paper.D4_eq16, source="epid tune",
             note="paper: 'around 0.5'")  # fmt: skip
     count = 1.0 / (p.plant.K_m * p.plant.K_AD)  # the measured position's ADC count [m]
-    for case, r in res.closed_loop.items():
-        cmd = f"epid simulate square --law {case.split()[0]}"
-        add(f"max overshoot, Figure 8 ({case})", "m", 0.0, r["max_overshoot"], source=cmd,
+    for key, r in res.closed_loop.items():
+        cmd = f"epid simulate square --law {key.law}"
+        add(f"max overshoot, Figure 8 ({key.label})", "m", 0.0, r.max_overshoot, source=cmd,
             note="paper: 'no overshoot'", step=count)  # fmt: skip
-        add(f"max |steady-state error|, Figure 8 ({case})", "m", 1e-3,
-            r["max_steady_state_error"], source=cmd, bound=True,
+        add(f"max |steady-state error|, Figure 8 ({key.label})", "m", 1e-3,
+            r.max_steady_state_error, source=cmd, bound=True,
             note="paper: 'within +/-1 mm' on average", step=count)  # fmt: skip
     return rows
 
@@ -138,17 +138,16 @@ def _law_word(law: str) -> str:
     return {"paper": "The paper's law"}.get(law, f"The {law} law")
 
 
-def _closed_loop_sentence(case: str, r: dict[str, Any]) -> tuple[Sentence, bool]:
+def _closed_loop_sentence(key: LoopKey, r: ClosedLoop) -> tuple[Sentence, bool]:
     """One controller's figures on the simulator in a sentence, and whether it holds the
     paper's accuracy (module docstring)."""
-    law, _, load = case.partition(" law, ")
-    ov, sse, settle = r["max_overshoot"], r["max_steady_state_error"], r["max_settling_time"]
+    ov, sse, settle = r.max_overshoot, r.max_steady_state_error, r.max_settling_time
     held = settle is not None and sse <= ACCURACY
     moves = f"settles in {settle:.2f} s" if settle is not None else "never settles (it hunts)"
     tail = "within the paper's +/-1 mm" if held else "outside the paper's +/-1 mm"
     text = (
-        f"{_law_word(law)}, {load}: overshoot {1e3 * ov:.2f} mm, error at rest "
-        f"{1e3 * sse:.2f} mm, {moves} (worst of {len(r.get('steps', []))} steps): {tail}."
+        f"{_law_word(key.law)}, {key.load}: overshoot {1e3 * ov:.2f} mm, error at rest "
+        f"{1e3 * sse:.2f} mm, {moves} (worst of {len(r.steps)} steps): {tail}."
     )
     return Sentence(text, held), held
 
@@ -191,13 +190,13 @@ def _laws_verdict(res: ChainResult) -> tuple[list[Sentence], str]:
     held: dict[str, bool] = {}
     worst: dict[str, float] = {}
     loads: dict[str, list[str]] = {}
-    for case, r in res.closed_loop.items():
-        sentence, ok = _closed_loop_sentence(case, r)
+    for key, r in res.closed_loop.items():
+        sentence, ok = _closed_loop_sentence(key, r)
         controllers.append(sentence)
-        law, _, load = case.partition(" law, ")
-        loads.setdefault(law, []).append(load)
+        law = key.law
+        loads.setdefault(law, []).append(key.load)
         held[law] = held.get(law, True) and ok
-        worst[law] = max(worst.get(law, 0.0), r["max_steady_state_error"])
+        worst[law] = max(worst.get(law, 0.0), r.max_steady_state_error)
     from epid.sim.reach import summary_sentence  # what this rig can reach (issue 19)
 
     reach = summary_sentence(res.project)

@@ -63,7 +63,7 @@ def _render(res, json_out: bool) -> None:  # noqa: ANN001 (a ChainResult; import
                         "missing": list(v.missing)} for v in res.verdicts],
             "check_summary": {**res.tally().to_dict(), "line": res.checks_line(),
                               "require_all": res.require_all},
-            "closed_loop": res.closed_loop,
+            "closed_loop": res.closed_loop_dict(),
         }  # fmt: skip
         print_json(data, {"stages.seconds": "s", "comparisons.paper": "comparisons.unit",
                           "comparisons.epid": "comparisons.unit",

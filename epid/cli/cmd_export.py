@@ -129,17 +129,17 @@ def export_c_cmd(
     written = write(ex, out, force=force)
     from epid.cli import reach  # what this rig can reach (epid.sim.reach; the adaptive law)
 
-    rch = reach.warn(ex.info.get("reach"))
+    rch = reach.warn(ex.reach)
     case = "loaded" if loaded else "unloaded"
     verdict = None
     if check:
         from epid.codegen.check import run_checks
         from epid.codegen.record import write_checks
 
-        verdict = run_checks(ex.files, proj, traj, ex.info["params"], prefix, case,
+        verdict = run_checks(ex.files, proj, traj, ex.params, prefix, case,
                              progress=None if json_out else check_progress(case),
                              law=entry)  # fmt: skip
-        readme = ex.info["readme"](verdict=verdict, require_all=require_all)
+        readme = ex.readme(verdict=verdict, require_all=require_all)
         write_checks(out, verdict, cmd, readme, require_all)
     if json_out:
         _print_json(ex, out, prefix, case, law, written, verdict, rch, require_all)
@@ -160,7 +160,7 @@ def _print_json(ex, out, prefix, case, law, written, verdict, rch, require_all) 
         "case": case,
         "law": law,
         "files": [p.name for p in written],
-        "constants": ex.info["constants"],
+        "constants": ex.constants,
     }
     units = {"constants": "per key, as in the C (V, V/V, m, count)"}
     if verdict is not None:
@@ -178,7 +178,7 @@ def _print_human(
     """The export's table, the reach, the checks' table and the lines after them."""
     from epid.cli import reach
 
-    p = ex.info["params"]
+    p = ex.params
     rows = [("folder", str(out), ""), ("files", len(written) + (verdict is not None), "")]
     if entry.gains:  # the I-PD laws' gains
         rows += [("K_R", p.K_R, "V/V"), ("T_1", p.T_1, "s"), ("T_D", p.T_D, "s")]

@@ -23,10 +23,11 @@ from __future__ import annotations
 import datetime as _dt
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +45,15 @@ from epid.errors import DataError, UsageError
 from epid.laws.registry import DEFAULT_LAW, VALVES_BOTH, Law
 from epid.params import Project
 from epid.units import fmt, show
+
+if TYPE_CHECKING:
+    from epid.laws.adaptive.params import AdaptiveParams
+    from epid.laws.paper.law import IPDParams
+    from epid.sim.reach import Reach
+
+    #: the parameters of any law of the registry (the improved law's and the combined
+    #: law's subclass these two)
+    LawParams = IPDParams | AdaptiveParams
 
 
 def plant_constants(project: Project, loaded: bool, config: Any) -> list[Const]:
@@ -134,12 +144,26 @@ class SilSpec:
 
 @dataclass(frozen=True)
 class Export:
-    """Everything that goes into the folder: file name -> text, and the figures behind it."""
+    """Everything that goes into the folder: file name -> text, and what made it.
+
+    ``constants``: the controller's float32 constants by name (SI, as the C has them);
+    ``params``: the law's parameters the C was filled from (an
+    :class:`~epid.laws.paper.law.IPDParams` or :class:`~epid.laws.adaptive.params.
+    AdaptiveParams`, or a subclass); :func:`export_c` also sets ``experiment`` (the
+    closed loop of ``sil_main.c`` and ``b2b_input.txt``), ``readme`` (the README again
+    with a verdict: ``readme(verdict=..., require_all=...)``) and ``reach`` (what this
+    rig can reach, :class:`epid.sim.reach.Reach`; None when not predicted). A folder
+    that :func:`render` alone made has None for the last four but ``params``.
+    """
 
     prefix: str
     loaded: bool
     files: dict[str, str]
-    info: dict[str, Any] = field(default_factory=dict)
+    constants: dict[str, float] = field(default_factory=dict)
+    params: LawParams | None = None
+    experiment: Experiment | None = None
+    readme: Callable[..., str] | None = None
+    reach: Reach | None = None
 
 
 def template(name: str) -> CTemplate:
@@ -247,7 +271,7 @@ def render(
     if readme:
         files["README.md"] = readme
     consts = {n: float(v) for n, v in k.items() if isinstance(v, int | float | np.floating)}
-    return Export(prefix, loaded, files, {"constants": consts})
+    return Export(prefix, loaded, files, constants=consts, params=params)
 
 
 def write(export: Export, out: Path, force: bool = False) -> list[Path]:
@@ -560,5 +584,4 @@ def export_c(
     common["reach"] = reach.readme_section(*rch, entry.name)
     readme = functools.partial(_readme, project, loaded, prefix, params, common, law=entry)
     ex.files["README.md"] = readme()
-    ex.info.update({"params": params, "experiment": exp, "readme": readme, "reach": rch[0]})
-    return ex, traj
+    return replace(ex, experiment=exp, readme=readme, reach=rch[0]), traj
