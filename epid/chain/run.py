@@ -19,14 +19,21 @@ Stages, in order (each uses what the stages before it identified):
 8. export-c for both loads and both laws, and its checks (SIL always, PIL when qemu is
    installed)
 
+The exports need only the tuned project: they start after 6, in worker threads (one a
+core; their checks are mostly compilers and qemu), while this thread runs 7 and draws the
+figures of 1-6; their stages follow 7's in the result, and their progress lines wait
+for it.
+
 The closed loop is simulated on the identified model (for a user's rig that is the only
 model there is); on the shipped logs it is close to the simulator that made them.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -37,12 +44,18 @@ from epid.errors import EpidError
 from epid.params import Project
 
 if TYPE_CHECKING:
+    from concurrent.futures import Executor, Future
+
     from epid.codegen.verdict import Verdict as Checks
 
 __all__ = ["law_case", "run_chain", "step_count"]
 
 
 Progress = Callable[[str], None]
+#: A stage's figure, drawn when called: the file written (None: no figure).
+Draw = Callable[[], Path | None]
+#: The figures drawn after their stages: while the exports' C checks run (run_chain).
+Later = list[tuple[Stage, Draw]]
 
 
 def _finished(progress: Progress, line: str) -> None:
@@ -64,18 +77,27 @@ def _stage(
     name: str,
     log: Path | None,
     progress: Progress,
-    func: Callable[[], tuple[Any, str, Path | None]],
+    func: Callable[[], tuple[Any, str, Draw | None]],
     loaded: bool = False,
     law: str = "",
+    later: Later | None = None,
 ) -> Stage:
-    """Run ``func`` as a stage; an EpidError marks the stage failed (the chain goes on)."""
+    """Run ``func`` as a stage; an EpidError marks the stage failed (the chain goes on).
+
+    ``func`` gives the stage's result, its note and how to draw its figure: drawn now, or
+    put on ``later`` (the stage's ``figure`` is set when it is drawn)."""
     n = len(res.stages) + 1
     progress(f"[{n:2d}] {name}{f' ({log.name})' if log else ''} ...")
     t0 = time.perf_counter()
     try:
-        result, note, fig = func()
-        st = Stage(name, log, "done", note, time.perf_counter() - t0, fig, result, kind=kind,
-                   loaded=loaded, law=law)  # fmt: skip
+        result, note, draw = func()
+        st = Stage(name, log, "done", note, 0.0, None, result, kind=kind, loaded=loaded,
+                   law=law)  # fmt: skip
+        if draw is not None and later is not None:
+            later.append((st, draw))
+        elif draw is not None:
+            st.figure = draw()
+        st.seconds = time.perf_counter() - t0
     except EpidError as exc:
         st = Stage(name, log, "failed", str(exc), time.perf_counter() - t0, kind=kind,
                    loaded=loaded, law=law)  # fmt: skip
@@ -147,6 +169,7 @@ def run_chain(
     res = ChainResult(out, proj, require_all=require_all)
     fig = out / "figures"
     fig.mkdir(exist_ok=True)
+    later: Later = []  # the figures of the stages before the exports
 
     def ident(kind: StageKind, key: str, what: str, run: Callable, updates: Callable,
               plot: Callable, loaded: bool = False) -> Stage | None:  # fmt: skip
@@ -156,16 +179,15 @@ def run_chain(
             _skip(res, kind, name, what, say, loaded)
             return None
 
-        def go() -> tuple[Any, str, Path | None]:
+        def go() -> tuple[Any, str, Draw]:
             r = run(entry)
-            p = plot(r, fig / f"{key}.png")
             source = f"epid {name} {entry.file.name}, in {command}"
             res.project = wf.apply_updates(
                 res.project, updates(r), source, command=kind.value, read=r.read
             )
-            return r, "", p
+            return r, "", lambda: plot(r, fig / f"{key}.png")
 
-        return _stage(res, kind, name, entry.file, say, go, loaded)
+        return _stage(res, kind, name, entry.file, say, go, loaded, later=later)
 
     def opts(e):  # noqa: ANN001, ANN202
         return {"columns": e.columns or None, "units": e.units or None}
@@ -195,9 +217,19 @@ def run_chain(
           lambda r: wf.friction_updates(r, res.project, entry.loaded if entry else False),
           lambda r, p: plot_friction(r.result, p))  # fmt: skip
 
-    _tune_stages(res, say, fig, command, keep_gains)
-    _closed_loop_stages(res, say, fig)
-    _export_stages(res, say, pil, command)
+    _tune_stages(res, say, fig, command, keep_gains, later)
+    # the exports need the tuned project; the closed loop and the figures do not feed them:
+    # their C checks (compilers, qemu) run in worker threads while this thread simulates
+    # the closed loop and draws the figures of the stages before
+    exports = _start_exports(res, say, pil, command)
+    try:
+        _closed_loop_stages(res, say, fig)
+        for st, draw in later:
+            st.figure = draw()
+    except BaseException:
+        exports.abandon()
+        raise
+    _finish_exports(res, exports)
     from epid.chain.summary import build_report, comparisons
     from epid.projectfile import new_project_text, write_project_text
 
@@ -214,7 +246,12 @@ def run_chain(
 
 
 def _tune_stages(
-    res: ChainResult, say: Progress, fig: Path, command: str, keep_gains: bool = False
+    res: ChainResult,
+    say: Progress,
+    fig: Path,
+    command: str,
+    keep_gains: bool = False,
+    later: Later | None = None,
 ) -> None:
     import warnings
 
@@ -226,7 +263,7 @@ def _tune_stages(
     for loaded in (False, True):
         name = f"tune{' --loaded' if loaded else ''}"
 
-        def go(loaded: bool = loaded, name: str = name) -> tuple[Any, str, Path | None]:
+        def go(loaded: bool = loaded, name: str = name) -> tuple[Any, str, Draw | None]:
             before = check_gains(res.project, loaded)
             if keep_gains:
                 _, _, warns = gains_for(res.project, loaded, keep_gains=True)
@@ -240,15 +277,15 @@ def _tune_stages(
             t = d.export
             source = f"epid {name}, {d.exported} design, in {command}"
             res.project = tuned_project(res.project, t, source=source)
-            p = plot_tuning(t, fig / f"tune_{'loaded' if loaded else 'unloaded'}.png")
+            path = fig / f"tune_{'loaded' if loaded else 'unloaded'}.png"
             note = f"{d.exported} design: K_R {t.K_R:.4g}, T_1 {t.T_1:.4g} s, T_D {t.T_D:.4g} s"
             if d.warning:
                 warnings.warn(d.warning, EpidWarning, stacklevel=2)
             if before.stale:
                 note += f" (retuned: the project's gains were for other values: {before.what()})"
-            return d, note, p
+            return d, note, lambda: plot_tuning(t, path)
 
-        _stage(res, StageKind.TUNE, name, None, say, go, loaded)
+        _stage(res, StageKind.TUNE, name, None, say, go, loaded, later=later)
 
 
 # -------------------------------------------------------------------- closed loop
@@ -290,7 +327,7 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
     from epid.plots.closedloop import plot_square
     from epid.sim.experiments import run_experiment
 
-    def compared() -> tuple[Any, str, Path | None]:  # the report's first figure: epid compare
+    def compared() -> tuple[Any, str, Draw]:  # the report's first figure: epid compare
         from epid.plots.compare import plot_compare
         from epid.sim.compare import compare, controllers
 
@@ -298,7 +335,7 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
         cmp = compare(res.project, cases, "square", plant_name="the identified drive")
         note = ", ".join(f"{r.controller.label} {1e3 * r.metrics.max_steady_state_error:.2f} mm"
                          for r in cmp.runs)  # fmt: skip
-        return cmp, f"max |sse|: {note}", plot_compare(cmp, fig / "compare.png")
+        return cmp, f"max |sse|: {note}", lambda: plot_compare(cmp, fig / "compare.png")
 
     name = f"simulate compare ({' vs '.join(_laws())}, both loads)"
     _stage(res, StageKind.COMPARE, name, None, say, compared)
@@ -306,16 +343,16 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
         for loaded in (False, True):
             key = LoopKey(law, loaded)
 
-            def go(key: LoopKey = key) -> tuple[ClosedLoop, str, Path | None]:
+            def go(key: LoopKey = key) -> tuple[ClosedLoop, str, Draw]:
                 log = run_experiment("square", res.project, loaded=key.loaded, law=key.law)
-                p = plot_square(log, fig / f"square_{key.law}_{key.load}.png")
+                path = fig / f"square_{key.law}_{key.load}.png"
                 r = ClosedLoop.of(log.result, key.loaded)
                 res.closed_loop[key] = r
                 note = (
                     f"max overshoot {1e3 * r.max_overshoot:.2f} mm, "
                     f"max |sse| {1e3 * r.max_steady_state_error:.2f} mm"
                 )
-                return r, note, p
+                return r, note, lambda: plot_square(log, path)
 
             _stage(res, StageKind.SIMULATE, f"simulate square ({key.label})", None, say, go,
                    loaded, law)  # fmt: skip
@@ -324,65 +361,155 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
 # ------------------------------------------------------------------------- export
 
 
+class _Held:
+    """The progress of the exports' worker threads: their lines wait, in order, until
+    :meth:`release` (the closed-loop stages print theirs meanwhile), then pass through.
+    One lock orders every line of the workers."""
+
+    def __init__(self, say: Progress) -> None:
+        self._say = say
+        self._held: list[tuple[bool, str]] | None = []
+        self._lock = threading.Lock()
+
+    def __call__(self, line: str) -> None:
+        self._emit(False, line)
+
+    def finished(self, line: str) -> None:
+        self._emit(True, line)
+
+    def _emit(self, finished: bool, line: str) -> None:
+        with self._lock:
+            if self._held is not None:
+                self._held.append((finished, line))
+            elif finished:
+                _finished(self._say, line)
+            else:
+                self._say(line)
+
+    def release(self, header: str) -> None:
+        """Say ``header``, then every line held, and let later lines through."""
+        with self._lock:
+            held, self._held = self._held or [], None
+            self._say(header)
+            for finished, line in held:
+                (_finished if finished else _plain)(self._say, line)
+
+
+def _plain(say: Progress, line: str) -> None:
+    say(line)
+
+
+@dataclass(frozen=True)
+class _Exported:
+    """One export's outcome: its verdict (None: ``export_c`` failed, ``error`` says why),
+    the seconds of the export and of its checks."""
+
+    name: str
+    case: str
+    law: str
+    loaded: bool
+    verdict: Checks | None
+    error: str
+    t_export: float
+    t_checks: float = 0.0
+
+
+@dataclass
+class _Exports:
+    """The exports running in their threads (:func:`_start_exports`), one future each in
+    the order of the exports."""
+
+    pool: Executor
+    futures: list[Future[_Exported]]
+    held: _Held
+
+    def abandon(self) -> None:
+        """Drop what has not started and wait for the rest (an interrupt or a bug in the
+        main thread: the CLI's handler has ended their tools, :func:`epid.procs.
+        cancel_all`, so each worker leaves at its next tool and removes its folder)."""
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
 def _export_stages(res: ChainResult, say: Progress, pil: bool | None, command: str) -> None:
-    """Export every law and load, then run their checks side by side (one worker a core):
-    each export's line as it finishes; the stages in the order of the exports."""
+    """Export every law and load and run their checks (:func:`_start_exports`, then
+    :func:`_finish_exports`)."""
+    _finish_exports(res, _start_exports(res, say, pil, command))
+
+
+def _start_exports(res: ChainResult, say: Progress, pil: bool | None, command: str) -> _Exports:
+    """Start exporting every law and load of ``res.project`` and checking its C side by
+    side (one worker a core; the checks are mostly compilers and qemu, the main thread
+    runs the closed-loop stages meanwhile). Each export's line waits until
+    :func:`_finish_exports` says the stage's header."""
     import os
     from concurrent.futures import ThreadPoolExecutor
 
     from epid.codegen.check import run_checks
     from epid.codegen.export import export_c, write
     from epid.codegen.record import write_checks
-    from epid.laws.registry import DEFAULT_LAW, get
+    from epid.laws.registry import get
 
-    jobs = []
-    for law in _laws():
-        for loaded in (False, True):
-            case, flags = law_case(law, loaded)
-            cmd = f"{command} (epid export-c{flags})"
-            name = f"export-c{flags} --check"
-            t0 = time.perf_counter()
-            try:
-                ex, traj = export_c(res.project, loaded, "epid", command=cmd,
-                                    project_name="epid.toml", law=law)  # fmt: skip
-                write(ex, res.out / f"c-{case}", force=True)
-            except EpidError as exc:
-                res.stages.append(Stage(name, None, "failed", str(exc), time.perf_counter() - t0,
-                                        kind=StageKind.EXPORT, loaded=loaded,
-                                        law=law))  # fmt: skip
-                _finished(say, f"     {name}: failed: {exc}")
-                continue
-            jobs.append((name, case, law, loaded, cmd, ex, traj, time.perf_counter() - t0))
-    n0 = len(res.stages) + 1
-    say(f"[{n0:2d}] export-c --check: {len(jobs)} exports, their checks side by side ...")
+    project, held = res.project, _Held(say)
 
-    def check(job: tuple) -> tuple[Checks, float]:
-        name, case, law, loaded, cmd, ex, traj, _ = job
+    def job(law: str, loaded: bool) -> _Exported:
+        case, flags = law_case(law, loaded)
+        cmd = f"{command} (epid export-c{flags})"
+        name = f"export-c{flags} --check"
         t0 = time.perf_counter()
-        v = run_checks(ex.files, res.project, traj, ex.params, "epid", case,
+        try:
+            ex, traj = export_c(project, loaded, "epid", command=cmd, project_name="epid.toml",
+                                law=law)  # fmt: skip
+            write(ex, res.out / f"c-{case}", force=True)
+        except EpidError as exc:
+            held.finished(f"     {name}: failed: {exc}")
+            return _Exported(name, case, law, loaded, None, str(exc), time.perf_counter() - t0)
+        t1 = time.perf_counter()
+        v = run_checks(ex.files, project, traj, ex.params, "epid", case,
                        pil=pil is not False, law=get(law))  # fmt: skip
         write_checks(res.out / f"c-{case}", v, cmd,
                      ex.readme(verdict=v, require_all=res.require_all),
                      res.require_all)  # fmt: skip
-        dt = time.perf_counter() - t0
+        dt = time.perf_counter() - t1
         # the time before the summary, as a stage's line has it (a long summary is cut)
-        _finished(say, f"     c-{case}/ in {dt:.1f} s: {v.summary(res.require_all)}")
-        return v, dt
+        held.finished(f"     c-{case}/ in {dt:.1f} s: {v.summary(res.require_all)}")
+        return _Exported(name, case, law, loaded, v, "", t1 - t0, dt)
 
-    with ThreadPoolExecutor(max_workers=max(1, min(len(jobs), os.cpu_count() or 1))) as pool:
-        done = list(pool.map(check, jobs))
-    for (name, case, law, loaded, _cmd, _ex, _traj, t_export), (v, dt) in zip(
-        jobs, done, strict=True
-    ):
-        res.exports[case] = v
+    cases = [(law, loaded) for law in _laws() for loaded in (False, True)]
+    pool = ThreadPoolExecutor(max_workers=max(1, min(len(cases), os.cpu_count() or 1)))
+    futures = [pool.submit(job, law, loaded) for law, loaded in cases]
+    return _Exports(pool, futures, held)
+
+
+def _finish_exports(res: ChainResult, exports: _Exports) -> None:
+    """Wait for the exports of :func:`_start_exports` and add their stages: the failed
+    exports first, then each checked one in the order of the exports."""
+    from epid.laws.registry import DEFAULT_LAW
+
+    n0 = len(res.stages) + 1
+    n = len(exports.futures)
+    exports.held.release(f"[{n0:2d}] export-c --check: {n} exports, their checks side by side ...")
+    try:
+        done = [f.result() for f in exports.futures]
+    finally:
+        exports.abandon()
+    for e in done:
+        if e.verdict is None:
+            res.stages.append(Stage(e.name, None, "failed", e.error, e.t_export,
+                                    kind=StageKind.EXPORT, loaded=e.loaded,
+                                    law=e.law))  # fmt: skip
+    for e in done:
+        v = e.verdict
+        if v is None:
+            continue
+        res.exports[e.case] = v
         for c in v.checks:
             res.verdicts.append(
-                Verdict(f"C export, {case}: {c.name}", c.figure, c.passed, missing=c.missing)
+                Verdict(f"C export, {e.case}: {c.name}", c.figure, c.passed, missing=c.missing)
             )
         # the default law's exports are the recommended controllers: their failure fails
         # the run; another law's is a finding (shown, not failed)
-        recommended = law == DEFAULT_LAW
+        recommended = e.law == DEFAULT_LAW
         status = "done" if v.ok(res.require_all) or not recommended else "failed"
-        res.stages.append(Stage(name, None, status, v.summary(res.require_all), t_export + dt,
-                                None, v, kind=StageKind.EXPORT, loaded=loaded,
-                                law=law))  # fmt: skip
+        res.stages.append(Stage(e.name, None, status, v.summary(res.require_all),
+                                e.t_export + e.t_checks, None, v, kind=StageKind.EXPORT,
+                                loaded=e.loaded, law=e.law))  # fmt: skip
