@@ -215,20 +215,28 @@ def parse_trace(lines: Any, entry: int, main: tuple[int, int], wait_states: int)
     per_where: list[Counter] = []
     block_pc, n_ins, n_cyc = -1, 0, 0
     main_lo, main_hi = main[0], main[0] + main[1]
+    # a Trace line's text from its "[" (pc, flags, symbol) -> (pc, cost, symbol): a block's
+    # cost is fixed once it ran, and the log repeats a few hundred lines 10^5 times
+    seen: dict[str, tuple[int, tuple[int, int], str]] = {}
     for line in lines:
         if line.startswith("Trace"):
-            head, _, sym = line.partition("] ")
-            fields = head.split("[", 1)[1].split("/")
-            pc, flags = int(fields[1], 16), fields[2]
             if block_pc >= 0:
                 pending[block_pc] = (n_ins, n_cyc)
                 block_pc = -1
-            cost = blocks.get((pc, flags))
-            if cost is None:
-                cost = pending.pop(pc, None)
+            tail = line[line.find("[") :]
+            hit = seen.get(tail)
+            if hit is None:
+                head, _, sym = tail.partition("] ")
+                fields = head[1:].split("/")
+                pc, flags = int(fields[1], 16), fields[2]
+                cost = blocks.get((pc, flags))
                 if cost is None:
-                    raise ValueError(f"qemu's log executes a block at 0x{pc:x} it never showed")
-                blocks[(pc, flags)] = cost
+                    cost = pending.pop(pc, None)
+                    if cost is None:
+                        raise ValueError(f"qemu's log executes a block at 0x{pc:x} it never showed")
+                    blocks[(pc, flags)] = cost
+                hit = seen[tail] = (pc, cost, sym.strip() or f"0x{pc:x}")
+            pc, cost, name = hit
             if cur is None:
                 if pc != entry:
                     continue
@@ -241,7 +249,7 @@ def parse_trace(lines: Any, entry: int, main: tuple[int, int], wait_states: int)
                 continue
             cur[0] += cost[0]
             cur[1] += cost[1]
-            where[sym.strip() or f"0x{pc:x}"] += cost[1]
+            where[name] += cost[1]
         elif line.startswith("IN:"):
             if block_pc >= 0:
                 pending[block_pc] = (n_ins, n_cyc)
