@@ -11,6 +11,7 @@ band-pass (the RBJ cookbook's constant-peak-gain biquad), normalised to unit RMS
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -59,8 +60,13 @@ def bandpass_coefficients(f0: float, q: float, fs: float) -> tuple[float, ...]:
     return (alpha / a0, 0.0, -alpha / a0, -2.0 * math.cos(w0) / a0, (1.0 - alpha) / a0)
 
 
+@functools.lru_cache(maxsize=64)
 def bandpass_rms_gain(coef: tuple[float, ...]) -> float:
-    """RMS of the biquad's output for unit white noise (sum of the squared impulse response)."""
+    """RMS of the biquad's output for unit white noise (sum of the squared impulse response).
+
+    Remembered per ``coef`` (a pure function of it): every simulated drive asks for it, and
+    its 20 000 samples in Python took 10 ms, 1.5 s of CPU over the 147 drives of ``epid
+    demo``."""
     b0, b1, b2, a1, a2 = coef
     x1 = x2 = y1 = y2 = 0.0
     acc = 0.0
