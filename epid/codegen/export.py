@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -49,6 +49,8 @@ from epid.units import fmt, show
 if TYPE_CHECKING:
     from epid.laws.adaptive.params import AdaptiveParams
     from epid.laws.paper.law import IPDParams
+    from epid.sim.closedloop import Trajectory
+    from epid.sim.plant import SimConfig
     from epid.sim.reach import Reach
 
     #: the parameters of any law of the registry (the improved law's and the combined
@@ -161,7 +163,7 @@ class Export:
     files: dict[str, str]
     constants: dict[str, float] = field(default_factory=dict)
     params: LawParams | None = None
-    experiment: Experiment | None = None
+    experiment: ClosedLoopExperiment | None = None
     readme: Callable[..., str] | None = None
     reach: Reach | None = None
 
@@ -197,8 +199,8 @@ def render(
     loaded: bool,
     prefix: str,
     *,
-    params: Any,
-    config: Any,
+    params: LawParams,
+    config: SimConfig,
     sil: SilSpec,
     b2b_ops: list[tuple],
     command: str = "epid export-c",
@@ -326,13 +328,26 @@ class Experiment:
         ref[0] = center - amplitude
         return ref
 
-    def config(self) -> Any:
+    def config(self) -> SimConfig:
         from epid.sim.plant import SimConfig
 
         return SimConfig(seed=self.seed, noise=self.noise)
 
 
-def sil_spec(exp: Experiment, ref: np.ndarray) -> SilSpec:
+class ClosedLoopExperiment(Protocol):
+    """What :func:`export_c` runs in closed loop (:class:`Experiment`, the accuracy check's
+    :class:`~epid.codegen.checks.accuracy.AccuracyExperiment`): the reference x_ref [m]
+    per sample (piecewise constant), the simulator settings, the noise seed and switch."""
+
+    seed: int
+    noise: bool
+
+    def reference(self, project: Project) -> np.ndarray: ...
+
+    def config(self) -> SimConfig: ...
+
+
+def sil_spec(exp: ClosedLoopExperiment, ref: np.ndarray) -> SilSpec:
     """The piecewise-constant reference of ``ref`` as (start sample, level) pairs."""
     starts = [0] + [int(i) for i in np.nonzero(np.diff(ref) != 0)[0] + 1]
     return SilSpec(
@@ -510,16 +525,16 @@ def export_c(
     loaded: bool = False,
     prefix: str = "epid",
     *,
-    experiment: Experiment | None = None,
+    experiment: ClosedLoopExperiment | None = None,
     command: str = "epid export-c",
     project_name: str = "the paper's values",
     date: str | None = None,
     plant: Project | None = None,
-    plant_config: Any = None,
+    plant_config: SimConfig | None = None,
     python_run: bool = True,
     law: str | Law = DEFAULT_LAW,
     **overrides: Any,
-) -> tuple[Export, Any]:
+) -> tuple[Export, Trajectory | None]:
     """Render the whole folder for one case; also returns the Python closed-loop run
     (:class:`epid.sim.closedloop.Trajectory`) whose sensor sequence is ``b2b_input.txt``.
 
