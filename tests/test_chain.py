@@ -354,3 +354,64 @@ def test_no_row_shows_a_failure_beside_pass(monkeypatch, tmp_path, capsys, footp
     assert body == res.checks_line()
     res.require_all = True
     assert res.ok is False and res.checks_line().endswith("--require-all: a check not run fails")
+
+
+def test_the_exports_are_checked_while_the_closed_loop_runs(monkeypatch, tmp_path):
+    # issue 20, point 7: the C checks start once the gains are tuned and run beside the
+    # closed-loop stages; their lines wait until those have printed theirs, and the stages
+    # keep their order (the closed loop's, then the exports')
+    import threading
+
+    from epid.chain import run as chain
+    from epid.chain.manifest import Manifest
+    from epid.codegen import check as chk
+
+    checking = threading.Event()
+    fake = _fake_checks(True)
+
+    def run_checks(*args, **kw):
+        checking.set()
+        return fake(*args, **kw)
+
+    def closed_loop(res, say, fig):
+        # the exports' checks start before this stage ends (30 s: far beyond a slow machine)
+        ran = checking.wait(30)
+        chain._stage(res, chain.StageKind.SIMULATE, "simulate square (x)", None, say,
+                     lambda: (None, f"checks running: {ran}", None))  # fmt: skip
+
+    monkeypatch.setattr(chk, "run_checks", run_checks)
+    monkeypatch.setattr(chain, "_closed_loop_stages", closed_loop)
+    lines: list[str] = []
+    res = chain.run_chain(Manifest(tmp_path, {}), tmp_path / "out", progress=lines.append,
+                          keep_gains=True)  # fmt: skip
+    kinds = [s.kind.value for s in res.stages]
+    assert kinds[-5:] == ["simulate", "export-c", "export-c", "export-c", "export-c"], kinds
+    assert res.stages[-5].note == "checks running: True"
+    head = next(i for i, ln in enumerate(lines) if "export-c --check: 4 exports" in ln)
+    sim = next(i for i, ln in enumerate(lines) if "checks running" in ln)
+    done = [i for i, ln in enumerate(lines) if ln.strip().startswith("c-")]
+    assert len(done) == 4 and sim < head < min(done), lines
+    assert res.ok and res.exports.keys() == {"unloaded", "loaded", "unloaded-paper",
+                                             "loaded-paper"}  # fmt: skip
+
+
+def test_the_exports_lines_wait_for_the_header_then_pass_through():
+    from epid.chain.run import _Held
+
+    said: list[str] = []
+
+    class Bar(list):  # a progress with finished(): epid.cli.progress.Progress counts those
+        def __call__(self, line):
+            said.append(line)
+
+        def finished(self, line):
+            said.append("finished: " + line)
+
+    held = _Held(Bar())
+    held.finished("c-loaded/ done")
+    held("a note")
+    assert said == []  # held until the header
+    held.release("[14] export-c --check: 4 exports ...")
+    held.finished("c-unloaded/ done")
+    assert said == ["[14] export-c --check: 4 exports ...", "finished: c-loaded/ done",
+                    "a note", "finished: c-unloaded/ done"]  # fmt: skip
