@@ -391,8 +391,8 @@ def test_the_exports_are_checked_while_the_closed_loop_runs(monkeypatch, tmp_pat
     sim = next(i for i, ln in enumerate(lines) if "checks running" in ln)
     done = [i for i, ln in enumerate(lines) if ln.strip().startswith("c-")]
     assert len(done) == 4 and sim < head < min(done), lines
-    assert res.ok and res.exports.keys() == {"unloaded", "loaded", "unloaded-paper",
-                                             "loaded-paper"}  # fmt: skip
+    assert res.ok and [c.export for c in res.exports] == ["unloaded", "loaded", "unloaded-paper",
+                                                          "loaded-paper"]  # fmt: skip
 
 
 def test_the_exports_lines_wait_for_the_header_then_pass_through():

@@ -1,11 +1,15 @@
 """epid.chain.summary: the summary that leads report.html, on results made by hand (fast)."""
 
-from epid.chain import ChainResult, ClosedLoop, LoopKey, Stage, StageKind
+from epid.chain import Case, ChainResult, ClosedLoop, Stage, StageKind
 from epid.chain.report import Report, render
 from epid.chain.summary import ACCURACY, summary
 from epid.codegen import check as chk
+from epid.laws.registry import DEFAULT_LAW
 from epid.params import Project
 from epid.sim.closedloop import StepResult
+
+#: the default law unloaded: the export in c-unloaded/
+UNLOADED = Case(DEFAULT_LAW, False)
 
 
 def _loop(overshoot, sse, settle):
@@ -18,11 +22,11 @@ def _result(tmp_path, loops, checks=None):
     step = StepResult(0.0, 0.15, 0.35, 0.0, 0.5, 1.0, 0.0, 0.0, 1.0)
     for label, (overshoot, sse, settle) in loops.items():
         law, _, load = label.partition(" law, ")
-        key = LoopKey(law, load == "loaded")
+        key = Case(law, load == "loaded")
         res.closed_loop[key] = ClosedLoop(law, key.loaded, overshoot, sse, 0.0, settle, 1.0,
                                           (step,) * 4)  # fmt: skip
         assert key.label == label
-    res.exports = {"unloaded": chk.Verdict("unloaded", checks or [chk.Check("SIL", True, "")])}
+    res.exports = {UNLOADED: chk.Verdict("unloaded", checks or [chk.Check("SIL", True, "")])}
     return res
 
 
@@ -108,7 +112,7 @@ def test_a_failed_export_names_the_checks_that_failed_it(tmp_path):
               chk.Check("real-time", False, "12 % of T (max 10 %)")]  # fmt: skip
     res = _result(tmp_path, {"adaptive law, unloaded": _loop(0.0, 0.2e-3, 1.0)}, checks)
     res.stages = [Stage("export-c --check", None, "failed", "1 failed (real-time), 1 passed",
-                        result=res.exports["unloaded"], kind=StageKind.EXPORT)]  # fmt: skip
+                        result=res.exports[UNLOADED], kind=StageKind.EXPORT)]  # fmt: skip
     sm = summary(res)
     assert sm.verdict.text.startswith("Do not flash: c-unloaded/ failed (real-time). The adapt")
     assert sm.verdict.ok is False
@@ -120,7 +124,7 @@ def test_the_comparison_laws_failure_is_a_finding_not_the_verdict(tmp_path):
     acc = {"within": 0, "moves": 10, "tolerance": 1e-3, "max_overshoot": 7.42e-3,
            "max_settled_error": 6.9e-3, "quiet_share": 0.0, "quiet_min": 0.9}  # fmt: skip
     res = _result(tmp_path, {})
-    res.exports["unloaded-paper"] = chk.Verdict(
+    res.exports[Case("paper", False)] = chk.Verdict(
         "unloaded-paper",
         [chk.Check("accuracy", False, "0/10", acc), chk.Check("linear loop", False, "UNSTABLE")],
     )

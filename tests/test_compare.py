@@ -391,7 +391,7 @@ def test_the_chain_compares_the_chain_laws_with_the_core(tmp_path, monkeypatch):
     # their reference from closedloop.square_wave: cut to 2 s here, to keep the test fast
     import epid.plots.closedloop as pcl
     import epid.sim.closedloop as cl
-    from epid.chain.result import LoopKey
+    from epid.chain.result import Case
     from epid.chain.run import ChainResult, _closed_loop_stages
 
     wave = cl.square_wave
@@ -405,7 +405,7 @@ def test_the_chain_compares_the_chain_laws_with_the_core(tmp_path, monkeypatch):
     assert st.figure == tmp_path / "figures" / "compare.png" and st.figure.exists()
     for run in st.result.runs:
         c = run.controller
-        loop = res.closed_loop[LoopKey(c.law, c.loaded)]
+        loop = res.closed_loop[Case(c.law, c.loaded)]
         assert run.metrics.max_overshoot == loop.max_overshoot
         assert run.metrics.max_steady_state_error == loop.max_steady_state_error
 

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from epid.workflow import Run
 
 __all__ = [
-    "ChainResult", "ClosedLoop", "ControllerVerdict", "LoopKey", "Stage", "StageKind",
+    "Case", "ChainResult", "ClosedLoop", "ControllerVerdict", "Stage", "StageKind",
     "controller_verdict",
 ]  # fmt: skip
 
@@ -71,8 +71,9 @@ class Stage:
     law: str = field(default="", kw_only=True)
 
 
-class LoopKey(NamedTuple):
-    """Which closed loop: the law (a registry name) and the load case."""
+class Case(NamedTuple):
+    """A law (a registry name) and a load case: the key of a closed loop and of an export
+    in :class:`ChainResult`."""
 
     law: str
     loaded: bool
@@ -84,8 +85,21 @@ class LoopKey(NamedTuple):
 
     @property
     def label(self) -> str:
-        """How ``--json`` and the report name it: ``"combined law, unloaded"``."""
+        """How ``--json`` and the report name its closed loop: ``"combined law, unloaded"``."""
         return f"{self.law} law, {self.load}"
+
+    @property
+    def recommended(self) -> bool:
+        """The default law's: the controller to flash (another law's is for comparison)."""
+        from epid.laws.registry import DEFAULT_LAW
+
+        return self.law == DEFAULT_LAW
+
+    @property
+    def export(self) -> str:
+        """The export's case, its folder ``c-<case>``: ``"unloaded"``, ``"loaded-paper"``
+        (the load, then ``-<law>`` unless it is the default law)."""
+        return self.load + ("" if self.recommended else f"-{self.law}")
 
 
 @dataclass(frozen=True)
@@ -110,9 +124,9 @@ class ClosedLoop:
     steps: tuple[StepResult, ...]
 
     @property
-    def key(self) -> LoopKey:
+    def key(self) -> Case:
         """Its key in :attr:`ChainResult.closed_loop`."""
-        return LoopKey(self.law, self.loaded)
+        return Case(self.law, self.loaded)
 
     @classmethod
     def of(cls, result: dict[str, Any], loaded: bool) -> ClosedLoop:
@@ -169,18 +183,18 @@ class ClosedLoop:
 
 @dataclass
 class ChainResult:
-    """What the chain did. ``exports``: the C checks of each export (case -> Verdict);
-    ``verdicts``: the same as report rows; ``closed_loop``: each law's and load's square
-    wave on the simulator (:class:`LoopKey` -> :class:`ClosedLoop`, in the order run);
-    ``require_all``: a check not run fails."""
+    """What the chain did. ``exports``: the C checks of each export (:class:`Case` ->
+    Verdict, in the order of the exports); ``verdicts``: the same as report rows;
+    ``closed_loop``: each law's and load's square wave on the simulator (:class:`Case` ->
+    :class:`ClosedLoop`, in the order run); ``require_all``: a check not run fails."""
 
     out: Path
     project: Project
     stages: list[Stage] = field(default_factory=list)
     comparisons: list[Comparison] = field(default_factory=list)
     verdicts: list[Row] = field(default_factory=list)
-    exports: dict[str, Verdict] = field(default_factory=dict)
-    closed_loop: dict[LoopKey, ClosedLoop] = field(default_factory=dict)
+    exports: dict[Case, Verdict] = field(default_factory=dict)
+    closed_loop: dict[Case, ClosedLoop] = field(default_factory=dict)
     report: Path | None = None
     project_file: Path | None = None
     require_all: bool = False
@@ -201,7 +215,9 @@ class ChainResult:
         """The :class:`epid.codegen.check.Tally` of every C check of every export."""
         from epid.codegen.check import tally
 
-        return _sum_tallies([tally(v.checks, f"{case}: ") for case, v in self.exports.items()])
+        return _sum_tallies(
+            [tally(v.checks, f"{case.export}: ") for case, v in self.exports.items()]
+        )
 
     def controllers(self) -> list[ControllerVerdict]:
         """Every export's verdict, the recommended (the default law's) first."""
@@ -272,16 +288,16 @@ class ControllerVerdict:
 
 
 def controller_verdict(
-    out: Path, case: str, verdict: Verdict, require_all: bool
+    out: Path, case: Case, verdict: Verdict, require_all: bool
 ) -> ControllerVerdict:
-    """The :class:`ControllerVerdict` of the export ``case`` (``unloaded``, ``loaded-paper``).
+    """The :class:`ControllerVerdict` of the export of ``case``.
 
     Parameters
     ----------
     out : Path
-        The chain's output folder; the controller's folder is ``out/c-<case>``.
-    case : str
-        The export's case: the load, then ``-<law>`` unless it is the default law.
+        The chain's output folder; the controller's folder is ``out/c-<case.export>``.
+    case : Case
+        The export's law and load.
     verdict : Verdict
         The export's C checks (:class:`epid.codegen.verdict.Verdict`).
     require_all : bool
@@ -294,9 +310,6 @@ def controller_verdict(
         the accuracy, CPU and footprint figures as text in engineering units (mm, %, MHz, B;
         "" for a check that did not run).
     """
-    from epid.laws.registry import DEFAULT_LAW
-
-    load, _, law = case.partition("-")
     by = {c.name: c for c in verdict.checks}
 
     def values(name: str, *keys: str) -> dict[str, Any] | None:
@@ -321,8 +334,8 @@ def controller_verdict(
     if (lin := by.get("linear loop")) is not None and lin.passed is False:
         acc += ("; " if acc else "") + "linear loop unstable with the dead time"
     return ControllerVerdict(
-        case=case, folder=out / f"c-{case}", law=law or DEFAULT_LAW, loaded=load == "loaded",
-        recommended=not law or law == DEFAULT_LAW, passed=verdict.ok(require_all),
+        case=case.export, folder=out / f"c-{case.export}", law=case.law, loaded=case.loaded,
+        recommended=case.recommended, passed=verdict.ok(require_all),
         summary=verdict.summary(require_all),
         failed=tuple(c.name for c in verdict.checks if c.passed is False),
         accuracy=acc, cpu=cpu, footprint=fp,

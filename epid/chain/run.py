@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any
 
 from epid.chain.manifest import Manifest
 from epid.chain.report import Verdict, write_report
-from epid.chain.result import ChainResult, ClosedLoop, LoopKey, Stage, StageKind
+from epid.chain.result import Case, ChainResult, ClosedLoop, Stage, StageKind
 from epid.errors import EpidError
 from epid.params import Project
 
@@ -315,12 +315,9 @@ def law_case(law: str, loaded: bool) -> tuple[str, str]:
         ``(case, flags)``: the folder's case (``out/c-<case>``) and the flags, each with its
         leading space ("" for the default law unloaded).
     """
-    from epid.laws.registry import DEFAULT_LAW
-
-    other = law != DEFAULT_LAW
-    case = ("loaded" if loaded else "unloaded") + (f"-{law}" if other else "")
-    flags = (" --loaded" if loaded else "") + (f" --law {law}" if other else "")
-    return case, flags
+    case = Case(law, loaded)
+    flags = (" --loaded" if loaded else "") + ("" if case.recommended else f" --law {law}")
+    return case.export, flags
 
 
 def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
@@ -341,9 +338,9 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
     _stage(res, StageKind.COMPARE, name, None, say, compared)
     for law in _laws():
         for loaded in (False, True):
-            key = LoopKey(law, loaded)
+            key = Case(law, loaded)
 
-            def go(key: LoopKey = key) -> tuple[ClosedLoop, str, Draw]:
+            def go(key: Case = key) -> tuple[ClosedLoop, str, Draw]:
                 log = run_experiment("square", res.project, loaded=key.loaded, law=key.law)
                 path = fig / f"square_{key.law}_{key.load}.png"
                 r = ClosedLoop.of(log.result, key.loaded)
@@ -483,8 +480,6 @@ def _start_exports(res: ChainResult, say: Progress, pil: bool | None, command: s
 def _finish_exports(res: ChainResult, exports: _Exports) -> None:
     """Wait for the exports of :func:`_start_exports` and add their stages: the failed
     exports first, then each checked one in the order of the exports."""
-    from epid.laws.registry import DEFAULT_LAW
-
     n0 = len(res.stages) + 1
     n = len(exports.futures)
     exports.held.release(f"[{n0:2d}] export-c --check: {n} exports, their checks side by side ...")
@@ -501,14 +496,14 @@ def _finish_exports(res: ChainResult, exports: _Exports) -> None:
         v = e.verdict
         if v is None:
             continue
-        res.exports[e.case] = v
+        res.exports[Case(e.law, e.loaded)] = v
         for c in v.checks:
             res.verdicts.append(
                 Verdict(f"C export, {e.case}: {c.name}", c.figure, c.passed, missing=c.missing)
             )
         # the default law's exports are the recommended controllers: their failure fails
         # the run; another law's is a finding (shown, not failed)
-        recommended = e.law == DEFAULT_LAW
+        recommended = Case(e.law, e.loaded).recommended
         status = "done" if v.ok(res.require_all) or not recommended else "failed"
         res.stages.append(Stage(e.name, None, status, v.summary(res.require_all),
                                 e.t_export + e.t_checks, None, v, kind=StageKind.EXPORT,

@@ -14,7 +14,7 @@ import math
 from typing import TYPE_CHECKING
 
 from epid.chain.report import Comparison, Report, Sentence, Summary, Verdict
-from epid.chain.result import ChainResult, ClosedLoop, LoopKey, Stage, StageKind
+from epid.chain.result import Case, ChainResult, ClosedLoop, Stage, StageKind
 
 if TYPE_CHECKING:
     from epid.params import Project
@@ -138,7 +138,7 @@ def _law_word(law: str) -> str:
     return {"paper": "The paper's law"}.get(law, f"The {law} law")
 
 
-def _closed_loop_sentence(key: LoopKey, r: ClosedLoop) -> tuple[Sentence, bool]:
+def _closed_loop_sentence(key: Case, r: ClosedLoop) -> tuple[Sentence, bool]:
     """One controller's figures on the simulator in a sentence, and whether it holds the
     paper's accuracy (module docstring)."""
     ov, sse, settle = r.max_overshoot, r.max_steady_state_error, r.max_settling_time
