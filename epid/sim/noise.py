@@ -65,7 +65,7 @@ def bandpass_rms_gain(coef: tuple[float, ...]) -> float:
     """RMS of the biquad's output for unit white noise (sum of the squared impulse response).
 
     Remembered per ``coef`` (a pure function of it): every simulated drive asks for it, and
-    its 20 000 samples in Python took 10 ms, 1.5 s of CPU over the 147 drives of ``epid
+    its 20 000 samples in Python take 4 ms, 0.6 s of CPU over the 161 drives of ``epid
     demo``."""
     b0, b1, b2, a1, a2 = coef
     x1 = x2 = y1 = y2 = 0.0
