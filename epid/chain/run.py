@@ -160,8 +160,6 @@ def run_chain(
         The stages in order (a failed stage's error is its note: the chain goes on), the
         project as the chain left it, every export's verdict and the written files.
     """
-    from epid import workflow as wf
-
     say = progress or (lambda _msg: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -170,6 +168,41 @@ def run_chain(
     fig = out / "figures"
     fig.mkdir(exist_ok=True)
     later: Later = []  # the figures of the stages before the exports
+
+    _ident_stages(res, manifest, say, fig, command, later)
+    _tune_stages(res, say, fig, command, keep_gains, later)
+    # the exports need the tuned project; the closed loop and the figures do not feed them:
+    # their C checks (compilers, qemu) run in worker threads while this thread simulates
+    # the closed loop and draws the figures of the stages before
+    exports = _start_exports(res, say, pil, command)
+    try:
+        _closed_loop_stages(res, say, fig)
+        for st, draw in later:
+            st.figure = draw()
+    except BaseException:
+        exports.abandon()
+        raise
+    _finish_exports(res, exports)
+    from epid.chain.summary import build_report, comparisons
+    from epid.projectfile import new_project_text, write_project_text
+
+    # a new file of what the chain has (not an edit of an older run's output)
+    res.project_file = write_project_text(  # in the output folder: a link there is replaced
+        out / "epid.toml", new_project_text(res.project), force=True, follow=False
+    )
+    res.comparisons = comparisons(res)
+    res.report = write_report(build_report(res), out / "report.html")
+    return res
+
+
+# ----------------------------------------------------------------- identification
+
+
+def _ident_stages(res: ChainResult, manifest: Manifest, say: Progress, fig: Path, command: str,
+                  later: Later) -> None:  # fmt: skip
+    """The identification stages in order, each on its manifest's log (skipped without
+    one); each stage's updates go into ``res.project``, its figure onto ``later``."""
+    from epid import workflow as wf
 
     def ident(kind: StageKind, key: str, what: str, run: Callable, updates: Callable,
               plot: Callable, loaded: bool = False) -> Stage | None:  # fmt: skip
@@ -216,30 +249,6 @@ def run_chain(
           lambda e: wf.friction_file(e.file, res.project, **opts(e)),
           lambda r: wf.friction_updates(r, res.project, entry.loaded if entry else False),
           lambda r, p: plot_friction(r.result, p))  # fmt: skip
-
-    _tune_stages(res, say, fig, command, keep_gains, later)
-    # the exports need the tuned project; the closed loop and the figures do not feed them:
-    # their C checks (compilers, qemu) run in worker threads while this thread simulates
-    # the closed loop and draws the figures of the stages before
-    exports = _start_exports(res, say, pil, command)
-    try:
-        _closed_loop_stages(res, say, fig)
-        for st, draw in later:
-            st.figure = draw()
-    except BaseException:
-        exports.abandon()
-        raise
-    _finish_exports(res, exports)
-    from epid.chain.summary import build_report, comparisons
-    from epid.projectfile import new_project_text, write_project_text
-
-    # a new file of what the chain has (not an edit of an older run's output)
-    res.project_file = write_project_text(  # in the output folder: a link there is replaced
-        out / "epid.toml", new_project_text(res.project), force=True, follow=False
-    )
-    res.comparisons = comparisons(res)
-    res.report = write_report(build_report(res), out / "report.html")
-    return res
 
 
 # -------------------------------------------------------------------------- tune

@@ -148,14 +148,11 @@ class SilSpec:
 class Export:
     """Everything that goes into the folder: file name -> text, and what made it.
 
-    ``constants``: the controller's float32 constants by name (SI, as the C has them);
-    ``params``: the law's parameters the C was filled from (an
-    :class:`~epid.laws.paper.law.IPDParams` or :class:`~epid.laws.adaptive.params.
-    AdaptiveParams`, or a subclass); :func:`export_c` also sets ``experiment`` (the
-    closed loop of ``sil_main.c`` and ``b2b_input.txt``), ``readme`` (the README again
-    with a verdict: ``readme(verdict=..., require_all=...)``) and ``reach`` (what this
-    rig can reach, :class:`epid.sim.reach.Reach`; None when not predicted). A folder
-    that :func:`render` alone made has None for the last four but ``params``.
+    ``constants``: the controller's float32 constants by name (SI, as in the C); ``params``:
+    the law's parameters the C was filled from. :func:`export_c` also sets ``experiment``
+    (the closed loop of ``sil_main.c`` and ``b2b_input.txt``), ``readme`` (the README
+    again with a verdict: ``readme(verdict=..., require_all=...)``) and ``reach`` (what
+    this rig can reach, :class:`epid.sim.reach.Reach`; None when not predicted).
     """
 
     prefix: str
@@ -336,8 +333,7 @@ class Experiment:
 
 class ClosedLoopExperiment(Protocol):
     """What :func:`export_c` runs in closed loop (:class:`Experiment`, the accuracy check's
-    :class:`~epid.codegen.checks.accuracy.AccuracyExperiment`): the reference x_ref [m]
-    per sample (piecewise constant), the simulator settings, the noise seed and switch."""
+    experiment): x_ref [m] per sample, the simulator settings, the noise seed and switch."""
 
     seed: int
     noise: bool
