@@ -5,11 +5,13 @@
 
 - a plain numeric table (no missing cells, no quotes, decimal point, one comment
   character at most, no date-times) by ``numpy.loadtxt`` without importing pandas, or,
-  when the file is big (:data:`BIG_BYTES`) and named by its path, by pandas' C parser
-  straight into float64 (ten times faster than loadtxt, worth its import from a few MB
-  on), which reads such a table into the same arrays: anything it reads otherwise than
-  loadtxt would (a missing or non-finite cell, a stray field) sends the file on to
-  loadtxt, so every check, warning and message stays that route's;
+  when the file is named by its path and from :data:`PLAIN_BYTES` on, by
+  :mod:`epid.logs.plain` (whole-array numpy on the file's bytes, three times faster than
+  loadtxt, no pandas), and from :data:`BIG_BYTES` on by pandas' C parser straight into
+  float64 (faster still, worth its import from some 35 MB on); each reads such a table
+  into the same arrays as loadtxt, and anything it reads otherwise than loadtxt would (a
+  comment, a missing or non-finite cell, a stray field) sends the file on to loadtxt, so
+  every check, warning and message stays that route's;
 - anything else by pandas' C engine (the python engine for whitespace files with
   date-times), whose warnings become :class:`epid.errors.DataError` lines.
 
@@ -265,20 +267,42 @@ def _all_missing(col: Any) -> bool:
     return bool(col.isna().all())
 
 
-#: A plain numeric file named by its path from this size on is parsed by pandas' C parser
-#: (about 4 ms/MB, where numpy.loadtxt takes about 30 ms/MB) instead of numpy.loadtxt
-#: (pandas' import, about 0.2 s, is then paid back; below it, loadtxt is faster).
-BIG_BYTES = 8 << 20
+#: A plain numeric file named by its path, from this size on, is read by
+#: :func:`epid.logs.plain.read_plain` (about 10 ms/MB, numpy.loadtxt takes about 30 ms/MB,
+#: and no pandas) ...
+PLAIN_BYTES = 64 << 10
+#: ... and from this size on by pandas' C parser straight into float64 (about 5 ms/MB,
+#: its import, about 0.25 s, paid back from about 35 MB on).
+BIG_BYTES = 32 << 20
 
 
 def _loadtxt(source: Any, d: dl.Dialect, ncol: int, comment, skiprows: int):
     """The plain numeric route: the table as a 2-D float64 array (each column
     contiguous), or None when it is not a plain numeric table."""
-    if isinstance(source, Path) and _size(source) >= BIG_BYTES:
-        arr = _read_csv_plain(source, d, ncol, comment, skiprows)
+    if isinstance(source, Path):
+        size = _size(source)
+        arr = None
+        if size >= BIG_BYTES:
+            arr = _read_csv_plain(source, d, ncol, comment, skiprows)
+        elif size >= PLAIN_BYTES and comment not in ("#", "%"):
+            arr = _read_plain(source, d, ncol, skiprows)
         if arr is not None:
             return arr
     return _numpy_loadtxt(source, d, ncol, comment, skiprows)
+
+
+def _read_plain(path: Path, d: dl.Dialect, ncol: int, skiprows: int):
+    """:func:`epid.logs.plain.read_plain`, or None for numpy.loadtxt to decide: anything
+    but digits, points, exponents, signs, the separator and LF line ends (a comment, a
+    quote, a blank, a CR, a missing cell, ``nan``), a line of another length, a value
+    beyond the largest double (numpy.loadtxt's route names its line). What it reads, it
+    reads as numpy.loadtxt does, bit for bit (both round correctly)."""
+    from epid.logs.plain import read_plain
+
+    arr = read_plain(path, skiprows, d.sep, ncol)
+    if arr is None or arr.shape[1] != ncol or arr.shape[0] == 0 or not all_finite(arr):
+        return None
+    return arr
 
 
 def _size(path: Path) -> int:
