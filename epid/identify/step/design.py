@@ -57,7 +57,12 @@ class Design:
 
     def X_blocks(self, a, m, T: float, th: float) -> np.ndarray:
         sig = self.ev + th / self.h
-        return np.array([resp.x_blocks(a, m, sig, dv, self.h / T) for dv in self.jumps])
+        if not len(self.jumps):
+            return np.array([])
+        X = np.empty((len(self.jumps), a.size))  # each row written in place: no copy
+        for j, dv in enumerate(self.jumps):
+            resp.x_blocks(a, m, sig, dv, self.h / T, out=X[j])
+        return X
 
     def X_blocks_many(self, a, m, Ts, th: float) -> np.ndarray:
         sig = self.ev + th / self.h

@@ -238,7 +238,13 @@ def x_events(t_out: np.ndarray, s: np.ndarray, dv: np.ndarray, T: float) -> np.n
     return cv[idx] - decay_sum(t_out, s, dv, T)
 
 
-def x_blocks(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT: float):
+_FILL_RUNS = 64  # more runs than this: np.repeat, then one copy
+
+
+def x_blocks(
+    a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT: float,
+    out: np.ndarray | None = None,
+) -> np.ndarray:  # fmt: skip
     """Exact block means of x on a uniform grid, in sample units.
 
     ``x_n = sum_j dv_j (1 - q^(n - sig_j))`` over ``n > sig_j`` with ``q = exp(-hT)``
@@ -259,19 +265,33 @@ def x_blocks(a: np.ndarray, m: np.ndarray, sig: np.ndarray, dv: np.ndarray, hT: 
         The input's jump at each.
     hT : float
         The sample time over the time constant, h / T.
+    out : numpy.ndarray, optional
+        Where to write the result (a row of a design matrix: no copy of it).
 
     Returns
     -------
     numpy.ndarray
-        The mean of x over each block, in the unit of ``dv``.
+        The mean of x over each block, in the unit of ``dv`` (``out`` when given).
     """
     g = -math.expm1(-hT)
-    xs = np.zeros(a.size)
     if sig.size == 0:
-        return xs
+        if out is None:
+            return np.zeros(a.size)
+        out[:] = 0.0
+        return out
     first = np.searchsorted(a, sig, side="right")  # the first block starting after it
     cv = np.concatenate([[0.0], np.cumsum(dv)])
-    xs = np.repeat(cv, np.diff(np.concatenate([[0], first, [a.size]])))
+    bounds = np.concatenate([[0], first, [a.size]])
+    if out is None:
+        xs = np.repeat(cv, np.diff(bounds))
+    else:  # the same values, each run of blocks between two jumps filled in place
+        xs = out
+        if cv.size > _FILL_RUNS:
+            xs[:] = np.repeat(cv, np.diff(bounds))
+        else:
+            for lo, hi, v in zip(bounds[:-1].tolist(), bounds[1:].tolist(), cv.tolist(),
+                                 strict=True):  # fmt: skip
+                xs[lo:hi] = v
     # each jump's exponential over the blocks that start after it, only while it is less
     # than SETTLED T old (then below 1e-16): a run of blocks, few exponentials
     last = np.searchsorted(a, sig + SETTLED / hT, side="left")
