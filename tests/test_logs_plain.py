@@ -113,8 +113,9 @@ def test_blocks_and_threads_cut_at_line_ends_and_keep_the_order(tmp_path, monkey
 
 # ------------------------------------------------------------------- what it declines
 DECLINED = {
-    "CR LF": "1.5,2\r\n3,4\r\n",
     "a CR": "1.5,2\r3,4\n",
+    "a CR before a separator": "1.5\r,2\r\n3,4\r\n",
+    "a CR at the end": "1.5,2\r\n3,4\r",
     "a comment line": "1.5,2\n# x\n3,4\n",
     "a comment after a number": "1.5,2 # x\n3,4\n",
     "a quoted number": '1.5,"2"\n3,4\n',
@@ -176,10 +177,11 @@ def _route(monkeypatch, route: str) -> None:
     """``plain``: every file named by its path by logs/plain; ``loadtxt``: none;
     ``pandas``: every one by pandas' big-file route."""
     monkeypatch.setattr(tb, "PLAIN_BYTES", 0 if route == "plain" else 1 << 60)
+    monkeypatch.setattr(tb, "PANDAS_BYTES", 1 << 60)
     monkeypatch.setattr(tb, "BIG_BYTES", 0 if route == "pandas" else 1 << 60)
 
 
-TAKEN = {"comma", "semicolon", "tab", "no header", "units row", "text above the header",
+TAKEN = {"comma", "crlf", "semicolon", "tab", "no header", "units row", "text above the header",
          "no final newline", "17 digits", "signs and exponents"}  # fmt: skip
 
 
@@ -204,7 +206,7 @@ def test_the_plain_route_reads_the_dialects_as_the_general_route(tmp_path, monke
         assert warned == warned_general
         _agree(plain, general)
         got.append(plain)
-    # the plain route read these (a CR LF file, blanks between fields, comments: not;
+    # the plain route read these (blanks between fields, comments: not;
     # the file near the largest double: read, but declined as its sum overflows)
     assert any(took) == (name in TAKEN)
     if name in TAKEN:  # -0.0 as numpy.loadtxt reads it
@@ -269,6 +271,34 @@ def test_shipped_and_real_logs_read_the_same_by_the_plain_route(path, monkeypatc
         loadtxt, warned, _ = _read(path, True, m)
     assert plain[0] == "ok" and warned_plain == warned
     _agree(plain, loadtxt, signed_zeros=True)
+
+
+def test_cr_lf_line_ends_are_read(tmp_path):
+    rows = [["0.001", "1.5", "-2.5e-3"], ["0.002", "2", "+7"]]
+    path = tmp_path / "log.csv"
+    path.write_bytes(b"t,u,p\r\nunits: s,V,V\r\n" + b"".join(b",".join(x.encode() for x in r)
+                     + b"\r\n" for r in rows))  # fmt: skip
+    got = _plain(path, 2, ",", 3)
+    assert np.array_equal(_bits(got), _bits(_expected(rows)))
+
+
+def test_a_file_it_declines_goes_to_pandas_from_pandas_bytes_on(tmp_path, monkeypatch):
+    # 17 significant digits everywhere: more numbers than float() may take in a block
+    rng = np.random.default_rng(5)
+    rows = [[repr(float(v)) for v in r] for r in rng.standard_normal((6000, 2)) / 7]
+    path = _write(tmp_path, rows, ",")
+    calls = []
+    for name in ("_read_plain", "_read_csv_plain", "_numpy_loadtxt"):
+        real = getattr(tb, name)
+        monkeypatch.setattr(tb, name, lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))
+    monkeypatch.setattr(tb, "PLAIN_BYTES", 0)
+    for pandas_bytes, route in ((1 << 60, "_numpy_loadtxt"), (0, "_read_csv_plain")):
+        monkeypatch.setattr(tb, "PANDAS_BYTES", pandas_bytes)
+        calls.clear()
+        df = read_table(path)
+        assert calls == ["_read_plain", route]  # declined, then the next route read it
+        got = np.column_stack([df[c].to_numpy() for c in df.columns])
+        assert np.array_equal(_bits(got), _bits(_expected(rows)))
 
 
 def test_whitespace_with_one_blank_or_one_tab_is_read(tmp_path):

@@ -2,12 +2,12 @@
 
 The body (the lines below the header) is read as bytes and parsed by whole-array numpy
 operations when every byte is a digit, ``.``, ``e``/``E``, ``+``, ``-``, the one-byte
-separator or LF, every line has the table's fields, and every field is a number
-``[+-]digits[.digits][(e|E)[+-]digits]`` with a digit before its exponent (``5.`` and
-``.5`` are numbers, as for ``float``). Anything else (a comment, a quote, a blank, an
-empty cell, ``nan``, a line of other length, a CR, a byte beyond ASCII): :func:`read_plain`
-returns None and the caller's route (numpy.loadtxt, pandas) reads the file, with its
-checks and its messages.
+separator or a line end (LF or CR LF), every line has the table's fields, and every
+field is a number ``[+-]digits[.digits][(e|E)[+-]digits]`` with a digit before its
+exponent (``5.`` and ``.5`` are numbers, as for ``float``). Anything else (a comment, a
+quote, a blank, an empty cell, ``nan``, a line of other length, a CR alone, a byte beyond
+ASCII): :func:`read_plain` returns None and the caller's route (numpy.loadtxt, pandas)
+reads the file, with its checks and its messages.
 
 Each number is read exactly. Its mantissa digits (the point dropped) are an integer M,
 converted 8 digits at a time from an 8-byte window by the SWAR steps of simdjson's
@@ -39,7 +39,7 @@ BLOCK_BYTES = 256 << 10
 #: The bytes a thread parses at least (below: one thread).
 THREAD_BYTES = 4 << 20
 
-_PAD = 16  # bytes after the body: every 8-byte window inside the buffer
+_PAD = 1  # a byte after the file: the line end of a last line without one
 _P10 = np.array([10.0**k for k in range(23)])  # exact doubles
 _MAX_EXACT = 1 << 53
 _MAX_ODD = 4096  # numbers read by float() in a block, at most (more: the caller's route)
@@ -60,7 +60,7 @@ def read_plain(path: Path, skip: int, sep: str, ncol: int) -> np.ndarray | None:
     path : pathlib.Path
         The log file.
     skip : int
-        Lines above the first data line (each ended by LF).
+        Lines above the first data line (each ended by LF or CR LF).
     sep : str
         The dialect's separator: ``","``, ``";"``, ``"\\t"`` or ``"ws"`` (then one blank or
         one tab between fields, the same throughout).
@@ -80,16 +80,20 @@ def read_plain(path: Path, skip: int, sep: str, ncol: int) -> np.ndarray | None:
                 return None
     except OSError:
         return None
-    if size == 0 or ncol < 1 or (data[:size] == 13).any():
-        return None  # CR LF or CR line ends: the caller's route
+    if size == 0 or ncol < 1:
+        return None
+    cr = np.flatnonzero(data[:size] == 13)
+    if cr.size and (cr[-1] + 1 == size or not (np.take(data, cr + 1) == 10).all()):
+        return None  # a CR that is no CR LF ends a line: the caller's route
     start = _line_start(data[:size], skip)
     if start is None or start >= size:
         return None
     if data[size - 1] != 10:  # a last line without a line end
         data[size] = 10
         size += 1
-    data[size:] = 0
     body = data[start:size]
+    if cr.size:
+        body = np.compress(body != 13, body)  # CR LF: LF
     sepc = _sep_byte(body, sep)
     if sepc is None:
         return None

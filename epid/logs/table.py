@@ -268,11 +268,15 @@ def _all_missing(col: Any) -> bool:
 
 
 #: A plain numeric file named by its path, from this size on, is read by
-#: :func:`epid.logs.plain.read_plain` (about 10 ms/MB, numpy.loadtxt takes about 30 ms/MB,
-#: and no pandas) ...
+#: :func:`epid.logs.plain.read_plain` first (about 10 ms/MB, numpy.loadtxt takes about
+#: 30 ms/MB, and no pandas) ...
 PLAIN_BYTES = 64 << 10
-#: ... and from this size on by pandas' C parser straight into float64 (about 5 ms/MB,
-#: its import, about 0.25 s, paid back from about 35 MB on).
+#: ... and, where that one declines it (a comment, CR line ends, long numbers), from this
+#: size on by pandas' C parser before numpy.loadtxt (about 5 ms/MB: its import, about
+#: 0.25 s, paid back) ...
+PANDAS_BYTES = 8 << 20
+#: ... and from this size on by pandas' C parser first (logs/plain's 5 ms/MB more pay for
+#: pandas' import from about 35 MB on).
 BIG_BYTES = 32 << 20
 
 
@@ -282,21 +286,21 @@ def _loadtxt(source: Any, d: dl.Dialect, ncol: int, comment, skiprows: int):
     if isinstance(source, Path):
         size = _size(source)
         arr = None
-        if size >= BIG_BYTES:
-            arr = _read_csv_plain(source, d, ncol, comment, skiprows)
-        elif size >= PLAIN_BYTES and comment not in ("#", "%"):
+        if size < BIG_BYTES and size >= PLAIN_BYTES and comment not in ("#", "%"):
             arr = _read_plain(source, d, ncol, skiprows)
+        if arr is None and size >= min(BIG_BYTES, PANDAS_BYTES):
+            arr = _read_csv_plain(source, d, ncol, comment, skiprows)
         if arr is not None:
             return arr
     return _numpy_loadtxt(source, d, ncol, comment, skiprows)
 
 
 def _read_plain(path: Path, d: dl.Dialect, ncol: int, skiprows: int):
-    """:func:`epid.logs.plain.read_plain`, or None for numpy.loadtxt to decide: anything
-    but digits, points, exponents, signs, the separator and LF line ends (a comment, a
-    quote, a blank, a CR, a missing cell, ``nan``), a line of another length, a value
-    beyond the largest double (numpy.loadtxt's route names its line). What it reads, it
-    reads as numpy.loadtxt does, bit for bit (both round correctly)."""
+    """:func:`epid.logs.plain.read_plain`, or None for the next route to decide: anything
+    but digits, points, exponents, signs, the separator and LF or CR LF line ends (a
+    comment, a quote, a blank, a CR alone, a missing cell, ``nan``), a line of another
+    length, a value beyond the largest double (numpy.loadtxt's route names its line).
+    What it reads, it reads as numpy.loadtxt does, bit for bit (both round correctly)."""
     from epid.logs.plain import read_plain
 
     arr = read_plain(path, skiprows, d.sep, ncol)
