@@ -18,7 +18,9 @@ from the reversal steps), fits each step on its own window and computes the inte
 Each repeat runs both processes back to back (in alternating order) and the ratio is
 taken per pair, so that the load of the shared machine cancels; the figure per log is the
 median of the paired ratios of wall time with their quartiles, and beside it that of CPU
-time (user + system), with the machine's load average before and after.
+time (user + system), with the parser epid takes for it (``plain``: epid.logs.plain,
+numpy on the file's bytes; ``pandas``: pandas' C parser; ``loadtxt``), the machine's load
+average after it, and the load average before and after all.
 
 epid's byte-code is compiled first (``compileall``, what ``pip install`` does; a user's
 interpreter also writes it on the first run), as the naive script's pandas and scipy come
@@ -177,6 +179,15 @@ def bench_log(name: str, repeats: int, d: Path, naive: Path) -> dict:
     return dict(name=name, mb=log.stat().st_size / 1e6, te=te, tn=tn, wall=wall, cpu=cpu, r=r)
 
 
+def route(size: float) -> str:
+    """The parser epid takes for a plain log of ``size`` bytes (epid.logs.table)."""
+    import epid.logs.table as tb
+
+    if size < tb.PLAIN_BYTES:
+        return "loadtxt"
+    return "plain" if size < tb.BIG_BYTES else "pandas"
+
+
 def main(repeats: int | None = None, names: list[str] | None = None) -> None:
     sys.path.insert(0, str(ROOT))
     import epid as package
@@ -197,9 +208,10 @@ def main(repeats: int | None = None, names: list[str] | None = None) -> None:
             reps = repeats or (5 if LOGS[name][0] >= 10_000_000 else 7)
             rows.append(bench_log(name, reps, d, naive))
             x = rows[-1]
-            print(f"{name:20s} {x['mb']:6.0f} MB  {len(x['wall'])} pairs  epid "
-                  f"{statistics.median(x['te']):6.2f} s  naive {statistics.median(x['tn']):6.2f} s"
-                  f"  ratio wall {_q(x['wall'])}  CPU {_q(x['cpu'])}  T_p {x['r']['T_p']:.4f} s"
+            print(f"{name:20s} {x['mb']:6.0f} MB {route(x['mb'] * 1e6):7s} {len(x['wall'])} pairs"
+                  f"  epid {statistics.median(x['te']):6.2f} s  naive "
+                  f"{statistics.median(x['tn']):6.2f} s  ratio wall {_q(x['wall'])}  CPU "
+                  f"{_q(x['cpu'])}  load {os.getloadavg()[0]:.1f}  T_p {x['r']['T_p']:.4f} s"
                   f" K_p {x['r']['K_p'] * 1e-6:.4f} MPa/V", flush=True)  # fmt: skip
         load1 = os.getloadavg()
     print(f"paired ratios epid / naive: median (quartiles), target wall <= 0.5; load average "

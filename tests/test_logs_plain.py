@@ -103,12 +103,23 @@ def test_blocks_and_threads_cut_at_line_ends_and_keep_the_order(tmp_path, monkey
     rows = [[f"{v:.9g}" for v in r] for r in x]
     path = _write(tmp_path, rows, ",")
     want = _expected(rows)
+    started = []
+
+    class Thread(pl.threading.Thread):
+        def start(self):
+            started.append(1)
+            super().start()
+
+    monkeypatch.setattr(pl.threading, "Thread", Thread)
     for block, thread in ((1 << 20, 1 << 30), (4096, 1 << 30), (4096, 100_000), (997, 50_000)):
         monkeypatch.setattr(pl, "BLOCK_BYTES", block)
         monkeypatch.setattr(pl, "THREAD_BYTES", thread)
         monkeypatch.setattr(pl.os, "cpu_count", lambda: 4)
+        monkeypatch.setattr(pl.os, "getloadavg", lambda: (0.2, 0.1, 0.1))
+        started.clear()
         got = _plain(path, 1, ",", 3)
         assert np.array_equal(_bits(got), _bits(want)), (block, thread)
+        assert len(started) == (3 if thread < 1 << 30 else 0)  # 4 runs: 3 threads beside
 
 
 # ------------------------------------------------------------------- what it declines
@@ -271,6 +282,13 @@ def test_shipped_and_real_logs_read_the_same_by_the_plain_route(path, monkeypatc
         loadtxt, warned, _ = _read(path, True, m)
     assert plain[0] == "ok" and warned_plain == warned
     _agree(plain, loadtxt, signed_zeros=True)
+
+
+def test_threads_only_on_idle_cores(monkeypatch):
+    monkeypatch.setattr(pl.os, "cpu_count", lambda: 2)
+    for load, idle in ((0.1, 2), (0.6, 1), (1.4, 1), (5.0, 1)):
+        monkeypatch.setattr(pl.os, "getloadavg", lambda load=load: (load, 0.0, 0.0))
+        assert pl._idle_cores() == idle
 
 
 def test_cr_lf_line_ends_are_read(tmp_path):

@@ -20,8 +20,8 @@ round correctly. A number outside that range (more than 16 significant digits, a
 beyond 22, a subnormal) is read by ``float`` itself.
 
 The body is cut after line ends into blocks of :data:`BLOCK_BYTES` (their temporaries
-stay in the cache), and the blocks into one run per core (numpy releases the GIL in
-these operations).
+stay in the cache), and the blocks into one run per idle core, each in a thread (numpy
+releases the GIL in these operations).
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ def read_plain(path: Path, skip: int, sep: str, ncol: int) -> np.ndarray | None:
     sepc = _sep_byte(body, sep)
     if sepc is None:
         return None
-    threads = max(1, min(os.cpu_count() or 1, 4, body.size // THREAD_BYTES))
+    threads = max(1, min(_idle_cores(), 4, body.size // THREAD_BYTES))
     cuts = _cuts(body, -(-body.size // threads))
     parts: list[list[np.ndarray] | None] = [None] * (len(cuts) - 1)
 
@@ -123,6 +123,17 @@ def read_plain(path: Path, skip: int, sep: str, ncol: int) -> np.ndarray | None:
         out[:, r : r + b.shape[0]] = b.T
         r += b.shape[0]
     return out.T
+
+
+def _idle_cores() -> int:
+    """The cores not busy (by the load average): on a loaded machine a second thread
+    only costs (1e6 rows at load 5 on 2 cores: 7 % more CPU, no less wall time)."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return 1
+    return max(1, int(cores - load + 0.5))
 
 
 def _line_start(data: np.ndarray, skip: int) -> int | None:
