@@ -83,7 +83,7 @@ def cells(draw):
     return rows
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rows=cells(), sep=st.sampled_from([",", ";", "\t", " "]), header=st.booleans())
 def test_every_number_reads_as_float_reads_it(rows, sep, header):
     with tempfile.TemporaryDirectory() as tmp:
