@@ -663,3 +663,15 @@ def test_a_column_empty_in_every_complete_row_is_a_data_error(tmp_path):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", EpidWarning)
             read_log(f, ["u_A", "p_A"], transducer=Transducer())
+
+
+def test_a_log_with_no_column_found_for_any_optional_role_is_one_data_error(tmp_path):
+    """A headerless file asked only for optional roles (and a time step) has no column to
+    read: one DataError naming the file and the roles, not a StopIteration."""
+    from epid.errors import DataError
+    from epid.logs import read_log
+
+    f = tmp_path / "nohead.csv"
+    f.write_text("1,2\n3,4\n5,6\n")
+    with pytest.raises(DataError, match=r"nohead\.csv: no column read \(optional roles: 'p'\)"):
+        read_log(f, roles=(), optional=("p",), sample_time=0.01)

@@ -281,6 +281,10 @@ def read_log(
     table = parse(path)
     check_truncated(table)  # a last line cut off (issue 23): before its NaNs are cut
     cols = _find_columns(table, wanted, roles, optional, columns)
+    if not cols:  # every role optional and none found (no command asks so; a caller might)
+        looked = ", ".join(f"'{r}'" for r in optional) or "none asked for"
+        raise DataError(f"{path}: no column read (optional roles: {looked}); name the "
+                        "columns in a header row, or give them by index")  # fmt: skip
     spec = {
         r: column_unit(table, r, k, units.get(r), r in set(free_units)) for r, k in cols.items()
     }
