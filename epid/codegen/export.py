@@ -23,10 +23,11 @@ from __future__ import annotations
 import datetime as _dt
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -44,6 +45,17 @@ from epid.errors import DataError, UsageError
 from epid.laws.registry import DEFAULT_LAW, VALVES_BOTH, Law
 from epid.params import Project
 from epid.units import fmt, show
+
+if TYPE_CHECKING:
+    from epid.laws.adaptive.params import AdaptiveParams
+    from epid.laws.paper.law import IPDParams
+    from epid.sim.closedloop import Trajectory
+    from epid.sim.plant import SimConfig
+    from epid.sim.reach import Reach
+
+    #: the parameters of any law of the registry (the improved law's and the combined
+    #: law's subclass these two)
+    LawParams = IPDParams | AdaptiveParams
 
 
 def plant_constants(project: Project, loaded: bool, config: Any) -> list[Const]:
@@ -134,12 +146,23 @@ class SilSpec:
 
 @dataclass(frozen=True)
 class Export:
-    """Everything that goes into the folder: file name -> text, and the figures behind it."""
+    """Everything that goes into the folder: file name -> text, and what made it.
+
+    ``constants``: the controller's float32 constants by name (SI, as in the C); ``params``:
+    the law's parameters the C was filled from. :func:`export_c` also sets ``experiment``
+    (the closed loop of ``sil_main.c`` and ``b2b_input.txt``), ``readme`` (the README
+    again with a verdict: ``readme(verdict=..., require_all=...)``) and ``reach`` (what
+    this rig can reach, :class:`epid.sim.reach.Reach`; None when not predicted).
+    """
 
     prefix: str
     loaded: bool
     files: dict[str, str]
-    info: dict[str, Any] = field(default_factory=dict)
+    constants: dict[str, float] = field(default_factory=dict)
+    params: LawParams | None = None
+    experiment: ClosedLoopExperiment | None = None
+    readme: Callable[..., str] | None = None
+    reach: Reach | None = None
 
 
 def template(name: str) -> CTemplate:
@@ -173,8 +196,8 @@ def render(
     loaded: bool,
     prefix: str,
     *,
-    params: Any,
-    config: Any,
+    params: LawParams,
+    config: SimConfig,
     sil: SilSpec,
     b2b_ops: list[tuple],
     command: str = "epid export-c",
@@ -247,7 +270,7 @@ def render(
     if readme:
         files["README.md"] = readme
     consts = {n: float(v) for n, v in k.items() if isinstance(v, int | float | np.floating)}
-    return Export(prefix, loaded, files, {"constants": consts})
+    return Export(prefix, loaded, files, constants=consts, params=params)
 
 
 def write(export: Export, out: Path, force: bool = False) -> list[Path]:
@@ -302,13 +325,25 @@ class Experiment:
         ref[0] = center - amplitude
         return ref
 
-    def config(self) -> Any:
+    def config(self) -> SimConfig:
         from epid.sim.plant import SimConfig
 
         return SimConfig(seed=self.seed, noise=self.noise)
 
 
-def sil_spec(exp: Experiment, ref: np.ndarray) -> SilSpec:
+class ClosedLoopExperiment(Protocol):
+    """What :func:`export_c` runs in closed loop (:class:`Experiment`, the accuracy check's
+    experiment): x_ref [m] per sample, the simulator settings, the noise seed and switch."""
+
+    seed: int
+    noise: bool
+
+    def reference(self, project: Project) -> np.ndarray: ...
+
+    def config(self) -> SimConfig: ...
+
+
+def sil_spec(exp: ClosedLoopExperiment, ref: np.ndarray) -> SilSpec:
     """The piecewise-constant reference of ``ref`` as (start sample, level) pairs."""
     starts = [0] + [int(i) for i in np.nonzero(np.diff(ref) != 0)[0] + 1]
     return SilSpec(
@@ -486,16 +521,16 @@ def export_c(
     loaded: bool = False,
     prefix: str = "epid",
     *,
-    experiment: Experiment | None = None,
+    experiment: ClosedLoopExperiment | None = None,
     command: str = "epid export-c",
     project_name: str = "the paper's values",
     date: str | None = None,
     plant: Project | None = None,
-    plant_config: Any = None,
+    plant_config: SimConfig | None = None,
     python_run: bool = True,
     law: str | Law = DEFAULT_LAW,
     **overrides: Any,
-) -> tuple[Export, Any]:
+) -> tuple[Export, Trajectory | None]:
     """Render the whole folder for one case; also returns the Python closed-loop run
     (:class:`epid.sim.closedloop.Trajectory`) whose sensor sequence is ``b2b_input.txt``.
 
@@ -560,5 +595,4 @@ def export_c(
     common["reach"] = reach.readme_section(*rch, entry.name)
     readme = functools.partial(_readme, project, loaded, prefix, params, common, law=entry)
     ex.files["README.md"] = readme()
-    ex.info.update({"params": params, "experiment": exp, "readme": readme, "reach": rch[0]})
-    return ex, traj
+    return replace(ex, experiment=exp, readme=readme, reach=rch[0]), traj
