@@ -548,7 +548,10 @@ def check_sensor_span(obj: Plant, section: str, where: str) -> None:
     fault; 4094 reads beyond the stroke, the range fault): the law cannot hold a position
     there, and the checks' scenarios read beyond the ADC (issue 23: a 10 m stroke at 20 V/m
     and 204.8 count/V spans 40960 counts; the faults check, back-to-back and cppcheck
-    failed). The paper's rig: 2048 counts."""
+    failed). The paper's rig: 2048 counts. One count, 1 / (K_m K_AD), is at most
+    :data:`~epid.laws.common.COUNT_LENGTH_MAX` (15 mm): what fails on a coarse sensor is
+    the count's length against the laws' zones in metres, not the counts over the stroke
+    (10 m at 0.5 V/m and 40 count/V is 200 counts of 50 mm)."""
     stroke, K_m, K_AD = obj.stroke, obj.K_m, obj.K_AD
     n = stroke * K_m * K_AD
     product = (f"{where}: [{section}] stroke x K_m x K_AD = {stroke:g} m x {K_m:g} V/m x "
