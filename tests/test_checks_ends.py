@@ -353,19 +353,23 @@ def test_the_combined_back_to_back_passes_at_the_ends(section, key, value, tmp_p
     assert c.values["modes_missing"] == [] and c.values["match"] == 1.0
 
 
-def test_a_drive_below_the_watched_force_is_not_expected_to_trip_the_stuck_fault():
-    # A = 0.1 m^2 with the gains export-c retunes there (K_R = 0.0032): the combined law's
-    # MOVE builds 3.9 kN in the window, below its watched F_stuck = 24.8 kN, so its stuck
-    # counter never counts: no fault is due, as for the I-PD laws' K_R = 1e-6 (before:
-    # "faults: 1 of 54 cases wrong: ADC frozen mid-range while the reference moves: no
-    # fault")
+def test_a_big_bores_frozen_adc_is_caught_at_the_capped_watched_force():
+    # A = 0.1 m^2 with the gains export-c retunes there (K_R = 0.0032): F_max is 24.8 kN,
+    # and halfway to it, (F_s + F_max) / 2 = 12.4 kN, was a force the combined law's MOVE
+    # never asks (it builds 3.9 kN in the window): its stuck counter never counted, and a
+    # frozen ADC drove the piston unwatched (the faults check then expected no fault). The
+    # watched force is now at most 3 F_s = 105 N (STUCK_FORCE_MAX): the fault is due and set
+    # within n_stuck = 20 drive samples, in both the latched and the plain case
     p = Project().updated("plant", {"A": 0.1}, source="test")
     gains = {"K_R": 0.0032452409307999427, "T_1": 0.4412772275273301, "T_D": 0.11775137071290696}
     p = p.updated("controller.unloaded", gains, source="test")
     params = LAWS["combined"].make_params(p, False)
+    assert params.F_stuck == pytest.approx(3.0 * params.F_s) and params.n_stuck == 20
     adc = int(round(0.5 * params.stroke * params.K_m * params.K_AD))
-    [(name, ops, i, flag)] = faults.stuck_scenarios(LAWS["combined"], params, adc)
-    assert flag == 0 and "no fault due" in name and i == len(ops) - 2
+    cases = faults.stuck_scenarios(LAWS["combined"], params, adc)
+    frozen = [c for c in cases if c[0].startswith("ADC frozen mid-range")]
+    assert len(frozen) == 2 and all(flag == faults.FAULT_STUCK for _, _, _, flag in frozen)
+    assert all("no fault due" not in name for name, *_ in cases)
     # the paper's bore: the fault is found, as before
     p0 = _params("combined", "plant", "T", 0.01)
     assert faults.stuck_scenarios(LAWS["combined"], p0, 1024)[0][3] == faults.FAULT_STUCK

@@ -77,7 +77,8 @@ C_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
     "F_STUCK": (
         "F_stuck",
         "float",
-        "stuck-sensor fault: a force asked of this or more drives [N], (F_s + F_max) / 2",
+        "stuck-sensor fault: a force asked of this or more drives [N], "
+        "min((F_s + F_max) / 2, 3 F_s)",
         ("friction", "F_s"),
     ),  # fmt: skip
     "INV_M": ("inv_m", "float", "1/m [1/kg]", ("plant", "m_p")),

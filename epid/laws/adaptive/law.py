@@ -25,7 +25,8 @@ order, compiled with -ffp-contract=off)::
      count, so jumps that push a frozen sensor's piston add up; a jump the other way
      restarts it. F_k is
      halfway from the breakaway force F_s to full drive (F_k = (F_s + F_max) / 2, F_max =
-     A slope (u_hi - u_dz)). n_stuck is :func:`epid.laws.common.stuck_samples`: 2 x (theta
+     A slope (u_hi - u_dz)), at most 3 F_s (:data:`epid.laws.common.STUCK_FORCE_MAX`: a
+     big bore). n_stuck is :func:`epid.laws.common.stuck_samples`: 2 x (theta
      + T_p ln(F_k / (F_k - F_s)) + sqrt(2 m c / (F_k - F_c))) / T, within 20 .. 2000
      samples: the time the identified drive needs to move one count c with such a
      command, from vented chambers (paper's project: 0.141 s, 29 samples unloaded;

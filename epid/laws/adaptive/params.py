@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from epid.errors import UsageError
-from epid.laws.common import ADC_MAX, adc_stroke, dac_limit
+from epid.laws.common import ADC_MAX, STUCK_FORCE_MAX, adc_stroke, dac_limit
 
 f32 = np.float32
 
@@ -235,8 +235,9 @@ class AdaptiveParams:
 
     @property
     def F_stuck(self) -> float:
-        """The stuck-sensor fault's watched force [N]: halfway from F_s to F_max."""
-        return 0.5 * (self.F_s + self.F_max)
+        """The stuck-sensor fault's watched force [N]: halfway from F_s to F_max, at most
+        :data:`epid.laws.common.STUCK_FORCE_MAX` F_s (a big bore's F_max)."""
+        return min(0.5 * (self.F_s + self.F_max), STUCK_FORCE_MAX * self.F_s)
 
     @property
     def stuck(self) -> tuple[int, float]:
@@ -258,7 +259,8 @@ class AdaptiveParams:
     def stuck_watch(self) -> str:
         """What the stuck-sensor fault watches, in words (the generated README's)."""
         return (
-            f"the force asked of the valves, F_stuck = (F_s + F_max) / 2 = "
+            f"the force asked of the valves, F_stuck = min((F_s + F_max) / 2, "
+            f"{STUCK_FORCE_MAX:g} F_s) = "
             f"{self.F_stuck:.4g} N or more (a jump's full drive), counted over the jumps "
             "since the ADC last changed (a drive the other way restarts the count)"
         )

@@ -137,7 +137,7 @@ static const float F_MAX = 87.4664993f;
 /* the preload is settled within this [N]: 0.15
  *   from the law's default (epid/laws/adaptive.py, chosen on the rig family's design seeds) */
 static const float F_TOL = 0.150000006f;
-/* stuck-sensor fault: a force asked of this or more drives [N], (F_s + F_max) / 2: 61.2332
+/* stuck-sensor fault: a force asked of this or more drives [N], min((F_s + F_max) / 2, 3 F_s): 61.2332
  *   from [friction.unloaded] F_s = 35.0 (default: paper, identified value) */
 static const float F_STUCK = 61.2332497f;
 /* 1/m [1/kg]: 1.0989
