@@ -56,12 +56,13 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import functools
 import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from epid.errors import DataError
-from epid.laws.common import ADC_MAX, COUNT_LENGTH_MAX, DAC_MAX, STROKE_COUNT_MAX, U_MAX
+from epid.spans import ceil4, check_dac_span, check_sensor_span, floor4
 
 PAPER = "paper, Table 1"
 PAPER_ID = "paper, identified value"
@@ -519,131 +520,29 @@ def check_value(cls: type, section: str, key: str, value: Any, where: str) -> No
         )
 
 
-#: The fewest ADC counts the stroke may span. The adaptive and combined laws' windows are
-#: counts (HOLD is left 2.5 counts from the target, its window grows to 4): on a 10 mm
-#: stroke at 12 counts their faults check finds no frozen-ADC fault (a reference 20 % of
-#: the stroke away is inside the window), at 4 no jump phase at all; from 16 every law's
-#: back-to-back sequences and fault cases are built, and every check but accuracy passes
-#: (issue 23, measured on 4 .. 128 counts). The paper's rig has 2048; 16 counts are 4
-#: bits, below any converter of a rig.
-SPAN_MIN = 16
-
-
-def _floor4(x: float) -> float:
-    """``x`` > 0 rounded down to 4 significant digits (a limit a user can type)."""
-    unit = 10.0 ** (math.floor(math.log10(x)) - 3)
-    return math.floor(x / unit) * unit
-
-
-def _ceil4(x: float) -> float:
-    """``x`` > 0 rounded up to 4 significant digits."""
-    unit = 10.0 ** (math.floor(math.log10(x)) - 3)
-    return math.ceil(x / unit) * unit
-
-
-def check_sensor_span(obj: Plant, section: str, where: str) -> None:
-    """The position sensor over the stroke fits the laws' 12-bit ADC: the stroke spans
-    :data:`SPAN_MIN` .. ``STROKE_COUNT_MAX`` (4093) counts, stroke K_m K_AD. A wider sensor
-    reads only a part of the stroke, and its end at or beyond the rail (4095: the rail
-    fault; 4094 reads beyond the stroke, the range fault): the law cannot hold a position
-    there, and the checks' scenarios read beyond the ADC (issue 23: a 10 m stroke at 20 V/m
-    and 204.8 count/V spans 40960 counts; the faults check, back-to-back and cppcheck
-    failed). The paper's rig: 2048 counts. One count, 1 / (K_m K_AD), is at most
-    :data:`~epid.laws.common.COUNT_LENGTH_MAX` (15 mm): what fails on a coarse sensor is
-    the count's length against the laws' zones in metres, not the counts over the stroke
-    (10 m at 0.5 V/m and 40 count/V is 200 counts of 50 mm)."""
-    stroke, K_m, K_AD = obj.stroke, obj.K_m, obj.K_AD
-    n = stroke * K_m * K_AD
-    product = (f"{where}: [{section}] stroke x K_m x K_AD = {stroke:g} m x {K_m:g} V/m x "
-               f"{K_AD:g} count/V = {n:.6g} counts")  # fmt: skip
-    if n < SPAN_MIN:
-        fixes = _fixes(section, "raise", {"K_m": SPAN_MIN / (stroke * K_AD),
-                       "K_AD": SPAN_MIN / (stroke * K_m),
-                       "stroke": SPAN_MIN / (K_m * K_AD)})  # fmt: skip
-        raise DataError(
-            f"{product}, fewer than the {SPAN_MIN} the laws need over the stroke (one "
-            f"count is {1e3 / (K_m * K_AD):.4g} mm); {fixes}"
-        )
-    count = 1.0 / (K_m * K_AD)
-    if count > COUNT_LENGTH_MAX:
-        per_m = 1.0 / COUNT_LENGTH_MAX  # counts a metre
-        fixes = _fixes(section, "raise", {"K_m": per_m / K_AD, "K_AD": per_m / K_m})
-        raise DataError(
-            f"{where}: [{section}] K_m x K_AD = {K_m:g} V/m x {K_AD:g} count/V = "
-            f"{K_m * K_AD:.6g} counts a metre: one count is {1e3 * count:.5g} mm, longer "
-            f"than the {1e3 * COUNT_LENGTH_MAX:g} mm the laws resolve (the improved law's "
-            f"creep zone holds no count); {fixes}"
-        )
-    top = STROKE_COUNT_MAX
-    if n > top:
-        fixes = _fixes(section, "lower", {"K_m": top / (stroke * K_AD),
-                       "K_AD": top / (stroke * K_m), "stroke": top / (K_m * K_AD)})  # fmt: skip
-        raise DataError(
-            f"{product}, more than the 12-bit position ADC reads: the stroke must read at "
-            f"most {top} counts (a reading above is a fault: beyond the stroke, or the rail "
-            f"at {ADC_MAX}); {fixes}"
-        )
-
-
 def _fixes(section: str, way: str, limits: dict[str, float], fallback: str = "K_m or K_AD") -> str:
     """``"lower K_m to at most 1.997 V/m or ..."``: each key's limit (the others kept) that
     lies in the key's own range, rounded to 4 digits the safe way."""
     out = []
     for key, x in limits.items():
         lo, hi, _ = parameter_range(section, key)
-        x = _floor4(x) if way == "lower" else _ceil4(x)
+        x = floor4(x) if way == "lower" else ceil4(x)
         if lo <= x <= hi:
             unit = {f.name: f.metadata["unit"] for f in fields(Plant)}[key]
             out.append(f"{key} to at {'most' if way == 'lower' else 'least'} {x:g} {unit}")
     return f"{way} " + " or ".join(out) if out else f"{way} {fallback}"
 
 
-def dac_needed(valve: Valve) -> float:
-    """The command [V] the laws' 12-bit DAC must reach: the valve's full drive ``u_hi``,
-    at most the valves' 5 V input (:data:`~epid.laws.common.U_MAX`: no law writes more,
-    :func:`~epid.laws.common.dac_limit`)."""
-    return min(valve.u_hi, U_MAX)
-
-
-def check_dac_span(plant: Plant, valve: Valve, where: str) -> None:
-    """The laws' 12-bit DAC reaches the valve's full drive: DAC_MAX K_DA >= ``u_hi`` (at
-    most 5 V, :func:`dac_needed`). Every law commands within u_lo .. u_hi: the paper's I-PD
-    clamps its command there, the improved law's creep pulse and brake are u_hi, and the
-    adaptive laws' full drive F_max is the pressure at u_hi; a DAC whose 4095 counts are
-    less writes every stronger command as its top count (issue 23: a 16-bit DAC's 1.526e-4
-    V/count gives 0.62 V, below u_lo = 1.1 V, so every command is the same count and the
-    piston never moves). Measured on the paper's drive, every law (README): the top at
-    0.62, 1.19 and 2.05 V fails accuracy by 12 to 258 mm while the other checks pass (the
-    C and the reference clamp alike). The other end, a coarse DAC, is not refused: K_DA =
-    1 V/count (5 counts up to 5 V, 0.22 MPa a count) breaks no check but accuracy."""
-    top = DAC_MAX * plant.K_DA
-    need = dac_needed(valve)
-    if top >= need:
-        return
-    if valve.u_hi <= U_MAX:
-        what = f"the valve's u_hi = {valve.u_hi:g} V"
-    else:
-        what = f"the valves' {U_MAX:g} V input (u_hi = {valve.u_hi:g} V is above it)"
-    fixes = _fixes("plant", "raise", {"K_DA": need / DAC_MAX}, "K_DA")
-    u_fix = _floor4(top)
-    if valve.u_lo < u_fix and valve.u_hi <= U_MAX:
-        fixes += f", or lower [valve] u_hi to at most {u_fix:g} V"
-    raise DataError(
-        f"{where}: [plant] K_DA x {DAC_MAX} = {plant.K_DA:g} V/count x {DAC_MAX} counts = "
-        f"{top:.4g} V, below {what}: the laws' 12-bit DAC cannot write their full drive "
-        f"(every command above {top:.4g} V comes out as its top count); {fixes}"
-    )
-
-
 def check_project(project: Project, where: str) -> None:
-    """Checks that involve keys of more than one section: :func:`check_dac_span`."""
-    check_dac_span(project.plant, project.valve, where)
+    """Checks that involve keys of more than one section: :func:`epid.spans.
+    check_dac_span`."""
+    check_dac_span(project.plant, project.valve, where, functools.partial(_fixes, "plant"))
 
 
 def check_section(section: str, obj: Any, where: str) -> None:
     """Checks that involve more than one key of a section."""
     if isinstance(obj, Plant):
-        check_sensor_span(obj, section, where)
+        check_sensor_span(obj, section, where, functools.partial(_fixes, section))
     if isinstance(obj, Friction):
         for d, name in ((1, "+x"), (-1, "-x")):
             way = "" if obj.F_s_asym == 0 and obj.F_c_asym == 0 else f" towards {name}"

@@ -1,7 +1,7 @@
 """The position sensor fits the laws' 12-bit ADC (issue 23, "ranges that are true"): a
 project whose stroke reads more than 4093 counts, stroke x K_m x K_AD, or fewer than 16, is
 refused in one line naming the three keys, their product in counts and what to do
-(epid.params.check_sensor_span); every end of the three keys' ranges still loads with
+(epid.spans.check_sensor_span); every end of the three keys' ranges still loads with
 partners that fit.
 
 Before: a 10 m stroke at 20 V/m and 204.8 count/V (40960 counts) exported, and its
@@ -18,8 +18,9 @@ from epid.cli.app import app
 from epid.errors import DataError
 from epid.laws.common import COUNT_LENGTH_MAX, STROKE_COUNT_MAX, adc_stroke, dac_limit
 from epid.laws.registry import LAWS
-from epid.params import SPAN_MIN, Project, dac_needed, parameter_range
+from epid.params import Project, parameter_range
 from epid.projectfile import load_project
+from epid.spans import SPAN_MIN, dac_needed
 from tests.toolchains import need
 
 runner = CliRunner()

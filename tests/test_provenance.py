@@ -172,7 +172,7 @@ def test_tune_load_mass_save_records_the_mass(tmp_path):
     assert p.plant.m_L == 0.0
     # m = m_p: the unloaded design (the robust one, exported by default: issue 19)
     assert_allclose(p.controller(True).K_R, _tuned_K_R(""), rtol=1e-9)
-    from epid.provenance import check_gains
+    from epid.tuning.gains import check_gains
 
     assert check_gains(p, True).status == "tuned"
 
@@ -358,8 +358,8 @@ def test_every_key_has_a_range_and_its_ends_do_not_crash(section):
 
     from epid.errors import EpidError, EpidWarning
     from epid.params import parameter_range
-    from epid.provenance import tune_inputs
     from epid.tuning import tune
+    from epid.tuning.gains import tune_inputs
 
     cls = SECTIONS[section][1]
     for f in fields(cls):
@@ -491,7 +491,7 @@ def test_init_writes_the_papers_values(tmp_path, monkeypatch):
     assert load_project(Path("epid.toml")).plant.m_p == 0.91
     assert "m_p = 2.0" in Path("epid.toml.bak").read_text()
     # the written controller sections know what they were tuned from
-    from epid.provenance import check_gains
+    from epid.tuning.gains import check_gains
 
     p = load_project(Path("new.toml"))
     assert check_gains(p, False).status == "tuned"

@@ -266,8 +266,8 @@ def _tune_stages(
 
     from epid.errors import EpidWarning
     from epid.plots.tune import plot_tuning
-    from epid.provenance import check_gains, gains_for, tuned_project
     from epid.tuning import tune_designs
+    from epid.tuning.gains import check_gains, gains_for, tuned_project
 
     for loaded in (False, True):
         name = f"tune{' --loaded' if loaded else ''}"

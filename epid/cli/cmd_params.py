@@ -90,7 +90,8 @@ def params_cmd(
 def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path or None)
     from epid.params import Project
     from epid.projectfile import DEFAULT_PROJECT, dumps_project, write_project_text
-    from epid.provenance import format_record, tune_inputs
+    from epid.provenance import format_record
+    from epid.tuning.gains import tune_inputs
 
     path = project or DEFAULT_PROJECT
     check_writable(path, force)
@@ -116,7 +117,8 @@ def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path
 
 
 def _check(proj, json_out: bool) -> None:  # noqa: ANN001 (a Project)
-    from epid.provenance import check_gains, stale_values
+    from epid.provenance import stale_values
+    from epid.tuning.gains import check_gains
 
     # the controller's records are the gains' check below (which also knows the paper's
     # default gains and the --loaded of the command): one line per stale section

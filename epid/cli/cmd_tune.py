@@ -75,8 +75,8 @@ def tune_cmd(
     Example: epid tune --loaded --save
     """
     from epid.projectfile import save_project
-    from epid.provenance import tuned_project
     from epid.tuning import tune_designs
+    from epid.tuning.gains import tuned_project
 
     proj, path = open_project(project)
     check_plot(plot, force)

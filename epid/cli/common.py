@@ -150,10 +150,10 @@ def say(line: str) -> None:
 
 
 def fit_gains(proj: Project, loaded: bool, keep_gains: bool, command: str) -> Project:
-    """The project with controller gains that fit it (:func:`epid.provenance.gains_for`):
+    """The project with controller gains that fit it (:func:`epid.tuning.gains.gains_for`):
     stale gains, or the paper's on another plant, are retuned (a line says which values
     changed), or kept with a warning under ``--keep-gains``."""
-    from epid.provenance import gains_for
+    from epid.tuning.gains import gains_for
 
     new, notes, warns = gains_for(proj, loaded, keep_gains=keep_gains, command=command)
     for line in notes:

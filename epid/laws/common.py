@@ -99,12 +99,12 @@ STUCK_N_DEFAULT = 50
 STUCK_FORCE_MAX = 3.0
 
 
-#: The highest count the stroke may read (params.check_sensor_span): below the rail
+#: The highest count the stroke may read (epid.spans.check_sensor_span): below the rail
 #: (ADC_MAX, the rail fault) and below the count that reads beyond the stroke.
 STROKE_COUNT_MAX = ADC_MAX - 2
 
 
-#: The longest ADC count [m] the laws use (params.check_sensor_span): the improved law's
+#: The longest ADC count [m] the laws use (epid.spans.check_sensor_span): the improved law's
 #: creep zone, e_near = 15 mm (IMPROVED_E_NEAR), the laws' finest zone in metres (the
 #: combined law's d_move is 20 mm). On a longer count no piston position lies in the creep
 #: zone and the improved law never creeps (issue 23, measured on a 0.5 m stroke at 0.5 V/m:

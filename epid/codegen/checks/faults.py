@@ -20,7 +20,7 @@ def fault_scenarios(law: Law, params: Any) -> list[tuple[str, list[tuple], int, 
     """(name, ops, index of the step to look at, flag expected there (0 = none)).
 
     Every common scenario starts with a bumpless init at mid-stroke (the whole stroke reads
-    inside the ADC: :func:`epid.params.check_sensor_span`) and ten good steps; the ADC's
+    inside the ADC: :func:`epid.spans.check_sensor_span`) and ten good steps; the ADC's
     rail and beyond are the law's ``adc_max``. The law's entry adds the faults in each of
     its phases (its ``faults``)."""
     k = params.float32_constants()
