@@ -223,7 +223,7 @@ def test_the_figure_overlays_every_controller_with_the_band_and_errors(laws2):
     }
     assert {t.get_text() for t in ax_e.get_legend().get_texts()} == {
         "+/-1 mm",
-        "+/-1 count (0.244 mm)",
+        "+/-1 count (0.2441 mm)",
     }
     assert layout_problems(fig) == []
     assert [legend_covers_data(ax) for ax in fig.axes] == [0, 0, 0, 0]
