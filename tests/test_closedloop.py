@@ -46,7 +46,7 @@ def test_paper_law_hunts_on_the_simulator():
     # docs/closed_loop.md: the paper's law ends in a stick-slip limit cycle of several mm
     # (simulator: 7.7 mm overshoot, 6.7 mm |sse| unloaded, seed 0) with the valves never quiet
     r = _square(False, "paper", 0)
-    assert r["max_steady_state_error"] > 3e-3 and r["min_quiet"] < 0.1
+    assert r.max_steady_state_error > 3e-3 and r.min_quiet < 0.1
 
 
 def test_improved_law_meets_the_targets_unloaded_and_loaded():
@@ -55,11 +55,11 @@ def test_improved_law_meets_the_targets_unloaded_and_loaded():
     for loaded in (False, True):
         for seed in (0, 1):
             r = _square(loaded, "improved", seed)
-            assert r["max_overshoot"] <= 1.0e-3, (loaded, seed, r["max_overshoot"])
-            assert r["max_steady_state_error"] <= 1.0e-3, (loaded, seed)
-            assert r["min_quiet"] == 1.0, (loaded, seed)  # both valves vented at rest
-            assert r["max_settling_time"] is not None and r["max_settling_time"] < 2.5
-            assert len(r["steps"]) == 4 and r["law"] == "improved"
+            assert r.max_overshoot <= 1.0e-3, (loaded, seed, r.max_overshoot)
+            assert r.max_steady_state_error <= 1.0e-3, (loaded, seed)
+            assert r.min_quiet == 1.0, (loaded, seed)  # both valves vented at rest
+            assert r.max_settling_time is not None and r.max_settling_time < 2.5
+            assert len(r.steps) == 4 and r.law == "improved"
 
 
 def test_improved_law_meets_the_targets_with_the_identified_offset():
@@ -83,9 +83,9 @@ def test_improved_law_meets_the_targets_with_the_identified_offset():
     for loaded in (False, True):
         for seed in (0, 1):
             r = run_experiment("square", q, loaded=loaded, seed=seed, law="improved").result
-            assert r["max_overshoot"] <= 1.0e-3, (loaded, seed, r["max_overshoot"])
-            assert r["max_steady_state_error"] <= 1.0e-3, (loaded, seed)
-            assert r["min_quiet"] == 1.0, (loaded, seed)
+            assert r.max_overshoot <= 1.0e-3, (loaded, seed, r.max_overshoot)
+            assert r.max_steady_state_error <= 1.0e-3, (loaded, seed)
+            assert r.min_quiet == 1.0, (loaded, seed)
 
 
 def test_cli_square_json_top_level_and_plot(tmp_path):

@@ -78,7 +78,7 @@ def test_each_row_is_what_simulate_square_reports_for_its_law_and_load(laws2):
 
     for run in laws2.runs:
         c = run.controller
-        r = run_experiment("square", P, loaded=c.loaded, law=c.law, **SHORT).result
+        r = run_experiment("square", P, loaded=c.loaded, law=c.law, **SHORT).result.to_dict()
         m = run.metrics.to_dict()
         for key in ("max_overshoot", "max_steady_state_error", "max_settling_time"):
             assert m[key] == r[key], (c.label, key)

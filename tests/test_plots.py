@@ -55,7 +55,7 @@ def test_square_wave_has_an_error_panel_with_the_band_and_the_counts(square):
     assert_allclose(levels, [-1e3 / (20 * 204.8), 1e3 / (20 * 204.8)])
     # the scale shows the settled error (improved: under 1 mm; paper: the limit cycle)
     lo, hi = ax_e.get_ylim()
-    sse = 1e3 * square.result["max_steady_state_error"]
+    sse = 1e3 * square.result.max_steady_state_error
     assert hi == -lo and hi >= max(2.5, 1.3 * sse - 1e-9) and hi < 20.0
     # the error trace is x - x_ref in mm
     c = square.columns

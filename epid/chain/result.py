@@ -12,7 +12,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeAlias
 
 from epid.chain.report import Comparison
 from epid.chain.report import Verdict as Row
@@ -20,15 +20,19 @@ from epid.params import Project
 
 if TYPE_CHECKING:
     from epid.codegen.verdict import Tally, Verdict
-    from epid.sim.closedloop import StepResult
     from epid.sim.compare import Comparison as LawComparison
+    from epid.sim.results import SquareResult, StepResult
     from epid.tuning.designs import Designs
     from epid.workflow import Run
 
 __all__ = [
     "Case", "ChainResult", "ClosedLoop", "ControllerVerdict", "Stage", "StageKind",
-    "controller_verdict",
+    "StageResult", "controller_verdict",
 ]  # fmt: skip
+
+#: What a stage gives (:attr:`Stage.result`); a string, so that naming it imports none of
+#: them.
+StageResult: TypeAlias = "Run | Designs | ClosedLoop | LawComparison | Verdict | None"
 
 
 class StageKind(enum.Enum):
@@ -65,7 +69,7 @@ class Stage:
     note: str = ""
     seconds: float = 0.0
     figure: Path | None = None
-    result: Run | Designs | ClosedLoop | LawComparison | Verdict | None = None
+    result: StageResult = None
     kind: StageKind = field(kw_only=True)
     loaded: bool = field(default=False, kw_only=True)
     law: str = field(default="", kw_only=True)
@@ -129,33 +133,31 @@ class ClosedLoop:
         return Case(self.law, self.loaded)
 
     @classmethod
-    def of(cls, result: dict[str, Any], loaded: bool) -> ClosedLoop:
+    def of(cls, result: SquareResult, loaded: bool) -> ClosedLoop:
         """From the metrics of a ``square`` run (``SimLog.result``) of load ``loaded``.
 
         Parameters
         ----------
-        result : dict
-            ``SimLog.result`` of :func:`epid.sim.closedloop.square`: ``law``, ``steps``
-            (each a :meth:`StepResult.to_dict`) and the maxima (SI).
+        result : SquareResult
+            ``SimLog.result`` of :func:`epid.sim.closedloop.square`: the law, its steps
+            and their maxima (SI).
         loaded : bool
             The load case it was run for.
 
         Returns
         -------
         ClosedLoop
-            The same figures, typed.
+            The same figures, with the load case.
         """
-        from epid.sim.closedloop import StepResult
-
         return cls(
-            law=result["law"],
+            law=result.law,
             loaded=loaded,
-            max_overshoot=result["max_overshoot"],
-            max_steady_state_error=result["max_steady_state_error"],
-            max_steady_state_spread=result["max_steady_state_spread"],
-            max_settling_time=result["max_settling_time"],
-            min_quiet=result["min_quiet"],
-            steps=tuple(StepResult(**d) for d in result["steps"]),
+            max_overshoot=result.max_overshoot,
+            max_steady_state_error=result.max_steady_state_error,
+            max_steady_state_spread=result.max_steady_state_spread,
+            max_settling_time=result.max_settling_time,
+            min_quiet=result.min_quiet,
+            steps=tuple(result.steps),
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -35,11 +35,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from epid.chain.manifest import Manifest
 from epid.chain.report import Verdict, write_report
-from epid.chain.result import Case, ChainResult, ClosedLoop, Stage, StageKind
+from epid.chain.result import Case, ChainResult, ClosedLoop, Stage, StageKind, StageResult
 from epid.errors import EpidError
 from epid.params import Project
 
@@ -77,7 +77,7 @@ def _stage(
     name: str,
     log: Path | None,
     progress: Progress,
-    func: Callable[[], tuple[Any, str, Draw | None]],
+    func: Callable[[], tuple[StageResult, str, Draw | None]],
     loaded: bool = False,
     law: str = "",
     later: Later | None = None,
@@ -212,7 +212,7 @@ def _ident_stages(res: ChainResult, manifest: Manifest, say: Progress, fig: Path
             _skip(res, kind, name, what, say, loaded)
             return None
 
-        def go() -> tuple[Any, str, Draw]:
+        def go() -> tuple[StageResult, str, Draw]:
             r = run(entry)
             source = f"epid {name} {entry.file.name}, in {command}"
             res.project = wf.apply_updates(
@@ -272,7 +272,7 @@ def _tune_stages(
     for loaded in (False, True):
         name = f"tune{' --loaded' if loaded else ''}"
 
-        def go(loaded: bool = loaded, name: str = name) -> tuple[Any, str, Draw | None]:
+        def go(loaded: bool = loaded, name: str = name) -> tuple[StageResult, str, Draw | None]:
             before = check_gains(res.project, loaded)
             if keep_gains:
                 _, _, warns = gains_for(res.project, loaded, keep_gains=True)
@@ -333,7 +333,7 @@ def _closed_loop_stages(res: ChainResult, say: Progress, fig: Path) -> None:
     from epid.plots.closedloop import plot_square
     from epid.sim.experiments import run_experiment
 
-    def compared() -> tuple[Any, str, Draw]:  # the report's first figure: epid compare
+    def compared() -> tuple[StageResult, str, Draw]:  # the report's first figure: epid compare
         from epid.plots.compare import plot_compare
         from epid.sim.compare import compare, controllers
 

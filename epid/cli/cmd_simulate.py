@@ -176,8 +176,8 @@ def _simulate(
             "columns": list(log.columns),
             "truth": log.truth,
         }
-        if log.result:  # closed loop: the metrics at the top level (steps, max_*)
-            data.update(log.result)
+        if log.result is not None:  # closed loop: the metrics at the top level (steps, max_*)
+            data.update(log.result.to_dict())
             units.update({"max_overshoot": "m", "max_steady_state_error": "m",
                           "max_steady_state_spread": "m", "max_settling_time": "s",
                           "min_quiet": "1", "steps": "per key: step_units"})  # fmt: skip
@@ -185,19 +185,20 @@ def _simulate(
         return
     rows = [("file", str(path), ""), ("rows", len(log), ""), ("duration", span, "s")]
     rows += list(log.summary)
-    for i, st in enumerate(log.result.get("steps", []), start=1):
-        label = f"step {i} ({st['x_from'] * 1e3:.0f} -> {st['x_ref'] * 1e3:.0f} mm)"
+    for i, st in enumerate(log.result.steps if log.result is not None else (), start=1):
+        label = f"step {i} ({st.x_from * 1e3:.0f} -> {st.x_ref * 1e3:.0f} mm)"
         not_reached = "not reached"
         rows += [
-            (f"{label} overshoot", st["overshoot"], "m"),
-            (f"{label} rise time", st["rise_time"] if st["rise_time"] is not None
+            (f"{label} overshoot", st.overshoot, "m"),
+            (f"{label} rise time", st.rise_time if st.rise_time is not None
              else not_reached, "s"),
-            (f"{label} settling time (2 %)", st["settling_time"] if st["settling_time"]
+            (f"{label} settling time (2 %)", st.settling_time if st.settling_time
              is not None else not_reached, "s"),
-            (f"{label} steady-state error", st["steady_state_error"], "m"),
+            (f"{label} steady-state error", st.steady_state_error, "m"),
         ]  # fmt: skip
     if plot is not None:
         rows.append(("plot", str(plot), ""))
     # a closed loop's positions are the measured ones: to the ADC count (0.59 mm, not 0.5859)
-    count = {"m": 1.0 / (proj.plant.K_m * proj.plant.K_AD)} if log.result else None
+    closed = log.result is not None
+    count = {"m": 1.0 / (proj.plant.K_m * proj.plant.K_AD)} if closed else None
     print_table(rows, title=f"simulated {exp.name}{' (loaded)' if loaded else ''}", step=count)

@@ -64,7 +64,7 @@ from __future__ import annotations
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 # the front: the checks' public names, imported from here by the CLI, the chain and tests
 from epid.codegen.checks.accuracy import check_accuracy
@@ -100,7 +100,11 @@ from epid.codegen.checks.sil import SIL_REL, SIL_RMS, check_sil, read_sil_csv, s
 from epid.codegen.checks.strict import check_strict
 from epid.codegen.toolchain import ToolError, guard, have, make, not_run, run
 from epid.codegen.verdict import TOOL_PACKAGES, Check, Tally, Verdict, install_hint, tally
-from epid.laws.registry import Law
+from epid.laws.registry import Law, LawParams
+
+if TYPE_CHECKING:
+    from epid.params import Project
+    from epid.sim.results import Trajectory
 
 __all__ = [
     "B2B_MATCH", "B2B_MAX_DIFF", "FAST_MATH", "MEMORY_SHARE", "SANITIZE", "SIL_REL", "SIL_RMS",
@@ -125,8 +129,9 @@ def check_count(law: Law) -> int:
     return 4 + bool(law.gains) + len(COMPILERS) + 2 + 3
 
 
-def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, prefix: str,
-               case: str, pil: bool = True, progress: Any = None,
+def run_checks(files: dict[str, str], project: Project, traj: Trajectory | None,
+               params: LawParams, prefix: str, case: str, pil: bool = True,
+               progress: Callable[[Check, float], None] | None = None,
                law: Law | None = None) -> Verdict:  # fmt: skip
     """All checks on the rendered ``files`` (name -> text), in a temporary folder.
 
@@ -142,10 +147,10 @@ def run_checks(files: dict[str, str], project: Any, traj: Any, params: Any, pref
         drivers), written into the temporary folder.
     project : Project
         The drive (its plant, target and tolerances).
-    traj : Any
+    traj : Trajectory | None
         The Python closed-loop trajectory of :func:`epid.codegen.export.export_c` (x, x_ref
         [m] at t [s]): the back-to-back's sensor sequence and the SIL's reference.
-    params : Any
+    params : LawParams
         The law's exported parameters (gains, limits, T).
     prefix : str
         The C names' prefix.

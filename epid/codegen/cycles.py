@@ -35,12 +35,16 @@ import statistics
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.codegen.callgrind import function_spans, parse_callgrind
-from epid.laws.registry import Law
+from epid.laws.registry import Law, LawParams
+
+if TYPE_CHECKING:
+    from epid.params import Project
+    from epid.sim.plant import SimConfig
 
 __all__ = [
     "Counts",
@@ -77,7 +81,7 @@ class InstructionLimit:
     source: str = "default"
 
 
-def instruction_limit(law: Law, project: Any = None) -> InstructionLimit:
+def instruction_limit(law: Law, project: Project | None = None) -> InstructionLimit:
     """The project's ``[target] instructions_max`` where set (non-zero), else ``law``'s
     goal for ``bench/bench_instructions.py``: its registry entry's ``instructions``
     (:mod:`epid.laws.registry`: paper 150 and improved 250, their worst measured, 101 and
@@ -334,7 +338,7 @@ def target_counts(work: Path, prefix: str, n_steps: int) -> Counts:
 # ----------------------------------------------------------------- what the law was doing
 
 
-def step_phases(law: Law, params: Any, ops: list[tuple]) -> list[str]:
+def step_phases(law: Law, params: LawParams, ops: list[tuple]) -> list[str]:
     """What ``law`` did at each step of ``ops``, from its Python reference: ``BEFORE->AFTER``
     (the phase or mode), with what the adaptive law's step did beyond that (``jump ended:
     learned, next decided``, ``brake guard``) and ``fault`` where the step flagged one.
@@ -343,7 +347,7 @@ def step_phases(law: Law, params: Any, ops: list[tuple]) -> list[str]:
     ----------
     law : Law
         The law's registry entry (:mod:`epid.laws.registry`).
-    params : Any
+    params : LawParams
         The law's parameters, as exported.
     ops : list of tuple
         The sensor sequence, as the back-to-back's: ``("I", adc)`` an init with the ADC
@@ -375,7 +379,8 @@ def step_phases(law: Law, params: Any, ops: list[tuple]) -> list[str]:
 # ------------------------------------------------------------------- the input sequence
 
 
-def worst_path_ops(project: Any, loaded: bool, law: Law, params: Any, config: Any = None,
+def worst_path_ops(project: Project, loaded: bool, law: Law, params: LawParams,
+                   config: SimConfig | None = None,
                    max_steps: int | None = None) -> list[tuple]:  # fmt: skip
     """A ladder of moves (:data:`LADDER`: 2 counts, 1 mm ... 200 mm, each up and back down
     about mid-stroke, every reference held :data:`LADDER_HOLD` s) in closed loop with the
@@ -392,7 +397,7 @@ def worst_path_ops(project: Any, loaded: bool, law: Law, params: Any, config: An
         Simulate with the load mass.
     law : Law
         The law's registry entry (:mod:`epid.laws.registry`).
-    params : Any
+    params : LawParams
         The law's parameters, as exported.
     config : SimConfig | None
         The simulator's settings; None: the default.

@@ -42,23 +42,18 @@ from epid.codegen.literals import (
     validate_prefix,
 )
 from epid.errors import DataError, UsageError
-from epid.laws.registry import DEFAULT_LAW, VALVES_BOTH, Law
+from epid.laws.registry import DEFAULT_LAW, VALVES_BOTH, Law, LawParams
 from epid.params import Project
 from epid.units import fmt, show
 
 if TYPE_CHECKING:
-    from epid.laws.adaptive.params import AdaptiveParams
-    from epid.laws.paper.law import IPDParams
-    from epid.sim.closedloop import Trajectory
+    from epid.codegen.verdict import Verdict
     from epid.sim.plant import SimConfig
     from epid.sim.reach import Reach
-
-    #: the parameters of any law of the registry (the improved law's and the combined
-    #: law's subclass these two)
-    LawParams = IPDParams | AdaptiveParams
+    from epid.sim.results import Trajectory
 
 
-def plant_constants(project: Project, loaded: bool, config: Any) -> list[Const]:
+def plant_constants(project: Project, loaded: bool, config: SimConfig) -> list[Const]:
     """The C plant's constants: the numbers :class:`epid.sim.plant.Drive` computes, as
     doubles (derived ones computed here exactly as ``Drive`` does)."""
     from epid.sim.plant import ADC_MAX, DAC_MAX, U_MAX, Drive
@@ -356,7 +351,7 @@ def sil_spec(exp: ClosedLoopExperiment, ref: np.ndarray) -> SilSpec:
     )
 
 
-def sensor_ops(project: Project, trajectory: Any) -> list[tuple]:
+def sensor_ops(project: Project, trajectory: Trajectory) -> list[tuple]:
     """The back-to-back sequence of a closed-loop run: init with the first ADC count, then
     one step per sample with the measured count and the reference."""
     pl = project.plant
@@ -367,7 +362,8 @@ def sensor_ops(project: Project, trajectory: Any) -> list[tuple]:
     return ops
 
 
-def b2b_ops(project: Project, trajectory: Any, params: Any, law: Law | None = None) -> list[tuple]:
+def b2b_ops(project: Project, trajectory: Trajectory | None, params: LawParams,
+            law: Law | None = None) -> list[tuple]:  # fmt: skip
     """The back-to-back input: the closed-loop sequence (:func:`sensor_ops`; none when
     ``trajectory`` is None), then the law's own sequences (its registry entry's
     ``sequences``: for the improved law a settle and a preload-learning sequence, for the
@@ -378,7 +374,7 @@ def b2b_ops(project: Project, trajectory: Any, params: Any, law: Law | None = No
     return ops + (_entry(law, params).call("sequences", params) or [])
 
 
-def _entry(law: Law | None, params: Any) -> Law:
+def _entry(law: Law | None, params: LawParams) -> Law:
     """``law``, or the entry of ``params.law`` when the caller has none."""
     if law is not None:
         return law
@@ -390,7 +386,7 @@ def _entry(law: Law | None, params: Any) -> Law:
 # --------------------------------------------------------------------------- the export
 
 
-def dac_range(params: Any) -> tuple[int, int]:
+def dac_range(params: LawParams) -> tuple[int, int]:
     """The DAC counts of u_lo and u_hi as the controller computes them (float32)."""
     k = params.float32_constants()
     half = np.float32(0.5)
@@ -402,9 +398,9 @@ def _readme(
     project: Project,
     loaded: bool,
     prefix: str,
-    params: Any,
+    params: LawParams,
     common: dict[str, str],
-    verdict: Any = None,
+    verdict: Verdict | None = None,
     require_all: bool = False,
     law: Law | None = None,
 ) -> str:
@@ -451,7 +447,7 @@ def _readme(
     return fill("README.md", values)
 
 
-def _stuck_text(project: Project, loaded: bool, params: Any) -> str:
+def _stuck_text(project: Project, loaded: bool, params: LawParams) -> str:
     """The generated README's paragraph on the stuck-sensor window N_STUCK."""
     from epid.laws.common import STUCK_N_MAX, STUCK_N_MIN, STUCK_SAFETY
 
@@ -475,7 +471,7 @@ def _stuck_text(project: Project, loaded: bool, params: Any) -> str:
     )
 
 
-def check_float32(params: Any) -> None:
+def check_float32(params: LawParams) -> None:
     """Refuse a controller whose values the float32 C cannot hold (issue 14).
 
     Every float field of ``params`` and the reciprocals the C multiplies by (1/K_AD,

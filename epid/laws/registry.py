@@ -26,9 +26,15 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from epid.errors import DataError, UsageError
+
+if TYPE_CHECKING:  # type names only: the laws are imported when used (module docstring)
+    from epid.laws.adaptive.law import AdaptiveController
+    from epid.laws.adaptive.params import AdaptiveParams
+    from epid.laws.paper.law import IPDController, IPDParams
+    from epid.params import Project
 
 __all__ = [
     "CHAIN_LAWS",
@@ -37,6 +43,8 @@ __all__ = [
     "VALVES_BOTH",
     "VALVES_ONE",
     "Law",
+    "LawController",
+    "LawParams",
     "choices_text",
     "get",
     "law_of",
@@ -44,6 +52,14 @@ __all__ = [
     "names",
     "resolve",
 ]
+
+#: A law's parameters: the paper's I-PD and the improved law (:class:`IPDParams` and its
+#: subclass), the adaptive and the combined law (:class:`AdaptiveParams` and its subclass).
+#: A string, so that naming it imports no law; a new law's parameter class joins it here.
+LawParams: TypeAlias = "IPDParams | AdaptiveParams"
+#: A law's Python reference controller (``init(adc)``, ``step(adc, ref_m)``), made by
+#: :meth:`Law.make_controller`.
+LawController: TypeAlias = "IPDController | AdaptiveController"
 
 #: At most one valve is driven at a time; the other is vented (0 V).
 VALVES_ONE = "one"
@@ -169,7 +185,7 @@ class Law:
     step_note: str = ""
     action: str = ""
 
-    def make_params(self, project: Any, loaded: bool, **overrides: Any) -> Any:
+    def make_params(self, project: Project, loaded: bool, **overrides: Any) -> LawParams:
         """The law's parameters for ``project`` (``overrides`` replace fields).
 
         Without overrides every value came from the project, so a value the law refuses
@@ -186,11 +202,11 @@ class Law:
             where = getattr(project, "file_name", "") or "the project"
             raise DataError(f"{where}: {exc}") from None
 
-    def make_controller(self, params: Any) -> Any:
+    def make_controller(self, params: LawParams) -> LawController:
         """A fresh reference controller (not initialised: ``init(adc)`` first)."""
         return resolve(self.controller)(params)
 
-    def state_size(self, params: Any) -> int:
+    def state_size(self, params: LawParams) -> int:
         """sizeof the C state [byte] for ``params``."""
         size = self.state_bytes if isinstance(self.state_bytes, int) else resolve(self.state_bytes)
         return int(size if isinstance(size, int) else size(params))
@@ -200,7 +216,7 @@ class Law:
         """The law's phases (imported now from :attr:`phase_names`)."""
         return tuple(resolve(self.phase_names))
 
-    def phase_name(self, controller: Any) -> str:
+    def phase_name(self, controller: LawController) -> str:
         """The phase ``controller`` (this law's reference) is in."""
         return self.call("phase_of", controller) if self.phase_of else self.phases[0]
 
@@ -346,12 +362,12 @@ def get(name: str) -> Law:
         raise UsageError(f"--law {name!r}: choose {choices_text()}") from None
 
 
-def law_of(params: Any) -> Law:
+def law_of(params: LawParams) -> Law:
     """The law whose parameters ``params`` are (by ``params.law``).
 
     Parameters
     ----------
-    params : Any
+    params : LawParams
         A law's parameter dataclass; one without a ``law`` field is the paper's.
 
     Returns
@@ -367,7 +383,7 @@ def law_of(params: Any) -> Law:
     return get(getattr(params, "law", "paper"))
 
 
-def make_params(law: str, project: Any, loaded: bool, **overrides: Any) -> Any:
+def make_params(law: str, project: Project, loaded: bool, **overrides: Any) -> LawParams:
     """The parameters of law ``law`` for ``project`` (:meth:`Law.make_params`).
 
     Parameters
@@ -383,7 +399,7 @@ def make_params(law: str, project: Any, loaded: bool, **overrides: Any) -> Any:
 
     Returns
     -------
-    Any
+    LawParams
         The law's parameter dataclass, completed by its prior when the law has one (and
         ``overrides`` gives no ``prior``).
 

@@ -12,12 +12,15 @@ panels, off the traces.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.plots import figure, save
 from epid.units import fmt, fmt_step, show
+
+if TYPE_CHECKING:
+    from epid.sim.log import SimLog
 
 __all__ = ["ERROR_BAND", "MEAN_WINDOW", "draw_square", "error_limit", "plot_square", "window_means"]
 
@@ -110,7 +113,7 @@ def _legend_above(ax: Any, ncol: int) -> None:
               frameon=False, borderaxespad=0.2)  # fmt: skip
 
 
-def draw_square(log: Any) -> Any:
+def draw_square(log: SimLog) -> Any:
     """The figure (matplotlib Figure) of a square-wave :class:`epid.sim.log.SimLog`.
 
     Parameters
@@ -137,15 +140,17 @@ def draw_square(log: Any) -> Any:
     _legend_above(ax1, 2)
 
     res = log.result
-    law = res.get("law", "paper")
+    if res is None:
+        raise ValueError(f"draw_square: the {log.name} log has no closed-loop result")
+    law = res.law
     which = "loaded" if log.truth.get("loaded") else "unloaded"
-    settle = res.get("max_settling_time")
+    settle = res.max_settling_time
     ctrl = log.truth.get("controller") or {}
     # one ADC count [m]: a measured position to the count, as the tables (epid.units)
     step = 1.0 / (ctrl["K_m"] * ctrl["K_AD"]) if ctrl.get("K_m") and ctrl.get("K_AD") else 0.0
 
     def mm(key: str) -> str:
-        v = 1e3 * res.get(key, float("nan"))
+        v = 1e3 * getattr(res, key)
         return f"{fmt_step(v, 1e3 * step) if step else fmt(v)} mm"
 
     fig.suptitle(
@@ -178,7 +183,7 @@ def draw_square(log: Any) -> Any:
     return fig
 
 
-def plot_square(log: Any, path: Path) -> Path:
+def plot_square(log: SimLog, path: Path) -> Path:
     """Write :func:`draw_square` to ``path`` (the format by its suffix, PNG without one).
 
     Parameters

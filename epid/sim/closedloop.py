@@ -29,60 +29,22 @@ within about +/-1 mm.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
 from epid.errors import UsageError
-from epid.laws.registry import DEFAULT_LAW
+from epid.laws.registry import DEFAULT_LAW, LawParams
 from epid.params import Project
 from epid.sim.log import OPEN_LOOP_COLUMNS, SimLog
 from epid.sim.plant import Drive, SimConfig
+from epid.sim.results import STEP_UNITS, SquareResult, StepResult, Trajectory
 from epid.tuning import step_metrics
 
-
-@dataclass(frozen=True)
-class StepResult:
-    """Metrics of one reference step (SI; definitions in the module docstring)."""
-
-    t_start: float
-    x_from: float
-    x_ref: float
-    overshoot: float
-    rise_time: float | None
-    settling_time: float | None
-    steady_state_error: float
-    steady_state_spread: float
-    quiet: float
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-STEP_UNITS = {
-    "t_start": "s", "x_from": "m", "x_ref": "m", "overshoot": "m", "rise_time": "s",
-    "settling_time": "s", "steady_state_error": "m", "steady_state_spread": "m", "quiet": "1",
-}  # fmt: skip
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """The closed-loop run, one row a sample (SI): t, x_ref, x (measured), x_true, dac_a,
-    dac_b (counts), u_a, u_b (V), u_c (controller action, V), up_a, up_b (V), faults."""
-
-    t: np.ndarray
-    x_ref: np.ndarray
-    x: np.ndarray
-    x_true: np.ndarray
-    dac_a: np.ndarray
-    dac_b: np.ndarray
-    u_a: np.ndarray
-    u_b: np.ndarray
-    u_c: np.ndarray
-    up_a: np.ndarray
-    up_b: np.ndarray
-    faults: np.ndarray
+__all__ = [
+    "STEP_UNITS", "SquareResult", "StepResult", "Trajectory", "run_loop", "square",
+    "square_reference", "square_wave", "step_results", "summary",
+]  # fmt: skip
 
 
 def square_reference(t: np.ndarray, center: float, amplitude: float, period: float) -> np.ndarray:
@@ -123,7 +85,7 @@ def run_loop(
     x0: float | None = None,
     tuned: Project | None = None,
     law: str = DEFAULT_LAW,
-    params: Any = None,
+    params: LawParams | None = None,
     **overrides: Any,
 ) -> Trajectory:
     """Run a law's reference controller against the simulated drive for ``len(ref)`` samples.
@@ -217,7 +179,7 @@ def step_results(tr: Trajectory, tail: float = 0.5) -> list[StepResult]:
     return out
 
 
-def summary(steps: list[StepResult]) -> dict:
+def summary(steps: list[StepResult]) -> dict[str, float | None]:
     """The maxima over the steps (SI)."""
     settle = [s.settling_time for s in steps]
     return {
@@ -248,12 +210,7 @@ def square(
     columns = {"t [s]": tr.t, "r [m]": tr.x_ref}
     columns.update(zip(OPEN_LOOP_COLUMNS[1:], (tr.u_a, tr.u_b, tr.up_a, tr.up_b, tr.x),
                        strict=True))  # fmt: skip
-    result = {
-        "law": law,
-        "steps": [s.to_dict() for s in steps],
-        **summ,
-        "step_units": STEP_UNITS,
-    }
+    result = SquareResult(law=law, steps=tuple(steps), **summ)
     truth = {
         "controller": params.to_dict(),
         "amplitude": amplitude,

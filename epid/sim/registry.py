@@ -112,7 +112,7 @@ class Param(NamedTuple):
     cli_scale: float = 1.0
     cli_unit: str = ""
 
-    def check(self, name: str, value: Any) -> Any:
+    def check(self, name: str, value: float | str) -> float | int | str:
         """The value if it is allowed, else a UsageError naming ``name`` and the range."""
         if self.choices:
             if value not in self.choices:

@@ -29,9 +29,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from epid.codegen.verdict import Check
+    from epid.laws.registry import LawParams
+    from epid.params import Project
+    from epid.sim.plant import SimConfig
+    from epid.sim.results import Trajectory
 
 __all__ = ["QUIET_MIN", "SEED", "AccuracyExperiment", "Accuracy", "check_accuracy", "moves"]
 
@@ -77,17 +84,17 @@ class AccuracyExperiment:
     noise: bool = True
 
     @classmethod
-    def of(cls, project: Any, loaded: bool) -> AccuracyExperiment:
+    def of(cls, project: Project, loaded: bool) -> AccuracyExperiment:
         from epid.rigs.loop import HOLD
 
         x0, targets = moves(project.plant.stroke)
         return cls(x0, targets, HOLD[loaded], float(project.pressure.theta))
 
-    def reference(self, project: Any) -> np.ndarray:
+    def reference(self, project: Project) -> np.ndarray:
         per = int(round(self.hold / project.plant.T))
         return np.concatenate([[self.x0], np.repeat(np.asarray(self.targets, float), per)])
 
-    def config(self) -> Any:
+    def config(self) -> SimConfig:
         from epid.sim.plant import SimConfig
 
         return SimConfig(seed=self.seed, noise=self.noise, valve_delay=self.valve_delay)
@@ -122,7 +129,7 @@ class Accuracy:
         return self.settling_time[int(np.argmax(self.sizes))]
 
 
-def evaluate(traj: Any, x0: float, tolerance: float) -> Accuracy:
+def evaluate(traj: Trajectory, x0: float, tolerance: float) -> Accuracy:
     """The :class:`Accuracy` of a closed-loop run (a Trajectory) that starts at ``x0``."""
     from epid.sim.closedloop import step_results
 
@@ -156,7 +163,8 @@ def figure(acc: Accuracy) -> str:
     )
 
 
-def check_accuracy(work: Path, project: Any, params: Any, prefix: str, loaded: bool) -> Any:
+def check_accuracy(work: Path, project: Project, params: LawParams, prefix: str,
+                   loaded: bool) -> Check:  # fmt: skip
     """The accuracy check (module docstring) on the controller ``params`` of the export in
     ``work`` (its ``NAME_ctrl.c`` is the one compiled).
 
@@ -167,7 +175,7 @@ def check_accuracy(work: Path, project: Any, params: Any, prefix: str, loaded: b
     project : Project
         The drive: its plant (T [s], stroke [m]), pressure lag (dead time theta [s]) and
         ``[target]`` settings.
-    params : Any
+    params : LawParams
         The law's exported parameters (gains, T [s], limits).
     prefix : str
         The C names' prefix (``PREFIX_ctrl.c``).

@@ -11,13 +11,13 @@ import numpy as np
 
 from epid.codegen.toolchain import ToolError, guard, make, not_run, run
 from epid.codegen.verdict import Check
-from epid.laws.registry import VALVES_BOTH, Law
+from epid.laws.registry import VALVES_BOTH, Law, LawParams
 
 B2B_MATCH = 0.999  # fraction of samples with identical DAC counts
 B2B_MAX_DIFF = 1  # counts
 
 
-def python_outputs(law: Law, params: Any, ops: list[tuple]) -> np.ndarray:
+def python_outputs(law: Law, params: LawParams, ops: list[tuple]) -> np.ndarray:
     """The reference controller of ``law`` (its registry entry) with ``params`` on a b2b
     sequence: rows (dac_a, dac_b, faults) per step."""
     c = law.make_controller(params)
@@ -80,7 +80,7 @@ def sequence_figures(py_out: np.ndarray, dac_hi: int) -> dict[str, Any]:
 # -------------------------------------------------------------------------- checks
 
 
-def check_b2b(work: Path, law: Law, params: Any, ops: list[tuple],
+def check_b2b(work: Path, law: Law, params: LawParams, ops: list[tuple],
               name: str = "back-to-back") -> Check:  # fmt: skip
     """The C controller in ``work`` (host gcc) against ``law``'s reference on ``ops``."""
     from epid.codegen.export import b2b_text
@@ -97,7 +97,7 @@ def check_b2b(work: Path, law: Law, params: Any, ops: list[tuple],
     return guard(name, go)
 
 
-def _dac_verdict(name: str, c_out: np.ndarray, law: Law, params: Any,
+def _dac_verdict(name: str, c_out: np.ndarray, law: Law, params: LawParams,
                  ops: list[tuple]) -> Check:  # fmt: skip
     """Back-to-back figures of the C outputs ``c_out`` against the reference on ``ops``;
     where the law's entry has a ``coverage``, also what the sequence covers (all of its
@@ -137,7 +137,7 @@ def _dac_verdict(name: str, c_out: np.ndarray, law: Law, params: Any,
     return Check(name, ok, fig, v, units)
 
 
-def check_pil(work: Path, law: Law, params: Any, ops: list[tuple]) -> Check:
+def check_pil(work: Path, law: Law, params: LawParams, ops: list[tuple]) -> Check:
     """The back-to-back on qemu's Cortex-M4F (arm-none-eabi-gcc -Os)."""
     from epid.codegen.export import b2b_text
 

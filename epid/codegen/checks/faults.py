@@ -5,7 +5,6 @@ the law's Python reference: outputs in range, the safe state and the flag expect
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -13,10 +12,10 @@ from epid.codegen.checks.b2b import both_valves, outputs_in_range, parse_b2b, py
 from epid.codegen.checks.scenarios import FAULT_STUCK
 from epid.codegen.toolchain import guard, make, not_run, run
 from epid.codegen.verdict import Check
-from epid.laws.registry import Law
+from epid.laws.registry import Law, LawParams
 
 
-def fault_scenarios(law: Law, params: Any) -> list[tuple[str, list[tuple], int, int]]:
+def fault_scenarios(law: Law, params: LawParams) -> list[tuple[str, list[tuple], int, int]]:
     """(name, ops, index of the step to look at, flag expected there (0 = none)).
 
     Every common scenario starts with a bumpless init at mid-stroke (the whole stroke reads
@@ -77,14 +76,14 @@ STUCK_WIND_UP = 10.0
 STUCK_DUTY = 10
 
 
-def stuck_window(params: Any) -> int:
+def stuck_window(params: LawParams) -> int:
     """The most steps :func:`stuck_scenarios` waits for the fault: :data:`STUCK_WIND_UP`
     plus :data:`STUCK_DUTY` times the law's window ``n_stuck`` (a slow sampling, T = 1 s,
     or a slow drive, T_p = 100 s, has a window of 20 s and more: issue 23)."""
     return int(round(STUCK_WIND_UP / params.T)) + STUCK_DUTY * int(getattr(params, "n_stuck", 0))
 
 
-def stuck_scenarios(law: Law, params: Any, adc: int) -> list[tuple]:
+def stuck_scenarios(law: Law, params: LawParams, adc: int) -> list[tuple]:
     """The stuck-sensor fault: the ADC frozen at the mid-range count ``adc`` after a
     bumpless init there while the reference moves 20 % of the stroke away. The law's
     reference controller finds the step of the fault (within :func:`stuck_window`); the
@@ -137,7 +136,7 @@ def _fault_expected(here: np.ndarray, flag: int) -> bool:
     return bool((here[2] & flag) == flag and here[0] == 0 and here[1] == 0)
 
 
-def check_faults(work: Path, law: Law, params: Any) -> Check:
+def check_faults(work: Path, law: Law, params: LawParams) -> Check:
     """Every fault scenario through the C (host gcc -O2): outputs in range, the expected
     flag and safe state, and every output as the Python reference's; then the same
     scenarios through the controller built with -Ofast (:data:`FAST_MATH`): outputs in

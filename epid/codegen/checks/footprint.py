@@ -6,10 +6,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from epid.codegen.toolchain import ARM_ARCH, ToolError, guard, make, not_run, run
 from epid.codegen.verdict import Check
+
+if TYPE_CHECKING:
+    from epid.params import Project
 
 
 def state_size(work: Path, prefix: str) -> int:
@@ -64,7 +67,7 @@ def law_footprint(law: str) -> tuple[int, int]:
     return get(law).footprint
 
 
-def footprint_limits(law: str = "", project: Any = None) -> FootprintLimits:
+def footprint_limits(law: str = "", project: Project | None = None) -> FootprintLimits:
     """The footprint limits on ``project``'s target (``[target]``, defaults when None):
     :data:`MEMORY_SHARE` of its ``flash`` and ``ram``, or ``text_max`` / ``state_max``
     where set (non-zero) and smaller. ``law`` is not used: a law's goals are a benchmark

@@ -5,21 +5,26 @@ benchmark's figure (``bench/bench_instructions.py``), not one of ``--check``'s.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from epid.codegen.toolchain import guard, have, not_run
 from epid.codegen.verdict import Check
 from epid.laws.registry import Law
 
+if TYPE_CHECKING:
+    from epid.codegen.cycles import InstructionLimit
+    from epid.laws.registry import LawParams
+    from epid.params import Project
+
 
 def check_instructions(
     work: Path,
     law: Law,
-    params: Any,
+    params: LawParams,
     ops: list[tuple],
     prefix: str,
-    limit: Any = None,
-    project: Any = None,
+    limit: InstructionLimit | None = None,
+    project: Project | None = None,
     loaded: bool = False,
 ) -> Check:
     """The instructions of every ``NAME_ctrl_step`` call on ``ops`` (host gcc -O2 under

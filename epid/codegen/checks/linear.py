@@ -14,12 +14,18 @@ The check needs no tool (it is numerical); the accuracy check judges the nonline
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from epid.codegen.verdict import Check
+    from epid.laws.registry import LawParams
+    from epid.params import Project
+    from epid.tuning.margins import Margins
 
 __all__ = ["check_linear", "linear_figure"]
 
 
-def linear_figure(m: Any, dead_time: float) -> str:
+def linear_figure(m: Margins, dead_time: float) -> str:
     """``sampled loop with dead time 10 ms: stable, phase margin 34 deg at 12 rad/s, ...``.
 
     Parameters
@@ -53,7 +59,7 @@ def linear_figure(m: Any, dead_time: float) -> str:
     )
 
 
-def check_linear(project: Any, params: Any, loaded: bool) -> Any:
+def check_linear(project: Project, params: LawParams, loaded: bool) -> Check:
     """The linear-loop check (module docstring) of the gains in ``params``.
 
     Parameters
@@ -61,7 +67,7 @@ def check_linear(project: Any, params: Any, loaded: bool) -> Any:
     project : Project
         The drive: its plant (T [s], stroke [m]), pressure lag (dead time theta [s]) and
         ``[target]`` settings.
-    params : Any
+    params : LawParams
         The law's exported parameters: K_R [V/V], T_1, T_D, T [s] and N.
     loaded : bool
         The load case of the export (the load mass on the simulated drive).

@@ -51,9 +51,14 @@ import statistics
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from epid.codegen.verdict import Check
+    from epid.laws.registry import Law, LawParams
+    from epid.params import Project
 
 __all__ = [
     "PIPELINE_REFILL",
@@ -342,8 +347,8 @@ def realtime_figure(costs: StepCosts, T: float, clock_hz: float, share_max: floa
     )
 
 
-def check_realtime(work: Path, law: Any, params: Any, ops: list[tuple], prefix: str,
-                   project: Any, loaded: bool) -> Any:  # fmt: skip
+def check_realtime(work: Path, law: Law, params: LawParams, ops: list[tuple], prefix: str,
+                   project: Project, loaded: bool) -> Check:  # fmt: skip
     """The real-time check (module docstring): the worst step's cycle bound on the
     Cortex-M4F as a share of T at ``[target] clock_hz``, at most ``[target] cpu_share_max``;
     and, where ``[target] instructions_max`` is set, the worst instructions at most that.
@@ -355,7 +360,7 @@ def check_realtime(work: Path, law: Any, params: Any, ops: list[tuple], prefix: 
         The build folder holding the export's files (the checks' temporary copy).
     law : epid.laws.registry.Law
         The law's registry entry (its Python reference, for the ladder and the phases).
-    params : Any
+    params : LawParams
         The law's exported parameters (gains, T [s], limits).
     ops : list of tuple
         The back-to-back input, ``("I", adc)`` and ``("S", adc, ref)`` (ref in m); cut to fit

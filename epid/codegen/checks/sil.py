@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from epid.codegen.toolchain import ToolError, guard, make, not_run, run
 from epid.codegen.verdict import Check
+
+if TYPE_CHECKING:
+    from epid.params import Plant, Project
+    from epid.sim.results import Trajectory
 
 SIL_RMS = 0.5e-3  # m
 SIL_REL = 0.05  # metrics
@@ -21,8 +25,8 @@ def read_sil_csv(text: str) -> dict[str, np.ndarray]:
     return {h: arr[:, i] for i, h in enumerate(header)}
 
 
-def sil_trajectory(c: dict[str, np.ndarray], x_ref: np.ndarray, plant: Any,
-                   what: str = "SIL") -> Any:  # fmt: skip
+def sil_trajectory(c: dict[str, np.ndarray], x_ref: np.ndarray, plant: Plant,
+                   what: str = "SIL") -> Trajectory:  # fmt: skip
     """The C closed loop's columns (:func:`read_sil_csv`) as a
     :class:`~epid.sim.closedloop.Trajectory`: x the ADC count in m (``plant``'s K_m K_AD),
     x_true the C plant's position, ``x_ref`` the float64 reference; the other columns zero.
@@ -46,7 +50,7 @@ def _close(a: float | None, b: float | None, floor: float) -> bool:
     return abs(a - b) <= max(SIL_REL * max(abs(a), abs(b)), floor)
 
 
-def check_sil(work: Path, project: Any, traj: Any) -> Check:
+def check_sil(work: Path, project: Project, traj: Trajectory) -> Check:
     from epid.sim.closedloop import step_results
 
     name = "SIL"
