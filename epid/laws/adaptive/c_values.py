@@ -11,9 +11,13 @@ exported C stays bit-identical).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 from epid.codegen.literals import Const, _src, c_float, comment
+
+if TYPE_CHECKING:
+    from epid.laws.adaptive.params import AdaptiveParams
+    from epid.params import Project
 
 __all__ = ["C_NAMES", "constants", "state_bytes", "template_values"]
 
@@ -162,7 +166,7 @@ MOVE_NAMES: dict[str, tuple[str, str, str, tuple[str, str] | None]] = {
 }  # fmt: skip
 
 
-def _source(project: Any, loaded: bool, key: tuple[str, str] | None) -> str:
+def _source(project: Project, loaded: bool, key: tuple[str, str] | None) -> str:
     if key is None:
         return "the law's default (epid/laws/adaptive.py, chosen on the rig family's design seeds)"
     section, name = key
@@ -171,7 +175,7 @@ def _source(project: Any, loaded: bool, key: tuple[str, str] | None) -> str:
     return _src(project, section, name)
 
 
-def constants(project: Any, loaded: bool, params: Any) -> list[Const]:
+def constants(project: Project, loaded: bool, params: AdaptiveParams) -> list[Const]:
     """The ``static const`` lines of NAME_ctrl.c for the adaptive law.
 
     Parameters
@@ -202,7 +206,7 @@ def constants(project: Any, loaded: bool, params: Any) -> list[Const]:
     return out
 
 
-def template_values(project: Any, loaded: bool, params: Any) -> dict[str, str]:
+def template_values(project: Project, loaded: bool, params: AdaptiveParams) -> dict[str, str]:
     """The values the adaptive templates take besides the common ones.
 
     Parameters
@@ -241,7 +245,7 @@ def template_values(project: Any, loaded: bool, params: Any) -> dict[str, str]:
     }
 
 
-def state_bytes(params: Any) -> int:
+def state_bytes(params: AdaptiveParams) -> int:
     """sizeof the C state on the Cortex-M4F [byte], from ``ctrl_adaptive.h``'s layout:
     8 floats and a uint32 (36 B), the delayed set pressures (2 x NBUF uint16), 5 uint16,
     the table (one byte a knot) and 10 bytes (phase, k_ph, still, rest_n, ok, dir,

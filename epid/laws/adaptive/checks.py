@@ -23,12 +23,17 @@ knob's).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.codegen.checks.scenarios import Coverage, faults_in_phase, faults_when
 from epid.laws.adaptive.params import COMBINED_PHASES, PHASES
+
+if TYPE_CHECKING:
+    from epid.laws.adaptive.law import AdaptiveController
+    from epid.laws.adaptive.params import AdaptiveParams
+    from epid.params import Project
 
 __all__ = [
     "PHASE_NAMES", "REQUIRED", "coverage", "fault_scenarios", "held_ops", "moving_ops",
@@ -48,17 +53,17 @@ REQUIRED = ("HOLD", "PRE", "SUS", "BRK", "guard_brakes", "knob_ends", "jumps_lea
 COMBINED_REQUIRED = (*REQUIRED, "MOVE", "MBRK", "move_brakes", "move_rests")
 
 
-def _combined(params: Any) -> bool:
+def _combined(params: AdaptiveParams) -> bool:
     return getattr(params, "law", "") == "combined"
 
 
-def _moves(params: Any) -> bool:
+def _moves(params: AdaptiveParams) -> bool:
     """The combined law on a stroke where the sequences' moves from mid-stroke (up to 40 %
     of the stroke) exceed d_move: a MOVE to cover (a 30 mm stroke has none of 20 mm)."""
     return _combined(params) and 0.4 * params.stroke > 1.2 * params.d_move
 
 
-def phase_names(params: Any) -> tuple[str, ...]:
+def phase_names(params: AdaptiveParams) -> tuple[str, ...]:
     """The phases of ``params``' law by their number."""
     return COMBINED_PHASES if _combined(params) else PHASE_NAMES
 
@@ -67,7 +72,9 @@ def _law_src() -> str:
     return "the law's default (epid/laws/adaptive.py, chosen on the rig family's design seeds)"
 
 
-def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
+def readme_rows(
+    project: Project, loaded: bool, params: AdaptiveParams
+) -> list[tuple[str, str, str]]:
     """The generated README's table: (quantity, value, source).
 
     Parameters
@@ -127,17 +134,17 @@ def readme_rows(project: Any, loaded: bool, params: Any) -> list[tuple[str, str,
 # ------------------------------------------------------------------------ sequences
 
 
-def _count(params: Any) -> float:
+def _count(params: AdaptiveParams) -> float:
     """One ADC count [m]."""
     return 1.0 / (params.K_m * params.K_AD)
 
 
-def _ref(adc: float, params: Any) -> float:
+def _ref(adc: float, params: AdaptiveParams) -> float:
     """The reference [m] of an ADC count, as float32 (what b2b_input.txt holds)."""
     return float(np.float32(adc * _count(params)))
 
 
-def jump_samples(params: Any) -> int:
+def jump_samples(params: AdaptiveParams) -> int:
     """The most samples one jump of a held piston takes, decision to decision: PRE until
     the model settles (at most ``n_pre_max`` + 1), SUS to the largest knob's end (its
     whole samples + 1), BRK until the rest detector has ``n_rest`` samples (at least 3),
@@ -146,14 +153,14 @@ def jump_samples(params: Any) -> int:
     return int(params.n_pre_max) + 1 + int(params.knots[-1]) + 1 + max(int(params.n_rest), 3) + 1
 
 
-def hold_samples(params: Any, hold_s: float, jumps: int = 2) -> int:
+def hold_samples(params: AdaptiveParams, hold_s: float, jumps: int = 2) -> int:
     """The samples a sequence holds a reference: ``hold_s`` s, and at least ``jumps``
     whole jumps (:func:`jump_samples`). The phases of a jump are counted in samples, not
     in seconds: at T = 1 s, 4 s were 4 samples, and no jump ended (issue 23)."""
     return max(int(round(hold_s / params.T)), jumps * jump_samples(params))
 
 
-def run_speed(params: Any, speed: int = 8) -> int:
+def run_speed(params: AdaptiveParams, speed: int = 8) -> int:
     """The counts a sample a runaway piston moves: ``speed``, or more where that is too
     slow for the brake guard: at least 4 v_min T of motion a sample, so that the filtered
     speed the guard reads after the first sample (a_v = 0.5 of it) is 2 v_min (T = 1 s:
@@ -163,7 +170,7 @@ def run_speed(params: Any, speed: int = 8) -> int:
     return max(int(speed), int(math.ceil(need)))
 
 
-def move_off(params: Any, adc0: int) -> int:
+def move_off(params: AdaptiveParams, adc0: int) -> int:
     """The combined law's MOVE target from mid-stroke ``adc0`` [counts]: 1.5 d_move, and
     beyond the HOLD window it starts from (e_out, 2.5 counts: on a coarse sensor, a count
     of 16 mm, 1.5 d_move is 2 counts, which the law holds), inside the stroke (0.8 of
@@ -172,7 +179,7 @@ def move_off(params: Any, adc0: int) -> int:
     return min(n, int(0.8 * adc0))
 
 
-def jump_off(params: Any, off: int) -> int:
+def jump_off(params: AdaptiveParams, off: int) -> int:
     """A target ``off`` counts from mid-stroke, or nearer where the law would not jump
     there: inside the stroke (0.8 of mid-stroke's counts) and, for the combined law,
     within 0.8 d_move (beyond it, its I-PD's MOVE drives: 40 counts of a 1.2 mm count,
@@ -183,7 +190,7 @@ def jump_off(params: Any, off: int) -> int:
     return n
 
 
-def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
+def held_ops(params: AdaptiveParams, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
     """The piston held at mid-stroke while the reference is ``off`` counts away, then 2
     counts away, each for ``hold_s`` s: HOLD (the reference on the piston), jumps whose SUS
     runs to its knob's end (no motion, so the guard never brakes) and BRK, each learned
@@ -221,7 +228,9 @@ def held_ops(params: Any, off: int = 40, hold_s: float = 4.0) -> list[tuple]:
     return ops
 
 
-def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0) -> list[tuple]:
+def runaway_ops(
+    params: AdaptiveParams, off: int = 200, speed: int = 8, hold_s: float = 3.0
+) -> list[tuple]:
     """A piston that runs toward its target at ``speed`` counts a sample (0.2 m/s at the
     paper's 0.244 mm) while the law is in SUS, and rests otherwise, the target ``off``
     counts from mid-stroke, for ``hold_s`` s: the brake guard sees the speed and brakes
@@ -266,7 +275,7 @@ def runaway_ops(params: Any, off: int = 200, speed: int = 8, hold_s: float = 3.0
     return ops
 
 
-def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
+def moving_ops(params: AdaptiveParams, hold_s: float = 2.0) -> list[tuple]:
     """Jumps on the identified drive (the twin of :mod:`epid.laws.adaptive.prior`, sensor
     noise off): from 30 % of the stroke a long move of 20 % of it (a large knob that the
     brake guard ends), back 2 mm, on 0.5 mm, then a re-init where the piston is and a move of 10 mm
@@ -317,7 +326,9 @@ def moving_ops(params: Any, hold_s: float = 2.0) -> list[tuple]:
     return ops
 
 
-def move_rest_ops(params: Any, speed: int = 1, n_run: int = 6, hold_s: float = 2.0) -> list[tuple]:
+def move_rest_ops(
+    params: AdaptiveParams, speed: int = 1, n_run: int = 6, hold_s: float = 2.0
+) -> list[tuple]:
     """The combined law's MOVE that comes to rest: the target 1.5 d_move from mid-stroke,
     the piston runs ``speed`` counts a sample for the first ``n_run`` samples of MOVE (too
     slow and too far for its brake guard), then rests: MOVE ends at rest and the jumps
@@ -338,7 +349,7 @@ def move_rest_ops(params: Any, speed: int = 1, n_run: int = 6, hold_s: float = 2
     return ops
 
 
-def sequences(params: Any) -> list[tuple]:
+def sequences(params: AdaptiveParams) -> list[tuple]:
     """The back-to-back input after the closed-loop run: :func:`held_ops`,
     :func:`runaway_ops`, then :func:`moving_ops` (the combined law: a runaway in a jump
     shorter than d_move, one in MOVE, and :func:`move_rest_ops`); :func:`coverage` of it has
@@ -363,13 +374,13 @@ def sequences(params: Any) -> list[tuple]:
             + moving_ops(params) + move_rest_ops(params))  # fmt: skip
 
 
-def _controller(params: Any) -> Any:
+def _controller(params: AdaptiveParams) -> AdaptiveController:
     from epid.laws.adaptive.law import AdaptiveController
 
     return AdaptiveController(params)
 
 
-def _watch_brakes(c: Any) -> list[bool]:
+def _watch_brakes(c: AdaptiveController) -> list[bool]:
     """A list that the reference controller ``c`` appends to whenever it brakes
     (``_brake``: in a step that starts in SUS, only the brake guard does): the guard's end
     of a SUS told from its knob's end. Before, the knob was told by its value (the guard
@@ -386,7 +397,7 @@ def _watch_brakes(c: Any) -> list[bool]:
     return calls
 
 
-def coverage(params: Any, ops: list[tuple]) -> Coverage:
+def coverage(params: AdaptiveParams, ops: list[tuple]) -> Coverage:
     """What ``ops`` covers of the adaptive law, counted on its reference controller:
     samples in each phase (after the step), the SUS phases the brake guard ended (a
     brake issued in SUS: :func:`_watch_brakes`) and those that ran to the knob's end (n + 1
@@ -453,7 +464,7 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
 # ------------------------------------------------------------- what a step did
 
 
-def phase_of(c: Any) -> str:
+def phase_of(c: AdaptiveController) -> str:
     """The phase (:data:`COMBINED_PHASES`) the adaptive or combined law's reference
     controller ``c`` is in.
 
@@ -470,7 +481,7 @@ def phase_of(c: Any) -> str:
     return COMBINED_PHASES[c.phase]
 
 
-def step_note(before: str, after: str, c: Any) -> str:
+def step_note(before: str, after: str, c: AdaptiveController) -> str:
     """What a step from phase ``before`` to ``after`` did beyond that: the end of a jump
     (its table learned and the next jump decided) or the brake guard (SUS while the
     filtered speed toward the target exceeds v_min).
@@ -499,7 +510,7 @@ def step_note(before: str, after: str, c: Any) -> str:
 # --------------------------------------------------------------------------- faults
 
 
-def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
+def fault_scenarios(params: AdaptiveParams) -> list[tuple[str, list[tuple], int, int]]:
     """Faults in every phase of the adaptive law (HOLD, PRE, SUS, BRK): the piston held at
     mid-stroke, the reference on it (HOLD) or 40 counts away (the others; nearer where the
     law would not jump there: :func:`jump_off`); at the step after
@@ -534,7 +545,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     return out
 
 
-def _after_a_move(params: Any, adc0: int, ph: int, where: str, n: int) -> list[tuple]:
+def _after_a_move(params: AdaptiveParams, adc0: int, ph: int, where: str, n: int) -> list[tuple]:
     """The combined law's phase ``ph`` of a jump where no jump starts from rest: on a
     coarse sensor a target beyond its HOLD window (2.5 counts) is beyond d_move too (a 9.8
     mm count, 10 m at 0.5 V/m: 24 mm), so its I-PD's MOVE drives. Here the reference is
@@ -556,7 +567,7 @@ def _after_a_move(params: Any, adc0: int, ph: int, where: str, n: int) -> list[t
     return [(f"{where}: not reached after a MOVE", ops, len(ops) - 2, -1)]
 
 
-def _move_faults(params: Any, adc0: int, n: int) -> list[tuple]:
+def _move_faults(params: AdaptiveParams, adc0: int, n: int) -> list[tuple]:
     """The combined law's MOVE (the reference beyond d_move, the piston held) and MBRK
     (the reference moved by a count during MOVE: it brakes)."""
     off = move_off(params, adc0)

@@ -39,19 +39,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.errors import UsageError
 from epid.laws.adaptive.params import AdaptiveParams
 
+if TYPE_CHECKING:
+    from epid.params import Project
+
 f32 = np.float32
 
 __all__ = ["CombinedParams", "move_gains"]
 
 
-def move_gains(project: Any, loaded: bool) -> tuple[float, float, float]:
+def move_gains(project: Project, loaded: bool) -> tuple[float, float, float]:
     """(K_R [V/V], T_1 [s], T_D [s]) the MOVE stage runs: the project's
     ``[controller.unloaded|loaded]`` (what ``epid tune --save`` writes, what the paper's law
     reads). The one place the combined law takes its gains from."""
@@ -91,7 +94,7 @@ class CombinedParams(AdaptiveParams):
             raise UsageError(f"combined law: T_D = {self.T_D!r} must be zero or positive")
 
     @classmethod
-    def from_project(cls, project: Any, loaded: bool, prior: Any = None,
+    def from_project(cls, project: Project, loaded: bool, prior: Any = None,
                      **overrides: Any) -> CombinedParams:  # fmt: skip
         """The adaptive law's parameters for ``project`` and the MOVE stage's gains
         (:func:`move_gains`) and K_p; ``overrides`` replace any field."""

@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.errors import UsageError
 from epid.laws.common import ADC_MAX, adc_stroke, dac_limit
+
+if TYPE_CHECKING:
+    from epid.params import Project
 
 f32 = np.float32
 
@@ -273,7 +276,7 @@ class AdaptiveParams:
         return 1.0 / (self.K_m * self.K_AD)
 
     @classmethod
-    def from_project(cls, project: Any, loaded: bool, prior: Any = None,
+    def from_project(cls, project: Project, loaded: bool, prior: Any = None,
                      **overrides: Any) -> AdaptiveParams:  # fmt: skip
         """The law for ``project``'s identified drive, without the simulator: ``prior`` (one
         jump per knot, m) is the jump table's prior, zeros unless given. The twin's prior

@@ -9,7 +9,7 @@ module they had before issue 20 (the exported C stays bit-identical); they are
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from epid.codegen.literals import Const, _src
 from epid.errors import UsageError
@@ -17,13 +17,16 @@ from epid.laws.improved import law as ctl
 from epid.laws.paper import c_values as paper
 from epid.params import Project
 
+if TYPE_CHECKING:
+    from epid.laws.improved.law import ImprovedParams
+
 __all__ = ["N_MAX", "controller_constants", "readme_rows", "template_values", "validate"]
 
 #: The improved law's integer parameters must fit the C state's uint16_t counters.
 N_MAX = 10000
 
 
-def controller_constants(project: Project, loaded: bool, p: Any) -> list[Const]:
+def controller_constants(project: Project, loaded: bool, p: ImprovedParams) -> list[Const]:
     """The paper's constants with the improved law's floats and counts (in the C's order).
 
     Parameters
@@ -47,7 +50,7 @@ def controller_constants(project: Project, loaded: bool, p: Any) -> list[Const]:
     return paper.controller_constants(project, loaded, p, floats, improved_ints(p))
 
 
-def template_values(project: Project, loaded: bool, params: Any) -> dict[str, str]:
+def template_values(project: Project, loaded: bool, params: ImprovedParams) -> dict[str, str]:
     """The values ``ctrl.h`` / ``ctrl.c`` take besides the common ones (LAW_IMPROVED 1).
 
     Parameters
@@ -68,7 +71,7 @@ def template_values(project: Project, loaded: bool, params: Any) -> dict[str, st
     return paper.template_values(project, loaded, params, constants)
 
 
-def readme_rows(project: Project, loaded: bool, p: Any) -> list[tuple[str, str, str]]:
+def readme_rows(project: Project, loaded: bool, p: ImprovedParams) -> list[tuple[str, str, str]]:
     """The generated README's table: the paper's rows, then the improved law's.
 
     Parameters
@@ -109,7 +112,7 @@ def readme_rows(project: Project, loaded: bool, p: Any) -> list[tuple[str, str, 
     ]  # fmt: skip
 
 
-def validate(params: Any) -> None:
+def validate(params: ImprovedParams) -> None:
     """UsageError unless the C template can express ``params`` exactly: the improved law's
     counts must fit its uint16_t counters.
 
@@ -133,7 +136,7 @@ def validate(params: Any) -> None:
             )
 
 
-def improved_ints(p: Any) -> list[Const]:
+def improved_ints(p: ImprovedParams) -> list[Const]:
     """The improved law's integer constants (uint16_t counts and samples)."""
     out = []
     for name, key, doc in (
@@ -150,7 +153,7 @@ def improved_ints(p: Any) -> list[Const]:
     return out
 
 
-def _law_src(p: Any, key: str) -> str:
+def _law_src(p: ImprovedParams, key: str) -> str:
     """Where an improved-law parameter came from: the epid default or the export's override."""
     default = getattr(ctl, "IMPROVED_" + key.upper())
     value = getattr(p, key)
@@ -160,7 +163,7 @@ def _law_src(p: Any, key: str) -> str:
     return f"ImprovedParams.{key} = {value!r} ({how})"
 
 
-def improved_rows(p: Any, src_km: str, src_uco: str, src_uhi: str) -> list[tuple]:
+def improved_rows(p: ImprovedParams, src_km: str, src_uco: str, src_uhi: str) -> list[tuple]:
     """The improved law's float constants: (C name, float32_constants key, doc, source)."""
     return [
         ("E_IN", "e_in", f"K_m e_in [V] in-position window, enter = {p.e_in * p.K_m!r}",

@@ -10,12 +10,15 @@ phase, decisions, learned preloads) and the faults that strike in every phase
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from epid.codegen.checks.scenarios import Coverage, faults_when
 from epid.laws.improved.law import PHASES
+
+if TYPE_CHECKING:
+    from epid.laws.improved.law import ImprovedController, ImprovedParams
 
 __all__ = [
     "B2B_PHASES", "FAULT_PHASES", "PHASES", "coverage", "creep_off", "fault_scenarios",
@@ -24,7 +27,7 @@ __all__ = [
 ]  # fmt: skip
 
 
-def room(params: Any) -> int:
+def room(params: ImprovedParams) -> int:
     """The counts from mid-stroke (the sequences' target) to the nearer end of what the
     ADC reads inside the stroke: count 1 (0 is the rail fault) or the stroke's last count
     (1023 on the paper's 0.5 m stroke, 19 on a 10 mm one)."""
@@ -33,7 +36,7 @@ def room(params: Any) -> int:
     return min(mid - 1, int(math.floor(params.stroke * per_count)) - mid)
 
 
-def creep_off(params: Any) -> int:
+def creep_off(params: ImprovedParams) -> int:
     """An error in the creep zone, in counts from mid-stroke: halfway from e_out to
     e_near, or to the :func:`room` where the stroke is shorter than e_near both ways
     (33 counts, 8 mm, on the paper's stroke; 12 counts, 2.9 mm, on a 10 mm stroke, where
@@ -44,7 +47,7 @@ def creep_off(params: Any) -> int:
     return max(1, int(round(0.5 * (params.e_out + near) * per_count)))
 
 
-def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
+def learning_ops(params: ImprovedParams, max_cycles: int = 200) -> list[tuple]:
     """A sensor sequence that drives the improved law's preload learning (rule I4) to both
     limits: a bumpless init (e_out + e_near) / 2 short of the target, then creep cycles in
     which the piston never moves (the preload rises by pre_up0, then pre_up_max per cycle,
@@ -101,7 +104,7 @@ def learning_ops(params: Any, max_cycles: int = 200) -> list[tuple]:
     return ops + relaunch_ops(params)
 
 
-def relaunch_ops(params: Any) -> list[tuple]:
+def relaunch_ops(params: ImprovedParams) -> list[tuple]:
     """A sensor sequence through the improved law's relaunch brake (rule I6) and preload
     abort (rule I7), which the closed loop visits only on some drives: a bumpless init
     halfway between e_near and e_far short of the target, ``n_still + 5`` samples at rest
@@ -160,7 +163,7 @@ def relaunch_ops(params: Any) -> list[tuple]:
     return ops
 
 
-def settle_ops(params: Any, hold: int = 20) -> list[tuple]:
+def settle_ops(params: ImprovedParams, hold: int = 20) -> list[tuple]:
     """A piston resting on its target, so the improved law's in-position rule is compared
     whatever the closed-loop run did: a bumpless init on the target, ``n_still + hold``
     samples at rest there (the law must enter HOLD), a push one count beyond ``e_out`` for
@@ -187,7 +190,7 @@ def settle_ops(params: Any, hold: int = 20) -> list[tuple]:
     return [("I", adc_ref), *rest, *[("S", adc_ref + push, ref)] * hold, *rest]
 
 
-def sequences(params: Any) -> list[tuple]:
+def sequences(params: ImprovedParams) -> list[tuple]:
     """The back-to-back input after the closed-loop run: :func:`settle_ops`, then
     :func:`learning_ops` (which ends with :func:`relaunch_ops`).
 
@@ -209,7 +212,7 @@ def sequences(params: Any) -> list[tuple]:
 B2B_PHASES = ("MOVE", "HOLD", "preload", "pulse", "brake")
 
 
-def phase_of(c: Any) -> str:
+def phase_of(c: ImprovedController) -> str:
     """The phase (:data:`PHASES`) the improved law's reference controller ``c`` is in.
 
     Parameters
@@ -238,7 +241,7 @@ def phase_of(c: Any) -> str:
     return "pulse" if j < p.n_pre + p.n_pulse else "brake"
 
 
-def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
+def mode_coverage(params: ImprovedParams, ops: list[tuple]) -> dict[str, int]:
     """Samples of each phase (:data:`PHASES`) of the improved law in a sequence, its creep
     decisions and how many of them changed the learned preload (rule I4).
 
@@ -275,7 +278,7 @@ def mode_coverage(params: Any, ops: list[tuple]) -> dict[str, int]:
     return counts
 
 
-def coverage(params: Any, ops: list[tuple]) -> Coverage:
+def coverage(params: ImprovedParams, ops: list[tuple]) -> Coverage:
     """What ``ops`` covers of the improved law: every phase of :data:`B2B_PHASES` needed.
 
     Parameters
@@ -309,7 +312,7 @@ def coverage(params: Any, ops: list[tuple]) -> Coverage:
 FAULT_PHASES = ("HOLD", "vent", "preload", "pulse", "brake")
 
 
-def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
+def fault_scenarios(params: ImprovedParams) -> list[tuple[str, list[tuple], int, int]]:
     """Faults that strike in every phase of the improved law (HOLD and each part of a creep
     cycle; MOVE is the paper's scenarios above): a reference NaN and an ADC at 4095 at
     the step after the one in that phase, the same 5 steps later (latched), and a re-init
@@ -339,7 +342,7 @@ def fault_scenarios(params: Any) -> list[tuple[str, list[tuple], int, int]]:
     for phase in FAULT_PHASES:
         ref = float(np.float32((adc0 + (0 if phase == "HOLD" else off)) / per_count))
 
-        def reached(c: Any, phase: str = phase) -> bool:
+        def reached(c: ImprovedController, phase: str = phase) -> bool:
             return phase_of(c) == phase and (phase != "vent" or c.phase_n > 1)
 
         where = f"{'CREEP ' if phase != 'HOLD' else ''}{phase}"

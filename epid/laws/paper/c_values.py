@@ -12,10 +12,13 @@ here.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from epid.codegen.literals import Const, _src, c_float
 from epid.params import Project
+
+if TYPE_CHECKING:
+    from epid.laws.paper.law import IPDParams
 
 __all__ = ["controller_constants", "readme_rows", "stuck_why", "template_values"]
 
@@ -23,7 +26,7 @@ __all__ = ["controller_constants", "readme_rows", "stuck_why", "template_values"
 def controller_constants(
     project: Project,
     loaded: bool,
-    params: Any,
+    params: IPDParams,
     floats: Sequence[tuple[str, str, str, str]] = (),
     ints: Sequence[Const] = (),
 ) -> list[Const]:
@@ -136,7 +139,7 @@ def controller_constants(
     return out + list(ints) + _io_constants(p, k, s, fr)
 
 
-def _io_constants(p: Any, k: dict[str, Any], s: Any, fr: str) -> list[Const]:
+def _io_constants(p: IPDParams, k: dict[str, Any], s: Any, fr: str) -> list[Const]:
     """The converters' and the stuck-sensor fault's constants (both I-PD laws)."""
     return [
         Const("uint16_t", "ADC_MAX", f"{int(p.adc_max)}u", "full-scale ADC count (12 bit)", "ADC"),
@@ -173,7 +176,7 @@ def _io_constants(p: Any, k: dict[str, Any], s: Any, fr: str) -> list[Const]:
     ]
 
 
-def stuck_why(p: Any) -> str:
+def stuck_why(p: IPDParams) -> str:
     """How n_stuck came about: ``29 (2 x 0.141 s to move a count, T = 10 ms)``.
 
     Parameters
@@ -197,7 +200,7 @@ def stuck_why(p: Any) -> str:
     )
 
 
-def _switch_src(p: Any) -> str:
+def _switch_src(p: IPDParams) -> str:
     """The direction switch's deadband / hysteresis: epid.laws.paper.law's defaults or an
     override (not a project key)."""
     import epid.laws.paper.law as ctl
@@ -208,7 +211,7 @@ def _switch_src(p: Any) -> str:
 
 
 def template_values(
-    project: Project, loaded: bool, params: Any, constants: Sequence[Const] | None = None
+    project: Project, loaded: bool, params: IPDParams, constants: Sequence[Const] | None = None
 ) -> dict[str, str]:
     """The values ``ctrl.h`` / ``ctrl.c`` take besides the common ones; ``constants``
     those of a law that extends the I-PD (default the paper's, ``LAW_IMPROVED`` 0).
@@ -243,7 +246,7 @@ def template_values(
     }
 
 
-def readme_rows(project: Project, loaded: bool, params: Any) -> list[tuple[str, str, str]]:
+def readme_rows(project: Project, loaded: bool, params: IPDParams) -> list[tuple[str, str, str]]:
     """The generated README's table: (quantity, value, source).
 
     Parameters
