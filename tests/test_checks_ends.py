@@ -168,7 +168,7 @@ def test_the_improved_faults_check_passes_on_a_10_mm_stroke(tmp_path):
     ex, _ = export_c(proj, False, law="improved", python_run=False, date="2000-01-01")
     for name, text in ex.files.items():
         (tmp_path / name).write_text(text)
-    c = faults.check_faults(tmp_path, LAWS["improved"], ex.info["params"])
+    c = faults.check_faults(tmp_path, LAWS["improved"], ex.params)
     assert c.passed is True, c.figure
     assert c.values["cases"] == 51 and c.values["failed"] == []
 
@@ -238,7 +238,7 @@ def test_the_adaptive_back_to_back_passes_at_the_ends(section, key, value, tmp_p
     ex, _ = export_c(proj, False, law="adaptive", python_run=False, date="2000-01-01")
     for name, text in ex.files.items():
         (tmp_path / name).write_text(text)
-    c = check_b2b(tmp_path, LAWS["adaptive"], ex.info["params"], chk_ops(ex))
+    c = check_b2b(tmp_path, LAWS["adaptive"], ex.params, chk_ops(ex))
     assert c.passed is True, c.figure
     assert c.values["modes_missing"] == [] and c.values["match"] == 1.0
 

@@ -17,7 +17,10 @@ from __future__ import annotations
 import datetime as _dt
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from epid.codegen.verdict import Verdict
 
 __all__ = [
     "CHECKS_FILE", "banner", "check_command", "checks_record", "checks_section", "write_checks",
@@ -43,7 +46,7 @@ def check_command(command: str) -> str:
     return f"{command} --check --require-all"
 
 
-def banner(verdict: Any, command: str, require_all: bool = False) -> str:
+def banner(verdict: Verdict | None, command: str, require_all: bool = False) -> str:
     """The README's first lines on what was checked (``verdict`` None: nothing ran).
 
     Parameters
@@ -81,7 +84,9 @@ def banner(verdict: Any, command: str, require_all: bool = False) -> str:
     return f"> **Checked: {line}** (see Checks below and `{CHECKS_FILE}`)."
 
 
-def checks_section(verdict: Any, command: str, date: str, require_all: bool = False) -> str:
+def checks_section(
+    verdict: Verdict | None, command: str, date: str, require_all: bool = False
+) -> str:
     """The README's Checks section: one row per check (what ran, passed, failed, not run).
 
     Parameters
@@ -120,7 +125,7 @@ def checks_section(verdict: Any, command: str, date: str, require_all: bool = Fa
     )
 
 
-def checks_record(verdict: Any, command: str, require_all: bool = False) -> dict[str, Any]:
+def checks_record(verdict: Verdict, command: str, require_all: bool = False) -> dict[str, Any]:
     """The object of ``checks.json``: ``--json``'s ``check`` with its units, the epid
     version, the date and time (UTC, ISO 8601) and the command.
 
@@ -150,7 +155,7 @@ def checks_record(verdict: Any, command: str, require_all: bool = False) -> dict
     }
 
 
-def write_checks(folder: Path, verdict: Any, command: str, readme: str,
+def write_checks(folder: Path, verdict: Verdict, command: str, readme: str,
                  require_all: bool = False) -> None:  # fmt: skip
     """``checks.json`` and the README (``readme``, its text with the verdict) into
     ``folder``.

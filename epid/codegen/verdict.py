@@ -33,6 +33,8 @@ class Check:
     name: str
     passed: bool | None
     figure: str
+    #: a JSON payload (``--json``, checks.json): the check's figures by name, numbers,
+    #: words and lists of them, SI with ``units``
     values: dict[str, Any] = field(default_factory=dict)
     units: dict[str, str] = field(default_factory=dict)
     missing: tuple[str, ...] = ()

@@ -78,11 +78,15 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.errors import EpidError
+
+if TYPE_CHECKING:
+    from epid.laws.adaptive.params import AdaptiveParams
+    from epid.params import Project
 
 __all__ = ["BIAS_STEP", "N_BISECT", "SPEED_UP", "SUPPLY_DROP", "SUPPLY_MARGIN", "Lever",
            "Moves", "Reach", "accuracy_of", "reach", "reach_or_none", "readme_section",
@@ -198,7 +202,7 @@ class _Twin:
     """The law's twin of ``p`` (:func:`epid.laws.adaptive.prior.twin_project`), ready to jump: one
     drive at rest, copied for every jump (its set-up is most of a jump's cost)."""
 
-    def __init__(self, p: Any, consts: dict[str, Any] | None = None) -> None:
+    def __init__(self, p: AdaptiveParams, consts: dict[str, Any] | None = None) -> None:
         from epid.laws.adaptive.prior import rest_drive
 
         self.p, self.consts = p, dict(consts or {})
@@ -236,7 +240,9 @@ class Moves:
     creep: float
 
 
-def smallest_move(p: Any, consts: dict[str, Any] | None = None, slip: bool = True) -> Moves:
+def smallest_move(
+    p: AdaptiveParams, consts: dict[str, Any] | None = None, slip: bool = True
+) -> Moves:
     """The jumps of the adaptive law's params ``p`` on its twin (module docstring), the
     law's constants changed by ``consts``; inf where no knob moves a count. ``slip``
     False skips the bisection where the law's step does not need it (a cliff): ``slip``
@@ -312,7 +318,7 @@ def _lever(name: str, change: str, q: Any, consts: dict[str, Any] | None = None)
     return Lever(name, change, m.step, accuracy_of(m.step, q.count, q.give_f))
 
 
-def _levers(project: Any, loaded: bool, p: Any) -> list[Lever]:
+def _levers(project: Project, loaded: bool, p: AdaptiveParams) -> list[Lever]:
     """What would help (module docstring), each predicted."""
     from epid.laws.adaptive.params import KNOTS, AdaptiveParams
 
@@ -345,7 +351,7 @@ def _levers(project: Any, loaded: bool, p: Any) -> list[Lever]:
     return out
 
 
-def reach(project: Any, loaded: bool = False, levers: bool | None = None) -> Reach:
+def reach(project: Project, loaded: bool = False, levers: bool | None = None) -> Reach:
     """The smallest move from rest and the accuracy to expect (module docstring).
 
     Parameters
@@ -379,7 +385,7 @@ def reach(project: Any, loaded: bool = False, levers: bool | None = None) -> Rea
     return res
 
 
-def reach_or_none(project: Any, loaded: bool = False) -> tuple[Reach | None, str]:
+def reach_or_none(project: Project, loaded: bool = False) -> tuple[Reach | None, str]:
     """:func:`reach`, or None and the reason when the adaptive law refuses the project.
 
     Parameters
@@ -450,7 +456,7 @@ def readme_section(res: Reach | None, why: str, law: str) -> str:
 _LAST: list[tuple[Any, list[Reach]]] = []  # the last project's, for the report's two uses
 
 
-def _both(project: Any) -> list[Reach]:
+def _both(project: Project) -> list[Reach]:
     """Both loads' predictions (the last project's kept: the report asks twice)."""
     if _LAST and _LAST[0][0] is project:
         return _LAST[0][1]
@@ -463,7 +469,7 @@ def _both(project: Any) -> list[Reach]:
     return out
 
 
-def summary_sentence(project: Any) -> tuple[str, bool] | None:
+def summary_sentence(project: Project) -> tuple[str, bool] | None:
     """The report's sentence on both loads (text, good news), None when not predicted.
 
     Parameters
@@ -490,7 +496,7 @@ def summary_sentence(project: Any) -> tuple[str, bool] | None:
     return text, ok
 
 
-def warnings_of(project: Any) -> list[str]:
+def warnings_of(project: Project) -> list[str]:
     """The report's notes: each load's warning (with what would help), if any.
 
     Parameters

@@ -8,8 +8,12 @@ import circle through the checks.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from epid.laws.registry import LawController
 
 
 @dataclass(frozen=True)
@@ -66,7 +70,8 @@ FLICKER_EVERY = 10
 FAULT_STUCK = 16
 
 
-def _search(controller: Any, adc: int, ref: float, n: int, reached: Any,
+def _search(controller: LawController, adc: int, ref: float, n: int,
+            reached: Callable[[LawController], bool],
             flicker: bool) -> tuple[list[tuple], bool, int]:  # fmt: skip
     """Step ``controller`` from an init at ``adc`` toward ``ref`` for at most ``n`` steps
     until ``reached``: (the ops, reached, the flags it raised on the way). With
@@ -83,7 +88,8 @@ def _search(controller: Any, adc: int, ref: float, n: int, reached: Any,
     return ops, False, flags
 
 
-def faults_when(controller: Any, adc: int, ref: float, n: int, reached: Any,
+def faults_when(controller: LawController, adc: int, ref: float, n: int,
+                reached: Callable[[LawController], bool],
                 where: str) -> list[tuple]:  # fmt: skip
     """The fault scenarios of the phase where ``reached(controller)`` holds: a fresh
     ``controller`` is started at ``adc`` and stepped, the piston held, toward ``ref`` [m]

@@ -38,6 +38,7 @@ VALIDATION seeds 1000-1099 judge them (README, "Controller laws"); none was chos
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -94,7 +95,7 @@ class CombinedParams(AdaptiveParams):
             raise UsageError(f"combined law: T_D = {self.T_D!r} must be zero or positive")
 
     @classmethod
-    def from_project(cls, project: Project, loaded: bool, prior: Any = None,
+    def from_project(cls, project: Project, loaded: bool, prior: Sequence[float] | None = None,
                      **overrides: Any) -> CombinedParams:  # fmt: skip
         """The adaptive law's parameters for ``project`` and the MOVE stage's gains
         (:func:`move_gains`) and K_p; ``overrides`` replace any field."""

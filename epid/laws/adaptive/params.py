@@ -10,6 +10,7 @@ the registry read them.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -276,7 +277,7 @@ class AdaptiveParams:
         return 1.0 / (self.K_m * self.K_AD)
 
     @classmethod
-    def from_project(cls, project: Project, loaded: bool, prior: Any = None,
+    def from_project(cls, project: Project, loaded: bool, prior: Sequence[float] | None = None,
                      **overrides: Any) -> AdaptiveParams:  # fmt: skip
         """The law for ``project``'s identified drive, without the simulator: ``prior`` (one
         jump per knot, m) is the jump table's prior, zeros unless given. The twin's prior
