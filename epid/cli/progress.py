@@ -26,12 +26,15 @@ import re
 import sys
 import threading
 import time
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import typer
 
 from epid.cli.style import colour, short, verbosity
 from epid.cli.style import quiet as _quiet
+
+if TYPE_CHECKING:
+    from epid.codegen.verdict import Check
 
 __all__ = ["WIDTH", "Progress", "bar_text", "check_line"]
 
@@ -63,7 +66,7 @@ def bar_text(done: int, total: int, seconds: float, width: int = _BAR) -> str:
     return f"[{'#' * filled}{'-' * (width - filled)}] {done:2d}/{total}  {seconds:.0f} s"
 
 
-def check_line(case: str, check: Any, seconds: float) -> str:
+def check_line(case: str, check: Check, seconds: float) -> str:
     """The line of one finished check of ``epid export-c --check``, its time first:
     ``  4.1 s  pass     [unloaded] accuracy: 10/10 moves within 1 mm (worst ...``.
 

@@ -5,12 +5,16 @@ warning on stderr when the accuracy to expect exceeds ``[target] tolerance``."""
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from epid.params import Project
+    from epid.sim.reach import Reach
 
 __all__ = ["json_units", "predict", "print_reach", "warn"]
 
 
-def predict(project: Any, loaded: bool) -> Any:
+def predict(project: Project, loaded: bool) -> Reach | None:
     """The :class:`~epid.sim.reach.Reach` of ``project`` (None, with a note on stderr, when
     the adaptive law refuses it); warns (an EpidWarning) when it exceeds the tolerance."""
     from epid.cli.common import say
@@ -23,7 +27,7 @@ def predict(project: Any, loaded: bool) -> Any:
     return warn(res)
 
 
-def warn(res: Any) -> Any:
+def warn(res: Reach | None) -> Reach | None:
     """Warn (an EpidWarning) when ``res`` exceeds the tolerance; returns ``res``."""
     from epid.errors import EpidWarning
 
@@ -33,12 +37,12 @@ def warn(res: Any) -> Any:
     return res
 
 
-def json_units(res: Any) -> dict[str, str]:
+def json_units(res: Reach) -> dict[str, str]:
     """The units of the ``reach`` object in --json, as ``reach.KEY``."""
     return {f"reach.{k}": u for k, u in res.units().items()}
 
 
-def print_reach(res: Any) -> None:
+def print_reach(res: Reach) -> None:
     """The table in engineering units."""
     import typer
 
