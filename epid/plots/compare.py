@@ -16,13 +16,16 @@ hide them).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.plots import figure, save
 from epid.plots.closedloop import error_limit
 from epid.units import show
+
+if TYPE_CHECKING:
+    from epid.sim.compare import Comparison
 
 __all__ = ["draw_compare", "plot_compare"]
 
@@ -43,7 +46,7 @@ def _legend_above(ax: Any, ncol: int) -> None:
               frameon=False, borderaxespad=0.2)  # fmt: skip
 
 
-def _stacking(cmp: Any, names: list[str]) -> dict[str, float]:
+def _stacking(cmp: Comparison, names: list[str]) -> dict[str, float]:
     """Each controller's zorder: the one with the larger settled error drawn below (a
     hunting one would hide the others)."""
     worst = {n: 0.0 for n in names}
@@ -84,7 +87,7 @@ def _legends(ax_x: Any, ax_e: Any, ncol: int) -> None:
                 frameon=False, borderaxespad=0.2)  # fmt: skip
 
 
-def draw_compare(cmp: Any) -> Any:
+def draw_compare(cmp: Comparison) -> Any:
     """The figure (matplotlib Figure) of a :class:`epid.sim.compare.Comparison`.
 
     Parameters
@@ -132,7 +135,7 @@ def draw_compare(cmp: Any) -> Any:
     return fig
 
 
-def plot_compare(cmp: Any, path: Path) -> Path:
+def plot_compare(cmp: Comparison, path: Path) -> Path:
     """Write :func:`draw_compare` to ``path`` (the format by its suffix, PNG without one).
 
     Parameters

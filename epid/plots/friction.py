@@ -4,12 +4,16 @@ each onset) and ``epid friction`` (the Stribeck fit and its residuals)."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.plots import figure, save
 from epid.units import show
+
+if TYPE_CHECKING:
+    from epid.identify.breakaway import Breakaway
+    from epid.identify.friction import StribeckFit
 
 __all__ = ["draw_breakaway", "draw_friction", "plot_breakaway", "plot_friction"]
 
@@ -19,7 +23,7 @@ _MAX_ZOOMS = 4
 
 
 def draw_breakaway(
-    res: Any, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray, p_A: np.ndarray,
+    res: Breakaway, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray, p_A: np.ndarray,
     p_B: np.ndarray, x: np.ndarray, saved: tuple[float, str] | None = None,
     force: tuple[np.ndarray, str] | None = None,
 ) -> Any:  # fmt: skip
@@ -135,7 +139,7 @@ def draw_breakaway(
     return fig
 
 
-def _draw_force(ax: Any, res: Any, t: np.ndarray, F: np.ndarray, what: str) -> None:
+def _draw_force(ax: Any, res: Breakaway, t: np.ndarray, F: np.ndarray, what: str) -> None:
     """The driving force F [N] and, at each onset, the F_s detected (+/- 1 sigma_F),
     labelled beyond the peak (above it towards +x, below it towards -x)."""
     ax.plot(t, F, color="0.3", lw=0.7, label=f"F = {what}")
@@ -159,7 +163,7 @@ def _draw_force(ax: Any, res: Any, t: np.ndarray, F: np.ndarray, what: str) -> N
 
 
 def plot_breakaway(
-    res: Any, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray, p_A: np.ndarray,
+    res: Breakaway, t: np.ndarray, u_A: np.ndarray, u_B: np.ndarray, p_A: np.ndarray,
     p_B: np.ndarray, x: np.ndarray, path: Path, saved: tuple[float, str] | None = None,
     force: tuple[np.ndarray, str] | None = None,
 ) -> Path:  # fmt: skip
@@ -203,7 +207,7 @@ def plot_breakaway(
     return save(draw_breakaway(res, t, u_A, u_B, p_A, p_B, x, saved, force), path)
 
 
-def plot_friction(fit: Any, path: Path) -> Path:
+def plot_friction(fit: StribeckFit, path: Path) -> Path:
     """Friction force against velocity: the segments' means and the fitted Stribeck curve,
     and below it the residuals (:func:`draw_friction`).
 
@@ -231,7 +235,7 @@ def plot_friction(fit: Any, path: Path) -> Path:
     return save(draw_friction(fit), path)
 
 
-def draw_friction(fit: Any) -> Any:
+def draw_friction(fit: StribeckFit) -> Any:
     """The figure of :func:`plot_friction` (matplotlib Figure): F_f [N] against v [mm/s]
     (each segment's mean and standard deviation, the fitted curve of Eq. 2), and the
     residual panel, each segment's mean minus the fit [N] +/- its standard error, with the

@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.plots import figure, save
 from epid.units import fmt, show, show_many
 
+if TYPE_CHECKING:
+    from epid.identify.calibration import Calibration
+    from epid.identify.hysteresis import Hysteresis
+
 __all__ = ["draw_calibration", "draw_hysteresis", "plot_calibration", "plot_hysteresis"]
 
 
-def plot_calibration(cal: Any, path: Path) -> Path:
+def plot_calibration(cal: Calibration, path: Path) -> Path:
     """The transducer line over the points (Figure 1b), and the residuals in % of full scale
     (:func:`draw_calibration`).
 
@@ -41,7 +45,7 @@ def plot_calibration(cal: Any, path: Path) -> Path:
     return save(draw_calibration(cal), path)
 
 
-def draw_calibration(cal: Any) -> Any:
+def draw_calibration(cal: Calibration) -> Any:
     """The figure of :func:`plot_calibration` (matplotlib Figure).
 
     Parameters
@@ -76,7 +80,7 @@ def draw_calibration(cal: Any) -> Any:
     return fig
 
 
-def plot_hysteresis(hy: Any, path: Path) -> Path:
+def plot_hysteresis(hy: Hysteresis, path: Path) -> Path:
     """Both branches of the sweep with the loop model (Figure 2a), and the model's residuals.
 
     The shaded range is the one ``--save`` writes as ``[valve] u_lo, u_hi``, the
@@ -107,7 +111,7 @@ def plot_hysteresis(hy: Any, path: Path) -> Path:
     return save(draw_hysteresis(hy), path)
 
 
-def draw_hysteresis(hy: Any) -> Any:
+def draw_hysteresis(hy: Hysteresis) -> Any:
     """The figure of :func:`plot_hysteresis` (matplotlib Figure).
 
     Parameters

@@ -13,12 +13,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.plots import figure, save
 from epid.units import fmt, show
+
+if TYPE_CHECKING:
+    from epid.identify.step.result import StepFitResult
 
 __all__ = ["StepAxes", "draw_step_fit", "plot_step_fit", "startup_end"]
 
@@ -93,7 +96,7 @@ class StepAxes:
 
 
 def draw_step_fit(
-    result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
+    result: StepFitResult, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
     axes: StepAxes = StepAxes(), title: str | None = None, t_label: str = "t [s]",
 ) -> Any:  # fmt: skip
     """The figure (matplotlib Figure).
@@ -205,7 +208,8 @@ def draw_step_fit(
 
 
 def plot_step_fit(
-    result: Any, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray, path: Path,
+    result: StepFitResult, t: np.ndarray, u: np.ndarray, y: np.ndarray, yhat: np.ndarray,
+    path: Path,
     axes: StepAxes = StepAxes(), title: str | None = None, t_label: str = "t [s]",
 ) -> Path:  # fmt: skip
     """Write :func:`draw_step_fit` to ``path`` (the format by its suffix, PNG without one).

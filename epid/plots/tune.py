@@ -13,19 +13,22 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from epid.plots import figure, save
 from epid.units import show
 
+if TYPE_CHECKING:
+    from epid.tuning.tuner import Tuning
+
 __all__ = ["draw_tuning", "plot_tuning"]
 
 _LOOPS = (("continuous", "C0"), ("sampled", "C1"))
 
 
-def _bode_lines(res: Any) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _bode_lines(res: Tuning) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """(w, |L| dB, phase deg) of the continuous and the sampled loop."""
     from epid.tuning.margins import bode, bode_of, continuous_loop, sampled_response
 
@@ -64,7 +67,7 @@ def _at(x: float, w: np.ndarray, y: np.ndarray) -> float:
     return float(np.interp(math.log(x), np.log(w), y))
 
 
-def _draw_bode(axm: Any, axp: Any, res: Any) -> None:
+def _draw_bode(axm: Any, axp: Any, res: Tuning) -> None:
     """Magnitude and phase of both loops; each margin marked where it is read.
 
     The gain margins are bars on the magnitude at the phase crossovers (marked x on the
@@ -151,7 +154,7 @@ def _degrees_locator(span: float) -> Any:
     return MultipleLocator(90.0 if span > 240.0 else 45.0)
 
 
-def draw_tuning(res: Any) -> Any:
+def draw_tuning(res: Tuning) -> Any:
     """The figure (matplotlib Figure) for the :class:`epid.tuning.Tuning` ``res``.
 
     Parameters
@@ -194,7 +197,7 @@ def draw_tuning(res: Any) -> Any:
     return fig
 
 
-def plot_tuning(res: Any, path: Path) -> Path:
+def plot_tuning(res: Tuning, path: Path) -> Path:
     """Write :func:`draw_tuning` to ``path`` (the format by its suffix, PNG without one).
 
     Parameters
