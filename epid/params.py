@@ -31,7 +31,7 @@ file show as defaults (with the default's origin).
 
 Ranges: every key has a plausible range (``lo``, ``hi`` in SI, both inclusive unless the
 field says otherwise), chosen generously to admit every real rig of this kind (bores of 1 to
-350 mm, strokes of 10 mm to 10 m, 8- to 24-bit converters, sampling from 0.1 ms to 1 s); a
+350 mm, strokes of 10 mm to 10 m, the laws' 12-bit converters, sampling from 0.1 ms to 1 s); a
 value outside it is refused with the range, so a typo (1e308, 1e-300) cannot reach the
 numerics or the C.
 
@@ -56,12 +56,13 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import functools
 import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from epid.errors import DataError
-from epid.laws.common import ADC_MAX, STROKE_COUNT_MAX
+from epid.spans import ceil4, check_dac_span, check_sensor_span, floor4
 
 PAPER = "paper, Table 1"
 PAPER_ID = "paper, identified value"
@@ -106,8 +107,12 @@ class Plant:
     )  # fmt: skip
     k_f: float = _p(65.0, "N*s/m", "viscous friction coefficient", 1e-3, 1e5)
     K_v: float = _p(0.825e-7, "kg/(s*Pa*V)", "valve flow coefficient, Eq. 4", 1e-13, 1e-3)
-    # 8-bit over 10 V (0.04 V/count) down to 24-bit over 1 V
-    K_DA: float = _p(2.44e-3, "V/count", "D/A converter gain (12 bit)", 1e-8, 1.0)
+    # the laws write a 12-bit DAC (DAC_MAX = 4095): its counts over 0.5 V up to 1 V a
+    # count (5 counts to the valves' 5 V: coarse, but every check but accuracy passes,
+    # issue 23); its 4095 counts must reach the valve's u_hi (check_dac_span, which names
+    # what fits, e.g. for a 16-bit DAC's 1.526e-4). The range was 1e-8 (24 bit over 1 V):
+    # 41 uV for the laws' 4095 counts, below any valve's command
+    K_DA: float = _p(2.44e-3, "V/count", "D/A converter gain (12 bit)", 1.22e-4, 1.0)
     # the laws read a 12-bit ADC (adc_max = 4095): its 4095 counts over 100 V (a divider in
     # front) down to 0.1 V (issue 23: 1 count/V, 4 kV full scale, put 10 counts on the
     # paper's stroke and 1e8 count/V, 41 uV full scale, is below any converter's noise)
@@ -380,7 +385,10 @@ class Project:
         sources = dict(self.sources)
         sources.update({key_of(section, k): stamp for k in values})
         base = self.base if self.base is not None else self._as_base()
-        return dataclasses.replace(self, **{attr: new, "sources": sources, "base": base})
+        out = dataclasses.replace(self, **{attr: new, "sources": sources, "base": base})
+        if section in ("plant", "valve"):  # the cross-section checks (check_project)
+            check_project(out, source)
+        return out
 
     def with_sources(self, entries: dict[str, str]) -> Project:
         """A copy with extra ``[sources]`` entries (``"section@command"`` records)."""
@@ -512,76 +520,29 @@ def check_value(cls: type, section: str, key: str, value: Any, where: str) -> No
         )
 
 
-#: The fewest ADC counts the stroke may span. The adaptive and combined laws' windows are
-#: counts (HOLD is left 2.5 counts from the target, its window grows to 4): on a 10 mm
-#: stroke at 12 counts their faults check finds no frozen-ADC fault (a reference 20 % of
-#: the stroke away is inside the window), at 4 no jump phase at all; from 16 every law's
-#: back-to-back sequences and fault cases are built, and every check but accuracy passes
-#: (issue 23, measured on 4 .. 128 counts). The paper's rig has 2048; 16 counts are 4
-#: bits, below any converter of a rig.
-SPAN_MIN = 16
-
-
-def _floor4(x: float) -> float:
-    """``x`` > 0 rounded down to 4 significant digits (a limit a user can type)."""
-    unit = 10.0 ** (math.floor(math.log10(x)) - 3)
-    return math.floor(x / unit) * unit
-
-
-def _ceil4(x: float) -> float:
-    """``x`` > 0 rounded up to 4 significant digits."""
-    unit = 10.0 ** (math.floor(math.log10(x)) - 3)
-    return math.ceil(x / unit) * unit
-
-
-def check_sensor_span(obj: Plant, section: str, where: str) -> None:
-    """The position sensor over the stroke fits the laws' 12-bit ADC: the stroke spans
-    :data:`SPAN_MIN` .. ``STROKE_COUNT_MAX`` (4093) counts, stroke K_m K_AD. A wider sensor
-    reads only a part of the stroke, and its end at or beyond the rail (4095: the rail
-    fault; 4094 reads beyond the stroke, the range fault): the law cannot hold a position
-    there, and the checks' scenarios read beyond the ADC (issue 23: a 10 m stroke at 20 V/m
-    and 204.8 count/V spans 40960 counts; the faults check, back-to-back and cppcheck
-    failed). The paper's rig: 2048 counts."""
-    stroke, K_m, K_AD = obj.stroke, obj.K_m, obj.K_AD
-    n = stroke * K_m * K_AD
-    product = (f"{where}: [{section}] stroke x K_m x K_AD = {stroke:g} m x {K_m:g} V/m x "
-               f"{K_AD:g} count/V = {n:.6g} counts")  # fmt: skip
-    if n < SPAN_MIN:
-        fixes = _fixes(section, "raise", {"K_m": SPAN_MIN / (stroke * K_AD),
-                       "K_AD": SPAN_MIN / (stroke * K_m),
-                       "stroke": SPAN_MIN / (K_m * K_AD)})  # fmt: skip
-        raise DataError(
-            f"{product}, fewer than the {SPAN_MIN} the laws need over the stroke (one "
-            f"count is {1e3 / (K_m * K_AD):.4g} mm); {fixes}"
-        )
-    top = STROKE_COUNT_MAX
-    if n > top:
-        fixes = _fixes(section, "lower", {"K_m": top / (stroke * K_AD),
-                       "K_AD": top / (stroke * K_m), "stroke": top / (K_m * K_AD)})  # fmt: skip
-        raise DataError(
-            f"{product}, more than the 12-bit position ADC reads: the stroke must read at "
-            f"most {top} counts (a reading above is a fault: beyond the stroke, or the rail "
-            f"at {ADC_MAX}); {fixes}"
-        )
-
-
-def _fixes(section: str, way: str, limits: dict[str, float]) -> str:
+def _fixes(section: str, way: str, limits: dict[str, float], fallback: str = "K_m or K_AD") -> str:
     """``"lower K_m to at most 1.997 V/m or ..."``: each key's limit (the others kept) that
     lies in the key's own range, rounded to 4 digits the safe way."""
     out = []
     for key, x in limits.items():
         lo, hi, _ = parameter_range(section, key)
-        x = _floor4(x) if way == "lower" else _ceil4(x)
+        x = floor4(x) if way == "lower" else ceil4(x)
         if lo <= x <= hi:
             unit = {f.name: f.metadata["unit"] for f in fields(Plant)}[key]
             out.append(f"{key} to at {'most' if way == 'lower' else 'least'} {x:g} {unit}")
-    return f"{way} " + " or ".join(out) if out else f"{way} K_m or K_AD"
+    return f"{way} " + " or ".join(out) if out else f"{way} {fallback}"
+
+
+def check_project(project: Project, where: str) -> None:
+    """Checks that involve keys of more than one section: :func:`epid.spans.
+    check_dac_span`."""
+    check_dac_span(project.plant, project.valve, where, functools.partial(_fixes, "plant"))
 
 
 def check_section(section: str, obj: Any, where: str) -> None:
     """Checks that involve more than one key of a section."""
     if isinstance(obj, Plant):
-        check_sensor_span(obj, section, where)
+        check_sensor_span(obj, section, where, functools.partial(_fixes, section))
     if isinstance(obj, Friction):
         for d, name in ((1, "+x"), (-1, "-x")):
             way = "" if obj.F_s_asym == 0 and obj.F_c_asym == 0 else f" towards {name}"

@@ -89,11 +89,29 @@ STUCK_SAFETY = 2.0
 STUCK_N_MIN, STUCK_N_MAX = 20, 2000
 #: n_stuck of an IPDParams made without a project (``from_project`` computes it).
 STUCK_N_DEFAULT = 50
+#: The adaptive laws' watched force is at most this many times F_s (:attr:`epid.laws.
+#: adaptive.params.AdaptiveParams.F_stuck`). Halfway to full drive, (F_s + F_max) / 2, is
+#: 1.13-2.58 F_s on the rig family's design and validation rigs (0-199, 1000-1099) and 1.75
+#: / 1.49 F_s on the paper's drive, where the cap does not act. A big bore makes F_max
+#: hundreds of times F_s ([plant] A = 0.1 m^2: 24.8 kN against 35 N): halfway was then a
+#: force no MOVE asks (3.9 kN), and a frozen ADC drove the piston unwatched. 3 F_s is a
+#: force that breaks the piston away with twice F_s to spare.
+STUCK_FORCE_MAX = 3.0
 
 
-#: The highest count the stroke may read (params.check_sensor_span): below the rail
+#: The highest count the stroke may read (epid.spans.check_sensor_span): below the rail
 #: (ADC_MAX, the rail fault) and below the count that reads beyond the stroke.
 STROKE_COUNT_MAX = ADC_MAX - 2
+
+
+#: The longest ADC count [m] the laws use (epid.spans.check_sensor_span): the improved law's
+#: creep zone, e_near = 15 mm (IMPROVED_E_NEAR), the laws' finest zone in metres (the
+#: combined law's d_move is 20 mm). On a longer count no piston position lies in the creep
+#: zone and the improved law never creeps (issue 23, measured on a 0.5 m stroke at 0.5 V/m:
+#: CREEP's preload, pulse and brake "not reached" at 15.6 mm a count, reached at 14.7
+#: mm; the combined law's MOVE never ends at rest at 31 mm, does at 20.8 mm). The paper's
+#: rig reads 0.24 mm a count.
+COUNT_LENGTH_MAX = 15e-3
 
 
 def adc_stroke(stroke: float, x_margin: float, K_m: float, K_AD: float) -> int:
