@@ -20,6 +20,7 @@ from epid.codegen import check as chk
 from epid.codegen.export import b2b_ops, export_c
 from epid.laws.adaptive import c_values as cad
 from epid.laws.adaptive import checks as law
+from epid.laws.adaptive import sequences as seqs
 from epid.laws.adaptive.law import AdaptiveController
 from epid.laws.adaptive.params import AdaptiveParams
 from epid.laws.registry import LAWS, law_of
@@ -143,7 +144,7 @@ def test_the_b2b_input_covers_every_phase(nominal):
         for key in law.REQUIRED:
             assert cov.counts[key] > 0, key
         # the sequences alone cover every phase, whatever the closed loop did
-        alone = law.coverage(params, law.sequences(params))
+        alone = law.coverage(params, seqs.sequences(params))
         assert alone.missing == [], alone.text
 
 
@@ -152,9 +153,9 @@ def test_coverage_says_what_a_sequence_misses():
     # coverage of the held sequence alone must name it (a coverage that cannot fail is no
     # check); the runaway sequence has it
     params = ENTRY.make_params(P, False)
-    held = law.coverage(params, law.held_ops(params))
+    held = law.coverage(params, seqs.held_ops(params))
     assert "guard_brakes" in held.missing and held.counts["knob_ends"] > 0
-    runaway = law.coverage(params, law.runaway_ops(params))
+    runaway = law.coverage(params, seqs.runaway_ops(params))
     assert runaway.counts["guard_brakes"] > 0
     assert law.coverage(params, [("I", 1024)]).missing == list(law.REQUIRED)
 
@@ -245,7 +246,7 @@ def test_figures(verdicts, nominal, loaded):
     v = {c.name: c for c in checks}
     ex, traj = nominal[loaded]
     params = ex.params
-    own = sum(op[0] == "S" for op in law.sequences(params))
+    own = sum(op[0] == "S" for op in seqs.sequences(params))
     for name in ("back-to-back", "PIL"):
         vals = v[name].values
         # bit-identical: every DAC count and fault flag of the closed loop (16 s at 10 ms)
@@ -294,7 +295,7 @@ def test_back_to_back_bit_exact_on_a_rig(seed, loaded, tmp_path):
     assert c.passed, c.figure
     assert c.values["match"] == 1.0 and c.values["max_diff"] == 0
     assert c.values["modes_missing"] == []
-    assert c.values["samples"] == len(traj.t) + sum(op[0] == "S" for op in law.sequences(params))
+    assert c.values["samples"] == len(traj.t) + sum(op[0] == "S" for op in seqs.sequences(params))
 
 
 # ------------------------------------------------------------------------- the CLI

@@ -12,6 +12,7 @@ import pytest
 from epid.codegen.checks import faults, scenarios
 from epid.codegen.export import export_c
 from epid.errors import DataError
+from epid.laws.adaptive import sequences as seqs
 from epid.laws.registry import LAWS
 from epid.params import Project, parameter_range
 from tests.toolchains import need
@@ -188,7 +189,7 @@ def test_the_adaptive_sequences_cover_every_phase_at_the_ends(section, key, valu
     from epid.laws.adaptive import checks as adaptive
 
     params = _params("adaptive", section, key, value)
-    cov = adaptive.coverage(params, adaptive.sequences(params))
+    cov = adaptive.coverage(params, seqs.sequences(params))
     assert cov.missing == [], cov.text
 
 
@@ -196,8 +197,8 @@ def test_a_whole_knob_that_runs_out_is_a_knob_end():
     from epid.laws.adaptive import checks as adaptive
 
     params = _params("adaptive", "pressure", "T_p", 100.0)
-    ops = adaptive.held_ops(params)
-    c = adaptive._controller(params)
+    ops = seqs.held_ops(params)
+    c = seqs.controller_of(params)
     knobs = set()
     for op in ops:
         if op[0] == "I":
@@ -216,16 +217,16 @@ def test_the_runaway_is_sized_for_a_slow_sampling():
     from epid.laws.adaptive import checks as adaptive
 
     params = _params("adaptive", "plant", "T", 1.0)
-    assert adaptive.run_speed(params) == 328  # 4 v_min T: 80 mm a sample
-    assert adaptive.jump_samples(params) == 170
-    ops = adaptive.runaway_ops(params)
+    assert seqs.run_speed(params) == 328  # 4 v_min T: 80 mm a sample
+    assert seqs.jump_samples(params) == 170
+    ops = seqs.runaway_ops(params)
     assert len(ops) == 1 + 170  # 3 s were 3 samples, before PRE had ended
     adc = [op[1] for op in ops]
     assert max(adc) == adc[0] + 2 * 328  # two samples of run, on the target
     assert adaptive.coverage(params, ops).counts["guard_brakes"] >= 1
     # the paper's T: as before (8 counts a sample, 300 samples)
     p0 = _params("adaptive", "plant", "T", 0.01)
-    assert adaptive.run_speed(p0) == 8 and len(adaptive.runaway_ops(p0)) == 301
+    assert seqs.run_speed(p0) == 8 and len(seqs.runaway_ops(p0)) == 301
 
 
 @pytest.mark.parametrize(("section", "key", "value"), SLOW_ENDS)
@@ -253,17 +254,17 @@ def test_a_coarse_sensor_reaches_the_combined_laws_phases():
 
     p = Project().updated("plant", {"K_m": 0.5, "K_AD": 133.4}, source="test")
     params = LAWS["combined"].make_params(p, False)
-    assert adaptive.move_off(params, 17) == 3
+    assert seqs.move_off(params, 17) == 3
     scen = faults.fault_scenarios(LAWS["combined"], params)
     assert [s[0] for s in scen if s[3] < 0] == []
     assert {"ref NaN in MOVE", "ref NaN in MBRK"} <= {s[0] for s in scen}
-    cov = adaptive.coverage(params, adaptive.sequences(params))
+    cov = adaptive.coverage(params, seqs.sequences(params))
     assert cov.missing == [] and cov.counts["move_rests"] >= 1, cov.text
     p = Project().updated("plant", {"stroke": 10.0, "K_m": 0.5}, source="test")
     params = LAWS["combined"].make_params(p, False)
     [pre] = [s for s in faults.fault_scenarios(LAWS["combined"], params)
              if s[0] == "ref NaN in PRE"]  # fmt: skip
-    c = adaptive._controller(params)
+    c = seqs.controller_of(params)
     phases = set()
     for op in pre[1][: pre[2] + 1]:  # the init and the steps before the fault
         if op[0] == "I":
@@ -273,7 +274,7 @@ def test_a_coarse_sensor_reaches_the_combined_laws_phases():
             phases.add(c.phase)
     assert 4 in phases and c.phase == 1  # through MOVE, then PRE
     # the paper's sensor: the MOVE target as before (1.5 d_move, 123 counts)
-    assert adaptive.move_off(_params("combined", "plant", "T", 0.01), 1024) == 123
+    assert seqs.move_off(_params("combined", "plant", "T", 0.01), 1024) == 123
 
 
 def test_the_improved_creep_is_reached_on_the_longest_count():
@@ -300,25 +301,24 @@ def test_the_combined_sequences_cover_every_phase_at_the_ends(section, key, valu
     from epid.laws.adaptive import checks as adaptive
 
     params = _params("combined", section, key, value)
-    cov = adaptive.coverage(params, adaptive.sequences(params))
+    cov = adaptive.coverage(params, seqs.sequences(params))
     assert cov.missing == [], cov.text
 
 
 def test_the_combined_guard_after_a_move_only_where_the_runaways_miss_it():
-    from epid.laws.adaptive import checks as adaptive
 
     params = _params("combined", "plant", "T", 1.0)
-    ops = adaptive.guard_after_move_ops(params)
-    assert adaptive._guard_brakes(params, ops) == 1
+    ops = seqs.guard_after_move_ops(params)
+    assert seqs.guard_brakes_of(params, ops) == 1
     # the piston reads the target in the jump's one SUS sample: 0.8 of mid-stroke away
     assert max(op[1] for op in ops) == 1024 + int(0.8 * 1024)
     # the paper's T: the runaways brake by the guard, the sequence as before
     p0 = _params("combined", "plant", "T", 0.01)
-    short = max(8, int(0.8 * p0.d_move / adaptive._count(p0)))
-    runs = adaptive.runaway_ops(p0, off=min(200, short)) + adaptive.runaway_ops(p0)
-    assert adaptive._guard_brakes(p0, runs) >= 1
-    assert len(adaptive.sequences(p0)) == len(
-        adaptive.held_ops(p0) + runs + adaptive.moving_ops(p0) + adaptive.move_rest_ops(p0)
+    short = max(8, int(0.8 * p0.d_move / seqs.count_of(p0)))
+    runs = seqs.runaway_ops(p0, off=min(200, short)) + seqs.runaway_ops(p0)
+    assert seqs.guard_brakes_of(p0, runs) >= 1
+    assert len(seqs.sequences(p0)) == len(
+        seqs.held_ops(p0) + runs + seqs.moving_ops(p0) + seqs.move_rest_ops(p0)
     )
 
 
@@ -328,14 +328,14 @@ def test_the_move_that_rests_is_slow_where_the_guard_would_brake_it():
     from epid.laws.adaptive import checks as adaptive
 
     params = _params("combined", "plant", "A", 0.1)
-    fast, rested = adaptive._move_rest(params, 1, 6, 2.0, slow=False)
+    fast, rested = seqs.move_rest(params, 1, 6, 2.0, slow=False)
     assert not rested
-    ops = adaptive.move_rest_ops(params)
+    ops = seqs.move_rest_ops(params)
     assert adaptive.coverage(params, ops).counts["move_rests"] == 1
     # the paper's drive: the run of one count a sample rests, the sequence as before
     p0 = _params("combined", "plant", "T", 0.01)
-    ops0, rested0 = adaptive._move_rest(p0, 1, 6, 2.0, slow=False)
-    assert rested0 and adaptive.move_rest_ops(p0) == ops0
+    ops0, rested0 = seqs.move_rest(p0, 1, 6, 2.0, slow=False)
+    assert rested0 and seqs.move_rest_ops(p0) == ops0
 
 
 @pytest.mark.parametrize(("section", "key", "value"), [("plant", "T", 1.0), ("plant", "A", 0.1)])

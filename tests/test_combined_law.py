@@ -17,6 +17,7 @@ from epid.codegen import check as chk
 from epid.codegen.export import b2b_ops, export_c
 from epid.laws.adaptive import c_values as cad
 from epid.laws.adaptive import checks as law
+from epid.laws.adaptive import sequences as seqs
 from epid.laws.adaptive.combined import CombinedParams, move_gains
 from epid.laws.adaptive.law import AdaptiveController
 from epid.laws.adaptive.params import PH_MBRK, PH_MOVE
@@ -142,12 +143,12 @@ def test_a_long_move_runs_the_ipd_then_the_jumps():
 
 def test_coverage_and_faults_name_move_and_mbrk():
     p = LAWS["combined"].make_params(PR, True)  # with the twin's prior
-    cov = law.coverage(p, law.sequences(p))
+    cov = law.coverage(p, seqs.sequences(p))
     assert cov.missing == [], cov.text
     for key in ("MOVE", "MBRK", "move_brakes", "move_rests"):
         assert cov.counts[key] > 0, key
     # without the move-to-rest sequence nothing ends a MOVE at rest: the coverage says so
-    bare = law.coverage(p, law.held_ops(p) + law.runaway_ops(p))
+    bare = law.coverage(p, seqs.held_ops(p) + seqs.runaway_ops(p))
     assert "move_rests" in bare.missing
     labels = [s[0] for s in law.fault_scenarios(p)]
     assert not [x for x in labels if "not reached" in x]

@@ -83,7 +83,7 @@ _ADAPTIVE_SHARED: dict[str, Any] = {
 #: and what their checks drive
 _ADAPTIVE_CHECKS: dict[str, Any] = {
     "valves": VALVES_BOTH,
-    "sequences": "epid.laws.adaptive.checks:sequences",
+    "sequences": "epid.laws.adaptive.sequences:sequences",
     "coverage": "epid.laws.adaptive.checks:coverage",
     "faults": "epid.laws.adaptive.checks:fault_scenarios",
     "phase_of": "epid.laws.adaptive.checks:phase_of",
