@@ -350,6 +350,57 @@ class MoveRelaunch175(MoveRelaunch):
     t_back = 1.75
 
 
+class MonotoneFromSeen(AdaptiveController):
+    """The table's learning keeps it non-decreasing AWAY from the knot just learned (b, the
+    nearer of the two): those above b are lifted to it, those below lowered to it. The law
+    starts the lifting at i + 1, which is b itself when the knob sits on the upper knot
+    (w = 1): a foot that moved less than the knot below it is lifted back at once, and
+    the foot can never learn that it does not move (validation rig 1032: knots 2.25 and
+    2.5 read 0.7 mm while 2.5 moves 0 four jumps in five)."""
+
+    def _learn(self, u, jo):  # noqa: ANN001
+        from epid.laws.adaptive.params import encode_jump
+
+        k = self.k
+        n = self.nk
+        i, w = self._segment(u)
+        if w > f32(1.0):
+            w = f32(1.0)
+        j0 = self._jk(i)
+        jp = j0 + (self._jk(i + 1) - j0) * w
+        err = jo - jp
+        eta = k["eta"] if (jo > k["small"] or jp > k["small"]) else k["eta_small"]
+        self.table[i] = encode_jump(j0 + eta * err * (f32(1.0) - w))
+        self.table[i + 1] = encode_jump(self._jk(i + 1) + eta * err * w)
+        b = i if w < f32(0.5) else i + 1
+        self.seen |= 1 << b
+        f = k["J_floor"]
+        g = (self._jk(b) + f) / (self._pk(b) + f)
+        if self._jk(b) < k["count"] and self._pk(b) < k["count"]:
+            g = f32(1.0)
+        if g > k["g_max"]:
+            g = k["g_max"]
+        if g < k["g_min"]:
+            g = k["g_min"]
+        for step, end in ((1, n), (-1, -1)):
+            e = b + step
+            while e != end and not (self.seen >> e & 1):
+                e += step
+            j = b + step
+            while j != e:
+                c = encode_jump((self._pk(j) + f) * g - f)
+                if e != end and ((c > self.table[e]) if step > 0 else (c < self.table[e])):
+                    c = self.table[e]
+                self.table[j] = c
+                j += step
+        for j in range(b + 1, n):  # above b: lifted to it
+            if self.table[j] < self.table[j - 1]:
+                self.table[j] = self.table[j - 1]
+        for j in range(b - 1, -1, -1):  # below b: lowered to it
+            if self.table[j] > self.table[j + 1]:
+                self.table[j] = self.table[j + 1]
+
+
 class SmallNull15(SmallNull):
     f_null = 0.15
 
@@ -376,6 +427,7 @@ VARIANTS = {
     "probesafe1": ProbeSafe1,
     "probewide": ProbeSafeWide,
     "smallnull": SmallNull,
+    "monotone": MonotoneFromSeen,
     "moverelaunch": MoveRelaunch,
     "moverelaunch2": MoveRelaunch2,
     "mrq": MoveRelaunchQ,
