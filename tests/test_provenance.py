@@ -84,11 +84,20 @@ def test_the_papers_plant_exports_the_robust_design(tmp_path):
     "command", [pytest.param("run", marks=pytest.mark.long), "demo"]
 )  # the same warnings by both fronts; run's in the long profile
 def test_the_chain_keeping_the_gains_of_another_plant_warns_with_the_changed_values(
-    tmp_path, command
+    tmp_path, command, monkeypatch
 ):
     # issue 12, point 4 for the chain (epid.chain.run._tune_stages): --keep-gains on a 25 mm
     # bore uses the paper's gains, and says so naming the values that changed, as
-    # export-c does: a warning line, and the tune stages' notes (the report's)
+    # export-c does: a warning line, and the tune stages' notes (the report's). The exports'
+    # C checks are not what this test holds (tests/test_chain.py runs them): a stand-in
+    # verdict saves their 20 s
+    from epid.codegen import check as chk
+    from epid.codegen.verdict import Check, Verdict
+
+    def run_checks(files, project, traj, params, prefix, case, **kwargs):  # noqa: ARG001
+        return Verdict(case, [Check("accuracy", True, "stand-in")])
+
+    monkeypatch.setattr(chk, "run_checks", run_checks)
     f = tmp_path / "rig.toml"
     f.write_text(BORE_25)
     if command == "run":
