@@ -23,8 +23,16 @@ def _result(tmp_path, loops, checks=None):
     for label, (overshoot, sse, settle) in loops.items():
         law, _, load = label.partition(" law, ")
         key = Case(law, load == "loaded")
-        res.closed_loop[key] = ClosedLoop(law, key.loaded, overshoot, sse, 0.0, settle, 1.0,
-                                          (step,) * 4)  # fmt: skip
+        res.closed_loop[key] = ClosedLoop(
+            law=law,
+            steps=(step,) * 4,
+            max_overshoot=overshoot,
+            max_steady_state_error=sse,
+            max_steady_state_spread=0.0,
+            max_settling_time=settle,
+            min_quiet=1.0,
+            loaded=key.loaded,
+        )
         assert key.label == label
     res.exports = {UNLOADED: chk.Verdict("unloaded", checks or [chk.Check("SIL", True, "")])}
     return res

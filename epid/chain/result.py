@@ -10,18 +10,18 @@ Verdict`; :mod:`epid.chain.run` fills it, :mod:`epid.chain.summary` reads it.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple, TypeAlias
 
 from epid.chain.report import Comparison
 from epid.chain.report import Verdict as Row
 from epid.params import Project
+from epid.sim.results import SquareResult
 
 if TYPE_CHECKING:
     from epid.codegen.verdict import Tally, Verdict
     from epid.sim.compare import Comparison as LawComparison
-    from epid.sim.results import SquareResult, StepResult
     from epid.tuning.designs import Designs
     from epid.workflow import Run
 
@@ -107,25 +107,18 @@ class Case(NamedTuple):
 
 
 @dataclass(frozen=True)
-class ClosedLoop:
+class ClosedLoop(SquareResult):
     """One law's Figure 8 square wave on the simulator, one load case (SI): the figures of
-    ``epid simulate square`` (:func:`epid.sim.closedloop.square`), per step and their
-    worst.
+    ``epid simulate square`` (:class:`~epid.sim.results.SquareResult`: the law, each
+    step's :class:`~epid.sim.results.StepResult` and their worst) and its load case.
 
     ``max_overshoot``, ``max_steady_state_error`` (the largest |x - x_ref| over a step's
     last 0.5 s) and ``max_steady_state_spread`` [m]; ``max_settling_time`` [s] (2 % band;
     None when a step never settles); ``min_quiet`` [1] the least share of a step's tail with
-    both valves vented; ``steps`` each step's :class:`~epid.sim.closedloop.StepResult`.
+    both valves vented. ``to_dict`` is SquareResult's (``simulate square --json``).
     """
 
-    law: str
-    loaded: bool
-    max_overshoot: float
-    max_steady_state_error: float
-    max_steady_state_spread: float
-    max_settling_time: float | None
-    min_quiet: float
-    steps: tuple[StepResult, ...]
+    loaded: bool = False
 
     @property
     def key(self) -> Case:
@@ -149,38 +142,8 @@ class ClosedLoop:
         ClosedLoop
             The same figures, with the load case.
         """
-        return cls(
-            law=result.law,
-            loaded=loaded,
-            max_overshoot=result.max_overshoot,
-            max_steady_state_error=result.max_steady_state_error,
-            max_steady_state_spread=result.max_steady_state_spread,
-            max_settling_time=result.max_settling_time,
-            min_quiet=result.min_quiet,
-            steps=tuple(result.steps),
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        """As ``epid simulate square --json`` has it (SI; ``step_units`` the steps' units).
-
-        Returns
-        -------
-        dict
-            ``law``, ``steps``, the maxima and ``step_units``: the keys and values of the
-            run's ``SimLog.result``.
-        """
-        from epid.sim.closedloop import STEP_UNITS
-
-        return {
-            "law": self.law,
-            "steps": [s.to_dict() for s in self.steps],
-            "max_overshoot": self.max_overshoot,
-            "max_steady_state_error": self.max_steady_state_error,
-            "max_steady_state_spread": self.max_steady_state_spread,
-            "max_settling_time": self.max_settling_time,
-            "min_quiet": self.min_quiet,
-            "step_units": STEP_UNITS,
-        }
+        return cls(**{f.name: getattr(result, f.name) for f in fields(SquareResult)},
+                   loaded=loaded)  # fmt: skip
 
 
 @dataclass
