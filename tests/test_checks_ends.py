@@ -354,8 +354,8 @@ def test_the_combined_back_to_back_passes_at_the_ends(section, key, value, tmp_p
 
 
 def test_a_big_bores_frozen_adc_is_caught_at_the_capped_watched_force():
-    # A = 0.1 m^2 with the gains export-c retunes there (K_R = 0.0032): F_max is 24.8 kN,
-    # and halfway to it, (F_s + F_max) / 2 = 12.4 kN, was a force the combined law's MOVE
+    # A = 0.1 m^2 with the gains export-c retunes there (K_R = 0.0032): F_max is 49.5 kN,
+    # and halfway to it, (F_s + F_max) / 2 = 24.8 kN, was a force the combined law's MOVE
     # never asks (it builds 3.9 kN in the window): its stuck counter never counted, and a
     # frozen ADC drove the piston unwatched (the faults check then expected no fault). The
     # watched force is now at most 3 F_s = 105 N (STUCK_FORCE_MAX): the fault is due and set

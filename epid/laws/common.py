@@ -93,9 +93,9 @@ STUCK_N_DEFAULT = 50
 #: adaptive.params.AdaptiveParams.F_stuck`). Halfway to full drive, (F_s + F_max) / 2, is
 #: 1.13-2.58 F_s on the rig family's design and validation rigs (0-199, 1000-1099) and 1.75
 #: / 1.49 F_s on the paper's drive, where the cap does not act. A big bore makes F_max
-#: hundreds of times F_s ([plant] A = 0.1 m^2: 24.8 kN against 35 N): halfway was then a
-#: force no MOVE asks (3.9 kN), and a frozen ADC drove the piston unwatched. 3 F_s is a
-#: force that breaks the piston away with twice F_s to spare.
+#: hundreds of times F_s ([plant] A = 0.1 m^2: 49.5 kN against 35 N): halfway, 24.8 kN,
+#: was then a force no MOVE asks (3.9 kN), and a frozen ADC drove the piston unwatched.
+#: 3 F_s is a force that breaks the piston away with twice F_s to spare.
 STUCK_FORCE_MAX = 3.0
 
 
