@@ -288,6 +288,20 @@ def parse_record(text: str) -> tuple[dict[str, float], dict[str, float]] | None:
 
 
 def same_value(a: float, b: float) -> bool:
+    """Whether ``a`` and ``b`` are the same value: equal, or within 1e-9 of each other (a
+    repr round trip is exact; a record holds the values as repr writes them).
+
+    Parameters
+    ----------
+    a, b : float
+        Two values in one unit.
+
+    Returns
+    -------
+    bool
+        The same to 1e-9, relative.
+    """
+
     return a == b or math.isclose(a, b, rel_tol=_REL, abs_tol=0.0)
 
 
@@ -370,6 +384,23 @@ class Stale:
 
 
 def changes_since(project: Project, inputs: Mapping[str, float]) -> tuple[Change, ...]:
+    """The inputs of a record that moved since it was written: each beyond
+    :data:`STALE_REL` of its value (:func:`_moved`); keys the project no longer has are left
+    out.
+
+    Parameters
+    ----------
+    project : Project
+        The project now.
+    inputs : Mapping[str, float]
+        ``{"section.key": value}`` as the record read them (SI).
+
+    Returns
+    -------
+    tuple[Change, ...]
+        One per moved input: its name, the value read and the value now.
+    """
+
     out = []
     for name, was in inputs.items():
         try:

@@ -37,13 +37,35 @@ SPAN_MIN = 16
 
 
 def floor4(x: float) -> float:
-    """``x`` > 0 rounded down to 4 significant digits (a limit a user can type)."""
+    """``x`` > 0 rounded down to 4 significant digits (a limit a user can type).
+
+    Parameters
+    ----------
+    x : float
+        A positive value.
+
+    Returns
+    -------
+    float
+        ``x`` rounded down to 4 significant digits.
+    """
     unit = 10.0 ** (math.floor(math.log10(x)) - 3)
     return math.floor(x / unit) * unit
 
 
 def ceil4(x: float) -> float:
-    """``x`` > 0 rounded up to 4 significant digits."""
+    """``x`` > 0 rounded up to 4 significant digits.
+
+    Parameters
+    ----------
+    x : float
+        A positive value.
+
+    Returns
+    -------
+    float
+        ``x`` rounded up to 4 significant digits.
+    """
     unit = 10.0 ** (math.floor(math.log10(x)) - 3)
     return math.ceil(x / unit) * unit
 
@@ -58,7 +80,25 @@ def check_sensor_span(obj: Any, section: str, where: str, fixes: Fixes) -> None:
     failed). The paper's rig: 2048 counts. One count, 1 / (K_m K_AD), is at most
     :data:`~epid.laws.common.COUNT_LENGTH_MAX` (15 mm): what fails on a coarse sensor is
     the count's length against the laws' zones in metres, not the counts over the stroke
-    (10 m at 0.5 V/m and 40 count/V is 200 counts of 50 mm)."""
+    (10 m at 0.5 V/m and 40 count/V is 200 counts of 50 mm).
+
+    Parameters
+    ----------
+    obj : Plant
+        The ``[plant]`` values (stroke [m], K_m [V/m], K_AD [count/V]).
+    section : str
+        The section's name in the message (``"plant"``).
+    where : str
+        The file (or source) the message names.
+    fixes : Fixes
+        Words the limits of the keys that fit (``epid.params``).
+
+    Raises
+    ------
+    DataError
+        The span outside :data:`SPAN_MIN` .. STROKE_COUNT_MAX counts, or a count longer than
+        COUNT_LENGTH_MAX.
+    """
     stroke, K_m, K_AD = obj.stroke, obj.K_m, obj.K_AD
     n = stroke * K_m * K_AD
     product = (f"{where}: [{section}] stroke x K_m x K_AD = {stroke:g} m x {K_m:g} V/m x "
@@ -95,7 +135,18 @@ def check_sensor_span(obj: Any, section: str, where: str, fixes: Fixes) -> None:
 def dac_needed(valve: Any) -> float:
     """The command [V] the laws' 12-bit DAC must reach: the valve's full drive ``u_hi``,
     at most the valves' 5 V input (:data:`~epid.laws.common.U_MAX`: no law writes more,
-    :func:`~epid.laws.common.dac_limit`)."""
+    :func:`~epid.laws.common.dac_limit`).
+
+    Parameters
+    ----------
+    valve : Valve
+        The ``[valve]`` values (u_hi [V]).
+
+    Returns
+    -------
+    float, V
+        min(u_hi, U_MAX).
+    """
     return min(valve.u_hi, U_MAX)
 
 
@@ -109,7 +160,24 @@ def check_dac_span(plant: Any, valve: Any, where: str, fixes: Fixes) -> None:
     piston never moves). Measured on the paper's drive, every law (README): the top at
     0.62, 1.19 and 2.05 V fails accuracy by 12 to 258 mm while the other checks pass (the
     C and the reference clamp alike). The other end, a coarse DAC, is not refused: K_DA =
-    1 V/count (5 counts up to 5 V, 0.22 MPa a count) breaks no check but accuracy."""
+    1 V/count (5 counts up to 5 V, 0.22 MPa a count) breaks no check but accuracy.
+
+    Parameters
+    ----------
+    plant : Plant
+        The ``[plant]`` values (K_DA [V/count]).
+    valve : Valve
+        The ``[valve]`` values (u_lo, u_hi [V]).
+    where : str
+        The file (or source) the message names.
+    fixes : Fixes
+        Words the limits of K_DA that fit (``epid.params``).
+
+    Raises
+    ------
+    DataError
+        DAC_MAX K_DA below :func:`dac_needed`.
+    """
     top = DAC_MAX * plant.K_DA
     need = dac_needed(valve)
     if top >= need:

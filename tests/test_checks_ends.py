@@ -309,14 +309,14 @@ def test_the_combined_guard_after_a_move_only_where_the_runaways_miss_it():
 
     params = _params("combined", "plant", "T", 1.0)
     ops = seqs.guard_after_move_ops(params)
-    assert seqs.guard_brakes_of(params, ops) == 1
+    assert seqs._guard_brakes(params, ops) == 1
     # the piston reads the target in the jump's one SUS sample: 0.8 of mid-stroke away
     assert max(op[1] for op in ops) == 1024 + int(0.8 * 1024)
     # the paper's T: the runaways brake by the guard, the sequence as before
     p0 = _params("combined", "plant", "T", 0.01)
     short = max(8, int(0.8 * p0.d_move / seqs.count_of(p0)))
     runs = seqs.runaway_ops(p0, off=min(200, short)) + seqs.runaway_ops(p0)
-    assert seqs.guard_brakes_of(p0, runs) >= 1
+    assert seqs._guard_brakes(p0, runs) >= 1
     assert len(seqs.sequences(p0)) == len(
         seqs.held_ops(p0) + runs + seqs.moving_ops(p0) + seqs.move_rest_ops(p0)
     )
@@ -328,13 +328,13 @@ def test_the_move_that_rests_is_slow_where_the_guard_would_brake_it():
     from epid.laws.adaptive import checks as adaptive
 
     params = _params("combined", "plant", "A", 0.1)
-    fast, rested = seqs.move_rest(params, 1, 6, 2.0, slow=False)
+    fast, rested = seqs._move_rest(params, 1, 6, 2.0, slow=False)
     assert not rested
     ops = seqs.move_rest_ops(params)
     assert adaptive.coverage(params, ops).counts["move_rests"] == 1
     # the paper's drive: the run of one count a sample rests, the sequence as before
     p0 = _params("combined", "plant", "T", 0.01)
-    ops0, rested0 = seqs.move_rest(p0, 1, 6, 2.0, slow=False)
+    ops0, rested0 = seqs._move_rest(p0, 1, 6, 2.0, slow=False)
     assert rested0 and seqs.move_rest_ops(p0) == ops0
 
 

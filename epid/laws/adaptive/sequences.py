@@ -26,7 +26,6 @@ __all__ = [
     "controller_of",
     "count_of",
     "guard_after_move_ops",
-    "guard_brakes_of",
     "has_moves",
     "held_ops",
     "hold_samples",
@@ -34,7 +33,6 @@ __all__ = [
     "jump_off",
     "jump_samples",
     "move_off",
-    "move_rest",
     "move_rest_ops",
     "moving_ops",
     "ref_of",
@@ -46,22 +44,69 @@ __all__ = [
 
 
 def is_combined(params: AdaptiveParams) -> bool:
+    """Whether ``params`` are the combined law's (its I-PD's MOVE and MBRK to cover).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    bool
+        ``params.law`` is ``"combined"``.
+    """
     return getattr(params, "law", "") == "combined"
 
 
 def has_moves(params: AdaptiveParams) -> bool:
     """The combined law on a stroke where the sequences' moves from mid-stroke (up to 40 %
-    of the stroke) exceed d_move: a MOVE to cover (a 30 mm stroke has none of 20 mm)."""
+    of the stroke) exceed d_move: a MOVE to cover (a 30 mm stroke has none of 20 mm).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    bool
+        A MOVE of the sequences to cover.
+    """
     return is_combined(params) and 0.4 * params.stroke > 1.2 * params.d_move
 
 
 def count_of(params: AdaptiveParams) -> float:
-    """One ADC count [m]."""
+    """One ADC count [m].
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    float, m
+        1 / (K_m K_AD).
+    """
     return 1.0 / (params.K_m * params.K_AD)
 
 
 def ref_of(adc: float, params: AdaptiveParams) -> float:
-    """The reference [m] of an ADC count, as float32 (what b2b_input.txt holds)."""
+    """The reference [m] of an ADC count, as float32 (what b2b_input.txt holds).
+
+    Parameters
+    ----------
+    adc : float
+        ADC counts.
+    params : AdaptiveParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    float, m
+        The reference, rounded to float32.
+    """
     return float(np.float32(adc * count_of(params)))
 
 
@@ -70,6 +115,16 @@ def jump_samples(params: AdaptiveParams) -> int:
     the model settles (at most ``n_pre_max`` + 1), SUS to the largest knob's end (its
     whole samples + 1), BRK until the rest detector has ``n_rest`` samples (at least 3),
     and the decision (170 samples with the defaults: 1.7 s at T = 10 ms, 170 s at T = 1 s).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    int
+        Samples of one whole jump.
     """
     return int(params.n_pre_max) + 1 + int(params.knots[-1]) + 1 + max(int(params.n_rest), 3) + 1
 
@@ -77,7 +132,22 @@ def jump_samples(params: AdaptiveParams) -> int:
 def hold_samples(params: AdaptiveParams, hold_s: float, jumps: int = 2) -> int:
     """The samples a sequence holds a reference: ``hold_s`` s, and at least ``jumps``
     whole jumps (:func:`jump_samples`). The phases of a jump are counted in samples, not
-    in seconds: at T = 1 s, 4 s were 4 samples, and no jump ended (issue 23)."""
+    in seconds: at T = 1 s, 4 s were 4 samples, and no jump ended (issue 23).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+    hold_s : float, s
+        The hold asked for.
+    jumps : int
+        Whole jumps the hold must hold at least.
+
+    Returns
+    -------
+    int
+        Samples.
+    """
     return max(int(round(hold_s / params.T)), jumps * jump_samples(params))
 
 
@@ -86,7 +156,20 @@ def run_speed(params: AdaptiveParams, speed: int = 8) -> int:
     slow for the brake guard: at least 4 v_min T of motion a sample, so that the filtered
     speed the guard reads after the first sample (a_v = 0.5 of it) is 2 v_min (T = 1 s:
     328 counts a sample, 80 mm/s; 8 counts a sample, 0.2 m/s at T = 10 ms, are 2 mm/s
-    there, below v_min)."""
+    there, below v_min).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+    speed : int
+        The counts a sample asked for.
+
+    Returns
+    -------
+    int
+        Counts a sample.
+    """
     need = 4.0 * params.v_min * params.T / count_of(params)
     return max(int(speed), int(math.ceil(need)))
 
@@ -95,7 +178,20 @@ def move_off(params: AdaptiveParams, adc0: int) -> int:
     """The combined law's MOVE target from mid-stroke ``adc0`` [counts]: 1.5 d_move, and
     beyond the HOLD window it starts from (e_out, 2.5 counts: on a coarse sensor, a count
     of 16 mm, 1.5 d_move is 2 counts, which the law holds), inside the stroke (0.8 of
-    mid-stroke's counts)."""
+    mid-stroke's counts).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+    adc0 : int
+        Mid-stroke, in ADC counts.
+
+    Returns
+    -------
+    int
+        The target's distance from ``adc0`` in counts.
+    """
     n = max(int(math.ceil(1.5 * params.d_move / count_of(params))), int(params.e_out) + 1)
     return min(n, int(0.8 * adc0))
 
@@ -104,7 +200,20 @@ def jump_off(params: AdaptiveParams, off: int) -> int:
     """A target ``off`` counts from mid-stroke, or nearer where the law would not jump
     there: inside the stroke (0.8 of mid-stroke's counts) and, for the combined law,
     within 0.8 d_move (beyond it, its I-PD's MOVE drives: 40 counts of a 1.2 mm count,
-    K_m = 4 V/m, are 49 mm, and the faults' PRE, SUS and BRK were "not reached")."""
+    K_m = 4 V/m, are 49 mm, and the faults' PRE, SUS and BRK were "not reached").
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+    off : int
+        The distance asked for, in counts.
+
+    Returns
+    -------
+    int
+        The distance used, in counts (at least 1 for the combined law).
+    """
     n = min(off, int(0.8 * round(0.5 * params.stroke / count_of(params))))
     if is_combined(params):
         n = min(n, max(1, int(0.8 * params.d_move / count_of(params))))
@@ -257,14 +366,32 @@ def move_rest_ops(
     m^2: the model's force of the large bore predicts a long stop from the run's 24 mm/s,
     and MOVE never ended at rest, issue 23), the piston moves a count only where the
     law's filtered speed stays at its v_min (the guard looks only above it), at most to a
-    count short of the target (:func:`move_rest`)."""
-    ops, rested = move_rest(params, speed, n_run, hold_s, slow=False)
+    count short of the target (:func:`_move_rest`).
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+    speed : int
+        Counts a sample of the run.
+    n_run : int
+        Samples of MOVE the piston runs.
+    hold_s : float, s
+        How long the target is held.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops: ``("I", adc)`` inits, ``("S", adc, ref)`` steps (ADC counts,
+        reference in m).
+    """
+    ops, rested = _move_rest(params, speed, n_run, hold_s, slow=False)
     if not rested:
-        ops, _ = move_rest(params, speed, n_run, hold_s, slow=True)
+        ops, _ = _move_rest(params, speed, n_run, hold_s, slow=True)
     return ops
 
 
-def move_rest(params: AdaptiveParams, speed: int, n_run: int, hold_s: float,
+def _move_rest(params: AdaptiveParams, speed: int, n_run: int, hold_s: float,
                slow: bool) -> tuple[list[tuple], bool]:  # fmt: skip
     """:func:`move_rest_ops`'s sequence, and whether its MOVE ended at rest. ``slow``: a
     count only where the filtered speed after it, a_v vf + (1 - a_v) count / T, is at most
@@ -300,7 +427,20 @@ def guard_after_move_ops(params: AdaptiveParams, hold_s: float = 3.0) -> list[tu
     at rest; the jump that follows (no second MOVE for the reference) has knob 0, a
     single SUS sample, in which the piston reads the target: the speed the law filters,
     (1 - a_v) of the run over T, is what its guard brakes on. Python runs the reference
-    to know the phases."""
+    to know the phases.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+    hold_s : float, s
+        How long the target is held.
+
+    Returns
+    -------
+    list[tuple]
+        Back-to-back ops, as :func:`sequences`.
+    """
     adc0 = int(round(0.5 * params.stroke / count_of(params)))
     off = int(0.8 * adc0)
     ref = ref_of(adc0 + off, params)
@@ -321,7 +461,7 @@ def guard_after_move_ops(params: AdaptiveParams, hold_s: float = 3.0) -> list[tu
     return ops
 
 
-def guard_brakes_of(params: AdaptiveParams, ops: list[tuple]) -> int:
+def _guard_brakes(params: AdaptiveParams, ops: list[tuple]) -> int:
     """How many SUS phases of ``ops`` the brake guard ended (:func:`coverage`'s count)."""
     c = controller_of(params)
     braked = watch_brakes(c)
@@ -359,12 +499,24 @@ def sequences(params: AdaptiveParams) -> list[tuple]:
     # the combined law: a runaway in a jump (shorter than d_move) and one in MOVE
     short = max(8, int(0.8 * params.d_move / count_of(params)))
     runs = runaway_ops(params, off=min(200, short)) + runaway_ops(params)
-    if not guard_brakes_of(params, runs):  # a slow sampling: the guard after a MOVE
+    if not _guard_brakes(params, runs):  # a slow sampling: the guard after a MOVE
         runs += guard_after_move_ops(params)
     return held_ops(params) + runs + moving_ops(params) + move_rest_ops(params)
 
 
 def controller_of(params: AdaptiveParams) -> AdaptiveController:
+    """The law's reference controller (the one the C mirrors) for ``params``.
+
+    Parameters
+    ----------
+    params : AdaptiveParams
+        The law's parameters (SI).
+
+    Returns
+    -------
+    AdaptiveController
+        A new controller (call ``init`` first).
+    """
     from epid.laws.adaptive.law import AdaptiveController
 
     return AdaptiveController(params)
@@ -375,7 +527,18 @@ def watch_brakes(c: AdaptiveController) -> list[bool]:
     (``_brake``: in a step that starts in SUS, only the brake guard does): the guard's end
     of a SUS told from its knob's end. Before, the knob was told by its value (the guard
     sets it to the samples issued), and a knob that is a whole number (a knot: 64 at T_p =
-    100 s, where every jump of the twin is nil) was neither (issue 23)."""
+    100 s, where every jump of the twin is nil) was neither (issue 23).
+
+    Parameters
+    ----------
+    c : AdaptiveController
+        The reference controller; its ``_brake`` is wrapped.
+
+    Returns
+    -------
+    list[bool]
+        Grows by one entry at each brake call.
+    """
     calls: list[bool] = []
     brake = c._brake
 
