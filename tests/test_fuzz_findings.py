@@ -84,6 +84,7 @@ print(r.stdout)
 """
 
 
+@pytest.mark.long  # 12 s: the sanitizer build and run under a limit (README: Development)
 def test_sanitizers_under_an_address_space_limit_are_not_run_not_failed(tmp_path):
     import json
     import subprocess
@@ -231,6 +232,7 @@ def test_a_drive_sampled_at_a_fraction_of_a_millisecond_simulates_and_fits(tmp_p
     assert_allclose(fit["dead_time"], 0.01, rtol=0.05)
 
 
+@pytest.mark.long  # 12 s: a whole export-c --check at T = 2.5 ms (README: Development)
 def test_export_check_on_a_2_5_ms_drive_runs_and_its_c_passes(tmp_path):
     # the drawn command (gcc is assumed; PIL runs where qemu is, and is not asserted): every
     # check of the C passes; the closed loop is judged, not assumed (issue 18): the improved
