@@ -237,13 +237,14 @@ def _gains(text: str) -> Gains:
     from epid.params import parameter_range
     from epid.sim.compare import Gains
     from epid.sim.registry import check_range
+    from epid.tuning.gains import GAINS
 
     if "," in text:
         parts = text.split(",")
         if len(parts) != 3:
             raise UsageError(f"--gains {text!r}: give three numbers K_R,T_1,T_D (V/V, s, s)")
         values = []
-        for key, part in zip(("K_R", "T_1", "T_D"), parts, strict=True):
+        for key, part in zip(GAINS, parts, strict=True):
             lo, hi, _ = parameter_range("controller.unloaded", key)
             unit = "V/V" if key == "K_R" else "s"
             values.append(check_range(f"--gains {key}", part.strip(), lo, hi, unit))

@@ -91,7 +91,7 @@ def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path
     from epid.params import Project
     from epid.projectfile import DEFAULT_PROJECT, dumps_project, write_project_text
     from epid.provenance import format_record
-    from epid.tuning.gains import tune_inputs
+    from epid.tuning.gains import GAINS, tune_inputs
 
     path = project or DEFAULT_PROJECT
     check_writable(path, force)
@@ -106,7 +106,7 @@ def _init(project, force: bool, json_out: bool) -> None:  # noqa: ANN001 (a Path
     for loaded in (False, True):
         section = "controller.loaded" if loaded else "controller.unloaded"
         ctl = paper.controller(loaded)
-        gains = {k: getattr(ctl, k) for k in ("K_R", "T_1", "T_D")}
+        gains = {k: getattr(ctl, k) for k in GAINS}
         records[f"{section}@tune"] = format_record(gains, tune_inputs(paper, loaded))
     write_project_text(path, dumps_project(paper.with_sources(records)), force=force)
     if json_out:

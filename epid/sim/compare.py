@@ -42,6 +42,7 @@ from epid.errors import DataError, UsageError
 from epid.params import Project
 from epid.sim.closedloop import STEP_UNITS, StepResult, Trajectory, run_loop, summary
 from epid.sim.plant import SimConfig
+from epid.tuning.gains import GAINS
 
 __all__ = [
     "EXPERIMENTS",
@@ -69,8 +70,6 @@ MAX_SIMULATED = 3600.0
 #: m, the band a move must stay within (the paper's +/-1 mm; the accuracy check's default
 #: ``[target] tolerance``).
 TOLERANCE = 1e-3
-
-_GAIN_KEYS = ("K_R", "T_1", "T_D")
 
 
 @dataclass(frozen=True)
@@ -103,7 +102,7 @@ class Gains:
         """``project`` with these gains in its ``[controller.*]`` section of the load case
         (checked as a project file's values are; a bad one is a UsageError)."""
         section = "controller.loaded" if loaded else "controller.unloaded"
-        values = dict(zip(_GAIN_KEYS, self.values_for(loaded), strict=True))
+        values = dict(zip(GAINS, self.values_for(loaded), strict=True))
         try:
             return project.updated(section, values, source=f"epid compare --gains {self.label}")
         except DataError as exc:
