@@ -306,7 +306,6 @@ def test_the_combined_sequences_cover_every_phase_at_the_ends(section, key, valu
 
 
 def test_the_combined_guard_after_a_move_only_where_the_runaways_miss_it():
-
     params = _params("combined", "plant", "T", 1.0)
     ops = seqs.guard_after_move_ops(params)
     assert seqs._guard_brakes(params, ops) == 1
