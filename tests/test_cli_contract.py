@@ -309,6 +309,32 @@ def _ours(stderr: str) -> bool:
     )
 
 
+def test_ctrl_c_inside_a_class_creation_while_starting_is_an_interrupt(monkeypatch, capsys):
+    # the full suite once caught SIGINT at 57 ms inside typer's import, in the stdlib's
+    # uname_result class: Python 3.11 re-raised the KeyboardInterrupt of __set_name__ as
+    # "RuntimeError: Error calling __set_name__ ..." and the traceback went through
+    # epid/cli/__init__.py; now it is the interrupt it was, and another RuntimeError is not
+    import epid.cli as cli
+
+    def wrapped(cause):
+        class Boom:
+            def __getattr__(self, name):
+                try:
+                    raise cause
+                except BaseException as exc:
+                    raise RuntimeError("Error calling __set_name__ on 'x'") from exc
+
+        return Boom()
+
+    monkeypatch.setitem(sys.modules, "epid.cli.app", wrapped(KeyboardInterrupt()))
+    with pytest.raises(SystemExit) as exit_:
+        cli.main()
+    assert exit_.value.code == 130 and capsys.readouterr().err == "epid: interrupted\n"
+    monkeypatch.setitem(sys.modules, "epid.cli.app", wrapped(ValueError("other")))
+    with pytest.raises(RuntimeError, match="__set_name__"):
+        cli.main()
+
+
 def test_ctrl_c_while_starting_ends_without_a_traceback():
     # SIGINT at 0 .. 90 ms after the start: epid 0.1 printed a traceback through
     # epid/cli/__init__.py and the app's imports for most delays past ~15 ms.

@@ -49,6 +49,13 @@ def main():  # noqa: ANN201 (no typing import here: see the module docstring)
     except KeyboardInterrupt:
         sys.stderr.write("epid: interrupted\n")
         sys.exit(130)
+    except RuntimeError as exc:
+        # a Ctrl-C while an import creates a class: Python 3.11 wraps what __set_name__
+        # raised ("Error calling __set_name__ on 'cached_property' instance ...")
+        if not isinstance(exc.__cause__, KeyboardInterrupt):
+            raise
+        sys.stderr.write("epid: interrupted\n")
+        sys.exit(130)
     finally:
         gc.freeze()  # see the module docstring
 
